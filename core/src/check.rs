@@ -1,0 +1,203 @@
+//! Checks of derivative code: the tests adrift runs on every generated
+//! function, offered to users for their own functions and custom rules.
+//!
+//! [`gradient`] checks a JVP/VJP pair at a point three ways:
+//! 1. **Finite differences.** The directional derivative `J·v` against a
+//!    Richardson-extrapolated central difference along `v`,
+//!    `R = (4·D(h/2) − D(h)) / 3` with `D(h) = (f(x+hv) − f(x−hv)) / 2h` and
+//!    `h = 1e-3`. Its truncation error is O(h⁴) ≈ 1e-12 (relative, for a
+//!    smooth function and `v` scaled to the inputs) and its rounding error
+//!    about `ε‖f‖/h` ≈ 2e-13‖f‖, so the check accepts
+//!    `‖R − J·v‖∞ ≤ 1e-7·‖J·v‖∞ + 1e-9·‖f(x)‖∞`: any derivative wrong by more
+//!    than one part in 10⁷ fails.
+//! 2. **The dot-product identity** `⟨J·v, w⟩ = ⟨v, Jᵀ·w⟩` between the JVP and
+//!    the VJP, to 1e-12 relative to the sum of the magnitudes of the terms of
+//!    both inner products (a meaningful scale even when the inner product
+//!    itself cancels to near zero).
+//! 3. **Bit-equal primals**: the primal outputs of the JVP and the VJP equal
+//!    `f(x)` bit for bit.
+//!
+//! ```
+//! use adrift::{check, differentiable};
+//!
+//! #[differentiable]
+//! fn f(x: [f64; 2]) -> f64 {
+//!     x[0].sin() * x[1].exp()
+//! }
+//!
+//! let report = check::gradient(
+//!     |x: &[f64; 2]| f(*x),
+//!     |x: &[f64; 2], v: &[f64; 2]| f_jvp(*x, *v),
+//!     |x: &[f64; 2], w: &f64| {
+//!         let (y, (bar_x,)) = f_vjp(*x, *w);
+//!         (y, bar_x)
+//!     },
+//!     &[0.3, -0.2],
+//!     &[1.0, 0.5],
+//!     &1.0,
+//! );
+//! report.assert_ok();
+//! ```
+
+use crate::Tangent;
+
+/// The step of the central difference (before Richardson extrapolation).
+pub const FD_STEP: f64 = 1e-3;
+/// Accepted finite-difference error, relative to ‖J·v‖∞.
+pub const FD_RTOL: f64 = 1e-7;
+/// Accepted finite-difference error, relative to ‖f(x)‖∞ (rounding).
+pub const FD_FTOL: f64 = 1e-9;
+/// Accepted relative violation of the dot-product identity.
+pub const DOT_RTOL: f64 = 1e-12;
+
+/// What [`gradient`] measured.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// `J·v` from the JVP.
+    pub jvp: Vec<f64>,
+    /// The extrapolated central difference along `v`.
+    pub fd: Vec<f64>,
+    /// `‖fd − J·v‖∞`.
+    pub fd_error: f64,
+    /// The accepted `fd_error`.
+    pub fd_tolerance: f64,
+    /// `⟨J·v, w⟩`.
+    pub dot_jvp: f64,
+    /// `⟨v, Jᵀ·w⟩`.
+    pub dot_vjp: f64,
+    /// `|⟨J·v, w⟩ − ⟨v, Jᵀ·w⟩|` over the sum of the terms' magnitudes.
+    pub dot_error: f64,
+    /// The primal outputs of the JVP and the VJP equal `f(x)` bit for bit.
+    pub primal_bit_equal: bool,
+}
+
+/// A failed check, with the numbers.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CheckError {
+    /// The JVP disagrees with finite differences.
+    #[error("J·v differs from finite differences by {error:e} (tolerance {tolerance:e})")]
+    FiniteDifference { error: f64, tolerance: f64 },
+    /// The JVP and VJP are not transposes of each other.
+    #[error("dot-product identity violated: <Jv,w> = {jvp:e}, <v,J'w> = {vjp:e} (relative {relative:e})")]
+    DotProduct { jvp: f64, vjp: f64, relative: f64 },
+    /// A companion's primal output differs from the function's.
+    #[error("the primal output of the JVP or VJP differs from f(x) in its bits")]
+    Primal,
+    /// Something came out NaN or infinite.
+    #[error("a derivative or finite difference is not finite")]
+    NotFinite,
+}
+
+impl Report {
+    /// `Ok` when all three checks pass.
+    pub fn result(&self) -> Result<(), CheckError> {
+        let finite = self.jvp.iter().chain(&self.fd).all(|v| v.is_finite())
+            && self.dot_jvp.is_finite()
+            && self.dot_vjp.is_finite();
+        if !finite {
+            return Err(CheckError::NotFinite);
+        }
+        if !self.primal_bit_equal {
+            return Err(CheckError::Primal);
+        }
+        if self.fd_error > self.fd_tolerance {
+            return Err(CheckError::FiniteDifference {
+                error: self.fd_error,
+                tolerance: self.fd_tolerance,
+            });
+        }
+        if self.dot_error > DOT_RTOL {
+            return Err(CheckError::DotProduct {
+                jvp: self.dot_jvp,
+                vjp: self.dot_vjp,
+                relative: self.dot_error,
+            });
+        }
+        Ok(())
+    }
+
+    /// Panics with the numbers unless all three checks pass (for tests).
+    #[track_caller]
+    pub fn assert_ok(&self) {
+        if let Err(e) = self.result() {
+            panic!("derivative check failed: {e}\n{self:#?}");
+        }
+    }
+}
+
+fn axpy<X: Tangent>(x: &X, h: f64, v: &X) -> X {
+    let mut d = *v;
+    d.scale(h);
+    d.accumulate(x);
+    d
+}
+
+fn bits<R: Tangent>(r: &R) -> Vec<u64> {
+    crate::flatten(r).iter().map(|v| v.to_bits()).collect()
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+}
+
+/// The central difference of `f` along `v` with step `h`.
+fn central<X: Tangent, R: Tangent>(f: &impl Fn(&X) -> R, x: &X, v: &X, h: f64) -> Vec<f64> {
+    let p = crate::flatten(&f(&axpy(x, h, v)));
+    let m = crate::flatten(&f(&axpy(x, -h, v)));
+    p.iter().zip(&m).map(|(a, b)| (a - b) / (2.0 * h)).collect()
+}
+
+/// Richardson-extrapolated central difference of `f` at `x` along `v`.
+pub fn directional_fd<X: Tangent, R: Tangent>(f: impl Fn(&X) -> R, x: &X, v: &X) -> Vec<f64> {
+    let d1 = central(&f, x, v, FD_STEP);
+    let d2 = central(&f, x, v, FD_STEP / 2.0);
+    d1.iter().zip(&d2).map(|(a, b)| (4.0 * b - a) / 3.0).collect()
+}
+
+/// Checks a JVP/VJP pair of `f` at `x`, with tangent `v` and cotangent `w`
+/// (see the module docs for the tolerances). All three closures take the
+/// differentiable inputs packed into one [`Tangent`] value `X`.
+pub fn gradient<X: Tangent, R: Tangent>(
+    f: impl Fn(&X) -> R,
+    jvp: impl Fn(&X, &X) -> (R, R),
+    vjp: impl Fn(&X, &R) -> (R, X),
+    x: &X,
+    v: &X,
+    w: &R,
+) -> Report {
+    let y = f(x);
+    let (y1, jv) = jvp(x, v);
+    let (y2, jtw) = vjp(x, w);
+    let primal_bit_equal = bits(&y) == bits(&y1) && bits(&y) == bits(&y2);
+
+    let jv_flat = crate::flatten(&jv);
+    let fd = directional_fd(&f, x, v);
+    let fd_error = inf_norm(
+        &fd.iter()
+            .zip(&jv_flat)
+            .map(|(a, b)| a - b)
+            .collect::<Vec<_>>(),
+    );
+    let fd_tolerance = FD_RTOL * inf_norm(&jv_flat) + FD_FTOL * inf_norm(&crate::flatten(&y));
+
+    let dot_jvp = jv.dot(w);
+    let dot_vjp = v.dot(&jtw);
+    let mag = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p * q).abs()).sum::<f64>();
+    let scale = mag(&jv_flat, &crate::flatten(w)) + mag(&crate::flatten(v), &crate::flatten(&jtw));
+    let dot_error = if scale == 0.0 {
+        (dot_jvp - dot_vjp).abs()
+    } else {
+        (dot_jvp - dot_vjp).abs() / scale
+    };
+    Report {
+        jvp: jv_flat,
+        fd,
+        fd_error,
+        fd_tolerance,
+        dot_jvp,
+        dot_vjp,
+        dot_error,
+        primal_bit_equal,
+    }
+}

@@ -1,0 +1,100 @@
+//! # adrift
+//!
+//! Compile-time automatic differentiation of plain-`f64` Rust.
+//!
+//! `#[differentiable]` reads an ordinary numeric function and writes its
+//! forward-mode (`f_jvp`) and reverse-mode (`f_vjp`, `f_pullback`)
+//! companions as Rust source, on stable Rust: no tape, no tracing, no
+//! nightly. `#[derive(Tangent)]` makes a parameter struct differentiable.
+//! [`check`] compares any pair of companions with finite differences and
+//! with each other.
+//!
+//! ```
+//! use adrift::{differentiable, Tangent};
+//!
+//! #[derive(Clone, Copy, Debug, Tangent)]
+//! pub struct Tyre { pub b: f64, pub c: f64, pub e: f64, pub mu: f64 }
+//!
+//! /// Lateral force of the simple magic formula.
+//! #[differentiable]
+//! pub fn pacejka(alpha: f64, fz: f64, t: &Tyre) -> f64 {
+//!     let x = t.b * alpha;
+//!     -t.mu * fz * (t.c * (x - t.e * (x - x.atan())).atan()).sin()
+//! }
+//!
+//! let tyre = Tyre { b: 8.0, c: 1.3, e: 0.97, mu: 1.0 };
+//! let zero = Tyre { b: 0.0, c: 0.0, e: 0.0, mu: 0.0 };
+//! // Forward mode: the cornering stiffness is -dF/dalpha at zero slip, B·C·D.
+//! let (f, df) = pacejka_jvp(0.0, 4000.0, &tyre, 1.0, 0.0, &zero);
+//! assert_eq!(f, pacejka(0.0, 4000.0, &tyre));
+//! assert!((-df - 8.0 * 1.3 * 4000.0).abs() < 1e-8);
+//! // Reverse mode: all input derivatives from one pass.
+//! let (_, (d_alpha, d_fz, d_tyre)) = pacejka_vjp(0.02, 4000.0, &tyre, 1.0);
+//! assert!(d_alpha < 0.0 && d_fz < 0.0 && d_tyre.mu < 0.0);
+//! ```
+//!
+//! The README (below) documents the generated signatures and the supported
+//! forms.
+#![doc = include_str!("../../README.md")]
+
+extern crate self as adrift;
+
+pub mod check;
+mod tangent;
+
+pub use tangent::{Tangent, flatten, names, unflatten, zero_like};
+
+/// Generates the forward- and reverse-mode companions of a plain-`f64`
+/// function.
+///
+/// For `#[differentiable] pub fn f(a: f64, x: [f64; 2], p: &P, n: usize) -> R`
+/// it emits, with `f`'s visibility and `f` itself unchanged:
+///
+/// ```text
+/// pub fn f_jvp(a: f64, x: [f64; 2], p: &P, n: usize,
+///              dot_a: f64, dot_x: [f64; 2], dot_p: &P) -> (R, R)
+/// pub fn f_vjp(a: f64, x: [f64; 2], p: &P, n: usize, bar_out: R) -> (R, (f64, [f64; 2], P))
+/// pub fn f_pullback(a: f64, x: [f64; 2], p: &P, n: usize)
+///     -> (R, impl FnOnce(R) -> (f64, [f64; 2], P))
+/// ```
+///
+/// `#[differentiable(wrt(a, p))]`, or `#[constant]` on a parameter, removes
+/// the slots of the other differentiable arguments.
+///
+/// ```
+/// use adrift::differentiable;
+///
+/// #[differentiable]
+/// fn f(a: f64, x: [f64; 2], n: usize) -> f64 {
+///     a * x[n].sin()
+/// }
+///
+/// #[differentiable(wrt(x))]
+/// fn g(a: f64, x: [f64; 2]) -> [f64; 2] {
+///     [a * x[0], x[0] * x[1]]
+/// }
+///
+/// let (y, dy): (f64, f64) = f_jvp(2.0, [0.5, 1.0], 1, 1.0, [0.0, 0.0]);
+/// assert_eq!(y, f(2.0, [0.5, 1.0], 1));
+/// assert_eq!(dy, 1.0_f64.sin());
+/// let (_, (bar_a, bar_x)): (f64, (f64, [f64; 2])) = f_vjp(2.0, [0.5, 1.0], 1, 1.0);
+/// assert_eq!((bar_a, bar_x[0]), (1.0_f64.sin(), 0.0));
+/// let (_, (bar_x,)): ([f64; 2], ([f64; 2],)) = g_vjp(3.0, [1.0, 2.0], [1.0, 1.0]);
+/// assert_eq!(bar_x, [3.0 + 2.0, 1.0]);
+/// ```
+pub use adrift_macros::differentiable;
+
+/// Implements [`Tangent`] for a struct whose fields all implement it.
+pub use adrift_macros::Tangent;
+
+#[doc(hidden)]
+pub mod __private {
+    /// `prefix.label`, or `label` for an empty prefix.
+    pub fn join(prefix: &str, label: &str) -> String {
+        if prefix.is_empty() {
+            label.to_string()
+        } else {
+            format!("{prefix}.{label}")
+        }
+    }
+}

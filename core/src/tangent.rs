@@ -1,0 +1,205 @@
+//! The `Tangent` trait: the vector spaces that derivatives live in.
+//!
+//! A differentiable argument of type `T` has tangents and cotangents of the
+//! same type `T` (a struct's tangent is the struct itself). `Tangent` gives
+//! the little the generated code needs — zero, `+=` and scaling — plus the
+//! flattening to `f64` slices that checks, solvers and reports use.
+
+/// A fixed-size vector space of `f64` values: `f64`, `[T; N]`, tuples of
+/// `Tangent` types, and structs with `#[derive(Tangent)]`.
+///
+/// ```
+/// use adrift::Tangent;
+///
+/// #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+/// struct Tyre { b: f64, c: f64 }
+///
+/// let mut t = Tyre { b: 8.0, c: 1.3 };
+/// t.accumulate(&Tyre { b: 1.0, c: 0.5 });
+/// t.scale(2.0);
+/// assert_eq!(t, Tyre { b: 18.0, c: 3.6 });
+/// assert_eq!(Tyre::DIM, 2);
+/// assert_eq!(adrift::names::<Tyre>("front"), ["front.b", "front.c"]);
+/// ```
+pub trait Tangent: Copy {
+    /// The number of `f64` scalars.
+    const DIM: usize;
+    /// The zero vector.
+    fn zero() -> Self;
+    /// `self += other`.
+    fn accumulate(&mut self, other: &Self);
+    /// `self *= s`.
+    fn scale(&mut self, s: f64);
+    /// The Euclidean inner product.
+    fn dot(&self, other: &Self) -> f64;
+    /// Writes the `DIM` scalars into `out` (length `DIM`), in declaration order.
+    fn write_flat(&self, out: &mut [f64]);
+    /// Reads a value from `DIM` scalars written by `write_flat`.
+    fn read_flat(src: &[f64]) -> Self;
+    /// Pushes the `DIM` scalar names, e.g. `prefix.b`, `prefix[0]`.
+    fn names(prefix: &str, out: &mut Vec<String>);
+}
+
+/// The zero of the type of `x` (the generated code uses it where it cannot
+/// name a type).
+///
+/// ```
+/// assert_eq!(adrift::zero_like(&[3.0, 4.0]), [0.0, 0.0]);
+/// ```
+#[inline]
+pub fn zero_like<T: Tangent>(_x: &T) -> T {
+    T::zero()
+}
+
+/// The scalars of `x` as a vector.
+///
+/// ```
+/// assert_eq!(adrift::flatten(&([1.0, 2.0], 3.0)), vec![1.0, 2.0, 3.0]);
+/// ```
+pub fn flatten<T: Tangent>(x: &T) -> Vec<f64> {
+    let mut v = vec![0.0; T::DIM];
+    x.write_flat(&mut v);
+    v
+}
+
+/// A value from its scalars; `None` if `src` has the wrong length.
+///
+/// ```
+/// let x: ([f64; 2], f64) = adrift::unflatten(&[1.0, 2.0, 3.0]).unwrap();
+/// assert_eq!(x, ([1.0, 2.0], 3.0));
+/// assert!(adrift::unflatten::<f64>(&[1.0, 2.0]).is_none());
+/// ```
+pub fn unflatten<T: Tangent>(src: &[f64]) -> Option<T> {
+    (src.len() == T::DIM).then(|| T::read_flat(src))
+}
+
+/// The names of the scalars of `T`, under `prefix` (may be empty).
+///
+/// ```
+/// assert_eq!(adrift::names::<[f64; 2]>("x"), ["x[0]", "x[1]"]);
+/// ```
+pub fn names<T: Tangent>(prefix: &str) -> Vec<String> {
+    let mut v = Vec::with_capacity(T::DIM);
+    T::names(prefix, &mut v);
+    v
+}
+
+impl Tangent for f64 {
+    const DIM: usize = 1;
+    #[inline]
+    fn zero() -> Self {
+        0.0
+    }
+    #[inline]
+    fn accumulate(&mut self, other: &Self) {
+        *self += *other;
+    }
+    #[inline]
+    fn scale(&mut self, s: f64) {
+        *self *= s;
+    }
+    #[inline]
+    fn dot(&self, other: &Self) -> f64 {
+        self * other
+    }
+    fn write_flat(&self, out: &mut [f64]) {
+        out[0] = *self;
+    }
+    fn read_flat(src: &[f64]) -> Self {
+        src[0]
+    }
+    fn names(prefix: &str, out: &mut Vec<String>) {
+        out.push(prefix.to_string());
+    }
+}
+
+impl<T: Tangent, const N: usize> Tangent for [T; N] {
+    const DIM: usize = N * T::DIM;
+    #[inline]
+    fn zero() -> Self {
+        [T::zero(); N]
+    }
+    #[inline]
+    fn accumulate(&mut self, other: &Self) {
+        for (a, b) in self.iter_mut().zip(other) {
+            a.accumulate(b);
+        }
+    }
+    #[inline]
+    fn scale(&mut self, s: f64) {
+        for a in self.iter_mut() {
+            a.scale(s);
+        }
+    }
+    #[inline]
+    fn dot(&self, other: &Self) -> f64 {
+        self.iter().zip(other).map(|(a, b)| a.dot(b)).sum()
+    }
+    fn write_flat(&self, out: &mut [f64]) {
+        for (i, a) in self.iter().enumerate() {
+            a.write_flat(&mut out[i * T::DIM..(i + 1) * T::DIM]);
+        }
+    }
+    fn read_flat(src: &[f64]) -> Self {
+        std::array::from_fn(|i| T::read_flat(&src[i * T::DIM..(i + 1) * T::DIM]))
+    }
+    fn names(prefix: &str, out: &mut Vec<String>) {
+        for i in 0..N {
+            T::names(&format!("{prefix}[{i}]"), out);
+        }
+    }
+}
+
+macro_rules! tuple_tangent {
+    ($($T:ident $i:tt),+) => {
+        impl<$($T: Tangent),+> Tangent for ($($T,)+) {
+            const DIM: usize = 0 $(+ $T::DIM)+;
+            #[inline]
+            fn zero() -> Self {
+                ($($T::zero(),)+)
+            }
+            #[inline]
+            fn accumulate(&mut self, other: &Self) {
+                $(self.$i.accumulate(&other.$i);)+
+            }
+            #[inline]
+            fn scale(&mut self, s: f64) {
+                $(self.$i.scale(s);)+
+            }
+            #[inline]
+            fn dot(&self, other: &Self) -> f64 {
+                0.0 $(+ self.$i.dot(&other.$i))+
+            }
+            fn write_flat(&self, out: &mut [f64]) {
+                let mut at = 0;
+                $(
+                    self.$i.write_flat(&mut out[at..at + $T::DIM]);
+                    at += $T::DIM;
+                )+
+                let _ = at;
+            }
+            fn read_flat(src: &[f64]) -> Self {
+                let mut at = 0;
+                let v = ($({
+                    let v = $T::read_flat(&src[at..at + $T::DIM]);
+                    at += $T::DIM;
+                    v
+                },)+);
+                let _ = at;
+                v
+            }
+            fn names(prefix: &str, out: &mut Vec<String>) {
+                $($T::names(&crate::__private::join(prefix, stringify!($i)), out);)+
+            }
+        }
+    };
+}
+
+tuple_tangent!(A 0);
+tuple_tangent!(A 0, B 1);
+tuple_tangent!(A 0, B 1, C 2);
+tuple_tangent!(A 0, B 1, C 2, D 3);
+tuple_tangent!(A 0, B 1, C 2, D 3, E 4);
+tuple_tangent!(A 0, B 1, C 2, D 3, E 4, F 5);
+tuple_tangent!(A 0, B 1, C 2, D 3, E 4, F 5, G 6);
+tuple_tangent!(A 0, B 1, C 2, D 3, E 4, F 5, G 6, H 7);

@@ -1,0 +1,110 @@
+//! `#[derive(Tangent)]`: a struct is a tangent space when every field is.
+//!
+//! The impl is field-wise: `zero` of every field, `accumulate` and `scale`
+//! of every field, `DIM` the sum of the fields' dimensions, and flattening
+//! in declaration order with dotted names (`front_tyre.b`).
+
+use proc_macro2::TokenStream;
+use quote::quote;
+use syn::{Data, DeriveInput, Fields, Index, Member};
+
+pub fn expand(input: &DeriveInput) -> TokenStream {
+    let name = &input.ident;
+    if !input.generics.params.is_empty() {
+        return syn::Error::new_spanned(
+            &input.generics,
+            "`#[derive(Tangent)]` does not support generic structs yet",
+        )
+        .to_compile_error();
+    }
+    let fields = match &input.data {
+        Data::Struct(s) => &s.fields,
+        Data::Enum(e) => {
+            return syn::Error::new(
+                e.enum_token.span,
+                "`#[derive(Tangent)]` needs a struct: an enum is not a vector space",
+            )
+            .to_compile_error();
+        }
+        Data::Union(u) => {
+            return syn::Error::new(u.union_token.span, "`#[derive(Tangent)]` needs a struct")
+                .to_compile_error();
+        }
+    };
+    let members: Vec<Member> = match fields {
+        Fields::Named(n) => n
+            .named
+            .iter()
+            .map(|f| Member::Named(f.ident.clone().expect("named")))
+            .collect(),
+        Fields::Unnamed(u) => (0..u.unnamed.len())
+            .map(|i| Member::Unnamed(Index::from(i)))
+            .collect(),
+        Fields::Unit => vec![],
+    };
+    let tys: Vec<&syn::Type> = fields.iter().map(|f| &f.ty).collect();
+    let labels: Vec<String> = members
+        .iter()
+        .map(|m| match m {
+            Member::Named(i) => i.to_string(),
+            Member::Unnamed(i) => i.index.to_string(),
+        })
+        .collect();
+    let ctor = |vals: Vec<TokenStream>| -> TokenStream {
+        match fields {
+            Fields::Named(_) => quote!(#name { #(#members: #vals),* }),
+            Fields::Unnamed(_) => quote!(#name ( #(#vals),* )),
+            Fields::Unit => quote!(#name),
+        }
+    };
+    let zero = ctor(tys.iter().map(|t| quote!(<#t as ::adrift::Tangent>::zero())).collect());
+    let read = ctor(
+        tys.iter()
+            .map(|t| {
+                quote!({
+                    let v = <#t as ::adrift::Tangent>::read_flat(&src[at..at + <#t as ::adrift::Tangent>::DIM]);
+                    at += <#t as ::adrift::Tangent>::DIM;
+                    v
+                })
+            })
+            .collect(),
+    );
+    quote! {
+        #[automatically_derived]
+        impl ::adrift::Tangent for #name {
+            const DIM: usize = 0 #(+ <#tys as ::adrift::Tangent>::DIM)*;
+            #[inline]
+            fn zero() -> Self { #zero }
+            #[inline]
+            fn accumulate(&mut self, other: &Self) {
+                #(::adrift::Tangent::accumulate(&mut self.#members, &other.#members);)*
+            }
+            #[inline]
+            fn scale(&mut self, s: f64) {
+                #(::adrift::Tangent::scale(&mut self.#members, s);)*
+            }
+            #[inline]
+            fn dot(&self, other: &Self) -> f64 {
+                0.0 #(+ ::adrift::Tangent::dot(&self.#members, &other.#members))*
+            }
+            fn write_flat(&self, out: &mut [f64]) {
+                let mut at = 0usize;
+                #(
+                    ::adrift::Tangent::write_flat(&self.#members, &mut out[at..at + <#tys as ::adrift::Tangent>::DIM]);
+                    at += <#tys as ::adrift::Tangent>::DIM;
+                )*
+                let _ = at;
+            }
+            #[allow(unused_assignments, unused_mut, unused_variables)]
+            fn read_flat(src: &[f64]) -> Self {
+                let mut at = 0usize;
+                #read
+            }
+            fn names(prefix: &str, out: &mut ::std::vec::Vec<::std::string::String>) {
+                #(
+                    <#tys as ::adrift::Tangent>::names(&::adrift::__private::join(prefix, #labels), out);
+                )*
+            }
+        }
+    }
+}

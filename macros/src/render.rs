@@ -1,0 +1,281 @@
+//! Rendering shared by both transforms: places in the primal, tangent and
+//! cotangent programs, the primal expression of each statement, and the
+//! application of a local partial to a tangent or cotangent.
+
+use crate::ir::{Body, CallArg, Op, Operand, Place, Proj, VarId};
+use crate::lower::receiver_safe;
+use crate::naming::Names;
+use crate::rules::{Ctx, Partial};
+use crate::sig::Shape;
+use proc_macro2::{Span, TokenStream};
+use quote::{ToTokens, quote, quote_spanned};
+use syn::Ident;
+
+/// The names of the tangent and cotangent of every variable.
+pub struct Shadow {
+    pub dot: Vec<Ident>,
+    pub bar: Vec<Ident>,
+    pub pb: Vec<Ident>,
+    pub ct: Vec<Ident>,
+}
+
+impl Shadow {
+    pub fn new(body: &Body, names: &mut Names) -> Self {
+        let mut s = Shadow {
+            dot: vec![],
+            bar: vec![],
+            pb: vec![],
+            ct: vec![],
+        };
+        for v in &body.vars {
+            s.dot.push(names.dot(&v.name));
+            s.bar.push(names.bar(&v.name));
+            s.pb.push(names.pb(&v.name));
+            s.ct.push(names.ct(&v.name));
+        }
+        s
+    }
+}
+
+fn projections(p: &Place) -> TokenStream {
+    let mut ts = TokenStream::new();
+    for pr in &p.proj {
+        match pr {
+            Proj::Field(m) => ts.extend(quote!(.#m)),
+            Proj::Index(i) => ts.extend(quote!([#i])),
+        }
+    }
+    ts
+}
+
+pub fn place_with(root: &Ident, p: &Place) -> TokenStream {
+    let proj = projections(p);
+    quote!(#root #proj)
+}
+
+pub fn primal_place(body: &Body, p: &Place) -> TokenStream {
+    place_with(&body.vars[p.root].name, p)
+}
+
+pub fn primal(body: &Body, o: &Operand) -> TokenStream {
+    match o {
+        Operand::Place(p) => primal_place(body, p),
+        Operand::Const(ts) => ts.clone(),
+    }
+}
+
+/// Whether the operand is a whole `&T` argument (its value is a reference).
+pub fn is_ref(body: &Body, o: &Operand) -> bool {
+    matches!(o, Operand::Place(p) if p.proj.is_empty() && body.vars[p.root].by_ref)
+}
+
+/// The shape of a place, where the macro knows it.
+pub fn place_shape(body: &Body, p: &Place) -> Shape {
+    let mut s = body.vars[p.root].shape.clone();
+    for pr in &p.proj {
+        s = match pr {
+            Proj::Field(m) => s.field(m),
+            Proj::Index(_) => s.index(),
+        };
+    }
+    s
+}
+
+/// A zero tangent of the operand's type.
+pub fn zero(body: &Body, o: &Operand) -> TokenStream {
+    let scalar = match o {
+        Operand::Place(p) => place_shape(body, p) == Shape::Scalar,
+        Operand::Const(ts) => syn::parse2::<syn::LitFloat>(ts.clone()).is_ok(),
+    };
+    if scalar {
+        return quote!(0.0);
+    }
+    let v = primal(body, o);
+    if is_ref(body, o) {
+        quote!(::adrift::zero_like(#v))
+    } else {
+        quote!(::adrift::zero_like(&#v))
+    }
+}
+
+/// A zero of the type of variable `v`.
+pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
+    let var = &body.vars[v];
+    let name = &var.name;
+    if var.shape == Shape::Scalar {
+        quote!(0.0)
+    } else if var.by_ref {
+        quote!(::adrift::zero_like(#name))
+    } else {
+        quote!(::adrift::zero_like(&#name))
+    }
+}
+
+/// The primal arguments of a call, as the user wrote them.
+pub fn call_args(body: &Body, args: &[CallArg]) -> Vec<TokenStream> {
+    args.iter()
+        .map(|a| match a {
+            CallArg::Diff { value, by_ref } => {
+                let v = primal(body, value);
+                if *by_ref { quote!(&#v) } else { v }
+            }
+            CallArg::Inactive(ts) => ts.clone(),
+        })
+        .collect()
+}
+
+/// The path of a companion: the last segment renamed, keeping the user's span
+/// so that "cannot find `g_jvp_full`" underlines the user's call.
+pub fn companion(path: &syn::Path, f: fn(&Ident) -> Ident) -> syn::Path {
+    let mut p = path.clone();
+    let last = p.segments.last_mut().expect("a path has a segment");
+    last.ident = f(&last.ident);
+    p
+}
+
+/// The rule context of a primitive statement.
+pub fn ctx(body: &Body, lhs: VarId, args: &[Operand], ints: &[TokenStream]) -> Ctx {
+    Ctx {
+        x: args.iter().map(|a| receiver_safe(&primal(body, a))).collect(),
+        n: ints.iter().map(|n| quote!((#n))).collect(),
+        y: body.vars[lhs].name.to_token_stream(),
+    }
+}
+
+/// The primal expression of a statement.
+pub fn primal_op(body: &Body, op: &Op, span: Span) -> TokenStream {
+    match op {
+        Op::Use(o) => primal(body, o),
+        Op::Prim {
+            rule,
+            args,
+            int_args,
+        } => {
+            let mut xs: Vec<TokenStream> = args.iter().map(|a| primal(body, a)).collect();
+            if matches!(rule.form, crate::rules::Form::Method) {
+                xs[0] = receiver_safe(&xs[0]);
+            }
+            rule.primal(&xs, int_args)
+        }
+        Op::Array(v) => {
+            let xs = v.iter().map(|a| primal(body, a));
+            quote!([#(#xs),*])
+        }
+        Op::Tuple(v) => {
+            let xs = v.iter().map(|a| primal(body, a));
+            quote!((#(#xs,)*))
+        }
+        Op::Struct { path, fields } => {
+            let fs = fields.iter().map(|(m, o)| {
+                let v = primal(body, o);
+                quote!(#m: #v)
+            });
+            quote!(#path { #(#fs),* })
+        }
+        Op::Call { func, args } => {
+            let a = call_args(body, args);
+            quote_spanned!(span=> #func(#(#a),*))
+        }
+        Op::Inactive(ts) => ts.clone(),
+    }
+}
+
+/// Parenthesises an expression unless it is atomic, for `p * t` and `t / p`.
+fn atom(ts: &TokenStream) -> TokenStream {
+    match syn::parse2::<syn::Expr>(ts.clone()) {
+        Ok(syn::Expr::Path(_))
+        | Ok(syn::Expr::Lit(_))
+        | Ok(syn::Expr::Paren(_))
+        | Ok(syn::Expr::Field(_))
+        | Ok(syn::Expr::MethodCall(_))
+        | Ok(syn::Expr::Call(_))
+        | Ok(syn::Expr::Index(_)) => ts.clone(),
+        _ => quote!((#ts)),
+    }
+}
+
+/// One linear term `∂ · t`: its magnitude and whether it is subtracted.
+/// `None` for a zero partial.
+pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
+    Some(match p {
+        Partial::Zero => return None,
+        Partial::One => (t.clone(), false),
+        Partial::MinusOne => (t.clone(), true),
+        Partial::Times(e) => {
+            let e = atom(e);
+            (quote!(#e * #t), false)
+        }
+        Partial::Over(e) => {
+            let e = atom(e);
+            (quote!(#t / #e), false)
+        }
+        Partial::When(c) => (quote!(if #c { #t } else { 0.0 }), false),
+        Partial::Unless(c) => (quote!(if #c { 0.0 } else { #t }), false),
+    })
+}
+
+/// `Σ ∂ᵢ · tᵢ` as one readable expression. Complementary `When`/`Unless`
+/// pairs on the same condition become one `if`, so `min`/`max` read as
+/// `if y == a { dot_a } else { dot_b }`.
+pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
+    let mut plain: Vec<(TokenStream, bool)> = Vec::new();
+    let mut groups: Vec<(String, TokenStream, Vec<TokenStream>, Vec<TokenStream>)> = Vec::new();
+    for (p, t) in terms {
+        match p {
+            Partial::When(c) | Partial::Unless(c) => {
+                let key = c.to_string();
+                let idx = match groups.iter().position(|g| g.0 == key) {
+                    Some(i) => i,
+                    None => {
+                        groups.push((key, c.clone(), vec![], vec![]));
+                        groups.len() - 1
+                    }
+                };
+                if matches!(p, Partial::When(_)) {
+                    groups[idx].2.push(t.clone());
+                } else {
+                    groups[idx].3.push(t.clone());
+                }
+            }
+            p => {
+                if let Some(x) = apply(p, t) {
+                    plain.push(x);
+                }
+            }
+        }
+    }
+    for (_, c, yes, no) in groups {
+        let side = |v: Vec<TokenStream>| {
+            if v.is_empty() {
+                quote!(0.0)
+            } else {
+                quote!(#(#v)+*)
+            }
+        };
+        let (y, n) = (side(yes), side(no));
+        plain.push((quote!(if #c { #y } else { #n }), false));
+    }
+    let mut out = TokenStream::new();
+    for (i, (t, neg)) in plain.iter().enumerate() {
+        let t = if i > 0 || *neg { atom_if_if(t) } else { t.clone() };
+        match (i, neg) {
+            (0, false) => out.extend(t),
+            (0, true) => out.extend(quote!(-#t)),
+            (_, false) => out.extend(quote!(+ #t)),
+            (_, true) => out.extend(quote!(- #t)),
+        }
+    }
+    if out.is_empty() {
+        quote!(0.0)
+    } else {
+        out
+    }
+}
+
+/// An `if` expression used as an operand needs parentheses.
+fn atom_if_if(t: &TokenStream) -> TokenStream {
+    match syn::parse2::<syn::Expr>(t.clone()) {
+        Ok(syn::Expr::If(_)) => quote!((#t)),
+        _ => t.clone(),
+    }
+}

@@ -1,0 +1,293 @@
+//! The derivative rules: one table serves both modes.
+//!
+//! Each entry states the *local partials* of one operator or `f64`
+//! intrinsic, ∂yₒ/∂xᵢ for every output o and differentiable input i, as
+//! expressions in the primal inputs `x[i]`, the integer arguments `n[j]` and
+//! the primal output `y`. Nothing else is rule-specific:
+//!
+//! - the JVP emits `dot_y = Σᵢ ∂y/∂xᵢ · dot_xᵢ` (jvp.rs),
+//! - the VJP emits `bar_xᵢ += ∂y/∂xᵢ · bar_y` for every i (vjp.rs),
+//!
+//! so the two modes cannot disagree, and a new intrinsic is one entry here.
+//!
+//! Non-smooth points take a documented one-sided choice:
+//! - `abs`: d|x|/dx = +1 at x = ±0 (the right derivative);
+//! - `signum`: 0 everywhere (the right derivative at 0, as `signum(0.0) = 1`);
+//! - `min`, `max`: the derivative flows to the argument equal to the result;
+//!   on a tie it flows to the receiver (`a` in `a.min(b)`);
+//! - `hypot`: 0 at the origin (a subgradient);
+//! - `sqrt`, `cbrt` at 0, `ln` at 0, `powf` w.r.t. the exponent at a base
+//!   ≤ 0: the derivative is infinite or undefined and comes out as ±inf or
+//!   NaN, as the mathematics says; nothing is clamped silently.
+
+use proc_macro2::TokenStream;
+use quote::quote;
+
+/// One local partial derivative ∂y/∂x, in a form the emitters can combine
+/// readably (`dot_x / (1.0 + x * x)` rather than `(1.0 / (1.0 + x * x)) * dot_x`).
+#[derive(Clone)]
+pub enum Partial {
+    /// The input does not affect the output locally.
+    Zero,
+    One,
+    MinusOne,
+    /// ∂ = the expression.
+    Times(TokenStream),
+    /// ∂ = 1 / the expression.
+    Over(TokenStream),
+    /// ∂ = 1 where the condition holds, else 0 (no multiplication by 0,
+    /// so an infinite tangent on the other side does not make a NaN).
+    When(TokenStream),
+    /// ∂ = 0 where the condition holds, else 1.
+    Unless(TokenStream),
+}
+
+/// The expressions a rule may use.
+pub struct Ctx {
+    /// The primal inputs (receiver first), safe as method receivers.
+    pub x: Vec<TokenStream>,
+    /// The integer arguments.
+    pub n: Vec<TokenStream>,
+    /// The primal output.
+    pub y: TokenStream,
+}
+
+/// How the primal is written.
+pub enum Form {
+    /// `x0.name(x1, .., n0, ..)`.
+    Method,
+    Prefix,
+    Infix(&'static str),
+}
+
+pub struct Rule {
+    /// The method name (`"sin"`), or the operator's name (`"mul"`).
+    pub name: &'static str,
+    pub form: Form,
+    /// Number of differentiable inputs, the receiver included.
+    pub arity: usize,
+    /// Number of trailing integer arguments (`powi`'s exponent).
+    pub int_args: usize,
+    /// Number of outputs: 2 for `sin_cos` (a tuple), else 1.
+    pub outputs: usize,
+    /// `partials(ctx)[o][i]` = ∂yₒ/∂xᵢ.
+    pub partials: fn(&Ctx) -> Vec<Vec<Partial>>,
+}
+
+impl Rule {
+    /// The primal expression, exactly the operation the user wrote.
+    pub fn primal(&self, x: &[TokenStream], n: &[TokenStream]) -> TokenStream {
+        match self.form {
+            Form::Prefix => {
+                let a = &x[0];
+                quote!(-#a)
+            }
+            Form::Infix(op) => {
+                let (a, b) = (&x[0], &x[1]);
+                let op: TokenStream = op.parse().expect("operator token");
+                quote!(#a #op #b)
+            }
+            Form::Method => {
+                let recv = &x[0];
+                let rest = x[1..].iter().chain(n.iter());
+                let m = proc_macro2::Ident::new(self.name, proc_macro2::Span::call_site());
+                quote!(#recv.#m(#(#rest),*))
+            }
+        }
+    }
+
+    /// Whether input `i` can affect the output (its partial is not `Zero`).
+    pub fn depends_on(&self, i: usize) -> bool {
+        let dummy = Ctx {
+            x: (0..self.arity).map(|_| quote!(x)).collect(),
+            n: (0..self.int_args).map(|_| quote!(n)).collect(),
+            y: quote!(y),
+        };
+        (self.partials)(&dummy)
+            .iter()
+            .any(|row| !matches!(row[i], Partial::Zero))
+    }
+}
+
+macro_rules! rule {
+    ($name:literal, $form:expr, $arity:literal, $ints:literal, $outs:literal, |$x:ident, $n:ident, $y:ident| $body:expr) => {
+        Rule {
+            name: $name,
+            form: $form,
+            arity: $arity,
+            int_args: $ints,
+            outputs: $outs,
+            partials: {
+                #[allow(unused_variables)]
+                fn p(c: &Ctx) -> Vec<Vec<Partial>> {
+                    let ($x, $n, $y) = (&c.x, &c.n, &c.y);
+                    $body
+                }
+                p
+            },
+        }
+    };
+}
+
+use Form::{Infix, Method, Prefix};
+use Partial::*;
+
+/// The operators `-x`, `a + b`, `a - b`, `a * b`, `a / b`.
+pub static NEG: Rule = rule!("neg", Prefix, 1, 0, 1, |x, n, y| vec![vec![MinusOne]]);
+pub static ADD: Rule = rule!("add", Infix("+"), 2, 0, 1, |x, n, y| vec![vec![One, One]]);
+pub static SUB: Rule = rule!("sub", Infix("-"), 2, 0, 1, |x, n, y| vec![vec![One, MinusOne]]);
+pub static MUL: Rule = rule!("mul", Infix("*"), 2, 0, 1, |x, n, y| {
+    let (a, b) = (&x[0], &x[1]);
+    vec![vec![Times(quote!(#b)), Times(quote!(#a))]]
+});
+pub static DIV: Rule = rule!("div", Infix("/"), 2, 0, 1, |x, n, y| {
+    let b = &x[1];
+    vec![vec![Over(quote!(#b)), Times(quote!(-#y / #b))]]
+});
+
+/// The `f64` intrinsics, callable as `x.name(..)` or `f64::name(x, ..)`.
+pub static INTRINSICS: &[Rule] = &[
+    rule!("sin", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Times(quote!(#a.cos()))]]
+    }),
+    rule!("cos", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Times(quote!(-#a.sin()))]]
+    }),
+    rule!("tan", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(1.0 + #y * #y))]]),
+    rule!("asin", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!((1.0 - #a * #a).sqrt()))]]
+    }),
+    rule!("acos", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(-(1.0 - #a * #a).sqrt()))]]
+    }),
+    rule!("atan", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(1.0 + #a * #a))]]
+    }),
+    // y = a.atan2(b) = atan(a / b): ∂a = b / (a² + b²), ∂b = -a / (a² + b²).
+    rule!("atan2", Method, 2, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![
+            Times(quote!(#b / (#a * #a + #b * #b))),
+            Times(quote!(-#a / (#a * #a + #b * #b))),
+        ]]
+    }),
+    rule!("sinh", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Times(quote!(#a.cosh()))]]
+    }),
+    rule!("cosh", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Times(quote!(#a.sinh()))]]
+    }),
+    rule!("tanh", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(1.0 - #y * #y))]]),
+    rule!("asinh", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!((#a * #a + 1.0).sqrt()))]]
+    }),
+    rule!("acosh", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!((#a * #a - 1.0).sqrt()))]]
+    }),
+    rule!("atanh", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(1.0 - #a * #a))]]
+    }),
+    rule!("exp", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(#y))]]),
+    rule!("exp2", Method, 1, 0, 1, |x, n, y| {
+        vec![vec![Times(quote!(#y * ::core::f64::consts::LN_2))]]
+    }),
+    rule!("exp_m1", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(#y + 1.0))]]),
+    rule!("ln", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(#a))]]
+    }),
+    rule!("ln_1p", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(1.0 + #a))]]
+    }),
+    rule!("log10", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(#a * ::core::f64::consts::LN_10))]]
+    }),
+    rule!("log2", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Over(quote!(#a * ::core::f64::consts::LN_2))]]
+    }),
+    // y = a.log(b) = ln a / ln b: ∂a = 1 / (a ln b), ∂b = -y / (b ln b).
+    rule!("log", Method, 2, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![
+            Over(quote!(#a * #b.ln())),
+            Times(quote!(-#y / (#b * #b.ln()))),
+        ]]
+    }),
+    rule!("sqrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(quote!(2.0 * #y))]]),
+    rule!("cbrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(quote!(3.0 * #y * #y))]]),
+    // y = a.powi(k): ∂a = k a^(k-1).
+    rule!("powi", Method, 1, 1, 1, |x, n, y| {
+        let (a, k) = (&x[0], &n[0]);
+        vec![vec![Times(quote!(f64::from(#k) * #a.powi(#k - 1)))]]
+    }),
+    // y = a.powf(b): ∂a = b a^(b-1), ∂b = y ln a.
+    rule!("powf", Method, 2, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![
+            Times(quote!(#b * #a.powf(#b - 1.0))),
+            Times(quote!(#y * #a.ln())),
+        ]]
+    }),
+    rule!("hypot", Method, 2, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![
+            Times(quote!(if #y == 0.0 { 0.0 } else { #a / #y })),
+            Times(quote!(if #y == 0.0 { 0.0 } else { #b / #y })),
+        ]]
+    }),
+    rule!("abs", Method, 1, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![Times(quote!(if #a < 0.0 { -1.0 } else { 1.0 }))]]
+    }),
+    rule!("signum", Method, 1, 0, 1, |x, n, y| vec![vec![Zero]]),
+    rule!("min", Method, 2, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![When(quote!(#y == #a)), Unless(quote!(#y == #a))]]
+    }),
+    rule!("max", Method, 2, 0, 1, |x, n, y| {
+        let a = &x[0];
+        vec![vec![When(quote!(#y == #a)), Unless(quote!(#y == #a))]]
+    }),
+    // y = a.mul_add(b, c) = a * b + c, rounded once.
+    rule!("mul_add", Method, 3, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![Times(quote!(#b)), Times(quote!(#a)), One]]
+    }),
+    rule!("recip", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(-#y * #y))]]),
+    rule!("to_degrees", Method, 1, 0, 1, |x, n, y| {
+        vec![vec![Times(quote!((180.0 / ::core::f64::consts::PI)))]]
+    }),
+    rule!("to_radians", Method, 1, 0, 1, |x, n, y| {
+        vec![vec![Times(quote!((::core::f64::consts::PI / 180.0)))]]
+    }),
+    // y = a.sin_cos() = (sin a, cos a).
+    rule!("sin_cos", Method, 1, 0, 2, |x, n, y| {
+        vec![vec![Times(quote!(#y.1))], vec![Times(quote!(-#y.0))]]
+    }),
+];
+
+pub fn intrinsic(name: &str) -> Option<&'static Rule> {
+    INTRINSICS.iter().find(|r| r.name == name)
+}
+
+/// The names of all intrinsics, for error messages.
+pub fn intrinsic_names() -> String {
+    INTRINSICS
+        .iter()
+        .map(|r| r.name)
+        .collect::<Vec<_>>()
+        .join(" ")
+}

@@ -1,0 +1,317 @@
+//! The signature: which arguments are differentiable, which are constant,
+//! and the shapes the transforms need.
+//!
+//! Differentiable types are `f64`, `[T; N]` and tuples of differentiable
+//! types, and any other named type (a struct with `#[derive(Tangent)]`).
+//! `&T` is a read-only input of type `T`. Integers and `bool` are inactive:
+//! they get no tangent or cotangent slot.
+
+use crate::attr::Attr;
+use crate::errors::Errors;
+use proc_macro2::Span;
+use syn::spanned::Spanned;
+use syn::{FnArg, Ident, ItemFn, Pat, ReturnType, Type, Visibility};
+
+/// What the macro knows about the type of a value.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    Scalar,
+    Int,
+    Bool,
+    Array(Box<Shape>),
+    Tuple(Vec<Shape>),
+    /// A user struct (or a value whose type the macro cannot see).
+    Opaque,
+}
+
+impl Shape {
+    /// Whether values of this shape carry derivatives.
+    pub fn is_diff(&self) -> bool {
+        match self {
+            Shape::Scalar | Shape::Opaque => true,
+            Shape::Int | Shape::Bool => false,
+            Shape::Array(e) => e.is_diff(),
+            Shape::Tuple(v) => !v.is_empty() && v.iter().all(Shape::is_diff),
+        }
+    }
+
+    /// The shape of a projection of this shape, where known.
+    pub fn field(&self, member: &syn::Member) -> Shape {
+        match (self, member) {
+            (Shape::Tuple(v), syn::Member::Unnamed(i)) => {
+                v.get(i.index as usize).cloned().unwrap_or(Shape::Opaque)
+            }
+            _ => Shape::Opaque,
+        }
+    }
+
+    pub fn index(&self) -> Shape {
+        match self {
+            Shape::Array(e) => (**e).clone(),
+            _ => Shape::Opaque,
+        }
+    }
+}
+
+pub struct Arg {
+    pub name: Ident,
+    /// The type without the outer reference.
+    pub ty: Type,
+    pub by_ref: bool,
+    pub shape: Shape,
+    /// Marked `#[constant]` or left out of `wrt(..)`: no slot in the public
+    /// companions (the `_full` companions still differentiate it).
+    pub constant: bool,
+}
+
+impl Arg {
+    pub fn is_diff(&self) -> bool {
+        self.shape.is_diff()
+    }
+}
+
+pub struct Sig {
+    pub vis: Visibility,
+    pub name: Ident,
+    pub args: Vec<Arg>,
+    pub ret: Type,
+}
+
+const INT_TYPES: &[&str] = &[
+    "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64", "i128",
+];
+
+const SUPPORTED_TYPES: &str = "supported argument types: `f64`, `[T; N]` and tuples of them, \
+     structs with `#[derive(Tangent)]`, `&T` of those, and integers or `bool` (not differentiated)";
+
+/// The shape of a type, or an error saying what is supported.
+pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
+    match ty {
+        Type::Path(tp) if tp.qself.is_none() => {
+            if let Some(id) = tp.path.get_ident() {
+                let s = id.to_string();
+                if s == "f64" {
+                    return Shape::Scalar;
+                }
+                if s == "bool" {
+                    return Shape::Bool;
+                }
+                if INT_TYPES.contains(&s.as_str()) {
+                    return Shape::Int;
+                }
+                if s == "f32" {
+                    errs.push_spanned(
+                        ty,
+                        "`f32` is not supported: adrift differentiates `f64` code",
+                    );
+                    return Shape::Opaque;
+                }
+            }
+            Shape::Opaque
+        }
+        Type::Array(a) => {
+            let e = shape_of(&a.elem, errs);
+            Shape::Array(Box::new(e))
+        }
+        Type::Tuple(t) => {
+            if t.elems.is_empty() {
+                errs.push_spanned(ty, format!("`()` is not differentiable; {SUPPORTED_TYPES}"));
+                return Shape::Opaque;
+            }
+            let v: Vec<Shape> = t.elems.iter().map(|e| shape_of(e, errs)).collect();
+            let diff = v.iter().filter(|s| s.is_diff()).count();
+            if diff != 0 && diff != v.len() {
+                errs.push_spanned(
+                    ty,
+                    "tuples that mix differentiable and integer elements are not supported; \
+                     pass the integers as separate arguments",
+                );
+            }
+            Shape::Tuple(v)
+        }
+        Type::Paren(p) => shape_of(&p.elem, errs),
+        Type::Slice(_) => {
+            errs.push_spanned(
+                ty,
+                "slices are not supported: use a fixed-size array `[f64; N]`",
+            );
+            Shape::Opaque
+        }
+        _ => {
+            errs.push_spanned(ty, format!("this type is not supported; {SUPPORTED_TYPES}"));
+            Shape::Opaque
+        }
+    }
+}
+
+/// Reads the signature of `item`, recording every problem in `errs`.
+/// Returns `None` only where no usable signature can be built.
+pub fn analyse(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
+    let s = &item.sig;
+    if let Some(c) = &s.constness {
+        errs.push(c.span, "`const fn` is not supported by `#[differentiable]`");
+    }
+    if let Some(a) = &s.asyncness {
+        errs.push(a.span, "`async fn` is not supported by `#[differentiable]`");
+    }
+    if let Some(u) = &s.unsafety {
+        errs.push(u.span, "`unsafe fn` is not supported by `#[differentiable]`");
+    }
+    if let Some(abi) = &s.abi {
+        errs.push_spanned(abi, "`extern` functions are not supported by `#[differentiable]`");
+    }
+    if !s.generics.params.is_empty() || s.generics.where_clause.is_some() {
+        errs.push_spanned(
+            &s.generics,
+            "generic parameters are not supported by `#[differentiable]`: write the function \
+             for concrete types (`f64`, arrays, structs)",
+        );
+    }
+    if let Some(v) = &s.variadic {
+        errs.push_spanned(v, "variadic functions are not supported");
+    }
+
+    let mut args = Vec::new();
+    let mut ok = true;
+    for input in &s.inputs {
+        match input {
+            FnArg::Receiver(r) => {
+                errs.push_spanned(
+                    r,
+                    "methods are not supported by `#[differentiable]`: write a free function \
+                     that takes the struct as an argument (`p: &Params`)",
+                );
+                ok = false;
+            }
+            FnArg::Typed(pt) => {
+                let name = match &*pt.pat {
+                    Pat::Ident(pi) if pi.by_ref.is_none() && pi.subpat.is_none() => {
+                        if let Some(m) = &pi.mutability {
+                            errs.push(
+                                m.span,
+                                "`mut` arguments are not supported: bind a new local with `let` instead",
+                            );
+                        }
+                        pi.ident.clone()
+                    }
+                    other => {
+                        errs.push_spanned(
+                            other,
+                            "argument patterns are not supported: name the argument \
+                             (`x: [f64; 2]`) and destructure it with `let` in the body",
+                        );
+                        ok = false;
+                        continue;
+                    }
+                };
+                let (ty, by_ref) = match &*pt.ty {
+                    Type::Reference(r) => {
+                        if let Some(m) = &r.mutability {
+                            errs.push(
+                                m.span,
+                                "`&mut` arguments are not supported: differentiable functions \
+                                 read their inputs and return their outputs",
+                            );
+                        }
+                        if let Some(l) = &r.lifetime {
+                            errs.push_spanned(l, "explicit lifetimes are not supported here");
+                        }
+                        ((*r.elem).clone(), true)
+                    }
+                    t => (t.clone(), false),
+                };
+                let shape = shape_of(&ty, errs);
+                let constant = pt.attrs.iter().any(|a| a.path().is_ident("constant"));
+                args.push(Arg {
+                    name,
+                    ty,
+                    by_ref,
+                    shape,
+                    constant,
+                });
+            }
+        }
+    }
+
+    let ret = match &s.output {
+        ReturnType::Default => {
+            errs.push(
+                s.ident.span(),
+                "a differentiable function must return a differentiable value \
+                 (`f64`, an array, a tuple or a `#[derive(Tangent)]` struct)",
+            );
+            return None;
+        }
+        ReturnType::Type(_, t) => {
+            if let Type::Reference(r) = &**t {
+                errs.push_spanned(r, "returning a reference is not supported: return the value");
+                return None;
+            }
+            let sh = shape_of(t, errs);
+            if !sh.is_diff() {
+                errs.push_spanned(
+                    t,
+                    "the return type must be differentiable (`f64`, an array, a tuple or a \
+                     `#[derive(Tangent)]` struct), not an integer or `bool`",
+                );
+            }
+            (**t).clone()
+        }
+    };
+
+    // `wrt(..)`: every differentiable argument not named is constant.
+    if let Some(wrt) = &attr.wrt {
+        for w in wrt {
+            match args.iter().find(|a| a.name == *w) {
+                None => errs.push(
+                    w.span(),
+                    format!("`wrt` names `{w}`, which is not an argument of this function"),
+                ),
+                Some(a) if !a.is_diff() => errs.push(
+                    w.span(),
+                    format!("`{w}` is an integer or bool argument and has no derivative"),
+                ),
+                Some(a) if a.constant => errs.push(
+                    w.span(),
+                    format!("`{w}` is marked `#[constant]` and also listed in `wrt`"),
+                ),
+                Some(_) => {}
+            }
+        }
+        for a in args.iter_mut() {
+            if !wrt.contains(&a.name) {
+                a.constant = true;
+            }
+        }
+    }
+    for input in &s.inputs {
+        if let FnArg::Typed(pt) = input {
+            for a in pt.attrs.iter().filter(|a| a.path().is_ident("constant")) {
+                if let Pat::Ident(pi) = &*pt.pat {
+                    if let Some(arg) = args.iter().find(|x| x.name == pi.ident) {
+                        if !arg.is_diff() {
+                            errs.push_spanned(
+                                a,
+                                "`#[constant]` on an integer or bool argument: it has no derivative anyway",
+                            );
+                        }
+                    }
+                }
+                if !matches!(a.meta, syn::Meta::Path(_)) {
+                    errs.push_spanned(a, "`#[constant]` takes no arguments");
+                }
+            }
+        }
+    }
+
+    if !ok {
+        return None;
+    }
+    Some(Sig {
+        vis: item.vis.clone(),
+        name: s.ident.clone(),
+        args,
+        ret,
+    })
+}
+

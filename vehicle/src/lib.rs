@@ -1,0 +1,25 @@
+//! # adrift-vehicle
+//!
+//! Yaw-plane vehicle dynamics written as plain `f64` Rust and differentiated
+//! by adrift: the simple Pacejka magic-formula tyre ([`tyre`]) and the
+//! single-track ("bicycle") model with constant forward speed
+//! ([`single_track`]).
+//!
+//! ```
+//! use adrift_vehicle::{single_track::{self, Vehicle}, tyre};
+//!
+//! let car = Vehicle::sedan();
+//! // The front cornering stiffness, -dFy/dalpha at zero slip, by forward mode:
+//! let fz = car.front_axle_load();
+//! let (_, dfy) = tyre::pacejka_jvp(0.0, fz, &car.front_tyre, 1.0, 0.0, &tyre::Tyre::ZERO);
+//! assert!((-dfy - 85_020.0).abs() < 1.0);
+//! // The yaw-plane right-hand side at rest with 1° of steer:
+//! let dx = single_track::single_track([0.0, 0.0], 1.0_f64.to_radians(), &car);
+//! assert!(dx[0] > 0.0 && dx[1] > 0.0);
+//! ```
+
+pub mod single_track;
+pub mod tyre;
+
+/// Gravitational acceleration, m/s².
+pub const GRAVITY: f64 = 9.81;

@@ -1,0 +1,98 @@
+//! The yaw-plane single-track model: states `[v, r]` (lateral velocity,
+//! yaw rate), forward speed held constant, steer as an input.
+//!
+//! ```text
+//! α_f = atan2(v + l_f r, U) − δ        α_r = atan2(v − l_r r, U)
+//! F_f = Fy(α_f, F_zf, front)           F_r = k_r · Fy(α_r, F_zr, rear)
+//! v̇ = (F_f + F_r) / m − U r            ṙ = (l_f F_f − l_r F_r) / I_z
+//! ```
+//! with static axle loads `F_zf = m g l_r / L`, `F_zr = m g l_f / L`.
+
+use crate::GRAVITY;
+use crate::tyre::{self, Tyre};
+use adrift::{Tangent, differentiable};
+
+/// A vehicle's yaw-plane parameters (a tangent struct: its tangent is a
+/// `Vehicle` of parameter derivatives).
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Vehicle {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Yaw moment of inertia, kg m².
+    pub yaw_inertia: f64,
+    /// CG to front axle, m.
+    pub lf: f64,
+    /// CG to rear axle, m.
+    pub lr: f64,
+    /// Forward speed, m/s, held constant.
+    pub speed: f64,
+    pub front_tyre: Tyre,
+    pub rear_tyre: Tyre,
+    /// Scale on the rear lateral force (the notebook's k_r).
+    pub rear_scale: f64,
+}
+
+impl Vehicle {
+    /// The seed study's mid-size sedan: understeering at 25 m/s.
+    pub fn sedan() -> Self {
+        Vehicle {
+            mass: 1500.0,
+            yaw_inertia: 2250.0,
+            lf: 1.2,
+            lr: 1.5,
+            speed: 25.0,
+            front_tyre: Tyre {
+                b: 8.0,
+                c: 1.3,
+                e: 0.97,
+                mu: 1.0,
+            },
+            rear_tyre: Tyre {
+                b: 12.0,
+                c: 1.3,
+                e: 0.97,
+                mu: 1.0,
+            },
+            rear_scale: 1.0,
+        }
+    }
+
+    /// Static front axle load `m g l_r / L`, N.
+    pub fn front_axle_load(&self) -> f64 {
+        self.mass * GRAVITY * self.lr / (self.lf + self.lr)
+    }
+
+    /// Static rear axle load `m g l_f / L`, N.
+    pub fn rear_axle_load(&self) -> f64 {
+        self.mass * GRAVITY * self.lf / (self.lf + self.lr)
+    }
+}
+
+/// The right-hand side `[v̇, ṙ]` at state `x = [v, r]` and steer angle `steer` (rad).
+///
+/// ```
+/// use adrift_vehicle::single_track::{single_track_jvp, Vehicle};
+/// use adrift::Tangent;
+///
+/// let car = Vehicle::sedan();
+/// let mut dp = Vehicle::zero();
+/// dp.rear_scale = 1.0;
+/// // d[v̇, ṙ]/d rear_scale in a left-hand turn:
+/// let (_, d) = single_track_jvp([-0.2, 0.09], 0.0175, &car, [0.0; 2], 0.0, &dp);
+/// assert!(d[0] > 0.0 && d[1] < 0.0);
+/// ```
+#[differentiable]
+pub fn single_track(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
+    let [v, r] = x;
+    let l = p.lf + p.lr;
+    let fz_f = p.mass * GRAVITY * p.lr / l;
+    let fz_r = p.mass * GRAVITY * p.lf / l;
+    let alpha_f = (v + p.lf * r).atan2(p.speed) - steer;
+    let alpha_r = f64::atan2(v - p.lr * r, p.speed);
+    let fy_f = tyre::pacejka(alpha_f, fz_f, &p.front_tyre);
+    let fy_r = p.rear_scale * tyre::pacejka(alpha_r, fz_r, &p.rear_tyre);
+    [
+        (fy_f + fy_r) / p.mass - p.speed * r,
+        (p.lf * fy_f - p.lr * fy_r) / p.yaw_inertia,
+    ]
+}

@@ -1,0 +1,48 @@
+//! The simple Pacejka magic-formula tyre: lateral force from slip angle.
+//!
+//! `Fy = −μ·Fz·sin(C·atan(B·α − E·(B·α − atan(B·α))))`: linear near zero slip
+//! with cornering stiffness `B·C·μ·Fz`, saturating at `μ·Fz`
+//! (H. B. Pacejka, *Tyre and Vehicle Dynamics*).
+
+use adrift::{Tangent, differentiable};
+
+/// Magic-formula coefficients. Its tangent is itself: `d_tyre.b` is the
+/// derivative with respect to the stiffness factor.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Tyre {
+    /// Stiffness factor B (1/rad).
+    pub b: f64,
+    /// Shape factor C.
+    pub c: f64,
+    /// Curvature factor E.
+    pub e: f64,
+    /// Peak friction coefficient μ (D = μ·Fz).
+    pub mu: f64,
+}
+
+impl Tyre {
+    /// All coefficients zero: the tangent that differentiates nothing.
+    pub const ZERO: Tyre = Tyre {
+        b: 0.0,
+        c: 0.0,
+        e: 0.0,
+        mu: 0.0,
+    };
+}
+
+/// Lateral force (N) at slip angle `alpha` (rad) under vertical load `fz` (N).
+///
+/// ```
+/// use adrift_vehicle::tyre::{pacejka, pacejka_vjp, Tyre};
+///
+/// let t = Tyre { b: 8.0, c: 1.3, e: 0.97, mu: 1.0 };
+/// assert!(pacejka(0.05, 4000.0, &t) < 0.0);
+/// // Every input derivative from one reverse pass:
+/// let (_, (d_alpha, d_fz, d_t)) = pacejka_vjp(0.05, 4000.0, &t, 1.0);
+/// assert!(d_alpha < 0.0 && d_fz < 0.0 && d_t.mu < 0.0);
+/// ```
+#[differentiable]
+pub fn pacejka(alpha: f64, fz: f64, t: &Tyre) -> f64 {
+    let x = t.b * alpha;
+    -t.mu * fz * (t.c * (x - t.e * (x - x.atan())).atan()).sin()
+}
