@@ -12,8 +12,12 @@
 //!    than one part in 10⁷ fails.
 //! 2. **The dot-product identity** `⟨J·v, w⟩ = ⟨v, Jᵀ·w⟩` between the JVP and
 //!    the VJP, to 1e-12 relative to the sum of the magnitudes of the terms of
-//!    both inner products (a meaningful scale even when the inner product
-//!    itself cancels to near zero).
+//!    both inner products. Where a derivative is itself a sum that cancels
+//!    (it vanishes at x), no summation order agrees to 1e-12 of the tiny
+//!    result, so the check also measures the rounding noise of each mode by
+//!    linearity — `J·(v+u) − J·u − J·v` and `Jᵀ·(w+z) − Jᵀ·z − Jᵀ·w` are zero
+//!    in exact arithmetic — and accepts 16 times that noise on top. A wrong
+//!    partial gives an error of the size of the result and still fails.
 //! 3. **Bit-equal primals**: the primal outputs of the JVP and the VJP equal
 //!    `f(x)` bit for bit.
 //!
@@ -67,6 +71,9 @@ pub struct Report {
     pub dot_vjp: f64,
     /// `|⟨J·v, w⟩ − ⟨v, Jᵀ·w⟩|` over the sum of the terms' magnitudes.
     pub dot_error: f64,
+    /// The rounding noise of the two inner products, measured by linearity,
+    /// relative to the same scale.
+    pub dot_noise: f64,
     /// The primal outputs of the JVP and the VJP equal `f(x)` bit for bit.
     pub primal_bit_equal: bool,
 }
@@ -107,7 +114,7 @@ impl Report {
                 tolerance: self.fd_tolerance,
             });
         }
-        if self.dot_error > DOT_RTOL {
+        if self.dot_error > DOT_RTOL + 16.0 * self.dot_noise {
             return Err(CheckError::DotProduct {
                 jvp: self.dot_jvp,
                 vjp: self.dot_vjp,
@@ -185,11 +192,18 @@ pub fn gradient<X: Tangent, R: Tangent>(
     let dot_vjp = v.dot(&jtw);
     let mag = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p * q).abs()).sum::<f64>();
     let scale = mag(&jv_flat, &crate::flatten(w)) + mag(&crate::flatten(v), &crate::flatten(&jtw));
-    let dot_error = if scale == 0.0 {
-        (dot_jvp - dot_vjp).abs()
-    } else {
-        (dot_jvp - dot_vjp).abs() / scale
-    };
+    let rel = |d: f64| if scale == 0.0 { d } else { d / scale };
+    let dot_error = rel((dot_jvp - dot_vjp).abs());
+    // Rounding noise by linearity, along companions u, z of v, w.
+    let u: X = crate::unflatten(&rolled(&crate::flatten(v))).expect("same shape");
+    let z: R = crate::unflatten(&rolled(&crate::flatten(w))).expect("same shape");
+    let mut vu = *v;
+    vu.accumulate(&u);
+    let mut wz = *w;
+    wz.accumulate(&z);
+    let noise_jvp = (jvp(x, &vu).1.dot(w) - jvp(x, &u).1.dot(w) - dot_jvp).abs();
+    let noise_vjp = (v.dot(&vjp(x, &wz).1) - v.dot(&vjp(x, &z).1) - dot_vjp).abs();
+    let dot_noise = rel(noise_jvp + noise_vjp);
     Report {
         jvp: jv_flat,
         fd,
@@ -198,6 +212,13 @@ pub fn gradient<X: Tangent, R: Tangent>(
         dot_jvp,
         dot_vjp,
         dot_error,
+        dot_noise,
         primal_bit_equal,
     }
+}
+
+/// A second direction for the linearity test: the components rotated by
+/// one and scaled by 0.7.
+fn rolled(v: &[f64]) -> Vec<f64> {
+    (0..v.len()).map(|i| 0.7 * v[(i + 1) % v.len()]).collect()
 }

@@ -27,6 +27,7 @@ pub enum Origin {
     Local,
 }
 
+#[derive(Clone)]
 pub struct Var {
     /// The emitted (unique) primal name.
     pub name: Ident,
@@ -66,6 +67,7 @@ pub enum CallArg {
     Inactive(TokenStream),
 }
 
+#[derive(Clone)]
 pub enum Op {
     /// A copy of a value (also a projection of an aggregate).
     Use(Operand),
@@ -88,6 +90,7 @@ pub enum Op {
     Inactive(TokenStream),
 }
 
+#[derive(Clone)]
 pub struct Stmt {
     pub lhs: VarId,
     pub op: Op,
@@ -96,12 +99,45 @@ pub struct Stmt {
     pub span: Span,
 }
 
+#[derive(Clone)]
 pub struct Body {
     pub vars: Vec<Var>,
     /// Items (`const`, `use`) declared in the body, emitted verbatim.
     pub items: Vec<syn::Item>,
     pub stmts: Vec<Stmt>,
     pub ret: Operand,
+}
+
+impl Body {
+    /// The body as the pullback sees it: every `&T` argument replaced by an
+    /// owned copy (`let t = *t;`), so that the returned closure borrows
+    /// nothing and a caller may pass references to its own locals. Passing
+    /// the whole argument on to a call then takes `&t`.
+    pub fn with_owned_refs(&self) -> (Body, Vec<Ident>) {
+        let mut b = self.clone();
+        let mut owned = Vec::new();
+        let was_ref: Vec<bool> = b.vars.iter().map(|v| v.by_ref).collect();
+        for v in b.vars.iter_mut().filter(|v| v.by_ref) {
+            v.by_ref = false;
+            owned.push(v.name.clone());
+        }
+        for s in &mut b.stmts {
+            if let Op::Call { args, .. } = &mut s.op {
+                for a in args {
+                    if let CallArg::Diff {
+                        value: Operand::Place(p),
+                        by_ref,
+                    } = a
+                    {
+                        if p.proj.is_empty() && was_ref[p.root] {
+                            *by_ref = true;
+                        }
+                    }
+                }
+            }
+        }
+        (b, owned)
+    }
 }
 
 impl Op {

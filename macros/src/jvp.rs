@@ -32,7 +32,7 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
         let active = act.active(s.lhs);
         let dy = &sh.dot[s.lhs];
         if let (Op::Call { func, args }, true) = (&s.op, active) {
-            let f = render::companion(func, naming::jvp_full);
+            let f = render::companion(func, naming::jvp_full(), s.span);
             let prim = render::call_args(body, args);
             let tans = args.iter().filter_map(|a| match a {
                 CallArg::Diff { value, by_ref } => {

@@ -1,7 +1,7 @@
 //! Every generated name, in one place (as Tangent's `naming.py`).
 //!
-//! Companions: `f_jvp`, `f_vjp`, `f_pullback`, and the hidden `f_jvp_full`,
-//! `f_pullback_full` that other differentiable functions call. Locals:
+//! Companions: `f_jvp`, `f_vjp`, `f_pullback`, and the hidden `f::jvp_full`,
+//! `f::pullback_full` that other differentiable functions call. Locals:
 //! tangents `dot_x`, cotangents `bar_x`, temporaries `t1`, pullbacks `pb_t1`.
 //! A generated local never takes a name that appears anywhere in the user's
 //! function, so the expansion cannot capture or shadow the user's values.
@@ -20,22 +20,22 @@ pub fn vjp(f: &Ident) -> Ident {
 pub fn pullback(f: &Ident) -> Ident {
     suffixed(f, "pullback")
 }
-pub fn jvp_full(f: &Ident) -> Ident {
-    suffixed(f, "jvp_full")
+/// The chain-rule companions live as associated functions of a hidden
+/// braced struct named like the function (`pacejka::jvp_full`): a braced
+/// struct occupies only the type namespace, so it sits beside `fn pacejka`,
+/// and `use tyre::pacejka;` imports both, so calls from other modules and
+/// crates find the companions without importing them by name.
+pub fn jvp_full() -> Ident {
+    Ident::new("jvp_full", Span::call_site())
 }
-pub fn pullback_full(f: &Ident) -> Ident {
-    suffixed(f, "pullback_full")
+pub fn pullback_full() -> Ident {
+    Ident::new("pullback_full", Span::call_site())
 }
 
 fn suffixed(f: &Ident, s: &str) -> Ident {
     let base = f.to_string();
     let base = base.strip_prefix("r#").unwrap_or(&base);
     Ident::new(&format!("{base}_{s}"), f.span())
-}
-
-/// The lifetime tying a pullback closure to its reference arguments.
-pub fn lifetime() -> syn::Lifetime {
-    syn::Lifetime::new("'adrift", Span::call_site())
 }
 
 /// Allocates local names that collide with nothing the user wrote.

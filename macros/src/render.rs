@@ -124,13 +124,12 @@ pub fn call_args(body: &Body, args: &[CallArg]) -> Vec<TokenStream> {
         .collect()
 }
 
-/// The path of a companion: the last segment renamed, keeping the user's span
-/// so that "cannot find `g_jvp_full`" underlines the user's call.
-pub fn companion(path: &syn::Path, f: fn(&Ident) -> Ident) -> syn::Path {
-    let mut p = path.clone();
-    let last = p.segments.last_mut().expect("a path has a segment");
-    last.ident = f(&last.ident);
-    p
+/// The path of a chain-rule companion, `g::jvp_full` for a call of `g`,
+/// spanned at the user's call so that a failed lookup underlines it.
+pub fn companion(path: &syn::Path, which: Ident, span: Span) -> TokenStream {
+    let mut which = which;
+    which.set_span(span);
+    quote_spanned!(span=> #path::#which)
 }
 
 /// The rule context of a primitive statement.

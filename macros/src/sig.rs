@@ -8,8 +8,6 @@
 
 use crate::attr::Attr;
 use crate::errors::Errors;
-use proc_macro2::Span;
-use syn::spanned::Spanned;
 use syn::{FnArg, Ident, ItemFn, Pat, ReturnType, Type, Visibility};
 
 /// What the macro knows about the type of a value.
@@ -130,6 +128,8 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             Shape::Tuple(v)
         }
         Type::Paren(p) => shape_of(&p.elem, errs),
+        // A type passed through a `macro_rules!` `$t:ty` arrives wrapped.
+        Type::Group(g) => shape_of(&g.elem, errs),
         Type::Slice(_) => {
             errs.push_spanned(
                 ty,
@@ -204,7 +204,11 @@ pub fn analyse(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
                         continue;
                     }
                 };
-                let (ty, by_ref) = match &*pt.ty {
+                let mut ty_in = &*pt.ty;
+                while let Type::Group(g) = ty_in {
+                    ty_in = &g.elem;
+                }
+                let (ty, by_ref) = match ty_in {
                     Type::Reference(r) => {
                         if let Some(m) = &r.mutability {
                             errs.push(

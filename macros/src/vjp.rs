@@ -51,7 +51,12 @@ fn contrib(body: &Body, act: &Activity, o: &Operand, value: TokenStream, neg: bo
 /// The forward sweep and the reverse-sweep closure; `slots` are the
 /// arguments whose cotangents the closure returns, `ret_ty` the output type.
 pub fn body(body: &Body, act: &Activity, sh: &Shadow, slots: &[VarId], ret_ty: &syn::Type, bar_out: &syn::Ident) -> TokenStream {
+    let (owned_body, owned) = body.with_owned_refs();
+    let body = &owned_body;
     let mut fwd = TokenStream::new();
+    for t in &owned {
+        fwd.extend(quote!(let #t = *#t;));
+    }
     for item in &body.items {
         fwd.extend(quote!(#item));
     }
@@ -59,7 +64,7 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow, slots: &[VarId], ret_ty: &
         let y = &body.vars[s.lhs].name;
         let ty = s.ty.as_ref().map(|t| quote!(: #t));
         if let (Op::Call { func, args }, true) = (&s.op, act.active(s.lhs)) {
-            let f = render::companion(func, naming::pullback_full);
+            let f = render::companion(func, naming::pullback_full(), s.span);
             let a = render::call_args(body, args);
             let pb = &sh.pb[s.lhs];
             let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, _)));

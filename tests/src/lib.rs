@@ -1,1 +1,117 @@
+//! Shared harness of adrift's tests: random directions scaled to the
+//! inputs, calling conventions for packed arguments, and the `corpus!` macro
+//! that gives every listed function all three derivative checks
+//! (`adrift::check::gradient`: finite differences, the dot-product identity,
+//! bit-equal primals) as one proptest.
 
+use adrift::Tangent;
+
+pub mod strategies;
+
+/// A deterministic stream of numbers in [-1, 1] (splitmix64).
+pub fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+/// A random tangent direction at `x`, each component scaled to the size of
+/// the input it perturbs (`max(|xᵢ|, 0.1)`), so a finite-difference step is
+/// relative to the input it moves.
+pub fn direction<X: Tangent>(x: &X, seed: u64) -> X {
+    let mut u = uniform_stream(seed);
+    let v: Vec<f64> = adrift::flatten(x)
+        .iter()
+        .map(|xi| u() * xi.abs().max(0.1))
+        .collect();
+    X::read_flat(&v)
+}
+
+/// A random value of the type of `like`, components in [-1, 1].
+pub fn random_like<R: Tangent>(_like: &R, seed: u64) -> R {
+    let mut u = uniform_stream(seed);
+    let v: Vec<f64> = (0..R::DIM).map(|_| u()).collect();
+    R::read_flat(&v)
+}
+
+/// Calls a function of n arguments with a packed n-tuple.
+pub trait Apply<F, R> {
+    fn apply(self, f: F) -> R;
+}
+/// Calls a JVP of n arguments with packed primals and tangents.
+pub trait ApplyJvp<F, R> {
+    fn apply_jvp(self, v: Self, f: F) -> R;
+}
+/// Calls a VJP of n arguments with packed primals and a cotangent `W`.
+pub trait ApplyVjp<F, W, R> {
+    fn apply_vjp(self, w: W, f: F) -> R;
+}
+
+macro_rules! apply_impls {
+    ($($T:ident $i:tt),+) => {
+        impl<$($T,)+ F: Fn($($T),+) -> R, R> Apply<F, R> for ($($T,)+) {
+            fn apply(self, f: F) -> R { f($(self.$i),+) }
+        }
+        impl<$($T,)+ F: Fn($($T,)+ $($T),+) -> R, R> ApplyJvp<F, R> for ($($T,)+) {
+            fn apply_jvp(self, v: Self, f: F) -> R { f($(self.$i,)+ $(v.$i),+) }
+        }
+        impl<$($T,)+ W, F: Fn($($T,)+ W) -> R, R> ApplyVjp<F, W, R> for ($($T,)+) {
+            fn apply_vjp(self, w: W, f: F) -> R { f($(self.$i,)+ w) }
+        }
+    };
+}
+apply_impls!(A 0);
+apply_impls!(A 0, B 1);
+apply_impls!(A 0, B 1, C 2);
+apply_impls!(A 0, B 1, C 2, D 3);
+apply_impls!(A 0, B 1, C 2, D 3, E 4);
+
+/// Declares `#[differentiable]` functions, each in a module of its own (so
+/// every one is `name::f`, `name::f_jvp`, `name::f_vjp`), and a proptest
+/// `name::derivatives` checking all three properties over the given input
+/// ranges. Arguments are by value.
+///
+/// ```ignore
+/// corpus! {
+///     atan2(y: f64 = -3.0..3.0, x: f64 = 0.1..3.0) -> f64 { y.atan2(x) }
+/// }
+/// ```
+#[macro_export]
+macro_rules! corpus {
+    ($( $name:ident ( $($arg:ident : $ty:ty = $strat:expr),+ $(,)? ) -> $ret:ty $body:block )*) => {
+        $(
+            pub mod $name {
+                #[allow(unused_imports)]
+                use super::*;
+                #[adrift::differentiable]
+                pub fn f($($arg: $ty),+) -> $ret $body
+
+                #[cfg(test)]
+                proptest::proptest! {
+                    #[test]
+                    fn derivatives(x in ($($strat,)+), seed in proptest::prelude::any::<u64>()) {
+                        use $crate::{Apply, ApplyJvp, ApplyVjp};
+                        let v = $crate::direction(&x, seed);
+                        let w = $crate::random_like(&x.apply(f), seed.rotate_left(17));
+                        let report = adrift::check::gradient(
+                            |x: &($($ty,)+)| x.apply(f),
+                            |x: &($($ty,)+), v: &($($ty,)+)| x.apply_jvp(*v, f_jvp),
+                            |x: &($($ty,)+), w: &$ret| {
+                                let (y, bars) = x.apply_vjp(*w, f_vjp);
+                                (y, bars)
+                            },
+                            &x, &v, &w,
+                        );
+                        proptest::prop_assert!(report.result().is_ok(), "{:?}: {:#?}", report.result(), report);
+                    }
+                }
+            }
+        )*
+    };
+}

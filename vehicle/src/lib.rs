@@ -14,7 +14,7 @@
 //! let (_, dfy) = tyre::pacejka_jvp(0.0, fz, &car.front_tyre, 1.0, 0.0, &tyre::Tyre::ZERO);
 //! assert!((-dfy - 85_020.0).abs() < 1.0);
 //! // The yaw-plane right-hand side at rest with 1° of steer:
-//! let dx = single_track::single_track([0.0, 0.0], 1.0_f64.to_radians(), &car);
+//! let dx = single_track::rhs([0.0, 0.0], 1.0_f64.to_radians(), &car);
 //! assert!(dx[0] > 0.0 && dx[1] > 0.0);
 //! ```
 

@@ -71,18 +71,18 @@ impl Vehicle {
 /// The right-hand side `[v̇, ṙ]` at state `x = [v, r]` and steer angle `steer` (rad).
 ///
 /// ```
-/// use adrift_vehicle::single_track::{single_track_jvp, Vehicle};
+/// use adrift_vehicle::single_track::{rhs_jvp, Vehicle};
 /// use adrift::Tangent;
 ///
 /// let car = Vehicle::sedan();
 /// let mut dp = Vehicle::zero();
 /// dp.rear_scale = 1.0;
 /// // d[v̇, ṙ]/d rear_scale in a left-hand turn:
-/// let (_, d) = single_track_jvp([-0.2, 0.09], 0.0175, &car, [0.0; 2], 0.0, &dp);
+/// let (_, d) = rhs_jvp([-0.2, 0.09], 0.0175, &car, [0.0; 2], 0.0, &dp);
 /// assert!(d[0] > 0.0 && d[1] < 0.0);
 /// ```
 #[differentiable]
-pub fn single_track(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
+pub fn rhs(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
     let [v, r] = x;
     let l = p.lf + p.lr;
     let fz_f = p.mass * GRAVITY * p.lr / l;
