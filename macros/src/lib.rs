@@ -76,12 +76,7 @@ pub(crate) fn expand(attr: proc_macro2::TokenStream, item: proc_macro2::TokenStr
     let mut names = naming::Names::new(&item);
     let body = match &sig {
         Some(s) if errs.is_empty() => lower::lower(s, &item.block, &mut names, &mut errs),
-        Some(s) => {
-            // Still report body errors alongside signature errors.
-            let _ = lower::lower(s, &item.block, &mut names, &mut errs);
-            None
-        }
-        None => None,
+        _ => None,
     };
     let mut out = quote::quote!(#item);
     if let Some(s) = &sig {

@@ -86,29 +86,45 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
 
 fn construct(e: &Expr) -> (&'static str, Span) {
     match e {
-        Expr::If(x) => ("`if` expressions", x.if_token.span),
-        Expr::Match(x) => ("`match` expressions", x.match_token.span),
-        Expr::ForLoop(x) => ("`for` loops", x.for_token.span),
-        Expr::While(x) => ("`while` loops", x.while_token.span),
-        Expr::Loop(x) => ("`loop`", x.loop_token.span),
-        Expr::Closure(x) => ("closures", x.or1_token.span),
-        Expr::Assign(x) => ("assignment (mutation)", x.eq_token.span),
-        Expr::Macro(x) => ("macro calls", x.mac.path.span()),
-        Expr::Block(x) => ("nested blocks", x.block.brace_token.span.open()),
-        Expr::Unsafe(x) => ("`unsafe` blocks", x.unsafe_token.span),
-        Expr::Return(x) => ("early `return`", x.return_token.span),
-        Expr::Break(x) => ("`break`", x.break_token.span),
-        Expr::Continue(x) => ("`continue`", x.continue_token.span),
-        Expr::Range(x) => ("ranges", x.span()),
-        Expr::Reference(x) => ("references (`&x`) outside call arguments", x.and_token.span),
-        Expr::Try(x) => ("the `?` operator", x.question_token.span),
-        Expr::Async(x) => ("`async` blocks", x.async_token.span),
-        Expr::Await(x) => ("`.await`", x.await_token.span),
-        Expr::Let(x) => ("`let` in conditions", x.let_token.span),
-        Expr::Repeat(x) => ("array repeat expressions `[x; N]`", x.span()),
-        Expr::Index(x) => ("this indexing", x.span()),
-        _ => ("this expression", e.span()),
+        Expr::If(x) => ("`if` expressions are", x.if_token.span),
+        Expr::Match(x) => ("`match` expressions are", x.match_token.span),
+        Expr::ForLoop(x) => ("`for` loops are", x.for_token.span),
+        Expr::While(x) => ("`while` loops are", x.while_token.span),
+        Expr::Loop(x) => ("`loop` is", x.loop_token.span),
+        Expr::Closure(x) => ("closures are", x.or1_token.span),
+        Expr::Assign(x) => ("assignment (mutation) is", x.eq_token.span),
+        Expr::Macro(x) => ("macro calls are", x.mac.path.span()),
+        Expr::Block(x) => ("nested blocks are", x.block.brace_token.span.open()),
+        Expr::Unsafe(x) => ("`unsafe` blocks are", x.unsafe_token.span),
+        Expr::Return(x) => ("early `return` is", x.return_token.span),
+        Expr::Break(x) => ("`break` is", x.break_token.span),
+        Expr::Continue(x) => ("`continue` is", x.continue_token.span),
+        Expr::Range(x) => ("ranges are", x.span()),
+        Expr::Reference(x) => ("references (`&x`) outside call arguments are", x.and_token.span),
+        Expr::Try(x) => ("the `?` operator is", x.question_token.span),
+        Expr::Async(x) => ("`async` blocks are", x.async_token.span),
+        Expr::Await(x) => ("`.await` is", x.await_token.span),
+        Expr::Let(x) => ("`let` in conditions is", x.let_token.span),
+        Expr::Repeat(x) => ("array repeat expressions `[x; N]` are", x.span()),
+        Expr::Index(x) => ("this indexing is", x.span()),
+        _ => ("this expression is", e.span()),
     }
+}
+
+fn is_compound_assign(op: &BinOp) -> bool {
+    matches!(
+        op,
+        BinOp::AddAssign(_)
+            | BinOp::SubAssign(_)
+            | BinOp::MulAssign(_)
+            | BinOp::DivAssign(_)
+            | BinOp::RemAssign(_)
+            | BinOp::BitXorAssign(_)
+            | BinOp::BitAndAssign(_)
+            | BinOp::BitOrAssign(_)
+            | BinOp::ShlAssign(_)
+            | BinOp::ShrAssign(_)
+    )
 }
 
 /// Tokens of a constant that are safe as a method receiver: an unsuffixed
@@ -196,14 +212,23 @@ impl Lowerer<'_> {
                         Some(e) => ret = self.result(e),
                         None => {
                             let (what, span) = construct(e);
+                            if let Expr::Binary(b) = e {
+                                if is_compound_assign(&b.op) {
+                                    self.errs.push_spanned(
+                                        b.op,
+                                        format!("compound assignment (mutation) is not supported by `#[differentiable]` yet; {SUPPORTED}"),
+                                    );
+                                    continue;
+                                }
+                            }
                             let what = if semi.is_some() && matches!(e, Expr::Call(_) | Expr::MethodCall(_) | Expr::Binary(_) | Expr::Path(_) | Expr::Lit(_)) {
-                                "an expression statement (its value is discarded)"
+                                "an expression statement (its value is discarded) is"
                             } else {
                                 what
                             };
                             self.errs.push(
                                 span,
-                                format!("{what} is not supported by `#[differentiable]` yet; {SUPPORTED}"),
+                                format!("{what} not supported by `#[differentiable]` yet; {SUPPORTED}"),
                             );
                         }
                     }
@@ -543,7 +568,7 @@ impl Lowerer<'_> {
                     }
                     Val::Inact(..) => {
                         let (what, span) = construct(e);
-                        self.errs.push(span, format!("{what} is not supported: only arrays of f64 values can be indexed"));
+                        self.errs.push(span, format!("{what} not supported: only arrays of f64 values can be indexed"));
                         None
                     }
                 }
@@ -644,7 +669,7 @@ impl Lowerer<'_> {
                 let (what, span) = construct(e);
                 self.errs.push(
                     span,
-                    format!("{what} is not supported by `#[differentiable]` yet; {SUPPORTED}"),
+                    format!("{what} not supported by `#[differentiable]` yet; {SUPPORTED}"),
                 );
                 None
             }

@@ -147,6 +147,18 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
 /// Reads the signature of `item`, recording every problem in `errs`.
 /// Returns `None` only where no usable signature can be built.
 pub fn analyse(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
+    let mut local = Errors::default();
+    let sig = analyse_into(item, attr, &mut local);
+    // A signature with an error gets no companions: stubs of a wrong
+    // signature would only add follow-on errors.
+    let ok = local.is_empty();
+    if let Some(e) = local.combined() {
+        errs.extend(e);
+    }
+    sig.filter(|_| ok)
+}
+
+fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
     let s = &item.sig;
     if let Some(c) = &s.constness {
         errs.push(c.span, "`const fn` is not supported by `#[differentiable]`");

@@ -1,0 +1,11 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64) -> f64 {
+    let mut y = x;
+    y = 2.0 * x;
+    y
+}
+
+fn main() {}

@@ -1,0 +1,10 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64) -> f64 {
+    let b = x < 1.0;
+    x
+}
+
+fn main() {}

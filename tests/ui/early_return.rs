@@ -1,0 +1,10 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64) -> f64 {
+    let y = return x;
+    y
+}
+
+fn main() {}

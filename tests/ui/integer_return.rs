@@ -1,0 +1,9 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64) -> usize {
+    1
+}
+
+fn main() {}

@@ -1,0 +1,10 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64) -> f64 {
+    println!("{}", x);
+    x
+}
+
+fn main() {}

@@ -1,0 +1,12 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64, n: usize) -> f64 {
+    match n {
+        0 => x,
+        _ => -x,
+    }
+}
+
+fn main() {}

@@ -1,0 +1,8 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64) {
+}
+
+fn main() {}
