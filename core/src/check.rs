@@ -86,7 +86,9 @@ pub enum CheckError {
     #[error("J·v differs from finite differences by {error:e} (tolerance {tolerance:e})")]
     FiniteDifference { error: f64, tolerance: f64 },
     /// The JVP and VJP are not transposes of each other.
-    #[error("dot-product identity violated: <Jv,w> = {jvp:e}, <v,J'w> = {vjp:e} (relative {relative:e})")]
+    #[error(
+        "dot-product identity violated: <Jv,w> = {jvp:e}, <v,J'w> = {vjp:e} (relative {relative:e})"
+    )]
     DotProduct { jvp: f64, vjp: f64, relative: f64 },
     /// A companion's primal output differs from the function's.
     #[error("the primal output of the JVP or VJP differs from f(x) in its bits")]
@@ -159,7 +161,10 @@ fn central<X: Tangent, R: Tangent>(f: &impl Fn(&X) -> R, x: &X, v: &X, h: f64) -
 pub fn directional_fd<X: Tangent, R: Tangent>(f: impl Fn(&X) -> R, x: &X, v: &X) -> Vec<f64> {
     let d1 = central(&f, x, v, FD_STEP);
     let d2 = central(&f, x, v, FD_STEP / 2.0);
-    d1.iter().zip(&d2).map(|(a, b)| (4.0 * b - a) / 3.0).collect()
+    d1.iter()
+        .zip(&d2)
+        .map(|(a, b)| (4.0 * b - a) / 3.0)
+        .collect()
 }
 
 /// Checks a JVP/VJP pair of `f` at `x`, with tangent `v` and cotangent `w`

@@ -43,7 +43,10 @@ pub fn analyse(body: &Body, seeds: &[bool]) -> Activity {
     let mut varied = seeds.to_vec();
     varied.resize(n, false);
     for s in &body.stmts {
-        if carriers(&s.op).iter().any(|o| o.root().is_some_and(|r| varied[r])) {
+        if carriers(&s.op)
+            .iter()
+            .any(|o| o.root().is_some_and(|r| varied[r]))
+        {
             varied[s.lhs] = true;
         }
     }

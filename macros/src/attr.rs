@@ -27,8 +27,7 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
             }
             let content;
             syn::parenthesized!(content in meta.input);
-            let names =
-                content.parse_terminated(Ident::parse_any_ident, syn::Token![,])?;
+            let names = content.parse_terminated(Ident::parse_any_ident, syn::Token![,])?;
             attr.wrt = Some(names.into_iter().collect());
             Ok(())
         } else {

@@ -57,7 +57,11 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
             Fields::Unit => quote!(#name),
         }
     };
-    let zero = ctor(tys.iter().map(|t| quote!(<#t as ::adrift::Tangent>::zero())).collect());
+    let zero = ctor(
+        tys.iter()
+            .map(|t| quote!(<#t as ::adrift::Tangent>::zero()))
+            .collect(),
+    );
     let read = ctor(
         tys.iter()
             .map(|t| {

@@ -42,7 +42,11 @@ fn primal_params(sig: &Sig) -> Vec<TokenStream> {
         .iter()
         .map(|a| {
             let (n, t) = (&a.name, &a.ty);
-            if a.by_ref { quote!(#n: &#t) } else { quote!(#n: #t) }
+            if a.by_ref {
+                quote!(#n: &#t)
+            } else {
+                quote!(#n: #t)
+            }
         })
         .collect()
 }
@@ -60,7 +64,11 @@ fn tangent_params(sig: &Sig, slots: &[usize], names: &[Ident]) -> Vec<TokenStrea
         .map(|&i| {
             let a = &sig.args[i];
             let (n, t) = (&names[i], &a.ty);
-            if a.by_ref { quote!(#n: &#t) } else { quote!(#n: #t) }
+            if a.by_ref {
+                quote!(#n: &#t)
+            } else {
+                quote!(#n: #t)
+            }
         })
         .collect()
 }
@@ -144,7 +152,13 @@ impl Out<'_> {
         }
     }
 
-    fn jvp_fn(&self, name: &Ident, k: Kind, body: Option<(&Body, &Shadow)>, n: &Fresh) -> TokenStream {
+    fn jvp_fn(
+        &self,
+        name: &Ident,
+        k: Kind,
+        body: Option<(&Body, &Shadow)>,
+        n: &Fresh,
+    ) -> TokenStream {
         let head = self.jvp_sig(name, k, n);
         match body {
             Some((b, sh)) => {
@@ -156,7 +170,13 @@ impl Out<'_> {
         }
     }
 
-    fn pullback_fn(&self, name: &Ident, k: Kind, body: Option<(&Body, &Shadow)>, n: &Fresh) -> TokenStream {
+    fn pullback_fn(
+        &self,
+        name: &Ident,
+        k: Kind,
+        body: Option<(&Body, &Shadow)>,
+        n: &Fresh,
+    ) -> TokenStream {
         let head = self.pullback_sig(name, k);
         let s = slots(self.sig, k.full);
         let r = &self.sig.ret;

@@ -85,7 +85,10 @@ pub enum Op {
         fields: Vec<(Member, Operand)>,
     },
     /// A call to another `#[differentiable]` function.
-    Call { func: syn::Path, args: Vec<CallArg> },
+    Call {
+        func: syn::Path,
+        args: Vec<CallArg>,
+    },
     /// An integer or bool computation, kept as written (renamed).
     Inactive(TokenStream),
 }

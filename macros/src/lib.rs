@@ -46,7 +46,10 @@ pub fn derive_tangent(item: TokenStream) -> TokenStream {
 
 /// The whole expansion of `#[differentiable(attr)] item`, as a function of
 /// token streams so that it can be snapshot-tested in-process.
-pub(crate) fn expand(attr: proc_macro2::TokenStream, item: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
+pub(crate) fn expand(
+    attr: proc_macro2::TokenStream,
+    item: proc_macro2::TokenStream,
+) -> proc_macro2::TokenStream {
     let mut item: syn::ItemFn = match syn::parse2(item) {
         Ok(i) => i,
         Err(e) => {
@@ -80,7 +83,10 @@ pub(crate) fn expand(attr: proc_macro2::TokenStream, item: proc_macro2::TokenStr
     };
     let mut out = quote::quote!(#item);
     if let Some(s) = &sig {
-        let e = emit::Out { item: &item, sig: s };
+        let e = emit::Out {
+            item: &item,
+            sig: s,
+        };
         out.extend(e.companions(body.as_ref(), &mut names));
     }
     if let Some(e) = errs.combined() {

@@ -100,7 +100,10 @@ fn construct(e: &Expr) -> (&'static str, Span) {
         Expr::Break(x) => ("`break` is", x.break_token.span),
         Expr::Continue(x) => ("`continue` is", x.continue_token.span),
         Expr::Range(x) => ("ranges are", x.span()),
-        Expr::Reference(x) => ("references (`&x`) outside call arguments are", x.and_token.span),
+        Expr::Reference(x) => (
+            "references (`&x`) outside call arguments are",
+            x.and_token.span,
+        ),
         Expr::Try(x) => ("the `?` operator is", x.question_token.span),
         Expr::Async(x) => ("`async` blocks are", x.async_token.span),
         Expr::Await(x) => ("`.await` is", x.await_token.span),
@@ -138,7 +141,9 @@ pub fn receiver_safe(ts: &TokenStream) -> TokenStream {
         return ts.clone();
     }
     match syn::parse2::<Expr>(ts.clone()) {
-        Ok(Expr::Path(_)) | Ok(Expr::Lit(_)) | Ok(Expr::Paren(_)) | Ok(Expr::Field(_)) => ts.clone(),
+        Ok(Expr::Path(_)) | Ok(Expr::Lit(_)) | Ok(Expr::Paren(_)) | Ok(Expr::Field(_)) => {
+            ts.clone()
+        }
         _ => quote!((#ts)),
     }
 }
@@ -195,17 +200,12 @@ impl Lowerer<'_> {
                 ),
                 syn::Stmt::Macro(m) => self.errs.push(
                     m.mac.path.span(),
-                    format!(
-                        "macro calls are not supported by `#[differentiable]`; {SUPPORTED}"
-                    ),
+                    format!("macro calls are not supported by `#[differentiable]`; {SUPPORTED}"),
                 ),
                 syn::Stmt::Expr(e, semi) => {
                     let tail = match (e, semi) {
                         (e, None) if last => Some(e),
-                        (Expr::Return(r), Some(_)) if last => match &r.expr {
-                            Some(e) => Some(&**e),
-                            None => None,
-                        },
+                        (Expr::Return(r), Some(_)) if last => r.expr.as_deref(),
                         _ => None,
                     };
                     match tail {
@@ -221,14 +221,24 @@ impl Lowerer<'_> {
                                     continue;
                                 }
                             }
-                            let what = if semi.is_some() && matches!(e, Expr::Call(_) | Expr::MethodCall(_) | Expr::Binary(_) | Expr::Path(_) | Expr::Lit(_)) {
+                            let what = if semi.is_some()
+                                && matches!(
+                                    e,
+                                    Expr::Call(_)
+                                        | Expr::MethodCall(_)
+                                        | Expr::Binary(_)
+                                        | Expr::Path(_)
+                                        | Expr::Lit(_)
+                                ) {
                                 "an expression statement (its value is discarded) is"
                             } else {
                                 what
                             };
                             self.errs.push(
                                 span,
-                                format!("{what} not supported by `#[differentiable]` yet; {SUPPORTED}"),
+                                format!(
+                                    "{what} not supported by `#[differentiable]` yet; {SUPPORTED}"
+                                ),
                             );
                         }
                     }
@@ -249,7 +259,8 @@ impl Lowerer<'_> {
             Val::Diff(o, _) => {
                 if let Operand::Place(p) = &o {
                     if self.vars[p.root].by_ref && p.proj.is_empty() {
-                        self.errs.push_spanned(e, "returning a reference argument is not supported");
+                        self.errs
+                            .push_spanned(e, "returning a reference argument is not supported");
                     }
                 }
                 Some(o)
@@ -274,7 +285,8 @@ impl Lowerer<'_> {
             return;
         };
         if let Some((else_tok, _)) = &init.diverge {
-            self.errs.push(else_tok.span, "`let .. else` is not supported");
+            self.errs
+                .push(else_tok.span, "`let .. else` is not supported");
             return;
         }
         let (pat, ty) = match &local.pat {
@@ -315,8 +327,10 @@ impl Lowerer<'_> {
                 }
                 let name = self.names.claim_user(&pi.ident, &mut self.claimed);
                 match val {
-                    Val::Diff(Operand::Place(p), _) if p.proj.is_empty() && self.temps.contains(&p.root)
-                        && self.stmts.last().is_some_and(|s| s.lhs == p.root) =>
+                    Val::Diff(Operand::Place(p), _)
+                        if p.proj.is_empty()
+                            && self.temps.contains(&p.root)
+                            && self.stmts.last().is_some_and(|s| s.lhs == p.root) =>
                     {
                         // Name the temporary that computes the value instead of copying it.
                         let v = p.root;
@@ -366,7 +380,10 @@ impl Lowerer<'_> {
                 };
                 for (i, elem) in pt.elems.iter().enumerate() {
                     if let Pat::Rest(r) = elem {
-                        self.errs.push_spanned(r, "`..` in patterns is not supported: name every element");
+                        self.errs.push_spanned(
+                            r,
+                            "`..` in patterns is not supported: name every element",
+                        );
                         return;
                     }
                     let m = syn::Member::Unnamed(syn::Index {
@@ -385,13 +402,21 @@ impl Lowerer<'_> {
                 };
                 for (i, elem) in ps.elems.iter().enumerate() {
                     if let Pat::Rest(r) = elem {
-                        self.errs.push_spanned(r, "`..` in patterns is not supported: name every element");
+                        self.errs.push_spanned(
+                            r,
+                            "`..` in patterns is not supported: name every element",
+                        );
                         return;
                     }
                     let idx = syn::LitInt::new(&format!("{i}"), elem.span());
                     let mut p = place.clone();
                     p.proj.push(Proj::Index(idx.into_token_stream()));
-                    self.bind(elem, Val::Diff(Operand::Place(p), shape.index()), None, elem.span());
+                    self.bind(
+                        elem,
+                        Val::Diff(Operand::Place(p), shape.index()),
+                        None,
+                        elem.span(),
+                    );
                 }
             }
             other => self.errs.push_spanned(
@@ -418,7 +443,13 @@ impl Lowerer<'_> {
         }
     }
 
-    fn prim(&mut self, rule: &'static Rule, args: Vec<Operand>, int_args: Vec<TokenStream>, span: Span) -> Val {
+    fn prim(
+        &mut self,
+        rule: &'static Rule,
+        args: Vec<Operand>,
+        int_args: Vec<TokenStream>,
+        span: Span,
+    ) -> Val {
         let shape = if rule.outputs == 1 {
             Shape::Scalar
         } else {
@@ -458,11 +489,15 @@ impl Lowerer<'_> {
         let span = e.span();
         match e {
             Expr::Lit(l) => match &l.lit {
-                Lit::Float(_) => Some(Val::Diff(Operand::Const(l.to_token_stream()), Shape::Scalar)),
+                Lit::Float(_) => Some(Val::Diff(
+                    Operand::Const(l.to_token_stream()),
+                    Shape::Scalar,
+                )),
                 Lit::Int(_) => Some(Val::Inact(l.to_token_stream(), Shape::Int)),
                 Lit::Bool(_) => Some(Val::Inact(l.to_token_stream(), Shape::Bool)),
                 _ => {
-                    self.errs.push(span, "only numeric and bool literals are supported");
+                    self.errs
+                        .push(span, "only numeric and bool literals are supported");
                     None
                 }
             },
@@ -492,7 +527,10 @@ impl Lowerer<'_> {
                         return Some(Val::Diff(Operand::Const(id.to_token_stream()), sh.clone()));
                     }
                 }
-                Some(Val::Diff(Operand::Const(p.to_token_stream()), Shape::Scalar))
+                Some(Val::Diff(
+                    Operand::Const(p.to_token_stream()),
+                    Shape::Scalar,
+                ))
             }
             Expr::Paren(p) => match self.expr(&p.expr)? {
                 Val::Inact(ts, s) => Some(Val::Inact(quote!((#ts)), s)),
@@ -503,7 +541,9 @@ impl Lowerer<'_> {
                 let v = self.expr(&u.expr)?;
                 match (&u.op, v) {
                     (UnOp::Neg(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(-#ts), s)),
-                    (UnOp::Neg(_), Val::Diff(o, _)) => Some(self.prim(&rules::NEG, vec![o], vec![], span)),
+                    (UnOp::Neg(_), Val::Diff(o, _)) => {
+                        Some(self.prim(&rules::NEG, vec![o], vec![], span))
+                    }
                     (UnOp::Not(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(!#ts), s)),
                     (UnOp::Not(t), Val::Diff(..)) => {
                         self.errs.push(t.span, "`!` is not defined on f64 values");
@@ -518,7 +558,10 @@ impl Lowerer<'_> {
                         None
                     }
                     (op, _) => {
-                        self.errs.push_spanned(op, format!("this operator is not supported; {SUPPORTED}"));
+                        self.errs.push_spanned(
+                            op,
+                            format!("this operator is not supported; {SUPPORTED}"),
+                        );
                         None
                     }
                 }
@@ -539,7 +582,8 @@ impl Lowerer<'_> {
                         Some(Val::Diff(Operand::Const(quote!(#ts.#m)), Shape::Opaque))
                     }
                     Val::Inact(..) => {
-                        self.errs.push_spanned(f, "field access on an integer or bool value");
+                        self.errs
+                            .push_spanned(f, "field access on an integer or bool value");
                         None
                     }
                 }
@@ -568,7 +612,12 @@ impl Lowerer<'_> {
                     }
                     Val::Inact(..) => {
                         let (what, span) = construct(e);
-                        self.errs.push(span, format!("{what} not supported: only arrays of f64 values can be indexed"));
+                        self.errs.push(
+                            span,
+                            format!(
+                                "{what} not supported: only arrays of f64 values can be indexed"
+                            ),
+                        );
                         None
                     }
                 }
@@ -584,7 +633,10 @@ impl Lowerer<'_> {
                         }
                     }
                     if let Val::Inact(..) = v {
-                        self.errs.push_spanned(x, "arrays of integers or bools are not differentiable values");
+                        self.errs.push_spanned(
+                            x,
+                            "arrays of integers or bools are not differentiable values",
+                        );
                         return None;
                     }
                     ops.push(self.operand(v));
@@ -618,11 +670,15 @@ impl Lowerer<'_> {
             }
             Expr::Struct(s) => {
                 if let Some(rest) = &s.rest {
-                    self.errs.push_spanned(rest, "`..base` in struct literals is not supported: list every field");
+                    self.errs.push_spanned(
+                        rest,
+                        "`..base` in struct literals is not supported: list every field",
+                    );
                     return None;
                 }
                 if s.qself.is_some() {
-                    self.errs.push_spanned(&s.path, "qualified struct paths are not supported");
+                    self.errs
+                        .push_spanned(&s.path, "qualified struct paths are not supported");
                     return None;
                 }
                 let mut fields = Vec::new();
@@ -650,9 +706,10 @@ impl Lowerer<'_> {
                 let ty = &c.ty;
                 let to_f64 = matches!(&**ty, syn::Type::Path(tp) if tp.path.is_ident("f64"));
                 match v {
-                    Val::Inact(ts, _) if to_f64 => {
-                        Some(Val::Diff(Operand::Const(quote!((#ts as f64))), Shape::Scalar))
-                    }
+                    Val::Inact(ts, _) if to_f64 => Some(Val::Diff(
+                        Operand::Const(quote!((#ts as f64))),
+                        Shape::Scalar,
+                    )),
                     Val::Inact(ts, _) => Some(Val::Inact(quote!((#ts as #ty)), Shape::Int)),
                     Val::Diff(o, s) if to_f64 => Some(Val::Diff(o, s)),
                     Val::Diff(..) => {
@@ -759,7 +816,11 @@ impl Lowerer<'_> {
         if vals.len() != want {
             self.errs.push(
                 span,
-                format!("`{shown}` takes {} argument(s) here, found {}", want, vals.len()),
+                format!(
+                    "`{shown}` takes {} argument(s) here, found {}",
+                    want,
+                    vals.len()
+                ),
             );
             return None;
         }
@@ -780,7 +841,8 @@ impl Lowerer<'_> {
     fn method(&mut self, m: &syn::ExprMethodCall) -> Option<Val> {
         let name = m.method.to_string();
         if let Some(t) = &m.turbofish {
-            self.errs.push_spanned(t, "turbofish on method calls is not supported");
+            self.errs
+                .push_spanned(t, "turbofish on method calls is not supported");
             return None;
         }
         let recv = self.expr(&m.receiver)?;
@@ -791,7 +853,8 @@ impl Lowerer<'_> {
                 match self.expr(a)? {
                     Val::Inact(ts, _) => args.push(ts),
                     Val::Diff(..) => {
-                        self.errs.push_spanned(a, "a differentiable value passed to an integer method");
+                        self.errs
+                            .push_spanned(a, "a differentiable value passed to an integer method");
                         return None;
                     }
                 }
@@ -826,7 +889,10 @@ impl Lowerer<'_> {
             return None;
         };
         if fp.qself.is_some() {
-            self.errs.push_spanned(&c.func, "qualified paths (`<T as Trait>::f`) are not supported");
+            self.errs.push_spanned(
+                &c.func,
+                "qualified paths (`<T as Trait>::f`) are not supported",
+            );
             return None;
         }
         let segs: Vec<&syn::PathSegment> = fp.path.segments.iter().collect();
@@ -850,7 +916,8 @@ impl Lowerer<'_> {
         }
         for s in &segs {
             if !matches!(s.arguments, syn::PathArguments::None) {
-                self.errs.push_spanned(&s.arguments, "generic arguments on calls are not supported");
+                self.errs
+                    .push_spanned(&s.arguments, "generic arguments on calls are not supported");
                 return None;
             }
         }

@@ -135,7 +135,10 @@ pub fn companion(path: &syn::Path, which: Ident, span: Span) -> TokenStream {
 /// The rule context of a primitive statement.
 pub fn ctx(body: &Body, lhs: VarId, args: &[Operand], ints: &[TokenStream]) -> Ctx {
     Ctx {
-        x: args.iter().map(|a| receiver_safe(&primal(body, a))).collect(),
+        x: args
+            .iter()
+            .map(|a| receiver_safe(&primal(body, a)))
+            .collect(),
         n: ints.iter().map(|n| quote!((#n))).collect(),
         y: body.vars[lhs].name.to_token_stream(),
     }
@@ -256,7 +259,11 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
     }
     let mut out = TokenStream::new();
     for (i, (t, neg)) in plain.iter().enumerate() {
-        let t = if i > 0 || *neg { atom_if_if(t) } else { t.clone() };
+        let t = if i > 0 || *neg {
+            atom_if_if(t)
+        } else {
+            t.clone()
+        };
         match (i, neg) {
             (0, false) => out.extend(t),
             (0, true) => out.extend(quote!(-#t)),
@@ -264,11 +271,7 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
             (_, true) => out.extend(quote!(- #t)),
         }
     }
-    if out.is_empty() {
-        quote!(0.0)
-    } else {
-        out
-    }
+    if out.is_empty() { quote!(0.0) } else { out }
 }
 
 /// An `if` expression used as an operand needs parentheses.

@@ -135,7 +135,9 @@ use Partial::*;
 /// The operators `-x`, `a + b`, `a - b`, `a * b`, `a / b`.
 pub static NEG: Rule = rule!("neg", Prefix, 1, 0, 1, |x, n, y| vec![vec![MinusOne]]);
 pub static ADD: Rule = rule!("add", Infix("+"), 2, 0, 1, |x, n, y| vec![vec![One, One]]);
-pub static SUB: Rule = rule!("sub", Infix("-"), 2, 0, 1, |x, n, y| vec![vec![One, MinusOne]]);
+pub static SUB: Rule = rule!("sub", Infix("-"), 2, 0, 1, |x, n, y| vec![vec![
+    One, MinusOne
+]]);
 pub static MUL: Rule = rule!("mul", Infix("*"), 2, 0, 1, |x, n, y| {
     let (a, b) = (&x[0], &x[1]);
     vec![vec![Times(quote!(#b)), Times(quote!(#a))]]
@@ -155,7 +157,9 @@ pub static INTRINSICS: &[Rule] = &[
         let a = &x[0];
         vec![vec![Times(quote!(-#a.sin()))]]
     }),
-    rule!("tan", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(1.0 + #y * #y))]]),
+    rule!("tan", Method, 1, 0, 1, |x, n, y| vec![vec![Times(
+        quote!(1.0 + #y * #y)
+    )]]),
     rule!("asin", Method, 1, 0, 1, |x, n, y| {
         let a = &x[0];
         vec![vec![Over(quote!((1.0 - #a * #a).sqrt()))]]
@@ -184,7 +188,9 @@ pub static INTRINSICS: &[Rule] = &[
         let a = &x[0];
         vec![vec![Times(quote!(#a.sinh()))]]
     }),
-    rule!("tanh", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(1.0 - #y * #y))]]),
+    rule!("tanh", Method, 1, 0, 1, |x, n, y| vec![vec![Times(
+        quote!(1.0 - #y * #y)
+    )]]),
     rule!("asinh", Method, 1, 0, 1, |x, n, y| {
         let a = &x[0];
         vec![vec![Over(quote!((#a * #a + 1.0).sqrt()))]]
@@ -197,11 +203,15 @@ pub static INTRINSICS: &[Rule] = &[
         let a = &x[0];
         vec![vec![Over(quote!(1.0 - #a * #a))]]
     }),
-    rule!("exp", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(#y))]]),
+    rule!("exp", Method, 1, 0, 1, |x, n, y| vec![vec![Times(
+        quote!(#y)
+    )]]),
     rule!("exp2", Method, 1, 0, 1, |x, n, y| {
         vec![vec![Times(quote!(#y * ::core::f64::consts::LN_2))]]
     }),
-    rule!("exp_m1", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(#y + 1.0))]]),
+    rule!("exp_m1", Method, 1, 0, 1, |x, n, y| vec![vec![Times(
+        quote!(#y + 1.0)
+    )]]),
     rule!("ln", Method, 1, 0, 1, |x, n, y| {
         let a = &x[0];
         vec![vec![Over(quote!(#a))]]
@@ -226,8 +236,12 @@ pub static INTRINSICS: &[Rule] = &[
             Times(quote!(-#y / (#b * #b.ln()))),
         ]]
     }),
-    rule!("sqrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(quote!(2.0 * #y))]]),
-    rule!("cbrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(quote!(3.0 * #y * #y))]]),
+    rule!("sqrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(
+        quote!(2.0 * #y)
+    )]]),
+    rule!("cbrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(
+        quote!(3.0 * #y * #y)
+    )]]),
     // y = a.powi(k): ∂a = k a^(k-1).
     rule!("powi", Method, 1, 1, 1, |x, n, y| {
         let (a, k) = (&x[0], &n[0]);
@@ -266,7 +280,9 @@ pub static INTRINSICS: &[Rule] = &[
         let (a, b) = (&x[0], &x[1]);
         vec![vec![Times(quote!(#b)), Times(quote!(#a)), One]]
     }),
-    rule!("recip", Method, 1, 0, 1, |x, n, y| vec![vec![Times(quote!(-#y * #y))]]),
+    rule!("recip", Method, 1, 0, 1, |x, n, y| vec![vec![Times(
+        quote!(-#y * #y)
+    )]]),
     rule!("to_degrees", Method, 1, 0, 1, |x, n, y| {
         vec![vec![Times(quote!((180.0 / ::core::f64::consts::PI)))]]
     }),

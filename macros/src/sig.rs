@@ -167,10 +167,16 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
         errs.push(a.span, "`async fn` is not supported by `#[differentiable]`");
     }
     if let Some(u) = &s.unsafety {
-        errs.push(u.span, "`unsafe fn` is not supported by `#[differentiable]`");
+        errs.push(
+            u.span,
+            "`unsafe fn` is not supported by `#[differentiable]`",
+        );
     }
     if let Some(abi) = &s.abi {
-        errs.push_spanned(abi, "`extern` functions are not supported by `#[differentiable]`");
+        errs.push_spanned(
+            abi,
+            "`extern` functions are not supported by `#[differentiable]`",
+        );
     }
     if !s.generics.params.is_empty() || s.generics.where_clause.is_some() {
         errs.push_spanned(
@@ -260,7 +266,10 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
         }
         ReturnType::Type(_, t) => {
             if let Type::Reference(r) = &**t {
-                errs.push_spanned(r, "returning a reference is not supported: return the value");
+                errs.push_spanned(
+                    r,
+                    "returning a reference is not supported: return the value",
+                );
                 return None;
             }
             let sh = shape_of(t, errs);
@@ -330,4 +339,3 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
         ret,
     })
 }
-

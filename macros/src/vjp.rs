@@ -36,7 +36,14 @@ enum Action {
     Raw(TokenStream),
 }
 
-fn contrib(body: &Body, act: &Activity, o: &Operand, value: TokenStream, neg: bool, arith: bool) -> Option<Action> {
+fn contrib(
+    body: &Body,
+    act: &Activity,
+    o: &Operand,
+    value: TokenStream,
+    neg: bool,
+    arith: bool,
+) -> Option<Action> {
     match o {
         Operand::Place(p) if act.active(p.root) => Some(Action::Contrib {
             scalar: arith || render::place_shape(body, p) == Shape::Scalar,
@@ -50,7 +57,14 @@ fn contrib(body: &Body, act: &Activity, o: &Operand, value: TokenStream, neg: bo
 
 /// The forward sweep and the reverse-sweep closure; `slots` are the
 /// arguments whose cotangents the closure returns, `ret_ty` the output type.
-pub fn body(body: &Body, act: &Activity, sh: &Shadow, slots: &[VarId], ret_ty: &syn::Type, bar_out: &syn::Ident) -> TokenStream {
+pub fn body(
+    body: &Body,
+    act: &Activity,
+    sh: &Shadow,
+    slots: &[VarId],
+    ret_ty: &syn::Type,
+    bar_out: &syn::Ident,
+) -> TokenStream {
     let (owned_body, owned) = body.with_owned_refs();
     let body = &owned_body;
     let mut fwd = TokenStream::new();
@@ -77,8 +91,16 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow, slots: &[VarId], ret_ty: &
 
     // The reverse sweep, as a list of actions.
     let mut actions = Vec::new();
-    let ret_scalar = matches!(&body.ret, Operand::Place(p) if render::place_shape(body, p) == Shape::Scalar);
-    if let Some(a) = contrib(body, act, &body.ret, bar_out.to_token_stream(), false, ret_scalar) {
+    let ret_scalar =
+        matches!(&body.ret, Operand::Place(p) if render::place_shape(body, p) == Shape::Scalar);
+    if let Some(a) = contrib(
+        body,
+        act,
+        &body.ret,
+        bar_out.to_token_stream(),
+        false,
+        ret_scalar,
+    ) {
         actions.push(a);
     }
     for s in body.stmts.iter().rev() {

@@ -17,14 +17,16 @@ pub fn vehicle() -> impl Strategy<Value = Vehicle> {
         tyre(),
         0.3..2.0,
     )
-        .prop_map(|((mass, yaw_inertia, lf, lr, speed), front_tyre, rear_tyre, rear_scale)| Vehicle {
-            mass,
-            yaw_inertia,
-            lf,
-            lr,
-            speed,
-            front_tyre,
-            rear_tyre,
-            rear_scale,
-        })
+        .prop_map(
+            |((mass, yaw_inertia, lf, lr, speed), front_tyre, rear_tyre, rear_scale)| Vehicle {
+                mass,
+                yaw_inertia,
+                lf,
+                lr,
+                speed,
+                front_tyre,
+                rear_tyre,
+                rear_scale,
+            },
+        )
 }

@@ -44,15 +44,14 @@ proptest! {
     }
 }
 
-/// The generated signatures are the documented contract.
+/// The generated signatures are the documented contract, spelled out.
 #[test]
+#[allow(clippy::type_complexity)]
 fn contract_signatures() {
     let _: fn(f64, f64, &Tyre, f64, f64, &Tyre) -> (f64, f64) = pacejka_jvp;
     let _: fn(f64, f64, &Tyre, f64) -> (f64, (f64, f64, Tyre)) = pacejka_vjp;
-    let _: fn([f64; 2], f64, &Vehicle, [f64; 2], f64, &Vehicle) -> ([f64; 2], [f64; 2]) =
-        rhs_jvp;
-    let _: fn([f64; 2], f64, &Vehicle, [f64; 2]) -> ([f64; 2], ([f64; 2], f64, Vehicle)) =
-        rhs_vjp;
+    let _: fn([f64; 2], f64, &Vehicle, [f64; 2], f64, &Vehicle) -> ([f64; 2], [f64; 2]) = rhs_jvp;
+    let _: fn([f64; 2], f64, &Vehicle, [f64; 2]) -> ([f64; 2], ([f64; 2], f64, Vehicle)) = rhs_vjp;
     let _: fn(f64, [f64; 2], &Tyre, usize, f64, [f64; 2], &Tyre) -> (f64, f64) = contract_jvp;
     let _: fn(f64, [f64; 2], &Tyre, usize, f64) -> (f64, (f64, [f64; 2], Tyre)) = contract_vjp;
     let _: fn(f64, f64, f64) -> (f64, f64) = only_x_jvp;
@@ -88,7 +87,12 @@ pub fn calls_constant_slots(x: f64, k: f64) -> f64 {
 
 #[test]
 fn primal_bits_and_wrt_values() {
-    let t = Tyre { b: 8.0, c: 1.3, e: 0.97, mu: 1.0 };
+    let t = Tyre {
+        b: 8.0,
+        c: 1.3,
+        e: 0.97,
+        mu: 1.0,
+    };
     for n in 0..2 {
         let (y, _) = contract_jvp(1.5, [0.25, -0.5], &t, n, 1.0, [0.0; 2], &Tyre::ZERO);
         assert_eq!(y.to_bits(), contract(1.5, [0.25, -0.5], &t, n).to_bits());
@@ -174,6 +178,7 @@ pub fn with_integers(x: [f64; 4], i: usize, k: i32, _flag: bool) -> f64 {
 }
 
 #[test]
+#[allow(clippy::type_complexity)]
 fn integer_arguments() {
     let _: fn([f64; 4], usize, i32, bool, [f64; 4]) -> (f64, f64) = with_integers_jvp;
     let _: fn([f64; 4], usize, i32, bool, f64) -> (f64, ([f64; 4],)) = with_integers_vjp;
@@ -246,7 +251,10 @@ fn cornering_stiffness_and_jacobian_transpose() {
         let (_, (row, _, _)) = rhs_vjp(x, steer, &car, w);
         for j in 0..2 {
             let (a, b) = (cols[j][i], row[j]);
-            assert!((a - b).abs() <= 1e-14 * a.abs().max(1.0), "J[{i}][{j}]: {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 1e-14 * a.abs().max(1.0),
+                "J[{i}][{j}]: {a} vs {b}"
+            );
         }
     }
     let _ = single_track::rhs_pullback;
