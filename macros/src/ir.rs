@@ -112,17 +112,20 @@ pub struct Body {
 }
 
 impl Body {
-    /// The body as the pullback sees it: every `&T` argument replaced by an
-    /// owned copy (`let t = *t;`), so that the returned closure borrows
-    /// nothing and a caller may pass references to its own locals. Passing
-    /// the whole argument on to a call then takes `&t`.
-    pub fn with_owned_refs(&self) -> (Body, Vec<Ident>) {
+    /// The body with the chosen `&T` arguments replaced by owned copies
+    /// (`let t = *t;`). The pullback owns all of them, so that its closure
+    /// borrows nothing and a caller may pass references to its own locals;
+    /// the JVP owns `&f64` ones, so that comparisons in rules see an `f64`.
+    /// Passing the whole argument on to a call then takes `&t`.
+    pub fn with_owned_refs(&self, which: impl Fn(&Var) -> bool) -> (Body, Vec<VarId>) {
         let mut b = self.clone();
         let mut owned = Vec::new();
-        let was_ref: Vec<bool> = b.vars.iter().map(|v| v.by_ref).collect();
-        for v in b.vars.iter_mut().filter(|v| v.by_ref) {
-            v.by_ref = false;
-            owned.push(v.name.clone());
+        let was_ref: Vec<bool> = b.vars.iter().map(|v| v.by_ref && which(v)).collect();
+        for (i, v) in b.vars.iter_mut().enumerate() {
+            if was_ref[i] {
+                v.by_ref = false;
+                owned.push(i);
+            }
         }
         for s in &mut b.stmts {
             if let Op::Call { args, .. } = &mut s.op {

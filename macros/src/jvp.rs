@@ -9,6 +9,7 @@ use crate::activity::Activity;
 use crate::ir::{Body, CallArg, Op, Operand};
 use crate::naming;
 use crate::render::{self, Shadow};
+use crate::sig::Shape;
 use proc_macro2::TokenStream;
 use quote::{quote, quote_spanned};
 
@@ -22,7 +23,16 @@ fn dot_or_zero(body: &Body, act: &Activity, sh: &Shadow, o: &Operand) -> TokenSt
 
 /// The statements of the JVP body and its result `(y, dot_y)`.
 pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
+    let (owned_body, owned) = body.with_owned_refs(|v| v.shape == Shape::Scalar);
+    let body = &owned_body;
     let mut out = TokenStream::new();
+    for &v in &owned {
+        let (t, d) = (&body.vars[v].name, &sh.dot[v]);
+        out.extend(quote!(let #t = *#t;));
+        if act.varied[v] {
+            out.extend(quote!(let #d = *#d;));
+        }
+    }
     for item in &body.items {
         out.extend(quote!(#item));
     }
@@ -92,11 +102,7 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
                 quote!((#(#d,)*))
             }
             Op::Struct { path, fields } => {
-                let fs = fields.iter().map(|(m, o)| {
-                    let d = dot_or_zero(body, act, sh, o);
-                    quote!(#m: #d)
-                });
-                quote!(#path { #(#fs),* })
+                render::struct_expr(path, fields, |o| dot_or_zero(body, act, sh, o))
             }
             Op::Call { .. } | Op::Inactive(_) => unreachable!("handled above / never active"),
         };

@@ -92,5 +92,10 @@ pub(crate) fn expand(
     if let Some(e) = errs.combined() {
         out.extend(e.to_compile_error());
     }
+    // A debugging aid: `ADRIFT_DEBUG_EXPAND=name cargo build` prints the
+    // expansion of the function `name` (touch its file to re-expand).
+    if std::env::var("ADRIFT_DEBUG_EXPAND").is_ok_and(|n| n == item.sig.ident.to_string()) {
+        eprintln!("{out}");
+    }
     out
 }

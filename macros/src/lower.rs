@@ -114,6 +114,15 @@ fn construct(e: &Expr) -> (&'static str, Span) {
     }
 }
 
+fn is_path(e: &Expr) -> bool {
+    match e {
+        Expr::Path(_) => true,
+        Expr::Group(g) => is_path(&g.expr),
+        Expr::Paren(p) => is_path(&p.expr),
+        _ => false,
+    }
+}
+
 fn is_compound_assign(op: &BinOp) -> bool {
     matches!(
         op,
@@ -135,7 +144,11 @@ fn is_compound_assign(op: &BinOp) -> bool {
 pub fn receiver_safe(ts: &TokenStream) -> TokenStream {
     if let Ok(lit) = syn::parse2::<syn::LitFloat>(ts.clone()) {
         if lit.suffix().is_empty() {
-            let l = syn::LitFloat::new(&format!("{}_f64", lit.base10_digits()), lit.span());
+            let mut digits = lit.base10_digits().to_string();
+            if digits.ends_with('.') {
+                digits.push('0');
+            }
+            let l = syn::LitFloat::new(&format!("{digits}_f64"), lit.span());
             return l.into_token_stream();
         }
         return ts.clone();
@@ -180,6 +193,14 @@ impl Lowerer<'_> {
     }
 
     fn block(&mut self, block: &syn::Block) -> Option<Operand> {
+        // Items are visible in the whole block, also above their declaration.
+        for stmt in &block.stmts {
+            if let syn::Stmt::Item(syn::Item::Const(c)) = stmt {
+                let mut scratch = Errors::default();
+                self.consts
+                    .insert(c.ident.to_string(), shape_of(&c.ty, &mut scratch));
+            }
+        }
         let n = block.stmts.len();
         let mut ret = None;
         for (i, stmt) in block.stmts.iter().enumerate() {
@@ -187,10 +208,7 @@ impl Lowerer<'_> {
             match stmt {
                 syn::Stmt::Local(local) => self.local(local),
                 syn::Stmt::Item(syn::Item::Const(c)) => {
-                    let mut scratch = Errors::default();
-                    let sh = shape_of(&c.ty, &mut scratch);
-                    self.consts.insert(c.ident.to_string(), sh);
-                    self.items.push(syn::Item::Const(c.clone()));
+                    self.items.push(syn::Item::Const(c.clone()))
                 }
                 syn::Stmt::Item(syn::Item::Use(u)) => self.items.push(syn::Item::Use(u.clone())),
                 syn::Stmt::Item(item) => self.errs.push_spanned(
@@ -527,9 +545,11 @@ impl Lowerer<'_> {
                         return Some(Val::Diff(Operand::Const(id.to_token_stream()), sh.clone()));
                     }
                 }
+                // A constant or static defined outside the body: its type is
+                // not visible here (f64, a struct, or an integer index).
                 Some(Val::Diff(
                     Operand::Const(p.to_token_stream()),
-                    Shape::Scalar,
+                    Shape::Opaque,
                 ))
             }
             Expr::Paren(p) => match self.expr(&p.expr)? {
@@ -593,6 +613,8 @@ impl Lowerer<'_> {
                 let idx = self.expr(&ix.index)?;
                 let idx = match idx {
                     Val::Inact(ts, Shape::Int) => ts,
+                    // A constant defined outside the body (`x[N]`): rustc checks its type.
+                    Val::Diff(Operand::Const(ts), _) if is_path(&ix.index) => ts,
                     Val::Inact(..) | Val::Diff(..) => {
                         self.errs.push_spanned(
                             &ix.index,
@@ -711,6 +733,10 @@ impl Lowerer<'_> {
                         Shape::Scalar,
                     )),
                     Val::Inact(ts, _) => Some(Val::Inact(quote!((#ts as #ty)), Shape::Int)),
+                    Val::Diff(Operand::Const(ts), _) => Some(Val::Diff(
+                        Operand::Const(quote!((#ts as #ty))),
+                        Shape::Opaque,
+                    )),
                     Val::Diff(o, s) if to_f64 => Some(Val::Diff(o, s)),
                     Val::Diff(..) => {
                         self.errs.push(
@@ -740,16 +766,7 @@ impl Lowerer<'_> {
             BinOp::Sub(_) => &rules::SUB,
             BinOp::Mul(_) => &rules::MUL,
             BinOp::Div(_) => &rules::DIV,
-            BinOp::AddAssign(_)
-            | BinOp::SubAssign(_)
-            | BinOp::MulAssign(_)
-            | BinOp::DivAssign(_)
-            | BinOp::RemAssign(_)
-            | BinOp::BitXorAssign(_)
-            | BinOp::BitAndAssign(_)
-            | BinOp::BitOrAssign(_)
-            | BinOp::ShlAssign(_)
-            | BinOp::ShrAssign(_) => {
+            op if is_compound_assign(op) => {
                 self.errs.push_spanned(
                     b.op,
                     format!(
@@ -896,6 +913,21 @@ impl Lowerer<'_> {
             return None;
         }
         let segs: Vec<&syn::PathSegment> = fp.path.segments.iter().collect();
+        if segs.len() == 2 && segs[0].ident == "f64" && segs[1].ident == "from" && c.args.len() == 1
+        {
+            // `f64::from(n)` of an integer is a constant; of an f64, the value itself.
+            return match self.expr(&c.args[0])? {
+                Val::Inact(ts, _) => Some(Val::Diff(
+                    Operand::Const(quote!(f64::from(#ts))),
+                    Shape::Scalar,
+                )),
+                Val::Diff(Operand::Const(ts), _) => Some(Val::Diff(
+                    Operand::Const(quote!(f64::from(#ts))),
+                    Shape::Scalar,
+                )),
+                d => Some(d),
+            };
+        }
         if segs.len() == 2 && segs[0].ident == "f64" {
             let name = segs[1].ident.to_string();
             let Some(rule) = rules::intrinsic(&name) else {
@@ -920,6 +952,38 @@ impl Lowerer<'_> {
                     .push_spanned(&s.arguments, "generic arguments on calls are not supported");
                 return None;
             }
+        }
+        let last = &segs[segs.len() - 1].ident;
+        if last
+            .to_string()
+            .starts_with(|ch: char| ch.is_ascii_uppercase())
+        {
+            // `V2(a, b)`: a tuple-struct constructor (by Rust's naming convention).
+            let mut fields = Vec::new();
+            for (i, a) in c.args.iter().enumerate() {
+                let v = self.expr(a)?;
+                if let Val::Inact(..) = v {
+                    self.errs.push_spanned(a, "struct fields must be differentiable values (`#[derive(Tangent)]` structs hold f64 data)");
+                    return None;
+                }
+                let o = self.operand(v);
+                fields.push((
+                    syn::Member::Unnamed(syn::Index {
+                        index: i as u32,
+                        span: a.span(),
+                    }),
+                    o,
+                ));
+            }
+            let p = self.temp(
+                Op::Struct {
+                    path: fp.path.clone(),
+                    fields,
+                },
+                Shape::Opaque,
+                c.span(),
+            );
+            return Some(Val::Diff(Operand::Place(p), Shape::Opaque));
         }
         let mut args = Vec::new();
         for a in &c.args {

@@ -61,9 +61,12 @@ impl Names {
 
     /// `base` if no user or generated name has it, else `base_1`, `base_2`, ...
     pub fn fresh(&mut self, base: &str, span: Span) -> Ident {
+        let base = base.replace("r#", "");
+        let base = base.as_str();
         let mut cand = base.to_string();
         let mut k = 1;
-        while self.taken.contains(&cand) {
+        // A keyword (`in` from `r#in`) is not a name: take a suffixed one.
+        while self.taken.contains(&cand) || syn::parse_str::<Ident>(&cand).is_err() {
             cand = format!("{base}_{k}");
             k += 1;
         }

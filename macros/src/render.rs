@@ -167,19 +167,34 @@ pub fn primal_op(body: &Body, op: &Op, span: Span) -> TokenStream {
             let xs = v.iter().map(|a| primal(body, a));
             quote!((#(#xs,)*))
         }
-        Op::Struct { path, fields } => {
-            let fs = fields.iter().map(|(m, o)| {
-                let v = primal(body, o);
-                quote!(#m: #v)
-            });
-            quote!(#path { #(#fs),* })
-        }
+        Op::Struct { path, fields } => struct_expr(path, fields, |o| primal(body, o)),
         Op::Call { func, args } => {
             let a = call_args(body, args);
             quote_spanned!(span=> #func(#(#a),*))
         }
         Op::Inactive(ts) => ts.clone(),
     }
+}
+
+/// `S { a: .., b: .. }`, or `S(.., ..)` for a tuple struct.
+pub fn struct_expr(
+    path: &syn::Path,
+    fields: &[(syn::Member, Operand)],
+    mut value: impl FnMut(&Operand) -> TokenStream,
+) -> TokenStream {
+    if !fields.is_empty()
+        && fields
+            .iter()
+            .all(|(m, _)| matches!(m, syn::Member::Unnamed(_)))
+    {
+        let vs = fields.iter().map(|(_, o)| value(o));
+        return quote!(#path(#(#vs),*));
+    }
+    let fs = fields.iter().map(|(m, o)| {
+        let v = value(o);
+        quote!(#m: #v)
+    });
+    quote!(#path { #(#fs),* })
 }
 
 /// Parenthesises an expression unless it is atomic, for `p * t` and `t / p`.

@@ -242,16 +242,19 @@ pub static INTRINSICS: &[Rule] = &[
     rule!("cbrt", Method, 1, 0, 1, |x, n, y| vec![vec![Over(
         quote!(3.0 * #y * #y)
     )]]),
-    // y = a.powi(k): ∂a = k a^(k-1).
+    // y = a.powi(k): ∂a = k a^(k-1); exactly 0 for k = 0 (also at a = 0,
+    // where k a^(k-1) would be 0·inf).
     rule!("powi", Method, 1, 1, 1, |x, n, y| {
         let (a, k) = (&x[0], &n[0]);
-        vec![vec![Times(quote!(f64::from(#k) * #a.powi(#k - 1)))]]
+        vec![vec![Times(
+            quote!(if #k == 0 { 0.0 } else { f64::from(#k) * #a.powi(i32::wrapping_sub(#k, 1)) }),
+        )]]
     }),
-    // y = a.powf(b): ∂a = b a^(b-1), ∂b = y ln a.
+    // y = a.powf(b): ∂a = b a^(b-1) (exactly 0 for b = 0), ∂b = y ln a.
     rule!("powf", Method, 2, 0, 1, |x, n, y| {
         let (a, b) = (&x[0], &x[1]);
         vec![vec![
-            Times(quote!(#b * #a.powf(#b - 1.0))),
+            Times(quote!(if #b == 0.0 { 0.0 } else { #b * #a.powf(#b - 1.0) })),
             Times(quote!(#y * #a.ln())),
         ]]
     }),

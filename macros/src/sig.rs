@@ -243,6 +243,12 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
                     t => (t.clone(), false),
                 };
                 let shape = shape_of(&ty, errs);
+                if by_ref && matches!(shape, Shape::Int | Shape::Bool) {
+                    errs.push_spanned(
+                        &pt.ty,
+                        "integer and bool arguments are passed by value: write `n: usize`, not `n: &usize`",
+                    );
+                }
                 let constant = pt.attrs.iter().any(|a| a.path().is_ident("constant"));
                 args.push(Arg {
                     name,

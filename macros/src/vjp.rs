@@ -65,10 +65,11 @@ pub fn body(
     ret_ty: &syn::Type,
     bar_out: &syn::Ident,
 ) -> TokenStream {
-    let (owned_body, owned) = body.with_owned_refs();
+    let (owned_body, owned) = body.with_owned_refs(|_| true);
     let body = &owned_body;
     let mut fwd = TokenStream::new();
-    for t in &owned {
+    for &v in &owned {
+        let t = &body.vars[v].name;
         fwd.extend(quote!(let #t = *#t;));
     }
     for item in &body.items {

@@ -259,3 +259,87 @@ fn cornering_stiffness_and_jacobian_transpose() {
     }
     let _ = single_track::rhs_pullback;
 }
+
+/// Module-level constants: an index, a cast, a struct.
+const N: usize = 1;
+const ZT: Tyre = Tyre {
+    b: 10.0,
+    c: 1.4,
+    e: 0.5,
+    mu: 0.9,
+};
+
+/// A tuple struct with a derived tangent.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct V2(pub f64, pub f64);
+
+corpus! {
+    trailing_dot_literals(x: f64 = 0.1..2.0) -> f64 {
+        x * 2. + x.max(0.) + f64::sqrt(2.) * x
+    }
+    raw_identifier(r#in: f64 = -2.0..2.0) -> f64 {
+        let r#in = r#in * r#in;
+        r#in.sin()
+    }
+    module_consts(x: [f64; 2] = [-2.0..2.0, -2.0..2.0], a: f64 = -0.3..0.3) -> f64 {
+        let z = ZT;
+        x[N] * (N as f64 + 0.5) + pacejka(a, 3000.0, &z) * x[0] + pacejka(a, 3000.0, &ZT)
+    }
+    const_used_above_declaration(x: [f64; 3] = [-2.0..2.0, -2.0..2.0, -2.0..2.0]) -> f64 {
+        let y = x[K] * SCALE;
+        const K: usize = 2;
+        const SCALE: f64 = 3.0;
+        y
+    }
+    tuple_struct_constructor(x: f64 = -2.0..2.0) -> V2 {
+        V2(x, x * 2.0)
+    }
+    tuple_struct_argument(v: V2 = (-2.0..2.0).prop_map(|a| V2(a, a * a))) -> f64 {
+        v.0 * v.1.sin()
+    }
+}
+
+/// `&f64` arguments: the rules' comparisons (`abs`, `min`) see values.
+#[differentiable]
+pub fn by_ref_scalar(x: &f64, y: f64) -> f64 {
+    x.abs() * y + x.min(y) + sq(x)
+}
+
+#[differentiable]
+pub fn sq(x: &f64) -> f64 {
+    x * x
+}
+
+/// `f64::from` of an integer is a constant.
+#[differentiable]
+pub fn from_integer(x: f64, k: i32) -> f64 {
+    x * f64::from(k) + f64::from(x)
+}
+
+/// `powi` and `powf` at a zero base with a zero exponent: derivative 0, not NaN.
+#[differentiable]
+pub fn zero_powers(x: f64, k: i32, e: f64) -> f64 {
+    x.powi(k) + x.powf(e)
+}
+
+#[test]
+fn reference_scalars_integers_and_zero_powers() {
+    for (x, y) in [(0.7, -1.2), (-0.4, 0.3), (1.5, 2.0)] {
+        check::gradient(
+            |p: &(f64, f64)| by_ref_scalar(&p.0, p.1),
+            |p: &(f64, f64), v: &(f64, f64)| by_ref_scalar_jvp(&p.0, p.1, &v.0, v.1),
+            |p: &(f64, f64), w: &f64| by_ref_scalar_vjp(&p.0, p.1, *w),
+            &(x, y),
+            &(0.3, -0.6),
+            &1.3,
+        )
+        .assert_ok();
+    }
+    let (y, dy) = from_integer_jvp(1.5, 3, 1.0);
+    assert_eq!((y, dy), (from_integer(1.5, 3), 4.0));
+    // d/dx of x⁰ (both forms) at x = 0 is 0. (d/de of xᵉ at x = 0 is -inf
+    // from ln 0, as documented, so only the base is tested.)
+    let (_, (bar_x, bar_e)) = zero_powers_vjp(0.0, 0, 0.0, 1.0);
+    assert_eq!(bar_x, 0.0);
+    assert_eq!(bar_e, f64::NEG_INFINITY);
+}

@@ -1,0 +1,9 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: f64, n: &usize) -> f64 {
+    x
+}
+
+fn main() {}
