@@ -94,7 +94,7 @@ pub(crate) fn expand(
     }
     // A debugging aid: `ADRIFT_DEBUG_EXPAND=name cargo build` prints the
     // expansion of the function `name` (touch its file to re-expand).
-    if std::env::var("ADRIFT_DEBUG_EXPAND").is_ok_and(|n| n == item.sig.ident.to_string()) {
+    if std::env::var("ADRIFT_DEBUG_EXPAND").is_ok_and(|n| item.sig.ident == n) {
         eprintln!("{out}");
     }
     out
