@@ -310,8 +310,9 @@ pub fn sq(x: &f64) -> f64 {
     x * x
 }
 
-/// `f64::from` of an integer is a constant.
+/// `f64::from` of an integer is a constant (of an f64, the value itself).
 #[differentiable]
+#[allow(clippy::useless_conversion)]
 pub fn from_integer(x: f64, k: i32) -> f64 {
     x * f64::from(k) + f64::from(x)
 }
