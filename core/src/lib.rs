@@ -89,6 +89,21 @@ pub use adrift_macros::Tangent;
 
 #[doc(hidden)]
 pub mod __private {
+    /// Which arm of a branch ran, with that arm's values for the reverse
+    /// sweep (arm i of n is `Right` i times, then `Left`, the last `Right`s
+    /// only).
+    pub enum Either<L, R> {
+        Left(L),
+        Right(R),
+    }
+
+    /// The tape of a loop over the elements of an array: one record per
+    /// element, on the stack.
+    #[inline]
+    pub fn tape_like<E, T, const N: usize>(_: &[E; N]) -> [Option<T>; N] {
+        [const { None }; N]
+    }
+
     /// `prefix.label`, or `label` for an empty prefix.
     pub fn join(prefix: &str, label: &str) -> String {
         if prefix.is_empty() {

@@ -22,7 +22,7 @@ use proc_macro2::{Span, TokenStream};
 use quote::quote;
 use syn::{Ident, Type};
 
-const LINTS: &str = "#[allow(unused_variables, unused_mut, unused_parens, non_snake_case, \
+const LINTS: &str = "#[allow(unused_variables, unused_mut, unused_parens, unused_assignments, non_snake_case, \
     clippy::all, clippy::pedantic, clippy::nursery)]";
 
 fn lints() -> TokenStream {
@@ -176,6 +176,7 @@ impl Out<'_> {
         k: Kind,
         body: Option<(&Body, &Shadow)>,
         n: &Fresh,
+        names: &mut Names,
     ) -> TokenStream {
         let head = self.pullback_sig(name, k);
         let s = slots(self.sig, k.full);
@@ -183,7 +184,7 @@ impl Out<'_> {
         match body {
             Some((b, sh)) => {
                 let act = activity::analyse(b, &seeds(b, &s));
-                let code = vjp::body(b, &act, sh, &s, r, &n.bar_out);
+                let code = vjp::body(b, &act, sh, names, &s, r, &n.bar_out);
                 quote!(#head { #code })
             }
             None => {
@@ -222,7 +223,7 @@ impl Out<'_> {
     }
 
     /// The chain-rule companions, inside `impl f { .. }` of a hidden struct.
-    fn chain(&self, body: Option<(&Body, &Shadow)>, n: &Fresh) -> TokenStream {
+    fn chain(&self, body: Option<(&Body, &Shadow)>, n: &Fresh, names: &mut Names) -> TokenStream {
         let sig = self.sig;
         let f = &sig.name;
         let any_const = sig.args.iter().any(|a| a.is_diff() && a.constant);
@@ -230,7 +231,7 @@ impl Out<'_> {
         let (jf, pf) = (naming::jvp_full(), naming::pullback_full());
         let fns = if any_const {
             let j = self.jvp_fn(&jf, full, body, n);
-            let p = self.pullback_fn(&pf, full, body, n);
+            let p = self.pullback_fn(&pf, full, body, n, names);
             quote!(#j #p)
         } else {
             // Without constant arguments the public companions are complete.
@@ -278,9 +279,9 @@ impl Out<'_> {
         let public = Kind { full: false };
         let mut out = TokenStream::new();
         out.extend(self.jvp_fn(&naming::jvp(f), public, bs, &n));
-        out.extend(self.pullback_fn(&naming::pullback(f), public, bs, &n));
+        out.extend(self.pullback_fn(&naming::pullback(f), public, bs, &n, names));
         out.extend(self.vjp_fn(&n));
-        out.extend(self.chain(bs, &n));
+        out.extend(self.chain(bs, &n, names));
         out
     }
 }

@@ -1,15 +1,23 @@
-//! The intermediate representation: a function body as a list of
-//! single-assignment statements over *places*.
+//! The intermediate representation: a function body as nested *regions*
+//! of single-assignment statements over *places*.
 //!
 //! A place is a variable (argument, user local or temporary) with a path of
 //! field / tuple / index projections, e.g. `p.front_tyre.b` or `x[1]`. The
 //! macro cannot see the definitions of user structs, so aggregates stay
 //! opaque and are reached through projections; scalars are the leaves the
-//! derivative rules act on. Every statement keeps the user's span so that
-//! checks and generated calls point back at the user's code.
+//! derivative rules act on.
 //!
-//! Control flow (the next issue) will add structured nodes around `Stmt`
-//! lists; the transforms already treat a body as an ordered list.
+//! Mutation is lowered to single assignment: every assignment defines a new
+//! version of the variable (`x`, `x_1`, ..). Control flow is structured:
+//! - a [`Branch`] (`if`/`else`, `match`) has one region per arm; each arm
+//!   *yields* the current versions of the variables the branch changes, and
+//!   the branch defines their merged versions (`outs`, a φ);
+//! - a [`Loop`] carries the variables its body changes: the version before
+//!   the loop (`pre`), at the start of an iteration (`param`), and after the
+//!   loop (`post`); the body yields the new value of each.
+//!
+//! Every statement keeps the user's span, so checks and generated calls
+//! point back at the user's code.
 
 use crate::rules::Rule;
 use crate::sig::Shape;
@@ -23,7 +31,7 @@ pub type VarId = usize;
 pub enum Origin {
     /// The n-th argument of the function.
     Arg(usize),
-    /// A `let` binding or a temporary of a nested expression.
+    /// A `let` binding, a new version, or a temporary.
     Local,
 }
 
@@ -54,7 +62,7 @@ pub struct Place {
 pub enum Operand {
     Place(Place),
     /// A value with no derivative: a literal, a `const`, a cast of an
-    /// integer. The tokens are safe to use as a method receiver.
+    /// integer.
     Const(TokenStream),
 }
 
@@ -89,6 +97,13 @@ pub enum Op {
         func: syn::Path,
         args: Vec<CallArg>,
     },
+    /// `base` with the part at `path` replaced by `value` (`x[i] = v`,
+    /// `s.f = v`): the new version of a mutated aggregate.
+    Update {
+        base: Operand,
+        path: Vec<Proj>,
+        value: Operand,
+    },
     /// An integer or bool computation, kept as written (renamed).
     Inactive(TokenStream),
 }
@@ -102,16 +117,97 @@ pub struct Stmt {
     pub span: Span,
 }
 
+/// A straight-line list of nodes and the values it yields to its parent.
+#[derive(Clone, Default)]
+pub struct Region {
+    pub nodes: Vec<Node>,
+    pub yields: Vec<Operand>,
+}
+
+#[derive(Clone)]
+pub enum Node {
+    Def(Stmt),
+    Branch(Branch),
+    Loop(Loop),
+}
+
+/// How a branch chooses its arm. The tokens are inactive expressions over
+/// the primal names, so both sweeps evaluate the same decision.
+#[derive(Clone)]
+pub enum Choice {
+    /// `if cond { arms[0] } else { arms[1] }`.
+    If(TokenStream),
+    /// `match scrut { pats[i] => arms[i], .. }` (a pattern may carry its guard).
+    Match {
+        scrut: TokenStream,
+        pats: Vec<TokenStream>,
+    },
+}
+
+#[derive(Clone)]
+pub struct Branch {
+    pub choice: Choice,
+    pub arms: Vec<Region>,
+    /// The merged versions defined by the branch; arm i yields their values.
+    pub outs: Vec<VarId>,
+    pub span: Span,
+}
+
+/// A loop-carried variable.
+#[derive(Clone)]
+pub struct Carry {
+    pub pre: Operand,
+    pub param: VarId,
+    pub post: VarId,
+}
+
+/// The number of iterations, as far as it is known at compile time; it
+/// decides the storage of the reverse sweep's tape.
+#[derive(Clone)]
+pub enum Trip {
+    /// A constant expression (`N`, `3 - 0`): a fixed-size array on the stack.
+    Const(TokenStream),
+    /// As many as the elements of this array: a fixed-size array too.
+    LikeArray(TokenStream),
+    /// Only known at run time: a `Vec`.
+    Dynamic,
+}
+
+#[derive(Clone)]
+pub enum Header {
+    /// `for var in range { .. }`; `range` as written (renamed).
+    For {
+        var: VarId,
+        range: TokenStream,
+        trip: Trip,
+    },
+    /// `while test { .. }`, where `cond` computes what `test` reads.
+    While { cond: Region, test: TokenStream },
+}
+
+#[derive(Clone)]
+pub struct Loop {
+    pub header: Header,
+    pub carried: Vec<Carry>,
+    /// Yields the new value of each carried variable.
+    pub body: Region,
+    pub span: Span,
+}
+
 #[derive(Clone)]
 pub struct Body {
     pub vars: Vec<Var>,
     /// Items (`const`, `use`) declared in the body, emitted verbatim.
     pub items: Vec<syn::Item>,
-    pub stmts: Vec<Stmt>,
-    pub ret: Operand,
+    /// Yields the function's result.
+    pub root: Region,
 }
 
 impl Body {
+    pub fn ret(&self) -> &Operand {
+        &self.root.yields[0]
+    }
+
     /// The body with the chosen `&T` arguments replaced by owned copies
     /// (`let t = *t;`). The pullback owns all of them, so that its closure
     /// borrows nothing and a caller may pass references to its own locals;
@@ -127,7 +223,7 @@ impl Body {
                 owned.push(i);
             }
         }
-        for s in &mut b.stmts {
+        b.root.for_each_stmt_mut(&mut |s| {
             if let Op::Call { args, .. } = &mut s.op {
                 for a in args {
                     if let CallArg::Diff {
@@ -141,14 +237,31 @@ impl Body {
                     }
                 }
             }
-        }
+        });
         (b, owned)
+    }
+}
+
+impl Region {
+    pub fn for_each_stmt_mut(&mut self, f: &mut impl FnMut(&mut Stmt)) {
+        for n in &mut self.nodes {
+            match n {
+                Node::Def(s) => f(s),
+                Node::Branch(b) => b.arms.iter_mut().for_each(|a| a.for_each_stmt_mut(f)),
+                Node::Loop(l) => {
+                    if let Header::While { cond, .. } = &mut l.header {
+                        cond.for_each_stmt_mut(f);
+                    }
+                    l.body.for_each_stmt_mut(f);
+                }
+            }
+        }
     }
 }
 
 impl Op {
     /// The differentiable operands that can carry a derivative into the
-    /// result, with the index used by the transforms.
+    /// result.
     pub fn operands(&self) -> Vec<&Operand> {
         match self {
             Op::Use(o) => vec![o],
@@ -162,6 +275,7 @@ impl Op {
                     CallArg::Inactive(_) => None,
                 })
                 .collect(),
+            Op::Update { base, value, .. } => vec![base, value],
             Op::Inactive(_) => vec![],
         }
     }

@@ -3,22 +3,24 @@
 //! After each primal statement `y = op(x..)` whose result is active, the JVP
 //! emits `dot_y = Σᵢ ∂y/∂xᵢ · dot_xᵢ` from the rules table; aggregates are
 //! built from the tangents of their parts; a call to another differentiable
-//! function `g` goes through `g_jvp_full`. No heap, no tape.
+//! function `g` goes through `g::jvp_full`. Control flow is kept as it is:
+//! a branch returns its merged values with their tangents, and a loop
+//! carries each variable's tangent beside it. No heap, no tape.
 
 use crate::activity::Activity;
-use crate::ir::{Body, CallArg, Op, Operand};
+use crate::ir::{
+    Body, Branch, CallArg, Carry, Choice, Header, Loop, Node, Op, Operand, Region, Stmt,
+};
 use crate::naming;
 use crate::render::{self, Shadow};
 use crate::sig::Shape;
 use proc_macro2::TokenStream;
 use quote::{quote, quote_spanned};
 
-/// The tangent of an operand: its `dot_` place, or a zero if it is inactive.
-fn dot_or_zero(body: &Body, act: &Activity, sh: &Shadow, o: &Operand) -> TokenStream {
-    match o {
-        Operand::Place(p) if act.varied[p.root] => render::place_with(&sh.dot[p.root], p),
-        _ => render::zero(body, o),
-    }
+struct Jvp<'a> {
+    body: &'a Body,
+    act: &'a Activity,
+    sh: &'a Shadow,
 }
 
 /// The statements of the JVP body and its result `(y, dot_y)`.
@@ -36,7 +38,44 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
     for item in &body.items {
         out.extend(quote!(#item));
     }
-    for s in &body.stmts {
+    let j = Jvp { body, act, sh };
+    out.extend(j.region(&body.root));
+    let y = render::primal(body, body.ret());
+    let dy = j.dot_or_zero(body.ret());
+    out.extend(quote!((#y, #dy)));
+    out
+}
+
+/// Whether a carried variable needs a tangent.
+pub fn carry_active(act: &Activity, c: &Carry) -> bool {
+    act.varied[c.param] && (act.useful[c.param] || act.useful[c.post])
+}
+
+impl Jvp<'_> {
+    /// The tangent of an operand: its `dot_` place, or a zero if inactive.
+    fn dot_or_zero(&self, o: &Operand) -> TokenStream {
+        match o {
+            Operand::Place(p) if self.act.varied[p.root] => {
+                render::place_with(&self.sh.dot[p.root], p)
+            }
+            _ => render::zero(self.body, o),
+        }
+    }
+
+    fn region(&self, r: &Region) -> TokenStream {
+        let mut out = TokenStream::new();
+        for n in &r.nodes {
+            out.extend(match n {
+                Node::Def(s) => self.stmt(s),
+                Node::Branch(b) => self.branch(b),
+                Node::Loop(l) => self.lp(l),
+            });
+        }
+        out
+    }
+
+    fn stmt(&self, s: &Stmt) -> TokenStream {
+        let (body, act, sh) = (self.body, self.act, self.sh);
         let y = &body.vars[s.lhs].name;
         let ty = s.ty.as_ref().map(|t| quote!(: #t));
         let active = act.active(s.lhs);
@@ -46,43 +85,42 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
             let prim = render::call_args(body, args);
             let tans = args.iter().filter_map(|a| match a {
                 CallArg::Diff { value, by_ref } => {
-                    let t = dot_or_zero(body, act, sh, value);
+                    let t = self.dot_or_zero(value);
                     // A whole `&T` argument's tangent is already a reference.
-                    let t = if *by_ref || (render::is_ref(body, value) && !act.varied_op(value)) {
-                        quote!(&#t)
-                    } else {
-                        t
-                    };
-                    Some(t)
+                    Some(
+                        if *by_ref || (render::is_ref(body, value) && !act.varied_op(value)) {
+                            quote!(&#t)
+                        } else {
+                            t
+                        },
+                    )
                 }
                 CallArg::Inactive(_) => None,
             });
             let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, #t)));
-            out.extend(quote_spanned!(s.span=> let (#y, #dy) #ty2 = #f(#(#prim,)* #(#tans),*);));
-            continue;
+            return quote_spanned!(s.span=> let (#y, #dy) #ty2 = #f(#(#prim,)* #(#tans),*););
         }
         let p = render::primal_op(body, &s.op, s.span);
-        out.extend(quote!(let #y #ty = #p;));
+        let mut out = quote!(let #y #ty = #p;);
         if !active {
-            continue;
+            return out;
         }
         let t = match &s.op {
-            Op::Use(o) => dot_or_zero(body, act, sh, o),
+            Op::Use(o) => self.dot_or_zero(o),
             Op::Prim {
                 rule,
                 args,
                 int_args,
             } => {
                 let c = render::ctx(body, s.lhs, args, int_args);
-                let parts = (rule.partials)(&c);
-                let rows: Vec<TokenStream> = parts
+                let rows: Vec<TokenStream> = (rule.partials)(&c)
                     .iter()
                     .map(|row| {
                         let terms: Vec<_> = row
                             .iter()
                             .zip(args)
                             .filter(|(_, a)| act.varied_op(a))
-                            .map(|(p, a)| (p.clone(), dot_or_zero(body, act, sh, a)))
+                            .map(|(p, a)| (p.clone(), self.dot_or_zero(a)))
                             .collect();
                         render::combine(&terms)
                     })
@@ -94,22 +132,108 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
                 }
             }
             Op::Array(v) => {
-                let d = v.iter().map(|o| dot_or_zero(body, act, sh, o));
+                let d = v.iter().map(|o| self.dot_or_zero(o));
                 quote!([#(#d),*])
             }
             Op::Tuple(v) => {
-                let d = v.iter().map(|o| dot_or_zero(body, act, sh, o));
+                let d = v.iter().map(|o| self.dot_or_zero(o));
                 quote!((#(#d,)*))
             }
             Op::Struct { path, fields } => {
-                render::struct_expr(path, fields, |o| dot_or_zero(body, act, sh, o))
+                render::struct_expr(path, fields, |o| self.dot_or_zero(o))
             }
-            Op::Call { .. } | Op::Inactive(_) => unreachable!("handled above / never active"),
+            Op::Update { base, path, value } => {
+                let (b, v) = (self.dot_or_zero(base), self.dot_or_zero(value));
+                render::update_expr(&b, path, &v)
+            }
+            Op::Call { .. } | Op::Inactive(_) => return out,
         };
         out.extend(quote!(let #dy #ty = #t;));
+        out
     }
-    let y = render::primal(body, &body.ret);
-    let dy = dot_or_zero(body, act, sh, &body.ret);
-    out.extend(quote!((#y, #dy)));
-    out
+
+    fn branch(&self, b: &Branch) -> TokenStream {
+        let (body, act, sh) = (self.body, self.act, self.sh);
+        let outs: Vec<_> = b.outs.iter().map(|&o| &body.vars[o].name).collect();
+        let douts: Vec<_> = b
+            .outs
+            .iter()
+            .filter(|&&o| act.active(o))
+            .map(|&o| &sh.dot[o])
+            .collect();
+        let arms: Vec<TokenStream> = b
+            .arms
+            .iter()
+            .map(|a| {
+                let code = self.region(a);
+                let ys = a.yields.iter().map(|y| render::primal(body, y));
+                let dys = b
+                    .outs
+                    .iter()
+                    .zip(&a.yields)
+                    .filter(|(o, _)| act.active(**o))
+                    .map(|(_, y)| self.dot_or_zero(y));
+                if b.outs.is_empty() {
+                    quote!({ #code })
+                } else {
+                    quote!({ #code (#(#ys,)* #(#dys,)*) })
+                }
+            })
+            .collect();
+        let choose = choose(&b.choice, &arms);
+        if b.outs.is_empty() {
+            quote!(#choose;)
+        } else {
+            quote!(let (#(#outs,)* #(#douts,)*) = #choose;)
+        }
+    }
+
+    fn lp(&self, l: &Loop) -> TokenStream {
+        let (body, act, sh) = (self.body, self.act, self.sh);
+        let mut out = TokenStream::new();
+        let mut enter = TokenStream::new();
+        let mut leave = TokenStream::new();
+        for (k, c) in l.carried.iter().enumerate() {
+            let (post, param) = (&body.vars[c.post].name, &body.vars[c.param].name);
+            let pre = render::primal(body, &c.pre);
+            let y = render::primal(body, &l.body.yields[k]);
+            out.extend(quote!(let mut #post = #pre;));
+            enter.extend(quote!(let #param = #post;));
+            leave.extend(quote!(#post = #y;));
+            if carry_active(act, c) {
+                let (dpost, dparam) = (&sh.dot[c.post], &sh.dot[c.param]);
+                let dpre = self.dot_or_zero(&c.pre);
+                let dy = self.dot_or_zero(&l.body.yields[k]);
+                out.extend(quote!(let mut #dpost = #dpre;));
+                enter.extend(quote!(let #dparam = #dpost;));
+                leave.extend(quote!(#dpost = #dy;));
+            }
+        }
+        let code = self.region(&l.body);
+        out.extend(match &l.header {
+            Header::For { var, range, .. } => {
+                let i = &body.vars[*var].name;
+                quote!(for #i in #range { #enter #code #leave })
+            }
+            Header::While { cond, test } => {
+                let c = self.region(cond);
+                quote!(loop { #enter #c if !(#test) { break; } #code #leave })
+            }
+        });
+        out
+    }
+}
+
+/// `if c { arm0 } else { arm1 }` or `match s { p0 => arm0, .. }`.
+pub fn choose(choice: &Choice, arms: &[TokenStream]) -> TokenStream {
+    match choice {
+        Choice::If(c) => {
+            let (a, b) = (&arms[0], &arms[1]);
+            quote!(if #c #a else #b)
+        }
+        Choice::Match { scrut, pats } => {
+            let arms = pats.iter().zip(arms).map(|(p, a)| quote!(#p => #a));
+            quote!(match #scrut { #(#arms)* })
+        }
+    }
 }

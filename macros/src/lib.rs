@@ -13,6 +13,7 @@ mod attr;
 mod derive;
 mod emit;
 mod errors;
+mod expr;
 mod ir;
 mod jvp;
 mod lower;

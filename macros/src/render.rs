@@ -172,8 +172,27 @@ pub fn primal_op(body: &Body, op: &Op, span: Span) -> TokenStream {
             let a = call_args(body, args);
             quote_spanned!(span=> #func(#(#a),*))
         }
+        Op::Update { base, path, value } => {
+            update_expr(&primal(body, base), path, &primal(body, value))
+        }
         Op::Inactive(ts) => ts.clone(),
     }
+}
+
+/// `{ let mut v = base; v.path = value; v }`: a copy with one part replaced.
+pub fn update_expr(base: &TokenStream, path: &[Proj], value: &TokenStream) -> TokenStream {
+    let mut p = TokenStream::new();
+    for pr in path {
+        match pr {
+            Proj::Field(m) => p.extend(quote!(.#m)),
+            Proj::Index(i) => p.extend(quote!([#i])),
+        }
+    }
+    quote!({
+        let mut updated = #base;
+        updated #p = #value;
+        updated
+    })
 }
 
 /// `S { a: .., b: .. }`, or `S(.., ..)` for a tuple struct.

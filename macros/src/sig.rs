@@ -20,6 +20,8 @@ pub enum Shape {
     Tuple(Vec<Shape>),
     /// A user struct (or a value whose type the macro cannot see).
     Opaque,
+    /// A plain enum that the body matches on: not differentiated.
+    Enum,
 }
 
 impl Shape {
@@ -27,7 +29,7 @@ impl Shape {
     pub fn is_diff(&self) -> bool {
         match self {
             Shape::Scalar | Shape::Opaque => true,
-            Shape::Int | Shape::Bool => false,
+            Shape::Int | Shape::Bool | Shape::Enum => false,
             Shape::Array(e) => e.is_diff(),
             Shape::Tuple(v) => !v.is_empty() && v.iter().all(Shape::is_diff),
         }
@@ -335,6 +337,14 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
         }
     }
 
+    // An argument of a type the macro cannot see that the body `match`es on
+    // directly is a plain enum: a decision, not a differentiable value.
+    let scrutinees = match_scrutinees(&item.block);
+    for a in args.iter_mut() {
+        if a.shape == Shape::Opaque && scrutinees.contains(&a.name.to_string()) {
+            a.shape = Shape::Enum;
+        }
+    }
     if !ok {
         return None;
     }
@@ -344,4 +354,27 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
         args,
         ret,
     })
+}
+
+/// The names that appear as `match name { .. }` scrutinees.
+fn match_scrutinees(b: &syn::Block) -> Vec<String> {
+    use syn::visit::Visit;
+    struct Finder(Vec<String>);
+    impl<'ast> Visit<'ast> for Finder {
+        fn visit_expr_match(&mut self, m: &'ast syn::ExprMatch) {
+            let mut e = &*m.expr;
+            while let syn::Expr::Paren(p) = e {
+                e = &p.expr;
+            }
+            if let syn::Expr::Path(p) = e {
+                if let Some(i) = p.path.get_ident() {
+                    self.0.push(i.to_string());
+                }
+            }
+            syn::visit::visit_expr_match(self, m);
+        }
+    }
+    let mut f = Finder(Vec::new());
+    f.visit_block(b);
+    f.0
 }

@@ -4,26 +4,43 @@
 //! `f_pullback(x..)` runs the primal statements and returns `(y, pb)`, where
 //! `pb(bar_y)` runs the reverse sweep: for each active statement
 //! `y = op(x..)`, last to first, `bar_xᵢ += ∂y/∂xᵢ · bar_y` with the partials
-//! of the rules table. The closure captures exactly the primal values the
-//! partials need (its environment is the "tape": fixed size, on the stack,
-//! no heap). A call to another differentiable function `g` stores `g`'s own
-//! pullback closure in the forward sweep and calls it in the reverse sweep,
-//! so `g`'s primal is not recomputed.
+//! of the rules table. The closure captures the primal values the partials
+//! need; straight-line code needs nothing more (no heap, no tape). A call
+//! to another differentiable function `g` stores `g`'s own pullback closure
+//! in the forward sweep and calls it in the reverse sweep.
+//!
+//! Control flow replays the forward sweep's decisions:
+//! - a branch returns, beside its merged values, which arm ran and that
+//!   arm's locals (`Either::Left((a, b))`); the reverse sweep matches on it
+//!   and runs the reverse of that arm;
+//! - a loop whose body has reverse work records a *tape*: per iteration, the
+//!   loop variable, the carried values at its start and the body's locals
+//!   (and pullbacks of calls). With a compile-time trip count (a constant
+//!   range, an array) the tape is a fixed-size array on the stack; otherwise
+//!   (`0..n` with a run-time `n`, `while`) it is a `Vec` of one record per
+//!   iteration. The reverse sweep pops the records last to first, carrying
+//!   the cotangents of the loop-carried variables backwards.
 //!
 //! A cotangent accumulator is declared at its first contribution (in reverse
 //! order) as `let bar_x = ..`, so no `0.0 + ..` is computed, and only for
-//! values that are active (activity.rs).
+//! values that are active (activity.rs); one that a nested region
+//! contributes to is declared (zero) before that region.
 
 use crate::activity::Activity;
-use crate::ir::{Body, CallArg, Op, Operand, Origin, Place, VarId};
-use crate::naming;
+use crate::ir::{
+    Body, Branch, CallArg, Header, Loop, Node, Op, Operand, Origin, Place, Region, Trip, VarId,
+};
+use crate::jvp::{carry_active, choose};
+use crate::naming::{self, Names};
 use crate::render::{self, Shadow};
 use crate::sig::Shape;
 use proc_macro2::TokenStream;
 use quote::{ToTokens, quote, quote_spanned};
+use std::collections::{HashMap, HashSet};
+use syn::Ident;
 
 /// One step of the reverse sweep.
-enum Action {
+enum Act<'a> {
     /// `bar_place += value` (or `-=`).
     Contrib {
         target: Place,
@@ -34,25 +51,28 @@ enum Action {
     },
     /// A statement emitted as is (calling a stored pullback).
     Raw(TokenStream),
+    Branch(&'a Branch, Vec<Vec<Act<'a>>>),
+    Loop(&'a Loop, Vec<Act<'a>>),
 }
 
-fn contrib(
-    body: &Body,
-    act: &Activity,
-    o: &Operand,
-    value: TokenStream,
-    neg: bool,
-    arith: bool,
-) -> Option<Action> {
-    match o {
-        Operand::Place(p) if act.active(p.root) => Some(Action::Contrib {
-            scalar: arith || render::place_shape(body, p) == Shape::Scalar,
-            target: p.clone(),
-            value,
-            neg,
-        }),
-        _ => None,
-    }
+struct Vjp<'a> {
+    body: &'a Body,
+    act: &'a Activity,
+    sh: &'a Shadow,
+    names: &'a mut Names,
+    /// Per branch / loop (by address): its residual or tape, and counter.
+    res: HashMap<usize, Ident>,
+    count: HashMap<usize, Ident>,
+    step: HashMap<usize, Ident>,
+    /// Names each region binds at its top level (the residual of an arm or
+    /// loop body), by region address.
+    bound: HashMap<usize, Vec<Ident>>,
+    /// Per carried variable (by param): the cotangent carried backwards.
+    acc: HashMap<VarId, Ident>,
+}
+
+fn key<T>(x: &T) -> usize {
+    x as *const T as usize
 }
 
 /// The forward sweep and the reverse-sweep closure; `slots` are the
@@ -61,9 +81,10 @@ pub fn body(
     body: &Body,
     act: &Activity,
     sh: &Shadow,
+    names: &mut Names,
     slots: &[VarId],
     ret_ty: &syn::Type,
-    bar_out: &syn::Ident,
+    bar_out: &Ident,
 ) -> TokenStream {
     let (owned_body, owned) = body.with_owned_refs(|_| true);
     let body = &owned_body;
@@ -75,151 +96,569 @@ pub fn body(
     for item in &body.items {
         fwd.extend(quote!(#item));
     }
-    for s in &body.stmts {
-        let y = &body.vars[s.lhs].name;
-        let ty = s.ty.as_ref().map(|t| quote!(: #t));
-        if let (Op::Call { func, args }, true) = (&s.op, act.active(s.lhs)) {
-            let f = render::companion(func, naming::pullback_full(), s.span);
-            let a = render::call_args(body, args);
-            let pb = &sh.pb[s.lhs];
-            let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, _)));
-            fwd.extend(quote_spanned!(s.span=> let (#y, #pb) #ty2 = #f(#(#a),*);));
-            continue;
-        }
-        let p = render::primal_op(body, &s.op, s.span);
-        fwd.extend(quote!(let #y #ty = #p;));
-    }
-
-    // The reverse sweep, as a list of actions.
-    let mut actions = Vec::new();
-    let ret_scalar =
-        matches!(&body.ret, Operand::Place(p) if render::place_shape(body, p) == Shape::Scalar);
-    if let Some(a) = contrib(
+    let mut v = Vjp {
         body,
         act,
-        &body.ret,
-        bar_out.to_token_stream(),
-        false,
-        ret_scalar,
-    ) {
-        actions.push(a);
-    }
-    for s in body.stmts.iter().rev() {
-        if !act.active(s.lhs) {
-            continue;
-        }
-        let by = &sh.bar[s.lhs];
-        match &s.op {
-            Op::Use(o) => actions.extend(contrib(body, act, o, quote!(#by), false, false)),
-            Op::Prim {
-                rule,
-                args,
-                int_args,
-            } => {
-                let c = render::ctx(body, s.lhs, args, int_args);
-                let parts = (rule.partials)(&c);
-                for (o, row) in parts.iter().enumerate() {
-                    let bo = if rule.outputs == 1 {
-                        quote!(#by)
-                    } else {
-                        let i = syn::Index::from(o);
-                        quote!(#by.#i)
-                    };
-                    for (p, a) in row.iter().zip(args) {
-                        if let Some((v, neg)) = render::apply(p, &bo) {
-                            actions.extend(contrib(body, act, a, v, neg, true));
-                        }
-                    }
-                }
-            }
-            Op::Array(v) => {
-                for (i, o) in v.iter().enumerate() {
-                    let i = syn::Index::from(i);
-                    actions.extend(contrib(body, act, o, quote!(#by[#i]), false, false));
-                }
-            }
-            Op::Tuple(v) => {
-                for (i, o) in v.iter().enumerate() {
-                    let i = syn::Index::from(i);
-                    actions.extend(contrib(body, act, o, quote!(#by.#i), false, false));
-                }
-            }
-            Op::Struct { fields, .. } => {
-                for (m, o) in fields {
-                    actions.extend(contrib(body, act, o, quote!(#by.#m), false, false));
-                }
-            }
-            Op::Call { args, .. } => {
-                let (pb, ct) = (&sh.pb[s.lhs], &sh.ct[s.lhs]);
-                actions.push(Action::Raw(quote!(let #ct = #pb(#by);)));
-                let diff = args.iter().filter_map(|a| match a {
-                    CallArg::Diff { value, .. } => Some(value),
-                    CallArg::Inactive(_) => None,
-                });
-                for (j, o) in diff.enumerate() {
-                    let j = syn::Index::from(j);
-                    actions.extend(contrib(body, act, o, quote!(#ct.#j), false, false));
-                }
-            }
-            Op::Inactive(_) => {}
-        }
-    }
+        sh,
+        names,
+        res: HashMap::new(),
+        count: HashMap::new(),
+        step: HashMap::new(),
+        bound: HashMap::new(),
+        acc: HashMap::new(),
+    };
+    fwd.extend(v.fwd_region(&body.root));
 
-    // Emit, declaring each accumulator at its first contribution.
-    let n = body.vars.len();
-    let mut count = vec![0usize; n];
-    for a in &actions {
-        if let Action::Contrib { target, .. } = a {
-            count[target.root] += 1;
-        }
-    }
-    let mut declared = vec![false; n];
-    let mut rev = TokenStream::new();
-    for a in &actions {
-        match a {
-            Action::Raw(ts) => rev.extend(ts.clone()),
-            Action::Contrib {
-                target,
-                value,
-                neg,
-                scalar,
-            } => {
-                let r = target.root;
-                let bar = &sh.bar[r];
-                if !declared[r] {
-                    declared[r] = true;
-                    if target.proj.is_empty() {
-                        let m = (count[r] > 1).then(|| quote!(mut));
-                        let v = if *neg { quote!(-#value) } else { value.clone() };
-                        rev.extend(quote!(let #m #bar = #v;));
-                        continue;
-                    }
-                    let z = render::zero_var(body, r);
-                    rev.extend(quote!(let mut #bar = #z;));
-                }
-                let place = render::place_with(bar, target);
-                rev.extend(match (scalar, neg) {
-                    (true, false) => quote!(#place += #value;),
-                    (true, true) => quote!(#place -= #value;),
-                    (false, _) => quote!(::adrift::Tangent::accumulate(&mut #place, &#value);),
-                });
-            }
-        }
-    }
-    let outs = slots.iter().map(|&v| {
-        debug_assert!(matches!(body.vars[v].origin, Origin::Arg(_)));
-        if declared[v] {
-            sh.bar[v].to_token_stream()
+    let ret_scalar =
+        matches!(body.ret(), Operand::Place(p) if render::place_shape(body, p) == Shape::Scalar);
+    let seeds: Vec<Act> = v
+        .contrib(body.ret(), bar_out.to_token_stream(), false, ret_scalar)
+        .into_iter()
+        .collect();
+    let acts = v.rev_acts(&body.root, seeds);
+    let mut counts = vec![0usize; body.vars.len()];
+    count_contribs(&acts, &mut counts);
+    let mut declared = vec![false; body.vars.len()];
+    let rev = v.emit(&acts, &mut declared, &counts);
+    let outs = slots.iter().map(|&s| {
+        debug_assert!(matches!(body.vars[s].origin, Origin::Arg(_)));
+        if declared[s] {
+            sh.bar[s].to_token_stream()
         } else {
-            render::zero_var(body, v)
+            render::zero_var(body, s)
         }
     });
-    let y = render::primal(body, &body.ret);
+    let y = render::primal(body, body.ret());
     quote! {
         #fwd
         (#y, move |#bar_out: #ret_ty| {
             #rev
             (#(#outs,)*)
         })
+    }
+}
+
+/// Whether the reverse sweep has work inside a region.
+fn region_has_rev(act: &Activity, r: &Region) -> bool {
+    r.nodes.iter().any(|n| node_has_rev(act, n))
+}
+
+fn node_has_rev(act: &Activity, n: &Node) -> bool {
+    match n {
+        Node::Def(s) => act.active(s.lhs),
+        Node::Branch(b) => {
+            b.outs.iter().any(|&o| act.active(o)) || b.arms.iter().any(|a| region_has_rev(act, a))
+        }
+        Node::Loop(l) => {
+            l.carried.iter().any(|c| carry_active(act, c)) || region_has_rev(act, &l.body)
+        }
+    }
+}
+
+/// The constructor (or pattern) of arm `i` of `n` for a residual `x`:
+/// `Left(x)`, `Right(Left(x))`, .., `Right(..(Right(x)))`.
+fn encode(i: usize, n: usize, x: TokenStream) -> TokenStream {
+    let e = quote!(::adrift::__private::Either);
+    if n == 1 {
+        return x;
+    }
+    let mut t = if i + 1 == n { x } else { quote!(#e::Left(#x)) };
+    for _ in 0..i.min(n - 1) {
+        t = quote!(#e::Right(#t));
+    }
+    t
+}
+
+fn count_contribs(acts: &[Act], counts: &mut [usize]) {
+    for a in acts {
+        match a {
+            Act::Contrib { target, .. } => counts[target.root] += 1,
+            Act::Raw(_) => {}
+            Act::Branch(_, arms) => arms.iter().for_each(|a| count_contribs(a, counts)),
+            Act::Loop(_, body) => count_contribs(body, counts),
+        }
+    }
+}
+
+/// The roots receiving contributions anywhere in `acts`.
+fn contributed(acts: &[Act], out: &mut HashSet<VarId>) {
+    for a in acts {
+        match a {
+            Act::Contrib { target, .. } => {
+                out.insert(target.root);
+            }
+            Act::Raw(_) => {}
+            Act::Branch(_, arms) => arms.iter().for_each(|a| contributed(a, out)),
+            Act::Loop(_, body) => contributed(body, out),
+        }
+    }
+}
+
+/// The variables defined inside a region (at any depth).
+fn defined(r: &Region, out: &mut HashSet<VarId>) {
+    for n in &r.nodes {
+        match n {
+            Node::Def(s) => {
+                out.insert(s.lhs);
+            }
+            Node::Branch(b) => {
+                out.extend(b.outs.iter().copied());
+                b.arms.iter().for_each(|a| defined(a, out));
+            }
+            Node::Loop(l) => {
+                for c in &l.carried {
+                    out.insert(c.param);
+                    out.insert(c.post);
+                }
+                if let Header::For { var, .. } = &l.header {
+                    out.insert(*var);
+                }
+                if let Header::While { cond, .. } = &l.header {
+                    defined(cond, out);
+                }
+                defined(&l.body, out);
+            }
+        }
+    }
+}
+
+impl<'a> Vjp<'a> {
+    fn contrib(&self, o: &Operand, value: TokenStream, neg: bool, arith: bool) -> Option<Act<'a>> {
+        match o {
+            Operand::Place(p) if self.act.active(p.root) => Some(Act::Contrib {
+                scalar: arith || render::place_shape(self.body, p) == Shape::Scalar,
+                target: p.clone(),
+                value,
+                neg,
+            }),
+            _ => None,
+        }
+    }
+
+    // ---- forward sweep ----
+
+    /// The forward code of a region; records the names it binds.
+    fn fwd_region(&mut self, r: &'a Region) -> TokenStream {
+        let mut out = TokenStream::new();
+        let mut bound = Vec::new();
+        for n in &r.nodes {
+            out.extend(match n {
+                Node::Def(s) => {
+                    let y = &self.body.vars[s.lhs].name;
+                    bound.push(y.clone());
+                    let ty = s.ty.as_ref().map(|t| quote!(: #t));
+                    if let (Op::Call { func, args }, true) = (&s.op, self.act.active(s.lhs)) {
+                        let f = render::companion(func, naming::pullback_full(), s.span);
+                        let a = render::call_args(self.body, args);
+                        let pb = &self.sh.pb[s.lhs];
+                        bound.push(pb.clone());
+                        let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, _)));
+                        quote_spanned!(s.span=> let (#y, #pb) #ty2 = #f(#(#a),*);)
+                    } else {
+                        let p = render::primal_op(self.body, &s.op, s.span);
+                        quote!(let #y #ty = #p;)
+                    }
+                }
+                Node::Branch(b) => self.fwd_branch(b, &mut bound),
+                Node::Loop(l) => self.fwd_loop(l, &mut bound),
+            });
+        }
+        self.bound.insert(key(r), bound);
+        out
+    }
+
+    fn fwd_branch(&mut self, b: &'a Branch, bound: &mut Vec<Ident>) -> TokenStream {
+        let rev = node_has_rev(self.act, &Node::Branch(b.clone()));
+        let outs: Vec<Ident> = b
+            .outs
+            .iter()
+            .map(|&o| self.body.vars[o].name.clone())
+            .collect();
+        bound.extend(outs.iter().cloned());
+        let res = rev.then(|| {
+            let r = self.names.fresh("branch", b.span);
+            self.res.insert(key(b), r.clone());
+            bound.push(r.clone());
+            r
+        });
+        let n = b.arms.len();
+        let arms: Vec<TokenStream> = b
+            .arms
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let code = self.fwd_region(a);
+                let ys: Vec<TokenStream> = a
+                    .yields
+                    .iter()
+                    .map(|y| render::primal(self.body, y))
+                    .collect();
+                let r = res.as_ref().map(|_| {
+                    let names = &self.bound[&key(a)];
+                    encode(i, n, quote!((#(#names,)*)))
+                });
+                if outs.is_empty() && r.is_none() {
+                    quote!({ #code })
+                } else {
+                    quote!({ #code (#(#ys,)* #r) })
+                }
+            })
+            .collect();
+        let choose = choose(&b.choice, &arms);
+        if outs.is_empty() && res.is_none() {
+            quote!(#choose;)
+        } else {
+            quote!(let (#(#outs,)* #res) = #choose;)
+        }
+    }
+
+    fn fwd_loop(&mut self, l: &'a Loop, bound: &mut Vec<Ident>) -> TokenStream {
+        let body = self.body;
+        let rev = node_has_rev(self.act, &Node::Loop(l.clone()));
+        let mut out = TokenStream::new();
+        let mut enter = TokenStream::new();
+        let mut leave = TokenStream::new();
+        let mut params = Vec::new();
+        for (k, c) in l.carried.iter().enumerate() {
+            let (post, param) = (&body.vars[c.post].name, &body.vars[c.param].name);
+            bound.push(post.clone());
+            params.push(param.clone());
+            let pre = render::primal(body, &c.pre);
+            let y = render::primal(body, &l.body.yields[k]);
+            out.extend(quote!(let mut #post = #pre;));
+            enter.extend(quote!(let #param = #post;));
+            leave.extend(quote!(#post = #y;));
+        }
+        let code = self.fwd_region(&l.body);
+        let mut record = TokenStream::new();
+        if rev {
+            let tape = self.names.fresh("tape", l.span);
+            self.res.insert(key(l), tape.clone());
+            bound.push(tape.clone());
+            let mut fields: Vec<Ident> = Vec::new();
+            if let Header::For { var, .. } = &l.header {
+                fields.push(body.vars[*var].name.clone());
+            }
+            fields.extend(params.iter().cloned());
+            fields.extend(self.bound[&key(&l.body)].iter().cloned());
+            let rec = quote!((#(#fields,)*));
+            let trip = match &l.header {
+                Header::For { trip, .. } => trip.clone(),
+                Header::While { .. } => Trip::Dynamic,
+            };
+            match trip {
+                Trip::Dynamic => {
+                    out.extend(quote!(let mut #tape = ::std::vec::Vec::new();));
+                    record = quote!(#tape.push(#rec););
+                }
+                fixed => {
+                    let count = self.names.fresh("count", l.span);
+                    self.count.insert(key(l), count.clone());
+                    let step = self.names.fresh("step", l.span);
+                    self.step.insert(key(l), step);
+                    bound.push(count.clone());
+                    out.extend(match fixed {
+                        Trip::Const(n) => {
+                            quote!(let mut #tape = [const { ::core::option::Option::None }; #n];)
+                        }
+                        Trip::LikeArray(a) => {
+                            quote!(let mut #tape = ::adrift::__private::tape_like(&#a);)
+                        }
+                        Trip::Dynamic => unreachable!("matched above"),
+                    });
+                    out.extend(quote!(let mut #count = 0usize;));
+                    record = quote! {
+                        #tape[#count] = ::core::option::Option::Some(#rec);
+                        #count += 1;
+                    };
+                }
+            }
+        }
+        out.extend(match &l.header {
+            Header::For { var, range, .. } => {
+                let i = &body.vars[*var].name;
+                quote!(for #i in #range { #enter #code #record #leave })
+            }
+            Header::While { cond, test } => {
+                let c = self.fwd_region(cond);
+                quote!(loop { #enter #c if !(#test) { break; } #code #record #leave })
+            }
+        });
+        out
+    }
+
+    // ---- reverse sweep ----
+
+    /// The reverse actions of a region, after its `seeds`.
+    fn rev_acts(&mut self, r: &'a Region, seeds: Vec<Act<'a>>) -> Vec<Act<'a>> {
+        let (body, act, sh) = (self.body, self.act, self.sh);
+        let mut acts = seeds;
+        for n in r.nodes.iter().rev() {
+            match n {
+                Node::Def(s) => {
+                    if !act.active(s.lhs) {
+                        continue;
+                    }
+                    let by = &sh.bar[s.lhs];
+                    match &s.op {
+                        Op::Use(o) => acts.extend(self.contrib(o, quote!(#by), false, false)),
+                        Op::Prim {
+                            rule,
+                            args,
+                            int_args,
+                        } => {
+                            let c = render::ctx(body, s.lhs, args, int_args);
+                            for (o, row) in (rule.partials)(&c).iter().enumerate() {
+                                let bo = if rule.outputs == 1 {
+                                    quote!(#by)
+                                } else {
+                                    let i = syn::Index::from(o);
+                                    quote!(#by.#i)
+                                };
+                                for (p, a) in row.iter().zip(args) {
+                                    if let Some((v, neg)) = render::apply(p, &bo) {
+                                        acts.extend(self.contrib(a, v, neg, true));
+                                    }
+                                }
+                            }
+                        }
+                        Op::Array(v) => {
+                            for (i, o) in v.iter().enumerate() {
+                                let i = syn::Index::from(i);
+                                acts.extend(self.contrib(o, quote!(#by[#i]), false, false));
+                            }
+                        }
+                        Op::Tuple(v) => {
+                            for (i, o) in v.iter().enumerate() {
+                                let i = syn::Index::from(i);
+                                acts.extend(self.contrib(o, quote!(#by.#i), false, false));
+                            }
+                        }
+                        Op::Struct { fields, .. } => {
+                            for (m, o) in fields {
+                                acts.extend(self.contrib(o, quote!(#by.#m), false, false));
+                            }
+                        }
+                        Op::Update { base, path, value } => {
+                            // The replaced part's cotangent goes to `value`,
+                            // the rest to `base`.
+                            let mut part = Place {
+                                root: s.lhs,
+                                proj: vec![],
+                            };
+                            part.proj.extend(path.iter().cloned());
+                            let pv = render::place_with(by, &part);
+                            acts.extend(self.contrib(value, pv, false, false));
+                            let zero = render::zero(body, value);
+                            let rest = render::update_expr(&quote!(#by), path, &zero);
+                            acts.extend(self.contrib(base, rest, false, false));
+                        }
+                        Op::Call { args, .. } => {
+                            let (pb, ct) = (&sh.pb[s.lhs], &sh.ct[s.lhs]);
+                            acts.push(Act::Raw(quote!(let #ct = #pb(#by);)));
+                            let diff = args.iter().filter_map(|a| match a {
+                                CallArg::Diff { value, .. } => Some(value),
+                                CallArg::Inactive(_) => None,
+                            });
+                            for (j, o) in diff.enumerate() {
+                                let j = syn::Index::from(j);
+                                acts.extend(self.contrib(o, quote!(#ct.#j), false, false));
+                            }
+                        }
+                        Op::Inactive(_) => {}
+                    }
+                }
+                Node::Branch(b) => {
+                    if !self.res.contains_key(&key(b)) {
+                        continue;
+                    }
+                    let arms = b
+                        .arms
+                        .iter()
+                        .map(|a| {
+                            let seeds = b
+                                .outs
+                                .iter()
+                                .zip(&a.yields)
+                                .filter(|(o, _)| act.active(**o))
+                                .filter_map(|(&o, y)| {
+                                    let bo = &sh.bar[o];
+                                    self.contrib(y, quote!(#bo), false, false)
+                                })
+                                .collect();
+                            self.rev_acts(a, seeds)
+                        })
+                        .collect();
+                    acts.push(Act::Branch(b, arms));
+                }
+                Node::Loop(l) => {
+                    if !self.res.contains_key(&key(l)) {
+                        continue;
+                    }
+                    let mut seeds = Vec::new();
+                    for (k, c) in l.carried.iter().enumerate() {
+                        if carry_active(act, c) {
+                            let acc = self
+                                .names
+                                .fresh(&format!("bar_{}", body.vars[c.post].name), l.span);
+                            self.acc.insert(c.param, acc.clone());
+                            seeds.extend(self.contrib(
+                                &l.body.yields[k],
+                                quote!(#acc),
+                                false,
+                                false,
+                            ));
+                        }
+                    }
+                    let inner = self.rev_acts(&l.body, seeds);
+                    acts.push(Act::Loop(l, inner));
+                    for c in &l.carried {
+                        if let Some(acc) = self.acc.get(&c.param) {
+                            let acc = acc.clone();
+                            acts.extend(self.contrib(&c.pre, quote!(#acc), false, false));
+                        }
+                    }
+                }
+            }
+        }
+        acts
+    }
+
+    /// Declares (zero) the accumulators of outer variables that a nested
+    /// region contributes to, before that region.
+    fn predeclare(
+        &self,
+        inner: &[Act],
+        defined_inside: &HashSet<VarId>,
+        declared: &mut [bool],
+    ) -> TokenStream {
+        let mut roots = HashSet::new();
+        contributed(inner, &mut roots);
+        let mut roots: Vec<VarId> = roots
+            .into_iter()
+            .filter(|r| !defined_inside.contains(r) && !declared[*r])
+            .collect();
+        roots.sort();
+        let mut out = TokenStream::new();
+        for r in roots {
+            let (bar, z) = (&self.sh.bar[r], render::zero_var(self.body, r));
+            out.extend(quote!(let mut #bar = #z;));
+            declared[r] = true;
+        }
+        out
+    }
+
+    fn emit(&self, acts: &[Act], declared: &mut [bool], counts: &[usize]) -> TokenStream {
+        let body = self.body;
+        let mut rev = TokenStream::new();
+        for a in acts {
+            match a {
+                Act::Raw(ts) => rev.extend(ts.clone()),
+                Act::Contrib {
+                    target,
+                    value,
+                    neg,
+                    scalar,
+                } => {
+                    let r = target.root;
+                    let bar = &self.sh.bar[r];
+                    if !declared[r] {
+                        declared[r] = true;
+                        if target.proj.is_empty() {
+                            let m = (counts[r] > 1).then(|| quote!(mut));
+                            let v = if *neg { quote!(-#value) } else { value.clone() };
+                            rev.extend(quote!(let #m #bar = #v;));
+                            continue;
+                        }
+                        let z = render::zero_var(body, r);
+                        rev.extend(quote!(let mut #bar = #z;));
+                    }
+                    let place = render::place_with(bar, target);
+                    rev.extend(match (scalar, neg) {
+                        (true, false) => quote!(#place += #value;),
+                        (true, true) => quote!(#place -= #value;),
+                        (false, _) => quote!(::adrift::Tangent::accumulate(&mut #place, &#value);),
+                    });
+                }
+                Act::Branch(b, arms) => {
+                    let mut inside = HashSet::new();
+                    b.arms.iter().for_each(|a| defined(a, &mut inside));
+                    for arm in arms {
+                        rev.extend(self.predeclare(arm, &inside, declared));
+                    }
+                    let res = &self.res[&key(*b)];
+                    let n = b.arms.len();
+                    let cases = b.arms.iter().zip(arms).enumerate().map(|(i, (a, acts))| {
+                        // `mut`: a tape in the residual is popped.
+                        let names = &self.bound[&key(a)];
+                        let pat = encode(i, n, quote!((#(mut #names,)*)));
+                        let mut d = declared.to_vec();
+                        let code = self.emit(acts, &mut d, counts);
+                        quote!(#pat => { #code })
+                    });
+                    rev.extend(quote!(match #res { #(#cases)* }));
+                }
+                Act::Loop(l, inner) => {
+                    let mut inside = HashSet::new();
+                    defined(&l.body, &mut inside);
+                    for c in &l.carried {
+                        inside.insert(c.param);
+                    }
+                    if let Header::For { var, .. } = &l.header {
+                        inside.insert(*var);
+                    }
+                    rev.extend(self.predeclare(inner, &inside, declared));
+                    let mut carry_in = TokenStream::new();
+                    for c in &l.carried {
+                        let Some(acc) = self.acc.get(&c.param) else {
+                            continue;
+                        };
+                        let start = if declared[c.post] {
+                            self.sh.bar[c.post].to_token_stream()
+                        } else {
+                            render::zero_var(body, c.post)
+                        };
+                        carry_in.extend(quote!(let mut #acc = #start;));
+                    }
+                    let tape = &self.res[&key(*l)];
+                    let mut fields: Vec<Ident> = Vec::new();
+                    if let Header::For { var, .. } = &l.header {
+                        fields.push(body.vars[*var].name.clone());
+                    }
+                    fields.extend(l.carried.iter().map(|c| body.vars[c.param].name.clone()));
+                    fields.extend(self.bound[&key(&l.body)].iter().cloned());
+                    let mut d = declared.to_vec();
+                    let code = self.emit(inner, &mut d, counts);
+                    let mut back = TokenStream::new();
+                    for c in &l.carried {
+                        if let Some(acc) = self.acc.get(&c.param) {
+                            back.extend(if d[c.param] {
+                                let b = &self.sh.bar[c.param];
+                                quote!(#acc = #b;)
+                            } else {
+                                let z = render::zero_var(body, c.param);
+                                quote!(#acc = #z;)
+                            });
+                        }
+                    }
+                    rev.extend(carry_in);
+                    let iteration = quote!({ #code #back });
+                    rev.extend(match self.count.get(&key(*l)) {
+                        Some(count) => {
+                            let k = &self.step[&key(*l)];
+                            quote! {
+                                for #k in (0..#count).rev() {
+                                    if let ::core::option::Option::Some((#(mut #fields,)*)) = #tape[#k].take() #iteration
+                                }
+                            }
+                        }
+                        None => quote! {
+                            while let ::core::option::Option::Some((#(mut #fields,)*)) = #tape.pop() #iteration
+                        },
+                    });
+                }
+            }
+        }
+        rev
     }
 }

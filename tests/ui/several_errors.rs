@@ -3,9 +3,9 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let mut y = x;
-    let z = x.clamp(0.0, 1.0);
-    if x > 0.0 { y } else { z }
+    let y = x.clamp(0.0, 1.0);
+    let z = x % 2.0;
+    loop {}
 }
 
 fn main() {}

@@ -3,8 +3,13 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: [f64; 3]) -> f64 {
-    let s = 0.0;
-    for v in x {}
+    let mut s = 0.0;
+    for v in x {
+        if v > 1.0 {
+            continue;
+        }
+        s += v;
+    }
     s
 }
 

@@ -2,8 +2,11 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn f(x: f64) -> f64 {
-    let b = x < 1.0;
+fn f(x: f64, n: usize) -> f64 {
+    let mut k = n;
+    while let 1..=9 = k {
+        k -= 1;
+    }
     x
 }
 

@@ -2,8 +2,12 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn f(x: f64) -> f64 {
-    if x > 0.0 { x } else { -x }
+fn f(x: f64, n: usize) -> f64 {
+    if let 0 = n {
+        x
+    } else {
+        -x
+    }
 }
 
 fn main() {}

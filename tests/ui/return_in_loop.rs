@@ -2,11 +2,13 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn f(x: f64, n: usize) -> f64 {
-    match n {
-        0 => x,
-        _ => -x,
+fn f(x: [f64; 3]) -> f64 {
+    for v in x {
+        if v > 1.0 {
+            return v;
+        }
     }
+    0.0
 }
 
 fn main() {}

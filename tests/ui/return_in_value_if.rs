@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let mut y = x;
+    let y = if x > 0.0 { return x; } else { x * 2.0 };
     y
 }
 

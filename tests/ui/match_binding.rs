@@ -2,10 +2,11 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn f(x: f64) -> f64 {
-    let mut y = x;
-    y += 1.0;
-    y
+fn f(x: f64, n: usize) -> f64 {
+    match n {
+        0 => x,
+        m => x * 2.0,
+    }
 }
 
 fn main() {}

@@ -3,9 +3,9 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let mut y = x;
-    y = 2.0 * x;
-    y
+    match x {
+        _ => x,
+    }
 }
 
 fn main() {}

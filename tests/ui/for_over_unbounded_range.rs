@@ -3,8 +3,11 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let y = { x * 2.0 };
-    y
+    let mut s = x;
+    for i in 0.. {
+        s += x;
+    }
+    s
 }
 
 fn main() {}

@@ -1,0 +1,606 @@
+//! Lowering of expressions: nested expressions become temporaries in
+//! evaluation order, so the generated primal performs exactly the user's
+//! floating-point operations in the user's order (bit-equal results).
+//! Comparisons and boolean logic become inactive *decisions* over the primal
+//! values.
+
+use crate::ir::{CallArg, Op, Operand, Place, Proj};
+use crate::lower::{Lowerer, SUPPORTED, Val, construct, is_compound_assign, is_path};
+use crate::rules::{self, Rule};
+use crate::sig::Shape;
+use proc_macro2::{Span, TokenStream};
+use quote::{ToTokens, quote};
+use syn::spanned::Spanned;
+use syn::{BinOp, Expr, Lit, UnOp};
+
+impl Lowerer<'_> {
+    pub(crate) fn prim(
+        &mut self,
+        rule: &'static Rule,
+        args: Vec<Operand>,
+        int_args: Vec<TokenStream>,
+        span: Span,
+    ) -> Val {
+        let shape = if rule.outputs == 1 {
+            Shape::Scalar
+        } else {
+            Shape::Tuple(vec![Shape::Scalar; rule.outputs])
+        };
+        let p = self.temp(
+            Op::Prim {
+                rule,
+                args,
+                int_args,
+            },
+            shape.clone(),
+            span,
+        );
+        Val::Diff(Operand::Place(p), shape)
+    }
+
+    pub(crate) fn operand(&mut self, v: Val) -> Operand {
+        match v {
+            Val::Diff(o, _) => o,
+            Val::Inact(ts, _) => Operand::Const(ts),
+        }
+    }
+
+    pub(crate) fn inactive_only(&mut self, v: Val, what: &str, span: Span) -> Option<TokenStream> {
+        match v {
+            Val::Inact(ts, _) => Some(ts),
+            Val::Diff(Operand::Const(ts), _) => Some(ts),
+            Val::Diff(..) => {
+                self.errs.push(span, what);
+                None
+            }
+        }
+    }
+
+    pub(crate) fn expr(&mut self, e: &Expr) -> Option<Val> {
+        let span = e.span();
+        match e {
+            Expr::Lit(l) => match &l.lit {
+                Lit::Float(_) => Some(Val::Diff(
+                    Operand::Const(l.to_token_stream()),
+                    Shape::Scalar,
+                )),
+                Lit::Int(_) => Some(Val::Inact(l.to_token_stream(), Shape::Int)),
+                Lit::Bool(_) => Some(Val::Inact(l.to_token_stream(), Shape::Bool)),
+                _ => {
+                    self.errs
+                        .push(span, "only numeric and bool literals are supported");
+                    None
+                }
+            },
+            Expr::Path(p) if p.qself.is_none() => {
+                if let Some(id) = p.path.get_ident() {
+                    let s = id.to_string();
+                    if let Some(&v) = self.scope.get(&s) {
+                        let var = &self.vars[v];
+                        let shape = var.shape.clone();
+                        if shape.is_diff() {
+                            return Some(Val::Diff(
+                                Operand::Place(Place {
+                                    root: v,
+                                    proj: vec![],
+                                }),
+                                shape,
+                            ));
+                        }
+                        let mut name = var.name.clone();
+                        name.set_span(id.span());
+                        return Some(Val::Inact(name.into_token_stream(), shape));
+                    }
+                    if let Some(sh) = self.consts.get(&s) {
+                        if !sh.is_diff() {
+                            return Some(Val::Inact(id.to_token_stream(), sh.clone()));
+                        }
+                        return Some(Val::Diff(Operand::Const(id.to_token_stream()), sh.clone()));
+                    }
+                }
+                // A constant or static defined outside the body: its type is
+                // not visible here (f64, a struct, or an integer index).
+                Some(Val::Diff(
+                    Operand::Const(p.to_token_stream()),
+                    Shape::Opaque,
+                ))
+            }
+            Expr::Paren(p) => match self.expr(&p.expr)? {
+                Val::Inact(ts, s) => Some(Val::Inact(quote!((#ts)), s)),
+                d => Some(d),
+            },
+            Expr::Group(g) => self.expr(&g.expr),
+            Expr::Unary(u) => {
+                let v = self.expr(&u.expr)?;
+                match (&u.op, v) {
+                    (UnOp::Neg(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(-#ts), s)),
+                    (UnOp::Neg(_), Val::Diff(o, _)) => {
+                        Some(self.prim(&rules::NEG, vec![o], vec![], span))
+                    }
+                    (UnOp::Not(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(!#ts), s)),
+                    (UnOp::Not(t), Val::Diff(..)) => {
+                        self.errs.push(t.span, "`!` is not defined on f64 values");
+                        None
+                    }
+                    // `*x` of an `&f64` argument or an `.iter()` element: the
+                    // companions hold these as values.
+                    (UnOp::Deref(_), d @ Val::Diff(..)) => Some(d),
+                    (UnOp::Deref(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(*#ts), s)),
+                    (op, _) => {
+                        self.errs.push_spanned(
+                            op,
+                            format!("this operator is not supported; {SUPPORTED}"),
+                        );
+                        None
+                    }
+                }
+            }
+            Expr::Binary(b) => self.binary(b),
+            Expr::MethodCall(m) => self.method(m),
+            Expr::Call(c) => self.call(c),
+            Expr::Field(f) => {
+                let base = self.expr(&f.base)?;
+                match base {
+                    Val::Diff(Operand::Place(mut p), s) => {
+                        let sh = s.field(&f.member);
+                        p.proj.push(Proj::Field(f.member.clone()));
+                        Some(Val::Diff(Operand::Place(p), sh))
+                    }
+                    Val::Diff(Operand::Const(ts), _) => {
+                        let m = &f.member;
+                        Some(Val::Diff(Operand::Const(quote!(#ts.#m)), Shape::Opaque))
+                    }
+                    Val::Inact(..) => {
+                        self.errs
+                            .push_spanned(f, "field access on an integer or bool value");
+                        None
+                    }
+                }
+            }
+            Expr::Index(ix) => {
+                let base = self.expr(&ix.expr)?;
+                let idx = self.expr(&ix.index)?;
+                let idx = match idx {
+                    Val::Inact(ts, Shape::Int) => ts,
+                    // A constant defined outside the body (`x[N]`): rustc checks its type.
+                    Val::Diff(Operand::Const(ts), _) if is_path(&ix.index) => ts,
+                    Val::Inact(..) | Val::Diff(..) => {
+                        self.errs.push_spanned(
+                            &ix.index,
+                            "array indices must be integers: a literal, an integer argument or \
+                             local, or an integer `const`",
+                        );
+                        return None;
+                    }
+                };
+                match base {
+                    Val::Diff(Operand::Place(mut p), s) => {
+                        p.proj.push(Proj::Index(idx));
+                        Some(Val::Diff(Operand::Place(p), s.index()))
+                    }
+                    Val::Diff(Operand::Const(ts), _) => {
+                        Some(Val::Diff(Operand::Const(quote!(#ts[#idx])), Shape::Opaque))
+                    }
+                    Val::Inact(..) => {
+                        let (what, span) = construct(e);
+                        self.errs.push(
+                            span,
+                            format!(
+                                "{what} not supported: only arrays of f64 values can be indexed"
+                            ),
+                        );
+                        None
+                    }
+                }
+            }
+            Expr::Array(a) => {
+                let mut ops = Vec::new();
+                let mut elem = Shape::Scalar;
+                for (i, x) in a.elems.iter().enumerate() {
+                    let v = self.expr(x)?;
+                    if i == 0 {
+                        if let Val::Diff(_, s) = &v {
+                            elem = s.clone();
+                        }
+                    }
+                    if let Val::Inact(..) = v {
+                        self.errs.push_spanned(
+                            x,
+                            "arrays of integers or bools are not differentiable values",
+                        );
+                        return None;
+                    }
+                    ops.push(self.operand(v));
+                }
+                let shape = Shape::Array(Box::new(elem));
+                let p = self.temp(Op::Array(ops), shape.clone(), span);
+                Some(Val::Diff(Operand::Place(p), shape))
+            }
+            Expr::Tuple(t) => {
+                if t.elems.is_empty() {
+                    self.errs.push(span, "`()` is not a differentiable value");
+                    return None;
+                }
+                let mut ops = Vec::new();
+                let mut shapes = Vec::new();
+                for x in &t.elems {
+                    match self.expr(x)? {
+                        Val::Diff(o, s) => {
+                            ops.push(o);
+                            shapes.push(s);
+                        }
+                        Val::Inact(..) => {
+                            self.errs.push_spanned(x, "tuples with integer or bool elements are not differentiable values");
+                            return None;
+                        }
+                    }
+                }
+                let shape = Shape::Tuple(shapes);
+                let p = self.temp(Op::Tuple(ops), shape.clone(), span);
+                Some(Val::Diff(Operand::Place(p), shape))
+            }
+            Expr::Struct(s) => {
+                if let Some(rest) = &s.rest {
+                    self.errs.push_spanned(
+                        rest,
+                        "`..base` in struct literals is not supported: list every field",
+                    );
+                    return None;
+                }
+                if s.qself.is_some() {
+                    self.errs
+                        .push_spanned(&s.path, "qualified struct paths are not supported");
+                    return None;
+                }
+                let mut fields = Vec::new();
+                for f in &s.fields {
+                    let v = self.expr(&f.expr)?;
+                    if let Val::Inact(..) = v {
+                        self.errs.push_spanned(&f.expr, "struct fields must be differentiable values (`#[derive(Tangent)]` structs hold f64 data)");
+                        return None;
+                    }
+                    let o = self.operand(v);
+                    fields.push((f.member.clone(), o));
+                }
+                let p = self.temp(
+                    Op::Struct {
+                        path: s.path.clone(),
+                        fields,
+                    },
+                    Shape::Opaque,
+                    span,
+                );
+                Some(Val::Diff(Operand::Place(p), Shape::Opaque))
+            }
+            Expr::Cast(c) => {
+                let v = self.expr(&c.expr)?;
+                let ty = &c.ty;
+                let to_f64 = matches!(&**ty, syn::Type::Path(tp) if tp.path.is_ident("f64"));
+                match v {
+                    Val::Inact(ts, _) if to_f64 => Some(Val::Diff(
+                        Operand::Const(quote!((#ts as f64))),
+                        Shape::Scalar,
+                    )),
+                    Val::Inact(ts, _) => Some(Val::Inact(quote!((#ts as #ty)), Shape::Int)),
+                    Val::Diff(Operand::Const(ts), _) => Some(Val::Diff(
+                        Operand::Const(quote!((#ts as #ty))),
+                        Shape::Opaque,
+                    )),
+                    Val::Diff(o, s) if to_f64 => Some(Val::Diff(o, s)),
+                    Val::Diff(..) => {
+                        self.errs.push(
+                            c.as_token.span,
+                            "casting a differentiable value to an integer is not supported: it \
+                             has no derivative",
+                        );
+                        None
+                    }
+                }
+            }
+            Expr::If(i) => self.if_expr(i, true),
+            Expr::Match(mt) => self.match_expr(mt, true),
+            Expr::Block(b) if b.label.is_none() => self.block_expr(&b.block),
+            _ => {
+                let (what, span) = construct(e);
+                self.errs.push(
+                    span,
+                    format!("{what} not supported by `#[differentiable]` yet; {SUPPORTED}"),
+                );
+                None
+            }
+        }
+    }
+
+    fn binary(&mut self, b: &syn::ExprBinary) -> Option<Val> {
+        let span = b.span();
+        let rule: &'static Rule = match &b.op {
+            BinOp::Add(_) => &rules::ADD,
+            BinOp::Sub(_) => &rules::SUB,
+            BinOp::Mul(_) => &rules::MUL,
+            BinOp::Div(_) => &rules::DIV,
+            op if is_compound_assign(op) => {
+                self.errs.push_spanned(
+                    b.op,
+                    format!(
+                        "compound assignment (mutation) is not supported by `#[differentiable]` \
+                         yet; {SUPPORTED}"
+                    ),
+                );
+                return None;
+            }
+            BinOp::Eq(_)
+            | BinOp::Ne(_)
+            | BinOp::Lt(_)
+            | BinOp::Le(_)
+            | BinOp::Gt(_)
+            | BinOp::Ge(_)
+            | BinOp::And(_)
+            | BinOp::Or(_) => {
+                // A decision, not a value: evaluated on the primals, the
+                // same in the primal and in both sweeps.
+                let l = self.expr(&b.left);
+                let r = self.expr(&b.right);
+                let (l, r) = (self.decision_tokens(l?), self.decision_tokens(r?));
+                let op = &b.op;
+                return Some(Val::Inact(quote!(#l #op #r), Shape::Bool));
+            }
+            op => {
+                let l = self.expr(&b.left)?;
+                let r = self.expr(&b.right)?;
+                return match (l, r) {
+                    (Val::Inact(a, s), Val::Inact(c, _)) => Some(Val::Inact(quote!(#a #op #c), s)),
+                    _ => {
+                        self.errs.push_spanned(
+                            op,
+                            "this operator is not supported on f64 values; supported operators: \
+                             `+ - * /` and unary `-`",
+                        );
+                        None
+                    }
+                };
+            }
+        };
+        let l = self.expr(&b.left);
+        let r = self.expr(&b.right);
+        let (l, r) = (l?, r?);
+        let op = &b.op;
+        match (l, r) {
+            (Val::Inact(a, s), Val::Inact(c, _)) => Some(Val::Inact(quote!(#a #op #c), s)),
+            (l, r) => {
+                let (l, r) = (self.operand(l), self.operand(r));
+                Some(self.prim(rule, vec![l, r], vec![], span))
+            }
+        }
+    }
+
+    fn intrinsic_args(
+        &mut self,
+        rule: &'static Rule,
+        vals: Vec<(Val, Span)>,
+        span: Span,
+        shown: &str,
+    ) -> Option<Val> {
+        let want = rule.arity + rule.int_args;
+        if vals.len() != want {
+            self.errs.push(
+                span,
+                format!(
+                    "`{shown}` takes {} argument(s) here, found {}",
+                    want,
+                    vals.len()
+                ),
+            );
+            return None;
+        }
+        let mut args = Vec::new();
+        let mut ints = Vec::new();
+        for (i, (v, sp)) in vals.into_iter().enumerate() {
+            if i < rule.arity {
+                let o = self.operand(v);
+                args.push(o);
+            } else {
+                let msg = format!("the argument of `{}` must be an integer (`i32`)", rule.name);
+                ints.push(self.inactive_only(v, &msg, sp)?);
+            }
+        }
+        Some(self.prim(rule, args, ints, span))
+    }
+
+    fn method(&mut self, m: &syn::ExprMethodCall) -> Option<Val> {
+        let name = m.method.to_string();
+        if let Some(t) = &m.turbofish {
+            self.errs
+                .push_spanned(t, "turbofish on method calls is not supported");
+            return None;
+        }
+        let recv = self.expr(&m.receiver)?;
+        if let Val::Inact(r, s) = &recv {
+            // Integer arithmetic (`n.pow(2)`, `i.min(j)`) is kept as written.
+            let mut args = Vec::new();
+            for a in &m.args {
+                match self.expr(a)? {
+                    Val::Inact(ts, _) => args.push(ts),
+                    Val::Diff(..) => {
+                        self.errs
+                            .push_spanned(a, "a differentiable value passed to an integer method");
+                        return None;
+                    }
+                }
+            }
+            let meth = &m.method;
+            return Some(Val::Inact(quote!(#r.#meth(#(#args),*)), s.clone()));
+        }
+        if name == "len" && m.args.is_empty() {
+            let r = self.decision_tokens(recv);
+            return Some(Val::Inact(quote!(#r.len()), Shape::Int));
+        }
+        let Some(rule) = rules::intrinsic(&name) else {
+            self.errs.push(
+                m.method.span(),
+                format!(
+                    "unknown method `.{name}()`: the supported f64 intrinsics are: {}",
+                    rules::intrinsic_names()
+                ),
+            );
+            return None;
+        };
+        let mut vals = vec![(recv, m.receiver.span())];
+        for a in &m.args {
+            vals.push((self.expr(a)?, a.span()));
+        }
+        self.intrinsic_args(rule, vals, m.span(), &format!("x.{name}(..)"))
+    }
+
+    fn call(&mut self, c: &syn::ExprCall) -> Option<Val> {
+        let Expr::Path(fp) = &*c.func else {
+            self.errs.push_spanned(
+                &c.func,
+                "only calls of functions by name or path are supported (not closures or \
+                 function values)",
+            );
+            return None;
+        };
+        if fp.qself.is_some() {
+            self.errs.push_spanned(
+                &c.func,
+                "qualified paths (`<T as Trait>::f`) are not supported",
+            );
+            return None;
+        }
+        let segs: Vec<&syn::PathSegment> = fp.path.segments.iter().collect();
+        if segs.len() == 2 && segs[0].ident == "f64" && segs[1].ident == "from" && c.args.len() == 1
+        {
+            // `f64::from(n)` of an integer is a constant; of an f64, the value itself.
+            return match self.expr(&c.args[0])? {
+                Val::Inact(ts, _) => Some(Val::Diff(
+                    Operand::Const(quote!(f64::from(#ts))),
+                    Shape::Scalar,
+                )),
+                Val::Diff(Operand::Const(ts), _) => Some(Val::Diff(
+                    Operand::Const(quote!(f64::from(#ts))),
+                    Shape::Scalar,
+                )),
+                d => Some(d),
+            };
+        }
+        if segs.len() == 2 && segs[0].ident == "f64" {
+            let name = segs[1].ident.to_string();
+            let Some(rule) = rules::intrinsic(&name) else {
+                self.errs.push(
+                    segs[1].ident.span(),
+                    format!(
+                        "unknown intrinsic `f64::{name}`: the supported f64 intrinsics are: {}",
+                        rules::intrinsic_names()
+                    ),
+                );
+                return None;
+            };
+            let mut vals = Vec::new();
+            for a in &c.args {
+                vals.push((self.expr(a)?, a.span()));
+            }
+            return self.intrinsic_args(rule, vals, c.span(), &format!("f64::{name}"));
+        }
+        for s in &segs {
+            if !matches!(s.arguments, syn::PathArguments::None) {
+                self.errs
+                    .push_spanned(&s.arguments, "generic arguments on calls are not supported");
+                return None;
+            }
+        }
+        let last = &segs[segs.len() - 1].ident;
+        if last
+            .to_string()
+            .starts_with(|ch: char| ch.is_ascii_uppercase())
+        {
+            // `V2(a, b)`: a tuple-struct constructor (by Rust's naming convention).
+            let mut fields = Vec::new();
+            for (i, a) in c.args.iter().enumerate() {
+                let v = self.expr(a)?;
+                if let Val::Inact(..) = v {
+                    self.errs.push_spanned(a, "struct fields must be differentiable values (`#[derive(Tangent)]` structs hold f64 data)");
+                    return None;
+                }
+                let o = self.operand(v);
+                fields.push((
+                    syn::Member::Unnamed(syn::Index {
+                        index: i as u32,
+                        span: a.span(),
+                    }),
+                    o,
+                ));
+            }
+            let p = self.temp(
+                Op::Struct {
+                    path: fp.path.clone(),
+                    fields,
+                },
+                Shape::Opaque,
+                c.span(),
+            );
+            return Some(Val::Diff(Operand::Place(p), Shape::Opaque));
+        }
+        if segs.last().is_some_and(|s| s.ident == "zero_like")
+            && segs.iter().any(|s| s.ident == "adrift")
+        {
+            // A zero tangent in generated code: a constant.
+            let ts = c.to_token_stream();
+            return Some(Val::Diff(Operand::Const(ts), Shape::Opaque));
+        }
+        let mut args = Vec::new();
+        for a in &c.args {
+            match a {
+                Expr::Reference(r) => {
+                    if let Some(m) = &r.mutability {
+                        self.errs.push(m.span, "`&mut` arguments are not supported");
+                        return None;
+                    }
+                    match self.expr(&r.expr)? {
+                        Val::Diff(o, _) => args.push(CallArg::Diff {
+                            value: o,
+                            by_ref: true,
+                        }),
+                        Val::Inact(ts, _) => args.push(CallArg::Inactive(quote!(&#ts))),
+                    }
+                }
+                a => match self.expr(a)? {
+                    Val::Diff(o, _) => args.push(CallArg::Diff {
+                        value: o,
+                        by_ref: false,
+                    }),
+                    Val::Inact(ts, _) => args.push(CallArg::Inactive(ts)),
+                },
+            }
+        }
+        let p = self.temp(
+            Op::Call {
+                func: fp.path.clone(),
+                args,
+            },
+            Shape::Opaque,
+            c.span(),
+        );
+        Some(Val::Diff(Operand::Place(p), Shape::Opaque))
+    }
+    /// The tokens of a value as a decision operand (`x < 1.0`): the primal
+    /// name of a place, or the constant.
+    pub(crate) fn decision_tokens(&mut self, v: Val) -> TokenStream {
+        match v {
+            Val::Inact(ts, _) => ts,
+            Val::Diff(Operand::Const(ts), _) => ts,
+            Val::Diff(Operand::Place(p), _) => self.place_tokens(&p),
+        }
+    }
+
+    pub(crate) fn place_tokens(&self, p: &Place) -> TokenStream {
+        let root = &self.vars[p.root].name;
+        let mut ts = quote!(#root);
+        for pr in &p.proj {
+            match pr {
+                Proj::Field(m) => ts.extend(quote!(.#m)),
+                Proj::Index(i) => ts.extend(quote!([#i])),
+            }
+        }
+        ts
+    }
+}

@@ -1,0 +1,288 @@
+//! Branches, early returns, mutation and loops: every form checked by
+//! finite differences, the dot-product identity and bit-equal primals
+//! (adrift::check::gradient via `corpus!`), plus the documented behaviour
+//! at branch boundaries.
+
+// The corpus writes these forms on purpose, to exercise the macro on them.
+#![allow(
+    clippy::assign_op_pattern,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::needless_range_loop
+)]
+
+use adrift::{Tangent, check, differentiable};
+use adrift_tests::{corpus, direction, random_like, strategies};
+use adrift_vehicle::tyre::{Tyre, pacejka};
+use proptest::prelude::*;
+
+corpus! {
+    if_statement(x: f64 = -2.0..2.0) -> f64 {
+        let mut y = x * 2.0;
+        if x > 0.5 {
+            y = y.sin();
+        } else {
+            y += x * x;
+        }
+        y * x
+    }
+    if_without_else(x: f64 = -2.0..2.0) -> f64 {
+        let mut y = x;
+        if x < 0.0 {
+            y = -y * 3.0;
+        }
+        y.exp()
+    }
+    if_expression(x: f64 = -2.0..2.0, y: f64 = -2.0..2.0) -> f64 {
+        let z = if x < y { x * y } else if x > 1.0 { x.exp() } else { y - x };
+        z * 2.0
+    }
+    nested_branches(x: f64 = -2.0..2.0, y: f64 = -2.0..2.0) -> f64 {
+        let mut a = x;
+        let mut b = y;
+        if x > 0.0 && y > 0.0 {
+            if x > y {
+                a = a * b;
+            } else {
+                b = b.sin();
+            }
+        } else if !(x > -1.0) || y < -1.5 {
+            a = a.cos() + b;
+            b *= 2.0;
+        }
+        a * b
+    }
+    branch_values_with_calls(alpha: f64 = -0.3..0.3, t: Tyre = strategies::tyre()) -> f64 {
+        let fy = if alpha > 0.0 { pacejka(alpha, 4000.0, &t) } else { -pacejka(-alpha, 4000.0, &t) };
+        fy / 4000.0
+    }
+    block_expression(x: f64 = -2.0..2.0) -> f64 {
+        let y = {
+            let t = x * 2.0;
+            t.sin()
+        };
+        y + x
+    }
+    early_returns(x: f64 = -2.0..2.0) -> f64 {
+        let a = x * 2.0;
+        if a > 1.0 {
+            return a.sin();
+        }
+        let b = a + 1.0;
+        if b < 0.0 {
+            let c = b * b;
+            return c * x;
+        }
+        b.exp()
+    }
+    return_at_the_end(x: f64 = -2.0..2.0) -> f64 {
+        let y = x * x;
+        return y.sin();
+    }
+    array_mutation(x: [f64; 3] = [-2.0..2.0, -2.0..2.0, -2.0..2.0]) -> [f64; 3] {
+        let mut a = x;
+        a[0] = a[1] * 2.0;
+        a[2] += a[0];
+        a[1] *= a[2];
+        a
+    }
+    struct_mutation(t: Tyre = strategies::tyre()) -> Tyre {
+        let mut u = t;
+        u.b *= 2.0;
+        u.mu = u.b * u.c;
+        u.e -= u.mu / 10.0;
+        u
+    }
+    for_constant_range(x: [f64; 4] = [-2.0..2.0, -2.0..2.0, -2.0..2.0, -2.0..2.0]) -> f64 {
+        let mut s = 0.0;
+        for i in 0..4 {
+            s += x[i] * x[i];
+        }
+        s.sqrt() + 1.0
+    }
+    for_inclusive_and_rev(x: [f64; 4] = [-2.0..2.0, -2.0..2.0, -2.0..2.0, -2.0..2.0]) -> f64 {
+        let mut s = 0.0;
+        for i in (1..=3).rev() {
+            s = s * x[i] + x[i - 1];
+        }
+        s
+    }
+    for_over_array(x: [f64; 3] = [-2.0..2.0, -2.0..2.0, -2.0..2.0]) -> f64 {
+        let mut p = 1.0;
+        for v in x {
+            p *= v + 3.0;
+        }
+        p
+    }
+    for_over_iter(x: [f64; 3] = [-2.0..2.0, -2.0..2.0, -2.0..2.0]) -> f64 {
+        let mut s = 0.0;
+        for v in x.iter() {
+            s += *v * v.sin();
+        }
+        s
+    }
+    loop_with_branches(x: f64 = -1.0..1.0) -> f64 {
+        let mut y = x;
+        let mut z = 0.0;
+        for k in 0..6 {
+            if y > 0.0 {
+                y = y * 0.5 - 0.1;
+            } else {
+                y = y * y + 0.2;
+                z += y;
+            }
+            z = z * 0.9 + (k as f64) * y;
+        }
+        y + z
+    }
+    nested_loops(x: [f64; 3] = [-2.0..2.0, -2.0..2.0, -2.0..2.0]) -> f64 {
+        let mut s = 0.0;
+        for i in 0..3 {
+            for j in 0..3 {
+                s += x[i] * x[j] * ((i + j) as f64);
+            }
+        }
+        s
+    }
+    loop_mutating_array(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> [f64; 4] {
+        let mut a = x;
+        for i in 1..4 {
+            a[i] = a[i] + a[i - 1] * 0.5;
+        }
+        a
+    }
+    while_fixed_count(x: f64 = 0.5..4.0) -> f64 {
+        // Newton's iteration for the square root, a fixed number of steps.
+        let mut y = x;
+        let mut k = 0;
+        while k < 8 {
+            y = 0.5 * (y + x / y);
+            k += 1;
+        }
+        y
+    }
+    while_data_dependent(x: f64 = 0.6..50.0) -> f64 {
+        // Halve until below 1; y·s stays x, so the result is smooth.
+        let mut y = x;
+        let mut s = 1.0;
+        while y > 1.0 {
+            y = y / 2.0;
+            s *= 2.0;
+        }
+        let r = y * s;
+        r.sin() * r
+    }
+}
+
+/// Integer arguments as loop bounds: a run-time trip count (a `Vec` tape).
+#[differentiable]
+pub fn runtime_bound(x: [f64; 5], n: usize) -> f64 {
+    let mut s = 0.0;
+    for i in 0..n {
+        s = s * 0.5 + x[i].sin();
+    }
+    s
+}
+
+/// `match` on an integer argument and on a plain enum.
+#[derive(Clone, Copy, PartialEq)]
+pub enum Model {
+    Linear,
+    Cubic,
+    Saturating,
+}
+
+#[differentiable]
+pub fn by_model(x: f64, model: Model, k: usize) -> f64 {
+    let base = match model {
+        Model::Linear => x * 2.0,
+        Model::Cubic => x * x * x,
+        Model::Saturating => x.tanh(),
+    };
+    match k {
+        0 => base,
+        1 | 2 => base * x,
+        6.. => {
+            let t = base.exp();
+            t - 1.0
+        }
+        _ => -base,
+    }
+}
+
+fn check_scalar(
+    f: impl Fn(f64) -> f64,
+    jvp: impl Fn(f64, f64) -> (f64, f64),
+    vjp: impl Fn(f64, f64) -> (f64, f64),
+    x: f64,
+) {
+    check::gradient(
+        |x: &f64| f(*x),
+        |x: &f64, v: &f64| jvp(*x, *v),
+        |x: &f64, w: &f64| vjp(*x, *w),
+        &x,
+        &0.7,
+        &1.3,
+    )
+    .assert_ok();
+}
+
+#[test]
+fn match_on_integers_and_enums() {
+    for model in [Model::Linear, Model::Cubic, Model::Saturating] {
+        for k in [0, 1, 2, 3, 7] {
+            check_scalar(
+                |x| by_model(x, model, k),
+                |x, v| by_model_jvp(x, model, k, v),
+                |x, w| {
+                    let (y, (b,)) = by_model_vjp(x, model, k, w);
+                    (y, b)
+                },
+                0.4,
+            );
+        }
+    }
+}
+
+proptest! {
+    #[test]
+    fn runtime_trip_counts(x in [-2.0..2.0f64, -2.0..2.0, -2.0..2.0, -2.0..2.0, -2.0..2.0], n in 0usize..=5, seed in any::<u64>()) {
+        let report = check::gradient(
+            |x: &[f64; 5]| runtime_bound(*x, n),
+            |x: &[f64; 5], v: &[f64; 5]| runtime_bound_jvp(*x, n, *v),
+            |x: &[f64; 5], w: &f64| {
+                let (y, (b,)) = runtime_bound_vjp(*x, n, *w);
+                (y, b)
+            },
+            &x, &direction(&x, seed), &random_like(&0.0, seed ^ 5),
+        );
+        prop_assert!(report.result().is_ok(), "{:?}: {:#?}", report.result(), report);
+    }
+}
+
+/// At a branch boundary the derivative is that of the branch taken, which
+/// is the branch the primal takes: `x > 0.5` is false at exactly 0.5.
+#[test]
+fn branch_boundary_takes_the_branch_of_the_primal() {
+    let x = 0.5;
+    let (y, dy) = if_statement::f_jvp(x, 1.0);
+    assert_eq!(y, if_statement::f(x));
+    // The else branch: y = 2x + x², result y·x, derivative 6x² + 3x²... by hand:
+    // d/dx[(2x + x²)·x] = 4x + 3x² at x = 0.5.
+    assert_eq!(dy, 4.0 * x + 3.0 * x * x);
+    let (_, (bar,)) = if_statement::f_vjp(x, 1.0);
+    assert_eq!(bar, dy);
+}
+
+/// A loop with a compile-time trip count stores its tape in a fixed-size
+/// array: the pullback closure is a plain value of known size.
+#[test]
+fn fixed_trip_tape_is_inline() {
+    let (_, pb) = for_constant_range::f_pullback([0.1, 0.2, 0.3, 0.4]);
+    // Per iteration: the index, the carried sum and two temporaries.
+    assert!(
+        std::mem::size_of_val(&pb) <= 4 * 8 * 8 + 64,
+        "{}",
+        std::mem::size_of_val(&pb)
+    );
+    let _ = Tyre::zero();
+}

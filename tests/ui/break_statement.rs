@@ -1,0 +1,16 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: [f64; 3]) -> f64 {
+    let mut s = 0.0;
+    for v in x {
+        if v > 1.0 {
+            break;
+        }
+        s += v;
+    }
+    s
+}
+
+fn main() {}

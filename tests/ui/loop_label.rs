@@ -1,0 +1,13 @@
+#![allow(unused, unreachable_code)]
+use adrift::differentiable;
+
+#[differentiable]
+fn f(x: [f64; 3]) -> f64 {
+    let mut s = 0.0;
+    'outer: for v in x {
+        s += v;
+    }
+    s
+}
+
+fn main() {}
