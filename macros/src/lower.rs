@@ -622,6 +622,20 @@ impl<'a> Lowerer<'a> {
                 return;
             }
         };
+        // `x = a * b`: the temporary computing the value becomes the new
+        // version itself, rather than being copied into it.
+        if let Op::Use(Operand::Place(p)) = &op {
+            let last_defines = matches!(self.nodes.last(), Some(Node::Def(s)) if s.lhs == p.root);
+            if p.proj.is_empty() && self.temps.contains(&p.root) && last_defines {
+                let t = p.root;
+                self.temps.remove(&t);
+                self.vars[t].name = fresh;
+                self.vars[t].shape = shape;
+                self.version_of.insert(t, old);
+                self.scope.insert(name, t);
+                return;
+            }
+        }
         let v = self.new_var(fresh, shape);
         self.version_of.insert(v, old);
         self.push(v, op, span);

@@ -36,6 +36,7 @@ use crate::render::{self, Shadow};
 use crate::sig::Shape;
 use proc_macro2::TokenStream;
 use quote::{ToTokens, quote, quote_spanned};
+use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
 use syn::Ident;
 
@@ -69,6 +70,20 @@ struct Vjp<'a> {
     bound: HashMap<usize, Vec<Ident>>,
     /// Per carried variable (by param): the cotangent carried backwards.
     acc: HashMap<VarId, Ident>,
+    /// Per region (by address): the residual names its reverse code reads.
+    used: RefCell<HashMap<usize, Vec<Ident>>>,
+}
+
+fn collect_idents(ts: TokenStream, out: &mut HashSet<String>) {
+    for t in ts {
+        match t {
+            proc_macro2::TokenTree::Ident(i) => {
+                out.insert(i.to_string());
+            }
+            proc_macro2::TokenTree::Group(g) => collect_idents(g.stream(), out),
+            _ => {}
+        }
+    }
 }
 
 fn key<T>(x: &T) -> usize {
@@ -106,8 +121,12 @@ pub fn body(
         step: HashMap::new(),
         bound: HashMap::new(),
         acc: HashMap::new(),
+        used: RefCell::new(HashMap::new()),
     };
-    fwd.extend(v.fwd_region(&body.root));
+    // The forward sweep is generated twice: first to name what each region
+    // binds, then, once the reverse sweep shows what it reads, with only
+    // those values in the residuals and tapes.
+    let _ = v.fwd_region(&body.root);
 
     let ret_scalar =
         matches!(body.ret(), Operand::Place(p) if render::place_shape(body, p) == Shape::Scalar);
@@ -120,6 +139,7 @@ pub fn body(
     count_contribs(&acts, &mut counts);
     let mut declared = vec![false; body.vars.len()];
     let rev = v.emit(&acts, &mut declared, &counts);
+    fwd.extend(v.fwd_region(&body.root));
     let outs = slots.iter().map(|&s| {
         debug_assert!(matches!(body.vars[s].origin, Origin::Arg(_)));
         if declared[s] {
@@ -235,6 +255,42 @@ impl<'a> Vjp<'a> {
         }
     }
 
+    /// The residual of a region (arm or loop body): the names its reverse
+    /// code reads, once known, else everything it binds.
+    fn residual(&self, r: &Region) -> Vec<Ident> {
+        match self.used.borrow().get(&key(r)) {
+            Some(v) => v.clone(),
+            None => self.bound[&key(r)].clone(),
+        }
+    }
+
+    /// Keeps the names that `code` reads, and records them as the residual
+    /// of `r` for the forward sweep.
+    fn keep_used(&self, r: &Region, names: &[Ident], code: &TokenStream) -> Vec<Ident> {
+        let mut seen = HashSet::new();
+        collect_idents(code.clone(), &mut seen);
+        let kept: Vec<Ident> = names
+            .iter()
+            .filter(|n| seen.contains(&n.to_string()))
+            .cloned()
+            .collect();
+        self.used.borrow_mut().insert(key(r), kept.clone());
+        kept
+    }
+
+    /// A residual pattern; tapes are popped, so they bind `mut`.
+    fn pattern(&self, names: &[Ident]) -> TokenStream {
+        let tapes: HashSet<String> = self.res.values().map(|i| i.to_string()).collect();
+        let pats = names.iter().map(|n| {
+            if tapes.contains(&n.to_string()) {
+                quote!(mut #n)
+            } else {
+                quote!(#n)
+            }
+        });
+        quote!((#(#pats,)*))
+    }
+
     // ---- forward sweep ----
 
     /// The forward code of a region; records the names it binds.
@@ -276,7 +332,10 @@ impl<'a> Vjp<'a> {
             .collect();
         bound.extend(outs.iter().cloned());
         let res = rev.then(|| {
-            let r = self.names.fresh("branch", b.span);
+            let r = match self.res.get(&key(b)) {
+                Some(r) => r.clone(),
+                None => self.names.fresh("branch", b.span),
+            };
             self.res.insert(key(b), r.clone());
             bound.push(r.clone());
             r
@@ -294,7 +353,7 @@ impl<'a> Vjp<'a> {
                     .map(|y| render::primal(self.body, y))
                     .collect();
                 let r = res.as_ref().map(|_| {
-                    let names = &self.bound[&key(a)];
+                    let names = self.residual(a);
                     encode(i, n, quote!((#(#names,)*)))
                 });
                 if outs.is_empty() && r.is_none() {
@@ -332,15 +391,13 @@ impl<'a> Vjp<'a> {
         let code = self.fwd_region(&l.body);
         let mut record = TokenStream::new();
         if rev {
-            let tape = self.names.fresh("tape", l.span);
+            let tape = match self.res.get(&key(l)) {
+                Some(t) => t.clone(),
+                None => self.names.fresh("tape", l.span),
+            };
             self.res.insert(key(l), tape.clone());
             bound.push(tape.clone());
-            let mut fields: Vec<Ident> = Vec::new();
-            if let Header::For { var, .. } = &l.header {
-                fields.push(body.vars[*var].name.clone());
-            }
-            fields.extend(params.iter().cloned());
-            fields.extend(self.bound[&key(&l.body)].iter().cloned());
+            let fields = self.residual(&l.body);
             let rec = quote!((#(#fields,)*));
             let trip = match &l.header {
                 Header::For { trip, .. } => trip.clone(),
@@ -352,10 +409,15 @@ impl<'a> Vjp<'a> {
                     record = quote!(#tape.push(#rec););
                 }
                 fixed => {
-                    let count = self.names.fresh("count", l.span);
+                    let count = match self.count.get(&key(l)) {
+                        Some(c) => c.clone(),
+                        None => self.names.fresh("count", l.span),
+                    };
                     self.count.insert(key(l), count.clone());
-                    let step = self.names.fresh("step", l.span);
-                    self.step.insert(key(l), step);
+                    if !self.step.contains_key(&key(l)) {
+                        let step = self.names.fresh("step", l.span);
+                        self.step.insert(key(l), step);
+                    }
                     bound.push(count.clone());
                     out.extend(match fixed {
                         Trip::Const(n) => {
@@ -589,11 +651,10 @@ impl<'a> Vjp<'a> {
                     let res = &self.res[&key(*b)];
                     let n = b.arms.len();
                     let cases = b.arms.iter().zip(arms).enumerate().map(|(i, (a, acts))| {
-                        // `mut`: a tape in the residual is popped.
-                        let names = &self.bound[&key(a)];
-                        let pat = encode(i, n, quote!((#(mut #names,)*)));
                         let mut d = declared.to_vec();
                         let code = self.emit(acts, &mut d, counts);
+                        let names = self.keep_used(a, &self.bound[&key(a)], &code);
+                        let pat = encode(i, n, self.pattern(&names));
                         quote!(#pat => { #code })
                     });
                     rev.extend(quote!(match #res { #(#cases)* }));
@@ -643,17 +704,19 @@ impl<'a> Vjp<'a> {
                     }
                     rev.extend(carry_in);
                     let iteration = quote!({ #code #back });
+                    let fields = self.keep_used(&l.body, &fields, &iteration);
+                    let pat = self.pattern(&fields);
                     rev.extend(match self.count.get(&key(*l)) {
                         Some(count) => {
                             let k = &self.step[&key(*l)];
                             quote! {
                                 for #k in (0..#count).rev() {
-                                    if let ::core::option::Option::Some((#(mut #fields,)*)) = #tape[#k].take() #iteration
+                                    if let ::core::option::Option::Some(#pat) = #tape[#k].take() #iteration
                                 }
                             }
                         }
                         None => quote! {
-                            while let ::core::option::Option::Some((#(mut #fields,)*)) = #tape.pop() #iteration
+                            while let ::core::option::Option::Some(#pat) = #tape.pop() #iteration
                         },
                     });
                 }
