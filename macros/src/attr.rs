@@ -5,6 +5,11 @@
 //! - `#[differentiable(wrt(a, p))]`: only `a` and `p` get tangent and
 //!   cotangent slots; the other differentiable arguments are constant.
 //!
+//! - `#[differentiable(custom(jvp = f_fwd, vjp = f_rev))]`: the macro does
+//!   not read the body; `f_fwd` and `f_rev` are hand-written derivatives with
+//!   the generated signatures (see emit.rs), and calls to `f` from other
+//!   differentiable functions chain through them.
+//!
 //! A single argument can also be marked `#[constant]` in the signature.
 
 use proc_macro2::TokenStream;
@@ -13,6 +18,14 @@ use syn::Ident;
 #[derive(Default)]
 pub struct Attr {
     pub wrt: Option<Vec<Ident>>,
+    pub custom: Option<Custom>,
+}
+
+/// Hand-written derivatives.
+pub struct Custom {
+    pub jvp: syn::Path,
+    pub vjp: syn::Path,
+    pub span: proc_macro2::Span,
 }
 
 pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
@@ -30,10 +43,34 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
             let names = content.parse_terminated(Ident::parse_any_ident, syn::Token![,])?;
             attr.wrt = Some(names.into_iter().collect());
             Ok(())
+        } else if meta.path.is_ident("custom") {
+            let span = meta.path.segments[0].ident.span();
+            let (mut jvp, mut vjp) = (None, None);
+            meta.parse_nested_meta(|m| {
+                if m.path.is_ident("jvp") {
+                    jvp = Some(m.value()?.parse::<syn::Path>()?);
+                } else if m.path.is_ident("vjp") {
+                    vjp = Some(m.value()?.parse::<syn::Path>()?);
+                } else {
+                    return Err(m.error("`custom(..)` takes `jvp = path` and `vjp = path`"));
+                }
+                Ok(())
+            })?;
+            match (jvp, vjp) {
+                (Some(jvp), Some(vjp)) => {
+                    attr.custom = Some(Custom { jvp, vjp, span });
+                    Ok(())
+                }
+                _ => Err(syn::Error::new(
+                    span,
+                    "`custom(..)` needs both rules: `custom(jvp = my_jvp, vjp = my_vjp)`",
+                )),
+            }
         } else {
             Err(meta.error(
                 "unknown option of `#[differentiable]`; supported: `wrt(arg, ..)` \
-                 (differentiate only with respect to these arguments)",
+                 (differentiate only with respect to these arguments), \
+                 `custom(jvp = .., vjp = ..)` (hand-written derivatives)",
             ))
         }
     });

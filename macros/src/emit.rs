@@ -257,6 +257,87 @@ impl Out<'_> {
         }
     }
 
+    /// The companions of a function with hand-written rules: `f_jvp` and
+    /// `f_vjp` forward to them (unless they are those very names), the
+    /// pullback calls the reverse rule when the cotangent arrives, and the
+    /// chain-rule companions make calls from other differentiable functions
+    /// go through the rules.
+    pub fn custom_companions(&self, c: &crate::attr::Custom, names: &mut Names) -> TokenStream {
+        let sig = self.sig;
+        let f = &sig.name;
+        let r = &sig.ret;
+        let span = Span::call_site();
+        let arg_dots: Vec<Ident> = sig.args.iter().map(|a| names.dot(&a.name)).collect();
+        let n = Fresh {
+            arg_dots,
+            bar_out: names.fresh("bar_out", span),
+            y: names.fresh("y", span),
+            pullback: names.fresh("pullback", span),
+        };
+        let public = Kind { full: false };
+        let full = Kind { full: true };
+        let s = slots(sig, true);
+        let args: Vec<&Ident> = sig.args.iter().map(|a| &a.name).collect();
+        let targs: Vec<&Ident> = s.iter().map(|&i| &n.arg_dots[i]).collect();
+        let (jr, vr) = (&c.jvp, &c.vjp);
+        let (jn, vn, pn) = (naming::jvp(f), naming::vjp(f), naming::pullback(f));
+        let mut out = TokenStream::new();
+        if !jr.is_ident(&jn) {
+            let h = self.jvp_sig(&jn, public, &n);
+            out.extend(quote!(#h { #jr(#(#args,)* #(#targs),*) }));
+        }
+        let bar_out = &n.bar_out;
+        if !vr.is_ident(&vn) {
+            let params = primal_params(sig);
+            let cts = cotangent_types(sig, &s);
+            let doc = format!(" Reverse mode of `{f}` by its hand-written rule.");
+            let attrs = self.attrs(Some(&doc));
+            let vis = &sig.vis;
+            out.extend(quote! {
+                #attrs #vis fn #vn(#(#params,)* #bar_out: #r) -> (#r, (#(#cts,)*)) {
+                    #vr(#(#args,)* #bar_out)
+                }
+            });
+        }
+        // The pullback owns copies of the `&T` arguments and calls the
+        // reverse rule when the cotangent arrives.
+        let owned = sig.args.iter().filter(|a| a.by_ref).map(|a| {
+            let n = &a.name;
+            quote!(let #n = *#n;)
+        });
+        let call_args = sig.args.iter().map(|a| {
+            let n = &a.name;
+            if a.by_ref { quote!(&#n) } else { quote!(#n) }
+        });
+        let ph = self.pullback_sig(&pn, public);
+        let y = &n.y;
+        let prim_args = &args;
+        out.extend(quote! {
+            #ph {
+                let #y = #f(#(#prim_args),*);
+                #(#owned)*
+                (#y, move |#bar_out: #r| #vr(#(#call_args,)* #bar_out).1)
+            }
+        });
+        let (jf, pf) = (naming::jvp_full(), naming::pullback_full());
+        let jh = self.jvp_sig(&jf, full, &n);
+        let ph = self.pullback_sig(&pf, full);
+        let vis = &sig.vis;
+        let cfgs = shared_attrs(self.item);
+        out.extend(quote! {
+            #(#cfgs)*
+            #[doc(hidden)]
+            #[allow(non_camel_case_types, dead_code)]
+            #vis struct #f {}
+            #(#cfgs)*
+            impl #f {
+                #jh { #jr(#(#args,)* #(#targs),*) }
+                #ph { #pn(#(#args),*) }
+            }
+        });
+        out
+    }
+
     /// All companions; `body` is `None` when lowering failed (stubs keep the
     /// signatures, so one error does not cascade into "cannot find f_jvp").
     pub fn companions(&self, body: Option<&Body>, names: &mut Names) -> TokenStream {

@@ -78,6 +78,26 @@ pub(crate) fn expand(
         }
     }
     let mut names = naming::Names::new(&item);
+    if let Some(custom) = &attr.custom {
+        // Hand-written derivatives: the body is not read.
+        let mut out = quote::quote!(#item);
+        if let Some(s) = &sig {
+            if s.args.iter().any(|a| a.is_diff() && a.constant) {
+                errs.push(
+                    custom.span,
+                    "`custom(..)` rules take a slot for every differentiable argument: drop \
+                     `wrt(..)` and `#[constant]`",
+                );
+            } else {
+                let e = emit::Out { item: &item, sig: s };
+                out.extend(e.custom_companions(custom, &mut names));
+            }
+        }
+        if let Some(e) = errs.combined() {
+            out.extend(e.to_compile_error());
+        }
+        return out;
+    }
     let body = match &sig {
         Some(s) if errs.is_empty() => lower::lower(s, &item.block, &mut names, &mut errs),
         _ => None,
