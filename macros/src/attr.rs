@@ -10,6 +10,10 @@
 //!   the generated signatures (see emit.rs), and calls to `f` from other
 //!   differentiable functions chain through them.
 //!
+//! - `#[differentiable(order = 2)]`: the generated `f_jvp` is differentiated
+//!   again (`f_jvp_jvp`, `f_jvp_vjp`) and `f_hvp` gives Hessian-vector
+//!   products.
+//!
 //! A single argument can also be marked `#[constant]` in the signature.
 
 use proc_macro2::TokenStream;
@@ -19,6 +23,8 @@ use syn::Ident;
 pub struct Attr {
     pub wrt: Option<Vec<Ident>>,
     pub custom: Option<Custom>,
+    /// `order = 2`: also differentiate the generated `f_jvp` (second order).
+    pub order2: bool,
 }
 
 /// Hand-written derivatives.
@@ -42,6 +48,14 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
             syn::parenthesized!(content in meta.input);
             let names = content.parse_terminated(Ident::parse_any_ident, syn::Token![,])?;
             attr.wrt = Some(names.into_iter().collect());
+            Ok(())
+        } else if meta.path.is_ident("order") {
+            let lit: syn::LitInt = meta.value()?.parse()?;
+            match lit.base10_parse::<u32>()? {
+                1 => {}
+                2 => attr.order2 = true,
+                _ => return Err(syn::Error::new(lit.span(), "`order` is 1 or 2")),
+            }
             Ok(())
         } else if meta.path.is_ident("custom") {
             let span = meta.path.segments[0].ident.span();
@@ -70,7 +84,8 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
             Err(meta.error(
                 "unknown option of `#[differentiable]`; supported: `wrt(arg, ..)` \
                  (differentiate only with respect to these arguments), \
-                 `custom(jvp = .., vjp = ..)` (hand-written derivatives)",
+                 `custom(jvp = .., vjp = ..)` (hand-written derivatives), `order = 2` \
+                 (second derivatives: `f_hvp`, `f_jvp_jvp`, `f_jvp_vjp`)",
             ))
         }
     });

@@ -540,6 +540,27 @@ impl Lowerer<'_> {
             );
             return Some(Val::Diff(Operand::Place(p), Shape::Opaque));
         }
+        const INTS: &[&str] = &[
+            "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64", "i128",
+        ];
+        if segs.len() == 2 && INTS.iter().any(|t| segs[0].ident == t) {
+            // `i32::wrapping_sub(k, 1)`: integer arithmetic, kept as written.
+            let mut args = Vec::new();
+            for a in &c.args {
+                match self.expr(a)? {
+                    Val::Inact(ts, _) => args.push(ts),
+                    Val::Diff(..) => {
+                        self.errs.push_spanned(
+                            a,
+                            "a differentiable value passed to an integer function",
+                        );
+                        return None;
+                    }
+                }
+            }
+            let f = &fp.path;
+            return Some(Val::Inact(quote!(#f(#(#args),*)), Shape::Int));
+        }
         if segs.last().is_some_and(|s| s.ident == "zero_like")
             && segs.iter().any(|s| s.ident == "adrift")
         {

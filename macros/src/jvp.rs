@@ -21,10 +21,14 @@ struct Jvp<'a> {
     body: &'a Body,
     act: &'a Activity,
     sh: &'a Shadow,
+    /// Call `g_jvp` rather than `g::jvp_full`, so that the JVP can itself
+    /// be differentiated (second order): `g_jvp` is a differentiable
+    /// function when `g` has `order = 2`.
+    public_calls: bool,
 }
 
 /// The statements of the JVP body and its result `(y, dot_y)`.
-pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
+pub fn body(body: &Body, act: &Activity, sh: &Shadow, public_calls: bool) -> TokenStream {
     let (owned_body, owned) = body.with_owned_refs(|v| v.shape == Shape::Scalar);
     let body = &owned_body;
     let mut out = TokenStream::new();
@@ -38,7 +42,12 @@ pub fn body(body: &Body, act: &Activity, sh: &Shadow) -> TokenStream {
     for item in &body.items {
         out.extend(quote!(#item));
     }
-    let j = Jvp { body, act, sh };
+    let j = Jvp {
+        body,
+        act,
+        sh,
+        public_calls,
+    };
     out.extend(j.region(&body.root));
     let y = render::primal(body, body.ret());
     let dy = j.dot_or_zero(body.ret());
@@ -81,7 +90,12 @@ impl Jvp<'_> {
         let active = act.active(s.lhs);
         let dy = &sh.dot[s.lhs];
         if let (Op::Call { func, args }, true) = (&s.op, active) {
-            let f = render::companion(func, naming::jvp_full(), s.span);
+            let f = if self.public_calls {
+                let p = render::renamed(func, naming::jvp);
+                quote_spanned!(s.span=> #p)
+            } else {
+                render::companion(func, naming::jvp_full(), s.span)
+            };
             let prim = render::call_args(body, args);
             let tans = args.iter().filter_map(|a| match a {
                 CallArg::Diff { value, by_ref } => {

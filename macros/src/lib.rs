@@ -89,7 +89,11 @@ pub(crate) fn expand(
                      `wrt(..)` and `#[constant]`",
                 );
             } else {
-                let e = emit::Out { item: &item, sig: s };
+                let e = emit::Out {
+                    item: &item,
+                    sig: s,
+                    order2: false,
+                };
                 out.extend(e.custom_companions(custom, &mut names));
             }
         }
@@ -107,8 +111,16 @@ pub(crate) fn expand(
         let e = emit::Out {
             item: &item,
             sig: s,
+            order2: attr.order2,
         };
-        out.extend(e.companions(body.as_ref(), &mut names));
+        let c = e.companions(body.as_ref(), &mut names);
+        if attr.order2 && body.is_some() {
+            // Second order: the JVP is itself a differentiable function.
+            out.extend(expand(proc_macro2::TokenStream::new(), c.jvp));
+        } else {
+            out.extend(c.jvp);
+        }
+        out.extend(c.rest);
     }
     if let Some(e) = errs.combined() {
         out.extend(e.to_compile_error());

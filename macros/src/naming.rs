@@ -32,6 +32,10 @@ pub fn pullback_full() -> Ident {
     Ident::new("pullback_full", Span::call_site())
 }
 
+pub fn suffixed_pub(f: &Ident, s: &str) -> Ident {
+    suffixed(f, s)
+}
+
 fn suffixed(f: &Ident, s: &str) -> Ident {
     let base = f.to_string();
     let base = base.strip_prefix("r#").unwrap_or(&base);

@@ -124,6 +124,15 @@ pub fn call_args(body: &Body, args: &[CallArg]) -> Vec<TokenStream> {
         .collect()
 }
 
+/// `path` with its last segment renamed (`tyre::pacejka` → `tyre::pacejka_jvp`).
+pub fn renamed(path: &syn::Path, f: fn(&Ident) -> Ident) -> syn::Path {
+    let mut p = path.clone();
+    if let Some(last) = p.segments.last_mut() {
+        last.ident = f(&last.ident);
+    }
+    p
+}
+
 /// The path of a chain-rule companion, `g::jvp_full` for a call of `g`,
 /// spanned at the user's call so that a failed lookup underlines it.
 pub fn companion(path: &syn::Path, which: Ident, span: Span) -> TokenStream {

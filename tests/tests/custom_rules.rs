@@ -47,7 +47,10 @@ pub fn lookup_jvp(x: f64, ys: &[f64; 5], dot_x: f64, dot_ys: &[f64; 5]) -> (f64,
     let h = XS[i + 1] - XS[i];
     let w = (x - XS[i]) / h;
     let slope = (ys[i + 1] - ys[i]) / h;
-    (lookup(x, ys), slope * dot_x + (1.0 - w) * dot_ys[i] + w * dot_ys[i + 1])
+    (
+        lookup(x, ys),
+        slope * dot_x + (1.0 - w) * dot_ys[i] + w * dot_ys[i + 1],
+    )
 }
 
 pub fn lookup_vjp(x: f64, ys: &[f64; 5], bar: f64) -> (f64, (f64, [f64; 5])) {
@@ -126,7 +129,10 @@ fn a_wrong_rule_fails_the_check() {
         &1.0,
         &1.0,
     );
-    assert!(matches!(report.result(), Err(check::CheckError::FiniteDifference { .. })));
+    assert!(matches!(
+        report.result(),
+        Err(check::CheckError::FiniteDifference { .. })
+    ));
 }
 
 #[test]
@@ -138,5 +144,8 @@ fn custom_rule_signatures() {
     let (bx, bys) = pb(1.0);
     assert_eq!(bx, 5.0);
     let want = [0.0, 0.0, 0.5, 0.5, 0.0];
-    assert!(bys.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15), "{bys:?}");
+    assert!(
+        bys.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15),
+        "{bys:?}"
+    );
 }

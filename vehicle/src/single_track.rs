@@ -81,7 +81,7 @@ impl Vehicle {
 /// let (_, d) = rhs_jvp([-0.2, 0.09], 0.0175, &car, [0.0; 2], 0.0, &dp);
 /// assert!(d[0] > 0.0 && d[1] < 0.0);
 /// ```
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn rhs(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
     let [v, r] = x;
     let l = p.lf + p.lr;

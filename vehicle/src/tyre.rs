@@ -40,8 +40,12 @@ impl Tyre {
 /// // Every input derivative from one reverse pass:
 /// let (_, (d_alpha, d_fz, d_t)) = pacejka_vjp(0.05, 4000.0, &t, 1.0);
 /// assert!(d_alpha < 0.0 && d_fz < 0.0 && d_t.mu < 0.0);
+/// // Second order (`order = 2`): the curvature of the force in slip.
+/// let (_, (h_alpha, _, _)) =
+///     adrift_vehicle::tyre::pacejka_hvp(0.05, 4000.0, &t, 1.0, 0.0, &Tyre::ZERO, 1.0);
+/// assert!(h_alpha > 0.0); // the force saturates: |Fy| grows ever more slowly
 /// ```
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn pacejka(alpha: f64, fz: f64, t: &Tyre) -> f64 {
     let x = t.b * alpha;
     -t.mu * fz * (t.c * (x - t.e * (x - x.atan())).atan()).sin()

@@ -1,0 +1,100 @@
+//! Second order (`#[differentiable(order = 2)]`): the generated `f_jvp` is
+//! differentiated again. Hessian-vector products of the Pacejka force and
+//! of the yaw-plane right-hand side are checked against central differences
+//! of their `f_vjp`, and the Hessian's symmetry is checked.
+
+use adrift::{Tangent, check};
+use adrift_tests::{direction, random_like, strategies};
+use adrift_vehicle::single_track::{self, Vehicle};
+use adrift_vehicle::tyre::{self, Tyre};
+use proptest::prelude::*;
+
+fn inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m: f64, x| m.max(x.abs()))
+}
+
+/// `‖a − b‖∞ ≤ 1e-7·‖b‖∞ + 1e-9·scale`, the tolerance of `adrift::check`.
+fn close(a: &[f64], b: &[f64], scale: f64) -> bool {
+    let err = inf(&a.iter().zip(b).map(|(x, y)| x - y).collect::<Vec<_>>());
+    err <= 1e-7 * inf(b) + 1e-9 * scale
+}
+
+type P = (f64, f64, Tyre);
+
+fn pacejka_grad(p: &P) -> P {
+    let (_, g) = tyre::pacejka_vjp(p.0, p.1, &p.2, 1.0);
+    g
+}
+
+fn pacejka_hv(p: &P, v: &P) -> P {
+    tyre::pacejka_hvp(p.0, p.1, &p.2, v.0, v.1, &v.2, 1.0).1
+}
+
+type S = ([f64; 2], f64, Vehicle);
+
+proptest! {
+    #[test]
+    fn pacejka_hessian_vector_products(alpha in -0.5..0.5f64, fz in 1000.0..10000.0f64, t in strategies::tyre(), seed in any::<u64>()) {
+        let p: P = (alpha, fz, t);
+        let v = direction(&p, seed);
+        let hv = adrift::flatten(&pacejka_hv(&p, &v));
+        let fd = check::directional_fd(pacejka_grad, &p, &v);
+        let scale = inf(&adrift::flatten(&pacejka_grad(&p)));
+        prop_assert!(close(&hv, &fd, scale), "H·v {hv:?} vs FD of the VJP {fd:?}");
+        // Symmetry: ⟨u, H v⟩ = ⟨v, H u⟩, from two different second-order
+        // sweeps; to 1e-10 of the magnitude of the terms of both sums.
+        let u = direction(&p, seed ^ 77);
+        let (hv, hu) = (pacejka_hv(&p, &v), pacejka_hv(&p, &u));
+        let (a, b) = (u.dot(&hv), v.dot(&hu));
+        let terms = |x: &P, y: &P| -> f64 {
+            adrift::flatten(x).iter().zip(adrift::flatten(y)).map(|(p, q)| (p * q).abs()).sum()
+        };
+        let mag = terms(&u, &hv) + terms(&v, &hu);
+        prop_assert!((a - b).abs() <= 1e-10 * mag, "{a} vs {b}");
+    }
+
+    #[test]
+    fn single_track_hessian_vector_products(
+        vel in -3.0..3.0f64, r in -1.0..1.0f64, steer in -0.15..0.15f64,
+        car in strategies::vehicle(), seed in any::<u64>(),
+    ) {
+        let s: S = ([vel, r], steer, car);
+        let v = direction(&s, seed);
+        let w = random_like(&[0.0; 2], seed ^ 3);
+        let grad = |s: &S| single_track::rhs_vjp(s.0, s.1, &s.2, w).1;
+        let hv = adrift::flatten(&single_track::rhs_hvp(s.0, s.1, &s.2, v.0, v.1, &v.2, w).1);
+        let fd = check::directional_fd(grad, &s, &v);
+        let scale = inf(&adrift::flatten(&grad(&s)));
+        prop_assert!(close(&hv, &fd, scale), "H_w·v {hv:?} vs FD of the VJP {fd:?}");
+    }
+}
+
+/// The second-order companions exist with the documented signatures.
+#[test]
+#[allow(clippy::type_complexity)]
+fn second_order_signatures() {
+    let _: fn(f64, f64, &Tyre, f64, f64, &Tyre, f64) -> (f64, (f64, f64, Tyre)) = tyre::pacejka_hvp;
+    let t = Tyre {
+        b: 8.0,
+        c: 1.3,
+        e: 0.97,
+        mu: 1.0,
+    };
+    // Second derivative in slip by forward-over-forward: d²F/dα² at α = 0 is 0
+    // (the force is odd in α).
+    let ((_, _), (_, d2)) = tyre::pacejka_jvp_jvp(
+        0.0,
+        4000.0,
+        &t,
+        1.0,
+        0.0,
+        &Tyre::ZERO,
+        1.0,
+        0.0,
+        &Tyre::ZERO,
+        0.0,
+        0.0,
+        &Tyre::ZERO,
+    );
+    assert!(d2.abs() < 1e-6, "{d2}");
+}
