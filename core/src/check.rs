@@ -3,18 +3,18 @@
 //!
 //! [`gradient`] checks a JVP/VJP pair at a point three ways:
 //! 1. **Finite differences.** The directional derivative `J·v` against a
-//!    Richardson-extrapolated central difference along `v`,
-//!    `R = (4·D(h/2) − D(h)) / 3` with `D(h) = (f(x+hv) − f(x−hv)) / 2h` and
-//!    `h = 1e-3`. Its truncation error is O(h⁴) ≈ 1e-12 (relative, for a
-//!    smooth function and `v` scaled to the inputs) and its rounding error
-//!    about `ε‖f‖/h` ≈ 2e-13‖f‖, so the check accepts
-//!    `‖R − J·v‖∞ ≤ 1e-7·‖J·v‖∞ + 1e-9·‖f(x)‖∞`: any derivative wrong by more
-//!    than one part in 10⁷ fails. Where the stencil `x ± hv` straddles a
-//!    branch switch or a kink, no finite difference is a derivative: the
-//!    check repeats the extrapolation with `h/2`, and if the two disagree by
-//!    more than the tolerance it marks the point `fd_smooth = false` and
-//!    skips this comparison there (the other two checks still apply). That
-//!    depends on `f` alone, so it never hides a wrong JVP.
+//!    Romberg-extrapolated central difference along `v`: with
+//!    `D(h) = (f(x+hv) − f(x−hv)) / 2h` and `R(h) = (4·D(h/2) − D(h)) / 3`,
+//!    the estimate is `(16·R(h/2) − R(h)) / 15` at `h = 1e-3`. Its truncation
+//!    error is O(h⁶) (negligible for a smooth function and `v` scaled to the
+//!    inputs) and its rounding error about `ε‖f‖/h` ≈ 1e-12‖f‖, so the check
+//!    accepts `‖fd − J·v‖∞ ≤ 1e-7·‖J·v‖∞ + 1e-9·‖f(x)‖∞`: any derivative
+//!    wrong by more than one part in 10⁷ fails. Where the stencil `x ± hv`
+//!    straddles a branch switch or a kink, no finite difference is a
+//!    derivative: then `R(h)` and `R(h/2)` disagree by more than that
+//!    tolerance, the point is marked `fd_smooth = false`, and this comparison
+//!    is skipped there (the other two checks still apply). That depends on
+//!    `f` alone, so it never hides a wrong JVP.
 //! 2. **The dot-product identity** `⟨J·v, w⟩ = ⟨v, Jᵀ·w⟩` between the JVP and
 //!    the VJP, to 1e-12 relative to the sum of the magnitudes of the terms of
 //!    both inner products. Where a derivative is itself a sum that cancels
@@ -50,7 +50,7 @@
 
 use crate::Tangent;
 
-/// The step of the central difference (before Richardson extrapolation).
+/// The step of the central difference (before extrapolation).
 pub const FD_STEP: f64 = 1e-3;
 /// Accepted finite-difference error, relative to ‖J·v‖∞.
 pub const FD_RTOL: f64 = 1e-7;
@@ -64,14 +64,14 @@ pub const DOT_RTOL: f64 = 1e-12;
 pub struct Report {
     /// `J·v` from the JVP.
     pub jvp: Vec<f64>,
-    /// The extrapolated central difference along `v`.
+    /// The Romberg-extrapolated central difference along `v`.
     pub fd: Vec<f64>,
     /// `‖fd − J·v‖∞`.
     pub fd_error: f64,
     /// The accepted `fd_error`.
     pub fd_tolerance: f64,
-    /// The finite differences with steps `h` and `h/2` agree: `f` is smooth
-    /// over the stencil, so `fd_error` is meaningful.
+    /// The extrapolations with steps `h` and `h/2` agree: `f` is smooth over
+    /// the stencil, so `fd_error` is meaningful.
     pub fd_smooth: bool,
     /// `⟨J·v, w⟩`.
     pub dot_jvp: f64,
@@ -165,9 +165,20 @@ fn central<X: Tangent, R: Tangent>(f: &impl Fn(&X) -> R, x: &X, v: &X, h: f64) -
     p.iter().zip(&m).map(|(a, b)| (a - b) / (2.0 * h)).collect()
 }
 
-/// Richardson-extrapolated central difference of `f` at `x` along `v`.
+/// Romberg-extrapolated central difference of `f` at `x` along `v` (see
+/// the module docs).
 pub fn directional_fd<X: Tangent, R: Tangent>(f: impl Fn(&X) -> R, x: &X, v: &X) -> Vec<f64> {
-    richardson(&f, x, v, FD_STEP)
+    romberg(
+        &richardson(&f, x, v, FD_STEP),
+        &richardson(&f, x, v, FD_STEP / 2.0),
+    )
+}
+
+fn romberg(r1: &[f64], r2: &[f64]) -> Vec<f64> {
+    r1.iter()
+        .zip(r2)
+        .map(|(a, b)| (16.0 * b - a) / 15.0)
+        .collect()
 }
 
 fn richardson<X: Tangent, R: Tangent>(f: &impl Fn(&X) -> R, x: &X, v: &X, h: f64) -> Vec<f64> {
@@ -196,8 +207,9 @@ pub fn gradient<X: Tangent, R: Tangent>(
     let primal_bit_equal = bits(&y) == bits(&y1) && bits(&y) == bits(&y2);
 
     let jv_flat = crate::flatten(&jv);
-    let fd = richardson(&f, x, v, FD_STEP);
-    let fd_half = richardson(&f, x, v, FD_STEP / 2.0);
+    let r1 = richardson(&f, x, v, FD_STEP);
+    let r2 = richardson(&f, x, v, FD_STEP / 2.0);
+    let fd = romberg(&r1, &r2);
     let fd_error = inf_norm(
         &fd.iter()
             .zip(&jv_flat)
@@ -205,9 +217,9 @@ pub fn gradient<X: Tangent, R: Tangent>(
             .collect::<Vec<_>>(),
     );
     let fd_tolerance = FD_RTOL * inf_norm(&jv_flat) + FD_FTOL * inf_norm(&crate::flatten(&y));
-    let fd_smooth = fd
+    let fd_smooth = r1
         .iter()
-        .zip(&fd_half)
+        .zip(&r2)
         .all(|(a, b)| (a - b).abs() <= fd_tolerance);
 
     let dot_jvp = jv.dot(w);

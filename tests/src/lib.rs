@@ -6,6 +6,7 @@
 
 use adrift::Tangent;
 
+pub mod corpus_gen;
 pub mod strategies;
 
 /// A deterministic stream of numbers in [-1, 1] (splitmix64).

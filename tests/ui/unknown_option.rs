@@ -1,7 +1,7 @@
 #![allow(unused, unreachable_code)]
 use adrift::differentiable;
 
-#[differentiable(order = 2)]
+#[differentiable(fast = true)]
 fn f(x: f64) -> f64 {
     x
 }

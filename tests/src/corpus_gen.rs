@@ -1,0 +1,340 @@
+//! The deterministic generator of `tests/tests/generated_corpus.rs`: random
+//! differentiable functions mixing intrinsics, branches, loops, mutation,
+//! early returns and calls, each checked by `corpus!` (finite differences,
+//! the dot-product identity, bit-equal primals).
+//!
+//! The corpus is checked in; `cargo run -p adrift-tests --bin gen-corpus`
+//! rewrites it, and the test `generated_corpus_is_current` fails if the
+//! checked-in file differs from what this generator writes.
+
+use std::fmt::Write;
+
+/// The seed of the checked-in corpus.
+pub const SEED: u64 = 0x00AD_7F17;
+/// The number of functions in the checked-in corpus.
+pub const COUNT: usize = 120;
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    fn pick<'a>(&mut self, v: &[&'a str]) -> &'a str {
+        v[self.below(v.len())]
+    }
+    fn chance(&mut self, percent: usize) -> bool {
+        self.below(100) < percent
+    }
+}
+
+const CONSTS: &[&str] = &[
+    "0.5_f64",
+    "1.5_f64",
+    "2.0_f64",
+    "-0.75_f64",
+    "0.3_f64",
+    "std::f64::consts::FRAC_PI_4",
+];
+
+struct Gen {
+    rng: Rng,
+    /// The mutable f64 locals in scope.
+    vars: Vec<String>,
+    next: usize,
+}
+
+impl Gen {
+    fn atom(&mut self) -> String {
+        let r = self.rng.below(10);
+        if r < 6 && !self.vars.is_empty() {
+            self.vars[self.rng.below(self.vars.len())].clone()
+        } else if r < 8 {
+            format!("x[{}]", self.rng.below(3))
+        } else if r < 9 {
+            "y".to_string()
+        } else {
+            self.rng.pick(CONSTS).to_string()
+        }
+    }
+
+    /// A smooth, bounded-growth function of `e`, defined on all of ℝ.
+    fn unary(&mut self, e: &str) -> String {
+        let c = self.rng.pick(CONSTS);
+        match self.rng.below(16) {
+            0 => format!("({e}).sin()"),
+            1 => format!("({e}).cos()"),
+            2 => format!("({e}).atan()"),
+            3 => format!("({e}).tanh()"),
+            4 => format!("({e}).mul_add({c}, 0.25)"),
+            5 => format!("(({e}) * ({e}) + 1.0).sqrt()"),
+            6 => format!("(({e}) * ({e}) + 1.0).ln()"),
+            7 => format!("({e}).tanh().exp()"),
+            8 => format!("({e}).hypot(1.0)"),
+            9 => format!("({e}).atan2(2.0)"),
+            10 => format!("(({e}) * ({e}) + 1.0).powf(0.75)"),
+            11 => format!("({e}).tanh().powi(2)"),
+            12 => format!("1.0 / (1.0 + ({e}) * ({e}))"),
+            13 => format!("f64::sin_cos({e}).1"),
+            14 => format!("({e}).abs()"),
+            _ => format!("({e}).max({c})"),
+        }
+    }
+
+    fn expr(&mut self, depth: usize) -> String {
+        if depth == 0 {
+            return self.atom();
+        }
+        match self.rng.below(6) {
+            0 | 1 => {
+                let e = self.expr(depth - 1);
+                self.unary(&e)
+            }
+            2 => format!("{} + {}", self.expr(depth - 1), self.expr(depth - 1)),
+            3 => format!("{} - {}", self.expr(depth - 1), self.expr(depth - 1)),
+            4 => format!("({}) * ({})", self.expr(depth - 1), self.expr(depth - 1)),
+            _ => {
+                let d = self.expr(depth - 1);
+                format!("({}) / (1.0 + ({d}) * ({d}))", self.expr(depth - 1))
+            }
+        }
+    }
+
+    /// A bounded expression: mutation in loops cannot blow up.
+    fn bounded(&mut self) -> String {
+        let e = self.expr(2);
+        match self.rng.below(3) {
+            0 => format!("({e}).tanh()"),
+            1 => format!("({e}).sin()"),
+            _ => format!("({e}).atan()"),
+        }
+    }
+
+    fn fresh(&mut self) -> String {
+        self.next += 1;
+        format!("v{}", self.next)
+    }
+
+    fn target(&mut self) -> String {
+        self.vars[self.rng.below(self.vars.len())].clone()
+    }
+
+    fn assignment(&mut self, ind: &str, out: &mut String) {
+        let t = self.target();
+        let e = self.bounded();
+        match self.rng.below(4) {
+            0 => writeln!(out, "{ind}{t} = {e};"),
+            1 => writeln!(out, "{ind}{t} += {e};"),
+            2 => writeln!(out, "{ind}{t} -= 0.5 * {e};"),
+            _ => writeln!(out, "{ind}{t} *= 0.5 + 0.25 * {e};"),
+        }
+        .expect("write to a String");
+    }
+
+    fn stmt(&mut self, out: &mut String, allow_return: bool) {
+        let ind = "        ";
+        let w = |out: &mut String, s: String| out.push_str(&s);
+        match self.rng.below(12) {
+            0 | 1 => {
+                let v = self.fresh();
+                let e = self.expr(2);
+                w(out, format!("{ind}let mut {v} = {e};\n"));
+                self.vars.push(v);
+            }
+            2 => self.assignment(ind, out),
+            3 => {
+                let (a, b) = (self.expr(1), self.expr(1));
+                w(out, format!("{ind}if {a} > {b} {{\n"));
+                self.assignment("            ", out);
+                if self.rng.chance(60) {
+                    w(out, format!("{ind}}} else {{\n"));
+                    self.assignment("            ", out);
+                }
+                w(out, format!("{ind}}}\n"));
+            }
+            4 => {
+                let v = self.fresh();
+                let (a, b) = (self.expr(1), self.expr(1));
+                let (p, q) = (self.expr(2), self.expr(2));
+                w(
+                    out,
+                    format!("{ind}let mut {v} = if {a} < {b} {{ {p} }} else {{ {q} }};\n"),
+                );
+                self.vars.push(v);
+            }
+            5 => {
+                let t = self.target();
+                let e = self.unary(&format!("x[i] * {t}"));
+                w(
+                    out,
+                    format!("{ind}for i in 0..3 {{\n{ind}    {t} = 0.5 * {t} + {e};\n{ind}}}\n"),
+                );
+            }
+            6 => {
+                let t = self.target();
+                let e = self.unary("xi");
+                w(
+                    out,
+                    format!(
+                        "{ind}for xi in x {{\n{ind}    {t} = {t} * 0.75 + {e} * 0.5;\n{ind}}}\n"
+                    ),
+                );
+            }
+            7 => {
+                let t = self.target();
+                let e = self.bounded();
+                w(
+                    out,
+                    format!(
+                        "{ind}let mut k = 0;\n{ind}while k < 3 {{\n{ind}    {t} = 0.5 * {t} + 0.25 * {e};\n{ind}    k += 1;\n{ind}}}\n"
+                    ),
+                );
+            }
+            8 => {
+                let t = self.target();
+                let (a, b, c) = (self.bounded(), self.bounded(), self.bounded());
+                w(
+                    out,
+                    format!(
+                        "{ind}for i in 0..3 {{\n{ind}    match i {{\n{ind}        0 => {t} += {a},\n{ind}        1 => {t} -= 0.5 * {b},\n{ind}        _ => {t} *= 0.5 + 0.25 * {c},\n{ind}    }}\n{ind}}}\n"
+                    ),
+                );
+            }
+            9 => {
+                let v = self.fresh();
+                let (e, i) = (self.bounded(), self.rng.below(3));
+                w(
+                    out,
+                    format!(
+                        "{ind}let mut {v} = x;\n{ind}{v}[{i}] = {e};\n{ind}{v}[{}] += {v}[{i}] * 0.5;\n",
+                        (i + 1) % 3
+                    ),
+                );
+                let s = self.fresh();
+                w(
+                    out,
+                    format!("{ind}let mut {s} = {v}[0] + {v}[1] * {v}[2];\n"),
+                );
+                self.vars.push(s);
+            }
+            10 => {
+                let t = self.target();
+                let u = self.atom();
+                match self.rng.below(3) {
+                    0 => w(out, format!("{ind}{t} = mix({t}, {u});\n")),
+                    1 => {
+                        let (p, q) = (self.fresh(), self.fresh());
+                        w(
+                            out,
+                            format!(
+                                "{ind}let [{p}, {q}] = rotate([{t}, {u}], 0.3);\n{ind}{t} = {p} - {q};\n"
+                            ),
+                        );
+                    }
+                    _ => w(
+                        out,
+                        format!(
+                            "{ind}{t} += pacejka(({u}).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;\n"
+                        ),
+                    ),
+                }
+            }
+            _ => {
+                if allow_return && self.rng.chance(50) {
+                    let (a, e) = (self.expr(1), self.expr(2));
+                    w(
+                        out,
+                        format!("{ind}if {a} > 1.2 {{\n{ind}    return {e};\n{ind}}}\n"),
+                    );
+                } else {
+                    self.assignment(ind, out);
+                }
+            }
+        }
+    }
+
+    fn function(&mut self, n: usize, out: &mut String) {
+        self.vars.clear();
+        self.next = 0;
+        let vector = self.rng.chance(25);
+        let ret = if vector { "[f64; 2]" } else { "f64" };
+        writeln!(
+            out,
+            "    gen_{n:03}(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> {ret} {{"
+        )
+        .expect("write to a String");
+        let v = self.fresh();
+        let e = self.expr(2);
+        writeln!(out, "        let mut {v} = {e};").expect("write to a String");
+        self.vars.push(v);
+        let stmts = 3 + self.rng.below(5);
+        let mut returned = false;
+        for _ in 0..stmts {
+            let allow = !vector && !returned;
+            let before = out.len();
+            self.stmt(out, allow);
+            returned |= out[before..].contains("return");
+        }
+        let (a, b) = (self.target(), self.target());
+        let tail = if vector {
+            format!("[{a} * {b}, {} + {a}]", self.expr(1))
+        } else {
+            format!("{a} * {b} + {}", self.expr(1))
+        };
+        writeln!(out, "        {tail}\n    }}").expect("write to a String");
+    }
+}
+
+/// The corpus file for `seed` with `count` functions.
+pub fn generate(seed: u64, count: usize) -> String {
+    let mut g = Gen {
+        rng: Rng(seed),
+        vars: Vec::new(),
+        next: 0,
+    };
+    let mut out = String::new();
+    out.push_str(HEADER);
+    for n in 0..count {
+        g.function(n, &mut out);
+    }
+    out.push_str("}\n");
+    out
+}
+
+const HEADER: &str = r#"//! GENERATED by `cargo run -p adrift-tests --bin gen-corpus` from
+//! tests/src/corpus_gen.rs (seed and size there); do not edit by hand.
+//!
+//! Random differentiable functions mixing intrinsics, branches, loops,
+//! mutation, early returns and calls, each checked by finite differences,
+//! the dot-product identity and bit-equal primals.
+
+#![allow(unused_mut, unused_variables, unused_assignments, clippy::all)]
+
+use adrift::differentiable;
+use adrift_tests::corpus;
+use adrift_vehicle::tyre::{Tyre, pacejka};
+
+const TYRE: Tyre = Tyre { b: 10.0, c: 1.4, e: 0.6, mu: 0.9 };
+
+/// A called helper: a smooth blend.
+#[differentiable]
+pub fn mix(a: f64, b: f64) -> f64 {
+    0.5 * (a + b) + 0.25 * (a * b).sin()
+}
+
+/// A called helper with an array in and out.
+#[differentiable]
+pub fn rotate(p: [f64; 2], angle: f64) -> [f64; 2] {
+    let (s, c) = angle.sin_cos();
+    [c * p[0] - s * p[1], s * p[0] + c * p[1]]
+}
+
+corpus! {
+"#;
