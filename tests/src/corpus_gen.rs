@@ -321,7 +321,12 @@ use adrift::differentiable;
 use adrift_tests::corpus;
 use adrift_vehicle::tyre::{Tyre, pacejka};
 
-const TYRE: Tyre = Tyre { b: 10.0, c: 1.4, e: 0.6, mu: 0.9 };
+const TYRE: Tyre = Tyre {
+    b: 10.0,
+    c: 1.4,
+    e: 0.6,
+    mu: 0.9,
+};
 
 /// A called helper: a smooth blend.
 #[differentiable]
