@@ -4,8 +4,9 @@
 //! Comparisons and boolean logic become inactive *decisions* over the primal
 //! values.
 
+use crate::fence::{SUPPORTED, construct, is_compound_assign, is_path};
 use crate::ir::{CallArg, Op, Operand, Place, Proj};
-use crate::lower::{Lowerer, SUPPORTED, Val, construct, is_compound_assign, is_path};
+use crate::lower::{Lowerer, Val};
 use crate::rules::{self, Rule};
 use crate::sig::Shape;
 use proc_macro2::{Span, TokenStream};

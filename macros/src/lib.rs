@@ -9,13 +9,17 @@
 //! `emit.rs` (the companion functions). Generated names live in `naming.rs`.
 
 mod activity;
+mod assign;
 mod attr;
+mod branch;
 mod derive;
 mod emit;
 mod errors;
 mod expr;
+mod fence;
 mod ir;
 mod jvp;
+mod loops;
 mod lower;
 mod naming;
 mod render;

@@ -2,8 +2,8 @@
 //! cotangent programs, the primal expression of each statement, and the
 //! application of a local partial to a tangent or cotangent.
 
+use crate::fence::receiver_safe;
 use crate::ir::{Body, CallArg, Op, Operand, Place, Proj, VarId};
-use crate::lower::receiver_safe;
 use crate::naming::Names;
 use crate::rules::{Ctx, Partial};
 use crate::sig::Shape;

@@ -1,0 +1,344 @@
+//! Lowering of `for` and `while`: the variables the body assigns are
+//! carried (pre-loop value, value at the start of an iteration, value after
+//! the loop), and the trip count is classified for the reverse sweep's tape.
+
+use crate::fence::is_compound_assign;
+use crate::ir::{Carry, Header, Loop, Node, Operand, Origin, Place, Proj, Region, Trip, VarId};
+use crate::lower::{Lowerer, Mode, Val, strip_version};
+use crate::sig::Shape;
+use proc_macro2::Span;
+use quote::{ToTokens, quote};
+use std::collections::{BTreeSet, HashMap};
+use syn::visit::Visit;
+use syn::{Expr, Pat};
+
+/// The names a block assigns (`x = ..`, `x += ..`, `x[i] = ..`, `x.f = ..`),
+/// for the variables a loop carries.
+fn assigned_names(b: &syn::Block) -> BTreeSet<String> {
+    struct Finder(BTreeSet<String>);
+    fn root(e: &Expr) -> Option<String> {
+        match e {
+            Expr::Path(p) => p.path.get_ident().map(|i| i.to_string()),
+            Expr::Field(f) => root(&f.base),
+            Expr::Index(i) => root(&i.expr),
+            Expr::Paren(p) => root(&p.expr),
+            _ => None,
+        }
+    }
+    impl<'ast> Visit<'ast> for Finder {
+        fn visit_expr_assign(&mut self, a: &'ast syn::ExprAssign) {
+            if let Some(r) = root(&a.left) {
+                self.0.insert(r);
+            }
+            syn::visit::visit_expr_assign(self, a);
+        }
+        fn visit_expr_binary(&mut self, b: &'ast syn::ExprBinary) {
+            if is_compound_assign(&b.op) {
+                if let Some(r) = root(&b.left) {
+                    self.0.insert(r);
+                }
+            }
+            syn::visit::visit_expr_binary(self, b);
+        }
+        fn visit_expr_closure(&mut self, _: &'ast syn::ExprClosure) {}
+        fn visit_item(&mut self, _: &'ast syn::Item) {}
+    }
+    let mut f = Finder(BTreeSet::new());
+    f.visit_block(b);
+    f.0
+}
+
+impl<'a> Lowerer<'a> {
+    /// Sets up the carried variables of a loop whose body is `body`.
+    pub(crate) fn carry(&mut self, body: &syn::Block, span: Span) -> Vec<(String, Carry)> {
+        let mut out = Vec::new();
+        for name in assigned_names(body) {
+            let Some(&pre) = self.scope.get(&name) else {
+                continue;
+            };
+            if matches!(self.vars[pre].origin, Origin::Arg(_)) {
+                continue;
+            }
+            let shape = self.vars[pre].shape.clone();
+            let base = strip_version(&self.vars[pre].name);
+            let pname = self.names.fresh(&base, span);
+            let param = self.new_var(pname, shape.clone());
+            let qname = self.names.fresh(&base, span);
+            let post = self.new_var(qname, shape);
+            self.version_of.insert(param, pre);
+            self.version_of.insert(post, pre);
+            self.scope.insert(name.clone(), param);
+            out.push((
+                name,
+                Carry {
+                    pre: Operand::Place(Place {
+                        root: pre,
+                        proj: vec![],
+                    }),
+                    param,
+                    post,
+                },
+            ));
+        }
+        out
+    }
+
+    /// After a loop body: its yields, and the scope with the post versions.
+    pub(crate) fn finish_loop(
+        &mut self,
+        before: HashMap<String, VarId>,
+        carried: &[(String, Carry)],
+    ) -> Vec<Operand> {
+        let yields = carried
+            .iter()
+            .map(|(n, _)| {
+                Operand::Place(Place {
+                    root: self.scope[n],
+                    proj: vec![],
+                })
+            })
+            .collect();
+        self.scope = before;
+        for (n, c) in carried {
+            self.scope.insert(n.clone(), c.post);
+        }
+        yields
+    }
+
+    pub(crate) fn for_loop(&mut self, f: &syn::ExprForLoop) {
+        if let Some(l) = &f.label {
+            self.errs.push_spanned(l, "loop labels are not supported");
+            return;
+        }
+        let span = f.for_token.span;
+        let before = self.scope.clone();
+        // The iteration: a range of integers, or the elements of an array.
+        let (iter, rev) = match &*f.expr {
+            Expr::MethodCall(m) if m.method == "rev" && m.args.is_empty() => {
+                (strip(&m.receiver), true)
+            }
+            e => (strip(e), false),
+        };
+        let carried;
+        let header_var;
+        let mut elem = None;
+        let (range, trip) = match iter {
+            Expr::Range(r) => {
+                let (Some(start), Some(end)) = (&r.start, &r.end) else {
+                    self.errs
+                        .push_spanned(r, "a `for` range needs both bounds (`a..b`)");
+                    return;
+                };
+                let dynamic = self.mentions_locals(start) || self.mentions_locals(end);
+                let (Some(Val::Inact(s, _)), Some(Val::Inact(e, _))) =
+                    (self.expr(start), self.expr(end))
+                else {
+                    self.errs
+                        .push_spanned(r, "the bounds of a `for` range must be integers");
+                    return;
+                };
+                let inclusive = matches!(r.limits, syn::RangeLimits::Closed(_));
+                let range = if inclusive {
+                    quote!(#s..=#e)
+                } else {
+                    quote!(#s..#e)
+                };
+                let range = if rev { quote!((#range).rev()) } else { range };
+                let trip = if dynamic {
+                    Trip::Dynamic
+                } else if inclusive {
+                    Trip::Const(quote!(((#e) as usize + 1).saturating_sub((#s) as usize)))
+                } else {
+                    Trip::Const(quote!(((#e) as usize).saturating_sub((#s) as usize)))
+                };
+                (range, trip)
+            }
+            e => {
+                // `for x in arr`, `arr.iter()`: an index loop over the array.
+                let arr_expr = match e {
+                    Expr::MethodCall(m)
+                        if (m.method == "iter" || m.method == "into_iter") && m.args.is_empty() =>
+                    {
+                        &*m.receiver
+                    }
+                    e => e,
+                };
+                let place_like = matches!(
+                    strip(arr_expr),
+                    Expr::Path(_) | Expr::Field(_) | Expr::Index(_)
+                );
+                let arr = if place_like {
+                    self.expr(arr_expr)
+                } else {
+                    None
+                };
+                let Some(Val::Diff(Operand::Place(arr), _)) = arr else {
+                    self.errs.push_spanned(
+                        e,
+                        "`for` loops are supported over integer ranges (`0..n`, `a..=b`, \
+                         `(a..b).rev()`) and arrays of differentiable values (`for x in arr`)",
+                    );
+                    return;
+                };
+                let a = self.place_tokens(&arr);
+                elem = Some(arr);
+                (
+                    if rev {
+                        quote!((0..#a.len()).rev())
+                    } else {
+                        quote!(0..#a.len())
+                    },
+                    Trip::LikeArray(a),
+                )
+            }
+        };
+        carried = self.carry(&f.body, span);
+        // The loop variable, fresh each iteration.
+        match (&*f.pat, &elem) {
+            (Pat::Ident(pi), None) => {
+                let name = self.names.claim_user(&pi.ident, &mut self.claimed);
+                header_var = self.new_var(name, Shape::Int);
+                self.scope.insert(pi.ident.to_string(), header_var);
+            }
+            (Pat::Wild(_), None) => {
+                let name = self.names.fresh("i", span);
+                header_var = self.new_var(name, Shape::Int);
+            }
+            (pat, Some(arr)) => {
+                let name = self.names.fresh("k", span);
+                header_var = self.new_var(name.clone(), Shape::Int);
+                let mut p = arr.clone();
+                p.proj.push(Proj::Index(name.to_token_stream()));
+                let sh = shape_through(&self.vars[arr.root].shape, &p.proj);
+                let elem_val = Val::Diff(Operand::Place(p), sh);
+                // Bind inside the body region (below).
+                self.loops += 1;
+                let (mut nodes, ()) = self.in_region(|l| l.bind(pat, elem_val, None, span));
+                let (body_nodes, ()) = self.in_region(|l| {
+                    l.stmts(&f.body.stmts, Mode::Stmt, f.body.brace_token.span.close());
+                });
+                self.loops -= 1;
+                nodes.extend(body_nodes);
+                let yields = self.finish_loop(before, &carried);
+                self.push_loop(
+                    Header::For {
+                        var: header_var,
+                        range,
+                        trip,
+                    },
+                    carried,
+                    nodes,
+                    yields,
+                    span,
+                );
+                return;
+            }
+            (other, None) => {
+                self.errs
+                    .push_spanned(other, "the `for` pattern must be a name or `_`");
+                return;
+            }
+        }
+        self.loops += 1;
+        let (nodes, _) =
+            self.in_region(|l| l.stmts(&f.body.stmts, Mode::Stmt, f.body.brace_token.span.close()));
+        self.loops -= 1;
+        let yields = self.finish_loop(before, &carried);
+        self.push_loop(
+            Header::For {
+                var: header_var,
+                range,
+                trip,
+            },
+            carried,
+            nodes,
+            yields,
+            span,
+        );
+    }
+
+    pub(crate) fn while_loop(&mut self, w: &syn::ExprWhile) {
+        if let Some(l) = &w.label {
+            self.errs.push_spanned(l, "loop labels are not supported");
+            return;
+        }
+        if let Expr::Let(l) = &*w.cond {
+            self.errs
+                .push(l.let_token.span, "`while let` is not supported");
+            return;
+        }
+        let span = w.while_token.span;
+        let before = self.scope.clone();
+        let carried = self.carry(&w.body, span);
+        self.loops += 1;
+        let (cond_nodes, test) = self.in_region(|l| l.cond(&w.cond));
+        let (nodes, _) =
+            self.in_region(|l| l.stmts(&w.body.stmts, Mode::Stmt, w.body.brace_token.span.close()));
+        self.loops -= 1;
+        let Some(test) = test else {
+            self.scope = before;
+            return;
+        };
+        let yields = self.finish_loop(before, &carried);
+        let cond = Region {
+            nodes: cond_nodes,
+            yields: vec![],
+        };
+        self.push_loop(Header::While { cond, test }, carried, nodes, yields, span);
+    }
+
+    pub(crate) fn push_loop(
+        &mut self,
+        header: Header,
+        carried: Vec<(String, Carry)>,
+        nodes: Vec<Node>,
+        yields: Vec<Operand>,
+        span: Span,
+    ) {
+        self.nodes.push(Node::Loop(Loop {
+            header,
+            carried: carried.into_iter().map(|(_, c)| c).collect(),
+            body: Region { nodes, yields },
+            span,
+        }));
+    }
+
+    /// Whether an expression reads a local variable or argument (then a
+    /// loop bound is only known at run time).
+    pub(crate) fn mentions_locals(&self, e: &Expr) -> bool {
+        struct Finder<'s>(&'s HashMap<String, VarId>, bool);
+        impl<'ast> Visit<'ast> for Finder<'_> {
+            fn visit_path(&mut self, p: &'ast syn::Path) {
+                if let Some(i) = p.get_ident() {
+                    if self.0.contains_key(&i.to_string()) {
+                        self.1 = true;
+                    }
+                }
+            }
+        }
+        let mut f = Finder(&self.scope, false);
+        f.visit_expr(e);
+        f.1
+    }
+}
+
+/// `e` without parentheses and invisible groups.
+fn strip(e: &Expr) -> &Expr {
+    match e {
+        Expr::Paren(p) => strip(&p.expr),
+        Expr::Group(g) => strip(&g.expr),
+        e => e,
+    }
+}
+
+/// The shape of a projection path from a root shape.
+fn shape_through(s: &Shape, proj: &[Proj]) -> Shape {
+    let mut s = s.clone();
+    for p in proj {
+        s = match p {
+            Proj::Field(m) => s.field(m),
+            Proj::Index(_) => s.index(),
+        };
+    }
+    s
+}
