@@ -12,9 +12,11 @@
 //!    wrong by more than one part in 10⁷ fails. Where the stencil `x ± hv`
 //!    straddles a branch switch or a kink, no finite difference is a
 //!    derivative: then `R(h)` and `R(h/2)` disagree by more than that
-//!    tolerance, the point is marked `fd_smooth = false`, and this comparison
-//!    is skipped there (the other two checks still apply). That depends on
-//!    `f` alone, so it never hides a wrong JVP.
+//!    tolerance, or (for a kink exactly at x) the second difference
+//!    `f(x+hv) − 2f(x) + f(x−hv)` fails to scale as h², the point is marked
+//!    `fd_smooth = false`, and this comparison is skipped there (the other
+//!    two checks still apply). That depends on `f` alone, so it never hides
+//!    a wrong JVP.
 //! 2. **The dot-product identity** `⟨J·v, w⟩ = ⟨v, Jᵀ·w⟩` between the JVP and
 //!    the VJP, to 1e-12 relative to the sum of the magnitudes of the terms of
 //!    both inner products. Where a derivative is itself a sum that cancels
@@ -217,10 +219,31 @@ pub fn gradient<X: Tangent, R: Tangent>(
             .collect::<Vec<_>>(),
     );
     let fd_tolerance = FD_RTOL * inf_norm(&jv_flat) + FD_FTOL * inf_norm(&crate::flatten(&y));
-    let fd_smooth = r1
-        .iter()
-        .zip(&r2)
-        .all(|(a, b)| (a - b).abs() <= fd_tolerance);
+    // A kink exactly at x fools the comparison of extrapolations (every
+    // stencil straddles it symmetrically), but not the second difference:
+    // it scales as h² where f is smooth and as h at a kink.
+    let y_flat = crate::flatten(&y);
+    let second = |h: f64| -> Vec<f64> {
+        let p = crate::flatten(&f(&axpy(x, h, v)));
+        let m = crate::flatten(&f(&axpy(x, -h, v)));
+        p.iter()
+            .zip(&m)
+            .zip(&y_flat)
+            .map(|((p, m), y)| p - 2.0 * y + m)
+            .collect()
+    };
+    let (s1, s2) = (second(FD_STEP), second(FD_STEP / 2.0));
+    let kink = inf_norm(
+        &s1.iter()
+            .zip(&s2)
+            .map(|(a, b)| a - 4.0 * b)
+            .collect::<Vec<_>>(),
+    ) / FD_STEP;
+    let fd_smooth = kink <= fd_tolerance
+        && r1
+            .iter()
+            .zip(&r2)
+            .all(|(a, b)| (a - b).abs() <= fd_tolerance);
 
     let dot_jvp = jv.dot(w);
     let dot_vjp = v.dot(&jtw);

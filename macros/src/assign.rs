@@ -2,7 +2,6 @@
 //! a new version of the variable (an update of an aggregate is a copy with
 //! one part replaced).
 
-use crate::fence::is_path;
 use crate::ir::{Node, Op, Operand, Origin, Place, Proj};
 use crate::lower::{Lowerer, Val, strip_version};
 use crate::rules;
@@ -18,7 +17,7 @@ impl<'a> Lowerer<'a> {
         let Some((name, path)) = self.target(target) else {
             return;
         };
-        let Some(&old) = self.scope.get(&name) else {
+        let Some(old) = self.lookup(&name) else {
             self.errs
                 .push_spanned(target, "assignment to a name that is not a local variable");
             return;
@@ -59,15 +58,13 @@ impl<'a> Lowerer<'a> {
                 self.temps.remove(&t);
                 self.vars[t].name = fresh;
                 self.vars[t].shape = shape;
-                self.version_of.insert(t, old);
-                self.scope.insert(name, t);
+                self.set_version(&name, t);
                 return;
             }
         }
         let v = self.new_var(fresh, shape);
-        self.version_of.insert(v, old);
         self.push(v, op, span);
-        self.scope.insert(name, v);
+        self.set_version(&name, v);
     }
 
     pub(crate) fn compound_assign(&mut self, b: &syn::ExprBinary) {
@@ -103,7 +100,10 @@ impl<'a> Lowerer<'a> {
                 return;
             }
         };
-        let (Some(cur), Some(r)) = (self.expr(&b.left), self.expr(&b.right)) else {
+        // Rust evaluates the right side of `x op= e` first (for primitives).
+        let r = self.expr(&b.right);
+        let cur = self.expr(&b.left);
+        let (Some(cur), Some(r)) = (cur, r) else {
             return;
         };
         let v = match (cur, r) {
@@ -139,9 +139,7 @@ impl<'a> Lowerer<'a> {
                 let (n, mut path) = self.target(&ix.expr)?;
                 match self.expr(&ix.index)? {
                     Val::Inact(ts, Shape::Int) => path.push(Proj::Index(ts)),
-                    Val::Diff(Operand::Const(ts), _) if is_path(&ix.index) => {
-                        path.push(Proj::Index(ts))
-                    }
+                    Val::Diff(Operand::Const(ts), _) => path.push(Proj::Index(ts)),
                     _ => {
                         self.errs
                             .push_spanned(&ix.index, "array indices must be integers");

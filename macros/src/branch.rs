@@ -20,54 +20,43 @@ impl<'a> Lowerer<'a> {
         value: bool,
         span: Span,
     ) -> Option<Val> {
-        let before = self.scope.clone();
+        let scope = self.scope.clone();
+        let before = self.bindings.clone();
         let mut regions = Vec::new();
-        let mut scopes = Vec::new();
+        let mut afters = Vec::new();
         let mut values = Vec::new();
         for arm in arms {
-            self.scope = before.clone();
+            self.scope = scope.clone();
+            self.bindings = before.clone();
             let (nodes, v) = self.in_region(|l| arm(l));
             regions.push(Region {
                 nodes,
                 yields: vec![],
             });
-            scopes.push(std::mem::take(&mut self.scope));
+            afters.push(std::mem::take(&mut self.bindings));
             values.push(v);
         }
-        self.scope = before.clone();
-        // The variables some arm changed (new versions of outer variables).
-        let mut changed: Vec<String> = before
-            .keys()
-            .filter(|k| {
-                scopes.iter().any(|s| {
-                    s.get(*k)
-                        .is_some_and(|&v| v != before[*k] && self.is_version_of(v, before[*k]))
-                })
-            })
-            .cloned()
+        self.scope = scope;
+        self.bindings = before.clone();
+        // The outer bindings some arm gave a new version.
+        let changed: Vec<usize> = (0..before.len())
+            .filter(|&b| afters.iter().any(|a| a[b] != before[b]))
             .collect();
-        changed.sort();
         let mut outs = Vec::new();
-        for k in &changed {
-            let old = before[k];
+        for b in changed {
+            let old = before[b];
             let base = strip_version(&self.vars[old].name);
             let name = self.names.fresh(&base, span);
             let shape = self.vars[old].shape.clone();
             let v = self.new_var(name, shape);
-            self.version_of.insert(v, old);
             outs.push(v);
-            for (r, s) in regions.iter_mut().zip(&scopes) {
-                let cur = s
-                    .get(k)
-                    .copied()
-                    .filter(|&c| c == old || self.is_version_of(c, old))
-                    .unwrap_or(old);
+            for (r, a) in regions.iter_mut().zip(&afters) {
                 r.yields.push(Operand::Place(Place {
-                    root: cur,
+                    root: a[b],
                     proj: vec![],
                 }));
             }
-            self.scope.insert(k.clone(), v);
+            self.bindings[b] = v;
         }
         let mut result = None;
         if value {
@@ -186,10 +175,22 @@ impl<'a> Lowerer<'a> {
                 return None;
             }
             let p = &arm.pat;
-            let g = arm.guard.as_ref().map(|(i, e)| {
-                let e = self.cond(e).unwrap_or_default();
-                quote!(#i #e)
-            });
+            let mut g = None;
+            if let Some((i, e)) = &arm.guard {
+                // A guard is evaluated only when its pattern matches, so it
+                // may not compute values ahead of the `match`.
+                let (nodes, c) = self.in_region(|l| l.cond(e));
+                if !nodes.is_empty() {
+                    self.errs.push_spanned(
+                        e,
+                        "a `match` guard that computes values is not supported: compute it \
+                         before the `match`, or use `if` inside the arm",
+                    );
+                    return None;
+                }
+                let c = c?;
+                g = Some(quote!(#i #c));
+            }
             pats.push(quote!(#p #g));
         }
         let mode = if value { Mode::Value } else { Mode::Stmt };

@@ -4,8 +4,8 @@
 //! Comparisons and boolean logic become inactive *decisions* over the primal
 //! values.
 
-use crate::fence::{SUPPORTED, construct, is_compound_assign, is_path};
-use crate::ir::{CallArg, Op, Operand, Place, Proj};
+use crate::fence::{SUPPORTED, construct, is_compound_assign};
+use crate::ir::{CallArg, Op, Operand, Place, Proj, Region};
 use crate::lower::{Lowerer, Val};
 use crate::rules::{self, Rule};
 use crate::sig::Shape;
@@ -76,7 +76,7 @@ impl Lowerer<'_> {
             Expr::Path(p) if p.qself.is_none() => {
                 if let Some(id) = p.path.get_ident() {
                     let s = id.to_string();
-                    if let Some(&v) = self.scope.get(&s) {
+                    if let Some(v) = self.lookup(&s) {
                         let var = &self.vars[v];
                         let shape = var.shape.clone();
                         if shape.is_diff() {
@@ -164,7 +164,7 @@ impl Lowerer<'_> {
                 let idx = match idx {
                     Val::Inact(ts, Shape::Int) => ts,
                     // A constant defined outside the body (`x[N]`): rustc checks its type.
-                    Val::Diff(Operand::Const(ts), _) if is_path(&ix.index) => ts,
+                    Val::Diff(Operand::Const(ts), _) => ts,
                     Val::Inact(..) | Val::Diff(..) => {
                         self.errs.push_spanned(
                             &ix.index,
@@ -329,14 +329,13 @@ impl Lowerer<'_> {
                 );
                 return None;
             }
+            BinOp::And(_) | BinOp::Or(_) => return self.short_circuit(b),
             BinOp::Eq(_)
             | BinOp::Ne(_)
             | BinOp::Lt(_)
             | BinOp::Le(_)
             | BinOp::Gt(_)
-            | BinOp::Ge(_)
-            | BinOp::And(_)
-            | BinOp::Or(_) => {
+            | BinOp::Ge(_) => {
                 // A decision, not a value: evaluated on the primals, the
                 // same in the primal and in both sweeps.
                 let l = self.expr(&b.left);
@@ -367,11 +366,53 @@ impl Lowerer<'_> {
         let op = &b.op;
         match (l, r) {
             (Val::Inact(a, s), Val::Inact(c, _)) => Some(Val::Inact(quote!(#a #op #c), s)),
+            // Constants only (`N - 1`, `2.0 * PI`): a constant expression.
+            (l, r) if !is_place(&l) && !is_place(&r) => {
+                let (l, r) = (self.decision_tokens(l), self.decision_tokens(r));
+                Some(Val::Diff(
+                    Operand::Const(quote!((#l #op #r))),
+                    Shape::Opaque,
+                ))
+            }
             (l, r) => {
                 let (l, r) = (self.operand(l), self.operand(r));
                 Some(self.prim(rule, vec![l, r], vec![], span))
             }
         }
+    }
+
+    /// `a && b`, `a || b`: `b` is evaluated only when it decides, as in
+    /// Rust; if it computes values, that is a branch.
+    fn short_circuit(&mut self, b: &syn::ExprBinary) -> Option<Val> {
+        let l = self.expr(&b.left)?;
+        let l = self.decision_tokens(l);
+        let (nodes, r) = self.in_region(|me| me.expr(&b.right));
+        let r = self.decision_tokens(r?);
+        let op = &b.op;
+        if nodes.is_empty() {
+            return Some(Val::Inact(quote!(#l #op #r), Shape::Bool));
+        }
+        let name = self.names.temp();
+        let out = self.new_var(name.clone(), Shape::Bool);
+        let computed = Region {
+            nodes,
+            yields: vec![Operand::Const(r)],
+        };
+        let fixed = |v: bool| Region {
+            nodes: vec![],
+            yields: vec![Operand::Const(quote!(#v))],
+        };
+        let arms = match b.op {
+            BinOp::And(_) => vec![computed, fixed(false)],
+            _ => vec![fixed(true), computed],
+        };
+        self.nodes.push(crate::ir::Node::Branch(crate::ir::Branch {
+            choice: crate::ir::Choice::If(l),
+            arms,
+            outs: vec![out],
+            span: b.span(),
+        }));
+        Some(Val::Inact(quote!(#name), Shape::Bool))
     }
 
     fn intrinsic_args(
@@ -625,4 +666,8 @@ impl Lowerer<'_> {
         }
         ts
     }
+}
+
+fn is_place(v: &Val) -> bool {
+    matches!(v, Val::Diff(Operand::Place(_), _))
 }

@@ -45,15 +45,6 @@ pub(crate) fn construct(e: &Expr) -> (&'static str, Span) {
     }
 }
 
-pub(crate) fn is_path(e: &Expr) -> bool {
-    match e {
-        Expr::Path(_) => true,
-        Expr::Group(g) => is_path(&g.expr),
-        Expr::Paren(p) => is_path(&p.expr),
-        _ => false,
-    }
-}
-
 pub(crate) fn is_compound_assign(op: &BinOp) -> bool {
     matches!(
         op,

@@ -201,6 +201,9 @@ pub struct Body {
     pub items: Vec<syn::Item>,
     /// Yields the function's result.
     pub root: Region,
+    /// The local name an element update uses (`{ let mut u = x; u[i] = v; u }`),
+    /// chosen to collide with no user name.
+    pub scratch: Ident,
 }
 
 impl Body {

@@ -158,7 +158,7 @@ impl Jvp<'_> {
             }
             Op::Update { base, path, value } => {
                 let (b, v) = (self.dot_or_zero(base), self.dot_or_zero(value));
-                render::update_expr(&b, path, &v)
+                render::update_expr(&body.scratch, &b, path, &v)
             }
             Op::Call { .. } | Op::Inactive(_) => return out,
         };

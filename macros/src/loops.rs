@@ -3,7 +3,7 @@
 //! the loop), and the trip count is classified for the reverse sweep's tape.
 
 use crate::fence::is_compound_assign;
-use crate::ir::{Carry, Header, Loop, Node, Operand, Origin, Place, Proj, Region, Trip, VarId};
+use crate::ir::{Carry, Header, Loop, Node, Operand, Origin, Place, Proj, Region, Trip};
 use crate::lower::{Lowerer, Mode, Val, strip_version};
 use crate::sig::Shape;
 use proc_macro2::Span;
@@ -49,14 +49,16 @@ fn assigned_names(b: &syn::Block) -> BTreeSet<String> {
 }
 
 impl<'a> Lowerer<'a> {
-    /// Sets up the carried variables of a loop whose body is `body`.
-    pub(crate) fn carry(&mut self, body: &syn::Block, span: Span) -> Vec<(String, Carry)> {
-        let mut out = Vec::new();
+    /// Sets up the carried variables of a loop whose body is `body`: the
+    /// outer bindings the body assigns.
+    pub(crate) fn carry(&mut self, body: &syn::Block, span: Span) -> Vec<(usize, Carry)> {
+        let mut out: Vec<(usize, Carry)> = Vec::new();
         for name in assigned_names(body) {
-            let Some(&pre) = self.scope.get(&name) else {
+            let Some(&b) = self.scope.get(&name) else {
                 continue;
             };
-            if matches!(self.vars[pre].origin, Origin::Arg(_)) {
+            let pre = self.bindings[b];
+            if matches!(self.vars[pre].origin, Origin::Arg(_)) || out.iter().any(|(x, _)| *x == b) {
                 continue;
             }
             let shape = self.vars[pre].shape.clone();
@@ -65,11 +67,9 @@ impl<'a> Lowerer<'a> {
             let param = self.new_var(pname, shape.clone());
             let qname = self.names.fresh(&base, span);
             let post = self.new_var(qname, shape);
-            self.version_of.insert(param, pre);
-            self.version_of.insert(post, pre);
-            self.scope.insert(name.clone(), param);
+            self.bindings[b] = param;
             out.push((
-                name,
+                b,
                 Carry {
                     pre: Operand::Place(Place {
                         root: pre,
@@ -86,21 +86,21 @@ impl<'a> Lowerer<'a> {
     /// After a loop body: its yields, and the scope with the post versions.
     pub(crate) fn finish_loop(
         &mut self,
-        before: HashMap<String, VarId>,
-        carried: &[(String, Carry)],
+        scope: HashMap<String, usize>,
+        carried: &[(usize, Carry)],
     ) -> Vec<Operand> {
         let yields = carried
             .iter()
-            .map(|(n, _)| {
+            .map(|(b, _)| {
                 Operand::Place(Place {
-                    root: self.scope[n],
+                    root: self.bindings[*b],
                     proj: vec![],
                 })
             })
             .collect();
-        self.scope = before;
-        for (n, c) in carried {
-            self.scope.insert(n.clone(), c.post);
+        self.scope = scope;
+        for (b, c) in carried {
+            self.bindings[*b] = c.post;
         }
         yields
     }
@@ -130,9 +130,11 @@ impl<'a> Lowerer<'a> {
                     return;
                 };
                 let dynamic = self.mentions_locals(start) || self.mentions_locals(end);
-                let (Some(Val::Inact(s, _)), Some(Val::Inact(e, _))) =
-                    (self.expr(start), self.expr(end))
-                else {
+                let int = |v: Option<Val>| match v {
+                    Some(Val::Inact(t, _)) | Some(Val::Diff(Operand::Const(t), _)) => Some(t),
+                    _ => None,
+                };
+                let (Some(s), Some(e)) = (int(self.expr(start)), int(self.expr(end))) else {
                     self.errs
                         .push_spanned(r, "the bounds of a `for` range must be integers");
                     return;
@@ -144,12 +146,15 @@ impl<'a> Lowerer<'a> {
                     quote!(#s..#e)
                 };
                 let range = if rev { quote!((#range).rev()) } else { range };
+                // In i128, so negative bounds count right; never below zero.
+                let one = if inclusive { quote!(+ 1) } else { quote!() };
                 let trip = if dynamic {
                     Trip::Dynamic
-                } else if inclusive {
-                    Trip::Const(quote!(((#e) as usize + 1).saturating_sub((#s) as usize)))
                 } else {
-                    Trip::Const(quote!(((#e) as usize).saturating_sub((#s) as usize)))
+                    Trip::Const(quote!({
+                        let n = (#e) as i128 - (#s) as i128 #one;
+                        if n > 0 { n as usize } else { 0 }
+                    }))
                 };
                 (range, trip)
             }
@@ -198,7 +203,7 @@ impl<'a> Lowerer<'a> {
             (Pat::Ident(pi), None) => {
                 let name = self.names.claim_user(&pi.ident, &mut self.claimed);
                 header_var = self.new_var(name, Shape::Int);
-                self.scope.insert(pi.ident.to_string(), header_var);
+                self.let_bind(pi.ident.to_string(), header_var);
             }
             (Pat::Wild(_), None) => {
                 let name = self.names.fresh("i", span);
@@ -290,7 +295,7 @@ impl<'a> Lowerer<'a> {
     pub(crate) fn push_loop(
         &mut self,
         header: Header,
-        carried: Vec<(String, Carry)>,
+        carried: Vec<(usize, Carry)>,
         nodes: Vec<Node>,
         yields: Vec<Operand>,
         span: Span,
@@ -306,7 +311,7 @@ impl<'a> Lowerer<'a> {
     /// Whether an expression reads a local variable or argument (then a
     /// loop bound is only known at run time).
     pub(crate) fn mentions_locals(&self, e: &Expr) -> bool {
-        struct Finder<'s>(&'s HashMap<String, VarId>, bool);
+        struct Finder<'s>(&'s HashMap<String, usize>, bool);
         impl<'ast> Visit<'ast> for Finder<'_> {
             fn visit_path(&mut self, p: &'ast syn::Path) {
                 if let Some(i) = p.get_ident() {

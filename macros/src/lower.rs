@@ -60,7 +60,13 @@ pub struct Lowerer<'a> {
     pub(crate) errs: &'a mut Errors,
     pub(crate) vars: Vec<Var>,
     pub(crate) temps: HashSet<VarId>,
-    pub(crate) scope: HashMap<String, VarId>,
+    /// Names in scope: each name resolves to a binding (a `let`), whose
+    /// current version is `bindings[b]`. Assignments change a binding's
+    /// version; a shadowing `let` adds a binding. Merges (branches, loops)
+    /// work on bindings, so shadowing inside an arm or a loop body cannot
+    /// hide an outer variable's new version.
+    pub(crate) scope: HashMap<String, usize>,
+    pub(crate) bindings: Vec<VarId>,
     pub(crate) claimed: HashSet<String>,
     pub(crate) consts: HashMap<String, Shape>,
     pub(crate) items: Vec<syn::Item>,
@@ -72,8 +78,6 @@ pub struct Lowerer<'a> {
     /// Depth of loops around the current statement.
     pub(crate) loops: usize,
     pub(crate) ret_ty: syn::Type,
-    /// `version_of[v]`: the variable `v` is a new version of.
-    pub(crate) version_of: HashMap<VarId, VarId>,
 }
 
 /// Lowers `block` of a function with signature `sig`. Returns `None` if an
@@ -92,11 +96,11 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         has_return: contains_return(block),
         loops: 0,
         ret_ty: sig.ret.clone(),
-        version_of: HashMap::new(),
+        bindings: Vec::new(),
     };
     for (i, a) in sig.args.iter().enumerate() {
         l.claimed.insert(a.name.to_string());
-        l.scope.insert(a.name.to_string(), i);
+        l.let_bind(a.name.to_string(), i);
         l.vars.push(Var {
             name: a.name.clone(),
             shape: a.shape.clone(),
@@ -114,13 +118,13 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         l.push(rv, Op::Use(Operand::Const(zero)), Span::call_site());
         let dv = l.new_var(done, Shape::Bool);
         l.push(dv, Op::Inactive(quote!(false)), Span::call_site());
-        l.scope.insert(RET.into(), rv);
-        l.scope.insert(DONE.into(), dv);
+        l.let_bind(RET.into(), rv);
+        l.let_bind(DONE.into(), dv);
     }
     let tail = l.stmts(&block.stmts, Mode::Root, block.brace_token.span.close());
     let ret = if l.has_return {
         Some(Operand::Place(Place {
-            root: l.scope[RET],
+            root: l.lookup(RET).expect("the hidden result is in scope"),
             proj: vec![],
         }))
     } else {
@@ -131,7 +135,9 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
     if !ok {
         return None;
     }
+    let scratch = l.names.fresh("updated", Span::call_site());
     Some(Body {
+        scratch,
         vars: l.vars,
         items: l.items,
         root: Region {
@@ -275,7 +281,7 @@ impl<'a> Lowerer<'a> {
             );
             return;
         }
-        let done = self.scope[DONE];
+        let done = self.lookup(DONE).expect("the hidden flag is in scope");
         let d = &self.vars[done].name;
         let cond = quote!(!#d);
         let arms: [&Arm<'_, 'a>; 2] = [
@@ -321,14 +327,12 @@ impl<'a> Lowerer<'a> {
         };
         let name = self.names.fresh("result", span);
         let rv = self.new_var(name, Shape::Opaque);
-        self.version_of.insert(rv, self.scope[RET]);
         self.push(rv, Op::Use(o), span);
-        self.scope.insert(RET.into(), rv);
+        self.set_version(RET, rv);
         let name = self.names.fresh("done", span);
         let dv = self.new_var(name, Shape::Bool);
-        self.version_of.insert(dv, self.scope[DONE]);
         self.push(dv, Op::Inactive(quote!(true)), span);
-        self.scope.insert(DONE.into(), dv);
+        self.set_version(DONE, dv);
     }
 
     pub(crate) fn result(&mut self, v: Val, at: &dyn Spanned) -> Option<Operand> {
@@ -356,6 +360,7 @@ impl<'a> Lowerer<'a> {
     /// An expression in statement position.
     pub(crate) fn stmt_expr(&mut self, e: &Expr) {
         match e {
+            Expr::Return(r) => self.ret_stmt(r, Mode::Stmt),
             Expr::Assign(a) => {
                 if let Some(v) = self.expr(&a.right) {
                     self.assign(&a.left, v, a.span());
@@ -399,27 +404,27 @@ impl<'a> Lowerer<'a> {
         }
     }
 
-    /// After a nested block: its own bindings go out of scope, but the new
-    /// versions of outer variables it assigned stay.
-    pub(crate) fn merge_block_scope(&mut self, saved: HashMap<String, VarId>) {
-        let inner = std::mem::replace(&mut self.scope, saved);
-        let keys: Vec<String> = self.scope.keys().cloned().collect();
-        for k in keys {
-            let outer = self.scope[&k];
-            if let Some(&v) = inner.get(&k) {
-                // A shadowing `let` inside the block is not an assignment.
-                if v != outer && self.is_version_of(v, outer) {
-                    self.scope.insert(k, v);
-                }
-            }
-        }
+    /// After a nested block: its own bindings go out of scope; the new
+    /// versions of outer bindings it assigned stay.
+    pub(crate) fn merge_block_scope(&mut self, saved: HashMap<String, usize>) {
+        self.scope = saved;
     }
 
-    /// Version links: `versions[v]` is the variable `v` is a new version of.
-    pub(crate) fn is_version_of(&self, v: VarId, of: VarId) -> bool {
-        self.version_of
-            .get(&v)
-            .is_some_and(|&p| p == of || self.is_version_of(p, of))
+    pub(crate) fn lookup(&self, name: &str) -> Option<VarId> {
+        self.scope.get(name).map(|&b| self.bindings[b])
+    }
+
+    /// A new binding of `name` (a `let`).
+    pub(crate) fn let_bind(&mut self, name: String, v: VarId) {
+        self.bindings.push(v);
+        self.scope.insert(name, self.bindings.len() - 1);
+    }
+
+    /// A new version of the binding `name` resolves to (an assignment).
+    pub(crate) fn set_version(&mut self, name: &str, v: VarId) {
+        if let Some(&b) = self.scope.get(name) {
+            self.bindings[b] = v;
+        }
     }
 
     /// A block in value position (`{ ..; e }`).
@@ -494,7 +499,7 @@ impl<'a> Lowerer<'a> {
                         if let Some(Node::Def(s)) = self.nodes.last_mut() {
                             s.ty = ty;
                         }
-                        self.scope.insert(pi.ident.to_string(), v);
+                        self.let_bind(pi.ident.to_string(), v);
                     }
                     Val::Diff(o, _) => {
                         if let Operand::Place(p) = &o {
@@ -514,7 +519,7 @@ impl<'a> Lowerer<'a> {
                             ty,
                             span,
                         }));
-                        self.scope.insert(pi.ident.to_string(), v);
+                        self.let_bind(pi.ident.to_string(), v);
                     }
                     Val::Inact(ts, _) => {
                         let v = self.new_var(name, shape);
@@ -524,7 +529,7 @@ impl<'a> Lowerer<'a> {
                             ty,
                             span,
                         }));
-                        self.scope.insert(pi.ident.to_string(), v);
+                        self.let_bind(pi.ident.to_string(), v);
                     }
                 }
             }

@@ -181,15 +181,23 @@ pub fn primal_op(body: &Body, op: &Op, span: Span) -> TokenStream {
             let a = call_args(body, args);
             quote_spanned!(span=> #func(#(#a),*))
         }
-        Op::Update { base, path, value } => {
-            update_expr(&primal(body, base), path, &primal(body, value))
-        }
+        Op::Update { base, path, value } => update_expr(
+            &body.scratch,
+            &primal(body, base),
+            path,
+            &primal(body, value),
+        ),
         Op::Inactive(ts) => ts.clone(),
     }
 }
 
 /// `{ let mut v = base; v.path = value; v }`: a copy with one part replaced.
-pub fn update_expr(base: &TokenStream, path: &[Proj], value: &TokenStream) -> TokenStream {
+pub fn update_expr(
+    scratch: &Ident,
+    base: &TokenStream,
+    path: &[Proj],
+    value: &TokenStream,
+) -> TokenStream {
     let mut p = TokenStream::new();
     for pr in path {
         match pr {
@@ -198,9 +206,9 @@ pub fn update_expr(base: &TokenStream, path: &[Proj], value: &TokenStream) -> To
         }
     }
     quote!({
-        let mut updated = #base;
-        updated #p = #value;
-        updated
+        let mut #scratch = #base;
+        #scratch #p = #value;
+        #scratch
     })
 }
 

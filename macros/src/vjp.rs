@@ -512,7 +512,8 @@ impl<'a> Vjp<'a> {
                             let pv = render::place_with(by, &part);
                             acts.extend(self.contrib(value, pv, false, false));
                             let zero = render::zero(body, value);
-                            let rest = render::update_expr(&quote!(#by), path, &zero);
+                            let rest =
+                                render::update_expr(&body.scratch, &quote!(#by), path, &zero);
                             acts.extend(self.contrib(base, rest, false, false));
                         }
                         Op::Call { args, .. } => {

@@ -99,3 +99,15 @@ fn smooth_functions_are_compared_almost_everywhere() {
         "finite differences compared at only {compared} of 500 points"
     );
 }
+
+#[test]
+fn a_kink_exactly_at_the_point_is_not_compared() {
+    // Symmetric stencils agree with each other here (both give the mean
+    // slope); the second difference shows the kink.
+    let f = |x: &f64| x.max(0.5);
+    let jvp = |x: &f64, v: &f64| (x.max(0.5), if *x >= 0.5 { *v } else { 0.0 });
+    let vjp = |x: &f64, w: &f64| (x.max(0.5), if *x >= 0.5 { *w } else { 0.0 });
+    let r = check::gradient(f, jvp, vjp, &0.5, &1.0, &1.0);
+    assert!(!r.fd_smooth, "{r:#?}");
+    r.assert_ok();
+}

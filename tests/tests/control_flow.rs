@@ -286,3 +286,100 @@ fn fixed_trip_tape_is_inline() {
     );
     let _ = Tyre::zero();
 }
+
+// Regressions found in review: shadowing inside loops, arms and blocks;
+// short-circuit evaluation; negative and outer-constant bounds; `return` in
+// an expression arm; the evaluation order of compound assignment; a user
+// variable named like the update scratch.
+pub const HI: usize = 3;
+
+corpus! {
+    shadowing_inside_a_loop(x: f64 = -1.0..1.0) -> f64 {
+        let mut s = 1.0;
+        let mut acc = 0.0;
+        for _ in 0..3 {
+            s = s * x;
+            let s = s + 1.0;
+            acc += s;
+        }
+        acc + s
+    }
+    shadowing_inside_an_arm(x: f64 = -1.0..1.0) -> f64 {
+        let mut y = x;
+        let mut z = 0.0;
+        if x > 0.0 {
+            y *= 3.0;
+            let y = y + 1.0;
+            z = y;
+        }
+        y + z
+    }
+    shadowing_inside_a_block(x: f64 = -1.0..1.0) -> f64 {
+        let mut y = x;
+        {
+            y *= 3.0;
+            let y = 2.0;
+            let _ = y;
+        }
+        y
+    }
+    short_circuit_guards_an_index(x: [f64; 3] = [0.1..0.9, 0.1..0.9, 0.1..0.9]) -> f64 {
+        let mut acc = 0.5;
+        let mut k = 0;
+        while k < 3 && x[k] * acc < 10.0 {
+            acc = acc + x[k];
+            k += 1;
+        }
+        acc
+    }
+    negative_and_outer_bounds(x: [f64; 5] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        const LO: i32 = -2;
+        let mut s = 0.0;
+        for i in LO..2 {
+            s = s * 0.5 + x[(i + 2) as usize];
+        }
+        for j in 0..HI {
+            s += x[HI - 1 - j] * (j as f64);
+        }
+        s
+    }
+    compound_right_side_first(x: f64 = -1.0..1.0) -> f64 {
+        let mut s = x;
+        s += {
+            s *= 2.0;
+            s
+        };
+        s
+    }
+    user_variable_named_updated(x: f64 = -1.0..1.0, y: f64 = -1.0..1.0) -> f64 {
+        let updated = [x * y, x + 1.0];
+        let mut b = [x, y];
+        b[0] = updated[1];
+        b[0] * b[1]
+    }
+}
+
+#[differentiable]
+#[allow(clippy::single_match)]
+pub fn return_in_an_expression_arm(x: f64, n: usize) -> f64 {
+    match n {
+        0 => return x.sin(),
+        _ => {}
+    }
+    x * 2.0
+}
+
+#[test]
+fn return_in_an_expression_arm_works() {
+    for n in 0..2 {
+        check_scalar(
+            |x| return_in_an_expression_arm(x, n),
+            |x, v| return_in_an_expression_arm_jvp(x, n, v),
+            |x, w| {
+                let (y, (b,)) = return_in_an_expression_arm_vjp(x, n, w);
+                (y, b)
+            },
+            0.3,
+        );
+    }
+}
