@@ -40,7 +40,11 @@
 extern crate self as adrift;
 
 pub mod check;
+mod error;
+pub mod ode;
 mod tangent;
+
+pub use error::Error;
 
 pub use tangent::{Tangent, flatten, names, unflatten, zero_like};
 

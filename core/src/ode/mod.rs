@@ -1,0 +1,175 @@
+//! Differentiable integration of `ẋ = f(t, x, p)`.
+//!
+//! - [`Rhs`], [`RhsJvp`], [`RhsVjp`]: what a model provides, one capability
+//!   each; [`rhs!`](crate::rhs) implements all three for a
+//!   `#[differentiable] fn f(t: f64, x: [f64; N], p: &P) -> [f64; N]`.
+//! - [`simulate`]: explicit Runge–Kutta (Euler, Heun, RK4 at a fixed step;
+//!   Dopri5 with error control and dense output).
+//! - [`simulate_jvp`]: discrete forward sensitivities.
+//! - [`adjoint_final`]: the discrete adjoint of a function of the final
+//!   state.
+//!
+//! Both derivative passes differentiate *the computation the solver
+//! performed*: the same stages of the same accepted steps. The step sizes
+//! are frozen — the error controller is not differentiated, as in diffrax
+//! and CasADi — so the derivatives are exact derivatives of the discrete
+//! solution, and forward and reverse agree to round-off.
+//!
+//! ```
+//! use adrift::{differentiable, rhs};
+//! use adrift::ode::{simulate, simulate_jvp, adjoint_final, Method, Options};
+//!
+//! /// ẋ = −k x: decay.
+//! #[differentiable]
+//! fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+//!     [-k * x[0]]
+//! }
+//! rhs!(Decay = decay; 1, f64);
+//!
+//! let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+//! let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
+//! assert!((sol.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
+//! // d x(2) / d k = −2 e^{−1}, forward and reverse:
+//! let (_, tangents) = simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts).unwrap();
+//! let (_, bar_k) = adjoint_final(&Decay, &sol, &0.5, [1.0]);
+//! assert!((tangents[0][0] + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
+//! assert!((tangents[0][0] - bar_k).abs() < 1e-14);
+//! ```
+
+// Index loops over stages and components read as the formulas they
+// implement; `!(x > 0.0)` is deliberate where NaN must be rejected too.
+#![allow(
+    clippy::needless_range_loop,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::type_complexity
+)]
+
+mod adjoint;
+mod sens;
+mod solve;
+pub mod tableau;
+
+pub use adjoint::adjoint_final;
+pub use sens::simulate_jvp;
+pub use solve::{Method, Options, Solution, Stats, simulate};
+
+use crate::Tangent;
+
+/// A right-hand side `f(t, x, p)` with an `N`-dimensional state.
+pub trait Rhs<const N: usize> {
+    /// The parameters (any [`Tangent`] type).
+    type P: Tangent;
+    fn eval(&self, t: f64, x: &[f64; N], p: &Self::P) -> [f64; N];
+}
+
+/// Forward mode of a right-hand side: `(f, ∂f/∂x·dx + ∂f/∂p·dp)`.
+pub trait RhsJvp<const N: usize>: Rhs<N> {
+    fn jvp(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+        dx: &[f64; N],
+        dp: &Self::P,
+    ) -> ([f64; N], [f64; N]);
+}
+
+/// Reverse mode of a right-hand side, split as a pullback: `(f, pb)` where
+/// `pb(bar)` returns `(bar_t, bar_x, bar_p)`.
+pub trait RhsVjp<const N: usize>: Rhs<N> {
+    fn pullback(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+    ) -> (
+        [f64; N],
+        impl FnOnce([f64; N]) -> (f64, [f64; N], Self::P) + use<Self, N>,
+    );
+
+    /// `(f, bar_t, bar_x, bar_p)` for the output cotangent `bar`.
+    fn vjp(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+        bar: &[f64; N],
+    ) -> ([f64; N], f64, [f64; N], Self::P) {
+        let (y, pb) = self.pullback(t, x, p);
+        let (bt, bx, bp) = pb(*bar);
+        (y, bt, bx, bp)
+    }
+}
+
+/// Declares a model for the integrator from a `#[differentiable]` function
+/// `fn f(t: f64, x: [f64; N], p: &P) -> [f64; N]`: a unit struct
+/// implementing [`Rhs`], [`RhsJvp`] and [`RhsVjp`] through the function's
+/// generated companions.
+///
+/// ```
+/// use adrift::{differentiable, rhs};
+///
+/// #[differentiable]
+/// pub fn oscillator(t: f64, x: [f64; 2], w: &f64) -> [f64; 2] {
+///     [x[1], -w * w * x[0]]
+/// }
+/// rhs!(pub Oscillator = oscillator; 2, f64);
+///
+/// use adrift::ode::Rhs;
+/// assert_eq!(Oscillator.eval(0.0, &[1.0, 0.0], &2.0), [0.0, -4.0]);
+/// ```
+#[macro_export]
+macro_rules! rhs {
+    ($vis:vis $name:ident = $($f:ident)::+ ; $n:literal, $p:ty) => {
+        #[derive(Clone, Copy, Debug, Default)]
+        $vis struct $name;
+        impl $crate::ode::Rhs<$n> for $name {
+            type P = $p;
+            #[inline]
+            fn eval(&self, t: f64, x: &[f64; $n], p: &$p) -> [f64; $n] {
+                $($f)::+(t, *x, p)
+            }
+        }
+        impl $crate::ode::RhsJvp<$n> for $name {
+            #[inline]
+            fn jvp(&self, t: f64, x: &[f64; $n], p: &$p, dx: &[f64; $n], dp: &$p) -> ([f64; $n], [f64; $n]) {
+                $($f)::+::jvp_full(t, *x, p, 0.0, *dx, dp)
+            }
+        }
+        impl $crate::ode::RhsVjp<$n> for $name {
+            #[inline]
+            fn pullback(
+                &self,
+                t: f64,
+                x: &[f64; $n],
+                p: &$p,
+            ) -> ([f64; $n], impl FnOnce([f64; $n]) -> (f64, [f64; $n], $p) + use<>) {
+                $($f)::+::pullback_full(t, *x, p)
+            }
+        }
+    };
+}
+
+/// `x + h·Σ cᵢ kᵢ` over the stages with a non-zero coefficient.
+#[inline]
+pub(crate) fn combine<const N: usize>(
+    x: &[f64; N],
+    h: f64,
+    coef: &[f64],
+    k: &[[f64; N]],
+) -> [f64; N] {
+    let mut out = *x;
+    for (c, ki) in coef.iter().zip(k) {
+        if *c != 0.0 {
+            let hc = h * c;
+            for d in 0..N {
+                out[d] += hc * ki[d];
+            }
+        }
+    }
+    out
+}
+
+pub(crate) fn first_non_finite<const N: usize>(x: &[f64; N]) -> Option<usize> {
+    x.iter().position(|v| !v.is_finite())
+}

@@ -1,0 +1,116 @@
+//! Discrete forward sensitivities: tangents of `(x0, p)` carried through the
+//! same stages of the same accepted steps as the primal.
+//!
+//! For a step `xₙ₊₁ = xₙ + h Σ bᵢ kᵢ` with `kᵢ = f(tₙ + cᵢh, Xᵢ, p)` and
+//! `Xᵢ = xₙ + h Σⱼ aᵢⱼ kⱼ`, the tangent recurrence is
+//! `dXᵢ = dxₙ + h Σⱼ aᵢⱼ dkⱼ`, `dkᵢ = ∂f/∂x·dXᵢ + ∂f/∂p·dp` (one `_jvp`
+//! call, which also returns `kᵢ`), `dxₙ₊₁ = dxₙ + h Σ bᵢ dkᵢ`. The step
+//! sizes are those the controller chose for the primal (frozen); FSAL reuses
+//! the last stage's tangent as the next first stage's, exactly as for the
+//! primal. All directions share the pass: the first direction's JVP gives
+//! the primal stage, the others only add their tangents.
+
+use super::solve::{Method, Options, Solution, Stats, Stepper, check_inputs, run, with_tableau};
+use super::tableau::Tableau;
+use super::{RhsJvp, combine};
+use crate::error::Error;
+
+struct Tangents<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
+    m: &'a M,
+    tab: &'a Tableau<S>,
+    p: &'a M::P,
+    dp: Vec<M::P>,
+    /// Per direction: the tangent state and the stage tangents of the trial step.
+    dx: Vec<[f64; N]>,
+    dk: Vec<[[f64; N]; S]>,
+    /// The last stage tangent of the last accepted step (FSAL).
+    dk1: Option<Vec<[f64; N]>>,
+}
+
+impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Tangents<'_, M, N, S> {
+    fn stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        stats: &mut Stats,
+    ) -> [[f64; N]; S] {
+        let nd = self.dx.len();
+        let mut k = [[0.0; N]; S];
+        for i in 0..S {
+            let xi = combine(x, h, &self.tab.a[i][..i], &k[..i]);
+            let ti = t + self.tab.c[i] * h;
+            let reuse = i == 0 && k1.is_some() && (nd == 0 || self.dk1.is_some());
+            if reuse {
+                if let (Some(k1), Some(dk1)) = (k1, self.dk1.as_ref()) {
+                    k[0] = k1;
+                    for d in 0..nd {
+                        self.dk[d][0] = dk1[d];
+                    }
+                } else if let Some(k1) = k1 {
+                    k[0] = k1;
+                }
+                continue;
+            }
+            if nd == 0 {
+                k[i] = self.m.eval(ti, &xi, self.p);
+                stats.rhs_evals += 1;
+                continue;
+            }
+            for d in 0..nd {
+                let dxi = combine(&self.dx[d], h, &self.tab.a[i][..i], &self.dk[d][..i]);
+                let (ki, dki) = self.m.jvp(ti, &xi, self.p, &dxi, &self.dp[d]);
+                if d == 0 {
+                    k[i] = ki;
+                }
+                self.dk[d][i] = dki;
+                stats.jvp_evals += 1;
+            }
+        }
+        k
+    }
+
+    fn accept(&mut self, h: f64) {
+        for d in 0..self.dx.len() {
+            self.dx[d] = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
+        }
+        if self.tab.fsal {
+            self.dk1 = Some(self.dk.iter().map(|dk| dk[S - 1]).collect());
+        }
+    }
+}
+
+/// Integrates like [`simulate`](super::simulate) and returns, for each
+/// direction `(dx0, dp)`, the tangent `dx(t1)` of the final state.
+///
+/// The step sequence is the primal's (frozen): the result is the exact
+/// derivative of the discrete solution.
+pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    directions: &[([f64; N], M::P)],
+    method: Method,
+    opts: &Options,
+) -> Result<(Solution<N>, Vec<[f64; N]>), Error> {
+    check_inputs(span, &x0, opts, &[], method)?;
+    macro_rules! go {
+        ($tab:expr) => {{
+            let tab = $tab;
+            let mut st = Tangents {
+                m,
+                tab,
+                p,
+                dp: directions.iter().map(|d| d.1).collect(),
+                dx: directions.iter().map(|d| d.0).collect(),
+                dk: vec![[[0.0; N]; _]; directions.len()],
+                dk1: None,
+            };
+            let sol = run(m, tab, span, x0, p, method, opts, &[], &mut st)?;
+            Ok((sol, st.dx))
+        }};
+    }
+    with_tableau(method, |t| go!(t), |t| go!(t), |t| go!(t), |t| go!(t))
+}

@@ -1,0 +1,545 @@
+//! The explicit Runge–Kutta engine: fixed steps for Euler, Heun and RK4,
+//! and Dopri5 with error control and dense output.
+//!
+//! Error control (Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4): the
+//! embedded estimate `err = √(mean((hΣ eᵢ kᵢ / sc)²))` with
+//! `sc = atol + rtol·max(|xₙ|, |xₙ₊₁|)`; a step is accepted when
+//! `err ≤ 1`, and the next step is `h·clamp(safety·err^(−1/5), min_factor,
+//! max_factor)` (no growth right after a rejection). The initial step is
+//! Hairer's `hinit` unless given. The last step is shortened to end exactly
+//! at `t1` (and a step that would leave less than 1 % of itself is
+//! stretched to `t1`), so `t1` is a node of the step sequence.
+
+use super::tableau::{self, DOPRI5_DENSE, Tableau};
+use super::{Rhs, combine, first_non_finite};
+use crate::error::Error;
+
+/// An explicit Runge–Kutta method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Forward Euler, fixed step `Options::step`.
+    Euler,
+    /// Heun (explicit trapezoidal), fixed step.
+    Heun,
+    /// Classical RK4, fixed step.
+    Rk4,
+    /// Dormand–Prince 5(4) with error control and dense output.
+    Dopri5,
+}
+
+/// Solver options; `Options::default()` gives rtol 1e-6, atol 1e-9.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub rtol: f64,
+    pub atol: f64,
+    /// The step of the fixed-step methods.
+    pub step: f64,
+    /// The first step of Dopri5 (`None`: Hairer's initial step selection).
+    pub h0: Option<f64>,
+    pub max_step: f64,
+    pub min_step: f64,
+    pub max_steps: usize,
+    pub safety: f64,
+    pub min_factor: f64,
+    pub max_factor: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            rtol: 1e-6,
+            atol: 1e-9,
+            step: 1e-2,
+            h0: None,
+            max_step: f64::INFINITY,
+            min_step: 0.0,
+            max_steps: 1_000_000,
+            safety: 0.9,
+            min_factor: 0.2,
+            max_factor: 10.0,
+        }
+    }
+}
+
+impl Options {
+    fn validate(&self) -> Result<(), Error> {
+        let bad = |what: &str| Err(Error::InvalidOption(what.to_string()));
+        if !(self.rtol.is_finite() && self.rtol >= 0.0 && self.atol.is_finite() && self.atol >= 0.0)
+            || self.rtol + self.atol <= 0.0
+        {
+            return bad("rtol and atol must be finite, non-negative and not both zero");
+        }
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return bad("step must be finite and positive");
+        }
+        if let Some(h) = self.h0 {
+            if !(h.is_finite() && h > 0.0) {
+                return bad("h0 must be finite and positive");
+            }
+        }
+        if !(self.max_step > 0.0) || !(self.min_step >= 0.0) || self.min_step > self.max_step {
+            return bad("need 0 <= min_step <= max_step and max_step > 0");
+        }
+        if !(0.0 < self.safety
+            && self.safety <= 1.0
+            && 0.0 < self.min_factor
+            && self.min_factor <= 1.0
+            && self.max_factor >= 1.0)
+        {
+            return bad("need 0 < safety <= 1, 0 < min_factor <= 1 <= max_factor");
+        }
+        if self.max_steps == 0 {
+            return bad("max_steps must be positive");
+        }
+        Ok(())
+    }
+}
+
+/// Counts that pin the cost of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    pub accepted: usize,
+    pub rejected: usize,
+    pub rhs_evals: usize,
+    pub jvp_evals: usize,
+    pub vjp_evals: usize,
+}
+
+/// A solved trajectory: the accepted step sequence and the outputs.
+#[derive(Clone, Debug)]
+pub struct Solution<const N: usize> {
+    pub method: Method,
+    /// The step boundaries: `t[0] = t0`, …, `t[last] = t1`.
+    pub t: Vec<f64>,
+    /// The states at `t`.
+    pub x: Vec<[f64; N]>,
+    /// The exact step sizes taken (`t[n+1]` may differ from `t[n] + h[n]`
+    /// in the last bit; the adjoint needs the `h` the stages used).
+    pub h: Vec<f64>,
+    /// The states at the requested output times (dense output).
+    pub outputs: Vec<[f64; N]>,
+    pub final_state: [f64; N],
+    pub stats: Stats,
+}
+
+impl<const N: usize> Solution<N> {}
+
+/// The stages of one step from `x` at `t` with step `h`; `k1` reuses a
+/// first stage already known (FSAL).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn stages<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    t: f64,
+    h: f64,
+    x: &[f64; N],
+    p: &M::P,
+    k1: Option<[f64; N]>,
+    evals: &mut usize,
+) -> [[f64; N]; S] {
+    let mut k = [[0.0; N]; S];
+    k[0] = match k1 {
+        Some(k1) => k1,
+        None => {
+            *evals += 1;
+            m.eval(t, x, p)
+        }
+    };
+    for i in 1..S {
+        let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
+        k[i] = m.eval(t + tab.c[i] * h, &xi, p);
+        *evals += 1;
+    }
+    k
+}
+
+/// How the engine evaluates the stages of a trial step and learns which
+/// steps were accepted: the primal run evaluates `f`; the sensitivity run
+/// evaluates `f`'s JVP, carrying tangents through the same stages.
+pub(crate) trait Stepper<const N: usize, const S: usize> {
+    /// The stages of a trial step (`k1`: the first stage, if known).
+    fn stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        stats: &mut Stats,
+    ) -> [[f64; N]; S];
+    /// The trial step was accepted.
+    fn accept(&mut self, h: f64);
+}
+
+/// The primal stepper.
+pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
+    pub m: &'a M,
+    pub tab: &'a Tableau<S>,
+    pub p: &'a M::P,
+}
+
+impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, N, S> {
+    fn stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        stats: &mut Stats,
+    ) -> [[f64; N]; S] {
+        stages(self.m, self.tab, t, h, x, self.p, k1, &mut stats.rhs_evals)
+    }
+    fn accept(&mut self, _: f64) {}
+}
+
+/// Dispatches on the method.
+pub(crate) fn with_tableau<R>(
+    method: Method,
+    f1: impl FnOnce(&Tableau<1>) -> R,
+    f2: impl FnOnce(&Tableau<2>) -> R,
+    f4: impl FnOnce(&Tableau<4>) -> R,
+    f7: impl FnOnce(&Tableau<7>) -> R,
+) -> R {
+    match method {
+        Method::Euler => f1(&tableau::euler()),
+        Method::Heun => f2(&tableau::heun()),
+        Method::Rk4 => f4(&tableau::rk4()),
+        Method::Dopri5 => f7(&tableau::dopri5()),
+    }
+}
+
+/// Integrates `ẋ = f(t, x, p)` over `span` from `x0`, returning the
+/// accepted steps, the states at `outputs` (sorted times in the span;
+/// Dopri5's continuous extension) and the final state.
+pub fn simulate<M: Rhs<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    method: Method,
+    opts: &Options,
+    outputs: &[f64],
+) -> Result<Solution<N>, Error> {
+    with_tableau(
+        method,
+        |tab| {
+            run(
+                m,
+                tab,
+                span,
+                x0,
+                p,
+                method,
+                opts,
+                outputs,
+                &mut Primal { m, tab, p },
+            )
+        },
+        |tab| {
+            run(
+                m,
+                tab,
+                span,
+                x0,
+                p,
+                method,
+                opts,
+                outputs,
+                &mut Primal { m, tab, p },
+            )
+        },
+        |tab| {
+            run(
+                m,
+                tab,
+                span,
+                x0,
+                p,
+                method,
+                opts,
+                outputs,
+                &mut Primal { m, tab, p },
+            )
+        },
+        |tab| {
+            run(
+                m,
+                tab,
+                span,
+                x0,
+                p,
+                method,
+                opts,
+                outputs,
+                &mut Primal { m, tab, p },
+            )
+        },
+    )
+}
+
+pub(crate) fn check_inputs<const N: usize>(
+    span: (f64, f64),
+    x0: &[f64; N],
+    opts: &Options,
+    outputs: &[f64],
+    method: Method,
+) -> Result<(), Error> {
+    opts.validate()?;
+    let (t0, t1) = span;
+    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+        return Err(Error::InvalidSpan { t0, t1 });
+    }
+    if let Some(c) = first_non_finite(x0) {
+        return Err(Error::NotFinite {
+            what: "initial state",
+            t: t0,
+            component: c,
+        });
+    }
+    let mut last = t0;
+    for &t in outputs {
+        if !(t >= last && t <= t1) {
+            return Err(Error::InvalidOutputTime { t, t0, t1 });
+        }
+        last = t;
+    }
+    if !outputs.is_empty() && method != Method::Dopri5 {
+        return Err(Error::InvalidOption(
+            "output times need the dense output of Method::Dopri5".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// The weighted RMS norm of `v` with scale `atol + rtol·max(|a|, |b|)`.
+pub(crate) fn wrms<const N: usize>(
+    v: &[f64; N],
+    a: &[f64; N],
+    b: &[f64; N],
+    opts: &Options,
+) -> f64 {
+    if N == 0 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for d in 0..N {
+        let sc = opts.atol + opts.rtol * a[d].abs().max(b[d].abs());
+        s += (v[d] / sc) * (v[d] / sc);
+    }
+    (s / N as f64).sqrt()
+}
+
+/// Hairer's initial step (`hinit` of dopri5.f).
+#[allow(clippy::too_many_arguments)]
+fn initial_step<M: Rhs<N>, const N: usize>(
+    m: &M,
+    t0: f64,
+    x0: &[f64; N],
+    f0: &[f64; N],
+    p: &M::P,
+    opts: &Options,
+    order: u32,
+    evals: &mut usize,
+) -> f64 {
+    let d0 = wrms(x0, x0, x0, opts);
+    let d1 = wrms(f0, x0, x0, opts);
+    let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    };
+    let h0 = h0.min(opts.max_step);
+    let x1 = combine(x0, h0, &[1.0], &[*f0]);
+    let f1 = m.eval(t0 + h0, &x1, p);
+    *evals += 1;
+    let mut diff = [0.0; N];
+    for d in 0..N {
+        diff[d] = f1[d] - f0[d];
+    }
+    let d2 = wrms(&diff, x0, x0, opts) / h0;
+    let dm = d1.max(d2);
+    let h1 = if dm <= 1e-15 {
+        (h0 * 1e-3).max(1e-6)
+    } else {
+        (0.01 / dm).powf(1.0 / f64::from(order + 1))
+    };
+    (100.0 * h0).min(h1).min(opts.max_step)
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    method: Method,
+    opts: &Options,
+    outputs: &[f64],
+    stepper: &mut St,
+) -> Result<Solution<N>, Error> {
+    check_inputs(span, &x0, opts, outputs, method)?;
+    let (t0, t1) = span;
+    let mut stats = Stats::default();
+    let mut sol = Solution {
+        method,
+        t: vec![t0],
+        x: vec![x0],
+        h: Vec::new(),
+        outputs: Vec::with_capacity(outputs.len()),
+        final_state: x0,
+        stats,
+    };
+    let mut t = t0;
+    let mut x = x0;
+    let mut next_out = 0;
+    let Some(e) = tab.e else {
+        // Fixed steps.
+        while t < t1 {
+            if stats.accepted >= opts.max_steps {
+                return Err(Error::MaxSteps {
+                    max_steps: opts.max_steps,
+                    t,
+                });
+            }
+            let mut h = opts.step.min(opts.max_step);
+            if t + 1.01 * h >= t1 {
+                h = t1 - t;
+            }
+            let k = stepper.stages(t, h, &x, None, &mut stats);
+            let xn = combine(&x, h, &tab.b, &k);
+            stepper.accept(h);
+            t = if t + h >= t1 || h == t1 - t {
+                t1
+            } else {
+                t + h
+            };
+            if let Some(c) = first_non_finite(&xn) {
+                return Err(Error::NotFinite {
+                    what: "state",
+                    t,
+                    component: c,
+                });
+            }
+            x = xn;
+            stats.accepted += 1;
+            sol.t.push(t);
+            sol.x.push(x);
+            sol.h.push(h);
+        }
+        sol.final_state = x;
+        sol.stats = stats;
+        return Ok(sol);
+    };
+
+    // Adaptive steps with FSAL.
+    let mut k1 = m.eval(t, &x, p);
+    stats.rhs_evals += 1;
+    if let Some(c) = first_non_finite(&k1) {
+        return Err(Error::NotFinite {
+            what: "derivative",
+            t,
+            component: c,
+        });
+    }
+    let mut h = match opts.h0 {
+        Some(h) => h.min(opts.max_step),
+        None => initial_step(m, t, &x, &k1, p, opts, tab.order - 1, &mut stats.rhs_evals),
+    };
+    let mut rejected_last = false;
+    while next_out < outputs.len() && outputs[next_out] <= t0 {
+        sol.outputs.push(x0);
+        next_out += 1;
+    }
+    while t < t1 {
+        if stats.accepted + stats.rejected >= opts.max_steps {
+            return Err(Error::MaxSteps {
+                max_steps: opts.max_steps,
+                t,
+            });
+        }
+        if t + 1.01 * h >= t1 {
+            h = t1 - t;
+        }
+        if h < opts.min_step || t + h == t {
+            return Err(Error::StepSizeTooSmall { t, h });
+        }
+        let k = stepper.stages(t, h, &x, Some(k1), &mut stats);
+        let xn = combine(&x, h, &tab.b, &k);
+        let mut est = [0.0; N];
+        for d in 0..N {
+            for (i, ki) in k.iter().enumerate() {
+                est[d] += h * e[i] * ki[d];
+            }
+        }
+        let err = wrms(&est, &x, &xn, opts);
+        if !err.is_finite() {
+            let c = k.iter().find_map(first_non_finite).unwrap_or(0);
+            return Err(Error::NotFinite {
+                what: "derivative",
+                t,
+                component: c,
+            });
+        }
+        let inv = 1.0 / f64::from(tab.order);
+        if err <= 1.0 {
+            let tn = if h == t1 - t { t1 } else { t + h };
+            // Dense output inside the accepted step.
+            while next_out < outputs.len() && outputs[next_out] <= tn {
+                let theta = (outputs[next_out] - t) / h;
+                sol.outputs.push(dense(&x, &xn, &k, h, theta));
+                next_out += 1;
+            }
+            stepper.accept(h);
+            t = tn;
+            x = xn;
+            k1 = k[S - 1];
+            stats.accepted += 1;
+            sol.t.push(t);
+            sol.x.push(x);
+            sol.h.push(h);
+            let mut fac = if err == 0.0 {
+                opts.max_factor
+            } else {
+                opts.safety * err.powf(-inv)
+            };
+            fac = fac.clamp(opts.min_factor, opts.max_factor);
+            if rejected_last {
+                fac = fac.min(1.0);
+            }
+            rejected_last = false;
+            h = (h * fac).min(opts.max_step);
+        } else {
+            stats.rejected += 1;
+            rejected_last = true;
+            let fac = (opts.safety * err.powf(-inv)).max(opts.min_factor);
+            h *= fac;
+        }
+    }
+    sol.final_state = x;
+    sol.stats = stats;
+    Ok(sol)
+}
+
+/// Dopri5's continuous extension at `t + θh` (see tableau.rs).
+fn dense<const N: usize, const S: usize>(
+    x: &[f64; N],
+    xn: &[f64; N],
+    k: &[[f64; N]; S],
+    h: f64,
+    theta: f64,
+) -> [f64; N] {
+    let mut out = [0.0; N];
+    let th1 = 1.0 - theta;
+    for d in 0..N {
+        let r = xn[d] - x[d];
+        let u = h * k[0][d] - r;
+        let w = r - h * k[S - 1][d] - u;
+        let mut z = 0.0;
+        for (i, ki) in k.iter().enumerate() {
+            z += DOPRI5_DENSE[i] * ki[d];
+        }
+        let z = h * z;
+        out[d] = x[d] + theta * (r + th1 * (u + theta * (w + th1 * z)));
+    }
+    out
+}

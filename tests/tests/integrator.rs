@@ -1,0 +1,365 @@
+//! The differentiable integrator: convergence orders on a linear ODE with an
+//! exact solution, dense output, FSAL cost counts, forward sensitivities and
+//! the discrete adjoint against analytic derivatives and each other, typed
+//! errors, and the seed study's gradient.
+
+use adrift::ode::{Method, Options, Rhs, adjoint_final, simulate, simulate_jvp};
+use adrift::{Error, Tangent, differentiable, rhs};
+use adrift_vehicle::single_track::{self, Vehicle};
+
+/// ẋ = A x with A = [[-a, w], [-w, -a]]: a damped rotation, exactly
+/// x(t) = e^{-at} R(wt) x0.
+#[differentiable]
+pub fn spiral(_t: f64, x: [f64; 2], p: &[f64; 2]) -> [f64; 2] {
+    let [a, w] = *p;
+    [-a * x[0] + w * x[1], -w * x[0] - a * x[1]]
+}
+rhs!(Spiral = spiral; 2, [f64; 2]);
+
+fn exact(t: f64, x0: [f64; 2], p: [f64; 2]) -> [f64; 2] {
+    let [a, w] = p;
+    let (s, c) = (w * t).sin_cos();
+    let e = (-a * t).exp();
+    [e * (c * x0[0] + s * x0[1]), e * (-s * x0[0] + c * x0[1])]
+}
+
+const P: [f64; 2] = [0.5, 2.0];
+const X0: [f64; 2] = [1.0, 0.5];
+
+fn error_at(method: Method, h: f64) -> f64 {
+    let opts = match method {
+        // Dopri5 at a constant step: accept everything, never resize.
+        Method::Dopri5 => Options {
+            h0: Some(h),
+            rtol: 1e10,
+            atol: 1e10,
+            max_factor: 1.0,
+            min_factor: 1.0,
+            safety: 1.0,
+            ..Options::default()
+        },
+        _ => Options {
+            step: h,
+            ..Options::default()
+        },
+    };
+    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, method, &opts, &[]).unwrap();
+    let ex = exact(2.0, X0, P);
+    (sol.final_state[0] - ex[0]).hypot(sol.final_state[1] - ex[1])
+}
+
+#[test]
+fn convergence_orders() {
+    for (method, order, h) in [
+        (Method::Euler, 1.0, 0.01),
+        (Method::Heun, 2.0, 0.01),
+        (Method::Rk4, 4.0, 0.02),
+        (Method::Dopri5, 5.0, 0.05),
+    ] {
+        let (e1, e2) = (error_at(method, h), error_at(method, h / 2.0));
+        let observed = (e1 / e2).log2();
+        assert!(
+            (observed - order).abs() < 0.15,
+            "{method:?}: observed order {observed:.3}, expected {order}"
+        );
+    }
+}
+
+#[test]
+fn dense_output_is_accurate() {
+    let opts = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let times: Vec<f64> = (0..=40).map(|i| i as f64 * 0.05).collect();
+    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &times).unwrap();
+    assert_eq!(sol.outputs.len(), times.len());
+    for (t, x) in times.iter().zip(&sol.outputs) {
+        let ex = exact(*t, X0, P);
+        assert!(
+            (x[0] - ex[0]).abs() < 1e-8 && (x[1] - ex[1]).abs() < 1e-8,
+            "t = {t}: {x:?} vs {ex:?}"
+        );
+    }
+    assert_eq!(sol.outputs.last(), Some(&sol.final_state));
+}
+
+/// FSAL: after the first evaluation (and Hairer's two for the initial step),
+/// every trial step costs six new evaluations.
+#[test]
+fn fsal_evaluation_count() {
+    let opts = Options {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Options::default()
+    };
+    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &[]).unwrap();
+    let s = sol.stats;
+    assert_eq!(s.rhs_evals, 2 + 6 * (s.accepted + s.rejected), "{s:?}");
+    assert_eq!(sol.t.len(), s.accepted + 1);
+    assert_eq!(*sol.t.last().unwrap(), 2.0);
+    let fixed = simulate(
+        &Spiral,
+        (0.0, 1.0),
+        X0,
+        &P,
+        Method::Rk4,
+        &Options {
+            step: 0.1,
+            ..Options::default()
+        },
+        &[],
+    )
+    .unwrap();
+    assert_eq!((fixed.stats.accepted, fixed.stats.rhs_evals), (10, 40));
+}
+
+/// Forward sensitivities and the adjoint of the linear ODE against the
+/// analytic derivatives, and against each other to round-off.
+#[test]
+fn sensitivities_of_a_linear_ode() {
+    let opts = Options {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Options::default()
+    };
+    let t1 = 2.0;
+    let dirs = [
+        ([0.0, 0.0], [1.0, 0.0]),
+        ([0.0, 0.0], [0.0, 1.0]),
+        ([1.0, 0.0], [0.0, 0.0]),
+    ];
+    let (sol, tans) =
+        simulate_jvp(&Spiral, (0.0, t1), X0, &P, &dirs, Method::Dopri5, &opts).unwrap();
+    let ex = exact(t1, X0, P);
+    // d/da = −t x(t); d/dw = t·[[0, 1], [−1, 0]] x(t); d/dx0[0] = column 0 of e^{At}.
+    let da = [-t1 * ex[0], -t1 * ex[1]];
+    let dw = [t1 * ex[1], -t1 * ex[0]];
+    let dx0 = exact(t1, [1.0, 0.0], P);
+    for (got, want) in tans.iter().zip([da, dw, dx0]) {
+        for d in 0..2 {
+            assert!((got[d] - want[d]).abs() < 1e-8, "{got:?} vs {want:?}");
+        }
+    }
+    // The adjoint of each output component equals the forward tangents.
+    for out in 0..2 {
+        let mut bar = [0.0; 2];
+        bar[out] = 1.0;
+        let (bar_x0, bar_p) = adjoint_final(&Spiral, &sol, &P, bar);
+        let fwd = [tans[0][out], tans[1][out], tans[2][out]];
+        let rev = [bar_p[0], bar_p[1], bar_x0[0]];
+        for (f, r) in fwd.iter().zip(rev) {
+            assert!(
+                (f - r).abs() <= 1e-13 * f.abs().max(1.0),
+                "forward {f} vs adjoint {r}"
+            );
+        }
+    }
+    assert_eq!(sol.stats.accepted, sol.h.len());
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let o = Options::default();
+    assert!(matches!(
+        simulate(&Spiral, (1.0, 0.0), X0, &P, Method::Dopri5, &o, &[]),
+        Err(Error::InvalidSpan { .. })
+    ));
+    assert!(matches!(
+        simulate(
+            &Spiral,
+            (0.0, 1.0),
+            [f64::NAN, 0.0],
+            &P,
+            Method::Dopri5,
+            &o,
+            &[]
+        ),
+        Err(Error::NotFinite { .. })
+    ));
+    assert!(matches!(
+        simulate(
+            &Spiral,
+            (0.0, 1.0),
+            X0,
+            &[f64::INFINITY, 1.0],
+            Method::Dopri5,
+            &o,
+            &[]
+        ),
+        Err(Error::NotFinite { .. })
+    ));
+    let few = Options {
+        max_steps: 3,
+        rtol: 1e-12,
+        atol: 1e-14,
+        ..Options::default()
+    };
+    assert!(matches!(
+        simulate(&Spiral, (0.0, 10.0), X0, &P, Method::Dopri5, &few, &[]),
+        Err(Error::MaxSteps { .. })
+    ));
+    let neg = Options {
+        rtol: -1.0,
+        ..Options::default()
+    };
+    assert!(matches!(
+        simulate(&Spiral, (0.0, 1.0), X0, &P, Method::Dopri5, &neg, &[]),
+        Err(Error::InvalidOption(_))
+    ));
+    assert!(matches!(
+        simulate(&Spiral, (0.0, 1.0), X0, &P, Method::Dopri5, &o, &[0.5, 0.2]),
+        Err(Error::InvalidOutputTime { .. })
+    ));
+    assert!(matches!(
+        simulate(&Spiral, (0.0, 1.0), X0, &P, Method::Rk4, &o, &[0.5]),
+        Err(Error::InvalidOption(_))
+    ));
+}
+
+/// The seed study's model: the single-track right-hand side under a steer
+/// held from t = 0, with the steer as a parameter beside the vehicle.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct StepSteer {
+    pub car: Vehicle,
+    pub steer: f64,
+}
+
+#[differentiable]
+pub fn step_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
+    single_track::rhs(x, p.steer, &p.car)
+}
+rhs!(StepSteerModel = step_steer; 2, StepSteer);
+
+/// d(yaw rate at 4 s)/d(rear_scale) for a 1° step steer at 25 m/s is
+/// −8.2360e-2 in both modes (the notebook: −8.235954e-2 forward,
+/// −8.235930e-2 reverse; the reference JAX value at rtol 1e-12 is
+/// −8.235953870815947e-2).
+#[test]
+fn seed_gradient_in_both_modes() {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1.0_f64.to_radians(),
+    };
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    };
+    let mut dp = StepSteer::zero();
+    dp.car.rear_scale = 1.0;
+    let (sol, tans) = simulate_jvp(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        &[([0.0; 2], dp)],
+        Method::Dopri5,
+        &opts,
+    )
+    .unwrap();
+    let fwd = tans[0][1];
+    let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]);
+    let rev = bar_p.car.rear_scale;
+    assert!((fwd - rev).abs() <= 1e-12 * fwd.abs(), "{fwd} vs {rev}");
+    assert!((fwd - -8.2360e-2).abs() < 5e-7, "{fwd}");
+    assert!(
+        (fwd - -8.235953870815947e-2).abs() < 1e-6 * 8.24e-2,
+        "{fwd}"
+    );
+    // The primal is the one simulate computes.
+    let plain = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(plain.final_state, sol.final_state);
+    assert!(StepSteerModel.eval(0.0, &[0.0; 2], &p)[1] > 0.0);
+}
+
+/// The seed case of the independent JAX reference (copied into
+/// tests/fixtures/seed_case.json with its source): the final state and the
+/// gradient of the final yaw rate and lateral velocity with respect to every
+/// parameter, from one adjoint pass each, to 1e-6 relative (gradient entries
+/// relative to the case's largest entry) at rtol 1e-10.
+#[test]
+fn seed_case_matches_the_reference() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/seed_case.json"
+    ))
+    .unwrap();
+    let case: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let par = |k: &str| case["params"][k].as_f64().unwrap();
+    let tyre = |axle: &str| adrift_vehicle::tyre::Tyre {
+        b: par(&format!("{axle}.b")),
+        c: par(&format!("{axle}.c")),
+        e: par(&format!("{axle}.e")),
+        mu: par(&format!("{axle}.mu")),
+    };
+    let p = StepSteer {
+        car: Vehicle {
+            mass: par("mass"),
+            yaw_inertia: par("yaw_inertia"),
+            lf: par("lf"),
+            lr: par("lr"),
+            speed: par("speed"),
+            front_tyre: tyre("front_tyre"),
+            rear_tyre: tyre("rear_tyre"),
+            rear_scale: par("rear_scale"),
+        },
+        steer: par("steer"),
+    };
+    let t_end = case["t_end"].as_f64().unwrap();
+    let opts = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, t_end),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    assert!(
+        rel(
+            sol.final_state[0],
+            case["lateral_velocity"].as_f64().unwrap()
+        ) < 1e-6
+    );
+    assert!(rel(sol.final_state[1], case["yaw_rate"].as_f64().unwrap()) < 1e-6);
+    let names: Vec<String> = adrift::names::<StepSteer>("")
+        .into_iter()
+        .map(|n| n.trim_start_matches("car.").to_string())
+        .collect();
+    for (component, key) in [(1, "d_yaw_rate"), (0, "d_lateral_velocity")] {
+        let mut bar = [0.0; 2];
+        bar[component] = 1.0;
+        let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, bar);
+        let grad = adrift::flatten(&bar_p);
+        let want = &case[key];
+        let largest = names
+            .iter()
+            .map(|n| want[n].as_f64().unwrap().abs())
+            .fold(0.0, f64::max);
+        for (n, g) in names.iter().zip(&grad) {
+            let w = want[n].as_f64().unwrap();
+            assert!(
+                (g - w).abs() <= 1e-6 * largest,
+                "{key}/{n}: {g} vs reference {w}"
+            );
+        }
+    }
+}
