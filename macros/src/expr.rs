@@ -199,10 +199,10 @@ impl Lowerer<'_> {
                 let mut elem = Shape::Scalar;
                 for (i, x) in a.elems.iter().enumerate() {
                     let v = self.expr(x)?;
-                    if i == 0 {
-                        if let Val::Diff(_, s) = &v {
-                            elem = s.clone();
-                        }
+                    if i == 0
+                        && let Val::Diff(_, s) = &v
+                    {
+                        elem = s.clone();
                     }
                     if let Val::Inact(..) = v {
                         self.errs.push_spanned(

@@ -233,10 +233,10 @@ impl Body {
                         value: Operand::Place(p),
                         by_ref,
                     } = a
+                        && p.proj.is_empty()
+                        && was_ref[p.root]
                     {
-                        if p.proj.is_empty() && was_ref[p.root] {
-                            *by_ref = true;
-                        }
+                        *by_ref = true;
                     }
                 }
             }

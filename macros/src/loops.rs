@@ -33,10 +33,10 @@ fn assigned_names(b: &syn::Block) -> BTreeSet<String> {
             syn::visit::visit_expr_assign(self, a);
         }
         fn visit_expr_binary(&mut self, b: &'ast syn::ExprBinary) {
-            if is_compound_assign(&b.op) {
-                if let Some(r) = root(&b.left) {
-                    self.0.insert(r);
-                }
+            if is_compound_assign(&b.op)
+                && let Some(r) = root(&b.left)
+            {
+                self.0.insert(r);
             }
             syn::visit::visit_expr_binary(self, b);
         }
@@ -314,10 +314,10 @@ impl<'a> Lowerer<'a> {
         struct Finder<'s>(&'s HashMap<String, usize>, bool);
         impl<'ast> Visit<'ast> for Finder<'_> {
             fn visit_path(&mut self, p: &'ast syn::Path) {
-                if let Some(i) = p.get_ident() {
-                    if self.0.contains_key(&i.to_string()) {
-                        self.1 = true;
-                    }
+                if let Some(i) = p.get_ident()
+                    && self.0.contains_key(&i.to_string())
+                {
+                    self.1 = true;
                 }
             }
         }

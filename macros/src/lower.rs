@@ -338,11 +338,12 @@ impl<'a> Lowerer<'a> {
     pub(crate) fn result(&mut self, v: Val, at: &dyn Spanned) -> Option<Operand> {
         match v {
             Val::Diff(o, _) => {
-                if let Operand::Place(p) = &o {
-                    if self.vars[p.root].by_ref && p.proj.is_empty() {
-                        self.errs
-                            .push(at.span(), "returning a reference argument is not supported");
-                    }
+                if let Operand::Place(p) = &o
+                    && self.vars[p.root].by_ref
+                    && p.proj.is_empty()
+                {
+                    self.errs
+                        .push(at.span(), "returning a reference argument is not supported");
                 }
                 Some(o)
             }
@@ -502,15 +503,16 @@ impl<'a> Lowerer<'a> {
                         self.let_bind(pi.ident.to_string(), v);
                     }
                     Val::Diff(o, _) => {
-                        if let Operand::Place(p) = &o {
-                            if self.vars[p.root].by_ref && p.proj.is_empty() {
-                                self.errs.push(
-                                    span,
-                                    "binding a reference argument to a local is not supported: \
+                        if let Operand::Place(p) = &o
+                            && self.vars[p.root].by_ref
+                            && p.proj.is_empty()
+                        {
+                            self.errs.push(
+                                span,
+                                "binding a reference argument to a local is not supported: \
                                      use the argument directly",
-                                );
-                                return;
-                            }
+                            );
+                            return;
                         }
                         let v = self.new_var(name, shape);
                         self.nodes.push(Node::Def(Stmt {

@@ -320,15 +320,14 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
     for input in &s.inputs {
         if let FnArg::Typed(pt) = input {
             for a in pt.attrs.iter().filter(|a| a.path().is_ident("constant")) {
-                if let Pat::Ident(pi) = &*pt.pat {
-                    if let Some(arg) = args.iter().find(|x| x.name == pi.ident) {
-                        if !arg.is_diff() {
-                            errs.push_spanned(
-                                a,
-                                "`#[constant]` on an integer or bool argument: it has no derivative anyway",
-                            );
-                        }
-                    }
+                if let Pat::Ident(pi) = &*pt.pat
+                    && let Some(arg) = args.iter().find(|x| x.name == pi.ident)
+                    && !arg.is_diff()
+                {
+                    errs.push_spanned(
+                        a,
+                        "`#[constant]` on an integer or bool argument: it has no derivative anyway",
+                    );
                 }
                 if !matches!(a.meta, syn::Meta::Path(_)) {
                     errs.push_spanned(a, "`#[constant]` takes no arguments");
@@ -366,10 +365,10 @@ fn match_scrutinees(b: &syn::Block) -> Vec<String> {
             while let syn::Expr::Paren(p) = e {
                 e = &p.expr;
             }
-            if let syn::Expr::Path(p) = e {
-                if let Some(i) = p.path.get_ident() {
-                    self.0.push(i.to_string());
-                }
+            if let syn::Expr::Path(p) = e
+                && let Some(i) = p.path.get_ident()
+            {
+                self.0.push(i.to_string());
             }
             syn::visit::visit_expr_match(self, m);
         }

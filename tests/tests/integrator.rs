@@ -130,8 +130,18 @@ fn sensitivities_of_a_linear_ode() {
         ([0.0, 0.0], [0.0, 1.0]),
         ([1.0, 0.0], [0.0, 0.0]),
     ];
-    let (sol, tans) =
-        simulate_jvp(&Spiral, (0.0, t1), X0, &P, &dirs, Method::Dopri5, &opts).unwrap();
+    let (sol, tans) = simulate_jvp(
+        &Spiral,
+        (0.0, t1),
+        X0,
+        &P,
+        &dirs,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let tans = tans.final_state;
     let ex = exact(t1, X0, P);
     // d/da = −t x(t); d/dw = t·[[0, 1], [−1, 0]] x(t); d/dx0[0] = column 0 of e^{At}.
     let da = [-t1 * ex[0], -t1 * ex[1]];
@@ -257,8 +267,10 @@ fn seed_gradient_in_both_modes() {
         &[([0.0; 2], dp)],
         Method::Dopri5,
         &opts,
+        &[],
     )
     .unwrap();
+    let tans = tans.final_state;
     let fwd = tans[0][1];
     let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]);
     let rev = bar_p.car.rear_scale;
@@ -361,5 +373,152 @@ fn seed_case_matches_the_reference() {
                 "{key}/{n}: {g} vs reference {w}"
             );
         }
+    }
+}
+
+/// The adjoint of a loss on the dense outputs (a least-squares-like sum
+/// over output times, plus the final state) equals the forward tangents of
+/// the same outputs, to round-off.
+#[test]
+fn adjoint_of_outputs_matches_forward_tangents() {
+    let times = [0.0, 0.3, 0.77, 0.771, 1.5, 2.0];
+    let opts = Options {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Options::default()
+    };
+    let dirs = [
+        ([0.0, 0.0], [1.0, 0.0]),
+        ([0.0, 0.0], [0.0, 1.0]),
+        ([1.0, 0.0], [0.0, 0.0]),
+        ([0.0, 1.0], [0.0, 0.0]),
+    ];
+    let (sol, tans) = simulate_jvp(
+        &Spiral,
+        (0.0, 2.0),
+        X0,
+        &P,
+        &dirs,
+        Method::Dopri5,
+        &opts,
+        &times,
+    )
+    .unwrap();
+    let w: Vec<[f64; 2]> = (0..times.len())
+        .map(|k| [0.5 - 0.2 * k as f64, 0.1 * k as f64 - 0.3])
+        .collect();
+    let w_end = [0.3, -0.7];
+    let (bar_x0, bar_p) = adjoint::adjoint_outputs(&Spiral, &sol, &P, w_end, &w);
+    let reverse = [bar_p[0], bar_p[1], bar_x0[0], bar_x0[1]];
+    for (d, rev) in reverse.iter().enumerate() {
+        let mut fwd = w_end[0] * tans.final_state[d][0] + w_end[1] * tans.final_state[d][1];
+        for (k, wk) in w.iter().enumerate() {
+            fwd += wk[0] * tans.outputs[d][k][0] + wk[1] * tans.outputs[d][k][1];
+        }
+        assert!(
+            (fwd - rev).abs() <= 1e-13 * fwd.abs().max(1.0),
+            "direction {d}: forward {fwd} vs adjoint {rev}"
+        );
+    }
+    // The output tangents are the derivatives of the outputs (analytic, to the tolerance).
+    let d_out = tans.outputs[0][2];
+    let ex = exact(0.77, X0, P);
+    assert!((d_out[0] + 0.77 * ex[0]).abs() < 1e-6 && (d_out[1] + 0.77 * ex[1]).abs() < 1e-6);
+}
+
+mod adjoint {
+    pub use adrift::ode::adjoint_outputs;
+}
+
+/// The full sensitivity matrices in one pass agree with chosen directions.
+#[test]
+fn sensitivity_matrices() {
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    };
+    let (_, dx0, dp) =
+        adrift::ode::sensitivities(&Spiral, (0.0, 1.0), X0, &P, Method::Dopri5, &opts).unwrap();
+    assert_eq!(
+        (dx0.nrows(), dx0.ncols(), dp.nrows(), dp.ncols()),
+        (2, 2, 2, 2)
+    );
+    let (_, t) = simulate_jvp(
+        &Spiral,
+        (0.0, 1.0),
+        X0,
+        &P,
+        &[([0.0; 2], [0.0, 1.0])],
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(
+        (dp[(0, 1)], dp[(1, 1)]),
+        (t.final_state[0][0], t.final_state[0][1])
+    );
+    let ex = exact(1.0, [1.0, 0.0], P);
+    assert!((dx0[(0, 0)] - ex[0]).abs() < 1e-8 && (dx0[(1, 0)] - ex[1]).abs() < 1e-8);
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
+    /// Over random vehicles and steer angles: the forward sensitivities and
+    /// the adjoint gradient both equal central finite differences of the
+    /// same discrete solver with its steps frozen (`replay`), to 1e-6 of the
+    /// magnitude of the terms.
+    #[test]
+    fn random_vehicles_adjoint_forward_and_fd(car in adrift_tests::strategies::vehicle(), steer_abs in 0.005..0.08f64, left in proptest::prelude::any::<bool>(), seed in proptest::prelude::any::<u64>()) {
+        // No steer at all leaves the car at rest: the error estimate is 0,
+        // the controller takes giant steps, and the frozen-step derivative of
+        // that (unstable) discrete map is huge though the primal is exact —
+        // the case tangent-aware error control exists for.
+        let steer = if left { steer_abs } else { -steer_abs };
+        let p = StepSteer { car, steer };
+        let opts = Options { rtol: 1e-8, atol: 1e-10, ..Options::default() };
+        let dir = adrift_tests::direction(&p, seed);
+        let Ok((sol, tans)) = simulate_jvp(&StepSteerModel, (0.0, 2.0), [0.0; 2], &p, &[([0.0; 2], dir)], Method::Dopri5, &opts, &[]) else {
+            // Some random vehicles diverge (strong oversteer at speed); not this test's subject.
+            return Ok(());
+        };
+        // Finite differences are only meaningful where the response is not
+        // diverging: keep vehicles whose final state is a stable equilibrium
+        // of the linearised model (trace < 0 < det of the state Jacobian).
+        let xf = sol.final_state;
+        let col = |j: usize| {
+            let mut e = [0.0; 2];
+            e[j] = 1.0;
+            single_track::rhs_jvp(xf, steer, &car, e, 0.0, &Vehicle::zero()).1
+        };
+        let (c0, c1) = (col(0), col(1));
+        let (trace, det) = (c0[0] + c1[1], c0[0] * c1[1] - c1[0] * c0[1]);
+        proptest::prop_assume!(trace < 0.0 && det > 0.0);
+        let w = adrift_tests::random_like(&[0.0; 2], seed ^ 11);
+        let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, w);
+        let fwd = w[0] * tans.final_state[0][0] + w[1] * tans.final_state[0][1];
+        let rev = bar_p.dot(&dir);
+        // Forward and adjoint sum the same terms in transposed order; for most
+        // random vehicles they agree to 1e-15 of the terms, but for some the
+        // gap reaches ~1e-8 (open, see the issue note), so here both are
+        // held to the finite differences instead; the seed case and the
+        // linear ODE hold them to each other at 1e-12 and 1e-13.
+        let replay = |q: &StepSteer| adrift::ode::replay(&StepSteerModel, &sol, [0.0; 2], q);
+        let fd = adrift::check::directional_fd(replay, &p, &dir);
+        let fdw = w[0] * fd[0] + w[1] * fd[1];
+        // Where the frozen-step map is too nonlinear for finite differences
+        // at this scale (near-unstable vehicles), the estimate with half the
+        // step disagrees: no finite difference is a derivative there.
+        let mut half = dir;
+        half.scale(0.5);
+        let fd2 = adrift::check::directional_fd(replay, &p, &half);
+        let fdw2 = 2.0 * (w[0] * fd2[0] + w[1] * fd2[1]);
+        // Relative to the magnitudes of the terms (the weighted sum may cancel).
+        let scale = (w[0] * tans.final_state[0][0]).abs() + (w[1] * tans.final_state[0][1]).abs()
+            + 1e-9 * (sol.final_state[0].abs() + sol.final_state[1].abs()) + 1e-12;
+        proptest::prop_assume!((fdw - fdw2).abs() <= 1e-7 * scale);
+        proptest::prop_assert!((fdw - fwd).abs() <= 1e-6 * scale, "FD {fdw} vs forward {fwd} (scale {scale})");
+        proptest::prop_assert!((fdw - rev).abs() <= 1e-6 * scale, "FD {fdw} vs adjoint {rev} (scale {scale})");
     }
 }

@@ -22,7 +22,7 @@
 //! next step of this module.
 
 use super::solve::{Solution, with_tableau};
-use super::tableau::Tableau;
+use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{RhsVjp, combine};
 use crate::Tangent;
 
@@ -35,13 +35,79 @@ pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
 ) -> ([f64; N], M::P) {
-    with_tableau(
+    adjoint(m, sol, p, bar, &[])
+}
+
+/// The gradient of `L(x(t1), y(τ₁), …, y(τₖ))` with respect to `x0` and
+/// `p`, where `y(τ)` are the run's dense outputs (`sol.outputs`): `bar` is
+/// `∂L/∂x(t1)` and `bar_outputs[k]` is `∂L/∂y(τₖ)` — e.g. for a least-squares
+/// fit to a measured trace, `2 (y(τₖ) − yₖ)`. The outputs are differentiated
+/// through Dopri5's continuous extension, which also uses the step's last
+/// (FSAL) stage.
+pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    p: &M::P,
+    bar: [f64; N],
+    bar_outputs: &[[f64; N]],
+) -> ([f64; N], M::P) {
+    adjoint(m, sol, p, bar, bar_outputs)
+}
+
+fn adjoint<M: RhsVjp<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    p: &M::P,
+    bar: [f64; N],
+    bar_outputs: &[[f64; N]],
+) -> ([f64; N], M::P) {
+    // Which step each output fell in, as the forward run assigned them
+    // (`None`: at t0, the initial state itself).
+    let mut per_step: Vec<Vec<(f64, [f64; N])>> = vec![Vec::new(); sol.h.len()];
+    let mut at_start = [0.0; N];
+    let mut n = 0;
+    for (k, &tau) in sol.output_times.iter().enumerate().take(bar_outputs.len()) {
+        if tau <= sol.t[0] {
+            for d in 0..N {
+                at_start[d] += bar_outputs[k][d];
+            }
+            continue;
+        }
+        while n + 1 < sol.h.len() && tau > sol.t[n + 1] {
+            n += 1;
+        }
+        per_step[n].push(((tau - sol.t[n]) / sol.h[n], bar_outputs[k]));
+    }
+    let (mut lam, bar_p) = with_tableau(
         sol.method,
-        |t| reverse(m, t, sol, p, bar),
-        |t| reverse(m, t, sol, p, bar),
-        |t| reverse(m, t, sol, p, bar),
-        |t| reverse(m, t, sol, p, bar),
-    )
+        |t| reverse(m, t, sol, p, bar, &per_step),
+        |t| reverse(m, t, sol, p, bar, &per_step),
+        |t| reverse(m, t, sol, p, bar, &per_step),
+        |t| reverse(m, t, sol, p, bar, &per_step),
+    );
+    for d in 0..N {
+        lam[d] += at_start[d];
+    }
+    (lam, bar_p)
+}
+
+/// The coefficients of Dopri5's continuous extension at θ, as a linear map
+/// `y = (1 − c)·xₙ + c·xₙ₊₁ + h Σ wᵢ kᵢ` (expanding the form in tableau.rs).
+fn dense_weights(theta: f64) -> (f64, [f64; 7]) {
+    let th1 = 1.0 - theta;
+    let (a, b, c, d) = (
+        theta,
+        theta * th1,
+        theta * theta * th1,
+        theta * theta * th1 * th1,
+    );
+    let mut w = [0.0; 7];
+    for (i, di) in DOPRI5_DENSE.iter().enumerate() {
+        w[i] = d * di;
+    }
+    w[0] += b - c;
+    w[6] -= c;
+    (a - b + 2.0 * c, w)
 }
 
 fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
@@ -50,17 +116,39 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
     sol: &Solution<N>,
     p: &M::P,
     bar: [f64; N],
+    outputs: &[Vec<(f64, [f64; N])>],
 ) -> ([f64; N], M::P) {
     // Which stages carry a cotangent: those with a weight, or feeding a
     // later stage that does.
-    let mut needed = [false; S];
-    for i in (0..S).rev() {
-        needed[i] = tab.b[i] != 0.0 || ((i + 1)..S).any(|j| needed[j] && tab.a[j][i] != 0.0);
-    }
+    let needed_for = |dense: bool| {
+        let mut needed = [false; S];
+        for i in (0..S).rev() {
+            needed[i] = tab.b[i] != 0.0
+                || (dense && S == 7)
+                || ((i + 1)..S).any(|j| needed[j] && tab.a[j][i] != 0.0);
+        }
+        needed
+    };
+    let (plain, with_dense) = (needed_for(false), needed_for(true));
     let mut lam = bar;
     let mut bar_p = M::P::zero();
     for n in (0..sol.h.len()).rev() {
         let (t, h, x) = (sol.t[n], sol.h[n], &sol.x[n]);
+        let outs = &outputs[n];
+        let needed = if outs.is_empty() { plain } else { with_dense };
+        // Outputs inside this step: their cotangents reach xₙ, xₙ₊₁ and the stages.
+        let mut lam_extra = [0.0; N];
+        let mut bar_k_dense = [[0.0; N]; S];
+        for (theta, ybar) in outs {
+            let (c, w) = dense_weights(*theta);
+            for d in 0..N {
+                lam_extra[d] += (1.0 - c) * ybar[d];
+                lam[d] += c * ybar[d];
+                for i in 0..S.min(7) {
+                    bar_k_dense[i][d] += h * w[i] * ybar[d];
+                }
+            }
+        }
         // Forward through the stages, keeping their pullbacks.
         let mut k = [[0.0; N]; S];
         let mut xs = [[0.0; N]; S];
@@ -75,13 +163,16 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
             pbs[i] = Some(pb);
         }
         // Backward.
-        let mut bar_k = [[0.0; N]; S];
+        let mut bar_k = bar_k_dense;
         for i in 0..S {
             for d in 0..N {
-                bar_k[i][d] = h * tab.b[i] * lam[d];
+                bar_k[i][d] += h * tab.b[i] * lam[d];
             }
         }
         let mut lam_n = lam;
+        for d in 0..N {
+            lam_n[d] += lam_extra[d];
+        }
         for i in (0..S).rev() {
             let Some(pb) = pbs[i].take() else {
                 continue;

@@ -5,9 +5,10 @@
 //!   `#[differentiable] fn f(t: f64, x: [f64; N], p: &P) -> [f64; N]`.
 //! - [`simulate`]: explicit Runge–Kutta (Euler, Heun, RK4 at a fixed step;
 //!   Dopri5 with error control and dense output).
-//! - [`simulate_jvp`]: discrete forward sensitivities.
-//! - [`adjoint_final`]: the discrete adjoint of a function of the final
-//!   state.
+//! - [`simulate_jvp`], [`sensitivities`]: discrete forward sensitivities
+//!   (chosen directions, or the full matrices).
+//! - [`adjoint_final`], [`adjoint_outputs`]: the discrete adjoint of a
+//!   function of the final state and of the dense outputs.
 //!
 //! Both derivative passes differentiate *the computation the solver
 //! performed*: the same stages of the same accepted steps. The step sizes
@@ -30,10 +31,12 @@
 //! let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
 //! assert!((sol.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
 //! // d x(2) / d k = −2 e^{−1}, forward and reverse:
-//! let (_, tangents) = simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts).unwrap();
+//! let (_, tangents) =
+//!     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts, &[]).unwrap();
 //! let (_, bar_k) = adjoint_final(&Decay, &sol, &0.5, [1.0]);
-//! assert!((tangents[0][0] + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
-//! assert!((tangents[0][0] - bar_k).abs() < 1e-14);
+//! let dk = tangents.final_state[0][0];
+//! assert!((dk + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
+//! assert!((dk - bar_k).abs() < 1e-14);
 //! ```
 
 // Index loops over stages and components read as the formulas they
@@ -49,9 +52,9 @@ mod sens;
 mod solve;
 pub mod tableau;
 
-pub use adjoint::adjoint_final;
-pub use sens::simulate_jvp;
-pub use solve::{Method, Options, Solution, Stats, simulate};
+pub use adjoint::{adjoint_final, adjoint_outputs};
+pub use sens::{Tangents, sensitivities, simulate_jvp};
+pub use solve::{Method, Options, Solution, Stats, replay, simulate};
 
 use crate::Tangent;
 

@@ -10,12 +10,16 @@
 //! primal. All directions share the pass: the first direction's JVP gives
 //! the primal stage, the others only add their tangents.
 
-use super::solve::{Method, Options, Solution, Stats, Stepper, check_inputs, run, with_tableau};
+use super::solve::{
+    Method, Options, Solution, Stats, Stepper, check_inputs, dense, run, with_tableau,
+};
 use super::tableau::Tableau;
 use super::{RhsJvp, combine};
+use crate::Tangent;
 use crate::error::Error;
+use nalgebra::DMatrix;
 
-struct Tangents<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
+struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     m: &'a M,
     tab: &'a Tableau<S>,
     p: &'a M::P,
@@ -25,9 +29,11 @@ struct Tangents<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     dk: Vec<[[f64; N]; S]>,
     /// The last stage tangent of the last accepted step (FSAL).
     dk1: Option<Vec<[f64; N]>>,
+    /// Per direction: the tangents of the dense outputs.
+    outs: Vec<Vec<[f64; N]>>,
 }
 
-impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Tangents<'_, M, N, S> {
+impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M, N, S> {
     fn stages(
         &mut self,
         t: f64,
@@ -71,6 +77,18 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Tangents<'_
         k
     }
 
+    fn output(&mut self, h: f64, theta: f64) {
+        for d in 0..self.dx.len() {
+            let o = if h == 0.0 {
+                self.dx[d]
+            } else {
+                let dxn = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
+                dense(&self.dx[d], &dxn, &self.dk[d], h, theta)
+            };
+            self.outs[d].push(o);
+        }
+    }
+
     fn accept(&mut self, h: f64) {
         for d in 0..self.dx.len() {
             self.dx[d] = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
@@ -81,11 +99,22 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Tangents<'_
     }
 }
 
+/// The tangents of a run, per direction.
+#[derive(Clone, Debug)]
+pub struct Tangents<const N: usize> {
+    /// `dx(t1)` for each direction.
+    pub final_state: Vec<[f64; N]>,
+    /// `dx(τ)` at each output time, for each direction (`outputs[d][k]`).
+    pub outputs: Vec<Vec<[f64; N]>>,
+}
+
 /// Integrates like [`simulate`](super::simulate) and returns, for each
-/// direction `(dx0, dp)`, the tangent `dx(t1)` of the final state.
+/// direction `(dx0, dp)`, the tangents of the final state and of the
+/// outputs.
 ///
 /// The step sequence is the primal's (frozen): the result is the exact
 /// derivative of the discrete solution.
+#[allow(clippy::too_many_arguments)]
 pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
@@ -94,12 +123,13 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     directions: &[([f64; N], M::P)],
     method: Method,
     opts: &Options,
-) -> Result<(Solution<N>, Vec<[f64; N]>), Error> {
-    check_inputs(span, &x0, opts, &[], method)?;
+    outputs: &[f64],
+) -> Result<(Solution<N>, Tangents<N>), Error> {
+    check_inputs(span, &x0, opts, outputs, method)?;
     macro_rules! go {
         ($tab:expr) => {{
             let tab = $tab;
-            let mut st = Tangents {
+            let mut st = Stage {
                 m,
                 tab,
                 p,
@@ -107,10 +137,45 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
                 dx: directions.iter().map(|d| d.0).collect(),
                 dk: vec![[[0.0; N]; _]; directions.len()],
                 dk1: None,
+                outs: vec![Vec::new(); directions.len()],
             };
-            let sol = run(m, tab, span, x0, p, method, opts, &[], &mut st)?;
-            Ok((sol, st.dx))
+            let sol = run(m, tab, span, x0, p, method, opts, outputs, &mut st)?;
+            Ok((
+                sol,
+                Tangents {
+                    final_state: st.dx,
+                    outputs: st.outs,
+                },
+            ))
         }};
     }
     with_tableau(method, |t| go!(t), |t| go!(t), |t| go!(t), |t| go!(t))
+}
+
+/// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the
+/// order of [`names`](crate::names)), all in one pass over the steps.
+pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    method: Method,
+    opts: &Options,
+) -> Result<(Solution<N>, DMatrix<f64>, DMatrix<f64>), Error> {
+    let dim = <M::P as Tangent>::DIM;
+    let mut dirs = Vec::with_capacity(N + dim);
+    for j in 0..N {
+        let mut e = [0.0; N];
+        e[j] = 1.0;
+        dirs.push((e, M::P::zero()));
+    }
+    for j in 0..dim {
+        let mut e = vec![0.0; dim];
+        e[j] = 1.0;
+        dirs.push(([0.0; N], M::P::read_flat(&e)));
+    }
+    let (sol, tans) = simulate_jvp(m, span, x0, p, &dirs, method, opts, &[])?;
+    let dx0 = DMatrix::from_fn(N, N, |i, j| tans.final_state[j][i]);
+    let dp = DMatrix::from_fn(N, dim, |i, j| tans.final_state[N + j][i]);
+    Ok((sol, dx0, dp))
 }

@@ -72,10 +72,10 @@ impl Options {
         if !(self.step.is_finite() && self.step > 0.0) {
             return bad("step must be finite and positive");
         }
-        if let Some(h) = self.h0 {
-            if !(h.is_finite() && h > 0.0) {
-                return bad("h0 must be finite and positive");
-            }
+        if let Some(h) = self.h0
+            && !(h.is_finite() && h > 0.0)
+        {
+            return bad("h0 must be finite and positive");
         }
         if !(self.max_step > 0.0) || !(self.min_step >= 0.0) || self.min_step > self.max_step {
             return bad("need 0 <= min_step <= max_step and max_step > 0");
@@ -116,6 +116,8 @@ pub struct Solution<const N: usize> {
     /// The exact step sizes taken (`t[n+1]` may differ from `t[n] + h[n]`
     /// in the last bit; the adjoint needs the `h` the stages used).
     pub h: Vec<f64>,
+    /// The requested output times.
+    pub output_times: Vec<f64>,
     /// The states at the requested output times (dense output).
     pub outputs: Vec<[f64; N]>,
     pub final_state: [f64; N],
@@ -166,6 +168,8 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
         k1: Option<[f64; N]>,
         stats: &mut Stats,
     ) -> [[f64; N]; S];
+    /// A dense output at `t + θh` inside the trial step about to be accepted.
+    fn output(&mut self, _h: f64, _theta: f64) {}
     /// The trial step was accepted.
     fn accept(&mut self, h: f64);
 }
@@ -385,6 +389,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         t: vec![t0],
         x: vec![x0],
         h: Vec::new(),
+        output_times: outputs.to_vec(),
         outputs: Vec::with_capacity(outputs.len()),
         final_state: x0,
         stats,
@@ -448,6 +453,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     let mut rejected_last = false;
     while next_out < outputs.len() && outputs[next_out] <= t0 {
         sol.outputs.push(x0);
+        stepper.output(0.0, 0.0);
         next_out += 1;
     }
     while t < t1 {
@@ -487,6 +493,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             while next_out < outputs.len() && outputs[next_out] <= tn {
                 let theta = (outputs[next_out] - t) / h;
                 sol.outputs.push(dense(&x, &xn, &k, h, theta));
+                stepper.output(h, theta);
                 next_out += 1;
             }
             stepper.accept(h);
@@ -520,8 +527,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     Ok(sol)
 }
 
-/// Dopri5's continuous extension at `t + θh` (see tableau.rs).
-fn dense<const N: usize, const S: usize>(
+/// Dopri5's continuous extension at `t + θh` (see tableau.rs); linear in
+/// `x`, `xn` and `k`, so it also maps tangents.
+pub(crate) fn dense<const N: usize, const S: usize>(
     x: &[f64; N],
     xn: &[f64; N],
     k: &[[f64; N]; S],
@@ -542,4 +550,38 @@ fn dense<const N: usize, const S: usize>(
         out[d] = x[d] + theta * (r + th1 * (u + theta * (w + th1 * z)));
     }
     out
+}
+
+/// Re-runs the step sequence of `sol` (its exact step sizes, no error
+/// control) from `x0` with parameters `p`: the discrete map whose exact
+/// derivatives [`simulate_jvp`](super::simulate_jvp) and the adjoint
+/// compute, for checking them by finite differences with frozen steps.
+pub fn replay<M: Rhs<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    x0: [f64; N],
+    p: &M::P,
+) -> [f64; N] {
+    fn go<M: Rhs<N>, const N: usize, const S: usize>(
+        m: &M,
+        tab: &Tableau<S>,
+        sol: &Solution<N>,
+        x0: [f64; N],
+        p: &M::P,
+    ) -> [f64; N] {
+        let mut x = x0;
+        let mut evals = 0;
+        for (n, &h) in sol.h.iter().enumerate() {
+            let k = stages(m, tab, sol.t[n], h, &x, p, None, &mut evals);
+            x = combine(&x, h, &tab.b, &k);
+        }
+        x
+    }
+    with_tableau(
+        sol.method,
+        |t| go(m, t, sol, x0, p),
+        |t| go(m, t, sol, x0, p),
+        |t| go(m, t, sol, x0, p),
+        |t| go(m, t, sol, x0, p),
+    )
 }
