@@ -21,7 +21,7 @@
 //! reverse sweeps. Checkpointing (a bounded number of stored states) is the
 //! next step of this module.
 
-use super::solve::{Solution, with_tableau};
+use super::solve::{Solution, dispatch};
 use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{RhsVjp, combine};
 use crate::Tangent;
@@ -78,13 +78,8 @@ fn adjoint<M: RhsVjp<N>, const N: usize>(
         }
         per_step[n].push(((tau - sol.t[n]) / sol.h[n], bar_outputs[k]));
     }
-    let (mut lam, bar_p) = with_tableau(
-        sol.method,
-        |t| reverse(m, t, sol, p, bar, &per_step),
-        |t| reverse(m, t, sol, p, bar, &per_step),
-        |t| reverse(m, t, sol, p, bar, &per_step),
-        |t| reverse(m, t, sol, p, bar, &per_step),
-    );
+    let (mut lam, bar_p) = dispatch!(sol.method, |t| reverse(m, t, sol, p, bar, &per_step));
+
     for d in 0..N {
         lam[d] += at_start[d];
     }

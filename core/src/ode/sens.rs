@@ -10,9 +10,7 @@
 //! primal. All directions share the pass: the first direction's JVP gives
 //! the primal stage, the others only add their tangents.
 
-use super::solve::{
-    Method, Options, Solution, Stats, Stepper, check_inputs, dense, run, with_tableau,
-};
+use super::solve::{Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run};
 use super::tableau::Tableau;
 use super::{RhsJvp, combine};
 use crate::Tangent;
@@ -149,7 +147,7 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
             ))
         }};
     }
-    with_tableau(method, |t| go!(t), |t| go!(t), |t| go!(t), |t| go!(t))
+    dispatch!(method, |t| go!(t))
 }
 
 /// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the

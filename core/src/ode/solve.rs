@@ -10,7 +10,7 @@
 //! at `t1` (and a step that would leave less than 1 % of itself is
 //! stretched to `t1`), so `t1` is a node of the step sequence.
 
-use super::tableau::{self, DOPRI5_DENSE, Tableau};
+use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{Rhs, combine, first_non_finite};
 use crate::error::Error;
 
@@ -195,21 +195,31 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
     fn accept(&mut self, _: f64) {}
 }
 
-/// Dispatches on the method.
-pub(crate) fn with_tableau<R>(
-    method: Method,
-    f1: impl FnOnce(&Tableau<1>) -> R,
-    f2: impl FnOnce(&Tableau<2>) -> R,
-    f4: impl FnOnce(&Tableau<4>) -> R,
-    f7: impl FnOnce(&Tableau<7>) -> R,
-) -> R {
-    match method {
-        Method::Euler => f1(&tableau::euler()),
-        Method::Heun => f2(&tableau::heun()),
-        Method::Rk4 => f4(&tableau::rk4()),
-        Method::Dopri5 => f7(&tableau::dopri5()),
-    }
+/// Runs `$body` with `$tab` bound to the method's tableau (each tableau
+/// has its own stage count, a const generic, hence a macro).
+macro_rules! dispatch {
+    ($method:expr, |$tab:ident| $body:expr) => {
+        match $method {
+            $crate::ode::Method::Euler => {
+                let $tab = &$crate::ode::tableau::euler();
+                $body
+            }
+            $crate::ode::Method::Heun => {
+                let $tab = &$crate::ode::tableau::heun();
+                $body
+            }
+            $crate::ode::Method::Rk4 => {
+                let $tab = &$crate::ode::tableau::rk4();
+                $body
+            }
+            $crate::ode::Method::Dopri5 => {
+                let $tab = &$crate::ode::tableau::dopri5();
+                $body
+            }
+        }
+    };
 }
+pub(crate) use dispatch;
 
 /// Integrates `ẋ = f(t, x, p)` over `span` from `x0`, returning the
 /// accepted steps, the states at `outputs` (sorted times in the span;
@@ -223,61 +233,17 @@ pub fn simulate<M: Rhs<N>, const N: usize>(
     opts: &Options,
     outputs: &[f64],
 ) -> Result<Solution<N>, Error> {
-    with_tableau(
+    dispatch!(method, |tab| run(
+        m,
+        tab,
+        span,
+        x0,
+        p,
         method,
-        |tab| {
-            run(
-                m,
-                tab,
-                span,
-                x0,
-                p,
-                method,
-                opts,
-                outputs,
-                &mut Primal { m, tab, p },
-            )
-        },
-        |tab| {
-            run(
-                m,
-                tab,
-                span,
-                x0,
-                p,
-                method,
-                opts,
-                outputs,
-                &mut Primal { m, tab, p },
-            )
-        },
-        |tab| {
-            run(
-                m,
-                tab,
-                span,
-                x0,
-                p,
-                method,
-                opts,
-                outputs,
-                &mut Primal { m, tab, p },
-            )
-        },
-        |tab| {
-            run(
-                m,
-                tab,
-                span,
-                x0,
-                p,
-                method,
-                opts,
-                outputs,
-                &mut Primal { m, tab, p },
-            )
-        },
-    )
+        opts,
+        outputs,
+        &mut Primal { m, tab, p }
+    ))
 }
 
 pub(crate) fn check_inputs<const N: usize>(
@@ -577,11 +543,5 @@ pub fn replay<M: Rhs<N>, const N: usize>(
         }
         x
     }
-    with_tableau(
-        sol.method,
-        |t| go(m, t, sol, x0, p),
-        |t| go(m, t, sol, x0, p),
-        |t| go(m, t, sol, x0, p),
-        |t| go(m, t, sol, x0, p),
-    )
+    dispatch!(sol.method, |tab| go(m, tab, sol, x0, p))
 }
