@@ -465,10 +465,10 @@ fn sensitivity_matrices() {
 
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
-    /// Over random vehicles and steer angles: the forward sensitivities and
-    /// the adjoint gradient both equal central finite differences of the
-    /// same discrete solver with its steps frozen (`replay`), to 1e-6 of the
-    /// magnitude of the terms.
+    /// Over random vehicles and steer angles: the adjoint gradient equals the
+    /// forward sensitivities to 1e-10 relative, and both equal central finite
+    /// differences of the same discrete solver with its steps frozen
+    /// (`replay`), to 1e-6 of the magnitude of the terms.
     #[test]
     fn random_vehicles_adjoint_forward_and_fd(car in adrift_tests::strategies::vehicle(), steer_abs in 0.005..0.08f64, left in proptest::prelude::any::<bool>(), seed in proptest::prelude::any::<u64>()) {
         // No steer at all leaves the car at rest: the error estimate is 0,
@@ -477,7 +477,17 @@ proptest::proptest! {
         // the case tangent-aware error control exists for.
         let steer = if left { steer_abs } else { -steer_abs };
         let p = StepSteer { car, steer };
-        let opts = Options { rtol: 1e-8, atol: 1e-10, ..Options::default() };
+        // The fastest mode of the car at rest bounds the step: h·|λ| ≤ 1.
+        let jac = |j: usize| {
+            let mut e = [0.0; 2];
+            e[j] = 1.0;
+            single_track::rhs_jvp([0.0; 2], steer, &car, e, 0.0, &Vehicle::zero()).1
+        };
+        let (a, b) = (jac(0), jac(1));
+        let (tr, det) = (a[0] + b[1], a[0] * b[1] - b[0] * a[1]);
+        let disc = tr * tr / 4.0 - det;
+        let lam = if disc >= 0.0 { tr.abs() / 2.0 + disc.sqrt() } else { det.abs().sqrt() };
+        let opts = Options { rtol: 1e-8, atol: 1e-10, max_step: 1.0 / lam.max(1e-3), ..Options::default() };
         let dir = adrift_tests::direction(&p, seed);
         let Ok((sol, tans)) = simulate_jvp(&StepSteerModel, (0.0, 2.0), [0.0; 2], &p, &[([0.0; 2], dir)], Method::Dopri5, &opts, &[]) else {
             // Some random vehicles diverge (strong oversteer at speed); not this test's subject.
@@ -499,11 +509,13 @@ proptest::proptest! {
         let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, w);
         let fwd = w[0] * tans.final_state[0][0] + w[1] * tans.final_state[0][1];
         let rev = bar_p.dot(&dir);
-        // Forward and adjoint sum the same terms in transposed order; for most
-        // random vehicles they agree to 1e-15 of the terms, but for some the
-        // gap reaches ~1e-8 (open, see the issue note), so here both are
-        // held to the finite differences instead; the seed case and the
-        // linear ODE hold them to each other at 1e-12 and 1e-13.
+        // Forward and adjoint sum the same terms in transposed order. Steps
+        // near the explicit method's stability limit (the controller grows
+        // them as the car settles) amplify the rounding of those sums — to
+        // 1e-10 and beyond on some cars — so the run caps the step at
+        // 1/|λ| of the car's fastest mode, where they agree to round-off.
+        let mag: f64 = adrift::flatten(&bar_p).iter().zip(adrift::flatten(&dir)).map(|(a, b)| (a * b).abs()).sum();
+        proptest::prop_assert!((fwd - rev).abs() <= 1e-10 * mag.max(fwd.abs()), "forward {fwd} vs adjoint {rev}");
         let replay = |q: &StepSteer| adrift::ode::replay(&StepSteerModel, &sol, [0.0; 2], q);
         let fd = adrift::check::directional_fd(replay, &p, &dir);
         let fdw = w[0] * fd[0] + w[1] * fd[1];
