@@ -26,6 +26,14 @@ pub enum Error {
     /// The time span is empty, reversed or not finite.
     #[error("invalid time span [{t0}, {t1}]: it must be finite with t1 > t0")]
     InvalidSpan { t0: f64, t1: f64 },
+    /// Newton's method did not converge.
+    #[error(
+        "Newton's method did not converge in {iterations} iterations (residual {residual:e}); try another start"
+    )]
+    NewtonFailed { iterations: usize, residual: f64 },
+    /// The Jacobian is singular (no isolated steady state, or no gradient).
+    #[error("singular Jacobian (residual {residual:e}): the steady state is not isolated")]
+    SingularJacobian { residual: f64 },
     /// An output time lies outside the time span or the times are not sorted.
     #[error("output time {t} is outside [{t0}, {t1}] or out of order")]
     InvalidOutputTime { t: f64, t0: f64, t1: f64 },

@@ -534,3 +534,123 @@ proptest::proptest! {
         proptest::prop_assert!((fdw - rev).abs() <= 1e-6 * scale, "FD {fdw} vs adjoint {rev} (scale {scale})");
     }
 }
+
+/// The seed case's steady state, from Newton started at the simulated final
+/// state: the equilibrium, its stability and eigenvalues, and the gradient of
+/// the steady yaw rate by the implicit function theorem, against the
+/// reference (fixture).
+#[test]
+fn seed_steady_state_matches_the_reference() {
+    use adrift::ode::{NewtonOptions, steady_gradient, steady_state};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/seed_case.json"
+    ))
+    .unwrap();
+    let case: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let st = &case["steady"];
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1.0_f64.to_radians(),
+    };
+    let opts = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let s = steady_state(
+        &StepSteerModel,
+        4.0,
+        sol.final_state,
+        &p,
+        &NewtonOptions::default(),
+    )
+    .unwrap();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    assert!(
+        rel(s.x[1], st["yaw_rate"].as_f64().unwrap()) < 1e-9,
+        "{:?}",
+        s.x
+    );
+    assert!(rel(s.x[0], st["lateral_velocity"].as_f64().unwrap()) < 1e-9);
+    assert_eq!(s.stable, st["stable"].as_bool().unwrap());
+    assert!(s.iterations <= 6, "{} iterations", s.iterations);
+    let mut eig: Vec<(f64, f64)> = s.eigenvalues.iter().map(|e| (e.re, e.im)).collect();
+    eig.sort_by(|a, b| a.1.partial_cmp(&b.1).unwrap());
+    let mut want: Vec<(f64, f64)> = st["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| (e[0].as_f64().unwrap(), e[1].as_f64().unwrap()))
+        .collect();
+    want.sort_by(|a, b| a.1.partial_cmp(&b.1).unwrap());
+    for (g, w) in eig.iter().zip(&want) {
+        assert!(
+            (g.0 - w.0).abs() < 1e-8 && (g.1 - w.1).abs() < 1e-8,
+            "{g:?} vs {w:?}"
+        );
+    }
+    let grad = steady_gradient(&StepSteerModel, 4.0, &s, &p, [0.0, 1.0]).unwrap();
+    let names: Vec<String> = adrift::names::<StepSteer>("")
+        .into_iter()
+        .map(|n| n.trim_start_matches("car.").to_string())
+        .collect();
+    let want = &st["d_yaw_rate"];
+    let largest = names
+        .iter()
+        .map(|n| want[n].as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    for (n, g) in names.iter().zip(adrift::flatten(&grad)) {
+        let w = want[n].as_f64().unwrap();
+        assert!(
+            (g - w).abs() <= 1e-8 * largest,
+            "steady d_yaw_rate/{n}: {g} vs {w}"
+        );
+    }
+}
+
+/// x₀² + c = 0 has no real root for c > 0.
+#[differentiable]
+pub fn no_root(_t: f64, x: [f64; 2], c: &f64) -> [f64; 2] {
+    [x[0] * x[0] + c, x[1]]
+}
+rhs!(NoRoot = no_root; 2, f64);
+
+#[test]
+fn newton_failures_are_typed_errors() {
+    use adrift::ode::{NewtonOptions, steady_state};
+    let o = NewtonOptions::default();
+    // No root: Newton wanders (chaotically) and gives up or lands on a
+    // singular point; either way a typed error, never a panic.
+    let r = steady_state(&NoRoot, 0.0, [1.0, 0.0], &1.0, &o);
+    assert!(
+        matches!(
+            r,
+            Err(Error::NewtonFailed { .. } | Error::SingularJacobian { .. })
+        ),
+        "{r:?}"
+    );
+    // At x₀ = 0 the Jacobian is singular.
+    assert!(matches!(
+        steady_state(&NoRoot, 0.0, [0.0, 0.0], &1.0, &o),
+        Err(Error::SingularJacobian { .. })
+    ));
+    assert!(matches!(
+        steady_state(&NoRoot, 0.0, [f64::NAN, 0.0], &1.0, &o),
+        Err(Error::NotFinite { .. })
+    ));
+    // With a root (c < 0) it converges quadratically.
+    let s = steady_state(&NoRoot, 0.0, [1.0, 0.3], &-2.0, &o).unwrap();
+    assert!((s.x[0] - 2.0_f64.sqrt()).abs() < 1e-14 && s.x[1] == 0.0 && s.iterations <= 6);
+    assert!(!s.stable); // eigenvalues 2√2 and 1
+}

@@ -9,6 +9,8 @@
 //!   (chosen directions, or the full matrices).
 //! - [`adjoint_final`], [`adjoint_outputs`]: the discrete adjoint of a
 //!   function of the final state and of the dense outputs.
+//! - [`steady_state`], [`steady_gradient`]: equilibria by Newton's method,
+//!   their eigenvalues, and their gradients by the implicit function theorem.
 //!
 //! Both derivative passes differentiate *the computation the solver
 //! performed*: the same stages of the same accepted steps. The step sizes
@@ -50,11 +52,13 @@
 mod adjoint;
 mod sens;
 mod solve;
+mod steady;
 pub mod tableau;
 
 pub use adjoint::{adjoint_final, adjoint_outputs};
 pub use sens::{Tangents, sensitivities, simulate_jvp};
 pub use solve::{Method, Options, Solution, Stats, replay, simulate};
+pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
 
 use crate::Tangent;
 

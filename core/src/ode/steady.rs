@@ -1,0 +1,148 @@
+//! Steady states: `f(t, x*, p) = 0` by Newton's method, their stability,
+//! and their gradients by the implicit function theorem.
+//!
+//! Newton: `J(xₖ) Δ = −f(xₖ)` with the Jacobian assembled from `N` JVP
+//! columns and solved by LU; stop when `‖f‖∞ ≤ tol`. At the root, with
+//! `J_x = ∂f/∂x` and `J_p = ∂f/∂p`, `dx*/dp = −J_x⁻¹ J_p`, so the gradient of
+//! a scalar `wᵀx*` costs one transposed solve `J_xᵀ λ = w` and one VJP:
+//! `d(wᵀx*)/dp = −J_pᵀ λ`. Stability: the eigenvalues of `J_x`.
+
+use super::{RhsJvp, RhsVjp, first_non_finite};
+use crate::Tangent;
+use crate::error::Error;
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// A steady state and what is known about it.
+#[derive(Clone, Debug)]
+pub struct Steady<const N: usize> {
+    pub x: [f64; N],
+    /// `‖f(t, x, p)‖∞` at `x`.
+    pub residual: f64,
+    pub iterations: usize,
+    /// `∂f/∂x` at `x`.
+    pub jacobian: DMatrix<f64>,
+    /// The eigenvalues of the Jacobian.
+    pub eigenvalues: Vec<Complex<f64>>,
+    /// All eigenvalues have a negative real part.
+    pub stable: bool,
+}
+
+/// Newton's method options.
+#[derive(Clone, Debug)]
+pub struct NewtonOptions {
+    /// Accept when `‖f‖∞ ≤ tol`.
+    pub tol: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        NewtonOptions {
+            tol: 1e-12,
+            max_iterations: 50,
+        }
+    }
+}
+
+fn jacobian<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    t: f64,
+    x: &[f64; N],
+    p: &M::P,
+) -> ([f64; N], DMatrix<f64>) {
+    let mut f = [0.0; N];
+    let mut j = DMatrix::zeros(N, N);
+    for c in 0..N {
+        let mut e = [0.0; N];
+        e[c] = 1.0;
+        let (fx, col) = m.jvp(t, x, p, &e, &M::P::zero());
+        f = fx;
+        for r in 0..N {
+            j[(r, c)] = col[r];
+        }
+    }
+    (f, j)
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a: f64, b| a.max(b.abs()))
+}
+
+/// Newton's method from `start` for `f(t, x, p) = 0`.
+pub fn steady_state<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    t: f64,
+    start: [f64; N],
+    p: &M::P,
+    opts: &NewtonOptions,
+) -> Result<Steady<N>, Error> {
+    if let Some(c) = first_non_finite(&start) {
+        return Err(Error::NotFinite {
+            what: "Newton start",
+            t,
+            component: c,
+        });
+    }
+    let mut x = start;
+    for it in 0..=opts.max_iterations {
+        let (f, j) = jacobian(m, t, &x, p);
+        if let Some(c) = first_non_finite(&f) {
+            return Err(Error::NotFinite {
+                what: "residual",
+                t,
+                component: c,
+            });
+        }
+        let residual = inf_norm(&f);
+        if residual <= opts.tol {
+            let eigenvalues: Vec<Complex<f64>> = j.complex_eigenvalues().iter().copied().collect();
+            let stable = eigenvalues.iter().all(|e| e.re < 0.0);
+            return Ok(Steady {
+                x,
+                residual,
+                iterations: it,
+                jacobian: j,
+                eigenvalues,
+                stable,
+            });
+        }
+        if it == opts.max_iterations {
+            return Err(Error::NewtonFailed {
+                iterations: it,
+                residual,
+            });
+        }
+        let rhs = DVector::from_iterator(N, f.iter().map(|v| -v));
+        let Some(delta) = j.lu().solve(&rhs) else {
+            return Err(Error::SingularJacobian { residual });
+        };
+        for d in 0..N {
+            x[d] += delta[d];
+        }
+    }
+    unreachable!("the loop returns")
+}
+
+/// `d(wᵀ x*)/dp` at a steady state, by the implicit function theorem: one
+/// transposed solve and one VJP.
+pub fn steady_gradient<M: RhsVjp<N>, const N: usize>(
+    m: &M,
+    t: f64,
+    steady: &Steady<N>,
+    p: &M::P,
+    w: [f64; N],
+) -> Result<M::P, Error> {
+    let rhs = DVector::from_iterator(N, w.iter().copied());
+    let Some(lam) = steady.jacobian.transpose().lu().solve(&rhs) else {
+        return Err(Error::SingularJacobian {
+            residual: steady.residual,
+        });
+    };
+    let mut bar = [0.0; N];
+    for d in 0..N {
+        bar[d] = lam[d];
+    }
+    let (_, _, _, mut bar_p) = m.vjp(t, &steady.x, p, &bar);
+    bar_p.scale(-1.0);
+    Ok(bar_p)
+}
