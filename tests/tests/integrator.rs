@@ -654,3 +654,122 @@ fn newton_failures_are_typed_errors() {
     assert!((s.x[0] - 2.0_f64.sqrt()).abs() < 1e-14 && s.x[1] == 0.0 && s.iterations <= 6);
     assert!(!s.stable); // eigenvalues 2√2 and 1
 }
+
+fn case_params(case: &serde_json::Value) -> StepSteer {
+    let par = |k: &str| case["params"][k].as_f64().unwrap();
+    let tyre = |axle: &str| adrift_vehicle::tyre::Tyre {
+        b: par(&format!("{axle}.b")),
+        c: par(&format!("{axle}.c")),
+        e: par(&format!("{axle}.e")),
+        mu: par(&format!("{axle}.mu")),
+    };
+    StepSteer {
+        car: Vehicle {
+            mass: par("mass"),
+            yaw_inertia: par("yaw_inertia"),
+            lf: par("lf"),
+            lr: par("lr"),
+            speed: par("speed"),
+            front_tyre: tyre("front_tyre"),
+            rear_tyre: tyre("rear_tyre"),
+            rear_scale: par("rear_scale"),
+        },
+        steer: par("steer"),
+    }
+}
+
+/// Every case of the reference (tests/fixtures/handling_cases.json): final
+/// state to 1e-6 relative and every gradient entry to 1e-6 of the case's
+/// largest entry at rtol 1e-10; where the reference has a steady state, the
+/// equilibrium, its stability and its gradient likewise.
+#[test]
+fn all_reference_cases() {
+    use adrift::ode::{NewtonOptions, steady_gradient, steady_state};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/handling_cases.json"
+    ))
+    .unwrap();
+    let all: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let names: Vec<String> = adrift::names::<StepSteer>("")
+        .into_iter()
+        .map(|n| n.trim_start_matches("car.").to_string())
+        .collect();
+    let opts = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let cases = all["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 8);
+    for (i, case) in cases.iter().enumerate() {
+        let p = case_params(case);
+        let t_end = case["t_end"].as_f64().unwrap();
+        let sol = simulate(
+            &StepSteerModel,
+            (0.0, t_end),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &opts,
+            &[],
+        )
+        .unwrap();
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-300);
+        assert!(
+            rel(sol.final_state[1], case["yaw_rate"].as_f64().unwrap()) < 1e-6,
+            "case {i} yaw rate"
+        );
+        assert!(
+            rel(
+                sol.final_state[0],
+                case["lateral_velocity"].as_f64().unwrap()
+            ) < 1e-6,
+            "case {i} lateral velocity"
+        );
+        let check = |grad: &StepSteer, want: &serde_json::Value, what: &str, tol: f64| {
+            let largest = names
+                .iter()
+                .map(|n| want[n].as_f64().unwrap().abs())
+                .fold(0.0, f64::max);
+            for (n, g) in names.iter().zip(adrift::flatten(grad)) {
+                let w = want[n].as_f64().unwrap();
+                assert!(
+                    (g - w).abs() <= tol * largest,
+                    "case {i} {what}/{n}: {g} vs {w}"
+                );
+            }
+        };
+        for (component, key) in [(1, "d_yaw_rate"), (0, "d_lateral_velocity")] {
+            let mut bar = [0.0; 2];
+            bar[component] = 1.0;
+            let (_, g) = adjoint_final(&StepSteerModel, &sol, &p, bar);
+            check(&g, &case[key], key, 1e-6);
+        }
+        if let Some(st) = case.get("steady") {
+            let s = steady_state(
+                &StepSteerModel,
+                t_end,
+                sol.final_state,
+                &p,
+                &NewtonOptions::default(),
+            )
+            .unwrap();
+            assert!(
+                rel(s.x[1], st["yaw_rate"].as_f64().unwrap()) < 1e-8,
+                "case {i} steady yaw rate"
+            );
+            assert!(
+                rel(s.x[0], st["lateral_velocity"].as_f64().unwrap()) < 1e-8,
+                "case {i} steady lateral velocity"
+            );
+            assert_eq!(
+                s.stable,
+                st["stable"].as_bool().unwrap(),
+                "case {i} stability"
+            );
+            let g = steady_gradient(&StepSteerModel, t_end, &s, &p, [0.0, 1.0]).unwrap();
+            check(&g, &st["d_yaw_rate"], "steady d_yaw_rate", 1e-6);
+        }
+    }
+}
