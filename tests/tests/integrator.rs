@@ -773,3 +773,29 @@ fn all_reference_cases() {
         }
     }
 }
+
+/// The derivative with respect to t_end: against central differences of the
+/// discrete solution with the last step moved, and ≈ f(t1, x(t1)).
+#[test]
+fn derivative_with_respect_to_t_end() {
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    };
+    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &[]).unwrap();
+    let d = adrift::ode::d_final_d_t_end(&Spiral, &sol, &P);
+    let moved = |dh: f64| {
+        let mut s = sol.clone();
+        *s.h.last_mut().unwrap() += dh;
+        adrift::ode::replay(&Spiral, &s, X0, &P)
+    };
+    let eps = 1e-5;
+    let (a, b) = (moved(eps), moved(-eps));
+    for c in 0..2 {
+        let fd = (a[c] - b[c]) / (2.0 * eps);
+        assert!((fd - d[c]).abs() < 1e-8, "{fd} vs {}", d[c]);
+    }
+    let f = adrift::ode::Rhs::eval(&Spiral, 2.0, &sol.final_state, &P);
+    assert!((f[0] - d[0]).abs() < 1e-6 && (f[1] - d[1]).abs() < 1e-6);
+}

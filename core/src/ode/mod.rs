@@ -56,7 +56,7 @@ mod steady;
 pub mod tableau;
 
 pub use adjoint::{adjoint_final, adjoint_outputs};
-pub use sens::{Tangents, sensitivities, simulate_jvp};
+pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
 pub use solve::{Method, Options, Solution, Stats, replay, simulate};
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
 
@@ -69,8 +69,20 @@ pub trait Rhs<const N: usize> {
     fn eval(&self, t: f64, x: &[f64; N], p: &Self::P) -> [f64; N];
 }
 
-/// Forward mode of a right-hand side: `(f, ∂f/∂x·dx + ∂f/∂p·dp)`.
+/// Forward mode of a right-hand side.
 pub trait RhsJvp<const N: usize>: Rhs<N> {
+    /// `(f, ∂f/∂t·dt + ∂f/∂x·dx + ∂f/∂p·dp)`.
+    fn jvp_t(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+        dt: f64,
+        dx: &[f64; N],
+        dp: &Self::P,
+    ) -> ([f64; N], [f64; N]);
+
+    /// `(f, ∂f/∂x·dx + ∂f/∂p·dp)`.
     fn jvp(
         &self,
         t: f64,
@@ -78,7 +90,9 @@ pub trait RhsJvp<const N: usize>: Rhs<N> {
         p: &Self::P,
         dx: &[f64; N],
         dp: &Self::P,
-    ) -> ([f64; N], [f64; N]);
+    ) -> ([f64; N], [f64; N]) {
+        self.jvp_t(t, x, p, 0.0, dx, dp)
+    }
 }
 
 /// Reverse mode of a right-hand side, split as a pullback: `(f, pb)` where
@@ -139,8 +153,16 @@ macro_rules! rhs {
         }
         impl $crate::ode::RhsJvp<$n> for $name {
             #[inline]
-            fn jvp(&self, t: f64, x: &[f64; $n], p: &$p, dx: &[f64; $n], dp: &$p) -> ([f64; $n], [f64; $n]) {
-                $($f)::+::jvp_full(t, *x, p, 0.0, *dx, dp)
+            fn jvp_t(
+                &self,
+                t: f64,
+                x: &[f64; $n],
+                p: &$p,
+                dt: f64,
+                dx: &[f64; $n],
+                dp: &$p,
+            ) -> ([f64; $n], [f64; $n]) {
+                $($f)::+::jvp_full(t, *x, p, dt, *dx, dp)
             }
         }
         impl $crate::ode::RhsVjp<$n> for $name {

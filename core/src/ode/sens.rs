@@ -177,3 +177,47 @@ pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
     let dp = DMatrix::from_fn(N, dim, |i, j| tans.final_state[N + j][i]);
     Ok((sol, dx0, dp))
 }
+
+/// `d x(t1) / d t1` of the discrete solution: the earlier steps frozen, the
+/// last step's size `t1 − t_last` (and its stage times) moving with `t1`.
+/// For a loss `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end(..)`.
+pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    p: &M::P,
+) -> [f64; N] {
+    fn go<M: RhsJvp<N>, const N: usize, const S: usize>(
+        m: &M,
+        tab: &Tableau<S>,
+        sol: &Solution<N>,
+        p: &M::P,
+    ) -> [f64; N] {
+        let Some(n) = sol.h.len().checked_sub(1) else {
+            return [0.0; N];
+        };
+        let (t, h, x) = (sol.t[n], sol.h[n], &sol.x[n]);
+        let mut k = [[0.0; N]; S];
+        let mut dk = [[0.0; N]; S];
+        for i in 0..S {
+            let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
+            // dXᵢ = Σⱼ aᵢⱼ (kⱼ + h dkⱼ), dtᵢ = cᵢ.
+            let mut dxi = [0.0; N];
+            for j in 0..i {
+                for d in 0..N {
+                    dxi[d] += tab.a[i][j] * (k[j][d] + h * dk[j][d]);
+                }
+            }
+            let (ki, dki) = m.jvp_t(t + tab.c[i] * h, &xi, p, tab.c[i], &dxi, &M::P::zero());
+            k[i] = ki;
+            dk[i] = dki;
+        }
+        let mut out = [0.0; N];
+        for i in 0..S {
+            for d in 0..N {
+                out[d] += tab.b[i] * (k[i][d] + h * dk[i][d]);
+            }
+        }
+        out
+    }
+    dispatch!(sol.method, |tab| go(m, tab, sol, p))
+}
