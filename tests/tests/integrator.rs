@@ -799,3 +799,57 @@ fn derivative_with_respect_to_t_end() {
     let f = adrift::ode::Rhs::eval(&Spiral, 2.0, &sol.final_state, &P);
     assert!((f[0] - d[0]).abs() < 1e-6 && (f[1] - d[1]).abs() < 1e-6);
 }
+
+/// Tangent-aware error control: a car at rest with no steer has a zero
+/// error estimate, so the primal controller takes giant steps and the
+/// frozen-step derivative with respect to the steer is meaningless; with
+/// the tangents in the error norm it matches a small-step reference.
+#[test]
+fn tangent_aware_error_control() {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 0.0,
+    };
+    let mut dp = StepSteer::zero();
+    dp.steer = 1.0;
+    let run = |opts: &Options| {
+        let (sol, t) = simulate_jvp(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            &[([0.0; 2], dp)],
+            Method::Dopri5,
+            opts,
+            &[],
+        )
+        .unwrap();
+        (t.final_state[0][1], sol.stats.accepted)
+    };
+    let base = Options {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Options::default()
+    };
+    let (frozen, frozen_steps) = run(&base);
+    let (aware, aware_steps) = run(&Options {
+        tangent_error_control: true,
+        ..base.clone()
+    });
+    let (reference, _) = run(&Options {
+        max_step: 0.005,
+        ..base.clone()
+    });
+    assert!(
+        (aware - reference).abs() <= 1e-6 * reference.abs(),
+        "{aware} vs {reference}"
+    );
+    assert!(
+        (frozen - reference).abs() > 1.0 * reference.abs(),
+        "the frozen-step gradient should be off here: {frozen}"
+    );
+    assert!(aware_steps > frozen_steps);
+    // The linear steady yaw-rate gain U / (L + K_us U²) ≈ 5.27 1/s is what
+    // the derivative of the settled yaw rate with respect to the steer is.
+    assert!((reference - 5.27).abs() < 0.05, "{reference}");
+}

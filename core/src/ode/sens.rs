@@ -9,8 +9,17 @@
 //! the last stage's tangent as the next first stage's, exactly as for the
 //! primal. All directions share the pass: the first direction's JVP gives
 //! the primal stage, the others only add their tangents.
+//!
+//! With `Options::tangent_error_control` the tangents join the error norm,
+//! so the steps also control the sensitivities' error. Use it to check that
+//! a frozen-step gradient is trustworthy: where the primal alone lets the
+//! controller take steps the tangent dynamics cannot follow (a state at
+//! rest has a zero error estimate, so the steps grow to the stability
+//! limit), the two gradients differ.
 
-use super::solve::{Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run};
+use super::solve::{
+    Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run, wrms,
+};
 use super::tableau::Tableau;
 use super::{RhsJvp, combine};
 use crate::Tangent;
@@ -73,6 +82,21 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
             }
         }
         k
+    }
+
+    fn extra_error(&self, h: f64, e: &[f64; S], opts: &Options) -> f64 {
+        let mut worst = 0.0_f64;
+        for d in 0..self.dx.len() {
+            let mut est = [0.0; N];
+            for (i, dki) in self.dk[d].iter().enumerate() {
+                for c in 0..N {
+                    est[c] += h * e[i] * dki[c];
+                }
+            }
+            let dxn = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
+            worst = worst.max(wrms(&est, &self.dx[d], &dxn, opts));
+        }
+        worst
     }
 
     fn output(&mut self, h: f64, theta: f64) {

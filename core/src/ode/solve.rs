@@ -42,6 +42,11 @@ pub struct Options {
     pub safety: f64,
     pub min_factor: f64,
     pub max_factor: f64,
+    /// In forward sensitivity runs, let the tangents join the error norm
+    /// (as SciML does by default): steps are then chosen so that the
+    /// sensitivities, not only the states, meet the tolerances. Off by
+    /// default, so a sensitivity run takes the primal's steps.
+    pub tangent_error_control: bool,
 }
 
 impl Default for Options {
@@ -57,6 +62,7 @@ impl Default for Options {
             safety: 0.9,
             min_factor: 0.2,
             max_factor: 10.0,
+            tangent_error_control: false,
         }
     }
 }
@@ -168,6 +174,11 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
         k1: Option<[f64; N]>,
         stats: &mut Stats,
     ) -> [[f64; N]; S];
+    /// An error norm of the trial step beyond the primal's (tangent-aware
+    /// error control); `e` are the tableau's error weights.
+    fn extra_error(&self, _h: f64, _e: &[f64; S], _opts: &Options) -> f64 {
+        0.0
+    }
     /// A dense output at `t + θh` inside the trial step about to be accepted.
     fn output(&mut self, _h: f64, _theta: f64) {}
     /// The trial step was accepted.
@@ -443,7 +454,10 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
                 est[d] += h * e[i] * ki[d];
             }
         }
-        let err = wrms(&est, &x, &xn, opts);
+        let mut err = wrms(&est, &x, &xn, opts);
+        if opts.tangent_error_control {
+            err = err.max(stepper.extra_error(h, &e, opts));
+        }
         if !err.is_finite() {
             let c = k.iter().find_map(first_non_finite).unwrap_or(0);
             return Err(Error::NotFinite {
