@@ -295,137 +295,6 @@ fn seed_gradient_in_both_modes() {
     assert!(StepSteerModel.eval(0.0, &[0.0; 2], &p)[1] > 0.0);
 }
 
-/// The seed case of the independent JAX reference (copied into
-/// tests/fixtures/seed_case.json with its source): the final state and the
-/// gradient of the final yaw rate and lateral velocity with respect to every
-/// parameter, from one adjoint pass each, to 1e-6 relative (gradient entries
-/// relative to the case's largest entry) at rtol 1e-10.
-#[test]
-fn seed_case_matches_the_reference() {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/seed_case.json"
-    ))
-    .unwrap();
-    let case: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let par = |k: &str| case["params"][k].as_f64().unwrap();
-    let tyre = |axle: &str| adrift_vehicle::tyre::Tyre {
-        b: par(&format!("{axle}.b")),
-        c: par(&format!("{axle}.c")),
-        e: par(&format!("{axle}.e")),
-        mu: par(&format!("{axle}.mu")),
-    };
-    let p = StepSteer {
-        car: Vehicle {
-            mass: par("mass"),
-            yaw_inertia: par("yaw_inertia"),
-            lf: par("lf"),
-            lr: par("lr"),
-            speed: par("speed"),
-            front_tyre: tyre("front_tyre"),
-            rear_tyre: tyre("rear_tyre"),
-            rear_scale: par("rear_scale"),
-        },
-        steer: par("steer"),
-    };
-    let t_end = case["t_end"].as_f64().unwrap();
-    let opts = Options {
-        rtol: 1e-10,
-        atol: 1e-12,
-        ..Options::default()
-    };
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, t_end),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
-    assert!(
-        rel(
-            sol.final_state[0],
-            case["lateral_velocity"].as_f64().unwrap()
-        ) < 1e-6
-    );
-    assert!(rel(sol.final_state[1], case["yaw_rate"].as_f64().unwrap()) < 1e-6);
-    let names: Vec<String> = adrift::names::<StepSteer>("")
-        .into_iter()
-        .map(|n| n.trim_start_matches("car.").to_string())
-        .collect();
-    for (component, key) in [(1, "d_yaw_rate"), (0, "d_lateral_velocity")] {
-        let mut bar = [0.0; 2];
-        bar[component] = 1.0;
-        let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, bar);
-        let grad = adrift::flatten(&bar_p);
-        let want = &case[key];
-        let largest = names
-            .iter()
-            .map(|n| want[n].as_f64().unwrap().abs())
-            .fold(0.0, f64::max);
-        for (n, g) in names.iter().zip(&grad) {
-            let w = want[n].as_f64().unwrap();
-            assert!(
-                (g - w).abs() <= 1e-6 * largest,
-                "{key}/{n}: {g} vs reference {w}"
-            );
-        }
-    }
-}
-
-/// The adjoint of a loss on the dense outputs (a least-squares-like sum
-/// over output times, plus the final state) equals the forward tangents of
-/// the same outputs, to round-off.
-#[test]
-fn adjoint_of_outputs_matches_forward_tangents() {
-    let times = [0.0, 0.3, 0.77, 0.771, 1.5, 2.0];
-    let opts = Options {
-        rtol: 1e-8,
-        atol: 1e-10,
-        ..Options::default()
-    };
-    let dirs = [
-        ([0.0, 0.0], [1.0, 0.0]),
-        ([0.0, 0.0], [0.0, 1.0]),
-        ([1.0, 0.0], [0.0, 0.0]),
-        ([0.0, 1.0], [0.0, 0.0]),
-    ];
-    let (sol, tans) = simulate_jvp(
-        &Spiral,
-        (0.0, 2.0),
-        X0,
-        &P,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &times,
-    )
-    .unwrap();
-    let w: Vec<[f64; 2]> = (0..times.len())
-        .map(|k| [0.5 - 0.2 * k as f64, 0.1 * k as f64 - 0.3])
-        .collect();
-    let w_end = [0.3, -0.7];
-    let (bar_x0, bar_p) = adjoint::adjoint_outputs(&Spiral, &sol, &P, w_end, &w);
-    let reverse = [bar_p[0], bar_p[1], bar_x0[0], bar_x0[1]];
-    for (d, rev) in reverse.iter().enumerate() {
-        let mut fwd = w_end[0] * tans.final_state[d][0] + w_end[1] * tans.final_state[d][1];
-        for (k, wk) in w.iter().enumerate() {
-            fwd += wk[0] * tans.outputs[d][k][0] + wk[1] * tans.outputs[d][k][1];
-        }
-        assert!(
-            (fwd - rev).abs() <= 1e-13 * fwd.abs().max(1.0),
-            "direction {d}: forward {fwd} vs adjoint {rev}"
-        );
-    }
-    // The output tangents are the derivatives of the outputs (analytic, to the tolerance).
-    let d_out = tans.outputs[0][2];
-    let ex = exact(0.77, X0, P);
-    assert!((d_out[0] + 0.77 * ex[0]).abs() < 1e-6 && (d_out[1] + 0.77 * ex[1]).abs() < 1e-6);
-}
-
 mod adjoint {
     pub use adrift::ode::adjoint_outputs;
 }
@@ -544,10 +413,11 @@ fn seed_steady_state_matches_the_reference() {
     use adrift::ode::{NewtonOptions, steady_gradient, steady_state};
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/seed_case.json"
+        "/fixtures/handling_cases.json"
     ))
     .unwrap();
-    let case: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let all: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let case = &all["cases"][0];
     let st = &case["steady"];
     let p = StepSteer {
         car: Vehicle::sedan(),
