@@ -295,6 +295,56 @@ fn seed_gradient_in_both_modes() {
     assert!(StepSteerModel.eval(0.0, &[0.0; 2], &p)[1] > 0.0);
 }
 
+/// The adjoint of a loss on the dense outputs (a least-squares-like sum
+/// over output times, plus the final state) equals the forward tangents of
+/// the same outputs, to round-off.
+#[test]
+fn adjoint_of_outputs_matches_forward_tangents() {
+    let times = [0.0, 0.3, 0.77, 0.771, 1.5, 2.0];
+    let opts = Options {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Options::default()
+    };
+    let dirs = [
+        ([0.0, 0.0], [1.0, 0.0]),
+        ([0.0, 0.0], [0.0, 1.0]),
+        ([1.0, 0.0], [0.0, 0.0]),
+        ([0.0, 1.0], [0.0, 0.0]),
+    ];
+    let (sol, tans) = simulate_jvp(
+        &Spiral,
+        (0.0, 2.0),
+        X0,
+        &P,
+        &dirs,
+        Method::Dopri5,
+        &opts,
+        &times,
+    )
+    .unwrap();
+    let w: Vec<[f64; 2]> = (0..times.len())
+        .map(|k| [0.5 - 0.2 * k as f64, 0.1 * k as f64 - 0.3])
+        .collect();
+    let w_end = [0.3, -0.7];
+    let (bar_x0, bar_p) = adjoint::adjoint_outputs(&Spiral, &sol, &P, w_end, &w);
+    let reverse = [bar_p[0], bar_p[1], bar_x0[0], bar_x0[1]];
+    for (d, rev) in reverse.iter().enumerate() {
+        let mut fwd = w_end[0] * tans.final_state[d][0] + w_end[1] * tans.final_state[d][1];
+        for (k, wk) in w.iter().enumerate() {
+            fwd += wk[0] * tans.outputs[d][k][0] + wk[1] * tans.outputs[d][k][1];
+        }
+        assert!(
+            (fwd - rev).abs() <= 1e-13 * fwd.abs().max(1.0),
+            "direction {d}: forward {fwd} vs adjoint {rev}"
+        );
+    }
+    // The output tangents are the derivatives of the outputs (analytic, to the tolerance).
+    let d_out = tans.outputs[0][2];
+    let ex = exact(0.77, X0, P);
+    assert!((d_out[0] + 0.77 * ex[0]).abs() < 1e-6 && (d_out[1] + 0.77 * ex[1]).abs() < 1e-6);
+}
+
 mod adjoint {
     pub use adrift::ode::adjoint_outputs;
 }
