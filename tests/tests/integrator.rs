@@ -773,3 +773,84 @@ fn tangent_aware_error_control() {
     // the derivative of the settled yaw rate with respect to the steer is.
     assert!((reference - 5.27).abs() < 0.05, "{reference}");
 }
+
+/// With a checkpoint budget the forward run keeps at most that many states,
+/// and the adjoint (which recomputes the rest) is bit-for-bit the
+/// full-memory gradient, for final-state and output losses and d/dt_end.
+#[test]
+fn checkpointed_adjoint_is_identical() {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1.0_f64.to_radians(),
+    };
+    let full_opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        max_step: 0.002,
+        ..Options::default()
+    };
+    let times = [0.5, 1.0, 2.0, 3.999];
+    let full = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &full_opts,
+        &times,
+    )
+    .unwrap();
+    assert!(full.h.len() >= 2000, "{} steps", full.h.len());
+    let bar_out: Vec<[f64; 2]> = times.iter().map(|t| [0.1 * t, -t]).collect();
+    let want = adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out);
+    let want_dt = adrift::ode::d_final_d_t_end(&StepSteerModel, &full, &p);
+    for budget in [2, 3, 8, 64] {
+        let opts = Options {
+            max_checkpoints: Some(budget),
+            ..full_opts.clone()
+        };
+        let sol = simulate(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &opts,
+            &times,
+        )
+        .unwrap();
+        assert!(
+            sol.x.len() <= budget,
+            "budget {budget}: {} states stored",
+            sol.x.len()
+        );
+        assert_eq!(sol.stats, full.stats);
+        assert_eq!(sol.final_state, full.final_state);
+        let got = adjoint::adjoint_outputs(&StepSteerModel, &sol, &p, [0.0, 1.0], &bar_out);
+        assert_eq!(got.0, want.0, "budget {budget}");
+        assert_eq!(
+            adrift::flatten(&got.1),
+            adrift::flatten(&want.1),
+            "budget {budget}"
+        );
+        assert_eq!(
+            adrift::ode::d_final_d_t_end(&StepSteerModel, &sol, &p),
+            want_dt
+        );
+    }
+    assert!(matches!(
+        simulate(
+            &StepSteerModel,
+            (0.0, 1.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &Options {
+                max_checkpoints: Some(1),
+                ..Options::default()
+            },
+            &[]
+        ),
+        Err(Error::InvalidOption(_))
+    ));
+}

@@ -14,14 +14,24 @@
 //! correctly: the value is the next step's first stage, which that step
 //! differentiates.
 //!
-//! Memory and cost: the forward run stores each accepted step's start state
-//! and step size, `(N + 2)·8` bytes per step; the reverse pass recomputes a
-//! step's stages through the generated pullbacks (one primal evaluation per
-//! needed stage, storing only that step's stage closures) and runs their
-//! reverse sweeps. Checkpointing (a bounded number of stored states) is the
-//! next step of this module.
+//! Memory and cost: by default the forward run stores each accepted step's
+//! start state and step size, `(N + 2)·8` bytes per step; the reverse pass
+//! recomputes a step's stages through the generated pullbacks (one primal
+//! evaluation per needed stage, storing only that step's stage closures)
+//! and runs their reverse sweeps.
+//!
+//! With `Options::max_checkpoints = Some(b)` the forward run keeps at most
+//! `b` states, thinned online (every other one dropped when full, so they
+//! stay evenly spaced without knowing the step count), plus the step times
+//! and sizes (2 numbers per step). The reverse pass recomputes the states
+//! of each segment between checkpoints from the checkpoint with the same
+//! operations (so the gradient is bit-for-bit the full-memory one), holding
+//! at most `b` of them at a time and recursing into sub-segments when a
+//! segment is longer than `b`: for `M` steps, at most `b·(1 + ⌈log_b(M/b)⌉)`
+//! states are held, and each step is recomputed about `⌈log_b(M/b)⌉ + 1`
+//! times (one primal evaluation per stage each time).
 
-use super::solve::{Solution, dispatch};
+use super::solve::{Solution, dispatch, for_each_state_rev};
 use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{RhsVjp, combine};
 use crate::Tangent;
@@ -127,8 +137,8 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
     let (plain, with_dense) = (needed_for(false), needed_for(true));
     let mut lam = bar;
     let mut bar_p = M::P::zero();
-    for n in (0..sol.h.len()).rev() {
-        let (t, h, x) = (sol.t[n], sol.h[n], &sol.x[n]);
+    for_each_state_rev(m, tab, sol, p, |n, x| {
+        let (t, h) = (sol.t[n], sol.h[n]);
         let outs = &outputs[n];
         let needed = if outs.is_empty() { plain } else { with_dense };
         // Outputs inside this step: their cotangents reach xₙ, xₙ₊₁ and the stages.
@@ -187,6 +197,6 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
             }
         }
         lam = lam_n;
-    }
+    });
     (lam, bar_p)
 }

@@ -18,7 +18,7 @@
 //! limit), the two gradients differ.
 
 use super::solve::{
-    Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run, wrms,
+    Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run, state_at, wrms,
 };
 use super::tableau::Tableau;
 use super::{RhsJvp, combine};
@@ -219,7 +219,8 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
         let Some(n) = sol.h.len().checked_sub(1) else {
             return [0.0; N];
         };
-        let (t, h, x) = (sol.t[n], sol.h[n], &sol.x[n]);
+        let (t, h) = (sol.t[n], sol.h[n]);
+        let x = &state_at(m, tab, sol, p, n);
         let mut k = [[0.0; N]; S];
         let mut dk = [[0.0; N]; S];
         for i in 0..S {

@@ -47,6 +47,10 @@ pub struct Options {
     /// sensitivities, not only the states, meet the tolerances. Off by
     /// default, so a sensitivity run takes the primal's steps.
     pub tangent_error_control: bool,
+    /// Store at most this many states for the adjoint (≥ 2), thinning them
+    /// online (the step count is not known in advance): the reverse pass
+    /// recomputes the rest (see adjoint.rs). `None`: store every state.
+    pub max_checkpoints: Option<usize>,
 }
 
 impl Default for Options {
@@ -63,6 +67,7 @@ impl Default for Options {
             min_factor: 0.2,
             max_factor: 10.0,
             tangent_error_control: false,
+            max_checkpoints: None,
         }
     }
 }
@@ -97,6 +102,9 @@ impl Options {
         if self.max_steps == 0 {
             return bad("max_steps must be positive");
         }
+        if self.max_checkpoints.is_some_and(|b| b < 2) {
+            return bad("max_checkpoints must be at least 2");
+        }
         Ok(())
     }
 }
@@ -117,8 +125,12 @@ pub struct Solution<const N: usize> {
     pub method: Method,
     /// The step boundaries: `t[0] = t0`, …, `t[last] = t1`.
     pub t: Vec<f64>,
-    /// The states at `t`.
+    /// The stored states: all step boundaries by default (`x[n]` at `t[n]`),
+    /// or, with `Options::max_checkpoints`, only checkpoints, at the step
+    /// indices `x_steps`.
     pub x: Vec<[f64; N]>,
+    /// The step indices of the stored states.
+    pub x_steps: Vec<usize>,
     /// The exact step sizes taken (`t[n+1]` may differ from `t[n] + h[n]`
     /// in the last bit; the adjoint needs the `h` the stages used).
     pub h: Vec<f64>,
@@ -365,6 +377,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         method,
         t: vec![t0],
         x: vec![x0],
+        x_steps: vec![0],
         h: Vec::new(),
         output_times: outputs.to_vec(),
         outputs: Vec::with_capacity(outputs.len()),
@@ -405,7 +418,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             x = xn;
             stats.accepted += 1;
             sol.t.push(t);
-            sol.x.push(x);
+            store(&mut sol, x, opts);
             sol.h.push(h);
         }
         sol.final_state = x;
@@ -482,7 +495,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             k1 = k[S - 1];
             stats.accepted += 1;
             sol.t.push(t);
-            sol.x.push(x);
+            store(&mut sol, x, opts);
             sol.h.push(h);
             let mut fac = if err == 0.0 {
                 opts.max_factor
@@ -558,4 +571,147 @@ pub fn replay<M: Rhs<N>, const N: usize>(
         x
     }
     dispatch!(sol.method, |tab| go(m, tab, sol, x0, p))
+}
+
+/// Records the state after the newest accepted step: always without a
+/// budget; with one, only at multiples of a stride that doubles (dropping
+/// every other checkpoint) whenever the budget would be exceeded.
+fn store<const N: usize>(sol: &mut Solution<N>, x: [f64; N], opts: &Options) {
+    let n = sol.t.len() - 1;
+    let Some(budget) = opts.max_checkpoints else {
+        sol.x.push(x);
+        sol.x_steps.push(n);
+        return;
+    };
+    let stride = if sol.x_steps.len() >= 2 {
+        sol.x_steps[1] - sol.x_steps[0]
+    } else {
+        1
+    };
+    if !n.is_multiple_of(stride) {
+        return;
+    }
+    sol.x.push(x);
+    sol.x_steps.push(n);
+    if sol.x.len() > budget {
+        let stride = 2 * stride;
+        let mut keep_x = Vec::with_capacity(budget);
+        let mut keep_n = Vec::with_capacity(budget);
+        for (s, xs) in sol.x_steps.iter().zip(&sol.x) {
+            if s % stride == 0 {
+                keep_x.push(*xs);
+                keep_n.push(*s);
+            }
+        }
+        sol.x = keep_x;
+        sol.x_steps = keep_n;
+    }
+}
+
+/// One step `n` of the recorded sequence from `x` (bit-identical to the
+/// forward run: the same operations on the same values).
+pub(crate) fn advance<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    n: usize,
+    x: &[f64; N],
+) -> [f64; N] {
+    let mut evals = 0;
+    let k = stages(m, tab, sol.t[n], sol.h[n], x, p, None, &mut evals);
+    combine(x, sol.h[n], &tab.b, &k)
+}
+
+/// The state at the start of step `n`: stored, or recomputed from the last
+/// checkpoint before it.
+pub(crate) fn state_at<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    n: usize,
+) -> [f64; N] {
+    let i = sol.x_steps.partition_point(|&s| s <= n) - 1;
+    let mut x = sol.x[i];
+    for k in sol.x_steps[i]..n {
+        x = advance(m, tab, sol, p, k, &x);
+    }
+    x
+}
+
+/// Calls `f(n, xₙ)` for every step `n`, last to first, recomputing states
+/// between checkpoints. With the states of a segment of `L` steps unknown,
+/// it stores at most `budget` of them: if `L ≤ budget`, all; otherwise
+/// `budget` evenly spaced ones, and recurses into each sub-segment. Memory:
+/// at most `budget·⌈log_budget L⌉` states beyond the checkpoints; recompute:
+/// each step of a segment about `⌈log_budget L⌉` times.
+pub(crate) fn for_each_state_rev<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    mut f: impl FnMut(usize, &[f64; N]),
+) {
+    let steps = sol.h.len();
+    if sol.x_steps.len() == steps + 1 {
+        for n in (0..steps).rev() {
+            f(n, &sol.x[n]);
+        }
+        return;
+    }
+    let budget = sol.x.len().max(2);
+    for i in (0..sol.x_steps.len()).rev() {
+        let a = sol.x_steps[i];
+        let b = sol.x_steps.get(i + 1).copied().unwrap_or(steps);
+        segment(m, tab, sol, p, a, b, sol.x[i], budget, &mut f);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn segment<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    a: usize,
+    b: usize,
+    xa: [f64; N],
+    budget: usize,
+    f: &mut impl FnMut(usize, &[f64; N]),
+) {
+    if b <= a {
+        return;
+    }
+    let len = b - a;
+    if len <= budget {
+        let mut xs = Vec::with_capacity(len);
+        let mut x = xa;
+        for n in a..b {
+            xs.push(x);
+            if n + 1 < b {
+                x = advance(m, tab, sol, p, n, &x);
+            }
+        }
+        for n in (a..b).rev() {
+            f(n, &xs[n - a]);
+        }
+        return;
+    }
+    let stride = len.div_ceil(budget);
+    let mut starts = Vec::with_capacity(budget);
+    let mut x = xa;
+    for n in a..b {
+        if (n - a).is_multiple_of(stride) {
+            starts.push((n, x));
+        }
+        if n + 1 < b {
+            x = advance(m, tab, sol, p, n, &x);
+        }
+    }
+    for j in (0..starts.len()).rev() {
+        let (sa, xs) = starts[j];
+        let sb = starts.get(j + 1).map_or(b, |s| s.0);
+        segment(m, tab, sol, p, sa, sb, xs, budget, f);
+    }
 }
