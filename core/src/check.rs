@@ -252,8 +252,8 @@ pub fn gradient<X: Tangent, R: Tangent>(
     let rel = |d: f64| if scale == 0.0 { d } else { d / scale };
     let dot_error = rel((dot_jvp - dot_vjp).abs());
     // Rounding noise by linearity, along companions u, z of v, w.
-    let u: X = crate::unflatten(&rolled(&crate::flatten(v))).expect("same shape");
-    let z: R = crate::unflatten(&rolled(&crate::flatten(w))).expect("same shape");
+    let u = X::read_flat(&rolled(&crate::flatten(v)));
+    let z = R::read_flat(&rolled(&crate::flatten(w)));
     let mut vu = *v;
     vu.accumulate(&u);
     let mut wz = *w;

@@ -84,7 +84,8 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
         });
     }
     let mut x = start;
-    for it in 0..=opts.max_iterations {
+    let mut it = 0;
+    loop {
         let (f, j) = jacobian(m, t, &x, p);
         if let Some(c) = first_non_finite(&f) {
             return Err(Error::NotFinite {
@@ -119,8 +120,8 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
         for d in 0..N {
             x[d] += delta[d];
         }
+        it += 1;
     }
-    unreachable!("the loop returns")
 }
 
 /// `d(wᵀ x*)/dp` at a steady state, by the implicit function theorem: one
