@@ -2,22 +2,11 @@
 //! run: the seed's 1° step steer at 25 m/s, 0–4 s, Dopri5 at rtol 1e-9,
 //! atol 1e-11. Run with `cargo bench -p adrift-tests --bench integrator`.
 
+use adrift::Tangent;
 use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
-use adrift::{Tangent, differentiable, rhs};
-use adrift_vehicle::single_track::{self, Vehicle};
+use adrift_tests::models::{StepSteer, StepSteerModel};
+use adrift_vehicle::single_track::Vehicle;
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-
-#[derive(Clone, Copy, Debug, Tangent)]
-pub struct StepSteer {
-    pub car: Vehicle,
-    pub steer: f64,
-}
-
-#[differentiable]
-pub fn step_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
-    single_track::rhs(x, p.steer, &p.car)
-}
-rhs!(StepSteerModel = step_steer; 2, StepSteer);
 
 fn integrator(c: &mut Criterion) {
     let p = StepSteer {

@@ -7,6 +7,7 @@
 use adrift::Tangent;
 
 pub mod corpus_gen;
+pub mod models;
 pub mod strategies;
 
 /// A deterministic stream of numbers in [-1, 1] (splitmix64).

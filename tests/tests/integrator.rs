@@ -5,6 +5,7 @@
 
 use adrift::ode::{Method, Options, Rhs, adjoint_final, simulate, simulate_jvp};
 use adrift::{Error, Tangent, differentiable, rhs};
+use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::single_track::{self, Vehicle};
 
 /// ẋ = A x with A = [[-a, w], [-w, -a]]: a damped rotation, exactly
@@ -227,20 +228,6 @@ fn bad_input_is_a_typed_error() {
         Err(Error::InvalidOption(_))
     ));
 }
-
-/// The seed study's model: the single-track right-hand side under a steer
-/// held from t = 0, with the steer as a parameter beside the vehicle.
-#[derive(Clone, Copy, Debug, Tangent)]
-pub struct StepSteer {
-    pub car: Vehicle,
-    pub steer: f64,
-}
-
-#[differentiable]
-pub fn step_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
-    single_track::rhs(x, p.steer, &p.car)
-}
-rhs!(StepSteerModel = step_steer; 2, StepSteer);
 
 /// d(yaw rate at 4 s)/d(rear_scale) for a 1° step steer at 25 m/s is
 /// −8.2360e-2 in both modes (the notebook: −8.235954e-2 forward,
