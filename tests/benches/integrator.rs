@@ -62,7 +62,7 @@ fn integrator(c: &mut Criterion) {
                 &[],
             )
             .unwrap();
-            adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
+            adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap()
         })
     });
     g.bench_function("adjoint_all_parameters_budget_8", |b| {
@@ -81,7 +81,7 @@ fn integrator(c: &mut Criterion) {
                 &[],
             )
             .unwrap();
-            adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
+            adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap()
         })
     });
     g.finish();

@@ -273,17 +273,51 @@ fn branch_boundary_takes_the_branch_of_the_primal() {
     assert_eq!(bar, dy);
 }
 
-/// A loop with a compile-time trip count stores its tape in a fixed-size
-/// array: the pullback closure is a plain value of known size.
+/// Counts heap allocations made on the current thread, so a test can pin
+/// "no allocation" for a fixed trip count (and see the `Vec` tape of a
+/// run-time trip count).
+struct Counting;
+
+thread_local! {
+    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn allocations(f: impl FnOnce()) -> usize {
+    let before = ALLOCS.with(|c| c.get());
+    f();
+    ALLOCS.with(|c| c.get()) - before
+}
+
+/// A loop with a compile-time trip count keeps its tape in a fixed-size
+/// array inside the pullback closure: the reverse mode allocates nothing.
+/// A run-time trip count uses a `Vec`, which this check does see.
 #[test]
-fn fixed_trip_tape_is_inline() {
-    let (_, pb) = for_constant_range::f_pullback([0.1, 0.2, 0.3, 0.4]);
-    // Per iteration: the index, the carried sum and two temporaries.
-    assert!(
-        std::mem::size_of_val(&pb) <= 4 * 8 * 8 + 64,
-        "{}",
-        std::mem::size_of_val(&pb)
-    );
+fn fixed_trip_tape_does_not_allocate() {
+    let fixed = allocations(|| {
+        let (_, pb) = for_constant_range::f_pullback([0.1, 0.2, 0.3, 0.4]);
+        std::hint::black_box(pb(1.0));
+        let (_, pb) = for_over_array::f_pullback([0.1, 0.2, 0.3]);
+        std::hint::black_box(pb(1.0));
+    });
+    assert_eq!(fixed, 0);
+    let dynamic = allocations(|| {
+        let (_, pb) = runtime_bound_pullback([0.1, 0.2, 0.3, 0.4, 0.5], 4);
+        std::hint::black_box(pb(1.0));
+    });
+    assert!(dynamic >= 1);
     let _ = Tyre::zero();
 }
 

@@ -157,7 +157,7 @@ fn sensitivities_of_a_linear_ode() {
     for out in 0..2 {
         let mut bar = [0.0; 2];
         bar[out] = 1.0;
-        let (bar_x0, bar_p) = adjoint_final(&Spiral, &sol, &P, bar);
+        let (bar_x0, bar_p) = adjoint_final(&Spiral, &sol, &P, bar).unwrap().into_parts();
         let fwd = [tans[0][out], tans[1][out], tans[2][out]];
         let rev = [bar_p[0], bar_p[1], bar_x0[0]];
         for (f, r) in fwd.iter().zip(rev) {
@@ -259,7 +259,9 @@ fn seed_gradient_in_both_modes() {
     .unwrap();
     let tans = tans.final_state;
     let fwd = tans[0][1];
-    let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]);
+    let bar_p = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
+        .unwrap()
+        .p;
     let rev = bar_p.car.rear_scale;
     assert!((fwd - rev).abs() <= 1e-12 * fwd.abs(), "{fwd} vs {rev}");
     assert!((fwd - -8.2360e-2).abs() < 5e-7, "{fwd}");
@@ -314,7 +316,9 @@ fn adjoint_of_outputs_matches_forward_tangents() {
         .map(|k| [0.5 - 0.2 * k as f64, 0.1 * k as f64 - 0.3])
         .collect();
     let w_end = [0.3, -0.7];
-    let (bar_x0, bar_p) = adjoint::adjoint_outputs(&Spiral, &sol, &P, w_end, &w);
+    let (bar_x0, bar_p) = adjoint::adjoint_outputs(&Spiral, &sol, &P, w_end, &w)
+        .unwrap()
+        .into_parts();
     let reverse = [bar_p[0], bar_p[1], bar_x0[0], bar_x0[1]];
     for (d, rev) in reverse.iter().enumerate() {
         let mut fwd = w_end[0] * tans.final_state[d][0] + w_end[1] * tans.final_state[d][1];
@@ -412,7 +416,7 @@ proptest::proptest! {
         let (trace, det) = (c0[0] + c1[1], c0[0] * c1[1] - c1[0] * c0[1]);
         proptest::prop_assume!(trace < 0.0 && det > 0.0);
         let w = adrift_tests::random_like(&[0.0; 2], seed ^ 11);
-        let (_, bar_p) = adjoint_final(&StepSteerModel, &sol, &p, w);
+        let bar_p = adjoint_final(&StepSteerModel, &sol, &p, w).unwrap().p;
         let fwd = w[0] * tans.final_state[0][0] + w[1] * tans.final_state[0][1];
         let rev = bar_p.dot(&dir);
         // Forward and adjoint sum the same terms in transposed order. Steps
@@ -650,7 +654,7 @@ fn all_reference_cases() {
         for (component, key) in [(1, "d_yaw_rate"), (0, "d_lateral_velocity")] {
             let mut bar = [0.0; 2];
             bar[component] = 1.0;
-            let (_, g) = adjoint_final(&StepSteerModel, &sol, &p, bar);
+            let g = adjoint_final(&StepSteerModel, &sol, &p, bar).unwrap().p;
             check(&g, &case[key], key, 1e-6);
         }
         if let Some(st) = case.get("steady") {
@@ -789,8 +793,24 @@ fn checkpointed_adjoint_is_identical() {
     .unwrap();
     assert!(full.h.len() >= 2000, "{} steps", full.h.len());
     let bar_out: Vec<[f64; 2]> = times.iter().map(|t| [0.1 * t, -t]).collect();
-    let want = adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out);
+    let want = adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out).unwrap();
     let want_dt = adrift::ode::d_final_d_t_end(&StepSteerModel, &full, &p);
+    // Cost pinned by counts: full memory runs one pullback per needed
+    // Dopri5 stage (6, the FSAL stage has weight 0) and recomputes nothing.
+    let plain = adjoint_final(&StepSteerModel, &full, &p, [0.0, 1.0]).unwrap();
+    assert_eq!(
+        (plain.stats.vjp_evals, plain.stats.rhs_evals),
+        (6 * full.h.len(), 0)
+    );
+    // Bad cotangents are errors, not NaN gradients.
+    assert!(matches!(
+        adjoint_final(&StepSteerModel, &full, &p, [f64::NAN, 1.0]),
+        Err(Error::NotFinite { .. })
+    ));
+    assert!(matches!(
+        adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out[..2]),
+        Err(Error::InvalidOption(_))
+    ));
     for budget in [2, 3, 8, 64] {
         let opts = Options {
             max_checkpoints: Some(budget),
@@ -813,11 +833,12 @@ fn checkpointed_adjoint_is_identical() {
         );
         assert_eq!(sol.stats, full.stats);
         assert_eq!(sol.final_state, full.final_state);
-        let got = adjoint::adjoint_outputs(&StepSteerModel, &sol, &p, [0.0, 1.0], &bar_out);
-        assert_eq!(got.0, want.0, "budget {budget}");
+        let got =
+            adjoint::adjoint_outputs(&StepSteerModel, &sol, &p, [0.0, 1.0], &bar_out).unwrap();
+        assert_eq!(got.x0, want.x0, "budget {budget}");
         assert_eq!(
-            adrift::flatten(&got.1),
-            adrift::flatten(&want.1),
+            adrift::flatten(&got.p),
+            adrift::flatten(&want.p),
             "budget {budget}"
         );
         assert_eq!(

@@ -31,10 +31,29 @@
 //! states are held, and each step is recomputed about `⌈log_b(M/b)⌉ + 1`
 //! times (one primal evaluation per stage each time).
 
-use super::solve::{Solution, dispatch, for_each_state_rev};
+use super::solve::{Solution, Stats, dispatch, for_each_state_rev};
 use super::tableau::{DOPRI5_DENSE, Tableau};
-use super::{RhsVjp, combine};
+use super::{RhsVjp, combine, first_non_finite};
 use crate::Tangent;
+use crate::error::Error;
+
+/// The gradient of a loss with respect to the initial state and the
+/// parameters, with what the reverse pass cost.
+#[derive(Clone, Debug)]
+pub struct Gradient<const N: usize, P> {
+    pub x0: [f64; N],
+    pub p: P,
+    /// `vjp_evals`: stage pullbacks run; `rhs_evals`: right-hand sides
+    /// evaluated to recompute states between checkpoints.
+    pub stats: Stats,
+}
+
+impl<const N: usize, P> Gradient<N, P> {
+    /// `(x0, p)`.
+    pub fn into_parts(self) -> ([f64; N], P) {
+        (self.x0, self.p)
+    }
+}
 
 /// The gradient of `L(x(t1))` with respect to `x0` and `p`, given
 /// `bar = ∂L/∂x(t1)` and the forward run `sol` (from [`simulate`](super::simulate)
@@ -44,7 +63,7 @@ pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
     sol: &Solution<N>,
     p: &M::P,
     bar: [f64; N],
-) -> ([f64; N], M::P) {
+) -> Result<Gradient<N, M::P>, Error> {
     adjoint(m, sol, p, bar, &[])
 }
 
@@ -60,7 +79,14 @@ pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
     bar_outputs: &[[f64; N]],
-) -> ([f64; N], M::P) {
+) -> Result<Gradient<N, M::P>, Error> {
+    if bar_outputs.len() != sol.output_times.len() {
+        return Err(Error::InvalidOption(format!(
+            "{} output cotangents for {} output times",
+            bar_outputs.len(),
+            sol.output_times.len()
+        )));
+    }
     adjoint(m, sol, p, bar, bar_outputs)
 }
 
@@ -70,7 +96,19 @@ fn adjoint<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
     bar_outputs: &[[f64; N]],
-) -> ([f64; N], M::P) {
+) -> Result<Gradient<N, M::P>, Error> {
+    let t1 = sol.t.last().copied().unwrap_or(0.0);
+    let bad = |what, c| Error::NotFinite {
+        what,
+        t: t1,
+        component: c,
+    };
+    if let Some(c) = first_non_finite(&bar) {
+        return Err(bad("cotangent", c));
+    }
+    if let Some(c) = bar_outputs.iter().find_map(first_non_finite) {
+        return Err(bad("output cotangent", c));
+    }
     // Which step each output fell in, as the forward run assigned them
     // (`None`: at t0, the initial state itself).
     let mut per_step: Vec<Vec<(f64, [f64; N])>> = vec![Vec::new(); sol.h.len()];
@@ -88,12 +126,33 @@ fn adjoint<M: RhsVjp<N>, const N: usize>(
         }
         per_step[n].push(((tau - sol.t[n]) / sol.h[n], bar_outputs[k]));
     }
-    let (mut lam, bar_p) = dispatch!(sol.method, |t| reverse(m, t, sol, p, bar, &per_step));
-
+    let mut stats = Stats::default();
+    let (mut lam, bar_p) = dispatch!(sol.method, |t| reverse(
+        m, t, sol, p, bar, &per_step, &mut stats
+    ));
     for d in 0..N {
         lam[d] += at_start[d];
     }
-    (lam, bar_p)
+    let t0 = sol.t[0];
+    if let Some(c) = first_non_finite(&lam) {
+        return Err(Error::NotFinite {
+            what: "gradient (initial state)",
+            t: t0,
+            component: c,
+        });
+    }
+    if let Some(c) = crate::flatten(&bar_p).iter().position(|v| !v.is_finite()) {
+        return Err(Error::NotFinite {
+            what: "gradient (parameters)",
+            t: t0,
+            component: c,
+        });
+    }
+    Ok(Gradient {
+        x0: lam,
+        p: bar_p,
+        stats,
+    })
 }
 
 /// The coefficients of Dopri5's continuous extension at θ, as a linear map
@@ -122,6 +181,7 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
     p: &M::P,
     bar: [f64; N],
     outputs: &[Vec<(f64, [f64; N])>],
+    stats: &mut Stats,
 ) -> ([f64; N], M::P) {
     // Which stages carry a cotangent: those with a weight, or feeding a
     // later stage that does.
@@ -137,7 +197,8 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
     let (plain, with_dense) = (needed_for(false), needed_for(true));
     let mut lam = bar;
     let mut bar_p = M::P::zero();
-    for_each_state_rev(m, tab, sol, p, |n, x| {
+    let mut recomputed = 0;
+    for_each_state_rev(m, tab, sol, p, &mut recomputed, |n, x| {
         let (t, h) = (sol.t[n], sol.h[n]);
         let outs = &outputs[n];
         let needed = if outs.is_empty() { plain } else { with_dense };
@@ -164,6 +225,7 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
             }
             xs[i] = combine(x, h, &tab.a[i][..i], &k[..i]);
             let (ki, pb) = m.pullback(t + tab.c[i] * h, &xs[i], p);
+            stats.vjp_evals += 1;
             k[i] = ki;
             pbs[i] = Some(pb);
         }
@@ -198,5 +260,6 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
         }
         lam = lam_n;
     });
+    stats.rhs_evals += recomputed;
     (lam, bar_p)
 }

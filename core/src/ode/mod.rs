@@ -35,7 +35,7 @@
 //! // d x(2) / d k = −2 e^{−1}, forward and reverse:
 //! let (_, tangents) =
 //!     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts, &[]).unwrap();
-//! let (_, bar_k) = adjoint_final(&Decay, &sol, &0.5, [1.0]);
+//! let bar_k = adjoint_final(&Decay, &sol, &0.5, [1.0]).unwrap().p;
 //! let dk = tangents.final_state[0][0];
 //! assert!((dk + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
 //! assert!((dk - bar_k).abs() < 1e-14);
@@ -55,7 +55,7 @@ mod solve;
 mod steady;
 pub mod tableau;
 
-pub use adjoint::{adjoint_final, adjoint_outputs};
+pub use adjoint::{Gradient, adjoint_final, adjoint_outputs};
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
 pub use solve::{Method, Options, Solution, Stats, replay, simulate};
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};

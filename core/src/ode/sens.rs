@@ -21,7 +21,7 @@ use super::solve::{
     Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run, state_at, wrms,
 };
 use super::tableau::Tableau;
-use super::{RhsJvp, combine};
+use super::{RhsJvp, combine, first_non_finite};
 use crate::Tangent;
 use crate::error::Error;
 use nalgebra::DMatrix;
@@ -162,6 +162,17 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
                 outs: vec![Vec::new(); directions.len()],
             };
             let sol = run(m, tab, span, x0, p, method, opts, outputs, &mut st)?;
+            // A NaN tangent with a finite primal would otherwise pass silently.
+            let t1 = span.1;
+            for dx in st.dx.iter().chain(st.outs.iter().flatten()) {
+                if let Some(c) = first_non_finite(dx) {
+                    return Err(Error::NotFinite {
+                        what: "tangent",
+                        t: t1,
+                        component: c,
+                    });
+                }
+            }
             Ok((
                 sol,
                 Tangents {

@@ -617,9 +617,9 @@ pub(crate) fn advance<M: Rhs<N>, const N: usize, const S: usize>(
     p: &M::P,
     n: usize,
     x: &[f64; N],
+    evals: &mut usize,
 ) -> [f64; N] {
-    let mut evals = 0;
-    let k = stages(m, tab, sol.t[n], sol.h[n], x, p, None, &mut evals);
+    let k = stages(m, tab, sol.t[n], sol.h[n], x, p, None, evals);
     combine(x, sol.h[n], &tab.b, &k)
 }
 
@@ -632,10 +632,11 @@ pub(crate) fn state_at<M: Rhs<N>, const N: usize, const S: usize>(
     p: &M::P,
     n: usize,
 ) -> [f64; N] {
-    let i = sol.x_steps.partition_point(|&s| s <= n) - 1;
+    let i = sol.x_steps.partition_point(|&s| s <= n).saturating_sub(1);
     let mut x = sol.x[i];
+    let mut evals = 0;
     for k in sol.x_steps[i]..n {
-        x = advance(m, tab, sol, p, k, &x);
+        x = advance(m, tab, sol, p, k, &x, &mut evals);
     }
     x
 }
@@ -651,6 +652,7 @@ pub(crate) fn for_each_state_rev<M: Rhs<N>, const N: usize, const S: usize>(
     tab: &Tableau<S>,
     sol: &Solution<N>,
     p: &M::P,
+    evals: &mut usize,
     mut f: impl FnMut(usize, &[f64; N]),
 ) {
     let steps = sol.h.len();
@@ -664,7 +666,7 @@ pub(crate) fn for_each_state_rev<M: Rhs<N>, const N: usize, const S: usize>(
     for i in (0..sol.x_steps.len()).rev() {
         let a = sol.x_steps[i];
         let b = sol.x_steps.get(i + 1).copied().unwrap_or(steps);
-        segment(m, tab, sol, p, a, b, sol.x[i], budget, &mut f);
+        segment(m, tab, sol, p, a, b, sol.x[i], budget, evals, &mut f);
     }
 }
 
@@ -678,6 +680,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     b: usize,
     xa: [f64; N],
     budget: usize,
+    evals: &mut usize,
     f: &mut impl FnMut(usize, &[f64; N]),
 ) {
     if b <= a {
@@ -690,7 +693,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
         for n in a..b {
             xs.push(x);
             if n + 1 < b {
-                x = advance(m, tab, sol, p, n, &x);
+                x = advance(m, tab, sol, p, n, &x, evals);
             }
         }
         for n in (a..b).rev() {
@@ -706,12 +709,12 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
             starts.push((n, x));
         }
         if n + 1 < b {
-            x = advance(m, tab, sol, p, n, &x);
+            x = advance(m, tab, sol, p, n, &x, evals);
         }
     }
     for j in (0..starts.len()).rev() {
         let (sa, xs) = starts[j];
         let sb = starts.get(j + 1).map_or(b, |s| s.0);
-        segment(m, tab, sol, p, sa, sb, xs, budget, f);
+        segment(m, tab, sol, p, sa, sb, xs, budget, evals, f);
     }
 }
