@@ -37,4 +37,12 @@ pub enum Error {
     /// An output time lies outside the time span or the times are not sorted.
     #[error("output time {t} is outside [{t0}, {t1}] or out of order")]
     InvalidOutputTime { t: f64, t0: f64, t1: f64 },
+    /// Recomputing the steps from a checkpoint did not reproduce the
+    /// forward run: the reverse pass was given other parameters or another
+    /// model than the simulation.
+    #[error(
+        "recomputing from a checkpoint did not reproduce the forward run at t = {t}; \
+         pass the adjoint the model and parameters that produced the solution"
+    )]
+    ReplayMismatch { t: f64 },
 }

@@ -426,7 +426,7 @@ proptest::proptest! {
         // 1/|λ| of the car's fastest mode, where they agree to round-off.
         let mag: f64 = adrift::flatten(&bar_p).iter().zip(adrift::flatten(&dir)).map(|(a, b)| (a * b).abs()).sum();
         proptest::prop_assert!((fwd - rev).abs() <= 1e-10 * mag.max(fwd.abs()), "forward {fwd} vs adjoint {rev}");
-        let replay = |q: &StepSteer| adrift::ode::replay(&StepSteerModel, &sol, [0.0; 2], q);
+        let replay = |q: &StepSteer| adrift::ode::replay(&StepSteerModel, &sol, [0.0; 2], q).unwrap();
         let fd = adrift::check::directional_fd(replay, &p, &dir);
         let fdw = w[0] * fd[0] + w[1] * fd[1];
         // Where the frozen-step map is too nonlinear for finite differences
@@ -695,11 +695,11 @@ fn derivative_with_respect_to_t_end() {
         ..Options::default()
     };
     let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &[]).unwrap();
-    let d = adrift::ode::d_final_d_t_end(&Spiral, &sol, &P);
+    let d = adrift::ode::d_final_d_t_end(&Spiral, &sol, &P).unwrap();
     let moved = |dh: f64| {
         let mut s = sol.clone();
         *s.h.last_mut().unwrap() += dh;
-        adrift::ode::replay(&Spiral, &s, X0, &P)
+        adrift::ode::replay(&Spiral, &s, X0, &P).unwrap()
     };
     let eps = 1e-5;
     let (a, b) = (moved(eps), moved(-eps));
@@ -794,7 +794,7 @@ fn checkpointed_adjoint_is_identical() {
     assert!(full.h.len() >= 2000, "{} steps", full.h.len());
     let bar_out: Vec<[f64; 2]> = times.iter().map(|t| [0.1 * t, -t]).collect();
     let want = adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out).unwrap();
-    let want_dt = adrift::ode::d_final_d_t_end(&StepSteerModel, &full, &p);
+    let want_dt = adrift::ode::d_final_d_t_end(&StepSteerModel, &full, &p).unwrap();
     // Cost pinned by counts: full memory runs one pullback per needed
     // Dopri5 stage (6, the FSAL stage has weight 0) and recomputes nothing.
     let plain = adjoint_final(&StepSteerModel, &full, &p, [0.0, 1.0]).unwrap();
@@ -842,9 +842,30 @@ fn checkpointed_adjoint_is_identical() {
             "budget {budget}"
         );
         assert_eq!(
-            adrift::ode::d_final_d_t_end(&StepSteerModel, &sol, &p),
+            adrift::ode::d_final_d_t_end(&StepSteerModel, &sol, &p).unwrap(),
             want_dt
         );
+        // Nothing is stored per step; the replay's cost is pinned by counts:
+        // every trial step (6 new stages each) once per recursion level.
+        assert!(sol.t.is_empty() && sol.h.is_empty());
+        let steps = full.stats.accepted;
+        let levels =
+            1 + ((steps as f64 / budget as f64).ln() / (budget as f64).ln()).ceil() as usize;
+        let tried = steps + full.stats.rejected;
+        assert!(
+            got.stats.rhs_evals >= 6 * steps && got.stats.rhs_evals <= 6 * tried * levels,
+            "budget {budget}: {} evaluations for {steps} steps, {levels} levels",
+            got.stats.rhs_evals
+        );
+        assert_eq!(got.stats.vjp_evals, want.stats.vjp_evals);
+        // The adjoint of other parameters than the forward run's is caught
+        // where the replay departs from the stored checkpoints.
+        let mut other = p;
+        other.car.mass *= 1.01;
+        assert!(matches!(
+            adjoint_final(&StepSteerModel, &sol, &other, [0.0, 1.0]),
+            Err(Error::ReplayMismatch { .. })
+        ));
     }
     assert!(matches!(
         simulate(
@@ -861,4 +882,56 @@ fn checkpointed_adjoint_is_identical() {
         ),
         Err(Error::InvalidOption(_))
     ));
+}
+
+/// Van der Pol, stiff enough at μ = 5 that Dopri5 rejects steps.
+#[differentiable]
+pub fn van_der_pol(_t: f64, x: [f64; 2], mu: &f64) -> [f64; 2] {
+    [x[1], mu * (1.0 - x[0] * x[0]) * x[1] - x[0]]
+}
+rhs!(VanDerPol = van_der_pol; 2, f64);
+
+/// The replay from checkpoints reproduces rejected trials too: the
+/// checkpointed gradient is bit-for-bit the full-memory one on a run with
+/// many rejections.
+#[test]
+fn checkpoint_replay_through_rejected_steps() {
+    let opts = Options {
+        rtol: 1e-7,
+        atol: 1e-9,
+        ..Options::default()
+    };
+    let (span, x0, mu) = ((0.0, 20.0), [2.0, 0.0], 5.0);
+    let full = simulate(&VanDerPol, span, x0, &mu, Method::Dopri5, &opts, &[]).unwrap();
+    assert!(full.stats.rejected > 10, "{:?}", full.stats);
+    let want = adjoint_final(&VanDerPol, &full, &mu, [1.0, 0.5]).unwrap();
+    for budget in [2, 5, 17] {
+        let o = Options {
+            max_checkpoints: Some(budget),
+            ..opts.clone()
+        };
+        let sol = simulate(&VanDerPol, span, x0, &mu, Method::Dopri5, &o, &[]).unwrap();
+        assert_eq!(sol.stats, full.stats);
+        let got = adjoint_final(&VanDerPol, &sol, &mu, [1.0, 0.5]).unwrap();
+        assert_eq!((got.x0, got.p), (want.x0, want.p), "budget {budget}");
+        assert!(got.stats.rejected >= full.stats.rejected);
+    }
+    // Forward mode agrees with the adjoint to round-off here too.
+    let (_, t) = simulate_jvp(
+        &VanDerPol,
+        span,
+        x0,
+        &mu,
+        &[([0.0; 2], 1.0)],
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let fwd = t.final_state[0][0] + 0.5 * t.final_state[0][1];
+    assert!(
+        (fwd - want.p).abs() <= 1e-10 * want.p.abs(),
+        "{fwd} vs {}",
+        want.p
+    );
 }

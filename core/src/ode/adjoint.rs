@@ -14,26 +14,35 @@
 //! correctly: the value is the next step's first stage, which that step
 //! differentiates.
 //!
+//! An integral cost `Q = ∫ g(t, x, p) dt` is taken as the method's own
+//! quadrature over its stages, `Q = Σₙ hₙ Σᵢ bᵢ g(tₙ + cᵢhₙ, Xᵢ)` — exactly
+//! what augmenting the state with `q̇ = g` would compute, except that `q`
+//! does not take part in error control (as CVODES's quadratures by
+//! default). Its reverse step adds `h bᵢ ∂g/∂Xᵢ` to each stage's cotangent.
+//!
 //! Memory and cost: by default the forward run stores each accepted step's
-//! start state and step size, `(N + 2)·8` bytes per step; the reverse pass
+//! start state, time and size, `(N + 2)·8` bytes per step; the reverse pass
 //! recomputes a step's stages through the generated pullbacks (one primal
 //! evaluation per needed stage, storing only that step's stage closures)
 //! and runs their reverse sweeps.
 //!
 //! With `Options::max_checkpoints = Some(b)` the forward run keeps at most
-//! `b` states, thinned online (every other one dropped when full, so they
-//! stay evenly spaced without knowing the step count), plus the step times
-//! and sizes (2 numbers per step). The reverse pass recomputes the states
-//! of each segment between checkpoints from the checkpoint with the same
-//! operations (so the gradient is bit-for-bit the full-memory one), holding
-//! at most `b` of them at a time and recursing into sub-segments when a
-//! segment is longer than `b`: for `M` steps, at most `b·(1 + ⌈log_b(M/b)⌉)`
-//! states are held, and each step is recomputed about `⌈log_b(M/b)⌉ + 1`
-//! times (one primal evaluation per stage each time).
+//! `b` checkpoints, thinned online (every other one dropped when full, so
+//! they stay evenly spaced without knowing the step count); a checkpoint is
+//! the controller's whole state (time, state, FSAL stage, next trial step),
+//! `(2N + 4)·8` bytes, and nothing is stored per step. The reverse pass
+//! replays each segment between checkpoints from its checkpoint — the same
+//! operations on the same values, rejected trials included, so the
+//! gradient is bit-for-bit the full-memory one — holding at most `b` states
+//! at a time and recursing into sub-segments when a segment is longer than
+//! `b`. For `M` steps it holds at most `b·(1 + ⌈log_b(M/b)⌉)` states besides
+//! the checkpoints, whatever `M` (memory bounded by the budget, up to the
+//! logarithm), and replays each step about `⌈log_b(M/b)⌉ + 1` times (with
+//! the rejected trials of the forward run) on top of the one pullback pass.
 
-use super::solve::{Solution, Stats, dispatch, for_each_state_rev};
+use super::solve::{Solution, Stats, check_params, dispatch, for_each_step_rev};
 use super::tableau::{DOPRI5_DENSE, Tableau};
-use super::{RhsVjp, combine, first_non_finite};
+use super::{CostVjp, RhsVjp, combine, first_non_finite};
 use crate::Tangent;
 use crate::error::Error;
 
@@ -43,8 +52,9 @@ use crate::error::Error;
 pub struct Gradient<const N: usize, P> {
     pub x0: [f64; N],
     pub p: P,
-    /// `vjp_evals`: stage pullbacks run; `rhs_evals`: right-hand sides
-    /// evaluated to recompute states between checkpoints.
+    /// `vjp_evals`: stage pullbacks of the right-hand side run;
+    /// `rhs_evals` (and `rejected`): right-hand sides evaluated (and trial
+    /// steps rejected) to replay the steps between checkpoints.
     pub stats: Stats,
 }
 
@@ -64,7 +74,7 @@ pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
 ) -> Result<Gradient<N, M::P>, Error> {
-    adjoint(m, sol, p, bar, &[])
+    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, &[]).map(|(_, g)| g)
 }
 
 /// The gradient of `L(x(t1), y(τ₁), …, y(τₖ))` with respect to `x0` and
@@ -87,53 +97,111 @@ pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
             sol.output_times.len()
         )));
     }
-    adjoint(m, sol, p, bar, bar_outputs)
+    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, bar_outputs).map(|(_, g)| g)
 }
 
-fn adjoint<M: RhsVjp<N>, const N: usize>(
+/// The integral cost `Q = ∫ g(t, x, p) dt` over the run, computed by the
+/// method's quadrature on the recorded stages, and the gradient of
+/// `L(x(t1)) + Q` with respect to `x0` and `p` (`bar = ∂L/∂x(t1)`; zeros
+/// for `Q` alone).
+///
+/// ```
+/// use adrift::{cost, differentiable, rhs};
+/// use adrift::ode::{adjoint_integral, simulate, Method, Options};
+///
+/// #[differentiable]
+/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+///     [-k * x[0]]
+/// }
+/// rhs!(Decay = decay; 1, f64);
+/// #[differentiable]
+/// fn square(t: f64, x: [f64; 1], k: &f64) -> f64 {
+///     x[0] * x[0]
+/// }
+/// cost!(Square = square; 1, f64);
+///
+/// // Q(k) = ∫₀¹ e^{−2kt} dt = (1 − e^{−2k}) / 2k.
+/// let k = 0.5;
+/// let opts = Options { step: 1e-3, ..Options::default() };
+/// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &k, Method::Rk4, &opts, &[]).unwrap();
+/// let (q, grad) = adjoint_integral(&Decay, &Square, &sol, &k, [0.0]).unwrap();
+/// let e = (-2.0 * k as f64).exp();
+/// assert!((q - (1.0 - e) / (2.0 * k)).abs() < 1e-12);
+/// let dq_dk = (2.0 * k * e - (1.0 - e)) / (2.0 * k * k);
+/// assert!((grad.p - dq_dk).abs() < 1e-12);
+/// assert!((grad.x0[0] - 2.0 * q).abs() < 1e-12); // Q is quadratic in x0 = 1
+/// ```
+pub fn adjoint_integral<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     m: &M,
+    g: &G,
+    sol: &Solution<N>,
+    p: &M::P,
+    bar: [f64; N],
+) -> Result<(f64, Gradient<N, M::P>), Error> {
+    let (q, grad) = adjoint(m, Some(g), sol, p, bar, &[])?;
+    if !q.is_finite() {
+        return Err(Error::NotFinite {
+            what: "integral cost",
+            t: sol.span.1,
+            component: 0,
+        });
+    }
+    Ok((q, grad))
+}
+
+/// The absent running cost.
+struct NoCost<P>(std::marker::PhantomData<P>);
+
+impl<P: Tangent, const N: usize> CostVjp<N> for NoCost<P> {
+    type P = P;
+    fn pullback(
+        &self,
+        _: f64,
+        _: &[f64; N],
+        _: &P,
+    ) -> (f64, impl FnOnce(f64) -> (f64, [f64; N], P) + use<P, N>) {
+        (0.0, |_| (0.0, [0.0; N], P::zero()))
+    }
+}
+
+fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
+    m: &M,
+    cost: Option<&G>,
     sol: &Solution<N>,
     p: &M::P,
     bar: [f64; N],
     bar_outputs: &[[f64; N]],
-) -> Result<Gradient<N, M::P>, Error> {
-    let t1 = sol.t.last().copied().unwrap_or(0.0);
+) -> Result<(f64, Gradient<N, M::P>), Error> {
+    let (t0, t1) = sol.span;
     let bad = |what, c| Error::NotFinite {
         what,
         t: t1,
         component: c,
     };
+    check_params(p, t1)?;
     if let Some(c) = first_non_finite(&bar) {
         return Err(bad("cotangent", c));
     }
     if let Some(c) = bar_outputs.iter().find_map(first_non_finite) {
         return Err(bad("output cotangent", c));
     }
-    // Which step each output fell in, as the forward run assigned them
-    // (`None`: at t0, the initial state itself).
-    let mut per_step: Vec<Vec<(f64, [f64; N])>> = vec![Vec::new(); sol.h.len()];
+    // The outputs' cotangents by the step they fell in (in step order), or
+    // at t0: the initial state itself.
+    let mut in_steps = Vec::new();
     let mut at_start = [0.0; N];
-    let mut n = 0;
-    for (k, &tau) in sol.output_times.iter().enumerate().take(bar_outputs.len()) {
-        if tau <= sol.t[0] {
-            for d in 0..N {
-                at_start[d] += bar_outputs[k][d];
-            }
-            continue;
+    for (at, ybar) in sol.output_steps.iter().zip(bar_outputs) {
+        match at {
+            None => (0..N).for_each(|d| at_start[d] += ybar[d]),
+            Some((n, theta)) => in_steps.push((*n, *theta, *ybar)),
         }
-        while n + 1 < sol.h.len() && tau > sol.t[n + 1] {
-            n += 1;
-        }
-        per_step[n].push(((tau - sol.t[n]) / sol.h[n], bar_outputs[k]));
     }
     let mut stats = Stats::default();
-    let (mut lam, bar_p) = dispatch!(sol.method, |t| reverse(
-        m, t, sol, p, bar, &per_step, &mut stats
-    ));
+    let (mut lam, bar_p, q) = dispatch!(sol.method, |t| reverse(
+        m, cost, t, sol, p, bar, &in_steps, &mut stats
+    ))?;
     for d in 0..N {
         lam[d] += at_start[d];
     }
-    let t0 = sol.t[0];
     if let Some(c) = first_non_finite(&lam) {
         return Err(Error::NotFinite {
             what: "gradient (initial state)",
@@ -148,11 +216,14 @@ fn adjoint<M: RhsVjp<N>, const N: usize>(
             component: c,
         });
     }
-    Ok(Gradient {
-        x0: lam,
-        p: bar_p,
-        stats,
-    })
+    Ok((
+        q,
+        Gradient {
+            x0: lam,
+            p: bar_p,
+            stats,
+        },
+    ))
 }
 
 /// The coefficients of Dopri5's continuous extension at θ, as a linear map
@@ -174,17 +245,19 @@ fn dense_weights(theta: f64) -> (f64, [f64; 7]) {
     (a - b + 2.0 * c, w)
 }
 
-fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
+#[allow(clippy::too_many_arguments)]
+fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize>(
     m: &M,
+    cost: Option<&G>,
     tab: &Tableau<S>,
     sol: &Solution<N>,
     p: &M::P,
     bar: [f64; N],
-    outputs: &[Vec<(f64, [f64; N])>],
+    outputs: &[(usize, f64, [f64; N])],
     stats: &mut Stats,
-) -> ([f64; N], M::P) {
-    // Which stages carry a cotangent: those with a weight, or feeding a
-    // later stage that does.
+) -> Result<([f64; N], M::P, f64), Error> {
+    // Which stages carry a cotangent: those with a weight (in the solution
+    // and the quadrature alike), or feeding a later stage that does.
     let needed_for = |dense: bool| {
         let mut needed = [false; S];
         for i in (0..S).rev() {
@@ -197,15 +270,18 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
     let (plain, with_dense) = (needed_for(false), needed_for(true));
     let mut lam = bar;
     let mut bar_p = M::P::zero();
-    let mut recomputed = 0;
-    for_each_state_rev(m, tab, sol, p, &mut recomputed, |n, x| {
-        let (t, h) = (sol.t[n], sol.h[n]);
-        let outs = &outputs[n];
+    let mut q = 0.0;
+    let mut pullbacks = 0;
+    let mut next_out = outputs.len();
+    for_each_step_rev(m, tab, sol, p, stats, |n, t, h, x| {
+        let first = outputs[..next_out].partition_point(|o| o.0 < n);
+        let outs = &outputs[first..next_out];
+        next_out = first;
         let needed = if outs.is_empty() { plain } else { with_dense };
         // Outputs inside this step: their cotangents reach xₙ, xₙ₊₁ and the stages.
         let mut lam_extra = [0.0; N];
         let mut bar_k_dense = [[0.0; N]; S];
-        for (theta, ybar) in outs {
+        for (_, theta, ybar) in outs {
             let (c, w) = dense_weights(*theta);
             for d in 0..N {
                 lam_extra[d] += (1.0 - c) * ybar[d];
@@ -219,15 +295,24 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
         let mut k = [[0.0; N]; S];
         let mut xs = [[0.0; N]; S];
         let mut pbs: [Option<_>; S] = [const { None }; S];
+        let mut gpbs: [Option<_>; S] = [const { None }; S];
         for i in 0..S {
             if !needed[i] {
                 continue;
             }
             xs[i] = combine(x, h, &tab.a[i][..i], &k[..i]);
-            let (ki, pb) = m.pullback(t + tab.c[i] * h, &xs[i], p);
-            stats.vjp_evals += 1;
+            let ti = t + tab.c[i] * h;
+            let (ki, pb) = m.pullback(ti, &xs[i], p);
+            pullbacks += 1;
             k[i] = ki;
             pbs[i] = Some(pb);
+            if let Some(g) = cost
+                && tab.b[i] != 0.0
+            {
+                let (gi, gpb) = g.pullback(ti, &xs[i], p);
+                q += h * tab.b[i] * gi;
+                gpbs[i] = Some(gpb);
+            }
         }
         // Backward.
         let mut bar_k = bar_k_dense;
@@ -244,11 +329,18 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
             let Some(pb) = pbs[i].take() else {
                 continue;
             };
-            let (_, bx, bp) = pb(bar_k[i]);
+            let (_, mut bx, bp) = pb(bar_k[i]);
+            bar_p.accumulate(&bp);
+            if let Some(gpb) = gpbs[i].take() {
+                let (_, gx, gp) = gpb(h * tab.b[i]);
+                for d in 0..N {
+                    bx[d] += gx[d];
+                }
+                bar_p.accumulate(&gp);
+            }
             for d in 0..N {
                 lam_n[d] += bx[d];
             }
-            bar_p.accumulate(&bp);
             for j in 0..i {
                 let c = h * tab.a[i][j];
                 if c != 0.0 {
@@ -259,7 +351,7 @@ fn reverse<M: RhsVjp<N>, const N: usize, const S: usize>(
             }
         }
         lam = lam_n;
-    });
-    stats.rhs_evals += recomputed;
-    (lam, bar_p)
+    })?;
+    stats.vjp_evals += pullbacks;
+    Ok((lam, bar_p, q))
 }

@@ -7,8 +7,9 @@
 //!   Dopri5 with error control and dense output).
 //! - [`simulate_jvp`], [`sensitivities`]: discrete forward sensitivities
 //!   (chosen directions, or the full matrices).
-//! - [`adjoint_final`], [`adjoint_outputs`]: the discrete adjoint of a
-//!   function of the final state and of the dense outputs.
+//! - [`adjoint_final`], [`adjoint_outputs`], [`adjoint_integral`]: the
+//!   discrete adjoint of a function of the final state, of the dense
+//!   outputs, and of an integral cost `∫ g(t, x, p) dt` ([`cost!`](crate::cost)).
 //! - [`steady_state`], [`steady_gradient`]: equilibria by Newton's method,
 //!   their eigenvalues, and their gradients by the implicit function theorem.
 //!
@@ -55,7 +56,7 @@ mod solve;
 mod steady;
 pub mod tableau;
 
-pub use adjoint::{Gradient, adjoint_final, adjoint_outputs};
+pub use adjoint::{Gradient, adjoint_final, adjoint_integral, adjoint_outputs};
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
 pub use solve::{Method, Options, Solution, Stats, replay, simulate};
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
@@ -120,6 +121,62 @@ pub trait RhsVjp<const N: usize>: Rhs<N> {
         let (bt, bx, bp) = pb(*bar);
         (y, bt, bx, bp)
     }
+}
+
+/// A scalar running cost `g(t, x, p)` in reverse mode, for losses with an
+/// integral term `∫ g dt` ([`adjoint_integral`]); [`cost!`](crate::cost)
+/// implements it for a `#[differentiable] fn g(t: f64, x: [f64; N], p: &P) -> f64`.
+pub trait CostVjp<const N: usize> {
+    type P: Tangent;
+    /// `(g, pb)` where `pb(bar)` returns `(bar_t, bar_x, bar_p)`.
+    fn pullback(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+    ) -> (
+        f64,
+        impl FnOnce(f64) -> (f64, [f64; N], Self::P) + use<Self, N>,
+    );
+}
+
+/// Declares a running cost for [`adjoint_integral`] from a
+/// `#[differentiable] fn g(t: f64, x: [f64; N], p: &P) -> f64`: a unit
+/// struct implementing [`CostVjp`].
+///
+/// ```
+/// use adrift::{cost, differentiable};
+///
+/// /// The squared yaw rate, for ∫ r² dt.
+/// #[differentiable]
+/// pub fn yaw_energy(t: f64, x: [f64; 2], p: &f64) -> f64 {
+///     x[1] * x[1]
+/// }
+/// cost!(pub YawEnergy = yaw_energy; 2, f64);
+///
+/// use adrift::ode::CostVjp;
+/// let (g, pb) = YawEnergy.pullback(0.0, &[0.5, 2.0], &1.0);
+/// assert_eq!(g, 4.0);
+/// assert_eq!(pb(1.0).1, [0.0, 4.0]);
+/// ```
+#[macro_export]
+macro_rules! cost {
+    ($vis:vis $name:ident = $($f:ident)::+ ; $n:literal, $p:ty) => {
+        #[derive(Clone, Copy, Debug, Default)]
+        $vis struct $name;
+        impl $crate::ode::CostVjp<$n> for $name {
+            type P = $p;
+            #[inline]
+            fn pullback(
+                &self,
+                t: f64,
+                x: &[f64; $n],
+                p: &$p,
+            ) -> (f64, impl FnOnce(f64) -> (f64, [f64; $n], $p) + use<>) {
+                $($f)::+::pullback_full(t, *x, p)
+            }
+        }
+    };
 }
 
 /// Declares a model for the integrator from a `#[differentiable]` function

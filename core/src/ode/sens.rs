@@ -18,7 +18,8 @@
 //! limit), the two gradients differ.
 
 use super::solve::{
-    Method, Options, Solution, Stats, Stepper, check_inputs, dense, dispatch, run, state_at, wrms,
+    Method, Options, Solution, Stats, Stepper, check_inputs, check_params, dense, dispatch,
+    last_step, run, wrms,
 };
 use super::tableau::Tableau;
 use super::{RhsJvp, combine, first_non_finite};
@@ -119,6 +120,10 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
             self.dk1 = Some(self.dk.iter().map(|dk| dk[S - 1]).collect());
         }
     }
+
+    fn controls_steps(&self) -> bool {
+        !self.dx.is_empty()
+    }
 }
 
 /// The tangents of a run, per direction.
@@ -216,26 +221,40 @@ pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
 /// `d x(t1) / d t1` of the discrete solution: the earlier steps frozen, the
 /// last step's size `t1 − t_last` (and its stage times) moving with `t1`.
 /// For a loss `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end(..)`.
+///
+/// ```
+/// use adrift::{differentiable, rhs};
+/// use adrift::ode::{d_final_d_t_end, simulate, Method, Options};
+///
+/// #[differentiable]
+/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+///     [-k * x[0]]
+/// }
+/// rhs!(Decay = decay; 1, f64);
+///
+/// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &2.0, Method::Rk4, &Options::default(), &[]).unwrap();
+/// // dx/dt1 = ẋ(t1) = −k x(t1), to the method's accuracy.
+/// let dx = d_final_d_t_end(&Decay, &sol, &2.0).unwrap();
+/// assert!((dx[0] + 2.0 * sol.final_state[0]).abs() < 1e-6);
+/// ```
 pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     m: &M,
     sol: &Solution<N>,
     p: &M::P,
-) -> [f64; N] {
+) -> Result<[f64; N], Error> {
     fn go<M: RhsJvp<N>, const N: usize, const S: usize>(
         m: &M,
         tab: &Tableau<S>,
         sol: &Solution<N>,
         p: &M::P,
-    ) -> [f64; N] {
-        let Some(n) = sol.h.len().checked_sub(1) else {
-            return [0.0; N];
+    ) -> Result<[f64; N], Error> {
+        let Some((t, h, x)) = last_step(m, tab, sol, p)? else {
+            return Ok([0.0; N]);
         };
-        let (t, h) = (sol.t[n], sol.h[n]);
-        let x = &state_at(m, tab, sol, p, n);
         let mut k = [[0.0; N]; S];
         let mut dk = [[0.0; N]; S];
         for i in 0..S {
-            let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
+            let xi = combine(&x, h, &tab.a[i][..i], &k[..i]);
             // dXᵢ = Σⱼ aᵢⱼ (kⱼ + h dkⱼ), dtᵢ = cᵢ.
             let mut dxi = [0.0; N];
             for j in 0..i {
@@ -253,7 +272,15 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
                 out[d] += tab.b[i] * (k[i][d] + h * dk[i][d]);
             }
         }
-        out
+        match first_non_finite(&out) {
+            Some(c) => Err(Error::NotFinite {
+                what: "derivative with respect to t_end",
+                t: sol.span.1,
+                component: c,
+            }),
+            None => Ok(out),
+        }
     }
+    check_params(p, sol.span.1)?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))
 }

@@ -12,6 +12,7 @@
 
 use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{Rhs, combine, first_non_finite};
+use crate::Tangent;
 use crate::error::Error;
 
 /// An explicit Runge–Kutta method.
@@ -123,26 +124,220 @@ pub struct Stats {
 #[derive(Clone, Debug)]
 pub struct Solution<const N: usize> {
     pub method: Method,
-    /// The step boundaries: `t[0] = t0`, …, `t[last] = t1`.
+    pub span: (f64, f64),
+    /// The step boundaries: `t[0] = t0`, …, `t[last] = t1`. With
+    /// `Options::max_checkpoints`, empty: the reverse pass recomputes them
+    /// from the checkpoints, so memory does not grow with the step count.
     pub t: Vec<f64>,
+    /// The exact step sizes taken (`t[n+1]` may differ from `t[n] + h[n]`
+    /// in the last bit; the adjoint needs the `h` the stages used). Empty
+    /// with `Options::max_checkpoints`, like `t`.
+    pub h: Vec<f64>,
     /// The stored states: all step boundaries by default (`x[n]` at `t[n]`),
     /// or, with `Options::max_checkpoints`, only checkpoints, at the step
     /// indices `x_steps`.
     pub x: Vec<[f64; N]>,
     /// The step indices of the stored states.
     pub x_steps: Vec<usize>,
-    /// The exact step sizes taken (`t[n+1]` may differ from `t[n] + h[n]`
-    /// in the last bit; the adjoint needs the `h` the stages used).
-    pub h: Vec<f64>,
     /// The requested output times.
     pub output_times: Vec<f64>,
     /// The states at the requested output times (dense output).
     pub outputs: Vec<[f64; N]>,
     pub final_state: [f64; N],
     pub stats: Stats,
+    /// Where each output fell: the step and θ inside it (`None`: at `t0`).
+    pub(crate) output_steps: Vec<Option<(usize, f64)>>,
+    /// With a checkpoint budget, the controller's state at each checkpoint
+    /// (parallel to `x_steps`), from which the step sequence is replayed.
+    pub(crate) cursors: Vec<Cursor<N>>,
+    pub(crate) opts: Options,
+    /// The primal's controller reproduces the steps (not so when the
+    /// tangents took part in error control).
+    pub(crate) replayable: bool,
 }
 
-impl<const N: usize> Solution<N> {}
+impl<const N: usize> Solution<N> {
+    /// The number of accepted steps.
+    pub fn steps(&self) -> usize {
+        self.stats.accepted
+    }
+}
+
+/// Everything the step loop carries from one accepted step to the next:
+/// from a copy, the run continues bit-for-bit as it did the first time.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Cursor<const N: usize> {
+    /// Steps accepted so far, and trial steps (accepted or rejected).
+    pub n: usize,
+    tried: usize,
+    pub t: f64,
+    pub x: [f64; N],
+    /// The first stage at `(t, x)` (FSAL; adaptive methods only).
+    k1: Option<[f64; N]>,
+    /// The next trial step (adaptive methods).
+    h: f64,
+    rejected_last: bool,
+}
+
+/// One accepted step: from `x` at `t` with size `h`.
+pub(crate) struct Accepted<const N: usize, const S: usize> {
+    pub t: f64,
+    pub h: f64,
+    pub x: [f64; N],
+    pub xn: [f64; N],
+    pub k: [[f64; N]; S],
+}
+
+impl<const N: usize> Cursor<N> {
+    /// The state before the first step (for adaptive methods: the first
+    /// stage and the initial step size).
+    fn start<M: Rhs<N>, const S: usize>(
+        m: &M,
+        tab: &Tableau<S>,
+        t0: f64,
+        x0: [f64; N],
+        p: &M::P,
+        opts: &Options,
+        stats: &mut Stats,
+    ) -> Result<Self, Error> {
+        let mut cur = Cursor {
+            n: 0,
+            tried: 0,
+            t: t0,
+            x: x0,
+            k1: None,
+            h: opts.step.min(opts.max_step),
+            rejected_last: false,
+        };
+        if tab.e.is_some() {
+            let k1 = m.eval(t0, &x0, p);
+            stats.rhs_evals += 1;
+            if let Some(c) = first_non_finite(&k1) {
+                return Err(Error::NotFinite {
+                    what: "derivative",
+                    t: t0,
+                    component: c,
+                });
+            }
+            cur.h = match opts.h0 {
+                Some(h) => h.min(opts.max_step),
+                None => initial_step(
+                    m,
+                    t0,
+                    &x0,
+                    &k1,
+                    p,
+                    opts,
+                    tab.order - 1,
+                    &mut stats.rhs_evals,
+                ),
+            };
+            cur.k1 = Some(k1);
+        }
+        Ok(cur)
+    }
+
+    /// Takes the next accepted step (after any rejected trials) towards `t1`.
+    fn step<St: Stepper<N, S>, const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        t1: f64,
+        opts: &Options,
+        stepper: &mut St,
+        stats: &mut Stats,
+    ) -> Result<Accepted<N, S>, Error> {
+        let (t, x) = (self.t, self.x);
+        let Some(e) = tab.e else {
+            if self.tried >= opts.max_steps {
+                return Err(Error::MaxSteps {
+                    max_steps: opts.max_steps,
+                    t,
+                });
+            }
+            let mut h = opts.step.min(opts.max_step);
+            if t + 1.01 * h >= t1 {
+                h = t1 - t;
+            }
+            let k = stepper.stages(t, h, &x, None, stats);
+            let xn = combine(&x, h, &tab.b, &k);
+            let tn = if t + h >= t1 || h == t1 - t {
+                t1
+            } else {
+                t + h
+            };
+            if let Some(c) = first_non_finite(&xn) {
+                return Err(Error::NotFinite {
+                    what: "state",
+                    t: tn,
+                    component: c,
+                });
+            }
+            self.tried += 1;
+            self.n += 1;
+            self.t = tn;
+            self.x = xn;
+            return Ok(Accepted { t, h, x, xn, k });
+        };
+        let inv = 1.0 / f64::from(tab.order);
+        let mut h = self.h;
+        loop {
+            if self.tried >= opts.max_steps {
+                return Err(Error::MaxSteps {
+                    max_steps: opts.max_steps,
+                    t,
+                });
+            }
+            if t + 1.01 * h >= t1 {
+                h = t1 - t;
+            }
+            if h < opts.min_step || t + h == t {
+                return Err(Error::StepSizeTooSmall { t, h });
+            }
+            self.tried += 1;
+            let k = stepper.stages(t, h, &x, self.k1, stats);
+            let xn = combine(&x, h, &tab.b, &k);
+            let mut est = [0.0; N];
+            for d in 0..N {
+                for (i, ki) in k.iter().enumerate() {
+                    est[d] += h * e[i] * ki[d];
+                }
+            }
+            let mut err = wrms(&est, &x, &xn, opts);
+            if opts.tangent_error_control {
+                err = err.max(stepper.extra_error(h, &e, opts));
+            }
+            if !err.is_finite() {
+                let c = k.iter().find_map(first_non_finite).unwrap_or(0);
+                return Err(Error::NotFinite {
+                    what: "derivative",
+                    t,
+                    component: c,
+                });
+            }
+            if err <= 1.0 {
+                let mut fac = if err == 0.0 {
+                    opts.max_factor
+                } else {
+                    opts.safety * err.powf(-inv)
+                };
+                fac = fac.clamp(opts.min_factor, opts.max_factor);
+                if self.rejected_last {
+                    fac = fac.min(1.0);
+                }
+                self.rejected_last = false;
+                self.h = (h * fac).min(opts.max_step);
+                self.n += 1;
+                self.t = if h == t1 - t { t1 } else { t + h };
+                self.x = xn;
+                self.k1 = Some(k[S - 1]);
+                return Ok(Accepted { t, h, x, xn, k });
+            }
+            stats.rejected += 1;
+            self.rejected_last = true;
+            h *= (opts.safety * err.powf(-inv)).max(opts.min_factor);
+        }
+    }
+}
 
 /// The stages of one step from `x` at `t` with step `h`; `k1` reuses a
 /// first stage already known (FSAL).
@@ -195,6 +390,10 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
     fn output(&mut self, _h: f64, _theta: f64) {}
     /// The trial step was accepted.
     fn accept(&mut self, h: f64);
+    /// `extra_error` may change the steps (the primal cannot replay them).
+    fn controls_steps(&self) -> bool {
+        false
+    }
 }
 
 /// The primal stepper.
@@ -371,153 +570,65 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     stepper: &mut St,
 ) -> Result<Solution<N>, Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
+    check_params(p, span.0)?;
     let (t0, t1) = span;
     let mut stats = Stats::default();
+    let mut cur = Cursor::start(m, tab, t0, x0, p, opts, &mut stats)?;
     let mut sol = Solution {
         method,
-        t: vec![t0],
-        x: vec![x0],
-        x_steps: vec![0],
+        span,
+        t: Vec::new(),
+        x: Vec::new(),
+        x_steps: Vec::new(),
         h: Vec::new(),
         output_times: outputs.to_vec(),
         outputs: Vec::with_capacity(outputs.len()),
+        output_steps: Vec::with_capacity(outputs.len()),
         final_state: x0,
         stats,
+        cursors: Vec::new(),
+        opts: opts.clone(),
+        replayable: !(opts.tangent_error_control && stepper.controls_steps()),
     };
-    let mut t = t0;
-    let mut x = x0;
+    record(&mut sol, &cur, None);
     let mut next_out = 0;
-    let Some(e) = tab.e else {
-        // Fixed steps.
-        while t < t1 {
-            if stats.accepted >= opts.max_steps {
-                return Err(Error::MaxSteps {
-                    max_steps: opts.max_steps,
-                    t,
-                });
-            }
-            let mut h = opts.step.min(opts.max_step);
-            if t + 1.01 * h >= t1 {
-                h = t1 - t;
-            }
-            let k = stepper.stages(t, h, &x, None, &mut stats);
-            let xn = combine(&x, h, &tab.b, &k);
-            stepper.accept(h);
-            t = if t + h >= t1 || h == t1 - t {
-                t1
-            } else {
-                t + h
-            };
-            if let Some(c) = first_non_finite(&xn) {
-                return Err(Error::NotFinite {
-                    what: "state",
-                    t,
-                    component: c,
-                });
-            }
-            x = xn;
-            stats.accepted += 1;
-            sol.t.push(t);
-            store(&mut sol, x, opts);
-            sol.h.push(h);
-        }
-        sol.final_state = x;
-        sol.stats = stats;
-        return Ok(sol);
-    };
-
-    // Adaptive steps with FSAL.
-    let mut k1 = m.eval(t, &x, p);
-    stats.rhs_evals += 1;
-    if let Some(c) = first_non_finite(&k1) {
-        return Err(Error::NotFinite {
-            what: "derivative",
-            t,
-            component: c,
-        });
-    }
-    let mut h = match opts.h0 {
-        Some(h) => h.min(opts.max_step),
-        None => initial_step(m, t, &x, &k1, p, opts, tab.order - 1, &mut stats.rhs_evals),
-    };
-    let mut rejected_last = false;
     while next_out < outputs.len() && outputs[next_out] <= t0 {
         sol.outputs.push(x0);
+        sol.output_steps.push(None);
         stepper.output(0.0, 0.0);
         next_out += 1;
     }
-    while t < t1 {
-        if stats.accepted + stats.rejected >= opts.max_steps {
-            return Err(Error::MaxSteps {
-                max_steps: opts.max_steps,
-                t,
-            });
+    while cur.t < t1 {
+        let n = cur.n;
+        let st = cur.step(tab, t1, opts, stepper, &mut stats)?;
+        // Dense output inside the accepted step.
+        while next_out < outputs.len() && outputs[next_out] <= cur.t {
+            let theta = (outputs[next_out] - st.t) / st.h;
+            sol.outputs.push(dense(&st.x, &st.xn, &st.k, st.h, theta));
+            sol.output_steps.push(Some((n, theta)));
+            stepper.output(st.h, theta);
+            next_out += 1;
         }
-        if t + 1.01 * h >= t1 {
-            h = t1 - t;
-        }
-        if h < opts.min_step || t + h == t {
-            return Err(Error::StepSizeTooSmall { t, h });
-        }
-        let k = stepper.stages(t, h, &x, Some(k1), &mut stats);
-        let xn = combine(&x, h, &tab.b, &k);
-        let mut est = [0.0; N];
-        for d in 0..N {
-            for (i, ki) in k.iter().enumerate() {
-                est[d] += h * e[i] * ki[d];
-            }
-        }
-        let mut err = wrms(&est, &x, &xn, opts);
-        if opts.tangent_error_control {
-            err = err.max(stepper.extra_error(h, &e, opts));
-        }
-        if !err.is_finite() {
-            let c = k.iter().find_map(first_non_finite).unwrap_or(0);
-            return Err(Error::NotFinite {
-                what: "derivative",
-                t,
-                component: c,
-            });
-        }
-        let inv = 1.0 / f64::from(tab.order);
-        if err <= 1.0 {
-            let tn = if h == t1 - t { t1 } else { t + h };
-            // Dense output inside the accepted step.
-            while next_out < outputs.len() && outputs[next_out] <= tn {
-                let theta = (outputs[next_out] - t) / h;
-                sol.outputs.push(dense(&x, &xn, &k, h, theta));
-                stepper.output(h, theta);
-                next_out += 1;
-            }
-            stepper.accept(h);
-            t = tn;
-            x = xn;
-            k1 = k[S - 1];
-            stats.accepted += 1;
-            sol.t.push(t);
-            store(&mut sol, x, opts);
-            sol.h.push(h);
-            let mut fac = if err == 0.0 {
-                opts.max_factor
-            } else {
-                opts.safety * err.powf(-inv)
-            };
-            fac = fac.clamp(opts.min_factor, opts.max_factor);
-            if rejected_last {
-                fac = fac.min(1.0);
-            }
-            rejected_last = false;
-            h = (h * fac).min(opts.max_step);
-        } else {
-            stats.rejected += 1;
-            rejected_last = true;
-            let fac = (opts.safety * err.powf(-inv)).max(opts.min_factor);
-            h *= fac;
-        }
+        stepper.accept(st.h);
+        stats.accepted += 1;
+        record(&mut sol, &cur, Some(st.h));
     }
-    sol.final_state = x;
+    sol.final_state = cur.x;
     sol.stats = stats;
     Ok(sol)
+}
+
+/// Parameters must be finite: a NaN would otherwise surface far from its
+/// cause, or not at all.
+pub(crate) fn check_params<P: Tangent>(p: &P, t: f64) -> Result<(), Error> {
+    match crate::flatten(p).iter().position(|v| !v.is_finite()) {
+        Some(c) => Err(Error::NotFinite {
+            what: "parameter",
+            t,
+            component: c,
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Dopri5's continuous extension at `t + θh` (see tableau.rs); linear in
@@ -549,12 +660,13 @@ pub(crate) fn dense<const N: usize, const S: usize>(
 /// control) from `x0` with parameters `p`: the discrete map whose exact
 /// derivatives [`simulate_jvp`](super::simulate_jvp) and the adjoint
 /// compute, for checking them by finite differences with frozen steps.
+/// Needs the full step record (a run without `max_checkpoints`).
 pub fn replay<M: Rhs<N>, const N: usize>(
     m: &M,
     sol: &Solution<N>,
     x0: [f64; N],
     p: &M::P,
-) -> [f64; N] {
+) -> Result<[f64; N], Error> {
     fn go<M: Rhs<N>, const N: usize, const S: usize>(
         m: &M,
         tab: &Tableau<S>,
@@ -570,16 +682,24 @@ pub fn replay<M: Rhs<N>, const N: usize>(
         }
         x
     }
-    dispatch!(sol.method, |tab| go(m, tab, sol, x0, p))
+    if sol.h.len() != sol.steps() {
+        return Err(Error::InvalidOption(
+            "replay needs every step size: simulate without max_checkpoints".into(),
+        ));
+    }
+    Ok(dispatch!(sol.method, |tab| go(m, tab, sol, x0, p)))
 }
 
-/// Records the state after the newest accepted step: always without a
-/// budget; with one, only at multiples of a stride that doubles (dropping
-/// every other checkpoint) whenever the budget would be exceeded.
-fn store<const N: usize>(sol: &mut Solution<N>, x: [f64; N], opts: &Options) {
-    let n = sol.t.len() - 1;
-    let Some(budget) = opts.max_checkpoints else {
-        sol.x.push(x);
+/// Records the state after the newest accepted step (`h`: its size; `None`
+/// for the initial state): everything without a budget; with one, only the
+/// controller's state at multiples of a stride that doubles (dropping every
+/// other checkpoint) whenever the budget would be exceeded.
+fn record<const N: usize>(sol: &mut Solution<N>, cur: &Cursor<N>, h: Option<f64>) {
+    let n = cur.n;
+    let Some(budget) = sol.opts.max_checkpoints else {
+        sol.t.push(cur.t);
+        sol.h.extend(h);
+        sol.x.push(cur.x);
         sol.x_steps.push(n);
         return;
     };
@@ -591,130 +711,133 @@ fn store<const N: usize>(sol: &mut Solution<N>, x: [f64; N], opts: &Options) {
     if !n.is_multiple_of(stride) {
         return;
     }
-    sol.x.push(x);
+    sol.cursors.push(*cur);
+    sol.x.push(cur.x);
     sol.x_steps.push(n);
     if sol.x.len() > budget {
         let stride = 2 * stride;
-        let mut keep_x = Vec::with_capacity(budget);
-        let mut keep_n = Vec::with_capacity(budget);
-        for (s, xs) in sol.x_steps.iter().zip(&sol.x) {
-            if s % stride == 0 {
-                keep_x.push(*xs);
-                keep_n.push(*s);
-            }
+        sol.cursors.retain(|c| c.n.is_multiple_of(stride));
+        sol.x = sol.cursors.iter().map(|c| c.x).collect();
+        sol.x_steps = sol.cursors.iter().map(|c| c.n).collect();
+    }
+}
+
+/// The last step `(t, h, x)` of the run (`None` if it took none),
+/// recomputed from the last checkpoint when the steps were not all stored.
+pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+) -> Result<Option<(f64, f64, [f64; N])>, Error> {
+    let Some(n) = sol.steps().checked_sub(1) else {
+        return Ok(None);
+    };
+    let Some(mut cur) = sol.cursors.last().copied() else {
+        return Ok(Some((sol.t[n], sol.h[n], sol.x[n])));
+    };
+    replayable(sol)?;
+    let mut stats = Stats::default();
+    let mut primal = Primal { m, tab, p };
+    loop {
+        let st = cur.step(tab, sol.span.1, &sol.opts, &mut primal, &mut stats)?;
+        if cur.n > n {
+            return Ok(Some((st.t, st.h, st.x)));
         }
-        sol.x = keep_x;
-        sol.x_steps = keep_n;
     }
 }
 
-/// One step `n` of the recorded sequence from `x` (bit-identical to the
-/// forward run: the same operations on the same values).
-pub(crate) fn advance<M: Rhs<N>, const N: usize, const S: usize>(
-    m: &M,
-    tab: &Tableau<S>,
-    sol: &Solution<N>,
-    p: &M::P,
-    n: usize,
-    x: &[f64; N],
-    evals: &mut usize,
-) -> [f64; N] {
-    let k = stages(m, tab, sol.t[n], sol.h[n], x, p, None, evals);
-    combine(x, sol.h[n], &tab.b, &k)
-}
-
-/// The state at the start of step `n`: stored, or recomputed from the last
-/// checkpoint before it.
-pub(crate) fn state_at<M: Rhs<N>, const N: usize, const S: usize>(
-    m: &M,
-    tab: &Tableau<S>,
-    sol: &Solution<N>,
-    p: &M::P,
-    n: usize,
-) -> [f64; N] {
-    let i = sol.x_steps.partition_point(|&s| s <= n).saturating_sub(1);
-    let mut x = sol.x[i];
-    let mut evals = 0;
-    for k in sol.x_steps[i]..n {
-        x = advance(m, tab, sol, p, k, &x, &mut evals);
+fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error> {
+    if sol.replayable {
+        Ok(())
+    } else {
+        Err(Error::InvalidOption(
+            "a checkpointed run whose steps the tangents controlled cannot be replayed: \
+             take the adjoint's forward run from `simulate`"
+                .into(),
+        ))
     }
-    x
 }
 
-/// Calls `f(n, xₙ)` for every step `n`, last to first, recomputing states
-/// between checkpoints. With the states of a segment of `L` steps unknown,
-/// it stores at most `budget` of them: if `L ≤ budget`, all; otherwise
-/// `budget` evenly spaced ones, and recurses into each sub-segment. Memory:
-/// at most `budget·⌈log_budget L⌉` states beyond the checkpoints; recompute:
-/// each step of a segment about `⌈log_budget L⌉` times.
-pub(crate) fn for_each_state_rev<M: Rhs<N>, const N: usize, const S: usize>(
+/// Calls `f(n, tₙ, hₙ, xₙ)` for every step `n`, last to first. Without a
+/// budget they are all stored. With a budget `b`, each segment between
+/// checkpoints is replayed from the controller state stored there (the
+/// same operations on the same values, so bit-for-bit the forward run's
+/// steps, rejected trials included); a segment of `L ≤ b` steps is held
+/// whole, a longer one is cut into `b` sub-segments whose start states are
+/// held while each is handled the same way. Memory: at most
+/// `b·(1 + ⌈log_b(L/b)⌉)` states; recompute: each step about
+/// `⌈log_b(L/b)⌉ + 1` times. `stats` counts the recomputation.
+pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     m: &M,
     tab: &Tableau<S>,
     sol: &Solution<N>,
     p: &M::P,
-    evals: &mut usize,
-    mut f: impl FnMut(usize, &[f64; N]),
-) {
-    let steps = sol.h.len();
-    if sol.x_steps.len() == steps + 1 {
+    stats: &mut Stats,
+    mut f: impl FnMut(usize, f64, f64, &[f64; N]),
+) -> Result<(), Error> {
+    let steps = sol.steps();
+    if sol.cursors.is_empty() {
         for n in (0..steps).rev() {
-            f(n, &sol.x[n]);
+            f(n, sol.t[n], sol.h[n], &sol.x[n]);
         }
-        return;
+        return Ok(());
     }
-    let budget = sol.x.len().max(2);
-    for i in (0..sol.x_steps.len()).rev() {
-        let a = sol.x_steps[i];
-        let b = sol.x_steps.get(i + 1).copied().unwrap_or(steps);
-        segment(m, tab, sol, p, a, b, sol.x[i], budget, evals, &mut f);
+    replayable(sol)?;
+    let budget = sol.opts.max_checkpoints.unwrap_or(2).max(2);
+    for i in (0..sol.cursors.len()).rev() {
+        let (b, expect) = match sol.cursors.get(i + 1) {
+            Some(c) => (c.n, (c.t, c.x)),
+            None => (steps, (sol.span.1, sol.final_state)),
+        };
+        let end = segment(m, tab, sol, p, sol.cursors[i], b, budget, stats, &mut f)?;
+        if (end.t, end.x) != expect {
+            return Err(Error::ReplayMismatch { t: end.t });
+        }
     }
+    Ok(())
 }
 
+/// Replays steps `cur.n .. b`, visiting them last to first; returns the
+/// cursor at `b`.
 #[allow(clippy::too_many_arguments)]
 fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     m: &M,
     tab: &Tableau<S>,
     sol: &Solution<N>,
     p: &M::P,
-    a: usize,
+    cur: Cursor<N>,
     b: usize,
-    xa: [f64; N],
     budget: usize,
-    evals: &mut usize,
-    f: &mut impl FnMut(usize, &[f64; N]),
-) {
-    if b <= a {
-        return;
-    }
-    let len = b - a;
+    stats: &mut Stats,
+    f: &mut impl FnMut(usize, f64, f64, &[f64; N]),
+) -> Result<Cursor<N>, Error> {
+    let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
+    let len = b.saturating_sub(a);
+    let mut primal = Primal { m, tab, p };
+    let mut c = cur;
     if len <= budget {
-        let mut xs = Vec::with_capacity(len);
-        let mut x = xa;
-        for n in a..b {
-            xs.push(x);
-            if n + 1 < b {
-                x = advance(m, tab, sol, p, n, &x, evals);
-            }
+        let mut steps = Vec::with_capacity(len);
+        while c.n < b && c.t < t1 {
+            let st = c.step(tab, t1, opts, &mut primal, stats)?;
+            steps.push((st.t, st.h, st.x));
         }
-        for n in (a..b).rev() {
-            f(n, &xs[n - a]);
+        for (j, (t, h, x)) in steps.iter().enumerate().rev() {
+            f(a + j, *t, *h, x);
         }
-        return;
+        return Ok(c);
     }
     let stride = len.div_ceil(budget);
     let mut starts = Vec::with_capacity(budget);
-    let mut x = xa;
-    for n in a..b {
-        if (n - a).is_multiple_of(stride) {
-            starts.push((n, x));
+    while c.n < b && c.t < t1 {
+        if (c.n - a).is_multiple_of(stride) {
+            starts.push(c);
         }
-        if n + 1 < b {
-            x = advance(m, tab, sol, p, n, &x, evals);
-        }
+        c.step(tab, t1, opts, &mut primal, stats)?;
     }
     for j in (0..starts.len()).rev() {
-        let (sa, xs) = starts[j];
-        let sb = starts.get(j + 1).map_or(b, |s| s.0);
-        segment(m, tab, sol, p, sa, sb, xs, budget, evals, f);
+        let sb = starts.get(j + 1).map_or(b, |s| s.n);
+        segment(m, tab, sol, p, starts[j], sb, budget, stats, f)?;
     }
+    Ok(c)
 }

@@ -7,10 +7,11 @@
 //! a scalar `wᵀx*` costs one transposed solve `J_xᵀ λ = w` and one VJP:
 //! `d(wᵀx*)/dp = −J_pᵀ λ`. Stability: the eigenvalues of `J_x`.
 
+use super::solve::check_params;
 use super::{RhsJvp, RhsVjp, first_non_finite};
 use crate::Tangent;
 use crate::error::Error;
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector, Schur};
 
 /// A steady state and what is known about it.
 #[derive(Clone, Debug)]
@@ -83,6 +84,12 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
             component: c,
         });
     }
+    check_params(p, t)?;
+    if !(opts.tol >= 0.0) {
+        return Err(Error::InvalidOption(
+            "Newton tolerance must be non-negative".into(),
+        ));
+    }
     let mut x = start;
     let mut it = 0;
     loop {
@@ -94,9 +101,25 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
                 component: c,
             });
         }
+        if let Some(c) = j.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NotFinite {
+                what: "Jacobian",
+                t,
+                component: c,
+            });
+        }
         let residual = inf_norm(&f);
         if residual <= opts.tol {
-            let eigenvalues: Vec<Complex<f64>> = j.complex_eigenvalues().iter().copied().collect();
+            // The QR iteration converges for finite matrices; the cap only
+            // turns a pathological case into an error instead of a hang.
+            let Some(schur) = Schur::try_new(j.clone(), f64::EPSILON, 10_000) else {
+                return Err(Error::NewtonFailed {
+                    iterations: it,
+                    residual,
+                });
+            };
+            let eigenvalues: Vec<Complex<f64>> =
+                schur.complex_eigenvalues().iter().copied().collect();
             let stable = eigenvalues.iter().all(|e| e.re < 0.0);
             return Ok(Steady {
                 x,
@@ -133,6 +156,14 @@ pub fn steady_gradient<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     w: [f64; N],
 ) -> Result<M::P, Error> {
+    check_params(p, t)?;
+    if let Some(c) = first_non_finite(&w) {
+        return Err(Error::NotFinite {
+            what: "steady-state cotangent",
+            t,
+            component: c,
+        });
+    }
     let rhs = DVector::from_iterator(N, w.iter().copied());
     let Some(lam) = steady.jacobian.transpose().lu().solve(&rhs) else {
         return Err(Error::SingularJacobian {
@@ -145,5 +176,12 @@ pub fn steady_gradient<M: RhsVjp<N>, const N: usize>(
     }
     let (_, _, _, mut bar_p) = m.vjp(t, &steady.x, p, &bar);
     bar_p.scale(-1.0);
-    Ok(bar_p)
+    match crate::flatten(&bar_p).iter().position(|v| !v.is_finite()) {
+        Some(c) => Err(Error::NotFinite {
+            what: "steady-state gradient",
+            t,
+            component: c,
+        }),
+        None => Ok(bar_p),
+    }
 }
