@@ -65,10 +65,16 @@ fn quadrature_and_gradient_equal_the_augmented_state() {
         let (q, grad) = adjoint_integral(&Model, &Effort, &sol, &p, w).unwrap();
         let want = adjoint_final(&Augmented, &aug, &p, [w[0], w[1], 1.0]).unwrap();
         let qa = aug.final_state[2];
-        assert!(q > 0.0 && (q - qa).abs() <= 1e-13 * qa, "{method:?}: {q} vs {qa}");
+        assert!(
+            q > 0.0 && (q - qa).abs() <= 1e-13 * qa,
+            "{method:?}: {q} vs {qa}"
+        );
         for d in 0..2 {
             let scale = want.x0[d].abs().max(1e-3);
-            assert!((grad.x0[d] - want.x0[d]).abs() <= 1e-12 * scale, "{method:?}");
+            assert!(
+                (grad.x0[d] - want.x0[d]).abs() <= 1e-12 * scale,
+                "{method:?}"
+            );
         }
         let (g, a) = (adrift::flatten(&grad.p), adrift::flatten(&want.p));
         let big = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));

@@ -673,21 +673,36 @@ pub fn replay<M: Rhs<N>, const N: usize>(
         sol: &Solution<N>,
         x0: [f64; N],
         p: &M::P,
-    ) -> [f64; N] {
+    ) -> Result<[f64; N], Error> {
         let mut x = x0;
         let mut evals = 0;
         for (n, &h) in sol.h.iter().enumerate() {
             let k = stages(m, tab, sol.t[n], h, &x, p, None, &mut evals);
             x = combine(&x, h, &tab.b, &k);
+            if let Some(c) = first_non_finite(&x) {
+                return Err(Error::NotFinite {
+                    what: "state",
+                    t: sol.t[n + 1],
+                    component: c,
+                });
+            }
         }
-        x
+        Ok(x)
     }
     if sol.h.len() != sol.steps() {
         return Err(Error::InvalidOption(
             "replay needs every step size: simulate without max_checkpoints".into(),
         ));
     }
-    Ok(dispatch!(sol.method, |tab| go(m, tab, sol, x0, p)))
+    check_params(p, sol.span.0)?;
+    if let Some(c) = first_non_finite(&x0) {
+        return Err(Error::NotFinite {
+            what: "initial state",
+            t: sol.span.0,
+            component: c,
+        });
+    }
+    dispatch!(sol.method, |tab| go(m, tab, sol, x0, p))
 }
 
 /// Records the state after the newest accepted step (`h`: its size; `None`
