@@ -6,6 +6,7 @@
 
 use adrift::Tangent;
 
+pub mod alloc;
 pub mod corpus_gen;
 pub mod models;
 pub mod strategies;

@@ -273,32 +273,13 @@ fn branch_boundary_takes_the_branch_of_the_primal() {
     assert_eq!(bar, dy);
 }
 
-/// Counts heap allocations made on the current thread, so a test can pin
-/// "no allocation" for a fixed trip count (and see the `Vec` tape of a
-/// run-time trip count).
-struct Counting;
-
-thread_local! {
-    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
-
-unsafe impl std::alloc::GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { std::alloc::System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
-        unsafe { std::alloc::System.dealloc(ptr, layout) }
-    }
-}
-
+// Counts heap allocations per thread, so a test can pin "no allocation"
+// for a fixed trip count (and see the `Vec` tape of a run-time trip count).
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
+static ALLOCATOR: adrift_tests::alloc::Counting = adrift_tests::alloc::Counting;
 
 fn allocations(f: impl FnOnce()) -> usize {
-    let before = ALLOCS.with(|c| c.get());
-    f();
-    ALLOCS.with(|c| c.get()) - before
+    adrift_tests::alloc::measure(f).1.allocations
 }
 
 /// A loop with a compile-time trip count keeps its tape in a fixed-size

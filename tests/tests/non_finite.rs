@@ -90,24 +90,23 @@ proptest! {
         // The reverse passes and the steady state given a good forward run
         // but spoiled parameters (or the other way round).
         let sol = simulate(&StepSteerModel, span, [0.0; 2], &good, Method::Dopri5, &o, &times).unwrap();
-        for p in [&bad] {
-            if let Ok(g) = adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0]) {
-                prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
-            }
-            if let Ok(g) = adjoint_outputs(&StepSteerModel, &sol, p, [0.0; 2], &[[1.0, 0.0], [0.0, 1.0]]) {
-                prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
-            }
-            if let Ok((q, g)) = adjoint_integral(&StepSteerModel, &YawEnergy, &sol, p, [0.0; 2]) {
-                prop_assert!(q.is_finite() && finite(&g.x0) && finite(&adrift::flatten(&g.p)));
-            }
-            if !budget && let Ok(x) = replay(&StepSteerModel, &sol, [0.0; 2], p) {
-                prop_assert!(finite(&x));
-            }
-            if let Ok(s) = steady_state(&StepSteerModel, 0.0, sol.final_state, p, &NewtonOptions::default()) {
-                prop_assert!(finite(&s.x) && finite(s.jacobian.as_slice()));
-                if let Ok(g) = steady_gradient(&StepSteerModel, 0.0, &s, p, [0.0, 1.0]) {
-                    prop_assert!(finite(&adrift::flatten(&g)));
-                }
+        let p = &bad;
+        if let Ok(g) = adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0]) {
+            prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
+        }
+        if let Ok(g) = adjoint_outputs(&StepSteerModel, &sol, p, [0.0; 2], &[[1.0, 0.0], [0.0, 1.0]]) {
+            prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
+        }
+        if let Ok((q, g)) = adjoint_integral(&StepSteerModel, &YawEnergy, &sol, p, [0.0; 2]) {
+            prop_assert!(q.is_finite() && finite(&g.x0) && finite(&adrift::flatten(&g.p)));
+        }
+        if !budget && let Ok(x) = replay(&StepSteerModel, &sol, [0.0; 2], p) {
+            prop_assert!(finite(&x));
+        }
+        if let Ok(s) = steady_state(&StepSteerModel, 0.0, sol.final_state, p, &NewtonOptions::default()) {
+            prop_assert!(finite(&s.x) && finite(s.jacobian.as_slice()));
+            if let Ok(g) = steady_gradient(&StepSteerModel, 0.0, &s, p, [0.0, 1.0]) {
+                prop_assert!(finite(&adrift::flatten(&g)));
             }
         }
         let s = steady_state(&StepSteerModel, 0.0, sol.final_state, &good, &NewtonOptions::default()).unwrap();

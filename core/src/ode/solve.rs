@@ -781,8 +781,8 @@ fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error> {
 /// steps, rejected trials included); a segment of `L ≤ b` steps is held
 /// whole, a longer one is cut into `b` sub-segments whose start states are
 /// held while each is handled the same way. Memory: at most
-/// `b·(1 + ⌈log_b(L/b)⌉)` states; recompute: each step about
-/// `⌈log_b(L/b)⌉ + 1` times. `stats` counts the recomputation.
+/// `b·(1 + ⌈log_b L⌉)` states; recompute: each step `⌈log_b L⌉` times.
+/// `stats` counts the recomputation.
 pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     m: &M,
     tab: &Tableau<S>,
