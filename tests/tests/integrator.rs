@@ -378,7 +378,8 @@ proptest::proptest! {
     /// Over random vehicles and steer angles: the adjoint gradient equals the
     /// forward sensitivities to 1e-10 relative, and both equal central finite
     /// differences of the same discrete solver with its steps frozen
-    /// (`replay`), to 1e-6 of the magnitude of the terms.
+    /// (`replay`), to 1e-6 of the magnitude of the terms; a checkpointed
+    /// adjoint equals the full-memory one.
     #[test]
     fn random_vehicles_adjoint_forward_and_fd(car in adrift_tests::strategies::vehicle(), steer_abs in 0.005..0.08f64, left in proptest::prelude::any::<bool>(), seed in proptest::prelude::any::<u64>()) {
         // No steer at all leaves the car at rest: the error estimate is 0,
@@ -417,6 +418,12 @@ proptest::proptest! {
         proptest::prop_assume!(trace < 0.0 && det > 0.0);
         let w = adrift_tests::random_like(&[0.0; 2], seed ^ 11);
         let bar_p = adjoint_final(&StepSteerModel, &sol, &p, w).unwrap().p;
+        // A checkpoint budget replays the same operations: the gradient is
+        // bit-for-bit the full-memory one (well within 1e-14 relative).
+        let budget = Options { max_checkpoints: Some(3), ..opts.clone() };
+        let cp = simulate(&StepSteerModel, (0.0, 2.0), [0.0; 2], &p, Method::Dopri5, &budget, &[]).unwrap();
+        let cp_bar = adjoint_final(&StepSteerModel, &cp, &p, w).unwrap().p;
+        proptest::prop_assert_eq!(adrift::flatten(&cp_bar), adrift::flatten(&bar_p));
         let fwd = w[0] * tans.final_state[0][0] + w[1] * tans.final_state[0][1];
         let rev = bar_p.dot(&dir);
         // Forward and adjoint sum the same terms in transposed order. Steps
