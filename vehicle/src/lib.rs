@@ -1,9 +1,12 @@
 //! # adrift-vehicle
 //!
 //! Yaw-plane vehicle dynamics written as plain `f64` Rust and differentiated
-//! by adrift: the simple Pacejka magic-formula tyre ([`tyre`]) and the
+//! by adrift: the simple Pacejka magic-formula tyre ([`tyre`]), the
 //! single-track ("bicycle") model with constant forward speed
-//! ([`single_track`]).
+//! ([`single_track`]), linear understeer theory ([`linear`]), handling
+//! manoeuvres with their gradients ([`manoeuvre`]), design studies on top
+//! of them ([`design`]), vehicles as TOML files ([`file`]), and the seed
+//! handling study with its report and plots ([`study`], [`plots`]).
 //!
 //! ```
 //! use adrift_vehicle::{single_track::{self, Vehicle}, tyre};
@@ -18,8 +21,14 @@
 //! assert!(dx[0] > 0.0 && dx[1] > 0.0);
 //! ```
 
+pub mod error;
+pub mod file;
+pub mod linear;
+pub mod manoeuvre;
 pub mod single_track;
 pub mod tyre;
+
+pub use error::Error;
 
 /// Gravitational acceleration, m/s².
 pub const GRAVITY: f64 = 9.81;

@@ -14,7 +14,8 @@ use adrift::{Tangent, differentiable};
 
 /// A vehicle's yaw-plane parameters (a tangent struct: its tangent is a
 /// `Vehicle` of parameter derivatives).
-#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+#[derive(Clone, Copy, Debug, PartialEq, Tangent, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Vehicle {
     /// Mass, kg.
     pub mass: f64,

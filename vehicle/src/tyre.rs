@@ -8,7 +8,8 @@ use adrift::{Tangent, differentiable};
 
 /// Magic-formula coefficients. Its tangent is itself: `d_tyre.b` is the
 /// derivative with respect to the stiffness factor.
-#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+#[derive(Clone, Copy, Debug, PartialEq, Tangent, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Tyre {
     /// Stiffness factor B (1/rad).
     pub b: f64,

@@ -1,0 +1,531 @@
+//! Handling manoeuvres on the single-track model, each with its
+//! derivatives: the step steer (final values, steady state, ISO 7401-style
+//! response metrics), and sweeps of the steady yaw-rate gain over speed,
+//! steer and rear scale.
+//!
+//! Gradients of final values come from the discrete adjoint, those of
+//! steady states from the implicit function theorem, and those of the
+//! response metrics from the implicit function theorem on the dense
+//! output (`r(t₉₀) = 0.9 r_ss`, `ṙ(t_peak) = 0`).
+
+use crate::error::Error;
+use crate::linear::Linear;
+use crate::single_track::{self, Vehicle};
+use adrift::ode::{
+    Method, NewtonOptions, Options, Rhs, RhsJvp, RhsVjp, Stats, adjoint_final, adjoint_outputs,
+    simulate, steady_gradient, steady_state,
+};
+use adrift::{Tangent, differentiable, rhs};
+
+/// The step-steer model's parameters: the vehicle and the steer angle
+/// (rad) held from `t = 0`. Its tangent names every design parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct StepSteer {
+    pub car: Vehicle,
+    pub steer: f64,
+}
+
+impl StepSteer {
+    /// The parameter names, in the order of [`adrift::flatten`]: the
+    /// vehicle's (`mass`, …, `front_tyre.b`, …, `rear_scale`), then `steer`.
+    ///
+    /// ```
+    /// let names = adrift_vehicle::manoeuvre::StepSteer::names();
+    /// assert_eq!((names[0].as_str(), names[14].as_str()), ("mass", "steer"));
+    /// ```
+    pub fn names() -> Vec<String> {
+        let mut v = adrift::names::<Vehicle>("");
+        v.push("steer".into());
+        v
+    }
+
+    /// `(name, value)` pairs.
+    pub fn entries(&self) -> Vec<(String, f64)> {
+        StepSteer::names().into_iter().zip(adrift::flatten(self)).collect()
+    }
+}
+
+/// The single-track right-hand side under a held steer.
+#[differentiable]
+pub fn held_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
+    single_track::rhs(x, p.steer, &p.car)
+}
+rhs!(pub StepSteerModel = held_steer; 2, StepSteer);
+
+/// Solver settings of the manoeuvres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub rtol: f64,
+    pub atol: f64,
+    /// Points of the recorded time series (dense output), ≥ 2.
+    pub samples: usize,
+}
+
+impl Default for Settings {
+    /// rtol 1e-10, atol 1e-12 (the reference cases' accuracy; a step steer
+    /// costs well under a millisecond), 401 samples.
+    fn default() -> Self {
+        Settings {
+            rtol: 1e-10,
+            atol: 1e-12,
+            samples: 401,
+        }
+    }
+}
+
+impl Settings {
+    pub(crate) fn options(&self) -> Options {
+        Options {
+            rtol: self.rtol,
+            atol: self.atol,
+            ..Options::default()
+        }
+    }
+}
+
+fn check_time(t_end: f64) -> Result<(), Error> {
+    if t_end.is_finite() && t_end > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Argument(format!(
+            "the end time must be positive and finite (got {t_end})"
+        )))
+    }
+}
+
+fn check_steer(steer: f64) -> Result<(), Error> {
+    if steer.is_finite() && steer.abs() < std::f64::consts::FRAC_PI_2 {
+        Ok(())
+    } else {
+        Err(Error::Argument(format!(
+            "the steer angle must be finite and below 90° in magnitude (got {steer} rad)"
+        )))
+    }
+}
+
+/// A steady cornering state and its yaw-rate gradient.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cornering {
+    pub lateral_velocity: f64,
+    pub yaw_rate: f64,
+    pub stable: bool,
+    /// The eigenvalues of the state Jacobian, `(re, im)`.
+    pub eigenvalues: Vec<(f64, f64)>,
+    /// `d r*/d p` by the implicit function theorem.
+    pub d_yaw_rate: StepSteer,
+}
+
+/// The equilibrium of the held-steer model by Newton's method from `start`,
+/// with its stability and yaw-rate gradient.
+pub fn cornering(p: &StepSteer, start: [f64; 2]) -> Result<Cornering, Error> {
+    let s = steady_state(&StepSteerModel, 0.0, start, p, &NewtonOptions::default())
+        .map_err(Error::solver("steady state"))?;
+    let d_yaw_rate = steady_gradient(&StepSteerModel, 0.0, &s, p, [0.0, 1.0])
+        .map_err(Error::solver("steady-state gradient"))?;
+    Ok(Cornering {
+        lateral_velocity: s.x[0],
+        yaw_rate: s.x[1],
+        stable: s.stable,
+        eigenvalues: s.eigenvalues.iter().map(|e| (e.re, e.im)).collect(),
+        d_yaw_rate,
+    })
+}
+
+/// The response to a steer step held from `t = 0`, starting straight.
+#[derive(Clone, Debug)]
+pub struct StepResponse {
+    pub params: StepSteer,
+    pub t_end: f64,
+    /// The recorded time series: `states[k] = [v, r]` at `times[k]`.
+    pub times: Vec<f64>,
+    pub states: Vec<[f64; 2]>,
+    /// `v` and `r` at `t_end`.
+    pub lateral_velocity: f64,
+    pub yaw_rate: f64,
+    /// Their gradients with respect to every parameter (discrete adjoint).
+    pub d_yaw_rate: StepSteer,
+    pub d_lateral_velocity: StepSteer,
+    /// The equilibrium Newton finds from the final state, if any.
+    pub steady: Option<Cornering>,
+    pub stats: Stats,
+}
+
+impl StepResponse {
+    /// The sideslip `β = atan(v/U)` at `t_end`, rad.
+    pub fn sideslip(&self) -> f64 {
+        self.lateral_velocity.atan2(self.params.car.speed)
+    }
+
+    /// The lateral acceleration `U·r` at `t_end` (the steady-state value,
+    /// as in the notebook), m/s².
+    pub fn lateral_accel(&self) -> f64 {
+        self.params.car.speed * self.yaw_rate
+    }
+
+    /// The yaw-rate gain `r(t_end)/δ`, 1/s.
+    pub fn gain(&self) -> f64 {
+        self.yaw_rate / self.params.steer
+    }
+}
+
+/// Simulates a step steer of `steer` rad over `[0, t_end]` and
+/// differentiates its final state.
+///
+/// ```
+/// use adrift_vehicle::manoeuvre::{step_steer, Settings};
+/// use adrift_vehicle::single_track::Vehicle;
+///
+/// let r = step_steer(&Vehicle::sedan(), 1.0_f64.to_radians(), 4.0, &Settings::default()).unwrap();
+/// assert!((r.yaw_rate - 0.0908022).abs() < 1e-6);
+/// assert!((r.d_yaw_rate.car.rear_scale + 8.2360e-2).abs() < 1e-6);
+/// assert!(r.steady.unwrap().stable);
+/// ```
+pub fn step_steer(
+    car: &Vehicle,
+    steer: f64,
+    t_end: f64,
+    settings: &Settings,
+) -> Result<StepResponse, Error> {
+    car.validate()?;
+    check_steer(steer)?;
+    check_time(t_end)?;
+    if settings.samples < 2 {
+        return Err(Error::Argument("at least 2 samples are needed".into()));
+    }
+    let p = StepSteer { car: *car, steer };
+    let n = settings.samples;
+    let times: Vec<f64> = (0..n)
+        .map(|k| t_end * k as f64 / (n - 1) as f64)
+        .collect();
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, t_end),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &settings.options(),
+        &times,
+    )
+    .map_err(Error::solver("step steer"))?;
+    let d_yaw_rate = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
+        .map_err(Error::solver("step-steer adjoint"))?
+        .p;
+    let d_lateral_velocity = adjoint_final(&StepSteerModel, &sol, &p, [1.0, 0.0])
+        .map_err(Error::solver("step-steer adjoint"))?
+        .p;
+    let [v, r] = sol.final_state;
+    Ok(StepResponse {
+        params: p,
+        t_end,
+        times,
+        states: sol.outputs.clone(),
+        lateral_velocity: v,
+        yaw_rate: r,
+        d_yaw_rate,
+        d_lateral_velocity,
+        steady: cornering(&p, sol.final_state).ok(),
+        stats: sol.stats,
+    })
+}
+
+/// ISO 7401-style metrics of a step-steer yaw-rate response (for an ideal
+/// step at `t = 0`, so times are from the step), with their gradients.
+#[derive(Clone, Debug)]
+pub struct Metrics {
+    /// The steady yaw rate the response settles to (Newton), rad/s.
+    pub steady_yaw_rate: f64,
+    /// The first time the yaw rate reaches 90 % of its steady value, s.
+    pub response_time: f64,
+    pub d_response_time: StepSteer,
+    /// The first yaw-rate maximum beyond the steady value (`None`: the
+    /// response does not overshoot within `t_end`).
+    pub peak: Option<Peak>,
+}
+
+/// The yaw-rate peak of an overshooting step response.
+#[derive(Clone, Debug)]
+pub struct Peak {
+    pub time: f64,
+    pub yaw_rate: f64,
+    /// `(r_peak − r_ss) / r_ss`.
+    pub overshoot: f64,
+    pub d_time: StepSteer,
+    pub d_yaw_rate: StepSteer,
+    pub d_overshoot: StepSteer,
+}
+
+/// The state at time `tau` of the step steer (dense output) and the
+/// gradient of `w·x(tau)`.
+fn at_time(
+    p: &StepSteer,
+    t_end: f64,
+    tau: f64,
+    w: [f64; 2],
+    opts: &Options,
+) -> Result<([f64; 2], StepSteer), Error> {
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, t_end),
+        [0.0; 2],
+        p,
+        Method::Dopri5,
+        opts,
+        &[tau],
+    )
+    .map_err(Error::solver("step steer"))?;
+    let g = adjoint_outputs(&StepSteerModel, &sol, p, [0.0; 2], &[w])
+        .map_err(Error::solver("step-steer adjoint"))?;
+    Ok((sol.outputs[0], g.p))
+}
+
+/// Newton's method on a time in `[lo, hi]` (bracketed by the samples),
+/// falling back to bisection when a step leaves the bracket.
+fn refine_time(
+    mut lo: f64,
+    mut hi: f64,
+    mut g: impl FnMut(f64) -> Result<(f64, f64), Error>,
+) -> Result<f64, Error> {
+    let (glo, _) = g(lo)?;
+    let mut t = 0.5 * (lo + hi);
+    for _ in 0..60 {
+        let (gt, dg) = g(t)?;
+        if gt == 0.0 {
+            return Ok(t);
+        }
+        if (gt > 0.0) == (glo > 0.0) {
+            lo = t;
+        } else {
+            hi = t;
+        }
+        let newton = t - gt / dg;
+        let next = if newton > lo && newton < hi && dg.is_finite() && dg != 0.0 {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        if (next - t).abs() <= 1e-14 * t.abs().max(1.0) {
+            return Ok(next);
+        }
+        t = next;
+    }
+    Ok(t)
+}
+
+/// The response time, peak and overshoot of the step response `resp` and
+/// their gradients; an error if the response has no stable steady state.
+///
+/// ```
+/// use adrift_vehicle::manoeuvre::{metrics, step_steer, Settings};
+/// use adrift_vehicle::single_track::Vehicle;
+///
+/// let s = Settings::default();
+/// let resp = step_steer(&Vehicle::sedan(), 1.0_f64.to_radians(), 4.0, &s).unwrap();
+/// let m = metrics(&resp, &s).unwrap();
+/// assert!(m.response_time > 0.05 && m.response_time < 0.5);
+/// // A larger yaw inertia slows the response.
+/// assert!(m.d_response_time.car.yaw_inertia > 0.0);
+/// ```
+pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Error> {
+    let Some(steady) = resp.steady.as_ref().filter(|s| s.stable) else {
+        return Err(Error::Argument(
+            "the response has no stable steady state: response metrics are undefined".into(),
+        ));
+    };
+    let (p, t_end, opts) = (&resp.params, resp.t_end, settings.options());
+    let r_ss = steady.yaw_rate;
+    let r = |k: usize| resp.states[k][1];
+    let f = |x: &[f64; 2]| StepSteerModel.eval(0.0, x, p);
+    // 90 % of the steady yaw rate, first crossing between samples.
+    let cross = (1..resp.times.len())
+        .find(|&k| (r(k) - 0.9 * r_ss) * r_ss.signum() >= 0.0)
+        .ok_or_else(|| {
+            Error::Argument(format!(
+                "the yaw rate does not reach 90 % of its steady value within {t_end} s"
+            ))
+        })?;
+    let t90 = refine_time(resp.times[cross - 1], resp.times[cross], |t| {
+        let (x, _) = at_time(p, t_end, t, [0.0, 1.0], &opts)?;
+        Ok((x[1] - 0.9 * r_ss, f(&x)[1]))
+    })?;
+    // r(t₉₀; p) = 0.9 r_ss(p):  dt₉₀/dp = −(∂r(t₉₀)/∂p − 0.9 dr_ss/dp) / ṙ(t₉₀).
+    let (x90, dr90) = at_time(p, t_end, t90, [0.0, 1.0], &opts)?;
+    let rdot = f(&x90)[1];
+    let mut d_response_time = dr90;
+    let mut ss = steady.d_yaw_rate;
+    ss.scale(-0.9);
+    d_response_time.accumulate(&ss);
+    d_response_time.scale(-1.0 / rdot);
+    // The first local maximum beyond r_ss, between samples.
+    let sign = r_ss.signum();
+    let peak_at = (1..resp.times.len() - 1).find(|&k| {
+        sign * r(k) > sign * r_ss && sign * r(k) >= sign * r(k - 1) && sign * r(k) > sign * r(k + 1)
+    });
+    let peak = match peak_at {
+        None => None,
+        Some(k) => {
+            // ṙ(t) = f_r(x(t)); its time derivative ∇f_r·f by one JVP.
+            let rate = |x: &[f64; 2]| {
+                let fx = f(x);
+                let (_, d) = StepSteerModel.jvp(0.0, x, p, &fx, &StepSteer::zero());
+                (fx[1], d[1])
+            };
+            let tp = refine_time(resp.times[k - 1], resp.times[k + 1], |t| {
+                let (x, _) = at_time(p, t_end, t, [0.0, 1.0], &opts)?;
+                Ok(rate(&x))
+            })?;
+            // Envelope: d r(t_p)/dp = ∂r(t_p)/∂p, as ṙ(t_p) = 0.
+            let (xp, d_yaw_rate) = at_time(p, t_end, tp, [0.0, 1.0], &opts)?;
+            // ṙ(t_p; p) = 0:  dt_p/dp = −(∇ₓf_r·∂x(t_p)/∂p + ∂f_r/∂p) / r̈(t_p).
+            let (_, rddot) = rate(&xp);
+            let grad_fr = |j: usize| {
+                let mut e = [0.0; 2];
+                e[j] = 1.0;
+                StepSteerModel.jvp(0.0, &xp, p, &e, &StepSteer::zero()).1[1]
+            };
+            let (_, mut d_time) = at_time(p, t_end, tp, [grad_fr(0), grad_fr(1)], &opts)?;
+            let (_, _, _, direct) = StepSteerModel.vjp(0.0, &xp, p, &[0.0, 1.0]);
+            d_time.accumulate(&direct);
+            d_time.scale(-1.0 / rddot);
+            let rp = xp[1];
+            // overshoot = r_p / r_ss − 1.
+            let mut d_overshoot = d_yaw_rate;
+            d_overshoot.scale(1.0 / r_ss);
+            let mut t2 = steady.d_yaw_rate;
+            t2.scale(-rp / (r_ss * r_ss));
+            d_overshoot.accumulate(&t2);
+            Some(Peak {
+                time: tp,
+                yaw_rate: rp,
+                overshoot: rp / r_ss - 1.0,
+                d_time,
+                d_yaw_rate,
+                d_overshoot,
+            })
+        }
+    };
+    Ok(Metrics {
+        steady_yaw_rate: r_ss,
+        response_time: t90,
+        d_response_time,
+        peak,
+    })
+}
+
+/// One point of a sweep of the yaw-rate gain.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct GainPoint {
+    /// The swept value (speed m/s, steer rad, or rear scale).
+    pub x: f64,
+    /// The nonlinear yaw-rate gain `r/δ`, 1/s, and its derivative with
+    /// respect to the swept value.
+    pub gain: f64,
+    pub d_gain: f64,
+    /// The linear theory's gain at the same point.
+    pub linear_gain: f64,
+    pub stable: bool,
+}
+
+/// The steady yaw-rate gain over `speeds` at steer `steer`, by Newton from
+/// the linear model's steady state, with `d gain / d speed` by the
+/// implicit function theorem. Speeds without a steady state (above an
+/// oversteering car's critical speed) are skipped.
+///
+/// ```
+/// use adrift_vehicle::{manoeuvre::speed_sweep, single_track::Vehicle};
+/// let pts = speed_sweep(&Vehicle::sedan(), 0.5_f64.to_radians(), &[10.0, 28.7, 50.0]).unwrap();
+/// // An understeering car's gain peaks at its characteristic speed.
+/// assert!(pts[1].gain > pts[0].gain && pts[1].gain > pts[2].gain);
+/// ```
+pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<GainPoint>, Error> {
+    car.validate()?;
+    check_steer(steer)?;
+    if steer == 0.0 {
+        return Err(Error::Argument("a gain sweep needs a non-zero steer".into()));
+    }
+    let mut out = Vec::with_capacity(speeds.len());
+    for &u in speeds {
+        let c = Vehicle { speed: u, ..*car };
+        c.validate()?;
+        let lin = Linear::of(&c);
+        let p = StepSteer { car: c, steer };
+        let Some(start) = lin.steady_state(steer) else {
+            continue;
+        };
+        let Ok(s) = cornering(&p, start) else {
+            continue;
+        };
+        out.push(GainPoint {
+            x: u,
+            gain: s.yaw_rate / steer,
+            d_gain: s.d_yaw_rate.car.speed / steer,
+            linear_gain: lin.yaw_rate_gain,
+            stable: s.stable,
+        });
+    }
+    Ok(out)
+}
+
+/// The steady yaw-rate gain over increasing `steers` (continuation: each
+/// Newton solve starts from the previous equilibrium), with `d gain / d δ`.
+/// Stops at the first steer without a steady state.
+pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Error> {
+    car.validate()?;
+    let lin = Linear::of(car);
+    let mut out = Vec::with_capacity(steers.len());
+    let mut start = None;
+    for &d in steers {
+        check_steer(d)?;
+        if d == 0.0 {
+            continue;
+        }
+        let p = StepSteer { car: *car, steer: d };
+        let guess = start.or(lin.steady_state(d)).unwrap_or([0.0; 2]);
+        let Ok(s) = cornering(&p, guess) else {
+            break;
+        };
+        start = Some([s.lateral_velocity, s.yaw_rate]);
+        // gain = r*/δ:  d gain/dδ = (dr*/dδ − gain)/δ.
+        let gain = s.yaw_rate / d;
+        out.push(GainPoint {
+            x: d,
+            gain,
+            d_gain: (s.d_yaw_rate.steer - gain) / d,
+            linear_gain: lin.yaw_rate_gain,
+            stable: s.stable,
+        });
+    }
+    Ok(out)
+}
+
+/// The simulated yaw-rate gain `r(t_end)/δ` over `scales` of the rear
+/// lateral force (the notebook's sweep), with `d gain / d rear_scale` from
+/// the adjoint at every point.
+pub fn rear_scale_sweep(
+    car: &Vehicle,
+    steer: f64,
+    t_end: f64,
+    scales: &[f64],
+    settings: &Settings,
+) -> Result<Vec<GainPoint>, Error> {
+    let coarse = Settings {
+        samples: 2,
+        ..settings.clone()
+    };
+    scales
+        .iter()
+        .map(|&k| {
+            let c = Vehicle {
+                rear_scale: k,
+                ..*car
+            };
+            let r = step_steer(&c, steer, t_end, &coarse)?;
+            Ok(GainPoint {
+                x: k,
+                gain: r.gain(),
+                d_gain: r.d_yaw_rate.car.rear_scale / steer,
+                linear_gain: Linear::of(&c).yaw_rate_gain,
+                stable: r.steady.as_ref().is_some_and(|s| s.stable),
+            })
+        })
+        .collect()
+}
