@@ -21,11 +21,14 @@
 //! assert!(dx[0] > 0.0 && dx[1] > 0.0);
 //! ```
 
+pub mod design;
 pub mod error;
 pub mod file;
 pub mod linear;
 pub mod manoeuvre;
+pub mod plots;
 pub mod single_track;
+pub mod study;
 pub mod tyre;
 
 pub use error::Error;

@@ -13,7 +13,7 @@ use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::{
     Method, NewtonOptions, Options, Rhs, RhsJvp, RhsVjp, Stats, adjoint_final, adjoint_outputs,
-    simulate, steady_gradient, steady_state,
+    d_final_d_t_end, simulate, steady_gradient, steady_state,
 };
 use adrift::{Tangent, differentiable, rhs};
 
@@ -41,7 +41,10 @@ impl StepSteer {
 
     /// `(name, value)` pairs.
     pub fn entries(&self) -> Vec<(String, f64)> {
-        StepSteer::names().into_iter().zip(adrift::flatten(self)).collect()
+        StepSteer::names()
+            .into_iter()
+            .zip(adrift::flatten(self))
+            .collect()
     }
 }
 
@@ -145,6 +148,8 @@ pub struct StepResponse {
     /// Their gradients with respect to every parameter (discrete adjoint).
     pub d_yaw_rate: StepSteer,
     pub d_lateral_velocity: StepSteer,
+    /// `d[v, r](t_end) / d t_end`.
+    pub d_t_end: [f64; 2],
     /// The equilibrium Newton finds from the final state, if any.
     pub steady: Option<Cornering>,
     pub stats: Stats,
@@ -194,9 +199,7 @@ pub fn step_steer(
     }
     let p = StepSteer { car: *car, steer };
     let n = settings.samples;
-    let times: Vec<f64> = (0..n)
-        .map(|k| t_end * k as f64 / (n - 1) as f64)
-        .collect();
+    let times: Vec<f64> = (0..n).map(|k| t_end * k as f64 / (n - 1) as f64).collect();
     let sol = simulate(
         &StepSteerModel,
         (0.0, t_end),
@@ -213,6 +216,7 @@ pub fn step_steer(
     let d_lateral_velocity = adjoint_final(&StepSteerModel, &sol, &p, [1.0, 0.0])
         .map_err(Error::solver("step-steer adjoint"))?
         .p;
+    let d_t_end = d_final_d_t_end(&StepSteerModel, &sol, &p).map_err(Error::solver("d/d t_end"))?;
     let [v, r] = sol.final_state;
     Ok(StepResponse {
         params: p,
@@ -223,6 +227,7 @@ pub fn step_steer(
         yaw_rate: r,
         d_yaw_rate,
         d_lateral_velocity,
+        d_t_end,
         steady: cornering(&p, sol.final_state).ok(),
         stats: sol.stats,
     })
@@ -440,7 +445,9 @@ pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<Gain
     car.validate()?;
     check_steer(steer)?;
     if steer == 0.0 {
-        return Err(Error::Argument("a gain sweep needs a non-zero steer".into()));
+        return Err(Error::Argument(
+            "a gain sweep needs a non-zero steer".into(),
+        ));
     }
     let mut out = Vec::with_capacity(speeds.len());
     for &u in speeds {
@@ -478,7 +485,10 @@ pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Erro
         if d == 0.0 {
             continue;
         }
-        let p = StepSteer { car: *car, steer: d };
+        let p = StepSteer {
+            car: *car,
+            steer: d,
+        };
         let guess = start.or(lin.steady_state(d)).unwrap_or([0.0; 2]);
         let Ok(s) = cornering(&p, guess) else {
             break;

@@ -1,0 +1,409 @@
+//! The study's figures as SVG (plotters, no font backend: text is laid out
+//! with plotters' built-in metrics and rendered by the SVG viewer) and its
+//! step-steer time series as CSV.
+
+use crate::GRAVITY;
+use crate::error::Error;
+use crate::study::Study;
+use crate::tyre::pacejka;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+type Res = Result<(), Box<dyn std::error::Error>>;
+
+const W: (u32, u32) = (800, 520);
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+];
+
+/// The files [`write_all`] writes, in order.
+pub const FILES: [&str; 7] = [
+    "pacejka.svg",
+    "step_steer.svg",
+    "rear_scale_sweep.svg",
+    "oversteer.svg",
+    "sensitivity.svg",
+    "yaw_gain_vs_speed.svg",
+    "step_steer.csv",
+];
+
+/// Writes every figure and the CSV into `dir` (created if missing) and
+/// returns their paths.
+pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+        path: dir.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    type Draw = fn(&Study, &Path) -> Res;
+    let draws: [Draw; 7] = [
+        pacejka_curves,
+        step_response,
+        rear_scale_sweep,
+        oversteer,
+        sensitivity,
+        gain_vs_speed,
+        csv,
+    ];
+    let mut out = Vec::new();
+    for (name, draw) in FILES.iter().zip(draws) {
+        let path = dir.join(name);
+        draw(study, &path).map_err(|e| Error::Io {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        out.push(path);
+    }
+    Ok(out)
+}
+
+fn range(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return 0.0..1.0;
+    }
+    let span = (hi - lo).max(1e-12);
+    (lo - pad * span)..(hi + pad * span)
+}
+
+fn pacejka_curves(s: &Study, path: &Path) -> Res {
+    let car = &s.vehicle;
+    let (fzf, fzr) = (car.front_axle_load(), car.rear_axle_load());
+    let alphas: Vec<f64> = (0..=400).map(|k| -0.3 + 0.6 * k as f64 / 400.0).collect();
+    let front: Vec<(f64, f64)> = alphas
+        .iter()
+        .map(|&a| (a.to_degrees(), pacejka(a, fzf, &car.front_tyre)))
+        .collect();
+    let rear: Vec<(f64, f64)> = alphas
+        .iter()
+        .map(|&a| {
+            (
+                a.to_degrees(),
+                car.rear_scale * pacejka(a, fzr, &car.rear_tyre),
+            )
+        })
+        .collect();
+    let cf = s.linear.front_stiffness;
+    let fmax = 1.3 * fzf.max(fzr) * car.front_tyre.mu.max(car.rear_tyre.mu);
+    let linear: Vec<(f64, f64)> = alphas
+        .iter()
+        .map(|&a| (a.to_degrees(), -cf * a))
+        .filter(|p| p.1.abs() <= fmax)
+        .collect();
+    let root = SVGBackend::new(path, W).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Pacejka tyre: linear near zero, saturating at the grip limit",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-17.5..17.5, -fmax..fmax)?;
+    chart
+        .configure_mesh()
+        .x_desc("slip angle α (deg)")
+        .y_desc("lateral force Fy (N)")
+        .draw()?;
+    for (pts, label, c) in [
+        (front, "front tyre", COLOURS[0]),
+        (rear, "rear tyre", COLOURS[1]),
+    ] {
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .draw_series(DashedLineSeries::new(linear, 6, 4, BLACK.stroke_width(1)))?
+        .label("linear (−C_f α)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn step_response(s: &Study, path: &Path) -> Res {
+    let r = &s.step;
+    let u = r.params.car.speed;
+    let series: [(&str, &str, Vec<(f64, f64)>); 3] = [
+        (
+            "Yaw rate r",
+            "deg/s",
+            r.times
+                .iter()
+                .zip(&r.states)
+                .map(|(t, x)| (*t, x[1].to_degrees()))
+                .collect(),
+        ),
+        (
+            "Sideslip β",
+            "deg",
+            r.times
+                .iter()
+                .zip(&r.states)
+                .map(|(t, x)| (*t, x[0].atan2(u).to_degrees()))
+                .collect(),
+        ),
+        (
+            "Lateral acceleration",
+            "g",
+            r.times
+                .iter()
+                .zip(&r.states)
+                .map(|(t, x)| (*t, u * x[1] / GRAVITY))
+                .collect(),
+        ),
+    ];
+    let root = SVGBackend::new(path, (1400, 460)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!(
+            "Step steer ({:.0}°) at {} m/s",
+            r.params.steer.to_degrees(),
+            u
+        ),
+        ("sans-serif", 22),
+    )?;
+    let panels = root.split_evenly((1, 3));
+    for (area, (title, unit, pts)) in panels.iter().zip(series) {
+        let y = range(pts.iter().map(|p| p.1).chain([0.0]), 0.08);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..r.t_end, y)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(unit)
+            .draw()?;
+        chart.draw_series(LineSeries::new(pts, COLOURS[0].stroke_width(2)))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn rear_scale_sweep(s: &Study, path: &Path) -> Res {
+    let pts: Vec<(f64, f64)> = s.rear_scale_sweep.iter().map(|p| (p.x, p.gain)).collect();
+    let k0 = s.vehicle.rear_scale;
+    let g0 = s.gate.yaw_rate / s.gate.steer;
+    let slope = s.gradient.reverse / s.gate.steer;
+    let xs = range(pts.iter().map(|p| p.0), 0.05);
+    let ys = range(pts.iter().map(|p| p.1), 0.25);
+    // Many points, kept inside the axes: plotters clips a dashed segment
+    // that leaves them by dropping it, not by cutting it.
+    let tangent: Vec<(f64, f64)> = (0..=200)
+        .map(|i| xs.start + (xs.end - xs.start) * i as f64 / 200.0)
+        .map(|k| (k, g0 + slope * (k - k0)))
+        .filter(|p| ys.contains(&p.1))
+        .collect();
+    let root = SVGBackend::new(path, W).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Stiffer rear -> more understeer -> lower yaw-rate gain",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xs, ys)?;
+    chart
+        .configure_mesh()
+        .x_desc("rear stiffness scale k_r")
+        .y_desc("yaw-rate gain r/δ (1/s)")
+        .draw()?;
+    chart
+        .draw_series(LineSeries::new(pts.clone(), COLOURS[0].stroke_width(2)))?
+        .label("yaw-rate gain at 4 s (1°)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[0].stroke_width(2)));
+    chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, COLOURS[0].filled())))?;
+    chart
+        .draw_series(DashedLineSeries::new(
+            tangent,
+            8,
+            5,
+            COLOURS[3].stroke_width(2),
+        ))?
+        .label(format!("AD tangent at k_r = {k0}"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[3].stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn oversteer(s: &Study, path: &Path) -> Res {
+    let root = SVGBackend::new(path, W).into_drawing_area();
+    root.fill(&WHITE)?;
+    let ys = range(
+        s.oversteer
+            .iter()
+            .flat_map(|c| c.trace.iter().map(|p| p.1.to_degrees())),
+        0.05,
+    );
+    let t_end = s
+        .oversteer
+        .iter()
+        .filter_map(|c| c.trace.last().map(|p| p.0))
+        .fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Too soft a rear: the yaw rate diverges (2° step steer)",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, ys)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("yaw rate (deg/s)")
+        .draw()?;
+    for (i, case) in s.oversteer.iter().enumerate() {
+        let c = COLOURS[i % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                case.trace.iter().map(|p| (p.0, p.1.to_degrees())),
+                c.stroke_width(2),
+            ))?
+            .label(format!(
+                "k_r = {:.2}, K_us = {:+.5}",
+                case.rear_scale, case.understeer_gradient
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn sensitivity(s: &Study, path: &Path) -> Res {
+    let n = s.sensitivity.len();
+    let root = SVGBackend::new(path, (800, 40 + 32 * n as u32 + 80)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let xs = range(s.sensitivity.iter().map(|e| e.elasticity).chain([0.0]), 0.1);
+    let names: Vec<String> = s.sensitivity.iter().map(|e| e.name.clone()).collect();
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Sensitivity of the yaw-rate gain: elasticity ∂ln(r/δ)/∂ln p",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(130)
+        .build_cartesian_2d(xs, -0.5..(n as f64 - 0.5))?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(n)
+        .y_label_formatter(&|y| {
+            let i = y.round();
+            if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+                names[names.len() - 1 - i as usize].clone()
+            } else {
+                String::new()
+            }
+        })
+        .x_desc("% change of the gain per % of the parameter")
+        .draw()?;
+    chart.draw_series(s.sensitivity.iter().enumerate().map(|(i, e)| {
+        let y = (n - 1 - i) as f64;
+        let c = if e.elasticity >= 0.0 {
+            COLOURS[0]
+        } else {
+            COLOURS[3]
+        };
+        Rectangle::new([(0.0, y - 0.35), (e.elasticity, y + 0.35)], c.filled())
+    }))?;
+    root.present()?;
+    Ok(())
+}
+
+fn gain_vs_speed(s: &Study, path: &Path) -> Res {
+    let nl: Vec<(f64, f64)> = s.speed_sweep.iter().map(|p| (p.x, p.gain)).collect();
+    let lin: Vec<(f64, f64)> = s.speed_sweep.iter().map(|p| (p.x, p.linear_gain)).collect();
+    let xs = range(nl.iter().map(|p| p.0), 0.02);
+    let ys = range(nl.iter().chain(&lin).map(|p| p.1).chain([0.0]), 0.08);
+    let root = SVGBackend::new(path, W).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Steady yaw-rate gain over speed (0.5° steer)",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xs, ys)?;
+    chart
+        .configure_mesh()
+        .x_desc("speed U (m/s)")
+        .y_desc("yaw-rate gain r/δ (1/s)")
+        .draw()?;
+    chart
+        .draw_series(LineSeries::new(nl.clone(), COLOURS[0].stroke_width(2)))?
+        .label("nonlinear steady state (Newton)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[0].stroke_width(2)));
+    chart.draw_series(nl.iter().map(|p| Circle::new(*p, 3, COLOURS[0].filled())))?;
+    chart
+        .draw_series(DashedLineSeries::new(lin, 6, 4, BLACK.stroke_width(1)))?
+        .label("linear theory U/(L + K_us U²)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    if let Some(u) = s.linear.characteristic_speed {
+        chart.draw_series(DashedLineSeries::new(
+            [(u, 0.0), (u, s.linear.yaw_rate_gain.max(0.0) * 2.0)],
+            4,
+            4,
+            COLOURS[2].stroke_width(1),
+        ))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn csv(s: &Study, path: &Path) -> Res {
+    let r = &s.step;
+    let u = r.params.car.speed;
+    let mut out = String::from(
+        "time_s,lateral_velocity_m_s,yaw_rate_rad_s,yaw_rate_deg_s,sideslip_deg,lateral_accel_g\n",
+    );
+    for (t, x) in r.times.iter().zip(&r.states) {
+        out.push_str(&format!(
+            "{t},{},{},{},{},{}\n",
+            x[0],
+            x[1],
+            x[1].to_degrees(),
+            x[0].atan2(u).to_degrees(),
+            u * x[1] / GRAVITY
+        ));
+    }
+    std::fs::write(path, out)?;
+    Ok(())
+}
