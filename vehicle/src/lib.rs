@@ -24,6 +24,7 @@
 pub mod design;
 pub mod error;
 pub mod file;
+pub mod json;
 pub mod linear;
 pub mod manoeuvre;
 pub mod plots;

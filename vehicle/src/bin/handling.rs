@@ -1,92 +1,398 @@
-//! `handling`: the yaw-plane handling study on the built-in sedan.
+//! `handling`: the yaw-plane handling study and its manoeuvres.
 //!
-//! Until the integrator lands this is a demonstration of the derivative
-//! machinery on the study's model: the cornering stiffnesses by forward
-//! mode, linear understeer theory, and the Jacobian and parameter gradient
-//! of the single-track right-hand side by forward and reverse mode.
+//! With no arguments it runs the whole study on the built-in sedan, prints
+//! the report and writes the plots and the step-steer CSV into
+//! `handling-report/`. Subcommands run one manoeuvre or exercise, each
+//! with `--json`. Bad input exits with code 2 and a one-line message.
 
-use adrift::Tangent;
-use adrift_vehicle::single_track::{self, Vehicle};
-use adrift_vehicle::tyre::{self, Tyre};
+use adrift_vehicle::design::{critical_speed, linear_limit, sensitivity_map, target_gain};
+use adrift_vehicle::manoeuvre::{
+    Settings, metrics, rear_scale_sweep, speed_sweep, steer_sweep, step_steer,
+};
+use adrift_vehicle::single_track::Vehicle;
+use adrift_vehicle::study::Study;
+use adrift_vehicle::{Error, json, plots};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-fn main() -> ExitCode {
-    if std::env::args().len() > 1 {
-        eprintln!("handling: this demonstration takes no arguments");
-        return ExitCode::from(2);
-    }
-    let car = Vehicle::sedan();
-    let l = car.lf + car.lr;
-    println!("adrift handling demonstration — the seed study's sedan");
-    println!(
-        "  mass {} kg, yaw inertia {} kg m², lf {} m, lr {} m, speed {} m/s",
-        car.mass, car.yaw_inertia, car.lf, car.lr, car.speed
-    );
+/// The yaw-plane handling study of a single-track vehicle with Pacejka
+/// tyres, differentiated by adrift.
+#[derive(Parser, Debug)]
+#[command(name = "handling", version, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    study: StudyArgs,
+}
 
-    // Cornering stiffness = -dFy/dalpha at zero slip, by forward mode.
-    let stiffness = |fz: f64, t: &Tyre| -tyre::pacejka_jvp(0.0, fz, t, 1.0, 0.0, &Tyre::ZERO).1;
-    let (fz_f, fz_r) = (car.front_axle_load(), car.rear_axle_load());
-    let c_f = stiffness(fz_f, &car.front_tyre);
-    let c_r = car.rear_scale * stiffness(fz_r, &car.rear_tyre);
-    println!("\ncornering stiffness by forward mode (B·C·μ·Fz in brackets):");
-    println!(
-        "  front {c_f:.0} N/rad [{:.0}], rear {c_r:.0} N/rad [{:.0}]",
-        car.front_tyre.b * car.front_tyre.c * car.front_tyre.mu * fz_f,
-        car.rear_tyre.b * car.rear_tyre.c * car.rear_tyre.mu * fz_r
-    );
-    let k_us = car.mass / l * (car.lr / c_f - car.lf / c_r);
-    let kind = if k_us > 0.0 {
-        "understeer"
-    } else {
-        "oversteer"
-    };
-    println!("  understeer gradient K_us = {k_us:.5} rad/(m/s²) -> {kind}");
-    let u = car.speed;
-    println!(
-        "  linear steady yaw-rate gain U/(L + K_us U²) = {:.3} 1/s",
-        u / (l + k_us * u * u)
-    );
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// The whole study (the default): report, plots and CSV.
+    Study(StudyArgs),
+    /// A step steer held from t = 0: final state, gradients, steady state.
+    StepSteer(StepSteerArgs),
+    /// The yaw-rate gain over speed, steer or rear scale.
+    Sweep(SweepArgs),
+    /// The sensitivity map of the yaw-rate gain, ranked by elasticity.
+    Sensitivity(GainArgs),
+    /// The rear scale that gives a target yaw-rate gain (Newton on the adjoint gradient).
+    Optimise(OptimiseArgs),
+    /// The critical speed of an oversteering car and the divergence above it.
+    CriticalSpeed(CriticalArgs),
+    /// The steer at which the steady gain departs from the linear theory.
+    Limit(LimitArgs),
+    /// Print the built-in sedan as a vehicle file (a template for your own).
+    Vehicle,
+}
 
-    // The right-hand side at rest with 1° of steer: Jacobian by JVP columns
-    // and by VJP rows, which must be transposes of each other.
-    let x = [0.0, 0.0];
-    let steer = 1.0_f64.to_radians();
-    let mut jac = [[0.0; 2]; 2];
-    for (j, col) in (0..2).map(|j| {
-        let mut e = [0.0; 2];
-        e[j] = 1.0;
-        (
-            j,
-            single_track::rhs_jvp(x, steer, &car, e, 0.0, &Vehicle::zero()).1,
-        )
-    }) {
-        jac[0][j] = col[0];
-        jac[1][j] = col[1];
-    }
-    let mut worst: f64 = 0.0;
-    for (i, row) in jac.iter().enumerate() {
-        let mut w = [0.0; 2];
-        w[i] = 1.0;
-        let (_, (bar_x, _, _)) = single_track::rhs_vjp(x, steer, &car, w);
-        for j in 0..2 {
-            worst = worst.max((bar_x[j] - row[j]).abs());
+#[derive(Args, Debug, Clone)]
+struct Common {
+    /// A vehicle file (TOML); the built-in sedan if omitted.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Relative tolerance of the integrator.
+    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
+    rtol: f64,
+    /// Absolute tolerance of the integrator.
+    #[arg(long, default_value_t = 1e-12, allow_negative_numbers = true)]
+    atol: f64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug, Clone)]
+struct StudyArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Where to write the plots and the CSV.
+    #[arg(long, value_name = "DIR", default_value = "handling-report")]
+    out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+struct StepSteerArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The steer angle, degrees.
+    #[arg(long, value_name = "D", allow_negative_numbers = true)]
+    steer_deg: f64,
+    /// The end time, s.
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    t_end: f64,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy)]
+enum Over {
+    Speed,
+    Steer,
+    RearScale,
+}
+
+#[derive(Args, Debug)]
+struct SweepArgs {
+    /// What to sweep: speed (m/s, steady state), steer (degrees, steady
+    /// state) or rear-scale (simulated gain at t-end).
+    over: Over,
+    #[command(flatten)]
+    common: Common,
+    #[arg(long, allow_negative_numbers = true)]
+    from: Option<f64>,
+    #[arg(long, allow_negative_numbers = true)]
+    to: Option<f64>,
+    #[arg(long, default_value_t = 12)]
+    points: usize,
+    /// The steer angle for speed and rear-scale sweeps, degrees.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    steer_deg: f64,
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    t_end: f64,
+}
+
+#[derive(Args, Debug)]
+struct GainArgs {
+    #[command(flatten)]
+    common: Common,
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    steer_deg: f64,
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    t_end: f64,
+}
+
+#[derive(Args, Debug)]
+struct OptimiseArgs {
+    #[command(flatten)]
+    gain: GainArgs,
+    /// The target yaw-rate gain r(t_end)/δ, 1/s.
+    #[arg(long, allow_negative_numbers = true)]
+    target_gain: f64,
+}
+
+#[derive(Args, Debug)]
+struct CriticalArgs {
+    #[command(flatten)]
+    common: Common,
+    /// A small steer keeps the response linear, degrees.
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    steer_deg: f64,
+    /// Runs at (1 ∓ margin)·U_crit.
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    margin: f64,
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    t_end: f64,
+}
+
+#[derive(Args, Debug)]
+struct LimitArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The relative departure from the linear gain.
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    departure: f64,
+}
+
+impl Common {
+    fn vehicle(&self) -> Result<(Vehicle, String), Error> {
+        match &self.vehicle {
+            Some(path) => Ok((Vehicle::load(path)?, path.display().to_string())),
+            None => Ok((Vehicle::sedan(), "the built-in sedan".into())),
         }
     }
-    println!("\nJacobian of [dv/dt, dr/dt] w.r.t. [v, r] at rest, 1° steer (forward mode):");
-    for row in &jac {
-        println!("  [{:>10.4} {:>10.4}]", row[0], row[1]);
-    }
-    println!("  reverse mode gives its transpose to {worst:.1e}");
 
-    // d(dr/dt)/d(every parameter) in one reverse pass.
-    let (_, (_, d_steer, d_car)) = single_track::rhs_vjp(x, steer, &car, [0.0, 1.0]);
-    let names = adrift::names::<Vehicle>("");
-    let values = adrift::flatten(&d_car);
-    println!("\nd(dr/dt)/d(parameter) at the start of a 1° step steer (one reverse pass):");
-    println!("  {:<14} {:>12.5e}", "steer", d_steer);
-    for (n, v) in names.iter().zip(&values) {
-        println!("  {n:<14} {v:>12.5e}");
+    fn settings(&self) -> Settings {
+        Settings {
+            rtol: self.rtol,
+            atol: self.atol,
+            ..Settings::default()
+        }
     }
-    debug_assert_eq!(values.len(), Vehicle::DIM);
-    ExitCode::SUCCESS
+}
+
+fn print_json(v: &impl serde::Serialize) -> Result<(), Error> {
+    let s = serde_json::to_string_pretty(v).map_err(|e| Error::Argument(e.to_string()))?;
+    println!("{s}");
+    Ok(())
+}
+
+fn linspace(from: f64, to: f64, n: usize) -> Result<Vec<f64>, Error> {
+    if n < 2 || !from.is_finite() || !to.is_finite() {
+        return Err(Error::Argument(
+            "a sweep needs finite --from and --to and at least 2 --points".into(),
+        ));
+    }
+    Ok((0..n)
+        .map(|k| from + (to - from) * k as f64 / (n - 1) as f64)
+        .collect())
+}
+
+fn run(cli: Cli) -> Result<(), Error> {
+    match cli.command {
+        None => study(&cli.study),
+        Some(Command::Study(a)) => study(&a),
+        Some(Command::StepSteer(a)) => {
+            let (car, _) = a.common.vehicle()?;
+            let s = a.common.settings();
+            let r = step_steer(&car, a.steer_deg.to_radians(), a.t_end, &s)?;
+            let m = metrics(&r, &s).ok();
+            let out = json::StepSteerJson::new(&r, m.as_ref());
+            if a.common.json {
+                return print_json(&out);
+            }
+            println!(
+                "step steer {}° over {} s: yaw rate {:.4} deg/s, lateral velocity {:.4} m/s, sideslip {:.3} deg, lateral accel {:.3} g",
+                a.steer_deg,
+                a.t_end,
+                r.yaw_rate.to_degrees(),
+                r.lateral_velocity,
+                out.sideslip_deg,
+                out.lateral_accel_g
+            );
+            if let Some(m) = &m {
+                print!("  response time to 90 % {:.3} s", m.response_time);
+                match &m.peak {
+                    Some(p) => println!(", overshoot {:.1} % at {:.3} s", 100.0 * p.overshoot, p.time),
+                    None => println!(", no overshoot"),
+                }
+            }
+            match &out.steady {
+                Some(st) => println!(
+                    "  steady state: yaw rate {:.4} deg/s, {}",
+                    st.yaw_rate.to_degrees(),
+                    if st.stable { "stable" } else { "UNSTABLE" }
+                ),
+                None => println!("  no steady state near the final state"),
+            }
+            println!("  d yaw_rate / d parameter (adjoint):");
+            for (k, v) in &out.d_yaw_rate {
+                println!("    {k:<14} {v:+.6e}");
+            }
+            Ok(())
+        }
+        Some(Command::Sweep(a)) => {
+            let (car, _) = a.common.vehicle()?;
+            let s = a.common.settings();
+            let steer = a.steer_deg.to_radians();
+            let (pts, unit) = match a.over {
+                Over::Speed => {
+                    let xs = linspace(a.from.unwrap_or(5.0), a.to.unwrap_or(60.0), a.points)?;
+                    (speed_sweep(&car, steer, &xs)?, "speed (m/s)")
+                }
+                Over::Steer => {
+                    let xs = linspace(a.from.unwrap_or(0.5), a.to.unwrap_or(10.0), a.points)?;
+                    let rad: Vec<f64> = xs.iter().map(|d| d.to_radians()).collect();
+                    (steer_sweep(&car, &rad)?, "steer (rad)")
+                }
+                Over::RearScale => {
+                    let xs = linspace(a.from.unwrap_or(0.9), a.to.unwrap_or(1.6), a.points)?;
+                    (rear_scale_sweep(&car, steer, a.t_end, &xs, &s)?, "rear scale")
+                }
+            };
+            if a.common.json {
+                return print_json(&pts);
+            }
+            println!("{unit:>14}   gain (1/s)   d gain/dx   linear gain   stable");
+            for p in &pts {
+                println!(
+                    "{:>14.4}   {:>10.5}   {:>+9.4}   {:>11.5}   {}",
+                    p.x, p.gain, p.d_gain, p.linear_gain, p.stable
+                );
+            }
+            Ok(())
+        }
+        Some(Command::Sensitivity(a)) => {
+            let (car, _) = a.common.vehicle()?;
+            let r = step_steer(&car, a.steer_deg.to_radians(), a.t_end, &a.common.settings())?;
+            let map = sensitivity_map(&r);
+            if a.common.json {
+                return print_json(&map);
+            }
+            println!("parameter          value    d gain/d p   elasticity");
+            for e in &map {
+                println!(
+                    "{:<14} {:>9.4} {:>+13.4e} {:>+12.4}",
+                    e.name, e.value, e.derivative, e.elasticity
+                );
+            }
+            Ok(())
+        }
+        Some(Command::Optimise(a)) => {
+            let g = &a.gain;
+            let (car, _) = g.common.vehicle()?;
+            let d = target_gain(
+                &car,
+                g.steer_deg.to_radians(),
+                g.t_end,
+                a.target_gain,
+                &g.common.settings(),
+            )?;
+            if g.common.json {
+                return print_json(&d);
+            }
+            for (i, s) in d.steps.iter().enumerate() {
+                println!(
+                    "step {i}: rear_scale {:.10}, gain {:.10} 1/s, d gain/d rear_scale {:+.6}",
+                    s.rear_scale, s.gain, s.d_gain
+                );
+            }
+            println!("rear_scale {:.10} gives the target gain {}", d.rear_scale, d.target_gain);
+            Ok(())
+        }
+        Some(Command::CriticalSpeed(a)) => {
+            let (car, _) = a.common.vehicle()?;
+            let d = critical_speed(
+                &car,
+                a.steer_deg.to_radians(),
+                a.margin,
+                a.t_end,
+                &a.common.settings(),
+            )?;
+            if a.common.json {
+                return print_json(&d);
+            }
+            println!(
+                "K_us = {:+.5} rad s²/m: critical speed {:.3} m/s",
+                d.understeer_gradient, d.critical_speed
+            );
+            for (label, r) in [("below", &d.below), ("above", &d.above)] {
+                println!(
+                    "  {label} at {:.3} m/s: yaw rate at {} s {:.5} rad/s, {}",
+                    r.speed,
+                    a.t_end,
+                    r.final_yaw_rate,
+                    if r.settles { "settles" } else { "diverges" }
+                );
+            }
+            Ok(())
+        }
+        Some(Command::Limit(a)) => {
+            let (car, _) = a.common.vehicle()?;
+            let l = linear_limit(&car, a.departure)?;
+            if a.common.json {
+                return print_json(&l);
+            }
+            println!(
+                "the steady gain departs from the linear theory by {:.1} % at {:.3}° of steer: {:.4} vs {:.4} 1/s, {:.3} g",
+                100.0 * a.departure,
+                l.steer.to_degrees(),
+                l.gain,
+                l.linear_gain,
+                l.lateral_accel / adrift_vehicle::GRAVITY
+            );
+            Ok(())
+        }
+        Some(Command::Vehicle) => {
+            print!("{}", Vehicle::sedan().to_toml());
+            Ok(())
+        }
+    }
+}
+
+fn study(a: &StudyArgs) -> Result<(), Error> {
+    let (car, name) = a.common.vehicle()?;
+    let start = std::time::Instant::now();
+    let s = Study::run(&car, &a.common.settings())?;
+    let files = plots::write_all(&s, &a.out)?;
+    if a.common.json {
+        return print_json(&json::study(&s));
+    }
+    print!("{}", s.report(&name));
+    println!("\nwrote {} files into {}:", files.len(), a.out.display());
+    for f in &files {
+        println!("  {}", f.display());
+    }
+    println!("in {:.0} ms", start.elapsed().as_secs_f64() * 1e3);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                let _ = e.print();
+                return ExitCode::SUCCESS;
+            }
+            // One line: clap's message up to its usage block.
+            let text = e.to_string();
+            let msg: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.trim().is_empty())
+                .map(str::trim)
+                .collect();
+            let msg = msg.join(" ");
+            let msg = msg.trim_start_matches("error: ");
+            eprintln!("handling: {msg} (see `handling --help`)");
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("handling: {e}");
+            ExitCode::from(2)
+        }
+    }
 }

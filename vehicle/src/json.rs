@@ -1,0 +1,147 @@
+//! The JSON the `handling` command prints with `--json`: typed, so a
+//! consumer can deserialize it back (the tests do), with parameter
+//! gradients as objects keyed by the parameter names of
+//! [`StepSteer::names`] (`mass`, …, `front_tyre.b`, …, `steer`).
+
+use crate::GRAVITY;
+use crate::manoeuvre::{Cornering, Metrics, StepResponse, StepSteer};
+use crate::study::Study;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Parameter name → derivative.
+pub type Gradient = BTreeMap<String, f64>;
+
+/// A parameter gradient by name.
+pub fn by_name(g: &StepSteer) -> Gradient {
+    StepSteer::names()
+        .into_iter()
+        .zip(adrift::flatten(g))
+        .collect()
+}
+
+/// A steady state in the JSON.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SteadyJson {
+    pub yaw_rate: f64,
+    pub lateral_velocity: f64,
+    pub stable: bool,
+    /// `[re, im]` pairs.
+    pub eigenvalues: Vec<[f64; 2]>,
+    pub d_yaw_rate: Gradient,
+}
+
+impl From<&Cornering> for SteadyJson {
+    fn from(s: &Cornering) -> Self {
+        SteadyJson {
+            yaw_rate: s.yaw_rate,
+            lateral_velocity: s.lateral_velocity,
+            stable: s.stable,
+            eigenvalues: s.eigenvalues.iter().map(|e| [e.0, e.1]).collect(),
+            d_yaw_rate: by_name(&s.d_yaw_rate),
+        }
+    }
+}
+
+/// ISO 7401-style metrics in the JSON.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MetricsJson {
+    pub response_time: f64,
+    pub d_response_time: Gradient,
+    pub peak_time: Option<f64>,
+    pub peak_yaw_rate: Option<f64>,
+    pub overshoot: Option<f64>,
+    pub d_overshoot: Option<Gradient>,
+}
+
+impl From<&Metrics> for MetricsJson {
+    fn from(m: &Metrics) -> Self {
+        MetricsJson {
+            response_time: m.response_time,
+            d_response_time: by_name(&m.d_response_time),
+            peak_time: m.peak.as_ref().map(|p| p.time),
+            peak_yaw_rate: m.peak.as_ref().map(|p| p.yaw_rate),
+            overshoot: m.peak.as_ref().map(|p| p.overshoot),
+            d_overshoot: m.peak.as_ref().map(|p| by_name(&p.d_overshoot)),
+        }
+    }
+}
+
+/// `handling step-steer --json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepSteerJson {
+    /// rad/s at `t_end`.
+    pub yaw_rate: f64,
+    /// m/s at `t_end`.
+    pub lateral_velocity: f64,
+    pub sideslip_deg: f64,
+    pub lateral_accel_g: f64,
+    pub d_yaw_rate: Gradient,
+    pub d_lateral_velocity: Gradient,
+    /// Newton's equilibrium from the final state, or `null`.
+    pub steady: Option<SteadyJson>,
+    pub steer_deg: f64,
+    pub t_end: f64,
+    /// `d r(t_end) / d t_end`.
+    pub d_yaw_rate_d_t_end: f64,
+    pub metrics: Option<MetricsJson>,
+    pub steps: usize,
+}
+
+impl StepSteerJson {
+    pub fn new(r: &StepResponse, metrics: Option<&Metrics>) -> Self {
+        StepSteerJson {
+            yaw_rate: r.yaw_rate,
+            lateral_velocity: r.lateral_velocity,
+            sideslip_deg: r.sideslip().to_degrees(),
+            lateral_accel_g: r.lateral_accel() / GRAVITY,
+            d_yaw_rate: by_name(&r.d_yaw_rate),
+            d_lateral_velocity: by_name(&r.d_lateral_velocity),
+            steady: r.steady.as_ref().map(SteadyJson::from),
+            steer_deg: r.params.steer.to_degrees(),
+            t_end: r.t_end,
+            d_yaw_rate_d_t_end: r.d_t_end[1],
+            metrics: metrics.map(MetricsJson::from),
+            steps: r.stats.accepted,
+        }
+    }
+}
+
+/// `handling --json`: the study's figures (the time series are in the CSV).
+pub fn study(s: &Study) -> serde_json::Value {
+    let oversteer: Vec<_> = s
+        .oversteer
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "rear_scale": c.rear_scale,
+                "understeer_gradient": c.understeer_gradient,
+                "final_yaw_rate": c.final_yaw_rate,
+                "diverged": c.diverged,
+            })
+        })
+        .collect();
+    let critical = s.critical.as_ref().map(|d| {
+        serde_json::json!({
+            "understeer_gradient": d.understeer_gradient,
+            "critical_speed": d.critical_speed,
+            "below": { "speed": d.below.speed, "final_yaw_rate": d.below.final_yaw_rate, "settles": d.below.settles },
+            "above": { "speed": d.above.speed, "final_yaw_rate": d.above.final_yaw_rate, "settles": d.above.settles },
+        })
+    });
+    serde_json::json!({
+        "vehicle": s.vehicle,
+        "linear": s.linear,
+        "step_steer": StepSteerJson::new(&s.step, s.metrics.as_ref()),
+        "gate": s.gate,
+        "gradient": s.gradient,
+        "rear_scale_sweep": s.rear_scale_sweep,
+        "oversteer": oversteer,
+        "speed_sweep": s.speed_sweep,
+        "critical_speed": critical,
+        "design": s.design,
+        "sensitivity": s.sensitivity,
+        "limit": s.limit,
+        "skipped": s.skipped.iter().map(|(k, v)| serde_json::json!({"section": k, "reason": v})).collect::<Vec<_>>(),
+    })
+}
