@@ -132,10 +132,13 @@ fn pacejka_curves(s: &Study, path: &Path) -> Res {
     Ok(())
 }
 
+/// One panel of the step-steer figure: title, unit, (t, value) points.
+type Panel<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
+
 fn step_response(s: &Study, path: &Path) -> Res {
     let r = &s.step;
     let u = r.params.car.speed;
-    let series: [(&str, &str, Vec<(f64, f64)>); 3] = [
+    let series: [Panel; 3] = [
         (
             "Yaw rate r",
             "deg/s",

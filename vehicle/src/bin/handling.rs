@@ -212,7 +212,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             if let Some(m) = &m {
                 print!("  response time to 90 % {:.3} s", m.response_time);
                 match &m.peak {
-                    Some(p) => println!(", overshoot {:.1} % at {:.3} s", 100.0 * p.overshoot, p.time),
+                    Some(p) => println!(
+                        ", overshoot {:.1} % at {:.3} s",
+                        100.0 * p.overshoot,
+                        p.time
+                    ),
                     None => println!(", no overshoot"),
                 }
             }
@@ -246,7 +250,10 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
                 Over::RearScale => {
                     let xs = linspace(a.from.unwrap_or(0.9), a.to.unwrap_or(1.6), a.points)?;
-                    (rear_scale_sweep(&car, steer, a.t_end, &xs, &s)?, "rear scale")
+                    (
+                        rear_scale_sweep(&car, steer, a.t_end, &xs, &s)?,
+                        "rear scale",
+                    )
                 }
             };
             if a.common.json {
@@ -263,7 +270,12 @@ fn run(cli: Cli) -> Result<(), Error> {
         }
         Some(Command::Sensitivity(a)) => {
             let (car, _) = a.common.vehicle()?;
-            let r = step_steer(&car, a.steer_deg.to_radians(), a.t_end, &a.common.settings())?;
+            let r = step_steer(
+                &car,
+                a.steer_deg.to_radians(),
+                a.t_end,
+                &a.common.settings(),
+            )?;
             let map = sensitivity_map(&r);
             if a.common.json {
                 return print_json(&map);
@@ -296,7 +308,10 @@ fn run(cli: Cli) -> Result<(), Error> {
                     s.rear_scale, s.gain, s.d_gain
                 );
             }
-            println!("rear_scale {:.10} gives the target gain {}", d.rear_scale, d.target_gain);
+            println!(
+                "rear_scale {:.10} gives the target gain {}",
+                d.rear_scale, d.target_gain
+            );
             Ok(())
         }
         Some(Command::CriticalSpeed(a)) => {
