@@ -1,18 +1,7 @@
-//! Models shared by the integrator tests and benchmarks.
+//! Models shared by the integrator tests and benchmarks: the seed study's
+//! held-steer single-track model, as `adrift-vehicle` defines it (one
+//! definition, so the tests exercise what users run).
 
-use adrift::{Tangent, differentiable, rhs};
-use adrift_vehicle::single_track::{self, Vehicle};
-
-/// The seed study's model: the single-track right-hand side under a steer
-/// held from t = 0, with the steer as a parameter beside the vehicle.
-#[derive(Clone, Copy, Debug, Tangent)]
-pub struct StepSteer {
-    pub car: Vehicle,
-    pub steer: f64,
-}
-
-#[differentiable]
-pub fn step_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
-    single_track::rhs(x, p.steer, &p.car)
-}
-rhs!(pub StepSteerModel = step_steer; 2, StepSteer);
+pub use adrift_vehicle::manoeuvre::{
+    StepSteer, StepSteerModel, held_steer, held_steer_jvp, held_steer_vjp,
+};

@@ -5,7 +5,7 @@
 
 use adrift::ode::{Method, Options, adjoint_final, adjoint_integral, simulate};
 use adrift::{Tangent, cost, differentiable, rhs};
-use adrift_tests::models::{StepSteer, step_steer};
+use adrift_tests::models::{StepSteer, held_steer};
 use adrift_vehicle::single_track::Vehicle;
 
 /// The yaw-rate energy plus a small time-weighted sideslip term, so the
@@ -15,12 +15,12 @@ pub fn effort(t: f64, x: [f64; 2], p: &StepSteer) -> f64 {
     x[1] * x[1] + 0.1 * t * x[0] * x[0] / (p.car.speed * p.car.speed)
 }
 cost!(Effort = effort; 2, StepSteer);
-adrift::rhs!(Model = step_steer; 2, StepSteer);
+adrift::rhs!(Model = held_steer; 2, StepSteer);
 
 /// The step-steer model with the cost as a third state.
 #[differentiable]
 pub fn augmented(t: f64, x: [f64; 3], p: &StepSteer) -> [f64; 3] {
-    let f = step_steer(t, [x[0], x[1]], p);
+    let f = held_steer(t, [x[0], x[1]], p);
     [f[0], f[1], effort(t, [x[0], x[1]], p)]
 }
 rhs!(Augmented = augmented; 3, StepSteer);

@@ -117,12 +117,14 @@ pub struct Design {
 
 /// Finds the rear scale whose simulated yaw-rate gain `r(t_end)/δ` is
 /// `target` (1/s), by Newton steps on the adjoint gradient from the car's
-/// own rear scale; converged when `|gain − target| ≤ 1e-10·|target|`.
+/// own rear scale (on `1/gain` against `1/rear_scale`, the variables in
+/// which the linear theory is linear); converged when
+/// `|gain − target| ≤ 1e-10·|target|`.
 ///
 /// ```
 /// use adrift_vehicle::{design::target_gain, manoeuvre::Settings, single_track::Vehicle};
 /// let d = target_gain(&Vehicle::sedan(), 1.0_f64.to_radians(), 4.0, 4.5, &Settings::default()).unwrap();
-/// assert!((d.gain - 4.5).abs() < 1e-8 && d.steps.len() <= 6);
+/// assert!((d.gain - 4.5).abs() < 1e-8 && d.steps.len() <= 4);
 /// assert!(d.rear_scale > 1.0); // a lower gain needs a stiffer rear
 /// ```
 pub fn target_gain(
@@ -163,7 +165,14 @@ pub fn target_gain(
                 steps,
             });
         }
-        let next = k - (gain - target) / d_gain;
+        // Newton on ψ(s) = 1/gain − 1/target in s = 1/k: in the linear
+        // theory 1/gain = L/U + K_us·U with K_us affine in 1/k, so ψ is
+        // nearly linear in s and the iteration takes a few steps even for
+        // far targets (Newton on gain(k) itself needs twice as many).
+        // dψ/ds = (dψ/dk)(dk/ds) = (−gain'/gain²)(−k²).
+        let psi = 1.0 / gain - 1.0 / target;
+        let dpsi = d_gain * k * k / (gain * gain);
+        let next = 1.0 / (1.0 / k - psi / dpsi);
         // Keep the rear force positive: halve towards zero instead.
         k = if next.is_finite() && next > 0.0 {
             next
