@@ -199,7 +199,12 @@ pub fn step_steer(
     }
     let p = StepSteer { car: *car, steer };
     let n = settings.samples;
-    let times: Vec<f64> = (0..n).map(|k| t_end * k as f64 / (n - 1) as f64).collect();
+    // The fraction first: `k/(n−1)` is exactly 1 at the end, so the last
+    // sample is `t_end` itself and none lies past it (`t_end·k/(n−1)` can
+    // round above `t_end`, which the integrator rightly refuses).
+    let times: Vec<f64> = (0..n)
+        .map(|k| (k as f64 / (n - 1) as f64) * t_end)
+        .collect();
     let sol = simulate(
         &StepSteerModel,
         (0.0, t_end),

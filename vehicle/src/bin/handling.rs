@@ -183,7 +183,7 @@ fn linspace(from: f64, to: f64, n: usize) -> Result<Vec<f64>, Error> {
         ));
     }
     Ok((0..n)
-        .map(|k| from + (to - from) * k as f64 / (n - 1) as f64)
+        .map(|k| from + (to - from) * (k as f64 / (n - 1) as f64))
         .collect())
 }
 
