@@ -5,6 +5,27 @@
 //! `handling-report/`. Subcommands run one manoeuvre or exercise, each
 //! with `--json`. Bad input exits with code 2 and a one-line message.
 
+/// `println!` that ends the process quietly when stdout is closed
+/// (`handling | head`) instead of panicking on the broken pipe.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
+/// `print!` with the same broken-pipe behaviour as [`say!`].
+macro_rules! say_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if write!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 use adrift_vehicle::design::{critical_speed, linear_limit, sensitivity_map, target_gain};
 use adrift_vehicle::manoeuvre::{
     Settings, metrics, rear_scale_sweep, speed_sweep, steer_sweep, step_steer,
@@ -172,7 +193,7 @@ impl Common {
 
 fn print_json(v: &impl serde::Serialize) -> Result<(), Error> {
     let s = serde_json::to_string_pretty(v).map_err(|e| Error::Argument(e.to_string()))?;
-    println!("{s}");
+    say!("{s}");
     Ok(())
 }
 
@@ -200,7 +221,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             if a.common.json {
                 return print_json(&out);
             }
-            println!(
+            say!(
                 "step steer {}° over {} s: yaw rate {:.4} deg/s, lateral velocity {:.4} m/s, sideslip {:.3} deg, lateral accel {:.3} g",
                 a.steer_deg,
                 a.t_end,
@@ -210,27 +231,27 @@ fn run(cli: Cli) -> Result<(), Error> {
                 out.lateral_accel_g
             );
             if let Some(m) = &m {
-                print!("  response time to 90 % {:.3} s", m.response_time);
+                say_raw!("  response time to 90 % {:.3} s", m.response_time);
                 match &m.peak {
-                    Some(p) => println!(
+                    Some(p) => say!(
                         ", overshoot {:.1} % at {:.3} s",
                         100.0 * p.overshoot,
                         p.time
                     ),
-                    None => println!(", no overshoot"),
+                    None => say!(", no overshoot"),
                 }
             }
             match &out.steady {
-                Some(st) => println!(
+                Some(st) => say!(
                     "  steady state: yaw rate {:.4} deg/s, {}",
                     st.yaw_rate.to_degrees(),
                     if st.stable { "stable" } else { "UNSTABLE" }
                 ),
-                None => println!("  no steady state near the final state"),
+                None => say!("  no steady state near the final state"),
             }
-            println!("  d yaw_rate / d parameter (adjoint):");
+            say!("  d yaw_rate / d parameter (adjoint):");
             for (k, v) in &out.d_yaw_rate {
-                println!("    {k:<14} {v:+.6e}");
+                say!("    {k:<14} {v:+.6e}");
             }
             Ok(())
         }
@@ -259,9 +280,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             if a.common.json {
                 return print_json(&pts);
             }
-            println!("{unit:>14}   gain (1/s)   d gain/dx   linear gain   stable");
+            say!("{unit:>14}   gain (1/s)   d gain/dx   linear gain   stable");
             for p in &pts {
-                println!(
+                say!(
                     "{:>14.4}   {:>10.5}   {:>+9.4}   {:>11.5}   {}",
                     p.x, p.gain, p.d_gain, p.linear_gain, p.stable
                 );
@@ -280,9 +301,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             if a.common.json {
                 return print_json(&map);
             }
-            println!("parameter          value    d gain/d p   elasticity");
+            say!("parameter          value    d gain/d p   elasticity");
             for e in &map {
-                println!(
+                say!(
                     "{:<14} {:>9.4} {:>+13.4e} {:>+12.4}",
                     e.name, e.value, e.derivative, e.elasticity
                 );
@@ -303,12 +324,12 @@ fn run(cli: Cli) -> Result<(), Error> {
                 return print_json(&d);
             }
             for (i, s) in d.steps.iter().enumerate() {
-                println!(
+                say!(
                     "step {i}: rear_scale {:.10}, gain {:.10} 1/s, d gain/d rear_scale {:+.6}",
                     s.rear_scale, s.gain, s.d_gain
                 );
             }
-            println!(
+            say!(
                 "rear_scale {:.10} gives the target gain {}",
                 d.rear_scale, d.target_gain
             );
@@ -326,12 +347,12 @@ fn run(cli: Cli) -> Result<(), Error> {
             if a.common.json {
                 return print_json(&d);
             }
-            println!(
+            say!(
                 "K_us = {:+.5} rad s²/m: critical speed {:.3} m/s",
                 d.understeer_gradient, d.critical_speed
             );
             for (label, r) in [("below", &d.below), ("above", &d.above)] {
-                println!(
+                say!(
                     "  {label} at {:.3} m/s: yaw rate at {} s {:.5} rad/s, {}",
                     r.speed,
                     a.t_end,
@@ -347,7 +368,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             if a.common.json {
                 return print_json(&l);
             }
-            println!(
+            say!(
                 "the steady gain departs from the linear theory by {:.1} % at {:.3}° of steer: {:.4} vs {:.4} 1/s, {:.3} g",
                 100.0 * a.departure,
                 l.steer.to_degrees(),
@@ -358,7 +379,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Some(Command::Vehicle) => {
-            print!("{}", Vehicle::sedan().to_toml());
+            say_raw!("{}", Vehicle::sedan().to_toml());
             Ok(())
         }
     }
@@ -372,12 +393,12 @@ fn study(a: &StudyArgs) -> Result<(), Error> {
     if a.common.json {
         return print_json(&json::study(&s));
     }
-    print!("{}", s.report(&name));
-    println!("\nwrote {} files into {}:", files.len(), a.out.display());
+    say_raw!("{}", s.report(&name));
+    say!("\nwrote {} files into {}:", files.len(), a.out.display());
     for f in &files {
-        println!("  {}", f.display());
+        say!("  {}", f.display());
     }
-    println!("in {:.0} ms", start.elapsed().as_secs_f64() * 1e3);
+    say!("in {:.0} ms", start.elapsed().as_secs_f64() * 1e3);
     Ok(())
 }
 

@@ -1,0 +1,297 @@
+//! The `handling` command as a user runs it: the default study writes
+//! every plot and the CSV, `--json` output parses (into the library's own
+//! types, bit for bit) and has the documented keys, and every kind of bad
+//! input exits with code 2 and one line naming the problem.
+//!
+//! These live in the vehicle crate because only a package's own
+//! integration tests are given the path of its binary.
+
+use adrift_vehicle::json::StepSteerJson;
+use adrift_vehicle::manoeuvre::{Settings, metrics, step_steer};
+use adrift_vehicle::plots::FILES;
+use adrift_vehicle::single_track::Vehicle;
+use adrift_vehicle::tyre::Tyre;
+use proptest::prelude::*;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn handling(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_handling"))
+        .args(args)
+        .output()
+        .expect("the handling binary runs")
+}
+
+/// A fresh directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("adrift-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+#[test]
+fn default_run_writes_every_plot_and_the_csv() {
+    let dir = scratch("study");
+    let out = dir.join("report");
+    let o = handling(&["--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("steady yaw rate 13.90 deg/s, sideslip -2.17 deg, lateral accel 0.62 g"));
+    assert!(text.contains("PASS"));
+    for f in FILES {
+        let path = out.join(f);
+        let body = std::fs::read_to_string(&path).unwrap_or_else(|_| panic!("{f} missing"));
+        if f.ends_with(".svg") {
+            assert!(body.starts_with("<svg") && body.trim_end().ends_with("</svg>"), "{f}");
+            assert!(body.contains("<polyline") || body.contains("<rect"), "{f} draws nothing");
+        } else {
+            let mut lines = body.lines();
+            let header = lines.next().unwrap();
+            assert!(header.starts_with("time_s,"), "{header}");
+            let rows: Vec<Vec<f64>> = lines
+                .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+                .collect();
+            assert_eq!(rows.len(), Settings::default().samples);
+            assert!(rows.iter().all(|r| r.len() == header.split(',').count()));
+            assert_eq!(rows.last().unwrap()[0], 4.0);
+        }
+        assert!(text.contains(f), "the report lists {f}");
+    }
+    // The `study` subcommand is the same run.
+    let again = dir.join("again");
+    let o = handling(&["study", "--out", again.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let r = v["step_steer"]["yaw_rate"].as_f64().unwrap();
+    assert!((r.to_degrees() - 13.90).abs() < 0.005);
+    assert!(v["gate"]["pass"].as_bool().unwrap());
+    assert!(v["skipped"].as_array().unwrap().is_empty());
+    for f in FILES {
+        assert!(again.join(f).exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn step_steer_json_has_the_documented_keys() {
+    let o = handling(&["step-steer", "--steer-deg", "1", "--t-end", "4", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for k in [
+        "yaw_rate",
+        "lateral_velocity",
+        "sideslip_deg",
+        "lateral_accel_g",
+        "d_yaw_rate",
+        "d_lateral_velocity",
+        "steady",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}");
+    }
+    let names = [
+        "mass",
+        "yaw_inertia",
+        "lf",
+        "lr",
+        "speed",
+        "rear_scale",
+        "steer",
+        "front_tyre.b",
+        "front_tyre.c",
+        "front_tyre.e",
+        "front_tyre.mu",
+        "rear_tyre.b",
+        "rear_tyre.c",
+        "rear_tyre.e",
+        "rear_tyre.mu",
+    ];
+    for g in ["d_yaw_rate", "d_lateral_velocity"] {
+        let obj = v[g].as_object().unwrap();
+        assert_eq!(obj.len(), names.len());
+        for n in names {
+            assert!(obj[n].is_f64(), "{g}.{n}");
+        }
+    }
+    let steady = &v["steady"];
+    for k in ["yaw_rate", "lateral_velocity", "stable", "eigenvalues", "d_yaw_rate"] {
+        assert!(steady.get(k).is_some(), "missing steady.{k}");
+    }
+    assert_eq!(steady["stable"], serde_json::Value::Bool(true));
+    assert!(steady["eigenvalues"].as_array().unwrap().iter().all(|e| e.as_array().unwrap().len() == 2));
+    assert!((v["d_yaw_rate"]["rear_scale"].as_f64().unwrap() + 8.2360e-2).abs() < 1e-6);
+    // An oversteering car diverges: no steady state, `null`.
+    let dir = scratch("oversteer");
+    let file = dir.join("soft.toml");
+    let car = Vehicle {
+        rear_scale: 0.35,
+        ..Vehicle::sedan()
+    };
+    car.save(&file).unwrap();
+    let o = handling(&[
+        "step-steer",
+        "--vehicle",
+        file.to_str().unwrap(),
+        "--steer-deg",
+        "2",
+        "--t-end",
+        "6",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["steady"].is_null());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every subcommand's `--json` is one parseable object or array.
+#[test]
+fn every_subcommand_speaks_json() {
+    let runs: [&[&str]; 6] = [
+        &["sweep", "speed", "--from", "10", "--to", "40", "--points", "4"],
+        &["sweep", "steer", "--from", "0.5", "--to", "4", "--points", "4"],
+        &["sweep", "rear-scale", "--from", "0.8", "--to", "1.4", "--points", "3"],
+        &["sensitivity"],
+        &["optimise", "--target-gain", "4.5"],
+        &["limit"],
+    ];
+    for args in runs {
+        let mut a = args.to_vec();
+        a.push("--json");
+        let o = handling(&a);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o))
+            .unwrap_or_else(|e| panic!("{args:?}: {e}"));
+        assert!(v.is_object() || v.is_array(), "{args:?}");
+    }
+    let o = handling(&["optimise", "--target-gain", "4.5", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!((v["gain"].as_f64().unwrap() - 4.5).abs() < 1e-8);
+    // The critical speed needs an oversteering car.
+    let dir = scratch("critical");
+    let file = dir.join("soft.toml");
+    Vehicle {
+        rear_scale: 0.5,
+        ..Vehicle::sedan()
+    }
+    .save(&file)
+    .unwrap();
+    let o = handling(&["critical-speed", "--vehicle", file.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!((v["critical_speed"].as_f64().unwrap() - 28.75).abs() < 0.01);
+    std::fs::remove_dir_all(&dir).unwrap();
+    // `vehicle` prints a file that loads back as the sedan.
+    let o = handling(&["vehicle"]);
+    assert_eq!(
+        Vehicle::from_toml(&stdout(&o), "stdout").unwrap(),
+        Vehicle::sedan()
+    );
+}
+
+/// Bad input of every kind: exit code 2, nothing on stdout, one line on
+/// stderr naming the problem, and never a panic.
+#[test]
+fn bad_input_exits_2_with_one_line() {
+    let dir = scratch("bad");
+    let write = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let sedan = Vehicle::sedan().to_toml();
+    let unknown = write("unknown.toml", sedan.replace("lf = ", "grip = 2.0\nlf = "));
+    let missing = write("missing.toml", sedan.replace("mu = 1.0\n[rear_tyre]", "[rear_tyre]"));
+    let negative = write("negative.toml", sedan.replace("mass = 1500.0", "mass = -1500.0"));
+    let garbage = write("garbage.toml", "this is not toml".into());
+    let nan = write("nan.toml", sedan.replace("speed = 25.0", "speed = nan"));
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--vehicle", "/nonexistent/car.toml"], "/nonexistent/car.toml"),
+        (vec!["--vehicle", &unknown], "unknown field `grip`"),
+        (vec!["study", "--vehicle", &missing], "missing field `mu`"),
+        (vec!["--vehicle", &negative], "`mass` must be positive"),
+        (vec!["--vehicle", &garbage], "garbage.toml line 1"),
+        (vec!["sensitivity", "--vehicle", &nan], "`speed` must be finite"),
+        (vec!["--frobnicate"], "--frobnicate"),
+        (vec!["fly"], "fly"),
+        (vec!["step-steer", "--t-end", "4"], "--steer-deg"),
+        (vec!["step-steer", "--steer-deg", "one", "--t-end", "4"], "one"),
+        (vec!["step-steer", "--steer-deg", "1", "--t-end", "-4"], "end time"),
+        (vec!["step-steer", "--steer-deg", "120", "--t-end", "4"], "steer"),
+        (vec!["step-steer", "--steer-deg", "nan", "--t-end", "4"], "steer"),
+        (vec!["step-steer", "--steer-deg", "1", "--t-end", "4", "--rtol", "-1"], "rtol"),
+        (vec!["sweep", "sideways"], "sideways"),
+        (vec!["sweep", "speed", "--points", "1"], "points"),
+        (vec!["optimise", "--target-gain", "-3"], "target"),
+        (vec!["critical-speed"], "understeers"),
+        (vec!["limit", "--departure", "2"], "departure"),
+        (vec!["--out", "/proc/forbidden/report"], "/proc/forbidden"),
+    ];
+    for (args, needle) in cases {
+        let o = handling(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(o.stdout.is_empty(), "{args:?} printed {}", stdout(&o));
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("handling: "), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn tyre() -> impl Strategy<Value = Tyre> {
+    (4.0..16.0, 1.1..1.9, -1.0..1.0, 0.5..1.3).prop_map(|(b, c, e, mu)| Tyre { b, c, e, mu })
+}
+
+fn vehicle() -> impl Strategy<Value = Vehicle> {
+    (
+        (800.0..3000.0, 800.0..5000.0, 0.8..2.0, 0.8..2.0, 5.0..50.0),
+        tyre(),
+        tyre(),
+        0.3..2.0,
+    )
+        .prop_map(|((mass, yaw_inertia, lf, lr, speed), front_tyre, rear_tyre, rear_scale)| {
+            Vehicle {
+                mass,
+                yaw_inertia,
+                lf,
+                lr,
+                speed,
+                front_tyre,
+                rear_tyre,
+                rear_scale,
+            }
+        })
+}
+
+proptest! {
+    // Each case starts a process: few cases, each a different car.
+    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+
+    /// The CLI's JSON reads back into `StepSteerJson` and equals, bit for
+    /// bit, what the library computes for the same file and arguments.
+    #[test]
+    fn cli_json_round_trips(car in vehicle(), steer_deg in -3.0..3.0f64, t_end in 0.5..6.0f64) {
+        let dir = scratch(&format!("rt-{}", steer_deg.to_bits()));
+        let file = dir.join("car.toml");
+        car.save(&file).unwrap();
+        let (sd, te) = (format!("{steer_deg:?}"), format!("{t_end:?}"));
+        let o = handling(&["step-steer", "--vehicle", file.to_str().unwrap(), "--steer-deg", &sd, "--t-end", &te, "--json"]);
+        prop_assert!(o.status.success(), "{}", stderr(&o));
+        let got: StepSteerJson = serde_json::from_str(&stdout(&o)).unwrap();
+        let s = Settings::default();
+        let r = step_steer(&car, steer_deg.to_radians(), t_end, &s).unwrap();
+        let want = StepSteerJson::new(&r, metrics(&r, &s).ok().as_ref());
+        prop_assert_eq!(got, want);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
