@@ -51,8 +51,14 @@ fn default_run_writes_every_plot_and_the_csv() {
         let path = out.join(f);
         let body = std::fs::read_to_string(&path).unwrap_or_else(|_| panic!("{f} missing"));
         if f.ends_with(".svg") {
-            assert!(body.starts_with("<svg") && body.trim_end().ends_with("</svg>"), "{f}");
-            assert!(body.contains("<polyline") || body.contains("<rect"), "{f} draws nothing");
+            assert!(
+                body.starts_with("<svg") && body.trim_end().ends_with("</svg>"),
+                "{f}"
+            );
+            assert!(
+                body.contains("<polyline") || body.contains("<rect"),
+                "{f} draws nothing"
+            );
         } else {
             let mut lines = body.lines();
             let header = lines.next().unwrap();
@@ -122,11 +128,23 @@ fn step_steer_json_has_the_documented_keys() {
         }
     }
     let steady = &v["steady"];
-    for k in ["yaw_rate", "lateral_velocity", "stable", "eigenvalues", "d_yaw_rate"] {
+    for k in [
+        "yaw_rate",
+        "lateral_velocity",
+        "stable",
+        "eigenvalues",
+        "d_yaw_rate",
+    ] {
         assert!(steady.get(k).is_some(), "missing steady.{k}");
     }
     assert_eq!(steady["stable"], serde_json::Value::Bool(true));
-    assert!(steady["eigenvalues"].as_array().unwrap().iter().all(|e| e.as_array().unwrap().len() == 2));
+    assert!(
+        steady["eigenvalues"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|e| e.as_array().unwrap().len() == 2)
+    );
     assert!((v["d_yaw_rate"]["rear_scale"].as_f64().unwrap() + 8.2360e-2).abs() < 1e-6);
     // An oversteering car diverges: no steady state, `null`.
     let dir = scratch("oversteer");
@@ -156,9 +174,22 @@ fn step_steer_json_has_the_documented_keys() {
 #[test]
 fn every_subcommand_speaks_json() {
     let runs: [&[&str]; 6] = [
-        &["sweep", "speed", "--from", "10", "--to", "40", "--points", "4"],
-        &["sweep", "steer", "--from", "0.5", "--to", "4", "--points", "4"],
-        &["sweep", "rear-scale", "--from", "0.8", "--to", "1.4", "--points", "3"],
+        &[
+            "sweep", "speed", "--from", "10", "--to", "40", "--points", "4",
+        ],
+        &[
+            "sweep", "steer", "--from", "0.5", "--to", "4", "--points", "4",
+        ],
+        &[
+            "sweep",
+            "rear-scale",
+            "--from",
+            "0.8",
+            "--to",
+            "1.4",
+            "--points",
+            "3",
+        ],
         &["sensitivity"],
         &["optimise", "--target-gain", "4.5"],
         &["limit"],
@@ -168,8 +199,8 @@ fn every_subcommand_speaks_json() {
         a.push("--json");
         let o = handling(&a);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
-        let v: serde_json::Value = serde_json::from_str(&stdout(&o))
-            .unwrap_or_else(|e| panic!("{args:?}: {e}"));
+        let v: serde_json::Value =
+            serde_json::from_str(&stdout(&o)).unwrap_or_else(|e| panic!("{args:?}: {e}"));
         assert!(v.is_object() || v.is_array(), "{args:?}");
     }
     let o = handling(&["optimise", "--target-gain", "4.5", "--json"]);
@@ -184,7 +215,12 @@ fn every_subcommand_speaks_json() {
     }
     .save(&file)
     .unwrap();
-    let o = handling(&["critical-speed", "--vehicle", file.to_str().unwrap(), "--json"]);
+    let o = handling(&[
+        "critical-speed",
+        "--vehicle",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!((v["critical_speed"].as_f64().unwrap() - 28.75).abs() < 0.01);
@@ -209,25 +245,60 @@ fn bad_input_exits_2_with_one_line() {
     };
     let sedan = Vehicle::sedan().to_toml();
     let unknown = write("unknown.toml", sedan.replace("lf = ", "grip = 2.0\nlf = "));
-    let missing = write("missing.toml", sedan.replace("mu = 1.0\n[rear_tyre]", "[rear_tyre]"));
-    let negative = write("negative.toml", sedan.replace("mass = 1500.0", "mass = -1500.0"));
+    let missing = write(
+        "missing.toml",
+        sedan.replace("mu = 1.0\n[rear_tyre]", "[rear_tyre]"),
+    );
+    let negative = write(
+        "negative.toml",
+        sedan.replace("mass = 1500.0", "mass = -1500.0"),
+    );
     let garbage = write("garbage.toml", "this is not toml".into());
     let nan = write("nan.toml", sedan.replace("speed = 25.0", "speed = nan"));
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["--vehicle", "/nonexistent/car.toml"], "/nonexistent/car.toml"),
+        (
+            vec!["--vehicle", "/nonexistent/car.toml"],
+            "/nonexistent/car.toml",
+        ),
         (vec!["--vehicle", &unknown], "unknown field `grip`"),
         (vec!["study", "--vehicle", &missing], "missing field `mu`"),
         (vec!["--vehicle", &negative], "`mass` must be positive"),
         (vec!["--vehicle", &garbage], "garbage.toml line 1"),
-        (vec!["sensitivity", "--vehicle", &nan], "`speed` must be finite"),
+        (
+            vec!["sensitivity", "--vehicle", &nan],
+            "`speed` must be finite",
+        ),
         (vec!["--frobnicate"], "--frobnicate"),
         (vec!["fly"], "fly"),
         (vec!["step-steer", "--t-end", "4"], "--steer-deg"),
-        (vec!["step-steer", "--steer-deg", "one", "--t-end", "4"], "one"),
-        (vec!["step-steer", "--steer-deg", "1", "--t-end", "-4"], "end time"),
-        (vec!["step-steer", "--steer-deg", "120", "--t-end", "4"], "steer"),
-        (vec!["step-steer", "--steer-deg", "nan", "--t-end", "4"], "steer"),
-        (vec!["step-steer", "--steer-deg", "1", "--t-end", "4", "--rtol", "-1"], "rtol"),
+        (
+            vec!["step-steer", "--steer-deg", "one", "--t-end", "4"],
+            "one",
+        ),
+        (
+            vec!["step-steer", "--steer-deg", "1", "--t-end", "-4"],
+            "end time",
+        ),
+        (
+            vec!["step-steer", "--steer-deg", "120", "--t-end", "4"],
+            "steer",
+        ),
+        (
+            vec!["step-steer", "--steer-deg", "nan", "--t-end", "4"],
+            "steer",
+        ),
+        (
+            vec![
+                "step-steer",
+                "--steer-deg",
+                "1",
+                "--t-end",
+                "4",
+                "--rtol",
+                "-1",
+            ],
+            "rtol",
+        ),
         (vec!["sweep", "sideways"], "sideways"),
         (vec!["sweep", "speed", "--points", "1"], "points"),
         (vec!["optimise", "--target-gain", "-3"], "target"),
@@ -259,8 +330,8 @@ fn vehicle() -> impl Strategy<Value = Vehicle> {
         tyre(),
         0.3..2.0,
     )
-        .prop_map(|((mass, yaw_inertia, lf, lr, speed), front_tyre, rear_tyre, rear_scale)| {
-            Vehicle {
+        .prop_map(
+            |((mass, yaw_inertia, lf, lr, speed), front_tyre, rear_tyre, rear_scale)| Vehicle {
                 mass,
                 yaw_inertia,
                 lf,
@@ -269,8 +340,8 @@ fn vehicle() -> impl Strategy<Value = Vehicle> {
                 front_tyre,
                 rear_tyre,
                 rear_scale,
-            }
-        })
+            },
+        )
 }
 
 proptest! {

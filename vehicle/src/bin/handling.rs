@@ -284,7 +284,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             for p in &pts {
                 say!(
                     "{:>14.4}   {:>10.5}   {:>+9.4}   {:>11.5}   {}",
-                    p.x, p.gain, p.d_gain, p.linear_gain, p.stable
+                    p.x,
+                    p.gain,
+                    p.d_gain,
+                    p.linear_gain,
+                    p.stable
                 );
             }
             Ok(())
@@ -305,7 +309,10 @@ fn run(cli: Cli) -> Result<(), Error> {
             for e in &map {
                 say!(
                     "{:<14} {:>9.4} {:>+13.4e} {:>+12.4}",
-                    e.name, e.value, e.derivative, e.elasticity
+                    e.name,
+                    e.value,
+                    e.derivative,
+                    e.elasticity
                 );
             }
             Ok(())
@@ -326,12 +333,15 @@ fn run(cli: Cli) -> Result<(), Error> {
             for (i, s) in d.steps.iter().enumerate() {
                 say!(
                     "step {i}: rear_scale {:.10}, gain {:.10} 1/s, d gain/d rear_scale {:+.6}",
-                    s.rear_scale, s.gain, s.d_gain
+                    s.rear_scale,
+                    s.gain,
+                    s.d_gain
                 );
             }
             say!(
                 "rear_scale {:.10} gives the target gain {}",
-                d.rear_scale, d.target_gain
+                d.rear_scale,
+                d.target_gain
             );
             Ok(())
         }
@@ -349,7 +359,8 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             say!(
                 "K_us = {:+.5} rad s²/m: critical speed {:.3} m/s",
-                d.understeer_gradient, d.critical_speed
+                d.understeer_gradient,
+                d.critical_speed
             );
             for (label, r) in [("below", &d.below), ("above", &d.above)] {
                 say!(
