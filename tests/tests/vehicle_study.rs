@@ -373,7 +373,7 @@ mu = 1.0
 fn vehicle_files_round_trip() {
     assert_eq!(Vehicle::from_toml(SCHEMA, "x").unwrap(), Vehicle::sedan());
     let odd = Vehicle {
-        mass: 1234.567_890_123,
+        mass: 1_234.567_890_123,
         lf: 0.1 + 0.2,
         front_tyre: Tyre {
             e: -0.5,
