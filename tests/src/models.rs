@@ -5,3 +5,63 @@
 pub use adrift_vehicle::manoeuvre::{
     StepSteer, StepSteerModel, held_steer, held_steer_jvp, held_steer_vjp,
 };
+
+use adrift::{Tangent, differentiable, rhs};
+use adrift_vehicle::single_track::{self, Vehicle};
+
+/// A platoon of single-track cars changing lane: the leader follows a sine
+/// steer, each follower steers towards the lateral position of the car
+/// ahead with heading damping. The cars share one vehicle and the two
+/// gains, so the parameter count stays 17 while the state grows as 4·N.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Platoon {
+    pub car: Vehicle,
+    /// The leader's steer amplitude, rad.
+    pub steer: f64,
+    /// Follower gains: rad of steer per m of lateral error, and per rad of heading.
+    pub k_y: f64,
+    pub k_psi: f64,
+}
+
+impl Platoon {
+    /// The sedan, 1° of leader steer, gains 0.02 rad/m and 0.5.
+    pub fn sedan() -> Platoon {
+        Platoon {
+            car: Vehicle::sedan(),
+            steer: 1f64.to_radians(),
+            k_y: 0.02,
+            k_psi: 0.5,
+        }
+    }
+}
+
+/// One module per platoon size: `platoonN::f` (states `[y, ψ, v, r]` per
+/// car, ground-frame lateral position and heading, small angles) and its
+/// integrator declaration `platoonN::Model`.
+macro_rules! platoon {
+    ($($name:ident = $n:expr),* $(,)?) => {$(
+        pub mod $name {
+            use super::*;
+            pub const N: usize = $n;
+            #[differentiable]
+            pub fn f(t: f64, x: [f64; 4 * N], p: &Platoon) -> [f64; 4 * N] {
+                let mut dx = x;
+                for i in 0..N {
+                    let steer = if i == 0 {
+                        p.steer * (1.5 * t).sin()
+                    } else {
+                        p.k_y * (x[4 * i - 4] - x[4 * i]) - p.k_psi * x[4 * i + 1]
+                    };
+                    let [dv, dr] = single_track::rhs([x[4 * i + 2], x[4 * i + 3]], steer, &p.car);
+                    dx[4 * i] = p.car.speed * x[4 * i + 1] + x[4 * i + 2];
+                    dx[4 * i + 1] = x[4 * i + 3];
+                    dx[4 * i + 2] = dv;
+                    dx[4 * i + 3] = dr;
+                }
+                dx
+            }
+            rhs!(pub Model = f; 4 * N, Platoon);
+        }
+    )*};
+}
+platoon!(platoon1 = 1, platoon4 = 4, platoon16 = 16, platoon64 = 64);

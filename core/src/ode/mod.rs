@@ -193,22 +193,34 @@ macro_rules! cost {
 /// }
 /// rhs!(pub Oscillator = oscillator; 2, f64);
 ///
+/// // The dimension is any constant expression:
+/// const CARS: usize = 3;
+/// #[differentiable]
+/// pub fn drift(t: f64, x: [f64; 2 * CARS], v: &f64) -> [f64; 2 * CARS] {
+///     let mut dx = x;
+///     for i in 0..2 * CARS {
+///         dx[i] = -v * x[i];
+///     }
+///     dx
+/// }
+/// rhs!(pub Drift = drift; 2 * CARS, f64);
+///
 /// use adrift::ode::Rhs;
 /// assert_eq!(Oscillator.eval(0.0, &[1.0, 0.0], &2.0), [0.0, -4.0]);
 /// ```
 #[macro_export]
 macro_rules! rhs {
-    ($vis:vis $name:ident = $($f:ident)::+ ; $n:literal, $p:ty) => {
+    ($vis:vis $name:ident = $($f:ident)::+ ; $n:expr, $p:ty) => {
         #[derive(Clone, Copy, Debug, Default)]
         $vis struct $name;
-        impl $crate::ode::Rhs<$n> for $name {
+        impl $crate::ode::Rhs<{ $n }> for $name {
             type P = $p;
             #[inline]
             fn eval(&self, t: f64, x: &[f64; $n], p: &$p) -> [f64; $n] {
                 $($f)::+(t, *x, p)
             }
         }
-        impl $crate::ode::RhsJvp<$n> for $name {
+        impl $crate::ode::RhsJvp<{ $n }> for $name {
             #[inline]
             fn jvp_t(
                 &self,
@@ -222,7 +234,7 @@ macro_rules! rhs {
                 $($f)::+::jvp_full(t, *x, p, dt, *dx, dp)
             }
         }
-        impl $crate::ode::RhsVjp<$n> for $name {
+        impl $crate::ode::RhsVjp<{ $n }> for $name {
             #[inline]
             fn pullback(
                 &self,

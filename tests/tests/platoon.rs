@@ -1,0 +1,92 @@
+//! The platoon model (a loop over cars in one annotated right-hand side,
+//! state dimension `4·N` as a constant expression): its adjoint gradient
+//! equals forward sensitivities, and a follower responds to the leader.
+
+use adrift::Tangent;
+use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift_tests::models::{Platoon, platoon4, platoon16};
+
+#[test]
+fn platoon_adjoint_matches_forward() {
+    let p = Platoon::sedan();
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    };
+    const M: usize = 4 * platoon4::N;
+    let sol = simulate(
+        &platoon4::Model,
+        (0.0, 4.0),
+        [0.0; M],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    // The last car's lateral position.
+    let mut bar = [0.0; M];
+    bar[M - 4] = 1.0;
+    let g = adjoint_final(&platoon4::Model, &sol, &p, bar).unwrap();
+    let names = adrift::names::<Platoon>("");
+    let dirs: Vec<([f64; M], Platoon)> = (0..names.len())
+        .map(|i| {
+            let mut e = vec![0.0; names.len()];
+            e[i] = 1.0;
+            ([0.0; M], Platoon::read_flat(&e))
+        })
+        .collect();
+    let (_, t) = simulate_jvp(
+        &platoon4::Model,
+        (0.0, 4.0),
+        [0.0; M],
+        &p,
+        &dirs,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let adj = adrift::flatten(&g.p);
+    let largest = adj.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for (i, n) in names.iter().enumerate() {
+        let fwd = t.final_state[i][M - 4];
+        assert!(
+            (fwd - adj[i]).abs() <= 1e-10 * largest,
+            "{n}: {fwd} vs {}",
+            adj[i]
+        );
+    }
+    // The followers move, and depend on their gains.
+    assert!(sol.final_state[M - 4].abs() > 1e-3);
+    assert!(g.p.k_y != 0.0 && g.p.k_psi != 0.0);
+}
+
+#[test]
+fn larger_platoons_integrate() {
+    let p = Platoon::sedan();
+    const M: usize = 4 * platoon16::N;
+    let sol = simulate(
+        &platoon16::Model,
+        (0.0, 4.0),
+        [0.0; M],
+        &p,
+        Method::Dopri5,
+        &Options::default(),
+        &[],
+    )
+    .unwrap();
+    // The first car of a 16-car platoon moves like the first of a 4-car one.
+    let small = simulate(
+        &platoon4::Model,
+        (0.0, 4.0),
+        [0.0; 16],
+        &p,
+        Method::Dopri5,
+        &Options::default(),
+        &[],
+    )
+    .unwrap();
+    assert!((sol.final_state[0] - small.final_state[0]).abs() < 1e-5 * small.final_state[0].abs());
+}
