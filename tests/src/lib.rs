@@ -7,6 +7,7 @@
 use adrift::Tangent;
 
 pub mod alloc;
+pub mod bench;
 pub mod corpus_gen;
 pub mod models;
 pub mod strategies;

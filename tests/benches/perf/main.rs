@@ -1,0 +1,643 @@
+//! What a gradient costs, in one run and one table: generated kernels
+//! against their primals, the seed's gradient problem (1° step steer,
+//! 25 m/s, 0–4 s, Dopri5 at rtol 1e-9, atol 1e-11) by forward mode, the
+//! adjoint, finite differences and num-dual dual numbers, scaling in the
+//! parameter count and (a platoon of N cars) in the state dimension, the
+//! adjoint's memory with and without a checkpoint budget, the first
+//! gradient of a fresh process, and throughput on all cores.
+//!
+//! ```text
+//! cargo bench -p adrift-tests --bench perf            # quick: about a minute
+//! cargo bench -p adrift-tests --bench perf -- --full  # more samples, 10⁶-step memory row
+//! ```
+//!
+//! Every ratio divides two medians measured in this run. If
+//! `tests/benches/perf/python.json` exists (written by
+//! `tests/benches/perf/compare.py`, which times diffrax and CasADi on the
+//! same problem on the same machine), its medians join the table.
+
+mod dual;
+
+use adrift::Tangent;
+use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift_tests::alloc::Counting;
+use adrift_tests::bench::{adjoint_memory, median, random_vehicle};
+use adrift_tests::models::{
+    Platoon, StepSteer, StepSteerModel, platoon1, platoon4, platoon16, platoon64,
+};
+use adrift_vehicle::single_track::{self, Vehicle};
+use adrift_vehicle::tyre::{self, Tyre};
+use rayon::prelude::*;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+const T_END: f64 = 4.0;
+
+fn seed() -> StepSteer {
+    StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1.0_f64.to_radians(),
+    }
+}
+
+fn opts() -> Options {
+    Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    }
+}
+
+/// One gradient of the seed problem: what the first-call row times.
+fn gradient(p: &StepSteer) -> StepSteer {
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, T_END),
+        [0.0; 2],
+        p,
+        Method::Dopri5,
+        &opts(),
+        &[],
+    )
+    .expect("primal");
+    adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])
+        .expect("adjoint")
+        .p
+}
+
+struct Table {
+    rows: Vec<(String, String, String)>,
+}
+
+impl Table {
+    fn section(&mut self, name: &str) {
+        self.rows
+            .push((format!("**{name}**"), String::new(), String::new()));
+    }
+    fn row(&mut self, name: &str, t: Duration, reference: Option<Duration>) {
+        let ratio = reference.map_or(String::new(), |r| {
+            format!("{:.2}×", t.as_secs_f64() / r.as_secs_f64())
+        });
+        self.rows.push((name.to_string(), fmt(t), ratio));
+    }
+    fn text(&mut self, name: &str, value: String, note: String) {
+        self.rows.push((name.to_string(), value, note));
+    }
+    fn print(&self) {
+        println!("| run | median | vs reference |");
+        println!("|---|---:|---:|");
+        for (a, b, c) in &self.rows {
+            println!("| {a} | {b} | {c} |");
+        }
+    }
+}
+
+fn fmt(t: Duration) -> String {
+    let s = t.as_secs_f64();
+    if s < 1e-6 {
+        format!("{:.1} ns", s * 1e9)
+    } else if s < 1e-3 {
+        format!("{:.1} µs", s * 1e6)
+    } else if s < 1.0 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{s:.2} s")
+    }
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let date = std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%d"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    let rustc = std::process::Command::new("rustc")
+        .arg("--version")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    format!("{date}, {cpu}, {cores} cores, {rustc}")
+}
+
+/// The parameter directions `e_0 … e_{k−1}` of the step-steer model.
+fn directions(k: usize) -> Vec<([f64; 2], StepSteer)> {
+    (0..k)
+        .map(|i| {
+            let mut e = vec![0.0; StepSteer::DIM];
+            e[i] = 1.0;
+            ([0.0; 2], StepSteer::read_flat(&e))
+        })
+        .collect()
+}
+
+struct Targets(Vec<(String, bool)>);
+
+impl Targets {
+    fn check(&mut self, what: String, ok: bool) {
+        self.0.push((what, ok));
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--first-gradient") {
+        // A fresh process: the parent times spawn to exit.
+        let g = gradient(&seed());
+        std::process::exit(i32::from(!g.car.rear_scale.is_finite()));
+    }
+    let full = args.iter().any(|a| a == "--full");
+    let n = if full { 31 } else { 11 };
+    let mut table = Table { rows: Vec::new() };
+    let mut targets = Targets(Vec::new());
+    println!("adrift perf: {}\n", machine());
+
+    // 1. Kernels.
+    table.section("kernels");
+    let t = Vehicle::sedan().front_tyre;
+    let dt = Tyre {
+        mu: 1.0,
+        ..Tyre::ZERO
+    };
+    let kp = median(n, || {
+        black_box(tyre::pacejka(
+            black_box(0.05),
+            black_box(4000.0),
+            black_box(&t),
+        ));
+    });
+    let kpj = median(n, || {
+        black_box(tyre::pacejka_jvp(
+            black_box(0.05),
+            black_box(4000.0),
+            black_box(&t),
+            1.0,
+            0.0,
+            black_box(&dt),
+        ));
+    });
+    let kpv = median(n, || {
+        black_box(tyre::pacejka_vjp(
+            black_box(0.05),
+            black_box(4000.0),
+            black_box(&t),
+            black_box(1.0),
+        ));
+    });
+    table.row("`pacejka`", kp, Some(kp));
+    table.row("`pacejka_jvp`", kpj, Some(kp));
+    table.row("`pacejka_vjp`", kpv, Some(kp));
+    let car = Vehicle::sedan();
+    let mut dcar = Vehicle::zero();
+    dcar.rear_scale = 1.0;
+    let x = [-0.2, 0.09];
+    let kr = median(n, || {
+        black_box(single_track::rhs(
+            black_box(x),
+            black_box(0.0175),
+            black_box(&car),
+        ));
+    });
+    let krj = median(n, || {
+        black_box(single_track::rhs_jvp(
+            black_box(x),
+            black_box(0.0175),
+            black_box(&car),
+            [0.0; 2],
+            0.0,
+            black_box(&dcar),
+        ));
+    });
+    let krv = median(n, || {
+        black_box(single_track::rhs_vjp(
+            black_box(x),
+            black_box(0.0175),
+            black_box(&car),
+            black_box([0.0, 1.0]),
+        ));
+    });
+    table.row("single-track `rhs`", kr, Some(kr));
+    table.row("`rhs_jvp`", krj, Some(kr));
+    table.row("`rhs_vjp`", krv, Some(kr));
+    let r = krv.as_secs_f64() / kr.as_secs_f64();
+    targets.check(
+        format!("`_vjp` of the right-hand side ≤ 2.5× the primal: {r:.2}×"),
+        r <= 2.5,
+    );
+
+    // 2. The seed's gradient problem.
+    let p = seed();
+    let o = opts();
+    let primal_sol = simulate(
+        &StepSteerModel,
+        (0.0, T_END),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .unwrap();
+    let steps = primal_sol.stats.accepted;
+    table.section(&format!(
+        "1° step steer, 0–4 s, rtol 1e-9 ({steps} steps, {} rhs evaluations)",
+        primal_sol.stats.rhs_evals
+    ));
+    let primal = median(n, || {
+        black_box(
+            simulate(
+                &StepSteerModel,
+                (0.0, T_END),
+                [0.0; 2],
+                black_box(&p),
+                Method::Dopri5,
+                &o,
+                &[],
+            )
+            .unwrap(),
+        );
+    });
+    table.row("primal `simulate`", primal, Some(primal));
+    let mut dp = StepSteer::zero();
+    dp.car.rear_scale = 1.0;
+    let one = [([0.0; 2], dp)];
+    let fwd1 = median(n, || {
+        black_box(
+            simulate_jvp(
+                &StepSteerModel,
+                (0.0, T_END),
+                [0.0; 2],
+                black_box(&p),
+                &one,
+                Method::Dopri5,
+                &o,
+                &[],
+            )
+            .unwrap(),
+        );
+    });
+    table.row(
+        "forward sensitivity, 1 direction (rear_scale)",
+        fwd1,
+        Some(primal),
+    );
+    let all = directions(StepSteer::DIM);
+    let fwd_all = median(n, || {
+        black_box(
+            simulate_jvp(
+                &StepSteerModel,
+                (0.0, T_END),
+                [0.0; 2],
+                black_box(&p),
+                &all,
+                Method::Dopri5,
+                &o,
+                &[],
+            )
+            .unwrap(),
+        );
+    });
+    table.row(
+        "forward sensitivities, all 15 parameters (one pass)",
+        fwd_all,
+        Some(primal),
+    );
+    let adj = median(n, || {
+        black_box(gradient(black_box(&p)));
+    });
+    table.row("adjoint gradient, all 15 parameters", adj, Some(primal));
+    let fd = median(n.min(11), || {
+        let base = adrift::flatten(&p);
+        let mut g = [0.0; 15];
+        for (i, gi) in g.iter_mut().enumerate() {
+            let h = 1e-6 * base[i].abs().max(1e-3);
+            let at = |d: f64| {
+                let mut v = base.clone();
+                v[i] += d;
+                let q = StepSteer::read_flat(&v);
+                simulate(
+                    &StepSteerModel,
+                    (0.0, T_END),
+                    [0.0; 2],
+                    &q,
+                    Method::Dopri5,
+                    &o,
+                    &[],
+                )
+                .unwrap()
+                .final_state[1]
+            };
+            *gi = (at(h) - at(-h)) / (2.0 * h);
+        }
+        black_box(g);
+    });
+    table.row(
+        "central differences, all 15 parameters (30 runs)",
+        fd,
+        Some(primal),
+    );
+    let dual_p = dual::CarG::seeded_rear_scale(&p.car, p.steer);
+    let dual_run = || {
+        dual::dopri5_generic(
+            |x| dual::rhs(x, black_box(&dual_p)),
+            [num_dual::Dual64::from(0.0); 2],
+            T_END,
+            &o,
+        )
+    };
+    let (dual_x, dual_steps) = dual_run();
+    let dual_t = median(n, || {
+        black_box(dual_run());
+    });
+    table.row(
+        "num-dual `Dual64`, 1 direction (generic Dopri5)",
+        dual_t,
+        Some(primal),
+    );
+    let (_, tan) = simulate_jvp(
+        &StepSteerModel,
+        (0.0, T_END),
+        [0.0; 2],
+        &p,
+        &one,
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .unwrap();
+    let g = gradient(&p);
+    let agree = (dual_x[1].eps - tan.final_state[0][1]).abs() / tan.final_state[0][1].abs();
+    table.text(
+        "d r(4 s)/d rear_scale: adrift forward / adjoint / num-dual",
+        format!(
+            "{:.10e} / {:.10e} / {:.10e}",
+            tan.final_state[0][1], g.car.rear_scale, dual_x[1].eps
+        ),
+        format!("num-dual {dual_steps} steps vs {steps}; rel. diff {agree:.1e}"),
+    );
+    let r1 = fwd1.as_secs_f64() / primal.as_secs_f64();
+    targets.check(
+        format!("forward, 1 direction ≤ 1.3× the primal: {r1:.2}×"),
+        r1 <= 1.3,
+    );
+    let rd = fwd1.as_secs_f64() / dual_t.as_secs_f64();
+    targets.check(
+        format!("forward, 1 direction not slower than num-dual: {rd:.2}× num-dual's time"),
+        rd <= 1.0,
+    );
+    let ra = adj.as_secs_f64() / primal.as_secs_f64();
+    targets.check(
+        format!("adjoint, all parameters ≤ 3× the primal: {ra:.2}×"),
+        ra <= 3.0,
+    );
+
+    // 3a. Scaling in the parameter count.
+    table.section("scaling in parameters (seed problem): forward grows, the adjoint does not");
+    for k in [1, 2, 4, 8, 15] {
+        let d = directions(k);
+        let t = median(n, || {
+            black_box(
+                simulate_jvp(
+                    &StepSteerModel,
+                    (0.0, T_END),
+                    [0.0; 2],
+                    &p,
+                    &d,
+                    Method::Dopri5,
+                    &o,
+                    &[],
+                )
+                .unwrap(),
+            );
+        });
+        table.row(
+            &format!("forward, {k} direction{}", if k == 1 { "" } else { "s" }),
+            t,
+            Some(primal),
+        );
+    }
+    table.row("adjoint, any number of parameters", adj, Some(primal));
+
+    // 3b. Scaling in the state dimension: a platoon of N cars.
+    table.section("scaling in state (platoon of N cars, 4N states, 17 parameters, 0–4 s)");
+    macro_rules! platoon_rows {
+        ($($m:ident),*) => {$({
+            const M: usize = 4 * $m::N;
+            let pp = Platoon::sedan();
+            let run = || simulate(&$m::Model, (0.0, T_END), [0.0; M], &pp, Method::Dopri5, &o, &[]).unwrap();
+            let sol = run();
+            let t_p = median(n.min(11), || { black_box(run()); });
+            let mut bar = [0.0; M];
+            bar[M - 4] = 1.0;
+            let t_a = median(n.min(11), || {
+                let s = run();
+                black_box(adjoint_final(&$m::Model, &s, &pp, bar).unwrap());
+            });
+            let d = Platoon { car: Vehicle::zero(), steer: 0.0, k_y: 1.0, k_psi: 0.0 };
+            let dirs = [([0.0; M], d)];
+            let t_f = median(n.min(11), || {
+                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; M], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
+            });
+            table.row(&format!("N = {} ({} steps): primal", $m::N, sol.stats.accepted), t_p, None);
+            table.row(&format!("N = {}: forward, 1 direction (k_y)", $m::N), t_f, Some(t_p));
+            table.row(&format!("N = {}: adjoint, all 17 parameters", $m::N), t_a, Some(t_p));
+        })*};
+    }
+    platoon_rows!(platoon1, platoon4, platoon16, platoon64);
+
+    // 4. Memory.
+    table.section("adjoint memory (seed problem forced to equal steps), peak bytes");
+    let sizes: &[usize] = if full {
+        &[1_000, 10_000, 100_000, 1_000_000]
+    } else {
+        &[1_000, 10_000, 100_000]
+    };
+    let mut budgeted = Vec::new();
+    for &s in sizes {
+        for b in [None, Some(32)] {
+            let m = adjoint_memory(s, b);
+            if b.is_some() {
+                budgeted.push(m.peak_bytes);
+            }
+            table.text(
+                &format!(
+                    "{s} steps, {}",
+                    b.map_or("no budget".to_string(), |b| format!("budget {b}"))
+                ),
+                format!("{:.1} KB", m.peak_bytes as f64 / 1e3),
+                format!(
+                    "replay factor {:.2}, {:.1} ms",
+                    m.replay_factor,
+                    m.seconds * 1e3
+                ),
+            );
+        }
+    }
+    let growth = *budgeted.last().unwrap() as f64 / budgeted[0] as f64;
+    targets.check(
+        format!(
+            "adjoint memory with a budget bounded in the step count: {}× the steps, {growth:.2}× the bytes",
+            sizes.last().unwrap() / sizes[0]
+        ),
+        growth < 3.0,
+    );
+
+    // 5. First call: a fresh process, start to first gradient.
+    table.section("first gradient of a fresh process (spawn to exit)");
+    let exe = std::env::current_exe().unwrap();
+    let mut times: Vec<Duration> = (0..n.min(11))
+        .map(|_| {
+            let start = Instant::now();
+            let st = std::process::Command::new(&exe)
+                .arg("--first-gradient")
+                .status()
+                .expect("spawn");
+            assert!(st.success());
+            start.elapsed()
+        })
+        .collect();
+    times.sort();
+    let first = times[times.len() / 2];
+    table.row("process start → first adjoint gradient → exit", first, None);
+    targets.check(
+        format!("first-call time under 10 ms: {}", fmt(first)),
+        first < Duration::from_millis(10),
+    );
+
+    // 6. Throughput.
+    let cores = rayon::current_num_threads();
+    table.section(&format!(
+        "throughput: 1000 random vehicles, one gradient each ({cores} threads)"
+    ));
+    let cars: Vec<StepSteer> = (0..1000u64)
+        .map(|s| StepSteer {
+            car: random_vehicle(s),
+            steer: 1f64.to_radians(),
+        })
+        .collect();
+    let one_grad = |q: &StepSteer| -> bool {
+        simulate(
+            &StepSteerModel,
+            (0.0, T_END),
+            [0.0; 2],
+            q,
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .and_then(|s| adjoint_final(&StepSteerModel, &s, q, [0.0, 1.0]))
+        .is_ok()
+    };
+    let start = Instant::now();
+    let ok1 = cars.iter().filter(|q| one_grad(q)).count();
+    let serial = start.elapsed();
+    let start = Instant::now();
+    let okn = cars.par_iter().filter(|q| one_grad(q)).count();
+    let parallel = start.elapsed();
+    assert_eq!(ok1, okn);
+    table.text(
+        "one core",
+        format!("{:.0} gradients/s", 1000.0 / serial.as_secs_f64()),
+        format!("{ok1}/1000 succeeded, {}", fmt(serial)),
+    );
+    table.text(
+        &format!("all {cores} threads (rayon)"),
+        format!("{:.0} gradients/s", 1000.0 / parallel.as_secs_f64()),
+        format!(
+            "{:.2}× one core, {}",
+            serial.as_secs_f64() / parallel.as_secs_f64(),
+            fmt(parallel)
+        ),
+    );
+
+    // 7. Side by side with diffrax and CasADi, if their run is at hand.
+    let python = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/perf/python.json");
+    if let Ok(text) = std::fs::read_to_string(python) {
+        match serde_json::from_str::<serde_json::Value>(&text) {
+            Ok(v) => {
+                table.section(&format!(
+                    "diffrax and CasADi, same problem and tolerances ({})",
+                    v["machine"].as_str().unwrap_or("?")
+                ));
+                for (key, name) in [
+                    ("diffrax_primal", "diffrax primal"),
+                    ("diffrax_forward", "diffrax forward (jvp, 1 direction)"),
+                    (
+                        "diffrax_adjoint",
+                        "diffrax gradient (checkpointed reverse mode)",
+                    ),
+                    ("casadi_primal", "CasADi cvodes primal"),
+                    ("casadi_forward", "CasADi forward (1 direction)"),
+                    ("casadi_adjoint", "CasADi reverse (gradient)"),
+                ] {
+                    if let Some(s) = v[key]["median_s"].as_f64() {
+                        let t = Duration::from_secs_f64(s);
+                        let first = v[key]["first_call_s"].as_f64().unwrap_or(f64::NAN);
+                        table.text(
+                            name,
+                            fmt(t),
+                            format!(
+                                "{:.1}× adrift's adjoint; first call {:.0} ms",
+                                s / adj.as_secs_f64(),
+                                first * 1e3
+                            ),
+                        );
+                    }
+                }
+                for (key, factor, name) in [
+                    ("diffrax_adjoint", 10.0, "diffrax"),
+                    ("casadi_adjoint", 5.0, "CasADi"),
+                ] {
+                    if let Some(s) = v[key]["median_s"].as_f64() {
+                        let r = s / adj.as_secs_f64();
+                        targets.check(
+                            format!(
+                                "adjoint ≥ {factor}× faster than {name}'s warm gradient: {r:.0}×"
+                            ),
+                            r >= factor,
+                        );
+                    }
+                }
+                if let Some(g) = v["gradient"].as_object() {
+                    let ours = g_rear(&gradient(&p));
+                    for (k, val) in g {
+                        if let Some(x) = val.as_f64() {
+                            table.text(
+                                &format!("{k}: d r(4 s)/d rear_scale"),
+                                format!("{x:.10e}"),
+                                format!(
+                                    "rel. diff to adrift {:.1e}",
+                                    (x - ours).abs() / ours.abs()
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+            Err(e) => eprintln!("perf: {python}: {e}"),
+        }
+    }
+
+    table.print();
+    println!("\ntargets:");
+    for (what, ok) in &targets.0 {
+        println!("- [{}] {what}", if *ok { "x" } else { " " });
+    }
+}
+
+fn g_rear(g: &StepSteer) -> f64 {
+    g.car.rear_scale
+}

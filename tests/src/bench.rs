@@ -1,0 +1,111 @@
+//! Helpers of the benchmarks: a median-of-batches timer, the adjoint
+//! memory measurement the memory and perf benches share, and a
+//! deterministic sampler of random vehicles.
+
+use crate::alloc::measure;
+use crate::models::{StepSteer, StepSteerModel};
+use crate::uniform_stream;
+use adrift::ode::{Method, Options, adjoint_final, simulate};
+use adrift_vehicle::single_track::Vehicle;
+use adrift_vehicle::tyre::Tyre;
+use std::time::{Duration, Instant};
+
+/// The median time of one call of `f`, over `samples` batches each long
+/// enough (≥ 2 ms) for the clock, after one warm-up call.
+pub fn median(samples: usize, mut f: impl FnMut()) -> Duration {
+    f();
+    let start = Instant::now();
+    f();
+    let once = start.elapsed().max(Duration::from_nanos(1));
+    let batch = (Duration::from_millis(2).as_nanos() / once.as_nanos()).clamp(1, 1 << 24) as u32;
+    let mut times: Vec<Duration> = (0..samples.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..batch {
+                f();
+            }
+            start.elapsed() / batch
+        })
+        .collect();
+    times.sort();
+    times[times.len() / 2]
+}
+
+/// One row of the adjoint memory table.
+#[derive(Clone, Copy, Debug)]
+pub struct MemoryRow {
+    pub steps: usize,
+    pub budget: Option<usize>,
+    /// Peak bytes held from the start of `simulate` to the end of the adjoint.
+    pub peak_bytes: usize,
+    /// Right-hand sides the reverse pass evaluated to replay steps, over
+    /// those of the forward run.
+    pub replay_factor: f64,
+    pub seconds: f64,
+}
+
+/// The seed's 1° step steer forced to take `steps` equal Dopri5 steps,
+/// forward and adjoint, with at most `budget` checkpoints (needs
+/// [`crate::alloc::Counting`] as the global allocator for the bytes).
+pub fn adjoint_memory(steps: usize, budget: Option<usize>) -> MemoryRow {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1.0_f64.to_radians(),
+    };
+    let h = 4.0 / steps as f64;
+    let opts = Options {
+        rtol: 1e-6,
+        atol: 1e-8,
+        h0: Some(h),
+        max_step: h,
+        max_steps: 2 * steps,
+        max_checkpoints: budget,
+        ..Options::default()
+    };
+    let start = Instant::now();
+    let ((fwd, grad), usage) = measure(|| {
+        let sol = simulate(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &opts,
+            &[],
+        )
+        .expect("forward run");
+        let g = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).expect("adjoint");
+        (sol.stats, g.stats)
+    });
+    MemoryRow {
+        steps,
+        budget,
+        peak_bytes: usage.peak_bytes,
+        replay_factor: grad.rhs_evals as f64 / fwd.rhs_evals as f64,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// A random car from a city car to a van at 10–40 m/s (the proptest
+/// strategies' ranges, narrower in speed), deterministic in `seed`.
+pub fn random_vehicle(seed: u64) -> Vehicle {
+    let mut u = uniform_stream(seed);
+    let mut between = |lo: f64, hi: f64| lo + (hi - lo) * 0.5 * (u() + 1.0);
+    let mut tyre = || Tyre {
+        b: between(4.0, 16.0),
+        c: between(1.1, 1.9),
+        e: between(-1.0, 1.0),
+        mu: between(0.5, 1.3),
+    };
+    let (front_tyre, rear_tyre) = (tyre(), tyre());
+    Vehicle {
+        mass: between(800.0, 3000.0),
+        yaw_inertia: between(800.0, 5000.0),
+        lf: between(0.8, 2.0),
+        lr: between(0.8, 2.0),
+        speed: between(10.0, 40.0),
+        front_tyre,
+        rear_tyre,
+        rear_scale: between(0.5, 2.0),
+    }
+}
