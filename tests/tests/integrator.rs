@@ -365,10 +365,13 @@ fn sensitivity_matrices() {
         &[],
     )
     .unwrap();
-    assert_eq!(
-        (dp[(0, 1)], dp[(1, 1)]),
-        (t.final_state[0][0], t.final_state[0][1])
-    );
+    // Four directions on a 2-state model go through the local Jacobian
+    // (two pullbacks per stage), one direction through a JVP: equal to
+    // round-off, not bit for bit.
+    for c in 0..2 {
+        let (a, b) = (dp[(c, 1)], t.final_state[0][c]);
+        assert!((a - b).abs() <= 1e-14 * b.abs(), "{a} vs {b}");
+    }
     let ex = exact(1.0, [1.0, 0.0], P);
     assert!((dx0[(0, 0)] - ex[0]).abs() < 1e-8 && (dx0[(1, 0)] - ex[1]).abs() < 1e-8);
 }
@@ -941,4 +944,66 @@ fn checkpoint_replay_through_rejected_steps() {
         "{fwd} vs {}",
         want.p
     );
+}
+
+/// Many directions share each stage: with more directions than states the
+/// stage tangents come from the local Jacobian (N pullbacks), with the
+/// counts to show it, and equal one-direction-at-a-time passes to round-off.
+#[test]
+fn many_directions_share_the_stages() {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1f64.to_radians(),
+    };
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    };
+    let unit = |i: usize| {
+        let mut e = vec![0.0; StepSteer::DIM];
+        e[i] = 1.0;
+        ([0.0; 2], StepSteer::read_flat(&e))
+    };
+    let all: Vec<_> = (0..StepSteer::DIM).map(unit).collect();
+    let run = |dirs: &[([f64; 2], StepSteer)]| {
+        simulate_jvp(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            dirs,
+            Method::Dopri5,
+            &opts,
+            &[],
+        )
+        .unwrap()
+    };
+    let (few, _) = run(&all[..2]);
+    let (many, t_all) = run(&all);
+    // Two directions: a JVP each per stage evaluation.
+    let stages = few.stats.jvp_evals / 2;
+    assert_eq!((few.stats.jvp_evals, few.stats.vjp_evals), (2 * stages, 0));
+    // Fifteen: two pullbacks (one per state) per stage evaluation, no JVP.
+    assert_eq!(
+        (many.stats.jvp_evals, many.stats.vjp_evals),
+        (0, 2 * stages)
+    );
+    assert_eq!(few.stats.accepted, many.stats.accepted);
+    // Compared as p·∂x/∂p, all on one scale (mass's entry is a near-zero
+    // result of cancellation).
+    let values = adrift::flatten(&p);
+    for c in 0..2 {
+        let scale = (0..StepSteer::DIM)
+            .map(|i| (values[i] * t_all.final_state[i][c]).abs())
+            .fold(0.0, f64::max);
+        for (i, d) in all.iter().enumerate() {
+            let (_, t1) = run(std::slice::from_ref(d));
+            let (a, b) = (t_all.final_state[i][c], t1.final_state[0][c]);
+            assert!(
+                (values[i] * (a - b)).abs() <= 1e-13 * scale,
+                "direction {i}: {a} vs {b}"
+            );
+        }
+    }
 }

@@ -94,6 +94,96 @@ pub trait RhsJvp<const N: usize>: Rhs<N> {
     ) -> ([f64; N], [f64; N]) {
         self.jvp_t(t, x, p, 0.0, dx, dp)
     }
+
+    /// `f` at one point and the tangents `out[d] = ∂f/∂x·dxs[d] + ∂f/∂p·dps[d]`
+    /// of many directions, counting the evaluations in `stats`. The default
+    /// runs one JVP per direction; [`rhs!`](crate::rhs) models, which also
+    /// have a pullback, build the local Jacobian from `N` pullbacks instead
+    /// when there are more directions than states ([`jacobian_tangents`]),
+    /// so `K` directions cost `N` reverse sweeps and `K` small mat-vecs
+    /// rather than `K` JVPs.
+    #[allow(clippy::too_many_arguments)]
+    fn jvp_many(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+        dxs: &[[f64; N]],
+        dps: &[Self::P],
+        out: &mut [[f64; N]],
+        stats: &mut Stats,
+    ) -> [f64; N] {
+        jvp_each(self, t, x, p, dxs, dps, out, stats)
+    }
+}
+
+/// [`RhsJvp::jvp_many`] by one JVP per direction.
+#[allow(clippy::too_many_arguments)]
+pub fn jvp_each<M: RhsJvp<N> + ?Sized, const N: usize>(
+    m: &M,
+    t: f64,
+    x: &[f64; N],
+    p: &M::P,
+    dxs: &[[f64; N]],
+    dps: &[M::P],
+    out: &mut [[f64; N]],
+    stats: &mut Stats,
+) -> [f64; N] {
+    let mut y = None;
+    for (d, (dx, dp)) in dxs.iter().zip(dps).enumerate() {
+        let (yd, dy) = m.jvp(t, x, p, dx, dp);
+        out[d] = dy;
+        y.get_or_insert(yd);
+        stats.jvp_evals += 1;
+    }
+    match y {
+        Some(y) => y,
+        None => {
+            stats.rhs_evals += 1;
+            m.eval(t, x, p)
+        }
+    }
+}
+
+/// [`RhsJvp::jvp_many`] through the local Jacobian: row `i` of
+/// `[∂f/∂x | ∂f/∂p]` is the pullback of the unit cotangent `eᵢ`, and each
+/// direction's tangent is then `Σⱼ (∂fᵢ/∂xⱼ) dxⱼ + ⟨∂fᵢ/∂p, dp⟩`. Used by
+/// `rhs!` models when `dxs.len() > N`; the tangents equal the per-direction
+/// JVPs to round-off (the sums are associated differently).
+#[allow(clippy::too_many_arguments)]
+pub fn jacobian_tangents<M: RhsJvp<N> + RhsVjp<N> + ?Sized, const N: usize>(
+    m: &M,
+    t: f64,
+    x: &[f64; N],
+    p: &M::P,
+    dxs: &[[f64; N]],
+    dps: &[M::P],
+    out: &mut [[f64; N]],
+    stats: &mut Stats,
+) -> [f64; N] {
+    let mut y = [0.0; N];
+    let mut jx = [[0.0; N]; N];
+    let mut jp: Vec<M::P> = Vec::with_capacity(N);
+    for i in 0..N {
+        let (yi, pb) = m.pullback(t, x, p);
+        let mut e = [0.0; N];
+        e[i] = 1.0;
+        let (_, bx, bp) = pb(e);
+        y = yi;
+        jx[i] = bx;
+        jp.push(bp);
+        stats.vjp_evals += 1;
+    }
+    for (d, (dx, dp)) in dxs.iter().zip(dps).enumerate() {
+        for i in 0..N {
+            let mut s = jp[i].dot(dp);
+            for j in 0..N {
+                s += jx[i][j] * dx[j];
+            }
+            out[d][i] = s;
+        }
+    }
+    y
 }
 
 /// Reverse mode of a right-hand side, split as a pullback: `(f, pb)` where
@@ -232,6 +322,25 @@ macro_rules! rhs {
                 dp: &$p,
             ) -> ([f64; $n], [f64; $n]) {
                 $($f)::+::jvp_full(t, *x, p, dt, *dx, dp)
+            }
+            #[inline]
+            fn jvp_many(
+                &self,
+                t: f64,
+                x: &[f64; $n],
+                p: &$p,
+                dxs: &[[f64; $n]],
+                dps: &[$p],
+                out: &mut [[f64; $n]],
+                stats: &mut $crate::ode::Stats,
+            ) -> [f64; $n] {
+                // More directions than states: N pullbacks and small
+                // mat-vecs beat one JVP per direction.
+                if dxs.len() > $n {
+                    $crate::ode::jacobian_tangents(self, t, x, p, dxs, dps, out, stats)
+                } else {
+                    $crate::ode::jvp_each(self, t, x, p, dxs, dps, out, stats)
+                }
             }
         }
         impl $crate::ode::RhsVjp<{ $n }> for $name {

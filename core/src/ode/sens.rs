@@ -7,8 +7,11 @@
 //! call, which also returns `kᵢ`), `dxₙ₊₁ = dxₙ + h Σ bᵢ dkᵢ`. The step
 //! sizes are those the controller chose for the primal (frozen); FSAL reuses
 //! the last stage's tangent as the next first stage's, exactly as for the
-//! primal. All directions share the pass: the first direction's JVP gives
-//! the primal stage, the others only add their tangents.
+//! primal. All directions share the pass: each stage evaluates the model
+//! once for all of them ([`RhsJvp::jvp_many`]), which for `rhs!` models
+//! with more directions than states builds the local Jacobian from `N`
+//! pullbacks, so all 15 parameters of a 2-state model cost two reverse
+//! sweeps per stage, not fifteen JVPs.
 //!
 //! With `Options::tangent_error_control` the tangents join the error norm,
 //! so the steps also control the sensitivities' error. Use it to check that
@@ -37,6 +40,9 @@ struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     dk: Vec<[[f64; N]; S]>,
     /// The last stage tangent of the last accepted step (FSAL).
     dk1: Option<Vec<[f64; N]>>,
+    /// Scratch per direction: one stage's input and output tangents.
+    dxi: Vec<[f64; N]>,
+    dki: Vec<[f64; N]>,
     /// Per direction: the tangents of the dense outputs.
     outs: Vec<Vec<[f64; N]>>,
 }
@@ -72,14 +78,23 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
                 stats.rhs_evals += 1;
                 continue;
             }
-            for d in 0..nd {
-                let dxi = combine(&self.dx[d], h, &self.tab.a[i][..i], &self.dk[d][..i]);
-                let (ki, dki) = self.m.jvp(ti, &xi, self.p, &dxi, &self.dp[d]);
-                if d == 0 {
-                    k[i] = ki;
-                }
-                self.dk[d][i] = dki;
+            if nd == 1 {
+                // One direction: straight to the JVP, no scratch.
+                let dxi = combine(&self.dx[0], h, &self.tab.a[i][..i], &self.dk[0][..i]);
+                let (ki, dki) = self.m.jvp(ti, &xi, self.p, &dxi, &self.dp[0]);
+                k[i] = ki;
+                self.dk[0][i] = dki;
                 stats.jvp_evals += 1;
+                continue;
+            }
+            for d in 0..nd {
+                self.dxi[d] = combine(&self.dx[d], h, &self.tab.a[i][..i], &self.dk[d][..i]);
+            }
+            k[i] = self
+                .m
+                .jvp_many(ti, &xi, self.p, &self.dxi, &self.dp, &mut self.dki, stats);
+            for d in 0..nd {
+                self.dk[d][i] = self.dki[d];
             }
         }
         k
@@ -164,6 +179,8 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
                 dx: directions.iter().map(|d| d.0).collect(),
                 dk: vec![[[0.0; N]; _]; directions.len()],
                 dk1: None,
+                dxi: vec![[0.0; N]; directions.len()],
+                dki: vec![[0.0; N]; directions.len()],
                 outs: vec![Vec::new(); directions.len()],
             };
             let sol = run(m, tab, span, x0, p, method, opts, outputs, &mut st)?;
