@@ -1,6 +1,7 @@
 //! The adjoint's memory, pinned by byte counts: without a budget it grows
-//! with the step count; with `max_checkpoints` it does not (up to the
-//! logarithmic recursion), and the gradient is the same.
+//! with the step count; with `max_checkpoints` it does not (binomial
+//! checkpointing holds at most the checkpoints and as many slots), and the
+//! gradient is the same.
 
 use adrift::ode::{Method, Options, adjoint_final, simulate};
 use adrift_tests::alloc::{Counting, measure};
@@ -57,8 +58,8 @@ fn checkpoint_budget_bounds_memory() {
     // Full memory: about (N + 2)·8 = 32 bytes per step, growing with the steps.
     assert!(full5 >= 32 * 100_000, "{full5} bytes");
     assert!(full5 >= 5 * full4, "{full4} → {full5} bytes");
-    // With 32 checkpoints: a few KiB whatever the step count — one more
-    // recursion level for ten times the steps.
-    assert!(b5 <= 16 * 1024, "{b5} bytes");
-    assert!(b5 <= b4 + 4 * 1024, "{b4} → {b5} bytes");
+    // With 32 checkpoints: 2·32 states of the controller and the replay,
+    // a few KiB, the same for ten times the steps.
+    assert!(b5 <= 8 * 1024, "{b5} bytes");
+    assert!(b5 <= b4 + 256, "{b4} → {b5} bytes");
 }

@@ -856,15 +856,19 @@ fn checkpointed_adjoint_is_identical() {
             want_dt
         );
         // Nothing is stored per step; the replay's cost is pinned by counts:
-        // every trial step (6 new stages each) once per recursion level.
+        // every trial step (6 new stages each) at most r times, the least r
+        // with C(b + r, b) ≥ the steps of a segment (≤ all of them).
         assert!(sol.t.is_empty() && sol.h.is_empty());
         let steps = full.stats.accepted;
-        let levels =
-            1 + ((steps as f64 / budget as f64).ln() / (budget as f64).ln()).ceil() as usize;
+        let binomial =
+            |n: usize, k: usize| (1..=k).fold(1f64, |c, i| c * (n - k + i) as f64 / i as f64);
+        let replays = (1..)
+            .find(|&r| binomial(budget + r, budget) >= steps as f64)
+            .unwrap();
         let tried = steps + full.stats.rejected;
         assert!(
-            got.stats.rhs_evals >= 6 * steps && got.stats.rhs_evals <= 6 * tried * levels,
-            "budget {budget}: {} evaluations for {steps} steps, {levels} levels",
+            got.stats.rhs_evals >= 6 * steps && got.stats.rhs_evals <= 6 * tried * replays,
+            "budget {budget}: {} evaluations for {steps} steps, at most {replays} replays",
             got.stats.rhs_evals
         );
         assert_eq!(got.stats.vjp_evals, want.stats.vjp_evals);

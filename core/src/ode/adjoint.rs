@@ -33,16 +33,16 @@
 //! `(2N + 4)·8` bytes, and nothing is stored per step. The reverse pass
 //! replays each segment between checkpoints from its checkpoint — the same
 //! operations on the same values, rejected trials included, so the
-//! gradient is bit-for-bit the full-memory one — holding at most `b` states
-//! at a time and recursing into sub-segments when a segment is longer than
-//! `b`. For `M` steps it holds at most `b·(1 + ⌈log_b(M/b)⌉)` states besides
-//! the checkpoints, whatever `M` (memory bounded by the budget, up to the
-//! logarithm), and replays each step `⌈log_b(M/b)⌉` times (with the
-//! rejected trials of the forward run) on top of the one pullback pass.
-//! Measured (`cargo bench -p adrift-tests --bench memory`, 10⁵ steps of the
-//! seed's step steer): 5.2 MB without a budget, 11 KB with `b = 32` (3
-//! replays, 2.2× the time of forward + reverse), 68 KB with `b = 256` (2
-//! replays).
+//! gradient is bit-for-bit the full-memory one — placing at most `b`
+//! further states at a time by binomial checkpointing (Revolve: with `s`
+//! free slots and at most `r` replays per step, `C(s + r, s)` steps can be
+//! reversed). For `M` steps it holds at most `2b` states (the checkpoints
+//! and the slots), whatever `M`, and replays each step at most `r` times,
+//! the least `r` with `C(b + r, b) ≥ ⌈M/b⌉` (with the rejected trials of
+//! the forward run), on top of the one pullback pass. Measured
+//! (`cargo bench -p adrift-tests --bench memory`, the seed's step steer
+//! forced to 10³…10⁶ equal steps, `b = 32`): 41 KB … 42 MB without a
+//! budget, under 8 KB with it at every step count, 1 to 4 replays.
 
 use super::solve::{Solution, Stats, check_params, dispatch, for_each_step_rev};
 use super::tableau::{DOPRI5_DENSE, Tableau};

@@ -778,11 +778,14 @@ fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error> {
 /// budget they are all stored. With a budget `b`, each segment between
 /// checkpoints is replayed from the controller state stored there (the
 /// same operations on the same values, so bit-for-bit the forward run's
-/// steps, rejected trials included); a segment of `L ≤ b` steps is held
-/// whole, a longer one is cut into `b` sub-segments whose start states are
-/// held while each is handled the same way. Memory: at most
-/// `b·(1 + ⌈log_b L⌉)` states; recompute: each step `⌈log_b L⌉` times.
-/// `stats` counts the recomputation.
+/// steps, rejected trials included), with at most `b` further states held
+/// at once, placed by binomial checkpointing (Griewank & Walther's
+/// Revolve): with `s` free slots and at most `r` replays of each step,
+/// `β(s, r) = C(s + r, s)` steps can be reversed. Memory: at most `b`
+/// states besides the `b` checkpoints, whatever the step count;
+/// recompute: each step at most `r` times, the least `r` with
+/// `C(b + r, b) ≥ L` for a segment of `L` steps. `stats` counts the
+/// recomputation.
 pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     m: &M,
     tab: &Tableau<S>,
@@ -813,8 +816,23 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     Ok(())
 }
 
-/// Replays steps `cur.n .. b`, visiting them last to first; returns the
-/// cursor at `b`.
+/// `β(s, r) = C(s + r, s)`, saturating: the most steps `s` slots reverse
+/// with at most `r` replays of each.
+fn beta(s: usize, r: usize) -> u128 {
+    let mut c: u128 = 1;
+    for i in 1..=s.min(r) as u128 {
+        // C(n, i) = C(n, i−1)·(n − i + 1)/i, exact at every step.
+        let n = (s + r) as u128;
+        c = match c.checked_mul(n - i + 1) {
+            Some(v) => v / i,
+            None => return u128::MAX,
+        };
+    }
+    c
+}
+
+/// Replays steps `cur.n .. b` with `slots` states to spare, visiting them
+/// last to first; returns the cursor at `b`.
 #[allow(clippy::too_many_arguments)]
 fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     m: &M,
@@ -823,7 +841,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     p: &M::P,
     cur: Cursor<N>,
     b: usize,
-    budget: usize,
+    slots: usize,
     stats: &mut Stats,
     f: &mut impl FnMut(usize, f64, f64, &[f64; N]),
 ) -> Result<Cursor<N>, Error> {
@@ -831,7 +849,8 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     let len = b.saturating_sub(a);
     let mut primal = Primal { m, tab, p };
     let mut c = cur;
-    if len <= budget {
+    // Few enough steps to hold them all (one step needs only `cur`).
+    if len <= slots.max(1) {
         let mut steps = Vec::with_capacity(len);
         while c.n < b && c.t < t1 {
             let st = c.step(tab, t1, opts, &mut primal, stats)?;
@@ -842,17 +861,19 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
         }
         return Ok(c);
     }
-    let stride = len.div_ceil(budget);
-    let mut starts = Vec::with_capacity(budget);
-    while c.n < b && c.t < t1 {
-        if (c.n - a).is_multiple_of(stride) {
-            starts.push(c);
-        }
+    // β(s, r) = β(s − 1, r) + β(s, r − 1): the last β(s − 1, r) steps are
+    // reversed from a new checkpoint with one slot less, then the first
+    // ones from `cur` with all slots again.
+    let mut r = 1;
+    while beta(slots, r) < len as u128 {
+        r += 1;
+    }
+    let right = beta(slots - 1, r).min(len as u128 - 1) as usize;
+    let mid = a + (len - right);
+    while c.n < mid && c.t < t1 {
         c.step(tab, t1, opts, &mut primal, stats)?;
     }
-    for j in (0..starts.len()).rev() {
-        let sb = starts.get(j + 1).map_or(b, |s| s.n);
-        segment(m, tab, sol, p, starts[j], sb, budget, stats, f)?;
-    }
-    Ok(c)
+    let end = segment(m, tab, sol, p, c, b, slots - 1, stats, f)?;
+    segment(m, tab, sol, p, cur, mid, slots, stats, f)?;
+    Ok(end)
 }

@@ -486,19 +486,17 @@ fn main() {
             );
         }
     }
-    // The budget bounds the states held to b·(1 + ⌈log_b(M/b)⌉) (nested
-    // segment replays): logarithmic in the step count M, not constant.
+    // Binomial checkpointing holds at most the b checkpoints and b replay
+    // slots whatever the step count.
     let growth = *budgeted.last().unwrap() as f64 / budgeted[0] as f64;
-    let (m0, m1) = (sizes[0] as f64, *sizes.last().unwrap() as f64);
-    let levels = |m: f64| 1.0 + ((m / 32.0).ln() / 32f64.ln()).ceil().max(0.0);
-    let bound = levels(m1) / levels(m0);
     targets.check(
         format!(
-            "adjoint memory with a budget: {}× the steps, {growth:.2}× the bytes \
-             (logarithmic, within the b·(1+⌈log_b(M/b)⌉) bound's {bound:.1}×; not constant)",
-            sizes.last().unwrap() / sizes[0]
+            "adjoint memory with a budget bounded independently of the step count: \
+             {}× the steps, {growth:.2}× the bytes ({:.1} KB)",
+            sizes.last().unwrap() / sizes[0],
+            *budgeted.last().unwrap() as f64 / 1e3
         ),
-        growth <= bound,
+        growth <= 1.05,
     );
 
     // 5. First call: a fresh process, start to first gradient.
