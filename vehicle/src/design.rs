@@ -321,6 +321,11 @@ pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
 }
 
 /// The steady yaw rate above which no tyre can hold the car: `μ_max·g/U`.
+///
+/// ```
+/// use adrift_vehicle::{design::grip_yaw_rate, single_track::Vehicle};
+/// assert!((grip_yaw_rate(&Vehicle::sedan()) - 9.81 / 25.0).abs() < 1e-12);
+/// ```
 pub fn grip_yaw_rate(car: &Vehicle) -> f64 {
     car.front_tyre.mu.max(car.rear_tyre.mu) * GRAVITY / car.speed
 }

@@ -52,6 +52,15 @@ impl Vehicle {
     }
 
     /// Reads and validates a vehicle file.
+    ///
+    /// ```
+    /// use adrift_vehicle::single_track::Vehicle;
+    /// let path = std::env::temp_dir().join("adrift-doc-sedan.toml");
+    /// Vehicle::sedan().save(&path).unwrap();
+    /// assert_eq!(Vehicle::load(&path).unwrap(), Vehicle::sedan());
+    /// let missing = Vehicle::load(std::path::Path::new("/no/such/car.toml")).unwrap_err();
+    /// assert!(missing.to_string().starts_with("/no/such/car.toml: "));
+    /// ```
     pub fn load(path: &Path) -> Result<Vehicle, Error> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
             path: path.to_path_buf(),
@@ -97,6 +106,13 @@ impl Vehicle {
     }
 
     /// Checks that every value is finite and the physical ones positive.
+    ///
+    /// ```
+    /// use adrift_vehicle::single_track::Vehicle;
+    /// let mut car = Vehicle::sedan();
+    /// car.front_tyre.mu = f64::NAN;
+    /// assert_eq!(car.validate().unwrap_err().to_string(), "`front_tyre.mu` must be finite (got NaN)");
+    /// ```
     pub fn validate(&self) -> Result<(), Error> {
         let t = |prefix: &'static str, t: &Tyre| {
             [

@@ -13,6 +13,14 @@ use std::collections::BTreeMap;
 pub type Gradient = BTreeMap<String, f64>;
 
 /// A parameter gradient by name.
+///
+/// ```
+/// use adrift::Tangent;
+/// use adrift_vehicle::{json::by_name, manoeuvre::StepSteer};
+/// let mut g = StepSteer::zero();
+/// g.car.front_tyre.b = 2.0;
+/// assert_eq!(by_name(&g)["front_tyre.b"], 2.0);
+/// ```
 pub fn by_name(g: &StepSteer) -> Gradient {
     StepSteer::names()
         .into_iter()
@@ -89,6 +97,18 @@ pub struct StepSteerJson {
 }
 
 impl StepSteerJson {
+    /// The JSON of a step response and, if computed, its metrics.
+    ///
+    /// ```
+    /// use adrift_vehicle::json::StepSteerJson;
+    /// use adrift_vehicle::manoeuvre::{step_steer, Settings};
+    /// use adrift_vehicle::single_track::Vehicle;
+    /// let r = step_steer(&Vehicle::sedan(), 1f64.to_radians(), 4.0, &Settings::default()).unwrap();
+    /// let text = serde_json::to_string(&StepSteerJson::new(&r, None)).unwrap();
+    /// let back: StepSteerJson = serde_json::from_str(&text).unwrap();
+    /// assert_eq!(back.yaw_rate, r.yaw_rate); // bit for bit
+    /// assert!(back.steady.unwrap().stable);
+    /// ```
     pub fn new(r: &StepResponse, metrics: Option<&Metrics>) -> Self {
         StepSteerJson {
             yaw_rate: r.yaw_rate,
@@ -108,6 +128,13 @@ impl StepSteerJson {
 }
 
 /// `handling --json`: the study's figures (the time series are in the CSV).
+///
+/// ```
+/// use adrift_vehicle::{json, manoeuvre::Settings, single_track::Vehicle, study::Study};
+/// let s = Study::run(&Vehicle::sedan(), &Settings::default()).unwrap();
+/// let v = json::study(&s);
+/// assert_eq!(v["gate"]["pass"], serde_json::Value::Bool(true));
+/// ```
 pub fn study(s: &Study) -> serde_json::Value {
     let oversteer: Vec<_> = s
         .oversteer

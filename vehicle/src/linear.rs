@@ -148,6 +148,13 @@ impl Linear {
 
     /// The linear model's steady state `[v, r] = −a⁻¹ b δ` for steer `δ`
     /// (`None` where `a` is singular: at the critical speed).
+    ///
+    /// ```
+    /// use adrift_vehicle::{linear::Linear, single_track::Vehicle};
+    /// let lin = Linear::of(&Vehicle::sedan());
+    /// let [_, r] = lin.steady_state(0.01).unwrap();
+    /// assert!((r - 0.01 * lin.yaw_rate_gain).abs() < 1e-12);
+    /// ```
     pub fn steady_state(&self, steer: f64) -> Option<[f64; 2]> {
         let [[a, b], [c, d]] = self.a;
         let det = a * d - b * c;

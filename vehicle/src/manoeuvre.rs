@@ -40,6 +40,13 @@ impl StepSteer {
     }
 
     /// `(name, value)` pairs.
+    ///
+    /// ```
+    /// use adrift_vehicle::{manoeuvre::StepSteer, single_track::Vehicle};
+    /// let p = StepSteer { car: Vehicle::sedan(), steer: 0.01 };
+    /// let e = p.entries();
+    /// assert_eq!((e[13].0.as_str(), e[13].1), ("rear_scale", 1.0));
+    /// ```
     pub fn entries(&self) -> Vec<(String, f64)> {
         StepSteer::names()
             .into_iter()
@@ -48,7 +55,20 @@ impl StepSteer {
     }
 }
 
-/// The single-track right-hand side under a held steer.
+/// The single-track right-hand side under a held steer; [`StepSteerModel`]
+/// is its declaration to the integrator.
+///
+/// ```
+/// use adrift::ode::{simulate, Method, Options};
+/// use adrift_vehicle::manoeuvre::{held_steer, StepSteer, StepSteerModel};
+/// use adrift_vehicle::single_track::Vehicle;
+///
+/// let p = StepSteer { car: Vehicle::sedan(), steer: 1f64.to_radians() };
+/// assert!(held_steer(0.0, [0.0; 2], &p)[1] > 0.0); // the yaw rate starts to build
+/// let sol = simulate(&StepSteerModel, (0.0, 4.0), [0.0; 2], &p, Method::Dopri5, &Options::default(), &[])
+///     .unwrap();
+/// assert!((sol.final_state[1] - 0.0908).abs() < 1e-4);
+/// ```
 #[differentiable]
 pub fn held_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
     single_track::rhs(x, p.steer, &p.car)
@@ -56,6 +76,12 @@ pub fn held_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {
 rhs!(pub StepSteerModel = held_steer; 2, StepSteer);
 
 /// Solver settings of the manoeuvres.
+///
+/// ```
+/// use adrift_vehicle::manoeuvre::Settings;
+/// let quick = Settings { rtol: 1e-8, atol: 1e-10, ..Settings::default() };
+/// assert_eq!(quick.samples, 401);
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub rtol: f64,
@@ -120,6 +146,17 @@ pub struct Cornering {
 
 /// The equilibrium of the held-steer model by Newton's method from `start`,
 /// with its stability and yaw-rate gradient.
+///
+/// ```
+/// use adrift_vehicle::manoeuvre::{cornering, StepSteer};
+/// use adrift_vehicle::single_track::Vehicle;
+///
+/// let p = StepSteer { car: Vehicle::sedan(), steer: 1f64.to_radians() };
+/// let s = cornering(&p, [0.0, 0.0]).unwrap();
+/// assert!(s.stable && (s.yaw_rate - 0.0908022).abs() < 1e-6);
+/// // A settled yaw rate does not depend on the inertia.
+/// assert!(s.d_yaw_rate.car.yaw_inertia.abs() < 1e-15);
+/// ```
 pub fn cornering(p: &StepSteer, start: [f64; 2]) -> Result<Cornering, Error> {
     let s = steady_state(&StepSteerModel, 0.0, start, p, &NewtonOptions::default())
         .map_err(Error::solver("steady state"))?;
@@ -157,6 +194,15 @@ pub struct StepResponse {
 
 impl StepResponse {
     /// The sideslip `β = atan(v/U)` at `t_end`, rad.
+    ///
+    /// ```
+    /// use adrift_vehicle::{manoeuvre::{step_steer, Settings}, single_track::Vehicle, GRAVITY};
+    /// let r = step_steer(&Vehicle::sedan(), 3f64.to_radians(), 4.0, &Settings::default()).unwrap();
+    /// // The notebook's figures: −2.17°, 0.62 g, 13.90 deg/s.
+    /// assert!((r.sideslip().to_degrees() + 2.17).abs() < 0.005);
+    /// assert!((r.lateral_accel() / GRAVITY - 0.62).abs() < 0.005);
+    /// assert!((r.gain() * r.params.steer - r.yaw_rate).abs() < 1e-15);
+    /// ```
     pub fn sideslip(&self) -> f64 {
         self.lateral_velocity.atan2(self.params.car.speed)
     }
@@ -480,6 +526,15 @@ pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<Gain
 /// The steady yaw-rate gain over increasing `steers` (continuation: each
 /// Newton solve starts from the previous equilibrium), with `d gain / d δ`.
 /// Stops at the first steer without a steady state.
+///
+/// ```
+/// use adrift_vehicle::{manoeuvre::steer_sweep, single_track::Vehicle};
+/// let steers: Vec<f64> = [0.5, 2.0, 4.0].iter().map(|d: &f64| d.to_radians()).collect();
+/// let pts = steer_sweep(&Vehicle::sedan(), &steers).unwrap();
+/// // Into the limit the tyres saturate: the gain falls below the linear one.
+/// assert!(pts[0].gain > pts[1].gain && pts[1].gain > pts[2].gain);
+/// assert!(pts[2].gain < pts[2].linear_gain && pts[2].d_gain < 0.0);
+/// ```
 pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Error> {
     car.validate()?;
     let lin = Linear::of(car);
@@ -515,6 +570,15 @@ pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Erro
 /// The simulated yaw-rate gain `r(t_end)/δ` over `scales` of the rear
 /// lateral force (the notebook's sweep), with `d gain / d rear_scale` from
 /// the adjoint at every point.
+///
+/// ```
+/// use adrift_vehicle::manoeuvre::{rear_scale_sweep, Settings};
+/// use adrift_vehicle::single_track::Vehicle;
+/// let pts = rear_scale_sweep(&Vehicle::sedan(), 1f64.to_radians(), 4.0, &[1.0, 1.2], &Settings::default())
+///     .unwrap();
+/// // A stiffer rear understeers more: a lower gain, falling ever more slowly.
+/// assert!(pts[1].gain < pts[0].gain && pts[0].d_gain < pts[1].d_gain && pts[1].d_gain < 0.0);
+/// ```
 pub fn rear_scale_sweep(
     car: &Vehicle,
     steer: f64,

@@ -32,6 +32,13 @@ pub const FILES: [&str; 7] = [
 
 /// Writes every figure and the CSV into `dir` (created if missing) and
 /// returns their paths.
+///
+/// ```no_run
+/// use adrift_vehicle::{manoeuvre::Settings, plots, single_track::Vehicle, study::Study};
+/// let s = Study::run(&Vehicle::sedan(), &Settings::default()).unwrap();
+/// let files = plots::write_all(&s, std::path::Path::new("handling-report")).unwrap();
+/// assert_eq!(files.len(), plots::FILES.len());
+/// ```
 pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
     std::fs::create_dir_all(dir).map_err(|e| Error::Io {
         path: dir.to_path_buf(),

@@ -35,6 +35,15 @@ pub struct Vehicle {
 
 impl Vehicle {
     /// The seed study's mid-size sedan: understeering at 25 m/s.
+    ///
+    /// ```
+    /// use adrift_vehicle::single_track::Vehicle;
+    /// let car = Vehicle::sedan();
+    /// // Static axle loads share the weight: m g = Fz_f + Fz_r.
+    /// let w = car.front_axle_load() + car.rear_axle_load();
+    /// assert!((w - 1500.0 * adrift_vehicle::GRAVITY).abs() < 1e-9);
+    /// assert!(car.front_axle_load() > car.rear_axle_load()); // CG nearer the front
+    /// ```
     pub fn sedan() -> Self {
         Vehicle {
             mass: 1500.0,

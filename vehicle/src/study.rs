@@ -286,6 +286,13 @@ fn eig(e: (f64, f64)) -> String {
 
 impl Study {
     /// The readable report, in the notebook's order.
+    ///
+    /// ```
+    /// use adrift_vehicle::{manoeuvre::Settings, single_track::Vehicle, study::Study};
+    /// let s = Study::run(&Vehicle::sedan(), &Settings::default()).unwrap();
+    /// let text = s.report("the built-in sedan");
+    /// assert!(text.contains("steady yaw rate 13.90 deg/s") && text.contains("PASS"));
+    /// ```
     pub fn report(&self, name: &str) -> String {
         let mut o = String::new();
         let c = &self.vehicle;
