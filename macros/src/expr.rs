@@ -217,6 +217,29 @@ impl Lowerer<'_> {
                 let p = self.temp(Op::Array(ops), shape.clone(), span);
                 Some(Val::Diff(Operand::Place(p), shape))
             }
+            // `[0.0; N]`: a constant array (zeros to fill in a loop, say).
+            // Only a float literal element, so the repeat has no tangent;
+            // build an active array from its elements instead.
+            Expr::Repeat(r) => {
+                let lit = match &*r.expr {
+                    Expr::Lit(l) => matches!(l.lit, Lit::Float(_)),
+                    Expr::Unary(u) => matches!(u.op, syn::UnOp::Neg(_))
+                        && matches!(&*u.expr, Expr::Lit(l) if matches!(l.lit, Lit::Float(_))),
+                    _ => false,
+                };
+                if !lit {
+                    self.errs.push_spanned(
+                        &r.expr,
+                        "an array repeat `[x; N]` is supported with a float literal element \
+                         (`[0.0; N]`); write the elements out for an active value",
+                    );
+                    return None;
+                }
+                Some(Val::Diff(
+                    Operand::Const(r.to_token_stream()),
+                    Shape::Array(Box::new(Shape::Scalar)),
+                ))
+            }
             Expr::Tuple(t) => {
                 if t.elems.is_empty() {
                     self.errs.push(span, "`()` is not a differentiable value");

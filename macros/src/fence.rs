@@ -13,7 +13,8 @@ pub const SUPPORTED: &str = "supported: `let` and `let mut` bindings (shadowing,
      `match` (also as values), early `return` in branches, `for` loops over ranges and arrays, \
      `while` loops, f64 intrinsics (`x.sin()`, `f64::atan2(y, x)`, ..), `const` items and \
      constant paths, field access, array indexing with integer indices, calls to other \
-     `#[differentiable]` functions, and array, tuple and struct expressions";
+     `#[differentiable]` functions, array, tuple and struct expressions, and constant arrays \
+     `[0.0; N]`";
 
 pub(crate) fn construct(e: &Expr) -> (&'static str, Span) {
     match e {
@@ -39,7 +40,6 @@ pub(crate) fn construct(e: &Expr) -> (&'static str, Span) {
         Expr::Async(x) => ("`async` blocks are", x.async_token.span),
         Expr::Await(x) => ("`.await` is", x.await_token.span),
         Expr::Let(x) => ("`let` in conditions is", x.let_token.span),
-        Expr::Repeat(x) => ("array repeat expressions `[x; N]` are", x.span()),
         Expr::Index(x) => ("this indexing is", x.span()),
         _ => ("this expression is", e.span()),
     }

@@ -45,7 +45,7 @@ macro_rules! platoon {
             pub const N: usize = $n;
             #[differentiable]
             pub fn f(t: f64, x: [f64; 4 * N], p: &Platoon) -> [f64; 4 * N] {
-                let mut dx = x;
+                let mut dx = [0.0; 4 * N];
                 for i in 0..N {
                     let steer = if i == 0 {
                         p.steer * (1.5 * t).sin()
