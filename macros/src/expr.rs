@@ -223,8 +223,10 @@ impl Lowerer<'_> {
             Expr::Repeat(r) => {
                 let lit = match &*r.expr {
                     Expr::Lit(l) => matches!(l.lit, Lit::Float(_)),
-                    Expr::Unary(u) => matches!(u.op, syn::UnOp::Neg(_))
-                        && matches!(&*u.expr, Expr::Lit(l) if matches!(l.lit, Lit::Float(_))),
+                    Expr::Unary(u) => {
+                        matches!(u.op, syn::UnOp::Neg(_))
+                            && matches!(&*u.expr, Expr::Lit(l) if matches!(l.lit, Lit::Float(_)))
+                    }
                     _ => false,
                 };
                 if !lit {
