@@ -110,6 +110,22 @@ pub enum CheckError {
 
 impl Report {
     /// `Ok` when all three checks pass.
+    ///
+    /// ```
+    /// use adrift::check::{self, CheckError};
+    ///
+    /// // Hand-written derivatives of f(x) = x², with the VJP off by a factor 2:
+    /// let report = check::gradient(
+    ///     |x: &f64| x * x,
+    ///     |x: &f64, v: &f64| (x * x, 2.0 * x * v),
+    ///     |x: &f64, w: &f64| (x * x, x * w),
+    ///     &1.5,
+    ///     &1.0,
+    ///     &1.0,
+    /// );
+    /// assert!(report.fd_error <= report.fd_tolerance); // the JVP is right
+    /// assert!(matches!(report.result(), Err(CheckError::DotProduct { .. })));
+    /// ```
     pub fn result(&self) -> Result<(), CheckError> {
         let finite = self.jvp.iter().chain(&self.fd).all(|v| v.is_finite())
             && self.dot_jvp.is_finite()
@@ -137,6 +153,19 @@ impl Report {
     }
 
     /// Panics with the numbers unless all three checks pass (for tests).
+    ///
+    /// ```should_panic
+    /// // A JVP of sin that returns sin instead of cos fails the check:
+    /// adrift::check::gradient(
+    ///     |x: &f64| x.sin(),
+    ///     |x: &f64, v: &f64| (x.sin(), x.sin() * v),
+    ///     |x: &f64, w: &f64| (x.sin(), x.sin() * w),
+    ///     &0.3,
+    ///     &1.0,
+    ///     &1.0,
+    /// )
+    /// .assert_ok();
+    /// ```
     #[track_caller]
     pub fn assert_ok(&self) {
         if let Err(e) = self.result() {
@@ -169,6 +198,14 @@ fn central<X: Tangent, R: Tangent>(f: &impl Fn(&X) -> R, x: &X, v: &X, h: f64) -
 
 /// Romberg-extrapolated central difference of `f` at `x` along `v` (see
 /// the module docs).
+///
+/// ```
+/// use adrift::check::directional_fd;
+///
+/// // f(x, y) = (x y, sin x) along v = (1, 0): (y, cos x).
+/// let d = directional_fd(|p: &[f64; 2]| [p[0] * p[1], p[0].sin()], &[1.0, 2.0], &[1.0, 0.0]);
+/// assert!((d[0] - 2.0).abs() < 1e-10 && (d[1] - 1.0_f64.cos()).abs() < 1e-10);
+/// ```
 pub fn directional_fd<X: Tangent, R: Tangent>(f: impl Fn(&X) -> R, x: &X, v: &X) -> Vec<f64> {
     romberg(
         &richardson(&f, x, v, FD_STEP),
@@ -195,6 +232,24 @@ fn richardson<X: Tangent, R: Tangent>(f: &impl Fn(&X) -> R, x: &X, v: &X, h: f64
 /// Checks a JVP/VJP pair of `f` at `x`, with tangent `v` and cotangent `w`
 /// (see the module docs for the tolerances). All three closures take the
 /// differentiable inputs packed into one [`Tangent`] value `X`.
+///
+/// ```
+/// use adrift::check;
+///
+/// // A hand-written rule for r = √(x² + y²), as for a custom derivative:
+/// let r = |p: &[f64; 2]| p[0].hypot(p[1]);
+/// let report = check::gradient(
+///     r,
+///     |p: &[f64; 2], v: &[f64; 2]| (r(p), (p[0] * v[0] + p[1] * v[1]) / r(p)),
+///     |p: &[f64; 2], w: &f64| (r(p), [p[0] * w / r(p), p[1] * w / r(p)]),
+///     &[3.0, 4.0],
+///     &[1.0, -0.5],
+///     &1.0,
+/// );
+/// report.assert_ok();
+/// assert!((report.jvp[0] - 0.2).abs() < 1e-15); // (3 − 2) / 5
+/// assert!(report.fd_smooth && report.primal_bit_equal);
+/// ```
 pub fn gradient<X: Tangent, R: Tangent>(
     f: impl Fn(&X) -> R,
     jvp: impl Fn(&X, &X) -> (R, R),

@@ -64,6 +64,23 @@ pub struct Gradient<const N: usize, P> {
 
 impl<const N: usize, P> Gradient<N, P> {
     /// `(x0, p)`.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// use adrift::ode::{adjoint_final, simulate, Method, Options};
+    ///
+    /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+    /// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
+    /// let (bar_x0, bar_k) = adjoint_final(&Decay, &sol, &0.5, [1.0]).unwrap().into_parts();
+    /// // x(T) = x0 e^{−kT}: d/dx0 is x(T) itself (x0 = 1), d/dk is −T x(T).
+    /// assert!((bar_x0[0] - sol.final_state[0]).abs() < 1e-15);
+    /// assert!((bar_k + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
+    /// ```
     pub fn into_parts(self) -> ([f64; N], P) {
         (self.x0, self.p)
     }
@@ -72,6 +89,31 @@ impl<const N: usize, P> Gradient<N, P> {
 /// The gradient of `L(x(t1))` with respect to `x0` and `p`, given
 /// `bar = ∂L/∂x(t1)` and the forward run `sol` (from [`simulate`](super::simulate)
 /// with the same model, parameters and method).
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::{adjoint_final, simulate, simulate_jvp, Method, Options};
+///
+/// let p = Spring { k: 4.0, c: 0.3 };
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let sol = simulate(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, &[]).unwrap();
+/// // L = x₀(T)², so ∂L/∂x(T) = [2 x₀(T), 0]; one pass gives ∂L/∂k and ∂L/∂c.
+/// let bar = [2.0 * sol.final_state[0], 0.0];
+/// let g = adjoint_final(&SpringModel, &sol, &p, bar).unwrap();
+/// assert!(g.stats.vjp_evals > 0);
+/// // Forward mode along c agrees to round-off:
+/// let dc = ([0.0, 0.0], Spring { k: 0.0, c: 1.0 });
+/// let (_, tan) =
+///     simulate_jvp(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, &[dc], Method::Dopri5, &opts, &[]).unwrap();
+/// assert!((g.p.c - bar[0] * tan.final_state[0][0]).abs() < 1e-10);
+/// ```
 pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
     m: &M,
     sol: &Solution<N>,
@@ -87,6 +129,30 @@ pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
 /// fit to a measured trace, `2 (y(τₖ) − yₖ)`. The outputs are differentiated
 /// through Dopri5's continuous extension, which also uses the step's last
 /// (FSAL) stage.
+///
+/// ```
+/// # use adrift::{differentiable, rhs};
+/// # #[differentiable]
+/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+/// #     [-k * x[0]]
+/// # }
+/// # rhs!(Decay = decay; 1, f64);
+/// use adrift::ode::{adjoint_outputs, simulate, simulate_jvp, Method, Options};
+///
+/// // Fit k to a trace measured with k = 0.6: L = Σ (y(τ) − data)².
+/// let (k, times) = (0.5, [0.5, 1.0, 1.5]);
+/// let data = times.map(|t: f64| (-0.6 * t).exp());
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &k, Method::Dopri5, &opts, &times).unwrap();
+/// let bar: Vec<[f64; 1]> = sol.outputs.iter().zip(&data).map(|(y, d)| [2.0 * (y[0] - d)]).collect();
+/// let g = adjoint_outputs(&Decay, &sol, &k, [0.0], &bar).unwrap();
+/// assert!(g.p < 0.0); // k is too small: raising it lowers the misfit
+/// // The same derivative by forward mode through the dense outputs:
+/// let (_, tan) =
+///     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &k, &[([0.0], 1.0)], Method::Dopri5, &opts, &times).unwrap();
+/// let fwd: f64 = tan.outputs[0].iter().zip(&bar).map(|(dy, b)| dy[0] * b[0]).sum();
+/// assert!((g.p - fwd).abs() < 1e-12);
+/// ```
 pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
     m: &M,
     sol: &Solution<N>,

@@ -64,6 +64,25 @@ pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
 use crate::Tangent;
 
 /// A right-hand side `f(t, x, p)` with an `N`-dimensional state.
+///
+/// [`simulate`] and [`replay`] need only this; a hand-written model works:
+///
+/// ```
+/// use adrift::ode::{simulate, Method, Options, Rhs};
+///
+/// /// ẋ = −k x, without derivatives.
+/// struct Decay;
+/// impl Rhs<1> for Decay {
+///     type P = f64;
+///     fn eval(&self, _t: f64, x: &[f64; 1], k: &f64) -> [f64; 1] {
+///         [-k * x[0]]
+///     }
+/// }
+///
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &1.0, Method::Dopri5, &opts, &[]).unwrap();
+/// assert!((sol.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
+/// ```
 pub trait Rhs<const N: usize> {
     /// The parameters (any [`Tangent`] type).
     type P: Tangent;
@@ -71,6 +90,28 @@ pub trait Rhs<const N: usize> {
 }
 
 /// Forward mode of a right-hand side.
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::RhsJvp;
+///
+/// let (p, x) = (Spring { k: 4.0, c: 0.3 }, [0.5, 2.0]);
+/// let zero = Spring { k: 0.0, c: 0.0 };
+/// // ∂f/∂x·[1, 0] is the Jacobian's first column, [0, −k]:
+/// let (f, df) = SpringModel.jvp(0.0, &x, &p, &[1.0, 0.0], &zero);
+/// assert_eq!(f, [2.0, -4.0 * 0.5 - 0.3 * 2.0]);
+/// assert_eq!(df, [0.0, -4.0]);
+/// // ∂f/∂p·(dk = 1) is [0, −x₀]:
+/// let dk = Spring { k: 1.0, c: 0.0 };
+/// assert_eq!(SpringModel.jvp(0.0, &x, &p, &[0.0; 2], &dk).1, [0.0, -0.5]);
+/// ```
 pub trait RhsJvp<const N: usize>: Rhs<N> {
     /// `(f, ∂f/∂t·dt + ∂f/∂x·dx + ∂f/∂p·dp)`.
     fn jvp_t(
@@ -118,6 +159,27 @@ pub trait RhsJvp<const N: usize>: Rhs<N> {
 }
 
 /// [`RhsJvp::jvp_many`] by one JVP per direction.
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::{jvp_each, Rhs, Stats};
+///
+/// let (p, x) = (Spring { k: 4.0, c: 0.3 }, [0.5, 2.0]);
+/// let zero = Spring { k: 0.0, c: 0.0 };
+/// let mut out = [[0.0; 2]; 2];
+/// let mut stats = Stats::default();
+/// let f = jvp_each(&SpringModel, 0.0, &x, &p, &[[1.0, 0.0], [0.0, 1.0]], &[zero; 2], &mut out, &mut stats);
+/// assert_eq!(f, SpringModel.eval(0.0, &x, &p));
+/// assert_eq!(out, [[0.0, -4.0], [1.0, -0.3]]); // the Jacobian's columns
+/// assert_eq!(stats.jvp_evals, 2);
+/// ```
 #[allow(clippy::too_many_arguments)]
 pub fn jvp_each<M: RhsJvp<N> + ?Sized, const N: usize>(
     m: &M,
@@ -150,6 +212,32 @@ pub fn jvp_each<M: RhsJvp<N> + ?Sized, const N: usize>(
 /// direction's tangent is then `Σⱼ (∂fᵢ/∂xⱼ) dxⱼ + ⟨∂fᵢ/∂p, dp⟩`. Used by
 /// `rhs!` models when `dxs.len() > N`; the tangents equal the per-direction
 /// JVPs to round-off (the sums are associated differently).
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::{jacobian_tangents, jvp_each, Stats};
+///
+/// let (p, x) = (Spring { k: 4.0, c: 0.3 }, [0.5, 2.0]);
+/// let zero = Spring { k: 0.0, c: 0.0 };
+/// // Three directions for two states: along x₀, x₁ and k.
+/// let dxs = [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]];
+/// let dps = [zero, zero, Spring { k: 1.0, c: 0.0 }];
+/// let (mut by_jvp, mut by_jac) = ([[0.0; 2]; 3], [[0.0; 2]; 3]);
+/// let mut stats = Stats::default();
+/// jvp_each(&SpringModel, 0.0, &x, &p, &dxs, &dps, &mut by_jvp, &mut stats);
+/// jacobian_tangents(&SpringModel, 0.0, &x, &p, &dxs, &dps, &mut by_jac, &mut stats);
+/// assert_eq!((stats.jvp_evals, stats.vjp_evals), (3, 2)); // 3 JVPs, or 2 pullbacks
+/// for (a, b) in by_jvp.iter().zip(&by_jac) {
+///     assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12);
+/// }
+/// ```
 #[allow(clippy::too_many_arguments)]
 pub fn jacobian_tangents<M: RhsJvp<N> + RhsVjp<N> + ?Sized, const N: usize>(
     m: &M,
@@ -188,6 +276,29 @@ pub fn jacobian_tangents<M: RhsJvp<N> + RhsVjp<N> + ?Sized, const N: usize>(
 
 /// Reverse mode of a right-hand side, split as a pullback: `(f, pb)` where
 /// `pb(bar)` returns `(bar_t, bar_x, bar_p)`.
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::RhsVjp;
+///
+/// let (p, x) = (Spring { k: 4.0, c: 0.3 }, [0.5, 2.0]);
+/// // The cotangent [0, 1] pulls back the Jacobian's second row, [−k, −c],
+/// // and ∂f₁/∂p = (−x₀, −x₁):
+/// let (f, bar_t, bar_x, bar_p) = SpringModel.vjp(0.0, &x, &p, &[0.0, 1.0]);
+/// assert_eq!((bar_t, bar_x), (0.0, [-4.0, -0.3]));
+/// assert_eq!((bar_p.k, bar_p.c), (-0.5, -2.0));
+/// // The pullback splits the primal from the reverse sweep:
+/// let (y, pb) = SpringModel.pullback(0.0, &x, &p);
+/// assert_eq!(y, f);
+/// assert_eq!(pb([1.0, 0.0]).1, [0.0, 1.0]);
+/// ```
 pub trait RhsVjp<const N: usize>: Rhs<N> {
     fn pullback(
         &self,

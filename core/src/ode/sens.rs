@@ -156,6 +156,32 @@ pub struct Tangents<const N: usize> {
 ///
 /// The step sequence is the primal's (frozen): the result is the exact
 /// derivative of the discrete solution.
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::{replay, simulate_jvp, Method, Options};
+///
+/// let p = Spring { k: 4.0, c: 0.3 };
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// // Two directions in one pass: the initial position, and the stiffness.
+/// let dirs = [([1.0, 0.0], Spring { k: 0.0, c: 0.0 }), ([0.0, 0.0], Spring { k: 1.0, c: 0.0 })];
+/// let (sol, tan) =
+///     simulate_jvp(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, &dirs, Method::Dopri5, &opts, &[1.5]).unwrap();
+/// assert_eq!((tan.final_state.len(), tan.outputs[1].len()), (2, 1));
+/// // Linear in x: the tangent along x0 = [1, 0] is the trajectory itself.
+/// assert!((tan.outputs[0][0][0] - sol.outputs[0][0]).abs() < 1e-12);
+/// // The k tangent is the derivative of the frozen-step map:
+/// let x_at = |k: f64| replay(&SpringModel, &sol, [1.0, 0.0], &Spring { k, ..p }).unwrap()[0];
+/// let fd = (x_at(4.0 + 1e-6) - x_at(4.0 - 1e-6)) / 2e-6;
+/// assert!((fd - tan.final_state[1][0]).abs() < 1e-7);
+/// ```
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     m: &M,
@@ -209,6 +235,31 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
 
 /// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the
 /// order of [`names`](crate::names)), all in one pass over the steps.
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::{adjoint_final, sensitivities, Method, Options};
+///
+/// let p = Spring { k: 4.0, c: 0.3 };
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let (sol, dx0, dp) =
+///     sensitivities(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts).unwrap();
+/// assert_eq!((dx0.shape(), dp.shape()), ((2, 2), (2, 2)));
+/// assert_eq!(adrift::names::<Spring>(""), ["k", "c"]); // the columns of dp
+/// // Liouville: det(dx(T)/dx0) = exp(∫ tr ∂f/∂x dt) = exp(−c T).
+/// assert!((dx0.determinant() - (-0.3_f64 * 3.0).exp()).abs() < 1e-8);
+/// // Row 0 is the gradient of the final position, as one adjoint pass gives it:
+/// let g = adjoint_final(&SpringModel, &sol, &p, [1.0, 0.0]).unwrap();
+/// assert!((dx0[(0, 0)] - g.x0[0]).abs() < 1e-10 && (dx0[(0, 1)] - g.x0[1]).abs() < 1e-10);
+/// assert!((dp[(0, 0)] - g.p.k).abs() < 1e-10 && (dp[(0, 1)] - g.p.c).abs() < 1e-10);
+/// ```
 pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
     m: &M,
     span: (f64, f64),

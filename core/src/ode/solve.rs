@@ -29,6 +29,27 @@ pub enum Method {
 }
 
 /// Solver options; `Options::default()` gives rtol 1e-6, atol 1e-9.
+///
+/// ```
+/// # use adrift::{differentiable, rhs};
+/// use adrift::ode::{simulate, Method, Options};
+/// # #[differentiable]
+/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+/// #     [-k * x[0]]
+/// # }
+/// # rhs!(Decay = decay; 1, f64);
+/// let run = |method, opts: &Options| simulate(&Decay, (0.0, 1.0), [1.0], &1.0, method, opts, &[]);
+/// // Tighter tolerances, more Dopri5 steps:
+/// let tight = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let (a, b) = (run(Method::Dopri5, &tight), run(Method::Dopri5, &Options::default()));
+/// assert!(a.unwrap().steps() > b.unwrap().steps());
+/// // The fixed-step methods take `step`:
+/// let rk4 = Options { step: 0.1, ..Options::default() };
+/// assert_eq!(run(Method::Rk4, &rk4).unwrap().steps(), 10);
+/// // Invalid options are an error, not a panic:
+/// let bad = Options { rtol: -1.0, ..Options::default() };
+/// assert!(matches!(run(Method::Dopri5, &bad), Err(adrift::Error::InvalidOption(_))));
+/// ```
 #[derive(Clone, Debug)]
 pub struct Options {
     pub rtol: f64,
@@ -158,6 +179,23 @@ pub struct Solution<const N: usize> {
 
 impl<const N: usize> Solution<N> {
     /// The number of accepted steps.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{simulate, Method, Options};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let opts = Options { step: 0.25, ..Options::default() };
+    /// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &1.0, Method::Euler, &opts, &[]).unwrap();
+    /// assert_eq!(sol.steps(), 4);
+    /// assert_eq!(sol.t, [0.0, 0.25, 0.5, 0.75, 1.0]);
+    /// assert_eq!(sol.x.len(), sol.steps() + 1);
+    /// // Euler on ẋ = −x: each step multiplies by 1 − h = 0.75 (exactly, here).
+    /// assert_eq!(sol.final_state[0], 0.75_f64.powi(4));
+    /// ```
     pub fn steps(&self) -> usize {
         self.stats.accepted
     }
@@ -446,6 +484,29 @@ pub(crate) use dispatch;
 /// Integrates `ẋ = f(t, x, p)` over `span` from `x0`, returning the
 /// accepted steps, the states at `outputs` (sorted times in the span;
 /// Dopri5's continuous extension) and the final state.
+///
+/// ```
+/// use adrift::{differentiable, rhs, Tangent};
+/// use adrift::ode::{simulate, Method, Options};
+///
+/// #[derive(Clone, Copy, Tangent)]
+/// struct Spring { k: f64, c: f64 }
+/// #[differentiable]
+/// fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+///     [x[1], -p.k * x[0] - p.c * x[1]]
+/// }
+/// rhs!(SpringModel = spring; 2, Spring);
+///
+/// // Undamped with k = 4 from rest at 1: the position is cos 2t.
+/// let p = Spring { k: 4.0, c: 0.0 };
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let sol = simulate(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, &[1.0, 2.0]).unwrap();
+/// for (t, y) in sol.output_times.iter().zip(&sol.outputs) {
+///     assert!((y[0] - (2.0 * t).cos()).abs() < 1e-8);
+/// }
+/// assert!((sol.final_state[0] - 6.0_f64.cos()).abs() < 1e-8);
+/// assert_eq!(sol.t.last(), Some(&3.0));
+/// ```
 pub fn simulate<M: Rhs<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
@@ -661,6 +722,26 @@ pub(crate) fn dense<const N: usize, const S: usize>(
 /// derivatives [`simulate_jvp`](super::simulate_jvp) and the adjoint
 /// compute, for checking them by finite differences with frozen steps.
 /// Needs the full step record (a run without `max_checkpoints`).
+///
+/// ```
+/// # use adrift::{differentiable, rhs};
+/// use adrift::ode::{replay, simulate, simulate_jvp, Method, Options};
+/// # #[differentiable]
+/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+/// #     [-k * x[0]]
+/// # }
+/// # rhs!(Decay = decay; 1, f64);
+/// let opts = Options::default();
+/// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
+/// // The same inputs reproduce the final state bit for bit:
+/// assert_eq!(replay(&Decay, &sol, [1.0], &0.5).unwrap(), sol.final_state);
+/// // A frozen-step central difference in k matches the forward sensitivity:
+/// let x_at = |k: f64| replay(&Decay, &sol, [1.0], &k).unwrap()[0];
+/// let fd = (x_at(0.5 + 1e-6) - x_at(0.5 - 1e-6)) / 2e-6;
+/// let (_, tan) =
+///     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts, &[]).unwrap();
+/// assert!((fd - tan.final_state[0][0]).abs() < 1e-8);
+/// ```
 pub fn replay<M: Rhs<N>, const N: usize>(
     m: &M,
     sol: &Solution<N>,

@@ -70,6 +70,25 @@ fn inf_norm(v: &[f64]) -> f64 {
 }
 
 /// Newton's method from `start` for `f(t, x, p) = 0`.
+///
+/// ```
+/// use adrift::{differentiable, rhs};
+/// use adrift::ode::{steady_state, NewtonOptions};
+///
+/// /// Logistic growth ẋ = r x (1 − x): equilibria at 0 and 1.
+/// #[differentiable]
+/// fn logistic(t: f64, x: [f64; 1], r: &f64) -> [f64; 1] {
+///     [r * x[0] * (1.0 - x[0])]
+/// }
+/// rhs!(Logistic = logistic; 1, f64);
+///
+/// let opts = NewtonOptions::default();
+/// let full = steady_state(&Logistic, 0.0, [0.7], &2.0, &opts).unwrap();
+/// assert!((full.x[0] - 1.0).abs() < 1e-12 && full.residual <= opts.tol);
+/// assert!(full.stable && (full.eigenvalues[0].re + 2.0).abs() < 1e-10); // f'(1) = −r
+/// let empty = steady_state(&Logistic, 0.0, [0.1], &2.0, &opts).unwrap();
+/// assert!(empty.x[0].abs() < 1e-12 && !empty.stable); // f'(0) = r > 0
+/// ```
 pub fn steady_state<M: RhsJvp<N>, const N: usize>(
     m: &M,
     t: f64,
@@ -149,6 +168,27 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
 
 /// `d(wᵀ x*)/dp` at a steady state, by the implicit function theorem: one
 /// transposed solve and one VJP.
+///
+/// ```
+/// use adrift::{differentiable, rhs, Tangent};
+/// use adrift::ode::{steady_gradient, steady_state, NewtonOptions};
+///
+/// #[derive(Clone, Copy, Tangent)]
+/// struct Tank { a: f64, b: f64 }
+/// /// Inflow a, outflow b x: the level settles at x* = a / b.
+/// #[differentiable]
+/// fn tank(t: f64, x: [f64; 1], p: &Tank) -> [f64; 1] {
+///     [p.a - p.b * x[0]]
+/// }
+/// rhs!(TankModel = tank; 1, Tank);
+///
+/// let p = Tank { a: 3.0, b: 2.0 };
+/// let s = steady_state(&TankModel, 0.0, [0.0], &p, &NewtonOptions::default()).unwrap();
+/// assert!((s.x[0] - 1.5).abs() < 1e-12);
+/// // d x*/d a = 1/b, d x*/d b = −a/b².
+/// let g = steady_gradient(&TankModel, 0.0, &s, &p, [1.0]).unwrap();
+/// assert!((g.a - 0.5).abs() < 1e-12 && (g.b + 0.75).abs() < 1e-12);
+/// ```
 pub fn steady_gradient<M: RhsVjp<N>, const N: usize>(
     m: &M,
     t: f64,

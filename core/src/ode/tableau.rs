@@ -67,6 +67,22 @@ pub fn rk4() -> Tableau<4> {
 /// Dormand & Prince's 5(4) pair (J. R. Dormand, P. J. Prince, "A family of
 /// embedded Runge-Kutta formulae", J. Comp. Appl. Math. 6, 1980), with the
 /// coefficients of Hairer, Nørsett & Wanner, *Solving ODEs I*, Table 5.2.
+///
+/// ```
+/// use adrift::ode::tableau::dopri5;
+///
+/// let t = dopri5();
+/// assert_eq!((t.order, t.fsal), (5, true));
+/// // Consistency: the weights sum to 1, and each row of `a` sums to its node.
+/// assert!((t.b.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+/// for (row, c) in t.a.iter().zip(t.c) {
+///     assert!((row.iter().sum::<f64>() - c).abs() < 1e-14);
+/// }
+/// // b̂ sums to 1 as well, so the error weights b − b̂ sum to 0.
+/// assert!(t.e.unwrap().iter().sum::<f64>().abs() < 1e-15);
+/// // FSAL: the last stage is evaluated at the new state.
+/// assert_eq!((t.a[6], t.c[6]), (t.b, 1.0));
+/// ```
 pub fn dopri5() -> Tableau<7> {
     let a = [
         [0.0; 7],
