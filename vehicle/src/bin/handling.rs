@@ -74,10 +74,10 @@ struct Common {
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
     /// Relative tolerance of the integrator.
-    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1e-10", allow_negative_numbers = true)]
     rtol: f64,
     /// Absolute tolerance of the integrator.
-    #[arg(long, default_value_t = 1e-12, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1e-12", allow_negative_numbers = true)]
     atol: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -119,15 +119,20 @@ struct SweepArgs {
     over: Over,
     #[command(flatten)]
     common: Common,
+    /// The first value (default: 5 m/s, 0.5°, or rear scale 0.9).
     #[arg(long, allow_negative_numbers = true)]
     from: Option<f64>,
+    /// The last value (default: 60 m/s, 10°, or rear scale 1.6).
     #[arg(long, allow_negative_numbers = true)]
     to: Option<f64>,
+    /// Evenly spaced points from --from to --to.
     #[arg(long, default_value_t = 12)]
     points: usize,
     /// The steer angle for speed and rear-scale sweeps, degrees.
+    /// The steer angle, degrees.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     steer_deg: f64,
+    /// The end time of the simulation, s.
     #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
     t_end: f64,
 }
@@ -136,8 +141,10 @@ struct SweepArgs {
 struct GainArgs {
     #[command(flatten)]
     common: Common,
+    /// The steer angle, degrees.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     steer_deg: f64,
+    /// The end time of the simulation, s.
     #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
     t_end: f64,
 }
@@ -161,6 +168,7 @@ struct CriticalArgs {
     /// Runs at (1 ∓ margin)·U_crit.
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     margin: f64,
+    /// The end time of each run, s.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     t_end: f64,
 }
