@@ -65,3 +65,46 @@ macro_rules! platoon {
     )*};
 }
 platoon!(platoon1 = 1, platoon4 = 4, platoon16 = 16, platoon64 = 64);
+
+/// The seed's model with `K` more parameters: a polynomial yaw moment
+/// `Σₖ cₖ sᵏ⁺¹ / I_z` in the scaled yaw rate `s = r/10`, zero at the nominal
+/// coefficients (so the run is the seed's), for measuring how the cost of
+/// a gradient grows with the parameter count. One module per `K`:
+/// `yaw_polyK::{Params, f, Model}`.
+macro_rules! yaw_poly {
+    ($($name:ident = $k:expr),* $(,)?) => {$(
+        pub mod $name {
+            use super::*;
+            pub const K: usize = $k;
+            #[derive(Clone, Copy, Debug, Tangent)]
+            pub struct Params {
+                pub base: StepSteer,
+                pub c: [f64; K],
+            }
+            impl Params {
+                /// The seed's 1° step steer with all coefficients zero.
+                pub fn seed() -> Params {
+                    Params {
+                        base: StepSteer {
+                            car: Vehicle::sedan(),
+                            steer: 1f64.to_radians(),
+                        },
+                        c: [0.0; K],
+                    }
+                }
+            }
+            #[differentiable]
+            pub fn f(_t: f64, x: [f64; 2], p: &Params) -> [f64; 2] {
+                let [dv, dr] = single_track::rhs(x, p.base.steer, &p.base.car);
+                let s = 0.1 * x[1];
+                let mut m = 0.0;
+                for k in (0..K).rev() {
+                    m = m * s + p.c[k];
+                }
+                [dv, dr + m * s / p.base.car.yaw_inertia]
+            }
+            rhs!(pub Model = f; 2, Params);
+        }
+    )*};
+}
+yaw_poly!(yaw_poly16 = 16, yaw_poly64 = 64, yaw_poly256 = 256);

@@ -90,3 +90,70 @@ fn larger_platoons_integrate() {
     .unwrap();
     assert!((sol.final_state[0] - small.final_state[0]).abs() < 1e-5 * small.final_state[0].abs());
 }
+
+/// The seed with 64 more parameters (a polynomial yaw moment, zero at the
+/// nominal point): the run is the seed's, and the adjoint gradient with
+/// respect to all 79 parameters equals forward sensitivities.
+#[test]
+fn many_parameters_adjoint_matches_forward() {
+    use adrift_tests::models::{StepSteerModel, yaw_poly64};
+    let p = yaw_poly64::Params::seed();
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-11,
+        ..Options::default()
+    };
+    let sol = simulate(
+        &yaw_poly64::Model,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let seed = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p.base,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(sol.final_state, seed.final_state);
+    let g = adrift::flatten(
+        &adjoint_final(&yaw_poly64::Model, &sol, &p, [0.0, 1.0])
+            .unwrap()
+            .p,
+    );
+    let dim = yaw_poly64::Params::DIM;
+    assert_eq!(dim, 15 + 64);
+    let dirs: Vec<([f64; 2], yaw_poly64::Params)> = (0..dim)
+        .map(|i| {
+            let mut e = vec![0.0; dim];
+            e[i] = 1.0;
+            ([0.0; 2], yaw_poly64::Params::read_flat(&e))
+        })
+        .collect();
+    let (_, t) = simulate_jvp(
+        &yaw_poly64::Model,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        &dirs,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let largest = g.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for (i, (fwd, adj)) in t.final_state.iter().zip(&g).enumerate() {
+        assert!((fwd[1] - adj).abs() <= 1e-10 * largest, "parameter {i}");
+    }
+    // The first coefficient adds a yaw damping term c₀·s/I_z: raising it
+    // raises the settled yaw rate's growth, so its derivative is non-zero.
+    assert!(g[15] != 0.0);
+}

@@ -103,8 +103,9 @@ fn case_params(case: &serde_json::Value) -> StepSteer {
 }
 
 /// Checks `got` against the reference gradient `want` entry by entry, to
-/// `tol` of the case's largest entry (mass and inertia barely move a
-/// settled yaw rate: their entries are near zero).
+/// `tol` relative to the entry — or, where the entry is near zero (below
+/// 1e-6 of the case's largest: mass and inertia barely move a settled yaw
+/// rate), relative to the largest.
 fn check_gradient(got: &StepSteer, want: &serde_json::Value, what: &str, tol: f64) {
     let names = StepSteer::names();
     let largest = names
@@ -113,8 +114,13 @@ fn check_gradient(got: &StepSteer, want: &serde_json::Value, what: &str, tol: f6
         .fold(0.0, f64::max);
     for (n, g) in names.iter().zip(adrift::flatten(got)) {
         let w = want[n].as_f64().unwrap();
+        let scale = if w.abs() >= 1e-6 * largest {
+            w.abs()
+        } else {
+            largest
+        };
         assert!(
-            (g - w).abs() <= tol * largest,
+            (g - w).abs() <= tol * scale,
             "{what}/{n}: {g} vs {w} (largest {largest})"
         );
     }
@@ -269,7 +275,7 @@ fn sensitivity_map_matches_finite_differences() {
     let s = Settings::default();
     let car = Vehicle::sedan();
     let r = step_steer(&car, deg(1.0), 4.0, &s).unwrap();
-    let map = sensitivity_map(&r);
+    let map = sensitivity_map(&r).unwrap();
     assert_eq!(map.len(), StepSteer::names().len());
     let base = r.params;
     let gain_at = |p: &StepSteer| step_steer(&p.car, p.steer, 4.0, &s).unwrap().gain();
@@ -326,6 +332,41 @@ fn limit_and_metrics() {
     let fd = (t90(car.yaw_inertia + h) - t90(car.yaw_inertia - h)) / (2.0 * h);
     let ad = m.d_response_time.car.yaw_inertia;
     assert!((fd - ad).abs() < 1e-5 * ad.abs(), "{ad} vs {fd}");
+    // The peak's time, value and overshoot against central differences in
+    // the inertia and the rear scale (the envelope and implicit-function
+    // gradients of metrics()).
+    let peak_at = |c: Vehicle| {
+        let r = step_steer(&c, deg(1.0), 4.0, &s).unwrap();
+        metrics(&r, &s).unwrap().peak.unwrap()
+    };
+    type Field = fn(&mut Vehicle) -> &mut f64;
+    let checks: [(&str, f64, Field); 2] = [
+        ("yaw_inertia", 1.0, |c| &mut c.yaw_inertia),
+        ("rear_scale", 1e-4, |c| &mut c.rear_scale),
+    ];
+    for (name, h, field) in checks {
+        let (mut up, mut down) = (car, car);
+        *field(&mut up) += h;
+        *field(&mut down) -= h;
+        let (a, b) = (peak_at(up), peak_at(down));
+        let grads = [
+            (a.time, b.time, &p.d_time, "time"),
+            (a.yaw_rate, b.yaw_rate, &p.d_yaw_rate, "yaw rate"),
+            (a.overshoot, b.overshoot, &p.d_overshoot, "overshoot"),
+        ];
+        for (hi, lo, g, what) in grads {
+            let fd = (hi - lo) / (2.0 * h);
+            let ad = {
+                let names = StepSteer::names();
+                let i = names.iter().position(|n| n == name).unwrap();
+                adrift::flatten(g)[i]
+            };
+            assert!(
+                (fd - ad).abs() < 1e-4 * ad.abs().max(1e-12),
+                "peak {what} / {name}: {ad} vs {fd}"
+            );
+        }
+    }
 }
 
 /// The speed sweep peaks near the characteristic speed, and its slope is
@@ -463,11 +504,33 @@ fn bad_manoeuvre_arguments() {
             Err(Error::Argument(_))
         ));
     }
-    let bad = Settings { rtol: -1.0, ..s };
-    assert!(matches!(
-        step_steer(&car, deg(1.0), 4.0, &bad),
-        Err(Error::Solver { .. })
-    ));
+    for bad in [
+        Settings {
+            rtol: -1.0,
+            ..s.clone()
+        },
+        Settings {
+            rtol: 1.0,
+            ..s.clone()
+        },
+        Settings {
+            atol: f64::NAN,
+            ..s.clone()
+        },
+        Settings {
+            samples: 1,
+            ..s.clone()
+        },
+    ] {
+        assert!(matches!(
+            step_steer(&car, deg(1.0), 4.0, &bad),
+            Err(Error::Argument(_))
+        ));
+    }
+    // Gains need a steer: zero is an error, not a NaN.
+    let zero = step_steer(&car, 0.0, 4.0, &s).unwrap();
+    assert!(sensitivity_map(&zero).is_err() && metrics(&zero, &s).is_err());
+    assert!(target_gain(&car, 0.0, 4.0, 4.5, &s).is_err());
     assert!(linear_limit(&car, 1.5).is_err());
     assert!(speed_sweep(&car, 0.0, &[10.0]).is_err());
 }

@@ -4,9 +4,12 @@
 //! gain departs from the linear theory.
 
 use crate::GRAVITY;
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::linear::Linear;
-use crate::manoeuvre::{Settings, StepResponse, StepSteer, cornering, steer_sweep, step_steer};
+use crate::manoeuvre::{
+    Settings, StepResponse, StepSteer, check_finite, check_gain_steer, cornering, steer_sweep,
+    step_steer,
+};
 use crate::single_track::Vehicle;
 
 /// One run of the critical-speed exercise.
@@ -57,9 +60,11 @@ pub fn critical_speed(
     settings: &Settings,
 ) -> Result<Divergence, Error> {
     car.validate()?;
+    check_gain_steer(steer)?;
     if !(margin > 0.0 && margin < 1.0) {
         return Err(Error::Argument(format!(
-            "the speed margin must be in (0, 1) (got {margin})"
+            "the speed margin must be in (0, 1) (got {})",
+            num(margin)
         )));
     }
     let lin = Linear::of(car);
@@ -134,9 +139,11 @@ pub fn target_gain(
     target: f64,
     settings: &Settings,
 ) -> Result<Design, Error> {
+    check_gain_steer(steer)?;
     if !(target.is_finite() && target > 0.0) {
         return Err(Error::Argument(format!(
-            "the target yaw-rate gain must be positive and finite (got {target})"
+            "the target yaw-rate gain must be positive and finite (got {})",
+            num(target)
         )));
     }
     let coarse = Settings {
@@ -181,8 +188,10 @@ pub fn target_gain(
         };
     }
     Err(Error::Argument(format!(
-        "no rear_scale reaches a yaw-rate gain of {target} 1/s (last: rear_scale {k:.4}, gain {:.4})",
-        steps.last().map_or(f64::NAN, |s| s.gain)
+        "no rear_scale reaches a yaw-rate gain of {} 1/s (last: rear_scale {}, gain {})",
+        num(target),
+        num(k),
+        steps.last().map_or("none".to_string(), |s| num(s.gain))
     )))
 }
 
@@ -205,13 +214,19 @@ pub struct Sensitivity {
 /// use adrift_vehicle::{design::sensitivity_map, manoeuvre::{step_steer, Settings}};
 /// use adrift_vehicle::single_track::Vehicle;
 /// let r = step_steer(&Vehicle::sedan(), 1.0_f64.to_radians(), 4.0, &Settings::default()).unwrap();
-/// let map = sensitivity_map(&r);
+/// let map = sensitivity_map(&r).unwrap();
 /// assert_eq!(map.len(), 15);
 /// assert!(map.windows(2).all(|w| w[0].elasticity.abs() >= w[1].elasticity.abs()));
 /// ```
-pub fn sensitivity_map(resp: &StepResponse) -> Vec<Sensitivity> {
+pub fn sensitivity_map(resp: &StepResponse) -> Result<Vec<Sensitivity>, Error> {
     let steer = resp.params.steer;
+    check_gain_steer(steer)?;
     let gain = resp.gain();
+    if gain == 0.0 {
+        return Err(Error::Argument(
+            "the yaw-rate gain is zero: elasticities are undefined".into(),
+        ));
+    }
     let mut out: Vec<Sensitivity> = resp
         .params
         .entries()
@@ -232,8 +247,13 @@ pub fn sensitivity_map(resp: &StepResponse) -> Vec<Sensitivity> {
             }
         })
         .collect();
+    let all: Vec<f64> = out
+        .iter()
+        .flat_map(|s| [s.derivative, s.elasticity])
+        .collect();
+    check_finite("a sensitivity", &all)?;
     out.sort_by(|a, b| b.elasticity.abs().total_cmp(&a.elasticity.abs()));
-    out
+    Ok(out)
 }
 
 /// Where the nonlinear steady yaw-rate gain departs from the linear one.
@@ -262,12 +282,20 @@ pub struct Limit {
 pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
     if !(departure > 0.0 && departure < 1.0) {
         return Err(Error::Argument(format!(
-            "the departure must be in (0, 1) (got {departure})"
+            "the departure must be in (0, 1) (got {})",
+            num(departure)
         )));
     }
     let step = 0.25_f64.to_radians();
     let steers: Vec<f64> = (1..=80).map(|k| k as f64 * step).collect();
     let sweep = steer_sweep(car, &steers)?;
+    if sweep.is_empty() {
+        return Err(Error::Argument(
+            "no steady state at any steer from 0.25° (an oversteering car above its critical \
+             speed has none)"
+                .into(),
+        ));
+    }
     let off = |g: f64, lin: f64| (g / lin - 1.0).abs() - departure;
     let Some(k) = sweep.iter().position(|p| off(p.gain, p.linear_gain) >= 0.0) else {
         return Err(Error::Argument(format!(

@@ -16,7 +16,7 @@ pub enum Error {
     #[error("{origin}: {reason}")]
     Parse { origin: String, reason: String },
     /// A value is out of its physical range.
-    #[error("`{key}` {reason} (got {value})")]
+    #[error("`{key}` {reason} (got {})", num(*value))]
     Invalid {
         key: String,
         reason: &'static str,
@@ -32,6 +32,24 @@ pub enum Error {
         #[source]
         source: adrift::Error,
     },
+}
+
+/// A number for a message: plain where that reads well, in exponent
+/// notation when tiny or huge (never 300 digits).
+///
+/// ```
+/// use adrift_vehicle::error::num;
+/// assert_eq!(num(-1.0), "-1");
+/// assert_eq!(num(1e-300), "1e-300");
+/// assert_eq!(num(f64::NAN), "NaN");
+/// ```
+pub fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e7).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 impl Error {

@@ -59,6 +59,8 @@ pub struct MetricsJson {
     pub peak_time: Option<f64>,
     pub peak_yaw_rate: Option<f64>,
     pub overshoot: Option<f64>,
+    pub d_peak_time: Option<Gradient>,
+    pub d_peak_yaw_rate: Option<Gradient>,
     pub d_overshoot: Option<Gradient>,
 }
 
@@ -70,6 +72,8 @@ impl From<&Metrics> for MetricsJson {
             peak_time: m.peak.as_ref().map(|p| p.time),
             peak_yaw_rate: m.peak.as_ref().map(|p| p.yaw_rate),
             overshoot: m.peak.as_ref().map(|p| p.overshoot),
+            d_peak_time: m.peak.as_ref().map(|p| by_name(&p.d_time)),
+            d_peak_yaw_rate: m.peak.as_ref().map(|p| by_name(&p.d_yaw_rate)),
             d_overshoot: m.peak.as_ref().map(|p| by_name(&p.d_overshoot)),
         }
     }

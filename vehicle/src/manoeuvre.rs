@@ -8,7 +8,7 @@
 //! response metrics from the implicit function theorem on the dense
 //! output (`r(t₉₀) = 0.9 r_ss`, `ṙ(t_peak) = 0`).
 
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::{
@@ -103,6 +103,33 @@ impl Default for Settings {
 }
 
 impl Settings {
+    /// Tolerances that can resolve a handling response: `0 < rtol ≤ 1e-2`,
+    /// `0 ≤ atol ≤ 1e-2` (rad/s and m/s), and at least 2 samples.
+    ///
+    /// ```
+    /// use adrift_vehicle::manoeuvre::Settings;
+    /// assert!(Settings::default().validate().is_ok());
+    /// assert!(Settings { rtol: 1.0, ..Settings::default() }.validate().is_err());
+    /// ```
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(self.rtol > 0.0 && self.rtol <= 1e-2) {
+            return Err(Error::Argument(format!(
+                "rtol must be in (0, 0.01] (got {})",
+                num(self.rtol)
+            )));
+        }
+        if !(self.atol >= 0.0 && self.atol <= 1e-2) {
+            return Err(Error::Argument(format!(
+                "atol must be in [0, 0.01] (got {})",
+                num(self.atol)
+            )));
+        }
+        if self.samples < 2 {
+            return Err(Error::Argument("at least 2 samples are needed".into()));
+        }
+        Ok(())
+    }
+
     pub(crate) fn options(&self) -> Options {
         Options {
             rtol: self.rtol,
@@ -117,7 +144,8 @@ fn check_time(t_end: f64) -> Result<(), Error> {
         Ok(())
     } else {
         Err(Error::Argument(format!(
-            "the end time must be positive and finite (got {t_end})"
+            "the end time must be positive and finite (got {})",
+            num(t_end)
         )))
     }
 }
@@ -127,8 +155,31 @@ fn check_steer(steer: f64) -> Result<(), Error> {
         Ok(())
     } else {
         Err(Error::Argument(format!(
-            "the steer angle must be finite and below 90° in magnitude (got {steer} rad)"
+            "the steer angle must be finite and below 90° in magnitude (got {} rad)",
+            num(steer)
         )))
+    }
+}
+
+/// A gain `r/δ` needs a steer to divide by.
+pub(crate) fn check_gain_steer(steer: f64) -> Result<(), Error> {
+    check_steer(steer)?;
+    if steer == 0.0 {
+        return Err(Error::Argument(
+            "a yaw-rate gain r/δ needs a non-zero steer".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Every number of a result must be finite: a NaN or infinity from an
+/// extreme vehicle is an error naming what it spoiled, never output.
+pub(crate) fn check_finite(what: &str, values: &[f64]) -> Result<(), Error> {
+    match values.iter().find(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(v) => Err(Error::Argument(format!(
+            "{what} is not finite ({v}) for this vehicle"
+        ))),
     }
 }
 
@@ -240,9 +291,7 @@ pub fn step_steer(
     car.validate()?;
     check_steer(steer)?;
     check_time(t_end)?;
-    if settings.samples < 2 {
-        return Err(Error::Argument("at least 2 samples are needed".into()));
-    }
+    settings.validate()?;
     let p = StepSteer { car: *car, steer };
     let n = settings.samples;
     // The fraction first: `k/(n−1)` is exactly 1 at the end, so the last
@@ -387,8 +436,15 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
             "the response has no stable steady state: response metrics are undefined".into(),
         ));
     };
+    settings.validate()?;
     let (p, t_end, opts) = (&resp.params, resp.t_end, settings.options());
     let r_ss = steady.yaw_rate;
+    if r_ss == 0.0 {
+        return Err(Error::Argument(
+            "the response settles at zero yaw rate (no steer): response metrics are undefined"
+                .into(),
+        ));
+    }
     let r = |k: usize| resp.states[k][1];
     let f = |x: &[f64; 2]| StepSteerModel.eval(0.0, x, p);
     // 90 % of the steady yaw rate, first crossing between samples.
@@ -459,6 +515,15 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
             })
         }
     };
+    let mut all = vec![r_ss, t90];
+    all.extend(adrift::flatten(&d_response_time));
+    if let Some(pk) = &peak {
+        all.extend([pk.time, pk.yaw_rate, pk.overshoot]);
+        for g in [&pk.d_time, &pk.d_yaw_rate, &pk.d_overshoot] {
+            all.extend(adrift::flatten(g));
+        }
+    }
+    check_finite("a response metric or its gradient", &all)?;
     Ok(Metrics {
         steady_yaw_rate: r_ss,
         response_time: t90,
@@ -494,12 +559,7 @@ pub struct GainPoint {
 /// ```
 pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<GainPoint>, Error> {
     car.validate()?;
-    check_steer(steer)?;
-    if steer == 0.0 {
-        return Err(Error::Argument(
-            "a gain sweep needs a non-zero steer".into(),
-        ));
-    }
+    check_gain_steer(steer)?;
     let mut out = Vec::with_capacity(speeds.len());
     for &u in speeds {
         let c = Vehicle { speed: u, ..*car };
@@ -549,8 +609,17 @@ pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Erro
             car: *car,
             steer: d,
         };
-        let guess = start.or(lin.steady_state(d)).unwrap_or([0.0; 2]);
-        let Ok(s) = cornering(&p, guess) else {
+        // Continue from the previous equilibrium on the same side only: a
+        // sweep through zero starts afresh from the linear theory.
+        // Newton from a saturated state towards a smaller steer can miss;
+        // the linear theory's state is the second guess.
+        let same_side = |s: &[f64; 2]| s[1] * d > 0.0;
+        let guesses = [start.filter(same_side), lin.steady_state(d)];
+        let Some(s) = guesses
+            .iter()
+            .flatten()
+            .find_map(|g| cornering(&p, *g).ok())
+        else {
             break;
         };
         start = Some([s.lateral_velocity, s.yaw_rate]);
@@ -586,6 +655,7 @@ pub fn rear_scale_sweep(
     scales: &[f64],
     settings: &Settings,
 ) -> Result<Vec<GainPoint>, Error> {
+    check_gain_steer(steer)?;
     let coarse = Settings {
         samples: 2,
         ..settings.clone()

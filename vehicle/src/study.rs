@@ -194,6 +194,13 @@ impl Study {
                 None
             }
         };
+        let sensitivity = match sensitivity_map(&one) {
+            Ok(m) => m,
+            Err(e) => {
+                skipped.push(("sensitivity map", e.to_string()));
+                Vec::new()
+            }
+        };
         let limit = match linear_limit(car, 0.05) {
             Ok(l) => Some(l),
             Err(e) => {
@@ -213,7 +220,7 @@ impl Study {
             speed_sweep,
             critical,
             design,
-            sensitivity: sensitivity_map(&one),
+            sensitivity,
             limit,
             skipped,
             step,

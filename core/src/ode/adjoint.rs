@@ -21,7 +21,8 @@
 //! default). Its reverse step adds `h bᵢ ∂g/∂Xᵢ` to each stage's cotangent.
 //!
 //! Memory and cost: by default the forward run stores each accepted step's
-//! start state, time and size, `(N + 2)·8` bytes per step; the reverse pass
+//! start state, time, size and index, `(N + 3)·8` bytes per step (40 for
+//! the 2-state car, as measured); the reverse pass
 //! recomputes a step's stages through the generated pullbacks (one primal
 //! evaluation per needed stage, storing only that step's stage closures)
 //! and runs their reverse sweeps.

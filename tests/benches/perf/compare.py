@@ -72,11 +72,23 @@ def timed(f, repeats):
     return first, statistics.median(times)
 
 
+def cpu():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def run_diffrax(results, gradient):
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
     import diffrax
+    results.setdefault("versions", {}).update(jax=jax.__version__, diffrax=diffrax.__version__)
 
     def final_yaw_rate(p, adjoint):
         term = diffrax.ODETerm(lambda t, x, p: jnp.stack(rhs(x, p, jnp)))
@@ -100,6 +112,7 @@ def run_diffrax(results, gradient):
 
 def run_casadi(results, gradient):
     import casadi as ca
+    results.setdefault("versions", {})["casadi"] = ca.__version__
 
     x = ca.SX.sym("x", 2)
     p = ca.SX.sym("p", 15)
@@ -130,7 +143,8 @@ def main():
             run(results, gradient)
         except ImportError as e:
             print(f"{name}: not installed ({e}); see the docstring")
-    machine = f"{time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    versions = ", ".join(f"{k} {v}" for k, v in results.get("versions", {}).items())
+    machine = f"{time.strftime('%Y-%m-%d')}, {cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, {versions}"
     results["machine"] = machine
     results["gradient"] = gradient
     print(machine)

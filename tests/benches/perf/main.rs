@@ -7,7 +7,7 @@
 //! gradient of a fresh process, and throughput on all cores.
 //!
 //! ```text
-//! cargo bench -p adrift-tests --bench perf            # quick: about a minute
+//! cargo bench -p adrift-tests --bench perf            # quick: about 10 s
 //! cargo bench -p adrift-tests --bench perf -- --full  # more samples, 10⁶-step memory row
 //! ```
 //!
@@ -23,7 +23,8 @@ use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
 use adrift_tests::alloc::Counting;
 use adrift_tests::bench::{adjoint_memory, median, random_vehicle};
 use adrift_tests::models::{
-    Platoon, StepSteer, StepSteerModel, platoon1, platoon4, platoon16, platoon64,
+    Platoon, StepSteer, StepSteerModel, platoon1, platoon4, platoon16, platoon64, yaw_poly16,
+    yaw_poly64, yaw_poly256,
 };
 use adrift_vehicle::single_track::{self, Vehicle};
 use adrift_vehicle::tyre::{self, Tyre};
@@ -429,7 +430,36 @@ fn main() {
             Some(primal),
         );
     }
-    table.row("adjoint, any number of parameters", adj, Some(primal));
+    table.row("adjoint, all 15 parameters", adj, Some(primal));
+    table.section(
+        "scaling in parameters: the seed with K more (a polynomial yaw moment), all 15 + K at once",
+    );
+    macro_rules! param_rows {
+        ($($m:ident),*) => {$({
+            type Pm = $m::Params;
+            let pp = Pm::seed();
+            let run = || simulate(&$m::Model, (0.0, T_END), [0.0; 2], &pp, Method::Dopri5, &o, &[]).unwrap();
+            let t_p = median(n, || { black_box(run()); });
+            let t_a = median(n, || {
+                let s = run();
+                black_box(adjoint_final(&$m::Model, &s, &pp, [0.0, 1.0]).unwrap());
+            });
+            let dirs: Vec<([f64; 2], Pm)> = (0..Pm::DIM)
+                .map(|i| {
+                    let mut e = vec![0.0; Pm::DIM];
+                    e[i] = 1.0;
+                    ([0.0; 2], Pm::read_flat(&e))
+                })
+                .collect();
+            let t_f = median(n.min(11), || {
+                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; 2], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
+            });
+            table.row(&format!("{} parameters: primal", Pm::DIM), t_p, None);
+            table.row(&format!("{} parameters: forward, all directions", Pm::DIM), t_f, Some(t_p));
+            table.row(&format!("{} parameters: adjoint", Pm::DIM), t_a, Some(t_p));
+        })*};
+    }
+    param_rows!(yaw_poly16, yaw_poly64, yaw_poly256);
 
     // 3b. Scaling in the state dimension: a platoon of N cars.
     table.section("scaling in state (platoon of N cars, 4N states, 17 parameters, 0–4 s)");

@@ -27,6 +27,7 @@ macro_rules! say_raw {
 }
 
 use adrift_vehicle::design::{critical_speed, linear_limit, sensitivity_map, target_gain};
+use adrift_vehicle::error::num;
 use adrift_vehicle::manoeuvre::{
     Settings, metrics, rear_scale_sweep, speed_sweep, steer_sweep, step_steer,
 };
@@ -126,10 +127,9 @@ struct SweepArgs {
     #[arg(long, allow_negative_numbers = true)]
     to: Option<f64>,
     /// Evenly spaced points from --from to --to.
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 12, allow_negative_numbers = true)]
     points: usize,
     /// The steer angle for speed and rear-scale sweeps, degrees.
-    /// The steer angle, degrees.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     steer_deg: f64,
     /// The end time of the simulation, s.
@@ -231,8 +231,8 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             say!(
                 "step steer {}° over {} s: yaw rate {:.4} deg/s, lateral velocity {:.4} m/s, sideslip {:.3} deg, lateral accel {:.3} g",
-                a.steer_deg,
-                a.t_end,
+                num(a.steer_deg),
+                num(a.t_end),
                 r.yaw_rate.to_degrees(),
                 r.lateral_velocity,
                 out.sideslip_deg,
@@ -299,6 +299,13 @@ fn run(cli: Cli) -> Result<(), Error> {
                     p.stable
                 );
             }
+            if pts.len() < a.points {
+                say!(
+                    "({} of {} points have no steady state: above the critical speed, at zero steer, or beyond the limit)",
+                    a.points - pts.len(),
+                    a.points
+                );
+            }
             Ok(())
         }
         Some(Command::Sensitivity(a)) => {
@@ -309,7 +316,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 a.t_end,
                 &a.common.settings(),
             )?;
-            let map = sensitivity_map(&r);
+            let map = sensitivity_map(&r)?;
             if a.common.json {
                 return print_json(&map);
             }
