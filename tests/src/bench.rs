@@ -32,7 +32,7 @@ pub fn median(samples: usize, mut f: impl FnMut()) -> Duration {
 }
 
 /// One row of the adjoint memory table.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct MemoryRow {
     pub steps: usize,
     pub budget: Option<usize>,
@@ -42,6 +42,10 @@ pub struct MemoryRow {
     /// those of the forward run.
     pub replay_factor: f64,
     pub seconds: f64,
+    /// The steps the forward run took (the requested count, ±1 for the
+    /// last one) and the gradient of the final yaw rate.
+    pub accepted: usize,
+    pub gradient: Vec<f64>,
 }
 
 /// The seed's 1° step steer forced to take `steps` equal Dopri5 steps,
@@ -75,14 +79,16 @@ pub fn adjoint_memory(steps: usize, budget: Option<usize>) -> MemoryRow {
         )
         .expect("forward run");
         let g = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).expect("adjoint");
-        (sol.stats, g.stats)
+        (sol.stats, g)
     });
     MemoryRow {
         steps,
         budget,
         peak_bytes: usage.peak_bytes,
-        replay_factor: grad.rhs_evals as f64 / fwd.rhs_evals as f64,
+        replay_factor: grad.stats.rhs_evals as f64 / fwd.rhs_evals as f64,
         seconds: start.elapsed().as_secs_f64(),
+        accepted: fwd.accepted,
+        gradient: adrift::flatten(&grad.p),
     }
 }
 

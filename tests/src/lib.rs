@@ -37,6 +37,18 @@ pub fn direction<X: Tangent>(x: &X, seed: u64) -> X {
     X::read_flat(&v)
 }
 
+/// The first `k` unit directions of the parameters `P` (zero state
+/// tangent), for forward sensitivities with respect to each parameter.
+pub fn parameter_directions<P: Tangent, const N: usize>(k: usize) -> Vec<([f64; N], P)> {
+    (0..k.min(P::DIM))
+        .map(|i| {
+            let mut e = vec![0.0; P::DIM];
+            e[i] = 1.0;
+            ([0.0; N], P::read_flat(&e))
+        })
+        .collect()
+}
+
 /// A random value of the type of `like`, components in [-1, 1].
 pub fn random_like<R: Tangent>(_like: &R, seed: u64) -> R {
     let mut u = uniform_stream(seed);

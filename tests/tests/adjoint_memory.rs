@@ -3,10 +3,8 @@
 //! checkpointing holds at most the checkpoints and as many slots), and the
 //! gradient is the same.
 
-use adrift::ode::{Method, Options, adjoint_final, simulate};
-use adrift_tests::alloc::{Counting, measure};
-use adrift_tests::models::{StepSteer, StepSteerModel};
-use adrift_vehicle::single_track::Vehicle;
+use adrift_tests::alloc::Counting;
+use adrift_tests::bench::adjoint_memory;
 
 #[global_allocator]
 static ALLOC: Counting = Counting;
@@ -14,36 +12,9 @@ static ALLOC: Counting = Counting;
 /// The seed's 1° step steer forced to take `steps` equal steps; returns the
 /// gradient of the final yaw rate and the peak bytes of forward + reverse.
 fn run(steps: usize, budget: Option<usize>) -> (Vec<f64>, usize) {
-    let p = StepSteer {
-        car: Vehicle::sedan(),
-        steer: 1.0_f64.to_radians(),
-    };
-    let t1 = 4.0;
-    let h = t1 / steps as f64;
-    let opts = Options {
-        rtol: 1e-6,
-        atol: 1e-8,
-        h0: Some(h),
-        max_step: h,
-        max_steps: 2 * steps,
-        max_checkpoints: budget,
-        ..Options::default()
-    };
-    let (grad, usage) = measure(|| {
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, t1),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &opts,
-            &[],
-        )
-        .unwrap();
-        assert!(sol.steps().abs_diff(steps) <= 1, "{} steps", sol.steps());
-        adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap()
-    });
-    (adrift::flatten(&grad.p), usage.peak_bytes)
+    let r = adjoint_memory(steps, budget);
+    assert!(r.accepted.abs_diff(steps) <= 1, "{} steps", r.accepted);
+    (r.gradient, r.peak_bytes)
 }
 
 #[test]

@@ -309,6 +309,22 @@ fn fixed_trip_tape_does_not_allocate() {
 pub const HI: usize = 3;
 
 corpus! {
+    // A constant array filled in a loop, and one used as an offset.
+    repeat_filled_in_a_loop(x: [f64; 3] = [-2.0..2.0, -2.0..2.0, -2.0..2.0]) -> [f64; 3] {
+        let mut y = [0.0; 3];
+        for i in 0..3 {
+            y[i] = x[i].sin() * x[2 - i];
+        }
+        let b = [-1.5; 3];
+        [y[0] + b[0], y[1] * b[1], y[2] - x[0] * b[2]]
+    }
+    repeat_accumulated(x: f64 = -2.0..2.0) -> f64 {
+        let mut acc = [0.5; 4];
+        for i in 0..4 {
+            acc[i] += x * (i as f64);
+        }
+        acc[0] * acc[1] + acc[2] * acc[3]
+    }
     shadowing_inside_a_loop(x: f64 = -1.0..1.0) -> f64 {
         let mut s = 1.0;
         let mut acc = 0.0;

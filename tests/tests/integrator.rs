@@ -964,12 +964,7 @@ fn many_directions_share_the_stages() {
         atol: 1e-11,
         ..Options::default()
     };
-    let unit = |i: usize| {
-        let mut e = vec![0.0; StepSteer::DIM];
-        e[i] = 1.0;
-        ([0.0; 2], StepSteer::read_flat(&e))
-    };
-    let all: Vec<_> = (0..StepSteer::DIM).map(unit).collect();
+    let all = adrift_tests::parameter_directions::<StepSteer, 2>(StepSteer::DIM);
     let run = |dirs: &[([f64; 2], StepSteer)]| {
         simulate_jvp(
             &StepSteerModel,

@@ -5,6 +5,7 @@
 use adrift::Tangent;
 use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
 use adrift_tests::models::{Platoon, platoon4, platoon16};
+use adrift_tests::parameter_directions;
 
 #[test]
 fn platoon_adjoint_matches_forward() {
@@ -30,13 +31,7 @@ fn platoon_adjoint_matches_forward() {
     bar[M - 4] = 1.0;
     let g = adjoint_final(&platoon4::Model, &sol, &p, bar).unwrap();
     let names = adrift::names::<Platoon>("");
-    let dirs: Vec<([f64; M], Platoon)> = (0..names.len())
-        .map(|i| {
-            let mut e = vec![0.0; names.len()];
-            e[i] = 1.0;
-            ([0.0; M], Platoon::read_flat(&e))
-        })
-        .collect();
+    let dirs = parameter_directions::<Platoon, M>(Platoon::DIM);
     let (_, t) = simulate_jvp(
         &platoon4::Model,
         (0.0, 4.0),
@@ -131,13 +126,7 @@ fn many_parameters_adjoint_matches_forward() {
     );
     let dim = yaw_poly64::Params::DIM;
     assert_eq!(dim, 15 + 64);
-    let dirs: Vec<([f64; 2], yaw_poly64::Params)> = (0..dim)
-        .map(|i| {
-            let mut e = vec![0.0; dim];
-            e[i] = 1.0;
-            ([0.0; 2], yaw_poly64::Params::read_flat(&e))
-        })
-        .collect();
+    let dirs = parameter_directions::<yaw_poly64::Params, 2>(dim);
     let (_, t) = simulate_jvp(
         &yaw_poly64::Model,
         (0.0, 4.0),

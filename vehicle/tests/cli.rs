@@ -319,6 +319,9 @@ fn bad_input_exits_2_with_one_line() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+// The ranges of adrift-tests' `strategies`, restated: this crate's tests
+// cannot use that crate (it depends on this one, and a dev-dependency cycle
+// would give two incompatible copies of `Vehicle`).
 fn tyre() -> impl Strategy<Value = Tyre> {
     (4.0..16.0, 1.1..1.9, -1.0..1.0, 0.5..1.3).prop_map(|(b, c, e, mu)| Tyre { b, c, e, mu })
 }

@@ -26,6 +26,7 @@ use adrift_tests::models::{
     Platoon, StepSteer, StepSteerModel, platoon1, platoon4, platoon16, platoon64, yaw_poly16,
     yaw_poly64, yaw_poly256,
 };
+use adrift_tests::parameter_directions;
 use adrift_vehicle::single_track::{self, Vehicle};
 use adrift_vehicle::tyre::{self, Tyre};
 use rayon::prelude::*;
@@ -136,13 +137,7 @@ fn machine() -> String {
 
 /// The parameter directions `e_0 … e_{k−1}` of the step-steer model.
 fn directions(k: usize) -> Vec<([f64; 2], StepSteer)> {
-    (0..k)
-        .map(|i| {
-            let mut e = vec![0.0; StepSteer::DIM];
-            e[i] = 1.0;
-            ([0.0; 2], StepSteer::read_flat(&e))
-        })
-        .collect()
+    parameter_directions::<StepSteer, 2>(k)
 }
 
 struct Targets(Vec<(String, bool)>);
@@ -444,13 +439,7 @@ fn main() {
                 let s = run();
                 black_box(adjoint_final(&$m::Model, &s, &pp, [0.0, 1.0]).unwrap());
             });
-            let dirs: Vec<([f64; 2], Pm)> = (0..Pm::DIM)
-                .map(|i| {
-                    let mut e = vec![0.0; Pm::DIM];
-                    e[i] = 1.0;
-                    ([0.0; 2], Pm::read_flat(&e))
-                })
-                .collect();
+            let dirs = parameter_directions::<Pm, 2>(Pm::DIM);
             let t_f = median(n.min(11), || {
                 black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; 2], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
             });
