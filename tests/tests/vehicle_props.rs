@@ -89,6 +89,30 @@ proptest! {
         prop_assert!(k_err < 0.03, "K_us {k_us} vs {k_sim}: {k_err}");
     }
 
+    /// The literal form on road cars — every axle with at least
+    /// 0.8 g of grip, curvature factor E ≤ 0.5, not near a critical speed
+    /// (amplification ≤ 2): under 0.1 g of lateral acceleration the
+    /// settled yaw-rate gain (the equilibrium the simulation settles to, as
+    /// the property above checks) is the linear theory's within 3 %
+    /// (largest seen over 3000 cars: 2.2 %).
+    #[test]
+    fn linear_theory_under_a_tenth_of_g_on_road_cars(
+        car in strategies::road_car(),
+        g_fraction in 0.01..0.097,
+    ) {
+        let lin = Linear::of(&car);
+        let (l, u, k_us) = (car.lf + car.lr, car.speed, lin.understeer_gradient);
+        prop_assume!(l + k_us * u * u > 0.0);
+        prop_assume!((k_us.abs() * u * u + l) / (l + k_us * u * u) <= 2.0);
+        let steer = g_fraction * GRAVITY / (u * lin.yaw_rate_gain);
+        let p = StepSteer { car, steer };
+        let eq = cornering(&p, lin.steady_state(steer).unwrap()).unwrap();
+        prop_assert!(eq.stable);
+        prop_assert!((eq.yaw_rate * u).abs() < 0.1 * GRAVITY);
+        let gain_err = (eq.yaw_rate / steer - lin.yaw_rate_gain).abs() / lin.yaw_rate_gain;
+        prop_assert!(gain_err < 0.03, "gain {} vs linear {}: {gain_err}", eq.yaw_rate / steer, lin.yaw_rate_gain);
+    }
+
     /// Sum rules of `r(T)`, exact for every vehicle and manoeuvre:
     /// - forces scale with the mass (`D = μ·Fz`, `Fz ∝ m`), so `m` and `I_z`
     ///   enter only as `m/I_z`: `ε_m + ε_Iz = 0`;
