@@ -89,7 +89,7 @@ pub fn damped_sum_pullback(
         s_2,
         move |bar_out: f64| {
             let bar_s_2 = bar_out;
-            let mut bar_x = ::adrift::zero_like(&x);
+            let mut bar_x = <[f64; 3] as ::adrift::Tangent>::zero();
             let mut bar_k = 0.0;
             let mut bar_s_2_1 = bar_s_2;
             for step in (0..count).rev() {

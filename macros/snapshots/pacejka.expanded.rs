@@ -83,7 +83,7 @@ pub fn pacejka_pullback(
             let bar_t3 = t10 * bar_t11;
             let bar_t10 = t3 * bar_t11;
             let bar_t9 = t9.cos() * bar_t10;
-            let mut bar_t = ::adrift::zero_like(&t);
+            let mut bar_t = <Tyre as ::adrift::Tangent>::zero();
             bar_t.c += t8 * bar_t9;
             let bar_t8 = t.c * bar_t9;
             let bar_t7 = bar_t8 / (1.0 + t7 * t7);

@@ -43,6 +43,8 @@ pub struct Var {
     pub origin: Origin,
     /// An argument of type `&T`: its primal and tangent are references.
     pub by_ref: bool,
+    /// An argument's declared type (`T` for `&T`); `None` for locals.
+    pub ty: Option<syn::Type>,
 }
 
 #[derive(Clone)]

@@ -106,6 +106,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
             shape: a.shape.clone(),
             origin: Origin::Arg(i),
             by_ref: a.by_ref,
+            ty: Some(a.ty.clone()),
         });
     }
     let before = l.errs.is_empty();
@@ -177,6 +178,7 @@ impl<'a> Lowerer<'a> {
             shape,
             origin: Origin::Local,
             by_ref: false,
+            ty: None,
         });
         self.vars.len() - 1
     }

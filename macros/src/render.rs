@@ -98,12 +98,17 @@ pub fn zero(body: &Body, o: &Operand) -> TokenStream {
     }
 }
 
-/// A zero of the type of variable `v`.
+/// A zero of the type of variable `v`. An argument's zero is built from
+/// its declared type, not from the value (`zero_like(&p)`), so a pullback
+/// closure that accumulates into `bar_p` captures only the fields of `p`
+/// its partials read, not all of `p`.
 pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
     let var = &body.vars[v];
     let name = &var.name;
     if var.shape == Shape::Scalar {
         quote!(0.0)
+    } else if let Some(ty) = &var.ty {
+        quote!(<#ty as ::adrift::Tangent>::zero())
     } else if var.by_ref {
         quote!(::adrift::zero_like(#name))
     } else {
