@@ -511,7 +511,14 @@ impl<'a> Vjp<'a> {
                             part.proj.extend(path.iter().cloned());
                             let pv = render::place_with(by, &part);
                             acts.extend(self.contrib(value, pv, false, false));
-                            let zero = render::zero(body, value);
+                            // The zero takes the updated part's shape when
+                            // known (`0.0` for an element of an `[f64; N]`),
+                            // so the tape need not keep `value` to name its type.
+                            let zero = if render::place_shape(body, &part) == Shape::Scalar {
+                                quote!(0.0)
+                            } else {
+                                render::zero(body, value)
+                            };
                             let rest =
                                 render::update_expr(&body.scratch, &quote!(#by), path, &zero);
                             acts.extend(self.contrib(base, rest, false, false));
