@@ -267,6 +267,10 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
             let e = atom(e);
             (quote!(#t / #e), false)
         }
+        Partial::Ratio(n, d) => {
+            let (n, d) = (atom(n), atom(d));
+            (quote!(#n * (#t / #d)), false)
+        }
         Partial::When(c) => (quote!(if #c { #t } else { 0.0 }), false),
         Partial::Unless(c) => (quote!(if #c { 0.0 } else { #t }), false),
     })
@@ -278,7 +282,43 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
 pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
     let mut plain: Vec<(TokenStream, bool)> = Vec::new();
     let mut groups: Vec<(String, TokenStream, Vec<TokenStream>, Vec<TokenStream>)> = Vec::new();
+    // Terms over one denominator (`Over`, `Ratio`), summed before dividing.
+    let mut over: Vec<(String, TokenStream, Vec<(TokenStream, bool)>)> = Vec::new();
+    let shares = |d: &TokenStream| {
+        let key = d.to_string();
+        terms
+            .iter()
+            .filter(|(p, _)| match p {
+                Partial::Ratio(_, e) | Partial::Over(e) => e.to_string() == key,
+                _ => false,
+            })
+            .count()
+            > 1
+    };
     for (p, t) in terms {
+        let den = match p {
+            Partial::Ratio(_, d) | Partial::Over(d) if shares(d) => Some(d),
+            _ => None,
+        };
+        if let Some(d) = den {
+            let key = d.to_string();
+            let idx = match over.iter().position(|g| g.0 == key) {
+                Some(i) => i,
+                None => {
+                    over.push((key, d.clone(), vec![]));
+                    over.len() - 1
+                }
+            };
+            let num = match p {
+                Partial::Ratio(n, _) => {
+                    let n = atom(n);
+                    quote!(#n * #t)
+                }
+                _ => t.clone(),
+            };
+            over[idx].2.push((num, false));
+            continue;
+        }
         match p {
             Partial::When(c) | Partial::Unless(c) => {
                 let key = c.to_string();
@@ -302,6 +342,11 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
             }
         }
     }
+    for (_, d, nums) in over {
+        let d = atom(&d);
+        let sum = sum_terms(&nums);
+        plain.push((quote!((#sum) / #d), false));
+    }
     for (_, c, yes, no) in groups {
         let side = |v: Vec<TokenStream>| {
             if v.is_empty() {
@@ -313,6 +358,11 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
         let (y, n) = (side(yes), side(no));
         plain.push((quote!(if #c { #y } else { #n }), false));
     }
+    sum_terms(&plain)
+}
+
+/// `t₀ ± t₁ ± …` from signed terms.
+fn sum_terms(plain: &[(TokenStream, bool)]) -> TokenStream {
     let mut out = TokenStream::new();
     for (i, (t, neg)) in plain.iter().enumerate() {
         let t = if i > 0 || *neg {

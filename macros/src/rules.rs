@@ -35,6 +35,12 @@ pub enum Partial {
     Times(TokenStream),
     /// ∂ = 1 / the expression.
     Over(TokenStream),
+    /// ∂ = numerator / denominator. Terms of one row over the same
+    /// denominator share a single division: the JVP writes
+    /// `(n₁·dot₁ + n₂·dot₂) / d`, the VJP `n·(bar / d)` for each input (the
+    /// same `bar / d` each time, which the compiler computes once). For
+    /// `a / b` that is one division where `1/b` and `−y/b` took two.
+    Ratio(TokenStream, TokenStream),
     /// ∂ = 1 where the condition holds, else 0 (no multiplication by 0,
     /// so an infinite tangent on the other side does not make a NaN).
     When(TokenStream),
@@ -144,7 +150,7 @@ pub static MUL: Rule = rule!("mul", Infix("*"), 2, 0, 1, |x, n, y| {
 });
 pub static DIV: Rule = rule!("div", Infix("/"), 2, 0, 1, |x, n, y| {
     let b = &x[1];
-    vec![vec![Over(quote!(#b)), Times(quote!(-#y / #b))]]
+    vec![vec![Over(quote!(#b)), Ratio(quote!(-#y), quote!(#b))]]
 });
 
 /// The `f64` intrinsics, callable as `x.name(..)` or `f64::name(x, ..)`.
@@ -176,8 +182,8 @@ pub static INTRINSICS: &[Rule] = &[
     rule!("atan2", Method, 2, 0, 1, |x, n, y| {
         let (a, b) = (&x[0], &x[1]);
         vec![vec![
-            Times(quote!(#b / (#a * #a + #b * #b))),
-            Times(quote!(-#a / (#a * #a + #b * #b))),
+            Ratio(quote!(#b), quote!(#a * #a + #b * #b)),
+            Ratio(quote!(-#a), quote!(#a * #a + #b * #b)),
         ]]
     }),
     rule!("sinh", Method, 1, 0, 1, |x, n, y| {
