@@ -282,8 +282,10 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
 pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
     let mut plain: Vec<(TokenStream, bool)> = Vec::new();
     let mut groups: Vec<(String, TokenStream, Vec<TokenStream>, Vec<TokenStream>)> = Vec::new();
-    // Terms over one denominator (`Over`, `Ratio`), summed before dividing.
-    let mut over: Vec<(String, TokenStream, Vec<(TokenStream, bool)>)> = Vec::new();
+    // Terms over one denominator (`Over`, `Ratio`), summed before dividing:
+    // (key, denominator, signed numerator terms).
+    type Shared = (String, TokenStream, Vec<(TokenStream, bool)>);
+    let mut over: Vec<Shared> = Vec::new();
     let shares = |d: &TokenStream| {
         let key = d.to_string();
         terms
