@@ -1,4 +1,4 @@
-//! Helpers of the benchmarks: a median-of-batches timer, the adjoint
+//! Helpers of the benchmarks: a round-robin median-of-batches timer, the adjoint
 //! memory measurement the memory and perf benches share, and a
 //! deterministic sampler of random vehicles.
 
@@ -10,25 +10,59 @@ use adrift_vehicle::single_track::Vehicle;
 use adrift_vehicle::tyre::Tyre;
 use std::time::{Duration, Instant};
 
-/// The median time of one call of `f`, over `samples` batches each long
-/// enough (≥ 2 ms) for the clock, after one warm-up call.
-pub fn median(samples: usize, mut f: impl FnMut()) -> Duration {
-    f();
-    let start = Instant::now();
-    f();
-    let once = start.elapsed().max(Duration::from_nanos(1));
-    let batch = (Duration::from_millis(2).as_nanos() / once.as_nanos()).clamp(1, 1 << 24) as u32;
-    let mut times: Vec<Duration> = (0..samples.max(1))
-        .map(|_| {
-            let start = Instant::now();
-            for _ in 0..batch {
-                f();
+/// Timings taken round-robin: each round times one batch (≥ 2 ms) of every
+/// row in turn, and a row's result is its median over the rounds. A burst
+/// of load on a shared machine then spreads over all rows instead of
+/// inflating whichever row it hit, so ratios between rows stay honest.
+#[derive(Default)]
+pub struct Interleaved<'a> {
+    rows: Vec<Row<'a>>,
+}
+
+struct Row<'a> {
+    name: String,
+    f: Box<dyn FnMut() + 'a>,
+    batch: u32,
+    times: Vec<Duration>,
+}
+
+impl<'a> Interleaved<'a> {
+    /// Adds a row; `f` runs once to warm up and once to size its batch.
+    pub fn add(&mut self, name: &str, mut f: impl FnMut() + 'a) -> usize {
+        f();
+        let start = Instant::now();
+        f();
+        let once = start.elapsed().max(Duration::from_nanos(1));
+        let batch =
+            (Duration::from_millis(2).as_nanos() / once.as_nanos()).clamp(1, 1 << 24) as u32;
+        self.rows.push(Row {
+            name: name.to_string(),
+            f: Box::new(f),
+            batch,
+            times: Vec::new(),
+        });
+        self.rows.len() - 1
+    }
+
+    /// Runs `rounds` rounds and returns each row's name and median time.
+    pub fn run(mut self, rounds: usize) -> Vec<(String, Duration)> {
+        for _ in 0..rounds.max(1) {
+            for r in &mut self.rows {
+                let start = Instant::now();
+                for _ in 0..r.batch {
+                    (r.f)();
+                }
+                r.times.push(start.elapsed() / r.batch);
             }
-            start.elapsed() / batch
-        })
-        .collect();
-    times.sort();
-    times[times.len() / 2]
+        }
+        self.rows
+            .into_iter()
+            .map(|mut r| {
+                r.times.sort();
+                (r.name, r.times[r.times.len() / 2])
+            })
+            .collect()
+    }
 }
 
 /// One row of the adjoint memory table.

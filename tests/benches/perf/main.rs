@@ -21,7 +21,7 @@ mod dual;
 use adrift::Tangent;
 use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
 use adrift_tests::alloc::Counting;
-use adrift_tests::bench::{adjoint_memory, median, random_vehicle};
+use adrift_tests::bench::{Interleaved, adjoint_memory, random_vehicle};
 use adrift_tests::models::{
     Platoon, StepSteer, StepSteerModel, platoon1, platoon4, platoon16, platoon64, yaw_poly16,
     yaw_poly64, yaw_poly256,
@@ -156,26 +156,34 @@ fn main() {
         std::process::exit(i32::from(!g.car.rear_scale.is_finite()));
     }
     let full = args.iter().any(|a| a == "--full");
-    let n = if full { 31 } else { 11 };
+    let rounds = if full { 61 } else { 21 };
+    // The larger models' groups: fewer rounds, each batch is long already.
+    let group_rounds = if full { 21 } else { 9 };
     let mut table = Table { rows: Vec::new() };
     let mut targets = Targets(Vec::new());
     println!("adrift perf: {}\n", machine());
 
-    // 1. Kernels.
+    // 1. Kernels, timed round-robin (Interleaved) so that their ratios
+    // share the machine's state.
     table.section("kernels");
     let t = Vehicle::sedan().front_tyre;
     let dt = Tyre {
         mu: 1.0,
         ..Tyre::ZERO
     };
-    let kp = median(n, || {
+    let car = Vehicle::sedan();
+    let mut dcar = Vehicle::zero();
+    dcar.rear_scale = 1.0;
+    let x = [-0.2, 0.09];
+    let mut kernels = Interleaved::default();
+    kernels.add("`pacejka`", || {
         black_box(tyre::pacejka(
             black_box(0.05),
             black_box(4000.0),
             black_box(&t),
         ));
     });
-    let kpj = median(n, || {
+    kernels.add("`pacejka_jvp`", || {
         black_box(tyre::pacejka_jvp(
             black_box(0.05),
             black_box(4000.0),
@@ -185,7 +193,7 @@ fn main() {
             black_box(&dt),
         ));
     });
-    let kpv = median(n, || {
+    kernels.add("`pacejka_vjp`", || {
         black_box(tyre::pacejka_vjp(
             black_box(0.05),
             black_box(4000.0),
@@ -193,21 +201,14 @@ fn main() {
             black_box(1.0),
         ));
     });
-    table.row("`pacejka`", kp, Some(kp));
-    table.row("`pacejka_jvp`", kpj, Some(kp));
-    table.row("`pacejka_vjp`", kpv, Some(kp));
-    let car = Vehicle::sedan();
-    let mut dcar = Vehicle::zero();
-    dcar.rear_scale = 1.0;
-    let x = [-0.2, 0.09];
-    let kr = median(n, || {
+    kernels.add("single-track `rhs`", || {
         black_box(single_track::rhs(
             black_box(x),
             black_box(0.0175),
             black_box(&car),
         ));
     });
-    let krj = median(n, || {
+    kernels.add("`rhs_jvp`", || {
         black_box(single_track::rhs_jvp(
             black_box(x),
             black_box(0.0175),
@@ -217,7 +218,7 @@ fn main() {
             black_box(&dcar),
         ));
     });
-    let krv = median(n, || {
+    kernels.add("`rhs_vjp`", || {
         black_box(single_track::rhs_vjp(
             black_box(x),
             black_box(0.0175),
@@ -225,126 +226,54 @@ fn main() {
             black_box([0.0, 1.0]),
         ));
     });
-    table.row("single-track `rhs`", kr, Some(kr));
-    table.row("`rhs_jvp`", krj, Some(kr));
-    table.row("`rhs_vjp`", krv, Some(kr));
-    let r = krv.as_secs_f64() / kr.as_secs_f64();
+    let k = kernels.run(rounds);
+    for (i, (name, t)) in k.iter().enumerate() {
+        table.row(name, *t, Some(k[if i < 3 { 0 } else { 3 }].1));
+    }
+    let r = k[5].1.as_secs_f64() / k[3].1.as_secs_f64();
     targets.check(
         format!("`_vjp` of the right-hand side ≤ 2.5× the primal: {r:.2}×"),
         r <= 2.5,
     );
 
-    // 2. The seed's gradient problem.
+    // 2. The seed's gradient problem, round-robin too.
     let p = seed();
     let o = opts();
-    let primal_sol = simulate(
-        &StepSteerModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let solve = |q: &StepSteer| {
+        simulate(
+            &StepSteerModel,
+            (0.0, T_END),
+            [0.0; 2],
+            q,
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .unwrap()
+    };
+    let primal_sol = solve(&p);
     let steps = primal_sol.stats.accepted;
     table.section(&format!(
         "1° step steer, 0–4 s, rtol 1e-9 ({steps} steps, {} rhs evaluations)",
         primal_sol.stats.rhs_evals
     ));
-    let primal = median(n, || {
-        black_box(
-            simulate(
-                &StepSteerModel,
-                (0.0, T_END),
-                [0.0; 2],
-                black_box(&p),
-                Method::Dopri5,
-                &o,
-                &[],
-            )
-            .unwrap(),
-        );
-    });
-    table.row("primal `simulate`", primal, Some(primal));
     let mut dp = StepSteer::zero();
     dp.car.rear_scale = 1.0;
     let one = [([0.0; 2], dp)];
-    let fwd1 = median(n, || {
-        black_box(
-            simulate_jvp(
-                &StepSteerModel,
-                (0.0, T_END),
-                [0.0; 2],
-                black_box(&p),
-                &one,
-                Method::Dopri5,
-                &o,
-                &[],
-            )
-            .unwrap(),
-        );
-    });
-    table.row(
-        "forward sensitivity, 1 direction (rear_scale)",
-        fwd1,
-        Some(primal),
-    );
     let all = directions(StepSteer::DIM);
-    let fwd_all = median(n, || {
-        black_box(
-            simulate_jvp(
-                &StepSteerModel,
-                (0.0, T_END),
-                [0.0; 2],
-                black_box(&p),
-                &all,
-                Method::Dopri5,
-                &o,
-                &[],
-            )
-            .unwrap(),
-        );
-    });
-    table.row(
-        "forward sensitivities, all 15 parameters (one pass)",
-        fwd_all,
-        Some(primal),
-    );
-    let adj = median(n, || {
-        black_box(gradient(black_box(&p)));
-    });
-    table.row("adjoint gradient, all 15 parameters", adj, Some(primal));
-    let fd = median(n.min(11), || {
-        let base = adrift::flatten(&p);
-        let mut g = [0.0; 15];
-        for (i, gi) in g.iter_mut().enumerate() {
-            let h = 1e-6 * base[i].abs().max(1e-3);
-            let at = |d: f64| {
-                let mut v = base.clone();
-                v[i] += d;
-                let q = StepSteer::read_flat(&v);
-                simulate(
-                    &StepSteerModel,
-                    (0.0, T_END),
-                    [0.0; 2],
-                    &q,
-                    Method::Dopri5,
-                    &o,
-                    &[],
-                )
-                .unwrap()
-                .final_state[1]
-            };
-            *gi = (at(h) - at(-h)) / (2.0 * h);
-        }
-        black_box(g);
-    });
-    table.row(
-        "central differences, all 15 parameters (30 runs)",
-        fd,
-        Some(primal),
-    );
+    let forward = |dirs: &[([f64; 2], StepSteer)]| {
+        simulate_jvp(
+            &StepSteerModel,
+            (0.0, T_END),
+            [0.0; 2],
+            black_box(&p),
+            dirs,
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .unwrap()
+    };
     let dual_p = dual::CarG::seeded_rear_scale(&p.car, p.steer);
     let dual_run = || {
         dual::dopri5_generic(
@@ -354,26 +283,49 @@ fn main() {
             &o,
         )
     };
-    let (dual_x, dual_steps) = dual_run();
-    let dual_t = median(n, || {
+    let central = || {
+        let base = adrift::flatten(&p);
+        let mut g = [0.0; 15];
+        for (i, gi) in g.iter_mut().enumerate() {
+            let h = 1e-6 * base[i].abs().max(1e-3);
+            let at = |d: f64| {
+                let mut v = base.clone();
+                v[i] += d;
+                solve(&StepSteer::read_flat(&v)).final_state[1]
+            };
+            *gi = (at(h) - at(-h)) / (2.0 * h);
+        }
+        g
+    };
+    let mut seed_rows = Interleaved::default();
+    seed_rows.add("primal `simulate`", || {
+        black_box(solve(black_box(&p)));
+    });
+    seed_rows.add("forward sensitivity, 1 direction (rear_scale)", || {
+        black_box(forward(&one));
+    });
+    seed_rows.add(
+        "forward sensitivities, all 15 parameters (one pass)",
+        || {
+            black_box(forward(&all));
+        },
+    );
+    seed_rows.add("adjoint gradient, all 15 parameters", || {
+        black_box(gradient(black_box(&p)));
+    });
+    seed_rows.add("central differences, all 15 parameters (30 runs)", || {
+        black_box(central());
+    });
+    seed_rows.add("num-dual `Dual64`, 1 direction (generic Dopri5)", || {
         black_box(dual_run());
     });
-    table.row(
-        "num-dual `Dual64`, 1 direction (generic Dopri5)",
-        dual_t,
-        Some(primal),
-    );
-    let (_, tan) = simulate_jvp(
-        &StepSteerModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        &one,
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let sr = seed_rows.run(rounds);
+    let (primal, fwd1, adj, dual_t) = (sr[0].1, sr[1].1, sr[3].1, sr[5].1);
+    for (name, t) in &sr {
+        table.row(name, *t, Some(primal));
+    }
+    let (dual_x, dual_steps) = dual_run();
+    let (_, tan) = forward(&one);
     let g = gradient(&p);
     let agree = (dual_x[1].eps - tan.final_state[0][1]).abs() / tan.final_state[0][1].abs();
     table.text(
@@ -402,28 +354,21 @@ fn main() {
 
     // 3a. Scaling in the parameter count.
     table.section("scaling in parameters (seed problem): forward grows, the adjoint does not");
-    for k in [1, 2, 4, 8, 15] {
-        let d = directions(k);
-        let t = median(n, || {
-            black_box(
-                simulate_jvp(
-                    &StepSteerModel,
-                    (0.0, T_END),
-                    [0.0; 2],
-                    &p,
-                    &d,
-                    Method::Dopri5,
-                    &o,
-                    &[],
-                )
-                .unwrap(),
-            );
+    let dirs: Vec<_> = [1, 2, 4, 8, 15].iter().map(|&k| directions(k)).collect();
+    let mut by_count = Interleaved::default();
+    by_count.add("primal", || {
+        black_box(solve(black_box(&p)));
+    });
+    for d in &dirs {
+        let k = d.len();
+        let name = format!("forward, {k} direction{}", if k == 1 { "" } else { "s" });
+        by_count.add(&name, move || {
+            black_box(forward(d));
         });
-        table.row(
-            &format!("forward, {k} direction{}", if k == 1 { "" } else { "s" }),
-            t,
-            Some(primal),
-        );
+    }
+    let bc = by_count.run(rounds);
+    for (name, t) in &bc[1..] {
+        table.row(name, *t, Some(bc[0].1));
     }
     table.row("adjoint, all 15 parameters", adj, Some(primal));
     table.section(
@@ -434,15 +379,18 @@ fn main() {
             type Pm = $m::Params;
             let pp = Pm::seed();
             let run = || simulate(&$m::Model, (0.0, T_END), [0.0; 2], &pp, Method::Dopri5, &o, &[]).unwrap();
-            let t_p = median(n, || { black_box(run()); });
-            let t_a = median(n, || {
+            let dirs = parameter_directions::<Pm, 2>(Pm::DIM);
+            let mut rows = Interleaved::default();
+            rows.add("primal", || { black_box(run()); });
+            rows.add("forward", || {
+                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; 2], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
+            });
+            rows.add("adjoint", || {
                 let s = run();
                 black_box(adjoint_final(&$m::Model, &s, &pp, [0.0, 1.0]).unwrap());
             });
-            let dirs = parameter_directions::<Pm, 2>(Pm::DIM);
-            let t_f = median(n.min(11), || {
-                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; 2], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
-            });
+            let r = rows.run(group_rounds);
+            let (t_p, t_f, t_a) = (r[0].1, r[1].1, r[2].1);
             table.row(&format!("{} parameters: primal", Pm::DIM), t_p, None);
             table.row(&format!("{} parameters: forward, all directions", Pm::DIM), t_f, Some(t_p));
             table.row(&format!("{} parameters: adjoint", Pm::DIM), t_a, Some(t_p));
@@ -458,18 +406,21 @@ fn main() {
             let pp = Platoon::sedan();
             let run = || simulate(&$m::Model, (0.0, T_END), [0.0; M], &pp, Method::Dopri5, &o, &[]).unwrap();
             let sol = run();
-            let t_p = median(n.min(11), || { black_box(run()); });
             let mut bar = [0.0; M];
             bar[M - 4] = 1.0;
-            let t_a = median(n.min(11), || {
+            let d = Platoon { car: Vehicle::zero(), steer: 0.0, k_y: 1.0, k_psi: 0.0 };
+            let dirs = [([0.0; M], d)];
+            let mut rows = Interleaved::default();
+            rows.add("primal", || { black_box(run()); });
+            rows.add("forward", || {
+                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; M], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
+            });
+            rows.add("adjoint", || {
                 let s = run();
                 black_box(adjoint_final(&$m::Model, &s, &pp, bar).unwrap());
             });
-            let d = Platoon { car: Vehicle::zero(), steer: 0.0, k_y: 1.0, k_psi: 0.0 };
-            let dirs = [([0.0; M], d)];
-            let t_f = median(n.min(11), || {
-                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; M], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
-            });
+            let r = rows.run(group_rounds);
+            let (t_p, t_f, t_a) = (r[0].1, r[1].1, r[2].1);
             table.row(&format!("N = {} ({} steps): primal", $m::N, sol.stats.accepted), t_p, None);
             table.row(&format!("N = {}: forward, 1 direction (k_y)", $m::N), t_f, Some(t_p));
             table.row(&format!("N = {}: adjoint, all 17 parameters", $m::N), t_a, Some(t_p));
@@ -521,7 +472,7 @@ fn main() {
     // 5. First call: a fresh process, start to first gradient.
     table.section("first gradient of a fresh process (spawn to exit)");
     let exe = std::env::current_exe().unwrap();
-    let mut times: Vec<Duration> = (0..n.min(11))
+    let mut times: Vec<Duration> = (0..11)
         .map(|_| {
             let start = Instant::now();
             let st = std::process::Command::new(&exe)
