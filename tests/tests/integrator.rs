@@ -857,13 +857,15 @@ fn checkpointed_adjoint_is_identical() {
         );
         // Nothing is stored per step; the replay's cost is pinned by counts:
         // every trial step (6 new stages each) at most r times, the least r
-        // with C(b + r, b) ≥ the steps of a segment (≤ all of them).
+        // with C(b + r, b) ≥ the longest segment between checkpoints.
         assert!(sol.t.is_empty() && sol.h.is_empty());
         let steps = full.stats.accepted;
         let binomial =
             |n: usize, k: usize| (1..=k).fold(1f64, |c, i| c * (n - k + i) as f64 / i as f64);
+        let ends = sol.x_steps.iter().skip(1).chain(std::iter::once(&steps));
+        let longest = ends.zip(&sol.x_steps).map(|(b, a)| b - a).max().unwrap();
         let replays = (1..)
-            .find(|&r| binomial(budget + r, budget) >= steps as f64)
+            .find(|&r| binomial(budget + r, budget) >= longest as f64)
             .unwrap();
         let tried = steps + full.stats.rejected;
         assert!(
@@ -989,6 +991,20 @@ fn many_directions_share_the_stages() {
         (0, 2 * stages)
     );
     assert_eq!(few.stats.accepted, many.stats.accepted);
+    // The stage values the Jacobian path returns are the primal's, bit for
+    // bit: the same steps and the same final state as `simulate`.
+    let plain = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(many.final_state, plain.final_state);
+    assert_eq!(few.final_state, plain.final_state);
     // Compared as p·∂x/∂p, all on one scale (mass's entry is a near-zero
     // result of cancellation).
     let values = adrift::flatten(&p);

@@ -39,11 +39,13 @@
 //! free slots and at most `r` replays per step, `C(s + r, s)` steps can be
 //! reversed). For `M` steps it holds at most `2b` states (the checkpoints
 //! and the slots), whatever `M`, and replays each step at most `r` times,
-//! the least `r` with `C(b + r, b) ≥ ⌈M/b⌉` (with the rejected trials of
-//! the forward run), on top of the one pullback pass. Measured
-//! (`cargo bench -p adrift-tests --bench memory`, the seed's step steer
-//! forced to 10³…10⁶ equal steps, `b = 32`): 41 KB … 42 MB without a
-//! budget, under 8 KB with it at every step count, 1 to 4 replays.
+//! the least `r` with `C(b + r, b) ≥ L` for the longest segment `L`
+//! between checkpoints (`L ≤ 2M/b`: the online thinning keeps them evenly
+//! spaced), with the rejected trials of the forward run, on top of the one
+//! pullback pass. Measured (`cargo bench -p adrift-tests --bench memory`,
+//! the seed's step steer forced to 10³…10⁶ equal steps, `b = 32`): 41 KB …
+//! 42 MB without a budget, 6.9 KB with it at every step count, 1 / 2 / 3 /
+//! 4 replays.
 
 use super::solve::{Solution, Stats, check_params, dispatch, for_each_step_rev};
 use super::tableau::{DOPRI5_DENSE, Tableau};

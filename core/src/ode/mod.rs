@@ -141,8 +141,9 @@ pub trait RhsJvp<const N: usize>: Rhs<N> {
     /// runs one JVP per direction; [`rhs!`](crate::rhs) models, which also
     /// have a pullback, build the local Jacobian from `N` pullbacks instead
     /// when there are more directions than states ([`jacobian_tangents`]),
-    /// so `K` directions cost `N` reverse sweeps and `K` small mat-vecs
-    /// rather than `K` JVPs.
+    /// so `K` directions cost `N` pullbacks (a primal and a reverse sweep
+    /// each) and `K` small mat-vecs rather than `K` JVPs. (A forward pass
+    /// with a single direction calls [`RhsJvp::jvp`] directly.)
     #[allow(clippy::too_many_arguments)]
     fn jvp_many(
         &self,
@@ -249,9 +250,10 @@ pub fn jacobian_tangents<M: RhsJvp<N> + RhsVjp<N> + ?Sized, const N: usize>(
     out: &mut [[f64; N]],
     stats: &mut Stats,
 ) -> [f64; N] {
+    debug_assert_eq!(dxs.len(), dps.len());
     let mut y = [0.0; N];
     let mut jx = [[0.0; N]; N];
-    let mut jp: Vec<M::P> = Vec::with_capacity(N);
+    let mut jp = [M::P::zero(); N];
     for i in 0..N {
         let (yi, pb) = m.pullback(t, x, p);
         let mut e = [0.0; N];
@@ -259,7 +261,7 @@ pub fn jacobian_tangents<M: RhsJvp<N> + RhsVjp<N> + ?Sized, const N: usize>(
         let (_, bx, bp) = pb(e);
         y = yi;
         jx[i] = bx;
-        jp.push(bp);
+        jp[i] = bp;
         stats.vjp_evals += 1;
     }
     for (d, (dx, dp)) in dxs.iter().zip(dps).enumerate() {

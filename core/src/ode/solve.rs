@@ -865,8 +865,9 @@ fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error> {
 /// `β(s, r) = C(s + r, s)` steps can be reversed. Memory: at most `b`
 /// states besides the `b` checkpoints, whatever the step count;
 /// recompute: each step at most `r` times, the least `r` with
-/// `C(b + r, b) ≥ L` for a segment of `L` steps. `stats` counts the
-/// recomputation.
+/// `C(b + r, b) ≥ L` for a segment of `L` steps between checkpoints (the
+/// online thinning keeps them evenly spaced, `L ≤ 2M/b` for `M` steps).
+/// `stats` counts the recomputation.
 pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     m: &M,
     tab: &Tableau<S>,
@@ -890,7 +891,7 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
             None => (steps, (sol.span.1, sol.final_state)),
         };
         let end = segment(m, tab, sol, p, sol.cursors[i], b, budget, stats, &mut f)?;
-        if (end.t, end.x) != expect {
+        if end.n != b || (end.t, end.x) != expect {
             return Err(Error::ReplayMismatch { t: end.t });
         }
     }
@@ -930,8 +931,9 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     let len = b.saturating_sub(a);
     let mut primal = Primal { m, tab, p };
     let mut c = cur;
-    // Few enough steps to hold them all (one step needs only `cur`).
-    if len <= slots.max(1) {
+    // Few enough steps to hold them all: `slots` states besides `cur`,
+    // whose step is replayed from `cur` itself (β(s, 1) = s + 1).
+    if len <= slots + 1 {
         let mut steps = Vec::with_capacity(len);
         while c.n < b && c.t < t1 {
             let st = c.step(tab, t1, opts, &mut primal, stats)?;
@@ -945,6 +947,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     // β(s, r) = β(s − 1, r) + β(s, r − 1): the last β(s − 1, r) steps are
     // reversed from a new checkpoint with one slot less, then the first
     // ones from `cur` with all slots again.
+    debug_assert!(slots > 0, "a segment of {len} steps with no slot");
     let mut r = 1;
     while beta(slots, r) < len as u128 {
         r += 1;
@@ -953,6 +956,10 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     let mid = a + (len - right);
     while c.n < mid && c.t < t1 {
         c.step(tab, t1, opts, &mut primal, stats)?;
+    }
+    // A replay that ends early has departed from the forward run.
+    if c.n < mid {
+        return Err(Error::ReplayMismatch { t: c.t });
     }
     let end = segment(m, tab, sol, p, c, b, slots - 1, stats, f)?;
     segment(m, tab, sol, p, cur, mid, slots, stats, f)?;
