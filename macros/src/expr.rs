@@ -218,8 +218,9 @@ impl Lowerer<'_> {
                 Some(Val::Diff(Operand::Place(p), shape))
             }
             // `[0.0; N]`: a constant array (zeros to fill in a loop, say).
-            // Only a float literal element, so the repeat has no tangent;
-            // build an active array from its elements instead.
+            // Only a float literal element, so the repeat is a constant with
+            // no tangent; an active array has to be written out element by
+            // element (the error says so).
             Expr::Repeat(r) => {
                 let lit = match &*r.expr {
                     Expr::Lit(l) => matches!(l.lit, Lit::Float(_)),

@@ -2,9 +2,7 @@
 //! held-steer single-track model, as `adrift-vehicle` defines it (one
 //! definition, so the tests exercise what users run).
 
-pub use adrift_vehicle::manoeuvre::{
-    StepSteer, StepSteerModel, held_steer, held_steer_jvp, held_steer_vjp,
-};
+pub use adrift_vehicle::manoeuvre::{StepSteer, StepSteerModel, held_steer};
 
 use adrift::{Tangent, differentiable, rhs};
 use adrift_vehicle::single_track::{self, Vehicle};

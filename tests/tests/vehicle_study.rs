@@ -534,3 +534,25 @@ fn bad_manoeuvre_arguments() {
     assert!(linear_limit(&car, 1.5).is_err());
     assert!(speed_sweep(&car, 0.0, &[10.0]).is_err());
 }
+
+/// A study with every optional section empty (a vehicle for which they
+/// were skipped) still draws all its files, never panics.
+#[test]
+fn plots_of_a_study_with_empty_sections() {
+    let mut s = sedan_study();
+    s.sensitivity.clear();
+    s.speed_sweep.clear();
+    s.oversteer.clear();
+    s.rear_scale_sweep.clear();
+    s.critical = None;
+    s.metrics = None;
+    s.design = None;
+    s.limit = None;
+    let dir = std::env::temp_dir().join(format!("adrift-empty-plots-{}", std::process::id()));
+    let files = adrift_vehicle::plots::write_all(&s, &dir).unwrap();
+    assert_eq!(files.len(), adrift_vehicle::plots::FILES.len());
+    assert!(files.iter().all(|f| f.exists()));
+    let text = s.report("a car with nothing to show");
+    assert!(text.contains("steady yaw rate"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -932,8 +932,10 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     let mut primal = Primal { m, tab, p };
     let mut c = cur;
     // Few enough steps to hold them all: `slots` states besides `cur`,
-    // whose step is replayed from `cur` itself (β(s, 1) = s + 1).
-    if len <= slots + 1 {
+    // whose step is replayed from `cur` itself (β(s, 1) = s + 1). With no
+    // slot left the split below never hands over more than one step; the
+    // `slots == 0` test keeps an impossible longer segment from looping.
+    if slots == 0 || len <= slots + 1 {
         let mut steps = Vec::with_capacity(len);
         while c.n < b && c.t < t1 {
             let st = c.step(tab, t1, opts, &mut primal, stats)?;
@@ -947,7 +949,6 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     // β(s, r) = β(s − 1, r) + β(s, r − 1): the last β(s − 1, r) steps are
     // reversed from a new checkpoint with one slot less, then the first
     // ones from `cur` with all slots again.
-    debug_assert!(slots > 0, "a segment of {len} steps with no slot");
     let mut r = 1;
     while beta(slots, r) < len as u128 {
         r += 1;

@@ -53,8 +53,8 @@ fn opts() -> Options {
     }
 }
 
-/// One gradient of the seed problem: what the first-call row times.
-fn gradient(p: &StepSteer) -> StepSteer {
+/// One gradient of the seed problem (all parameters, by the adjoint).
+fn try_gradient(p: &StepSteer) -> Result<StepSteer, adrift::Error> {
     let sol = simulate(
         &StepSteerModel,
         (0.0, T_END),
@@ -63,11 +63,13 @@ fn gradient(p: &StepSteer) -> StepSteer {
         Method::Dopri5,
         &opts(),
         &[],
-    )
-    .expect("primal");
-    adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])
-        .expect("adjoint")
-        .p
+    )?;
+    Ok(adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])?.p)
+}
+
+/// The seed's gradient, which the first-call row and the seed rows time.
+fn gradient(p: &StepSteer) -> StepSteer {
+    try_gradient(p).expect("the seed problem has a gradient")
 }
 
 struct Table {
@@ -502,19 +504,7 @@ fn main() {
             steer: 1f64.to_radians(),
         })
         .collect();
-    let one_grad = |q: &StepSteer| -> bool {
-        simulate(
-            &StepSteerModel,
-            (0.0, T_END),
-            [0.0; 2],
-            q,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .and_then(|s| adjoint_final(&StepSteerModel, &s, q, [0.0, 1.0]))
-        .is_ok()
-    };
+    let one_grad = |q: &StepSteer| try_gradient(q).is_ok();
     let start = Instant::now();
     let ok1 = cars.iter().filter(|q| one_grad(q)).count();
     let serial = start.elapsed();
