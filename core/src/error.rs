@@ -1,5 +1,6 @@
 //! The errors of the integrator and solvers: typed, with the time or
-//! component they concern, and never a panic.
+//! component they concern, and never a panic. Numbers in messages are
+//! printed by [`num`]: a few significant digits, never 300.
 
 /// What went wrong, with where.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -7,14 +8,19 @@
 pub enum Error {
     /// The solver took `max_steps` steps without reaching the end.
     #[error(
-        "maximum number of steps ({max_steps}) reached at t = {t}; raise `max_steps` or loosen the tolerances"
+        "maximum number of steps ({max_steps}) reached at t = {}; raise `max_steps` or loosen the tolerances",
+        num(*t)
     )]
     MaxSteps { max_steps: usize, t: f64 },
     /// The step size fell below `min_step` (or below round-off of `t`).
-    #[error("step size {h:e} underflow at t = {t}; the problem may be stiff or singular there")]
+    #[error(
+        "step size {} underflow at t = {}; the problem may be stiff or singular there",
+        num(*h),
+        num(*t)
+    )]
     StepSizeTooSmall { t: f64, h: f64 },
     /// A state or derivative is NaN or infinite.
-    #[error("non-finite {what} (component {component}) at t = {t}")]
+    #[error("non-finite {what} (component {component}) at t = {}", num(*t))]
     NotFinite {
         what: &'static str,
         t: f64,
@@ -24,25 +30,91 @@ pub enum Error {
     #[error("invalid option: {0}")]
     InvalidOption(String),
     /// The time span is empty, reversed or not finite.
-    #[error("invalid time span [{t0}, {t1}]: it must be finite with t1 > t0")]
+    #[error(
+        "invalid time span [{}, {}]: it must be finite with t1 > t0",
+        num(*t0),
+        num(*t1)
+    )]
     InvalidSpan { t0: f64, t1: f64 },
     /// Newton's method did not converge.
     #[error(
-        "Newton's method did not converge in {iterations} iterations (residual {residual:e}); try another start"
+        "Newton's method did not converge in {iterations} iterations (residual {}); try another start",
+        num(*residual)
     )]
     NewtonFailed { iterations: usize, residual: f64 },
     /// The Jacobian is singular (no isolated steady state, or no gradient).
-    #[error("singular Jacobian (residual {residual:e}): the steady state is not isolated")]
+    #[error(
+        "singular Jacobian (residual {}): the steady state is not isolated",
+        num(*residual)
+    )]
     SingularJacobian { residual: f64 },
     /// An output time lies outside the time span or the times are not sorted.
-    #[error("output time {t} is outside [{t0}, {t1}] or out of order")]
+    #[error(
+        "output time {} is outside [{}, {}] or out of order",
+        num(*t),
+        num(*t0),
+        num(*t1)
+    )]
     InvalidOutputTime { t: f64, t0: f64, t1: f64 },
     /// Recomputing the steps from a checkpoint did not reproduce the
     /// forward run: the reverse pass was given other parameters or another
     /// model than the simulation.
     #[error(
-        "recomputing from a checkpoint did not reproduce the forward run at t = {t}; \
-         pass the adjoint the model and parameters that produced the solution"
+        "recomputing from a checkpoint did not reproduce the forward run at t = {}; \
+         pass the adjoint the model and parameters that produced the solution",
+        num(*t)
     )]
     ReplayMismatch { t: f64 },
+    /// A derivative pass was given other parameters (or another time) than
+    /// the run or steady state it differentiates: its result would be the
+    /// derivative of nothing that was computed.
+    #[error(
+        "{what} component {component} is {} but the {of} was computed with {}; \
+         pass the values that produced it",
+        num(*given),
+        num(*used)
+    )]
+    Mismatch {
+        what: &'static str,
+        of: &'static str,
+        component: usize,
+        given: f64,
+        used: f64,
+    },
+}
+
+/// A number for a message: up to 6 significant digits, plain where that
+/// reads well and in exponent notation when tiny or huge.
+///
+/// ```
+/// use adrift::num;
+/// assert_eq!(num(-1.0), "-1");
+/// assert_eq!(num(0.1 + 0.2), "0.3");
+/// assert_eq!(num(1.0 / 3.0), "0.333333");
+/// assert_eq!(num(5e-324), "4.94066e-324");
+/// assert_eq!(num(1e300), "1e300");
+/// assert_eq!(num(f64::NAN), "NaN");
+/// ```
+pub fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    if (1e-4..1e7).contains(&a) {
+        // 6 significant digits: as many decimals as the magnitude leaves.
+        let decimals = (5 - a.log10().floor() as i32).clamp(0, 9) as usize;
+        let s = trim(format!("{x:.decimals$}"));
+        if s != "-0" { s } else { "0".into() }
+    } else {
+        let s = format!("{x:.5e}");
+        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        format!("{}e{exp}", trim(mantissa.to_string()))
+    }
 }

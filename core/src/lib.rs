@@ -44,7 +44,7 @@ mod error;
 pub mod ode;
 mod tangent;
 
-pub use error::Error;
+pub use error::{Error, num};
 
 pub use tangent::{Tangent, flatten, names, unflatten, zero_like};
 

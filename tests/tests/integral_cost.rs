@@ -37,8 +37,9 @@ fn fixed(method: Method) -> Options {
     match method {
         Method::Dopri5 => Options {
             h0: Some(0.01),
-            rtol: 1e10,
-            atol: 1e10,
+            // The loosest tolerances there are: every step is accepted.
+            rtol: 0.5,
+            atol: adrift::ode::ATOL_LIMIT,
             max_factor: 1.0,
             min_factor: 1.0,
             safety: 1.0,

@@ -32,8 +32,8 @@ fn error_at(method: Method, h: f64) -> f64 {
         // Dopri5 at a constant step: accept everything, never resize.
         Method::Dopri5 => Options {
             h0: Some(h),
-            rtol: 1e10,
-            atol: 1e10,
+            rtol: 0.5,
+            atol: adrift::ode::ATOL_LIMIT,
             max_factor: 1.0,
             min_factor: 1.0,
             safety: 1.0,
@@ -874,14 +874,20 @@ fn checkpointed_adjoint_is_identical() {
             got.stats.rhs_evals
         );
         assert_eq!(got.stats.vjp_evals, want.stats.vjp_evals);
-        // The adjoint of other parameters than the forward run's is caught
-        // where the replay departs from the stored checkpoints.
+        // The adjoint of other parameters than the forward run's is refused,
+        // naming the parameter, on the checkpointed path as on the full one.
         let mut other = p;
         other.car.mass *= 1.01;
-        assert!(matches!(
-            adjoint_final(&StepSteerModel, &sol, &other, [0.0, 1.0]),
-            Err(Error::ReplayMismatch { .. })
-        ));
+        for run in [&sol, &full] {
+            assert!(matches!(
+                adjoint_final(&StepSteerModel, run, &other, [0.0, 1.0]),
+                Err(Error::Mismatch {
+                    what: "parameter",
+                    component: 0,
+                    ..
+                })
+            ));
+        }
     }
     assert!(matches!(
         simulate(

@@ -58,7 +58,7 @@ proptest! {
         car in strategies::vehicle(),
         utilisation in 0.01..0.07,
     ) {
-        let lin = Linear::of(&car);
+        let lin = Linear::of(&car).unwrap();
         let (l, u, k_us) = (car.lf + car.lr, car.speed, lin.understeer_gradient);
         prop_assume!(l + k_us * u * u > 0.0);
         let amplification = (k_us.abs() * u * u + l) / (l + k_us * u * u);
@@ -100,7 +100,7 @@ proptest! {
         car in strategies::road_car(),
         g_fraction in 0.01..0.097,
     ) {
-        let lin = Linear::of(&car);
+        let lin = Linear::of(&car).unwrap();
         let (l, u, k_us) = (car.lf + car.lr, car.speed, lin.understeer_gradient);
         prop_assume!(l + k_us * u * u > 0.0);
         prop_assume!((k_us.abs() * u * u + l) / (l + k_us * u * u) <= 2.0);

@@ -145,6 +145,7 @@ fn every_reference_case() {
         rtol: 1e-10,
         atol: 1e-12,
         samples: 2,
+        ..Settings::default()
     };
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     let mut steady_seen = 0;
@@ -247,7 +248,7 @@ fn critical_speed_and_divergence() {
         rear_scale: 0.5,
         ..Vehicle::sedan()
     };
-    let lin = Linear::of(&car);
+    let lin = Linear::of(&car).unwrap();
     let l = car.lf + car.lr;
     let d = critical_speed(&car, deg(0.02), 0.1, 10.0, &Settings::default()).unwrap();
     assert!((d.critical_speed - (-l / lin.understeer_gradient).sqrt()).abs() < 1e-12);
@@ -374,7 +375,7 @@ fn limit_and_metrics() {
 #[test]
 fn speed_sweep_peaks_at_characteristic_speed() {
     let car = Vehicle::sedan();
-    let u_char = Linear::of(&car).characteristic_speed.unwrap();
+    let u_char = Linear::of(&car).unwrap().characteristic_speed.unwrap();
     let speeds: Vec<f64> = (0..=40).map(|k| 10.0 + k as f64).collect();
     let pts = speed_sweep(&car, deg(0.5), &speeds).unwrap();
     assert_eq!(pts.len(), speeds.len());
@@ -453,13 +454,13 @@ fn bad_vehicle_files() {
     let e = bad(SCHEMA.replace("speed = 25.0", "speed = \"fast\""));
     assert!(e.contains("line 5") && e.contains("invalid type"), "{e}");
     let e = bad(SCHEMA.replace("yaw_inertia = 2250.0", "yaw_inertia = 0.0"));
-    assert_eq!(e, "`yaw_inertia` must be positive (got 0)");
+    assert_eq!(e, "`yaw_inertia` must be in [0.1, 1e7] kg m² (got 0)");
     let e = bad(SCHEMA.replace("b = 12.0", "b = -12.0"));
-    assert_eq!(e, "`rear_tyre.b` must be positive (got -12)");
+    assert_eq!(e, "`rear_tyre.b` must be in [0.01, 100] (got -12)");
     let e = bad(SCHEMA.replace("lf = 1.2", "lf = nan"));
-    assert_eq!(e, "`lf` must be finite (got NaN)");
+    assert_eq!(e, "`lf` must be in [0.01, 20] m (got NaN)");
     let e = bad(SCHEMA.replace("e = 0.97", "e = inf"));
-    assert_eq!(e, "`front_tyre.e` must be finite (got inf)");
+    assert_eq!(e, "`front_tyre.e` must be in [-10, 1] (got inf)");
     let e = bad("mass = [".into());
     assert!(e.starts_with("car.toml line 1: "), "{e}");
     for e in [

@@ -67,7 +67,7 @@ pub fn critical_speed(
             num(margin)
         )));
     }
-    let lin = Linear::of(car);
+    let lin = Linear::of(car)?;
     let Some(u_crit) = lin.critical_speed else {
         return Err(Error::Argument(format!(
             "the car understeers (K_us = {:.5} rad s²/m): only an oversteering balance has a \
@@ -75,6 +75,22 @@ pub fn critical_speed(
             lin.understeer_gradient
         )));
     };
+    let (u_below, u_above) = ((1.0 - margin) * u_crit, (1.0 + margin) * u_crit);
+    for u in [u_below, u_above] {
+        Vehicle { speed: u, ..*car }.validate()?;
+    }
+    let needed = verdict_time(car, u_below, u_above)?;
+    if !(t_end >= needed) {
+        return Err(Error::Argument(format!(
+            "t_end = {} s is too short to tell settling from divergence: the slowest linear mode \
+             at {:.3} m/s or the divergence at {:.3} m/s needs {} time constants, {} s",
+            num(t_end),
+            u_below,
+            u_above,
+            VERDICT_TIME_CONSTANTS,
+            num(needed)
+        )));
+    }
     let run = |u: f64| -> Result<SpeedRun, Error> {
         let c = Vehicle { speed: u, ..*car };
         let r = step_steer(&c, steer, t_end, settings)?;
@@ -89,16 +105,36 @@ pub fn critical_speed(
                 .map(|(t, x)| (*t, x[1]))
                 .collect(),
             final_yaw_rate: r.yaw_rate,
-            linear_eigenvalues: Linear::of(&c).eigenvalues,
+            linear_eigenvalues: Linear::of(&c)?.eigenvalues,
             settles,
         })
     };
     Ok(Divergence {
         understeer_gradient: lin.understeer_gradient,
         critical_speed: u_crit,
-        below: run((1.0 - margin) * u_crit)?,
-        above: run((1.0 + margin) * u_crit)?,
+        below: run(u_below)?,
+        above: run(u_above)?,
     })
+}
+
+/// How many time constants a verdict needs: after 3 a settling mode is
+/// within 5 % of its end, and a diverging one has grown 20-fold.
+pub const VERDICT_TIME_CONSTANTS: f64 = 3.0;
+
+/// The shortest run that can tell settling below `U_crit` from divergence
+/// above it: [`VERDICT_TIME_CONSTANTS`] of the slower of the slowest decay
+/// at `u_below` and the growth at `u_above` (linear theory).
+fn verdict_time(car: &Vehicle, u_below: f64, u_above: f64) -> Result<f64, Error> {
+    let rates = |u: f64| Linear::of(&Vehicle { speed: u, ..*car }).map(|l| l.eigenvalues);
+    let decay = rates(u_below)?
+        .iter()
+        .map(|e| -e.0)
+        .fold(f64::INFINITY, f64::min);
+    let growth = rates(u_above)?
+        .iter()
+        .map(|e| e.0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(VERDICT_TIME_CONSTANTS / decay.min(growth))
 }
 
 /// One Newton step of the design loop.
@@ -116,21 +152,34 @@ pub struct Design {
     pub target_gain: f64,
     pub rear_scale: f64,
     pub gain: f64,
-    /// Every iterate, the last one converged.
+    /// The car at `rear_scale` has a stable steady state near `r(t_end)`
+    /// (Newton); if not, the gain is a transient's.
+    pub settles: bool,
+    /// Every car simulated, in order.
     pub steps: Vec<DesignStep>,
 }
 
 /// Finds the rear scale whose simulated yaw-rate gain `r(t_end)/δ` is
-/// `target` (1/s), by Newton steps on the adjoint gradient from the car's
-/// own rear scale (on `1/gain` against `1/rear_scale`, the variables in
-/// which the linear theory is linear); converged when
-/// `|gain − target| ≤ 1e-10·|target|`.
+/// `target` (1/s), within `|gain − target| ≤ 1e-10·|target|`, anywhere in
+/// the valid range of `rear_scale` ([`crate::file::RANGES`]).
+///
+/// From the car's own rear scale, Newton steps on the adjoint gradient (on
+/// `1/gain` against `1/rear_scale`, the variables in which the linear
+/// theory is linear; each step at most a factor 2, so the root nearest
+/// the car is the one found) walk towards the target until two cars
+/// bracket it; inside the bracket the Newton step is safeguarded by
+/// bisection, so the search converges wherever the gain is continuous.
+/// An error says the target is out of reach only after the walk reached
+/// the end of the valid range without crossing it. The answer says whether
+/// the car there settles ([`Design::settles`]): past the loss of a stable
+/// steady state, `r(t_end)` is a transient, and the gain is the one asked
+/// for but no steady gain.
 ///
 /// ```
 /// use adrift_vehicle::{design::target_gain, manoeuvre::Settings, single_track::Vehicle};
 /// let d = target_gain(&Vehicle::sedan(), 1.0_f64.to_radians(), 4.0, 4.5, &Settings::default()).unwrap();
-/// assert!((d.gain - 4.5).abs() < 1e-8 && d.steps.len() <= 4);
-/// assert!(d.rear_scale > 1.0); // a lower gain needs a stiffer rear
+/// assert!((d.gain - 4.5).abs() < 1e-8 && d.steps.len() <= 5);
+/// assert!(d.rear_scale > 1.0 && d.settles); // a lower gain needs a stiffer rear
 /// ```
 pub fn target_gain(
     car: &Vehicle,
@@ -139,6 +188,7 @@ pub fn target_gain(
     target: f64,
     settings: &Settings,
 ) -> Result<Design, Error> {
+    car.validate()?;
     check_gain_steer(steer)?;
     if !(target.is_finite() && target > 0.0) {
         return Err(Error::Argument(format!(
@@ -150,49 +200,136 @@ pub fn target_gain(
         samples: 2,
         ..settings.clone()
     };
-    let mut k = car.rear_scale;
-    let mut steps = Vec::new();
-    for _ in 0..30 {
+    let (k_min, k_max) = rear_scale_range();
+    let mut steps: Vec<DesignStep> = Vec::new();
+    let mut settles = Vec::new();
+    let mut eval = |k: f64| -> Result<DesignStep, Error> {
         let c = Vehicle {
             rear_scale: k,
             ..*car
         };
         let r = step_steer(&c, steer, t_end, &coarse)?;
-        let (gain, d_gain) = (r.gain(), r.d_yaw_rate.car.rear_scale / steer);
-        steps.push(DesignStep {
+        let s = DesignStep {
             rear_scale: k,
-            gain,
-            d_gain,
-        });
-        if (gain - target).abs() <= 1e-10 * target {
-            return Ok(Design {
-                target_gain: target,
-                rear_scale: k,
-                gain,
-                steps,
-            });
-        }
-        // Newton on ψ(s) = 1/gain − 1/target in s = 1/k: in the linear
-        // theory 1/gain = L/U + K_us·U with K_us affine in 1/k, so ψ is
-        // nearly linear in s and the iteration takes a few steps even for
-        // far targets (Newton on gain(k) itself needs twice as many).
-        // dψ/ds = (dψ/dk)(dk/ds) = (−gain'/gain²)(−k²).
-        let psi = 1.0 / gain - 1.0 / target;
-        let dpsi = d_gain * k * k / (gain * gain);
-        let next = 1.0 / (1.0 / k - psi / dpsi);
-        // Keep the rear force positive: halve towards zero instead.
-        k = if next.is_finite() && next > 0.0 {
-            next
-        } else {
-            0.5 * k
+            gain: r.gain(),
+            d_gain: r.d_yaw_rate.car.rear_scale / steer,
         };
+        steps.push(s.clone());
+        settles.push(r.steady.as_ref().is_some_and(|s| s.stable));
+        Ok(s)
+    };
+    let off = |s: &DesignStep| s.gain - target;
+    let done = |s: &DesignStep| off(s).abs() <= 1e-10 * target;
+    let mut last = eval(car.rear_scale)?;
+    // Phase 1: walk until two cars bracket the target.
+    let (mut a, mut b) = loop {
+        if done(&last) {
+            return Ok(design(target, &last, steps, &settles));
+        }
+        let k = last.rear_scale;
+        // More gain needs a softer rear wherever the gain falls with it.
+        let down = (off(&last) < 0.0) == (last.d_gain <= 0.0);
+        let newton = newton_rear_scale(&last, target);
+        let trial = if down {
+            newton.filter(|n| *n < k).unwrap_or(k / 2.0).max(k / 2.0)
+        } else {
+            newton.filter(|n| *n > k).unwrap_or(2.0 * k).min(2.0 * k)
+        }
+        .clamp(k_min, k_max);
+        if trial == k {
+            let end = if down { "lower" } else { "upper" };
+            return Err(Error::Argument(format!(
+                "no valid rear_scale gives a yaw-rate gain of {} 1/s: it goes from {} to {} 1/s \
+                 between rear_scale {} and {}, the {end} end of the valid range ({} cars simulated)",
+                num(target),
+                num(steps[0].gain),
+                num(last.gain),
+                num(car.rear_scale),
+                num(k),
+                steps.len()
+            )));
+        }
+        let s = eval(trial)?;
+        if off(&s) * off(&last) <= 0.0 {
+            break (last, s);
+        }
+        last = s;
+    };
+    // Phase 2: safeguarded Newton inside the bracket [a, b].
+    for _ in 0..200 {
+        let best = if off(&a).abs() <= off(&b).abs() {
+            &a
+        } else {
+            &b
+        };
+        if done(best) {
+            return Ok(design(target, best, steps, &settles));
+        }
+        let (lo, hi) = (
+            a.rear_scale.min(b.rear_scale),
+            a.rear_scale.max(b.rear_scale),
+        );
+        let k = match newton_rear_scale(best, target) {
+            Some(n) if n > lo && n < hi => n,
+            _ => (lo * hi).sqrt(),
+        };
+        // The bracket has shrunk to adjacent floats: the gain jumps here.
+        if !(k > lo && k < hi) {
+            break;
+        }
+        let s = eval(k)?;
+        if off(&s) * off(&a) <= 0.0 {
+            b = s;
+        } else {
+            a = s;
+        }
     }
     Err(Error::Argument(format!(
-        "no rear_scale reaches a yaw-rate gain of {} 1/s (last: rear_scale {}, gain {})",
+        "the yaw-rate gain does not pass {} 1/s continuously: it jumps from {} to {} 1/s \
+         between rear_scale {} and {}",
         num(target),
-        num(k),
-        steps.last().map_or("none".to_string(), |s| num(s.gain))
+        num(a.gain),
+        num(b.gain),
+        num(a.rear_scale),
+        num(b.rear_scale)
     )))
+}
+
+/// The design found at step `s` of `steps` (`settles[i]`: car `i` has a
+/// stable steady state).
+fn design(target: f64, s: &DesignStep, steps: Vec<DesignStep>, settles: &[bool]) -> Design {
+    let at = steps
+        .iter()
+        .rposition(|t| t.rear_scale == s.rear_scale)
+        .unwrap_or(0);
+    Design {
+        target_gain: target,
+        rear_scale: s.rear_scale,
+        gain: s.gain,
+        settles: settles.get(at).copied().unwrap_or(false),
+        steps,
+    }
+}
+
+/// The valid range of `rear_scale` (see [`crate::file::RANGES`]).
+fn rear_scale_range() -> (f64, f64) {
+    crate::file::RANGES
+        .iter()
+        .find(|r| r.0 == "rear_scale")
+        .map_or((1e-4, 1e3), |r| (r.1, r.2))
+}
+
+/// Newton's next rear scale for the target gain, on ψ(s) = 1/gain − 1/target
+/// in s = 1/k: in the linear theory 1/gain = L/U + K_us·U with K_us affine
+/// in 1/k, so ψ is nearly linear in s and far targets take a few steps
+/// (Newton on gain(k) itself needs twice as many).
+/// dψ/ds = (dψ/dk)(dk/ds) = (−gain'/gain²)(−k²).
+fn newton_rear_scale(s: &DesignStep, target: f64) -> Option<f64> {
+    let k = s.rear_scale;
+    let psi = 1.0 / s.gain - 1.0 / target;
+    let dpsi = s.d_gain * k * k / (s.gain * s.gain);
+    let next = 1.0 / (1.0 / k - psi / dpsi);
+    (next.is_finite() && next > 0.0).then_some(next)
 }
 
 /// One entry of the sensitivity map.
@@ -219,6 +356,7 @@ pub struct Sensitivity {
 /// assert!(map.windows(2).all(|w| w[0].elasticity.abs() >= w[1].elasticity.abs()));
 /// ```
 pub fn sensitivity_map(resp: &StepResponse) -> Result<Vec<Sensitivity>, Error> {
+    resp.params.car.validate()?;
     let steer = resp.params.steer;
     check_gain_steer(steer)?;
     let gain = resp.gain();
@@ -309,7 +447,7 @@ pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
     let (mut lo, mut hi) = (if k == 0 { 0.0 } else { sweep[k - 1].x }, sweep[k].x);
     let mut d = hi;
     let mut start = [0.0; 2];
-    if let Some(s) = Linear::of(car).steady_state(d) {
+    if let Some(s) = Linear::of(car)?.steady_state(d) {
         start = s;
     }
     for _ in 0..60 {
@@ -352,8 +490,9 @@ pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
 ///
 /// ```
 /// use adrift_vehicle::{design::grip_yaw_rate, single_track::Vehicle};
-/// assert!((grip_yaw_rate(&Vehicle::sedan()) - 9.81 / 25.0).abs() < 1e-12);
+/// assert!((grip_yaw_rate(&Vehicle::sedan()).unwrap() - 9.81 / 25.0).abs() < 1e-12);
 /// ```
-pub fn grip_yaw_rate(car: &Vehicle) -> f64 {
-    car.front_tyre.mu.max(car.rear_tyre.mu) * GRAVITY / car.speed
+pub fn grip_yaw_rate(car: &Vehicle) -> Result<f64, Error> {
+    car.validate()?;
+    Ok(car.front_tyre.mu.max(car.rear_tyre.mu) * GRAVITY / car.speed)
 }

@@ -1,28 +1,35 @@
 //! What can go wrong in a handling study: a vehicle file that cannot be
 //! read or is not physical, or a simulation or steady state that fails.
-//! Every message is one line and names what to fix.
+//! Every message is one short line and names what to fix: text that came
+//! from the user (a path, a key, a TOML error quoting the file) is cut to
+//! [`MAX_ECHO`] characters with control characters escaped, and numbers
+//! have a few significant digits ([`num`]).
 
 use std::path::PathBuf;
+
+pub use adrift::num;
 
 /// The errors of `adrift-vehicle`.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The vehicle file could not be read or written.
-    #[error("{path}: {reason}")]
+    /// A file could not be read or written.
+    #[error("{}: {}", clip(&path.display().to_string()), clip(reason))]
     Io { path: PathBuf, reason: String },
     /// The vehicle file is not valid TOML in the vehicle schema (unknown
     /// or missing key, wrong type).
-    #[error("{origin}: {reason}")]
+    #[error("{}: {}", clip(origin), clip(reason))]
     Parse { origin: String, reason: String },
-    /// A value is out of its physical range.
-    #[error("`{key}` {reason} (got {})", num(*value))]
+    /// A vehicle value is outside its physical range.
+    #[error("`{key}` must be {range} (got {})", num(*value))]
     Invalid {
         key: String,
-        reason: &'static str,
+        /// What is physical, e.g. "in [1, 1e5] kg".
+        range: &'static str,
         value: f64,
     },
-    /// An argument of a manoeuvre or study is out of range.
+    /// An argument of a manoeuvre or study is out of range, or a result
+    /// cannot be computed for it (the message says why, and what to do).
     #[error("{0}")]
     Argument(String),
     /// The integrator or Newton's method failed.
@@ -34,22 +41,32 @@ pub enum Error {
     },
 }
 
-/// A number for a message: plain where that reads well, in exponent
-/// notation when tiny or huge (never 300 digits).
+/// How many characters of user-supplied text a message echoes.
+pub const MAX_ECHO: usize = 160;
+
+/// User text fit for a one-line message: control characters (a newline in
+/// a path) escaped, and cut to [`MAX_ECHO`] characters with `…`.
 ///
 /// ```
-/// use adrift_vehicle::error::num;
-/// assert_eq!(num(-1.0), "-1");
-/// assert_eq!(num(1e-300), "1e-300");
-/// assert_eq!(num(f64::NAN), "NaN");
+/// use adrift_vehicle::error::clip;
+/// assert_eq!(clip("car.toml"), "car.toml");
+/// assert_eq!(clip("a\nb"), "a\\nb");
+/// assert_eq!(clip(&"x".repeat(1000)).chars().count(), 161);
 /// ```
-pub fn num(x: f64) -> String {
-    let a = x.abs();
-    if x == 0.0 || !x.is_finite() || (1e-4..1e7).contains(&a) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
+pub fn clip(text: &str) -> String {
+    let mut out = String::new();
+    for (n, c) in text.chars().enumerate() {
+        if n == MAX_ECHO {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
     }
+    out
 }
 
 impl Error {

@@ -19,14 +19,50 @@
 //! mu = 1.0
 //! ```
 //!
-//! Unknown and missing keys are errors, and so is a value that is not
-//! physical: every value must be finite, and mass, yaw inertia, axle
-//! distances, speed, rear scale and the tyres' B, C and μ positive.
+//! Unknown and missing keys are errors, and so is a value outside its
+//! physical range ([`RANGES`]): a car of 1 kg to 100 t at 0.01–150 m/s,
+//! axles 0.01–20 m from the CG, and magic-formula coefficients a real tyre
+//! can have. Only regular files of at most [`MAX_FILE_BYTES`] are read (a
+//! vehicle file is a few hundred bytes: a device or a FIFO is refused
+//! before it is opened), and [`Vehicle::save`] replaces a file whole.
 
 use crate::error::Error;
 use crate::single_track::Vehicle;
 use crate::tyre::Tyre;
+use std::io::Read;
 use std::path::Path;
+
+/// The largest vehicle file read, in bytes (a vehicle file is about 400).
+pub const MAX_FILE_BYTES: u64 = 64 * 1024;
+
+/// The physical range of every vehicle value: `(key, low, high, as written
+/// in messages)`, bounds included. Outside them the model is no car (a
+/// negative mass) or the numbers leave what the integrator can resolve.
+/// In the order of [`adrift::flatten`]:
+///
+/// ```
+/// use adrift_vehicle::{file::RANGES, single_track::Vehicle};
+/// let keys: Vec<&str> = RANGES.iter().map(|r| r.0).collect();
+/// assert_eq!(keys, adrift::names::<Vehicle>(""));
+/// // The built-in sedan is inside every range.
+/// assert!(Vehicle::sedan().validate().is_ok());
+/// ```
+pub const RANGES: [(&str, f64, f64, &str); 14] = [
+    ("mass", 1.0, 1e5, "in [1, 1e5] kg"),
+    ("yaw_inertia", 0.1, 1e7, "in [0.1, 1e7] kg m²"),
+    ("lf", 0.01, 20.0, "in [0.01, 20] m"),
+    ("lr", 0.01, 20.0, "in [0.01, 20] m"),
+    ("speed", 0.01, 150.0, "in [0.01, 150] m/s"),
+    ("front_tyre.b", 0.01, 100.0, "in [0.01, 100]"),
+    ("front_tyre.c", 0.01, 10.0, "in [0.01, 10]"),
+    ("front_tyre.e", -10.0, 1.0, "in [-10, 1]"),
+    ("front_tyre.mu", 0.01, 5.0, "in [0.01, 5]"),
+    ("rear_tyre.b", 0.01, 100.0, "in [0.01, 100]"),
+    ("rear_tyre.c", 0.01, 10.0, "in [0.01, 10]"),
+    ("rear_tyre.e", -10.0, 1.0, "in [-10, 1]"),
+    ("rear_tyre.mu", 0.01, 5.0, "in [0.01, 5]"),
+    ("rear_scale", 1e-4, 1e3, "in [1e-4, 1e3]"),
+];
 
 impl Vehicle {
     /// Parses and validates a vehicle; `origin` names the source in errors.
@@ -37,7 +73,7 @@ impl Vehicle {
     /// let car = Vehicle::sedan();
     /// assert_eq!(Vehicle::from_toml(&car.to_toml(), "sedan").unwrap(), car);
     /// let err = Vehicle::from_toml(&car.to_toml().replace("mass = 1500.0", "mass = -1.0"), "bad.toml");
-    /// assert_eq!(err.unwrap_err().to_string(), "`mass` must be positive (got -1)");
+    /// assert_eq!(err.unwrap_err().to_string(), "`mass` must be in [1, 1e5] kg (got -1)");
     /// ```
     pub fn from_toml(text: &str, origin: &str) -> Result<Vehicle, Error> {
         let car: Vehicle = toml::from_str(text).map_err(|e| Error::Parse {
@@ -51,7 +87,8 @@ impl Vehicle {
         Ok(car)
     }
 
-    /// Reads and validates a vehicle file.
+    /// Reads and validates a vehicle file: a regular file of at most
+    /// [`MAX_FILE_BYTES`].
     ///
     /// ```
     /// use adrift_vehicle::single_track::Vehicle;
@@ -60,22 +97,40 @@ impl Vehicle {
     /// assert_eq!(Vehicle::load(&path).unwrap(), Vehicle::sedan());
     /// let missing = Vehicle::load(std::path::Path::new("/no/such/car.toml")).unwrap_err();
     /// assert!(missing.to_string().starts_with("/no/such/car.toml: "));
+    /// let device = Vehicle::load(std::path::Path::new("/dev/zero")).unwrap_err();
+    /// assert_eq!(device.to_string(), "/dev/zero: not a regular file");
     /// ```
     pub fn load(path: &Path) -> Result<Vehicle, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+        let io = |reason: String| Error::Io {
             path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+            reason,
+        };
+        // Look before opening: opening a FIFO blocks until a writer comes.
+        let meta = std::fs::metadata(path).map_err(|e| io(e.to_string()))?;
+        if !meta.is_file() {
+            return Err(io("not a regular file".into()));
+        }
+        let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+        let mut bytes = Vec::new();
+        file.take(MAX_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| io(e.to_string()))?;
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(io(format!(
+                "larger than {} KiB: not a vehicle file",
+                MAX_FILE_BYTES / 1024
+            )));
+        }
+        let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))?;
         Vehicle::from_toml(&text, &path.display().to_string())
     }
 
-    /// Writes the vehicle in the file schema, with units.
+    /// Writes the vehicle in the file schema, with units, replacing `path`
+    /// whole: a reader never sees half a file, and a link at `path` is
+    /// replaced, not followed.
     pub fn save(&self, path: &Path) -> Result<(), Error> {
         self.validate()?;
-        std::fs::write(path, self.to_toml()).map_err(|e| Error::Io {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })
+        crate::output::write_atomic(path, self.to_toml().as_bytes())
     }
 
     /// The vehicle in the file schema, with units as comments. Numbers are
@@ -105,46 +160,23 @@ impl Vehicle {
         )
     }
 
-    /// Checks that every value is finite and the physical ones positive.
+    /// Checks every value against its physical range ([`RANGES`]).
     ///
     /// ```
     /// use adrift_vehicle::single_track::Vehicle;
     /// let mut car = Vehicle::sedan();
     /// car.front_tyre.mu = f64::NAN;
-    /// assert_eq!(car.validate().unwrap_err().to_string(), "`front_tyre.mu` must be finite (got NaN)");
+    /// assert_eq!(car.validate().unwrap_err().to_string(), "`front_tyre.mu` must be in [0.01, 5] (got NaN)");
+    /// car.front_tyre.mu = 1.0;
+    /// car.mass = 5e-324;
+    /// assert_eq!(car.validate().unwrap_err().to_string(), "`mass` must be in [1, 1e5] kg (got 4.94066e-324)");
     /// ```
     pub fn validate(&self) -> Result<(), Error> {
-        let t = |prefix: &'static str, t: &Tyre| {
-            [
-                (format!("{prefix}.b"), t.b, true),
-                (format!("{prefix}.c"), t.c, true),
-                (format!("{prefix}.e"), t.e, false),
-                (format!("{prefix}.mu"), t.mu, true),
-            ]
-        };
-        let checks = [
-            ("mass".to_string(), self.mass, true),
-            ("yaw_inertia".to_string(), self.yaw_inertia, true),
-            ("lf".to_string(), self.lf, true),
-            ("lr".to_string(), self.lr, true),
-            ("speed".to_string(), self.speed, true),
-            ("rear_scale".to_string(), self.rear_scale, true),
-        ]
-        .into_iter()
-        .chain(t("front_tyre", &self.front_tyre))
-        .chain(t("rear_tyre", &self.rear_tyre));
-        for (key, value, positive) in checks {
-            if !value.is_finite() {
+        for ((key, lo, hi, range), value) in RANGES.iter().zip(adrift::flatten(self)) {
+            if !(value >= *lo && value <= *hi) {
                 return Err(Error::Invalid {
-                    key,
-                    reason: "must be finite",
-                    value,
-                });
-            }
-            if positive && value <= 0.0 {
-                return Err(Error::Invalid {
-                    key,
-                    reason: "must be positive",
+                    key: key.to_string(),
+                    range,
                     value,
                 });
             }

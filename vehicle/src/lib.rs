@@ -27,6 +27,7 @@ pub mod file;
 pub mod json;
 pub mod linear;
 pub mod manoeuvre;
+pub mod output;
 pub mod plots;
 pub mod single_track;
 pub mod study;

@@ -13,6 +13,7 @@
 //! own design sensitivities come for free.
 
 use crate::GRAVITY;
+use crate::error::Error;
 use crate::single_track::Vehicle;
 use adrift::differentiable;
 
@@ -94,16 +95,18 @@ pub struct Linear {
 }
 
 impl Linear {
-    /// The linear theory of `car` at `car.speed`.
+    /// The linear theory of `car` at `car.speed`; an error for a car
+    /// outside the physical ranges (where the formulas divide by zero).
     ///
     /// ```
     /// use adrift_vehicle::{linear::Linear, single_track::Vehicle};
-    /// let lin = Linear::of(&Vehicle::sedan());
+    /// let lin = Linear::of(&Vehicle::sedan()).unwrap();
     /// assert!(lin.critical_speed.is_none());
     /// assert!((lin.characteristic_speed.unwrap() - 28.7).abs() < 0.1);
     /// assert!(lin.eigenvalues.iter().all(|e| e.0 < 0.0));
     /// ```
-    pub fn of(car: &Vehicle) -> Linear {
+    pub fn of(car: &Vehicle) -> Result<Linear, Error> {
+        car.validate()?;
         let (cf, cr) = (front_stiffness(car), rear_stiffness(car));
         let k_us = understeer_gradient(car);
         let (m, iz, a_, b_, u) = (car.mass, car.yaw_inertia, car.lf, car.lr, car.speed);
@@ -131,7 +134,7 @@ impl Linear {
             let s = disc.sqrt();
             ([(tr / 2.0 + s, 0.0), (tr / 2.0 - s, 0.0)], None, None)
         };
-        Linear {
+        Ok(Linear {
             front_stiffness: cf,
             rear_stiffness: cr,
             understeer_gradient: k_us,
@@ -143,7 +146,7 @@ impl Linear {
             eigenvalues,
             natural_frequency,
             damping_ratio,
-        }
+        })
     }
 
     /// The linear model's steady state `[v, r] = −a⁻¹ b δ` for steer `δ`
@@ -151,7 +154,7 @@ impl Linear {
     ///
     /// ```
     /// use adrift_vehicle::{linear::Linear, single_track::Vehicle};
-    /// let lin = Linear::of(&Vehicle::sedan());
+    /// let lin = Linear::of(&Vehicle::sedan()).unwrap();
     /// let [_, r] = lin.steady_state(0.01).unwrap();
     /// assert!((r - 0.01 * lin.yaw_rate_gain).abs() < 1e-12);
     /// ```

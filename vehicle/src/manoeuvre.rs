@@ -12,8 +12,8 @@ use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::{
-    Method, NewtonOptions, Options, Rhs, RhsJvp, RhsVjp, Stats, adjoint_final, adjoint_outputs,
-    d_final_d_t_end, simulate, steady_gradient, steady_state,
+    MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Rhs, RhsJvp, RhsVjp, Stats, adjoint_final,
+    adjoint_outputs, d_final_d_t_end, simulate, steady_gradient, steady_state,
 };
 use adrift::{Tangent, differentiable, rhs};
 
@@ -85,31 +85,48 @@ rhs!(pub StepSteerModel = held_steer; 2, StepSteer);
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub rtol: f64,
+    /// The absolute tolerance, rad/s and m/s. A manoeuvre tightens it to
+    /// `rtol` times the size of the response it computes (from the linear
+    /// theory), so a tiny steer is resolved as well as a large one.
     pub atol: f64,
-    /// Points of the recorded time series (dense output), ≥ 2.
+    /// Points of the recorded time series (dense output), 2 to [`MAX_SAMPLES`].
     pub samples: usize,
+    /// The most integrator steps one simulation may take, 1 to
+    /// [`adrift::ode::MAX_STEPS_LIMIT`].
+    pub max_steps: usize,
 }
+
+/// The most samples a recorded time series may have.
+pub const MAX_SAMPLES: usize = 1_000_000;
+
+/// The smallest response (rtol times its size, rad/s or m/s) a manoeuvre
+/// resolves; below it the integrator's error norm would work in numbers
+/// too close to the bottom of `f64`'s range to mean anything.
+pub const MIN_RESOLVED: f64 = 1e-200;
 
 impl Default for Settings {
     /// rtol 1e-10, atol 1e-12 (the reference cases' accuracy; a step steer
-    /// costs well under a millisecond), 401 samples.
+    /// costs well under a millisecond), 401 samples, 10⁶ steps.
     fn default() -> Self {
         Settings {
             rtol: 1e-10,
             atol: 1e-12,
             samples: 401,
+            max_steps: 1_000_000,
         }
     }
 }
 
 impl Settings {
     /// Tolerances that can resolve a handling response: `0 < rtol ≤ 1e-2`,
-    /// `0 ≤ atol ≤ 1e-2` (rad/s and m/s), and at least 2 samples.
+    /// `0 ≤ atol ≤ 1e-2` (rad/s and m/s; 0 is pure relative control),
+    /// 2 to [`MAX_SAMPLES`] samples and 1 to 10⁸ steps.
     ///
     /// ```
     /// use adrift_vehicle::manoeuvre::Settings;
     /// assert!(Settings::default().validate().is_ok());
     /// assert!(Settings { rtol: 1.0, ..Settings::default() }.validate().is_err());
+    /// assert!(Settings { samples: usize::MAX, ..Settings::default() }.validate().is_err());
     /// ```
     pub fn validate(&self) -> Result<(), Error> {
         if !(self.rtol > 0.0 && self.rtol <= 1e-2) {
@@ -124,19 +141,80 @@ impl Settings {
                 num(self.atol)
             )));
         }
-        if self.samples < 2 {
-            return Err(Error::Argument("at least 2 samples are needed".into()));
+        if !(2..=MAX_SAMPLES).contains(&self.samples) {
+            return Err(Error::Argument(format!(
+                "samples must be in [2, {MAX_SAMPLES}] (got {})",
+                self.samples
+            )));
+        }
+        if !(1..=MAX_STEPS_LIMIT).contains(&self.max_steps) {
+            return Err(Error::Argument(format!(
+                "max_steps must be in [1, {MAX_STEPS_LIMIT}] (got {})",
+                self.max_steps
+            )));
         }
         Ok(())
     }
 
-    pub(crate) fn options(&self) -> Options {
-        Options {
-            rtol: self.rtol,
-            atol: self.atol,
-            ..Options::default()
+    /// The integrator options for the step steer `p`: the absolute
+    /// tolerance no looser than `rtol` times the response's size
+    /// ([`response_scale`]), or an error if that size is too small to
+    /// resolve.
+    ///
+    /// ```
+    /// use adrift_vehicle::{manoeuvre::{Settings, StepSteer}, single_track::Vehicle};
+    /// let s = Settings::default();
+    /// let at = |steer: f64| s.options_for(&StepSteer { car: Vehicle::sedan(), steer });
+    /// assert_eq!(at(0.02).unwrap().atol, 1e-12); // an ordinary steer: as given
+    /// assert!(at(1e-16).unwrap().atol < 1e-24); // a tiny one: scaled with it
+    /// assert!(at(1e-300).is_err()); // below what f64 resolves
+    /// ```
+    pub fn options_for(&self, p: &StepSteer) -> Result<Options, Error> {
+        self.validate()?;
+        let mut atol = self.atol;
+        if p.steer != 0.0 {
+            let scale = response_scale(p)?;
+            if !(self.rtol * scale >= MIN_RESOLVED) {
+                return Err(Error::Argument(format!(
+                    "the steer {} rad is too small to resolve: its response (about {}) is below \
+                     {} at rtol {}; the response is linear there, so scale a larger steer's",
+                    num(p.steer),
+                    num(scale),
+                    num(MIN_RESOLVED / self.rtol),
+                    num(self.rtol)
+                )));
+            }
+            atol = atol.min(self.rtol * scale);
         }
+        Ok(Options {
+            rtol: self.rtol,
+            atol,
+            max_steps: self.max_steps,
+            ..Options::default()
+        })
     }
+}
+
+/// The size of the response to the step steer `p` (the larger of `|v|` and
+/// `|r|`): the linear theory's steady state where it is stable, else what
+/// the steer forces in one second (`max |b| |δ|`), whichever is smaller.
+///
+/// ```
+/// use adrift_vehicle::{manoeuvre::{response_scale, StepSteer}, single_track::Vehicle};
+/// let p = StepSteer { car: Vehicle::sedan(), steer: 1f64.to_radians() };
+/// // The linear sedan settles at v = −0.238 m/s, r = 0.092 rad/s.
+/// assert!((response_scale(&p).unwrap() - 0.2378).abs() < 1e-4);
+/// ```
+pub fn response_scale(p: &StepSteer) -> Result<f64, Error> {
+    check_steer(p.steer)?;
+    let lin = Linear::of(&p.car)?;
+    let forcing = lin.b[0].abs().max(lin.b[1].abs()) * p.steer.abs();
+    let stable = lin.eigenvalues.iter().all(|e| e.0 < 0.0);
+    let steady = lin
+        .steady_state(p.steer)
+        .filter(|_| stable)
+        .map(|x| x[0].abs().max(x[1].abs()));
+    Ok(steady.map_or(forcing, |s| s.min(forcing)))
 }
 
 fn check_time(t_end: f64) -> Result<(), Error> {
@@ -209,7 +287,18 @@ pub struct Cornering {
 /// assert!(s.d_yaw_rate.car.yaw_inertia.abs() < 1e-15);
 /// ```
 pub fn cornering(p: &StepSteer, start: [f64; 2]) -> Result<Cornering, Error> {
-    let s = steady_state(&StepSteerModel, 0.0, start, p, &NewtonOptions::default())
+    p.car.validate()?;
+    check_steer(p.steer)?;
+    // The residual tolerance scales with what the steer forces, so that a
+    // tiny steer's equilibrium is not the straight-running state.
+    let forcing = held_steer(0.0, [0.0; 2], p)
+        .iter()
+        .fold(0.0_f64, |a, f| a.max(f.abs()));
+    let newton = NewtonOptions {
+        tol: NewtonOptions::default().tol * forcing.min(1.0),
+        ..NewtonOptions::default()
+    };
+    let s = steady_state(&StepSteerModel, 0.0, start, p, &newton)
         .map_err(Error::solver("steady state"))?;
     let d_yaw_rate = steady_gradient(&StepSteerModel, 0.0, &s, p, [0.0, 1.0])
         .map_err(Error::solver("steady-state gradient"))?;
@@ -293,6 +382,7 @@ pub fn step_steer(
     check_time(t_end)?;
     settings.validate()?;
     let p = StepSteer { car: *car, steer };
+    let opts = settings.options_for(&p)?;
     let n = settings.samples;
     // The fraction first: `k/(n−1)` is exactly 1 at the end, so the last
     // sample is `t_end` itself and none lies past it (`t_end·k/(n−1)` can
@@ -306,7 +396,7 @@ pub fn step_steer(
         [0.0; 2],
         &p,
         Method::Dopri5,
-        &settings.options(),
+        &opts,
         &times,
     )
     .map_err(Error::solver("step steer"))?;
@@ -431,13 +521,20 @@ fn refine_time(
 /// assert!(m.d_response_time.car.yaw_inertia > 0.0);
 /// ```
 pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Error> {
+    if resp.times.len() < 2 || resp.times.len() != resp.states.len() {
+        return Err(Error::Argument(format!(
+            "a step response needs at least 2 samples with one state each (got {} times, {} states)",
+            resp.times.len(),
+            resp.states.len()
+        )));
+    }
     let Some(steady) = resp.steady.as_ref().filter(|s| s.stable) else {
         return Err(Error::Argument(
             "the response has no stable steady state: response metrics are undefined".into(),
         ));
     };
-    settings.validate()?;
-    let (p, t_end, opts) = (&resp.params, resp.t_end, settings.options());
+    let (p, t_end) = (&resp.params, resp.t_end);
+    let opts = settings.options_for(p)?;
     let r_ss = steady.yaw_rate;
     if r_ss == 0.0 {
         return Err(Error::Argument(
@@ -563,8 +660,7 @@ pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<Gain
     let mut out = Vec::with_capacity(speeds.len());
     for &u in speeds {
         let c = Vehicle { speed: u, ..*car };
-        c.validate()?;
-        let lin = Linear::of(&c);
+        let lin = Linear::of(&c)?;
         let p = StepSteer { car: c, steer };
         let Some(start) = lin.steady_state(steer) else {
             continue;
@@ -596,8 +692,7 @@ pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<Gain
 /// assert!(pts[2].gain < pts[2].linear_gain && pts[2].d_gain < 0.0);
 /// ```
 pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Error> {
-    car.validate()?;
-    let lin = Linear::of(car);
+    let lin = Linear::of(car)?;
     let mut out = Vec::with_capacity(steers.len());
     let mut start = None;
     for &d in steers {
@@ -672,7 +767,7 @@ pub fn rear_scale_sweep(
                 x: k,
                 gain: r.gain(),
                 d_gain: r.d_yaw_rate.car.rear_scale / steer,
-                linear_gain: Linear::of(&c).yaw_rate_gain,
+                linear_gain: Linear::of(&c)?.yaw_rate_gain,
                 stable: r.steady.as_ref().is_some_and(|s| s.stable),
             })
         })

@@ -4,6 +4,7 @@
 
 use crate::GRAVITY;
 use crate::error::Error;
+use crate::output::Staging;
 use crate::study::Study;
 use crate::tyre::pacejka;
 use plotters::prelude::*;
@@ -31,7 +32,12 @@ pub const FILES: [&str; 7] = [
 ];
 
 /// Writes every figure and the CSV into `dir` (created if missing) and
-/// returns their paths.
+/// returns their paths. Every file is drawn in memory and written to a
+/// temporary file beside its final name first; only when all are written
+/// are they renamed into place, so a run that fails leaves the report as
+/// it was, concurrent runs into one directory leave whole files (each
+/// from one run), and a link planted at a report name is replaced, never
+/// followed.
 ///
 /// ```no_run
 /// use adrift_vehicle::{manoeuvre::Settings, plots, single_track::Vehicle, study::Study};
@@ -44,7 +50,7 @@ pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
         path: dir.to_path_buf(),
         reason: e.to_string(),
     })?;
-    type Draw = fn(&Study, &Path) -> Res;
+    type Draw = fn(&Study, &mut String) -> Res;
     let draws: [Draw; 7] = [
         pacejka_curves,
         step_response,
@@ -54,16 +60,17 @@ pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
         gain_vs_speed,
         csv,
     ];
-    let mut out = Vec::new();
+    let mut staged = Staging::default();
     for (name, draw) in FILES.iter().zip(draws) {
         let path = dir.join(name);
-        draw(study, &path).map_err(|e| Error::Io {
+        let mut text = String::new();
+        draw(study, &mut text).map_err(|e| Error::Io {
             path: path.clone(),
             reason: e.to_string(),
         })?;
-        out.push(path);
+        staged.add(&path, text.as_bytes())?;
     }
-    Ok(out)
+    staged.commit()
 }
 
 fn range(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
@@ -77,7 +84,7 @@ fn range(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
     (lo - pad * span)..(hi + pad * span)
 }
 
-fn pacejka_curves(s: &Study, path: &Path) -> Res {
+fn pacejka_curves(s: &Study, out: &mut String) -> Res {
     let car = &s.vehicle;
     let (fzf, fzr) = (car.front_axle_load(), car.rear_axle_load());
     let alphas: Vec<f64> = (0..=400).map(|k| -0.3 + 0.6 * k as f64 / 400.0).collect();
@@ -101,7 +108,7 @@ fn pacejka_curves(s: &Study, path: &Path) -> Res {
         .map(|&a| (a.to_degrees(), -cf * a))
         .filter(|p| p.1.abs() <= fmax)
         .collect();
-    let root = SVGBackend::new(path, W).into_drawing_area();
+    let root = SVGBackend::with_string(out, W).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -142,7 +149,7 @@ fn pacejka_curves(s: &Study, path: &Path) -> Res {
 /// One panel of the step-steer figure: title, unit, (t, value) points.
 type Panel<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
 
-fn step_response(s: &Study, path: &Path) -> Res {
+fn step_response(s: &Study, out: &mut String) -> Res {
     let r = &s.step;
     let u = r.params.car.speed;
     let series: [Panel; 3] = [
@@ -174,7 +181,7 @@ fn step_response(s: &Study, path: &Path) -> Res {
                 .collect(),
         ),
     ];
-    let root = SVGBackend::new(path, (1400, 460)).into_drawing_area();
+    let root = SVGBackend::with_string(out, (1400, 460)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(
@@ -204,7 +211,7 @@ fn step_response(s: &Study, path: &Path) -> Res {
     Ok(())
 }
 
-fn rear_scale_sweep(s: &Study, path: &Path) -> Res {
+fn rear_scale_sweep(s: &Study, out: &mut String) -> Res {
     let pts: Vec<(f64, f64)> = s.rear_scale_sweep.iter().map(|p| (p.x, p.gain)).collect();
     let k0 = s.vehicle.rear_scale;
     let g0 = s.gate.yaw_rate / s.gate.steer;
@@ -218,7 +225,7 @@ fn rear_scale_sweep(s: &Study, path: &Path) -> Res {
         .map(|k| (k, g0 + slope * (k - k0)))
         .filter(|p| ys.contains(&p.1))
         .collect();
-    let root = SVGBackend::new(path, W).into_drawing_area();
+    let root = SVGBackend::with_string(out, W).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -257,8 +264,8 @@ fn rear_scale_sweep(s: &Study, path: &Path) -> Res {
     Ok(())
 }
 
-fn oversteer(s: &Study, path: &Path) -> Res {
-    let root = SVGBackend::new(path, W).into_drawing_area();
+fn oversteer(s: &Study, out: &mut String) -> Res {
+    let root = SVGBackend::with_string(out, W).into_drawing_area();
     root.fill(&WHITE)?;
     let ys = range(
         s.oversteer
@@ -308,9 +315,9 @@ fn oversteer(s: &Study, path: &Path) -> Res {
     Ok(())
 }
 
-fn sensitivity(s: &Study, path: &Path) -> Res {
+fn sensitivity(s: &Study, out: &mut String) -> Res {
     let n = s.sensitivity.len();
-    let root = SVGBackend::new(path, (800, 40 + 32 * n as u32 + 80)).into_drawing_area();
+    let root = SVGBackend::with_string(out, (800, 40 + 32 * n as u32 + 80)).into_drawing_area();
     root.fill(&WHITE)?;
     let xs = range(s.sensitivity.iter().map(|e| e.elasticity).chain([0.0]), 0.1);
     let names: Vec<String> = s.sensitivity.iter().map(|e| e.name.clone()).collect();
@@ -350,12 +357,12 @@ fn sensitivity(s: &Study, path: &Path) -> Res {
     Ok(())
 }
 
-fn gain_vs_speed(s: &Study, path: &Path) -> Res {
+fn gain_vs_speed(s: &Study, out: &mut String) -> Res {
     let nl: Vec<(f64, f64)> = s.speed_sweep.iter().map(|p| (p.x, p.gain)).collect();
     let lin: Vec<(f64, f64)> = s.speed_sweep.iter().map(|p| (p.x, p.linear_gain)).collect();
     let xs = range(nl.iter().map(|p| p.0), 0.02);
     let ys = range(nl.iter().chain(&lin).map(|p| p.1).chain([0.0]), 0.08);
-    let root = SVGBackend::new(path, W).into_drawing_area();
+    let root = SVGBackend::with_string(out, W).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -398,10 +405,10 @@ fn gain_vs_speed(s: &Study, path: &Path) -> Res {
     Ok(())
 }
 
-fn csv(s: &Study, path: &Path) -> Res {
+fn csv(s: &Study, out: &mut String) -> Res {
     let r = &s.step;
     let u = r.params.car.speed;
-    let mut out = String::from(
+    out.push_str(
         "time_s,lateral_velocity_m_s,yaw_rate_rad_s,yaw_rate_deg_s,sideslip_deg,lateral_accel_g\n",
     );
     for (t, x) in r.times.iter().zip(&r.states) {
@@ -414,6 +421,5 @@ fn csv(s: &Study, path: &Path) -> Res {
             u * x[1] / GRAVITY
         ));
     }
-    std::fs::write(path, out)?;
     Ok(())
 }

@@ -91,7 +91,7 @@ pub struct Study {
 
 /// The rear scale that mirrors the balance: `K_us(k) = −K_us(car)`.
 fn mirror_balance(car: &Vehicle) -> Option<Vehicle> {
-    let lin = Linear::of(car);
+    let lin = Linear::of(car).ok()?;
     let (m, l) = (car.mass, car.lf + car.lr);
     let cr_unit = lin.rear_stiffness / car.rear_scale;
     let denom = car.lr / lin.front_stiffness + lin.understeer_gradient * l / m;
@@ -115,7 +115,7 @@ impl Study {
     pub fn run(car: &Vehicle, settings: &Settings) -> Result<Study, Error> {
         car.validate()?;
         let mut skipped = Vec::new();
-        let linear = Linear::of(car);
+        let linear = Linear::of(car)?;
         let deg = f64::to_radians;
         // 3° step steer and its metrics.
         let step = step_steer(car, deg(3.0), 4.0, settings)?;
@@ -164,9 +164,9 @@ impl Study {
             };
             oversteer.push(OversteerCase {
                 rear_scale: k,
-                understeer_gradient: Linear::of(&c).understeer_gradient,
+                understeer_gradient: Linear::of(&c)?.understeer_gradient,
                 final_yaw_rate,
-                diverged: final_yaw_rate.abs() > grip_yaw_rate(&c),
+                diverged: final_yaw_rate.abs() > grip_yaw_rate(&c)?,
                 trace,
             });
         }
@@ -246,13 +246,14 @@ fn gradient_check(
         &p,
         &[([0.0; 2], dir)],
         Method::Dopri5,
-        &settings.options(),
+        &settings.options_for(&p)?,
         &[],
     )
     .map_err(Error::solver("forward sensitivity"))?;
     let forward = tangents.final_state[0][1];
     let reverse = resp.d_yaw_rate.car.rear_scale;
-    let h = 1e-3;
+    // A relative step keeps the perturbed cars inside the valid range.
+    let h = 1e-3 * car.rear_scale;
     let coarse = Settings {
         samples: 2,
         ..settings.clone()

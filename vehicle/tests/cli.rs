@@ -262,11 +262,14 @@ fn bad_input_exits_2_with_one_line() {
         ),
         (vec!["--vehicle", &unknown], "unknown field `grip`"),
         (vec!["study", "--vehicle", &missing], "missing field `mu`"),
-        (vec!["--vehicle", &negative], "`mass` must be positive"),
+        (
+            vec!["--vehicle", &negative],
+            "`mass` must be in [1, 1e5] kg",
+        ),
         (vec!["--vehicle", &garbage], "garbage.toml line 1"),
         (
             vec!["sensitivity", "--vehicle", &nan],
-            "`speed` must be finite",
+            "`speed` must be in [0.01, 150] m/s",
         ),
         (vec!["--frobnicate"], "--frobnicate"),
         (vec!["fly"], "fly"),

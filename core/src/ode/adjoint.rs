@@ -47,7 +47,7 @@
 //! 42 MB without a budget, 6.9 KB with it at every step count, 1 / 2 / 3 /
 //! 4 replays.
 
-use super::solve::{Solution, Stats, check_params, dispatch, for_each_step_rev};
+use super::solve::{Solution, Stats, check_params, check_same_params, dispatch, for_each_step_rev};
 use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{CostVjp, RhsVjp, combine, first_non_finite};
 use crate::Tangent;
@@ -252,6 +252,7 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
         component: c,
     };
     check_params(p, t1)?;
+    check_same_params(p, &sol.params, "run")?;
     if let Some(c) = first_non_finite(&bar) {
         return Err(bad("cotangent", c));
     }

@@ -58,7 +58,10 @@ pub mod tableau;
 
 pub use adjoint::{Gradient, adjoint_final, adjoint_integral, adjoint_outputs};
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
-pub use solve::{Method, Options, Solution, Stats, replay, simulate};
+pub use solve::{
+    ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Solution, Stats, replay, simulate,
+};
+pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
 
 use crate::Tangent;

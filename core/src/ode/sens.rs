@@ -21,8 +21,8 @@
 //! limit), the two gradients differ.
 
 use super::solve::{
-    Method, Options, Solution, Stats, Stepper, check_inputs, check_params, dense, dispatch,
-    last_step, run, wrms,
+    Method, Options, Solution, Stats, Stepper, check_inputs, check_params, check_same_params,
+    dense, dispatch, last_step, run, wrms,
 };
 use super::tableau::Tableau;
 use super::{RhsJvp, combine, first_non_finite};
@@ -350,5 +350,6 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
         }
     }
     check_params(p, sol.span.1)?;
+    check_same_params(p, &sol.params, "run")?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))
 }

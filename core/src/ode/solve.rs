@@ -13,7 +13,7 @@
 use super::tableau::{DOPRI5_DENSE, Tableau};
 use super::{Rhs, combine, first_non_finite};
 use crate::Tangent;
-use crate::error::Error;
+use crate::error::{Error, num};
 
 /// An explicit Runge–Kutta method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,38 +94,75 @@ impl Default for Options {
     }
 }
 
+/// The most steps [`Options::max_steps`] may allow: a run that needs more is
+/// a problem to rescale or a stiff one, and a larger cap only turns an
+/// error into a wait measured in hours.
+pub const MAX_STEPS_LIMIT: usize = 100_000_000;
+
+/// The largest accepted relative tolerance (exclusive): a relative error
+/// of 100 % or more resolves nothing.
+pub const RTOL_LIMIT: f64 = 1.0;
+
+/// The largest accepted absolute tolerance, in the state's own units: a
+/// larger one switches error control off for any state of ordinary size
+/// (rescale the state instead).
+pub const ATOL_LIMIT: f64 = 1e6;
+
 impl Options {
-    fn validate(&self) -> Result<(), Error> {
-        let bad = |what: &str| Err(Error::InvalidOption(what.to_string()));
-        if !(self.rtol.is_finite() && self.rtol >= 0.0 && self.atol.is_finite() && self.atol >= 0.0)
-            || self.rtol + self.atol <= 0.0
-        {
-            return bad("rtol and atol must be finite, non-negative and not both zero");
+    /// Checks the options: `0 ≤ rtol < 1`, `0 ≤ atol ≤ 1e6`, not both 0;
+    /// `1 ≤ max_steps ≤ 10⁸`; positive steps; `max_checkpoints ≥ 2` (any
+    /// larger budget works: beyond the step count it stores every state).
+    ///
+    /// ```
+    /// use adrift::ode::Options;
+    /// assert!(Options::default().validate().is_ok());
+    /// assert!(Options { rtol: 1e300, atol: 1e300, ..Options::default() }.validate().is_err());
+    /// assert!(Options { max_steps: usize::MAX, ..Options::default() }.validate().is_err());
+    /// // atol = 0 is pure relative error control:
+    /// assert!(Options { atol: 0.0, ..Options::default() }.validate().is_ok());
+    /// ```
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |what: String| Err(Error::InvalidOption(what));
+        if !(self.rtol >= 0.0 && self.rtol < RTOL_LIMIT) {
+            return bad(format!("rtol must be in [0, 1) (got {})", num(self.rtol)));
+        }
+        if !(self.atol >= 0.0 && self.atol <= ATOL_LIMIT) {
+            return bad(format!("atol must be in [0, 1e6] (got {})", num(self.atol)));
+        }
+        if self.rtol + self.atol <= 0.0 {
+            return bad("rtol and atol must not both be zero".into());
         }
         if !(self.step.is_finite() && self.step > 0.0) {
-            return bad("step must be finite and positive");
+            return bad(format!(
+                "step must be finite and positive (got {})",
+                num(self.step)
+            ));
         }
         if let Some(h) = self.h0
             && !(h.is_finite() && h > 0.0)
         {
-            return bad("h0 must be finite and positive");
+            return bad(format!("h0 must be finite and positive (got {})", num(h)));
         }
         if !(self.max_step > 0.0) || !(self.min_step >= 0.0) || self.min_step > self.max_step {
-            return bad("need 0 <= min_step <= max_step and max_step > 0");
+            return bad("need 0 <= min_step <= max_step and max_step > 0".into());
         }
         if !(0.0 < self.safety
             && self.safety <= 1.0
             && 0.0 < self.min_factor
             && self.min_factor <= 1.0
-            && self.max_factor >= 1.0)
+            && self.max_factor >= 1.0
+            && self.max_factor.is_finite())
         {
-            return bad("need 0 < safety <= 1, 0 < min_factor <= 1 <= max_factor");
+            return bad("need 0 < safety <= 1, 0 < min_factor <= 1 <= max_factor < inf".into());
         }
-        if self.max_steps == 0 {
-            return bad("max_steps must be positive");
+        if self.max_steps == 0 || self.max_steps > MAX_STEPS_LIMIT {
+            return bad(format!(
+                "max_steps must be in [1, {MAX_STEPS_LIMIT}] (got {})",
+                self.max_steps
+            ));
         }
         if self.max_checkpoints.is_some_and(|b| b < 2) {
-            return bad("max_checkpoints must be at least 2");
+            return bad("max_checkpoints must be at least 2".into());
         }
         Ok(())
     }
@@ -175,6 +212,9 @@ pub struct Solution<const N: usize> {
     /// The primal's controller reproduces the steps (not so when the
     /// tangents took part in error control).
     pub(crate) replayable: bool,
+    /// The parameters of the run, flattened: a derivative pass given
+    /// others would differentiate a run that never happened.
+    pub(crate) params: Vec<f64>,
 }
 
 impl<const N: usize> Solution<N> {
@@ -345,12 +385,23 @@ impl<const N: usize> Cursor<N> {
                 err = err.max(stepper.extra_error(h, &e, opts));
             }
             if !err.is_finite() {
-                let c = k.iter().find_map(first_non_finite).unwrap_or(0);
-                return Err(Error::NotFinite {
-                    what: "derivative",
-                    t,
-                    component: c,
-                });
+                // Non-finite stages are the model's failure; finite stages
+                // with an infinite error (a change in a component that has
+                // no scale under atol = 0) only reject the step.
+                if let Some(c) = k.iter().find_map(first_non_finite) {
+                    return Err(Error::NotFinite {
+                        what: "derivative",
+                        t,
+                        component: c,
+                    });
+                }
+                if let Some(c) = first_non_finite(&xn) {
+                    return Err(Error::NotFinite {
+                        what: "state",
+                        t,
+                        component: c,
+                    });
+                }
             }
             if err <= 1.0 {
                 let mut fac = if err == 0.0 {
@@ -576,7 +627,11 @@ pub(crate) fn wrms<const N: usize>(
     let mut s = 0.0;
     for d in 0..N {
         let sc = opts.atol + opts.rtol * a[d].abs().max(b[d].abs());
-        s += (v[d] / sc) * (v[d] / sc);
+        // With atol = 0 a component that is 0 has no scale: an error of 0
+        // there is no error, any other is infinitely large.
+        if v[d] != 0.0 {
+            s += (v[d] / sc) * (v[d] / sc);
+        }
     }
     (s / N as f64).sqrt()
 }
@@ -610,6 +665,11 @@ fn initial_step<M: Rhs<N>, const N: usize>(
     }
     let d2 = wrms(&diff, x0, x0, opts) / h0;
     let dm = d1.max(d2);
+    // A state of zeros under pure relative control (atol = 0) has no scale
+    // to size a step by: start small and let the controller grow it.
+    if !(d0.is_finite() && dm.is_finite()) {
+        return h0.min(opts.max_step);
+    }
     let h1 = if dm <= 1e-15 {
         (h0 * 1e-3).max(1e-6)
     } else {
@@ -650,6 +710,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         cursors: Vec::new(),
         opts: opts.clone(),
         replayable: !(opts.tangent_error_control && stepper.controls_steps()),
+        params: crate::flatten(p),
     };
     record(&mut sol, &cur, None);
     let mut next_out = 0;
@@ -687,6 +748,30 @@ pub(crate) fn check_params<P: Tangent>(p: &P, t: f64) -> Result<(), Error> {
             what: "parameter",
             t,
             component: c,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// `p` must be the parameters `used` (flattened) bit for bit: derivative
+/// passes differentiate the computation that was done, with its values.
+pub(crate) fn check_same_params<P: Tangent>(
+    p: &P,
+    used: &[f64],
+    of: &'static str,
+) -> Result<(), Error> {
+    let given = crate::flatten(p);
+    match given
+        .iter()
+        .zip(used)
+        .position(|(a, b)| a.to_bits() != b.to_bits())
+    {
+        Some(c) => Err(Error::Mismatch {
+            what: "parameter",
+            of,
+            component: c,
+            given: given[c],
+            used: used[c],
         }),
         None => Ok(()),
     }
@@ -829,16 +914,27 @@ pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
     let Some(n) = sol.steps().checked_sub(1) else {
         return Ok(None);
     };
-    let Some(mut cur) = sol.cursors.last().copied() else {
+    if sol.cursors.is_empty() {
         return Ok(Some((sol.t[n], sol.h[n], sol.x[n])));
-    };
+    }
     replayable(sol)?;
+    // The last checkpoint before the last step (the very last one may sit
+    // at t1 itself, where no step is left to take); step 0's always exists.
+    let Some(mut cur) = sol.cursors.iter().rev().find(|c| c.n <= n).copied() else {
+        return Err(Error::ReplayMismatch { t: sol.span.0 });
+    };
     let mut stats = Stats::default();
     let mut primal = Primal { m, tab, p };
     loop {
         let st = cur.step(tab, sol.span.1, &sol.opts, &mut primal, &mut stats)?;
         if cur.n > n {
+            if (cur.t, cur.x) != (sol.span.1, sol.final_state) {
+                return Err(Error::ReplayMismatch { t: cur.t });
+            }
             return Ok(Some((st.t, st.h, st.x)));
+        }
+        if cur.t >= sol.span.1 {
+            return Err(Error::ReplayMismatch { t: cur.t });
         }
     }
 }
@@ -884,7 +980,13 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
         return Ok(());
     }
     replayable(sol)?;
-    let budget = sol.opts.max_checkpoints.unwrap_or(2).max(2);
+    // A budget beyond the step count holds every state: cap it there, so
+    // the slot arithmetic below stays far from overflow.
+    let budget = sol
+        .opts
+        .max_checkpoints
+        .unwrap_or(2)
+        .clamp(2, steps.saturating_add(2));
     for i in (0..sol.cursors.len()).rev() {
         let (b, expect) = match sol.cursors.get(i + 1) {
             Some(c) => (c.n, (c.t, c.x)),
@@ -935,7 +1037,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     // whose step is replayed from `cur` itself (β(s, 1) = s + 1). With no
     // slot left the split below never hands over more than one step; the
     // `slots == 0` test keeps an impossible longer segment from looping.
-    if slots == 0 || len <= slots + 1 {
+    if slots == 0 || len <= slots.saturating_add(1) {
         let mut steps = Vec::with_capacity(len);
         while c.n < b && c.t < t1 {
             let st = c.step(tab, t1, opts, &mut primal, stats)?;

@@ -7,10 +7,10 @@
 //! a scalar `wᵀx*` costs one transposed solve `J_xᵀ λ = w` and one VJP:
 //! `d(wᵀx*)/dp = −J_pᵀ λ`. Stability: the eigenvalues of `J_x`.
 
-use super::solve::check_params;
+use super::solve::{check_params, check_same_params};
 use super::{RhsJvp, RhsVjp, first_non_finite};
 use crate::Tangent;
-use crate::error::Error;
+use crate::error::{Error, num};
 use nalgebra::{Complex, DMatrix, DVector, Schur};
 
 /// A steady state and what is known about it.
@@ -26,13 +26,23 @@ pub struct Steady<const N: usize> {
     pub eigenvalues: Vec<Complex<f64>>,
     /// All eigenvalues have a negative real part.
     pub stable: bool,
+    /// The time and the parameters (flattened) it was solved for: its
+    /// gradient is taken with these, and only these.
+    pub(crate) t: f64,
+    pub(crate) params: Vec<f64>,
 }
+
+/// The most Newton iterations [`NewtonOptions::max_iterations`] may allow:
+/// Newton converges in a handful or not at all, so a larger cap only turns
+/// an answer into a hang.
+pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
 /// Newton's method options.
 #[derive(Clone, Debug)]
 pub struct NewtonOptions {
-    /// Accept when `‖f‖∞ ≤ tol`.
+    /// Accept when `‖f‖∞ ≤ tol` (finite, ≥ 0).
     pub tol: f64,
+    /// At most [`MAX_NEWTON_ITERATIONS`].
     pub max_iterations: usize,
 }
 
@@ -63,6 +73,18 @@ fn jacobian<M: RhsJvp<N>, const N: usize>(
         }
     }
     (f, j)
+}
+
+/// The time of an autonomous steady state is still an input: NaN is no time.
+fn check_time(t: f64) -> Result<(), Error> {
+    if t.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidOption(format!(
+            "the time must be finite (got {})",
+            num(t)
+        )))
+    }
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
@@ -103,11 +125,19 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
             component: c,
         });
     }
+    check_time(t)?;
     check_params(p, t)?;
-    if !(opts.tol >= 0.0) {
-        return Err(Error::InvalidOption(
-            "Newton tolerance must be non-negative".into(),
-        ));
+    if !(opts.tol >= 0.0 && opts.tol.is_finite()) {
+        return Err(Error::InvalidOption(format!(
+            "Newton tolerance must be finite and non-negative (got {})",
+            num(opts.tol)
+        )));
+    }
+    if opts.max_iterations > MAX_NEWTON_ITERATIONS {
+        return Err(Error::InvalidOption(format!(
+            "max_iterations must be at most {MAX_NEWTON_ITERATIONS} (got {})",
+            opts.max_iterations
+        )));
     }
     let mut x = start;
     let mut it = 0;
@@ -147,6 +177,8 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
                 jacobian: j,
                 eigenvalues,
                 stable,
+                t,
+                params: crate::flatten(p),
             });
         }
         if it == opts.max_iterations {
@@ -196,7 +228,18 @@ pub fn steady_gradient<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     w: [f64; N],
 ) -> Result<M::P, Error> {
+    check_time(t)?;
     check_params(p, t)?;
+    if t.to_bits() != steady.t.to_bits() {
+        return Err(Error::Mismatch {
+            what: "time",
+            of: "steady state",
+            component: 0,
+            given: t,
+            used: steady.t,
+        });
+    }
+    check_same_params(p, &steady.params, "steady state")?;
     if let Some(c) = first_non_finite(&w) {
         return Err(Error::NotFinite {
             what: "steady-state cotangent",

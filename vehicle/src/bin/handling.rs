@@ -5,27 +5,42 @@
 //! `handling-report/`. Subcommands run one manoeuvre or exercise, each
 //! with `--json`. Bad input exits with code 2 and a one-line message.
 
-/// `println!` that ends the process quietly when stdout is closed
-/// (`handling | head`) instead of panicking on the broken pipe.
+/// `println!` whose failure is an error: a closed pipe (`handling | head`)
+/// ends the process quietly, any other failure (a full disk) is reported
+/// and exits 2, so output is never silently lost.
 macro_rules! say {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        if writeln!(std::io::stdout(), $($t)*).is_err() {
-            std::process::exit(0);
-        }
-    }};
+    ($($t:tt)*) => {
+        emit(format_args!("{}\n", format_args!($($t)*)))?
+    };
 }
 
-/// `print!` with the same broken-pipe behaviour as [`say!`].
+/// `print!` with the same checks as [`say!`].
 macro_rules! say_raw {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        if write!(std::io::stdout(), $($t)*).is_err() {
-            std::process::exit(0);
-        }
-    }};
+    ($($t:tt)*) => {
+        emit(format_args!($($t)*))?
+    };
 }
 
+/// Writes to standard output, checked (see [`say!`]).
+fn emit(args: std::fmt::Arguments) -> Result<(), Error> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    out.write_fmt(args).map_err(stdout_error)
+}
+
+/// A failed write to standard output as an error; a closed pipe ends the
+/// process quietly instead (the reader has all it asked for).
+fn stdout_error(e: std::io::Error) -> Error {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(0);
+    }
+    Error::Io {
+        path: "standard output".into(),
+        reason: e.to_string(),
+    }
+}
+
+use adrift::ode::MAX_STEPS_LIMIT;
 use adrift_vehicle::design::{critical_speed, linear_limit, sensitivity_map, target_gain};
 use adrift_vehicle::error::num;
 use adrift_vehicle::manoeuvre::{
@@ -75,11 +90,15 @@ struct Common {
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
     /// Relative tolerance of the integrator.
-    #[arg(long, default_value = "1e-10", allow_negative_numbers = true)]
+    #[arg(long, default_value = "1e-10", allow_hyphen_values = true)]
     rtol: f64,
     /// Absolute tolerance of the integrator.
-    #[arg(long, default_value = "1e-12", allow_negative_numbers = true)]
+    #[arg(long, default_value = "1e-12", allow_hyphen_values = true)]
     atol: f64,
+    /// The most integrator steps one simulation may take (1 to 100000000).
+    #[arg(long, value_name = "N", default_value_t = 1_000_000,
+          value_parser = clap::value_parser!(u64).range(1..=MAX_STEPS_LIMIT as u64))]
+    max_steps: u64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -99,10 +118,10 @@ struct StepSteerArgs {
     #[command(flatten)]
     common: Common,
     /// The steer angle, degrees.
-    #[arg(long, value_name = "D", allow_negative_numbers = true)]
+    #[arg(long, value_name = "D", allow_hyphen_values = true)]
     steer_deg: f64,
     /// The end time, s.
-    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", allow_hyphen_values = true)]
     t_end: f64,
 }
 
@@ -121,19 +140,20 @@ struct SweepArgs {
     #[command(flatten)]
     common: Common,
     /// The first value (default: 5 m/s, 0.5°, or rear scale 0.9).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     from: Option<f64>,
     /// The last value (default: 60 m/s, 10°, or rear scale 1.6).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     to: Option<f64>,
-    /// Evenly spaced points from --from to --to.
-    #[arg(long, default_value_t = 12, allow_negative_numbers = true)]
-    points: usize,
+    /// Evenly spaced points from --from to --to (2 to 10000).
+    #[arg(long, default_value_t = 12, allow_hyphen_values = true,
+          value_parser = clap::value_parser!(u64).range(2..=MAX_POINTS as u64))]
+    points: u64,
     /// The steer angle for speed and rear-scale sweeps, degrees.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     steer_deg: f64,
     /// The end time of the simulation, s.
-    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
     t_end: f64,
 }
 
@@ -142,10 +162,10 @@ struct GainArgs {
     #[command(flatten)]
     common: Common,
     /// The steer angle, degrees.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     steer_deg: f64,
     /// The end time of the simulation, s.
-    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
     t_end: f64,
 }
 
@@ -154,7 +174,7 @@ struct OptimiseArgs {
     #[command(flatten)]
     gain: GainArgs,
     /// The target yaw-rate gain r(t_end)/δ, 1/s.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     target_gain: f64,
 }
 
@@ -163,13 +183,13 @@ struct CriticalArgs {
     #[command(flatten)]
     common: Common,
     /// A small steer keeps the response linear, degrees.
-    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.02, allow_hyphen_values = true)]
     steer_deg: f64,
     /// Runs at (1 ∓ margin)·U_crit.
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
     margin: f64,
     /// The end time of each run, s.
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
     t_end: f64,
 }
 
@@ -178,7 +198,7 @@ struct LimitArgs {
     #[command(flatten)]
     common: Common,
     /// The relative departure from the linear gain.
-    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.05, allow_hyphen_values = true)]
     departure: f64,
 }
 
@@ -194,6 +214,8 @@ impl Common {
         Settings {
             rtol: self.rtol,
             atol: self.atol,
+            // Bounded by the parser to 10⁸, which fits every usize in use.
+            max_steps: usize::try_from(self.max_steps).unwrap_or(MAX_STEPS_LIMIT),
             ..Settings::default()
         }
     }
@@ -205,11 +227,15 @@ fn print_json(v: &impl serde::Serialize) -> Result<(), Error> {
     Ok(())
 }
 
-fn linspace(from: f64, to: f64, n: usize) -> Result<Vec<f64>, Error> {
-    if n < 2 || !from.is_finite() || !to.is_finite() {
-        return Err(Error::Argument(
-            "a sweep needs finite --from and --to and at least 2 --points".into(),
-        ));
+/// The most points of a sweep: each is a Newton solve or a simulation.
+const MAX_POINTS: usize = 10_000;
+
+fn linspace(from: f64, to: f64, n: u64) -> Result<Vec<f64>, Error> {
+    let n = usize::try_from(n).unwrap_or(usize::MAX);
+    if !(2..=MAX_POINTS).contains(&n) || !from.is_finite() || !to.is_finite() {
+        return Err(Error::Argument(format!(
+            "a sweep needs finite --from and --to and 2 to {MAX_POINTS} --points"
+        )));
     }
     Ok((0..n)
         .map(|k| from + (to - from) * (k as f64 / (n - 1) as f64))
@@ -299,11 +325,12 @@ fn run(cli: Cli) -> Result<(), Error> {
                     p.stable
                 );
             }
-            if pts.len() < a.points {
+            let asked = usize::try_from(a.points).unwrap_or(MAX_POINTS);
+            if pts.len() < asked {
                 say!(
                     "({} of {} points have no steady state: above the critical speed, at zero steer, or beyond the limit)",
-                    a.points - pts.len(),
-                    a.points
+                    asked - pts.len(),
+                    asked
                 );
             }
             Ok(())
@@ -358,6 +385,11 @@ fn run(cli: Cli) -> Result<(), Error> {
                 d.rear_scale,
                 d.target_gain
             );
+            if !d.settles {
+                say!(
+                    "  note: the car has no stable steady state there: r(t_end) is a transient, not a steady gain"
+                );
+            }
             Ok(())
         }
         Some(Command::CriticalSpeed(a)) => {
@@ -428,14 +460,37 @@ fn study(a: &StudyArgs) -> Result<(), Error> {
     Ok(())
 }
 
+/// A message fit for one line of standard error: control characters
+/// escaped, at most 300 characters.
+fn one_line(msg: &str) -> String {
+    let mut out = String::new();
+    for (n, c) in msg.chars().enumerate() {
+        if n == 300 {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
             use clap::error::ErrorKind;
             if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
-                let _ = e.print();
-                return ExitCode::SUCCESS;
+                return match emit(format_args!("{e}")) {
+                    Ok(()) => ExitCode::SUCCESS,
+                    Err(e) => {
+                        eprintln!("handling: {}", one_line(&e.to_string()));
+                        ExitCode::from(2)
+                    }
+                };
             }
             // One line: clap's message up to its usage block.
             let text = e.to_string();
@@ -446,14 +501,18 @@ fn main() -> ExitCode {
                 .collect();
             let msg = msg.join(" ");
             let msg = msg.trim_start_matches("error: ");
-            eprintln!("handling: {msg} (see `handling --help`)");
+            eprintln!("handling: {} (see `handling --help`)", one_line(msg));
             return ExitCode::from(2);
         }
     };
-    match run(cli) {
+    let flushed = |()| {
+        use std::io::Write as _;
+        std::io::stdout().flush().map_err(stdout_error)
+    };
+    match run(cli).and_then(flushed) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("handling: {e}");
+            eprintln!("handling: {}", one_line(&e.to_string()));
             ExitCode::from(2)
         }
     }
