@@ -7,8 +7,8 @@ use crate::GRAVITY;
 use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::manoeuvre::{
-    Settings, StepResponse, StepSteer, check_finite, check_gain_steer, cornering, steer_sweep,
-    step_steer,
+    Settings, StepResponse, StepSteer, check_finite, check_gain_steer, cornering, steer_derivative,
+    steer_sweep, step_steer,
 };
 use crate::single_track::Vehicle;
 
@@ -373,18 +373,18 @@ pub fn sensitivity_map(resp: &StepResponse) -> Result<Vec<Sensitivity>, Error> {
         .map(|((name, value), dr)| {
             // gain = r/δ: the steer also divides.
             let derivative = if name == "steer" {
-                (dr - gain) / steer
+                steer_derivative("the gain", steer, dr / steer, -gain / steer)?
             } else {
                 dr / steer
             };
-            Sensitivity {
+            Ok(Sensitivity {
                 elasticity: value * derivative / gain,
                 name,
                 value,
                 derivative,
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_, Error>>()?;
     let all: Vec<f64> = out
         .iter()
         .flat_map(|s| [s.derivative, s.elasticity])

@@ -261,6 +261,31 @@ pub(crate) fn check_finite(what: &str, values: &[f64]) -> Result<(), Error> {
     }
 }
 
+/// How far a derivative may cancel: `|a| + |b| ≤ MAX_CANCELLATION·|a + b|`
+/// keeps 8 of its 16 digits.
+pub const MAX_CANCELLATION: f64 = 1e8;
+
+/// `a + b` for a steer derivative of a quantity that does not scale with
+/// the steer (a gain, a time, an overshoot): in the linear range the two
+/// terms grow as `1/δ` and cancel to `O(δ)`, so at a small enough steer
+/// nothing of the sum survives round-off. Then it is an error, suggesting
+/// the steer where the derivative is resolved (the cancellation grows as
+/// `1/δ²`).
+pub(crate) fn steer_derivative(what: &str, steer: f64, a: f64, b: f64) -> Result<f64, Error> {
+    let (sum, size) = (a + b, a.abs() + b.abs());
+    if size <= MAX_CANCELLATION * sum.abs() {
+        return Ok(sum);
+    }
+    let needed = steer.abs() * (size / (MAX_CANCELLATION * sum.abs())).sqrt();
+    Err(Error::Argument(format!(
+        "the steer derivative of {what} cancels below round-off at a steer of {} rad: it is not \
+         resolved below about {} rad ({}°); use a larger steer",
+        num(steer),
+        num(needed),
+        num(needed.to_degrees())
+    )))
+}
+
 /// A steady cornering state and its yaw-rate gradient.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cornering {
@@ -563,6 +588,7 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
     let mut ss = steady.d_yaw_rate;
     ss.scale(-0.9);
     d_response_time.accumulate(&ss);
+    d_response_time.steer = steer_derivative("the response time", p.steer, dr90.steer, ss.steer)?;
     d_response_time.scale(-1.0 / rdot);
     // The first local maximum beyond r_ss, between samples.
     let sign = r_ss.signum();
@@ -593,7 +619,10 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
             };
             let (_, mut d_time) = at_time(p, t_end, tp, [grad_fr(0), grad_fr(1)], &opts)?;
             let (_, _, _, direct) = StepSteerModel.vjp(0.0, &xp, p, &[0.0, 1.0]);
+            let steer_part =
+                steer_derivative("the peak time", p.steer, d_time.steer, direct.steer)?;
             d_time.accumulate(&direct);
+            d_time.steer = steer_part;
             d_time.scale(-1.0 / rddot);
             let rp = xp[1];
             // overshoot = r_p / r_ss − 1.
@@ -601,7 +630,10 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
             d_overshoot.scale(1.0 / r_ss);
             let mut t2 = steady.d_yaw_rate;
             t2.scale(-rp / (r_ss * r_ss));
+            let steer_part =
+                steer_derivative("the overshoot", p.steer, d_overshoot.steer, t2.steer)?;
             d_overshoot.accumulate(&t2);
+            d_overshoot.steer = steer_part;
             Some(Peak {
                 time: tp,
                 yaw_rate: rp,
@@ -723,7 +755,7 @@ pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Erro
         out.push(GainPoint {
             x: d,
             gain,
-            d_gain: (s.d_yaw_rate.steer - gain) / d,
+            d_gain: steer_derivative("the steady gain", d, s.d_yaw_rate.steer / d, -gain / d)?,
             linear_gain: lin.yaw_rate_gain,
             stable: s.stable,
         });

@@ -250,19 +250,22 @@ fn run(cli: Cli) -> Result<(), Error> {
             let (car, _) = a.common.vehicle()?;
             let s = a.common.settings();
             let r = step_steer(&car, a.steer_deg.to_radians(), a.t_end, &s)?;
-            let m = metrics(&r, &s).ok();
+            let (m, why) = match metrics(&r, &s) {
+                Ok(m) => (Some(m), None),
+                Err(e) => (None, Some(e)),
+            };
             let out = json::StepSteerJson::new(&r, m.as_ref());
             if a.common.json {
                 return print_json(&out);
             }
             say!(
-                "step steer {}° over {} s: yaw rate {:.4} deg/s, lateral velocity {:.4} m/s, sideslip {:.3} deg, lateral accel {:.3} g",
+                "step steer {}° over {} s: yaw rate {} deg/s, lateral velocity {} m/s, sideslip {} deg, lateral accel {} g",
                 num(a.steer_deg),
                 num(a.t_end),
-                r.yaw_rate.to_degrees(),
-                r.lateral_velocity,
-                out.sideslip_deg,
-                out.lateral_accel_g
+                num(r.yaw_rate.to_degrees()),
+                num(r.lateral_velocity),
+                num(out.sideslip_deg),
+                num(out.lateral_accel_g)
             );
             if let Some(m) = &m {
                 say_raw!("  response time to 90 % {:.3} s", m.response_time);
@@ -275,10 +278,13 @@ fn run(cli: Cli) -> Result<(), Error> {
                     None => say!(", no overshoot"),
                 }
             }
+            if let Some(e) = why {
+                say!("  no response metrics: {e}");
+            }
             match &out.steady {
                 Some(st) => say!(
-                    "  steady state: yaw rate {:.4} deg/s, {}",
-                    st.yaw_rate.to_degrees(),
+                    "  steady state: yaw rate {} deg/s, {}",
+                    num(st.yaw_rate.to_degrees()),
                     if st.stable { "stable" } else { "UNSTABLE" }
                 ),
                 None => say!("  no steady state near the final state"),
@@ -460,6 +466,24 @@ fn study(a: &StudyArgs) -> Result<(), Error> {
     Ok(())
 }
 
+/// Cuts each `'…'`-quoted piece of a message (clap quotes the user's
+/// value) to 40 characters, so what names the flag survives [`one_line`].
+fn shorten_quoted(msg: &str) -> String {
+    let mut out = String::new();
+    for (k, piece) in msg.split('\'').enumerate() {
+        if k > 0 {
+            out.push('\'');
+        }
+        if k % 2 == 1 && piece.chars().count() > 40 {
+            out.extend(piece.chars().take(40));
+            out.push('…');
+        } else {
+            out.push_str(piece);
+        }
+    }
+    out
+}
+
 /// A message fit for one line of standard error: control characters
 /// escaped, at most 300 characters.
 fn one_line(msg: &str) -> String {
@@ -501,7 +525,10 @@ fn main() -> ExitCode {
                 .collect();
             let msg = msg.join(" ");
             let msg = msg.trim_start_matches("error: ");
-            eprintln!("handling: {} (see `handling --help`)", one_line(msg));
+            eprintln!(
+                "handling: {} (see `handling --help`)",
+                one_line(&shorten_quoted(msg))
+            );
             return ExitCode::from(2);
         }
     };

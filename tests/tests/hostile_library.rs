@@ -1,0 +1,876 @@
+//! Hostile input through every public entry point of `adrift` and
+//! `adrift-vehicle`: non-finite, zero, negative, huge and mismatched
+//! arguments give a typed error or a correct finite result.
+//!
+//! Each case runs in a child process (this test binary re-run with
+//! `ADRIFT_HOSTILE_CASE` naming it), so a panic, an abort, a stack overflow
+//! or a hang fails the case by name instead of taking the suite down or
+//! passing unseen.
+
+use adrift::Error as CoreError;
+use adrift::Tangent;
+use adrift::ode::{
+    MAX_NEWTON_ITERATIONS, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, adjoint_final,
+    adjoint_outputs, d_final_d_t_end, replay, simulate, simulate_jvp, steady_gradient,
+    steady_state,
+};
+use adrift_tests::models::{StepSteer, StepSteerModel};
+use adrift_vehicle::Error;
+use adrift_vehicle::design::{
+    critical_speed, grip_yaw_rate, linear_limit, sensitivity_map, target_gain,
+};
+use adrift_vehicle::linear::Linear;
+use adrift_vehicle::manoeuvre::{
+    Settings, cornering, metrics, rear_scale_sweep, speed_sweep, steer_sweep, step_steer,
+};
+use adrift_vehicle::single_track::Vehicle;
+use adrift_vehicle::study::Study;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BAD: [f64; 10] = [
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    0.0,
+    -1.0,
+    1e300,
+    -1e300,
+    1e-300,
+    5e-324,
+    1e9,
+];
+
+fn seed() -> StepSteer {
+    StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1f64.to_radians(),
+    }
+}
+
+fn opts() -> Options {
+    Options {
+        rtol: 1e-8,
+        atol: 1e-10,
+        max_steps: 20_000,
+        ..Options::default()
+    }
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// A result is a typed error or finite.
+fn ok_or_typed<T>(r: Result<T, Error>, values: impl Fn(&T) -> Vec<f64>, what: &str) {
+    match r {
+        Ok(t) => assert!(finite(&values(&t)), "{what}: a non-finite result"),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(
+                !m.is_empty() && !m.contains('\n') && m.len() < 400,
+                "{what}: {m}"
+            );
+        }
+    }
+}
+
+fn options_that_cannot_be_meant() {
+    let p = seed();
+    let run = |o: &Options| {
+        simulate(
+            &StepSteerModel,
+            (0.0, 1.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            o,
+            &[],
+        )
+    };
+    let bad = [
+        Options {
+            rtol: 1e300,
+            atol: 1e300,
+            ..opts()
+        },
+        Options {
+            rtol: 1.0,
+            ..opts()
+        },
+        Options {
+            atol: 1e7,
+            ..opts()
+        },
+        Options {
+            rtol: 0.0,
+            atol: 0.0,
+            ..opts()
+        },
+        Options {
+            rtol: f64::NAN,
+            ..opts()
+        },
+        Options {
+            atol: -1.0,
+            ..opts()
+        },
+        Options {
+            step: 0.0,
+            ..opts()
+        },
+        Options {
+            h0: Some(f64::INFINITY),
+            ..opts()
+        },
+        Options {
+            max_step: f64::NAN,
+            ..opts()
+        },
+        Options {
+            min_step: 2.0,
+            max_step: 1.0,
+            ..opts()
+        },
+        Options {
+            safety: 0.0,
+            ..opts()
+        },
+        Options {
+            max_factor: f64::INFINITY,
+            ..opts()
+        },
+        Options {
+            max_steps: 0,
+            ..opts()
+        },
+        Options {
+            max_steps: usize::MAX,
+            ..opts()
+        },
+        Options {
+            max_steps: MAX_STEPS_LIMIT + 1,
+            ..opts()
+        },
+        Options {
+            max_checkpoints: Some(1),
+            ..opts()
+        },
+    ];
+    for o in &bad {
+        assert!(
+            matches!(run(o), Err(CoreError::InvalidOption(_))),
+            "{o:?} was accepted"
+        );
+    }
+    // The edges themselves are accepted.
+    for o in [
+        Options {
+            rtol: 0.5,
+            atol: 1e6,
+            ..opts()
+        },
+        Options {
+            max_steps: MAX_STEPS_LIMIT,
+            ..opts()
+        },
+    ] {
+        let s = run(&o).unwrap();
+        assert!(finite(&s.final_state));
+    }
+    // max_steps = 1 is an error saying so.
+    let one = Options {
+        max_steps: 1,
+        ..opts()
+    };
+    assert!(matches!(
+        run(&one),
+        Err(CoreError::MaxSteps { max_steps: 1, .. })
+    ));
+}
+
+fn atol_zero_from_rest() {
+    let p = seed();
+    let o = Options {
+        rtol: 1e-9,
+        atol: 0.0,
+        ..opts()
+    };
+    let zero = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .unwrap();
+    let tight = Options {
+        rtol: 1e-12,
+        atol: 1e-14,
+        max_steps: 100_000,
+        ..opts()
+    };
+    let want = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &tight,
+        &[],
+    )
+    .unwrap();
+    for d in 0..2 {
+        let (a, b) = (zero.final_state[d], want.final_state[d]);
+        assert!((a - b).abs() <= 1e-7 * b.abs(), "{a} vs {b}");
+    }
+    // A component that stays exactly 0 (no steer) is no obstacle either.
+    let straight = StepSteer { steer: 0.0, ..p };
+    let s = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &straight,
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(s.final_state, [0.0; 2]);
+    // The adjoint of the atol = 0 run equals forward mode.
+    let g = adjoint_final(&StepSteerModel, &zero, &p, [0.0, 1.0]).unwrap();
+    let dir = {
+        let mut d = adrift::zero_like(&p);
+        d.car.rear_scale = 1.0;
+        d
+    };
+    let (_, tan) = simulate_jvp(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        &[([0.0; 2], dir)],
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .unwrap();
+    let f = tan.final_state[0][1];
+    assert!((g.p.car.rear_scale - f).abs() <= 1e-12 * f.abs());
+}
+
+fn spans_states_and_outputs() {
+    let p = seed();
+    let run = |span, x0, outs: &[f64]| {
+        simulate(&StepSteerModel, span, x0, &p, Method::Dopri5, &opts(), outs)
+    };
+    for v in BAD {
+        for span in [(0.0, v), (v, 1.0), (v, v)] {
+            if let Ok(s) = run(span, [0.0; 2], &[]) {
+                assert!(finite(&s.final_state), "{span:?}");
+            }
+        }
+        for x0 in [[v, 0.0], [0.0, v]] {
+            if let Ok(s) = run((0.0, 1.0), x0, &[]) {
+                assert!(finite(&s.final_state), "{x0:?}");
+            }
+        }
+        if let Ok(s) = run((0.0, 1.0), [0.0; 2], &[v]) {
+            assert!(s.outputs.iter().all(|y| finite(y)), "{v}");
+        }
+    }
+    assert!(run((0.0, 1.0), [0.0; 2], &[0.5, 0.25]).is_err());
+    assert!(run((1.0, 1.0), [0.0; 2], &[]).is_err());
+    assert!(run((2.0, 1.0), [0.0; 2], &[]).is_err());
+}
+
+fn huge_checkpoint_budget() {
+    let p = seed();
+    let full = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts(),
+        &[],
+    )
+    .unwrap();
+    let want = adjoint_final(&StepSteerModel, &full, &p, [0.0, 1.0]).unwrap();
+    for b in [2, 3, 1000, usize::MAX / 2, usize::MAX] {
+        let o = Options {
+            max_checkpoints: Some(b),
+            ..opts()
+        };
+        let sol = simulate(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .unwrap();
+        let got = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap();
+        assert_eq!(
+            adrift::flatten(&got.p),
+            adrift::flatten(&want.p),
+            "budget {b}"
+        );
+        assert_eq!(
+            d_final_d_t_end(&StepSteerModel, &sol, &p).unwrap(),
+            d_final_d_t_end(&StepSteerModel, &full, &p).unwrap(),
+            "budget {b}"
+        );
+    }
+}
+
+fn d_t_end_checkpointed_equals_full() {
+    let p = seed();
+    for (t1, budgets) in [(3.0, vec![2, 3, 5]), (30.0, vec![2, 10, 10_000, 50_000])] {
+        let full = simulate(
+            &StepSteerModel,
+            (0.0, t1),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &opts(),
+            &[],
+        )
+        .unwrap();
+        let want = d_final_d_t_end(&StepSteerModel, &full, &p).unwrap();
+        for b in budgets {
+            let o = Options {
+                max_checkpoints: Some(b),
+                ..opts()
+            };
+            let sol = simulate(
+                &StepSteerModel,
+                (0.0, t1),
+                [0.0; 2],
+                &p,
+                Method::Dopri5,
+                &o,
+                &[],
+            )
+            .unwrap();
+            assert_eq!(
+                d_final_d_t_end(&StepSteerModel, &sol, &p).unwrap(),
+                want,
+                "t1 {t1}, budget {b}"
+            );
+        }
+    }
+}
+
+fn derivative_passes_refuse_other_parameters() {
+    let p = seed();
+    let mut other = p;
+    other.car.rear_tyre.b *= 1.0 + 1e-12;
+    for budget in [None, Some(4)] {
+        let o = Options {
+            max_checkpoints: budget,
+            ..opts()
+        };
+        let sol = simulate(
+            &StepSteerModel,
+            (0.0, 2.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &o,
+            &[1.0],
+        )
+        .unwrap();
+        let mismatch = |e: CoreError| {
+            matches!(
+                e,
+                CoreError::Mismatch {
+                    what: "parameter",
+                    component: 9,
+                    ..
+                }
+            )
+        };
+        assert!(mismatch(
+            adjoint_final(&StepSteerModel, &sol, &other, [0.0, 1.0]).unwrap_err()
+        ));
+        assert!(mismatch(
+            adjoint_outputs(&StepSteerModel, &sol, &other, [0.0; 2], &[[1.0, 0.0]]).unwrap_err()
+        ));
+        assert!(mismatch(
+            d_final_d_t_end(&StepSteerModel, &sol, &other).unwrap_err()
+        ));
+        // The run's own parameters are fine, and a message says what to do.
+        assert!(adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).is_ok());
+        let m = adjoint_final(&StepSteerModel, &sol, &other, [0.0, 1.0])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            m.contains("parameter component 9") && m.contains("pass the values"),
+            "{m}"
+        );
+    }
+    // replay exists to run other parameters: it must accept them.
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, 2.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts(),
+        &[],
+    )
+    .unwrap();
+    assert!(finite(
+        &replay(&StepSteerModel, &sol, [0.0; 2], &other).unwrap()
+    ));
+}
+
+fn steady_states_hostile() {
+    let p = seed();
+    let n = NewtonOptions::default();
+    let start = [-0.2, 0.09];
+    for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        assert!(matches!(
+            steady_state(&StepSteerModel, t, start, &p, &n),
+            Err(CoreError::InvalidOption(_))
+        ));
+    }
+    for v in BAD {
+        for s0 in [[v, 0.0], [0.0, v]] {
+            if let Ok(s) = steady_state(&StepSteerModel, 0.0, s0, &p, &n) {
+                assert!(finite(&s.x) && s.residual <= n.tol);
+            }
+        }
+        let no = NewtonOptions {
+            tol: v,
+            ..n.clone()
+        };
+        if let Ok(s) = steady_state(&StepSteerModel, 0.0, start, &p, &no) {
+            assert!(finite(&s.x) && s.residual <= v);
+        }
+    }
+    let forever = NewtonOptions {
+        max_iterations: usize::MAX,
+        ..n.clone()
+    };
+    assert!(steady_state(&StepSteerModel, 0.0, start, &p, &forever).is_err());
+    let most = NewtonOptions {
+        max_iterations: MAX_NEWTON_ITERATIONS,
+        ..n.clone()
+    };
+    let s = steady_state(&StepSteerModel, 0.0, start, &p, &most).unwrap();
+    // The gradient is taken at the steady state's own time and parameters.
+    assert!(steady_gradient(&StepSteerModel, 0.0, &s, &p, [0.0, 1.0]).is_ok());
+    let mut other = p;
+    other.car.mass += 1.0;
+    assert!(matches!(
+        steady_gradient(&StepSteerModel, 0.0, &s, &other, [0.0, 1.0]),
+        Err(CoreError::Mismatch {
+            what: "parameter",
+            component: 0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        steady_gradient(&StepSteerModel, 1.0, &s, &p, [0.0, 1.0]),
+        Err(CoreError::Mismatch { what: "time", .. })
+    ));
+    assert!(steady_gradient(&StepSteerModel, f64::NAN, &s, &p, [0.0, 1.0]).is_err());
+    assert!(steady_gradient(&StepSteerModel, 0.0, &s, &p, [f64::NAN, 1.0]).is_err());
+}
+
+fn messages_print_few_digits() {
+    let e = CoreError::MaxSteps {
+        max_steps: 3,
+        t: 5e-324,
+    };
+    assert!(e.to_string().contains("t = 4.94066e-324"), "{e}");
+    let e = CoreError::StepSizeTooSmall {
+        t: 0.1 + 0.2,
+        h: 1e-300,
+    };
+    assert!(
+        e.to_string()
+            .contains("step size 1e-300 underflow at t = 0.3;"),
+        "{e}"
+    );
+    for v in BAD.iter().chain(&[1.0 / 3.0, -123456.789, 1e-5, 9999999.0]) {
+        let s = adrift::num(*v);
+        assert!(s.len() <= 12, "{v}: {s}");
+        if v.is_finite() {
+            let back: f64 = s.parse().unwrap();
+            assert!((back - v).abs() <= 1e-5 * v.abs(), "{v}: {s}");
+        }
+    }
+}
+
+fn vehicle_values_outside_their_ranges() {
+    for (k, (key, lo, hi, _)) in adrift_vehicle::file::RANGES.iter().enumerate() {
+        let mut flat = adrift::flatten(&Vehicle::sedan());
+        let bad = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            lo - lo.abs().max(1.0) * 1e-3,
+            hi + hi.abs() * 1e-3,
+            1e300,
+            5e-324,
+            -1e300,
+        ];
+        for v in bad {
+            if (lo..=hi).contains(&&v) {
+                continue;
+            }
+            flat[k] = v;
+            let car = Vehicle::read_flat(&flat);
+            let msg = car.validate().unwrap_err().to_string();
+            assert!(msg.starts_with(&format!("`{key}` must be in [")), "{msg}");
+            // Every entry point refuses it the same way, before any solve.
+            let s = Settings::default();
+            let p = adrift_vehicle::manoeuvre::StepSteer { car, steer: 0.01 };
+            for e in [
+                Linear::of(&car).map(|_| ()).unwrap_err(),
+                step_steer(&car, 0.01, 1.0, &s).map(|_| ()).unwrap_err(),
+                cornering(&p, [0.0; 2]).map(|_| ()).unwrap_err(),
+                speed_sweep(&car, 0.01, &[20.0]).map(|_| ()).unwrap_err(),
+                steer_sweep(&car, &[0.01]).map(|_| ()).unwrap_err(),
+                target_gain(&car, 0.01, 1.0, 4.0, &s)
+                    .map(|_| ())
+                    .unwrap_err(),
+                linear_limit(&car, 0.05).map(|_| ()).unwrap_err(),
+                grip_yaw_rate(&car).map(|_| ()).unwrap_err(),
+                Study::run(&car, &s).map(|_| ()).unwrap_err(),
+            ] {
+                assert!(matches!(e, Error::Invalid { .. }), "{key} = {v}: {e}");
+            }
+            // The edges are valid.
+            flat[k] = *lo;
+            assert!(Vehicle::read_flat(&flat).validate().is_ok());
+            flat[k] = *hi;
+            assert!(Vehicle::read_flat(&flat).validate().is_ok());
+        }
+    }
+    // Linear theory of a car with no wheelbase: an error, not NaN.
+    let car = Vehicle {
+        lf: 0.0,
+        lr: 0.0,
+        ..Vehicle::sedan()
+    };
+    assert!(Linear::of(&car).is_err());
+    let heavy = Vehicle {
+        mass: -1500.0,
+        ..Vehicle::sedan()
+    };
+    let p = adrift_vehicle::manoeuvre::StepSteer {
+        car: heavy,
+        steer: 0.01,
+    };
+    assert!(matches!(
+        cornering(&p, [0.0; 2]),
+        Err(Error::Invalid { .. })
+    ));
+}
+
+fn manoeuvre_arguments() {
+    let car = Vehicle::sedan();
+    let s = Settings::default();
+    for v in BAD {
+        ok_or_typed(
+            step_steer(&car, v, 1.0, &s),
+            |r| vec![r.yaw_rate, r.lateral_velocity],
+            "steer",
+        );
+        ok_or_typed(
+            step_steer(&car, 0.01, v, &s),
+            |r| vec![r.yaw_rate, r.lateral_velocity],
+            "t_end",
+        );
+        let p = adrift_vehicle::manoeuvre::StepSteer { car, steer: v };
+        ok_or_typed(
+            cornering(&p, [0.0; 2]),
+            |c| vec![c.yaw_rate],
+            "cornering steer",
+        );
+        let p = adrift_vehicle::manoeuvre::StepSteer { car, steer: 0.01 };
+        ok_or_typed(
+            cornering(&p, [v, 0.0]),
+            |c| vec![c.yaw_rate],
+            "cornering start",
+        );
+        ok_or_typed(
+            speed_sweep(&car, 0.01, &[v]),
+            |p| p.iter().map(|g| g.gain).collect(),
+            "speeds",
+        );
+        ok_or_typed(
+            speed_sweep(&car, v, &[20.0]),
+            |p| p.iter().map(|g| g.gain).collect(),
+            "sweep steer",
+        );
+        ok_or_typed(
+            steer_sweep(&car, &[v]),
+            |p| p.iter().map(|g| g.gain).collect(),
+            "steers",
+        );
+        ok_or_typed(
+            rear_scale_sweep(&car, 0.01, 1.0, &[v], &s),
+            |p| p.iter().map(|g| g.gain).collect(),
+            "scales",
+        );
+        ok_or_typed(
+            target_gain(&car, 0.01, 1.0, v, &s),
+            |d| vec![d.rear_scale, d.gain],
+            "target",
+        );
+        ok_or_typed(linear_limit(&car, v), |l| vec![l.steer], "departure");
+        let over = Vehicle {
+            rear_scale: 0.5,
+            ..car
+        };
+        ok_or_typed(
+            critical_speed(&over, 0.0003, v, 10.0, &s),
+            |d| vec![d.critical_speed],
+            "margin",
+        );
+        ok_or_typed(
+            critical_speed(&over, 0.0003, 0.1, v, &s),
+            |d| vec![d.critical_speed],
+            "t_end",
+        );
+        ok_or_typed(
+            critical_speed(&over, v, 0.1, 10.0, &s),
+            |d| vec![d.critical_speed],
+            "steer",
+        );
+        for bad in [
+            Settings {
+                rtol: v,
+                ..s.clone()
+            },
+            Settings {
+                atol: v,
+                ..s.clone()
+            },
+        ] {
+            ok_or_typed(
+                step_steer(&car, 0.01, 1.0, &bad),
+                |r| vec![r.yaw_rate],
+                "settings",
+            );
+        }
+    }
+    for bad in [
+        Settings {
+            samples: 0,
+            ..s.clone()
+        },
+        Settings {
+            samples: 1,
+            ..s.clone()
+        },
+        Settings {
+            samples: usize::MAX,
+            ..s.clone()
+        },
+        Settings {
+            max_steps: 0,
+            ..s.clone()
+        },
+        Settings {
+            max_steps: usize::MAX,
+            ..s.clone()
+        },
+    ] {
+        assert!(
+            matches!(step_steer(&car, 0.01, 1.0, &bad), Err(Error::Argument(_))),
+            "{bad:?}"
+        );
+    }
+    // A hand-made response with no samples is refused, not indexed.
+    let mut r = step_steer(&car, 0.01, 1.0, &s).unwrap();
+    r.times.clear();
+    r.states.clear();
+    assert!(metrics(&r, &s).is_err());
+    r.params.car.mass = f64::NAN;
+    assert!(sensitivity_map(&r).is_err());
+}
+
+fn bad_files() {
+    let dir = std::env::temp_dir().join(format!("adrift-hostile-files-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let load = |p: &std::path::Path| Vehicle::load(p).map(|_| ()).unwrap_err().to_string();
+    // A device, a directory, a FIFO with no writer (refused before it is
+    // opened, so it cannot block), a large file, binary junk.
+    assert_eq!(load("/dev/zero".as_ref()), "/dev/zero: not a regular file");
+    assert!(load(&dir).ends_with("not a regular file"));
+    let fifo = dir.join("fifo.toml");
+    let made = Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    if made {
+        assert!(load(&fifo).ends_with("not a regular file"));
+    }
+    let big = dir.join("big.toml");
+    std::fs::write(&big, "# ".repeat(40_000)).unwrap();
+    assert!(load(&big).ends_with("larger than 64 KiB: not a vehicle file"));
+    let junk = dir.join("junk.toml");
+    std::fs::write(&junk, [0xff, 0xfe, 0x00, 0x80]).unwrap();
+    assert!(load(&junk).ends_with("not UTF-8 text"));
+    // A 50 MB string inside the TOML: the message stays short.
+    let text = Vehicle::sedan().to_toml().replace(
+        "mass = 1500.0",
+        &format!("mass = \"{}\"", "x".repeat(50_000_000)),
+    );
+    let m = Vehicle::from_toml(&text, "car.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(m.len() < 400 && !m.contains('\n'), "{} bytes", m.len());
+    // A path with a newline: one line.
+    let odd = dir.join("a\nb.toml");
+    let m = load(&odd);
+    assert!(!m.contains('\n') && m.contains("a\\nb.toml"), "{m}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn extreme_valid_cars() {
+    // Corners of the valid ranges: a typed error or a finite study.
+    let s = Settings {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Settings::default()
+    };
+    let sedan = Vehicle::sedan();
+    let cars = [
+        Vehicle {
+            rear_scale: 1e-3,
+            ..sedan
+        },
+        Vehicle {
+            rear_scale: 1e-4,
+            ..sedan
+        },
+        Vehicle {
+            rear_scale: 1e3,
+            ..sedan
+        },
+        Vehicle { mass: 1.0, ..sedan },
+        Vehicle { mass: 1e5, ..sedan },
+        Vehicle {
+            yaw_inertia: 0.1,
+            ..sedan
+        },
+        Vehicle {
+            speed: 150.0,
+            ..sedan
+        },
+        Vehicle {
+            lf: 0.01,
+            lr: 20.0,
+            ..sedan
+        },
+    ];
+    for car in cars {
+        match Study::run(&car, &s) {
+            Ok(st) => {
+                let j = adrift_vehicle::json::study(&st).to_string();
+                assert!(!j.contains("NaN") && !j.contains("inf"), "{car:?}");
+            }
+            Err(e) => assert!(!e.to_string().contains('\n'), "{e}"),
+        }
+    }
+    // rear_scale 0.001 runs the study: no internal perturbation leaves the range.
+    let st = Study::run(
+        &Vehicle {
+            rear_scale: 1e-3,
+            ..sedan
+        },
+        &s,
+    )
+    .unwrap();
+    assert!(st.gradient.h > 0.0 && st.gradient.h < 1e-3);
+}
+
+/// The cases, by name.
+const CASES: &[(&str, fn())] = &[
+    ("options_that_cannot_be_meant", options_that_cannot_be_meant),
+    ("atol_zero_from_rest", atol_zero_from_rest),
+    ("spans_states_and_outputs", spans_states_and_outputs),
+    ("huge_checkpoint_budget", huge_checkpoint_budget),
+    (
+        "d_t_end_checkpointed_equals_full",
+        d_t_end_checkpointed_equals_full,
+    ),
+    (
+        "derivative_passes_refuse_other_parameters",
+        derivative_passes_refuse_other_parameters,
+    ),
+    ("steady_states_hostile", steady_states_hostile),
+    ("messages_print_few_digits", messages_print_few_digits),
+    (
+        "vehicle_values_outside_their_ranges",
+        vehicle_values_outside_their_ranges,
+    ),
+    ("manoeuvre_arguments", manoeuvre_arguments),
+    ("bad_files", bad_files),
+    ("extreme_valid_cars", extreme_valid_cars),
+];
+
+/// The child's entry point: runs the case named in the environment.
+#[test]
+fn child() {
+    let Ok(name) = std::env::var("ADRIFT_HOSTILE_CASE") else {
+        return;
+    };
+    let case = CASES.iter().find(|c| c.0 == name).expect("a known case");
+    (case.1)();
+}
+
+/// Runs every case in a child process with a time limit; a panic, an
+/// abort, a crash or a hang fails the case by name.
+#[test]
+fn every_case_in_its_own_process() {
+    let exe = std::env::current_exe().unwrap();
+    let mut failed = Vec::new();
+    for (name, _) in CASES {
+        let mut child = Command::new(&exe)
+            .args(["--exact", "child", "--nocapture", "--test-threads=1"])
+            .env("ADRIFT_HOSTILE_CASE", name)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Read stderr as it comes, so a chatty child cannot block on a full pipe.
+        let mut pipe = child.stderr.take().unwrap();
+        let reader = std::thread::spawn(move || {
+            use std::io::Read;
+            let mut err = String::new();
+            let _ = pipe.read_to_string(&mut err);
+            err
+        });
+        let start = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break Some(s);
+            }
+            if start.elapsed() > Duration::from_secs(240) {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let err = reader.join().unwrap_or_default();
+        match status {
+            Some(s) if s.success() => {}
+            Some(s) => failed.push(format!("{name}: {s}\n{err}")),
+            None => failed.push(format!("{name}: still running after 240 s")),
+        }
+    }
+    assert!(failed.is_empty(), "{}", failed.join("\n"));
+}
