@@ -80,7 +80,13 @@ pub fn critical_speed(
         Vehicle { speed: u, ..*car }.validate()?;
     }
     let needed = verdict_time(car, u_below, u_above)?;
-    if !(t_end >= needed) {
+    if !(needed.is_finite() && needed > 0.0) {
+        return Err(Error::Argument(format!(
+            "the linear theory has no decaying mode at {u_below:.3} m/s or no growing one at \
+             {u_above:.3} m/s: settling cannot be told from divergence; choose another margin"
+        )));
+    }
+    if t_end.is_nan() || t_end < needed {
         return Err(Error::Argument(format!(
             "t_end = {} s is too short to tell settling from divergence: the slowest linear mode \
              at {:.3} m/s or the divergence at {:.3} m/s needs {} time constants, {} s",

@@ -174,7 +174,7 @@ impl Settings {
         let mut atol = self.atol;
         if p.steer != 0.0 {
             let scale = response_scale(p)?;
-            if !(self.rtol * scale >= MIN_RESOLVED) {
+            if (self.rtol * scale).is_nan() || self.rtol * scale < MIN_RESOLVED {
                 return Err(Error::Argument(format!(
                     "the steer {} rad is too small to resolve: its response (about {}) is below \
                      {} at rtol {}; the response is linear there, so scale a larger steer's",
@@ -574,7 +574,8 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
         .find(|&k| (r(k) - 0.9 * r_ss) * r_ss.signum() >= 0.0)
         .ok_or_else(|| {
             Error::Argument(format!(
-                "the yaw rate does not reach 90 % of its steady value within {t_end} s"
+                "the yaw rate does not reach 90 % of its steady value within {} s",
+                num(t_end)
             ))
         })?;
     let t90 = refine_time(resp.times[cross - 1], resp.times[cross], |t| {

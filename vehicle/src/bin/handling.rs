@@ -86,13 +86,16 @@ enum Command {
 
 #[derive(Args, Debug, Clone)]
 struct Common {
-    /// A vehicle file (TOML); the built-in sedan if omitted.
+    /// A vehicle file (TOML, a regular file of at most 64 KiB, every value
+    /// in its physical range; `handling vehicle` prints one); the built-in
+    /// sedan if omitted.
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
-    /// Relative tolerance of the integrator.
+    /// Relative tolerance of the integrator, in (0, 0.01].
     #[arg(long, default_value = "1e-10", allow_hyphen_values = true)]
     rtol: f64,
-    /// Absolute tolerance of the integrator.
+    /// Absolute tolerance of the integrator, in [0, 0.01] (rad/s, m/s; 0:
+    /// relative only); tightened to rtol times the response's size.
     #[arg(long, default_value = "1e-12", allow_hyphen_values = true)]
     atol: f64,
     /// The most integrator steps one simulation may take (1 to 100000000).
