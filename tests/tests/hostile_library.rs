@@ -548,11 +548,16 @@ fn vehicle_values_outside_their_ranges() {
             ] {
                 assert!(matches!(e, Error::Invalid { .. }), "{key} = {v}: {e}");
             }
-            // The edges are valid.
-            flat[k] = *lo;
-            assert!(Vehicle::read_flat(&flat).validate().is_ok());
-            flat[k] = *hi;
-            assert!(Vehicle::read_flat(&flat).validate().is_ok());
+            // The edges are in range (a car there may still be too stiff
+            // for the integrator: that is said by name).
+            for edge in [*lo, *hi] {
+                flat[k] = edge;
+                let r = Vehicle::read_flat(&flat).validate();
+                assert!(
+                    matches!(r, Ok(()) | Err(Error::TooStiff { .. })),
+                    "{key} = {edge}: {r:?}"
+                );
+            }
         }
     }
     // Linear theory of a car with no wheelbase: an error, not NaN.

@@ -15,8 +15,8 @@ fn rel(a: f64, b: f64) -> f64 {
 /// Below a few hundredths of a degree the car is linear: the gain, the
 /// steady state and d r/d δ do not depend on the steer's size, however
 /// small, down to what f64 can resolve; nor do the response metrics and
-/// elasticities, as long as their steer derivatives survive round-off —
-/// below that they are refused, never printed wrong.
+/// elasticities. Steer derivatives that cancel below round-off are 0 and
+/// flagged, never noise.
 #[test]
 fn a_tiny_steer_is_resolved_like_a_small_one() {
     let car = Vehicle::sedan();
@@ -48,37 +48,56 @@ fn a_tiny_steer_is_resolved_like_a_small_one() {
             rel(r.d_yaw_rate.steer, linear.d_yaw_rate.steer) < 1e-6,
             "{deg}°"
         );
-        match (metrics(&r, &s), sensitivity_map(&r)) {
-            (Ok(m), Ok(map)) => {
-                assert!(deg >= 1e-3, "{deg}° was not refused");
-                assert!((m.response_time - small_m.response_time).abs() < 1e-6);
-                let (a, b) = (
-                    m.peak.unwrap().overshoot,
-                    small_m.peak.as_ref().unwrap().overshoot,
-                );
-                assert!((a - b).abs() < 1e-5, "{deg}°: overshoot {a} vs {b}");
-                // By name: in the linear range B, C and μ tie, so the ranking is free.
-                for e in &map {
-                    let f = small_map.iter().find(|f| f.name == e.name).unwrap();
-                    assert!(
-                        (e.elasticity - f.elasticity).abs() < 1e-4,
-                        "{deg}° {}: {} vs {}",
-                        e.name,
-                        e.elasticity,
-                        f.elasticity
-                    );
-                }
-            }
-            (m, map) => {
-                assert!(deg < 1e-3, "{deg}° was refused");
-                for e in [
-                    m.err().map(|e| e.to_string()),
-                    map.err().map(|e| e.to_string()),
-                ] {
-                    let e = e.unwrap();
-                    assert!(e.contains("cancels below round-off"), "{e}");
-                }
-            }
+        let m = metrics(&r, &s).unwrap();
+        assert!(
+            (m.response_time - small_m.response_time).abs() < 1e-6,
+            "{deg}°"
+        );
+        let (a, b) = (
+            m.peak.as_ref().unwrap().overshoot,
+            small_m.peak.as_ref().unwrap().overshoot,
+        );
+        assert!((a - b).abs() < 1e-5, "{deg}°: overshoot {a} vs {b}");
+        let map = sensitivity_map(&r).unwrap();
+        // By name: in the linear range B, C and μ tie, so the ranking is free.
+        for e in &map {
+            let f = small_map.iter().find(|f| f.name == e.name).unwrap();
+            assert!(
+                (e.elasticity - f.elasticity).abs() < 1e-4,
+                "{deg}° {}: {} vs {}",
+                e.name,
+                e.elasticity,
+                f.elasticity
+            );
+        }
+        // The steer derivatives of steer-free quantities cancel as the
+        // steer shrinks; below round-off they are 0 and said to be, never
+        // noise (1e87 s/rad at 1e-100°, before).
+        let steer = map.iter().find(|e| e.name == "steer").unwrap();
+        let p = m.peak.as_ref().unwrap();
+        if deg >= 1e-3 {
+            assert!(steer.resolved && m.unresolved.is_empty(), "{deg}°");
+        } else {
+            assert!(!steer.resolved && steer.derivative == 0.0, "{deg}°");
+            assert_eq!(
+                m.unresolved,
+                [
+                    "d_response_time.steer",
+                    "d_peak_time.steer",
+                    "d_overshoot.steer"
+                ]
+            );
+            assert_eq!(
+                (m.d_response_time.steer, p.d_time.steer, p.d_overshoot.steer),
+                (0.0, 0.0, 0.0)
+            );
+        }
+        // Whatever is reported is small in the steer's own scale.
+        for d in [
+            m.d_response_time.steer * r.params.steer / m.response_time,
+            p.d_time.steer * r.params.steer / p.time,
+        ] {
+            assert!(d.abs() < 1e-3, "{deg}°: elasticity {d}");
         }
     }
     // Below what f64 resolves: refused, with the reason.

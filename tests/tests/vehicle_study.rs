@@ -529,7 +529,9 @@ fn bad_manoeuvre_arguments() {
         ));
     }
     // Gains need a steer: zero is an error, not a NaN.
-    let zero = step_steer(&car, 0.0, 4.0, &s).unwrap();
+    assert!(step_steer(&car, 0.0, 4.0, &s).is_err());
+    let mut zero = step_steer(&car, deg(1.0), 4.0, &s).unwrap();
+    zero.params.steer = 0.0;
     assert!(sensitivity_map(&zero).is_err() && metrics(&zero, &s).is_err());
     assert!(target_gain(&car, 0.0, 4.0, 4.5, &s).is_err());
     assert!(linear_limit(&car, 1.5).is_err());

@@ -77,7 +77,17 @@ pub fn critical_speed(
     };
     let (u_below, u_above) = ((1.0 - margin) * u_crit, (1.0 + margin) * u_crit);
     for u in [u_below, u_above] {
-        Vehicle { speed: u, ..*car }.validate()?;
+        match (Vehicle { speed: u, ..*car }).validate() {
+            Ok(()) => {}
+            Err(Error::Invalid { key, range, .. }) if key == "speed" => {
+                return Err(Error::Argument(format!(
+                    "the runs at (1 ∓ margin)·U_crit = {:.4} and {:.4} m/s (U_crit = {:.4} m/s) \
+                     need speeds {range}: choose a smaller margin, or a car with a lower critical speed",
+                    u_below, u_above, u_crit
+                )));
+            }
+            Err(e) => return Err(e),
+        }
     }
     let needed = verdict_time(car, u_below, u_above)?;
     if !(needed.is_finite() && needed > 0.0) {
@@ -242,6 +252,22 @@ pub fn target_gain(
             newton.filter(|n| *n > k).unwrap_or(2.0 * k).min(2.0 * k)
         }
         .clamp(k_min, k_max);
+        // A stiffer rear speeds the car's fastest mode up: stay where the
+        // integrator can follow it (the valid range ends there).
+        let mut trial = trial;
+        for _ in 0..60 {
+            let c = Vehicle {
+                rear_scale: trial,
+                ..*car
+            };
+            if !matches!(c.validate(), Err(Error::TooStiff { .. })) {
+                break;
+            }
+            trial = (k * trial).sqrt();
+        }
+        if (trial / k - 1.0).abs() < 1e-9 {
+            trial = k;
+        }
         if trial == k {
             let end = if down { "lower" } else { "upper" };
             return Err(Error::Argument(format!(
@@ -318,7 +344,7 @@ fn design(target: f64, s: &DesignStep, steps: Vec<DesignStep>, settles: &[bool])
 }
 
 /// The valid range of `rear_scale` (see [`crate::file::RANGES`]).
-fn rear_scale_range() -> (f64, f64) {
+pub(crate) fn rear_scale_range() -> (f64, f64) {
     crate::file::RANGES
         .iter()
         .find(|r| r.0 == "rear_scale")
@@ -347,6 +373,9 @@ pub struct Sensitivity {
     pub derivative: f64,
     /// `∂ ln gain / ∂ ln p`: the % change of the gain per % of the parameter.
     pub elasticity: f64,
+    /// False where the derivative cancels below round-off (the steer's, at
+    /// a tiny steer): it is reported as 0, true to an elasticity of 2e-8.
+    pub resolved: bool,
 }
 
 /// The sensitivity of the yaw-rate gain `r(t_end)/δ` to every parameter,
@@ -378,16 +407,17 @@ pub fn sensitivity_map(resp: &StepResponse) -> Result<Vec<Sensitivity>, Error> {
         .zip(adrift::flatten(&resp.d_yaw_rate))
         .map(|((name, value), dr)| {
             // gain = r/δ: the steer also divides.
-            let derivative = if name == "steer" {
-                steer_derivative("the gain", steer, dr / steer, -gain / steer)?
+            let (derivative, resolved) = if name == "steer" {
+                steer_derivative(dr / steer, -gain / steer)
             } else {
-                dr / steer
+                (dr / steer, true)
             };
             Ok(Sensitivity {
                 elasticity: value * derivative / gain,
                 name,
                 value,
                 derivative,
+                resolved,
             })
         })
         .collect::<Result<_, Error>>()?;
@@ -440,6 +470,17 @@ pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
                 .into(),
         ));
     }
+    // Only stable equilibria are handling: an oversteering car above its
+    // critical speed has unstable ones only, with a negative "gain".
+    let stable = sweep.iter().take_while(|p| p.stable).count();
+    if stable == 0 {
+        return Err(Error::Argument(
+            "the car has no stable steady state at 0.25° of steer (an oversteering car above \
+             its critical speed has none): the linear range is undefined"
+                .into(),
+        ));
+    }
+    let sweep = &sweep[..stable];
     let off = |g: f64, lin: f64| (g / lin - 1.0).abs() - departure;
     let Some(k) = sweep.iter().position(|p| off(p.gain, p.linear_gain) >= 0.0) else {
         return Err(Error::Argument(format!(
@@ -465,7 +506,7 @@ pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
         start = [s.lateral_velocity, s.yaw_rate];
         let gain = s.yaw_rate / d;
         let phi = sign * (gain / lin - 1.0) - departure;
-        if phi.abs() <= 1e-12 {
+        if phi.abs() <= 1e-12 && s.stable {
             return Ok(Limit {
                 departure,
                 steer: d,

@@ -20,14 +20,24 @@ pub enum Error {
     /// or missing key, wrong type).
     #[error("{}: {}", clip(origin), clip(reason))]
     Parse { origin: String, reason: String },
-    /// A vehicle value is outside its physical range.
-    #[error("`{key}` must be {range} (got {})", num(*value))]
+    /// A vehicle value is outside its physical range (the value as
+    /// written, every digit: `150.000001` must not read as `150`).
+    #[error("`{key}` must be {range} (got {})", exact(*value))]
     Invalid {
         key: String,
         /// What is physical, e.g. "in [1, 1e5] kg".
         range: &'static str,
         value: f64,
     },
+    /// The vehicle's fastest mode is beyond what the explicit integrator
+    /// follows ([`crate::file::MAX_RATE`]).
+    #[error(
+        "the car's fastest mode has a rate of {} 1/s, beyond the {} 1/s the integrator follows: \
+         raise speed, mass or yaw_inertia, or lower the tyres' cornering stiffness (B·C·μ) or rear_scale",
+        num(*rate),
+        num(crate::file::MAX_RATE)
+    )]
+    TooStiff { rate: f64 },
     /// An argument of a manoeuvre or study is out of range, or a result
     /// cannot be computed for it (the message says why, and what to do).
     #[error("{0}")]
@@ -39,6 +49,24 @@ pub enum Error {
         #[source]
         source: adrift::Error,
     },
+}
+
+/// A number exactly as it reads back (shortest round trip), in exponent
+/// notation when tiny or huge, so never 300 digits.
+///
+/// ```
+/// use adrift_vehicle::error::exact;
+/// assert_eq!(exact(150.000001), "150.000001");
+/// assert_eq!(exact(5e-324), "5e-324");
+/// assert_eq!(exact(-1.0), "-1");
+/// ```
+pub fn exact(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e7).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// How many characters of user-supplied text a message echoes.

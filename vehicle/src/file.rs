@@ -22,7 +22,8 @@
 //! Unknown and missing keys are errors, and so is a value outside its
 //! physical range ([`RANGES`]): a car of 1 kg to 100 t at 0.01–150 m/s,
 //! axles 0.01–20 m from the CG, and magic-formula coefficients a real tyre
-//! can have. Only regular files of at most [`MAX_FILE_BYTES`] are read (a
+//! can have, whose fastest mode ([`MAX_RATE`]) an explicit integrator can
+//! follow. Only regular files of at most [`MAX_FILE_BYTES`] are read (a
 //! vehicle file is a few hundred bytes: a device or a FIFO is refused
 //! before it is opened), and [`Vehicle::save`] replaces a file whole.
 
@@ -34,6 +35,13 @@ use std::path::Path;
 
 /// The largest vehicle file read, in bytes (a vehicle file is about 400).
 pub const MAX_FILE_BYTES: u64 = 64 * 1024;
+
+/// The fastest linear mode a vehicle may have, 1/s
+/// ([`crate::linear::fastest_rate`]). Dopri5 follows a mode of rate `λ` with
+/// steps of at most `2/λ` (see [`crate::manoeuvre::Settings::options_for`]),
+/// so this keeps a second simulated under 10⁴ steps; a faster car (a tiny
+/// yaw inertia or mass, a crawling speed, rigid tyres) is refused by name.
+pub const MAX_RATE: f64 = 2e4;
 
 /// The physical range of every vehicle value: `(key, low, high, as written
 /// in messages)`, bounds included. Outside them the model is no car (a
@@ -169,7 +177,7 @@ impl Vehicle {
     /// assert_eq!(car.validate().unwrap_err().to_string(), "`front_tyre.mu` must be in [0.01, 5] (got NaN)");
     /// car.front_tyre.mu = 1.0;
     /// car.mass = 5e-324;
-    /// assert_eq!(car.validate().unwrap_err().to_string(), "`mass` must be in [1, 1e5] kg (got 4.94066e-324)");
+    /// assert_eq!(car.validate().unwrap_err().to_string(), "`mass` must be in [1, 1e5] kg (got 5e-324)");
     /// ```
     pub fn validate(&self) -> Result<(), Error> {
         for ((key, lo, hi, range), value) in RANGES.iter().zip(adrift::flatten(self)) {
@@ -180,6 +188,10 @@ impl Vehicle {
                     value,
                 });
             }
+        }
+        let rate = crate::linear::fastest_rate(self);
+        if !(rate <= MAX_RATE) {
+            return Err(Error::TooStiff { rate });
         }
         Ok(())
     }

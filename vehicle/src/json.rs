@@ -62,6 +62,8 @@ pub struct MetricsJson {
     pub d_peak_time: Option<Gradient>,
     pub d_peak_yaw_rate: Option<Gradient>,
     pub d_overshoot: Option<Gradient>,
+    /// Derivatives reported as 0 because they cancel below round-off.
+    pub unresolved: Vec<String>,
 }
 
 impl From<&Metrics> for MetricsJson {
@@ -75,6 +77,7 @@ impl From<&Metrics> for MetricsJson {
             d_peak_time: m.peak.as_ref().map(|p| by_name(&p.d_time)),
             d_peak_yaw_rate: m.peak.as_ref().map(|p| by_name(&p.d_yaw_rate)),
             d_overshoot: m.peak.as_ref().map(|p| by_name(&p.d_overshoot)),
+            unresolved: m.unresolved.iter().map(|s| s.to_string()).collect(),
         }
     }
 }

@@ -69,6 +69,43 @@ pub fn yaw_rate_gain(car: &Vehicle) -> f64 {
     car.speed / (l + understeer_gradient(car) * car.speed * car.speed)
 }
 
+/// The linear model's state matrix of `[v, r]` and steer input vector.
+fn state_space(car: &Vehicle) -> ([[f64; 2]; 2], [f64; 2]) {
+    let (cf, cr) = (front_stiffness(car), rear_stiffness(car));
+    let (m, iz, a_, b_, u) = (car.mass, car.yaw_inertia, car.lf, car.lr, car.speed);
+    let a = [
+        [-(cf + cr) / (m * u), -(a_ * cf - b_ * cr) / (m * u) - u],
+        [
+            -(a_ * cf - b_ * cr) / (iz * u),
+            -(a_ * a_ * cf + b_ * b_ * cr) / (iz * u),
+        ],
+    ];
+    (a, [cf / m, a_ * cf / iz])
+}
+
+/// The fastest rate of the linear model, `max |λ|` of its state matrix
+/// (1/s): what limits an explicit integrator's step (Dopri5 is stable for
+/// `h|λ|` up to about 3.3 on the real axis). The tyres' slopes are largest
+/// at zero slip, so this bounds the nonlinear model's rates too. For a car
+/// inside the physical ranges; no validation (it is part of it).
+///
+/// ```
+/// use adrift_vehicle::{linear::fastest_rate, single_track::Vehicle};
+/// // The sedan's eigenvalues are −5.62 ± 4.59i: |λ| = 7.26 1/s.
+/// assert!((fastest_rate(&Vehicle::sedan()) - 7.26).abs() < 0.01);
+/// ```
+pub fn fastest_rate(car: &Vehicle) -> f64 {
+    let (a, _) = state_space(car);
+    let tr = a[0][0] + a[1][1];
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let disc = tr * tr / 4.0 - det;
+    if disc < 0.0 {
+        det.sqrt()
+    } else {
+        tr.abs() / 2.0 + disc.sqrt()
+    }
+}
+
 /// Everything the linear theory says about a vehicle at its speed.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Linear {
@@ -109,16 +146,8 @@ impl Linear {
         car.validate()?;
         let (cf, cr) = (front_stiffness(car), rear_stiffness(car));
         let k_us = understeer_gradient(car);
-        let (m, iz, a_, b_, u) = (car.mass, car.yaw_inertia, car.lf, car.lr, car.speed);
-        let l = a_ + b_;
-        let a = [
-            [-(cf + cr) / (m * u), -(a_ * cf - b_ * cr) / (m * u) - u],
-            [
-                -(a_ * cf - b_ * cr) / (iz * u),
-                -(a_ * a_ * cf + b_ * b_ * cr) / (iz * u),
-            ],
-        ];
-        let b = [cf / m, a_ * cf / iz];
+        let l = car.lf + car.lr;
+        let (a, b) = state_space(car);
         let tr = a[0][0] + a[1][1];
         let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
         let disc = tr * tr / 4.0 - det;

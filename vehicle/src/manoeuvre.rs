@@ -99,6 +99,14 @@ pub struct Settings {
 /// The most samples a recorded time series may have.
 pub const MAX_SAMPLES: usize = 1_000_000;
 
+/// The largest `h|λ|` a manoeuvre lets Dopri5 take on the car's fastest
+/// linear mode ([`crate::linear::fastest_rate`]): there the method damps
+/// it by a factor of about 7 per step.
+pub const STABLE_STEP: f64 = 2.0;
+
+/// The longest manoeuvre, s.
+pub const MAX_T_END: f64 = 1000.0;
+
 /// The smallest response (rtol times its size, rad/s or m/s) a manoeuvre
 /// resolves; below it the integrator's error norm would work in numbers
 /// too close to the bottom of `f64`'s range to mean anything.
@@ -118,7 +126,7 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Tolerances that can resolve a handling response: `0 < rtol ≤ 1e-2`,
+    /// Tolerances that can resolve a handling response: `1e-14 ≤ rtol ≤ 1e-2`,
     /// `0 ≤ atol ≤ 1e-2` (rad/s and m/s; 0 is pure relative control),
     /// 2 to [`MAX_SAMPLES`] samples and 1 to 10⁸ steps.
     ///
@@ -129,9 +137,9 @@ impl Settings {
     /// assert!(Settings { samples: usize::MAX, ..Settings::default() }.validate().is_err());
     /// ```
     pub fn validate(&self) -> Result<(), Error> {
-        if !(self.rtol > 0.0 && self.rtol <= 1e-2) {
+        if !(self.rtol >= 1e-14 && self.rtol <= 1e-2) {
             return Err(Error::Argument(format!(
-                "rtol must be in (0, 0.01] (got {})",
+                "rtol must be in [1e-14, 0.01] (got {})",
                 num(self.rtol)
             )));
         }
@@ -186,10 +194,16 @@ impl Settings {
             }
             atol = atol.min(self.rtol * scale);
         }
+        // Steps of at most 2/|λ|, well inside Dopri5's stability region:
+        // at its edge (h|λ| ≈ 3.3) the controller keeps the step, the fast
+        // mode is no longer damped, and the frozen-step derivatives pile up
+        // its error step after step.
+        let max_step = STABLE_STEP / crate::linear::fastest_rate(&p.car);
         Ok(Options {
             rtol: self.rtol,
             atol,
             max_steps: self.max_steps,
+            max_step,
             ..Options::default()
         })
     }
@@ -218,11 +232,12 @@ pub fn response_scale(p: &StepSteer) -> Result<f64, Error> {
 }
 
 fn check_time(t_end: f64) -> Result<(), Error> {
-    if t_end.is_finite() && t_end > 0.0 {
+    if t_end > 0.0 && t_end <= MAX_T_END {
         Ok(())
     } else {
         Err(Error::Argument(format!(
-            "the end time must be positive and finite (got {})",
+            "the end time must be in (0, {}] s (got {})",
+            num(MAX_T_END),
             num(t_end)
         )))
     }
@@ -265,25 +280,19 @@ pub(crate) fn check_finite(what: &str, values: &[f64]) -> Result<(), Error> {
 /// keeps 8 of its 16 digits.
 pub const MAX_CANCELLATION: f64 = 1e8;
 
-/// `a + b` for a steer derivative of a quantity that does not scale with
-/// the steer (a gain, a time, an overshoot): in the linear range the two
-/// terms grow as `1/δ` and cancel to `O(δ)`, so at a small enough steer
-/// nothing of the sum survives round-off. Then it is an error, suggesting
-/// the steer where the derivative is resolved (the cancellation grows as
-/// `1/δ²`).
-pub(crate) fn steer_derivative(what: &str, steer: f64, a: f64, b: f64) -> Result<f64, Error> {
+/// `a + b` for a steer derivative of a quantity `q` that does not scale
+/// with the steer (a gain, a time, an overshoot), and whether it is
+/// resolved. In the linear range the two terms grow as `q/δ` and cancel to
+/// `O(δ)`: where fewer than 8 digits survive round-off, the sum is noise,
+/// and the derivative is reported as 0 and unresolved — true to within
+/// `2·10⁻⁸·|q/δ|`, an elasticity below `2·10⁻⁸`.
+pub(crate) fn steer_derivative(a: f64, b: f64) -> (f64, bool) {
     let (sum, size) = (a + b, a.abs() + b.abs());
     if size <= MAX_CANCELLATION * sum.abs() {
-        return Ok(sum);
+        (sum, true)
+    } else {
+        (0.0, false)
     }
-    let needed = steer.abs() * (size / (MAX_CANCELLATION * sum.abs())).sqrt();
-    Err(Error::Argument(format!(
-        "the steer derivative of {what} cancels below round-off at a steer of {} rad: it is not \
-         resolved below about {} rad ({}°); use a larger steer",
-        num(steer),
-        num(needed),
-        num(needed.to_degrees())
-    )))
 }
 
 /// A steady cornering state and its yaw-rate gradient.
@@ -314,13 +323,14 @@ pub struct Cornering {
 pub fn cornering(p: &StepSteer, start: [f64; 2]) -> Result<Cornering, Error> {
     p.car.validate()?;
     check_steer(p.steer)?;
-    // The residual tolerance scales with what the steer forces, so that a
-    // tiny steer's equilibrium is not the straight-running state.
+    // The residual tolerance is relative to what the steer forces: a tiny
+    // steer's equilibrium is not the straight-running state, and a car
+    // with a tiny yaw inertia (huge yaw accelerations) still converges.
     let forcing = held_steer(0.0, [0.0; 2], p)
         .iter()
         .fold(0.0_f64, |a, f| a.max(f.abs()));
     let newton = NewtonOptions {
-        tol: NewtonOptions::default().tol * forcing.min(1.0),
+        tol: NewtonOptions::default().tol * forcing,
         ..NewtonOptions::default()
     };
     let s = steady_state(&StepSteerModel, 0.0, start, p, &newton)
@@ -372,16 +382,32 @@ impl StepResponse {
         self.lateral_velocity.atan2(self.params.car.speed)
     }
 
-    /// The lateral acceleration `U·r` at `t_end` (the steady-state value,
-    /// as in the notebook), m/s².
+    /// The lateral acceleration `v̇ + U·r` at `t_end`, m/s² (once settled,
+    /// `U·r`, the notebook's steady-state value).
     pub fn lateral_accel(&self) -> f64 {
-        self.params.car.speed * self.yaw_rate
+        lateral_accel(&self.params, [self.lateral_velocity, self.yaw_rate])
     }
 
     /// The yaw-rate gain `r(t_end)/δ`, 1/s.
     pub fn gain(&self) -> f64 {
         self.yaw_rate / self.params.steer
     }
+}
+
+/// The lateral acceleration `v̇ + U·r` of the state `x = [v, r]` under the
+/// held steer `p`, m/s²: what an accelerometer at the centre of gravity
+/// reads (the tyres' lateral forces over the mass).
+///
+/// ```
+/// use adrift_vehicle::manoeuvre::{lateral_accel, StepSteer};
+/// use adrift_vehicle::single_track::Vehicle;
+/// let p = StepSteer { car: Vehicle::sedan(), steer: 0.1f64.to_radians() };
+/// // At the step itself only the front tyre pulls: C_f·δ/m (linear at 0.1°).
+/// let ay = lateral_accel(&p, [0.0, 0.0]);
+/// assert!((ay / (56.68 * p.steer) - 1.0).abs() < 1e-3);
+/// ```
+pub fn lateral_accel(p: &StepSteer, x: [f64; 2]) -> f64 {
+    held_steer(0.0, x, p)[0] + p.car.speed * x[1]
 }
 
 /// Simulates a step steer of `steer` rad over `[0, t_end]` and
@@ -404,6 +430,13 @@ pub fn step_steer(
 ) -> Result<StepResponse, Error> {
     car.validate()?;
     check_steer(steer)?;
+    if steer == 0.0 {
+        // The car runs straight at rest: the controller takes a few giant
+        // steps, and the derivatives of so coarse a run are meaningless.
+        return Err(Error::Argument(
+            "a step steer needs a non-zero steer (the response to 0 is 0)".into(),
+        ));
+    }
     check_time(t_end)?;
     settings.validate()?;
     let p = StepSteer { car: *car, steer };
@@ -460,6 +493,11 @@ pub struct Metrics {
     /// The first yaw-rate maximum beyond the steady value (`None`: the
     /// response does not overshoot within `t_end`).
     pub peak: Option<Peak>,
+    /// The derivatives reported as 0 because they cancel below round-off
+    /// (e.g. `d_response_time.steer` at a tiny steer, where the response
+    /// is linear and its times do not depend on the steer; see
+    /// [`MAX_CANCELLATION`]).
+    pub unresolved: Vec<&'static str>,
 }
 
 /// The yaw-rate peak of an overshooting step response.
@@ -496,6 +534,35 @@ fn at_time(
     let g = adjoint_outputs(&StepSteerModel, &sol, p, [0.0; 2], &[w])
         .map_err(Error::solver("step-steer adjoint"))?;
     Ok((sol.outputs[0], g.p))
+}
+
+/// The step steer `p` sampled at every step boundary of its run and
+/// halfway between (dense output).
+fn step_grid(
+    p: &StepSteer,
+    t_end: f64,
+    opts: &Options,
+) -> Result<(Vec<f64>, Vec<[f64; 2]>), Error> {
+    let run = |outs: &[f64]| {
+        simulate(
+            &StepSteerModel,
+            (0.0, t_end),
+            [0.0; 2],
+            p,
+            Method::Dopri5,
+            opts,
+            outs,
+        )
+        .map_err(Error::solver("step steer"))
+    };
+    let steps = run(&[])?.t;
+    let mut times = Vec::with_capacity(2 * steps.len());
+    for w in steps.windows(2) {
+        times.extend([w[0], 0.5 * (w[0] + w[1])]);
+    }
+    times.push(t_end);
+    let sol = run(&times)?;
+    Ok((times, sol.outputs))
 }
 
 /// Newton's method on a time in `[lo, hi]` (bracketed by the samples),
@@ -567,10 +634,14 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
                 .into(),
         ));
     }
-    let r = |k: usize| resp.states[k][1];
+    // The response where the integrator stepped, and halfway between: its
+    // error control resolves the dynamics there, whatever samples the
+    // response recorded (401 samples over 1000 s miss a 0.4 s peak).
+    let (times, states) = step_grid(p, t_end, &opts)?;
+    let r = |k: usize| states[k][1];
     let f = |x: &[f64; 2]| StepSteerModel.eval(0.0, x, p);
     // 90 % of the steady yaw rate, first crossing between samples.
-    let cross = (1..resp.times.len())
+    let cross = (1..times.len())
         .find(|&k| (r(k) - 0.9 * r_ss) * r_ss.signum() >= 0.0)
         .ok_or_else(|| {
             Error::Argument(format!(
@@ -578,7 +649,7 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
                 num(t_end)
             ))
         })?;
-    let t90 = refine_time(resp.times[cross - 1], resp.times[cross], |t| {
+    let t90 = refine_time(times[cross - 1], times[cross], |t| {
         let (x, _) = at_time(p, t_end, t, [0.0, 1.0], &opts)?;
         Ok((x[1] - 0.9 * r_ss, f(&x)[1]))
     })?;
@@ -589,11 +660,21 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
     let mut ss = steady.d_yaw_rate;
     ss.scale(-0.9);
     d_response_time.accumulate(&ss);
-    d_response_time.steer = steer_derivative("the response time", p.steer, dr90.steer, ss.steer)?;
+    let mut unresolved = Vec::new();
+    let mut resolved = |name: &'static str, (v, ok): (f64, bool)| {
+        if !ok {
+            unresolved.push(name);
+        }
+        v
+    };
+    d_response_time.steer = resolved(
+        "d_response_time.steer",
+        steer_derivative(dr90.steer, ss.steer),
+    );
     d_response_time.scale(-1.0 / rdot);
     // The first local maximum beyond r_ss, between samples.
     let sign = r_ss.signum();
-    let peak_at = (1..resp.times.len() - 1).find(|&k| {
+    let peak_at = (1..times.len() - 1).find(|&k| {
         sign * r(k) > sign * r_ss && sign * r(k) >= sign * r(k - 1) && sign * r(k) > sign * r(k + 1)
     });
     let peak = match peak_at {
@@ -605,7 +686,7 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
                 let (_, d) = StepSteerModel.jvp(0.0, x, p, &fx, &StepSteer::zero());
                 (fx[1], d[1])
             };
-            let tp = refine_time(resp.times[k - 1], resp.times[k + 1], |t| {
+            let tp = refine_time(times[k - 1], times[k + 1], |t| {
                 let (x, _) = at_time(p, t_end, t, [0.0, 1.0], &opts)?;
                 Ok(rate(&x))
             })?;
@@ -620,8 +701,10 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
             };
             let (_, mut d_time) = at_time(p, t_end, tp, [grad_fr(0), grad_fr(1)], &opts)?;
             let (_, _, _, direct) = StepSteerModel.vjp(0.0, &xp, p, &[0.0, 1.0]);
-            let steer_part =
-                steer_derivative("the peak time", p.steer, d_time.steer, direct.steer)?;
+            let steer_part = resolved(
+                "d_peak_time.steer",
+                steer_derivative(d_time.steer, direct.steer),
+            );
             d_time.accumulate(&direct);
             d_time.steer = steer_part;
             d_time.scale(-1.0 / rddot);
@@ -630,9 +713,12 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
             let mut d_overshoot = d_yaw_rate;
             d_overshoot.scale(1.0 / r_ss);
             let mut t2 = steady.d_yaw_rate;
-            t2.scale(-rp / (r_ss * r_ss));
-            let steer_part =
-                steer_derivative("the overshoot", p.steer, d_overshoot.steer, t2.steer)?;
+            // Divided twice: r_ss² underflows for a tiny steer.
+            t2.scale(-rp / r_ss / r_ss);
+            let steer_part = resolved(
+                "d_overshoot.steer",
+                steer_derivative(d_overshoot.steer, t2.steer),
+            );
             d_overshoot.accumulate(&t2);
             d_overshoot.steer = steer_part;
             Some(Peak {
@@ -659,6 +745,7 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
         response_time: t90,
         d_response_time,
         peak,
+        unresolved,
     })
 }
 
@@ -675,6 +762,9 @@ pub struct GainPoint {
     pub linear_gain: f64,
     pub stable: bool,
 }
+
+// A steer sweep's `d_gain` is unresolved where the steer is tiny (see
+// `steer_derivative`): it is then 0, true to an elasticity of 2e-8.
 
 /// The steady yaw-rate gain over `speeds` at steer `steer`, by Newton from
 /// the linear model's steady state, with `d gain / d speed` by the
@@ -756,7 +846,7 @@ pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Erro
         out.push(GainPoint {
             x: d,
             gain,
-            d_gain: steer_derivative("the steady gain", d, s.d_yaw_rate.steer / d, -gain / d)?,
+            d_gain: steer_derivative(s.d_yaw_rate.steer / d, -gain / d).0,
             linear_gain: lin.yaw_rate_gain,
             stable: s.stable,
         });

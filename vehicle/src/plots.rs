@@ -4,6 +4,7 @@
 
 use crate::GRAVITY;
 use crate::error::Error;
+use crate::manoeuvre::lateral_accel;
 use crate::output::Staging;
 use crate::study::Study;
 use crate::tyre::pacejka;
@@ -46,6 +47,12 @@ pub const FILES: [&str; 7] = [
 /// assert_eq!(files.len(), plots::FILES.len());
 /// ```
 pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::Io {
+            path: dir.to_path_buf(),
+            reason: "not a directory".into(),
+        });
+    }
     std::fs::create_dir_all(dir).map_err(|e| Error::Io {
         path: dir.to_path_buf(),
         reason: e.to_string(),
@@ -177,7 +184,7 @@ fn step_response(s: &Study, out: &mut String) -> Res {
             r.times
                 .iter()
                 .zip(&r.states)
-                .map(|(t, x)| (*t, u * x[1] / GRAVITY))
+                .map(|(t, x)| (*t, lateral_accel(&r.params, *x) / GRAVITY))
                 .collect(),
         ),
     ];
@@ -418,7 +425,7 @@ fn csv(s: &Study, out: &mut String) -> Res {
             x[1],
             x[1].to_degrees(),
             x[0].atan2(u).to_degrees(),
-            u * x[1] / GRAVITY
+            lateral_accel(&r.params, *x) / GRAVITY
         ));
     }
     Ok(())

@@ -37,7 +37,8 @@ pub struct Gate {
 pub struct GradientCheck {
     pub forward: f64,
     pub reverse: f64,
-    /// Central difference with step `h` (two more simulations).
+    /// A second-order difference with step `h`: central (two more
+    /// simulations), or one-sided at an end of the valid range.
     pub central: f64,
     pub h: f64,
     /// `|forward − reverse| / |reverse|`.
@@ -270,7 +271,16 @@ fn gradient_check(
         )
         .map(|r| r.yaw_rate)
     };
-    let central = (at(h)? - at(-h)?) / (2.0 * h);
+    // Second order either way: central inside the valid range, one-sided
+    // where a step would leave it.
+    let (lo, hi) = crate::design::rear_scale_range();
+    let central = if car.rear_scale + h > hi {
+        (3.0 * at(0.0)? - 4.0 * at(-h)? + at(-2.0 * h)?) / (2.0 * h)
+    } else if car.rear_scale - h < lo {
+        (-3.0 * at(0.0)? + 4.0 * at(h)? - at(2.0 * h)?) / (2.0 * h)
+    } else {
+        (at(h)? - at(-h)?) / (2.0 * h)
+    };
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     let ad_vs_fd = rel(forward, central).max(rel(reverse, central));
     Ok(GradientCheck {

@@ -220,21 +220,19 @@ fn no_silently_wrong_number() {
     assert!((gain / lin.yaw_rate_gain - 1.0).abs() < 2e-3, "gain {gain}");
     let d_steer = v["d_yaw_rate"]["steer"].as_f64().unwrap();
     assert!((d_steer - gain).abs() < 1e-6 * gain, "d r/d δ = {d_steer}");
-    assert!(v["metrics"].is_null(), "metrics at 1e-14° are not resolved");
+    // The metrics are the linear ones; their steer derivatives cancel below
+    // round-off, and are 0 and listed as such.
+    let m = &v["metrics"];
+    assert!(
+        (m["response_time"].as_f64().unwrap() - 0.1692).abs() < 1e-3,
+        "{m}"
+    );
+    assert_eq!(m["unresolved"].as_array().unwrap().len(), 3, "{m}");
+    assert_eq!(m["d_response_time"]["steer"].as_f64(), Some(0.0));
     for (args, needle) in [
         (
             vec!["step-steer", "--steer-deg", "1e-300", "--t-end", "4"],
             "too small to resolve",
-        ),
-        (
-            vec!["sensitivity", "--steer-deg", "1e-14"],
-            "cancels below round-off",
-        ),
-        (
-            vec![
-                "sweep", "steer", "--from", "1e-9", "--to", "2e-9", "--points", "2",
-            ],
-            "cancels below round-off",
         ),
         (
             vec!["optimise", "--target-gain", "1"],
@@ -285,6 +283,47 @@ fn no_silently_wrong_number() {
     ] {
         refused(&args, needle);
     }
+    // Steer derivatives that cancel below round-off are 0 and said to be.
+    let out = accepted(&["sensitivity", "--steer-deg", "1e-14"]);
+    let steer_row = out.lines().find(|l| l.starts_with("steer ")).unwrap();
+    assert!(steer_row.contains("below round-off"), "{out}");
+    let front_mu = out
+        .lines()
+        .find(|l| l.starts_with("front_tyre.mu"))
+        .unwrap();
+    assert!(front_mu.trim_end().ends_with("+1.2919"), "{front_mu}");
+    accepted(&[
+        "sweep", "steer", "--from", "1e-9", "--to", "2e-9", "--points", "2",
+    ]);
+    // Zero steer has no step response to differentiate.
+    refused(
+        &["step-steer", "--steer-deg", "0", "--t-end", "4"],
+        "non-zero steer",
+    );
+    refused(
+        &["step-steer", "--steer-deg", "5e-324", "--t-end", "4"],
+        "non-zero steer",
+    );
+    // The peak is found wherever the run ends (401 samples over 1000 s).
+    for t_end in ["4", "1000"] {
+        let out = accepted(&["step-steer", "--steer-deg", "1", "--t-end", t_end]);
+        assert!(
+            out.contains("overshoot 10.4 % at 0.371 s"),
+            "{t_end}: {out}"
+        );
+    }
+    refused(
+        &["step-steer", "--steer-deg", "1", "--t-end", "1001"],
+        "end time must be in (0, 1000]",
+    );
+    // A car whose fastest mode the integrator cannot follow is named as such.
+    let stiff = car_file(
+        &dir,
+        "stiff.toml",
+        "yaw_inertia = 2250.0",
+        "yaw_inertia = 0.1",
+    );
+    refused(&["--vehicle", &stiff], "fastest mode has a rate of");
     // The target the old loop called impossible.
     let out = accepted(&["optimise", "--target-gain", "10"]);
     assert!(out.contains("gives the target gain 10"), "{out}");
@@ -444,7 +483,7 @@ fn parsing_and_messages() {
                 "--rtol".into(),
                 "-1e-6".into(),
             ],
-            "rtol must be in (0, 0.01] (got -1e-6)",
+            "rtol must be in [1e-14, 0.01] (got -1e-6)",
         ),
         (
             vec!["limit".into(), "--departure".into(), "-1e-2".into()],
@@ -582,12 +621,17 @@ fn parsing_and_messages() {
         (
             "mass = 1500.0",
             "mass = 5e-324",
-            "`mass` must be in [1, 1e5] kg (got 4.94066e-324)",
+            "`mass` must be in [1, 1e5] kg (got 5e-324)",
         ),
         (
             "mass = 1500.0",
             "mass = 0.1",
             "`mass` must be in [1, 1e5] kg (got 0.1)",
+        ),
+        (
+            "speed = 25.0",
+            "speed = 150.000001",
+            "`speed` must be in [0.01, 150] m/s (got 150.000001)",
         ),
         (
             "mass = 1500.0",

@@ -99,7 +99,7 @@ struct Common {
     #[arg(long, default_value = "1e-12", allow_hyphen_values = true)]
     atol: f64,
     /// The most integrator steps one simulation may take (1 to 100000000).
-    #[arg(long, value_name = "N", default_value_t = 1_000_000,
+    #[arg(long, value_name = "N", default_value_t = 1_000_000, allow_hyphen_values = true,
           value_parser = clap::value_parser!(u64).range(1..=MAX_STEPS_LIMIT as u64))]
     max_steps: u64,
     /// Print one JSON object instead of text.
@@ -281,6 +281,12 @@ fn run(cli: Cli) -> Result<(), Error> {
                     None => say!(", no overshoot"),
                 }
             }
+            if let Some(m) = m.as_ref().filter(|m| !m.unresolved.is_empty()) {
+                say!(
+                    "  below round-off at this steer, reported as 0: {}",
+                    m.unresolved.join(", ")
+                );
+            }
             if let Some(e) = why {
                 say!("  no response metrics: {e}");
             }
@@ -310,7 +316,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 Over::Steer => {
                     let xs = linspace(a.from.unwrap_or(0.5), a.to.unwrap_or(10.0), a.points)?;
                     let rad: Vec<f64> = xs.iter().map(|d| d.to_radians()).collect();
-                    (steer_sweep(&car, &rad)?, "steer (rad)")
+                    (steer_sweep(&car, &rad)?, "steer (deg)")
                 }
                 Over::RearScale => {
                     let xs = linspace(a.from.unwrap_or(0.9), a.to.unwrap_or(1.6), a.points)?;
@@ -324,12 +330,18 @@ fn run(cli: Cli) -> Result<(), Error> {
                 return print_json(&pts);
             }
             say!("{unit:>14}   gain (1/s)   d gain/dx   linear gain   stable");
+            // Steer in the degrees it was given in (JSON keeps radians).
+            let per = if matches!(a.over, Over::Steer) {
+                1f64.to_degrees()
+            } else {
+                1.0
+            };
             for p in &pts {
                 say!(
                     "{:>14.4}   {:>10.5}   {:>+9.4}   {:>11.5}   {}",
-                    p.x,
+                    p.x * per,
                     p.gain,
-                    p.d_gain,
+                    p.d_gain / per,
                     p.linear_gain,
                     p.stable
                 );
@@ -359,11 +371,16 @@ fn run(cli: Cli) -> Result<(), Error> {
             say!("parameter          value    d gain/d p   elasticity");
             for e in &map {
                 say!(
-                    "{:<14} {:>9.4} {:>+13.4e} {:>+12.4}",
+                    "{:<14} {:>9.4} {:>+13.4e} {:>+12.4}{}",
                     e.name,
                     e.value,
                     e.derivative,
-                    e.elasticity
+                    e.elasticity,
+                    if e.resolved {
+                        ""
+                    } else {
+                        "   (below round-off at this steer: 0 to an elasticity of 2e-8)"
+                    }
                 );
             }
             Ok(())
@@ -488,11 +505,12 @@ fn shorten_quoted(msg: &str) -> String {
 }
 
 /// A message fit for one line of standard error: control characters
-/// escaped, at most 300 characters.
+/// escaped, at most 600 characters (the user's own text is cut shorter
+/// where it is quoted).
 fn one_line(msg: &str) -> String {
     let mut out = String::new();
     for (n, c) in msg.chars().enumerate() {
-        if n == 300 {
+        if n == 600 {
             out.push('…');
             break;
         }
@@ -513,10 +531,7 @@ fn main() -> ExitCode {
             if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
                 return match emit(format_args!("{e}")) {
                     Ok(()) => ExitCode::SUCCESS,
-                    Err(e) => {
-                        eprintln!("handling: {}", one_line(&e.to_string()));
-                        ExitCode::from(2)
-                    }
+                    Err(e) => fail(&e.to_string()),
                 };
             }
             // One line: clap's message up to its usage block.
@@ -528,22 +543,36 @@ fn main() -> ExitCode {
                 .collect();
             let msg = msg.join(" ");
             let msg = msg.trim_start_matches("error: ");
-            eprintln!(
-                "handling: {} (see `handling --help`)",
-                one_line(&shorten_quoted(msg))
-            );
-            return ExitCode::from(2);
+            return fail(&format!("{} (see `handling --help`)", shorten_quoted(msg)));
         }
     };
     let flushed = |()| {
         use std::io::Write as _;
         std::io::stdout().flush().map_err(stdout_error)
     };
-    match run(cli).and_then(flushed) {
+    match stdout_open().and_then(|()| run(cli)).and_then(flushed) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("handling: {}", one_line(&e.to_string()));
-            ExitCode::from(2)
-        }
+        Err(e) => fail(&e.to_string()),
+    }
+}
+
+/// Reports `msg` on one line of standard error and exits 2; if even
+/// standard error cannot be written, the exit code alone says it.
+fn fail(msg: &str) -> ExitCode {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "handling: {}", one_line(msg));
+    ExitCode::from(2)
+}
+
+/// Standard output must be open: Rust's stdout treats writes to a closed
+/// descriptor as written, so output would vanish with exit 0.
+fn stdout_open() -> Result<(), Error> {
+    use std::os::fd::AsFd as _;
+    match std::io::stdout().as_fd().try_clone_to_owned() {
+        Ok(_) => Ok(()),
+        Err(e) => Err(Error::Io {
+            path: "standard output".into(),
+            reason: format!("not open ({e})"),
+        }),
     }
 }
