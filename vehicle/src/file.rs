@@ -190,7 +190,7 @@ impl Vehicle {
             }
         }
         let rate = crate::linear::fastest_rate(self);
-        if !(rate <= MAX_RATE) {
+        if rate.is_nan() || rate > MAX_RATE {
             return Err(Error::TooStiff { rate });
         }
         Ok(())
