@@ -12,6 +12,21 @@ pub mod corpus_gen;
 pub mod models;
 pub mod strategies;
 
+/// Numbers a hostile caller passes: non-finite, zero, negative, huge,
+/// tiny and subnormal.
+pub const BAD_NUMBERS: [f64; 10] = [
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    0.0,
+    -1.0,
+    1e300,
+    -1e300,
+    1e-300,
+    5e-324,
+    1e9,
+];
+
 /// A deterministic stream of numbers in [-1, 1] (splitmix64).
 pub fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
     let mut s = seed;

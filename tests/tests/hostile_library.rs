@@ -28,18 +28,7 @@ use adrift_vehicle::study::Study;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BAD: [f64; 10] = [
-    f64::NAN,
-    f64::INFINITY,
-    f64::NEG_INFINITY,
-    0.0,
-    -1.0,
-    1e300,
-    -1e300,
-    1e-300,
-    5e-324,
-    1e9,
-];
+use adrift_tests::BAD_NUMBERS as BAD;
 
 fn seed() -> StepSteer {
     StepSteer {
@@ -834,7 +823,11 @@ fn child() {
     };
     let case = CASES.iter().find(|c| c.0 == name).expect("a known case");
     (case.1)();
+    // The parent checks for this line: a child that ran nothing cannot pass.
+    println!("{DONE}{name}");
 }
+
+const DONE: &str = "hostile case done: ";
 
 /// Runs every case in a child process with a time limit; a panic, an
 /// abort, a crash or a hang fails the case by name.
@@ -846,10 +839,17 @@ fn every_case_in_its_own_process() {
         let mut child = Command::new(&exe)
             .args(["--exact", "child", "--nocapture", "--test-threads=1"])
             .env("ADRIFT_HOSTILE_CASE", name)
-            .stdout(Stdio::null())
+            .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
+        let mut out_pipe = child.stdout.take().unwrap();
+        let out_reader = std::thread::spawn(move || {
+            use std::io::Read;
+            let mut out = String::new();
+            let _ = out_pipe.read_to_string(&mut out);
+            out
+        });
         // Read stderr as it comes, so a chatty child cannot block on a full pipe.
         let mut pipe = child.stderr.take().unwrap();
         let reader = std::thread::spawn(move || {
@@ -871,8 +871,10 @@ fn every_case_in_its_own_process() {
             std::thread::sleep(Duration::from_millis(20));
         };
         let err = reader.join().unwrap_or_default();
+        let out = out_reader.join().unwrap_or_default();
         match status {
-            Some(s) if s.success() => {}
+            Some(s) if s.success() && out.contains(&format!("{DONE}{name}")) => {}
+            Some(s) if s.success() => failed.push(format!("{name}: ran nothing")),
             Some(s) => failed.push(format!("{name}: {s}\n{err}")),
             None => failed.push(format!("{name}: still running after 240 s")),
         }

@@ -19,17 +19,7 @@ pub fn yaw_energy(_t: f64, x: [f64; 2], _p: &StepSteer) -> f64 {
 }
 cost!(YawEnergy = yaw_energy; 2, StepSteer);
 
-const BAD: [f64; 9] = [
-    f64::NAN,
-    f64::INFINITY,
-    f64::NEG_INFINITY,
-    0.0,
-    -1.0,
-    1e300,
-    -1e300,
-    1e-300,
-    1e9,
-];
+use adrift_tests::BAD_NUMBERS as BAD;
 
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())

@@ -82,9 +82,18 @@ pub const MAX_ECHO: usize = 160;
 /// assert_eq!(clip(&"x".repeat(1000)).chars().count(), 161);
 /// ```
 pub fn clip(text: &str) -> String {
+    clip_to(text, MAX_ECHO)
+}
+
+/// [`clip`] to `max` characters.
+///
+/// ```
+/// assert_eq!(adrift_vehicle::error::clip_to("a\tbcd", 3), "a\\tb…");
+/// ```
+pub fn clip_to(text: &str, max: usize) -> String {
     let mut out = String::new();
     for (n, c) in text.chars().enumerate() {
-        if n == MAX_ECHO {
+        if n == max {
             out.push('…');
             break;
         }

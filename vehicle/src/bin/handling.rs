@@ -508,19 +508,7 @@ fn shorten_quoted(msg: &str) -> String {
 /// escaped, at most 600 characters (the user's own text is cut shorter
 /// where it is quoted).
 fn one_line(msg: &str) -> String {
-    let mut out = String::new();
-    for (n, c) in msg.chars().enumerate() {
-        if n == 600 {
-            out.push('…');
-            break;
-        }
-        if c.is_control() {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    out
+    adrift_vehicle::error::clip_to(msg, 600)
 }
 
 fn main() -> ExitCode {
