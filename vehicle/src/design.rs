@@ -237,6 +237,7 @@ pub fn target_gain(
     let off = |s: &DesignStep| s.gain - target;
     let done = |s: &DesignStep| off(s).abs() <= 1e-10 * target;
     let mut last = eval(car.rear_scale)?;
+    let (first_gain, mut walked) = (last.gain, 0);
     // Phase 1: walk until two cars bracket the target.
     let (mut a, mut b) = loop {
         if done(&last) {
@@ -254,7 +255,7 @@ pub fn target_gain(
         .clamp(k_min, k_max);
         // A stiffer rear speeds the car's fastest mode up: stay where the
         // integrator can follow it (the valid range ends there).
-        let mut trial = trial;
+        let (mut trial, mut stiff) = (trial, false);
         for _ in 0..60 {
             let c = Vehicle {
                 rear_scale: trial,
@@ -263,25 +264,30 @@ pub fn target_gain(
             if !matches!(c.validate(), Err(Error::TooStiff { .. })) {
                 break;
             }
-            trial = (k * trial).sqrt();
+            (trial, stiff) = ((k * trial).sqrt(), true);
         }
-        if (trial / k - 1.0).abs() < 1e-9 {
+        if (trial / k - 1.0).abs() < 1e-9 || walked >= 100 {
             trial = k;
         }
         if trial == k {
-            let end = if down { "lower" } else { "upper" };
+            let end = match (stiff, down) {
+                (true, _) => "where the car becomes too stiff to simulate",
+                (false, true) => "the lower end of the valid range",
+                (false, false) => "the upper end of the valid range",
+            };
             return Err(Error::Argument(format!(
                 "no valid rear_scale gives a yaw-rate gain of {} 1/s: it goes from {} to {} 1/s \
-                 between rear_scale {} and {}, the {end} end of the valid range ({} cars simulated)",
+                 between rear_scale {} and {}, {end} ({} cars simulated)",
                 num(target),
-                num(steps[0].gain),
+                num(first_gain),
                 num(last.gain),
                 num(car.rear_scale),
                 num(k),
-                steps.len()
+                walked + 1
             )));
         }
         let s = eval(trial)?;
+        walked += 1;
         if off(&s) * off(&last) <= 0.0 {
             break (last, s);
         }

@@ -167,7 +167,8 @@ impl Settings {
     /// The integrator options for the step steer `p`: the absolute
     /// tolerance no looser than `rtol` times the response's size
     /// ([`response_scale`]), or an error if that size is too small to
-    /// resolve.
+    /// resolve; and steps of at most [`STABLE_STEP`]` / |λ|` of the car's
+    /// fastest linear mode.
     ///
     /// ```
     /// use adrift_vehicle::{manoeuvre::{Settings, StepSteer}, single_track::Vehicle};
@@ -176,9 +177,11 @@ impl Settings {
     /// assert_eq!(at(0.02).unwrap().atol, 1e-12); // an ordinary steer: as given
     /// assert!(at(1e-16).unwrap().atol < 1e-24); // a tiny one: scaled with it
     /// assert!(at(1e-300).is_err()); // below what f64 resolves
+    /// assert!((at(0.02).unwrap().max_step - 2.0 / 7.26).abs() < 1e-3); // |λ| = 7.26 1/s
     /// ```
     pub fn options_for(&self, p: &StepSteer) -> Result<Options, Error> {
         self.validate()?;
+        p.car.validate()?;
         let mut atol = self.atol;
         if p.steer != 0.0 {
             let scale = response_scale(p)?;
