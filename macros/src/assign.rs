@@ -73,6 +73,7 @@ impl<'a> Lowerer<'a> {
             BinOp::SubAssign(_) => &rules::SUB,
             BinOp::MulAssign(_) => &rules::MUL,
             BinOp::DivAssign(_) => &rules::DIV,
+            BinOp::RemAssign(_) => &rules::REM,
             _ => {
                 // Integer compound assignment (`k %= 3`, `n <<= 1`) is kept as written.
                 let (Some(l), Some(r)) = (self.expr(&b.left), self.expr(&b.right)) else {
@@ -94,7 +95,7 @@ impl<'a> Lowerer<'a> {
                     }
                     _ => self.errs.push_spanned(
                         b.op,
-                        "this operator is not supported on f64 values; supported: `+= -= *= /=`",
+                        "this operator is not supported on f64 values; supported: `+= -= *= /= %=`",
                     ),
                 }
                 return;
@@ -112,6 +113,7 @@ impl<'a> Lowerer<'a> {
                     BinOp::AddAssign(_) => quote!(+),
                     BinOp::SubAssign(_) => quote!(-),
                     BinOp::MulAssign(_) => quote!(*),
+                    BinOp::RemAssign(_) => quote!(%),
                     _ => quote!(/),
                 };
                 Val::Inact(quote!(#lt #op #rt), s)

@@ -345,6 +345,7 @@ impl Lowerer<'_> {
             BinOp::Sub(_) => &rules::SUB,
             BinOp::Mul(_) => &rules::MUL,
             BinOp::Div(_) => &rules::DIV,
+            BinOp::Rem(_) => &rules::REM,
             op if is_compound_assign(op) => {
                 self.errs.push_spanned(
                     b.op,
@@ -379,7 +380,7 @@ impl Lowerer<'_> {
                         self.errs.push_spanned(
                             op,
                             "this operator is not supported on f64 values; supported operators: \
-                             `+ - * /` and unary `-`",
+                             `+ - * / %` and unary `-`",
                         );
                         None
                     }

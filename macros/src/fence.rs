@@ -8,8 +8,8 @@ use syn::{BinOp, Expr};
 
 /// What the body may contain, for error messages.
 pub const SUPPORTED: &str = "supported: `let` and `let mut` bindings (shadowing, type \
-     ascription, tuple/array destructuring), assignment and `+= -= *= /=` to locals, array \
-     elements and fields, `+ - * /` and unary `-`, comparisons and `&& || !`, `if`/`else` and \
+     ascription, tuple/array destructuring), assignment and `+= -= *= /= %=` to locals, array \
+     elements and fields, `+ - * / %` and unary `-`, comparisons and `&& || !`, `if`/`else` and \
      `match` (also as values), early `return` in branches, `for` loops over ranges and arrays, \
      `while` loops, f64 intrinsics (`x.sin()`, `f64::atan2(y, x)`, ..), `const` items and \
      constant paths, field access, array indexing with integer indices, calls to other \

@@ -16,6 +16,12 @@
 //! - `min`, `max`: the derivative flows to the argument equal to the result;
 //!   on a tie it flows to the receiver (`a` in `a.min(b)`);
 //! - `hypot`: 0 at the origin (a subgradient);
+//! - `floor`, `ceil`, `round`, `round_ties_even`, `trunc`: 0 (the right
+//!   derivative at a jump, and the derivative everywhere else); `fract`,
+//!   `%` and `rem_euclid`: slope 1 in the dividend, the right derivative at
+//!   a jump; `clamp`: the derivative flows to the argument the result
+//!   equals, the clamped value first on a tie; `copysign`: ±1 by the signs
+//!   the primal compares, 0 in the sign source;
 //! - `sqrt`, `cbrt` at 0, `ln` at 0, `powf` w.r.t. the exponent at a base
 //!   ≤ 0: the derivative is infinite or undefined and comes out as ±inf or
 //!   NaN, as the mathematics says; nothing is clamped silently.
@@ -151,6 +157,14 @@ pub static MUL: Rule = rule!("mul", Infix("*"), 2, 0, 1, |x, n, y| {
 pub static DIV: Rule = rule!("div", Infix("/"), 2, 0, 1, |x, n, y| {
     let b = &x[1];
     vec![vec![Over(quote!(#b)), Ratio(quote!(-#y), quote!(#b))]]
+});
+
+/// `a % b` on `f64` (truncated remainder, `a − b·trunc(a/b)`): ∂a = 1, and
+/// ∂b = −trunc(a/b), the integer quotient, recovered as `(a − y)/b`
+/// rounded (the subtraction and division are inexact, the quotient is not).
+pub static REM: Rule = rule!("rem", Infix("%"), 2, 0, 1, |x, n, y| {
+    let (a, b) = (&x[0], &x[1]);
+    vec![vec![One, Times(quote!(-((#a - #y) / #b).round()))]]
 });
 
 /// The `f64` intrinsics, callable as `x.name(..)` or `f64::name(x, ..)`.
@@ -297,6 +311,42 @@ pub static INTRINSICS: &[Rule] = &[
     }),
     rule!("to_radians", Method, 1, 0, 1, |x, n, y| {
         vec![vec![Times(quote!((::core::f64::consts::PI / 180.0)))]]
+    }),
+    // Piecewise constant: 0 between the jumps, where the step is a decision
+    // (a table index), not a value that carries a derivative.
+    rule!("floor", Method, 1, 0, 1, |x, n, y| vec![vec![Zero]]),
+    rule!("ceil", Method, 1, 0, 1, |x, n, y| vec![vec![Zero]]),
+    rule!("round", Method, 1, 0, 1, |x, n, y| vec![vec![Zero]]),
+    rule!("round_ties_even", Method, 1, 0, 1, |x, n, y| vec![vec![
+        Zero
+    ]]),
+    rule!("trunc", Method, 1, 0, 1, |x, n, y| vec![vec![Zero]]),
+    // y = a − trunc(a): slope 1 between the jumps.
+    rule!("fract", Method, 1, 0, 1, |x, n, y| vec![vec![One]]),
+    // y = a.rem_euclid(b) = a − b·q, q an integer: ∂a = 1, ∂b = −q.
+    rule!("rem_euclid", Method, 2, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![One, Times(quote!(-((#a - #y) / #b).round()))]]
+    }),
+    // y = |a|·sign(b): ∂a = ±1 (+1 where a and b share a sign, so at a = ±0
+    // the sign of a's zero decides, as the primal does), ∂b = 0.
+    rule!("copysign", Method, 2, 0, 1, |x, n, y| {
+        let (a, b) = (&x[0], &x[1]);
+        vec![vec![
+            Times(quote!(if #a.is_sign_negative() == #b.is_sign_negative() { 1.0 } else { -1.0 })),
+            Zero,
+        ]]
+    }),
+    // y = a.clamp(lo, hi): the derivative flows to the argument the result
+    // equals — to `a` on a tie with a bound (inside the closed interval),
+    // then to `lo`, then to `hi`.
+    rule!("clamp", Method, 3, 0, 1, |x, n, y| {
+        let (a, lo) = (&x[0], &x[1]);
+        vec![vec![
+            When(quote!(#y == #a)),
+            When(quote!(#y != #a && #y == #lo)),
+            When(quote!(#y != #a && #y != #lo)),
+        ]]
     }),
     // y = a.sin_cos() = (sin a, cos a).
     rule!("sin_cos", Method, 1, 0, 2, |x, n, y| {

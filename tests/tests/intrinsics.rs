@@ -85,3 +85,50 @@ corpus! {
     sin_cos(x: f64 = -6.0..6.0) -> (f64, f64) { x.sin_cos() }
     sin_cos_path(x: f64 = -6.0..6.0) -> f64 { let (s, c) = f64::sin_cos(x); s * c }
 }
+
+// Piecewise-constant and remainder intrinsics, inside one piece (the FD
+// stencil never crosses a jump): the step itself carries no derivative,
+// the dividend slope 1, the divisor minus the integer quotient.
+corpus! {
+    floor(x: f64 = 2.1..2.9) -> f64 { x * x.floor() }
+    floor_path(x: f64 = -2.9..-2.1) -> f64 { x * f64::floor(x) }
+    ceil(x: f64 = 2.1..2.9) -> f64 { x * x.ceil() }
+    ceil_path(x: f64 = -2.9..-2.1) -> f64 { x * f64::ceil(x) }
+    round(x: f64 = 2.6..3.4) -> f64 { x * x.round() }
+    round_path(x: f64 = -3.4..-2.6) -> f64 { x * f64::round(x) }
+    round_ties_even(x: f64 = 2.6..3.4) -> f64 { x * x.round_ties_even() }
+    trunc(x: f64 = 2.1..2.9) -> f64 { x * x.trunc() }
+    trunc_path(x: f64 = -2.9..-2.1) -> f64 { x * f64::trunc(x) }
+    fract(x: f64 = 2.1..2.9) -> f64 { x * x.fract() }
+    fract_path(x: f64 = -2.9..-2.1) -> f64 { x * f64::fract(x) }
+    rem(a: f64 = 7.1..7.9, b: f64 = 2.1..2.3) -> f64 { a % b }
+    rem_negative(a: f64 = -7.9..-7.1, b: f64 = 2.1..2.3) -> f64 { a % b + (a * b) % 20.0 }
+    rem_euclid(a: f64 = -7.9..-7.1, b: f64 = 2.1..2.3) -> f64 { a.rem_euclid(b) }
+    rem_euclid_path(a: f64 = 7.1..7.9, b: f64 = 2.1..2.3) -> f64 { f64::rem_euclid(a, b) * a }
+    copysign(a: f64 = 0.5..3.0, b: f64 = -3.0..-0.5) -> f64 { a.copysign(b) + (-a).copysign(-b) * 2.0 + b.copysign(a) }
+    copysign_path(a: f64 = -3.0..-0.5, b: f64 = -3.0..-0.5) -> f64 { f64::copysign(a, b) * b }
+    // Each argument position carries the derivative in turn.
+    clamp_inside(x: f64 = -0.9..0.9, lo: f64 = -3.0..-1.0, hi: f64 = 1.0..3.0) -> f64 { x.clamp(lo, hi) * hi }
+    clamp_below(x: f64 = -9.0..-4.0, lo: f64 = -3.0..-1.0, hi: f64 = 1.0..3.0) -> f64 { x.clamp(lo, hi) * x }
+    clamp_above(x: f64 = 4.0..9.0, lo: f64 = -3.0..-1.0, hi: f64 = 1.0..3.0) -> f64 { f64::clamp(x, lo, hi) * lo }
+    clamp_constant_bounds(x: f64 = -2.0..2.0) -> f64 { x.clamp(-1.5, 1.5) + (x * 3.0).clamp(-1.0, 1.0) }
+}
+
+/// `%=` on an f64 local, and a lookup-table style index from `floor`.
+#[adrift::differentiable]
+fn wrap_angle(a: f64, period: f64) -> f64 {
+    let mut w = a;
+    w %= period;
+    w * period
+}
+
+#[test]
+fn rem_assign_matches_rem() {
+    let (a, p) = (7.3, 2.2);
+    let (y, (da, dp)) = wrap_angle_vjp(a, p, 1.0);
+    assert_eq!(y, wrap_angle(a, p));
+    assert_eq!(y, (a % p) * p);
+    // d/da = p; d/dp = (a % p) + p·(−trunc(a/p)) = (a % p) − 3p.
+    assert!((da - p).abs() < 1e-15);
+    assert!((dp - ((a % p) - 3.0 * p)).abs() < 1e-13);
+}

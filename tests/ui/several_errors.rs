@@ -3,8 +3,8 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let y = x.clamp(0.0, 1.0);
-    let z = x % 2.0;
+    let y = x.midpoint(1.0);
+    let g = |v: f64| v * x;
     loop {}
 }
 
