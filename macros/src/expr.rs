@@ -314,11 +314,20 @@ impl Lowerer<'_> {
                         Shape::Opaque,
                     )),
                     Val::Diff(o, s) if to_f64 => Some(Val::Diff(o, s)),
+                    // `(x / dx).floor() as usize`: a decision (a table
+                    // index), computed from the primal like a comparison,
+                    // the same in both sweeps; the derivative flows through
+                    // the values it selects and the weights beside it.
+                    v @ Val::Diff(..) if is_integer_type(ty) => {
+                        let ts = self.decision_tokens(v);
+                        Some(Val::Inact(quote!((#ts as #ty)), Shape::Int))
+                    }
                     Val::Diff(..) => {
                         self.errs.push(
                             c.as_token.span,
-                            "casting a differentiable value to an integer is not supported: it \
-                             has no derivative",
+                            "a differentiable value can be cast to `f64` (itself) or to an \
+                             integer type (a decision, e.g. a table index); other types such as \
+                             `f32` are not supported",
                         );
                         None
                     }
@@ -693,6 +702,14 @@ impl Lowerer<'_> {
         }
         ts
     }
+}
+
+/// `usize`, `i32`, …: a cast to one of these is a decision.
+fn is_integer_type(ty: &syn::Type) -> bool {
+    const INTEGERS: [&str; 12] = [
+        "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64", "i128",
+    ];
+    matches!(ty, syn::Type::Path(tp) if INTEGERS.iter().any(|i| tp.path.is_ident(i)))
 }
 
 fn is_place(v: &Val) -> bool {

@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let n = x as usize;
+    let n = x as f32;
     x
 }
 
