@@ -112,6 +112,10 @@ corpus! {
     clamp_below(x: f64 = -9.0..-4.0, lo: f64 = -3.0..-1.0, hi: f64 = 1.0..3.0) -> f64 { x.clamp(lo, hi) * x }
     clamp_above(x: f64 = 4.0..9.0, lo: f64 = -3.0..-1.0, hi: f64 = 1.0..3.0) -> f64 { f64::clamp(x, lo, hi) * lo }
     clamp_constant_bounds(x: f64 = -2.0..2.0) -> f64 { x.clamp(-1.5, 1.5) + (x * 3.0).clamp(-1.0, 1.0) }
+    // `f64::` associated constants and `std::f64::consts` paths are constants.
+    f64_constants(x: f64 = -2.0..2.0) -> f64 {
+        x * f64::EPSILON * 1e15 + f64::MAX.min(x) + std::f64::consts::PI * x + f64::MIN_POSITIVE
+    }
 }
 
 /// `%=` on an f64 local, and a lookup-table style index from `floor`.
