@@ -236,9 +236,16 @@ impl<'a> Lowerer<'a> {
                     "items other than `const` and `use` are not supported inside a \
                      differentiable function: define them outside it",
                 ),
+                // Checks read values and never produce one: the plain
+                // function keeps them as written; the companions, which
+                // compute the same values, skip them.
+                syn::Stmt::Macro(m) if is_assertion(&m.mac.path) => {}
                 syn::Stmt::Macro(m) => self.errs.push(
                     m.mac.path.span(),
-                    format!("macro calls are not supported by `#[differentiable]`; {SUPPORTED}"),
+                    format!(
+                        "macro calls are not supported by `#[differentiable]` (only `assert!`, \
+                         `debug_assert!` and their `_eq`/`_ne` forms, as statements); {SUPPORTED}"
+                    ),
                 ),
                 syn::Stmt::Expr(Expr::Return(r), _) => {
                     self.ret_stmt(r, mode);
@@ -620,4 +627,18 @@ pub(crate) fn strip_version(id: &Ident) -> String {
         }
         _ => s,
     }
+}
+
+/// `assert!`, `debug_assert!` and their `_eq`/`_ne` forms.
+fn is_assertion(path: &syn::Path) -> bool {
+    const CHECKS: [&str; 6] = [
+        "assert",
+        "assert_eq",
+        "assert_ne",
+        "debug_assert",
+        "debug_assert_eq",
+        "debug_assert_ne",
+    ];
+    path.get_ident()
+        .is_some_and(|i| CHECKS.iter().any(|c| i == c))
 }

@@ -56,3 +56,24 @@ fn interpolation_weight_carries_the_derivative() {
     // Beyond the table the clamp holds the end value: no slope.
     assert_eq!(torque_jvp(9000.0, 1.0).1, 0.0);
 }
+
+/// Assertions in a body: the plain function checks them, the companions
+/// compute the same values without them.
+#[adrift::differentiable]
+pub fn checked_slip(kappa: f64, grip: f64) -> f64 {
+    assert!(grip > 0.0, "grip must be positive");
+    debug_assert!(kappa.abs() <= 1.0);
+    let s = kappa / grip;
+    debug_assert_eq!(s.is_finite(), true);
+    s * s.atan()
+}
+
+corpus! {
+    asserted(kappa: f64 = -0.9..0.9, grip: f64 = 0.5..1.5) -> f64 { checked_slip(kappa, grip) }
+}
+
+#[test]
+#[should_panic(expected = "grip must be positive")]
+fn the_plain_function_keeps_its_assertions() {
+    checked_slip(0.1, -1.0);
+}
