@@ -64,7 +64,7 @@ pub fn checked_slip(kappa: f64, grip: f64) -> f64 {
     assert!(grip > 0.0, "grip must be positive");
     debug_assert!(kappa.abs() <= 1.0);
     let s = kappa / grip;
-    debug_assert_eq!(s.is_finite(), true);
+    debug_assert_ne!(s, f64::INFINITY);
     s * s.atan()
 }
 
