@@ -18,8 +18,10 @@ impl<'a> Lowerer<'a> {
             return;
         };
         let Some(old) = self.lookup(&name) else {
-            self.errs
-                .push_spanned(target, "assignment to a name that is not a local variable");
+            if !self.poisoned.contains(&name) {
+                self.errs
+                    .push_spanned(target, "assignment to a name that is not a local variable");
+            }
             return;
         };
         if matches!(self.vars[old].origin, Origin::Arg(_)) {

@@ -29,6 +29,11 @@ impl Errors {
         self.errs.is_empty()
     }
 
+    /// How many errors so far (to tell whether a step added one).
+    pub fn len(&self) -> usize {
+        self.errs.len()
+    }
+
     /// All collected errors as one `syn::Error` (whose `to_compile_error`
     /// emits one `compile_error!` per entry), or `None`.
     pub fn combined(self) -> Option<syn::Error> {

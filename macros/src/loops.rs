@@ -122,6 +122,7 @@ impl<'a> Lowerer<'a> {
         let carried;
         let header_var;
         let mut elem = None;
+        let mut enumerate = false;
         let (range, trip) = match iter {
             Expr::Range(r) => {
                 let (Some(start), Some(end)) = (&r.start, &r.end) else {
@@ -159,13 +160,22 @@ impl<'a> Lowerer<'a> {
                 (range, trip)
             }
             e => {
-                // `for x in arr`, `arr.iter()`: an index loop over the array.
+                // `for x in arr`, `&arr`, `arr.iter()`, `arr.iter().enumerate()`:
+                // an index loop over the array (the index is the position).
+                let e = match e {
+                    Expr::MethodCall(m) if m.method == "enumerate" && m.args.is_empty() => {
+                        enumerate = true;
+                        strip(&m.receiver)
+                    }
+                    e => e,
+                };
                 let arr_expr = match e {
                     Expr::MethodCall(m)
                         if (m.method == "iter" || m.method == "into_iter") && m.args.is_empty() =>
                     {
                         &*m.receiver
                     }
+                    Expr::Reference(r) if r.mutability.is_none() => &*r.expr,
                     e => e,
                 };
                 let place_like = matches!(
@@ -181,7 +191,7 @@ impl<'a> Lowerer<'a> {
                     self.errs.push_spanned(
                         e,
                         "`for` loops are supported over integer ranges (`0..n`, `a..=b`, \
-                         `(a..b).rev()`) and arrays of differentiable values (`for x in arr`)",
+                         `(a..b).rev()`) and arrays of differentiable values (`for x in arr`, `&arr`, `arr.iter()`, `arr.iter().enumerate()`)",
                     );
                     return;
                 };
@@ -212,6 +222,38 @@ impl<'a> Lowerer<'a> {
             (pat, Some(arr)) => {
                 let name = self.names.fresh("k", span);
                 header_var = self.new_var(name.clone(), Shape::Int);
+                // `(i, x)` of `.enumerate()`: `i` is the loop's own index.
+                let pat = match (enumerate, pat) {
+                    (true, Pat::Tuple(t)) if t.elems.len() == 2 => {
+                        match &t.elems[0] {
+                            Pat::Ident(pi) if pi.by_ref.is_none() && pi.subpat.is_none() => {
+                                self.let_bind(pi.ident.to_string(), header_var);
+                            }
+                            Pat::Wild(_) => {}
+                            other => {
+                                self.errs.push_spanned(
+                                    other,
+                                    "the index of `.enumerate()` must be bound to a name or `_`",
+                                );
+                                return;
+                            }
+                        }
+                        &t.elems[1]
+                    }
+                    (true, other) => {
+                        self.errs.push_spanned(
+                            other,
+                            "`.enumerate()` yields pairs: write `for (i, x) in arr.iter().enumerate()`",
+                        );
+                        return;
+                    }
+                    (false, pat) => pat,
+                };
+                // `for &x in arr.iter()`: the element itself.
+                let pat = match pat {
+                    Pat::Reference(r) if r.mutability.is_none() => &*r.pat,
+                    pat => pat,
+                };
                 let mut p = arr.clone();
                 p.proj.push(Proj::Index(name.to_token_stream()));
                 let sh = shape_through(&self.vars[arr.root].shape, &p.proj);

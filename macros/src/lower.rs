@@ -69,6 +69,9 @@ pub struct Lowerer<'a> {
     pub(crate) bindings: Vec<VarId>,
     pub(crate) claimed: HashSet<String>,
     pub(crate) consts: HashMap<String, Shape>,
+    /// Names whose `let` failed with an error: later uses stay quiet
+    /// instead of adding follow-on errors ("not a local variable").
+    pub(crate) poisoned: HashSet<String>,
     pub(crate) items: Vec<syn::Item>,
     /// The nodes of the region being lowered.
     pub(crate) nodes: Vec<Node>,
@@ -90,6 +93,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         temps: HashSet::new(),
         scope: HashMap::new(),
         claimed: HashSet::new(),
+        poisoned: HashSet::new(),
         consts: HashMap::new(),
         items: Vec::new(),
         nodes: Vec::new(),
@@ -108,6 +112,27 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
             by_ref: a.by_ref,
             ty: Some(a.ty.clone()),
         });
+    }
+    // `mut x: T`: the body works on a local copy, which assignments and
+    // loops version like any `let mut` (the argument itself stays the input).
+    for (i, a) in sig.args.iter().enumerate() {
+        if !a.mutable || a.by_ref {
+            continue;
+        }
+        let span = a.name.span();
+        let fresh = l.names.fresh(&a.name.to_string(), span);
+        let v = l.new_var(fresh, a.shape.clone());
+        let op = if a.is_diff() {
+            Op::Use(Operand::Place(Place {
+                root: i,
+                proj: vec![],
+            }))
+        } else {
+            let n = &a.name;
+            Op::Inactive(quote!(#n))
+        };
+        l.push(v, op, span);
+        l.let_bind(a.name.to_string(), v);
     }
     let before = l.errs.is_empty();
     if l.has_return {
@@ -469,10 +494,15 @@ impl<'a> Lowerer<'a> {
             Pat::Type(pt) => (&*pt.pat, Some((*pt.ty).clone())),
             p => (p, None),
         };
-        let Some(val) = self.expr(&init.expr) else {
-            return;
-        };
-        self.bind(pat, val, ty, init.expr.span());
+        let before = self.errs.len();
+        if let Some(val) = self.expr(&init.expr) {
+            self.bind(pat, val, ty, init.expr.span());
+        }
+        if self.errs.len() > before {
+            let mut names = Vec::new();
+            pat_names(pat, &mut names);
+            self.poisoned.extend(names);
+        }
     }
 
     pub(crate) fn bind(&mut self, pat: &Pat, val: Val, ty: Option<syn::Type>, span: Span) {
@@ -641,4 +671,19 @@ fn is_assertion(path: &syn::Path) -> bool {
     ];
     path.get_ident()
         .is_some_and(|i| CHECKS.iter().any(|c| i == c))
+}
+
+/// The names a pattern binds.
+fn pat_names(pat: &Pat, out: &mut Vec<String>) {
+    match pat {
+        Pat::Ident(pi) => out.push(pi.ident.to_string()),
+        Pat::Tuple(t) => t.elems.iter().for_each(|p| pat_names(p, out)),
+        Pat::Slice(s) => s.elems.iter().for_each(|p| pat_names(p, out)),
+        Pat::Paren(p) => pat_names(&p.pat, out),
+        Pat::Reference(r) => pat_names(&r.pat, out),
+        Pat::Type(t) => pat_names(&t.pat, out),
+        Pat::Struct(s) => s.fields.iter().for_each(|f| pat_names(&f.pat, out)),
+        Pat::TupleStruct(s) => s.elems.iter().for_each(|p| pat_names(p, out)),
+        _ => {}
+    }
 }

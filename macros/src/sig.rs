@@ -62,6 +62,8 @@ pub struct Arg {
     /// Marked `#[constant]` or left out of `wrt(..)`: no slot in the public
     /// companions (the `_full` companions still differentiate it).
     pub constant: bool,
+    /// Declared `mut x: T`: the body works on a local copy.
+    pub mutable: bool,
 }
 
 impl Arg {
@@ -204,15 +206,9 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
                 ok = false;
             }
             FnArg::Typed(pt) => {
-                let name = match &*pt.pat {
+                let (name, mutable) = match &*pt.pat {
                     Pat::Ident(pi) if pi.by_ref.is_none() && pi.subpat.is_none() => {
-                        if let Some(m) = &pi.mutability {
-                            errs.push(
-                                m.span,
-                                "`mut` arguments are not supported: bind a new local with `let` instead",
-                            );
-                        }
-                        pi.ident.clone()
+                        (pi.ident.clone(), pi.mutability.is_some())
                     }
                     other => {
                         errs.push_spanned(
@@ -252,12 +248,20 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
                     );
                 }
                 let constant = pt.attrs.iter().any(|a| a.path().is_ident("constant"));
+                if mutable && by_ref {
+                    errs.push_spanned(
+                        &pt.pat,
+                        "`mut` on a reference argument is not supported: copy what you change \
+                         into a `let mut` local",
+                    );
+                }
                 args.push(Arg {
                     name,
                     ty,
                     by_ref,
                     shape,
                     constant,
+                    mutable,
                 });
             }
         }

@@ -4,7 +4,7 @@ use adrift::differentiable;
 #[differentiable]
 fn f(x: [f64; 3]) -> f64 {
     let mut s = 0.0;
-    for (i, v) in x.iter().enumerate() {
+    for v in x.iter().skip(1) {
         s += *v;
     }
     s

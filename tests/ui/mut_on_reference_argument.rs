@@ -2,8 +2,8 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn f(mut x: f64) -> f64 {
-    x
+fn f(mut x: &f64) -> f64 {
+    *x
 }
 
 fn main() {}

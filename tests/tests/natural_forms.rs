@@ -1,0 +1,66 @@
+//! Forms engineers write without thinking about differentiation: `mut`
+//! arguments, loops over `&arr`, `for &x in arr.iter()`, `.enumerate()`.
+//! Each under finite differences, the dot-product identity and bit-equal
+//! primals.
+
+use adrift_tests::corpus;
+
+corpus! {
+    // A `mut` argument is a local copy: the input itself is not changed.
+    mut_scalar(x: f64 = -2.0..2.0, k: f64 = 0.5..2.0) -> f64 {
+        let y = x;
+        #[allow(unused_mut)]
+        let mut out = y;
+        out *= k;
+        out + y
+    }
+    mut_argument_loop(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], g: f64 = 0.5..1.5) -> f64 {
+        damp(x, g)
+    }
+    // `for w in &xs` and `for &v in xs.iter()`.
+    borrowed_loop(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let mut s = 0.0;
+        for w in &x {
+            s += *w * w.sin();
+        }
+        for &v in x.iter() {
+            s = s * 0.5 + v;
+        }
+        s
+    }
+    // `.enumerate()`: the index is the element's position, also reversed.
+    enumerated(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let mut s = 0.0;
+        for (i, v) in x.iter().enumerate() {
+            s += v * (i as f64 + 1.0);
+        }
+        for (i, &v) in x.iter().enumerate().rev() {
+            if i % 2 == 0 {
+                s *= v.cos();
+            }
+        }
+        s
+    }
+}
+
+/// `mut x`: the body works on a local copy; assignments version it. (The
+/// index loop is the form under test.)
+#[allow(clippy::needless_range_loop)]
+#[adrift::differentiable]
+pub fn damp(mut x: [f64; 3], mut g: f64) -> f64 {
+    for i in 0..3 {
+        x[i] *= g + i as f64;
+        g *= 0.9;
+    }
+    x[0] + x[1] * x[2] + g
+}
+
+#[test]
+fn mut_arguments_leave_the_inputs_alone() {
+    let x = [0.5, -0.25, 1.0];
+    let (y, (bx, bg)) = damp_vjp(x, 1.2, 1.0);
+    assert_eq!(y, damp(x, 1.2));
+    // d/dx0 = g (its value when x[0] was scaled).
+    assert!((bx[0] - 1.2).abs() < 1e-15);
+    assert!(bg.is_finite());
+}
