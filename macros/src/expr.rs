@@ -92,6 +92,14 @@ impl Lowerer<'_> {
                         name.set_span(id.span());
                         return Some(Val::Inact(name.into_token_stream(), shape));
                     }
+                    if self.closures.contains_key(&s) {
+                        self.errs.push(
+                            id.span(),
+                            "a closure can only be called where it is defined (`f(x)`): it is \
+                             inlined at each call, so it cannot be stored, returned or passed",
+                        );
+                        return None;
+                    }
                     if let Some(sh) = self.consts.get(&s) {
                         if !sh.is_diff() {
                             return Some(Val::Inact(id.to_token_stream(), sh.clone()));
@@ -544,6 +552,14 @@ impl Lowerer<'_> {
                 "qualified paths (`<T as Trait>::f`) are not supported",
             );
             return None;
+        }
+        if let Some(id) = fp.path.get_ident() {
+            if let Some(cl) = self.closures.get(&id.to_string()).cloned() {
+                return self.call_closure(cl, c);
+            }
+            if self.poisoned.contains(&id.to_string()) {
+                return None; // its definition's error says it all
+            }
         }
         let segs: Vec<&syn::PathSegment> = fp.path.segments.iter().collect();
         if segs.len() == 2 && segs[0].ident == "f64" && segs[1].ident == "from" && c.args.len() == 1

@@ -12,6 +12,7 @@ mod activity;
 mod assign;
 mod attr;
 mod branch;
+mod closure;
 mod derive;
 mod emit;
 mod errors;

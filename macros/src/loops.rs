@@ -14,7 +14,7 @@ use syn::{Expr, Pat};
 
 /// The names a block assigns (`x = ..`, `x += ..`, `x[i] = ..`, `x.f = ..`),
 /// for the variables a loop carries.
-fn assigned_names(b: &syn::Block) -> BTreeSet<String> {
+pub(crate) fn assigned_names(b: &syn::Block) -> BTreeSet<String> {
     struct Finder(BTreeSet<String>);
     fn root(e: &Expr) -> Option<String> {
         match e {

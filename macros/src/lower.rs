@@ -72,6 +72,8 @@ pub struct Lowerer<'a> {
     /// Names whose `let` failed with an error: later uses stay quiet
     /// instead of adding follow-on errors ("not a local variable").
     pub(crate) poisoned: HashSet<String>,
+    /// Closures bound by `let`, inlined where they are called.
+    pub(crate) closures: HashMap<String, crate::closure::Closure>,
     pub(crate) items: Vec<syn::Item>,
     /// The nodes of the region being lowered.
     pub(crate) nodes: Vec<Node>,
@@ -94,6 +96,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         scope: HashMap::new(),
         claimed: HashSet::new(),
         poisoned: HashSet::new(),
+        closures: HashMap::new(),
         consts: HashMap::new(),
         items: Vec::new(),
         nodes: Vec::new(),
@@ -417,6 +420,11 @@ impl<'a> Lowerer<'a> {
             }
             Expr::Group(g) => self.stmt_expr(&g.expr),
             Expr::Paren(p) => self.stmt_expr(&p.expr),
+            // A call of a closure whose definition was refused: said there.
+            Expr::Call(c)
+                if matches!(&*c.func, Expr::Path(p)
+                    if p.path.get_ident().is_some_and(|i| self.poisoned.contains(&i.to_string()))) =>
+                {}
             e => {
                 let (what, span) = construct(e);
                 let what = if matches!(
@@ -449,10 +457,17 @@ impl<'a> Lowerer<'a> {
         self.scope.get(name).map(|&b| self.bindings[b])
     }
 
-    /// A new binding of `name` (a `let`).
+    /// A new binding of `name` (a `let`); it shadows a closure of that name.
     pub(crate) fn let_bind(&mut self, name: String, v: VarId) {
+        self.closures.remove(&name);
         self.bindings.push(v);
         self.scope.insert(name, self.bindings.len() - 1);
+    }
+
+    /// `let name = |..| ..`: the name now calls the closure.
+    pub(crate) fn let_bind_closure(&mut self, name: String, c: crate::closure::Closure) {
+        self.scope.remove(&name);
+        self.closures.insert(name, c);
     }
 
     /// A new version of the binding `name` resolves to (an assignment).
@@ -494,6 +509,10 @@ impl<'a> Lowerer<'a> {
             Pat::Type(pt) => (&*pt.pat, Some((*pt.ty).clone())),
             p => (p, None),
         };
+        if let (Some(c), Pat::Ident(pi)) = (crate::closure::as_closure(&init.expr), pat) {
+            self.define_closure(&pi.ident, c);
+            return;
+        }
         let before = self.errs.len();
         if let Some(val) = self.expr(&init.expr) {
             self.bind(pat, val, ty, init.expr.span());
@@ -674,7 +693,7 @@ fn is_assertion(path: &syn::Path) -> bool {
 }
 
 /// The names a pattern binds.
-fn pat_names(pat: &Pat, out: &mut Vec<String>) {
+pub(crate) fn pat_names(pat: &Pat, out: &mut Vec<String>) {
     match pat {
         Pat::Ident(pi) => out.push(pi.ident.to_string()),
         Pat::Tuple(t) => t.elems.iter().for_each(|p| pat_names(p, out)),

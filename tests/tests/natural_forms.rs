@@ -64,3 +64,46 @@ fn mut_arguments_leave_the_inputs_alone() {
     assert!((bx[0] - 1.2).abs() < 1e-15);
     assert!(bg.is_finite());
 }
+
+// Closures defined in the body and called there, inlined at each call.
+corpus! {
+    // The combined-slip weighting of the magic formula, as a closure.
+    combined_slip_weight(kappa: f64 = -0.3..0.3, alpha: f64 = -0.2..0.2, b: f64 = 5.0..15.0, c: f64 = 1.0..1.5) -> f64 {
+        let shape = |x: f64| (c * (b * x).atan()).cos();
+        shape(kappa) * shape(alpha) / shape(0.0)
+    }
+    // Called in a loop, capturing a value computed before it.
+    closure_in_loop(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], k: f64 = 0.5..2.0) -> f64 {
+        let k2 = k * k;
+        let f = |v: f64| v * k2 + v.sin();
+        let mut s = 0.0;
+        for v in x {
+            s += f(v);
+        }
+        s
+    }
+    // A `move` closure keeps the value it captured, whatever happens after.
+    move_closure(x: f64 = -2.0..2.0, g: f64 = 0.5..2.0) -> f64 {
+        let mut gain = g;
+        let scaled = move |v: f64| v * gain;
+        gain *= 3.0;
+        scaled(x) + gain
+    }
+    // Untyped parameters, a block body, a closure calling a closure.
+    nested_closures(x: f64 = -2.0..2.0) -> f64 {
+        let sq = |v| v * v;
+        let poly = |v: f64| {
+            let s = sq(v);
+            s * v + 2.0 * s
+        };
+        poly(x) + sq(x + 1.0)
+    }
+}
+
+#[test]
+fn a_move_closure_keeps_its_captured_value() {
+    // d/dg of x·g + 3g is x + 3, with the closure's gain the value at its definition.
+    let (y, d) = move_closure::f_jvp(1.5, 2.0, 0.0, 1.0);
+    assert_eq!(y, 1.5 * 2.0 + 6.0);
+    assert!((d - 4.5).abs() < 1e-15);
+}

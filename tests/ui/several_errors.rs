@@ -3,8 +3,8 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let y = x.midpoint(1.0);
-    let g = |v: f64| v * x;
+    let y = x.total_cmp(&1.0);
+    let g = x.midpoint(2.0);
     loop {}
 }
 
