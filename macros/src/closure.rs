@@ -108,8 +108,16 @@ impl<'a> Lowerer<'a> {
         }
         for (p, v) in c.inputs.iter().zip(args) {
             let (pat, ty) = match p {
+                // `|v: &f64|` over `.iter()`: the companions hold the
+                // element as a value, so the annotation is dropped.
+                Pat::Type(pt) if matches!(&*pt.ty, syn::Type::Reference(_)) => (&*pt.pat, None),
                 Pat::Type(pt) => (&*pt.pat, Some((*pt.ty).clone())),
                 p => (p, None),
+            };
+            // `|&v|`: the element itself.
+            let pat = match pat {
+                Pat::Reference(r) if r.mutability.is_none() => &*r.pat,
+                pat => pat,
             };
             self.bind(pat, v, ty, p.span());
         }

@@ -494,6 +494,21 @@ impl Lowerer<'_> {
 
     fn method(&mut self, m: &syn::ExprMethodCall) -> Option<Val> {
         let name = m.method.to_string();
+        if let Some(e) = crate::iter::desugar(m) {
+            return self.expr(&e);
+        }
+        if matches!(
+            name.as_str(),
+            "sum" | "product" | "fold" | "map" | "zip" | "filter"
+        ) {
+            self.errs.push(
+                m.method.span(),
+                "this iterator chain is not supported; supported over arrays: `xs.iter().sum()`, \
+                 `.product()`, `.map(|v| ..).sum()`, `.fold(init, |acc, v| ..)`, and `for` loops \
+                 over `xs`, `&xs`, `xs.iter()` and `xs.iter().enumerate()`",
+            );
+            return None;
+        }
         if let Some(t) = &m.turbofish {
             self.errs
                 .push_spanned(t, "turbofish on method calls is not supported");

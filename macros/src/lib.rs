@@ -19,6 +19,7 @@ mod errors;
 mod expr;
 mod fence;
 mod ir;
+mod iter;
 mod jvp;
 mod loops;
 mod lower;

@@ -107,3 +107,23 @@ fn a_move_closure_keeps_its_captured_value() {
     assert_eq!(y, 1.5 * 2.0 + 6.0);
     assert!((d - 4.5).abs() < 1e-15);
 }
+
+// Iterator chains over arrays, differentiated as the loops they mean.
+corpus! {
+    iter_sum(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        x.iter().sum::<f64>() * x[0]
+    }
+    iter_product(x: [f64; 3] = [0.5..2.0, 0.5..2.0, 0.5..2.0]) -> f64 {
+        let p: f64 = x.iter().product();
+        p + x.into_iter().sum::<f64>()
+    }
+    map_sum(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], k: f64 = 0.5..2.0) -> f64 {
+        x.iter().map(|v| v * v * k).sum::<f64>() + x.iter().map(|&v| v.sin()).sum::<f64>()
+    }
+    map_sum_typed(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        x.iter().map(|v: &f64| (*v).exp()).sum()
+    }
+    fold_energy(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], damping: f64 = 0.1..0.9) -> f64 {
+        x.iter().fold(0.0, |acc, v| acc * damping + v * v)
+    }
+}
