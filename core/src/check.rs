@@ -174,11 +174,14 @@ impl Report {
     }
 }
 
+/// `x + h·v`, built on `x` so that its passive fields (flags, counts) are
+/// the primal's, not the direction's zeros.
 fn axpy<X: Tangent>(x: &X, h: f64, v: &X) -> X {
-    let mut d = *v;
-    d.scale(h);
-    d.accumulate(x);
-    d
+    let mut step = *v;
+    step.scale(h);
+    let mut out = *x;
+    out.accumulate(&step);
+    out
 }
 
 fn bits<R: Tangent>(r: &R) -> Vec<u64> {

@@ -21,6 +21,34 @@
 /// assert_eq!(Tyre::DIM, 2);
 /// assert_eq!(adrift::names::<Tyre>("front"), ["front.b", "front.c"]);
 /// ```
+///
+/// Passive values — `bool`, the integers, and fieldless enums with
+/// `#[derive(Tangent)]` — are part of a parameter struct (a wheel's
+/// `steered` flag, an axle's wheel count) but carry no derivative: no slot
+/// (`DIM = 0`), not in `flatten` or `names`. In a tangent or cotangent
+/// value they hold their zero (`false`, `0`, the enum's first variant):
+/// derivative code reads them from the primal only, as decisions, and
+/// `accumulate` and `scale` leave them as they are.
+///
+/// ```
+/// use adrift::Tangent;
+///
+/// #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+/// enum Side { Left, Right }
+///
+/// #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+/// struct Wheel { steered: bool, side: Side, index: usize, k: f64 }
+///
+/// assert_eq!(Wheel::DIM, 1);
+/// assert_eq!(adrift::names::<Wheel>("w"), ["w.k"]);
+/// let w = Wheel { steered: true, side: Side::Right, index: 2, k: 4.0 };
+/// assert_eq!(adrift::flatten(&w), [4.0]);
+/// assert_eq!(Side::zero(), Side::Left);
+/// let mut moved = w;
+/// moved.accumulate(&Wheel { k: 1.0, ..Wheel::zero() });
+/// assert_eq!(moved, Wheel { k: 5.0, ..w }); // the passive fields are the primal's
+/// assert_eq!(Wheel::zero(), Wheel { steered: false, side: Side::Left, index: 0, k: 0.0 });
+/// ```
 pub trait Tangent: Copy {
     /// The number of `f64` scalars.
     const DIM: usize;
@@ -112,6 +140,47 @@ impl Tangent for f64 {
         out.push(prefix.to_string());
     }
 }
+
+// The passive impls: see the trait's documentation.
+macro_rules! passive_tangent {
+    ($($t:ty = $zero:expr),* $(,)?) => {$(
+        impl Tangent for $t {
+            const DIM: usize = 0;
+            #[inline]
+            fn zero() -> Self {
+                $zero
+            }
+            #[inline]
+            fn accumulate(&mut self, _: &Self) {}
+            #[inline]
+            fn scale(&mut self, _: f64) {}
+            #[inline]
+            fn dot(&self, _: &Self) -> f64 {
+                0.0
+            }
+            fn write_flat(&self, _: &mut [f64]) {}
+            fn read_flat(_: &[f64]) -> Self {
+                $zero
+            }
+            fn names(_: &str, _: &mut Vec<String>) {}
+        }
+    )*};
+}
+passive_tangent!(
+    bool = false,
+    u8 = 0,
+    u16 = 0,
+    u32 = 0,
+    u64 = 0,
+    u128 = 0,
+    usize = 0,
+    i8 = 0,
+    i16 = 0,
+    i32 = 0,
+    i64 = 0,
+    i128 = 0,
+    isize = 0,
+);
 
 impl<T: Tangent, const N: usize> Tangent for [T; N] {
     const DIM: usize = N * T::DIM;

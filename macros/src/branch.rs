@@ -108,6 +108,11 @@ impl<'a> Lowerer<'a> {
     pub(crate) fn cond(&mut self, e: &Expr) -> Option<TokenStream> {
         match self.expr(e)? {
             Val::Inact(ts, _) => Some(ts),
+            // A field whose type the macro cannot see (`w.steered` of a
+            // wheel): a passive flag, read from the primal as a decision.
+            Val::Diff(Operand::Place(p), Shape::Opaque) if !p.proj.is_empty() => {
+                Some(self.place_tokens(&p))
+            }
             Val::Diff(..) => {
                 self.errs
                     .push_spanned(e, "a condition must be a `bool` (a comparison)");
@@ -155,6 +160,10 @@ impl<'a> Lowerer<'a> {
     pub(crate) fn match_expr(&mut self, m: &syn::ExprMatch, value: bool) -> Option<Val> {
         let scrut = match self.expr(&m.expr)? {
             Val::Inact(ts, _) => ts,
+            // `match w.side`: a passive field (an enum), a decision.
+            Val::Diff(Operand::Place(p), Shape::Opaque) if !p.proj.is_empty() => {
+                self.place_tokens(&p)
+            }
             Val::Diff(..) => {
                 self.errs.push_spanned(
                     &m.expr,

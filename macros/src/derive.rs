@@ -19,13 +19,7 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
     }
     let fields = match &input.data {
         Data::Struct(s) => &s.fields,
-        Data::Enum(e) => {
-            return syn::Error::new(
-                e.enum_token.span,
-                "`#[derive(Tangent)]` needs a struct: an enum is not a vector space",
-            )
-            .to_compile_error();
-        }
+        Data::Enum(e) => return passive_enum(name, e),
         Data::Union(u) => {
             return syn::Error::new(u.union_token.span, "`#[derive(Tangent)]` needs a struct")
                 .to_compile_error();
@@ -109,6 +103,48 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
                     <#tys as ::adrift::Tangent>::names(&::adrift::__private::join(prefix, #labels), out);
                 )*
             }
+        }
+    }
+}
+
+/// A fieldless enum (a wheel's side, a tyre model's kind) is passive: no
+/// slot, its first variant as the zero (see `adrift::Tangent`).
+fn passive_enum(name: &syn::Ident, e: &syn::DataEnum) -> TokenStream {
+    let Some(first) = e.variants.first() else {
+        return syn::Error::new(
+            e.enum_token.span,
+            "`#[derive(Tangent)]` needs at least one variant (its first is the zero)",
+        )
+        .to_compile_error();
+    };
+    if let Some(v) = e
+        .variants
+        .iter()
+        .find(|v| !matches!(v.fields, Fields::Unit))
+    {
+        return syn::Error::new_spanned(
+            &v.fields,
+            "`#[derive(Tangent)]` on an enum needs fieldless variants (a passive choice, no \
+             derivative); a variant carrying values is not supported yet",
+        )
+        .to_compile_error();
+    }
+    let first = &first.ident;
+    quote! {
+        #[automatically_derived]
+        impl ::adrift::Tangent for #name {
+            const DIM: usize = 0;
+            #[inline]
+            fn zero() -> Self { #name::#first }
+            #[inline]
+            fn accumulate(&mut self, _: &Self) {}
+            #[inline]
+            fn scale(&mut self, _: f64) {}
+            #[inline]
+            fn dot(&self, _: &Self) -> f64 { 0.0 }
+            fn write_flat(&self, _: &mut [f64]) {}
+            fn read_flat(_: &[f64]) -> Self { #name::#first }
+            fn names(_: &str, _: &mut ::std::vec::Vec<::std::string::String>) {}
         }
     }
 }

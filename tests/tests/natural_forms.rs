@@ -127,3 +127,80 @@ corpus! {
         x.iter().fold(0.0, |acc, v| acc * damping + v * v)
     }
 }
+
+/// Passive fields: a wheel's flag and side are configuration in the
+/// parameter struct, decisions in the code, and carry no derivative.
+#[derive(Clone, Copy, Debug, PartialEq, adrift::Tangent)]
+pub enum Side {
+    Left,
+    Right,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, adrift::Tangent)]
+pub struct Wheel {
+    pub steered: bool,
+    pub side: Side,
+    pub c: f64,
+    pub y: f64,
+}
+
+/// The yaw moment of an axle's lateral forces about the centre line.
+#[adrift::differentiable]
+pub fn axle_moment(w: [Wheel; 2], steer: f64) -> f64 {
+    let mut m = 0.0;
+    for k in 0..2 {
+        let delta = if w[k].steered { steer } else { 0.0 };
+        let arm = match w[k].side {
+            Side::Left => w[k].y,
+            Side::Right => -w[k].y,
+        };
+        m += w[k].c * delta.sin() * arm;
+    }
+    m
+}
+
+fn wheel(steered: bool, side: Side) -> impl proptest::strategy::Strategy<Value = Wheel> {
+    use proptest::strategy::Strategy;
+    (0.5..2.0f64, 0.5..1.0f64).prop_map(move |(c, y)| Wheel {
+        steered,
+        side,
+        c,
+        y,
+    })
+}
+
+corpus! {
+    passive_fields(
+        front: [Wheel; 2] = [wheel(true, Side::Left), wheel(true, Side::Right)],
+        rear: [Wheel; 2] = [wheel(false, Side::Left), wheel(false, Side::Right)],
+        steer: f64 = -0.2..0.2
+    ) -> f64 {
+        axle_moment(front, steer) + axle_moment(rear, steer) + front[0].c * rear[1].y
+    }
+}
+
+#[test]
+fn passive_fields_have_no_slot_and_stay_the_primal_s() {
+    assert_eq!(<Wheel as adrift::Tangent>::DIM, 2);
+    assert_eq!(adrift::names::<Wheel>("w"), ["w.c", "w.y"]);
+    let w = [
+        Wheel {
+            steered: true,
+            side: Side::Left,
+            c: 1.0,
+            y: 0.8,
+        },
+        Wheel {
+            steered: false,
+            side: Side::Right,
+            c: 1.0,
+            y: 0.8,
+        },
+    ];
+    // Only the steered wheel turns: d/d steer = c·cos(δ)·y of the left one.
+    let (_, (bar_w, bar_steer)) = axle_moment_vjp(w, 0.1, 1.0);
+    assert!((bar_steer - 0.8 * 0.1f64.cos()).abs() < 1e-15);
+    assert_eq!(bar_w[1].c, 0.0);
+    // The cotangent's passive fields hold their zero.
+    assert!(!bar_w[0].steered && bar_w[1].side == Side::Left);
+}
