@@ -148,13 +148,13 @@ pub struct Wheel {
 #[adrift::differentiable]
 pub fn axle_moment(w: [Wheel; 2], steer: f64) -> f64 {
     let mut m = 0.0;
-    for k in 0..2 {
-        let delta = if w[k].steered { steer } else { 0.0 };
-        let arm = match w[k].side {
-            Side::Left => w[k].y,
-            Side::Right => -w[k].y,
+    for wheel in &w {
+        let delta = if wheel.steered { steer } else { 0.0 };
+        let arm = match wheel.side {
+            Side::Left => wheel.y,
+            Side::Right => -wheel.y,
         };
-        m += w[k].c * delta.sin() * arm;
+        m += wheel.c * delta.sin() * arm;
     }
     m
 }
