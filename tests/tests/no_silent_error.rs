@@ -177,7 +177,7 @@ fn an_unreachable_target_gain_is_refused_with_evidence() {
     .unwrap_err()
     .to_string();
     assert!(
-        e.contains("between rear_scale 1 and 1000, the upper end of the valid range"),
+        e.contains("2.81658 1/s at rear_scale 1000 (the range ends at it)"),
         "{e}"
     );
     // Independently: the gain falls with the rear scale and stays above 1 at the end.

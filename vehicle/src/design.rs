@@ -181,12 +181,15 @@ pub struct Design {
 ///
 /// From the car's own rear scale, Newton steps on the adjoint gradient (on
 /// `1/gain` against `1/rear_scale`, the variables in which the linear
-/// theory is linear; each step at most a factor 2, so the root nearest
-/// the car is the one found) walk towards the target until two cars
-/// bracket it; inside the bracket the Newton step is safeguarded by
+/// theory is linear; each step a factor 1.25 to 2, so the root nearest
+/// the car is the one found) walk the way the slope points until two cars
+/// bracket the target, and if that side ends without a crossing, the
+/// other way; inside a bracket the Newton step is safeguarded by
 /// bisection, so the search converges wherever the gain is continuous.
-/// An error says the target is out of reach only after the walk reached
-/// the end of the valid range without crossing it. The answer says whether
+/// An error says the target is out of reach only after both walks ended
+/// (at the valid range's ends, where the car becomes too stiff to
+/// simulate, or after 40 cars) without crossing it, and gives the gains
+/// there. The answer says whether
 /// the car there settles ([`Design::settles`]): past the loss of a stable
 /// steady state, `r(t_end)` is a transient, and the gain is the one asked
 /// for but no steady gain.
@@ -237,64 +240,92 @@ pub fn target_gain(
     let off = |s: &DesignStep| s.gain - target;
     let done = |s: &DesignStep| off(s).abs() <= 1e-10 * target;
     let mut last = eval(car.rear_scale)?;
-    let (first_gain, mut walked) = (last.gain, 0);
-    // Phase 1: walk until two cars bracket the target.
-    let (mut a, mut b) = loop {
-        if done(&last) {
-            return Ok(design(target, &last, steps, &settles));
-        }
-        let k = last.rear_scale;
-        // More gain needs a softer rear wherever the gain falls with it.
-        let down = (off(&last) < 0.0) == (last.d_gain <= 0.0);
-        let newton = newton_rear_scale(&last, target);
-        let trial = if down {
-            newton.filter(|n| *n < k).unwrap_or(k / 2.0).max(k / 2.0)
-        } else {
-            newton.filter(|n| *n > k).unwrap_or(2.0 * k).min(2.0 * k)
-        }
-        .clamp(k_min, k_max);
-        // A stiffer rear speeds the car's fastest mode up: stay where the
-        // integrator can follow it (the valid range ends there).
-        let (mut trial, mut stiff) = (trial, false);
-        for _ in 0..60 {
-            let c = Vehicle {
-                rear_scale: trial,
-                ..*car
-            };
-            if !matches!(c.validate(), Err(Error::TooStiff { .. })) {
-                break;
+    let (first_gain, mut walked) = (last.gain, 0usize);
+    // Phase 1: walk until two cars bracket the target — first the way the
+    // slope points (more gain needs a softer rear wherever the gain falls
+    // with it), then, if that side's end passes without a crossing (a
+    // gain that is not monotone), the other way from the car itself.
+    let start = last.clone();
+    let first_down = (off(&start) < 0.0) == (start.d_gain <= 0.0);
+    let mut ends = Vec::new();
+    let bracket = 'sides: {
+        for down in [first_down, !first_down] {
+            last = start.clone();
+            loop {
+                if done(&last) {
+                    return Ok(design(target, &last, steps, &settles));
+                }
+                let k = last.rear_scale;
+                // Newton's guess when it points this way, at most a factor
+                // 2 away; after three cars at least a factor 1.25, so a
+                // gain that levels off cannot stall the walk (a guess that
+                // overshoots the root brackets it; the safeguarded Newton
+                // below refines).
+                let newton = newton_rear_scale(&last, target);
+                let least = if walked < 3 { 1.0 } else { 1.25 };
+                let trial = if down {
+                    newton
+                        .filter(|n| *n < k)
+                        .unwrap_or(k / 2.0)
+                        .clamp(k / 2.0, k / least)
+                } else {
+                    newton
+                        .filter(|n| *n > k)
+                        .unwrap_or(2.0 * k)
+                        .clamp(least * k, 2.0 * k)
+                }
+                .clamp(k_min, k_max);
+                // A stiffer rear speeds the car's fastest mode up: stay
+                // where the integrator can follow it (the range ends there).
+                let (mut trial, mut stiff) = (trial, false);
+                for _ in 0..60 {
+                    let c = Vehicle {
+                        rear_scale: trial,
+                        ..*car
+                    };
+                    if !matches!(c.validate(), Err(Error::TooStiff { .. })) {
+                        break;
+                    }
+                    (trial, stiff) = ((k * trial).sqrt(), true);
+                }
+                let out_of_cars = walked >= MAX_WALK;
+                if trial == k || (stiff && (trial / k - 1.0).abs() < 1e-3) || out_of_cars {
+                    let why = match (stiff, out_of_cars) {
+                        (true, _) => "too stiff to simulate beyond",
+                        (false, true) => "the search stopped at",
+                        (false, false) => "the range ends at",
+                    };
+                    ends.push(format!(
+                        "{} 1/s at rear_scale {} ({why} it)",
+                        num(last.gain),
+                        num(k)
+                    ));
+                    break;
+                }
+                let s = eval(trial)?;
+                walked += 1;
+                if off(&s) * off(&last) <= 0.0 {
+                    break 'sides Some((last, s));
+                }
+                last = s;
             }
-            (trial, stiff) = ((k * trial).sqrt(), true);
         }
-        if (trial / k - 1.0).abs() < 1e-9 || walked >= 100 {
-            trial = k;
-        }
-        if trial == k {
-            let end = match (stiff, down) {
-                (true, _) => "where the car becomes too stiff to simulate",
-                (false, true) => "the lower end of the valid range",
-                (false, false) => "the upper end of the valid range",
-            };
-            return Err(Error::Argument(format!(
-                "no valid rear_scale gives a yaw-rate gain of {} 1/s: it goes from {} to {} 1/s \
-                 between rear_scale {} and {}, {end} ({} cars simulated)",
-                num(target),
-                num(first_gain),
-                num(last.gain),
-                num(car.rear_scale),
-                num(k),
-                walked + 1
-            )));
-        }
-        let s = eval(trial)?;
-        walked += 1;
-        if off(&s) * off(&last) <= 0.0 {
-            break (last, s);
-        }
-        last = s;
+        None
     };
-    // Phase 2: safeguarded Newton inside the bracket [a, b].
-    for _ in 0..200 {
+    let Some((mut a, mut b)) = bracket else {
+        return Err(Error::Argument(format!(
+            "no valid rear_scale gives a yaw-rate gain of {} 1/s: from {} 1/s at rear_scale {} \
+             the gain goes to {} ({} cars simulated, none crossing it)",
+            num(target),
+            num(first_gain),
+            num(car.rear_scale),
+            ends.join(" and to "),
+            walked + 1
+        )));
+    };
+    // Phase 2: safeguarded Newton inside the bracket [a, b] (bisection in
+    // log scale halves it at worst: 60 cars reach 1e-18 of the range).
+    for _ in 0..60 {
         let best = if off(&a).abs() <= off(&b).abs() {
             &a
         } else {
@@ -348,6 +379,11 @@ fn design(target: f64, s: &DesignStep, steps: Vec<DesignStep>, settles: &[bool])
         steps,
     }
 }
+
+/// The most cars the walk simulates before it says the target is out of
+/// reach (from 1e-4 to 1e3 takes 24 factors of 2; the rest is room for
+/// Newton steps that undershoot).
+const MAX_WALK: usize = 40;
 
 /// The valid range of `rear_scale` (see [`crate::file::RANGES`]).
 pub(crate) fn rear_scale_range() -> (f64, f64) {
@@ -460,9 +496,11 @@ pub struct Limit {
 /// assert!(l.steer.to_degrees() > 1.0 && l.steer.to_degrees() < 5.0);
 /// ```
 pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
-    if !(departure > 0.0 && departure < 1.0) {
+    // Below 1e-6 the departure is as small as the steady solver's own
+    // tolerance on the gain (about 1e-12): the steer found would be noise.
+    if !(departure >= 1e-6 && departure < 1.0) {
         return Err(Error::Argument(format!(
-            "the departure must be in (0, 1) (got {})",
+            "the departure must be in [1e-6, 1) (got {})",
             num(departure)
         )));
     }

@@ -126,20 +126,22 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Tolerances that can resolve a handling response: `1e-14 ≤ rtol ≤ 1e-2`,
+    /// Tolerances that can resolve a handling response: `1e-14 ≤ rtol ≤ 1e-4`,
     /// `0 ≤ atol ≤ 1e-2` (rad/s and m/s; 0 is pure relative control),
     /// 2 to [`MAX_SAMPLES`] samples and 1 to 10⁸ steps.
     ///
     /// ```
     /// use adrift_vehicle::manoeuvre::Settings;
     /// assert!(Settings::default().validate().is_ok());
-    /// assert!(Settings { rtol: 1.0, ..Settings::default() }.validate().is_err());
+    /// assert!(Settings { rtol: 1e-2, ..Settings::default() }.validate().is_err());
     /// assert!(Settings { samples: usize::MAX, ..Settings::default() }.validate().is_err());
     /// ```
     pub fn validate(&self) -> Result<(), Error> {
-        if !(self.rtol >= 1e-14 && self.rtol <= 1e-2) {
+        // Looser than 1e-4, a strongly nonlinear tyre can come out with the
+        // wrong sign; tighter than 1e-14 is below f64's resolution.
+        if !(self.rtol >= 1e-14 && self.rtol <= 1e-4) {
             return Err(Error::Argument(format!(
-                "rtol must be in [1e-14, 0.01] (got {})",
+                "rtol must be in [1e-14, 1e-4] (got {})",
                 num(self.rtol)
             )));
         }
@@ -241,7 +243,7 @@ fn check_time(t_end: f64) -> Result<(), Error> {
         Err(Error::Argument(format!(
             "the end time must be in (0, {}] s (got {})",
             num(MAX_T_END),
-            num(t_end)
+            crate::error::exact(t_end)
         )))
     }
 }
@@ -255,6 +257,23 @@ fn check_steer(steer: f64) -> Result<(), Error> {
             num(steer)
         )))
     }
+}
+
+/// A run whose capped step alone needs more steps than allowed fails at
+/// once, not after minutes of work.
+fn check_step_budget(t_end: f64, opts: &Options) -> Result<(), Error> {
+    let needed = t_end / opts.max_step;
+    if needed > opts.max_steps as f64 {
+        return Err(Error::Argument(format!(
+            "this run needs at least {} steps (t_end {} s over steps of at most {} s, set by the \
+             car's fastest mode) but max_steps is {}: shorten t_end or raise max_steps",
+            num(needed.ceil()),
+            num(t_end),
+            num(opts.max_step),
+            opts.max_steps
+        )));
+    }
+    Ok(())
 }
 
 /// A gain `r/δ` needs a steer to divide by.
@@ -444,6 +463,7 @@ pub fn step_steer(
     settings.validate()?;
     let p = StepSteer { car: *car, steer };
     let opts = settings.options_for(&p)?;
+    check_step_budget(t_end, &opts)?;
     let n = settings.samples;
     // The fraction first: `k/(n−1)` is exactly 1 at the end, so the last
     // sample is `t_end` itself and none lies past it (`t_end·k/(n−1)` can
@@ -677,8 +697,13 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
     d_response_time.scale(-1.0 / rdot);
     // The first local maximum beyond r_ss, between samples.
     let sign = r_ss.signum();
+    // An overshoot must stand clear of the integrator's error, or it is
+    // the round-off of an overdamped car settling, not a peak.
+    let clear = (1e-6_f64).max(100.0 * settings.rtol) * r_ss.abs();
     let peak_at = (1..times.len() - 1).find(|&k| {
-        sign * r(k) > sign * r_ss && sign * r(k) >= sign * r(k - 1) && sign * r(k) > sign * r(k + 1)
+        sign * (r(k) - r_ss) > clear
+            && sign * r(k) >= sign * r(k - 1)
+            && sign * r(k) > sign * r(k + 1)
     });
     let peak = match peak_at {
         None => None,
@@ -786,7 +811,13 @@ pub fn speed_sweep(car: &Vehicle, steer: f64, speeds: &[f64]) -> Result<Vec<Gain
     let mut out = Vec::with_capacity(speeds.len());
     for &u in speeds {
         let c = Vehicle { speed: u, ..*car };
-        let lin = Linear::of(&c)?;
+        // A speed where the car is too stiff to simulate has no point,
+        // like one without a steady state.
+        let lin = match Linear::of(&c) {
+            Ok(l) => l,
+            Err(Error::TooStiff { .. }) => continue,
+            Err(e) => return Err(e),
+        };
         let p = StepSteer { car: c, steer };
         let Some(start) = lin.steady_state(steer) else {
             continue;

@@ -83,6 +83,16 @@ impl Staging {
     /// Renames every temporary into place, in the order added; returns the
     /// final paths.
     pub fn commit(mut self) -> Result<Vec<PathBuf>, Error> {
+        // Every target must be replaceable before any is replaced, so a
+        // directory in the way fails the set, not its second half.
+        for (_, path) in &self.files {
+            if std::fs::symlink_metadata(path).is_ok_and(|m| m.is_dir()) {
+                return Err(Error::Io {
+                    path: path.clone(),
+                    reason: "is a directory; nothing was written".into(),
+                });
+            }
+        }
         let files = std::mem::take(&mut self.files);
         let mut done = Vec::with_capacity(files.len());
         let mut left = files.into_iter();

@@ -166,7 +166,7 @@ fn resources_are_bounded() {
                 "--max-steps",
                 "3",
             ],
-            "maximum number of steps (3)",
+            "this run needs at least 15 steps",
         ),
         (
             vec!["--vehicle", "/dev/zero"],
@@ -236,11 +236,11 @@ fn no_silently_wrong_number() {
         ),
         (
             vec!["optimise", "--target-gain", "1"],
-            "upper end of the valid range",
+            "at rear_scale 1000 (the range ends at it)",
         ),
         (
             vec!["optimise", "--target-gain", "1e300"],
-            "lower end of the valid range",
+            "at rear_scale 0.0001 (the range ends at it)",
         ),
         (
             vec![
@@ -398,10 +398,11 @@ fn no_lost_or_corrupted_output() {
             .starts_with("time_s,")
     );
     // A run that cannot complete its report leaves the old one as it was,
-    // and no temporaries: a directory sits where the first figure goes.
+    // and no temporaries: a directory sits where the fourth figure goes, so
+    // not even the first three are replaced.
     let stuck = dir.join("stuck");
-    std::fs::create_dir_all(stuck.join(FILES[0])).unwrap();
-    std::fs::write(stuck.join(FILES[0]).join("inside"), "x").unwrap();
+    std::fs::create_dir_all(stuck.join(FILES[3])).unwrap();
+    std::fs::write(stuck.join(FILES[3]).join("inside"), "x").unwrap();
     let o = run(&["--out", stuck.to_str().unwrap()], None);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     assert_eq!(text(&o.stderr).lines().count(), 1);
@@ -409,7 +410,7 @@ fn no_lost_or_corrupted_output() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(left, [FILES[0]], "left behind: {left:?}");
+    assert_eq!(left, [FILES[3]], "left behind: {left:?}");
     // --out naming a file.
     let file = dir.join("a-file");
     std::fs::write(&file, "x").unwrap();
@@ -483,11 +484,11 @@ fn parsing_and_messages() {
                 "--rtol".into(),
                 "-1e-6".into(),
             ],
-            "rtol must be in [1e-14, 0.01] (got -1e-6)",
+            "rtol must be in [1e-14, 1e-4] (got -1e-6)",
         ),
         (
             vec!["limit".into(), "--departure".into(), "-1e-2".into()],
-            "departure must be in (0, 1) (got -0.01)",
+            "departure must be in [1e-6, 1) (got -0.01)",
         ),
         (
             vec!["limit".into(), "--departure".into(), "0".into()],
@@ -670,7 +671,7 @@ fn parsing_and_messages() {
             "b = 1000.0",
             "`front_tyre.b` must be in [0.01, 100]",
         ),
-        ("c = 1.3", "c = 0.0", "`front_tyre.c` must be in [0.01, 10]"),
+        ("c = 1.3", "c = 0.0", "`front_tyre.c` must be in [0.1, 2.5]"),
         (
             "mu = 1.0",
             "mu = 50.0",

@@ -91,7 +91,7 @@ struct Common {
     /// sedan if omitted.
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
-    /// Relative tolerance of the integrator, in [1e-14, 0.01].
+    /// Relative tolerance of the integrator, in [1e-14, 1e-4].
     #[arg(long, default_value = "1e-10", allow_hyphen_values = true)]
     rtol: f64,
     /// Absolute tolerance of the integrator, in [0, 0.01] (rad/s, m/s; 0:
