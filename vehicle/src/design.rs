@@ -498,7 +498,7 @@ pub struct Limit {
 pub fn linear_limit(car: &Vehicle, departure: f64) -> Result<Limit, Error> {
     // Below 1e-6 the departure is as small as the steady solver's own
     // tolerance on the gain (about 1e-12): the steer found would be noise.
-    if !(departure >= 1e-6 && departure < 1.0) {
+    if !(1e-6..1.0).contains(&departure) {
         return Err(Error::Argument(format!(
             "the departure must be in [1e-6, 1) (got {})",
             num(departure)
