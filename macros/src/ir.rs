@@ -218,10 +218,28 @@ impl Body {
     /// borrows nothing and a caller may pass references to its own locals;
     /// the JVP owns `&f64` ones, so that comparisons in rules see an `f64`.
     /// Passing the whole argument on to a call then takes `&t`.
-    pub fn with_owned_refs(&self, which: impl Fn(&Var) -> bool) -> (Body, Vec<VarId>) {
+    /// Whether variable `v` is used whole (`let w = *t;`), not only
+    /// through fields or elements.
+    pub fn used_whole(&self, v: VarId) -> bool {
+        let mut found = false;
+        let mut b = self.clone();
+        b.root.for_each_stmt_mut(&mut |s| {
+            if let Op::Use(Operand::Place(p)) = &s.op
+                && p.root == v
+                && p.proj.is_empty()
+            {
+                found = true;
+            }
+        });
+        found
+    }
+
+    pub fn with_owned_refs(&self, which: impl Fn(VarId, &Var) -> bool) -> (Body, Vec<VarId>) {
         let mut b = self.clone();
         let mut owned = Vec::new();
-        let was_ref: Vec<bool> = b.vars.iter().map(|v| v.by_ref && which(v)).collect();
+        let was_ref: Vec<bool> = (b.vars.iter().enumerate())
+            .map(|(i, v)| v.by_ref && which(i, v))
+            .collect();
         for (i, v) in b.vars.iter_mut().enumerate() {
             if was_ref[i] {
                 v.by_ref = false;

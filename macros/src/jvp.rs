@@ -29,7 +29,10 @@ struct Jvp<'a> {
 
 /// The statements of the JVP body and its result `(y, dot_y)`.
 pub fn body(body: &Body, act: &Activity, sh: &Shadow, public_calls: bool) -> TokenStream {
-    let (owned_body, owned) = body.with_owned_refs(|v| v.shape == Shape::Scalar);
+    // `&f64` arguments, and `&T` ones copied whole into a local (`let mut
+    // w = *t;`), are owned as values.
+    let (owned_body, owned) =
+        body.with_owned_refs(|i, v| v.shape == Shape::Scalar || body.used_whole(i));
     let body = &owned_body;
     let mut out = TokenStream::new();
     for &v in &owned {

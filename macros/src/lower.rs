@@ -561,17 +561,8 @@ impl<'a> Lowerer<'a> {
                         self.let_bind(pi.ident.to_string(), v);
                     }
                     Val::Diff(o, _) => {
-                        if let Operand::Place(p) = &o
-                            && self.vars[p.root].by_ref
-                            && p.proj.is_empty()
-                        {
-                            self.errs.push(
-                                span,
-                                "binding a reference argument to a local is not supported: \
-                                     use the argument directly",
-                            );
-                            return;
-                        }
+                        // `let w = *t;` of a `&T` argument: a copy (the
+                        // companions own such arguments as values).
                         let v = self.new_var(name, shape);
                         self.nodes.push(Node::Def(Stmt {
                             lhs: v,
@@ -640,10 +631,22 @@ impl<'a> Lowerer<'a> {
                     );
                 }
             }
+            // `let Tyre { b, c: shape, .. } = *t;`: each named field.
+            Pat::Struct(ps) if ps.qself.is_none() => {
+                let Some((place, shape)) = self.materialize(val, pat) else {
+                    return;
+                };
+                for fp in &ps.fields {
+                    let s = shape.field(&fp.member);
+                    let mut p = place.clone();
+                    p.proj.push(Proj::Field(fp.member.clone()));
+                    self.bind(&fp.pat, Val::Diff(Operand::Place(p), s), None, fp.span());
+                }
+            }
             other => self.errs.push_spanned(
                 other,
-                "this pattern is not supported in `let`; supported: names, `_`, tuples `(a, b)` \
-                 and arrays `[a, b]`",
+                "this pattern is not supported in `let`; supported: names, `_`, tuples `(a, b)`, \
+                 arrays `[a, b]` and structs `S { a, b: c, .. }`",
             ),
         }
     }

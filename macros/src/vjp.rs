@@ -101,7 +101,7 @@ pub fn body(
     ret_ty: &syn::Type,
     bar_out: &Ident,
 ) -> TokenStream {
-    let (owned_body, owned) = body.with_owned_refs(|_| true);
+    let (owned_body, owned) = body.with_owned_refs(|_, _| true);
     let body = &owned_body;
     let mut fwd = TokenStream::new();
     for &v in &owned {

@@ -204,3 +204,37 @@ fn passive_fields_have_no_slot_and_stay_the_primal_s() {
     // The cotangent's passive fields hold their zero.
     assert!(!bar_w[0].steered && bar_w[1].side == Side::Left);
 }
+
+/// Magic-formula coefficients, passed by reference as engineers do.
+#[derive(Clone, Copy, Debug, PartialEq, adrift::Tangent)]
+pub struct Tyre {
+    pub b: f64,
+    pub c: f64,
+    pub mu: f64,
+}
+
+/// A worn tyre: a local copy of the coefficients, changed.
+#[adrift::differentiable]
+pub fn worn_force(alpha: f64, t: &Tyre) -> f64 {
+    let mut w = *t;
+    w.mu *= 0.9;
+    w.b -= 0.5;
+    -w.mu * (w.c * (w.b * alpha).atan()).sin()
+}
+
+/// The coefficients unpacked by a struct pattern.
+#[adrift::differentiable]
+pub fn unpacked_force(alpha: f64, t: &Tyre) -> f64 {
+    let Tyre { b, c, mu: grip } = *t;
+    -grip * (c * (b * alpha).atan()).sin()
+}
+
+fn tyre() -> impl proptest::strategy::Strategy<Value = Tyre> {
+    use proptest::strategy::Strategy;
+    (4.0..12.0f64, 1.1..1.9f64, 0.5..1.2f64).prop_map(|(b, c, mu)| Tyre { b, c, mu })
+}
+
+corpus! {
+    copy_of_reference(alpha: f64 = -0.3..0.3, t: Tyre = tyre()) -> f64 { worn_force(alpha, &t) }
+    struct_pattern(alpha: f64 = -0.3..0.3, t: Tyre = tyre()) -> f64 { unpacked_force(alpha, &t) }
+}
