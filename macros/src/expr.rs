@@ -275,12 +275,38 @@ impl Lowerer<'_> {
                 Some(Val::Diff(Operand::Place(p), shape))
             }
             Expr::Struct(s) => {
-                if let Some(rest) = &s.rest {
-                    self.errs.push_spanned(
-                        rest,
-                        "`..base` in struct literals is not supported: list every field",
-                    );
+                if s.qself.is_some() {
+                    self.errs
+                        .push_spanned(&s.path, "qualified struct paths are not supported");
                     return None;
+                }
+                // `Tyre { mu: 0.9, ..*t }`: a copy of the base with the
+                // listed fields replaced, one update each.
+                if let Some(rest) = &s.rest {
+                    let mut updates = Vec::new();
+                    for f in &s.fields {
+                        let v = self.expr(&f.expr)?;
+                        if let Val::Inact(..) = v {
+                            self.errs.push_spanned(&f.expr, "struct fields must be differentiable values (`#[derive(Tangent)]` structs hold f64 data)");
+                            return None;
+                        }
+                        updates.push((f.member.clone(), self.operand(v)));
+                    }
+                    let base = self.expr(rest)?;
+                    let mut cur = self.operand(base);
+                    for (m, value) in updates {
+                        let p = self.temp(
+                            Op::Update {
+                                base: cur,
+                                path: vec![Proj::Field(m)],
+                                value,
+                            },
+                            Shape::Opaque,
+                            span,
+                        );
+                        cur = Operand::Place(p);
+                    }
+                    return Some(Val::Diff(cur, Shape::Opaque));
                 }
                 if s.qself.is_some() {
                     self.errs

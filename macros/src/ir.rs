@@ -218,13 +218,17 @@ impl Body {
     /// borrows nothing and a caller may pass references to its own locals;
     /// the JVP owns `&f64` ones, so that comparisons in rules see an `f64`.
     /// Passing the whole argument on to a call then takes `&t`.
-    /// Whether variable `v` is used whole (`let w = *t;`), not only
-    /// through fields or elements.
+    /// Whether variable `v` is used whole (`let w = *t;`, `S { a, ..*t }`),
+    /// not only through fields or elements.
     pub fn used_whole(&self, v: VarId) -> bool {
         let mut found = false;
         let mut b = self.clone();
         b.root.for_each_stmt_mut(&mut |s| {
-            if let Op::Use(Operand::Place(p)) = &s.op
+            if let Op::Use(Operand::Place(p))
+            | Op::Update {
+                base: Operand::Place(p),
+                ..
+            } = &s.op
                 && p.root == v
                 && p.proj.is_empty()
             {

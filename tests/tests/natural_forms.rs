@@ -238,3 +238,18 @@ corpus! {
     copy_of_reference(alpha: f64 = -0.3..0.3, t: Tyre = tyre()) -> f64 { worn_force(alpha, &t) }
     struct_pattern(alpha: f64 = -0.3..0.3, t: Tyre = tyre()) -> f64 { unpacked_force(alpha, &t) }
 }
+
+/// A wet-road variant by struct update from the dry tyre.
+#[adrift::differentiable]
+pub fn wet_force(alpha: f64, t: &Tyre, wet: f64) -> f64 {
+    let w = Tyre {
+        mu: t.mu * wet,
+        ..*t
+    };
+    let v = Tyre { b: w.b + 1.0, ..w };
+    -v.mu * (v.c * (v.b * alpha).atan()).sin()
+}
+
+corpus! {
+    struct_update(alpha: f64 = -0.3..0.3, t: Tyre = tyre(), wet: f64 = 0.5..1.0) -> f64 { wet_force(alpha, &t, wet) }
+}
