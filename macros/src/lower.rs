@@ -513,8 +513,18 @@ impl<'a> Lowerer<'a> {
             self.define_closure(&pi.ident, c);
             return;
         }
+        // `let w = &car.wheels[i];`: a read-only view of a value, which the
+        // companions hold as the value itself.
+        let value = match &*init.expr {
+            Expr::Reference(r) if r.mutability.is_none() => &*r.expr,
+            e => e,
+        };
+        let ty = match ty {
+            Some(syn::Type::Reference(r)) => Some((*r.elem).clone()),
+            t => t,
+        };
         let before = self.errs.len();
-        if let Some(val) = self.expr(&init.expr) {
+        if let Some(val) = self.expr(value) {
             self.bind(pat, val, ty, init.expr.span());
         }
         if self.errs.len() > before {

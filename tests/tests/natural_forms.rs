@@ -253,3 +253,19 @@ pub fn wet_force(alpha: f64, t: &Tyre, wet: f64) -> f64 {
 corpus! {
     struct_update(alpha: f64 = -0.3..0.3, t: Tyre = tyre(), wet: f64 = 0.5..1.0) -> f64 { wet_force(alpha, &t, wet) }
 }
+
+/// `let w = &wheels[i];`: a read-only view of part of an input.
+#[adrift::differentiable]
+pub fn front_load_share(wheels: [Wheel; 2], i: usize) -> f64 {
+    let w = &wheels[i];
+    let other: &Wheel = &wheels[1 - i];
+    w.c * w.y / (w.c * w.y + other.c * other.y)
+}
+
+corpus! {
+    borrowed_part(
+        front: [Wheel; 2] = [wheel(true, Side::Left), wheel(true, Side::Right)]
+    ) -> f64 {
+        front_load_share(front, 0) + 2.0 * front_load_share(front, 1)
+    }
+}

@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let r = &x;
+    let r = *(&x) * 2.0;
     x
 }
 
