@@ -130,7 +130,10 @@ impl<'a> Lowerer<'a> {
                         .push_spanned(r, "a `for` range needs both bounds (`a..b`)");
                     return;
                 };
-                let dynamic = self.mentions_locals(start) || self.mentions_locals(end);
+                // A bound is known at compile time if it names no local, or
+                // names an immutable local bound to a literal (`let n = 20;`).
+                let (cs, ce) = (self.const_bound(start), self.const_bound(end));
+                let dynamic = cs.is_none() || ce.is_none();
                 let int = |v: Option<Val>| match v {
                     Some(Val::Inact(t, _)) | Some(Val::Diff(Operand::Const(t), _)) => Some(t),
                     _ => None,
@@ -149,13 +152,12 @@ impl<'a> Lowerer<'a> {
                 let range = if rev { quote!((#range).rev()) } else { range };
                 // In i128, so negative bounds count right; never below zero.
                 let one = if inclusive { quote!(+ 1) } else { quote!() };
-                let trip = if dynamic {
-                    Trip::Dynamic
-                } else {
-                    Trip::Const(quote!({
+                let trip = match (cs, ce) {
+                    (Some(s), Some(e)) if !dynamic => Trip::Const(quote!({
                         let n = (#e) as i128 - (#s) as i128 #one;
                         if n > 0 { n as usize } else { 0 }
-                    }))
+                    })),
+                    _ => Trip::Dynamic,
                 };
                 (range, trip)
             }
@@ -352,6 +354,18 @@ impl<'a> Lowerer<'a> {
 
     /// Whether an expression reads a local variable or argument (then a
     /// loop bound is only known at run time).
+    /// The tokens of a loop bound known at compile time, if it is.
+    fn const_bound(&self, e: &Expr) -> Option<proc_macro2::TokenStream> {
+        if let Expr::Path(p) = strip(e)
+            && let Some(id) = p.path.get_ident()
+            && let Some(v) = self.lookup(&id.to_string())
+        {
+            return self.int_literals.get(&v).cloned();
+        }
+        // No local: literals, consts and their arithmetic, as written.
+        (!self.mentions_locals(e)).then(|| e.to_token_stream())
+    }
+
     pub(crate) fn mentions_locals(&self, e: &Expr) -> bool {
         struct Finder<'s>(&'s HashMap<String, usize>, bool);
         impl<'ast> Visit<'ast> for Finder<'_> {

@@ -72,6 +72,9 @@ pub struct Lowerer<'a> {
     /// Names whose `let` failed with an error: later uses stay quiet
     /// instead of adding follow-on errors ("not a local variable").
     pub(crate) poisoned: HashSet<String>,
+    /// Integer locals bound to a literal (`let n = 20;`): a loop bounded by
+    /// one has a compile-time trip count.
+    pub(crate) int_literals: HashMap<VarId, TokenStream>,
     /// Closures bound by `let`, inlined where they are called.
     pub(crate) closures: HashMap<String, crate::closure::Closure>,
     pub(crate) items: Vec<syn::Item>,
@@ -97,6 +100,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         claimed: HashSet::new(),
         poisoned: HashSet::new(),
         closures: HashMap::new(),
+        int_literals: HashMap::new(),
         consts: HashMap::new(),
         items: Vec::new(),
         nodes: Vec::new(),
@@ -583,7 +587,11 @@ impl<'a> Lowerer<'a> {
                         self.let_bind(pi.ident.to_string(), v);
                     }
                     Val::Inact(ts, _) => {
+                        let literal = syn::parse2::<syn::LitInt>(ts.clone()).is_ok();
                         let v = self.new_var(name, shape);
+                        if literal && pi.mutability.is_none() {
+                            self.int_literals.insert(v, ts.clone());
+                        }
                         self.nodes.push(Node::Def(Stmt {
                             lhs: v,
                             op: Op::Inactive(ts),

@@ -399,13 +399,21 @@ impl<'a> Vjp<'a> {
             bound.push(tape.clone());
             let fields = self.residual(&l.body);
             let rec = quote!((#(#fields,)*));
-            let trip = match &l.header {
-                Header::For { trip, .. } => trip.clone(),
-                Header::While { .. } => Trip::Dynamic,
+            let (trip, range) = match &l.header {
+                Header::For { trip, range, .. } => (trip.clone(), Some(range)),
+                Header::While { .. } => (Trip::Dynamic, None),
             };
             match trip {
                 Trip::Dynamic => {
-                    out.extend(quote!(let mut #tape = ::std::vec::Vec::new();));
+                    // A run-time range knows its length up front: one
+                    // allocation (a `while` grows as it goes).
+                    let alloc = match range {
+                        Some(r) => quote!(::std::vec::Vec::with_capacity(
+                            ::core::iter::Iterator::size_hint(&(#r)).0
+                        )),
+                        None => quote!(::std::vec::Vec::new()),
+                    };
+                    out.extend(quote!(let mut #tape = #alloc;));
                     record = quote!(#tape.push(#rec););
                 }
                 fixed => {

@@ -300,6 +300,33 @@ fn fixed_trip_tape_does_not_allocate() {
     });
     assert!(dynamic >= 1);
     let _ = Tyre::zero();
+    // A bound held in a local bound to a literal is a compile-time count
+    // too; a run-time count allocates its tape once, its length known.
+    let local = allocations(|| {
+        let (_, pb) = local_literal_bound_pullback(0.3);
+        std::hint::black_box(pb(1.0));
+    });
+    assert_eq!(local, 0);
+    let once = allocations(|| {
+        let (_, pb) = runtime_bound_pullback([0.1, 0.2, 0.3, 0.4, 0.5], 5);
+        std::hint::black_box(pb(1.0));
+    });
+    assert_eq!(once, 1);
+}
+
+/// `let n = 20; for _ in 0..n`: the bound is a literal in a local.
+#[adrift::differentiable]
+pub fn local_literal_bound(x: f64) -> f64 {
+    let n = 20;
+    let mut s = x;
+    for _ in 0..n {
+        s = s.sin() + x;
+    }
+    s
+}
+
+corpus! {
+    local_bound(x: f64 = -1.0..1.0) -> f64 { local_literal_bound(x) }
 }
 
 // Regressions found in review: shadowing inside loops, arms and blocks;
