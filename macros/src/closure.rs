@@ -11,6 +11,7 @@
 //! refused with a message.
 
 use crate::lower::{Lowerer, Val, pat_names};
+use std::rc::Rc;
 use syn::spanned::Spanned;
 use syn::{Expr, Pat};
 
@@ -19,7 +20,11 @@ use syn::{Expr, Pat};
 #[derive(Clone)]
 pub(crate) struct Closure {
     pub(crate) syntax: syn::ExprClosure,
+    /// The variables in scope at the definition, at their versions then.
     pub(crate) captured: Vec<(String, crate::ir::VarId)>,
+    /// The closures in scope at the definition (a closure may call them),
+    /// shared, so a chain of closures does not copy its predecessors.
+    pub(crate) closures: Vec<(String, Rc<Closure>)>,
 }
 
 impl<'a> Lowerer<'a> {
@@ -68,22 +73,27 @@ impl<'a> Lowerer<'a> {
             );
             return;
         }
-        let captured = self
-            .scope
-            .iter()
-            .map(|(n, &b)| (n.clone(), self.bindings[b]))
-            .collect();
+        let mut captured = Vec::new();
+        let mut closures = Vec::new();
+        for n in self.scope.keys() {
+            match (self.lookup(n), self.closure_named(n)) {
+                (Some(v), _) => captured.push((n.clone(), v)),
+                (None, Some(cl)) => closures.push((n.clone(), cl)),
+                (None, None) => {}
+            }
+        }
         self.let_bind_closure(
             name.to_string(),
-            Closure {
+            Rc::new(Closure {
                 syntax: c.clone(),
                 captured,
-            },
+                closures,
+            }),
         );
     }
 
     /// `name(args)` of a recorded closure: the body lowered in place.
-    pub(crate) fn call_closure(&mut self, cl: Closure, call: &syn::ExprCall) -> Option<Val> {
+    pub(crate) fn call_closure(&mut self, cl: Rc<Closure>, call: &syn::ExprCall) -> Option<Val> {
         let c = &cl.syntax;
         if c.inputs.len() != call.args.len() {
             self.errs.push_spanned(
@@ -105,6 +115,9 @@ impl<'a> Lowerer<'a> {
         self.scope.clear();
         for (n, v) in &cl.captured {
             self.let_bind(n.clone(), *v);
+        }
+        for (n, inner) in &cl.closures {
+            self.let_bind_closure(n.clone(), inner.clone());
         }
         for (p, v) in c.inputs.iter().zip(args) {
             let (pat, ty) = match p {

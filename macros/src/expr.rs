@@ -92,7 +92,7 @@ impl Lowerer<'_> {
                         name.set_span(id.span());
                         return Some(Val::Inact(name.into_token_stream(), shape));
                     }
-                    if self.closures.contains_key(&s) {
+                    if self.closure_named(&s).is_some() {
                         self.errs.push(
                             id.span(),
                             "a closure can only be called where it is defined (`f(x)`): it is \
@@ -595,7 +595,7 @@ impl Lowerer<'_> {
             return None;
         }
         if let Some(id) = fp.path.get_ident() {
-            if let Some(cl) = self.closures.get(&id.to_string()).cloned() {
+            if let Some(cl) = self.closure_named(&id.to_string()) {
                 return self.call_closure(cl, c);
             }
             if self.poisoned.contains(&id.to_string()) {

@@ -58,7 +58,10 @@ impl<'a> Lowerer<'a> {
                 continue;
             };
             let pre = self.bindings[b];
-            if matches!(self.vars[pre].origin, Origin::Arg(_)) || out.iter().any(|(x, _)| *x == b) {
+            if pre == crate::lower::CLOSURE
+                || matches!(self.vars[pre].origin, Origin::Arg(_))
+                || out.iter().any(|(x, _)| *x == b)
+            {
                 continue;
             }
             let shape = self.vars[pre].shape.clone();

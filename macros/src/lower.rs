@@ -75,8 +75,9 @@ pub struct Lowerer<'a> {
     /// Integer locals bound to a literal (`let n = 20;`): a loop bounded by
     /// one has a compile-time trip count.
     pub(crate) int_literals: HashMap<VarId, TokenStream>,
-    /// Closures bound by `let`, inlined where they are called.
-    pub(crate) closures: HashMap<String, crate::closure::Closure>,
+    /// Closures bound by `let`, by binding (whose version is [`CLOSURE`]),
+    /// inlined where they are called.
+    pub(crate) closures: HashMap<usize, std::rc::Rc<crate::closure::Closure>>,
     pub(crate) items: Vec<syn::Item>,
     /// The nodes of the region being lowered.
     pub(crate) nodes: Vec<Node>,
@@ -87,6 +88,9 @@ pub struct Lowerer<'a> {
     pub(crate) loops: usize,
     pub(crate) ret_ty: syn::Type,
 }
+
+/// The "version" of a binding that holds a closure, not a variable.
+pub(crate) const CLOSURE: VarId = VarId::MAX;
 
 /// Lowers `block` of a function with signature `sig`. Returns `None` if an
 /// error was recorded.
@@ -457,21 +461,40 @@ impl<'a> Lowerer<'a> {
         self.scope = saved;
     }
 
+    /// The variable `name` resolves to (not a closure).
     pub(crate) fn lookup(&self, name: &str) -> Option<VarId> {
-        self.scope.get(name).map(|&b| self.bindings[b])
+        self.scope
+            .get(name)
+            .map(|&b| self.bindings[b])
+            .filter(|&v| v != CLOSURE)
     }
 
-    /// A new binding of `name` (a `let`); it shadows a closure of that name.
+    /// The closure `name` resolves to: closures are bindings like values,
+    /// so blocks, arms and shadowing scope them as Rust does.
+    pub(crate) fn closure_named(&self, name: &str) -> Option<std::rc::Rc<crate::closure::Closure>> {
+        let &b = self.scope.get(name)?;
+        if self.bindings[b] != CLOSURE {
+            return None;
+        }
+        self.closures.get(&b).cloned()
+    }
+
+    /// A new binding of `name` (a `let`).
     pub(crate) fn let_bind(&mut self, name: String, v: VarId) {
-        self.closures.remove(&name);
         self.bindings.push(v);
         self.scope.insert(name, self.bindings.len() - 1);
     }
 
-    /// `let name = |..| ..`: the name now calls the closure.
-    pub(crate) fn let_bind_closure(&mut self, name: String, c: crate::closure::Closure) {
-        self.scope.remove(&name);
-        self.closures.insert(name, c);
+    /// `let name = |..| ..`: a binding whose value is the closure.
+    pub(crate) fn let_bind_closure(
+        &mut self,
+        name: String,
+        c: std::rc::Rc<crate::closure::Closure>,
+    ) {
+        self.bindings.push(CLOSURE);
+        let b = self.bindings.len() - 1;
+        self.scope.insert(name, b);
+        self.closures.insert(b, c);
     }
 
     /// A new version of the binding `name` resolves to (an assignment).

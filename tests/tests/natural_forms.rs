@@ -269,3 +269,33 @@ corpus! {
         front_load_share(front, 0) + 2.0 * front_load_share(front, 1)
     }
 }
+
+/// Closures are scoped like any binding: one defined in a block or an arm
+/// does not replace an outer one of the same name after it.
+#[adrift::differentiable]
+pub fn scoped_closures(x: f64) -> f64 {
+    let f = |v: f64| v * 3.0;
+    let inner = {
+        let f = |v: f64| v.sin();
+        f(x)
+    };
+    let arm = if x > 0.0 {
+        let f = |v: f64| v * v;
+        f(x)
+    } else {
+        f(x) * 2.0
+    };
+    f(x) + inner + arm
+}
+
+corpus! {
+    closure_scopes(x: f64 = -2.0..2.0) -> f64 { scoped_closures(x) }
+}
+
+#[test]
+fn closures_follow_rust_s_scopes() {
+    for x in [-1.5, 0.7] {
+        let (y, _) = scoped_closures_jvp(x, 1.0);
+        assert_eq!(y, scoped_closures(x));
+    }
+}
