@@ -126,6 +126,7 @@ impl<'a> Lowerer<'a> {
         let header_var;
         let mut elem = None;
         let mut enumerate = false;
+        let mut zipped: Option<Place> = None;
         let (range, trip) = match iter {
             Expr::Range(r) => {
                 let (Some(start), Some(end)) = (&r.start, &r.end) else {
@@ -174,39 +175,54 @@ impl<'a> Lowerer<'a> {
                     }
                     e => e,
                 };
-                let arr_expr = match e {
-                    Expr::MethodCall(m)
-                        if (m.method == "iter" || m.method == "into_iter") && m.args.is_empty() =>
-                    {
-                        &*m.receiver
+                // `a.iter().zip(&b)`: both arrays, index by index.
+                let (e, other) = match e {
+                    Expr::MethodCall(m) if m.method == "zip" && m.args.len() == 1 => {
+                        (strip(&m.receiver), Some(&m.args[0]))
                     }
-                    Expr::Reference(r) if r.mutability.is_none() => &*r.expr,
-                    e => e,
+                    e => (e, None),
                 };
-                let place_like = matches!(
-                    strip(arr_expr),
-                    Expr::Path(_) | Expr::Field(_) | Expr::Index(_)
-                );
-                let arr = if place_like {
-                    self.expr(arr_expr)
-                } else {
-                    None
+                let place_like =
+                    |x: &Expr| matches!(strip(x), Expr::Path(_) | Expr::Field(_) | Expr::Index(_));
+                let mut array = |x: &Expr| -> Option<Place> {
+                    let x = array_operand(x);
+                    if !place_like(x) {
+                        return None;
+                    }
+                    match self.expr(x) {
+                        Some(Val::Diff(Operand::Place(p), _)) => Some(p),
+                        _ => None,
+                    }
                 };
-                let Some(Val::Diff(Operand::Place(arr), _)) = arr else {
+                let (arr, arr2) = match other {
+                    None => (array(e), None),
+                    Some(o) => (array(e), Some(array(o))),
+                };
+                let (Some(arr), None | Some(Some(_))) = (arr, &arr2) else {
                     self.errs.push_spanned(
                         e,
                         "`for` loops are supported over integer ranges (`0..n`, `a..=b`, \
-                         `(a..b).rev()`) and arrays of differentiable values (`for x in arr`, `&arr`, `arr.iter()`, `arr.iter().enumerate()`)",
+                         `(a..b).rev()`) and arrays of differentiable values (`for x in arr`, \
+                         `&arr`, `arr.iter()`, `arr.iter().enumerate()`, `a.iter().zip(&b)`)",
                     );
                     return;
                 };
+                zipped = arr2.flatten();
                 let a = self.place_tokens(&arr);
+                let len = match &zipped {
+                    // As `zip` does, the shorter of the two.
+                    Some(b) => {
+                        let b = self.place_tokens(b);
+                        quote!(#a.len().min(#b.len()))
+                    }
+                    None => quote!(#a.len()),
+                };
                 elem = Some(arr);
                 (
                     if rev {
-                        quote!((0..#a.len()).rev())
+                        quote!((0..#len).rev())
                     } else {
-                        quote!(0..#a.len())
+                        quote!(0..#len)
                     },
                     Trip::LikeArray(a),
                 )
@@ -255,9 +271,21 @@ impl<'a> Lowerer<'a> {
                     (false, pat) => pat,
                 };
                 // `for &x in arr.iter()`: the element itself.
-                let pat = match pat {
-                    Pat::Reference(r) if r.mutability.is_none() => &*r.pat,
-                    pat => pat,
+                let pat = deref_pat(pat);
+                // `(a, b)` of `.zip(..)`: the second array's element too.
+                let (pat, second) = match (&zipped, pat) {
+                    (Some(b), Pat::Tuple(t)) if t.elems.len() == 2 => (
+                        deref_pat(&t.elems[0]),
+                        Some((deref_pat(&t.elems[1]), b.clone())),
+                    ),
+                    (Some(_), other) => {
+                        self.errs.push_spanned(
+                            other,
+                            "`.zip(..)` yields pairs: write `for (a, b) in x.iter().zip(&y)`",
+                        );
+                        return;
+                    }
+                    (None, pat) => (pat, None),
                 };
                 let mut p = arr.clone();
                 p.proj.push(Proj::Index(name.to_token_stream()));
@@ -265,7 +293,18 @@ impl<'a> Lowerer<'a> {
                 let elem_val = Val::Diff(Operand::Place(p), sh);
                 // Bind inside the body region (below).
                 self.loops += 1;
-                let (mut nodes, ()) = self.in_region(|l| l.bind(pat, elem_val, None, span));
+                let second = second.map(|(pat, b)| {
+                    let mut p = b.clone();
+                    p.proj.push(Proj::Index(name.to_token_stream()));
+                    let sh = shape_through(&self.vars[b.root].shape, &p.proj);
+                    (pat, Val::Diff(Operand::Place(p), sh))
+                });
+                let (mut nodes, ()) = self.in_region(|l| {
+                    l.bind(pat, elem_val, None, span);
+                    if let Some((pat, v)) = second {
+                        l.bind(pat, v, None, span);
+                    }
+                });
                 let (body_nodes, ()) = self.in_region(|l| {
                     l.stmts(&f.body.stmts, Mode::Stmt, f.body.brace_token.span.close());
                 });
@@ -383,6 +422,27 @@ impl<'a> Lowerer<'a> {
         let mut f = Finder(&self.scope, false);
         f.visit_expr(e);
         f.1
+    }
+}
+
+/// `x` of `&x` (a pattern over `.iter()` elements): the element itself.
+fn deref_pat(p: &Pat) -> &Pat {
+    match p {
+        Pat::Reference(r) if r.mutability.is_none() => &r.pat,
+        p => p,
+    }
+}
+
+/// The array of `arr`, `&arr`, `arr.iter()`, `arr.into_iter()`.
+fn array_operand(e: &Expr) -> &Expr {
+    match strip(e) {
+        Expr::MethodCall(m)
+            if (m.method == "iter" || m.method == "into_iter") && m.args.is_empty() =>
+        {
+            &m.receiver
+        }
+        Expr::Reference(r) if r.mutability.is_none() => &r.expr,
+        e => e,
     }
 }
 

@@ -299,3 +299,28 @@ fn closures_follow_rust_s_scopes() {
         assert_eq!(y, scoped_closures(x));
     }
 }
+
+// `zip` over two arrays, also with references, enumerate and reversal.
+corpus! {
+    zipped(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], y: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let mut s = 0.0;
+        for (a, b) in x.iter().zip(&y) {
+            s += a * b.sin();
+        }
+        for (&a, &b) in x.iter().zip(y.iter()).rev() {
+            s = s * 0.5 + a - b;
+        }
+        for (i, (a, b)) in x.iter().zip(y).enumerate() {
+            s += (i as f64) * a * b;
+        }
+        s
+    }
+    // The shorter array decides, as `zip` does.
+    zipped_unequal(x: [f64; 2] = [-1.0..1.0, -1.0..1.0], y: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let mut s = y[2];
+        for (a, b) in y.iter().zip(&x) {
+            s += a * b;
+        }
+        s
+    }
+}
