@@ -561,6 +561,20 @@ impl Lowerer<'_> {
             let r = self.decision_tokens(recv);
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
         }
+        // A method of a struct (`t.fy(a)`): not an f64 intrinsic.
+        if rules::intrinsic(&name).is_none()
+            && matches!(&recv, Val::Diff(_, s) if !matches!(s, Shape::Scalar))
+        {
+            self.errs.push(
+                m.method.span(),
+                format!(
+                    "calls of methods (`.{name}(..)`) are not supported yet: write it as a \
+                     `#[differentiable]` function taking the value as an argument \
+                     (`{name}(&x, ..)`) and call that"
+                ),
+            );
+            return None;
+        }
         let Some(rule) = rules::intrinsic(&name) else {
             self.errs.push(
                 m.method.span(),

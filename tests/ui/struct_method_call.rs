@@ -1,0 +1,20 @@
+#![allow(unused, unreachable_code)]
+use adrift::{differentiable, Tangent};
+
+#[derive(Clone, Copy, Tangent)]
+pub struct Tyre {
+    pub b: f64,
+}
+
+impl Tyre {
+    pub fn fy(&self, a: f64) -> f64 {
+        self.b * a
+    }
+}
+
+#[differentiable]
+fn f(t: &Tyre, a: f64) -> f64 {
+    t.fy(a)
+}
+
+fn main() {}
