@@ -142,9 +142,14 @@ impl Tangent for f64 {
 }
 
 // The passive impls: see the trait's documentation.
-macro_rules! passive_tangent {
+/// The passive `Tangent` impl (`DIM = 0`, `$zero` as the zero), for the
+/// primitives here and for `#[derive(Tangent)]` on fieldless enums.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __passive_tangent {
     ($($t:ty = $zero:expr),* $(,)?) => {$(
-        impl Tangent for $t {
+        #[automatically_derived]
+        impl $crate::Tangent for $t {
             const DIM: usize = 0;
             #[inline]
             fn zero() -> Self {
@@ -162,11 +167,11 @@ macro_rules! passive_tangent {
             fn read_flat(_: &[f64]) -> Self {
                 $zero
             }
-            fn names(_: &str, _: &mut Vec<String>) {}
+            fn names(_: &str, _: &mut ::std::vec::Vec<::std::string::String>) {}
         }
     )*};
 }
-passive_tangent!(
+crate::__passive_tangent!(
     bool = false,
     u8 = 0,
     u16 = 0,

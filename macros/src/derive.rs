@@ -130,21 +130,5 @@ fn passive_enum(name: &syn::Ident, e: &syn::DataEnum) -> TokenStream {
         .to_compile_error();
     }
     let first = &first.ident;
-    quote! {
-        #[automatically_derived]
-        impl ::adrift::Tangent for #name {
-            const DIM: usize = 0;
-            #[inline]
-            fn zero() -> Self { #name::#first }
-            #[inline]
-            fn accumulate(&mut self, _: &Self) {}
-            #[inline]
-            fn scale(&mut self, _: f64) {}
-            #[inline]
-            fn dot(&self, _: &Self) -> f64 { 0.0 }
-            fn write_flat(&self, _: &mut [f64]) {}
-            fn read_flat(_: &[f64]) -> Self { #name::#first }
-            fn names(_: &str, _: &mut ::std::vec::Vec<::std::string::String>) {}
-        }
-    }
+    quote!(::adrift::__passive_tangent!(#name = #name::#first);)
 }

@@ -280,21 +280,13 @@ impl Lowerer<'_> {
                         .push_spanned(&s.path, "qualified struct paths are not supported");
                     return None;
                 }
+                let fields = self.struct_fields(s)?;
                 // `Tyre { mu: 0.9, ..*t }`: a copy of the base with the
                 // listed fields replaced, one update each.
                 if let Some(rest) = &s.rest {
-                    let mut updates = Vec::new();
-                    for f in &s.fields {
-                        let v = self.expr(&f.expr)?;
-                        if let Val::Inact(..) = v {
-                            self.errs.push_spanned(&f.expr, "struct fields must be differentiable values (`#[derive(Tangent)]` structs hold f64 data)");
-                            return None;
-                        }
-                        updates.push((f.member.clone(), self.operand(v)));
-                    }
                     let base = self.expr(rest)?;
                     let mut cur = self.operand(base);
-                    for (m, value) in updates {
+                    for (m, value) in fields {
                         let p = self.temp(
                             Op::Update {
                                 base: cur,
@@ -307,21 +299,6 @@ impl Lowerer<'_> {
                         cur = Operand::Place(p);
                     }
                     return Some(Val::Diff(cur, Shape::Opaque));
-                }
-                if s.qself.is_some() {
-                    self.errs
-                        .push_spanned(&s.path, "qualified struct paths are not supported");
-                    return None;
-                }
-                let mut fields = Vec::new();
-                for f in &s.fields {
-                    let v = self.expr(&f.expr)?;
-                    if let Val::Inact(..) = v {
-                        self.errs.push_spanned(&f.expr, "struct fields must be differentiable values (`#[derive(Tangent)]` structs hold f64 data)");
-                        return None;
-                    }
-                    let o = self.operand(v);
-                    fields.push((f.member.clone(), o));
                 }
                 let p = self.temp(
                     Op::Struct {
@@ -379,6 +356,20 @@ impl Lowerer<'_> {
                 None
             }
         }
+    }
+
+    /// The fields of a struct literal, in order: differentiable values, or
+    /// passive ones (`steered: true`, a count, an enum variant) as constants.
+    fn struct_fields(&mut self, s: &syn::ExprStruct) -> Option<Vec<(syn::Member, Operand)>> {
+        let mut fields = Vec::new();
+        for f in &s.fields {
+            let o = match self.expr(&f.expr)? {
+                Val::Inact(ts, _) => Operand::Const(ts),
+                v => self.operand(v),
+            };
+            fields.push((f.member.clone(), o));
+        }
+        Some(fields)
     }
 
     fn binary(&mut self, b: &syn::ExprBinary) -> Option<Val> {

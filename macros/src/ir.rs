@@ -222,8 +222,7 @@ impl Body {
     /// not only through fields or elements.
     pub fn used_whole(&self, v: VarId) -> bool {
         let mut found = false;
-        let mut b = self.clone();
-        b.root.for_each_stmt_mut(&mut |s| {
+        self.root.for_each_stmt(&mut |s| {
             if let Op::Use(Operand::Place(p))
             | Op::Update {
                 base: Operand::Place(p),
@@ -270,6 +269,21 @@ impl Body {
 }
 
 impl Region {
+    pub fn for_each_stmt(&self, f: &mut impl FnMut(&Stmt)) {
+        for n in &self.nodes {
+            match n {
+                Node::Def(s) => f(s),
+                Node::Branch(b) => b.arms.iter().for_each(|a| a.for_each_stmt(f)),
+                Node::Loop(l) => {
+                    if let Header::While { cond, .. } = &l.header {
+                        cond.for_each_stmt(f);
+                    }
+                    l.body.for_each_stmt(f);
+                }
+            }
+        }
+    }
+
     pub fn for_each_stmt_mut(&mut self, f: &mut impl FnMut(&mut Stmt)) {
         for n in &mut self.nodes {
             match n {

@@ -6,6 +6,7 @@
 //! xs.iter().sum::<f64>()            { let mut acc = 0.0; for v in xs { acc += v; } acc }
 //! xs.iter().product::<f64>()        { let mut acc = 1.0; for v in xs { acc *= v; } acc }
 //! xs.iter().map(|v| e).sum::<f64>() { let f = |v| e; let mut acc = 0.0; for v in xs { acc += f(v); } acc }
+//! xs.iter().map(f64::sin).sum()     (a function path is called by name: f64::sin(v))
 //! xs.iter().fold(init, |a, v| e)    { let f = |a, v| e; let mut acc = init; for v in xs { acc = f(acc, v); } acc }
 //! ```
 //!
@@ -30,12 +31,13 @@ pub(crate) fn desugar(m: &ExprMethodCall) -> Option<Expr> {
         "fold" if m.args.len() == 2 => {
             let (init, f) = (&m.args[0], &m.args[1]);
             let arr = array_of(&m.receiver)?;
+            let (def, call) = callee(f);
             return Some(syn::parse_quote_spanned! {span=> {
                 let __adrift_arr = #arr;
-                let __adrift_f = #f;
+                #def
                 let mut __adrift_acc = #init;
                 for __adrift_v in __adrift_arr {
-                    __adrift_acc = __adrift_f(__adrift_acc, __adrift_v);
+                    __adrift_acc = #call(__adrift_acc, __adrift_v);
                 }
                 __adrift_acc
             }});
@@ -48,10 +50,10 @@ pub(crate) fn desugar(m: &ExprMethodCall) -> Option<Expr> {
         (quote_spanned!(span=> 1.0), quote_spanned!(span=> *=))
     };
     let (def, elem) = match map {
-        Some(f) => (
-            quote_spanned!(f.span()=> let __adrift_f = #f;),
-            quote_spanned!(span=> __adrift_f(__adrift_v)),
-        ),
+        Some(f) => {
+            let (def, call) = callee(f);
+            (def, quote_spanned!(span=> #call(__adrift_v)))
+        }
         None => (quote_spanned!(span=>), quote_spanned!(span=> __adrift_v)),
     };
     Some(syn::parse_quote_spanned! {span=> {
@@ -63,6 +65,19 @@ pub(crate) fn desugar(m: &ExprMethodCall) -> Option<Expr> {
         }
         __adrift_acc
     }})
+}
+
+/// How the chain calls `f`: a closure is bound first (and inlined at the
+/// call); a function path (`f64::sin`, a `#[differentiable]` helper) is
+/// called by name.
+fn callee(f: &Expr) -> (proc_macro2::TokenStream, proc_macro2::TokenStream) {
+    match f {
+        Expr::Path(p) => (quote_spanned!(f.span()=>), quote_spanned!(f.span()=> #p)),
+        f => (
+            quote_spanned!(f.span()=> let __adrift_f = #f;),
+            quote_spanned!(f.span()=> __adrift_f),
+        ),
+    }
 }
 
 /// `xs` of `xs.iter()`, `xs.into_iter()`.

@@ -408,8 +408,10 @@ impl<'a> Vjp<'a> {
                     // A run-time range knows its length up front: one
                     // allocation (a `while` grows as it goes).
                     let alloc = match range {
+                        // (Capped: an absurd range must not abort on the
+                        // allocation before its first iteration.)
                         Some(r) => quote!(::std::vec::Vec::with_capacity(
-                            ::core::iter::Iterator::size_hint(&(#r)).0
+                            ::core::cmp::min(::core::iter::Iterator::size_hint(&(#r)).0, 1 << 20)
                         )),
                         None => quote!(::std::vec::Vec::new()),
                     };

@@ -7,13 +7,7 @@ use adrift_tests::corpus;
 
 corpus! {
     // A `mut` argument is a local copy: the input itself is not changed.
-    mut_scalar(x: f64 = -2.0..2.0, k: f64 = 0.5..2.0) -> f64 {
-        let y = x;
-        #[allow(unused_mut)]
-        let mut out = y;
-        out *= k;
-        out + y
-    }
+    mut_scalar(x: f64 = -2.0..2.0, k: f64 = 0.5..2.0) -> f64 { scaled_twice(x, k) }
     mut_argument_loop(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], g: f64 = 0.5..1.5) -> f64 {
         damp(x, g)
     }
@@ -41,6 +35,15 @@ corpus! {
         }
         s
     }
+}
+
+/// A scalar `mut` argument, changed twice.
+#[adrift::differentiable]
+pub fn scaled_twice(mut x: f64, k: f64) -> f64 {
+    let y = x;
+    x *= k;
+    x += y.sin();
+    x * y
 }
 
 /// `mut x`: the body works on a local copy; assignments version it. (The
@@ -322,5 +325,48 @@ corpus! {
             s += a * b;
         }
         s
+    }
+}
+
+/// Passive fields in struct literals and updates: the configuration is
+/// part of the value built, the derivative flows through the rest.
+#[adrift::differentiable]
+pub fn mirrored_moment(w: Wheel, steer: f64) -> f64 {
+    let right = Wheel {
+        steered: w.steered,
+        side: Side::Right,
+        c: w.c * 1.1,
+        y: w.y,
+    };
+    let unsteered = Wheel {
+        steered: false,
+        ..right
+    };
+    axle_moment([w, right], steer) + axle_moment([unsteered, w], steer)
+}
+
+corpus! {
+    passive_literals(w: Wheel = wheel(true, Side::Left), steer: f64 = -0.2..0.2) -> f64 {
+        mirrored_moment(w, steer)
+    }
+}
+
+/// A `#[differentiable]` helper for iterator chains by name.
+#[adrift::differentiable]
+pub fn squared(v: f64) -> f64 {
+    v * v
+}
+
+#[adrift::differentiable]
+pub fn energy(acc: f64, v: f64) -> f64 {
+    0.5 * acc + v * v
+}
+
+corpus! {
+    // Functions by path in `map` and `fold`, as well as closures.
+    chains_by_path(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        x.into_iter().map(f64::sin).sum::<f64>()
+            + x.into_iter().map(squared).sum::<f64>()
+            + x.into_iter().fold(0.0, energy)
     }
 }

@@ -353,15 +353,33 @@ pub fn target_gain(
             a = s;
         }
     }
-    Err(Error::Argument(format!(
-        "the yaw-rate gain does not pass {} 1/s continuously: it jumps from {} to {} 1/s \
-         between rear_scale {} and {}",
-        num(target),
-        num(a.gain),
-        num(b.gain),
-        num(a.rear_scale),
-        num(b.rear_scale)
-    )))
+    // Only a bracket shrunk to round-off proves a jump; a wider one means
+    // the search ran out of cars.
+    let (lo, hi) = (
+        a.rear_scale.min(b.rear_scale),
+        a.rear_scale.max(b.rear_scale),
+    );
+    if hi - lo <= 1e-12 * hi {
+        Err(Error::Argument(format!(
+            "the yaw-rate gain does not pass {} 1/s continuously: it jumps from {} to {} 1/s \
+             between rear_scale {} and {}",
+            num(target),
+            num(a.gain),
+            num(b.gain),
+            num(a.rear_scale),
+            num(b.rear_scale)
+        )))
+    } else {
+        Err(Error::Argument(format!(
+            "the rear-scale search did not converge in 60 refinements: a yaw-rate gain of {} \
+             1/s lies between rear_scale {} (gain {}) and {} (gain {})",
+            num(target),
+            num(a.rear_scale),
+            num(a.gain),
+            num(b.rear_scale),
+            num(b.gain)
+        )))
+    }
 }
 
 /// The design found at step `s` of `steps` (`settles[i]`: car `i` has a

@@ -538,7 +538,7 @@ fn main() -> ExitCode {
         use std::io::Write as _;
         std::io::stdout().flush().map_err(stdout_error)
     };
-    match stdout_open().and_then(|()| run(cli)).and_then(flushed) {
+    match run(cli).and_then(flushed) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => fail(&e.to_string()),
     }
@@ -550,17 +550,4 @@ fn fail(msg: &str) -> ExitCode {
     use std::io::Write as _;
     let _ = writeln!(std::io::stderr(), "handling: {}", one_line(msg));
     ExitCode::from(2)
-}
-
-/// Standard output must be open: Rust's stdout treats writes to a closed
-/// descriptor as written, so output would vanish with exit 0.
-fn stdout_open() -> Result<(), Error> {
-    use std::os::fd::AsFd as _;
-    match std::io::stdout().as_fd().try_clone_to_owned() {
-        Ok(_) => Ok(()),
-        Err(e) => Err(Error::Io {
-            path: "standard output".into(),
-            reason: format!("not open ({e})"),
-        }),
-    }
 }
