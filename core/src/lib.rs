@@ -108,6 +108,32 @@ pub mod __private {
         [const { None }; N]
     }
 
+    /// The receiver's tangent in a call `t.fy(..)`: the caller cannot see
+    /// whether `fy` takes `&self` or `self`, so it passes the tangent as it
+    /// holds it (a value or a reference) and the method's chain-rule JVP
+    /// takes either.
+    pub trait TangentArg<T> {
+        fn get(self) -> T;
+    }
+    impl<T: crate::Tangent> TangentArg<T> for T {
+        #[inline]
+        fn get(self) -> T {
+            self
+        }
+    }
+    impl<T: crate::Tangent> TangentArg<T> for &T {
+        #[inline]
+        fn get(self) -> T {
+            *self
+        }
+    }
+    impl<T: crate::Tangent> TangentArg<T> for &&T {
+        #[inline]
+        fn get(self) -> T {
+            **self
+        }
+    }
+
     /// `prefix.label`, or `label` for an empty prefix.
     pub fn join(prefix: &str, label: &str) -> String {
         if prefix.is_empty() {

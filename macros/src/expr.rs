@@ -347,6 +347,7 @@ impl Lowerer<'_> {
             Expr::If(i) => self.if_expr(i, true),
             Expr::Match(mt) => self.match_expr(mt, true),
             Expr::Block(b) if b.label.is_none() => self.block_expr(&b.block),
+            Expr::Loop(lp) => self.loop_expr(lp, true),
             _ => {
                 let (what, span) = construct(e);
                 self.errs.push(
@@ -552,19 +553,26 @@ impl Lowerer<'_> {
             let r = self.decision_tokens(recv);
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
         }
-        // A method of a struct (`t.fy(a)`): not an f64 intrinsic.
+        // A method of a struct (`t.fy(a)`): a `#[differentiable]` method,
+        // called through its companions (`t.__fy_jvp_full(..)`).
         if rules::intrinsic(&name).is_none()
             && matches!(&recv, Val::Diff(_, s) if !matches!(s, Shape::Scalar))
         {
-            self.errs.push(
-                m.method.span(),
-                format!(
-                    "calls of methods (`.{name}(..)`) are not supported yet: write it as a \
-                     `#[differentiable]` function taking the value as an argument \
-                     (`{name}(&x, ..)`) and call that"
-                ),
+            let mut args = vec![CallArg::Diff {
+                value: self.operand(recv),
+                by_ref: false,
+            }];
+            args.extend(self.call_args(m.args.iter())?);
+            let p = self.temp(
+                Op::Call {
+                    func: syn::Path::from(m.method.clone()),
+                    args,
+                    method: true,
+                },
+                Shape::Opaque,
+                m.span(),
             );
-            return None;
+            return Some(Val::Diff(Operand::Place(p), Shape::Opaque));
         }
         let Some(rule) = rules::intrinsic(&name) else {
             self.errs.push(
@@ -708,8 +716,22 @@ impl Lowerer<'_> {
             let ts = c.to_token_stream();
             return Some(Val::Diff(Operand::Const(ts), Shape::Opaque));
         }
+        let args = self.call_args(c.args.iter())?;
+        let p = self.temp(
+            Op::Call {
+                func: fp.path.clone(),
+                args,
+                method: false,
+            },
+            Shape::Opaque,
+            c.span(),
+        );
+        Some(Val::Diff(Operand::Place(p), Shape::Opaque))
+    }
+    /// The arguments of a call of a differentiable function or method.
+    fn call_args<'e>(&mut self, given: impl Iterator<Item = &'e Expr>) -> Option<Vec<CallArg>> {
         let mut args = Vec::new();
-        for a in &c.args {
+        for a in given {
             match a {
                 Expr::Reference(r) => {
                     if let Some(m) = &r.mutability {
@@ -733,16 +755,9 @@ impl Lowerer<'_> {
                 },
             }
         }
-        let p = self.temp(
-            Op::Call {
-                func: fp.path.clone(),
-                args,
-            },
-            Shape::Opaque,
-            c.span(),
-        );
-        Some(Val::Diff(Operand::Place(p), Shape::Opaque))
+        Some(args)
     }
+
     /// The tokens of a value as a decision operand (`x < 1.0`): the primal
     /// name of a place, or the constant.
     pub(crate) fn decision_tokens(&mut self, v: Val) -> TokenStream {

@@ -8,13 +8,14 @@ use syn::{BinOp, Expr};
 
 /// What the body may contain, for error messages.
 pub const SUPPORTED: &str = "supported: `let` and `let mut` bindings (shadowing, type \
-     ascription, tuple/array destructuring), assignment and `+= -= *= /= %=` to locals, array \
-     elements and fields, `+ - * / %` and unary `-`, comparisons and `&& || !`, `if`/`else` and \
-     `match` (also as values), early `return` in branches, `for` loops over ranges and arrays, \
-     `while` loops, f64 intrinsics (`x.sin()`, `f64::atan2(y, x)`, ..), `const` items and \
-     constant paths, field access, array indexing with integer indices, calls to other \
-     `#[differentiable]` functions, array, tuple and struct expressions, and constant arrays \
-     `[0.0; N]`";
+     ascription, tuple/array/struct destructuring), assignment and `+= -= *= /= %=` to locals, \
+     array elements and fields, `+ - * / %` and unary `-`, comparisons and `&& || !`, `if`/`else` \
+     and `match` (also as values), early `return`, `for` loops over ranges and arrays, `while` \
+     and `loop`, `break` (also `break value` from `loop`) and `continue` as statements, f64 \
+     intrinsics (`x.sin()`, `f64::atan2(y, x)`, ..), `const` items and constant paths, field \
+     access, array indexing with integer indices, calls to other `#[differentiable]` functions \
+     and methods, closures called in the body, array, tuple and struct expressions, and \
+     constant arrays `[0.0; N]`";
 
 pub(crate) fn construct(e: &Expr) -> (&'static str, Span) {
     match e {

@@ -94,10 +94,12 @@ pub enum Op {
         path: syn::Path,
         fields: Vec<(Member, Operand)>,
     },
-    /// A call to another `#[differentiable]` function.
+    /// A call to another `#[differentiable]` function, or (`method`) of a
+    /// `#[differentiable]` method named `func` on the receiver `args[0]`.
     Call {
         func: syn::Path,
         args: Vec<CallArg>,
+        method: bool,
     },
     /// `base` with the part at `path` replaced by `value` (`x[i] = v`,
     /// `s.f = v`): the new version of a mutated aggregate.
@@ -193,6 +195,9 @@ pub struct Loop {
     pub carried: Vec<Carry>,
     /// Yields the new value of each carried variable.
     pub body: Region,
+    /// Passive flags (versions after the loop) that end it when set: each
+    /// iteration starts with `if a || b { break; }` (exits.rs).
+    pub exit: Vec<VarId>,
     pub span: Span,
 }
 

@@ -11,7 +11,6 @@ use crate::activity::Activity;
 use crate::ir::{
     Body, Branch, CallArg, Carry, Choice, Header, Loop, Node, Op, Operand, Region, Stmt,
 };
-use crate::naming;
 use crate::render::{self, Shadow};
 use crate::sig::Shape;
 use proc_macro2::TokenStream;
@@ -92,15 +91,21 @@ impl Jvp<'_> {
         let ty = s.ty.as_ref().map(|t| quote!(: #t));
         let active = act.active(s.lhs);
         let dy = &sh.dot[s.lhs];
-        if let (Op::Call { func, args }, true) = (&s.op, active) {
-            let f = if self.public_calls {
-                let p = render::renamed(func, naming::jvp);
-                quote_spanned!(s.span=> #p)
+        if let (Op::Call { func, args, method }, true) = (&s.op, active) {
+            let via = if self.public_calls {
+                render::Via::Jvp
             } else {
-                render::companion(func, naming::jvp_full(), s.span)
+                render::Via::JvpFull
             };
-            let prim = render::call_args(body, args);
-            let tans = args.iter().filter_map(|a| match a {
+            let prim = render::call_args(body, args, *method);
+            let tans = args.iter().enumerate().filter_map(|(i, a)| match a {
+                CallArg::Diff { .. } if *method && i == 0 => {
+                    // The method takes the receiver's tangent as it is held.
+                    let CallArg::Diff { value, .. } = a else {
+                        unreachable!()
+                    };
+                    Some(self.dot_or_zero(value))
+                }
                 CallArg::Diff { value, by_ref } => {
                     let t = self.dot_or_zero(value);
                     // A whole `&T` argument's tangent is already a reference.
@@ -115,7 +120,9 @@ impl Jvp<'_> {
                 CallArg::Inactive(_) => None,
             });
             let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, #t)));
-            return quote_spanned!(s.span=> let (#y, #dy) #ty2 = #f(#(#prim,)* #(#tans),*););
+            let all: Vec<TokenStream> = prim.into_iter().chain(tans).collect();
+            let c = render::call(func, *method, via, &all, s.span);
+            return quote_spanned!(s.span=> let (#y, #dy) #ty2 = #c;);
         }
         let p = render::primal_op(body, &s.op, s.span);
         let mut out = quote!(let #y #ty = #p;);
@@ -227,14 +234,15 @@ impl Jvp<'_> {
             }
         }
         let code = self.region(&l.body);
+        let exit = render::exit(body, l);
         out.extend(match &l.header {
             Header::For { var, range, .. } => {
                 let i = &body.vars[*var].name;
-                quote!(for #i in #range { #enter #code #leave })
+                quote!(for #i in #range { #exit #enter #code #leave })
             }
             Header::While { cond, test } => {
                 let c = self.region(cond);
-                quote!(loop { #enter #c if !(#test) { break; } #code #leave })
+                quote!(loop { #exit #enter #c if !(#test) { break; } #code #leave })
             }
         });
         out

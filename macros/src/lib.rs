@@ -16,6 +16,7 @@ mod closure;
 mod derive;
 mod emit;
 mod errors;
+mod exits;
 mod expr;
 mod fence;
 mod ir;
@@ -23,6 +24,7 @@ mod iter;
 mod jvp;
 mod loops;
 mod lower;
+mod methods;
 mod naming;
 mod render;
 mod rules;
@@ -57,17 +59,30 @@ pub(crate) fn expand(
     attr: proc_macro2::TokenStream,
     item: proc_macro2::TokenStream,
 ) -> proc_macro2::TokenStream {
-    let mut item: syn::ItemFn = match syn::parse2(item) {
-        Ok(i) => i,
-        Err(e) => {
-            let mut e2 = syn::Error::new(
-                e.span(),
-                "`#[differentiable]` applies to a free function `fn f(x: f64, ..) -> R { .. }`",
-            );
-            e2.combine(e);
-            return e2.to_compile_error();
-        }
-    };
+    match syn::parse2::<syn::ItemFn>(item.clone()) {
+        Ok(f) => expand_fn(attr, f, false),
+        Err(e) => match syn::parse2::<syn::ItemImpl>(item) {
+            Ok(i) => methods::expand_impl(attr, i),
+            Err(_) => {
+                let mut e2 = syn::Error::new(
+                    e.span(),
+                    "`#[differentiable]` applies to a function `fn f(x: f64, ..) -> R { .. }`, \
+                     a method, or an inherent `impl` block",
+                );
+                e2.combine(e);
+                e2.to_compile_error()
+            }
+        },
+    }
+}
+
+/// The expansion of one function; `in_impl` when it stands in an `impl`
+/// block annotated as a whole.
+pub(crate) fn expand_fn(
+    attr: proc_macro2::TokenStream,
+    mut item: syn::ItemFn,
+    in_impl: bool,
+) -> proc_macro2::TokenStream {
     let mut errs = errors::Errors::default();
     let attr = match attr::parse(attr) {
         Ok(a) => a,
@@ -76,14 +91,19 @@ pub(crate) fn expand(
             attr::Attr::default()
         }
     };
-    let sig = sig::analyse(&item, &attr, &mut errs);
+    let mut names = naming::Names::new(&item);
+    let cx = sig::Context {
+        in_impl,
+        this: names.fresh("this", proc_macro2::Span::call_site()),
+    };
+    let sig = sig::analyse(&item, &attr, &cx, &mut errs);
     // `#[constant]` marks are ours; the emitted `f` must not carry them.
     for input in item.sig.inputs.iter_mut() {
-        if let syn::FnArg::Typed(pt) = input {
-            pt.attrs.retain(|a| !a.path().is_ident("constant"));
+        match input {
+            syn::FnArg::Typed(pt) => pt.attrs.retain(|a| !a.path().is_ident("constant")),
+            syn::FnArg::Receiver(r) => r.attrs.retain(|a| !a.path().is_ident("constant")),
         }
     }
-    let mut names = naming::Names::new(&item);
     if let Some(custom) = &attr.custom {
         // Hand-written derivatives: the body is not read.
         let mut out = quote::quote!(#item);
@@ -108,8 +128,12 @@ pub(crate) fn expand(
         }
         return out;
     }
+    let block = match &sig {
+        Some(s) if s.receiver.is_some() => sig::rename_self(&item.block, &cx.this),
+        _ => (*item.block).clone(),
+    };
     let body = match &sig {
-        Some(s) if errs.is_empty() => lower::lower(s, &item.block, &mut names, &mut errs),
+        Some(s) if errs.is_empty() => lower::lower(s, &block, &mut names, &mut errs),
         _ => None,
     };
     let mut out = quote::quote!(#item);
@@ -122,7 +146,10 @@ pub(crate) fn expand(
         let c = e.companions(body.as_ref(), &mut names);
         if attr.order2 && body.is_some() {
             // Second order: the JVP is itself a differentiable function.
-            out.extend(expand(proc_macro2::TokenStream::new(), c.jvp));
+            match syn::parse2::<syn::ItemFn>(c.jvp.clone()) {
+                Ok(j) => out.extend(expand_fn(proc_macro2::TokenStream::new(), j, s.assoc)),
+                Err(e) => out.extend(e.to_compile_error()),
+            }
         } else {
             out.extend(c.jvp);
         }

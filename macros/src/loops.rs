@@ -4,7 +4,7 @@
 
 use crate::fence::is_compound_assign;
 use crate::ir::{Carry, Header, Loop, Node, Operand, Origin, Place, Proj, Region, Trip};
-use crate::lower::{Lowerer, Mode, Val, strip_version};
+use crate::lower::{Lowerer, Val, strip_version};
 use crate::sig::Shape;
 use proc_macro2::Span;
 use quote::{ToTokens, quote};
@@ -53,7 +53,10 @@ impl<'a> Lowerer<'a> {
     /// outer bindings the body assigns.
     pub(crate) fn carry(&mut self, body: &syn::Block, span: Span) -> Vec<(usize, Carry)> {
         let mut out: Vec<(usize, Carry)> = Vec::new();
-        for name in assigned_names(body) {
+        for name in assigned_names(body)
+            .into_iter()
+            .chain(self.hidden_carried())
+        {
             let Some(&b) = self.scope.get(&name) else {
                 continue;
             };
@@ -306,7 +309,7 @@ impl<'a> Lowerer<'a> {
                     }
                 });
                 let (body_nodes, ()) = self.in_region(|l| {
-                    l.stmts(&f.body.stmts, Mode::Stmt, f.body.brace_token.span.close());
+                    l.loop_body(&f.body);
                 });
                 self.loops -= 1;
                 nodes.extend(body_nodes);
@@ -331,8 +334,7 @@ impl<'a> Lowerer<'a> {
             }
         }
         self.loops += 1;
-        let (nodes, _) =
-            self.in_region(|l| l.stmts(&f.body.stmts, Mode::Stmt, f.body.brace_token.span.close()));
+        let (nodes, _) = self.in_region(|l| l.loop_body(&f.body));
         self.loops -= 1;
         let yields = self.finish_loop(before, &carried);
         self.push_loop(
@@ -363,8 +365,7 @@ impl<'a> Lowerer<'a> {
         let carried = self.carry(&w.body, span);
         self.loops += 1;
         let (cond_nodes, test) = self.in_region(|l| l.cond(&w.cond));
-        let (nodes, _) =
-            self.in_region(|l| l.stmts(&w.body.stmts, Mode::Stmt, w.body.brace_token.span.close()));
+        let (nodes, _) = self.in_region(|l| l.loop_body(&w.body));
         self.loops -= 1;
         let Some(test) = test else {
             self.scope = before;
@@ -390,6 +391,7 @@ impl<'a> Lowerer<'a> {
             header,
             carried: carried.into_iter().map(|(_, c)| c).collect(),
             body: Region { nodes, yields },
+            exit: Vec::new(),
             span,
         }));
     }

@@ -38,8 +38,8 @@ pub(crate) enum Val {
 
 /// The keys of the hidden result and "done" flag in the scope (not valid
 /// identifiers, so no user name can reach them).
-const RET: &str = "#ret";
-const DONE: &str = "#done";
+pub(crate) const RET: &str = "#ret";
+pub(crate) const DONE: &str = "#done";
 
 /// The lowering of one arm of a branch, returning the arm's value.
 pub(crate) type Arm<'s, 'a> = dyn Fn(&mut Lowerer<'a>) -> Option<Val> + 's;
@@ -86,6 +86,8 @@ pub struct Lowerer<'a> {
     pub(crate) has_return: bool,
     /// Depth of loops around the current statement.
     pub(crate) loops: usize,
+    /// The exits of the loops around the current statement (exits.rs).
+    pub(crate) frames: Vec<crate::exits::Frame>,
     pub(crate) ret_ty: syn::Type,
 }
 
@@ -110,6 +112,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         nodes: Vec::new(),
         has_return: contains_return(block),
         loops: 0,
+        frames: Vec::new(),
         ret_ty: sig.ret.clone(),
         bindings: Vec::new(),
     };
@@ -199,7 +202,7 @@ pub(crate) fn contains_return(b: &syn::Block) -> bool {
     f.0
 }
 
-fn expr_contains_return(e: &Expr) -> bool {
+pub(crate) fn expr_contains_return(e: &Expr) -> bool {
     let b = syn::Block {
         brace_token: Default::default(),
         stmts: vec![syn::Stmt::Expr(e.clone(), None)],
@@ -287,6 +290,15 @@ impl<'a> Lowerer<'a> {
                     self.ret_stmt(r, mode);
                     return None;
                 }
+                // The rest of the block is unreachable.
+                syn::Stmt::Expr(Expr::Break(b), _) => {
+                    self.break_stmt(b, mode);
+                    return None;
+                }
+                syn::Stmt::Expr(Expr::Continue(c), _) => {
+                    self.continue_stmt(c, mode);
+                    return None;
+                }
                 syn::Stmt::Expr(e, None) if last && mode != Mode::Stmt => {
                     let v = self.expr(e);
                     if mode == Mode::Root && self.has_return {
@@ -299,8 +311,8 @@ impl<'a> Lowerer<'a> {
                 }
                 syn::Stmt::Expr(e, _) => {
                     self.stmt_expr(e);
-                    if self.has_return && expr_contains_return(e) && i + 1 < n {
-                        // The rest runs only if nothing returned.
+                    if self.may_exit(e) && i + 1 < n {
+                        // The rest runs only if nothing returned or left the loop.
                         self.guarded_rest(&stmts[i + 1..], mode, close);
                         return None;
                     }
@@ -326,9 +338,7 @@ impl<'a> Lowerer<'a> {
             );
             return;
         }
-        let done = self.lookup(DONE).expect("the hidden flag is in scope");
-        let d = &self.vars[done].name;
-        let cond = quote!(!#d);
+        let cond = self.still_running();
         let arms: [&Arm<'_, 'a>; 2] = [
             &|l: &mut Self| {
                 l.stmts(rest, mode, close);
@@ -340,13 +350,6 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(crate) fn ret_stmt(&mut self, r: &syn::ExprReturn, mode: Mode) {
-        if self.loops > 0 {
-            self.errs.push(
-                r.return_token.span,
-                "`return` inside a loop is not supported: compute the result after the loop",
-            );
-            return;
-        }
         if mode == Mode::Value {
             self.errs.push(
                 r.return_token.span,
@@ -419,8 +422,17 @@ impl<'a> Lowerer<'a> {
             Expr::Match(m) => {
                 self.match_expr(m, false);
             }
-            Expr::ForLoop(f) => self.for_loop(f),
-            Expr::While(w) => self.while_loop(w),
+            Expr::ForLoop(f) => {
+                self.with_exits(&f.body, false, f.for_token.span, |l| l.for_loop(f));
+            }
+            Expr::While(w) => {
+                self.with_exits(&w.body, false, w.while_token.span, |l| l.while_loop(w));
+            }
+            Expr::Loop(lp) => {
+                self.loop_expr(lp, false);
+            }
+            Expr::Break(b) => self.break_stmt(b, Mode::Stmt),
+            Expr::Continue(c) => self.continue_stmt(c, Mode::Stmt),
             Expr::Block(b) if b.label.is_none() => {
                 let saved = self.scope.clone();
                 self.stmts(&b.block.stmts, Mode::Stmt, b.block.brace_token.span.close());

@@ -32,6 +32,21 @@ pub fn pullback_full() -> Ident {
     Ident::new("pullback_full", Span::call_site())
 }
 
+/// In an `impl` (no struct can sit there), the chain-rule companions are
+/// hidden associated functions beside the method: `Tyre::__fy_jvp_full`.
+pub fn method_jvp_full(f: &Ident) -> Ident {
+    hidden(f, "jvp_full")
+}
+pub fn method_pullback_full(f: &Ident) -> Ident {
+    hidden(f, "pullback_full")
+}
+
+fn hidden(f: &Ident, s: &str) -> Ident {
+    let base = f.to_string();
+    let base = base.strip_prefix("r#").unwrap_or(&base);
+    Ident::new(&format!("__{base}_{s}"), Span::call_site())
+}
+
 pub fn suffixed_pub(f: &Ident, s: &str) -> Ident {
     suffixed(f, s)
 }

@@ -117,33 +117,92 @@ pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
 }
 
 /// The primal arguments of a call, as the user wrote them.
-pub fn call_args(body: &Body, args: &[CallArg]) -> Vec<TokenStream> {
+pub fn call_args(body: &Body, args: &[CallArg], method: bool) -> Vec<TokenStream> {
     args.iter()
-        .map(|a| match a {
+        .enumerate()
+        .map(|(i, a)| match a {
             CallArg::Diff { value, by_ref } => {
                 let v = primal(body, value);
-                if *by_ref { quote!(&#v) } else { v }
+                if method && i == 0 {
+                    // A receiver: method calls borrow or copy it themselves.
+                    receiver_safe(&v)
+                } else if *by_ref {
+                    quote!(&#v)
+                } else {
+                    v
+                }
             }
             CallArg::Inactive(ts) => ts.clone(),
         })
         .collect()
 }
 
-/// `path` with its last segment renamed (`tyre::pacejka` → `tyre::pacejka_jvp`).
-pub fn renamed(path: &syn::Path, f: fn(&Ident) -> Ident) -> syn::Path {
-    let mut p = path.clone();
-    if let Some(last) = p.segments.last_mut() {
-        last.ident = f(&last.ident);
+/// `if broke || done { break; }` at the top of an iteration of a loop with
+/// early exits (exits.rs); nothing for other loops.
+pub fn exit(body: &Body, l: &crate::ir::Loop) -> TokenStream {
+    if l.exit.is_empty() {
+        return TokenStream::new();
     }
-    p
+    let flags = l.exit.iter().map(|&v| &body.vars[v].name);
+    quote!(if #(#flags)||* { break; })
 }
 
-/// The path of a chain-rule companion, `g::jvp_full` for a call of `g`,
-/// spanned at the user's call so that a failed lookup underlines it.
-pub fn companion(path: &syn::Path, which: Ident, span: Span) -> TokenStream {
-    let mut which = which;
-    which.set_span(span);
-    quote_spanned!(span=> #path::#which)
+/// Which function a call goes through.
+#[derive(Clone, Copy)]
+pub enum Via {
+    /// The user's function itself.
+    Primal,
+    /// The chain-rule companions (all slots).
+    JvpFull,
+    PullbackFull,
+    /// The public JVP (second order differentiates it).
+    Jvp,
+}
+
+/// `Tyre::fy`, `Self::new`: a path whose second-to-last segment names a
+/// type (by Rust's naming convention), so the function is associated.
+fn type_path(path: &syn::Path) -> bool {
+    let n = path.segments.len();
+    n >= 2 && {
+        let s = path.segments[n - 2].ident.to_string();
+        s == "Self" || s.starts_with(|c: char| c.is_ascii_uppercase())
+    }
+}
+
+/// A call of `func` (or of the method `func` on `args[0]`) through `via`,
+/// spanned at the user's call so that a failed lookup underlines it:
+/// `g::jvp_full(..)`, `Tyre::__fy_jvp_full(..)`, `t.__fy_jvp_full(..)`.
+pub fn call(
+    func: &syn::Path,
+    method: bool,
+    via: Via,
+    args: &[TokenStream],
+    span: Span,
+) -> TokenStream {
+    let name = &func.segments.last().expect("a path has a segment").ident;
+    let assoc = method || type_path(func);
+    let mut callee = match via {
+        Via::Primal => name.clone(),
+        Via::Jvp => crate::naming::jvp(name),
+        Via::JvpFull if assoc => crate::naming::method_jvp_full(name),
+        Via::PullbackFull if assoc => crate::naming::method_pullback_full(name),
+        Via::JvpFull => crate::naming::jvp_full(),
+        Via::PullbackFull => crate::naming::pullback_full(),
+    };
+    callee.set_span(span);
+    if method {
+        let (recv, rest) = args.split_first().expect("a method call has a receiver");
+        return quote_spanned!(span=> #recv.#callee(#(#rest),*));
+    }
+    let mut p = func.clone();
+    match via {
+        Via::JvpFull | Via::PullbackFull if !assoc => {
+            return quote_spanned!(span=> #p::#callee(#(#args),*));
+        }
+        _ => {}
+    }
+    p.segments.last_mut().expect("a path has a segment").ident = callee;
+    quote_spanned!(span=> #p(#(#args),*))
 }
 
 /// The rule context of a primitive statement.
@@ -182,9 +241,9 @@ pub fn primal_op(body: &Body, op: &Op, span: Span) -> TokenStream {
             quote!((#(#xs,)*))
         }
         Op::Struct { path, fields } => struct_expr(path, fields, |o| primal(body, o)),
-        Op::Call { func, args } => {
-            let a = call_args(body, args);
-            quote_spanned!(span=> #func(#(#a),*))
+        Op::Call { func, args, method } => {
+            let a = call_args(body, args, *method);
+            call(func, *method, Via::Primal, &a, span)
         }
         Op::Update { base, path, value } => update_expr(
             &body.scratch,

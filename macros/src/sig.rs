@@ -77,6 +77,21 @@ pub struct Sig {
     pub name: Ident,
     pub args: Vec<Arg>,
     pub ret: Type,
+    /// `&self` (`Some(true)`) or `self` (`Some(false)`): argument 0 is the
+    /// receiver, under the name the body was rewritten to (`this`).
+    pub receiver: Option<bool>,
+    /// An associated function (a method, or a function in an annotated
+    /// `impl` block): the companions are associated functions too, and the
+    /// chain-rule ones are `Type::__f_jvp_full` instead of `f::jvp_full`.
+    pub assoc: bool,
+}
+
+/// Where the function stands and what its receiver is called in the body.
+pub struct Context {
+    /// Inside an `impl` block annotated as a whole.
+    pub in_impl: bool,
+    /// The name `self` is rewritten to in the body (`this`, or a fresh one).
+    pub this: Ident,
 }
 
 const INT_TYPES: &[&str] = &[
@@ -150,9 +165,9 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
 
 /// Reads the signature of `item`, recording every problem in `errs`.
 /// Returns `None` only where no usable signature can be built.
-pub fn analyse(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
+pub fn analyse(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> Option<Sig> {
     let mut local = Errors::default();
-    let sig = analyse_into(item, attr, &mut local);
+    let sig = analyse_into(item, attr, cx, &mut local);
     // A signature with an error gets no companions: stubs of a wrong
     // signature would only add follow-on errors.
     let ok = local.is_empty();
@@ -162,7 +177,7 @@ pub fn analyse(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
     sig.filter(|_| ok)
 }
 
-fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
+fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> Option<Sig> {
     let s = &item.sig;
     if let Some(c) = &s.constness {
         errs.push(c.span, "`const fn` is not supported by `#[differentiable]`");
@@ -195,15 +210,32 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
 
     let mut args = Vec::new();
     let mut ok = true;
+    let mut receiver = None;
     for input in &s.inputs {
         match input {
             FnArg::Receiver(r) => {
-                errs.push_spanned(
-                    r,
-                    "methods are not supported by `#[differentiable]`: write a free function \
-                     that takes the struct as an argument (`p: &Params`)",
-                );
-                ok = false;
+                let by_ref = r.reference.is_some();
+                if r.mutability.is_some() || r.colon_token.is_some() {
+                    errs.push_spanned(
+                        r,
+                        "supported receivers are `&self` and `self` (of a `Copy` type); a method \
+                         that changes `self` cannot be differentiated: return the new value",
+                    );
+                    ok = false;
+                    continue;
+                }
+                if let Some((_, Some(l))) = &r.reference {
+                    errs.push_spanned(l, "explicit lifetimes are not supported here");
+                }
+                receiver = Some(by_ref);
+                args.push(Arg {
+                    name: cx.this.clone(),
+                    ty: syn::parse_quote!(Self),
+                    by_ref,
+                    shape: Shape::Opaque,
+                    constant: r.attrs.iter().any(|a| a.path().is_ident("constant")),
+                    mutable: false,
+                });
             }
             FnArg::Typed(pt) => {
                 let (name, mutable) = match &*pt.pat {
@@ -351,12 +383,85 @@ fn analyse_into(item: &ItemFn, attr: &Attr, errs: &mut Errors) -> Option<Sig> {
     if !ok {
         return None;
     }
+    if receiver.is_some() && attr.order2 {
+        errs.push(
+            s.ident.span(),
+            "`order = 2` is not supported on methods yet: write the second-order function as a \
+             free function taking the struct (`fn f(t: &Tyre, ..)`)",
+        );
+    }
+    if receiver.is_some()
+        && let Some(c) = &attr.custom
+    {
+        errs.push(
+            c.span,
+            "`custom(..)` rules are not supported on methods: put the rule on a free function \
+             taking the struct (`fn f(t: &Tyre, ..)`) and call it from the method",
+        );
+    }
+    let assoc = cx.in_impl || receiver.is_some() || mentions_self(item);
     Some(Sig {
         vis: item.vis.clone(),
         name: s.ident.clone(),
         args,
         ret,
+        receiver,
+        assoc,
     })
+}
+
+/// Whether the function names `Self` (so it stands in an `impl` block).
+fn mentions_self(item: &ItemFn) -> bool {
+    use syn::visit::Visit;
+    struct Finder(bool);
+    impl<'ast> Visit<'ast> for Finder {
+        fn visit_ident(&mut self, i: &'ast Ident) {
+            self.0 |= i == "Self";
+        }
+        fn visit_macro(&mut self, m: &'ast syn::Macro) {
+            self.0 |= m.tokens.to_string().split_whitespace().any(|w| w == "Self");
+        }
+    }
+    let mut f = Finder(false);
+    f.visit_item_fn(item);
+    f.0
+}
+
+/// `self` in the body renamed to `this`, so that the companions can take the
+/// receiver as an ordinary argument (`let this = self;` heads each of them).
+pub fn rename_self(block: &syn::Block, this: &Ident) -> syn::Block {
+    use syn::visit_mut::VisitMut;
+    struct R<'a>(&'a Ident);
+    impl VisitMut for R<'_> {
+        fn visit_ident_mut(&mut self, i: &mut Ident) {
+            if i == "self" {
+                *i = Ident::new(&self.0.to_string(), i.span());
+            }
+        }
+        fn visit_macro_mut(&mut self, m: &mut syn::Macro) {
+            m.tokens = rename_in_tokens(m.tokens.clone(), self.0);
+        }
+    }
+    let mut b = block.clone();
+    R(this).visit_block_mut(&mut b);
+    b
+}
+
+fn rename_in_tokens(ts: proc_macro2::TokenStream, this: &Ident) -> proc_macro2::TokenStream {
+    use proc_macro2::{Group, TokenTree};
+    ts.into_iter()
+        .map(|t| match t {
+            TokenTree::Ident(i) if i == "self" => {
+                TokenTree::Ident(Ident::new(&this.to_string(), i.span()))
+            }
+            TokenTree::Group(g) => {
+                let mut n = Group::new(g.delimiter(), rename_in_tokens(g.stream(), this));
+                n.set_span(g.span());
+                TokenTree::Group(n)
+            }
+            t => t,
+        })
+        .collect()
 }
 
 /// The names that appear as `match name { .. }` scrutinees.

@@ -31,7 +31,7 @@ use crate::ir::{
     Body, Branch, CallArg, Header, Loop, Node, Op, Operand, Origin, Place, Region, Trip, VarId,
 };
 use crate::jvp::{carry_active, choose};
-use crate::naming::{self, Names};
+use crate::naming::Names;
 use crate::render::{self, Shadow};
 use crate::sig::Shape;
 use proc_macro2::TokenStream;
@@ -303,13 +303,14 @@ impl<'a> Vjp<'a> {
                     let y = &self.body.vars[s.lhs].name;
                     bound.push(y.clone());
                     let ty = s.ty.as_ref().map(|t| quote!(: #t));
-                    if let (Op::Call { func, args }, true) = (&s.op, self.act.active(s.lhs)) {
-                        let f = render::companion(func, naming::pullback_full(), s.span);
-                        let a = render::call_args(self.body, args);
+                    if let (Op::Call { func, args, method }, true) = (&s.op, self.act.active(s.lhs))
+                    {
+                        let a = render::call_args(self.body, args, *method);
+                        let c = render::call(func, *method, render::Via::PullbackFull, &a, s.span);
                         let pb = &self.sh.pb[s.lhs];
                         bound.push(pb.clone());
                         let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, _)));
-                        quote_spanned!(s.span=> let (#y, #pb) #ty2 = #f(#(#a),*);)
+                        quote_spanned!(s.span=> let (#y, #pb) #ty2 = #c;)
                     } else {
                         let p = render::primal_op(self.body, &s.op, s.span);
                         quote!(let #y #ty = #p;)
@@ -446,14 +447,15 @@ impl<'a> Vjp<'a> {
                 }
             }
         }
+        let exit = render::exit(body, l);
         out.extend(match &l.header {
             Header::For { var, range, .. } => {
                 let i = &body.vars[*var].name;
-                quote!(for #i in #range { #enter #code #record #leave })
+                quote!(for #i in #range { #exit #enter #code #record #leave })
             }
             Header::While { cond, test } => {
                 let c = self.fwd_region(cond);
-                quote!(loop { #enter #c if !(#test) { break; } #code #record #leave })
+                quote!(loop { #exit #enter #c if !(#test) { break; } #code #record #leave })
             }
         });
         out

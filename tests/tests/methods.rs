@@ -1,0 +1,203 @@
+//! Methods: `#[differentiable]` on `&self` and `self` methods, on associated
+//! functions and on whole `impl` blocks; calls `t.fy(..)`, `self.fy(..)`,
+//! `Tyre::fy(&t, ..)` and `Self::new(..)` from other differentiable code.
+//! Each under finite differences, the dot-product identity and bit-equal
+//! primals (the corpus), plus the public method companions directly.
+
+use adrift::{Tangent, differentiable};
+use adrift_tests::corpus;
+use proptest::prelude::*;
+
+/// A magic-formula tyre as its coefficients, the way an engineer writes it.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Tyre {
+    pub b: f64,
+    pub c: f64,
+    pub d: f64,
+    pub e: f64,
+}
+
+impl Tyre {
+    /// Per-method annotation, `&self`.
+    #[differentiable]
+    pub fn fy(&self, alpha: f64, fz: f64) -> f64 {
+        let x = self.b * alpha;
+        fz * self.d * (self.c * (x - self.e * (x - x.atan())).atan()).sin()
+    }
+
+    /// `self` by value (a `Copy` type).
+    #[differentiable]
+    pub fn stiffness(self, fz: f64) -> f64 {
+        self.b * self.c * self.d * fz
+    }
+
+    /// A method calling methods of `self`, both ways.
+    #[differentiable]
+    pub fn blended(&self, alpha: f64) -> f64 {
+        let k = self.stiffness(1.0);
+        0.5 * self.fy(alpha, 3000.0) + 0.5 * Self::fy(self, alpha, 3500.0) + 1e-3 * k * alpha
+    }
+
+    /// Only `alpha` gets a slot: the tyre is a constant of the public
+    /// companions, but callers still differentiate through it.
+    #[differentiable(wrt(alpha))]
+    pub fn slope(&self, alpha: f64) -> f64 {
+        self.d * (self.b * alpha).atan()
+    }
+}
+
+/// A wheel with a passive flag, and an annotated `impl` block: every
+/// function in it is differentiable, also the associated ones.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Wheel {
+    pub tyre: Tyre,
+    pub load: f64,
+    pub steered: bool,
+}
+
+#[differentiable]
+impl Wheel {
+    pub fn new(tyre: Tyre, load: f64, steered: bool) -> Self {
+        Wheel {
+            tyre,
+            load,
+            steered,
+        }
+    }
+
+    pub fn force(&self, alpha: f64, delta: f64) -> f64 {
+        let a = if self.steered { alpha - delta } else { alpha };
+        self.tyre.fy(a, self.load)
+    }
+
+    /// The same wheel with its load scaled: a method returning `Self`.
+    pub fn loaded(&self, k: f64) -> Self {
+        Wheel {
+            load: self.load * k,
+            ..*self
+        }
+    }
+
+    /// An associated function without `self`.
+    pub fn sum_of(w: [Wheel; 2], alpha: f64) -> f64 {
+        w[0].force(alpha, 0.0) + w[1].force(alpha, 0.0)
+    }
+}
+
+pub fn tyre() -> impl Strategy<Value = Tyre> {
+    (4.0..12.0f64, 1.2..1.9f64, 0.8..1.2f64, -0.5..0.9f64).prop_map(|(b, c, d, e)| Tyre {
+        b,
+        c,
+        d,
+        e,
+    })
+}
+
+pub fn wheel(steered: bool) -> impl Strategy<Value = Wheel> {
+    (tyre(), 2000.0..5000.0f64).prop_map(move |(tyre, load)| Wheel {
+        tyre,
+        load,
+        steered,
+    })
+}
+
+corpus! {
+    method_call(t: Tyre = tyre(), a: f64 = -0.2..0.2, fz: f64 = 2000.0..5000.0) -> f64 {
+        t.fy(a, fz)
+    }
+    by_value_receiver(t: Tyre = tyre(), fz: f64 = 2000.0..5000.0) -> f64 {
+        t.stiffness(fz) + Tyre::stiffness(t, 1.0)
+    }
+    path_call_of_method(t: Tyre = tyre(), a: f64 = -0.2..0.2) -> f64 {
+        Tyre::fy(&t, a, 4000.0) * t.slope(a)
+    }
+    method_calling_methods(t: Tyre = tyre(), a: f64 = -0.2..0.2) -> f64 {
+        t.blended(a)
+    }
+    constant_self_still_differentiated(t: Tyre = tyre(), a: f64 = -0.2..0.2) -> f64 {
+        // `slope` has no slot for `self`; this caller still needs d/d t.
+        t.slope(a) * t.b
+    }
+    impl_block(w: Wheel = wheel(true), a: f64 = -0.2..0.2, d: f64 = -0.1..0.1) -> f64 {
+        w.force(a, d) + w.loaded(1.5).force(a, 0.0)
+    }
+    constructor_and_associated(t: Tyre = tyre(), l: f64 = 2000.0..5000.0, a: f64 = -0.2..0.2) -> f64 {
+        let front = Wheel::new(t, l, true);
+        let rear = Wheel::new(t, 0.8 * l, false);
+        Wheel::sum_of([front, rear], a) + front.force(a, 0.05)
+    }
+    methods_in_a_loop(w: [Wheel; 2] = [wheel(true), wheel(false)], a: f64 = -0.2..0.2) -> f64 {
+        let mut s = 0.0;
+        for (i, x) in w.iter().enumerate() {
+            if x.steered {
+                s += x.force(a, 0.01 * i as f64);
+            } else {
+                s += x.tyre.fy(a, x.load) * 0.5;
+            }
+        }
+        s
+    }
+    method_on_element(w: [Wheel; 2] = [wheel(true), wheel(false)], a: f64 = -0.2..0.2) -> f64 {
+        w[0].tyre.fy(a, w[1].load) - w[1].loaded(0.5).tyre.stiffness(1.0) * a
+    }
+}
+
+#[test]
+fn public_method_companions() {
+    let t = Tyre {
+        b: 10.0,
+        c: 1.9,
+        d: 1.0,
+        e: 0.97,
+    };
+    let dt = Tyre {
+        b: 1.0,
+        c: 0.5,
+        d: -0.2,
+        e: 0.1,
+    };
+    let (y, dy) = t.fy_jvp(0.05, 4000.0, &dt, 0.3, 0.0);
+    assert_eq!(y.to_bits(), t.fy(0.05, 4000.0).to_bits());
+    let (_, (bt, ba, bfz)) = t.fy_vjp(0.05, 4000.0, 1.0);
+    // ⟨J·v, 1⟩ = ⟨v, Jᵀ·1⟩
+    let rev = bt.dot(&dt) + ba * 0.3 + bfz * 0.0;
+    assert!((dy - rev).abs() <= 1e-12 * dy.abs(), "{dy} {rev}");
+    // Central differences of the method itself.
+    let h = 1e-6;
+    let at = |s: f64| {
+        let mut p = t;
+        p.accumulate(&{
+            let mut d = dt;
+            d.scale(s);
+            d
+        });
+        p.fy(0.05 + 0.3 * s, 4000.0)
+    };
+    let fd = (at(h) - at(-h)) / (2.0 * h);
+    assert!((dy - fd).abs() < 1e-6 * dy.abs().max(1.0), "{dy} {fd}");
+    // By-value receiver: its tangent by value.
+    let (_, ds) = t.stiffness_jvp(2.0, dt, 0.0);
+    assert_eq!(
+        ds,
+        (dt.b * t.c * t.d + t.b * dt.c * t.d + t.b * t.c * dt.d) * 2.0
+    );
+    // `wrt(alpha)`: only alpha's slot.
+    let (_, (ba,)) = t.slope_vjp(0.1, 1.0);
+    assert!((ba - t.d * t.b / (1.0 + (t.b * 0.1f64).powi(2))).abs() < 1e-15);
+    // An annotated impl block: companions of every function in it.
+    let w = Wheel::new(t, 3000.0, true);
+    let (_, (bw, ba, bd)) = w.force_vjp(0.05, 0.01, 1.0);
+    assert_eq!(ba, -bd);
+    assert!(bw.load != 0.0);
+    let (_, (bk,)): (Wheel, (f64,)) = {
+        let (y, (_, bk)) = w.loaded_vjp(
+            2.0,
+            Wheel {
+                load: 1.0,
+                ..Wheel::zero()
+            },
+        );
+        (y, (bk,))
+    };
+    assert_eq!(bk, 3000.0);
+}
