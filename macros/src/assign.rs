@@ -142,7 +142,7 @@ impl<'a> Lowerer<'a> {
             Expr::Index(ix) => {
                 let (n, mut path) = self.target(&ix.expr)?;
                 match self.expr(&ix.index)? {
-                    Val::Inact(ts, Shape::Int) => path.push(Proj::Index(ts)),
+                    Val::Inact(ts, Shape::Int | Shape::Enum) => path.push(Proj::Index(ts)),
                     Val::Diff(Operand::Const(ts), _) => path.push(Proj::Index(ts)),
                     _ => {
                         self.errs

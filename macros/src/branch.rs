@@ -123,9 +123,22 @@ impl<'a> Lowerer<'a> {
 
     pub(crate) fn if_expr(&mut self, i: &syn::ExprIf, value: bool) -> Option<Val> {
         if let Expr::Let(l) = &*i.cond {
-            self.errs.push(
-                l.let_token.span,
-                "`if let` is not supported; use `match` or a comparison",
+            // `if let P = s { a } else { b }` is `match s { P => { a } _ => { b } }`.
+            let (pat, scrut, then) = (&l.pat, &l.expr, &i.then_branch);
+            let other: Expr = match &i.else_branch {
+                Some((_, e)) => (**e).clone(),
+                None => syn::parse_quote!({}),
+            };
+            let m: syn::ExprMatch = syn::parse_quote_spanned! {i.if_token.span=>
+                match #scrut { #pat => #then, _ => #other }
+            };
+            return self.match_expr(&m, value);
+        }
+        if contains_let(&i.cond) {
+            self.errs.push_spanned(
+                &i.cond,
+                "`let` chains (`if let P = s && c`) are not supported: nest an `if` inside \
+                 the `if let`",
             );
             return None;
         }
@@ -173,50 +186,51 @@ impl<'a> Lowerer<'a> {
                 return None;
             }
         };
+        // A guard that computes values (`_ if x[k] * 2.0 > 1.0`) runs only
+        // when its pattern matches, so it cannot be computed ahead of the
+        // `match`: the arm becomes `P => if guard { body } else { match s {
+        // later arms } }`.
+        if let Some(i) = (0..m.arms.len()).find(|&i| self.guard_computes(&m.arms[i])) {
+            return self.match_expr(&split_guard(m, i), value);
+        }
         let mut pats = Vec::new();
+        let mut binds = Vec::new();
         for arm in &m.arms {
-            if binds_names(&arm.pat) {
-                self.errs.push_spanned(
-                    &arm.pat,
-                    "bindings in `match` patterns are not supported: match on literals, ranges, \
-                     paths and `_`, and use the scrutinee itself",
-                );
-                return None;
-            }
-            let p = &arm.pat;
+            // Names the pattern binds are passive values: renamed in the
+            // pattern so they cannot shadow a generated name, and copied into
+            // locals at the top of the arm (the reverse sweep reads those).
+            let (p, names) = self.rename_bindings(&arm.pat);
             let mut g = None;
             if let Some((i, e)) = &arm.guard {
-                // A guard is evaluated only when its pattern matches, so it
-                // may not compute values ahead of the `match`.
-                let (nodes, c) = self.in_region(|l| l.cond(e));
-                if !nodes.is_empty() {
-                    self.errs.push_spanned(
-                        e,
-                        "a `match` guard that computes values is not supported: compute it \
-                         before the `match`, or use `if` inside the arm",
-                    );
-                    return None;
-                }
+                let saved = self.scope.clone();
+                self.bind_pattern_names(&names, false);
+                let c = self.cond(e);
+                self.scope = saved;
                 let c = c?;
                 g = Some(quote!(#i #c));
             }
             pats.push(quote!(#p #g));
+            binds.push(names);
         }
         let mode = if value { Mode::Value } else { Mode::Stmt };
         let arms: Vec<Box<Arm<'_, 'a>>> = m
             .arms
             .iter()
-            .map(|arm| {
+            .zip(binds)
+            .map(|(arm, names)| {
                 let body = &arm.body;
-                Box::new(move |l: &mut Self| match &**body {
-                    Expr::Block(b) if b.label.is_none() => {
-                        l.stmts(&b.block.stmts, mode, b.block.brace_token.span.close())
+                Box::new(move |l: &mut Self| {
+                    l.bind_pattern_names(&names, true);
+                    match &**body {
+                        Expr::Block(b) if b.label.is_none() => {
+                            l.stmts(&b.block.stmts, mode, b.block.brace_token.span.close())
+                        }
+                        e if mode == Mode::Stmt => {
+                            l.stmt_expr(e);
+                            None
+                        }
+                        e => l.expr(e),
                     }
-                    e if mode == Mode::Stmt => {
-                        l.stmt_expr(e);
-                        None
-                    }
-                    e => l.expr(e),
                 }) as Box<Arm<'_, 'a>>
             })
             .collect();
@@ -228,27 +242,106 @@ impl<'a> Lowerer<'a> {
             m.match_token.span,
         )
     }
+
+    /// Whether an arm's guard computes values (then it cannot stay a guard).
+    fn guard_computes(&mut self, arm: &syn::Arm) -> bool {
+        let Some((_, e)) = &arm.guard else {
+            return false;
+        };
+        // A trial lowering, its errors and names discarded.
+        let errs = std::mem::take(&mut *self.errs);
+        let saved = self.scope.clone();
+        let (_, names) = self.rename_bindings(&arm.pat);
+        self.bind_pattern_names(&names, false);
+        let (nodes, _) = self.in_region(|l| l.cond(e));
+        self.scope = saved;
+        *self.errs = errs;
+        !nodes.is_empty()
+    }
+
+    /// The pattern with each name it binds renamed to a fresh one, and the
+    /// (user name, pattern name) pairs.
+    fn rename_bindings(&mut self, pat: &Pat) -> (Pat, Vec<(String, syn::Ident)>) {
+        use syn::visit_mut::VisitMut;
+        struct R<'n> {
+            names: &'n mut crate::naming::Names,
+            out: Vec<(String, syn::Ident)>,
+        }
+        impl VisitMut for R<'_> {
+            fn visit_pat_ident_mut(&mut self, pi: &mut syn::PatIdent) {
+                let s = pi.ident.to_string();
+                if !s.starts_with(|c: char| c.is_ascii_uppercase()) {
+                    let fresh = self.names.fresh(&s, pi.ident.span());
+                    self.out.push((s, fresh.clone()));
+                    pi.ident = fresh;
+                }
+                syn::visit_mut::visit_pat_ident_mut(self, pi);
+            }
+            fn visit_field_pat_mut(&mut self, f: &mut syn::FieldPat) {
+                // `Kind::Linear { c }`: the shorthand binds `c`; spell it out.
+                if f.colon_token.is_none() {
+                    f.colon_token = Some(Default::default());
+                }
+                syn::visit_mut::visit_field_pat_mut(self, f);
+            }
+        }
+        let mut p = pat.clone();
+        let mut r = R {
+            names: self.names,
+            out: Vec::new(),
+        };
+        r.visit_pat_mut(&mut p);
+        (p, r.out)
+    }
+
+    /// Brings the names a pattern binds into scope as passive values: in a
+    /// guard, the pattern's own names; in an arm, copies defined there.
+    fn bind_pattern_names(&mut self, names: &[(String, syn::Ident)], copy: bool) {
+        for (user, pat_name) in names {
+            let v = if copy {
+                let id = syn::Ident::new(user, pat_name.span());
+                let local = self.names.claim_user(&id, &mut self.claimed);
+                let v = self.new_var(local, Shape::Enum);
+                self.push(
+                    v,
+                    crate::ir::Op::Inactive(quote!(#pat_name)),
+                    pat_name.span(),
+                );
+                v
+            } else {
+                self.new_var(pat_name.clone(), Shape::Enum)
+            };
+            self.let_bind(user.clone(), v);
+        }
+    }
 }
 
-/// Whether a pattern binds a name (lower-case identifiers; upper-case ones
-/// are constants or unit variants).
-fn binds_names(p: &Pat) -> bool {
-    match p {
-        Pat::Ident(pi) => {
-            pi.subpat.is_some()
-                || !pi
-                    .ident
-                    .to_string()
-                    .starts_with(|c: char| c.is_ascii_uppercase())
-        }
-        Pat::Or(o) => o.cases.iter().any(binds_names),
-        Pat::Paren(pp) => binds_names(&pp.pat),
-        Pat::Tuple(t) => t.elems.iter().any(binds_names),
-        Pat::TupleStruct(t) => t.elems.iter().any(binds_names),
-        Pat::Struct(s) => s.fields.iter().any(|f| binds_names(&f.pat)),
-        Pat::Slice(s) => s.elems.iter().any(binds_names),
-        Pat::Reference(r) => binds_names(&r.pat),
-        Pat::Type(t) => binds_names(&t.pat),
+/// `match s { .., P if g => b, rest.. }` as `match s { .., P => if g { b }
+/// else { match s { rest.., _ => b } }, rest.. }`. The inner `_ => b` is
+/// never taken (the `match` was exhaustive without the guarded arm); it only
+/// makes the inner `match` exhaustive for rustc, with names `b` has.
+fn split_guard(m: &syn::ExprMatch, i: usize) -> syn::ExprMatch {
+    let mut out = m.clone();
+    let mut rest: Vec<syn::Arm> = m.arms[i + 1..].to_vec();
+    for a in &mut rest {
+        a.comma = Some(Default::default());
+    }
+    let scrut = &m.expr;
+    let arm = &mut out.arms[i];
+    let (_, g) = arm.guard.take().expect("a guarded arm");
+    let body = &arm.body;
+    let inner: Expr = syn::parse_quote!(match #scrut { #(#rest)* _ => #body });
+    arm.body = Box::new(syn::parse_quote!({ if #g { #body } else { #inner } }));
+    arm.comma = Some(Default::default());
+    out
+}
+
+/// Whether a condition contains `let` (a let chain).
+fn contains_let(e: &Expr) -> bool {
+    match e {
+        Expr::Let(_) => true,
+        Expr::Binary(b) => contains_let(&b.left) || contains_let(&b.right),
+        Expr::Paren(p) => contains_let(&p.expr),
         _ => false,
     }
 }

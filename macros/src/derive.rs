@@ -125,7 +125,11 @@ fn passive_enum(name: &syn::Ident, e: &syn::DataEnum) -> TokenStream {
         return syn::Error::new_spanned(
             &v.fields,
             "`#[derive(Tangent)]` on an enum needs fieldless variants (a passive choice, no \
-             derivative); a variant carrying values is not supported yet",
+             derivative): a tangent of an enum with data would change its slots with its \
+             variant, which flattening and `check::gradient` cannot represent. To differentiate \
+             the payload, use a struct with a passive `kind` field and each model's parameters; \
+             to only choose by it, pass the enum without `derive(Tangent)` and `match` on it \
+             (its payloads are then constants)",
         )
         .to_compile_error();
     }

@@ -23,7 +23,7 @@ use quote::quote;
 use syn::{Ident, Type};
 
 const LINTS: &str = "#[allow(unused_variables, unused_mut, unused_parens, unused_assignments, non_snake_case, \
-    clippy::all, clippy::pedantic, clippy::nursery)]";
+    unreachable_patterns, clippy::all, clippy::pedantic, clippy::nursery)]";
 
 fn lints() -> TokenStream {
     LINTS.parse().expect("valid attribute")

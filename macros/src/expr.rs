@@ -159,6 +159,12 @@ impl Lowerer<'_> {
                         let m = &f.member;
                         Some(Val::Diff(Operand::Const(quote!(#ts.#m)), Shape::Opaque))
                     }
+                    // A field of a passive value of unknown type (a name bound
+                    // by a pattern on an enum's payload): passive too.
+                    Val::Inact(ts, Shape::Enum) => {
+                        let m = &f.member;
+                        Some(Val::Inact(quote!(#ts.#m), Shape::Enum))
+                    }
                     Val::Inact(..) => {
                         self.errs
                             .push_spanned(f, "field access on an integer or bool value");
@@ -170,7 +176,8 @@ impl Lowerer<'_> {
                 let base = self.expr(&ix.expr)?;
                 let idx = self.expr(&ix.index)?;
                 let idx = match idx {
-                    Val::Inact(ts, Shape::Int) => ts,
+                    // (A pattern's binding has a type the macro cannot see: rustc checks it.)
+                    Val::Inact(ts, Shape::Int | Shape::Enum) => ts,
                     // A constant defined outside the body (`x[N]`): rustc checks its type.
                     Val::Diff(Operand::Const(ts), _) => ts,
                     Val::Inact(..) | Val::Diff(..) => {

@@ -464,7 +464,7 @@ fn rename_in_tokens(ts: proc_macro2::TokenStream, this: &Ident) -> proc_macro2::
         .collect()
 }
 
-/// The names that appear as `match name { .. }` scrutinees.
+/// The names that appear as `match name { .. }` or `if let P = name` scrutinees.
 fn match_scrutinees(b: &syn::Block) -> Vec<String> {
     use syn::visit::Visit;
     struct Finder(Vec<String>);
@@ -480,6 +480,19 @@ fn match_scrutinees(b: &syn::Block) -> Vec<String> {
                 self.0.push(i.to_string());
             }
             syn::visit::visit_expr_match(self, m);
+        }
+        // `if let P = name { .. }` is a `match` too.
+        fn visit_expr_let(&mut self, l: &'ast syn::ExprLet) {
+            let mut e = &*l.expr;
+            while let syn::Expr::Paren(p) = e {
+                e = &p.expr;
+            }
+            if let syn::Expr::Path(p) = e
+                && let Some(i) = p.path.get_ident()
+            {
+                self.0.push(i.to_string());
+            }
+            syn::visit::visit_expr_let(self, l);
         }
     }
     let mut f = Finder(Vec::new());
