@@ -331,7 +331,8 @@ fn split_guard(m: &syn::ExprMatch, i: usize) -> syn::ExprMatch {
     let (_, g) = arm.guard.take().expect("a guarded arm");
     let body = &arm.body;
     let inner: Expr = syn::parse_quote!(match #scrut { #(#rest)* _ => #body });
-    arm.body = Box::new(syn::parse_quote!({ if #g { #body } else { #inner } }));
+    let new: Expr = syn::parse_quote!({ if #g { #body } else { #inner } });
+    *arm.body = new;
     arm.comma = Some(Default::default());
     out
 }
