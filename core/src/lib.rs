@@ -134,6 +134,13 @@ pub mod __private {
         }
     }
 
+    /// The zeros `xs.map(..)` fills: an array as long as `xs`, of an element
+    /// type inferred from what is stored in it.
+    #[inline]
+    pub fn zero_array_like<E, T: crate::Tangent, const N: usize>(_: &[E; N]) -> [T; N] {
+        [T::zero(); N]
+    }
+
     /// `prefix.label`, or `label` for an empty prefix.
     pub fn join(prefix: &str, label: &str) -> String {
         if prefix.is_empty() {

@@ -178,7 +178,8 @@ impl Out<'_> {
         );
         let attrs = self.attrs((!k.full).then_some(doc.as_str()));
         let vis = self.vis(k);
-        quote!(#attrs #vis fn #name(#(#params,)* #(#tans),*) -> (#r, #r))
+        let g = &self.sig.generics;
+        quote!(#attrs #vis fn #name #g(#(#params,)* #(#tans),*) -> (#r, #r))
     }
 
     fn pullback_sig(&self, name: &Ident, k: Kind) -> TokenStream {
@@ -195,9 +196,12 @@ impl Out<'_> {
         );
         let attrs = self.attrs((!k.full).then_some(doc.as_str()));
         let vis = self.vis(k);
+        let g = &sig.generics;
+        // The closure's type depends on the const parameters (a tape `[_; N]`).
+        let captured = sig.generics.const_params().map(|c| &c.ident);
         quote! {
-            #attrs #vis fn #name(#(#params),*)
-                -> (#r, impl ::core::ops::FnOnce(#r) -> (#(#cts,)*) + use<>)
+            #attrs #vis fn #name #g(#(#params),*)
+                -> (#r, impl ::core::ops::FnOnce(#r) -> (#(#cts,)*) + use<#(#captured),*>)
         }
     }
 
@@ -252,6 +256,7 @@ impl Out<'_> {
 
     fn vjp_fn(&self, n: &Fresh) -> TokenStream {
         let sig = self.sig;
+        let g = &sig.generics;
         let f = &sig.name;
         let r = &sig.ret;
         let params = primal_params(sig);
@@ -267,7 +272,7 @@ impl Out<'_> {
         let vis = &sig.vis;
         let (y, pullback, bar_out) = (&n.y, &n.pullback, &n.bar_out);
         quote! {
-            #attrs #vis fn #name(#(#params,)* #bar_out: #r) -> (#r, (#(#cts,)*)) {
+            #attrs #vis fn #name #g(#(#params,)* #bar_out: #r) -> (#r, (#(#cts,)*)) {
                 #pro
                 let (#y, #pullback) = #pb(#(#args),*);
                 (#y, #pullback(#bar_out))
@@ -329,6 +334,7 @@ impl Out<'_> {
     /// go through the rules.
     pub fn custom_companions(&self, c: &crate::attr::Custom, names: &mut Names) -> TokenStream {
         let sig = self.sig;
+        let g = &sig.generics;
         let f = &sig.name;
         let r = &sig.ret;
         let span = Span::call_site();
@@ -359,7 +365,7 @@ impl Out<'_> {
             let attrs = self.attrs(Some(&doc));
             let vis = &sig.vis;
             out.extend(quote! {
-                #attrs #vis fn #vn(#(#params,)* #bar_out: #r) -> (#r, (#(#cts,)*)) {
+                #attrs #vis fn #vn #g(#(#params,)* #bar_out: #r) -> (#r, (#(#cts,)*)) {
                     #vr(#(#args,)* #bar_out)
                 }
             });
@@ -452,6 +458,7 @@ impl Out<'_> {
     /// `v`), by reverse mode over the forward mode (`f_jvp_vjp`).
     fn hvp_fn(&self, n: &Fresh) -> TokenStream {
         let sig = self.sig;
+        let g = &sig.generics;
         let f = &sig.name;
         let r = &sig.ret;
         let s = slots(sig, false);
@@ -472,7 +479,7 @@ impl Out<'_> {
         let attrs = self.attrs(Some(&doc));
         let vis = &sig.vis;
         quote! {
-            #attrs #vis fn #hvp(#(#params,)* #(#tans,)* #w: #r) -> (#r, (#(#cts,)*)) {
+            #attrs #vis fn #hvp #g(#(#params,)* #(#tans,)* #w: #r) -> (#r, (#(#cts,)*)) {
                 let ((y, _), cts) = #jv(#(#args,)* #(#dots,)* (<#r as ::adrift::Tangent>::zero(), #w));
                 (y, (#(cts.#picks,)*))
             }

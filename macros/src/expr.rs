@@ -716,6 +716,20 @@ impl Lowerer<'_> {
             let f = &fp.path;
             return Some(Val::Inact(quote!(#f(#(#args),*)), Shape::Int));
         }
+        if segs.last().is_some_and(|s| s.ident == "zero_array_like")
+            && segs.iter().any(|s| s.ident == "adrift")
+            && c.args.len() == 1
+            && let Expr::Reference(r) = &c.args[0]
+        {
+            // The zeros `xs.map(..)` fills (iter.rs): a constant of the
+            // array's length, its element type inferred.
+            let arr = match self.expr(&r.expr)? {
+                Val::Diff(Operand::Place(p), _) => self.place_tokens(&p),
+                v => self.decision_tokens(v),
+            };
+            let f = &fp.path;
+            return Some(Val::Diff(Operand::Const(quote!(#f(&#arr))), Shape::Opaque));
+        }
         if segs.last().is_some_and(|s| s.ident == "zero_like")
             && segs.iter().any(|s| s.ident == "adrift")
         {

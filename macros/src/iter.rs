@@ -8,7 +8,11 @@
 //! xs.iter().map(|v| e).sum::<f64>() { let f = |v| e; let mut acc = 0.0; for v in xs { acc += f(v); } acc }
 //! xs.iter().map(f64::sin).sum()     (a function path is called by name: f64::sin(v))
 //! xs.iter().fold(init, |a, v| e)    { let f = |a, v| e; let mut acc = init; for v in xs { acc = f(acc, v); } acc }
+//! xs.map(|v| e)  (an array)         { let f = |v| e; let mut out = zeros; for (i, &v) in xs.iter().enumerate() { out[i] = f(v); } out }
 //! ```
+//!
+//! (The zeros of `xs.map(..)` are `[T::zero(); N]` with `T` inferred from
+//! the closure's result, so the element type may change: `wheels.map(|w| w.load)`.)
 //!
 //! (`into_iter()` and `&xs` likewise; the element type must be `f64` for
 //! `sum` and `product`, as `0.0` starts them.)
@@ -40,6 +44,19 @@ pub(crate) fn desugar(m: &ExprMethodCall) -> Option<Expr> {
                     __adrift_acc = #call(__adrift_acc, __adrift_v);
                 }
                 __adrift_acc
+            }});
+        }
+        "map" if m.args.len() == 1 && array_of(&m.receiver).is_none() => {
+            let arr = &m.receiver;
+            let (def, call) = callee(&m.args[0]);
+            return Some(syn::parse_quote_spanned! {span=> {
+                let __adrift_arr = #arr;
+                #def
+                let mut __adrift_out = ::adrift::__private::zero_array_like(&__adrift_arr);
+                for (__adrift_i, &__adrift_v) in __adrift_arr.iter().enumerate() {
+                    __adrift_out[__adrift_i] = #call(__adrift_v);
+                }
+                __adrift_out
             }});
         }
         _ => return None,

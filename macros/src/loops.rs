@@ -159,7 +159,25 @@ impl<'a> Lowerer<'a> {
                 let range = if rev { quote!((#range).rev()) } else { range };
                 // In i128, so negative bounds count right; never below zero.
                 let one = if inclusive { quote!(+ 1) } else { quote!() };
+                let generic = |e: &Expr| {
+                    let ts = e.to_token_stream().to_string();
+                    self.const_params
+                        .iter()
+                        .any(|c| ts.split_whitespace().any(|w| w == c))
+                };
+                let from_zero = matches!(strip(start), Expr::Lit(l) if l.lit.to_token_stream().to_string() == "0");
                 let trip = match (cs, ce) {
+                    // `0..N` of a const parameter: `[_; N]` (arithmetic on
+                    // `N` is not allowed in an array length on stable Rust).
+                    (Some(_), Some(e))
+                        if from_zero
+                            && !inclusive
+                            && generic(end)
+                            && matches!(strip(end), Expr::Path(_)) =>
+                    {
+                        Trip::Const(e)
+                    }
+                    _ if generic(start) || generic(end) => Trip::Dynamic,
                     (Some(s), Some(e)) if !dynamic => Trip::Const(quote!({
                         let n = (#e) as i128 - (#s) as i128 #one;
                         if n > 0 { n as usize } else { 0 }

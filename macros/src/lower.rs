@@ -86,6 +86,8 @@ pub struct Lowerer<'a> {
     pub(crate) has_return: bool,
     /// Depth of loops around the current statement.
     pub(crate) loops: usize,
+    /// The function's const parameters (`N` of `<const N: usize>`).
+    pub(crate) const_params: Vec<String>,
     /// The exits of the loops around the current statement (exits.rs).
     pub(crate) frames: Vec<crate::exits::Frame>,
     pub(crate) ret_ty: syn::Type,
@@ -113,6 +115,11 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         has_return: contains_return(block),
         loops: 0,
         frames: Vec::new(),
+        const_params: sig
+            .generics
+            .const_params()
+            .map(|c| c.ident.to_string())
+            .collect(),
         ret_ty: sig.ret.clone(),
         bindings: Vec::new(),
     };

@@ -80,6 +80,8 @@ pub struct Sig {
     /// `&self` (`Some(true)`) or `self` (`Some(false)`): argument 0 is the
     /// receiver, under the name the body was rewritten to (`this`).
     pub receiver: Option<bool>,
+    /// Const parameters (`<const N: usize>`), repeated on every companion.
+    pub generics: syn::Generics,
     /// An associated function (a method, or a function in an annotated
     /// `impl` block): the companions are associated functions too, and the
     /// chain-rule ones are `Type::__f_jvp_full` instead of `f::jvp_full`.
@@ -197,11 +199,26 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
             "`extern` functions are not supported by `#[differentiable]`",
         );
     }
-    if !s.generics.params.is_empty() || s.generics.where_clause.is_some() {
+    // Const parameters are fine (`fn axle<const N: usize>(w: [Wheel; N])`):
+    // every companion takes them too. Type and lifetime parameters are not.
+    for p in &s.generics.params {
+        match p {
+            syn::GenericParam::Const(c) if c.default.is_none() => {}
+            syn::GenericParam::Const(c) => {
+                errs.push_spanned(c, "defaults of const parameters are not supported here")
+            }
+            other => errs.push_spanned(
+                other,
+                "type and lifetime parameters are not supported by `#[differentiable]` (const \
+                 parameters such as `<const N: usize>` are): write the function for concrete \
+                 types (`f64`, arrays, structs)",
+            ),
+        }
+    }
+    if let Some(w) = &s.generics.where_clause {
         errs.push_spanned(
-            &s.generics,
-            "generic parameters are not supported by `#[differentiable]`: write the function \
-             for concrete types (`f64`, arrays, structs)",
+            w,
+            "`where` clauses are not supported by `#[differentiable]`",
         );
     }
     if let Some(v) = &s.variadic {
@@ -406,6 +423,7 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
         args,
         ret,
         receiver,
+        generics: s.generics.clone(),
         assoc,
     })
 }

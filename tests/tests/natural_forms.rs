@@ -370,3 +370,37 @@ corpus! {
             + x.into_iter().fold(0.0, energy)
     }
 }
+
+corpus! {
+    // Const generics: one axle function for any number of wheels.
+    const_generic_axle(w3: [f64; 3] = [0.5..2.0, 0.5..2.0, 0.5..2.0], w5: [f64; 5] = [0.5..2.0, 0.5..2.0, 0.5..2.0, 0.5..2.0, 0.5..2.0], a: f64 = -0.3..0.3) -> f64 {
+        axle_n(w3, a) + axle_n(w5, 0.5 * a) * axle_n([a, 1.0], a)
+    }
+}
+
+/// Generic over the number of wheels: every companion takes `N` too.
+#[adrift::differentiable]
+pub fn axle_n<const N: usize>(c: [f64; N], alpha: f64) -> f64 {
+    let mut f = 0.0;
+    for (i, ci) in c.iter().enumerate() {
+        f += ci * (alpha * (1.0 + 0.1 * i as f64)).atan();
+    }
+    let mut m = [0.0; N];
+    for i in 0..N {
+        m[i] = c[i] * alpha;
+    }
+    f + m.iter().sum::<f64>() / N as f64
+}
+
+corpus! {
+    // `xs.map(|v| ..)` on arrays, also changing the element type.
+    array_map(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], k: f64 = 0.5..2.0) -> [f64; 3] {
+        let y = x.map(|v| (k * v).sin());
+        let z = y.map(f64::cos);
+        [z[0] * y[1], z[1] + y[2], z[2] * k]
+    }
+    array_map_struct(w: [Wheel; 2] = [wheel(true, Side::Left), wheel(false, Side::Right)], a: f64 = -0.3..0.3) -> f64 {
+        let loads = w.map(|x| x.c * a.cos());
+        loads[0] * w[1].y + loads[1] * loads[0]
+    }
+}
