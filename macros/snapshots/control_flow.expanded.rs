@@ -18,6 +18,7 @@ pub fn damped_sum(x: [f64; 3], k: f64) -> f64 {
     unused_parens,
     unused_assignments,
     non_snake_case,
+    unreachable_patterns,
     clippy::all,
     clippy::pedantic,
     clippy::nursery
@@ -57,6 +58,7 @@ pub fn damped_sum_jvp(x: [f64; 3], k: f64, dot_x: [f64; 3], dot_k: f64) -> (f64,
     unused_parens,
     unused_assignments,
     non_snake_case,
+    unreachable_patterns,
     clippy::all,
     clippy::pedantic,
     clippy::nursery
@@ -130,6 +132,7 @@ pub fn damped_sum_pullback(
     unused_parens,
     unused_assignments,
     non_snake_case,
+    unreachable_patterns,
     clippy::all,
     clippy::pedantic,
     clippy::nursery
@@ -150,6 +153,7 @@ impl damped_sum {
         unused_parens,
         unused_assignments,
         non_snake_case,
+        unreachable_patterns,
         clippy::all,
         clippy::pedantic,
         clippy::nursery
@@ -165,6 +169,7 @@ impl damped_sum {
         unused_parens,
         unused_assignments,
         non_snake_case,
+        unreachable_patterns,
         clippy::all,
         clippy::pedantic,
         clippy::nursery

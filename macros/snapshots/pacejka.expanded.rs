@@ -11,6 +11,7 @@ pub fn pacejka(alpha: f64, fz: f64, t: &Tyre) -> f64 {
     unused_parens,
     unused_assignments,
     non_snake_case,
+    unreachable_patterns,
     clippy::all,
     clippy::pedantic,
     clippy::nursery
@@ -55,6 +56,7 @@ pub fn pacejka_jvp(
     unused_parens,
     unused_assignments,
     non_snake_case,
+    unreachable_patterns,
     clippy::all,
     clippy::pedantic,
     clippy::nursery
@@ -111,6 +113,7 @@ pub fn pacejka_pullback(
     unused_parens,
     unused_assignments,
     non_snake_case,
+    unreachable_patterns,
     clippy::all,
     clippy::pedantic,
     clippy::nursery
@@ -136,6 +139,7 @@ impl pacejka {
         unused_parens,
         unused_assignments,
         non_snake_case,
+        unreachable_patterns,
         clippy::all,
         clippy::pedantic,
         clippy::nursery
@@ -158,6 +162,7 @@ impl pacejka {
         unused_parens,
         unused_assignments,
         non_snake_case,
+        unreachable_patterns,
         clippy::all,
         clippy::pedantic,
         clippy::nursery
