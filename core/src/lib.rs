@@ -134,6 +134,16 @@ pub mod __private {
         }
     }
 
+    /// Implemented for nothing: the bound of the stand-ins an order-1
+    /// function leaves for `order = 2` callers (emit.rs), so that such a call
+    /// fails with this message at the call.
+    #[diagnostic::on_unimplemented(
+        message = "`{F}` is differentiated once: add `order = 2` to its `#[differentiable]` to call it from an `order = 2` function",
+        label = "this call needs the second derivatives of `{F}`",
+        note = "an `order = 2` function differentiates its own JVP, so each differentiable function it calls needs `#[differentiable(order = 2)]` too"
+    )]
+    pub trait NeedsOrder2<F> {}
+
     /// The zeros `xs.map(..)` fills: an array as long as `xs`, of an element
     /// type inferred from what is stored in it.
     #[inline]

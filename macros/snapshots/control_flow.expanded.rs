@@ -181,3 +181,29 @@ impl damped_sum {
         damped_sum_pullback(x, k)
     }
 }
+#[doc(hidden)]
+#[allow(non_camel_case_types, dead_code)]
+pub struct damped_sum_jvp {}
+#[allow(clippy::all, unused_variables)]
+impl damped_sum_jvp {
+    pub fn jvp_full<
+        A0: ::adrift::__private::NeedsOrder2<damped_sum>,
+        A1,
+        A2,
+        A3,
+        A4,
+        A5,
+        A6,
+        A7,
+    >(a0: A0, a1: A1, a2: A2, a3: A3, a4: A4, a5: A5, a6: A6, a7: A7) -> ! {
+        loop {}
+    }
+    pub fn pullback_full<A0: ::adrift::__private::NeedsOrder2<damped_sum>, A1, A2, A3>(
+        a0: A0,
+        a1: A1,
+        a2: A2,
+        a3: A3,
+    ) -> ! {
+        loop {}
+    }
+}

@@ -175,3 +175,48 @@ impl pacejka {
         pacejka_pullback(alpha, fz, t)
     }
 }
+#[doc(hidden)]
+#[allow(non_camel_case_types, dead_code)]
+pub struct pacejka_jvp {}
+#[allow(clippy::all, unused_variables)]
+impl pacejka_jvp {
+    pub fn jvp_full<
+        A0: ::adrift::__private::NeedsOrder2<pacejka>,
+        A1,
+        A2,
+        A3,
+        A4,
+        A5,
+        A6,
+        A7,
+        A8,
+        A9,
+        A10,
+        A11,
+    >(
+        a0: A0,
+        a1: A1,
+        a2: A2,
+        a3: A3,
+        a4: A4,
+        a5: A5,
+        a6: A6,
+        a7: A7,
+        a8: A8,
+        a9: A9,
+        a10: A10,
+        a11: A11,
+    ) -> ! {
+        loop {}
+    }
+    pub fn pullback_full<
+        A0: ::adrift::__private::NeedsOrder2<pacejka>,
+        A1,
+        A2,
+        A3,
+        A4,
+        A5,
+    >(a0: A0, a1: A1, a2: A2, a3: A3, a4: A4, a5: A5) -> ! {
+        loop {}
+    }
+}

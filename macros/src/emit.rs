@@ -317,6 +317,11 @@ impl Out<'_> {
         }
         let vis = &sig.vis;
         let cfgs = shared_attrs(self.item);
+        let second = if self.order2 {
+            TokenStream::new()
+        } else {
+            self.order1_stand_in()
+        };
         quote! {
             #(#cfgs)*
             #[doc(hidden)]
@@ -324,6 +329,48 @@ impl Out<'_> {
             #vis struct #f {}
             #(#cfgs)*
             impl #f { #fns }
+            #second
+        }
+    }
+
+    /// An `order = 2` caller differentiates `f_jvp` again and so calls
+    /// `f_jvp::jvp_full`; for an order-1 `f` these stand-ins exist with the
+    /// right arity and a bound nothing satisfies, so rustc's error at the call
+    /// says to add `order = 2` to `f` (`adrift::__private::NeedsOrder2`).
+    fn order1_stand_in(&self) -> TokenStream {
+        let sig = self.sig;
+        let f = &sig.name;
+        let fj = naming::jvp(f);
+        // `f_jvp`'s arguments: f's, then the tangents of f's slots; its own
+        // tangents: one per differentiable argument of those.
+        let n_slots = slots(sig, false).len();
+        let n_prim = sig.args.len() + n_slots;
+        let n_tan = sig.args.iter().filter(|a| a.is_diff()).count() + n_slots;
+        // (Both bounded: an unbounded `!` stand-in would add a "type
+        // annotations needed" error at the call.)
+        let stub = |name: Ident, n: usize, bound: bool| {
+            let tys: Vec<Ident> = (0..n).map(|i| quote::format_ident!("A{}", i)).collect();
+            let args: Vec<Ident> = (0..n).map(|i| quote::format_ident!("a{}", i)).collect();
+            let (t0, rest) = tys.split_first().expect("a JVP has arguments");
+            let b = bound.then(|| quote!(: ::adrift::__private::NeedsOrder2<#f>));
+            quote! {
+                pub fn #name<#t0 #b, #(#rest),*>(#(#args: #tys),*) -> ! {
+                    loop {}
+                }
+            }
+        };
+        let j = stub(naming::jvp_full(), n_prim + n_tan, true);
+        let p = stub(naming::pullback_full(), n_prim, true);
+        let vis = &sig.vis;
+        let cfgs = shared_attrs(self.item);
+        quote! {
+            #(#cfgs)*
+            #[doc(hidden)]
+            #[allow(non_camel_case_types, dead_code)]
+            #vis struct #fj {}
+            #(#cfgs)*
+            #[allow(clippy::all, unused_variables)]
+            impl #fj { #j #p }
         }
     }
 
