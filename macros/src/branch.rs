@@ -113,6 +113,8 @@ impl<'a> Lowerer<'a> {
             Val::Diff(Operand::Place(p), Shape::Opaque) if !p.proj.is_empty() => {
                 Some(self.place_tokens(&p))
             }
+            // A passive element of a tuple (`t.2`).
+            Val::Diff(Operand::Place(p), Shape::Bool) => Some(self.place_tokens(&p)),
             Val::Diff(..) => {
                 self.errs
                     .push_spanned(e, "a condition must be a `bool` (a comparison)");

@@ -271,9 +271,12 @@ impl Lowerer<'_> {
                             ops.push(o);
                             shapes.push(s);
                         }
-                        Val::Inact(..) => {
-                            self.errs.push_spanned(x, "tuples with integer or bool elements are not differentiable values");
-                            return None;
+                        // A passive element (the flag beside the values a
+                        // generated branch returns, when `order = 2`
+                        // differentiates a JVP): its tangent is itself.
+                        Val::Inact(ts, s) => {
+                            ops.push(Operand::Const(ts));
+                            shapes.push(s);
                         }
                     }
                 }

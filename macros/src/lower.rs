@@ -719,6 +719,12 @@ impl<'a> Lowerer<'a> {
                 let p = self.temp(Op::Use(c), s.clone(), pat.span());
                 Some((p, s))
             }
+            // A tuple of passive values (the flags a generated branch
+            // returns, when `order = 2` differentiates a JVP).
+            Val::Inact(ts, s @ Shape::Tuple(_)) => {
+                let p = self.temp(Op::Inactive(ts), s.clone(), pat.span());
+                Some((p, s))
+            }
             Val::Inact(..) => {
                 self.errs
                     .push_spanned(pat, "destructuring integer or bool values is not supported");

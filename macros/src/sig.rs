@@ -31,7 +31,9 @@ impl Shape {
             Shape::Scalar | Shape::Opaque => true,
             Shape::Int | Shape::Bool | Shape::Enum => false,
             Shape::Array(e) => e.is_diff(),
-            Shape::Tuple(v) => !v.is_empty() && v.iter().all(Shape::is_diff),
+            // (A tuple with a passive element carries the derivatives of the
+            // others; signatures refuse such tuples, `shape_of`.)
+            Shape::Tuple(v) => v.iter().any(Shape::is_diff),
         }
     }
 

@@ -98,3 +98,32 @@ fn second_order_signatures() {
     );
     assert!(d2.abs() < 1e-6, "{d2}");
 }
+
+/// Second order through a `while` loop with an early exit: the iterations
+/// the primal ran, differentiated twice.
+#[adrift::differentiable(order = 2)]
+pub fn damped_iteration(x: f64, k: f64) -> f64 {
+    let mut y = x;
+    let mut i = 0;
+    while i < 20 {
+        y = (k * y).sin() + 0.5 * x;
+        i += 1;
+        if y.abs() > 0.6 {
+            break;
+        }
+    }
+    y * k
+}
+
+proptest! {
+    #[test]
+    fn hessian_through_a_while_loop(x in -1.0..1.0f64, k in 0.2..0.9f64, seed in any::<u64>()) {
+        let p = (x, k);
+        let v = direction(&p, seed);
+        let grad = |p: &(f64, f64)| damped_iteration_vjp(p.0, p.1, 1.0).1;
+        let hv = damped_iteration_hvp(x, k, v.0, v.1, 1.0).1;
+        let fd = check::directional_fd(grad, &p, &v);
+        let scale = inf(&adrift::flatten(&grad(&p)));
+        prop_assert!(close(&adrift::flatten(&hv), &fd, scale), "{hv:?} vs {fd:?}");
+    }
+}
