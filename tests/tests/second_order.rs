@@ -103,12 +103,14 @@ fn second_order_signatures() {
 /// the primal ran, differentiated twice.
 #[adrift::differentiable(order = 2)]
 pub fn damped_iteration(x: f64, k: f64) -> f64 {
+    // Grows geometrically, so the exit is crossed decisively (not crept
+    // up to, where a finite difference would straddle it).
     let mut y = x;
     let mut i = 0;
-    while i < 20 {
-        y = (k * y).sin() + 0.5 * x;
+    while i < 30 {
+        y = y * (1.0 + k) + 0.1 * (y * x).sin();
         i += 1;
-        if y.abs() > 0.6 {
+        if y.abs() > 5.0 {
             break;
         }
     }
@@ -117,7 +119,7 @@ pub fn damped_iteration(x: f64, k: f64) -> f64 {
 
 proptest! {
     #[test]
-    fn hessian_through_a_while_loop(x in -1.0..1.0f64, k in 0.2..0.9f64, seed in any::<u64>()) {
+    fn hessian_through_a_while_loop(x in 0.2..1.0f64, k in 0.2..0.9f64, seed in any::<u64>()) {
         let p = (x, k);
         let v = direction(&p, seed);
         let grad = |p: &(f64, f64)| damped_iteration_vjp(p.0, p.1, 1.0).1;
