@@ -17,6 +17,7 @@
 //! same problem on the same machine), its medians join the table.
 
 mod dual;
+mod loops;
 
 use adrift::Tangent;
 use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
@@ -236,6 +237,41 @@ fn main() {
     targets.check(
         format!("`_vjp` of the right-hand side ≤ 2.5× the primal: {r:.2}×"),
         r <= 2.5,
+    );
+
+    // 1b. Loop tapes: the VJP of a 20-iteration loop by how its trip count
+    // is known (literal, local, run-time, `break` out of 40).
+    table.section("loop tapes: VJP of a 20-iteration loop");
+    let lx = [0.3, -0.2, 0.5, 0.1];
+    let mut lp = Interleaved::default();
+    lp.add("primal (`0..20`)", || {
+        black_box(loops::literal(black_box(lx), black_box(0.8)));
+    });
+    lp.add("`0..20` (literal bound)", || {
+        black_box(loops::literal_vjp(black_box(lx), black_box(0.8), 1.0));
+    });
+    lp.add("`let n = 20; 0..n` (local bound to a literal)", || {
+        black_box(loops::local_bound_vjp(black_box(lx), black_box(0.8), 1.0));
+    });
+    lp.add("`0..n` (run-time count)", || {
+        black_box(loops::runtime_vjp(
+            black_box(lx),
+            black_box(0.8),
+            black_box(20),
+            1.0,
+        ));
+    });
+    lp.add("`0..40` with `break` after 20", || {
+        black_box(loops::with_break_vjp(black_box(lx), black_box(0.8), 1.0));
+    });
+    let lt = lp.run(rounds);
+    for (name, t) in &lt {
+        table.row(name, *t, Some(lt[0].1));
+    }
+    let r = lt[3].1.as_secs_f64() / lt[1].1.as_secs_f64();
+    targets.check(
+        format!("VJP of a run-time-count loop ≤ 1.5× the literal-bound loop: {r:.2}×"),
+        r <= 1.5,
     );
 
     // 2. The seed's gradient problem, round-robin too.
