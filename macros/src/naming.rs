@@ -98,6 +98,9 @@ impl Names {
     pub fn claim_user(&mut self, user: &Ident, claimed: &mut HashSet<String>) -> Ident {
         let s = user.to_string();
         if claimed.insert(s.clone()) {
+            // (A name the body did not spell, from a desugaring, must be
+            // taken too, or a later `fresh` would hand it out again.)
+            self.taken.insert(s);
             user.clone()
         } else {
             let id = self.fresh(&s, user.span());

@@ -1,7 +1,9 @@
 //! The deterministic generator of `tests/tests/generated_corpus.rs`: random
 //! differentiable functions mixing intrinsics, branches, loops, mutation,
-//! early returns and calls, each checked by `corpus!` (finite differences,
-//! the dot-product identity, bit-equal primals).
+//! early returns and calls, and the natural forms (iterator chains, early
+//! exits, closures, methods, passive fields, lookups, pattern bindings,
+//! `loop` values, array `map`), each checked by `corpus!` (finite
+//! differences, the dot-product identity, bit-equal primals).
 //!
 //! The corpus is checked in; `cargo run -p adrift-tests --bin gen-corpus`
 //! rewrites it, and the test `generated_corpus_is_current` fails if the
@@ -12,7 +14,7 @@ use std::fmt::Write;
 /// The seed of the checked-in corpus.
 pub const SEED: u64 = 0x00AD_7F17;
 /// The number of functions in the checked-in corpus.
-pub const COUNT: usize = 120;
+pub const COUNT: usize = 500;
 
 struct Rng(u64);
 
@@ -141,7 +143,7 @@ impl Gen {
     fn stmt(&mut self, out: &mut String, allow_return: bool) {
         let ind = "        ";
         let w = |out: &mut String, s: String| out.push_str(&s);
-        match self.rng.below(12) {
+        match self.rng.below(21) {
             0 | 1 => {
                 let v = self.fresh();
                 let e = self.expr(2);
@@ -246,6 +248,118 @@ impl Gen {
                     ),
                 }
             }
+            // The natural forms: iterator chains, early exits, closures,
+            // methods on structs with passive fields, lookup tables, pattern
+            // bindings and computing guards, `loop` with a value, array map.
+            12 => {
+                let t = self.target();
+                let e = self.unary("v * 0.5");
+                w(
+                    out,
+                    format!("{ind}{t} += x.iter().map(|v| {e}).sum::<f64>() * 0.25;\n"),
+                );
+            }
+            13 => {
+                let t = self.target();
+                let c = self.rng.pick(CONSTS);
+                let e = self.unary(&format!("xi * {t}"));
+                w(
+                    out,
+                    format!(
+                        "{ind}for (i, &xi) in x.iter().enumerate() {{\n{ind}    if xi > {c} {{\n{ind}        continue;\n{ind}    }}\n{ind}    {t} = 0.5 * {t} + 0.25 * {e} + 0.1 * i as f64;\n{ind}    if {t} > 1.2 {{\n{ind}        break;\n{ind}    }}\n{ind}}}\n"
+                    ),
+                );
+            }
+            14 => {
+                let t = self.target();
+                let f = self.fresh();
+                let (a, b) = (self.atom(), self.atom());
+                let e = self.unary(&format!("a * {a}"));
+                w(
+                    out,
+                    format!(
+                        "{ind}let f{f} = |a: f64| {e};\n{ind}{t} = 0.5 * {t} + 0.5 * f{f}({b});\n"
+                    ),
+                );
+            }
+            15 => {
+                let t = self.target();
+                let wv = self.fresh();
+                let (c, a) = (self.bounded(), self.atom());
+                let flag = if self.rng.chance(50) { "true" } else { "false" };
+                w(
+                    out,
+                    format!(
+                        "{ind}let w{wv} = Wheel {{ c: 1.5 + {c}, steered: {flag} }};\n{ind}{t} += 0.3 * w{wv}.force({a}) + 0.1 * Wheel::grip(&w{wv}, {t});\n"
+                    ),
+                );
+            }
+            16 => {
+                let t = self.target();
+                let k = self.fresh();
+                w(
+                    out,
+                    format!(
+                        "{ind}let z{k} = ({t}).tanh() * 1.4 + 1.45;\n{ind}let k{k} = z{k}.floor() as usize;\n{ind}{t} += TABLE[k{k}] + (z{k} - k{k} as f64) * (TABLE[k{k} + 1] - TABLE[k{k}]);\n"
+                    ),
+                );
+            }
+            17 => {
+                let t = self.target();
+                let k = self.fresh();
+                let (b, a) = (self.bounded(), self.atom());
+                w(
+                    out,
+                    format!(
+                        "{ind}let k{k} = (({t}).tanh() * 1.4 + 1.5).floor() as usize;\n{ind}match k{k} {{\n{ind}    0 => {t} += {b},\n{ind}    m if x[m] > {a} => {t} = 0.5 * {t} + 0.25 * x[m],\n{ind}    m => {t} -= 0.25 * x[m] * ({t}).tanh(),\n{ind}}}\n"
+                    ),
+                );
+            }
+            18 => {
+                let t = self.target();
+                let r = self.fresh();
+                let e = self.bounded();
+                w(
+                    out,
+                    format!(
+                        "{ind}let mut it = 0;\n{ind}let r{r} = loop {{\n{ind}    it += 1;\n{ind}    let next = 0.5 * {t} + 0.25 * {e};\n{ind}    if it >= 3 {{\n{ind}        break next;\n{ind}    }}\n{ind}    {t} = next;\n{ind}}};\n{ind}{t} += 0.5 * r{r};\n"
+                    ),
+                );
+            }
+            19 => {
+                let t = self.target();
+                let m = self.fresh();
+                let a = self.atom();
+                let e = self.unary(&format!("v + {a}"));
+                let (i, j) = (self.rng.below(3), self.rng.below(3));
+                w(
+                    out,
+                    format!(
+                        "{ind}let m{m} = x.map(|v| {e});\n{ind}{t} += 0.25 * m{m}[{i}] * m{m}[{j}];\n"
+                    ),
+                );
+            }
+            20 => {
+                let t = self.target();
+                let e = self.bounded();
+                w(
+                    out,
+                    format!(
+                        "{ind}let mut k = 0;\n{ind}while k < 5 {{\n{ind}    {t} = 0.75 * {t} + 0.25 * {e};\n{ind}    k += 1;\n{ind}    if {t} < -0.9 {{\n{ind}        break;\n{ind}    }}\n{ind}}}\n"
+                    ),
+                );
+            }
+            _ if allow_return && self.rng.chance(30) => {
+                // `return` from inside a loop.
+                let t = self.target();
+                let e = self.expr(2);
+                w(
+                    out,
+                    format!(
+                        "{ind}for i in 0..3 {{\n{ind}    if x[i] * {t} > 1.1 {{\n{ind}        return {e};\n{ind}    }}\n{ind}}}\n"
+                    ),
+                );
+            }
             _ => {
                 if allow_return && self.rng.chance(50) {
                     let (a, e) = (self.expr(1), self.expr(2));
@@ -312,8 +426,11 @@ const HEADER: &str = r#"//! GENERATED by `cargo run -p adrift-tests --bin gen-co
 //! tests/src/corpus_gen.rs (seed and size there); do not edit by hand.
 //!
 //! Random differentiable functions mixing intrinsics, branches, loops,
-//! mutation, early returns and calls, each checked by finite differences,
-//! the dot-product identity and bit-equal primals.
+//! mutation, early returns and calls, iterator chains, `break`/`continue`,
+//! closures, methods on a struct with a passive field, lookup tables,
+//! pattern bindings and guards, `loop` with a value and array `map`, each
+//! checked by finite differences, the dot-product identity and bit-equal
+//! primals.
 
 #![allow(unused_mut, unused_variables, unused_assignments, clippy::all)]
 
@@ -332,6 +449,33 @@ const TYRE: Tyre = Tyre {
 #[differentiable]
 pub fn mix(a: f64, b: f64) -> f64 {
     0.5 * (a + b) + 0.25 * (a * b).sin()
+}
+
+/// An engine-map-like table for lookups with linear interpolation.
+const TABLE: [f64; 4] = [0.0, 0.4, 0.7, 0.85];
+
+/// A struct with a passive flag, and methods on it.
+#[derive(Clone, Copy, Debug, adrift::Tangent)]
+pub struct Wheel {
+    pub c: f64,
+    pub steered: bool,
+}
+
+#[differentiable]
+impl Wheel {
+    pub fn force(&self, a: f64) -> f64 {
+        if self.steered { (self.c * a).sin() } else { self.c * a.tanh() }
+    }
+
+    pub fn grip(w: &Wheel, s: f64) -> f64 {
+        w.force(0.5 * s) * 0.5 + self_free(s)
+    }
+}
+
+/// A free helper called from a method.
+#[differentiable]
+pub fn self_free(s: f64) -> f64 {
+    0.1 * s.atan()
 }
 
 /// A called helper with an array in and out.

@@ -9,5 +9,5 @@ fn generated_corpus_is_current() {
         on_disk == generate(SEED, COUNT),
         "tests/tests/generated_corpus.rs is stale: run `cargo run -p adrift-tests --bin gen-corpus`"
     );
-    const { assert!(COUNT >= 100) };
+    const { assert!(COUNT >= 500) };
 }

@@ -2,8 +2,11 @@
 //! tests/src/corpus_gen.rs (seed and size there); do not edit by hand.
 //!
 //! Random differentiable functions mixing intrinsics, branches, loops,
-//! mutation, early returns and calls, each checked by finite differences,
-//! the dot-product identity and bit-equal primals.
+//! mutation, early returns and calls, iterator chains, `break`/`continue`,
+//! closures, methods on a struct with a passive field, lookup tables,
+//! pattern bindings and guards, `loop` with a value and array `map`, each
+//! checked by finite differences, the dot-product identity and bit-equal
+//! primals.
 
 #![allow(unused_mut, unused_variables, unused_assignments, clippy::all)]
 
@@ -24,6 +27,37 @@ pub fn mix(a: f64, b: f64) -> f64 {
     0.5 * (a + b) + 0.25 * (a * b).sin()
 }
 
+/// An engine-map-like table for lookups with linear interpolation.
+const TABLE: [f64; 4] = [0.0, 0.4, 0.7, 0.85];
+
+/// A struct with a passive flag, and methods on it.
+#[derive(Clone, Copy, Debug, adrift::Tangent)]
+pub struct Wheel {
+    pub c: f64,
+    pub steered: bool,
+}
+
+#[differentiable]
+impl Wheel {
+    pub fn force(&self, a: f64) -> f64 {
+        if self.steered {
+            (self.c * a).sin()
+        } else {
+            self.c * a.tanh()
+        }
+    }
+
+    pub fn grip(w: &Wheel, s: f64) -> f64 {
+        w.force(0.5 * s) * 0.5 + self_free(s)
+    }
+}
+
+/// A free helper called from a method.
+#[differentiable]
+pub fn self_free(s: f64) -> f64 {
+    0.1 * s.atan()
+}
+
 /// A called helper with an array in and out.
 #[differentiable]
 pub fn rotate(p: [f64; 2], angle: f64) -> [f64; 2] {
@@ -34,2131 +68,11269 @@ pub fn rotate(p: [f64; 2], angle: f64) -> [f64; 2] {
 corpus! {
     gen_000(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
         let mut v1 = ((x[1]) * (x[2])).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + (x[2]) / (1.0 + (2.0_f64) * (2.0_f64))).tanh(),
-                1 => v1 -= 0.5 * (((v1).tanh().exp()).hypot(1.0)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1).mul_add(0.5_f64, 0.25) + x[1] + y).atan(),
+        v1 += ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + (x[2]) / (1.0 + (2.0_f64) * (2.0_f64))).tanh();
+        let mut v2 = (2.0_f64) / (1.0 + (x[2]) * (x[2])) - x[0] - v1;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + x[2] + (std::f64::consts::FRAC_PI_4).hypot(1.0)).tanh();
+            if it >= 3 {
+                break next;
             }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += ((v2 - v1) * ((0.3_f64) * (x[2]))).atan(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
         }
-        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
-            return ((0.3_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)));
+        let mut v5 = x;
+        v5[1] = (((v1) / (1.0 + (v2) * (v2))) / (1.0 + (v2 - x[0]) * (v2 - x[0]))).sin();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        if (x[2]).tanh() > (x[1]).tanh().powi(2) {
+            v2 = (((x[2]) * (x[2]) + 1.0).sqrt() + (v1) / (1.0 + (2.0_f64) * (2.0_f64))).sin();
+        } else {
+            v2 = (((v6).hypot(1.0)) / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1)))).sin();
         }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (x[2])) / (1.0 + ((x[0]).cos()) * ((x[0]).cos()))).atan(),
-                1 => v1 -= 0.5 * (((x[2]).tanh()) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).abs()) * (((x[2]) * (x[2]) + 1.0).sqrt())).atan(),
-            }
-        }
-        let mut v2 = x;
-        v2[0] = ((x[1]).atan2(2.0) + 1.0 / (1.0 + (0.3_f64) * (0.3_f64))).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((x[1]) * (0.3_f64)) / (1.0 + ((y).sin()) * ((y).sin()))).sin();
-            k += 1;
-        }
-        v1 *= 0.5 + 0.25 * ((v1 + y).tanh()).sin();
-        v3 = ((x[1] + v1).sin()).sin();
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+        let zv7 = (v2).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v2 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v2 * v1 + (std::f64::consts::FRAC_PI_4) * (x[1])
     }
-    gen_001(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[0])).tanh();
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 -= 0.5 * (2.0_f64 - y + (v1) / (1.0 + (x[0]) * (x[0]))).sin();
-        v1 += (((v1).max(0.5_f64)).tanh().powi(2)).tanh();
-        v1 * v1 + (v1) * (v1)
+    gen_001(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (y + x[2]).max(0.3_f64);
+        let mut v2 = (x[1] + v1).sin();
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        if v2 + v2 > (v2) * (v2) {
+            v2 = ((v1 + v2) / (1.0 + (x[0] - v2) * (x[0] - v2))).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v2) * (v2)).atan()).tanh(),
+                1 => v1 -= 0.5 * (((v1).abs()).hypot(1.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + 1.5_f64) / (1.0 + (v1 - y) * (v1 - y))).sin(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1) + 1.0).sqrt() + (v1).mul_add(2.0_f64, 0.25)).sin(),
+                1 => v1 -= 0.5 * (((v2) / (1.0 + (v2) * (v2))) / (1.0 + (v1 - v1) * (v1 - v1))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((y) * (y) + 1.0).sqrt() - v2 - v2).sin(),
+            }
+        }
+        [v1 * v1, v2 - y + v1]
     }
     gen_002(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).abs()).abs();
-        if (v1).mul_add(2.0_f64, 0.25) > 1.2 {
-            return ((y) / (1.0 + (v1) * (v1))) * (v1 - v1);
+        let mut v1 = (y).mul_add(1.5_f64, 0.25) - (x[2]) * (x[1]);
+        v1 -= 0.5 * ((v1).sin() - (x[2]) / (1.0 + (v1) * (v1))).atan();
+        let mut v2 = if x[0] + v1 < (y) / (1.0 + (0.3_f64) * (0.3_f64)) { ((v1) * (v1)) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1)))) } else { (v1 + v1).cos() };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y) / (1.0 + (v2) * (v2))) * ((v2) * (y))).tanh();
+            k += 1;
         }
-        let mut v2 = (((v1) * (y)) * ((v1) * (y)) + 1.0).sqrt();
-        if (v2).sin() > (v2).max(1.5_f64) {
-            v1 -= 0.5 * (v1 - v1 - (x[2]) * (v2)).atan();
-        } else {
-            v2 *= 0.5 + 0.25 * (((v2).tanh()).sin()).atan();
-        }
-        v1 += ((x[0] + v2) * ((y) / (1.0 + (0.3_f64) * (0.3_f64)))).atan();
-        let mut v3 = if x[1] + v1 < v1 + v1 { (v1).cos() + (y) * (x[2]) } else { ((v2) / (1.0 + (y) * (y))).atan() };
-        let mut v4 = x;
-        v4[0] = ((-0.75_f64 + v3).tanh().powi(2)).sin();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = x;
-        v6[0] = (((v1) * (v1) + 1.0).powf(0.75) - x[1] + y).tanh();
-        v6[1] += v6[0] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        v7 * v1 + (v2) / (1.0 + (x[1]) * (x[1]))
+        v1 * v1 + (x[0]).tanh().exp()
     }
-    gen_003(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)) / (1.0 + ((x[0]) / (1.0 + (y) * (y))) * ((x[0]) / (1.0 + (y) * (y))));
-        v1 += ((v1) * (v1) + (v1).max(2.0_f64)).atan();
-        v1 *= 0.5 + 0.25 * ((v1 - 0.3_f64) * (y - x[0])).tanh();
-        let mut v2 = if v1 + x[0] < v1 - x[0] { 1.0 / (1.0 + (v1 - y) * (v1 - y)) } else { y - 0.5_f64 - v1 + v1 };
-        [v1 * v1, 1.0 / (1.0 + (v2) * (v2)) + v1]
-    }
-    gen_004(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]).tanh().exp());
-        if v1 - 0.5_f64 > v1 + x[2] {
-            v1 *= 0.5 + 0.25 * (f64::sin_cos((v1) / (1.0 + (x[1]) * (x[1]))).1).atan();
-        }
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
+    gen_003(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - 2.0_f64).tanh();
         for i in 0..3 {
-            match i {
-                0 => v1 += ((y - v1).mul_add(2.0_f64, 0.25)).atan(),
-                1 => v1 -= 0.5 * ((1.5_f64 + y) / (1.0 + (y - v1) * (y - v1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + std::f64::consts::FRAC_PI_4).abs()).sin(),
+            if x[i] * v1 > 1.1 {
+                return ((x[0]) * (x[0]) + 1.0).sqrt() + 0.5_f64 + x[2];
             }
         }
-        let mut v4 = (((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))) + 1.0).sqrt();
-        v4 * v4 + v4 - v4
-    }
-    gen_005(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[1] + (x[0]) * (x[0]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((y + v1) * (((v1) * (v1) + 1.0).ln())).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if (y) * (v1) > ((v1) * (v1) + 1.0).sqrt() {
+            v1 = (((v1) * (v1)).cos()).sin();
         }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut v2 = if (v1).atan2(2.0) < x[1] - v1 { (v1 + -0.75_f64) * ((v1) / (1.0 + (x[2]) * (x[2]))) } else { (v1 + v1).abs() };
-        v1 * v2 + x[1] + v2
-    }
-    gen_006(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = x[2] + 0.3_f64 + (x[0]) / (1.0 + (x[0]) * (x[0]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        if v1 - v1 > v1 - v1 {
-            v1 += ((v1) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (y) * (y))).atan();
-        }
-        v1 = mix(v1, v1);
-        [v1 * v1, (v1) * (v1) + v1]
-    }
-    gen_007(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[0] - (x[2]).tanh();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).abs()) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).sin(),
-                1 => v1 -= 0.5 * (((1.5_f64).atan2(2.0)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[1]).hypot(1.0) - y - v1).tanh(),
-            }
-        }
-        let mut v2 = ((v1) / (1.0 + (v1) * (v1))).tanh().exp();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y + v1).cos()).sin();
-            k += 1;
-        }
-        v1 * v1 + x[1] - 2.0_f64
-    }
-    gen_008(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((x[2]).tanh().exp()).hypot(1.0);
-        let mut v2 = v1 - y - (v1).tanh().powi(2);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        let mut v3 = x;
-        v3[1] = ((v2) / (1.0 + (v1) * (v1)) - (v2).tanh()).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        for i in 0..3 {
-            v4 = 0.5 * v4 + (x[i] * v4).atan2(2.0);
-        }
-        if -0.75_f64 - v4 > (std::f64::consts::FRAC_PI_4).atan() {
-            v1 -= 0.5 * ((v4) / (1.0 + (v4) * (v4)) + (v2) * (v4)).sin();
-        } else {
-            v4 -= 0.5 * (v4 - v4 - (v2) / (1.0 + (y) * (y))).tanh();
-        }
-        [v2 * v1, ((v4) * (v4) + 1.0).ln() + v2]
-    }
-    gen_009(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).mul_add(-0.75_f64, 0.25)) * ((x[0]).sin());
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).sin() - (x[0]) * (x[1])).sin();
-            k += 1;
-        }
-        let mut v2 = f64::sin_cos(v1).1 + v1 + v1;
-        if ((1.5_f64) * (1.5_f64) + 1.0).ln() > x[2] - x[0] {
-            v1 -= 0.5 * (((y) / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2)))).tanh();
-        }
-        let mut v3 = (v2) * (x[1]) + (v1) * (x[2]);
-        let [v4, v5] = rotate([v3, x[1]], 0.3);
-        v3 = v4 - v5;
-        v1 = mix(v1, x[0]);
-        v1 -= 0.5 * (y + v2 - v1 + v2).sin();
-        v3 * v3 + (v2) / (1.0 + (v3) * (v3))
-    }
-    gen_010(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[0] - (x[0]).tanh().powi(2);
-        let mut v2 = if x[1] + std::f64::consts::FRAC_PI_4 < v1 + x[1] { 1.0 / (1.0 + (((y) * (y) + 1.0).sqrt()) * (((y) * (y) + 1.0).sqrt())) } else { v1 + v1 - x[1] + v1 };
-        let mut v3 = (x[1]).abs() + (v2) / (1.0 + (v2) * (v2));
-        let mut v4 = ((v3).cos()).cos();
-        let mut v5 = if (v2).mul_add(0.5_f64, 0.25) < (-0.75_f64).mul_add(2.0_f64, 0.25) { ((v4).hypot(1.0)) / (1.0 + (x[2] - v3) * (x[2] - v3)) } else { v3 - v1 - x[1] - y };
-        v3 *= 0.5 + 0.25 * (v5 - v3 - (y) / (1.0 + (y) * (y))).tanh();
-        v1 * v2 + v3 + x[1]
-    }
-    gen_011(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) * (x[1]) + (x[2]).cos();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y).sin()) * ((x[0]).tanh())).sin(),
-                1 => v1 -= 0.5 * (((x[0]) / (1.0 + (y) * (y))) * (v1 + v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[0] + v1) * (((v1) * (v1) + 1.0).sqrt())).atan(),
-            }
-        }
-        if (v1) * (v1) > (v1) / (1.0 + (v1) * (v1)) {
-            v1 = ((1.0 / (1.0 + (v1) * (v1))) * ((v1).cos())).sin();
-        } else {
-            v1 = ((0.5_f64) * (v1) - v1 - v1).atan();
-        }
-        let mut v2 = if (v1).tanh() < (v1) * (v1) { (2.0_f64 + y).cos() } else { ((v1) * (v1)).mul_add(2.0_f64, 0.25) };
-        v2 = ((((x[2]) * (x[2]) + 1.0).powf(0.75)) * (x[0] + v1)).tanh();
-        if x[1] + v2 > 1.2 {
-            return (y) * (std::f64::consts::FRAC_PI_4) + (v1) * (v2);
-        }
-        v2 * v1 + (x[1]) * (x[0])
-    }
-    gen_012(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]).tanh().exp()) * ((x[1]) / (1.0 + (x[2]) * (x[2])));
-        let mut v2 = 1.0 / (1.0 + (v1 - x[0]) * (v1 - x[0]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v2 - v2 - (v1).mul_add(0.3_f64, 0.25)).tanh();
-            k += 1;
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).atan() * 0.5;
-        }
-        let mut v3 = v1 - y + (v2).tanh().exp();
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).sin();
-        }
-        v2 * v3 + (std::f64::consts::FRAC_PI_4) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_013(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[0]) * (x[0]))) * ((y).atan());
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (y + v1 + x[2] + v1).atan();
-            k += 1;
-        }
-        if (v1) * (y) > (v1) / (1.0 + (v1) * (v1)) {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).max(-0.75_f64)).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * (((y) / (1.0 + (v1) * (v1))).cos()).sin();
-        }
-        let mut v2 = x;
-        v2[2] = (((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 = ((v3 + 0.3_f64) * (f64::sin_cos(x[0]).1)).sin();
-        v1 * v3 + (y).tanh()
-    }
-    gen_014(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1] - x[0]) * (x[1] - x[0]) + 1.0).sqrt();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) * (1.5_f64) + x[2] - v1).atan(),
-                1 => v1 -= 0.5 * ((0.5_f64).atan2(2.0) - (x[1]).cos()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((x[2]).atan()) * ((x[2]).atan()))).sin(),
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
-            k += 1;
-        }
-        if v1 - v1 > (x[1]) * (y) {
-            v1 *= 0.5 + 0.25 * ((x[2] + x[0]) / (1.0 + (v1 - v1) * (v1 - v1))).tanh();
-        } else {
-            v1 += ((1.5_f64) * (v1) + ((0.5_f64) * (0.5_f64) + 1.0).sqrt()).atan();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (2.0_f64 - v1 + (x[1]) * (v1)).sin();
-            k += 1;
-        }
-        v1 * v1 + (y).abs()
-    }
-    gen_015(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (y) * (y))) * (x[2] - y);
-        if 1.0 / (1.0 + (x[2]) * (x[2])) > v1 + v1 {
-            v1 = (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).tanh();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(-0.75_f64, 0.25);
-        }
-        let mut v2 = x;
-        v2[0] = (((v1) / (1.0 + (y) * (y))).atan2(2.0)).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 += ((((v3) * (v3) + 1.0).ln()).abs()).sin();
-        v1 * v3 + 1.0 / (1.0 + (v1) * (v1))
-    }
-    gen_016(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[1]) * ((x[2]) * (x[1]));
-        let mut v2 = x;
-        v2[1] = ((v1).mul_add(0.3_f64, 0.25) + y + 0.5_f64).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 += ((x[0]).abs() - (v1) * (v1)).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - v1 - v1).tanh();
-            k += 1;
-        }
-        let mut v4 = (v3).abs() + v3 + v1;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((y) / (1.0 + (v4) * (v4)) + (1.5_f64) * (v4)).sin(),
-                1 => v1 -= 0.5 * (((v4) / (1.0 + (v3) * (v3))) * ((v1) / (1.0 + (v3) * (v3)))).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v3) / (1.0 + (v4) * (v4)) - (v1).tanh()).tanh(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v3 += (f64::sin_cos(v3).1 + (y) / (1.0 + (v4) * (v4))).tanh(),
-                1 => v3 -= 0.5 * (((v4).tanh()).atan()).atan(),
-                _ => v3 *= 0.5 + 0.25 * (v3 - v3 - (v1) / (1.0 + (v3) * (v3))).sin(),
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((x[0]) / (1.0 + (y) * (y))) * (v3 - v3)).atan();
-            k += 1;
-        }
-        v4 * v4 + 0.5_f64 + v4
-    }
-    gen_017(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64).cos()).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
-        }
-        let mut v2 = 0.5_f64 - x[1] - (v1) * (v1);
-        v1 += ((((v1) * (v1) + 1.0).ln()).atan()).tanh();
-        v1 * v1 + (v1).mul_add(0.5_f64, 0.25)
-    }
-    gen_018(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - 0.3_f64 + x[0];
-        let mut v2 = if (v1).max(2.0_f64) < v1 - v1 { ((1.5_f64) / (1.0 + (v1) * (v1))) * (v1 - -0.75_f64) } else { 1.0 / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1))) };
-        let mut v3 = ((v1).hypot(1.0)) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))));
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((v1 + v3) * ((v3).mul_add(-0.75_f64, 0.25))).tanh();
-            k += 1;
-        }
-        let mut v4 = x;
-        v4[1] = ((v2 - v1).atan()).sin();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v2 * v3 + (x[0]).tanh().exp()
-    }
-    gen_019(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[1] - x[2]) * ((x[2]).tanh().powi(2));
-        let mut v2 = (x[0]) / (1.0 + (v1) * (v1)) + f64::sin_cos(0.5_f64).1;
-        v1 += (((y - v2) * (y - v2) + 1.0).ln()).sin();
-        v2 = ((v1 + 0.3_f64).tanh().exp()).atan();
-        [v1 * v2, (y).max(0.3_f64) + v1]
-    }
-    gen_020(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + ((x[0]).hypot(1.0)) * ((x[0]).hypot(1.0)));
-        let mut v2 = if v1 + y < 0.3_f64 - x[0] { (v1 - v1) * (((x[0]) * (x[0]) + 1.0).sqrt()) } else { v1 + v1 + (v1) / (1.0 + (y) * (y)) };
-        v2 += (((v1) * (1.5_f64)).atan2(2.0)).sin();
-        v2 *= 0.5 + 0.25 * (v1 + y + v1 + v1).atan();
-        [v2 * v1, (x[2]) / (1.0 + (v1) * (v1)) + v2]
-    }
-    gen_021(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((x[2]) * (x[0])).tanh();
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        v1 -= 0.5 * (((x[1]).tanh().powi(2)).abs()).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((0.3_f64) * (0.3_f64) + 1.0).ln()).tanh().powi(2)).tanh();
-            k += 1;
-        }
-        [v1 * v1, v1 - y + v1]
-    }
-    gen_022(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = 1.0 / (1.0 + (x[1] - x[0]) * (x[1] - x[0]));
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        let mut v2 = ((v1) / (1.0 + (v1) * (v1))).tanh();
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v2 * v2, (x[2]) * (v2) + v2]
-    }
-    gen_023(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (f64::sin_cos(x[1]).1) * (x[1] + x[1]);
-        v1 = ((v1 - v1).hypot(1.0)).sin();
-        let mut v2 = ((v1).abs()) / (1.0 + ((y) * (v1)) * ((y) * (v1)));
-        let mut v3 = ((x[1]).max(-0.75_f64)) / (1.0 + ((v1) * (v2)) * ((v1) * (v2)));
-        let mut v4 = f64::sin_cos((v1) / (1.0 + (y) * (y))).1;
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((v2 - v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-            k += 1;
-        }
-        if (v1) * (v4) > (x[1]) * (x[1]) {
-            v3 = ((v4) * (2.0_f64) - (v2).hypot(1.0)).sin();
-        } else {
-            v4 *= 0.5 + 0.25 * (((v1 + v3) * (v1 + v3) + 1.0).ln()).atan();
-        }
-        v2 * v2 + (v2).hypot(1.0)
-    }
-    gen_024(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (std::f64::consts::FRAC_PI_4 - x[2]).tanh().exp();
-        v1 *= 0.5 + 0.25 * (v1 - v1 - (v1) * (v1)).tanh();
-        let mut v2 = (((1.5_f64) * (1.5_f64) + 1.0).sqrt()) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
-        v2 *= 0.5 + 0.25 * (((v2) * (v2) + 1.0).ln() - (v1) / (1.0 + (v1) * (v1))).sin();
-        let mut v3 = x;
-        v3[2] = (((y).sin()).atan()).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = x[0] - x[1] - v2 + v4;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        [v2 * v1, x[0] + v5 + v2]
-    }
-    gen_025(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))).max(0.3_f64);
-        v1 = mix(v1, v1);
-        let mut v2 = f64::sin_cos(v1 + v1).1;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v2) / (1.0 + (v1) * (v1)) - x[2] + 2.0_f64).sin(),
-                1 => v1 -= 0.5 * (((v2).tanh().exp()) / (1.0 + ((y) / (1.0 + (v2) * (v2))) * ((y) / (1.0 + (v2) * (v2))))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (v2 - v1 + v2 - v1).tanh(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v1).max(2.0_f64)).max(std::f64::consts::FRAC_PI_4)).atan(),
-                1 => v2 -= 0.5 * (v1 + v2 + (v2).cos()).tanh(),
-                _ => v2 *= 0.5 + 0.25 * ((v2) * (v1) + (y).atan()).tanh(),
-            }
-        }
-        [v1 * v2, v2 + v2 + v1]
-    }
-    gen_026(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[2]) * (x[2] + x[2]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1) * ((v1) * (v1))).atan(),
-                1 => v1 -= 0.5 * ((f64::sin_cos(v1).1).max(1.5_f64)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((y - 0.5_f64).hypot(1.0)).tanh(),
-            }
-        }
-        let mut v2 = x;
-        v2[2] = ((x[0]).tanh().exp() + (x[2]).atan()).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = ((y + v3) * (y + v3) + 1.0).ln();
-        let mut v5 = if (x[2]).sin() < y + y { (v3).hypot(1.0) - (x[2]) * (v1) } else { (v4).abs() + (-0.75_f64) * (v3) };
-        v4 * v5 + (0.5_f64).atan2(2.0)
-    }
-    gen_027(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]).max(0.5_f64)) * ((x[0]).max(0.5_f64)) + 1.0).powf(0.75);
-        if (v1).tanh().exp() > (v1).tanh() {
-            v1 -= 0.5 * ((v1 - v1).hypot(1.0)).tanh();
-        } else {
-            v1 -= 0.5 * ((((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).tanh();
-        }
-        v1 += ((v1 - v1) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
         for xi in x {
             v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
         }
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < ((v1) * (v1) + 1.0).sqrt() { ((v1).tanh().powi(2)).atan2(2.0) } else { ((x[2]).atan2(2.0)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1)))) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[2]).mul_add(2.0_f64, 0.25)).atan()).atan();
-            k += 1;
-        }
-        if v1 - v1 > (v2).tanh() {
-            v2 *= 0.5 + 0.25 * ((x[0]) / (1.0 + (v2) * (v2)) + (v2).tanh().exp()).sin();
-        } else {
-            v1 -= 0.5 * (((v2) * (v2)) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)))).sin();
-        }
-        let mut v3 = if (v2).tanh() < (v1).cos() { ((y) * (x[2])) * ((v2) * (v2)) } else { (y).tanh() - (v2) * (v2) };
-        v1 * v1 + (v3) / (1.0 + (v1) * (v1))
+        v1 = mix(v1, x[0]);
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
     }
-    gen_028(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = f64::sin_cos((y) / (1.0 + (x[0]) * (x[0]))).1;
-        if (v1) * (v1) > (v1) * (v1) {
-            v1 = (((v1 - x[1]) * (v1 - x[1]) + 1.0).ln()).tanh();
+    gen_004(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])) * ((y).sin());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
         }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - v1) * (v1 - v1)).tanh();
-            k += 1;
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[1] * mv2[2];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
         }
-        let mut v2 = x;
-        v2[1] = ((v1 - v1) * (-0.75_f64 + -0.75_f64)).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        [v3 * v1, ((x[0]) * (x[0]) + 1.0).ln() + v3]
+        v1 = mix(v1, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1).mul_add(0.5_f64, 0.25) - (v1) / (1.0 + (v1) * (v1))).sin(),
+            m if x[m] > 1.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]) / (1.0 + (v1) * (v1))
     }
-    gen_029(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[1]).tanh();
+    gen_005(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * (x[0] - x[2]);
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * (x[2] - 1.5_f64)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
         for i in 0..3 {
             match i {
-                0 => v1 += (((v1) / (1.0 + (0.5_f64) * (0.5_f64))).max(0.3_f64)).atan(),
-                1 => v1 -= 0.5 * (((v1) * (y)) * ((v1).tanh().exp())).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (1.5_f64) - x[0] + v1).sin(),
+                0 => v1 += ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((v1).cos()) * ((v1).cos()))).sin(),
+                1 => v1 -= 0.5 * ((x[0]) / (1.0 + (x[2]) * (x[2])) - 1.0 / (1.0 + (v1) * (v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) * (v1) + (x[2]).tanh()).atan(),
             }
+        }
+        let mut v3 = if (v1).abs() < y + v1 { ((v1) * (x[0])).tanh().powi(2) } else { (v1).sin() + (v1).tanh().powi(2) };
+        for i in 0..3 {
+            if x[i] * v3 > 1.1 {
+                return (1.0 / (1.0 + (v1) * (v1))).cos();
+            }
+        }
+        v1 * v1 + 1.0 / (1.0 + (v1) * (v1))
+    }
+    gen_006(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
+        let mut v2 = (v1 - v1) / (1.0 + (y + v1) * (y + v1));
+        let wv3 = Wheel { c: 1.5 + (((v2) * (x[2])).atan2(2.0)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(x[2]) + 0.1 * Wheel::grip(&wv3, v1);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v2 *= 0.5 + 0.25 * ((v1) * (x[0]) - v1 - v2).atan();
+        for xi in x {
+            v2 = v2 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let mut v5 = x;
+        v5[1] = (v1 - v2 + (v2) / (1.0 + (v1) * (v1))).atan();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let mut it = 0;
+        let rv7 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v2).abs() + (x[1]) * (v6)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv7;
+        v1 * v1 + (x[1]).tanh().exp()
+    }
+    gen_007(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) * (x[0])).tanh().powi(2);
+        let mut v2 = (1.0 / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25);
+        let mut v3 = x;
+        v3[1] = ((((v1) * (v1) + 1.0).powf(0.75)).hypot(1.0)).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = x;
+        v5[1] = (x[1] - 2.0_f64 + (y) * (2.0_f64)).atan();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let wv7 = Wheel { c: 1.5 + (((v4) / (1.0 + (v2) * (v2))).sin()).sin(), steered: true };
+        v2 += 0.3 * wv7.force(v1) + 0.1 * Wheel::grip(&wv7, v2);
+        let mut v8 = x;
+        v8[0] = ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).tanh();
+        v8[1] += v8[0] * 0.5;
+        let mut v9 = v8[0] + v8[1] * v8[2];
+        let mut it = 0;
+        let rv10 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((x[1]) / (1.0 + (x[1]) * (x[1])) - (v4) / (1.0 + (x[2]) * (x[2]))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv10;
+        let mut v11 = v6 - std::f64::consts::FRAC_PI_4 - ((v4) * (v4) + 1.0).sqrt();
+        v1 * v4 + v9 - v9
+    }
+    gen_008(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y) * (x[2]) + x[0] - x[1];
+        if ((x[1]) * (x[1]) + 1.0).powf(0.75) > 1.2 {
+            return ((v1) / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
+        }
+        let mut v2 = x;
+        v2[1] = ((x[1] - v1).sin()).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        if y + x[0] > (v1) / (1.0 + (v3) * (v3)) {
+            v1 *= 0.5 + 0.25 * ((x[2]) * (v3) - f64::sin_cos(v1).1).atan();
+        }
+        for i in 0..3 {
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).sqrt();
+        }
+        v3 * v3 + (y) * (-0.75_f64)
+    }
+    gen_009(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).atan();
+        if x[2] + v1 > (v1).max(0.3_f64) {
+            v1 -= 0.5 * (((y) / (1.0 + (x[1]) * (x[1]))) * ((v1) * (v1))).atan();
+        } else {
+            v1 = ((v1) * (v1) + v1 - v1).atan();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2]) / (1.0 + (v1) * (v1)) + y - x[0]).sin(),
+                1 => v1 -= 0.5 * ((1.0 / (1.0 + (v1) * (v1))).tanh()).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).sin(),
+            }
+        }
+        let [v2, v3] = rotate([v1, x[2]], 0.3);
+        v1 = v2 - v3;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).cos() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + ((y) * (y) + 1.0).sqrt()
+    }
+    gen_010(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + x[1] - (x[1]).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y - x[1]) * ((x[2]).tanh())).tanh();
+            k += 1;
         }
         let [v2, v3] = rotate([v1, v1], 0.3);
         v1 = v2 - v3;
-        v1 *= 0.5 + 0.25 * ((v1 - v1) * ((v1).tanh().exp())).tanh();
-        v1 += ((((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75)).sin();
-        let mut v4 = if v1 + v1 < (v1) * (0.3_f64) { ((0.5_f64).tanh()) / (1.0 + (v1 - v1) * (v1 - v1)) } else { ((x[2]).tanh().exp()) * ((v1).abs()) };
-        v4 * v1 + v1 + y
+        v1 = mix(v1, x[0]);
+        if (v1) * (v1) > (v1).atan2(2.0) {
+            v1 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) - y + v1).tanh();
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v1).tanh().exp() - (x[1]).atan2(2.0)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v5 = v1 - y + v1 - x[0];
+        v5 * v5 + (v5) * (y)
     }
-    gen_030(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[2])).sin();
-        let mut v2 = (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt();
+    gen_011(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] + x[1] - (x[0]) / (1.0 + (x[2]) * (x[2]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (v1) / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (v1) * (v1)) {
+            v1 += ((v1 - v1) * (((v1) * (v1) + 1.0).powf(0.75))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1 - 0.5_f64) * ((v1) * (v1))).sin();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).tanh()) * ((v1) * (v1))).sin(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (1.5_f64).tanh().exp()
+    }
+    gen_012(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((-0.75_f64) * (x[1])) / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1))).sin(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))).atan2(2.0)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) * ((x[1]).tanh().powi(2))).sin(),
+            }
+        }
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y) * (x[0])).atan2(2.0)).atan();
+            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1 - x[0]) * (v1 - x[0]))).sin();
             k += 1;
         }
-        let mut v3 = ((v1) * (v2)).tanh().powi(2);
-        v1 * v2 + v3 + v3
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) - (v1) * (v1)).tanh();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).abs()) * ((x[2]) * (x[2]))).sin(),
+                1 => v1 -= 0.5 * (((std::f64::consts::FRAC_PI_4) / (1.0 + (-0.75_f64) * (-0.75_f64))) / (1.0 + ((x[1]).atan()) * ((x[1]).atan()))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((y).atan())).tanh(),
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + v1 + v1
     }
-    gen_031(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]).atan() - ((1.5_f64) * (1.5_f64) + 1.0).powf(0.75);
-        if x[1] - v1 > (v1).sin() {
-            v1 += ((v1 - v1) * (v1 - v1)).atan();
+    gen_013(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])) * ((y).max(std::f64::consts::FRAC_PI_4));
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((0.3_f64).cos() - (v1) / (1.0 + (v1) * (v1))).tanh(),
+                1 => v1 -= 0.5 * ((v1).sin() - (v1).atan2(2.0)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((y) / (1.0 + (v1) * (v1))) / (1.0 + (f64::sin_cos(y).1) * (f64::sin_cos(y).1))).tanh(),
+            }
+        }
+        let fv2 = |a: f64| f64::sin_cos(a * x[1]).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mv3 = x.map(|v| f64::sin_cos(v + x[0]).1);
+        v1 += 0.25 * mv3[1] * mv3[2];
+        let mut v4 = if x[1] - v1 < -0.75_f64 + v1 { (x[1] - v1) / (1.0 + (x[2] - x[2]) * (x[2] - x[2])) } else { ((-0.75_f64) * (x[1])) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt())) };
+        if (v4) * (x[1]) > x[0] - 1.5_f64 {
+            v1 += ((v1).mul_add(0.5_f64, 0.25) + ((0.3_f64) * (0.3_f64) + 1.0).sqrt()).tanh();
         } else {
-            v1 = (((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1).tanh().exp())).tanh();
+            v4 *= 0.5 + 0.25 * ((v1 - x[0]).tanh()).tanh();
+        }
+        let mv5 = x.map(|v| ((v + x[1]) * (v + x[1]) + 1.0).ln());
+        v1 += 0.25 * mv5[2] * mv5[0];
+        if (v1) / (1.0 + (v1) * (v1)) > x[0] + x[1] {
+            v1 += (v4 + x[2] + (v4) * (x[1])).atan();
+        } else {
+            v4 = (((v4 + v4) * (v4 + v4) + 1.0).powf(0.75)).tanh();
+        }
+        v1 * v4 + (v4) * (v1)
+    }
+    gen_014(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2] + y).mul_add(2.0_f64, 0.25);
+        let mut v2 = ((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
+        for xi in x {
+            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)) * (v2 - x[0])).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        v2 = (((v2) / (1.0 + (y) * (y))).atan2(2.0)).sin();
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += ((((v2) * (v2) + 1.0).ln()).abs()).sin(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((v2 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        [v2 * v1, (2.0_f64).atan2(2.0) + v2]
+    }
+    gen_015(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (y + y) * ((x[0]).abs());
+        let mut v2 = ((x[2]) * (x[1])).atan();
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - v1 - v1).tanh();
+            k += 1;
+        }
+        [v1 * v1, (v2).abs() + v1]
+    }
+    gen_016(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + x[1] + x[2];
+        let mut v2 = ((v1 - v1) * (v1 - v1) + 1.0).sqrt();
+        let mut v3 = ((v2) * (v2)) / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2))));
+        for xi in x {
+            v2 = v2 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v4 = ((v3) / (1.0 + (v3) * (v3))) * (f64::sin_cos(v2).1);
+        v2 * v3 + y + v4
+    }
+    gen_017(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt();
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - 2.0_f64 + 0.5_f64;
+        let [v4, v5] = rotate([v3, x[1]], 0.3);
+        v3 = v4 - v5;
+        let wv6 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1)))).tanh(), steered: true };
+        v3 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v3);
+        let zv7 = (v3).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v3 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v1 * v1 + v1 + v3
+    }
+    gen_018(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).ln()).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).mul_add(0.5_f64, 0.25)).tanh().powi(2)).atan();
+            k += 1;
+        }
+        let mut v2 = (((v1) * (v1) + 1.0).powf(0.75)).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
         }
         for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+            match i {
+                0 => v1 += (v1 - v2 - (v1) * (v2)).sin(),
+                1 => v1 -= 0.5 * ((v2) / (1.0 + (v2) * (v2)) - (x[1]) * (v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[0]).sin() + v2 + v1).tanh(),
+            }
         }
+        let mut v3 = ((v1) * (v2)).atan();
+        v3 * v3 + v1 - x[0]
+    }
+    gen_019(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).atan()).cos();
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+            match i {
+                0 => v1 += (1.0 / (1.0 + (v1) * (v1)) + v1 - v1).sin(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) * (v1 + v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).cos()).tanh(),
+            }
         }
+        let mut v2 = x;
+        v2[2] = ((x[0] - v1).cos()).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + ((v3) * (x[0])) * ((v3) * (x[0])))).atan(),
+                1 => v1 -= 0.5 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((x[0] - v1) * (v1 + y)).tanh(),
+            }
+        }
+        v3 * v1 + (v1) / (1.0 + (0.3_f64) * (0.3_f64))
+    }
+    gen_020(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 0.5_f64 - x[0] - x[2] - x[0];
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv3[0] * mv3[1];
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_021(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + x[0] + x[0] + x[2];
+        let mv2 = x.map(|v| (v + v1).mul_add(1.5_f64, 0.25));
+        v1 += 0.25 * mv2[0] * mv2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        let mv4 = x.map(|v| 1.0 / (1.0 + (v + v1) * (v + v1)));
+        v1 += 0.25 * mv4[1] * mv4[0];
         v1 * v1 + (v1).hypot(1.0)
     }
-    gen_032(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + 0.5_f64).tanh();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((2.0_f64) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh(),
-                1 => v1 -= 0.5 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2] + y) * (x[2] + v1)).atan(),
-            }
-        }
-        let mut v2 = (v1).hypot(1.0) + (0.5_f64).tanh().exp();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v2) * (y)) * ((v2) / (1.0 + (v1) * (v1)))).atan(),
-                1 => v1 -= 0.5 * (((v2).tanh().exp()) * (v2 - v1)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v2 + v2).sin()).tanh(),
-            }
-        }
-        if (v1).abs() > ((v2) * (v2) + 1.0).powf(0.75) {
-            v1 = (((v2).mul_add(1.5_f64, 0.25)).atan2(2.0)).tanh();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (-0.75_f64) + v2 - x[1]).atan();
-            k += 1;
-        }
-        if (y).atan() > (v1) * (v2) {
-            v2 -= 0.5 * (((v1).mul_add(1.5_f64, 0.25)).atan2(2.0)).tanh();
-        } else {
-            v2 -= 0.5 * ((v1) * (v1) + (x[1]) * (v1)).sin();
-        }
-        v1 * v2 + (y).atan()
-    }
-    gen_033(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).tanh().powi(2)).sin();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[0] + x[2] + (y).tanh().exp()).atan();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let mut v2 = ((v1) * (v1)) / (1.0 + ((-0.75_f64) * (v1)) * ((-0.75_f64) * (v1)));
-        v1 * v1 + v1 - v2
-    }
-    gen_034(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))).abs();
+    gen_022(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - x[0]).sin();
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
         v1 = mix(v1, v1);
-        let mut v2 = x;
-        v2[2] = ((v1) / (1.0 + (x[1]) * (x[1])) - v1 + x[1]).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 += ((0.3_f64).sin() - (v3) * (x[2])).sin();
-        v1 *= 0.5 + 0.25 * ((v1).tanh().exp() - (v3).tanh().powi(2)).atan();
-        let mut v4 = 1.0 / (1.0 + (x[0]) * (x[0])) + (v3).cos();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[0]) / (1.0 + (v4) * (v4))).tanh()).tanh(),
-                1 => v1 -= 0.5 * (((y) * (y)).atan2(2.0)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v3).tanh().exp()).tanh().exp()).atan(),
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
         for i in 0..3 {
-            v4 = 0.5 * v4 + (x[i] * v4).abs();
-        }
-        v4 * v3 + (x[2]).tanh()
-    }
-    gen_035(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) / (1.0 + (x[1]) * (x[1])) + (x[1]) / (1.0 + (x[0]) * (x[0]));
-        let mut v2 = x;
-        v2[2] = (((v1).tanh()) / (1.0 + (x[1] + v1) * (x[1] + v1))).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((f64::sin_cos(1.5_f64).1) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).tanh();
-            k += 1;
-        }
-        if (x[1]).sin() > (0.3_f64) * (v3) {
-            v3 -= 0.5 * ((2.0_f64) / (1.0 + (v1) * (v1)) - 0.5_f64 - v1).sin();
-        }
-        v3 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v4 = x;
-        v4[0] = (((x[2]) / (1.0 + (v3) * (v3))) * (f64::sin_cos(v3).1)).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 = mix(v5, v3);
-        v1 * v5 + 0.5_f64 - 0.3_f64
-    }
-    gen_036(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (0.5_f64 - x[2]) * (-0.75_f64 + x[0]);
-        let mut v2 = (v1) * (v1) - v1 + v1;
-        if (v1) * (x[2]) > 1.2 {
-            return ((y) * (y) + 1.0).powf(0.75) + (v1) * (v2);
-        }
-        let mut v3 = if v2 - v1 < (v1).tanh().exp() { v1 - -0.75_f64 - (x[0]) / (1.0 + (-0.75_f64) * (-0.75_f64)) } else { (1.0 / (1.0 + (x[0]) * (x[0]))).mul_add(std::f64::consts::FRAC_PI_4, 0.25) };
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).atan2(2.0);
-        }
-        let mut v4 = (((y).abs()) * ((y).abs()) + 1.0).ln();
-        let mut v5 = if (v2).tanh().powi(2) < x[2] + v4 { f64::sin_cos(0.3_f64).1 + (y).cos() } else { (1.0 / (1.0 + (v1) * (v1))).tanh().exp() };
-        v4 * v3 + ((x[2]) * (x[2]) + 1.0).ln()
-    }
-    gen_037(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[1]).1 + std::f64::consts::FRAC_PI_4 - x[2];
-        if (v1) * (v1) > (-0.75_f64) * (v1) {
-            v1 -= 0.5 * (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh();
-        }
-        if (v1).cos() > 1.2 {
-            return ((v1) * (v1)) * (((v1) * (v1) + 1.0).powf(0.75));
-        }
-        let mut v2 = x;
-        v2[1] = ((y).cos() + v1 + v1).sin();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 * v1 + v1 - x[0]
-    }
-    gen_038(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (0.5_f64) * (x[2]) + (y).mul_add(2.0_f64, 0.25);
-        let mut v2 = if y - y < y - v1 { x[1] + v1 + (v1) * (v1) } else { x[1] + y - (v1).atan() };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v2) * (v2)) - (v1) / (1.0 + (v1) * (v1))).atan();
-            k += 1;
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
         }
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).tanh();
         }
-        if (v1).tanh().exp() > (x[2]) / (1.0 + (x[1]) * (x[1])) {
-            v1 += ((((x[0]) * (x[0]) + 1.0).sqrt()) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1 + x[0]) * (v1 + x[0]) + 1.0).powf(0.75)).tanh();
-        }
-        v2 * v2 + (std::f64::consts::FRAC_PI_4).mul_add(0.3_f64, 0.25)
+        let mv2 = x.map(|v| (v + x[1]).cos());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        v1 * v1 + (v1).tanh().powi(2)
     }
-    gen_039(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[2])).abs();
-        let mut v2 = x[2] - 0.5_f64 - v1 + std::f64::consts::FRAC_PI_4;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+    gen_023(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (y - x[2]).cos();
+        let mv2 = x.map(|v| f64::sin_cos(v + x[1]).1);
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y + y) * (((v1) * (v1) + 1.0).ln())).atan();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(1.5_f64, 0.25)).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + x[2]) * (v1 + x[2])).sin();
+            k += 1;
         }
         for i in 0..3 {
             match i {
-                0 => v1 += ((v2 + v2) * (v1 - y)).tanh(),
-                1 => v1 -= 0.5 * ((v1) / (1.0 + (v2) * (v2)) - (y).atan2(2.0)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (v2)) / (1.0 + ((v2) * (v2)) * ((v2) * (v2)))).atan(),
+                0 => v1 += ((((v1).tanh().exp()) * ((v1).tanh().exp()) + 1.0).sqrt()).tanh(),
+                1 => v1 -= 0.5 * (((v1).tanh()) / (1.0 + (v1 + v1) * (v1 + v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).tanh().powi(2)).tanh(),
             }
         }
-        let mut v3 = x;
-        v3[1] = (((v1) * (v2)) * ((v2) * (y))).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v4 + (v1) / (1.0 + (v1) * (v1))
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
+        }
+        let mut v3 = if (x[0]).mul_add(-0.75_f64, 0.25) < -0.75_f64 - y { ((v1).tanh().exp()).tanh().exp() } else { (y + v1) / (1.0 + ((y).sin()) * ((y).sin())) };
+        [v3 * v3, (v3) / (1.0 + (v3) * (v3)) + v3]
     }
-    gen_040(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[1]) * ((2.0_f64) * (x[2]));
+    gen_024(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) * (std::f64::consts::FRAC_PI_4)) * (f64::sin_cos(x[2]).1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = (v1).tanh().powi(2) + f64::sin_cos(v1).1;
+        v1 *= 0.5 + 0.25 * (((x[0]).max(2.0_f64)).atan()).sin();
+        if (-0.75_f64) * (y) > (y).max(0.3_f64) {
+            v3 -= 0.5 * (((y).sin()).atan()).sin();
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * (((((x[1]) * (x[1]) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln()) + 1.0).powf(0.75)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        v1 += (v1 - y - (v1) * (1.5_f64)).sin();
+        [v3 * v1, v1 - v1 + v3]
+    }
+    gen_025(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] - x[1] - x[1] + x[2];
+        v1 *= 0.5 + 0.25 * ((2.0_f64 - v1) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((y).hypot(1.0) - (v1).abs()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (x[2] - v1 - v1 + v1).sin(),
+                1 => v1 -= 0.5 * (-0.75_f64 - v1 + v1 + v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).sin(),
+            }
+        }
+        if (x[1]).atan() > x[0] - v1 {
+            v1 += ((v1) / (1.0 + (x[1]) * (x[1])) + (x[2]) * (y)).tanh();
+        } else {
+            v1 -= 0.5 * ((x[1] + v1).hypot(1.0)).tanh();
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_026(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = f64::sin_cos(f64::sin_cos(x[0]).1).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = v1 + v1 - ((y) * (y) + 1.0).sqrt();
+        v1 -= 0.5 * ((v3 + x[1]).tanh().exp()).sin();
+        let mv4 = x.map(|v| (v + x[2]).sin());
+        v1 += 0.25 * mv4[2] * mv4[1];
+        let mv5 = x.map(|v| ((v + x[2]) * (v + x[2]) + 1.0).sqrt());
+        v3 += 0.25 * mv5[1] * mv5[1];
+        [v3 * v3, (v3) / (1.0 + (v1) * (v1)) + v3]
+    }
+    gen_027(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]).mul_add(-0.75_f64, 0.25) + ((x[0]) * (x[0]) + 1.0).sqrt();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - -0.75_f64) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
+                1 => v1 -= 0.5 * ((v1).cos() - 0.3_f64 + v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((y).mul_add(0.3_f64, 0.25)) * ((y).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).tanh(),
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (0.5_f64 + v1 - v1 + v1).atan(), steered: true };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = ((v1).tanh()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        let mut v4 = if (v3) * (v1) < (v3) * (x[1]) { ((x[2]).atan2(2.0)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1)))) } else { ((v3) * (x[2])).mul_add(2.0_f64, 0.25) };
+        for i in 0..3 {
+            if x[i] * v4 > 1.1 {
+                return v3 - v4 - (v3).tanh();
+            }
+        }
+        v4 = (((x[2]) * (v3)) / (1.0 + (v4 + v1) * (v4 + v1))).tanh();
+        v4 * v4 + (x[0]).tanh().powi(2)
+    }
+    gen_028(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0] - x[1]).max(0.3_f64);
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1).cos()) * ((v1).cos()))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).cos()) * (((0.5_f64) * (0.5_f64) + 1.0).sqrt())).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).max(std::f64::consts::FRAC_PI_4)) / (1.0 + ((v1).abs()) * ((v1).abs()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) * (x[1]))).tanh();
+            k += 1;
+        }
+        let [v5, v6] = rotate([v1, y], 0.3);
+        v1 = v5 - v6;
+        let mut v7 = x;
+        v7[2] = (((x[0]).atan2(2.0)).max(1.5_f64)).tanh();
+        v7[0] += v7[2] * 0.5;
+        let mut v8 = v7[0] + v7[1] * v7[2];
+        [v8 * v1, (v8).cos() + v8]
+    }
+    gen_029(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = y + x[2] - -0.75_f64 + -0.75_f64;
+        let mut v2 = (v1) * (v1) - ((1.5_f64) * (1.5_f64) + 1.0).sqrt();
+        let mut v3 = if 0.3_f64 - v2 < v1 + v2 { ((v1).cos()).hypot(1.0) } else { (y - v1) * (v2 + v2) };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * f64::sin_cos(xi * v2).1 + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += (((x[1] - v3) * (x[1] - v3) + 1.0).sqrt()).sin(),
+            m if x[m] > v3 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v2 += pacejka((0.3_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v3 * v2 + (v3).tanh().exp()
+    }
+    gen_030(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[0]).tanh();
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
+        v1 += 0.25 * mv2[2] * mv2[1];
+        let mut v3 = (v1) * (0.3_f64) + (v1) / (1.0 + (v1) * (v1));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = if (v3) * (v3) < (-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64)) { (v1) / (1.0 + (v1) * (v1)) + v3 + v3 } else { ((v1) * (v3)).abs() };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[1]).sin()) / (1.0 + ((v3) / (1.0 + (v1) * (v1))) * ((v3) / (1.0 + (v1) * (v1))))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x;
+        v5[1] = ((v3 + v1) / (1.0 + (v1 + v3) * (v1 + v3))).tanh();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 * v4 + (v6) / (1.0 + (v1) * (v1))
+    }
+    gen_031(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[0])) * ((x[2]).tanh().powi(2));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()))).sin(),
+                1 => v1 -= 0.5 * ((v1) * (y) - v1 - v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((x[1]) * (x[1]) + 1.0).sqrt()).tanh().exp()).atan(),
+            }
+        }
+        if (v1).sin() > ((v1) * (v1) + 1.0).ln() {
+            v1 = (f64::sin_cos(v1).1 - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if (v1) / (1.0 + (x[2]) * (x[2])) > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = ((x[0] - x[0]) * ((v1).mul_add(0.5_f64, 0.25))).sin();
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (y) * (y)) + (-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[1]) * (v1)).tanh()).sin(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + x[1] + v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_032(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = y + x[1] - std::f64::consts::FRAC_PI_4 - x[1];
         let mut k = 0;
         while k < 3 {
             v1 = 0.5 * v1 + 0.25 * (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).powf(0.75)).sin();
             k += 1;
         }
-        let mut v2 = x;
-        v2[1] = ((v1 + v1) * ((0.3_f64).max(1.5_f64))).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        if f64::sin_cos(v3).1 > (x[2]) / (1.0 + (x[0]) * (x[0])) {
-            v1 -= 0.5 * ((((x[1]) / (1.0 + (v3) * (v3))) * ((x[1]) / (1.0 + (v3) * (v3))) + 1.0).powf(0.75)).atan();
+        let fv2 = |a: f64| (a * y).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).sin() - (x[1]).max(0.3_f64)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1) + 1.0).sqrt() - v1 + x[0]).sin(),
+                1 => v1 -= 0.5 * ((y + v1).mul_add(2.0_f64, 0.25)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).tanh().exp()).sin(),
+            }
         }
-        let mut v4 = x;
-        v4[1] = (((v1) / (1.0 + (0.5_f64) * (0.5_f64))).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 * v1 + ((x[0]) * (x[0]) + 1.0).ln()
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]).atan()) * (0.3_f64 + x[1])).sin();
+            k += 1;
+        }
+        let fv4 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        [v1 * v1, (x[0]).atan2(2.0) + v1]
+    }
+    gen_033(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).atan(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) * (v1)).cos()).tanh(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v5 = (1.0 / (1.0 + (v1) * (v1))) * ((v1) * (x[0]));
+        [v5 * v5, (x[1]).sin() + v5]
+    }
+    gen_034(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).atan()) / (1.0 + ((x[1]).max(std::f64::consts::FRAC_PI_4)) * ((x[1]).max(std::f64::consts::FRAC_PI_4)));
+        let [v2, v3] = rotate([v1, x[0]], 0.3);
+        v1 = v2 - v3;
+        if (v1) / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (x[0]) * (x[0])) {
+            v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).sin();
+        } else {
+            v1 -= 0.5 * ((v1).mul_add(0.3_f64, 0.25) - (y) * (x[1])).tanh();
+        }
+        let fv4 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((x[2]) / (1.0 + (v1) * (v1)) + (v1) * (v1)).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 = ((((y) * (y) + 1.0).sqrt()).abs()).sin();
+        let mut v6 = if (v1).tanh() < (v1) * (y) { (f64::sin_cos(1.5_f64).1) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0])))) } else { x[0] - v1 - (v1) * (v1) };
+        v6 * v6 + x[2] - x[2]
+    }
+    gen_035(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) - (x[1]) * (0.3_f64);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut v2 = ((y - v1) * (y - v1) + 1.0).ln();
+        v2 * v2 + (x[0]).tanh().powi(2)
+    }
+    gen_036(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).max(0.3_f64)).sin();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (x[0] - v1 - x[0] - 0.5_f64).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * (v1 + y - (v1) * (x[2])).atan();
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((y) * (v1)).tanh().exp()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (v1).mul_add(0.5_f64, 0.25)
+    }
+    gen_037(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[0]).abs()) * ((v1).max(0.3_f64));
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(-0.75_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).tanh().powi(2)) * (v1 + y)).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_038(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).atan2(2.0)) / (1.0 + ((x[1]) * (x[0])) * ((x[1]) * (x[0])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if 2.0_f64 + v1 > y - v1 {
+            v1 += (f64::sin_cos((v1).atan()).1).tanh();
+        } else {
+            v1 += ((v1 - v1).abs()).sin();
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (x[2] - v1 - v1 + y).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v4 = if v1 + y < y - y { v1 + v1 - v1 - v1 } else { (v1).sin() + 2.0_f64 + v1 };
+        let wv5 = Wheel { c: 1.5 + (((v4).tanh().exp()) * ((v1) / (1.0 + (v1) * (v1)))).atan(), steered: true };
+        v4 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v4);
+        let fv6 = |a: f64| (a * v4).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv6(v1);
+        [v1 * v4, (x[2]) / (1.0 + (x[1]) * (x[1])) + v1]
+    }
+    gen_039(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
+        let mut v2 = ((v1) * (v1)) * (v1 - v1);
+        let fv3 = |a: f64| (a * v2).mul_add(0.3_f64, 0.25);
+        v2 = 0.5 * v2 + 0.5 * fv3(std::f64::consts::FRAC_PI_4);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v2))).tanh(),
+                1 => v1 -= 0.5 * (((v2) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) / (1.0 + ((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) * (v2) + x[0] + v1).atan(),
+            }
+        }
+        v1 * v2 + (v1) / (1.0 + (v2) * (v2))
+    }
+    gen_040(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] - x[1]) * ((0.3_f64) / (1.0 + (x[1]) * (x[1])));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[1] - v1 + (v1).cos()).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 = (1.0 / (1.0 + (-0.75_f64) * (-0.75_f64)) - v1 - v1).sin();
+        let mut v2 = ((v1) * (v1) + 1.0).ln() + (v1).tanh().exp();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v2) * (-0.75_f64) - (v2) / (1.0 + (v2) * (v2))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + (f64::sin_cos(v2).1 - (x[2]) / (1.0 + (x[0]) * (x[0]))).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v1);
+        [v2 * v2, (y).sin() + v2]
     }
     gen_041(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] - x[2] + (x[2]).cos();
-        v1 -= 0.5 * ((x[2] - x[0]).cos()).atan();
-        let mut v2 = if y - v1 < (v1).abs() { ((v1) / (1.0 + (v1) * (v1))).abs() } else { ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) };
+        let mut v1 = (x[2] - 0.5_f64) * (x[2] - x[2]);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (f64::sin_cos((v1).sin()).1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (y + v1 - x[1] + v1).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (x[1]) * (v1)
+    }
+    gen_042(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))).cos();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((1.0 / (1.0 + (x[2]) * (x[2]))).tanh()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - y) * ((x[0]) / (1.0 + (v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * ((y + v1).hypot(1.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + y) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64))).tanh(),
+            }
+        }
+        v1 -= 0.5 * (((v1).max(2.0_f64)) * ((x[1]) * (v1))).sin();
+        v1 * v1 + v1 + v1
+    }
+    gen_043(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4).atan()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        if (v1) / (1.0 + (v1) * (v1)) > v1 + y {
+            v1 *= 0.5 + 0.25 * ((((x[0]) * (x[0]) + 1.0).sqrt()).abs()).atan();
+        } else {
+            v1 -= 0.5 * ((v1).hypot(1.0) + x[0] - y).sin();
+        }
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return f64::sin_cos(v1).1 - v1 + v1;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(std::f64::consts::FRAC_PI_4);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mv5 = x.map(|v| (v + y).mul_add(0.5_f64, 0.25));
+        v1 += 0.25 * mv5[0] * mv5[2];
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_044(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (y - v1 + ((v1) * (v1) + 1.0).sqrt()).sin();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (f64::sin_cos(v1 - v1).1).atan();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1 + v1) * (v1 - v1)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (y).hypot(1.0)
+    }
+    gen_045(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * ((x[1]).tanh().exp());
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        v1 = ((v1) * (v1) + x[2] + x[1]).atan();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).ln() - (y) / (1.0 + (v1) * (v1))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        if (x[2]).sin() > (x[0]) / (1.0 + (v1) * (v1)) {
+            v1 = ((v1 + v1) * (((v1) * (v1) + 1.0).sqrt())).tanh();
+        } else {
+            v1 += ((v1 + x[1]).cos()).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh()) * ((std::f64::consts::FRAC_PI_4).tanh().powi(2))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v1 * v1 + (v1).sin()
+    }
+    gen_046(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (x[2])) * (std::f64::consts::FRAC_PI_4 + x[2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let mut v2 = (x[2] + x[0]) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))));
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((v2) * (v2)) / (1.0 + ((v2).tanh().powi(2)) * ((v2).tanh().powi(2)))).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) * ((0.5_f64).mul_add(0.5_f64, 0.25))).atan();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        }
+        let mv3 = x.map(|v| 1.0 / (1.0 + (v + x[2]) * (v + x[2])));
+        v1 += 0.25 * mv3[2] * mv3[0];
+        [v1 * v1, (v1) * (std::f64::consts::FRAC_PI_4) + v1]
+    }
+    gen_047(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[2]).tanh().exp()) * ((x[2]).tanh().exp()));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 + (v1) * (0.3_f64)).atan(),
+                1 => v1 -= 0.5 * (v1 + v1 + v1 - v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((std::f64::consts::FRAC_PI_4) / (1.0 + (y) * (y))) * (v1 + v1)).sin(),
+            }
+        }
+        if (x[2]).max(1.5_f64) > (v1).atan() {
+            v1 += (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).sin();
+        } else {
+            v1 = (v1 - x[0] - 1.0 / (1.0 + (y) * (y))).tanh();
+        }
+        let mut v2 = v1 - v1 - (v1) / (1.0 + (x[0]) * (x[0]));
+        v2 * v1 + 1.0 / (1.0 + (v2) * (v2))
+    }
+    gen_048(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] - x[2]).sin();
+        let mut v2 = x;
+        v2[0] = (((v1).sin()).tanh().exp()).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut v5 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + ((x[1]) * (2.0_f64)) * ((x[1]) * (2.0_f64)));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(2.0_f64, 0.25);
+        }
+        let zv6 = (v3).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        v1 * v1 + (v1) / (1.0 + (y) * (y))
+    }
+    gen_049(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + 0.3_f64).hypot(1.0);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - 0.5_f64) * (((v1) * (v1) + 1.0).sqrt())).atan(),
+                1 => v1 -= 0.5 * (x[1] - y - (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2] - v1).atan()).atan(),
+            }
+        }
+        v1 = (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (v1 + y) * (v1 + y))).atan();
+        let fv2 = |a: f64| ((a * std::f64::consts::FRAC_PI_4) * (a * std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_050(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((0.3_f64) / (1.0 + (x[0]) * (x[0]))) * ((0.3_f64) / (1.0 + (x[0]) * (x[0]))) + 1.0).sqrt();
+        if (0.5_f64).cos() > (v1) / (1.0 + (x[0]) * (x[0])) {
+            v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).atan2(2.0)).tanh();
+        } else {
+            v1 = (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan();
+        }
+        if (v1) / (1.0 + (v1) * (v1)) > (v1).abs() {
+            v1 -= 0.5 * (v1 + v1 + (v1) / (1.0 + (v1) * (v1))).tanh();
+        } else {
+            v1 -= 0.5 * (((v1).atan()).tanh().powi(2)).sin();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[2]).atan2(2.0)).sin()).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).tanh().powi(2)).cos()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        [v1 * v1, -0.75_f64 - y + v1]
+    }
+    gen_051(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (1.5_f64) - x[1] + y;
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(-0.75_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 * v1 + v1 - v1
+    }
+    gen_052(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).cos();
+        let mut v2 = (v1 - v1).hypot(1.0);
+        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        let [v3, v4] = rotate([v1, v2], 0.3);
+        v1 = v3 - v4;
+        let mut v5 = (v2 + x[2]).max(std::f64::consts::FRAC_PI_4);
+        let mut v6 = ((v2).tanh()).atan2(2.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + (v5 + x[2]) * (v5 + x[2]))).sin();
+            k += 1;
+        }
+        v6 * v6 + (x[2]) / (1.0 + (v2) * (v2))
+    }
+    gen_053(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] + x[2] - x[1] - x[0];
+        if x[1] + y > 1.2 {
+            return ((v1) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25);
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((((x[2]) * (x[2]) + 1.0).ln()) * ((0.5_f64).hypot(1.0))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1) * (-0.75_f64) > x[1] - 0.3_f64 {
+            v1 -= 0.5 * ((v1 - v1).abs()).atan();
+        } else {
+            v1 -= 0.5 * (1.0 / (1.0 + (v1 + x[1]) * (v1 + x[1]))).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_054(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]).tanh().powi(2) + (x[0]) * (x[0]);
+        v1 -= 0.5 * (((0.5_f64) / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).tanh();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = v1 - y + v1 - y;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (x[2] + v3 + (x[1]).tanh()).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (std::f64::consts::FRAC_PI_4) + v3 - v3).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((y).tanh() + (0.3_f64) / (1.0 + (x[0]) * (x[0]))).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * (((y) * (y)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        let fv5 = |a: f64| (a * v3).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv5(x[2]);
+        let mut v6 = y - v3 + v3 - v3;
+        v1 * v3 + (v6) * (v6)
+    }
+    gen_055(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((2.0_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64).tanh().exp());
+        v1 = mix(v1, x[0]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0]).atan() - (x[1]).abs()).tanh(),
+                1 => v1 -= 0.5 * (1.0 / (1.0 + (v1) * (v1)) + f64::sin_cos(-0.75_f64).1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (x[0] - x[0] + v1 - x[1]).atan(),
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_056(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = x[2] - x[0] - x[0] - y;
+        let mv2 = x.map(|v| (v + y).atan());
+        v1 += 0.25 * mv2[0] * mv2[1];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y) * (x[2]) - ((v1) * (v1) + 1.0).sqrt()).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).abs() - v1 - v1).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[2]) / (1.0 + (x[0]) * (x[0]))).tanh()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_057(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))).mul_add(1.5_f64, 0.25);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + x[2] - v1).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += (v1 + v1 + (v1) / (1.0 + (v1) * (v1))).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).abs()).tanh(),
+                1 => v1 -= 0.5 * (((0.3_f64) / (1.0 + (v1) * (v1))).atan()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + v1 + v1 - v1).sin(),
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((y).atan() + (v1) * (v1)).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_058(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).atan2(2.0)) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((0.5_f64) * (x[1]) + (x[1]) * (1.5_f64)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).tanh().powi(2)) * (f64::sin_cos(v1).1)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((y - v1) / (1.0 + ((y).cos()) * ((y).cos()))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        v1 -= 0.5 * (1.0 / (1.0 + (v1 + x[0]) * (v1 + x[0]))).tanh();
+        v1 * v1 + (y).abs()
+    }
+    gen_059(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]) / (1.0 + (x[2]) * (x[2]))) + 1.0).ln();
+        let mut v2 = (v1) * (v1) + v1 - v1;
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v2 + v2) * (f64::sin_cos(v2).1)).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 -= 0.5 * (f64::sin_cos((v2).atan()).1).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh()).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_060(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] - x[2] + x[1] + y;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v1) * (v1) + 1.0).ln()).abs()).sin(),
+                1 => v1 -= 0.5 * (((y + v1) * (y + v1) + 1.0).powf(0.75)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (1.5_f64))).atan(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let fv3 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((x[1]).hypot(1.0)) * ((x[1]).hypot(1.0)) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut v5 = (v1).abs() - (v1) / (1.0 + (v1) * (v1));
+        v5 * v5 + ((y) * (y) + 1.0).sqrt()
+    }
+    gen_061(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2] + x[2]) * (((x[1]) * (x[1]) + 1.0).ln());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (((0.3_f64 - v1) * (0.3_f64 - v1) + 1.0).ln()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = ((x[0]) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((x[1]).tanh().exp());
+        let zv6 = (v4).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v4 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v1 += (((v5).max(0.3_f64)) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).tanh(),
+            m if x[m] > v4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v8 = (v4).tanh().exp() + v1 + v1;
+        [v5 * v1, x[1] - v8 + v5]
+    }
+    gen_062(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (1.5_f64) * (1.5_f64)) - (x[2]).atan2(2.0);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let fv4 = |a: f64| (a * x[2]).abs();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y + v1) / (1.0 + ((v1).mul_add(0.5_f64, 0.25)) * ((v1).mul_add(0.5_f64, 0.25)))).sin();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_063(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]).hypot(1.0) + (x[2]).atan2(2.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).cos()) / (1.0 + (v1 + y) * (v1 + y))).sin();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (((x[0]).atan2(2.0)).max(0.3_f64)).tanh();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y - v1) * (y - v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+        }
+        let mut v2 = ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75);
+        v1 * v2 + (v1).cos()
+    }
+    gen_064(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).abs();
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = ((v1).tanh()) / (1.0 + ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)));
+        v3 -= 0.5 * (((x[2]) * (0.3_f64)) / (1.0 + ((v3) / (1.0 + (x[2]) * (x[2]))) * ((v3) / (1.0 + (x[2]) * (x[2]))))).sin();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+        }
+        v3 * v3 + (v1) * (y)
+    }
+    gen_065(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) * (1.5_f64)).atan2(2.0);
+        let fv2 = |a: f64| (a * y).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((-0.75_f64).hypot(1.0) + (v1).tanh().exp()).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).atan2(2.0) + (v1).mul_add(-0.75_f64, 0.25)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
+        v1 = v3 - v4;
+        v1 * v1 + (v1) * (y)
+    }
+    gen_066(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])).atan();
+        let mut v2 = (x[2]) / (1.0 + (0.3_f64) * (0.3_f64)) - v1 + v1;
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += (((v1) * (v1)).atan()).atan(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        v2 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        v1 -= 0.5 * (((v1).atan()) / (1.0 + ((v1).abs()) * ((v1).abs()))).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(2.0_f64);
+        }
+        let mut v4 = if v2 + v1 < (v2) / (1.0 + (v2) * (v2)) { f64::sin_cos((v1).sin()).1 } else { x[2] - v1 + (v1).atan2(2.0) };
+        v4 * v1 + x[2] + std::f64::consts::FRAC_PI_4
+    }
+    gen_067(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + (x[0]) / (1.0 + (x[2]) * (x[2]));
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) - 1.0 / (1.0 + (v1) * (v1))).atan();
+            k += 1;
+        }
+        v1 += ((v1) / (1.0 + (2.0_f64) * (2.0_f64)) + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))).atan();
+        let mut v3 = (x[1]) * (v1) + v1 - v1;
+        let mut v4 = if (v3).hypot(1.0) < (0.3_f64) / (1.0 + (x[1]) * (x[1])) { (1.0 / (1.0 + (v1) * (v1))) * ((x[0]).tanh()) } else { (2.0_f64 - 1.5_f64) * ((v3) / (1.0 + (v1) * (v1))) };
+        v1 * v3 + (v4).tanh().powi(2)
+    }
+    gen_068(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]) * (y) - (1.5_f64).tanh().powi(2);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 - v1) * ((v1).hypot(1.0))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = ((v1).sin()) / (1.0 + ((y) / (1.0 + (y) * (y))) * ((y) / (1.0 + (y) * (y))));
+        let mut v4 = ((v1) / (1.0 + (v3) * (v3))) * ((v1) * (x[0]));
+        let mut v5 = ((v3) / (1.0 + (v4) * (v4))) / (1.0 + ((x[0]) * (v4)) * ((x[0]) * (v4)));
+        let fv6 = |a: f64| (a * x[0]).cos();
+        v3 = 0.5 * v3 + 0.5 * fv6(v5);
+        [v4 * v5, 1.0 / (1.0 + (v3) * (v3)) + v4]
+    }
+    gen_069(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y).hypot(1.0)) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()));
+        let mv2 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 += ((v1) * (-0.75_f64) - y + v1).atan();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = (x[2]) / (1.0 + (v1) * (v1)) - v1 + x[1];
+        for i in 0..3 {
+            v4 = 0.5 * v4 + (x[i] * v4).hypot(1.0);
+        }
+        v4 * v1 + v1 + x[0]
+    }
+    gen_070(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))).cos();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        if v1 + x[2] > (v1).tanh() {
+            v1 += ((f64::sin_cos(v1).1).sin()).sin();
+        } else {
+            v1 += (((v1).tanh()) / (1.0 + (v1 - y) * (v1 - y))).sin();
+        }
+        if (v1) * (v1) > y - std::f64::consts::FRAC_PI_4 {
+            v1 *= 0.5 + 0.25 * (y + v1 - v1 - y).tanh();
+        } else {
+            v1 -= 0.5 * ((v1 - v1) * ((x[1]) * (v1))).sin();
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((0.3_f64 - v1) * (0.3_f64 - v1) + 1.0).powf(0.75);
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(x[2]) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_071(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - x[2]) * (x[2] + x[1]);
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (x[2]) * (v1) - ((v1) * (v1) + 1.0).powf(0.75);
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).tanh()).sin()).sin();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v2 = v1 - v1 + y - v1;
+        v1 * v1 + (v2) * (x[2])
+    }
+    gen_072(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).mul_add(0.5_f64, 0.25);
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
+        let mut v3 = if (x[1]).cos() < (v1).tanh() { 1.0 / (1.0 + (v1) * (v1)) + (v1).atan2(2.0) } else { 1.0 / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1))) };
+        v1 * v3 + (v3).max(1.5_f64)
+    }
+    gen_073(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[1]).tanh().exp()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
+            return ((v1).tanh().powi(2)) * ((v1) * (v1));
+        }
+        v1 += (((x[2]).mul_add(1.5_f64, 0.25)).tanh().powi(2)).sin();
+        v1 * v1 + (y) * (x[1])
+    }
+    gen_074(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]).atan() - x[2] - x[2];
+        let mut v2 = x;
+        v2[1] = (((x[0]).abs()) * ((y) * (v1))).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = if ((v1) * (v1) + 1.0).ln() < v3 + v3 { ((v3) / (1.0 + (y) * (y))).mul_add(0.3_f64, 0.25) } else { (v3) * (y) + (v3) * (v1) };
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 * v3 + v1 + v4
+    }
+    gen_075(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + ((x[2]) * (x[0])) * ((x[2]) * (x[0])));
+        if ((v1) * (v1) + 1.0).ln() > (v1) / (1.0 + (x[1]) * (x[1])) {
+            v1 = ((v1 - x[1]) * ((v1) * (x[2]))).tanh();
+        } else {
+            v1 -= 0.5 * (((v1).cos()) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).atan();
+        }
+        let mut v2 = x;
+        v2[0] = (((1.5_f64) / (1.0 + (x[2]) * (x[2]))).cos()).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1) * (0.5_f64) - x[0] + 0.5_f64;
+            }
+        }
+        v3 * v1 + (v1).hypot(1.0)
+    }
+    gen_076(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + ((y) * (x[1])) * ((y) * (x[1])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = (v1) * (x[0]) - (v1) / (1.0 + (v1) * (v1));
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v3 + v3 + v3
+    }
+    gen_077(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y) * (x[2]) + (x[0]) / (1.0 + (x[0]) * (x[0]));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1) + 1.0).ln() + (y).hypot(1.0)).sin(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + (v1) * (v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).mul_add(1.5_f64, 0.25)).tanh().exp()).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
+            k += 1;
+        }
+        let mut v2 = (x[0] + v1).tanh().exp();
+        let mut v3 = 2.0_f64 - v1 + 1.0 / (1.0 + (y) * (y));
+        let [v4, v5] = rotate([v1, x[0]], 0.3);
+        v1 = v4 - v5;
+        if (v2) * (v3) > v2 - v2 {
+            v3 -= 0.5 * ((v1 - 0.3_f64) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).atan();
+        } else {
+            v2 += ((1.0 / (1.0 + (v1) * (v1))).abs()).tanh();
+        }
+        v2 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v2 * v1 + (v1).cos()
+    }
+    gen_078(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[0]) + 1.0).sqrt() + x[2] - x[2];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (v1)) / (1.0 + (x[1] + v1) * (x[1] + v1))).sin(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = ((x[0]).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))));
+        v3 = mix(v3, y);
+        v1 = (((v3 - v1) * (v3 - v1) + 1.0).powf(0.75)).tanh();
+        let mut v4 = x;
+        v4[0] = (((v3).abs()) * (((v3) * (v3) + 1.0).ln())).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((v1 + v1).sin()).tanh(),
+                1 => v3 -= 0.5 * ((y - v5) * ((y) / (1.0 + (v1) * (v1)))).sin(),
+                _ => v3 *= 0.5 + 0.25 * ((y) * (x[2]) - ((v3) * (v3) + 1.0).powf(0.75)).tanh(),
+            }
+        }
+        v5 += pacejka((v5).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v3 * v5 + (y) * (v5)
+    }
+    gen_079(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).mul_add(0.5_f64, 0.25)).cos();
+        if (y) / (1.0 + (v1) * (v1)) > (x[0]).tanh().powi(2) {
+            v1 *= 0.5 + 0.25 * (((x[1]).cos()).max(-0.75_f64)).sin();
+        } else {
+            v1 -= 0.5 * ((v1).cos() + (v1).tanh()).tanh();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + x[0] + (y) * (x[2])).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1).max(0.5_f64)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((v1).max(1.5_f64)) * ((v1).max(1.5_f64)))).tanh(),
+            }
+        }
+        if 1.0 / (1.0 + (v1) * (v1)) > (v1) * (v1) {
+            v1 += ((v1 + x[0]).max(0.5_f64)).atan();
+        } else {
+            v1 -= 0.5 * (((v1).cos()).max(-0.75_f64)).tanh();
+        }
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_080(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) + (x[1]) * (x[1]);
+        let mv2 = x.map(|v| (v + v1).sin());
+        v1 += 0.25 * mv2[0] * mv2[0];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v3 = x;
+        v3[0] = ((((x[1]).mul_add(0.3_f64, 0.25)) * ((x[1]).mul_add(0.3_f64, 0.25)) + 1.0).powf(0.75)).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        [v4 * v4, (x[2]).atan() + v4]
+    }
+    gen_081(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).mul_add(2.0_f64, 0.25)) * ((x[2]) * (x[0]));
+        let mut v2 = x;
+        v2[0] = (1.0 / (1.0 + ((-0.75_f64) * (v1)) * ((-0.75_f64) * (v1)))).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 = mix(v3, v3);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v3 - v3).mul_add(1.5_f64, 0.25)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v3 * v1 + (v3).atan2(2.0)
+    }
+    gen_082(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[0] - x[2] + x[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).abs()) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)))).tanh(),
+                1 => v1 -= 0.5 * (((0.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh().exp()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (v1 - x[1])).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((x[0]).max(1.5_f64))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).hypot(1.0));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let mut v3 = x;
+        v3[2] = (v1 + v1 - v1 + v1).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = if v1 + v4 < v1 + v4 { (v4).tanh().exp() - (v1).hypot(1.0) } else { (((x[2]) * (x[2]) + 1.0).sqrt()).abs() };
+        v5 * v4 + (x[1]) / (1.0 + (0.3_f64) * (0.3_f64))
+    }
+    gen_083(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (f64::sin_cos(x[0]).1).max(std::f64::consts::FRAC_PI_4);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 + x[2] + v1).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((0.3_f64) / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (x[1])) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_084(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] - x[0] - (x[0]).cos();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).tanh(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = x;
+        v3[0] = ((((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + (v1 + -0.75_f64) * (v1 + -0.75_f64))).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        if 1.0 / (1.0 + (v1) * (v1)) > (v1) * (0.5_f64) {
+            v1 -= 0.5 * (((v1) * (v1)).tanh()).atan();
+        }
+        v4 * v4 + (y).tanh().powi(2)
+    }
+    gen_085(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))).tanh().exp();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[2] + v1 - y - v1).sin();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + (2.0_f64 - v1) * (2.0_f64 - v1))).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1 + x[2]) * (v1 + x[2]) + 1.0).ln()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + ((x[0]).atan2(2.0) + (x[2]) / (1.0 + (v1) * (v1))).atan(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let [v4, v5] = rotate([v1, v1], 0.3);
+        v1 = v4 - v5;
+        let mut v6 = ((x[1]).hypot(1.0)) * (v1 + x[0]);
+        [v1 * v1, (v1).sin() + v1]
+    }
+    gen_086(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0] + x[2]).tanh().exp();
+        let mut v2 = ((v1).tanh().powi(2)) * (x[1] + v1);
+        let wv3 = Wheel { c: 1.5 + (f64::sin_cos(x[2] - v2).1).tanh(), steered: true };
+        v2 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v2);
+        let mut v4 = ((v2) / (1.0 + (v2) * (v2))) * (x[0] + v2);
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((-0.75_f64).tanh().powi(2) + (x[0]) * (v2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv6;
+        [v1 * v1, (x[1]).sin() + v1]
+    }
+    gen_087(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y).cos()) * (y + v1)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = ((v1) * (v1)).hypot(1.0);
+        v4 * v4 + (x[2]) * (v4)
+    }
+    gen_088(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + y) / (1.0 + ((-0.75_f64).sin()) * ((-0.75_f64).sin()));
+        v1 += ((0.5_f64) / (1.0 + (v1) * (v1)) + (x[0]) / (1.0 + (v1) * (v1))).tanh();
+        let fv2 = |a: f64| (a * 1.5_f64).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        v1 -= 0.5 * ((v1).hypot(1.0) + v1 - x[2]).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - 0.3_f64 + (v1).tanh()).atan();
+            k += 1;
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        v1 * v1 + (v1).tanh().powi(2)
+    }
+    gen_089(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = 1.0 / (1.0 + ((y) / (1.0 + (x[2]) * (x[2]))) * ((y) / (1.0 + (x[2]) * (x[2]))));
+        if ((v1) * (v1) + 1.0).powf(0.75) > v1 - v1 {
+            v1 = (((v1) * (v1) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1))).tanh();
+        } else {
+            v1 = (((-0.75_f64) / (1.0 + (x[0]) * (x[0]))).sin()).atan();
+        }
+        if ((0.3_f64) * (0.3_f64) + 1.0).sqrt() > x[0] - v1 {
+            v1 -= 0.5 * (((y) / (1.0 + (v1) * (v1))) * (((v1) * (v1) + 1.0).powf(0.75))).atan();
+        } else {
+            v1 += (((x[1]).mul_add(0.5_f64, 0.25)).tanh().exp()).atan();
+        }
+        if v1 + v1 > (y).cos() {
+            v1 -= 0.5 * ((v1) * (v1) - (v1).atan()).atan();
+        }
+        [v1 * v1, (x[1]).cos() + v1]
+    }
+    gen_090(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2] + 0.5_f64) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))));
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * (((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).abs()) * ((v1).abs()))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).atan2(2.0) + v1 + v1).atan(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + 2.0_f64 + v1 + y).sin(),
+                1 => v1 -= 0.5 * ((f64::sin_cos(v1).1) * (v1 - v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).hypot(1.0)).atan(),
+            }
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).tanh().exp() - (v1) * (v1)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = if (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) < (v1) * (v1) { ((v1).hypot(1.0)).atan() } else { ((v1).tanh()) * ((0.3_f64).abs()) };
+        let mut v4 = ((v1) * (x[2])).mul_add(-0.75_f64, 0.25);
+        v4 += (v3 + v3 + std::f64::consts::FRAC_PI_4 + v3).tanh();
+        [v4 * v3, v3 + v3 + v4]
+    }
+    gen_091(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[2] - (x[0]) / (1.0 + (x[0]) * (x[0]));
+        let mut v2 = x;
+        v2[1] = ((v1) * (y) + (v1).cos()).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
+        }
+        let wv4 = Wheel { c: 1.5 + ((v3) * (v1) - f64::sin_cos(v1).1).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v1);
+        if 1.0 / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (v1) * (v1)) {
+            v1 += (((v3) * (x[2])).sin()).atan();
+        } else {
+            v1 -= 0.5 * ((f64::sin_cos(0.5_f64).1).abs()).sin();
+        }
+        if (v3).tanh() > (v1).hypot(1.0) {
+            v3 *= 0.5 + 0.25 * (v1 + y - v1 + v1).tanh();
+        }
+        let mut v5 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (v3) * (v3))).atan();
+        if v1 + x[2] > (v3).tanh().powi(2) {
+            v5 -= 0.5 * ((v3 + v5).abs()).sin();
+        }
+        v5 * v5 + (v1).cos()
+    }
+    gen_092(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).tanh()).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        v1 = mix(v1, v1);
+        let mut v2 = (-0.75_f64) / (1.0 + (v1) * (v1)) - (y) * (v1);
+        let mut v3 = ((y) * (y)) * ((x[1]) / (1.0 + (v2) * (v2)));
+        v1 * v1 + (x[1]) * (v1)
+    }
+    gen_093(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).atan()) * (x[2] + y);
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()) * ((v1).atan())).atan(),
+                1 => v1 -= 0.5 * (f64::sin_cos(x[1] + y).1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + (v1 - y) * (v1 - y))).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]).mul_add(0.5_f64, 0.25)) / (1.0 + ((2.0_f64).tanh().exp()) * ((2.0_f64).tanh().exp()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) * (v1)).hypot(1.0)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - v1) * ((v1) * (x[2]))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let wv6 = Wheel { c: 1.5 + (((0.5_f64) * (0.5_f64) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1))).sin(), steered: false };
+        v1 += 0.3 * wv6.force(x[2]) + 0.1 * Wheel::grip(&wv6, v1);
+        v1 * v1 + (x[1]).sin()
+    }
+    gen_094(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) * ((1.5_f64) / (1.0 + (x[0]) * (x[0]))));
+        v1 -= 0.5 * ((x[1] - x[1]) * (1.0 / (1.0 + (-0.75_f64) * (-0.75_f64)))).atan();
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(y);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_095(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))).mul_add(1.5_f64, 0.25);
+        v1 = mix(v1, 1.5_f64);
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        if (x[0]).tanh() > v1 - y {
+            v1 *= 0.5 + 0.25 * (((v1).hypot(1.0)) * (x[0] + v1)).sin();
+        } else {
+            v1 -= 0.5 * ((v1) / (1.0 + (x[2]) * (x[2])) - y + v1).atan();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0] + v1) * (v1 + x[0])).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 * v1 + (x[1]) / (1.0 + (y) * (y))
+    }
+    gen_096(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y).tanh().exp()).cos();
+        v1 = (f64::sin_cos(v1 - v1).1).atan();
+        let mut v2 = ((x[0]) / (1.0 + (v1) * (v1))) * ((v1) * (v1));
+        let mut v3 = if (2.0_f64).sin() < v1 + y { (((v2) * (v2) + 1.0).ln()).tanh().exp() } else { (0.5_f64) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[0] - v1 };
+        v3 * v3 + v2 - v3
+    }
+    gen_097(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (2.0_f64 + x[1]) / (1.0 + ((x[2]).max(std::f64::consts::FRAC_PI_4)) * ((x[2]).max(std::f64::consts::FRAC_PI_4)));
+        let [v2, v3] = rotate([v1, x[1]], 0.3);
+        v1 = v2 - v3;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        }
+        v1 = mix(v1, x[2]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_098(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).max(0.5_f64)) * ((x[2]).atan());
+        let mut v2 = (((v1) * (v1) + 1.0).sqrt()).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[2]).atan()).atan2(2.0)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        if (v1) * (x[0]) > (v2).abs() {
+            v1 = (((v1) * (v2)).atan()).sin();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).tanh().powi(2) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        v1 * v2 + ((v2) * (v2) + 1.0).powf(0.75)
+    }
+    gen_099(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (-0.75_f64) * (x[2]) + x[0] + x[2];
+        let mut v2 = if -0.75_f64 + 2.0_f64 < v1 + v1 { ((x[2]) / (1.0 + (v1) * (v1))).tanh() } else { y - v1 + v1 - v1 };
+        let mv3 = x.map(|v| (v + v2).tanh().exp());
+        v1 += 0.25 * mv3[0] * mv3[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1] + v1) * ((v2).tanh().exp())).tanh(),
+                1 => v1 -= 0.5 * ((x[2]) * (v2) - v1 - x[2]).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + x[0]) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]))).sin(),
+            }
+        }
+        [v2 * v1, (v1).sin() + v2]
+    }
+    gen_100(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] - x[0]) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)));
+        if ((v1) * (v1) + 1.0).powf(0.75) > ((v1) * (v1) + 1.0).ln() {
+            v1 *= 0.5 + 0.25 * ((0.3_f64) / (1.0 + (v1) * (v1)) - f64::sin_cos(v1).1).sin();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (f64::sin_cos((2.0_f64) / (1.0 + (v1) * (v1))).1).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((1.5_f64).atan()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (2.0_f64) * (y)
+    }
+    gen_101(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).hypot(1.0)).sin();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) * ((v1) * (x[1]))).tanh();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))) + 1.0).sqrt()).tanh();
+            k += 1;
+        }
+        let mut v2 = (v1 + v1) * (v1 + v1);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)) / (1.0 + (((v2) * (v2) + 1.0).ln()) * (((v2) * (v2) + 1.0).ln()))).tanh();
+            k += 1;
+        }
+        [v2 * v2, v2 - v1 + v2]
+    }
+    gen_102(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + (x[1] + x[1]) * (x[1] + x[1]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) + (std::f64::consts::FRAC_PI_4).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (y + v1 + (0.3_f64).sin()).sin(),
+                1 => v1 -= 0.5 * (((v1).atan2(2.0)) / (1.0 + (x[2] + v1) * (x[2] + v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2] - v1).hypot(1.0)).sin(),
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv3[1] * mv3[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
+                1 => v1 -= 0.5 * (((v1).atan2(2.0)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).cos() - v1 + y).sin(),
+            }
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (y) / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_103(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] - x[0] - ((x[0]) * (x[0]) + 1.0).sqrt();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[1]) * ((x[1]) * (v1))).sin();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
+        v1 * v1 + (x[2]) / (1.0 + (0.3_f64) * (0.3_f64))
+    }
+    gen_104(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).tanh()) * ((1.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        let mut v2 = ((v1) / (1.0 + (v1) * (v1))).atan2(2.0);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((0.5_f64) * (v2)) / (1.0 + ((x[0]).max(std::f64::consts::FRAC_PI_4)) * ((x[0]).max(std::f64::consts::FRAC_PI_4)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v2) * (x[0])) / (1.0 + (v2 - y) * (v2 - y))).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v2) * (v2)) * ((v2) * (v2)))).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let mut v4 = x;
+        v4[2] = ((x[2] + v2) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).atan();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_105(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((0.5_f64).mul_add(-0.75_f64, 0.25)) * (x[0] + x[2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).atan();
+            k += 1;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4) * (v1)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_106(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) + x[2] + x[0];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).atan2(2.0)).atan();
+            k += 1;
+        }
+        let mut v2 = ((v1) / (1.0 + (y) * (y))).tanh().powi(2);
+        let mut v3 = (v2 + v1) / (1.0 + (v2 - 0.3_f64) * (v2 - 0.3_f64));
+        if (v2).tanh() > (x[0]) * (v1) {
+            v3 *= 0.5 + 0.25 * ((v3).abs() - 1.0 / (1.0 + (x[2]) * (x[2]))).atan();
+        }
+        [v3 * v3, (v3) / (1.0 + (v1) * (v1)) + v3]
+    }
+    gen_107(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (0.5_f64) * (0.5_f64))) * (x[0] + x[0]);
+        let mut v2 = if (v1).mul_add(0.3_f64, 0.25) < x[2] - v1 { (v1) * (0.3_f64) - x[1] + v1 } else { (v1).sin() - v1 + v1 };
+        let fv3 = |a: f64| (a * x[1]).hypot(1.0);
+        v2 = 0.5 * v2 + 0.5 * fv3(x[2]);
+        if v2 + v1 > (v2) / (1.0 + (-0.75_f64) * (-0.75_f64)) {
+            v1 -= 0.5 * (1.0 / (1.0 + ((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))))).tanh();
+        } else {
+            v2 -= 0.5 * ((((v2) * (v1)) * ((v2) * (v1)) + 1.0).powf(0.75)).tanh();
+        }
+        let mv4 = x.map(|v| ((v + y) * (v + y) + 1.0).ln());
+        v1 += 0.25 * mv4[2] * mv4[0];
+        v1 -= 0.5 * (((v1) * (1.5_f64)).tanh().exp()).tanh();
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((v2) * (v2)).tanh().exp()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v2 * v2 + (v2) * (x[0])
+    }
+    gen_108(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - (x[2]).cos();
+        let mv2 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let wv3 = Wheel { c: 1.5 + ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = if (0.5_f64) * (v1) < (v1).hypot(1.0) { ((x[2]) * (x[1])).abs() } else { ((v1) * (v1)) / (1.0 + (x[2] + v1) * (x[2] + v1)) };
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_109(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[1])) * ((x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (f64::sin_cos(x[1] + std::f64::consts::FRAC_PI_4).1).sin();
+            k += 1;
+        }
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (y).sin()
+    }
+    gen_110(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[0] - (x[1]).max(2.0_f64);
+        let mut v2 = if (v1) * (v1) < v1 - v1 { (v1) / (1.0 + (v1) * (v1)) - (2.0_f64) * (0.5_f64) } else { v1 + v1 - ((v1) * (v1) + 1.0).sqrt() };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1).1 - ((v1) * (v1) + 1.0).powf(0.75)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return 1.0 / (1.0 + ((x[1]).sin()) * ((x[1]).sin()));
+            }
+        }
+        let fv3 = |a: f64| (a * y).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v2 -= 0.5 * (f64::sin_cos(y + -0.75_f64).1).tanh();
+        v2 * v1 + (v2).cos()
+    }
+    gen_111(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - y) * (x[1] + x[0]);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[0]).tanh().powi(2) + (v1).atan2(2.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((0.3_f64 - v1) / (1.0 + (x[0] + v1) * (x[0] + v1))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_112(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + 2.0_f64 - (x[2]) * (x[2]);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y + x[2]) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2] + v1).tanh()).atan(),
+                1 => v1 -= 0.5 * ((((y).tanh()) * ((y).tanh()) + 1.0).powf(0.75)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (1.5_f64 + 2.0_f64 + x[2] - v1).tanh(),
+            }
+        }
+        v1 * v1 + (x[2]) * (v1)
+    }
+    gen_113(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[0]).hypot(1.0);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v2 = (((y) * (v1)) * ((y) * (v1)) + 1.0).sqrt();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| ((v + v2) * (v + v2) + 1.0).powf(0.75));
+        v2 += 0.25 * mv3[1] * mv3[1];
+        let mut v4 = if x[2] + v2 < ((y) * (y) + 1.0).sqrt() { x[1] + v1 + v2 + x[2] } else { 1.0 / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2)))) };
+        let mut v5 = f64::sin_cos(v1).1 + v4 + v4;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v4 = 0.5 * v4 + 0.25 * f64::sin_cos(xi * v4).1 + 0.1 * i as f64;
+            if v4 > 1.2 {
+                break;
+            }
+        }
+        v5 * v2 + ((-0.75_f64) * (-0.75_f64) + 1.0).sqrt()
+    }
+    gen_114(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y).max(-0.75_f64) + x[0] - x[0];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y) * (x[0])) * ((v1) / (1.0 + (v1) * (v1)))).sin(),
+            m if x[m] > 2.0_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((2.0_f64) * (v1)) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((0.3_f64) / (1.0 + (v1) * (v1))).sin()).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1).tanh()).tanh(),
+                1 => v1 -= 0.5 * (y + 2.0_f64 + (v1) * (v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).mul_add(-0.75_f64, 0.25)).tanh(),
+            }
+        }
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1).abs()
+    }
+    gen_115(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]).atan() + y + x[0];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + (((y).atan()).atan2(2.0)).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(1.5_f64, 0.25)).sum::<f64>() * 0.25;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[0]) * (v1)) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv4 = |a: f64| (a * y).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv4(y);
+        v1 * v1 + (v1).tanh().powi(2)
+    }
+    gen_116(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[1])) * ((x[0]) * (x[1])) + 1.0).powf(0.75);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (-0.75_f64) + 1.0 / (1.0 + (v1) * (v1))).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - y - (x[0]) * (x[0])).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).abs()).tanh().exp()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((x[1]) / (1.0 + (y) * (y))) * (((y) * (y) + 1.0).powf(0.75))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x;
+        v5[0] = ((v1) * (v1) + (y) * (2.0_f64)).atan();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v6 * v1 + (v6).abs()
+    }
+    gen_117(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + 0.3_f64 + (x[1]) * (x[2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)).hypot(1.0)).atan();
+            k += 1;
+        }
+        let mut v2 = (y - -0.75_f64) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        let mv3 = x.map(|v| (v + x[2]).cos());
+        v1 += 0.25 * mv3[2] * mv3[2];
+        v2 -= 0.5 * (((v1) * (v1)).sin()).atan();
+        let mut v4 = x;
+        v4[1] = ((v1) * (x[0]) + 1.0 / (1.0 + (v1) * (v1))).tanh();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 * v2 + (x[2]).sin()
+    }
+    gen_118(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (y) + (x[0]) * (x[2]);
+        if (x[0]) * (v1) > (v1).mul_add(0.3_f64, 0.25) {
+            v1 = ((v1 - v1) * ((1.5_f64) / (1.0 + (v1) * (v1)))).sin();
+        }
+        v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).tanh();
+        v1 = (((v1).tanh()) * (std::f64::consts::FRAC_PI_4 - v1)).atan();
+        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
+    }
+    gen_119(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + x[0]) / (1.0 + (1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (v1) + 1.0).sqrt() + 2.0_f64 + v1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = ((v1) / (1.0 + (x[2]) * (x[2]))).max(1.5_f64);
+        let fv4 = |a: f64| (a * y).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(x[1]);
+        for i in 0..3 {
+            if x[i] * v3 > 1.1 {
+                return (v3 - 0.3_f64).max(1.5_f64);
+            }
+        }
+        v3 * v3 + (v3) * (y)
+    }
+    gen_120(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] - x[2] - x[2] + x[1];
+        let mut v2 = (0.3_f64) * (v1) - (v1) * (v1);
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let wv3 = Wheel { c: 1.5 + ((y) * (v2) + (v1) / (1.0 + (v2) * (v2))).atan(), steered: false };
+        v2 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v2);
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v2 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_121(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1] + x[0]) * (x[1] + x[0]) + 1.0).sqrt();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y) / (1.0 + (v1) * (v1))).cos()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += ((y + x[1]) / (1.0 + (1.5_f64 - v1) * (1.5_f64 - v1))).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)) * (y - 2.0_f64)).sin(),
+                1 => v1 -= 0.5 * (((v1).atan()) * (v1 - v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).atan()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((std::f64::consts::FRAC_PI_4 - x[1]).atan()).tanh(),
+                1 => v1 -= 0.5 * ((x[0]).atan() + (v1) * (v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).max(1.5_f64)) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin(),
+            }
+        }
+        v1 * v1 + (x[2]) / (1.0 + (v1) * (v1))
+    }
+    gen_122(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]).cos() + (x[1]) * (x[1]);
+        let mut v2 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75);
+        let mut v3 = ((x[1]) / (1.0 + (v2) * (v2))) * ((v1) * (v2));
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v4 = if v2 + 0.5_f64 < x[1] - v3 { (y - x[0]).atan() } else { (v2 - v3).max(0.3_f64) };
+        [v3 * v1, 1.0 / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + v3]
+    }
+    gen_123(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (2.0_f64 + x[1]) * (1.0 / (1.0 + (x[1]) * (x[1])));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v1 += (((v1) * (v1) + 1.0).powf(0.75) - (x[2]).tanh().exp()).atan();
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mv2 = x.map(|v| (v + y).atan());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (x[0]) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_124(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = f64::sin_cos(1.0 / (1.0 + (x[1]) * (x[1]))).1;
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[1]) / (1.0 + ((v1).abs()) * ((v1).abs()))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + (v1 - x[1] - (v1) / (1.0 + (v1) * (v1))).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let [v4, v5] = rotate([v1, v1], 0.3);
+        v1 = v4 - v5;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[0] - v1 - v1 + v1).sin();
+            k += 1;
+        }
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_125(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]).tanh()) * ((y) * (2.0_f64));
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 + x[1] + (0.3_f64) / (1.0 + (y) * (y))).tanh();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1 + x[0]) * (v1 + x[0]) + 1.0).ln()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| ((a * 2.0_f64) * (a * 2.0_f64) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        [v1 * v1, (2.0_f64) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_126(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1]) * (x[1]) - (y) * (x[0]);
+        v1 = ((v1).max(std::f64::consts::FRAC_PI_4) - (1.5_f64) * (0.5_f64)).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - 1.5_f64) * (x[2] - v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((x[2] + v1) * ((v1) * (v1))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        [v1 * v1, v1 - x[1] + v1]
+    }
+    gen_127(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[0] + (y).tanh().powi(2);
+        let mut v2 = if (v1) * (v1) < v1 - v1 { v1 + v1 + (v1) * (v1) } else { ((v1).tanh().powi(2)) * ((y).tanh().powi(2)) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v2).cos() - (v1).sin()).tanh(),
+                1 => v1 -= 0.5 * ((v1 + v2) / (1.0 + (v1 - x[2]) * (v1 - x[2]))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v2) * (v1)) * ((v2).tanh())).atan(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[0]) * (x[1])).abs()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v2).hypot(1.0));
+        v2 += 0.25 * mv3[1] * mv3[2];
+        let mv4 = x.map(|v| ((v + y) * (v + y) + 1.0).powf(0.75));
+        v1 += 0.25 * mv4[2] * mv4[1];
+        v2 += (((v1) / (1.0 + (v2) * (v2))).max(-0.75_f64)).tanh();
+        let mut v5 = if (v1) / (1.0 + (v2) * (v2)) < v1 - v1 { f64::sin_cos(f64::sin_cos(v2).1).1 } else { x[1] + x[2] - v1 + v1 };
+        v1 * v2 + (v5) / (1.0 + (v5) * (v5))
+    }
+    gen_128(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] - 2.0_f64) * (f64::sin_cos(y).1);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) * ((2.0_f64) / (1.0 + (x[0]) * (x[0]))))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (x[0] + v1 - (v1) * (y)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2]).atan2(2.0) - ((0.3_f64) * (0.3_f64) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * ((v1).atan() + v1 + v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)).tanh()).sin(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 - v1 + (v1) / (1.0 + (v1) * (v1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, (y) * (x[1]) + v1]
+    }
+    gen_129(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y).cos()) / (1.0 + (((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()));
+        let mut v2 = v1 - 1.5_f64 - ((v1) * (v1) + 1.0).sqrt();
+        let mv3 = x.map(|v| ((v + x[0]) * (v + x[0]) + 1.0).ln());
+        v2 += 0.25 * mv3[2] * mv3[0];
+        v1 += ((v1 + v1) * ((v2) / (1.0 + (v2) * (v2)))).tanh();
+        v2 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).sin();
+        }
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        [v2 * v2, v2 + v1 + v2]
+    }
+    gen_130(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (y)).max(-0.75_f64);
+        if (v1) / (1.0 + (y) * (y)) > v1 + std::f64::consts::FRAC_PI_4 {
+            v1 -= 0.5 * (((y) * (y)) * (f64::sin_cos(v1).1)).tanh();
+        } else {
+            v1 -= 0.5 * ((v1 - v1) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin();
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).tanh();
+            k += 1;
+        }
+        let mut v2 = (x[0]) * (v1) - x[2] + x[1];
+        let mut v3 = x;
+        v3[1] = ((v2 + v2) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)))).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = ((v2) * (v1)) * (v4 + x[0]);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (y - v4 - (x[2]) * (v5)).tanh();
+            k += 1;
+        }
+        let wv6 = Wheel { c: 1.5 + (v1 + x[0] - (v2) * (v1)).tanh(), steered: true };
+        v1 += 0.3 * wv6.force(x[0]) + 0.1 * Wheel::grip(&wv6, v1);
+        v5 * v2 + (x[2]).atan()
+    }
+    gen_131(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y).tanh().powi(2)).abs();
+        if v1 + x[1] > (v1) * (y) {
+            v1 = (((v1) * (v1) + 1.0).powf(0.75) + v1 + y).sin();
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[2]).hypot(1.0)).atan2(2.0)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if (x[2]).tanh().exp() > (v1) / (1.0 + (x[1]) * (x[1])) {
+            v1 = (v1 - v1 - (v1).tanh().exp()).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1 - v1) / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1)))).sin();
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut v3 = ((v1).mul_add(0.3_f64, 0.25)) * ((v1) / (1.0 + (v1) * (v1)));
+        let fv4 = |a: f64| (a * v3).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(v3);
+        let mut v5 = (x[1]) / (1.0 + (y) * (y)) + ((v3) * (v3) + 1.0).ln();
+        [v3 * v5, 1.0 / (1.0 + (x[0]) * (x[0])) + v3]
+    }
+    gen_132(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + 0.5_f64).atan();
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
         for xi in x {
             v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
         }
         for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
         }
-        let mut v3 = if v2 - y < (x[0]) / (1.0 + (v2) * (v2)) { (x[1]).tanh().exp() - (v1).tanh() } else { (y - v2) / (1.0 + ((0.3_f64).tanh().powi(2)) * ((0.3_f64).tanh().powi(2))) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((x[1]) * (v3)) * ((x[1]) * (v3)) + 1.0).ln()).atan();
-            k += 1;
+        let mv3 = x.map(|v| ((v + x[1]) * (v + x[1]) + 1.0).powf(0.75));
+        v1 += 0.25 * mv3[2] * mv3[1];
+        let fv4 = |a: f64| (a * -0.75_f64).cos();
+        v1 = 0.5 * v1 + 0.5 * fv4(x[0]);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((v1).tanh().exp()).cos()).sin(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let mut v4 = if 1.0 / (1.0 + (v2) * (v2)) < ((v1) * (v1) + 1.0).powf(0.75) { (v1 - v2).atan2(2.0) } else { ((v2) / (1.0 + (x[0]) * (x[0]))).cos() };
-        v3 * v4 + (x[2]).tanh()
+        v1 * v1 + v1 + x[0]
     }
-    gen_042(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[0]) + 1.0).powf(0.75) - (x[0]) / (1.0 + (x[1]) * (x[1]));
-        v1 = mix(v1, v1);
-        if (v1).atan() > (y) * (x[2]) {
-            v1 *= 0.5 + 0.25 * ((v1 - y).hypot(1.0)).sin();
-        } else {
-            v1 -= 0.5 * (v1 + v1 + (1.5_f64) * (v1)).atan();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let mut v2 = ((v1) / (1.0 + (y) * (y))) / (1.0 + ((1.5_f64) * (x[1])) * ((1.5_f64) * (x[1])));
-        let mut v3 = (x[2]) * (v2) + (v2).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v2 - v2 - y - v2).sin();
-            k += 1;
-        }
-        if ((v1) * (v1) + 1.0).sqrt() > (x[2]).tanh().powi(2) {
-            v3 *= 0.5 + 0.25 * (v2 - v3 + (v3) / (1.0 + (v2) * (v2))).tanh();
-        } else {
-            v3 -= 0.5 * (((-0.75_f64) / (1.0 + (v2) * (v2))) * ((x[0]) / (1.0 + (v2) * (v2)))).atan();
-        }
-        v3 * v3 + (y).hypot(1.0)
+    gen_133(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = y + 0.5_f64 + (x[0]).hypot(1.0);
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        let mut v4 = if std::f64::consts::FRAC_PI_4 + x[1] < (1.5_f64) * (v1) { 2.0_f64 + v1 + (v1) * (v1) } else { (v1).max(0.3_f64) - 1.0 / (1.0 + (v1) * (v1)) };
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) - y - v4).atan();
+        v1 * v4 + (v4) * (v1)
     }
-    gen_043(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * ((x[1]).tanh().exp());
-        let mut v2 = if (x[0]).sin() < 2.0_f64 + v1 { ((v1) * (y)) / (1.0 + ((x[2]) / (1.0 + (x[2]) * (x[2]))) * ((x[2]) / (1.0 + (x[2]) * (x[2])))) } else { ((v1 + v1) * (v1 + v1) + 1.0).ln() };
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).abs();
-        }
-        let mut v3 = x;
-        v3[1] = ((x[2]).sin() - (x[0]) / (1.0 + (v1) * (v1))).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v2 = (((-0.75_f64).hypot(1.0)) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+    gen_134(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]) * (x[0])) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
+        v1 = ((((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt()).sin();
+        let mut v2 = x;
+        v2[1] = (((v1).atan()) * ((v1).hypot(1.0))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
         for i in 0..3 {
             match i {
-                0 => v2 += (((x[1]) / (1.0 + (y) * (y))) / (1.0 + (v1 + 0.3_f64) * (v1 + 0.3_f64))).sin(),
-                1 => v2 -= 0.5 * (((v2) * (v1)).cos()).tanh(),
-                _ => v2 *= 0.5 + 0.25 * (((x[1]) * (0.3_f64)) / (1.0 + ((v4) / (1.0 + (0.5_f64) * (0.5_f64))) * ((v4) / (1.0 + (0.5_f64) * (0.5_f64))))).sin(),
+                0 => v1 += (f64::sin_cos(((v3) * (v3) + 1.0).ln()).1).atan(),
+                1 => v1 -= 0.5 * (1.0 / (1.0 + (0.3_f64) * (0.3_f64)) - (v1) * (x[2])).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((0.5_f64) / (1.0 + (v3) * (v3))) * (y + v3)).atan(),
             }
         }
-        if (x[2]) * (v4) > 1.2 {
-            return std::f64::consts::FRAC_PI_4 - x[0] + x[0] - 0.5_f64;
-        }
-        v2 += (((v4) * (v4) + 1.0).ln() + x[0] - v2).atan();
-        v1 * v4 + (v2).tanh().powi(2)
-    }
-    gen_044(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0] - x[2]) * (x[0] - x[2]) + 1.0).powf(0.75);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((y).sin() + f64::sin_cos(v1).1).tanh(),
-                1 => v1 -= 0.5 * ((v1).tanh().exp() + (y) / (1.0 + (v1) * (v1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (std::f64::consts::FRAC_PI_4)) * ((x[2]) / (1.0 + (0.5_f64) * (0.5_f64)))).atan(),
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((-0.75_f64).max(-0.75_f64) + (x[1]).mul_add(2.0_f64, 0.25)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
             }
-        }
-        if (v1) * (x[1]) > v1 + v1 {
-            v1 = (f64::sin_cos(v1).1 + (x[1]).cos()).sin();
-        } else {
-            v1 += ((v1) / (1.0 + (x[1]) * (x[1])) + (v1) / (1.0 + (v1) * (v1))).sin();
         }
         for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
         }
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mut v4 = x;
-        v4[2] = (((v1) * (v1)).sin()).tanh();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        if x[0] - v5 > 1.5_f64 + v5 {
-            v5 = (((v5) / (1.0 + (x[2]) * (x[2]))) * ((v5) / (1.0 + (1.5_f64) * (1.5_f64)))).tanh();
-        } else {
-            v1 -= 0.5 * (((x[0]) * (v5)) * ((v5) * (x[0]))).atan();
-        }
-        if 1.0 / (1.0 + (v5) * (v5)) > x[0] + 1.5_f64 {
-            v5 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) * ((v1).sin())).tanh();
-        } else {
-            v5 -= 0.5 * (((v1) * (0.3_f64)).max(-0.75_f64)).tanh();
-        }
-        v5 * v5 + x[1] + y
+        [v3 * v3, y - v3 + v3]
     }
-    gen_045(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[0] + (x[0]) / (1.0 + (y) * (y));
-        let mut v2 = x[1] - y + (v1).cos();
-        let mut v3 = if v2 - 0.5_f64 < ((v2) * (v2) + 1.0).sqrt() { v2 - v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) } else { ((x[0]) * (v2)) / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1)) };
-        v3 -= 0.5 * ((y + v2).max(2.0_f64)).sin();
-        let mut v4 = if v2 + v1 < 0.3_f64 + v3 { ((x[2]).tanh().exp()) / (1.0 + ((x[0]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((x[0]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)))) } else { ((v3) * (y)) * ((0.5_f64).cos()) };
-        for i in 0..3 {
-            v4 = 0.5 * v4 + ((x[i] * v4) * (x[i] * v4) + 1.0).ln();
-        }
-        v2 * v4 + f64::sin_cos(v1).1
-    }
-    gen_046(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).sin()) / (1.0 + ((x[2]) / (1.0 + (x[1]) * (x[1]))) * ((x[2]) / (1.0 + (x[1]) * (x[1]))));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + (x[2] + v1) * (x[2] + v1))).tanh();
-            k += 1;
-        }
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1).abs())).tanh();
-            k += 1;
-        }
-        let mut v4 = if (x[2]).tanh().powi(2) < (x[2]).tanh().exp() { ((0.5_f64) * (v1)).atan2(2.0) } else { ((v1 + x[0]) * (v1 + x[0]) + 1.0).ln() };
-        if (v4) / (1.0 + (x[0]) * (x[0])) > (x[0]).atan2(2.0) {
-            v1 -= 0.5 * (1.0 / (1.0 + (v1 - v4) * (v1 - v4))).atan();
-        } else {
-            v4 = ((((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)).tanh().powi(2)).atan();
-        }
-        v4 * v4 + (v4).tanh().powi(2)
-    }
-    gen_047(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (x[2]) * (x[2])) + x[2] - x[0];
-        let mut v2 = x;
-        v2[2] = ((x[0]) / (1.0 + (v1) * (v1)) - x[1] - v1).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = ((x[2]) * (v3)) * (x[2] - -0.75_f64);
-        let mut v5 = (v4 - v1).hypot(1.0);
-        let mut v6 = (((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + (v4 + x[2]) * (v4 + x[2]));
-        let mut v7 = (x[0] + y) / (1.0 + ((v1).cos()) * ((v1).cos()));
-        v4 * v4 + (v5).tanh()
-    }
-    gen_048(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[2]).abs() - (x[0]).cos();
-        let mut v2 = (((v1) * (v1) + 1.0).powf(0.75)).tanh().powi(2);
-        let mut v3 = (x[1] - v2) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)));
-        let mut v4 = x;
-        v4[0] = ((v1 + v1) * (v2 - v1)).sin();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v1 += (((v1) / (1.0 + (y) * (y))).hypot(1.0)).atan();
-        v3 += (y - v1 - y - v2).atan();
-        if (v2).mul_add(2.0_f64, 0.25) > (v3) * (v1) {
-            v5 -= 0.5 * ((v5).tanh().powi(2) + (v2) * (v1)).sin();
-        }
-        [v5 * v2, (v5) / (1.0 + (v3) * (v3)) + v5]
-    }
-    gen_049(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[0] - x[0]) * (f64::sin_cos(x[2]).1);
-        let mut v2 = if (x[2]) / (1.0 + (v1) * (v1)) < v1 - y { 1.0 / (1.0 + (x[2]) * (x[2])) - v1 + v1 } else { ((y).hypot(1.0)) / (1.0 + ((x[1]).tanh()) * ((x[1]).tanh())) };
-        v2 *= 0.5 + 0.25 * (((v1) * (y)) / (1.0 + (v2 - v2) * (v2 - v2))).tanh();
-        v2 = (((x[2]) / (1.0 + (v1) * (v1))).hypot(1.0)).tanh();
-        [v1 * v2, (y) * (y) + v1]
-    }
-    gen_050(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] + x[2] + (x[1]).atan2(2.0);
-        let mut v2 = x;
-        v2[2] = (v1 - v1 - (x[1]).cos()).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = ((2.0_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64).tanh().exp());
-        for i in 0..3 {
-            match i {
-                0 => v3 += (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).powf(0.75)).atan(),
-                1 => v3 -= 0.5 * ((y).atan2(2.0) - (v1) * (y)).atan(),
-                _ => v3 *= 0.5 + 0.25 * (((v1).tanh().exp()).tanh().exp()).atan(),
+    gen_135(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + x[0] - (x[1]).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        if (y) * (v1) > (y).atan() {
+            v1 -= 0.5 * (v1 + v1 + v1 - y).atan();
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        if (v1).atan() > (v3) * (v4) {
-            v4 -= 0.5 * (((v3) * (v1)).tanh()).tanh();
-        }
-        v3 * v1 + v1 - y
-    }
-    gen_051(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (y - x[1]).hypot(1.0);
-        let mut v2 = if v1 - x[2] < ((v1) * (v1) + 1.0).sqrt() { ((-0.75_f64).abs()) * ((v1).sin()) } else { (y - v1).atan2(2.0) };
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((v2).tanh().exp() - v2 + v2).tanh();
-            k += 1;
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).mul_add(2.0_f64, 0.25) * 0.5;
-        }
-        let mut v3 = ((x[0]) * (2.0_f64)) / (1.0 + (1.5_f64 - v2) * (1.5_f64 - v2));
-        [v2 * v3, (v3).max(1.5_f64) + v2]
-    }
-    gen_052(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[1]) * (x[1] - x[2]);
-        let mut v2 = (v1 - x[0]) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64));
-        let mut v3 = ((x[1]) / (1.0 + (y) * (y))) / (1.0 + (v1 - y) * (v1 - y));
-        if (0.3_f64).atan() > 1.2 {
-            return (v1 + v2) / (1.0 + (v3 + x[0]) * (v3 + x[0]));
-        }
-        v3 * v2 + (v3).atan()
-    }
-    gen_053(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) * (x[1])) * ((x[1]) * (x[1])) + 1.0).powf(0.75);
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        let mut v4 = x;
-        v4[1] = (((((x[2]) * (x[2]) + 1.0).sqrt()) * (((x[2]) * (x[2]) + 1.0).sqrt()) + 1.0).sqrt()).tanh();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = (v1) / (1.0 + (v1) * (v1)) + y + 0.5_f64;
-        v6 * v5 + (x[1]) * (1.5_f64)
-    }
-    gen_054(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - y) * ((x[2]) / (1.0 + (x[1]) * (x[1])));
-        let mut v2 = ((0.5_f64) / (1.0 + (v1) * (v1))).cos();
-        let mut v3 = x;
-        v3[0] = ((x[2] + v2) * (((v2) * (v2) + 1.0).sqrt())).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = (((v1) * (v1) + 1.0).ln()).abs();
-        let mut v6 = ((y).max(std::f64::consts::FRAC_PI_4)) * ((v4) / (1.0 + (v1) * (v1)));
-        let mut v7 = ((v1) * (v2)) * (v2 - v5);
-        let mut v8 = v7 - v4 - x[0] - 1.5_f64;
-        v8 * v1 + v5 + x[2]
-    }
-    gen_055(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).hypot(1.0);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh()).atan(),
-                1 => v1 -= 0.5 * ((y).hypot(1.0) + (v1).tanh().exp()).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((f64::sin_cos(y).1) / (1.0 + ((v1).max(0.3_f64)) * ((v1).max(0.3_f64)))).sin(),
-            }
-        }
-        let mut v2 = (v1) * (v1) + (v1).hypot(1.0);
-        let mut v3 = (v1) * (x[1]) - v1 - v2;
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).atan();
-            k += 1;
-        }
-        let mut v4 = (v2 - x[0]) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
-        let mut k = 0;
-        while k < 3 {
-            v4 = 0.5 * v4 + 0.25 * (((v3).tanh().powi(2)) * ((v3).abs())).atan();
-            k += 1;
-        }
-        [v1 * v3, 1.0 / (1.0 + (x[2]) * (x[2])) + v1]
-    }
-    gen_056(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) - x[2] + x[2];
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).cos()).tanh(),
-                1 => v1 -= 0.5 * (f64::sin_cos(x[2]).1 - (v1) * (v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[0] - v1).tanh().powi(2)).tanh(),
-            }
-        }
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v2 = (x[0]).atan() + v1 + v1;
-        v2 * v1 + x[1] + v1
-    }
-    gen_057(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (0.5_f64).abs() + (x[0]) * (x[1]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[2]).atan2(2.0)).atan()).tanh();
-            k += 1;
-        }
-        if (x[2]).cos() > v1 + x[1] {
-            v1 *= 0.5 + 0.25 * ((((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))) + 1.0).ln()).sin();
-        }
-        let mut v2 = (v1 + y) / (1.0 + (1.5_f64 + v1) * (1.5_f64 + v1));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((x[1]) * (v2))).tanh();
-            k += 1;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(-0.75_f64, 0.25);
-        }
-        v2 * v1 + (v1) / (1.0 + (v2) * (v2))
-    }
-    gen_058(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[1]) * ((y).tanh());
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) + (v1) * (v1)).atan();
-            k += 1;
-        }
-        if (v1) * (x[0]) > (v1) * (v1) {
-            v1 += (v1 - v1 - x[1] - v1).atan();
+        if (y) * (x[0]) > -0.75_f64 + 0.5_f64 {
+            v1 -= 0.5 * ((2.0_f64) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4).tanh()).tanh();
         } else {
-            v1 += ((((v1) * (v1) + 1.0).sqrt()) * ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25))).sin();
+            v1 = (((v1).atan()).tanh().exp()).tanh();
         }
-        let mut v2 = if (v1).cos() < (v1) / (1.0 + (x[2]) * (x[2])) { ((0.3_f64) / (1.0 + (y) * (y))) * ((v1) * (y)) } else { ((v1).tanh().exp()).mul_add(0.3_f64, 0.25) };
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((v1 - y) / (1.0 + ((v1) * (y)) * ((v1) * (y)))).tanh();
-            k += 1;
-        }
-        let mut v3 = (0.5_f64) / (1.0 + (v2) * (v2)) - (v2).max(-0.75_f64);
-        v3 * v3 + (-0.75_f64).hypot(1.0)
+        v1 * v1 + v1 - x[2]
     }
-    gen_059(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[2] + (x[0]).tanh().exp();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
+    gen_136(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] - x[2] - (2.0_f64) * (x[1]);
+        let wv2 = Wheel { c: 1.5 + ((v1 - y).cos()).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
         }
-        if (v1).hypot(1.0) > (x[1]) * (1.5_f64) {
-            v1 -= 0.5 * (((x[1]).sin()) * (v1 + v1)).tanh();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        let mut v2 = x;
-        v2[2] = ((v1 + v1) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[1]).cos() - v3 + v3).sin();
-            k += 1;
-        }
-        v3 * v1 + (v1).tanh().powi(2)
-    }
-    gen_060(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]).atan();
         v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v2 = if v1 + v1 < (v1) / (1.0 + (v1) * (v1)) { f64::sin_cos((v1).sin()).1 } else { x[2] - v1 + (v1).atan2(2.0) };
-        v2 *= 0.5 + 0.25 * (v2 + v1 + x[0] + v2).tanh();
-        v2 * v1 + v1 - v1
+        let mut v3 = ((x[2]) * (x[2]) + 1.0).ln() + v1 + 0.5_f64;
+        v3 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v3 * v1 + (x[0]) / (1.0 + (0.5_f64) * (0.5_f64))
     }
-    gen_061(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[0])) * ((x[1]) * (x[1]));
-        v1 = (f64::sin_cos(x[2] + v1).1).atan();
-        if (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) > v1 + v1 {
-            v1 += ((v1 - v1).hypot(1.0)).sin();
-        } else {
-            v1 = ((((v1) * (v1) + 1.0).sqrt()).atan()).tanh();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[0]).tanh()) * ((v1) * (x[0]))).sin(),
-                1 => v1 -= 0.5 * (((v1) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (f64::sin_cos(v1 - x[2]).1).sin(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        if (v1) * (0.5_f64) > (x[2]) * (v1) {
-            v1 += (v1 - x[2] - (y) * (-0.75_f64)).sin();
-        }
+    gen_137(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 0.5_f64 + -0.75_f64 + ((x[2]) * (x[2]) + 1.0).powf(0.75);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).sqrt()) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]))).atan();
+            v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).atan()).sin();
             k += 1;
         }
-        v1 * v1 + (v1).hypot(1.0)
-    }
-    gen_062(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (f64::sin_cos(x[1]).1).max(2.0_f64);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v1 -= 0.5 * ((v1 + 0.5_f64).max(0.5_f64)).sin();
-        let mut v2 = ((1.5_f64) * (v1)) * ((v1) / (1.0 + (v1) * (v1)));
-        let mut v3 = (y + v2) * (v1 - v2);
-        v1 * v3 + v2 + v2
-    }
-    gen_063(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]) * ((x[2]) / (1.0 + (x[1]) * (x[1])));
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        let fv3 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
         for i in 0..3 {
             match i {
-                0 => v1 += ((v1) * (v1) - (x[2]).sin()).sin(),
-                1 => v1 -= 0.5 * ((((y) * (y) + 1.0).ln()).tanh()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (2.0_f64 - v1 + 0.5_f64 + x[2]).tanh(),
+                0 => v1 += (((2.0_f64) / (1.0 + (v1) * (v1))) * ((v1).tanh())).atan(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[2]) * (x[2]))).abs()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (y + y - (y) * (v1)).tanh(),
             }
         }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[2] - v1 + ((x[1]) * (x[1]) + 1.0).sqrt()).atan();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        v1 * v1 + ((x[1]) * (x[1]) + 1.0).powf(0.75)
+        v1 * v1 + (x[2]).tanh().exp()
     }
-    gen_064(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[0]) * ((x[1]) / (1.0 + (x[0]) * (x[0])));
+    gen_138(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (x[1]) + (x[0]) * (x[0]);
         let mut v2 = x;
-        v2[2] = (((0.5_f64) / (1.0 + (v1) * (v1))).abs()).tanh();
-        v2[0] += v2[2] * 0.5;
+        v2[0] = ((x[1]) / (1.0 + (0.5_f64) * (0.5_f64)) - v1 - v1).tanh();
+        v2[1] += v2[0] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 -= 0.5 * (((v1).sin()) * ((v3) * (v1))).tanh();
-        if v3 - y > v1 - v1 {
-            v1 -= 0.5 * ((((v3) * (x[0])) * ((v3) * (x[0])) + 1.0).ln()).tanh();
-        } else {
-            v3 += ((v1 - v3) * ((v3) / (1.0 + (v1) * (v1)))).sin();
-        }
+        let fv4 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut v5 = (v3 + v3).tanh().exp();
+        let zv6 = (v3).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        v1 = (((v1) * (v5)) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).sin();
         for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).sin();
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).sqrt();
         }
-        if v1 + v3 > 1.2 {
-            return (((0.3_f64) * (x[0])) * ((0.3_f64) * (x[0])) + 1.0).sqrt();
+        let mut v7 = (y).cos() - v5 + 2.0_f64;
+        v5 * v7 + y - v7
+    }
+    gen_139(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (x[1]) - x[2] - x[0];
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        if (x[0]) / (1.0 + (y) * (y)) > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = ((v1).mul_add(0.5_f64, 0.25) + v1 - v1).atan();
         }
+        let wv3 = Wheel { c: 1.5 + ((v1) * (v1) + (v1) / (1.0 + (v1) * (v1))).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
         for i in 0..3 {
             match i {
-                0 => v1 += (((v1) / (1.0 + (v3) * (v3))).cos()).tanh(),
-                1 => v1 -= 0.5 * ((std::f64::consts::FRAC_PI_4 + v3) * ((y) * (x[1]))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).ln()).tanh(),
+                0 => v1 += (((0.3_f64) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin(),
+                1 => v1 -= 0.5 * (v1 - v1 - x[0] + x[1]).sin(),
+                _ => v1 *= 0.5 + 0.25 * (f64::sin_cos((v1).sin()).1).tanh(),
             }
         }
-        let [v4, v5] = rotate([v1, y], 0.3);
+        let [v4, v5] = rotate([v1, v1], 0.3);
         v1 = v4 - v5;
-        v3 * v1 + (v1).atan2(2.0)
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
     }
-    gen_065(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.5_f64) / (1.0 + (x[0]) * (x[0])) - (x[1]) / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = (y - v1).hypot(1.0);
-        let mut v3 = if (v1) / (1.0 + (v2) * (v2)) < f64::sin_cos(x[0]).1 { ((v2) * (v2) + 1.0).powf(0.75) - (x[2]) / (1.0 + (y) * (y)) } else { ((1.5_f64) * (v2)) * ((v1).atan2(2.0)) };
-        let mut v4 = x;
-        v4[1] = ((1.0 / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25)).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = if (v3).atan2(2.0) < (v3).atan() { ((x[1]).mul_add(-0.75_f64, 0.25)) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) } else { ((v2) / (1.0 + (v5) * (v5))) / (1.0 + ((v3).tanh().exp()) * ((v3).tanh().exp())) };
+    gen_140(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]).atan()) * ((x[0]).atan()) + 1.0).ln();
+        let mut v2 = if v1 + x[1] < (x[0]).tanh().powi(2) { ((x[0]).tanh().powi(2)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)) + 1.0).powf(0.75) };
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
         for i in 0..3 {
-            match i {
-                0 => v2 += (v5 + v3 + v2 - v1).tanh(),
-                1 => v2 -= 0.5 * ((((x[2]) / (1.0 + (v6) * (v6))) * ((x[2]) / (1.0 + (v6) * (v6))) + 1.0).powf(0.75)).atan(),
-                _ => v2 *= 0.5 + 0.25 * (((v2).tanh().powi(2)) * ((v5) * (v5))).atan(),
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v4 = (x[0] + x[0]).hypot(1.0);
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return ((1.5_f64 - x[1]) * (1.5_f64 - x[1]) + 1.0).ln();
             }
         }
-        let mut v7 = ((x[2]).mul_add(1.5_f64, 0.25)).tanh().powi(2);
-        v6 * v5 + 0.3_f64 + y
+        let zv5 = (v2).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v2 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 * v4 + (v1) * (v4)
     }
-    gen_066(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64).tanh().powi(2)) * ((x[0]).mul_add(2.0_f64, 0.25));
-        v1 -= 0.5 * ((v1) * (v1) - (y) * (y)).tanh();
+    gen_141(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).sin()) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]));
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()).max(2.0_f64)).sin();
+            v1 = 0.5 * v1 + 0.25 * (x[1] + v1 - (v1).tanh()).atan();
             k += 1;
         }
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        let mv2 = x.map(|v| (v + x[1]).max(0.3_f64));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        v1 *= 0.5 + 0.25 * ((v1) * (x[1]) + v1 - x[0]).tanh();
+        if v1 - y > v1 + v1 {
+            v1 += (((v1).atan()) * (y - x[2])).atan();
         }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) * (x[0]) - (v1) / (1.0 + (y) * (y))).sin(),
-                1 => v1 -= 0.5 * (v1 + v1 - v1 + v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((x[2]) * (x[0])) * ((x[2]) * (x[0])))).tanh(),
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
-        let mut v2 = f64::sin_cos(0.3_f64 - x[2]).1;
-        let mut v3 = x;
-        v3[2] = ((v1 + v2) / (1.0 + ((v2) * (v1)) * ((v2) * (v1)))).atan();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v2 + (v2) / (1.0 + (x[2]) * (x[2]))
+        [v1 * v1, v1 - x[2] + v1]
     }
-    gen_067(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[1]) / (1.0 + (x[1] - x[2]) * (x[1] - x[2]));
-        let mut v2 = (v1) / (1.0 + (x[0]) * (x[0])) + (v1).tanh();
-        let [v3, v4] = rotate([v2, y], 0.3);
-        v2 = v3 - v4;
-        let mut v5 = -0.75_f64 - v2 + v1 + v1;
-        let mut v6 = if (y) / (1.0 + (v2) * (v2)) < (v2) * (v2) { v5 + v2 - v2 + v5 } else { ((v2) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).hypot(1.0) };
-        let mut v7 = ((std::f64::consts::FRAC_PI_4).atan2(2.0)).abs();
-        let mut v8 = (v2).tanh() + x[1] + v6;
-        v7 * v8 + v8 + y
-    }
-    gen_068(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).tanh().exp()).max(2.0_f64);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) * (v1) + (v1) * (v1)).atan(),
-                1 => v1 -= 0.5 * (((v1).mul_add(1.5_f64, 0.25)).tanh().exp()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).sin()).sin(),
+    gen_142(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] - x[2] - (x[1]) * (y);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        let mut v2 = ((x[0]).tanh()).max(0.5_f64);
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (2.0_f64 - v1 + 1.0 / (1.0 + (y) * (y))).sin();
-            k += 1;
-        }
-        v2 * v2 + (v1).abs()
-    }
-    gen_069(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[0]).hypot(1.0);
-        v1 = ((v1) * (-0.75_f64) + (x[2]) * (y)).sin();
-        let mut v2 = (0.3_f64).abs() - v1 - v1;
-        for xi in x {
-            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v1 * v2 + (y) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_070(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]).tanh()) * ((x[2]).tanh()) + 1.0).ln();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1) * (v1 - y)).tanh(),
-                1 => v1 -= 0.5 * (((x[0]).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)) / (1.0 + ((v1) * (0.3_f64)) * ((v1) * (0.3_f64)))).atan(),
-            }
-        }
-        let mut v2 = if v1 + x[0] < (v1) * (v1) { (((v1) * (v1) + 1.0).ln()).cos() } else { (x[2]) * (v1) + v1 + v1 };
-        let mut v3 = if y - v2 < (y) / (1.0 + (v2) * (v2)) { (v1 - x[2]) * (((v1) * (v1) + 1.0).powf(0.75)) } else { (v2) * (y) - v2 + v1 };
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).sin() * 0.5;
-        }
-        let mut v4 = (y).mul_add(0.3_f64, 0.25) - f64::sin_cos(y).1;
-        let mut v5 = ((v2) * (y)) / (1.0 + (y + x[0]) * (y + x[0]));
-        v2 * v2 + (v1) * (-0.75_f64)
-    }
-    gen_071(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[0]).atan();
-        let mut v2 = ((x[2]) * (v1)) / (1.0 + ((x[0]).atan()) * ((x[0]).atan()));
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).hypot(1.0);
-        }
-        let mut v3 = ((x[2]).hypot(1.0)) / (1.0 + (((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)) * (((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)));
-        v2 * v3 + v2 + x[0]
-    }
-    gen_072(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) * (x[0]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((1.5_f64 - v1) * (1.5_f64 - v1) + 1.0).ln()).tanh();
-            k += 1;
-        }
-        let mut v2 = ((0.3_f64 - x[1]) * (0.3_f64 - x[1]) + 1.0).sqrt();
-        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v3 = x;
-        v3[1] = (v2 - v2 - x[1] + v1).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 * v1 + 1.0 / (1.0 + (v4) * (v4))
-    }
-    gen_073(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
-        let mut v2 = (v1 + v1) * (0.5_f64 - v1);
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).sin() * 0.5;
-        }
-        let mut v3 = if ((v2) * (v2) + 1.0).powf(0.75) < (y) * (v1) { f64::sin_cos(x[0]).1 + (y) / (1.0 + (v1) * (v1)) } else { ((v2).mul_add(2.0_f64, 0.25)) * ((v1) * (v2)) };
-        let mut v4 = if x[1] - -0.75_f64 < v1 - y { (v1 - v3) * (v1 - v1) } else { (x[0]) / (1.0 + (v2) * (v2)) - v3 + x[0] };
-        v2 * v2 + (x[0]) / (1.0 + (v2) * (v2))
-    }
-    gen_074(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[2]).abs();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[0]).tanh().exp()).mul_add(1.5_f64, 0.25)).sin(),
-                1 => v1 -= 0.5 * ((((x[0]) * (x[0]) + 1.0).ln()).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (v1 + v1 - (v1).abs()).tanh(),
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v1 + v1 + (v1) * (v1)).tanh();
-            k += 1;
-        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
         for xi in x {
             v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
         }
-        v1 += ((((x[1]).max(0.3_f64)) * ((x[1]).max(0.3_f64)) + 1.0).powf(0.75)).sin();
-        v1 * v1 + y - v1
+        v1 * v1 + (y).tanh().exp()
     }
-    gen_075(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[1]) * ((y) * (y));
-        v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).sin();
+    gen_143(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) * (x[1])) * ((x[2]).cos());
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1).atan()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(1.5_f64, 0.25);
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_144(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[2]).tanh());
+        if ((y) * (y) + 1.0).powf(0.75) > (v1) * (x[1]) {
+            v1 += (((v1) / (1.0 + (y) * (y))) * ((0.5_f64).max(-0.75_f64))).sin();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (((v1).tanh().exp()) / (1.0 + ((0.5_f64).cos()) * ((0.5_f64).cos()))).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v4 + (x[1]) * (0.3_f64)
+    }
+    gen_145(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - x[2]).max(0.3_f64);
+        let mut v2 = ((v1).hypot(1.0)) / (1.0 + (x[1] + v1) * (x[1] + v1));
+        let mut v3 = ((v1).max(0.5_f64)) / (1.0 + (v2 - x[2]) * (v2 - x[2]));
+        let mut v4 = x;
+        v4[1] = ((((v2) * (v2) + 1.0).powf(0.75)).abs()).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return ((v5).tanh()) / (1.0 + (f64::sin_cos(v2).1) * (f64::sin_cos(v2).1));
+            }
+        }
+        let mv6 = x.map(|v| (v + v3).sin());
+        v2 += 0.25 * mv6[2] * mv6[2];
+        let kv7 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v5 += ((v5 - v2) / (1.0 + ((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))))).tanh(),
+            m if x[m] > v1 => v5 = 0.5 * v5 + 0.25 * x[m],
+            m => v5 -= 0.25 * x[m] * (v5).tanh(),
+        }
+        v2 * v3 + (x[0]).max(2.0_f64)
+    }
+    gen_146(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).tanh()).sin();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((x[1]).tanh().exp()) * ((x[1]).tanh().exp()))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[0]) * (v1)) * ((x[2]) / (1.0 + (v1) * (v1)))).atan();
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) / (1.0 + (v1) * (v1))).sin();
             k += 1;
         }
-        let mut v2 = (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1).max(0.3_f64)) * ((v1).max(0.3_f64)));
-        let mut v3 = (v1 + v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v3) / (1.0 + (v1) * (v1))) / (1.0 + (1.0 / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2))))).tanh(),
-                1 => v1 -= 0.5 * ((1.5_f64 + v3) / (1.0 + (((v2) * (v2) + 1.0).sqrt()) * (((v2) * (v2) + 1.0).sqrt()))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((y).mul_add(-0.75_f64, 0.25) - (v1) / (1.0 + (x[0]) * (x[0]))).tanh(),
+        let mut v2 = ((y).abs()) / (1.0 + ((x[1]).abs()) * ((x[1]).abs()));
+        let fv3 = |a: f64| (a * v1).mul_add(0.5_f64, 0.25);
+        v2 = 0.5 * v2 + 0.5 * fv3(v2);
+        v1 * v2 + v2 - v2
+    }
+    gen_147(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (x[1])) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((std::f64::consts::FRAC_PI_4 - v1) * (x[1] + v1)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y - v1).abs()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) * (v1)).sin();
+            k += 1;
+        }
+        v1 -= 0.5 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).atan();
+        [v1 * v1, x[1] - v1 + v1]
+    }
+    gen_148(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) * (x[2]) - x[2] + x[2];
+        if 1.0 / (1.0 + (y) * (y)) > (v1) * (v1) {
+            v1 *= 0.5 + 0.25 * (((v1).sin()) * ((v1) * (v1))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
+        }
+        if (x[1]).mul_add(0.3_f64, 0.25) > ((v1) * (v1) + 1.0).powf(0.75) {
+            v1 *= 0.5 + 0.25 * ((0.3_f64) * (x[0]) - (v1).mul_add(0.5_f64, 0.25)).atan();
+        } else {
+            v1 = ((y).tanh().powi(2) + (v1) / (1.0 + (x[1]) * (x[1]))).atan();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 - x[1] - (x[0]).atan2(2.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
             }
         }
-        let [v4, v5] = rotate([v3, v3], 0.3);
-        v3 = v4 - v5;
-        v3 * v2 + (v2) * (x[1])
+        let mut v2 = ((v1) * (0.3_f64)).tanh().powi(2);
+        v2 * v1 + 0.3_f64 - y
     }
-    gen_076(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (f64::sin_cos(x[0]).1) / (1.0 + ((x[2]) * (x[2])) * ((x[2]) * (x[2])));
-        let mut v2 = x;
-        v2[0] = ((x[0]).cos() - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 = mix(v1, v3);
+    gen_149(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] - x[0] + (x[1]) * (x[1]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * (((1.5_f64) / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (x[1]) * (x[1])))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (x[2] - v1)).sin(),
+            }
+        }
+        let mv2 = x.map(|v| (v + y).tanh());
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let mut v3 = ((v1) * (x[0])) * (v1 + x[2]);
+        let mut v4 = x;
+        v4[1] = ((v3).atan() + (v3) * (v1)).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let fv6 = |a: f64| (a * y).atan();
+        v1 = 0.5 * v1 + 0.5 * fv6(v5);
+        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v1 += ((((v3) * (v3) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).powf(0.75))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v5 * v5 + (y) * (y)
+    }
+    gen_150(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] - x[1]) / (1.0 + (x[1] + x[2]) * (x[1] + x[2]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).sqrt() + v1 + v1).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + ((1.0 / (1.0 + (0.5_f64) * (0.5_f64))).mul_add(0.3_f64, 0.25)).sin(), steered: true };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        [v1 * v1, 1.0 / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_151(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[2]).abs();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).cos()) / (1.0 + (y - v1) * (y - v1))).sin(),
+                1 => v1 -= 0.5 * (x[0] - v1 + v1 - v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2] - x[2]).abs()).sin(),
+            }
+        }
+        if ((v1) * (v1) + 1.0).powf(0.75) > 1.2 {
+            return (v1) / (1.0 + (v1) * (v1)) + (2.0_f64) * (v1);
+        }
         for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
         }
-        v1 * v3 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_077(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[0]) * (x[0]) + (x[1]) / (1.0 + (x[0]) * (x[0]));
-        v1 = mix(v1, x[2]);
-        let mut v2 = if (v1).abs() < (y) / (1.0 + (y) * (y)) { (v1).tanh().powi(2) + (v1).abs() } else { ((v1).abs()).hypot(1.0) };
-        if x[2] + v2 > y - v2 {
-            v2 -= 0.5 * ((f64::sin_cos(x[1]).1) / (1.0 + ((v2) * (2.0_f64)) * ((v2) * (2.0_f64)))).atan();
-        }
-        [v2 * v1, 2.0_f64 - v2 + v2]
-    }
-    gen_078(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (std::f64::consts::FRAC_PI_4 + x[2]) / (1.0 + (x[2] + x[2]) * (x[2] + x[2]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(0.3_f64);
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        let mut v2 = ((v1) / (1.0 + (v1) * (v1))) * ((x[2]) * (v1));
-        let mut v3 = v1 - v1 + (v2) * (v2);
-        for i in 0..3 {
-            match i {
-                0 => v3 += ((v1 + v3).tanh().exp()).atan(),
-                1 => v3 -= 0.5 * (((y) * (v2)).tanh().powi(2)).atan(),
-                _ => v3 *= 0.5 + 0.25 * (f64::sin_cos((v1) * (x[1])).1).tanh(),
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
             }
         }
-        if (v1).mul_add(0.5_f64, 0.25) > 1.2 {
-            return f64::sin_cos((v3) / (1.0 + (v2) * (v2))).1;
+        v1 * v1 + y - x[1]
+    }
+    gen_152(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).abs()) * ((x[0]).mul_add(0.3_f64, 0.25));
+        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (v1) / (1.0 + (v1) * (v1)) { (y) / (1.0 + (v1) * (v1)) + (x[2]) * (v1) } else { ((v1) / (1.0 + (y) * (y))).abs() };
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
         }
-        let mut v4 = v1 + x[1] + (v2).hypot(1.0);
-        v4 * v4 + v1 + x[0]
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).atan2(2.0);
+        }
+        let mut v3 = x;
+        v3[0] = ((v2).sin() - (v1).hypot(1.0)).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v2 * v4 + ((x[0]) * (x[0]) + 1.0).sqrt()
     }
-    gen_079(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = 1.0 / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
-        v1 -= 0.5 * (((y).sin()) / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))))).sin();
-        let mut v2 = x;
-        v2[1] = (((v1).tanh()) / (1.0 + (y + v1) * (y + v1))).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 = mix(v3, x[1]);
-        [v1 * v1, v1 - x[2] + v1]
+    gen_153(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).ln() - x[1] - x[1];
+        v1 -= 0.5 * (((v1 - v1) * (v1 - v1) + 1.0).ln()).atan();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[2]) * (x[2]) + 1.0).sqrt() + v1 + x[0];
+            }
+        }
+        v1 = ((v1).atan2(2.0) - (-0.75_f64) / (1.0 + (v1) * (v1))).atan();
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).max(std::f64::consts::FRAC_PI_4)
     }
-    gen_080(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).atan2(2.0)) / (1.0 + ((-0.75_f64) / (1.0 + (x[1]) * (x[1]))) * ((-0.75_f64) / (1.0 + (x[1]) * (x[1]))));
+    gen_154(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).atan2(2.0)) * ((x[1]).max(std::f64::consts::FRAC_PI_4));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (y).atan2(2.0) + v1 + x[1];
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[2]).atan() + (2.0_f64).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (v1).atan2(2.0) < v1 + x[1] { (v1 - x[2]) / (1.0 + (std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_4)) } else { ((x[1]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0) };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]).cos()) * (std::f64::consts::FRAC_PI_4 + x[1])).sin();
+            k += 1;
+        }
+        let mv4 = x.map(|v| (v + y).tanh().exp());
+        v3 += 0.25 * mv4[0] * mv4[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_155(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - x[1]) * ((x[0]) * (x[1]));
+        let mut v2 = (0.5_f64 + v1).atan2(2.0);
+        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
+        v1 = v3 - v4;
+        v2 = (v2 + 0.5_f64 + (v2).cos()).sin();
+        let mut v5 = (x[1] - x[0]).abs();
+        v5 * v2 + x[1] - v2
+    }
+    gen_156(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]).abs()).max(0.5_f64);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 - v1 + v1 + v1).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + x[1]).tanh().powi(2));
+        v1 += 0.25 * mv3[0] * mv3[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (x[1] + v1 - v1 - v1).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + y + x[2]
+    }
+    gen_157(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] - y + f64::sin_cos(x[2]).1;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + 0.5_f64) * ((v1) * (std::f64::consts::FRAC_PI_4))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 *= 0.5 + 0.25 * ((y) * (v1) + (0.5_f64).atan()).atan();
+        let fv3 = |a: f64| (a * 0.3_f64).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_158(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[0]).cos()) * ((x[0]).cos()) + 1.0).ln();
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 = mix(v1, v1);
+        let mut v3 = ((v1) * (v1)) * ((0.3_f64) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)));
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v3) * (0.3_f64) + (y) / (1.0 + (v3) * (v3))).atan(),
+            m if x[m] > v3 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        [v1 * v1, (v1).tanh().powi(2) + v1]
+    }
+    gen_159(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] + x[1] + (x[0]) * (x[1]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[2] + x[1] - (v1) * (v1)).tanh();
+            k += 1;
+        }
+        let mv2 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv2[0] * mv2[1];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 + x[0] - y - x[0]).atan();
+            k += 1;
+        }
+        let mut v3 = if (v1).cos() < (v1).tanh() { ((v1).tanh()).atan() } else { (1.0 / (1.0 + (v1) * (v1))) * ((y) * (v1)) };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)).atan2(2.0)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 = mix(v1, v3);
+        let wv4 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v3) * (v3))).cos()).sin(), steered: true };
+        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v3 + y - x[0]
+    }
+    gen_160(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y + x[0]) * (y + y);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mv4 = x.map(|v| (v + x[2]).tanh());
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv5 = Wheel { c: 1.5 + ((v1 - 1.5_f64) * (f64::sin_cos(v1).1)).tanh(), steered: false };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        let mut v6 = x;
+        v6[2] = (((v1).max(0.5_f64)) * (v1 - v1)).tanh();
+        v6[0] += v6[2] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        v7 * v7 + v1 + v7
+    }
+    gen_161(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) * (0.3_f64) + y + x[1];
         let [v2, v3] = rotate([v1, x[1]], 0.3);
         v1 = v2 - v3;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (0.5_f64) * (0.5_f64))) * ((x[0]).atan2(2.0))).atan(),
-                1 => v1 -= 0.5 * ((v1).tanh() + (v1).hypot(1.0)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((((0.3_f64) * (0.3_f64) + 1.0).powf(0.75)) / (1.0 + (x[2] - v1) * (x[2] - v1))).atan(),
+        let mut v4 = x;
+        v4[0] = (v1 + v1 + (v1).abs()).tanh();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
-        let mut v4 = ((v1) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan();
-        }
-        v4 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for xi in x {
-            v4 = v4 * 0.75 + (xi).atan() * 0.5;
-        }
-        v1 * v4 + (v4).tanh().exp()
+        v1 * v5 + (v5) / (1.0 + (x[0]) * (x[0]))
     }
-    gen_081(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y) * (x[1]) - (x[2]) * (x[0]);
-        if y + v1 > 1.2 {
-            return (v1 - v1) * ((x[0]) * (v1));
+    gen_162(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - x[0]).atan2(2.0);
+        let mut v2 = if y - v1 < (v1) / (1.0 + (v1) * (v1)) { 1.5_f64 - v1 - v1 + v1 } else { (x[2] + v1).tanh() };
+        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v2) / (1.0 + (2.0_f64) * (2.0_f64))) * (y + v1)).sin(),
+            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(-0.75_f64);
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += ((x[2]) * (x[2]) - ((v2) * (v2) + 1.0).ln()).atan(),
+            m if x[m] > y => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
         }
-        v1 = (((v1).max(std::f64::consts::FRAC_PI_4)).tanh().exp()).atan();
-        v1 = mix(v1, x[2]);
-        v1 * v1 + (y) * (x[2])
+        let wv5 = Wheel { c: 1.5 + ((v2 + y).tanh().powi(2)).sin(), steered: false };
+        v1 += 0.3 * wv5.force(v2) + 0.1 * Wheel::grip(&wv5, v1);
+        let kv6 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v2 += (((v2) / (1.0 + (v2) * (v2))) * ((v1) * (v1))).sin(),
+            m if x[m] > 2.0_f64 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v1 * v1 + (y) * (v1)
     }
-    gen_082(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()).tanh();
-        v1 = mix(v1, v1);
-        if v1 + x[0] > x[2] + x[2] {
-            v1 += ((v1 - y).tanh().exp()).atan();
-        } else {
-            v1 -= 0.5 * ((v1) * (v1) - (v1).mul_add(-0.75_f64, 0.25)).sin();
+    gen_163(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) + x[0] - x[0];
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((y) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv4 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let fv5 = |a: f64| (a * x[2]).max(1.5_f64);
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        v1 += (((v1) / (1.0 + (v1) * (v1))) * (((x[2]) * (x[2]) + 1.0).powf(0.75))).atan();
+        let fv6 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv6(v1);
+        v1 * v1 + (v1) * (x[0])
+    }
+    gen_164(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y) / (1.0 + (y) * (y)) + ((y) * (y) + 1.0).sqrt();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).sin()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
         }
         let mut v2 = x;
-        v2[0] = ((((v1).atan()) * ((v1).atan()) + 1.0).ln()).sin();
-        v2[1] += v2[0] * 0.5;
+        v2[2] = (((v1).max(0.3_f64)).abs()).atan();
+        v2[0] += v2[2] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
-        if x[2] + v1 > 1.2 {
-            return (v3 + 0.5_f64) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))));
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((y).tanh().powi(2) - (0.3_f64) * (v3)).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
         }
-        v3 += (((x[2]) / (1.0 + (2.0_f64) * (2.0_f64))) / (1.0 + (v1 - v3) * (v1 - v3))).atan();
+        v3 * v3 + (v1).tanh().powi(2)
+    }
+    gen_165(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * (f64::sin_cos(x[0]).1);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).tanh().powi(2) - (v1).tanh().exp()).sin(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = ((1.5_f64 + x[0]) * (1.5_f64 + x[0]) + 1.0).sqrt();
+        v3 * v3 + v3 - v3
+    }
+    gen_166(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2] - x[2]) / (1.0 + ((x[2]).atan()) * ((x[2]).atan()));
+        let mut v2 = (v1 + 0.5_f64) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)));
+        let mv3 = x.map(|v| (v + v1).tanh());
+        v2 += 0.25 * mv3[1] * mv3[1];
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((v1).tanh().powi(2)).tanh().powi(2)).sin();
+            k += 1;
+        }
+        [v2 * v1, (2.0_f64).tanh().exp() + v2]
+    }
+    gen_167(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] + x[1]) / (1.0 + (1.5_f64 + x[1]) * (1.5_f64 + x[1]));
+        v1 *= 0.5 + 0.25 * ((0.3_f64) * (y) - (x[0]) / (1.0 + (v1) * (v1))).atan();
+        let mut v2 = if (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) < v1 + v1 { ((v1).sin()) / (1.0 + ((v1).cos()) * ((v1).cos())) } else { ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) - (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) };
+        let wv3 = Wheel { c: 1.5 + (((v2).max(1.5_f64)).tanh()).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let wv4 = Wheel { c: 1.5 + (v2 - x[2] - x[0] - y).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(v2) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + v1 - x[0]
+    }
+    gen_168(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1]) * (x[0]) + (x[1]) * (y);
+        if (v1).abs() > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = (v1 + v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).atan();
+        } else {
+            v1 -= 0.5 * ((v1 + v1) * ((x[1]).hypot(1.0))).sin();
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (y) / (1.0 + (x[2]) * (x[2])) < (v1) / (1.0 + (v1) * (v1)) { (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) + x[2] + v1 } else { (y + v1).abs() };
+        v1 *= 0.5 + 0.25 * (((x[1]) * (v1)) * ((v1).mul_add(-0.75_f64, 0.25))).atan();
+        let fv4 = |a: f64| (a * v1).mul_add(0.3_f64, 0.25);
+        v3 = 0.5 * v3 + 0.5 * fv4(1.5_f64);
+        [v3 * v3, y - v3 + v3]
+    }
+    gen_169(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)).hypot(1.0);
+        let wv2 = Wheel { c: 1.5 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (0.3_f64) * (0.3_f64)) + (x[1]) / (1.0 + (x[2]) * (x[2]))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).cos();
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        }
+        let mut v3 = ((v1).max(0.5_f64)) / (1.0 + (v1 + v1) * (v1 + v1));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v3) * (v3) + 1.0).powf(0.75)).hypot(1.0)).atan();
+            k += 1;
         }
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).atan2(2.0)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).atan();
+            v1 = 0.5 * v1 + 0.25 * (((v3) * (v3) + 1.0).powf(0.75) + x[2] + y).atan();
+            k += 1;
+        }
+        v3 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_170(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y).cos()) * (f64::sin_cos(x[2]).1);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).cos() + y - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) * (v1)).sin()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if ((x[0]) * (x[0]) + 1.0).powf(0.75) > 1.2 {
+            return ((v1) * (x[2])).abs();
+        }
+        v1 * v1 + ((-0.75_f64) * (-0.75_f64) + 1.0).ln()
+    }
+    gen_171(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2] - x[1]) * (x[2] - x[1]) + 1.0).powf(0.75);
+        let wv2 = Wheel { c: 1.5 + (((v1).sin()) / (1.0 + (v1 - v1) * (v1 - v1))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        if (v1) * (v1) > (y) * (v1) {
+            v1 = ((v1 - v1) * ((std::f64::consts::FRAC_PI_4).max(-0.75_f64))).atan();
+        } else {
+            v1 -= 0.5 * ((y) * (y) - (std::f64::consts::FRAC_PI_4) / (1.0 + (-0.75_f64) * (-0.75_f64))).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]) * (y) - (0.5_f64).cos()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))) + 1.0).sqrt()).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((x[0] + v1) * ((v1) / (1.0 + (x[1]) * (x[1])))).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]).cos()
+    }
+    gen_172(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + y) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
+        v1 *= 0.5 + 0.25 * ((v1 - x[1]) * ((v1).hypot(1.0))).tanh();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((0.3_f64).abs()) * ((0.3_f64).abs()))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if (v1) * (v1) < (y) / (1.0 + (v1) * (v1)) { ((v1).atan2(2.0)).sin() } else { (v1) * (v1) - (v1) * (v1) };
+        let wv4 = Wheel { c: 1.5 + (1.0 / (1.0 + (v3 + 1.5_f64) * (v3 + 1.5_f64))).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(x[0]) + 0.1 * Wheel::grip(&wv4, v1);
+        let mv5 = x.map(|v| (v + x[2]).cos());
+        v1 += 0.25 * mv5[0] * mv5[0];
+        v3 * v3 + (y).tanh().powi(2)
+    }
+    gen_173(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (y)) * (x[0] - y);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (f64::sin_cos((v1) * (2.0_f64)).1).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((v1 - y) * (((y) * (y) + 1.0).sqrt())).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        if (v1).tanh() > (v1).mul_add(0.3_f64, 0.25) {
+            v1 -= 0.5 * (((v1).max(0.3_f64)) * (v1 + x[1])).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (f64::sin_cos((v1) * (2.0_f64)).1).tanh();
+        }
+        [v1 * v1, ((v1) * (v1) + 1.0).sqrt() + v1]
+    }
+    gen_174(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) * (x[0]) + (y).max(std::f64::consts::FRAC_PI_4);
+        let mv2 = x.map(|v| (v + y).sin());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - v1 - (v1).tanh()).tanh();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        v1 * v1 + (y).abs()
+    }
+    gen_175(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - x[0]).tanh().powi(2);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 = (x[1] + x[1] + v1 - v1).atan();
+        v1 = mix(v1, x[1]);
+        let mut v3 = if (v1).cos() < (v1).cos() { (-0.75_f64 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) } else { (v1 - y) * (x[0] - -0.75_f64) };
+        let mv4 = x.map(|v| (v + v3).tanh().exp());
+        v1 += 0.25 * mv4[1] * mv4[2];
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((1.0 / (1.0 + (-0.75_f64) * (-0.75_f64))).sin()).sin(),
+                1 => v3 -= 0.5 * ((((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))) + 1.0).powf(0.75)).sin(),
+                _ => v3 *= 0.5 + 0.25 * (1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).atan(),
+            }
+        }
+        v1 * v1 + ((2.0_f64) * (2.0_f64) + 1.0).ln()
+    }
+    gen_176(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() - f64::sin_cos(x[1]).1;
+        if (v1).tanh().exp() > (v1).atan() {
+            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[2]) * (x[2])) - (x[0]).atan2(2.0)).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1).abs()) * (x[2] + v1)).sin();
+        }
+        if (v1) * (v1) > 1.2 {
+            return ((v1) / (1.0 + (0.5_f64) * (0.5_f64))).atan();
+        }
+        v1 = mix(v1, v1);
+        let wv2 = Wheel { c: 1.5 + ((((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) + 1.0).ln()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (v1 + v1) * (v1 - v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((x[2] - 0.3_f64) * (((y) * (y) + 1.0).powf(0.75))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((0.5_f64 + v1).tanh().exp()).tanh();
             k += 1;
         }
         v3 * v3 + v3 - v1
     }
-    gen_083(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[0]).atan() + (x[1]) / (1.0 + (x[1]) * (x[1]));
+    gen_177(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[0]) / (1.0 + ((x[2]).abs()) * ((x[2]).abs()));
         for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
         }
-        let mut v2 = x;
-        v2[2] = ((v1) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            match i {
-                0 => v3 += ((v1 - 2.0_f64).sin()).tanh(),
-                1 => v3 -= 0.5 * ((v1) / (1.0 + (v3) * (v3)) + (v3) * (v3)).tanh(),
-                _ => v3 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v3).hypot(1.0))).atan(),
-            }
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        if (v1).tanh() > 1.2 {
+            return (((x[1]) * (x[1]) + 1.0).ln()).cos();
         }
-        v1 -= 0.5 * (1.0 / (1.0 + ((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))))).tanh();
-        let [v4, v5] = rotate([v3, v3], 0.3);
-        v3 = v4 - v5;
-        let mut v6 = x;
-        v6[1] = (y - x[2] + y + v3).atan();
-        v6[2] += v6[1] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        [v7 * v7, (std::f64::consts::FRAC_PI_4) / (1.0 + (v3) * (v3)) + v7]
-    }
-    gen_084(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[1]).atan2(2.0);
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v2 = if x[0] - -0.75_f64 < v1 + v1 { (v1 + 2.0_f64).sin() } else { (v1 - v1) * ((v1) * (v1)) };
-        let mut v3 = (v2 - v1) / (1.0 + ((x[2]) * (v2)) * ((x[2]) * (v2)));
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
         let mut v4 = x;
-        v4[0] = (((y) * (v1)).atan()).sin();
-        v4[1] += v4[0] * 0.5;
+        v4[2] = ((v1).mul_add(0.5_f64, 0.25) - (v1).atan()).sin();
+        v4[0] += v4[2] * 0.5;
         let mut v5 = v4[0] + v4[1] * v4[2];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        let mut v6 = x;
-        v6[1] = (f64::sin_cos((y) * (v2)).1).tanh();
-        v6[2] += v6[1] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        v2 * v5 + (v1).tanh().powi(2)
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v5 + 0.25 * ((v5) * (v5) - (v1) / (1.0 + (v1) * (v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v5 = next;
+        };
+        v5 += 0.5 * rv6;
+        v5 * v5 + (x[1]).tanh()
     }
-    gen_085(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((x[1]).hypot(1.0)).tanh().powi(2);
-        let mut v2 = x;
-        v2[0] = ((y + v1).abs()).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
+    gen_178(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((1.5_f64).max(1.5_f64)).cos();
+        let wv2 = Wheel { c: 1.5 + (x[0] + x[1] - (0.5_f64) / (1.0 + (v1) * (v1))).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
         for i in 0..3 {
-            match i {
-                0 => v1 += (((std::f64::consts::FRAC_PI_4) / (1.0 + (v3) * (v3))).atan()).tanh(),
-                1 => v1 -= 0.5 * ((v3).tanh().powi(2) + 2.0_f64 - v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2]) / (1.0 + (x[1]) * (x[1])) + (v1) * (std::f64::consts::FRAC_PI_4)).atan(),
+            if x[i] * v1 > 1.1 {
+                return (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + v1 - x[1];
             }
         }
-        let mut v4 = v3 - v1 - (v3).tanh();
-        let mut v5 = ((x[2]).mul_add(0.5_f64, 0.25)) * ((v4).sin());
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((y) * (v1)) / (1.0 + (y - -0.75_f64) * (y - -0.75_f64))).tanh();
-            k += 1;
-        }
-        [v4 * v4, y + v1 + v4]
-    }
-    gen_086(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[1])) / (1.0 + ((x[0]) * (x[2])) * ((x[0]) * (x[2])));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((1.5_f64).tanh()) / (1.0 + (y + x[2]) * (y + x[2]))).sin();
-            k += 1;
-        }
-        let mut v2 = if (y) / (1.0 + (v1) * (v1)) < v1 + v1 { (v1) / (1.0 + (v1) * (v1)) - (v1) * (y) } else { (y) * (v1) + v1 - v1 };
-        let mut v3 = if v1 + v2 < (y).tanh().exp() { ((v1).tanh().powi(2)).max(2.0_f64) } else { 1.0 / (1.0 + ((v2).cos()) * ((v2).cos())) };
+        v1 *= 0.5 + 0.25 * (((0.5_f64).hypot(1.0)).tanh().exp()).atan();
         for i in 0..3 {
-            v2 = 0.5 * v2 + f64::sin_cos(x[i] * v2).1;
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
         }
-        v3 * v1 + v3 - v1
+        v1 * v1 + v1 + v1
     }
-    gen_087(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) / (1.0 + (y) * (y))) * ((x[0]) / (1.0 + (y) * (y))) + 1.0).ln();
-        let mut v2 = if v1 - v1 < v1 - v1 { (((y) * (y) + 1.0).sqrt()).max(2.0_f64) } else { (f64::sin_cos(x[2]).1).abs() };
-        for i in 0..3 {
-            match i {
-                0 => v1 += (std::f64::consts::FRAC_PI_4 + -0.75_f64 + 1.5_f64 - v1).tanh(),
-                1 => v1 -= 0.5 * (((0.5_f64) * (v2)) / (1.0 + ((v2) * (y)) * ((v2) * (y)))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((y) / (1.0 + (v1) * (v1))).abs()).atan(),
-            }
-        }
-        let mut v3 = x;
-        v3[0] = ((y).hypot(1.0) + (v1) * (v1)).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v2 * v4 + (v2) * (v2)
-    }
-    gen_088(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[1] + x[0]).tanh().exp();
-        v1 *= 0.5 + 0.25 * (v1 - y - (v1).abs()).sin();
-        let mut v2 = x;
-        v2[2] = (((x[1]) * (x[1])) / (1.0 + ((v1).cos()) * ((v1).cos()))).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 -= 0.5 * (((v3 + v1) * (v3 + v1) + 1.0).sqrt()).tanh();
-        [v1 * v3, (v3) / (1.0 + (x[2]) * (x[2])) + v1]
-    }
-    gen_089(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))).mul_add(-0.75_f64, 0.25);
-        v1 += ((((v1) * (v1) + 1.0).sqrt()) * ((std::f64::consts::FRAC_PI_4) * (y))).tanh();
-        v1 = mix(v1, x[0]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).atan2(2.0) - v1 + x[2]).atan();
-            k += 1;
-        }
-        if (v1).atan() > 1.2 {
-            return (x[0] - v1) * (((v1) * (v1) + 1.0).ln());
+    gen_179(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1) + 1.0).powf(0.75);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (1.0 / (1.0 + (x[2]) * (x[2])) + (x[2]) * (x[2])).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan();
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
         }
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        v1 * v1 + (v1).cos()
-    }
-    gen_090(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[0]) / (1.0 + (x[0] - x[0]) * (x[0] - x[0]));
-        let mut v2 = if ((v1) * (v1) + 1.0).ln() < (std::f64::consts::FRAC_PI_4) * (v1) { (v1 + v1).tanh().exp() } else { ((0.5_f64) * (v1)).mul_add(0.3_f64, 0.25) };
-        let mut v3 = x[0] - v2 + v2 + v1;
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (((v1).tanh().powi(2)).atan()).atan();
-            k += 1;
-        }
-        v2 * v2 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_091(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[0] + x[1]).max(std::f64::consts::FRAC_PI_4);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        v1 = mix(v1, v1);
+        let wv3 = Wheel { c: 1.5 + (v1 + x[1] + (v1).tanh()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
         for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        v1 = (((v1) * (v1)).atan()).sin();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[1] + x[0] + x[1] + v1).sin();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y) * (v1) + v1 - y).atan();
-            k += 1;
-        }
-        [v1 * v1, v1 + v1 + v1]
-    }
-    gen_092(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((x[2] + y) * (x[2] + y) + 1.0).sqrt();
-        v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (x[1]) * (x[1]))).hypot(1.0)).tanh();
-        if (v1).hypot(1.0) > (v1).tanh().exp() {
-            v1 *= 0.5 + 0.25 * (((v1).mul_add(0.5_f64, 0.25)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).atan();
-        }
-        if v1 - x[2] > (v1).abs() {
-            v1 += (f64::sin_cos(x[2]).1 + v1 + v1).atan();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v1 * v1, v1 - v1 + v1]
-    }
-    gen_093(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[1] - x[1] - x[0];
-        v1 *= 0.5 + 0.25 * ((0.3_f64) / (1.0 + (v1) * (v1)) - f64::sin_cos(v1).1).sin();
-        let mut v2 = ((x[1]) / (1.0 + (y) * (y))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        if (x[2]) / (1.0 + (0.5_f64) * (0.5_f64)) > (v2) / (1.0 + (v2) * (v2)) {
-            v1 -= 0.5 * ((v1).tanh().powi(2) - x[0] - v2).atan();
-        } else {
-            v1 += (((v1) / (1.0 + (v1) * (v1))).sin()).sin();
-        }
-        let mut v3 = if (v2) * (v2) < (v2) * (x[1]) { (v2) * (0.3_f64) - (x[1]) * (v2) } else { (v1) * (v2) - (v2) / (1.0 + (v1) * (v1)) };
-        for xi in x {
-            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        v1 * v1 + ((v2) * (v2) + 1.0).powf(0.75)
-    }
-    gen_094(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[2] + x[2]) / (1.0 + (x[0] - x[0]) * (x[0] - x[0]));
-        let mut v2 = (((x[2]) * (x[2]) + 1.0).sqrt()) * ((v1).hypot(1.0));
-        v1 *= 0.5 + 0.25 * (((v2) * (v1)).max(std::f64::consts::FRAC_PI_4)).atan();
-        v1 = (((0.3_f64) / (1.0 + (v2) * (v2))) * ((v1) * (v1))).atan();
-        v2 = mix(v2, v1);
-        [v1 * v2, x[0] + x[2] + v1]
-    }
-    gen_095(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[1]) / (1.0 + (y - x[1]) * (y - x[1]));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))))).atan(),
-                1 => v1 -= 0.5 * (((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1) * (y))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
-            }
-        }
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        if (1.5_f64) * (v1) > v1 - 0.3_f64 {
-            v1 *= 0.5 + 0.25 * (v1 - v1 - ((x[0]) * (x[0]) + 1.0).sqrt()).tanh();
-        } else {
-            v1 += (v1 - x[1] - (-0.75_f64).tanh()).tanh();
+            v1 = v1 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
         }
         for xi in x {
             v1 = v1 * 0.75 + (xi).cos() * 0.5;
         }
-        if v1 + x[2] > (v1) / (1.0 + (1.5_f64) * (1.5_f64)) {
-            v1 *= 0.5 + 0.25 * ((y - x[2]) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).tanh();
-        }
-        v1 * v1 + (x[0]).atan()
+        v1 * v1 + (v1).tanh()
     }
-    gen_096(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((x[1]) * (x[2])).atan();
+    gen_180(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] + x[1] + x[2] - x[2];
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut v2 = ((v1 - y) * (v1 - y) + 1.0).sqrt();
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).ln()).sin();
+            v1 = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v2) * (v2))).sin()).tanh();
             k += 1;
         }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((0.5_f64) / (1.0 + (v1) * (v1))).atan2(2.0)).sin();
+            v2 = 0.5 * v2 + 0.25 * ((((1.5_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64) / (1.0 + (x[1]) * (x[1]))) + 1.0).sqrt()).tanh();
+            k += 1;
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).cos() * 0.5;
+        }
+        v2 * v2 + (2.0_f64) * (x[1])
+    }
+    gen_181(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).hypot(1.0)).tanh().powi(2);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + ((v1) * (x[0])) * ((v1) * (x[0])))).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).sqrt() + (v1).max(std::f64::consts::FRAC_PI_4)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
+            }
+        }
+        let fv2 = |a: f64| (a * v1).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).sin()).tanh().exp()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v4 = if v1 + v1 < (x[0]) / (1.0 + (v1) * (v1)) { (v1 - x[1]) / (1.0 + ((x[2]) * (std::f64::consts::FRAC_PI_4)) * ((x[2]) * (std::f64::consts::FRAC_PI_4))) } else { (v1) * (v1) - v1 + v1 };
+        v4 * v4 + (v1) * (v1)
+    }
+    gen_182(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (x[1]) - (x[1]) / (1.0 + (x[2]) * (x[2]));
+        let mut v2 = if (v1) * (v1) < f64::sin_cos(x[2]).1 { ((v1 + y) * (v1 + y) + 1.0).sqrt() } else { (v1) / (1.0 + (y) * (y)) - v1 - v1 };
+        let mut v3 = (2.0_f64).sin() - (v2) / (1.0 + (x[2]) * (x[2]));
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v3 + v3).max(1.5_f64)).sin();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        let wv4 = Wheel { c: 1.5 + ((x[1] + v3).atan2(2.0)).sin(), steered: true };
+        v2 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v2);
+        for i in 0..3 {
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).powf(0.75);
+        }
+        let mut v5 = (((v3) * (v3) + 1.0).ln()) / (1.0 + (v2 - v2) * (v2 - v2));
+        let wv6 = Wheel { c: 1.5 + ((v1) * (2.0_f64) - (v5) / (1.0 + (x[2]) * (x[2]))).sin(), steered: true };
+        v2 += 0.3 * wv6.force(x[1]) + 0.1 * Wheel::grip(&wv6, v2);
+        v1 * v5 + ((y) * (y) + 1.0).powf(0.75)
+    }
+    gen_183(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))) * (x[2] - 2.0_f64);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+        let mv4 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).abs());
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut v5 = v1 + v1 + v1 - v1;
+        let mut v6 = x;
+        v6[0] = ((((v5) * (v5) + 1.0).sqrt()) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).tanh();
+        v6[1] += v6[0] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        for i in 0..3 {
+            v7 = 0.5 * v7 + (x[i] * v7).atan();
+        }
+        v7 * v7 + ((v7) * (v7) + 1.0).powf(0.75)
+    }
+    gen_184(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]).tanh().powi(2)).mul_add(0.5_f64, 0.25);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1 - -0.75_f64) * (v1 - -0.75_f64) + 1.0).powf(0.75)).sin();
+            k += 1;
+        }
+        let fv2 = |a: f64| (a * x[2]).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 = (((v1).tanh().exp()) * (((0.3_f64) * (0.3_f64) + 1.0).ln())).sin();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[2]) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1).max(std::f64::consts::FRAC_PI_4) > ((v1) * (v1) + 1.0).sqrt() {
+            v1 *= 0.5 + 0.25 * ((v1 + v1) * (y - v1)).atan();
+        } else {
+            v1 += ((v1).atan2(2.0) - (x[2]) / (1.0 + (x[1]) * (x[1]))).sin();
+        }
+        v1 * v1 + x[2] + x[2]
+    }
+    gen_185(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])) * ((x[0]).sin());
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + (((v1).tanh().exp()) * (((y) * (y) + 1.0).powf(0.75))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 += pacejka((0.5_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + v1 - v1
+    }
+    gen_186(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0] - x[0]) * (x[0] - x[0]) + 1.0).powf(0.75);
+        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) - (x[1]) * (v1)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = v1 + v1 - (y).abs();
+        let fv4 = |a: f64| (a * -0.75_f64).cos();
+        v3 = 0.5 * v3 + 0.5 * fv4(v3);
+        let fv5 = |a: f64| (a * x[1]).sin();
+        v3 = 0.5 * v3 + 0.5 * fv5(v3);
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v1 += (((v1).sin()).atan()).sin(),
+            m if x[m] > 1.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v3 += (((x[2]) * (v3)).tanh().powi(2)).tanh();
+        v3 * v3 + (v3).tanh().exp()
+    }
+    gen_187(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]).hypot(1.0)).cos();
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        [v1 * v1, (x[2]) * (v1) + v1]
+    }
+    gen_188(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] + x[1]) * (2.0_f64 - x[2]);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if (v1) / (1.0 + (v1) * (v1)) > (0.5_f64) * (y) {
+            v1 = ((((x[0]) * (x[0]) + 1.0).sqrt()) * (x[1] - v1)).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).sin();
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) * (v1 + v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_189(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - -0.75_f64).hypot(1.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan2(2.0)).sin();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = x;
+        v3[1] = (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v1 + (v1) * (std::f64::consts::FRAC_PI_4)
+    }
+    gen_190(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + -0.75_f64 - (y) * (x[0]);
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).ln() + (v1) * (y)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (y) * (y))).max(std::f64::consts::FRAC_PI_4)).sin(),
+            }
+        }
+        if y - v1 > 1.2 {
+            return (((y) * (v1)) * ((y) * (v1)) + 1.0).powf(0.75);
+        }
+        let mut v3 = (y - y).max(0.5_f64);
+        v3 * v3 + 0.3_f64 + v1
+    }
+    gen_191(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[2] + x[0]).1;
+        let mut v2 = x;
+        v2[1] = (((v1).tanh()) * (x[2] + v1)).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = if (x[1]).max(1.5_f64) < v3 - v1 { (v3 + v1) * (v3 + v1) } else { ((v3) * (y)).sin() };
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v4 + x[2]).atan2(2.0)).atan();
+            k += 1;
+        }
+        v4 * v1 + x[0] + x[0]
+    }
+    gen_192(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (0.3_f64 - x[1]) / (1.0 + ((std::f64::consts::FRAC_PI_4).atan()) * ((std::f64::consts::FRAC_PI_4).atan()));
+        if v1 - v1 > v1 + v1 {
+            v1 *= 0.5 + 0.25 * ((2.0_f64 + v1).tanh()).sin();
+        }
+        let mut v2 = x[0] - y + (v1) / (1.0 + (v1) * (v1));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y) * (v2)).tanh().exp()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v2).tanh()).tanh().powi(2)).atan(),
+                1 => v1 -= 0.5 * ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v2)) * ((v1) * (v2)) + 1.0).ln()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v2 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v2 + x[2] + x[1]
+    }
+    gen_193(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).tanh().powi(2)).mul_add(0.3_f64, 0.25);
+        if (v1).tanh() > (v1) / (1.0 + (y) * (y)) {
+            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (v1).tanh().powi(2)).atan();
+        } else {
+            v1 = (((0.5_f64) * (0.5_f64) + 1.0).sqrt() + (v1) * (v1)).tanh();
+        }
+        let mut v2 = x;
+        v2[2] = (((y) * (y) + 1.0).sqrt() + v1 + v1).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (-0.75_f64 + v3 + (v1).tanh().powi(2)).sin(),
+                1 => v1 -= 0.5 * (((v1).hypot(1.0)) * (x[1] - x[1])).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + 0.3_f64 + v1).atan(),
+            }
+        }
+        let fv4 = |a: f64| ((a * v3) * (a * v3) + 1.0).ln();
+        v3 = 0.5 * v3 + 0.5 * fv4(x[2]);
+        let wv5 = Wheel { c: 1.5 + ((v3 - v1) * ((x[1]) * (0.5_f64))).tanh(), steered: true };
+        v3 += 0.3 * wv5.force(x[1]) + 0.1 * Wheel::grip(&wv5, v3);
+        if v1 + x[2] > v3 - v1 {
+            v1 += (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).sin();
+        } else {
+            v1 += (((2.0_f64).tanh()).mul_add(1.5_f64, 0.25)).tanh();
+        }
+        v1 * v1 + v1 + v3
+    }
+    gen_194(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = f64::sin_cos(2.0_f64).1 - (x[0]).sin();
+        let mut v2 = x[0] + y + (0.3_f64).tanh().powi(2);
+        let [v3, v4] = rotate([v2, 0.5_f64], 0.3);
+        v2 = v3 - v4;
+        let fv5 = |a: f64| ((a * v2) * (a * v2) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv5(x[1]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(-0.75_f64);
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v2 = (((v1).abs()) / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).sin();
+        v2 = ((v2 - v2) / (1.0 + (x[1] + y) * (x[1] + y))).sin();
+        [v2 * v2, (v2) * (v1) + v2]
+    }
+    gen_195(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[2]).sin());
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if (0.5_f64).tanh().powi(2) > (x[2]) / (1.0 + (x[2]) * (x[2])) {
+            v1 += ((v1 - y) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
+        }
+        let fv3 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[0]) * (x[1]) - v1 - v1).tanh();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).max(0.5_f64)).sin()).atan();
+            k += 1;
+        }
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_196(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]).max(std::f64::consts::FRAC_PI_4)).atan();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 += (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (y) * (y))).sin();
+        let mut v2 = (v1 - v1) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)));
+        if (v1) / (1.0 + (v1) * (v1)) > (v2) * (x[2]) {
+            v1 = (((v2) * (v2)) / (1.0 + (v1 - v2) * (v1 - v2))).sin();
+        } else {
+            v2 -= 0.5 * ((v1 - v2) / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).tanh();
+        }
+        let mut v3 = (x[0]) / (1.0 + (v2) * (v2)) - y - y;
+        [v1 * v2, 0.3_f64 - v1 + v1]
+    }
+    gen_197(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y) / (1.0 + (y) * (y)) - (x[0]).tanh().exp();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin();
+            k += 1;
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 + v1) * ((y) * (v1))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv3 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv3(y);
+        let mut v4 = if (v1) * (x[1]) < (v1).mul_add(0.5_f64, 0.25) { (1.0 / (1.0 + (v1) * (v1))) * ((y).tanh().exp()) } else { (v1 + 0.5_f64).tanh().powi(2) };
+        let mut v5 = x;
+        v5[0] = ((x[2]) / (1.0 + (y) * (y)) + x[1] + v1).tanh();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let wv7 = Wheel { c: 1.5 + (((y - 0.5_f64) * (y - 0.5_f64) + 1.0).sqrt()).tanh(), steered: true };
+        v1 += 0.3 * wv7.force(v1) + 0.1 * Wheel::grip(&wv7, v1);
+        let mut v8 = 1.5_f64 + v1 + v4 - v4;
+        v1 * v4 + (v8) * (v6)
+    }
+    gen_198(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos((x[0]) / (1.0 + (x[0]) * (x[0]))).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + (((v1).hypot(1.0)).max(0.5_f64)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((v1 - x[2]) * ((v1) * (v1))).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v6 = (((v1).abs()) * ((v1).abs()) + 1.0).ln();
+        v6 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - y - y).sin();
+        if ((v1) * (v1) + 1.0).ln() > v1 - v6 {
+            v1 += ((v6 + v1).atan2(2.0)).atan();
+        } else {
+            v1 -= 0.5 * ((v1) * (v1) - (v6) * (v1)).tanh();
+        }
+        v6 * v6 + (v6) * (std::f64::consts::FRAC_PI_4)
+    }
+    gen_199(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * (x[2] - x[0]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[0]) * (x[0]) + 1.0).sqrt() - v1 + v1).atan(),
+                1 => v1 -= 0.5 * ((v1).tanh().powi(2) - v1 - x[0]).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((0.5_f64) / (1.0 + (v1) * (v1))) * (x[1] + x[1])).sin(),
+            }
+        }
+        v1 *= 0.5 + 0.25 * (v1 - x[2] + (v1).hypot(1.0)).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        v1 += (x[0] - x[0] - (v1) / (1.0 + (v1) * (v1))).atan();
+        v1 -= 0.5 * (((v1) * (v1) + 1.0).sqrt() + (x[1]) * (v1)).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = ((v1) / (1.0 + (y) * (y))).sin();
+        v3 * v3 + v1 + v1
+    }
+    gen_200(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) - (y).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()).atan()).tanh(),
+                1 => v1 -= 0.5 * ((((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)) + 1.0).sqrt()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((0.3_f64).tanh()) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| f64::sin_cos(a * y).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        let mut v4 = ((v1).abs()) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)));
+        v1 * v1 + (2.0_f64).atan()
+    }
+    gen_201(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos((x[1]) * (x[1])).1;
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (2.0_f64 + y - v1 - v1).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 - x[1]
+    }
+    gen_202(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[1]) * ((x[2]).hypot(1.0));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).tanh() + (v1) / (1.0 + (x[1]) * (x[1]))).tanh();
+            k += 1;
+        }
+        let mut v2 = (y) * (v1) - (v1) / (1.0 + (v1) * (v1));
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((((y) * (y) + 1.0).ln()) * (v2 - x[2])).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += (((x[0]) / (1.0 + (x[0]) * (x[0]))).atan()).atan(),
+            m if x[m] > v2 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((y) / (1.0 + (v2) * (v2))) * (((v2) * (v2) + 1.0).ln())).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        v1 * v2 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_203(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) * ((2.0_f64) / (1.0 + (x[0]) * (x[0]))));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * v1).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]) / (1.0 + (v1 - x[0]) * (v1 - x[0]))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + x[0] + v1
+    }
+    gen_204(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * (x[0] + 2.0_f64);
+        let wv2 = Wheel { c: 1.5 + ((1.0 / (1.0 + (y) * (y))).sin()).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1).hypot(1.0) + ((v1) * (v1) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * ((v1).tanh() + x[2] + 2.0_f64).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + (v1).cos()).tanh(),
+            }
+        }
+        if (x[1]).max(std::f64::consts::FRAC_PI_4) > (y) * (v1) {
+            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (y) / (1.0 + (v1) * (v1))).atan();
+        }
+        v1 * v1 + (x[0]).tanh().exp()
+    }
+    gen_205(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (x[0]) * (x[0])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]).tanh().powi(2)).cos()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (x[0]) * (x[1]) < (x[2]) * (v1) { ((v1) * (y)) * (((x[1]) * (x[1]) + 1.0).ln()) } else { ((v1) / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25) };
+        v3 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).abs()).atan2(2.0)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        if (v1) * (v1) > (v3) * (v1) {
+            v1 *= 0.5 + 0.25 * (0.5_f64 + v3 + ((0.3_f64) * (0.3_f64) + 1.0).sqrt()).tanh();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        v3 * v1 + v3 - v1
+    }
+    gen_206(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - (x[1]).mul_add(0.5_f64, 0.25);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        if (y) / (1.0 + (v1) * (v1)) > 0.5_f64 - 0.5_f64 {
+            v1 -= 0.5 * ((x[2]).atan2(2.0) + ((v1) * (v1) + 1.0).sqrt()).atan();
+        } else {
+            v1 -= 0.5 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh();
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v2 = if v1 - v1 < (v1).max(-0.75_f64) { ((y).hypot(1.0)) * (v1 - x[0]) } else { (y - v1) * (f64::sin_cos(v1).1) };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + y).tanh().powi(2));
+        v2 += 0.25 * mv3[0] * mv3[2];
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v1 - x[0]) * (x[2] - v1)).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, v1 - v2 + v1]
+    }
+    gen_207(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos((x[1]).cos()).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[2]) * (x[2]) + 1.0).sqrt() + (std::f64::consts::FRAC_PI_4) * (x[1]);
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((v1 + v1).atan2(2.0)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_208(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1] + 0.5_f64) * (x[1] + 0.5_f64) + 1.0).sqrt();
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh(),
+                1 => v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+            }
+        }
+        let fv2 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut v3 = ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75);
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let wv5 = Wheel { c: 1.5 + ((((1.5_f64) * (1.5_f64) + 1.0).ln()) * (x[2] - v3)).tanh(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).sqrt() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        v1 * v3 + v1 - -0.75_f64
+    }
+    gen_209(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (0.3_f64 - y) / (1.0 + ((x[0]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]) / (1.0 + (x[0]) * (x[0]))));
+        let mut v2 = x;
+        v2[1] = (v1 + v1 - (v1) / (1.0 + (x[2]) * (x[2]))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mv5 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv5[0] * mv5[0];
+        v1 = mix(v1, v3);
+        let kv6 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v3 += ((y + x[1]) * ((v1).abs())).atan(),
+            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        [v3 * v1, v1 - v1 + v3]
+    }
+    gen_210(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + (x[1]) / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + -0.75_f64).tanh().powi(2)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).cos()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if ((v1) * (v1) + 1.0).powf(0.75) > (y) / (1.0 + (y) * (y)) {
+            v1 = (((v1) / (1.0 + (v1) * (v1))) * ((v1).abs())).sin();
+        } else {
+            v1 -= 0.5 * (((std::f64::consts::FRAC_PI_4).tanh()) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]))).sin();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).sin(),
+                1 => v1 -= 0.5 * ((v1 - x[0]) * (v1 + v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((std::f64::consts::FRAC_PI_4).tanh().exp() - x[1] - x[2]).sin(),
+            }
+        }
+        let mut v3 = if x[0] - v1 < ((v1) * (v1) + 1.0).powf(0.75) { (x[0] - v1) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2))) } else { ((x[0]) * (x[0]) + 1.0).sqrt() + (0.3_f64) / (1.0 + (v1) * (v1)) };
+        v1 = ((x[0] - 0.5_f64) / (1.0 + ((y).atan()) * ((y).atan()))).sin();
+        let mut v4 = (((v3) * (v3) + 1.0).ln()).tanh();
+        v1 * v3 + v3 + v4
+    }
+    gen_211(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + x[2]).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        let mut v2 = if (v1).tanh().exp() < 2.0_f64 - y { (v1 + x[2]) / (1.0 + ((std::f64::consts::FRAC_PI_4).max(std::f64::consts::FRAC_PI_4)) * ((std::f64::consts::FRAC_PI_4).max(std::f64::consts::FRAC_PI_4))) } else { v1 - v1 + (v1).hypot(1.0) };
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut v3 = ((v2) * (v1)).atan2(2.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        v2 * v3 + (v2).abs()
+    }
+    gen_212(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) - x[0] + x[0];
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| (a * v1).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (v1) / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_213(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
+        let mut v2 = if (1.5_f64) * (v1) < (x[1]) / (1.0 + (x[2]) * (x[2])) { ((-0.75_f64).tanh().powi(2)) * ((v1) / (1.0 + (v1) * (v1))) } else { (f64::sin_cos(v1).1) * (x[1] + y) };
+        let fv3 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        if (v2).cos() > (v2) / (1.0 + (x[2]) * (x[2])) {
+            v1 -= 0.5 * (((v1) * (0.3_f64)) * (v1 - x[0])).tanh();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((x[0] - y) * (x[0] + v2)).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).hypot(1.0) - 1.0 / (1.0 + (-0.75_f64) * (-0.75_f64))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        [v1 * v1, f64::sin_cos(v2).1 + v1]
+    }
+    gen_214(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[2]) * (1.5_f64));
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y) * (v1)) / (1.0 + (y + v1) * (y + v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * y).mul_add(-0.75_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(2.0_f64);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + v1) * ((v1).hypot(1.0))).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v1 - v1).tanh().powi(2)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_215(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (y) + (x[1]).abs();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).hypot(1.0)).atan();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).max(0.3_f64) - (v1) * (v1)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_216(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0]).hypot(1.0) - (x[1]) / (1.0 + (x[1]) * (x[1]));
+        let mut v2 = (v1 + v1).cos();
+        let mut v3 = x;
+        v3[2] = (f64::sin_cos((x[0]) / (1.0 + (v2) * (v2))).1).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        let mut v6 = if (v1).abs() < (v1).tanh() { (((x[2]) * (x[2]) + 1.0).powf(0.75)).cos() } else { ((v4) * (v1)) * ((x[2]).sin()) };
+        let mut v7 = (1.5_f64) * (y) + (x[1]) / (1.0 + (-0.75_f64) * (-0.75_f64));
+        for xi in x {
+            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        [v6 * v6, ((1.5_f64) * (1.5_f64) + 1.0).sqrt() + v6]
+    }
+    gen_217(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (0.3_f64) / (1.0 + (x[1]) * (x[1])) - (x[1]) * (x[0]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1 + x[1]) * (v1 + x[1]) + 1.0).powf(0.75)).atan();
+            k += 1;
+        }
+        let mut v2 = (v1) * (v1) - (x[1]) * (v1);
+        let fv3 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((v1) * (v1) - v2 + 1.5_f64).atan();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((y) * (y) + 1.0).sqrt()) * (f64::sin_cos(v2).1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v2 = mix(v2, v2);
+        let mut v4 = if (v2) * (v2) < (v2) / (1.0 + (x[1]) * (x[1])) { ((v1) * (v1) + 1.0).ln() - (v1).tanh() } else { (v1) / (1.0 + (x[1]) * (x[1])) + (1.5_f64).hypot(1.0) };
+        [v1 * v1, (x[0]) * (v1) + v1]
+    }
+    gen_218(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).atan()) * (1.0 / (1.0 + (x[2]) * (x[2])));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (y) * (v1)
+    }
+    gen_219(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (y - x[1]) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = if (v1).tanh().exp() < (x[2]).abs() { ((y).tanh()) * ((v1).hypot(1.0)) } else { ((v1) * (x[1])).tanh().powi(2) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2]).tanh() - v1 - x[0]).tanh(),
+                1 => v1 -= 0.5 * ((x[2]) / (1.0 + (x[0]) * (x[0])) - (std::f64::consts::FRAC_PI_4).atan2(2.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (v3) * (v3)) - x[2] - v1).sin(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        [v1 * v3, v1 + x[1] + v1]
+    }
+    gen_220(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).tanh()) * ((x[1]).abs());
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 + v1 - v1 - y).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = if (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) < v1 + y { ((v1) * (v1)) * (v1 - v1) } else { ((v1) / (1.0 + (y) * (y))).sin() };
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((v2).max(2.0_f64) - ((v1) * (v1) + 1.0).powf(0.75)).tanh(),
+                1 => v2 -= 0.5 * ((1.0 / (1.0 + (y) * (y))).atan()).atan(),
+                _ => v2 *= 0.5 + 0.25 * (((1.0 / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2))) + 1.0).ln()).atan(),
+            }
+        }
+        let mut v3 = v2 + std::f64::consts::FRAC_PI_4 + (v2).sin();
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v3 * v2 + (v3) * (v2)
+    }
+    gen_221(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).max(0.5_f64)).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mut v2 = ((1.5_f64) * (v1)).atan2(2.0);
+        let mut v3 = x;
+        v3[2] = ((v2).cos() - (y) * (v1)).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v4 + (v4) * (v4)
+    }
+    gen_222(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[1]) * (x[0])) * ((x[1]) * (x[0])) + 1.0).sqrt();
+        v1 = mix(v1, x[0]);
+        let fv2 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((-0.75_f64) / (1.0 + (v1) * (v1))).atan()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        [v1 * v1, (y).tanh() + v1]
+    }
+    gen_223(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y + x[0]) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if x[0] - x[2] < (y) * (v1) { 1.0 / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1)) } else { ((v1 + v1) * (v1 + v1) + 1.0).sqrt() };
+        v2 = (((v2) / (1.0 + (v2) * (v2))).max(1.5_f64)).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        if v2 + v2 > (v1) * (x[2]) {
+            v2 += (((v2).max(2.0_f64)) / (1.0 + ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))))).tanh();
+        } else {
+            v2 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[2]) * (x[2]))) * ((y) * (0.3_f64))).atan();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
+        v2 * v1 + (x[0]).tanh().powi(2)
+    }
+    gen_224(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((f64::sin_cos(x[0]).1) * (1.0 / (1.0 + (v1) * (v1)))).atan(),
+                1 => v1 -= 0.5 * (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).sqrt()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).atan(),
+            }
+        }
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1) / (1.0 + (v1) * (v1)) + v1 - v1;
+            }
+        }
+        let mut v4 = x;
+        v4[1] = ((v1 - v1) * (x[2] - y)).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v1 + 0.5_f64 + v1
+    }
+    gen_225(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[1] + 0.3_f64) * (x[1] + 0.3_f64));
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (f64::sin_cos(2.0_f64 + v1).1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v4 = x;
+        v4[0] = (((x[0]) * (0.3_f64)) / (1.0 + (v1 + y) * (v1 + y))).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut v6 = (v5 - v1) / (1.0 + (v1 - v5) * (v1 - v5));
+        if (v1) * (v1) > (v6) / (1.0 + (v6) * (v6)) {
+            v6 *= 0.5 + 0.25 * (((v5) / (1.0 + (v1) * (v1))) * ((v5).hypot(1.0))).atan();
+        }
+        v1 * v6 + (y).atan()
+    }
+    gen_226(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[1])).tanh();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).tanh()).tanh();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mut v2 = if v1 + v1 < (y).hypot(1.0) { f64::sin_cos(x[0] - v1).1 } else { (((x[0]) * (-0.75_f64)) * ((x[0]) * (-0.75_f64)) + 1.0).sqrt() };
+        v2 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        if (0.3_f64).cos() > (v1).atan2(2.0) {
+            v2 += ((y).hypot(1.0) - v2 + y).sin();
+        } else {
+            v2 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))) + 1.0).ln()).sin();
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if v1 - x[2] > 1.2 {
+            return v2 - y + x[1] - v2;
+        }
+        v1 * v1 + (v1) / (1.0 + (y) * (y))
+    }
+    gen_227(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((0.3_f64) * (x[2])).tanh().exp();
+        let mut v2 = if (x[1]) / (1.0 + (v1) * (v1)) < (v1) * (v1) { v1 + v1 + (v1) / (1.0 + (x[2]) * (x[2])) } else { v1 - v1 + v1 + x[0] };
+        let fv3 = |a: f64| (a * v2).cos();
+        v2 = 0.5 * v2 + 0.5 * fv3(v2);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut v5 = (v2) * (v1) - ((v1) * (v1) + 1.0).sqrt();
+        v2 * v2 + (v5) / (1.0 + (v2) * (v2))
+    }
+    gen_228(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((0.3_f64) * (0.3_f64) + 1.0).ln()) * ((x[1]) / (1.0 + (0.3_f64) * (0.3_f64)));
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        v1 * v1 + (x[0]) * (v1)
+    }
+    gen_229(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y).tanh() + (y).tanh();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1) * (x[0]) + v1 + -0.75_f64).tanh(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1).sin() > v1 - x[1] {
+            v1 *= 0.5 + 0.25 * ((v1 + x[1]).tanh()).tanh();
+        }
+        if 2.0_f64 - 1.5_f64 > ((y) * (y) + 1.0).powf(0.75) {
+            v1 -= 0.5 * (((v1).atan()).cos()).atan();
+        }
+        let wv3 = Wheel { c: 1.5 + ((x[1]).sin() + (v1) * (x[1])).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).atan()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 *= 0.5 + 0.25 * ((((x[1]).tanh()) * ((x[1]).tanh()) + 1.0).powf(0.75)).atan();
+        let mut v5 = (v1).hypot(1.0) - (v1).tanh().powi(2);
+        v1 * v5 + v1 - y
+    }
+    gen_230(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]).mul_add(2.0_f64, 0.25)).atan2(2.0);
+        let mut v2 = if (x[0]) / (1.0 + (x[0]) * (x[0])) < (v1) / (1.0 + (v1) * (v1)) { (x[2] + v1) / (1.0 + (x[2] - v1) * (x[2] - v1)) } else { ((v1) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln())) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0]) / (1.0 + (v2) * (v2)) + (v1) * (v2)).sin(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2))))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) * (y) + (x[2]) / (1.0 + (v1) * (v1))).sin(),
+            }
+        }
+        let mv3 = x.map(|v| ((v + x[1]) * (v + x[1]) + 1.0).ln());
+        v1 += 0.25 * mv3[0] * mv3[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = (((x[2]) * (x[2]) + 1.0).ln()) * ((x[0]).mul_add(0.3_f64, 0.25));
+        let mut v5 = if (v2) * (v2) < (v4) * (v2) { (((v2) / (1.0 + (x[1]) * (x[1]))) * ((v2) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln() } else { (x[1]) * (v1) - v2 - v1 };
+        [v5 * v5, v4 - v1 + v5]
+    }
+    gen_231(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = y + x[0] + 0.3_f64 + x[2];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).hypot(1.0)
+    }
+    gen_232(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] + 1.5_f64) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1 + v1) * (v1 + v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+        }
+        v1 = ((1.0 / (1.0 + (v1) * (v1))).atan2(2.0)).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        [v1 * v1, 1.0 / (1.0 + (x[1]) * (x[1])) + v1]
+    }
+    gen_233(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0] - x[1]) * (x[0] - x[1]) + 1.0).ln();
+        let wv2 = Wheel { c: 1.5 + (y + x[1] - v1 + x[2]).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        let mut v4 = (x[2]) * (v1) + (v1) * (v1);
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((v4) / (1.0 + (v4) * (v4)) + (x[2]) / (1.0 + (v1) * (v1))).sin(),
+                1 => v4 -= 0.5 * (((v4).sin()) * (v4 + v1)).tanh(),
+                _ => v4 *= 0.5 + 0.25 * (f64::sin_cos(((v1) * (v1) + 1.0).ln()).1).tanh(),
+            }
+        }
+        let fv5 = |a: f64| ((a * 2.0_f64) * (a * 2.0_f64) + 1.0).sqrt();
+        v4 = 0.5 * v4 + 0.5 * fv5(v1);
+        v4 * v4 + v1 - 0.3_f64
+    }
+    gen_234(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) * ((x[2]).abs());
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) * ((x[0]).atan())).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = if (v1) / (1.0 + (y) * (y)) < 0.3_f64 - x[2] { ((y).tanh()).atan2(2.0) } else { ((-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) };
+        let fv3 = |a: f64| ((a * x[1]) * (a * x[1]) + 1.0).powf(0.75);
+        v2 = 0.5 * v2 + 0.5 * fv3(v1);
+        v2 -= 0.5 * (((v1) / (1.0 + (x[0]) * (x[0]))).cos()).tanh();
+        v2 * v1 + (y).atan2(2.0)
+    }
+    gen_235(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + y) / (1.0 + ((x[2]).sin()) * ((x[2]).sin()));
+        let wv2 = Wheel { c: 1.5 + (((1.5_f64 + x[2]) * (1.5_f64 + x[2]) + 1.0).ln()).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = ((x[1]).abs()) * (v1 + v1);
+        let fv4 = |a: f64| (a * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        v3 = 0.5 * v3 + 0.5 * fv4(v1);
+        if (v3) / (1.0 + (y) * (y)) > (y).tanh() {
+            v3 += (((1.5_f64) / (1.0 + (v3) * (v3))) / (1.0 + ((v1) * (v3)) * ((v1) * (v3)))).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)))).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v3 = 0.5 * v3 + 1.0 / (1.0 + (x[i] * v3) * (x[i] * v3));
+        }
+        v3 * v3 + (2.0_f64) * (y)
+    }
+    gen_236(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) / (1.0 + (1.5_f64) * (1.5_f64))).max(0.3_f64);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let wv2 = Wheel { c: 1.5 + ((v1) * (v1) - v1 - y).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(2.0_f64) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = x;
+        v3[2] = ((v1) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (y) * (y))).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let wv5 = Wheel { c: 1.5 + (1.0 / (1.0 + ((v4) * (x[1])) * ((v4) * (x[1])))).sin(), steered: true };
+        v4 += 0.3 * wv5.force(1.5_f64) + 0.1 * Wheel::grip(&wv5, v4);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v4) * (x[1]) - v1 + v1).sin(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[2]) * (x[2]))).tanh().powi(2)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v4) / (1.0 + (v4) * (v4)) + (1.5_f64) * (x[2])).atan(),
+            }
+        }
+        [v1 * v1, (2.0_f64).tanh().powi(2) + v1]
+    }
+    gen_237(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + (x[2]) / (1.0 + (x[2]) * (x[2]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((y - x[0]) * (y - x[0]) + 1.0).sqrt()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).hypot(1.0)) * (((v1) * (v1) + 1.0).sqrt())).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + x[1] - v1
+    }
+    gen_238(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y + x[1]).abs();
+        let fv2 = |a: f64| (a * 1.5_f64).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut v3 = x;
+        v3[1] = (v1 - x[0] - (v1).tanh()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 += (((v1) * (v1)) / (1.0 + ((v4).tanh().exp()) * ((v4).tanh().exp()))).tanh();
+        v4 * v4 + (v1).atan()
+    }
+    gen_239(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[1])) * (x[2] + x[1]);
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
+        v1 += 0.25 * mv2[1] * mv2[1];
+        let mut v3 = if 1.0 / (1.0 + (0.5_f64) * (0.5_f64)) < x[2] + y { ((v1).abs()).atan() } else { (y) * (v1) - -0.75_f64 + v1 };
+        let mut v4 = x;
+        v4[0] = (((x[2]).max(0.3_f64)).tanh()).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            v5 = 0.5 * v5 + (x[i] * v5).abs();
+        }
+        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v1 += (((-0.75_f64).tanh().powi(2)).tanh().powi(2)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v5 + (x[0]).tanh()
+    }
+    gen_240(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0] + x[1]) / (1.0 + (((x[1]) * (x[1]) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln()));
+        if v1 - y > (v1) * (0.5_f64) {
+            v1 = (f64::sin_cos((x[0]) * (v1)).1).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * (1.0 / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        }
+        v1 *= 0.5 + 0.25 * ((x[0] + x[2]) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).tanh();
+        let wv2 = Wheel { c: 1.5 + ((v1) * (x[1]) - 1.0 / (1.0 + (v1) * (v1))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 += ((v1 - v1).tanh().exp()).tanh();
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        [v1 * v1, (v1) * (y) + v1]
+    }
+    gen_241(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).max(0.5_f64)) / (1.0 + (((x[2]) * (x[2]) + 1.0).sqrt()) * (((x[2]) * (x[2]) + 1.0).sqrt()));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) * ((x[1]) / (1.0 + (v1) * (v1)))).atan();
+            k += 1;
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((x[2]).tanh().powi(2) - (v1).atan()).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let wv3 = Wheel { c: 1.5 + ((2.0_f64 + v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_242(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - x[1]) * ((x[0]) * (x[1]));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * (v1 + y + v1 + v1).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (1.0 / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + (x[1]).atan()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        if v1 + x[1] > (v1).atan() {
+            v4 = ((x[0]) * (x[1]) - (v1) * (v4)).tanh();
+        }
+        v4 * v4 + (v4) * (v1)
+    }
+    gen_243(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        if (v1) * (v1) > v1 + x[2] {
+            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1))).sin();
+        } else {
+            v1 += ((v1) * (x[2]) + (v1).tanh().powi(2)).atan();
+        }
+        let mut v2 = ((v1).sin()) * (v1 + y);
+        v2 * v2 + 1.0 / (1.0 + (v2) * (v2))
+    }
+    gen_244(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = x[1] - y + (x[1]) / (1.0 + (x[2]) * (x[2]));
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[0];
+        v1 = mix(v1, x[2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (-0.75_f64 - v1 + (x[1]) * (v1)).sin();
+            k += 1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = if (v1).max(0.5_f64) < v1 - v1 { v1 + x[2] - 1.0 / (1.0 + (2.0_f64) * (2.0_f64)) } else { x[2] - v1 - (v1).tanh().powi(2) };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).atan2(2.0) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        let mv4 = x.map(|v| (v + x[1]).atan());
+        v1 += 0.25 * mv4[0] * mv4[0];
+        [v3 * v1, (v1).tanh() + v3]
+    }
+    gen_245(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]).cos()).tanh().exp();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (f64::sin_cos(v1).1 - (v1) * (v1)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + x[2]).tanh().powi(2));
+        v1 += 0.25 * mv3[0] * mv3[1];
+        v1 *= 0.5 + 0.25 * (((v1).max(0.3_f64)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin();
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v5 = f64::sin_cos(x[1] + y).1;
+        v5 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_246(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1] - x[2]) * (x[1] - x[2]) + 1.0).ln();
+        v1 *= 0.5 + 0.25 * ((x[0] - v1) * ((v1).hypot(1.0))).tanh();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (-0.75_f64).atan2(2.0) < v1 + v1 { (v1 - x[0]).tanh().exp() } else { 0.3_f64 + v1 - ((y) * (y) + 1.0).sqrt() };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).max(0.3_f64) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = (((v3) * (v3) + 1.0).powf(0.75)) * (v1 + v1);
+        v4 * v3 + (x[2]) / (1.0 + (v3) * (v3))
+    }
+    gen_247(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]).cos() - (-0.75_f64) / (1.0 + (y) * (y));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).atan(),
+                1 => v1 -= 0.5 * (((v1).abs()) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).max(1.5_f64)).max(1.5_f64)).sin(),
+            }
+        }
+        let mut v3 = v1 - x[1] + (y).tanh().exp();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        if (v1) * (-0.75_f64) > (v3) * (v1) {
+            v3 = (((x[1]) / (1.0 + (v3) * (v3))).hypot(1.0)).tanh();
+        } else {
+            v3 += ((((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)) + 1.0).powf(0.75)).sin();
+        }
+        v1 * v1 + (v3).cos()
+    }
+    gen_248(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (x[1]) + (x[1]) * (x[1]);
+        v1 *= 0.5 + 0.25 * ((y - v1) * (((v1) * (v1) + 1.0).ln())).sin();
+        if v1 + v1 > 1.2 {
+            return (v1 + v1).abs();
+        }
+        let mut v2 = (v1 - 0.3_f64) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
+        let wv3 = Wheel { c: 1.5 + (((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2)))).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + x[2] + v1
+    }
+    gen_249(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).atan()) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
+        let mut v2 = x;
+        v2[2] = (f64::sin_cos(0.5_f64).1 - (x[1]).max(2.0_f64)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mv4 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
+        v3 += 0.25 * mv4[1] * mv4[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        let mv5 = x.map(|v| 1.0 / (1.0 + (v + y) * (v + y)));
+        v3 += 0.25 * mv5[1] * mv5[2];
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((((x[2]) * (x[2]) + 1.0).powf(0.75)).mul_add(2.0_f64, 0.25)).tanh();
+            k += 1;
+        }
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).cos()) / (1.0 + ((v3) * (v1)) * ((v3) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        v1 * v3 + v3 - v1
+    }
+    gen_250(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[0]).1 - x[1] + x[0];
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let mut v2 = (v1) / (1.0 + (v1) * (v1)) - (y).atan2(2.0);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y + v1) * (y + v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| f64::sin_cos(v + y).1);
+        v1 += 0.25 * mv3[2] * mv3[1];
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((x[0]) * (x[0])) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v2 * v2 + f64::sin_cos(x[2]).1
+    }
+    gen_251(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[2])).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        v1 += (((x[0]) * (2.0_f64)).hypot(1.0)).atan();
+        let mut v2 = x;
+        v2[2] = ((y - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 * v3 + ((v3) * (v3) + 1.0).ln()
+    }
+    gen_252(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y) * (y)).mul_add(-0.75_f64, 0.25);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        if (v1) / (1.0 + (x[1]) * (x[1])) > (x[2]) * (std::f64::consts::FRAC_PI_4) {
+            v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((0.3_f64) * (v1)) * ((0.3_f64) * (v1)))).tanh();
+        }
+        let mv2 = x.map(|v| (v + y).atan2(2.0));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_253(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).cos();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(0.5_f64, 0.25) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 = ((((x[0]) * (x[0]) + 1.0).sqrt()) * ((v1) * (v1))).sin();
+        let mut v2 = if ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) < (2.0_f64) * (x[0]) { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (f64::sin_cos(-0.75_f64).1) * (v1 + v1) };
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_254(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (f64::sin_cos(std::f64::consts::FRAC_PI_4).1).atan2(2.0);
+        v1 = ((f64::sin_cos(x[2]).1) * ((y) / (1.0 + (v1) * (v1)))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - y) * (v1 - y)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_255(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]).mul_add(2.0_f64, 0.25)) * ((x[0]).mul_add(2.0_f64, 0.25)) + 1.0).ln();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((f64::sin_cos(v1).1).atan()).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1 + v1).atan2(2.0)).atan(), steered: true };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_256(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (-0.75_f64) + 1.0 / (1.0 + (x[0]) * (x[0]));
+        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+        let mut v2 = (v1 - v1).tanh().powi(2);
+        let mut v3 = x;
+        v3[1] = (((x[2]) * (v1)).atan()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (f64::sin_cos((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).1).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv5;
+        let wv6 = Wheel { c: 1.5 + ((v2 - v2).hypot(1.0)).atan(), steered: true };
+        v2 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v2);
+        let zv7 = (v4).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v4 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v2 * v4 + (v4).cos()
+    }
+    gen_257(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y).tanh().exp()) / (1.0 + (x[1] + y) * (x[1] + y));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 + v1 - v1 - y).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 -= 0.5 * (0.3_f64 + v1 + (v1) * (v1)).tanh();
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        [v1 * v1, (std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2])) + v1]
+    }
+    gen_258(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (y)) * (x[0] + x[1]);
+        if (v1) * (v1) > 1.0 / (1.0 + (y) * (y)) {
+            v1 = (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+        } else {
+            v1 = (v1 - x[2] + (y).atan()).sin();
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if f64::sin_cos(x[0]).1 > (y) / (1.0 + (x[0]) * (x[0])) {
+            v1 += (y - v1 + (y).atan()).tanh();
+        } else {
+            v1 += ((v1 + x[0]).tanh().exp()).tanh();
+        }
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut v4 = if (0.3_f64).tanh() < v1 + v1 { (v1) * (x[2]) - ((v1) * (v1) + 1.0).powf(0.75) } else { (v1 + x[1]) / (1.0 + ((0.3_f64).hypot(1.0)) * ((0.3_f64).hypot(1.0))) };
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        [v1 * v1, (v4).atan() + v1]
+    }
+    gen_259(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] - x[0] + (x[2]).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (f64::sin_cos((v1) * (v1)).1).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + x[2] + x[0]
+    }
+    gen_260(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) / (1.0 + (y) * (y))) * ((x[1]) / (1.0 + (y) * (y))) + 1.0).sqrt();
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        if ((v1) * (v1) + 1.0).sqrt() > 1.2 {
+            return (v1 + v1).atan();
+        }
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + x[1]) * ((x[1]) * (v1))).sin(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let wv4 = Wheel { c: 1.5 + ((x[2]) / (1.0 + (x[0]) * (x[0])) - x[1] - v1).tanh(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let mut v5 = (v1).max(0.3_f64) + y + 1.5_f64;
+        v5 * v1 + v5 + v5
+    }
+    gen_261(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]).tanh()) * ((x[0]).tanh()));
+        let mut v2 = ((2.0_f64) * (x[2])).max(std::f64::consts::FRAC_PI_4);
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).powf(0.75);
+        }
+        v2 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (v1) * (v1))).tanh();
+        v2 * v2 + (v2) / (1.0 + (v2) * (v2))
+    }
+    gen_262(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((0.3_f64).hypot(1.0)) / (1.0 + (y + x[1]) * (y + x[1]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = (x[2] - x[0]).max(2.0_f64);
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (((0.5_f64).tanh().exp()).tanh().powi(2)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v3) * (v3) + 0.3_f64 + v3).atan();
+            k += 1;
+        }
+        v1 * v1 + (v3).tanh().powi(2)
+    }
+    gen_263(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0]) * (x[0]) - (x[0]) * (x[2]);
+        if v1 - v1 > ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).sqrt() {
+            v1 *= 0.5 + 0.25 * (((x[1]).tanh().powi(2)) * ((0.5_f64) * (v1))).sin();
+        } else {
+            v1 -= 0.5 * (((v1).cos()).tanh().exp()).atan();
+        }
+        let mut v2 = x;
+        v2[1] = (((x[2]).sin()) / (1.0 + (v1 - y) * (v1 - y))).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        if (y) / (1.0 + (v1) * (v1)) > ((x[1]) * (x[1]) + 1.0).sqrt() {
+            v3 -= 0.5 * ((v3) * (v3) + (v1).tanh().powi(2)).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((x[0]) * (x[0]) + (1.5_f64) * (v3)).tanh();
+        }
+        [v3 * v1, (v1).atan() + v3]
+    }
+    gen_264(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]).hypot(1.0)) * ((x[1]).sin());
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (v1) * (x[1]) > v1 - x[1] {
+            v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + (v1).tanh().exp()).tanh();
+        } else {
+            v1 += ((v1 + y) / (1.0 + ((y) / (1.0 + (x[1]) * (x[1]))) * ((y) / (1.0 + (x[1]) * (x[1]))))).atan();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mut v2 = if (1.5_f64) / (1.0 + (v1) * (v1)) < v1 + y { ((x[0] - v1) * (x[0] - v1) + 1.0).ln() } else { v1 - v1 - (v1) / (1.0 + (v1) * (v1)) };
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let wv4 = Wheel { c: 1.5 + ((((v2) * (0.3_f64)) * ((v2) * (0.3_f64)) + 1.0).ln()).tanh(), steered: true };
+        v2 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v2);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 * v2 + (v2).tanh().powi(2)
+    }
+    gen_265(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) * (0.3_f64)).sin();
+        let mut v2 = (((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75);
+        if (v2).sin() > (x[1]).sin() {
+            v1 *= 0.5 + 0.25 * (v2 + v2 + 1.0 / (1.0 + (v1) * (v1))).atan();
+        }
+        let mut v3 = (x[0] - v2) * (x[2] + x[1]);
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (((v3) / (1.0 + (x[0]) * (x[0]))).atan2(2.0)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v2).atan() - v3 - x[0]).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + x[2] + y).sin();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        [v1 * v1, x[0] + v3 + v1]
+    }
+    gen_266(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)) + 1.0).ln();
+        v1 -= 0.5 * (f64::sin_cos(v1 + v1).1).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if x[2] - v1 < (v1).hypot(1.0) { (v1 - v1) * ((v1) / (1.0 + (v1) * (v1))) } else { (v1 + y).tanh().powi(2) };
+        [v1 * v1, x[2] - 2.0_f64 + v1]
+    }
+    gen_267(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[2] + (x[2]).mul_add(2.0_f64, 0.25);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).atan()).max(-0.75_f64)).tanh();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).abs()) * ((v1).tanh().exp())).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).ln());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut v3 = if f64::sin_cos(x[2]).1 < (x[2]) / (1.0 + (v1) * (v1)) { y + v1 - (v1) / (1.0 + (v1) * (v1)) } else { f64::sin_cos((v1) / (1.0 + (v1) * (v1))).1 };
+        v1 * v3 + v1 - y
+    }
+    gen_268(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1]).max(-0.75_f64) - (x[1]) * (x[0]);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((x[0] - y).tanh().powi(2)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - (x[1]) / (1.0 + (1.5_f64) * (1.5_f64))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        let mut v7 = if (v1) * (v1) < (v1) * (v1) { f64::sin_cos(v1).1 - (x[0]) / (1.0 + (v1) * (v1)) } else { v1 - 1.5_f64 - (v1) / (1.0 + (x[0]) * (x[0])) };
+        let kv8 = ((v7).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv8 {
+            0 => v7 += (((x[2]).sin()) * (v1 - y)).sin(),
+            m if x[m] > x[1] => v7 = 0.5 * v7 + 0.25 * x[m],
+            m => v7 -= 0.25 * x[m] * (v7).tanh(),
+        }
+        [v7 * v1, (v7).atan() + v7]
+    }
+    gen_269(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]) * (0.5_f64) - (x[0]) / (1.0 + (x[1]) * (x[1]));
+        let mut v2 = if v1 - v1 < x[2] - v1 { (v1 - x[0]) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt())) } else { (0.5_f64 + v1).atan() };
+        let mut v3 = (v1 + x[2]) * ((v2).atan2(2.0));
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        [v1 * v2, x[0] + v3 + v1]
+    }
+    gen_270(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[0] - x[0]).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = (v1 + 0.5_f64).atan();
+        let mut v4 = if v3 - v1 < (v1).hypot(1.0) { v3 - v3 - (v1).tanh().powi(2) } else { x[2] - x[0] - (v1).cos() };
+        let mv5 = x.map(|v| (v + x[0]).hypot(1.0));
+        v1 += 0.25 * mv5[0] * mv5[2];
+        v4 * v1 + (y) / (1.0 + (v4) * (v4))
+    }
+    gen_271(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (y) * (y)) - (x[2]) / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = if (v1) / (1.0 + (y) * (y)) < v1 - v1 { ((v1) * (x[0])).tanh().exp() } else { ((x[1]) / (1.0 + (1.5_f64) * (1.5_f64))) / (1.0 + ((v1).sin()) * ((v1).sin())) };
+        let mut v3 = (v2) / (1.0 + (v1) * (v1)) - (v2).max(2.0_f64);
+        v1 * v2 + v3 - -0.75_f64
+    }
+    gen_272(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]).max(std::f64::consts::FRAC_PI_4)) / (1.0 + (x[2] - y) * (x[2] - y));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (y)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (y - v1 + (v1) * (v1)).sin(), steered: true };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (0.5_f64).tanh().exp()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let [v4, v5] = rotate([v1, v1], 0.3);
+        v1 = v4 - v5;
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_273(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()).max(std::f64::consts::FRAC_PI_4);
+        if v1 - v1 > v1 + y {
+            v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - v1 + x[2]).atan();
+        }
+        if (v1) / (1.0 + (v1) * (v1)) > (x[1]) * (v1) {
+            v1 = (((x[1]).atan()) * (v1 - x[1])).sin();
+        } else {
+            v1 = ((v1 - y).tanh().powi(2)).tanh();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 - v1 - (v1) / (1.0 + (y) * (y))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = x;
+        v3[0] = (((x[0]).sin()) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))))).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).tanh().exp()).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[1] - v1) / (1.0 + (x[0] - v4) * (x[0] - v4))).sin();
+            k += 1;
+        }
+        [v4 * v1, 1.0 / (1.0 + (v4) * (v4)) + v4]
+    }
+    gen_274(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = x[0] + x[1] - (x[1]) * (x[0]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((((v1) * (v1) + 1.0).ln()) / (1.0 + (v1 + v1) * (v1 + v1))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        v1 = mix(v1, y);
+        [v1 * v1, (v1) / (1.0 + (x[1]) * (x[1])) + v1]
+    }
+    gen_275(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) + x[0] + x[0];
+        v1 += (v1 + y + (v1).tanh()).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((2.0_f64) * (v1)) * (v1 + v1)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| (a * y).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).sin();
+            k += 1;
+        }
+        v1 * v1 + (x[2]).tanh().powi(2)
+    }
+    gen_276(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = x[0] + y - (x[1]).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - x[2]) * (v1 - x[2]));
+        v4 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        [v1 * v4, y - std::f64::consts::FRAC_PI_4 + v1]
+    }
+    gen_277(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) - (x[1]) / (1.0 + (x[0]) * (x[0]));
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) / (1.0 + (v1) * (v1)) - v1 + x[0]).sin(),
+                1 => v1 -= 0.5 * ((v1) * (x[0]) - f64::sin_cos(v1).1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).sqrt() - (y).cos()).atan(),
+            }
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).sin()) * (y - -0.75_f64)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        let mut v4 = if (v1) / (1.0 + (v1) * (v1)) < ((x[2]) * (x[2]) + 1.0).sqrt() { (x[0]).max(0.3_f64) - v1 - v1 } else { (v1).max(0.5_f64) + (v1) / (1.0 + (y) * (y)) };
+        [v1 * v4, (v4) * (v1) + v1]
+    }
+    gen_278(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))) + 1.0).ln();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 += (((v1) * (v1)) * ((v1) * (v1))).tanh();
+        let mv2 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv2[1] * mv2[1];
+        let mut v3 = ((x[2]) * (x[0])).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        [v1 * v1, v3 - 0.5_f64 + v1]
+    }
+    gen_279(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) * (x[1])).cos();
+        let fv2 = |a: f64| (a * v1).max(2.0_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_280(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1]).atan() - (x[2]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        let mut v2 = if v1 - v1 < (-0.75_f64) / (1.0 + (y) * (y)) { f64::sin_cos(-0.75_f64 - v1).1 } else { (v1).abs() - v1 + x[1] };
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += ((f64::sin_cos(v1).1) * (v2 - v1)).tanh(),
+            m if x[m] > y => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        if (-0.75_f64).abs() > 1.0 / (1.0 + (x[2]) * (x[2])) {
+            v2 -= 0.5 * (((v2) / (1.0 + (x[0]) * (x[0]))) * (v1 + v2)).sin();
+        }
+        let wv5 = Wheel { c: 1.5 + (((std::f64::consts::FRAC_PI_4) * (v2)) / (1.0 + ((y) * (x[1])) * ((y) * (x[1])))).sin(), steered: false };
+        v2 += 0.3 * wv5.force(v2) + 0.1 * Wheel::grip(&wv5, v2);
+        v1 *= 0.5 + 0.25 * (v1 - v1 - (v1).sin()).atan();
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((v1) * (2.0_f64) - (v1) * (v1)).sin();
+            k += 1;
+        }
+        [v2 * v2, v2 - v1 + v2]
+    }
+    gen_281(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + x[2] + (x[0]).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).atan2(2.0)).sin()).atan();
+            k += 1;
+        }
+        let mut v2 = ((v1).max(2.0_f64)) * ((x[2]) / (1.0 + (v1) * (v1)));
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        for i in 0..3 {
+            match i {
+                0 => v2 += (f64::sin_cos((x[0]).hypot(1.0)).1).atan(),
+                1 => v2 -= 0.5 * ((v1) * (v1) + (y).abs()).sin(),
+                _ => v2 *= 0.5 + 0.25 * (1.0 / (1.0 + (x[2] - v1) * (x[2] - v1))).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v2 + v1).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x;
+        v5[0] = (v1 + x[1] + (x[0]) / (1.0 + (v2) * (v2))).tanh();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 * v6 + v2 + v6
+    }
+    gen_282(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[2] + (x[0]) * (y);
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut v3 = 1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * ((v1).tanh().powi(2) + (v1).max(0.3_f64)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        v3 * v3 + v3 + x[2]
+    }
+    gen_283(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y) * (x[2])) * (-0.75_f64 - x[1]);
+        v1 = ((v1).atan() + v1 - v1).atan();
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * ((0.3_f64) / (1.0 + (0.3_f64) * (0.3_f64)) + (v1) * (2.0_f64)).tanh();
+        let wv2 = Wheel { c: 1.5 + (((v1) * (v1) + 1.0).powf(0.75) + (v1) * (x[0])).atan(), steered: false };
+        v1 += 0.3 * wv2.force(0.3_f64) + 0.1 * Wheel::grip(&wv2, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (v1 - x[0] + (v1) * (v1)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if ((y) * (y) + 1.0).powf(0.75) > (v1).abs() {
+            v1 = ((v1) * (v1) - v1 + v1).atan();
+        } else {
+            v1 += ((v1 - v1) * (((v1) * (v1) + 1.0).sqrt())).atan();
+        }
+        [v1 * v1, 1.0 / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_284(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]).hypot(1.0) + (-0.75_f64) / (1.0 + (x[0]) * (x[0]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 -= 0.5 * ((v1 - v1) * ((x[2]) / (1.0 + (v1) * (v1)))).sin();
+        v1 * v1 + v1 + x[1]
+    }
+    gen_285(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + x[2]) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)));
+        v1 = ((x[2]) / (1.0 + (x[1]) * (x[1])) - (v1) / (1.0 + (v1) * (v1))).atan();
+        v1 -= 0.5 * (((y).abs()) * ((0.5_f64).sin())).sin();
+        if v1 + v1 > (std::f64::consts::FRAC_PI_4).atan() {
+            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+        } else {
+            v1 -= 0.5 * (((v1) / (1.0 + (y) * (y))) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
+        }
+        let mv2 = x.map(|v| (v + x[0]).max(1.5_f64));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        v1 * v1 + v1 + y
+    }
+    gen_286(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() - x[2] + x[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((x[1]).tanh().powi(2) + (v1).max(0.3_f64)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = x;
+        v3[0] = (v1 + v1 - -0.75_f64 + v1).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v4 + 1.0 / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_287(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] + x[1]).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v3 = ((x[0]) * (v1)).max(-0.75_f64);
+        let fv4 = |a: f64| (a * x[1]).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(x[0]);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((f64::sin_cos(-0.75_f64).1).tanh()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = if (v3).tanh().powi(2) < (v1) / (1.0 + (v3) * (v3)) { ((v1) * (2.0_f64)).max(0.5_f64) } else { (((0.5_f64) * (0.5_f64) + 1.0).ln()) * (v1 - -0.75_f64) };
+        if (v1).tanh() > ((v1) * (v1) + 1.0).powf(0.75) {
+            v5 = ((v5 + v5) * ((v1) * (x[0]))).sin();
+        } else {
+            v1 -= 0.5 * ((v3 - v1).max(0.5_f64)).tanh();
+        }
+        [v5 * v3, v3 - v3 + v5]
+    }
+    gen_288(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) * (x[2])) * ((x[1]) * (x[2])) + 1.0).sqrt();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (x[0] - y - (v1).hypot(1.0)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = x[2] + v1 + v1 - v1;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v3) / (1.0 + (x[2]) * (x[2]))).atan2(2.0)).atan();
+            k += 1;
+        }
+        let mut v4 = ((v1).sin()).abs();
+        let wv5 = Wheel { c: 1.5 + (((v1) * (v3)) / (1.0 + ((y) * (1.5_f64)) * ((y) * (1.5_f64)))).atan(), steered: false };
+        v4 += 0.3 * wv5.force(v3) + 0.1 * Wheel::grip(&wv5, v4);
+        v4 * v3 + (x[0]) / (1.0 + (x[2]) * (x[2]))
+    }
+    gen_289(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = y - y + (x[2]) / (1.0 + (x[2]) * (x[2]));
+        let mut v2 = x;
+        v2[0] = (((v1) * (v1)).atan2(2.0)).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let wv4 = Wheel { c: 1.5 + ((1.5_f64) / (1.0 + (v1) * (v1)) + (v3) / (1.0 + (x[0]) * (x[0]))).atan(), steered: false };
+        v3 += 0.3 * wv4.force(x[0]) + 0.1 * Wheel::grip(&wv4, v3);
+        let mut v5 = ((v1) / (1.0 + (v1) * (v1))).hypot(1.0);
+        let mut v6 = ((v1).atan()) / (1.0 + (v1 + v3) * (v1 + v3));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        }
+        if v3 + v6 > (y) / (1.0 + (v5) * (v5)) {
+            v6 -= 0.5 * ((((x[1]) * (x[1]) + 1.0).sqrt()) * (v6 - x[2])).sin();
+        } else {
+            v3 *= 0.5 + 0.25 * ((v3 - v5).cos()).sin();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v6 = 0.5 * v6 + 0.25 * (xi * v6).mul_add(1.5_f64, 0.25) + 0.1 * i as f64;
+            if v6 > 1.2 {
+                break;
+            }
+        }
+        [v6 * v5, (y) / (1.0 + (v1) * (v1)) + v6]
+    }
+    gen_290(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (-0.75_f64)) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
+        v1 = (((v1) * (v1)).tanh().exp()).tanh();
+        let wv2 = Wheel { c: 1.5 + (f64::sin_cos(1.5_f64).1 - (0.5_f64).atan()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (2.0_f64) / (1.0 + (v1) * (v1)) + v1 + 0.5_f64;
+        let wv4 = Wheel { c: 1.5 + ((v1) * (v1) + (x[0]).max(0.3_f64)).atan(), steered: false };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v3 + v1 - v3
+    }
+    gen_291(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[1]).tanh().exp());
+        let wv2 = Wheel { c: 1.5 + (((y).abs()) / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let wv3 = Wheel { c: 1.5 + ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).ln()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        if v1 + v1 > (v1).atan2(2.0) {
+            v1 = ((v1 + v1).atan()).tanh();
+        } else {
+            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).tanh();
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + x[2] - v1
+    }
+    gen_292(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (-0.75_f64 - x[0]).sin();
+        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh().powi(2));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[1]) - (v1) * (y)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v3 = (v1 + 1.5_f64) * ((y) * (-0.75_f64));
+        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v3 += ((y).atan2(2.0) + (v1).max(0.3_f64)).sin(),
+            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        let mut v5 = (v1 - v1) * ((v1) / (1.0 + (v1) * (v1)));
+        let wv6 = Wheel { c: 1.5 + ((x[0] - v5).atan2(2.0)).sin(), steered: false };
+        v5 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v5);
+        v3 += (x[1] - x[2] + v3 + v5).sin();
+        v1 * v5 + x[2] + x[0]
+    }
+    gen_293(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - x[1]) * ((x[0]) / (1.0 + (x[1]) * (x[1])));
+        let mut v2 = x;
+        v2[1] = (f64::sin_cos((y) / (1.0 + (v1) * (v1))).1).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 *= 0.5 + 0.25 * (((v3) / (1.0 + (v3) * (v3))).atan()).atan();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        v1 = (((v1).sin()).abs()).atan();
+        let wv4 = Wheel { c: 1.5 + (((v3) / (1.0 + (v1) * (v1))).max(0.3_f64)).tanh(), steered: true };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0]) * (v3) + (2.0_f64) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv5 = Wheel { c: 1.5 + (((v3).mul_add(0.5_f64, 0.25)) * ((v3).max(0.5_f64))).tanh(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        v1 * v1 + x[1] + v3
+    }
+    gen_294(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - (y).tanh().exp();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 + y + (v1).max(std::f64::consts::FRAC_PI_4)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + -0.75_f64).tanh().powi(2)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 -= 0.5 * ((v1 - v1) * (v1 + -0.75_f64)).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 + v1 - (x[1]) / (1.0 + (v1) * (v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
+        }
+        v1 -= 0.5 * (v1 + -0.75_f64 - (v1) / (1.0 + (v1) * (v1))).tanh();
+        let mut v4 = if y - v1 < (v1).tanh().powi(2) { ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 - v1) } else { (x[0] + v1) / (1.0 + ((0.5_f64) * (v1)) * ((0.5_f64) * (v1))) };
+        [v1 * v1, (v4).abs() + v1]
+    }
+    gen_295(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).atan();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y).cos()).atan()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = 1.0 / (1.0 + (v1) * (v1)) - 1.0 / (1.0 + (v1) * (v1));
+        let mut v4 = 1.0 / (1.0 + (x[0]) * (x[0])) - (y) * (y);
+        v4 += (((y) / (1.0 + (1.5_f64) * (1.5_f64))).cos()).atan();
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * (((v4) * (v1)) * (v3 - v1)).atan();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + v1 - v4
+    }
+    gen_296(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[0]).tanh().exp()) * ((x[0]).tanh().exp()) + 1.0).sqrt();
+        let mut v2 = if (v1) * (y) < v1 - y { ((x[0]) * (v1)).cos() } else { f64::sin_cos(((v1) * (v1) + 1.0).ln()).1 };
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).abs() * 0.5;
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v1).abs()) * ((v1).cos())).sin();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mut v4 = x;
+        v4[0] = (((x[0]).atan2(2.0)) / (1.0 + (((x[0]) * (x[0]) + 1.0).ln()) * (((x[0]) * (x[0]) + 1.0).ln()))).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((f64::sin_cos(v1).1).mul_add(0.5_f64, 0.25)).sin();
+            k += 1;
+        }
+        [v2 * v5, (v2) / (1.0 + (x[2]) * (x[2])) + v2]
+    }
+    gen_297(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * (x[0] - x[0]);
+        let mut v2 = ((-0.75_f64) / (1.0 + (v1) * (v1))).max(-0.75_f64);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * ((y - v1).max(0.3_f64)).sin();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((1.5_f64 + v2).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        v2 * v2 + v2 - v2
+    }
+    gen_298(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) * (x[1])) * ((0.3_f64).atan2(2.0));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let wv4 = Wheel { c: 1.5 + ((v1 - v1).mul_add(-0.75_f64, 0.25)).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let mv5 = x.map(|v| (v + v1).mul_add(-0.75_f64, 0.25));
+        v1 += 0.25 * mv5[0] * mv5[2];
+        let mut v6 = (0.5_f64) * (v1) - (v1) * (v1);
+        v6 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_299(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = y + x[1] - (x[2]) * (x[0]);
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        v1 += ((((y).tanh().powi(2)) * ((y).tanh().powi(2)) + 1.0).sqrt()).atan();
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_300(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (x[2])).mul_add(2.0_f64, 0.25)).atan(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = if v1 + v1 < (v1).cos() { (v1 + y).atan() } else { (y + 2.0_f64) * ((y).atan()) };
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (((y).mul_add(0.3_f64, 0.25)).max(std::f64::consts::FRAC_PI_4)).tanh();
+            k += 1;
+        }
+        v1 += ((((v3) * (v3) + 1.0).powf(0.75)) / (1.0 + (x[2] - v1) * (x[2] - v1))).sin();
+        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v3 += ((v3) * (y) - v3 - x[2]).tanh(),
+            m if x[m] > 1.5_f64 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((-0.75_f64) * (x[2]) - (y) * (v3)).tanh();
+            k += 1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v3 + (x[2]) / (1.0 + (v3) * (v3))
+    }
+    gen_301(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[0] - x[0]).1;
+        let wv2 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1)))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))).mul_add(1.5_f64, 0.25)).sin();
             k += 1;
         }
         v1 = mix(v1, v1);
-        let mut v2 = ((v1) * (x[0])).atan2(2.0);
-        if (x[0]) / (1.0 + (v2) * (v2)) > (v1).mul_add(0.3_f64, 0.25) {
-            v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1).abs()).atan();
-        } else {
-            v2 = (((v2) * (v2) + 1.0).ln() - ((v1) * (v1) + 1.0).ln()).tanh();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((y).sin()) / (1.0 + (((x[0]) * (x[0]) + 1.0).powf(0.75)) * (((x[0]) * (x[0]) + 1.0).powf(0.75)))).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v2 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - ((v2) * (v2) + 1.0).ln()).tanh();
-        [v1 * v2, (0.5_f64).max(1.5_f64) + v1]
-    }
-    gen_097(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]) / (1.0 + (x[0]) * (x[0])));
-        v1 *= 0.5 + 0.25 * ((((x[0]).atan2(2.0)) * ((x[0]).atan2(2.0)) + 1.0).ln()).atan();
-        let mut v2 = x;
-        v2[1] = ((v1 - v1) / (1.0 + ((v1) * (1.5_f64)) * ((v1) * (1.5_f64)))).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = x;
-        v4[1] = (((x[1]) * (-0.75_f64)).abs()).tanh();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = (v5) * (y) + (v3) / (1.0 + (v1) * (v1));
-        v3 * v6 + std::f64::consts::FRAC_PI_4 - v5
-    }
-    gen_098(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).tanh().exp()).tanh().exp();
-        let mut v2 = if (x[0]) * (v1) < v1 - 0.3_f64 { (1.0 / (1.0 + (x[2]) * (x[2]))) * ((y) / (1.0 + (v1) * (v1))) } else { (v1 + 0.5_f64) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) };
-        let mut v3 = if (0.5_f64) / (1.0 + (v2) * (v2)) < v1 - x[0] { (y) * (x[1]) - v1 + v1 } else { 0.3_f64 - v2 + (v1) * (1.5_f64) };
-        if (v1).tanh().exp() > (v1) / (1.0 + (v3) * (v3)) {
-            v2 += ((v3 - v1).hypot(1.0)).sin();
-        } else {
-            v3 += (((v1).tanh()) / (1.0 + (v1 - y) * (v1 - y))).atan();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[0]).tanh().exp()).cos()).sin(),
-                1 => v1 -= 0.5 * ((v2 + v2).hypot(1.0)).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1).abs() + v2 - -0.75_f64).atan(),
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
-        let mut v4 = ((v2) / (1.0 + (v1) * (v1))).atan2(2.0);
-        v2 * v4 + (v4).atan2(2.0)
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1).tanh().exp()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let wv5 = Wheel { c: 1.5 + (v1 - v1 - (x[1]) * (v1)).sin(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        v1 * v1 + (v1).sin()
     }
-    gen_099(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[1]) * (x[0] - x[2]);
-        let mut v2 = ((v1) / (1.0 + (y) * (y))).cos();
+    gen_302(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[0] + (x[1]) / (1.0 + (x[1]) * (x[1]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 = mix(v1, y);
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + 2.0_f64) * (v + 2.0_f64)));
+        v1 += 0.25 * mv2[0] * mv2[1];
         for i in 0..3 {
             match i {
-                0 => v2 += (((y).hypot(1.0)) / (1.0 + ((1.5_f64) / (1.0 + (v2) * (v2))) * ((1.5_f64) / (1.0 + (v2) * (v2))))).atan(),
-                1 => v2 -= 0.5 * ((1.5_f64 + v1).max(0.3_f64)).sin(),
-                _ => v2 *= 0.5 + 0.25 * ((x[0] - v1) / (1.0 + ((v2).tanh().exp()) * ((v2).tanh().exp()))).atan(),
+                0 => v1 += (f64::sin_cos((1.5_f64).tanh()).1).tanh(),
+                1 => v1 -= 0.5 * (((v1).hypot(1.0)) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (0.3_f64)).atan2(2.0)).sin(),
+            }
+        }
+        let mut v3 = ((x[1]) / (1.0 + (v1) * (v1))).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (v3 - x[2] - f64::sin_cos(v1).1).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v3 * v1 + (v3).tanh().powi(2)
+    }
+    gen_303(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (1.5_f64)).cos();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4).cos()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1 + x[0]).tanh().exp()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
+    }
+    gen_304(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2] - y) / (1.0 + (x[1] - x[2]) * (x[1] - x[2]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = if (v1) * (v1) < v1 - y { ((v1).atan()) * ((x[1]).hypot(1.0)) } else { v1 + v1 - v1 + v1 };
+        let mut v4 = (v3) / (1.0 + (x[0]) * (x[0])) - (v3).mul_add(1.5_f64, 0.25);
+        let mut v5 = if (v1) * (y) < ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75) { ((x[2]) * (v3)) * (x[0] + v1) } else { f64::sin_cos((1.5_f64).sin()).1 };
+        let fv6 = |a: f64| (a * v3).tanh().powi(2);
+        v4 = 0.5 * v4 + 0.5 * fv6(v3);
+        [v1 * v1, (v1).sin() + v1]
+    }
+    gen_305(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = f64::sin_cos(x[0]).1 - (x[2]).max(-0.75_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).max(std::f64::consts::FRAC_PI_4)) * ((y).sin())).sin(),
+                1 => v1 -= 0.5 * (((v1).tanh().powi(2)).mul_add(-0.75_f64, 0.25)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).tanh()).atan(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y).hypot(1.0) + (v1) / (1.0 + (v1) * (v1))).atan(),
+                1 => v1 -= 0.5 * ((x[0]) / (1.0 + (y) * (y)) - v1 - x[1]).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((f64::sin_cos(0.3_f64).1).atan2(2.0)).atan(),
+            }
+        }
+        v1 = ((v1) / (1.0 + (v1) * (v1)) - ((v1) * (v1) + 1.0).sqrt()).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 *= 0.5 + 0.25 * ((v1) * (v1) + x[1] + v1).sin();
+        [v1 * v1, y + v1 + v1]
+    }
+    gen_306(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y).atan2(2.0)) / (1.0 + ((std::f64::consts::FRAC_PI_4).cos()) * ((std::f64::consts::FRAC_PI_4).cos()));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + x[0]) / (1.0 + (y - 0.5_f64) * (y - 0.5_f64))).sin();
+            k += 1;
+        }
+        let mut v2 = v1 - -0.75_f64 + (v1) / (1.0 + (v1) * (v1));
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let fv3 = |a: f64| f64::sin_cos(a * x[2]).1;
+        v2 = 0.5 * v2 + 0.5 * fv3(y);
+        v2 = (((v2).atan()).tanh().exp()).sin();
+        [v2 * v1, v1 + x[2] + v2]
+    }
+    gen_307(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))) * ((x[2]).tanh());
+        v1 += x.iter().map(|v| (v * 0.5).max(-0.75_f64)).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let mv3 = x.map(|v| (v + v1).tanh());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        v1 * v1 + (v1).cos()
+    }
+    gen_308(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = y - x[1] - (x[1]).hypot(1.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1) * (v1)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).tanh().exp()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * ((x[1]) * (y) - (v1) / (1.0 + (v1) * (v1))).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.3_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1).sin()
+    }
+    gen_309(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] + 2.0_f64) * (x[2] - x[1]);
+        let mut v2 = if ((x[1]) * (x[1]) + 1.0).sqrt() < (x[1]) / (1.0 + (v1) * (v1)) { (v1 - y).tanh() } else { (((v1) * (v1) + 1.0).sqrt()).abs() };
+        let mut v3 = if (x[0]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) < v1 - v2 { ((v2).mul_add(0.3_f64, 0.25)).mul_add(std::f64::consts::FRAC_PI_4, 0.25) } else { (x[0]).abs() - y + x[2] };
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v1) / (1.0 + (v3) * (v3)) + (y) / (1.0 + (v2) * (v2))).atan();
+            k += 1;
+        }
+        let mut v4 = (x[2]) / (1.0 + (v1) * (v1)) + (v1).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((x[0]).atan2(2.0) - v2 + v2).atan(),
+                1 => v4 -= 0.5 * ((x[1]) * (v4) - (v2).tanh().exp()).atan(),
+                _ => v4 *= 0.5 + 0.25 * ((v4) / (1.0 + (v1) * (v1)) + x[2] - v1).atan(),
+            }
+        }
+        let mut v5 = if (x[2]) / (1.0 + (v4) * (v4)) < (std::f64::consts::FRAC_PI_4) / (1.0 + (v4) * (v4)) { ((v4).abs()).mul_add(0.3_f64, 0.25) } else { (f64::sin_cos(x[1]).1) * ((v3) / (1.0 + (v1) * (v1))) };
+        let mut v6 = ((v3).sin()) * (v4 + v3);
+        [v5 * v5, v5 - v5 + v5]
+    }
+    gen_310(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) - f64::sin_cos(x[1]).1;
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[0] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (std::f64::consts::FRAC_PI_4 + v1) * (std::f64::consts::FRAC_PI_4 + v1))).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mv5 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv5[2] * mv5[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(2.0_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).ln()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv6;
+        v1 * v4 + f64::sin_cos(2.0_f64).1
+    }
+    gen_311(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1] + y) / (1.0 + ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))));
+        let mut v2 = if v1 + v1 < (v1) * (v1) { (x[1]).tanh().powi(2) - (x[2]) / (1.0 + (v1) * (v1)) } else { ((x[1]) * (v1)) / (1.0 + (v1 - x[1]) * (v1 - x[1])) };
+        v2 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v2 += x.iter().map(|v| (v * 0.5).max(std::f64::consts::FRAC_PI_4)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((2.0_f64) / (1.0 + (x[2]) * (x[2]))) * (v2 + v2)).atan(),
+                1 => v1 -= 0.5 * ((2.0_f64) * (v1) + v2 + v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v2 + v2) / (1.0 + (v2 - v1) * (v2 - v1))).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_312(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((-0.75_f64) / (1.0 + (x[1]) * (x[1]))) * ((-0.75_f64) / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75);
+        v1 = mix(v1, x[1]);
+        v1 -= 0.5 * ((v1) * (v1) - (v1) / (1.0 + (y) * (y))).sin();
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if v1 + v1 < v1 - x[0] { ((v1) * (2.0_f64)) / (1.0 + (x[2] + x[0]) * (x[2] + x[0])) } else { ((-0.75_f64) * (y)) / (1.0 + (std::f64::consts::FRAC_PI_4 - 0.5_f64) * (std::f64::consts::FRAC_PI_4 - 0.5_f64)) };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        [v2 * v1, (v2).tanh().exp() + v2]
+    }
+    gen_313(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).sin()) * (x[1] + x[2]);
+        let mut v2 = x;
+        v2[0] = (((x[0]).abs()).sin()).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = x;
+        v4[2] = (1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)))).tanh();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (v5) * (v5)) + (v3).tanh().exp()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv6 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) / (1.0 + ((x[0]) * (v5)) * ((x[0]) * (v5)))).atan(), steered: true };
+        v1 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v1);
+        let zv7 = (v1).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v1 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v5 * v1 + (x[0]).atan()
+    }
+    gen_314(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (y) * (y)));
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+            k += 1;
+        }
+        let mv2 = x.map(|v| (v + v1).max(0.3_f64));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let mut v3 = ((v1).cos()).mul_add(1.5_f64, 0.25);
+        v1 = ((((v3) * (v3) + 1.0).ln()).atan()).atan();
+        for i in 0..3 {
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).ln();
+        }
+        v1 * v3 + (x[1]) / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_315(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0] + x[2]) * (x[0] + x[2]) + 1.0).powf(0.75);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[2]) * (v1) - (v1) * (y)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = (2.0_f64) * (x[0]) + (y).tanh();
+        let fv3 = |a: f64| ((a * v2) * (a * v2) + 1.0).sqrt();
+        v2 = 0.5 * v2 + 0.5 * fv3(x[1]);
+        [v2 * v2, (v1).cos() + v2]
+    }
+    gen_316(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[1]).atan() + (x[2]) / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((0.5_f64 + v1) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])))).sin();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        let fv2 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let wv3 = Wheel { c: 1.5 + (((v1) / (1.0 + (v1) * (v1))).sin()).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        [v1 * v1, y - v1 + v1]
+    }
+    gen_317(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) * (x[0])) * ((x[0]).max(0.5_f64));
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (-0.75_f64)).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).abs() + 2.0_f64 - x[2]).sin();
+            k += 1;
+        }
+        v1 * v1 + v1 - x[2]
+    }
+    gen_318(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((1.5_f64) * (1.5_f64) + 1.0).ln()).tanh();
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = -0.75_f64 + v1 + (v1).hypot(1.0);
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((v4 + y) / (1.0 + (((y) * (y) + 1.0).sqrt()) * (((y) * (y) + 1.0).sqrt()))).sin(),
+                1 => v4 -= 0.5 * ((v4).atan2(2.0) + (2.0_f64) * (v4)).atan(),
+                _ => v4 *= 0.5 + 0.25 * ((v1 + v1).tanh()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v4 = 0.5 * v4 + 0.25 * ((xi * v4) * (xi * v4) + 1.0).ln() + 0.1 * i as f64;
+            if v4 > 1.2 {
+                break;
+            }
+        }
+        let wv5 = Wheel { c: 1.5 + ((y - 0.3_f64) * (x[2] - x[1])).atan(), steered: true };
+        v4 += 0.3 * wv5.force(x[2]) + 0.1 * Wheel::grip(&wv5, v4);
+        [v4 * v1, (v1).tanh().exp() + v4]
+    }
+    gen_319(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] + x[0]) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]));
+        let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).mul_add(2.0_f64, 0.25)) * ((v1).mul_add(2.0_f64, 0.25)));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        v2 = ((v2) * (v2) - (x[2]) * (v2)).tanh();
+        v1 -= 0.5 * ((v1 + y).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+        v1 * v1 + v1 - v2
+    }
+    gen_320(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (x[0])) / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + ((v1 - x[1]) * (y - v1)).atan(), steered: false };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        let mv4 = x.map(|v| ((v + 2.0_f64) * (v + 2.0_f64) + 1.0).sqrt());
+        v1 += 0.25 * mv4[2] * mv4[1];
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v1 -= 0.5 * (f64::sin_cos(v1 - y).1).atan();
+        if ((v1) * (v1) + 1.0).sqrt() > (v1) * (x[2]) {
+            v1 -= 0.5 * (((v1).atan()) * (v1 - x[2])).atan();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * ((x[0]) * (v1) + (x[1]) / (1.0 + (v1) * (v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((2.0_f64) * (x[2]) + ((v1) * (v1) + 1.0).ln()).sin(),
+            }
+        }
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_321(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let fv2 = |a: f64| (a * y).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) / (1.0 + (y) * (y))).tanh().exp()).atan(),
+                1 => v1 -= 0.5 * ((v1) * (x[1]) - v1 - v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((2.0_f64).cos()).sin()).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]) * (y)).hypot(1.0)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + (v1) * (y)
+    }
+    gen_322(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[0]).1 - (x[1]) / (1.0 + (x[2]) * (x[2]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).ln()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_323(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] - 1.5_f64 - (x[2]) * (x[0]);
+        let fv2 = |a: f64| (a * x[0]).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 = mix(v1, y);
+        let wv3 = Wheel { c: 1.5 + ((v1) * (x[1]) + (x[0]) * (x[2])).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = ((v1).mul_add(0.3_f64, 0.25)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()));
+        let [v5, v6] = rotate([v1, x[0]], 0.3);
+        v1 = v5 - v6;
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * ((v4 + v4) * ((v1) / (1.0 + (x[2]) * (x[2])))).sin();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        v1 * v4 + v4 + v4
+    }
+    gen_324(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (f64::sin_cos(x[1]).1).atan2(2.0);
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        let mut v2 = x;
+        v2[1] = (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] + v1) * (x[2] + v1))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((0.3_f64 - v3) * (x[0] - x[1])).atan();
+            k += 1;
+        }
+        let mut v4 = if v1 + v1 < v1 + x[1] { ((v3).cos()) / (1.0 + ((y).mul_add(-0.75_f64, 0.25)) * ((y).mul_add(-0.75_f64, 0.25))) } else { v1 - v1 - x[1] + v1 };
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        [v4 * v3, (x[0]).max(2.0_f64) + v4]
+    }
+    gen_325(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) * (0.3_f64)).cos();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1]).mul_add(1.5_f64, 0.25) + ((x[2]) * (x[2]) + 1.0).ln()).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - -0.75_f64 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        if (x[1]).tanh().powi(2) > 1.2 {
+            return f64::sin_cos(v1).1 + v1 - y;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if y - v1 < (v1).hypot(1.0) { (2.0_f64).sin() + (v1).cos() } else { (v1) * (x[0]) + ((x[2]) * (x[2]) + 1.0).sqrt() };
+        let mut v3 = x;
+        v3[0] = (((v2) * (std::f64::consts::FRAC_PI_4)).max(std::f64::consts::FRAC_PI_4)).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((v2) / (1.0 + (v2) * (v2))) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
+            k += 1;
+        }
+        v4 * v1 + (x[0]) * (v2)
+    }
+    gen_326(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]) * (x[0]);
+        v1 -= 0.5 * (((v1) * (v1)) * (v1 - v1)).sin();
+        let mut v2 = ((v1) * (v1) + 1.0).powf(0.75) + (v1).max(1.5_f64);
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v2 * v1 + (v2) / (1.0 + (2.0_f64) * (2.0_f64))
+    }
+    gen_327(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).abs();
+        let mut v2 = x;
+        v2[1] = ((v1) * (v1) + (x[2]) / (1.0 + (v1) * (v1))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        if (v1) * (x[1]) > 1.2 {
+            return ((v1).tanh().exp()) * (v3 + x[0]);
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((-0.75_f64).sin() - (x[2]) * (v3)).sin(),
+                1 => v1 -= 0.5 * (((2.0_f64).sin()) * ((x[1]).mul_add(2.0_f64, 0.25))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v3) * (0.3_f64)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_328(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = 1.0 / (1.0 + ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]) / (1.0 + (x[2]) * (x[2]))));
+        if y - v1 > (x[1]) / (1.0 + (v1) * (v1)) {
+            v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).atan()).atan();
+        } else {
+            v1 = ((x[0] + v1).hypot(1.0)).sin();
+        }
+        let mut v2 = if ((-0.75_f64) * (-0.75_f64) + 1.0).sqrt() < v1 - v1 { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1)) } else { (v1 - v1).hypot(1.0) };
+        v1 += pacejka((0.3_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        [v2 * v2, (v2) * (v2) + v2]
+    }
+    gen_329(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (y - x[1]).atan2(2.0);
+        let mv2 = x.map(|v| (v + v1).hypot(1.0));
+        v1 += 0.25 * mv2[1] * mv2[0];
+        let wv3 = Wheel { c: 1.5 + ((v1 - v1).mul_add(2.0_f64, 0.25)).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).tanh()).sin()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let [v5, v6] = rotate([v1, x[1]], 0.3);
+        v1 = v5 - v6;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).atan2(2.0) + ((v1) * (v1) + 1.0).ln()).atan();
+            k += 1;
+        }
+        [v1 * v1, v1 - y + v1]
+    }
+    gen_330(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y).abs() - ((x[1]) * (x[1]) + 1.0).ln()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1) / (1.0 + (x[0]) * (x[0])) - ((x[2]) * (x[2]) + 1.0).sqrt();
+            }
+        }
+        let mut v3 = x;
+        v3[1] = (((x[0]) * (x[0]) + 1.0).powf(0.75) - (v1) * (-0.75_f64)).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v4 + v4 + v4
+    }
+    gen_331(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (x[1]) + x[2] - x[2];
+        let mut v2 = x;
+        v2[2] = ((x[1]) * (v1) + y - v1).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = ((v3).max(0.3_f64)) * (y - 2.0_f64);
+        v1 = mix(v1, v1);
+        v1 * v3 + 2.0_f64 + v1
+    }
+    gen_332(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[0])).max(2.0_f64);
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y + -0.75_f64) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        if (x[2]) * (0.3_f64) > 1.2 {
+            return x[0] + x[0] + (v1).max(0.3_f64);
+        }
+        v1 * v1 + (v1) * (x[2])
+    }
+    gen_333(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) * (x[2])).hypot(1.0);
+        let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + (y + x[0]) * (y + x[0]));
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = y + std::f64::consts::FRAC_PI_4 + 1.0 / (1.0 + (v1) * (v1));
+        [v1 * v1, (v1).atan() + v1]
+    }
+    gen_334(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[2]) / (1.0 + (y) * (y))) * ((x[2]) / (1.0 + (y) * (y))));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let mut v2 = x;
+        v2[2] = (v1 + x[0] + f64::sin_cos(x[2]).1).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v3 * v3 + v3 - x[0]
+    }
+    gen_335(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
+        let mut v2 = x;
+        v2[2] = ((v1 + v1).max(0.5_f64)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mv4 = x.map(|v| (v + v1).hypot(1.0));
+        v1 += 0.25 * mv4[0] * mv4[2];
+        if (v1).max(std::f64::consts::FRAC_PI_4) > v3 + y {
+            v3 *= 0.5 + 0.25 * (1.0 / (1.0 + (y) * (y)) - v1 + 2.0_f64).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).sqrt() + x[2] - v1).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        v3 += (1.0 / (1.0 + (v3) * (v3)) - v1 - x[1]).atan();
+        [v1 * v1, (v1).hypot(1.0) + v1]
+    }
+    gen_336(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]).max(0.5_f64) - 1.0 / (1.0 + (x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[0]).cos()) * (v1 - v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()) / (1.0 + (x[0] - y) * (x[0] - y))).sin(),
+                1 => v1 -= 0.5 * (((x[0]).atan2(2.0)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((2.0_f64) / (1.0 + (v1) * (v1))) * (y - x[0])).sin(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1] + y).tanh()).sin(),
+                1 => v1 -= 0.5 * (((v1) * (v1)) * (x[1] + v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((x[1] + v1) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((0.5_f64) / (1.0 + (x[0]) * (x[0])))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[0] = (v1 - v1 + v1 - v1).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        v3 * v3 + (0.3_f64).tanh().powi(2)
+    }
+    gen_337(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[2]) * (x[2]))).mul_add(0.5_f64, 0.25);
+        if f64::sin_cos(v1).1 > (v1).tanh().powi(2) {
+            v1 = ((v1) / (1.0 + (y) * (y)) + (-0.75_f64).max(0.3_f64)).tanh();
+        } else {
+            v1 = (x[1] + v1 + (v1) / (1.0 + (v1) * (v1))).atan();
+        }
+        let fv2 = |a: f64| (a * v1).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut v3 = if ((x[0]) * (x[0]) + 1.0).ln() < (x[2]) / (1.0 + (v1) * (v1)) { (((y) * (y) + 1.0).ln()).hypot(1.0) } else { (v1) / (1.0 + (x[1]) * (x[1])) + (v1).tanh().exp() };
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v3 * v3 + v3 + v3
+    }
+    gen_338(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) / (1.0 + (x[0]) * (x[0]))).mul_add(-0.75_f64, 0.25);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).ln()).tanh().exp()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).abs() + ((v1) * (v1) + 1.0).sqrt()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + v1) * (v + v1)));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        [v1 * v1, (-0.75_f64).cos() + v1]
+    }
+    gen_339(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[2]).1 + x[1] - x[1];
+        v1 = (v1 - v1 - (v1) * (x[2])).sin();
+        let fv2 = |a: f64| (a * x[0]).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = (((v1) * (v1) + 1.0).sqrt()).mul_add(0.3_f64, 0.25);
+        v1 * v4 + y + x[2]
+    }
+    gen_340(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
+        let mut v2 = (v1 - x[2]).hypot(1.0);
+        let mut v3 = x;
+        v3[1] = (((v2).atan()) * (y + x[1])).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        if v2 - v2 > 1.2 {
+            return x[1] - v2 + (v2) * (v2);
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v2).tanh()).atan2(2.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv5 = |a: f64| (a * x[1]).cos();
+        v2 = 0.5 * v2 + 0.5 * fv5(v1);
+        v2 * v2 + y + x[2]
+    }
+    gen_341(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[1] - (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let mut v2 = if v1 - v1 < (y) * (x[1]) { ((0.5_f64).atan()) * ((v1) / (1.0 + (y) * (y))) } else { 1.0 / (1.0 + (v1) * (v1)) - y - v1 };
+        for xi in x {
+            v2 = v2 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return (v1 - x[2]) / (1.0 + ((0.3_f64) / (1.0 + (v2) * (v2))) * ((0.3_f64) / (1.0 + (v2) * (v2))));
+            }
+        }
+        v1 -= 0.5 * (((v1) * (2.0_f64)) / (1.0 + ((0.3_f64) * (v1)) * ((0.3_f64) * (v1)))).sin();
+        let fv3 = |a: f64| ((a * -0.75_f64) * (a * -0.75_f64) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 * v2 + v1 - y
+    }
+    gen_342(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (x[1]) + x[2] + y;
+        let mut v2 = ((std::f64::consts::FRAC_PI_4).hypot(1.0)).max(2.0_f64);
+        if (y).hypot(1.0) > 1.2 {
+            return v1 + -0.75_f64 - (1.5_f64).tanh().powi(2);
+        }
+        v2 = (x[1] + x[1] - x[2] + y).atan();
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = x;
+        v4[2] = ((v1).tanh() - (x[0]) / (1.0 + (x[2]) * (x[2]))).atan();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut v6 = if y - x[2] < (0.3_f64).atan() { (x[0] + v2) * ((v2) * (std::f64::consts::FRAC_PI_4)) } else { (v2 + v1) * (x[0] + v5) };
+        v2 * v6 + v5 + y
+    }
+    gen_343(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).sin();
+        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).sqrt());
+        v1 += 0.25 * mv2[1] * mv2[0];
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((-0.75_f64) * (x[1]) + v1 - v1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut v5 = (v1 - y) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))));
+        let [v6, v7] = rotate([v1, v1], 0.3);
+        v1 = v6 - v7;
+        v5 * v1 + -0.75_f64 + v5
+    }
+    gen_344(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = y + x[1] - (x[2]).cos();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += ((((y) * (y) + 1.0).ln()) / (1.0 + (-0.75_f64 - v1) * (-0.75_f64 - v1))).tanh();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 + x[1] - (v1) * (y)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = if 1.0 / (1.0 + (v1) * (v1)) < (x[2]).abs() { x[2] - 2.0_f64 + ((v1) * (v1) + 1.0).sqrt() } else { (v1).tanh() + (-0.75_f64) * (v1) };
+        let mut v4 = x;
+        v4[2] = (1.0 / (1.0 + ((v3) * (x[1])) * ((v3) * (x[1])))).tanh();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            v5 = 0.5 * v5 + f64::sin_cos(x[i] * v5).1;
+        }
+        [v3 * v1, (v3) * (v5) + v3]
+    }
+    gen_345(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (y - x[0]) * ((y).atan2(2.0));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2]) * (x[0]) - (0.5_f64) / (1.0 + (x[2]) * (x[2]))).tanh(),
+                1 => v1 -= 0.5 * (((v1).abs()) * (y + x[0])).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((0.3_f64 - std::f64::consts::FRAC_PI_4).tanh()).atan(),
             }
         }
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).sin();
         }
-        v2 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v3 = x;
-        v3[1] = (((v2) * (v2)).hypot(1.0)).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = ((v2) * (v4)).hypot(1.0);
-        let mut v6 = ((0.5_f64) / (1.0 + (x[1]) * (x[1]))) * ((v4) * (v2));
-        v4 * v6 + (v5) / (1.0 + (y) * (y))
-    }
-    gen_100(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).sin() - (x[0]).atan2(2.0);
         for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
         }
-        let mut v2 = ((v1) / (1.0 + (v1) * (v1))) * (v1 + v1);
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v1) * (v2)).cos()).atan(),
-                1 => v2 -= 0.5 * (v2 - 1.5_f64 - (v1).tanh().powi(2)).atan(),
-                _ => v2 *= 0.5 + 0.25 * (((v1).cos()).hypot(1.0)).sin(),
+        v1 = mix(v1, y);
+        [v1 * v1, (v1).cos() + v1]
+    }
+    gen_346(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y - v1) * ((v1).sin())).tanh();
+            if it >= 3 {
+                break next;
             }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if v1 - v1 < (std::f64::consts::FRAC_PI_4) * (x[0]) { x[0] + x[0] - (v1) / (1.0 + (v1) * (v1)) } else { ((v1) * (v1)).cos() };
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut v5 = if (y).cos() < (v3).cos() { (x[0] - v1) / (1.0 + (x[2] - x[2]) * (x[2] - x[2])) } else { (x[1]) / (1.0 + (v1) * (v1)) - (y).max(1.5_f64) };
+        let mut v6 = ((v3) / (1.0 + (v5) * (v5))) / (1.0 + ((v3).abs()) * ((v3).abs()));
+        for xi in x {
+            v6 = v6 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
         }
-        let mut v3 = v1 - v2 + f64::sin_cos(v1).1;
-        let mut v4 = (x[0] + v3).abs();
-        let mut v5 = ((x[0]).atan2(2.0)).sin();
-        for i in 0..3 {
-            match i {
-                0 => v4 += (((v4).tanh()) / (1.0 + (v4 + v2) * (v4 + v2))).tanh(),
-                1 => v4 -= 0.5 * ((1.0 / (1.0 + (v3) * (v3))).tanh()).sin(),
-                _ => v4 *= 0.5 + 0.25 * ((1.0 / (1.0 + (v3) * (v3))) / (1.0 + ((x[0]).max(0.3_f64)) * ((x[0]).max(0.3_f64)))).tanh(),
+        v1 * v3 + (v3) * (x[1])
+    }
+    gen_347(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (1.5_f64)).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]) * (x[1]) + 1.0).powf(0.75) - (x[1]) * (x[2])).tanh();
+            if it >= 3 {
+                break next;
             }
-        }
-        v1 * v5 + v5 + x[0]
-    }
-    gen_101(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(0.5_f64) * 0.5;
-        }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - v1 + v1).atan();
-        let mut v2 = x;
-        v2[1] = ((v1) * (v1) + v1 + v1).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 * v3 + (v3).atan()
-    }
-    gen_102(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + x[0]).mul_add(2.0_f64, 0.25);
-        let mut v2 = if y + v1 < (v1).tanh() { (y + v1).max(1.5_f64) } else { (v1 + 0.5_f64).tanh().exp() };
-        if (x[2]) * (v2) > 1.2 {
-            return ((v1).tanh().exp()) * ((v1).abs());
-        }
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((y) * (y) - v1 + v2).sin();
-            k += 1;
-        }
-        v1 * v1 + (1.5_f64) * (1.5_f64)
-    }
-    gen_103(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = y + y - (x[0]) * (x[2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) + (v1) * (v1)).sin();
-            k += 1;
-        }
-        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
-            return ((v1) * (v1)).cos();
-        }
-        let mut v2 = (x[1]) / (1.0 + (v1) * (v1)) + (v1) * (v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (x[0] + v2 + v2 - v1).tanh();
-            k += 1;
-        }
-        v1 * v2 + (y) * (y)
-    }
-    gen_104(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) - (2.0_f64).tanh().powi(2);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        v1 += (v1 + 2.0_f64 - (y).sin()).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let mut v2 = if v1 - v1 < (y).cos() { std::f64::consts::FRAC_PI_4 + v1 + y + 2.0_f64 } else { ((x[0]).atan()) * ((x[2]).hypot(1.0)) };
-        let mut v3 = if v1 - v1 < x[0] + v2 { (x[2] + v2) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25))) } else { (y + v1).max(1.5_f64) };
-        let mut v4 = ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75) + y + v1;
-        let mut v5 = x;
-        v5[0] = ((x[2] + v1) / (1.0 + ((v2).cos()) * ((v2).cos()))).atan();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v6 * v4 + (v4) * (v3)
-    }
-    gen_105(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).sin() - x[0] + x[1];
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).tanh().powi(2) - (y).hypot(1.0)).tanh();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        v1 = ((v1) * (-0.75_f64) + 1.0 / (1.0 + (v1) * (v1))).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_106(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((y).tanh().powi(2)).abs();
-        v1 = ((v1 + y) * ((x[1]) / (1.0 + (y) * (y)))).tanh();
-        let mut v2 = if f64::sin_cos(v1).1 < (v1) * (v1) { (x[2] + v1) / (1.0 + (2.0_f64 + v1) * (2.0_f64 + v1)) } else { (y) * (2.0_f64) + (v1) / (1.0 + (v1) * (v1)) };
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (((0.3_f64) * (v2)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin();
-            k += 1;
-        }
-        v2 -= 0.5 * (((v1) * (x[2])) / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1)))).atan();
-        for i in 0..3 {
-            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).powf(0.75);
-        }
-        let mut v3 = (y - -0.75_f64) * ((x[2]) * (v2));
-        [v1 * v3, v2 + v2 + v1]
-    }
-    gen_107(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) + (y) * (x[1]);
-        let [v2, v3] = rotate([v1, 0.5_f64], 0.3);
-        v1 = v2 - v3;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v1 = mix(v1, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y).tanh()) * (((v1) * (v1) + 1.0).powf(0.75))).sin(),
-                1 => v1 -= 0.5 * (((v1).tanh().exp()).atan()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((2.0_f64) * (v1) - (y) / (1.0 + (v1) * (v1))).tanh(),
+            if x[i] * v1 > 1.1 {
+                return ((x[1]).max(0.5_f64)).atan();
             }
         }
         let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[1]).abs()) * (v1 + y)).atan();
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 - 0.3_f64 + (y).abs()).tanh();
             k += 1;
-        }
-        [v1 * v1, ((-0.75_f64) * (-0.75_f64) + 1.0).sqrt() + v1]
-    }
-    gen_108(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = x[0] - std::f64::consts::FRAC_PI_4 + x[2] + x[0];
-        let mut v2 = ((v1).cos()).abs();
-        let mut v3 = (v1 + v1) * ((v2).atan());
-        let mut v4 = (y - 2.0_f64).hypot(1.0);
-        let mut v5 = if v4 + x[1] < x[0] - v3 { v2 - 0.5_f64 - (v4) / (1.0 + (x[2]) * (x[2])) } else { ((x[0]).cos()).cos() };
-        let mut v6 = ((0.3_f64).max(1.5_f64)) / (1.0 + ((0.5_f64).abs()) * ((0.5_f64).abs()));
-        [v6 * v6, (v4) * (y) + v6]
-    }
-    gen_109(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[2] - x[2] + x[1];
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v2 = if ((0.3_f64) * (0.3_f64) + 1.0).sqrt() < (v1) * (v1) { 2.0_f64 - v1 + (v1) * (v1) } else { (((v1).atan2(2.0)) * ((v1).atan2(2.0)) + 1.0).sqrt() };
-        let mut v3 = ((v1) / (1.0 + (x[1]) * (x[1]))).hypot(1.0);
-        v3 += (((x[1]) * (v1)).tanh().exp()).sin();
-        v2 * v1 + (v3) * (x[1])
-    }
-    gen_110(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (x[0]) + ((x[1]) * (x[1]) + 1.0).ln();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).atan()).sin()).sin(),
-                1 => v1 -= 0.5 * (((v1).tanh().exp()) / (1.0 + (y - 2.0_f64) * (y - 2.0_f64))).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) * ((v1) / (1.0 + (x[2]) * (x[2])))).sin(),
+            if v1 < -0.9 {
+                break;
             }
         }
-        let mut v2 = if (-0.75_f64) / (1.0 + (x[0]) * (x[0])) < ((v1) * (v1) + 1.0).ln() { ((y).atan()) * ((x[0]).atan()) } else { ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) * (v1)) };
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((-0.75_f64 + v1) * (1.5_f64 + 1.5_f64)).atan();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25)).atan();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v2).cos()).cos()).sin();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v2 * v2 + (v1).cos()
-    }
-    gen_111(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (x[0] - x[1]).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (y) - 1.0 / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
-            k += 1;
-        }
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (y) * (y))) * ((x[2]).max(0.3_f64))).sin(),
-                1 => v1 -= 0.5 * (1.0 / (1.0 + (v1) * (v1)) + (v1) * (x[0])).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))))).sin(),
-            }
-        }
+        let fv3 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
         let mut v4 = x;
-        v4[1] = (((x[2]).atan2(2.0)) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).atan();
+        v4[1] = ((v1) / (1.0 + (v1) * (v1)) - (y) * (v1)).sin();
         v4[2] += v4[1] * 0.5;
         let mut v5 = v4[0] + v4[1] * v4[2];
-        let [v6, v7] = rotate([v1, 2.0_f64], 0.3);
-        v1 = v6 - v7;
-        [v5 * v1, (v5).sin() + v5]
+        v5 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 * v5 + (v1) / (1.0 + (v1) * (v1))
     }
-    gen_112(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + x[0]) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)));
+    gen_348(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.5_f64 + x[0]) * ((x[1]).sin());
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + 0.3_f64).atan2(2.0));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[1]) + v1 + y).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += (((v1).abs()) * ((y) * (v1))).sin();
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]).abs()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = (1.5_f64 + v1).tanh().exp();
+        v1 * v4 + v4 + v1
+    }
+    gen_349(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + y - (x[1]).atan();
+        let mut v2 = (1.0 / (1.0 + (v1) * (v1))) * (x[2] + x[2]);
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let mut v2 = if std::f64::consts::FRAC_PI_4 + v1 < (v1) * (y) { v1 - x[1] - (v1) / (1.0 + (v1) * (v1)) } else { (v1 + v1) * ((0.3_f64) / (1.0 + (y) * (y))) };
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).abs();
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).hypot(1.0) * 0.5;
+            match i {
+                0 => v1 += (((x[2] - x[2]) * (x[2] - x[2]) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * (((v2).mul_add(1.5_f64, 0.25)).tanh()).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v2) * (x[0] + v2)).atan(),
+            }
         }
         for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).cos();
+            match i {
+                0 => v1 += ((v1 + v1).atan2(2.0)).sin(),
+                1 => v1 -= 0.5 * (f64::sin_cos(-0.75_f64).1 + (v2).mul_add(0.3_f64, 0.25)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - v2 - v2).sin(),
+            }
         }
-        let [v3, v4] = rotate([v2, -0.75_f64], 0.3);
-        v2 = v3 - v4;
+        let mut v3 = ((v1) * (x[1])) * ((v2).mul_add(-0.75_f64, 0.25));
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v1) * (v3) - 0.5_f64 + v2).atan();
+            k += 1;
+        }
+        if (x[2]) * (x[2]) > (-0.75_f64) / (1.0 + (v1) * (v1)) {
+            v1 = ((y + v1) * (v1 - v2)).atan();
+        }
+        v3 * v3 + v2 - v2
+    }
+    gen_350(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).cos();
+        let mv2 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv2[0] * mv2[1];
+        let fv3 = |a: f64| (a * v1).max(-0.75_f64);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
         for xi in x {
             v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
         }
-        v1 * v2 + 2.0_f64 + v1
-    }
-    gen_113(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = ((y) * (x[2])) / (1.0 + (x[0] + x[2]) * (x[0] + x[2]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((0.3_f64) * (0.3_f64)).hypot(1.0)).tanh();
-            k += 1;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).atan2(2.0)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin(),
+                1 => v1 -= 0.5 * (((v1).max(0.3_f64)) * (std::f64::consts::FRAC_PI_4 - 2.0_f64)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (x[1] + v1 + (v1).atan()).sin(),
+            }
         }
-        let mut v2 = x;
-        v2[2] = ((v1).sin() + ((x[0]) * (x[0]) + 1.0).ln()).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((v1).tanh().exp() + (2.0_f64).tanh()).atan();
-            k += 1;
-        }
-        if x[0] - v1 > (x[2]).sin() {
-            v3 = (v1 + v3 + (1.5_f64) / (1.0 + (v1) * (v1))).tanh();
-        }
-        let mut v4 = x[0] + v1 + (x[2]) / (1.0 + (v3) * (v3));
-        v3 = ((v3).cos() - (v4) / (1.0 + (v3) * (v3))).tanh();
-        [v1 * v3, (v4) / (1.0 + (v4) * (v4)) + v1]
-    }
-    gen_114(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (((2.0_f64) / (1.0 + (x[1]) * (x[1]))) * ((2.0_f64) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).abs();
         }
-        let mut v2 = x;
-        v2[1] = ((v1 + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = if (v1) * (x[0]) < (v1) / (1.0 + (v3) * (v3)) { ((v1) * (2.0_f64)).hypot(1.0) } else { (y).tanh().powi(2) - (0.5_f64) / (1.0 + (v3) * (v3)) };
-        let mut k = 0;
-        while k < 3 {
-            v4 = 0.5 * v4 + 0.25 * (((v1).sin()).max(0.5_f64)).tanh();
-            k += 1;
-        }
-        [v4 * v3, ((v4) * (v4) + 1.0).powf(0.75) + v4]
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).sin()) * (0.5_f64 - v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        [v1 * v1, v1 - y + v1]
     }
-    gen_115(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((x[1]).tanh()) * ((x[1]).tanh()));
-        v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) - (x[0]) * (v1)).tanh();
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mut v4 = if (y) * (v1) < (v1) * (0.3_f64) { (y - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { ((x[2] - v1) * (x[2] - v1) + 1.0).ln() };
-        if (x[0]).mul_add(0.3_f64, 0.25) > f64::sin_cos(v4).1 {
-            v1 -= 0.5 * (y - x[1] - x[2] + v1).atan();
-        }
-        let mut v5 = ((v4) * (-0.75_f64)) / (1.0 + ((x[2]).tanh().exp()) * ((x[2]).tanh().exp()));
+    gen_351(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]) / (1.0 + (y) * (y)) + x[2] - x[0];
+        let mut v2 = x;
+        v2[2] = (((v1) * (v1)) * ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)))).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos((x[1]) * (x[2])).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 += ((y) * (v3) - v3 + 0.3_f64).sin();
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) * (v1) - (v3) * (v1)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
         for i in 0..3 {
-            match i {
-                0 => v1 += ((v5) * (x[2]) + (v4).max(std::f64::consts::FRAC_PI_4)).tanh(),
-                1 => v1 -= 0.5 * ((v5 + v5).tanh()).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1 - v4) * (v1 - v4) + 1.0).powf(0.75)).sin(),
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
             }
         }
-        v5 * v1 + v1 - v4
+        [v1 * v1, v1 - v3 + v1]
     }
-    gen_116(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
+    gen_352(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).tanh();
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut v3 = if v1 + v1 < (x[0]).sin() { ((v1) * (v1) + 1.0).powf(0.75) + (v1).tanh() } else { ((v1).abs()).tanh().exp() };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).cos()).atan2(2.0)).tanh();
+            k += 1;
+        }
+        let wv4 = Wheel { c: 1.5 + ((v3 + v3).tanh().powi(2)).sin(), steered: false };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        v1 * v3 + (std::f64::consts::FRAC_PI_4) * (x[1])
+    }
+    gen_353(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0] + 2.0_f64).mul_add(0.5_f64, 0.25);
+        let mut v2 = if (v1).max(-0.75_f64) < (v1).cos() { ((x[2]) * (1.5_f64)).abs() } else { v1 + x[2] + (x[2]) * (v1) };
+        let mut v3 = x;
+        v3[0] = (((0.3_f64) / (1.0 + (v1) * (v1))).atan()).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v4 = mix(v4, y);
+        let kv5 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v2 += ((v1) / (1.0 + (x[1]) * (x[1])) + v2 + x[1]).atan(),
+            m if x[m] > v4 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        [v2 * v1, (v1) * (v1) + v2]
+    }
+    gen_354(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] - x[0] - x[0] + y;
+        let mut v2 = (((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt();
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if f64::sin_cos(y).1 > 1.2 {
+            return ((y) / (1.0 + (v2) * (v2))).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        }
+        let mv4 = x.map(|v| (v + 1.5_f64).max(0.5_f64));
+        v1 += 0.25 * mv4[0] * mv4[0];
+        let [v5, v6] = rotate([v1, v2], 0.3);
+        v1 = v5 - v6;
+        let mut v7 = if ((v1) * (v1) + 1.0).powf(0.75) < v2 + v2 { (v2 + v2) * ((v2) * (v2)) } else { (std::f64::consts::FRAC_PI_4 + v1) / (1.0 + (v1 - v2) * (v1 - v2)) };
+        v2 * v7 + (v7) / (1.0 + (v7) * (v7))
+    }
+    gen_355(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]).max(std::f64::consts::FRAC_PI_4) + (y) / (1.0 + (x[0]) * (x[0]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh()).atan(),
+                1 => v1 -= 0.5 * (((x[1]) * (x[0])).hypot(1.0)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((y) * (x[2])) / (1.0 + (v1 - -0.75_f64) * (v1 - -0.75_f64))).atan(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = ((v1) / (1.0 + (y) * (y))) * ((v1) * (v1));
+        v3 * v3 + (v1) * (v3)
+    }
+    gen_356(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + (x[2] - 0.5_f64) * (x[2] - 0.5_f64));
         let mut v2 = x;
-        v2[1] = ((((v1) * (y)) * ((v1) * (y)) + 1.0).ln()).atan();
-        v2[2] += v2[1] * 0.5;
+        v2[0] = (((0.3_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
+        v2[1] += v2[0] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = (v3).tanh() + (v3) * (v3);
-        let mut v5 = ((v1) / (1.0 + (v1) * (v1))).atan2(2.0);
-        [v1 * v1, 1.0 / (1.0 + (v5) * (v5)) + v1]
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * ((v3) * (v3))).tanh(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut v5 = v1 + v3 + (x[1]).sin();
+        v5 * v5 + (v5).atan2(2.0)
     }
-    gen_117(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[2]) / (1.0 + ((y) * (x[1])) * ((y) * (x[1])));
+    gen_357(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] + x[1] - x[0] - 1.5_f64;
+        let mut v2 = if v1 + std::f64::consts::FRAC_PI_4 < (x[1]) * (v1) { (v1).mul_add(0.5_f64, 0.25) - 1.0 / (1.0 + (v1) * (v1)) } else { (v1) * (x[1]) - (y) * (x[1]) };
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((v2).mul_add(2.0_f64, 0.25)) * (v2 - v2)).atan(),
+                1 => v2 -= 0.5 * (v2 - y - (v2) / (1.0 + (v2) * (v2))).atan(),
+                _ => v2 *= 0.5 + 0.25 * (((v2) * (v2) + 1.0).sqrt() + (v1) * (v1)).sin(),
+            }
+        }
+        v1 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        if (0.3_f64).mul_add(0.3_f64, 0.25) > ((1.5_f64) * (1.5_f64) + 1.0).powf(0.75) {
+            v1 += (((y) / (1.0 + (v2) * (v2))) * ((v2).hypot(1.0))).tanh();
+        } else {
+            v2 -= 0.5 * (f64::sin_cos((v2) / (1.0 + (x[2]) * (x[2]))).1).atan();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((v2).sin()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+                1 => v2 -= 0.5 * (y - v1 - x[2] + x[0]).tanh(),
+                _ => v2 *= 0.5 + 0.25 * ((x[0] + v1) / (1.0 + (((y) * (y) + 1.0).sqrt()) * (((y) * (y) + 1.0).sqrt()))).atan(),
+            }
+        }
+        v1 * v2 + (v1).atan2(2.0)
+    }
+    gen_358(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).abs();
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut v2 = (y - x[0]) / (1.0 + ((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[0]).tanh()) * ((v2) * (y))).sin(),
+                1 => v1 -= 0.5 * (((x[2]).hypot(1.0)) / (1.0 + (v2 + v1) * (v2 + v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (v2 + v1 + (v2).tanh().exp()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - v2) * ((x[0]).tanh().powi(2))).atan(),
+                1 => v1 -= 0.5 * (((x[0]) * (0.3_f64)).mul_add(2.0_f64, 0.25)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75)).atan(),
+            }
+        }
+        v2 * v2 + (y) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_359(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((2.0_f64).atan()) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
+        let wv3 = Wheel { c: 1.5 + (((x[0]) * (v1)).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin(), steered: true };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = (v1).cos() - (v1) * (v1);
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((v1 + y).cos()).atan(),
+                1 => v4 -= 0.5 * (((v4) * (v4)) * ((v1) * (v4))).tanh(),
+                _ => v4 *= 0.5 + 0.25 * ((x[0] + v1).mul_add(-0.75_f64, 0.25)).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * (((v4) / (1.0 + (x[1]) * (x[1]))).cos()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv5;
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 - v1 - v1 - v4).sin(),
+                1 => v1 -= 0.5 * ((v1 - v4).cos()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v4) / (1.0 + (v1) * (v1))) * (((x[2]) * (x[2]) + 1.0).sqrt())).atan(),
+            }
+        }
+        [v1 * v1, (v1) * (x[2]) + v1]
+    }
+    gen_360(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (2.0_f64) * (2.0_f64)) + (x[1]) * (x[1]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).cos()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))).sin()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + y + v1
+    }
+    gen_361(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[1]).hypot(1.0);
+        let wv2 = Wheel { c: 1.5 + ((y) * (x[1]) + (v1).cos()).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         for i in 0..3 {
             v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
         }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((1.5_f64).max(-0.75_f64)) * ((v1) / (1.0 + (v1) * (v1)))).sin();
-            k += 1;
-        }
-        let mut v2 = x;
-        v2[1] = ((std::f64::consts::FRAC_PI_4 - x[0]) * (f64::sin_cos(x[2]).1)).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mv3 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv3[0] * mv3[0];
         for i in 0..3 {
-            match i {
-                0 => v3 += (((v3) / (1.0 + (x[2]) * (x[2]))) * ((x[0]).hypot(1.0))).atan(),
-                1 => v3 -= 0.5 * (v3 - v1 - (v1) * (x[1])).atan(),
-                _ => v3 *= 0.5 + 0.25 * ((v1 - v3).sin()).sin(),
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 += (1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
+        v1 * v1 + v1 + v1
+    }
+    gen_362(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[1])) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
+        let mut v2 = (f64::sin_cos(v1).1) * ((x[0]).atan2(2.0));
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).tanh().exp()) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v2 + 1.5_f64).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).max(0.5_f64);
+        }
+        v1 * v2 + (v1).max(0.5_f64)
+    }
+    gen_363(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] + y + (x[1]).tanh().exp();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(0.3_f64, 0.25) * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * (x[2] - v1 - x[1] - v1).tanh();
+        v1 += x.iter().map(|v| (v * 0.5).max(1.5_f64)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).tanh(),
+                1 => v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()).atan()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((-0.75_f64) * (v1)) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += (x[1] + v1 - (v1).hypot(1.0)).atan();
+        v1 * v1 + (v1).abs()
+    }
+    gen_364(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[2] + x[2]).1;
+        let mut v2 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64))) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])));
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((v2) / (1.0 + (y) * (y))) / (1.0 + ((v2) * (v1)) * ((v2) * (v1)))).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v2 * v2 + (v2) * (v1)
+    }
+    gen_365(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y - y) / (1.0 + ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + (v1 - y + v1 - v1).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln();
+        let mut v5 = ((v4) * (v4)) * ((0.3_f64).tanh().exp());
+        for i in 0..3 {
+            match i {
+                0 => v5 += ((((v1).cos()) * ((v1).cos()) + 1.0).ln()).sin(),
+                1 => v5 -= 0.5 * (((x[2]).tanh().powi(2)) / (1.0 + (v1 - v4) * (v1 - v4))).atan(),
+                _ => v5 *= 0.5 + 0.25 * ((((y).mul_add(0.3_f64, 0.25)) * ((y).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).atan(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v5 += ((v4) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan(),
+                1 => v5 -= 0.5 * ((v5 - y) * ((v4) / (1.0 + (2.0_f64) * (2.0_f64)))).tanh(),
+                _ => v5 *= 0.5 + 0.25 * ((v4 - v5).cos()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v5 > 1.1 {
+                return ((x[2]) / (1.0 + (v5) * (v5))) / (1.0 + ((0.3_f64) * (v4)) * ((0.3_f64) * (v4)));
+            }
+        }
+        v4 * v4 + (x[2]) / (1.0 + (y) * (y))
+    }
+    gen_366(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).hypot(1.0)).hypot(1.0);
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v3) / (1.0 + (y) * (y)) + y + v1).tanh();
+            v1 = 0.5 * v1 + 0.25 * (((v1).cos()).cos()).atan();
             k += 1;
         }
-        let mut v4 = v3 + 0.3_f64 + (v1) * (y);
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let wv4 = Wheel { c: 1.5 + (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt()).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let wv5 = Wheel { c: 1.5 + (x[1] - v1 - v1 - v1).atan(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        v1 * v1 + v1 + x[0]
+    }
+    gen_367(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((2.0_f64).hypot(1.0)) / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - std::f64::consts::FRAC_PI_4 - (x[1]) * (x[0])).atan(), steered: false };
+        v1 += 0.3 * wv2.force(-0.75_f64) + 0.1 * Wheel::grip(&wv2, v1);
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 -= 0.5 * (y - v1 - v1 + v1).atan();
+        v1 = mix(v1, v1);
+        v1 -= 0.5 * ((y + y).mul_add(0.3_f64, 0.25)).atan();
+        [v1 * v1, (x[0]) * (2.0_f64) + v1]
+    }
+    gen_368(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[1] + x[1]).1;
+        let mut v2 = (x[0] - v1) / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))));
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        v2 = mix(v2, v1);
+        let wv3 = Wheel { c: 1.5 + (v1 + v2 + (y) / (1.0 + (x[0]) * (x[0]))).sin(), steered: true };
+        v1 += 0.3 * wv3.force(0.3_f64) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos((v2).sin()).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v2 * v1 + v1 - v1
+    }
+    gen_369(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (2.0_f64)) / (1.0 + ((x[1]) * (x[2])) * ((x[1]) * (x[2])));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).atan2(2.0)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
+                1 => v1 -= 0.5 * ((v1 + x[0]) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (x[2]) * (x[2]))).atan()).sin(),
+            }
+        }
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + ((y) * (v1)) * ((y) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * ((v1).atan() - (v1) * (v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (y + v1 + (v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh(),
+            }
+        }
+        v1 * v1 + (v1) / (1.0 + (2.0_f64) * (2.0_f64))
+    }
+    gen_370(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0] - 0.5_f64) * ((0.3_f64) / (1.0 + (x[1]) * (x[1])));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[2]) / (1.0 + (v1) * (v1)) - v1 - 1.5_f64).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        if (v1) / (1.0 + (y) * (y)) > (v1) * (x[0]) {
+            v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((y).cos()) * ((y).cos()))).sin();
+        } else {
+            v1 += (((-0.75_f64).atan2(2.0)) / (1.0 + ((2.0_f64).hypot(1.0)) * ((2.0_f64).hypot(1.0)))).atan();
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (f64::sin_cos(1.0 / (1.0 + (2.0_f64) * (2.0_f64))).1).tanh();
+            k += 1;
+        }
+        let fv3 = |a: f64| ((a * y) * (a * y) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        [v1 * v1, ((v1) * (v1) + 1.0).powf(0.75) + v1]
+    }
+    gen_371(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[2]).max(-0.75_f64)).cos();
+        v1 -= 0.5 * (f64::sin_cos((v1) * (v1)).1).tanh();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv3(0.5_f64);
+        let mv4 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let wv6 = Wheel { c: 1.5 + ((0.5_f64).tanh() + 1.0 / (1.0 + (v1) * (v1))).tanh(), steered: false };
+        v1 += 0.3 * wv6.force(x[0]) + 0.1 * Wheel::grip(&wv6, v1);
+        [v1 * v1, x[0] - v1 + v1]
+    }
+    gen_372(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((x[2]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (1.5_f64) + (0.3_f64) * (v1)).tanh();
+            k += 1;
+        }
+        let mut v2 = 0.5_f64 + v1 - ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75);
+        let mut v3 = ((y) * (v1)) * (y + 0.3_f64);
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += ((v3).abs() + (v1).atan()).tanh(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        let mut v6 = 1.0 / (1.0 + ((1.5_f64) * (v2)) * ((1.5_f64) * (v2)));
+        v2 * v3 + (2.0_f64).tanh()
+    }
+    gen_373(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).max(0.3_f64)) / (1.0 + ((x[1]) * (x[2])) * ((x[1]) * (x[2])));
+        let wv2 = Wheel { c: 1.5 + (((v1).mul_add(-0.75_f64, 0.25)).cos()).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = ((v1).mul_add(-0.75_f64, 0.25)).tanh().exp();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + v3).hypot(1.0)).atan();
+            k += 1;
+        }
+        let mut v4 = (((v3) * (v3) + 1.0).powf(0.75)) * ((v3) / (1.0 + (v3) * (v3)));
+        v1 = (x[1] + x[1] - (-0.75_f64) / (1.0 + (y) * (y))).tanh();
+        [v4 * v1, (v4) / (1.0 + (x[2]) * (x[2])) + v4]
+    }
+    gen_374(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((y) * (y) + 1.0).ln()) * (y - x[1]);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = if ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75) < (v1) * (2.0_f64) { (v1 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) } else { ((v1) * (x[1])).abs() };
+        v1 -= 0.5 * ((v3).abs() + (v3) * (-0.75_f64)).sin();
+        v3 * v1 + (v1).tanh()
+    }
+    gen_375(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[2])) * ((x[0]) * (x[2])) + 1.0).ln();
+        v1 = ((v1).cos() - v1 - v1).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh(),
+                1 => v1 -= 0.5 * (((0.3_f64) * (v1)).atan2(2.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).tanh(),
+            }
+        }
+        v1 * v1 + (x[0]).tanh()
+    }
+    gen_376(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).powf(0.75);
+        let mut v2 = v1 - v1 - (x[1]) / (1.0 + (v1) * (v1));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).atan2(2.0) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v2 + (x[1]) / (1.0 + (y) * (y))
+    }
+    gen_377(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).sin();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((v1) * (v1) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1));
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = if y - v1 < f64::sin_cos(v1).1 { ((v1).mul_add(0.3_f64, 0.25)) / (1.0 + ((y) * (y)) * ((y) * (y))) } else { (((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (x[1] - y) * (x[1] - y)) };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()) + 1.0).ln()).sin();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.5_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v3 * v1 + (y).tanh().exp()
+    }
+    gen_378(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[2]).atan()) * ((x[2]).atan()) + 1.0).ln();
+        let mut v2 = if v1 + v1 < 0.3_f64 + y { 0.3_f64 + v1 - (v1).tanh().powi(2) } else { -0.75_f64 - v1 + 2.0_f64 - y };
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[2]).tanh().powi(2)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = (x[1] - v2).tanh().exp();
+        let mut v5 = x;
+        v5[1] = ((y).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + v1 + y).sin();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        for i in 0..3 {
+            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).ln();
+        }
+        v1 * v6 + (v1) / (1.0 + (v4) * (v4))
+    }
+    gen_379(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)));
+        v1 += ((((v1).max(-0.75_f64)) * ((v1).max(-0.75_f64)) + 1.0).ln()).atan();
+        let mut v2 = x;
+        v2[0] = (y + v1 - v1 + x[0]).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((((v3) * (v3) + 1.0).powf(0.75)) * (((v3) * (v3) + 1.0).powf(0.75)) + 1.0).ln()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        [v1 * v3, (v3) * (v1) + v1]
+    }
+    gen_380(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) * (x[1]) + 1.0).ln() + x[1] - x[2];
+        let mut v2 = x;
+        v2[2] = ((v1) * (v1) - (v1).tanh().exp()).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v3 = 0.5 * v3 + (x[i] * v3).mul_add(0.3_f64, 0.25);
+        }
+        let mut v4 = x;
+        v4[2] = ((((v3) * (v3) + 1.0).ln()).tanh().exp()).sin();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let wv6 = Wheel { c: 1.5 + ((((y) * (y) + 1.0).powf(0.75)).atan()).atan(), steered: false };
+        v5 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v5);
+        if (v5).tanh().exp() > (0.5_f64).tanh().powi(2) {
+            v5 -= 0.5 * ((y) * (v1) + ((v3) * (v3) + 1.0).ln()).tanh();
+        } else {
+            v1 -= 0.5 * ((x[1] - v3) / (1.0 + ((v3) * (v1)) * ((v3) * (v1)))).tanh();
+        }
+        v3 * v1 + v1 + v1
+    }
+    gen_381(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])) * (1.0 / (1.0 + (x[1]) * (x[1])));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let fv2 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((y - v1) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut v5 = if y + v1 < (2.0_f64).hypot(1.0) { ((2.0_f64).cos()).tanh().exp() } else { ((v1).max(0.5_f64)).atan() };
+        v1 * v5 + (v1).tanh()
+    }
+    gen_382(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]) * (x[1])).tanh();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(0.5_f64);
+        let wv4 = Wheel { c: 1.5 + ((v1 - v1).mul_add(2.0_f64, 0.25)).atan(), steered: true };
+        v1 += 0.3 * wv4.force(x[1]) + 0.1 * Wheel::grip(&wv4, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1))).atan(),
+                1 => v1 -= 0.5 * ((v1 + v1).tanh().exp()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) / (1.0 + ((-0.75_f64).atan2(2.0)) * ((-0.75_f64).atan2(2.0)))).atan(),
+            }
+        }
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_383(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y - x[0]).tanh();
         for xi in x {
             v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
         }
+        let mut v2 = (v1 + y).cos();
+        let mut v3 = x;
+        v3[0] = (1.0 / (1.0 + (v2 + v1) * (v2 + v1))).tanh();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let kv5 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v4 += ((y - x[0]).atan()).sin(),
+            m if x[m] > v1 => v4 = 0.5 * v4 + 0.25 * x[m],
+            m => v4 -= 0.25 * x[m] * (v4).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((v1 + v4).hypot(1.0)).atan(),
+                1 => v4 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()) * ((x[0]).sin())).atan(),
+                _ => v4 *= 0.5 + 0.25 * (x[2] - v2 - (v2).tanh()).atan(),
+            }
+        }
+        v1 * v2 + (y).atan2(2.0)
+    }
+    gen_384(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + x[1] + (x[2]) * (x[0]);
+        if (v1) / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (x[1]) * (x[1])) {
+            v1 *= 0.5 + 0.25 * ((x[1]).tanh().exp() + (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + 0.5_f64 + 0.5_f64).atan();
+        }
+        v1 = ((x[2]) * (v1) - (v1) * (v1)).sin();
+        let mut v2 = (x[2] - v1) * (x[0] + v1);
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)).mul_add(0.3_f64, 0.25)).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v2 = mix(v2, x[1]);
+        v1 * v1 + 1.0 / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_385(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.5_f64).hypot(1.0) + (x[1]).tanh().exp();
+        let mut v2 = (std::f64::consts::FRAC_PI_4 - x[2]).abs();
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += (f64::sin_cos(v2).1 + f64::sin_cos(v1).1).tanh(),
+            m if x[m] > x[2] => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v2).atan() - (v2).atan()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 += (((v1) * (v1)) / (1.0 + (v2 - v2) * (v2 - v2))).atan();
+        let mv5 = x.map(|v| (v + x[2]).atan());
+        v2 += 0.25 * mv5[2] * mv5[0];
+        let mut v6 = (v2 - v2) / (1.0 + ((v1).sin()) * ((v1).sin()));
+        let mut it = 0;
+        let rv7 = loop {
+            it += 1;
+            let next = 0.5 * v6 + 0.25 * (((y).tanh().exp()).cos()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v6 = next;
+        };
+        v6 += 0.5 * rv7;
+        v1 * v1 + v1 + x[2]
+    }
+    gen_386(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        if (v1).mul_add(0.3_f64, 0.25) > 1.2 {
+            return ((v1) / (1.0 + (v1) * (v1))) * (v1 - v1);
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).atan2(2.0)).cos()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - v1 + 0.3_f64 + v1).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1) / (1.0 + (y) * (y))).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         v1 * v1 + (v1) * (v1)
     }
-    gen_118(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) / (1.0 + (x[0]) * (x[0])) + ((0.3_f64) * (0.3_f64) + 1.0).ln();
-        v1 -= 0.5 * ((y).atan() - v1 - x[0]).tanh();
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+    gen_387(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[1] + x[0] - x[0];
+        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).sqrt()).abs()).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (y - v1).tanh().powi(2);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).tanh()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
         }
-        v1 = (v1 + v1 + (v1).tanh().powi(2)).atan();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1).atan()).atan();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
         }
-        v1 = mix(v1, v1);
-        v1 * v1 + y - x[0]
+        let fv4 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv4(v3);
+        v1 * v1 + v1 - x[2]
     }
-    gen_119(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[0] - (x[2]) * (x[2]);
+    gen_388(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + y - (y) / (1.0 + (x[2]) * (x[2]));
+        v1 *= 0.5 + 0.25 * (((v1) * (v1)) * (v1 + v1)).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).cos()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mv4 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv4[1] * mv4[0];
+        v1 * v1 + x[1] - v1
+    }
+    gen_389(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] - x[2] - 0.3_f64 - x[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).abs() - (v1) * (v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).atan() - v1 + x[1]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = ((x[2]) / (1.0 + (v1) * (v1))).atan2(2.0);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v4 = x;
+        v4[1] = ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) + (v3) * (y)).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v5 + v3 - x[0]
+    }
+    gen_390(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (y - x[1]) / (1.0 + ((x[1]).atan()) * ((x[1]).atan()));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (v1) * (v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + ((y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (y).tanh().powi(2)).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v1 * v1 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_391(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]).cos() - (y) / (1.0 + (x[1]) * (x[1]));
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
+        let mut v3 = (x[2]) / (1.0 + (v1) * (v1)) + v1 + v1;
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v3 + v3 - y
+    }
+    gen_392(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).sqrt()) * (-0.75_f64 + x[2]);
+        let fv2 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let fv3 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        v1 += (((v1).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))))).atan();
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).mul_add(1.5_f64, 0.25)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).atan();
+            k += 1;
+        }
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_393(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = ((v1).tanh()) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
+        if v1 - v1 > (v1).mul_add(0.5_f64, 0.25) {
+            v1 -= 0.5 * (((x[1] - 0.3_f64) * (x[1] - 0.3_f64) + 1.0).ln()).atan();
+        } else {
+            v2 = (((v2) * (v2)) * ((x[0]) * (0.5_f64))).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += (v1 + x[0] - y - -0.75_f64).sin(),
+                1 => v2 -= 0.5 * ((((v1) * (v1) + 1.0).powf(0.75)).tanh().powi(2)).atan(),
+                _ => v2 *= 0.5 + 0.25 * (((v1).tanh()).atan()).atan(),
+            }
+        }
+        let fv3 = |a: f64| 1.0 / (1.0 + (a * v2) * (a * v2));
+        v2 = 0.5 * v2 + 0.5 * fv3(v1);
+        [v2 * v1, (-0.75_f64) / (1.0 + (v1) * (v1)) + v2]
+    }
+    gen_394(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).max(1.5_f64);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).sin();
+            k += 1;
+        }
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
+        let fv3 = |a: f64| (a * x[1]).mul_add(0.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 += (f64::sin_cos((v1) * (y)).1).tanh();
+        let mut v4 = if y + v1 < 2.0_f64 - x[2] { ((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (y - v1).cos() };
+        v1 * v1 + x[0] - v1
+    }
+    gen_395(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (1.0 / (1.0 + (x[0]) * (x[0]))) * (1.0 / (1.0 + (x[0]) * (x[0]))));
+        let mut v2 = v1 - v1 - (y).cos();
+        let mv3 = x.map(|v| (v + v1).tanh());
+        v2 += 0.25 * mv3[0] * mv3[0];
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        let fv4 = |a: f64| (a * x[1]).atan();
+        v2 = 0.5 * v2 + 0.5 * fv4(v1);
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).tanh() * 0.5;
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v2) / (1.0 + (v1) * (v1)) + (v1) * (0.3_f64);
+            }
+        }
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).abs();
+        }
+        v1 * v1 + v2 - v1
+    }
+    gen_396(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (((y) * (y) + 1.0).ln()) * (((y) * (y) + 1.0).ln()));
+        if (v1) / (1.0 + (y) * (y)) > f64::sin_cos(v1).1 {
+            v1 = ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y + v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan(),
+                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + ((y) * (y)) * ((y) * (y)))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (x[1])) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+            }
+        }
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + std::f64::consts::FRAC_PI_4) * (v + std::f64::consts::FRAC_PI_4)));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut v3 = x;
+        v3[1] = (((v1).max(2.0_f64)).sin()).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 += pacejka((v4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v5 = if (x[0]) / (1.0 + (x[1]) * (x[1])) < v4 + y { ((v4) * (v4) + 1.0).powf(0.75) - v1 + v4 } else { x[0] + v1 - (v1) * (v4) };
+        let mut k = 0;
+        while k < 3 {
+            v5 = 0.5 * v5 + 0.25 * ((x[0] - v4).abs()).tanh();
+            k += 1;
+        }
+        v5 * v5 + v5 + v5
+    }
+    gen_397(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos((x[0]) * (x[0])).1;
+        v1 += (((v1).atan2(2.0)) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2)))).atan();
+        let mut v2 = 1.0 / (1.0 + (v1 - v1) * (v1 - v1));
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((0.5_f64 - y) * ((v1) * (v1))).sin(),
+                1 => v2 -= 0.5 * ((v1 - v2).hypot(1.0)).sin(),
+                _ => v2 *= 0.5 + 0.25 * (((1.5_f64) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v2 + y) * (v2 + y) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mv4 = x.map(|v| (v + x[2]).atan());
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 - y) * ((v1) * (v2))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v2 * v2 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_398(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (f64::sin_cos(x[1]).1) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let wv3 = Wheel { c: 1.5 + (((x[0] - v1) * (x[0] - v1) + 1.0).sqrt()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        [v1 * v1, (x[2]).mul_add(2.0_f64, 0.25) + v1]
+    }
+    gen_399(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y).max(0.3_f64)) * ((y).max(0.3_f64)));
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64).abs())).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let mut v5 = x;
+        v5[0] = ((v1) * (v1) + (0.3_f64).tanh().exp()).sin();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[2] - v1) * ((x[0]) / (1.0 + (x[2]) * (x[2])))).atan();
+            k += 1;
+        }
+        v1 * v6 + (v1).tanh().powi(2)
+    }
+    gen_400(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (x[1]) + 1.0 / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).tanh().powi(2) - (v1).sin()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + x[1]).max(2.0_f64));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 += (((v1) * (v1) + 1.0).powf(0.75) - y + v1).sin();
+        let mut v3 = ((v1).cos()).tanh();
+        v3 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + x[0] + x[0]).tanh();
+        v3 += (((y).hypot(1.0)).tanh().powi(2)).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v3) * (v1) - (v3) / (1.0 + (v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * (v1 - v3 + (std::f64::consts::FRAC_PI_4) * (v3)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v3) * (v3))) / (1.0 + (((v3) * (v3) + 1.0).sqrt()) * (((v3) * (v3) + 1.0).sqrt()))).tanh(),
+            }
+        }
+        v1 * v1 + (x[0]) * (v3)
+    }
+    gen_401(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1] + x[2]) * (x[1] + x[2]) + 1.0).ln();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).hypot(1.0)) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y).tanh()).tanh()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 - v1 + (v1).max(1.5_f64)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_402(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (x[1] + y);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((0.5_f64).atan2(2.0)).max(-0.75_f64)).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * (v1 + v1)).atan();
+            k += 1;
+        }
+        if (v1) * (v1) > v1 - x[0] {
+            v1 *= 0.5 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) + x[0] - v1).tanh();
+        } else {
+            v1 += (((std::f64::consts::FRAC_PI_4) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        }
+        v1 = (((v1).max(1.5_f64)) * ((v1) * (v1))).sin();
+        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - v1 - v1;
+        v3 * v3 + (v3) / (1.0 + (0.5_f64) * (0.5_f64))
+    }
+    gen_403(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1] - x[0]) * (x[1] - x[0]) + 1.0).ln();
+        v1 -= 0.5 * (v1 + y - (y) / (1.0 + (v1) * (v1))).sin();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).atan()).atan()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = if (x[2]).atan2(2.0) < (v1) * (y) { v1 - v1 - (v1).cos() } else { (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) };
+        v1 *= 0.5 + 0.25 * (((v3).atan2(2.0)).abs()).tanh();
+        let wv4 = Wheel { c: 1.5 + ((v3 + x[0]).tanh()).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let [v5, v6] = rotate([v3, v1], 0.3);
+        v3 = v5 - v6;
+        [v3 * v3, ((v3) * (v3) + 1.0).sqrt() + v3]
+    }
+    gen_404(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] - x[0]) * (((x[0]) * (x[0]) + 1.0).sqrt());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).atan()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        if (v1) * (y) > (0.5_f64) / (1.0 + (0.3_f64) * (0.3_f64)) {
+            v1 += ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
+        } else {
+            v1 -= 0.5 * ((0.5_f64) * (x[2]) + (v1).max(-0.75_f64)).tanh();
+        }
+        v1 * v1 + f64::sin_cos(x[1]).1
+    }
+    gen_405(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((y) * (y)).tanh().exp();
+        let mut v2 = ((-0.75_f64).atan2(2.0)) * ((v1).mul_add(-0.75_f64, 0.25));
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v2).abs() - (x[1]) * (v1)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        let fv4 = |a: f64| ((a * x[2]) * (a * x[2]) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let fv5 = |a: f64| (a * v2).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv5(x[0]);
+        let mut v6 = (((v2) * (v2) + 1.0).powf(0.75)).max(2.0_f64);
+        [v2 * v2, (v6) * (v2) + v2]
+    }
+    gen_406(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((y).tanh()) * ((y).tanh()) + 1.0).sqrt();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 + y - ((v1) * (v1) + 1.0).sqrt()).tanh();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mut v2 = ((y).sin()) * ((v1) / (1.0 + (v1) * (v1)));
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((v2) * (v1)) / (1.0 + ((-0.75_f64).max(std::f64::consts::FRAC_PI_4)) * ((-0.75_f64).max(std::f64::consts::FRAC_PI_4)))).tanh(),
+                1 => v2 -= 0.5 * (((v2).atan()) * ((x[2]).atan())).atan(),
+                _ => v2 *= 0.5 + 0.25 * ((1.0 / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) / (1.0 + ((v2) * (x[2])) * ((v2) * (x[2])))).sin(),
+            }
+        }
+        [v2 * v2, 2.0_f64 + v2 + v2]
+    }
+    gen_407(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.5_f64 - x[1] + (x[2]) * (x[0]);
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 -= 0.5 * (((v1) * (y)) * (x[1] - y)).sin();
+        let mut v3 = v1 - v1 - (x[2]) / (1.0 + (v1) * (v1));
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (y).sin() + v3 - v3;
+            }
+        }
+        v1 -= 0.5 * (((0.3_f64) * (v1)) * (v1 - v3)).atan();
+        v1 * v1 + (v3).atan()
+    }
+    gen_408(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((y) * (y) + 1.0).sqrt()).max(0.5_f64);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - x[0]).max(0.3_f64)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).sin()).tanh();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (x[2] + v1 - v1 + v1).sin();
         let mut v2 = x;
-        v2[2] = (v1 - y + ((v1) * (v1) + 1.0).sqrt()).atan();
+        v2[0] = ((((v1) * (v1) + 1.0).ln()) / (1.0 + (((y) * (y) + 1.0).powf(0.75)) * (((y) * (y) + 1.0).powf(0.75)))).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (y) * (y))) * ((v3).atan2(2.0))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let wv5 = Wheel { c: 1.5 + (((x[2]) * (v1)) / (1.0 + ((v3).tanh().exp()) * ((v3).tanh().exp()))).sin(), steered: false };
+        v3 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v3);
+        v3 * v3 + (x[2]).cos()
+    }
+    gen_409(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos((-0.75_f64) * (x[1])).1;
+        let mut v2 = (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt();
+        v2 *= 0.5 + 0.25 * ((1.5_f64) / (1.0 + (v1) * (v1)) + (x[1]).atan()).sin();
+        let mut v3 = (v2 - v2).abs();
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((x[1]).atan2(2.0)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+                1 => v2 -= 0.5 * ((v2 + x[1]).mul_add(-0.75_f64, 0.25)).atan(),
+                _ => v2 *= 0.5 + 0.25 * (1.0 / (1.0 + (f64::sin_cos(v3).1) * (f64::sin_cos(v3).1))).tanh(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(1.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let [v4, v5] = rotate([v3, v3], 0.3);
+        v3 = v4 - v5;
+        v2 * v1 + (v2) * (v3)
+    }
+    gen_410(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).max(0.5_f64)).abs();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[1]) / (1.0 + ((v1).cos()) * ((v1).cos()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if y - x[0] > 1.2 {
+            return v1 - v1 - (0.5_f64).max(-0.75_f64);
+        }
+        let mv3 = x.map(|v| ((v + 0.5_f64) * (v + 0.5_f64) + 1.0).ln());
+        v1 += 0.25 * mv3[1] * mv3[1];
+        v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (y + v1 + y - v1).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += ((v1 - x[0]).abs()).tanh();
+        v1 * v1 + (1.5_f64).atan()
+    }
+    gen_411(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (y) - ((x[1]) * (x[1]) + 1.0).ln();
+        if (x[1]) / (1.0 + (v1) * (v1)) > 1.2 {
+            return ((v1 + y) * (v1 + y) + 1.0).ln();
+        }
+        let mut v2 = if (y) * (x[2]) < (y).max(-0.75_f64) { (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) } else { (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75) };
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((v1) / (1.0 + (v2) * (v2)) - (v2) * (v1)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((-0.75_f64) * (v1) - v1 - x[2]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v2) / (1.0 + (x[2]) * (x[2])) + v1 + v1).tanh(),
+                1 => v1 -= 0.5 * (1.0 / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((y) * (v1) + (v1).sin()).tanh(),
+            }
+        }
+        let mut v5 = (v2).tanh() + 0.5_f64 - v1;
+        v1 * v5 + x[2] + y
+    }
+    gen_412(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[0] - x[2] + x[0];
+        if (x[1]) / (1.0 + (v1) * (v1)) > v1 - v1 {
+            v1 -= 0.5 * (((v1) * (v1)) / (1.0 + (v1 - 1.5_f64) * (v1 - 1.5_f64))).sin();
+        } else {
+            v1 -= 0.5 * (((x[1]).atan2(2.0)) * (f64::sin_cos(y).1)).sin();
+        }
+        let wv2 = Wheel { c: 1.5 + (((y).abs()) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(2.0_f64) + 0.1 * Wheel::grip(&wv2, v1);
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mv4 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv4[1] * mv4[2];
+        let mut v5 = (y + v1).tanh();
+        v5 * v1 + (v1) / (1.0 + (v5) * (v5))
+    }
+    gen_413(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[0] - x[0];
+        let mut v2 = ((v1) * (v1)).tanh().powi(2);
+        let mv3 = x.map(|v| ((v + -0.75_f64) * (v + -0.75_f64) + 1.0).sqrt());
+        v1 += 0.25 * mv3[0] * mv3[1];
+        let mut v4 = ((v2) * (y)).atan();
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v4) / (1.0 + (y) * (y))).abs()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let mut k = 0;
+        while k < 3 {
+            v4 = 0.5 * v4 + 0.25 * ((x[1]).max(0.3_f64) + (x[1]) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
+            k += 1;
+        }
+        let mut v6 = ((v2) / (1.0 + (0.3_f64) * (0.3_f64))).cos();
+        v2 * v2 + (0.5_f64).tanh().exp()
+    }
+    gen_414(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]).max(1.5_f64) + x[0] + x[0];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[1]) * (x[1]) + 1.0).ln() - v1 - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[2] * mv3[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + -0.75_f64 + v1
+    }
+    gen_415(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
+        let mut v2 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).cos();
+        if 1.0 / (1.0 + (y) * (y)) > (x[1]).hypot(1.0) {
+            v2 -= 0.5 * (v2 + v1 - (v1) / (1.0 + (x[2]) * (x[2]))).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1).tanh()) * (v2 - x[0])).sin();
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        [v1 * v1, y + v2 + v1]
+    }
+    gen_416(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] - x[1]) / (1.0 + ((x[1]) * (1.5_f64)) * ((x[1]) * (1.5_f64)));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[2]) * (x[2]) + 1.0).sqrt()) * ((y).abs())).atan(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - v1 - (v1) * (v1)).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[0]) / (1.0 + (v1) * (v1))) * (((v1) * (v1) + 1.0).sqrt())).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]).tanh().powi(2)
+    }
+    gen_417(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (x[2])) / (1.0 + (x[0] - x[0]) * (x[0] - x[0]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).max(0.3_f64)).tanh()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0] + v1).tanh()).atan(),
+                1 => v1 -= 0.5 * ((y) * (v1) - (x[1]).max(std::f64::consts::FRAC_PI_4)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + v1 + x[0] - v1).tanh(),
+            }
+        }
+        if v1 + 0.3_f64 > 1.0 / (1.0 + (v1) * (v1)) {
+            v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)) * ((v1) * (v1))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).ln()).sin();
+        }
+        let fv3 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let wv4 = Wheel { c: 1.5 + ((v1 - y).cos()).atan(), steered: false };
+        v1 += 0.3 * wv4.force(-0.75_f64) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + v1 + v1
+    }
+    gen_418(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4 - x[2]) * (std::f64::consts::FRAC_PI_4 - x[2]) + 1.0).ln();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
+        let mut v3 = if (v1) * (v1) < v1 + v1 { ((x[2]).atan()).cos() } else { (x[0]) / (1.0 + (v1) * (v1)) - (v1) * (v1) };
+        v1 * v3 + 1.0 / (1.0 + (v1) * (v1))
+    }
+    gen_419(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] - x[2] + (x[0]) / (1.0 + (x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + (y) / (1.0 + (v1) * (v1))).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).atan2(2.0)
+    }
+    gen_420(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((1.5_f64) * (1.5_f64) + 1.0).ln()).hypot(1.0);
+        let mut v2 = v1 - v1 - 1.0 / (1.0 + (2.0_f64) * (2.0_f64));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)).tanh().powi(2)).sin();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += (v2 - v1 - v2 - v1).tanh(),
+                1 => v2 -= 0.5 * ((-0.75_f64).tanh() - (v2) / (1.0 + (x[0]) * (x[0]))).tanh(),
+                _ => v2 *= 0.5 + 0.25 * (v2 - 1.5_f64 + (v1) * (x[1])).sin(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v2).atan2(2.0) - (x[1]) * (v2)).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).atan();
+        }
+        let mut v3 = 0.3_f64 - v2 + v2 - v2;
+        [v2 * v2, (v1) * (y) + v2]
+    }
+    gen_421(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).tanh().powi(2);
+        let mv2 = x.map(|v| (v + x[1]).max(2.0_f64));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v1) * (v1) - (v1).max(1.5_f64)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) * ((x[0]) / (1.0 + (0.5_f64) * (0.5_f64)))).atan();
+            k += 1;
+        }
+        if v1 + v1 > (v1) * (v1) {
+            v1 *= 0.5 + 0.25 * ((v1) * (-0.75_f64) - (0.3_f64).atan()).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + ((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)))).atan(),
+                1 => v1 -= 0.5 * ((x[0] + y) * ((y).abs())).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[0]) * (x[0]))) * (v1 + v1)).atan(),
+            }
+        }
+        v1 * v1 + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))
+    }
+    gen_422(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) * (y)) * (0.3_f64 - y);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + x[1]) * ((v1) / (1.0 + (v1) * (v1)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let mut v3 = (((v1) * (v1) + 1.0).ln()) * (v1 - v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((2.0_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((v3).atan2(2.0)) * ((v3).atan2(2.0)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v3 * v3 + (x[0]) * (v3)
+    }
+    gen_423(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) + (x[0]).tanh().exp();
+        v1 += ((v1 - x[2]) / (1.0 + (v1 + x[1]) * (v1 + x[1]))).sin();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).hypot(1.0)) * ((v1) / (1.0 + (v1) * (v1)))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1).atan()
+    }
+    gen_424(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((y) * (x[2])) * ((y) * (x[2])));
+        let mut v2 = x;
+        v2[0] = ((x[2] - v1).tanh()).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let fv4 = |a: f64| f64::sin_cos(a * 0.5_f64).1;
+        v3 = 0.5 * v3 + 0.5 * fv4(v3);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v3 *= 0.5 + 0.25 * (((v1).atan2(2.0)) / (1.0 + (std::f64::consts::FRAC_PI_4 - v1) * (std::f64::consts::FRAC_PI_4 - v1))).sin();
+        let [v5, v6] = rotate([v1, v1], 0.3);
+        v1 = v5 - v6;
+        if x[0] + x[0] > v1 + y {
+            v1 = (((y).atan()) / (1.0 + ((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))))).sin();
+        } else {
+            v3 *= 0.5 + 0.25 * (((v3) / (1.0 + (v3) * (v3))).tanh().powi(2)).tanh();
+        }
+        [v1 * v3, (v3) / (1.0 + (v3) * (v3)) + v1]
+    }
+    gen_425(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - x[2]).hypot(1.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[0]) / (1.0 + (y - v1) * (y - v1))).tanh();
+            k += 1;
+        }
+        let mut v2 = x;
+        v2[2] = (((-0.75_f64) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = ((v3) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])));
+        v3 * v1 + v4 - v4
+    }
+    gen_426(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y).atan2(2.0)) / (1.0 + ((x[2]) / (1.0 + (x[2]) * (x[2]))) * ((x[2]) / (1.0 + (x[2]) * (x[2]))));
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((0.3_f64 + v1).atan()).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (std::f64::consts::FRAC_PI_4)).tanh()).sin(),
+                1 => v1 -= 0.5 * (v1 + v1 - v1 - v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - x[0]) * ((y) / (1.0 + (v1) * (v1)))).sin(),
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((2.0_f64) * (v1)) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).tanh(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).sin()) / (1.0 + (x[1] - v1) * (x[1] - v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + x[0] - x[0]
+    }
+    gen_427(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (0.5_f64)) * ((y).tanh().exp());
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = x;
+        v3[1] = (((((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)) + 1.0).sqrt()).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = if (x[2]) * (v4) < v4 - v4 { (x[1]) / (1.0 + (v4) * (v4)) - (v1).tanh().exp() } else { v1 + 0.5_f64 + v1 + x[0] };
+        let mut k = 0;
+        while k < 5 {
+            v5 = 0.75 * v5 + 0.25 * (((v1).cos()) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
+            k += 1;
+            if v5 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (v5).tanh()
+    }
+    gen_428(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - x[1]) * (((x[1]) * (x[1]) + 1.0).sqrt());
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+            k += 1;
+        }
+        v1 += (x[1] - v1 - (x[0]) * (v1)).sin();
+        let mut v2 = (2.0_f64) * (x[1]) + v1 + y;
+        v1 * v2 + v2 + 2.0_f64
+    }
+    gen_429(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[2] - ((x[1]) * (x[1]) + 1.0).powf(0.75);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        v1 = ((v1).mul_add(-0.75_f64, 0.25) - (0.3_f64).tanh()).tanh();
+        v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
+        let mv4 = x.map(|v| (v + y).tanh().exp());
+        v1 += 0.25 * mv4[2] * mv4[1];
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_430(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
+        let mut v2 = x;
+        v2[1] = (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = (x[0]) * (std::f64::consts::FRAC_PI_4) + (v3) * (y);
+        if (1.5_f64).max(0.5_f64) > v4 + y {
+            v3 -= 0.5 * (f64::sin_cos((y).cos()).1).sin();
+        }
+        v3 * v1 + (v4).mul_add(2.0_f64, 0.25)
+    }
+    gen_431(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).tanh()) * ((x[0]).abs());
+        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).ln()).mul_add(2.0_f64, 0.25)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1) * (v1) - x[0] - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).sin()) / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).atan(),
+                1 => v1 -= 0.5 * ((((y) * (y) + 1.0).powf(0.75)).sin()).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) - (v1) * (v1)).sin(),
+            }
+        }
+        let fv5 = |a: f64| (a * v1).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        let fv6 = |a: f64| (a * v1).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv6(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + x[1]).cos()).atan();
+            k += 1;
+        }
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_432(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = x[2] - x[1] + x[1] - x[1];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((x[0]).cos() + (v1) * (v1)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = x[1] - y - 1.0 / (1.0 + (v1) * (v1));
+        let mut v4 = if f64::sin_cos(v3).1 < x[2] - v1 { (((v1) * (v1) + 1.0).sqrt()) * ((y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) } else { ((x[1]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[0] - 0.5_f64) * (x[0] - 0.5_f64)) };
+        for xi in x {
+            v4 = v4 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        if (y).tanh().powi(2) > f64::sin_cos(v3).1 {
+            v1 = (v1 + v1 - (v3) / (1.0 + (v4) * (v4))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[2]) * (y)).atan2(2.0)).tanh();
+        }
+        [v3 * v3, (v4).cos() + v3]
+    }
+    gen_433(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).atan()).cos();
+        let mut v2 = (x[0] - v1).cos();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).tanh().powi(2) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = x;
+        v3[2] = ((x[0]).mul_add(-0.75_f64, 0.25) - x[1] - v1).tanh();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = if (v4).sin() < 0.5_f64 - v2 { ((x[0]).tanh().exp()) / (1.0 + (((v2) * (v2) + 1.0).ln()) * (((v2) * (v2) + 1.0).ln())) } else { ((v1) * (v1) + 1.0).sqrt() + (1.5_f64) * (v1) };
+        let mut v6 = x;
+        v6[2] = ((v1).tanh().exp() - (x[1]).atan()).tanh();
+        v6[0] += v6[2] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        [v2 * v1, (y) / (1.0 + (v2) * (v2)) + v2]
+    }
+    gen_434(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y).tanh().powi(2)).hypot(1.0);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let wv2 = Wheel { c: 1.5 + ((y + y) * (f64::sin_cos(v1).1)).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((-0.75_f64) * (v1) + (x[0]).mul_add(2.0_f64, 0.25)).sin();
+            k += 1;
+        }
+        v1 * v1 + (v1).max(2.0_f64)
+    }
+    gen_435(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (1.5_f64) / (1.0 + (x[1]) * (x[1])) + x[0] - x[1];
+        let mut v2 = (((v1).sin()) * ((v1).sin()) + 1.0).sqrt();
+        let [v3, v4] = rotate([v1, v2], 0.3);
+        v1 = v3 - v4;
+        if (x[2]) / (1.0 + (y) * (y)) > (v2).atan() {
+            v2 *= 0.5 + 0.25 * ((v2).mul_add(0.5_f64, 0.25) + ((2.0_f64) * (2.0_f64) + 1.0).sqrt()).tanh();
+        } else {
+            v1 -= 0.5 * ((v1 + v1) / (1.0 + ((y) * (v2)) * ((y) * (v2)))).sin();
+        }
+        [v1 * v1, (v2).hypot(1.0) + v1]
+    }
+    gen_436(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).atan2(2.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[2] = ((v1).hypot(1.0) + y + x[1]).tanh();
         v2[0] += v2[2] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
         for xi in x {
-            v1 = v1 * 0.75 + (xi).max(0.5_f64) * 0.5;
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
         }
-        v1 -= 0.5 * (y + v3 - (v1).tanh().powi(2)).tanh();
-        let mut v4 = v1 + x[1] - (v3) * (y);
-        v4 -= 0.5 * ((((v4) / (1.0 + (x[2]) * (x[2]))) * ((v4) / (1.0 + (x[2]) * (x[2]))) + 1.0).powf(0.75)).atan();
-        let mut v5 = (x[0] - v4) * ((x[2]) / (1.0 + (y) * (y)));
-        v3 * v5 + 0.3_f64 - std::f64::consts::FRAC_PI_4
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).max(std::f64::consts::FRAC_PI_4)).sum::<f64>() * 0.25;
+        let mut v4 = ((v1) / (1.0 + (y) * (y))) * (y - x[1]);
+        v1 * v3 + (v1).tanh().powi(2)
+    }
+    gen_437(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).sin()) / (1.0 + (x[0] - x[2]) * (x[0] - x[2]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 + x[1])).tanh();
+            k += 1;
+        }
+        let mut v2 = ((1.5_f64).tanh().exp()).cos();
+        v2 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v2).tanh()).sin()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 = (((y).cos()) / (1.0 + ((v2).tanh()) * ((v2).tanh()))).atan();
+        let mut v4 = (v1 - x[1]) * (((x[0]) * (x[0]) + 1.0).ln());
+        v2 * v2 + y + v2
+    }
+    gen_438(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2]).cos() + (x[0]) / (1.0 + (x[1]) * (x[1]));
+        v1 = ((v1 + x[2]) * (v1 + v1)).tanh();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let fv3 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_439(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[0]) * (x[1])).hypot(1.0);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 + v1 + (v1) * (v1)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        let mut v2 = x;
+        v2[0] = (((v1) / (1.0 + (v1) * (v1))) * (x[0] - v1)).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v3 = 0.5 * v3 + 1.0 / (1.0 + (x[i] * v3) * (x[i] * v3));
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1] + 0.5_f64).tanh().powi(2)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v4 = if ((v3) * (v3) + 1.0).ln() < y + y { ((v3) * (v1)) / (1.0 + ((v1) / (1.0 + (v3) * (v3))) * ((v1) / (1.0 + (v3) * (v3)))) } else { f64::sin_cos((v3).hypot(1.0)).1 };
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - v1).tanh().exp()).atan(),
+                1 => v1 -= 0.5 * ((1.0 / (1.0 + (x[0]) * (x[0]))) * ((y).max(1.5_f64))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v4).mul_add(1.5_f64, 0.25) - (v3) * (-0.75_f64)).sin(),
+            }
+        }
+        [v1 * v3, v3 + x[1] + v1]
+    }
+    gen_440(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]) * (x[1]) + x[1] + x[0];
+        let wv2 = Wheel { c: 1.5 + ((v1 - 2.0_f64).tanh().powi(2)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v3 = ((2.0_f64).abs()).tanh();
+        v3 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        v3 -= 0.5 * ((y) * (v1) + 1.0 / (1.0 + (x[1]) * (x[1]))).sin();
+        let mut v4 = x;
+        v4[0] = (((x[0]) * (x[2])) / (1.0 + (v3 + 0.3_f64) * (v3 + 0.3_f64))).atan();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 * v5 + (x[0]) * (v5)
+    }
+    gen_441(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]).tanh() - x[2] - x[0];
+        let wv2 = Wheel { c: 1.5 + ((1.5_f64) / (1.0 + (x[1]) * (x[1])) + (v1) * (v1)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (v1 - x[2]) * (x[1] - v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((x[0]).max(2.0_f64)).cos()).sin(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v5 = ((v3) * (x[0])) * (0.5_f64 + 0.3_f64);
+        for xi in x {
+            v5 = v5 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
+        }
+        v1 * v3 + (v5) * (v5)
+    }
+    gen_442(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) * (x[1])) * ((x[2]) * (x[0]));
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()).tanh()).tanh();
+        let mut v2 = if v1 - x[0] < ((v1) * (v1) + 1.0).powf(0.75) { (v1).atan2(2.0) + v1 - v1 } else { ((x[2] - v1) * (x[2] - v1) + 1.0).ln() };
+        v2 *= 0.5 + 0.25 * ((v2).hypot(1.0) - v2 + x[1]).tanh();
+        v2 * v2 + 0.3_f64 - v1
+    }
+    gen_443(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) * (x[1])) / (1.0 + ((x[2]).tanh()) * ((x[2]).tanh()));
+        let mut v2 = x;
+        v2[2] = ((y) / (1.0 + (y) * (y)) + v1 + v1).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).tanh().powi(2)).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            if x[i] * v3 > 1.1 {
+                return ((x[1]) * (v3)) * ((v1) * (y));
+            }
+        }
+        let mut v4 = if 0.5_f64 - v3 < (v3) / (1.0 + (x[1]) * (x[1])) { ((v3) / (1.0 + (2.0_f64) * (2.0_f64))) / (1.0 + (x[0] + v3) * (x[0] + v3)) } else { (v1 - x[0]) * ((v1) / (1.0 + (v1) * (v1))) };
+        let mut v5 = (0.5_f64).tanh() - v1 + v1;
+        v5 * v3 + (y).abs()
+    }
+    gen_444(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (2.0_f64 + x[1]).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - v1).sin()).tanh(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((x[1]).abs()).tanh().exp()).sin(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[2] * mv2[1];
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_445(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[0] - x[2] - x[0];
+        if (v1).tanh().exp() > (x[0]) * (v1) {
+            v1 *= 0.5 + 0.25 * (((x[2]) * (x[2])) / (1.0 + ((x[1]) * (y)) * ((x[1]) * (y)))).atan();
+        } else {
+            v1 += (((x[0] - x[2]) * (x[0] - x[2]) + 1.0).powf(0.75)).tanh();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(-0.75_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
+        let wv2 = Wheel { c: 1.5 + ((1.5_f64 - v1) * ((v1).atan())).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if (y) / (1.0 + (v1) * (v1)) < ((0.3_f64) * (0.3_f64) + 1.0).ln() { (-0.75_f64 - y) * ((0.3_f64).tanh()) } else { (v1).abs() - x[0] - x[0] };
+        v1 * v1 + y - v1
+    }
+    gen_446(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (y) - (x[1]) * (x[1]);
+        let mut v2 = (y) * (2.0_f64) + (v1) * (v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v2) / (1.0 + (x[0]) * (x[0]))).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        if (v1) / (1.0 + (v1) * (v1)) > (v1) * (v2) {
+            v1 += ((v2) * (v1) + (x[2]) * (v2)).atan();
+        } else {
+            v2 *= 0.5 + 0.25 * (((v2) / (1.0 + (v2) * (v2))).abs()).atan();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v2 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v2 + v2) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+            k += 1;
+        }
+        v2 * v1 + (v1) * (v2)
+    }
+    gen_447(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] - x[1] + x[1] - x[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).hypot(1.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + 0.5_f64).mul_add(2.0_f64, 0.25));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        v1 = ((v1 + y).atan2(2.0)).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1).atan2(2.0)).atan(),
+                1 => v1 -= 0.5 * (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (0.3_f64 + v1 - (-0.75_f64) / (1.0 + (v1) * (v1))).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        if x[2] + v1 > v1 + y {
+            v1 -= 0.5 * (((v1).atan()) * ((v1).sin())).sin();
+        } else {
+            v1 -= 0.5 * ((0.3_f64 + x[0]) * (v1 + v1)).tanh();
+        }
+        v1 * v1 + f64::sin_cos(v1).1
+    }
+    gen_448(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((y) * (x[2])) * ((y) * (1.5_f64));
+        let mut v2 = if (v1) * (v1) < (v1).tanh().powi(2) { (0.3_f64) * (v1) - (x[2]) / (1.0 + (y) * (y)) } else { ((v1) / (1.0 + (y) * (y))) / (1.0 + (x[2] + std::f64::consts::FRAC_PI_4) * (x[2] + std::f64::consts::FRAC_PI_4)) };
+        let mv3 = x.map(|v| f64::sin_cos(v + x[2]).1);
+        v2 += 0.25 * mv3[1] * mv3[1];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (x[0]) * (x[0])) + y - x[2]).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv4 = x.map(|v| (v + v2).hypot(1.0));
+        v1 += 0.25 * mv4[1] * mv4[1];
+        let mv5 = x.map(|v| (v + v2).atan());
+        v2 += 0.25 * mv5[0] * mv5[0];
+        v2 * v2 + (2.0_f64) * (v2)
+    }
+    gen_449(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (x[1]) + x[2] - x[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v2 = v1 + x[1] + (x[0]) * (x[0]);
+        let mut v3 = x;
+        v3[0] = (((v2).tanh().powi(2)) * (v2 + v1)).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = x;
+        v5[1] = (((v4) / (1.0 + (v2) * (v2))).cos()).sin();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v2 * v1 + (v6).atan2(2.0)
+    }
+    gen_450(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (2.0_f64).hypot(1.0) + (x[2]) / (1.0 + (y) * (y));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[2]).tanh().exp()).tanh()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) * (0.5_f64)).hypot(1.0)).sin(),
+                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((y).atan2(2.0)) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))))).atan(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(((v1) * (v1) + 1.0).powf(0.75)).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 - y - v1).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (v1) - (v1).mul_add(0.3_f64, 0.25)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).tanh().powi(2)) * (x[0] + v1)).tanh(),
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_451(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (-0.75_f64) / (1.0 + (y) * (y)) + x[2] - x[0];
+        let mut v2 = if v1 - v1 < (v1) * (0.3_f64) { (v1 + v1).tanh().powi(2) } else { ((v1).atan2(2.0)) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0])))) };
+        let mv3 = x.map(|v| f64::sin_cos(v + y).1);
+        v2 += 0.25 * mv3[2] * mv3[0];
+        let [v4, v5] = rotate([v1, v2], 0.3);
+        v1 = v4 - v5;
+        v1 * v1 + (x[2]) / (1.0 + (v2) * (v2))
+    }
+    gen_452(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * (0.5_f64 + x[1]);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(2.0_f64, 0.25) * 0.5;
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = x;
+        v4[0] = ((v1 + v1) * ((v1).tanh().exp())).tanh();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut v6 = (v1) * (v5) + (x[1]) * (v5);
+        v6 -= 0.5 * ((0.5_f64 + 0.3_f64) * (((x[2]) * (x[2]) + 1.0).sqrt())).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v6) * (y)) / (1.0 + ((y) * (v6)) * ((y) * (v6)))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        [v5 * v5, (v5) * (v6) + v5]
+    }
+    gen_453(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (x[0] + x[2]) * (x[0] + x[2]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).abs()).cos()).atan();
+            k += 1;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_454(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).cos()) * ((x[0]).abs());
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(0.3_f64) * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).max(0.3_f64)).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) * (2.0_f64) + (x[2]) / (1.0 + (v1) * (v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += ((v1 - v1).atan2(2.0)).tanh();
+        if (0.5_f64) / (1.0 + (x[1]) * (x[1])) > ((v1) * (v1) + 1.0).powf(0.75) {
+            v1 *= 0.5 + 0.25 * ((x[0]).tanh().exp() - v1 + v1).tanh();
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + y - v1 - y).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_455(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[0] + x[2] - x[0] - x[1];
+        if v1 - v1 > x[2] + v1 {
+            v1 -= 0.5 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        } else {
+            v1 += (y + v1 + (v1).atan()).tanh();
+        }
+        let wv2 = Wheel { c: 1.5 + ((x[0] - x[2]).cos()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[0]) * (v1)) * (-0.75_f64 - v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(std::f64::consts::FRAC_PI_4);
+        }
+        v1 * v1 + (v1) * (y)
+    }
+    gen_456(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))).cos();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 + v1).hypot(1.0)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+        }
+        let fv3 = |a: f64| (a * x[1]).max(-0.75_f64);
+        v1 = 0.5 * v1 + 0.5 * fv3(2.0_f64);
+        let mut v4 = ((1.5_f64) / (1.0 + (y) * (y))).abs();
+        if (y).tanh().powi(2) > 1.2 {
+            return (x[0]) / (1.0 + (x[0]) * (x[0])) + v1 + v1;
+        }
+        for i in 0..3 {
+            v4 = 0.5 * v4 + (x[i] * v4).atan();
+        }
+        v4 * v4 + (x[1]).tanh()
+    }
+    gen_457(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + (std::f64::consts::FRAC_PI_4 + x[0]) * (std::f64::consts::FRAC_PI_4 + x[0]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1).mul_add(0.5_f64, 0.25)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y).atan() + x[0] - v1).atan(),
+                1 => v1 -= 0.5 * (((v1).tanh()) / (1.0 + (v1 + y) * (v1 + y))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((0.3_f64).atan()) * (v1 + x[1])).atan(),
+            }
+        }
+        v1 -= 0.5 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).tanh();
+        let mut v2 = x;
+        v2[0] = (((y).sin()) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)))).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v1) * (v1) + ((x[0]) * (x[0]) + 1.0).sqrt()).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        v1 * v3 + 1.0 / (1.0 + (y) * (y))
+    }
+    gen_458(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[0]) * (x[2] + x[1]);
+        let mut v2 = y + v1 + f64::sin_cos(v1).1;
+        let mut v3 = (y) * (v1) + ((v1) * (v1) + 1.0).ln();
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((-0.75_f64) * (x[1])).abs()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * (((v2).sin()) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).sin();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x[0] + v1 - v1 - y;
+        v2 * v3 + x[0] + y
+    }
+    gen_459(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[2])).max(std::f64::consts::FRAC_PI_4);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[0] + v1) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
+            k += 1;
+        }
+        let mut v2 = if v1 + y < (v1).tanh().powi(2) { ((v1 + x[0]) * (v1 + x[0]) + 1.0).sqrt() } else { (v1) * (1.5_f64) + ((x[0]) * (x[0]) + 1.0).sqrt() };
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v1 - x[1]) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)))).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((v1 - v1) / (1.0 + (v1 - v2) * (v1 - v2))).sin(),
+                1 => v2 -= 0.5 * (v2 + v1 + v1 - x[1]).tanh(),
+                _ => v2 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (y) * (y))) / (1.0 + (v1 + v2) * (v1 + v2))).sin(),
+            }
+        }
+        v2 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        v1 * v2 + 1.5_f64 + v1
+    }
+    gen_460(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) * (x[1])).tanh().exp();
+        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let wv2 = Wheel { c: 1.5 + (((v1).cos()) * ((v1) * (v1))).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if x[0] - v1 < v1 + v1 { (v1) * (v1) - (x[1]) * (v1) } else { (v1) * (2.0_f64) + y - v1 };
+        let mv4 = x.map(|v| (v + v3).abs());
+        v3 += 0.25 * mv4[0] * mv4[1];
+        let kv5 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v3 += (1.0 / (1.0 + ((v3).sin()) * ((v3).sin()))).atan(),
+            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        v3 = (((v1) * (v1)).hypot(1.0)).atan();
+        v3 * v3 + v1 + y
+    }
+    gen_461(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] + 1.5_f64 + x[2] + y;
+        v1 = ((y) / (1.0 + (v1) * (v1)) - (v1).tanh().powi(2)).atan();
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.5_f64, 0.25)).sum::<f64>() * 0.25;
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mv4 = x.map(|v| (v + x[1]).atan2(2.0));
+        v1 += 0.25 * mv4[1] * mv4[0];
+        v1 * v1 + v1 - x[0]
+    }
+    gen_462(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]).tanh();
+        let mv2 = x.map(|v| ((v + 0.5_f64) * (v + 0.5_f64) + 1.0).ln());
+        v1 += 0.25 * mv2[1] * mv2[2];
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 * v1 + (x[0]) * (x[2])
+    }
+    gen_463(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] - 0.5_f64) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
+        let fv2 = |a: f64| (a * v1).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
+        let mut v3 = ((std::f64::consts::FRAC_PI_4) * (v1)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))));
+        if f64::sin_cos(v1).1 > 1.2 {
+            return (1.0 / (1.0 + (v3) * (v3))) * ((v1) * (v1));
+        }
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v3 -= 0.5 * (((v1).mul_add(1.5_f64, 0.25)) * ((v3) / (1.0 + (0.3_f64) * (0.3_f64)))).atan();
+        let mut v4 = ((x[1]).max(1.5_f64)) / (1.0 + (x[0] - v1) * (x[0] - v1));
+        v3 * v4 + (x[2]) / (1.0 + (v4) * (v4))
+    }
+    gen_464(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2] + std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25);
+        if f64::sin_cos(2.0_f64).1 > v1 + v1 {
+            v1 += ((((v1) * (v1) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (v1) * (v1)))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1)))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 - v1
+    }
+    gen_465(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]).tanh() - x[0] + std::f64::consts::FRAC_PI_4;
+        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) + 1.0 / (1.0 + (v1) * (v1))).atan(), steered: true };
+        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
+        if (0.3_f64) * (v1) > (std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25) {
+            v1 -= 0.5 * ((x[2] + std::f64::consts::FRAC_PI_4).tanh().powi(2)).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * (f64::sin_cos(f64::sin_cos(v1).1).1).sin();
+        }
+        if x[1] + v1 > 1.2 {
+            return (((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75)).abs();
+        }
+        v1 -= 0.5 * ((v1).hypot(1.0) + (v1) / (1.0 + (x[1]) * (x[1]))).atan();
+        v1 * v1 + (2.0_f64) * (v1)
+    }
+    gen_466(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).mul_add(-0.75_f64, 0.25)).sin();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = (v1 + v1) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
+        v1 -= 0.5 * (((v1).tanh().powi(2)) * ((x[1]) / (1.0 + (y) * (y)))).sin();
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (v1 - x[2] + (v3) / (1.0 + (v3) * (v3))).tanh();
+            k += 1;
+        }
+        let mv4 = x.map(|v| (v + x[2]).atan2(2.0));
+        v3 += 0.25 * mv4[0] * mv4[2];
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut v5 = x;
+        v5[2] = ((v1 + y) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)))).atan();
+        v5[0] += v5[2] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v6 * v1 + x[2] + v3
+    }
+    gen_467(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = f64::sin_cos(x[2] + x[0]).1;
+        v1 = (((x[2]) * (v1)) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).sin();
+        let mut v2 = x;
+        v2[1] = ((-0.75_f64).abs() - (v1).atan2(2.0)).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 *= 0.5 + 0.25 * ((v3 + x[1]) * (v1 + -0.75_f64)).atan();
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        [v1 * v3, x[0] - v3 + v1]
+    }
+    gen_468(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)) + 1.0).ln();
+        let fv2 = |a: f64| (a * x[1]).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1] - x[1]).tanh()).atan(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) * (v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (x[0] + std::f64::consts::FRAC_PI_4 - (v1) / (1.0 + (v1) * (v1))).atan(),
+            }
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        let mut v5 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v5 * v5 + (v1).hypot(1.0)
+    }
+    gen_469(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (x[2] + 2.0_f64);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (x[0]).atan() > 1.2 {
+            return (x[1] + v1).atan2(2.0);
+        }
+        v1 = mix(v1, x[2]);
+        v1 = (((x[1]).max(-0.75_f64)) / (1.0 + ((-0.75_f64).mul_add(0.3_f64, 0.25)) * ((-0.75_f64).mul_add(0.3_f64, 0.25)))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1) * (0.3_f64) + (v1).abs()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_470(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1] + x[2]).max(std::f64::consts::FRAC_PI_4);
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 += (((v1).mul_add(-0.75_f64, 0.25)) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
+        if (v1) * (v1) > 1.2 {
+            return 1.0 / (1.0 + ((0.5_f64).max(-0.75_f64)) * ((0.5_f64).max(-0.75_f64)));
+        }
+        v1 * v1 + y + v1
+    }
+    gen_471(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[2] - y) * (x[1] + x[1]);
+        if x[0] - v1 > (v1).atan2(2.0) {
+            v1 -= 0.5 * (((v1).cos()).max(0.3_f64)).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        let mut v2 = (0.3_f64 - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((((v2) * (v2) + 1.0).ln()) * ((x[1]).tanh().powi(2))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v2 - v1).max(-0.75_f64)).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, x[1] + x[2] + v1]
+    }
+    gen_472(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) / (1.0 + (0.3_f64) * (0.3_f64)) - (x[0]).tanh().exp();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = (2.0_f64) * (-0.75_f64) + x[1] - 2.0_f64;
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((y).tanh() - v3 + y).atan(),
+                1 => v3 -= 0.5 * ((x[1] + v3).atan()).tanh(),
+                _ => v3 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + y + v1).sin(),
+            }
+        }
+        let mut v4 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75)).tanh();
+        if (v1) / (1.0 + (y) * (y)) > ((2.0_f64) * (2.0_f64) + 1.0).ln() {
+            v1 = (((v3) / (1.0 + (y) * (y))) * (1.5_f64 - x[0])).tanh();
+        } else {
+            v1 = (((v4).abs()) / (1.0 + ((x[0]).hypot(1.0)) * ((x[0]).hypot(1.0)))).sin();
+        }
+        v1 * v1 + x[2] + v1
+    }
+    gen_473(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (-0.75_f64).tanh().exp() + x[2] + y;
+        if v1 - v1 > v1 + v1 {
+            v1 -= 0.5 * ((-0.75_f64 - y).sin()).tanh();
+        } else {
+            v1 += ((x[2]) / (1.0 + (v1) * (v1)) + (y) / (1.0 + (x[2]) * (x[2]))).tanh();
+        }
+        let fv2 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = (v1 + v1).mul_add(1.5_f64, 0.25);
+        v3 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_474(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[2]) * (x[1]) + (x[1]) * (x[1]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        let mut v2 = 1.0 / (1.0 + (x[2] - v1) * (x[2] - v1));
+        let wv3 = Wheel { c: 1.5 + (v1 - v1 + (-0.75_f64) / (1.0 + (x[2]) * (x[2]))).tanh(), steered: true };
+        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
+        let fv4 = |a: f64| ((a * v2) * (a * v2) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv4(v2);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).max(2.0_f64);
+        }
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_475(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[2]).cos();
+        let mut v2 = x;
+        v2[1] = (((v1) * (x[1])).cos()).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 = ((x[0]) / (1.0 + (v1) * (v1)) - 1.0 / (1.0 + (x[0]) * (x[0]))).atan();
+        let mv4 = x.map(|v| (v + y).hypot(1.0));
+        v1 += 0.25 * mv4[1] * mv4[2];
+        if -0.75_f64 - y > x[0] - x[0] {
+            v3 = (((x[1]).sin()) * (1.0 / (1.0 + (v3) * (v3)))).sin();
+        }
+        let fv5 = |a: f64| (a * v3).tanh();
+        v3 = 0.5 * v3 + 0.5 * fv5(x[1]);
+        let zv6 = (v3).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        let mut v7 = x;
+        v7[2] = (((2.0_f64) * (v3)).sin()).atan();
+        v7[0] += v7[2] * 0.5;
+        let mut v8 = v7[0] + v7[1] * v7[2];
+        v3 * v8 + (v8) * (v1)
+    }
+    gen_476(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0] + x[0]) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * y).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 * v1 + (x[1]) * (v1)
+    }
+    gen_477(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).ln()) * ((x[1]).mul_add(0.3_f64, 0.25));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mv5 = x.map(|v| (v + y).atan());
+        v4 += 0.25 * mv5[2] * mv5[1];
+        let mut v6 = x;
+        v6[2] = ((1.0 / (1.0 + (v1) * (v1))) * ((x[0]) * (v4))).sin();
+        v6[0] += v6[2] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        let mut v8 = ((y) * (v7)) * ((x[2]).hypot(1.0));
+        let mut it = 0;
+        let rv9 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * ((y).tanh() - (v4).tanh().powi(2)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv9;
+        v4 * v8 + (2.0_f64).abs()
+    }
+    gen_478(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (0.5_f64 - y) * (y + x[0]);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + 0.3_f64) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + v1 + v1).sin();
+        let mut v3 = if (v1) / (1.0 + (x[1]) * (x[1])) < x[0] - v1 { ((y) * (v1)).atan() } else { (((1.5_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) };
+        v1 * v1 + (v3) / (1.0 + (v1) * (v1))
+    }
+    gen_479(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (x[0] - x[0]).cos();
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (y)).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt()).atan(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[0]) * (x[0]))).hypot(1.0)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1).atan2(2.0)).tanh(),
+            }
+        }
+        let mut v2 = x[1] + v1 - (v1).atan2(2.0);
+        for xi in x {
+            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v2 = mix(v2, x[0]);
+        [v1 * v1, (v2) / (1.0 + (0.3_f64) * (0.3_f64)) + v1]
+    }
+    gen_480(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (-0.75_f64 - x[1]) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
+        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
+            return (v1) / (1.0 + (v1) * (v1)) - y - v1;
+        }
+        let mut v2 = (v1 - v1) * (v1 - v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) * (x[2]) + v2 + x[0]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mv4 = x.map(|v| ((v + v2) * (v + v2) + 1.0).ln());
+        v2 += 0.25 * mv4[2] * mv4[0];
+        let mut v5 = ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))));
+        let mut v6 = ((x[2]) * (v1)) * ((v5).max(0.3_f64));
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v6 * v2 + (v1) * (v6)
+    }
+    gen_481(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = f64::sin_cos(x[2] - x[0]).1;
+        let wv2 = Wheel { c: 1.5 + (((v1 - y) * (v1 - y) + 1.0).powf(0.75)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * (v1 - x[0] + (x[2]).atan2(2.0)).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_482(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (y - 2.0_f64) * (y - 2.0_f64));
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        v1 = mix(v1, y);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = ((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1));
+        let mut v5 = if (x[1]) * (v1) < x[0] - y { (v1 - 0.5_f64) * (v4 - 2.0_f64) } else { ((v4).abs()).tanh().exp() };
+        for xi in x {
+            v4 = v4 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        for xi in x {
+            v5 = v5 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v4 * v4 + y + x[1]
+    }
+    gen_483(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).cos()).atan2(2.0);
+        let mut v2 = ((v1).tanh().powi(2)).tanh();
+        v2 = ((v2 + v1) * ((v1) / (1.0 + (v2) * (v2)))).sin();
+        v2 = (v2 + x[2] + (v1) / (1.0 + (x[2]) * (x[2]))).tanh();
+        let mut v3 = if v1 - v1 < (-0.75_f64).atan2(2.0) { ((v1).sin()) * (x[0] + v2) } else { (((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) };
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((2.0_f64 - v3).atan2(2.0)).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v3 + (y) * (v1)
+    }
+    gen_484(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((x[1]).tanh().exp()) * (y + x[1]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if ((v1) * (v1) + 1.0).powf(0.75) > v1 - x[0] {
+            v1 = (((x[0] - x[2]) * (x[0] - x[2]) + 1.0).powf(0.75)).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1 + v1).sin()).sin();
+        }
+        v1 *= 0.5 + 0.25 * (((v1).atan()).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).atan();
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        let mut v4 = x;
+        v4[1] = (((x[0]) * (x[0]) + 1.0).ln() - 1.5_f64 + v1).tanh();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for xi in x {
+            v5 = v5 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut v6 = ((v1) * (v1)).tanh();
+        [v1 * v5, (v6) * (y) + v1]
+    }
+    gen_485(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = ((0.3_f64) * (x[0])) / (1.0 + (x[0] + y) * (x[0] + y));
+        let wv2 = Wheel { c: 1.5 + (((x[2]).mul_add(0.3_f64, 0.25)) / (1.0 + (x[0] + x[2]) * (x[0] + x[2]))).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))).cos()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        if v1 - v1 > (v1).mul_add(1.5_f64, 0.25) {
+            v1 *= 0.5 + 0.25 * ((v1 + y).tanh()).atan();
+        } else {
+            v1 -= 0.5 * ((x[2] - v1).tanh()).tanh();
+        }
+        [v1 * v1, v1 - x[0] + v1]
+    }
+    gen_486(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[2] - y - ((x[2]) * (x[2]) + 1.0).powf(0.75);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 -= 0.5 * (1.0 / (1.0 + ((x[0]) * (x[1])) * ((x[0]) * (x[1])))).atan();
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * y).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 * v1 + x[0] + x[0]
+    }
+    gen_487(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = f64::sin_cos(x[1] - x[1]).1;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().powi(2)) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((y) * (x[0])) / (1.0 + ((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)))).sin(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mut v2 = x;
+        v2[0] = (y + y + (x[0]) / (1.0 + (v1) * (v1))).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = 1.0 / (1.0 + (v3 + v3) * (v3 + v3));
+        v4 * v1 + (v4) / (1.0 + (x[2]) * (x[2]))
+    }
+    gen_488(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])));
+        let mut v2 = if x[0] + v1 < x[1] - v1 { ((v1) * (v1)).tanh() } else { (v1).sin() + 1.5_f64 - y };
+        v2 = mix(v2, -0.75_f64);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).atan();
+            k += 1;
+        }
+        v1 * v1 + v2 - v1
+    }
+    gen_489(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[0]) * (x[1]) - x[2] - x[1];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let fv2 = |a: f64| (a * 0.3_f64).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 -= 0.5 * (((x[0]) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1)))).atan();
+        v1 * v1 + (v1).tanh()
+    }
+    gen_490(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
+        if (v1).atan() > ((v1) * (v1) + 1.0).ln() {
+            v1 = (((v1) * (v1)) * ((v1).atan())).sin();
+        } else {
+            v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        v1 -= 0.5 * (((x[1]).tanh()) * (v1 + v1)).atan();
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let mut v3 = v1 + x[0] - (1.5_f64) * (v1);
+        let mut v4 = x;
+        v4[2] = ((((v3).sin()) * ((v3).sin()) + 1.0).ln()).atan();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v5 + v5 - v1
+    }
+    gen_491(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = x[1] - x[2] + (x[2]).cos();
+        if v1 + y > 1.2 {
+            return 1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        let mut v2 = v1 - v1 + (v1) * (v1);
+        let wv3 = Wheel { c: 1.5 + ((y).abs() - x[0] - x[1]).tanh(), steered: true };
+        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + 1.0 / (1.0 + (x[i] * v2) * (x[i] * v2));
+        }
+        v2 * v1 + (v2) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_492(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).tanh().powi(2);
+        if (x[2]) * (x[0]) > v1 + v1 {
+            v1 *= 0.5 + 0.25 * (((v1) * (0.3_f64)).hypot(1.0)).atan();
+        } else {
+            v1 += (((x[0]) / (1.0 + (x[0]) * (x[0]))).mul_add(0.5_f64, 0.25)).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).atan2(2.0) - (v1) / (1.0 + (v1) * (v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 -= 0.5 * ((x[2] + x[1]) * (x[0] - v1)).tanh();
+        v1 * v1 + (x[0]) / (1.0 + (v1) * (v1))
+    }
+    gen_493(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).max(2.0_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)).mul_add(0.3_f64, 0.25)).sin(),
+                1 => v1 -= 0.5 * (x[1] + -0.75_f64 - (0.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - y) * (v1 - v1)).atan(),
+            }
+        }
+        let mv2 = x.map(|v| (v + -0.75_f64).abs());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut v3 = if y - v1 < 0.5_f64 - v1 { v1 + v1 + (x[1]).cos() } else { f64::sin_cos((v1) * (v1)).1 };
+        [v1 * v1, v3 - 0.3_f64 + v1]
+    }
+    gen_494(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[0]).max(-0.75_f64)) * ((x[2]) * (x[0]));
+        if v1 + y > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = ((v1 - y) * ((0.5_f64).abs())).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[2]).cos()) * ((v1) * (v1))).sin();
+        }
+        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (0.3_f64).max(0.3_f64) { (v1) / (1.0 + (v1) * (v1)) + x[2] - v1 } else { (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2])))) };
+        let mut v3 = x;
+        v3[2] = ((x[2]) / (1.0 + (v1) * (v1)) - (x[0]) / (1.0 + (v1) * (v1))).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 3 {
+            v4 = 0.5 * v4 + 0.25 * ((v4).sin() - (v1) * (x[2])).sin();
+            k += 1;
+        }
+        let wv5 = Wheel { c: 1.5 + (1.0 / (1.0 + (v2 - std::f64::consts::FRAC_PI_4) * (v2 - std::f64::consts::FRAC_PI_4))).tanh(), steered: true };
+        v2 += 0.3 * wv5.force(2.0_f64) + 0.1 * Wheel::grip(&wv5, v2);
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (x[1] - v1 - (v4) / (1.0 + (x[0]) * (x[0]))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v1 += (((v4) / (1.0 + (v2) * (v2))).tanh()).sin(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v2 + v1 + v4
+    }
+    gen_495(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = (x[1]).tanh() - (x[2]).tanh().powi(2);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)).atan()).sin(),
+                1 => v1 -= 0.5 * ((y - x[1]) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + 1.5_f64 + f64::sin_cos(-0.75_f64).1).tanh(),
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        if (v1).mul_add(0.5_f64, 0.25) > (y) / (1.0 + (x[1]) * (x[1])) {
+            v1 -= 0.5 * (v1 - v1 - f64::sin_cos(x[0]).1).tanh();
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))
+    }
+    gen_496(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = 1.0 / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
+        if v1 + v1 > (x[0]) / (1.0 + (v1) * (v1)) {
+            v1 -= 0.5 * ((v1 + x[1]) / (1.0 + ((x[0]).abs()) * ((x[0]).abs()))).sin();
+        } else {
+            v1 = ((v1 + x[0]).max(0.5_f64)).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((v1).max(2.0_f64)) * ((v1).max(2.0_f64)))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[2] = ((v1) * (x[0]) - (v1) * (v1)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 * v1 + x[0] - y
+    }
+    gen_497(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).atan()).max(-0.75_f64);
+        if (v1) / (1.0 + (x[0]) * (x[0])) > 1.2 {
+            return ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+        }
+        let mut v2 = (x[0]).hypot(1.0) - (2.0_f64).cos();
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (v2).abs()
+    }
+    gen_498(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[1]) / (1.0 + (y) * (y))).tanh();
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(0.5_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((2.0_f64).sin()) / (1.0 + ((y).tanh()) * ((y).tanh()))).tanh(),
+                1 => v1 -= 0.5 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).cos()).tanh()).tanh(),
+            }
+        }
+        let mut v3 = f64::sin_cos(v1).1 + (v1).atan2(2.0);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (x[2] + v3 + f64::sin_cos(x[0]).1).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v3 * v1 + (1.5_f64) * (v1)
+    }
+    gen_499(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+        let mut v1 = ((x[2]).mul_add(1.5_f64, 0.25)) * (x[2] + x[0]);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mut v2 = x;
+        v2[0] = (((x[1]).tanh()).abs()).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + x[2] + std::f64::consts::FRAC_PI_4
     }
 }

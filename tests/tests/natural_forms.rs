@@ -404,3 +404,17 @@ corpus! {
         loads[0] * w[1].y + loads[1] * loads[0]
     }
 }
+
+corpus! {
+    // Two desugared chains in one function after an early return (each
+    // desugaring binds the same hidden names; they must stay distinct).
+    two_chains_after_return(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], y: f64 = -1.0..1.0) -> f64 {
+        let mut v = y;
+        if v > 0.9 {
+            return v * 2.0;
+        }
+        let m = x.map(|a| (a + v).sin());
+        v += x.iter().map(|a| (a * 0.5).sin()).sum::<f64>() * 0.25;
+        v * m[0] + x.iter().fold(0.0, |acc, a| acc + a * m[1])
+    }
+}
