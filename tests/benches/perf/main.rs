@@ -17,6 +17,8 @@
 //! same problem on the same machine), its medians join the table.
 
 mod dual;
+// (Only the companions of most of these are timed.)
+#[allow(dead_code)]
 mod loops;
 
 use adrift::Tangent;
