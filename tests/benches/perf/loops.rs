@@ -3,6 +3,9 @@
 //! a run-time count (a `Vec` tape allocated once), and a `break` out of a
 //! longer literal loop (a fixed-size tape, partly used).
 
+// Index loops are the form under test.
+#![allow(clippy::needless_range_loop)]
+
 use adrift::differentiable;
 
 #[differentiable]
