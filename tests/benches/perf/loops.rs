@@ -4,7 +4,7 @@
 //! longer literal loop (a fixed-size tape, partly used).
 
 // Index loops are the form under test.
-#![allow(clippy::needless_range_loop)]
+#![allow(clippy::needless_range_loop, clippy::explicit_counter_loop)]
 
 use adrift::differentiable;
 
