@@ -11,6 +11,13 @@
 //!   differentiable argument, also those marked constant. Other
 //!   differentiable functions call these, so a `#[constant]` mark (an
 //!   interface choice) never drops a derivative that a caller needs.
+//!
+//! A method (or any function in an annotated `impl`) gets the same
+//! companions as associated functions beside it, each starting with
+//! `let this = self;` (the body reads the receiver under that name), and
+//! hidden `Type::__f_jvp_full` / `Type::__f_pullback_full` in place of the
+//! struct (no struct can stand in an `impl`). Const parameters are repeated
+//! on every companion.
 
 use crate::activity;
 use crate::ir::{Body, Origin};
