@@ -418,3 +418,24 @@ corpus! {
         v * m[0] + x.iter().fold(0.0, |acc, a| acc + a * m[1])
     }
 }
+
+corpus! {
+    // Nested arrays `m[i][j]` (a 3×3 matrix times a vector) and tuple fields.
+    nested_arrays(m: [[f64; 3]; 3] = [[-1.0..1.0, -1.0..1.0, -1.0..1.0], [-1.0..1.0, -1.0..1.0, -1.0..1.0], [-1.0..1.0, -1.0..1.0, -1.0..1.0]], v: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                out[i] += m[i][j] * v[j];
+            }
+        }
+        let mut n = m;
+        n[1][2] = out[0].sin();
+        [out[0] + n[1][2], out[1] * n[2][0], out[2]]
+    }
+    tuple_fields(s: (f64, f64) = (-1.0..1.0, -1.0..1.0), k: f64 = 0.5..2.0) -> (f64, f64) {
+        let mut t = s;
+        t.0 *= k;
+        t.1 = t.0.sin() + s.1;
+        (t.1 * t.0, s.0 + t.1)
+    }
+}

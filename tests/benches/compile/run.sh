@@ -2,7 +2,8 @@
 # Compile time of #[differentiable]: builds a scratch crate of N annotated
 # functions (a magic-formula tyre with a loop, a branch, a closure and an
 # iterator sum, each a little different; named tyre_k, as `f64` is not a
-# good function name) against this workspace's adrift,
+# good function name; every other one a method of the tyre struct with a
+# Newton solve that breaks when converged) against this workspace's adrift,
 # debug and release, and prints seconds per function. Not part of CI.
 #   bash tests/benches/compile/run.sh [N]    (default 100)
 set -euo pipefail
@@ -25,6 +26,26 @@ TOML
   echo 'use adrift::{differentiable, Tangent};'
   echo '#[derive(Clone, Copy, Tangent)] pub struct T { pub b: f64, pub c: f64, pub e: f64, pub mu: f64 }'
   for k in $(seq 1 "$n"); do
+    if [ $((k % 2)) -eq 0 ]; then
+      cat <<RS
+impl T {
+    #[differentiable]
+    pub fn slip_$k(&self, demand: f64) -> f64 {
+        let mut s = 0.0;
+        for _ in 0..30 {
+            let x = self.b * s * $k.0;
+            let r = self.mu * (self.c * x.atan()).sin() - demand;
+            if r.abs() < 1e-13 {
+                break;
+            }
+            s -= r / (self.mu * (self.c * x.atan()).cos() * self.c * self.b * $k.0 / (1.0 + x * x));
+        }
+        s
+    }
+}
+RS
+      continue
+    fi
     cat <<RS
 #[differentiable]
 pub fn tyre_$k(alpha: [f64; 4], fz: f64, t: &T) -> f64 {
