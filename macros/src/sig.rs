@@ -102,6 +102,34 @@ const INT_TYPES: &[&str] = &[
     "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64", "i128",
 ];
 
+/// nalgebra's vector and matrix types, named in their refusal.
+const NALGEBRA: &[&str] = &[
+    "Vector",
+    "Vector1",
+    "Vector2",
+    "Vector3",
+    "Vector4",
+    "Vector5",
+    "Vector6",
+    "SVector",
+    "DVector",
+    "Matrix",
+    "Matrix2",
+    "Matrix3",
+    "Matrix4",
+    "SMatrix",
+    "DMatrix",
+    "Point",
+    "Point2",
+    "Point3",
+    "OVector",
+    "OMatrix",
+    "RowVector",
+    "Unit",
+    "Rotation",
+    "Isometry",
+];
+
 const SUPPORTED_TYPES: &str = "supported argument types: `f64`, `[T; N]` and tuples of them, \
      structs with `#[derive(Tangent)]`, `&T` of those, and integers or `bool` (not differentiated)";
 
@@ -127,6 +155,31 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                     );
                     return Shape::Opaque;
                 }
+            }
+            if let Some(last) = tp.path.segments.last()
+                && !matches!(last.arguments, syn::PathArguments::None)
+            {
+                let name = last.ident.to_string();
+                let why = match name.as_str() {
+                    "Option" | "Result" => {
+                        "`Option` and `Result` are not differentiable values: return the value, and \
+                         validate the inputs before the call (or in a plain wrapper that returns `Result`)"
+                    }
+                    "Vec" | "Box" | "Rc" | "Arc" => {
+                        "heap containers are not supported: use a fixed-size array `[f64; N]` (with \
+                         a const parameter `<const N: usize>` for any length)"
+                    }
+                    _ if NALGEBRA.contains(&name.as_str()) => {
+                        "nalgebra types are not supported yet: pass `[f64; N]` / `[[f64; N]; M]` \
+                         arrays and convert at the boundary"
+                    }
+                    _ => {
+                        "generic types are not supported: use `f64`, arrays, tuples and structs \
+                         with `#[derive(Tangent)]` (whose fields are concrete)"
+                    }
+                };
+                errs.push_spanned(ty, why);
+                return Shape::Opaque;
             }
             Shape::Opaque
         }
