@@ -464,7 +464,11 @@ pub struct Wheel {
 #[differentiable]
 impl Wheel {
     pub fn force(&self, a: f64) -> f64 {
-        if self.steered { (self.c * a).sin() } else { self.c * a.tanh() }
+        if self.steered {
+            (self.c * a).sin()
+        } else {
+            self.c * a.tanh()
+        }
     }
 
     pub fn grip(w: &Wheel, s: f64) -> f64 {
