@@ -3,6 +3,9 @@
 //! (`Tyre::fy_jvp`, `Tyre::fy_vjp`, and the hidden `Tyre::__fy_jvp_full`
 //! that other differentiable code calls for `t.fy(..)` or `Tyre::fy(&t, ..)`).
 //!
+//! A function of the block that is not differentiable (a constructor from
+//! a file, a `Display` helper) opts out with `#[differentiable(skip)]`.
+//!
 //! Trait impls are refused: a trait's `impl` may hold only the trait's own
 //! items, so the companions have nowhere to live. A trait method can forward
 //! to an annotated inherent method.
@@ -40,6 +43,11 @@ pub fn expand_impl(attr: TokenStream, imp: ItemImpl) -> TokenStream {
                 let a = match own.map(|i| f.attrs.remove(i)) {
                     Some(own) => match own.meta {
                         syn::Meta::Path(_) => TokenStream::new(),
+                        // `#[differentiable(skip)]`: an ordinary function of the block.
+                        syn::Meta::List(l) if l.tokens.to_string() == "skip" => {
+                            items.push(quote!(#f));
+                            continue;
+                        }
                         syn::Meta::List(l) => l.tokens,
                         syn::Meta::NameValue(nv) => {
                             items.push(

@@ -82,6 +82,12 @@ impl Wheel {
     pub fn sum_of(w: [Wheel; 2], alpha: f64) -> f64 {
         w[0].force(alpha, 0.0) + w[1].force(alpha, 0.0)
     }
+
+    /// Not differentiable: opted out of the block's annotation.
+    #[differentiable(skip)]
+    pub fn describe(&self) -> String {
+        format!("wheel at {} N", self.load)
+    }
 }
 
 pub fn tyre() -> impl Strategy<Value = Tyre> {
@@ -200,4 +206,5 @@ fn public_method_companions() {
         (y, (bk,))
     };
     assert_eq!(bk, 3000.0);
+    assert_eq!(w.describe(), "wheel at 3000 N");
 }
