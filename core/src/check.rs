@@ -11,19 +11,22 @@
 //!    accepts `‖fd − J·v‖∞ ≤ 1e-7·‖J·v‖∞ + 1e-9·‖f(x)‖∞`: any derivative
 //!    wrong by more than one part in 10⁷ fails. Where the stencil `x ± hv`
 //!    straddles a branch switch or a kink, no finite difference is a
-//!    derivative: then `R(h)` and `R(h/2)` disagree by more than that
-//!    tolerance, or (for a kink exactly at x) the second difference
-//!    `f(x+hv) − 2f(x) + f(x−hv)` fails to scale as h², the point is marked
-//!    `fd_smooth = false`, and this comparison is skipped there (the other
-//!    two checks still apply). That depends on `f` alone, so it never hides
-//!    a wrong JVP.
+//!    derivative: then `R(h)`, `R(h/2)`, `R(h/4)` disagree without
+//!    converging like a smooth function's O(h⁴) error (each difference 8 to
+//!    32 times the next), or (for a kink exactly at x) the second
+//!    difference `f(x+hv) − 2f(x) + f(x−hv)` fails to scale like a smooth
+//!    function's; the point is marked `fd_smooth = false`, and this
+//!    comparison is skipped there (the other two checks still apply). That
+//!    depends on `f` alone, so it never hides a wrong JVP, and a smooth but
+//!    strongly curved `f` (a stiff tyre curve) is still compared.
 //! 2. **The dot-product identity** `⟨J·v, w⟩ = ⟨v, Jᵀ·w⟩` between the JVP and
 //!    the VJP, to 1e-12 relative to the sum of the magnitudes of the terms of
 //!    both inner products. Where a derivative is itself a sum that cancels
 //!    (it vanishes at x), no summation order agrees to 1e-12 of the tiny
 //!    result, so the check also measures the rounding noise of each mode by
-//!    linearity — `J·(v+u) − J·u − J·v` and `Jᵀ·(w+z) − Jᵀ·z − Jᵀ·w` are zero
-//!    in exact arithmetic — and accepts 16 times that noise on top. A wrong
+//!    linearity — `J·(v+u) − J·u − J·v`, `J·(3v)/3 − J·v` and the same for
+//!    `Jᵀ` are zero in exact arithmetic — and accepts 16 times that noise on
+//!    top. A wrong
 //!    partial gives an error of the size of the result and still fails.
 //! 3. **Bit-equal primals**: the primal outputs of the JVP and the VJP equal
 //!    `f(x)` bit for bit.
@@ -58,6 +61,11 @@ pub const FD_STEP: f64 = 1e-3;
 pub const FD_RTOL: f64 = 1e-7;
 /// Accepted finite-difference error, relative to ‖f(x)‖∞ (rounding).
 pub const FD_FTOL: f64 = 1e-9;
+/// How much a difference must shrink per halving of the step to count as
+/// the O(h⁴) error of a smooth function: between this and 4 times this
+/// (16 in the limit; a kink at the point gives 2, one inside the widest
+/// stencil only, far more).
+pub const SMOOTH_RATIO: f64 = 8.0;
 /// Accepted relative violation of the dot-product identity.
 pub const DOT_RTOL: f64 = 1e-12;
 
@@ -277,9 +285,17 @@ pub fn gradient<X: Tangent, R: Tangent>(
             .collect::<Vec<_>>(),
     );
     let fd_tolerance = FD_RTOL * inf_norm(&jv_flat) + FD_FTOL * inf_norm(&crate::flatten(&y));
-    // A kink exactly at x fools the comparison of extrapolations (every
-    // stencil straddles it symmetrically), but not the second difference:
-    // it scales as h² where f is smooth and as h at a kink.
+    // Is the stencil free of kinks and branch switches? Two tests, each at
+    // three step sizes, so that a smooth but strongly curved f (a stiff tyre
+    // curve, whose higher derivatives make both differences large at h) is
+    // told apart from a kink by how the differences *scale* with h:
+    // - a kink exactly at x fools the comparison of extrapolations (every
+    //   stencil straddles it symmetrically), but not the second difference
+    //   s(h) = f(x+hv) − 2f(x) + f(x−hv): where f is smooth, s(h) − 4·s(h/2)
+    //   is O(h⁴) and shrinks 16-fold per halving; at a kink it is the slope
+    //   jump times h and halves with h;
+    // - a switch inside the stencil makes the extrapolations R(h), R(h/2),
+    //   R(h/4) disagree, not converging like the O(h⁴) error of a smooth f.
     let y_flat = crate::flatten(&y);
     let second = |h: f64| -> Vec<f64> {
         let p = crate::flatten(&f(&axpy(x, h, v)));
@@ -290,18 +306,23 @@ pub fn gradient<X: Tangent, R: Tangent>(
             .map(|((p, m), y)| p - 2.0 * y + m)
             .collect()
     };
-    let (s1, s2) = (second(FD_STEP), second(FD_STEP / 2.0));
-    let kink = inf_norm(
-        &s1.iter()
-            .zip(&s2)
-            .map(|(a, b)| a - 4.0 * b)
-            .collect::<Vec<_>>(),
-    ) / FD_STEP;
-    let fd_smooth = kink <= fd_tolerance
-        && r1
-            .iter()
-            .zip(&r2)
-            .all(|(a, b)| (a - b).abs() <= fd_tolerance);
+    let diff = |a: &[f64], b: &[f64], k: f64| {
+        inf_norm(&a.iter().zip(b).map(|(a, b)| a - k * b).collect::<Vec<_>>())
+    };
+    let (s1, s2, s3) = (
+        second(FD_STEP),
+        second(FD_STEP / 2.0),
+        second(FD_STEP / 4.0),
+    );
+    let (k1, k2) = (diff(&s1, &s2, 4.0), diff(&s2, &s3, 4.0));
+    // (A kink of slope jump Δ at x gives k1 ≈ Δ·h and k1/k2 ≈ 2; one inside
+    // the widest stencil only, k1/k2 ≫ 16; smooth f, 16.)
+    let smooth_scaling = |a: f64, b: f64| SMOOTH_RATIO * b <= a && a <= 4.0 * SMOOTH_RATIO * b;
+    let no_kink = k1 <= fd_tolerance * FD_STEP || smooth_scaling(k1, k2);
+    let r3 = richardson(&f, x, v, FD_STEP / 4.0);
+    let (e1, e2) = (diff(&r1, &r2, 1.0), diff(&r2, &r3, 1.0));
+    let no_switch = e1 <= fd_tolerance || (e2 <= fd_tolerance && smooth_scaling(e1, e2));
+    let fd_smooth = no_kink && no_switch;
 
     let dot_jvp = jv.dot(w);
     let dot_vjp = v.dot(&jtw);
@@ -316,8 +337,15 @@ pub fn gradient<X: Tangent, R: Tangent>(
     vu.accumulate(&u);
     let mut wz = *w;
     wz.accumulate(&z);
-    let noise_jvp = (jvp(x, &vu).1.dot(w) - jvp(x, &u).1.dot(w) - dot_jvp).abs();
-    let noise_vjp = (v.dot(&vjp(x, &wz).1) - v.dot(&vjp(x, &z).1) - dot_vjp).abs();
+    // And along 3v, 3w: the same direction, so the same cancellations, but
+    // other roundings (a factor of 2 would round the same way).
+    let (mut v3, mut w3) = (*v, *w);
+    v3.scale(3.0);
+    w3.scale(3.0);
+    let noise_jvp = (jvp(x, &vu).1.dot(w) - jvp(x, &u).1.dot(w) - dot_jvp).abs()
+        + (jvp(x, &v3).1.dot(w) / 3.0 - dot_jvp).abs();
+    let noise_vjp = (v.dot(&vjp(x, &wz).1) - v.dot(&vjp(x, &z).1) - dot_vjp).abs()
+        + (v.dot(&vjp(x, &w3).1) / 3.0 - dot_vjp).abs();
     let dot_noise = rel(noise_jvp + noise_vjp);
     Report {
         jvp: jv_flat,

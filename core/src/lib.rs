@@ -144,6 +144,47 @@ pub mod __private {
     )]
     pub trait NeedsOrder2<F> {}
 
+    /// `x as f64` of a value whose type the macro cannot see (a field): its
+    /// tangent as an `f64` (itself for an `f64`, 0 for an integer, which
+    /// is passive), and an `f64` cotangent back in the value's own type.
+    pub trait CastF64: Sized {
+        fn tangent_f64(self) -> f64;
+        fn cotangent(bar: f64) -> Self;
+    }
+    impl CastF64 for f64 {
+        #[inline]
+        fn tangent_f64(self) -> f64 {
+            self
+        }
+        #[inline]
+        fn cotangent(bar: f64) -> f64 {
+            bar
+        }
+    }
+    macro_rules! passive_cast {
+        ($($t:ty)*) => {$(
+            impl CastF64 for $t {
+                #[inline]
+                fn tangent_f64(self) -> f64 {
+                    0.0
+                }
+                #[inline]
+                fn cotangent(_: f64) -> $t {
+                    0
+                }
+            }
+        )*};
+    }
+    passive_cast!(u8 u16 u32 u64 u128 usize i8 i16 i32 i64 i128 isize);
+    #[inline]
+    pub fn to_f64<T: CastF64>(t: T) -> f64 {
+        t.tangent_f64()
+    }
+    #[inline]
+    pub fn from_f64<T: CastF64>(bar: f64) -> T {
+        T::cotangent(bar)
+    }
+
     /// The zeros `xs.map(..)` fills: an array as long as `xs`, of an element
     /// type inferred from what is stored in it.
     #[inline]

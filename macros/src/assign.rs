@@ -45,6 +45,18 @@ impl<'a> Lowerer<'a> {
                 path,
                 value: o,
             },
+            // `s.steps += 1`, `s.done = true` on a field of a local struct:
+            // a passive field (rustc checks its type), no derivative.
+            (false, Val::Inact(ts, _)) if matches!(path.last(), Some(Proj::Field(_))) => {
+                Op::Update {
+                    base: Operand::Place(Place {
+                        root: old,
+                        proj: vec![],
+                    }),
+                    path,
+                    value: Operand::Const(ts),
+                }
+            }
             (false, Val::Inact(..)) => {
                 self.errs
                     .push_spanned(target, "assigning an integer into a differentiable value");
@@ -108,6 +120,16 @@ impl<'a> Lowerer<'a> {
         let cur = self.expr(&b.left);
         let (Some(cur), Some(r)) = (cur, r) else {
             return;
+        };
+        // `s.steps += 1` of a field whose type the macro cannot see: an
+        // integer literal says it is an integer (an `f64` would not take one).
+        let int_lit =
+            matches!(&r, Val::Inact(ts, _) if syn::parse2::<syn::LitInt>(ts.clone()).is_ok());
+        let cur = match cur {
+            Val::Diff(Operand::Place(p), Shape::Opaque) if int_lit => {
+                Val::Inact(self.place_tokens(&p), Shape::Int)
+            }
+            c => c,
         };
         let v = match (cur, r) {
             (Val::Inact(lt, s), Val::Inact(rt, _)) => {

@@ -98,7 +98,8 @@ trait ParseAnyIdent {
 }
 
 impl ParseAnyIdent for Ident {
+    /// (Any identifier, `self` too: `wrt(self, alpha)` on a method.)
     fn parse_any_ident(input: syn::parse::ParseStream) -> syn::Result<Ident> {
-        input.parse()
+        <Ident as syn::ext::IdentExt>::parse_any(input)
     }
 }

@@ -324,7 +324,8 @@ impl Out<'_> {
         }
         let vis = &sig.vis;
         let cfgs = shared_attrs(self.item);
-        let second = if self.order2 {
+        // (A function without arguments has nothing to differentiate a JVP by.)
+        let second = if self.order2 || sig.args.is_empty() {
             TokenStream::new()
         } else {
             self.order1_stand_in()
@@ -358,7 +359,9 @@ impl Out<'_> {
         let stub = |name: Ident, n: usize, bound: bool| {
             let tys: Vec<Ident> = (0..n).map(|i| quote::format_ident!("A{}", i)).collect();
             let args: Vec<Ident> = (0..n).map(|i| quote::format_ident!("a{}", i)).collect();
-            let (t0, rest) = tys.split_first().expect("a JVP has arguments");
+            let Some((t0, rest)) = tys.split_first() else {
+                return TokenStream::new();
+            };
             let b = bound.then(|| quote!(: ::adrift::__private::NeedsOrder2<#f>));
             quote! {
                 pub fn #name<#t0 #b, #(#rest),*>(#(#args: #tys),*) -> ! {

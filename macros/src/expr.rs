@@ -127,6 +127,13 @@ impl Lowerer<'_> {
                         Some(self.prim(&rules::NEG, vec![o], vec![], span))
                     }
                     (UnOp::Not(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(!#ts), s)),
+                    // `!w.on` of a passive field (a value of a type the macro
+                    // cannot see, or a tuple's bool): a decision; rustc
+                    // checks that it is a `bool`.
+                    (UnOp::Not(_), Val::Diff(Operand::Place(p), Shape::Opaque | Shape::Bool)) => {
+                        let ts = self.place_tokens(&p);
+                        Some(Val::Inact(quote!(!#ts), Shape::Bool))
+                    }
                     (UnOp::Not(t), Val::Diff(..)) => {
                         self.errs.push(t.span, "`!` is not defined on f64 values");
                         None
@@ -178,6 +185,9 @@ impl Lowerer<'_> {
                 let idx = match idx {
                     // (A pattern's binding has a type the macro cannot see: rustc checks it.)
                     Val::Inact(ts, Shape::Int | Shape::Enum) => ts,
+                    // An integer field (`TABLE[w.n]`, `let k = w.n; TABLE[k]`):
+                    // a value of a type the macro cannot see; rustc checks it.
+                    Val::Diff(Operand::Place(p), Shape::Opaque) => self.place_tokens(&p),
                     // A constant defined outside the body (`x[N]`): rustc checks its type.
                     Val::Diff(Operand::Const(ts), _) => ts,
                     Val::Inact(..) | Val::Diff(..) => {
@@ -334,6 +344,11 @@ impl Lowerer<'_> {
                         Operand::Const(quote!((#ts as #ty))),
                         Shape::Opaque,
                     )),
+                    // `w.n as f64` of a field whose type the macro cannot see:
+                    // its derivative is decided by the type (0 for an integer).
+                    Val::Diff(o @ Operand::Place(_), Shape::Opaque) if to_f64 => {
+                        Some(self.prim(&rules::CAST_F64, vec![o], vec![], span))
+                    }
                     Val::Diff(o, s) if to_f64 => Some(Val::Diff(o, s)),
                     // `(x / dx).floor() as usize`: a decision (a table
                     // index), computed from the primal like a comparison,
@@ -436,6 +451,15 @@ impl Lowerer<'_> {
         let r = self.expr(&b.right);
         let (l, r) = (l?, r?);
         let op = &b.op;
+        // An integer literal with a value the macro cannot type (`a.n - 1`
+        // of an integer field): integer arithmetic, since an `f64` would not
+        // take an integer literal.
+        let int_lit = |v: &Val| matches!(v, Val::Inact(ts, _) if syn::parse2::<syn::LitInt>(ts.clone()).is_ok());
+        let opaque = |v: &Val| matches!(v, Val::Diff(Operand::Place(_), Shape::Opaque));
+        if (int_lit(&l) && opaque(&r)) || (opaque(&l) && int_lit(&r)) {
+            let (l, r) = (self.decision_tokens(l), self.decision_tokens(r));
+            return Some(Val::Inact(quote!(#l #op #r), Shape::Int));
+        }
         match (l, r) {
             (Val::Inact(a, s), Val::Inact(c, _)) => Some(Val::Inact(quote!(#a #op #c), s)),
             // Constants only (`N - 1`, `2.0 * PI`): a constant expression.
@@ -532,8 +556,10 @@ impl Lowerer<'_> {
             self.errs.push(
                 m.method.span(),
                 "this iterator chain is not supported; supported over arrays: `xs.iter().sum()`, \
-                 `.product()`, `.map(|v| ..).sum()`, `.fold(init, |acc, v| ..)`, and `for` loops \
-                 over `xs`, `&xs`, `xs.iter()` and `xs.iter().enumerate()`",
+                 `.product()`, `.map(|v| ..).sum()`, `.fold(init, |acc, v| ..)`, `xs.map(|v| ..)` \
+                 of an array, and `for` loops over `xs`, `&xs`, `xs.iter()`, \
+                 `xs.iter().enumerate()` and `xs.iter().zip(&ys)` (write other chains, with \
+                 `.filter`, `.copied()` or `.zip(..).map(..)`, as such a loop)",
             );
             return None;
         }
@@ -564,8 +590,13 @@ impl Lowerer<'_> {
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
         }
         // A method of a struct (`t.fy(a)`): a `#[differentiable]` method,
-        // called through its companions (`t.__fy_jvp_full(..)`).
-        if rules::intrinsic(&name).is_none()
+        // called through its companions (`t.__fy_jvp_full(..)`). A name of an
+        // f64 intrinsic is the intrinsic, unless the receiver is an argument
+        // or `self` of a struct type (`t.max(fz)` of `t: &Tyre`).
+        let struct_arg = matches!(&recv, Val::Diff(Operand::Place(p), _)
+            if p.proj.is_empty()
+                && matches!(&self.vars[p.root].ty, Some(t) if !is_f64_type(t)));
+        if (rules::intrinsic(&name).is_none() || struct_arg)
             && matches!(&recv, Val::Diff(_, s) if !matches!(s, Shape::Scalar))
         {
             let mut args = vec![CallArg::Diff {
@@ -659,10 +690,15 @@ impl Lowerer<'_> {
             }
             return self.intrinsic_args(rule, vals, c.span(), &format!("f64::{name}"));
         }
-        for s in &segs {
-            if !matches!(s.arguments, syn::PathArguments::None) {
-                self.errs
-                    .push_spanned(&s.arguments, "generic arguments on calls are not supported");
+        // `axle::<4>(..)`: const arguments of the called function (on its
+        // last segment; render.rs moves them to the companion).
+        for (i, s) in segs.iter().enumerate() {
+            if !matches!(s.arguments, syn::PathArguments::None) && i + 1 != segs.len() {
+                self.errs.push_spanned(
+                    &s.arguments,
+                    "generic arguments are supported on the called function (`axle::<4>(..)`), \
+                     not on the path before it",
+                );
                 return None;
             }
         }
@@ -770,6 +806,24 @@ impl Lowerer<'_> {
                         Val::Inact(ts, _) => args.push(CallArg::Inactive(quote!(&#ts))),
                     }
                 }
+                // `g(*t, ..)` of a `&T` argument: a copy of the value (the
+                // callee takes `T`, not the reference).
+                Expr::Unary(u) if matches!(u.op, UnOp::Deref(_)) => match self.expr(&u.expr)? {
+                    Val::Diff(Operand::Place(p), s)
+                        if p.proj.is_empty() && self.vars[p.root].by_ref =>
+                    {
+                        let copy = self.temp(Op::Use(Operand::Place(p)), s, u.span());
+                        args.push(CallArg::Diff {
+                            value: Operand::Place(copy),
+                            by_ref: false,
+                        });
+                    }
+                    Val::Diff(o, _) => args.push(CallArg::Diff {
+                        value: o,
+                        by_ref: false,
+                    }),
+                    Val::Inact(ts, _) => args.push(CallArg::Inactive(quote!(*#ts))),
+                },
                 a => match self.expr(a)? {
                     Val::Diff(o, _) => args.push(CallArg::Diff {
                         value: o,
@@ -802,6 +856,16 @@ impl Lowerer<'_> {
             }
         }
         ts
+    }
+}
+
+/// `f64` (also parenthesised).
+fn is_f64_type(ty: &syn::Type) -> bool {
+    match ty {
+        syn::Type::Path(tp) => tp.path.is_ident("f64"),
+        syn::Type::Paren(p) => is_f64_type(&p.elem),
+        syn::Type::Group(g) => is_f64_type(&g.elem),
+        _ => false,
     }
 }
 

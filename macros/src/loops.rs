@@ -141,11 +141,15 @@ impl<'a> Lowerer<'a> {
                 // names an immutable local bound to a literal (`let n = 20;`).
                 let (cs, ce) = (self.const_bound(start), self.const_bound(end));
                 let dynamic = cs.is_none() || ce.is_none();
-                let int = |v: Option<Val>| match v {
+                // (An integer field, `0..w.n`, has a type the macro cannot
+                // see: its tokens, and rustc checks the type.)
+                let int = |l: &Self, v: Option<Val>| match v {
                     Some(Val::Inact(t, _)) | Some(Val::Diff(Operand::Const(t), _)) => Some(t),
+                    Some(Val::Diff(Operand::Place(p), Shape::Opaque)) => Some(l.place_tokens(&p)),
                     _ => None,
                 };
-                let (Some(s), Some(e)) = (int(self.expr(start)), int(self.expr(end))) else {
+                let (sv, ev) = (self.expr(start), self.expr(end));
+                let (Some(s), Some(e)) = (int(self, sv), int(self, ev)) else {
                     self.errs
                         .push_spanned(r, "the bounds of a `for` range must be integers");
                     return;

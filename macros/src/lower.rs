@@ -29,6 +29,7 @@ use syn::visit::Visit;
 use syn::{Expr, Ident, Pat};
 
 /// A lowered expression.
+#[derive(Clone)]
 pub(crate) enum Val {
     /// A differentiable value (maybe a constant).
     Diff(Operand, Shape),
@@ -272,7 +273,19 @@ impl<'a> Lowerer<'a> {
         for (i, stmt) in stmts.iter().enumerate() {
             let last = i + 1 == n;
             match stmt {
-                syn::Stmt::Local(local) => self.local(local),
+                syn::Stmt::Local(local) => {
+                    self.local(local);
+                    // `let v = loop { .. return s; .. };`: the rest runs only
+                    // if nothing returned.
+                    let returns = local
+                        .init
+                        .as_ref()
+                        .is_some_and(|i| self.has_return && expr_contains_return(&i.expr));
+                    if returns && i + 1 < n {
+                        self.guarded_rest(&stmts[i + 1..], mode, close);
+                        return None;
+                    }
+                }
                 syn::Stmt::Item(syn::Item::Const(c)) => {
                     self.items.push(syn::Item::Const(c.clone()))
                 }
@@ -309,7 +322,19 @@ impl<'a> Lowerer<'a> {
                 syn::Stmt::Expr(e, None) if last && mode != Mode::Stmt => {
                     let v = self.expr(e);
                     if mode == Mode::Root && self.has_return {
-                        if let Some(v) = v {
+                        let v = v?;
+                        if expr_contains_return(e) {
+                            // A tail that may itself return (`loop { .. return s; .. }`):
+                            // its value is the result only if it did not.
+                            let span = e.span();
+                            let cond = self.still_running();
+                            let set = move |l: &mut Self| {
+                                l.set_result(v.clone(), span);
+                                None
+                            };
+                            let arms: [&Arm<'_, 'a>; 2] = [&set, &|_: &mut Self| None];
+                            self.branch(Choice::If(cond), &arms, false, span);
+                        } else {
                             self.set_result(v, e.span());
                         }
                         return None;

@@ -94,7 +94,8 @@ pub fn zero(body: &Body, o: &Operand) -> TokenStream {
     if is_ref(body, o) {
         quote!(::adrift::zero_like(#v))
     } else {
-        quote!(::adrift::zero_like(&#v))
+        // (Parenthesised: a constant expression `n + 1` of a passive field.)
+        quote!(::adrift::zero_like(&(#v)))
     }
 }
 
@@ -195,14 +196,24 @@ pub fn call(
         return quote_spanned!(span=> #recv.#callee(#(#rest),*));
     }
     let mut p = func.clone();
+    // `axle::<4>`: the arguments go to the companion (`axle::jvp_full::<4>`).
+    let last = p.segments.last_mut().expect("a path has a segment");
+    let generics = std::mem::replace(&mut last.arguments, syn::PathArguments::None);
+    let generics = match generics {
+        syn::PathArguments::AngleBracketed(mut a) => {
+            a.colon2_token = Some(Default::default());
+            quote!(#a)
+        }
+        _ => TokenStream::new(),
+    };
     match via {
         Via::JvpFull | Via::PullbackFull if !assoc => {
-            return quote_spanned!(span=> #p::#callee(#(#args),*));
+            return quote_spanned!(span=> #p::#callee #generics(#(#args),*));
         }
         _ => {}
     }
     p.segments.last_mut().expect("a path has a segment").ident = callee;
-    quote_spanned!(span=> #p(#(#args),*))
+    quote_spanned!(span=> #p #generics(#(#args),*))
 }
 
 /// The rule context of a primitive statement.
@@ -331,6 +342,8 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
             (quote!(#n * (#t / #d)), false)
         }
         Partial::When(c) => (quote!(if #c { #t } else { 0.0 }), false),
+        // (The forward direction; the reverse sweep writes `from_f64`, vjp.rs.)
+        Partial::Cast => (quote!(::adrift::__private::to_f64(#t)), false),
         Partial::Unless(c) => (quote!(if #c { 0.0 } else { #t }), false),
     })
 }

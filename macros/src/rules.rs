@@ -52,6 +52,10 @@ pub enum Partial {
     When(TokenStream),
     /// ∂ = 0 where the condition holds, else 1.
     Unless(TokenStream),
+    /// `x as f64` of a value whose type the macro cannot see (a field):
+    /// 1 if it is an `f64`, 0 if it is an integer (passive), decided by the
+    /// type (`adrift::__private::CastF64`), so no derivative is dropped.
+    Cast,
 }
 
 /// The expressions a rule may use.
@@ -70,6 +74,8 @@ pub enum Form {
     Method,
     Prefix,
     Infix(&'static str),
+    /// `(x as f64)`.
+    Cast,
 }
 
 pub struct Rule {
@@ -98,6 +104,10 @@ impl Rule {
                 let (a, b) = (&x[0], &x[1]);
                 let op: TokenStream = op.parse().expect("operator token");
                 quote!(#a #op #b)
+            }
+            Form::Cast => {
+                let a = &x[0];
+                quote!((#a as f64))
             }
             Form::Method => {
                 let recv = &x[0];
@@ -145,6 +155,10 @@ use Form::{Infix, Method, Prefix};
 use Partial::*;
 
 /// The operators `-x`, `a + b`, `a - b`, `a * b`, `a / b`.
+/// `x as f64` of a value of unknown type (an integer or `f64` field).
+pub static CAST_F64: Rule = rule!("as_f64", Form::Cast, 1, 0, 1, |x, n, y| vec![vec![
+    Partial::Cast
+]]);
 pub static NEG: Rule = rule!("neg", Prefix, 1, 0, 1, |x, n, y| vec![vec![MinusOne]]);
 pub static ADD: Rule = rule!("add", Infix("+"), 2, 0, 1, |x, n, y| vec![vec![One, One]]);
 pub static SUB: Rule = rule!("sub", Infix("-"), 2, 0, 1, |x, n, y| vec![vec![

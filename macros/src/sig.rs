@@ -400,8 +400,20 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
         }
     };
 
-    // `wrt(..)`: every differentiable argument not named is constant.
-    if let Some(wrt) = &attr.wrt {
+    // `wrt(..)`: every differentiable argument not named is constant
+    // (`self` names the receiver, which the body calls `this`).
+    let wrt: Option<Vec<Ident>> = attr.wrt.as_ref().map(|w| {
+        w.iter()
+            .map(|i| {
+                if i == "self" && receiver.is_some() {
+                    Ident::new(&cx.this.to_string(), i.span())
+                } else {
+                    i.clone()
+                }
+            })
+            .collect()
+    });
+    if let Some(wrt) = &wrt {
         for w in wrt {
             match args.iter().find(|a| a.name == *w) {
                 None => errs.push(

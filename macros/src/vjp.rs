@@ -490,7 +490,11 @@ impl<'a> Vjp<'a> {
                                     quote!(#by.#i)
                                 };
                                 for (p, a) in row.iter().zip(args) {
-                                    if let Some((v, neg)) = render::apply(p, &bo) {
+                                    if matches!(p, crate::rules::Partial::Cast) {
+                                        // Back to the input's own type (`usize`: zero).
+                                        let v = quote!(::adrift::__private::from_f64(#bo));
+                                        acts.extend(self.contrib(a, v, false, false));
+                                    } else if let Some((v, neg)) = render::apply(p, &bo) {
                                         acts.extend(self.contrib(a, v, neg, true));
                                     }
                                 }
@@ -522,12 +526,16 @@ impl<'a> Vjp<'a> {
                             };
                             part.proj.extend(path.iter().cloned());
                             let pv = render::place_with(by, &part);
-                            acts.extend(self.contrib(value, pv, false, false));
+                            acts.extend(self.contrib(value, pv.clone(), false, false));
                             // The zero takes the updated part's shape when
                             // known (`0.0` for an element of an `[f64; N]`),
                             // so the tape need not keep `value` to name its type.
                             let zero = if render::place_shape(body, &part) == Shape::Scalar {
                                 quote!(0.0)
+                            } else if matches!(value, Operand::Const(_)) {
+                                // A passive value (`s.steps += 1`, `s.done =
+                                // true`): the zero of the part's own type.
+                                quote!(::adrift::zero_like(&#pv))
                             } else {
                                 render::zero(body, value)
                             };

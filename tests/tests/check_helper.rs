@@ -111,3 +111,62 @@ fn a_kink_exactly_at_the_point_is_not_compared() {
     assert!(!r.fd_smooth, "{r:#?}");
     r.assert_ok();
 }
+
+/// A stiff tyre curve is smooth but strongly curved: its higher derivatives
+/// make the finite-difference stencils' differences large at the base step.
+/// The checks still compare it everywhere (the differences shrink like a
+/// smooth function's), so a JVP and VJP wrong by 1 % fail at every point
+/// (found by a newcomer review: it used to be marked not smooth and pass).
+#[test]
+fn a_stiff_tyre_curve_is_compared_and_a_one_percent_error_fails() {
+    use adrift_vehicle::tyre::{self, Tyre};
+    let t = Tyre {
+        b: 12.0,
+        c: 1.9,
+        e: 0.97,
+        mu: 1.0,
+    };
+    let fz = 4000.0;
+    let f = |a: &f64| tyre::pacejka(*a, fz, &t);
+    let jvp = |a: &f64, v: &f64| {
+        let (y, d) = tyre::pacejka_jvp(*a, fz, &t, *v, 0.0, &Tyre::ZERO);
+        (y, d)
+    };
+    let vjp = |a: &f64, w: &f64| {
+        let (y, (b, _, _)) = tyre::pacejka_vjp(*a, fz, &t, *w);
+        (y, b)
+    };
+    let wrong_jvp = |a: &f64, v: &f64| {
+        let (y, d) = jvp(a, v);
+        (y, 1.01 * d)
+    };
+    let wrong_vjp = |a: &f64, w: &f64| {
+        let (y, b) = vjp(a, w);
+        (y, 1.01 * b)
+    };
+    for k in -30..=30 {
+        let a = 0.01 * f64::from(k) + 0.0013;
+        let good = check::gradient(f, jvp, vjp, &a, &1.0, &1.0);
+        good.assert_ok();
+        assert!(good.fd_smooth, "α = {a}: {good:#?}");
+        let bad = check::gradient(f, wrong_jvp, wrong_vjp, &a, &1.0, &1.0);
+        assert!(
+            matches!(bad.result(), Err(CheckError::FiniteDifference { .. })),
+            "α = {a}: a 1 % error passed: {bad:#?}"
+        );
+    }
+}
+
+/// A kink inside the widest stencil only (the smaller ones are smooth): the
+/// differences do not shrink like a smooth function's, so the point is not
+/// compared (the right JVP passes) — found when the scaling test first
+/// accepted any fast shrinkage.
+#[test]
+fn a_kink_in_the_widest_stencil_only_is_not_compared() {
+    let f = |x: &f64| (x - 0.0008).abs();
+    let jvp = |x: &f64, v: &f64| (f(x), if *x > 0.0008 { *v } else { -*v });
+    let vjp = |x: &f64, w: &f64| (f(x), if *x > 0.0008 { *w } else { -*w });
+    let r = check::gradient(f, jvp, vjp, &0.0, &1.0, &1.0);
+    assert!(!r.fd_smooth, "{r:#?}");
+    r.assert_ok();
+}

@@ -111,3 +111,37 @@ corpus! {
         s
     }
 }
+
+corpus! {
+    // `return` inside a `loop` that is the function's tail: its value is the
+    // result only if the loop did not return (a Newton solve that returns
+    // when converged).
+    return_from_tail_loop(d: f64 = -1.0..1.0) -> f64 {
+        let mut s: f64 = 0.0;
+        let mut n = 0;
+        loop {
+            let r = s.atan() - d;
+            if r.abs() < 1e-13 || n >= 40 {
+                return s * d.cos();
+            }
+            s -= r * (1.0 + s * s);
+            n += 1;
+        }
+    }
+    // `return` inside a `loop` whose value is bound, with `break value` too.
+    return_from_bound_loop(d: f64 = -1.0..1.0, k: f64 = 0.5..1.5) -> f64 {
+        let mut s = 0.0;
+        let mut n = 0;
+        let v = loop {
+            n += 1;
+            s = 0.5 * s + k * d.sin();
+            if s > 0.6 {
+                return s * 3.0;
+            }
+            if n > 8 {
+                break s;
+            }
+        };
+        v * 2.0 + 1.0
+    }
+}

@@ -208,3 +208,177 @@ fn public_method_companions() {
     assert_eq!(bk, 3000.0);
     assert_eq!(w.describe(), "wheel at 3000 N");
 }
+
+// ---- Found by a newcomer review, each now supported and checked. ----
+
+/// A struct with passive integer and bool fields, read naturally (the index
+/// loop over an integer field is the form under test).
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Axle {
+    pub fz: f64,
+    pub n: usize,
+    pub on: bool,
+}
+
+const GAINS: [f64; 4] = [1.0, 0.8, 0.6, 0.5];
+
+#[allow(clippy::needless_range_loop)]
+#[differentiable]
+pub fn passive_reads(a: &Axle, x: f64) -> f64 {
+    let mut s = 0.0;
+    // `!` of a passive bool, an integer field as an index and as a bound.
+    if !a.on {
+        s += x;
+    }
+    let k = a.n;
+    // Two integer fields: a typed binding says they are integers.
+    let m: usize = a.n + a.n;
+    s += GAINS[m / 2] * x;
+    for i in 0..a.n {
+        s += GAINS[i] * a.fz * x;
+    }
+    s * GAINS[k] + GAINS[a.n - 1] * x + a.fz * a.n as f64 * 1e-4
+}
+
+/// `as f64` of an `f64` field keeps its derivative (the cast's derivative is
+/// decided by the field's type, not guessed).
+#[allow(clippy::unnecessary_cast)]
+#[differentiable]
+pub fn cast_of_an_f64_field(a: &Axle, x: f64) -> f64 {
+    a.fz as f64 * x.sin()
+}
+
+/// `g(*t)` of a `&T` argument passes the value.
+#[differentiable]
+pub fn by_value(t: Tyre, fz: f64) -> f64 {
+    t.d * fz
+}
+
+#[differentiable]
+pub fn deref_argument(t: &Tyre, fz: f64) -> f64 {
+    by_value(*t, fz) + Tyre::stiffness(*t, fz)
+}
+
+/// A method named like an f64 intrinsic on a struct argument is the method.
+impl Tyre {
+    #[differentiable]
+    pub fn max(&self, fz: f64) -> f64 {
+        self.d * fz
+    }
+}
+
+#[differentiable]
+pub fn intrinsic_named_method(t: &Tyre, fz: f64) -> f64 {
+    t.max(fz) + fz.max(1.0)
+}
+
+/// Const arguments given at the call.
+#[differentiable]
+pub fn sum_n<const N: usize>(x: [f64; N]) -> f64 {
+    let mut s = 0.0;
+    for v in x {
+        s += v.sin();
+    }
+    s
+}
+
+#[differentiable]
+pub fn turbofish(x: [f64; 3]) -> f64 {
+    sum_n::<3>(x) * sum_n::<2>([x[0], x[2]])
+}
+
+impl Tyre {
+    /// `wrt(self)`: only the receiver gets a slot.
+    #[differentiable(wrt(self))]
+    pub fn peak(&self, fz: f64) -> f64 {
+        self.d * fz * self.c.sin()
+    }
+}
+
+/// No arguments: nothing to differentiate, but the companions exist.
+#[differentiable]
+pub fn constant_force() -> f64 {
+    1.5
+}
+
+fn axle() -> impl Strategy<Value = Axle> {
+    (1000.0..5000.0f64, 1usize..4, proptest::bool::ANY).prop_map(|(fz, n, on)| Axle { fz, n, on })
+}
+
+corpus! {
+    passive_field_reads(a: Axle = axle(), x: f64 = -1.0..1.0) -> f64 {
+        passive_reads(&a, x) + cast_of_an_f64_field(&a, x)
+    }
+    deref_of_a_reference_argument(t: Tyre = tyre(), fz: f64 = 1000.0..5000.0) -> f64 {
+        deref_argument(&t, fz)
+    }
+    method_named_like_an_intrinsic(t: Tyre = tyre(), fz: f64 = 1000.0..5000.0) -> f64 {
+        intrinsic_named_method(&t, fz)
+    }
+    const_arguments_at_the_call(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        turbofish(x)
+    }
+    wrt_self(t: Tyre = tyre(), fz: f64 = 1000.0..5000.0) -> f64 {
+        t.peak(fz) + constant_force()
+    }
+}
+
+#[test]
+fn review_fixes_public_companions() {
+    let t = Tyre {
+        b: 10.0,
+        c: 1.9,
+        d: 1.0,
+        e: 0.97,
+    };
+    // `wrt(self)`: the public VJP has the receiver's slot only.
+    let (_, (bt,)) = t.peak_vjp(3000.0, 1.0);
+    assert_eq!(bt.d, 3000.0 * t.c.sin());
+    let (y, ()) = constant_force_vjp(1.0);
+    assert_eq!(y, 1.5);
+    // The f64 field's cast keeps its derivative: d/d fz of fz·sin(x).
+    let a = Axle {
+        fz: 2000.0,
+        n: 2,
+        on: true,
+    };
+    let (_, (ba, _)) = cast_of_an_f64_field_vjp(&a, 0.3, 1.0);
+    assert_eq!(ba.fz, 0.3f64.sin());
+}
+
+/// A local state with passive fields, changed in the body.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Iterate {
+    pub v: f64,
+    pub steps: usize,
+    pub done: bool,
+}
+
+#[differentiable]
+pub fn passive_writes(x: f64, k: f64) -> f64 {
+    let mut s = Iterate {
+        v: x,
+        steps: 0,
+        done: false,
+    };
+    let n = 2;
+    let t = Iterate {
+        v: k,
+        steps: n + 1,
+        done: true,
+    };
+    while !s.done {
+        s.v = (k * s.v).sin() + 0.5 * x;
+        s.steps += 1;
+        if s.steps >= t.steps {
+            s.done = true;
+        }
+    }
+    s.v * t.v + s.steps as f64
+}
+
+corpus! {
+    passive_field_writes(x: f64 = -1.0..1.0, k: f64 = 0.2..0.9) -> f64 {
+        passive_writes(x, k)
+    }
+}

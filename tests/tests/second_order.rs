@@ -103,8 +103,8 @@ fn second_order_signatures() {
 /// the primal ran, differentiated twice.
 #[adrift::differentiable(order = 2)]
 pub fn damped_iteration(x: f64, k: f64) -> f64 {
-    // Grows geometrically, so the exit is crossed decisively (not crept
-    // up to, where a finite difference would straddle it).
+    // Grows geometrically, so the exit is crossed, not crept up to (near the
+    // threshold a finite difference straddles it, and the check skips it).
     let mut y = x;
     let mut i = 0;
     while i < 30 {
@@ -118,14 +118,43 @@ pub fn damped_iteration(x: f64, k: f64) -> f64 {
 }
 
 proptest! {
+    /// The HVP is the JVP of the gradient and (the Hessian being symmetric)
+    /// also its transpose: `check::gradient` compares it with finite
+    /// differences of the VJP, skipping points whose stencil straddles the
+    /// exit (where no finite difference is a derivative), and checks the
+    /// symmetry by the dot-product identity.
     #[test]
     fn hessian_through_a_while_loop(x in 0.2..1.0f64, k in 0.2..0.9f64, seed in any::<u64>()) {
         let p = (x, k);
         let v = direction(&p, seed);
         let grad = |p: &(f64, f64)| damped_iteration_vjp(p.0, p.1, 1.0).1;
-        let hv = damped_iteration_hvp(x, k, v.0, v.1, 1.0).1;
-        let fd = check::directional_fd(grad, &p, &v);
-        let scale = inf(&adrift::flatten(&grad(&p)));
-        prop_assert!(close(&adrift::flatten(&hv), &fd, scale), "{hv:?} vs {fd:?}");
+        let hv = |p: &(f64, f64), v: &(f64, f64)| (grad(p), damped_iteration_hvp(p.0, p.1, v.0, v.1, 1.0).1);
+        let r = check::gradient(grad, hv, hv, &p, &v, &direction(&p, seed ^ 5));
+        prop_assert!(r.result().is_ok(), "{:#?}", r);
     }
+}
+
+/// The check above compares with finite differences at most points (only
+/// those whose stencil straddles the exit are skipped).
+#[test]
+fn the_while_loop_hessian_is_compared_almost_everywhere() {
+    let grad = |p: &(f64, f64)| damped_iteration_vjp(p.0, p.1, 1.0).1;
+    let hv =
+        |p: &(f64, f64), v: &(f64, f64)| (grad(p), damped_iteration_hvp(p.0, p.1, v.0, v.1, 1.0).1);
+    let mut compared = 0;
+    for seed in 0..200u64 {
+        let mut u = adrift_tests::uniform_stream(seed);
+        let p = (0.6 + 0.4 * u(), 0.55 + 0.35 * u());
+        let r = check::gradient(
+            grad,
+            hv,
+            hv,
+            &p,
+            &direction(&p, seed),
+            &direction(&p, !seed),
+        );
+        r.assert_ok();
+        compared += usize::from(r.fd_smooth);
+    }
+    assert!(compared >= 180, "compared at only {compared} of 200 points");
 }
