@@ -92,6 +92,19 @@ impl Jvp<'_> {
         let active = act.active(s.lhs);
         let dy = &sh.dot[s.lhs];
         if let (Op::Call { func, args, method }, true) = (&s.op, active) {
+            if *method && self.public_calls {
+                let name = func
+                    .segments
+                    .last()
+                    .map(|s| s.ident.to_string())
+                    .unwrap_or_default();
+                let msg = format!(
+                    "an `order = 2` function cannot call a method (`.{name}(..)`) yet: methods \
+                     have no second-order companions; call a free `#[differentiable(order = 2)]` \
+                     function taking the struct (`fn {name}(t: &Tyre, ..)`) instead"
+                );
+                return quote_spanned!(s.span=> ::core::compile_error!(#msg););
+            }
             let via = if self.public_calls {
                 render::Via::Jvp
             } else {

@@ -299,6 +299,14 @@ impl<'a> Lowerer<'a> {
                 // function keeps them as written; the companions, which
                 // compute the same values, skip them.
                 syn::Stmt::Macro(m) if is_assertion(&m.mac.path) => {}
+                // An error the first expansion already reported (a generated
+                // JVP differentiated again under `order = 2`).
+                syn::Stmt::Macro(m)
+                    if m.mac
+                        .path
+                        .segments
+                        .last()
+                        .is_some_and(|s| s.ident == "compile_error") => {}
                 syn::Stmt::Macro(m) => self.errs.push(
                     m.mac.path.span(),
                     format!(
