@@ -115,6 +115,8 @@ pub struct Out<'a> {
 pub struct Companions {
     pub jvp: TokenStream,
     pub rest: TokenStream,
+    /// `f_hvp` (with `order = 2`), which needs the second expansion.
+    pub hvp: TokenStream,
 }
 
 /// Which companion: the public one (constant arguments have no slots) or
@@ -504,10 +506,16 @@ impl Out<'_> {
         out.extend(self.pullback_fn(&naming::pullback(f), public, bs, &n, names));
         out.extend(self.vjp_fn(&n));
         out.extend(self.chain(bs, &n, names));
-        if self.order2 {
-            out.extend(self.hvp_fn(&n));
+        let hvp = if self.order2 {
+            self.hvp_fn(&n)
+        } else {
+            TokenStream::new()
+        };
+        Companions {
+            jvp,
+            rest: out,
+            hvp,
         }
-        Companions { jvp, rest: out }
     }
 
     /// `f_hvp(x.., v.., w) -> (f(x), H_w·v)`: the derivative of `wᵀ J(x) v`

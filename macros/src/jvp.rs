@@ -103,7 +103,8 @@ impl Jvp<'_> {
                      have no second-order companions; call a free `#[differentiable(order = 2)]` \
                      function taking the struct (`fn {name}(t: &Tyre, ..)`) instead"
                 );
-                return quote_spanned!(s.span=> ::core::compile_error!(#msg););
+                let (y, dy) = (&body.vars[s.lhs].name, &self.sh.dot[s.lhs]);
+                return quote_spanned!(s.span=> let (#y, #dy) = ::core::compile_error!(#msg););
             }
             let via = if self.public_calls {
                 render::Via::Jvp

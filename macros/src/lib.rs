@@ -144,12 +144,15 @@ pub(crate) fn expand_fn(
             order2: attr.order2,
         };
         let c = e.companions(body.as_ref(), &mut names);
-        if attr.order2 && body.is_some() {
+        // (Not again if the JVP already carries an error: one message.)
+        let failed = c.jvp.to_string().contains("compile_error");
+        if attr.order2 && body.is_some() && !failed {
             // Second order: the JVP is itself a differentiable function.
             match syn::parse2::<syn::ItemFn>(c.jvp.clone()) {
                 Ok(j) => out.extend(expand_fn(proc_macro2::TokenStream::new(), j, s.assoc)),
                 Err(e) => out.extend(e.to_compile_error()),
             }
+            out.extend(c.hvp);
         } else {
             out.extend(c.jvp);
         }
