@@ -641,6 +641,19 @@ impl Lowerer<'_> {
             );
             return None;
         };
+        // `<R as ::adrift::Tangent>::zero()`: a constant the macro itself
+        // writes (the hidden result of an early return), met again when
+        // `order = 2` differentiates a generated JVP.
+        if fp.qself.is_some()
+            && c.args.is_empty()
+            && fp.path.segments.last().is_some_and(|s| s.ident == "zero")
+            && fp.path.segments.iter().any(|s| s.ident == "Tangent")
+        {
+            return Some(Val::Diff(
+                Operand::Const(c.to_token_stream()),
+                Shape::Opaque,
+            ));
+        }
         if fp.qself.is_some() {
             self.errs.push_spanned(
                 &c.func,

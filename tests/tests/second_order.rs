@@ -158,3 +158,31 @@ fn the_while_loop_hessian_is_compared_almost_everywhere() {
     }
     assert!(compared >= 180, "compared at only {compared} of 200 points");
 }
+
+/// Second order through early returns (found by a newcomer review: the
+/// hidden result's zero was refused when the JVP was differentiated again).
+#[adrift::differentiable(order = 2)]
+pub fn early_returns(x: f64, k: f64) -> f64 {
+    if x > 1.5 {
+        return x * k;
+    }
+    let mut s = x;
+    for _ in 0..10 {
+        s = s * (1.0 + k) + 0.1 * (s * x).sin();
+        if s > 4.0 {
+            return s * s * k;
+        }
+    }
+    s * k
+}
+
+proptest! {
+    #[test]
+    fn hessian_through_early_returns(x in 0.2..2.0f64, k in 0.2..0.9f64, seed in any::<u64>()) {
+        let p = (x, k);
+        let grad = |p: &(f64, f64)| early_returns_vjp(p.0, p.1, 1.0).1;
+        let hv = |p: &(f64, f64), v: &(f64, f64)| (grad(p), early_returns_hvp(p.0, p.1, v.0, v.1, 1.0).1);
+        let r = check::gradient(grad, hv, hv, &p, &direction(&p, seed), &direction(&p, seed ^ 9));
+        prop_assert!(r.result().is_ok(), "{:#?}", r);
+    }
+}
