@@ -113,6 +113,50 @@ apply_impls!(A 0, B 1, C 2, D 3, E 4);
 ///     atan2(y: f64 = -3.0..3.0, x: f64 = 0.1..3.0) -> f64 { y.atan2(x) }
 /// }
 /// ```
+/// The generated corpus (corpus_gen.rs): functions of one signature
+/// `fn(x: [f64; 3], y: f64) -> R`, each with its companions named, checked
+/// like `corpus!` (finite differences, the dot-product identity, bit-equal
+/// primals) at 256 random points each, through function pointers so the
+/// checks are instantiated once for all of them. A failure names the function.
+#[macro_export]
+macro_rules! generated_corpus {
+    (mod $m:ident ($x:ident, $y:ident) -> $ret:ty; $( $name:ident $jvp:ident $vjp:ident $body:block )*) => {
+        pub mod $m {
+            #[allow(unused_imports)]
+            use super::*;
+            $(
+                #[adrift::differentiable]
+                pub fn $name($x: [f64; 3], $y: f64) -> $ret $body
+            )*
+
+            type X = ([f64; 3], f64);
+            type Entry = (&'static str, fn(&X) -> $ret, fn(&X, &X) -> ($ret, $ret), fn(&X, &$ret) -> ($ret, X));
+            pub const ALL: &[Entry] = &[
+                $( (stringify!($name), |p| $name(p.0, p.1), |p, v| $jvp(p.0, p.1, v.0, v.1), |p, w| {
+                    let (y, (bx, by)) = $vjp(p.0, p.1, *w);
+                    (y, (bx, by))
+                }), )*
+            ];
+
+            #[cfg(test)]
+            proptest::proptest! {
+                #[test]
+                fn derivatives(
+                    x in ([-1.5..1.5f64, -1.5..1.5f64, -1.5..1.5f64], -1.5..1.5f64),
+                    seed in proptest::prelude::any::<u64>(),
+                ) {
+                    let v = $crate::direction(&x, seed);
+                    for (name, f, jvp, vjp) in ALL {
+                        let w = $crate::random_like(&f(&x), seed.rotate_left(17));
+                        let report = adrift::check::gradient(*f, *jvp, *vjp, &x, &v, &w);
+                        proptest::prop_assert!(report.result().is_ok(), "{}: {:?}: {:#?}", name, report.result(), report);
+                    }
+                }
+            }
+        }
+    };
+}
+
 #[macro_export]
 macro_rules! corpus {
     ($( $name:ident ( $($arg:ident : $ty:ty = $strat:expr),+ $(,)? ) -> $ret:ty $body:block )*) => {

@@ -11,7 +11,6 @@
 #![allow(unused_mut, unused_variables, unused_assignments, clippy::all)]
 
 use adrift::differentiable;
-use adrift_tests::corpus;
 use adrift_vehicle::tyre::{Tyre, pacejka};
 
 const TYRE: Tyre = Tyre {
@@ -65,8 +64,9 @@ pub fn rotate(p: [f64; 2], angle: f64) -> [f64; 2] {
     [c * p[0] - s * p[1], s * p[0] + c * p[1]]
 }
 
-corpus! {
-    gen_000(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+adrift_tests::generated_corpus! {
+    mod scalar(x, y) -> f64;
+    gen_000 gen_000_jvp gen_000_vjp {
         let mut v1 = ((x[1]) * (x[2])).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
         v1 += ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + (x[2]) / (1.0 + (2.0_f64) * (2.0_f64))).tanh();
         let mut v2 = (2.0_f64) / (1.0 + (x[2]) * (x[2])) - x[0] - v1;
@@ -100,31 +100,7 @@ corpus! {
         v2 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
         v2 * v1 + (std::f64::consts::FRAC_PI_4) * (x[1])
     }
-    gen_001(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
-        let mut v1 = (y + x[2]).max(0.3_f64);
-        let mut v2 = (x[1] + v1).sin();
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        if v2 + v2 > (v2) * (v2) {
-            v2 = ((v1 + v2) / (1.0 + (x[0] - v2) * (x[0] - v2))).tanh();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v2) * (v2)).atan()).tanh(),
-                1 => v1 -= 0.5 * (((v1).abs()).hypot(1.0)).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + 1.5_f64) / (1.0 + (v1 - y) * (v1 - y))).sin(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1) + 1.0).sqrt() + (v1).mul_add(2.0_f64, 0.25)).sin(),
-                1 => v1 -= 0.5 * (((v2) / (1.0 + (v2) * (v2))) / (1.0 + (v1 - v1) * (v1 - v1))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (y) + 1.0).sqrt() - v2 - v2).sin(),
-            }
-        }
-        [v1 * v1, v2 - y + v1]
-    }
-    gen_002(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_002 gen_002_jvp gen_002_vjp {
         let mut v1 = (y).mul_add(1.5_f64, 0.25) - (x[2]) * (x[1]);
         v1 -= 0.5 * ((v1).sin() - (x[2]) / (1.0 + (v1) * (v1))).atan();
         let mut v2 = if x[0] + v1 < (y) / (1.0 + (0.3_f64) * (0.3_f64)) { ((v1) * (v1)) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1)))) } else { (v1 + v1).cos() };
@@ -135,7 +111,7 @@ corpus! {
         }
         v1 * v1 + (x[0]).tanh().exp()
     }
-    gen_003(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_003 gen_003_jvp gen_003_vjp {
         let mut v1 = (x[0] - 2.0_f64).tanh();
         for i in 0..3 {
             if x[i] * v1 > 1.1 {
@@ -160,7 +136,7 @@ corpus! {
         v1 = mix(v1, x[0]);
         v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
     }
-    gen_004(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_004 gen_004_jvp gen_004_vjp {
         let mut v1 = ((x[0]) * (x[2])) * ((y).sin());
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
@@ -179,7 +155,7 @@ corpus! {
         }
         v1 * v1 + (x[1]) / (1.0 + (v1) * (v1))
     }
-    gen_005(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_005 gen_005_jvp gen_005_vjp {
         let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * (x[0] - x[2]);
         v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
@@ -203,7 +179,7 @@ corpus! {
         }
         v1 * v1 + 1.0 / (1.0 + (v1) * (v1))
     }
-    gen_006(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_006 gen_006_jvp gen_006_vjp {
         let mut v1 = ((x[0]) * (x[2])) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
         let mut v2 = (v1 - v1) / (1.0 + (y + v1) * (y + v1));
         let wv3 = Wheel { c: 1.5 + (((v2) * (x[2])).atan2(2.0)).tanh(), steered: true };
@@ -231,7 +207,7 @@ corpus! {
         v1 += 0.5 * rv7;
         v1 * v1 + (x[1]).tanh().exp()
     }
-    gen_007(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_007 gen_007_jvp gen_007_vjp {
         let mut v1 = ((x[1]) * (x[0])).tanh().powi(2);
         let mut v2 = (1.0 / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25);
         let mut v3 = x;
@@ -261,7 +237,7 @@ corpus! {
         let mut v11 = v6 - std::f64::consts::FRAC_PI_4 - ((v4) * (v4) + 1.0).sqrt();
         v1 * v4 + v9 - v9
     }
-    gen_008(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_008 gen_008_jvp gen_008_vjp {
         let mut v1 = (y) * (x[2]) + x[0] - x[1];
         if ((x[1]) * (x[1]) + 1.0).powf(0.75) > 1.2 {
             return ((v1) / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
@@ -287,7 +263,7 @@ corpus! {
         }
         v3 * v3 + (y) * (-0.75_f64)
     }
-    gen_009(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_009 gen_009_jvp gen_009_vjp {
         let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).atan();
         if x[2] + v1 > (v1).max(0.3_f64) {
             v1 -= 0.5 * (((y) / (1.0 + (x[1]) * (x[1]))) * ((v1) * (v1))).atan();
@@ -323,7 +299,7 @@ corpus! {
         }
         v1 * v1 + ((y) * (y) + 1.0).sqrt()
     }
-    gen_010(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_010 gen_010_jvp gen_010_vjp {
         let mut v1 = x[1] + x[1] - (x[1]).atan();
         let mut k = 0;
         while k < 3 {
@@ -345,7 +321,7 @@ corpus! {
         let mut v5 = v1 - y + v1 - x[0];
         v5 * v5 + (v5) * (y)
     }
-    gen_011(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_011 gen_011_jvp gen_011_vjp {
         let mut v1 = x[2] + x[1] - (x[0]) / (1.0 + (x[2]) * (x[2]));
         for (i, &xi) in x.iter().enumerate() {
             if xi > 2.0_f64 {
@@ -369,7 +345,7 @@ corpus! {
         }
         v1 * v1 + (1.5_f64).tanh().exp()
     }
-    gen_012(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_012 gen_012_jvp gen_012_vjp {
         let mut v1 = ((-0.75_f64) * (x[1])) / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
         let fv2 = |a: f64| (a * v1).tanh().powi(2);
         v1 = 0.5 * v1 + 0.5 * fv2(v1);
@@ -402,7 +378,7 @@ corpus! {
         v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
         v1 * v1 + v1 + v1
     }
-    gen_013(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
+    gen_013 gen_013_jvp gen_013_vjp {
         let mut v1 = ((x[0]) * (x[2])) * ((y).max(std::f64::consts::FRAC_PI_4));
         for i in 0..3 {
             match i {
@@ -430,7 +406,7998 @@ corpus! {
         }
         v1 * v4 + (v4) * (v1)
     }
-    gen_014(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_016 gen_016_jvp gen_016_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + x[1] + x[2];
+        let mut v2 = ((v1 - v1) * (v1 - v1) + 1.0).sqrt();
+        let mut v3 = ((v2) * (v2)) / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2))));
+        for xi in x {
+            v2 = v2 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v4 = ((v3) / (1.0 + (v3) * (v3))) * (f64::sin_cos(v2).1);
+        v2 * v3 + y + v4
+    }
+    gen_017 gen_017_jvp gen_017_vjp {
+        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt();
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - 2.0_f64 + 0.5_f64;
+        let [v4, v5] = rotate([v3, x[1]], 0.3);
+        v3 = v4 - v5;
+        let wv6 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1)))).tanh(), steered: true };
+        v3 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v3);
+        let zv7 = (v3).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v3 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v1 * v1 + v1 + v3
+    }
+    gen_018 gen_018_jvp gen_018_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).ln()).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).mul_add(0.5_f64, 0.25)).tanh().powi(2)).atan();
+            k += 1;
+        }
+        let mut v2 = (((v1) * (v1) + 1.0).powf(0.75)).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 - v2 - (v1) * (v2)).sin(),
+                1 => v1 -= 0.5 * ((v2) / (1.0 + (v2) * (v2)) - (x[1]) * (v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[0]).sin() + v2 + v1).tanh(),
+            }
+        }
+        let mut v3 = ((v1) * (v2)).atan();
+        v3 * v3 + v1 - x[0]
+    }
+    gen_019 gen_019_jvp gen_019_vjp {
+        let mut v1 = ((x[0]).atan()).cos();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (v1) * (v1)) + v1 - v1).sin(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) * (v1 + v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).cos()).tanh(),
+            }
+        }
+        let mut v2 = x;
+        v2[2] = ((x[0] - v1).cos()).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + ((v3) * (x[0])) * ((v3) * (x[0])))).atan(),
+                1 => v1 -= 0.5 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((x[0] - v1) * (v1 + y)).tanh(),
+            }
+        }
+        v3 * v1 + (v1) / (1.0 + (0.3_f64) * (0.3_f64))
+    }
+    gen_020 gen_020_jvp gen_020_vjp {
+        let mut v1 = 0.5_f64 - x[0] - x[2] - x[0];
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv3[0] * mv3[1];
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_021 gen_021_jvp gen_021_vjp {
+        let mut v1 = x[1] + x[0] + x[0] + x[2];
+        let mv2 = x.map(|v| (v + v1).mul_add(1.5_f64, 0.25));
+        v1 += 0.25 * mv2[0] * mv2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        let mv4 = x.map(|v| 1.0 / (1.0 + (v + v1) * (v + v1)));
+        v1 += 0.25 * mv4[1] * mv4[0];
+        v1 * v1 + (v1).hypot(1.0)
+    }
+    gen_022 gen_022_jvp gen_022_vjp {
+        let mut v1 = (x[2] - x[0]).sin();
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
+        v1 = mix(v1, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        let mv2 = x.map(|v| (v + x[1]).cos());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        v1 * v1 + (v1).tanh().powi(2)
+    }
+    gen_025 gen_025_jvp gen_025_vjp {
+        let mut v1 = x[0] - x[1] - x[1] + x[2];
+        v1 *= 0.5 + 0.25 * ((2.0_f64 - v1) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((y).hypot(1.0) - (v1).abs()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (x[2] - v1 - v1 + v1).sin(),
+                1 => v1 -= 0.5 * (-0.75_f64 - v1 + v1 + v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).sin(),
+            }
+        }
+        if (x[1]).atan() > x[0] - v1 {
+            v1 += ((v1) / (1.0 + (x[1]) * (x[1])) + (x[2]) * (y)).tanh();
+        } else {
+            v1 -= 0.5 * ((x[1] + v1).hypot(1.0)).tanh();
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_027 gen_027_jvp gen_027_vjp {
+        let mut v1 = (x[1]).mul_add(-0.75_f64, 0.25) + ((x[0]) * (x[0]) + 1.0).sqrt();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - -0.75_f64) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
+                1 => v1 -= 0.5 * ((v1).cos() - 0.3_f64 + v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((y).mul_add(0.3_f64, 0.25)) * ((y).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).tanh(),
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (0.5_f64 + v1 - v1 + v1).atan(), steered: true };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = ((v1).tanh()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        let mut v4 = if (v3) * (v1) < (v3) * (x[1]) { ((x[2]).atan2(2.0)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1)))) } else { ((v3) * (x[2])).mul_add(2.0_f64, 0.25) };
+        for i in 0..3 {
+            if x[i] * v4 > 1.1 {
+                return v3 - v4 - (v3).tanh();
+            }
+        }
+        v4 = (((x[2]) * (v3)) / (1.0 + (v4 + v1) * (v4 + v1))).tanh();
+        v4 * v4 + (x[0]).tanh().powi(2)
+    }
+    gen_029 gen_029_jvp gen_029_vjp {
+        let mut v1 = y + x[2] - -0.75_f64 + -0.75_f64;
+        let mut v2 = (v1) * (v1) - ((1.5_f64) * (1.5_f64) + 1.0).sqrt();
+        let mut v3 = if 0.3_f64 - v2 < v1 + v2 { ((v1).cos()).hypot(1.0) } else { (y - v1) * (v2 + v2) };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * f64::sin_cos(xi * v2).1 + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += (((x[1] - v3) * (x[1] - v3) + 1.0).sqrt()).sin(),
+            m if x[m] > v3 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v2 += pacejka((0.3_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v3 * v2 + (v3).tanh().exp()
+    }
+    gen_030 gen_030_jvp gen_030_vjp {
+        let mut v1 = (x[0] + x[0]).tanh();
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
+        v1 += 0.25 * mv2[2] * mv2[1];
+        let mut v3 = (v1) * (0.3_f64) + (v1) / (1.0 + (v1) * (v1));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = if (v3) * (v3) < (-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64)) { (v1) / (1.0 + (v1) * (v1)) + v3 + v3 } else { ((v1) * (v3)).abs() };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[1]).sin()) / (1.0 + ((v3) / (1.0 + (v1) * (v1))) * ((v3) / (1.0 + (v1) * (v1))))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x;
+        v5[1] = ((v3 + v1) / (1.0 + (v1 + v3) * (v1 + v3))).tanh();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 * v4 + (v6) / (1.0 + (v1) * (v1))
+    }
+    gen_031 gen_031_jvp gen_031_vjp {
+        let mut v1 = ((x[2]) * (x[0])) * ((x[2]).tanh().powi(2));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()))).sin(),
+                1 => v1 -= 0.5 * ((v1) * (y) - v1 - v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((x[1]) * (x[1]) + 1.0).sqrt()).tanh().exp()).atan(),
+            }
+        }
+        if (v1).sin() > ((v1) * (v1) + 1.0).ln() {
+            v1 = (f64::sin_cos(v1).1 - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if (v1) / (1.0 + (x[2]) * (x[2])) > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = ((x[0] - x[0]) * ((v1).mul_add(0.5_f64, 0.25))).sin();
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (y) * (y)) + (-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[1]) * (v1)).tanh()).sin(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + x[1] + v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_034 gen_034_jvp gen_034_vjp {
+        let mut v1 = ((x[0]).atan()) / (1.0 + ((x[1]).max(std::f64::consts::FRAC_PI_4)) * ((x[1]).max(std::f64::consts::FRAC_PI_4)));
+        let [v2, v3] = rotate([v1, x[0]], 0.3);
+        v1 = v2 - v3;
+        if (v1) / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (x[0]) * (x[0])) {
+            v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).sin();
+        } else {
+            v1 -= 0.5 * ((v1).mul_add(0.3_f64, 0.25) - (y) * (x[1])).tanh();
+        }
+        let fv4 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((x[2]) / (1.0 + (v1) * (v1)) + (v1) * (v1)).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 = ((((y) * (y) + 1.0).sqrt()).abs()).sin();
+        let mut v6 = if (v1).tanh() < (v1) * (y) { (f64::sin_cos(1.5_f64).1) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0])))) } else { x[0] - v1 - (v1) * (v1) };
+        v6 * v6 + x[2] - x[2]
+    }
+    gen_035 gen_035_jvp gen_035_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) - (x[1]) * (0.3_f64);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut v2 = ((y - v1) * (y - v1) + 1.0).ln();
+        v2 * v2 + (x[0]).tanh().powi(2)
+    }
+    gen_036 gen_036_jvp gen_036_vjp {
+        let mut v1 = ((x[2]).max(0.3_f64)).sin();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (x[0] - v1 - x[0] - 0.5_f64).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * (v1 + y - (v1) * (x[2])).atan();
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((y) * (v1)).tanh().exp()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (v1).mul_add(0.5_f64, 0.25)
+    }
+    gen_037 gen_037_jvp gen_037_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[0]).abs()) * ((v1).max(0.3_f64));
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(-0.75_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).tanh().powi(2)) * (v1 + y)).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_039 gen_039_jvp gen_039_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
+        let mut v2 = ((v1) * (v1)) * (v1 - v1);
+        let fv3 = |a: f64| (a * v2).mul_add(0.3_f64, 0.25);
+        v2 = 0.5 * v2 + 0.5 * fv3(std::f64::consts::FRAC_PI_4);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v2))).tanh(),
+                1 => v1 -= 0.5 * (((v2) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) / (1.0 + ((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) * (v2) + x[0] + v1).atan(),
+            }
+        }
+        v1 * v2 + (v1) / (1.0 + (v2) * (v2))
+    }
+    gen_041 gen_041_jvp gen_041_vjp {
+        let mut v1 = (x[2] - 0.5_f64) * (x[2] - x[2]);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (f64::sin_cos((v1).sin()).1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (y + v1 - x[1] + v1).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (x[1]) * (v1)
+    }
+    gen_042 gen_042_jvp gen_042_vjp {
+        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))).cos();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((1.0 / (1.0 + (x[2]) * (x[2]))).tanh()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - y) * ((x[0]) / (1.0 + (v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * ((y + v1).hypot(1.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + y) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64))).tanh(),
+            }
+        }
+        v1 -= 0.5 * (((v1).max(2.0_f64)) * ((x[1]) * (v1))).sin();
+        v1 * v1 + v1 + v1
+    }
+    gen_043 gen_043_jvp gen_043_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4).atan()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        if (v1) / (1.0 + (v1) * (v1)) > v1 + y {
+            v1 *= 0.5 + 0.25 * ((((x[0]) * (x[0]) + 1.0).sqrt()).abs()).atan();
+        } else {
+            v1 -= 0.5 * ((v1).hypot(1.0) + x[0] - y).sin();
+        }
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return f64::sin_cos(v1).1 - v1 + v1;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(std::f64::consts::FRAC_PI_4);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mv5 = x.map(|v| (v + y).mul_add(0.5_f64, 0.25));
+        v1 += 0.25 * mv5[0] * mv5[2];
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_044 gen_044_jvp gen_044_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (y - v1 + ((v1) * (v1) + 1.0).sqrt()).sin();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (f64::sin_cos(v1 - v1).1).atan();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1 + v1) * (v1 - v1)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (y).hypot(1.0)
+    }
+    gen_045 gen_045_jvp gen_045_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * ((x[1]).tanh().exp());
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        v1 = ((v1) * (v1) + x[2] + x[1]).atan();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).ln() - (y) / (1.0 + (v1) * (v1))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        if (x[2]).sin() > (x[0]) / (1.0 + (v1) * (v1)) {
+            v1 = ((v1 + v1) * (((v1) * (v1) + 1.0).sqrt())).tanh();
+        } else {
+            v1 += ((v1 + x[1]).cos()).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh()) * ((std::f64::consts::FRAC_PI_4).tanh().powi(2))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v1 * v1 + (v1).sin()
+    }
+    gen_047 gen_047_jvp gen_047_vjp {
+        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[2]).tanh().exp()) * ((x[2]).tanh().exp()));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 + (v1) * (0.3_f64)).atan(),
+                1 => v1 -= 0.5 * (v1 + v1 + v1 - v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((std::f64::consts::FRAC_PI_4) / (1.0 + (y) * (y))) * (v1 + v1)).sin(),
+            }
+        }
+        if (x[2]).max(1.5_f64) > (v1).atan() {
+            v1 += (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).sin();
+        } else {
+            v1 = (v1 - x[0] - 1.0 / (1.0 + (y) * (y))).tanh();
+        }
+        let mut v2 = v1 - v1 - (v1) / (1.0 + (x[0]) * (x[0]));
+        v2 * v1 + 1.0 / (1.0 + (v2) * (v2))
+    }
+    gen_048 gen_048_jvp gen_048_vjp {
+        let mut v1 = (x[1] - x[2]).sin();
+        let mut v2 = x;
+        v2[0] = (((v1).sin()).tanh().exp()).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut v5 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + ((x[1]) * (2.0_f64)) * ((x[1]) * (2.0_f64)));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(2.0_f64, 0.25);
+        }
+        let zv6 = (v3).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        v1 * v1 + (v1) / (1.0 + (y) * (y))
+    }
+    gen_049 gen_049_jvp gen_049_vjp {
+        let mut v1 = (x[0] + 0.3_f64).hypot(1.0);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - 0.5_f64) * (((v1) * (v1) + 1.0).sqrt())).atan(),
+                1 => v1 -= 0.5 * (x[1] - y - (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2] - v1).atan()).atan(),
+            }
+        }
+        v1 = (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (v1 + y) * (v1 + y))).atan();
+        let fv2 = |a: f64| ((a * std::f64::consts::FRAC_PI_4) * (a * std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_051 gen_051_jvp gen_051_vjp {
+        let mut v1 = (x[1]) * (1.5_f64) - x[1] + y;
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(-0.75_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 * v1 + v1 - v1
+    }
+    gen_052 gen_052_jvp gen_052_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).cos();
+        let mut v2 = (v1 - v1).hypot(1.0);
+        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        let [v3, v4] = rotate([v1, v2], 0.3);
+        v1 = v3 - v4;
+        let mut v5 = (v2 + x[2]).max(std::f64::consts::FRAC_PI_4);
+        let mut v6 = ((v2).tanh()).atan2(2.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + (v5 + x[2]) * (v5 + x[2]))).sin();
+            k += 1;
+        }
+        v6 * v6 + (x[2]) / (1.0 + (v2) * (v2))
+    }
+    gen_053 gen_053_jvp gen_053_vjp {
+        let mut v1 = x[2] + x[2] - x[1] - x[0];
+        if x[1] + y > 1.2 {
+            return ((v1) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25);
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((((x[2]) * (x[2]) + 1.0).ln()) * ((0.5_f64).hypot(1.0))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1) * (-0.75_f64) > x[1] - 0.3_f64 {
+            v1 -= 0.5 * ((v1 - v1).abs()).atan();
+        } else {
+            v1 -= 0.5 * (1.0 / (1.0 + (v1 + x[1]) * (v1 + x[1]))).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_054 gen_054_jvp gen_054_vjp {
+        let mut v1 = (x[0]).tanh().powi(2) + (x[0]) * (x[0]);
+        v1 -= 0.5 * (((0.5_f64) / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).tanh();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = v1 - y + v1 - y;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (x[2] + v3 + (x[1]).tanh()).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (std::f64::consts::FRAC_PI_4) + v3 - v3).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((y).tanh() + (0.3_f64) / (1.0 + (x[0]) * (x[0]))).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * (((y) * (y)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        let fv5 = |a: f64| (a * v3).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv5(x[2]);
+        let mut v6 = y - v3 + v3 - v3;
+        v1 * v3 + (v6) * (v6)
+    }
+    gen_055 gen_055_jvp gen_055_vjp {
+        let mut v1 = ((2.0_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64).tanh().exp());
+        v1 = mix(v1, x[0]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0]).atan() - (x[1]).abs()).tanh(),
+                1 => v1 -= 0.5 * (1.0 / (1.0 + (v1) * (v1)) + f64::sin_cos(-0.75_f64).1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (x[0] - x[0] + v1 - x[1]).atan(),
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_058 gen_058_jvp gen_058_vjp {
+        let mut v1 = ((x[2]).atan2(2.0)) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((0.5_f64) * (x[1]) + (x[1]) * (1.5_f64)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).tanh().powi(2)) * (f64::sin_cos(v1).1)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((y - v1) / (1.0 + ((y).cos()) * ((y).cos()))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        v1 -= 0.5 * (1.0 / (1.0 + (v1 + x[0]) * (v1 + x[0]))).tanh();
+        v1 * v1 + (y).abs()
+    }
+    gen_059 gen_059_jvp gen_059_vjp {
+        let mut v1 = (((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]) / (1.0 + (x[2]) * (x[2]))) + 1.0).ln();
+        let mut v2 = (v1) * (v1) + v1 - v1;
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v2 + v2) * (f64::sin_cos(v2).1)).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 -= 0.5 * (f64::sin_cos((v2).atan()).1).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh()).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_060 gen_060_jvp gen_060_vjp {
+        let mut v1 = x[2] - x[2] + x[1] + y;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v1) * (v1) + 1.0).ln()).abs()).sin(),
+                1 => v1 -= 0.5 * (((y + v1) * (y + v1) + 1.0).powf(0.75)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (1.5_f64))).atan(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let fv3 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((x[1]).hypot(1.0)) * ((x[1]).hypot(1.0)) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut v5 = (v1).abs() - (v1) / (1.0 + (v1) * (v1));
+        v5 * v5 + ((y) * (y) + 1.0).sqrt()
+    }
+    gen_062 gen_062_jvp gen_062_vjp {
+        let mut v1 = 1.0 / (1.0 + (1.5_f64) * (1.5_f64)) - (x[2]).atan2(2.0);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let fv4 = |a: f64| (a * x[2]).abs();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y + v1) / (1.0 + ((v1).mul_add(0.5_f64, 0.25)) * ((v1).mul_add(0.5_f64, 0.25)))).sin();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_063 gen_063_jvp gen_063_vjp {
+        let mut v1 = (x[2]).hypot(1.0) + (x[2]).atan2(2.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).cos()) / (1.0 + (v1 + y) * (v1 + y))).sin();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (((x[0]).atan2(2.0)).max(0.3_f64)).tanh();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y - v1) * (y - v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+        }
+        let mut v2 = ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75);
+        v1 * v2 + (v1).cos()
+    }
+    gen_064 gen_064_jvp gen_064_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).abs();
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = ((v1).tanh()) / (1.0 + ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)));
+        v3 -= 0.5 * (((x[2]) * (0.3_f64)) / (1.0 + ((v3) / (1.0 + (x[2]) * (x[2]))) * ((v3) / (1.0 + (x[2]) * (x[2]))))).sin();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+        }
+        v3 * v3 + (v1) * (y)
+    }
+    gen_065 gen_065_jvp gen_065_vjp {
+        let mut v1 = ((y) * (1.5_f64)).atan2(2.0);
+        let fv2 = |a: f64| (a * y).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((-0.75_f64).hypot(1.0) + (v1).tanh().exp()).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).atan2(2.0) + (v1).mul_add(-0.75_f64, 0.25)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
+        v1 = v3 - v4;
+        v1 * v1 + (v1) * (y)
+    }
+    gen_066 gen_066_jvp gen_066_vjp {
+        let mut v1 = ((x[0]) * (x[2])).atan();
+        let mut v2 = (x[2]) / (1.0 + (0.3_f64) * (0.3_f64)) - v1 + v1;
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += (((v1) * (v1)).atan()).atan(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        v2 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        v1 -= 0.5 * (((v1).atan()) / (1.0 + ((v1).abs()) * ((v1).abs()))).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(2.0_f64);
+        }
+        let mut v4 = if v2 + v1 < (v2) / (1.0 + (v2) * (v2)) { f64::sin_cos((v1).sin()).1 } else { x[2] - v1 + (v1).atan2(2.0) };
+        v4 * v1 + x[2] + std::f64::consts::FRAC_PI_4
+    }
+    gen_067 gen_067_jvp gen_067_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + (x[0]) / (1.0 + (x[2]) * (x[2]));
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) - 1.0 / (1.0 + (v1) * (v1))).atan();
+            k += 1;
+        }
+        v1 += ((v1) / (1.0 + (2.0_f64) * (2.0_f64)) + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))).atan();
+        let mut v3 = (x[1]) * (v1) + v1 - v1;
+        let mut v4 = if (v3).hypot(1.0) < (0.3_f64) / (1.0 + (x[1]) * (x[1])) { (1.0 / (1.0 + (v1) * (v1))) * ((x[0]).tanh()) } else { (2.0_f64 - 1.5_f64) * ((v3) / (1.0 + (v1) * (v1))) };
+        v1 * v3 + (v4).tanh().powi(2)
+    }
+    gen_069 gen_069_jvp gen_069_vjp {
+        let mut v1 = ((y).hypot(1.0)) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()));
+        let mv2 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 += ((v1) * (-0.75_f64) - y + v1).atan();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = (x[2]) / (1.0 + (v1) * (v1)) - v1 + x[1];
+        for i in 0..3 {
+            v4 = 0.5 * v4 + (x[i] * v4).hypot(1.0);
+        }
+        v4 * v1 + v1 + x[0]
+    }
+    gen_070 gen_070_jvp gen_070_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))).cos();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        if v1 + x[2] > (v1).tanh() {
+            v1 += ((f64::sin_cos(v1).1).sin()).sin();
+        } else {
+            v1 += (((v1).tanh()) / (1.0 + (v1 - y) * (v1 - y))).sin();
+        }
+        if (v1) * (v1) > y - std::f64::consts::FRAC_PI_4 {
+            v1 *= 0.5 + 0.25 * (y + v1 - v1 - y).tanh();
+        } else {
+            v1 -= 0.5 * ((v1 - v1) * ((x[1]) * (v1))).sin();
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((0.3_f64 - v1) * (0.3_f64 - v1) + 1.0).powf(0.75);
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(x[2]) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_071 gen_071_jvp gen_071_vjp {
+        let mut v1 = (x[0] - x[2]) * (x[2] + x[1]);
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (x[2]) * (v1) - ((v1) * (v1) + 1.0).powf(0.75);
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).tanh()).sin()).sin();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v2 = v1 - v1 + y - v1;
+        v1 * v1 + (v2) * (x[2])
+    }
+    gen_072 gen_072_jvp gen_072_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).mul_add(0.5_f64, 0.25);
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
+        let mut v3 = if (x[1]).cos() < (v1).tanh() { 1.0 / (1.0 + (v1) * (v1)) + (v1).atan2(2.0) } else { 1.0 / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1))) };
+        v1 * v3 + (v3).max(1.5_f64)
+    }
+    gen_073 gen_073_jvp gen_073_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[1]).tanh().exp()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
+            return ((v1).tanh().powi(2)) * ((v1) * (v1));
+        }
+        v1 += (((x[2]).mul_add(1.5_f64, 0.25)).tanh().powi(2)).sin();
+        v1 * v1 + (y) * (x[1])
+    }
+    gen_074 gen_074_jvp gen_074_vjp {
+        let mut v1 = (x[0]).atan() - x[2] - x[2];
+        let mut v2 = x;
+        v2[1] = (((x[0]).abs()) * ((y) * (v1))).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = if ((v1) * (v1) + 1.0).ln() < v3 + v3 { ((v3) / (1.0 + (y) * (y))).mul_add(0.3_f64, 0.25) } else { (v3) * (y) + (v3) * (v1) };
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 * v3 + v1 + v4
+    }
+    gen_075 gen_075_jvp gen_075_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[2]) * (x[0])) * ((x[2]) * (x[0])));
+        if ((v1) * (v1) + 1.0).ln() > (v1) / (1.0 + (x[1]) * (x[1])) {
+            v1 = ((v1 - x[1]) * ((v1) * (x[2]))).tanh();
+        } else {
+            v1 -= 0.5 * (((v1).cos()) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).atan();
+        }
+        let mut v2 = x;
+        v2[0] = (((1.5_f64) / (1.0 + (x[2]) * (x[2]))).cos()).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1) * (0.5_f64) - x[0] + 0.5_f64;
+            }
+        }
+        v3 * v1 + (v1).hypot(1.0)
+    }
+    gen_076 gen_076_jvp gen_076_vjp {
+        let mut v1 = 1.0 / (1.0 + ((y) * (x[1])) * ((y) * (x[1])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = (v1) * (x[0]) - (v1) / (1.0 + (v1) * (v1));
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v3 + v3 + v3
+    }
+    gen_077 gen_077_jvp gen_077_vjp {
+        let mut v1 = (y) * (x[2]) + (x[0]) / (1.0 + (x[0]) * (x[0]));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1) + 1.0).ln() + (y).hypot(1.0)).sin(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + (v1) * (v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).mul_add(1.5_f64, 0.25)).tanh().exp()).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
+            k += 1;
+        }
+        let mut v2 = (x[0] + v1).tanh().exp();
+        let mut v3 = 2.0_f64 - v1 + 1.0 / (1.0 + (y) * (y));
+        let [v4, v5] = rotate([v1, x[0]], 0.3);
+        v1 = v4 - v5;
+        if (v2) * (v3) > v2 - v2 {
+            v3 -= 0.5 * ((v1 - 0.3_f64) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).atan();
+        } else {
+            v2 += ((1.0 / (1.0 + (v1) * (v1))).abs()).tanh();
+        }
+        v2 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v2 * v1 + (v1).cos()
+    }
+    gen_078 gen_078_jvp gen_078_vjp {
+        let mut v1 = ((x[0]) * (x[0]) + 1.0).sqrt() + x[2] - x[2];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (v1)) / (1.0 + (x[1] + v1) * (x[1] + v1))).sin(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = ((x[0]).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))));
+        v3 = mix(v3, y);
+        v1 = (((v3 - v1) * (v3 - v1) + 1.0).powf(0.75)).tanh();
+        let mut v4 = x;
+        v4[0] = (((v3).abs()) * (((v3) * (v3) + 1.0).ln())).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((v1 + v1).sin()).tanh(),
+                1 => v3 -= 0.5 * ((y - v5) * ((y) / (1.0 + (v1) * (v1)))).sin(),
+                _ => v3 *= 0.5 + 0.25 * ((y) * (x[2]) - ((v3) * (v3) + 1.0).powf(0.75)).tanh(),
+            }
+        }
+        v5 += pacejka((v5).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v3 * v5 + (y) * (v5)
+    }
+    gen_081 gen_081_jvp gen_081_vjp {
+        let mut v1 = ((x[0]).mul_add(2.0_f64, 0.25)) * ((x[2]) * (x[0]));
+        let mut v2 = x;
+        v2[0] = (1.0 / (1.0 + ((-0.75_f64) * (v1)) * ((-0.75_f64) * (v1)))).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 = mix(v3, v3);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v3 - v3).mul_add(1.5_f64, 0.25)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v3 * v1 + (v3).atan2(2.0)
+    }
+    gen_082 gen_082_jvp gen_082_vjp {
+        let mut v1 = x[0] + x[0] - x[2] + x[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).abs()) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)))).tanh(),
+                1 => v1 -= 0.5 * (((0.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh().exp()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (v1 - x[1])).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((x[0]).max(1.5_f64))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).hypot(1.0));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let mut v3 = x;
+        v3[2] = (v1 + v1 - v1 + v1).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = if v1 + v4 < v1 + v4 { (v4).tanh().exp() - (v1).hypot(1.0) } else { (((x[2]) * (x[2]) + 1.0).sqrt()).abs() };
+        v5 * v4 + (x[1]) / (1.0 + (0.3_f64) * (0.3_f64))
+    }
+    gen_083 gen_083_jvp gen_083_vjp {
+        let mut v1 = (f64::sin_cos(x[0]).1).max(std::f64::consts::FRAC_PI_4);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 + x[2] + v1).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((0.3_f64) / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (x[1])) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_084 gen_084_jvp gen_084_vjp {
+        let mut v1 = x[0] - x[0] - (x[0]).cos();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).tanh(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = x;
+        v3[0] = ((((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + (v1 + -0.75_f64) * (v1 + -0.75_f64))).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        if 1.0 / (1.0 + (v1) * (v1)) > (v1) * (0.5_f64) {
+            v1 -= 0.5 * (((v1) * (v1)).tanh()).atan();
+        }
+        v4 * v4 + (y).tanh().powi(2)
+    }
+    gen_087 gen_087_jvp gen_087_vjp {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y).cos()) * (y + v1)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = ((v1) * (v1)).hypot(1.0);
+        v4 * v4 + (x[2]) * (v4)
+    }
+    gen_088 gen_088_jvp gen_088_vjp {
+        let mut v1 = (x[0] + y) / (1.0 + ((-0.75_f64).sin()) * ((-0.75_f64).sin()));
+        v1 += ((0.5_f64) / (1.0 + (v1) * (v1)) + (x[0]) / (1.0 + (v1) * (v1))).tanh();
+        let fv2 = |a: f64| (a * 1.5_f64).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        v1 -= 0.5 * ((v1).hypot(1.0) + v1 - x[2]).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - 0.3_f64 + (v1).tanh()).atan();
+            k += 1;
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        v1 * v1 + (v1).tanh().powi(2)
+    }
+    gen_091 gen_091_jvp gen_091_vjp {
+        let mut v1 = x[0] + x[2] - (x[0]) / (1.0 + (x[0]) * (x[0]));
+        let mut v2 = x;
+        v2[1] = ((v1) * (y) + (v1).cos()).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
+        }
+        let wv4 = Wheel { c: 1.5 + ((v3) * (v1) - f64::sin_cos(v1).1).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v1);
+        if 1.0 / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (v1) * (v1)) {
+            v1 += (((v3) * (x[2])).sin()).atan();
+        } else {
+            v1 -= 0.5 * ((f64::sin_cos(0.5_f64).1).abs()).sin();
+        }
+        if (v3).tanh() > (v1).hypot(1.0) {
+            v3 *= 0.5 + 0.25 * (v1 + y - v1 + v1).tanh();
+        }
+        let mut v5 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (v3) * (v3))).atan();
+        if v1 + x[2] > (v3).tanh().powi(2) {
+            v5 -= 0.5 * ((v3 + v5).abs()).sin();
+        }
+        v5 * v5 + (v1).cos()
+    }
+    gen_092 gen_092_jvp gen_092_vjp {
+        let mut v1 = ((x[0]).tanh()).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        v1 = mix(v1, v1);
+        let mut v2 = (-0.75_f64) / (1.0 + (v1) * (v1)) - (y) * (v1);
+        let mut v3 = ((y) * (y)) * ((x[1]) / (1.0 + (v2) * (v2)));
+        v1 * v1 + (x[1]) * (v1)
+    }
+    gen_093 gen_093_jvp gen_093_vjp {
+        let mut v1 = ((x[0]).atan()) * (x[2] + y);
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()) * ((v1).atan())).atan(),
+                1 => v1 -= 0.5 * (f64::sin_cos(x[1] + y).1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + (v1 - y) * (v1 - y))).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]).mul_add(0.5_f64, 0.25)) / (1.0 + ((2.0_f64).tanh().exp()) * ((2.0_f64).tanh().exp()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) * (v1)).hypot(1.0)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - v1) * ((v1) * (x[2]))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let wv6 = Wheel { c: 1.5 + (((0.5_f64) * (0.5_f64) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1))).sin(), steered: false };
+        v1 += 0.3 * wv6.force(x[2]) + 0.1 * Wheel::grip(&wv6, v1);
+        v1 * v1 + (x[1]).sin()
+    }
+    gen_094 gen_094_jvp gen_094_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) * ((1.5_f64) / (1.0 + (x[0]) * (x[0]))));
+        v1 -= 0.5 * ((x[1] - x[1]) * (1.0 / (1.0 + (-0.75_f64) * (-0.75_f64)))).atan();
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(y);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_095 gen_095_jvp gen_095_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))).mul_add(1.5_f64, 0.25);
+        v1 = mix(v1, 1.5_f64);
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        if (x[0]).tanh() > v1 - y {
+            v1 *= 0.5 + 0.25 * (((v1).hypot(1.0)) * (x[0] + v1)).sin();
+        } else {
+            v1 -= 0.5 * ((v1) / (1.0 + (x[2]) * (x[2])) - y + v1).atan();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0] + v1) * (v1 + x[0])).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 * v1 + (x[1]) / (1.0 + (y) * (y))
+    }
+    gen_096 gen_096_jvp gen_096_vjp {
+        let mut v1 = ((y).tanh().exp()).cos();
+        v1 = (f64::sin_cos(v1 - v1).1).atan();
+        let mut v2 = ((x[0]) / (1.0 + (v1) * (v1))) * ((v1) * (v1));
+        let mut v3 = if (2.0_f64).sin() < v1 + y { (((v2) * (v2) + 1.0).ln()).tanh().exp() } else { (0.5_f64) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[0] - v1 };
+        v3 * v3 + v2 - v3
+    }
+    gen_097 gen_097_jvp gen_097_vjp {
+        let mut v1 = (2.0_f64 + x[1]) / (1.0 + ((x[2]).max(std::f64::consts::FRAC_PI_4)) * ((x[2]).max(std::f64::consts::FRAC_PI_4)));
+        let [v2, v3] = rotate([v1, x[1]], 0.3);
+        v1 = v2 - v3;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        }
+        v1 = mix(v1, x[2]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_098 gen_098_jvp gen_098_vjp {
+        let mut v1 = ((x[0]).max(0.5_f64)) * ((x[2]).atan());
+        let mut v2 = (((v1) * (v1) + 1.0).sqrt()).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[2]).atan()).atan2(2.0)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        if (v1) * (x[0]) > (v2).abs() {
+            v1 = (((v1) * (v2)).atan()).sin();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).tanh().powi(2) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        v1 * v2 + ((v2) * (v2) + 1.0).powf(0.75)
+    }
+    gen_100 gen_100_jvp gen_100_vjp {
+        let mut v1 = (x[1] - x[0]) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)));
+        if ((v1) * (v1) + 1.0).powf(0.75) > ((v1) * (v1) + 1.0).ln() {
+            v1 *= 0.5 + 0.25 * ((0.3_f64) / (1.0 + (v1) * (v1)) - f64::sin_cos(v1).1).sin();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (f64::sin_cos((2.0_f64) / (1.0 + (v1) * (v1))).1).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((1.5_f64).atan()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (2.0_f64) * (y)
+    }
+    gen_102 gen_102_jvp gen_102_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + (x[1] + x[1]) * (x[1] + x[1]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) + (std::f64::consts::FRAC_PI_4).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (y + v1 + (0.3_f64).sin()).sin(),
+                1 => v1 -= 0.5 * (((v1).atan2(2.0)) / (1.0 + (x[2] + v1) * (x[2] + v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2] - v1).hypot(1.0)).sin(),
+            }
+        }
+        let mv3 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv3[1] * mv3[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
+                1 => v1 -= 0.5 * (((v1).atan2(2.0)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).cos() - v1 + y).sin(),
+            }
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (y) / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_103 gen_103_jvp gen_103_vjp {
+        let mut v1 = x[1] - x[0] - ((x[0]) * (x[0]) + 1.0).sqrt();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[1]) * ((x[1]) * (v1))).sin();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
+        v1 * v1 + (x[2]) / (1.0 + (0.3_f64) * (0.3_f64))
+    }
+    gen_104 gen_104_jvp gen_104_vjp {
+        let mut v1 = ((x[0]).tanh()) * ((1.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        let mut v2 = ((v1) / (1.0 + (v1) * (v1))).atan2(2.0);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((0.5_f64) * (v2)) / (1.0 + ((x[0]).max(std::f64::consts::FRAC_PI_4)) * ((x[0]).max(std::f64::consts::FRAC_PI_4)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v2) * (x[0])) / (1.0 + (v2 - y) * (v2 - y))).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v2) * (v2)) * ((v2) * (v2)))).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let mut v4 = x;
+        v4[2] = ((x[2] + v2) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).atan();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_105 gen_105_jvp gen_105_vjp {
+        let mut v1 = ((0.5_f64).mul_add(-0.75_f64, 0.25)) * (x[0] + x[2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).atan();
+            k += 1;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4) * (v1)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_107 gen_107_jvp gen_107_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (0.5_f64) * (0.5_f64))) * (x[0] + x[0]);
+        let mut v2 = if (v1).mul_add(0.3_f64, 0.25) < x[2] - v1 { (v1) * (0.3_f64) - x[1] + v1 } else { (v1).sin() - v1 + v1 };
+        let fv3 = |a: f64| (a * x[1]).hypot(1.0);
+        v2 = 0.5 * v2 + 0.5 * fv3(x[2]);
+        if v2 + v1 > (v2) / (1.0 + (-0.75_f64) * (-0.75_f64)) {
+            v1 -= 0.5 * (1.0 / (1.0 + ((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))))).tanh();
+        } else {
+            v2 -= 0.5 * ((((v2) * (v1)) * ((v2) * (v1)) + 1.0).powf(0.75)).tanh();
+        }
+        let mv4 = x.map(|v| ((v + y) * (v + y) + 1.0).ln());
+        v1 += 0.25 * mv4[2] * mv4[0];
+        v1 -= 0.5 * (((v1) * (1.5_f64)).tanh().exp()).tanh();
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((v2) * (v2)).tanh().exp()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v2 * v2 + (v2) * (x[0])
+    }
+    gen_109 gen_109_jvp gen_109_vjp {
+        let mut v1 = ((x[0]) * (x[1])) * ((x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (f64::sin_cos(x[1] + std::f64::consts::FRAC_PI_4).1).sin();
+            k += 1;
+        }
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (y).sin()
+    }
+    gen_110 gen_110_jvp gen_110_vjp {
+        let mut v1 = x[0] + x[0] - (x[1]).max(2.0_f64);
+        let mut v2 = if (v1) * (v1) < v1 - v1 { (v1) / (1.0 + (v1) * (v1)) - (2.0_f64) * (0.5_f64) } else { v1 + v1 - ((v1) * (v1) + 1.0).sqrt() };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1).1 - ((v1) * (v1) + 1.0).powf(0.75)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return 1.0 / (1.0 + ((x[1]).sin()) * ((x[1]).sin()));
+            }
+        }
+        let fv3 = |a: f64| (a * y).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v2 -= 0.5 * (f64::sin_cos(y + -0.75_f64).1).tanh();
+        v2 * v1 + (v2).cos()
+    }
+    gen_111 gen_111_jvp gen_111_vjp {
+        let mut v1 = (x[2] - y) * (x[1] + x[0]);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[0]).tanh().powi(2) + (v1).atan2(2.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((0.3_f64 - v1) / (1.0 + (x[0] + v1) * (x[0] + v1))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_112 gen_112_jvp gen_112_vjp {
+        let mut v1 = x[1] + 2.0_f64 - (x[2]) * (x[2]);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y + x[2]) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2] + v1).tanh()).atan(),
+                1 => v1 -= 0.5 * ((((y).tanh()) * ((y).tanh()) + 1.0).powf(0.75)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (1.5_f64 + 2.0_f64 + x[2] - v1).tanh(),
+            }
+        }
+        v1 * v1 + (x[2]) * (v1)
+    }
+    gen_113 gen_113_jvp gen_113_vjp {
+        let mut v1 = (x[0] + x[0]).hypot(1.0);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v2 = (((y) * (v1)) * ((y) * (v1)) + 1.0).sqrt();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| ((v + v2) * (v + v2) + 1.0).powf(0.75));
+        v2 += 0.25 * mv3[1] * mv3[1];
+        let mut v4 = if x[2] + v2 < ((y) * (y) + 1.0).sqrt() { x[1] + v1 + v2 + x[2] } else { 1.0 / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2)))) };
+        let mut v5 = f64::sin_cos(v1).1 + v4 + v4;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v4 = 0.5 * v4 + 0.25 * f64::sin_cos(xi * v4).1 + 0.1 * i as f64;
+            if v4 > 1.2 {
+                break;
+            }
+        }
+        v5 * v2 + ((-0.75_f64) * (-0.75_f64) + 1.0).sqrt()
+    }
+    gen_114 gen_114_jvp gen_114_vjp {
+        let mut v1 = (y).max(-0.75_f64) + x[0] - x[0];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y) * (x[0])) * ((v1) / (1.0 + (v1) * (v1)))).sin(),
+            m if x[m] > 2.0_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((2.0_f64) * (v1)) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((0.3_f64) / (1.0 + (v1) * (v1))).sin()).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1).tanh()).tanh(),
+                1 => v1 -= 0.5 * (y + 2.0_f64 + (v1) * (v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).mul_add(-0.75_f64, 0.25)).tanh(),
+            }
+        }
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1).abs()
+    }
+    gen_115 gen_115_jvp gen_115_vjp {
+        let mut v1 = (x[2]).atan() + y + x[0];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + (((y).atan()).atan2(2.0)).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(1.5_f64, 0.25)).sum::<f64>() * 0.25;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[0]) * (v1)) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv4 = |a: f64| (a * y).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv4(y);
+        v1 * v1 + (v1).tanh().powi(2)
+    }
+    gen_116 gen_116_jvp gen_116_vjp {
+        let mut v1 = (((x[0]) * (x[1])) * ((x[0]) * (x[1])) + 1.0).powf(0.75);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (-0.75_f64) + 1.0 / (1.0 + (v1) * (v1))).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - y - (x[0]) * (x[0])).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).abs()).tanh().exp()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((x[1]) / (1.0 + (y) * (y))) * (((y) * (y) + 1.0).powf(0.75))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x;
+        v5[0] = ((v1) * (v1) + (y) * (2.0_f64)).atan();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v6 * v1 + (v6).abs()
+    }
+    gen_117 gen_117_jvp gen_117_vjp {
+        let mut v1 = x[1] + 0.3_f64 + (x[1]) * (x[2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)).hypot(1.0)).atan();
+            k += 1;
+        }
+        let mut v2 = (y - -0.75_f64) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        let mv3 = x.map(|v| (v + x[2]).cos());
+        v1 += 0.25 * mv3[2] * mv3[2];
+        v2 -= 0.5 * (((v1) * (v1)).sin()).atan();
+        let mut v4 = x;
+        v4[1] = ((v1) * (x[0]) + 1.0 / (1.0 + (v1) * (v1))).tanh();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 * v2 + (x[2]).sin()
+    }
+    gen_118 gen_118_jvp gen_118_vjp {
+        let mut v1 = (x[1]) * (y) + (x[0]) * (x[2]);
+        if (x[0]) * (v1) > (v1).mul_add(0.3_f64, 0.25) {
+            v1 = ((v1 - v1) * ((1.5_f64) / (1.0 + (v1) * (v1)))).sin();
+        }
+        v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).tanh();
+        v1 = (((v1).tanh()) * (std::f64::consts::FRAC_PI_4 - v1)).atan();
+        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
+    }
+    gen_119 gen_119_jvp gen_119_vjp {
+        let mut v1 = (x[2] + x[0]) / (1.0 + (1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (v1) + 1.0).sqrt() + 2.0_f64 + v1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = ((v1) / (1.0 + (x[2]) * (x[2]))).max(1.5_f64);
+        let fv4 = |a: f64| (a * y).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(x[1]);
+        for i in 0..3 {
+            if x[i] * v3 > 1.1 {
+                return (v3 - 0.3_f64).max(1.5_f64);
+            }
+        }
+        v3 * v3 + (v3) * (y)
+    }
+    gen_120 gen_120_jvp gen_120_vjp {
+        let mut v1 = x[1] - x[2] - x[2] + x[1];
+        let mut v2 = (0.3_f64) * (v1) - (v1) * (v1);
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let wv3 = Wheel { c: 1.5 + ((y) * (v2) + (v1) / (1.0 + (v2) * (v2))).atan(), steered: false };
+        v2 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v2);
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v2 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_121 gen_121_jvp gen_121_vjp {
+        let mut v1 = ((x[1] + x[0]) * (x[1] + x[0]) + 1.0).sqrt();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y) / (1.0 + (v1) * (v1))).cos()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += ((y + x[1]) / (1.0 + (1.5_f64 - v1) * (1.5_f64 - v1))).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)) * (y - 2.0_f64)).sin(),
+                1 => v1 -= 0.5 * (((v1).atan()) * (v1 - v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).atan()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((std::f64::consts::FRAC_PI_4 - x[1]).atan()).tanh(),
+                1 => v1 -= 0.5 * ((x[0]).atan() + (v1) * (v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).max(1.5_f64)) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin(),
+            }
+        }
+        v1 * v1 + (x[2]) / (1.0 + (v1) * (v1))
+    }
+    gen_123 gen_123_jvp gen_123_vjp {
+        let mut v1 = (2.0_f64 + x[1]) * (1.0 / (1.0 + (x[1]) * (x[1])));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v1 += (((v1) * (v1) + 1.0).powf(0.75) - (x[2]).tanh().exp()).atan();
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mv2 = x.map(|v| (v + y).atan());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (x[0]) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_127 gen_127_jvp gen_127_vjp {
+        let mut v1 = x[0] + x[0] + (y).tanh().powi(2);
+        let mut v2 = if (v1) * (v1) < v1 - v1 { v1 + v1 + (v1) * (v1) } else { ((v1).tanh().powi(2)) * ((y).tanh().powi(2)) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v2).cos() - (v1).sin()).tanh(),
+                1 => v1 -= 0.5 * ((v1 + v2) / (1.0 + (v1 - x[2]) * (v1 - x[2]))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v2) * (v1)) * ((v2).tanh())).atan(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[0]) * (x[1])).abs()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| (v + v2).hypot(1.0));
+        v2 += 0.25 * mv3[1] * mv3[2];
+        let mv4 = x.map(|v| ((v + y) * (v + y) + 1.0).powf(0.75));
+        v1 += 0.25 * mv4[2] * mv4[1];
+        v2 += (((v1) / (1.0 + (v2) * (v2))).max(-0.75_f64)).tanh();
+        let mut v5 = if (v1) / (1.0 + (v2) * (v2)) < v1 - v1 { f64::sin_cos(f64::sin_cos(v2).1).1 } else { x[1] + x[2] - v1 + v1 };
+        v1 * v2 + (v5) / (1.0 + (v5) * (v5))
+    }
+    gen_130 gen_130_jvp gen_130_vjp {
+        let mut v1 = ((x[2]) * (y)).max(-0.75_f64);
+        if (v1) / (1.0 + (y) * (y)) > v1 + std::f64::consts::FRAC_PI_4 {
+            v1 -= 0.5 * (((y) * (y)) * (f64::sin_cos(v1).1)).tanh();
+        } else {
+            v1 -= 0.5 * ((v1 - v1) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin();
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).tanh();
+            k += 1;
+        }
+        let mut v2 = (x[0]) * (v1) - x[2] + x[1];
+        let mut v3 = x;
+        v3[1] = ((v2 + v2) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)))).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = ((v2) * (v1)) * (v4 + x[0]);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (y - v4 - (x[2]) * (v5)).tanh();
+            k += 1;
+        }
+        let wv6 = Wheel { c: 1.5 + (v1 + x[0] - (v2) * (v1)).tanh(), steered: true };
+        v1 += 0.3 * wv6.force(x[0]) + 0.1 * Wheel::grip(&wv6, v1);
+        v5 * v2 + (x[2]).atan()
+    }
+    gen_132 gen_132_jvp gen_132_vjp {
+        let mut v1 = (x[2] + 0.5_f64).atan();
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        let mv3 = x.map(|v| ((v + x[1]) * (v + x[1]) + 1.0).powf(0.75));
+        v1 += 0.25 * mv3[2] * mv3[1];
+        let fv4 = |a: f64| (a * -0.75_f64).cos();
+        v1 = 0.5 * v1 + 0.5 * fv4(x[0]);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((v1).tanh().exp()).cos()).sin(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 + x[0]
+    }
+    gen_133 gen_133_jvp gen_133_vjp {
+        let mut v1 = y + 0.5_f64 + (x[0]).hypot(1.0);
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        let mut v4 = if std::f64::consts::FRAC_PI_4 + x[1] < (1.5_f64) * (v1) { 2.0_f64 + v1 + (v1) * (v1) } else { (v1).max(0.3_f64) - 1.0 / (1.0 + (v1) * (v1)) };
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) - y - v4).atan();
+        v1 * v4 + (v4) * (v1)
+    }
+    gen_135 gen_135_jvp gen_135_vjp {
+        let mut v1 = x[1] + x[0] - (x[1]).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        if (y) * (v1) > (y).atan() {
+            v1 -= 0.5 * (v1 + v1 + v1 - y).atan();
+        }
+        if (y) * (x[0]) > -0.75_f64 + 0.5_f64 {
+            v1 -= 0.5 * ((2.0_f64) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4).tanh()).tanh();
+        } else {
+            v1 = (((v1).atan()).tanh().exp()).tanh();
+        }
+        v1 * v1 + v1 - x[2]
+    }
+    gen_136 gen_136_jvp gen_136_vjp {
+        let mut v1 = x[0] - x[2] - (2.0_f64) * (x[1]);
+        let wv2 = Wheel { c: 1.5 + ((v1 - y).cos()).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = ((x[2]) * (x[2]) + 1.0).ln() + v1 + 0.5_f64;
+        v3 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v3 * v1 + (x[0]) / (1.0 + (0.5_f64) * (0.5_f64))
+    }
+    gen_137 gen_137_jvp gen_137_vjp {
+        let mut v1 = 0.5_f64 + -0.75_f64 + ((x[2]) * (x[2]) + 1.0).powf(0.75);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).atan()).sin();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        let fv3 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((2.0_f64) / (1.0 + (v1) * (v1))) * ((v1).tanh())).atan(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[2]) * (x[2]))).abs()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (y + y - (y) * (v1)).tanh(),
+            }
+        }
+        v1 * v1 + (x[2]).tanh().exp()
+    }
+    gen_138 gen_138_jvp gen_138_vjp {
+        let mut v1 = (x[2]) * (x[1]) + (x[0]) * (x[0]);
+        let mut v2 = x;
+        v2[0] = ((x[1]) / (1.0 + (0.5_f64) * (0.5_f64)) - v1 - v1).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let fv4 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut v5 = (v3 + v3).tanh().exp();
+        let zv6 = (v3).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        v1 = (((v1) * (v5)) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).sin();
+        for i in 0..3 {
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).sqrt();
+        }
+        let mut v7 = (y).cos() - v5 + 2.0_f64;
+        v5 * v7 + y - v7
+    }
+    gen_139 gen_139_jvp gen_139_vjp {
+        let mut v1 = (x[1]) * (x[1]) - x[2] - x[0];
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        if (x[0]) / (1.0 + (y) * (y)) > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = ((v1).mul_add(0.5_f64, 0.25) + v1 - v1).atan();
+        }
+        let wv3 = Wheel { c: 1.5 + ((v1) * (v1) + (v1) / (1.0 + (v1) * (v1))).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((0.3_f64) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin(),
+                1 => v1 -= 0.5 * (v1 - v1 - x[0] + x[1]).sin(),
+                _ => v1 *= 0.5 + 0.25 * (f64::sin_cos((v1).sin()).1).tanh(),
+            }
+        }
+        let [v4, v5] = rotate([v1, v1], 0.3);
+        v1 = v4 - v5;
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_140 gen_140_jvp gen_140_vjp {
+        let mut v1 = (((x[0]).atan()) * ((x[0]).atan()) + 1.0).ln();
+        let mut v2 = if v1 + x[1] < (x[0]).tanh().powi(2) { ((x[0]).tanh().powi(2)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)) + 1.0).powf(0.75) };
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v4 = (x[0] + x[0]).hypot(1.0);
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return ((1.5_f64 - x[1]) * (1.5_f64 - x[1]) + 1.0).ln();
+            }
+        }
+        let zv5 = (v2).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v2 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 * v4 + (v1) * (v4)
+    }
+    gen_142 gen_142_jvp gen_142_vjp {
+        let mut v1 = x[0] - x[2] - (x[1]) * (y);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 * v1 + (y).tanh().exp()
+    }
+    gen_143 gen_143_jvp gen_143_vjp {
+        let mut v1 = ((x[1]) * (x[1])) * ((x[2]).cos());
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1).atan()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(1.5_f64, 0.25);
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_144 gen_144_jvp gen_144_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[2]).tanh());
+        if ((y) * (y) + 1.0).powf(0.75) > (v1) * (x[1]) {
+            v1 += (((v1) / (1.0 + (y) * (y))) * ((0.5_f64).max(-0.75_f64))).sin();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (((v1).tanh().exp()) / (1.0 + ((0.5_f64).cos()) * ((0.5_f64).cos()))).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v4 + (x[1]) * (0.3_f64)
+    }
+    gen_145 gen_145_jvp gen_145_vjp {
+        let mut v1 = (x[0] - x[2]).max(0.3_f64);
+        let mut v2 = ((v1).hypot(1.0)) / (1.0 + (x[1] + v1) * (x[1] + v1));
+        let mut v3 = ((v1).max(0.5_f64)) / (1.0 + (v2 - x[2]) * (v2 - x[2]));
+        let mut v4 = x;
+        v4[1] = ((((v2) * (v2) + 1.0).powf(0.75)).abs()).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return ((v5).tanh()) / (1.0 + (f64::sin_cos(v2).1) * (f64::sin_cos(v2).1));
+            }
+        }
+        let mv6 = x.map(|v| (v + v3).sin());
+        v2 += 0.25 * mv6[2] * mv6[2];
+        let kv7 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v5 += ((v5 - v2) / (1.0 + ((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))))).tanh(),
+            m if x[m] > v1 => v5 = 0.5 * v5 + 0.25 * x[m],
+            m => v5 -= 0.25 * x[m] * (v5).tanh(),
+        }
+        v2 * v3 + (x[0]).max(2.0_f64)
+    }
+    gen_146 gen_146_jvp gen_146_vjp {
+        let mut v1 = ((x[0]).tanh()).sin();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((x[1]).tanh().exp()) * ((x[1]).tanh().exp()))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) / (1.0 + (v1) * (v1))).sin();
+            k += 1;
+        }
+        let mut v2 = ((y).abs()) / (1.0 + ((x[1]).abs()) * ((x[1]).abs()));
+        let fv3 = |a: f64| (a * v1).mul_add(0.5_f64, 0.25);
+        v2 = 0.5 * v2 + 0.5 * fv3(v2);
+        v1 * v2 + v2 - v2
+    }
+    gen_148 gen_148_jvp gen_148_vjp {
+        let mut v1 = (x[0]) * (x[2]) - x[2] + x[2];
+        if 1.0 / (1.0 + (y) * (y)) > (v1) * (v1) {
+            v1 *= 0.5 + 0.25 * (((v1).sin()) * ((v1) * (v1))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
+        }
+        if (x[1]).mul_add(0.3_f64, 0.25) > ((v1) * (v1) + 1.0).powf(0.75) {
+            v1 *= 0.5 + 0.25 * ((0.3_f64) * (x[0]) - (v1).mul_add(0.5_f64, 0.25)).atan();
+        } else {
+            v1 = ((y).tanh().powi(2) + (v1) / (1.0 + (x[1]) * (x[1]))).atan();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 - x[1] - (x[0]).atan2(2.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = ((v1) * (0.3_f64)).tanh().powi(2);
+        v2 * v1 + 0.3_f64 - y
+    }
+    gen_149 gen_149_jvp gen_149_vjp {
+        let mut v1 = x[1] - x[0] + (x[1]) * (x[1]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * (((1.5_f64) / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (x[1]) * (x[1])))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (x[2] - v1)).sin(),
+            }
+        }
+        let mv2 = x.map(|v| (v + y).tanh());
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let mut v3 = ((v1) * (x[0])) * (v1 + x[2]);
+        let mut v4 = x;
+        v4[1] = ((v3).atan() + (v3) * (v1)).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let fv6 = |a: f64| (a * y).atan();
+        v1 = 0.5 * v1 + 0.5 * fv6(v5);
+        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v1 += ((((v3) * (v3) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).powf(0.75))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v5 * v5 + (y) * (y)
+    }
+    gen_151 gen_151_jvp gen_151_vjp {
+        let mut v1 = (x[0] + x[2]).abs();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).cos()) / (1.0 + (y - v1) * (y - v1))).sin(),
+                1 => v1 -= 0.5 * (x[0] - v1 + v1 - v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2] - x[2]).abs()).sin(),
+            }
+        }
+        if ((v1) * (v1) + 1.0).powf(0.75) > 1.2 {
+            return (v1) / (1.0 + (v1) * (v1)) + (2.0_f64) * (v1);
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + y - x[1]
+    }
+    gen_152 gen_152_jvp gen_152_vjp {
+        let mut v1 = ((x[0]).abs()) * ((x[0]).mul_add(0.3_f64, 0.25));
+        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (v1) / (1.0 + (v1) * (v1)) { (y) / (1.0 + (v1) * (v1)) + (x[2]) * (v1) } else { ((v1) / (1.0 + (y) * (y))).abs() };
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).atan2(2.0);
+        }
+        let mut v3 = x;
+        v3[0] = ((v2).sin() - (v1).hypot(1.0)).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v2 * v4 + ((x[0]) * (x[0]) + 1.0).sqrt()
+    }
+    gen_153 gen_153_jvp gen_153_vjp {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).ln() - x[1] - x[1];
+        v1 -= 0.5 * (((v1 - v1) * (v1 - v1) + 1.0).ln()).atan();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[2]) * (x[2]) + 1.0).sqrt() + v1 + x[0];
+            }
+        }
+        v1 = ((v1).atan2(2.0) - (-0.75_f64) / (1.0 + (v1) * (v1))).atan();
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).max(std::f64::consts::FRAC_PI_4)
+    }
+    gen_154 gen_154_jvp gen_154_vjp {
+        let mut v1 = ((x[2]).atan2(2.0)) * ((x[1]).max(std::f64::consts::FRAC_PI_4));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (y).atan2(2.0) + v1 + x[1];
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[2]).atan() + (2.0_f64).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (v1).atan2(2.0) < v1 + x[1] { (v1 - x[2]) / (1.0 + (std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_4)) } else { ((x[1]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0) };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]).cos()) * (std::f64::consts::FRAC_PI_4 + x[1])).sin();
+            k += 1;
+        }
+        let mv4 = x.map(|v| (v + y).tanh().exp());
+        v3 += 0.25 * mv4[0] * mv4[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_155 gen_155_jvp gen_155_vjp {
+        let mut v1 = (x[0] - x[1]) * ((x[0]) * (x[1]));
+        let mut v2 = (0.5_f64 + v1).atan2(2.0);
+        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
+        v1 = v3 - v4;
+        v2 = (v2 + 0.5_f64 + (v2).cos()).sin();
+        let mut v5 = (x[1] - x[0]).abs();
+        v5 * v2 + x[1] - v2
+    }
+    gen_156 gen_156_jvp gen_156_vjp {
+        let mut v1 = ((x[1]).abs()).max(0.5_f64);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 - v1 + v1 + v1).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + x[1]).tanh().powi(2));
+        v1 += 0.25 * mv3[0] * mv3[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (x[1] + v1 - v1 - v1).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + y + x[2]
+    }
+    gen_157 gen_157_jvp gen_157_vjp {
+        let mut v1 = x[1] - y + f64::sin_cos(x[2]).1;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + 0.5_f64) * ((v1) * (std::f64::consts::FRAC_PI_4))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 *= 0.5 + 0.25 * ((y) * (v1) + (0.5_f64).atan()).atan();
+        let fv3 = |a: f64| (a * 0.3_f64).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_159 gen_159_jvp gen_159_vjp {
+        let mut v1 = x[2] + x[1] + (x[0]) * (x[1]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[2] + x[1] - (v1) * (v1)).tanh();
+            k += 1;
+        }
+        let mv2 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv2[0] * mv2[1];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 + x[0] - y - x[0]).atan();
+            k += 1;
+        }
+        let mut v3 = if (v1).cos() < (v1).tanh() { ((v1).tanh()).atan() } else { (1.0 / (1.0 + (v1) * (v1))) * ((y) * (v1)) };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)).atan2(2.0)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 = mix(v1, v3);
+        let wv4 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v3) * (v3))).cos()).sin(), steered: true };
+        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v3 + y - x[0]
+    }
+    gen_160 gen_160_jvp gen_160_vjp {
+        let mut v1 = (y + x[0]) * (y + y);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mv4 = x.map(|v| (v + x[2]).tanh());
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv5 = Wheel { c: 1.5 + ((v1 - 1.5_f64) * (f64::sin_cos(v1).1)).tanh(), steered: false };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        let mut v6 = x;
+        v6[2] = (((v1).max(0.5_f64)) * (v1 - v1)).tanh();
+        v6[0] += v6[2] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        v7 * v7 + v1 + v7
+    }
+    gen_161 gen_161_jvp gen_161_vjp {
+        let mut v1 = (x[0]) * (0.3_f64) + y + x[1];
+        let [v2, v3] = rotate([v1, x[1]], 0.3);
+        v1 = v2 - v3;
+        let mut v4 = x;
+        v4[0] = (v1 + v1 + (v1).abs()).tanh();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v5 + (v5) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_162 gen_162_jvp gen_162_vjp {
+        let mut v1 = (x[2] - x[0]).atan2(2.0);
+        let mut v2 = if y - v1 < (v1) / (1.0 + (v1) * (v1)) { 1.5_f64 - v1 - v1 + v1 } else { (x[2] + v1).tanh() };
+        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v2) / (1.0 + (2.0_f64) * (2.0_f64))) * (y + v1)).sin(),
+            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += ((x[2]) * (x[2]) - ((v2) * (v2) + 1.0).ln()).atan(),
+            m if x[m] > y => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let wv5 = Wheel { c: 1.5 + ((v2 + y).tanh().powi(2)).sin(), steered: false };
+        v1 += 0.3 * wv5.force(v2) + 0.1 * Wheel::grip(&wv5, v1);
+        let kv6 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v2 += (((v2) / (1.0 + (v2) * (v2))) * ((v1) * (v1))).sin(),
+            m if x[m] > 2.0_f64 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v1 * v1 + (y) * (v1)
+    }
+    gen_163 gen_163_jvp gen_163_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) + x[0] - x[0];
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((y) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv4 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let fv5 = |a: f64| (a * x[2]).max(1.5_f64);
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        v1 += (((v1) / (1.0 + (v1) * (v1))) * (((x[2]) * (x[2]) + 1.0).powf(0.75))).atan();
+        let fv6 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv6(v1);
+        v1 * v1 + (v1) * (x[0])
+    }
+    gen_164 gen_164_jvp gen_164_vjp {
+        let mut v1 = (y) / (1.0 + (y) * (y)) + ((y) * (y) + 1.0).sqrt();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).sin()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[2] = (((v1).max(0.3_f64)).abs()).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((y).tanh().powi(2) - (0.3_f64) * (v3)).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        v3 * v3 + (v1).tanh().powi(2)
+    }
+    gen_165 gen_165_jvp gen_165_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * (f64::sin_cos(x[0]).1);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).tanh().powi(2) - (v1).tanh().exp()).sin(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = ((1.5_f64 + x[0]) * (1.5_f64 + x[0]) + 1.0).sqrt();
+        v3 * v3 + v3 - v3
+    }
+    gen_167 gen_167_jvp gen_167_vjp {
+        let mut v1 = (x[1] + x[1]) / (1.0 + (1.5_f64 + x[1]) * (1.5_f64 + x[1]));
+        v1 *= 0.5 + 0.25 * ((0.3_f64) * (y) - (x[0]) / (1.0 + (v1) * (v1))).atan();
+        let mut v2 = if (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) < v1 + v1 { ((v1).sin()) / (1.0 + ((v1).cos()) * ((v1).cos())) } else { ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) - (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) };
+        let wv3 = Wheel { c: 1.5 + (((v2).max(1.5_f64)).tanh()).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let wv4 = Wheel { c: 1.5 + (v2 - x[2] - x[0] - y).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(v2) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + v1 - x[0]
+    }
+    gen_169 gen_169_jvp gen_169_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)).hypot(1.0);
+        let wv2 = Wheel { c: 1.5 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (0.3_f64) * (0.3_f64)) + (x[1]) / (1.0 + (x[2]) * (x[2]))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        }
+        let mut v3 = ((v1).max(0.5_f64)) / (1.0 + (v1 + v1) * (v1 + v1));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v3) * (v3) + 1.0).powf(0.75)).hypot(1.0)).atan();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v3) * (v3) + 1.0).powf(0.75) + x[2] + y).atan();
+            k += 1;
+        }
+        v3 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_170 gen_170_jvp gen_170_vjp {
+        let mut v1 = ((y).cos()) * (f64::sin_cos(x[2]).1);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).cos() + y - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) * (v1)).sin()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if ((x[0]) * (x[0]) + 1.0).powf(0.75) > 1.2 {
+            return ((v1) * (x[2])).abs();
+        }
+        v1 * v1 + ((-0.75_f64) * (-0.75_f64) + 1.0).ln()
+    }
+    gen_171 gen_171_jvp gen_171_vjp {
+        let mut v1 = ((x[2] - x[1]) * (x[2] - x[1]) + 1.0).powf(0.75);
+        let wv2 = Wheel { c: 1.5 + (((v1).sin()) / (1.0 + (v1 - v1) * (v1 - v1))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        if (v1) * (v1) > (y) * (v1) {
+            v1 = ((v1 - v1) * ((std::f64::consts::FRAC_PI_4).max(-0.75_f64))).atan();
+        } else {
+            v1 -= 0.5 * ((y) * (y) - (std::f64::consts::FRAC_PI_4) / (1.0 + (-0.75_f64) * (-0.75_f64))).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]) * (y) - (0.5_f64).cos()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))) + 1.0).sqrt()).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((x[0] + v1) * ((v1) / (1.0 + (x[1]) * (x[1])))).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]).cos()
+    }
+    gen_172 gen_172_jvp gen_172_vjp {
+        let mut v1 = (x[2] + y) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
+        v1 *= 0.5 + 0.25 * ((v1 - x[1]) * ((v1).hypot(1.0))).tanh();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((0.3_f64).abs()) * ((0.3_f64).abs()))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if (v1) * (v1) < (y) / (1.0 + (v1) * (v1)) { ((v1).atan2(2.0)).sin() } else { (v1) * (v1) - (v1) * (v1) };
+        let wv4 = Wheel { c: 1.5 + (1.0 / (1.0 + (v3 + 1.5_f64) * (v3 + 1.5_f64))).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(x[0]) + 0.1 * Wheel::grip(&wv4, v1);
+        let mv5 = x.map(|v| (v + x[2]).cos());
+        v1 += 0.25 * mv5[0] * mv5[0];
+        v3 * v3 + (y).tanh().powi(2)
+    }
+    gen_174 gen_174_jvp gen_174_vjp {
+        let mut v1 = (x[0]) * (x[0]) + (y).max(std::f64::consts::FRAC_PI_4);
+        let mv2 = x.map(|v| (v + y).sin());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - v1 - (v1).tanh()).tanh();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        v1 * v1 + (y).abs()
+    }
+    gen_175 gen_175_jvp gen_175_vjp {
+        let mut v1 = (x[2] - x[0]).tanh().powi(2);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 = (x[1] + x[1] + v1 - v1).atan();
+        v1 = mix(v1, x[1]);
+        let mut v3 = if (v1).cos() < (v1).cos() { (-0.75_f64 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) } else { (v1 - y) * (x[0] - -0.75_f64) };
+        let mv4 = x.map(|v| (v + v3).tanh().exp());
+        v1 += 0.25 * mv4[1] * mv4[2];
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((1.0 / (1.0 + (-0.75_f64) * (-0.75_f64))).sin()).sin(),
+                1 => v3 -= 0.5 * ((((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))) + 1.0).powf(0.75)).sin(),
+                _ => v3 *= 0.5 + 0.25 * (1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).atan(),
+            }
+        }
+        v1 * v1 + ((2.0_f64) * (2.0_f64) + 1.0).ln()
+    }
+    gen_176 gen_176_jvp gen_176_vjp {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() - f64::sin_cos(x[1]).1;
+        if (v1).tanh().exp() > (v1).atan() {
+            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[2]) * (x[2])) - (x[0]).atan2(2.0)).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1).abs()) * (x[2] + v1)).sin();
+        }
+        if (v1) * (v1) > 1.2 {
+            return ((v1) / (1.0 + (0.5_f64) * (0.5_f64))).atan();
+        }
+        v1 = mix(v1, v1);
+        let wv2 = Wheel { c: 1.5 + ((((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) + 1.0).ln()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (v1 + v1) * (v1 - v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((x[2] - 0.3_f64) * (((y) * (y) + 1.0).powf(0.75))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((0.5_f64 + v1).tanh().exp()).tanh();
+            k += 1;
+        }
+        v3 * v3 + v3 - v1
+    }
+    gen_177 gen_177_jvp gen_177_vjp {
+        let mut v1 = (x[0] + x[0]) / (1.0 + ((x[2]).abs()) * ((x[2]).abs()));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        if (v1).tanh() > 1.2 {
+            return (((x[1]) * (x[1]) + 1.0).ln()).cos();
+        }
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut v4 = x;
+        v4[2] = ((v1).mul_add(0.5_f64, 0.25) - (v1).atan()).sin();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v5 + 0.25 * ((v5) * (v5) - (v1) / (1.0 + (v1) * (v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v5 = next;
+        };
+        v5 += 0.5 * rv6;
+        v5 * v5 + (x[1]).tanh()
+    }
+    gen_178 gen_178_jvp gen_178_vjp {
+        let mut v1 = ((1.5_f64).max(1.5_f64)).cos();
+        let wv2 = Wheel { c: 1.5 + (x[0] + x[1] - (0.5_f64) / (1.0 + (v1) * (v1))).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + v1 - x[1];
+            }
+        }
+        v1 *= 0.5 + 0.25 * (((0.5_f64).hypot(1.0)).tanh().exp()).atan();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_179 gen_179_jvp gen_179_vjp {
+        let mut v1 = ((f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1) + 1.0).powf(0.75);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (1.0 / (1.0 + (x[2]) * (x[2])) + (x[2]) * (x[2])).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let wv3 = Wheel { c: 1.5 + (v1 + x[1] + (v1).tanh()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        v1 * v1 + (v1).tanh()
+    }
+    gen_180 gen_180_jvp gen_180_vjp {
+        let mut v1 = x[2] + x[1] + x[2] - x[2];
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut v2 = ((v1 - y) * (v1 - y) + 1.0).sqrt();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v2) * (v2))).sin()).tanh();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((((1.5_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64) / (1.0 + (x[1]) * (x[1]))) + 1.0).sqrt()).tanh();
+            k += 1;
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).cos() * 0.5;
+        }
+        v2 * v2 + (2.0_f64) * (x[1])
+    }
+    gen_181 gen_181_jvp gen_181_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)).tanh().powi(2);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + ((v1) * (x[0])) * ((v1) * (x[0])))).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).sqrt() + (v1).max(std::f64::consts::FRAC_PI_4)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
+            }
+        }
+        let fv2 = |a: f64| (a * v1).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).sin()).tanh().exp()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v4 = if v1 + v1 < (x[0]) / (1.0 + (v1) * (v1)) { (v1 - x[1]) / (1.0 + ((x[2]) * (std::f64::consts::FRAC_PI_4)) * ((x[2]) * (std::f64::consts::FRAC_PI_4))) } else { (v1) * (v1) - v1 + v1 };
+        v4 * v4 + (v1) * (v1)
+    }
+    gen_182 gen_182_jvp gen_182_vjp {
+        let mut v1 = (x[1]) * (x[1]) - (x[1]) / (1.0 + (x[2]) * (x[2]));
+        let mut v2 = if (v1) * (v1) < f64::sin_cos(x[2]).1 { ((v1 + y) * (v1 + y) + 1.0).sqrt() } else { (v1) / (1.0 + (y) * (y)) - v1 - v1 };
+        let mut v3 = (2.0_f64).sin() - (v2) / (1.0 + (x[2]) * (x[2]));
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v3 + v3).max(1.5_f64)).sin();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        let wv4 = Wheel { c: 1.5 + ((x[1] + v3).atan2(2.0)).sin(), steered: true };
+        v2 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v2);
+        for i in 0..3 {
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).powf(0.75);
+        }
+        let mut v5 = (((v3) * (v3) + 1.0).ln()) / (1.0 + (v2 - v2) * (v2 - v2));
+        let wv6 = Wheel { c: 1.5 + ((v1) * (2.0_f64) - (v5) / (1.0 + (x[2]) * (x[2]))).sin(), steered: true };
+        v2 += 0.3 * wv6.force(x[1]) + 0.1 * Wheel::grip(&wv6, v2);
+        v1 * v5 + ((y) * (y) + 1.0).powf(0.75)
+    }
+    gen_183 gen_183_jvp gen_183_vjp {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))) * (x[2] - 2.0_f64);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+        let mv4 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).abs());
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut v5 = v1 + v1 + v1 - v1;
+        let mut v6 = x;
+        v6[0] = ((((v5) * (v5) + 1.0).sqrt()) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).tanh();
+        v6[1] += v6[0] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        for i in 0..3 {
+            v7 = 0.5 * v7 + (x[i] * v7).atan();
+        }
+        v7 * v7 + ((v7) * (v7) + 1.0).powf(0.75)
+    }
+    gen_184 gen_184_jvp gen_184_vjp {
+        let mut v1 = ((x[1]).tanh().powi(2)).mul_add(0.5_f64, 0.25);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1 - -0.75_f64) * (v1 - -0.75_f64) + 1.0).powf(0.75)).sin();
+            k += 1;
+        }
+        let fv2 = |a: f64| (a * x[2]).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 = (((v1).tanh().exp()) * (((0.3_f64) * (0.3_f64) + 1.0).ln())).sin();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[2]) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1).max(std::f64::consts::FRAC_PI_4) > ((v1) * (v1) + 1.0).sqrt() {
+            v1 *= 0.5 + 0.25 * ((v1 + v1) * (y - v1)).atan();
+        } else {
+            v1 += ((v1).atan2(2.0) - (x[2]) / (1.0 + (x[1]) * (x[1]))).sin();
+        }
+        v1 * v1 + x[2] + x[2]
+    }
+    gen_185 gen_185_jvp gen_185_vjp {
+        let mut v1 = ((x[0]) * (x[2])) * ((x[0]).sin());
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + (((v1).tanh().exp()) * (((y) * (y) + 1.0).powf(0.75))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 += pacejka((0.5_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + v1 - v1
+    }
+    gen_186 gen_186_jvp gen_186_vjp {
+        let mut v1 = ((x[0] - x[0]) * (x[0] - x[0]) + 1.0).powf(0.75);
+        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) - (x[1]) * (v1)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = v1 + v1 - (y).abs();
+        let fv4 = |a: f64| (a * -0.75_f64).cos();
+        v3 = 0.5 * v3 + 0.5 * fv4(v3);
+        let fv5 = |a: f64| (a * x[1]).sin();
+        v3 = 0.5 * v3 + 0.5 * fv5(v3);
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v1 += (((v1).sin()).atan()).sin(),
+            m if x[m] > 1.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v3 += (((x[2]) * (v3)).tanh().powi(2)).tanh();
+        v3 * v3 + (v3).tanh().exp()
+    }
+    gen_188 gen_188_jvp gen_188_vjp {
+        let mut v1 = (x[1] + x[1]) * (2.0_f64 - x[2]);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if (v1) / (1.0 + (v1) * (v1)) > (0.5_f64) * (y) {
+            v1 = ((((x[0]) * (x[0]) + 1.0).sqrt()) * (x[1] - v1)).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).sin();
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) * (v1 + v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_189 gen_189_jvp gen_189_vjp {
+        let mut v1 = (x[0] - -0.75_f64).hypot(1.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan2(2.0)).sin();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = x;
+        v3[1] = (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v1 + (v1) * (std::f64::consts::FRAC_PI_4)
+    }
+    gen_190 gen_190_jvp gen_190_vjp {
+        let mut v1 = x[1] + -0.75_f64 - (y) * (x[0]);
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).ln() + (v1) * (y)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (y) * (y))).max(std::f64::consts::FRAC_PI_4)).sin(),
+            }
+        }
+        if y - v1 > 1.2 {
+            return (((y) * (v1)) * ((y) * (v1)) + 1.0).powf(0.75);
+        }
+        let mut v3 = (y - y).max(0.5_f64);
+        v3 * v3 + 0.3_f64 + v1
+    }
+    gen_191 gen_191_jvp gen_191_vjp {
+        let mut v1 = f64::sin_cos(x[2] + x[0]).1;
+        let mut v2 = x;
+        v2[1] = (((v1).tanh()) * (x[2] + v1)).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = if (x[1]).max(1.5_f64) < v3 - v1 { (v3 + v1) * (v3 + v1) } else { ((v3) * (y)).sin() };
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v4 + x[2]).atan2(2.0)).atan();
+            k += 1;
+        }
+        v4 * v1 + x[0] + x[0]
+    }
+    gen_192 gen_192_jvp gen_192_vjp {
+        let mut v1 = (0.3_f64 - x[1]) / (1.0 + ((std::f64::consts::FRAC_PI_4).atan()) * ((std::f64::consts::FRAC_PI_4).atan()));
+        if v1 - v1 > v1 + v1 {
+            v1 *= 0.5 + 0.25 * ((2.0_f64 + v1).tanh()).sin();
+        }
+        let mut v2 = x[0] - y + (v1) / (1.0 + (v1) * (v1));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y) * (v2)).tanh().exp()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v2).tanh()).tanh().powi(2)).atan(),
+                1 => v1 -= 0.5 * ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v2)) * ((v1) * (v2)) + 1.0).ln()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v2 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v2 + x[2] + x[1]
+    }
+    gen_193 gen_193_jvp gen_193_vjp {
+        let mut v1 = ((x[2]).tanh().powi(2)).mul_add(0.3_f64, 0.25);
+        if (v1).tanh() > (v1) / (1.0 + (y) * (y)) {
+            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (v1).tanh().powi(2)).atan();
+        } else {
+            v1 = (((0.5_f64) * (0.5_f64) + 1.0).sqrt() + (v1) * (v1)).tanh();
+        }
+        let mut v2 = x;
+        v2[2] = (((y) * (y) + 1.0).sqrt() + v1 + v1).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (-0.75_f64 + v3 + (v1).tanh().powi(2)).sin(),
+                1 => v1 -= 0.5 * (((v1).hypot(1.0)) * (x[1] - x[1])).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + 0.3_f64 + v1).atan(),
+            }
+        }
+        let fv4 = |a: f64| ((a * v3) * (a * v3) + 1.0).ln();
+        v3 = 0.5 * v3 + 0.5 * fv4(x[2]);
+        let wv5 = Wheel { c: 1.5 + ((v3 - v1) * ((x[1]) * (0.5_f64))).tanh(), steered: true };
+        v3 += 0.3 * wv5.force(x[1]) + 0.1 * Wheel::grip(&wv5, v3);
+        if v1 + x[2] > v3 - v1 {
+            v1 += (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).sin();
+        } else {
+            v1 += (((2.0_f64).tanh()).mul_add(1.5_f64, 0.25)).tanh();
+        }
+        v1 * v1 + v1 + v3
+    }
+    gen_197 gen_197_jvp gen_197_vjp {
+        let mut v1 = (y) / (1.0 + (y) * (y)) - (x[0]).tanh().exp();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin();
+            k += 1;
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 + v1) * ((y) * (v1))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv3 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv3(y);
+        let mut v4 = if (v1) * (x[1]) < (v1).mul_add(0.5_f64, 0.25) { (1.0 / (1.0 + (v1) * (v1))) * ((y).tanh().exp()) } else { (v1 + 0.5_f64).tanh().powi(2) };
+        let mut v5 = x;
+        v5[0] = ((x[2]) / (1.0 + (y) * (y)) + x[1] + v1).tanh();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let wv7 = Wheel { c: 1.5 + (((y - 0.5_f64) * (y - 0.5_f64) + 1.0).sqrt()).tanh(), steered: true };
+        v1 += 0.3 * wv7.force(v1) + 0.1 * Wheel::grip(&wv7, v1);
+        let mut v8 = 1.5_f64 + v1 + v4 - v4;
+        v1 * v4 + (v8) * (v6)
+    }
+    gen_198 gen_198_jvp gen_198_vjp {
+        let mut v1 = f64::sin_cos((x[0]) / (1.0 + (x[0]) * (x[0]))).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + (((v1).hypot(1.0)).max(0.5_f64)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((v1 - x[2]) * ((v1) * (v1))).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v6 = (((v1).abs()) * ((v1).abs()) + 1.0).ln();
+        v6 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - y - y).sin();
+        if ((v1) * (v1) + 1.0).ln() > v1 - v6 {
+            v1 += ((v6 + v1).atan2(2.0)).atan();
+        } else {
+            v1 -= 0.5 * ((v1) * (v1) - (v6) * (v1)).tanh();
+        }
+        v6 * v6 + (v6) * (std::f64::consts::FRAC_PI_4)
+    }
+    gen_199 gen_199_jvp gen_199_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * (x[2] - x[0]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[0]) * (x[0]) + 1.0).sqrt() - v1 + v1).atan(),
+                1 => v1 -= 0.5 * ((v1).tanh().powi(2) - v1 - x[0]).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((0.5_f64) / (1.0 + (v1) * (v1))) * (x[1] + x[1])).sin(),
+            }
+        }
+        v1 *= 0.5 + 0.25 * (v1 - x[2] + (v1).hypot(1.0)).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        v1 += (x[0] - x[0] - (v1) / (1.0 + (v1) * (v1))).atan();
+        v1 -= 0.5 * (((v1) * (v1) + 1.0).sqrt() + (x[1]) * (v1)).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = ((v1) / (1.0 + (y) * (y))).sin();
+        v3 * v3 + v1 + v1
+    }
+    gen_200 gen_200_jvp gen_200_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) - (y).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()).atan()).tanh(),
+                1 => v1 -= 0.5 * ((((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)) + 1.0).sqrt()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((0.3_f64).tanh()) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| f64::sin_cos(a * y).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        let mut v4 = ((v1).abs()) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)));
+        v1 * v1 + (2.0_f64).atan()
+    }
+    gen_201 gen_201_jvp gen_201_vjp {
+        let mut v1 = f64::sin_cos((x[1]) * (x[1])).1;
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (2.0_f64 + y - v1 - v1).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 - x[1]
+    }
+    gen_202 gen_202_jvp gen_202_vjp {
+        let mut v1 = (x[0] + x[1]) * ((x[2]).hypot(1.0));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).tanh() + (v1) / (1.0 + (x[1]) * (x[1]))).tanh();
+            k += 1;
+        }
+        let mut v2 = (y) * (v1) - (v1) / (1.0 + (v1) * (v1));
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((((y) * (y) + 1.0).ln()) * (v2 - x[2])).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += (((x[0]) / (1.0 + (x[0]) * (x[0]))).atan()).atan(),
+            m if x[m] > v2 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((y) / (1.0 + (v2) * (v2))) * (((v2) * (v2) + 1.0).ln())).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        v1 * v2 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_203 gen_203_jvp gen_203_vjp {
+        let mut v1 = 1.0 / (1.0 + ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) * ((2.0_f64) / (1.0 + (x[0]) * (x[0]))));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * v1).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]) / (1.0 + (v1 - x[0]) * (v1 - x[0]))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + x[0] + v1
+    }
+    gen_204 gen_204_jvp gen_204_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * (x[0] + 2.0_f64);
+        let wv2 = Wheel { c: 1.5 + ((1.0 / (1.0 + (y) * (y))).sin()).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1).hypot(1.0) + ((v1) * (v1) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * ((v1).tanh() + x[2] + 2.0_f64).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + (v1).cos()).tanh(),
+            }
+        }
+        if (x[1]).max(std::f64::consts::FRAC_PI_4) > (y) * (v1) {
+            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (y) / (1.0 + (v1) * (v1))).atan();
+        }
+        v1 * v1 + (x[0]).tanh().exp()
+    }
+    gen_205 gen_205_jvp gen_205_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (x[0]) * (x[0])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]).tanh().powi(2)).cos()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (x[0]) * (x[1]) < (x[2]) * (v1) { ((v1) * (y)) * (((x[1]) * (x[1]) + 1.0).ln()) } else { ((v1) / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25) };
+        v3 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).abs()).atan2(2.0)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        if (v1) * (v1) > (v3) * (v1) {
+            v1 *= 0.5 + 0.25 * (0.5_f64 + v3 + ((0.3_f64) * (0.3_f64) + 1.0).sqrt()).tanh();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        v3 * v1 + v3 - v1
+    }
+    gen_207 gen_207_jvp gen_207_vjp {
+        let mut v1 = f64::sin_cos((x[1]).cos()).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[2]) * (x[2]) + 1.0).sqrt() + (std::f64::consts::FRAC_PI_4) * (x[1]);
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((v1 + v1).atan2(2.0)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_208 gen_208_jvp gen_208_vjp {
+        let mut v1 = ((x[1] + 0.5_f64) * (x[1] + 0.5_f64) + 1.0).sqrt();
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh(),
+                1 => v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+            }
+        }
+        let fv2 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut v3 = ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75);
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let wv5 = Wheel { c: 1.5 + ((((1.5_f64) * (1.5_f64) + 1.0).ln()) * (x[2] - v3)).tanh(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).sqrt() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        v1 * v3 + v1 - -0.75_f64
+    }
+    gen_210 gen_210_jvp gen_210_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + (x[1]) / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + -0.75_f64).tanh().powi(2)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).cos()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if ((v1) * (v1) + 1.0).powf(0.75) > (y) / (1.0 + (y) * (y)) {
+            v1 = (((v1) / (1.0 + (v1) * (v1))) * ((v1).abs())).sin();
+        } else {
+            v1 -= 0.5 * (((std::f64::consts::FRAC_PI_4).tanh()) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]))).sin();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).sin(),
+                1 => v1 -= 0.5 * ((v1 - x[0]) * (v1 + v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((std::f64::consts::FRAC_PI_4).tanh().exp() - x[1] - x[2]).sin(),
+            }
+        }
+        let mut v3 = if x[0] - v1 < ((v1) * (v1) + 1.0).powf(0.75) { (x[0] - v1) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2))) } else { ((x[0]) * (x[0]) + 1.0).sqrt() + (0.3_f64) / (1.0 + (v1) * (v1)) };
+        v1 = ((x[0] - 0.5_f64) / (1.0 + ((y).atan()) * ((y).atan()))).sin();
+        let mut v4 = (((v3) * (v3) + 1.0).ln()).tanh();
+        v1 * v3 + v3 + v4
+    }
+    gen_211 gen_211_jvp gen_211_vjp {
+        let mut v1 = (x[2] + x[2]).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        let mut v2 = if (v1).tanh().exp() < 2.0_f64 - y { (v1 + x[2]) / (1.0 + ((std::f64::consts::FRAC_PI_4).max(std::f64::consts::FRAC_PI_4)) * ((std::f64::consts::FRAC_PI_4).max(std::f64::consts::FRAC_PI_4))) } else { v1 - v1 + (v1).hypot(1.0) };
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut v3 = ((v2) * (v1)).atan2(2.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        v2 * v3 + (v2).abs()
+    }
+    gen_212 gen_212_jvp gen_212_vjp {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) - x[0] + x[0];
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| (a * v1).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (v1) / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_214 gen_214_jvp gen_214_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[2]) * (1.5_f64));
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y) * (v1)) / (1.0 + (y + v1) * (y + v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * y).mul_add(-0.75_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(2.0_f64);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + v1) * ((v1).hypot(1.0))).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v1 - v1).tanh().powi(2)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_215 gen_215_jvp gen_215_vjp {
+        let mut v1 = (x[2]) * (y) + (x[1]).abs();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).hypot(1.0)).atan();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).max(0.3_f64) - (v1) * (v1)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_218 gen_218_jvp gen_218_vjp {
+        let mut v1 = ((x[0]).atan()) * (1.0 / (1.0 + (x[2]) * (x[2])));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (y) * (v1)
+    }
+    gen_220 gen_220_jvp gen_220_vjp {
+        let mut v1 = ((x[2]).tanh()) * ((x[1]).abs());
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 + v1 - v1 - y).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = if (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) < v1 + y { ((v1) * (v1)) * (v1 - v1) } else { ((v1) / (1.0 + (y) * (y))).sin() };
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((v2).max(2.0_f64) - ((v1) * (v1) + 1.0).powf(0.75)).tanh(),
+                1 => v2 -= 0.5 * ((1.0 / (1.0 + (y) * (y))).atan()).atan(),
+                _ => v2 *= 0.5 + 0.25 * (((1.0 / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2))) + 1.0).ln()).atan(),
+            }
+        }
+        let mut v3 = v2 + std::f64::consts::FRAC_PI_4 + (v2).sin();
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v3 * v2 + (v3) * (v2)
+    }
+    gen_221 gen_221_jvp gen_221_vjp {
+        let mut v1 = ((x[0]).max(0.5_f64)).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mut v2 = ((1.5_f64) * (v1)).atan2(2.0);
+        let mut v3 = x;
+        v3[2] = ((v2).cos() - (y) * (v1)).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v4 + (v4) * (v4)
+    }
+    gen_223 gen_223_jvp gen_223_vjp {
+        let mut v1 = (y + x[0]) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if x[0] - x[2] < (y) * (v1) { 1.0 / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1)) } else { ((v1 + v1) * (v1 + v1) + 1.0).sqrt() };
+        v2 = (((v2) / (1.0 + (v2) * (v2))).max(1.5_f64)).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        if v2 + v2 > (v1) * (x[2]) {
+            v2 += (((v2).max(2.0_f64)) / (1.0 + ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))))).tanh();
+        } else {
+            v2 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[2]) * (x[2]))) * ((y) * (0.3_f64))).atan();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
+        v2 * v1 + (x[0]).tanh().powi(2)
+    }
+    gen_224 gen_224_jvp gen_224_vjp {
+        let mut v1 = (x[2] + x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((f64::sin_cos(x[0]).1) * (1.0 / (1.0 + (v1) * (v1)))).atan(),
+                1 => v1 -= 0.5 * (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).sqrt()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).atan(),
+            }
+        }
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1) / (1.0 + (v1) * (v1)) + v1 - v1;
+            }
+        }
+        let mut v4 = x;
+        v4[1] = ((v1 - v1) * (x[2] - y)).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v1 + 0.5_f64 + v1
+    }
+    gen_225 gen_225_jvp gen_225_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[1] + 0.3_f64) * (x[1] + 0.3_f64));
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (f64::sin_cos(2.0_f64 + v1).1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v4 = x;
+        v4[0] = (((x[0]) * (0.3_f64)) / (1.0 + (v1 + y) * (v1 + y))).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut v6 = (v5 - v1) / (1.0 + (v1 - v5) * (v1 - v5));
+        if (v1) * (v1) > (v6) / (1.0 + (v6) * (v6)) {
+            v6 *= 0.5 + 0.25 * (((v5) / (1.0 + (v1) * (v1))) * ((v5).hypot(1.0))).atan();
+        }
+        v1 * v6 + (y).atan()
+    }
+    gen_226 gen_226_jvp gen_226_vjp {
+        let mut v1 = ((x[0]) * (x[1])).tanh();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).tanh()).tanh();
+            k += 1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mut v2 = if v1 + v1 < (y).hypot(1.0) { f64::sin_cos(x[0] - v1).1 } else { (((x[0]) * (-0.75_f64)) * ((x[0]) * (-0.75_f64)) + 1.0).sqrt() };
+        v2 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        if (0.3_f64).cos() > (v1).atan2(2.0) {
+            v2 += ((y).hypot(1.0) - v2 + y).sin();
+        } else {
+            v2 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))) + 1.0).ln()).sin();
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if v1 - x[2] > 1.2 {
+            return v2 - y + x[1] - v2;
+        }
+        v1 * v1 + (v1) / (1.0 + (y) * (y))
+    }
+    gen_227 gen_227_jvp gen_227_vjp {
+        let mut v1 = ((0.3_f64) * (x[2])).tanh().exp();
+        let mut v2 = if (x[1]) / (1.0 + (v1) * (v1)) < (v1) * (v1) { v1 + v1 + (v1) / (1.0 + (x[2]) * (x[2])) } else { v1 - v1 + v1 + x[0] };
+        let fv3 = |a: f64| (a * v2).cos();
+        v2 = 0.5 * v2 + 0.5 * fv3(v2);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut v5 = (v2) * (v1) - ((v1) * (v1) + 1.0).sqrt();
+        v2 * v2 + (v5) / (1.0 + (v2) * (v2))
+    }
+    gen_228 gen_228_jvp gen_228_vjp {
+        let mut v1 = (((0.3_f64) * (0.3_f64) + 1.0).ln()) * ((x[1]) / (1.0 + (0.3_f64) * (0.3_f64)));
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        v1 * v1 + (x[0]) * (v1)
+    }
+    gen_229 gen_229_jvp gen_229_vjp {
+        let mut v1 = (y).tanh() + (y).tanh();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1) * (x[0]) + v1 + -0.75_f64).tanh(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1).sin() > v1 - x[1] {
+            v1 *= 0.5 + 0.25 * ((v1 + x[1]).tanh()).tanh();
+        }
+        if 2.0_f64 - 1.5_f64 > ((y) * (y) + 1.0).powf(0.75) {
+            v1 -= 0.5 * (((v1).atan()).cos()).atan();
+        }
+        let wv3 = Wheel { c: 1.5 + ((x[1]).sin() + (v1) * (x[1])).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).atan()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 *= 0.5 + 0.25 * ((((x[1]).tanh()) * ((x[1]).tanh()) + 1.0).powf(0.75)).atan();
+        let mut v5 = (v1).hypot(1.0) - (v1).tanh().powi(2);
+        v1 * v5 + v1 - y
+    }
+    gen_231 gen_231_jvp gen_231_vjp {
+        let mut v1 = y + x[0] + 0.3_f64 + x[2];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).hypot(1.0)
+    }
+    gen_233 gen_233_jvp gen_233_vjp {
+        let mut v1 = ((x[0] - x[1]) * (x[0] - x[1]) + 1.0).ln();
+        let wv2 = Wheel { c: 1.5 + (y + x[1] - v1 + x[2]).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        let mut v4 = (x[2]) * (v1) + (v1) * (v1);
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((v4) / (1.0 + (v4) * (v4)) + (x[2]) / (1.0 + (v1) * (v1))).sin(),
+                1 => v4 -= 0.5 * (((v4).sin()) * (v4 + v1)).tanh(),
+                _ => v4 *= 0.5 + 0.25 * (f64::sin_cos(((v1) * (v1) + 1.0).ln()).1).tanh(),
+            }
+        }
+        let fv5 = |a: f64| ((a * 2.0_f64) * (a * 2.0_f64) + 1.0).sqrt();
+        v4 = 0.5 * v4 + 0.5 * fv5(v1);
+        v4 * v4 + v1 - 0.3_f64
+    }
+    gen_234 gen_234_jvp gen_234_vjp {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) * ((x[2]).abs());
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) * ((x[0]).atan())).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = if (v1) / (1.0 + (y) * (y)) < 0.3_f64 - x[2] { ((y).tanh()).atan2(2.0) } else { ((-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) };
+        let fv3 = |a: f64| ((a * x[1]) * (a * x[1]) + 1.0).powf(0.75);
+        v2 = 0.5 * v2 + 0.5 * fv3(v1);
+        v2 -= 0.5 * (((v1) / (1.0 + (x[0]) * (x[0]))).cos()).tanh();
+        v2 * v1 + (y).atan2(2.0)
+    }
+    gen_235 gen_235_jvp gen_235_vjp {
+        let mut v1 = (x[0] + y) / (1.0 + ((x[2]).sin()) * ((x[2]).sin()));
+        let wv2 = Wheel { c: 1.5 + (((1.5_f64 + x[2]) * (1.5_f64 + x[2]) + 1.0).ln()).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = ((x[1]).abs()) * (v1 + v1);
+        let fv4 = |a: f64| (a * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        v3 = 0.5 * v3 + 0.5 * fv4(v1);
+        if (v3) / (1.0 + (y) * (y)) > (y).tanh() {
+            v3 += (((1.5_f64) / (1.0 + (v3) * (v3))) / (1.0 + ((v1) * (v3)) * ((v1) * (v3)))).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)))).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v3 = 0.5 * v3 + 1.0 / (1.0 + (x[i] * v3) * (x[i] * v3));
+        }
+        v3 * v3 + (2.0_f64) * (y)
+    }
+    gen_237 gen_237_jvp gen_237_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + (x[2]) / (1.0 + (x[2]) * (x[2]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((y - x[0]) * (y - x[0]) + 1.0).sqrt()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).hypot(1.0)) * (((v1) * (v1) + 1.0).sqrt())).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + x[1] - v1
+    }
+    gen_238 gen_238_jvp gen_238_vjp {
+        let mut v1 = (y + x[1]).abs();
+        let fv2 = |a: f64| (a * 1.5_f64).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut v3 = x;
+        v3[1] = (v1 - x[0] - (v1).tanh()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 += (((v1) * (v1)) / (1.0 + ((v4).tanh().exp()) * ((v4).tanh().exp()))).tanh();
+        v4 * v4 + (v1).atan()
+    }
+    gen_239 gen_239_jvp gen_239_vjp {
+        let mut v1 = ((x[0]) * (x[1])) * (x[2] + x[1]);
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
+        v1 += 0.25 * mv2[1] * mv2[1];
+        let mut v3 = if 1.0 / (1.0 + (0.5_f64) * (0.5_f64)) < x[2] + y { ((v1).abs()).atan() } else { (y) * (v1) - -0.75_f64 + v1 };
+        let mut v4 = x;
+        v4[0] = (((x[2]).max(0.3_f64)).tanh()).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for i in 0..3 {
+            v5 = 0.5 * v5 + (x[i] * v5).abs();
+        }
+        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v1 += (((-0.75_f64).tanh().powi(2)).tanh().powi(2)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v5 + (x[0]).tanh()
+    }
+    gen_241 gen_241_jvp gen_241_vjp {
+        let mut v1 = ((x[2]).max(0.5_f64)) / (1.0 + (((x[2]) * (x[2]) + 1.0).sqrt()) * (((x[2]) * (x[2]) + 1.0).sqrt()));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) * ((x[1]) / (1.0 + (v1) * (v1)))).atan();
+            k += 1;
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((x[2]).tanh().powi(2) - (v1).atan()).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let wv3 = Wheel { c: 1.5 + ((2.0_f64 + v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_242 gen_242_jvp gen_242_vjp {
+        let mut v1 = (x[2] - x[1]) * ((x[0]) * (x[1]));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * (v1 + y + v1 + v1).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (1.0 / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + (x[1]).atan()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        if v1 + x[1] > (v1).atan() {
+            v4 = ((x[0]) * (x[1]) - (v1) * (v4)).tanh();
+        }
+        v4 * v4 + (v4) * (v1)
+    }
+    gen_243 gen_243_jvp gen_243_vjp {
+        let mut v1 = ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        if (v1) * (v1) > v1 + x[2] {
+            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1))).sin();
+        } else {
+            v1 += ((v1) * (x[2]) + (v1).tanh().powi(2)).atan();
+        }
+        let mut v2 = ((v1).sin()) * (v1 + y);
+        v2 * v2 + 1.0 / (1.0 + (v2) * (v2))
+    }
+    gen_245 gen_245_jvp gen_245_vjp {
+        let mut v1 = ((x[1]).cos()).tanh().exp();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (f64::sin_cos(v1).1 - (v1) * (v1)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + x[2]).tanh().powi(2));
+        v1 += 0.25 * mv3[0] * mv3[1];
+        v1 *= 0.5 + 0.25 * (((v1).max(0.3_f64)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin();
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v5 = f64::sin_cos(x[1] + y).1;
+        v5 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_246 gen_246_jvp gen_246_vjp {
+        let mut v1 = ((x[1] - x[2]) * (x[1] - x[2]) + 1.0).ln();
+        v1 *= 0.5 + 0.25 * ((x[0] - v1) * ((v1).hypot(1.0))).tanh();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if (-0.75_f64).atan2(2.0) < v1 + v1 { (v1 - x[0]).tanh().exp() } else { 0.3_f64 + v1 - ((y) * (y) + 1.0).sqrt() };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).max(0.3_f64) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = (((v3) * (v3) + 1.0).powf(0.75)) * (v1 + v1);
+        v4 * v3 + (x[2]) / (1.0 + (v3) * (v3))
+    }
+    gen_247 gen_247_jvp gen_247_vjp {
+        let mut v1 = (x[2]).cos() - (-0.75_f64) / (1.0 + (y) * (y));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).atan(),
+                1 => v1 -= 0.5 * (((v1).abs()) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).max(1.5_f64)).max(1.5_f64)).sin(),
+            }
+        }
+        let mut v3 = v1 - x[1] + (y).tanh().exp();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        if (v1) * (-0.75_f64) > (v3) * (v1) {
+            v3 = (((x[1]) / (1.0 + (v3) * (v3))).hypot(1.0)).tanh();
+        } else {
+            v3 += ((((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)) + 1.0).powf(0.75)).sin();
+        }
+        v1 * v1 + (v3).cos()
+    }
+    gen_248 gen_248_jvp gen_248_vjp {
+        let mut v1 = (x[2]) * (x[1]) + (x[1]) * (x[1]);
+        v1 *= 0.5 + 0.25 * ((y - v1) * (((v1) * (v1) + 1.0).ln())).sin();
+        if v1 + v1 > 1.2 {
+            return (v1 + v1).abs();
+        }
+        let mut v2 = (v1 - 0.3_f64) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
+        let wv3 = Wheel { c: 1.5 + (((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2)))).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + x[2] + v1
+    }
+    gen_249 gen_249_jvp gen_249_vjp {
+        let mut v1 = ((x[0]).atan()) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
+        let mut v2 = x;
+        v2[2] = (f64::sin_cos(0.5_f64).1 - (x[1]).max(2.0_f64)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mv4 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
+        v3 += 0.25 * mv4[1] * mv4[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        let mv5 = x.map(|v| 1.0 / (1.0 + (v + y) * (v + y)));
+        v3 += 0.25 * mv5[1] * mv5[2];
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((((x[2]) * (x[2]) + 1.0).powf(0.75)).mul_add(2.0_f64, 0.25)).tanh();
+            k += 1;
+        }
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).cos()) / (1.0 + ((v3) * (v1)) * ((v3) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        v1 * v3 + v3 - v1
+    }
+    gen_250 gen_250_jvp gen_250_vjp {
+        let mut v1 = f64::sin_cos(x[0]).1 - x[1] + x[0];
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let mut v2 = (v1) / (1.0 + (v1) * (v1)) - (y).atan2(2.0);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y + v1) * (y + v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv3 = x.map(|v| f64::sin_cos(v + y).1);
+        v1 += 0.25 * mv3[2] * mv3[1];
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((x[0]) * (x[0])) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v2 * v2 + f64::sin_cos(x[2]).1
+    }
+    gen_251 gen_251_jvp gen_251_vjp {
+        let mut v1 = ((x[2]) * (x[2])).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        v1 += (((x[0]) * (2.0_f64)).hypot(1.0)).atan();
+        let mut v2 = x;
+        v2[2] = ((y - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 * v3 + ((v3) * (v3) + 1.0).ln()
+    }
+    gen_253 gen_253_jvp gen_253_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).cos();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(0.5_f64, 0.25) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 = ((((x[0]) * (x[0]) + 1.0).sqrt()) * ((v1) * (v1))).sin();
+        let mut v2 = if ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) < (2.0_f64) * (x[0]) { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (f64::sin_cos(-0.75_f64).1) * (v1 + v1) };
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_254 gen_254_jvp gen_254_vjp {
+        let mut v1 = (f64::sin_cos(std::f64::consts::FRAC_PI_4).1).atan2(2.0);
+        v1 = ((f64::sin_cos(x[2]).1) * ((y) / (1.0 + (v1) * (v1)))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - y) * (v1 - y)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_255 gen_255_jvp gen_255_vjp {
+        let mut v1 = (((x[0]).mul_add(2.0_f64, 0.25)) * ((x[0]).mul_add(2.0_f64, 0.25)) + 1.0).ln();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((f64::sin_cos(v1).1).atan()).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1 + v1).atan2(2.0)).atan(), steered: true };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_256 gen_256_jvp gen_256_vjp {
+        let mut v1 = (x[1]) * (-0.75_f64) + 1.0 / (1.0 + (x[0]) * (x[0]));
+        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+        let mut v2 = (v1 - v1).tanh().powi(2);
+        let mut v3 = x;
+        v3[1] = (((x[2]) * (v1)).atan()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (f64::sin_cos((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).1).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv5;
+        let wv6 = Wheel { c: 1.5 + ((v2 - v2).hypot(1.0)).atan(), steered: true };
+        v2 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v2);
+        let zv7 = (v4).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v4 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v2 * v4 + (v4).cos()
+    }
+    gen_259 gen_259_jvp gen_259_vjp {
+        let mut v1 = x[1] - x[0] + (x[2]).atan();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (f64::sin_cos((v1) * (v1)).1).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + x[2] + x[0]
+    }
+    gen_260 gen_260_jvp gen_260_vjp {
+        let mut v1 = (((x[1]) / (1.0 + (y) * (y))) * ((x[1]) / (1.0 + (y) * (y))) + 1.0).sqrt();
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        if ((v1) * (v1) + 1.0).sqrt() > 1.2 {
+            return (v1 + v1).atan();
+        }
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + x[1]) * ((x[1]) * (v1))).sin(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let wv4 = Wheel { c: 1.5 + ((x[2]) / (1.0 + (x[0]) * (x[0])) - x[1] - v1).tanh(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let mut v5 = (v1).max(0.3_f64) + y + 1.5_f64;
+        v5 * v1 + v5 + v5
+    }
+    gen_261 gen_261_jvp gen_261_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]).tanh()) * ((x[0]).tanh()));
+        let mut v2 = ((2.0_f64) * (x[2])).max(std::f64::consts::FRAC_PI_4);
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).powf(0.75);
+        }
+        v2 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (v1) * (v1))).tanh();
+        v2 * v2 + (v2) / (1.0 + (v2) * (v2))
+    }
+    gen_262 gen_262_jvp gen_262_vjp {
+        let mut v1 = ((0.3_f64).hypot(1.0)) / (1.0 + (y + x[1]) * (y + x[1]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = (x[2] - x[0]).max(2.0_f64);
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (((0.5_f64).tanh().exp()).tanh().powi(2)).sin();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v3) * (v3) + 0.3_f64 + v3).atan();
+            k += 1;
+        }
+        v1 * v1 + (v3).tanh().powi(2)
+    }
+    gen_264 gen_264_jvp gen_264_vjp {
+        let mut v1 = ((x[1]).hypot(1.0)) * ((x[1]).sin());
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (v1) * (x[1]) > v1 - x[1] {
+            v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + (v1).tanh().exp()).tanh();
+        } else {
+            v1 += ((v1 + y) / (1.0 + ((y) / (1.0 + (x[1]) * (x[1]))) * ((y) / (1.0 + (x[1]) * (x[1]))))).atan();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mut v2 = if (1.5_f64) / (1.0 + (v1) * (v1)) < v1 + y { ((x[0] - v1) * (x[0] - v1) + 1.0).ln() } else { v1 - v1 - (v1) / (1.0 + (v1) * (v1)) };
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let wv4 = Wheel { c: 1.5 + ((((v2) * (0.3_f64)) * ((v2) * (0.3_f64)) + 1.0).ln()).tanh(), steered: true };
+        v2 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v2);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 * v2 + (v2).tanh().powi(2)
+    }
+    gen_267 gen_267_jvp gen_267_vjp {
+        let mut v1 = x[0] + x[2] + (x[2]).mul_add(2.0_f64, 0.25);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).atan()).max(-0.75_f64)).tanh();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).abs()) * ((v1).tanh().exp())).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).ln());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut v3 = if f64::sin_cos(x[2]).1 < (x[2]) / (1.0 + (v1) * (v1)) { y + v1 - (v1) / (1.0 + (v1) * (v1)) } else { f64::sin_cos((v1) / (1.0 + (v1) * (v1))).1 };
+        v1 * v3 + v1 - y
+    }
+    gen_270 gen_270_jvp gen_270_vjp {
+        let mut v1 = f64::sin_cos(x[0] - x[0]).1;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = (v1 + 0.5_f64).atan();
+        let mut v4 = if v3 - v1 < (v1).hypot(1.0) { v3 - v3 - (v1).tanh().powi(2) } else { x[2] - x[0] - (v1).cos() };
+        let mv5 = x.map(|v| (v + x[0]).hypot(1.0));
+        v1 += 0.25 * mv5[0] * mv5[2];
+        v4 * v1 + (y) / (1.0 + (v4) * (v4))
+    }
+    gen_271 gen_271_jvp gen_271_vjp {
+        let mut v1 = (x[0]) / (1.0 + (y) * (y)) - (x[2]) / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = if (v1) / (1.0 + (y) * (y)) < v1 - v1 { ((v1) * (x[0])).tanh().exp() } else { ((x[1]) / (1.0 + (1.5_f64) * (1.5_f64))) / (1.0 + ((v1).sin()) * ((v1).sin())) };
+        let mut v3 = (v2) / (1.0 + (v1) * (v1)) - (v2).max(2.0_f64);
+        v1 * v2 + v3 - -0.75_f64
+    }
+    gen_275 gen_275_jvp gen_275_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) + x[0] + x[0];
+        v1 += (v1 + y + (v1).tanh()).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((2.0_f64) * (v1)) * (v1 + v1)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| (a * y).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).sin();
+            k += 1;
+        }
+        v1 * v1 + (x[2]).tanh().powi(2)
+    }
+    gen_279 gen_279_jvp gen_279_vjp {
+        let mut v1 = ((x[1]) * (x[1])).cos();
+        let fv2 = |a: f64| (a * v1).max(2.0_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_281 gen_281_jvp gen_281_vjp {
+        let mut v1 = x[1] + x[2] + (x[0]).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).atan2(2.0)).sin()).atan();
+            k += 1;
+        }
+        let mut v2 = ((v1).max(2.0_f64)) * ((x[2]) / (1.0 + (v1) * (v1)));
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        for i in 0..3 {
+            match i {
+                0 => v2 += (f64::sin_cos((x[0]).hypot(1.0)).1).atan(),
+                1 => v2 -= 0.5 * ((v1) * (v1) + (y).abs()).sin(),
+                _ => v2 *= 0.5 + 0.25 * (1.0 / (1.0 + (x[2] - v1) * (x[2] - v1))).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v2 + v1).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x;
+        v5[0] = (v1 + x[1] + (x[0]) / (1.0 + (v2) * (v2))).tanh();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 * v6 + v2 + v6
+    }
+    gen_282 gen_282_jvp gen_282_vjp {
+        let mut v1 = x[0] + x[2] + (x[0]) * (y);
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut v3 = 1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * ((v1).tanh().powi(2) + (v1).max(0.3_f64)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        v3 * v3 + v3 + x[2]
+    }
+    gen_284 gen_284_jvp gen_284_vjp {
+        let mut v1 = (x[1]).hypot(1.0) + (-0.75_f64) / (1.0 + (x[0]) * (x[0]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 -= 0.5 * ((v1 - v1) * ((x[2]) / (1.0 + (v1) * (v1)))).sin();
+        v1 * v1 + v1 + x[1]
+    }
+    gen_285 gen_285_jvp gen_285_vjp {
+        let mut v1 = (x[2] + x[2]) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)));
+        v1 = ((x[2]) / (1.0 + (x[1]) * (x[1])) - (v1) / (1.0 + (v1) * (v1))).atan();
+        v1 -= 0.5 * (((y).abs()) * ((0.5_f64).sin())).sin();
+        if v1 + v1 > (std::f64::consts::FRAC_PI_4).atan() {
+            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+        } else {
+            v1 -= 0.5 * (((v1) / (1.0 + (y) * (y))) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
+        }
+        let mv2 = x.map(|v| (v + x[0]).max(1.5_f64));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        v1 * v1 + v1 + y
+    }
+    gen_286 gen_286_jvp gen_286_vjp {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() - x[2] + x[0];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((x[1]).tanh().powi(2) + (v1).max(0.3_f64)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = x;
+        v3[0] = (v1 + v1 - -0.75_f64 + v1).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v4 + 1.0 / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_288 gen_288_jvp gen_288_vjp {
+        let mut v1 = (((x[1]) * (x[2])) * ((x[1]) * (x[2])) + 1.0).sqrt();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (x[0] - y - (v1).hypot(1.0)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = x[2] + v1 + v1 - v1;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v3) / (1.0 + (x[2]) * (x[2]))).atan2(2.0)).atan();
+            k += 1;
+        }
+        let mut v4 = ((v1).sin()).abs();
+        let wv5 = Wheel { c: 1.5 + (((v1) * (v3)) / (1.0 + ((y) * (1.5_f64)) * ((y) * (1.5_f64)))).atan(), steered: false };
+        v4 += 0.3 * wv5.force(v3) + 0.1 * Wheel::grip(&wv5, v4);
+        v4 * v3 + (x[0]) / (1.0 + (x[2]) * (x[2]))
+    }
+    gen_290 gen_290_jvp gen_290_vjp {
+        let mut v1 = ((x[2]) * (-0.75_f64)) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
+        v1 = (((v1) * (v1)).tanh().exp()).tanh();
+        let wv2 = Wheel { c: 1.5 + (f64::sin_cos(1.5_f64).1 - (0.5_f64).atan()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (2.0_f64) / (1.0 + (v1) * (v1)) + v1 + 0.5_f64;
+        let wv4 = Wheel { c: 1.5 + ((v1) * (v1) + (x[0]).max(0.3_f64)).atan(), steered: false };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v3 + v1 - v3
+    }
+    gen_291 gen_291_jvp gen_291_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[1]).tanh().exp());
+        let wv2 = Wheel { c: 1.5 + (((y).abs()) / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let wv3 = Wheel { c: 1.5 + ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).ln()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        if v1 + v1 > (v1).atan2(2.0) {
+            v1 = ((v1 + v1).atan()).tanh();
+        } else {
+            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).tanh();
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + x[2] - v1
+    }
+    gen_292 gen_292_jvp gen_292_vjp {
+        let mut v1 = (-0.75_f64 - x[0]).sin();
+        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh().powi(2));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[1]) - (v1) * (y)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v3 = (v1 + 1.5_f64) * ((y) * (-0.75_f64));
+        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v3 += ((y).atan2(2.0) + (v1).max(0.3_f64)).sin(),
+            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        let mut v5 = (v1 - v1) * ((v1) / (1.0 + (v1) * (v1)));
+        let wv6 = Wheel { c: 1.5 + ((x[0] - v5).atan2(2.0)).sin(), steered: false };
+        v5 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v5);
+        v3 += (x[1] - x[2] + v3 + v5).sin();
+        v1 * v5 + x[2] + x[0]
+    }
+    gen_293 gen_293_jvp gen_293_vjp {
+        let mut v1 = (x[0] - x[1]) * ((x[0]) / (1.0 + (x[1]) * (x[1])));
+        let mut v2 = x;
+        v2[1] = (f64::sin_cos((y) / (1.0 + (v1) * (v1))).1).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 *= 0.5 + 0.25 * (((v3) / (1.0 + (v3) * (v3))).atan()).atan();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        v1 = (((v1).sin()).abs()).atan();
+        let wv4 = Wheel { c: 1.5 + (((v3) / (1.0 + (v1) * (v1))).max(0.3_f64)).tanh(), steered: true };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0]) * (v3) + (2.0_f64) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv5 = Wheel { c: 1.5 + (((v3).mul_add(0.5_f64, 0.25)) * ((v3).max(0.5_f64))).tanh(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        v1 * v1 + x[1] + v3
+    }
+    gen_295 gen_295_jvp gen_295_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).atan();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((y).cos()).atan()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = 1.0 / (1.0 + (v1) * (v1)) - 1.0 / (1.0 + (v1) * (v1));
+        let mut v4 = 1.0 / (1.0 + (x[0]) * (x[0])) - (y) * (y);
+        v4 += (((y) / (1.0 + (1.5_f64) * (1.5_f64))).cos()).atan();
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * (((v4) * (v1)) * (v3 - v1)).atan();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + v1 - v4
+    }
+    gen_297 gen_297_jvp gen_297_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * (x[0] - x[0]);
+        let mut v2 = ((-0.75_f64) / (1.0 + (v1) * (v1))).max(-0.75_f64);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * ((y - v1).max(0.3_f64)).sin();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((1.5_f64 + v2).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        v2 * v2 + v2 - v2
+    }
+    gen_298 gen_298_jvp gen_298_vjp {
+        let mut v1 = ((y) * (x[1])) * ((0.3_f64).atan2(2.0));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let wv4 = Wheel { c: 1.5 + ((v1 - v1).mul_add(-0.75_f64, 0.25)).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let mv5 = x.map(|v| (v + v1).mul_add(-0.75_f64, 0.25));
+        v1 += 0.25 * mv5[0] * mv5[2];
+        let mut v6 = (0.5_f64) * (v1) - (v1) * (v1);
+        v6 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_299 gen_299_jvp gen_299_vjp {
+        let mut v1 = y + x[1] - (x[2]) * (x[0]);
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        v1 += ((((y).tanh().powi(2)) * ((y).tanh().powi(2)) + 1.0).sqrt()).atan();
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_300 gen_300_jvp gen_300_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (x[2])).mul_add(2.0_f64, 0.25)).atan(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = if v1 + v1 < (v1).cos() { (v1 + y).atan() } else { (y + 2.0_f64) * ((y).atan()) };
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (((y).mul_add(0.3_f64, 0.25)).max(std::f64::consts::FRAC_PI_4)).tanh();
+            k += 1;
+        }
+        v1 += ((((v3) * (v3) + 1.0).powf(0.75)) / (1.0 + (x[2] - v1) * (x[2] - v1))).sin();
+        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v3 += ((v3) * (y) - v3 - x[2]).tanh(),
+            m if x[m] > 1.5_f64 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((-0.75_f64) * (x[2]) - (y) * (v3)).tanh();
+            k += 1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v3 + (x[2]) / (1.0 + (v3) * (v3))
+    }
+    gen_301 gen_301_jvp gen_301_vjp {
+        let mut v1 = f64::sin_cos(x[0] - x[0]).1;
+        let wv2 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1)))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))).mul_add(1.5_f64, 0.25)).sin();
+            k += 1;
+        }
+        v1 = mix(v1, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((y).sin()) / (1.0 + (((x[0]) * (x[0]) + 1.0).powf(0.75)) * (((x[0]) * (x[0]) + 1.0).powf(0.75)))).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1).tanh().exp()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let wv5 = Wheel { c: 1.5 + (v1 - v1 - (x[1]) * (v1)).sin(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        v1 * v1 + (v1).sin()
+    }
+    gen_302 gen_302_jvp gen_302_vjp {
+        let mut v1 = x[0] + x[0] + (x[1]) / (1.0 + (x[1]) * (x[1]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 = mix(v1, y);
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + 2.0_f64) * (v + 2.0_f64)));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (f64::sin_cos((1.5_f64).tanh()).1).tanh(),
+                1 => v1 -= 0.5 * (((v1).hypot(1.0)) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (0.3_f64)).atan2(2.0)).sin(),
+            }
+        }
+        let mut v3 = ((x[1]) / (1.0 + (v1) * (v1))).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (v3 - x[2] - f64::sin_cos(v1).1).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v3 * v1 + (v3).tanh().powi(2)
+    }
+    gen_303 gen_303_jvp gen_303_vjp {
+        let mut v1 = ((x[0]) * (1.5_f64)).cos();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4).cos()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1 + x[0]).tanh().exp()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
+    }
+    gen_307 gen_307_jvp gen_307_vjp {
+        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))) * ((x[2]).tanh());
+        v1 += x.iter().map(|v| (v * 0.5).max(-0.75_f64)).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let mv3 = x.map(|v| (v + v1).tanh());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        v1 * v1 + (v1).cos()
+    }
+    gen_308 gen_308_jvp gen_308_vjp {
+        let mut v1 = y - x[1] - (x[1]).hypot(1.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1) * (v1)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).tanh().exp()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * ((x[1]) * (y) - (v1) / (1.0 + (v1) * (v1))).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.3_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1).sin()
+    }
+    gen_310 gen_310_jvp gen_310_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) - f64::sin_cos(x[1]).1;
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[0] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (std::f64::consts::FRAC_PI_4 + v1) * (std::f64::consts::FRAC_PI_4 + v1))).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mv5 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv5[2] * mv5[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(2.0_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).ln()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv6;
+        v1 * v4 + f64::sin_cos(2.0_f64).1
+    }
+    gen_313 gen_313_jvp gen_313_vjp {
+        let mut v1 = ((x[2]).sin()) * (x[1] + x[2]);
+        let mut v2 = x;
+        v2[0] = (((x[0]).abs()).sin()).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = x;
+        v4[2] = (1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)))).tanh();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (v5) * (v5)) + (v3).tanh().exp()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv6 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) / (1.0 + ((x[0]) * (v5)) * ((x[0]) * (v5)))).atan(), steered: true };
+        v1 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v1);
+        let zv7 = (v1).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v1 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        v5 * v1 + (x[0]).atan()
+    }
+    gen_314 gen_314_jvp gen_314_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (y) * (y)));
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+            k += 1;
+        }
+        let mv2 = x.map(|v| (v + v1).max(0.3_f64));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let mut v3 = ((v1).cos()).mul_add(1.5_f64, 0.25);
+        v1 = ((((v3) * (v3) + 1.0).ln()).atan()).atan();
+        for i in 0..3 {
+            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).ln();
+        }
+        v1 * v3 + (x[1]) / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_317 gen_317_jvp gen_317_vjp {
+        let mut v1 = ((y) * (x[0])) * ((x[0]).max(0.5_f64));
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (-0.75_f64)).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).abs() + 2.0_f64 - x[2]).sin();
+            k += 1;
+        }
+        v1 * v1 + v1 - x[2]
+    }
+    gen_319 gen_319_jvp gen_319_vjp {
+        let mut v1 = (x[1] + x[0]) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]));
+        let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).mul_add(2.0_f64, 0.25)) * ((v1).mul_add(2.0_f64, 0.25)));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        v2 = ((v2) * (v2) - (x[2]) * (v2)).tanh();
+        v1 -= 0.5 * ((v1 + y).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+        v1 * v1 + v1 - v2
+    }
+    gen_321 gen_321_jvp gen_321_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let fv2 = |a: f64| (a * y).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) / (1.0 + (y) * (y))).tanh().exp()).atan(),
+                1 => v1 -= 0.5 * ((v1) * (x[1]) - v1 - v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((2.0_f64).cos()).sin()).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]) * (y)).hypot(1.0)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + (v1) * (y)
+    }
+    gen_322 gen_322_jvp gen_322_vjp {
+        let mut v1 = f64::sin_cos(x[0]).1 - (x[1]) / (1.0 + (x[2]) * (x[2]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).ln()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_323 gen_323_jvp gen_323_vjp {
+        let mut v1 = x[2] - 1.5_f64 - (x[2]) * (x[0]);
+        let fv2 = |a: f64| (a * x[0]).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 = mix(v1, y);
+        let wv3 = Wheel { c: 1.5 + ((v1) * (x[1]) + (x[0]) * (x[2])).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = ((v1).mul_add(0.3_f64, 0.25)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()));
+        let [v5, v6] = rotate([v1, x[0]], 0.3);
+        v1 = v5 - v6;
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * ((v4 + v4) * ((v1) / (1.0 + (x[2]) * (x[2])))).sin();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        v1 * v4 + v4 + v4
+    }
+    gen_325 gen_325_jvp gen_325_vjp {
+        let mut v1 = ((x[1]) * (0.3_f64)).cos();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1]).mul_add(1.5_f64, 0.25) + ((x[2]) * (x[2]) + 1.0).ln()).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - -0.75_f64 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        if (x[1]).tanh().powi(2) > 1.2 {
+            return f64::sin_cos(v1).1 + v1 - y;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if y - v1 < (v1).hypot(1.0) { (2.0_f64).sin() + (v1).cos() } else { (v1) * (x[0]) + ((x[2]) * (x[2]) + 1.0).sqrt() };
+        let mut v3 = x;
+        v3[0] = (((v2) * (std::f64::consts::FRAC_PI_4)).max(std::f64::consts::FRAC_PI_4)).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((v2) / (1.0 + (v2) * (v2))) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
+            k += 1;
+        }
+        v4 * v1 + (x[0]) * (v2)
+    }
+    gen_326 gen_326_jvp gen_326_vjp {
+        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]) * (x[0]);
+        v1 -= 0.5 * (((v1) * (v1)) * (v1 - v1)).sin();
+        let mut v2 = ((v1) * (v1) + 1.0).powf(0.75) + (v1).max(1.5_f64);
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v2 * v1 + (v2) / (1.0 + (2.0_f64) * (2.0_f64))
+    }
+    gen_327 gen_327_jvp gen_327_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).abs();
+        let mut v2 = x;
+        v2[1] = ((v1) * (v1) + (x[2]) / (1.0 + (v1) * (v1))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        if (v1) * (x[1]) > 1.2 {
+            return ((v1).tanh().exp()) * (v3 + x[0]);
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((-0.75_f64).sin() - (x[2]) * (v3)).sin(),
+                1 => v1 -= 0.5 * (((2.0_f64).sin()) * ((x[1]).mul_add(2.0_f64, 0.25))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v3) * (0.3_f64)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_330 gen_330_jvp gen_330_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y).abs() - ((x[1]) * (x[1]) + 1.0).ln()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1) / (1.0 + (x[0]) * (x[0])) - ((x[2]) * (x[2]) + 1.0).sqrt();
+            }
+        }
+        let mut v3 = x;
+        v3[1] = (((x[0]) * (x[0]) + 1.0).powf(0.75) - (v1) * (-0.75_f64)).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v4 + v4 + v4
+    }
+    gen_331 gen_331_jvp gen_331_vjp {
+        let mut v1 = (x[1]) * (x[1]) + x[2] - x[2];
+        let mut v2 = x;
+        v2[2] = ((x[1]) * (v1) + y - v1).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = ((v3).max(0.3_f64)) * (y - 2.0_f64);
+        v1 = mix(v1, v1);
+        v1 * v3 + 2.0_f64 + v1
+    }
+    gen_332 gen_332_jvp gen_332_vjp {
+        let mut v1 = ((x[0]) * (x[0])).max(2.0_f64);
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y + -0.75_f64) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        if (x[2]) * (0.3_f64) > 1.2 {
+            return x[0] + x[0] + (v1).max(0.3_f64);
+        }
+        v1 * v1 + (v1) * (x[2])
+    }
+    gen_334 gen_334_jvp gen_334_vjp {
+        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[2]) / (1.0 + (y) * (y))) * ((x[2]) / (1.0 + (y) * (y))));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let mut v2 = x;
+        v2[2] = (v1 + x[0] + f64::sin_cos(x[2]).1).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v3 * v3 + v3 - x[0]
+    }
+    gen_336 gen_336_jvp gen_336_vjp {
+        let mut v1 = (x[0]).max(0.5_f64) - 1.0 / (1.0 + (x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[0]).cos()) * (v1 - v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()) / (1.0 + (x[0] - y) * (x[0] - y))).sin(),
+                1 => v1 -= 0.5 * (((x[0]).atan2(2.0)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((2.0_f64) / (1.0 + (v1) * (v1))) * (y - x[0])).sin(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1] + y).tanh()).sin(),
+                1 => v1 -= 0.5 * (((v1) * (v1)) * (x[1] + v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((x[1] + v1) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((0.5_f64) / (1.0 + (x[0]) * (x[0])))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[0] = (v1 - v1 + v1 - v1).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        v3 * v3 + (0.3_f64).tanh().powi(2)
+    }
+    gen_337 gen_337_jvp gen_337_vjp {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[2]) * (x[2]))).mul_add(0.5_f64, 0.25);
+        if f64::sin_cos(v1).1 > (v1).tanh().powi(2) {
+            v1 = ((v1) / (1.0 + (y) * (y)) + (-0.75_f64).max(0.3_f64)).tanh();
+        } else {
+            v1 = (x[1] + v1 + (v1) / (1.0 + (v1) * (v1))).atan();
+        }
+        let fv2 = |a: f64| (a * v1).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut v3 = if ((x[0]) * (x[0]) + 1.0).ln() < (x[2]) / (1.0 + (v1) * (v1)) { (((y) * (y) + 1.0).ln()).hypot(1.0) } else { (v1) / (1.0 + (x[1]) * (x[1])) + (v1).tanh().exp() };
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v3 * v3 + v3 + v3
+    }
+    gen_339 gen_339_jvp gen_339_vjp {
+        let mut v1 = f64::sin_cos(x[2]).1 + x[1] - x[1];
+        v1 = (v1 - v1 - (v1) * (x[2])).sin();
+        let fv2 = |a: f64| (a * x[0]).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = (((v1) * (v1) + 1.0).sqrt()).mul_add(0.3_f64, 0.25);
+        v1 * v4 + y + x[2]
+    }
+    gen_340 gen_340_jvp gen_340_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
+        let mut v2 = (v1 - x[2]).hypot(1.0);
+        let mut v3 = x;
+        v3[1] = (((v2).atan()) * (y + x[1])).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        if v2 - v2 > 1.2 {
+            return x[1] - v2 + (v2) * (v2);
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v2).tanh()).atan2(2.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv5 = |a: f64| (a * x[1]).cos();
+        v2 = 0.5 * v2 + 0.5 * fv5(v1);
+        v2 * v2 + y + x[2]
+    }
+    gen_341 gen_341_jvp gen_341_vjp {
+        let mut v1 = x[0] + x[1] - (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let mut v2 = if v1 - v1 < (y) * (x[1]) { ((0.5_f64).atan()) * ((v1) / (1.0 + (y) * (y))) } else { 1.0 / (1.0 + (v1) * (v1)) - y - v1 };
+        for xi in x {
+            v2 = v2 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return (v1 - x[2]) / (1.0 + ((0.3_f64) / (1.0 + (v2) * (v2))) * ((0.3_f64) / (1.0 + (v2) * (v2))));
+            }
+        }
+        v1 -= 0.5 * (((v1) * (2.0_f64)) / (1.0 + ((0.3_f64) * (v1)) * ((0.3_f64) * (v1)))).sin();
+        let fv3 = |a: f64| ((a * -0.75_f64) * (a * -0.75_f64) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 * v2 + v1 - y
+    }
+    gen_342 gen_342_jvp gen_342_vjp {
+        let mut v1 = (x[2]) * (x[1]) + x[2] + y;
+        let mut v2 = ((std::f64::consts::FRAC_PI_4).hypot(1.0)).max(2.0_f64);
+        if (y).hypot(1.0) > 1.2 {
+            return v1 + -0.75_f64 - (1.5_f64).tanh().powi(2);
+        }
+        v2 = (x[1] + x[1] - x[2] + y).atan();
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = x;
+        v4[2] = ((v1).tanh() - (x[0]) / (1.0 + (x[2]) * (x[2]))).atan();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut v6 = if y - x[2] < (0.3_f64).atan() { (x[0] + v2) * ((v2) * (std::f64::consts::FRAC_PI_4)) } else { (v2 + v1) * (x[0] + v5) };
+        v2 * v6 + v5 + y
+    }
+    gen_343 gen_343_jvp gen_343_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).sin();
+        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).sqrt());
+        v1 += 0.25 * mv2[1] * mv2[0];
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((-0.75_f64) * (x[1]) + v1 - v1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut v5 = (v1 - y) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))));
+        let [v6, v7] = rotate([v1, v1], 0.3);
+        v1 = v6 - v7;
+        v5 * v1 + -0.75_f64 + v5
+    }
+    gen_346 gen_346_jvp gen_346_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y - v1) * ((v1).sin())).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = if v1 - v1 < (std::f64::consts::FRAC_PI_4) * (x[0]) { x[0] + x[0] - (v1) / (1.0 + (v1) * (v1)) } else { ((v1) * (v1)).cos() };
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut v5 = if (y).cos() < (v3).cos() { (x[0] - v1) / (1.0 + (x[2] - x[2]) * (x[2] - x[2])) } else { (x[1]) / (1.0 + (v1) * (v1)) - (y).max(1.5_f64) };
+        let mut v6 = ((v3) / (1.0 + (v5) * (v5))) / (1.0 + ((v3).abs()) * ((v3).abs()));
+        for xi in x {
+            v6 = v6 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 * v3 + (v3) * (x[1])
+    }
+    gen_347 gen_347_jvp gen_347_vjp {
+        let mut v1 = ((x[0]) * (1.5_f64)).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]) * (x[1]) + 1.0).powf(0.75) - (x[1]) * (x[2])).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[1]).max(0.5_f64)).atan();
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 - 0.3_f64 + (y).abs()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let fv3 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
+        let mut v4 = x;
+        v4[1] = ((v1) / (1.0 + (v1) * (v1)) - (y) * (v1)).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 * v5 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_348 gen_348_jvp gen_348_vjp {
+        let mut v1 = (1.5_f64 + x[0]) * ((x[1]).sin());
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + 0.3_f64).atan2(2.0));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[1]) + v1 + y).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += (((v1).abs()) * ((y) * (v1))).sin();
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]).abs()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = (1.5_f64 + v1).tanh().exp();
+        v1 * v4 + v4 + v1
+    }
+    gen_349 gen_349_jvp gen_349_vjp {
+        let mut v1 = x[1] + y - (x[1]).atan();
+        let mut v2 = (1.0 / (1.0 + (v1) * (v1))) * (x[2] + x[2]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[2] - x[2]) * (x[2] - x[2]) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * (((v2).mul_add(1.5_f64, 0.25)).tanh()).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v2) * (x[0] + v2)).atan(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1).atan2(2.0)).sin(),
+                1 => v1 -= 0.5 * (f64::sin_cos(-0.75_f64).1 + (v2).mul_add(0.3_f64, 0.25)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - v2 - v2).sin(),
+            }
+        }
+        let mut v3 = ((v1) * (x[1])) * ((v2).mul_add(-0.75_f64, 0.25));
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v1) * (v3) - 0.5_f64 + v2).atan();
+            k += 1;
+        }
+        if (x[2]) * (x[2]) > (-0.75_f64) / (1.0 + (v1) * (v1)) {
+            v1 = ((y + v1) * (v1 - v2)).atan();
+        }
+        v3 * v3 + v2 - v2
+    }
+    gen_352 gen_352_jvp gen_352_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).tanh();
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut v3 = if v1 + v1 < (x[0]).sin() { ((v1) * (v1) + 1.0).powf(0.75) + (v1).tanh() } else { ((v1).abs()).tanh().exp() };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).cos()).atan2(2.0)).tanh();
+            k += 1;
+        }
+        let wv4 = Wheel { c: 1.5 + ((v3 + v3).tanh().powi(2)).sin(), steered: false };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        v1 * v3 + (std::f64::consts::FRAC_PI_4) * (x[1])
+    }
+    gen_354 gen_354_jvp gen_354_vjp {
+        let mut v1 = x[0] - x[0] - x[0] + y;
+        let mut v2 = (((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt();
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if f64::sin_cos(y).1 > 1.2 {
+            return ((y) / (1.0 + (v2) * (v2))).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        }
+        let mv4 = x.map(|v| (v + 1.5_f64).max(0.5_f64));
+        v1 += 0.25 * mv4[0] * mv4[0];
+        let [v5, v6] = rotate([v1, v2], 0.3);
+        v1 = v5 - v6;
+        let mut v7 = if ((v1) * (v1) + 1.0).powf(0.75) < v2 + v2 { (v2 + v2) * ((v2) * (v2)) } else { (std::f64::consts::FRAC_PI_4 + v1) / (1.0 + (v1 - v2) * (v1 - v2)) };
+        v2 * v7 + (v7) / (1.0 + (v7) * (v7))
+    }
+    gen_355 gen_355_jvp gen_355_vjp {
+        let mut v1 = (x[2]).max(std::f64::consts::FRAC_PI_4) + (y) / (1.0 + (x[0]) * (x[0]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh()).atan(),
+                1 => v1 -= 0.5 * (((x[1]) * (x[0])).hypot(1.0)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((y) * (x[2])) / (1.0 + (v1 - -0.75_f64) * (v1 - -0.75_f64))).atan(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = ((v1) / (1.0 + (y) * (y))) * ((v1) * (v1));
+        v3 * v3 + (v1) * (v3)
+    }
+    gen_356 gen_356_jvp gen_356_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + (x[2] - 0.5_f64) * (x[2] - 0.5_f64));
+        let mut v2 = x;
+        v2[0] = (((0.3_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * ((v3) * (v3))).tanh(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut v5 = v1 + v3 + (x[1]).sin();
+        v5 * v5 + (v5).atan2(2.0)
+    }
+    gen_357 gen_357_jvp gen_357_vjp {
+        let mut v1 = x[2] + x[1] - x[0] - 1.5_f64;
+        let mut v2 = if v1 + std::f64::consts::FRAC_PI_4 < (x[1]) * (v1) { (v1).mul_add(0.5_f64, 0.25) - 1.0 / (1.0 + (v1) * (v1)) } else { (v1) * (x[1]) - (y) * (x[1]) };
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((v2).mul_add(2.0_f64, 0.25)) * (v2 - v2)).atan(),
+                1 => v2 -= 0.5 * (v2 - y - (v2) / (1.0 + (v2) * (v2))).atan(),
+                _ => v2 *= 0.5 + 0.25 * (((v2) * (v2) + 1.0).sqrt() + (v1) * (v1)).sin(),
+            }
+        }
+        v1 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        if (0.3_f64).mul_add(0.3_f64, 0.25) > ((1.5_f64) * (1.5_f64) + 1.0).powf(0.75) {
+            v1 += (((y) / (1.0 + (v2) * (v2))) * ((v2).hypot(1.0))).tanh();
+        } else {
+            v2 -= 0.5 * (f64::sin_cos((v2) / (1.0 + (x[2]) * (x[2]))).1).atan();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((v2).sin()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+                1 => v2 -= 0.5 * (y - v1 - x[2] + x[0]).tanh(),
+                _ => v2 *= 0.5 + 0.25 * ((x[0] + v1) / (1.0 + (((y) * (y) + 1.0).sqrt()) * (((y) * (y) + 1.0).sqrt()))).atan(),
+            }
+        }
+        v1 * v2 + (v1).atan2(2.0)
+    }
+    gen_358 gen_358_jvp gen_358_vjp {
+        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).abs();
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut v2 = (y - x[0]) / (1.0 + ((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[0]).tanh()) * ((v2) * (y))).sin(),
+                1 => v1 -= 0.5 * (((x[2]).hypot(1.0)) / (1.0 + (v2 + v1) * (v2 + v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (v2 + v1 + (v2).tanh().exp()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - v2) * ((x[0]).tanh().powi(2))).atan(),
+                1 => v1 -= 0.5 * (((x[0]) * (0.3_f64)).mul_add(2.0_f64, 0.25)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75)).atan(),
+            }
+        }
+        v2 * v2 + (y) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_360 gen_360_jvp gen_360_vjp {
+        let mut v1 = 1.0 / (1.0 + (2.0_f64) * (2.0_f64)) + (x[1]) * (x[1]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).cos()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))).sin()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + y + v1
+    }
+    gen_361 gen_361_jvp gen_361_vjp {
+        let mut v1 = (x[0] + x[1]).hypot(1.0);
+        let wv2 = Wheel { c: 1.5 + ((y) * (x[1]) + (v1).cos()).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        let mv3 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv3[0] * mv3[0];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 += (1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_362 gen_362_jvp gen_362_vjp {
+        let mut v1 = ((x[0]) * (x[1])) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
+        let mut v2 = (f64::sin_cos(v1).1) * ((x[0]).atan2(2.0));
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).tanh().exp()) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v2 + 1.5_f64).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).max(0.5_f64);
+        }
+        v1 * v2 + (v1).max(0.5_f64)
+    }
+    gen_363 gen_363_jvp gen_363_vjp {
+        let mut v1 = x[2] + y + (x[1]).tanh().exp();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(0.3_f64, 0.25) * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * (x[2] - v1 - x[1] - v1).tanh();
+        v1 += x.iter().map(|v| (v * 0.5).max(1.5_f64)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).tanh(),
+                1 => v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()).atan()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((-0.75_f64) * (v1)) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += (x[1] + v1 - (v1).hypot(1.0)).atan();
+        v1 * v1 + (v1).abs()
+    }
+    gen_364 gen_364_jvp gen_364_vjp {
+        let mut v1 = f64::sin_cos(x[2] + x[2]).1;
+        let mut v2 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64))) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])));
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((v2) / (1.0 + (y) * (y))) / (1.0 + ((v2) * (v1)) * ((v2) * (v1)))).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v2 * v2 + (v2) * (v1)
+    }
+    gen_365 gen_365_jvp gen_365_vjp {
+        let mut v1 = (y - y) / (1.0 + ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + (v1 - y + v1 - v1).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln();
+        let mut v5 = ((v4) * (v4)) * ((0.3_f64).tanh().exp());
+        for i in 0..3 {
+            match i {
+                0 => v5 += ((((v1).cos()) * ((v1).cos()) + 1.0).ln()).sin(),
+                1 => v5 -= 0.5 * (((x[2]).tanh().powi(2)) / (1.0 + (v1 - v4) * (v1 - v4))).atan(),
+                _ => v5 *= 0.5 + 0.25 * ((((y).mul_add(0.3_f64, 0.25)) * ((y).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).atan(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v5 += ((v4) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan(),
+                1 => v5 -= 0.5 * ((v5 - y) * ((v4) / (1.0 + (2.0_f64) * (2.0_f64)))).tanh(),
+                _ => v5 *= 0.5 + 0.25 * ((v4 - v5).cos()).tanh(),
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v5 > 1.1 {
+                return ((x[2]) / (1.0 + (v5) * (v5))) / (1.0 + ((0.3_f64) * (v4)) * ((0.3_f64) * (v4)));
+            }
+        }
+        v4 * v4 + (x[2]) / (1.0 + (y) * (y))
+    }
+    gen_366 gen_366_jvp gen_366_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)).hypot(1.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).cos()).cos()).atan();
+            k += 1;
+        }
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let wv4 = Wheel { c: 1.5 + (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt()).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let wv5 = Wheel { c: 1.5 + (x[1] - v1 - v1 - v1).atan(), steered: true };
+        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
+        v1 * v1 + v1 + x[0]
+    }
+    gen_368 gen_368_jvp gen_368_vjp {
+        let mut v1 = f64::sin_cos(x[1] + x[1]).1;
+        let mut v2 = (x[0] - v1) / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))));
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        v2 = mix(v2, v1);
+        let wv3 = Wheel { c: 1.5 + (v1 + v2 + (y) / (1.0 + (x[0]) * (x[0]))).sin(), steered: true };
+        v1 += 0.3 * wv3.force(0.3_f64) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos((v2).sin()).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v2 * v1 + v1 - v1
+    }
+    gen_369 gen_369_jvp gen_369_vjp {
+        let mut v1 = ((x[2]) * (2.0_f64)) / (1.0 + ((x[1]) * (x[2])) * ((x[1]) * (x[2])));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).atan2(2.0)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
+                1 => v1 -= 0.5 * ((v1 + x[0]) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (x[2]) * (x[2]))).atan()).sin(),
+            }
+        }
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + ((y) * (v1)) * ((y) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * ((v1).atan() - (v1) * (v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (y + v1 + (v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh(),
+            }
+        }
+        v1 * v1 + (v1) / (1.0 + (2.0_f64) * (2.0_f64))
+    }
+    gen_372 gen_372_jvp gen_372_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((x[2]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (1.5_f64) + (0.3_f64) * (v1)).tanh();
+            k += 1;
+        }
+        let mut v2 = 0.5_f64 + v1 - ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75);
+        let mut v3 = ((y) * (v1)) * (y + 0.3_f64);
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += ((v3).abs() + (v1).atan()).tanh(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        let mut v6 = 1.0 / (1.0 + ((1.5_f64) * (v2)) * ((1.5_f64) * (v2)));
+        v2 * v3 + (2.0_f64).tanh()
+    }
+    gen_374 gen_374_jvp gen_374_vjp {
+        let mut v1 = (((y) * (y) + 1.0).ln()) * (y - x[1]);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = if ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75) < (v1) * (2.0_f64) { (v1 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) } else { ((v1) * (x[1])).abs() };
+        v1 -= 0.5 * ((v3).abs() + (v3) * (-0.75_f64)).sin();
+        v3 * v1 + (v1).tanh()
+    }
+    gen_375 gen_375_jvp gen_375_vjp {
+        let mut v1 = (((x[0]) * (x[2])) * ((x[0]) * (x[2])) + 1.0).ln();
+        v1 = ((v1).cos() - v1 - v1).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh();
+        }
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh(),
+                1 => v1 -= 0.5 * (((0.3_f64) * (v1)).atan2(2.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).tanh(),
+            }
+        }
+        v1 * v1 + (x[0]).tanh()
+    }
+    gen_376 gen_376_jvp gen_376_vjp {
+        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).powf(0.75);
+        let mut v2 = v1 - v1 - (x[1]) / (1.0 + (v1) * (v1));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).atan2(2.0) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v2 + (x[1]) / (1.0 + (y) * (y))
+    }
+    gen_377 gen_377_jvp gen_377_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).sin();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((v1) * (v1) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1));
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = if y - v1 < f64::sin_cos(v1).1 { ((v1).mul_add(0.3_f64, 0.25)) / (1.0 + ((y) * (y)) * ((y) * (y))) } else { (((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (x[1] - y) * (x[1] - y)) };
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()) + 1.0).ln()).sin();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.5_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v3 * v1 + (y).tanh().exp()
+    }
+    gen_378 gen_378_jvp gen_378_vjp {
+        let mut v1 = (((x[2]).atan()) * ((x[2]).atan()) + 1.0).ln();
+        let mut v2 = if v1 + v1 < 0.3_f64 + y { 0.3_f64 + v1 - (v1).tanh().powi(2) } else { -0.75_f64 - v1 + 2.0_f64 - y };
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[2]).tanh().powi(2)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = (x[1] - v2).tanh().exp();
+        let mut v5 = x;
+        v5[1] = ((y).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + v1 + y).sin();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        for i in 0..3 {
+            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).ln();
+        }
+        v1 * v6 + (v1) / (1.0 + (v4) * (v4))
+    }
+    gen_380 gen_380_jvp gen_380_vjp {
+        let mut v1 = ((x[1]) * (x[1]) + 1.0).ln() + x[1] - x[2];
+        let mut v2 = x;
+        v2[2] = ((v1) * (v1) - (v1).tanh().exp()).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v3 = 0.5 * v3 + (x[i] * v3).mul_add(0.3_f64, 0.25);
+        }
+        let mut v4 = x;
+        v4[2] = ((((v3) * (v3) + 1.0).ln()).tanh().exp()).sin();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let wv6 = Wheel { c: 1.5 + ((((y) * (y) + 1.0).powf(0.75)).atan()).atan(), steered: false };
+        v5 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v5);
+        if (v5).tanh().exp() > (0.5_f64).tanh().powi(2) {
+            v5 -= 0.5 * ((y) * (v1) + ((v3) * (v3) + 1.0).ln()).tanh();
+        } else {
+            v1 -= 0.5 * ((x[1] - v3) / (1.0 + ((v3) * (v1)) * ((v3) * (v1)))).tanh();
+        }
+        v3 * v1 + v1 + v1
+    }
+    gen_381 gen_381_jvp gen_381_vjp {
+        let mut v1 = ((x[0]) * (x[2])) * (1.0 / (1.0 + (x[1]) * (x[1])));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let fv2 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((y - v1) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut v5 = if y + v1 < (2.0_f64).hypot(1.0) { ((2.0_f64).cos()).tanh().exp() } else { ((v1).max(0.5_f64)).atan() };
+        v1 * v5 + (v1).tanh()
+    }
+    gen_383 gen_383_jvp gen_383_vjp {
+        let mut v1 = (y - x[0]).tanh();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut v2 = (v1 + y).cos();
+        let mut v3 = x;
+        v3[0] = (1.0 / (1.0 + (v2 + v1) * (v2 + v1))).tanh();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let kv5 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v4 += ((y - x[0]).atan()).sin(),
+            m if x[m] > v1 => v4 = 0.5 * v4 + 0.25 * x[m],
+            m => v4 -= 0.25 * x[m] * (v4).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((v1 + v4).hypot(1.0)).atan(),
+                1 => v4 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()) * ((x[0]).sin())).atan(),
+                _ => v4 *= 0.5 + 0.25 * (x[2] - v2 - (v2).tanh()).atan(),
+            }
+        }
+        v1 * v2 + (y).atan2(2.0)
+    }
+    gen_384 gen_384_jvp gen_384_vjp {
+        let mut v1 = x[1] + x[1] + (x[2]) * (x[0]);
+        if (v1) / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (x[1]) * (x[1])) {
+            v1 *= 0.5 + 0.25 * ((x[1]).tanh().exp() + (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + 0.5_f64 + 0.5_f64).atan();
+        }
+        v1 = ((x[2]) * (v1) - (v1) * (v1)).sin();
+        let mut v2 = (x[2] - v1) * (x[0] + v1);
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)).mul_add(0.3_f64, 0.25)).atan();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v2 = mix(v2, x[1]);
+        v1 * v1 + 1.0 / (1.0 + (1.5_f64) * (1.5_f64))
+    }
+    gen_385 gen_385_jvp gen_385_vjp {
+        let mut v1 = (1.5_f64).hypot(1.0) + (x[1]).tanh().exp();
+        let mut v2 = (std::f64::consts::FRAC_PI_4 - x[2]).abs();
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += (f64::sin_cos(v2).1 + f64::sin_cos(v1).1).tanh(),
+            m if x[m] > x[2] => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v2).atan() - (v2).atan()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 += (((v1) * (v1)) / (1.0 + (v2 - v2) * (v2 - v2))).atan();
+        let mv5 = x.map(|v| (v + x[2]).atan());
+        v2 += 0.25 * mv5[2] * mv5[0];
+        let mut v6 = (v2 - v2) / (1.0 + ((v1).sin()) * ((v1).sin()));
+        let mut it = 0;
+        let rv7 = loop {
+            it += 1;
+            let next = 0.5 * v6 + 0.25 * (((y).tanh().exp()).cos()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v6 = next;
+        };
+        v6 += 0.5 * rv7;
+        v1 * v1 + v1 + x[2]
+    }
+    gen_386 gen_386_jvp gen_386_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        if (v1).mul_add(0.3_f64, 0.25) > 1.2 {
+            return ((v1) / (1.0 + (v1) * (v1))) * (v1 - v1);
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).atan2(2.0)).cos()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - v1 + 0.3_f64 + v1).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1) / (1.0 + (y) * (y))).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_387 gen_387_jvp gen_387_vjp {
+        let mut v1 = x[0] + x[1] + x[0] - x[0];
+        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).sqrt()).abs()).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (y - v1).tanh().powi(2);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).tanh()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1).atan()).atan();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        let fv4 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv4(v3);
+        v1 * v1 + v1 - x[2]
+    }
+    gen_388 gen_388_jvp gen_388_vjp {
+        let mut v1 = x[0] + y - (y) / (1.0 + (x[2]) * (x[2]));
+        v1 *= 0.5 + 0.25 * (((v1) * (v1)) * (v1 + v1)).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).cos()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mv4 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv4[1] * mv4[0];
+        v1 * v1 + x[1] - v1
+    }
+    gen_389 gen_389_jvp gen_389_vjp {
+        let mut v1 = x[2] - x[2] - 0.3_f64 - x[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).abs() - (v1) * (v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).atan() - v1 + x[1]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = ((x[2]) / (1.0 + (v1) * (v1))).atan2(2.0);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v4 = x;
+        v4[1] = ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) + (v3) * (y)).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v5 + v3 - x[0]
+    }
+    gen_390 gen_390_jvp gen_390_vjp {
+        let mut v1 = (y - x[1]) / (1.0 + ((x[1]).atan()) * ((x[1]).atan()));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (v1) * (v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + ((y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (y).tanh().powi(2)).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v1 * v1 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_391 gen_391_jvp gen_391_vjp {
+        let mut v1 = (x[2]).cos() - (y) / (1.0 + (x[1]) * (x[1]));
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
+        let mut v3 = (x[2]) / (1.0 + (v1) * (v1)) + v1 + v1;
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v3 + v3 - y
+    }
+    gen_392 gen_392_jvp gen_392_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).sqrt()) * (-0.75_f64 + x[2]);
+        let fv2 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let fv3 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        v1 += (((v1).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))))).atan();
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).mul_add(1.5_f64, 0.25)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).atan();
+            k += 1;
+        }
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_394 gen_394_jvp gen_394_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).max(1.5_f64);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).sin();
+            k += 1;
+        }
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
+        let fv3 = |a: f64| (a * x[1]).mul_add(0.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 += (f64::sin_cos((v1) * (y)).1).tanh();
+        let mut v4 = if y + v1 < 2.0_f64 - x[2] { ((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (y - v1).cos() };
+        v1 * v1 + x[0] - v1
+    }
+    gen_395 gen_395_jvp gen_395_vjp {
+        let mut v1 = 1.0 / (1.0 + (1.0 / (1.0 + (x[0]) * (x[0]))) * (1.0 / (1.0 + (x[0]) * (x[0]))));
+        let mut v2 = v1 - v1 - (y).cos();
+        let mv3 = x.map(|v| (v + v1).tanh());
+        v2 += 0.25 * mv3[0] * mv3[0];
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        let fv4 = |a: f64| (a * x[1]).atan();
+        v2 = 0.5 * v2 + 0.5 * fv4(v1);
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).tanh() * 0.5;
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v2) / (1.0 + (v1) * (v1)) + (v1) * (0.3_f64);
+            }
+        }
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).abs();
+        }
+        v1 * v1 + v2 - v1
+    }
+    gen_396 gen_396_jvp gen_396_vjp {
+        let mut v1 = 1.0 / (1.0 + (((y) * (y) + 1.0).ln()) * (((y) * (y) + 1.0).ln()));
+        if (v1) / (1.0 + (y) * (y)) > f64::sin_cos(v1).1 {
+            v1 = ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y + v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan(),
+                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + ((y) * (y)) * ((y) * (y)))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (x[1])) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+            }
+        }
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + std::f64::consts::FRAC_PI_4) * (v + std::f64::consts::FRAC_PI_4)));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let mut v3 = x;
+        v3[1] = (((v1).max(2.0_f64)).sin()).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 += pacejka((v4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v5 = if (x[0]) / (1.0 + (x[1]) * (x[1])) < v4 + y { ((v4) * (v4) + 1.0).powf(0.75) - v1 + v4 } else { x[0] + v1 - (v1) * (v4) };
+        let mut k = 0;
+        while k < 3 {
+            v5 = 0.5 * v5 + 0.25 * ((x[0] - v4).abs()).tanh();
+            k += 1;
+        }
+        v5 * v5 + v5 + v5
+    }
+    gen_397 gen_397_jvp gen_397_vjp {
+        let mut v1 = f64::sin_cos((x[0]) * (x[0])).1;
+        v1 += (((v1).atan2(2.0)) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2)))).atan();
+        let mut v2 = 1.0 / (1.0 + (v1 - v1) * (v1 - v1));
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((0.5_f64 - y) * ((v1) * (v1))).sin(),
+                1 => v2 -= 0.5 * ((v1 - v2).hypot(1.0)).sin(),
+                _ => v2 *= 0.5 + 0.25 * (((1.5_f64) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v2 + y) * (v2 + y) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mv4 = x.map(|v| (v + x[2]).atan());
+        v1 += 0.25 * mv4[0] * mv4[2];
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 - y) * ((v1) * (v2))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v2 * v2 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_399 gen_399_jvp gen_399_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y).max(0.3_f64)) * ((y).max(0.3_f64)));
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64).abs())).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let mut v5 = x;
+        v5[0] = ((v1) * (v1) + (0.3_f64).tanh().exp()).sin();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[2] - v1) * ((x[0]) / (1.0 + (x[2]) * (x[2])))).atan();
+            k += 1;
+        }
+        v1 * v6 + (v1).tanh().powi(2)
+    }
+    gen_400 gen_400_jvp gen_400_vjp {
+        let mut v1 = (x[1]) * (x[1]) + 1.0 / (1.0 + (x[1]) * (x[1]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).tanh().powi(2) - (v1).sin()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv2 = x.map(|v| (v + x[1]).max(2.0_f64));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 += (((v1) * (v1) + 1.0).powf(0.75) - y + v1).sin();
+        let mut v3 = ((v1).cos()).tanh();
+        v3 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + x[0] + x[0]).tanh();
+        v3 += (((y).hypot(1.0)).tanh().powi(2)).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v3) * (v1) - (v3) / (1.0 + (v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * (v1 - v3 + (std::f64::consts::FRAC_PI_4) * (v3)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v3) * (v3))) / (1.0 + (((v3) * (v3) + 1.0).sqrt()) * (((v3) * (v3) + 1.0).sqrt()))).tanh(),
+            }
+        }
+        v1 * v1 + (x[0]) * (v3)
+    }
+    gen_402 gen_402_jvp gen_402_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (x[1] + y);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((0.5_f64).atan2(2.0)).max(-0.75_f64)).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * (v1 + v1)).atan();
+            k += 1;
+        }
+        if (v1) * (v1) > v1 - x[0] {
+            v1 *= 0.5 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) + x[0] - v1).tanh();
+        } else {
+            v1 += (((std::f64::consts::FRAC_PI_4) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        }
+        v1 = (((v1).max(1.5_f64)) * ((v1) * (v1))).sin();
+        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - v1 - v1;
+        v3 * v3 + (v3) / (1.0 + (0.5_f64) * (0.5_f64))
+    }
+    gen_404 gen_404_jvp gen_404_vjp {
+        let mut v1 = (x[0] - x[0]) * (((x[0]) * (x[0]) + 1.0).sqrt());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).atan()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        if (v1) * (y) > (0.5_f64) / (1.0 + (0.3_f64) * (0.3_f64)) {
+            v1 += ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
+        } else {
+            v1 -= 0.5 * ((0.5_f64) * (x[2]) + (v1).max(-0.75_f64)).tanh();
+        }
+        v1 * v1 + f64::sin_cos(x[1]).1
+    }
+    gen_407 gen_407_jvp gen_407_vjp {
+        let mut v1 = 1.5_f64 - x[1] + (x[2]) * (x[0]);
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 -= 0.5 * (((v1) * (y)) * (x[1] - y)).sin();
+        let mut v3 = v1 - v1 - (x[2]) / (1.0 + (v1) * (v1));
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (y).sin() + v3 - v3;
+            }
+        }
+        v1 -= 0.5 * (((0.3_f64) * (v1)) * (v1 - v3)).atan();
+        v1 * v1 + (v3).atan()
+    }
+    gen_408 gen_408_jvp gen_408_vjp {
+        let mut v1 = (((y) * (y) + 1.0).sqrt()).max(0.5_f64);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - x[0]).max(0.3_f64)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).sin()).tanh();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (x[2] + v1 - v1 + v1).sin();
+        let mut v2 = x;
+        v2[0] = ((((v1) * (v1) + 1.0).ln()) / (1.0 + (((y) * (y) + 1.0).powf(0.75)) * (((y) * (y) + 1.0).powf(0.75)))).atan();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (y) * (y))) * ((v3).atan2(2.0))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let wv5 = Wheel { c: 1.5 + (((x[2]) * (v1)) / (1.0 + ((v3).tanh().exp()) * ((v3).tanh().exp()))).sin(), steered: false };
+        v3 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v3);
+        v3 * v3 + (x[2]).cos()
+    }
+    gen_409 gen_409_jvp gen_409_vjp {
+        let mut v1 = f64::sin_cos((-0.75_f64) * (x[1])).1;
+        let mut v2 = (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt();
+        v2 *= 0.5 + 0.25 * ((1.5_f64) / (1.0 + (v1) * (v1)) + (x[1]).atan()).sin();
+        let mut v3 = (v2 - v2).abs();
+        for i in 0..3 {
+            match i {
+                0 => v2 += (((x[1]).atan2(2.0)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+                1 => v2 -= 0.5 * ((v2 + x[1]).mul_add(-0.75_f64, 0.25)).atan(),
+                _ => v2 *= 0.5 + 0.25 * (1.0 / (1.0 + (f64::sin_cos(v3).1) * (f64::sin_cos(v3).1))).tanh(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(1.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let [v4, v5] = rotate([v3, v3], 0.3);
+        v3 = v4 - v5;
+        v2 * v1 + (v2) * (v3)
+    }
+    gen_410 gen_410_jvp gen_410_vjp {
+        let mut v1 = ((x[2]).max(0.5_f64)).abs();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[1]) / (1.0 + ((v1).cos()) * ((v1).cos()))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if y - x[0] > 1.2 {
+            return v1 - v1 - (0.5_f64).max(-0.75_f64);
+        }
+        let mv3 = x.map(|v| ((v + 0.5_f64) * (v + 0.5_f64) + 1.0).ln());
+        v1 += 0.25 * mv3[1] * mv3[1];
+        v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (y + v1 + y - v1).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += ((v1 - x[0]).abs()).tanh();
+        v1 * v1 + (1.5_f64).atan()
+    }
+    gen_411 gen_411_jvp gen_411_vjp {
+        let mut v1 = (x[2]) * (y) - ((x[1]) * (x[1]) + 1.0).ln();
+        if (x[1]) / (1.0 + (v1) * (v1)) > 1.2 {
+            return ((v1 + y) * (v1 + y) + 1.0).ln();
+        }
+        let mut v2 = if (y) * (x[2]) < (y).max(-0.75_f64) { (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) } else { (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75) };
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((v1) / (1.0 + (v2) * (v2)) - (v2) * (v1)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((-0.75_f64) * (v1) - v1 - x[2]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v2) / (1.0 + (x[2]) * (x[2])) + v1 + v1).tanh(),
+                1 => v1 -= 0.5 * (1.0 / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((y) * (v1) + (v1).sin()).tanh(),
+            }
+        }
+        let mut v5 = (v2).tanh() + 0.5_f64 - v1;
+        v1 * v5 + x[2] + y
+    }
+    gen_412 gen_412_jvp gen_412_vjp {
+        let mut v1 = x[0] + x[0] - x[2] + x[0];
+        if (x[1]) / (1.0 + (v1) * (v1)) > v1 - v1 {
+            v1 -= 0.5 * (((v1) * (v1)) / (1.0 + (v1 - 1.5_f64) * (v1 - 1.5_f64))).sin();
+        } else {
+            v1 -= 0.5 * (((x[1]).atan2(2.0)) * (f64::sin_cos(y).1)).sin();
+        }
+        let wv2 = Wheel { c: 1.5 + (((y).abs()) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(2.0_f64) + 0.1 * Wheel::grip(&wv2, v1);
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mv4 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv4[1] * mv4[2];
+        let mut v5 = (y + v1).tanh();
+        v5 * v1 + (v1) / (1.0 + (v5) * (v5))
+    }
+    gen_413 gen_413_jvp gen_413_vjp {
+        let mut v1 = (x[1]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[0] - x[0];
+        let mut v2 = ((v1) * (v1)).tanh().powi(2);
+        let mv3 = x.map(|v| ((v + -0.75_f64) * (v + -0.75_f64) + 1.0).sqrt());
+        v1 += 0.25 * mv3[0] * mv3[1];
+        let mut v4 = ((v2) * (y)).atan();
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v4) / (1.0 + (y) * (y))).abs()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let mut k = 0;
+        while k < 3 {
+            v4 = 0.5 * v4 + 0.25 * ((x[1]).max(0.3_f64) + (x[1]) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
+            k += 1;
+        }
+        let mut v6 = ((v2) / (1.0 + (0.3_f64) * (0.3_f64))).cos();
+        v2 * v2 + (0.5_f64).tanh().exp()
+    }
+    gen_414 gen_414_jvp gen_414_vjp {
+        let mut v1 = (x[1]).max(1.5_f64) + x[0] + x[0];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[1]) * (x[1]) + 1.0).ln() - v1 - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[2] * mv3[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + -0.75_f64 + v1
+    }
+    gen_416 gen_416_jvp gen_416_vjp {
+        let mut v1 = (x[1] - x[1]) / (1.0 + ((x[1]) * (1.5_f64)) * ((x[1]) * (1.5_f64)));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((x[2]) * (x[2]) + 1.0).sqrt()) * ((y).abs())).atan(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - v1 - (v1) * (v1)).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[0]) / (1.0 + (v1) * (v1))) * (((v1) * (v1) + 1.0).sqrt())).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]).tanh().powi(2)
+    }
+    gen_417 gen_417_jvp gen_417_vjp {
+        let mut v1 = ((x[0]) * (x[2])) / (1.0 + (x[0] - x[0]) * (x[0] - x[0]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).max(0.3_f64)).tanh()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0] + v1).tanh()).atan(),
+                1 => v1 -= 0.5 * ((y) * (v1) - (x[1]).max(std::f64::consts::FRAC_PI_4)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + v1 + x[0] - v1).tanh(),
+            }
+        }
+        if v1 + 0.3_f64 > 1.0 / (1.0 + (v1) * (v1)) {
+            v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)) * ((v1) * (v1))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).ln()).sin();
+        }
+        let fv3 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let wv4 = Wheel { c: 1.5 + ((v1 - y).cos()).atan(), steered: false };
+        v1 += 0.3 * wv4.force(-0.75_f64) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + v1 + v1
+    }
+    gen_418 gen_418_jvp gen_418_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4 - x[2]) * (std::f64::consts::FRAC_PI_4 - x[2]) + 1.0).ln();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
+        let mut v3 = if (v1) * (v1) < v1 + v1 { ((x[2]).atan()).cos() } else { (x[0]) / (1.0 + (v1) * (v1)) - (v1) * (v1) };
+        v1 * v3 + 1.0 / (1.0 + (v1) * (v1))
+    }
+    gen_419 gen_419_jvp gen_419_vjp {
+        let mut v1 = x[0] - x[2] + (x[0]) / (1.0 + (x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + (y) / (1.0 + (v1) * (v1))).atan();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).atan2(2.0)
+    }
+    gen_421 gen_421_jvp gen_421_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).tanh().powi(2);
+        let mv2 = x.map(|v| (v + x[1]).max(2.0_f64));
+        v1 += 0.25 * mv2[2] * mv2[0];
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v1) * (v1) - (v1).max(1.5_f64)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) * ((x[0]) / (1.0 + (0.5_f64) * (0.5_f64)))).atan();
+            k += 1;
+        }
+        if v1 + v1 > (v1) * (v1) {
+            v1 *= 0.5 + 0.25 * ((v1) * (-0.75_f64) - (0.3_f64).atan()).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + ((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)))).atan(),
+                1 => v1 -= 0.5 * ((x[0] + y) * ((y).abs())).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[0]) * (x[0]))) * (v1 + v1)).atan(),
+            }
+        }
+        v1 * v1 + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))
+    }
+    gen_422 gen_422_jvp gen_422_vjp {
+        let mut v1 = ((x[0]) * (y)) * (0.3_f64 - y);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + x[1]) * ((v1) / (1.0 + (v1) * (v1)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let mut v3 = (((v1) * (v1) + 1.0).ln()) * (v1 - v1);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((2.0_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((v3).atan2(2.0)) * ((v3).atan2(2.0)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v3 * v3 + (x[0]) * (v3)
+    }
+    gen_423 gen_423_jvp gen_423_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) + (x[0]).tanh().exp();
+        v1 += ((v1 - x[2]) / (1.0 + (v1 + x[1]) * (v1 + x[1]))).sin();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).hypot(1.0)) * ((v1) / (1.0 + (v1) * (v1)))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1).atan()
+    }
+    gen_425 gen_425_jvp gen_425_vjp {
+        let mut v1 = (x[2] - x[2]).hypot(1.0);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[0]) / (1.0 + (y - v1) * (y - v1))).tanh();
+            k += 1;
+        }
+        let mut v2 = x;
+        v2[2] = (((-0.75_f64) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = ((v3) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])));
+        v3 * v1 + v4 - v4
+    }
+    gen_426 gen_426_jvp gen_426_vjp {
+        let mut v1 = ((y).atan2(2.0)) / (1.0 + ((x[2]) / (1.0 + (x[2]) * (x[2]))) * ((x[2]) / (1.0 + (x[2]) * (x[2]))));
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((0.3_f64 + v1).atan()).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (std::f64::consts::FRAC_PI_4)).tanh()).sin(),
+                1 => v1 -= 0.5 * (v1 + v1 - v1 - v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - x[0]) * ((y) / (1.0 + (v1) * (v1)))).sin(),
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((2.0_f64) * (v1)) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).tanh(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).sin()) / (1.0 + (x[1] - v1) * (x[1] - v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + x[0] - x[0]
+    }
+    gen_427 gen_427_jvp gen_427_vjp {
+        let mut v1 = ((x[2]) * (0.5_f64)) * ((y).tanh().exp());
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = x;
+        v3[1] = (((((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)) + 1.0).sqrt()).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = if (x[2]) * (v4) < v4 - v4 { (x[1]) / (1.0 + (v4) * (v4)) - (v1).tanh().exp() } else { v1 + 0.5_f64 + v1 + x[0] };
+        let mut k = 0;
+        while k < 5 {
+            v5 = 0.75 * v5 + 0.25 * (((v1).cos()) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
+            k += 1;
+            if v5 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (v5).tanh()
+    }
+    gen_428 gen_428_jvp gen_428_vjp {
+        let mut v1 = (x[2] - x[1]) * (((x[1]) * (x[1]) + 1.0).sqrt());
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+            k += 1;
+        }
+        v1 += (x[1] - v1 - (x[0]) * (v1)).sin();
+        let mut v2 = (2.0_f64) * (x[1]) + v1 + y;
+        v1 * v2 + v2 + 2.0_f64
+    }
+    gen_429 gen_429_jvp gen_429_vjp {
+        let mut v1 = x[0] + x[2] - ((x[1]) * (x[1]) + 1.0).powf(0.75);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        v1 = ((v1).mul_add(-0.75_f64, 0.25) - (0.3_f64).tanh()).tanh();
+        v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
+        let mv4 = x.map(|v| (v + y).tanh().exp());
+        v1 += 0.25 * mv4[2] * mv4[1];
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_430 gen_430_jvp gen_430_vjp {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
+        let mut v2 = x;
+        v2[1] = (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = (x[0]) * (std::f64::consts::FRAC_PI_4) + (v3) * (y);
+        if (1.5_f64).max(0.5_f64) > v4 + y {
+            v3 -= 0.5 * (f64::sin_cos((y).cos()).1).sin();
+        }
+        v3 * v1 + (v4).mul_add(2.0_f64, 0.25)
+    }
+    gen_431 gen_431_jvp gen_431_vjp {
+        let mut v1 = ((x[0]).tanh()) * ((x[0]).abs());
+        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).ln()).mul_add(2.0_f64, 0.25)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1) * (v1) - x[0] - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).sin()) / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).atan(),
+                1 => v1 -= 0.5 * ((((y) * (y) + 1.0).powf(0.75)).sin()).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) - (v1) * (v1)).sin(),
+            }
+        }
+        let fv5 = |a: f64| (a * v1).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        let fv6 = |a: f64| (a * v1).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv6(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + x[1]).cos()).atan();
+            k += 1;
+        }
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_434 gen_434_jvp gen_434_vjp {
+        let mut v1 = ((y).tanh().powi(2)).hypot(1.0);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let wv2 = Wheel { c: 1.5 + ((y + y) * (f64::sin_cos(v1).1)).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((-0.75_f64) * (v1) + (x[0]).mul_add(2.0_f64, 0.25)).sin();
+            k += 1;
+        }
+        v1 * v1 + (v1).max(2.0_f64)
+    }
+    gen_436 gen_436_jvp gen_436_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).atan2(2.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[2] = ((v1).hypot(1.0) + y + x[1]).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).max(std::f64::consts::FRAC_PI_4)).sum::<f64>() * 0.25;
+        let mut v4 = ((v1) / (1.0 + (y) * (y))) * (y - x[1]);
+        v1 * v3 + (v1).tanh().powi(2)
+    }
+    gen_437 gen_437_jvp gen_437_vjp {
+        let mut v1 = ((x[0]).sin()) / (1.0 + (x[0] - x[2]) * (x[0] - x[2]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 + x[1])).tanh();
+            k += 1;
+        }
+        let mut v2 = ((1.5_f64).tanh().exp()).cos();
+        v2 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v2).tanh()).sin()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 = (((y).cos()) / (1.0 + ((v2).tanh()) * ((v2).tanh()))).atan();
+        let mut v4 = (v1 - x[1]) * (((x[0]) * (x[0]) + 1.0).ln());
+        v2 * v2 + y + v2
+    }
+    gen_440 gen_440_jvp gen_440_vjp {
+        let mut v1 = (x[1]) * (x[1]) + x[1] + x[0];
+        let wv2 = Wheel { c: 1.5 + ((v1 - 2.0_f64).tanh().powi(2)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v3 = ((2.0_f64).abs()).tanh();
+        v3 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        v3 -= 0.5 * ((y) * (v1) + 1.0 / (1.0 + (x[1]) * (x[1]))).sin();
+        let mut v4 = x;
+        v4[0] = (((x[0]) * (x[2])) / (1.0 + (v3 + 0.3_f64) * (v3 + 0.3_f64))).atan();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 * v5 + (x[0]) * (v5)
+    }
+    gen_441 gen_441_jvp gen_441_vjp {
+        let mut v1 = (x[0]).tanh() - x[2] - x[0];
+        let wv2 = Wheel { c: 1.5 + ((1.5_f64) / (1.0 + (x[1]) * (x[1])) + (v1) * (v1)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = (v1 - x[2]) * (x[1] - v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((x[0]).max(2.0_f64)).cos()).sin(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v5 = ((v3) * (x[0])) * (0.5_f64 + 0.3_f64);
+        for xi in x {
+            v5 = v5 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
+        }
+        v1 * v3 + (v5) * (v5)
+    }
+    gen_442 gen_442_jvp gen_442_vjp {
+        let mut v1 = ((y) * (x[1])) * ((x[2]) * (x[0]));
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()).tanh()).tanh();
+        let mut v2 = if v1 - x[0] < ((v1) * (v1) + 1.0).powf(0.75) { (v1).atan2(2.0) + v1 - v1 } else { ((x[2] - v1) * (x[2] - v1) + 1.0).ln() };
+        v2 *= 0.5 + 0.25 * ((v2).hypot(1.0) - v2 + x[1]).tanh();
+        v2 * v2 + 0.3_f64 - v1
+    }
+    gen_443 gen_443_jvp gen_443_vjp {
+        let mut v1 = ((x[1]) * (x[1])) / (1.0 + ((x[2]).tanh()) * ((x[2]).tanh()));
+        let mut v2 = x;
+        v2[2] = ((y) / (1.0 + (y) * (y)) + v1 + v1).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).tanh().powi(2)).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            if x[i] * v3 > 1.1 {
+                return ((x[1]) * (v3)) * ((v1) * (y));
+            }
+        }
+        let mut v4 = if 0.5_f64 - v3 < (v3) / (1.0 + (x[1]) * (x[1])) { ((v3) / (1.0 + (2.0_f64) * (2.0_f64))) / (1.0 + (x[0] + v3) * (x[0] + v3)) } else { (v1 - x[0]) * ((v1) / (1.0 + (v1) * (v1))) };
+        let mut v5 = (0.5_f64).tanh() - v1 + v1;
+        v5 * v3 + (y).abs()
+    }
+    gen_445 gen_445_jvp gen_445_vjp {
+        let mut v1 = x[0] + x[0] - x[2] - x[0];
+        if (v1).tanh().exp() > (x[0]) * (v1) {
+            v1 *= 0.5 + 0.25 * (((x[2]) * (x[2])) / (1.0 + ((x[1]) * (y)) * ((x[1]) * (y)))).atan();
+        } else {
+            v1 += (((x[0] - x[2]) * (x[0] - x[2]) + 1.0).powf(0.75)).tanh();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(-0.75_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
+        let wv2 = Wheel { c: 1.5 + ((1.5_f64 - v1) * ((v1).atan())).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if (y) / (1.0 + (v1) * (v1)) < ((0.3_f64) * (0.3_f64) + 1.0).ln() { (-0.75_f64 - y) * ((0.3_f64).tanh()) } else { (v1).abs() - x[0] - x[0] };
+        v1 * v1 + y - v1
+    }
+    gen_446 gen_446_jvp gen_446_vjp {
+        let mut v1 = (x[2]) * (y) - (x[1]) * (x[1]);
+        let mut v2 = (y) * (2.0_f64) + (v1) * (v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v2) / (1.0 + (x[0]) * (x[0]))).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        if (v1) / (1.0 + (v1) * (v1)) > (v1) * (v2) {
+            v1 += ((v2) * (v1) + (x[2]) * (v2)).atan();
+        } else {
+            v2 *= 0.5 + 0.25 * (((v2) / (1.0 + (v2) * (v2))).abs()).atan();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v2 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v2 + v2) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
+            k += 1;
+        }
+        v2 * v1 + (v1) * (v2)
+    }
+    gen_447 gen_447_jvp gen_447_vjp {
+        let mut v1 = x[2] - x[1] + x[1] - x[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).hypot(1.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + 0.5_f64).mul_add(2.0_f64, 0.25));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        v1 = ((v1 + y).atan2(2.0)).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1).atan2(2.0)).atan(),
+                1 => v1 -= 0.5 * (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (0.3_f64 + v1 - (-0.75_f64) / (1.0 + (v1) * (v1))).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        if x[2] + v1 > v1 + y {
+            v1 -= 0.5 * (((v1).atan()) * ((v1).sin())).sin();
+        } else {
+            v1 -= 0.5 * ((0.3_f64 + x[0]) * (v1 + v1)).tanh();
+        }
+        v1 * v1 + f64::sin_cos(v1).1
+    }
+    gen_448 gen_448_jvp gen_448_vjp {
+        let mut v1 = ((y) * (x[2])) * ((y) * (1.5_f64));
+        let mut v2 = if (v1) * (v1) < (v1).tanh().powi(2) { (0.3_f64) * (v1) - (x[2]) / (1.0 + (y) * (y)) } else { ((v1) / (1.0 + (y) * (y))) / (1.0 + (x[2] + std::f64::consts::FRAC_PI_4) * (x[2] + std::f64::consts::FRAC_PI_4)) };
+        let mv3 = x.map(|v| f64::sin_cos(v + x[2]).1);
+        v2 += 0.25 * mv3[1] * mv3[1];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (x[0]) * (x[0])) + y - x[2]).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mv4 = x.map(|v| (v + v2).hypot(1.0));
+        v1 += 0.25 * mv4[1] * mv4[1];
+        let mv5 = x.map(|v| (v + v2).atan());
+        v2 += 0.25 * mv5[0] * mv5[0];
+        v2 * v2 + (2.0_f64) * (v2)
+    }
+    gen_449 gen_449_jvp gen_449_vjp {
+        let mut v1 = (x[2]) * (x[1]) + x[2] - x[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v2 = v1 + x[1] + (x[0]) * (x[0]);
+        let mut v3 = x;
+        v3[0] = (((v2).tanh().powi(2)) * (v2 + v1)).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = x;
+        v5[1] = (((v4) / (1.0 + (v2) * (v2))).cos()).sin();
+        v5[2] += v5[1] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v2 * v1 + (v6).atan2(2.0)
+    }
+    gen_450 gen_450_jvp gen_450_vjp {
+        let mut v1 = (2.0_f64).hypot(1.0) + (x[2]) / (1.0 + (y) * (y));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[2]).tanh().exp()).tanh()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) * (0.5_f64)).hypot(1.0)).sin(),
+                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((y).atan2(2.0)) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))))).atan(),
+            }
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(((v1) * (v1) + 1.0).powf(0.75)).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 - y - v1).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (v1) - (v1).mul_add(0.3_f64, 0.25)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).tanh().powi(2)) * (x[0] + v1)).tanh(),
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_451 gen_451_jvp gen_451_vjp {
+        let mut v1 = (-0.75_f64) / (1.0 + (y) * (y)) + x[2] - x[0];
+        let mut v2 = if v1 - v1 < (v1) * (0.3_f64) { (v1 + v1).tanh().powi(2) } else { ((v1).atan2(2.0)) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0])))) };
+        let mv3 = x.map(|v| f64::sin_cos(v + y).1);
+        v2 += 0.25 * mv3[2] * mv3[0];
+        let [v4, v5] = rotate([v1, v2], 0.3);
+        v1 = v4 - v5;
+        v1 * v1 + (x[2]) / (1.0 + (v2) * (v2))
+    }
+    gen_453 gen_453_jvp gen_453_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[0] + x[2]) * (x[0] + x[2]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).abs()).cos()).atan();
+            k += 1;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_454 gen_454_jvp gen_454_vjp {
+        let mut v1 = ((x[2]).cos()) * ((x[0]).abs());
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(0.3_f64) * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).max(0.3_f64)).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) * (2.0_f64) + (x[2]) / (1.0 + (v1) * (v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += ((v1 - v1).atan2(2.0)).tanh();
+        if (0.5_f64) / (1.0 + (x[1]) * (x[1])) > ((v1) * (v1) + 1.0).powf(0.75) {
+            v1 *= 0.5 + 0.25 * ((x[0]).tanh().exp() - v1 + v1).tanh();
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + y - v1 - y).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_455 gen_455_jvp gen_455_vjp {
+        let mut v1 = x[0] + x[2] - x[0] - x[1];
+        if v1 - v1 > x[2] + v1 {
+            v1 -= 0.5 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        } else {
+            v1 += (y + v1 + (v1).atan()).tanh();
+        }
+        let wv2 = Wheel { c: 1.5 + ((x[0] - x[2]).cos()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[0]) * (v1)) * (-0.75_f64 - v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(std::f64::consts::FRAC_PI_4);
+        }
+        v1 * v1 + (v1) * (y)
+    }
+    gen_456 gen_456_jvp gen_456_vjp {
+        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))).cos();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 + v1).hypot(1.0)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+        }
+        let fv3 = |a: f64| (a * x[1]).max(-0.75_f64);
+        v1 = 0.5 * v1 + 0.5 * fv3(2.0_f64);
+        let mut v4 = ((1.5_f64) / (1.0 + (y) * (y))).abs();
+        if (y).tanh().powi(2) > 1.2 {
+            return (x[0]) / (1.0 + (x[0]) * (x[0])) + v1 + v1;
+        }
+        for i in 0..3 {
+            v4 = 0.5 * v4 + (x[i] * v4).atan();
+        }
+        v4 * v4 + (x[1]).tanh()
+    }
+    gen_457 gen_457_jvp gen_457_vjp {
+        let mut v1 = 1.0 / (1.0 + (std::f64::consts::FRAC_PI_4 + x[0]) * (std::f64::consts::FRAC_PI_4 + x[0]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1).mul_add(0.5_f64, 0.25)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y).atan() + x[0] - v1).atan(),
+                1 => v1 -= 0.5 * (((v1).tanh()) / (1.0 + (v1 + y) * (v1 + y))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((0.3_f64).atan()) * (v1 + x[1])).atan(),
+            }
+        }
+        v1 -= 0.5 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).tanh();
+        let mut v2 = x;
+        v2[0] = (((y).sin()) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)))).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v1) * (v1) + ((x[0]) * (x[0]) + 1.0).sqrt()).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        v1 * v3 + 1.0 / (1.0 + (y) * (y))
+    }
+    gen_458 gen_458_jvp gen_458_vjp {
+        let mut v1 = (x[0] + x[0]) * (x[2] + x[1]);
+        let mut v2 = y + v1 + f64::sin_cos(v1).1;
+        let mut v3 = (y) * (v1) + ((v1) * (v1) + 1.0).ln();
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((-0.75_f64) * (x[1])).abs()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * (((v2).sin()) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).sin();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        let mut v5 = x[0] + v1 - v1 - y;
+        v2 * v3 + x[0] + y
+    }
+    gen_459 gen_459_jvp gen_459_vjp {
+        let mut v1 = ((x[2]) * (x[2])).max(std::f64::consts::FRAC_PI_4);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[0] + v1) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
+            k += 1;
+        }
+        let mut v2 = if v1 + y < (v1).tanh().powi(2) { ((v1 + x[0]) * (v1 + x[0]) + 1.0).sqrt() } else { (v1) * (1.5_f64) + ((x[0]) * (x[0]) + 1.0).sqrt() };
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v1 - x[1]) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)))).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((v1 - v1) / (1.0 + (v1 - v2) * (v1 - v2))).sin(),
+                1 => v2 -= 0.5 * (v2 + v1 + v1 - x[1]).tanh(),
+                _ => v2 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (y) * (y))) / (1.0 + (v1 + v2) * (v1 + v2))).sin(),
+            }
+        }
+        v2 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        v1 * v2 + 1.5_f64 + v1
+    }
+    gen_460 gen_460_jvp gen_460_vjp {
+        let mut v1 = ((x[2]) * (x[1])).tanh().exp();
+        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let wv2 = Wheel { c: 1.5 + (((v1).cos()) * ((v1) * (v1))).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if x[0] - v1 < v1 + v1 { (v1) * (v1) - (x[1]) * (v1) } else { (v1) * (2.0_f64) + y - v1 };
+        let mv4 = x.map(|v| (v + v3).abs());
+        v3 += 0.25 * mv4[0] * mv4[1];
+        let kv5 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v3 += (1.0 / (1.0 + ((v3).sin()) * ((v3).sin()))).atan(),
+            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        v3 = (((v1) * (v1)).hypot(1.0)).atan();
+        v3 * v3 + v1 + y
+    }
+    gen_461 gen_461_jvp gen_461_vjp {
+        let mut v1 = x[1] + 1.5_f64 + x[2] + y;
+        v1 = ((y) / (1.0 + (v1) * (v1)) - (v1).tanh().powi(2)).atan();
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.5_f64, 0.25)).sum::<f64>() * 0.25;
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mv4 = x.map(|v| (v + x[1]).atan2(2.0));
+        v1 += 0.25 * mv4[1] * mv4[0];
+        v1 * v1 + v1 - x[0]
+    }
+    gen_462 gen_462_jvp gen_462_vjp {
+        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]).tanh();
+        let mv2 = x.map(|v| ((v + 0.5_f64) * (v + 0.5_f64) + 1.0).ln());
+        v1 += 0.25 * mv2[1] * mv2[2];
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 * v1 + (x[0]) * (x[2])
+    }
+    gen_463 gen_463_jvp gen_463_vjp {
+        let mut v1 = (x[2] - 0.5_f64) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
+        let fv2 = |a: f64| (a * v1).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
+        let mut v3 = ((std::f64::consts::FRAC_PI_4) * (v1)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))));
+        if f64::sin_cos(v1).1 > 1.2 {
+            return (1.0 / (1.0 + (v3) * (v3))) * ((v1) * (v1));
+        }
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v3 -= 0.5 * (((v1).mul_add(1.5_f64, 0.25)) * ((v3) / (1.0 + (0.3_f64) * (0.3_f64)))).atan();
+        let mut v4 = ((x[1]).max(1.5_f64)) / (1.0 + (x[0] - v1) * (x[0] - v1));
+        v3 * v4 + (x[2]) / (1.0 + (v4) * (v4))
+    }
+    gen_464 gen_464_jvp gen_464_vjp {
+        let mut v1 = (x[2] + std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25);
+        if f64::sin_cos(2.0_f64).1 > v1 + v1 {
+            v1 += ((((v1) * (v1) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (v1) * (v1)))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1)))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 - v1
+    }
+    gen_465 gen_465_jvp gen_465_vjp {
+        let mut v1 = (x[1]).tanh() - x[0] + std::f64::consts::FRAC_PI_4;
+        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) + 1.0 / (1.0 + (v1) * (v1))).atan(), steered: true };
+        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
+        if (0.3_f64) * (v1) > (std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25) {
+            v1 -= 0.5 * ((x[2] + std::f64::consts::FRAC_PI_4).tanh().powi(2)).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * (f64::sin_cos(f64::sin_cos(v1).1).1).sin();
+        }
+        if x[1] + v1 > 1.2 {
+            return (((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75)).abs();
+        }
+        v1 -= 0.5 * ((v1).hypot(1.0) + (v1) / (1.0 + (x[1]) * (x[1]))).atan();
+        v1 * v1 + (2.0_f64) * (v1)
+    }
+    gen_466 gen_466_jvp gen_466_vjp {
+        let mut v1 = ((x[2]).mul_add(-0.75_f64, 0.25)).sin();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = (v1 + v1) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
+        v1 -= 0.5 * (((v1).tanh().powi(2)) * ((x[1]) / (1.0 + (y) * (y)))).sin();
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (v1 - x[2] + (v3) / (1.0 + (v3) * (v3))).tanh();
+            k += 1;
+        }
+        let mv4 = x.map(|v| (v + x[2]).atan2(2.0));
+        v3 += 0.25 * mv4[0] * mv4[2];
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut v5 = x;
+        v5[2] = ((v1 + y) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)))).atan();
+        v5[0] += v5[2] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v6 * v1 + x[2] + v3
+    }
+    gen_468 gen_468_jvp gen_468_vjp {
+        let mut v1 = (((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)) + 1.0).ln();
+        let fv2 = |a: f64| (a * x[1]).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1] - x[1]).tanh()).atan(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) * (v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (x[0] + std::f64::consts::FRAC_PI_4 - (v1) / (1.0 + (v1) * (v1))).atan(),
+            }
+        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        let mut v5 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v5 * v5 + (v1).hypot(1.0)
+    }
+    gen_469 gen_469_jvp gen_469_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (x[2] + 2.0_f64);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (x[0]).atan() > 1.2 {
+            return (x[1] + v1).atan2(2.0);
+        }
+        v1 = mix(v1, x[2]);
+        v1 = (((x[1]).max(-0.75_f64)) / (1.0 + ((-0.75_f64).mul_add(0.3_f64, 0.25)) * ((-0.75_f64).mul_add(0.3_f64, 0.25)))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1) * (0.3_f64) + (v1).abs()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_470 gen_470_jvp gen_470_vjp {
+        let mut v1 = (x[1] + x[2]).max(std::f64::consts::FRAC_PI_4);
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 += (((v1).mul_add(-0.75_f64, 0.25)) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
+        if (v1) * (v1) > 1.2 {
+            return 1.0 / (1.0 + ((0.5_f64).max(-0.75_f64)) * ((0.5_f64).max(-0.75_f64)));
+        }
+        v1 * v1 + y + v1
+    }
+    gen_472 gen_472_jvp gen_472_vjp {
+        let mut v1 = (x[2]) / (1.0 + (0.3_f64) * (0.3_f64)) - (x[0]).tanh().exp();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = (2.0_f64) * (-0.75_f64) + x[1] - 2.0_f64;
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((y).tanh() - v3 + y).atan(),
+                1 => v3 -= 0.5 * ((x[1] + v3).atan()).tanh(),
+                _ => v3 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + y + v1).sin(),
+            }
+        }
+        let mut v4 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75)).tanh();
+        if (v1) / (1.0 + (y) * (y)) > ((2.0_f64) * (2.0_f64) + 1.0).ln() {
+            v1 = (((v3) / (1.0 + (y) * (y))) * (1.5_f64 - x[0])).tanh();
+        } else {
+            v1 = (((v4).abs()) / (1.0 + ((x[0]).hypot(1.0)) * ((x[0]).hypot(1.0)))).sin();
+        }
+        v1 * v1 + x[2] + v1
+    }
+    gen_473 gen_473_jvp gen_473_vjp {
+        let mut v1 = (-0.75_f64).tanh().exp() + x[2] + y;
+        if v1 - v1 > v1 + v1 {
+            v1 -= 0.5 * ((-0.75_f64 - y).sin()).tanh();
+        } else {
+            v1 += ((x[2]) / (1.0 + (v1) * (v1)) + (y) / (1.0 + (x[2]) * (x[2]))).tanh();
+        }
+        let fv2 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = (v1 + v1).mul_add(1.5_f64, 0.25);
+        v3 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_474 gen_474_jvp gen_474_vjp {
+        let mut v1 = (x[2]) * (x[1]) + (x[1]) * (x[1]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        let mut v2 = 1.0 / (1.0 + (x[2] - v1) * (x[2] - v1));
+        let wv3 = Wheel { c: 1.5 + (v1 - v1 + (-0.75_f64) / (1.0 + (x[2]) * (x[2]))).tanh(), steered: true };
+        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
+        let fv4 = |a: f64| ((a * v2) * (a * v2) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv4(v2);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).max(2.0_f64);
+        }
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_475 gen_475_jvp gen_475_vjp {
+        let mut v1 = (x[0] + x[2]).cos();
+        let mut v2 = x;
+        v2[1] = (((v1) * (x[1])).cos()).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 = ((x[0]) / (1.0 + (v1) * (v1)) - 1.0 / (1.0 + (x[0]) * (x[0]))).atan();
+        let mv4 = x.map(|v| (v + y).hypot(1.0));
+        v1 += 0.25 * mv4[1] * mv4[2];
+        if -0.75_f64 - y > x[0] - x[0] {
+            v3 = (((x[1]).sin()) * (1.0 / (1.0 + (v3) * (v3)))).sin();
+        }
+        let fv5 = |a: f64| (a * v3).tanh();
+        v3 = 0.5 * v3 + 0.5 * fv5(x[1]);
+        let zv6 = (v3).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        let mut v7 = x;
+        v7[2] = (((2.0_f64) * (v3)).sin()).atan();
+        v7[0] += v7[2] * 0.5;
+        let mut v8 = v7[0] + v7[1] * v7[2];
+        v3 * v8 + (v8) * (v1)
+    }
+    gen_476 gen_476_jvp gen_476_vjp {
+        let mut v1 = (x[0] + x[0]) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * y).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 * v1 + (x[1]) * (v1)
+    }
+    gen_477 gen_477_jvp gen_477_vjp {
+        let mut v1 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).ln()) * ((x[1]).mul_add(0.3_f64, 0.25));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = x;
+        v3[1] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mv5 = x.map(|v| (v + y).atan());
+        v4 += 0.25 * mv5[2] * mv5[1];
+        let mut v6 = x;
+        v6[2] = ((1.0 / (1.0 + (v1) * (v1))) * ((x[0]) * (v4))).sin();
+        v6[0] += v6[2] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        let mut v8 = ((y) * (v7)) * ((x[2]).hypot(1.0));
+        let mut it = 0;
+        let rv9 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * ((y).tanh() - (v4).tanh().powi(2)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv9;
+        v4 * v8 + (2.0_f64).abs()
+    }
+    gen_478 gen_478_jvp gen_478_vjp {
+        let mut v1 = (0.5_f64 - y) * (y + x[0]);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + 0.3_f64) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + v1 + v1).sin();
+        let mut v3 = if (v1) / (1.0 + (x[1]) * (x[1])) < x[0] - v1 { ((y) * (v1)).atan() } else { (((1.5_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) };
+        v1 * v1 + (v3) / (1.0 + (v1) * (v1))
+    }
+    gen_480 gen_480_jvp gen_480_vjp {
+        let mut v1 = (-0.75_f64 - x[1]) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
+        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
+            return (v1) / (1.0 + (v1) * (v1)) - y - v1;
+        }
+        let mut v2 = (v1 - v1) * (v1 - v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) * (x[2]) + v2 + x[0]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mv4 = x.map(|v| ((v + v2) * (v + v2) + 1.0).ln());
+        v2 += 0.25 * mv4[2] * mv4[0];
+        let mut v5 = ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))));
+        let mut v6 = ((x[2]) * (v1)) * ((v5).max(0.3_f64));
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v6 * v2 + (v1) * (v6)
+    }
+    gen_482 gen_482_jvp gen_482_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (y - 2.0_f64) * (y - 2.0_f64));
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        v1 = mix(v1, y);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = ((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1));
+        let mut v5 = if (x[1]) * (v1) < x[0] - y { (v1 - 0.5_f64) * (v4 - 2.0_f64) } else { ((v4).abs()).tanh().exp() };
+        for xi in x {
+            v4 = v4 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        for xi in x {
+            v5 = v5 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v4 * v4 + y + x[1]
+    }
+    gen_483 gen_483_jvp gen_483_vjp {
+        let mut v1 = ((x[0]).cos()).atan2(2.0);
+        let mut v2 = ((v1).tanh().powi(2)).tanh();
+        v2 = ((v2 + v1) * ((v1) / (1.0 + (v2) * (v2)))).sin();
+        v2 = (v2 + x[2] + (v1) / (1.0 + (x[2]) * (x[2]))).tanh();
+        let mut v3 = if v1 - v1 < (-0.75_f64).atan2(2.0) { ((v1).sin()) * (x[0] + v2) } else { (((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) };
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((2.0_f64 - v3).atan2(2.0)).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v3 + (y) * (v1)
+    }
+    gen_486 gen_486_jvp gen_486_vjp {
+        let mut v1 = x[2] - y - ((x[2]) * (x[2]) + 1.0).powf(0.75);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 -= 0.5 * (1.0 / (1.0 + ((x[0]) * (x[1])) * ((x[0]) * (x[1])))).atan();
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv2 = |a: f64| (a * y).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 * v1 + x[0] + x[0]
+    }
+    gen_487 gen_487_jvp gen_487_vjp {
+        let mut v1 = f64::sin_cos(x[1] - x[1]).1;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().powi(2)) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin(),
+                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((y) * (x[0])) / (1.0 + ((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)))).sin(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mut v2 = x;
+        v2[0] = (y + y + (x[0]) / (1.0 + (v1) * (v1))).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = 1.0 / (1.0 + (v3 + v3) * (v3 + v3));
+        v4 * v1 + (v4) / (1.0 + (x[2]) * (x[2]))
+    }
+    gen_488 gen_488_jvp gen_488_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])));
+        let mut v2 = if x[0] + v1 < x[1] - v1 { ((v1) * (v1)).tanh() } else { (v1).sin() + 1.5_f64 - y };
+        v2 = mix(v2, -0.75_f64);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).atan();
+            k += 1;
+        }
+        v1 * v1 + v2 - v1
+    }
+    gen_489 gen_489_jvp gen_489_vjp {
+        let mut v1 = (x[0]) * (x[1]) - x[2] - x[1];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let fv2 = |a: f64| (a * 0.3_f64).max(0.3_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 -= 0.5 * (((x[0]) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1)))).atan();
+        v1 * v1 + (v1).tanh()
+    }
+    gen_490 gen_490_jvp gen_490_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
+        if (v1).atan() > ((v1) * (v1) + 1.0).ln() {
+            v1 = (((v1) * (v1)) * ((v1).atan())).sin();
+        } else {
+            v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
+        }
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        v1 -= 0.5 * (((x[1]).tanh()) * (v1 + v1)).atan();
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let mut v3 = v1 + x[0] - (1.5_f64) * (v1);
+        let mut v4 = x;
+        v4[2] = ((((v3).sin()) * ((v3).sin()) + 1.0).ln()).atan();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v5 + v5 - v1
+    }
+    gen_491 gen_491_jvp gen_491_vjp {
+        let mut v1 = x[1] - x[2] + (x[2]).cos();
+        if v1 + y > 1.2 {
+            return 1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        let mut v2 = v1 - v1 + (v1) * (v1);
+        let wv3 = Wheel { c: 1.5 + ((y).abs() - x[0] - x[1]).tanh(), steered: true };
+        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + 1.0 / (1.0 + (x[i] * v2) * (x[i] * v2));
+        }
+        v2 * v1 + (v2) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_492 gen_492_jvp gen_492_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).tanh().powi(2);
+        if (x[2]) * (x[0]) > v1 + v1 {
+            v1 *= 0.5 + 0.25 * (((v1) * (0.3_f64)).hypot(1.0)).atan();
+        } else {
+            v1 += (((x[0]) / (1.0 + (x[0]) * (x[0]))).mul_add(0.5_f64, 0.25)).tanh();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).atan2(2.0) - (v1) / (1.0 + (v1) * (v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 -= 0.5 * ((x[2] + x[1]) * (x[0] - v1)).tanh();
+        v1 * v1 + (x[0]) / (1.0 + (v1) * (v1))
+    }
+    gen_494 gen_494_jvp gen_494_vjp {
+        let mut v1 = ((x[0]).max(-0.75_f64)) * ((x[2]) * (x[0]));
+        if v1 + y > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = ((v1 - y) * ((0.5_f64).abs())).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[2]).cos()) * ((v1) * (v1))).sin();
+        }
+        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (0.3_f64).max(0.3_f64) { (v1) / (1.0 + (v1) * (v1)) + x[2] - v1 } else { (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2])))) };
+        let mut v3 = x;
+        v3[2] = ((x[2]) / (1.0 + (v1) * (v1)) - (x[0]) / (1.0 + (v1) * (v1))).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 3 {
+            v4 = 0.5 * v4 + 0.25 * ((v4).sin() - (v1) * (x[2])).sin();
+            k += 1;
+        }
+        let wv5 = Wheel { c: 1.5 + (1.0 / (1.0 + (v2 - std::f64::consts::FRAC_PI_4) * (v2 - std::f64::consts::FRAC_PI_4))).tanh(), steered: true };
+        v2 += 0.3 * wv5.force(2.0_f64) + 0.1 * Wheel::grip(&wv5, v2);
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (x[1] - v1 - (v4) / (1.0 + (x[0]) * (x[0]))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v1 += (((v4) / (1.0 + (v2) * (v2))).tanh()).sin(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v2 + v1 + v4
+    }
+    gen_495 gen_495_jvp gen_495_vjp {
+        let mut v1 = (x[1]).tanh() - (x[2]).tanh().powi(2);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)).atan()).sin(),
+                1 => v1 -= 0.5 * ((y - x[1]) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + 1.5_f64 + f64::sin_cos(-0.75_f64).1).tanh(),
+            }
+        }
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        if (v1).mul_add(0.5_f64, 0.25) > (y) / (1.0 + (x[1]) * (x[1])) {
+            v1 -= 0.5 * (v1 - v1 - f64::sin_cos(x[0]).1).tanh();
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))
+    }
+    gen_496 gen_496_jvp gen_496_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
+        if v1 + v1 > (x[0]) / (1.0 + (v1) * (v1)) {
+            v1 -= 0.5 * ((v1 + x[1]) / (1.0 + ((x[0]).abs()) * ((x[0]).abs()))).sin();
+        } else {
+            v1 = ((v1 + x[0]).max(0.5_f64)).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((v1).max(2.0_f64)) * ((v1).max(2.0_f64)))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v2 = x;
+        v2[2] = ((v1) * (x[0]) - (v1) * (v1)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 * v1 + x[0] - y
+    }
+    gen_497 gen_497_jvp gen_497_vjp {
+        let mut v1 = ((x[2]).atan()).max(-0.75_f64);
+        if (v1) / (1.0 + (x[0]) * (x[0])) > 1.2 {
+            return ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+        }
+        let mut v2 = (x[0]).hypot(1.0) - (2.0_f64).cos();
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v1 + (v2).abs()
+    }
+    gen_498 gen_498_jvp gen_498_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (y) * (y))).tanh();
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(0.5_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((2.0_f64).sin()) / (1.0 + ((y).tanh()) * ((y).tanh()))).tanh(),
+                1 => v1 -= 0.5 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).cos()).tanh()).tanh(),
+            }
+        }
+        let mut v3 = f64::sin_cos(v1).1 + (v1).atan2(2.0);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (x[2] + v3 + f64::sin_cos(x[0]).1).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v3 * v1 + (1.5_f64) * (v1)
+    }
+    gen_499 gen_499_jvp gen_499_vjp {
+        let mut v1 = ((x[2]).mul_add(1.5_f64, 0.25)) * (x[2] + x[0]);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mut v2 = x;
+        v2[0] = (((x[1]).tanh()).abs()).tanh();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + x[2] + std::f64::consts::FRAC_PI_4
+    }
+}
+
+adrift_tests::generated_corpus! {
+    mod vector(x, y) -> [f64; 2];
+    gen_001 gen_001_jvp gen_001_vjp {
+        let mut v1 = (y + x[2]).max(0.3_f64);
+        let mut v2 = (x[1] + v1).sin();
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        if v2 + v2 > (v2) * (v2) {
+            v2 = ((v1 + v2) / (1.0 + (x[0] - v2) * (x[0] - v2))).tanh();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v2) * (v2)).atan()).tanh(),
+                1 => v1 -= 0.5 * (((v1).abs()).hypot(1.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + 1.5_f64) / (1.0 + (v1 - y) * (v1 - y))).sin(),
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1) + 1.0).sqrt() + (v1).mul_add(2.0_f64, 0.25)).sin(),
+                1 => v1 -= 0.5 * (((v2) / (1.0 + (v2) * (v2))) / (1.0 + (v1 - v1) * (v1 - v1))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((y) * (y) + 1.0).sqrt() - v2 - v2).sin(),
+            }
+        }
+        [v1 * v1, v2 - y + v1]
+    }
+    gen_014 gen_014_jvp gen_014_vjp {
         let mut v1 = (x[2] + y).mul_add(2.0_f64, 0.25);
         let mut v2 = ((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
         for xi in x {
@@ -461,7 +8428,7 @@ corpus! {
         }
         [v2 * v1, (2.0_f64).atan2(2.0) + v2]
     }
-    gen_015(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_015 gen_015_jvp gen_015_vjp {
         let mut v1 = (y + y) * ((x[0]).abs());
         let mut v2 = ((x[2]) * (x[1])).atan();
         v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
@@ -472,136 +8439,7 @@ corpus! {
         }
         [v1 * v1, (v2).abs() + v1]
     }
-    gen_016(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + x[1] + x[2];
-        let mut v2 = ((v1 - v1) * (v1 - v1) + 1.0).sqrt();
-        let mut v3 = ((v2) * (v2)) / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2))));
-        for xi in x {
-            v2 = v2 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v4 = ((v3) / (1.0 + (v3) * (v3))) * (f64::sin_cos(v2).1);
-        v2 * v3 + y + v4
-    }
-    gen_017(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt();
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - 2.0_f64 + 0.5_f64;
-        let [v4, v5] = rotate([v3, x[1]], 0.3);
-        v3 = v4 - v5;
-        let wv6 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1)))).tanh(), steered: true };
-        v3 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v3);
-        let zv7 = (v3).tanh() * 1.4 + 1.45;
-        let kv7 = zv7.floor() as usize;
-        v3 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
-        v1 * v1 + v1 + v3
-    }
-    gen_018(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).ln()).atan();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).mul_add(0.5_f64, 0.25)).tanh().powi(2)).atan();
-            k += 1;
-        }
-        let mut v2 = (((v1) * (v1) + 1.0).powf(0.75)).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 - v2 - (v1) * (v2)).sin(),
-                1 => v1 -= 0.5 * ((v2) / (1.0 + (v2) * (v2)) - (x[1]) * (v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[0]).sin() + v2 + v1).tanh(),
-            }
-        }
-        let mut v3 = ((v1) * (v2)).atan();
-        v3 * v3 + v1 - x[0]
-    }
-    gen_019(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).atan()).cos();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + (v1) * (v1)) + v1 - v1).sin(),
-                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) * (v1 + v1)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).cos()).tanh(),
-            }
-        }
-        let mut v2 = x;
-        v2[2] = ((x[0] - v1).cos()).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + ((v3) * (x[0])) * ((v3) * (x[0])))).atan(),
-                1 => v1 -= 0.5 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[0] - v1) * (v1 + y)).tanh(),
-            }
-        }
-        v3 * v1 + (v1) / (1.0 + (0.3_f64) * (0.3_f64))
-    }
-    gen_020(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 0.5_f64 - x[0] - x[2] - x[0];
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv3 = x.map(|v| (v + v1).tanh().powi(2));
-        v1 += 0.25 * mv3[0] * mv3[1];
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_021(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[0] + x[0] + x[2];
-        let mv2 = x.map(|v| (v + v1).mul_add(1.5_f64, 0.25));
-        v1 += 0.25 * mv2[0] * mv2[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv3 = x.map(|v| (v + v1).cos());
-        v1 += 0.25 * mv3[2] * mv3[0];
-        let mv4 = x.map(|v| 1.0 / (1.0 + (v + v1) * (v + v1)));
-        v1 += 0.25 * mv4[1] * mv4[0];
-        v1 * v1 + (v1).hypot(1.0)
-    }
-    gen_022(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[0]).sin();
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
-        v1 = mix(v1, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let mv2 = x.map(|v| (v + x[1]).cos());
-        v1 += 0.25 * mv2[0] * mv2[2];
-        v1 * v1 + (v1).tanh().powi(2)
-    }
-    gen_023(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_023 gen_023_jvp gen_023_vjp {
         let mut v1 = (y - x[2]).cos();
         let mv2 = x.map(|v| f64::sin_cos(v + x[1]).1);
         v1 += 0.25 * mv2[2] * mv2[0];
@@ -629,7 +8467,7 @@ corpus! {
         let mut v3 = if (x[0]).mul_add(-0.75_f64, 0.25) < -0.75_f64 - y { ((v1).tanh().exp()).tanh().exp() } else { (y + v1) / (1.0 + ((y).sin()) * ((y).sin())) };
         [v3 * v3, (v3) / (1.0 + (v3) * (v3)) + v3]
     }
-    gen_024(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_024 gen_024_jvp gen_024_vjp {
         let mut v1 = ((x[0]) * (std::f64::consts::FRAC_PI_4)) * (f64::sin_cos(x[2]).1);
         for (i, &xi) in x.iter().enumerate() {
             if xi > -0.75_f64 {
@@ -661,33 +8499,7 @@ corpus! {
         v1 += (v1 - y - (v1) * (1.5_f64)).sin();
         [v3 * v1, v1 - v1 + v3]
     }
-    gen_025(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[1] - x[1] + x[2];
-        v1 *= 0.5 + 0.25 * ((2.0_f64 - v1) * ((v1) / (1.0 + (v1) * (v1)))).atan();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((y).hypot(1.0) - (v1).abs()).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (x[2] - v1 - v1 + v1).sin(),
-                1 => v1 -= 0.5 * (-0.75_f64 - v1 + v1 + v1).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).sin(),
-            }
-        }
-        if (x[1]).atan() > x[0] - v1 {
-            v1 += ((v1) / (1.0 + (x[1]) * (x[1])) + (x[2]) * (y)).tanh();
-        } else {
-            v1 -= 0.5 * ((x[1] + v1).hypot(1.0)).tanh();
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_026(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_026 gen_026_jvp gen_026_vjp {
         let mut v1 = f64::sin_cos(f64::sin_cos(x[0]).1).1;
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -700,33 +8512,7 @@ corpus! {
         v3 += 0.25 * mv5[1] * mv5[1];
         [v3 * v3, (v3) / (1.0 + (v1) * (v1)) + v3]
     }
-    gen_027(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]).mul_add(-0.75_f64, 0.25) + ((x[0]) * (x[0]) + 1.0).sqrt();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - -0.75_f64) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh();
-            k += 1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
-                1 => v1 -= 0.5 * ((v1).cos() - 0.3_f64 + v1).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((((y).mul_add(0.3_f64, 0.25)) * ((y).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).tanh(),
-            }
-        }
-        let wv2 = Wheel { c: 1.5 + (0.5_f64 + v1 - v1 + v1).atan(), steered: true };
-        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = ((v1).tanh()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
-        let mut v4 = if (v3) * (v1) < (v3) * (x[1]) { ((x[2]).atan2(2.0)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1)))) } else { ((v3) * (x[2])).mul_add(2.0_f64, 0.25) };
-        for i in 0..3 {
-            if x[i] * v4 > 1.1 {
-                return v3 - v4 - (v3).tanh();
-            }
-        }
-        v4 = (((x[2]) * (v3)) / (1.0 + (v4 + v1) * (v4 + v1))).tanh();
-        v4 * v4 + (x[0]).tanh().powi(2)
-    }
-    gen_028(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_028 gen_028_jvp gen_028_vjp {
         let mut v1 = (x[0] - x[1]).max(0.3_f64);
         v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
         let mut it = 0;
@@ -772,93 +8558,7 @@ corpus! {
         let mut v8 = v7[0] + v7[1] * v7[2];
         [v8 * v1, (v8).cos() + v8]
     }
-    gen_029(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = y + x[2] - -0.75_f64 + -0.75_f64;
-        let mut v2 = (v1) * (v1) - ((1.5_f64) * (1.5_f64) + 1.0).sqrt();
-        let mut v3 = if 0.3_f64 - v2 < v1 + v2 { ((v1).cos()).hypot(1.0) } else { (y - v1) * (v2 + v2) };
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v2 = 0.5 * v2 + 0.25 * f64::sin_cos(xi * v2).1 + 0.1 * i as f64;
-            if v2 > 1.2 {
-                break;
-            }
-        }
-        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v2 += (((x[1] - v3) * (x[1] - v3) + 1.0).sqrt()).sin(),
-            m if x[m] > v3 => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        v2 += pacejka((0.3_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v3 * v2 + (v3).tanh().exp()
-    }
-    gen_030(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]).tanh();
-        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
-        v1 += 0.25 * mv2[2] * mv2[1];
-        let mut v3 = (v1) * (0.3_f64) + (v1) / (1.0 + (v1) * (v1));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v4 = if (v3) * (v3) < (-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64)) { (v1) / (1.0 + (v1) * (v1)) + v3 + v3 } else { ((v1) * (v3)).abs() };
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[1]).sin()) / (1.0 + ((v3) / (1.0 + (v1) * (v1))) * ((v3) / (1.0 + (v1) * (v1))))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v5 = x;
-        v5[1] = ((v3 + v1) / (1.0 + (v1 + v3) * (v1 + v3))).tanh();
-        v5[2] += v5[1] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v1 * v4 + (v6) / (1.0 + (v1) * (v1))
-    }
-    gen_031(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[0])) * ((x[2]).tanh().powi(2));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()))).sin(),
-                1 => v1 -= 0.5 * ((v1) * (y) - v1 - v1).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((x[1]) * (x[1]) + 1.0).sqrt()).tanh().exp()).atan(),
-            }
-        }
-        if (v1).sin() > ((v1) * (v1) + 1.0).ln() {
-            v1 = (f64::sin_cos(v1).1 - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        if (v1) / (1.0 + (x[2]) * (x[2])) > (v1) / (1.0 + (v1) * (v1)) {
-            v1 = ((x[0] - x[0]) * ((v1).mul_add(0.5_f64, 0.25))).sin();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (y) * (y)) + (-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin();
-            k += 1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[1]) * (v1)).tanh()).sin(),
-                1 => v1 -= 0.5 * ((v1) * (v1) + x[1] + v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_032(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_032 gen_032_jvp gen_032_vjp {
         let mut v1 = y + x[1] - std::f64::consts::FRAC_PI_4 - x[1];
         let mut k = 0;
         while k < 3 {
@@ -896,7 +8596,7 @@ corpus! {
         }
         [v1 * v1, (x[0]).atan2(2.0) + v1]
     }
-    gen_033(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_033 gen_033_jvp gen_033_vjp {
         let mut v1 = (((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -912,97 +8612,7 @@ corpus! {
         let mut v5 = (1.0 / (1.0 + (v1) * (v1))) * ((v1) * (x[0]));
         [v5 * v5, (x[1]).sin() + v5]
     }
-    gen_034(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).atan()) / (1.0 + ((x[1]).max(std::f64::consts::FRAC_PI_4)) * ((x[1]).max(std::f64::consts::FRAC_PI_4)));
-        let [v2, v3] = rotate([v1, x[0]], 0.3);
-        v1 = v2 - v3;
-        if (v1) / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (x[0]) * (x[0])) {
-            v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).sin();
-        } else {
-            v1 -= 0.5 * ((v1).mul_add(0.3_f64, 0.25) - (y) * (x[1])).tanh();
-        }
-        let fv4 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv4(v1);
-        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v1 += ((x[2]) / (1.0 + (v1) * (v1)) + (v1) * (v1)).atan(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 = ((((y) * (y) + 1.0).sqrt()).abs()).sin();
-        let mut v6 = if (v1).tanh() < (v1) * (y) { (f64::sin_cos(1.5_f64).1) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0])))) } else { x[0] - v1 - (v1) * (v1) };
-        v6 * v6 + x[2] - x[2]
-    }
-    gen_035(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) - (x[1]) * (0.3_f64);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        let mut v2 = ((y - v1) * (y - v1) + 1.0).ln();
-        v2 * v2 + (x[0]).tanh().powi(2)
-    }
-    gen_036(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).max(0.3_f64)).sin();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (x[0] - v1 - x[0] - 0.5_f64).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 *= 0.5 + 0.25 * (v1 + y - (v1) * (x[2])).atan();
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
-        v1 += 0.25 * mv2[1] * mv2[2];
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((y) * (v1)).tanh().exp()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (v1).mul_add(0.5_f64, 0.25)
-    }
-    gen_037(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
-        v1 += 0.25 * mv2[2] * mv2[0];
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((x[0]).abs()) * ((v1).max(0.3_f64));
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(-0.75_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1).tanh().powi(2)) * (v1 + y)).atan(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + (v1).cos()
-    }
-    gen_038(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_038 gen_038_jvp gen_038_vjp {
         let mut v1 = ((x[1]).atan2(2.0)) / (1.0 + ((x[1]) * (x[0])) * ((x[1]) * (x[0])));
         let mut it = 0;
         let rv2 = loop {
@@ -1032,21 +8642,7 @@ corpus! {
         v1 = 0.5 * v1 + 0.5 * fv6(v1);
         [v1 * v4, (x[2]) / (1.0 + (x[1]) * (x[1])) + v1]
     }
-    gen_039(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
-        let mut v2 = ((v1) * (v1)) * (v1 - v1);
-        let fv3 = |a: f64| (a * v2).mul_add(0.3_f64, 0.25);
-        v2 = 0.5 * v2 + 0.5 * fv3(std::f64::consts::FRAC_PI_4);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v2))).tanh(),
-                1 => v1 -= 0.5 * (((v2) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) / (1.0 + ((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))))).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (v2) + x[0] + v1).atan(),
-            }
-        }
-        v1 * v2 + (v1) / (1.0 + (v2) * (v2))
-    }
-    gen_040(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_040 gen_040_jvp gen_040_vjp {
         let mut v1 = (x[1] - x[1]) * ((0.3_f64) / (1.0 + (x[1]) * (x[1])));
         let mut k = 0;
         while k < 3 {
@@ -1070,132 +8666,7 @@ corpus! {
         v1 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v1);
         [v2 * v2, (y).sin() + v2]
     }
-    gen_041(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - 0.5_f64) * (x[2] - x[2]);
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (f64::sin_cos((v1).sin()).1).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (y + v1 - x[1] + v1).atan(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (x[1]) * (v1)
-    }
-    gen_042(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))).cos();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((1.0 / (1.0 + (x[2]) * (x[2]))).tanh()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 - y) * ((x[0]) / (1.0 + (v1) * (v1)))).tanh(),
-                1 => v1 -= 0.5 * ((y + v1).hypot(1.0)).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + y) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64))).tanh(),
-            }
-        }
-        v1 -= 0.5 * (((v1).max(2.0_f64)) * ((x[1]) * (v1))).sin();
-        v1 * v1 + v1 + v1
-    }
-    gen_043(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((std::f64::consts::FRAC_PI_4).atan()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
-        if (v1) / (1.0 + (v1) * (v1)) > v1 + y {
-            v1 *= 0.5 + 0.25 * ((((x[0]) * (x[0]) + 1.0).sqrt()).abs()).atan();
-        } else {
-            v1 -= 0.5 * ((v1).hypot(1.0) + x[0] - y).sin();
-        }
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return f64::sin_cos(v1).1 - v1 + v1;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv3(std::f64::consts::FRAC_PI_4);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let mv5 = x.map(|v| (v + y).mul_add(0.5_f64, 0.25));
-        v1 += 0.25 * mv5[0] * mv5[2];
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_044(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).atan();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (y - v1 + ((v1) * (v1) + 1.0).sqrt()).sin();
-            k += 1;
-        }
-        v1 *= 0.5 + 0.25 * (f64::sin_cos(v1 - v1).1).atan();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let wv2 = Wheel { c: 1.5 + ((v1 + v1) * (v1 - v1)).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 * v1 + (y).hypot(1.0)
-    }
-    gen_045(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * ((x[1]).tanh().exp());
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        v1 = ((v1) * (v1) + x[2] + x[1]).atan();
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).ln() - (y) / (1.0 + (v1) * (v1))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        if (x[2]).sin() > (x[0]) / (1.0 + (v1) * (v1)) {
-            v1 = ((v1 + v1) * (((v1) * (v1) + 1.0).sqrt())).tanh();
-        } else {
-            v1 += ((v1 + x[1]).cos()).sin();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).tanh()) * ((std::f64::consts::FRAC_PI_4).tanh().powi(2))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        v1 * v1 + (v1).sin()
-    }
-    gen_046(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_046 gen_046_jvp gen_046_vjp {
         let mut v1 = ((x[2]) * (x[2])) * (std::f64::consts::FRAC_PI_4 + x[2]);
         for xi in x {
             v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
@@ -1218,65 +8689,7 @@ corpus! {
         v1 += 0.25 * mv3[2] * mv3[0];
         [v1 * v1, (v1) * (std::f64::consts::FRAC_PI_4) + v1]
     }
-    gen_047(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[2]).tanh().exp()) * ((x[2]).tanh().exp()));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + v1 + (v1) * (0.3_f64)).atan(),
-                1 => v1 -= 0.5 * (v1 + v1 + v1 - v1).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((std::f64::consts::FRAC_PI_4) / (1.0 + (y) * (y))) * (v1 + v1)).sin(),
-            }
-        }
-        if (x[2]).max(1.5_f64) > (v1).atan() {
-            v1 += (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).sin();
-        } else {
-            v1 = (v1 - x[0] - 1.0 / (1.0 + (y) * (y))).tanh();
-        }
-        let mut v2 = v1 - v1 - (v1) / (1.0 + (x[0]) * (x[0]));
-        v2 * v1 + 1.0 / (1.0 + (v2) * (v2))
-    }
-    gen_048(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[2]).sin();
-        let mut v2 = x;
-        v2[0] = (((v1).sin()).tanh().exp()).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let mut v5 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + ((x[1]) * (2.0_f64)) * ((x[1]) * (2.0_f64)));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(2.0_f64, 0.25);
-        }
-        let zv6 = (v3).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        v1 * v1 + (v1) / (1.0 + (y) * (y))
-    }
-    gen_049(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + 0.3_f64).hypot(1.0);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 - 0.5_f64) * (((v1) * (v1) + 1.0).sqrt())).atan(),
-                1 => v1 -= 0.5 * (x[1] - y - (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2] - v1).atan()).atan(),
-            }
-        }
-        v1 = (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (v1 + y) * (v1 + y))).atan();
-        let fv2 = |a: f64| ((a * std::f64::consts::FRAC_PI_4) * (a * std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_050(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_050 gen_050_jvp gen_050_vjp {
         let mut v1 = (((0.3_f64) / (1.0 + (x[0]) * (x[0]))) * ((0.3_f64) / (1.0 + (x[0]) * (x[0]))) + 1.0).sqrt();
         if (0.5_f64).cos() > (v1) / (1.0 + (x[0]) * (x[0])) {
             v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).atan2(2.0)).tanh();
@@ -1302,112 +8715,7 @@ corpus! {
         }
         [v1 * v1, -0.75_f64 - y + v1]
     }
-    gen_051(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (1.5_f64) - x[1] + y;
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(-0.75_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 * v1 + v1 - v1
-    }
-    gen_052(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).cos();
-        let mut v2 = (v1 - v1).hypot(1.0);
-        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        let [v3, v4] = rotate([v1, v2], 0.3);
-        v1 = v3 - v4;
-        let mut v5 = (v2 + x[2]).max(std::f64::consts::FRAC_PI_4);
-        let mut v6 = ((v2).tanh()).atan2(2.0);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + (v5 + x[2]) * (v5 + x[2]))).sin();
-            k += 1;
-        }
-        v6 * v6 + (x[2]) / (1.0 + (v2) * (v2))
-    }
-    gen_053(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] + x[2] - x[1] - x[0];
-        if x[1] + y > 1.2 {
-            return ((v1) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25);
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((((x[2]) * (x[2]) + 1.0).ln()) * ((0.5_f64).hypot(1.0))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        if (v1) * (-0.75_f64) > x[1] - 0.3_f64 {
-            v1 -= 0.5 * ((v1 - v1).abs()).atan();
-        } else {
-            v1 -= 0.5 * (1.0 / (1.0 + (v1 + x[1]) * (v1 + x[1]))).tanh();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_054(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]).tanh().powi(2) + (x[0]) * (x[0]);
-        v1 -= 0.5 * (((0.5_f64) / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).tanh();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = v1 - y + v1 - y;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (x[2] + v3 + (x[1]).tanh()).tanh(),
-                1 => v1 -= 0.5 * ((v1) * (std::f64::consts::FRAC_PI_4) + v3 - v3).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((y).tanh() + (0.3_f64) / (1.0 + (x[0]) * (x[0]))).tanh(),
-            }
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v3 + 0.25 * (((y) * (y)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v3 = next;
-        };
-        v3 += 0.5 * rv4;
-        let fv5 = |a: f64| (a * v3).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv5(x[2]);
-        let mut v6 = y - v3 + v3 - v3;
-        v1 * v3 + (v6) * (v6)
-    }
-    gen_055(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((2.0_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64).tanh().exp());
-        v1 = mix(v1, x[0]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[0]).atan() - (x[1]).abs()).tanh(),
-                1 => v1 -= 0.5 * (1.0 / (1.0 + (v1) * (v1)) + f64::sin_cos(-0.75_f64).1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (x[0] - x[0] + v1 - x[1]).atan(),
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_056(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_056 gen_056_jvp gen_056_vjp {
         let mut v1 = x[2] - x[0] - x[0] - y;
         let mv2 = x.map(|v| (v + y).atan());
         v1 += 0.25 * mv2[0] * mv2[1];
@@ -1432,7 +8740,7 @@ corpus! {
         }
         [v1 * v1, v1 + v1 + v1]
     }
-    gen_057(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_057 gen_057_jvp gen_057_vjp {
         let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))).mul_add(1.5_f64, 0.25);
         let mut k = 0;
         while k < 5 {
@@ -1456,85 +8764,7 @@ corpus! {
         v1 = v3 - v4;
         [v1 * v1, v1 - v1 + v1]
     }
-    gen_058(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).atan2(2.0)) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((0.5_f64) * (x[1]) + (x[1]) * (1.5_f64)).sin();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y).tanh().powi(2)) * (f64::sin_cos(v1).1)).sin();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((y - v1) / (1.0 + ((y).cos()) * ((y).cos()))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        v1 -= 0.5 * (1.0 / (1.0 + (v1 + x[0]) * (v1 + x[0]))).tanh();
-        v1 * v1 + (y).abs()
-    }
-    gen_059(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]) / (1.0 + (x[2]) * (x[2]))) + 1.0).ln();
-        let mut v2 = (v1) * (v1) + v1 - v1;
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((v2 + v2) * (f64::sin_cos(v2).1)).atan();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        v1 -= 0.5 * (f64::sin_cos((v2).atan()).1).tanh();
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh()).atan();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_060(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] - x[2] + x[1] + y;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((v1) * (v1) + 1.0).ln()).abs()).sin(),
-                1 => v1 -= 0.5 * (((y + v1) * (y + v1) + 1.0).powf(0.75)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (1.5_f64))).atan(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let fv3 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((x[1]).hypot(1.0)) * ((x[1]).hypot(1.0)) + 1.0).sqrt()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let mut v5 = (v1).abs() - (v1) / (1.0 + (v1) * (v1));
-        v5 * v5 + ((y) * (y) + 1.0).sqrt()
-    }
-    gen_061(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_061 gen_061_jvp gen_061_vjp {
         let mut v1 = (x[2] + x[2]) * (((x[1]) * (x[1]) + 1.0).ln());
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
@@ -1559,111 +8789,7 @@ corpus! {
         let mut v8 = (v4).tanh().exp() + v1 + v1;
         [v5 * v1, x[1] - v8 + v5]
     }
-    gen_062(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (1.5_f64) * (1.5_f64)) - (x[2]).atan2(2.0);
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let fv4 = |a: f64| (a * x[2]).abs();
-        v1 = 0.5 * v1 + 0.5 * fv4(v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y + v1) / (1.0 + ((v1).mul_add(0.5_f64, 0.25)) * ((v1).mul_add(0.5_f64, 0.25)))).sin();
-            k += 1;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v1 * v1 + (v1).cos()
-    }
-    gen_063(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).hypot(1.0) + (x[2]).atan2(2.0);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y).cos()) / (1.0 + (v1 + y) * (v1 + y))).sin();
-            k += 1;
-        }
-        v1 *= 0.5 + 0.25 * (((x[0]).atan2(2.0)).max(0.3_f64)).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y - v1) * (y - v1) + 1.0).powf(0.75)).sin();
-            k += 1;
-        }
-        let mut v2 = ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75);
-        v1 * v2 + (v1).cos()
-    }
-    gen_064(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).abs();
-        let fv2 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut v3 = ((v1).tanh()) / (1.0 + ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * ((2.0_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)));
-        v3 -= 0.5 * (((x[2]) * (0.3_f64)) / (1.0 + ((v3) / (1.0 + (x[2]) * (x[2]))) * ((v3) / (1.0 + (x[2]) * (x[2]))))).sin();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).mul_add(0.3_f64, 0.25)).sin();
-            k += 1;
-        }
-        v3 * v3 + (v1) * (y)
-    }
-    gen_065(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) * (1.5_f64)).atan2(2.0);
-        let fv2 = |a: f64| (a * y).cos();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((-0.75_f64).hypot(1.0) + (v1).tanh().exp()).sin();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).atan2(2.0) + (v1).mul_add(-0.75_f64, 0.25)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
-        v1 = v3 - v4;
-        v1 * v1 + (v1) * (y)
-    }
-    gen_066(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[2])).atan();
-        let mut v2 = (x[2]) / (1.0 + (0.3_f64) * (0.3_f64)) - v1 + v1;
-        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v2 += (((v1) * (v1)).atan()).atan(),
-            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        v2 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        v1 -= 0.5 * (((v1).atan()) / (1.0 + ((v1).abs()) * ((v1).abs()))).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(2.0_f64);
-        }
-        let mut v4 = if v2 + v1 < (v2) / (1.0 + (v2) * (v2)) { f64::sin_cos((v1).sin()).1 } else { x[2] - v1 + (v1).atan2(2.0) };
-        v4 * v1 + x[2] + std::f64::consts::FRAC_PI_4
-    }
-    gen_067(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + (x[0]) / (1.0 + (x[2]) * (x[2]));
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) - 1.0 / (1.0 + (v1) * (v1))).atan();
-            k += 1;
-        }
-        v1 += ((v1) / (1.0 + (2.0_f64) * (2.0_f64)) + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))).atan();
-        let mut v3 = (x[1]) * (v1) + v1 - v1;
-        let mut v4 = if (v3).hypot(1.0) < (0.3_f64) / (1.0 + (x[1]) * (x[1])) { (1.0 / (1.0 + (v1) * (v1))) * ((x[0]).tanh()) } else { (2.0_f64 - 1.5_f64) * ((v3) / (1.0 + (v1) * (v1))) };
-        v1 * v3 + (v4).tanh().powi(2)
-    }
-    gen_068(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_068 gen_068_jvp gen_068_vjp {
         let mut v1 = (x[2]) * (y) - (1.5_f64).tanh().powi(2);
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
@@ -1678,227 +8804,7 @@ corpus! {
         v3 = 0.5 * v3 + 0.5 * fv6(v5);
         [v4 * v5, 1.0 / (1.0 + (v3) * (v3)) + v4]
     }
-    gen_069(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y).hypot(1.0)) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()));
-        let mv2 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let fv3 = |a: f64| (a * v1).sin();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v1 += ((v1) * (-0.75_f64) - y + v1).atan();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v4 = (x[2]) / (1.0 + (v1) * (v1)) - v1 + x[1];
-        for i in 0..3 {
-            v4 = 0.5 * v4 + (x[i] * v4).hypot(1.0);
-        }
-        v4 * v1 + v1 + x[0]
-    }
-    gen_070(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))).cos();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).cos());
-        v1 += 0.25 * mv2[2] * mv2[0];
-        if v1 + x[2] > (v1).tanh() {
-            v1 += ((f64::sin_cos(v1).1).sin()).sin();
-        } else {
-            v1 += (((v1).tanh()) / (1.0 + (v1 - y) * (v1 - y))).sin();
-        }
-        if (v1) * (v1) > y - std::f64::consts::FRAC_PI_4 {
-            v1 *= 0.5 + 0.25 * (y + v1 - v1 - y).tanh();
-        } else {
-            v1 -= 0.5 * ((v1 - v1) * ((x[1]) * (v1))).sin();
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((0.3_f64 - v1) * (0.3_f64 - v1) + 1.0).powf(0.75);
-            }
-        }
-        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).tanh(), steered: true };
-        v1 += 0.3 * wv3.force(x[2]) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_071(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[2]) * (x[2] + x[1]);
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (x[2]) * (v1) - ((v1) * (v1) + 1.0).powf(0.75);
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y).tanh()).sin()).sin();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v2 = v1 - v1 + y - v1;
-        v1 * v1 + (v2) * (x[2])
-    }
-    gen_072(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).mul_add(0.5_f64, 0.25);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
-        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
-        let mut v3 = if (x[1]).cos() < (v1).tanh() { 1.0 / (1.0 + (v1) * (v1)) + (v1).atan2(2.0) } else { 1.0 / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1))) };
-        v1 * v3 + (v3).max(1.5_f64)
-    }
-    gen_073(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[1]).tanh().exp()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
-            return ((v1).tanh().powi(2)) * ((v1) * (v1));
-        }
-        v1 += (((x[2]).mul_add(1.5_f64, 0.25)).tanh().powi(2)).sin();
-        v1 * v1 + (y) * (x[1])
-    }
-    gen_074(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]).atan() - x[2] - x[2];
-        let mut v2 = x;
-        v2[1] = (((x[0]).abs()) * ((y) * (v1))).sin();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = if ((v1) * (v1) + 1.0).ln() < v3 + v3 { ((v3) / (1.0 + (y) * (y))).mul_add(0.3_f64, 0.25) } else { (v3) * (y) + (v3) * (v1) };
-        let zv5 = (v4).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v4 * v3 + v1 + v4
-    }
-    gen_075(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((x[2]) * (x[0])) * ((x[2]) * (x[0])));
-        if ((v1) * (v1) + 1.0).ln() > (v1) / (1.0 + (x[1]) * (x[1])) {
-            v1 = ((v1 - x[1]) * ((v1) * (x[2]))).tanh();
-        } else {
-            v1 -= 0.5 * (((v1).cos()) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).atan();
-        }
-        let mut v2 = x;
-        v2[0] = (((1.5_f64) / (1.0 + (x[2]) * (x[2]))).cos()).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1) * (0.5_f64) - x[0] + 0.5_f64;
-            }
-        }
-        v3 * v1 + (v1).hypot(1.0)
-    }
-    gen_076(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((y) * (x[1])) * ((y) * (x[1])));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v3 = (v1) * (x[0]) - (v1) / (1.0 + (v1) * (v1));
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v3 + v3 + v3
-    }
-    gen_077(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y) * (x[2]) + (x[0]) / (1.0 + (x[0]) * (x[0]));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1) + 1.0).ln() + (y).hypot(1.0)).sin(),
-                1 => v1 -= 0.5 * ((v1) * (v1) + (v1) * (v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).mul_add(1.5_f64, 0.25)).tanh().exp()).tanh(),
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
-            k += 1;
-        }
-        let mut v2 = (x[0] + v1).tanh().exp();
-        let mut v3 = 2.0_f64 - v1 + 1.0 / (1.0 + (y) * (y));
-        let [v4, v5] = rotate([v1, x[0]], 0.3);
-        v1 = v4 - v5;
-        if (v2) * (v3) > v2 - v2 {
-            v3 -= 0.5 * ((v1 - 0.3_f64) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).atan();
-        } else {
-            v2 += ((1.0 / (1.0 + (v1) * (v1))).abs()).tanh();
-        }
-        v2 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        v2 * v1 + (v1).cos()
-    }
-    gen_078(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[0]) + 1.0).sqrt() + x[2] - x[2];
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) * (v1)) / (1.0 + (x[1] + v1) * (x[1] + v1))).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = ((x[0]).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))));
-        v3 = mix(v3, y);
-        v1 = (((v3 - v1) * (v3 - v1) + 1.0).powf(0.75)).tanh();
-        let mut v4 = x;
-        v4[0] = (((v3).abs()) * (((v3) * (v3) + 1.0).ln())).sin();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        for i in 0..3 {
-            match i {
-                0 => v3 += ((v1 + v1).sin()).tanh(),
-                1 => v3 -= 0.5 * ((y - v5) * ((y) / (1.0 + (v1) * (v1)))).sin(),
-                _ => v3 *= 0.5 + 0.25 * ((y) * (x[2]) - ((v3) * (v3) + 1.0).powf(0.75)).tanh(),
-            }
-        }
-        v5 += pacejka((v5).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v3 * v5 + (y) * (v5)
-    }
-    gen_079(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_079 gen_079_jvp gen_079_vjp {
         let mut v1 = ((x[1]).mul_add(0.5_f64, 0.25)).cos();
         if (y) / (1.0 + (v1) * (v1)) > (x[0]).tanh().powi(2) {
             v1 *= 0.5 + 0.25 * (((x[1]).cos()).max(-0.75_f64)).sin();
@@ -1936,7 +8842,7 @@ corpus! {
         }
         [v1 * v1, v1 - v1 + v1]
     }
-    gen_080(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_080 gen_080_jvp gen_080_vjp {
         let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) + (x[1]) * (x[1]);
         let mv2 = x.map(|v| (v + v1).sin());
         v1 += 0.25 * mv2[0] * mv2[0];
@@ -1949,100 +8855,7 @@ corpus! {
         let mut v4 = v3[0] + v3[1] * v3[2];
         [v4 * v4, (x[2]).atan() + v4]
     }
-    gen_081(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).mul_add(2.0_f64, 0.25)) * ((x[2]) * (x[0]));
-        let mut v2 = x;
-        v2[0] = (1.0 / (1.0 + ((-0.75_f64) * (v1)) * ((-0.75_f64) * (v1)))).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 = mix(v3, v3);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v3 - v3).mul_add(1.5_f64, 0.25)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v3 * v1 + (v3).atan2(2.0)
-    }
-    gen_082(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[0] - x[2] + x[2];
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).abs()) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)))).tanh(),
-                1 => v1 -= 0.5 * (((0.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh().exp()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (v1 - x[1])).tanh(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((x[0]).max(1.5_f64))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).hypot(1.0));
-        v1 += 0.25 * mv2[0] * mv2[1];
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        let mut v3 = x;
-        v3[2] = (v1 + v1 - v1 + v1).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = if v1 + v4 < v1 + v4 { (v4).tanh().exp() - (v1).hypot(1.0) } else { (((x[2]) * (x[2]) + 1.0).sqrt()).abs() };
-        v5 * v4 + (x[1]) / (1.0 + (0.3_f64) * (0.3_f64))
-    }
-    gen_083(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (f64::sin_cos(x[0]).1).max(std::f64::consts::FRAC_PI_4);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + v1 + x[2] + v1).sin(),
-                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((0.3_f64) / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (x[1])) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_084(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[0] - (x[0]).cos();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).tanh(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = x;
-        v3[0] = ((((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + (v1 + -0.75_f64) * (v1 + -0.75_f64))).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        if 1.0 / (1.0 + (v1) * (v1)) > (v1) * (0.5_f64) {
-            v1 -= 0.5 * (((v1) * (v1)).tanh()).atan();
-        }
-        v4 * v4 + (y).tanh().powi(2)
-    }
-    gen_085(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_085 gen_085_jvp gen_085_vjp {
         let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))).tanh().exp();
         let mut k = 0;
         while k < 3 {
@@ -2067,7 +8880,7 @@ corpus! {
         let mut v6 = ((x[1]).hypot(1.0)) * (v1 + x[0]);
         [v1 * v1, (v1).sin() + v1]
     }
-    gen_086(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_086 gen_086_jvp gen_086_vjp {
         let mut v1 = (x[0] + x[2]).tanh().exp();
         let mut v2 = ((v1).tanh().powi(2)) * (x[1] + v1);
         let wv3 = Wheel { c: 1.5 + (f64::sin_cos(x[2] - v2).1).tanh(), steered: true };
@@ -2088,50 +8901,7 @@ corpus! {
         v2 += 0.5 * rv6;
         [v1 * v1, (x[1]).sin() + v1]
     }
-    gen_087(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).atan();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y).cos()) * (y + v1)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut v4 = ((v1) * (v1)).hypot(1.0);
-        v4 * v4 + (x[2]) * (v4)
-    }
-    gen_088(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + y) / (1.0 + ((-0.75_f64).sin()) * ((-0.75_f64).sin()));
-        v1 += ((0.5_f64) / (1.0 + (v1) * (v1)) + (x[0]) / (1.0 + (v1) * (v1))).tanh();
-        let fv2 = |a: f64| (a * 1.5_f64).mul_add(1.5_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        v1 -= 0.5 * ((v1).hypot(1.0) + v1 - x[2]).atan();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v1 - 0.3_f64 + (v1).tanh()).atan();
-            k += 1;
-        }
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        v1 * v1 + (v1).tanh().powi(2)
-    }
-    gen_089(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_089 gen_089_jvp gen_089_vjp {
         let mut v1 = 1.0 / (1.0 + ((y) / (1.0 + (x[2]) * (x[2]))) * ((y) / (1.0 + (x[2]) * (x[2]))));
         if ((v1) * (v1) + 1.0).powf(0.75) > v1 - v1 {
             v1 = (((v1) * (v1) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1))).tanh();
@@ -2148,7 +8918,7 @@ corpus! {
         }
         [v1 * v1, (x[1]).cos() + v1]
     }
-    gen_090(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_090 gen_090_jvp gen_090_vjp {
         let mut v1 = (x[2] + 0.5_f64) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))));
         for i in 0..3 {
             match i {
@@ -2175,170 +8945,7 @@ corpus! {
         v4 += (v3 + v3 + std::f64::consts::FRAC_PI_4 + v3).tanh();
         [v4 * v3, v3 + v3 + v4]
     }
-    gen_091(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[2] - (x[0]) / (1.0 + (x[0]) * (x[0]));
-        let mut v2 = x;
-        v2[1] = ((v1) * (y) + (v1).cos()).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
-        }
-        let wv4 = Wheel { c: 1.5 + ((v3) * (v1) - f64::sin_cos(v1).1).sin(), steered: false };
-        v1 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v1);
-        if 1.0 / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (v1) * (v1)) {
-            v1 += (((v3) * (x[2])).sin()).atan();
-        } else {
-            v1 -= 0.5 * ((f64::sin_cos(0.5_f64).1).abs()).sin();
-        }
-        if (v3).tanh() > (v1).hypot(1.0) {
-            v3 *= 0.5 + 0.25 * (v1 + y - v1 + v1).tanh();
-        }
-        let mut v5 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (v3) * (v3))).atan();
-        if v1 + x[2] > (v3).tanh().powi(2) {
-            v5 -= 0.5 * ((v3 + v5).abs()).sin();
-        }
-        v5 * v5 + (v1).cos()
-    }
-    gen_092(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).tanh()).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
-        }
-        v1 = mix(v1, v1);
-        let mut v2 = (-0.75_f64) / (1.0 + (v1) * (v1)) - (y) * (v1);
-        let mut v3 = ((y) * (y)) * ((x[1]) / (1.0 + (v2) * (v2)));
-        v1 * v1 + (x[1]) * (v1)
-    }
-    gen_093(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).atan()) * (x[2] + y);
-        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
-        v1 += 0.25 * mv2[0] * mv2[1];
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).tanh().exp()) * ((v1).atan())).atan(),
-                1 => v1 -= 0.5 * (f64::sin_cos(x[1] + y).1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + (v1 - y) * (v1 - y))).tanh(),
-            }
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1]).mul_add(0.5_f64, 0.25)) / (1.0 + ((2.0_f64).tanh().exp()) * ((2.0_f64).tanh().exp()))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((v1) * (v1)).hypot(1.0)).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - v1) * ((v1) * (x[2]))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        let wv6 = Wheel { c: 1.5 + (((0.5_f64) * (0.5_f64) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1))).sin(), steered: false };
-        v1 += 0.3 * wv6.force(x[2]) + 0.1 * Wheel::grip(&wv6, v1);
-        v1 * v1 + (x[1]).sin()
-    }
-    gen_094(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) * ((1.5_f64) / (1.0 + (x[0]) * (x[0]))));
-        v1 -= 0.5 * ((x[1] - x[1]) * (1.0 / (1.0 + (-0.75_f64) * (-0.75_f64)))).atan();
-        let fv2 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(y);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_095(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))).mul_add(1.5_f64, 0.25);
-        v1 = mix(v1, 1.5_f64);
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        if (x[0]).tanh() > v1 - y {
-            v1 *= 0.5 + 0.25 * (((v1).hypot(1.0)) * (x[0] + v1)).sin();
-        } else {
-            v1 -= 0.5 * ((v1) / (1.0 + (x[2]) * (x[2])) - y + v1).atan();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[0] + v1) * (v1 + x[0])).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 * v1 + (x[1]) / (1.0 + (y) * (y))
-    }
-    gen_096(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y).tanh().exp()).cos();
-        v1 = (f64::sin_cos(v1 - v1).1).atan();
-        let mut v2 = ((x[0]) / (1.0 + (v1) * (v1))) * ((v1) * (v1));
-        let mut v3 = if (2.0_f64).sin() < v1 + y { (((v2) * (v2) + 1.0).ln()).tanh().exp() } else { (0.5_f64) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[0] - v1 };
-        v3 * v3 + v2 - v3
-    }
-    gen_097(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (2.0_f64 + x[1]) / (1.0 + ((x[2]).max(std::f64::consts::FRAC_PI_4)) * ((x[2]).max(std::f64::consts::FRAC_PI_4)));
-        let [v2, v3] = rotate([v1, x[1]], 0.3);
-        v1 = v2 - v3;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        v1 = mix(v1, x[2]);
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_098(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).max(0.5_f64)) * ((x[2]).atan());
-        let mut v2 = (((v1) * (v1) + 1.0).sqrt()).atan();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[2]).atan()).atan2(2.0)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        if (v1) * (x[0]) > (v2).abs() {
-            v1 = (((v1) * (v2)).atan()).sin();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v2 = 0.5 * v2 + 0.25 * (xi * v2).tanh().powi(2) + 0.1 * i as f64;
-            if v2 > 1.2 {
-                break;
-            }
-        }
-        v1 * v2 + ((v2) * (v2) + 1.0).powf(0.75)
-    }
-    gen_099(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_099 gen_099_jvp gen_099_vjp {
         let mut v1 = (-0.75_f64) * (x[2]) + x[0] + x[2];
         let mut v2 = if -0.75_f64 + 2.0_f64 < v1 + v1 { ((x[2]) / (1.0 + (v1) * (v1))).tanh() } else { y - v1 + v1 - v1 };
         let mv3 = x.map(|v| (v + v2).tanh().exp());
@@ -2352,36 +8959,7 @@ corpus! {
         }
         [v2 * v1, (v1).sin() + v2]
     }
-    gen_100(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[0]) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)));
-        if ((v1) * (v1) + 1.0).powf(0.75) > ((v1) * (v1) + 1.0).ln() {
-            v1 *= 0.5 + 0.25 * ((0.3_f64) / (1.0 + (v1) * (v1)) - f64::sin_cos(v1).1).sin();
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (f64::sin_cos((2.0_f64) / (1.0 + (v1) * (v1))).1).atan(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((1.5_f64).atan()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (2.0_f64) * (y)
-    }
-    gen_101(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_101 gen_101_jvp gen_101_vjp {
         let mut v1 = ((x[1]).hypot(1.0)).sin();
         let mut k = 0;
         while k < 3 {
@@ -2401,132 +8979,7 @@ corpus! {
         }
         [v2 * v2, v2 - v1 + v2]
     }
-    gen_102(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + (x[1] + x[1]) * (x[1] + x[1]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) + (std::f64::consts::FRAC_PI_4).tanh().powi(2)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (y + v1 + (0.3_f64).sin()).sin(),
-                1 => v1 -= 0.5 * (((v1).atan2(2.0)) / (1.0 + (x[2] + v1) * (x[2] + v1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2] - v1).hypot(1.0)).sin(),
-            }
-        }
-        let mv3 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv3[1] * mv3[2];
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
-                1 => v1 -= 0.5 * (((v1).atan2(2.0)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1).cos() - v1 + y).sin(),
-            }
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (y) / (1.0 + (1.5_f64) * (1.5_f64))
-    }
-    gen_103(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[0] - ((x[0]) * (x[0]) + 1.0).sqrt();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - x[1]) * ((x[1]) * (v1))).sin();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
-        v1 * v1 + (x[2]) / (1.0 + (0.3_f64) * (0.3_f64))
-    }
-    gen_104(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).tanh()) * ((1.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
-        let mut v2 = ((v1) / (1.0 + (v1) * (v1))).atan2(2.0);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * (((0.5_f64) * (v2)) / (1.0 + ((x[0]).max(std::f64::consts::FRAC_PI_4)) * ((x[0]).max(std::f64::consts::FRAC_PI_4)))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v2) * (x[0])) / (1.0 + (v2 - y) * (v2 - y))).sin();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v2) * (v2)) * ((v2) * (v2)))).tanh();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        let mut v4 = x;
-        v4[2] = ((x[2] + v2) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).atan();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 * v1 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_105(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((0.5_f64).mul_add(-0.75_f64, 0.25)) * (x[0] + x[2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).atan();
-            k += 1;
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4) * (v1)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v1 * v1 + (y) / (1.0 + (v1) * (v1))
-    }
-    gen_106(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_106 gen_106_jvp gen_106_vjp {
         let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) + x[2] + x[0];
         let mut k = 0;
         while k < 3 {
@@ -2540,28 +8993,7 @@ corpus! {
         }
         [v3 * v3, (v3) / (1.0 + (v1) * (v1)) + v3]
     }
-    gen_107(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (0.5_f64) * (0.5_f64))) * (x[0] + x[0]);
-        let mut v2 = if (v1).mul_add(0.3_f64, 0.25) < x[2] - v1 { (v1) * (0.3_f64) - x[1] + v1 } else { (v1).sin() - v1 + v1 };
-        let fv3 = |a: f64| (a * x[1]).hypot(1.0);
-        v2 = 0.5 * v2 + 0.5 * fv3(x[2]);
-        if v2 + v1 > (v2) / (1.0 + (-0.75_f64) * (-0.75_f64)) {
-            v1 -= 0.5 * (1.0 / (1.0 + ((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))))).tanh();
-        } else {
-            v2 -= 0.5 * ((((v2) * (v1)) * ((v2) * (v1)) + 1.0).powf(0.75)).tanh();
-        }
-        let mv4 = x.map(|v| ((v + y) * (v + y) + 1.0).ln());
-        v1 += 0.25 * mv4[2] * mv4[0];
-        v1 -= 0.5 * (((v1) * (1.5_f64)).tanh().exp()).tanh();
-        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v1 += (((v2) * (v2)).tanh().exp()).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v2 * v2 + (v2) * (x[0])
-    }
-    gen_108(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_108 gen_108_jvp gen_108_vjp {
         let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - (x[2]).cos();
         let mv2 = x.map(|v| (v + v1).cos());
         v1 += 0.25 * mv2[0] * mv2[0];
@@ -2570,311 +9002,7 @@ corpus! {
         let mut v4 = if (0.5_f64) * (v1) < (v1).hypot(1.0) { ((x[2]) * (x[1])).abs() } else { ((v1) * (v1)) / (1.0 + (x[2] + v1) * (x[2] + v1)) };
         [v1 * v1, v1 + v1 + v1]
     }
-    gen_109(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[1])) * ((x[0]) * (x[0]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (f64::sin_cos(x[1] + std::f64::consts::FRAC_PI_4).1).sin();
-            k += 1;
-        }
-        let fv2 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + (y).sin()
-    }
-    gen_110(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[0] - (x[1]).max(2.0_f64);
-        let mut v2 = if (v1) * (v1) < v1 - v1 { (v1) / (1.0 + (v1) * (v1)) - (2.0_f64) * (0.5_f64) } else { v1 + v1 - ((v1) * (v1) + 1.0).sqrt() };
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1).1 - ((v1) * (v1) + 1.0).powf(0.75)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return 1.0 / (1.0 + ((x[1]).sin()) * ((x[1]).sin()));
-            }
-        }
-        let fv3 = |a: f64| (a * y).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v2 -= 0.5 * (f64::sin_cos(y + -0.75_f64).1).tanh();
-        v2 * v1 + (v2).cos()
-    }
-    gen_111(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - y) * (x[1] + x[0]);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[0]).tanh().powi(2) + (v1).atan2(2.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((0.3_f64 - v1) / (1.0 + (x[0] + v1) * (x[0] + v1))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_112(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + 2.0_f64 - (x[2]) * (x[2]);
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((y + x[2]) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[2] + v1).tanh()).atan(),
-                1 => v1 -= 0.5 * ((((y).tanh()) * ((y).tanh()) + 1.0).powf(0.75)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (1.5_f64 + 2.0_f64 + x[2] - v1).tanh(),
-            }
-        }
-        v1 * v1 + (x[2]) * (v1)
-    }
-    gen_113(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]).hypot(1.0);
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v2 = (((y) * (v1)) * ((y) * (v1)) + 1.0).sqrt();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv3 = x.map(|v| ((v + v2) * (v + v2) + 1.0).powf(0.75));
-        v2 += 0.25 * mv3[1] * mv3[1];
-        let mut v4 = if x[2] + v2 < ((y) * (y) + 1.0).sqrt() { x[1] + v1 + v2 + x[2] } else { 1.0 / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2)))) };
-        let mut v5 = f64::sin_cos(v1).1 + v4 + v4;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v4 = 0.5 * v4 + 0.25 * f64::sin_cos(xi * v4).1 + 0.1 * i as f64;
-            if v4 > 1.2 {
-                break;
-            }
-        }
-        v5 * v2 + ((-0.75_f64) * (-0.75_f64) + 1.0).sqrt()
-    }
-    gen_114(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y).max(-0.75_f64) + x[0] - x[0];
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((y) * (x[0])) * ((v1) / (1.0 + (v1) * (v1)))).sin(),
-            m if x[m] > 2.0_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((2.0_f64) * (v1)) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((0.3_f64) / (1.0 + (v1) * (v1))).sin()).atan();
-            k += 1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1).tanh()).tanh(),
-                1 => v1 -= 0.5 * (y + 2.0_f64 + (v1) * (v1)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).mul_add(-0.75_f64, 0.25)).tanh(),
-            }
-        }
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + (v1).abs()
-    }
-    gen_115(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).atan() + y + x[0];
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let wv2 = Wheel { c: 1.5 + (((y).atan()).atan2(2.0)).atan(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(1.5_f64, 0.25)).sum::<f64>() * 0.25;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((x[0]) * (v1)) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let fv4 = |a: f64| (a * y).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv4(y);
-        v1 * v1 + (v1).tanh().powi(2)
-    }
-    gen_116(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[1])) * ((x[0]) * (x[1])) + 1.0).powf(0.75);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (-0.75_f64) + 1.0 / (1.0 + (v1) * (v1))).sin();
-            k += 1;
-        }
-        let wv2 = Wheel { c: 1.5 + (v1 - y - (x[0]) * (x[0])).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1).abs()).tanh().exp()).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((x[1]) / (1.0 + (y) * (y))) * (((y) * (y) + 1.0).powf(0.75))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v5 = x;
-        v5[0] = ((v1) * (v1) + (y) * (2.0_f64)).atan();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v6 * v1 + (v6).abs()
-    }
-    gen_117(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + 0.3_f64 + (x[1]) * (x[2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)).hypot(1.0)).atan();
-            k += 1;
-        }
-        let mut v2 = (y - -0.75_f64) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
-        let mv3 = x.map(|v| (v + x[2]).cos());
-        v1 += 0.25 * mv3[2] * mv3[2];
-        v2 -= 0.5 * (((v1) * (v1)).sin()).atan();
-        let mut v4 = x;
-        v4[1] = ((v1) * (x[0]) + 1.0 / (1.0 + (v1) * (v1))).tanh();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v1 * v2 + (x[2]).sin()
-    }
-    gen_118(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (y) + (x[0]) * (x[2]);
-        if (x[0]) * (v1) > (v1).mul_add(0.3_f64, 0.25) {
-            v1 = ((v1 - v1) * ((1.5_f64) / (1.0 + (v1) * (v1)))).sin();
-        }
-        v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).tanh();
-        v1 = (((v1).tanh()) * (std::f64::consts::FRAC_PI_4 - v1)).atan();
-        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
-    }
-    gen_119(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + x[0]) / (1.0 + (1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) * (v1) + 1.0).sqrt() + 2.0_f64 + v1).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v3 = ((v1) / (1.0 + (x[2]) * (x[2]))).max(1.5_f64);
-        let fv4 = |a: f64| (a * y).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv4(x[1]);
-        for i in 0..3 {
-            if x[i] * v3 > 1.1 {
-                return (v3 - 0.3_f64).max(1.5_f64);
-            }
-        }
-        v3 * v3 + (v3) * (y)
-    }
-    gen_120(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[2] - x[2] + x[1];
-        let mut v2 = (0.3_f64) * (v1) - (v1) * (v1);
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        let wv3 = Wheel { c: 1.5 + ((y) * (v2) + (v1) / (1.0 + (v2) * (v2))).atan(), steered: false };
-        v2 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v2);
-        let zv4 = (v2).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v2 + (v1) / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_121(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1] + x[0]) * (x[1] + x[0]) + 1.0).sqrt();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((y) / (1.0 + (v1) * (v1))).cos()).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += ((y + x[1]) / (1.0 + (1.5_f64 - v1) * (1.5_f64 - v1))).tanh();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1)) * (y - 2.0_f64)).sin(),
-                1 => v1 -= 0.5 * (((v1).atan()) * (v1 - v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).atan()).tanh(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((std::f64::consts::FRAC_PI_4 - x[1]).atan()).tanh(),
-                1 => v1 -= 0.5 * ((x[0]).atan() + (v1) * (v1)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).max(1.5_f64)) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin(),
-            }
-        }
-        v1 * v1 + (x[2]) / (1.0 + (v1) * (v1))
-    }
-    gen_122(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_122 gen_122_jvp gen_122_vjp {
         let mut v1 = (x[2]).cos() + (x[1]) * (x[1]);
         let mut v2 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75);
         let mut v3 = ((x[1]) / (1.0 + (v2) * (v2))) * ((v1) * (v2));
@@ -2882,21 +9010,7 @@ corpus! {
         let mut v4 = if v2 + 0.5_f64 < x[1] - v3 { (y - x[0]).atan() } else { (v2 - v3).max(0.3_f64) };
         [v3 * v1, 1.0 / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + v3]
     }
-    gen_123(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (2.0_f64 + x[1]) * (1.0 / (1.0 + (x[1]) * (x[1])));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        v1 += (((v1) * (v1) + 1.0).powf(0.75) - (x[2]).tanh().exp()).atan();
-        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mv2 = x.map(|v| (v + y).atan());
-        v1 += 0.25 * mv2[0] * mv2[2];
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 * v1 + (x[0]) / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_124(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_124 gen_124_jvp gen_124_vjp {
         let mut v1 = f64::sin_cos(1.0 / (1.0 + (x[1]) * (x[1]))).1;
         let mut it = 0;
         let rv2 = loop {
@@ -2919,7 +9033,7 @@ corpus! {
         }
         [v1 * v1, v1 - v1 + v1]
     }
-    gen_125(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_125 gen_125_jvp gen_125_vjp {
         let mut v1 = ((x[0]).tanh()) * ((y) * (2.0_f64));
         v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
         let mut k = 0;
@@ -2944,7 +9058,7 @@ corpus! {
         v1 = 0.5 * v1 + 0.5 * fv3(v1);
         [v1 * v1, (2.0_f64) / (1.0 + (v1) * (v1)) + v1]
     }
-    gen_126(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_126 gen_126_jvp gen_126_vjp {
         let mut v1 = (x[1]) * (x[1]) - (y) * (x[0]);
         v1 = ((v1).max(std::f64::consts::FRAC_PI_4) - (1.5_f64) * (0.5_f64)).tanh();
         let mut k = 0;
@@ -2959,33 +9073,7 @@ corpus! {
         v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         [v1 * v1, v1 - x[1] + v1]
     }
-    gen_127(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[0] + (y).tanh().powi(2);
-        let mut v2 = if (v1) * (v1) < v1 - v1 { v1 + v1 + (v1) * (v1) } else { ((v1).tanh().powi(2)) * ((y).tanh().powi(2)) };
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v2).cos() - (v1).sin()).tanh(),
-                1 => v1 -= 0.5 * ((v1 + v2) / (1.0 + (v1 - x[2]) * (v1 - x[2]))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v2) * (v1)) * ((v2).tanh())).atan(),
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[0]) * (x[1])).abs()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv3 = x.map(|v| (v + v2).hypot(1.0));
-        v2 += 0.25 * mv3[1] * mv3[2];
-        let mv4 = x.map(|v| ((v + y) * (v + y) + 1.0).powf(0.75));
-        v1 += 0.25 * mv4[2] * mv4[1];
-        v2 += (((v1) / (1.0 + (v2) * (v2))).max(-0.75_f64)).tanh();
-        let mut v5 = if (v1) / (1.0 + (v2) * (v2)) < v1 - v1 { f64::sin_cos(f64::sin_cos(v2).1).1 } else { x[1] + x[2] - v1 + v1 };
-        v1 * v2 + (v5) / (1.0 + (v5) * (v5))
-    }
-    gen_128(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_128 gen_128_jvp gen_128_vjp {
         let mut v1 = (x[1] - 2.0_f64) * (f64::sin_cos(y).1);
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -3037,7 +9125,7 @@ corpus! {
         }
         [v1 * v1, (y) * (x[1]) + v1]
     }
-    gen_129(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_129 gen_129_jvp gen_129_vjp {
         let mut v1 = ((y).cos()) / (1.0 + (((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()));
         let mut v2 = v1 - 1.5_f64 - ((v1) * (v1) + 1.0).sqrt();
         let mv3 = x.map(|v| ((v + x[0]) * (v + x[0]) + 1.0).ln());
@@ -3061,34 +9149,7 @@ corpus! {
         }
         [v2 * v2, v2 + v1 + v2]
     }
-    gen_130(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (y)).max(-0.75_f64);
-        if (v1) / (1.0 + (y) * (y)) > v1 + std::f64::consts::FRAC_PI_4 {
-            v1 -= 0.5 * (((y) * (y)) * (f64::sin_cos(v1).1)).tanh();
-        } else {
-            v1 -= 0.5 * ((v1 - v1) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).tanh();
-            k += 1;
-        }
-        let mut v2 = (x[0]) * (v1) - x[2] + x[1];
-        let mut v3 = x;
-        v3[1] = ((v2 + v2) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)))).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = ((v2) * (v1)) * (v4 + x[0]);
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (y - v4 - (x[2]) * (v5)).tanh();
-            k += 1;
-        }
-        let wv6 = Wheel { c: 1.5 + (v1 + x[0] - (v2) * (v1)).tanh(), steered: true };
-        v1 += 0.3 * wv6.force(x[0]) + 0.1 * Wheel::grip(&wv6, v1);
-        v5 * v2 + (x[2]).atan()
-    }
-    gen_131(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_131 gen_131_jvp gen_131_vjp {
         let mut v1 = ((y).tanh().powi(2)).abs();
         if v1 + x[1] > (v1) * (y) {
             v1 = (((v1) * (v1) + 1.0).powf(0.75) + v1 + y).sin();
@@ -3115,44 +9176,7 @@ corpus! {
         let mut v5 = (x[1]) / (1.0 + (y) * (y)) + ((v3) * (v3) + 1.0).ln();
         [v3 * v5, 1.0 / (1.0 + (x[0]) * (x[0])) + v3]
     }
-    gen_132(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + 0.5_f64).atan();
-        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let mv3 = x.map(|v| ((v + x[1]) * (v + x[1]) + 1.0).powf(0.75));
-        v1 += 0.25 * mv3[2] * mv3[1];
-        let fv4 = |a: f64| (a * -0.75_f64).cos();
-        v1 = 0.5 * v1 + 0.5 * fv4(x[0]);
-        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v1 += (((v1).tanh().exp()).cos()).sin(),
-            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + v1 + x[0]
-    }
-    gen_133(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = y + 0.5_f64 + (x[0]).hypot(1.0);
-        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
-        let mut v4 = if std::f64::consts::FRAC_PI_4 + x[1] < (1.5_f64) * (v1) { 2.0_f64 + v1 + (v1) * (v1) } else { (v1).max(0.3_f64) - 1.0 / (1.0 + (v1) * (v1)) };
-        let zv5 = (v4).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v4 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) - y - v4).atan();
-        v1 * v4 + (v4) * (v1)
-    }
-    gen_134(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_134 gen_134_jvp gen_134_vjp {
         let mut v1 = ((x[1]) * (x[0])) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
         v1 = ((((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt()).sin();
         let mut v2 = x;
@@ -3180,128 +9204,7 @@ corpus! {
         }
         [v3 * v3, y - v3 + v3]
     }
-    gen_135(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[0] - (x[1]).sin();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh());
-        v1 += 0.25 * mv2[0] * mv2[2];
-        if (y) * (v1) > (y).atan() {
-            v1 -= 0.5 * (v1 + v1 + v1 - y).atan();
-        }
-        if (y) * (x[0]) > -0.75_f64 + 0.5_f64 {
-            v1 -= 0.5 * ((2.0_f64) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4).tanh()).tanh();
-        } else {
-            v1 = (((v1).atan()).tanh().exp()).tanh();
-        }
-        v1 * v1 + v1 - x[2]
-    }
-    gen_136(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[2] - (2.0_f64) * (x[1]);
-        let wv2 = Wheel { c: 1.5 + ((v1 - y).cos()).tanh(), steered: true };
-        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v3 = ((x[2]) * (x[2]) + 1.0).ln() + v1 + 0.5_f64;
-        v3 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v3 * v1 + (x[0]) / (1.0 + (0.5_f64) * (0.5_f64))
-    }
-    gen_137(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 0.5_f64 + -0.75_f64 + ((x[2]) * (x[2]) + 1.0).powf(0.75);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).atan()).sin();
-            k += 1;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        let fv3 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((2.0_f64) / (1.0 + (v1) * (v1))) * ((v1).tanh())).atan(),
-                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[2]) * (x[2]))).abs()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (y + y - (y) * (v1)).tanh(),
-            }
-        }
-        v1 * v1 + (x[2]).tanh().exp()
-    }
-    gen_138(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (x[1]) + (x[0]) * (x[0]);
-        let mut v2 = x;
-        v2[0] = ((x[1]) / (1.0 + (0.5_f64) * (0.5_f64)) - v1 - v1).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let fv4 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv4(v1);
-        let mut v5 = (v3 + v3).tanh().exp();
-        let zv6 = (v3).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        v1 = (((v1) * (v5)) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).sin();
-        for i in 0..3 {
-            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).sqrt();
-        }
-        let mut v7 = (y).cos() - v5 + 2.0_f64;
-        v5 * v7 + y - v7
-    }
-    gen_139(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (x[1]) - x[2] - x[0];
-        let fv2 = |a: f64| (a * v1).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        if (x[0]) / (1.0 + (y) * (y)) > (v1) / (1.0 + (v1) * (v1)) {
-            v1 = ((v1).mul_add(0.5_f64, 0.25) + v1 - v1).atan();
-        }
-        let wv3 = Wheel { c: 1.5 + ((v1) * (v1) + (v1) / (1.0 + (v1) * (v1))).tanh(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((0.3_f64) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin(),
-                1 => v1 -= 0.5 * (v1 - v1 - x[0] + x[1]).sin(),
-                _ => v1 *= 0.5 + 0.25 * (f64::sin_cos((v1).sin()).1).tanh(),
-            }
-        }
-        let [v4, v5] = rotate([v1, v1], 0.3);
-        v1 = v4 - v5;
-        v1 * v1 + (y) / (1.0 + (v1) * (v1))
-    }
-    gen_140(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]).atan()) * ((x[0]).atan()) + 1.0).ln();
-        let mut v2 = if v1 + x[1] < (x[0]).tanh().powi(2) { ((x[0]).tanh().powi(2)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)) + 1.0).powf(0.75) };
-        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let mut v4 = (x[0] + x[0]).hypot(1.0);
-        for i in 0..3 {
-            if x[i] * v2 > 1.1 {
-                return ((1.5_f64 - x[1]) * (1.5_f64 - x[1]) + 1.0).ln();
-            }
-        }
-        let zv5 = (v2).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v2 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v4 * v4 + (v1) * (v4)
-    }
-    gen_141(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_141 gen_141_jvp gen_141_vjp {
         let mut v1 = ((x[1]).sin()) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]));
         let mut k = 0;
         while k < 3 {
@@ -3325,132 +9228,7 @@ corpus! {
         }
         [v1 * v1, v1 - x[2] + v1]
     }
-    gen_142(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[2] - (x[1]) * (y);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v1 * v1 + (y).tanh().exp()
-    }
-    gen_143(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[1])) * ((x[2]).cos());
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        let fv2 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + v1).atan()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(1.5_f64, 0.25);
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_144(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[2]).tanh());
-        if ((y) * (y) + 1.0).powf(0.75) > (v1) * (x[1]) {
-            v1 += (((v1) / (1.0 + (y) * (y))) * ((0.5_f64).max(-0.75_f64))).sin();
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = x;
-        v3[1] = (((v1).tanh().exp()) / (1.0 + ((0.5_f64).cos()) * ((0.5_f64).cos()))).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v4 + (x[1]) * (0.3_f64)
-    }
-    gen_145(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[2]).max(0.3_f64);
-        let mut v2 = ((v1).hypot(1.0)) / (1.0 + (x[1] + v1) * (x[1] + v1));
-        let mut v3 = ((v1).max(0.5_f64)) / (1.0 + (v2 - x[2]) * (v2 - x[2]));
-        let mut v4 = x;
-        v4[1] = ((((v2) * (v2) + 1.0).powf(0.75)).abs()).sin();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        for i in 0..3 {
-            if x[i] * v2 > 1.1 {
-                return ((v5).tanh()) / (1.0 + (f64::sin_cos(v2).1) * (f64::sin_cos(v2).1));
-            }
-        }
-        let mv6 = x.map(|v| (v + v3).sin());
-        v2 += 0.25 * mv6[2] * mv6[2];
-        let kv7 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv7 {
-            0 => v5 += ((v5 - v2) / (1.0 + ((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))))).tanh(),
-            m if x[m] > v1 => v5 = 0.5 * v5 + 0.25 * x[m],
-            m => v5 -= 0.25 * x[m] * (v5).tanh(),
-        }
-        v2 * v3 + (x[0]).max(2.0_f64)
-    }
-    gen_146(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).tanh()).sin();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((x[1]).tanh().exp()) * ((x[1]).tanh().exp()))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) / (1.0 + (v1) * (v1))).sin();
-            k += 1;
-        }
-        let mut v2 = ((y).abs()) / (1.0 + ((x[1]).abs()) * ((x[1]).abs()));
-        let fv3 = |a: f64| (a * v1).mul_add(0.5_f64, 0.25);
-        v2 = 0.5 * v2 + 0.5 * fv3(v2);
-        v1 * v2 + v2 - v2
-    }
-    gen_147(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_147 gen_147_jvp gen_147_vjp {
         let mut v1 = ((x[2]) * (x[1])) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
@@ -3476,56 +9254,7 @@ corpus! {
         v1 -= 0.5 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).atan();
         [v1 * v1, x[1] - v1 + v1]
     }
-    gen_148(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) * (x[2]) - x[2] + x[2];
-        if 1.0 / (1.0 + (y) * (y)) > (v1) * (v1) {
-            v1 *= 0.5 + 0.25 * (((v1).sin()) * ((v1) * (v1))).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
-        }
-        if (x[1]).mul_add(0.3_f64, 0.25) > ((v1) * (v1) + 1.0).powf(0.75) {
-            v1 *= 0.5 + 0.25 * ((0.3_f64) * (x[0]) - (v1).mul_add(0.5_f64, 0.25)).atan();
-        } else {
-            v1 = ((y).tanh().powi(2) + (v1) / (1.0 + (x[1]) * (x[1]))).atan();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (v1 - x[1] - (x[0]).atan2(2.0)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = ((v1) * (0.3_f64)).tanh().powi(2);
-        v2 * v1 + 0.3_f64 - y
-    }
-    gen_149(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[0] + (x[1]) * (x[1]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
-                1 => v1 -= 0.5 * (((1.5_f64) / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (x[1]) * (x[1])))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (x[2] - v1)).sin(),
-            }
-        }
-        let mv2 = x.map(|v| (v + y).tanh());
-        v1 += 0.25 * mv2[1] * mv2[2];
-        let mut v3 = ((v1) * (x[0])) * (v1 + x[2]);
-        let mut v4 = x;
-        v4[1] = ((v3).atan() + (v3) * (v1)).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let fv6 = |a: f64| (a * y).atan();
-        v1 = 0.5 * v1 + 0.5 * fv6(v5);
-        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv7 {
-            0 => v1 += ((((v3) * (v3) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).powf(0.75))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v5 * v5 + (y) * (y)
-    }
-    gen_150(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_150 gen_150_jvp gen_150_vjp {
         let mut v1 = (x[1] - x[1]) / (1.0 + (x[1] + x[2]) * (x[1] + x[2]));
         let mut it = 0;
         let rv2 = loop {
@@ -3544,165 +9273,7 @@ corpus! {
         v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
         [v1 * v1, 1.0 / (1.0 + (v1) * (v1)) + v1]
     }
-    gen_151(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[2]).abs();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).cos()) / (1.0 + (y - v1) * (y - v1))).sin(),
-                1 => v1 -= 0.5 * (x[0] - v1 + v1 - v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2] - x[2]).abs()).sin(),
-            }
-        }
-        if ((v1) * (v1) + 1.0).powf(0.75) > 1.2 {
-            return (v1) / (1.0 + (v1) * (v1)) + (2.0_f64) * (v1);
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + y - x[1]
-    }
-    gen_152(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).abs()) * ((x[0]).mul_add(0.3_f64, 0.25));
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (v1) / (1.0 + (v1) * (v1)) { (y) / (1.0 + (v1) * (v1)) + (x[2]) * (v1) } else { ((v1) / (1.0 + (y) * (y))).abs() };
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).atan2(2.0);
-        }
-        let mut v3 = x;
-        v3[0] = ((v2).sin() - (v1).hypot(1.0)).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v2 * v4 + ((x[0]) * (x[0]) + 1.0).sqrt()
-    }
-    gen_153(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).ln() - x[1] - x[1];
-        v1 -= 0.5 * (((v1 - v1) * (v1 - v1) + 1.0).ln()).atan();
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((x[2]) * (x[2]) + 1.0).sqrt() + v1 + x[0];
-            }
-        }
-        v1 = ((v1).atan2(2.0) - (-0.75_f64) / (1.0 + (v1) * (v1))).atan();
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        v1 * v1 + (v1).max(std::f64::consts::FRAC_PI_4)
-    }
-    gen_154(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).atan2(2.0)) * ((x[1]).max(std::f64::consts::FRAC_PI_4));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (y).atan2(2.0) + v1 + x[1];
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[2]).atan() + (2.0_f64).tanh().powi(2)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = if (v1).atan2(2.0) < v1 + x[1] { (v1 - x[2]) / (1.0 + (std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_4)) } else { ((x[1]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[1]).cos()) * (std::f64::consts::FRAC_PI_4 + x[1])).sin();
-            k += 1;
-        }
-        let mv4 = x.map(|v| (v + y).tanh().exp());
-        v3 += 0.25 * mv4[0] * mv4[0];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh() + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_155(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[1]) * ((x[0]) * (x[1]));
-        let mut v2 = (0.5_f64 + v1).atan2(2.0);
-        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
-        v1 = v3 - v4;
-        v2 = (v2 + 0.5_f64 + (v2).cos()).sin();
-        let mut v5 = (x[1] - x[0]).abs();
-        v5 * v2 + x[1] - v2
-    }
-    gen_156(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]).abs()).max(0.5_f64);
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (v1 - v1 + v1 + v1).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mv3 = x.map(|v| (v + x[1]).tanh().powi(2));
-        v1 += 0.25 * mv3[0] * mv3[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (x[1] + v1 - v1 - v1).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + y + x[2]
-    }
-    gen_157(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - y + f64::sin_cos(x[2]).1;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + 0.5_f64) * ((v1) * (std::f64::consts::FRAC_PI_4))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 *= 0.5 + 0.25 * ((y) * (v1) + (0.5_f64).atan()).atan();
-        let fv3 = |a: f64| (a * 0.3_f64).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_158(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_158 gen_158_jvp gen_158_vjp {
         let mut v1 = (((x[0]).cos()) * ((x[0]).cos()) + 1.0).ln();
         let fv2 = |a: f64| (a * v1).tanh().powi(2);
         v1 = 0.5 * v1 + 0.5 * fv2(v1);
@@ -3716,169 +9287,7 @@ corpus! {
         }
         [v1 * v1, (v1).tanh().powi(2) + v1]
     }
-    gen_159(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] + x[1] + (x[0]) * (x[1]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[2] + x[1] - (v1) * (v1)).tanh();
-            k += 1;
-        }
-        let mv2 = x.map(|v| (v + v1).abs());
-        v1 += 0.25 * mv2[0] * mv2[1];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v1 + x[0] - y - x[0]).atan();
-            k += 1;
-        }
-        let mut v3 = if (v1).cos() < (v1).tanh() { ((v1).tanh()).atan() } else { (1.0 / (1.0 + (v1) * (v1))) * ((y) * (v1)) };
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)).atan2(2.0)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 = mix(v1, v3);
-        let wv4 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v3) * (v3))).cos()).sin(), steered: true };
-        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 * v3 + y - x[0]
-    }
-    gen_160(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y + x[0]) * (y + y);
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mv4 = x.map(|v| (v + x[2]).tanh());
-        v1 += 0.25 * mv4[0] * mv4[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (v1) * (v1)))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let wv5 = Wheel { c: 1.5 + ((v1 - 1.5_f64) * (f64::sin_cos(v1).1)).tanh(), steered: false };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        let mut v6 = x;
-        v6[2] = (((v1).max(0.5_f64)) * (v1 - v1)).tanh();
-        v6[0] += v6[2] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        v7 * v7 + v1 + v7
-    }
-    gen_161(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) * (0.3_f64) + y + x[1];
-        let [v2, v3] = rotate([v1, x[1]], 0.3);
-        v1 = v2 - v3;
-        let mut v4 = x;
-        v4[0] = (v1 + v1 + (v1).abs()).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v5 + (v5) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_162(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[0]).atan2(2.0);
-        let mut v2 = if y - v1 < (v1) / (1.0 + (v1) * (v1)) { 1.5_f64 - v1 - v1 + v1 } else { (x[2] + v1).tanh() };
-        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v2) / (1.0 + (2.0_f64) * (2.0_f64))) * (y + v1)).sin(),
-            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v2 += ((x[2]) * (x[2]) - ((v2) * (v2) + 1.0).ln()).atan(),
-            m if x[m] > y => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        let wv5 = Wheel { c: 1.5 + ((v2 + y).tanh().powi(2)).sin(), steered: false };
-        v1 += 0.3 * wv5.force(v2) + 0.1 * Wheel::grip(&wv5, v1);
-        let kv6 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v2 += (((v2) / (1.0 + (v2) * (v2))) * ((v1) * (v1))).sin(),
-            m if x[m] > 2.0_f64 => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        v1 * v1 + (y) * (v1)
-    }
-    gen_163(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) + x[0] - x[0];
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((y) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - 0.3_f64) * (v1 - 0.3_f64))).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mv4 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
-        v1 += 0.25 * mv4[0] * mv4[2];
-        let fv5 = |a: f64| (a * x[2]).max(1.5_f64);
-        v1 = 0.5 * v1 + 0.5 * fv5(v1);
-        v1 += (((v1) / (1.0 + (v1) * (v1))) * (((x[2]) * (x[2]) + 1.0).powf(0.75))).atan();
-        let fv6 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv6(v1);
-        v1 * v1 + (v1) * (x[0])
-    }
-    gen_164(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y) / (1.0 + (y) * (y)) + ((y) * (y) + 1.0).sqrt();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).sin()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = x;
-        v2[2] = (((v1).max(0.3_f64)).abs()).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * ((y).tanh().powi(2) - (0.3_f64) * (v3)).tanh();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        v3 * v3 + (v1).tanh().powi(2)
-    }
-    gen_165(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * (f64::sin_cos(x[0]).1);
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1).tanh().powi(2) - (v1).tanh().exp()).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v3 = ((1.5_f64 + x[0]) * (1.5_f64 + x[0]) + 1.0).sqrt();
-        v3 * v3 + v3 - v3
-    }
-    gen_166(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_166 gen_166_jvp gen_166_vjp {
         let mut v1 = (x[2] - x[2]) / (1.0 + ((x[2]).atan()) * ((x[2]).atan()));
         let mut v2 = (v1 + 0.5_f64) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)));
         let mv3 = x.map(|v| (v + v1).tanh());
@@ -3890,20 +9299,7 @@ corpus! {
         }
         [v2 * v1, (2.0_f64).tanh().exp() + v2]
     }
-    gen_167(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[1]) / (1.0 + (1.5_f64 + x[1]) * (1.5_f64 + x[1]));
-        v1 *= 0.5 + 0.25 * ((0.3_f64) * (y) - (x[0]) / (1.0 + (v1) * (v1))).atan();
-        let mut v2 = if (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) < v1 + v1 { ((v1).sin()) / (1.0 + ((v1).cos()) * ((v1).cos())) } else { ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) - (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) };
-        let wv3 = Wheel { c: 1.5 + (((v2).max(1.5_f64)).tanh()).sin(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let wv4 = Wheel { c: 1.5 + (v2 - x[2] - x[0] - y).tanh(), steered: true };
-        v1 += 0.3 * wv4.force(v2) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 * v1 + v1 - x[0]
-    }
-    gen_168(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_168 gen_168_jvp gen_168_vjp {
         let mut v1 = (x[1]) * (x[0]) + (x[1]) * (y);
         if (v1).abs() > (v1) / (1.0 + (v1) * (v1)) {
             v1 = (v1 + v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).atan();
@@ -3926,103 +9322,7 @@ corpus! {
         v3 = 0.5 * v3 + 0.5 * fv4(1.5_f64);
         [v3 * v3, y - v3 + v3]
     }
-    gen_169(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)).hypot(1.0);
-        let wv2 = Wheel { c: 1.5 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (0.3_f64) * (0.3_f64)) + (x[1]) / (1.0 + (x[2]) * (x[2]))).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        }
-        let mut v3 = ((v1).max(0.5_f64)) / (1.0 + (v1 + v1) * (v1 + v1));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v3) * (v3) + 1.0).powf(0.75)).hypot(1.0)).atan();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v3) * (v3) + 1.0).powf(0.75) + x[2] + y).atan();
-            k += 1;
-        }
-        v3 * v1 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_170(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y).cos()) * (f64::sin_cos(x[2]).1);
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1).cos() + y - v1).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) * (v1)).sin()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        if ((x[0]) * (x[0]) + 1.0).powf(0.75) > 1.2 {
-            return ((v1) * (x[2])).abs();
-        }
-        v1 * v1 + ((-0.75_f64) * (-0.75_f64) + 1.0).ln()
-    }
-    gen_171(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2] - x[1]) * (x[2] - x[1]) + 1.0).powf(0.75);
-        let wv2 = Wheel { c: 1.5 + (((v1).sin()) / (1.0 + (v1 - v1) * (v1 - v1))).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        if (v1) * (v1) > (y) * (v1) {
-            v1 = ((v1 - v1) * ((std::f64::consts::FRAC_PI_4).max(-0.75_f64))).atan();
-        } else {
-            v1 -= 0.5 * ((y) * (y) - (std::f64::consts::FRAC_PI_4) / (1.0 + (-0.75_f64) * (-0.75_f64))).sin();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[1]) * (y) - (0.5_f64).cos()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let wv3 = Wheel { c: 1.5 + ((((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))) + 1.0).sqrt()).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((x[0] + v1) * ((v1) / (1.0 + (x[1]) * (x[1])))).atan(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + (x[1]).cos()
-    }
-    gen_172(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + y) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
-        v1 *= 0.5 + 0.25 * ((v1 - x[1]) * ((v1).hypot(1.0))).tanh();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let wv2 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((0.3_f64).abs()) * ((0.3_f64).abs()))).sin(), steered: false };
-        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = if (v1) * (v1) < (y) / (1.0 + (v1) * (v1)) { ((v1).atan2(2.0)).sin() } else { (v1) * (v1) - (v1) * (v1) };
-        let wv4 = Wheel { c: 1.5 + (1.0 / (1.0 + (v3 + 1.5_f64) * (v3 + 1.5_f64))).tanh(), steered: true };
-        v1 += 0.3 * wv4.force(x[0]) + 0.1 * Wheel::grip(&wv4, v1);
-        let mv5 = x.map(|v| (v + x[2]).cos());
-        v1 += 0.25 * mv5[0] * mv5[0];
-        v3 * v3 + (y).tanh().powi(2)
-    }
-    gen_173(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_173 gen_173_jvp gen_173_vjp {
         let mut v1 = ((x[2]) * (y)) * (x[0] - y);
         let mut k = 0;
         while k < 3 {
@@ -4056,283 +9356,7 @@ corpus! {
         }
         [v1 * v1, ((v1) * (v1) + 1.0).sqrt() + v1]
     }
-    gen_174(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) * (x[0]) + (y).max(std::f64::consts::FRAC_PI_4);
-        let mv2 = x.map(|v| (v + y).sin());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v1 - v1 - (v1).tanh()).tanh();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
-        }
-        v1 * v1 + (y).abs()
-    }
-    gen_175(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[0]).tanh().powi(2);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 = (x[1] + x[1] + v1 - v1).atan();
-        v1 = mix(v1, x[1]);
-        let mut v3 = if (v1).cos() < (v1).cos() { (-0.75_f64 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) } else { (v1 - y) * (x[0] - -0.75_f64) };
-        let mv4 = x.map(|v| (v + v3).tanh().exp());
-        v1 += 0.25 * mv4[1] * mv4[2];
-        for i in 0..3 {
-            match i {
-                0 => v3 += ((1.0 / (1.0 + (-0.75_f64) * (-0.75_f64))).sin()).sin(),
-                1 => v3 -= 0.5 * ((((v3) / (1.0 + (v3) * (v3))) * ((v3) / (1.0 + (v3) * (v3))) + 1.0).powf(0.75)).sin(),
-                _ => v3 *= 0.5 + 0.25 * (1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).atan(),
-            }
-        }
-        v1 * v1 + ((2.0_f64) * (2.0_f64) + 1.0).ln()
-    }
-    gen_176(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() - f64::sin_cos(x[1]).1;
-        if (v1).tanh().exp() > (v1).atan() {
-            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[2]) * (x[2])) - (x[0]).atan2(2.0)).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1).abs()) * (x[2] + v1)).sin();
-        }
-        if (v1) * (v1) > 1.2 {
-            return ((v1) / (1.0 + (0.5_f64) * (0.5_f64))).atan();
-        }
-        v1 = mix(v1, v1);
-        let wv2 = Wheel { c: 1.5 + ((((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) + 1.0).ln()).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = (v1 + v1) * (v1 - v1);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((x[2] - 0.3_f64) * (((y) * (y) + 1.0).powf(0.75))).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((0.5_f64 + v1).tanh().exp()).tanh();
-            k += 1;
-        }
-        v3 * v3 + v3 - v1
-    }
-    gen_177(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]) / (1.0 + ((x[2]).abs()) * ((x[2]).abs()));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let fv2 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        if (v1).tanh() > 1.2 {
-            return (((x[1]) * (x[1]) + 1.0).ln()).cos();
-        }
-        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mut v4 = x;
-        v4[2] = ((v1).mul_add(0.5_f64, 0.25) - (v1).atan()).sin();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v5 + 0.25 * ((v5) * (v5) - (v1) / (1.0 + (v1) * (v1))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v5 = next;
-        };
-        v5 += 0.5 * rv6;
-        v5 * v5 + (x[1]).tanh()
-    }
-    gen_178(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64).max(1.5_f64)).cos();
-        let wv2 = Wheel { c: 1.5 + (x[0] + x[1] - (0.5_f64) / (1.0 + (v1) * (v1))).tanh(), steered: true };
-        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + v1 - x[1];
-            }
-        }
-        v1 *= 0.5 + 0.25 * (((0.5_f64).hypot(1.0)).tanh().exp()).atan();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_179(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1) + 1.0).powf(0.75);
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (1.0 / (1.0 + (x[2]) * (x[2])) + (x[2]) * (x[2])).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        let wv3 = Wheel { c: 1.5 + (v1 + x[1] + (v1).tanh()).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        v1 * v1 + (v1).tanh()
-    }
-    gen_180(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] + x[1] + x[2] - x[2];
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let mut v2 = ((v1 - y) * (v1 - y) + 1.0).sqrt();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v2) * (v2))).sin()).tanh();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((((1.5_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64) / (1.0 + (x[1]) * (x[1]))) + 1.0).sqrt()).tanh();
-            k += 1;
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).cos() * 0.5;
-        }
-        v2 * v2 + (2.0_f64) * (x[1])
-    }
-    gen_181(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).hypot(1.0)).tanh().powi(2);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + ((v1) * (x[0])) * ((v1) * (x[0])))).tanh(),
-                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).sqrt() + (v1).max(std::f64::consts::FRAC_PI_4)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
-            }
-        }
-        let fv2 = |a: f64| (a * v1).atan();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1).sin()).tanh().exp()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v4 = if v1 + v1 < (x[0]) / (1.0 + (v1) * (v1)) { (v1 - x[1]) / (1.0 + ((x[2]) * (std::f64::consts::FRAC_PI_4)) * ((x[2]) * (std::f64::consts::FRAC_PI_4))) } else { (v1) * (v1) - v1 + v1 };
-        v4 * v4 + (v1) * (v1)
-    }
-    gen_182(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (x[1]) - (x[1]) / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = if (v1) * (v1) < f64::sin_cos(x[2]).1 { ((v1 + y) * (v1 + y) + 1.0).sqrt() } else { (v1) / (1.0 + (y) * (y)) - v1 - v1 };
-        let mut v3 = (2.0_f64).sin() - (v2) / (1.0 + (x[2]) * (x[2]));
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * ((v3 + v3).max(1.5_f64)).sin();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        let wv4 = Wheel { c: 1.5 + ((x[1] + v3).atan2(2.0)).sin(), steered: true };
-        v2 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v2);
-        for i in 0..3 {
-            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).powf(0.75);
-        }
-        let mut v5 = (((v3) * (v3) + 1.0).ln()) / (1.0 + (v2 - v2) * (v2 - v2));
-        let wv6 = Wheel { c: 1.5 + ((v1) * (2.0_f64) - (v5) / (1.0 + (x[2]) * (x[2]))).sin(), steered: true };
-        v2 += 0.3 * wv6.force(x[1]) + 0.1 * Wheel::grip(&wv6, v2);
-        v1 * v5 + ((y) * (y) + 1.0).powf(0.75)
-    }
-    gen_183(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))) * (x[2] - 2.0_f64);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let [v2, v3] = rotate([v1, y], 0.3);
-        v1 = v2 - v3;
-        v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
-        let mv4 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).abs());
-        v1 += 0.25 * mv4[0] * mv4[2];
-        let mut v5 = v1 + v1 + v1 - v1;
-        let mut v6 = x;
-        v6[0] = ((((v5) * (v5) + 1.0).sqrt()) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).tanh();
-        v6[1] += v6[0] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        for i in 0..3 {
-            v7 = 0.5 * v7 + (x[i] * v7).atan();
-        }
-        v7 * v7 + ((v7) * (v7) + 1.0).powf(0.75)
-    }
-    gen_184(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]).tanh().powi(2)).mul_add(0.5_f64, 0.25);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1 - -0.75_f64) * (v1 - -0.75_f64) + 1.0).powf(0.75)).sin();
-            k += 1;
-        }
-        let fv2 = |a: f64| (a * x[2]).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 = (((v1).tanh().exp()) * (((0.3_f64) * (0.3_f64) + 1.0).ln())).sin();
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((x[2]) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        if (v1).max(std::f64::consts::FRAC_PI_4) > ((v1) * (v1) + 1.0).sqrt() {
-            v1 *= 0.5 + 0.25 * ((v1 + v1) * (y - v1)).atan();
-        } else {
-            v1 += ((v1).atan2(2.0) - (x[2]) / (1.0 + (x[1]) * (x[1]))).sin();
-        }
-        v1 * v1 + x[2] + x[2]
-    }
-    gen_185(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[2])) * ((x[0]).sin());
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let wv2 = Wheel { c: 1.5 + (((v1).tanh().exp()) * (((y) * (y) + 1.0).powf(0.75))).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 += pacejka((0.5_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + v1 - v1
-    }
-    gen_186(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0] - x[0]) * (x[0] - x[0]) + 1.0).powf(0.75);
-        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) - (x[1]) * (v1)).sin(), steered: false };
-        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = v1 + v1 - (y).abs();
-        let fv4 = |a: f64| (a * -0.75_f64).cos();
-        v3 = 0.5 * v3 + 0.5 * fv4(v3);
-        let fv5 = |a: f64| (a * x[1]).sin();
-        v3 = 0.5 * v3 + 0.5 * fv5(v3);
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v1 += (((v1).sin()).atan()).sin(),
-            m if x[m] > 1.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v3 += (((x[2]) * (v3)).tanh().powi(2)).tanh();
-        v3 * v3 + (v3).tanh().exp()
-    }
-    gen_187(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_187 gen_187_jvp gen_187_vjp {
         let mut v1 = ((x[2]).hypot(1.0)).cos();
         v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
         let zv2 = (v1).tanh() * 1.4 + 1.45;
@@ -4343,148 +9367,7 @@ corpus! {
         v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
         [v1 * v1, (x[2]) * (v1) + v1]
     }
-    gen_188(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[1]) * (2.0_f64 - x[2]);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if (v1) / (1.0 + (v1) * (v1)) > (0.5_f64) * (y) {
-            v1 = ((((x[0]) * (x[0]) + 1.0).sqrt()) * (x[1] - v1)).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).sin();
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) * (v1 + v1)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_189(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - -0.75_f64).hypot(1.0);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan2(2.0)).sin();
-            k += 1;
-        }
-        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        let mv2 = x.map(|v| (v + v1).cos());
-        v1 += 0.25 * mv2[0] * mv2[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v3 = x;
-        v3[1] = (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v1 + (v1) * (std::f64::consts::FRAC_PI_4)
-    }
-    gen_190(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + -0.75_f64 - (y) * (x[0]);
-        let fv2 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).tanh(),
-                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).ln() + (v1) * (y)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (y) * (y))).max(std::f64::consts::FRAC_PI_4)).sin(),
-            }
-        }
-        if y - v1 > 1.2 {
-            return (((y) * (v1)) * ((y) * (v1)) + 1.0).powf(0.75);
-        }
-        let mut v3 = (y - y).max(0.5_f64);
-        v3 * v3 + 0.3_f64 + v1
-    }
-    gen_191(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[2] + x[0]).1;
-        let mut v2 = x;
-        v2[1] = (((v1).tanh()) * (x[2] + v1)).sin();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = if (x[1]).max(1.5_f64) < v3 - v1 { (v3 + v1) * (v3 + v1) } else { ((v3) * (y)).sin() };
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((v4 + x[2]).atan2(2.0)).atan();
-            k += 1;
-        }
-        v4 * v1 + x[0] + x[0]
-    }
-    gen_192(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (0.3_f64 - x[1]) / (1.0 + ((std::f64::consts::FRAC_PI_4).atan()) * ((std::f64::consts::FRAC_PI_4).atan()));
-        if v1 - v1 > v1 + v1 {
-            v1 *= 0.5 + 0.25 * ((2.0_f64 + v1).tanh()).sin();
-        }
-        let mut v2 = x[0] - y + (v1) / (1.0 + (v1) * (v1));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y) * (v2)).tanh().exp()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v2).tanh()).tanh().powi(2)).atan(),
-                1 => v1 -= 0.5 * ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v2)) * ((v1) * (v2)) + 1.0).ln()).tanh(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        v2 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v2 + x[2] + x[1]
-    }
-    gen_193(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).tanh().powi(2)).mul_add(0.3_f64, 0.25);
-        if (v1).tanh() > (v1) / (1.0 + (y) * (y)) {
-            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (v1).tanh().powi(2)).atan();
-        } else {
-            v1 = (((0.5_f64) * (0.5_f64) + 1.0).sqrt() + (v1) * (v1)).tanh();
-        }
-        let mut v2 = x;
-        v2[2] = (((y) * (y) + 1.0).sqrt() + v1 + v1).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            match i {
-                0 => v1 += (-0.75_f64 + v3 + (v1).tanh().powi(2)).sin(),
-                1 => v1 -= 0.5 * (((v1).hypot(1.0)) * (x[1] - x[1])).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + 0.3_f64 + v1).atan(),
-            }
-        }
-        let fv4 = |a: f64| ((a * v3) * (a * v3) + 1.0).ln();
-        v3 = 0.5 * v3 + 0.5 * fv4(x[2]);
-        let wv5 = Wheel { c: 1.5 + ((v3 - v1) * ((x[1]) * (0.5_f64))).tanh(), steered: true };
-        v3 += 0.3 * wv5.force(x[1]) + 0.1 * Wheel::grip(&wv5, v3);
-        if v1 + x[2] > v3 - v1 {
-            v1 += (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).sin();
-        } else {
-            v1 += (((2.0_f64).tanh()).mul_add(1.5_f64, 0.25)).tanh();
-        }
-        v1 * v1 + v1 + v3
-    }
-    gen_194(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_194 gen_194_jvp gen_194_vjp {
         let mut v1 = f64::sin_cos(2.0_f64).1 - (x[0]).sin();
         let mut v2 = x[0] + y + (0.3_f64).tanh().powi(2);
         let [v3, v4] = rotate([v2, 0.5_f64], 0.3);
@@ -4501,7 +9384,7 @@ corpus! {
         v2 = ((v2 - v2) / (1.0 + (x[1] + y) * (x[1] + y))).sin();
         [v2 * v2, (v2) * (v1) + v2]
     }
-    gen_195(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_195 gen_195_jvp gen_195_vjp {
         let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[2]).sin());
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -4526,7 +9409,7 @@ corpus! {
         }
         [v1 * v1, (v1) * (v1) + v1]
     }
-    gen_196(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_196 gen_196_jvp gen_196_vjp {
         let mut v1 = ((x[0]).max(std::f64::consts::FRAC_PI_4)).atan();
         for xi in x {
             v1 = v1 * 0.75 + (xi).sin() * 0.5;
@@ -4544,233 +9427,7 @@ corpus! {
         let mut v3 = (x[0]) / (1.0 + (v2) * (v2)) - y - y;
         [v1 * v2, 0.3_f64 - v1 + v1]
     }
-    gen_197(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y) / (1.0 + (y) * (y)) - (x[0]).tanh().exp();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (x[1]) * (x[1]))).atan2(2.0)).sin();
-            k += 1;
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1) * ((y) * (v1))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let fv3 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
-        v1 = 0.5 * v1 + 0.5 * fv3(y);
-        let mut v4 = if (v1) * (x[1]) < (v1).mul_add(0.5_f64, 0.25) { (1.0 / (1.0 + (v1) * (v1))) * ((y).tanh().exp()) } else { (v1 + 0.5_f64).tanh().powi(2) };
-        let mut v5 = x;
-        v5[0] = ((x[2]) / (1.0 + (y) * (y)) + x[1] + v1).tanh();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        let wv7 = Wheel { c: 1.5 + (((y - 0.5_f64) * (y - 0.5_f64) + 1.0).sqrt()).tanh(), steered: true };
-        v1 += 0.3 * wv7.force(v1) + 0.1 * Wheel::grip(&wv7, v1);
-        let mut v8 = 1.5_f64 + v1 + v4 - v4;
-        v1 * v4 + (v8) * (v6)
-    }
-    gen_198(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos((x[0]) / (1.0 + (x[0]) * (x[0]))).1;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let wv3 = Wheel { c: 1.5 + (((v1).hypot(1.0)).max(0.5_f64)).tanh(), steered: true };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v1 += ((v1 - x[2]) * ((v1) * (v1))).atan(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v6 = (((v1).abs()) * ((v1).abs()) + 1.0).ln();
-        v6 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - y - y).sin();
-        if ((v1) * (v1) + 1.0).ln() > v1 - v6 {
-            v1 += ((v6 + v1).atan2(2.0)).atan();
-        } else {
-            v1 -= 0.5 * ((v1) * (v1) - (v6) * (v1)).tanh();
-        }
-        v6 * v6 + (v6) * (std::f64::consts::FRAC_PI_4)
-    }
-    gen_199(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * (x[2] - x[0]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[0]) * (x[0]) + 1.0).sqrt() - v1 + v1).atan(),
-                1 => v1 -= 0.5 * ((v1).tanh().powi(2) - v1 - x[0]).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((0.5_f64) / (1.0 + (v1) * (v1))) * (x[1] + x[1])).sin(),
-            }
-        }
-        v1 *= 0.5 + 0.25 * (v1 - x[2] + (v1).hypot(1.0)).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        v1 += (x[0] - x[0] - (v1) / (1.0 + (v1) * (v1))).atan();
-        v1 -= 0.5 * (((v1) * (v1) + 1.0).sqrt() + (x[1]) * (v1)).atan();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = ((v1) / (1.0 + (y) * (y))).sin();
-        v3 * v3 + v1 + v1
-    }
-    gen_200(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) - (y).atan();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).tanh().exp()).atan()).tanh(),
-                1 => v1 -= 0.5 * ((((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)) + 1.0).sqrt()).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((0.3_f64).tanh()) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        let fv2 = |a: f64| f64::sin_cos(a * y).1;
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mv3 = x.map(|v| (v + v1).abs());
-        v1 += 0.25 * mv3[2] * mv3[0];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
-        }
-        let mut v4 = ((v1).abs()) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)));
-        v1 * v1 + (2.0_f64).atan()
-    }
-    gen_201(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos((x[1]) * (x[1])).1;
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (2.0_f64 + y - v1 - v1).atan(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + v1 - x[1]
-    }
-    gen_202(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[1]) * ((x[2]).hypot(1.0));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).tanh() + (v1) / (1.0 + (x[1]) * (x[1]))).tanh();
-            k += 1;
-        }
-        let mut v2 = (y) * (v1) - (v1) / (1.0 + (v1) * (v1));
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((((y) * (y) + 1.0).ln()) * (v2 - x[2])).atan();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v2 += (((x[0]) / (1.0 + (x[0]) * (x[0]))).atan()).atan(),
-            m if x[m] > v2 => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (((y) / (1.0 + (v2) * (v2))) * (((v2) * (v2) + 1.0).ln())).atan();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        v1 * v2 + (v1) / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_203(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) * ((2.0_f64) / (1.0 + (x[0]) * (x[0]))));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y) / (1.0 + (v1) * (v1))).hypot(1.0)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let fv2 = |a: f64| (a * v1).max(0.3_f64);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]) / (1.0 + (v1 - x[0]) * (v1 - x[0]))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + x[0] + v1
-    }
-    gen_204(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * (x[0] + 2.0_f64);
-        let wv2 = Wheel { c: 1.5 + ((1.0 / (1.0 + (y) * (y))).sin()).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1).hypot(1.0) + ((v1) * (v1) + 1.0).sqrt()).sin(),
-                1 => v1 -= 0.5 * ((v1).tanh() + x[2] + 2.0_f64).atan(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + (v1).cos()).tanh(),
-            }
-        }
-        if (x[1]).max(std::f64::consts::FRAC_PI_4) > (y) * (v1) {
-            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (y) / (1.0 + (v1) * (v1))).atan();
-        }
-        v1 * v1 + (x[0]).tanh().exp()
-    }
-    gen_205(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (x[0]) * (x[0])));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1]).tanh().powi(2)).cos()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = if (x[0]) * (x[1]) < (x[2]) * (v1) { ((v1) * (y)) * (((x[1]) * (x[1]) + 1.0).ln()) } else { ((v1) / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25) };
-        v3 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).abs()).atan2(2.0)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        if (v1) * (v1) > (v3) * (v1) {
-            v1 *= 0.5 + 0.25 * (0.5_f64 + v3 + ((0.3_f64) * (0.3_f64) + 1.0).sqrt()).tanh();
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        v3 * v1 + v3 - v1
-    }
-    gen_206(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_206 gen_206_jvp gen_206_vjp {
         let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - (x[1]).mul_add(0.5_f64, 0.25);
         for xi in x {
             v1 = v1 * 0.75 + (xi).sin() * 0.5;
@@ -4803,53 +9460,7 @@ corpus! {
         }
         [v1 * v1, v1 - v2 + v1]
     }
-    gen_207(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos((x[1]).cos()).1;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((x[2]) * (x[2]) + 1.0).sqrt() + (std::f64::consts::FRAC_PI_4) * (x[1]);
-            }
-        }
-        let wv3 = Wheel { c: 1.5 + ((v1 + v1).atan2(2.0)).tanh(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_208(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1] + 0.5_f64) * (x[1] + 0.5_f64) + 1.0).sqrt();
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh(),
-                1 => v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (v1)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
-            }
-        }
-        let fv2 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        let mut v3 = ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75);
-        let zv4 = (v3).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let wv5 = Wheel { c: 1.5 + ((((1.5_f64) * (1.5_f64) + 1.0).ln()) * (x[2] - v3)).tanh(), steered: true };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).sqrt() + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        v1 * v3 + v1 - -0.75_f64
-    }
-    gen_209(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_209 gen_209_jvp gen_209_vjp {
         let mut v1 = (0.3_f64 - y) / (1.0 + ((x[0]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]) / (1.0 + (x[0]) * (x[0]))));
         let mut v2 = x;
         v2[1] = (v1 + v1 - (v1) / (1.0 + (x[2]) * (x[2]))).tanh();
@@ -4869,78 +9480,7 @@ corpus! {
         }
         [v3 * v1, v1 - v1 + v3]
     }
-    gen_210(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + (x[1]) / (1.0 + (x[1]) * (x[1]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + -0.75_f64).tanh().powi(2)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).cos()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if ((v1) * (v1) + 1.0).powf(0.75) > (y) / (1.0 + (y) * (y)) {
-            v1 = (((v1) / (1.0 + (v1) * (v1))) * ((v1).abs())).sin();
-        } else {
-            v1 -= 0.5 * (((std::f64::consts::FRAC_PI_4).tanh()) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]))).sin();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).sin(),
-                1 => v1 -= 0.5 * ((v1 - x[0]) * (v1 + v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((std::f64::consts::FRAC_PI_4).tanh().exp() - x[1] - x[2]).sin(),
-            }
-        }
-        let mut v3 = if x[0] - v1 < ((v1) * (v1) + 1.0).powf(0.75) { (x[0] - v1) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2))) } else { ((x[0]) * (x[0]) + 1.0).sqrt() + (0.3_f64) / (1.0 + (v1) * (v1)) };
-        v1 = ((x[0] - 0.5_f64) / (1.0 + ((y).atan()) * ((y).atan()))).sin();
-        let mut v4 = (((v3) * (v3) + 1.0).ln()).tanh();
-        v1 * v3 + v3 + v4
-    }
-    gen_211(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + x[2]).atan2(2.0);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        let mut v2 = if (v1).tanh().exp() < 2.0_f64 - y { (v1 + x[2]) / (1.0 + ((std::f64::consts::FRAC_PI_4).max(std::f64::consts::FRAC_PI_4)) * ((std::f64::consts::FRAC_PI_4).max(std::f64::consts::FRAC_PI_4))) } else { v1 - v1 + (v1).hypot(1.0) };
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        let mut v3 = ((v2) * (v1)).atan2(2.0);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v2 = 0.5 * v2 + 0.25 * (xi * v2).max(std::f64::consts::FRAC_PI_4) + 0.1 * i as f64;
-            if v2 > 1.2 {
-                break;
-            }
-        }
-        v2 * v3 + (v2).abs()
-    }
-    gen_212(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) - x[0] + x[0];
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let fv2 = |a: f64| (a * v1).abs();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 * v1 + (v1) / (1.0 + (1.5_f64) * (1.5_f64))
-    }
-    gen_213(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_213 gen_213_jvp gen_213_vjp {
         let mut v1 = ((y) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
         let mut v2 = if (1.5_f64) * (v1) < (x[1]) / (1.0 + (x[2]) * (x[2])) { ((-0.75_f64).tanh().powi(2)) * ((v1) / (1.0 + (v1) * (v1))) } else { (f64::sin_cos(v1).1) * (x[1] + y) };
         let fv3 = |a: f64| (a * v1).cos();
@@ -4968,58 +9508,7 @@ corpus! {
         v1 += 0.5 * rv4;
         [v1 * v1, f64::sin_cos(v2).1 + v1]
     }
-    gen_214(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[2]) * (1.5_f64));
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y) * (v1)) / (1.0 + (y + v1) * (y + v1))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let fv2 = |a: f64| (a * y).mul_add(-0.75_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv2(2.0_f64);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1 + v1) * ((v1).hypot(1.0))).tanh(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((v1 - v1).tanh().powi(2)).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_215(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (y) + (x[1]).abs();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).hypot(1.0)).atan();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).max(0.3_f64) - (v1) * (v1)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_216(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_216 gen_216_jvp gen_216_vjp {
         let mut v1 = (x[0]).hypot(1.0) - (x[1]) / (1.0 + (x[1]) * (x[1]));
         let mut v2 = (v1 + v1).cos();
         let mut v3 = x;
@@ -5036,7 +9525,7 @@ corpus! {
         }
         [v6 * v6, ((1.5_f64) * (1.5_f64) + 1.0).sqrt() + v6]
     }
-    gen_217(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_217 gen_217_jvp gen_217_vjp {
         let mut v1 = (0.3_f64) / (1.0 + (x[1]) * (x[1])) - (x[1]) * (x[0]);
         let mut k = 0;
         while k < 3 {
@@ -5063,27 +9552,7 @@ corpus! {
         let mut v4 = if (v2) * (v2) < (v2) / (1.0 + (x[1]) * (x[1])) { ((v1) * (v1) + 1.0).ln() - (v1).tanh() } else { (v1) / (1.0 + (x[1]) * (x[1])) + (1.5_f64).hypot(1.0) };
         [v1 * v1, (x[0]) * (v1) + v1]
     }
-    gen_218(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).atan()) * (1.0 / (1.0 + (x[2]) * (x[2])));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v1))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let fv2 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (y) * (v1)
-    }
-    gen_219(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_219 gen_219_jvp gen_219_vjp {
         let mut v1 = (y - x[1]) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
         let fv2 = |a: f64| (a * v1).tanh().powi(2);
         v1 = 0.5 * v1 + 0.5 * fv2(v1);
@@ -5100,57 +9569,7 @@ corpus! {
         }
         [v1 * v3, v1 + x[1] + v1]
     }
-    gen_220(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).tanh()) * ((x[1]).abs());
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (v1 + v1 - v1 - y).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = if (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) < v1 + y { ((v1) * (v1)) * (v1 - v1) } else { ((v1) / (1.0 + (y) * (y))).sin() };
-        for i in 0..3 {
-            match i {
-                0 => v2 += ((v2).max(2.0_f64) - ((v1) * (v1) + 1.0).powf(0.75)).tanh(),
-                1 => v2 -= 0.5 * ((1.0 / (1.0 + (y) * (y))).atan()).atan(),
-                _ => v2 *= 0.5 + 0.25 * (((1.0 / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2))) + 1.0).ln()).atan(),
-            }
-        }
-        let mut v3 = v2 + std::f64::consts::FRAC_PI_4 + (v2).sin();
-        let zv4 = (v2).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v3 * v2 + (v3) * (v2)
-    }
-    gen_221(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).max(0.5_f64)).atan2(2.0);
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))))).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        let mut v2 = ((1.5_f64) * (v1)).atan2(2.0);
-        let mut v3 = x;
-        v3[2] = ((v2).cos() - (y) * (v1)).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v4 + (v4) * (v4)
-    }
-    gen_222(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_222 gen_222_jvp gen_222_vjp {
         let mut v1 = (((x[1]) * (x[0])) * ((x[1]) * (x[0])) + 1.0).sqrt();
         v1 = mix(v1, x[0]);
         let fv2 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
@@ -5171,165 +9590,7 @@ corpus! {
         v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         [v1 * v1, (y).tanh() + v1]
     }
-    gen_223(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y + x[0]) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v2 = if x[0] - x[2] < (y) * (v1) { 1.0 / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1)) } else { ((v1 + v1) * (v1 + v1) + 1.0).sqrt() };
-        v2 = (((v2) / (1.0 + (v2) * (v2))).max(1.5_f64)).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        if v2 + v2 > (v1) * (x[2]) {
-            v2 += (((v2).max(2.0_f64)) / (1.0 + ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))))).tanh();
-        } else {
-            v2 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[2]) * (x[2]))) * ((y) * (0.3_f64))).atan();
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
-        v2 * v1 + (x[0]).tanh().powi(2)
-    }
-    gen_224(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((f64::sin_cos(x[0]).1) * (1.0 / (1.0 + (v1) * (v1)))).atan(),
-                1 => v1 -= 0.5 * (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).sqrt()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).atan(),
-            }
-        }
-        let [v2, v3] = rotate([v1, y], 0.3);
-        v1 = v2 - v3;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1) / (1.0 + (v1) * (v1)) + v1 - v1;
-            }
-        }
-        let mut v4 = x;
-        v4[1] = ((v1 - v1) * (x[2] - y)).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 * v1 + 0.5_f64 + v1
-    }
-    gen_225(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[1] + 0.3_f64) * (x[1] + 0.3_f64));
-        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
-        v1 += 0.25 * mv2[1] * mv2[2];
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (f64::sin_cos(2.0_f64 + v1).1).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v4 = x;
-        v4[0] = (((x[0]) * (0.3_f64)) / (1.0 + (v1 + y) * (v1 + y))).sin();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = (v5 - v1) / (1.0 + (v1 - v5) * (v1 - v5));
-        if (v1) * (v1) > (v6) / (1.0 + (v6) * (v6)) {
-            v6 *= 0.5 + 0.25 * (((v5) / (1.0 + (v1) * (v1))) * ((v5).hypot(1.0))).atan();
-        }
-        v1 * v6 + (y).atan()
-    }
-    gen_226(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[1])).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).tanh()).tanh();
-            k += 1;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        let mut v2 = if v1 + v1 < (y).hypot(1.0) { f64::sin_cos(x[0] - v1).1 } else { (((x[0]) * (-0.75_f64)) * ((x[0]) * (-0.75_f64)) + 1.0).sqrt() };
-        v2 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        if (0.3_f64).cos() > (v1).atan2(2.0) {
-            v2 += ((y).hypot(1.0) - v2 + y).sin();
-        } else {
-            v2 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))) + 1.0).ln()).sin();
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        if v1 - x[2] > 1.2 {
-            return v2 - y + x[1] - v2;
-        }
-        v1 * v1 + (v1) / (1.0 + (y) * (y))
-    }
-    gen_227(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((0.3_f64) * (x[2])).tanh().exp();
-        let mut v2 = if (x[1]) / (1.0 + (v1) * (v1)) < (v1) * (v1) { v1 + v1 + (v1) / (1.0 + (x[2]) * (x[2])) } else { v1 - v1 + v1 + x[0] };
-        let fv3 = |a: f64| (a * v2).cos();
-        v2 = 0.5 * v2 + 0.5 * fv3(v2);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let mut v5 = (v2) * (v1) - ((v1) * (v1) + 1.0).sqrt();
-        v2 * v2 + (v5) / (1.0 + (v2) * (v2))
-    }
-    gen_228(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((0.3_f64) * (0.3_f64) + 1.0).ln()) * ((x[1]) / (1.0 + (0.3_f64) * (0.3_f64)));
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        let fv2 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mv3 = x.map(|v| (v + v1).abs());
-        v1 += 0.25 * mv3[1] * mv3[0];
-        v1 * v1 + (x[0]) * (v1)
-    }
-    gen_229(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y).tanh() + (y).tanh();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1) * (x[0]) + v1 + -0.75_f64).tanh(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        if (v1).sin() > v1 - x[1] {
-            v1 *= 0.5 + 0.25 * ((v1 + x[1]).tanh()).tanh();
-        }
-        if 2.0_f64 - 1.5_f64 > ((y) * (y) + 1.0).powf(0.75) {
-            v1 -= 0.5 * (((v1).atan()).cos()).atan();
-        }
-        let wv3 = Wheel { c: 1.5 + ((x[1]).sin() + (v1) * (x[1])).tanh(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).atan()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 *= 0.5 + 0.25 * ((((x[1]).tanh()) * ((x[1]).tanh()) + 1.0).powf(0.75)).atan();
-        let mut v5 = (v1).hypot(1.0) - (v1).tanh().powi(2);
-        v1 * v5 + v1 - y
-    }
-    gen_230(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_230 gen_230_jvp gen_230_vjp {
         let mut v1 = ((x[0]).mul_add(2.0_f64, 0.25)).atan2(2.0);
         let mut v2 = if (x[0]) / (1.0 + (x[0]) * (x[0])) < (v1) / (1.0 + (v1) * (v1)) { (x[2] + v1) / (1.0 + (x[2] - v1) * (x[2] - v1)) } else { ((v1) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln())) };
         for i in 0..3 {
@@ -5354,18 +9615,7 @@ corpus! {
         let mut v5 = if (v2) * (v2) < (v4) * (v2) { (((v2) / (1.0 + (x[1]) * (x[1]))) * ((v2) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln() } else { (x[1]) * (v1) - v2 - v1 };
         [v5 * v5, v4 - v1 + v5]
     }
-    gen_231(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = y + x[0] + 0.3_f64 + x[2];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 * v1 + (v1).hypot(1.0)
-    }
-    gen_232(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_232 gen_232_jvp gen_232_vjp {
         let mut v1 = (x[1] + 1.5_f64) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]));
         let mut k = 0;
         while k < 3 {
@@ -5378,68 +9628,7 @@ corpus! {
         }
         [v1 * v1, 1.0 / (1.0 + (x[1]) * (x[1])) + v1]
     }
-    gen_233(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0] - x[1]) * (x[0] - x[1]) + 1.0).ln();
-        let wv2 = Wheel { c: 1.5 + (y + x[1] - v1 + x[2]).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let mut v4 = (x[2]) * (v1) + (v1) * (v1);
-        for i in 0..3 {
-            match i {
-                0 => v4 += ((v4) / (1.0 + (v4) * (v4)) + (x[2]) / (1.0 + (v1) * (v1))).sin(),
-                1 => v4 -= 0.5 * (((v4).sin()) * (v4 + v1)).tanh(),
-                _ => v4 *= 0.5 + 0.25 * (f64::sin_cos(((v1) * (v1) + 1.0).ln()).1).tanh(),
-            }
-        }
-        let fv5 = |a: f64| ((a * 2.0_f64) * (a * 2.0_f64) + 1.0).sqrt();
-        v4 = 0.5 * v4 + 0.5 * fv5(v1);
-        v4 * v4 + v1 - 0.3_f64
-    }
-    gen_234(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) * ((x[2]).abs());
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) * ((x[0]).atan())).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = if (v1) / (1.0 + (y) * (y)) < 0.3_f64 - x[2] { ((y).tanh()).atan2(2.0) } else { ((-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) };
-        let fv3 = |a: f64| ((a * x[1]) * (a * x[1]) + 1.0).powf(0.75);
-        v2 = 0.5 * v2 + 0.5 * fv3(v1);
-        v2 -= 0.5 * (((v1) / (1.0 + (x[0]) * (x[0]))).cos()).tanh();
-        v2 * v1 + (y).atan2(2.0)
-    }
-    gen_235(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + y) / (1.0 + ((x[2]).sin()) * ((x[2]).sin()));
-        let wv2 = Wheel { c: 1.5 + (((1.5_f64 + x[2]) * (1.5_f64 + x[2]) + 1.0).ln()).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = ((x[1]).abs()) * (v1 + v1);
-        let fv4 = |a: f64| (a * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        v3 = 0.5 * v3 + 0.5 * fv4(v1);
-        if (v3) / (1.0 + (y) * (y)) > (y).tanh() {
-            v3 += (((1.5_f64) / (1.0 + (v3) * (v3))) / (1.0 + ((v1) * (v3)) * ((v1) * (v3)))).sin();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)))).tanh();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v3 = 0.5 * v3 + 1.0 / (1.0 + (x[i] * v3) * (x[i] * v3));
-        }
-        v3 * v3 + (2.0_f64) * (y)
-    }
-    gen_236(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_236 gen_236_jvp gen_236_vjp {
         let mut v1 = ((x[0]) / (1.0 + (1.5_f64) * (1.5_f64))).max(0.3_f64);
         v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         let wv2 = Wheel { c: 1.5 + ((v1) * (v1) - v1 - y).tanh(), steered: false };
@@ -5462,72 +9651,7 @@ corpus! {
         }
         [v1 * v1, (2.0_f64).tanh().powi(2) + v1]
     }
-    gen_237(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + (x[2]) / (1.0 + (x[2]) * (x[2]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((y - x[0]) * (y - x[0]) + 1.0).sqrt()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).hypot(1.0)) * (((v1) * (v1) + 1.0).sqrt())).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + x[1] - v1
-    }
-    gen_238(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y + x[1]).abs();
-        let fv2 = |a: f64| (a * 1.5_f64).max(0.3_f64);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        let mut v3 = x;
-        v3[1] = (v1 - x[0] - (v1).tanh()).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 += (((v1) * (v1)) / (1.0 + ((v4).tanh().exp()) * ((v4).tanh().exp()))).tanh();
-        v4 * v4 + (v1).atan()
-    }
-    gen_239(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[1])) * (x[2] + x[1]);
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
-        v1 += 0.25 * mv2[1] * mv2[1];
-        let mut v3 = if 1.0 / (1.0 + (0.5_f64) * (0.5_f64)) < x[2] + y { ((v1).abs()).atan() } else { (y) * (v1) - -0.75_f64 + v1 };
-        let mut v4 = x;
-        v4[0] = (((x[2]).max(0.3_f64)).tanh()).sin();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        for i in 0..3 {
-            v5 = 0.5 * v5 + (x[i] * v5).abs();
-        }
-        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v1 += (((-0.75_f64).tanh().powi(2)).tanh().powi(2)).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v5 + (x[0]).tanh()
-    }
-    gen_240(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_240 gen_240_jvp gen_240_vjp {
         let mut v1 = (x[0] + x[1]) / (1.0 + (((x[1]) * (x[1]) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln()));
         if v1 - y > (v1) * (0.5_f64) {
             v1 = (f64::sin_cos((x[0]) * (v1)).1).atan();
@@ -5541,61 +9665,7 @@ corpus! {
         v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
         [v1 * v1, (v1) * (y) + v1]
     }
-    gen_241(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).max(0.5_f64)) / (1.0 + (((x[2]) * (x[2]) + 1.0).sqrt()) * (((x[2]) * (x[2]) + 1.0).sqrt()));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) * ((x[1]) / (1.0 + (v1) * (v1)))).atan();
-            k += 1;
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((x[2]).tanh().powi(2) - (v1).atan()).atan(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let wv3 = Wheel { c: 1.5 + ((2.0_f64 + v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_242(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[1]) * ((x[0]) * (x[1]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        v1 *= 0.5 + 0.25 * (v1 + y + v1 + v1).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = x;
-        v3[1] = (1.0 / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + (x[1]).atan()).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        if v1 + x[1] > (v1).atan() {
-            v4 = ((x[0]) * (x[1]) - (v1) * (v4)).tanh();
-        }
-        v4 * v4 + (v4) * (v1)
-    }
-    gen_243(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((2.0_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        if (v1) * (v1) > v1 + x[2] {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1))).sin();
-        } else {
-            v1 += ((v1) * (x[2]) + (v1).tanh().powi(2)).atan();
-        }
-        let mut v2 = ((v1).sin()) * (v1 + y);
-        v2 * v2 + 1.0 / (1.0 + (v2) * (v2))
-    }
-    gen_244(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_244 gen_244_jvp gen_244_vjp {
         let mut v1 = x[1] - y + (x[1]) / (1.0 + (x[2]) * (x[2]));
         let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
         v1 += 0.25 * mv2[1] * mv2[0];
@@ -5628,172 +9698,7 @@ corpus! {
         v1 += 0.25 * mv4[0] * mv4[0];
         [v3 * v1, (v1).tanh() + v3]
     }
-    gen_245(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]).cos()).tanh().exp();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (f64::sin_cos(v1).1 - (v1) * (v1)).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mv3 = x.map(|v| (v + x[2]).tanh().powi(2));
-        v1 += 0.25 * mv3[0] * mv3[1];
-        v1 *= 0.5 + 0.25 * (((v1).max(0.3_f64)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin();
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v5 = f64::sin_cos(x[1] + y).1;
-        v5 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_246(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1] - x[2]) * (x[1] - x[2]) + 1.0).ln();
-        v1 *= 0.5 + 0.25 * ((x[0] - v1) * ((v1).hypot(1.0))).tanh();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = if (-0.75_f64).atan2(2.0) < v1 + v1 { (v1 - x[0]).tanh().exp() } else { 0.3_f64 + v1 - ((y) * (y) + 1.0).sqrt() };
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * (xi * v3).max(0.3_f64) + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        let mut v4 = (((v3) * (v3) + 1.0).powf(0.75)) * (v1 + v1);
-        v4 * v3 + (x[2]) / (1.0 + (v3) * (v3))
-    }
-    gen_247(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).cos() - (-0.75_f64) / (1.0 + (y) * (y));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).atan(),
-                1 => v1 -= 0.5 * (((v1).abs()) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).max(1.5_f64)).max(1.5_f64)).sin(),
-            }
-        }
-        let mut v3 = v1 - x[1] + (y).tanh().exp();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        if (v1) * (-0.75_f64) > (v3) * (v1) {
-            v3 = (((x[1]) / (1.0 + (v3) * (v3))).hypot(1.0)).tanh();
-        } else {
-            v3 += ((((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)) + 1.0).powf(0.75)).sin();
-        }
-        v1 * v1 + (v3).cos()
-    }
-    gen_248(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (x[1]) + (x[1]) * (x[1]);
-        v1 *= 0.5 + 0.25 * ((y - v1) * (((v1) * (v1) + 1.0).ln())).sin();
-        if v1 + v1 > 1.2 {
-            return (v1 + v1).abs();
-        }
-        let mut v2 = (v1 - 0.3_f64) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
-        let wv3 = Wheel { c: 1.5 + (((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2)))).sin(), steered: false };
-        v1 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + x[2] + v1
-    }
-    gen_249(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).atan()) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
-        let mut v2 = x;
-        v2[2] = (f64::sin_cos(0.5_f64).1 - (x[1]).max(2.0_f64)).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mv4 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
-        v3 += 0.25 * mv4[1] * mv4[0];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        let mv5 = x.map(|v| 1.0 / (1.0 + (v + y) * (v + y)));
-        v3 += 0.25 * mv5[1] * mv5[2];
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((((x[2]) * (x[2]) + 1.0).powf(0.75)).mul_add(2.0_f64, 0.25)).tanh();
-            k += 1;
-        }
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).cos()) / (1.0 + ((v3) * (v1)) * ((v3) * (v1)))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv6;
-        v1 * v3 + v3 - v1
-    }
-    gen_250(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[0]).1 - x[1] + x[0];
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let mut v2 = (v1) / (1.0 + (v1) * (v1)) - (y).atan2(2.0);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y + v1) * (y + v1) + 1.0).powf(0.75)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv3 = x.map(|v| f64::sin_cos(v + y).1);
-        v1 += 0.25 * mv3[2] * mv3[1];
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * (((x[0]) * (x[0])) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).sin();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        v2 * v2 + f64::sin_cos(x[2]).1
-    }
-    gen_251(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[2])).atan2(2.0);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        v1 += (((x[0]) * (2.0_f64)).hypot(1.0)).atan();
-        let mut v2 = x;
-        v2[2] = ((y - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 * v3 + ((v3) * (v3) + 1.0).ln()
-    }
-    gen_252(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_252 gen_252_jvp gen_252_vjp {
         let mut v1 = ((y) * (y)).mul_add(-0.75_f64, 0.25);
         for (i, &xi) in x.iter().enumerate() {
             if xi > std::f64::consts::FRAC_PI_4 {
@@ -5816,89 +9721,7 @@ corpus! {
         v1 += 0.25 * mv2[1] * mv2[1];
         [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
     }
-    gen_253(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).cos();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(0.5_f64, 0.25) * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v1 = ((((x[0]) * (x[0]) + 1.0).sqrt()) * ((v1) * (v1))).sin();
-        let mut v2 = if ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) < (2.0_f64) * (x[0]) { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (f64::sin_cos(-0.75_f64).1) * (v1 + v1) };
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 * v1 + (y) / (1.0 + (v1) * (v1))
-    }
-    gen_254(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (f64::sin_cos(std::f64::consts::FRAC_PI_4).1).atan2(2.0);
-        v1 = ((f64::sin_cos(x[2]).1) * ((y) / (1.0 + (v1) * (v1)))).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - y) * (v1 - y)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_255(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]).mul_add(2.0_f64, 0.25)) * ((x[0]).mul_add(2.0_f64, 0.25)) + 1.0).ln();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((f64::sin_cos(v1).1).atan()).sin();
-            k += 1;
-        }
-        let wv2 = Wheel { c: 1.5 + ((v1 + v1).atan2(2.0)).atan(), steered: true };
-        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_256(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (-0.75_f64) + 1.0 / (1.0 + (x[0]) * (x[0]));
-        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
-        let mut v2 = (v1 - v1).tanh().powi(2);
-        let mut v3 = x;
-        v3[1] = (((x[2]) * (v1)).atan()).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * (f64::sin_cos((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).1).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv5;
-        let wv6 = Wheel { c: 1.5 + ((v2 - v2).hypot(1.0)).atan(), steered: true };
-        v2 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v2);
-        let zv7 = (v4).tanh() * 1.4 + 1.45;
-        let kv7 = zv7.floor() as usize;
-        v4 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
-        v2 * v4 + (v4).cos()
-    }
-    gen_257(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_257 gen_257_jvp gen_257_vjp {
         let mut v1 = ((y).tanh().exp()) / (1.0 + (x[1] + y) * (x[1] + y));
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
@@ -5921,7 +9744,7 @@ corpus! {
         v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
         [v1 * v1, (std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2])) + v1]
     }
-    gen_258(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_258 gen_258_jvp gen_258_vjp {
         let mut v1 = ((x[2]) * (y)) * (x[0] + x[1]);
         if (v1) * (v1) > 1.0 / (1.0 + (y) * (y)) {
             v1 = (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
@@ -5944,76 +9767,7 @@ corpus! {
         v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
         [v1 * v1, (v4).atan() + v1]
     }
-    gen_259(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[0] + (x[2]).atan();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (f64::sin_cos((v1) * (v1)).1).atan(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + x[2] + x[0]
-    }
-    gen_260(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) / (1.0 + (y) * (y))) * ((x[1]) / (1.0 + (y) * (y))) + 1.0).sqrt();
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        if ((v1) * (v1) + 1.0).sqrt() > 1.2 {
-            return (v1 + v1).atan();
-        }
-        let mv2 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv2[0] * mv2[0];
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1 + x[1]) * ((x[1]) * (v1))).sin(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let wv4 = Wheel { c: 1.5 + ((x[2]) / (1.0 + (x[0]) * (x[0])) - x[1] - v1).tanh(), steered: false };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        let mut v5 = (v1).max(0.3_f64) + y + 1.5_f64;
-        v5 * v1 + v5 + v5
-    }
-    gen_261(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]).tanh()) * ((x[0]).tanh()));
-        let mut v2 = ((2.0_f64) * (x[2])).max(std::f64::consts::FRAC_PI_4);
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        for i in 0..3 {
-            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).powf(0.75);
-        }
-        v2 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (v1) * (v1))).tanh();
-        v2 * v2 + (v2) / (1.0 + (v2) * (v2))
-    }
-    gen_262(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((0.3_f64).hypot(1.0)) / (1.0 + (y + x[1]) * (y + x[1]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v3 = (x[2] - x[0]).max(2.0_f64);
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((0.5_f64).tanh().exp()).tanh().powi(2)).sin();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((v3) * (v3) + 0.3_f64 + v3).atan();
-            k += 1;
-        }
-        v1 * v1 + (v3).tanh().powi(2)
-    }
-    gen_263(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_263 gen_263_jvp gen_263_vjp {
         let mut v1 = (x[0]) * (x[0]) - (x[0]) * (x[2]);
         if v1 - v1 > ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).sqrt() {
             v1 *= 0.5 + 0.25 * (((x[1]).tanh().powi(2)) * ((0.5_f64) * (v1))).sin();
@@ -6031,37 +9785,7 @@ corpus! {
         }
         [v3 * v1, (v1).atan() + v3]
     }
-    gen_264(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]).hypot(1.0)) * ((x[1]).sin());
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        if (v1) * (x[1]) > v1 - x[1] {
-            v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + (v1).tanh().exp()).tanh();
-        } else {
-            v1 += ((v1 + y) / (1.0 + ((y) / (1.0 + (x[1]) * (x[1]))) * ((y) / (1.0 + (x[1]) * (x[1]))))).atan();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let mut v2 = if (1.5_f64) / (1.0 + (v1) * (v1)) < v1 + y { ((x[0] - v1) * (x[0] - v1) + 1.0).ln() } else { v1 - v1 - (v1) / (1.0 + (v1) * (v1)) };
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let wv4 = Wheel { c: 1.5 + ((((v2) * (0.3_f64)) * ((v2) * (0.3_f64)) + 1.0).ln()).tanh(), steered: true };
-        v2 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v2);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        v1 * v2 + (v2).tanh().powi(2)
-    }
-    gen_265(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_265 gen_265_jvp gen_265_vjp {
         let mut v1 = ((x[0]) * (0.3_f64)).sin();
         let mut v2 = (((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75);
         if (v2).sin() > (x[1]).sin() {
@@ -6093,7 +9817,7 @@ corpus! {
         v3 += 0.5 * rv4;
         [v1 * v1, x[0] + v3 + v1]
     }
-    gen_266(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_266 gen_266_jvp gen_266_vjp {
         let mut v1 = (((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)) + 1.0).ln();
         v1 -= 0.5 * (f64::sin_cos(v1 + v1).1).sin();
         for (i, &xi) in x.iter().enumerate() {
@@ -6108,30 +9832,7 @@ corpus! {
         let mut v2 = if x[2] - v1 < (v1).hypot(1.0) { (v1 - v1) * ((v1) / (1.0 + (v1) * (v1))) } else { (v1 + y).tanh().powi(2) };
         [v1 * v1, x[2] - 2.0_f64 + v1]
     }
-    gen_267(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[2] + (x[2]).mul_add(2.0_f64, 0.25);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).atan()).max(-0.75_f64)).tanh();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).abs()) * ((v1).tanh().exp())).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).ln());
-        v1 += 0.25 * mv2[2] * mv2[0];
-        let mut v3 = if f64::sin_cos(x[2]).1 < (x[2]) / (1.0 + (v1) * (v1)) { y + v1 - (v1) / (1.0 + (v1) * (v1)) } else { f64::sin_cos((v1) / (1.0 + (v1) * (v1))).1 };
-        v1 * v3 + v1 - y
-    }
-    gen_268(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_268 gen_268_jvp gen_268_vjp {
         let mut v1 = (x[1]).max(-0.75_f64) - (x[1]) * (x[0]);
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
@@ -6170,7 +9871,7 @@ corpus! {
         }
         [v7 * v1, (v7).atan() + v7]
     }
-    gen_269(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_269 gen_269_jvp gen_269_vjp {
         let mut v1 = (x[2]) * (0.5_f64) - (x[0]) / (1.0 + (x[1]) * (x[1]));
         let mut v2 = if v1 - v1 < x[2] - v1 { (v1 - x[0]) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt())) } else { (0.5_f64 + v1).atan() };
         let mut v3 = (v1 + x[2]) * ((v2).atan2(2.0));
@@ -6182,32 +9883,7 @@ corpus! {
         v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
         [v1 * v2, x[0] + v3 + v1]
     }
-    gen_270(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[0] - x[0]).1;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = (v1 + 0.5_f64).atan();
-        let mut v4 = if v3 - v1 < (v1).hypot(1.0) { v3 - v3 - (v1).tanh().powi(2) } else { x[2] - x[0] - (v1).cos() };
-        let mv5 = x.map(|v| (v + x[0]).hypot(1.0));
-        v1 += 0.25 * mv5[0] * mv5[2];
-        v4 * v1 + (y) / (1.0 + (v4) * (v4))
-    }
-    gen_271(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (y) * (y)) - (x[2]) / (1.0 + (x[1]) * (x[1]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = if (v1) / (1.0 + (y) * (y)) < v1 - v1 { ((v1) * (x[0])).tanh().exp() } else { ((x[1]) / (1.0 + (1.5_f64) * (1.5_f64))) / (1.0 + ((v1).sin()) * ((v1).sin())) };
-        let mut v3 = (v2) / (1.0 + (v1) * (v1)) - (v2).max(2.0_f64);
-        v1 * v2 + v3 - -0.75_f64
-    }
-    gen_272(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_272 gen_272_jvp gen_272_vjp {
         let mut v1 = ((x[0]).max(std::f64::consts::FRAC_PI_4)) / (1.0 + (x[2] - y) * (x[2] - y));
         let mut k = 0;
         while k < 5 {
@@ -6233,7 +9909,7 @@ corpus! {
         v1 = v4 - v5;
         [v1 * v1, v1 + v1 + v1]
     }
-    gen_273(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_273 gen_273_jvp gen_273_vjp {
         let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()).max(std::f64::consts::FRAC_PI_4);
         if v1 - v1 > v1 + y {
             v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - v1 + x[2]).atan();
@@ -6265,7 +9941,7 @@ corpus! {
         }
         [v4 * v1, 1.0 / (1.0 + (v4) * (v4)) + v4]
     }
-    gen_274(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_274 gen_274_jvp gen_274_vjp {
         let mut v1 = x[0] + x[1] - (x[1]) * (x[0]);
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).cos();
@@ -6283,29 +9959,7 @@ corpus! {
         v1 = mix(v1, y);
         [v1 * v1, (v1) / (1.0 + (x[1]) * (x[1])) + v1]
     }
-    gen_275(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) + x[0] + x[0];
-        v1 += (v1 + y + (v1).tanh()).atan();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((2.0_f64) * (v1)) * (v1 + v1)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let fv3 = |a: f64| (a * y).cos();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).sin();
-            k += 1;
-        }
-        v1 * v1 + (x[2]).tanh().powi(2)
-    }
-    gen_276(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_276 gen_276_jvp gen_276_vjp {
         let mut v1 = x[0] + y - (x[1]).atan();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -6317,7 +9971,7 @@ corpus! {
         v4 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
         [v1 * v4, y - std::f64::consts::FRAC_PI_4 + v1]
     }
-    gen_277(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_277 gen_277_jvp gen_277_vjp {
         let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) - (x[1]) / (1.0 + (x[0]) * (x[0]));
         for i in 0..3 {
             match i {
@@ -6346,7 +10000,7 @@ corpus! {
         let mut v4 = if (v1) / (1.0 + (v1) * (v1)) < ((x[2]) * (x[2]) + 1.0).sqrt() { (x[0]).max(0.3_f64) - v1 - v1 } else { (v1).max(0.5_f64) + (v1) / (1.0 + (y) * (y)) };
         [v1 * v4, (v4) * (v1) + v1]
     }
-    gen_278(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_278 gen_278_jvp gen_278_vjp {
         let mut v1 = (((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))) + 1.0).ln();
         for xi in x {
             v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
@@ -6360,25 +10014,7 @@ corpus! {
         v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
         [v1 * v1, v3 - 0.5_f64 + v1]
     }
-    gen_279(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[1])).cos();
-        let fv2 = |a: f64| (a * v1).max(2.0_f64);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_280(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_280 gen_280_jvp gen_280_vjp {
         let mut v1 = (x[1]).atan() - (x[2]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
         let mut v2 = if v1 - v1 < (-0.75_f64) / (1.0 + (y) * (y)) { f64::sin_cos(-0.75_f64 - v1).1 } else { (v1).abs() - v1 + x[1] };
         let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
@@ -6403,55 +10039,7 @@ corpus! {
         }
         [v2 * v2, v2 - v1 + v2]
     }
-    gen_281(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[2] + (x[0]).atan();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).atan2(2.0)).sin()).atan();
-            k += 1;
-        }
-        let mut v2 = ((v1).max(2.0_f64)) * ((x[2]) / (1.0 + (v1) * (v1)));
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        for i in 0..3 {
-            match i {
-                0 => v2 += (f64::sin_cos((x[0]).hypot(1.0)).1).atan(),
-                1 => v2 -= 0.5 * ((v1) * (v1) + (y).abs()).sin(),
-                _ => v2 *= 0.5 + 0.25 * (1.0 / (1.0 + (x[2] - v1) * (x[2] - v1))).tanh(),
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((v2 + v1).mul_add(0.3_f64, 0.25)).sin();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        let mut v5 = x;
-        v5[0] = (v1 + x[1] + (x[0]) / (1.0 + (v2) * (v2))).tanh();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v1 * v6 + v2 + v6
-    }
-    gen_282(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[2] + (x[0]) * (y);
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let mut v3 = 1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v3 + 0.25 * ((v1).tanh().powi(2) + (v1).max(0.3_f64)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v3 = next;
-        };
-        v3 += 0.5 * rv4;
-        v3 * v3 + v3 + x[2]
-    }
-    gen_283(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_283 gen_283_jvp gen_283_vjp {
         let mut v1 = ((y) * (x[2])) * (-0.75_f64 - x[1]);
         v1 = ((v1).atan() + v1 - v1).atan();
         v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
@@ -6480,53 +10068,7 @@ corpus! {
         }
         [v1 * v1, 1.0 / (1.0 + (v1) * (v1)) + v1]
     }
-    gen_284(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]).hypot(1.0) + (-0.75_f64) / (1.0 + (x[0]) * (x[0]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 -= 0.5 * ((v1 - v1) * ((x[2]) / (1.0 + (v1) * (v1)))).sin();
-        v1 * v1 + v1 + x[1]
-    }
-    gen_285(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + x[2]) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)));
-        v1 = ((x[2]) / (1.0 + (x[1]) * (x[1])) - (v1) / (1.0 + (v1) * (v1))).atan();
-        v1 -= 0.5 * (((y).abs()) * ((0.5_f64).sin())).sin();
-        if v1 + v1 > (std::f64::consts::FRAC_PI_4).atan() {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).atan();
-        } else {
-            v1 -= 0.5 * (((v1) / (1.0 + (y) * (y))) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
-        }
-        let mv2 = x.map(|v| (v + x[0]).max(1.5_f64));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        v1 * v1 + v1 + y
-    }
-    gen_286(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() - x[2] + x[0];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let wv2 = Wheel { c: 1.5 + ((x[1]).tanh().powi(2) + (v1).max(0.3_f64)).sin(), steered: false };
-        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = x;
-        v3[0] = (v1 + v1 - -0.75_f64 + v1).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v4 + 1.0 / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_287(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_287 gen_287_jvp gen_287_vjp {
         let mut v1 = (x[1] + x[1]).atan();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -6553,39 +10095,7 @@ corpus! {
         }
         [v5 * v3, v3 - v3 + v5]
     }
-    gen_288(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) * (x[2])) * ((x[1]) * (x[2])) + 1.0).sqrt();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (x[0] - y - (v1).hypot(1.0)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = x[2] + v1 + v1 - v1;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v3) / (1.0 + (x[2]) * (x[2]))).atan2(2.0)).atan();
-            k += 1;
-        }
-        let mut v4 = ((v1).sin()).abs();
-        let wv5 = Wheel { c: 1.5 + (((v1) * (v3)) / (1.0 + ((y) * (1.5_f64)) * ((y) * (1.5_f64)))).atan(), steered: false };
-        v4 += 0.3 * wv5.force(v3) + 0.1 * Wheel::grip(&wv5, v4);
-        v4 * v3 + (x[0]) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_289(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_289 gen_289_jvp gen_289_vjp {
         let mut v1 = y - y + (x[2]) / (1.0 + (x[2]) * (x[2]));
         let mut v2 = x;
         v2[0] = (((v1) * (v1)).atan2(2.0)).sin();
@@ -6614,92 +10124,7 @@ corpus! {
         }
         [v6 * v5, (y) / (1.0 + (v1) * (v1)) + v6]
     }
-    gen_290(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (-0.75_f64)) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()));
-        v1 = (((v1) * (v1)).tanh().exp()).tanh();
-        let wv2 = Wheel { c: 1.5 + (f64::sin_cos(1.5_f64).1 - (0.5_f64).atan()).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = (2.0_f64) / (1.0 + (v1) * (v1)) + v1 + 0.5_f64;
-        let wv4 = Wheel { c: 1.5 + ((v1) * (v1) + (x[0]).max(0.3_f64)).atan(), steered: false };
-        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
-        let zv5 = (v3).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v1 * v3 + v1 - v3
-    }
-    gen_291(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[1]).tanh().exp());
-        let wv2 = Wheel { c: 1.5 + (((y).abs()) / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).atan(), steered: false };
-        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
-        let wv3 = Wheel { c: 1.5 + ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).ln()).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        if v1 + v1 > (v1).atan2(2.0) {
-            v1 = ((v1 + v1).atan()).tanh();
-        } else {
-            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).tanh();
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + x[2] - v1
-    }
-    gen_292(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (-0.75_f64 - x[0]).sin();
-        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh().powi(2));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[1]) - (v1) * (y)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v3 = (v1 + 1.5_f64) * ((y) * (-0.75_f64));
-        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v3 += ((y).atan2(2.0) + (v1).max(0.3_f64)).sin(),
-            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        let mut v5 = (v1 - v1) * ((v1) / (1.0 + (v1) * (v1)));
-        let wv6 = Wheel { c: 1.5 + ((x[0] - v5).atan2(2.0)).sin(), steered: false };
-        v5 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v5);
-        v3 += (x[1] - x[2] + v3 + v5).sin();
-        v1 * v5 + x[2] + x[0]
-    }
-    gen_293(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[1]) * ((x[0]) / (1.0 + (x[1]) * (x[1])));
-        let mut v2 = x;
-        v2[1] = (f64::sin_cos((y) / (1.0 + (v1) * (v1))).1).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 *= 0.5 + 0.25 * (((v3) / (1.0 + (v3) * (v3))).atan()).atan();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).powf(0.75) + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        v1 = (((v1).sin()).abs()).atan();
-        let wv4 = Wheel { c: 1.5 + (((v3) / (1.0 + (v1) * (v1))).max(0.3_f64)).tanh(), steered: true };
-        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[0]) * (v3) + (2.0_f64) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let wv5 = Wheel { c: 1.5 + (((v3).mul_add(0.5_f64, 0.25)) * ((v3).max(0.5_f64))).tanh(), steered: true };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        v1 * v1 + x[1] + v3
-    }
-    gen_294(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_294 gen_294_jvp gen_294_vjp {
         let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - (y).tanh().exp();
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
@@ -6729,28 +10154,7 @@ corpus! {
         let mut v4 = if y - v1 < (v1).tanh().powi(2) { ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 - v1) } else { (x[0] + v1) / (1.0 + ((0.5_f64) * (v1)) * ((0.5_f64) * (v1))) };
         [v1 * v1, (v4).abs() + v1]
     }
-    gen_295(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).atan();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((y).cos()).atan()).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = 1.0 / (1.0 + (v1) * (v1)) - 1.0 / (1.0 + (v1) * (v1));
-        let mut v4 = 1.0 / (1.0 + (x[0]) * (x[0])) - (y) * (y);
-        v4 += (((y) / (1.0 + (1.5_f64) * (1.5_f64))).cos()).atan();
-        let mut k = 0;
-        while k < 5 {
-            v4 = 0.75 * v4 + 0.25 * (((v4) * (v1)) * (v3 - v1)).atan();
-            k += 1;
-            if v4 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + v1 - v4
-    }
-    gen_296(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_296 gen_296_jvp gen_296_vjp {
         let mut v1 = (((x[0]).tanh().exp()) * ((x[0]).tanh().exp()) + 1.0).sqrt();
         let mut v2 = if (v1) * (y) < v1 - y { ((x[0]) * (v1)).cos() } else { f64::sin_cos(((v1) * (v1) + 1.0).ln()).1 };
         for xi in x {
@@ -6780,177 +10184,7 @@ corpus! {
         }
         [v2 * v5, (v2) / (1.0 + (x[2]) * (x[2])) + v2]
     }
-    gen_297(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * (x[0] - x[0]);
-        let mut v2 = ((-0.75_f64) / (1.0 + (v1) * (v1))).max(-0.75_f64);
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v1 *= 0.5 + 0.25 * ((y - v1).max(0.3_f64)).sin();
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((1.5_f64 + v2).hypot(1.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        v2 * v2 + v2 - v2
-    }
-    gen_298(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) * (x[1])) * ((0.3_f64).atan2(2.0));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let wv4 = Wheel { c: 1.5 + ((v1 - v1).mul_add(-0.75_f64, 0.25)).sin(), steered: false };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        let mv5 = x.map(|v| (v + v1).mul_add(-0.75_f64, 0.25));
-        v1 += 0.25 * mv5[0] * mv5[2];
-        let mut v6 = (0.5_f64) * (v1) - (v1) * (v1);
-        v6 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_299(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = y + x[1] - (x[2]) * (x[0]);
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        v1 += ((((y).tanh().powi(2)) * ((y).tanh().powi(2)) + 1.0).sqrt()).atan();
-        let fv2 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_300(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) * (x[2])).mul_add(2.0_f64, 0.25)).atan(),
-            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = if v1 + v1 < (v1).cos() { (v1 + y).atan() } else { (y + 2.0_f64) * ((y).atan()) };
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((y).mul_add(0.3_f64, 0.25)).max(std::f64::consts::FRAC_PI_4)).tanh();
-            k += 1;
-        }
-        v1 += ((((v3) * (v3) + 1.0).powf(0.75)) / (1.0 + (x[2] - v1) * (x[2] - v1))).sin();
-        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v3 += ((v3) * (y) - v3 - x[2]).tanh(),
-            m if x[m] > 1.5_f64 => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((-0.75_f64) * (x[2]) - (y) * (v3)).tanh();
-            k += 1;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v3 + (x[2]) / (1.0 + (v3) * (v3))
-    }
-    gen_301(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[0] - x[0]).1;
-        let wv2 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1)))).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))).mul_add(1.5_f64, 0.25)).sin();
-            k += 1;
-        }
-        v1 = mix(v1, v1);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((y).sin()) / (1.0 + (((x[0]) * (x[0]) + 1.0).powf(0.75)) * (((x[0]) * (x[0]) + 1.0).powf(0.75)))).tanh(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((v1).tanh().exp()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let wv5 = Wheel { c: 1.5 + (v1 - v1 - (x[1]) * (v1)).sin(), steered: true };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        v1 * v1 + (v1).sin()
-    }
-    gen_302(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[0] + (x[1]) / (1.0 + (x[1]) * (x[1]));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 = mix(v1, y);
-        let mv2 = x.map(|v| 1.0 / (1.0 + (v + 2.0_f64) * (v + 2.0_f64)));
-        v1 += 0.25 * mv2[0] * mv2[1];
-        for i in 0..3 {
-            match i {
-                0 => v1 += (f64::sin_cos((1.5_f64).tanh()).1).tanh(),
-                1 => v1 -= 0.5 * (((v1).hypot(1.0)) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (0.3_f64)).atan2(2.0)).sin(),
-            }
-        }
-        let mut v3 = ((x[1]) / (1.0 + (v1) * (v1))).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (v3 - x[2] - f64::sin_cos(v1).1).atan(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v3 * v1 + (v3).tanh().powi(2)
-    }
-    gen_303(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (1.5_f64)).cos();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4).cos()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let wv2 = Wheel { c: 1.5 + ((v1 + x[0]).tanh().exp()).atan(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
-    }
-    gen_304(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_304 gen_304_jvp gen_304_vjp {
         let mut v1 = (x[2] - y) / (1.0 + (x[1] - x[2]) * (x[1] - x[2]));
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -6962,7 +10196,7 @@ corpus! {
         v4 = 0.5 * v4 + 0.5 * fv6(v3);
         [v1 * v1, (v1).sin() + v1]
     }
-    gen_305(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_305 gen_305_jvp gen_305_vjp {
         let mut v1 = f64::sin_cos(x[0]).1 - (x[2]).max(-0.75_f64);
         for i in 0..3 {
             match i {
@@ -6985,7 +10219,7 @@ corpus! {
         v1 *= 0.5 + 0.25 * ((v1) * (v1) + x[1] + v1).sin();
         [v1 * v1, y + v1 + v1]
     }
-    gen_306(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_306 gen_306_jvp gen_306_vjp {
         let mut v1 = ((y).atan2(2.0)) / (1.0 + ((std::f64::consts::FRAC_PI_4).cos()) * ((std::f64::consts::FRAC_PI_4).cos()));
         let mut k = 0;
         while k < 3 {
@@ -6999,49 +10233,7 @@ corpus! {
         v2 = (((v2).atan()).tanh().exp()).sin();
         [v2 * v1, v1 + x[2] + v2]
     }
-    gen_307(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))) * ((x[2]).tanh());
-        v1 += x.iter().map(|v| (v * 0.5).max(-0.75_f64)).sum::<f64>() * 0.25;
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
-        v1 += 0.25 * mv2[0] * mv2[0];
-        let mv3 = x.map(|v| (v + v1).tanh());
-        v1 += 0.25 * mv3[1] * mv3[0];
-        v1 * v1 + (v1).cos()
-    }
-    gen_308(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = y - x[1] - (x[1]).hypot(1.0);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1) * (v1)).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).tanh().exp()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 *= 0.5 + 0.25 * ((x[1]) * (y) - (v1) / (1.0 + (v1) * (v1))).sin();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.3_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + (v1).sin()
-    }
-    gen_309(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_309 gen_309_jvp gen_309_vjp {
         let mut v1 = (x[1] + 2.0_f64) * (x[2] - x[1]);
         let mut v2 = if ((x[1]) * (x[1]) + 1.0).sqrt() < (x[1]) / (1.0 + (v1) * (v1)) { (v1 - y).tanh() } else { (((v1) * (v1) + 1.0).sqrt()).abs() };
         let mut v3 = if (x[0]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) < v1 - v2 { ((v2).mul_add(0.3_f64, 0.25)).mul_add(std::f64::consts::FRAC_PI_4, 0.25) } else { (x[0]).abs() - y + x[2] };
@@ -7062,40 +10254,7 @@ corpus! {
         let mut v6 = ((v3).sin()) * (v4 + v3);
         [v5 * v5, v5 - v5 + v5]
     }
-    gen_310(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) - f64::sin_cos(x[1]).1;
-        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = x;
-        v3[0] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (std::f64::consts::FRAC_PI_4 + v1) * (std::f64::consts::FRAC_PI_4 + v1))).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mv5 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv5[2] * mv5[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(2.0_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v4 + 0.25 * (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).ln()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v4 = next;
-        };
-        v4 += 0.5 * rv6;
-        v1 * v4 + f64::sin_cos(2.0_f64).1
-    }
-    gen_311(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_311 gen_311_jvp gen_311_vjp {
         let mut v1 = (x[1] + y) / (1.0 + ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))));
         let mut v2 = if v1 + v1 < (v1) * (v1) { (x[1]).tanh().powi(2) - (x[2]) / (1.0 + (v1) * (v1)) } else { ((x[1]) * (v1)) / (1.0 + (v1 - x[1]) * (v1 - x[1])) };
         v2 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
@@ -7112,7 +10271,7 @@ corpus! {
         }
         [v1 * v1, (v1) * (v1) + v1]
     }
-    gen_312(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_312 gen_312_jvp gen_312_vjp {
         let mut v1 = (((-0.75_f64) / (1.0 + (x[1]) * (x[1]))) * ((-0.75_f64) / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75);
         v1 = mix(v1, x[1]);
         v1 -= 0.5 * ((v1) * (v1) - (v1) / (1.0 + (y) * (y))).sin();
@@ -7138,51 +10297,7 @@ corpus! {
         }
         [v2 * v1, (v2).tanh().exp() + v2]
     }
-    gen_313(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).sin()) * (x[1] + x[2]);
-        let mut v2 = x;
-        v2[0] = (((x[0]).abs()).sin()).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = x;
-        v4[2] = (1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)))).tanh();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (v5) * (v5)) + (v3).tanh().exp()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let wv6 = Wheel { c: 1.5 + (((v1) / (1.0 + (y) * (y))) / (1.0 + ((x[0]) * (v5)) * ((x[0]) * (v5)))).atan(), steered: true };
-        v1 += 0.3 * wv6.force(v3) + 0.1 * Wheel::grip(&wv6, v1);
-        let zv7 = (v1).tanh() * 1.4 + 1.45;
-        let kv7 = zv7.floor() as usize;
-        v1 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
-        v5 * v1 + (x[0]).atan()
-    }
-    gen_314(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (y) * (y)));
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
-            k += 1;
-        }
-        let mv2 = x.map(|v| (v + v1).max(0.3_f64));
-        v1 += 0.25 * mv2[0] * mv2[0];
-        let mut v3 = ((v1).cos()).mul_add(1.5_f64, 0.25);
-        v1 = ((((v3) * (v3) + 1.0).ln()).atan()).atan();
-        for i in 0..3 {
-            v3 = 0.5 * v3 + ((x[i] * v3) * (x[i] * v3) + 1.0).ln();
-        }
-        v1 * v3 + (x[1]) / (1.0 + (1.5_f64) * (1.5_f64))
-    }
-    gen_315(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_315 gen_315_jvp gen_315_vjp {
         let mut v1 = ((x[0] + x[2]) * (x[0] + x[2]) + 1.0).powf(0.75);
         for xi in x {
             v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
@@ -7205,7 +10320,7 @@ corpus! {
         v2 = 0.5 * v2 + 0.5 * fv3(x[1]);
         [v2 * v2, (v1).cos() + v2]
     }
-    gen_316(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_316 gen_316_jvp gen_316_vjp {
         let mut v1 = (x[1]).atan() + (x[2]) / (1.0 + (x[1]) * (x[1]));
         let mut k = 0;
         while k < 3 {
@@ -7221,33 +10336,7 @@ corpus! {
         v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
         [v1 * v1, y - v1 + v1]
     }
-    gen_317(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) * (x[0])) * ((x[0]).max(0.5_f64));
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (-0.75_f64)).tanh().powi(2)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).abs() + 2.0_f64 - x[2]).sin();
-            k += 1;
-        }
-        v1 * v1 + v1 - x[2]
-    }
-    gen_318(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_318 gen_318_jvp gen_318_vjp {
         let mut v1 = (((1.5_f64) * (1.5_f64) + 1.0).ln()).tanh();
         let [v2, v3] = rotate([v1, v1], 0.3);
         v1 = v2 - v3;
@@ -7284,20 +10373,7 @@ corpus! {
         v4 += 0.3 * wv5.force(x[2]) + 0.1 * Wheel::grip(&wv5, v4);
         [v4 * v1, (v1).tanh().exp() + v4]
     }
-    gen_319(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[0]) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]));
-        let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).mul_add(2.0_f64, 0.25)) * ((v1).mul_add(2.0_f64, 0.25)));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        v2 = ((v2) * (v2) - (x[2]) * (v2)).tanh();
-        v1 -= 0.5 * ((v1 + y).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-        v1 * v1 + v1 - v2
-    }
-    gen_320(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_320 gen_320_jvp gen_320_vjp {
         let mut v1 = ((x[2]) * (x[0])) / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])));
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -7320,91 +10396,7 @@ corpus! {
         }
         [v1 * v1, (v1) * (v1) + v1]
     }
-    gen_321(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        let fv2 = |a: f64| (a * y).abs();
-        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y) / (1.0 + (y) * (y))).tanh().exp()).atan(),
-                1 => v1 -= 0.5 * ((v1) * (x[1]) - v1 - v1).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((2.0_f64).cos()).sin()).tanh(),
-            }
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1]) * (y)).hypot(1.0)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 * v1 + (v1) * (y)
-    }
-    gen_322(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[0]).1 - (x[1]) / (1.0 + (x[2]) * (x[2]));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).ln()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_323(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] - 1.5_f64 - (x[2]) * (x[0]);
-        let fv2 = |a: f64| (a * x[0]).mul_add(1.5_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 = mix(v1, y);
-        let wv3 = Wheel { c: 1.5 + ((v1) * (x[1]) + (x[0]) * (x[2])).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut v4 = ((v1).mul_add(0.3_f64, 0.25)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()));
-        let [v5, v6] = rotate([v1, x[0]], 0.3);
-        v1 = v5 - v6;
-        let mut k = 0;
-        while k < 5 {
-            v4 = 0.75 * v4 + 0.25 * ((v4 + v4) * ((v1) / (1.0 + (x[2]) * (x[2])))).sin();
-            k += 1;
-            if v4 < -0.9 {
-                break;
-            }
-        }
-        v1 * v4 + v4 + v4
-    }
-    gen_324(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_324 gen_324_jvp gen_324_vjp {
         let mut v1 = (f64::sin_cos(x[1]).1).atan2(2.0);
         v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
         let mut v2 = x;
@@ -7422,76 +10414,7 @@ corpus! {
         }
         [v4 * v3, (x[0]).max(2.0_f64) + v4]
     }
-    gen_325(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (0.3_f64)).cos();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[1]).mul_add(1.5_f64, 0.25) + ((x[2]) * (x[2]) + 1.0).ln()).sin(),
-                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - -0.75_f64 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).tanh(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        if (x[1]).tanh().powi(2) > 1.2 {
-            return f64::sin_cos(v1).1 + v1 - y;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v2 = if y - v1 < (v1).hypot(1.0) { (2.0_f64).sin() + (v1).cos() } else { (v1) * (x[0]) + ((x[2]) * (x[2]) + 1.0).sqrt() };
-        let mut v3 = x;
-        v3[0] = (((v2) * (std::f64::consts::FRAC_PI_4)).max(std::f64::consts::FRAC_PI_4)).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (((v2) / (1.0 + (v2) * (v2))) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
-            k += 1;
-        }
-        v4 * v1 + (x[0]) * (v2)
-    }
-    gen_326(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]) * (x[0]);
-        v1 -= 0.5 * (((v1) * (v1)) * (v1 - v1)).sin();
-        let mut v2 = ((v1) * (v1) + 1.0).powf(0.75) + (v1).max(1.5_f64);
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v2 * v1 + (v2) / (1.0 + (2.0_f64) * (2.0_f64))
-    }
-    gen_327(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).abs();
-        let mut v2 = x;
-        v2[1] = ((v1) * (v1) + (x[2]) / (1.0 + (v1) * (v1))).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        if (v1) * (x[1]) > 1.2 {
-            return ((v1).tanh().exp()) * (v3 + x[0]);
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((-0.75_f64).sin() - (x[2]) * (v3)).sin(),
-                1 => v1 -= 0.5 * (((2.0_f64).sin()) * ((x[1]).mul_add(2.0_f64, 0.25))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v3) * (0.3_f64)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_328(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_328 gen_328_jvp gen_328_vjp {
         let mut v1 = 1.0 / (1.0 + ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]) / (1.0 + (x[2]) * (x[2]))));
         if y - v1 > (x[1]) / (1.0 + (v1) * (v1)) {
             v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).atan()).atan();
@@ -7502,7 +10425,7 @@ corpus! {
         v1 += pacejka((0.3_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         [v2 * v2, (v2) * (v2) + v2]
     }
-    gen_329(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_329 gen_329_jvp gen_329_vjp {
         let mut v1 = (y - x[1]).atan2(2.0);
         let mv2 = x.map(|v| (v + v1).hypot(1.0));
         v1 += 0.25 * mv2[1] * mv2[0];
@@ -7536,63 +10459,7 @@ corpus! {
         }
         [v1 * v1, v1 - y + v1]
     }
-    gen_330(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((y).abs() - ((x[1]) * (x[1]) + 1.0).ln()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1) / (1.0 + (x[0]) * (x[0])) - ((x[2]) * (x[2]) + 1.0).sqrt();
-            }
-        }
-        let mut v3 = x;
-        v3[1] = (((x[0]) * (x[0]) + 1.0).powf(0.75) - (v1) * (-0.75_f64)).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let zv5 = (v4).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v1 * v4 + v4 + v4
-    }
-    gen_331(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (x[1]) + x[2] - x[2];
-        let mut v2 = x;
-        v2[2] = ((x[1]) * (v1) + y - v1).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = ((v3).max(0.3_f64)) * (y - 2.0_f64);
-        v1 = mix(v1, v1);
-        v1 * v3 + 2.0_f64 + v1
-    }
-    gen_332(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[0])).max(2.0_f64);
-        let fv2 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y + -0.75_f64) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        if (x[2]) * (0.3_f64) > 1.2 {
-            return x[0] + x[0] + (v1).max(0.3_f64);
-        }
-        v1 * v1 + (v1) * (x[2])
-    }
-    gen_333(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_333 gen_333_jvp gen_333_vjp {
         let mut v1 = ((x[2]) * (x[2])).hypot(1.0);
         let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + (y + x[0]) * (y + x[0]));
         let zv3 = (v1).tanh() * 1.4 + 1.45;
@@ -7601,19 +10468,7 @@ corpus! {
         let mut v4 = y + std::f64::consts::FRAC_PI_4 + 1.0 / (1.0 + (v1) * (v1));
         [v1 * v1, (v1).atan() + v1]
     }
-    gen_334(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[2]) / (1.0 + (y) * (y))) * ((x[2]) / (1.0 + (y) * (y))));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let mut v2 = x;
-        v2[2] = (v1 + x[0] + f64::sin_cos(x[2]).1).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v3 * v3 + v3 - x[0]
-    }
-    gen_335(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_335 gen_335_jvp gen_335_vjp {
         let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
         let mut v2 = x;
         v2[2] = ((v1 + v1).max(0.5_f64)).atan();
@@ -7639,67 +10494,7 @@ corpus! {
         v3 += (1.0 / (1.0 + (v3) * (v3)) - v1 - x[1]).atan();
         [v1 * v1, (v1).hypot(1.0) + v1]
     }
-    gen_336(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]).max(0.5_f64) - 1.0 / (1.0 + (x[0]) * (x[0]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[0]).cos()) * (v1 - v1)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).tanh().exp()) / (1.0 + (x[0] - y) * (x[0] - y))).sin(),
-                1 => v1 -= 0.5 * (((x[0]).atan2(2.0)) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((2.0_f64) / (1.0 + (v1) * (v1))) * (y - x[0])).sin(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[1] + y).tanh()).sin(),
-                1 => v1 -= 0.5 * (((v1) * (v1)) * (x[1] + v1)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[1] + v1) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).tanh(),
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((0.5_f64) / (1.0 + (x[0]) * (x[0])))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = x;
-        v2[0] = (v1 - v1 + v1 - v1).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        v3 * v3 + (0.3_f64).tanh().powi(2)
-    }
-    gen_337(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64) / (1.0 + (x[2]) * (x[2]))).mul_add(0.5_f64, 0.25);
-        if f64::sin_cos(v1).1 > (v1).tanh().powi(2) {
-            v1 = ((v1) / (1.0 + (y) * (y)) + (-0.75_f64).max(0.3_f64)).tanh();
-        } else {
-            v1 = (x[1] + v1 + (v1) / (1.0 + (v1) * (v1))).atan();
-        }
-        let fv2 = |a: f64| (a * v1).abs();
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        let mut v3 = if ((x[0]) * (x[0]) + 1.0).ln() < (x[2]) / (1.0 + (v1) * (v1)) { (((y) * (y) + 1.0).ln()).hypot(1.0) } else { (v1) / (1.0 + (x[1]) * (x[1])) + (v1).tanh().exp() };
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v3 * v3 + v3 + v3
-    }
-    gen_338(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_338 gen_338_jvp gen_338_vjp {
         let mut v1 = ((x[2]) / (1.0 + (x[0]) * (x[0]))).mul_add(-0.75_f64, 0.25);
         let mut k = 0;
         while k < 5 {
@@ -7728,95 +10523,7 @@ corpus! {
         }
         [v1 * v1, (-0.75_f64).cos() + v1]
     }
-    gen_339(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[2]).1 + x[1] - x[1];
-        v1 = (v1 - v1 - (v1) * (x[2])).sin();
-        let fv2 = |a: f64| (a * x[0]).atan();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut v4 = (((v1) * (v1) + 1.0).sqrt()).mul_add(0.3_f64, 0.25);
-        v1 * v4 + y + x[2]
-    }
-    gen_340(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
-        let mut v2 = (v1 - x[2]).hypot(1.0);
-        let mut v3 = x;
-        v3[1] = (((v2).atan()) * (y + x[1])).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        if v2 - v2 > 1.2 {
-            return x[1] - v2 + (v2) * (v2);
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v2).tanh()).atan2(2.0)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let fv5 = |a: f64| (a * x[1]).cos();
-        v2 = 0.5 * v2 + 0.5 * fv5(v1);
-        v2 * v2 + y + x[2]
-    }
-    gen_341(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[1] - (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        let mut v2 = if v1 - v1 < (y) * (x[1]) { ((0.5_f64).atan()) * ((v1) / (1.0 + (y) * (y))) } else { 1.0 / (1.0 + (v1) * (v1)) - y - v1 };
-        for xi in x {
-            v2 = v2 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        for i in 0..3 {
-            if x[i] * v2 > 1.1 {
-                return (v1 - x[2]) / (1.0 + ((0.3_f64) / (1.0 + (v2) * (v2))) * ((0.3_f64) / (1.0 + (v2) * (v2))));
-            }
-        }
-        v1 -= 0.5 * (((v1) * (2.0_f64)) / (1.0 + ((0.3_f64) * (v1)) * ((0.3_f64) * (v1)))).sin();
-        let fv3 = |a: f64| ((a * -0.75_f64) * (a * -0.75_f64) + 1.0).powf(0.75);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v1 * v2 + v1 - y
-    }
-    gen_342(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (x[1]) + x[2] + y;
-        let mut v2 = ((std::f64::consts::FRAC_PI_4).hypot(1.0)).max(2.0_f64);
-        if (y).hypot(1.0) > 1.2 {
-            return v1 + -0.75_f64 - (1.5_f64).tanh().powi(2);
-        }
-        v2 = (x[1] + x[1] - x[2] + y).atan();
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut v4 = x;
-        v4[2] = ((v1).tanh() - (x[0]) / (1.0 + (x[2]) * (x[2]))).atan();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = if y - x[2] < (0.3_f64).atan() { (x[0] + v2) * ((v2) * (std::f64::consts::FRAC_PI_4)) } else { (v2 + v1) * (x[0] + v5) };
-        v2 * v6 + v5 + y
-    }
-    gen_343(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).sin();
-        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).sqrt());
-        v1 += 0.25 * mv2[1] * mv2[0];
-        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((-0.75_f64) * (x[1]) + v1 - v1).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let mut v5 = (v1 - y) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))));
-        let [v6, v7] = rotate([v1, v1], 0.3);
-        v1 = v6 - v7;
-        v5 * v1 + -0.75_f64 + v5
-    }
-    gen_344(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_344 gen_344_jvp gen_344_vjp {
         let mut v1 = y + x[1] - (x[2]).cos();
         for (i, &xi) in x.iter().enumerate() {
             if xi > std::f64::consts::FRAC_PI_4 {
@@ -7844,7 +10551,7 @@ corpus! {
         }
         [v3 * v1, (v3) * (v5) + v3]
     }
-    gen_345(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_345 gen_345_jvp gen_345_vjp {
         let mut v1 = (y - x[0]) * ((y).atan2(2.0));
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.3_f64 {
@@ -7871,120 +10578,7 @@ corpus! {
         v1 = mix(v1, y);
         [v1 * v1, (v1).cos() + v1]
     }
-    gen_346(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((y - v1) * ((v1).sin())).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = if v1 - v1 < (std::f64::consts::FRAC_PI_4) * (x[0]) { x[0] + x[0] - (v1) / (1.0 + (v1) * (v1)) } else { ((v1) * (v1)).cos() };
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let mut v5 = if (y).cos() < (v3).cos() { (x[0] - v1) / (1.0 + (x[2] - x[2]) * (x[2] - x[2])) } else { (x[1]) / (1.0 + (v1) * (v1)) - (y).max(1.5_f64) };
-        let mut v6 = ((v3) / (1.0 + (v5) * (v5))) / (1.0 + ((v3).abs()) * ((v3).abs()));
-        for xi in x {
-            v6 = v6 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v1 * v3 + (v3) * (x[1])
-    }
-    gen_347(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (1.5_f64)).atan();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1]) * (x[1]) + 1.0).powf(0.75) - (x[1]) * (x[2])).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((x[1]).max(0.5_f64)).atan();
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (v1 - 0.3_f64 + (y).abs()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let fv3 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
-        let mut v4 = x;
-        v4[1] = ((v1) / (1.0 + (v1) * (v1)) - (y) * (v1)).sin();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 * v5 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_348(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.5_f64 + x[0]) * ((x[1]).sin());
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        let mv2 = x.map(|v| (v + 0.3_f64).atan2(2.0));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[1]) + v1 + y).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += (((v1).abs()) * ((y) * (v1))).sin();
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]).abs()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let mut v4 = (1.5_f64 + v1).tanh().exp();
-        v1 * v4 + v4 + v1
-    }
-    gen_349(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + y - (x[1]).atan();
-        let mut v2 = (1.0 / (1.0 + (v1) * (v1))) * (x[2] + x[2]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[2] - x[2]) * (x[2] - x[2]) + 1.0).sqrt()).sin(),
-                1 => v1 -= 0.5 * (((v2).mul_add(1.5_f64, 0.25)).tanh()).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v2) * (x[0] + v2)).atan(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1).atan2(2.0)).sin(),
-                1 => v1 -= 0.5 * (f64::sin_cos(-0.75_f64).1 + (v2).mul_add(0.3_f64, 0.25)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - v2 - v2).sin(),
-            }
-        }
-        let mut v3 = ((v1) * (x[1])) * ((v2).mul_add(-0.75_f64, 0.25));
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((v1) * (v3) - 0.5_f64 + v2).atan();
-            k += 1;
-        }
-        if (x[2]) * (x[2]) > (-0.75_f64) / (1.0 + (v1) * (v1)) {
-            v1 = ((y + v1) * (v1 - v2)).atan();
-        }
-        v3 * v3 + v2 - v2
-    }
-    gen_350(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_350 gen_350_jvp gen_350_vjp {
         let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).cos();
         let mv2 = x.map(|v| (v + v1).tanh().exp());
         v1 += 0.25 * mv2[0] * mv2[1];
@@ -8018,7 +10612,7 @@ corpus! {
         v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
         [v1 * v1, v1 - y + v1]
     }
-    gen_351(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_351 gen_351_jvp gen_351_vjp {
         let mut v1 = (x[2]) / (1.0 + (y) * (y)) + x[2] - x[0];
         let mut v2 = x;
         v2[2] = (((v1) * (v1)) * ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)))).atan();
@@ -8062,25 +10656,7 @@ corpus! {
         }
         [v1 * v1, v1 - v3 + v1]
     }
-    gen_352(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).tanh();
-        let mv2 = x.map(|v| (v + v1).atan());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let mut v3 = if v1 + v1 < (x[0]).sin() { ((v1) * (v1) + 1.0).powf(0.75) + (v1).tanh() } else { ((v1).abs()).tanh().exp() };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).cos()).atan2(2.0)).tanh();
-            k += 1;
-        }
-        let wv4 = Wheel { c: 1.5 + ((v3 + v3).tanh().powi(2)).sin(), steered: false };
-        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        v1 * v3 + (std::f64::consts::FRAC_PI_4) * (x[1])
-    }
-    gen_353(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_353 gen_353_jvp gen_353_vjp {
         let mut v1 = (x[0] + 2.0_f64).mul_add(0.5_f64, 0.25);
         let mut v2 = if (v1).max(-0.75_f64) < (v1).cos() { ((x[2]) * (1.5_f64)).abs() } else { v1 + x[2] + (x[2]) * (v1) };
         let mut v3 = x;
@@ -8096,121 +10672,7 @@ corpus! {
         }
         [v2 * v1, (v1) * (v1) + v2]
     }
-    gen_354(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[0] - x[0] + y;
-        let mut v2 = (((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt();
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        if f64::sin_cos(y).1 > 1.2 {
-            return ((y) / (1.0 + (v2) * (v2))).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        }
-        let mv4 = x.map(|v| (v + 1.5_f64).max(0.5_f64));
-        v1 += 0.25 * mv4[0] * mv4[0];
-        let [v5, v6] = rotate([v1, v2], 0.3);
-        v1 = v5 - v6;
-        let mut v7 = if ((v1) * (v1) + 1.0).powf(0.75) < v2 + v2 { (v2 + v2) * ((v2) * (v2)) } else { (std::f64::consts::FRAC_PI_4 + v1) / (1.0 + (v1 - v2) * (v1 - v2)) };
-        v2 * v7 + (v7) / (1.0 + (v7) * (v7))
-    }
-    gen_355(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).max(std::f64::consts::FRAC_PI_4) + (y) / (1.0 + (x[0]) * (x[0]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh()).atan(),
-                1 => v1 -= 0.5 * (((x[1]) * (x[0])).hypot(1.0)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (x[2])) / (1.0 + (v1 - -0.75_f64) * (v1 - -0.75_f64))).atan(),
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v3 = ((v1) / (1.0 + (y) * (y))) * ((v1) * (v1));
-        v3 * v3 + (v1) * (v3)
-    }
-    gen_356(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + (x[2] - 0.5_f64) * (x[2] - 0.5_f64));
-        let mut v2 = x;
-        v2[0] = (((0.3_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * ((v3) * (v3))).tanh(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        let mut v5 = v1 + v3 + (x[1]).sin();
-        v5 * v5 + (v5).atan2(2.0)
-    }
-    gen_357(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] + x[1] - x[0] - 1.5_f64;
-        let mut v2 = if v1 + std::f64::consts::FRAC_PI_4 < (x[1]) * (v1) { (v1).mul_add(0.5_f64, 0.25) - 1.0 / (1.0 + (v1) * (v1)) } else { (v1) * (x[1]) - (y) * (x[1]) };
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v2).mul_add(2.0_f64, 0.25)) * (v2 - v2)).atan(),
-                1 => v2 -= 0.5 * (v2 - y - (v2) / (1.0 + (v2) * (v2))).atan(),
-                _ => v2 *= 0.5 + 0.25 * (((v2) * (v2) + 1.0).sqrt() + (v1) * (v1)).sin(),
-            }
-        }
-        v1 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        if (0.3_f64).mul_add(0.3_f64, 0.25) > ((1.5_f64) * (1.5_f64) + 1.0).powf(0.75) {
-            v1 += (((y) / (1.0 + (v2) * (v2))) * ((v2).hypot(1.0))).tanh();
-        } else {
-            v2 -= 0.5 * (f64::sin_cos((v2) / (1.0 + (x[2]) * (x[2]))).1).atan();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v2).sin()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
-                1 => v2 -= 0.5 * (y - v1 - x[2] + x[0]).tanh(),
-                _ => v2 *= 0.5 + 0.25 * ((x[0] + v1) / (1.0 + (((y) * (y) + 1.0).sqrt()) * (((y) * (y) + 1.0).sqrt()))).atan(),
-            }
-        }
-        v1 * v2 + (v1).atan2(2.0)
-    }
-    gen_358(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))).abs();
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let mut v2 = (y - x[0]) / (1.0 + ((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[0]).tanh()) * ((v2) * (y))).sin(),
-                1 => v1 -= 0.5 * (((x[2]).hypot(1.0)) / (1.0 + (v2 + v1) * (v2 + v1))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (v2 + v1 + (v2).tanh().exp()).tanh(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 - v2) * ((x[0]).tanh().powi(2))).atan(),
-                1 => v1 -= 0.5 * (((x[0]) * (0.3_f64)).mul_add(2.0_f64, 0.25)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75)).atan(),
-            }
-        }
-        v2 * v2 + (y) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_359(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_359 gen_359_jvp gen_359_vjp {
         let mut v1 = ((2.0_f64).atan()) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
         let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
         v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
@@ -8244,161 +10706,7 @@ corpus! {
         }
         [v1 * v1, (v1) * (x[2]) + v1]
     }
-    gen_360(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (2.0_f64) * (2.0_f64)) + (x[1]) * (x[1]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).cos()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let wv3 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))).sin()).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + y + v1
-    }
-    gen_361(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[1]).hypot(1.0);
-        let wv2 = Wheel { c: 1.5 + ((y) * (x[1]) + (v1).cos()).sin(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let mv3 = x.map(|v| (v + v1).atan());
-        v1 += 0.25 * mv3[0] * mv3[0];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 += (1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_362(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[1])) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
-        let mut v2 = (f64::sin_cos(v1).1) * ((x[0]).atan2(2.0));
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).tanh().exp()) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v2 + 1.5_f64).hypot(1.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).max(0.5_f64);
-        }
-        v1 * v2 + (v1).max(0.5_f64)
-    }
-    gen_363(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] + y + (x[1]).tanh().exp();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(0.3_f64, 0.25) * 0.5;
-        }
-        v1 *= 0.5 + 0.25 * (x[2] - v1 - x[1] - v1).tanh();
-        v1 += x.iter().map(|v| (v * 0.5).max(1.5_f64)).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1)) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).tanh(),
-                1 => v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()).atan()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((-0.75_f64) * (v1)) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        v1 += (x[1] + v1 - (v1).hypot(1.0)).atan();
-        v1 * v1 + (v1).abs()
-    }
-    gen_364(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[2] + x[2]).1;
-        let mut v2 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64))) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])));
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * (((v2) / (1.0 + (y) * (y))) / (1.0 + ((v2) * (v1)) * ((v2) * (v1)))).atan();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v2 * v2 + (v2) * (v1)
-    }
-    gen_365(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y - y) / (1.0 + ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let wv3 = Wheel { c: 1.5 + (v1 - y + v1 - v1).sin(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut v4 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln();
-        let mut v5 = ((v4) * (v4)) * ((0.3_f64).tanh().exp());
-        for i in 0..3 {
-            match i {
-                0 => v5 += ((((v1).cos()) * ((v1).cos()) + 1.0).ln()).sin(),
-                1 => v5 -= 0.5 * (((x[2]).tanh().powi(2)) / (1.0 + (v1 - v4) * (v1 - v4))).atan(),
-                _ => v5 *= 0.5 + 0.25 * ((((y).mul_add(0.3_f64, 0.25)) * ((y).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).atan(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v5 += ((v4) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan(),
-                1 => v5 -= 0.5 * ((v5 - y) * ((v4) / (1.0 + (2.0_f64) * (2.0_f64)))).tanh(),
-                _ => v5 *= 0.5 + 0.25 * ((v4 - v5).cos()).tanh(),
-            }
-        }
-        for i in 0..3 {
-            if x[i] * v5 > 1.1 {
-                return ((x[2]) / (1.0 + (v5) * (v5))) / (1.0 + ((0.3_f64) * (v4)) * ((0.3_f64) * (v4)));
-            }
-        }
-        v4 * v4 + (x[2]) / (1.0 + (y) * (y))
-    }
-    gen_366(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).hypot(1.0)).hypot(1.0);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).cos()).cos()).atan();
-            k += 1;
-        }
-        let [v2, v3] = rotate([v1, y], 0.3);
-        v1 = v2 - v3;
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        let wv4 = Wheel { c: 1.5 + (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt()).sin(), steered: false };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        let wv5 = Wheel { c: 1.5 + (x[1] - v1 - v1 - v1).atan(), steered: true };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        v1 * v1 + v1 + x[0]
-    }
-    gen_367(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_367 gen_367_jvp gen_367_vjp {
         let mut v1 = ((2.0_f64).hypot(1.0)) / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
         for i in 0..3 {
             v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
@@ -8412,45 +10720,7 @@ corpus! {
         v1 -= 0.5 * ((y + y).mul_add(0.3_f64, 0.25)).atan();
         [v1 * v1, (x[0]) * (2.0_f64) + v1]
     }
-    gen_368(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[1] + x[1]).1;
-        let mut v2 = (x[0] - v1) / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))));
-        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        v2 = mix(v2, v1);
-        let wv3 = Wheel { c: 1.5 + (v1 + v2 + (y) / (1.0 + (x[0]) * (x[0]))).sin(), steered: true };
-        v1 += 0.3 * wv3.force(0.3_f64) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (f64::sin_cos((v2).sin()).1).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v2 * v1 + v1 - v1
-    }
-    gen_369(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (2.0_f64)) / (1.0 + ((x[1]) * (x[2])) * ((x[1]) * (x[2])));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).atan2(2.0)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
-                1 => v1 -= 0.5 * ((v1 + x[0]) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (x[2]) * (x[2]))).atan()).sin(),
-            }
-        }
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + ((y) * (v1)) * ((y) * (v1)))).tanh(),
-                1 => v1 -= 0.5 * ((v1).atan() - (v1) * (v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (y + v1 + (v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh(),
-            }
-        }
-        v1 * v1 + (v1) / (1.0 + (2.0_f64) * (2.0_f64))
-    }
-    gen_370(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_370 gen_370_jvp gen_370_vjp {
         let mut v1 = (x[0] - 0.5_f64) * ((0.3_f64) / (1.0 + (x[1]) * (x[1])));
         let mut k = 0;
         while k < 5 {
@@ -8476,7 +10746,7 @@ corpus! {
         v1 = 0.5 * v1 + 0.5 * fv3(v1);
         [v1 * v1, ((v1) * (v1) + 1.0).powf(0.75) + v1]
     }
-    gen_371(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_371 gen_371_jvp gen_371_vjp {
         let mut v1 = ((x[2]).max(-0.75_f64)).cos();
         v1 -= 0.5 * (f64::sin_cos((v1) * (v1)).1).tanh();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
@@ -8500,28 +10770,7 @@ corpus! {
         v1 += 0.3 * wv6.force(x[0]) + 0.1 * Wheel::grip(&wv6, v1);
         [v1 * v1, x[0] - v1 + v1]
     }
-    gen_372(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((x[2]) * (x[0]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (1.5_f64) + (0.3_f64) * (v1)).tanh();
-            k += 1;
-        }
-        let mut v2 = 0.5_f64 + v1 - ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75);
-        let mut v3 = ((y) * (v1)) * (y + 0.3_f64);
-        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v2 += ((v3).abs() + (v1).atan()).tanh(),
-            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        let zv5 = (v1).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        let mut v6 = 1.0 / (1.0 + ((1.5_f64) * (v2)) * ((1.5_f64) * (v2)));
-        v2 * v3 + (2.0_f64).tanh()
-    }
-    gen_373(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_373 gen_373_jvp gen_373_vjp {
         let mut v1 = ((x[1]).max(0.3_f64)) / (1.0 + ((x[1]) * (x[2])) * ((x[1]) * (x[2])));
         let wv2 = Wheel { c: 1.5 + (((v1).mul_add(-0.75_f64, 0.25)).cos()).tanh(), steered: true };
         v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
@@ -8535,113 +10784,7 @@ corpus! {
         v1 = (x[1] + x[1] - (-0.75_f64) / (1.0 + (y) * (y))).tanh();
         [v4 * v1, (v4) / (1.0 + (x[2]) * (x[2])) + v4]
     }
-    gen_374(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((y) * (y) + 1.0).ln()) * (y - x[1]);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = if ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75) < (v1) * (2.0_f64) { (v1 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) } else { ((v1) * (x[1])).abs() };
-        v1 -= 0.5 * ((v3).abs() + (v3) * (-0.75_f64)).sin();
-        v3 * v1 + (v1).tanh()
-    }
-    gen_375(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[2])) * ((x[0]) * (x[2])) + 1.0).ln();
-        v1 = ((v1).cos() - v1 - v1).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh(),
-                1 => v1 -= 0.5 * (((0.3_f64) * (v1)).atan2(2.0)).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).tanh(),
-            }
-        }
-        v1 * v1 + (x[0]).tanh()
-    }
-    gen_376(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).powf(0.75);
-        let mut v2 = v1 - v1 - (x[1]) / (1.0 + (v1) * (v1));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v2 = 0.5 * v2 + 0.25 * (xi * v2).atan2(2.0) + 0.1 * i as f64;
-            if v2 > 1.2 {
-                break;
-            }
-        }
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v2 + (x[1]) / (1.0 + (y) * (y))
-    }
-    gen_377(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).sin();
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((v1) * (v1) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1));
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = if y - v1 < f64::sin_cos(v1).1 { ((v1).mul_add(0.3_f64, 0.25)) / (1.0 + ((y) * (y)) * ((y) * (y))) } else { (((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (x[1] - y) * (x[1] - y)) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((((x[2]) * (x[2]) + 1.0).ln()) * (((x[2]) * (x[2]) + 1.0).ln()) + 1.0).ln()).sin();
-            k += 1;
-        }
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.5_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v3 * v1 + (y).tanh().exp()
-    }
-    gen_378(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]).atan()) * ((x[2]).atan()) + 1.0).ln();
-        let mut v2 = if v1 + v1 < 0.3_f64 + y { 0.3_f64 + v1 - (v1).tanh().powi(2) } else { -0.75_f64 - v1 + 2.0_f64 - y };
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[2]).tanh().powi(2)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let mut v4 = (x[1] - v2).tanh().exp();
-        let mut v5 = x;
-        v5[1] = ((y).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + v1 + y).sin();
-        v5[2] += v5[1] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        for i in 0..3 {
-            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).ln();
-        }
-        v1 * v6 + (v1) / (1.0 + (v4) * (v4))
-    }
-    gen_379(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_379 gen_379_jvp gen_379_vjp {
         let mut v1 = (((x[1]) * (x[1]) + 1.0).sqrt()) / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)));
         v1 += ((((v1).max(-0.75_f64)) * ((v1).max(-0.75_f64)) + 1.0).ln()).atan();
         let mut v2 = x;
@@ -8656,48 +10799,7 @@ corpus! {
         }
         [v1 * v3, (v3) * (v1) + v1]
     }
-    gen_380(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[1]) + 1.0).ln() + x[1] - x[2];
-        let mut v2 = x;
-        v2[2] = ((v1) * (v1) - (v1).tanh().exp()).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).mul_add(0.3_f64, 0.25);
-        }
-        let mut v4 = x;
-        v4[2] = ((((v3) * (v3) + 1.0).ln()).tanh().exp()).sin();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let wv6 = Wheel { c: 1.5 + ((((y) * (y) + 1.0).powf(0.75)).atan()).atan(), steered: false };
-        v5 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v5);
-        if (v5).tanh().exp() > (0.5_f64).tanh().powi(2) {
-            v5 -= 0.5 * ((y) * (v1) + ((v3) * (v3) + 1.0).ln()).tanh();
-        } else {
-            v1 -= 0.5 * ((x[1] - v3) / (1.0 + ((v3) * (v1)) * ((v3) * (v1)))).tanh();
-        }
-        v3 * v1 + v1 + v1
-    }
-    gen_381(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[2])) * (1.0 / (1.0 + (x[1]) * (x[1])));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        let fv2 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((y - v1) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let mut v5 = if y + v1 < (2.0_f64).hypot(1.0) { ((2.0_f64).cos()).tanh().exp() } else { ((v1).max(0.5_f64)).atan() };
-        v1 * v5 + (v1).tanh()
-    }
-    gen_382(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_382 gen_382_jvp gen_382_vjp {
         let mut v1 = ((x[1]) * (x[1])).tanh();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -8716,240 +10818,7 @@ corpus! {
         }
         [v1 * v1, v1 + v1 + v1]
     }
-    gen_383(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y - x[0]).tanh();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        let mut v2 = (v1 + y).cos();
-        let mut v3 = x;
-        v3[0] = (1.0 / (1.0 + (v2 + v1) * (v2 + v1))).tanh();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let kv5 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v4 += ((y - x[0]).atan()).sin(),
-            m if x[m] > v1 => v4 = 0.5 * v4 + 0.25 * x[m],
-            m => v4 -= 0.25 * x[m] * (v4).tanh(),
-        }
-        for i in 0..3 {
-            match i {
-                0 => v4 += ((v1 + v4).hypot(1.0)).atan(),
-                1 => v4 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()) * ((x[0]).sin())).atan(),
-                _ => v4 *= 0.5 + 0.25 * (x[2] - v2 - (v2).tanh()).atan(),
-            }
-        }
-        v1 * v2 + (y).atan2(2.0)
-    }
-    gen_384(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + x[1] + (x[2]) * (x[0]);
-        if (v1) / (1.0 + (v1) * (v1)) > 1.0 / (1.0 + (x[1]) * (x[1])) {
-            v1 *= 0.5 + 0.25 * ((x[1]).tanh().exp() + (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + 0.5_f64 + 0.5_f64).atan();
-        }
-        v1 = ((x[2]) * (v1) - (v1) * (v1)).sin();
-        let mut v2 = (x[2] - v1) * (x[0] + v1);
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)).mul_add(0.3_f64, 0.25)).atan();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v2 = mix(v2, x[1]);
-        v1 * v1 + 1.0 / (1.0 + (1.5_f64) * (1.5_f64))
-    }
-    gen_385(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.5_f64).hypot(1.0) + (x[1]).tanh().exp();
-        let mut v2 = (std::f64::consts::FRAC_PI_4 - x[2]).abs();
-        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v2 += (f64::sin_cos(v2).1 + f64::sin_cos(v1).1).tanh(),
-            m if x[m] > x[2] => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v2).atan() - (v2).atan()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 += (((v1) * (v1)) / (1.0 + (v2 - v2) * (v2 - v2))).atan();
-        let mv5 = x.map(|v| (v + x[2]).atan());
-        v2 += 0.25 * mv5[2] * mv5[0];
-        let mut v6 = (v2 - v2) / (1.0 + ((v1).sin()) * ((v1).sin()));
-        let mut it = 0;
-        let rv7 = loop {
-            it += 1;
-            let next = 0.5 * v6 + 0.25 * (((y).tanh().exp()).cos()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v6 = next;
-        };
-        v6 += 0.5 * rv7;
-        v1 * v1 + v1 + x[2]
-    }
-    gen_386(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
-        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        if (v1).mul_add(0.3_f64, 0.25) > 1.2 {
-            return ((v1) / (1.0 + (v1) * (v1))) * (v1 - v1);
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).atan2(2.0)).cos()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v1 - v1 + 0.3_f64 + v1).sin();
-            k += 1;
-        }
-        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1) / (1.0 + (y) * (y))).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_387(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[1] + x[0] - x[0];
-        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).sqrt()).abs()).tanh(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = (y - v1).tanh().powi(2);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).tanh()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1).atan()).atan();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        let fv4 = |a: f64| (a * v1).sin();
-        v1 = 0.5 * v1 + 0.5 * fv4(v3);
-        v1 * v1 + v1 - x[2]
-    }
-    gen_388(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + y - (y) / (1.0 + (x[2]) * (x[2]));
-        v1 *= 0.5 + 0.25 * (((v1) * (v1)) * (v1 + v1)).atan();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).cos()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let fv3 = |a: f64| (a * v1).sin();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mv4 = x.map(|v| (v + v1).cos());
-        v1 += 0.25 * mv4[1] * mv4[0];
-        v1 * v1 + x[1] - v1
-    }
-    gen_389(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] - x[2] - 0.3_f64 - x[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).abs() - (v1) * (v1)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1).atan() - v1 + x[1]).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = ((x[2]) / (1.0 + (v1) * (v1))).atan2(2.0);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let mut v4 = x;
-        v4[1] = ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) + (v3) * (y)).sin();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 * v5 + v3 - x[0]
-    }
-    gen_390(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (y - x[1]) / (1.0 + ((x[1]).atan()) * ((x[1]).atan()));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (v1) * (v1)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let wv3 = Wheel { c: 1.5 + ((y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (y).tanh().powi(2)).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        v1 * v1 + (v1) / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_391(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]).cos() - (y) / (1.0 + (x[1]) * (x[1]));
-        let fv2 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
-        let mut v3 = (x[2]) / (1.0 + (v1) * (v1)) + v1 + v1;
-        let zv4 = (v3).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v3 + v3 - y
-    }
-    gen_392(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).sqrt()) * (-0.75_f64 + x[2]);
-        let fv2 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let fv3 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        v1 += (((v1).tanh().powi(2)) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))))).atan();
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).mul_add(1.5_f64, 0.25)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).atan();
-            k += 1;
-        }
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_393(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_393 gen_393_jvp gen_393_vjp {
         let mut v1 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
         for xi in x {
             v1 = v1 * 0.75 + (xi).cos() * 0.5;
@@ -8980,108 +10849,7 @@ corpus! {
         v2 = 0.5 * v2 + 0.5 * fv3(v1);
         [v2 * v1, (-0.75_f64) / (1.0 + (v1) * (v1)) + v2]
     }
-    gen_394(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).max(1.5_f64);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).sin();
-            k += 1;
-        }
-        let fv2 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
-        let fv3 = |a: f64| (a * x[1]).mul_add(0.5_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v1 += (f64::sin_cos((v1) * (y)).1).tanh();
-        let mut v4 = if y + v1 < 2.0_f64 - x[2] { ((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (y - v1).cos() };
-        v1 * v1 + x[0] - v1
-    }
-    gen_395(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (1.0 / (1.0 + (x[0]) * (x[0]))) * (1.0 / (1.0 + (x[0]) * (x[0]))));
-        let mut v2 = v1 - v1 - (y).cos();
-        let mv3 = x.map(|v| (v + v1).tanh());
-        v2 += 0.25 * mv3[0] * mv3[0];
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        let fv4 = |a: f64| (a * x[1]).atan();
-        v2 = 0.5 * v2 + 0.5 * fv4(v1);
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).tanh() * 0.5;
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v2) / (1.0 + (v1) * (v1)) + (v1) * (0.3_f64);
-            }
-        }
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).abs();
-        }
-        v1 * v1 + v2 - v1
-    }
-    gen_396(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (((y) * (y) + 1.0).ln()) * (((y) * (y) + 1.0).ln()));
-        if (v1) / (1.0 + (y) * (y)) > f64::sin_cos(v1).1 {
-            v1 = ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((y + v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan(),
-                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + ((y) * (y)) * ((y) * (y)))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (x[1])) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
-            }
-        }
-        let mv2 = x.map(|v| 1.0 / (1.0 + (v + std::f64::consts::FRAC_PI_4) * (v + std::f64::consts::FRAC_PI_4)));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        let mut v3 = x;
-        v3[1] = (((v1).max(2.0_f64)).sin()).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 += pacejka((v4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v5 = if (x[0]) / (1.0 + (x[1]) * (x[1])) < v4 + y { ((v4) * (v4) + 1.0).powf(0.75) - v1 + v4 } else { x[0] + v1 - (v1) * (v4) };
-        let mut k = 0;
-        while k < 3 {
-            v5 = 0.5 * v5 + 0.25 * ((x[0] - v4).abs()).tanh();
-            k += 1;
-        }
-        v5 * v5 + v5 + v5
-    }
-    gen_397(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos((x[0]) * (x[0])).1;
-        v1 += (((v1).atan2(2.0)) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2)))).atan();
-        let mut v2 = 1.0 / (1.0 + (v1 - v1) * (v1 - v1));
-        for i in 0..3 {
-            match i {
-                0 => v2 += ((0.5_f64 - y) * ((v1) * (v1))).sin(),
-                1 => v2 -= 0.5 * ((v1 - v2).hypot(1.0)).sin(),
-                _ => v2 *= 0.5 + 0.25 * (((1.5_f64) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh(),
-            }
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * (((v2 + y) * (v2 + y) + 1.0).sqrt()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        let mv4 = x.map(|v| (v + x[2]).atan());
-        v1 += 0.25 * mv4[0] * mv4[2];
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 - y) * ((v1) * (v2))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v2 * v2 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_398(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_398 gen_398_jvp gen_398_vjp {
         let mut v1 = (f64::sin_cos(x[1]).1) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -9091,58 +10859,7 @@ corpus! {
         v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
         [v1 * v1, (x[2]).mul_add(2.0_f64, 0.25) + v1]
     }
-    gen_399(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y).max(0.3_f64)) * ((y).max(0.3_f64)));
-        let [v2, v3] = rotate([v1, y], 0.3);
-        v1 = v2 - v3;
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64).abs())).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        let mut v5 = x;
-        v5[0] = ((v1) * (v1) + (0.3_f64).tanh().exp()).sin();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[2] - v1) * ((x[0]) / (1.0 + (x[2]) * (x[2])))).atan();
-            k += 1;
-        }
-        v1 * v6 + (v1).tanh().powi(2)
-    }
-    gen_400(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (x[1]) + 1.0 / (1.0 + (x[1]) * (x[1]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).tanh().powi(2) - (v1).sin()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv2 = x.map(|v| (v + x[1]).max(2.0_f64));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        v1 += (((v1) * (v1) + 1.0).powf(0.75) - y + v1).sin();
-        let mut v3 = ((v1).cos()).tanh();
-        v3 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + x[0] + x[0]).tanh();
-        v3 += (((y).hypot(1.0)).tanh().powi(2)).tanh();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v3) * (v1) - (v3) / (1.0 + (v1) * (v1))).sin(),
-                1 => v1 -= 0.5 * (v1 - v3 + (std::f64::consts::FRAC_PI_4) * (v3)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v3) * (v3))) / (1.0 + (((v3) * (v3) + 1.0).sqrt()) * (((v3) * (v3) + 1.0).sqrt()))).tanh(),
-            }
-        }
-        v1 * v1 + (x[0]) * (v3)
-    }
-    gen_401(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_401 gen_401_jvp gen_401_vjp {
         let mut v1 = ((x[1] + x[2]) * (x[1] + x[2]) + 1.0).ln();
         let mut it = 0;
         let rv2 = loop {
@@ -9196,29 +10913,7 @@ corpus! {
         }
         [v1 * v1, (v1) * (v1) + v1]
     }
-    gen_402(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (x[1] + y);
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((0.5_f64).atan2(2.0)).max(-0.75_f64)).atan(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * (v1 + v1)).atan();
-            k += 1;
-        }
-        if (v1) * (v1) > v1 - x[0] {
-            v1 *= 0.5 + 0.25 * ((x[1]) / (1.0 + (v1) * (v1)) + x[0] - v1).tanh();
-        } else {
-            v1 += (((std::f64::consts::FRAC_PI_4) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-        }
-        v1 = (((v1).max(1.5_f64)) * ((v1) * (v1))).sin();
-        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - v1 - v1;
-        v3 * v3 + (v3) / (1.0 + (0.5_f64) * (0.5_f64))
-    }
-    gen_403(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_403 gen_403_jvp gen_403_vjp {
         let mut v1 = ((x[1] - x[0]) * (x[1] - x[0]) + 1.0).ln();
         v1 -= 0.5 * (v1 + y - (y) / (1.0 + (v1) * (v1))).sin();
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
@@ -9235,34 +10930,7 @@ corpus! {
         v3 = v5 - v6;
         [v3 * v3, ((v3) * (v3) + 1.0).sqrt() + v3]
     }
-    gen_404(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] - x[0]) * (((x[0]) * (x[0]) + 1.0).sqrt());
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).atan()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        if (v1) * (y) > (0.5_f64) / (1.0 + (0.3_f64) * (0.3_f64)) {
-            v1 += ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
-        } else {
-            v1 -= 0.5 * ((0.5_f64) * (x[2]) + (v1).max(-0.75_f64)).tanh();
-        }
-        v1 * v1 + f64::sin_cos(x[1]).1
-    }
-    gen_405(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_405 gen_405_jvp gen_405_vjp {
         let mut v1 = ((y) * (y)).tanh().exp();
         let mut v2 = ((-0.75_f64).atan2(2.0)) * ((v1).mul_add(-0.75_f64, 0.25));
         let mut it = 0;
@@ -9285,7 +10953,7 @@ corpus! {
         let mut v6 = (((v2) * (v2) + 1.0).powf(0.75)).max(2.0_f64);
         [v2 * v2, (v6) * (v2) + v2]
     }
-    gen_406(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_406 gen_406_jvp gen_406_vjp {
         let mut v1 = (((y).tanh()) * ((y).tanh()) + 1.0).sqrt();
         let mut k = 0;
         while k < 3 {
@@ -9305,203 +10973,7 @@ corpus! {
         }
         [v2 * v2, 2.0_f64 + v2 + v2]
     }
-    gen_407(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.5_f64 - x[1] + (x[2]) * (x[0]);
-        let mv2 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        v1 -= 0.5 * (((v1) * (y)) * (x[1] - y)).sin();
-        let mut v3 = v1 - v1 - (x[2]) / (1.0 + (v1) * (v1));
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (y).sin() + v3 - v3;
-            }
-        }
-        v1 -= 0.5 * (((0.3_f64) * (v1)) * (v1 - v3)).atan();
-        v1 * v1 + (v3).atan()
-    }
-    gen_408(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((y) * (y) + 1.0).sqrt()).max(0.5_f64);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - x[0]).max(0.3_f64)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).sin()).tanh();
-            k += 1;
-        }
-        v1 *= 0.5 + 0.25 * (x[2] + v1 - v1 + v1).sin();
-        let mut v2 = x;
-        v2[0] = ((((v1) * (v1) + 1.0).ln()) / (1.0 + (((y) * (y) + 1.0).powf(0.75)) * (((y) * (y) + 1.0).powf(0.75)))).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (y) * (y))) * ((v3).atan2(2.0))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let wv5 = Wheel { c: 1.5 + (((x[2]) * (v1)) / (1.0 + ((v3).tanh().exp()) * ((v3).tanh().exp()))).sin(), steered: false };
-        v3 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v3);
-        v3 * v3 + (x[2]).cos()
-    }
-    gen_409(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos((-0.75_f64) * (x[1])).1;
-        let mut v2 = (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt();
-        v2 *= 0.5 + 0.25 * ((1.5_f64) / (1.0 + (v1) * (v1)) + (x[1]).atan()).sin();
-        let mut v3 = (v2 - v2).abs();
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((x[1]).atan2(2.0)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
-                1 => v2 -= 0.5 * ((v2 + x[1]).mul_add(-0.75_f64, 0.25)).atan(),
-                _ => v2 *= 0.5 + 0.25 * (1.0 / (1.0 + (f64::sin_cos(v3).1) * (f64::sin_cos(v3).1))).tanh(),
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(1.5_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let [v4, v5] = rotate([v3, v3], 0.3);
-        v3 = v4 - v5;
-        v2 * v1 + (v2) * (v3)
-    }
-    gen_410(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).max(0.5_f64)).abs();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - x[1]) / (1.0 + ((v1).cos()) * ((v1).cos()))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if y - x[0] > 1.2 {
-            return v1 - v1 - (0.5_f64).max(-0.75_f64);
-        }
-        let mv3 = x.map(|v| ((v + 0.5_f64) * (v + 0.5_f64) + 1.0).ln());
-        v1 += 0.25 * mv3[1] * mv3[1];
-        v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).tanh();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (y + v1 + y - v1).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += ((v1 - x[0]).abs()).tanh();
-        v1 * v1 + (1.5_f64).atan()
-    }
-    gen_411(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (y) - ((x[1]) * (x[1]) + 1.0).ln();
-        if (x[1]) / (1.0 + (v1) * (v1)) > 1.2 {
-            return ((v1 + y) * (v1 + y) + 1.0).ln();
-        }
-        let mut v2 = if (y) * (x[2]) < (y).max(-0.75_f64) { (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) } else { (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75) };
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((v1) / (1.0 + (v2) * (v2)) - (v2) * (v1)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((-0.75_f64) * (v1) - v1 - x[2]).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v2) / (1.0 + (x[2]) * (x[2])) + v1 + v1).tanh(),
-                1 => v1 -= 0.5 * (1.0 / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((y) * (v1) + (v1).sin()).tanh(),
-            }
-        }
-        let mut v5 = (v2).tanh() + 0.5_f64 - v1;
-        v1 * v5 + x[2] + y
-    }
-    gen_412(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[0] - x[2] + x[0];
-        if (x[1]) / (1.0 + (v1) * (v1)) > v1 - v1 {
-            v1 -= 0.5 * (((v1) * (v1)) / (1.0 + (v1 - 1.5_f64) * (v1 - 1.5_f64))).sin();
-        } else {
-            v1 -= 0.5 * (((x[1]).atan2(2.0)) * (f64::sin_cos(y).1)).sin();
-        }
-        let wv2 = Wheel { c: 1.5 + (((y).abs()) * ((-0.75_f64) / (1.0 + (v1) * (v1)))).sin(), steered: false };
-        v1 += 0.3 * wv2.force(2.0_f64) + 0.1 * Wheel::grip(&wv2, v1);
-        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mv4 = x.map(|v| (v + v1).abs());
-        v1 += 0.25 * mv4[1] * mv4[2];
-        let mut v5 = (y + v1).tanh();
-        v5 * v1 + (v1) / (1.0 + (v5) * (v5))
-    }
-    gen_413(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[0] - x[0];
-        let mut v2 = ((v1) * (v1)).tanh().powi(2);
-        let mv3 = x.map(|v| ((v + -0.75_f64) * (v + -0.75_f64) + 1.0).sqrt());
-        v1 += 0.25 * mv3[0] * mv3[1];
-        let mut v4 = ((v2) * (y)).atan();
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v4) / (1.0 + (y) * (y))).abs()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        let mut k = 0;
-        while k < 3 {
-            v4 = 0.5 * v4 + 0.25 * ((x[1]).max(0.3_f64) + (x[1]) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
-            k += 1;
-        }
-        let mut v6 = ((v2) / (1.0 + (0.3_f64) * (0.3_f64))).cos();
-        v2 * v2 + (0.5_f64).tanh().exp()
-    }
-    gen_414(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]).max(1.5_f64) + x[0] + x[0];
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((x[1]) * (x[1]) + 1.0).ln() - v1 - v1).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mv3 = x.map(|v| (v + v1).abs());
-        v1 += 0.25 * mv3[2] * mv3[1];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + -0.75_f64 + v1
-    }
-    gen_415(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_415 gen_415_jvp gen_415_vjp {
         let mut v1 = (((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
         let mut v2 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).cos();
         if 1.0 / (1.0 + (y) * (y)) > (x[1]).hypot(1.0) {
@@ -9514,93 +10986,7 @@ corpus! {
         v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
         [v1 * v1, y + v2 + v1]
     }
-    gen_416(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] - x[1]) / (1.0 + ((x[1]) * (1.5_f64)) * ((x[1]) * (1.5_f64)));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((x[2]) * (x[2]) + 1.0).sqrt()) * ((y).abs())).atan(),
-                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - v1 - (v1) * (v1)).tanh(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((x[0]) / (1.0 + (v1) * (v1))) * (((v1) * (v1) + 1.0).sqrt())).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + (x[1]).tanh().powi(2)
-    }
-    gen_417(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (x[2])) / (1.0 + (x[0] - x[0]) * (x[0] - x[0]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).max(0.3_f64)).tanh()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[0] + v1).tanh()).atan(),
-                1 => v1 -= 0.5 * ((y) * (v1) - (x[1]).max(std::f64::consts::FRAC_PI_4)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (v1 + v1 + x[0] - v1).tanh(),
-            }
-        }
-        if v1 + 0.3_f64 > 1.0 / (1.0 + (v1) * (v1)) {
-            v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)) * ((v1) * (v1))).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).ln()).sin();
-        }
-        let fv3 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let wv4 = Wheel { c: 1.5 + ((v1 - y).cos()).atan(), steered: false };
-        v1 += 0.3 * wv4.force(-0.75_f64) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 * v1 + v1 + v1
-    }
-    gen_418(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((std::f64::consts::FRAC_PI_4 - x[2]) * (std::f64::consts::FRAC_PI_4 - x[2]) + 1.0).ln();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
-        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
-        let mut v3 = if (v1) * (v1) < v1 + v1 { ((x[2]).atan()).cos() } else { (x[0]) / (1.0 + (v1) * (v1)) - (v1) * (v1) };
-        v1 * v3 + 1.0 / (1.0 + (v1) * (v1))
-    }
-    gen_419(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] - x[2] + (x[0]) / (1.0 + (x[0]) * (x[0]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + (y) / (1.0 + (v1) * (v1))).atan();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        v1 * v1 + (v1).atan2(2.0)
-    }
-    gen_420(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_420 gen_420_jvp gen_420_vjp {
         let mut v1 = (((1.5_f64) * (1.5_f64) + 1.0).ln()).hypot(1.0);
         let mut v2 = v1 - v1 - 1.0 / (1.0 + (2.0_f64) * (2.0_f64));
         let mut k = 0;
@@ -9632,96 +11018,7 @@ corpus! {
         let mut v3 = 0.3_f64 - v2 + v2 - v2;
         [v2 * v2, (v1) * (y) + v2]
     }
-    gen_421(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).tanh().powi(2);
-        let mv2 = x.map(|v| (v + x[1]).max(2.0_f64));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((v1) * (v1) - (v1).max(1.5_f64)).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) * ((x[0]) / (1.0 + (0.5_f64) * (0.5_f64)))).atan();
-            k += 1;
-        }
-        if v1 + v1 > (v1) * (v1) {
-            v1 *= 0.5 + 0.25 * ((v1) * (-0.75_f64) - (0.3_f64).atan()).tanh();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + ((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)))).atan(),
-                1 => v1 -= 0.5 * ((x[0] + y) * ((y).abs())).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[0]) * (x[0]))) * (v1 + v1)).atan(),
-            }
-        }
-        v1 * v1 + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))
-    }
-    gen_422(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) * (y)) * (0.3_f64 - y);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + x[1]) * ((v1) / (1.0 + (v1) * (v1)))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        let mut v3 = (((v1) * (v1) + 1.0).ln()) * (v1 - v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((2.0_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((v3).atan2(2.0)) * ((v3).atan2(2.0)))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v3 * v3 + (x[0]) * (v3)
-    }
-    gen_423(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) + (x[0]).tanh().exp();
-        v1 += ((v1 - x[2]) / (1.0 + (v1 + x[1]) * (v1 + x[1]))).sin();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1).hypot(1.0)) * ((v1) / (1.0 + (v1) * (v1)))).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + (v1).atan()
-    }
-    gen_424(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_424 gen_424_jvp gen_424_vjp {
         let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((y) * (x[2])) * ((y) * (x[2])));
         let mut v2 = x;
         v2[0] = ((x[2] - v1).tanh()).sin();
@@ -9742,136 +11039,7 @@ corpus! {
         }
         [v1 * v3, (v3) / (1.0 + (v3) * (v3)) + v1]
     }
-    gen_425(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[2]).hypot(1.0);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - x[0]) / (1.0 + (y - v1) * (y - v1))).tanh();
-            k += 1;
-        }
-        let mut v2 = x;
-        v2[2] = (((-0.75_f64) / (1.0 + (v1) * (v1))).mul_add(-0.75_f64, 0.25)).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = ((v3) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])));
-        v3 * v1 + v4 - v4
-    }
-    gen_426(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y).atan2(2.0)) / (1.0 + ((x[2]) / (1.0 + (x[2]) * (x[2]))) * ((x[2]) / (1.0 + (x[2]) * (x[2]))));
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((0.3_f64 + v1).atan()).atan();
-            k += 1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (std::f64::consts::FRAC_PI_4)).tanh()).sin(),
-                1 => v1 -= 0.5 * (v1 + v1 - v1 - v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 - x[0]) * ((y) / (1.0 + (v1) * (v1)))).sin(),
-            }
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((2.0_f64) * (v1)) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).tanh(),
-            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).sin()) / (1.0 + (x[1] - v1) * (x[1] - v1))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + x[0] - x[0]
-    }
-    gen_427(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (0.5_f64)) * ((y).tanh().exp());
-        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut v3 = x;
-        v3[1] = (((((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)) + 1.0).sqrt()).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = if (x[2]) * (v4) < v4 - v4 { (x[1]) / (1.0 + (v4) * (v4)) - (v1).tanh().exp() } else { v1 + 0.5_f64 + v1 + x[0] };
-        let mut k = 0;
-        while k < 5 {
-            v5 = 0.75 * v5 + 0.25 * (((v1).cos()) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
-            k += 1;
-            if v5 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + (v5).tanh()
-    }
-    gen_428(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - x[1]) * (((x[1]) * (x[1]) + 1.0).sqrt());
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
-            k += 1;
-        }
-        v1 += (x[1] - v1 - (x[0]) * (v1)).sin();
-        let mut v2 = (2.0_f64) * (x[1]) + v1 + y;
-        v1 * v2 + v2 + 2.0_f64
-    }
-    gen_429(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[2] - ((x[1]) * (x[1]) + 1.0).powf(0.75);
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        v1 = ((v1).mul_add(-0.75_f64, 0.25) - (0.3_f64).tanh()).tanh();
-        v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
-        let mv4 = x.map(|v| (v + y).tanh().exp());
-        v1 += 0.25 * mv4[2] * mv4[1];
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_430(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
-        let mut v2 = x;
-        v2[1] = (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = (x[0]) * (std::f64::consts::FRAC_PI_4) + (v3) * (y);
-        if (1.5_f64).max(0.5_f64) > v4 + y {
-            v3 -= 0.5 * (f64::sin_cos((y).cos()).1).sin();
-        }
-        v3 * v1 + (v4).mul_add(2.0_f64, 0.25)
-    }
-    gen_431(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).tanh()) * ((x[0]).abs());
-        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).ln()).mul_add(2.0_f64, 0.25)).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1) * (v1) - x[0] - v1).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).sin()) / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).atan(),
-                1 => v1 -= 0.5 * ((((y) * (y) + 1.0).powf(0.75)).sin()).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) - (v1) * (v1)).sin(),
-            }
-        }
-        let fv5 = |a: f64| (a * v1).tanh();
-        v1 = 0.5 * v1 + 0.5 * fv5(v1);
-        let fv6 = |a: f64| (a * v1).max(0.3_f64);
-        v1 = 0.5 * v1 + 0.5 * fv6(v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 + x[1]).cos()).atan();
-            k += 1;
-        }
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_432(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_432 gen_432_jvp gen_432_vjp {
         let mut v1 = x[2] - x[1] + x[1] - x[1];
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
@@ -9891,7 +11059,7 @@ corpus! {
         }
         [v3 * v3, (v4).cos() + v3]
     }
-    gen_433(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_433 gen_433_jvp gen_433_vjp {
         let mut v1 = ((x[1]).atan()).cos();
         let mut v2 = (x[0] - v1).cos();
         for (i, &xi) in x.iter().enumerate() {
@@ -9914,33 +11082,7 @@ corpus! {
         let mut v7 = v6[0] + v6[1] * v6[2];
         [v2 * v1, (y) / (1.0 + (v2) * (v2)) + v2]
     }
-    gen_434(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y).tanh().powi(2)).hypot(1.0);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let wv2 = Wheel { c: 1.5 + ((y + y) * (f64::sin_cos(v1).1)).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((-0.75_f64) * (v1) + (x[0]).mul_add(2.0_f64, 0.25)).sin();
-            k += 1;
-        }
-        v1 * v1 + (v1).max(2.0_f64)
-    }
-    gen_435(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_435 gen_435_jvp gen_435_vjp {
         let mut v1 = (1.5_f64) / (1.0 + (x[1]) * (x[1])) + x[0] - x[1];
         let mut v2 = (((v1).sin()) * ((v1).sin()) + 1.0).sqrt();
         let [v3, v4] = rotate([v1, v2], 0.3);
@@ -9952,65 +11094,7 @@ corpus! {
         }
         [v1 * v1, (v2).hypot(1.0) + v1]
     }
-    gen_436(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).atan2(2.0);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v2 = x;
-        v2[2] = ((v1).hypot(1.0) + y + x[1]).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        for xi in x {
-            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).max(std::f64::consts::FRAC_PI_4)).sum::<f64>() * 0.25;
-        let mut v4 = ((v1) / (1.0 + (y) * (y))) * (y - x[1]);
-        v1 * v3 + (v1).tanh().powi(2)
-    }
-    gen_437(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).sin()) / (1.0 + (x[0] - x[2]) * (x[0] - x[2]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 + x[1])).tanh();
-            k += 1;
-        }
-        let mut v2 = ((1.5_f64).tanh().exp()).cos();
-        v2 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v2).tanh()).sin()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 = (((y).cos()) / (1.0 + ((v2).tanh()) * ((v2).tanh()))).atan();
-        let mut v4 = (v1 - x[1]) * (((x[0]) * (x[0]) + 1.0).ln());
-        v2 * v2 + y + v2
-    }
-    gen_438(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_438 gen_438_jvp gen_438_vjp {
         let mut v1 = (x[2]).cos() + (x[0]) / (1.0 + (x[1]) * (x[1]));
         v1 = ((v1 + x[2]) * (v1 + v1)).tanh();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
@@ -10020,7 +11104,7 @@ corpus! {
         v1 = 0.5 * v1 + 0.5 * fv3(v1);
         [v1 * v1, (v1) * (v1) + v1]
     }
-    gen_439(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_439 gen_439_jvp gen_439_vjp {
         let mut v1 = ((x[0]) * (x[1])).hypot(1.0);
         let mut k = 0;
         while k < 5 {
@@ -10056,80 +11140,7 @@ corpus! {
         }
         [v1 * v3, v3 + x[1] + v1]
     }
-    gen_440(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]) * (x[1]) + x[1] + x[0];
-        let wv2 = Wheel { c: 1.5 + ((v1 - 2.0_f64).tanh().powi(2)).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v3 = ((2.0_f64).abs()).tanh();
-        v3 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        v3 -= 0.5 * ((y) * (v1) + 1.0 / (1.0 + (x[1]) * (x[1]))).sin();
-        let mut v4 = x;
-        v4[0] = (((x[0]) * (x[2])) / (1.0 + (v3 + 0.3_f64) * (v3 + 0.3_f64))).atan();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v1 * v5 + (x[0]) * (v5)
-    }
-    gen_441(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]).tanh() - x[2] - x[0];
-        let wv2 = Wheel { c: 1.5 + ((1.5_f64) / (1.0 + (x[1]) * (x[1])) + (v1) * (v1)).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = (v1 - x[2]) * (x[1] - v1);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((x[0]).max(2.0_f64)).cos()).sin(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let mut v5 = ((v3) * (x[0])) * (0.5_f64 + 0.3_f64);
-        for xi in x {
-            v5 = v5 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
-        }
-        v1 * v3 + (v5) * (v5)
-    }
-    gen_442(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) * (x[1])) * ((x[2]) * (x[0]));
-        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()).tanh()).tanh();
-        let mut v2 = if v1 - x[0] < ((v1) * (v1) + 1.0).powf(0.75) { (v1).atan2(2.0) + v1 - v1 } else { ((x[2] - v1) * (x[2] - v1) + 1.0).ln() };
-        v2 *= 0.5 + 0.25 * ((v2).hypot(1.0) - v2 + x[1]).tanh();
-        v2 * v2 + 0.3_f64 - v1
-    }
-    gen_443(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) * (x[1])) / (1.0 + ((x[2]).tanh()) * ((x[2]).tanh()));
-        let mut v2 = x;
-        v2[2] = ((y) / (1.0 + (y) * (y)) + v1 + v1).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).tanh().powi(2)).atan();
-            k += 1;
-        }
-        for i in 0..3 {
-            if x[i] * v3 > 1.1 {
-                return ((x[1]) * (v3)) * ((v1) * (y));
-            }
-        }
-        let mut v4 = if 0.5_f64 - v3 < (v3) / (1.0 + (x[1]) * (x[1])) { ((v3) / (1.0 + (2.0_f64) * (2.0_f64))) / (1.0 + (x[0] + v3) * (x[0] + v3)) } else { (v1 - x[0]) * ((v1) / (1.0 + (v1) * (v1))) };
-        let mut v5 = (0.5_f64).tanh() - v1 + v1;
-        v5 * v3 + (y).abs()
-    }
-    gen_444(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_444 gen_444_jvp gen_444_vjp {
         let mut v1 = (2.0_f64 + x[1]).tanh();
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).cos();
@@ -10148,178 +11159,7 @@ corpus! {
         v1 += 0.25 * mv2[2] * mv2[1];
         [v1 * v1, v1 - v1 + v1]
     }
-    gen_445(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[0] - x[2] - x[0];
-        if (v1).tanh().exp() > (x[0]) * (v1) {
-            v1 *= 0.5 + 0.25 * (((x[2]) * (x[2])) / (1.0 + ((x[1]) * (y)) * ((x[1]) * (y)))).atan();
-        } else {
-            v1 += (((x[0] - x[2]) * (x[0] - x[2]) + 1.0).powf(0.75)).tanh();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(-0.75_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
-        let wv2 = Wheel { c: 1.5 + ((1.5_f64 - v1) * ((v1).atan())).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = if (y) / (1.0 + (v1) * (v1)) < ((0.3_f64) * (0.3_f64) + 1.0).ln() { (-0.75_f64 - y) * ((0.3_f64).tanh()) } else { (v1).abs() - x[0] - x[0] };
-        v1 * v1 + y - v1
-    }
-    gen_446(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (y) - (x[1]) * (x[1]);
-        let mut v2 = (y) * (2.0_f64) + (v1) * (v1);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * (((v2) / (1.0 + (x[0]) * (x[0]))).hypot(1.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        if (v1) / (1.0 + (v1) * (v1)) > (v1) * (v2) {
-            v1 += ((v2) * (v1) + (x[2]) * (v2)).atan();
-        } else {
-            v2 *= 0.5 + 0.25 * (((v2) / (1.0 + (v2) * (v2))).abs()).atan();
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v2 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v2 + v2) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
-            k += 1;
-        }
-        v2 * v1 + (v1) * (v2)
-    }
-    gen_447(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] - x[1] + x[1] - x[0];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).hypot(1.0)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let mv2 = x.map(|v| (v + 0.5_f64).mul_add(2.0_f64, 0.25));
-        v1 += 0.25 * mv2[0] * mv2[1];
-        v1 = ((v1 + y).atan2(2.0)).atan();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1).atan2(2.0)).atan(),
-                1 => v1 -= 0.5 * (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (0.3_f64 + v1 - (-0.75_f64) / (1.0 + (v1) * (v1))).tanh(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        if x[2] + v1 > v1 + y {
-            v1 -= 0.5 * (((v1).atan()) * ((v1).sin())).sin();
-        } else {
-            v1 -= 0.5 * ((0.3_f64 + x[0]) * (v1 + v1)).tanh();
-        }
-        v1 * v1 + f64::sin_cos(v1).1
-    }
-    gen_448(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((y) * (x[2])) * ((y) * (1.5_f64));
-        let mut v2 = if (v1) * (v1) < (v1).tanh().powi(2) { (0.3_f64) * (v1) - (x[2]) / (1.0 + (y) * (y)) } else { ((v1) / (1.0 + (y) * (y))) / (1.0 + (x[2] + std::f64::consts::FRAC_PI_4) * (x[2] + std::f64::consts::FRAC_PI_4)) };
-        let mv3 = x.map(|v| f64::sin_cos(v + x[2]).1);
-        v2 += 0.25 * mv3[1] * mv3[1];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (x[0]) * (x[0])) + y - x[2]).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv4 = x.map(|v| (v + v2).hypot(1.0));
-        v1 += 0.25 * mv4[1] * mv4[1];
-        let mv5 = x.map(|v| (v + v2).atan());
-        v2 += 0.25 * mv5[0] * mv5[0];
-        v2 * v2 + (2.0_f64) * (v2)
-    }
-    gen_449(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (x[1]) + x[2] - x[1];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let mut v2 = v1 + x[1] + (x[0]) * (x[0]);
-        let mut v3 = x;
-        v3[0] = (((v2).tanh().powi(2)) * (v2 + v1)).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = x;
-        v5[1] = (((v4) / (1.0 + (v2) * (v2))).cos()).sin();
-        v5[2] += v5[1] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v2 * v1 + (v6).atan2(2.0)
-    }
-    gen_450(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (2.0_f64).hypot(1.0) + (x[2]) / (1.0 + (y) * (y));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((x[2]).tanh().exp()).tanh()).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y) * (0.5_f64)).hypot(1.0)).sin(),
-                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((y).atan2(2.0)) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))))).atan(),
-            }
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(((v1) * (v1) + 1.0).powf(0.75)).1).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + v1 - y - v1).tanh(),
-                1 => v1 -= 0.5 * ((v1) * (v1) - (v1).mul_add(0.3_f64, 0.25)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).tanh().powi(2)) * (x[0] + v1)).tanh(),
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        v1 * v1 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_451(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (-0.75_f64) / (1.0 + (y) * (y)) + x[2] - x[0];
-        let mut v2 = if v1 - v1 < (v1) * (0.3_f64) { (v1 + v1).tanh().powi(2) } else { ((v1).atan2(2.0)) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0])))) };
-        let mv3 = x.map(|v| f64::sin_cos(v + y).1);
-        v2 += 0.25 * mv3[2] * mv3[0];
-        let [v4, v5] = rotate([v1, v2], 0.3);
-        v1 = v4 - v5;
-        v1 * v1 + (x[2]) / (1.0 + (v2) * (v2))
-    }
-    gen_452(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_452 gen_452_jvp gen_452_vjp {
         let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * (0.5_f64 + x[1]);
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
@@ -10346,339 +11186,7 @@ corpus! {
         }
         [v5 * v5, (v5) * (v6) + v5]
     }
-    gen_453(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (x[0] + x[2]) * (x[0] + x[2]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.5_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y).abs()).cos()).atan();
-            k += 1;
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_454(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).cos()) * ((x[0]).abs());
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(0.3_f64) * 0.5;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).max(0.3_f64)).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) * (2.0_f64) + (x[2]) / (1.0 + (v1) * (v1))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += ((v1 - v1).atan2(2.0)).tanh();
-        if (0.5_f64) / (1.0 + (x[1]) * (x[1])) > ((v1) * (v1) + 1.0).powf(0.75) {
-            v1 *= 0.5 + 0.25 * ((x[0]).tanh().exp() - v1 + v1).tanh();
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 + y - v1 - y).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_455(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[0] + x[2] - x[0] - x[1];
-        if v1 - v1 > x[2] + v1 {
-            v1 -= 0.5 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-        } else {
-            v1 += (y + v1 + (v1).atan()).tanh();
-        }
-        let wv2 = Wheel { c: 1.5 + ((x[0] - x[2]).cos()).atan(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[0]) * (v1)) * (-0.75_f64 - v1)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(std::f64::consts::FRAC_PI_4);
-        }
-        v1 * v1 + (v1) * (y)
-    }
-    gen_456(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((1.5_f64) / (1.0 + (x[0]) * (x[0]))).cos();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1).hypot(1.0)).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)).mul_add(0.3_f64, 0.25)).sin();
-            k += 1;
-        }
-        let fv3 = |a: f64| (a * x[1]).max(-0.75_f64);
-        v1 = 0.5 * v1 + 0.5 * fv3(2.0_f64);
-        let mut v4 = ((1.5_f64) / (1.0 + (y) * (y))).abs();
-        if (y).tanh().powi(2) > 1.2 {
-            return (x[0]) / (1.0 + (x[0]) * (x[0])) + v1 + v1;
-        }
-        for i in 0..3 {
-            v4 = 0.5 * v4 + (x[i] * v4).atan();
-        }
-        v4 * v4 + (x[1]).tanh()
-    }
-    gen_457(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + (std::f64::consts::FRAC_PI_4 + x[0]) * (std::f64::consts::FRAC_PI_4 + x[0]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1).mul_add(0.5_f64, 0.25)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((y).atan() + x[0] - v1).atan(),
-                1 => v1 -= 0.5 * (((v1).tanh()) / (1.0 + (v1 + y) * (v1 + y))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((0.3_f64).atan()) * (v1 + x[1])).atan(),
-            }
-        }
-        v1 -= 0.5 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).tanh();
-        let mut v2 = x;
-        v2[0] = (((y).sin()) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)))).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * ((v1) * (v1) + ((x[0]) * (x[0]) + 1.0).sqrt()).tanh();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        v1 * v3 + 1.0 / (1.0 + (y) * (y))
-    }
-    gen_458(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]) * (x[2] + x[1]);
-        let mut v2 = y + v1 + f64::sin_cos(v1).1;
-        let mut v3 = (y) * (v1) + ((v1) * (v1) + 1.0).ln();
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((-0.75_f64) * (x[1])).abs()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * (((v2).sin()) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).sin();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        let mut v5 = x[0] + v1 - v1 - y;
-        v2 * v3 + x[0] + y
-    }
-    gen_459(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[2])).max(std::f64::consts::FRAC_PI_4);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[0] + v1) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
-            k += 1;
-        }
-        let mut v2 = if v1 + y < (v1).tanh().powi(2) { ((v1 + x[0]) * (v1 + x[0]) + 1.0).sqrt() } else { (v1) * (1.5_f64) + ((x[0]) * (x[0]) + 1.0).sqrt() };
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((v1 - x[1]) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)))).tanh();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v2 += ((v1 - v1) / (1.0 + (v1 - v2) * (v1 - v2))).sin(),
-                1 => v2 -= 0.5 * (v2 + v1 + v1 - x[1]).tanh(),
-                _ => v2 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (y) * (y))) / (1.0 + (v1 + v2) * (v1 + v2))).sin(),
-            }
-        }
-        v2 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        v1 * v2 + 1.5_f64 + v1
-    }
-    gen_460(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) * (x[1])).tanh().exp();
-        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let wv2 = Wheel { c: 1.5 + (((v1).cos()) * ((v1) * (v1))).sin(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = if x[0] - v1 < v1 + v1 { (v1) * (v1) - (x[1]) * (v1) } else { (v1) * (2.0_f64) + y - v1 };
-        let mv4 = x.map(|v| (v + v3).abs());
-        v3 += 0.25 * mv4[0] * mv4[1];
-        let kv5 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v3 += (1.0 / (1.0 + ((v3).sin()) * ((v3).sin()))).atan(),
-            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        v3 = (((v1) * (v1)).hypot(1.0)).atan();
-        v3 * v3 + v1 + y
-    }
-    gen_461(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] + 1.5_f64 + x[2] + y;
-        v1 = ((y) / (1.0 + (v1) * (v1)) - (v1).tanh().powi(2)).atan();
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.5_f64, 0.25)).sum::<f64>() * 0.25;
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mv4 = x.map(|v| (v + x[1]).atan2(2.0));
-        v1 += 0.25 * mv4[1] * mv4[0];
-        v1 * v1 + v1 - x[0]
-    }
-    gen_462(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]).tanh();
-        let mv2 = x.map(|v| ((v + 0.5_f64) * (v + 0.5_f64) + 1.0).ln());
-        v1 += 0.25 * mv2[1] * mv2[2];
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v1 * v1 + (x[0]) * (x[2])
-    }
-    gen_463(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] - 0.5_f64) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
-        let fv2 = |a: f64| (a * v1).atan();
-        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
-        let mut v3 = ((std::f64::consts::FRAC_PI_4) * (v1)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))));
-        if f64::sin_cos(v1).1 > 1.2 {
-            return (1.0 / (1.0 + (v3) * (v3))) * ((v1) * (v1));
-        }
-        for xi in x {
-            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v3 -= 0.5 * (((v1).mul_add(1.5_f64, 0.25)) * ((v3) / (1.0 + (0.3_f64) * (0.3_f64)))).atan();
-        let mut v4 = ((x[1]).max(1.5_f64)) / (1.0 + (x[0] - v1) * (x[0] - v1));
-        v3 * v4 + (x[2]) / (1.0 + (v4) * (v4))
-    }
-    gen_464(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2] + std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25);
-        if f64::sin_cos(2.0_f64).1 > v1 + v1 {
-            v1 += ((((v1) * (v1) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (v1) * (v1)))).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh();
-        }
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1)))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + v1 - v1
-    }
-    gen_465(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]).tanh() - x[0] + std::f64::consts::FRAC_PI_4;
-        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) + 1.0 / (1.0 + (v1) * (v1))).atan(), steered: true };
-        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
-        if (0.3_f64) * (v1) > (std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25) {
-            v1 -= 0.5 * ((x[2] + std::f64::consts::FRAC_PI_4).tanh().powi(2)).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * (f64::sin_cos(f64::sin_cos(v1).1).1).sin();
-        }
-        if x[1] + v1 > 1.2 {
-            return (((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75)).abs();
-        }
-        v1 -= 0.5 * ((v1).hypot(1.0) + (v1) / (1.0 + (x[1]) * (x[1]))).atan();
-        v1 * v1 + (2.0_f64) * (v1)
-    }
-    gen_466(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).mul_add(-0.75_f64, 0.25)).sin();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).tanh(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = (v1 + v1) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
-        v1 -= 0.5 * (((v1).tanh().powi(2)) * ((x[1]) / (1.0 + (y) * (y)))).sin();
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (v1 - x[2] + (v3) / (1.0 + (v3) * (v3))).tanh();
-            k += 1;
-        }
-        let mv4 = x.map(|v| (v + x[2]).atan2(2.0));
-        v3 += 0.25 * mv4[0] * mv4[2];
-        for xi in x {
-            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let mut v5 = x;
-        v5[2] = ((v1 + y) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)))).atan();
-        v5[0] += v5[2] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v6 * v1 + x[2] + v3
-    }
-    gen_467(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_467 gen_467_jvp gen_467_vjp {
         let mut v1 = f64::sin_cos(x[2] + x[0]).1;
         v1 = (((x[2]) * (v1)) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).sin();
         let mut v2 = x;
@@ -10691,68 +11199,7 @@ corpus! {
         v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
         [v1 * v3, x[0] - v3 + v1]
     }
-    gen_468(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)) + 1.0).ln();
-        let fv2 = |a: f64| (a * x[1]).tanh();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[1] - x[1]).tanh()).atan(),
-                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + (v1) * (v1)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (x[0] + std::f64::consts::FRAC_PI_4 - (v1) / (1.0 + (v1) * (v1))).atan(),
-            }
-        }
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        let mut v5 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v5 * v5 + (v1).hypot(1.0)
-    }
-    gen_469(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (x[2] + 2.0_f64);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        if (x[0]).atan() > 1.2 {
-            return (x[1] + v1).atan2(2.0);
-        }
-        v1 = mix(v1, x[2]);
-        v1 = (((x[1]).max(-0.75_f64)) / (1.0 + ((-0.75_f64).mul_add(0.3_f64, 0.25)) * ((-0.75_f64).mul_add(0.3_f64, 0.25)))).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let wv2 = Wheel { c: 1.5 + ((v1) * (0.3_f64) + (v1).abs()).atan(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_470(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1] + x[2]).max(std::f64::consts::FRAC_PI_4);
-        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 += (((v1).mul_add(-0.75_f64, 0.25)) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
-        if (v1) * (v1) > 1.2 {
-            return 1.0 / (1.0 + ((0.5_f64).max(-0.75_f64)) * ((0.5_f64).max(-0.75_f64)));
-        }
-        v1 * v1 + y + v1
-    }
-    gen_471(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_471 gen_471_jvp gen_471_vjp {
         let mut v1 = (x[2] - y) * (x[1] + x[1]);
         if x[0] - v1 > (v1).atan2(2.0) {
             v1 -= 0.5 * (((v1).cos()).max(0.3_f64)).tanh();
@@ -10780,147 +11227,7 @@ corpus! {
         }
         [v1 * v1, x[1] + x[2] + v1]
     }
-    gen_472(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) / (1.0 + (0.3_f64) * (0.3_f64)) - (x[0]).tanh().exp();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = (2.0_f64) * (-0.75_f64) + x[1] - 2.0_f64;
-        for i in 0..3 {
-            match i {
-                0 => v3 += ((y).tanh() - v3 + y).atan(),
-                1 => v3 -= 0.5 * ((x[1] + v3).atan()).tanh(),
-                _ => v3 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + y + v1).sin(),
-            }
-        }
-        let mut v4 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75)).tanh();
-        if (v1) / (1.0 + (y) * (y)) > ((2.0_f64) * (2.0_f64) + 1.0).ln() {
-            v1 = (((v3) / (1.0 + (y) * (y))) * (1.5_f64 - x[0])).tanh();
-        } else {
-            v1 = (((v4).abs()) / (1.0 + ((x[0]).hypot(1.0)) * ((x[0]).hypot(1.0)))).sin();
-        }
-        v1 * v1 + x[2] + v1
-    }
-    gen_473(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (-0.75_f64).tanh().exp() + x[2] + y;
-        if v1 - v1 > v1 + v1 {
-            v1 -= 0.5 * ((-0.75_f64 - y).sin()).tanh();
-        } else {
-            v1 += ((x[2]) / (1.0 + (v1) * (v1)) + (y) / (1.0 + (x[2]) * (x[2]))).tanh();
-        }
-        let fv2 = |a: f64| (a * v1).sin();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut v3 = (v1 + v1).mul_add(1.5_f64, 0.25);
-        v3 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_474(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[2]) * (x[1]) + (x[1]) * (x[1]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        let mut v2 = 1.0 / (1.0 + (x[2] - v1) * (x[2] - v1));
-        let wv3 = Wheel { c: 1.5 + (v1 - v1 + (-0.75_f64) / (1.0 + (x[2]) * (x[2]))).tanh(), steered: true };
-        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
-        let fv4 = |a: f64| ((a * v2) * (a * v2) + 1.0).sqrt();
-        v1 = 0.5 * v1 + 0.5 * fv4(v2);
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).max(2.0_f64);
-        }
-        v1 * v1 + (y) / (1.0 + (v1) * (v1))
-    }
-    gen_475(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[2]).cos();
-        let mut v2 = x;
-        v2[1] = (((v1) * (x[1])).cos()).sin();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 = ((x[0]) / (1.0 + (v1) * (v1)) - 1.0 / (1.0 + (x[0]) * (x[0]))).atan();
-        let mv4 = x.map(|v| (v + y).hypot(1.0));
-        v1 += 0.25 * mv4[1] * mv4[2];
-        if -0.75_f64 - y > x[0] - x[0] {
-            v3 = (((x[1]).sin()) * (1.0 / (1.0 + (v3) * (v3)))).sin();
-        }
-        let fv5 = |a: f64| (a * v3).tanh();
-        v3 = 0.5 * v3 + 0.5 * fv5(x[1]);
-        let zv6 = (v3).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v3 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        let mut v7 = x;
-        v7[2] = (((2.0_f64) * (v3)).sin()).atan();
-        v7[0] += v7[2] * 0.5;
-        let mut v8 = v7[0] + v7[1] * v7[2];
-        v3 * v8 + (v8) * (v1)
-    }
-    gen_476(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0] + x[0]) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let fv2 = |a: f64| (a * y).atan();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 * v1 + (x[1]) * (v1)
-    }
-    gen_477(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).ln()) * ((x[1]).mul_add(0.3_f64, 0.25));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = x;
-        v3[1] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mv5 = x.map(|v| (v + y).atan());
-        v4 += 0.25 * mv5[2] * mv5[1];
-        let mut v6 = x;
-        v6[2] = ((1.0 / (1.0 + (v1) * (v1))) * ((x[0]) * (v4))).sin();
-        v6[0] += v6[2] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        let mut v8 = ((y) * (v7)) * ((x[2]).hypot(1.0));
-        let mut it = 0;
-        let rv9 = loop {
-            it += 1;
-            let next = 0.5 * v4 + 0.25 * ((y).tanh() - (v4).tanh().powi(2)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v4 = next;
-        };
-        v4 += 0.5 * rv9;
-        v4 * v8 + (2.0_f64).abs()
-    }
-    gen_478(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (0.5_f64 - y) * (y + x[0]);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + 0.3_f64) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) + v1 + v1).sin();
-        let mut v3 = if (v1) / (1.0 + (x[1]) * (x[1])) < x[0] - v1 { ((y) * (v1)).atan() } else { (((1.5_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) };
-        v1 * v1 + (v3) / (1.0 + (v1) * (v1))
-    }
-    gen_479(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_479 gen_479_jvp gen_479_vjp {
         let mut v1 = (x[0] - x[0]).cos();
         v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
@@ -10939,30 +11246,7 @@ corpus! {
         v2 = mix(v2, x[0]);
         [v1 * v1, (v2) / (1.0 + (0.3_f64) * (0.3_f64)) + v1]
     }
-    gen_480(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (-0.75_f64 - x[1]) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
-        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
-            return (v1) / (1.0 + (v1) * (v1)) - y - v1;
-        }
-        let mut v2 = (v1 - v1) * (v1 - v1);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) * (x[2]) + v2 + x[0]).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let mv4 = x.map(|v| ((v + v2) * (v + v2) + 1.0).ln());
-        v2 += 0.25 * mv4[2] * mv4[0];
-        let mut v5 = ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))) * ((x[0]) / (1.0 + (0.3_f64) * (0.3_f64))));
-        let mut v6 = ((x[2]) * (v1)) * ((v5).max(0.3_f64));
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v6 * v2 + (v1) * (v6)
-    }
-    gen_481(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_481 gen_481_jvp gen_481_vjp {
         let mut v1 = f64::sin_cos(x[2] - x[0]).1;
         let wv2 = Wheel { c: 1.5 + (((v1 - y) * (v1 - y) + 1.0).powf(0.75)).atan(), steered: false };
         v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
@@ -10991,39 +11275,7 @@ corpus! {
         v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
         [v1 * v1, v1 + v1 + v1]
     }
-    gen_482(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (y - 2.0_f64) * (y - 2.0_f64));
-        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        v1 = mix(v1, y);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut v4 = ((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1));
-        let mut v5 = if (x[1]) * (v1) < x[0] - y { (v1 - 0.5_f64) * (v4 - 2.0_f64) } else { ((v4).abs()).tanh().exp() };
-        for xi in x {
-            v4 = v4 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        for xi in x {
-            v5 = v5 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v4 * v4 + y + x[1]
-    }
-    gen_483(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).cos()).atan2(2.0);
-        let mut v2 = ((v1).tanh().powi(2)).tanh();
-        v2 = ((v2 + v1) * ((v1) / (1.0 + (v2) * (v2)))).sin();
-        v2 = (v2 + x[2] + (v1) / (1.0 + (x[2]) * (x[2]))).tanh();
-        let mut v3 = if v1 - v1 < (-0.75_f64).atan2(2.0) { ((v1).sin()) * (x[0] + v2) } else { (((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) };
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((2.0_f64 - v3).atan2(2.0)).atan(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v3 + (y) * (v1)
-    }
-    gen_484(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_484 gen_484_jvp gen_484_vjp {
         let mut v1 = ((x[1]).tanh().exp()) * (y + x[1]);
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.5_f64 {
@@ -11052,7 +11304,7 @@ corpus! {
         let mut v6 = ((v1) * (v1)).tanh();
         [v1 * v5, (v6) * (y) + v1]
     }
-    gen_485(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_485 gen_485_jvp gen_485_vjp {
         let mut v1 = ((0.3_f64) * (x[0])) / (1.0 + (x[0] + y) * (x[0] + y));
         let wv2 = Wheel { c: 1.5 + (((x[2]).mul_add(0.3_f64, 0.25)) / (1.0 + (x[0] + x[2]) * (x[0] + x[2]))).tanh(), steered: true };
         v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
@@ -11071,131 +11323,7 @@ corpus! {
         }
         [v1 * v1, v1 - x[0] + v1]
     }
-    gen_486(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[2] - y - ((x[2]) * (x[2]) + 1.0).powf(0.75);
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v1 -= 0.5 * (1.0 / (1.0 + ((x[0]) * (x[1])) * ((x[0]) * (x[1])))).atan();
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let fv2 = |a: f64| (a * y).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 * v1 + x[0] + x[0]
-    }
-    gen_487(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = f64::sin_cos(x[1] - x[1]).1;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).tanh().powi(2)) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin(),
-                1 => v1 -= 0.5 * ((v1 + v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (x[0])) / (1.0 + ((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)))).sin(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let mut v2 = x;
-        v2[0] = (y + y + (x[0]) / (1.0 + (v1) * (v1))).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = 1.0 / (1.0 + (v3 + v3) * (v3 + v3));
-        v4 * v1 + (v4) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_488(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])));
-        let mut v2 = if x[0] + v1 < x[1] - v1 { ((v1) * (v1)).tanh() } else { (v1).sin() + 1.5_f64 - y };
-        v2 = mix(v2, -0.75_f64);
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))))).atan();
-            k += 1;
-        }
-        v1 * v1 + v2 - v1
-    }
-    gen_489(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[0]) * (x[1]) - x[2] - x[1];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let fv2 = |a: f64| (a * 0.3_f64).max(0.3_f64);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 -= 0.5 * (((x[0]) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1)))).atan();
-        v1 * v1 + (v1).tanh()
-    }
-    gen_490(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
-        if (v1).atan() > ((v1) * (v1) + 1.0).ln() {
-            v1 = (((v1) * (v1)) * ((v1).atan())).sin();
-        } else {
-            v1 -= 0.5 * ((v1 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
-        }
-        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        v1 -= 0.5 * (((x[1]).tanh()) * (v1 + v1)).atan();
-        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
-        v1 += 0.25 * mv2[0] * mv2[1];
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        let mut v3 = v1 + x[0] - (1.5_f64) * (v1);
-        let mut v4 = x;
-        v4[2] = ((((v3).sin()) * ((v3).sin()) + 1.0).ln()).atan();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 * v5 + v5 - v1
-    }
-    gen_491(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = x[1] - x[2] + (x[2]).cos();
-        if v1 + y > 1.2 {
-            return 1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
-        }
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
-        let mut v2 = v1 - v1 + (v1) * (v1);
-        let wv3 = Wheel { c: 1.5 + ((y).abs() - x[0] - x[1]).tanh(), steered: true };
-        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
-        for i in 0..3 {
-            v2 = 0.5 * v2 + 1.0 / (1.0 + (x[i] * v2) * (x[i] * v2));
-        }
-        v2 * v1 + (v2) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_492(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).tanh().powi(2);
-        if (x[2]) * (x[0]) > v1 + v1 {
-            v1 *= 0.5 + 0.25 * (((v1) * (0.3_f64)).hypot(1.0)).atan();
-        } else {
-            v1 += (((x[0]) / (1.0 + (x[0]) * (x[0]))).mul_add(0.5_f64, 0.25)).tanh();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1).atan2(2.0) - (v1) / (1.0 + (v1) * (v1))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 -= 0.5 * ((x[2] + x[1]) * (x[0] - v1)).tanh();
-        v1 * v1 + (x[0]) / (1.0 + (v1) * (v1))
-    }
-    gen_493(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> [f64; 2] {
+    gen_493 gen_493_jvp gen_493_vjp {
         let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()).max(2.0_f64);
         for i in 0..3 {
             match i {
@@ -11208,129 +11336,5 @@ corpus! {
         v1 += 0.25 * mv2[2] * mv2[2];
         let mut v3 = if y - v1 < 0.5_f64 - v1 { v1 + v1 + (x[1]).cos() } else { f64::sin_cos((v1) * (v1)).1 };
         [v1 * v1, v3 - 0.3_f64 + v1]
-    }
-    gen_494(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[0]).max(-0.75_f64)) * ((x[2]) * (x[0]));
-        if v1 + y > (v1) / (1.0 + (v1) * (v1)) {
-            v1 = ((v1 - y) * ((0.5_f64).abs())).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (((x[2]).cos()) * ((v1) * (v1))).sin();
-        }
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (0.3_f64).max(0.3_f64) { (v1) / (1.0 + (v1) * (v1)) + x[2] - v1 } else { (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2])))) };
-        let mut v3 = x;
-        v3[2] = ((x[2]) / (1.0 + (v1) * (v1)) - (x[0]) / (1.0 + (v1) * (v1))).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut k = 0;
-        while k < 3 {
-            v4 = 0.5 * v4 + 0.25 * ((v4).sin() - (v1) * (x[2])).sin();
-            k += 1;
-        }
-        let wv5 = Wheel { c: 1.5 + (1.0 / (1.0 + (v2 - std::f64::consts::FRAC_PI_4) * (v2 - std::f64::consts::FRAC_PI_4))).tanh(), steered: true };
-        v2 += 0.3 * wv5.force(2.0_f64) + 0.1 * Wheel::grip(&wv5, v2);
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (x[1] - v1 - (v4) / (1.0 + (x[0]) * (x[0]))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv6;
-        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv7 {
-            0 => v1 += (((v4) / (1.0 + (v2) * (v2))).tanh()).sin(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v2 + v1 + v4
-    }
-    gen_495(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = (x[1]).tanh() - (x[2]).tanh().powi(2);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1)).atan()).sin(),
-                1 => v1 -= 0.5 * ((y - x[1]) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (v1 + 1.5_f64 + f64::sin_cos(-0.75_f64).1).tanh(),
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).atan());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        if (v1).mul_add(0.5_f64, 0.25) > (y) / (1.0 + (x[1]) * (x[1])) {
-            v1 -= 0.5 * (v1 - v1 - f64::sin_cos(x[0]).1).tanh();
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_496(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = 1.0 / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
-        if v1 + v1 > (x[0]) / (1.0 + (v1) * (v1)) {
-            v1 -= 0.5 * ((v1 + x[1]) / (1.0 + ((x[0]).abs()) * ((x[0]).abs()))).sin();
-        } else {
-            v1 = ((v1 + x[0]).max(0.5_f64)).sin();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[2]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((v1).max(2.0_f64)) * ((v1).max(2.0_f64)))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = x;
-        v2[2] = ((v1) * (x[0]) - (v1) * (v1)).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 * v1 + x[0] - y
-    }
-    gen_497(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).atan()).max(-0.75_f64);
-        if (v1) / (1.0 + (x[0]) * (x[0])) > 1.2 {
-            return ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-        }
-        let mut v2 = (x[0]).hypot(1.0) - (2.0_f64).cos();
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 * v1 + (v2).abs()
-    }
-    gen_498(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[1]) / (1.0 + (y) * (y))).tanh();
-        let fv2 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(0.5_f64);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((2.0_f64).sin()) / (1.0 + ((y).tanh()) * ((y).tanh()))).tanh(),
-                1 => v1 -= 0.5 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).cos()).tanh()).tanh(),
-            }
-        }
-        let mut v3 = f64::sin_cos(v1).1 + (v1).atan2(2.0);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (x[2] + v3 + f64::sin_cos(x[0]).1).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let zv5 = (v1).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v3 * v1 + (1.5_f64) * (v1)
-    }
-    gen_499(x: [f64; 3] = [-1.5..1.5, -1.5..1.5, -1.5..1.5], y: f64 = -1.5..1.5) -> f64 {
-        let mut v1 = ((x[2]).mul_add(1.5_f64, 0.25)) * (x[2] + x[0]);
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let mut v2 = x;
-        v2[0] = (((x[1]).tanh()).abs()).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let zv4 = (v3).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + x[2] + std::f64::consts::FRAC_PI_4
     }
 }
