@@ -59,6 +59,15 @@ impl<'a> Lowerer<'a> {
             );
             return;
         }
+        let exits = crate::exits::uses(&body.stmts);
+        if exits.brk || exits.cont {
+            self.errs.push_spanned(
+                &c.body,
+                "`break` and `continue` inside a closure are not supported (nor in Rust): exit the \
+                 loop in its own body, from a value the closure returns",
+            );
+            return;
+        }
         let changed: Vec<String> = crate::loops::assigned_names(&body)
             .into_iter()
             .filter(|n| !params.contains(n) && self.scope.contains_key(n))

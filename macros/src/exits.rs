@@ -195,8 +195,16 @@ impl<'a> Lowerer<'a> {
     }
 
     fn set_flag(&mut self, name: &str, span: Span) {
-        let base =
-            crate::lower::strip_version(&self.vars[self.lookup(name).expect("flag in scope")].name);
+        // (Out of scope only where the loop's flags are not visible: a
+        // closure defined outside the loop, where rustc refuses it too.)
+        let Some(v) = self.lookup(name) else {
+            self.errs.push(
+                span,
+                "`break` and `continue` are supported in the loop's own body, not inside a closure",
+            );
+            return;
+        };
+        let base = crate::lower::strip_version(&self.vars[v].name);
         let fresh = self.names.fresh(&base, span);
         let v = self.new_var(fresh, Shape::Bool);
         self.push(v, Op::Inactive(quote!(true)), span);
@@ -237,9 +245,14 @@ impl<'a> Lowerer<'a> {
             let Some(o) = self.result(v, &e.span()) else {
                 return;
             };
-            let base = crate::lower::strip_version(
-                &self.vars[self.lookup(&value).expect("value in scope")].name,
-            );
+            let Some(cur) = self.lookup(&value) else {
+                self.errs.push(
+                    span,
+                    "`break` with a value is supported in the loop's own body, not inside a closure",
+                );
+                return;
+            };
+            let base = crate::lower::strip_version(&self.vars[cur].name);
             let fresh = self.names.fresh(&base, span);
             let nv = self.new_var(fresh, Shape::Opaque);
             self.push(nv, Op::Use(o), span);
