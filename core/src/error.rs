@@ -29,6 +29,10 @@ pub enum Error {
     /// The options are inconsistent or out of range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+    /// An input signal's parameters do not describe a signal (a negative
+    /// rise time, break times out of order, a non-finite value).
+    #[error("invalid input signal: {0}")]
+    InvalidInput(String),
     /// The time span is empty, reversed or not finite.
     #[error(
         "invalid time span [{}, {}]: it must be finite with t1 > t0",

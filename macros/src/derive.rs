@@ -10,13 +10,22 @@ use syn::{Data, DeriveInput, Fields, Index, Member};
 
 pub fn expand(input: &DeriveInput) -> TokenStream {
     let name = &input.ident;
-    if !input.generics.params.is_empty() {
+    // Const parameters (`struct Table<const N: usize>`) are fine: the impl
+    // takes them too. Type and lifetime parameters are not.
+    if input
+        .generics
+        .params
+        .iter()
+        .any(|p| !matches!(p, syn::GenericParam::Const(_)))
+    {
         return syn::Error::new_spanned(
             &input.generics,
-            "`#[derive(Tangent)]` does not support generic structs yet",
+            "`#[derive(Tangent)]` supports const parameters (`<const N: usize>`), not type or \
+             lifetime parameters",
         )
         .to_compile_error();
     }
+    let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
     let fields = match &input.data {
         Data::Struct(s) => &s.fields,
         Data::Enum(e) => return passive_enum(name, e),
@@ -69,7 +78,7 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
     );
     quote! {
         #[automatically_derived]
-        impl ::adrift::Tangent for #name {
+        impl #impl_generics ::adrift::Tangent for #name #ty_generics #where_clause {
             const DIM: usize = 0 #(+ <#tys as ::adrift::Tangent>::DIM)*;
             #[inline]
             fn zero() -> Self { #zero }

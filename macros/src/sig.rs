@@ -102,6 +102,24 @@ const INT_TYPES: &[&str] = &[
     "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64", "i128",
 ];
 
+/// Whether generic arguments are all const (`Table<N>`, `Table<4>`): a
+/// literal, a block, or an all-capital name (a const parameter by Rust's
+/// naming convention).
+fn const_arguments(a: &syn::PathArguments) -> bool {
+    let syn::PathArguments::AngleBracketed(ab) = a else {
+        return false;
+    };
+    ab.args.iter().all(|g| match g {
+        syn::GenericArgument::Const(_) => true,
+        syn::GenericArgument::Type(Type::Path(tp)) => tp.path.get_ident().is_some_and(|i| {
+            let s = i.to_string();
+            s.chars()
+                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+        }),
+        _ => false,
+    })
+}
+
 /// nalgebra's vector and matrix types, named in their refusal.
 const NALGEBRA: &[&str] = &[
     "Vector",
@@ -158,6 +176,7 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             }
             if let Some(last) = tp.path.segments.last()
                 && !matches!(last.arguments, syn::PathArguments::None)
+                && !const_arguments(&last.arguments)
             {
                 let name = last.ident.to_string();
                 let why = match name.as_str() {

@@ -51,6 +51,7 @@
 )]
 
 mod adjoint;
+pub mod input;
 mod sens;
 mod solve;
 mod steady;

@@ -1,0 +1,352 @@
+//! Input signals for manoeuvres: a steer (or any input) `u(t, q)` whose
+//! parameters `q` — amplitude, frequency, dwell, ramp rate, break times —
+//! are differentiable like a model's, with the times where it has kinks.
+//!
+//! Each signal is piecewise smooth between its [`breakpoints`](Step::breakpoints):
+//! `on(segment, t)` is the formula of one segment, extended smoothly beyond
+//! it, and `segment(t)` says which segment holds `t`. An integrator that steps
+//! onto every breakpoint and evaluates each step's stages with that step's
+//! segment (even a stage slightly past the breakpoint) sees a smooth map per
+//! step, so its derivatives stay exact across kinks (solver_design_notes (a),
+//! rule 2). `at(t)` is the signal itself.
+//!
+//! ```
+//! use adrift::ode::input::SineWithDwell;
+//!
+//! // FMVSS 126: 0.7 Hz, 500 ms dwell at the second peak, 90° at the wheel.
+//! let s = SineWithDwell::fmvss126(90f64.to_radians()).unwrap();
+//! let [start, peak, dwell_end, end] = s.breakpoints();
+//! assert_eq!(start, 0.0);
+//! assert!((peak - 0.75 / 0.7).abs() < 1e-15 && (dwell_end - peak - 0.5).abs() < 1e-15);
+//! assert!((s.at(peak + 0.2) + 90f64.to_radians()).abs() < 1e-15); // held at the second peak
+//! assert_eq!(s.at(end + 1.0), 0.0);
+//! // d u / d amplitude at t = 0.3 s, on the segment holding 0.3 s:
+//! let seg = s.segment(0.3);
+//! let (_, (bar_s, _)) = s.on_vjp(seg, 0.3, 1.0);
+//! assert!((bar_s.amplitude - (2.0 * std::f64::consts::PI * 0.7 * 0.3).sin()).abs() < 1e-15);
+//! ```
+
+use crate::{Error, Tangent, differentiable};
+use std::f64::consts::TAU;
+
+/// The segment of `t` among ascending `breakpoints`: the number of them at
+/// or before `t` (a breakpoint starts the segment after it).
+fn segment_of(breakpoints: &[f64], t: f64) -> usize {
+    breakpoints.iter().filter(|&&b| b <= t).count()
+}
+
+fn finite(what: &str, x: f64) -> Result<(), Error> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidInput(format!(
+            "{what} is {x}, not a finite number"
+        )))
+    }
+}
+
+fn positive(what: &str, x: f64) -> Result<(), Error> {
+    finite(what, x)?;
+    if x > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidInput(format!(
+            "{what} must be positive, not {x}"
+        )))
+    }
+}
+
+/// A step from 0 to `amplitude` starting at `t0`, rising linearly over
+/// `rise` seconds (ISO 7401 asks for a steer rate; a zero rise time is a
+/// jump, which no derivative crosses: use a short rise instead).
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Step {
+    pub t0: f64,
+    pub rise: f64,
+    pub amplitude: f64,
+}
+
+#[differentiable]
+impl Step {
+    /// Segment `0` before the step, `1` on the rise, `2` after it.
+    pub fn on(&self, segment: usize, t: f64) -> f64 {
+        match segment {
+            0 => 0.0,
+            1 => self.amplitude * (t - self.t0) / self.rise,
+            _ => self.amplitude,
+        }
+    }
+
+    #[differentiable(skip)]
+    pub fn new(t0: f64, rise: f64, amplitude: f64) -> Result<Step, Error> {
+        finite("the step's start time", t0)?;
+        positive("the step's rise time", rise)?;
+        finite("the step's amplitude", amplitude)?;
+        Ok(Step {
+            t0,
+            rise,
+            amplitude,
+        })
+    }
+
+    #[differentiable(skip)]
+    pub fn breakpoints(&self) -> [f64; 2] {
+        [self.t0, self.t0 + self.rise]
+    }
+
+    #[differentiable(skip)]
+    pub fn segment(&self, t: f64) -> usize {
+        segment_of(&self.breakpoints(), t)
+    }
+
+    #[differentiable(skip)]
+    pub fn at(&self, t: f64) -> f64 {
+        self.on(self.segment(t), t)
+    }
+}
+
+/// A ramp at `rate` (units per second) from `t0`, held from `t1` on (a slowly
+/// increasing steer, a ramp steer).
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Ramp {
+    pub t0: f64,
+    pub t1: f64,
+    pub rate: f64,
+}
+
+#[differentiable]
+impl Ramp {
+    /// Segment `0` before `t0`, `1` on the ramp, `2` held.
+    pub fn on(&self, segment: usize, t: f64) -> f64 {
+        match segment {
+            0 => 0.0,
+            1 => self.rate * (t - self.t0),
+            _ => self.rate * (self.t1 - self.t0),
+        }
+    }
+
+    #[differentiable(skip)]
+    pub fn new(t0: f64, t1: f64, rate: f64) -> Result<Ramp, Error> {
+        finite("the ramp's start time", t0)?;
+        finite("the ramp's end time", t1)?;
+        finite("the ramp's rate", rate)?;
+        if t1 <= t0 {
+            return Err(Error::InvalidInput(format!(
+                "the ramp ends at {t1} s, not after its start at {t0} s"
+            )));
+        }
+        Ok(Ramp { t0, t1, rate })
+    }
+
+    #[differentiable(skip)]
+    pub fn breakpoints(&self) -> [f64; 2] {
+        [self.t0, self.t1]
+    }
+
+    #[differentiable(skip)]
+    pub fn segment(&self, t: f64) -> usize {
+        segment_of(&self.breakpoints(), t)
+    }
+
+    #[differentiable(skip)]
+    pub fn at(&self, t: f64) -> f64 {
+        self.on(self.segment(t), t)
+    }
+}
+
+/// `cycles` periods of `amplitude · sin(2π f (t − t0))` from `t0`, zero
+/// before and after (a one-period sine steer; `cycles` need not be whole).
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Sine {
+    pub t0: f64,
+    pub amplitude: f64,
+    pub frequency: f64,
+    pub cycles: f64,
+}
+
+#[differentiable]
+impl Sine {
+    /// Segment `0` before, `1` the sine, `2` after (held at the end value).
+    pub fn on(&self, segment: usize, t: f64) -> f64 {
+        match segment {
+            0 => 0.0,
+            1 => self.amplitude * (TAU * self.frequency * (t - self.t0)).sin(),
+            _ => self.amplitude * (TAU * self.cycles).sin(),
+        }
+    }
+
+    #[differentiable(skip)]
+    pub fn new(t0: f64, amplitude: f64, frequency: f64, cycles: f64) -> Result<Sine, Error> {
+        finite("the sine's start time", t0)?;
+        finite("the sine's amplitude", amplitude)?;
+        positive("the sine's frequency", frequency)?;
+        positive("the sine's number of cycles", cycles)?;
+        Ok(Sine {
+            t0,
+            amplitude,
+            frequency,
+            cycles,
+        })
+    }
+
+    #[differentiable(skip)]
+    pub fn breakpoints(&self) -> [f64; 2] {
+        [self.t0, self.t0 + self.cycles / self.frequency]
+    }
+
+    #[differentiable(skip)]
+    pub fn segment(&self, t: f64) -> usize {
+        segment_of(&self.breakpoints(), t)
+    }
+
+    #[differentiable(skip)]
+    pub fn at(&self, t: f64) -> f64 {
+        self.on(self.segment(t), t)
+    }
+}
+
+/// The FMVSS 126 / UN R140 sine with dwell: `amplitude · sin(2π f (t − t0))`
+/// up to the second peak (¾ period), held at `−amplitude` for `dwell`
+/// seconds, then the last quarter period, then zero. A positive amplitude
+/// steers left first.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct SineWithDwell {
+    pub t0: f64,
+    pub amplitude: f64,
+    pub frequency: f64,
+    pub dwell: f64,
+}
+
+#[differentiable]
+impl SineWithDwell {
+    /// Segments: `0` before, `1` to the second peak, `2` the dwell, `3` the
+    /// last quarter, `4` after.
+    pub fn on(&self, segment: usize, t: f64) -> f64 {
+        match segment {
+            0 => 0.0,
+            1 => self.amplitude * (TAU * self.frequency * (t - self.t0)).sin(),
+            2 => -self.amplitude,
+            3 => self.amplitude * (TAU * self.frequency * (t - self.t0 - self.dwell)).sin(),
+            _ => 0.0,
+        }
+    }
+
+    #[differentiable(skip)]
+    pub fn new(t0: f64, amplitude: f64, frequency: f64, dwell: f64) -> Result<Self, Error> {
+        finite("the start time", t0)?;
+        finite("the amplitude", amplitude)?;
+        positive("the frequency", frequency)?;
+        finite("the dwell", dwell)?;
+        if dwell < 0.0 {
+            return Err(Error::InvalidInput(format!(
+                "the dwell must not be negative, not {dwell}"
+            )));
+        }
+        Ok(SineWithDwell {
+            t0,
+            amplitude,
+            frequency,
+            dwell,
+        })
+    }
+
+    /// The test's own figures: 0.7 Hz, 500 ms dwell, from t = 0.
+    #[differentiable(skip)]
+    pub fn fmvss126(amplitude: f64) -> Result<Self, Error> {
+        SineWithDwell::new(0.0, amplitude, 0.7, 0.5)
+    }
+
+    /// Start of steer, the second peak (start of the dwell), its end, and
+    /// the completion of steer (COS).
+    #[differentiable(skip)]
+    pub fn breakpoints(&self) -> [f64; 4] {
+        let peak = self.t0 + 0.75 / self.frequency;
+        [
+            self.t0,
+            peak,
+            peak + self.dwell,
+            self.t0 + 1.0 / self.frequency + self.dwell,
+        ]
+    }
+
+    #[differentiable(skip)]
+    pub fn segment(&self, t: f64) -> usize {
+        segment_of(&self.breakpoints(), t)
+    }
+
+    #[differentiable(skip)]
+    pub fn at(&self, t: f64) -> f64 {
+        self.on(self.segment(t), t)
+    }
+}
+
+/// A piecewise-linear table (a measured steering trace): `values[i]` at
+/// `times[i]`, linear between, held before the first and after the last.
+/// Both the values and the times are differentiable.
+///
+/// ```
+/// use adrift::ode::input::{Table, table_on_vjp};
+///
+/// let trace = Table::new([0.0, 0.5, 1.0], [0.0, 0.1, 0.05]).unwrap();
+/// assert!((trace.at(0.75) - 0.075).abs() < 1e-15);
+/// // d u(0.75) / d values = the interpolation weights.
+/// let (_, (bar, _)) = table_on_vjp(&trace, trace.segment(0.75), 0.75, 1.0);
+/// assert_eq!(bar.values, [0.0, 0.5, 0.5]);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Table<const N: usize> {
+    pub times: [f64; N],
+    pub values: [f64; N],
+}
+
+impl<const N: usize> Table<N> {
+    /// A table with strictly increasing, finite times and finite values.
+    pub fn new(times: [f64; N], values: [f64; N]) -> Result<Self, Error> {
+        if N < 2 {
+            return Err(Error::InvalidInput(
+                "a table needs at least two points".into(),
+            ));
+        }
+        for (i, (&t, &v)) in times.iter().zip(&values).enumerate() {
+            finite(&format!("time {i}"), t)?;
+            finite(&format!("value {i}"), v)?;
+            if i > 0 && t <= times[i - 1] {
+                return Err(Error::InvalidInput(format!(
+                    "times must increase: time {i} ({t} s) is not after time {} ({} s)",
+                    i - 1,
+                    times[i - 1]
+                )));
+            }
+        }
+        Ok(Table { times, values })
+    }
+
+    pub fn breakpoints(&self) -> [f64; N] {
+        self.times
+    }
+
+    pub fn segment(&self, t: f64) -> usize {
+        segment_of(&self.times, t)
+    }
+
+    pub fn at(&self, t: f64) -> f64 {
+        table_on(self, self.segment(t), t)
+    }
+}
+
+/// The formula of segment `segment` of `table`: `0` before the first time
+/// (held), `i` between times `i − 1` and `i`, `N` after the last (held). (A
+/// free function: the macro takes const parameters on functions, not on
+/// `impl` blocks.)
+#[differentiable]
+pub fn table_on<const N: usize>(table: &Table<N>, segment: usize, t: f64) -> f64 {
+    if segment == 0 {
+        return table.values[0];
+    }
+    if segment >= N {
+        return table.values[N - 1];
+    }
+    let (t0, t1) = (table.times[segment - 1], table.times[segment]);
+    let w = (t - t0) / (t1 - t0);
+    table.values[segment - 1] * (1.0 - w) + table.values[segment] * w
+}
