@@ -591,11 +591,28 @@ impl Lowerer<'_> {
         }
         // A method of a struct (`t.fy(a)`): a `#[differentiable]` method,
         // called through its companions (`t.__fy_jvp_full(..)`). A name of an
-        // f64 intrinsic is the intrinsic, unless the receiver is an argument
-        // or `self` of a struct type (`t.max(fz)` of `t: &Tyre`).
+        // f64 intrinsic is the intrinsic, unless the receiver is `self` or an
+        // argument passed by reference (`t.max(fz)` of `t: &Tyre`): a by-value
+        // argument of a named type may be an alias of `f64` (`x: Real`).
         let struct_arg = matches!(&recv, Val::Diff(Operand::Place(p), _)
             if p.proj.is_empty()
+                && self.vars[p.root].by_ref
                 && matches!(&self.vars[p.root].ty, Some(t) if !is_f64_type(t)));
+        // Arrays and tuples have no differentiable methods of their own.
+        if rules::intrinsic(&name).is_none()
+            && matches!(&recv, Val::Diff(_, Shape::Array(_) | Shape::Tuple(_)))
+        {
+            self.errs.push(
+                m.method.span(),
+                format!(
+                    "`.{name}(..)` on an array or tuple is not supported; supported: `.len()`, \
+                     `.map(|v| ..)`, `.iter()` chains (`.sum()`, `.product()`, `.map(..).sum()`, \
+                     `.fold(..)`) and `for` loops over `.iter()`, `.iter().enumerate()` and \
+                     `.iter().zip(&ys)`"
+                ),
+            );
+            return None;
+        }
         if (rules::intrinsic(&name).is_none() || struct_arg)
             && matches!(&recv, Val::Diff(_, s) if !matches!(s, Shape::Scalar))
         {

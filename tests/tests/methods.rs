@@ -382,3 +382,18 @@ corpus! {
         passive_writes(x, k)
     }
 }
+
+/// An alias of `f64` passed by value keeps its intrinsics (a method rule
+/// for by-reference struct arguments must not take them).
+pub type Real = f64;
+
+#[differentiable]
+pub fn alias_of_f64(x: Real, k: Real) -> Real {
+    x.sin().max(k * 0.1) + k.powi(2)
+}
+
+corpus! {
+    intrinsics_on_an_f64_alias(x: f64 = -1.0..1.0, k: f64 = 0.5..2.0) -> f64 {
+        alias_of_f64(x, k)
+    }
+}

@@ -8,7 +8,9 @@
 //! onto every breakpoint and evaluates each step's stages with that step's
 //! segment (even a stage slightly past the breakpoint) sees a smooth map per
 //! step, so its derivatives stay exact across kinks (solver_design_notes (a),
-//! rule 2). `at(t)` is the signal itself.
+//! rule 2). `at(t)` is the signal itself. `new` checks the parameters;
+//! a signal built field by field (its fields are public, for `Tangent`) is
+//! checked by `check()`, which whatever takes a signal calls.
 //!
 //! ```
 //! use adrift::ode::input::SineWithDwell;
@@ -127,15 +129,23 @@ impl Ramp {
 
     #[differentiable(skip)]
     pub fn new(t0: f64, t1: f64, rate: f64) -> Result<Ramp, Error> {
-        finite("the ramp's start time", t0)?;
-        finite("the ramp's end time", t1)?;
-        finite("the ramp's rate", rate)?;
-        if t1 <= t0 {
+        let r = Ramp { t0, t1, rate };
+        r.check().map(|()| r)
+    }
+
+    /// Whether the fields describe a ramp (for one built field by field).
+    #[differentiable(skip)]
+    pub fn check(&self) -> Result<(), Error> {
+        finite("the ramp's start time", self.t0)?;
+        finite("the ramp's end time", self.t1)?;
+        finite("the ramp's rate", self.rate)?;
+        if self.t1 <= self.t0 {
             return Err(Error::InvalidInput(format!(
-                "the ramp ends at {t1} s, not after its start at {t0} s"
+                "the ramp ends at {} s, not after its start at {} s",
+                self.t1, self.t0
             )));
         }
-        Ok(Ramp { t0, t1, rate })
+        Ok(())
     }
 
     #[differentiable(skip)]
@@ -177,16 +187,22 @@ impl Sine {
 
     #[differentiable(skip)]
     pub fn new(t0: f64, amplitude: f64, frequency: f64, cycles: f64) -> Result<Sine, Error> {
-        finite("the sine's start time", t0)?;
-        finite("the sine's amplitude", amplitude)?;
-        positive("the sine's frequency", frequency)?;
-        positive("the sine's number of cycles", cycles)?;
-        Ok(Sine {
+        let s = Sine {
             t0,
             amplitude,
             frequency,
             cycles,
-        })
+        };
+        s.check().map(|()| s)
+    }
+
+    /// Whether the fields describe a sine (for one built field by field).
+    #[differentiable(skip)]
+    pub fn check(&self) -> Result<(), Error> {
+        finite("the sine's start time", self.t0)?;
+        finite("the sine's amplitude", self.amplitude)?;
+        positive("the sine's frequency", self.frequency)?;
+        positive("the sine's number of cycles", self.cycles)
     }
 
     #[differentiable(skip)]
@@ -302,12 +318,19 @@ pub struct Table<const N: usize> {
 impl<const N: usize> Table<N> {
     /// A table with strictly increasing, finite times and finite values.
     pub fn new(times: [f64; N], values: [f64; N]) -> Result<Self, Error> {
+        let t = Table { times, values };
+        t.check().map(|()| t)
+    }
+
+    /// Whether the fields describe a table (for one built field by field).
+    pub fn check(&self) -> Result<(), Error> {
+        let (times, values) = (&self.times, &self.values);
         if N < 2 {
             return Err(Error::InvalidInput(
                 "a table needs at least two points".into(),
             ));
         }
-        for (i, (&t, &v)) in times.iter().zip(&values).enumerate() {
+        for (i, (&t, &v)) in times.iter().zip(values).enumerate() {
             finite(&format!("time {i}"), t)?;
             finite(&format!("value {i}"), v)?;
             if i > 0 && t <= times[i - 1] {
@@ -318,7 +341,7 @@ impl<const N: usize> Table<N> {
                 )));
             }
         }
-        Ok(Table { times, values })
+        Ok(())
     }
 
     pub fn breakpoints(&self) -> [f64; N] {
