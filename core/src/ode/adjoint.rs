@@ -47,8 +47,12 @@
 //! 42 MB without a budget, 6.9 KB with it at every step count, 1 / 2 / 3 /
 //! 4 replays.
 
-use super::solve::{Solution, Stats, check_params, check_same_params, dispatch, for_each_step_rev};
-use super::tableau::{DOPRI5_DENSE, Tableau};
+use super::checkpoints::for_each_step_rev;
+use super::dense::dense_weights;
+use super::engine::{Solution, check_params, check_same_params};
+use super::explicit::dispatch;
+use super::options::Stats;
+use super::tableau::Tableau;
 use super::{CostVjp, RhsVjp, combine, first_non_finite};
 use crate::Tangent;
 use crate::error::Error;
@@ -298,25 +302,6 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
             stats,
         },
     ))
-}
-
-/// The coefficients of Dopri5's continuous extension at θ, as a linear map
-/// `y = (1 − c)·xₙ + c·xₙ₊₁ + h Σ wᵢ kᵢ` (expanding the form in tableau.rs).
-fn dense_weights(theta: f64) -> (f64, [f64; 7]) {
-    let th1 = 1.0 - theta;
-    let (a, b, c, d) = (
-        theta,
-        theta * th1,
-        theta * theta * th1,
-        theta * theta * th1 * th1,
-    );
-    let mut w = [0.0; 7];
-    for (i, di) in DOPRI5_DENSE.iter().enumerate() {
-        w[i] = d * di;
-    }
-    w[0] += b - c;
-    w[6] -= c;
-    (a - b + 2.0 * c, w)
 }
 
 #[allow(clippy::too_many_arguments)]

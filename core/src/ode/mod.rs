@@ -51,17 +51,21 @@
 )]
 
 mod adjoint;
+mod checkpoints;
+mod controller;
+mod dense;
+mod engine;
+mod explicit;
 pub mod input;
+mod options;
 mod sens;
-mod solve;
 mod steady;
 pub mod tableau;
 
 pub use adjoint::{Gradient, adjoint_final, adjoint_integral, adjoint_outputs};
+pub use engine::{Solution, replay, simulate};
+pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
-pub use solve::{
-    ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Solution, Stats, replay, simulate,
-};
 pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
 

@@ -20,10 +20,13 @@
 //! rest has a zero error estimate, so the steps grow to the stability
 //! limit), the two gradients differ.
 
-use super::solve::{
-    Method, Options, Solution, Stats, Stepper, check_inputs, check_params, check_same_params,
-    dense, dispatch, last_step, run, wrms,
+use super::controller::wrms;
+use super::dense::dense;
+use super::engine::{
+    Solution, Stepper, check_inputs, check_params, check_same_params, last_step, run,
 };
+use super::explicit::dispatch;
+use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
 use super::{RhsJvp, combine, first_non_finite};
 use crate::Tangent;

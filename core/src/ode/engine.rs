@@ -1,182 +1,23 @@
-//! The explicit Runge–Kutta engine: fixed steps for Euler, Heun and RK4,
-//! and Dopri5 with error control and dense output.
+//! The stepping engine: the accepted-step loop shared by every method and
+//! every pass. A [`Cursor`] is everything carried from one accepted step to
+//! the next (so a copy replays the run bit for bit), a [`Stepper`] is what a
+//! pass does with a trial step's stages (the primal evaluates `f`, the
+//! sensitivity pass its JVP), and [`run`] walks the steps, taking the dense
+//! outputs and recording the states the reverse pass needs.
 //!
-//! Error control (Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4): the
-//! embedded estimate `err = √(mean((hΣ eᵢ kᵢ / sc)²))` with
-//! `sc = atol + rtol·max(|xₙ|, |xₙ₊₁|)`; a step is accepted when
-//! `err ≤ 1`, and the next step is `h·clamp(safety·err^(−1/5), min_factor,
-//! max_factor)` (no growth right after a rejection). The initial step is
-//! Hairer's `hinit` unless given. The last step is shortened to end exactly
-//! at `t1` (and a step that would leave less than 1 % of itself is
-//! stretched to `t1`), so `t1` is a node of the step sequence.
+//! The last step is shortened to end exactly at `t1` (and a step that would
+//! leave less than 1 % of itself is stretched to `t1`), so `t1` is a node of
+//! the step sequence.
 
-use super::tableau::{DOPRI5_DENSE, Tableau};
+use super::checkpoints::replayable;
+use super::controller::{grow_factor, initial_step, shrink_factor, wrms};
+use super::dense::dense;
+use super::explicit::{Primal, dispatch, stages};
+use super::options::{Method, Options, Stats};
+use super::tableau::Tableau;
 use super::{Rhs, combine, first_non_finite};
 use crate::Tangent;
-use crate::error::{Error, num};
-
-/// An explicit Runge–Kutta method.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    /// Forward Euler, fixed step `Options::step`.
-    Euler,
-    /// Heun (explicit trapezoidal), fixed step.
-    Heun,
-    /// Classical RK4, fixed step.
-    Rk4,
-    /// Dormand–Prince 5(4) with error control and dense output.
-    Dopri5,
-}
-
-/// Solver options; `Options::default()` gives rtol 1e-6, atol 1e-9.
-///
-/// ```
-/// # use adrift::{differentiable, rhs};
-/// use adrift::ode::{simulate, Method, Options};
-/// # #[differentiable]
-/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-/// #     [-k * x[0]]
-/// # }
-/// # rhs!(Decay = decay; 1, f64);
-/// let run = |method, opts: &Options| simulate(&Decay, (0.0, 1.0), [1.0], &1.0, method, opts, &[]);
-/// // Tighter tolerances, more Dopri5 steps:
-/// let tight = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let (a, b) = (run(Method::Dopri5, &tight), run(Method::Dopri5, &Options::default()));
-/// assert!(a.unwrap().steps() > b.unwrap().steps());
-/// // The fixed-step methods take `step`:
-/// let rk4 = Options { step: 0.1, ..Options::default() };
-/// assert_eq!(run(Method::Rk4, &rk4).unwrap().steps(), 10);
-/// // Invalid options are an error, not a panic:
-/// let bad = Options { rtol: -1.0, ..Options::default() };
-/// assert!(matches!(run(Method::Dopri5, &bad), Err(adrift::Error::InvalidOption(_))));
-/// ```
-#[derive(Clone, Debug)]
-pub struct Options {
-    pub rtol: f64,
-    pub atol: f64,
-    /// The step of the fixed-step methods.
-    pub step: f64,
-    /// The first step of Dopri5 (`None`: Hairer's initial step selection).
-    pub h0: Option<f64>,
-    pub max_step: f64,
-    pub min_step: f64,
-    pub max_steps: usize,
-    pub safety: f64,
-    pub min_factor: f64,
-    pub max_factor: f64,
-    /// In forward sensitivity runs, let the tangents join the error norm
-    /// (as SciML does by default): steps are then chosen so that the
-    /// sensitivities, not only the states, meet the tolerances. Off by
-    /// default, so a sensitivity run takes the primal's steps.
-    pub tangent_error_control: bool,
-    /// Store at most this many states for the adjoint (≥ 2), thinning them
-    /// online (the step count is not known in advance): the reverse pass
-    /// recomputes the rest (see adjoint.rs). `None`: store every state.
-    pub max_checkpoints: Option<usize>,
-}
-
-impl Default for Options {
-    fn default() -> Self {
-        Options {
-            rtol: 1e-6,
-            atol: 1e-9,
-            step: 1e-2,
-            h0: None,
-            max_step: f64::INFINITY,
-            min_step: 0.0,
-            max_steps: 1_000_000,
-            safety: 0.9,
-            min_factor: 0.2,
-            max_factor: 10.0,
-            tangent_error_control: false,
-            max_checkpoints: None,
-        }
-    }
-}
-
-/// The most steps [`Options::max_steps`] may allow: a run that needs more is
-/// a problem to rescale or a stiff one, and a larger cap only turns an
-/// error into a wait measured in hours.
-pub const MAX_STEPS_LIMIT: usize = 100_000_000;
-
-/// The largest accepted relative tolerance (exclusive): a relative error
-/// of 100 % or more resolves nothing.
-pub const RTOL_LIMIT: f64 = 1.0;
-
-/// The largest accepted absolute tolerance, in the state's own units: a
-/// larger one switches error control off for any state of ordinary size
-/// (rescale the state instead).
-pub const ATOL_LIMIT: f64 = 1e6;
-
-impl Options {
-    /// Checks the options: `0 ≤ rtol < 1`, `0 ≤ atol ≤ 1e6`, not both 0;
-    /// `1 ≤ max_steps ≤ 10⁸`; positive steps; `max_checkpoints ≥ 2` (any
-    /// larger budget works: beyond the step count it stores every state).
-    ///
-    /// ```
-    /// use adrift::ode::Options;
-    /// assert!(Options::default().validate().is_ok());
-    /// assert!(Options { rtol: 1e300, atol: 1e300, ..Options::default() }.validate().is_err());
-    /// assert!(Options { max_steps: usize::MAX, ..Options::default() }.validate().is_err());
-    /// // atol = 0 is pure relative error control:
-    /// assert!(Options { atol: 0.0, ..Options::default() }.validate().is_ok());
-    /// ```
-    pub fn validate(&self) -> Result<(), Error> {
-        let bad = |what: String| Err(Error::InvalidOption(what));
-        if !(self.rtol >= 0.0 && self.rtol < RTOL_LIMIT) {
-            return bad(format!("rtol must be in [0, 1) (got {})", num(self.rtol)));
-        }
-        if !(self.atol >= 0.0 && self.atol <= ATOL_LIMIT) {
-            return bad(format!("atol must be in [0, 1e6] (got {})", num(self.atol)));
-        }
-        if self.rtol + self.atol <= 0.0 {
-            return bad("rtol and atol must not both be zero".into());
-        }
-        if !(self.step.is_finite() && self.step > 0.0) {
-            return bad(format!(
-                "step must be finite and positive (got {})",
-                num(self.step)
-            ));
-        }
-        if let Some(h) = self.h0
-            && !(h.is_finite() && h > 0.0)
-        {
-            return bad(format!("h0 must be finite and positive (got {})", num(h)));
-        }
-        if !(self.max_step > 0.0) || !(self.min_step >= 0.0) || self.min_step > self.max_step {
-            return bad("need 0 <= min_step <= max_step and max_step > 0".into());
-        }
-        if !(0.0 < self.safety
-            && self.safety <= 1.0
-            && 0.0 < self.min_factor
-            && self.min_factor <= 1.0
-            && self.max_factor >= 1.0
-            && self.max_factor.is_finite())
-        {
-            return bad("need 0 < safety <= 1, 0 < min_factor <= 1 <= max_factor < inf".into());
-        }
-        if self.max_steps == 0 || self.max_steps > MAX_STEPS_LIMIT {
-            return bad(format!(
-                "max_steps must be in [1, {MAX_STEPS_LIMIT}] (got {})",
-                self.max_steps
-            ));
-        }
-        if self.max_checkpoints.is_some_and(|b| b < 2) {
-            return bad("max_checkpoints must be at least 2".into());
-        }
-        Ok(())
-    }
-}
-
-/// Counts that pin the cost of a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Stats {
-    pub accepted: usize,
-    pub rejected: usize,
-    pub rhs_evals: usize,
-    pub jvp_evals: usize,
-    pub vjp_evals: usize,
-}
+use crate::error::Error;
 
 /// A solved trajectory: the accepted step sequence and the outputs.
 #[derive(Clone, Debug)]
@@ -269,7 +110,7 @@ pub(crate) struct Accepted<const N: usize, const S: usize> {
 impl<const N: usize> Cursor<N> {
     /// The state before the first step (for adaptive methods: the first
     /// stage and the initial step size).
-    fn start<M: Rhs<N>, const S: usize>(
+    pub(crate) fn start<M: Rhs<N>, const S: usize>(
         m: &M,
         tab: &Tableau<S>,
         t0: f64,
@@ -316,7 +157,7 @@ impl<const N: usize> Cursor<N> {
     }
 
     /// Takes the next accepted step (after any rejected trials) towards `t1`.
-    fn step<St: Stepper<N, S>, const S: usize>(
+    pub(crate) fn step<St: Stepper<N, S>, const S: usize>(
         &mut self,
         tab: &Tableau<S>,
         t1: f64,
@@ -356,7 +197,6 @@ impl<const N: usize> Cursor<N> {
             self.x = xn;
             return Ok(Accepted { t, h, x, xn, k });
         };
-        let inv = 1.0 / f64::from(tab.order);
         let mut h = self.h;
         loop {
             if self.tried >= opts.max_steps {
@@ -404,15 +244,7 @@ impl<const N: usize> Cursor<N> {
                 }
             }
             if err <= 1.0 {
-                let mut fac = if err == 0.0 {
-                    opts.max_factor
-                } else {
-                    opts.safety * err.powf(-inv)
-                };
-                fac = fac.clamp(opts.min_factor, opts.max_factor);
-                if self.rejected_last {
-                    fac = fac.min(1.0);
-                }
+                let fac = grow_factor(err, tab.order, self.rejected_last, opts);
                 self.rejected_last = false;
                 self.h = (h * fac).min(opts.max_step);
                 self.n += 1;
@@ -423,38 +255,9 @@ impl<const N: usize> Cursor<N> {
             }
             stats.rejected += 1;
             self.rejected_last = true;
-            h *= (opts.safety * err.powf(-inv)).max(opts.min_factor);
+            h *= shrink_factor(err, tab.order, opts);
         }
     }
-}
-
-/// The stages of one step from `x` at `t` with step `h`; `k1` reuses a
-/// first stage already known (FSAL).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn stages<M: Rhs<N>, const N: usize, const S: usize>(
-    m: &M,
-    tab: &Tableau<S>,
-    t: f64,
-    h: f64,
-    x: &[f64; N],
-    p: &M::P,
-    k1: Option<[f64; N]>,
-    evals: &mut usize,
-) -> [[f64; N]; S] {
-    let mut k = [[0.0; N]; S];
-    k[0] = match k1 {
-        Some(k1) => k1,
-        None => {
-            *evals += 1;
-            m.eval(t, x, p)
-        }
-    };
-    for i in 1..S {
-        let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
-        k[i] = m.eval(t + tab.c[i] * h, &xi, p);
-        *evals += 1;
-    }
-    k
 }
 
 /// How the engine evaluates the stages of a trial step and learns which
@@ -484,53 +287,6 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
         false
     }
 }
-
-/// The primal stepper.
-pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
-    pub m: &'a M,
-    pub tab: &'a Tableau<S>,
-    pub p: &'a M::P,
-}
-
-impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, N, S> {
-    fn stages(
-        &mut self,
-        t: f64,
-        h: f64,
-        x: &[f64; N],
-        k1: Option<[f64; N]>,
-        stats: &mut Stats,
-    ) -> [[f64; N]; S] {
-        stages(self.m, self.tab, t, h, x, self.p, k1, &mut stats.rhs_evals)
-    }
-    fn accept(&mut self, _: f64) {}
-}
-
-/// Runs `$body` with `$tab` bound to the method's tableau (each tableau
-/// has its own stage count, a const generic, hence a macro).
-macro_rules! dispatch {
-    ($method:expr, |$tab:ident| $body:expr) => {
-        match $method {
-            $crate::ode::Method::Euler => {
-                let $tab = &$crate::ode::tableau::euler();
-                $body
-            }
-            $crate::ode::Method::Heun => {
-                let $tab = &$crate::ode::tableau::heun();
-                $body
-            }
-            $crate::ode::Method::Rk4 => {
-                let $tab = &$crate::ode::tableau::rk4();
-                $body
-            }
-            $crate::ode::Method::Dopri5 => {
-                let $tab = &$crate::ode::tableau::dopri5();
-                $body
-            }
-        }
-    };
-}
-pub(crate) use dispatch;
 
 /// Integrates `ẋ = f(t, x, p)` over `span` from `x0`, returning the
 /// accepted steps, the states at `outputs` (sorted times in the span;
@@ -612,70 +368,6 @@ pub(crate) fn check_inputs<const N: usize>(
         ));
     }
     Ok(())
-}
-
-/// The weighted RMS norm of `v` with scale `atol + rtol·max(|a|, |b|)`.
-pub(crate) fn wrms<const N: usize>(
-    v: &[f64; N],
-    a: &[f64; N],
-    b: &[f64; N],
-    opts: &Options,
-) -> f64 {
-    if N == 0 {
-        return 0.0;
-    }
-    let mut s = 0.0;
-    for d in 0..N {
-        let sc = opts.atol + opts.rtol * a[d].abs().max(b[d].abs());
-        // With atol = 0 a component that is 0 has no scale: an error of 0
-        // there is no error, any other is infinitely large.
-        if v[d] != 0.0 {
-            s += (v[d] / sc) * (v[d] / sc);
-        }
-    }
-    (s / N as f64).sqrt()
-}
-
-/// Hairer's initial step (`hinit` of dopri5.f).
-#[allow(clippy::too_many_arguments)]
-fn initial_step<M: Rhs<N>, const N: usize>(
-    m: &M,
-    t0: f64,
-    x0: &[f64; N],
-    f0: &[f64; N],
-    p: &M::P,
-    opts: &Options,
-    order: u32,
-    evals: &mut usize,
-) -> f64 {
-    let d0 = wrms(x0, x0, x0, opts);
-    let d1 = wrms(f0, x0, x0, opts);
-    let h0 = if d0 < 1e-5 || d1 < 1e-5 {
-        1e-6
-    } else {
-        0.01 * d0 / d1
-    };
-    let h0 = h0.min(opts.max_step);
-    let x1 = combine(x0, h0, &[1.0], &[*f0]);
-    let f1 = m.eval(t0 + h0, &x1, p);
-    *evals += 1;
-    let mut diff = [0.0; N];
-    for d in 0..N {
-        diff[d] = f1[d] - f0[d];
-    }
-    let d2 = wrms(&diff, x0, x0, opts) / h0;
-    let dm = d1.max(d2);
-    // A state of zeros under pure relative control (atol = 0) has no scale
-    // to size a step by: start small and let the controller grow it.
-    if !(d0.is_finite() && dm.is_finite()) {
-        return h0.min(opts.max_step);
-    }
-    let h1 = if dm <= 1e-15 {
-        (h0 * 1e-3).max(1e-6)
-    } else {
-        (0.01 / dm).powf(1.0 / f64::from(order + 1))
-    };
-    (100.0 * h0).min(h1).min(opts.max_step)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -775,31 +467,6 @@ pub(crate) fn check_same_params<P: Tangent>(
         }),
         None => Ok(()),
     }
-}
-
-/// Dopri5's continuous extension at `t + θh` (see tableau.rs); linear in
-/// `x`, `xn` and `k`, so it also maps tangents.
-pub(crate) fn dense<const N: usize, const S: usize>(
-    x: &[f64; N],
-    xn: &[f64; N],
-    k: &[[f64; N]; S],
-    h: f64,
-    theta: f64,
-) -> [f64; N] {
-    let mut out = [0.0; N];
-    let th1 = 1.0 - theta;
-    for d in 0..N {
-        let r = xn[d] - x[d];
-        let u = h * k[0][d] - r;
-        let w = r - h * k[S - 1][d] - u;
-        let mut z = 0.0;
-        for (i, ki) in k.iter().enumerate() {
-            z += DOPRI5_DENSE[i] * ki[d];
-        }
-        let z = h * z;
-        out[d] = x[d] + theta * (r + th1 * (u + theta * (w + th1 * z)));
-    }
-    out
 }
 
 /// Re-runs the step sequence of `sol` (its exact step sizes, no error
@@ -937,134 +604,4 @@ pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
             return Err(Error::ReplayMismatch { t: cur.t });
         }
     }
-}
-
-fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error> {
-    if sol.replayable {
-        Ok(())
-    } else {
-        Err(Error::InvalidOption(
-            "a checkpointed run whose steps the tangents controlled cannot be replayed: \
-             take the adjoint's forward run from `simulate`"
-                .into(),
-        ))
-    }
-}
-
-/// Calls `f(n, tₙ, hₙ, xₙ)` for every step `n`, last to first. Without a
-/// budget they are all stored. With a budget `b`, each segment between
-/// checkpoints is replayed from the controller state stored there (the
-/// same operations on the same values, so bit-for-bit the forward run's
-/// steps, rejected trials included), with at most `b` further states held
-/// at once, placed by binomial checkpointing (Griewank & Walther's
-/// Revolve): with `s` free slots and at most `r` replays of each step,
-/// `β(s, r) = C(s + r, s)` steps can be reversed. Memory: at most `b`
-/// states besides the `b` checkpoints, whatever the step count;
-/// recompute: each step at most `r` times, the least `r` with
-/// `C(b + r, b) ≥ L` for a segment of `L` steps between checkpoints (the
-/// online thinning keeps them evenly spaced, `L ≤ 2M/b` for `M` steps).
-/// `stats` counts the recomputation.
-pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
-    m: &M,
-    tab: &Tableau<S>,
-    sol: &Solution<N>,
-    p: &M::P,
-    stats: &mut Stats,
-    mut f: impl FnMut(usize, f64, f64, &[f64; N]),
-) -> Result<(), Error> {
-    let steps = sol.steps();
-    if sol.cursors.is_empty() {
-        for n in (0..steps).rev() {
-            f(n, sol.t[n], sol.h[n], &sol.x[n]);
-        }
-        return Ok(());
-    }
-    replayable(sol)?;
-    // A budget beyond the step count holds every state: cap it there, so
-    // the slot arithmetic below stays far from overflow.
-    let budget = sol
-        .opts
-        .max_checkpoints
-        .unwrap_or(2)
-        .clamp(2, steps.saturating_add(2));
-    for i in (0..sol.cursors.len()).rev() {
-        let (b, expect) = match sol.cursors.get(i + 1) {
-            Some(c) => (c.n, (c.t, c.x)),
-            None => (steps, (sol.span.1, sol.final_state)),
-        };
-        let end = segment(m, tab, sol, p, sol.cursors[i], b, budget, stats, &mut f)?;
-        if end.n != b || (end.t, end.x) != expect {
-            return Err(Error::ReplayMismatch { t: end.t });
-        }
-    }
-    Ok(())
-}
-
-/// `β(s, r) = C(s + r, s)`, saturating: the most steps `s` slots reverse
-/// with at most `r` replays of each.
-fn beta(s: usize, r: usize) -> u128 {
-    let mut c: u128 = 1;
-    for i in 1..=s.min(r) as u128 {
-        // C(n, i) = C(n, i−1)·(n − i + 1)/i, exact at every step.
-        let n = (s + r) as u128;
-        c = match c.checked_mul(n - i + 1) {
-            Some(v) => v / i,
-            None => return u128::MAX,
-        };
-    }
-    c
-}
-
-/// Replays steps `cur.n .. b` with `slots` states to spare, visiting them
-/// last to first; returns the cursor at `b`.
-#[allow(clippy::too_many_arguments)]
-fn segment<M: Rhs<N>, const N: usize, const S: usize>(
-    m: &M,
-    tab: &Tableau<S>,
-    sol: &Solution<N>,
-    p: &M::P,
-    cur: Cursor<N>,
-    b: usize,
-    slots: usize,
-    stats: &mut Stats,
-    f: &mut impl FnMut(usize, f64, f64, &[f64; N]),
-) -> Result<Cursor<N>, Error> {
-    let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
-    let len = b.saturating_sub(a);
-    let mut primal = Primal { m, tab, p };
-    let mut c = cur;
-    // Few enough steps to hold them all: `slots` states besides `cur`,
-    // whose step is replayed from `cur` itself (β(s, 1) = s + 1). With no
-    // slot left the split below never hands over more than one step; the
-    // `slots == 0` test keeps an impossible longer segment from looping.
-    if slots == 0 || len <= slots.saturating_add(1) {
-        let mut steps = Vec::with_capacity(len);
-        while c.n < b && c.t < t1 {
-            let st = c.step(tab, t1, opts, &mut primal, stats)?;
-            steps.push((st.t, st.h, st.x));
-        }
-        for (j, (t, h, x)) in steps.iter().enumerate().rev() {
-            f(a + j, *t, *h, x);
-        }
-        return Ok(c);
-    }
-    // β(s, r) = β(s − 1, r) + β(s, r − 1): the last β(s − 1, r) steps are
-    // reversed from a new checkpoint with one slot less, then the first
-    // ones from `cur` with all slots again.
-    let mut r = 1;
-    while beta(slots, r) < len as u128 {
-        r += 1;
-    }
-    let right = beta(slots - 1, r).min(len as u128 - 1) as usize;
-    let mid = a + (len - right);
-    while c.n < mid && c.t < t1 {
-        c.step(tab, t1, opts, &mut primal, stats)?;
-    }
-    // A replay that ends early has departed from the forward run.
-    if c.n < mid {
-        return Err(Error::ReplayMismatch { t: c.t });
-    }
-    let end = segment(m, tab, sol, p, c, b, slots - 1, stats, f)?;
-    segment(m, tab, sol, p, cur, mid, slots, stats, f)?;
-    Ok(end)
 }

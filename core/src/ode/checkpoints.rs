@@ -1,0 +1,141 @@
+//! Visiting the steps of a run last to first, for the reverse pass: from
+//! the stored states, or, under a checkpoint budget, by replaying segments
+//! from the controller states stored at checkpoints with binomial
+//! checkpointing (Revolve) in between.
+
+use super::Rhs;
+use super::engine::{Cursor, Solution};
+use super::explicit::Primal;
+use super::options::Stats;
+use super::tableau::Tableau;
+use crate::error::Error;
+
+pub(crate) fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error> {
+    if sol.replayable {
+        Ok(())
+    } else {
+        Err(Error::InvalidOption(
+            "a checkpointed run whose steps the tangents controlled cannot be replayed: \
+             take the adjoint's forward run from `simulate`"
+                .into(),
+        ))
+    }
+}
+
+/// Calls `f(n, tₙ, hₙ, xₙ)` for every step `n`, last to first. Without a
+/// budget they are all stored. With a budget `b`, each segment between
+/// checkpoints is replayed from the controller state stored there (the
+/// same operations on the same values, so bit-for-bit the forward run's
+/// steps, rejected trials included), with at most `b` further states held
+/// at once, placed by binomial checkpointing (Griewank & Walther's
+/// Revolve): with `s` free slots and at most `r` replays of each step,
+/// `β(s, r) = C(s + r, s)` steps can be reversed. Memory: at most `b`
+/// states besides the `b` checkpoints, whatever the step count;
+/// recompute: each step at most `r` times, the least `r` with
+/// `C(b + r, b) ≥ L` for a segment of `L` steps between checkpoints (the
+/// online thinning keeps them evenly spaced, `L ≤ 2M/b` for `M` steps).
+/// `stats` counts the recomputation.
+pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    stats: &mut Stats,
+    mut f: impl FnMut(usize, f64, f64, &[f64; N]),
+) -> Result<(), Error> {
+    let steps = sol.steps();
+    if sol.cursors.is_empty() {
+        for n in (0..steps).rev() {
+            f(n, sol.t[n], sol.h[n], &sol.x[n]);
+        }
+        return Ok(());
+    }
+    replayable(sol)?;
+    // A budget beyond the step count holds every state: cap it there, so
+    // the slot arithmetic below stays far from overflow.
+    let budget = sol
+        .opts
+        .max_checkpoints
+        .unwrap_or(2)
+        .clamp(2, steps.saturating_add(2));
+    for i in (0..sol.cursors.len()).rev() {
+        let (b, expect) = match sol.cursors.get(i + 1) {
+            Some(c) => (c.n, (c.t, c.x)),
+            None => (steps, (sol.span.1, sol.final_state)),
+        };
+        let end = segment(m, tab, sol, p, sol.cursors[i], b, budget, stats, &mut f)?;
+        if end.n != b || (end.t, end.x) != expect {
+            return Err(Error::ReplayMismatch { t: end.t });
+        }
+    }
+    Ok(())
+}
+
+/// `β(s, r) = C(s + r, s)`, saturating: the most steps `s` slots reverse
+/// with at most `r` replays of each.
+fn beta(s: usize, r: usize) -> u128 {
+    let mut c: u128 = 1;
+    for i in 1..=s.min(r) as u128 {
+        // C(n, i) = C(n, i−1)·(n − i + 1)/i, exact at every step.
+        let n = (s + r) as u128;
+        c = match c.checked_mul(n - i + 1) {
+            Some(v) => v / i,
+            None => return u128::MAX,
+        };
+    }
+    c
+}
+
+/// Replays steps `cur.n .. b` with `slots` states to spare, visiting them
+/// last to first; returns the cursor at `b`.
+#[allow(clippy::too_many_arguments)]
+fn segment<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    cur: Cursor<N>,
+    b: usize,
+    slots: usize,
+    stats: &mut Stats,
+    f: &mut impl FnMut(usize, f64, f64, &[f64; N]),
+) -> Result<Cursor<N>, Error> {
+    let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
+    let len = b.saturating_sub(a);
+    let mut primal = Primal { m, tab, p };
+    let mut c = cur;
+    // Few enough steps to hold them all: `slots` states besides `cur`,
+    // whose step is replayed from `cur` itself (β(s, 1) = s + 1). With no
+    // slot left the split below never hands over more than one step; the
+    // `slots == 0` test keeps an impossible longer segment from looping.
+    if slots == 0 || len <= slots.saturating_add(1) {
+        let mut steps = Vec::with_capacity(len);
+        while c.n < b && c.t < t1 {
+            let st = c.step(tab, t1, opts, &mut primal, stats)?;
+            steps.push((st.t, st.h, st.x));
+        }
+        for (j, (t, h, x)) in steps.iter().enumerate().rev() {
+            f(a + j, *t, *h, x);
+        }
+        return Ok(c);
+    }
+    // β(s, r) = β(s − 1, r) + β(s, r − 1): the last β(s − 1, r) steps are
+    // reversed from a new checkpoint with one slot less, then the first
+    // ones from `cur` with all slots again.
+    let mut r = 1;
+    while beta(slots, r) < len as u128 {
+        r += 1;
+    }
+    let right = beta(slots - 1, r).min(len as u128 - 1) as usize;
+    let mid = a + (len - right);
+    while c.n < mid && c.t < t1 {
+        c.step(tab, t1, opts, &mut primal, stats)?;
+    }
+    // A replay that ends early has departed from the forward run.
+    if c.n < mid {
+        return Err(Error::ReplayMismatch { t: c.t });
+    }
+    let end = segment(m, tab, sol, p, c, b, slots - 1, stats, f)?;
+    segment(m, tab, sol, p, cur, mid, slots, stats, f)?;
+    Ok(end)
+}

@@ -1,0 +1,85 @@
+//! Explicit Runge–Kutta stages: Euler, Heun and RK4 at a fixed step, and
+//! Dopri5 (tableaus in tableau.rs); the primal [`Stepper`], and
+//! [`dispatch!`], which binds a method's tableau (each has its own stage
+//! count, a const generic).
+
+use super::engine::Stepper;
+use super::options::Stats;
+use super::tableau::Tableau;
+use super::{Rhs, combine};
+
+/// The stages of one step from `x` at `t` with step `h`; `k1` reuses a
+/// first stage already known (FSAL).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn stages<M: Rhs<N>, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    t: f64,
+    h: f64,
+    x: &[f64; N],
+    p: &M::P,
+    k1: Option<[f64; N]>,
+    evals: &mut usize,
+) -> [[f64; N]; S] {
+    let mut k = [[0.0; N]; S];
+    k[0] = match k1 {
+        Some(k1) => k1,
+        None => {
+            *evals += 1;
+            m.eval(t, x, p)
+        }
+    };
+    for i in 1..S {
+        let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
+        k[i] = m.eval(t + tab.c[i] * h, &xi, p);
+        *evals += 1;
+    }
+    k
+}
+
+/// The primal stepper.
+pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
+    pub m: &'a M,
+    pub tab: &'a Tableau<S>,
+    pub p: &'a M::P,
+}
+
+impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, N, S> {
+    fn stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        stats: &mut Stats,
+    ) -> [[f64; N]; S] {
+        stages(self.m, self.tab, t, h, x, self.p, k1, &mut stats.rhs_evals)
+    }
+    fn accept(&mut self, _: f64) {}
+}
+
+/// Runs `$body` with `$tab` bound to the method's tableau (each tableau
+/// has its own stage count, a const generic, hence a macro).
+macro_rules! dispatch {
+    ($method:expr, |$tab:ident| $body:expr) => {
+        match $method {
+            $crate::ode::Method::Euler => {
+                let $tab = &$crate::ode::tableau::euler();
+                $body
+            }
+            $crate::ode::Method::Heun => {
+                let $tab = &$crate::ode::tableau::heun();
+                $body
+            }
+            $crate::ode::Method::Rk4 => {
+                let $tab = &$crate::ode::tableau::rk4();
+                $body
+            }
+            $crate::ode::Method::Dopri5 => {
+                let $tab = &$crate::ode::tableau::dopri5();
+                $body
+            }
+        }
+    };
+}
+pub(crate) use dispatch;

@@ -1,0 +1,168 @@
+//! What a run is asked to do and what it cost: the method, the tolerances
+//! and limits ([`Options`], checked by [`Options::validate`]), and the
+//! counts that pin a run's cost ([`Stats`]).
+
+use crate::error::{Error, num};
+
+/// An explicit Runge–Kutta method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Forward Euler, fixed step `Options::step`.
+    Euler,
+    /// Heun (explicit trapezoidal), fixed step.
+    Heun,
+    /// Classical RK4, fixed step.
+    Rk4,
+    /// Dormand–Prince 5(4) with error control and dense output.
+    Dopri5,
+}
+
+/// Solver options; `Options::default()` gives rtol 1e-6, atol 1e-9.
+///
+/// ```
+/// # use adrift::{differentiable, rhs};
+/// use adrift::ode::{simulate, Method, Options};
+/// # #[differentiable]
+/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+/// #     [-k * x[0]]
+/// # }
+/// # rhs!(Decay = decay; 1, f64);
+/// let run = |method, opts: &Options| simulate(&Decay, (0.0, 1.0), [1.0], &1.0, method, opts, &[]);
+/// // Tighter tolerances, more Dopri5 steps:
+/// let tight = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let (a, b) = (run(Method::Dopri5, &tight), run(Method::Dopri5, &Options::default()));
+/// assert!(a.unwrap().steps() > b.unwrap().steps());
+/// // The fixed-step methods take `step`:
+/// let rk4 = Options { step: 0.1, ..Options::default() };
+/// assert_eq!(run(Method::Rk4, &rk4).unwrap().steps(), 10);
+/// // Invalid options are an error, not a panic:
+/// let bad = Options { rtol: -1.0, ..Options::default() };
+/// assert!(matches!(run(Method::Dopri5, &bad), Err(adrift::Error::InvalidOption(_))));
+/// ```
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub rtol: f64,
+    pub atol: f64,
+    /// The step of the fixed-step methods.
+    pub step: f64,
+    /// The first step of Dopri5 (`None`: Hairer's initial step selection).
+    pub h0: Option<f64>,
+    pub max_step: f64,
+    pub min_step: f64,
+    pub max_steps: usize,
+    pub safety: f64,
+    pub min_factor: f64,
+    pub max_factor: f64,
+    /// In forward sensitivity runs, let the tangents join the error norm
+    /// (as SciML does by default): steps are then chosen so that the
+    /// sensitivities, not only the states, meet the tolerances. Off by
+    /// default, so a sensitivity run takes the primal's steps.
+    pub tangent_error_control: bool,
+    /// Store at most this many states for the adjoint (≥ 2), thinning them
+    /// online (the step count is not known in advance): the reverse pass
+    /// recomputes the rest (see adjoint.rs). `None`: store every state.
+    pub max_checkpoints: Option<usize>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            rtol: 1e-6,
+            atol: 1e-9,
+            step: 1e-2,
+            h0: None,
+            max_step: f64::INFINITY,
+            min_step: 0.0,
+            max_steps: 1_000_000,
+            safety: 0.9,
+            min_factor: 0.2,
+            max_factor: 10.0,
+            tangent_error_control: false,
+            max_checkpoints: None,
+        }
+    }
+}
+
+/// The most steps [`Options::max_steps`] may allow: a run that needs more is
+/// a problem to rescale or a stiff one, and a larger cap only turns an
+/// error into a wait measured in hours.
+pub const MAX_STEPS_LIMIT: usize = 100_000_000;
+
+/// The largest accepted relative tolerance (exclusive): a relative error
+/// of 100 % or more resolves nothing.
+pub const RTOL_LIMIT: f64 = 1.0;
+
+/// The largest accepted absolute tolerance, in the state's own units: a
+/// larger one switches error control off for any state of ordinary size
+/// (rescale the state instead).
+pub const ATOL_LIMIT: f64 = 1e6;
+
+impl Options {
+    /// Checks the options: `0 ≤ rtol < 1`, `0 ≤ atol ≤ 1e6`, not both 0;
+    /// `1 ≤ max_steps ≤ 10⁸`; positive steps; `max_checkpoints ≥ 2` (any
+    /// larger budget works: beyond the step count it stores every state).
+    ///
+    /// ```
+    /// use adrift::ode::Options;
+    /// assert!(Options::default().validate().is_ok());
+    /// assert!(Options { rtol: 1e300, atol: 1e300, ..Options::default() }.validate().is_err());
+    /// assert!(Options { max_steps: usize::MAX, ..Options::default() }.validate().is_err());
+    /// // atol = 0 is pure relative error control:
+    /// assert!(Options { atol: 0.0, ..Options::default() }.validate().is_ok());
+    /// ```
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |what: String| Err(Error::InvalidOption(what));
+        if !(self.rtol >= 0.0 && self.rtol < RTOL_LIMIT) {
+            return bad(format!("rtol must be in [0, 1) (got {})", num(self.rtol)));
+        }
+        if !(self.atol >= 0.0 && self.atol <= ATOL_LIMIT) {
+            return bad(format!("atol must be in [0, 1e6] (got {})", num(self.atol)));
+        }
+        if self.rtol + self.atol <= 0.0 {
+            return bad("rtol and atol must not both be zero".into());
+        }
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return bad(format!(
+                "step must be finite and positive (got {})",
+                num(self.step)
+            ));
+        }
+        if let Some(h) = self.h0
+            && !(h.is_finite() && h > 0.0)
+        {
+            return bad(format!("h0 must be finite and positive (got {})", num(h)));
+        }
+        if !(self.max_step > 0.0) || !(self.min_step >= 0.0) || self.min_step > self.max_step {
+            return bad("need 0 <= min_step <= max_step and max_step > 0".into());
+        }
+        if !(0.0 < self.safety
+            && self.safety <= 1.0
+            && 0.0 < self.min_factor
+            && self.min_factor <= 1.0
+            && self.max_factor >= 1.0
+            && self.max_factor.is_finite())
+        {
+            return bad("need 0 < safety <= 1, 0 < min_factor <= 1 <= max_factor < inf".into());
+        }
+        if self.max_steps == 0 || self.max_steps > MAX_STEPS_LIMIT {
+            return bad(format!(
+                "max_steps must be in [1, {MAX_STEPS_LIMIT}] (got {})",
+                self.max_steps
+            ));
+        }
+        if self.max_checkpoints.is_some_and(|b| b < 2) {
+            return bad("max_checkpoints must be at least 2".into());
+        }
+        Ok(())
+    }
+}
+
+/// Counts that pin the cost of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    pub accepted: usize,
+    pub rejected: usize,
+    pub rhs_evals: usize,
+    pub jvp_evals: usize,
+    pub vjp_evals: usize,
+}
