@@ -47,10 +47,11 @@
 //! 42 MB without a budget, 6.9 KB with it at every step count, 1 / 2 / 3 /
 //! 4 replays.
 
+use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
-use super::dense::dense_weights;
+use super::dense::{dense_partials, dense_weights};
 use super::engine::{Solution, check_params, check_same_params};
-use super::explicit::dispatch;
+use super::explicit::{dispatch, stage_time};
 use super::options::Stats;
 use super::tableau::Tableau;
 use super::{CostVjp, RhsVjp, combine, first_non_finite};
@@ -332,7 +333,11 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
     let mut q = 0.0;
     let mut pullbacks = 0;
     let mut next_out = outputs.len();
-    for_each_step_rev(m, tab, sol, p, stats, |n, t, h, x| {
+    // The cotangents of the breakpoints (sorted as the run's): only steps
+    // with a breakpoint at an end move with one.
+    let mut bar_tau = vec![0.0; sol.breaks.times.len()];
+    for_each_step_rev(m, tab, sol, p, stats, |n, t, h, tn, x| {
+        let at = StepAt::of(&sol.breaks, t, tn);
         let first = outputs[..next_out].partition_point(|o| o.0 < n);
         let outs = &outputs[first..next_out];
         next_out = first;
@@ -355,12 +360,13 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         let mut xs = [[0.0; N]; S];
         let mut pbs: [Option<_>; S] = [const { None }; S];
         let mut gpbs: [Option<_>; S] = [const { None }; S];
+        let mut gs = [0.0; S];
         for i in 0..S {
             if !needed[i] {
                 continue;
             }
             xs[i] = combine(x, h, &tab.a[i][..i], &k[..i]);
-            let ti = t + tab.c[i] * h;
+            let ti = stage_time(t, tab.c[i], h, at.lim);
             let (ki, pb) = m.pullback(ti, &xs[i], p);
             pullbacks += 1;
             k[i] = ki;
@@ -370,7 +376,31 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             {
                 let (gi, gpb) = g.pullback(ti, &xs[i], p);
                 q += h * tab.b[i] * gi;
+                gs[i] = gi;
                 gpbs[i] = Some(gpb);
+            }
+        }
+        // A moving step: the cotangents of its start time and size.
+        let (mut bar_t, mut bar_h) = (0.0, 0.0);
+        if at.touches() {
+            for i in 0..S {
+                if tab.b[i] != 0.0 {
+                    for d in 0..N {
+                        bar_h += tab.b[i] * lam[d] * k[i][d];
+                    }
+                }
+            }
+            // An output's θ = (τ − t)/h moves with t and h.
+            for (_, theta, ybar) in outs {
+                let xn = combine(x, h, &tab.b, &k);
+                let (by_h, by_theta) = dense_partials(x, &xn, &k, h, *theta);
+                let mut bar_theta = 0.0;
+                for d in 0..N {
+                    bar_h += ybar[d] * by_h[d];
+                    bar_theta += ybar[d] * by_theta[d];
+                }
+                bar_t -= bar_theta / h;
+                bar_h -= bar_theta * theta / h;
             }
         }
         // Backward.
@@ -388,14 +418,28 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             let Some(pb) = pbs[i].take() else {
                 continue;
             };
-            let (_, mut bx, bp) = pb(bar_k[i]);
+            let (mut bt, mut bx, bp) = pb(bar_k[i]);
             bar_p.accumulate(&bp);
             if let Some(gpb) = gpbs[i].take() {
-                let (_, gx, gp) = gpb(h * tab.b[i]);
+                let (gt, gx, gp) = gpb(h * tab.b[i]);
                 for d in 0..N {
                     bx[d] += gx[d];
                 }
                 bar_p.accumulate(&gp);
+                bt += gt;
+                bar_h += tab.b[i] * gs[i];
+            }
+            if at.touches() {
+                // Tᵢ = t + cᵢh and Xᵢ = xₙ + h Σⱼ aᵢⱼ kⱼ.
+                bar_t += bt;
+                bar_h += tab.c[i] * bt;
+                for j in 0..i {
+                    if tab.a[i][j] != 0.0 {
+                        for d in 0..N {
+                            bar_h += tab.a[i][j] * bx[d] * k[j][d];
+                        }
+                    }
+                }
             }
             for d in 0..N {
                 lam_n[d] += bx[d];
@@ -410,7 +454,16 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             }
         }
         lam = lam_n;
+        if let Some(j) = at.start {
+            bar_tau[j] += bar_t - bar_h;
+        }
+        if let Some(j) = at.end {
+            bar_tau[j] += bar_h;
+        }
     })?;
     stats.vjp_evals += pullbacks;
+    if bar_tau.iter().any(|&b| b != 0.0) {
+        bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
+    }
     Ok((lam, bar_p, q))
 }

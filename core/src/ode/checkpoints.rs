@@ -22,7 +22,7 @@ pub(crate) fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error>
     }
 }
 
-/// Calls `f(n, tₙ, hₙ, xₙ)` for every step `n`, last to first. Without a
+/// Calls `f(n, tₙ, hₙ, tₙ₊₁, xₙ)` for every step `n`, last to first. Without a
 /// budget they are all stored. With a budget `b`, each segment between
 /// checkpoints is replayed from the controller state stored there (the
 /// same operations on the same values, so bit-for-bit the forward run's
@@ -41,12 +41,12 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     sol: &Solution<N>,
     p: &M::P,
     stats: &mut Stats,
-    mut f: impl FnMut(usize, f64, f64, &[f64; N]),
+    mut f: impl FnMut(usize, f64, f64, f64, &[f64; N]),
 ) -> Result<(), Error> {
     let steps = sol.steps();
     if sol.cursors.is_empty() {
         for n in (0..steps).rev() {
-            f(n, sol.t[n], sol.h[n], &sol.x[n]);
+            f(n, sol.t[n], sol.h[n], sol.t[n + 1], &sol.x[n]);
         }
         return Ok(());
     }
@@ -98,7 +98,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     b: usize,
     slots: usize,
     stats: &mut Stats,
-    f: &mut impl FnMut(usize, f64, f64, &[f64; N]),
+    f: &mut impl FnMut(usize, f64, f64, f64, &[f64; N]),
 ) -> Result<Cursor<N>, Error> {
     let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
     let len = b.saturating_sub(a);
@@ -111,11 +111,11 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     if slots == 0 || len <= slots.saturating_add(1) {
         let mut steps = Vec::with_capacity(len);
         while c.n < b && c.t < t1 {
-            let st = c.step(tab, t1, opts, &mut primal, stats)?;
-            steps.push((st.t, st.h, st.x));
+            let st = c.step(tab, t1, &sol.breaks, opts, &mut primal, stats)?;
+            steps.push((st.t, st.h, st.tn, st.x));
         }
-        for (j, (t, h, x)) in steps.iter().enumerate().rev() {
-            f(a + j, *t, *h, x);
+        for (j, (t, h, tn, x)) in steps.iter().enumerate().rev() {
+            f(a + j, *t, *h, *tn, x);
         }
         return Ok(c);
     }
@@ -129,7 +129,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     let right = beta(slots - 1, r).min(len as u128 - 1) as usize;
     let mid = a + (len - right);
     while c.n < mid && c.t < t1 {
-        c.step(tab, t1, opts, &mut primal, stats)?;
+        c.step(tab, t1, &sol.breaks, opts, &mut primal, stats)?;
     }
     // A replay that ends early has departed from the forward run.
     if c.n < mid {

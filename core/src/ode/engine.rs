@@ -9,6 +9,7 @@
 //! leave less than 1 % of itself is stretched to `t1`), so `t1` is a node of
 //! the step sequence.
 
+use super::breaks::{Breaks, StepAt};
 use super::checkpoints::replayable;
 use super::controller::{grow_factor, initial_step, shrink_factor, wrms};
 use super::dense::dense;
@@ -17,7 +18,7 @@ use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
 use super::{Rhs, combine, first_non_finite};
 use crate::Tangent;
-use crate::error::Error;
+use crate::error::{Error, num};
 
 /// A solved trajectory: the accepted step sequence and the outputs.
 #[derive(Clone, Debug)]
@@ -56,6 +57,8 @@ pub struct Solution<const N: usize> {
     /// The parameters of the run, flattened: a derivative pass given
     /// others would differentiate a run that never happened.
     pub(crate) params: Vec<f64>,
+    /// The breakpoints the run stepped onto.
+    pub(crate) breaks: Breaks,
 }
 
 impl<const N: usize> Solution<N> {
@@ -80,6 +83,34 @@ impl<const N: usize> Solution<N> {
     pub fn steps(&self) -> usize {
         self.stats.accepted
     }
+
+    /// The model's breakpoints that the run stepped onto: those in
+    /// `(t0, t1]`, sorted, each a node of the step sequence (in `t`).
+    ///
+    /// ```
+    /// use adrift::{differentiable, rhs};
+    /// use adrift::ode::input::Ramp;
+    /// use adrift::ode::{simulate, Method, Options};
+    ///
+    /// /// A first-order lag following a ramp that holds from 0.5 s on.
+    /// #[differentiable]
+    /// fn lag(t: f64, x: [f64; 1], u: &Ramp) -> [f64; 1] {
+    ///     [u.at(t) - x[0]]
+    /// }
+    /// #[differentiable]
+    /// fn lag_breaks(u: &Ramp) -> [f64; 2] {
+    ///     u.breakpoints()
+    /// }
+    /// rhs!(Lag = lag; 1, Ramp; breakpoints = lag_breaks);
+    ///
+    /// let u = Ramp::new(0.0, 0.5, 2.0).unwrap();
+    /// let sol = simulate(&Lag, (0.0, 2.0), [0.0], &u, Method::Dopri5, &Options::default(), &[]).unwrap();
+    /// assert_eq!(sol.breakpoints(), [0.5]); // the ramp's start is t0 itself
+    /// assert!(sol.t.contains(&0.5));
+    /// ```
+    pub fn breakpoints(&self) -> &[f64] {
+        &self.breaks.times
+    }
 }
 
 /// Everything the step loop carries from one accepted step to the next:
@@ -96,12 +127,15 @@ pub(crate) struct Cursor<const N: usize> {
     /// The next trial step (adaptive methods).
     h: f64,
     rejected_last: bool,
+    /// The next breakpoint to step onto (an index into `Breaks::times`).
+    next_break: usize,
 }
 
-/// One accepted step: from `x` at `t` with size `h`.
+/// One accepted step: from `x` at `t` with size `h` to `xn` at `tn`.
 pub(crate) struct Accepted<const N: usize, const S: usize> {
     pub t: f64,
     pub h: f64,
+    pub tn: f64,
     pub x: [f64; N],
     pub xn: [f64; N],
     pub k: [[f64; N]; S],
@@ -127,6 +161,7 @@ impl<const N: usize> Cursor<N> {
             k1: None,
             h: opts.step.min(opts.max_step),
             rejected_last: false,
+            next_break: 0,
         };
         if tab.e.is_some() {
             let k1 = m.eval(t0, &x0, p);
@@ -156,16 +191,36 @@ impl<const N: usize> Cursor<N> {
         Ok(cur)
     }
 
-    /// Takes the next accepted step (after any rejected trials) towards `t1`.
+    /// Takes the next accepted step (after any rejected trials) towards `t1`,
+    /// onto the next breakpoint first.
     pub(crate) fn step<St: Stepper<N, S>, const S: usize>(
         &mut self,
         tab: &Tableau<S>,
         t1: f64,
+        breaks: &Breaks,
         opts: &Options,
         stepper: &mut St,
         stats: &mut Stats,
     ) -> Result<Accepted<N, S>, Error> {
         let (t, x) = (self.t, self.x);
+        // Breakpoints lie in (t0, t1]: the next one, if any, ends the stretch.
+        let next_break = breaks.times.get(self.next_break).copied();
+        let t_end = next_break.unwrap_or(t1);
+        let start = breaks.at(t);
+        // Where a trial of size `h` sits: ending on the breakpoint, its
+        // stages stay before it.
+        let place = |h: f64| {
+            let end = (next_break.is_some() && h == t_end - t).then_some(self.next_break);
+            StepAt {
+                lim: if end.is_some() {
+                    t_end.next_down()
+                } else {
+                    f64::INFINITY
+                },
+                start,
+                end,
+            }
+        };
         let Some(e) = tab.e else {
             if self.tried >= opts.max_steps {
                 return Err(Error::MaxSteps {
@@ -174,13 +229,14 @@ impl<const N: usize> Cursor<N> {
                 });
             }
             let mut h = opts.step.min(opts.max_step);
-            if t + 1.01 * h >= t1 {
-                h = t1 - t;
+            if t + 1.01 * h >= t_end {
+                h = t_end - t;
             }
-            let k = stepper.stages(t, h, &x, None, stats);
+            let at = place(h);
+            let k = stepper.stages(t, h, &x, None, at, stats);
             let xn = combine(&x, h, &tab.b, &k);
-            let tn = if t + h >= t1 || h == t1 - t {
-                t1
+            let tn = if t + h >= t_end || h == t_end - t {
+                t_end
             } else {
                 t + h
             };
@@ -195,7 +251,10 @@ impl<const N: usize> Cursor<N> {
             self.n += 1;
             self.t = tn;
             self.x = xn;
-            return Ok(Accepted { t, h, x, xn, k });
+            if at.end.is_some() {
+                self.next_break += 1;
+            }
+            return Ok(Accepted { t, h, tn, x, xn, k });
         };
         let mut h = self.h;
         loop {
@@ -205,14 +264,17 @@ impl<const N: usize> Cursor<N> {
                     t,
                 });
             }
-            if t + 1.01 * h >= t1 {
-                h = t1 - t;
+            // The size the controller wants, before the end shortens it.
+            let wanted = h;
+            if t + 1.01 * h >= t_end {
+                h = t_end - t;
             }
             if h < opts.min_step || t + h == t {
                 return Err(Error::StepSizeTooSmall { t, h });
             }
             self.tried += 1;
-            let k = stepper.stages(t, h, &x, self.k1, stats);
+            let at = place(h);
+            let k = stepper.stages(t, h, &x, self.k1, at, stats);
             let xn = combine(&x, h, &tab.b, &k);
             let mut est = [0.0; N];
             for d in 0..N {
@@ -248,10 +310,25 @@ impl<const N: usize> Cursor<N> {
                 self.rejected_last = false;
                 self.h = (h * fac).min(opts.max_step);
                 self.n += 1;
-                self.t = if h == t1 - t { t1 } else { t + h };
+                self.t = if h == t_end - t { t_end } else { t + h };
                 self.x = xn;
                 self.k1 = Some(k[S - 1]);
-                return Ok(Accepted { t, h, x, xn, k });
+                if at.end.is_some() {
+                    // A restart: the last stage was the other segment's
+                    // formula, and the shortened step says nothing of the
+                    // size the solution allows beyond the breakpoint.
+                    self.next_break += 1;
+                    self.k1 = None;
+                    self.h = self.h.max(wanted).min(opts.max_step);
+                }
+                return Ok(Accepted {
+                    t,
+                    h,
+                    tn: self.t,
+                    x,
+                    xn,
+                    k,
+                });
             }
             stats.rejected += 1;
             self.rejected_last = true;
@@ -264,13 +341,15 @@ impl<const N: usize> Cursor<N> {
 /// steps were accepted: the primal run evaluates `f`; the sensitivity run
 /// evaluates `f`'s JVP, carrying tangents through the same stages.
 pub(crate) trait Stepper<const N: usize, const S: usize> {
-    /// The stages of a trial step (`k1`: the first stage, if known).
+    /// The stages of a trial step (`k1`: the first stage, if known; `at`:
+    /// the latest stage time and the breakpoints at its ends).
     fn stages(
         &mut self,
         t: f64,
         h: f64,
         x: &[f64; N],
         k1: Option<[f64; N]>,
+        at: StepAt,
         stats: &mut Stats,
     ) -> [[f64; N]; S];
     /// An error norm of the trial step beyond the primal's (tangent-aware
@@ -278,10 +357,11 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
     fn extra_error(&self, _h: f64, _e: &[f64; S], _opts: &Options) -> f64 {
         0.0
     }
-    /// A dense output at `t + θh` inside the trial step about to be accepted.
-    fn output(&mut self, _h: f64, _theta: f64) {}
+    /// A dense output at `t + θh` inside the step about to be accepted
+    /// (`None`: at `t0`, before any step).
+    fn output(&mut self, _at: Option<(&Accepted<N, S>, f64)>) {}
     /// The trial step was accepted.
-    fn accept(&mut self, h: f64);
+    fn accept(&mut self, st: &Accepted<N, S>);
     /// `extra_error` may change the steps (the primal cannot replay them).
     fn controls_steps(&self) -> bool {
         false
@@ -386,6 +466,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     check_params(p, span.0)?;
     let (t0, t1) = span;
     let mut stats = Stats::default();
+    let breaks = Breaks::of(m, p, span)?;
     let mut cur = Cursor::start(m, tab, t0, x0, p, opts, &mut stats)?;
     let mut sol = Solution {
         method,
@@ -403,27 +484,28 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         opts: opts.clone(),
         replayable: !(opts.tangent_error_control && stepper.controls_steps()),
         params: crate::flatten(p),
+        breaks,
     };
     record(&mut sol, &cur, None);
     let mut next_out = 0;
     while next_out < outputs.len() && outputs[next_out] <= t0 {
         sol.outputs.push(x0);
         sol.output_steps.push(None);
-        stepper.output(0.0, 0.0);
+        stepper.output(None);
         next_out += 1;
     }
     while cur.t < t1 {
         let n = cur.n;
-        let st = cur.step(tab, t1, opts, stepper, &mut stats)?;
+        let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
         // Dense output inside the accepted step.
         while next_out < outputs.len() && outputs[next_out] <= cur.t {
             let theta = (outputs[next_out] - st.t) / st.h;
             sol.outputs.push(dense(&st.x, &st.xn, &st.k, st.h, theta));
             sol.output_steps.push(Some((n, theta)));
-            stepper.output(st.h, theta);
+            stepper.output(Some((&st, theta)));
             next_out += 1;
         }
-        stepper.accept(st.h);
+        stepper.accept(&st);
         stats.accepted += 1;
         record(&mut sol, &cur, Some(st.h));
     }
@@ -473,7 +555,9 @@ pub(crate) fn check_same_params<P: Tangent>(
 /// control) from `x0` with parameters `p`: the discrete map whose exact
 /// derivatives [`simulate_jvp`](super::simulate_jvp) and the adjoint
 /// compute, for checking them by finite differences with frozen steps.
-/// Needs the full step record (a run without `max_checkpoints`).
+/// The nodes at the model's breakpoints move with `p` (the steps on either
+/// side change size), all others stay. Needs the full step record (a run
+/// without `max_checkpoints`).
 ///
 /// ```
 /// # use adrift::{differentiable, rhs};
@@ -500,18 +584,86 @@ pub fn replay<M: Rhs<N>, const N: usize>(
     x0: [f64; N],
     p: &M::P,
 ) -> Result<[f64; N], Error> {
+    replay_outputs(m, sol, x0, p).map(|(x, _)| x)
+}
+
+/// [`replay`], also returning the dense outputs at `sol.output_times`
+/// (where a step moved, at the θ of the output's fixed time in the moved step).
+///
+/// ```
+/// # use adrift::{differentiable, rhs};
+/// use adrift::ode::{replay_outputs, simulate, Method, Options};
+/// # #[differentiable]
+/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+/// #     [-k * x[0]]
+/// # }
+/// # rhs!(Decay = decay; 1, f64);
+/// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &Options::default(), &[0.0, 1.0]).unwrap();
+/// let (x, outs) = replay_outputs(&Decay, &sol, [1.0], &0.5).unwrap();
+/// assert_eq!((x, outs), (sol.final_state, sol.outputs.clone()));
+/// ```
+pub fn replay_outputs<M: Rhs<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    x0: [f64; N],
+    p: &M::P,
+) -> Result<([f64; N], Vec<[f64; N]>), Error> {
     fn go<M: Rhs<N>, const N: usize, const S: usize>(
         m: &M,
         tab: &Tableau<S>,
         sol: &Solution<N>,
         x0: [f64; N],
         p: &M::P,
-    ) -> Result<[f64; N], Error> {
+    ) -> Result<([f64; N], Vec<[f64; N]>), Error> {
+        let list = m.breakpoints(p);
+        if list.len() != sol.breaks.len || list.iter().any(|v| !v.is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "the model gave {} breakpoints, the run had {} (or one is not finite)",
+                list.len(),
+                sol.breaks.len
+            )));
+        }
+        let node = |t: f64| match sol.breaks.at(t) {
+            Some(j) => (list[sol.breaks.index[j]], true),
+            None => (t, false),
+        };
         let mut x = x0;
         let mut evals = 0;
-        for (n, &h) in sol.h.iter().enumerate() {
-            let k = stages(m, tab, sol.t[n], h, &x, p, None, &mut evals);
-            x = combine(&x, h, &tab.b, &k);
+        // Outputs at t0 come first: the initial state.
+        let mut outs: Vec<[f64; N]> = (sol.output_steps.iter())
+            .take_while(|at| at.is_none())
+            .map(|_| x0)
+            .collect();
+        for (n, &h0) in sol.h.iter().enumerate() {
+            let ((t, moved_t), (tn, moved_tn)) = (node(sol.t[n]), node(sol.t[n + 1]));
+            let moved = moved_t || moved_tn;
+            let h = if moved { tn - t } else { h0 };
+            if !(h > 0.0) {
+                return Err(Error::InvalidInput(format!(
+                    "at these parameters a breakpoint moves past the step at t = {}: \
+                     replay the run with a smaller change",
+                    num(sol.t[n])
+                )));
+            }
+            let lim = if moved_tn {
+                tn.next_down()
+            } else {
+                f64::INFINITY
+            };
+            let k = stages(m, tab, t, h, lim, &x, p, None, &mut evals);
+            let xn = combine(&x, h, &tab.b, &k);
+            while let Some(&Some((on, theta))) = sol.output_steps.get(outs.len()) {
+                if on != n {
+                    break;
+                }
+                let theta = if moved {
+                    (sol.output_times[outs.len()] - t) / h
+                } else {
+                    theta
+                };
+                outs.push(dense(&x, &xn, &k, h, theta));
+            }
+            x = xn;
             if let Some(c) = first_non_finite(&x) {
                 return Err(Error::NotFinite {
                     what: "state",
@@ -520,7 +672,7 @@ pub fn replay<M: Rhs<N>, const N: usize>(
                 });
             }
         }
-        Ok(x)
+        Ok((x, outs))
     }
     if sol.h.len() != sol.steps() {
         return Err(Error::InvalidOption(
@@ -593,7 +745,14 @@ pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
     let mut stats = Stats::default();
     let mut primal = Primal { m, tab, p };
     loop {
-        let st = cur.step(tab, sol.span.1, &sol.opts, &mut primal, &mut stats)?;
+        let st = cur.step(
+            tab,
+            sol.span.1,
+            &sol.breaks,
+            &sol.opts,
+            &mut primal,
+            &mut stats,
+        )?;
         if cur.n > n {
             if (cur.t, cur.x) != (sol.span.1, sol.final_state) {
                 return Err(Error::ReplayMismatch { t: cur.t });

@@ -3,7 +3,8 @@
 //! [`dispatch!`], which binds a method's tableau (each has its own stage
 //! count, a const generic).
 
-use super::engine::Stepper;
+use super::breaks::StepAt;
+use super::engine::{Accepted, Stepper};
 use super::options::Stats;
 use super::tableau::Tableau;
 use super::{Rhs, combine};
@@ -16,6 +17,7 @@ pub(crate) fn stages<M: Rhs<N>, const N: usize, const S: usize>(
     tab: &Tableau<S>,
     t: f64,
     h: f64,
+    lim: f64,
     x: &[f64; N],
     p: &M::P,
     k1: Option<[f64; N]>,
@@ -31,10 +33,17 @@ pub(crate) fn stages<M: Rhs<N>, const N: usize, const S: usize>(
     };
     for i in 1..S {
         let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
-        k[i] = m.eval(t + tab.c[i] * h, &xi, p);
+        k[i] = m.eval(stage_time(t, tab.c[i], h, lim), &xi, p);
         *evals += 1;
     }
     k
+}
+
+/// The time `t + c·h` of a stage, kept at or below `lim` (just below a
+/// breakpoint the step ends on, so the stage sees the segment before it).
+#[inline]
+pub(crate) fn stage_time(t: f64, c: f64, h: f64, lim: f64) -> f64 {
+    (t + c * h).min(lim)
 }
 
 /// The primal stepper.
@@ -51,11 +60,22 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         h: f64,
         x: &[f64; N],
         k1: Option<[f64; N]>,
+        at: StepAt,
         stats: &mut Stats,
     ) -> [[f64; N]; S] {
-        stages(self.m, self.tab, t, h, x, self.p, k1, &mut stats.rhs_evals)
+        stages(
+            self.m,
+            self.tab,
+            t,
+            h,
+            at.lim,
+            x,
+            self.p,
+            k1,
+            &mut stats.rhs_evals,
+        )
     }
-    fn accept(&mut self, _: f64) {}
+    fn accept(&mut self, _: &Accepted<N, S>) {}
 }
 
 /// Runs `$body` with `$tab` bound to the method's tableau (each tableau

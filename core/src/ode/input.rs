@@ -91,7 +91,6 @@ impl Step {
         })
     }
 
-    #[differentiable(skip)]
     pub fn breakpoints(&self) -> [f64; 2] {
         [self.t0, self.t0 + self.rise]
     }
@@ -101,9 +100,9 @@ impl Step {
         segment_of(&self.breakpoints(), t)
     }
 
-    #[differentiable(skip)]
     pub fn at(&self, t: f64) -> f64 {
-        self.on(self.segment(t), t)
+        let segment: usize = self.segment(t);
+        self.on(segment, t)
     }
 }
 
@@ -148,7 +147,6 @@ impl Ramp {
         Ok(())
     }
 
-    #[differentiable(skip)]
     pub fn breakpoints(&self) -> [f64; 2] {
         [self.t0, self.t1]
     }
@@ -158,9 +156,9 @@ impl Ramp {
         segment_of(&self.breakpoints(), t)
     }
 
-    #[differentiable(skip)]
     pub fn at(&self, t: f64) -> f64 {
-        self.on(self.segment(t), t)
+        let segment: usize = self.segment(t);
+        self.on(segment, t)
     }
 }
 
@@ -205,7 +203,6 @@ impl Sine {
         positive("the sine's number of cycles", self.cycles)
     }
 
-    #[differentiable(skip)]
     pub fn breakpoints(&self) -> [f64; 2] {
         [self.t0, self.t0 + self.cycles / self.frequency]
     }
@@ -215,9 +212,9 @@ impl Sine {
         segment_of(&self.breakpoints(), t)
     }
 
-    #[differentiable(skip)]
     pub fn at(&self, t: f64) -> f64 {
-        self.on(self.segment(t), t)
+        let segment: usize = self.segment(t);
+        self.on(segment, t)
     }
 }
 
@@ -274,7 +271,6 @@ impl SineWithDwell {
 
     /// Start of steer, the second peak (start of the dwell), its end, and
     /// the completion of steer (COS).
-    #[differentiable(skip)]
     pub fn breakpoints(&self) -> [f64; 4] {
         let peak = self.t0 + 0.75 / self.frequency;
         [
@@ -290,9 +286,9 @@ impl SineWithDwell {
         segment_of(&self.breakpoints(), t)
     }
 
-    #[differentiable(skip)]
     pub fn at(&self, t: f64) -> f64 {
-        self.on(self.segment(t), t)
+        let segment: usize = self.segment(t);
+        self.on(segment, t)
     }
 }
 
@@ -372,4 +368,23 @@ pub fn table_on<const N: usize>(table: &Table<N>, segment: usize, t: f64) -> f64
     let (t0, t1) = (table.times[segment - 1], table.times[segment]);
     let w = (t - t0) / (t1 - t0);
     table.values[segment - 1] * (1.0 - w) + table.values[segment] * w
+}
+
+/// The table's value at `t` (its segment chosen by `t`), differentiable: a
+/// model reads a measured trace with `table_at(&p.trace, t)` and declares
+/// `p.trace.times` as its breakpoints.
+///
+/// ```
+/// use adrift::ode::input::{Table, table_at, table_at_jvp};
+///
+/// let trace = Table::new([0.0, 1.0], [0.0, 2.0]).unwrap();
+/// assert_eq!(table_at(&trace, 0.25), 0.5);
+/// // Moving the second time to 1 + ε lowers the slope: d u(0.25)/d t₁ = −0.5.
+/// let dt = Table { times: [0.0, 1.0], values: [0.0, 0.0] };
+/// assert!((table_at_jvp(&trace, 0.25, &dt, 0.0).1 + 0.5).abs() < 1e-15);
+/// ```
+#[differentiable]
+pub fn table_at<const N: usize>(table: &Table<N>, t: f64) -> f64 {
+    let segment: usize = table.segment(t);
+    table_on::<N>(table, segment, t)
 }

@@ -17,7 +17,17 @@
 //! performed*: the same stages of the same accepted steps. The step sizes
 //! are frozen — the error controller is not differentiated, as in diffrax
 //! and CasADi — so the derivatives are exact derivatives of the discrete
-//! solution, and forward and reverse agree to round-off.
+//! solution, and forward and reverse agree to round-off. The one
+//! exception is a node at a breakpoint ([`Rhs::breakpoints`]): it moves
+//! with the parameters the breakpoint depends on, and so do the sizes of
+//! the steps on either side of it (the jump term).
+//!
+//! Where each part lives: `engine.rs` (the accepted-step loop),
+//! `controller.rs` (the error norm and the step-size rule), `explicit.rs`
+//! (the explicit Runge–Kutta stages), `dense.rs` (Dopri5's interpolant),
+//! `breaks.rs` (breakpoints), `checkpoints.rs` (the reverse visit, Revolve),
+//! `sens.rs` (forward sensitivities), `adjoint.rs` (the discrete adjoint),
+//! `steady.rs` (equilibria), `input.rs` (input signals).
 //!
 //! ```
 //! use adrift::{differentiable, rhs};
@@ -51,6 +61,7 @@
 )]
 
 mod adjoint;
+mod breaks;
 mod checkpoints;
 mod controller;
 mod dense;
@@ -63,7 +74,7 @@ mod steady;
 pub mod tableau;
 
 pub use adjoint::{Gradient, adjoint_final, adjoint_integral, adjoint_outputs};
-pub use engine::{Solution, replay, simulate};
+pub use engine::{Solution, replay, replay_outputs, simulate};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
 pub use steady::MAX_NEWTON_ITERATIONS;
@@ -95,6 +106,16 @@ pub trait Rhs<const N: usize> {
     /// The parameters (any [`Tangent`] type).
     type P: Tangent;
     fn eval(&self, t: f64, x: &[f64; N], p: &Self::P) -> [f64; N];
+
+    /// The times where `f` has a kink or a jump in `t` (an input's
+    /// breakpoints, [`input`]), in any order: the integrator steps onto
+    /// each one inside the span and restarts there. A segment starts at its
+    /// breakpoint (`t ≥ τ`, as the [`input`] signals' `segment`): a step
+    /// ending at `τ` evaluates its stages strictly before `τ`. None by
+    /// default.
+    fn breakpoints(&self, _p: &Self::P) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 /// Forward mode of a right-hand side.
@@ -164,6 +185,13 @@ pub trait RhsJvp<const N: usize>: Rhs<N> {
         stats: &mut Stats,
     ) -> [f64; N] {
         jvp_each(self, t, x, p, dxs, dps, out, stats)
+    }
+
+    /// The tangents of [`Rhs::breakpoints`] along `dp` (same order). The
+    /// default says they do not depend on `p`: override it when they do
+    /// (`rhs!(..; breakpoints = f)` does), or their moving is not seen.
+    fn breakpoints_jvp(&self, p: &Self::P, _dp: &Self::P) -> Vec<f64> {
+        vec![0.0; self.breakpoints(p).len()]
     }
 }
 
@@ -332,6 +360,12 @@ pub trait RhsVjp<const N: usize>: Rhs<N> {
         let (bt, bx, bp) = pb(*bar);
         (y, bt, bx, bp)
     }
+
+    /// `Σᵢ bar[i]·∂τᵢ/∂p` for the [`Rhs::breakpoints`] `τ` (the adjoint of
+    /// [`RhsJvp::breakpoints_jvp`]; zero by default, as it).
+    fn breakpoints_vjp(&self, _p: &Self::P, _bar: &[f64]) -> Self::P {
+        Self::P::zero()
+    }
 }
 
 /// A scalar running cost `g(t, x, p)` in reverse mode, for losses with an
@@ -419,9 +453,71 @@ macro_rules! cost {
 /// use adrift::ode::Rhs;
 /// assert_eq!(Oscillator.eval(0.0, &[1.0, 0.0], &2.0), [0.0, -4.0]);
 /// ```
+///
+/// A model driven by an [`input`] signal declares the signal's kinks with
+/// `breakpoints = g`, a `#[differentiable] fn g(p: &P) -> [f64; K]`: the
+/// integrator steps onto each one, and the derivative passes move them
+/// with the parameters they depend on (the dwell's start moves with the
+/// frequency).
+///
+/// ```
+/// use adrift::{differentiable, rhs, Tangent};
+/// use adrift::ode::input::SineWithDwell;
+/// use adrift::ode::{adjoint_final, simulate, Method, Options};
+///
+/// #[derive(Clone, Copy, Tangent)]
+/// pub struct Lag { rate: f64, steer: SineWithDwell }
+///
+/// #[differentiable]
+/// pub fn lag(t: f64, x: [f64; 1], p: &Lag) -> [f64; 1] {
+///     [p.rate * (p.steer.at(t) - x[0])]
+/// }
+/// #[differentiable]
+/// pub fn lag_breaks(p: &Lag) -> [f64; 4] {
+///     p.steer.breakpoints()
+/// }
+/// rhs!(pub LagModel = lag; 1, Lag; breakpoints = lag_breaks);
+///
+/// let p = Lag { rate: 5.0, steer: SineWithDwell::fmvss126(0.1).unwrap() };
+/// let sol = simulate(&LagModel, (0.0, 3.0), [0.0], &p, Method::Dopri5, &Options::default(), &[]).unwrap();
+/// assert!(p.steer.breakpoints().iter().all(|b| sol.t.contains(b)));
+/// // d x(3) / d dwell, with the dwell's end and the completion of steer moving:
+/// let g = adjoint_final(&LagModel, &sol, &p, [1.0]).unwrap();
+/// assert!(g.p.steer.dwell.is_finite());
+/// ```
 #[macro_export]
 macro_rules! rhs {
     ($vis:vis $name:ident = $($f:ident)::+ ; $n:expr, $p:ty) => {
+        $crate::rhs!(@model $vis $name = $($f)::+ ; $n, $p; {}; {}; {});
+    };
+    ($vis:vis $name:ident = $($f:ident)::+ ; $n:expr, $p:ty; breakpoints = $($b:ident)::+ $(,)?) => {
+        $crate::rhs!(@model $vis $name = $($f)::+ ; $n, $p;
+            {
+                #[inline]
+                fn breakpoints(&self, p: &$p) -> ::std::vec::Vec<f64> {
+                    $($b)::+(p).to_vec()
+                }
+            };
+            {
+                #[inline]
+                fn breakpoints_jvp(&self, p: &$p, dp: &$p) -> ::std::vec::Vec<f64> {
+                    $($b)::+::jvp_full(p, dp).1.to_vec()
+                }
+            };
+            {
+                #[inline]
+                fn breakpoints_vjp(&self, p: &$p, bar: &[f64]) -> $p {
+                    let (tau, pb) = $($b)::+::pullback_full(p);
+                    let mut b = tau;
+                    for (bi, v) in b.iter_mut().zip(bar) {
+                        *bi = *v;
+                    }
+                    pb(b).0
+                }
+            });
+    };
+    (@model $vis:vis $name:ident = $($f:ident)::+ ; $n:expr, $p:ty;
+        { $($brk:tt)* }; { $($brk_jvp:tt)* }; { $($brk_vjp:tt)* }) => {
         #[derive(Clone, Copy, Debug, Default)]
         $vis struct $name;
         impl $crate::ode::Rhs<{ $n }> for $name {
@@ -430,6 +526,7 @@ macro_rules! rhs {
             fn eval(&self, t: f64, x: &[f64; $n], p: &$p) -> [f64; $n] {
                 $($f)::+(t, *x, p)
             }
+            $($brk)*
         }
         impl $crate::ode::RhsJvp<{ $n }> for $name {
             #[inline]
@@ -463,6 +560,7 @@ macro_rules! rhs {
                     $crate::ode::jvp_each(self, t, x, p, dxs, dps, out, stats)
                 }
             }
+            $($brk_jvp)*
         }
         impl $crate::ode::RhsVjp<{ $n }> for $name {
             #[inline]
@@ -474,6 +572,7 @@ macro_rules! rhs {
             ) -> ([f64; $n], impl FnOnce([f64; $n]) -> (f64, [f64; $n], $p) + use<>) {
                 $($f)::+::pullback_full(t, *x, p)
             }
+            $($brk_vjp)*
         }
     };
 }

@@ -20,12 +20,13 @@
 //! rest has a zero error estimate, so the steps grow to the stability
 //! limit), the two gradients differ.
 
+use super::breaks::{Breaks, StepAt};
 use super::controller::wrms;
-use super::dense::dense;
+use super::dense::{dense, dense_partials};
 use super::engine::{
-    Solution, Stepper, check_inputs, check_params, check_same_params, last_step, run,
+    Accepted, Solution, Stepper, check_inputs, check_params, check_same_params, last_step, run,
 };
-use super::explicit::dispatch;
+use super::explicit::{dispatch, stage_time};
 use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
 use super::{RhsJvp, combine, first_non_finite};
@@ -48,6 +49,23 @@ struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     dki: Vec<[f64; N]>,
     /// Per direction: the tangents of the dense outputs.
     outs: Vec<Vec<[f64; N]>>,
+    /// Per direction: the tangents of the breakpoints (sorted as the run's).
+    dtau: Vec<Vec<f64>>,
+    /// Per direction: `(dt, dh)` of the trial step (zero unless an end is a
+    /// moving breakpoint).
+    moved: Vec<(f64, f64)>,
+}
+
+impl<M: RhsJvp<N>, const N: usize, const S: usize> Stage<'_, M, N, S> {
+    /// The tangent of `xₙ₊₁ = xₙ + h Σ bᵢ kᵢ` along direction `d`.
+    fn end_tangent(&self, d: usize, h: f64, k: &[[f64; N]; S]) -> [f64; N] {
+        let mut dxn = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
+        let dh = self.moved[d].1;
+        if dh != 0.0 {
+            dxn = combine(&dxn, dh, &self.tab.b, k);
+        }
+        dxn
+    }
 }
 
 impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M, N, S> {
@@ -57,13 +75,24 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         h: f64,
         x: &[f64; N],
         k1: Option<[f64; N]>,
+        at: StepAt,
         stats: &mut Stats,
     ) -> [[f64; N]; S] {
         let nd = self.dx.len();
+        let mut moving = false;
+        for d in 0..nd {
+            self.moved[d] = if at.touches() {
+                at.moved(&self.dtau[d])
+            } else {
+                (0.0, 0.0)
+            };
+            moving |= self.moved[d] != (0.0, 0.0);
+        }
         let mut k = [[0.0; N]; S];
         for i in 0..S {
-            let xi = combine(x, h, &self.tab.a[i][..i], &k[..i]);
-            let ti = t + self.tab.c[i] * h;
+            let a = &self.tab.a[i][..i];
+            let xi = combine(x, h, a, &k[..i]);
+            let (c, ti) = (self.tab.c[i], stage_time(t, self.tab.c[i], h, at.lim));
             let reuse = i == 0 && k1.is_some() && (nd == 0 || self.dk1.is_some());
             if reuse {
                 if let (Some(k1), Some(dk1)) = (k1, self.dk1.as_ref()) {
@@ -81,21 +110,44 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
                 stats.rhs_evals += 1;
                 continue;
             }
+            // A moving step: Xᵢ = xₙ + h Σ aᵢⱼ kⱼ also moves with h, and
+            // Tᵢ = t + cᵢh with t and h.
+            for d in 0..nd {
+                self.dxi[d] = combine(&self.dx[d], h, a, &self.dk[d][..i]);
+                let dh = self.moved[d].1;
+                if dh != 0.0 {
+                    self.dxi[d] = combine(&self.dxi[d], dh, a, &k[..i]);
+                }
+            }
+            let dti = |d: usize, moved: &[(f64, f64)]| moved[d].0 + c * moved[d].1;
             if nd == 1 {
                 // One direction: straight to the JVP, no scratch.
-                let dxi = combine(&self.dx[0], h, &self.tab.a[i][..i], &self.dk[0][..i]);
-                let (ki, dki) = self.m.jvp(ti, &xi, self.p, &dxi, &self.dp[0]);
+                let (ki, dki) = if moving {
+                    let dt = dti(0, &self.moved);
+                    self.m.jvp_t(ti, &xi, self.p, dt, &self.dxi[0], &self.dp[0])
+                } else {
+                    self.m.jvp(ti, &xi, self.p, &self.dxi[0], &self.dp[0])
+                };
                 k[i] = ki;
                 self.dk[0][i] = dki;
                 stats.jvp_evals += 1;
                 continue;
             }
-            for d in 0..nd {
-                self.dxi[d] = combine(&self.dx[d], h, &self.tab.a[i][..i], &self.dk[d][..i]);
-            }
             k[i] = self
                 .m
                 .jvp_many(ti, &xi, self.p, &self.dxi, &self.dp, &mut self.dki, stats);
+            if moving {
+                // ∂f/∂t once, for the directions that move the stage time.
+                let zero = M::P::zero();
+                let (_, ft) = self.m.jvp_t(ti, &xi, self.p, 1.0, &[0.0; N], &zero);
+                stats.jvp_evals += 1;
+                for d in 0..nd {
+                    let dt = dti(d, &self.moved);
+                    if dt != 0.0 {
+                        self.dki[d] = combine(&self.dki[d], dt, &[1.0], &[ft]);
+                    }
+                }
+            }
             for d in 0..nd {
                 self.dk[d][i] = self.dki[d];
             }
@@ -118,21 +170,30 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         worst
     }
 
-    fn output(&mut self, h: f64, theta: f64) {
+    fn output(&mut self, at: Option<(&Accepted<N, S>, f64)>) {
         for d in 0..self.dx.len() {
-            let o = if h == 0.0 {
-                self.dx[d]
-            } else {
-                let dxn = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
-                dense(&self.dx[d], &dxn, &self.dk[d], h, theta)
+            let o = match at {
+                None => self.dx[d],
+                Some((st, theta)) => {
+                    let dxn = self.end_tangent(d, st.h, &st.k);
+                    let mut o = dense(&self.dx[d], &dxn, &self.dk[d], st.h, theta);
+                    let (dt, dh) = self.moved[d];
+                    if (dt, dh) != (0.0, 0.0) {
+                        // The output time is fixed: θ = (τ − t)/h moves.
+                        let (by_h, by_theta) = dense_partials(&st.x, &st.xn, &st.k, st.h, theta);
+                        let dtheta = -(dt + theta * dh) / st.h;
+                        o = combine(&o, 1.0, &[dh, dtheta], &[by_h, by_theta]);
+                    }
+                    o
+                }
             };
             self.outs[d].push(o);
         }
     }
 
-    fn accept(&mut self, h: f64) {
+    fn accept(&mut self, st: &Accepted<N, S>) {
         for d in 0..self.dx.len() {
-            self.dx[d] = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
+            self.dx[d] = self.end_tangent(d, st.h, &st.k);
         }
         if self.tab.fsal {
             self.dk1 = Some(self.dk.iter().map(|dk| dk[S - 1]).collect());
@@ -197,10 +258,14 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     outputs: &[f64],
 ) -> Result<(Solution<N>, Tangents<N>), Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
+    check_params(p, span.0)?;
+    let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
     macro_rules! go {
         ($tab:expr) => {{
             let tab = $tab;
             let mut st = Stage {
+                dtau: dtau.clone(),
+                moved: vec![(0.0, 0.0); directions.len()],
                 m,
                 tab,
                 p,
@@ -333,7 +398,8 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
                     dxi[d] += tab.a[i][j] * (k[j][d] + h * dk[j][d]);
                 }
             }
-            let (ki, dki) = m.jvp_t(t + tab.c[i] * h, &xi, p, tab.c[i], &dxi, &M::P::zero());
+            let ti = stage_time(t, tab.c[i], h, sol.breaks.limit(sol.span.1));
+            let (ki, dki) = m.jvp_t(ti, &xi, p, tab.c[i], &dxi, &M::P::zero());
             k[i] = ki;
             dk[i] = dki;
         }
@@ -355,4 +421,37 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     check_params(p, sol.span.1)?;
     check_same_params(p, &sol.params, "run")?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))
+}
+
+/// Per direction, the tangents of the run's breakpoints (sorted as
+/// [`Breaks`] sorts them) along the direction's `dp`.
+pub(crate) fn breakpoint_tangents<'a, M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    p: &M::P,
+    span: (f64, f64),
+    dps: impl Iterator<Item = &'a M::P>,
+) -> Result<Vec<Vec<f64>>, Error>
+where
+    M::P: 'a,
+{
+    let breaks = Breaks::of(m, p, span)?;
+    dps.map(|dp| {
+        let all = m.breakpoints_jvp(p, dp);
+        if all.len() != breaks.len {
+            return Err(Error::InvalidInput(format!(
+                "breakpoints_jvp gave {} tangents for {} breakpoints",
+                all.len(),
+                breaks.len
+            )));
+        }
+        match all.iter().position(|v| !v.is_finite()) {
+            Some(c) => Err(Error::NotFinite {
+                what: "breakpoint tangent",
+                t: span.0,
+                component: c,
+            }),
+            None => Ok(breaks.pick(&all)),
+        }
+    })
+    .collect()
 }

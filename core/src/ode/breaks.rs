@@ -1,0 +1,122 @@
+//! Breakpoints: the times where the right-hand side has a kink or a jump
+//! in `t` ([`Rhs::breakpoints`]), which the engine steps onto
+//! (solver_design_notes (a)).
+//!
+//! - Every breakpoint inside the span is a node of the step sequence: the
+//!   step before it is shortened to end exactly there, and its stages are
+//!   evaluated strictly before it (at most at the float just below), so a
+//!   model that picks its input's segment by `t ≥ τ` sees one formula per
+//!   step and each step is a smooth map.
+//! - The step after it restarts: no FSAL stage from the other side, and the
+//!   step size the controller wanted before it had to shorten the last one.
+//! - A breakpoint that moves with the parameters moves its node: the steps
+//!   on either side change size, `hₙ = tₙ₊₁ − tₙ`, and the derivative
+//!   passes carry `dtₙ` and `dhₙ` through the stages (the jump term of the
+//!   notes), while every other node stays frozen.
+
+use super::Rhs;
+use crate::error::{Error, num};
+
+/// The breakpoints a run stepped onto, sorted and distinct, in `(t0, t1]`,
+/// with their place in the model's list (whose derivatives are in that order).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Breaks {
+    pub times: Vec<f64>,
+    /// `index[j]`: the position of `times[j]` in the model's list.
+    pub index: Vec<usize>,
+    /// The length of the model's list.
+    pub len: usize,
+}
+
+impl Breaks {
+    /// The model's breakpoints at `p` inside `span` (those at or before
+    /// `t0` only decide the first segment; those after `t1` are not reached).
+    pub fn of<M: Rhs<N>, const N: usize>(m: &M, p: &M::P, span: (f64, f64)) -> Result<Self, Error> {
+        Self::from_list(&m.breakpoints(p), span)
+    }
+
+    pub fn from_list(list: &[f64], (t0, t1): (f64, f64)) -> Result<Self, Error> {
+        if let Some(i) = list.iter().position(|v| !v.is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "breakpoint {i} is {}, not a finite time",
+                num(list[i])
+            )));
+        }
+        let mut inside: Vec<(f64, usize)> = (list.iter().copied().enumerate())
+            .filter(|&(_, b)| b > t0 && b <= t1)
+            .map(|(i, b)| (b, i))
+            .collect();
+        inside.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        // Coincident breakpoints are one node, moving with the first listed.
+        inside.dedup_by(|later, first| later.0 == first.0);
+        Ok(Breaks {
+            times: inside.iter().map(|b| b.0).collect(),
+            index: inside.iter().map(|b| b.1).collect(),
+            len: list.len(),
+        })
+    }
+
+    /// The breakpoint at exactly `t`.
+    pub fn at(&self, t: f64) -> Option<usize> {
+        self.times.binary_search_by(|b| b.total_cmp(&t)).ok()
+    }
+
+    /// The latest stage time of a step ending at `tn`: just below `tn` if
+    /// it is a breakpoint (the stages belong to the segment before it).
+    pub fn limit(&self, tn: f64) -> f64 {
+        match self.at(tn) {
+            Some(_) => tn.next_down(),
+            None => f64::INFINITY,
+        }
+    }
+
+    /// Per node, its value in `all` (a list in the model's order, e.g. the
+    /// breakpoints' tangents).
+    pub fn pick(&self, all: &[f64]) -> Vec<f64> {
+        self.index.iter().map(|&i| all[i]).collect()
+    }
+
+    /// The inverse of [`Breaks::pick`] for cotangents: back to the model's
+    /// order, zeros for breakpoints outside the span.
+    pub fn scatter(&self, bar: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.len];
+        for (&i, b) in self.index.iter().zip(bar) {
+            out[i] += b;
+        }
+        out
+    }
+}
+
+/// Where a trial step sits among the breakpoints: the latest time its
+/// stages may use, and the breakpoints (indices into [`Breaks::times`]) at
+/// its start and at its end, whose moving moves the step.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StepAt {
+    pub lim: f64,
+    pub start: Option<usize>,
+    pub end: Option<usize>,
+}
+
+impl StepAt {
+    /// The step from `t` to `tn` among `breaks`.
+    pub fn of(breaks: &Breaks, t: f64, tn: f64) -> StepAt {
+        StepAt {
+            lim: breaks.limit(tn),
+            start: breaks.at(t),
+            end: breaks.at(tn),
+        }
+    }
+
+    /// The tangents `(dt, dh)` of the step's start and size, given the
+    /// nodes' tangents `dtau` (per breakpoint; other nodes are frozen).
+    pub fn moved(&self, dtau: &[f64]) -> (f64, f64) {
+        let dt = self.start.map_or(0.0, |j| dtau[j]);
+        let dtn = self.end.map_or(0.0, |j| dtau[j]);
+        (dt, dtn - dt)
+    }
+
+    /// Whether either end is a breakpoint.
+    pub fn touches(&self) -> bool {
+        self.start.is_some() || self.end.is_some()
+    }
+}
