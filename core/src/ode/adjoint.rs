@@ -51,6 +51,7 @@ use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
 use super::dense::{dense_partials, dense_weights};
 use super::engine::{Solution, check_params, check_same_params};
+use super::events::{Event, hit_adjoint};
 use super::explicit::{dispatch, stage_time};
 use super::options::Stats;
 use super::tableau::Tableau;
@@ -128,7 +129,8 @@ pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
 ) -> Result<Gradient<N, M::P>, Error> {
-    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, &[]).map(|(_, g)| g)
+    sol.not_stopped("adjoint_final")?;
+    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, &[], &[], &[]).map(|(_, g)| g)
 }
 
 /// The gradient of `L(x(t1), y(τ₁), …, y(τₖ))` with respect to `x0` and
@@ -175,7 +177,91 @@ pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
             sol.output_times.len()
         )));
     }
-    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, bar_outputs).map(|(_, g)| g)
+    sol.not_stopped("adjoint_outputs")?;
+    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, bar_outputs, &[], &[]).map(|(_, g)| g)
+}
+
+/// The gradient of `L(x(t_end), y(τ₁), …, (t*₁, x*₁), …)` — a loss that
+/// also depends on the times and states of the events that fired
+/// (`sol.events`, from [`simulate_events`](super::simulate_events) with the
+/// same `events`): `bar_events[j] = (∂L/∂t*ⱼ, ∂L/∂x*ⱼ)` for `sol.events[j]`.
+/// With a terminal event, `bar` is the cotangent of the final state, which
+/// is the event state. Each event enters the reverse sweep at its step, as
+/// an output cotangent at `t*` plus the implicit function theorem's term
+/// for `t*`'s motion ([`events`](super) module).
+///
+/// ```
+/// use adrift::{differentiable, event, rhs};
+/// use adrift::ode::{adjoint_events, simulate_events, simulate_jvp_events, Direction, Event, Method, Options};
+///
+/// #[differentiable]
+/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+///     [-k * x[0]]
+/// }
+/// rhs!(Decay = decay; 1, f64);
+/// #[differentiable]
+/// fn half(t: f64, x: [f64; 1], k: &f64) -> f64 {
+///     x[0] - 0.5
+/// }
+/// event!(Half = half; 1, f64);
+///
+/// // t* = ln 2 / k: the half-life, and d t* / d k = −ln 2 / k².
+/// let (k, events) = (1.5, [Event::new(&Half, Direction::Falling)]);
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let sol = simulate_events(&Decay, (0.0, 2.0), [1.0], &k, Method::Dopri5, &opts, &[], &events).unwrap();
+/// let g = adjoint_events(&Decay, &events, &sol, &k, [0.0], &[], &[(1.0, [0.0])]).unwrap();
+/// assert!((g.p + 2f64.ln() / (k * k)).abs() < 1e-9);
+/// let (_, tan) = simulate_jvp_events(&Decay, (0.0, 2.0), [1.0], &k, &[([0.0], 1.0)], Method::Dopri5, &opts, &[], &events)
+///     .unwrap();
+/// assert!((tan.events[0][0].0 - g.p).abs() < 1e-14);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
+    m: &M,
+    events: &[Event<'_, N, M::P>],
+    sol: &Solution<N>,
+    p: &M::P,
+    bar: [f64; N],
+    bar_outputs: &[[f64; N]],
+    bar_events: &[(f64, [f64; N])],
+) -> Result<Gradient<N, M::P>, Error> {
+    if !bar_outputs.is_empty() && bar_outputs.len() != sol.output_times.len() {
+        return Err(Error::InvalidOption(format!(
+            "{} output cotangents for {} output times",
+            bar_outputs.len(),
+            sol.output_times.len()
+        )));
+    }
+    if !bar_events.is_empty() && bar_events.len() != sol.events.len() {
+        return Err(Error::InvalidOption(format!(
+            "{} event cotangents for {} events that fired",
+            bar_events.len(),
+            sol.events.len()
+        )));
+    }
+    if let Some(hit) = sol.events.iter().find(|h| h.event >= events.len()) {
+        return Err(Error::InvalidOption(format!(
+            "event {} fired in the run, but {} events were given: pass the run's events",
+            hit.event,
+            events.len()
+        )));
+    }
+    let bar_outputs = if bar_outputs.is_empty() {
+        &vec![[0.0; N]; sol.output_times.len()][..]
+    } else {
+        bar_outputs
+    };
+    adjoint(
+        m,
+        None::<&NoCost<M::P>>,
+        sol,
+        p,
+        bar,
+        bar_outputs,
+        events,
+        bar_events,
+    )
+    .map(|(_, g)| g)
 }
 
 /// The integral cost `Q = ∫ g(t, x, p) dt` over the run, computed by the
@@ -216,7 +302,8 @@ pub fn adjoint_integral<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
-    let (q, grad) = adjoint(m, Some(g), sol, p, bar, &[])?;
+    sol.not_stopped("adjoint_integral")?;
+    let (q, grad) = adjoint(m, Some(g), sol, p, bar, &[], &[], &[])?;
     if !q.is_finite() {
         return Err(Error::NotFinite {
             what: "integral cost",
@@ -242,6 +329,7 @@ impl<P: Tangent, const N: usize> CostVjp<N> for NoCost<P> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     m: &M,
     cost: Option<&G>,
@@ -249,6 +337,8 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     p: &M::P,
     bar: [f64; N],
     bar_outputs: &[[f64; N]],
+    events: &[Event<'_, N, M::P>],
+    bar_events: &[(f64, [f64; N])],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
     let (t0, t1) = sol.span;
     let bad = |what, c| Error::NotFinite {
@@ -274,10 +364,41 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
             Some((n, theta)) => in_steps.push((*n, *theta, *ybar)),
         }
     }
+    if let Some(c) = bar_events.iter().find_map(|(t, x)| {
+        (!t.is_finite())
+            .then_some(0)
+            .or_else(|| first_non_finite(x))
+    }) {
+        return Err(bad("event cotangent", c));
+    }
+    // Events enter at their steps: an output cotangent at t* and the
+    // implicit function theorem's term for t*'s motion. A terminal event's
+    // state is the final state, so `bar` is its cotangent and nothing
+    // reaches the end of its (whole) step.
+    let mut lam_end = bar;
+    let mut bar_p_events = M::P::zero();
+    let stop = sol.stopped().map(|_| sol.events.len() - 1);
+    if stop.is_some() {
+        lam_end = [0.0; N];
+    }
+    for (j, hit) in sol.events.iter().enumerate() {
+        let (bt, mut bx) = bar_events.get(j).copied().unwrap_or((0.0, [0.0; N]));
+        if stop == Some(j) {
+            (0..N).for_each(|d| bx[d] += bar[d]);
+        }
+        if bt == 0.0 && bx.iter().all(|&v| v == 0.0) {
+            continue;
+        }
+        let (gp, ybar) = hit_adjoint(events[hit.event].g, hit, p, bt, &bx)?;
+        bar_p_events.accumulate(&gp);
+        in_steps.push((hit.step, hit.theta, ybar));
+    }
+    in_steps.sort_by_key(|o| o.0);
     let mut stats = Stats::default();
-    let (mut lam, bar_p, q) = dispatch!(sol.method, |t| reverse(
-        m, cost, t, sol, p, bar, &in_steps, &mut stats
+    let (mut lam, mut bar_p, q) = dispatch!(sol.method, |t| reverse(
+        m, cost, t, sol, p, lam_end, &in_steps, &mut stats
     ))?;
+    bar_p.accumulate(&bar_p_events);
     for d in 0..N {
         lam[d] += at_start[d];
     }

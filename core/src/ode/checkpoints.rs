@@ -61,7 +61,7 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     for i in (0..sol.cursors.len()).rev() {
         let (b, expect) = match sol.cursors.get(i + 1) {
             Some(c) => (c.n, (c.t, c.x)),
-            None => (steps, (sol.span.1, sol.final_state)),
+            None => (steps, sol.last_node()),
         };
         let end = segment(m, tab, sol, p, sol.cursors[i], b, budget, stats, &mut f)?;
         if end.n != b || (end.t, end.x) != expect {

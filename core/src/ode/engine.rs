@@ -13,6 +13,7 @@ use super::breaks::{Breaks, StepAt};
 use super::checkpoints::replayable;
 use super::controller::{grow_factor, initial_step, shrink_factor, wrms};
 use super::dense::dense;
+use super::events::{self, Event, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
 use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
@@ -59,6 +60,12 @@ pub struct Solution<const N: usize> {
     pub(crate) params: Vec<f64>,
     /// The breakpoints the run stepped onto.
     pub(crate) breaks: Breaks,
+    /// The events that fired, in time order ([`simulate_events`]); with a
+    /// terminal one, it is the last, and the run ended there.
+    pub events: Vec<EventHit<N>>,
+    /// With a terminal event: the end of the whole step it fell in (the
+    /// step's own computation, which a replay reproduces).
+    pub(crate) stop_end: Option<(f64, [f64; N])>,
 }
 
 impl<const N: usize> Solution<N> {
@@ -110,6 +117,30 @@ impl<const N: usize> Solution<N> {
     /// ```
     pub fn breakpoints(&self) -> &[f64] {
         &self.breaks.times
+    }
+
+    /// The terminal event that ended the run, if one did: the run's end
+    /// time is its `t` and the final state its `x`. (The step record still
+    /// holds the whole step it fell in, whose interpolant gave them.)
+    pub fn stopped(&self) -> Option<&EventHit<N>> {
+        self.stop_end.and(self.events.last())
+    }
+
+    /// The end `(t, x)` of the last step as the stepping computed it.
+    pub(crate) fn last_node(&self) -> (f64, [f64; N]) {
+        self.stop_end.unwrap_or((self.span.1, self.final_state))
+    }
+
+    /// Refuses a derivative pass that cannot see a terminal event.
+    pub(crate) fn not_stopped(&self, pass: &str) -> Result<(), Error> {
+        match self.stopped() {
+            Some(hit) => Err(Error::InvalidOption(format!(
+                "the run ended at a terminal event (t = {}): {pass} needs the events too \
+                 (adjoint_events, simulate_jvp_events)",
+                num(hit.t)
+            ))),
+            None => Ok(()),
+        }
     }
 }
 
@@ -360,6 +391,12 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
     /// A dense output at `t + θh` inside the step about to be accepted
     /// (`None`: at `t0`, before any step).
     fn output(&mut self, _at: Option<(&Accepted<N, S>, f64)>) {}
+    /// An event fired inside the step about to be accepted (called in time
+    /// order, after the step's outputs; a terminal one is the last, and the
+    /// step is then not accepted).
+    fn event(&mut self, _st: &Accepted<N, S>, _hit: &EventHit<N>) -> Result<(), Error> {
+        Ok(())
+    }
     /// The trial step was accepted.
     fn accept(&mut self, st: &Accepted<N, S>);
     /// `extra_error` may change the steps (the primal cannot replay them).
@@ -403,6 +440,48 @@ pub fn simulate<M: Rhs<N>, const N: usize>(
     opts: &Options,
     outputs: &[f64],
 ) -> Result<Solution<N>, Error> {
+    simulate_events(m, span, x0, p, method, opts, outputs, &[])
+}
+
+/// [`simulate`], watching for `events` ([`Event`]): each one that fires is
+/// in `sol.events` (time, state, which event), and a terminal one ends the
+/// run there ([`Solution::stopped`]; outputs after it are dropped). Needs
+/// Dopri5's dense output.
+///
+/// ```
+/// use adrift::{differentiable, event, rhs};
+/// use adrift::ode::{simulate_events, Direction, Event, Method, Options};
+///
+/// /// A ball dropped from 1 m, and the floor.
+/// #[differentiable]
+/// fn fall(t: f64, x: [f64; 2], g: &f64) -> [f64; 2] {
+///     [x[1], -g]
+/// }
+/// rhs!(Fall = fall; 2, f64);
+/// #[differentiable]
+/// fn floor(t: f64, x: [f64; 2], g: &f64) -> f64 {
+///     x[0]
+/// }
+/// event!(Floor = floor; 2, f64);
+///
+/// let events = [Event::terminal(&Floor, Direction::Falling)];
+/// let sol = simulate_events(&Fall, (0.0, 5.0), [1.0, 0.0], &9.81, Method::Dopri5, &Options::default(), &[], &events)
+///     .unwrap();
+/// let hit = sol.stopped().unwrap();
+/// assert!((hit.t - (2.0 / 9.81_f64).sqrt()).abs() < 1e-12); // Dopri5 is exact on a parabola
+/// assert_eq!(sol.final_state, hit.x);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_events<M: Rhs<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    method: Method,
+    opts: &Options,
+    outputs: &[f64],
+    events: &[Event<'_, N, M::P>],
+) -> Result<Solution<N>, Error> {
     dispatch!(method, |tab| run(
         m,
         tab,
@@ -412,6 +491,7 @@ pub fn simulate<M: Rhs<N>, const N: usize>(
         method,
         opts,
         outputs,
+        events,
         &mut Primal { m, tab, p }
     ))
 }
@@ -460,9 +540,15 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     method: Method,
     opts: &Options,
     outputs: &[f64],
+    events: &[Event<'_, N, M::P>],
     stepper: &mut St,
 ) -> Result<Solution<N>, Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
+    if !events.is_empty() && method != Method::Dopri5 {
+        return Err(Error::InvalidOption(
+            "events are located on the dense output of Method::Dopri5".into(),
+        ));
+    }
     check_params(p, span.0)?;
     let (t0, t1) = span;
     let mut stats = Stats::default();
@@ -485,6 +571,8 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         replayable: !(opts.tangent_error_control && stepper.controls_steps()),
         params: crate::flatten(p),
         breaks,
+        events: Vec::new(),
+        stop_end: None,
     };
     record(&mut sol, &cur, None);
     let mut next_out = 0;
@@ -497,17 +585,43 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     while cur.t < t1 {
         let n = cur.n;
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
-        // Dense output inside the accepted step.
-        while next_out < outputs.len() && outputs[next_out] <= cur.t {
+        let hits = if events.is_empty() {
+            Vec::new()
+        } else {
+            let curve = StepCurve {
+                t: st.t,
+                h: st.h,
+                tn: st.tn,
+                x: &st.x,
+                xn: &st.xn,
+                k: &st.k,
+            };
+            events::find(events, &curve, p, n)?
+        };
+        let stop = hits.last().filter(|h| events[h.event].terminal).copied();
+        let until = stop.map_or(cur.t, |h| h.t);
+        // Dense output inside the accepted step (up to a terminal event).
+        while next_out < outputs.len() && outputs[next_out] <= until {
             let theta = (outputs[next_out] - st.t) / st.h;
             sol.outputs.push(dense(&st.x, &st.xn, &st.k, st.h, theta));
             sol.output_steps.push(Some((n, theta)));
             stepper.output(Some((&st, theta)));
             next_out += 1;
         }
-        stepper.accept(&st);
+        for hit in &hits {
+            stepper.event(&st, hit)?;
+        }
+        sol.events.extend(hits);
         stats.accepted += 1;
         record(&mut sol, &cur, Some(st.h));
+        if let Some(hit) = stop {
+            sol.stop_end = Some((cur.t, cur.x));
+            sol.output_times.truncate(next_out);
+            sol.final_state = hit.x;
+            sol.stats = stats;
+            return Ok(sol);
+        }
+        stepper.accept(&st);
     }
     sol.final_state = cur.x;
     sol.stats = stats;
@@ -608,13 +722,69 @@ pub fn replay_outputs<M: Rhs<N>, const N: usize>(
     x0: [f64; N],
     p: &M::P,
 ) -> Result<([f64; N], Vec<[f64; N]>), Error> {
+    sol.not_stopped("replay")?;
+    replay_all(m, sol, x0, p, &[]).map(|(x, outs, _)| (x, outs))
+}
+
+/// [`replay_outputs`] for a run with events: also each event of
+/// `sol.events` located again on its step's replayed interpolant, as
+/// `(t*, x*)`; with a terminal event the final state is its `x*`. For
+/// checking event sensitivities by finite differences of the discrete map.
+///
+/// ```
+/// use adrift::{differentiable, event, rhs};
+/// use adrift::ode::{replay_events, simulate_events, Direction, Event, Method, Options};
+///
+/// #[differentiable]
+/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+///     [-k * x[0]]
+/// }
+/// rhs!(Decay = decay; 1, f64);
+/// #[differentiable]
+/// fn half(t: f64, x: [f64; 1], k: &f64) -> f64 {
+///     x[0] - 0.5
+/// }
+/// event!(Half = half; 1, f64);
+///
+/// let events = [Event::terminal(&Half, Direction::Falling)];
+/// let sol = simulate_events(&Decay, (0.0, 2.0), [1.0], &1.0, Method::Dopri5, &Options::default(), &[], &events).unwrap();
+/// let (x, _, hits) = replay_events(&Decay, &events, &sol, [1.0], &1.0).unwrap();
+/// assert_eq!((hits[0].0, x), (sol.events[0].t, sol.final_state));
+/// ```
+#[allow(clippy::type_complexity)]
+pub fn replay_events<M: Rhs<N>, const N: usize>(
+    m: &M,
+    events: &[Event<'_, N, M::P>],
+    sol: &Solution<N>,
+    x0: [f64; N],
+    p: &M::P,
+) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
+    if let Some(hit) = sol.events.iter().find(|h| h.event >= events.len()) {
+        return Err(Error::InvalidOption(format!(
+            "event {} fired in the run, but {} events were given: pass the run's events",
+            hit.event,
+            events.len()
+        )));
+    }
+    replay_all(m, sol, x0, p, events)
+}
+
+#[allow(clippy::type_complexity)]
+fn replay_all<M: Rhs<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    x0: [f64; N],
+    p: &M::P,
+    events: &[Event<'_, N, M::P>],
+) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
     fn go<M: Rhs<N>, const N: usize, const S: usize>(
         m: &M,
         tab: &Tableau<S>,
         sol: &Solution<N>,
         x0: [f64; N],
         p: &M::P,
-    ) -> Result<([f64; N], Vec<[f64; N]>), Error> {
+        events: &[Event<'_, N, M::P>],
+    ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
         let list = m.breakpoints(p);
         if list.len() != sol.breaks.len || list.iter().any(|v| !v.is_finite()) {
             return Err(Error::InvalidInput(format!(
@@ -634,6 +804,7 @@ pub fn replay_outputs<M: Rhs<N>, const N: usize>(
             .take_while(|at| at.is_none())
             .map(|_| x0)
             .collect();
+        let mut hits = Vec::with_capacity(sol.events.len());
         for (n, &h0) in sol.h.iter().enumerate() {
             let ((t, moved_t), (tn, moved_tn)) = (node(sol.t[n]), node(sol.t[n + 1]));
             let moved = moved_t || moved_tn;
@@ -663,6 +834,35 @@ pub fn replay_outputs<M: Rhs<N>, const N: usize>(
                 };
                 outs.push(dense(&x, &xn, &k, h, theta));
             }
+            let here = sol.events.iter().filter(|e| e.step == n);
+            if here.clone().next().is_some() {
+                let curve = StepCurve {
+                    t,
+                    h,
+                    tn,
+                    x: &x,
+                    xn: &xn,
+                    k: &k,
+                };
+                let found = events::find(events, &curve, p, n)?;
+                for old in here {
+                    let Some(new) =
+                        (found.iter().filter(|f| f.event == old.event)).min_by(|a, b| {
+                            (a.theta - old.theta)
+                                .abs()
+                                .total_cmp(&(b.theta - old.theta).abs())
+                        })
+                    else {
+                        return Err(Error::InvalidInput(format!(
+                            "at these parameters event {} no longer fires in the step at t = {}: \
+                             replay the run with a smaller change",
+                            old.event,
+                            num(sol.t[n])
+                        )));
+                    };
+                    hits.push((new.t, new.x));
+                }
+            }
             x = xn;
             if let Some(c) = first_non_finite(&x) {
                 return Err(Error::NotFinite {
@@ -672,7 +872,12 @@ pub fn replay_outputs<M: Rhs<N>, const N: usize>(
                 });
             }
         }
-        Ok((x, outs))
+        if sol.stopped().is_some()
+            && let Some(&(_, xs)) = hits.last()
+        {
+            x = xs;
+        }
+        Ok((x, outs, hits))
     }
     if sol.h.len() != sol.steps() {
         return Err(Error::InvalidOption(
@@ -687,7 +892,7 @@ pub fn replay_outputs<M: Rhs<N>, const N: usize>(
             component: c,
         });
     }
-    dispatch!(sol.method, |tab| go(m, tab, sol, x0, p))
+    dispatch!(sol.method, |tab| go(m, tab, sol, x0, p, events))
 }
 
 /// Records the state after the newest accepted step (`h`: its size; `None`

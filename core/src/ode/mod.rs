@@ -66,6 +66,7 @@ mod checkpoints;
 mod controller;
 mod dense;
 mod engine;
+mod events;
 mod explicit;
 pub mod input;
 mod options;
@@ -73,10 +74,11 @@ mod sens;
 mod steady;
 pub mod tableau;
 
-pub use adjoint::{Gradient, adjoint_final, adjoint_integral, adjoint_outputs};
-pub use engine::{Solution, replay, replay_outputs, simulate};
+pub use adjoint::{Gradient, adjoint_events, adjoint_final, adjoint_integral, adjoint_outputs};
+pub use engine::{Solution, replay, replay_events, replay_outputs, simulate, simulate_events};
+pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
-pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp};
+pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp, simulate_jvp_events};
 pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
 

@@ -26,6 +26,7 @@ use super::dense::{dense, dense_partials};
 use super::engine::{
     Accepted, Solution, Stepper, check_inputs, check_params, check_same_params, last_step, run,
 };
+use super::events::{Event, EventHit, hit_tangent};
 use super::explicit::{dispatch, stage_time};
 use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
@@ -54,9 +55,29 @@ struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     /// Per direction: `(dt, dh)` of the trial step (zero unless an end is a
     /// moving breakpoint).
     moved: Vec<(f64, f64)>,
+    events: &'a [Event<'a, N, M::P>],
+    /// Per direction: `(dt*, dx*)` of each event that fired.
+    hits: Vec<Vec<(f64, [f64; N])>>,
+    /// Per direction: the tangent of the final state when a terminal event
+    /// ended the run.
+    stop: Option<Vec<[f64; N]>>,
 }
 
 impl<M: RhsJvp<N>, const N: usize, const S: usize> Stage<'_, M, N, S> {
+    /// The tangent along direction `d` of the step's interpolant at the
+    /// fixed time `t + θh`: with a moving step, θ moves.
+    fn fixed_time_tangent(&self, d: usize, st: &Accepted<N, S>, theta: f64) -> [f64; N] {
+        let dxn = self.end_tangent(d, st.h, &st.k);
+        let o = dense(&self.dx[d], &dxn, &self.dk[d], st.h, theta);
+        let (dt, dh) = self.moved[d];
+        if (dt, dh) == (0.0, 0.0) {
+            return o;
+        }
+        let (by_h, by_theta) = dense_partials(&st.x, &st.xn, &st.k, st.h, theta);
+        let dtheta = -(dt + theta * dh) / st.h;
+        combine(&o, 1.0, &[dh, dtheta], &[by_h, by_theta])
+    }
+
     /// The tangent of `xₙ₊₁ = xₙ + h Σ bᵢ kᵢ` along direction `d`.
     fn end_tangent(&self, d: usize, h: f64, k: &[[f64; N]; S]) -> [f64; N] {
         let mut dxn = combine(&self.dx[d], h, &self.tab.b, &self.dk[d]);
@@ -174,21 +195,25 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         for d in 0..self.dx.len() {
             let o = match at {
                 None => self.dx[d],
-                Some((st, theta)) => {
-                    let dxn = self.end_tangent(d, st.h, &st.k);
-                    let mut o = dense(&self.dx[d], &dxn, &self.dk[d], st.h, theta);
-                    let (dt, dh) = self.moved[d];
-                    if (dt, dh) != (0.0, 0.0) {
-                        // The output time is fixed: θ = (τ − t)/h moves.
-                        let (by_h, by_theta) = dense_partials(&st.x, &st.xn, &st.k, st.h, theta);
-                        let dtheta = -(dt + theta * dh) / st.h;
-                        o = combine(&o, 1.0, &[dh, dtheta], &[by_h, by_theta]);
-                    }
-                    o
-                }
+                Some((st, theta)) => self.fixed_time_tangent(d, st, theta),
             };
             self.outs[d].push(o);
         }
+    }
+
+    fn event(&mut self, st: &Accepted<N, S>, hit: &EventHit<N>) -> Result<(), Error> {
+        let e = self.events[hit.event];
+        let mut finals = Vec::with_capacity(self.dx.len());
+        for d in 0..self.dx.len() {
+            let fixed = self.fixed_time_tangent(d, st, hit.theta);
+            let (dt, dx) = hit_tangent(e.g, hit, self.p, &fixed, &self.dp[d])?;
+            self.hits[d].push((dt, dx));
+            finals.push(dx);
+        }
+        if e.terminal {
+            self.stop = Some(finals);
+        }
+        Ok(())
     }
 
     fn accept(&mut self, st: &Accepted<N, S>) {
@@ -212,6 +237,9 @@ pub struct Tangents<const N: usize> {
     pub final_state: Vec<[f64; N]>,
     /// `dx(τ)` at each output time, for each direction (`outputs[d][k]`).
     pub outputs: Vec<Vec<[f64; N]>>,
+    /// `(dt*, dx*)` of each event that fired, for each direction
+    /// (`events[d][j]` for `sol.events[j]`).
+    pub events: Vec<Vec<(f64, [f64; N])>>,
 }
 
 /// Integrates like [`simulate`](super::simulate) and returns, for each
@@ -257,6 +285,55 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     opts: &Options,
     outputs: &[f64],
 ) -> Result<(Solution<N>, Tangents<N>), Error> {
+    simulate_jvp_events(m, span, x0, p, directions, method, opts, outputs, &[])
+}
+
+/// [`simulate_jvp`] watching for `events` (as [`simulate_events`](super::simulate_events)):
+/// also the tangents `(dt*, dx*)` of each event that fired
+/// (`Tangents::events[d][j]` for `sol.events[j]`), by the implicit function
+/// theorem at the root; with a terminal event, the final state's tangent
+/// is the event state's, `t*` moving.
+///
+/// ```
+/// use adrift::{differentiable, event, rhs};
+/// use adrift::ode::{simulate_jvp_events, Direction, Event, Method, Options};
+///
+/// /// A ball dropped from height h under gravity g = 9.81.
+/// #[differentiable]
+/// fn fall(t: f64, x: [f64; 2], g: &f64) -> [f64; 2] {
+///     [x[1], -g]
+/// }
+/// rhs!(Fall = fall; 2, f64);
+/// #[differentiable]
+/// fn floor(t: f64, x: [f64; 2], g: &f64) -> f64 {
+///     x[0]
+/// }
+/// event!(Floor = floor; 2, f64);
+///
+/// // t* = √(2h/g): d t*/d h = 1/√(2hg), and the impact speed moves too.
+/// let (h, g) = (1.0, 9.81);
+/// let events = [Event::terminal(&Floor, Direction::Falling)];
+/// let (sol, tan) = simulate_jvp_events(
+///     &Fall, (0.0, 5.0), [h, 0.0], &g, &[([1.0, 0.0], 0.0)], Method::Dopri5, &Default::default(), &[], &events,
+/// ).unwrap();
+/// let (dt, dx) = tan.events[0][0];
+/// assert!((dt - 1.0 / (2.0 * h * g).sqrt()).abs() < 1e-12);
+/// assert_eq!(dx[0], 0.0); // on the floor whatever h
+/// assert!((tan.final_state[0][1] + (g / (2.0 * h)).sqrt()).abs() < 1e-12);
+/// # let _ = sol;
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    directions: &[([f64; N], M::P)],
+    method: Method,
+    opts: &Options,
+    outputs: &[f64],
+    events: &[Event<'_, N, M::P>],
+) -> Result<(Solution<N>, Tangents<N>), Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
     check_params(p, span.0)?;
     let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
@@ -266,6 +343,9 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
             let mut st = Stage {
                 dtau: dtau.clone(),
                 moved: vec![(0.0, 0.0); directions.len()],
+                events,
+                hits: vec![Vec::new(); directions.len()],
+                stop: None,
                 m,
                 tab,
                 p,
@@ -277,10 +357,12 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
                 dki: vec![[0.0; N]; directions.len()],
                 outs: vec![Vec::new(); directions.len()],
             };
-            let sol = run(m, tab, span, x0, p, method, opts, outputs, &mut st)?;
+            let sol = run(m, tab, span, x0, p, method, opts, outputs, events, &mut st)?;
+            let final_state = st.stop.take().unwrap_or(st.dx);
             // A NaN tangent with a finite primal would otherwise pass silently.
             let t1 = span.1;
-            for dx in st.dx.iter().chain(st.outs.iter().flatten()) {
+            let hit_states = st.hits.iter().flatten().map(|h| &h.1);
+            for dx in (final_state.iter().chain(st.outs.iter().flatten())).chain(hit_states) {
                 if let Some(c) = first_non_finite(dx) {
                     return Err(Error::NotFinite {
                         what: "tangent",
@@ -292,8 +374,9 @@ pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
             Ok((
                 sol,
                 Tangents {
-                    final_state: st.dx,
+                    final_state,
                     outputs: st.outs,
+                    events: st.hits,
                 },
             ))
         }};
@@ -420,6 +503,7 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     }
     check_params(p, sol.span.1)?;
     check_same_params(p, &sol.params, "run")?;
+    sol.not_stopped("d_final_d_t_end")?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))
 }
 
