@@ -5,15 +5,17 @@
 //!
 //! Gradients of final values come from the discrete adjoint, those of
 //! steady states from the implicit function theorem, and those of the
-//! response metrics from the implicit function theorem on the dense
-//! output (`r(t₉₀) = 0.9 r_ss`, `ṙ(t_peak) = 0`).
+//! response metrics from events on the dense output (`r(t₉₀) = 0.9 r_ss`,
+//! `ṙ(t_peak) = 0`), differentiated by the implicit function theorem at
+//! the root.
 
 use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::{
-    MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Rhs, RhsJvp, RhsVjp, Stats, adjoint_final,
-    adjoint_outputs, d_final_d_t_end, simulate, steady_gradient, steady_state,
+    Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Rhs, RhsJvp,
+    RhsVjp, Stats, adjoint_events, adjoint_final, d_final_d_t_end, simulate, simulate_events,
+    steady_gradient, steady_state,
 };
 use adrift::{Tangent, differentiable, rhs};
 
@@ -535,90 +537,78 @@ pub struct Peak {
     pub d_overshoot: StepSteer,
 }
 
-/// The state at time `tau` of the step steer (dense output) and the
-/// gradient of `w·x(tau)`.
-fn at_time(
-    p: &StepSteer,
-    t_end: f64,
-    tau: f64,
-    w: [f64; 2],
-    opts: &Options,
-) -> Result<([f64; 2], StepSteer), Error> {
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, t_end),
-        [0.0; 2],
-        p,
-        Method::Dopri5,
-        opts,
-        &[tau],
-    )
-    .map_err(Error::solver("step steer"))?;
-    let g = adjoint_outputs(&StepSteerModel, &sol, p, [0.0; 2], &[w])
-        .map_err(Error::solver("step-steer adjoint"))?;
-    Ok((sol.outputs[0], g.p))
+/// The yaw rate reaching `level`, as a rising event (`sign`: that of the
+/// steady yaw rate, so a response to the right rises too).
+struct YawRateLevel {
+    level: f64,
+    sign: f64,
 }
 
-/// The step steer `p` sampled at every step boundary of its run and
-/// halfway between (dense output).
-fn step_grid(
-    p: &StepSteer,
-    t_end: f64,
-    opts: &Options,
-) -> Result<(Vec<f64>, Vec<[f64; 2]>), Error> {
-    let run = |outs: &[f64]| {
-        simulate(
-            &StepSteerModel,
-            (0.0, t_end),
-            [0.0; 2],
-            p,
-            Method::Dopri5,
-            opts,
-            outs,
+impl EventFn<2> for YawRateLevel {
+    type P = StepSteer;
+    fn eval(&self, _t: f64, x: &[f64; 2], _p: &StepSteer) -> f64 {
+        self.sign * (x[1] - self.level)
+    }
+    fn jvp_t(
+        &self,
+        t: f64,
+        x: &[f64; 2],
+        p: &StepSteer,
+        _dt: f64,
+        dx: &[f64; 2],
+        _dp: &StepSteer,
+    ) -> (f64, f64) {
+        (self.eval(t, x, p), self.sign * dx[1])
+    }
+    fn vjp(
+        &self,
+        t: f64,
+        x: &[f64; 2],
+        p: &StepSteer,
+        bar: f64,
+    ) -> (f64, f64, [f64; 2], StepSteer) {
+        (
+            self.eval(t, x, p),
+            0.0,
+            [0.0, self.sign * bar],
+            StepSteer::zero(),
         )
-        .map_err(Error::solver("step steer"))
-    };
-    let steps = run(&[])?.t;
-    let mut times = Vec::with_capacity(2 * steps.len());
-    for w in steps.windows(2) {
-        times.extend([w[0], 0.5 * (w[0] + w[1])]);
     }
-    times.push(t_end);
-    let sol = run(&times)?;
-    Ok((times, sol.outputs))
 }
 
-/// Newton's method on a time in `[lo, hi]` (bracketed by the samples),
-/// falling back to bisection when a step leaves the bracket.
-fn refine_time(
-    mut lo: f64,
-    mut hi: f64,
-    mut g: impl FnMut(f64) -> Result<(f64, f64), Error>,
-) -> Result<f64, Error> {
-    let (glo, _) = g(lo)?;
-    let mut t = 0.5 * (lo + hi);
-    for _ in 0..60 {
-        let (gt, dg) = g(t)?;
-        if gt == 0.0 {
-            return Ok(t);
-        }
-        if (gt > 0.0) == (glo > 0.0) {
-            lo = t;
-        } else {
-            hi = t;
-        }
-        let newton = t - gt / dg;
-        let next = if newton > lo && newton < hi && dg.is_finite() && dg != 0.0 {
-            newton
-        } else {
-            0.5 * (lo + hi)
-        };
-        if (next - t).abs() <= 1e-14 * t.abs().max(1.0) {
-            return Ok(next);
-        }
-        t = next;
+/// The yaw acceleration `ṙ = f_r(x, p)` times `sign`: its falling zeros
+/// are the maxima of `sign · r`.
+struct YawAcceleration {
+    sign: f64,
+}
+
+impl EventFn<2> for YawAcceleration {
+    type P = StepSteer;
+    fn eval(&self, t: f64, x: &[f64; 2], p: &StepSteer) -> f64 {
+        self.sign * StepSteerModel.eval(t, x, p)[1]
     }
-    Ok(t)
+    fn jvp_t(
+        &self,
+        t: f64,
+        x: &[f64; 2],
+        p: &StepSteer,
+        dt: f64,
+        dx: &[f64; 2],
+        dp: &StepSteer,
+    ) -> (f64, f64) {
+        let (f, df) = StepSteerModel.jvp_t(t, x, p, dt, dx, dp);
+        (self.sign * f[1], self.sign * df[1])
+    }
+    fn vjp(
+        &self,
+        t: f64,
+        x: &[f64; 2],
+        p: &StepSteer,
+        bar: f64,
+    ) -> (f64, f64, [f64; 2], StepSteer) {
+        let (f, bt, bx, bp) = StepSteerModel.vjp(t, x, p, &[0.0, self.sign * bar]);
+        (self.sign * f[1], bt, bx, bp)
+    }
 }
 
 /// The response time, peak and overshoot of the step response `resp` and
@@ -657,32 +647,57 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
                 .into(),
         ));
     }
-    // The response where the integrator stepped, and halfway between: its
-    // error control resolves the dynamics there, whatever samples the
-    // response recorded (401 samples over 1000 s miss a 0.4 s peak).
-    let (times, states) = step_grid(p, t_end, &opts)?;
-    let r = |k: usize| states[k][1];
-    let f = |x: &[f64; 2]| StepSteerModel.eval(0.0, x, p);
-    // 90 % of the steady yaw rate, first crossing between samples.
-    let cross = (1..times.len())
-        .find(|&k| (r(k) - 0.9 * r_ss) * r_ss.signum() >= 0.0)
+    // ISO 7401's times as events on the run's dense output: the yaw rate
+    // reaching 90 % of its steady value, and its maxima (ṙ = 0). Each time
+    // and its gradient are those of the discrete solution (the implicit
+    // function theorem at the root), whatever samples the response kept.
+    let sign = r_ss.signum();
+    let level = YawRateLevel {
+        level: 0.9 * r_ss,
+        sign,
+    };
+    let maxima = YawAcceleration { sign };
+    let events = [
+        Event::new(&level, Direction::Rising),
+        Event::new(&maxima, Direction::Falling),
+    ];
+    let sol = simulate_events(
+        &StepSteerModel,
+        (0.0, t_end),
+        [0.0; 2],
+        p,
+        Method::Dopri5,
+        &opts,
+        &[],
+        &events,
+    )
+    .map_err(Error::solver("step steer"))?;
+    // The gradient of one event's time (or yaw rate) as the run computed it.
+    let event_gradient = |j: usize, seed: (f64, [f64; 2])| {
+        let mut bar = vec![(0.0, [0.0; 2]); sol.events.len()];
+        bar[j] = seed;
+        adjoint_events(&StepSteerModel, &events, &sol, p, [0.0; 2], &[], &bar)
+            .map(|g| g.p)
+            .map_err(Error::solver("step-steer event adjoint"))
+    };
+    let i90 = sol
+        .events
+        .iter()
+        .position(|h| h.event == 0)
         .ok_or_else(|| {
             Error::Argument(format!(
                 "the yaw rate does not reach 90 % of its steady value within {} s",
                 num(t_end)
             ))
         })?;
-    let t90 = refine_time(times[cross - 1], times[cross], |t| {
-        let (x, _) = at_time(p, t_end, t, [0.0, 1.0], &opts)?;
-        Ok((x[1] - 0.9 * r_ss, f(&x)[1]))
-    })?;
-    // r(t₉₀; p) = 0.9 r_ss(p):  dt₉₀/dp = −(∂r(t₉₀)/∂p − 0.9 dr_ss/dp) / ṙ(t₉₀).
-    let (x90, dr90) = at_time(p, t_end, t90, [0.0, 1.0], &opts)?;
-    let rdot = f(&x90)[1];
-    let mut d_response_time = dr90;
-    let mut ss = steady.d_yaw_rate;
-    ss.scale(-0.9);
-    d_response_time.accumulate(&ss);
+    let h90 = sol.events[i90];
+    let t90 = h90.t;
+    // t₉₀ with the level fixed, then the level's own motion: r(t₉₀) =
+    // 0.9 r_ss(p) moves t₉₀ by 0.9 dr_ss / ṙ(t₉₀) (ṙ of the interpolant).
+    let at_level = event_gradient(i90, (1.0, [0.0; 2]))?;
+    let rdot = h90.slope[1];
+    let mut by_level = steady.d_yaw_rate;
+    by_level.scale(0.9 / rdot);
     let mut unresolved = Vec::new();
     let mut resolved = |name: &'static str, (v, ok): (f64, bool)| {
         if !ok {
@@ -690,53 +705,34 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
         }
         v
     };
+    let mut d_response_time = at_level;
+    d_response_time.accumulate(&by_level);
     d_response_time.steer = resolved(
         "d_response_time.steer",
-        steer_derivative(dr90.steer, ss.steer),
+        steer_derivative(at_level.steer, by_level.steer),
     );
-    d_response_time.scale(-1.0 / rdot);
-    // The first local maximum beyond r_ss, between samples.
-    let sign = r_ss.signum();
-    // An overshoot must stand clear of the integrator's error, or it is
-    // the round-off of an overdamped car settling, not a peak.
+    // The first maximum beyond r_ss. An overshoot must stand clear of the
+    // integrator's error, or it is the round-off of an overdamped car
+    // settling, not a peak.
     let clear = (1e-6_f64).max(100.0 * settings.rtol) * r_ss.abs();
-    let peak_at = (1..times.len() - 1).find(|&k| {
-        sign * (r(k) - r_ss) > clear
-            && sign * r(k) >= sign * r(k - 1)
-            && sign * r(k) > sign * r(k + 1)
-    });
-    let peak = match peak_at {
+    let ip = (sol.events.iter()).position(|h| h.event == 1 && sign * (h.x[1] - r_ss) > clear);
+    let peak = match ip {
         None => None,
-        Some(k) => {
-            // ṙ(t) = f_r(x(t)); its time derivative ∇f_r·f by one JVP.
-            let rate = |x: &[f64; 2]| {
-                let fx = f(x);
-                let (_, d) = StepSteerModel.jvp(0.0, x, p, &fx, &StepSteer::zero());
-                (fx[1], d[1])
-            };
-            let tp = refine_time(times[k - 1], times[k + 1], |t| {
-                let (x, _) = at_time(p, t_end, t, [0.0, 1.0], &opts)?;
-                Ok(rate(&x))
-            })?;
-            // Envelope: d r(t_p)/dp = ∂r(t_p)/∂p, as ṙ(t_p) = 0.
-            let (xp, d_yaw_rate) = at_time(p, t_end, tp, [0.0, 1.0], &opts)?;
-            // ṙ(t_p; p) = 0:  dt_p/dp = −(∇ₓf_r·∂x(t_p)/∂p + ∂f_r/∂p) / r̈(t_p).
-            let (_, rddot) = rate(&xp);
-            let grad_fr = |j: usize| {
-                let mut e = [0.0; 2];
-                e[j] = 1.0;
-                StepSteerModel.jvp(0.0, &xp, p, &e, &StepSteer::zero()).1[1]
-            };
-            let (_, mut d_time) = at_time(p, t_end, tp, [grad_fr(0), grad_fr(1)], &opts)?;
-            let (_, _, _, direct) = StepSteerModel.vjp(0.0, &xp, p, &[0.0, 1.0]);
-            let steer_part = resolved(
+        Some(ip) => {
+            let hp = sol.events[ip];
+            let (tp, rp) = (hp.t, hp.x[1]);
+            let mut d_time = event_gradient(ip, (1.0, [0.0; 2]))?;
+            // Its steer part is the sum of the state's response and the
+            // steer's direct effect on ṙ, −∂f_r/∂δ / (dṙ/dt), which cancel
+            // for a linear response.
+            let (_, gt, gx, gp) = maxima.vjp(tp, &hp.x, p, 1.0);
+            let rate = gt + gx[0] * hp.slope[0] + gx[1] * hp.slope[1];
+            let direct = -gp.steer / rate;
+            d_time.steer = resolved(
                 "d_peak_time.steer",
-                steer_derivative(d_time.steer, direct.steer),
+                steer_derivative(d_time.steer - direct, direct),
             );
-            d_time.accumulate(&direct);
-            d_time.steer = steer_part;
-            d_time.scale(-1.0 / rddot);
-            let rp = xp[1];
+            let d_yaw_rate = event_gradient(ip, (0.0, [0.0, 1.0]))?;
             // overshoot = r_p / r_ss − 1.
             let mut d_overshoot = d_yaw_rate;
             d_overshoot.scale(1.0 / r_ss);
