@@ -49,11 +49,13 @@
 
 use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
-use super::dense::{dense_partials, dense_weights};
+use super::dense::{dense_partials, weights};
 use super::engine::{Solution, check_params, check_same_params};
 use super::events::{Event, hit_adjoint};
 use super::explicit::{dispatch, stage_time};
+use super::implicit;
 use super::options::Stats;
+use super::tableau::Dense;
 use super::tableau::Tableau;
 use super::{CostVjp, RhsVjp, combine, first_non_finite};
 use crate::Tangent;
@@ -443,7 +445,8 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         let mut needed = [false; S];
         for i in (0..S).rev() {
             needed[i] = tab.b[i] != 0.0
-                || (dense && S == 7)
+                || (dense && (tab.dense == Dense::Dopri5 || i == 0 || i == S - 1))
+                || tab.gamma != 0.0
                 || ((i + 1)..S).any(|j| needed[j] && tab.a[j][i] != 0.0);
         }
         needed
@@ -457,6 +460,8 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
     // The cotangents of the breakpoints (sorted as the run's): only steps
     // with a breakpoint at an end move with one.
     let mut bar_tau = vec![0.0; sol.breaks.times.len()];
+    // What re-solving implicit stages costs (the closure cannot borrow `stats`).
+    let mut inner = Stats::default();
     for_each_step_rev(m, tab, sol, p, stats, |n, t, h, tn, x| {
         let at = StepAt::of(&sol.breaks, t, tn);
         let first = outputs[..next_out].partition_point(|o| o.0 < n);
@@ -467,16 +472,29 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         let mut lam_extra = [0.0; N];
         let mut bar_k_dense = [[0.0; N]; S];
         for (_, theta, ybar) in outs {
-            let (c, w) = dense_weights(*theta);
+            let (c, w) = weights::<S>(tab.dense, *theta);
             for d in 0..N {
                 lam_extra[d] += (1.0 - c) * ybar[d];
                 lam[d] += c * ybar[d];
-                for i in 0..S.min(7) {
+                for i in 0..S {
                     bar_k_dense[i][d] += h * w[i] * ybar[d];
                 }
             }
         }
-        // Forward through the stages, keeping their pullbacks.
+        // Forward through the stages, keeping their pullbacks. An implicit
+        // method's stages are solved again (the forward run's computation:
+        // the same bits), and each implicit stage keeps the factorised
+        // transpose of its iteration matrix at the converged stage.
+        let implicit = if tab.gamma != 0.0 {
+            let tols = (sol.opts.rtol, sol.opts.atol);
+            match implicit::stages(m, tab, t, h, at.lim, x, p, None, tols, &mut inner)? {
+                Some(k) => Some(k),
+                None => return Err(Error::ReplayMismatch { t }),
+            }
+        } else {
+            None
+        };
+        let mut lus: [Option<_>; S] = [const { None }; S];
         let mut k = [[0.0; N]; S];
         let mut xs = [[0.0; N]; S];
         let mut pbs: [Option<_>; S] = [const { None }; S];
@@ -486,12 +504,24 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             if !needed[i] {
                 continue;
             }
-            xs[i] = combine(x, h, &tab.a[i][..i], &k[..i]);
             let ti = stage_time(t, tab.c[i], h, at.lim);
+            xs[i] = match &implicit {
+                Some(kk) => implicit::stage_value(tab, x, h, kk, i),
+                None => combine(x, h, &tab.a[i][..i], &k[..i]),
+            };
             let (ki, pb) = m.pullback(ti, &xs[i], p);
             pullbacks += 1;
-            k[i] = ki;
+            k[i] = implicit.map_or(ki, |kk| kk[i]);
             pbs[i] = Some(pb);
+            if implicit.is_some() && tab.a[i][i] != 0.0 {
+                let jac = implicit::jacobian(m, ti, &xs[i], p, &mut inner)?;
+                lus[i] = Some(implicit::iteration_matrix(
+                    &jac,
+                    h * tab.a[i][i],
+                    true,
+                    &mut inner,
+                ));
+            }
             if let Some(g) = cost
                 && tab.b[i] != 0.0
             {
@@ -514,7 +544,7 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             // An output's θ = (τ − t)/h moves with t and h.
             for (_, theta, ybar) in outs {
                 let xn = combine(x, h, &tab.b, &k);
-                let (by_h, by_theta) = dense_partials(x, &xn, &k, h, *theta);
+                let (by_h, by_theta) = dense_partials(tab.dense, x, &xn, &k, h, *theta);
                 let mut bar_theta = 0.0;
                 for d in 0..N {
                     bar_h += ybar[d] * by_h[d];
@@ -539,10 +569,26 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             let Some(pb) = pbs[i].take() else {
                 continue;
             };
-            let (mut bt, mut bx, bp) = pb(bar_k[i]);
+            // The running cost at the stage, whose state an implicit stage
+            // also reaches through hγ kᵢ.
+            let cost_bar = gpbs[i].take().map(|gpb| gpb(h * tab.b[i]));
+            if let (Some((_, gx, _)), true) = (&cost_bar, tab.a[i][i] != 0.0) {
+                for d in 0..N {
+                    bar_k[i][d] += h * tab.a[i][i] * gx[d];
+                }
+            }
+            // An implicit stage: (I − hγJᵢ)ᵀ u = k̄ᵢ, then u through f.
+            let u = match &lus[i] {
+                Some(lu) => implicit::solve(lu, &bar_k[i]).ok_or(Error::NotFinite {
+                    what: "stage cotangent (singular iteration matrix)",
+                    t,
+                    component: 0,
+                })?,
+                None => bar_k[i],
+            };
+            let (mut bt, mut bx, bp) = pb(u);
             bar_p.accumulate(&bp);
-            if let Some(gpb) = gpbs[i].take() {
-                let (gt, gx, gp) = gpb(h * tab.b[i]);
+            if let Some((gt, gx, gp)) = cost_bar {
                 for d in 0..N {
                     bx[d] += gx[d];
                 }
@@ -551,10 +597,10 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
                 bar_h += tab.b[i] * gs[i];
             }
             if at.touches() {
-                // Tᵢ = t + cᵢh and Xᵢ = xₙ + h Σⱼ aᵢⱼ kⱼ.
+                // Tᵢ = t + cᵢh and Xᵢ = xₙ + h Σⱼ≤ᵢ aᵢⱼ kⱼ.
                 bar_t += bt;
                 bar_h += tab.c[i] * bt;
-                for j in 0..i {
+                for j in 0..=i {
                     if tab.a[i][j] != 0.0 {
                         for d in 0..N {
                             bar_h += tab.a[i][j] * bx[d] * k[j][d];
@@ -581,8 +627,14 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         if let Some(j) = at.end {
             bar_tau[j] += bar_h;
         }
+        Ok(())
     })?;
     stats.vjp_evals += pullbacks;
+    stats.rhs_evals += inner.rhs_evals;
+    stats.jvp_evals += inner.jvp_evals;
+    stats.jacobians += inner.jacobians;
+    stats.factorizations += inner.factorizations;
+    stats.newton_iterations += inner.newton_iterations;
     if bar_tau.iter().any(|&b| b != 0.0) {
         bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
     }

@@ -41,12 +41,12 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
     sol: &Solution<N>,
     p: &M::P,
     stats: &mut Stats,
-    mut f: impl FnMut(usize, f64, f64, f64, &[f64; N]),
+    mut f: impl FnMut(usize, f64, f64, f64, &[f64; N]) -> Result<(), Error>,
 ) -> Result<(), Error> {
     let steps = sol.steps();
     if sol.cursors.is_empty() {
         for n in (0..steps).rev() {
-            f(n, sol.t[n], sol.h[n], sol.t[n + 1], &sol.x[n]);
+            f(n, sol.t[n], sol.h[n], sol.t[n + 1], &sol.x[n])?;
         }
         return Ok(());
     }
@@ -98,11 +98,16 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     b: usize,
     slots: usize,
     stats: &mut Stats,
-    f: &mut impl FnMut(usize, f64, f64, f64, &[f64; N]),
+    f: &mut impl FnMut(usize, f64, f64, f64, &[f64; N]) -> Result<(), Error>,
 ) -> Result<Cursor<N>, Error> {
     let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
     let len = b.saturating_sub(a);
-    let mut primal = Primal { m, tab, p };
+    let mut primal = Primal {
+        m,
+        tab,
+        p,
+        opts: &sol.opts,
+    };
     let mut c = cur;
     // Few enough steps to hold them all: `slots` states besides `cur`,
     // whose step is replayed from `cur` itself (β(s, 1) = s + 1). With no
@@ -115,7 +120,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
             steps.push((st.t, st.h, st.tn, st.x));
         }
         for (j, (t, h, tn, x)) in steps.iter().enumerate().rev() {
-            f(a + j, *t, *h, *tn, x);
+            f(a + j, *t, *h, *tn, x)?;
         }
         return Ok(c);
     }

@@ -15,6 +15,7 @@ use super::controller::{grow_factor, initial_step, shrink_factor, wrms};
 use super::dense::dense;
 use super::events::{self, Event, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
+use super::implicit;
 use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
 use super::{Rhs, combine, first_non_finite};
@@ -264,7 +265,9 @@ impl<const N: usize> Cursor<N> {
                 h = t_end - t;
             }
             let at = place(h);
-            let k = stepper.stages(t, h, &x, None, at, stats);
+            let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
+                return Err(Error::StepSizeTooSmall { t, h });
+            };
             let xn = combine(&x, h, &tab.b, &k);
             let tn = if t + h >= t_end || h == t_end - t {
                 t_end
@@ -305,7 +308,13 @@ impl<const N: usize> Cursor<N> {
             }
             self.tried += 1;
             let at = place(h);
-            let k = stepper.stages(t, h, &x, self.k1, at, stats);
+            let Some(k) = stepper.stages(t, h, &x, self.k1, at, stats)? else {
+                // The stage equations did not converge: a much smaller step.
+                stats.rejected += 1;
+                self.rejected_last = true;
+                h *= 0.25;
+                continue;
+            };
             let xn = combine(&x, h, &tab.b, &k);
             let mut est = [0.0; N];
             for d in 0..N {
@@ -343,7 +352,7 @@ impl<const N: usize> Cursor<N> {
                 self.n += 1;
                 self.t = if h == t_end - t { t_end } else { t + h };
                 self.x = xn;
-                self.k1 = Some(k[S - 1]);
+                self.k1 = if tab.fsal { Some(k[S - 1]) } else { None };
                 if at.end.is_some() {
                     // A restart: the last stage was the other segment's
                     // formula, and the shortened step says nothing of the
@@ -382,7 +391,7 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
         k1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
-    ) -> [[f64; N]; S];
+    ) -> Result<Option<[[f64; N]; S]>, Error>;
     /// An error norm of the trial step beyond the primal's (tangent-aware
     /// error control); `e` are the tableau's error weights.
     fn extra_error(&self, _h: f64, _e: &[f64; S], _opts: &Options) -> f64 {
@@ -492,7 +501,7 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
         opts,
         outputs,
         events,
-        &mut Primal { m, tab, p }
+        &mut Primal { m, tab, p, opts }
     ))
 }
 
@@ -522,9 +531,9 @@ pub(crate) fn check_inputs<const N: usize>(
         }
         last = t;
     }
-    if !outputs.is_empty() && method != Method::Dopri5 {
+    if !outputs.is_empty() && !method.has_dense() {
         return Err(Error::InvalidOption(
-            "output times need the dense output of Method::Dopri5".into(),
+            "output times need a dense output: Method::Dopri5 or Method::KenCarp4".into(),
         ));
     }
     Ok(())
@@ -544,9 +553,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     stepper: &mut St,
 ) -> Result<Solution<N>, Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
-    if !events.is_empty() && method != Method::Dopri5 {
+    if !events.is_empty() && !method.has_dense() {
         return Err(Error::InvalidOption(
-            "events are located on the dense output of Method::Dopri5".into(),
+            "events are located on a dense output: Method::Dopri5 or Method::KenCarp4".into(),
         ));
     }
     check_params(p, span.0)?;
@@ -589,6 +598,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             Vec::new()
         } else {
             let curve = StepCurve {
+                kind: tab.dense,
                 t: st.t,
                 h: st.h,
                 tn: st.tn,
@@ -603,7 +613,8 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         // Dense output inside the accepted step (up to a terminal event).
         while next_out < outputs.len() && outputs[next_out] <= until {
             let theta = (outputs[next_out] - st.t) / st.h;
-            sol.outputs.push(dense(&st.x, &st.xn, &st.k, st.h, theta));
+            sol.outputs
+                .push(dense(tab.dense, &st.x, &st.xn, &st.k, st.h, theta));
             sol.output_steps.push(Some((n, theta)));
             stepper.output(Some((&st, theta)));
             next_out += 1;
@@ -821,7 +832,21 @@ fn replay_all<M: Rhs<N>, const N: usize>(
             } else {
                 f64::INFINITY
             };
-            let k = stages(m, tab, t, h, lim, &x, p, None, &mut evals);
+            let k = if tab.gamma != 0.0 {
+                let tols = (sol.opts.rtol, sol.opts.atol);
+                let mut stats = Stats::default();
+                implicit::stages(m, tab, t, h, lim, &x, p, None, tols, &mut stats)?.ok_or_else(
+                    || {
+                        Error::InvalidInput(format!(
+                            "at these parameters the stage equations of the step at t = {} \
+                             do not converge: replay the run with a smaller change",
+                            num(sol.t[n])
+                        ))
+                    },
+                )?
+            } else {
+                stages(m, tab, t, h, lim, &x, p, None, &mut evals)
+            };
             let xn = combine(&x, h, &tab.b, &k);
             while let Some(&Some((on, theta))) = sol.output_steps.get(outs.len()) {
                 if on != n {
@@ -832,11 +857,12 @@ fn replay_all<M: Rhs<N>, const N: usize>(
                 } else {
                     theta
                 };
-                outs.push(dense(&x, &xn, &k, h, theta));
+                outs.push(dense(tab.dense, &x, &xn, &k, h, theta));
             }
             let here = sol.events.iter().filter(|e| e.step == n);
             if here.clone().next().is_some() {
                 let curve = StepCurve {
+                    kind: tab.dense,
                     t,
                     h,
                     tn,
@@ -948,7 +974,12 @@ pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
         return Err(Error::ReplayMismatch { t: sol.span.0 });
     };
     let mut stats = Stats::default();
-    let mut primal = Primal { m, tab, p };
+    let mut primal = Primal {
+        m,
+        tab,
+        p,
+        opts: &sol.opts,
+    };
     loop {
         let st = cur.step(
             tab,

@@ -21,6 +21,7 @@
 //!   vanishes (`g` grazes zero) the time has no derivative: an error.
 
 use super::dense::{dense, dense_partials};
+use super::tableau::Dense;
 use crate::Tangent;
 use crate::error::{Error, num};
 
@@ -200,6 +201,7 @@ pub const SAMPLES: usize = 5;
 
 /// The interpolant of one accepted step, as the event search sees it.
 pub(crate) struct StepCurve<'s, const N: usize, const S: usize> {
+    pub kind: Dense,
     pub t: f64,
     pub h: f64,
     pub tn: f64,
@@ -218,7 +220,7 @@ impl<const N: usize, const S: usize> StepCurve<'_, N, S> {
     }
 
     fn state(&self, theta: f64) -> [f64; N] {
-        dense(self.x, self.xn, self.k, self.h, theta)
+        dense(self.kind, self.x, self.xn, self.k, self.h, theta)
     }
 
     fn g<P: Tangent>(&self, e: &dyn EventFn<N, P = P>, p: &P, theta: f64) -> f64 {
@@ -227,7 +229,7 @@ impl<const N: usize, const S: usize> StepCurve<'_, N, S> {
 
     /// The hit at `theta`.
     fn hit(&self, event: usize, step: usize, theta: f64, g_size: f64) -> EventHit<N> {
-        let (_, by_theta) = dense_partials(self.x, self.xn, self.k, self.h, theta);
+        let (_, by_theta) = dense_partials(self.kind, self.x, self.xn, self.k, self.h, theta);
         EventHit {
             event,
             t: self.time(theta),

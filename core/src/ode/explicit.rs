@@ -5,9 +5,11 @@
 
 use super::breaks::StepAt;
 use super::engine::{Accepted, Stepper};
-use super::options::Stats;
+use super::implicit;
+use super::options::{Options, Stats};
 use super::tableau::Tableau;
 use super::{Rhs, combine};
+use crate::error::Error;
 
 /// The stages of one step from `x` at `t` with step `h`; `k1` reuses a
 /// first stage already known (FSAL).
@@ -51,6 +53,8 @@ pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
     pub m: &'a M,
     pub tab: &'a Tableau<S>,
     pub p: &'a M::P,
+    /// The tolerances (an implicit method's Newton scale).
+    pub opts: &'a Options,
 }
 
 impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, N, S> {
@@ -62,8 +66,12 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         k1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
-    ) -> [[f64; N]; S] {
-        stages(
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
+        if self.tab.gamma != 0.0 {
+            let tols = (self.opts.rtol, self.opts.atol);
+            return implicit::stages(self.m, self.tab, t, h, at.lim, x, self.p, k1, tols, stats);
+        }
+        Ok(Some(stages(
             self.m,
             self.tab,
             t,
@@ -73,7 +81,7 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
             self.p,
             k1,
             &mut stats.rhs_evals,
-        )
+        )))
     }
     fn accept(&mut self, _: &Accepted<N, S>) {}
 }
@@ -97,6 +105,10 @@ macro_rules! dispatch {
             }
             $crate::ode::Method::Dopri5 => {
                 let $tab = &$crate::ode::tableau::dopri5();
+                $body
+            }
+            $crate::ode::Method::KenCarp4 => {
+                let $tab = &$crate::ode::tableau::kencarp4();
                 $body
             }
         }

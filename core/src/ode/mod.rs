@@ -68,6 +68,7 @@ mod dense;
 mod engine;
 mod events;
 mod explicit;
+mod implicit;
 pub mod input;
 mod options;
 mod sens;
@@ -117,6 +118,13 @@ pub trait Rhs<const N: usize> {
     /// default.
     fn breakpoints(&self, _p: &Self::P) -> Vec<f64> {
         Vec::new()
+    }
+
+    /// `∂f/∂x·dx`, for the Jacobian of an implicit method
+    /// ([`Method::KenCarp4`]); `None` (the default) for a model without
+    /// forward mode. [`rhs!`](crate::rhs) models have it.
+    fn state_jvp(&self, _t: f64, _x: &[f64; N], _p: &Self::P, _dx: &[f64; N]) -> Option<[f64; N]> {
+        None
     }
 }
 
@@ -527,6 +535,17 @@ macro_rules! rhs {
             #[inline]
             fn eval(&self, t: f64, x: &[f64; $n], p: &$p) -> [f64; $n] {
                 $($f)::+(t, *x, p)
+            }
+            #[inline]
+            fn state_jvp(
+                &self,
+                t: f64,
+                x: &[f64; $n],
+                p: &$p,
+                dx: &[f64; $n],
+            ) -> ::std::option::Option<[f64; $n]> {
+                let zero = <$p as $crate::Tangent>::zero();
+                ::std::option::Option::Some($($f)::+::jvp_full(t, *x, p, 0.0, *dx, &zero).1)
             }
             $($brk)*
         }

@@ -4,7 +4,7 @@
 
 use crate::error::{Error, num};
 
-/// An explicit Runge–Kutta method.
+/// A Runge–Kutta method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
     /// Forward Euler, fixed step `Options::step`.
@@ -15,6 +15,20 @@ pub enum Method {
     Rk4,
     /// Dormand–Prince 5(4) with error control and dense output.
     Dopri5,
+    /// For stiff problems: Kennedy & Carpenter's ESDIRK4(3)6L[2]SA (the
+    /// implicit half of KenCarp4), L-stable, with error control and a
+    /// cubic Hermite dense output. Each implicit stage is solved by Newton's
+    /// method on the model's exact Jacobian (from its JVP), and the
+    /// derivative passes differentiate the converged stages by the implicit
+    /// function theorem: the model needs forward mode (`rhs!` gives it).
+    KenCarp4,
+}
+
+impl Method {
+    /// Whether the method has a dense output (output times, events).
+    pub fn has_dense(self) -> bool {
+        matches!(self, Method::Dopri5 | Method::KenCarp4)
+    }
 }
 
 /// Solver options; `Options::default()` gives rtol 1e-6, atol 1e-9.
@@ -165,4 +179,9 @@ pub struct Stats {
     pub rhs_evals: usize,
     pub jvp_evals: usize,
     pub vjp_evals: usize,
+    /// Implicit methods: Jacobians formed (`N` JVPs each, counted in
+    /// `jvp_evals`), LU factorisations, and Newton iterations.
+    pub jacobians: usize,
+    pub factorizations: usize,
+    pub newton_iterations: usize,
 }

@@ -28,6 +28,7 @@ use super::engine::{
 };
 use super::events::{Event, EventHit, hit_tangent};
 use super::explicit::{dispatch, stage_time};
+use super::implicit;
 use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
 use super::{RhsJvp, combine, first_non_finite};
@@ -56,6 +57,7 @@ struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     /// moving breakpoint).
     moved: Vec<(f64, f64)>,
     events: &'a [Event<'a, N, M::P>],
+    opts: &'a Options,
     /// Per direction: `(dt*, dx*)` of each event that fired.
     hits: Vec<Vec<(f64, [f64; N])>>,
     /// Per direction: the tangent of the final state when a terminal event
@@ -68,14 +70,92 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stage<'_, M, N, S> {
     /// fixed time `t + θh`: with a moving step, θ moves.
     fn fixed_time_tangent(&self, d: usize, st: &Accepted<N, S>, theta: f64) -> [f64; N] {
         let dxn = self.end_tangent(d, st.h, &st.k);
-        let o = dense(&self.dx[d], &dxn, &self.dk[d], st.h, theta);
+        let o = dense(self.tab.dense, &self.dx[d], &dxn, &self.dk[d], st.h, theta);
         let (dt, dh) = self.moved[d];
         if (dt, dh) == (0.0, 0.0) {
             return o;
         }
-        let (by_h, by_theta) = dense_partials(&st.x, &st.xn, &st.k, st.h, theta);
+        let (by_h, by_theta) = dense_partials(self.tab.dense, &st.x, &st.xn, &st.k, st.h, theta);
         let dtheta = -(dt + theta * dh) / st.h;
         combine(&o, 1.0, &[dh, dtheta], &[by_h, by_theta])
+    }
+
+    /// The stages of an implicit step (the primal's own computation, so the
+    /// same bits), then their tangents by the implicit function theorem at
+    /// each converged stage: `(I − hγJᵢ) dkᵢ = Jᵢ dzᵢ + ∂f/∂p dp + ∂f/∂t dTᵢ`.
+    #[allow(clippy::too_many_arguments)]
+    fn implicit_stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        at: StepAt,
+        moving: bool,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
+        let tab = self.tab;
+        let tols = (self.opts.rtol, self.opts.atol);
+        let Some(k) = implicit::stages(self.m, tab, t, h, at.lim, x, self.p, k1, tols, stats)?
+        else {
+            return Ok(None);
+        };
+        let nd = self.dx.len();
+        if nd == 0 {
+            return Ok(Some(k));
+        }
+        let zero = M::P::zero();
+        for i in 0..S {
+            let (c, ti) = (tab.c[i], stage_time(t, tab.c[i], h, at.lim));
+            if i == 0
+                && let (Some(_), Some(dk1)) = (k1, self.dk1.as_ref())
+            {
+                for d in 0..nd {
+                    self.dk[d][0] = dk1[d];
+                }
+                continue;
+            }
+            let y = implicit::stage_value(tab, x, h, &k, i);
+            // dzᵢ, with a moving step's h in every coefficient up to aᵢᵢ.
+            for d in 0..nd {
+                self.dxi[d] = combine(&self.dx[d], h, &tab.a[i][..i], &self.dk[d][..i]);
+                let dh = self.moved[d].1;
+                if dh != 0.0 {
+                    self.dxi[d] = combine(&self.dxi[d], dh, &tab.a[i][..=i], &k[..=i]);
+                }
+            }
+            self.m
+                .jvp_many(ti, &y, self.p, &self.dxi, &self.dp, &mut self.dki, stats);
+            if moving {
+                let (_, ft) = self.m.jvp_t(ti, &y, self.p, 1.0, &[0.0; N], &zero);
+                stats.jvp_evals += 1;
+                for d in 0..nd {
+                    let dt = self.moved[d].0 + c * self.moved[d].1;
+                    if dt != 0.0 {
+                        self.dki[d] = combine(&self.dki[d], dt, &[1.0], &[ft]);
+                    }
+                }
+            }
+            if i == 0 || tab.a[i][i] == 0.0 {
+                for d in 0..nd {
+                    self.dk[d][i] = self.dki[d];
+                }
+                continue;
+            }
+            let jac = implicit::jacobian(self.m, ti, &y, self.p, stats)?;
+            let lu = implicit::iteration_matrix(&jac, h * tab.a[i][i], false, stats);
+            for d in 0..nd {
+                let Some(dk) = implicit::solve(&lu, &self.dki[d]) else {
+                    return Err(Error::NotFinite {
+                        what: "stage tangent (singular iteration matrix)",
+                        t: ti,
+                        component: 0,
+                    });
+                };
+                self.dk[d][i] = dk;
+            }
+        }
+        Ok(Some(k))
     }
 
     /// The tangent of `xₙ₊₁ = xₙ + h Σ bᵢ kᵢ` along direction `d`.
@@ -98,7 +178,7 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         k1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
-    ) -> [[f64; N]; S] {
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
         let nd = self.dx.len();
         let mut moving = false;
         for d in 0..nd {
@@ -108,6 +188,9 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
                 (0.0, 0.0)
             };
             moving |= self.moved[d] != (0.0, 0.0);
+        }
+        if self.tab.gamma != 0.0 {
+            return self.implicit_stages(t, h, x, k1, at, moving, stats);
         }
         let mut k = [[0.0; N]; S];
         for i in 0..S {
@@ -173,7 +256,7 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
                 self.dk[d][i] = self.dki[d];
             }
         }
-        k
+        Ok(Some(k))
     }
 
     fn extra_error(&self, h: f64, e: &[f64; S], opts: &Options) -> f64 {
@@ -344,6 +427,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                 dtau: dtau.clone(),
                 moved: vec![(0.0, 0.0); directions.len()],
                 events,
+                opts,
                 hits: vec![Vec::new(); directions.len()],
                 stop: None,
                 m,
@@ -470,20 +554,51 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
         let Some((t, h, x)) = last_step(m, tab, sol, p)? else {
             return Ok([0.0; N]);
         };
+        let lim = sol.breaks.limit(sol.span.1);
+        let mut stats = Stats::default();
+        // An implicit method's stages, solved as the run solved them.
+        let implicit = if tab.gamma != 0.0 {
+            let tols = (sol.opts.rtol, sol.opts.atol);
+            match implicit::stages(m, tab, t, h, lim, &x, p, None, tols, &mut stats)? {
+                Some(k) => Some(k),
+                None => return Err(Error::ReplayMismatch { t }),
+            }
+        } else {
+            None
+        };
         let mut k = [[0.0; N]; S];
         let mut dk = [[0.0; N]; S];
         for i in 0..S {
-            let xi = combine(&x, h, &tab.a[i][..i], &k[..i]);
-            // dXᵢ = Σⱼ aᵢⱼ (kⱼ + h dkⱼ), dtᵢ = cᵢ.
+            let xi = match &implicit {
+                Some(kk) => implicit::stage_value(tab, &x, h, kk, i),
+                None => combine(&x, h, &tab.a[i][..i], &k[..i]),
+            };
+            // dXᵢ = Σⱼ aᵢⱼ (kⱼ + h dkⱼ) (the implicit part through the
+            // solve below), dtᵢ = cᵢ.
             let mut dxi = [0.0; N];
             for j in 0..i {
                 for d in 0..N {
                     dxi[d] += tab.a[i][j] * (k[j][d] + h * dk[j][d]);
                 }
             }
-            let ti = stage_time(t, tab.c[i], h, sol.breaks.limit(sol.span.1));
-            let (ki, dki) = m.jvp_t(ti, &xi, p, tab.c[i], &dxi, &M::P::zero());
-            k[i] = ki;
+            let ti = stage_time(t, tab.c[i], h, lim);
+            let (ki, mut dki) = m.jvp_t(ti, &xi, p, tab.c[i], &dxi, &M::P::zero());
+            k[i] = implicit.map_or(ki, |kk| kk[i]);
+            let g = tab.a[i][i];
+            if implicit.is_some() && g != 0.0 {
+                // kᵢ = f(Tᵢ, zᵢ + hγkᵢ): (I − hγJ) dkᵢ = J(dzᵢ + γkᵢ) + cᵢ f_t.
+                let jac = implicit::jacobian(m, ti, &xi, p, &mut stats)?;
+                let (_, jk) = m.jvp_t(ti, &xi, p, 0.0, &k[i], &M::P::zero());
+                for d in 0..N {
+                    dki[d] += g * jk[d];
+                }
+                let lu = implicit::iteration_matrix(&jac, h * g, false, &mut stats);
+                dki = implicit::solve(&lu, &dki).ok_or(Error::NotFinite {
+                    what: "derivative with respect to t_end (singular iteration matrix)",
+                    t: ti,
+                    component: 0,
+                })?;
+            }
             dk[i] = dki;
         }
         let mut out = [0.0; N];

@@ -1,8 +1,11 @@
-//! Explicit Runge–Kutta methods as data: one engine steps any tableau.
+//! Runge–Kutta methods as data: one engine steps any tableau.
 //!
-//! A tableau gives the stage coefficients `a` (strictly lower triangular),
-//! nodes `c`, weights `b`, and for embedded pairs the error weights
-//! `e = b − b̂` (the difference to the embedded lower-order solution).
+//! A tableau gives the stage coefficients `a`, nodes `c`, weights `b`, and
+//! for embedded pairs the error weights `e = b − b̂` (the difference to the
+//! embedded lower-order solution). Explicit methods have `a` strictly lower
+//! triangular; an ESDIRK (explicit first stage, singly diagonally implicit)
+//! adds the same `γ = aᵢᵢ` on the rest of the diagonal, each stage then
+//! being an implicit equation ([`implicit`](super) module).
 
 /// A Butcher tableau with `S` stages.
 #[derive(Clone, Debug)]
@@ -18,6 +21,22 @@ pub struct Tableau<const S: usize> {
     /// The last stage is evaluated at the new state (`a[S-1] = b`, `c[S-1] = 1`),
     /// so it is the next step's first stage.
     pub fsal: bool,
+    /// The diagonal `γ = aᵢᵢ` of an ESDIRK's implicit stages (`0`: explicit).
+    pub gamma: f64,
+    /// The interpolant of a step, for outputs and events.
+    pub dense: Dense,
+}
+
+/// How a step is interpolated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dense {
+    /// No dense output (the fixed-step methods).
+    None,
+    /// Dopri5's fourth-order continuous extension ([`DOPRI5_DENSE`]).
+    Dopri5,
+    /// The cubic Hermite interpolant of the step's end values and slopes
+    /// (the first and last stages of an FSAL method), third order.
+    Hermite,
 }
 
 /// Forward Euler (order 1).
@@ -30,6 +49,8 @@ pub fn euler() -> Tableau<1> {
         c: [0.0],
         e: None,
         fsal: false,
+        gamma: 0.0,
+        dense: Dense::None,
     }
 }
 
@@ -43,6 +64,8 @@ pub fn heun() -> Tableau<2> {
         c: [0.0, 1.0],
         e: None,
         fsal: false,
+        gamma: 0.0,
+        dense: Dense::None,
     }
 }
 
@@ -61,6 +84,8 @@ pub fn rk4() -> Tableau<4> {
         c: [0.0, 0.5, 0.5, 1.0],
         e: None,
         fsal: false,
+        gamma: 0.0,
+        dense: Dense::None,
     }
 }
 
@@ -139,6 +164,117 @@ pub fn dopri5() -> Tableau<7> {
         c: [0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0],
         e: Some(e),
         fsal: true,
+        gamma: 0.0,
+        dense: Dense::Dopri5,
+    }
+}
+
+/// Kennedy & Carpenter's ESDIRK4(3)6L[2]SA, the implicit half of their
+/// additive method ARK4(3)6L[2]SA ("KenCarp4"; *Appl. Numer. Math.* 44
+/// (2003) 139): six stages, five of them implicit with `γ = 1/4`, order 4
+/// with an embedded order-3 solution, L-stable and stiffly accurate (the
+/// last stage is the new state), all nodes in `[0, 1]`. Digits as in
+/// SUNDIALS' `ARKODE_ARK436L2SA_DIRK_6_3_4`; the doctest checks the order
+/// conditions and `R(−∞) = 0`, which a mistyped digit would break.
+///
+/// ```
+/// use adrift::ode::tableau::kencarp4;
+///
+/// let t = kencarp4();
+/// let (a, b, c) = (t.a, t.b, t.c);
+/// let dot = |u: [f64; 6], v: [f64; 6]| u.iter().zip(&v).map(|(x, y)| x * y).sum::<f64>();
+/// let mul = |v: [f64; 6]| std::array::from_fn::<f64, 6, _>(|i| dot(a[i], v));
+/// let c2 = c.map(|x| x * x);
+/// // Rows sum to c (the diagonal included); order 4 conditions.
+/// for i in 0..6 {
+///     assert!((a[i].iter().sum::<f64>() - c[i]).abs() < 1e-15);
+/// }
+/// let conditions = [
+///     (b.iter().sum::<f64>(), 1.0),
+///     (dot(b, c), 0.5),
+///     (dot(b, c2), 1.0 / 3.0),
+///     (dot(b, mul(c)), 1.0 / 6.0),
+///     (dot(b, c.map(|x| x * x * x)), 0.25),
+///     (dot(b, std::array::from_fn(|i| c[i] * mul(c)[i])), 1.0 / 8.0),
+///     (dot(b, mul(c2)), 1.0 / 12.0),
+///     (dot(b, mul(mul(c))), 1.0 / 24.0),
+/// ];
+/// for (got, want) in conditions {
+///     assert!((got - want).abs() < 1e-14, "{got} vs {want}");
+/// }
+/// // The embedded solution b̂ = b − e is of order 3.
+/// let bh: [f64; 6] = std::array::from_fn(|i| b[i] - t.e.unwrap()[i]);
+/// for (got, want) in [(bh.iter().sum::<f64>(), 1.0), (dot(bh, c), 0.5), (dot(bh, c2), 1.0 / 3.0), (dot(bh, mul(c)), 1.0 / 6.0)] {
+///     assert!((got - want).abs() < 1e-14, "{got} vs {want}");
+/// }
+/// // Stiffly accurate, and R(z) = 1 + z bᵀ(I − zA)⁻¹1 → 0 as z → −∞.
+/// assert_eq!(a[5], b);
+/// let z = -1e12;
+/// let mut y = [0.0; 6]; // y = (I − zA)⁻¹ 1, by forward substitution
+/// for i in 0..6 {
+///     let s: f64 = (0..i).map(|j| a[i][j] * y[j]).sum();
+///     y[i] = (1.0 + z * s) / (1.0 - z * a[i][i]);
+/// }
+/// assert!((1.0 + z * dot(b, y)).abs() < 1e-9);
+/// ```
+pub fn kencarp4() -> Tableau<6> {
+    let g = 0.25;
+    let b = [
+        82889.0 / 524892.0,
+        0.0,
+        15625.0 / 83664.0,
+        69875.0 / 102672.0,
+        -2260.0 / 8211.0,
+        g,
+    ];
+    let a = [
+        [0.0; 6],
+        [g, g, 0.0, 0.0, 0.0, 0.0],
+        [8611.0 / 62500.0, -1743.0 / 31250.0, g, 0.0, 0.0, 0.0],
+        [
+            5012029.0 / 34652500.0,
+            -654441.0 / 2922500.0,
+            174375.0 / 388108.0,
+            g,
+            0.0,
+            0.0,
+        ],
+        [
+            15267082809.0 / 155376265600.0,
+            -71443401.0 / 120774400.0,
+            730878875.0 / 902184768.0,
+            2285395.0 / 8070912.0,
+            g,
+            0.0,
+        ],
+        b,
+    ];
+    let b_hat = [
+        4586570599.0 / 29645900160.0,
+        0.0,
+        178811875.0 / 945068544.0,
+        814220225.0 / 1159782912.0,
+        -3700637.0 / 11593932.0,
+        61727.0 / 225920.0,
+    ];
+    let mut e = [0.0; 6];
+    for i in 0..6 {
+        e[i] = b[i] - b_hat[i];
+    }
+    Tableau {
+        name: "KenCarp4",
+        order: 4,
+        a,
+        b,
+        c: [0.0, 0.5, 83.0 / 250.0, 31.0 / 50.0, 17.0 / 20.0, 1.0],
+        e: Some(e),
+        // The last stage is the new state, but kₛ = (Yₛ − zₛ)/(hγ) is f
+        // there only to Newton's tolerance: each step evaluates its first
+        // stage afresh, so the reverse pass, which re-solves a step from its
+        // start, computes exactly the forward run's stages.
+        fsal: false,
+        gamma: g,
+        dense: Dense::Hermite,
     }
 }
 

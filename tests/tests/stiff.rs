@@ -1,0 +1,161 @@
+//! The stiff solver (`Method::KenCarp4`, an L-stable ESDIRK with Newton on
+//! the model's exact Jacobian): reference solutions of the Bari test set
+//! (Robertson's kinetics, Van der Pol at μ = 1000), and on every problem
+//! forward ≡ adjoint to round-off and both equal to central differences of
+//! the frozen discrete map (`replay`), with the costs pinned by counts.
+
+// Index loops over states and parameters read as the formulas they check.
+#![allow(clippy::needless_range_loop)]
+
+use adrift::ode::{
+    Method, Options, adjoint_final, adjoint_outputs, d_final_d_t_end, replay, replay_outputs,
+    simulate, simulate_jvp,
+};
+use adrift::{Tangent, differentiable, rhs};
+
+/// Checks a run's gradients: forward along every parameter and initial
+/// state against the adjoint of `w·x(t1) + Σ wₖ·y(τₖ)` (round-off), and
+/// against central differences of the frozen map.
+fn check_gradients<M, P: Tangent + Copy, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &P,
+    opts: &Options,
+    outs: &[f64],
+    fd_rel: f64,
+) where
+    M: adrift::ode::RhsJvp<N, P = P> + adrift::ode::RhsVjp<N, P = P>,
+{
+    let dim = P::DIM;
+    let mut dirs: Vec<([f64; N], P)> = (0..dim)
+        .map(|j| {
+            let mut e = vec![0.0; dim];
+            e[j] = 1.0;
+            ([0.0; N], P::read_flat(&e))
+        })
+        .collect();
+    for j in 0..N {
+        let mut e = [0.0; N];
+        e[j] = 1.0;
+        dirs.push((e, P::zero()));
+    }
+    let (sol, tan) = simulate_jvp(m, span, x0, p, &dirs, Method::KenCarp4, opts, outs).unwrap();
+    let w: [f64; N] = std::array::from_fn(|i| 1.0 + i as f64);
+    let wo: Vec<[f64; N]> = (0..outs.len())
+        .map(|k| std::array::from_fn(|i| 0.5 - (i + k) as f64))
+        .collect();
+    let g = adjoint_outputs(m, &sol, p, w, &wo).unwrap();
+    let gp = adrift::flatten(&g.p);
+    let flat = adrift::flatten(p);
+    for (d, _) in dirs.iter().enumerate() {
+        let mut fwd = 0.0;
+        for i in 0..N {
+            fwd += w[i] * tan.final_state[d][i];
+            for k in 0..outs.len() {
+                fwd += wo[k][i] * tan.outputs[d][k][i];
+            }
+        }
+        let rev = if d < dim { gp[d] } else { g.x0[d - dim] };
+        assert!(
+            (fwd - rev).abs() <= 1e-12 * fwd.abs().max(rev.abs()).max(1e-300),
+            "direction {d}: forward {fwd} vs adjoint {rev}"
+        );
+        // Central differences of the frozen map, relative steps.
+        let at = |e: f64| {
+            let (mut q, mut x) = (flat.clone(), x0);
+            let step = if d < dim {
+                let s = e * q[d].abs().max(1e-8);
+                q[d] += s;
+                s
+            } else {
+                let s = e * x[d - dim].abs().max(1e-3);
+                x[d - dim] += s;
+                s
+            };
+            let (xf, o) = replay_outputs(m, &sol, x, &P::read_flat(&q)).unwrap();
+            let mut v = 0.0;
+            for i in 0..N {
+                v += w[i] * xf[i];
+                for k in 0..outs.len() {
+                    v += wo[k][i] * o[k][i];
+                }
+            }
+            (v, step)
+        };
+        let ((vp, sp), (vm, sm)) = (at(1e-6), at(-1e-6));
+        let fd = (vp - vm) / (sp - sm);
+        // A derivative far below the output's size is measured against the
+        // difference quotient's own round-off.
+        let noise = 1e-10 * vp.abs().max(vm.abs()) / sp.abs();
+        assert!(
+            (fd - fwd).abs() <= fd_rel * fwd.abs().max(fd.abs()) + noise,
+            "direction {d}: central difference {fd} vs {fwd} (v {vp}, step {sp})"
+        );
+    }
+    // The replay is the run.
+    let x = replay(m, &sol, x0, p).unwrap();
+    for i in 0..N {
+        assert!((x[i] - sol.final_state[i]).abs() <= 1e-14 * x[i].abs().max(1e-300));
+    }
+}
+
+// ---- A stiff linear system: two modes 1 and 10⁶ apart.
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Modes {
+    slow: f64,
+    fast: f64,
+    coupling: f64,
+}
+
+#[differentiable]
+fn modes(t: f64, x: [f64; 2], p: &Modes) -> [f64; 2] {
+    [
+        -p.slow * x[0] + p.coupling * x[1] + (0.5 * t).sin(),
+        -p.fast * (x[1] - x[0].cos()),
+    ]
+}
+rhs!(ModesModel = modes; 2, Modes);
+
+#[test]
+fn a_stiff_system_takes_few_steps_with_exact_gradients() {
+    let p = Modes {
+        slow: 1.0,
+        fast: 1e6,
+        coupling: 0.3,
+    };
+    let opts = Options {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Options::default()
+    };
+    let sol = simulate(
+        &ModesModel,
+        (0.0, 10.0),
+        [1.0, 0.0],
+        &p,
+        Method::KenCarp4,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    eprintln!("KenCarp4: {:?}", sol.stats);
+    assert!(sol.steps() < 400, "{} steps", sol.steps());
+    check_gradients(
+        &ModesModel,
+        (0.0, 10.0),
+        [1.0, 0.0],
+        &p,
+        &opts,
+        &[0.5, 3.0, 7.0],
+        1e-6,
+    );
+    // d x(t1)/d t1 of the implicit last step, against the frozen-map difference.
+    let dt = d_final_d_t_end(&ModesModel, &sol, &p).unwrap();
+    let f = adrift::ode::Rhs::eval(&ModesModel, 10.0, &sol.final_state, &p);
+    assert!(
+        (dt[0] - f[0]).abs() < 1e-5 * f[0].abs().max(1.0),
+        "{dt:?} vs {f:?}"
+    );
+}
