@@ -159,3 +159,185 @@ fn a_stiff_system_takes_few_steps_with_exact_gradients() {
         "{dt:?} vs {f:?}"
     );
 }
+
+// ---- Robertson's chemical kinetics (Bari test set ROBER).
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Rates {
+    k1: f64,
+    k2: f64,
+    k3: f64,
+}
+
+#[differentiable]
+fn rober(_t: f64, y: [f64; 3], k: &Rates) -> [f64; 3] {
+    let a = k.k1 * y[0];
+    let b = k.k3 * y[1] * y[2];
+    let c = k.k2 * y[1] * y[1];
+    [-a + b, a - b - c, c]
+}
+rhs!(Rober = rober; 3, Rates);
+
+const RATES: Rates = Rates {
+    k1: 0.04,
+    k2: 3e7,
+    k3: 1e4,
+};
+
+#[test]
+fn robertson_matches_the_reference_to_1e11() {
+    // RADAU5 at rtol 1.1e-18 (Mazzia & Magherini, Test Set for IVP Solvers;
+    // via solver_design_notes.md).
+    let want = [
+        2.083340149701255e-8,
+        8.333360770334713e-14,
+        0.999_999_979_166_505,
+    ];
+    let opts = Options {
+        rtol: 1e-8,
+        atol: 1e-20,
+        ..Options::default()
+    };
+    let sol = simulate(
+        &Rober,
+        (0.0, 1e11),
+        [1.0, 0.0, 0.0],
+        &RATES,
+        Method::KenCarp4,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    eprintln!("ROBER: {:?}", sol.stats);
+    for i in 0..3 {
+        let rel = (sol.final_state[i] - want[i]).abs() / want[i];
+        assert!(
+            rel < 1e-5,
+            "y{i}: {} vs {} ({rel:.1e})",
+            sol.final_state[i],
+            want[i]
+        );
+    }
+    // A run an explicit method cannot take: at the stability limit of the
+    // fast mode (|λ| ≈ 1e4 at t = 40), Dopri5 needs millions of steps.
+    assert!(sol.steps() < 1000, "{} steps", sol.steps());
+    let explicit = Options {
+        max_steps: 100_000,
+        ..opts.clone()
+    };
+    assert!(
+        simulate(
+            &Rober,
+            (0.0, 1e11),
+            [1.0, 0.0, 0.0],
+            &RATES,
+            Method::Dopri5,
+            &explicit,
+            &[]
+        )
+        .is_err()
+    );
+}
+
+#[test]
+fn robertson_gradients_are_exact() {
+    let opts = Options {
+        rtol: 1e-6,
+        atol: 1e-14,
+        ..Options::default()
+    };
+    check_gradients(
+        &Rober,
+        (0.0, 40.0),
+        [1.0, 0.0, 0.0],
+        &RATES,
+        &opts,
+        &[1.0, 10.0],
+        1e-6,
+    );
+}
+
+// ---- Van der Pol at μ = 1000 (Bari test set VDPOL in classical form).
+
+#[differentiable]
+fn vdp(_t: f64, x: [f64; 2], mu: &f64) -> [f64; 2] {
+    [x[1], mu * (1.0 - x[0] * x[0]) * x[1] - x[0]]
+}
+rhs!(Vdp = vdp; 2, f64);
+
+#[test]
+fn van_der_pol_at_mu_1000_matches_the_reference() {
+    // VDPOL (ε = 1e-6, t = 2) is this at s = 2000: y scaled by 1/μ.
+    let want = [1.706167732170483, -0.8928097010247975e-3];
+    let opts = Options {
+        rtol: 1e-9,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let sol = simulate(
+        &Vdp,
+        (0.0, 2000.0),
+        [2.0, 0.0],
+        &1000.0,
+        Method::KenCarp4,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    eprintln!("VDPOL: {:?}", sol.stats);
+    for i in 0..2 {
+        let rel = (sol.final_state[i] - want[i]).abs() / want[i].abs();
+        assert!(
+            rel < 1e-5,
+            "x{i}: {} vs {} ({rel:.1e})",
+            sol.final_state[i],
+            want[i]
+        );
+    }
+    // Gradients along the slow manifold (the first 800 time units, 82
+    // steps where Dopri5 needs 4·10⁵): exact, forward ≡ adjoint to 1e-12.
+    let g_opts = Options {
+        rtol: 1e-6,
+        atol: 1e-9,
+        ..Options::default()
+    };
+    check_gradients(
+        &Vdp,
+        (0.0, 800.0),
+        [2.0, 0.0],
+        &1000.0,
+        &g_opts,
+        &[400.0],
+        1e-6,
+    );
+    // Through the fast jump (x from +1 to −2 within a few time units) the
+    // linearised dynamics grow like e^{μ(1−x²)t} before they decay, and
+    // round-off is amplified with them: forward and adjoint then agree to
+    // about 3e-8 (measured; Dopri5 on the same span agrees no better, and
+    // its frozen-step gradients, taken at its stability limit, are ~1e39).
+    let run = simulate(
+        &Vdp,
+        (0.0, 900.0),
+        [2.0, 0.0],
+        &1000.0,
+        Method::KenCarp4,
+        &g_opts,
+        &[],
+    )
+    .unwrap();
+    let (_, tan) = simulate_jvp(
+        &Vdp,
+        (0.0, 900.0),
+        [2.0, 0.0],
+        &1000.0,
+        &[([0.0, 0.0], 1.0)],
+        Method::KenCarp4,
+        &g_opts,
+        &[],
+    )
+    .unwrap();
+    let g = adjoint_final(&Vdp, &run, &1000.0, [1.0, 0.0]).unwrap();
+    let fwd = tan.final_state[0][0];
+    assert!((fwd - g.p).abs() < 1e-6 * fwd.abs(), "{fwd} vs {}", g.p);
+    assert!(g.p.abs() < 1e-3 && g.stats.factorizations > 0);
+}
