@@ -29,10 +29,10 @@ pub enum Error {
         range: &'static str,
         value: f64,
     },
-    /// The vehicle's fastest mode is beyond what the explicit integrator
-    /// follows ([`crate::file::MAX_RATE`]).
+    /// The vehicle's fastest mode is beyond what the integrators follow
+    /// ([`crate::file::MAX_RATE`]).
     #[error(
-        "the car's fastest mode has a rate of {} 1/s, beyond the {} 1/s the integrator follows: \
+        "the car's fastest mode has a rate of {} 1/s, beyond the {} 1/s the integrators follow: \
          raise speed, mass or yaw_inertia, or lower the tyres' cornering stiffness (B·C·μ) or rear_scale",
         num(*rate),
         num(crate::file::MAX_RATE)

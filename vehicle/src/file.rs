@@ -20,7 +20,7 @@
 //! ```
 //!
 //! Unknown and missing keys are errors, and so is a value outside its
-//! physical range ([`RANGES`]): a car of 1 kg to 100 t at 0.01–150 m/s,
+//! physical range ([`RANGES`]): a car of 1 kg to 100 t at 0.001–150 m/s,
 //! axles 0.01–20 m from the CG, and magic-formula coefficients a real tyre
 //! can have, whose fastest mode ([`MAX_RATE`]) an explicit integrator can
 //! follow. Only regular files of at most [`MAX_FILE_BYTES`] are read (a
@@ -38,10 +38,12 @@ pub const MAX_FILE_BYTES: u64 = 64 * 1024;
 
 /// The fastest linear mode a vehicle may have, 1/s
 /// ([`crate::linear::fastest_rate`]). Dopri5 follows a mode of rate `λ` with
-/// steps of at most `2/λ` (see [`crate::manoeuvre::Settings::options_for`]),
-/// so this keeps a second simulated under 10⁴ steps; a faster car (a tiny
-/// yaw inertia or mass, a crawling speed, rigid tyres) is refused by name.
-pub const MAX_RATE: f64 = 2e4;
+/// steps of at most `2/λ`; a car stiff over its run is integrated by the
+/// L-stable KenCarp4 instead ([`crate::manoeuvre::Settings::integrator_for`]),
+/// whose steps it does not limit. Beyond this rate (a 0.1 kg m² yaw inertia
+/// at walking pace) the fast mode is 10⁹ times faster than a second and the
+/// iteration matrices lose the digits the gradients need: refused by name.
+pub const MAX_RATE: f64 = 1e9;
 
 /// The physical range of every vehicle value: `(key, low, high, as written
 /// in messages)`, bounds included. Outside them the model is no car (a
@@ -60,7 +62,7 @@ pub const RANGES: [(&str, f64, f64, &str); 14] = [
     ("yaw_inertia", 0.1, 1e7, "in [0.1, 1e7] kg m²"),
     ("lf", 0.01, 20.0, "in [0.01, 20] m"),
     ("lr", 0.01, 20.0, "in [0.01, 20] m"),
-    ("speed", 0.01, 150.0, "in [0.01, 150] m/s"),
+    ("speed", 0.001, 150.0, "in [0.001, 150] m/s"),
     ("front_tyre.b", 0.01, 100.0, "in [0.01, 100]"),
     ("front_tyre.c", 0.1, 2.5, "in [0.1, 2.5]"),
     ("front_tyre.e", -10.0, 1.0, "in [-10, 1]"),

@@ -96,7 +96,29 @@ pub struct Settings {
     /// The most integrator steps one simulation may take, 1 to
     /// [`adrift::ode::MAX_STEPS_LIMIT`].
     pub max_steps: usize,
+    /// Which integrator the manoeuvres use ([`Settings::integrator_for`]).
+    pub solver: Solver,
 }
+
+/// The integrator a manoeuvre uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// Dopri5, unless the car is stiff over the run ([`STIFF_STEPS`]), then
+    /// KenCarp4.
+    #[default]
+    Auto,
+    /// Dopri5 (explicit, steps of at most [`STABLE_STEP`]` / |λ|`).
+    Explicit,
+    /// KenCarp4 (L-stable ESDIRK: steps limited by accuracy alone).
+    Stiff,
+}
+
+/// `Solver::Auto` takes the stiff method when Dopri5's stability bound
+/// alone (steps of at most [`STABLE_STEP`]` / |λ|` of the fastest mode)
+/// asks for more than this many steps over the run: a car at crawling
+/// speed, whose fastest mode `|λ| ≈ C/(mU)` grows as the speed falls,
+/// settles in milliseconds and is then only held on a steady state.
+pub const STIFF_STEPS: f64 = 1000.0;
 
 /// The most samples a recorded time series may have.
 pub const MAX_SAMPLES: usize = 1_000_000;
@@ -123,6 +145,7 @@ impl Default for Settings {
             atol: 1e-12,
             samples: 401,
             max_steps: 1_000_000,
+            solver: Solver::Auto,
         }
     }
 }
@@ -166,6 +189,36 @@ impl Settings {
             )));
         }
         Ok(())
+    }
+
+    /// The method and options for the step steer `p` over `t_end` s: as
+    /// [`Settings::options_for`] with Dopri5, or KenCarp4 without the step
+    /// cap when the car is stiff over the run ([`Solver`], [`STIFF_STEPS`]).
+    ///
+    /// ```
+    /// use adrift::ode::Method;
+    /// use adrift_vehicle::{manoeuvre::{Settings, StepSteer}, single_track::Vehicle};
+    /// let s = Settings::default();
+    /// let at = |speed: f64| {
+    ///     let car = Vehicle { speed, ..Vehicle::sedan() };
+    ///     s.integrator_for(&StepSteer { car, steer: 0.02 }, 4.0).unwrap().0
+    /// };
+    /// assert_eq!(at(20.0), Method::Dopri5);
+    /// assert_eq!(at(0.1), Method::KenCarp4); // |λ| ≈ 1300 1/s: 2600 explicit steps
+    /// ```
+    pub fn integrator_for(&self, p: &StepSteer, t_end: f64) -> Result<(Method, Options), Error> {
+        let mut opts = self.options_for(p)?;
+        let stiff = match self.solver {
+            Solver::Auto => t_end / opts.max_step > STIFF_STEPS,
+            Solver::Explicit => false,
+            Solver::Stiff => true,
+        };
+        if !stiff {
+            check_step_budget(t_end, &opts)?;
+            return Ok((Method::Dopri5, opts));
+        }
+        opts.max_step = f64::INFINITY;
+        Ok((Method::KenCarp4, opts))
     }
 
     /// The integrator options for the step steer `p`: the absolute
@@ -389,6 +442,8 @@ pub struct StepResponse {
     /// The equilibrium Newton finds from the final state, if any.
     pub steady: Option<Cornering>,
     pub stats: Stats,
+    /// The integrator that computed it ([`Settings::integrator_for`]).
+    pub method: Method,
 }
 
 impl StepResponse {
@@ -464,8 +519,7 @@ pub fn step_steer(
     check_time(t_end)?;
     settings.validate()?;
     let p = StepSteer { car: *car, steer };
-    let opts = settings.options_for(&p)?;
-    check_step_budget(t_end, &opts)?;
+    let (method, opts) = settings.integrator_for(&p, t_end)?;
     let n = settings.samples;
     // The fraction first: `k/(n−1)` is exactly 1 at the end, so the last
     // sample is `t_end` itself and none lies past it (`t_end·k/(n−1)` can
@@ -478,7 +532,7 @@ pub fn step_steer(
         (0.0, t_end),
         [0.0; 2],
         &p,
-        Method::Dopri5,
+        method,
         &opts,
         &times,
     )
@@ -503,6 +557,7 @@ pub fn step_steer(
         d_t_end,
         steady: cornering(&p, sol.final_state).ok(),
         stats: sol.stats,
+        method,
     })
 }
 
@@ -639,7 +694,7 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
         ));
     };
     let (p, t_end) = (&resp.params, resp.t_end);
-    let opts = settings.options_for(p)?;
+    let (method, opts) = settings.integrator_for(p, t_end)?;
     let r_ss = steady.yaw_rate;
     if r_ss == 0.0 {
         return Err(Error::Argument(
@@ -666,7 +721,7 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
         (0.0, t_end),
         [0.0; 2],
         p,
-        Method::Dopri5,
+        method,
         &opts,
         &[],
         &events,

@@ -16,7 +16,7 @@ use crate::manoeuvre::{
 };
 use crate::single_track::Vehicle;
 use adrift::Tangent;
-use adrift::ode::{Method, simulate_jvp};
+use adrift::ode::simulate_jvp;
 use std::fmt::Write;
 
 /// The linear validation gate: a small steer, nonlinear vs linear yaw rate.
@@ -246,8 +246,8 @@ fn gradient_check(
         [0.0; 2],
         &p,
         &[([0.0; 2], dir)],
-        Method::Dopri5,
-        &settings.options_for(&p)?,
+        resp.method,
+        &settings.integrator_for(&p, resp.t_end)?.1,
         &[],
     )
     .map_err(Error::solver("forward sensitivity"))?;
@@ -363,10 +363,14 @@ impl Study {
         let s = &self.step;
         let _ = writeln!(
             o,
-            "2. Step steer, {:.0}° at {} m/s, 0-{} s",
+            "2. Step steer, {:.0}° at {} m/s, 0-{} s ({})",
             deg(s.params.steer),
             c.speed,
-            s.t_end
+            s.t_end,
+            match s.method {
+                adrift::ode::Method::KenCarp4 => "KenCarp4: the car is stiff at this speed",
+                _ => "Dopri5",
+            }
         );
         let _ = writeln!(
             o,

@@ -269,7 +269,7 @@ fn bad_input_exits_2_with_one_line() {
         (vec!["--vehicle", &garbage], "garbage.toml line 1"),
         (
             vec!["sensitivity", "--vehicle", &nan],
-            "`speed` must be in [0.01, 150] m/s",
+            "`speed` must be in [0.001, 150] m/s",
         ),
         (vec!["--frobnicate"], "--frobnicate"),
         (vec!["fly"], "fly"),

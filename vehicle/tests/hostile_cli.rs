@@ -316,14 +316,35 @@ fn no_silently_wrong_number() {
         &["step-steer", "--steer-deg", "1", "--t-end", "1001"],
         "end time must be in (0, 1000]",
     );
-    // A car whose fastest mode the integrator cannot follow is named as such.
+    // A car stiff over its run is integrated by the stiff solver, and the
+    // report says so; one beyond MAX_RATE (a 0.1 kg m² yaw inertia at a
+    // crawl) is named as such.
     let stiff = car_file(
         &dir,
         "stiff.toml",
         "yaw_inertia = 2250.0",
         "yaw_inertia = 0.1",
     );
-    refused(&["--vehicle", &stiff], "fastest mode has a rate of");
+    let out = accepted(&[
+        "step-steer",
+        "--vehicle",
+        &stiff,
+        "--steer-deg",
+        "1",
+        "--t-end",
+        "2",
+    ]);
+    assert!(out.contains("yaw rate"), "{out}");
+    let beyond = dir.join("beyond.toml");
+    let body = Vehicle::sedan()
+        .to_toml()
+        .replacen("yaw_inertia = 2250.0", "yaw_inertia = 0.1", 1)
+        .replacen("speed = 25.0", "speed = 0.001", 1);
+    std::fs::write(&beyond, body).unwrap();
+    refused(
+        &["--vehicle", beyond.to_str().unwrap()],
+        "fastest mode has a rate of",
+    );
     // The target the old loop called impossible.
     let out = accepted(&["optimise", "--target-gain", "10"]);
     assert!(out.contains("gives the target gain 10"), "{out}");
@@ -632,7 +653,7 @@ fn parsing_and_messages() {
         (
             "speed = 25.0",
             "speed = 150.000001",
-            "`speed` must be in [0.01, 150] m/s (got 150.000001)",
+            "`speed` must be in [0.001, 150] m/s (got 150.000001)",
         ),
         (
             "mass = 1500.0",
@@ -648,13 +669,13 @@ fn parsing_and_messages() {
         ("lr = 1.5", "lr = 25.0", "`lr` must be in [0.01, 20] m"),
         (
             "speed = 25.0",
-            "speed = 0.001",
-            "`speed` must be in [0.01, 150] m/s",
+            "speed = 0.0005",
+            "`speed` must be in [0.001, 150] m/s",
         ),
         (
             "speed = 25.0",
             "speed = 300.0",
-            "`speed` must be in [0.01, 150] m/s",
+            "`speed` must be in [0.001, 150] m/s",
         ),
         (
             "rear_scale = 1.0",

@@ -9,6 +9,10 @@ checkpointed reverse mode for the gradient, ForwardMode for one JVP).
 CasADi: the cvodes integrator at the same tolerances (forward and adjoint
 sensitivities by SUNDIALS).
 
+And the stiff case of the perf table: the same car at 0.1 m/s (its fastest
+mode ~1300 1/s), the same step steer and tolerances, in diffrax's Kvaerno5
+(an L-stable ESDIRK like adrift's KenCarp4) and CasADi's cvodes (BDF).
+
 Not part of CI or `cargo test`. To run it:
 
     python3 -m venv /tmp/adrift-compare
@@ -38,6 +42,8 @@ SEDAN = [1500.0, 2250.0, 1.2, 1.5, 25.0, 8.0, 1.3, 0.97, 1.0,
          12.0, 1.3, 0.97, 1.0, 1.0, 0.017453292519943295]
 T_END, RTOL, ATOL = 4.0, 1e-9, 1e-11
 REAR = NAMES.index("rear_scale")
+SPEED = NAMES.index("speed")
+CRAWL = 0.1
 
 
 def rhs(x, p, lib):
@@ -109,6 +115,24 @@ def run_diffrax(results, gradient):
     gradient["diffrax_adjoint"] = float(grad(p)[REAR])
     gradient["diffrax_forward"] = float(fwd(p))
 
+    # The stiff case: Kvaerno5 on the car at a crawl.
+    def stiff_run(p):
+        term = diffrax.ODETerm(lambda t, x, p: jnp.stack(rhs(x, p, jnp)))
+        return diffrax.diffeqsolve(
+            term, diffrax.Kvaerno5(), t0=0.0, t1=T_END, dt0=None, y0=jnp.zeros(2), args=p,
+            stepsize_controller=diffrax.PIDController(rtol=RTOL, atol=ATOL),
+            saveat=diffrax.SaveAt(t1=True), max_steps=100_000,
+            adjoint=diffrax.RecursiveCheckpointAdjoint())
+
+    crawl = p.at[SPEED].set(CRAWL)
+    sprimal = jax.jit(lambda p: stiff_run(p).ys[-1, 1])
+    sgrad = jax.jit(jax.grad(lambda p: stiff_run(p).ys[-1, 1]))
+    for key, f in [("diffrax_stiff_primal", sprimal), ("diffrax_stiff_adjoint", sgrad)]:
+        first, warm = timed(lambda: jax.block_until_ready(f(crawl)), 20)
+        results[key] = {"first_call_s": first, "median_s": warm}
+    results["diffrax_stiff_primal"]["steps"] = int(stiff_run(crawl).stats["num_accepted_steps"])
+    gradient["diffrax_stiff_adjoint"] = float(sgrad(crawl)[REAR])
+
 
 def run_casadi(results, gradient):
     import casadi as ca
@@ -133,6 +157,15 @@ def run_casadi(results, gradient):
         results[key] = {"first_call_s": first, "median_s": warm}
     gradient["casadi_adjoint"] = float(grad(p0)[REAR])
     gradient["casadi_forward"] = float(fwd(p0))
+
+    # The stiff case: cvodes (BDF, Newton) on the car at a crawl.
+    crawl = list(SEDAN)
+    crawl[SPEED] = CRAWL
+    c0 = ca.DM(crawl)
+    for key, f in [("casadi_stiff_primal", primal), ("casadi_stiff_adjoint", grad)]:
+        first, warm = timed(lambda: f(c0), 20)
+        results[key] = {"first_call_s": first, "median_s": warm}
+    gradient["casadi_stiff_adjoint"] = float(grad(c0)[REAR])
 
 
 def main():

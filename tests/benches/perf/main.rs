@@ -17,6 +17,7 @@
 //! same problem on the same machine), its medians join the table.
 
 mod dual;
+mod solver;
 // (Only the companions of most of these are timed.)
 #[allow(dead_code)]
 mod loops;
@@ -565,7 +566,11 @@ fn main() {
         ),
     );
 
-    // 7. Side by side with diffrax and CasADi, if their run is at hand.
+    // 7. Manoeuvres and the stiff solver.
+    table.section("manoeuvres: breakpoints, events, the stiff solver");
+    let crawl_adj = solver::rows(rounds, &mut table, &mut targets);
+
+    // 8. Side by side with diffrax and CasADi, if their run is at hand.
     let python = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/perf/python.json");
     if let Ok(text) = std::fs::read_to_string(python) {
         match serde_json::from_str::<serde_json::Value>(&text) {
@@ -584,16 +589,38 @@ fn main() {
                     ("casadi_primal", "CasADi cvodes primal"),
                     ("casadi_forward", "CasADi forward (1 direction)"),
                     ("casadi_adjoint", "CasADi reverse (gradient)"),
+                    (
+                        "diffrax_stiff_primal",
+                        "stiff (crawl, 0.1 m/s): diffrax Kvaerno5 primal",
+                    ),
+                    (
+                        "diffrax_stiff_adjoint",
+                        "stiff (crawl, 0.1 m/s): diffrax Kvaerno5 gradient",
+                    ),
+                    (
+                        "casadi_stiff_primal",
+                        "stiff (crawl, 0.1 m/s): CasADi cvodes (BDF) primal",
+                    ),
+                    (
+                        "casadi_stiff_adjoint",
+                        "stiff (crawl, 0.1 m/s): CasADi cvodes (BDF) gradient",
+                    ),
                 ] {
                     if let Some(s) = v[key]["median_s"].as_f64() {
                         let t = Duration::from_secs_f64(s);
                         let first = v[key]["first_call_s"].as_f64().unwrap_or(f64::NAN);
+                        // The stiff rows against adrift's stiff gradient.
+                        let (ours, what) = if key.contains("stiff") {
+                            (crawl_adj, "adrift's KenCarp4 adjoint")
+                        } else {
+                            (adj, "adrift's adjoint")
+                        };
                         table.text(
                             name,
                             fmt(t),
                             format!(
-                                "{:.1}× adrift's adjoint; first call {:.0} ms",
-                                s / adj.as_secs_f64(),
+                                "{:.1}× {what}; first call {:.0} ms",
+                                s / ours.as_secs_f64(),
                                 first * 1e3
                             ),
                         );
@@ -614,8 +641,13 @@ fn main() {
                     }
                 }
                 if let Some(g) = v["gradient"].as_object() {
-                    let ours = g_rear(&gradient(&p));
+                    let (seed_rear, crawl_rear) = (g_rear(&gradient(&p)), solver::crawl_rear());
                     for (k, val) in g {
+                        let ours = if k.contains("stiff") {
+                            crawl_rear
+                        } else {
+                            seed_rear
+                        };
                         if let Some(x) = val.as_f64() {
                             table.text(
                                 &format!("{k}: d r(4 s)/d rear_scale"),
