@@ -74,6 +74,7 @@ mod options;
 mod sens;
 mod steady;
 pub mod tableau;
+mod tape;
 
 pub use adjoint::{Gradient, adjoint_events, adjoint_final, adjoint_integral, adjoint_outputs};
 pub use engine::{Solution, replay, replay_events, replay_outputs, simulate, simulate_events};
@@ -82,6 +83,7 @@ pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stat
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp, simulate_jvp_events};
 pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
+pub use tape::adjoint_run;
 
 use crate::Tangent;
 

@@ -76,6 +76,11 @@ pub struct Options {
     /// online (the step count is not known in advance): the reverse pass
     /// recomputes the rest (see adjoint.rs). `None`: store every state.
     pub max_checkpoints: Option<usize>,
+    /// The most bytes [`adjoint_run`](super::adjoint_run) keeps of the
+    /// stages' pullbacks from the forward pass; a run that would need more
+    /// recomputes them in the reverse pass instead, as
+    /// [`adjoint_final`](super::adjoint_final) does.
+    pub max_tape_bytes: usize,
 }
 
 impl Default for Options {
@@ -93,6 +98,7 @@ impl Default for Options {
             max_factor: 10.0,
             tangent_error_control: false,
             max_checkpoints: None,
+            max_tape_bytes: 64 << 20,
         }
     }
 }

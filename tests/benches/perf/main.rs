@@ -23,7 +23,7 @@ mod solver;
 mod loops;
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, adjoint_final, adjoint_run, simulate, simulate_jvp};
 use adrift_tests::alloc::Counting;
 use adrift_tests::bench::{Interleaved, adjoint_memory, random_vehicle};
 use adrift_tests::models::{
@@ -69,6 +69,54 @@ fn try_gradient(p: &StepSteer) -> Result<StepSteer, adrift::Error> {
         &[],
     )?;
     Ok(adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])?.p)
+}
+
+/// The seed's gradient by `adjoint_run` (the forward pass keeps the stages'
+/// pullbacks).
+fn taped(p: &StepSteer) -> StepSteer {
+    adjoint_run(
+        &StepSteerModel,
+        (0.0, T_END),
+        [0.0; 2],
+        p,
+        Method::Dopri5,
+        &opts(),
+        [0.0, 1.0],
+    )
+    .expect("the seed problem has a gradient")
+    .1
+    .p
+}
+
+/// The peak bytes `adjoint_run` holds for the seed problem beyond what
+/// `simulate` alone does (the counting allocator), and its steps.
+fn tape_size(p: &StepSteer) -> (usize, usize) {
+    let run = || {
+        adjoint_run(
+            &StepSteerModel,
+            (0.0, T_END),
+            [0.0; 2],
+            p,
+            Method::Dopri5,
+            &opts(),
+            [0.0, 1.0],
+        )
+    };
+    let (r, with) = adrift_tests::alloc::measure(run);
+    let plain = || {
+        simulate(
+            &StepSteerModel,
+            (0.0, T_END),
+            [0.0; 2],
+            p,
+            Method::Dopri5,
+            &opts(),
+            &[],
+        )
+    };
+    let (_, without) = adrift_tests::alloc::measure(plain);
+    let steps = r.map_or(1, |(sol, _)| sol.steps()).max(1);
+    (with.peak_bytes.saturating_sub(without.peak_bytes), steps)
 }
 
 /// The seed's gradient, which the first-call row and the seed rows time.
@@ -354,6 +402,12 @@ fn main() {
     seed_rows.add("adjoint gradient, all 15 parameters", || {
         black_box(gradient(black_box(&p)));
     });
+    seed_rows.add(
+        "adjoint gradient, all 15 parameters, `adjoint_run` (pullbacks kept)",
+        || {
+            black_box(taped(black_box(&p)));
+        },
+    );
     seed_rows.add("central differences, all 15 parameters (30 runs)", || {
         black_box(central());
     });
@@ -361,7 +415,7 @@ fn main() {
         black_box(dual_run());
     });
     let sr = seed_rows.run(rounds);
-    let (primal, fwd1, adj, dual_t) = (sr[0].1, sr[1].1, sr[3].1, sr[5].1);
+    let (primal, fwd1, adj, taped_t, dual_t) = (sr[0].1, sr[1].1, sr[3].1, sr[4].1, sr[6].1);
     for (name, t) in &sr {
         table.row(name, *t, Some(primal));
     }
@@ -391,6 +445,21 @@ fn main() {
     targets.check(
         format!("adjoint, all parameters ≤ 3× the primal: {ra:.2}×"),
         ra <= 3.0,
+    );
+    let rt = taped_t.as_secs_f64() / primal.as_secs_f64();
+    let (tape_bytes, tape_steps) = tape_size(&p);
+    table.text(
+        "`adjoint_run` tape",
+        format!("{} bytes per step", tape_bytes / tape_steps),
+        format!(
+            "{:.1} KB for {tape_steps} steps; without it (`adjoint_final`): {}-byte states per step, {ra:.2}× the primal",
+            tape_bytes as f64 / 1e3,
+            8 * (2 + 3)
+        ),
+    );
+    targets.check(
+        format!("adjoint with the pullbacks kept (`adjoint_run`) ≤ 2.0× the primal: {rt:.2}× (recomputed: {ra:.2}×)"),
+        rt <= 2.0,
     );
 
     // 3a. Scaling in the parameter count.

@@ -1,0 +1,294 @@
+//! The run and its adjoint in one call, keeping each stage's pullback from
+//! the forward pass ([`adjoint_run`]).
+//!
+//! [`adjoint_final`](super::adjoint_final) stores a state per step and, in
+//! the reverse pass, re-runs each stage's forward sweep to get its
+//! pullback. Here the forward pass evaluates every stage through its
+//! pullback (whose primal output equals `f`'s bit for bit, so the steps are
+//! `simulate`'s) and keeps the closures of the accepted steps, so the
+//! reverse pass runs only the reverse sweeps. The closures are the model's
+//! own generated type, stored unboxed. A budget decides: a run whose tape
+//! would pass [`Options::max_tape_bytes`] drops it and recomputes, as
+//! `adjoint_final` does.
+//!
+//! FSAL: Dopri5's first stage is the last stage of the step before, so its
+//! cotangent is carried to that step and added to its last stage's (one
+//! call of that closure for both uses); the first step's first stage, from
+//! the controller's start, is pulled back afresh.
+
+use super::adjoint::Gradient;
+use super::breaks::StepAt;
+use super::engine::{Accepted, Solution, Stepper, run};
+use super::explicit::{dispatch, stage_time};
+use super::options::{Method, Options, Stats};
+use super::tableau::Tableau;
+use super::{RhsVjp, adjoint_final, combine, first_non_finite};
+use crate::Tangent;
+use crate::error::Error;
+
+/// One accepted step's record: its stages, their pullbacks (the first
+/// stage's is `None` when it was the previous step's last), and where it
+/// sits among the breakpoints.
+struct Taped<O, const N: usize, const S: usize> {
+    pbs: [Option<O>; S],
+    k: [[f64; N]; S],
+    at: StepAt,
+}
+
+struct Taping<'a, M: RhsVjp<N>, O, F, const N: usize, const S: usize> {
+    m: &'a M,
+    tab: &'a Tableau<S>,
+    p: &'a M::P,
+    pull: F,
+    trial: [Option<O>; S],
+    trial_at: StepAt,
+    tape: Vec<Taped<O, N, S>>,
+    /// Past the budget: the tape is dropped and stages are plain evaluations.
+    over: bool,
+    per_step: usize,
+    budget: usize,
+}
+
+impl<M, O, F, const N: usize, const S: usize> Stepper<N, S> for Taping<'_, M, O, F, N, S>
+where
+    M: RhsVjp<N>,
+    F: FnMut(f64, &[f64; N]) -> ([f64; N], O),
+{
+    fn stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
+        let mut k = [[0.0; N]; S];
+        self.trial = [const { None }; S];
+        self.trial_at = at;
+        for i in 0..S {
+            if i == 0
+                && let Some(k1) = k1
+            {
+                k[0] = k1;
+                continue;
+            }
+            let xi = combine(x, h, &self.tab.a[i][..i], &k[..i]);
+            let ti = stage_time(t, self.tab.c[i], h, at.lim);
+            stats.rhs_evals += 1;
+            if self.over {
+                k[i] = self.m.eval(ti, &xi, self.p);
+                continue;
+            }
+            let (ki, pb) = (self.pull)(ti, &xi);
+            k[i] = ki;
+            self.trial[i] = Some(pb);
+        }
+        Ok(Some(k))
+    }
+
+    fn accept(&mut self, st: &Accepted<N, S>) {
+        if self.over {
+            return;
+        }
+        if (self.tape.len() + 1).saturating_mul(self.per_step) > self.budget {
+            self.over = true;
+            self.tape = Vec::new();
+            return;
+        }
+        self.tape.push(Taped {
+            pbs: std::mem::replace(&mut self.trial, [const { None }; S]),
+            k: st.k,
+            at: self.trial_at,
+        });
+    }
+}
+
+/// Integrates like [`simulate`](super::simulate) and returns the run with
+/// the gradient of `L(x(t1))` (`bar = ∂L/∂x(t1)`) with respect to `x0` and
+/// `p` — [`adjoint_final`](super::adjoint_final)'s gradient, to round-off,
+/// at less cost: the stages' pullbacks are kept from the forward pass
+/// (within [`Options::max_tape_bytes`]; explicit methods without a
+/// checkpoint budget — otherwise it is `simulate` and `adjoint_final`).
+///
+/// ```
+/// # use adrift::{differentiable, rhs, Tangent};
+/// # #[derive(Clone, Copy, Tangent)]
+/// # struct Spring { k: f64, c: f64 }
+/// # #[differentiable]
+/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+/// #     [x[1], -p.k * x[0] - p.c * x[1]]
+/// # }
+/// # rhs!(SpringModel = spring; 2, Spring);
+/// use adrift::ode::{adjoint_final, adjoint_run, simulate, Method, Options};
+///
+/// let p = Spring { k: 4.0, c: 0.3 };
+/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+/// let (sol, g) = adjoint_run(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, [1.0, 0.0]).unwrap();
+/// let again = simulate(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, &[]).unwrap();
+/// assert_eq!(sol.final_state, again.final_state); // the same steps
+/// let h = adjoint_final(&SpringModel, &again, &p, [1.0, 0.0]).unwrap();
+/// assert!((g.p.k - h.p.k).abs() < 1e-13 && (g.x0[0] - h.x0[0]).abs() < 1e-13);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: &M::P,
+    method: Method,
+    opts: &Options,
+    bar: [f64; N],
+) -> Result<(Solution<N>, Gradient<N, M::P>), Error> {
+    if let Some(c) = first_non_finite(&bar) {
+        return Err(Error::NotFinite {
+            what: "cotangent",
+            t: span.1,
+            component: c,
+        });
+    }
+    let recompute = |sol: Solution<N>| {
+        let g = adjoint_final(m, &sol, p, bar)?;
+        Ok((sol, g))
+    };
+    if method == Method::KenCarp4 || opts.max_checkpoints.is_some() {
+        return recompute(super::simulate(m, span, x0, p, method, opts, &[])?);
+    }
+    dispatch!(method, |tab| {
+        let pull = |t: f64, x: &[f64; N]| m.pullback(t, x, p);
+        let mut st = Taping {
+            m,
+            tab,
+            p,
+            pull,
+            trial: [const { None }; _],
+            trial_at: StepAt::of(&Default::default(), span.0, span.1),
+            tape: Vec::new(),
+            over: false,
+            per_step: 0,
+            budget: opts.max_tape_bytes,
+        };
+        st.per_step =
+            std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
+        let sol = run(m, tab, span, x0, p, method, opts, &[], &[], &mut st)?;
+        if st.over {
+            return recompute(sol);
+        }
+        let Taping { tape, mut pull, .. } = st;
+        let g = reverse(m, tab, &sol, p, bar, tape, &mut pull)?;
+        Ok((sol, g))
+    })
+}
+
+/// The reverse pass over the tape (see adjoint.rs for the recurrence).
+fn reverse<M, O, F, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    sol: &Solution<N>,
+    p: &M::P,
+    bar: [f64; N],
+    mut tape: Vec<Taped<O, N, S>>,
+    pull: &mut F,
+) -> Result<Gradient<N, M::P>, Error>
+where
+    M: RhsVjp<N>,
+    O: FnOnce([f64; N]) -> (f64, [f64; N], M::P),
+    F: FnMut(f64, &[f64; N]) -> ([f64; N], O),
+{
+    let mut lam = bar;
+    let mut bar_p = M::P::zero();
+    let mut bar_tau = vec![0.0; sol.breaks.times.len()];
+    let mut carry: Option<[f64; N]> = None;
+    let mut stats = Stats::default();
+    for n in (0..sol.steps()).rev() {
+        let Some(Taped { mut pbs, k, at }) = tape.pop() else {
+            return Err(Error::ReplayMismatch { t: sol.t[n] });
+        };
+        let h = sol.h[n];
+        let mut bar_k = [[0.0; N]; S];
+        for i in 0..S {
+            for d in 0..N {
+                bar_k[i][d] = h * tab.b[i] * lam[d];
+            }
+        }
+        if let Some(c) = carry.take() {
+            for d in 0..N {
+                bar_k[S - 1][d] += c[d];
+            }
+        }
+        let (mut bar_t, mut bar_h) = (0.0, 0.0);
+        if at.touches() {
+            for i in 0..S {
+                for d in 0..N {
+                    bar_h += tab.b[i] * lam[d] * k[i][d];
+                }
+            }
+        }
+        let mut lam_n = lam;
+        for i in (0..S).rev() {
+            let pb = match pbs[i].take() {
+                Some(pb) => pb,
+                // The previous step's last stage: its closure takes this
+                // cotangent too.
+                None if i == 0 && n > 0 => {
+                    carry = Some(bar_k[0]);
+                    continue;
+                }
+                // The first step's first stage, from the controller's start.
+                None => pull(sol.t[0], &sol.x[0]).1,
+            };
+            let (bt, bx, bp) = pb(bar_k[i]);
+            stats.vjp_evals += 1;
+            bar_p.accumulate(&bp);
+            if at.touches() {
+                bar_t += bt;
+                bar_h += tab.c[i] * bt;
+                for j in 0..i {
+                    for d in 0..N {
+                        bar_h += tab.a[i][j] * bx[d] * k[j][d];
+                    }
+                }
+            }
+            for d in 0..N {
+                lam_n[d] += bx[d];
+            }
+            for j in 0..i {
+                let c = h * tab.a[i][j];
+                if c != 0.0 {
+                    for d in 0..N {
+                        bar_k[j][d] += c * bx[d];
+                    }
+                }
+            }
+        }
+        lam = lam_n;
+        if let Some(j) = at.start {
+            bar_tau[j] += bar_t - bar_h;
+        }
+        if let Some(j) = at.end {
+            bar_tau[j] += bar_h;
+        }
+    }
+    if bar_tau.iter().any(|&b| b != 0.0) {
+        bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
+    }
+    if let Some(c) = first_non_finite(&lam) {
+        return Err(Error::NotFinite {
+            what: "gradient (initial state)",
+            t: sol.span.0,
+            component: c,
+        });
+    }
+    if let Some(c) = crate::flatten(&bar_p).iter().position(|v| !v.is_finite()) {
+        return Err(Error::NotFinite {
+            what: "gradient (parameters)",
+            t: sol.span.0,
+            component: c,
+        });
+    }
+    Ok(Gradient {
+        x0: lam,
+        p: bar_p,
+        stats,
+    })
+}
