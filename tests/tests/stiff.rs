@@ -341,3 +341,72 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
     assert!((fwd - g.p).abs() < 1e-6 * fwd.abs(), "{fwd} vs {}", g.p);
     assert!(g.p.abs() < 1e-3 && g.stats.factorizations > 0);
 }
+
+// ---- The single-track car with first-order tyre relaxation at 0.1 m/s
+// (tests/examples/relaxation.rs), and checkpointing.
+
+#[path = "../examples/relaxation.rs"]
+#[allow(dead_code)]
+mod relaxation;
+
+#[test]
+fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
+    let p = relaxation::Relaxed {
+        car: adrift_vehicle::single_track::Vehicle {
+            speed: 0.1,
+            ..adrift_vehicle::single_track::Vehicle::sedan()
+        },
+        steer: 1f64.to_radians(),
+        sigma_f: 0.5,
+        sigma_r: 0.6,
+    };
+    let opts = Options {
+        rtol: 1e-6,
+        atol: 1e-9,
+        ..Options::default()
+    };
+    check_gradients(
+        &relaxation::RelaxedModel,
+        (0.0, 2.0),
+        [0.0; 4],
+        &p,
+        &opts,
+        &[1.0],
+        1e-6,
+    );
+    // A checkpoint budget replays the implicit steps bit for bit.
+    let full = simulate(
+        &relaxation::RelaxedModel,
+        (0.0, 2.0),
+        [0.0; 4],
+        &p,
+        Method::KenCarp4,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let g = adjoint_final(&relaxation::RelaxedModel, &full, &p, [0.0, 1.0, 0.0, 0.0]).unwrap();
+    for budget in [2, 5, 40] {
+        let o = Options {
+            max_checkpoints: Some(budget),
+            ..opts.clone()
+        };
+        let sol = simulate(
+            &relaxation::RelaxedModel,
+            (0.0, 2.0),
+            [0.0; 4],
+            &p,
+            Method::KenCarp4,
+            &o,
+            &[],
+        )
+        .unwrap();
+        let gc = adjoint_final(&relaxation::RelaxedModel, &sol, &p, [0.0, 1.0, 0.0, 0.0]).unwrap();
+        assert_eq!(
+            adrift::flatten(&gc.p),
+            adrift::flatten(&g.p),
+            "budget {budget}"
+        );
+        assert_eq!(gc.x0, g.x0);
+    }
+}
