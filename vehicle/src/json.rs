@@ -101,6 +101,9 @@ pub struct StepSteerJson {
     pub d_yaw_rate_d_t_end: f64,
     pub metrics: Option<MetricsJson>,
     pub steps: usize,
+    /// The integrator: `Dopri5`, or `KenCarp4` for a car stiff over the run.
+    #[serde(default)]
+    pub method: String,
 }
 
 impl StepSteerJson {
@@ -130,6 +133,7 @@ impl StepSteerJson {
             d_yaw_rate_d_t_end: r.d_t_end[1],
             metrics: metrics.map(MetricsJson::from),
             steps: r.stats.accepted,
+            method: format!("{:?}", r.method),
         }
     }
 }

@@ -44,7 +44,7 @@ use adrift::ode::MAX_STEPS_LIMIT;
 use adrift_vehicle::design::{critical_speed, linear_limit, sensitivity_map, target_gain};
 use adrift_vehicle::error::num;
 use adrift_vehicle::manoeuvre::{
-    Settings, metrics, rear_scale_sweep, speed_sweep, steer_sweep, step_steer,
+    Settings, Solver, metrics, rear_scale_sweep, speed_sweep, steer_sweep, step_steer,
 };
 use adrift_vehicle::single_track::Vehicle;
 use adrift_vehicle::study::Study;
@@ -102,9 +102,20 @@ struct Common {
     #[arg(long, value_name = "N", default_value_t = 1_000_000, allow_hyphen_values = true,
           value_parser = clap::value_parser!(u64).range(1..=MAX_STEPS_LIMIT as u64))]
     max_steps: u64,
+    /// The integrator: auto (Dopri5, or the stiff KenCarp4 when the car is
+    /// stiff over the run, e.g. at a crawl), explicit (Dopri5) or stiff.
+    #[arg(long, value_enum, default_value = "auto")]
+    solver: SolverArg,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy)]
+enum SolverArg {
+    Auto,
+    Explicit,
+    Stiff,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -219,6 +230,11 @@ impl Common {
             atol: self.atol,
             // Bounded by the parser to 10⁸, which fits every usize in use.
             max_steps: usize::try_from(self.max_steps).unwrap_or(MAX_STEPS_LIMIT),
+            solver: match self.solver {
+                SolverArg::Auto => Solver::Auto,
+                SolverArg::Explicit => Solver::Explicit,
+                SolverArg::Stiff => Solver::Stiff,
+            },
             ..Settings::default()
         }
     }
@@ -270,6 +286,9 @@ fn run(cli: Cli) -> Result<(), Error> {
                 num(out.sideslip_deg),
                 num(out.lateral_accel_g)
             );
+            if r.method == adrift::ode::Method::KenCarp4 {
+                say!("  integrated by KenCarp4, the stiff solver");
+            }
             if let Some(m) = &m {
                 say_raw!("  response time to 90 % {:.3} s", m.response_time);
                 match &m.peak {
