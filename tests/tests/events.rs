@@ -514,3 +514,72 @@ fn a_grazing_crossing_has_no_time_derivative() {
     .unwrap_err();
     assert!(err.to_string().contains("event cotangents"), "{err}");
 }
+
+// ---- On the car: the first time the sideslip exceeds a bound.
+
+use adrift_tests::models::{StepSteer, StepSteerModel};
+use adrift_vehicle::single_track::Vehicle;
+
+/// `|β| − 0.5°` for the sedan's left turn (β = atan(v/U) < 0).
+#[differentiable]
+fn sideslip_beyond(_t: f64, x: [f64; 2], p: &StepSteer) -> f64 {
+    -(x[0] / p.car.speed).atan() - 0.5_f64.to_radians()
+}
+event!(SideslipBound = sideslip_beyond; 2, StepSteer);
+
+#[test]
+fn the_first_time_the_sideslip_exceeds_a_bound_with_its_gradient() {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 1f64.to_radians(),
+    };
+    let events = [Event::terminal(&SideslipBound, Direction::Rising)];
+    let opts = Options {
+        rtol: 1e-12,
+        atol: 1e-14,
+        ..Options::default()
+    };
+    let time = |q: &StepSteer| {
+        let sol = simulate_events(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            q,
+            Method::Dopri5,
+            &opts,
+            &[],
+            &events,
+        )
+        .unwrap();
+        (sol.stopped().expect("the bound is crossed").t, sol)
+    };
+    let (t, sol) = time(&p);
+    assert!(t > 0.05 && t < 1.0, "{t}");
+    let g = adjoint_events(
+        &StepSteerModel,
+        &events,
+        &sol,
+        &p,
+        [0.0; 2],
+        &[],
+        &[(1.0, [0.0; 2])],
+    )
+    .unwrap();
+    let flat = adrift::flatten(&p);
+    // Central differences of whole re-runs (each choosing its own steps,
+    // at a tolerance far below the difference's).
+    for (j, name) in adrift::names::<StepSteer>("").iter().enumerate() {
+        let e = 1e-6 * flat[j].abs().max(1e-3);
+        let at = |s: f64| {
+            let mut q = flat.clone();
+            q[j] += s;
+            time(&StepSteer::read_flat(&q)).0
+        };
+        let fd = (at(e) - at(-e)) / (2.0 * e);
+        let ad = adrift::flatten(&g.p)[j];
+        assert!(
+            (fd - ad).abs() <= 1e-5 * ad.abs().max(1e-6 / flat[j].abs().max(1e-3)),
+            "{name}: fd {fd} vs {ad}"
+        );
+    }
+}
