@@ -404,20 +404,7 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     for d in 0..N {
         lam[d] += at_start[d];
     }
-    if let Some(c) = first_non_finite(&lam) {
-        return Err(Error::NotFinite {
-            what: "gradient (initial state)",
-            t: t0,
-            component: c,
-        });
-    }
-    if let Some(c) = crate::flatten(&bar_p).iter().position(|v| !v.is_finite()) {
-        return Err(Error::NotFinite {
-            what: "gradient (parameters)",
-            t: t0,
-            component: c,
-        });
-    }
+    finite_gradient(&lam, &bar_p, t0)?;
     Ok((
         q,
         Gradient {
@@ -596,37 +583,16 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
                 bt += gt;
                 bar_h += tab.b[i] * gs[i];
             }
-            if at.touches() {
-                // Tᵢ = t + cᵢh and Xᵢ = xₙ + h Σⱼ≤ᵢ aᵢⱼ kⱼ.
-                bar_t += bt;
-                bar_h += tab.c[i] * bt;
-                for j in 0..=i {
-                    if tab.a[i][j] != 0.0 {
-                        for d in 0..N {
-                            bar_h += tab.a[i][j] * bx[d] * k[j][d];
-                        }
-                    }
-                }
-            }
-            for d in 0..N {
-                lam_n[d] += bx[d];
-            }
-            for j in 0..i {
-                let c = h * tab.a[i][j];
-                if c != 0.0 {
-                    for d in 0..N {
-                        bar_k[j][d] += c * bx[d];
-                    }
-                }
-            }
+            let mut back = StageBack {
+                lam_n: &mut lam_n,
+                bar_k: &mut bar_k,
+                bar_t: &mut bar_t,
+                bar_h: &mut bar_h,
+            };
+            back.add(tab, &at, i, h, &k, bt, &bx);
         }
         lam = lam_n;
-        if let Some(j) = at.start {
-            bar_tau[j] += bar_t - bar_h;
-        }
-        if let Some(j) = at.end {
-            bar_tau[j] += bar_h;
-        }
+        at.close(bar_t, bar_h, &mut bar_tau);
         Ok(())
     })?;
     stats.vjp_evals += pullbacks;
@@ -639,4 +605,77 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
     }
     Ok((lam, bar_p, q))
+}
+
+/// Where a stage's cotangents go once its pullback has given `(bt, bx)`
+/// (`bx`: the cotangent of the stage's input `Xᵢ`): to `xₙ` and to the
+/// earlier stages through `Xᵢ = xₙ + h Σⱼ aᵢⱼ kⱼ`, and, in a step whose ends
+/// move with a breakpoint, to its start time and size through
+/// `Tᵢ = t + cᵢh` and the `h` in `Xᵢ` (the diagonal `aᵢᵢ` of an implicit
+/// stage included). Shared by the recomputing and the taped reverse pass.
+pub(crate) struct StageBack<'a, const N: usize, const S: usize> {
+    pub lam_n: &'a mut [f64; N],
+    pub bar_k: &'a mut [[f64; N]; S],
+    pub bar_t: &'a mut f64,
+    pub bar_h: &'a mut f64,
+}
+
+impl<const N: usize, const S: usize> StageBack<'_, N, S> {
+    #[allow(clippy::too_many_arguments)]
+    pub fn add(
+        &mut self,
+        tab: &Tableau<S>,
+        at: &StepAt,
+        i: usize,
+        h: f64,
+        k: &[[f64; N]; S],
+        bt: f64,
+        bx: &[f64; N],
+    ) {
+        if at.touches() {
+            *self.bar_t += bt;
+            *self.bar_h += tab.c[i] * bt;
+            for j in 0..=i {
+                if tab.a[i][j] != 0.0 {
+                    for d in 0..N {
+                        *self.bar_h += tab.a[i][j] * bx[d] * k[j][d];
+                    }
+                }
+            }
+        }
+        for d in 0..N {
+            self.lam_n[d] += bx[d];
+        }
+        for j in 0..i {
+            let c = h * tab.a[i][j];
+            if c != 0.0 {
+                for d in 0..N {
+                    self.bar_k[j][d] += c * bx[d];
+                }
+            }
+        }
+    }
+}
+
+/// The gradient's last check: finite, or an error naming the part.
+pub(crate) fn finite_gradient<const N: usize, P: Tangent>(
+    lam: &[f64; N],
+    bar_p: &P,
+    t0: f64,
+) -> Result<(), Error> {
+    if let Some(c) = first_non_finite(lam) {
+        return Err(Error::NotFinite {
+            what: "gradient (initial state)",
+            t: t0,
+            component: c,
+        });
+    }
+    if let Some(c) = crate::flatten(bar_p).iter().position(|v| !v.is_finite()) {
+        return Err(Error::NotFinite {
+            what: "gradient (parameters)",
+            t: t0,
+            component: c,
+        });
+    }
+    Ok(())
 }

@@ -119,4 +119,15 @@ impl StepAt {
     pub fn touches(&self) -> bool {
         self.start.is_some() || self.end.is_some()
     }
+
+    /// Adds the step's cotangents of its start time and size to its nodes'
+    /// breakpoints (`tₙ` moves the start, `tₙ₊₁ = tₙ + hₙ` the end).
+    pub fn close(&self, bar_t: f64, bar_h: f64, bar_tau: &mut [f64]) {
+        if let Some(j) = self.start {
+            bar_tau[j] += bar_t - bar_h;
+        }
+        if let Some(j) = self.end {
+            bar_tau[j] += bar_h;
+        }
+    }
 }

@@ -16,7 +16,7 @@
 //! call of that closure for both uses); the first step's first stage, from
 //! the controller's start, is pulled back afresh.
 
-use super::adjoint::Gradient;
+use super::adjoint::{Gradient, StageBack, finite_gradient};
 use super::breaks::StepAt;
 use super::engine::{Accepted, Solution, Stepper, run};
 use super::explicit::{dispatch, stage_time};
@@ -240,52 +240,21 @@ where
             let (bt, bx, bp) = pb(bar_k[i]);
             stats.vjp_evals += 1;
             bar_p.accumulate(&bp);
-            if at.touches() {
-                bar_t += bt;
-                bar_h += tab.c[i] * bt;
-                for j in 0..i {
-                    for d in 0..N {
-                        bar_h += tab.a[i][j] * bx[d] * k[j][d];
-                    }
-                }
-            }
-            for d in 0..N {
-                lam_n[d] += bx[d];
-            }
-            for j in 0..i {
-                let c = h * tab.a[i][j];
-                if c != 0.0 {
-                    for d in 0..N {
-                        bar_k[j][d] += c * bx[d];
-                    }
-                }
-            }
+            let mut back = StageBack {
+                lam_n: &mut lam_n,
+                bar_k: &mut bar_k,
+                bar_t: &mut bar_t,
+                bar_h: &mut bar_h,
+            };
+            back.add(tab, &at, i, h, &k, bt, &bx);
         }
         lam = lam_n;
-        if let Some(j) = at.start {
-            bar_tau[j] += bar_t - bar_h;
-        }
-        if let Some(j) = at.end {
-            bar_tau[j] += bar_h;
-        }
+        at.close(bar_t, bar_h, &mut bar_tau);
     }
     if bar_tau.iter().any(|&b| b != 0.0) {
         bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
     }
-    if let Some(c) = first_non_finite(&lam) {
-        return Err(Error::NotFinite {
-            what: "gradient (initial state)",
-            t: sol.span.0,
-            component: c,
-        });
-    }
-    if let Some(c) = crate::flatten(&bar_p).iter().position(|v| !v.is_finite()) {
-        return Err(Error::NotFinite {
-            what: "gradient (parameters)",
-            t: sol.span.0,
-            component: c,
-        });
-    }
+    finite_gradient(&lam, &bar_p, sol.span.0)?;
     Ok(Gradient {
         x0: lam,
         p: bar_p,
