@@ -410,3 +410,55 @@ fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
         assert_eq!(gc.x0, g.x0);
     }
 }
+
+// ---- An integral cost under the implicit method.
+
+#[differentiable]
+fn modes_cost(t: f64, x: [f64; 2], p: &Modes) -> f64 {
+    x[0] * x[0] + p.coupling * x[1] * t
+}
+adrift::cost!(ModesCost = modes_cost; 2, Modes);
+
+#[test]
+fn an_integral_cost_is_differentiated_through_implicit_stages() {
+    let p = Modes {
+        slow: 1.0,
+        fast: 1e4,
+        coupling: 0.3,
+    };
+    let opts = Options {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Options::default()
+    };
+    let q_at = |q: &Modes| {
+        let sol = simulate(
+            &ModesModel,
+            (0.0, 2.0),
+            [1.0, 0.0],
+            q,
+            Method::KenCarp4,
+            &opts,
+            &[],
+        )
+        .unwrap();
+        adrift::ode::adjoint_integral(&ModesModel, &ModesCost, &sol, q, [0.0; 2]).unwrap()
+    };
+    let (q, g) = q_at(&p);
+    assert!(q.is_finite());
+    let flat = adrift::flatten(&p);
+    for j in 0..Modes::DIM {
+        let e = 1e-6 * flat[j].abs();
+        let at = |s: f64| {
+            let mut v = flat.clone();
+            v[j] += s;
+            q_at(&Modes::read_flat(&v)).0
+        };
+        let fd = (at(e) - at(-e)) / (2.0 * e);
+        let ad = adrift::flatten(&g.p)[j];
+        assert!(
+            (fd - ad).abs() <= 1e-6 * ad.abs().max(1e-6),
+            "{j}: fd {fd} vs {ad}"
+        );
+    }
+}
