@@ -445,7 +445,28 @@ fn an_integral_cost_is_differentiated_through_implicit_stages() {
         adrift::ode::adjoint_integral(&ModesModel, &ModesCost, &sol, q, [0.0; 2]).unwrap()
     };
     let (q, g) = q_at(&p);
-    assert!(q.is_finite());
+    // The method's quadrature against a fine trapezoid rule on the dense output.
+    let ts: Vec<f64> = (0..=4000).map(|i| 2.0 * i as f64 / 4000.0).collect();
+    let dense = simulate(
+        &ModesModel,
+        (0.0, 2.0),
+        [1.0, 0.0],
+        &p,
+        Method::KenCarp4,
+        &opts,
+        &ts,
+    )
+    .unwrap();
+    let gs: Vec<f64> = ts
+        .iter()
+        .zip(&dense.outputs)
+        .map(|(t, x)| modes_cost(*t, *x, &p))
+        .collect();
+    let trap: f64 = gs
+        .windows(2)
+        .map(|w| 0.5 * (w[0] + w[1]) * (2.0 / 4000.0))
+        .sum();
+    assert!((q - trap).abs() < 1e-6 * q.abs(), "{q} vs {trap}");
     let flat = adrift::flatten(&p);
     for j in 0..Modes::DIM {
         let e = 1e-6 * flat[j].abs();
