@@ -12,13 +12,25 @@ pub enum Error {
         num(*t)
     )]
     MaxSteps { max_steps: usize, t: f64 },
-    /// The step size fell below `min_step` (or below round-off of `t`).
+    /// The step the error control needs fell below what `t` resolves.
     #[error(
-        "step size {} underflow at t = {}; the problem may be stiff or singular there",
+        "step size {} underflow at t = {}; below it t does not move (its spacing there is {}): \
+         an undeclared jump in t (declare a breakpoint), a singularity, stiffness for an explicit \
+         method (Method::KenCarp4), or a time origin too far from the span (shift it)",
         num(*h),
-        num(*t)
+        num(*t),
+        num(spacing(*t))
     )]
     StepSizeTooSmall { t: f64, h: f64 },
+    /// The step the error control needs is below `Options::min_step`.
+    #[error(
+        "the step the error control needs at t = {} ({}) is below min_step ({}): lower min_step \
+         or loosen the tolerances",
+        num(*t),
+        num(*h),
+        num(*min_step)
+    )]
+    BelowMinStep { t: f64, h: f64, min_step: f64 },
     /// A state or derivative is NaN or infinite.
     #[error("non-finite {what} (component {component}) at t = {}", num(*t))]
     NotFinite {
@@ -120,5 +132,14 @@ pub fn num(x: f64) -> String {
         let s = format!("{x:.5e}");
         let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
         format!("{}e{exp}", trim(mantissa.to_string()))
+    }
+}
+
+/// The gap from `t` to the next float (what a step below it cannot move).
+fn spacing(t: f64) -> f64 {
+    if t.is_finite() {
+        t.abs().next_up() - t.abs()
+    } else {
+        f64::NAN
     }
 }

@@ -522,3 +522,183 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
     .unwrap();
     assert!(replay(&SwitchModel, &sol, [0.0], &Switch { tau: 2.5 }).is_err());
 }
+
+/// Two jumps at one time (`ẋ = H(t − a) + H(t − b)`, `a = b`): one node,
+/// which moving one of them alone would split — the derivative passes
+/// refuse, rather than give the jump terms of both to the first.
+#[derive(Clone, Copy, Debug, Tangent)]
+struct TwoJumps {
+    a: f64,
+    b: f64,
+}
+
+#[differentiable]
+fn two_jumps(t: f64, _x: [f64; 1], p: &TwoJumps) -> [f64; 1] {
+    let ha = if t >= p.a { 1.0 } else { 0.0 };
+    let hb = if t >= p.b { 1.0 } else { 0.0 };
+    [ha + hb]
+}
+#[differentiable]
+fn two_jumps_breaks(p: &TwoJumps) -> [f64; 2] {
+    [p.a, p.b]
+}
+rhs!(TwoJumpsModel = two_jumps; 1, TwoJumps; breakpoints = two_jumps_breaks);
+
+#[test]
+fn coincident_breakpoints_that_would_split_are_refused() {
+    let opts = Options::default();
+    // Apart: exact, dx/da = dx/db = −1.
+    let p = TwoJumps { a: 1.0, b: 1.5 };
+    let sol = simulate(
+        &TwoJumpsModel,
+        (0.0, 2.0),
+        [0.0],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let g = adjoint_final(&TwoJumpsModel, &sol, &p, [1.0]).unwrap();
+    assert!(
+        (g.p.a + 1.0).abs() < 1e-12 && (g.p.b + 1.0).abs() < 1e-12,
+        "{:?}",
+        g.p
+    );
+    // Together: the value is right, the derivatives are refused by name.
+    let p = TwoJumps { a: 1.0, b: 1.0 };
+    let sol = simulate(
+        &TwoJumpsModel,
+        (0.0, 2.0),
+        [0.0],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    assert!((sol.final_state[0] - 2.0).abs() < 1e-13);
+    let err = adjoint_final(&TwoJumpsModel, &sol, &p, [1.0]).unwrap_err();
+    assert!(err.to_string().contains("coincide at t = 1"), "{err}");
+    let dir = [([0.0], TwoJumps { a: 1.0, b: 0.0 })];
+    let err = simulate_jvp(
+        &TwoJumpsModel,
+        (0.0, 2.0),
+        [0.0],
+        &p,
+        &dir,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("move apart"), "{err}");
+    // Moving together they are one node, and fine.
+    let both = [([0.0], TwoJumps { a: 1.0, b: 1.0 })];
+    let (_, tan) = simulate_jvp(
+        &TwoJumpsModel,
+        (0.0, 2.0),
+        [0.0],
+        &p,
+        &both,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    assert!((tan.final_state[0][0] + 2.0).abs() < 1e-12);
+}
+
+/// A signal built field by field with invalid parameters has NaN
+/// breakpoints and values: the run is refused, not integrated.
+#[test]
+fn invalid_signals_built_field_by_field_are_refused() {
+    use adrift::ode::input::{Ramp, Step, Table, table_breakpoints};
+    let step = Step {
+        t0: 1.0,
+        rise: -0.5,
+        amplitude: 1.0,
+    };
+    assert!(step.check().is_err() && step.at(0.7).is_nan());
+    assert!(step.breakpoints().iter().all(|b| b.is_nan()));
+    let ramp = Ramp {
+        t0: 1.0,
+        t1: 0.5,
+        rate: 1.0,
+    };
+    assert!(ramp.check().is_err() && ramp.breakpoints()[0].is_nan());
+    let dwell = SineWithDwell {
+        dwell: -0.3,
+        ..SineWithDwell::fmvss126(0.1).unwrap()
+    };
+    assert!(dwell.check().is_err() && dwell.at(0.2).is_nan());
+    let table = Table {
+        times: [0.0, 2.0, 1.0],
+        values: [0.0; 3],
+    };
+    assert!(table_breakpoints(&table)[0].is_nan());
+    let p = Lags { u: dwell, ..car() };
+    let err = simulate(
+        &LagModel,
+        (0.0, 3.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &Options::default(),
+        &[],
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("check()"), "{err}");
+}
+
+/// Far from t = 0 a step is rounded to what t can represent, and the
+/// stages use the step taken; below the spacing of t, an error.
+#[test]
+fn steps_far_from_the_origin_use_the_increment_taken() {
+    #[differentiable]
+    fn climb(_t: f64, _x: [f64; 1], r: &f64) -> [f64; 1] {
+        [*r]
+    }
+    rhs!(Climb = climb; 1, f64);
+    let span = (1e16, 1e16 + 8.0);
+    for (method, step) in [
+        (Method::Euler, 1.5),
+        (Method::Euler, 2.5),
+        (Method::Heun, 3.0),
+        (Method::Rk4, 3.0),
+    ] {
+        let opts = Options {
+            step,
+            ..Options::default()
+        };
+        let sol = simulate(&Climb, span, [0.0], &2.0, method, &opts, &[]).unwrap();
+        assert!(
+            (sol.final_state[0] - 16.0).abs() < 1e-14,
+            "{method:?} step {step}: {:?}",
+            sol.h
+        );
+        for (n, h) in sol.h.iter().enumerate() {
+            assert_eq!(sol.t[n] + h, sol.t[n + 1]);
+        }
+    }
+    let dopri = Options {
+        h0: Some(1.5),
+        ..Options::default()
+    };
+    let sol = simulate(&Climb, span, [0.0], &2.0, Method::Dopri5, &dopri, &[]).unwrap();
+    assert_eq!(sol.final_state[0], 16.0);
+    // A step below the spacing of t (2 at 1e16) cannot move it.
+    let tiny = Options {
+        step: 0.5,
+        ..Options::default()
+    };
+    let err = simulate(&Climb, span, [0.0], &2.0, Method::Euler, &tiny, &[]).unwrap_err();
+    assert!(err.to_string().contains("spacing there is 2"), "{err}");
+    // min_step: named as such.
+    let floor = Options {
+        min_step: 1.0,
+        ..Options::default()
+    };
+    let err = simulate(&Climb, (0.0, 5.0), [0.0], &2.0, Method::Dopri5, &floor, &[]).unwrap_err();
+    assert!(err.to_string().contains("below min_step"), "{err}");
+}

@@ -583,3 +583,44 @@ fn the_first_time_the_sideslip_exceeds_a_bound_with_its_gradient() {
         );
     }
 }
+
+/// The derivative passes check that they are given the run's events and
+/// the run's model.
+#[test]
+fn other_events_or_another_model_are_refused() {
+    let p = Decay { k: 1.5, c: 0.3 };
+    let events = [Event::new(&Below, Direction::Falling)];
+    let sol = simulate_events(
+        &DecayModel,
+        (0.0, 3.0),
+        [1.0],
+        &p,
+        Method::Dopri5,
+        &tight(),
+        &[],
+        &events,
+    )
+    .unwrap();
+    #[differentiable]
+    fn late_time(t: f64, _x: [f64; 1], _p: &Decay) -> f64 {
+        t - 1.0
+    }
+    event!(LateTime = late_time; 1, Decay);
+    let other = [Event::new(&LateTime, Direction::Falling)];
+    let err =
+        adjoint_events(&DecayModel, &other, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
+    assert!(err.to_string().contains("another event function"), "{err}");
+    let turned = [Event::new(&Below, Direction::Rising)];
+    let err =
+        adjoint_events(&DecayModel, &turned, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
+    assert!(err.to_string().contains("pass the run's events"), "{err}");
+    // Another model of the same size and parameters.
+    #[differentiable]
+    fn grow(_t: f64, x: [f64; 1], p: &Decay) -> [f64; 1] {
+        [p.k * x[0]]
+    }
+    rhs!(Grow = grow; 1, Decay);
+    let err = adjoint_events(&Grow, &events, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
+    assert!(err.to_string().contains("another model"), "{err}");
+    assert!(adjoint_final(&Grow, &sol, &p, [1.0]).is_err());
+}

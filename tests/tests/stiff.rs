@@ -483,3 +483,48 @@ fn an_integral_cost_is_differentiated_through_implicit_stages() {
         );
     }
 }
+
+/// A first step so small that hγ is not a normal float: refused as a step
+/// underflow, not as a bad Jacobian.
+#[test]
+fn a_subnormal_first_step_is_a_step_underflow() {
+    let p = Modes {
+        slow: 1.0,
+        fast: 10.0,
+        coupling: 0.3,
+    };
+    let opts = Options {
+        h0: Some(5e-324),
+        ..Options::default()
+    };
+    let err = simulate(
+        &ModesModel,
+        (0.0, 1.0),
+        [1.0, 0.0],
+        &p,
+        Method::KenCarp4,
+        &opts,
+        &[],
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, adrift::Error::StepSizeTooSmall { .. }),
+        "{err}"
+    );
+    let fine = Options {
+        h0: Some(1e-300),
+        ..Options::default()
+    };
+    assert!(
+        simulate(
+            &ModesModel,
+            (0.0, 1.0),
+            [1.0, 0.0],
+            &p,
+            Method::KenCarp4,
+            &fine,
+            &[]
+        )
+        .is_ok()
+    );
+}

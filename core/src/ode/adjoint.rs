@@ -50,8 +50,8 @@
 use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
 use super::dense::{dense_partials, weights};
-use super::engine::{Solution, check_params, check_same_params};
-use super::events::{Event, hit_adjoint};
+use super::engine::{Solution, check_params, check_same_model, check_same_params};
+use super::events::{Event, check_same_events, hit_adjoint};
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
 use super::options::Stats;
@@ -241,13 +241,7 @@ pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
             sol.events.len()
         )));
     }
-    if let Some(hit) = sol.events.iter().find(|h| h.event >= events.len()) {
-        return Err(Error::InvalidOption(format!(
-            "event {} fired in the run, but {} events were given: pass the run's events",
-            hit.event,
-            events.len()
-        )));
-    }
+    check_same_events(events, &sol.events, p)?;
     let bar_outputs = if bar_outputs.is_empty() {
         &vec![[0.0; N]; sol.output_times.len()][..]
     } else {
@@ -350,6 +344,7 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     };
     check_params(p, t1)?;
     check_same_params(p, &sol.params, "run")?;
+    check_same_model(m, sol, p)?;
     if let Some(c) = first_non_finite(&bar) {
         return Err(bad("cotangent", c));
     }
@@ -602,6 +597,15 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
     stats.factorizations += inner.factorizations;
     stats.newton_iterations += inner.newton_iterations;
     if bar_tau.iter().any(|&b| b != 0.0) {
+        // Coincident breakpoints: each one's gradient, which must agree.
+        sol.breaks.check_together(
+            |j| bar_tau[j] != 0.0,
+            |i| {
+                let mut e = vec![0.0; sol.breaks.len];
+                e[i] = 1.0;
+                crate::flatten(&m.breakpoints_vjp(p, &e))
+            },
+        )?;
         bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
     }
     Ok((lam, bar_p, q))

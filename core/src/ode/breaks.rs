@@ -24,6 +24,9 @@ pub(crate) struct Breaks {
     pub times: Vec<f64>,
     /// `index[j]`: the position of `times[j]` in the model's list.
     pub index: Vec<usize>,
+    /// For each node, the other breakpoints of the list at exactly its
+    /// time (coincident breakpoints are one node).
+    pub also: Vec<Vec<usize>>,
     /// The length of the model's list.
     pub len: usize,
 }
@@ -38,7 +41,8 @@ impl Breaks {
     pub fn from_list(list: &[f64], (t0, t1): (f64, f64)) -> Result<Self, Error> {
         if let Some(i) = list.iter().position(|v| !v.is_finite()) {
             return Err(Error::InvalidInput(format!(
-                "breakpoint {i} is {}, not a finite time",
+                "breakpoint {i} is {}, not a finite time (an input signal built field by field \
+                 with invalid parameters has NaN breakpoints: its check() says which)",
                 num(list[i])
             )));
         }
@@ -47,13 +51,24 @@ impl Breaks {
             .map(|(i, b)| (b, i))
             .collect();
         inside.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        // Coincident breakpoints are one node, moving with the first listed.
-        inside.dedup_by(|later, first| later.0 == first.0);
-        Ok(Breaks {
-            times: inside.iter().map(|b| b.0).collect(),
-            index: inside.iter().map(|b| b.1).collect(),
+        // Coincident breakpoints are one node; it moves with them as long
+        // as they move together (the derivative passes check it).
+        let mut out = Breaks {
             len: list.len(),
-        })
+            ..Breaks::default()
+        };
+        for (b, i) in inside {
+            if out.times.last() == Some(&b) {
+                if let Some(also) = out.also.last_mut() {
+                    also.push(i);
+                }
+                continue;
+            }
+            out.times.push(b);
+            out.index.push(i);
+            out.also.push(Vec::new());
+        }
+        Ok(out)
     }
 
     /// The breakpoint at exactly `t`.
@@ -74,6 +89,35 @@ impl Breaks {
     /// breakpoints' tangents).
     pub fn pick(&self, all: &[f64]) -> Vec<f64> {
         self.index.iter().map(|&i| all[i]).collect()
+    }
+
+    /// Coincident breakpoints must move together: where `moves(i)` (the
+    /// motion of breakpoint `i` along the derivative's direction) differs
+    /// within a node, the node would split, and the discrete solution has
+    /// no derivative there (only one-sided ones).
+    pub fn check_together(
+        &self,
+        relevant: impl Fn(usize) -> bool,
+        mut moves: impl FnMut(usize) -> Vec<f64>,
+    ) -> Result<(), Error> {
+        for (j, also) in self.also.iter().enumerate() {
+            if also.is_empty() || !relevant(j) {
+                continue;
+            }
+            let first = moves(self.index[j]);
+            for &i in also {
+                if moves(i) != first {
+                    return Err(Error::InvalidInput(format!(
+                        "breakpoints {} and {i} coincide at t = {} but move apart with the \
+                         parameters: the node splits and the run has only one-sided derivatives \
+                         there; separate them",
+                        self.index[j],
+                        num(self.times[j])
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The inverse of [`Breaks::pick`] for cotangents: back to the model's

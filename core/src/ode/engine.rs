@@ -67,6 +67,10 @@ pub struct Solution<const N: usize> {
     /// With a terminal event: the end of the whole step it fell in (the
     /// step's own computation, which a replay reproduces).
     pub(crate) stop_end: Option<(f64, [f64; N])>,
+    /// `f(t0, x0, p)` as the run evaluated it: a derivative pass given
+    /// another model (of the same size) would differentiate a run that
+    /// never happened.
+    pub(crate) f0: [f64; N],
 }
 
 impl<const N: usize> Solution<N> {
@@ -263,6 +267,16 @@ impl<const N: usize> Cursor<N> {
             let mut h = opts.step.min(opts.max_step);
             if t + 1.01 * h >= t_end {
                 h = t_end - t;
+            } else {
+                // The increment t can take: far from 0 it is coarser than
+                // the step asked for, and the stages must use the one taken.
+                h = (t + h) - t;
+            }
+            if !(h > 0.0) {
+                return Err(Error::StepSizeTooSmall {
+                    t,
+                    h: opts.step.min(opts.max_step),
+                });
             }
             let at = place(h);
             let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
@@ -302,9 +316,18 @@ impl<const N: usize> Cursor<N> {
             let wanted = h;
             if t + 1.01 * h >= t_end {
                 h = t_end - t;
+            } else {
+                h = (t + h) - t;
             }
-            if h < opts.min_step || t + h == t {
-                return Err(Error::StepSizeTooSmall { t, h });
+            if h < opts.min_step && h < t_end - t {
+                return Err(Error::BelowMinStep {
+                    t,
+                    h,
+                    min_step: opts.min_step,
+                });
+            }
+            if !(h > 0.0) {
+                return Err(Error::StepSizeTooSmall { t, h: wanted });
             }
             self.tried += 1;
             let at = place(h);
@@ -455,7 +478,7 @@ pub fn simulate<M: Rhs<N>, const N: usize>(
 /// [`simulate`], watching for `events` ([`Event`]): each one that fires is
 /// in `sol.events` (time, state, which event), and a terminal one ends the
 /// run there ([`Solution::stopped`]; outputs after it are dropped). Needs
-/// Dopri5's dense output.
+/// a dense output (Dopri5 or KenCarp4).
 ///
 /// ```
 /// use adrift::{differentiable, event, rhs};
@@ -582,6 +605,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         breaks,
         events: Vec::new(),
         stop_end: None,
+        f0: [0.0; N],
     };
     record(&mut sol, &cur, None);
     let mut next_out = 0;
@@ -594,6 +618,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     while cur.t < t1 {
         let n = cur.n;
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
+        if n == 0 {
+            sol.f0 = st.k[0];
+        }
         let hits = if events.is_empty() {
             Vec::new()
         } else {
@@ -647,6 +674,29 @@ pub(crate) fn check_params<P: Tangent>(p: &P, t: f64) -> Result<(), Error> {
             what: "parameter",
             t,
             component: c,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The model must be the run's: `f(t0, x0, p)` bit for bit as the run
+/// evaluated it (one evaluation, not counted in the pass's `Stats`).
+pub(crate) fn check_same_model<M: Rhs<N>, const N: usize>(
+    m: &M,
+    sol: &Solution<N>,
+    p: &M::P,
+) -> Result<(), Error> {
+    let Some(x0) = sol.x.first() else {
+        return Ok(());
+    };
+    let f0 = m.eval(sol.span.0, x0, p);
+    match (f0.iter().zip(&sol.f0)).position(|(a, b)| a.to_bits() != b.to_bits()) {
+        Some(c) => Err(Error::Mismatch {
+            what: "right-hand side at t0",
+            of: "run (another model?)",
+            component: c,
+            given: f0[c],
+            used: sol.f0[c],
         }),
         None => Ok(()),
     }
@@ -770,12 +820,18 @@ pub fn replay_events<M: Rhs<N>, const N: usize>(
     x0: [f64; N],
     p: &M::P,
 ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
-    if let Some(hit) = sol.events.iter().find(|h| h.event >= events.len()) {
-        return Err(Error::InvalidOption(format!(
-            "event {} fired in the run, but {} events were given: pass the run's events",
-            hit.event,
-            events.len()
-        )));
+    // The same events (their values at the run's parameters differ from a
+    // replay's, so only how they were watched is compared).
+    for hit in &sol.events {
+        match events.get(hit.event) {
+            Some(e) if (e.direction, e.terminal) == hit.watched => {}
+            _ => {
+                return Err(Error::InvalidOption(format!(
+                    "event {} fired in the run, watched as {:?}: pass the run's events",
+                    hit.event, hit.watched.0
+                )));
+            }
+        }
     }
     replay_all(m, sol, x0, p, events)
 }

@@ -137,6 +137,11 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         return Ok(None);
     }
     let hg = h * tab.gamma;
+    if !hg.is_normal() {
+        // A step so small that hγ leaves the normal floats: no stage can
+        // be divided by it (the engine shrinks the step to underflow).
+        return Ok(None);
+    }
     let mut jac = jacobian(m, t, x, p, stats)?;
     let mut lu = iteration_matrix(&jac, hg, false, stats);
     // Components this small are measured against atol's scale.

@@ -8,9 +8,10 @@
 //! onto every breakpoint and evaluates each step's stages with that step's
 //! segment (even a stage slightly past the breakpoint) sees a smooth map per
 //! step, so its derivatives stay exact across kinks (solver_design_notes (a),
-//! rule 2). `at(t)` is the signal itself. `new` checks the parameters;
-//! a signal built field by field (its fields are public, for `Tangent`) is
-//! checked by `check()`, which whatever takes a signal calls.
+//! rule 2). `at(t)` is the signal itself. `new` checks the parameters
+//! (`check()`); a signal built field by field (its fields are public, for
+//! `Tangent`) that fails `check()` has NaN breakpoints, which the
+//! integrator refuses by name.
 //!
 //! ```
 //! use adrift::ode::input::SineWithDwell;
@@ -81,18 +82,29 @@ impl Step {
 
     #[differentiable(skip)]
     pub fn new(t0: f64, rise: f64, amplitude: f64) -> Result<Step, Error> {
-        finite("the step's start time", t0)?;
-        positive("the step's rise time", rise)?;
-        finite("the step's amplitude", amplitude)?;
-        Ok(Step {
+        let s = Step {
             t0,
             rise,
             amplitude,
-        })
+        };
+        s.check().map(|()| s)
     }
 
+    /// The start and end of the rise (NaN for a step that fails
+    /// [`Step::check`], so an integrator refuses it).
     pub fn breakpoints(&self) -> [f64; 2] {
+        if !(self.rise > 0.0) {
+            return [f64::NAN, f64::NAN];
+        }
         [self.t0, self.t0 + self.rise]
+    }
+
+    /// Whether the fields describe a step (for one built field by field).
+    #[differentiable(skip)]
+    pub fn check(&self) -> Result<(), Error> {
+        finite("the step's start time", self.t0)?;
+        positive("the step's rise time", self.rise)?;
+        finite("the step's amplitude", self.amplitude)
     }
 
     #[differentiable(skip)]
@@ -100,7 +112,13 @@ impl Step {
         segment_of(&self.breakpoints(), t)
     }
 
+    /// The signal at `t` (NaN if it fails `check()`).
     pub fn at(&self, t: f64) -> f64 {
+        let b = self.breakpoints();
+        // NaN compares false: an invalid signal's breakpoints.
+        if !(b[0] > f64::NEG_INFINITY) {
+            return f64::NAN;
+        }
         let segment: usize = self.segment(t);
         self.on(segment, t)
     }
@@ -147,7 +165,12 @@ impl Ramp {
         Ok(())
     }
 
+    /// The start and end of the ramp (NaN for a ramp that fails
+    /// [`Ramp::check`], so an integrator refuses it).
     pub fn breakpoints(&self) -> [f64; 2] {
+        if !(self.t1 > self.t0) {
+            return [f64::NAN, f64::NAN];
+        }
         [self.t0, self.t1]
     }
 
@@ -156,7 +179,13 @@ impl Ramp {
         segment_of(&self.breakpoints(), t)
     }
 
+    /// The signal at `t` (NaN if it fails `check()`).
     pub fn at(&self, t: f64) -> f64 {
+        let b = self.breakpoints();
+        // NaN compares false: an invalid signal's breakpoints.
+        if !(b[0] > f64::NEG_INFINITY) {
+            return f64::NAN;
+        }
         let segment: usize = self.segment(t);
         self.on(segment, t)
     }
@@ -203,7 +232,12 @@ impl Sine {
         positive("the sine's number of cycles", self.cycles)
     }
 
+    /// The start and end of the sine (NaN for one that fails
+    /// [`Sine::check`], so an integrator refuses it).
     pub fn breakpoints(&self) -> [f64; 2] {
+        if !(self.frequency > 0.0 && self.cycles > 0.0) {
+            return [f64::NAN, f64::NAN];
+        }
         [self.t0, self.t0 + self.cycles / self.frequency]
     }
 
@@ -212,7 +246,13 @@ impl Sine {
         segment_of(&self.breakpoints(), t)
     }
 
+    /// The signal at `t` (NaN if it fails `check()`).
     pub fn at(&self, t: f64) -> f64 {
+        let b = self.breakpoints();
+        // NaN compares false: an invalid signal's breakpoints.
+        if !(b[0] > f64::NEG_INFINITY) {
+            return f64::NAN;
+        }
         let segment: usize = self.segment(t);
         self.on(segment, t)
     }
@@ -246,21 +286,30 @@ impl SineWithDwell {
 
     #[differentiable(skip)]
     pub fn new(t0: f64, amplitude: f64, frequency: f64, dwell: f64) -> Result<Self, Error> {
-        finite("the start time", t0)?;
-        finite("the amplitude", amplitude)?;
-        positive("the frequency", frequency)?;
-        finite("the dwell", dwell)?;
-        if dwell < 0.0 {
-            return Err(Error::InvalidInput(format!(
-                "the dwell must not be negative, not {dwell}"
-            )));
-        }
-        Ok(SineWithDwell {
+        let s = SineWithDwell {
             t0,
             amplitude,
             frequency,
             dwell,
-        })
+        };
+        s.check().map(|()| s)
+    }
+
+    /// Whether the fields describe a sine with dwell (for one built field
+    /// by field).
+    #[differentiable(skip)]
+    pub fn check(&self) -> Result<(), Error> {
+        finite("the start time", self.t0)?;
+        finite("the amplitude", self.amplitude)?;
+        positive("the frequency", self.frequency)?;
+        finite("the dwell", self.dwell)?;
+        if self.dwell < 0.0 {
+            return Err(Error::InvalidInput(format!(
+                "the dwell must not be negative, not {}",
+                self.dwell
+            )));
+        }
+        Ok(())
     }
 
     /// The test's own figures: 0.7 Hz, 500 ms dwell, from t = 0.
@@ -272,6 +321,10 @@ impl SineWithDwell {
     /// Start of steer, the second peak (start of the dwell), its end, and
     /// the completion of steer (COS).
     pub fn breakpoints(&self) -> [f64; 4] {
+        // NaN for a steer that fails `check`, so an integrator refuses it.
+        if !(self.frequency > 0.0 && self.dwell >= 0.0) {
+            return [f64::NAN, f64::NAN, f64::NAN, f64::NAN];
+        }
         let peak = self.t0 + 0.75 / self.frequency;
         [
             self.t0,
@@ -286,7 +339,13 @@ impl SineWithDwell {
         segment_of(&self.breakpoints(), t)
     }
 
+    /// The signal at `t` (NaN if it fails `check()`).
     pub fn at(&self, t: f64) -> f64 {
+        let b = self.breakpoints();
+        // NaN compares false: an invalid signal's breakpoints.
+        if !(b[0] > f64::NEG_INFINITY) {
+            return f64::NAN;
+        }
         let segment: usize = self.segment(t);
         self.on(segment, t)
     }
@@ -340,8 +399,10 @@ impl<const N: usize> Table<N> {
         Ok(())
     }
 
+    /// The times (NaN if they do not increase, so an integrator refuses
+    /// the table; [`table_breakpoints`] is the same, differentiable).
     pub fn breakpoints(&self) -> [f64; N] {
-        self.times
+        table_breakpoints(self)
     }
 
     pub fn segment(&self, t: f64) -> usize {
@@ -372,7 +433,7 @@ pub fn table_on<const N: usize>(table: &Table<N>, segment: usize, t: f64) -> f64
 
 /// The table's value at `t` (its segment chosen by `t`), differentiable: a
 /// model reads a measured trace with `table_at(&p.trace, t)` and declares
-/// `p.trace.times` as its breakpoints.
+/// `table_breakpoints(&p.trace)` as its breakpoints.
 ///
 /// ```
 /// use adrift::ode::input::{Table, table_at, table_at_jvp};
@@ -387,4 +448,33 @@ pub fn table_on<const N: usize>(table: &Table<N>, segment: usize, t: f64) -> f64
 pub fn table_at<const N: usize>(table: &Table<N>, t: f64) -> f64 {
     let segment: usize = table.segment(t);
     table_on::<N>(table, segment, t)
+}
+
+/// A table's breakpoints, its times — NaN if they do not increase (a table
+/// built field by field that fails [`Table::check`]), so an integrator
+/// refuses it rather than integrate a trace that goes back in time. A model
+/// reading `p.trace` declares `table_breakpoints(&p.trace)`.
+///
+/// ```
+/// use adrift::ode::input::{Table, table_breakpoints};
+/// let good = Table::new([0.0, 1.0, 2.0], [0.0, 1.0, 0.0]).unwrap();
+/// assert_eq!(table_breakpoints(&good), [0.0, 1.0, 2.0]);
+/// let bad = Table { times: [0.0, 2.0, 1.0], values: [0.0; 3] };
+/// assert!(table_breakpoints(&bad).iter().all(|t| t.is_nan()));
+/// ```
+#[differentiable]
+pub fn table_breakpoints<const N: usize>(table: &Table<N>) -> [f64; N] {
+    let mut ok = true;
+    for i in 1..N {
+        if !(table.times[i] > table.times[i - 1]) {
+            ok = false;
+        }
+    }
+    let mut out = table.times;
+    if !ok {
+        for i in 0..N {
+            out[i] = f64::NAN;
+        }
+    }
+    out
 }

@@ -24,7 +24,8 @@ use super::breaks::{Breaks, StepAt};
 use super::controller::wrms;
 use super::dense::{dense, dense_partials};
 use super::engine::{
-    Accepted, Solution, Stepper, check_inputs, check_params, check_same_params, last_step, run,
+    Accepted, Solution, Stepper, check_inputs, check_params, check_same_model, check_same_params,
+    last_step, run,
 };
 use super::events::{Event, EventHit, hit_tangent};
 use super::explicit::{dispatch, stage_time};
@@ -618,6 +619,7 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     }
     check_params(p, sol.span.1)?;
     check_same_params(p, &sol.params, "run")?;
+    check_same_model(m, sol, p)?;
     sol.not_stopped("d_final_d_t_end")?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))
 }
@@ -643,6 +645,7 @@ where
                 breaks.len
             )));
         }
+        breaks.check_together(|_| true, |i| vec![all[i]])?;
         match all.iter().position(|v| !v.is_finite()) {
             Some(c) => Err(Error::NotFinite {
                 what: "breakpoint tangent",

@@ -252,6 +252,15 @@ where
         at.close(bar_t, bar_h, &mut bar_tau);
     }
     if bar_tau.iter().any(|&b| b != 0.0) {
+        // Coincident breakpoints: each one's gradient, which must agree.
+        sol.breaks.check_together(
+            |j| bar_tau[j] != 0.0,
+            |i| {
+                let mut e = vec![0.0; sol.breaks.len];
+                e[i] = 1.0;
+                crate::flatten(&m.breakpoints_vjp(p, &e))
+            },
+        )?;
         bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
     }
     finite_gradient(&lam, &bar_p, sol.span.0)?;
