@@ -27,10 +27,12 @@ pub mod file;
 pub mod json;
 pub mod linear;
 pub mod manoeuvre;
+pub mod mf61;
 pub mod output;
 pub mod plots;
 pub mod single_track;
 pub mod study;
+pub mod tir;
 pub mod tyre;
 
 pub use error::Error;

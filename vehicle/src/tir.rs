@@ -1,0 +1,502 @@
+//! A reader of TNO/ADAMS tyre property files (`.tir`, Magic Formula 6.1):
+//! `[SECTION]` headers, `KEY = value` lines with `$` and `!` comments,
+//! quoted strings, empty values (`INFLPRES =`), and the `[UNITS]` section,
+//! whose length, force and pressure units are converted to SI. `FITTYP`
+//! must be 61. Errors name the file, the line and the key.
+//!
+//! A coefficient the model needs and the file lacks is an error (a tyre
+//! without its `PKY1` would corner with no stiffness); a missing scaling
+//! factor is 1, the neutral value; keys the model does not use are read and
+//! ignored (`[INERTIA]`, `[STRUCTURAL]`, turn slip, `Mx`, `My`, …).
+
+use crate::error::Error;
+use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
+use std::collections::HashMap;
+
+/// What a `.tir` file says that the steady-state model uses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TirFile {
+    pub mf61: Mf61,
+    /// `[OPERATING_CONDITIONS] INFLPRES` (Pa), if the file gives one.
+    pub inflpres: Option<f64>,
+    /// `[MODEL] TYRESIDE` as written (`LEFT`, `RIGHT`, …), if given.
+    pub tyreside: Option<String>,
+    /// `[MODEL] LONGVL` (m/s) and `VXLOW` (m/s), if given.
+    pub longvl: Option<f64>,
+    pub vxlow: Option<f64>,
+}
+
+impl TirFile {
+    /// The inflation pressure to use when none is given: `INFLPRES`, else
+    /// `NOMPRES` (Pa).
+    pub fn pressure(&self) -> f64 {
+        self.inflpres.unwrap_or(self.mf61.nompres)
+    }
+}
+
+/// A value as written: a number, a quoted string, or nothing.
+#[derive(Clone, Debug, PartialEq)]
+enum Value {
+    Number(f64),
+    Text(String),
+    Empty,
+}
+
+struct Entries<'a> {
+    file: &'a str,
+    map: HashMap<(String, String), (Value, usize)>,
+    /// Length, force and pressure factors to SI.
+    length: f64,
+    force: f64,
+    pressure: f64,
+}
+
+fn err(file: &str, line: usize, reason: String) -> Error {
+    Error::Parse {
+        origin: format!("{file}:{line}"),
+        reason,
+    }
+}
+
+impl Entries<'_> {
+    fn get(&self, section: &str, key: &str) -> Option<&(Value, usize)> {
+        self.map.get(&(section.to_string(), key.to_string()))
+    }
+
+    /// A number the model needs.
+    fn number(&self, section: &str, key: &str) -> Result<f64, Error> {
+        match self.get(section, key) {
+            Some((Value::Number(v), _)) => Ok(*v),
+            Some((Value::Text(s), line)) => Err(err(
+                self.file,
+                *line,
+                format!("{key} must be a number, not '{s}'"),
+            )),
+            Some((Value::Empty, line)) => Err(err(
+                self.file,
+                *line,
+                format!("{key} has no value, and the model needs it"),
+            )),
+            None => Err(Error::Parse {
+                origin: self.file.to_string(),
+                reason: format!("[{section}] {key} is missing, and the model needs it"),
+            }),
+        }
+    }
+
+    /// A number that may be absent or empty.
+    fn optional(&self, section: &str, key: &str) -> Result<Option<f64>, Error> {
+        match self.get(section, key) {
+            None | Some((Value::Empty, _)) => Ok(None),
+            Some(_) => self.number(section, key).map(Some),
+        }
+    }
+
+    fn scaling(&self, key: &str) -> Result<f64, Error> {
+        Ok(self.optional("SCALING_COEFFICIENTS", key)?.unwrap_or(1.0))
+    }
+
+    fn text(&self, section: &str, key: &str) -> Option<String> {
+        match self.get(section, key) {
+            Some((Value::Text(s), _)) => Some(s.clone()),
+            Some((Value::Number(v), _)) => Some(v.to_string()),
+            _ => None,
+        }
+    }
+}
+
+/// Reads a `.tir` file's text; `file` names it in messages.
+///
+/// ```
+/// use adrift_vehicle::tir;
+///
+/// let text = include_str!("../tests/fixtures/mf61/MagicFormula61_Parameters.tir");
+/// let t = tir::parse(text, "MagicFormula61_Parameters.tir").unwrap();
+/// assert_eq!((t.mf61.fnomin, t.mf61.lat.pky1), (6752.0, -28.3155));
+/// assert_eq!(t.pressure(), 260000.0);
+/// // Errors name the file, the line and the key:
+/// let bad = text.replace("PKY1                     =    -28.3155", "PKY1 = fast");
+/// let e = tir::parse(&bad, "bad.tir").unwrap_err().to_string();
+/// assert!(e.starts_with("bad.tir:") && e.contains("PKY1 must be a number"), "{e}");
+/// ```
+pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
+    let mut map: HashMap<(String, String), (Value, usize)> = HashMap::new();
+    let mut section = String::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let body = strip_comment(raw).trim();
+        if body.is_empty() {
+            continue;
+        }
+        if let Some(rest) = body.strip_prefix('[') {
+            let Some(name) = rest.strip_suffix(']') else {
+                return Err(err(
+                    file,
+                    line,
+                    format!("a section header must end with ']': {}", clip(body)),
+                ));
+            };
+            section = name.trim().to_ascii_uppercase();
+            continue;
+        }
+        let Some((key, value)) = body.split_once('=') else {
+            return Err(err(
+                file,
+                line,
+                format!("expected KEY = value, found {}", clip(body)),
+            ));
+        };
+        let key = key.trim().to_ascii_uppercase();
+        if key.is_empty() || !key.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(err(file, line, format!("{} is not a key", clip(&key))));
+        }
+        let value = value.trim();
+        let value = if value.is_empty() {
+            Value::Empty
+        } else if let Some(q) = value.strip_prefix('\'') {
+            match q.strip_suffix('\'') {
+                Some(s) => Value::Text(s.trim().to_string()),
+                None => return Err(err(file, line, format!("{key}: an unclosed quote"))),
+            }
+        } else {
+            match value.parse::<f64>() {
+                Ok(v) if v.is_finite() => Value::Number(v),
+                _ => Value::Text(value.to_string()),
+            }
+        };
+        if section.is_empty() {
+            return Err(err(file, line, format!("{key} comes before any [SECTION]")));
+        }
+        if let Some((_, first)) = map.get(&(section.clone(), key.clone())) {
+            return Err(err(
+                file,
+                line,
+                format!("{key} is given twice in [{section}] (first on line {first})"),
+            ));
+        }
+        map.insert((section.clone(), key), (value, line));
+    }
+    let mut t = Entries {
+        file,
+        map,
+        length: 1.0,
+        force: 1.0,
+        pressure: 1.0,
+    };
+    units(&mut t)?;
+    match t.optional("MODEL", "FITTYP")? {
+        Some(61.0) => {}
+        Some(v) => {
+            let line = t.get("MODEL", "FITTYP").map_or(0, |e| e.1);
+            return Err(err(
+                file,
+                line,
+                format!("FITTYP = {v}: only Magic Formula 6.1 files (FITTYP = 61) are read"),
+            ));
+        }
+        None => {
+            return Err(Error::Parse {
+                origin: file.to_string(),
+                reason:
+                    "[MODEL] FITTYP is missing: only Magic Formula 6.1 files (FITTYP = 61) are read"
+                        .into(),
+            });
+        }
+    }
+    let scale = Scaling {
+        lfzo: t.scaling("LFZO")?,
+        lcx: t.scaling("LCX")?,
+        lmux: t.scaling("LMUX")?,
+        lex: t.scaling("LEX")?,
+        lkx: t.scaling("LKX")?,
+        lhx: t.scaling("LHX")?,
+        lvx: t.scaling("LVX")?,
+        lcy: t.scaling("LCY")?,
+        lmuy: t.scaling("LMUY")?,
+        ley: t.scaling("LEY")?,
+        lky: t.scaling("LKY")?,
+        lhy: t.scaling("LHY")?,
+        lvy: t.scaling("LVY")?,
+        ltr: t.scaling("LTR")?,
+        lres: t.scaling("LRES")?,
+        lxal: t.scaling("LXAL")?,
+        lyka: t.scaling("LYKA")?,
+        lvyka: t.scaling("LVYKA")?,
+        ls: t.scaling("LS")?,
+        lkyc: t.scaling("LKYC")?,
+        lkzc: t.scaling("LKZC")?,
+    };
+    let long = Longitudinal {
+        pcx1: t.number("LONGITUDINAL_COEFFICIENTS", "PCX1")?,
+        pdx1: t.number("LONGITUDINAL_COEFFICIENTS", "PDX1")?,
+        pdx2: t.number("LONGITUDINAL_COEFFICIENTS", "PDX2")?,
+        pdx3: t.number("LONGITUDINAL_COEFFICIENTS", "PDX3")?,
+        pex1: t.number("LONGITUDINAL_COEFFICIENTS", "PEX1")?,
+        pex2: t.number("LONGITUDINAL_COEFFICIENTS", "PEX2")?,
+        pex3: t.number("LONGITUDINAL_COEFFICIENTS", "PEX3")?,
+        pex4: t.number("LONGITUDINAL_COEFFICIENTS", "PEX4")?,
+        pkx1: t.number("LONGITUDINAL_COEFFICIENTS", "PKX1")?,
+        pkx2: t.number("LONGITUDINAL_COEFFICIENTS", "PKX2")?,
+        pkx3: t.number("LONGITUDINAL_COEFFICIENTS", "PKX3")?,
+        phx1: t.number("LONGITUDINAL_COEFFICIENTS", "PHX1")?,
+        phx2: t.number("LONGITUDINAL_COEFFICIENTS", "PHX2")?,
+        pvx1: t.number("LONGITUDINAL_COEFFICIENTS", "PVX1")?,
+        pvx2: t.number("LONGITUDINAL_COEFFICIENTS", "PVX2")?,
+        ppx1: t.number("LONGITUDINAL_COEFFICIENTS", "PPX1")?,
+        ppx2: t.number("LONGITUDINAL_COEFFICIENTS", "PPX2")?,
+        ppx3: t.number("LONGITUDINAL_COEFFICIENTS", "PPX3")?,
+        ppx4: t.number("LONGITUDINAL_COEFFICIENTS", "PPX4")?,
+        rbx1: t.number("LONGITUDINAL_COEFFICIENTS", "RBX1")?,
+        rbx2: t.number("LONGITUDINAL_COEFFICIENTS", "RBX2")?,
+        rbx3: t.number("LONGITUDINAL_COEFFICIENTS", "RBX3")?,
+        rcx1: t.number("LONGITUDINAL_COEFFICIENTS", "RCX1")?,
+        rex1: t.number("LONGITUDINAL_COEFFICIENTS", "REX1")?,
+        rex2: t.number("LONGITUDINAL_COEFFICIENTS", "REX2")?,
+        rhx1: t.number("LONGITUDINAL_COEFFICIENTS", "RHX1")?,
+    };
+    let lat = Lateral {
+        pcy1: t.number("LATERAL_COEFFICIENTS", "PCY1")?,
+        pdy1: t.number("LATERAL_COEFFICIENTS", "PDY1")?,
+        pdy2: t.number("LATERAL_COEFFICIENTS", "PDY2")?,
+        pdy3: t.number("LATERAL_COEFFICIENTS", "PDY3")?,
+        pey1: t.number("LATERAL_COEFFICIENTS", "PEY1")?,
+        pey2: t.number("LATERAL_COEFFICIENTS", "PEY2")?,
+        pey3: t.number("LATERAL_COEFFICIENTS", "PEY3")?,
+        pey4: t.number("LATERAL_COEFFICIENTS", "PEY4")?,
+        pey5: t.number("LATERAL_COEFFICIENTS", "PEY5")?,
+        pky1: t.number("LATERAL_COEFFICIENTS", "PKY1")?,
+        pky2: t.number("LATERAL_COEFFICIENTS", "PKY2")?,
+        pky3: t.number("LATERAL_COEFFICIENTS", "PKY3")?,
+        pky4: t.number("LATERAL_COEFFICIENTS", "PKY4")?,
+        pky5: t.number("LATERAL_COEFFICIENTS", "PKY5")?,
+        pky6: t.number("LATERAL_COEFFICIENTS", "PKY6")?,
+        pky7: t.number("LATERAL_COEFFICIENTS", "PKY7")?,
+        phy1: t.number("LATERAL_COEFFICIENTS", "PHY1")?,
+        phy2: t.number("LATERAL_COEFFICIENTS", "PHY2")?,
+        pvy1: t.number("LATERAL_COEFFICIENTS", "PVY1")?,
+        pvy2: t.number("LATERAL_COEFFICIENTS", "PVY2")?,
+        pvy3: t.number("LATERAL_COEFFICIENTS", "PVY3")?,
+        pvy4: t.number("LATERAL_COEFFICIENTS", "PVY4")?,
+        ppy1: t.number("LATERAL_COEFFICIENTS", "PPY1")?,
+        ppy2: t.number("LATERAL_COEFFICIENTS", "PPY2")?,
+        ppy3: t.number("LATERAL_COEFFICIENTS", "PPY3")?,
+        ppy4: t.number("LATERAL_COEFFICIENTS", "PPY4")?,
+        ppy5: t.number("LATERAL_COEFFICIENTS", "PPY5")?,
+        rby1: t.number("LATERAL_COEFFICIENTS", "RBY1")?,
+        rby2: t.number("LATERAL_COEFFICIENTS", "RBY2")?,
+        rby3: t.number("LATERAL_COEFFICIENTS", "RBY3")?,
+        rby4: t.number("LATERAL_COEFFICIENTS", "RBY4")?,
+        rcy1: t.number("LATERAL_COEFFICIENTS", "RCY1")?,
+        rey1: t.number("LATERAL_COEFFICIENTS", "REY1")?,
+        rey2: t.number("LATERAL_COEFFICIENTS", "REY2")?,
+        rhy1: t.number("LATERAL_COEFFICIENTS", "RHY1")?,
+        rhy2: t.number("LATERAL_COEFFICIENTS", "RHY2")?,
+        rvy1: t.number("LATERAL_COEFFICIENTS", "RVY1")?,
+        rvy2: t.number("LATERAL_COEFFICIENTS", "RVY2")?,
+        rvy3: t.number("LATERAL_COEFFICIENTS", "RVY3")?,
+        rvy4: t.number("LATERAL_COEFFICIENTS", "RVY4")?,
+        rvy5: t.number("LATERAL_COEFFICIENTS", "RVY5")?,
+        rvy6: t.number("LATERAL_COEFFICIENTS", "RVY6")?,
+    };
+    let align = Aligning {
+        qbz1: t.number("ALIGNING_COEFFICIENTS", "QBZ1")?,
+        qbz2: t.number("ALIGNING_COEFFICIENTS", "QBZ2")?,
+        qbz3: t.number("ALIGNING_COEFFICIENTS", "QBZ3")?,
+        qbz4: t.number("ALIGNING_COEFFICIENTS", "QBZ4")?,
+        qbz5: t.number("ALIGNING_COEFFICIENTS", "QBZ5")?,
+        qbz9: t.number("ALIGNING_COEFFICIENTS", "QBZ9")?,
+        qbz10: t.number("ALIGNING_COEFFICIENTS", "QBZ10")?,
+        qcz1: t.number("ALIGNING_COEFFICIENTS", "QCZ1")?,
+        qdz1: t.number("ALIGNING_COEFFICIENTS", "QDZ1")?,
+        qdz2: t.number("ALIGNING_COEFFICIENTS", "QDZ2")?,
+        qdz3: t.number("ALIGNING_COEFFICIENTS", "QDZ3")?,
+        qdz4: t.number("ALIGNING_COEFFICIENTS", "QDZ4")?,
+        qdz6: t.number("ALIGNING_COEFFICIENTS", "QDZ6")?,
+        qdz7: t.number("ALIGNING_COEFFICIENTS", "QDZ7")?,
+        qdz8: t.number("ALIGNING_COEFFICIENTS", "QDZ8")?,
+        qdz9: t.number("ALIGNING_COEFFICIENTS", "QDZ9")?,
+        qdz10: t.number("ALIGNING_COEFFICIENTS", "QDZ10")?,
+        qdz11: t.number("ALIGNING_COEFFICIENTS", "QDZ11")?,
+        qez1: t.number("ALIGNING_COEFFICIENTS", "QEZ1")?,
+        qez2: t.number("ALIGNING_COEFFICIENTS", "QEZ2")?,
+        qez3: t.number("ALIGNING_COEFFICIENTS", "QEZ3")?,
+        qez4: t.number("ALIGNING_COEFFICIENTS", "QEZ4")?,
+        qez5: t.number("ALIGNING_COEFFICIENTS", "QEZ5")?,
+        qhz1: t.number("ALIGNING_COEFFICIENTS", "QHZ1")?,
+        qhz2: t.number("ALIGNING_COEFFICIENTS", "QHZ2")?,
+        qhz3: t.number("ALIGNING_COEFFICIENTS", "QHZ3")?,
+        qhz4: t.number("ALIGNING_COEFFICIENTS", "QHZ4")?,
+        ppz1: t.number("ALIGNING_COEFFICIENTS", "PPZ1")?,
+        ppz2: t.number("ALIGNING_COEFFICIENTS", "PPZ2")?,
+        ssz1: t.number("ALIGNING_COEFFICIENTS", "SSZ1")?,
+        ssz2: t.number("ALIGNING_COEFFICIENTS", "SSZ2")?,
+        ssz3: t.number("ALIGNING_COEFFICIENTS", "SSZ3")?,
+        ssz4: t.number("ALIGNING_COEFFICIENTS", "SSZ4")?,
+    };
+
+    let positive = |v: f64, section: &str, key: &str| {
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            let line = t.get(section, key).map_or(0, |e| e.1);
+            Err(err(file, line, format!("{key} must be positive, not {v}")))
+        }
+    };
+    let mf61 = Mf61 {
+        fnomin: positive(
+            t.number("VERTICAL", "FNOMIN")? * t.force,
+            "VERTICAL",
+            "FNOMIN",
+        )?,
+        r0: positive(
+            t.number("DIMENSION", "UNLOADED_RADIUS")? * t.length,
+            "DIMENSION",
+            "UNLOADED_RADIUS",
+        )?,
+        nompres: positive(
+            t.number("OPERATING_CONDITIONS", "NOMPRES")? * t.pressure,
+            "OPERATING_CONDITIONS",
+            "NOMPRES",
+        )?,
+        scale,
+        long,
+        lat,
+        align,
+    };
+    let inflpres = t
+        .optional("OPERATING_CONDITIONS", "INFLPRES")?
+        .map(|p| p * t.pressure);
+    if let Some(p) = inflpres {
+        positive(p, "OPERATING_CONDITIONS", "INFLPRES")?;
+    }
+    Ok(TirFile {
+        mf61,
+        inflpres,
+        tyreside: t.text("MODEL", "TYRESIDE"),
+        longvl: t.optional("MODEL", "LONGVL")?.map(|v| v * t.length),
+        vxlow: t.optional("MODEL", "VXLOW")?.map(|v| v * t.length),
+    })
+}
+
+/// The `[UNITS]` section: factors to SI for length, force and pressure;
+/// angles must be radians and mass kg, time seconds.
+fn units(t: &mut Entries<'_>) -> Result<(), Error> {
+    let file = t.file;
+    let unit = |t: &Entries<'_>, key: &str, table: &[(&str, f64)]| -> Result<f64, Error> {
+        let Some((value, line)) = t.get("UNITS", key) else {
+            return Ok(1.0);
+        };
+        let name = match value {
+            Value::Text(s) => s.to_ascii_lowercase(),
+            Value::Empty => return Ok(1.0),
+            Value::Number(v) => v.to_string(),
+        };
+        match table.iter().find(|(n, _)| *n == name) {
+            Some((_, f)) => Ok(*f),
+            None => Err(err(
+                file,
+                *line,
+                format!(
+                    "{key} = '{}' is not a unit this reader converts (it reads {})",
+                    clip(&name),
+                    table
+                        .iter()
+                        .map(|(n, _)| format!("'{n}'"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )),
+        }
+    };
+    t.length = unit(
+        t,
+        "LENGTH",
+        &[
+            ("meter", 1.0),
+            ("metre", 1.0),
+            ("m", 1.0),
+            ("mm", 1e-3),
+            ("millimeter", 1e-3),
+            ("cm", 1e-2),
+            ("centimeter", 1e-2),
+            ("km", 1e3),
+            ("inch", 0.0254),
+            ("foot", 0.3048),
+        ],
+    )?;
+    t.force = unit(
+        t,
+        "FORCE",
+        &[
+            ("newton", 1.0),
+            ("n", 1.0),
+            ("kn", 1e3),
+            ("kilonewton", 1e3),
+            ("pound_force", 4.448_221_615_260_5),
+            ("lbf", 4.448_221_615_260_5),
+        ],
+    )?;
+    t.pressure = unit(
+        t,
+        "PRESSURE",
+        &[
+            ("pascal", 1.0),
+            ("pa", 1.0),
+            ("kpa", 1e3),
+            ("kilopascal", 1e3),
+            ("bar", 1e5),
+            ("psi", 6_894.757_293_168_36),
+        ],
+    )?;
+    unit(
+        t,
+        "ANGLE",
+        &[("radians", 1.0), ("radian", 1.0), ("rad", 1.0)],
+    )?;
+    unit(t, "MASS", &[("kg", 1.0), ("kilogram", 1.0)])?;
+    unit(t, "TIME", &[("second", 1.0), ("sec", 1.0), ("s", 1.0)])?;
+    Ok(())
+}
+
+/// The line before a `$` or `!` comment outside a quoted string.
+fn strip_comment(line: &str) -> &str {
+    let mut quoted = false;
+    for (i, c) in line.char_indices() {
+        match c {
+            '\'' => quoted = !quoted,
+            '$' | '!' if !quoted => return &line[..i],
+            _ => {}
+        }
+    }
+    line
+}
+
+/// Echoed file text, cut and with control characters escaped.
+fn clip(s: &str) -> String {
+    let mut out: String = s.chars().take(60).flat_map(char::escape_debug).collect();
+    if s.chars().count() > 60 {
+        out.push('…');
+    }
+    out
+}
+
+/// Reads a `.tir` file from disk (a regular file of at most 1 MiB).
+pub fn load(path: &std::path::Path) -> Result<TirFile, Error> {
+    let io = |reason: String| Error::Io {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| io(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(io("not a regular file".into()));
+    }
+    if meta.len() > 1 << 20 {
+        return Err(io(format!(
+            "{} bytes: a tyre property file is at most 1 MiB",
+            meta.len()
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|e| io(e.to_string()))?;
+    let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))?;
+    parse(&text, &path.display().to_string())
+}
