@@ -183,3 +183,82 @@ pub fn study(s: &Study) -> serde_json::Value {
         "skipped": s.skipped.iter().map(|(k, v)| serde_json::json!({"section": k, "reason": v})).collect::<Vec<_>>(),
     })
 }
+
+/// `handling tyre --json`: one operating point of an MF 6.1 tyre, with the
+/// reference table's names.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(non_snake_case)]
+pub struct TyreJson {
+    pub Fx: f64,
+    pub Fy: f64,
+    pub Mz: f64,
+    pub Fx0: f64,
+    pub Fy0: f64,
+    pub Mz0: f64,
+    pub derivatives: TyreDerivativesJson,
+    pub inputs: TyreInputsJson,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(non_snake_case)]
+pub struct TyreDerivativesJson {
+    pub dFy_dalpha: f64,
+    pub dFy_dFz: f64,
+    pub dFx_dkappa: f64,
+    pub dFy_dPKY1: f64,
+    pub dFy_dPDY1: f64,
+    pub dFy_dPCY1: f64,
+    pub dFy_dPEY1: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(non_snake_case)]
+pub struct TyreInputsJson {
+    pub Fz: f64,
+    pub kappa: f64,
+    pub alpha: f64,
+    pub gamma: f64,
+    pub Vx: f64,
+    pub p: f64,
+}
+
+impl TyreJson {
+    /// The forces and derivatives of `t` at `q`.
+    ///
+    /// ```
+    /// use adrift_vehicle::{json::TyreJson, mf61::Point, tir};
+    /// let t = tir::parse(include_str!("../tests/fixtures/mf61/MagicFormula61_Parameters.tir"), "e.tir").unwrap();
+    /// let q = Point { fz: 6752.0, kappa: 0.03, alpha: 0.02, gamma: 0.0, vx: 16.7, p: 260000.0 };
+    /// let j = serde_json::to_value(TyreJson::new(&t.mf61, &q)).unwrap();
+    /// assert!(j["Fy"].is_f64() && j["derivatives"]["dFy_dPKY1"].is_f64());
+    /// ```
+    pub fn new(t: &crate::mf61::Mf61, q: &crate::mf61::Point) -> Self {
+        let f = crate::mf61::forces(t, q);
+        let d = crate::mf61::derivatives(t, q);
+        TyreJson {
+            Fx: f.fx,
+            Fy: f.fy,
+            Mz: f.mz,
+            Fx0: f.fx0,
+            Fy0: f.fy0,
+            Mz0: f.mz0,
+            derivatives: TyreDerivativesJson {
+                dFy_dalpha: d.dfy_dalpha,
+                dFy_dFz: d.dfy_dfz,
+                dFx_dkappa: d.dfx_dkappa,
+                dFy_dPKY1: d.dfy_dpky1,
+                dFy_dPDY1: d.dfy_dpdy1,
+                dFy_dPCY1: d.dfy_dpcy1,
+                dFy_dPEY1: d.dfy_dpey1,
+            },
+            inputs: TyreInputsJson {
+                Fz: q.fz,
+                kappa: q.kappa,
+                alpha: q.alpha,
+                gamma: q.gamma,
+                Vx: q.vx,
+                p: q.p,
+            },
+        }
+    }
+}

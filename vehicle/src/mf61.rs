@@ -425,3 +425,52 @@ pub fn forces(t: &Mf61, q: &Point) -> Forces {
         mz0,
     }
 }
+
+/// The derivatives of the reference table (and of `handling tyre`), by
+/// forward mode: of the combined `Fy` with respect to α, `Fz` and the
+/// lateral coefficients PKY1, PDY1, PCY1, PEY1, and of the combined `Fx`
+/// with respect to κ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Derivatives {
+    pub dfy_dalpha: f64,
+    pub dfy_dfz: f64,
+    pub dfx_dkappa: f64,
+    pub dfy_dpky1: f64,
+    pub dfy_dpdy1: f64,
+    pub dfy_dpcy1: f64,
+    pub dfy_dpey1: f64,
+}
+
+/// [`Derivatives`] at the point `q`.
+///
+/// ```
+/// use adrift_vehicle::mf61::{derivatives, forces, Point};
+/// use adrift_vehicle::tir;
+///
+/// let t = tir::parse(include_str!("../tests/fixtures/mf61/MagicFormula61_Parameters.tir"), "e.tir").unwrap().mf61;
+/// let q = Point { fz: 6752.0, kappa: 0.0, alpha: 0.0, gamma: 0.0, vx: 16.7, p: 260000.0 };
+/// let d = derivatives(&t, &q);
+/// // At zero slip dFy/dα is the cornering stiffness Kyα (the file's −137 kN/rad), to the shifts:
+/// assert!((d.dfy_dalpha / -137436.333 - 1.0).abs() < 0.01);
+/// ```
+pub fn derivatives(t: &Mf61, q: &Point) -> Derivatives {
+    let along_point = |f: fn(&mut Point)| {
+        let mut dq = Point::zero();
+        f(&mut dq);
+        forces_jvp(t, q, &Mf61::zero(), &dq).1
+    };
+    let along_tyre = |f: fn(&mut Mf61)| {
+        let mut dt = Mf61::zero();
+        f(&mut dt);
+        forces_jvp(t, q, &dt, &Point::zero()).1
+    };
+    Derivatives {
+        dfy_dalpha: along_point(|q| q.alpha = 1.0).fy,
+        dfy_dfz: along_point(|q| q.fz = 1.0).fy,
+        dfx_dkappa: along_point(|q| q.kappa = 1.0).fx,
+        dfy_dpky1: along_tyre(|t| t.lat.pky1 = 1.0).fy,
+        dfy_dpdy1: along_tyre(|t| t.lat.pdy1 = 1.0).fy,
+        dfy_dpcy1: along_tyre(|t| t.lat.pcy1 = 1.0).fy,
+        dfy_dpey1: along_tyre(|t| t.lat.pey1 = 1.0).fy,
+    }
+}

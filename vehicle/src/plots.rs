@@ -430,3 +430,200 @@ fn csv(s: &Study, out: &mut String) -> Res {
     }
     Ok(())
 }
+
+/// The files [`write_tyre`] writes, in order.
+pub const TYRE_FILES: [&str; 3] = [
+    "tyre_fy_alpha.svg",
+    "tyre_fx_kappa.svg",
+    "tyre_friction_ellipse.svg",
+];
+
+/// An MF 6.1 tyre's curves at the point `q`'s inclination, speed and
+/// pressure: `Fy–α` (pure slip) at 0.5, 1 and 1.5 × FNOMIN, `Fx–κ` at the
+/// same loads, and the friction ellipse (combined `Fy` against `Fx` as κ
+/// sweeps, at several slip angles) at `q`'s load — over the file's ranges
+/// where it gives them. Written as [`write_all`] writes (whole files or none).
+pub fn write_tyre(
+    tir: &crate::tir::TirFile,
+    q: &crate::mf61::Point,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::Io {
+            path: dir.to_path_buf(),
+            reason: "not a directory".into(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+        path: dir.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    type Draw = fn(&crate::tir::TirFile, &crate::mf61::Point, &mut String) -> Res;
+    let draws: [Draw; 3] = [tyre_fy_alpha, tyre_fx_kappa, tyre_ellipse];
+    let mut staged = Staging::default();
+    for (name, draw) in TYRE_FILES.iter().zip(draws) {
+        let path = dir.join(name);
+        let mut text = String::new();
+        draw(tir, q, &mut text).map_err(|e| Error::Io {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        staged.add(&path, text.as_bytes())?;
+    }
+    staged.commit()
+}
+
+/// `n + 1` points from `lo` to `hi`.
+fn span(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..=n)
+        .map(|i| lo + (hi - lo) * i as f64 / n as f64)
+        .collect()
+}
+
+/// Curves `(label, points)` on one chart.
+fn tyre_chart(
+    out: &mut String,
+    title: &str,
+    x: &str,
+    y: &str,
+    curves: Vec<(String, Vec<(f64, f64)>)>,
+) -> Res {
+    let pts = curves.iter().flat_map(|c| c.1.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(a, b) in pts {
+        (x0, x1, y0, y1) = (x0.min(a), x1.max(a), y0.min(b), y1.max(b));
+    }
+    let pad = 0.05 * (y1 - y0).abs().max(1.0);
+    let root = SVGBackend::with_string(out, W).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
+    chart.configure_mesh().x_desc(x).y_desc(y).draw()?;
+    for (i, (label, p)) in curves.into_iter().enumerate() {
+        let c = COLOURS[i % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(p, c.stroke_width(2)))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn loads(tir: &crate::tir::TirFile) -> [f64; 3] {
+    let f = tir.mf61.fnomin;
+    [0.5 * f, f, 1.5 * f]
+}
+
+fn tyre_fy_alpha(tir: &crate::tir::TirFile, q: &crate::mf61::Point, out: &mut String) -> Res {
+    let (lo, hi) = tir.ranges.alpha;
+    let alphas = span(
+        lo.unwrap_or(-0.3).max(-0.3),
+        hi.unwrap_or(0.3).min(0.3),
+        120,
+    );
+    let curves = loads(tir)
+        .iter()
+        .map(|&fz| {
+            let p = alphas
+                .iter()
+                .map(|&a| {
+                    let pt = crate::mf61::Point {
+                        fz,
+                        alpha: a,
+                        kappa: 0.0,
+                        ..*q
+                    };
+                    (a.to_degrees(), crate::mf61::forces(&tir.mf61, &pt).fy0)
+                })
+                .collect();
+            (format!("Fz = {:.0} N", fz), p)
+        })
+        .collect();
+    tyre_chart(
+        out,
+        "MF 6.1: lateral force, pure slip",
+        "slip angle α (deg)",
+        "Fy0 (N)",
+        curves,
+    )
+}
+
+fn tyre_fx_kappa(tir: &crate::tir::TirFile, q: &crate::mf61::Point, out: &mut String) -> Res {
+    let (lo, hi) = tir.ranges.kappa;
+    let kappas = span(
+        lo.unwrap_or(-0.5).max(-0.5),
+        hi.unwrap_or(0.5).min(0.5),
+        120,
+    );
+    let curves = loads(tir)
+        .iter()
+        .map(|&fz| {
+            let p = kappas
+                .iter()
+                .map(|&k| {
+                    let pt = crate::mf61::Point {
+                        fz,
+                        kappa: k,
+                        alpha: 0.0,
+                        ..*q
+                    };
+                    (k, crate::mf61::forces(&tir.mf61, &pt).fx0)
+                })
+                .collect();
+            (format!("Fz = {:.0} N", fz), p)
+        })
+        .collect();
+    tyre_chart(
+        out,
+        "MF 6.1: longitudinal force, pure slip",
+        "longitudinal slip κ",
+        "Fx0 (N)",
+        curves,
+    )
+}
+
+fn tyre_ellipse(tir: &crate::tir::TirFile, q: &crate::mf61::Point, out: &mut String) -> Res {
+    let (lo, hi) = tir.ranges.kappa;
+    let kappas = span(
+        lo.unwrap_or(-0.5).max(-0.5),
+        hi.unwrap_or(0.5).min(0.5),
+        160,
+    );
+    let curves = [0.02, 0.05, 0.1, 0.2]
+        .iter()
+        .map(|&a: &f64| {
+            let p = kappas
+                .iter()
+                .map(|&k| {
+                    let f = crate::mf61::forces(
+                        &tir.mf61,
+                        &crate::mf61::Point {
+                            kappa: k,
+                            alpha: a,
+                            ..*q
+                        },
+                    );
+                    (f.fx, f.fy)
+                })
+                .collect();
+            (format!("α = {:.0}°", a.to_degrees()), p)
+        })
+        .collect();
+    tyre_chart(
+        out,
+        &format!("MF 6.1: combined slip at Fz = {:.0} N (κ swept)", q.fz),
+        "Fx (N)",
+        "Fy (N)",
+        curves,
+    )
+}

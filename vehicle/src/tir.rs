@@ -9,7 +9,7 @@
 //! factor is 1, the neutral value; keys the model does not use are read and
 //! ignored (`[INERTIA]`, `[STRUCTURAL]`, turn slip, `Mx`, `My`, …).
 
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
 use std::collections::HashMap;
 
@@ -24,6 +24,21 @@ pub struct TirFile {
     /// `[MODEL] LONGVL` (m/s) and `VXLOW` (m/s), if given.
     pub longvl: Option<f64>,
     pub vxlow: Option<f64>,
+    /// The ranges the file was fitted over, where it gives them: load
+    /// (`FZMIN`, `FZMAX`, N), slip (`KPUMIN`, `KPUMAX`), slip angle
+    /// (`ALPMIN`, `ALPMAX`, rad), inclination (`CAMMIN`, `CAMMAX`, rad),
+    /// pressure (`PRESMIN`, `PRESMAX`, Pa).
+    pub ranges: Ranges,
+}
+
+/// A file's valid input ranges (`None`: not given).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Ranges {
+    pub fz: (Option<f64>, Option<f64>),
+    pub kappa: (Option<f64>, Option<f64>),
+    pub alpha: (Option<f64>, Option<f64>),
+    pub gamma: (Option<f64>, Option<f64>),
+    pub pressure: (Option<f64>, Option<f64>),
 }
 
 impl TirFile {
@@ -375,6 +390,32 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
         tyreside: t.text("MODEL", "TYRESIDE"),
         longvl: t.optional("MODEL", "LONGVL")?.map(|v| v * t.length),
         vxlow: t.optional("MODEL", "VXLOW")?.map(|v| v * t.length),
+        ranges: Ranges {
+            fz: (
+                t.optional("VERTICAL_FORCE_RANGE", "FZMIN")?
+                    .map(|v| v * t.force),
+                t.optional("VERTICAL_FORCE_RANGE", "FZMAX")?
+                    .map(|v| v * t.force),
+            ),
+            kappa: (
+                t.optional("LONG_SLIP_RANGE", "KPUMIN")?,
+                t.optional("LONG_SLIP_RANGE", "KPUMAX")?,
+            ),
+            alpha: (
+                t.optional("SLIP_ANGLE_RANGE", "ALPMIN")?,
+                t.optional("SLIP_ANGLE_RANGE", "ALPMAX")?,
+            ),
+            gamma: (
+                t.optional("INCLINATION_ANGLE_RANGE", "CAMMIN")?,
+                t.optional("INCLINATION_ANGLE_RANGE", "CAMMAX")?,
+            ),
+            pressure: (
+                t.optional("INFLATION_PRESSURE_RANGE", "PRESMIN")?
+                    .map(|v| v * t.pressure),
+                t.optional("INFLATION_PRESSURE_RANGE", "PRESMAX")?
+                    .map(|v| v * t.pressure),
+            ),
+        },
     })
 }
 
@@ -499,4 +540,51 @@ pub fn load(path: &std::path::Path) -> Result<TirFile, Error> {
     let bytes = std::fs::read(path).map_err(|e| io(e.to_string()))?;
     let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))?;
     parse(&text, &path.display().to_string())
+}
+
+impl TirFile {
+    /// Whether the point `q` lies where the file was fitted (its ranges,
+    /// and at least `VXLOW`: MFeval's low-speed model and input
+    /// saturation are not reproduced, so outside them this model does not
+    /// say what MFeval would); the error names the input and its range.
+    pub fn check_point(&self, q: &crate::mf61::Point) -> Result<(), Error> {
+        let r = &self.ranges;
+        let inputs = [
+            ("the load Fz", "N", q.fz, r.fz),
+            ("the longitudinal slip", "", q.kappa, r.kappa),
+            ("the slip angle", "rad", q.alpha, r.alpha),
+            ("the inclination", "rad", q.gamma, r.gamma),
+            ("the pressure", "Pa", q.p, r.pressure),
+            ("the speed", "m/s", q.vx, (self.vxlow, None)),
+        ];
+        for (what, unit, v, (lo, hi)) in inputs {
+            let below = lo.is_some_and(|lo| v < lo);
+            let above = hi.is_some_and(|hi| v > hi);
+            if !v.is_finite() || below || above {
+                let range = match (lo, hi) {
+                    (Some(lo), Some(hi)) => format!("[{}, {}]", num(lo), num(hi)),
+                    (Some(lo), None) => format!("at least {}", num(lo)),
+                    (None, Some(hi)) => format!("at most {}", num(hi)),
+                    (None, None) => "finite".into(),
+                };
+                return Err(Error::Argument(format!(
+                    "{what} {} {unit} is outside the file's range {range} {unit}",
+                    num(v)
+                )));
+            }
+        }
+        if q.fz <= 0.0 {
+            return Err(Error::Argument(format!(
+                "the load Fz must be positive (got {} N)",
+                num(q.fz)
+            )));
+        }
+        if q.p <= 0.0 {
+            return Err(Error::Argument(format!(
+                "the pressure must be positive (got {} Pa)",
+                num(q.p)
+            )));
+        }
+        Ok(())
+    }
 }

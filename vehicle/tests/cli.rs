@@ -372,3 +372,127 @@ proptest! {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// `handling tyre`: the reference table's first point through the CLI, its
+/// exact JSON keys, the plots, and bad input refused with one line.
+#[test]
+fn tyre_evaluates_an_operating_point() {
+    let tir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/mf61/MagicFormula61_Parameters.tir"
+    );
+    let base = [
+        "tyre", "--tir", tir, "--fz", "3376", "--kappa", "-0.15", "--alpha", "-0.2", "--gamma", "0",
+    ];
+    let o = handling(&[&base[..], &["--json"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for (key, want) in [
+        ("Fx", -2136.149946154095),
+        ("Fy", 2500.913894365061),
+        ("Mz", 3.8252410373263657),
+        ("Fx0", -3880.5084844768035),
+        ("Fy0", 3571.7543620238425),
+        ("Mz0", 1.1634294097293465),
+    ] {
+        let got = v[key].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs() + 1e-6,
+            "{key}: {got} vs {want}"
+        );
+    }
+    let d = &v["derivatives"];
+    for (key, want) in [
+        ("dFy_dalpha", -3253.294855835878),
+        ("dFy_dFz", 0.6947474760358354),
+        ("dFx_dkappa", 9998.47973869056),
+        ("dFy_dPKY1", 10.50852611562924),
+        ("dFy_dPDY1", 2563.3982295379133),
+        ("dFy_dPCY1", -596.511696290265),
+        ("dFy_dPEY1", 148.4676407620559),
+    ] {
+        let got = d[key].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs() + 1e-6,
+            "{key}: {got} vs {want}"
+        );
+    }
+    // Readable text, and the plots.
+    let dir = std::env::temp_dir().join(format!("adrift-tyre-{}", std::process::id()));
+    let o = handling(&[&base[..], &["--plot", dir.to_str().unwrap()]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("Fy 2500.91 N"), "{}", stdout(&o));
+    for f in adrift_vehicle::plots::TYRE_FILES {
+        let svg = std::fs::read_to_string(dir.join(f)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.len() > 5000, "{f}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    // Bad input: one line, exit 2.
+    for (args, needle) in [
+        (
+            vec![
+                "tyre", "--tir", tir, "--fz", "30000", "--kappa", "0", "--alpha", "0", "--gamma",
+                "0",
+            ],
+            "outside the file's range",
+        ),
+        (
+            vec![
+                "tyre", "--tir", tir, "--fz", "4000", "--kappa", "0", "--alpha", "2", "--gamma",
+                "0",
+            ],
+            "slip angle",
+        ),
+        (
+            vec![
+                "tyre", "--tir", tir, "--fz", "4000", "--kappa", "0", "--alpha", "0", "--gamma",
+                "0", "--vx", "0.5",
+            ],
+            "speed",
+        ),
+        (
+            vec![
+                "tyre", "--tir", tir, "--fz", "nan", "--kappa", "0", "--alpha", "0", "--gamma", "0",
+            ],
+            "load",
+        ),
+        (
+            vec![
+                "tyre",
+                "--tir",
+                "/nonexistent.tir",
+                "--fz",
+                "4000",
+                "--kappa",
+                "0",
+                "--alpha",
+                "0",
+                "--gamma",
+                "0",
+            ],
+            "/nonexistent.tir",
+        ),
+        (
+            vec![
+                "tyre",
+                "--tir",
+                "/dev/zero",
+                "--fz",
+                "4000",
+                "--kappa",
+                "0",
+                "--alpha",
+                "0",
+                "--gamma",
+                "0",
+            ],
+            "not a regular file",
+        ),
+    ] {
+        let o = handling(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "`{needle}` not in {err}");
+    }
+}

@@ -82,6 +82,44 @@ enum Command {
     Limit(LimitArgs),
     /// Print the built-in sedan as a vehicle file (a template for your own).
     Vehicle,
+    /// One operating point of an MF 6.1 tyre (.tir file): forces, moment and derivatives.
+    Tyre(TyreArgs),
+}
+
+#[derive(Args, Debug)]
+struct TyreArgs {
+    /// A Magic Formula 6.1 tyre property file (.tir, FITTYP = 61).
+    #[arg(long, value_name = "FILE")]
+    tir: PathBuf,
+    /// The vertical load, N (inside the file's FZMIN–FZMAX).
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
+    fz: f64,
+    /// Longitudinal slip κ (inside KPUMIN–KPUMAX).
+    #[arg(long, value_name = "K", allow_hyphen_values = true)]
+    kappa: f64,
+    /// Slip angle, rad (inside ALPMIN–ALPMAX).
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true)]
+    alpha: f64,
+    /// Inclination (camber) angle, rad (inside CAMMIN–CAMMAX).
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true)]
+    gamma: f64,
+    /// Forward speed of the contact centre, m/s (at least the file's VXLOW).
+    #[arg(
+        long,
+        value_name = "M_S",
+        default_value_t = 16.7,
+        allow_hyphen_values = true
+    )]
+    vx: f64,
+    /// Inflation pressure, Pa; the file's INFLPRES if omitted, else NOMPRES.
+    #[arg(long, value_name = "PA", allow_hyphen_values = true)]
+    pressure: Option<f64>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Also draw the file's Fy–α, Fx–κ and friction-ellipse curves into DIR.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -485,7 +523,58 @@ fn run(cli: Cli) -> Result<(), Error> {
             say_raw!("{}", Vehicle::sedan().to_toml());
             Ok(())
         }
+        Some(Command::Tyre(a)) => tyre(&a),
     }
+}
+
+fn tyre(a: &TyreArgs) -> Result<(), Error> {
+    let file = adrift_vehicle::tir::load(&a.tir)?;
+    let q = adrift_vehicle::mf61::Point {
+        fz: a.fz,
+        kappa: a.kappa,
+        alpha: a.alpha,
+        gamma: a.gamma,
+        vx: a.vx,
+        p: a.pressure.unwrap_or(file.pressure()),
+    };
+    file.check_point(&q)?;
+    let out = json::TyreJson::new(&file.mf61, &q);
+    let numbers = [out.Fx, out.Fy, out.Mz, out.Fx0, out.Fy0, out.Mz0];
+    if numbers.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Argument(
+            "the tyre's forces are not finite at this point: check the file's coefficients".into(),
+        ));
+    }
+    let files = match &a.plot {
+        Some(dir) => plots::write_tyre(&file, &q, dir)?,
+        None => Vec::new(),
+    };
+    if a.json {
+        return print_json(&out);
+    }
+    say!(
+        "MF 6.1 at Fz {} N, κ {}, α {} rad, γ {} rad, {} m/s, {} Pa: Fx {} N, Fy {} N, Mz {} N m \
+         (pure slip: Fx0 {} N, Fy0 {} N, Mz0 {} N m); dFy/dα {} N/rad, dFy/dFz {}, dFx/dκ {} N",
+        num(q.fz),
+        num(q.kappa),
+        num(q.alpha),
+        num(q.gamma),
+        num(q.vx),
+        num(q.p),
+        num(out.Fx),
+        num(out.Fy),
+        num(out.Mz),
+        num(out.Fx0),
+        num(out.Fy0),
+        num(out.Mz0),
+        num(out.derivatives.dFy_dalpha),
+        num(out.derivatives.dFy_dFz),
+        num(out.derivatives.dFx_dkappa)
+    );
+    for f in files {
+        say!("wrote {}", f.display());
+    }
+    Ok(())
 }
 
 fn study(a: &StudyArgs) -> Result<(), Error> {
