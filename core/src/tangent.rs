@@ -62,7 +62,11 @@ pub trait Tangent: Copy {
     fn dot(&self, other: &Self) -> f64;
     /// Writes the `DIM` scalars into `out` (length `DIM`), in declaration order.
     fn write_flat(&self, out: &mut [f64]);
-    /// Reads a value from `DIM` scalars written by `write_flat`.
+    /// Reads a value from `DIM` scalars written by `write_flat`. Passive
+    /// fields (`bool`s, integers, fieldless enums) have no scalar and come
+    /// back as their zero: to perturb a value that has them, accumulate a
+    /// tangent onto a copy (`q.accumulate(&dir)`) rather than `read_flat`
+    /// its perturbed scalars.
     fn read_flat(src: &[f64]) -> Self;
     /// Pushes the `DIM` scalar names, e.g. `prefix.b`, `prefix[0]`.
     fn names(prefix: &str, out: &mut Vec<String>);

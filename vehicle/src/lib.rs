@@ -22,6 +22,7 @@
 //! ```
 
 pub mod design;
+pub mod double_track;
 pub mod error;
 pub mod file;
 pub mod json;
