@@ -23,6 +23,7 @@
 
 pub mod design;
 pub mod double_track;
+pub mod double_track_file;
 pub mod error;
 pub mod file;
 pub mod json;
