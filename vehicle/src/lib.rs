@@ -21,6 +21,7 @@
 //! assert!(dx[0] > 0.0 && dx[1] > 0.0);
 //! ```
 
+pub mod circular;
 pub mod design;
 pub mod double_track;
 pub mod double_track_file;
