@@ -41,7 +41,7 @@ fn jacobian(x: [f64; 2], d: f64, car: &Vehicle) -> Mat {
 
 fn solve(m: &Mat, b: [f64; 2]) -> Option<[f64; 2]> {
     let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-    if !(det.abs() > 0.0) || !det.is_finite() {
+    if det == 0.0 || !det.is_finite() {
         return None;
     }
     Some([
