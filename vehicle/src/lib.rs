@@ -34,6 +34,7 @@ pub mod manoeuvre;
 pub mod mf61;
 pub mod output;
 pub mod plots;
+pub mod sine_dwell;
 pub mod single_track;
 pub mod study;
 pub mod tir;

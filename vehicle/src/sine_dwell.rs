@@ -1,0 +1,275 @@
+//! FMVSS 126 / UN R140 sine with dwell on the single-track car, with the
+//! gradient of every criterion's margin with respect to every vehicle
+//! parameter.
+//!
+//! - The amplitude `A`: the steering-wheel angle that holds 0.3 g on the
+//!   steady circle at 80 km/h (the slowly increasing steer's quasi-steady
+//!   reading, here the exact steady state, [`crate::circular`]).
+//! - The series: 1.5 A, 2 A, … (steps of 0.5 A) up to max(6.5 A, 270°),
+//!   each capped at 300°; a 0.7 Hz sine with a 500 ms dwell at its second
+//!   peak, steering-wheel angle = road-wheel angle × `steer_ratio`.
+//! - Per run: the yaw-rate ratios at 1.0 s and 1.75 s after completion of
+//!   steer (COS) against the peak yaw rate after the reversal (limits 35 %
+//!   and 20 %), and the lateral displacement 1.07 s after the start of
+//!   steer (at least 1.83 m for a car under 3 500 kg, in the runs from 5 A
+//!   up). Margins are limit −
+//!   ratio and displacement − 1.83 m (positive: passes).
+//! - The peak and the times after COS are events of the run (the peak: the
+//!   yaw acceleration crossing zero), the displacement a dense output; each
+//!   margin's gradient is one `adjoint_events`.
+//!
+//! The displacement integrates `ẏ = U sin ψ + v cos ψ`, `ψ̇ = r` beside the
+//! car's `[v, r]`.
+
+use crate::GRAVITY;
+use crate::circular::at_lateral_accel;
+use crate::error::{Error, num};
+use crate::manoeuvre::Settings;
+use crate::single_track::{self, Vehicle};
+use adrift::ode::input::SineWithDwell;
+use adrift::ode::{Direction, Event, adjoint_events, simulate_events};
+use adrift::{Tangent, differentiable, event, rhs};
+
+/// The car under a (road-wheel) sine with dwell.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct Dwell {
+    pub car: Vehicle,
+    pub steer: SineWithDwell,
+}
+
+/// `[v̇, ṙ, ψ̇, ẏ]`.
+#[differentiable]
+pub fn dwell(t: f64, x: [f64; 4], p: &Dwell) -> [f64; 4] {
+    let f = single_track::rhs([x[0], x[1]], p.steer.at(t), &p.car);
+    [
+        f[0],
+        f[1],
+        x[1],
+        p.car.speed * x[2].sin() + x[0] * x[2].cos(),
+    ]
+}
+
+#[differentiable]
+pub fn dwell_breaks(p: &Dwell) -> [f64; 4] {
+    p.steer.breakpoints()
+}
+rhs!(pub DwellModel = dwell; 4, Dwell; breakpoints = dwell_breaks);
+
+/// The yaw acceleration: its rising zeros are the yaw rate's minima.
+#[differentiable]
+pub fn yaw_acceleration(t: f64, x: [f64; 4], p: &Dwell) -> f64 {
+    let f = dwell(t, x, p);
+    f[1]
+}
+event!(pub YawMinimum = yaw_acceleration; 4, Dwell);
+
+/// One second after completion of steer.
+#[differentiable]
+pub fn after_cos_1(t: f64, _x: [f64; 4], p: &Dwell) -> f64 {
+    let b = p.steer.breakpoints();
+    t - b[3] - 1.0
+}
+event!(pub AfterCos1 = after_cos_1; 4, Dwell);
+
+/// 1.75 s after completion of steer.
+#[differentiable]
+pub fn after_cos_175(t: f64, _x: [f64; 4], p: &Dwell) -> f64 {
+    let b = p.steer.breakpoints();
+    t - b[3] - 1.75
+}
+event!(pub AfterCos175 = after_cos_175; 4, Dwell);
+
+/// The test's limits.
+pub const RATIO_1S: f64 = 0.35;
+pub const RATIO_175S: f64 = 0.20;
+pub const DISPLACEMENT: f64 = 1.83;
+/// The test speed, m/s (80 km/h).
+pub const SPEED: f64 = 80.0 / 3.6;
+
+/// One run of the series.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Run {
+    /// Steering-wheel amplitude, rad.
+    pub amplitude: f64,
+    pub peak_yaw_rate: f64,
+    pub ratio_1s: f64,
+    pub ratio_175s: f64,
+    /// Lateral displacement 1.07 s after the start of steer, m.
+    pub displacement: f64,
+    /// `0.35 − ratio_1s`, `0.20 − ratio_175s`, `displacement − 1.83` and
+    /// their gradients with respect to the vehicle's parameters.
+    pub margins: [f64; 3],
+    pub d_margins: [Vehicle; 3],
+    /// Which criteria apply: the displacement only from 5 A up (set by
+    /// [`series`]; a lone [`run`] applies all three).
+    pub applies: [bool; 3],
+}
+
+impl Run {
+    /// Every applicable margin is at least 0.
+    pub fn passes(&self) -> bool {
+        (self.margins.iter().zip(&self.applies)).all(|(&m, &a)| !a || m >= 0.0)
+    }
+}
+
+/// The series' runs, and `A`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// The steering-wheel angle giving 0.3 g on the steady circle, rad.
+    pub amplitude_03g: f64,
+    pub runs: Vec<Run>,
+}
+
+impl Series {
+    /// The smallest margin of the series: `(run, criterion, margin,
+    /// gradient)` — what most improves the worst margin is its gradient's
+    /// largest entry.
+    pub fn worst(&self) -> Option<(usize, usize, f64, Vehicle)> {
+        let mut worst: Option<(usize, usize, f64, Vehicle)> = None;
+        for (i, r) in self.runs.iter().enumerate() {
+            for c in (0..3).filter(|&c| r.applies[c]) {
+                if worst.is_none_or(|w| r.margins[c] < w.2) {
+                    worst = Some((i, c, r.margins[c], r.d_margins[c]));
+                }
+            }
+        }
+        worst
+    }
+}
+
+/// One run at steering-wheel amplitude `amplitude` (rad), the car at 80 km/h.
+pub fn run(
+    car: &Vehicle,
+    amplitude: f64,
+    steer_ratio: f64,
+    settings: &Settings,
+) -> Result<Run, Error> {
+    let car = Vehicle {
+        speed: SPEED,
+        ..*car
+    };
+    car.validate()?;
+    let steer = SineWithDwell::fmvss126(amplitude / steer_ratio)
+        .map_err(|e| Error::Argument(e.to_string()))?;
+    let p = Dwell { car, steer };
+    let cos = steer.breakpoints()[3];
+    let opts = adrift::ode::Options {
+        rtol: settings.rtol,
+        atol: settings.atol,
+        max_steps: settings.max_steps,
+        ..Default::default()
+    };
+    let events = [
+        Event::new(&YawMinimum, Direction::Rising),
+        Event::new(&AfterCos1, Direction::Rising),
+        Event::terminal(&AfterCos175, Direction::Rising),
+    ];
+    let t_disp = steer.t0 + 1.07;
+    let sol = simulate_events(
+        &DwellModel,
+        (0.0, cos + 3.0),
+        [0.0; 4],
+        &p,
+        adrift::ode::Method::Dopri5,
+        &opts,
+        &[t_disp],
+        &events,
+    )
+    .map_err(Error::solver("sine with dwell"))?;
+    // The peak after the reversal: the first yaw-rate minimum below zero
+    // (the steer goes left first).
+    let peak = (sol.events.iter())
+        .position(|h| h.event == 0 && h.x[1] < 0.0 && h.t < cos + 1.0)
+        .ok_or_else(|| Error::Argument("no yaw-rate peak after the steer reversal".into()))?;
+    let i1 = sol
+        .events
+        .iter()
+        .position(|h| h.event == 1)
+        .ok_or_else(|| Error::Argument("the run ended early".into()))?;
+    let i2 = sol.events.len() - 1;
+    let rp = sol.events[peak].x[1];
+    let (r1, r2) = (sol.events[i1].x[1], sol.events[i2].x[1]);
+    let (q1, q2) = (r1 / rp, r2 / rp);
+    let y = sol.outputs[0][3];
+    let n = sol.events.len();
+    let gradient = |bar_events: Vec<(f64, [f64; 4])>, bar_end: [f64; 4], bar_out: [f64; 4]| {
+        adjoint_events(
+            &DwellModel,
+            &events,
+            &sol,
+            &p,
+            bar_end,
+            &[bar_out],
+            &bar_events,
+        )
+        .map(|g| g.p.car)
+        .map_err(Error::solver("sine-with-dwell adjoint"))
+    };
+    let ratio_margin = |i: usize, q: f64, terminal: bool| {
+        // margin = limit − r_i / r_p.
+        let mut bar = vec![(0.0, [0.0; 4]); n];
+        bar[peak].1[1] = q / rp;
+        let mut end = [0.0; 4];
+        if terminal {
+            end[1] = -1.0 / rp;
+        } else {
+            bar[i].1[1] = -1.0 / rp;
+        }
+        gradient(bar, end, [0.0; 4])
+    };
+    let d1 = ratio_margin(i1, q1, false)?;
+    let d2 = ratio_margin(i2, q2, true)?;
+    let d3 = gradient(vec![(0.0, [0.0; 4]); n], [0.0; 4], [0.0, 0.0, 0.0, 1.0])?;
+    let margins = [RATIO_1S - q1, RATIO_175S - q2, y - DISPLACEMENT];
+    crate::manoeuvre::check_finite("a sine-with-dwell margin", &margins)?;
+    Ok(Run {
+        amplitude,
+        peak_yaw_rate: rp,
+        ratio_1s: q1,
+        ratio_175s: q2,
+        displacement: y,
+        margins,
+        d_margins: [d1, d2, d3],
+        applies: [true; 3],
+    })
+}
+
+/// The whole series for `car` (its speed is set to 80 km/h).
+///
+/// ```no_run
+/// use adrift_vehicle::{manoeuvre::Settings, single_track::Vehicle, sine_dwell::series};
+/// let s = series(&Vehicle::sedan(), 16.0, &Settings::default()).unwrap();
+/// let (run, criterion, margin, gradient) = s.worst().unwrap();
+/// println!("worst margin {margin} (run {run}, criterion {criterion}); d/d yaw_inertia {}", gradient.yaw_inertia);
+/// ```
+pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Series, Error> {
+    if !(steer_ratio.is_finite() && (1.0..=50.0).contains(&steer_ratio)) {
+        return Err(Error::Argument(format!(
+            "the steering ratio must be in [1, 50] (got {})",
+            num(steer_ratio)
+        )));
+    }
+    let fast = Vehicle {
+        speed: SPEED,
+        ..*car
+    };
+    let a = at_lateral_accel(&fast, 0.3 * GRAVITY)?.steer * steer_ratio;
+    let top = (6.5 * a).max(270f64.to_radians());
+    let cap = 300f64.to_radians();
+    let mut runs = Vec::new();
+    let mut k = 1.5;
+    while k * a <= top + 1e-12 && runs.len() < 100 {
+        let mut r = run(car, (k * a).min(cap), steer_ratio, settings)?;
+        // The displacement criterion applies from 5 A up.
+        r.applies[2] = k >= 5.0;
+        runs.push(r);
+        if k * a >= cap {
+            break;
+        }
+        k += 0.5;
+    }
+    Ok(Series {
+        amplitude_03g: a,
+        runs,
+    })
+}

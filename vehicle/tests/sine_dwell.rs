@@ -1,0 +1,67 @@
+//! FMVSS 126 sine with dwell: a run's margins against central differences
+//! of re-runs, and the series on the sedan.
+
+use adrift::Tangent;
+use adrift_vehicle::manoeuvre::Settings;
+use adrift_vehicle::sine_dwell::{run, series};
+use adrift_vehicle::single_track::Vehicle;
+
+fn settings() -> Settings {
+    Settings {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Settings::default()
+    }
+}
+
+#[test]
+fn margin_gradients_match_central_differences_of_re_runs() {
+    let car = Vehicle::sedan();
+    let amp = 120f64.to_radians();
+    let r = run(&car, amp, 16.0, &settings()).unwrap();
+    assert!(r.peak_yaw_rate < 0.0 && r.displacement > 0.0, "{r:?}");
+    let flat = adrift::flatten(&car);
+    for (j, name) in adrift::names::<Vehicle>("").iter().enumerate() {
+        if name == "speed" {
+            continue; // the test sets its own speed
+        }
+        let h = 1e-5 * flat[j].abs();
+        let at = |e: f64| {
+            let mut v = flat.clone();
+            v[j] += e;
+            run(&Vehicle::read_flat(&v), amp, 16.0, &settings())
+                .unwrap()
+                .margins
+        };
+        let (a, b) = (at(h), at(-h));
+        for c in 0..3 {
+            let fd = (a[c] - b[c]) / (2.0 * h);
+            let ad = adrift::flatten(&r.d_margins[c])[j];
+            let tol = 1e-5 * ad.abs() + 1e-8 / flat[j].abs();
+            assert!(
+                (fd - ad).abs() <= tol,
+                "{name}, margin {c}: fd {fd} vs {ad}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_series_on_the_sedan() {
+    let s = series(&Vehicle::sedan(), 16.0, &Settings::default()).unwrap();
+    assert!(s.amplitude_03g > 0.0 && s.runs.len() >= 6);
+    let (i, c, m, g) = s.worst().unwrap();
+    let mut ranked: Vec<(String, f64)> = adrift::names::<Vehicle>("")
+        .into_iter()
+        .zip(adrift::flatten(&g))
+        .collect();
+    ranked.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    eprintln!(
+        "sedan: A = {:.1}°, {} runs, all pass: {}; worst margin {m:.4} (run {i} at {:.0}°, criterion {c}); largest gradient entries {:?}",
+        s.amplitude_03g.to_degrees(),
+        s.runs.len(),
+        s.runs.iter().all(|r| r.passes()),
+        s.runs[i].amplitude.to_degrees(),
+        &ranked[..3]
+    );
+}
