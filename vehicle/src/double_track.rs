@@ -121,6 +121,32 @@ impl DoubleTrack {
         }
     }
 
+    /// The single-track car of its yaw-plane figures (mass, inertia, axle
+    /// positions, speed, simple tyres), for the single-track manoeuvres;
+    /// `None` with an MF 6.1 tyre.
+    ///
+    /// ```
+    /// use adrift_vehicle::double_track::DoubleTrack;
+    /// use adrift_vehicle::single_track::Vehicle;
+    /// let car = Vehicle::sedan();
+    /// assert_eq!(DoubleTrack::from_single(&car).yaw_plane(), Some(car));
+    /// ```
+    pub fn yaw_plane(&self) -> Option<Vehicle> {
+        if self.front.mf || self.rear.mf {
+            return None;
+        }
+        Some(Vehicle {
+            mass: self.mass,
+            yaw_inertia: self.yaw_inertia,
+            lf: self.lf,
+            lr: self.lr,
+            speed: self.speed,
+            front_tyre: self.front.simple,
+            rear_tyre: self.rear.simple,
+            rear_scale: 1.0,
+        })
+    }
+
     /// [`DoubleTrack::from_single`] with roll, load transfer and 1.55 m
     /// tracks switched on.
     pub fn with_roll(car: &Vehicle) -> Self {

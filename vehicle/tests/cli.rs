@@ -496,3 +496,54 @@ fn tyre_evaluates_an_operating_point() {
         assert!(err.contains(needle), "`{needle}` not in {err}");
     }
 }
+
+/// The standard tests as subcommands: JSON with gradients, text, and bad
+/// input refused with one line.
+#[test]
+fn standard_test_subcommands() {
+    let o = handling(&["steady-state-circular", "--ay", "1,4", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    assert!(
+        v[1]["d_understeer_gradient"]["rear_tyre.b"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    let o = handling(&["frequency-response", "--freqs", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v[0]["yaw_rate"]["phase_deg"].as_f64().unwrap() < 0.0);
+    let o = handling(&["sine-with-dwell", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["runs"].as_array().unwrap().len() >= 6 && v["worst"]["gradient"].is_object());
+    let o = handling(&["sine-with-dwell"]);
+    assert!(stdout(&o).contains("worst margin"), "{}", stdout(&o));
+    for (args, needle) in [
+        (
+            vec!["steady-state-circular", "--ay", "100"],
+            "lateral acceleration",
+        ),
+        (
+            vec!["steady-state-circular", "--ay", "12"],
+            "no steady state",
+        ),
+        (vec!["frequency-response", "--freqs", "-1"], "frequency"),
+        (
+            vec!["frequency-response", "--freqs", "1", "--amplitude-deg", "0"],
+            "amplitude",
+        ),
+        (
+            vec!["sine-with-dwell", "--steer-ratio", "0"],
+            "steering ratio",
+        ),
+    ] {
+        let o = handling(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "`{needle}` not in {err}");
+    }
+}

@@ -84,6 +84,59 @@ enum Command {
     Vehicle,
     /// One operating point of an MF 6.1 tyre (.tir file): forces, moment and derivatives.
     Tyre(TyreArgs),
+    /// ISO 4138 constant-speed circle: steer and understeer gradient at a lateral acceleration, with gradients.
+    SteadyStateCircular(CircularArgs),
+    /// ISO 7401 continuous sine: yaw-rate and lateral-acceleration gain and phase per frequency, with gradients.
+    FrequencyResponse(FrequencyArgs),
+    /// FMVSS 126 sine with dwell: the series, its margins and the worst margin's gradient.
+    SineWithDwell(DwellArgs),
+}
+
+#[derive(Args, Debug)]
+struct CircularArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The lateral accelerations, m/s² (comma-separated).
+    #[arg(
+        long,
+        value_name = "AY",
+        value_delimiter = ',',
+        default_value = "1,2,3,4,5,6",
+        allow_hyphen_values = true
+    )]
+    ay: Vec<f64>,
+}
+
+#[derive(Args, Debug)]
+struct FrequencyArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The frequencies, Hz (comma-separated).
+    #[arg(
+        long,
+        value_name = "HZ",
+        value_delimiter = ',',
+        default_value = "0.2,0.5,1,1.5,2",
+        allow_hyphen_values = true
+    )]
+    freqs: Vec<f64>,
+    /// The road-wheel amplitude, degrees.
+    #[arg(
+        long,
+        value_name = "D",
+        default_value_t = 0.5,
+        allow_hyphen_values = true
+    )]
+    amplitude_deg: f64,
+}
+
+#[derive(Args, Debug)]
+struct DwellArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Steering-wheel angle over road-wheel angle.
+    #[arg(long, default_value_t = 16.0, allow_hyphen_values = true)]
+    steer_ratio: f64,
 }
 
 #[derive(Args, Debug)]
@@ -524,7 +577,182 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Some(Command::Tyre(a)) => tyre(&a),
+        Some(Command::SteadyStateCircular(a)) => circular_cmd(&a),
+        Some(Command::FrequencyResponse(a)) => frequency_cmd(&a),
+        Some(Command::SineWithDwell(a)) => dwell_cmd(&a),
     }
+}
+
+/// A gradient as `{name: value}`.
+fn gradient_json(g: &Vehicle) -> serde_json::Value {
+    let names = adrift::names::<Vehicle>("");
+    serde_json::Value::Object(
+        names
+            .into_iter()
+            .zip(adrift::flatten(g))
+            .map(|(n, v)| (n, serde_json::json!(v)))
+            .collect(),
+    )
+}
+
+/// The three largest elasticities `g·p` of a gradient, for the text.
+fn largest(g: &Vehicle, car: &Vehicle) -> String {
+    let mut r: Vec<(String, f64)> = (adrift::names::<Vehicle>("").into_iter())
+        .zip(
+            adrift::flatten(g)
+                .iter()
+                .zip(adrift::flatten(car))
+                .map(|(g, v)| g * v),
+        )
+        .collect();
+    r.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    r.iter()
+        .take(3)
+        .map(|(n, e)| format!("{n} {}", num(*e)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
+    let (car, _) = a.common.vehicle()?;
+    if a.ay.is_empty() || a.ay.len() > MAX_POINTS {
+        return Err(Error::Argument(format!(
+            "--ay takes 1 to {MAX_POINTS} values"
+        )));
+    }
+    let points = (a.ay.iter())
+        .map(|&ay| adrift_vehicle::circular::at_lateral_accel(&car, ay))
+        .collect::<Result<Vec<_>, _>>()?;
+    if a.common.json {
+        let v: Vec<_> = points
+            .iter()
+            .map(|p| {
+                serde_json::json!({
+                    "lateral_accel": p.lateral_accel,
+                    "steer_deg": p.steer.to_degrees(),
+                    "sideslip_deg": (p.lateral_velocity / car.speed).atan().to_degrees(),
+                    "understeer_gradient": p.understeer_gradient,
+                    "d_steer": gradient_json(&p.d_steer),
+                    "d_understeer_gradient": gradient_json(&p.d_understeer_gradient),
+                })
+            })
+            .collect();
+        return print_json(&v);
+    }
+    say!(
+        "ISO 4138 constant-speed circle at {} m/s (road-wheel steer):",
+        num(car.speed)
+    );
+    for p in &points {
+        say!(
+            "  a_y {} m/s²: steer {} deg, K_us {} rad/(m/s²); largest elasticities of K_us: {}",
+            num(p.lateral_accel),
+            num(p.steer.to_degrees()),
+            num(p.understeer_gradient),
+            largest(&p.d_understeer_gradient, &car)
+        );
+    }
+    Ok(())
+}
+
+fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
+    let (car, _) = a.common.vehicle()?;
+    if a.freqs.is_empty() || a.freqs.len() > 1000 {
+        return Err(Error::Argument("--freqs takes 1 to 1000 values".into()));
+    }
+    let s = a.common.settings();
+    let points = (a.freqs.iter())
+        .map(|&f| {
+            adrift_vehicle::frequency::frequency_point(&car, a.amplitude_deg.to_radians(), f, &s)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if a.common.json {
+        let r = |x: &adrift_vehicle::frequency::Response| {
+            serde_json::json!({
+                "gain": x.gain, "phase_deg": x.phase.to_degrees(),
+                "d_gain": gradient_json(&x.d_gain), "d_phase": gradient_json(&x.d_phase),
+            })
+        };
+        let v: Vec<_> = points
+            .iter()
+            .map(|p| serde_json::json!({"frequency": p.frequency, "yaw_rate": r(&p.yaw_rate), "lateral_accel": r(&p.lateral_accel)}))
+            .collect();
+        return print_json(&v);
+    }
+    say!(
+        "ISO 7401 continuous sine, {}° road wheel, {} m/s:",
+        num(a.amplitude_deg),
+        num(car.speed)
+    );
+    for p in &points {
+        say!(
+            "  {} Hz: yaw-rate gain {} 1/s, phase {} deg; a_y gain {} (m/s²)/rad, phase {} deg; largest elasticities of the yaw phase: {}",
+            num(p.frequency),
+            num(p.yaw_rate.gain),
+            num(p.yaw_rate.phase.to_degrees()),
+            num(p.lateral_accel.gain),
+            num(p.lateral_accel.phase.to_degrees()),
+            largest(&p.yaw_rate.d_phase, &car)
+        );
+    }
+    Ok(())
+}
+
+fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
+    let (car, _) = a.common.vehicle()?;
+    let s = adrift_vehicle::sine_dwell::series(&car, a.steer_ratio, &a.common.settings())?;
+    let worst = s.worst();
+    if a.common.json {
+        let runs: Vec<_> = s
+            .runs
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "amplitude_deg": r.amplitude.to_degrees(),
+                    "ratio_1s": r.ratio_1s, "ratio_175s": r.ratio_175s, "displacement": r.displacement,
+                    "margins": r.margins, "applies": r.applies, "passes": r.passes(),
+                    "d_margins": r.d_margins.iter().map(gradient_json).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        return print_json(&serde_json::json!({
+            "amplitude_03g_deg": s.amplitude_03g.to_degrees(),
+            "runs": runs,
+            "passes": s.runs.iter().all(|r| r.passes()),
+            "worst": worst.map(|(i, c, m, g)| serde_json::json!({"run": i, "criterion": c, "margin": m, "gradient": gradient_json(&g)})),
+        }));
+    }
+    say!(
+        "FMVSS 126 sine with dwell at 80 km/h, steer ratio {}: A = {} deg (0.3 g), {} runs",
+        num(a.steer_ratio),
+        num(s.amplitude_03g.to_degrees()),
+        s.runs.len()
+    );
+    for r in &s.runs {
+        say!(
+            "  {} deg: ratio at 1 s {} (≤ 0.35), at 1.75 s {} (≤ 0.20), displacement {} m{}: {}",
+            num(r.amplitude.to_degrees()),
+            num(r.ratio_1s),
+            num(r.ratio_175s),
+            num(r.displacement),
+            if r.applies[2] { " (≥ 1.83)" } else { "" },
+            if r.passes() { "pass" } else { "FAIL" }
+        );
+    }
+    if let Some((i, c, m, g)) = worst {
+        let what = [
+            "the ratio at 1 s",
+            "the ratio at 1.75 s",
+            "the displacement",
+        ][c];
+        say!(
+            "  worst margin {} ({what}, run at {} deg); largest elasticities: {}",
+            num(m),
+            num(s.runs[i].amplitude.to_degrees()),
+            largest(&g, &car)
+        );
+    }
+    Ok(())
 }
 
 fn tyre(a: &TyreArgs) -> Result<(), Error> {
