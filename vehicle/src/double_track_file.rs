@@ -27,7 +27,6 @@ use crate::file::MAX_FILE_BYTES;
 use crate::mf61::Mf61;
 use crate::tyre::Tyre;
 use adrift::Tangent;
-use std::io::Read;
 use std::path::Path;
 
 /// The physical range of every double-track value (`key`, low, high, as
@@ -172,23 +171,7 @@ impl DoubleTrack {
 
     /// Reads a version-2 vehicle file (a regular file of at most 64 KiB).
     pub fn load(path: &Path) -> Result<DoubleTrack, Error> {
-        let io = |reason: String| Error::Io {
-            path: path.to_path_buf(),
-            reason,
-        };
-        let meta = std::fs::metadata(path).map_err(|e| io(e.to_string()))?;
-        if !meta.is_file() {
-            return Err(io("not a regular file".into()));
-        }
-        let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
-        let mut bytes = Vec::new();
-        file.take(MAX_FILE_BYTES + 1)
-            .read_to_end(&mut bytes)
-            .map_err(|e| io(e.to_string()))?;
-        if bytes.len() as u64 > MAX_FILE_BYTES {
-            return Err(io("larger than 64 KiB: not a vehicle file".into()));
-        }
-        let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))?;
+        let text = crate::file::read_bounded(path, MAX_FILE_BYTES, "a vehicle file")?;
         let dir = path.parent().unwrap_or(Path::new("."));
         DoubleTrack::from_toml(&text, &path.display().to_string(), dir)
     }

@@ -111,27 +111,7 @@ impl Vehicle {
     /// assert_eq!(device.to_string(), "/dev/zero: not a regular file");
     /// ```
     pub fn load(path: &Path) -> Result<Vehicle, Error> {
-        let io = |reason: String| Error::Io {
-            path: path.to_path_buf(),
-            reason,
-        };
-        // Look before opening: opening a FIFO blocks until a writer comes.
-        let meta = std::fs::metadata(path).map_err(|e| io(e.to_string()))?;
-        if !meta.is_file() {
-            return Err(io("not a regular file".into()));
-        }
-        let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
-        let mut bytes = Vec::new();
-        file.take(MAX_FILE_BYTES + 1)
-            .read_to_end(&mut bytes)
-            .map_err(|e| io(e.to_string()))?;
-        if bytes.len() as u64 > MAX_FILE_BYTES {
-            return Err(io(format!(
-                "larger than {} KiB: not a vehicle file",
-                MAX_FILE_BYTES / 1024
-            )));
-        }
-        let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))?;
+        let text = read_bounded(path, MAX_FILE_BYTES, "a vehicle file")?;
         Vehicle::from_toml(&text, &path.display().to_string())
     }
 
@@ -201,4 +181,27 @@ impl Vehicle {
 
 fn line_of(text: &str, offset: usize) -> usize {
     1 + text[..offset.min(text.len())].matches('\n').count()
+}
+
+/// The text of a regular file of at most `max` bytes (`what` it should be
+/// names it in the size error): looked at before it is opened (opening a
+/// FIFO blocks until a writer comes), read bounded, UTF-8 checked.
+pub(crate) fn read_bounded(path: &Path, max: u64, what: &str) -> Result<String, Error> {
+    let io = |reason: String| Error::Io {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| io(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(io("not a regular file".into()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+    let mut bytes = Vec::new();
+    file.take(max + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| io(e.to_string()))?;
+    if bytes.len() as u64 > max {
+        return Err(io(format!("larger than {} KiB: not {what}", max / 1024)));
+    }
+    String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))
 }

@@ -523,22 +523,7 @@ fn clip(s: &str) -> String {
 
 /// Reads a `.tir` file from disk (a regular file of at most 1 MiB).
 pub fn load(path: &std::path::Path) -> Result<TirFile, Error> {
-    let io = |reason: String| Error::Io {
-        path: path.to_path_buf(),
-        reason,
-    };
-    let meta = std::fs::metadata(path).map_err(|e| io(e.to_string()))?;
-    if !meta.is_file() {
-        return Err(io("not a regular file".into()));
-    }
-    if meta.len() > 1 << 20 {
-        return Err(io(format!(
-            "{} bytes: a tyre property file is at most 1 MiB",
-            meta.len()
-        )));
-    }
-    let bytes = std::fs::read(path).map_err(|e| io(e.to_string()))?;
-    let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".into()))?;
+    let text = crate::file::read_bounded(path, 1 << 20, "a tyre property file")?;
     parse(&text, &path.display().to_string())
 }
 
