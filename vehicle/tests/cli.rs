@@ -547,3 +547,28 @@ fn standard_test_subcommands() {
         assert!(err.contains(needle), "`{needle}` not in {err}");
     }
 }
+
+/// A version-2 (double-track) preset is taken by the single-track commands
+/// through its yaw plane, and the report says so.
+#[test]
+fn presets_run_through_their_yaw_plane() {
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
+    let dir = std::env::temp_dir().join(format!("adrift-preset-{}", std::process::id()));
+    let o = handling(&["--vehicle", preset, "--out", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("civic_si.toml (its yaw plane)"),
+        "{}",
+        stdout(&o)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    let o = handling(&[
+        "steady-state-circular",
+        "--vehicle",
+        preset,
+        "--ay",
+        "4",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}

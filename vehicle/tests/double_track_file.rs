@@ -130,3 +130,56 @@ fn what_is_no_double_track_car_is_refused_by_name() {
     assert!(adrift_vehicle::single_track::Vehicle::from_toml(&single, "s").is_ok());
     assert!(DoubleTrack::from_toml(&single, "s", Path::new(".")).is_err());
 }
+
+/// The presets' yaw planes against the reference notes' computed cases
+/// (handling_procedures.md §4.4, from the published parameters): yaw-rate
+/// gain, natural frequency and damping at several speeds, and the
+/// characteristic speed.
+#[test]
+fn the_presets_linear_theory_matches_the_published_cases() {
+    use adrift_vehicle::linear::Linear;
+    let kmh = |v: f64| v / 3.6;
+    let civic = civic_si().yaw_plane().unwrap();
+    for (v, gain, wn, zeta) in [
+        (40.0, 2.903, 9.75, 0.903),
+        (80.0, 2.982, 6.80, 0.647),
+        (120.0, 2.471, 6.10, 0.481),
+    ] {
+        let lin = Linear::of(&adrift_vehicle::single_track::Vehicle {
+            speed: kmh(v),
+            ..civic
+        })
+        .unwrap();
+        assert!(
+            (lin.yaw_rate_gain - gain).abs() < 2e-3 * gain,
+            "{v} km/h: gain {}",
+            lin.yaw_rate_gain
+        );
+        assert!(
+            (lin.natural_frequency.unwrap() - wn).abs() < 1e-2 * wn,
+            "{v}: wn {:?}",
+            lin.natural_frequency
+        );
+        assert!(
+            (lin.damping_ratio.unwrap() - zeta).abs() < 2e-3,
+            "{v}: zeta {:?}",
+            lin.damping_ratio
+        );
+    }
+    let lin = Linear::of(&civic).unwrap();
+    assert!((lin.characteristic_speed.unwrap() * 3.6 - 58.9).abs() < 0.3);
+    let tsx = acura_tsx().yaw_plane().unwrap();
+    let lin = Linear::of(&adrift_vehicle::single_track::Vehicle {
+        speed: kmh(80.0),
+        ..tsx
+    })
+    .unwrap();
+    assert!(
+        (lin.yaw_rate_gain - 3.810).abs() < 2e-3 * 3.810,
+        "{}",
+        lin.yaw_rate_gain
+    );
+    assert!((lin.natural_frequency.unwrap() - 8.20).abs() < 0.02);
+    assert!((lin.damping_ratio.unwrap() - 0.727).abs() < 2e-3);
+    assert!((lin.characteristic_speed.unwrap() * 3.6 - 73.5).abs() < 0.3);
+}

@@ -308,10 +308,27 @@ struct LimitArgs {
 }
 
 impl Common {
+    /// The single-track car: from a single-track file, or the yaw plane of
+    /// a double-track (version 2) file such as `vehicle/presets/*.toml`.
     fn vehicle(&self) -> Result<(Vehicle, String), Error> {
-        match &self.vehicle {
-            Some(path) => Ok((Vehicle::load(path)?, path.display().to_string())),
-            None => Ok((Vehicle::sedan(), "the built-in sedan".into())),
+        let Some(path) = &self.vehicle else {
+            return Ok((Vehicle::sedan(), "the built-in sedan".into()));
+        };
+        let name = path.display().to_string();
+        match Vehicle::load(path) {
+            Ok(car) => Ok((car, name)),
+            Err(single) => match adrift_vehicle::double_track::DoubleTrack::load(path) {
+                Ok(car) => match car.yaw_plane() {
+                    Some(plane) => Ok((plane, format!("{name} (its yaw plane)"))),
+                    None => Err(Error::Argument(format!(
+                        "{name}: a double-track car with an MF 6.1 tyre has no single-track yaw plane \
+                         for this command"
+                    ))),
+                },
+                // Not a version-2 file either: the single-track reading's error.
+                Err(_) if !is_version_2(path) => Err(single),
+                Err(e) => Err(e),
+            },
         }
     }
 
@@ -886,4 +903,12 @@ fn fail(msg: &str) -> ExitCode {
     use std::io::Write as _;
     let _ = writeln!(std::io::stderr(), "handling: {}", one_line(msg));
     ExitCode::from(2)
+}
+
+/// Whether the file says `version = 2` (a double-track vehicle file).
+fn is_version_2(path: &std::path::Path) -> bool {
+    std::fs::read_to_string(path).is_ok_and(|t| {
+        t.lines()
+            .any(|l| l.split('#').next().unwrap_or("").replace(' ', "") == "version=2")
+    })
 }
