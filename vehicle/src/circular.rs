@@ -105,6 +105,15 @@ pub fn at_lateral_accel(car: &Vehicle, ay: f64) -> Result<CircularPoint, Error> 
     }
     let u = car.speed;
     let l = car.lf + car.lr;
+    if l * ay.abs() / (u * u) > 0.5 {
+        return Err(Error::Argument(format!(
+            "{} m/s² at {} m/s is a circle of radius {} m, tighter than the car steers \
+             (its Ackermann angle alone would pass 0.5 rad)",
+            num(ay),
+            num(u),
+            num(u * u / ay.abs())
+        )));
+    }
     // Newton on δ for U r*(δ) = a_y, from the linear theory.
     let lin = crate::linear::Linear::of(car)?;
     let mut d = (l / (u * u) + lin.understeer_gradient) * ay;

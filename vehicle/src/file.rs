@@ -186,7 +186,13 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// The text of a regular file of at most `max` bytes (`what` it should be
 /// names it in the size error): looked at before it is opened (opening a
 /// FIFO blocks until a writer comes), read bounded, UTF-8 checked.
-pub(crate) fn read_bounded(path: &Path, max: u64, what: &str) -> Result<String, Error> {
+///
+/// ```
+/// use adrift_vehicle::file::read_bounded;
+/// let e = read_bounded(std::path::Path::new("/dev/zero"), 100, "a vehicle file").unwrap_err();
+/// assert_eq!(e.to_string(), "/dev/zero: not a regular file");
+/// ```
+pub fn read_bounded(path: &Path, max: u64, what: &str) -> Result<String, Error> {
     let io = |reason: String| Error::Io {
         path: path.to_path_buf(),
         reason,

@@ -180,6 +180,14 @@ pub fn study(s: &Study) -> serde_json::Value {
         "design": s.design,
         "sensitivity": s.sensitivity,
         "limit": s.limit,
+        "standard": s.standard.as_ref().map(|st| serde_json::json!({
+            "iso4138_understeer_gradient_at_4": st.circular.understeer_gradient,
+            "iso7401_yaw_phase_1hz_deg": st.frequency.yaw_rate.phase.to_degrees(),
+            "iso7401_yaw_gain_1hz": st.frequency.yaw_rate.gain,
+            "fmvss126_amplitude_deg": st.dwell.amplitude_03g.to_degrees(),
+            "fmvss126_worst_margin": st.dwell.worst().map(|w| w.2),
+            "fmvss126_passes": st.dwell.runs.iter().all(|r| r.passes()),
+        })),
         "skipped": s.skipped.iter().map(|(k, v)| serde_json::json!({"section": k, "reason": v})).collect::<Vec<_>>(),
     })
 }

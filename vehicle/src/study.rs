@@ -86,8 +86,19 @@ pub struct Study {
     pub sensitivity: Vec<Sensitivity>,
     /// Where the steady gain departs from the linear theory by 5 %.
     pub limit: Option<Limit>,
+    /// The standard tests on the car: ISO 4138 at 4 m/s², ISO 7401 at
+    /// 1 Hz, FMVSS 126 (steer ratio 16).
+    pub standard: Option<Standard>,
     /// Sections that could not be computed for this vehicle, and why.
     pub skipped: Vec<(&'static str, String)>,
+}
+
+/// The study's standard-test section.
+#[derive(Clone, Debug)]
+pub struct Standard {
+    pub circular: crate::circular::CircularPoint,
+    pub frequency: crate::frequency::FrequencyPoint,
+    pub dwell: crate::sine_dwell::Series,
 }
 
 /// The rear scale that mirrors the balance: `K_us(k) = −K_us(car)`.
@@ -209,7 +220,28 @@ impl Study {
                 None
             }
         };
+        let standard = (|| {
+            fn named(what: &'static str) -> impl Fn(Error) -> Error {
+                move |e| Error::Argument(format!("{what}: {e}"))
+            }
+            Ok::<_, Error>(Standard {
+                circular: crate::circular::at_lateral_accel(car, 4.0)
+                    .map_err(named("ISO 4138 at 4 m/s²"))?,
+                frequency: crate::frequency::frequency_point(car, deg(1.0), 1.0, settings)
+                    .map_err(named("ISO 7401 at 1 Hz"))?,
+                dwell: crate::sine_dwell::series(car, 16.0, settings)
+                    .map_err(named("FMVSS 126"))?,
+            })
+        })();
+        let standard = match standard {
+            Ok(s) => Some(s),
+            Err(e) => {
+                skipped.push(("standard tests", e.to_string()));
+                None
+            }
+        };
         Ok(Study {
+            standard,
             vehicle: *car,
             settings: settings.clone(),
             linear,
@@ -556,9 +588,68 @@ impl Study {
                 first.gain, first.x, best.gain, best.x
             );
         }
+        if let Some(st) = &self.standard {
+            let car = &self.vehicle;
+            let _ = writeln!(
+                o,
+                "\n8. Standard tests, with the three largest elasticities of each metric"
+            );
+            let c = &st.circular;
+            let _ = writeln!(
+                o,
+                "   ISO 4138 circle at 4 m/s²: steer {:.3}°, K_us {:.5} rad/(m/s²); {}",
+                c.steer.to_degrees(),
+                c.understeer_gradient,
+                largest(&c.d_understeer_gradient, car)
+            );
+            let f = &st.frequency.yaw_rate;
+            let _ = writeln!(
+                o,
+                "   ISO 7401 sine at 1 Hz, 1°: yaw-rate gain {:.3} 1/s, phase {:.2}°; phase: {}",
+                f.gain,
+                f.phase.to_degrees(),
+                largest(&f.d_phase, car)
+            );
+            let d = &st.dwell;
+            let passes = d.runs.iter().filter(|r| r.passes()).count();
+            match d.worst() {
+                Some((i, c, m, g)) => {
+                    let what = ["ratio at 1 s", "ratio at 1.75 s", "displacement"][c];
+                    let _ = writeln!(
+                        o,
+                        "   FMVSS 126 sine with dwell (ratio 16): A = {:.1}°, {passes} of {} runs pass; worst margin {m:+.3} ({what}, {:.0}°); {}",
+                        d.amplitude_03g.to_degrees(),
+                        d.runs.len(),
+                        d.runs[i].amplitude.to_degrees(),
+                        largest(&g, car)
+                    );
+                }
+                None => {
+                    let _ = writeln!(o, "   FMVSS 126: no run");
+                }
+            }
+        }
         for (section, why) in &self.skipped {
             let _ = writeln!(o, "   skipped {section}: {why}");
         }
         o
     }
+}
+
+/// The three largest elasticities `g·p` of a gradient, as text.
+fn largest(g: &Vehicle, car: &Vehicle) -> String {
+    let mut r: Vec<(String, f64)> = (adrift::names::<Vehicle>("").into_iter())
+        .zip(
+            adrift::flatten(g)
+                .iter()
+                .zip(adrift::flatten(car))
+                .map(|(g, v)| g * v),
+        )
+        .collect();
+    r.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    r.iter()
+        .take(3)
+        .map(|(n, e)| format!("{n} {e:+.3}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

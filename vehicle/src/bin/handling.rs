@@ -315,20 +315,25 @@ impl Common {
             return Ok((Vehicle::sedan(), "the built-in sedan".into()));
         };
         let name = path.display().to_string();
-        match Vehicle::load(path) {
-            Ok(car) => Ok((car, name)),
-            Err(single) => match adrift_vehicle::double_track::DoubleTrack::load(path) {
-                Ok(car) => match car.yaw_plane() {
-                    Some(plane) => Ok((plane, format!("{name} (its yaw plane)"))),
-                    None => Err(Error::Argument(format!(
-                        "{name}: a double-track car with an MF 6.1 tyre has no single-track yaw plane \
-                         for this command"
-                    ))),
-                },
-                // Not a version-2 file either: the single-track reading's error.
-                Err(_) if !is_version_2(path) => Err(single),
-                Err(e) => Err(e),
-            },
+        let text = adrift_vehicle::file::read_bounded(
+            path,
+            adrift_vehicle::file::MAX_FILE_BYTES,
+            "a vehicle file",
+        )?;
+        let version_2 = text
+            .lines()
+            .any(|l| l.split('#').next().unwrap_or("").replace(' ', "") == "version=2");
+        if !version_2 {
+            return Ok((Vehicle::from_toml(&text, &name)?, name));
+        }
+        let dir = path.parent().unwrap_or(std::path::Path::new("."));
+        let car = adrift_vehicle::double_track::DoubleTrack::from_toml(&text, &name, dir)?;
+        match car.yaw_plane() {
+            Some(plane) => Ok((plane, format!("{name} (its yaw plane)"))),
+            None => Err(Error::Argument(format!(
+                "{name}: a double-track car with an MF 6.1 tyre has no single-track yaw plane for \
+                 this command"
+            ))),
         }
     }
 
@@ -903,12 +908,4 @@ fn fail(msg: &str) -> ExitCode {
     use std::io::Write as _;
     let _ = writeln!(std::io::stderr(), "handling: {}", one_line(msg));
     ExitCode::from(2)
-}
-
-/// Whether the file says `version = 2` (a double-track vehicle file).
-fn is_version_2(path: &std::path::Path) -> bool {
-    std::fs::read_to_string(path).is_ok_and(|t| {
-        t.lines()
-            .any(|l| l.split('#').next().unwrap_or("").replace(' ', "") == "version=2")
-    })
 }
