@@ -524,71 +524,87 @@ fn loads(tir: &crate::tir::TirFile) -> [f64; 3] {
     [0.5 * f, f, 1.5 * f]
 }
 
-fn tyre_fy_alpha(tir: &crate::tir::TirFile, q: &crate::mf61::Point, out: &mut String) -> Res {
-    let (lo, hi) = tir.ranges.alpha;
-    let alphas = span(
-        lo.unwrap_or(-0.3).max(-0.3),
-        hi.unwrap_or(0.3).min(0.3),
+/// A pure-slip curve at the three loads: `at(point, x)` places `x` in the
+/// operating point, `pick` takes the force, `x` spans the file's range
+/// (within `±limit`) and is plotted scaled by `shown`.
+#[allow(clippy::too_many_arguments)]
+fn pure_slip(
+    tir: &crate::tir::TirFile,
+    q: &crate::mf61::Point,
+    out: &mut String,
+    range: (Option<f64>, Option<f64>),
+    limit: f64,
+    at: fn(crate::mf61::Point, f64) -> crate::mf61::Point,
+    pick: fn(&crate::mf61::Forces) -> f64,
+    shown: f64,
+    labels: (&str, &str, &str),
+) -> Res {
+    let xs = span(
+        range.0.unwrap_or(-limit).max(-limit),
+        range.1.unwrap_or(limit).min(limit),
         120,
     );
     let curves = loads(tir)
         .iter()
         .map(|&fz| {
-            let p = alphas
-                .iter()
-                .map(|&a| {
-                    let pt = crate::mf61::Point {
-                        fz,
-                        alpha: a,
-                        kappa: 0.0,
-                        ..*q
-                    };
-                    (a.to_degrees(), crate::mf61::forces(&tir.mf61, &pt).fy0)
+            let p = (xs.iter())
+                .map(|&x| {
+                    (
+                        x * shown,
+                        pick(&crate::mf61::forces(
+                            &tir.mf61,
+                            &at(crate::mf61::Point { fz, ..*q }, x),
+                        )),
+                    )
                 })
                 .collect();
             (format!("Fz = {:.0} N", fz), p)
         })
         .collect();
-    tyre_chart(
+    tyre_chart(out, labels.0, labels.1, labels.2, curves)
+}
+
+fn tyre_fy_alpha(tir: &crate::tir::TirFile, q: &crate::mf61::Point, out: &mut String) -> Res {
+    pure_slip(
+        tir,
+        q,
         out,
-        "MF 6.1: lateral force, pure slip",
-        "slip angle α (deg)",
-        "Fy0 (N)",
-        curves,
+        tir.ranges.alpha,
+        0.3,
+        |p, a| crate::mf61::Point {
+            alpha: a,
+            kappa: 0.0,
+            ..p
+        },
+        |f| f.fy0,
+        180.0 / std::f64::consts::PI,
+        (
+            "MF 6.1: lateral force, pure slip",
+            "slip angle α (deg)",
+            "Fy0 (N)",
+        ),
     )
 }
 
 fn tyre_fx_kappa(tir: &crate::tir::TirFile, q: &crate::mf61::Point, out: &mut String) -> Res {
-    let (lo, hi) = tir.ranges.kappa;
-    let kappas = span(
-        lo.unwrap_or(-0.5).max(-0.5),
-        hi.unwrap_or(0.5).min(0.5),
-        120,
-    );
-    let curves = loads(tir)
-        .iter()
-        .map(|&fz| {
-            let p = kappas
-                .iter()
-                .map(|&k| {
-                    let pt = crate::mf61::Point {
-                        fz,
-                        kappa: k,
-                        alpha: 0.0,
-                        ..*q
-                    };
-                    (k, crate::mf61::forces(&tir.mf61, &pt).fx0)
-                })
-                .collect();
-            (format!("Fz = {:.0} N", fz), p)
-        })
-        .collect();
-    tyre_chart(
+    pure_slip(
+        tir,
+        q,
         out,
-        "MF 6.1: longitudinal force, pure slip",
-        "longitudinal slip κ",
-        "Fx0 (N)",
-        curves,
+        tir.ranges.kappa,
+        0.5,
+        |p, k| crate::mf61::Point {
+            kappa: k,
+            alpha: 0.0,
+            ..p
+        },
+        |f| f.fx0,
+        1.0,
+        (
+            "MF 6.1: longitudinal force, pure slip",
+            "longitudinal slip κ",
+            "Fx0 (N)",
+        ),
     )
 }
 
