@@ -135,7 +135,9 @@ pub fn at_lateral_accel(car: &Vehicle, ay: f64) -> Result<CircularPoint, Error> 
     }
     if !done {
         return Err(Error::Argument(format!(
-            "no steady state reaches a lateral acceleration of {} m/s² (beyond the grip limit?)",
+            "found no steady state at a lateral acceleration of {} m/s²: Newton on the steer, from the \
+             linear theory's, left |δ| ≤ 1.5 rad or did not converge (the car may be beyond its grip \
+             limit there)",
             num(ay)
         )));
     }

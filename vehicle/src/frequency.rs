@@ -4,8 +4,9 @@
 //! parameter.
 //!
 //! Each frequency is one run: a sine steer of `amplitude` (road wheel) held
-//! for `settle` periods — long enough for the transient to decay (at least
-//! 3 s) — and then `window` more, over which the response's first Fourier
+//! for `settle` periods — long enough for the transient to decay (25 time
+//! constants of the linear theory's slowest mode, at least 3 s) — and then
+//! `window` more, over which the response's first Fourier
 //! coefficients are the integral costs
 //! `a = (2/T) ∫ y cos ωτ dτ`, `b = (2/T) ∫ y sin ωτ dτ` (τ from the steer's
 //! start; the window's start and the sine's end are breakpoints, so the
@@ -135,8 +136,30 @@ pub fn frequency_point(
             crate::error::num(amplitude)
         )));
     }
-    // Settle for at least 3 s (and 2 periods), then the window.
-    let settle = (3.0 * frequency).ceil().max(2.0);
+    // Settle until the transient has decayed (e^−25 of its size at the
+    // linear theory's slowest decay rate, at least 3 s and 2 periods), then
+    // the window: a lightly damped car would otherwise leave its transient
+    // in the Fourier coefficients.
+    let lin = crate::linear::Linear::of(car)?;
+    let decay = lin
+        .eigenvalues
+        .iter()
+        .map(|e| -e.0)
+        .fold(f64::INFINITY, f64::min);
+    if decay.is_nan() || decay <= 0.0 {
+        return Err(Error::Argument(
+            "the car is not stable going straight (a linear mode grows): it has no frequency response".into(),
+        ));
+    }
+    let settle_time = (25.0 / decay).max(3.0);
+    if settle_time > 600.0 {
+        return Err(Error::Argument(format!(
+            "the car's slowest mode decays at {} 1/s: its transient would take {} s to settle",
+            crate::error::num(decay),
+            crate::error::num(settle_time)
+        )));
+    }
+    let settle = (settle_time * frequency).ceil().max(2.0);
     let cycles = settle + WINDOW_PERIODS;
     let steer =
         Sine::new(0.0, amplitude, frequency, cycles).map_err(|e| Error::Argument(e.to_string()))?;
