@@ -477,8 +477,8 @@ fn checkpointed_gradient_equals_the_full_memory_one() {
     }
 }
 
-/// A breakpoint at or before t0 only picks the first segment; one at t1 is
-/// the last node; several at one time are one node; a NaN is refused.
+/// A breakpoint at or before t0 only picks the first segment; one at t1
+/// keeps the last step's stages before it; several at one time are one node; a NaN is refused.
 #[test]
 fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
     struct Given(Vec<f64>);
@@ -503,8 +503,38 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
         )
     };
     let sol = run(vec![1.0, -1.0, 0.0, 0.5, 0.5, 2.0]).unwrap();
-    assert_eq!(sol.breakpoints(), [0.5, 1.0]);
+    assert_eq!(sol.breakpoints(), [0.5]);
     assert!(sol.t.contains(&0.5) && sol.t.last() == Some(&1.0));
+    // One at t1 keeps the end where it was asked for, and the last step's
+    // stages before it: a model undefined from t1 on still runs to t1.
+    struct UndefinedFrom(f64);
+    impl Rhs<1> for UndefinedFrom {
+        type P = f64;
+        fn eval(&self, t: f64, x: &[f64; 1], _p: &f64) -> [f64; 1] {
+            if t >= self.0 { [f64::NAN] } else { [-x[0]] }
+        }
+        fn breakpoints(&self, _p: &f64) -> Vec<f64> {
+            vec![self.0]
+        }
+        fn state_jvp(&self, t: f64, _x: &[f64; 1], _p: &f64, dx: &[f64; 1]) -> Option<[f64; 1]> {
+            Some(if t >= self.0 { [f64::NAN] } else { [-dx[0]] })
+        }
+    }
+    for method in [Method::Dopri5, Method::KenCarp4] {
+        let opts = Options::default();
+        let sol = simulate(
+            &UndefinedFrom(1.0),
+            (0.0, 1.0),
+            [1.0],
+            &0.0,
+            method,
+            &opts,
+            &[],
+        );
+        let sol = sol.unwrap_or_else(|e| panic!("{method:?}: {e}"));
+        assert_eq!(sol.t.last(), Some(&1.0));
+        assert!((sol.x.last().unwrap()[0] - (-1.0f64).exp()).abs() < 1e-6);
+    }
     let err = run(vec![0.5, f64::NAN]).unwrap_err();
     assert!(matches!(err, adrift::Error::InvalidInput(_)), "{err}");
     assert!(err.to_string().contains("breakpoint 1"), "{err}");

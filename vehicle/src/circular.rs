@@ -117,27 +117,45 @@ pub fn at_lateral_accel(car: &Vehicle, ay: f64) -> Result<CircularPoint, Error> 
     // Newton on δ for U r*(δ) = a_y, from the linear theory.
     let lin = crate::linear::Linear::of(car)?;
     let mut d = (l / (u * u) + lin.understeer_gradient) * ay;
-    let mut x = [0.0, ay / u];
+    let mut x = steady([0.0, ay / u], d, car)?;
     let mut done = false;
-    for _ in 0..100 {
-        x = steady(x, d, car)?;
-        let (_, rd) = by_steer(x, d, car)?;
-        let step = (ay / u - x[1]) / rd;
-        if !step.is_finite() || d.abs() > 1.5 {
-            break;
-        }
-        d += step;
-        if step.abs() <= 1e-15 * d.abs().max(1e-300) {
-            x = steady(x, d, car)?;
+    // Converged when the yaw rate is the target's to a few ulp (the
+    // residual, not the step: near the grip limit r_δ → 0 and the steps
+    // stall at round-off). A step that leaves the steady branch (Newton in
+    // the state fails beyond the fold) is halved, not taken for an answer.
+    for _ in 0..200 {
+        let gap = ay / u - x[1];
+        if gap.abs() <= 8.0 * f64::EPSILON * (ay / u).abs() {
             done = true;
             break;
         }
+        let (_, rd) = by_steer(x, d, car)?;
+        let mut step = gap / rd;
+        if !step.is_finite() {
+            break;
+        }
+        let mut next = None;
+        for _ in 0..40 {
+            if (d + step).abs() <= 1.5
+                && let Ok(y) = steady(x, d + step, car)
+                && (ay / u - y[1]).abs() < gap.abs()
+            {
+                next = Some(y);
+                break;
+            }
+            step *= 0.5;
+        }
+        let Some(y) = next else {
+            break;
+        };
+        d += step;
+        x = y;
     }
     if !done {
         return Err(Error::Argument(format!(
-            "found no steady state at a lateral acceleration of {} m/s²: Newton on the steer, from the \
-             linear theory's, left |δ| ≤ 1.5 rad or did not converge (the car may be beyond its grip \
-             limit there)",
+            "found no steady state at a lateral acceleration of {} m/s²: a damped Newton on the steer, \
+             from the linear theory's, could not bring the yaw rate closer within |δ| ≤ 1.5 rad (the \
+             car may be beyond its grip limit there)",
             num(ay)
         )));
     }

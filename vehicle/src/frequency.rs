@@ -130,9 +130,9 @@ pub fn frequency_point(
             crate::error::num(frequency)
         )));
     }
-    if !(amplitude.is_finite() && amplitude != 0.0 && amplitude.abs() < 0.5) {
+    if !(amplitude.is_finite() && amplitude > 0.0 && amplitude < 0.5) {
         return Err(Error::Argument(format!(
-            "the sine's amplitude must be non-zero and below 0.5 rad (got {})",
+            "the sine's amplitude must be positive and below 0.5 rad (got {})",
             crate::error::num(amplitude)
         )));
     }
@@ -231,7 +231,14 @@ pub fn frequency_point(
             adjoint_integral(&SineSteerModel, &AySin, &sol, &p, [0.0; 2]).map(|(q, g)| (q, g.p))
         })?,
     );
-    let all = [yaw.gain, yaw.phase, ay.gain, ay.phase];
+    let all: Vec<f64> = [yaw.gain, yaw.phase, ay.gain, ay.phase]
+        .into_iter()
+        .chain(
+            [yaw.d_gain, yaw.d_phase, ay.d_gain, ay.d_phase]
+                .iter()
+                .flat_map(adrift::flatten),
+        )
+        .collect();
     crate::manoeuvre::check_finite("a frequency response", &all)?;
     Ok(FrequencyPoint {
         frequency,

@@ -149,16 +149,28 @@ pub fn run(
         ..*car
     };
     car.validate()?;
+    settings.validate()?;
+    if !(amplitude.is_finite() && amplitude > 0.0 && steer_ratio.is_finite() && steer_ratio > 0.0) {
+        return Err(Error::Argument(format!(
+            "a sine-with-dwell run needs a positive amplitude and steering ratio (got {} rad, {}): \
+             the test steers left first",
+            num(amplitude),
+            num(steer_ratio)
+        )));
+    }
     let steer = SineWithDwell::fmvss126(amplitude / steer_ratio)
         .map_err(|e| Error::Argument(e.to_string()))?;
     let p = Dwell { car, steer };
     let cos = steer.breakpoints()[3];
-    let opts = adrift::ode::Options {
-        rtol: settings.rtol,
-        atol: settings.atol,
-        max_steps: settings.max_steps,
-        ..Default::default()
-    };
+    // The manoeuvres' own integrator choice and limits (Dopri5's step cap,
+    // or KenCarp4 for a car stiff over the run).
+    let (method, opts) = settings.integrator_for(
+        &crate::manoeuvre::StepSteer {
+            car,
+            steer: steer.amplitude,
+        },
+        cos + 3.0,
+    )?;
     let events = [
         Event::new(&YawMinimum, Direction::Rising),
         Event::new(&AfterCos1, Direction::Rising),
@@ -170,7 +182,7 @@ pub fn run(
         (0.0, cos + 3.0),
         [0.0; 4],
         &p,
-        adrift::ode::Method::Dopri5,
+        method,
         &opts,
         &[t_disp],
         &events,
@@ -221,7 +233,11 @@ pub fn run(
     let d2 = ratio_margin(i2, q2, true)?;
     let d3 = gradient(vec![(0.0, [0.0; 4]); n], [0.0; 4], [0.0, 0.0, 0.0, 1.0])?;
     let margins = [RATIO_1S - q1, RATIO_175S - q2, y - DISPLACEMENT];
-    crate::manoeuvre::check_finite("a sine-with-dwell margin", &margins)?;
+    let all: Vec<f64> = margins
+        .into_iter()
+        .chain([d1, d2, d3].iter().flat_map(adrift::flatten))
+        .collect();
+    crate::manoeuvre::check_finite("a sine-with-dwell margin or its gradient", &all)?;
     Ok(Run {
         amplitude,
         peak_yaw_rate: rp,
@@ -256,9 +272,19 @@ pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Se
     let a = at_lateral_accel(&fast, 0.3 * GRAVITY)?.steer * steer_ratio;
     let top = (6.5 * a).max(270f64.to_radians());
     let cap = 300f64.to_radians();
+    let needed = ((top / a - 1.5) / 0.5).floor() + 1.0;
+    if needed.is_nan() || needed > 100.0 {
+        return Err(Error::Argument(format!(
+            "the series would need {} runs (A = {} deg at ratio {}): at most 100; check the steering \
+             ratio",
+            num(needed),
+            num(a.to_degrees()),
+            num(steer_ratio)
+        )));
+    }
     let mut runs = Vec::new();
     let mut k = 1.5;
-    while k * a <= top + 1e-12 && runs.len() < 100 {
+    while k * a <= top + 1e-12 {
         let mut r = run(car, (k * a).min(cap), steer_ratio, settings)?;
         // The displacement criterion applies from 5 A up.
         r.applies[2] = k >= 5.0;

@@ -116,3 +116,13 @@ fn gradients_match_central_differences_of_re_runs() {
         p.yaw_rate.d_phase.yaw_inertia
     );
 }
+
+/// A sine of zero, negative or too large an amplitude is refused by value.
+#[test]
+fn bad_amplitudes_are_refused() {
+    let car = Vehicle::sedan();
+    for amp in [0.0, -0.01, 0.6, f64::INFINITY] {
+        let err = frequency_point(&car, amp, 1.0, &settings()).unwrap_err();
+        assert!(err.to_string().contains("amplitude"), "{err}");
+    }
+}

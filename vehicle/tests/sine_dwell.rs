@@ -65,3 +65,24 @@ fn the_series_on_the_sedan() {
         &ranked[..3]
     );
 }
+
+/// The test steers left first with a positive amplitude: a negative or zero
+/// one, a bad steering ratio or bad settings get a clear error, not a run.
+#[test]
+fn bad_arguments_are_refused() {
+    let car = Vehicle::sedan();
+    for (amp, ratio) in [(-0.5, 16.0), (0.0, 16.0), (0.5, 0.0), (0.5, f64::NAN)] {
+        let err = run(&car, amp, ratio, &settings()).unwrap_err();
+        assert!(err.to_string().contains("positive amplitude"), "{err}");
+    }
+    let bad = Settings {
+        rtol: -1.0,
+        ..settings()
+    };
+    assert!(run(&car, 0.5, 16.0, &bad).is_err());
+    // At a 1:1 ratio 270 deg of handwheel is 270 deg at the road: hundreds
+    // of runs, refused by count rather than cut short.
+    let err = series(&car, 1.0, &settings()).unwrap_err();
+    assert!(err.to_string().contains("runs"), "{err}");
+    assert!(series(&car, 0.0, &settings()).is_err());
+}

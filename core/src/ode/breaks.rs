@@ -17,7 +17,7 @@
 use super::Rhs;
 use crate::error::{Error, num};
 
-/// The breakpoints a run stepped onto, sorted and distinct, in `(t0, t1]`,
+/// The breakpoints a run stepped onto, sorted and distinct, in `(t0, t1)`,
 /// with their place in the model's list (whose derivatives are in that order).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Breaks {
@@ -29,6 +29,10 @@ pub(crate) struct Breaks {
     pub also: Vec<Vec<usize>>,
     /// The length of the model's list.
     pub len: usize,
+    /// `t1`, if a breakpoint falls exactly on it: the last step's stages stay
+    /// before it, but the end of the run does not move with it (the run is
+    /// asked for at `t1`).
+    pub end: Option<f64>,
 }
 
 impl Breaks {
@@ -47,7 +51,7 @@ impl Breaks {
             )));
         }
         let mut inside: Vec<(f64, usize)> = (list.iter().copied().enumerate())
-            .filter(|&(_, b)| b > t0 && b <= t1)
+            .filter(|&(_, b)| b > t0 && b < t1)
             .map(|(i, b)| (b, i))
             .collect();
         inside.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -55,6 +59,7 @@ impl Breaks {
         // as they move together (the derivative passes check it).
         let mut out = Breaks {
             len: list.len(),
+            end: list.contains(&t1).then_some(t1),
             ..Breaks::default()
         };
         for (b, i) in inside {
@@ -79,9 +84,10 @@ impl Breaks {
     /// The latest stage time of a step ending at `tn`: just below `tn` if
     /// it is a breakpoint (the stages belong to the segment before it).
     pub fn limit(&self, tn: f64) -> f64 {
-        match self.at(tn) {
-            Some(_) => tn.next_down(),
-            None => f64::INFINITY,
+        if self.at(tn).is_some() || self.end == Some(tn) {
+            tn.next_down()
+        } else {
+            f64::INFINITY
         }
     }
 

@@ -97,7 +97,8 @@ impl<const N: usize> Solution<N> {
     }
 
     /// The model's breakpoints that the run stepped onto: those in
-    /// `(t0, t1]`, sorted, each a node of the step sequence (in `t`).
+    /// `(t0, t1)`, sorted, each a node of the step sequence (in `t`); one
+    /// exactly at `t1` only keeps the last step's stages before it.
     ///
     /// ```
     /// use adrift::{differentiable, rhs};
@@ -239,16 +240,20 @@ impl<const N: usize> Cursor<N> {
         stats: &mut Stats,
     ) -> Result<Accepted<N, S>, Error> {
         let (t, x) = (self.t, self.x);
-        // Breakpoints lie in (t0, t1]: the next one, if any, ends the stretch.
+        // Breakpoints lie in (t0, t1): the next one, if any, ends the stretch.
         let next_break = breaks.times.get(self.next_break).copied();
         let t_end = next_break.unwrap_or(t1);
         let start = breaks.at(t);
         // Where a trial of size `h` sits: ending on the breakpoint, its
         // stages stay before it.
         let place = |h: f64| {
-            let end = (next_break.is_some() && h == t_end - t).then_some(self.next_break);
+            let reaches = h == t_end - t;
+            let end = (next_break.is_some() && reaches).then_some(self.next_break);
+            // A breakpoint exactly at t1 does not move the end, but the
+            // last step's stages still belong to the segment before it.
+            let at_t1 = next_break.is_none() && reaches && breaks.end == Some(t1);
             StepAt {
-                lim: if end.is_some() {
+                lim: if end.is_some() || at_t1 {
                     t_end.next_down()
                 } else {
                     f64::INFINITY
@@ -883,7 +888,7 @@ fn replay_all<M: Rhs<N>, const N: usize>(
                     num(sol.t[n])
                 )));
             }
-            let lim = if moved_tn {
+            let lim = if moved_tn || sol.breaks.end == Some(tn) {
                 tn.next_down()
             } else {
                 f64::INFINITY
