@@ -624,3 +624,26 @@ fn other_events_or_another_model_are_refused() {
     assert!(err.to_string().contains("another model"), "{err}");
     assert!(adjoint_final(&Grow, &sol, &p, [1.0]).is_err());
 }
+
+/// A run that events only watched (none stopped it) replays without them:
+/// the steps are the same, so the final state and outputs are bit for bit.
+#[test]
+fn a_run_with_watching_events_replays_without_them() {
+    let p = osc_p();
+    let events = [Event::new(&Turning, Direction::Either)];
+    let opts = Options::default();
+    let sol = simulate_events(
+        &OscModel,
+        (0.0, 5.0),
+        [1.0, 0.0],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[2.5],
+        &events,
+    )
+    .unwrap();
+    assert!(!sol.events.is_empty() && sol.stopped().is_none());
+    let (x, outs) = adrift::ode::replay_outputs(&OscModel, &sol, [1.0, 0.0], &p).unwrap();
+    assert_eq!((x, outs), (sol.final_state, sol.outputs.clone()));
+}

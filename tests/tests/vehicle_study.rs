@@ -74,6 +74,10 @@ fn report_in_notebook_order() {
         "Design loop",
         "Sensitivity map",
         "Limit handling",
+        "Standard tests",
+        "ISO 4138",
+        "ISO 7401",
+        "FMVSS 126",
     ];
     let mut from = 0;
     for s in sections {
@@ -558,4 +562,58 @@ fn plots_of_a_study_with_empty_sections() {
     let text = s.report("a car with nothing to show");
     assert!(text.contains("steady yaw rate"));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The study's standard tests on the sedan are the standalone functions'
+/// results, each with its full gradient by name in the JSON; a car one
+/// test cannot run skips that test alone.
+#[test]
+fn standard_tests_in_the_study_and_its_json() {
+    let study = sedan_study();
+    let st = &study.standard;
+    let c = st.circular.as_ref().expect("ISO 4138 runs on the sedan");
+    let direct = adrift_vehicle::circular::at_lateral_accel(&Vehicle::sedan(), 4.0).unwrap();
+    assert_eq!(c.understeer_gradient, direct.understeer_gradient);
+    assert!(
+        st.frequency.is_some() && st.dwell.is_some(),
+        "{:?}",
+        study.skipped
+    );
+    let json = adrift_vehicle::json::study(&study);
+    let d = &json["standard"]["iso4138_d_understeer_gradient"];
+    let g = adrift_vehicle::json::vehicle_by_name(&direct.d_understeer_gradient);
+    assert_eq!(d.as_object().unwrap().len(), g.len());
+    for (name, v) in &g {
+        assert_eq!(d[name].as_f64(), Some(*v), "{name}");
+    }
+    for key in ["iso7401_d_yaw_phase_1hz_rad", "fmvss126_d_worst_margin"] {
+        let obj = json["standard"][key]
+            .as_object()
+            .unwrap_or_else(|| panic!("{key}"));
+        assert!(
+            obj.values().all(|v| v.as_f64().is_some_and(f64::is_finite)),
+            "{key}"
+        );
+        assert!(obj.values().any(|v| v.as_f64() != Some(0.0)), "{key}");
+    }
+    // Steered at 4 m/s² needs a grip this car lacks, yet the sine tests run.
+    let slippery = Vehicle {
+        front_tyre: Tyre {
+            mu: 0.35,
+            ..Vehicle::sedan().front_tyre
+        },
+        rear_tyre: Tyre {
+            mu: 0.35,
+            ..Vehicle::sedan().rear_tyre
+        },
+        ..Vehicle::sedan()
+    };
+    let study = Study::run(&slippery, &Settings::default()).unwrap();
+    assert!(study.standard.circular.is_none());
+    assert!(
+        study.skipped.iter().any(|(s, _)| s.contains("ISO 4138")),
+        "{:?}",
+        study.skipped
+    );
+    assert!(study.standard.frequency.is_some(), "{:?}", study.skipped);
 }

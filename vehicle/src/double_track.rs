@@ -24,7 +24,7 @@
 //!
 //! With `roll = false`, zero track widths, a steer ratio of 1 and no
 //! Ackermann, it is the single-track model (`tests/tests/double_track.rs`
-//! checks states and gradients to 1e-10). Forward speed as a state with a
+//! checks states and gradients to 1e-13, relative). Forward speed as a state with a
 //! longitudinal force input is not in it yet.
 
 use crate::GRAVITY;

@@ -28,6 +28,22 @@ pub fn by_name(g: &StepSteer) -> Gradient {
         .collect()
 }
 
+/// A gradient with respect to the vehicle's parameters, by name.
+///
+/// ```
+/// use adrift::Tangent;
+/// use adrift_vehicle::{json::vehicle_by_name, single_track::Vehicle};
+/// let mut g = Vehicle::zero();
+/// g.rear_tyre.c = 0.5;
+/// assert_eq!(vehicle_by_name(&g)["rear_tyre.c"], 0.5);
+/// ```
+pub fn vehicle_by_name(g: &crate::single_track::Vehicle) -> Gradient {
+    adrift::names::<crate::single_track::Vehicle>("")
+        .into_iter()
+        .zip(adrift::flatten(g))
+        .collect()
+}
+
 /// A steady state in the JSON.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SteadyJson {
@@ -167,6 +183,25 @@ pub fn study(s: &Study) -> serde_json::Value {
             "above": { "speed": d.above.speed, "final_yaw_rate": d.above.final_yaw_rate, "settles": d.above.settles },
         })
     });
+    let standard = {
+        let (c, f, d) = (
+            &s.standard.circular,
+            &s.standard.frequency,
+            &s.standard.dwell,
+        );
+        let yaw = f.as_ref().map(|f| &f.yaw_rate);
+        serde_json::json!({
+            "iso4138_understeer_gradient_at_4": c.as_ref().map(|c| c.understeer_gradient),
+            "iso4138_d_understeer_gradient": c.as_ref().map(|c| vehicle_by_name(&c.d_understeer_gradient)),
+            "iso7401_yaw_phase_1hz_deg": yaw.map(|y| y.phase.to_degrees()),
+            "iso7401_yaw_gain_1hz": yaw.map(|y| y.gain),
+            "iso7401_d_yaw_phase_1hz_rad": yaw.map(|y| vehicle_by_name(&y.d_phase)),
+            "fmvss126_amplitude_deg": d.as_ref().map(|d| d.amplitude_03g.to_degrees()),
+            "fmvss126_worst_margin": d.as_ref().and_then(|d| d.worst()).map(|w| w.2),
+            "fmvss126_d_worst_margin": d.as_ref().and_then(|d| d.worst()).map(|w| vehicle_by_name(&w.3)),
+            "fmvss126_passes": d.as_ref().map(|d| d.runs.iter().all(|r| r.passes())),
+        })
+    };
     serde_json::json!({
         "vehicle": s.vehicle,
         "linear": s.linear,
@@ -180,14 +215,7 @@ pub fn study(s: &Study) -> serde_json::Value {
         "design": s.design,
         "sensitivity": s.sensitivity,
         "limit": s.limit,
-        "standard": s.standard.as_ref().map(|st| serde_json::json!({
-            "iso4138_understeer_gradient_at_4": st.circular.understeer_gradient,
-            "iso7401_yaw_phase_1hz_deg": st.frequency.yaw_rate.phase.to_degrees(),
-            "iso7401_yaw_gain_1hz": st.frequency.yaw_rate.gain,
-            "fmvss126_amplitude_deg": st.dwell.amplitude_03g.to_degrees(),
-            "fmvss126_worst_margin": st.dwell.worst().map(|w| w.2),
-            "fmvss126_passes": st.dwell.runs.iter().all(|r| r.passes()),
-        })),
+        "standard": standard,
         "skipped": s.skipped.iter().map(|(k, v)| serde_json::json!({"section": k, "reason": v})).collect::<Vec<_>>(),
     })
 }

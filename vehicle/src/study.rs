@@ -87,8 +87,9 @@ pub struct Study {
     /// Where the steady gain departs from the linear theory by 5 %.
     pub limit: Option<Limit>,
     /// The standard tests on the car: ISO 4138 at 4 m/s², ISO 7401 at
-    /// 1 Hz, FMVSS 126 (steer ratio 16).
-    pub standard: Option<Standard>,
+    /// 1 Hz, FMVSS 126 (steer ratio 16); one that cannot run is `None` and
+    /// in `skipped`, without taking the others with it.
+    pub standard: Standard,
     /// Sections that could not be computed for this vehicle, and why.
     pub skipped: Vec<(&'static str, String)>,
 }
@@ -96,9 +97,9 @@ pub struct Study {
 /// The study's standard-test section.
 #[derive(Clone, Debug)]
 pub struct Standard {
-    pub circular: crate::circular::CircularPoint,
-    pub frequency: crate::frequency::FrequencyPoint,
-    pub dwell: crate::sine_dwell::Series,
+    pub circular: Option<crate::circular::CircularPoint>,
+    pub frequency: Option<crate::frequency::FrequencyPoint>,
+    pub dwell: Option<crate::sine_dwell::Series>,
 }
 
 /// The rear scale that mirrors the balance: `K_us(k) = −K_us(car)`.
@@ -220,25 +221,29 @@ impl Study {
                 None
             }
         };
-        let standard = (|| {
-            fn named(what: &'static str) -> impl Fn(Error) -> Error {
-                move |e| Error::Argument(format!("{what}: {e}"))
-            }
-            Ok::<_, Error>(Standard {
-                circular: crate::circular::at_lateral_accel(car, 4.0)
-                    .map_err(named("ISO 4138 at 4 m/s²"))?,
-                frequency: crate::frequency::frequency_point(car, deg(1.0), 1.0, settings)
-                    .map_err(named("ISO 7401 at 1 Hz"))?,
-                dwell: crate::sine_dwell::series(car, 16.0, settings)
-                    .map_err(named("FMVSS 126"))?,
-            })
-        })();
-        let standard = match standard {
-            Ok(s) => Some(s),
-            Err(e) => {
-                skipped.push(("standard tests", e.to_string()));
-                None
-            }
+        fn kept<T>(
+            r: Result<T, Error>,
+            what: &'static str,
+            skipped: &mut Vec<(&'static str, String)>,
+        ) -> Option<T> {
+            r.map_err(|e| skipped.push((what, e.to_string()))).ok()
+        }
+        let standard = Standard {
+            circular: kept(
+                crate::circular::at_lateral_accel(car, 4.0),
+                "ISO 4138 at 4 m/s²",
+                &mut skipped,
+            ),
+            frequency: kept(
+                crate::frequency::frequency_point(car, deg(1.0), 1.0, settings),
+                "ISO 7401 at 1 Hz",
+                &mut skipped,
+            ),
+            dwell: kept(
+                crate::sine_dwell::series(car, 16.0, settings),
+                "FMVSS 126",
+                &mut skipped,
+            ),
         };
         Ok(Study {
             standard,
@@ -588,13 +593,13 @@ impl Study {
                 first.gain, first.x, best.gain, best.x
             );
         }
-        if let Some(st) = &self.standard {
-            let car = &self.vehicle;
-            let _ = writeln!(
-                o,
-                "\n8. Standard tests, with the three largest elasticities of each metric"
-            );
-            let c = &st.circular;
+        let st = &self.standard;
+        let car = &self.vehicle;
+        let _ = writeln!(
+            o,
+            "\n8. Standard tests, with the three largest scaled sensitivities p·∂m/∂p of each metric"
+        );
+        if let Some(c) = &st.circular {
             let _ = writeln!(
                 o,
                 "   ISO 4138 circle at 4 m/s²: steer {:.3}°, K_us {:.5} rad/(m/s²); {}",
@@ -602,7 +607,8 @@ impl Study {
                 c.understeer_gradient,
                 largest(&c.d_understeer_gradient, car)
             );
-            let f = &st.frequency.yaw_rate;
+        }
+        if let Some(f) = st.frequency.as_ref().map(|f| &f.yaw_rate) {
             let _ = writeln!(
                 o,
                 "   ISO 7401 sine at 1 Hz, 1°: yaw-rate gain {:.3} 1/s, phase {:.2}°; phase: {}",
@@ -610,7 +616,8 @@ impl Study {
                 f.phase.to_degrees(),
                 largest(&f.d_phase, car)
             );
-            let d = &st.dwell;
+        }
+        if let Some(d) = &st.dwell {
             let passes = d.runs.iter().filter(|r| r.passes()).count();
             match d.worst() {
                 Some((i, c, m, g)) => {
@@ -636,19 +643,36 @@ impl Study {
     }
 }
 
-/// The three largest elasticities `g·p` of a gradient, as text.
-fn largest(g: &Vehicle, car: &Vehicle) -> String {
+/// The three parameters with the largest scaled sensitivities `p·∂m/∂p`
+/// of a metric's gradient `g` at `car` (the change of the metric for a 100%
+/// change of the parameter, in the metric's units: a margin near zero has
+/// no useful relative elasticity), largest first.
+///
+/// ```
+/// use adrift::Tangent;
+/// use adrift_vehicle::single_track::Vehicle;
+/// let car = Vehicle::sedan();
+/// let g = Vehicle::read_flat(&vec![1.0; Vehicle::DIM]);
+/// let top = adrift_vehicle::study::largest_scaled(&g, &car);
+/// assert_eq!(top.len(), 3);
+/// assert!(top[0].1.abs() >= top[1].1.abs() && top[1].1.abs() >= top[2].1.abs());
+/// ```
+pub fn largest_scaled(g: &Vehicle, car: &Vehicle) -> Vec<(String, f64)> {
     let mut r: Vec<(String, f64)> = (adrift::names::<Vehicle>("").into_iter())
         .zip(
-            adrift::flatten(g)
-                .iter()
+            (adrift::flatten(g).iter())
                 .zip(adrift::flatten(car))
                 .map(|(g, v)| g * v),
         )
         .collect();
     r.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-    r.iter()
-        .take(3)
+    r.truncate(3);
+    r
+}
+
+/// [`largest_scaled`] as text.
+fn largest(g: &Vehicle, car: &Vehicle) -> String {
+    (largest_scaled(g, car).iter())
         .map(|(n, e)| format!("{n} {e:+.3}"))
         .collect::<Vec<_>>()
         .join(", ")

@@ -139,8 +139,8 @@ pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
 /// `p`, where `y(τ)` are the run's dense outputs (`sol.outputs`): `bar` is
 /// `∂L/∂x(t1)` and `bar_outputs[k]` is `∂L/∂y(τₖ)` — e.g. for a least-squares
 /// fit to a measured trace, `2 (y(τₖ) − yₖ)`. The outputs are differentiated
-/// through Dopri5's continuous extension, which also uses the step's last
-/// (FSAL) stage.
+/// through the method's interpolant (Dopri5's continuous extension, which
+/// also uses the step's last (FSAL) stage, or KenCarp4's cubic Hermite).
 ///
 /// ```
 /// # use adrift::{differentiable, rhs};

@@ -920,8 +920,10 @@ fn replay_all<M: Rhs<N>, const N: usize>(
                 };
                 outs.push(dense(tab.dense, &x, &xn, &k, h, theta));
             }
+            // Without the events (replay, replay_outputs: a run they did
+            // not stop), their hits are not asked for.
             let here = sol.events.iter().filter(|e| e.step == n);
-            if here.clone().next().is_some() {
+            if !events.is_empty() && here.clone().next().is_some() {
                 let curve = StepCurve {
                     kind: tab.dense,
                     t,

@@ -133,8 +133,13 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
             m.eval(t, x, p)
         }
     };
-    if k[0].iter().any(|v| !v.is_finite()) {
-        return Ok(None);
+    // At the step's own start no smaller step helps: the model's failure.
+    if let Some(c) = k[0].iter().position(|v| !v.is_finite()) {
+        return Err(Error::NotFinite {
+            what: "derivative",
+            t,
+            component: c,
+        });
     }
     let hg = h * tab.gamma;
     if !hg.is_normal() {

@@ -4,12 +4,15 @@
 //!   each; [`rhs!`](crate::rhs) implements all three for a
 //!   `#[differentiable] fn f(t: f64, x: [f64; N], p: &P) -> [f64; N]`.
 //! - [`simulate`]: explicit Runge–Kutta (Euler, Heun, RK4 at a fixed step;
-//!   Dopri5 with error control and dense output).
+//!   Dopri5 with error control and dense output) and the stiff ESDIRK
+//!   KenCarp4 (L-stable, with error control and a Hermite interpolant);
+//!   [`simulate_events`]: with zero-crossing events, recorded or terminal.
 //! - [`simulate_jvp`], [`sensitivities`]: discrete forward sensitivities
 //!   (chosen directions, or the full matrices).
-//! - [`adjoint_final`], [`adjoint_outputs`], [`adjoint_integral`]: the
-//!   discrete adjoint of a function of the final state, of the dense
-//!   outputs, and of an integral cost `∫ g(t, x, p) dt` ([`cost!`](crate::cost)).
+//! - [`adjoint_final`], [`adjoint_outputs`], [`adjoint_integral`],
+//!   [`adjoint_events`]: the discrete adjoint of a function of the final
+//!   state, of the dense outputs, of an integral cost `∫ g(t, x, p) dt`
+//!   ([`cost!`](crate::cost)), and of the events' times and states.
 //! - [`steady_state`], [`steady_gradient`]: equilibria by Newton's method,
 //!   their eigenvalues, and their gradients by the implicit function theorem.
 //!
@@ -17,15 +20,19 @@
 //! performed*: the same stages of the same accepted steps. The step sizes
 //! are frozen — the error controller is not differentiated, as in diffrax
 //! and CasADi — so the derivatives are exact derivatives of the discrete
-//! solution, and forward and reverse agree to round-off. The one
-//! exception is a node at a breakpoint ([`Rhs::breakpoints`]): it moves
-//! with the parameters the breakpoint depends on, and so do the sizes of
-//! the steps on either side of it (the jump term).
+//! solution, and forward and reverse agree to round-off. Two things do
+//! move with the parameters: a node at a breakpoint ([`Rhs::breakpoints`])
+//! with the breakpoint, and with it the sizes of the steps on either side
+//! (the jump term); and an event's time, by the implicit function theorem
+//! on its crossing (a terminal one ends the run there).
 //!
-//! Where each part lives: `engine.rs` (the accepted-step loop),
+//! Where each part lives: `engine.rs` (the accepted-step loop, replay),
+//! `options.rs` (methods and options), `tableau.rs` (the Butcher tables),
 //! `controller.rs` (the error norm and the step-size rule), `explicit.rs`
-//! (the explicit Runge–Kutta stages), `dense.rs` (Dopri5's interpolant),
-//! `breaks.rs` (breakpoints), `checkpoints.rs` (the reverse visit, Revolve),
+//! (the explicit stages), `implicit.rs` (the ESDIRK stages and their
+//! Newton iteration), `dense.rs` (the interpolants), `breaks.rs`
+//! (breakpoints), `events.rs` (zero crossings), `checkpoints.rs` (the
+//! reverse visit, Revolve), `tape.rs` (the recorded adjoint run),
 //! `sens.rs` (forward sensitivities), `adjoint.rs` (the discrete adjoint),
 //! `steady.rs` (equilibria), `input.rs` (input signals).
 //!

@@ -59,7 +59,8 @@ pub struct Options {
     pub atol: f64,
     /// The step of the fixed-step methods.
     pub step: f64,
-    /// The first step of Dopri5 (`None`: Hairer's initial step selection).
+    /// The first step of the adaptive methods (`None`: Hairer's initial step
+    /// selection).
     pub h0: Option<f64>,
     pub max_step: f64,
     pub min_step: f64,

@@ -607,29 +607,12 @@ fn run(cli: Cli) -> Result<(), Error> {
 
 /// A gradient as `{name: value}`.
 fn gradient_json(g: &Vehicle) -> serde_json::Value {
-    let names = adrift::names::<Vehicle>("");
-    serde_json::Value::Object(
-        names
-            .into_iter()
-            .zip(adrift::flatten(g))
-            .map(|(n, v)| (n, serde_json::json!(v)))
-            .collect(),
-    )
+    serde_json::json!(adrift_vehicle::json::vehicle_by_name(g))
 }
 
-/// The three largest elasticities `g·p` of a gradient, for the text.
+/// The three largest scaled sensitivities `p·∂m/∂p` of a gradient, as text.
 fn largest(g: &Vehicle, car: &Vehicle) -> String {
-    let mut r: Vec<(String, f64)> = (adrift::names::<Vehicle>("").into_iter())
-        .zip(
-            adrift::flatten(g)
-                .iter()
-                .zip(adrift::flatten(car))
-                .map(|(g, v)| g * v),
-        )
-        .collect();
-    r.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-    r.iter()
-        .take(3)
+    (adrift_vehicle::study::largest_scaled(g, car).iter())
         .map(|(n, e)| format!("{n} {}", num(*e)))
         .collect::<Vec<_>>()
         .join(", ")
@@ -667,7 +650,7 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
     );
     for p in &points {
         say!(
-            "  a_y {} m/s²: steer {} deg, K_us {} rad/(m/s²); largest elasticities of K_us: {}",
+            "  a_y {} m/s²: steer {} deg, K_us {} rad/(m/s²); largest p·∂K_us/∂p: {}",
             num(p.lateral_accel),
             num(p.steer.to_degrees()),
             num(p.understeer_gradient),
@@ -708,7 +691,7 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
     );
     for p in &points {
         say!(
-            "  {} Hz: yaw-rate gain {} 1/s, phase {} deg; a_y gain {} (m/s²)/rad, phase {} deg; largest elasticities of the yaw phase: {}",
+            "  {} Hz: yaw-rate gain {} 1/s, phase {} deg; a_y gain {} (m/s²)/rad, phase {} deg; largest p·∂phase/∂p: {}",
             num(p.frequency),
             num(p.yaw_rate.gain),
             num(p.yaw_rate.phase.to_degrees()),
@@ -768,7 +751,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             "the displacement",
         ][c];
         say!(
-            "  worst margin {} ({what}, run at {} deg); largest elasticities: {}",
+            "  worst margin {} ({what}, run at {} deg); largest p·∂margin/∂p: {}",
             num(m),
             num(s.runs[i].amplitude.to_degrees()),
             largest(&g, &car)
