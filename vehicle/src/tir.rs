@@ -7,11 +7,32 @@
 //! A coefficient the model needs and the file lacks is an error (a tyre
 //! without its `PKY1` would corner with no stiffness); a missing scaling
 //! factor is 1, the neutral value; keys the model does not use are read and
-//! ignored (`[INERTIA]`, `[STRUCTURAL]`, turn slip, `Mx`, `My`, …).
+//! ignored (`[INERTIA]`, `[STRUCTURAL]`, turn slip, `Mx`, `My`, …), and
+//! lines without a key (`[SHAPE]`'s table) are skipped in sections the model
+//! does not read. Coefficients the formulas divide by (`LFZO`, `LMUY`,
+//! `PKY2`) are refused at zero.
 
 use crate::error::{Error, num};
 use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
 use std::collections::HashMap;
+
+/// The sections the reader takes values from.
+const READ: [&str; 14] = [
+    "UNITS",
+    "MODEL",
+    "DIMENSION",
+    "OPERATING_CONDITIONS",
+    "VERTICAL",
+    "VERTICAL_FORCE_RANGE",
+    "LONG_SLIP_RANGE",
+    "SLIP_ANGLE_RANGE",
+    "INCLINATION_ANGLE_RANGE",
+    "INFLATION_PRESSURE_RANGE",
+    "SCALING_COEFFICIENTS",
+    "LONGITUDINAL_COEFFICIENTS",
+    "LATERAL_COEFFICIENTS",
+    "ALIGNING_COEFFICIENTS",
+];
 
 /// What a `.tir` file says that the steady-state model uses.
 #[derive(Clone, Debug, PartialEq)]
@@ -155,6 +176,11 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
             continue;
         }
         let Some((key, value)) = body.split_once('=') else {
+            // Sections the model does not read may hold tables (`[SHAPE]`'s
+            // `{radial width}` rows); in one it reads, a line must be a key.
+            if !section.is_empty() && !READ.contains(&section.as_str()) {
+                continue;
+            }
             return Err(err(
                 file,
                 line,
@@ -378,6 +404,31 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
         lat,
         align,
     };
+    // Coefficients the formulas divide by: zero would give an infinite
+    // stiffness or force, or a NaN derivative, at every operating point.
+    // The nominal load FNOMIN·LFZO must be positive as FNOMIN is.
+    if mf61.scale.lfzo.is_nan() || mf61.scale.lfzo <= 0.0 {
+        let line = t.get("SCALING_COEFFICIENTS", "LFZO").map_or(0, |e| e.1);
+        let v = mf61.scale.lfzo;
+        return Err(err(
+            file,
+            line,
+            format!("LFZO scales the nominal load and must be positive, not {v}"),
+        ));
+    }
+    for (section, key, v) in [
+        ("SCALING_COEFFICIENTS", "LMUY", mf61.scale.lmuy),
+        ("LATERAL_COEFFICIENTS", "PKY2", mf61.lat.pky2),
+    ] {
+        if v == 0.0 {
+            let line = t.get(section, key).map_or(0, |e| e.1);
+            return Err(err(
+                file,
+                line,
+                format!("{key} divides in the Magic Formula and cannot be 0"),
+            ));
+        }
+    }
     let inflpres = t
         .optional("OPERATING_CONDITIONS", "INFLPRES")?
         .map(|p| p * t.pressure);

@@ -115,6 +115,13 @@ fn what_is_not_valid_is_refused_by_name() {
         ),
         (with_line("PCY1", "PCY1 1.4759"), "expected KEY = value"),
         (with_line("PCY1", "[LATERAL"), "must end with ']'"),
+        (
+            with_line("LFZO", "LFZO = 0"),
+            "LFZO scales the nominal load",
+        ),
+        (with_line("LFZO", "LFZO = -1"), "must be positive"),
+        (with_line("LMUY", "LMUY = 0"), "LMUY divides"),
+        (with_line("PKY2", "PKY2 = 0.0"), "PKY2 divides"),
     ];
     for (text, needle) in cases {
         let e = parse(&text).unwrap_err();
@@ -140,4 +147,17 @@ fn what_is_not_valid_is_refused_by_name() {
     assert!(parse("\u{0}\u{1}garbage").is_err());
     assert!(tir::load(std::path::Path::new("/dev/zero")).is_err());
     assert!(tir::load(std::path::Path::new("/nonexistent.tir")).is_err());
+}
+
+/// Real files carry sections the model does not read, some of them tables
+/// without keys (`[SHAPE]`): they are skipped; the same rows in a section the
+/// model reads are refused.
+#[test]
+fn unread_table_sections_are_skipped() {
+    let shape = "\n[SHAPE]\n{radial width}\n 1.0    0.0\n 1.0    0.4\n 0.9    0.9\n";
+    let text = format!("{TEXT}{shape}");
+    let with = parse(&text).unwrap();
+    assert_eq!(with, parse(TEXT).unwrap());
+    let e = parse(&with_line("PCY1", " 1.0    0.4")).unwrap_err();
+    assert!(e.contains("expected KEY = value"), "{e}");
 }

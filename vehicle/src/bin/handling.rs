@@ -772,10 +772,27 @@ fn tyre(a: &TyreArgs) -> Result<(), Error> {
     };
     file.check_point(&q)?;
     let out = json::TyreJson::new(&file.mf61, &q);
-    let numbers = [out.Fx, out.Fy, out.Mz, out.Fx0, out.Fy0, out.Mz0];
+    let d = &out.derivatives;
+    let numbers = [
+        out.Fx,
+        out.Fy,
+        out.Mz,
+        out.Fx0,
+        out.Fy0,
+        out.Mz0,
+        d.dFy_dalpha,
+        d.dFy_dFz,
+        d.dFx_dkappa,
+        d.dFy_dPKY1,
+        d.dFy_dPDY1,
+        d.dFy_dPCY1,
+        d.dFy_dPEY1,
+    ];
     if numbers.iter().any(|v| !v.is_finite()) {
         return Err(Error::Argument(
-            "the tyre's forces are not finite at this point: check the file's coefficients".into(),
+            "the tyre's forces or their derivatives are not finite at this point: check the \
+             file's coefficients"
+                .into(),
         ));
     }
     let files = match &a.plot {
