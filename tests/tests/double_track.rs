@@ -209,3 +209,23 @@ fn with_roll_load_transfer_and_mf61_tyres_the_gradients_are_exact() {
         );
     }
 }
+
+/// A wheel the load transfer would pull below zero has lifted: no load on
+/// it, the axle's whole load on the other wheel, the total kept; below lift
+/// the loads are the linear transfer and sum to the weight.
+#[test]
+fn a_lifted_wheel_carries_no_load() {
+    let p = DoubleTrack::with_roll(&Vehicle::sedan());
+    let weight = p.mass * adrift_vehicle::GRAVITY;
+    let mild = double_track::wheel_loads(0.1, 0.01, 0.0, &p);
+    assert!(
+        mild.iter().all(|&f| f > 0.0) && mild[0] < mild[1],
+        "{mild:?}"
+    );
+    assert!((mild.iter().sum::<f64>() - weight).abs() <= 1e-9 * weight);
+    let hard = double_track::wheel_loads(5.0, 0.3, 0.0, &p);
+    let axle_f = 2.0 * double_track::wheel_loads(0.0, 0.0, 0.0, &p)[0];
+    assert_eq!(hard[0], 0.0, "{hard:?}");
+    assert_eq!(hard[1], axle_f, "{hard:?}");
+    assert!((hard.iter().sum::<f64>() - weight).abs() <= 1e-9 * weight);
+}

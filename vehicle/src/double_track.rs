@@ -178,7 +178,11 @@ pub fn wheel_force(alpha: f64, fz: f64, t: &AxleTyre, speed: f64) -> f64 {
     }
 }
 
-/// The wheel loads `[fl, fr, rl, rr]` (N) at roll state `(φ, φ̇)` and yaw rate `r`.
+/// The wheel loads `[fl, fr, rl, rr]` (N) at roll state `(φ, φ̇)` and yaw rate `r`;
+/// a wheel the load transfer would pull below zero has lifted: it carries
+/// none and the other wheel of its axle the axle's whole load (a tyre under
+/// negative load would push the wrong way). Past lift the roll model itself
+/// no longer holds; the loads only stay physical.
 #[differentiable]
 pub fn wheel_loads(r: f64, phi: f64, phi_dot: f64, p: &DoubleTrack) -> [f64; 4] {
     let l = p.lf + p.lr;
@@ -196,6 +200,7 @@ pub fn wheel_loads(r: f64, phi: f64, phi_dot: f64, p: &DoubleTrack) -> [f64; 4] 
         + p.roll_damping_r * phi_dot
         + p.mass * p.lf / l * ay * p.rc_height_r)
         / p.track_r;
+    let (d_f, d_r) = (d_f.clamp(-fz_f, fz_f), d_r.clamp(-fz_r, fz_r));
     [fz_f - d_f, fz_f + d_f, fz_r - d_r, fz_r + d_r]
 }
 
