@@ -519,6 +519,17 @@ fn standard_test_subcommands() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!(v["runs"].as_array().unwrap().len() >= 6 && v["worst"]["gradient"].is_object());
+    assert_eq!(v["steer_ratio"].as_f64(), Some(16.0));
+    // A preset's own steering ratio, unless one is given.
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
+    for (extra, ratio) in [(None, 16.08), (Some("15"), 15.0)] {
+        let mut args = vec!["sine-with-dwell", "--json", "--vehicle", preset];
+        args.extend(extra.map(|r| ["--steer-ratio", r]).into_iter().flatten());
+        let o = handling(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(v["steer_ratio"].as_f64(), Some(ratio));
+    }
     let o = handling(&["sine-with-dwell"]);
     assert!(stdout(&o).contains("worst margin"), "{}", stdout(&o));
     for (args, needle) in [

@@ -134,9 +134,10 @@ struct FrequencyArgs {
 struct DwellArgs {
     #[command(flatten)]
     common: Common,
-    /// Steering-wheel angle over road-wheel angle.
-    #[arg(long, default_value_t = 16.0, allow_hyphen_values = true)]
-    steer_ratio: f64,
+    /// Steering-wheel angle over road-wheel angle [default: the vehicle
+    /// file's `steer_ratio` (version 2), else 16].
+    #[arg(long, allow_hyphen_values = true)]
+    steer_ratio: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -311,8 +312,13 @@ impl Common {
     /// The single-track car: from a single-track file, or the yaw plane of
     /// a double-track (version 2) file such as `vehicle/presets/*.toml`.
     fn vehicle(&self) -> Result<(Vehicle, String), Error> {
+        self.vehicle_and_ratio().map(|(car, name, _)| (car, name))
+    }
+
+    /// [`Common::vehicle`], with the steering ratio a double-track file gives.
+    fn vehicle_and_ratio(&self) -> Result<(Vehicle, String, Option<f64>), Error> {
         let Some(path) = &self.vehicle else {
-            return Ok((Vehicle::sedan(), "the built-in sedan".into()));
+            return Ok((Vehicle::sedan(), "the built-in sedan".into(), None));
         };
         let name = path.display().to_string();
         let text = adrift_vehicle::file::read_bounded(
@@ -320,16 +326,26 @@ impl Common {
             adrift_vehicle::file::MAX_FILE_BYTES,
             "a vehicle file",
         )?;
-        let version_2 = text
-            .lines()
-            .any(|l| l.split('#').next().unwrap_or("").replace(' ', "") == "version=2");
+        let version_2 = text.lines().any(|l| {
+            let code: String = l
+                .split('#')
+                .next()
+                .unwrap_or("")
+                .split_whitespace()
+                .collect();
+            code == "version=2"
+        });
         if !version_2 {
-            return Ok((Vehicle::from_toml(&text, &name)?, name));
+            return Ok((Vehicle::from_toml(&text, &name)?, name, None));
         }
         let dir = path.parent().unwrap_or(std::path::Path::new("."));
         let car = adrift_vehicle::double_track::DoubleTrack::from_toml(&text, &name, dir)?;
         match car.yaw_plane() {
-            Some(plane) => Ok((plane, format!("{name} (its yaw plane)"))),
+            Some(plane) => Ok((
+                plane,
+                format!("{name} (its yaw plane)"),
+                Some(car.steer_ratio),
+            )),
             None => Err(Error::Argument(format!(
                 "{name}: a double-track car with an MF 6.1 tyre has no single-track yaw plane for \
                  this command"
@@ -704,8 +720,9 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
 }
 
 fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
-    let (car, _) = a.common.vehicle()?;
-    let s = adrift_vehicle::sine_dwell::series(&car, a.steer_ratio, &a.common.settings())?;
+    let (car, _, file_ratio) = a.common.vehicle_and_ratio()?;
+    let steer_ratio = a.steer_ratio.or(file_ratio).unwrap_or(16.0);
+    let s = adrift_vehicle::sine_dwell::series(&car, steer_ratio, &a.common.settings())?;
     let worst = s.worst();
     if a.common.json {
         let runs: Vec<_> = s
@@ -721,6 +738,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             })
             .collect();
         return print_json(&serde_json::json!({
+            "steer_ratio": steer_ratio,
             "amplitude_03g_deg": s.amplitude_03g.to_degrees(),
             "runs": runs,
             "passes": s.runs.iter().all(|r| r.passes()),
@@ -729,7 +747,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
     }
     say!(
         "FMVSS 126 sine with dwell at 80 km/h, steer ratio {}: A = {} deg (0.3 g), {} runs",
-        num(a.steer_ratio),
+        num(steer_ratio),
         num(s.amplitude_03g.to_degrees()),
         s.runs.len()
     );
