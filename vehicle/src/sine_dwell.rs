@@ -11,9 +11,11 @@
 //! - Per run: the yaw-rate ratios at 1.0 s and 1.75 s after completion of
 //!   steer (COS) against the peak yaw rate after the reversal (limits 35 %
 //!   and 20 %), and the lateral displacement 1.07 s after the start of
-//!   steer (at least 1.83 m for a car under 3 500 kg, in the runs from 5 A
-//!   up). Margins are limit −
-//!   ratio and displacement − 1.83 m (positive: passes).
+//!   steer (at least 1.83 m for a GVWR up to 3 500 kg, 1.52 m above, in
+//!   the runs from 5 A up; the model's mass stands in for the GVWR, which
+//!   is at least the mass: a car up to 3 500 kg whose GVWR is above is held
+//!   to the stricter 1.83 m). Margins are limit − ratio and displacement −
+//!   limit (positive: passes).
 //! - The peak and the times after COS are events of the run (the peak: the
 //!   yaw acceleration crossing zero), the displacement a dense output; each
 //!   margin's gradient is one `adjoint_events`.
@@ -83,6 +85,23 @@ event!(pub AfterCos175 = after_cos_175; 4, Dwell);
 pub const RATIO_1S: f64 = 0.35;
 pub const RATIO_175S: f64 = 0.20;
 pub const DISPLACEMENT: f64 = 1.83;
+/// The displacement limit above a GVWR of 3 500 kg.
+pub const DISPLACEMENT_HEAVY: f64 = 1.52;
+
+/// The displacement limit for a car of this mass (standing in for the GVWR).
+///
+/// ```
+/// use adrift_vehicle::sine_dwell::displacement_limit;
+/// assert_eq!((displacement_limit(1500.0), displacement_limit(4000.0)), (1.83, 1.52));
+/// ```
+pub fn displacement_limit(mass: f64) -> f64 {
+    if mass > 3500.0 {
+        DISPLACEMENT_HEAVY
+    } else {
+        DISPLACEMENT
+    }
+}
+
 /// The test speed, m/s (80 km/h).
 pub const SPEED: f64 = 80.0 / 3.6;
 
@@ -96,7 +115,7 @@ pub struct Run {
     pub ratio_175s: f64,
     /// Lateral displacement 1.07 s after the start of steer, m.
     pub displacement: f64,
-    /// `0.35 − ratio_1s`, `0.20 − ratio_175s`, `displacement − 1.83` and
+    /// `0.35 − ratio_1s`, `0.20 − ratio_175s`, `displacement − displacement_limit(mass)` and
     /// their gradients with respect to the vehicle's parameters.
     pub margins: [f64; 3],
     pub d_margins: [Vehicle; 3],
@@ -232,7 +251,11 @@ pub fn run(
     let d1 = ratio_margin(i1, q1, false)?;
     let d2 = ratio_margin(i2, q2, true)?;
     let d3 = gradient(vec![(0.0, [0.0; 4]); n], [0.0; 4], [0.0, 0.0, 0.0, 1.0])?;
-    let margins = [RATIO_1S - q1, RATIO_175S - q2, y - DISPLACEMENT];
+    let margins = [
+        RATIO_1S - q1,
+        RATIO_175S - q2,
+        y - displacement_limit(car.mass),
+    ];
     let all: Vec<f64> = margins
         .into_iter()
         .chain([d1, d2, d3].iter().flat_map(adrift::flatten))

@@ -86,3 +86,18 @@ fn bad_arguments_are_refused() {
     assert!(err.to_string().contains("runs"), "{err}");
     assert!(series(&car, 0.0, &settings()).is_err());
 }
+
+/// The displacement limit is 1.83 m up to 3 500 kg and 1.52 m above.
+#[test]
+fn a_heavy_car_is_held_to_the_heavy_displacement_limit() {
+    let car = Vehicle::sedan();
+    let heavy = Vehicle {
+        mass: 4000.0,
+        yaw_inertia: car.yaw_inertia * 4000.0 / car.mass,
+        ..car
+    };
+    for (c, limit) in [(car, 1.83), (heavy, 1.52)] {
+        let r = run(&c, 1.5, 16.0, &settings()).unwrap();
+        assert_eq!(r.margins[2], r.displacement - limit);
+    }
+}

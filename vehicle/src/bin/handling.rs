@@ -751,6 +751,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
         num(s.amplitude_03g.to_degrees()),
         s.runs.len()
     );
+    let limit = adrift_vehicle::sine_dwell::displacement_limit(car.mass);
     for r in &s.runs {
         say!(
             "  {} deg: ratio at 1 s {} (≤ 0.35), at 1.75 s {} (≤ 0.20), displacement {} m{}: {}",
@@ -758,7 +759,11 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             num(r.ratio_1s),
             num(r.ratio_175s),
             num(r.displacement),
-            if r.applies[2] { " (≥ 1.83)" } else { "" },
+            if r.applies[2] {
+                format!(" (≥ {limit})")
+            } else {
+                String::new()
+            },
             if r.passes() { "pass" } else { "FAIL" }
         );
     }
