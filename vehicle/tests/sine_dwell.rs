@@ -46,23 +46,40 @@ fn margin_gradients_match_central_differences_of_re_runs() {
     }
 }
 
+/// The README's claims: the series steps 0.5 A from 1.5 A to max(6.5 A,
+/// 270°) (capped at 300°); the sedan (no ESC) passes the small runs and
+/// fails the largest, its worst margin most sensitive to the rear grip.
 #[test]
 fn the_series_on_the_sedan() {
-    let s = series(&Vehicle::sedan(), 16.0, &Settings::default()).unwrap();
-    assert!(s.amplitude_03g > 0.0 && s.runs.len() >= 6);
+    let car = Vehicle::sedan();
+    let s = series(&car, 16.0, &Settings::default()).unwrap();
+    let a = s.amplitude_03g;
+    assert!(a > 0.0 && s.runs.len() >= 6);
+    for (n, r) in s.runs.iter().enumerate() {
+        let want = ((1.5 + 0.5 * n as f64) * a).min(300f64.to_radians());
+        assert!((r.amplitude - want).abs() <= 1e-12 * want, "run {n}");
+        assert_eq!(r.applies[2], 1.5 + 0.5 * n as f64 >= 5.0, "run {n}");
+    }
+    let top = s.runs.last().unwrap().amplitude;
+    // The last step of 0.5 A that stays within the end amplitude.
+    let end = (6.5 * a).max(270f64.to_radians());
+    assert!(
+        top > end.min(300f64.to_radians()) - 0.5 * a - 1e-12,
+        "{top} against {end}"
+    );
+    assert!(s.runs[0].passes() && !s.runs.last().unwrap().passes());
     let (i, c, m, g) = s.worst().unwrap();
-    let mut ranked: Vec<(String, f64)> = adrift::names::<Vehicle>("")
-        .into_iter()
-        .zip(adrift::flatten(&g))
-        .collect();
-    ranked.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    assert!(m < 0.0 && i >= s.runs.len() / 2, "worst {m} in run {i}");
+    let ranked = adrift_vehicle::study::largest_scaled(&g, &car);
+    assert!(
+        ["rear_tyre.mu", "rear_scale"].contains(&ranked[0].0.as_str()),
+        "{ranked:?}"
+    );
     eprintln!(
-        "sedan: A = {:.1}°, {} runs, all pass: {}; worst margin {m:.4} (run {i} at {:.0}°, criterion {c}); largest gradient entries {:?}",
-        s.amplitude_03g.to_degrees(),
+        "sedan: A = {:.1}°, {} runs; worst margin {m:.4} (run {i} at {:.0}°, criterion {c}); {ranked:?}",
+        a.to_degrees(),
         s.runs.len(),
-        s.runs.iter().all(|r| r.passes()),
         s.runs[i].amplitude.to_degrees(),
-        &ranked[..3]
     );
 }
 
