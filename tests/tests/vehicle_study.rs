@@ -586,7 +586,23 @@ fn standard_tests_in_the_study_and_its_json() {
     for (name, v) in &g {
         assert_eq!(d[name].as_f64(), Some(*v), "{name}");
     }
-    for key in ["iso7401_d_yaw_phase_1hz_rad", "fmvss126_d_worst_margin"] {
+    // The 1° sine run lags the linearisation a little (-34.10° vs -33.69°:
+    // at 2.4 m/s² the tyres soften); at 0.02° the two agree to 1e-4
+    // (vehicle/tests/frequency.rs).
+    let (t, f) = (
+        st.transfer.as_ref().unwrap(),
+        st.frequency.as_ref().unwrap(),
+    );
+    let gap = t.at_1hz.yaw_rate.phase - f.yaw_rate.phase;
+    assert!(
+        gap > 0.0 && gap < 1e-2,
+        "linearised vs sine run at 1 Hz: {gap} rad"
+    );
+    for key in [
+        "iso7401_d_yaw_phase_1hz_rad",
+        "iso7401_d_peak_ratio",
+        "fmvss126_d_worst_margin",
+    ] {
         let obj = json["standard"][key]
             .as_object()
             .unwrap_or_else(|| panic!("{key}"));
@@ -616,4 +632,5 @@ fn standard_tests_in_the_study_and_its_json() {
         study.skipped
     );
     assert!(study.standard.frequency.is_some(), "{:?}", study.skipped);
+    assert!(study.standard.transfer.is_some(), "{:?}", study.skipped);
 }

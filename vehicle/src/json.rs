@@ -190,12 +190,20 @@ pub fn study(s: &Study) -> serde_json::Value {
             &s.standard.dwell,
         );
         let yaw = f.as_ref().map(|f| &f.yaw_rate);
+        let t = s.standard.transfer.as_ref();
+        let res = t.and_then(|t| t.resonance);
         serde_json::json!({
             "iso4138_understeer_gradient_at_4": c.as_ref().map(|c| c.understeer_gradient),
             "iso4138_d_understeer_gradient": c.as_ref().map(|c| vehicle_by_name(&c.d_understeer_gradient)),
-            "iso7401_yaw_phase_1hz_deg": yaw.map(|y| y.phase.to_degrees()),
-            "iso7401_yaw_gain_1hz": yaw.map(|y| y.gain),
-            "iso7401_d_yaw_phase_1hz_rad": yaw.map(|y| vehicle_by_name(&y.d_phase)),
+            "iso7401_yaw_phase_1hz_deg": t.map(|t| t.at_1hz.yaw_rate.phase.to_degrees()),
+            "iso7401_d_yaw_phase_1hz_rad": t.map(|t| vehicle_by_name(&t.at_1hz.yaw_rate.d_phase)),
+            "iso7401_ay_phase_1hz_deg": t.map(|t| t.at_1hz.lateral_accel.phase.to_degrees()),
+            "iso7401_resonance_hz": res.map(|r| r.frequency),
+            "iso7401_d_resonance_hz": res.map(|r| vehicle_by_name(&r.d_frequency)),
+            "iso7401_peak_ratio": t.map(|t| t.peak_ratio),
+            "iso7401_d_peak_ratio": t.map(|t| vehicle_by_name(&t.d_peak_ratio)),
+            "iso7401_sine_run_yaw_phase_1hz_deg": yaw.map(|y| y.phase.to_degrees()),
+            "iso7401_sine_run_yaw_gain_1hz": yaw.map(|y| y.gain),
             "fmvss126_amplitude_deg": d.as_ref().map(|d| d.amplitude_03g.to_degrees()),
             "fmvss126_worst_margin": d.as_ref().and_then(|d| d.worst()).map(|w| w.2),
             "fmvss126_d_worst_margin": d.as_ref().and_then(|d| d.worst()).map(|w| vehicle_by_name(&w.3)),

@@ -38,6 +38,7 @@ pub mod sine_dwell;
 pub mod single_track;
 pub mod study;
 pub mod tir;
+pub mod transfer;
 pub mod tyre;
 
 pub use error::Error;

@@ -47,16 +47,6 @@ pub const FILES: [&str; 7] = [
 /// assert_eq!(files.len(), plots::FILES.len());
 /// ```
 pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(Error::Io {
-            path: dir.to_path_buf(),
-            reason: "not a directory".into(),
-        });
-    }
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
-        path: dir.to_path_buf(),
-        reason: e.to_string(),
-    })?;
     type Draw = fn(&Study, &mut String) -> Res;
     let draws: [Draw; 7] = [
         pacejka_curves,
@@ -67,17 +57,15 @@ pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
         gain_vs_speed,
         csv,
     ];
-    let mut staged = Staging::default();
-    for (name, draw) in FILES.iter().zip(draws) {
-        let path = dir.join(name);
-        let mut text = String::new();
-        draw(study, &mut text).map_err(|e| Error::Io {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        staged.add(&path, text.as_bytes())?;
-    }
-    staged.commit()
+    write_files(
+        dir,
+        (FILES.iter().zip(draws))
+            .map(|(name, draw)| {
+                let f: Drawing = Box::new(move |o| draw(study, o));
+                (*name, f)
+            })
+            .collect(),
+    )
 }
 
 fn range(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
@@ -448,29 +436,17 @@ pub fn write_tyre(
     q: &crate::mf61::Point,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, Error> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(Error::Io {
-            path: dir.to_path_buf(),
-            reason: "not a directory".into(),
-        });
-    }
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
-        path: dir.to_path_buf(),
-        reason: e.to_string(),
-    })?;
     type Draw = fn(&crate::tir::TirFile, &crate::mf61::Point, &mut String) -> Res;
     let draws: [Draw; 3] = [tyre_fy_alpha, tyre_fx_kappa, tyre_ellipse];
-    let mut staged = Staging::default();
-    for (name, draw) in TYRE_FILES.iter().zip(draws) {
-        let path = dir.join(name);
-        let mut text = String::new();
-        draw(tir, q, &mut text).map_err(|e| Error::Io {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        staged.add(&path, text.as_bytes())?;
-    }
-    staged.commit()
+    write_files(
+        dir,
+        (TYRE_FILES.iter().zip(draws))
+            .map(|(name, draw)| {
+                let f: Drawing = Box::new(move |o| draw(tir, q, o));
+                (*name, f)
+            })
+            .collect(),
+    )
 }
 
 /// `n + 1` points from `lo` to `hi`.
@@ -488,12 +464,28 @@ fn tyre_chart(
     y: &str,
     curves: Vec<(String, Vec<(f64, f64)>)>,
 ) -> Res {
-    let pts = curves.iter().flat_map(|c| c.1.iter());
+    chart(out, title, x, y, curves, Vec::new())
+}
+
+/// Curves `(label, points)` and marked points `(label, points)` (circles,
+/// in the colours of the curves in order) on one chart.
+fn chart(
+    out: &mut String,
+    title: &str,
+    x: &str,
+    y: &str,
+    curves: Vec<(String, Vec<(f64, f64)>)>,
+    marks: Vec<(String, Vec<(f64, f64)>)>,
+) -> Res {
+    let pts = curves.iter().chain(&marks).flat_map(|c| c.1.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(a, b) in pts {
         (x0, x1, y0, y1) = (x0.min(a), x1.max(a), y0.min(b), y1.max(b));
     }
-    let pad = 0.05 * (y1 - y0).abs().max(1.0);
+    if x0.is_nan() || x0 >= x1 {
+        (x0, x1) = (x0 - 1.0, x0 + 1.0);
+    }
+    let pad = 0.05 * (y1 - y0).abs().max(1e-9);
     let root = SVGBackend::with_string(out, W).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -510,6 +502,13 @@ fn tyre_chart(
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
+    for (i, (label, p)) in marks.into_iter().enumerate() {
+        let c = COLOURS[i % COLOURS.len()];
+        chart
+            .draw_series(p.into_iter().map(|q| Circle::new(q, 4, c.stroke_width(2))))?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.stroke_width(2)));
+    }
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.9))
@@ -517,6 +516,121 @@ fn tyre_chart(
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+/// One file's drawing, into the string it is given.
+type Drawing<'a> = Box<dyn Fn(&mut String) -> Res + 'a>;
+
+/// Draws each `(name, draw)` into `dir` as [`write_all`] does: whole
+/// files or none.
+fn write_files(dir: &Path, draws: Vec<(&str, Drawing<'_>)>) -> Result<Vec<PathBuf>, Error> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::Io {
+            path: dir.to_path_buf(),
+            reason: "not a directory".into(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+        path: dir.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let mut staged = Staging::default();
+    for (name, draw) in draws {
+        let path = dir.join(name);
+        let mut text = String::new();
+        draw(&mut text).map_err(|e| Error::Io {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        staged.add(&path, text.as_bytes())?;
+    }
+    staged.commit()
+}
+
+/// The files [`write_frequency`] writes.
+pub const FREQUENCY_FILES: [&str; 2] = ["iso7401_gain.svg", "iso7401_phase.svg"];
+
+/// ISO 7401's frequency-response curves: the yaw-rate and lateral-acceleration
+/// gains (over their steady values) and phases against frequency, from the
+/// linearisation `lin` to 2 Hz (or the highest point), with `points` marked
+/// (labelled as sine runs when `measured`).
+pub fn write_frequency(
+    lin: &crate::transfer::Linearised,
+    points: &[crate::transfer::Point],
+    measured: bool,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let top = points.iter().map(|p| p.frequency).fold(2.0, f64::max);
+    let curve: Vec<crate::transfer::Point> = span(0.0, top, 400)
+        .into_iter()
+        .map(|f| lin.at(f))
+        .collect::<Result<_, _>>()?;
+    let steady = lin.at(0.0)?;
+    let (g_r, g_a) = (steady.yaw_rate.gain, steady.lateral_accel.gain);
+    let pick = |set: &[crate::transfer::Point], f: &dyn Fn(&crate::transfer::Point) -> f64| {
+        set.iter().map(|p| (p.frequency, f(p))).collect::<Vec<_>>()
+    };
+    let mark = if measured { "sine run" } else { "linearised" };
+    let gains = |out: &mut String| {
+        chart(
+            out,
+            "ISO 7401 frequency response: gain over the steady gain",
+            "frequency (Hz)",
+            "gain / steady gain",
+            vec![
+                ("yaw rate".into(), pick(&curve, &|p| p.yaw_rate.gain / g_r)),
+                (
+                    "lateral acceleration".into(),
+                    pick(&curve, &|p| p.lateral_accel.gain / g_a),
+                ),
+            ],
+            vec![
+                (
+                    format!("yaw rate, {mark}"),
+                    pick(points, &|p| p.yaw_rate.gain / g_r),
+                ),
+                (
+                    format!("lateral acceleration, {mark}"),
+                    pick(points, &|p| p.lateral_accel.gain / g_a),
+                ),
+            ],
+        )
+    };
+    let phases = |out: &mut String| {
+        chart(
+            out,
+            "ISO 7401 frequency response: phase",
+            "frequency (Hz)",
+            "phase (deg)",
+            vec![
+                (
+                    "yaw rate".into(),
+                    pick(&curve, &|p| p.yaw_rate.phase.to_degrees()),
+                ),
+                (
+                    "lateral acceleration".into(),
+                    pick(&curve, &|p| p.lateral_accel.phase.to_degrees()),
+                ),
+            ],
+            vec![
+                (
+                    format!("yaw rate, {mark}"),
+                    pick(points, &|p| p.yaw_rate.phase.to_degrees()),
+                ),
+                (
+                    format!("lateral acceleration, {mark}"),
+                    pick(points, &|p| p.lateral_accel.phase.to_degrees()),
+                ),
+            ],
+        )
+    };
+    write_files(
+        dir,
+        vec![
+            (FREQUENCY_FILES[0], Box::new(gains)),
+            (FREQUENCY_FILES[1], Box::new(phases)),
+        ],
+    )
 }
 
 fn loads(tir: &crate::tir::TirFile) -> [f64; 3] {

@@ -98,6 +98,9 @@ pub struct Study {
 #[derive(Clone, Debug)]
 pub struct Standard {
     pub circular: Option<crate::circular::CircularPoint>,
+    /// ISO 7401 from the linearisation: resonance, peak ratio, 1 Hz lags.
+    pub transfer: Option<crate::transfer::Summary>,
+    /// A 1° sine run at 1 Hz: the time-domain check of the linearisation.
     pub frequency: Option<crate::frequency::FrequencyPoint>,
     pub dwell: Option<crate::sine_dwell::Series>,
 }
@@ -232,6 +235,11 @@ impl Study {
             circular: kept(
                 crate::circular::at_lateral_accel(car, 4.0),
                 "ISO 4138 at 4 m/s²",
+                &mut skipped,
+            ),
+            transfer: kept(
+                crate::transfer::Linearised::of(car).and_then(|l| l.summary()),
+                "ISO 7401 linearised",
                 &mut skipped,
             ),
             frequency: kept(
@@ -608,13 +616,39 @@ impl Study {
                 largest(&c.d_understeer_gradient, car)
             );
         }
+        if let Some(t) = &st.transfer {
+            let y = &t.at_1hz.yaw_rate;
+            let _ = writeln!(
+                o,
+                "   ISO 7401 frequency response (linearised): yaw phase at 1 Hz {:.2}°; {}",
+                y.phase.to_degrees(),
+                largest(&y.d_phase, car)
+            );
+            match &t.resonance {
+                Some(r) => {
+                    let _ = writeln!(
+                        o,
+                        "     resonance {:.3} Hz ({}); peak-to-steady yaw gain ratio {:.3} ({})",
+                        r.frequency,
+                        largest(&r.d_frequency, car),
+                        t.peak_ratio,
+                        largest(&t.d_peak_ratio, car)
+                    );
+                }
+                None => {
+                    let _ = writeln!(
+                        o,
+                        "     no resonance to 5 Hz: the yaw-rate gain only falls (peak ratio 1)"
+                    );
+                }
+            }
+        }
         if let Some(f) = st.frequency.as_ref().map(|f| &f.yaw_rate) {
             let _ = writeln!(
                 o,
-                "   ISO 7401 sine at 1 Hz, 1°: yaw-rate gain {:.3} 1/s, phase {:.2}°; phase: {}",
+                "     checked by a 1° sine run at 1 Hz: yaw-rate gain {:.3} 1/s, phase {:.2}°",
                 f.gain,
                 f.phase.to_degrees(),
-                largest(&f.d_phase, car)
             );
         }
         if let Some(d) = &st.dwell {

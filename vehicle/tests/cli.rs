@@ -511,10 +511,38 @@ fn standard_test_subcommands() {
             .unwrap()
             > 0.0
     );
-    let o = handling(&["frequency-response", "--freqs", "1", "--json"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    assert!(v[0]["yaw_rate"]["phase_deg"].as_f64().unwrap() < 0.0);
+    // Linearised by default, sine runs on request: the same curve at a
+    // small amplitude, and the summary from the linearisation in both.
+    let dir = scratch("frequency");
+    let plot = dir.join("fr");
+    let mut phases = Vec::new();
+    for extra in [&[][..], &["--time-domain", "--amplitude-deg", "0.05"][..]] {
+        let mut args = vec!["frequency-response", "--freqs", "0.5,1", "--json"];
+        args.extend(extra);
+        args.extend(["--plot", plot.to_str().unwrap()]);
+        let o = handling(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        let phase = v["points"][1]["yaw_rate"]["phase_deg"].as_f64().unwrap();
+        assert!(phase < 0.0);
+        assert!(v["peak_ratio"].as_f64().unwrap() >= 1.0);
+        assert!(v["d_yaw_phase_1hz"]["yaw_inertia"].as_f64().unwrap() < 0.0);
+        assert_eq!(v["plots"].as_array().unwrap().len(), 2);
+        phases.push((phase, v["yaw_phase_1hz_deg"].as_f64().unwrap()));
+    }
+    // The linearised 1 Hz point is the summary's; the sine run measures it.
+    assert_eq!(phases[0].0, phases[0].1);
+    assert!((phases[1].0 - phases[0].0).abs() < 1e-2, "{phases:?}");
+    for f in adrift_vehicle::plots::FREQUENCY_FILES {
+        let svg = std::fs::read_to_string(plot.join(f)).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("ISO 7401"), "{f}");
+    }
+    let mut fast = adrift_vehicle::single_track::Vehicle::sedan();
+    fast.speed = 33.0;
+    let file = dir.join("fast.toml");
+    std::fs::write(&file, fast.to_toml()).unwrap();
+    let o = handling(&["frequency-response", "--vehicle", file.to_str().unwrap()]);
+    assert!(stdout(&o).contains("resonance 0.80"), "{}", stdout(&o));
     let o = handling(&["sine-with-dwell", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
@@ -543,7 +571,14 @@ fn standard_test_subcommands() {
         ),
         (vec!["frequency-response", "--freqs", "-1"], "frequency"),
         (
-            vec!["frequency-response", "--freqs", "1", "--amplitude-deg", "0"],
+            vec![
+                "frequency-response",
+                "--freqs",
+                "1",
+                "--time-domain",
+                "--amplitude-deg",
+                "0",
+            ],
             "amplitude",
         ),
         (

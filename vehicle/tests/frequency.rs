@@ -126,3 +126,191 @@ fn bad_amplitudes_are_refused() {
         assert!(err.to_string().contains("amplitude"), "{err}");
     }
 }
+
+/// Central differences of `m(car)` in each parameter, against `grad`.
+fn check_gradient(what: &str, car: &Vehicle, grad: &Vehicle, m: impl Fn(&Vehicle) -> f64) {
+    let flat = adrift::flatten(car);
+    let g = adrift::flatten(grad);
+    let value = m(car);
+    for (j, name) in adrift::names::<Vehicle>("").iter().enumerate() {
+        let h = 1e-6 * flat[j].abs().max(1e-3);
+        let at = |e: f64| {
+            let mut v = flat.clone();
+            v[j] += e;
+            m(&Vehicle::read_flat(&v))
+        };
+        let fd = (at(h) - at(-h)) / (2.0 * h);
+        let tol = 1e-6 * g[j].abs() + 1e-9 * value.abs().max(1.0) / flat[j].abs().max(1e-3);
+        assert!(
+            (fd - g[j]).abs() <= tol,
+            "{what}, {name}: fd {fd} vs {}",
+            g[j]
+        );
+    }
+}
+
+/// The linearised response is the closed-form transfer function of the
+/// linear theory (an independent implementation above) at every frequency,
+/// and the small-amplitude sine runs of the nonlinear model measure it,
+/// gradients included.
+#[test]
+fn linearised_response_is_the_linear_theory_and_what_sine_runs_measure() {
+    use adrift_vehicle::transfer::Linearised;
+    for speed in [12.0, 25.0, 40.0] {
+        let car = Vehicle {
+            speed,
+            ..Vehicle::sedan()
+        };
+        let lin = Linear::of(&car).unwrap();
+        let tf = Linearised::of(&car).unwrap();
+        for f in [0.0, 0.1, 0.5, 1.0, 1.7, 2.0, 5.0] {
+            let p = tf.at(f).unwrap();
+            let w = std::f64::consts::TAU * f;
+            let (g, ph) = transfer(&lin, w, [0.0, 1.0], 0.0);
+            let (ga, pha) = transfer(&lin, w, [lin.a[0][0], lin.a[0][1] + speed], lin.b[0]);
+            for (x, y, what) in [
+                (p.yaw_rate.gain, g, "yaw gain"),
+                (p.yaw_rate.phase, ph, "yaw phase"),
+                (p.lateral_accel.gain, ga, "a_y gain"),
+                (p.lateral_accel.phase, pha, "a_y phase"),
+            ] {
+                assert!(
+                    (x - y).abs() <= 1e-12 * y.abs().max(1.0),
+                    "{speed} m/s, {f} Hz, {what}: {x} vs {y}"
+                );
+            }
+        }
+    }
+    let car = Vehicle::sedan();
+    let tf = Linearised::of(&car).unwrap();
+    let amp = 0.02f64.to_radians();
+    for f in [0.5, 1.0] {
+        let lin = tf.at(f).unwrap();
+        let run = frequency_point(&car, amp, f, &settings()).unwrap();
+        for (a, b, what) in [
+            (&lin.yaw_rate.d_gain, &run.yaw_rate.d_gain, "yaw gain"),
+            (&lin.yaw_rate.d_phase, &run.yaw_rate.d_phase, "yaw phase"),
+            (
+                &lin.lateral_accel.d_phase,
+                &run.lateral_accel.d_phase,
+                "a_y phase",
+            ),
+        ] {
+            // Gradients relative to each parameter's size (p·∂m/∂p).
+            let (a, b, p) = (
+                adrift::flatten(a),
+                adrift::flatten(b),
+                adrift::flatten(&car),
+            );
+            let scale = a
+                .iter()
+                .zip(&p)
+                .map(|(x, q)| (x * q).abs())
+                .fold(0.0, f64::max);
+            for j in 0..a.len() {
+                assert!(
+                    ((a[j] - b[j]) * p[j]).abs() <= 1e-4 * scale,
+                    "{f} Hz, {what}, parameter {j}: linearised {} vs sine run {}",
+                    a[j],
+                    b[j]
+                );
+            }
+        }
+    }
+}
+
+/// Every linearised gain and phase has the gradient central differences of
+/// the linearisation give, at frequencies across the ISO range.
+#[test]
+fn linearised_gradients_match_central_differences() {
+    use adrift_vehicle::transfer::Linearised;
+    let car = Vehicle::sedan();
+    for f in [0.0, 0.3, 1.0, 2.0] {
+        let p = Linearised::of(&car).unwrap().at(f).unwrap();
+        let at = |c: &Vehicle| Linearised::of(c).unwrap().at(f).unwrap();
+        check_gradient("yaw gain", &car, &p.yaw_rate.d_gain, |c| {
+            at(c).yaw_rate.gain
+        });
+        check_gradient("yaw phase", &car, &p.yaw_rate.d_phase, |c| {
+            at(c).yaw_rate.phase
+        });
+        check_gradient("a_y gain", &car, &p.lateral_accel.d_gain, |c| {
+            at(c).lateral_accel.gain
+        });
+        check_gradient("a_y phase", &car, &p.lateral_accel.d_phase, |c| {
+            at(c).lateral_accel.phase
+        });
+    }
+}
+
+/// The resonance is the yaw-rate gain's maximum; its frequency and the
+/// peak ratio have the gradients central differences of whole
+/// recomputations give. A car whose gain only falls has none.
+#[test]
+fn resonance_and_peak_ratio_with_gradients() {
+    use adrift_vehicle::transfer::Linearised;
+    let car = Vehicle {
+        speed: 33.0,
+        ..Vehicle::sedan()
+    };
+    let tf = Linearised::of(&car).unwrap();
+    let s = tf.summary().unwrap();
+    let r = s
+        .resonance
+        .expect("the sedan at 120 km/h has a yaw resonance");
+    for df in [-1e-3, 1e-3] {
+        assert!(tf.at(r.frequency + df).unwrap().yaw_rate.gain < r.gain);
+    }
+    assert!((tf.at(r.frequency).unwrap().yaw_rate.gain - r.gain).abs() < 1e-15 * r.gain);
+    assert!(s.peak_ratio > 1.0);
+    assert_eq!(s.peak_ratio, r.gain / s.steady.yaw_rate.gain);
+    let summary = |c: &Vehicle| Linearised::of(c).unwrap().summary().unwrap();
+    check_gradient("resonance frequency", &car, &r.d_frequency, |c| {
+        summary(c).resonance.unwrap().frequency
+    });
+    check_gradient("peak ratio", &car, &s.d_peak_ratio, |c| {
+        summary(c).peak_ratio
+    });
+    eprintln!(
+        "sedan at 33 m/s: resonance {:.4} Hz, peak ratio {:.4}, 1 Hz yaw phase {:.2}°",
+        r.frequency,
+        s.peak_ratio,
+        s.at_1hz.yaw_rate.phase.to_degrees()
+    );
+
+    // A slow car with a heavy rear tyre: the yaw gain only falls.
+    let slow = Vehicle {
+        speed: 8.0,
+        ..Vehicle::sedan()
+    };
+    let tf = Linearised::of(&slow).unwrap();
+    let s = tf.summary().unwrap();
+    assert!(s.resonance.is_none(), "{:?}", s.resonance);
+    assert_eq!(s.peak_ratio, 1.0);
+    let mut last = f64::INFINITY;
+    for i in 0..=200 {
+        let g = tf.at(5.0 * i as f64 / 200.0).unwrap().yaw_rate.gain;
+        assert!(
+            g <= last,
+            "the slow car's gain rises at {} Hz",
+            5.0 * i as f64 / 200.0
+        );
+        last = g;
+    }
+}
+
+/// A car unstable going straight (above its critical speed) has no
+/// frequency response, and says so.
+#[test]
+fn an_unstable_car_has_no_frequency_response() {
+    use adrift_vehicle::transfer::Linearised;
+    let mut car = Vehicle::sedan();
+    car.rear_scale = 0.5;
+    car.speed = 60.0;
+    let err = Linearised::of(&car).unwrap_err().to_string();
+    assert!(err.contains("not stable going straight"), "{err}");
+    let tf = Linearised::of(&Vehicle::sedan()).unwrap();
+    for f in [-1.0, f64::NAN, 21.0] {
+        assert!(tf.at(f).unwrap_err().to_string().contains("frequency"));
+    }
+}

@@ -86,7 +86,7 @@ enum Command {
     Tyre(TyreArgs),
     /// ISO 4138 constant-speed circle: steer and understeer gradient at a lateral acceleration, with gradients.
     SteadyStateCircular(CircularArgs),
-    /// ISO 7401 continuous sine: yaw-rate and lateral-acceleration gain and phase per frequency, with gradients.
+    /// ISO 7401 frequency response: gain and phase per frequency, resonance, peak ratio and 1 Hz phase lags, with gradients.
     FrequencyResponse(FrequencyArgs),
     /// FMVSS 126 sine with dwell: the series, its margins and the worst margin's gradient.
     SineWithDwell(DwellArgs),
@@ -111,7 +111,7 @@ struct CircularArgs {
 struct FrequencyArgs {
     #[command(flatten)]
     common: Common,
-    /// The frequencies, Hz (comma-separated).
+    /// The frequencies, Hz (comma-separated; 0 is the steady gain).
     #[arg(
         long,
         value_name = "HZ",
@@ -120,7 +120,11 @@ struct FrequencyArgs {
         allow_hyphen_values = true
     )]
     freqs: Vec<f64>,
-    /// The road-wheel amplitude, degrees.
+    /// Measure each frequency with a sine run of the nonlinear model
+    /// instead of the linearisation at straight running.
+    #[arg(long)]
+    time_domain: bool,
+    /// The sine runs' road-wheel amplitude, degrees (with --time-domain).
     #[arg(
         long,
         value_name = "D",
@@ -128,6 +132,9 @@ struct FrequencyArgs {
         allow_hyphen_values = true
     )]
     amplitude_deg: f64,
+    /// Also draw the gain and phase curves into DIR.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -677,18 +684,53 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
 }
 
 fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
+    use adrift_vehicle::transfer::{Linearised, Point, Response};
     let (car, _) = a.common.vehicle()?;
     if a.freqs.is_empty() || a.freqs.len() > 1000 {
         return Err(Error::Argument("--freqs takes 1 to 1000 values".into()));
     }
-    let s = a.common.settings();
-    let points = (a.freqs.iter())
-        .map(|&f| {
-            adrift_vehicle::frequency::frequency_point(&car, a.amplitude_deg.to_radians(), f, &s)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let lin = Linearised::of(&car)?;
+    let summary = lin.summary()?;
+    let points: Vec<Point> = if a.time_domain {
+        let s = a.common.settings();
+        (a.freqs.iter())
+            .map(|&f| {
+                let p = adrift_vehicle::frequency::frequency_point(
+                    &car,
+                    a.amplitude_deg.to_radians(),
+                    f,
+                    &s,
+                )?;
+                let r = |x: &adrift_vehicle::frequency::Response| Response {
+                    gain: x.gain,
+                    phase: x.phase,
+                    d_gain: x.d_gain,
+                    d_phase: x.d_phase,
+                };
+                Ok(Point {
+                    frequency: f,
+                    yaw_rate: r(&p.yaw_rate),
+                    lateral_accel: r(&p.lateral_accel),
+                })
+            })
+            .collect::<Result<_, Error>>()?
+    } else {
+        (a.freqs.iter())
+            .map(|&f| lin.at(f))
+            .collect::<Result<_, _>>()?
+    };
+    let files = match &a.plot {
+        Some(dir) => plots::write_frequency(&lin, &points, a.time_domain, dir)?,
+        None => Vec::new(),
+    };
+    let method = if a.time_domain {
+        "sine runs of the nonlinear model"
+    } else {
+        "linearisation at straight running"
+    };
+    let res = summary.resonance;
     if a.common.json {
-        let r = |x: &adrift_vehicle::frequency::Response| {
+        let r = |x: &Response| {
             serde_json::json!({
                 "gain": x.gain, "phase_deg": x.phase.to_degrees(),
                 "d_gain": gradient_json(&x.d_gain), "d_phase": gradient_json(&x.d_phase),
@@ -698,13 +740,35 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
             .iter()
             .map(|p| serde_json::json!({"frequency": p.frequency, "yaw_rate": r(&p.yaw_rate), "lateral_accel": r(&p.lateral_accel)}))
             .collect();
-        return print_json(&v);
+        return print_json(&serde_json::json!({
+            "method": method,
+            "amplitude_deg": a.time_domain.then_some(a.amplitude_deg),
+            "speed": car.speed,
+            "points": v,
+            "steady_yaw_rate_gain": summary.steady.yaw_rate.gain,
+            "resonance_hz": res.map(|r| r.frequency),
+            "d_resonance_hz": res.map(|r| gradient_json(&r.d_frequency)),
+            "peak_ratio": summary.peak_ratio,
+            "d_peak_ratio": gradient_json(&summary.d_peak_ratio),
+            "yaw_phase_1hz_deg": summary.at_1hz.yaw_rate.phase.to_degrees(),
+            "d_yaw_phase_1hz": gradient_json(&summary.at_1hz.yaw_rate.d_phase),
+            "ay_phase_1hz_deg": summary.at_1hz.lateral_accel.phase.to_degrees(),
+            "d_ay_phase_1hz": gradient_json(&summary.at_1hz.lateral_accel.d_phase),
+            "plots": files,
+        }));
     }
-    say!(
-        "ISO 7401 continuous sine, {}° road wheel, {} m/s:",
-        num(a.amplitude_deg),
-        num(car.speed)
-    );
+    if a.time_domain {
+        say!(
+            "ISO 7401 frequency response at {} m/s ({method}, {}° road wheel):",
+            num(car.speed),
+            num(a.amplitude_deg),
+        );
+    } else {
+        say!(
+            "ISO 7401 frequency response at {} m/s ({method}; per road-wheel radian):",
+            num(car.speed)
+        );
+    }
     for p in &points {
         say!(
             "  {} Hz: yaw-rate gain {} 1/s, phase {} deg; a_y gain {} (m/s²)/rad, phase {} deg; largest p·∂phase/∂p: {}",
@@ -715,6 +779,25 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
             num(p.lateral_accel.phase.to_degrees()),
             largest(&p.yaw_rate.d_phase, &car)
         );
+    }
+    match res {
+        Some(r) => say!(
+            "  resonance {} Hz (largest p·∂f/∂p: {}); peak-to-steady yaw gain ratio {} ({})",
+            num(r.frequency),
+            largest(&r.d_frequency, &car),
+            num(summary.peak_ratio),
+            largest(&summary.d_peak_ratio, &car)
+        ),
+        None => say!("  no resonance to 5 Hz: the yaw-rate gain only falls (peak ratio 1)"),
+    }
+    say!(
+        "  phase lag at 1 Hz: yaw rate {} deg ({}), lateral acceleration {} deg",
+        num(-summary.at_1hz.yaw_rate.phase.to_degrees()),
+        largest(&summary.at_1hz.yaw_rate.d_phase, &car),
+        num(-summary.at_1hz.lateral_accel.phase.to_degrees())
+    );
+    for f in &files {
+        say!("  wrote {}", f.display());
     }
     Ok(())
 }
