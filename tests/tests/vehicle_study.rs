@@ -598,7 +598,16 @@ fn standard_tests_in_the_study_and_its_json() {
         gap > 0.0 && gap < 1e-2,
         "linearised vs sine run at 1 Hz: {gap} rad"
     );
+    let speed = adrift_vehicle::circular::characteristic_speed(&Vehicle::sedan(), 4.0).unwrap();
+    assert_eq!(st.characteristic.unwrap().speed, speed.speed);
+    assert_eq!(
+        json["standard"]["iso4138_characteristic_speed_at_4"].as_f64(),
+        Some(speed.speed)
+    );
     for key in [
+        "iso4138_d_sideslip_gradient",
+        "iso4138_d_speed",
+        "iso7401_d_resonance_hz",
         "iso7401_d_yaw_phase_1hz_rad",
         "iso7401_d_peak_ratio",
         "fmvss126_d_worst_margin",

@@ -195,6 +195,11 @@ pub fn study(s: &Study) -> serde_json::Value {
         serde_json::json!({
             "iso4138_understeer_gradient_at_4": c.as_ref().map(|c| c.understeer_gradient),
             "iso4138_d_understeer_gradient": c.as_ref().map(|c| vehicle_by_name(&c.d_understeer_gradient)),
+            "iso4138_sideslip_gradient_at_4": c.as_ref().map(|c| c.sideslip_gradient),
+            "iso4138_d_sideslip_gradient": c.as_ref().map(|c| vehicle_by_name(&c.d_sideslip_gradient)),
+            "iso4138_characteristic_speed_at_4": s.standard.characteristic.filter(|c| !c.critical).map(|c| c.speed),
+            "iso4138_critical_speed": s.standard.characteristic.filter(|c| c.critical).map(|c| c.speed),
+            "iso4138_d_speed": s.standard.characteristic.map(|c| vehicle_by_name(&c.d_speed)),
             "iso7401_yaw_phase_1hz_deg": t.map(|t| t.at_1hz.yaw_rate.phase.to_degrees()),
             "iso7401_d_yaw_phase_1hz_rad": t.map(|t| vehicle_by_name(&t.at_1hz.yaw_rate.d_phase)),
             "iso7401_ay_phase_1hz_deg": t.map(|t| t.at_1hz.lateral_accel.phase.to_degrees()),

@@ -22,13 +22,17 @@ const COLOURS: [RGBColor; 4] = [
 ];
 
 /// The files [`write_all`] writes, in order.
-pub const FILES: [&str; 7] = [
+pub const FILES: [&str; 11] = [
     "pacejka.svg",
     "step_steer.svg",
     "rear_scale_sweep.svg",
     "oversteer.svg",
     "sensitivity.svg",
     "yaw_gain_vs_speed.svg",
+    "iso4138_steer.svg",
+    "iso7401_gain.svg",
+    "iso7401_phase.svg",
+    "fmvss126_ratios.svg",
     "step_steer.csv",
 ];
 
@@ -48,13 +52,17 @@ pub const FILES: [&str; 7] = [
 /// ```
 pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
     type Draw = fn(&Study, &mut String) -> Res;
-    let draws: [Draw; 7] = [
+    let draws: [Draw; 11] = [
         pacejka_curves,
         step_response,
         rear_scale_sweep,
         oversteer,
         sensitivity,
         gain_vs_speed,
+        study_circular,
+        study_gain,
+        study_phase,
+        study_dwell,
         csv,
     ];
     write_files(
@@ -482,6 +490,10 @@ fn chart(
     for &(a, b) in pts {
         (x0, x1, y0, y1) = (x0.min(a), x1.max(a), y0.min(b), y1.max(b));
     }
+    if x0 > x1 {
+        // Nothing to draw (a test that could not run): an empty frame.
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
     if x0.is_nan() || x0 >= x1 {
         (x0, x1) = (x0 - 1.0, x0 + 1.0);
     }
@@ -547,88 +559,311 @@ fn write_files(dir: &Path, draws: Vec<(&str, Drawing<'_>)>) -> Result<Vec<PathBu
     staged.commit()
 }
 
-/// The files [`write_frequency`] writes.
-pub const FREQUENCY_FILES: [&str; 2] = ["iso7401_gain.svg", "iso7401_phase.svg"];
+/// The files [`write_circular`] writes.
+pub const CIRCULAR_FILES: [&str; 2] = ["iso4138_steer.svg", "iso4138_sideslip.svg"];
 
-/// ISO 7401's frequency-response curves: the yaw-rate and lateral-acceleration
-/// gains (over their steady values) and phases against frequency, from the
-/// linearisation `lin` to 2 Hz (or the highest point), with `points` marked
-/// (labelled as sine runs when `measured`).
-pub fn write_frequency(
-    lin: &crate::transfer::Linearised,
-    points: &[crate::transfer::Point],
-    measured: bool,
+type SteadyCircle = crate::circular::CircularPoint;
+
+/// `at`'s steady states on 60 points up to the largest `|a_y|` of
+/// `points`, in their turn's direction, ending early where the car has no
+/// steady state.
+fn circle_curve(
+    at: &dyn Fn(f64) -> Result<SteadyCircle, Error>,
+    points: &[SteadyCircle],
+) -> Vec<SteadyCircle> {
+    let top = points
+        .iter()
+        .map(|p| p.lateral_accel.abs())
+        .fold(0.0, f64::max);
+    let sign = if points.iter().all(|p| p.lateral_accel < 0.0) {
+        -1.0
+    } else {
+        1.0
+    };
+    span(top / 60.0, top, 59)
+        .into_iter()
+        .map_while(|ay| at(sign * ay).ok())
+        .collect()
+}
+
+fn pick_circle(set: &[SteadyCircle], f: &dyn Fn(&SteadyCircle) -> f64) -> Vec<(f64, f64)> {
+    set.iter().map(|p| (p.lateral_accel, f(p))).collect()
+}
+
+/// ISO 4138's steer against `a_y`, with the neutral car's Ackermann steer
+/// `L a_y / U²` at constant speed (`L/R` at constant radius) beside it.
+fn circle_steer_chart(
+    out: &mut String,
+    curve: &[SteadyCircle],
+    points: &[SteadyCircle],
+    method: &str,
+    ackermann: &dyn Fn(&SteadyCircle) -> f64,
+) -> Res {
+    chart(
+        out,
+        &format!("ISO 4138 steady-state circle ({method}): steer"),
+        "lateral acceleration (m/s²)",
+        "road-wheel steer (deg)",
+        vec![
+            (
+                "steer".into(),
+                pick_circle(curve, &|p| p.steer.to_degrees()),
+            ),
+            (
+                "neutral steer (Ackermann)".into(),
+                pick_circle(curve, &|p| ackermann(p).to_degrees()),
+            ),
+        ],
+        vec![(
+            "asked".into(),
+            pick_circle(points, &|p| p.steer.to_degrees()),
+        )],
+    )
+}
+
+/// ISO 4138's curves: the road-wheel steer and the sideslip against the
+/// lateral acceleration from `at` (one method's steady state), with `points`
+/// marked and the neutral car's steer for a `wheelbase` (m) beside it;
+/// written as [`write_all`] writes (whole files or none).
+pub fn write_circular(
+    at: &dyn Fn(f64) -> Result<SteadyCircle, Error>,
+    points: &[SteadyCircle],
+    radius: Option<f64>,
+    wheelbase: f64,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, Error> {
-    let top = points.iter().map(|p| p.frequency).fold(2.0, f64::max);
-    let curve: Vec<crate::transfer::Point> = span(0.0, top, 400)
-        .into_iter()
-        .map(|f| lin.at(f))
-        .collect::<Result<_, _>>()?;
-    let steady = lin.at(0.0)?;
-    let (g_r, g_a) = (steady.yaw_rate.gain, steady.lateral_accel.gain);
-    let pick = |set: &[crate::transfer::Point], f: &dyn Fn(&crate::transfer::Point) -> f64| {
-        set.iter().map(|p| (p.frequency, f(p))).collect::<Vec<_>>()
+    let curve = circle_curve(at, points);
+    let method = match radius {
+        Some(r) => format!("constant radius {} m", crate::error::num(r)),
+        None => "constant speed".into(),
     };
-    let mark = if measured { "sine run" } else { "linearised" };
-    let gains = |out: &mut String| {
+    let neutral = move |p: &SteadyCircle| match radius {
+        Some(r) => wheelbase / r,
+        None => wheelbase * p.lateral_accel / (p.speed * p.speed),
+    };
+    let steer = |out: &mut String| circle_steer_chart(out, &curve, points, &method, &neutral);
+    let sideslip = |out: &mut String| {
         chart(
             out,
-            "ISO 7401 frequency response: gain over the steady gain",
-            "frequency (Hz)",
-            "gain / steady gain",
-            vec![
-                ("yaw rate".into(), pick(&curve, &|p| p.yaw_rate.gain / g_r)),
-                (
-                    "lateral acceleration".into(),
-                    pick(&curve, &|p| p.lateral_accel.gain / g_a),
-                ),
-            ],
-            vec![
-                (
-                    format!("yaw rate, {mark}"),
-                    pick(points, &|p| p.yaw_rate.gain / g_r),
-                ),
-                (
-                    format!("lateral acceleration, {mark}"),
-                    pick(points, &|p| p.lateral_accel.gain / g_a),
-                ),
-            ],
-        )
-    };
-    let phases = |out: &mut String| {
-        chart(
-            out,
-            "ISO 7401 frequency response: phase",
-            "frequency (Hz)",
-            "phase (deg)",
-            vec![
-                (
-                    "yaw rate".into(),
-                    pick(&curve, &|p| p.yaw_rate.phase.to_degrees()),
-                ),
-                (
-                    "lateral acceleration".into(),
-                    pick(&curve, &|p| p.lateral_accel.phase.to_degrees()),
-                ),
-            ],
-            vec![
-                (
-                    format!("yaw rate, {mark}"),
-                    pick(points, &|p| p.yaw_rate.phase.to_degrees()),
-                ),
-                (
-                    format!("lateral acceleration, {mark}"),
-                    pick(points, &|p| p.lateral_accel.phase.to_degrees()),
-                ),
-            ],
+            &format!("ISO 4138 steady-state circle ({method}): sideslip"),
+            "lateral acceleration (m/s²)",
+            "sideslip angle (deg)",
+            vec![(
+                "sideslip".into(),
+                pick_circle(&curve, &|p| p.sideslip().to_degrees()),
+            )],
+            vec![(
+                "asked".into(),
+                pick_circle(points, &|p| p.sideslip().to_degrees()),
+            )],
         )
     };
     write_files(
         dir,
         vec![
+            (CIRCULAR_FILES[0], Box::new(steer)),
+            (CIRCULAR_FILES[1], Box::new(sideslip)),
+        ],
+    )
+}
+
+/// The files [`write_frequency`] writes.
+pub const FREQUENCY_FILES: [&str; 2] = ["iso7401_gain.svg", "iso7401_phase.svg"];
+
+type Freq = crate::transfer::Point;
+
+fn pick_freq(set: &[Freq], f: &dyn Fn(&Freq) -> f64) -> Vec<(f64, f64)> {
+    set.iter().map(|p| (p.frequency, f(p))).collect()
+}
+
+/// The linearisation's curve to `top` Hz and its steady point.
+fn frequency_curve(
+    lin: &crate::transfer::Linearised,
+    top: f64,
+) -> Result<(Vec<Freq>, Freq), Error> {
+    let curve = span(0.0, top, 400)
+        .into_iter()
+        .map(|f| lin.at(f))
+        .collect::<Result<_, _>>()?;
+    Ok((curve, lin.at(0.0)?))
+}
+
+/// ISO 7401's gains over their steady values (`phase` false) or phases.
+fn frequency_chart(
+    out: &mut String,
+    curve: &[Freq],
+    steady: &Freq,
+    points: &[Freq],
+    mark: &str,
+    phase: bool,
+) -> Res {
+    let (g_r, g_a) = (steady.yaw_rate.gain, steady.lateral_accel.gain);
+    let yaw = |p: &Freq| {
+        if phase {
+            p.yaw_rate.phase.to_degrees()
+        } else {
+            p.yaw_rate.gain / g_r
+        }
+    };
+    let ay = |p: &Freq| {
+        if phase {
+            p.lateral_accel.phase.to_degrees()
+        } else {
+            p.lateral_accel.gain / g_a
+        }
+    };
+    let (title, y) = if phase {
+        ("ISO 7401 frequency response: phase", "phase (deg)")
+    } else {
+        (
+            "ISO 7401 frequency response: gain over the steady gain",
+            "gain / steady gain",
+        )
+    };
+    chart(
+        out,
+        title,
+        "frequency (Hz)",
+        y,
+        vec![
+            ("yaw rate (linearised)".into(), pick_freq(curve, &yaw)),
+            (
+                "lateral acceleration (linearised)".into(),
+                pick_freq(curve, &ay),
+            ),
+        ],
+        vec![
+            (format!("yaw rate, {mark}"), pick_freq(points, &yaw)),
+            (
+                format!("lateral acceleration, {mark}"),
+                pick_freq(points, &ay),
+            ),
+        ],
+    )
+}
+
+/// ISO 7401's frequency-response curves: the yaw-rate and lateral-acceleration
+/// gains (over their steady values) and phases against frequency, from the
+/// linearisation `lin` to 2 Hz (or the highest point), with `points` marked
+/// (labelled as sine runs when `measured`); written as [`write_all`] writes.
+pub fn write_frequency(
+    lin: &crate::transfer::Linearised,
+    points: &[Freq],
+    measured: bool,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let top = points.iter().map(|p| p.frequency).fold(2.0, f64::max);
+    let (curve, steady) = frequency_curve(lin, top)?;
+    let mark = if measured { "sine run" } else { "asked" };
+    let gains = |out: &mut String| frequency_chart(out, &curve, &steady, points, mark, false);
+    let phases = |out: &mut String| frequency_chart(out, &curve, &steady, points, mark, true);
+    write_files(
+        dir,
+        vec![
             (FREQUENCY_FILES[0], Box::new(gains)),
             (FREQUENCY_FILES[1], Box::new(phases)),
+        ],
+    )
+}
+
+/// The study's ISO 4138 curve: the constant-speed circle to 12 m/s² or the
+/// grip limit.
+fn study_circular(s: &Study, out: &mut String) -> Res {
+    let car = s.vehicle;
+    let at = |ay: f64| crate::circular::at_lateral_accel(&car, ay);
+    let marked: Vec<SteadyCircle> = s.standard.circular.iter().copied().collect();
+    let top = [at(12.0)]
+        .into_iter()
+        .filter_map(Result::ok)
+        .collect::<Vec<_>>();
+    let reach: Vec<SteadyCircle> = if top.is_empty() {
+        span(0.2, 12.0, 59)
+            .into_iter()
+            .map_while(|ay| at(ay).ok())
+            .collect()
+    } else {
+        top
+    };
+    let curve = circle_curve(&at, &reach);
+    let l = car.lf + car.lr;
+    let neutral = |p: &SteadyCircle| l * p.lateral_accel / (p.speed * p.speed);
+    circle_steer_chart(out, &curve, &marked, "constant speed", &neutral)
+}
+
+/// The study's ISO 7401 curves, with its 1° sine run at 1 Hz marked.
+fn study_frequency(s: &Study, out: &mut String, phase: bool) -> Res {
+    let marked: Vec<Freq> = (s.standard.frequency.iter())
+        .map(|p| {
+            let r = |x: &crate::frequency::Response| crate::transfer::Response {
+                gain: x.gain,
+                phase: x.phase,
+                d_gain: x.d_gain,
+                d_phase: x.d_phase,
+            };
+            Freq {
+                frequency: p.frequency,
+                yaw_rate: r(&p.yaw_rate),
+                lateral_accel: r(&p.lateral_accel),
+            }
+        })
+        .collect();
+    match crate::transfer::Linearised::of(&s.vehicle) {
+        Ok(lin) => {
+            let (curve, steady) = frequency_curve(&lin, 2.0)?;
+            frequency_chart(out, &curve, &steady, &marked, "1° sine run", phase)
+        }
+        Err(e) => chart(
+            out,
+            &format!("ISO 7401: not run ({e})"),
+            "frequency (Hz)",
+            "",
+            vec![],
+            vec![],
+        ),
+    }
+}
+
+fn study_gain(s: &Study, out: &mut String) -> Res {
+    study_frequency(s, out, false)
+}
+
+fn study_phase(s: &Study, out: &mut String) -> Res {
+    study_frequency(s, out, true)
+}
+
+/// FMVSS 126's yaw-rate ratios against the steering-wheel amplitude, with
+/// the limits.
+fn study_dwell(s: &Study, out: &mut String) -> Res {
+    let runs = s.standard.dwell.as_ref().map_or(&[][..], |d| &d.runs[..]);
+    let amp = |r: &crate::sine_dwell::Run| r.amplitude.to_degrees();
+    let ends = runs.first().zip(runs.last()).map(|(a, b)| (amp(a), amp(b)));
+    let limit = |y: f64| ends.map_or(vec![], |(a, b)| vec![(a, y), (b, y)]);
+    chart(
+        out,
+        "FMVSS 126 sine with dwell (steer ratio 16): yaw-rate ratios",
+        "steering-wheel amplitude (deg)",
+        "yaw rate / peak yaw rate",
+        vec![
+            (
+                "at 1 s after the steer".into(),
+                runs.iter().map(|r| (amp(r), r.ratio_1s)).collect(),
+            ),
+            (
+                "at 1.75 s".into(),
+                runs.iter().map(|r| (amp(r), r.ratio_175s)).collect(),
+            ),
+            ("limit at 1 s (0.35)".into(), limit(0.35)),
+            ("limit at 1.75 s (0.20)".into(), limit(0.20)),
+        ],
+        vec![
+            (
+                "run".into(),
+                runs.iter().map(|r| (amp(r), r.ratio_1s)).collect(),
+            ),
+            (
+                "run".into(),
+                runs.iter().map(|r| (amp(r), r.ratio_175s)).collect(),
+            ),
         ],
     )
 }

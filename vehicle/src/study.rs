@@ -98,6 +98,8 @@ pub struct Study {
 #[derive(Clone, Debug)]
 pub struct Standard {
     pub circular: Option<crate::circular::CircularPoint>,
+    /// The characteristic (or critical) speed at the same 4 m/s².
+    pub characteristic: Option<crate::circular::SpeedPoint>,
     /// ISO 7401 from the linearisation: resonance, peak ratio, 1 Hz lags.
     pub transfer: Option<crate::transfer::Summary>,
     /// A 1° sine run at 1 Hz: the time-domain check of the linearisation.
@@ -235,6 +237,11 @@ impl Study {
             circular: kept(
                 crate::circular::at_lateral_accel(car, 4.0),
                 "ISO 4138 at 4 m/s²",
+                &mut skipped,
+            ),
+            characteristic: kept(
+                crate::circular::characteristic_speed(car, 4.0),
+                "ISO 4138 characteristic speed",
                 &mut skipped,
             ),
             transfer: kept(
@@ -614,6 +621,25 @@ impl Study {
                 c.steer.to_degrees(),
                 c.understeer_gradient,
                 largest(&c.d_understeer_gradient, car)
+            );
+            let _ = writeln!(
+                o,
+                "     sideslip gradient {:.5} rad/(m/s²); {}",
+                c.sideslip_gradient,
+                largest(&c.d_sideslip_gradient, car)
+            );
+        }
+        if let Some(c) = &st.characteristic {
+            let _ = writeln!(
+                o,
+                "     {} speed at 4 m/s² {:.2} m/s; {}",
+                if c.critical {
+                    "critical"
+                } else {
+                    "characteristic"
+                },
+                c.speed,
+                largest(&c.d_speed, car)
             );
         }
         if let Some(t) = &st.transfer {

@@ -618,3 +618,50 @@ fn presets_run_through_their_yaw_plane() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// ISO 4138 by either method from the command line: the constant-radius
+/// points are on the circle, every point has its characteristic speed, and
+/// `--plot` draws the curves.
+#[test]
+fn steady_state_circular_both_methods() {
+    let dir = scratch("circular");
+    let plot = dir.join("c");
+    let o = handling(&[
+        "steady-state-circular",
+        "--radius",
+        "100",
+        "--ay",
+        "2,4",
+        "--json",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for (p, ay) in v.as_array().unwrap().iter().zip([2.0, 4.0]) {
+        assert_eq!(p["method"], "constant radius");
+        assert!((p["speed"].as_f64().unwrap() - (ay * 100.0f64).sqrt()).abs() < 1e-12);
+        assert_eq!(p["d_steer"]["speed"].as_f64(), Some(0.0));
+        assert!(p["characteristic_speed"].as_f64().unwrap() > 15.0);
+        assert!(p["sideslip_gradient"].as_f64().unwrap() < 0.0);
+    }
+    for f in adrift_vehicle::plots::CIRCULAR_FILES {
+        let svg = std::fs::read_to_string(plot.join(f)).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("ISO 4138"), "{f}");
+    }
+    let o = handling(&["steady-state-circular", "--ay", "3"]);
+    assert!(
+        stdout(&o).contains("characteristic speed"),
+        "{}",
+        stdout(&o)
+    );
+    for args in [
+        vec!["steady-state-circular", "--radius", "0"],
+        vec!["steady-state-circular", "--radius", "20", "--ay", "9"],
+    ] {
+        let o = handling(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+}

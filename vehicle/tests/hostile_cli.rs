@@ -360,7 +360,8 @@ fn no_silently_wrong_number() {
     let soft = car_file(&dir, "soft.toml", "rear_scale = 1.0", "rear_scale = 0.001");
     let report = dir.join("soft-report");
     let out = accepted(&["--vehicle", &soft, "--out", report.to_str().unwrap()]);
-    assert!(out.contains("wrote 7 files"), "{out}");
+    let wrote = format!("wrote {} files", adrift_vehicle::plots::FILES.len());
+    assert!(out.contains(&wrote), "{out}");
     // Pure relative error control from rest works.
     let out = accepted(&[
         "step-steer",

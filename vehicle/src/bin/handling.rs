@@ -84,7 +84,7 @@ enum Command {
     Vehicle,
     /// One operating point of an MF 6.1 tyre (.tir file): forces, moment and derivatives.
     Tyre(TyreArgs),
-    /// ISO 4138 constant-speed circle: steer and understeer gradient at a lateral acceleration, with gradients.
+    /// ISO 4138 steady-state circle (constant speed or --radius): steer, understeer and sideslip gradients, characteristic speed, with gradients.
     SteadyStateCircular(CircularArgs),
     /// ISO 7401 frequency response: gain and phase per frequency, resonance, peak ratio and 1 Hz phase lags, with gradients.
     FrequencyResponse(FrequencyArgs),
@@ -105,6 +105,13 @@ struct CircularArgs {
         allow_hyphen_values = true
     )]
     ay: Vec<f64>,
+    /// ISO 4138's constant-radius method on a circle of this radius, m (the
+    /// speed √(a_y R) at each a_y); the constant-speed method if omitted.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    radius: Option<f64>,
+    /// Also draw the steer and sideslip against a_y into DIR.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -642,43 +649,87 @@ fn largest(g: &Vehicle, car: &Vehicle) -> String {
 }
 
 fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
+    use adrift_vehicle::circular::{at_lateral_accel, at_radius, characteristic_speed};
     let (car, _) = a.common.vehicle()?;
     if a.ay.is_empty() || a.ay.len() > MAX_POINTS {
         return Err(Error::Argument(format!(
             "--ay takes 1 to {MAX_POINTS} values"
         )));
     }
+    let at = |ay: f64| match a.radius {
+        Some(r) => at_radius(&car, r, ay),
+        None => at_lateral_accel(&car, ay),
+    };
     let points = (a.ay.iter())
-        .map(|&ay| adrift_vehicle::circular::at_lateral_accel(&car, ay))
+        .map(|&ay| at(ay))
         .collect::<Result<Vec<_>, _>>()?;
+    let speeds = (a.ay.iter())
+        .map(|&ay| characteristic_speed(&car, ay))
+        .collect::<Result<Vec<_>, _>>()?;
+    let files = match &a.plot {
+        Some(dir) => plots::write_circular(&at, &points, a.radius, car.lf + car.lr, dir)?,
+        None => Vec::new(),
+    };
+    let method = match a.radius {
+        Some(_) => "constant radius",
+        None => "constant speed",
+    };
     if a.common.json {
         let v: Vec<_> = points
             .iter()
-            .map(|p| {
+            .zip(&speeds)
+            .map(|(p, c)| {
                 serde_json::json!({
+                    "method": method,
+                    "radius": a.radius,
                     "lateral_accel": p.lateral_accel,
+                    "speed": p.speed,
                     "steer_deg": p.steer.to_degrees(),
-                    "sideslip_deg": (p.lateral_velocity / car.speed).atan().to_degrees(),
+                    "sideslip_deg": p.sideslip().to_degrees(),
                     "understeer_gradient": p.understeer_gradient,
+                    "sideslip_gradient": p.sideslip_gradient,
                     "d_steer": gradient_json(&p.d_steer),
                     "d_understeer_gradient": gradient_json(&p.d_understeer_gradient),
+                    "d_sideslip_gradient": gradient_json(&p.d_sideslip_gradient),
+                    if c.critical { "critical_speed" } else { "characteristic_speed" }: c.speed,
+                    "d_speed": gradient_json(&c.d_speed),
+                    "plots": files,
                 })
             })
             .collect();
         return print_json(&v);
     }
-    say!(
-        "ISO 4138 constant-speed circle at {} m/s (road-wheel steer):",
-        num(car.speed)
-    );
-    for p in &points {
+    match a.radius {
+        Some(r) => say!(
+            "ISO 4138 steady-state circle, constant radius {} m (road-wheel steer):",
+            num(r)
+        ),
+        None => say!(
+            "ISO 4138 steady-state circle, constant speed {} m/s (road-wheel steer):",
+            num(car.speed)
+        ),
+    }
+    for (p, c) in points.iter().zip(&speeds) {
         say!(
-            "  a_y {} m/s²: steer {} deg, K_us {} rad/(m/s²); largest p·∂K_us/∂p: {}",
+            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg; K {} rad/(m/s²) (largest p·∂K/∂p: {}); \
+             sideslip gradient {} rad/(m/s²); {} speed {} m/s",
             num(p.lateral_accel),
+            num(p.speed),
             num(p.steer.to_degrees()),
+            num(p.sideslip().to_degrees()),
             num(p.understeer_gradient),
-            largest(&p.d_understeer_gradient, &car)
+            largest(&p.d_understeer_gradient, &car),
+            num(p.sideslip_gradient),
+            if c.critical {
+                "critical"
+            } else {
+                "characteristic"
+            },
+            num(c.speed)
         );
+    }
+    for f in &files {
+        say!("  wrote {}", f.display());
     }
     Ok(())
 }
