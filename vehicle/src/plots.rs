@@ -833,14 +833,16 @@ fn study_phase(s: &Study, out: &mut String) -> Res {
 
 /// FMVSS 126's yaw-rate ratios against the steering-wheel amplitude, with
 /// the limits.
-fn study_dwell(s: &Study, out: &mut String) -> Res {
-    let runs = s.standard.dwell.as_ref().map_or(&[][..], |d| &d.runs[..]);
+fn dwell_chart(out: &mut String, runs: &[crate::sine_dwell::Run], steer_ratio: f64) -> Res {
     let amp = |r: &crate::sine_dwell::Run| r.amplitude.to_degrees();
     let ends = runs.first().zip(runs.last()).map(|(a, b)| (amp(a), amp(b)));
     let limit = |y: f64| ends.map_or(vec![], |(a, b)| vec![(a, y), (b, y)]);
     chart(
         out,
-        "FMVSS 126 sine with dwell (steer ratio 16): yaw-rate ratios",
+        &format!(
+            "FMVSS 126 sine with dwell (steer ratio {}): yaw-rate ratios",
+            crate::error::num(steer_ratio)
+        ),
         "steering-wheel amplitude (deg)",
         "yaw rate / peak yaw rate",
         vec![
@@ -866,6 +868,25 @@ fn study_dwell(s: &Study, out: &mut String) -> Res {
             ),
         ],
     )
+}
+
+fn study_dwell(s: &Study, out: &mut String) -> Res {
+    let runs = s.standard.dwell.as_ref().map_or(&[][..], |d| &d.runs[..]);
+    dwell_chart(out, runs, 16.0)
+}
+
+/// The files [`write_dwell`] writes.
+pub const DWELL_FILES: [&str; 1] = ["fmvss126_ratios.svg"];
+
+/// FMVSS 126's yaw-rate ratios of a series against the amplitude, with the
+/// limits; written as [`write_all`] writes.
+pub fn write_dwell(
+    series: &crate::sine_dwell::Series,
+    steer_ratio: f64,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let draw = |out: &mut String| dwell_chart(out, &series.runs, steer_ratio);
+    write_files(dir, vec![(DWELL_FILES[0], Box::new(draw))])
 }
 
 fn loads(tir: &crate::tir::TirFile) -> [f64; 3] {

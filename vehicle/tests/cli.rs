@@ -543,9 +543,16 @@ fn standard_test_subcommands() {
     std::fs::write(&file, fast.to_toml()).unwrap();
     let o = handling(&["frequency-response", "--vehicle", file.to_str().unwrap()]);
     assert!(stdout(&o).contains("resonance 0.80"), "{}", stdout(&o));
-    let o = handling(&["sine-with-dwell", "--json"]);
+    let o = handling(&[
+        "sine-with-dwell",
+        "--json",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let svg = std::fs::read_to_string(plot.join(adrift_vehicle::plots::DWELL_FILES[0])).unwrap();
+    assert!(svg.contains("FMVSS 126"));
     assert!(v["runs"].as_array().unwrap().len() >= 6 && v["worst"]["gradient"].is_object());
     assert_eq!(v["steer_ratio"].as_f64(), Some(16.0));
     // A preset's own steering ratio, unless one is given.

@@ -152,6 +152,9 @@ struct DwellArgs {
     /// file's `steer_ratio` (version 2), else 16].
     #[arg(long, allow_hyphen_values = true)]
     steer_ratio: Option<f64>,
+    /// Also draw the yaw-rate ratios against the amplitude into DIR.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -858,6 +861,10 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
     let steer_ratio = a.steer_ratio.or(file_ratio).unwrap_or(16.0);
     let s = adrift_vehicle::sine_dwell::series(&car, steer_ratio, &a.common.settings())?;
     let worst = s.worst();
+    let files = match &a.plot {
+        Some(dir) => plots::write_dwell(&s, steer_ratio, dir)?,
+        None => Vec::new(),
+    };
     if a.common.json {
         let runs: Vec<_> = s
             .runs
@@ -877,6 +884,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             "runs": runs,
             "passes": s.runs.iter().all(|r| r.passes()),
             "worst": worst.map(|(i, c, m, g)| serde_json::json!({"run": i, "criterion": c, "margin": m, "gradient": gradient_json(&g)})),
+            "plots": files,
         }));
     }
     say!(
@@ -913,6 +921,9 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             num(s.runs[i].amplitude.to_degrees()),
             largest(&g, &car)
         );
+    }
+    for f in &files {
+        say!("  wrote {}", f.display());
     }
     Ok(())
 }
