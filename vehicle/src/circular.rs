@@ -20,13 +20,193 @@
 //! in the linear range both are the textbook's. Roll gradients need the
 //! double-track model, which these functions do not take.
 
+use crate::double_track::{self, DoubleTrack};
 use crate::error::{Error, num};
-use crate::single_track::{Vehicle, rhs, rhs_hvp, rhs_jvp, rhs_vjp};
-use adrift::Tangent;
+use crate::single_track::{self, Vehicle};
+use adrift::{Tangent, differentiable};
+use nalgebra::{DMatrix, DVector};
 
-/// The steady state at lateral acceleration `a_y` (m/s²) and its gradients.
+/// A car the circle tests can drive: its right-hand side `f(x, δ, p)` in
+/// the road-wheel steer `δ` with `x[0] = v`, `x[1] = r`, and the
+/// derivatives the gradients need (those the macro generates for an
+/// `order = 2` function).
+pub trait Model<const N: usize> {
+    /// The parameters (their own tangent type).
+    type P: Tangent + Copy;
+    fn f(x: [f64; N], d: f64, p: &Self::P) -> [f64; N];
+    /// `J·(dx, dd, dp)`.
+    fn jvp(x: [f64; N], d: f64, p: &Self::P, dx: [f64; N], dd: f64, dp: &Self::P) -> [f64; N];
+    /// `wᵀJ` in `(x, δ, p)`.
+    fn vjp(x: [f64; N], d: f64, p: &Self::P, w: [f64; N]) -> ([f64; N], f64, Self::P);
+    /// `∇(wᵀ J·(dx, dd, dp))` in `(x, δ, p)`.
+    #[allow(clippy::too_many_arguments)]
+    fn hvp(
+        x: [f64; N],
+        d: f64,
+        p: &Self::P,
+        dx: [f64; N],
+        dd: f64,
+        dp: &Self::P,
+        w: [f64; N],
+    ) -> ([f64; N], f64, Self::P);
+    fn validate(p: &Self::P) -> Result<(), Error>;
+    fn speed(p: &Self::P) -> f64;
+    fn with_speed(p: &Self::P, u: f64) -> Self::P;
+    /// The tangent that is 1 in the speed and 0 elsewhere.
+    fn unit_speed() -> Self::P;
+    fn wheelbase(p: &Self::P) -> f64;
+    /// The wheelbase's gradient (1 in `lf` and `lr`).
+    fn unit_wheelbase() -> Self::P;
+    /// The linear understeer gradient, for Newton's first steer.
+    fn linear_understeer(p: &Self::P) -> f64;
+    /// The roll angle's index in `x`, if the model rolls.
+    fn roll_index(p: &Self::P) -> Option<usize>;
+}
+
+/// The single-track car ([`single_track::rhs`]).
+pub struct SingleTrack;
+
+impl Model<2> for SingleTrack {
+    type P = Vehicle;
+    fn f(x: [f64; 2], d: f64, p: &Vehicle) -> [f64; 2] {
+        single_track::rhs(x, d, p)
+    }
+    fn jvp(x: [f64; 2], d: f64, p: &Vehicle, dx: [f64; 2], dd: f64, dp: &Vehicle) -> [f64; 2] {
+        single_track::rhs_jvp(x, d, p, dx, dd, dp).1
+    }
+    fn vjp(x: [f64; 2], d: f64, p: &Vehicle, w: [f64; 2]) -> ([f64; 2], f64, Vehicle) {
+        single_track::rhs_vjp(x, d, p, w).1
+    }
+    fn hvp(
+        x: [f64; 2],
+        d: f64,
+        p: &Vehicle,
+        dx: [f64; 2],
+        dd: f64,
+        dp: &Vehicle,
+        w: [f64; 2],
+    ) -> ([f64; 2], f64, Vehicle) {
+        single_track::rhs_hvp(x, d, p, dx, dd, dp, w).1
+    }
+    fn validate(p: &Vehicle) -> Result<(), Error> {
+        p.validate()
+    }
+    fn speed(p: &Vehicle) -> f64 {
+        p.speed
+    }
+    fn with_speed(p: &Vehicle, speed: f64) -> Vehicle {
+        Vehicle { speed, ..*p }
+    }
+    fn unit_speed() -> Vehicle {
+        let mut z = Vehicle::zero();
+        z.speed = 1.0;
+        z
+    }
+    fn wheelbase(p: &Vehicle) -> f64 {
+        p.lf + p.lr
+    }
+    fn unit_wheelbase() -> Vehicle {
+        let mut z = Vehicle::zero();
+        (z.lf, z.lr) = (1.0, 1.0);
+        z
+    }
+    fn linear_understeer(p: &Vehicle) -> f64 {
+        crate::linear::understeer_gradient(p)
+    }
+    fn roll_index(_: &Vehicle) -> Option<usize> {
+        None
+    }
+}
+
+/// The double-track car's right-hand side in the road-wheel steer `δ`
+/// (the steering-wheel angle `δ · steer_ratio`). Without roll the roll
+/// states relax to 0 here (`−φ`, `−φ̇`) instead of standing still, so that
+/// the steady state stays unique and its Jacobian regular.
+#[differentiable(order = 2)]
+pub fn double_track_road(x: [f64; 4], d: f64, p: &DoubleTrack) -> [f64; 4] {
+    let f = double_track::rhs(x, d * p.steer_ratio, p);
+    if p.roll {
+        f
+    } else {
+        [f[0], f[1], -x[2], -x[3]]
+    }
+}
+
+/// The double-track car ([`double_track::rhs`]), steered by the road wheel.
+pub struct FourWheel;
+
+impl Model<4> for FourWheel {
+    type P = DoubleTrack;
+    fn f(x: [f64; 4], d: f64, p: &DoubleTrack) -> [f64; 4] {
+        double_track_road(x, d, p)
+    }
+    fn jvp(
+        x: [f64; 4],
+        d: f64,
+        p: &DoubleTrack,
+        dx: [f64; 4],
+        dd: f64,
+        dp: &DoubleTrack,
+    ) -> [f64; 4] {
+        double_track_road_jvp(x, d, p, dx, dd, dp).1
+    }
+    fn vjp(x: [f64; 4], d: f64, p: &DoubleTrack, w: [f64; 4]) -> ([f64; 4], f64, DoubleTrack) {
+        double_track_road_vjp(x, d, p, w).1
+    }
+    fn hvp(
+        x: [f64; 4],
+        d: f64,
+        p: &DoubleTrack,
+        dx: [f64; 4],
+        dd: f64,
+        dp: &DoubleTrack,
+        w: [f64; 4],
+    ) -> ([f64; 4], f64, DoubleTrack) {
+        double_track_road_hvp(x, d, p, dx, dd, dp, w).1
+    }
+    fn validate(p: &DoubleTrack) -> Result<(), Error> {
+        p.validate()
+    }
+    fn speed(p: &DoubleTrack) -> f64 {
+        p.speed
+    }
+    fn with_speed(p: &DoubleTrack, speed: f64) -> DoubleTrack {
+        DoubleTrack { speed, ..*p }
+    }
+    fn unit_speed() -> DoubleTrack {
+        let mut z = DoubleTrack::zero();
+        z.speed = 1.0;
+        z
+    }
+    fn wheelbase(p: &DoubleTrack) -> f64 {
+        p.lf + p.lr
+    }
+    fn unit_wheelbase() -> DoubleTrack {
+        let mut z = DoubleTrack::zero();
+        (z.lf, z.lr) = (1.0, 1.0);
+        z
+    }
+    fn linear_understeer(p: &DoubleTrack) -> f64 {
+        // The axles' cornering stiffnesses at the static loads, by forward mode.
+        let l = p.lf + p.lr;
+        let stiffness = |t: &double_track::AxleTyre, fz: f64| {
+            let zero = double_track::AxleTyre::zero();
+            -2.0 * double_track::wheel_force_jvp(0.0, fz, t, p.speed, 1.0, 0.0, &zero, 0.0).1
+        };
+        let g = crate::GRAVITY;
+        let cf = stiffness(&p.front, 0.5 * p.mass * g * p.lr / l);
+        let cr = stiffness(&p.rear, 0.5 * p.mass * g * p.lf / l);
+        p.mass / l * (p.lr / cf - p.lf / cr)
+    }
+    fn roll_index(p: &DoubleTrack) -> Option<usize> {
+        p.roll.then_some(2)
+    }
+}
+
+/// The steady state at lateral acceleration `a_y` (m/s²) and its gradients
+/// (a `P` of parameter derivatives: a [`Vehicle`] for the single-track car).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CircularPoint {
+pub struct CircularPoint<P = Vehicle> {
     pub lateral_accel: f64,
     /// Road-wheel steer δ (rad), lateral velocity (m/s), yaw rate (rad/s).
     pub steer: f64,
@@ -44,49 +224,66 @@ pub struct CircularPoint {
     /// Their gradients with respect to the vehicle's parameters, at fixed
     /// `a_y` (and radius: there the `speed` entries are 0, the speed is
     /// the test's).
-    pub d_steer: Vehicle,
-    pub d_understeer_gradient: Vehicle,
-    pub d_sideslip_gradient: Vehicle,
+    pub d_steer: P,
+    pub d_understeer_gradient: P,
+    pub d_sideslip_gradient: P,
+    /// A rolling car's roll angle (rad, positive to the outside of a left
+    /// turn) and roll gradient `dφ/da_y` (rad/(m/s²)) along the path, with
+    /// the latter's gradient; `None` for a car without roll.
+    pub roll: Option<(f64, f64, P)>,
 }
 
-impl CircularPoint {
+impl<P> CircularPoint<P> {
     /// The sideslip angle `atan(v/U)`, rad.
     pub fn sideslip(&self) -> f64 {
         (self.lateral_velocity / self.speed).atan()
     }
 }
 
-type Mat = [[f64; 2]; 2];
-
-fn jacobian(x: [f64; 2], d: f64, car: &Vehicle) -> Mat {
-    let zero = Vehicle::zero();
-    let c0 = rhs_jvp(x, d, car, [1.0, 0.0], 0.0, &zero).1;
-    let c1 = rhs_jvp(x, d, car, [0.0, 1.0], 0.0, &zero).1;
-    [[c0[0], c1[0]], [c0[1], c1[1]]]
-}
-
-fn solve(m: &Mat, b: [f64; 2]) -> Option<[f64; 2]> {
-    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-    if det == 0.0 || !det.is_finite() {
-        return None;
+/// The Jacobian `f_x` at `(x, δ)`.
+fn jacobian<M: Model<N>, const N: usize>(x: [f64; N], d: f64, p: &M::P) -> DMatrix<f64> {
+    let zero = M::P::zero();
+    let mut j = DMatrix::zeros(N, N);
+    for k in 0..N {
+        let mut e = [0.0; N];
+        e[k] = 1.0;
+        let c = M::jvp(x, d, p, e, 0.0, &zero);
+        for i in 0..N {
+            j[(i, k)] = c[i];
+        }
     }
-    Some([
-        (b[0] * m[1][1] - m[0][1] * b[1]) / det,
-        (m[0][0] * b[1] - m[1][0] * b[0]) / det,
-    ])
+    j
 }
 
-fn transpose(m: &Mat) -> Mat {
-    [[m[0][0], m[1][0]], [m[0][1], m[1][1]]]
+/// `m⁻¹ b` (or `m⁻ᵀ b`), `None` where `m` is singular or the solution
+/// not finite.
+fn solve<const N: usize>(m: &DMatrix<f64>, b: [f64; N], transposed: bool) -> Option<[f64; N]> {
+    let lu = if transposed {
+        m.transpose().lu()
+    } else {
+        m.clone().lu()
+    };
+    let x = lu.solve(&DVector::from_column_slice(&b))?;
+    let mut out = [0.0; N];
+    out.copy_from_slice(x.as_slice());
+    out.iter().all(|v| v.is_finite()).then_some(out)
 }
 
 /// Newton on the steady state `f(x, δ) = 0` at fixed δ, from `x`.
-fn steady(mut x: [f64; 2], d: f64, car: &Vehicle) -> Result<[f64; 2], Error> {
+fn steady<M: Model<N>, const N: usize>(
+    mut x: [f64; N],
+    d: f64,
+    p: &M::P,
+) -> Result<[f64; N], Error> {
     for _ in 0..100 {
-        let f = rhs(x, d, car);
-        let dx = solve(&jacobian(x, d, car), [-f[0], -f[1]]).ok_or_else(singular)?;
-        x = [x[0] + dx[0], x[1] + dx[1]];
-        if dx[0].abs() <= 1e-14 * (1.0 + x[0].abs()) && dx[1].abs() <= 1e-14 * (1.0 + x[1].abs()) {
+        let f = M::f(x, d, p);
+        let dx = solve(&jacobian::<M, N>(x, d, p), f.map(|v| -v), false).ok_or_else(singular)?;
+        let mut small = true;
+        for i in 0..N {
+            x[i] += dx[i];
+            small &= dx[i].abs() <= 1e-14 * (1.0 + x[i].abs());
+        }
+        if small {
             return Ok(x);
         }
     }
@@ -102,9 +299,13 @@ fn singular() -> Error {
 }
 
 /// `(x_δ, r_δ)` at a steady state: the state's derivative in the steer.
-fn by_steer(x: [f64; 2], d: f64, car: &Vehicle) -> Result<([f64; 2], f64), Error> {
-    let fd = rhs_jvp(x, d, car, [0.0; 2], 1.0, &Vehicle::zero()).1;
-    let xd = solve(&jacobian(x, d, car), [-fd[0], -fd[1]]).ok_or_else(singular)?;
+fn by_steer<M: Model<N>, const N: usize>(
+    x: [f64; N],
+    d: f64,
+    p: &M::P,
+) -> Result<([f64; N], f64), Error> {
+    let fd = M::jvp(x, d, p, [0.0; N], 1.0, &M::P::zero());
+    let xd = solve(&jacobian::<M, N>(x, d, p), fd.map(|v| -v), false).ok_or_else(singular)?;
     Ok((xd, xd[1]))
 }
 
@@ -122,8 +323,7 @@ fn by_steer(x: [f64; 2], d: f64, car: &Vehicle) -> Result<([f64; 2], f64), Error
 /// assert!(p.d_understeer_gradient.rear_tyre.b > 0.0);
 /// ```
 pub fn at_lateral_accel(car: &Vehicle, ay: f64) -> Result<CircularPoint, Error> {
-    let (x, d) = steady_circle(car, ay)?;
-    Derivative::at(car, x, d, ay)?.point(None)
+    circle::<SingleTrack, 2>(car, ay, None)
 }
 
 /// The steady state of `car` on a circle of `radius` m at lateral
@@ -133,33 +333,60 @@ pub fn at_lateral_accel(car: &Vehicle, ay: f64) -> Result<CircularPoint, Error> 
 /// ```
 /// use adrift_vehicle::{circular::at_radius, linear::Linear, single_track::Vehicle};
 /// let car = Vehicle::sedan();
-/// let p = at_radius(&car, 100.0, 0.05).unwrap();
+/// let p = at_radius(&car, 500.0, 0.05).unwrap();
 /// // The Ackermann angle L/R plus K a_y, K the textbook's in the linear range:
 /// let k = Linear::of(&car).unwrap().understeer_gradient;
 /// assert!((p.understeer_gradient / k - 1.0).abs() < 1e-3);
-/// assert!((p.steer - (2.7 / 100.0 + k * 0.05)).abs() < 1e-6);
+/// assert!((p.steer - (2.7 / 500.0 + k * 0.05)).abs() < 1e-6);
 /// assert_eq!(p.d_steer.speed, 0.0); // the speed is the test's
 /// ```
 pub fn at_radius(car: &Vehicle, radius: f64, ay: f64) -> Result<CircularPoint, Error> {
-    if !(radius.is_finite() && (5.0..=10_000.0).contains(&radius)) {
-        return Err(Error::Argument(format!(
-            "the radius must be in [5, 10000] m (got {})",
-            num(radius)
-        )));
-    }
+    circle::<SingleTrack, 2>(car, ay, Some(radius))
+}
+
+/// The steady circle of any [`Model`] at lateral acceleration `ay`: at the
+/// car's speed (`radius` `None`) or on a circle of `radius` m at `√(|a_y| R)`.
+///
+/// ```
+/// use adrift_vehicle::circular::{FourWheel, circle};
+/// use adrift_vehicle::double_track::DoubleTrack;
+/// use adrift_vehicle::single_track::Vehicle;
+/// let car = DoubleTrack::with_roll(&Vehicle::sedan());
+/// let p = circle::<FourWheel, 4>(&car, 4.0, None).unwrap();
+/// let (phi, roll_gradient, d_roll_gradient) = p.roll.unwrap();
+/// assert!(phi > 0.0 && roll_gradient > 0.0); // it leans out of the turn
+/// assert!(d_roll_gradient.roll_stiffness_r < 0.0); // a stiffer rear rolls less
+/// ```
+pub fn circle<M: Model<N>, const N: usize>(
+    car: &M::P,
+    ay: f64,
+    radius: Option<f64>,
+) -> Result<CircularPoint<M::P>, Error> {
     check_lateral_accel(ay)?;
-    let speed = (ay.abs() * radius).sqrt();
-    let at = Vehicle { speed, ..*car };
-    at.validate().map_err(|e| {
-        Error::Argument(format!(
-            "{} m/s² on a {} m circle is {} m/s: {e}",
-            num(ay),
-            num(radius),
-            num(speed)
-        ))
-    })?;
-    let (x, d) = steady_circle(&at, ay)?;
-    Derivative::at(&at, x, d, ay)?.point(Some(radius))
+    let at = match radius {
+        None => *car,
+        Some(radius) => {
+            if !(radius.is_finite() && (5.0..=10_000.0).contains(&radius)) {
+                return Err(Error::Argument(format!(
+                    "the radius must be in [5, 10000] m (got {})",
+                    num(radius)
+                )));
+            }
+            let speed = (ay.abs() * radius).sqrt();
+            let at = M::with_speed(car, speed);
+            M::validate(&at).map_err(|e| {
+                Error::Argument(format!(
+                    "{} m/s² on a {} m circle is {} m/s: {e}",
+                    num(ay),
+                    num(radius),
+                    num(speed)
+                ))
+            })?;
+            at
+        }
+    };
+    let (x, d) = steady_circle::<M, N>(&at, ay)?;
+    Derivative::<M, N>::at(&at, x, d, ay)?.point(radius.is_some())
 }
 
 fn check_lateral_accel(ay: f64) -> Result<(), Error> {
@@ -173,11 +400,13 @@ fn check_lateral_accel(ay: f64) -> Result<(), Error> {
 }
 
 /// The steady circle's state and steer: Newton on δ for `U r*(δ) = a_y`.
-fn steady_circle(car: &Vehicle, ay: f64) -> Result<([f64; 2], f64), Error> {
-    car.validate()?;
-    check_lateral_accel(ay)?;
-    let u = car.speed;
-    let l = car.lf + car.lr;
+fn steady_circle<M: Model<N>, const N: usize>(
+    car: &M::P,
+    ay: f64,
+) -> Result<([f64; N], f64), Error> {
+    M::validate(car)?;
+    let u = M::speed(car);
+    let l = M::wheelbase(car);
     if l * ay.abs() / (u * u) > 0.5 {
         return Err(Error::Argument(format!(
             "{} m/s² at {} m/s is a circle of radius {} m, tighter than the car steers \
@@ -188,9 +417,10 @@ fn steady_circle(car: &Vehicle, ay: f64) -> Result<([f64; 2], f64), Error> {
         )));
     }
     // Newton on δ for U r*(δ) = a_y, from the linear theory.
-    let lin = crate::linear::Linear::of(car)?;
-    let mut d = (l / (u * u) + lin.understeer_gradient) * ay;
-    let mut x = steady([0.0, ay / u], d, car)?;
+    let mut d = (l / (u * u) + M::linear_understeer(car)) * ay;
+    let mut x0 = [0.0; N];
+    x0[1] = ay / u;
+    let mut x = steady::<M, N>(x0, d, car)?;
     let mut done = false;
     // Converged when the yaw rate is the target's to a few ulp (the
     // residual, not the step: near the grip limit r_δ → 0 and the steps
@@ -202,7 +432,7 @@ fn steady_circle(car: &Vehicle, ay: f64) -> Result<([f64; 2], f64), Error> {
             done = true;
             break;
         }
-        let (_, rd) = by_steer(x, d, car)?;
+        let (_, rd) = by_steer::<M, N>(x, d, car)?;
         let mut step = gap / rd;
         if !step.is_finite() {
             break;
@@ -210,7 +440,7 @@ fn steady_circle(car: &Vehicle, ay: f64) -> Result<([f64; 2], f64), Error> {
         let mut next = None;
         for _ in 0..40 {
             if (d + step).abs() <= 1.5
-                && let Ok(y) = steady(x, d + step, car)
+                && let Ok(y) = steady::<M, N>(x, d + step, car)
                 && (ay / u - y[1]).abs() < gap.abs()
             {
                 next = Some(y);
@@ -238,26 +468,44 @@ fn steady_circle(car: &Vehicle, ay: f64) -> Result<([f64; 2], f64), Error> {
 /// A steady circle and what its gradients need: the Jacobian, the steer's
 /// gradient `δ_p` along the constant-speed path, and the state's derivative
 /// in the steer.
-struct Derivative {
-    car: Vehicle,
-    x: [f64; 2],
+struct Derivative<M: Model<N>, const N: usize> {
+    car: M::P,
+    x: [f64; N],
     d: f64,
     ay: f64,
-    j: Mat,
-    xd: [f64; 2],
-    d_steer: Vehicle,
+    j: DMatrix<f64>,
+    xd: [f64; N],
+    d_steer: M::P,
 }
 
-impl Derivative {
-    fn at(car: &Vehicle, x: [f64; 2], d: f64, ay: f64) -> Result<Self, Error> {
-        let j = jacobian(x, d, car);
-        let (xd, rd) = by_steer(x, d, car)?;
+fn dot<const N: usize>(a: [f64; N], b: [f64; N]) -> f64 {
+    a.iter().zip(&b).map(|(x, y)| x * y).sum()
+}
+
+/// `g + s·t`.
+fn add<P: Tangent>(g: &mut P, s: f64, t: &P) {
+    let mut t = *t;
+    t.scale(s);
+    g.accumulate(&t);
+}
+
+/// `[0, …, 1 at k, …, 0]`.
+fn unit<const N: usize>(k: usize) -> [f64; N] {
+    let mut e = [0.0; N];
+    e[k] = 1.0;
+    e
+}
+
+impl<M: Model<N>, const N: usize> Derivative<M, N> {
+    fn at(car: &M::P, x: [f64; N], d: f64, ay: f64) -> Result<Self, Error> {
+        let j = jacobian::<M, N>(x, d, car);
+        let (xd, rd) = by_steer::<M, N>(x, d, car)?;
         // δ*(p): r*(δ*, p) = a_y/U(p), so U r_δ dδ = −(U ∂r*/∂p + r* ∂U/∂p)·dp,
         // with ∂r*/∂p = −λᵀ f_p at fixed δ, λ = J⁻ᵀ e_r.
-        let u = car.speed;
-        let mut d_steer = Self::fp_solve(car, x, d, &j, [0.0, 1.0])?;
+        let u = M::speed(car);
+        let mut d_steer = Self::fp_solve(car, x, d, &j, unit(1))?;
         d_steer.scale(u);
-        d_steer.speed -= x[1];
+        add(&mut d_steer, -x[1], &M::unit_speed());
         d_steer.scale(1.0 / (u * rd));
         Ok(Derivative {
             car: *car,
@@ -272,23 +520,21 @@ impl Derivative {
 
     /// `μᵀ f_p` with `μ = J⁻ᵀ c`: `−∂(cᵀ x*)/∂p` at fixed steer.
     fn fp_solve(
-        car: &Vehicle,
-        x: [f64; 2],
+        car: &M::P,
+        x: [f64; N],
         d: f64,
-        j: &Mat,
-        c: [f64; 2],
-    ) -> Result<Vehicle, Error> {
-        let mu = solve(&transpose(j), c).ok_or_else(singular)?;
-        Ok(rhs_vjp(x, d, car, mu).1.2)
+        j: &DMatrix<f64>,
+        c: [f64; N],
+    ) -> Result<M::P, Error> {
+        let mu = solve(j, c, true).ok_or_else(singular)?;
+        Ok(M::vjp(x, d, car, mu).2)
     }
 
     /// The total gradient of a state component `cᵀ x*` along the path.
-    fn state(&self, c: [f64; 2]) -> Result<Vehicle, Error> {
+    fn state(&self, c: [f64; N]) -> Result<M::P, Error> {
         let mut g = Self::fp_solve(&self.car, self.x, self.d, &self.j, c)?;
         g.scale(-1.0);
-        let mut t = self.d_steer;
-        t.scale(c[0] * self.xd[0] + c[1] * self.xd[1]);
-        g.accumulate(&t);
+        add(&mut g, dot(c, self.xd), &self.d_steer);
         Ok(g)
     }
 
@@ -297,101 +543,132 @@ impl Derivative {
     /// gradient along the path: `x_s = −J⁻¹ (f_δ ds + f_p dp)`, and
     /// `∇(cᵀ x_s) = −∇(λᵀ (f_x x_s + f_δ ds + f_p dp))` at fixed `λ = J⁻ᵀ c`
     /// and `x_s` — one HVP — chained through `x*(p)` and `δ*(p)`.
-    fn along(&self, c: [f64; 2], ds: f64, dp: &Vehicle) -> Result<(f64, Vehicle), Error> {
+    fn along(&self, c: [f64; N], ds: f64, dp: &M::P) -> Result<(f64, M::P), Error> {
         let (x, d, car) = (self.x, self.d, &self.car);
-        let fs = rhs_jvp(x, d, car, [0.0; 2], ds, dp).1;
-        let xs = solve(&self.j, [-fs[0], -fs[1]]).ok_or_else(singular)?;
-        let lam = solve(&transpose(&self.j), c).ok_or_else(singular)?;
-        let (_, (qx, qd, mut qp)) = rhs_hvp(x, d, car, xs, ds, dp, lam);
-        let (qx, qd) = ([-qx[0], -qx[1]], -qd);
+        let fs = M::jvp(x, d, car, [0.0; N], ds, dp);
+        let xs = solve(&self.j, fs.map(|v| -v), false).ok_or_else(singular)?;
+        let lam = solve(&self.j, c, true).ok_or_else(singular)?;
+        let (qx, qd, mut qp) = M::hvp(x, d, car, xs, ds, dp, lam);
+        let (qx, qd) = (qx.map(|v| -v), -qd);
         qp.scale(-1.0);
         // Total: q_x·(x_p + x_δ δ_p) + q_δ δ_p + q_p, with x_p = −J⁻¹ f_p
         // (so q_x·x_p = −μᵀ f_p, μ = J⁻ᵀ q_x).
         let mut g = qp;
-        let mut t = Self::fp_solve(car, x, d, &self.j, qx)?;
-        t.scale(-1.0);
-        g.accumulate(&t);
-        let mut t = self.d_steer;
-        t.scale(qx[0] * self.xd[0] + qx[1] * self.xd[1] + qd);
-        g.accumulate(&t);
-        Ok((c[0] * xs[0] + c[1] * xs[1], g))
+        add(&mut g, -1.0, &Self::fp_solve(car, x, d, &self.j, qx)?);
+        add(&mut g, dot(qx, self.xd) + qd, &self.d_steer);
+        Ok((dot(c, xs), g))
     }
 
-    /// The point's metrics and gradients: at constant speed (`radius`
-    /// `None`) or on a circle of that radius at this speed.
-    fn point(&self, radius: Option<f64>) -> Result<CircularPoint, Error> {
+    /// The point's metrics and gradients: at constant speed, or (`radius`)
+    /// on the circle through this steady state.
+    fn point(&self, radius: bool) -> Result<CircularPoint<M::P>, Error> {
         let car = &self.car;
-        let (x, ay, u) = (self.x, self.ay, car.speed);
-        let l = car.lf + car.lr;
-        let zero = Vehicle::zero();
-        let mut e_u = zero;
-        e_u.speed = 1.0;
-        let (rd, d_rd) = self.along([0.0, 1.0], 1.0, &zero)?;
-        let (vd, d_vd) = self.along([1.0, 0.0], 1.0, &zero)?;
-        let d_v = self.state([1.0, 0.0])?;
+        let (x, ay, u) = (self.x, self.ay, M::speed(car));
+        let l = M::wheelbase(car);
+        let zero = M::P::zero();
+        let e_u = M::unit_speed();
+        let (rd, d_rd) = self.along(unit(1), 1.0, &zero)?;
+        let (vd, d_vd) = self.along(unit(0), 1.0, &zero)?;
+        let d_v = self.state(unit(0))?;
         let w = u * u + x[0] * x[0];
         let mut d_steer = self.d_steer;
         let (k, mut d_k, beta, mut d_beta);
-        match radius {
-            None => {
-                // K = 1/(U r_δ) − L/U²: dK = −(r_δ dU + U dr_δ)/(U r_δ)² − dL/U² + 2L dU/U³.
-                k = 1.0 / (u * rd) - l / (u * u);
-                d_k = d_rd;
-                d_k.scale(-u / (u * rd).powi(2));
-                d_k.speed += -rd / (u * rd).powi(2) + 2.0 * l / (u * u * u);
-                d_k.lf -= 1.0 / (u * u);
-                d_k.lr -= 1.0 / (u * u);
-                // β_a = v_δ / ((U² + v²) r_δ).
-                beta = vd / (w * rd);
-                d_beta = d_vd;
-                d_beta.scale(1.0 / (w * rd));
-                let mut t = d_rd;
-                t.scale(-vd / (w * rd * rd));
-                d_beta.accumulate(&t);
-                let mut t = d_v;
-                t.scale(-beta * 2.0 * x[0] / w);
-                d_beta.accumulate(&t);
-                d_beta.speed -= beta * 2.0 * u / w;
-            }
-            Some(_) => {
-                // K_R = (1 − (U²/a_y) r_U) / (2 U r_δ) at fixed U and R
-                // (U²/a_y = ±R, the sign of the turn's).
-                let (ru, d_ru) = self.along([0.0, 1.0], 0.0, &e_u)?;
-                let (vu, d_vu) = self.along([1.0, 0.0], 0.0, &e_u)?;
-                let signed_r = u * u / ay;
-                k = (1.0 - signed_r * ru) / (2.0 * u * rd);
-                d_k = d_ru;
-                d_k.scale(-signed_r / (2.0 * u * rd));
-                let mut t = d_rd;
-                t.scale(-k / rd);
-                d_k.accumulate(&t);
-                // β_a = (U dv/da_y − v U')/(U² + v²), dv/da_y = v_δ K_R + v_U U',
-                // U' = dU/da_y = U/(2 a_y).
-                let du = u / (2.0 * ay);
-                let dv = vd * k + vu * du;
-                beta = (u * dv - x[0] * du) / w;
-                let mut g_dv = d_vd;
-                g_dv.scale(k);
-                let mut t = d_k;
-                t.scale(vd);
-                g_dv.accumulate(&t);
-                let mut t = d_vu;
-                t.scale(du);
-                g_dv.accumulate(&t);
-                d_beta = g_dv;
-                d_beta.scale(u / w);
-                let mut t = d_v;
-                t.scale(-du / w - beta * 2.0 * x[0] / w);
-                d_beta.accumulate(&t);
-                for g in [&mut d_steer, &mut d_k, &mut d_beta] {
-                    g.speed = 0.0;
+        // A state component's slope along the path, `c_a = dc/da_y`, and its
+        // gradient, from its slopes along the steer and the speed.
+        let du = u / (2.0 * ay);
+        let (mut ru, mut d_ru) = (0.0, zero);
+        if radius {
+            (ru, d_ru) = self.along(unit(1), 0.0, &e_u)?;
+        }
+        if !radius {
+            // K = 1/(U r_δ) − L/U²: dK = −(r_δ dU + U dr_δ)/(U r_δ)² − dL/U² + 2L dU/U³.
+            k = 1.0 / (u * rd) - l / (u * u);
+            d_k = d_rd;
+            d_k.scale(-u / (u * rd).powi(2));
+            add(
+                &mut d_k,
+                -rd / (u * rd).powi(2) + 2.0 * l / (u * u * u),
+                &e_u,
+            );
+            add(&mut d_k, -1.0 / (u * u), &M::unit_wheelbase());
+            // β_a = v_δ / ((U² + v²) r_δ).
+            beta = vd / (w * rd);
+            d_beta = d_vd;
+            d_beta.scale(1.0 / (w * rd));
+            add(&mut d_beta, -vd / (w * rd * rd), &d_rd);
+            add(&mut d_beta, -beta * 2.0 * x[0] / w, &d_v);
+            add(&mut d_beta, -beta * 2.0 * u / w, &e_u);
+        } else {
+            // K_R = (1 − (U²/a_y) r_U) / (2 U r_δ) at fixed U and R
+            // (U²/a_y = ±R, the sign of the turn's).
+            let (vu, d_vu) = self.along(unit(0), 0.0, &e_u)?;
+            let signed_r = u * u / ay;
+            k = (1.0 - signed_r * ru) / (2.0 * u * rd);
+            d_k = d_ru;
+            d_k.scale(-signed_r / (2.0 * u * rd));
+            add(&mut d_k, -k / rd, &d_rd);
+            // β_a = (U dv/da_y − v U')/(U² + v²), dv/da_y = v_δ K_R + v_U U',
+            // U' = dU/da_y = U/(2 a_y).
+            let dv = vd * k + vu * du;
+            beta = (u * dv - x[0] * du) / w;
+            let mut g_dv = d_vd;
+            g_dv.scale(k);
+            add(&mut g_dv, vd, &d_k);
+            add(&mut g_dv, du, &d_vu);
+            d_beta = g_dv;
+            d_beta.scale(u / w);
+            add(&mut d_beta, -du / w - beta * 2.0 * x[0] / w, &d_v);
+        }
+        // The roll gradient: φ_a = φ_δ δ_a (+ φ_U U' at constant radius),
+        // with δ_a = 1/(U r_δ) at constant speed and K_R at constant radius.
+        let roll = match M::roll_index(car) {
+            None => None,
+            Some(i) => {
+                let (pd, d_pd) = self.along(unit(i), 1.0, &zero)?;
+                let (slope, mut d_slope);
+                if !radius {
+                    let da = 1.0 / (u * rd);
+                    slope = pd * da;
+                    d_slope = d_pd;
+                    d_slope.scale(da);
+                    add(&mut d_slope, -slope / rd, &d_rd);
+                    add(&mut d_slope, -slope / u, &e_u);
+                } else {
+                    let (pu, d_pu) = self.along(unit(i), 0.0, &e_u)?;
+                    slope = pd * k + pu * du;
+                    d_slope = d_pd;
+                    d_slope.scale(k);
+                    add(&mut d_slope, pd, &d_k);
+                    add(&mut d_slope, du, &d_pu);
                 }
+                Some((x[i], slope, d_slope))
+            }
+        };
+        let mut roll = roll;
+        if radius {
+            // The speed is the test's, not the car's.
+            let s = adrift::names::<M::P>("").iter().position(|n| n == "speed");
+            for g in [&mut d_steer, &mut d_k, &mut d_beta]
+                .into_iter()
+                .chain(roll.as_mut().map(|r| &mut r.2))
+            {
+                let mut flat = adrift::flatten(g);
+                if let Some(s) = s {
+                    flat[s] = 0.0;
+                }
+                *g = M::P::read_flat(&flat);
             }
         }
-        let all = [self.d, k, beta]
+        let mut all = vec![self.d, k, beta];
+        for g in [&d_steer, &d_k, &d_beta]
             .into_iter()
-            .chain([d_steer, d_k, d_beta].iter().flat_map(adrift::flatten))
-            .collect::<Vec<_>>();
+            .chain(roll.as_ref().map(|r| &r.2))
+        {
+            all.extend(adrift::flatten(g));
+        }
+        if let Some(r) = &roll {
+            all.extend([r.0, r.1]);
+        }
         crate::manoeuvre::check_finite("a steady-state circular result", &all)?;
         Ok(CircularPoint {
             lateral_accel: ay,
@@ -404,6 +681,7 @@ impl Derivative {
             d_steer,
             d_understeer_gradient: d_k,
             d_sideslip_gradient: d_beta,
+            roll,
         })
     }
 }
@@ -417,18 +695,18 @@ impl Derivative {
 /// `√(−L/K_us)`, whatever `a_y` — at a steady turn the Jacobian is
 /// singular there, so no steady state can stand in for it).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpeedPoint {
+pub struct SpeedPoint<P = Vehicle> {
     /// m/s.
     pub speed: f64,
     /// `true` for the critical speed of an oversteering car.
     pub critical: bool,
     pub lateral_accel: f64,
     /// Its gradient (the `speed` entry is 0: the car's speed is not used).
-    pub d_speed: Vehicle,
+    pub d_speed: P,
 }
 
-/// [`SpeedPoint`] of `car` at lateral acceleration `ay`: Newton on `U`
-/// from the linear theory's `√(L/K_us)`.
+/// [`SpeedPoint`] of the single-track `car` at lateral acceleration `ay`:
+/// Newton on `U` from the linear theory's `√(L/K_us)`.
 ///
 /// ```
 /// use adrift_vehicle::{circular::characteristic_speed, linear::Linear, single_track::Vehicle};
@@ -440,10 +718,9 @@ pub struct SpeedPoint {
 /// ```
 pub fn characteristic_speed(car: &Vehicle, ay: f64) -> Result<SpeedPoint, Error> {
     let start = at_lateral_accel(car, ay)?;
-    let l = car.lf + car.lr;
-    let k0 = start.understeer_gradient;
-    if k0 <= 0.0 {
+    if start.understeer_gradient <= 0.0 {
         // U = √(−L/K): dU = (L dK/K² − dL/K) / 2U.
+        let l = car.lf + car.lr;
         let k = crate::linear::understeer_gradient(car);
         if k >= 0.0 {
             return Err(Error::Argument(format!(
@@ -467,27 +744,50 @@ pub fn characteristic_speed(car: &Vehicle, ay: f64) -> Result<SpeedPoint, Error>
             d_speed: d,
         });
     }
+    characteristic::<SingleTrack, 2>(car, ay)
+}
+
+/// The characteristic speed of an understeering [`Model`] at `ay` (an
+/// error for a car that does not understeer there).
+pub fn characteristic<M: Model<N>, const N: usize>(
+    car: &M::P,
+    ay: f64,
+) -> Result<SpeedPoint<M::P>, Error> {
+    let start = circle::<M, N>(car, ay, None)?;
+    let l = M::wheelbase(car);
+    let k0 = start.understeer_gradient;
+    if k0 <= 0.0 {
+        return Err(Error::Argument(format!(
+            "the car does not understeer at {} m/s² (K = {}): it has no characteristic speed there",
+            num(ay),
+            num(k0)
+        )));
+    }
+    let s = adrift::names::<M::P>("").iter().position(|n| n == "speed");
     let mut u = (l / k0).sqrt();
     for _ in 0..50 {
-        let at = Vehicle { speed: u, ..*car };
-        let p = at_lateral_accel(&at, ay).map_err(|e| {
+        let at = M::with_speed(car, u);
+        let p = circle::<M, N>(&at, ay, None).map_err(|e| {
             Error::Argument(format!(
                 "the characteristic speed is out of reach: at {} m/s, {e}",
                 num(u)
             ))
         })?;
         let k = p.understeer_gradient;
-        let slope = p.d_understeer_gradient.speed * u * u + 2.0 * k * u;
+        let mut flat = adrift::flatten(&p.d_understeer_gradient);
+        let k_u = s.map_or(0.0, |s| flat[s]);
+        let slope = k_u * u * u + 2.0 * k * u;
         let step = -(k * u * u - l) / slope;
         if !step.is_finite() || k <= 0.0 {
             break;
         }
         if step.abs() <= 1e-13 * u {
-            let mut d = p.d_understeer_gradient;
-            d.speed = 0.0;
+            if let Some(s) = s {
+                flat[s] = 0.0;
+            }
+            let mut d = M::P::read_flat(&flat);
             d.scale(u * u);
-            d.lf -= 1.0;
-            d.lr -= 1.0;
+            add(&mut d, -1.0, &M::unit_wheelbase());
             d.scale(-1.0 / slope);
             crate::manoeuvre::check_finite("a characteristic speed", &adrift::flatten(&d))?;
             return Ok(SpeedPoint {

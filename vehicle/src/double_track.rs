@@ -28,9 +28,9 @@
 //! longitudinal force input is not in it yet.
 
 use crate::GRAVITY;
-use crate::mf61::{Mf61, Point, forces};
+use crate::mf61::{Mf61, Point, forces, forces_jvp};
 use crate::single_track::Vehicle;
-use crate::tyre::{Tyre, pacejka};
+use crate::tyre::{Tyre, pacejka, pacejka_jvp};
 use adrift::{Tangent, differentiable};
 
 /// An axle's tyre: the simple Pacejka (`mf = false`) or MF 6.1 (`mf =
@@ -160,7 +160,7 @@ impl DoubleTrack {
 }
 
 /// The lateral force (N) of one wheel at slip angle `alpha` under load `fz`.
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn wheel_force(alpha: f64, fz: f64, t: &AxleTyre, speed: f64) -> f64 {
     if t.mf {
         let q = Point {
@@ -183,7 +183,7 @@ pub fn wheel_force(alpha: f64, fz: f64, t: &AxleTyre, speed: f64) -> f64 {
 /// none and the other wheel of its axle the axle's whole load (a tyre under
 /// negative load would push the wrong way). Past lift the roll model itself
 /// no longer holds; the loads only stay physical.
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn wheel_loads(r: f64, phi: f64, phi_dot: f64, p: &DoubleTrack) -> [f64; 4] {
     let l = p.lf + p.lr;
     let fz_f = 0.5 * p.mass * GRAVITY * p.lr / l;
@@ -215,7 +215,7 @@ pub fn wheel_loads(r: f64, phi: f64, phi_dot: f64, p: &DoubleTrack) -> [f64; 4] 
 /// let s = single_track::rhs([-0.2, 0.09], 0.0175, &car);
 /// assert_eq!((d[0], d[1]), (s[0], s[1])); // every four-wheel effect off
 /// ```
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn rhs(x: [f64; 4], steer_sw: f64, p: &DoubleTrack) -> [f64; 4] {
     let [v, r, phi, phi_dot] = x;
     let l = p.lf + p.lr;

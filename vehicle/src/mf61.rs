@@ -217,19 +217,19 @@ pub struct Forces {
 const EPS: f64 = 1e-6;
 
 /// sgn with sgn(0) = +1.
-#[differentiable]
+#[differentiable(order = 2)]
 fn sgn(x: f64) -> f64 {
     if x >= 0.0 { 1.0 } else { -1.0 }
 }
 
 /// `min(e, 1)`: the curvature factors' clamp.
-#[differentiable]
+#[differentiable(order = 2)]
 fn clamp_curvature(e: f64) -> f64 {
     if e > 1.0 { 1.0 } else { e }
 }
 
 /// The magic formula `D sin(C atan(B x − E (B x − atan(B x))))`.
-#[differentiable]
+#[differentiable(order = 2)]
 fn magic(b: f64, c: f64, d: f64, e: f64, x: f64) -> f64 {
     let bx = b * x;
     d * (c * (bx - e * (bx - bx.atan())).atan()).sin()
@@ -237,7 +237,7 @@ fn magic(b: f64, c: f64, d: f64, e: f64, x: f64) -> f64 {
 
 /// The cosine form `cos(C atan(B x − E (B x − atan(B x))))` of the
 /// weighting functions.
-#[differentiable]
+#[differentiable(order = 2)]
 fn weight(b: f64, c: f64, e: f64, x: f64) -> f64 {
     let bx = b * x;
     (c * (bx - e * (bx - bx.atan())).atan()).cos()
@@ -257,7 +257,7 @@ pub struct LateralParts {
 }
 
 /// Pure lateral force (4.E19–4.E30) at inclination `gamma`.
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn lateral_parts(t: &Mf61, q: &Point, gamma: f64) -> LateralParts {
     let (s, c) = (t.scale, t.lat);
     let fz0 = t.fnomin * s.lfzo;
@@ -312,7 +312,7 @@ pub fn lateral_parts(t: &Mf61, q: &Point, gamma: f64) -> LateralParts {
 /// let f = forces(&tyre.mf61, &q);
 /// assert!(f.fy < 0.0 && f.mz > 0.0); // the file's sign convention
 /// ```
-#[differentiable]
+#[differentiable(order = 2)]
 pub fn forces(t: &Mf61, q: &Point) -> Forces {
     let s = t.scale;
     let (lo, al) = (t.long, t.align);
