@@ -38,7 +38,13 @@ pub fn by_name(g: &StepSteer) -> Gradient {
 /// assert_eq!(vehicle_by_name(&g)["rear_tyre.c"], 0.5);
 /// ```
 pub fn vehicle_by_name(g: &crate::single_track::Vehicle) -> Gradient {
-    adrift::names::<crate::single_track::Vehicle>("")
+    parameters_by_name(g)
+}
+
+/// Any parameters' gradient by the names `adrift::names` gives them
+/// (`front.mf61.lat.pky1` for a double-track car).
+pub fn parameters_by_name<T: adrift::Tangent>(g: &T) -> Gradient {
+    adrift::names::<T>("")
         .into_iter()
         .zip(adrift::flatten(g))
         .collect()

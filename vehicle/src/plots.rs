@@ -562,15 +562,15 @@ fn write_files(dir: &Path, draws: Vec<(&str, Drawing<'_>)>) -> Result<Vec<PathBu
 /// The files [`write_circular`] writes.
 pub const CIRCULAR_FILES: [&str; 2] = ["iso4138_steer.svg", "iso4138_sideslip.svg"];
 
-type SteadyCircle = crate::circular::CircularPoint;
+type SteadyCircle<P = crate::single_track::Vehicle> = crate::circular::CircularPoint<P>;
 
 /// `at`'s steady states on 60 points up to the largest `|a_y|` of
 /// `points`, in their turn's direction, ending early where the car has no
 /// steady state.
-fn circle_curve(
-    at: &dyn Fn(f64) -> Result<SteadyCircle, Error>,
-    points: &[SteadyCircle],
-) -> Vec<SteadyCircle> {
+fn circle_curve<P>(
+    at: &dyn Fn(f64) -> Result<SteadyCircle<P>, Error>,
+    points: &[SteadyCircle<P>],
+) -> Vec<SteadyCircle<P>> {
     let top = points
         .iter()
         .map(|p| p.lateral_accel.abs())
@@ -586,18 +586,18 @@ fn circle_curve(
         .collect()
 }
 
-fn pick_circle(set: &[SteadyCircle], f: &dyn Fn(&SteadyCircle) -> f64) -> Vec<(f64, f64)> {
+fn pick_circle<P>(set: &[SteadyCircle<P>], f: &dyn Fn(&SteadyCircle<P>) -> f64) -> Vec<(f64, f64)> {
     set.iter().map(|p| (p.lateral_accel, f(p))).collect()
 }
 
 /// ISO 4138's steer against `a_y`, with the neutral car's Ackermann steer
 /// `L a_y / U²` at constant speed (`L/R` at constant radius) beside it.
-fn circle_steer_chart(
+fn circle_steer_chart<P>(
     out: &mut String,
-    curve: &[SteadyCircle],
-    points: &[SteadyCircle],
+    curve: &[SteadyCircle<P>],
+    points: &[SteadyCircle<P>],
     method: &str,
-    ackermann: &dyn Fn(&SteadyCircle) -> f64,
+    ackermann: &dyn Fn(&SteadyCircle<P>) -> f64,
 ) -> Res {
     chart(
         out,
@@ -625,9 +625,9 @@ fn circle_steer_chart(
 /// lateral acceleration from `at` (one method's steady state), with `points`
 /// marked and the neutral car's steer for a `wheelbase` (m) beside it;
 /// written as [`write_all`] writes (whole files or none).
-pub fn write_circular(
-    at: &dyn Fn(f64) -> Result<SteadyCircle, Error>,
-    points: &[SteadyCircle],
+pub fn write_circular<P>(
+    at: &dyn Fn(f64) -> Result<SteadyCircle<P>, Error>,
+    points: &[SteadyCircle<P>],
     radius: Option<f64>,
     wheelbase: f64,
     dir: &Path,
@@ -637,7 +637,7 @@ pub fn write_circular(
         Some(r) => format!("constant radius {} m", crate::error::num(r)),
         None => "constant speed".into(),
     };
-    let neutral = move |p: &SteadyCircle| match radius {
+    let neutral = move |p: &SteadyCircle<P>| match radius {
         Some(r) => wheelbase / r,
         None => wheelbase * p.lateral_accel / (p.speed * p.speed),
     };

@@ -343,16 +343,7 @@ impl Common {
             adrift_vehicle::file::MAX_FILE_BYTES,
             "a vehicle file",
         )?;
-        let version_2 = text.lines().any(|l| {
-            let code: String = l
-                .split('#')
-                .next()
-                .unwrap_or("")
-                .split_whitespace()
-                .collect();
-            code == "version=2"
-        });
-        if !version_2 {
+        if !is_version_2(&text) {
             return Ok((Vehicle::from_toml(&text, &name)?, name, None));
         }
         let dir = path.parent().unwrap_or(std::path::Path::new("."));
@@ -368,6 +359,28 @@ impl Common {
                  this command"
             ))),
         }
+    }
+
+    /// The double-track car a version-2 file describes (`None` for the
+    /// built-in sedan or a single-track file).
+    fn double_track(
+        &self,
+    ) -> Result<Option<(adrift_vehicle::double_track::DoubleTrack, String)>, Error> {
+        let Some(path) = &self.vehicle else {
+            return Ok(None);
+        };
+        let name = path.display().to_string();
+        let text = adrift_vehicle::file::read_bounded(
+            path,
+            adrift_vehicle::file::MAX_FILE_BYTES,
+            "a vehicle file",
+        )?;
+        if !is_version_2(&text) {
+            return Ok(None);
+        }
+        let dir = path.parent().unwrap_or(std::path::Path::new("."));
+        let car = adrift_vehicle::double_track::DoubleTrack::from_toml(&text, &name, dir)?;
+        Ok(Some((car, name)))
     }
 
     fn settings(&self) -> Settings {
@@ -638,6 +651,19 @@ fn run(cli: Cli) -> Result<(), Error> {
     }
 }
 
+/// Whether a vehicle file says `version = 2` (spaces and tabs allowed).
+fn is_version_2(text: &str) -> bool {
+    text.lines().any(|l| {
+        let code: String = l
+            .split('#')
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        code == "version=2"
+    })
+}
+
 /// A gradient as `{name: value}`.
 fn gradient_json(g: &Vehicle) -> serde_json::Value {
     serde_json::json!(adrift_vehicle::json::vehicle_by_name(g))
@@ -653,6 +679,9 @@ fn largest(g: &Vehicle, car: &Vehicle) -> String {
 
 fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
     use adrift_vehicle::circular::{at_lateral_accel, at_radius, characteristic_speed};
+    if let Some((car, name)) = a.common.double_track()? {
+        return circular_double_track(a, &car, &name);
+    }
     let (car, _) = a.common.vehicle()?;
     if a.ay.is_empty() || a.ay.len() > MAX_POINTS {
         return Err(Error::Argument(format!(
@@ -729,6 +758,102 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
                 "characteristic"
             },
             num(c.speed)
+        );
+    }
+    for f in &files {
+        say!("  wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// ISO 4138 on a double-track car: the roll gradient too, and every
+/// gradient over the four-wheel car's parameters.
+fn circular_double_track(
+    a: &CircularArgs,
+    car: &adrift_vehicle::double_track::DoubleTrack,
+    name: &str,
+) -> Result<(), Error> {
+    use adrift_vehicle::circular::{FourWheel, characteristic, circle};
+    if a.ay.is_empty() || a.ay.len() > MAX_POINTS {
+        return Err(Error::Argument(format!(
+            "--ay takes 1 to {MAX_POINTS} values"
+        )));
+    }
+    let at = |ay: f64| circle::<FourWheel, 4>(car, ay, a.radius);
+    let points = (a.ay.iter())
+        .map(|&ay| at(ay))
+        .collect::<Result<Vec<_>, _>>()?;
+    // The characteristic speed of an understeering car; none otherwise.
+    let speeds: Vec<_> = (a.ay.iter())
+        .map(|&ay| characteristic::<FourWheel, 4>(car, ay).ok())
+        .collect();
+    let files = match &a.plot {
+        Some(dir) => plots::write_circular(&at, &points, a.radius, car.lf + car.lr, dir)?,
+        None => Vec::new(),
+    };
+    let method = match a.radius {
+        Some(_) => "constant radius",
+        None => "constant speed",
+    };
+    let by = |g: &adrift_vehicle::double_track::DoubleTrack| {
+        serde_json::json!(json::parameters_by_name(g))
+    };
+    if a.common.json {
+        let v: Vec<_> = points
+            .iter()
+            .zip(&speeds)
+            .map(|(p, c)| {
+                serde_json::json!({
+                    "model": "double_track",
+                    "method": method,
+                    "radius": a.radius,
+                    "lateral_accel": p.lateral_accel,
+                    "speed": p.speed,
+                    "steer_deg": p.steer.to_degrees(),
+                    "steering_wheel_deg": (p.steer * car.steer_ratio).to_degrees(),
+                    "sideslip_deg": p.sideslip().to_degrees(),
+                    "understeer_gradient": p.understeer_gradient,
+                    "sideslip_gradient": p.sideslip_gradient,
+                    "roll_deg": p.roll.map(|r| r.0.to_degrees()),
+                    "roll_gradient": p.roll.map(|r| r.1),
+                    "d_steer": by(&p.d_steer),
+                    "d_understeer_gradient": by(&p.d_understeer_gradient),
+                    "d_sideslip_gradient": by(&p.d_sideslip_gradient),
+                    "d_roll_gradient": p.roll.map(|r| by(&r.2)),
+                    "characteristic_speed": c.map(|c| c.speed),
+                    "d_characteristic_speed": c.map(|c| by(&c.d_speed)),
+                    "plots": files,
+                })
+            })
+            .collect();
+        return print_json(&v);
+    }
+    say!(
+        "ISO 4138 steady-state circle, {method}, double-track car {name} (road-wheel steer; steering ratio {}):",
+        num(car.steer_ratio)
+    );
+    for (p, c) in points.iter().zip(&speeds) {
+        let roll = match p.roll {
+            Some((phi, g, _)) => format!(
+                "roll {} deg, roll gradient {} deg/g",
+                num(phi.to_degrees()),
+                num((g * adrift_vehicle::GRAVITY).to_degrees())
+            ),
+            None => "no roll".into(),
+        };
+        say!(
+            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg, {roll}; K {} rad/(m/s²), \
+             sideslip gradient {} rad/(m/s²){}",
+            num(p.lateral_accel),
+            num(p.speed),
+            num(p.steer.to_degrees()),
+            num(p.sideslip().to_degrees()),
+            num(p.understeer_gradient),
+            num(p.sideslip_gradient),
+            c.map_or(String::new(), |c| format!(
+                "; characteristic speed {} m/s",
+                num(c.speed)
+            ))
         );
     }
     for f in &files {
