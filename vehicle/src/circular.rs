@@ -64,6 +64,7 @@ pub trait Model<const N: usize> {
 }
 
 /// The single-track car ([`single_track::rhs`]).
+#[derive(Clone, Copy, Debug)]
 pub struct SingleTrack;
 
 impl Model<2> for SingleTrack {
@@ -133,6 +134,7 @@ pub fn double_track_road(x: [f64; 4], d: f64, p: &DoubleTrack) -> [f64; 4] {
 }
 
 /// The double-track car ([`double_track::rhs`]), steered by the road wheel.
+#[derive(Clone, Copy, Debug)]
 pub struct FourWheel;
 
 impl Model<4> for FourWheel {
@@ -241,7 +243,7 @@ impl<P> CircularPoint<P> {
 }
 
 /// The Jacobian `f_x` at `(x, δ)`.
-fn jacobian<M: Model<N>, const N: usize>(x: [f64; N], d: f64, p: &M::P) -> DMatrix<f64> {
+pub(crate) fn jacobian<M: Model<N>, const N: usize>(x: [f64; N], d: f64, p: &M::P) -> DMatrix<f64> {
     let zero = M::P::zero();
     let mut j = DMatrix::zeros(N, N);
     for k in 0..N {
@@ -257,7 +259,11 @@ fn jacobian<M: Model<N>, const N: usize>(x: [f64; N], d: f64, p: &M::P) -> DMatr
 
 /// `m⁻¹ b` (or `m⁻ᵀ b`), `None` where `m` is singular or the solution
 /// not finite.
-fn solve<const N: usize>(m: &DMatrix<f64>, b: [f64; N], transposed: bool) -> Option<[f64; N]> {
+pub(crate) fn solve<const N: usize>(
+    m: &DMatrix<f64>,
+    b: [f64; N],
+    transposed: bool,
+) -> Option<[f64; N]> {
     let lu = if transposed {
         m.transpose().lu()
     } else {
@@ -270,7 +276,7 @@ fn solve<const N: usize>(m: &DMatrix<f64>, b: [f64; N], transposed: bool) -> Opt
 }
 
 /// Newton on the steady state `f(x, δ) = 0` at fixed δ, from `x`.
-fn steady<M: Model<N>, const N: usize>(
+pub(crate) fn steady<M: Model<N>, const N: usize>(
     mut x: [f64; N],
     d: f64,
     p: &M::P,
@@ -483,7 +489,7 @@ fn dot<const N: usize>(a: [f64; N], b: [f64; N]) -> f64 {
 }
 
 /// `g + s·t`.
-fn add<P: Tangent>(g: &mut P, s: f64, t: &P) {
+pub(crate) fn add<P: Tangent>(g: &mut P, s: f64, t: &P) {
     let mut t = *t;
     t.scale(s);
     g.accumulate(&t);

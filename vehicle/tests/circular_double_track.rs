@@ -5,9 +5,12 @@
 
 use adrift::Tangent;
 use adrift_vehicle::GRAVITY;
+
+mod common;
 use adrift_vehicle::circular::{FourWheel, at_lateral_accel, characteristic, circle};
 use adrift_vehicle::double_track::DoubleTrack;
 use adrift_vehicle::single_track::Vehicle;
+use common::check;
 
 /// The single-track gradient `g` as the double-track car's entries.
 fn as_double(g: &Vehicle) -> Vec<(String, f64)> {
@@ -74,51 +77,6 @@ fn switched_off_it_is_the_single_track_circle() {
                 );
             }
         }
-    }
-}
-
-/// Central differences of `m(car)` in every parameter against `grad`.
-fn check(
-    what: &str,
-    car: &DoubleTrack,
-    grad: &DoubleTrack,
-    skip: &[&str],
-    m: impl Fn(&DoubleTrack) -> f64,
-) {
-    let flat = adrift::flatten(car);
-    let g = adrift::flatten(grad);
-    let value = m(car);
-    let scale = g
-        .iter()
-        .zip(&flat)
-        .fold(0.0f64, |a, (g, p)| a.max((g * p).abs()));
-    for (j, name) in adrift::names::<DoubleTrack>("").iter().enumerate() {
-        if skip.contains(&name.as_str()) {
-            assert_eq!(g[j], 0.0, "{what}: {name}");
-            continue;
-        }
-        if flat[j] == 0.0 {
-            // An MF 6.1 coefficient of a car on simple tyres: unused.
-            assert_eq!(g[j], 0.0, "{what}: {name}");
-            continue;
-        }
-        let h = 1e-5 * flat[j].abs();
-        // car + e·unit (read_flat alone would lose the passive flags).
-        let at = |e: f64| {
-            let mut v = vec![0.0; flat.len()];
-            v[j] = e;
-            let mut c = *car;
-            c.accumulate(&DoubleTrack::read_flat(&v));
-            m(&c)
-        };
-        let fd = (at(h) - at(-h)) / (2.0 * h);
-        let tol =
-            1e-5 * g[j].abs() + 1e-7 * scale / flat[j].abs() + 1e-12 * value.abs() / flat[j].abs();
-        assert!(
-            (fd - g[j]).abs() <= tol,
-            "{what}, {name}: fd {fd} vs {}",
-            g[j]
-        );
     }
 }
 

@@ -678,14 +678,26 @@ fn steady_state_circular_both_methods() {
 #[test]
 fn steady_state_circular_on_a_double_track_file() {
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
-    let o = handling(&["steady-state-circular", "--vehicle", preset, "--ay", "2", "--json"]);
+    let o = handling(&[
+        "steady-state-circular",
+        "--vehicle",
+        preset,
+        "--ay",
+        "2",
+        "--json",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let p = &v[0];
     assert_eq!(p["model"], "double_track");
     assert!(p["roll_gradient"].as_f64().unwrap() > 0.0);
     assert!(p["d_roll_gradient"]["roll_stiffness_f"].as_f64().unwrap() < 0.0);
-    assert!(p["d_understeer_gradient"]["front.simple.b"].as_f64().unwrap() < 0.0);
+    assert!(
+        p["d_understeer_gradient"]["front.simple.b"]
+            .as_f64()
+            .unwrap()
+            < 0.0
+    );
     assert!(p["characteristic_speed"].as_f64().unwrap() > 10.0);
     let o = handling(&["steady-state-circular", "--vehicle", preset, "--ay", "3"]);
     assert!(stdout(&o).contains("roll gradient"), "{}", stdout(&o));
