@@ -34,8 +34,8 @@ use std::f64::consts::TAU;
 
 type C = Complex<f64>;
 
-/// A complex quantity's gradient as (real part's, imaginary part's).
-type ComplexGradient<P> = (P, P);
+/// A complex quantity and its gradient as (real part's, imaginary part's).
+type WithGradient<P> = (C, (P, P));
 
 /// Gain and phase of one response at one frequency, with their gradients
 /// with respect to the vehicle's parameters.
@@ -152,7 +152,7 @@ impl<M: Model<N>, const N: usize> LinearisedModel<M, N> {
 
     /// `H` of the lateral velocity and yaw rate at `w`, their gradients,
     /// and `(y, z_r)` for the resonance.
-    fn transfer(&self, w: f64) -> Result<[(C, ComplexGradient<M::P>); 2], Error> {
+    fn transfer(&self, w: f64) -> Result<[WithGradient<M::P>; 2], Error> {
         let lu = self.m(w);
         let bad = || Error::Argument(format!("jωI − A is singular at {} Hz", num(w / TAU)));
         let y = lu.solve(&self.b).ok_or_else(bad)?;
