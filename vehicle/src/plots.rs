@@ -670,17 +670,19 @@ pub fn write_circular<P>(
 /// The files [`write_frequency`] writes.
 pub const FREQUENCY_FILES: [&str; 2] = ["iso7401_gain.svg", "iso7401_phase.svg"];
 
-type Freq = crate::transfer::Point;
+type Freq<P = crate::single_track::Vehicle> = crate::transfer::Point<P>;
 
-fn pick_freq(set: &[Freq], f: &dyn Fn(&Freq) -> f64) -> Vec<(f64, f64)> {
+fn pick_freq<P>(set: &[Freq<P>], f: &dyn Fn(&Freq<P>) -> f64) -> Vec<(f64, f64)> {
     set.iter().map(|p| (p.frequency, f(p))).collect()
 }
 
 /// The linearisation's curve to `top` Hz and its steady point.
-fn frequency_curve(
-    lin: &crate::transfer::Linearised,
+type Linearised<M, const N: usize> = crate::transfer::LinearisedModel<M, N>;
+
+fn frequency_curve<M: crate::circular::Model<N>, const N: usize>(
+    lin: &Linearised<M, N>,
     top: f64,
-) -> Result<(Vec<Freq>, Freq), Error> {
+) -> Result<(Vec<Freq<M::P>>, Freq<M::P>), Error> {
     let curve = span(0.0, top, 400)
         .into_iter()
         .map(|f| lin.at(f))
@@ -689,23 +691,23 @@ fn frequency_curve(
 }
 
 /// ISO 7401's gains over their steady values (`phase` false) or phases.
-fn frequency_chart(
+fn frequency_chart<P>(
     out: &mut String,
-    curve: &[Freq],
-    steady: &Freq,
-    points: &[Freq],
+    curve: &[Freq<P>],
+    steady: &Freq<P>,
+    points: &[Freq<P>],
     mark: &str,
     phase: bool,
 ) -> Res {
     let (g_r, g_a) = (steady.yaw_rate.gain, steady.lateral_accel.gain);
-    let yaw = |p: &Freq| {
+    let yaw = |p: &Freq<P>| {
         if phase {
             p.yaw_rate.phase.to_degrees()
         } else {
             p.yaw_rate.gain / g_r
         }
     };
-    let ay = |p: &Freq| {
+    let ay = |p: &Freq<P>| {
         if phase {
             p.lateral_accel.phase.to_degrees()
         } else {
@@ -746,9 +748,9 @@ fn frequency_chart(
 /// gains (over their steady values) and phases against frequency, from the
 /// linearisation `lin` to 2 Hz (or the highest point), with `points` marked
 /// (labelled as sine runs when `measured`); written as [`write_all`] writes.
-pub fn write_frequency(
-    lin: &crate::transfer::Linearised,
-    points: &[Freq],
+pub fn write_frequency<M: crate::circular::Model<N>, const N: usize>(
+    lin: &Linearised<M, N>,
+    points: &[Freq<M::P>],
     measured: bool,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, Error> {

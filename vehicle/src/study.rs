@@ -717,8 +717,8 @@ impl Study {
 /// assert_eq!(top.len(), 3);
 /// assert!(top[0].1.abs() >= top[1].1.abs() && top[1].1.abs() >= top[2].1.abs());
 /// ```
-pub fn largest_scaled(g: &Vehicle, car: &Vehicle) -> Vec<(String, f64)> {
-    let mut r: Vec<(String, f64)> = (adrift::names::<Vehicle>("").into_iter())
+pub fn largest_scaled<T: adrift::Tangent>(g: &T, car: &T) -> Vec<(String, f64)> {
+    let mut r: Vec<(String, f64)> = (adrift::names::<T>("").into_iter())
         .zip(
             (adrift::flatten(g).iter())
                 .zip(adrift::flatten(car))

@@ -702,3 +702,20 @@ fn steady_state_circular_on_a_double_track_file() {
     let o = handling(&["steady-state-circular", "--vehicle", preset, "--ay", "3"]);
     assert!(stdout(&o).contains("roll gradient"), "{}", stdout(&o));
 }
+
+/// A double-track file takes the four-wheel car's linearised frequency
+/// response, gradients by the four-wheel parameters' names; its sine runs
+/// are refused by name.
+#[test]
+fn frequency_response_on_a_double_track_file() {
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/acura_tsx.toml");
+    let o = handling(&["frequency-response", "--vehicle", preset, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["method"], "double-track linearisation");
+    assert!(v["d_yaw_phase_1hz"]["roll_stiffness_f"].is_number());
+    assert!(v["d_yaw_phase_1hz"]["front.simple.b"].as_f64().unwrap() != 0.0);
+    let o = handling(&["frequency-response", "--vehicle", preset, "--time-domain"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--time-domain"), "{}", stderr(&o));
+}

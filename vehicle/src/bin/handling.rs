@@ -670,7 +670,7 @@ fn gradient_json(g: &Vehicle) -> serde_json::Value {
 }
 
 /// The three largest scaled sensitivities `p·∂m/∂p` of a gradient, as text.
-fn largest(g: &Vehicle, car: &Vehicle) -> String {
+fn largest<T: adrift::Tangent>(g: &T, car: &T) -> String {
     (adrift_vehicle::study::largest_scaled(g, car).iter())
         .map(|(n, e)| format!("{n} {}", num(*e)))
         .collect::<Vec<_>>()
@@ -863,13 +863,38 @@ fn circular_double_track(
 }
 
 fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
-    use adrift_vehicle::transfer::{Linearised, Point, Response};
-    let (car, _) = a.common.vehicle()?;
+    use adrift_vehicle::circular::FourWheel;
+    use adrift_vehicle::transfer::{Linearised, LinearisedModel, Point, Response};
     if a.freqs.is_empty() || a.freqs.len() > 1000 {
         return Err(Error::Argument("--freqs takes 1 to 1000 values".into()));
     }
+    if let Some((car, name)) = a.common.double_track()? {
+        if a.time_domain {
+            return Err(Error::Argument(format!(
+                "{name}: --time-domain runs the single-track model's sine runs; a double-track \
+                 file has its linearised response only"
+            )));
+        }
+        let lin = LinearisedModel::<FourWheel, 4>::of(&car)?;
+        let points = (a.freqs.iter())
+            .map(|&f| lin.at(f))
+            .collect::<Result<Vec<_>, _>>()?;
+        let files = match &a.plot {
+            Some(dir) => plots::write_frequency(&lin, &points, false, dir)?,
+            None => Vec::new(),
+        };
+        return frequency_report(
+            a,
+            &car,
+            car.speed,
+            &lin.summary()?,
+            &points,
+            &files,
+            "double-track linearisation",
+        );
+    }
+    let (car, _) = a.common.vehicle()?;
     let lin = Linearised::of(&car)?;
-    let summary = lin.summary()?;
     let points: Vec<Point> = if a.time_domain {
         let s = a.common.settings();
         (a.freqs.iter())
@@ -907,12 +932,27 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
     } else {
         "linearisation at straight running"
     };
+    frequency_report(a, &car, car.speed, &lin.summary()?, &points, &files, method)
+}
+
+/// `frequency-response`'s output for either car.
+fn frequency_report<P: adrift::Tangent + Copy>(
+    a: &FrequencyArgs,
+    car: &P,
+    speed: f64,
+    summary: &adrift_vehicle::transfer::Summary<P>,
+    points: &[adrift_vehicle::transfer::Point<P>],
+    files: &[PathBuf],
+    method: &str,
+) -> Result<(), Error> {
+    use adrift_vehicle::transfer::Response;
+    let by = |g: &P| serde_json::json!(json::parameters_by_name(g));
     let res = summary.resonance;
     if a.common.json {
-        let r = |x: &Response| {
+        let r = |x: &Response<P>| {
             serde_json::json!({
                 "gain": x.gain, "phase_deg": x.phase.to_degrees(),
-                "d_gain": gradient_json(&x.d_gain), "d_phase": gradient_json(&x.d_phase),
+                "d_gain": by(&x.d_gain), "d_phase": by(&x.d_phase),
             })
         };
         let v: Vec<_> = points
@@ -922,33 +962,33 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
         return print_json(&serde_json::json!({
             "method": method,
             "amplitude_deg": a.time_domain.then_some(a.amplitude_deg),
-            "speed": car.speed,
+            "speed": speed,
             "points": v,
             "steady_yaw_rate_gain": summary.steady.yaw_rate.gain,
             "resonance_hz": res.map(|r| r.frequency),
-            "d_resonance_hz": res.map(|r| gradient_json(&r.d_frequency)),
+            "d_resonance_hz": res.map(|r| by(&r.d_frequency)),
             "peak_ratio": summary.peak_ratio,
-            "d_peak_ratio": gradient_json(&summary.d_peak_ratio),
+            "d_peak_ratio": by(&summary.d_peak_ratio),
             "yaw_phase_1hz_deg": summary.at_1hz.yaw_rate.phase.to_degrees(),
-            "d_yaw_phase_1hz": gradient_json(&summary.at_1hz.yaw_rate.d_phase),
+            "d_yaw_phase_1hz": by(&summary.at_1hz.yaw_rate.d_phase),
             "ay_phase_1hz_deg": summary.at_1hz.lateral_accel.phase.to_degrees(),
-            "d_ay_phase_1hz": gradient_json(&summary.at_1hz.lateral_accel.d_phase),
+            "d_ay_phase_1hz": by(&summary.at_1hz.lateral_accel.d_phase),
             "plots": files,
         }));
     }
     if a.time_domain {
         say!(
             "ISO 7401 frequency response at {} m/s ({method}, {}° road wheel):",
-            num(car.speed),
+            num(speed),
             num(a.amplitude_deg),
         );
     } else {
         say!(
             "ISO 7401 frequency response at {} m/s ({method}; per road-wheel radian):",
-            num(car.speed)
+            num(speed)
         );
     }
-    for p in &points {
+    for p in points {
         say!(
             "  {} Hz: yaw-rate gain {} 1/s, phase {} deg; a_y gain {} (m/s²)/rad, phase {} deg; largest p·∂phase/∂p: {}",
             num(p.frequency),
@@ -956,26 +996,26 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
             num(p.yaw_rate.phase.to_degrees()),
             num(p.lateral_accel.gain),
             num(p.lateral_accel.phase.to_degrees()),
-            largest(&p.yaw_rate.d_phase, &car)
+            largest(&p.yaw_rate.d_phase, car)
         );
     }
     match res {
         Some(r) => say!(
             "  resonance {} Hz (largest p·∂f/∂p: {}); peak-to-steady yaw gain ratio {} ({})",
             num(r.frequency),
-            largest(&r.d_frequency, &car),
+            largest(&r.d_frequency, car),
             num(summary.peak_ratio),
-            largest(&summary.d_peak_ratio, &car)
+            largest(&summary.d_peak_ratio, car)
         ),
         None => say!("  no resonance to 5 Hz: the yaw-rate gain only falls (peak ratio 1)"),
     }
     say!(
         "  phase lag at 1 Hz: yaw rate {} deg ({}), lateral acceleration {} deg",
         num(-summary.at_1hz.yaw_rate.phase.to_degrees()),
-        largest(&summary.at_1hz.yaw_rate.d_phase, &car),
+        largest(&summary.at_1hz.yaw_rate.d_phase, car),
         num(-summary.at_1hz.lateral_accel.phase.to_degrees())
     );
-    for f in &files {
+    for f in files {
         say!("  wrote {}", f.display());
     }
     Ok(())
