@@ -679,10 +679,13 @@ fn pick_freq<P>(set: &[Freq<P>], f: &dyn Fn(&Freq<P>) -> f64) -> Vec<(f64, f64)>
 /// The linearisation's curve to `top` Hz and its steady point.
 type Linearised<M, const N: usize> = crate::transfer::LinearisedModel<M, N>;
 
+/// A frequency curve and its steady (0 Hz) point.
+type Curve<P> = (Vec<Freq<P>>, Freq<P>);
+
 fn frequency_curve<M: crate::circular::Model<N>, const N: usize>(
     lin: &Linearised<M, N>,
     top: f64,
-) -> Result<(Vec<Freq<M::P>>, Freq<M::P>), Error> {
+) -> Result<Curve<M::P>, Error> {
     let curve = span(0.0, top, 400)
         .into_iter()
         .map(|f| lin.at(f))
