@@ -27,6 +27,7 @@ pub mod double_track;
 pub mod double_track_file;
 pub mod error;
 pub mod file;
+pub mod four_wheel;
 pub mod frequency;
 pub mod json;
 pub mod linear;

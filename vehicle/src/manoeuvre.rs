@@ -291,7 +291,7 @@ pub fn response_scale(p: &StepSteer) -> Result<f64, Error> {
     Ok(steady.map_or(forcing, |s| s.min(forcing)))
 }
 
-fn check_time(t_end: f64) -> Result<(), Error> {
+pub(crate) fn check_time(t_end: f64) -> Result<(), Error> {
     if t_end > 0.0 && t_end <= MAX_T_END {
         Ok(())
     } else {
@@ -303,7 +303,7 @@ fn check_time(t_end: f64) -> Result<(), Error> {
     }
 }
 
-fn check_steer(steer: f64) -> Result<(), Error> {
+pub(crate) fn check_steer(steer: f64) -> Result<(), Error> {
     if steer.is_finite() && steer.abs() < std::f64::consts::FRAC_PI_2 {
         Ok(())
     } else {
@@ -316,7 +316,7 @@ fn check_steer(steer: f64) -> Result<(), Error> {
 
 /// A run whose capped step alone needs more steps than allowed fails at
 /// once, not after minutes of work.
-fn check_step_budget(t_end: f64, opts: &Options) -> Result<(), Error> {
+pub(crate) fn check_step_budget(t_end: f64, opts: &Options) -> Result<(), Error> {
     let needed = t_end / opts.max_step;
     if needed > opts.max_steps as f64 {
         return Err(Error::Argument(format!(

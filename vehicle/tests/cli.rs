@@ -719,3 +719,30 @@ fn frequency_response_on_a_double_track_file() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--time-domain"), "{}", stderr(&o));
 }
+
+/// `step-steer` on a double-track file runs the four-wheel car: roll and
+/// wheel loads, gradients by its parameters' names.
+#[test]
+fn step_steer_on_a_double_track_file() {
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
+    let args = [
+        "step-steer",
+        "--vehicle",
+        preset,
+        "--steer-deg",
+        "2",
+        "--t-end",
+        "3",
+        "--json",
+    ];
+    let o = handling(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["model"], "double_track");
+    assert!(v["roll_deg"].as_f64().unwrap() > 0.0);
+    let loads: Vec<f64> = serde_json::from_value(v["wheel_loads"].clone()).unwrap();
+    assert!(loads[1] > loads[0] && loads[3] > loads[2]);
+    assert!(v["d_roll"]["car.roll_stiffness_f"].as_f64().unwrap() < 0.0);
+    let o = handling(&args[..7]);
+    assert!(stdout(&o).contains("wheel loads"), "{}", stdout(&o));
+}

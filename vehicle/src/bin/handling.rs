@@ -425,6 +425,9 @@ fn run(cli: Cli) -> Result<(), Error> {
         None => study(&cli.study),
         Some(Command::Study(a)) => study(&a),
         Some(Command::StepSteer(a)) => {
+            if let Some((car, name)) = a.common.double_track()? {
+                return step_steer_double_track(&a, &car, &name);
+            }
             let (car, _) = a.common.vehicle()?;
             let s = a.common.settings();
             let r = step_steer(&car, a.steer_deg.to_radians(), a.t_end, &s)?;
@@ -649,6 +652,70 @@ fn run(cli: Cli) -> Result<(), Error> {
         Some(Command::FrequencyResponse(a)) => frequency_cmd(&a),
         Some(Command::SineWithDwell(a)) => dwell_cmd(&a),
     }
+}
+
+/// `step-steer` on a double-track file: the four-wheel car, steered at the
+/// road wheel by `--steer-deg` (the steering wheel by that times the ratio).
+fn step_steer_double_track(
+    a: &StepSteerArgs,
+    car: &adrift_vehicle::double_track::DoubleTrack,
+    name: &str,
+) -> Result<(), Error> {
+    let s = a.common.settings();
+    let steer_sw = a.steer_deg.to_radians() * car.steer_ratio;
+    let r = adrift_vehicle::four_wheel::step_steer(car, steer_sw, a.t_end, &s)?;
+    let [v, yaw, phi, _] = r.final_state;
+    let loads = *r.wheel_loads.last().unwrap_or(&[f64::NAN; 4]);
+    let by =
+        |g: &adrift_vehicle::four_wheel::HeldSteer| serde_json::json!(json::parameters_by_name(g));
+    if a.common.json {
+        return print_json(&serde_json::json!({
+            "model": "double_track",
+            "vehicle": name,
+            "steer_deg": a.steer_deg,
+            "steering_wheel_deg": steer_sw.to_degrees(),
+            "t_end": a.t_end,
+            "yaw_rate": yaw,
+            "lateral_velocity": v,
+            "sideslip_deg": (v / car.speed).atan().to_degrees(),
+            "roll_deg": phi.to_degrees(),
+            "wheel_loads": loads,
+            "d_yaw_rate": by(&r.d_yaw_rate),
+            "d_lateral_velocity": by(&r.d_lateral_velocity),
+            "d_roll": by(&r.d_roll),
+            "steps": r.steps,
+            "method": format!("{:?}", r.method),
+        }));
+    }
+    say!(
+        "double-track step steer {}° at the road wheel ({}° at the steering wheel) over {} s, {name}:",
+        num(a.steer_deg),
+        num(steer_sw.to_degrees()),
+        num(a.t_end)
+    );
+    say!(
+        "  yaw rate {} deg/s, sideslip {} deg, roll {} deg; wheel loads fl {} fr {} rl {} rr {} N",
+        num(yaw.to_degrees()),
+        num((v / car.speed).atan().to_degrees()),
+        num(phi.to_degrees()),
+        num(loads[0]),
+        num(loads[1]),
+        num(loads[2]),
+        num(loads[3])
+    );
+    let params = adrift_vehicle::four_wheel::HeldSteer {
+        car: *car,
+        steer_sw,
+    };
+    say!(
+        "  largest p·∂r/∂p: {}; p·∂φ/∂p: {}",
+        largest(&r.d_yaw_rate, &params),
+        largest(&r.d_roll, &params)
+    );
+    if r.method == adrift::ode::Method::KenCarp4 {
+        say!("  integrated by KenCarp4, the stiff solver");
+    }
+    Ok(())
 }
 
 /// Whether a vehicle file says `version = 2` (spaces and tabs allowed).

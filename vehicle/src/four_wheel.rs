@@ -1,0 +1,157 @@
+//! Manoeuvres of the double-track car: a step of the steering wheel held
+//! from `t = 0`, with the final yaw rate's, sideslip's and roll's gradients
+//! with respect to every four-wheel parameter (one simulation and three
+//! adjoints), and the wheel loads along the run.
+
+use crate::double_track::{self, DoubleTrack};
+use crate::error::{Error, num};
+use crate::manoeuvre::{STABLE_STEP, STIFF_STEPS, Settings, Solver};
+use adrift::ode::{Method, Options, adjoint_final, simulate};
+use adrift::{Tangent, differentiable, rhs};
+
+/// The car with its steering wheel held at `steer_sw` (rad).
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct HeldSteer {
+    pub car: DoubleTrack,
+    pub steer_sw: f64,
+}
+
+#[differentiable]
+pub fn held(_t: f64, x: [f64; 4], p: &HeldSteer) -> [f64; 4] {
+    double_track::rhs(x, p.steer_sw, &p.car)
+}
+rhs!(pub HeldModel = held; 4, HeldSteer);
+
+/// A double-track step steer and its gradients.
+#[derive(Clone, Debug)]
+pub struct StepResponse {
+    pub params: HeldSteer,
+    /// The sample times and the states `[v, r, φ, φ̇]` there.
+    pub times: Vec<f64>,
+    pub states: Vec<[f64; 4]>,
+    /// The wheel loads `[fl, fr, rl, rr]` (N) at each sample.
+    pub wheel_loads: Vec<[f64; 4]>,
+    pub final_state: [f64; 4],
+    /// The gradients of the final yaw rate, lateral velocity and roll
+    /// angle with respect to the car's parameters and the steer.
+    pub d_yaw_rate: HeldSteer,
+    pub d_lateral_velocity: HeldSteer,
+    pub d_roll: HeldSteer,
+    pub steps: usize,
+    pub method: Method,
+}
+
+/// The largest `|λ|` of the linearisation at straight running (1/s): what
+/// limits an explicit integrator's step.
+fn fastest_rate(car: &DoubleTrack) -> f64 {
+    let j = crate::circular::jacobian::<crate::circular::FourWheel, 4>([0.0; 4], 0.0, car);
+    j.complex_eigenvalues()
+        .iter()
+        .map(|e| e.norm())
+        .fold(0.0, f64::max)
+}
+
+/// The double-track `car` after a step of `steer_sw` rad at the steering
+/// wheel held for `t_end` s, from straight running.
+///
+/// ```
+/// use adrift_vehicle::{double_track::DoubleTrack, four_wheel::step_steer};
+/// use adrift_vehicle::{manoeuvre::Settings, single_track::Vehicle};
+/// let car = DoubleTrack::with_roll(&Vehicle::sedan());
+/// let s = step_steer(&car, 0.03, 3.0, &Settings::default()).unwrap();
+/// let [_, r, phi, _] = s.final_state;
+/// assert!(r > 0.0 && phi > 0.0); // turning left, leaning right
+/// let [fl, fr, ..] = *s.wheel_loads.last().unwrap();
+/// assert!(fr > fl); // the outside wheel carries more
+/// assert!(s.d_roll.car.roll_stiffness_f < 0.0); // stiffer: less roll
+/// ```
+pub fn step_steer(
+    car: &DoubleTrack,
+    steer_sw: f64,
+    t_end: f64,
+    settings: &Settings,
+) -> Result<StepResponse, Error> {
+    car.validate()?;
+    crate::manoeuvre::check_steer(steer_sw / car.steer_ratio)?;
+    if steer_sw == 0.0 {
+        return Err(Error::Argument(
+            "a step steer needs a non-zero steer (the response to 0 is 0)".into(),
+        ));
+    }
+    crate::manoeuvre::check_time(t_end)?;
+    settings.validate()?;
+    let rate = fastest_rate(car);
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(Error::Argument(format!(
+            "the car's linearisation has no finite rate (got {})",
+            num(rate)
+        )));
+    }
+    let mut opts = Options {
+        rtol: settings.rtol,
+        atol: settings.atol,
+        max_steps: settings.max_steps,
+        max_step: STABLE_STEP / rate,
+        ..Options::default()
+    };
+    let stiff = match settings.solver {
+        Solver::Auto => t_end / opts.max_step > STIFF_STEPS,
+        Solver::Explicit => false,
+        Solver::Stiff => true,
+    };
+    let method = if stiff {
+        opts.max_step = f64::INFINITY;
+        Method::KenCarp4
+    } else {
+        crate::manoeuvre::check_step_budget(t_end, &opts)?;
+        Method::Dopri5
+    };
+    let p = HeldSteer {
+        car: *car,
+        steer_sw,
+    };
+    let n = settings.samples;
+    let times: Vec<f64> = (0..n)
+        .map(|k| (k as f64 / (n - 1) as f64) * t_end)
+        .collect();
+    let sol = simulate(
+        &HeldModel,
+        (0.0, t_end),
+        [0.0; 4],
+        &p,
+        method,
+        &opts,
+        &times,
+    )
+    .map_err(Error::solver("double-track step steer"))?;
+    let adjoint = |w: [f64; 4]| {
+        adjoint_final(&HeldModel, &sol, &p, w)
+            .map(|g| g.p)
+            .map_err(Error::solver("double-track step-steer adjoint"))
+    };
+    let (d_lateral_velocity, d_yaw_rate, d_roll) = (
+        adjoint([1.0, 0.0, 0.0, 0.0])?,
+        adjoint([0.0, 1.0, 0.0, 0.0])?,
+        adjoint([0.0, 0.0, 1.0, 0.0])?,
+    );
+    let wheel_loads: Vec<[f64; 4]> = (sol.outputs.iter())
+        .map(|x| double_track::wheel_loads(x[1], x[2], x[3], car))
+        .collect();
+    let mut all: Vec<f64> = sol.final_state.to_vec();
+    for g in [&d_lateral_velocity, &d_yaw_rate, &d_roll] {
+        all.extend(adrift::flatten(g));
+    }
+    crate::manoeuvre::check_finite("a double-track step steer", &all)?;
+    Ok(StepResponse {
+        params: p,
+        times,
+        states: sol.outputs.clone(),
+        wheel_loads,
+        final_state: sol.final_state,
+        d_yaw_rate,
+        d_lateral_velocity,
+        d_roll,
+        steps: sol.steps(),
+        method,
+    })
+}
