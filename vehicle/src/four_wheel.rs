@@ -51,6 +51,43 @@ fn fastest_rate(car: &DoubleTrack) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The integrator for a run of `t_end` s of the double-track `car`: the
+/// settings' tolerances, Dopri5 with steps of at most
+/// [`STABLE_STEP`]` / |λ|` of the fastest mode at straight running, or
+/// KenCarp4 for a car stiff over the run (as the single-track manoeuvres
+/// choose, [`Settings::integrator_for`]).
+pub fn integrator(
+    car: &DoubleTrack,
+    settings: &Settings,
+    t_end: f64,
+) -> Result<(Method, Options), Error> {
+    let rate = fastest_rate(car);
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(Error::Argument(format!(
+            "the car's linearisation has no finite rate (got {})",
+            num(rate)
+        )));
+    }
+    let mut opts = Options {
+        rtol: settings.rtol,
+        atol: settings.atol,
+        max_steps: settings.max_steps,
+        max_step: STABLE_STEP / rate,
+        ..Options::default()
+    };
+    let stiff = match settings.solver {
+        Solver::Auto => t_end / opts.max_step > STIFF_STEPS,
+        Solver::Explicit => false,
+        Solver::Stiff => true,
+    };
+    if stiff {
+        opts.max_step = f64::INFINITY;
+        return Ok((Method::KenCarp4, opts));
+    }
+    crate::manoeuvre::check_step_budget(t_end, &opts)?;
+    Ok((Method::Dopri5, opts))
+}
+
 /// The double-track `car` after a step of `steer_sw` rad at the steering
 /// wheel held for `t_end` s, from straight running.
 ///
@@ -80,32 +117,7 @@ pub fn step_steer(
     }
     crate::manoeuvre::check_time(t_end)?;
     settings.validate()?;
-    let rate = fastest_rate(car);
-    if !(rate.is_finite() && rate > 0.0) {
-        return Err(Error::Argument(format!(
-            "the car's linearisation has no finite rate (got {})",
-            num(rate)
-        )));
-    }
-    let mut opts = Options {
-        rtol: settings.rtol,
-        atol: settings.atol,
-        max_steps: settings.max_steps,
-        max_step: STABLE_STEP / rate,
-        ..Options::default()
-    };
-    let stiff = match settings.solver {
-        Solver::Auto => t_end / opts.max_step > STIFF_STEPS,
-        Solver::Explicit => false,
-        Solver::Stiff => true,
-    };
-    let method = if stiff {
-        opts.max_step = f64::INFINITY;
-        Method::KenCarp4
-    } else {
-        crate::manoeuvre::check_step_budget(t_end, &opts)?;
-        Method::Dopri5
-    };
+    let (method, opts) = integrator(car, settings, t_end)?;
     let p = HeldSteer {
         car: *car,
         steer_sw,

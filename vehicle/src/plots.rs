@@ -838,8 +838,8 @@ fn study_phase(s: &Study, out: &mut String) -> Res {
 
 /// FMVSS 126's yaw-rate ratios against the steering-wheel amplitude, with
 /// the limits.
-fn dwell_chart(out: &mut String, runs: &[crate::sine_dwell::Run], steer_ratio: f64) -> Res {
-    let amp = |r: &crate::sine_dwell::Run| r.amplitude.to_degrees();
+fn dwell_chart<C>(out: &mut String, runs: &[crate::sine_dwell::Run<C>], steer_ratio: f64) -> Res {
+    let amp = |r: &crate::sine_dwell::Run<C>| r.amplitude.to_degrees();
     let ends = runs.first().zip(runs.last()).map(|(a, b)| (amp(a), amp(b)));
     let limit = |y: f64| ends.map_or(vec![], |(a, b)| vec![(a, y), (b, y)]);
     chart(
@@ -885,8 +885,8 @@ pub const DWELL_FILES: [&str; 1] = ["fmvss126_ratios.svg"];
 
 /// FMVSS 126's yaw-rate ratios of a series against the amplitude, with the
 /// limits; written as [`write_all`] writes.
-pub fn write_dwell(
-    series: &crate::sine_dwell::Series,
+pub fn write_dwell<C>(
+    series: &crate::sine_dwell::Series<C>,
     steer_ratio: f64,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, Error> {

@@ -1,6 +1,6 @@
-//! FMVSS 126 / UN R140 sine with dwell on the single-track car, with the
-//! gradient of every criterion's margin with respect to every vehicle
-//! parameter.
+//! FMVSS 126 / UN R140 sine with dwell on the single-track car ([`series`])
+//! and the double-track car with roll ([`series_four`]), with the gradient
+//! of every criterion's margin with respect to every vehicle parameter.
 //!
 //! - The amplitude `A`: the steering-wheel angle that holds 0.3 g on the
 //!   steady circle at 80 km/h (the slowly increasing steer's quasi-steady
@@ -21,10 +21,12 @@
 //!   margin's gradient is one `adjoint_events`.
 //!
 //! The displacement integrates `ẏ = U sin ψ + v cos ψ`, `ψ̇ = r` beside the
-//! car's `[v, r]`.
+//! car's states (`[v, r]`, or `[v, r, φ, φ̇]`); one routine measures either
+//! car's run.
 
 use crate::GRAVITY;
 use crate::circular::at_lateral_accel;
+use crate::double_track::{self, DoubleTrack};
 use crate::error::{Error, num};
 use crate::manoeuvre::Settings;
 use crate::single_track::{self, Vehicle};
@@ -105,9 +107,10 @@ pub fn displacement_limit(mass: f64) -> f64 {
 /// The test speed, m/s (80 km/h).
 pub const SPEED: f64 = 80.0 / 3.6;
 
-/// One run of the series.
+/// One run of the series (gradients in `C`: the single-track [`Vehicle`]
+/// or the four-wheel `DoubleTrack`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Run {
+pub struct Run<C = Vehicle> {
     /// Steering-wheel amplitude, rad.
     pub amplitude: f64,
     pub peak_yaw_rate: f64,
@@ -118,13 +121,13 @@ pub struct Run {
     /// `0.35 − ratio_1s`, `0.20 − ratio_175s`, `displacement − displacement_limit(mass)` and
     /// their gradients with respect to the vehicle's parameters.
     pub margins: [f64; 3],
-    pub d_margins: [Vehicle; 3],
+    pub d_margins: [C; 3],
     /// Which criteria apply: the displacement only from 5 A up (set by
     /// [`series`]; a lone [`run`] applies all three).
     pub applies: [bool; 3],
 }
 
-impl Run {
+impl<C> Run<C> {
     /// Every applicable margin is at least 0.
     pub fn passes(&self) -> bool {
         (self.margins.iter().zip(&self.applies)).all(|(&m, &a)| !a || m >= 0.0)
@@ -133,18 +136,18 @@ impl Run {
 
 /// The series' runs, and `A`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Series {
+pub struct Series<C = Vehicle> {
     /// The steering-wheel angle giving 0.3 g on the steady circle, rad.
     pub amplitude_03g: f64,
-    pub runs: Vec<Run>,
+    pub runs: Vec<Run<C>>,
 }
 
-impl Series {
+impl<C: Copy> Series<C> {
     /// The smallest margin of the series: `(run, criterion, margin,
     /// gradient)` — what most improves the worst margin is its gradient's
     /// largest entry.
-    pub fn worst(&self) -> Option<(usize, usize, f64, Vehicle)> {
-        let mut worst: Option<(usize, usize, f64, Vehicle)> = None;
+    pub fn worst(&self) -> Option<(usize, usize, f64, C)> {
+        let mut worst: Option<(usize, usize, f64, C)> = None;
         for (i, r) in self.runs.iter().enumerate() {
             for c in (0..3).filter(|&c| r.applies[c]) {
                 if worst.is_none_or(|w| r.margins[c] < w.2) {
@@ -195,22 +198,52 @@ pub fn run(
         Event::new(&AfterCos1, Direction::Rising),
         Event::terminal(&AfterCos175, Direction::Rising),
     ];
+    measure(
+        &DwellModel,
+        &p,
+        &events,
+        (method, &opts),
+        &steer,
+        [1, 3],
+        car.mass,
+        amplitude,
+        |g: &Dwell| g.car,
+    )
+}
+
+/// A run's simulation and its margins with their gradients, for any
+/// model whose state holds the yaw rate and the lateral displacement at
+/// `at = [r, y]`, with events `[yaw minimum, COS + 1 s, COS + 1.75 s
+/// (terminal)]`; `car_of` takes the car's part of a parameter gradient.
+#[allow(clippy::too_many_arguments)]
+fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
+    model: &M,
+    p: &M::P,
+    events: &[Event<'_, N, M::P>; 3],
+    (method, opts): (adrift::ode::Method, &adrift::ode::Options),
+    steer: &SineWithDwell,
+    [ir, iy]: [usize; 2],
+    mass: f64,
+    amplitude: f64,
+    car_of: impl Fn(&M::P) -> C,
+) -> Result<Run<C>, Error> {
+    let cos = steer.breakpoints()[3];
     let t_disp = steer.t0 + 1.07;
     let sol = simulate_events(
-        &DwellModel,
+        model,
         (0.0, cos + 3.0),
-        [0.0; 4],
-        &p,
+        [0.0; N],
+        p,
         method,
-        &opts,
+        opts,
         &[t_disp],
-        &events,
+        events,
     )
     .map_err(Error::solver("sine with dwell"))?;
     // The peak after the reversal: the first yaw-rate minimum below zero
     // (the steer goes left first).
     let peak = (sol.events.iter())
-        .position(|h| h.event == 0 && h.x[1] < 0.0 && h.t < cos + 1.0)
+        .position(|h| h.event == 0 && h.x[ir] < 0.0 && h.t < cos + 1.0)
         .ok_or_else(|| Error::Argument("no yaw-rate peak after the steer reversal".into()))?;
     let i1 = sol
         .events
@@ -218,47 +251,37 @@ pub fn run(
         .position(|h| h.event == 1)
         .ok_or_else(|| Error::Argument("the run ended early".into()))?;
     let i2 = sol.events.len() - 1;
-    let rp = sol.events[peak].x[1];
-    let (r1, r2) = (sol.events[i1].x[1], sol.events[i2].x[1]);
+    let rp = sol.events[peak].x[ir];
+    let (r1, r2) = (sol.events[i1].x[ir], sol.events[i2].x[ir]);
     let (q1, q2) = (r1 / rp, r2 / rp);
-    let y = sol.outputs[0][3];
+    let y = sol.outputs[0][iy];
     let n = sol.events.len();
-    let gradient = |bar_events: Vec<(f64, [f64; 4])>, bar_end: [f64; 4], bar_out: [f64; 4]| {
-        adjoint_events(
-            &DwellModel,
-            &events,
-            &sol,
-            &p,
-            bar_end,
-            &[bar_out],
-            &bar_events,
-        )
-        .map(|g| g.p.car)
-        .map_err(Error::solver("sine-with-dwell adjoint"))
+    let gradient = |bar_events: Vec<(f64, [f64; N])>, bar_end: [f64; N], bar_out: [f64; N]| {
+        adjoint_events(model, events, &sol, p, bar_end, &[bar_out], &bar_events)
+            .map(|g| car_of(&g.p))
+            .map_err(Error::solver("sine-with-dwell adjoint"))
     };
     let ratio_margin = |i: usize, q: f64, terminal: bool| {
         // margin = limit − r_i / r_p.
-        let mut bar = vec![(0.0, [0.0; 4]); n];
-        bar[peak].1[1] = q / rp;
-        let mut end = [0.0; 4];
+        let mut bar = vec![(0.0, [0.0; N]); n];
+        bar[peak].1[ir] = q / rp;
+        let mut end = [0.0; N];
         if terminal {
-            end[1] = -1.0 / rp;
+            end[ir] = -1.0 / rp;
         } else {
-            bar[i].1[1] = -1.0 / rp;
+            bar[i].1[ir] = -1.0 / rp;
         }
-        gradient(bar, end, [0.0; 4])
+        gradient(bar, end, [0.0; N])
     };
     let d1 = ratio_margin(i1, q1, false)?;
     let d2 = ratio_margin(i2, q2, true)?;
-    let d3 = gradient(vec![(0.0, [0.0; 4]); n], [0.0; 4], [0.0, 0.0, 0.0, 1.0])?;
-    let margins = [
-        RATIO_1S - q1,
-        RATIO_175S - q2,
-        y - displacement_limit(car.mass),
-    ];
+    let mut out = [0.0; N];
+    out[iy] = 1.0;
+    let d3 = gradient(vec![(0.0, [0.0; N]); n], [0.0; N], out)?;
+    let margins = [RATIO_1S - q1, RATIO_175S - q2, y - displacement_limit(mass)];
     let all: Vec<f64> = margins
         .into_iter()
-        .chain([d1, d2, d3].iter().flat_map(adrift::flatten))
+        .chain([&d1, &d2, &d3].into_iter().flat_map(adrift::flatten))
         .collect();
     crate::manoeuvre::check_finite("a sine-with-dwell margin or its gradient", &all)?;
     Ok(Run {
@@ -282,17 +305,33 @@ pub fn run(
 /// println!("worst margin {margin} (run {run}, criterion {criterion}); d/d yaw_inertia {}", gradient.yaw_inertia);
 /// ```
 pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Series, Error> {
+    check_ratio(steer_ratio)?;
+    let fast = Vehicle {
+        speed: SPEED,
+        ..*car
+    };
+    let a = at_lateral_accel(&fast, 0.3 * GRAVITY)?.steer * steer_ratio;
+    series_of(a, steer_ratio, |amplitude| {
+        run(car, amplitude, steer_ratio, settings)
+    })
+}
+
+fn check_ratio(steer_ratio: f64) -> Result<(), Error> {
     if !(steer_ratio.is_finite() && (1.0..=50.0).contains(&steer_ratio)) {
         return Err(Error::Argument(format!(
             "the steering ratio must be in [1, 50] (got {})",
             num(steer_ratio)
         )));
     }
-    let fast = Vehicle {
-        speed: SPEED,
-        ..*car
-    };
-    let a = at_lateral_accel(&fast, 0.3 * GRAVITY)?.steer * steer_ratio;
+    Ok(())
+}
+
+/// The series' amplitudes from `A = a` (steering wheel, rad), each run by `run`.
+fn series_of<C>(
+    a: f64,
+    steer_ratio: f64,
+    run: impl Fn(f64) -> Result<Run<C>, Error>,
+) -> Result<Series<C>, Error> {
     let top = (6.5 * a).max(270f64.to_radians());
     let cap = 300f64.to_radians();
     let needed = ((top / a - 1.5) / 0.5).floor() + 1.0;
@@ -308,7 +347,7 @@ pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Se
     let mut runs = Vec::new();
     let mut k = 1.5;
     while k * a <= top + 1e-12 {
-        let mut r = run(car, (k * a).min(cap), steer_ratio, settings)?;
+        let mut r = run((k * a).min(cap))?;
         // The displacement criterion applies from 5 A up.
         r.applies[2] = k >= 5.0;
         runs.push(r);
@@ -320,5 +359,111 @@ pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Se
     Ok(Series {
         amplitude_03g: a,
         runs,
+    })
+}
+
+/// The double-track car under a steering-wheel sine with dwell.
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub struct DwellFour {
+    pub car: DoubleTrack,
+    /// The steering-wheel angle, rad.
+    pub steer: SineWithDwell,
+}
+
+/// `[v̇, ṙ, φ̇, φ̈, ψ̇, ẏ]`.
+#[differentiable]
+pub fn dwell_four(t: f64, x: [f64; 6], p: &DwellFour) -> [f64; 6] {
+    let f = double_track::rhs([x[0], x[1], x[2], x[3]], p.steer.at(t), &p.car);
+    [
+        f[0],
+        f[1],
+        f[2],
+        f[3],
+        x[1],
+        p.car.speed * x[4].sin() + x[0] * x[4].cos(),
+    ]
+}
+
+#[differentiable]
+pub fn dwell_four_breaks(p: &DwellFour) -> [f64; 4] {
+    p.steer.breakpoints()
+}
+rhs!(pub DwellFourModel = dwell_four; 6, DwellFour; breakpoints = dwell_four_breaks);
+
+#[differentiable]
+pub fn yaw_acceleration_four(t: f64, x: [f64; 6], p: &DwellFour) -> f64 {
+    let f = dwell_four(t, x, p);
+    f[1]
+}
+event!(pub YawMinimumFour = yaw_acceleration_four; 6, DwellFour);
+
+#[differentiable]
+pub fn after_cos_1_four(t: f64, _x: [f64; 6], p: &DwellFour) -> f64 {
+    let b = p.steer.breakpoints();
+    t - b[3] - 1.0
+}
+event!(pub AfterCos1Four = after_cos_1_four; 6, DwellFour);
+
+#[differentiable]
+pub fn after_cos_175_four(t: f64, _x: [f64; 6], p: &DwellFour) -> f64 {
+    let b = p.steer.breakpoints();
+    t - b[3] - 1.75
+}
+event!(pub AfterCos175Four = after_cos_175_four; 6, DwellFour);
+
+/// One run of the double-track `car` at steering-wheel amplitude
+/// `amplitude` (rad), at 80 km/h: roll and load transfer in the response,
+/// gradients in every four-wheel parameter.
+pub fn run_four(
+    car: &DoubleTrack,
+    amplitude: f64,
+    settings: &Settings,
+) -> Result<Run<DoubleTrack>, Error> {
+    let car = DoubleTrack {
+        speed: SPEED,
+        ..*car
+    };
+    car.validate()?;
+    settings.validate()?;
+    if !(amplitude.is_finite() && amplitude > 0.0) {
+        return Err(Error::Argument(format!(
+            "a sine-with-dwell run needs a positive amplitude (got {} rad): the test steers left first",
+            num(amplitude)
+        )));
+    }
+    let steer = SineWithDwell::fmvss126(amplitude).map_err(|e| Error::Argument(e.to_string()))?;
+    let p = DwellFour { car, steer };
+    let cos = steer.breakpoints()[3];
+    let (method, opts) = crate::four_wheel::integrator(&car, settings, cos + 3.0)?;
+    let events = [
+        Event::new(&YawMinimumFour, Direction::Rising),
+        Event::new(&AfterCos1Four, Direction::Rising),
+        Event::terminal(&AfterCos175Four, Direction::Rising),
+    ];
+    measure(
+        &DwellFourModel,
+        &p,
+        &events,
+        (method, &opts),
+        &steer,
+        [1, 5],
+        car.mass,
+        amplitude,
+        |g: &DwellFour| g.car,
+    )
+}
+
+/// The whole series for the double-track `car` at its own steering ratio
+/// (its speed set to 80 km/h; `A` from its steady circle at 0.3 g).
+pub fn series_four(car: &DoubleTrack, settings: &Settings) -> Result<Series<DoubleTrack>, Error> {
+    check_ratio(car.steer_ratio)?;
+    let fast = DoubleTrack {
+        speed: SPEED,
+        ..*car
+    };
+    let at = crate::circular::circle::<crate::circular::FourWheel, 4>(&fast, 0.3 * GRAVITY, None)?;
+    let a = at.steer * car.steer_ratio;
+    series_of(a, car.steer_ratio, |amplitude| {
+        run_four(car, amplitude, settings)
     })
 }

@@ -746,3 +746,17 @@ fn step_steer_on_a_double_track_file() {
     let o = handling(&args[..7]);
     assert!(stdout(&o).contains("wheel loads"), "{}", stdout(&o));
 }
+
+/// `sine-with-dwell` on a double-track file runs the four-wheel series,
+/// its gradients by the four-wheel parameters' names.
+#[test]
+fn sine_with_dwell_on_a_double_track_file() {
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
+    let o = handling(&["sine-with-dwell", "--vehicle", preset, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["model"].as_str().unwrap().starts_with("double-track"));
+    assert_eq!(v["steer_ratio"].as_f64(), Some(16.08));
+    assert!(v["worst"]["gradient"]["roll_stiffness_f"].is_number());
+    assert!(v["runs"].as_array().unwrap().len() >= 6);
+}

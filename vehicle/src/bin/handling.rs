@@ -1089,12 +1089,47 @@ fn frequency_report<P: adrift::Tangent + Copy>(
 }
 
 fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
+    if let Some((mut car, name)) = a.common.double_track()? {
+        if let Some(r) = a.steer_ratio {
+            car.steer_ratio = r;
+        }
+        let s = adrift_vehicle::sine_dwell::series_four(&car, &a.common.settings())?;
+        let params = adrift_vehicle::double_track::DoubleTrack {
+            speed: adrift_vehicle::sine_dwell::SPEED,
+            ..car
+        };
+        return dwell_report(
+            a,
+            &s,
+            car.steer_ratio,
+            car.mass,
+            &params,
+            &format!("double-track car {name}"),
+        );
+    }
     let (car, _, file_ratio) = a.common.vehicle_and_ratio()?;
     let steer_ratio = a.steer_ratio.or(file_ratio).unwrap_or(16.0);
     let s = adrift_vehicle::sine_dwell::series(&car, steer_ratio, &a.common.settings())?;
+    let params = Vehicle {
+        speed: adrift_vehicle::sine_dwell::SPEED,
+        ..car
+    };
+    dwell_report(a, &s, steer_ratio, car.mass, &params, "single-track car")
+}
+
+/// `sine-with-dwell`'s output for either car.
+fn dwell_report<C: adrift::Tangent + Copy>(
+    a: &DwellArgs,
+    s: &adrift_vehicle::sine_dwell::Series<C>,
+    steer_ratio: f64,
+    mass: f64,
+    car: &C,
+    model: &str,
+) -> Result<(), Error> {
+    let gradient_json = |g: &C| serde_json::json!(json::parameters_by_name(g));
     let worst = s.worst();
     let files = match &a.plot {
-        Some(dir) => plots::write_dwell(&s, steer_ratio, dir)?,
+        Some(dir) => plots::write_dwell(s, steer_ratio, dir)?,
         None => Vec::new(),
     };
     if a.common.json {
@@ -1111,6 +1146,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             })
             .collect();
         return print_json(&serde_json::json!({
+            "model": model,
             "steer_ratio": steer_ratio,
             "amplitude_03g_deg": s.amplitude_03g.to_degrees(),
             "runs": runs,
@@ -1120,12 +1156,12 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
         }));
     }
     say!(
-        "FMVSS 126 sine with dwell at 80 km/h, steer ratio {}: A = {} deg (0.3 g), {} runs",
+        "FMVSS 126 sine with dwell at 80 km/h, {model}, steer ratio {}: A = {} deg (0.3 g), {} runs",
         num(steer_ratio),
         num(s.amplitude_03g.to_degrees()),
         s.runs.len()
     );
-    let limit = adrift_vehicle::sine_dwell::displacement_limit(car.mass);
+    let limit = adrift_vehicle::sine_dwell::displacement_limit(mass);
     for r in &s.runs {
         say!(
             "  {} deg: ratio at 1 s {} (≤ 0.35), at 1.75 s {} (≤ 0.20), displacement {} m{}: {}",
@@ -1151,7 +1187,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             "  worst margin {} ({what}, run at {} deg); largest p·∂margin/∂p: {}",
             num(m),
             num(s.runs[i].amplitude.to_degrees()),
-            largest(&g, &car)
+            largest(&g, car)
         );
     }
     for f in &files {
