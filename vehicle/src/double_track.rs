@@ -35,12 +35,18 @@ use adrift::{Tangent, differentiable};
 
 /// An axle's tyre: the simple Pacejka (`mf = false`) or MF 6.1 (`mf =
 /// true`, at `pressure` Pa); both sets of coefficients are parameters.
+/// An MF 6.1 file describes a tyre of one side (`right_side`, its
+/// `TYRESIDE`); the wheels of the other side run it mirrored,
+/// `F_y(α) → −F_y(−α)`, so that its ply-steer and conicity offsets cancel
+/// across the axle as on a real car. (The simple Pacejka is odd in `α`:
+/// mirrored, it is itself.)
 #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
 pub struct AxleTyre {
     pub mf: bool,
     pub simple: Tyre,
     pub mf61: Mf61,
     pub pressure: f64,
+    pub right_side: bool,
 }
 
 /// The double-track car's parameters.
@@ -96,6 +102,7 @@ impl DoubleTrack {
             simple: *t,
             mf61: Mf61::zero(),
             pressure: 0.0,
+            right_side: false,
         };
         DoubleTrack {
             mass: car.mass,
@@ -178,6 +185,17 @@ pub fn wheel_force(alpha: f64, fz: f64, t: &AxleTyre, speed: f64) -> f64 {
     }
 }
 
+/// The lateral force of a wheel on the left (`right` false) or right side:
+/// an MF 6.1 tyre of the other side mirrored.
+#[differentiable(order = 2)]
+pub fn side_force(alpha: f64, fz: f64, t: &AxleTyre, speed: f64, right: bool) -> f64 {
+    if t.mf && right != t.right_side {
+        -wheel_force(-alpha, fz, t, speed)
+    } else {
+        wheel_force(alpha, fz, t, speed)
+    }
+}
+
 /// The wheel loads `[fl, fr, rl, rr]` (N) at roll state `(φ, φ̇)` and yaw rate `r`;
 /// a wheel the load transfer would pull below zero has lifted: it carries
 /// none and the other wheel of its axle the axle's whole load (a tyre under
@@ -228,9 +246,10 @@ pub fn rhs(x: [f64; 4], steer_sw: f64, p: &DoubleTrack) -> [f64; 4] {
     let alpha_rl = (v - p.lr * r).atan2(u - hr * r);
     let alpha_rr = (v - p.lr * r).atan2(u + hr * r);
     let fz = wheel_loads(r, phi, phi_dot, p);
-    let fy_f =
-        wheel_force(alpha_fl, fz[0], &p.front, u) + wheel_force(alpha_fr, fz[1], &p.front, u);
-    let fy_r = wheel_force(alpha_rl, fz[2], &p.rear, u) + wheel_force(alpha_rr, fz[3], &p.rear, u);
+    let fy_f = side_force(alpha_fl, fz[0], &p.front, u, false)
+        + side_force(alpha_fr, fz[1], &p.front, u, true);
+    let fy_r = side_force(alpha_rl, fz[2], &p.rear, u, false)
+        + side_force(alpha_rr, fz[3], &p.rear, u, true);
     let mut roll_acc = 0.0;
     if p.roll {
         let h_ra = (p.rc_height_f * p.lr + p.rc_height_r * p.lf) / l;

@@ -131,6 +131,7 @@ impl DoubleTrack {
                     },
                     mf61: Mf61::zero(),
                     pressure: 0.0,
+                    right_side: false,
                 },
                 TyreSpec::Mf61 { tir, pressure } => {
                     let file = crate::tir::load(&dir.join(tir))?;
@@ -139,6 +140,7 @@ impl DoubleTrack {
                         simple: Tyre::ZERO,
                         mf61: file.mf61,
                         pressure: pressure.unwrap_or(file.pressure()),
+                        right_side: file.right_side(),
                     }
                 }
             })

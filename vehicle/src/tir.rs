@@ -40,7 +40,7 @@ pub struct TirFile {
     pub mf61: Mf61,
     /// `[OPERATING_CONDITIONS] INFLPRES` (Pa), if the file gives one.
     pub inflpres: Option<f64>,
-    /// `[MODEL] TYRESIDE` as written (`LEFT`, `RIGHT`, …), if given.
+    /// `[MODEL] TYRESIDE` as written (`LEFT` or `RIGHT`, any case), if given.
     pub tyreside: Option<String>,
     /// `[MODEL] LONGVL` (m/s) and `VXLOW` (m/s), if given.
     pub longvl: Option<f64>,
@@ -65,6 +65,14 @@ pub struct Ranges {
 impl TirFile {
     /// The inflation pressure to use when none is given: `INFLPRES`, else
     /// `NOMPRES` (Pa).
+    /// Whether the file describes a right-side tyre (`TYRESIDE = RIGHT`;
+    /// absent, it is a left one, MF-Tyre's default).
+    pub fn right_side(&self) -> bool {
+        self.tyreside
+            .as_deref()
+            .is_some_and(|s| s.trim().eq_ignore_ascii_case("RIGHT"))
+    }
+
     pub fn pressure(&self) -> f64 {
         self.inflpres.unwrap_or(self.mf61.nompres)
     }
@@ -429,6 +437,21 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
             ));
         }
     }
+    // The side the coefficients describe; the other side runs them mirrored.
+    let tyreside = t.text("MODEL", "TYRESIDE");
+    if let Some(side) = &tyreside {
+        let upper = side.trim().to_ascii_uppercase();
+        if upper != "LEFT" && upper != "RIGHT" {
+            let line = t.get("MODEL", "TYRESIDE").map_or(0, |e| e.1);
+            return Err(err(
+                file,
+                line,
+                format!(
+                    "TYRESIDE = {side}: only LEFT or RIGHT (the side the file describes) is read"
+                ),
+            ));
+        }
+    }
     let inflpres = t
         .optional("OPERATING_CONDITIONS", "INFLPRES")?
         .map(|p| p * t.pressure);
@@ -438,7 +461,7 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
     Ok(TirFile {
         mf61,
         inflpres,
-        tyreside: t.text("MODEL", "TYRESIDE"),
+        tyreside,
         longvl: t.optional("MODEL", "LONGVL")?.map(|v| v * t.length),
         vxlow: t.optional("MODEL", "VXLOW")?.map(|v| v * t.length),
         ranges: Ranges {

@@ -163,8 +163,8 @@ fn the_roll_gradient_is_the_roll_equations() {
 /// - the wheels' mean kinematic angle is `θ (1 + (h r/U)²)`;
 /// - so `Δδ = Δα_r − Δα_f + θ_f (h_f r/U)² − θ_r (h_r r/U)²`.
 ///
-/// Every term is `O(a_y³)` (for a tyre odd in the slip: ply-steer and
-/// conicity shifts set to 0), the remainder `O(a_y⁵)`: the prediction's
+/// Every term is `O(a_y³)` (for a tyre odd in the slip: ply-steer,
+/// conicity and the sign-dependent curvature set to 0), the remainder `O(a_y⁵)`: the prediction's
 /// relative error falls as `a_y²`. And with it the understeer gradient:
 /// `K − K_ref = dΔδ/da_y ≈ 3 Δδ/a_y`. With load-linear tyres (the simple
 /// Pacejka, `g_FzFz = 0`) only the split-coupled part remains.
@@ -174,7 +174,16 @@ fn load_transfer_understeer_is_the_derived_formula() {
     let text = include_str!("fixtures/mf61/MagicFormula61_Parameters.tir");
     let mf = adrift_vehicle::tir::parse(text, "MagicFormula61_Parameters.tir").unwrap();
     let mut sym = mf.mf61;
-    (sym.lat.phy1, sym.lat.phy2, sym.lat.pvy1, sym.lat.pvy2) = (0.0, 0.0, 0.0, 0.0);
+    // An odd tyre: no ply-steer or conicity shifts, and no curvature that
+    // depends on the slip's sign (PEY3), so that both sides' wheels (one
+    // mirrored) run the same curve.
+    (
+        sym.lat.phy1,
+        sym.lat.phy2,
+        sym.lat.pvy1,
+        sym.lat.pvy2,
+        sym.lat.pey3,
+    ) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let mut mf_car = DoubleTrack::with_roll(&Vehicle::sedan());
     for axle in [&mut mf_car.front, &mut mf_car.rear] {
         axle.mf = true;
@@ -274,5 +283,42 @@ fn load_transfer_understeer_is_the_derived_formula() {
             errors[0] * 3.0 < errors[1] && errors[1] * 3.0 < errors[2],
             "{name}: {errors:?}"
         );
+    }
+}
+
+/// An MF 6.1 file describes one side's tyre (this one `TYRESIDE =
+/// 'RIGHT'`); the other side runs it mirrored, so its ply-steer and
+/// conicity offsets cancel across each axle: the car runs straight with
+/// the wheel straight, and turns left and right alike.
+#[test]
+fn mf61_tyres_are_mirrored_on_the_other_side() {
+    let text = include_str!("fixtures/mf61/MagicFormula61_Parameters.tir");
+    let mf = adrift_vehicle::tir::parse(text, "MagicFormula61_Parameters.tir").unwrap();
+    assert!(mf.right_side());
+    let mut car = DoubleTrack::with_roll(&Vehicle::sedan());
+    for axle in [&mut car.front, &mut car.rear] {
+        axle.mf = true;
+        axle.mf61 = mf.mf61;
+        axle.pressure = mf.pressure();
+        axle.right_side = mf.right_side();
+    }
+    car.speed = 20.0;
+    let f = adrift_vehicle::double_track::rhs([0.0; 4], 0.0, &car);
+    assert_eq!(f, [0.0; 4], "the offsets cancel across the axles");
+    // One wheel alone does not: the offsets are there to cancel.
+    let zero = adrift_vehicle::double_track::wheel_force(0.0, 4000.0, &car.front, 20.0);
+    assert!(zero.abs() > 10.0, "{zero}");
+    for ay in [1.0, 4.0] {
+        let (l, r) = (
+            circle::<FourWheel, 4>(&car, ay, None).unwrap(),
+            circle::<FourWheel, 4>(&car, -ay, None).unwrap(),
+        );
+        assert!(
+            (l.steer + r.steer).abs() < 1e-12 * l.steer.abs(),
+            "{} vs {}",
+            l.steer,
+            r.steer
+        );
+        assert!((l.understeer_gradient / r.understeer_gradient - 1.0).abs() < 1e-9);
     }
 }

@@ -122,6 +122,10 @@ fn what_is_not_valid_is_refused_by_name() {
         (with_line("LFZO", "LFZO = -1"), "must be positive"),
         (with_line("LMUY", "LMUY = 0"), "LMUY divides"),
         (with_line("PKY2", "PKY2 = 0.0"), "PKY2 divides"),
+        (
+            with_line("TYRESIDE", "TYRESIDE = 'SYMMETRIC'"),
+            "TYRESIDE = SYMMETRIC: only LEFT or RIGHT",
+        ),
     ];
     for (text, needle) in cases {
         let e = parse(&text).unwrap_err();
@@ -138,11 +142,13 @@ fn what_is_not_valid_is_refused_by_name() {
         + 1;
     assert!(e.starts_with(&format!("t.tir:{line}:")), "{e}");
     // Comments with `!` and `$`, quotes holding them, and blank lines are fine.
+    // (TYRESIDE takes only LEFT or RIGHT: the refusal quotes the whole value.)
     let text = with_line("TYRESIDE", "TYRESIDE = 'RIGHT $ not a comment' ! a comment");
-    assert_eq!(
-        parse(&text).unwrap().tyreside.as_deref(),
-        Some("RIGHT $ not a comment")
-    );
+    let e = parse(&text).unwrap_err();
+    assert!(e.contains("TYRESIDE = RIGHT $ not a comment: only"), "{e}");
+    let text = with_line("TYRESIDE", "TYRESIDE = 'left' $ a comment");
+    assert_eq!(parse(&text).unwrap().tyreside.as_deref(), Some("left"));
+    assert!(!parse(&text).unwrap().right_side());
     // Not text at all.
     assert!(parse("\u{0}\u{1}garbage").is_err());
     assert!(tir::load(std::path::Path::new("/dev/zero")).is_err());
