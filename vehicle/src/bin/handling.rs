@@ -909,13 +909,14 @@ fn circular_double_track(
             None => "no roll".into(),
         };
         say!(
-            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg, {roll}; K {} rad/(m/s²), \
-             sideslip gradient {} rad/(m/s²){}",
+            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg, {roll}; K {} rad/(m/s²) \
+             (largest p·∂K/∂p: {}), sideslip gradient {} rad/(m/s²){}",
             num(p.lateral_accel),
             num(p.speed),
             num(p.steer.to_degrees()),
             num(p.sideslip().to_degrees()),
             num(p.understeer_gradient),
+            largest(&p.d_understeer_gradient, car),
             num(p.sideslip_gradient),
             c.map_or(String::new(), |c| format!(
                 "; characteristic speed {} m/s",
