@@ -34,6 +34,7 @@ pub mod linear;
 pub mod manoeuvre;
 pub mod mf61;
 pub mod output;
+#[cfg(feature = "plots")]
 pub mod plots;
 pub mod sine_dwell;
 pub mod single_track;
