@@ -1,12 +1,26 @@
 //! # adrift-vehicle
 //!
-//! Yaw-plane vehicle dynamics written as plain `f64` Rust and differentiated
-//! by adrift: the simple Pacejka magic-formula tyre ([`tyre`]), the
-//! single-track ("bicycle") model with constant forward speed
-//! ([`single_track`]), linear understeer theory ([`linear`]), handling
-//! manoeuvres with their gradients ([`manoeuvre`]), design studies on top
-//! of them ([`design`]), vehicles as TOML files ([`file`]), and the seed
-//! handling study with its report and plots ([`study`], [`plots`]).
+//! Vehicle dynamics written as plain `f64` Rust and differentiated by
+//! adrift, so every result comes with its exact gradient in every
+//! parameter:
+//!
+//! - tyres: the simple Pacejka magic formula ([`tyre`]) and MF 6.1 from
+//!   `.tir` files ([`mf61`], [`tir`]);
+//! - cars: the yaw-plane single-track model ([`single_track`], with linear
+//!   understeer theory in [`linear`]) and a double-track model with roll and
+//!   load transfer ([`double_track`], its files in [`double_track_file`]);
+//! - manoeuvres: step steer, sweeps and their metrics ([`manoeuvre`],
+//!   [`four_wheel`]), design studies ([`design`]);
+//! - the standard tests: ISO 4138 steady-state circular ([`circular`]),
+//!   ISO 7401 frequency response ([`transfer`], and [`frequency`] in the
+//!   time domain), FMVSS 126 sine with dwell ([`sine_dwell`]);
+//! - vehicles as TOML files ([`file`](mod@file)), and the seed handling
+//!   study with its report ([`study`], [`json`]) and, with the `plots`
+//!   feature (on by default), its figures (`plots`).
+//!
+//! Features: `cli` (default: the `handling` command, clap) implies `plots`
+//! (plotters). A crate that only needs the models depends on
+//! `adrift-vehicle = { version = "0.1", default-features = false }`.
 //!
 //! ```
 //! use adrift_vehicle::{single_track::{self, Vehicle}, tyre};

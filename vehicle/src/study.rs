@@ -1,7 +1,7 @@
 //! The seed handling study, end to end: what the notebook computes, in its
 //! order, plus every exercise it leaves to the reader. [`Study::run`]
 //! computes it for any vehicle, [`Study::report`] writes the readable
-//! report, and [`crate::plots`] draws its figures.
+//! report, and `plots` (with the `plots` feature) draws its figures.
 
 use crate::GRAVITY;
 use crate::design::{

@@ -15,7 +15,7 @@ pub enum Method {
     Rk4,
     /// Dormand–Prince 5(4) with error control and dense output.
     Dopri5,
-    /// For stiff problems: Kennedy & Carpenter's ESDIRK4(3)6L[2]SA (the
+    /// For stiff problems: Kennedy & Carpenter's ESDIRK4(3)6L\[2\]SA (the
     /// implicit half of KenCarp4), L-stable, with error control and a
     /// cubic Hermite dense output. Each implicit stage is solved by Newton's
     /// method on the model's exact Jacobian (from its JVP), and the

@@ -169,8 +169,8 @@ pub fn dopri5() -> Tableau<7> {
     }
 }
 
-/// Kennedy & Carpenter's ESDIRK4(3)6L[2]SA, the implicit half of their
-/// additive method ARK4(3)6L[2]SA ("KenCarp4"; *Appl. Numer. Math.* 44
+/// Kennedy & Carpenter's ESDIRK4(3)6L\[2\]SA, the implicit half of their
+/// additive method ARK4(3)6L\[2\]SA ("KenCarp4"; *Appl. Numer. Math.* 44
 /// (2003) 139): six stages, five of them implicit with `γ = 1/4`, order 4
 /// with an embedded order-3 solution, L-stable and stiffly accurate (the
 /// last stage is the new state), all nodes in `[0, 1]`. Digits as in
