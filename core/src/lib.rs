@@ -33,14 +33,15 @@
 //! assert!(d_alpha < 0.0 && d_fz < 0.0 && d_tyre.mu < 0.0);
 //! ```
 //!
-//! The README (below) documents the generated signatures and the supported
-//! forms.
-#![doc = include_str!("../../README.md")]
+//! The [`guide`] documents the generated signatures, the supported forms and
+//! the integrator in depth (every example in it is a doc test).
 
 extern crate self as adrift;
 
 pub mod check;
 mod error;
+#[doc = include_str!("../guide.md")]
+pub mod guide {}
 pub mod ode;
 mod tangent;
 

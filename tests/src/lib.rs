@@ -200,3 +200,8 @@ macro_rules! corpus {
         )*
     };
 }
+
+/// The README's examples, compiled and run as doc tests.
+#[doc = include_str!("../../README.md")]
+#[doc(hidden)]
+pub mod readme {}

@@ -42,6 +42,8 @@ pub mod double_track_file;
 pub mod error;
 pub mod file;
 pub mod four_wheel;
+#[doc = include_str!("../guide.md")]
+pub mod guide {}
 pub mod frequency;
 pub mod json;
 pub mod linear;

@@ -46,7 +46,7 @@ fn margin_gradients_match_central_differences_of_re_runs() {
     }
 }
 
-/// The README's claims: the series steps 0.5 A from 1.5 A to max(6.5 A,
+/// The vehicle guide's claims: the series steps 0.5 A from 1.5 A to max(6.5 A,
 /// 270°) (capped at 300°); the sedan (no ESC) passes the small runs and
 /// fails the largest, its worst margin most sensitive to the rear grip.
 #[test]
