@@ -47,7 +47,7 @@ mod tangent;
 
 pub use error::{Error, num};
 
-pub use tangent::{Tangent, flatten, names, unflatten, zero_like};
+pub use tangent::{Tangent, flatten, get, names, set, unflatten, unit, zero_like};
 
 /// Generates the forward- and reverse-mode companions of a plain-`f64`
 /// function.

@@ -70,6 +70,94 @@ pub trait Tangent: Copy {
     fn read_flat(src: &[f64]) -> Self;
     /// Pushes the `DIM` scalar names, e.g. `prefix.b`, `prefix[0]`.
     fn names(prefix: &str, out: &mut Vec<String>);
+
+    /// Overwrites the `DIM` scalars from `src` (as `write_flat` wrote
+    /// them), keeping the passive fields (`bool`s, integers, fieldless
+    /// enums) as they are — what [`crate::set`] and a solver stepping
+    /// through a parameter struct need. The default suits types without
+    /// passive fields; the derive and the built-in impls keep them.
+    fn assign_flat(&mut self, src: &[f64]) {
+        *self = Self::read_flat(src);
+    }
+
+    /// The unit directions, one per scalar in `write_flat`'s order (with
+    /// passive fields at their zero): the columns of the identity, for
+    /// forward-mode sweeps over every parameter.
+    ///
+    /// ```
+    /// use adrift::Tangent;
+    /// #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+    /// struct Axle { k: f64, c: [f64; 2] }
+    /// let e: Vec<Axle> = Axle::basis().collect();
+    /// assert_eq!(e.len(), Axle::DIM);
+    /// assert_eq!(e[1], Axle { k: 0.0, c: [1.0, 0.0] });
+    /// ```
+    fn basis() -> impl Iterator<Item = Self> {
+        (0..Self::DIM).map(|k| {
+            let mut v = vec![0.0; Self::DIM];
+            v[k] = 1.0;
+            Self::read_flat(&v)
+        })
+    }
+}
+
+/// The scalar of `x` named `name` (as [`names`] spells it: `front_tyre.b`,
+/// `x[1]`), or `None` for a name `T` does not have.
+///
+/// ```
+/// use adrift::Tangent;
+/// #[derive(Clone, Copy, Debug, Tangent)]
+/// struct Tyre { b: f64, mu: f64 }
+/// #[derive(Clone, Copy, Debug, Tangent)]
+/// struct Car { front: Tyre, on: bool, mass: f64 }
+/// let mut car = Car { front: Tyre { b: 8.0, mu: 1.0 }, on: true, mass: 1500.0 };
+/// assert_eq!(adrift::get(&car, "front.b"), Some(8.0));
+/// adrift::set(&mut car, "mass", 1600.0).unwrap();
+/// assert_eq!((car.mass, car.on), (1600.0, true)); // the flag is kept
+/// assert!(adrift::set(&mut car, "front.c", 1.3).is_err()); // says which names there are
+/// // A unit direction by name, for one forward-mode derivative:
+/// let d: Car = adrift::unit("front.mu").unwrap();
+/// assert_eq!((d.front.mu, d.mass), (1.0, 0.0));
+/// ```
+pub fn get<T: Tangent>(x: &T, name: &str) -> Option<f64> {
+    let i = names::<T>("").iter().position(|n| n == name)?;
+    Some(flatten(x)[i])
+}
+
+/// Sets the scalar of `x` named `name` to `value` exactly, keeping every
+/// other scalar and the passive fields; an [`Error::InvalidInput`](crate::Error::InvalidInput) naming
+/// the valid names for a name `T` does not have.
+pub fn set<T: Tangent>(x: &mut T, name: &str, value: f64) -> Result<(), crate::Error> {
+    let i = index::<T>(name)?;
+    let mut v = flatten(x);
+    v[i] = value;
+    x.assign_flat(&v);
+    Ok(())
+}
+
+/// The unit tangent of `T` in the scalar named `name` (1 there, 0
+/// elsewhere).
+pub fn unit<T: Tangent>(name: &str) -> Result<T, crate::Error> {
+    let i = index::<T>(name)?;
+    let mut v = vec![0.0; T::DIM];
+    v[i] = 1.0;
+    Ok(T::read_flat(&v))
+}
+
+fn index<T: Tangent>(name: &str) -> Result<usize, crate::Error> {
+    let all = names::<T>("");
+    all.iter().position(|n| n == name).ok_or_else(|| {
+        let shown: Vec<&str> = all.iter().take(40).map(String::as_str).collect();
+        let more = if all.len() > 40 {
+            format!(", … ({} in all)", all.len())
+        } else {
+            String::new()
+        };
+        crate::Error::InvalidInput(format!(
+            "no parameter named `{name}`; the names are {}{more}",
+            shown.join(", ")
+        ))
+    })
 }
 
 /// The zero of the type of `x` (the generated code uses it where it cannot
@@ -172,6 +260,7 @@ macro_rules! __passive_tangent {
                 $zero
             }
             fn names(_: &str, _: &mut ::std::vec::Vec<::std::string::String>) {}
+            fn assign_flat(&mut self, _: &[f64]) {}
         }
     )*};
 }
@@ -221,6 +310,11 @@ impl<T: Tangent, const N: usize> Tangent for [T; N] {
     fn read_flat(src: &[f64]) -> Self {
         std::array::from_fn(|i| T::read_flat(&src[i * T::DIM..(i + 1) * T::DIM]))
     }
+    fn assign_flat(&mut self, src: &[f64]) {
+        for (i, a) in self.iter_mut().enumerate() {
+            a.assign_flat(&src[i * T::DIM..(i + 1) * T::DIM]);
+        }
+    }
     fn names(prefix: &str, out: &mut Vec<String>) {
         for i in 0..N {
             T::names(&format!("{prefix}[{i}]"), out);
@@ -268,6 +362,14 @@ macro_rules! tuple_tangent {
             }
             fn names(prefix: &str, out: &mut Vec<String>) {
                 $($T::names(&crate::__private::join(prefix, stringify!($i)), out);)+
+            }
+            fn assign_flat(&mut self, src: &[f64]) {
+                let mut at = 0;
+                $(
+                    self.$i.assign_flat(&src[at..at + $T::DIM]);
+                    at += $T::DIM;
+                )+
+                let _ = at;
             }
         }
     };

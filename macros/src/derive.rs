@@ -112,6 +112,14 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
                     <#tys as ::adrift::Tangent>::names(&::adrift::__private::join(prefix, #labels), out);
                 )*
             }
+            fn assign_flat(&mut self, src: &[f64]) {
+                let mut at = 0usize;
+                #(
+                    ::adrift::Tangent::assign_flat(&mut self.#members, &src[at..at + <#tys as ::adrift::Tangent>::DIM]);
+                    at += <#tys as ::adrift::Tangent>::DIM;
+                )*
+                let _ = at;
+            }
         }
     }
 }

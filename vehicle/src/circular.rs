@@ -495,6 +495,13 @@ pub(crate) fn add<P: Tangent>(g: &mut P, s: f64, t: &P) {
     g.accumulate(&t);
 }
 
+/// `g` with its speed entry set to 0 (the speed is the test's, not a
+/// parameter of the car's).
+fn without_speed<M: Model<N>, const N: usize>(g: &mut M::P) {
+    let e = M::unit_speed();
+    add(g, -g.dot(&e) / e.dot(&e), &e);
+}
+
 /// `[0, …, 1 at k, …, 0]`.
 fn unit<const N: usize>(k: usize) -> [f64; N] {
     let mut e = [0.0; N];
@@ -653,16 +660,11 @@ impl<M: Model<N>, const N: usize> Derivative<M, N> {
         let mut roll = roll;
         if radius {
             // The speed is the test's, not the car's.
-            let s = adrift::names::<M::P>("").iter().position(|n| n == "speed");
             for g in [&mut d_steer, &mut d_k, &mut d_beta]
                 .into_iter()
                 .chain(roll.as_mut().map(|r| &mut r.2))
             {
-                let mut flat = adrift::flatten(g);
-                if let Some(s) = s {
-                    flat[s] = 0.0;
-                }
-                *g = M::P::read_flat(&flat);
+                without_speed::<M, N>(g);
             }
         }
         let mut all = vec![self.d, k, beta];
@@ -769,7 +771,6 @@ pub fn characteristic<M: Model<N>, const N: usize>(
             num(k0)
         )));
     }
-    let s = adrift::names::<M::P>("").iter().position(|n| n == "speed");
     let mut u = (l / k0).sqrt();
     for _ in 0..50 {
         let at = M::with_speed(car, u);
@@ -780,18 +781,15 @@ pub fn characteristic<M: Model<N>, const N: usize>(
             ))
         })?;
         let k = p.understeer_gradient;
-        let mut flat = adrift::flatten(&p.d_understeer_gradient);
-        let k_u = s.map_or(0.0, |s| flat[s]);
+        let k_u = p.d_understeer_gradient.dot(&M::unit_speed());
         let slope = k_u * u * u + 2.0 * k * u;
         let step = -(k * u * u - l) / slope;
         if !step.is_finite() || k <= 0.0 {
             break;
         }
         if step.abs() <= 1e-13 * u {
-            if let Some(s) = s {
-                flat[s] = 0.0;
-            }
-            let mut d = M::P::read_flat(&flat);
+            let mut d = p.d_understeer_gradient;
+            without_speed::<M, N>(&mut d);
             d.scale(u * u);
             add(&mut d, -1.0, &M::unit_wheelbase());
             d.scale(-1.0 / slope);
