@@ -556,7 +556,7 @@ fn plots_of_a_study_with_empty_sections() {
     s.design = None;
     s.limit = None;
     let dir = std::env::temp_dir().join(format!("adrift-empty-plots-{}", std::process::id()));
-    let files = adrift_vehicle::plots::write_all(&s, &dir).unwrap();
+    let files = adrift_vehicle::plots::write_all(&s, "a report", &dir).unwrap();
     assert_eq!(files.len(), adrift_vehicle::plots::FILES.len());
     assert!(files.iter().all(|f| f.exists()));
     let text = s.report("a car with nothing to show");

@@ -22,7 +22,7 @@ const COLOURS: [RGBColor; 4] = [
 ];
 
 /// The files [`write_all`] writes, in order.
-pub const FILES: [&str; 11] = [
+pub const FILES: [&str; 12] = [
     "pacejka.svg",
     "step_steer.svg",
     "rear_scale_sweep.svg",
@@ -34,10 +34,13 @@ pub const FILES: [&str; 11] = [
     "iso7401_phase.svg",
     "fmvss126_ratios.svg",
     "step_steer.csv",
+    "index.html",
 ];
 
-/// Writes every figure and the CSV into `dir` (created if missing) and
-/// returns their paths. Every file is drawn in memory and written to a
+/// Writes every figure, the CSV and `index.html` — the report text
+/// `report`, a table of its headline figures and every plot inline, one
+/// self-contained page readable offline — into `dir` (created if missing)
+/// and returns their paths. Every file is drawn in memory and written to a
 /// temporary file beside its final name first; only when all are written
 /// are they renamed into place, so a run that fails leaves the report as
 /// it was, concurrent runs into one directory leave whole files (each
@@ -47,10 +50,11 @@ pub const FILES: [&str; 11] = [
 /// ```no_run
 /// use adrift_vehicle::{manoeuvre::Settings, plots, single_track::Vehicle, study::Study};
 /// let s = Study::run(&Vehicle::sedan(), &Settings::default()).unwrap();
-/// let files = plots::write_all(&s, std::path::Path::new("handling-report")).unwrap();
+/// let dir = std::path::Path::new("handling-report");
+/// let files = plots::write_all(&s, &s.report("the built-in sedan"), dir).unwrap();
 /// assert_eq!(files.len(), plots::FILES.len());
 /// ```
-pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
+pub fn write_all(study: &Study, report: &str, dir: &Path) -> Result<Vec<PathBuf>, Error> {
     type Draw = fn(&Study, &mut String) -> Res;
     let draws: [Draw; 11] = [
         pacejka_curves,
@@ -65,15 +69,140 @@ pub fn write_all(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, Error> {
         study_dwell,
         csv,
     ];
+    let mut texts = Vec::with_capacity(FILES.len());
+    for (name, draw) in FILES.iter().zip(draws) {
+        let mut text = String::new();
+        draw(study, &mut text).map_err(|e| Error::Io {
+            path: dir.join(name),
+            reason: e.to_string(),
+        })?;
+        texts.push(text);
+    }
+    let page = index_html(study, report, &FILES, &texts);
+    texts.push(page);
     write_files(
         dir,
-        (FILES.iter().zip(draws))
-            .map(|(name, draw)| {
-                let f: Drawing = Box::new(move |o| draw(study, o));
+        (FILES.iter().zip(texts))
+            .map(|(name, text)| {
+                let f: Drawing = Box::new(move |o| {
+                    o.push_str(&text);
+                    Ok(())
+                });
                 (*name, f)
             })
             .collect(),
     )
+}
+
+/// `<`, `>`, `&` and quotes as HTML entities.
+fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '&' => out.push_str("&amp;"),
+            '"' => out.push_str("&quot;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The report page: the headline figures as a table, the report text, and
+/// each SVG inline (no script, no link outside the page).
+fn index_html(study: &Study, report: &str, names: &[&str], texts: &[String]) -> String {
+    use std::fmt::Write as _;
+    let lin = &study.linear;
+    let st = &study.standard;
+    let mut rows: Vec<(String, String)> = vec![
+        (
+            "linear understeer gradient K_us".into(),
+            format!("{:.5} rad/(m/s²)", lin.understeer_gradient),
+        ),
+        (
+            "steady yaw-rate gain r/δ (linear)".into(),
+            format!("{:.3} 1/s", lin.yaw_rate_gain),
+        ),
+        (
+            format!(
+                "step steer {:.1}°: yaw rate at {} s",
+                study.step.params.steer.to_degrees(),
+                study.step.t_end
+            ),
+            format!("{:.2} deg/s", study.step.yaw_rate.to_degrees()),
+        ),
+        (
+            "1° gate: nonlinear vs linear".into(),
+            format!(
+                "{:.2} % ({})",
+                100.0 * study.gate.error,
+                if study.gate.pass { "PASS" } else { "FAIL" }
+            ),
+        ),
+    ];
+    if let Some(c) = &st.circular {
+        rows.push((
+            "ISO 4138 K_us at 4 m/s²".into(),
+            format!("{:.5} rad/(m/s²)", c.understeer_gradient),
+        ));
+    }
+    if let Some(t) = &st.transfer {
+        rows.push((
+            "ISO 7401 yaw phase at 1 Hz".into(),
+            format!("{:.2}°", t.at_1hz.yaw_rate.phase.to_degrees()),
+        ));
+        rows.push((
+            "ISO 7401 resonance, peak ratio".into(),
+            match &t.resonance {
+                Some(r) => format!("{:.3} Hz, {:.3}", r.frequency, t.peak_ratio),
+                None => "none to 5 Hz, 1".into(),
+            },
+        ));
+    }
+    if let Some((_, _, m, _)) = st.dwell.as_ref().and_then(|d| d.worst()) {
+        let d = st.dwell.as_ref().map_or(0, |d| d.runs.len());
+        let passes = st
+            .dwell
+            .as_ref()
+            .map_or(0, |d| d.runs.iter().filter(|r| r.passes()).count());
+        rows.push((
+            "FMVSS 126: runs passing, worst margin".into(),
+            format!("{passes} of {d}, {m:+.3}"),
+        ));
+    }
+    let mut o = String::new();
+    let _ = write!(
+        o,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <title>adrift handling study</title>\n<style>\n\
+         body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}\n\
+         table {{ border-collapse: collapse; margin: 1em 0; }}\n\
+         td, th {{ border: 1px solid #bbb; padding: 0.3em 0.7em; text-align: left; }}\n\
+         pre {{ background: #f6f6f6; padding: 1em; overflow-x: auto; font-size: 0.85em; }}\n\
+         figure {{ margin: 1.5em 0; }} figcaption {{ color: #555; }}\n\
+         figure svg {{ max-width: 100%; height: auto; }}\n\
+         </style>\n</head>\n<body>\n<h1>adrift handling study</h1>\n"
+    );
+    o.push_str("<h2>Headline figures</h2>\n<table>\n<tr><th>figure</th><th>value</th></tr>\n");
+    for (k, v) in rows {
+        let _ = writeln!(o, "<tr><td>{}</td><td>{}</td></tr>", escape(&k), escape(&v));
+    }
+    o.push_str("</table>\n<h2>Report</h2>\n<pre>");
+    o.push_str(&escape(report));
+    o.push_str("</pre>\n<h2>Plots</h2>\n");
+    for (name, text) in names.iter().zip(texts) {
+        if let Some(svg) = name.strip_suffix(".svg").map(|_| text) {
+            // The SVG's own XML declaration is not valid inside HTML.
+            let body = svg.find("<svg").map_or(svg.as_str(), |i| &svg[i..]);
+            let _ = writeln!(
+                o,
+                "<figure>\n{body}\n<figcaption>{name}</figcaption>\n</figure>"
+            );
+        }
+    }
+    o.push_str("<p>The step steer's time series: <a href=\"step_steer.csv\">step_steer.csv</a>.</p>\n</body>\n</html>\n");
+    o
 }
 
 fn range(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {

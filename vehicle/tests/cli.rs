@@ -59,6 +59,18 @@ fn default_run_writes_every_plot_and_the_csv() {
                 body.contains("<polyline") || body.contains("<rect"),
                 "{f} draws nothing"
             );
+        } else if f == "index.html" {
+            // One page: the report text, the headline table, every plot inline.
+            assert!(body.starts_with("<!DOCTYPE html>") && body.trim_end().ends_with("</html>"));
+            assert!(body.contains("steady yaw rate 13.90 deg/s"));
+            assert!(body.contains("<table>") && body.contains("ISO 7401 yaw phase at 1 Hz"));
+            let svgs = FILES.iter().filter(|n| n.ends_with(".svg")).count();
+            assert_eq!(body.matches("<svg").count(), svgs);
+            // Nothing fetched from elsewhere (the SVG namespace URI is a name, not a link).
+            assert!(!body.contains("<script"));
+            for link in ["src=\"http", "href=\"http", "url(http", "@import"] {
+                assert!(!body.contains(link), "{link}");
+            }
         } else {
             let mut lines = body.lines();
             let header = lines.next().unwrap();

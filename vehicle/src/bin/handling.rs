@@ -1268,11 +1268,12 @@ fn study(a: &StudyArgs) -> Result<(), Error> {
     let (car, name) = a.common.vehicle()?;
     let start = std::time::Instant::now();
     let s = Study::run(&car, &a.common.settings())?;
-    let files = plots::write_all(&s, &a.out)?;
+    let report = s.report(&name);
+    let files = plots::write_all(&s, &report, &a.out)?;
     if a.common.json {
         return print_json(&json::study(&s));
     }
-    say_raw!("{}", s.report(&name));
+    say_raw!("{report}");
     say!("\nwrote {} files into {}:", files.len(), a.out.display());
     for f in &files {
         say!("  {}", f.display());
