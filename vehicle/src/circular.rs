@@ -257,6 +257,17 @@ pub(crate) fn jacobian<M: Model<N>, const N: usize>(x: [f64; N], d: f64, p: &M::
     j
 }
 
+/// The eigenvalues of `j`, `None` for a matrix with a non-finite entry
+/// (nalgebra's QR iteration would not end on one) or one the iteration does
+/// not converge on within its cap.
+pub(crate) fn eigenvalues(j: &DMatrix<f64>) -> Option<Vec<nalgebra::Complex<f64>>> {
+    if !j.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let schur = nalgebra::linalg::Schur::try_new(j.clone(), f64::EPSILON, 10_000)?;
+    Some(schur.complex_eigenvalues().iter().copied().collect())
+}
+
 /// `m⁻¹ b` (or `m⁻ᵀ b`), `None` where `m` is singular or the solution
 /// not finite.
 pub(crate) fn solve<const N: usize>(

@@ -209,7 +209,16 @@ impl DoubleTrack {
                 });
             }
         }
-        for (name, t) in [("front_tyre", &self.front), ("rear_tyre", &self.rear)] {
+        let l = self.lf + self.lr;
+        let g = crate::GRAVITY;
+        let loads = [
+            0.5 * self.mass * g * self.lr / l,
+            0.5 * self.mass * g * self.lf / l,
+        ];
+        for ((name, t), fz) in [("front_tyre", &self.front), ("rear_tyre", &self.rear)]
+            .into_iter()
+            .zip(loads)
+        {
             if t.mf {
                 let (_, lo, hi, range) = RANGES[17];
                 if !(t.pressure >= lo && t.pressure <= hi) {
@@ -218,6 +227,22 @@ impl DoubleTrack {
                         range,
                         value: t.pressure,
                     });
+                }
+                // Coefficients a .tir reader accepts one by one can still
+                // give no force (all zero, or 1e308 overflowing): refused
+                // here, before a solver meets a NaN.
+                let zero = crate::double_track::AxleTyre::zero();
+                for alpha in [0.0, 0.05, -0.05] {
+                    let (f, df) = crate::double_track::wheel_force_jvp(
+                        alpha, fz, t, self.speed, 1.0, 0.0, &zero, 0.0,
+                    );
+                    if !(f.is_finite() && df.is_finite()) {
+                        return Err(Error::Argument(format!(
+                            "the {name}'s MF 6.1 coefficients give no finite force at its static \
+                             load ({} N, slip {alpha} rad): check its .tir file",
+                            crate::error::num(fz)
+                        )));
+                    }
                 }
                 continue;
             }

@@ -45,10 +45,9 @@ pub struct StepResponse {
 /// limits an explicit integrator's step.
 fn fastest_rate(car: &DoubleTrack) -> f64 {
     let j = crate::circular::jacobian::<crate::circular::FourWheel, 4>([0.0; 4], 0.0, car);
-    j.complex_eigenvalues()
-        .iter()
-        .map(|e| e.norm())
-        .fold(0.0, f64::max)
+    crate::circular::eigenvalues(&j).map_or(f64::NAN, |e| {
+        e.iter().map(|e| e.norm()).fold(0.0, f64::max)
+    })
 }
 
 /// The integrator for a run of `t_end` s of the double-track `car`: the
@@ -64,7 +63,8 @@ pub fn integrator(
     let rate = fastest_rate(car);
     if !(rate.is_finite() && rate > 0.0) {
         return Err(Error::Argument(format!(
-            "the car's linearisation has no finite rate (got {})",
+            "the car's forces are not finite going straight (its linearisation's fastest rate is {}): \
+             check the tyre coefficients",
             num(rate)
         )));
     }

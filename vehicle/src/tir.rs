@@ -12,6 +12,7 @@
 //! does not read. Coefficients the formulas divide by (`LFZO`, `LMUY`,
 //! `PKY2`) are refused at zero.
 
+use adrift::Tangent;
 use crate::error::{Error, num};
 use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
 use std::collections::HashMap;
@@ -95,9 +96,14 @@ struct Entries<'a> {
     pressure: f64,
 }
 
+/// An error at `file:line` (`line` 0: the file as a whole).
 fn err(file: &str, line: usize, reason: String) -> Error {
     Error::Parse {
-        origin: format!("{file}:{line}"),
+        origin: if line == 0 {
+            file.to_string()
+        } else {
+            format!("{file}:{line}")
+        },
         reason,
     }
 }
@@ -457,6 +463,43 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
         .map(|p| p * t.pressure);
     if let Some(p) = inflpres {
         positive(p, "OPERATING_CONDITIONS", "INFLPRES")?;
+    }
+    // Coefficients valid one by one can still give no force together (a
+    // 1e308 overflowing): the file is refused, not a solver later.
+    let q = crate::mf61::Point {
+        fz: mf61.fnomin,
+        kappa: 0.05,
+        alpha: 0.05,
+        gamma: 0.0,
+        vx: 16.7,
+        p: inflpres.unwrap_or(mf61.nompres),
+    };
+    // The forces and their slopes in the slips (what a car's solver needs).
+    let dq = crate::mf61::Point {
+        fz: 0.0,
+        kappa: 1.0,
+        alpha: 1.0,
+        gamma: 0.0,
+        vx: 0.0,
+        p: 0.0,
+    };
+    let (f, d) = crate::mf61::forces_jvp(&mf61, &q, &crate::mf61::Mf61::zero(), &dq);
+    let all = [f.fx, f.fy, f.mz, d.fx, d.fy, d.mz];
+    if !all.iter().all(|v| v.is_finite()) {
+        return Err(err(
+            file,
+            0,
+            format!(
+                "the coefficients give no finite force or slope at FNOMIN (κ = α = 0.05): Fx {}, \
+                 Fy {}, Mz {}, slopes {}, {}, {}",
+                crate::error::num(f.fx),
+                crate::error::num(f.fy),
+                crate::error::num(f.mz),
+                crate::error::num(d.fx),
+                crate::error::num(d.fy),
+                crate::error::num(d.mz)
+            ),
+        ));
     }
     Ok(TirFile {
         mf61,

@@ -105,7 +105,19 @@ impl<M: Model<N>, const N: usize> LinearisedModel<M, N> {
             &j.iter().chain(&fb).copied().collect::<Vec<_>>(),
         )?;
         // Every eigenvalue in the open left half-plane.
-        let eig = j.complex_eigenvalues();
+        let eig = crate::circular::eigenvalues(&j).ok_or_else(|| {
+            Error::Argument("the car's linearisation has no eigenvalues (a non-finite entry)".into())
+        })?;
+        let fastest = eig.iter().map(|e| e.norm()).fold(0.0, f64::max);
+        if let Some(e) = eig.iter().find(|e| e.re.abs() <= 1e-12 * fastest) {
+            return Err(Error::Argument(format!(
+                "the car has an undamped mode going straight at {} m/s (eigenvalue {} ± {}i): its \
+                 response never settles, so it has no frequency response (a roll damping of 0?)",
+                num(M::speed(car)),
+                num(e.re),
+                num(e.im.abs())
+            )));
+        }
         if let Some(e) = eig.iter().find(|e| e.re.is_nan() || e.re >= 0.0) {
             return Err(Error::Argument(format!(
                 "the car is not stable going straight at {} m/s (its linearisation has the \

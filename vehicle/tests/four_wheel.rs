@@ -87,3 +87,19 @@ fn gradients_match_central_differences_of_re_runs() {
         }
     }
 }
+
+/// A car whose MF 6.1 tyre gives no finite force (all-zero coefficients,
+/// built in code past the .tir reader) is refused by its validation, and
+/// a Jacobian with a NaN never reaches the eigenvalue iteration (which
+/// would not end on it): the step steer answers at once.
+#[test]
+fn a_tyre_without_a_finite_force_is_refused_not_spun_on() {
+    let mut car = DoubleTrack::with_roll(&Vehicle::sedan());
+    car.front.mf = true;
+    car.front.mf61 = <adrift_vehicle::mf61::Mf61 as adrift::Tangent>::zero();
+    car.front.pressure = 2.0e5;
+    let start = std::time::Instant::now();
+    let err = step_steer(&car, 0.02, 1.0, &settings()).unwrap_err().to_string();
+    assert!(err.contains("no finite force"), "{err}");
+    assert!(start.elapsed().as_secs() < 5);
+}
