@@ -469,6 +469,9 @@ fn concurrent_runs_leave_whole_files() {
                 body.starts_with("<svg") && body.trim_end().ends_with("</svg>"),
                 "{f}"
             );
+        } else if f.ends_with(".html") {
+            assert_eq!(body.matches("<!DOCTYPE html>").count(), 1, "{f}: spliced");
+            assert!(body.trim_end().ends_with("</html>"), "{f}");
         } else {
             let lines: Vec<&str> = body.lines().collect();
             assert_eq!(lines.len(), 402, "{f}: 401 samples and a header");
