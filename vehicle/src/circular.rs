@@ -229,6 +229,10 @@ pub struct CircularPoint<P = Vehicle> {
     pub d_steer: P,
     pub d_understeer_gradient: P,
     pub d_sideslip_gradient: P,
+    /// Whether the steady state is stable (every eigenvalue of `f_x` in the
+    /// open left half-plane). Past an oversteering car's steer maximum it is
+    /// not: the test's driver holds it by steering, the car alone would not.
+    pub stable: bool,
     /// A rolling car's roll angle (rad, positive to the outside of a left
     /// turn) and roll gradient `dφ/da_y` (rad/(m/s²)) along the path, with
     /// the latter's gradient; `None` for a car without roll.
@@ -292,16 +296,35 @@ pub(crate) fn steady<M: Model<N>, const N: usize>(
     d: f64,
     p: &M::P,
 ) -> Result<[f64; N], Error> {
+    let norm = |f: &[f64; N]| f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut f = M::f(x, d, p);
     for _ in 0..100 {
-        let f = M::f(x, d, p);
         let dx = solve(&jacobian::<M, N>(x, d, p), f.map(|v| -v), false).ok_or_else(singular)?;
-        let mut small = true;
-        for i in 0..N {
-            x[i] += dx[i];
-            small &= dx[i].abs() <= 1e-14 * (1.0 + x[i].abs());
-        }
-        if small {
+        if (0..N).all(|i| dx[i].abs() <= 1e-14 * (1.0 + (x[i] + dx[i]).abs())) {
+            for i in 0..N {
+                x[i] += dx[i];
+            }
             return Ok(x);
+        }
+        // Damped: a step that does not lower the residual is halved (far
+        // from the solution, at a crawl or near the grip limit, the full
+        // Newton step overshoots into the tyres' flat region).
+        let mut lambda = 1.0;
+        let (next, fn_) = loop {
+            let mut y = x;
+            for i in 0..N {
+                y[i] += lambda * dx[i];
+            }
+            let fy = M::f(y, d, p);
+            if norm(&fy) < norm(&f) || lambda < 1e-6 || norm(&f) == 0.0 {
+                break (y, fy);
+            }
+            lambda *= 0.5;
+        };
+        x = next;
+        f = fn_;
+        if !f.iter().all(|v| v.is_finite()) {
+            break;
         }
     }
     Err(Error::Argument(
@@ -416,7 +439,11 @@ fn check_lateral_accel(ay: f64) -> Result<(), Error> {
     Ok(())
 }
 
-/// The steady circle's state and steer: Newton on δ for `U r*(δ) = a_y`.
+/// The steady circle's state and steer: Newton on δ for `U r*(δ) = a_y`,
+/// from the linear theory's steer; where that fails (at a crawl on a tight
+/// circle, or past an oversteering car's steer maximum), by continuation
+/// along `a_y` from straight running, each point starting from the last, so
+/// that the branch found is the one the car reaches from going straight.
 fn steady_circle<M: Model<N>, const N: usize>(
     car: &M::P,
     ay: f64,
@@ -433,53 +460,109 @@ fn steady_circle<M: Model<N>, const N: usize>(
             num(u * u / ay.abs())
         )));
     }
-    // Newton on δ for U r*(δ) = a_y, from the linear theory.
-    let mut d = (l / (u * u) + M::linear_understeer(car)) * ay;
-    let mut x0 = [0.0; N];
-    x0[1] = ay / u;
-    let mut x = steady::<M, N>(x0, d, car)?;
-    let mut done = false;
-    // Converged when the yaw rate is the target's to a few ulp (the
-    // residual, not the step: near the grip limit r_δ → 0 and the steps
-    // stall at round-off). A step that leaves the steady branch (Newton in
-    // the state fails beyond the fold) is halved, not taken for an answer.
+    let first = |a: f64| {
+        let d = (l / (u * u) + M::linear_understeer(car)) * a;
+        let mut x0 = [0.0; N];
+        x0[1] = a / u;
+        steady::<M, N>(x0, d, car).map(|x| (x, d))
+    };
+    let direct = first(ay).and_then(|(x, d)| circle_newton::<M, N>(car, ay, x, d));
+    if direct.is_ok() {
+        return direct;
+    }
+    for n in [8, 64] {
+        let mut at =
+            first(ay / n as f64).and_then(|(x, d)| circle_newton::<M, N>(car, ay / n as f64, x, d));
+        for k in 2..=n {
+            at = at.and_then(|(x, d)| circle_newton::<M, N>(car, ay * k as f64 / n as f64, x, d));
+        }
+        if at.is_ok() {
+            return at;
+        }
+    }
+    direct.map_err(|e| {
+        Error::Argument(format!(
+            "found no steady state at a lateral acceleration of {} m/s² (nor by continuation from \
+             straight running): {e}",
+            num(ay)
+        ))
+    })
+}
+
+/// Newton on the steady circle `f(x, δ) = 0`, `U r = a_y` in `(x, δ)`
+/// together, from `(x, d)`. The bordered Jacobian `[[f_x, f_δ], [U e_rᵀ, 0]]`
+/// stays regular where `f_x` alone is singular (an oversteering car's steer
+/// maximum, where `δ(a_y)` turns), so the branch is followed through it.
+fn circle_newton<M: Model<N>, const N: usize>(
+    car: &M::P,
+    ay: f64,
+    mut x: [f64; N],
+    mut d: f64,
+) -> Result<([f64; N], f64), Error> {
+    let u = M::speed(car);
+    let residual = |x: &[f64; N], d: f64| {
+        let f = M::f(*x, d, car);
+        let mut r = DVector::zeros(N + 1);
+        for i in 0..N {
+            r[i] = f[i];
+        }
+        r[N] = u * x[1] - ay;
+        r
+    };
+    let norm = |r: &DVector<f64>| r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut r = residual(&x, d);
+    // Converged when the step is at round-off (the residual alone would
+    // stall there near the grip limit).
     for _ in 0..200 {
-        let gap = ay / u - x[1];
-        if gap.abs() <= 8.0 * f64::EPSILON * (ay / u).abs() {
-            done = true;
-            break;
+        let j = jacobian::<M, N>(x, d, car);
+        let fd = M::jvp(x, d, car, [0.0; N], 1.0, &M::P::zero());
+        let mut b = DMatrix::zeros(N + 1, N + 1);
+        b.view_mut((0, 0), (N, N)).copy_from(&j);
+        for i in 0..N {
+            b[(i, N)] = fd[i];
         }
-        let (_, rd) = by_steer::<M, N>(x, d, car)?;
-        let mut step = gap / rd;
-        if !step.is_finite() {
-            break;
+        b[(N, 1)] = u;
+        let Some(step) = b.lu().solve(&(-&r)) else {
+            return Err(singular());
+        };
+        if !step.iter().all(|v| v.is_finite()) {
+            return Err(singular());
         }
-        let mut next = None;
-        for _ in 0..40 {
-            if (d + step).abs() <= 1.5
-                && let Ok(y) = steady::<M, N>(x, d + step, car)
-                && (ay / u - y[1]).abs() < gap.abs()
-            {
-                next = Some(y);
+        let tiny = (0..N).all(|i| step[i].abs() <= 1e-14 * (1.0 + x[i].abs()))
+            && step[N].abs() <= 1e-14 * (1.0 + d.abs());
+        let mut lambda = 1.0;
+        loop {
+            let mut y = x;
+            for i in 0..N {
+                y[i] += lambda * step[i];
+            }
+            let e = d + lambda * step[N];
+            let ry = residual(&y, e);
+            if tiny || norm(&ry) < norm(&r) {
+                (x, d, r) = (y, e, ry);
                 break;
             }
-            step *= 0.5;
+            lambda *= 0.5;
+            if lambda < 1e-8 {
+                return Err(Error::Argument(format!(
+                    "Newton on the steady circle stalled at {} m/s² (the car may be beyond its grip \
+                     limit there)",
+                    num(ay)
+                )));
+            }
         }
-        let Some(y) = next else {
-            break;
-        };
-        d += step;
-        x = y;
+        if tiny {
+            if d.abs() > 1.5 {
+                break;
+            }
+            return Ok((x, d));
+        }
     }
-    if !done {
-        return Err(Error::Argument(format!(
-            "found no steady state at a lateral acceleration of {} m/s²: a damped Newton on the steer, \
-             from the linear theory's, could not bring the yaw rate closer within |δ| ≤ 1.5 rad (the \
-             car may be beyond its grip limit there)",
-            num(ay)
-        )));
-    }
-    Ok((x, d))
+    Err(Error::Argument(format!(
+        "found no steady state within |δ| ≤ 1.5 rad at {} m/s² (the car may be beyond its grip \
+         limit there)",
+        num(ay)
+    )))
 }
 
 /// A steady circle and what its gradients need: the Jacobian, the steer's
@@ -700,6 +783,7 @@ impl<M: Model<N>, const N: usize> Derivative<M, N> {
             d_steer,
             d_understeer_gradient: d_k,
             d_sideslip_gradient: d_beta,
+            stable: eigenvalues(&self.j).is_some_and(|e| e.iter().all(|e| e.re < 0.0)),
             roll,
         })
     }

@@ -45,9 +45,8 @@ pub struct StepResponse {
 /// limits an explicit integrator's step.
 fn fastest_rate(car: &DoubleTrack) -> f64 {
     let j = crate::circular::jacobian::<crate::circular::FourWheel, 4>([0.0; 4], 0.0, car);
-    crate::circular::eigenvalues(&j).map_or(f64::NAN, |e| {
-        e.iter().map(|e| e.norm()).fold(0.0, f64::max)
-    })
+    crate::circular::eigenvalues(&j)
+        .map_or(f64::NAN, |e| e.iter().map(|e| e.norm()).fold(0.0, f64::max))
 }
 
 /// The integrator for a run of `t_end` s of the double-track `car`: the

@@ -12,9 +12,9 @@
 //! does not read. Coefficients the formulas divide by (`LFZO`, `LMUY`,
 //! `PKY2`) are refused at zero.
 
-use adrift::Tangent;
 use crate::error::{Error, num};
 use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
+use adrift::Tangent;
 use std::collections::HashMap;
 
 /// The sections the reader takes values from.

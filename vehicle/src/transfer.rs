@@ -106,7 +106,9 @@ impl<M: Model<N>, const N: usize> LinearisedModel<M, N> {
         )?;
         // Every eigenvalue in the open left half-plane.
         let eig = crate::circular::eigenvalues(&j).ok_or_else(|| {
-            Error::Argument("the car's linearisation has no eigenvalues (a non-finite entry)".into())
+            Error::Argument(
+                "the car's linearisation has no eigenvalues (a non-finite entry)".into(),
+            )
         })?;
         let fastest = eig.iter().map(|e| e.norm()).fold(0.0, f64::max);
         if let Some(e) = eig.iter().find(|e| e.re.abs() <= 1e-12 * fastest) {

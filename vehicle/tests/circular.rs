@@ -282,3 +282,43 @@ fn bad_radii_are_refused() {
         assert!(err.contains(needle), "{r} m, {ay}: {err}");
     }
 }
+
+/// A newcomer's cases the circle used to refuse: a crawl on a 20 m circle
+/// (steady states an independent continuation found at 7.785° and 8.084°),
+/// and an oversteering car through its steer maximum, where `δ(a_y)`
+/// turns and `f_x` alone is singular: the bordered Newton follows the
+/// branch, and the states past the maximum say they are unstable.
+#[test]
+fn tight_circles_and_an_oversteerers_turn() {
+    let car = Vehicle::sedan();
+    for (ay, expected) in [(0.5, 7.785), (2.0, 8.084)] {
+        let p = at_radius(&car, 20.0, ay).unwrap();
+        assert!(
+            (p.steer.to_degrees() - expected).abs() < 1e-3,
+            "{ay}: {}",
+            p.steer.to_degrees()
+        );
+        assert!(p.stable);
+    }
+    let over = Vehicle {
+        rear_scale: 0.6,
+        ..Vehicle::sedan()
+    };
+    let mut last = f64::NEG_INFINITY;
+    let mut passed_the_maximum = false;
+    for ay in [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.3, 4.0, 5.0] {
+        let p = at_lateral_accel(&over, ay).unwrap_or_else(|e| panic!("{ay}: {e}"));
+        if p.steer < last {
+            passed_the_maximum = true;
+        }
+        // Past the maximum (dδ/da_y < 0 at constant speed: K < −L/U²) the
+        // car alone would leave the circle.
+        let falling = p.understeer_gradient < -(over.lf + over.lr) / (over.speed * over.speed);
+        assert_eq!(p.stable, !falling, "{ay}: K {}", p.understeer_gradient);
+        last = p.steer;
+    }
+    assert!(passed_the_maximum);
+    // Beyond the rear axle's grip (0.6 μ g): no steady state, said so.
+    let err = at_lateral_accel(&over, 6.5).unwrap_err().to_string();
+    assert!(err.contains("no steady state"), "{err}");
+}

@@ -676,7 +676,7 @@ fn steady_state_circular_both_methods() {
     );
     for args in [
         vec!["steady-state-circular", "--radius", "0"],
-        vec!["steady-state-circular", "--radius", "20", "--ay", "9"],
+        vec!["steady-state-circular", "--radius", "20", "--ay", "12"],
     ] {
         let o = handling(&args);
         let err = stderr(&o);

@@ -99,7 +99,9 @@ fn a_tyre_without_a_finite_force_is_refused_not_spun_on() {
     car.front.mf61 = <adrift_vehicle::mf61::Mf61 as adrift::Tangent>::zero();
     car.front.pressure = 2.0e5;
     let start = std::time::Instant::now();
-    let err = step_steer(&car, 0.02, 1.0, &settings()).unwrap_err().to_string();
+    let err = step_steer(&car, 0.02, 1.0, &settings())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("no finite force"), "{err}");
     assert!(start.elapsed().as_secs() < 5);
 }

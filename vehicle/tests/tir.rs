@@ -127,8 +127,14 @@ fn what_is_not_valid_is_refused_by_name() {
             "TYRESIDE = SYMMETRIC: only LEFT or RIGHT",
         ),
         // Valid one by one, no force together (a newcomer's hang).
-        (with_line("PKY1", "PKY1 = -1e308"), "no finite force or slope at FNOMIN"),
-        (with_line("PDY1", "PDY1 = 1e308"), "no finite force or slope at FNOMIN"),
+        (
+            with_line("PKY1", "PKY1 = -1e308"),
+            "no finite force or slope at FNOMIN",
+        ),
+        (
+            with_line("PDY1", "PDY1 = 1e308"),
+            "no finite force or slope at FNOMIN",
+        ),
     ];
     for (text, needle) in cases {
         let e = parse(&text).unwrap_err();

@@ -762,9 +762,11 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
     let points = (a.ay.iter())
         .map(|&ay| at(ay))
         .collect::<Result<Vec<_>, _>>()?;
-    let speeds = (a.ay.iter())
+    // A point whose characteristic speed cannot be found keeps its own
+    // figures (the speed's search leaves the branch, the circle does not).
+    let speeds: Vec<_> = (a.ay.iter())
         .map(|&ay| characteristic_speed(&car, ay))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect();
     let files = match &a.plot {
         Some(dir) => plots::write_circular(&at, &points, a.radius, car.lf + car.lr, dir)?,
         None => Vec::new(),
@@ -787,11 +789,14 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
                     "sideslip_deg": p.sideslip().to_degrees(),
                     "understeer_gradient": p.understeer_gradient,
                     "sideslip_gradient": p.sideslip_gradient,
+                    "stable": p.stable,
                     "d_steer": gradient_json(&p.d_steer),
                     "d_understeer_gradient": gradient_json(&p.d_understeer_gradient),
                     "d_sideslip_gradient": gradient_json(&p.d_sideslip_gradient),
-                    if c.critical { "critical_speed" } else { "characteristic_speed" }: c.speed,
-                    "d_speed": gradient_json(&c.d_speed),
+                    "characteristic_speed": c.as_ref().ok().filter(|c| !c.critical).map(|c| c.speed),
+                    "critical_speed": c.as_ref().ok().filter(|c| c.critical).map(|c| c.speed),
+                    "d_speed": c.as_ref().ok().map(|c| gradient_json(&c.d_speed)),
+                    "speed_error": c.as_ref().err().map(|e| e.to_string()),
                     "plots": files,
                 })
             })
@@ -809,22 +814,26 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
         ),
     }
     for (p, c) in points.iter().zip(&speeds) {
+        let speed = match c {
+            Ok(c) if c.critical => format!("critical speed {} m/s", num(c.speed)),
+            Ok(c) => format!("characteristic speed {} m/s", num(c.speed)),
+            Err(e) => format!("no characteristic speed ({e})"),
+        };
         say!(
-            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg; K {} rad/(m/s²) (largest p·∂K/∂p: {}); \
-             sideslip gradient {} rad/(m/s²); {} speed {} m/s",
+            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg{}; K {} rad/(m/s²) (largest p·∂K/∂p: {}); \
+             sideslip gradient {} rad/(m/s²); {speed}",
             num(p.lateral_accel),
             num(p.speed),
             num(p.steer.to_degrees()),
             num(p.sideslip().to_degrees()),
+            if p.stable {
+                ""
+            } else {
+                " (unstable: held by the driver)"
+            },
             num(p.understeer_gradient),
             largest(&p.d_understeer_gradient, &car),
             num(p.sideslip_gradient),
-            if c.critical {
-                "critical"
-            } else {
-                "characteristic"
-            },
-            num(c.speed)
         );
     }
     for f in &files {
@@ -881,6 +890,7 @@ fn circular_double_track(
                     "sideslip_deg": p.sideslip().to_degrees(),
                     "understeer_gradient": p.understeer_gradient,
                     "sideslip_gradient": p.sideslip_gradient,
+                    "stable": p.stable,
                     "roll_deg": p.roll.map(|r| r.0.to_degrees()),
                     "roll_gradient": p.roll.map(|r| r.1),
                     "d_steer": by(&p.d_steer),
@@ -909,11 +919,16 @@ fn circular_double_track(
             None => "no roll".into(),
         };
         say!(
-            "  a_y {} m/s² at {} m/s: steer {} deg, sideslip {} deg, {roll}; K {} rad/(m/s²) \
+            "  a_y {} m/s² at {} m/s: steer {} deg{}, sideslip {} deg, {roll}; K {} rad/(m/s²) \
              (largest p·∂K/∂p: {}), sideslip gradient {} rad/(m/s²){}",
             num(p.lateral_accel),
             num(p.speed),
             num(p.steer.to_degrees()),
+            if p.stable {
+                ""
+            } else {
+                " (unstable: held by the driver)"
+            },
             num(p.sideslip().to_degrees()),
             num(p.understeer_gradient),
             largest(&p.d_understeer_gradient, car),
