@@ -122,6 +122,11 @@ pub struct Run<C = Vehicle> {
     /// their gradients with respect to the vehicle's parameters.
     pub margins: [f64; 3],
     pub d_margins: [C; 3],
+    /// The margins' derivatives in the run's own steer amplitude (rad, at
+    /// the road wheel for the single-track car, at the steering wheel for
+    /// the double-track one), at fixed car parameters: what the series
+    /// chains through `A(p)` ([`series`]).
+    pub d_amplitude: [f64; 3],
     /// Which criteria apply: the displacement only from 5 A up (set by
     /// [`series`]; a lone [`run`] applies all three).
     pub applies: [bool; 3],
@@ -207,7 +212,7 @@ pub fn run(
         [1, 3],
         car.mass,
         amplitude,
-        |g: &Dwell| g.car,
+        |g: &Dwell| (g.car, g.steer.amplitude),
     )
 }
 
@@ -225,7 +230,7 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
     [ir, iy]: [usize; 2],
     mass: f64,
     amplitude: f64,
-    car_of: impl Fn(&M::P) -> C,
+    car_of: impl Fn(&M::P) -> (C, f64),
 ) -> Result<Run<C>, Error> {
     let cos = steer.breakpoints()[3];
     let t_disp = steer.t0 + 1.07;
@@ -273,15 +278,16 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
         }
         gradient(bar, end, [0.0; N])
     };
-    let d1 = ratio_margin(i1, q1, false)?;
-    let d2 = ratio_margin(i2, q2, true)?;
+    let (d1, a1) = ratio_margin(i1, q1, false)?;
+    let (d2, a2) = ratio_margin(i2, q2, true)?;
     let mut out = [0.0; N];
     out[iy] = 1.0;
-    let d3 = gradient(vec![(0.0, [0.0; N]); n], [0.0; N], out)?;
+    let (d3, a3) = gradient(vec![(0.0, [0.0; N]); n], [0.0; N], out)?;
     let margins = [RATIO_1S - q1, RATIO_175S - q2, y - displacement_limit(mass)];
     let all: Vec<f64> = margins
         .into_iter()
         .chain([&d1, &d2, &d3].into_iter().flat_map(adrift::flatten))
+        .chain([a1, a2, a3])
         .collect();
     crate::manoeuvre::check_finite("a sine-with-dwell margin or its gradient", &all)?;
     Ok(Run {
@@ -292,11 +298,17 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
         displacement: y,
         margins,
         d_margins: [d1, d2, d3],
+        d_amplitude: [a1, a2, a3],
         applies: [true; 3],
     })
 }
 
 /// The whole series for `car` (its speed is set to 80 km/h).
+///
+/// Its margins' gradients are those of the procedure: `A` moves with the
+/// car (its 0.3 g steer on the circle, with the circle's exact gradient),
+/// and so does every run at a multiple of it; the final run at 270° or
+/// 300° does not. The `speed` entries are 0 (the test sets the speed).
 ///
 /// ```no_run
 /// use adrift_vehicle::{manoeuvre::Settings, single_track::Vehicle, sine_dwell::series};
@@ -310,10 +322,18 @@ pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Se
         speed: SPEED,
         ..*car
     };
-    let a = at_lateral_accel(&fast, 0.3 * GRAVITY)?.steer * steer_ratio;
-    series_of(a, steer_ratio, |amplitude| {
-        run(car, amplitude, steer_ratio, settings)
-    })
+    let circle = at_lateral_accel(&fast, 0.3 * GRAVITY)?;
+    let a = circle.steer * steer_ratio;
+    // A run at k·A steers the road wheel by k·δ*(p).
+    let mut per_k = circle.d_steer;
+    per_k.speed = 0.0;
+    series_of(
+        a,
+        steer_ratio,
+        |amplitude| run(car, amplitude, steer_ratio, settings),
+        &per_k,
+        |g: &mut Vehicle| g.speed = 0.0,
+    )
 }
 
 fn check_ratio(steer_ratio: f64) -> Result<(), Error> {
@@ -326,35 +346,56 @@ fn check_ratio(steer_ratio: f64) -> Result<(), Error> {
     Ok(())
 }
 
-/// The series' amplitudes from `A = a` (steering wheel, rad), each run by `run`.
-fn series_of<C>(
+/// The series from `A = a` (steering wheel, rad): 1.5 A, 2 A, … below the
+/// final run, then the final run at max(6.5 A, 270°) — or 300° if 6.5 A
+/// passes it (FMVSS 126 S7.9.4) — each run by `run`. A run at `k·A` has
+/// its amplitude derivative chained through `A(p)`: `per_k` is the
+/// gradient of its own amplitude per unit `k`.
+fn series_of<C: Tangent>(
     a: f64,
     steer_ratio: f64,
     run: impl Fn(f64) -> Result<Run<C>, Error>,
+    per_k: &C,
+    no_speed: impl Fn(&mut C),
 ) -> Result<Series<C>, Error> {
-    let top = (6.5 * a).max(270f64.to_radians());
     let cap = 300f64.to_radians();
-    let needed = ((top / a - 1.5) / 0.5).floor() + 1.0;
+    let last = if 6.5 * a > cap {
+        cap
+    } else {
+        (6.5 * a).max(270f64.to_radians())
+    };
+    let needed = ((last / a - 1.5) / 0.5).ceil() + 1.0;
     if needed.is_nan() || needed > 100.0 {
         return Err(Error::Argument(format!(
-            "the series would need {} runs (A = {} deg at ratio {}): at most 100; check the steering \
-             ratio",
+            "the series would need {} runs (A = {} deg at ratio {}): at most 100 — a car that \
+             needs so little steer for 0.3 g, or so large a steering ratio, is outside the test",
             num(needed),
             num(a.to_degrees()),
             num(steer_ratio)
         )));
     }
-    let mut runs = Vec::new();
+    let mut plan: Vec<(f64, Option<f64>)> = Vec::new();
     let mut k = 1.5;
-    while k * a <= top + 1e-12 {
-        let mut r = run((k * a).min(cap))?;
-        // The displacement criterion applies from 5 A up.
-        r.applies[2] = k >= 5.0;
-        runs.push(r);
-        if k * a >= cap {
-            break;
-        }
+    while k * a < last * (1.0 - 1e-12) {
+        plan.push((k * a, Some(k)));
         k += 0.5;
+    }
+    let proportional = (last == 6.5 * a).then_some(6.5);
+    plan.push((last, proportional));
+    let mut runs = Vec::new();
+    for (amplitude, k) in plan {
+        let mut r = run(amplitude)?;
+        if let Some(k) = k {
+            for c in 0..3 {
+                add_scaled(&mut r.d_margins[c], r.d_amplitude[c] * k, per_k);
+            }
+        }
+        for g in &mut r.d_margins {
+            no_speed(g);
+        }
+        // The displacement criterion applies from 5 A up.
+        r.applies[2] = amplitude >= 5.0 * a * (1.0 - 1e-12);
+        runs.push(r);
     }
     Ok(Series {
         amplitude_03g: a,
@@ -362,6 +403,12 @@ fn series_of<C>(
     })
 }
 
+/// `g += s·t`.
+fn add_scaled<C: Tangent>(g: &mut C, s: f64, t: &C) {
+    let mut t = *t;
+    t.scale(s);
+    g.accumulate(&t);
+}
 /// The double-track car under a steering-wheel sine with dwell.
 #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
 pub struct DwellFour {
@@ -449,7 +496,7 @@ pub fn run_four(
         [1, 5],
         car.mass,
         amplitude,
-        |g: &DwellFour| g.car,
+        |g: &DwellFour| (g.car, g.steer.amplitude),
     )
 }
 
@@ -463,7 +510,16 @@ pub fn series_four(car: &DoubleTrack, settings: &Settings) -> Result<Series<Doub
     };
     let at = crate::circular::circle::<crate::circular::FourWheel, 4>(&fast, 0.3 * GRAVITY, None)?;
     let a = at.steer * car.steer_ratio;
-    series_of(a, car.steer_ratio, |amplitude| {
-        run_four(car, amplitude, settings)
-    })
+    // A run at k·A steers the wheel by k·δ*(p)·ratio.
+    let mut per_k = at.d_steer;
+    per_k.scale(car.steer_ratio);
+    per_k.steer_ratio += at.steer;
+    per_k.speed = 0.0;
+    series_of(
+        a,
+        car.steer_ratio,
+        |amplitude| run_four(car, amplitude, settings),
+        &per_k,
+        |g: &mut DoubleTrack| g.speed = 0.0,
+    )
 }

@@ -46,27 +46,34 @@ fn margin_gradients_match_central_differences_of_re_runs() {
     }
 }
 
-/// The vehicle guide's claims: the series steps 0.5 A from 1.5 A to max(6.5 A,
-/// 270°) (capped at 300°); the sedan (no ESC) passes the small runs and
-/// fails the largest, its worst margin most sensitive to the rear grip.
+/// The vehicle guide's claims: the series steps 0.5 A from 1.5 A, and its
+/// final run is at max(6.5 A, 270°) exactly (300° if 6.5 A passes it: FMVSS
+/// 126 S7.9.4); the sedan (no ESC) passes the small runs and fails the
+/// largest, its worst margin most sensitive to the rear grip.
 #[test]
 fn the_series_on_the_sedan() {
     let car = Vehicle::sedan();
     let s = series(&car, 16.0, &Settings::default()).unwrap();
     let a = s.amplitude_03g;
     assert!(a > 0.0 && s.runs.len() >= 6);
+    let end = (6.5 * a).max(270f64.to_radians()).min(300f64.to_radians());
+    let n_runs = s.runs.len();
     for (n, r) in s.runs.iter().enumerate() {
-        let want = ((1.5 + 0.5 * n as f64) * a).min(300f64.to_radians());
+        let want = if n + 1 == n_runs {
+            end
+        } else {
+            (1.5 + 0.5 * n as f64) * a
+        };
         assert!((r.amplitude - want).abs() <= 1e-12 * want, "run {n}");
-        assert_eq!(r.applies[2], 1.5 + 0.5 * n as f64 >= 5.0, "run {n}");
+        assert!(r.amplitude <= end);
+        assert_eq!(
+            r.applies[2],
+            r.amplitude >= 5.0 * a * (1.0 - 1e-12),
+            "run {n}"
+        );
     }
-    let top = s.runs.last().unwrap().amplitude;
-    // The last step of 0.5 A that stays within the end amplitude.
-    let end = (6.5 * a).max(270f64.to_radians());
-    assert!(
-        top > end.min(300f64.to_radians()) - 0.5 * a - 1e-12,
-        "{top} against {end}"
-    );
+    // The run before the final is the last 0.5 A step below it.
+    assert!(s.runs[n_runs - 2].amplitude + 0.5 * a >= end * (1.0 - 1e-12));
     assert!(s.runs[0].passes() && !s.runs.last().unwrap().passes());
     let (i, c, m, g) = s.worst().unwrap();
     assert!(m < 0.0 && i >= s.runs.len() / 2, "worst {m} in run {i}");
@@ -116,5 +123,46 @@ fn a_heavy_car_is_held_to_the_heavy_displacement_limit() {
     for (c, limit) in [(car, 1.83), (heavy, 1.52)] {
         let r = run(&c, 1.5, 16.0, &settings()).unwrap();
         assert_eq!(r.margins[2], r.displacement - limit);
+    }
+}
+
+/// The margins' gradients are those of the whole procedure: `A` moves with
+/// the car, and every run at a multiple of it; central differences of
+/// whole series re-runs agree (a newcomer found the fixed-amplitude
+/// gradients 16–54 % off these, with a sign flipped).
+#[test]
+fn margins_gradients_are_the_whole_series_derivatives() {
+    let car = Vehicle::sedan();
+    let tight = Settings {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Settings::default()
+    };
+    let s = series(&car, 16.0, &tight).unwrap();
+    assert!(
+        s.runs
+            .iter()
+            .all(|r| r.d_margins.iter().all(|g| g.speed == 0.0))
+    );
+    for name in ["rear_tyre.mu", "front_tyre.b", "yaw_inertia", "lf"] {
+        let p0 = adrift::get(&car, name).unwrap();
+        let h = 1e-5 * p0.abs();
+        let at = |e: f64| {
+            let mut c = car;
+            adrift::set(&mut c, name, p0 + e).unwrap();
+            series(&c, 16.0, &tight).unwrap()
+        };
+        let (a, b) = (at(h), at(-h));
+        assert_eq!(a.runs.len(), s.runs.len());
+        for (k, r) in s.runs.iter().enumerate() {
+            for c in 0..3 {
+                let fd = (a.runs[k].margins[c] - b.runs[k].margins[c]) / (2.0 * h);
+                let ad = adrift::get(&r.d_margins[c], name).unwrap();
+                assert!(
+                    (fd - ad).abs() <= 1e-4 * ad.abs() + 1e-9 / h,
+                    "{name}, run {k}, criterion {c}: fd {fd} vs {ad}"
+                );
+            }
+        }
     }
 }
