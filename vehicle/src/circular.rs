@@ -17,8 +17,9 @@
 //! The understeer gradient is `K_us = dδ/da_y − L/U²` at constant speed and
 //! `K_R = dδ/da_y` at constant radius (where the Ackermann angle `L/R` is
 //! fixed): with `U² = a_y R`, `K_R = (1 − R r_U) / (2 U r_δ)` (a left turn);
-//! in the linear range both are the textbook's. Roll gradients need the
-//! double-track model, which these functions do not take.
+//! in the linear range both are the textbook's. [`circle`] takes any
+//! [`Model`]: the single-track car ([`SingleTrack`]) or the double-track
+//! car with roll ([`FourWheel`]), whose points carry the roll gradient.
 
 use crate::double_track::{self, DoubleTrack};
 use crate::error::{Error, num};

@@ -134,7 +134,9 @@ impl DoubleTrack {
                     right_side: false,
                 },
                 TyreSpec::Mf61 { tir, pressure } => {
-                    let file = crate::tir::load(&dir.join(tir))?;
+                    let file = crate::tir::load(&dir.join(tir)).map_err(|e| {
+                        Error::Argument(format!("{origin}: its MF 6.1 tyre file `{tir}`: {e}"))
+                    })?;
                     AxleTyre {
                         mf: true,
                         simple: Tyre::ZERO,

@@ -41,6 +41,21 @@ pub struct StepResponse {
     pub method: Method,
 }
 
+/// The size of the response to a held steering-wheel angle `steer_sw`: the
+/// largest entry of the linearisation's steady state `−A⁻¹ b δ` (or, for a
+/// car without one, of the forcing `b δ` over one second).
+fn response_scale(car: &DoubleTrack, steer_sw: f64) -> f64 {
+    use crate::circular::{FourWheel, Model};
+    let j = crate::circular::jacobian::<FourWheel, 4>([0.0; 4], 0.0, car);
+    let d = steer_sw / car.steer_ratio;
+    let b = FourWheel::jvp([0.0; 4], 0.0, car, [0.0; 4], d, &DoubleTrack::zero());
+    let forcing = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    crate::circular::solve(&j, b.map(|v| -v), false)
+        .map(|x| x.iter().fold(0.0f64, |m, v| m.max(v.abs())))
+        .filter(|s| *s > 0.0)
+        .map_or(forcing, |s| s.min(forcing))
+}
+
 /// The largest `|λ|` of the linearisation at straight running (1/s): what
 /// limits an explicit integrator's step.
 fn fastest_rate(car: &DoubleTrack) -> f64 {
@@ -59,6 +74,19 @@ pub fn integrator(
     settings: &Settings,
     t_end: f64,
 ) -> Result<(Method, Options), Error> {
+    integrator_scaled(car, settings, t_end, None)
+}
+
+/// [`integrator`], with the absolute tolerance no looser than `rtol` times
+/// the response's size `scale` (as the single-track manoeuvres do), so a
+/// tiny steer is resolved as well as a large one; a response below what
+/// `f64` resolves is refused.
+fn integrator_scaled(
+    car: &DoubleTrack,
+    settings: &Settings,
+    t_end: f64,
+    scale: Option<f64>,
+) -> Result<(Method, Options), Error> {
     let rate = fastest_rate(car);
     if !(rate.is_finite() && rate > 0.0) {
         return Err(Error::Argument(format!(
@@ -67,9 +95,24 @@ pub fn integrator(
             num(rate)
         )));
     }
+    let mut atol = settings.atol;
+    if let Some(scale) = scale {
+        if (settings.rtol * scale).is_nan()
+            || settings.rtol * scale < crate::manoeuvre::MIN_RESOLVED
+        {
+            return Err(Error::Argument(format!(
+                "the steer is too small to resolve: its response (about {}) is below {} at rtol {}; \
+                 the response is linear there, so scale a larger steer's",
+                num(scale),
+                num(crate::manoeuvre::MIN_RESOLVED),
+                num(settings.rtol)
+            )));
+        }
+        atol = atol.min(settings.rtol * scale);
+    }
     let mut opts = Options {
         rtol: settings.rtol,
-        atol: settings.atol,
+        atol,
         max_steps: settings.max_steps,
         max_step: STABLE_STEP / rate,
         ..Options::default()
@@ -116,7 +159,8 @@ pub fn step_steer(
     }
     crate::manoeuvre::check_time(t_end)?;
     settings.validate()?;
-    let (method, opts) = integrator(car, settings, t_end)?;
+    let (method, opts) =
+        integrator_scaled(car, settings, t_end, Some(response_scale(car, steer_sw)))?;
     let p = HeldSteer {
         car: *car,
         steer_sw,

@@ -755,6 +755,9 @@ fn step_steer_on_a_double_track_file() {
     let loads: Vec<f64> = serde_json::from_value(v["wheel_loads"].clone()).unwrap();
     assert!(loads[1] > loads[0] && loads[3] > loads[2]);
     assert!(v["d_roll"]["car.roll_stiffness_f"].as_f64().unwrap() < 0.0);
+    // --steer-deg holds the road wheel, which the ratio does not move.
+    let d_ratio = v["d_yaw_rate"]["car.steer_ratio"].as_f64().unwrap();
+    assert!(d_ratio.abs() < 1e-12, "{d_ratio}");
     let o = handling(&args[..7]);
     assert!(stdout(&o).contains("wheel loads"), "{}", stdout(&o));
 }
@@ -771,4 +774,28 @@ fn sine_with_dwell_on_a_double_track_file() {
     assert_eq!(v["steer_ratio"].as_f64(), Some(16.08));
     assert!(v["worst"]["gradient"]["roll_stiffness_f"].is_number());
     assert!(v["runs"].as_array().unwrap().len() >= 6);
+}
+
+/// A vehicle file with a version other than 2 is refused by its version,
+/// not read as a single-track file with an unknown field.
+#[test]
+fn unknown_file_versions_are_refused_by_name() {
+    let dir = scratch("versions");
+    for v in ["3", "\"2\"", "2.0"] {
+        let f = dir.join("car.toml");
+        std::fs::write(&f, format!("version = {v}\nmodel = \"double_track\"\n")).unwrap();
+        let o = handling(&[
+            "step-steer",
+            "--vehicle",
+            f.to_str().unwrap(),
+            "--steer-deg",
+            "1",
+            "--t-end",
+            "1",
+        ]);
+        assert_eq!(o.status.code(), Some(2));
+        let err = stderr(&o);
+        assert!(err.contains("is not a vehicle file version"), "{v}: {err}");
+        assert_eq!(err.lines().count(), 1);
+    }
 }

@@ -105,3 +105,24 @@ fn a_tyre_without_a_finite_force_is_refused_not_spun_on() {
     assert!(err.contains("no finite force"), "{err}");
     assert!(start.elapsed().as_secs() < 5);
 }
+
+/// A tiny steer is resolved as well as a large one (the absolute tolerance
+/// scales with the response): the response is linear there, so its ratio
+/// to the steer is the same at 1e-9° as at 1e-3°; a steer whose response
+/// f64 cannot resolve is refused.
+#[test]
+fn a_tiny_steer_is_resolved_and_a_vanishing_one_refused() {
+    let car = adrift_vehicle::double_track_file::civic_si();
+    let ratio = |deg: f64| {
+        let s = deg.to_radians();
+        let r = step_steer(&car, s, 0.3, &Settings::default()).unwrap();
+        (r.final_state[1] / s, r.final_state[2] / s)
+    };
+    let (big, tiny) = (ratio(1e-3), ratio(1e-9));
+    assert!((tiny.0 / big.0 - 1.0).abs() < 1e-6, "{tiny:?} vs {big:?}");
+    assert!((tiny.1 / big.1 - 1.0).abs() < 1e-6, "{tiny:?} vs {big:?}");
+    let err = step_steer(&car, 1e-300, 0.3, &Settings::default())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("too small to resolve"), "{err}");
+}

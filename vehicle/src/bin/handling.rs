@@ -118,7 +118,8 @@ struct CircularArgs {
 struct FrequencyArgs {
     #[command(flatten)]
     common: Common,
-    /// The frequencies, Hz (comma-separated; 0 is the steady gain).
+    /// The frequencies, Hz (comma-separated; 0 is the steady gain of the
+    /// linearisation; sine runs need a frequency above 0).
     #[arg(
         long,
         value_name = "HZ",
@@ -131,17 +132,20 @@ struct FrequencyArgs {
     /// instead of the linearisation at straight running.
     #[arg(long)]
     time_domain: bool,
-    /// The sine runs' road-wheel amplitude, degrees (with --time-domain).
-    #[arg(
-        long,
-        value_name = "D",
-        default_value_t = 0.5,
-        allow_hyphen_values = true
-    )]
-    amplitude_deg: f64,
+    /// The sine runs' road-wheel amplitude, degrees [default: 0.5] (with
+    /// --time-domain only).
+    #[arg(long = "amplitude-deg", value_name = "D", allow_hyphen_values = true)]
+    amplitude: Option<f64>,
     /// Also draw the gain and phase curves into DIR.
     #[arg(long, value_name = "DIR")]
     plot: Option<PathBuf>,
+}
+
+impl FrequencyArgs {
+    /// The sine runs' amplitude, degrees.
+    fn amplitude_deg(&self) -> f64 {
+        self.amplitude.unwrap_or(0.5)
+    }
 }
 
 #[derive(Args, Debug)]
@@ -343,6 +347,7 @@ impl Common {
             adrift_vehicle::file::MAX_FILE_BYTES,
             "a vehicle file",
         )?;
+        check_version(&text, &name)?;
         if !is_version_2(&text) {
             return Ok((Vehicle::from_toml(&text, &name)?, name, None));
         }
@@ -663,11 +668,16 @@ fn step_steer_double_track(
 ) -> Result<(), Error> {
     let s = a.common.settings();
     let steer_sw = a.steer_deg.to_radians() * car.steer_ratio;
-    let r = adrift_vehicle::four_wheel::step_steer(car, steer_sw, a.t_end, &s)?;
+    let mut r = adrift_vehicle::four_wheel::step_steer(car, steer_sw, a.t_end, &s)?;
+    // --steer-deg holds the road wheel: the steering wheel moves with the
+    // ratio, so d/d ratio gains ∂/∂δ_sw · δ_road.
+    let road = a.steer_deg.to_radians();
+    for g in [&mut r.d_yaw_rate, &mut r.d_lateral_velocity, &mut r.d_roll] {
+        g.car.steer_ratio += g.steer_sw * road;
+    }
     let [v, yaw, phi, _] = r.final_state;
     let loads = *r.wheel_loads.last().unwrap_or(&[f64::NAN; 4]);
-    let by =
-        |g: &adrift_vehicle::four_wheel::HeldSteer| serde_json::json!(json::parameters_by_name(g));
+    let by = |g: &adrift_vehicle::four_wheel::HeldSteer| used_entries(g, car);
     if a.common.json {
         return print_json(&serde_json::json!({
             "model": "double_track",
@@ -718,17 +728,64 @@ fn step_steer_double_track(
     Ok(())
 }
 
+/// Whether a double-track gradient entry belongs to the tyre model its axle
+/// uses (an axle on the simple Pacejka has no use for its ~120 MF 6.1
+/// coefficients' zeros, nor an MF axle for the simple ones).
+fn used_name(name: &str, car: &adrift_vehicle::double_track::DoubleTrack) -> bool {
+    let name = name.strip_prefix("car.").unwrap_or(name);
+    for (axle, t) in [("front.", &car.front), ("rear.", &car.rear)] {
+        if let Some(rest) = name.strip_prefix(axle) {
+            return if t.mf {
+                !rest.starts_with("simple.")
+            } else {
+                !(rest.starts_with("mf61.") || rest == "pressure")
+            };
+        }
+    }
+    true
+}
+
+/// A double-track gradient as `{name: value}`, the unused tyre model's entries left out.
+fn used_entries<T: adrift::Tangent>(
+    g: &T,
+    car: &adrift_vehicle::double_track::DoubleTrack,
+) -> serde_json::Value {
+    let mut m = json::parameters_by_name(g);
+    m.retain(|name, _| used_name(name, car));
+    serde_json::json!(m)
+}
+
 /// Whether a vehicle file says `version = 2` (spaces and tabs allowed).
 fn is_version_2(text: &str) -> bool {
-    text.lines().any(|l| {
-        let code: String = l
-            .split('#')
-            .next()
-            .unwrap_or("")
-            .split_whitespace()
-            .collect();
-        code == "version=2"
-    })
+    version_line(text).is_some_and(|v| v == "2")
+}
+
+/// The value of a top-level `version = …` line, as written (spaces out).
+fn version_line(text: &str) -> Option<String> {
+    text.lines()
+        .take_while(|l| !l.trim_start().starts_with('['))
+        .find_map(|l| {
+            let code: String = l
+                .split('#')
+                .next()
+                .unwrap_or("")
+                .split_whitespace()
+                .collect();
+            code.strip_prefix("version=").map(str::to_string)
+        })
+}
+
+/// A `version` other than 2 (single-track files have none) is refused by
+/// name, not read as a single-track file with an unknown field.
+fn check_version(text: &str, name: &str) -> Result<(), Error> {
+    match version_line(text) {
+        None => Ok(()),
+        Some(v) if v == "2" => Ok(()),
+        Some(v) => Err(Error::Argument(format!(
+            "{name}: version = {v} is not a vehicle file version: single-track files have no \
+             version key, double-track files say version = 2"
+        ))),
+    }
 }
 
 /// A gradient as `{name: value}`.
@@ -871,9 +928,7 @@ fn circular_double_track(
         Some(_) => "constant radius",
         None => "constant speed",
     };
-    let by = |g: &adrift_vehicle::double_track::DoubleTrack| {
-        serde_json::json!(json::parameters_by_name(g))
-    };
+    let by = |g: &adrift_vehicle::double_track::DoubleTrack| used_entries(g, car);
     if a.common.json {
         let v: Vec<_> = points
             .iter()
@@ -946,6 +1001,13 @@ fn circular_double_track(
 }
 
 fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
+    if a.amplitude.is_some() && !a.time_domain {
+        return Err(Error::Argument(
+            "--amplitude-deg sets the sine runs' amplitude: it goes with --time-domain (the \
+             linearisation has none)"
+                .into(),
+        ));
+    }
     use adrift_vehicle::circular::FourWheel;
     use adrift_vehicle::transfer::{Linearised, LinearisedModel, Point, Response};
     if a.freqs.is_empty() || a.freqs.len() > 1000 {
@@ -974,6 +1036,7 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
             &points,
             &files,
             "double-track linearisation",
+            &|n| used_name(n, &car),
         );
     }
     let (car, _) = a.common.vehicle()?;
@@ -984,7 +1047,7 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
             .map(|&f| {
                 let p = adrift_vehicle::frequency::frequency_point(
                     &car,
-                    a.amplitude_deg.to_radians(),
+                    a.amplitude_deg().to_radians(),
                     f,
                     &s,
                 )?;
@@ -1015,10 +1078,20 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
     } else {
         "linearisation at straight running"
     };
-    frequency_report(a, &car, car.speed, &lin.summary()?, &points, &files, method)
+    frequency_report(
+        a,
+        &car,
+        car.speed,
+        &lin.summary()?,
+        &points,
+        &files,
+        method,
+        &|_| true,
+    )
 }
 
 /// `frequency-response`'s output for either car.
+#[allow(clippy::too_many_arguments)] // the report's parts, each of them used
 fn frequency_report<P: adrift::Tangent + Copy>(
     a: &FrequencyArgs,
     car: &P,
@@ -1027,9 +1100,14 @@ fn frequency_report<P: adrift::Tangent + Copy>(
     points: &[adrift_vehicle::transfer::Point<P>],
     files: &[PathBuf],
     method: &str,
+    keep: &dyn Fn(&str) -> bool,
 ) -> Result<(), Error> {
     use adrift_vehicle::transfer::Response;
-    let by = |g: &P| serde_json::json!(json::parameters_by_name(g));
+    let by = |g: &P| {
+        let mut m = json::parameters_by_name(g);
+        m.retain(|name, _| keep(name));
+        serde_json::json!(m)
+    };
     let res = summary.resonance;
     if a.common.json {
         let r = |x: &Response<P>| {
@@ -1044,7 +1122,8 @@ fn frequency_report<P: adrift::Tangent + Copy>(
             .collect();
         return print_json(&serde_json::json!({
             "method": method,
-            "amplitude_deg": a.time_domain.then_some(a.amplitude_deg),
+            "summary_method": "linearisation at straight running",
+            "amplitude_deg": a.time_domain.then_some(a.amplitude_deg()),
             "speed": speed,
             "points": v,
             "steady_yaw_rate_gain": summary.steady.yaw_rate.gain,
@@ -1063,7 +1142,7 @@ fn frequency_report<P: adrift::Tangent + Copy>(
         say!(
             "ISO 7401 frequency response at {} m/s ({method}, {}° road wheel):",
             num(speed),
-            num(a.amplitude_deg),
+            num(a.amplitude_deg()),
         );
     } else {
         say!(
@@ -1091,6 +1170,9 @@ fn frequency_report<P: adrift::Tangent + Copy>(
             largest(&summary.d_peak_ratio, car)
         ),
         None => say!("  no resonance to 5 Hz: the yaw-rate gain only falls (peak ratio 1)"),
+    }
+    if a.time_domain {
+        say!("  (the resonance, peak ratio and 1 Hz lags above and below are the linearisation's)");
     }
     say!(
         "  phase lag at 1 Hz: yaw rate {} deg ({}), lateral acceleration {} deg",
@@ -1121,6 +1203,7 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
             car.mass,
             &params,
             &format!("double-track car {name}"),
+            &|n| used_name(n, &car),
         );
     }
     let (car, _, file_ratio) = a.common.vehicle_and_ratio()?;
@@ -1130,7 +1213,15 @@ fn dwell_cmd(a: &DwellArgs) -> Result<(), Error> {
         speed: adrift_vehicle::sine_dwell::SPEED,
         ..car
     };
-    dwell_report(a, &s, steer_ratio, car.mass, &params, "single-track car")
+    dwell_report(
+        a,
+        &s,
+        steer_ratio,
+        car.mass,
+        &params,
+        "single-track car",
+        &|_| true,
+    )
 }
 
 /// `sine-with-dwell`'s output for either car.
@@ -1141,8 +1232,13 @@ fn dwell_report<C: adrift::Tangent + Copy>(
     mass: f64,
     car: &C,
     model: &str,
+    keep: &dyn Fn(&str) -> bool,
 ) -> Result<(), Error> {
-    let gradient_json = |g: &C| serde_json::json!(json::parameters_by_name(g));
+    let gradient_json = |g: &C| {
+        let mut m = json::parameters_by_name(g);
+        m.retain(|name, _| keep(name));
+        serde_json::json!(m)
+    };
     let worst = s.worst();
     let files = match &a.plot {
         Some(dir) => plots::write_dwell(s, steer_ratio, dir)?,
