@@ -40,6 +40,7 @@ extern crate self as adrift;
 
 pub mod check;
 mod error;
+pub mod fit;
 #[doc = include_str!("../guide.md")]
 pub mod guide {}
 pub mod ode;

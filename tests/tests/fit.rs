@@ -1,0 +1,196 @@
+//! Fitting a car to measured data (`adrift::fit`): noiseless data give the
+//! true parameters back to 1e-8; noisy data within two standard errors;
+//! a pair the data cannot tell apart is flagged.
+
+use adrift::fit::{Channel, Fitted, Free, Problem, fit};
+use adrift::ode::{Method, Options};
+use adrift::{Tangent, differentiable};
+use adrift_vehicle::manoeuvre::{StepSteer, StepSteerModel};
+use adrift_vehicle::single_track::{self, Vehicle};
+
+/// The lateral acceleration `v̇ + U r`, a measured channel.
+#[differentiable]
+fn lateral_accel(_t: f64, x: [f64; 2], p: &StepSteer) -> f64 {
+    let f = single_track::rhs(x, p.steer, &p.car);
+    f[0] + p.car.speed * x[1]
+}
+
+fn yaw_rate(_t: f64, x: &[f64; 2], _p: &StepSteer) -> (f64, [f64; 2], StepSteer) {
+    (x[1], [0.0, 1.0], StepSteer::zero())
+}
+
+fn ay(t: f64, x: &[f64; 2], p: &StepSteer) -> (f64, [f64; 2], StepSteer) {
+    let (y, (_, gx, gp)) = lateral_accel_vjp(t, *x, p, 1.0);
+    (y, gx, gp)
+}
+
+fn opts() -> Options {
+    Options {
+        rtol: 1e-12,
+        atol: 1e-14,
+        ..Options::default()
+    }
+}
+
+/// Samples of the true car's yaw rate and lateral acceleration, with
+/// Gaussian noise of `sigma` (a fixed-seed generator: the same data every run).
+fn measure(truth: &StepSteer, times: &[f64], sigma: [f64; 2], seed: u64) -> [Vec<f64>; 2] {
+    let sol = adrift::ode::simulate(
+        &StepSteerModel,
+        (0.0, 3.0),
+        [0.0; 2],
+        truth,
+        Method::Dopri5,
+        &opts(),
+        times,
+    )
+    .unwrap();
+    let mut state = seed;
+    let mut uniform = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let mut gauss = || (-2.0 * uniform().ln()).sqrt() * (std::f64::consts::TAU * uniform()).cos();
+    let r = (sol.outputs.iter())
+        .map(|x| x[1] + sigma[0] * gauss())
+        .collect();
+    let a = (sol.outputs.iter().zip(times))
+        .map(|(x, &t)| lateral_accel(t, *x, truth) + sigma[1] * gauss())
+        .collect();
+    [r, a]
+}
+
+/// Fits `free` from `start` to the true car's data with `noise`, weighting
+/// each channel by `1/sigma`.
+fn run_fit(
+    truth: &StepSteer,
+    start: &StepSteer,
+    free: &[&str],
+    (noise, sigma): ([f64; 2], [f64; 2]),
+    seed: u64,
+) -> Fitted<StepSteer> {
+    let times: Vec<f64> = (1..=150).map(|i| 0.02 * i as f64).collect();
+    let [r, a] = measure(truth, &times, noise, seed);
+    let problem = Problem {
+        model: &StepSteerModel,
+        span: (0.0, 3.0),
+        x0: [0.0; 2],
+        times,
+        channels: vec![
+            Channel {
+                name: "yaw_rate".into(),
+                output: &yaw_rate,
+                data: r,
+                weight: 1.0 / sigma[0],
+            },
+            Channel {
+                name: "lateral_accel".into(),
+                output: &ay,
+                data: a,
+                weight: 1.0 / sigma[1],
+            },
+        ],
+        free: free
+            .iter()
+            .map(|n| Free {
+                name: n.to_string(),
+                bounds: Some((1e-3, 1e5)),
+            })
+            .collect(),
+        method: Method::Dopri5,
+        options: opts(),
+    };
+    fit(&problem, start).unwrap()
+}
+
+fn cars() -> (StepSteer, StepSteer) {
+    let truth = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 4f64.to_radians(),
+    };
+    let mut start = truth;
+    start.car.rear_tyre.b *= 1.3;
+    start.car.front_tyre.mu *= 0.85;
+    start.car.yaw_inertia *= 1.25;
+    (truth, start)
+}
+
+const FREE: [&str; 3] = ["car.rear_tyre.b", "car.front_tyre.mu", "car.yaw_inertia"];
+
+#[test]
+fn noiseless_data_give_the_true_parameters_back() {
+    let (truth, start) = cars();
+    let f = run_fit(&truth, &start, &FREE, ([0.0; 2], [1e-3, 1e-2]), 1);
+    for (k, name) in FREE.iter().enumerate() {
+        let want = adrift::get(&truth, name).unwrap();
+        assert!(
+            (f.values[k] / want - 1.0).abs() < 1e-8,
+            "{name}: {} vs {want}",
+            f.values[k]
+        );
+    }
+    eprintln!(
+        "noiseless: {} evaluations, {}",
+        f.evaluations, f.termination
+    );
+}
+
+#[test]
+fn noisy_data_give_them_back_within_two_standard_errors() {
+    let (truth, start) = cars();
+    let sigma = [2e-3, 0.05];
+    let f = run_fit(&truth, &start, &FREE, (sigma, sigma), 7);
+    for (k, name) in FREE.iter().enumerate() {
+        let want = adrift::get(&truth, name).unwrap();
+        let (got, se) = (f.values[k], f.standard_errors[k]);
+        assert!(se > 0.0 && se.is_finite());
+        assert!(
+            (got - want).abs() <= 2.0 * se,
+            "{name}: {got} ± {se} vs {want}"
+        );
+        eprintln!("{name}: true {want}, fitted {got:.6}, standard error {se:.3e}");
+    }
+    // The residuals are the noise: RMS near sigma.
+    for (c, s) in sigma.iter().enumerate() {
+        assert!(
+            (f.rms[c] / s - 1.0).abs() < 0.2,
+            "channel {c}: RMS {} vs σ {s}",
+            f.rms[c]
+        );
+    }
+    for i in 0..3 {
+        assert_eq!(f.correlation[i][i], 1.0);
+        for j in 0..3 {
+            assert!((f.correlation[i][j] - f.correlation[j][i]).abs() < 1e-12);
+        }
+    }
+    eprintln!(
+        "correlation {:?}; flagged {:?}",
+        f.correlation, f.unidentifiable
+    );
+}
+
+/// In the linear range the front tyre acts through its cornering stiffness
+/// B·C·μ·F_z alone: B and C cannot be told apart from a small step steer.
+#[test]
+fn a_pair_the_data_cannot_tell_apart_is_flagged() {
+    let truth = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 0.2f64.to_radians(),
+    };
+    let mut start = truth;
+    start.car.front_tyre.b *= 1.1;
+    let f = run_fit(
+        &truth,
+        &start,
+        &["car.front_tyre.b", "car.front_tyre.c"],
+        ([1e-4, 1e-3], [1e-4, 1e-3]),
+        3,
+    );
+    assert_eq!(f.unidentifiable.len(), 1, "{:?}", f.correlation);
+    let (i, j, rho) = f.unidentifiable[0];
+    assert_eq!((i, j), (0, 1));
+    assert!(rho < -0.95, "{rho}");
+}
