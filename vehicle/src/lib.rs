@@ -45,6 +45,7 @@ pub mod four_wheel;
 #[doc = include_str!("../guide.md")]
 pub mod guide {}
 pub mod frequency;
+pub mod identify;
 pub mod json;
 pub mod linear;
 pub mod manoeuvre;

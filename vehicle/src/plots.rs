@@ -796,6 +796,42 @@ pub fn write_circular<P>(
     )
 }
 
+/// Measured against fitted, one chart per channel (`fit_<channel>.svg`),
+/// written as [`write_all`] writes.
+pub fn write_fit(
+    m: &crate::identify::Measurement,
+    fitted: &[Vec<f64>],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let names: Vec<String> = m
+        .channels
+        .iter()
+        .map(|c| format!("fit_{}.svg", c.0))
+        .collect();
+    let t = &m.trace.times;
+    let mut draws: Vec<(&str, Drawing<'_>)> = Vec::new();
+    for (((channel, data), fit), name) in m.channels.iter().zip(fitted).zip(&names) {
+        let draw: Drawing<'_> = Box::new(move |out: &mut String| {
+            chart(
+                out,
+                &format!("measured and fitted: {channel}"),
+                "time (s)",
+                channel,
+                vec![(
+                    "fitted".into(),
+                    t.iter().copied().zip(fit.iter().copied()).collect(),
+                )],
+                vec![(
+                    "measured".into(),
+                    t.iter().copied().zip(data.iter().copied()).collect(),
+                )],
+            )
+        });
+        draws.push((name.as_str(), draw));
+    }
+    write_files(dir, draws)
+}
+
 /// The files [`write_frequency`] writes.
 pub const FREQUENCY_FILES: [&str; 2] = ["iso7401_gain.svg", "iso7401_phase.svg"];
 

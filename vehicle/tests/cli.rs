@@ -799,3 +799,142 @@ fn unknown_file_versions_are_refused_by_name() {
         assert_eq!(err.lines().count(), 1);
     }
 }
+
+/// `handling fit`: a measurement of a known car, noisy, from a start off
+/// the truth — the fitted values within two standard errors, the fitted car
+/// written as a vehicle file, the plots drawn; bad CSVs refused in one line.
+#[test]
+fn fit_a_measured_manoeuvre() {
+    use adrift_vehicle::identify::synthetic;
+    let dir = scratch("fit");
+    let truth = adrift_vehicle::single_track::Vehicle::sedan();
+    let m = synthetic(&truth, 3f64.to_radians(), 3.0, 121).unwrap();
+    // Fixed-seed noise: 1e-3 rad/s and 0.03 m/s².
+    let mut state = 11u64;
+    let mut noise = |s: f64| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let u1 = ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let u2 = ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        s * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    };
+    let mut csv = String::from("time,steer,yaw_rate,lateral_accel\n");
+    for i in 0..m.trace.times.len() {
+        csv += &format!(
+            "{},{},{},{}\n",
+            m.trace.times[i],
+            m.trace.steer[i],
+            m.channels[0].1[i] + noise(1e-3),
+            m.channels[1].1[i] + noise(0.03)
+        );
+    }
+    let data = dir.join("run.csv");
+    std::fs::write(&data, &csv).unwrap();
+    let mut start = truth;
+    start.rear_tyre.b = 15.0;
+    start.front_tyre.mu = 0.9;
+    let car = dir.join("start.toml");
+    std::fs::write(&car, start.to_toml()).unwrap();
+    let out = dir.join("fitted.toml");
+    let plot = dir.join("plots");
+    let o = handling(&[
+        "fit",
+        "--data",
+        data.to_str().unwrap(),
+        "--vehicle",
+        car.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b,front_tyre.mu",
+        "--bounds",
+        "rear_tyre.b=4:30",
+        "--weights",
+        "yaw_rate=1000,lateral_accel=33.3",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for (k, want) in [(0, 12.0), (1, 1.0)] {
+        let p = &v["params"][k];
+        let (got, se) = (
+            p["fitted"].as_f64().unwrap(),
+            p["standard_error"].as_f64().unwrap(),
+        );
+        assert!((got - want).abs() <= 2.0 * se, "{p}");
+    }
+    let fitted = adrift_vehicle::single_track::Vehicle::load(&out).unwrap();
+    assert!((fitted.rear_tyre.b - 12.0).abs() < 0.5);
+    for c in ["yaw_rate", "lateral_accel"] {
+        assert!(plot.join(format!("fit_{c}.svg")).exists());
+    }
+    let o = handling(&[
+        "fit",
+        "--data",
+        data.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b",
+    ]);
+    assert!(stdout(&o).contains("rear_tyre.b: 12"), "{}", stdout(&o));
+    // Bad measurements and arguments: exit 2, one line, saying what.
+    let bad = [
+        ("time,yaw_rate\n0,0\n1,1\n2,2\n", "steer"),
+        (
+            "time,steer,yaw_rate\n0,0,0\n1,0,0\n0.5,0,0\n",
+            "times must increase",
+        ),
+        ("time,steer,yaw_rate\n0,0,0\n1,0,nan\n2,0,0\n", "not finite"),
+        ("time,steer,yaw_rate\n0,0,0\n1,0,0\n", "at least 3"),
+        (
+            "time,steer,yaw_rate,pitch\n0,0,0,0\n1,0,0,0\n2,0,0,0\n",
+            "unknown column `pitch`",
+        ),
+        ("time,steer,yaw_rate\n0,0,0\n1,x,0\n2,0,0\n", "not a number"),
+    ];
+    for (text, needle) in bad {
+        std::fs::write(&data, text).unwrap();
+        let o = handling(&[
+            "fit",
+            "--data",
+            data.to_str().unwrap(),
+            "--params",
+            "rear_tyre.b",
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "`{needle}` not in {err}");
+    }
+    std::fs::write(&data, &csv).unwrap();
+    for (args, needle) in [
+        (
+            vec!["--params", "rear_tyre.z"],
+            "no parameter `rear_tyre.z`",
+        ),
+        (
+            vec!["--params", "rear_tyre.b", "--bounds", "rear_tyre.b=5"],
+            "no valid value",
+        ),
+        (
+            vec!["--params", "rear_tyre.b", "--bounds", "mass=1:2"],
+            "does not fit",
+        ),
+        (
+            vec!["--params", "rear_tyre.b", "--weights", "sideslip=1"],
+            "does not have",
+        ),
+    ] {
+        let mut a = vec!["fit", "--data", data.to_str().unwrap()];
+        a.extend(args);
+        let o = handling(&a);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        assert!(err.contains(needle), "`{needle}` not in {err}");
+    }
+}

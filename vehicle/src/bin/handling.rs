@@ -90,6 +90,35 @@ enum Command {
     FrequencyResponse(FrequencyArgs),
     /// FMVSS 126 sine with dwell: the series, its margins and the worst margin's gradient.
     SineWithDwell(DwellArgs),
+    /// Fit the car's parameters to a measured manoeuvre (CSV), with standard errors and correlations.
+    Fit(FitArgs),
+}
+
+#[derive(Args, Debug)]
+struct FitArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The measurement: a CSV with `time` (s), `steer` (road wheel, rad) and
+    /// channels among yaw_rate (rad/s), lateral_accel (m/s²),
+    /// lateral_velocity (m/s), sideslip (rad).
+    #[arg(long, value_name = "CSV")]
+    data: PathBuf,
+    /// The parameters to fit, by name (comma-separated: rear_tyre.b,yaw_inertia).
+    #[arg(long, value_name = "NAMES", value_delimiter = ',', required = true)]
+    params: Vec<String>,
+    /// Bounds, `name=lo:hi` (comma-separated); unbounded otherwise.
+    #[arg(long, value_name = "BOUNDS", value_delimiter = ',')]
+    bounds: Vec<String>,
+    /// Channel weights, `channel=w` (comma-separated; w = 1/σ of its noise);
+    /// default 1/RMS of the channel's data.
+    #[arg(long, value_name = "WEIGHTS", value_delimiter = ',')]
+    weights: Vec<String>,
+    /// Write the fitted car as a vehicle file.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Also draw measured against fitted, per channel, into DIR.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -656,6 +685,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         Some(Command::SteadyStateCircular(a)) => circular_cmd(&a),
         Some(Command::FrequencyResponse(a)) => frequency_cmd(&a),
         Some(Command::SineWithDwell(a)) => dwell_cmd(&a),
+        Some(Command::Fit(a)) => fit_cmd(&a),
     }
 }
 
@@ -1182,6 +1212,138 @@ fn frequency_report<P: adrift::Tangent + Copy>(
     );
     for f in files {
         say!("  wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `name=value` pairs of a comma list, each value parsed by `value`.
+fn pairs<T>(
+    items: &[String],
+    flag: &str,
+    value: impl Fn(&str) -> Option<T>,
+) -> Result<Vec<(String, T)>, Error> {
+    items
+        .iter()
+        .map(|item| {
+            let (name, v) = item.split_once('=').ok_or_else(|| {
+                Error::Argument(format!("--{flag} takes name=value items (got `{item}`)"))
+            })?;
+            let v = value(v.trim())
+                .ok_or_else(|| Error::Argument(format!("--{flag}: `{item}` has no valid value")))?;
+            Ok((name.trim().to_string(), v))
+        })
+        .collect()
+}
+
+fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
+    use adrift_vehicle::identify::{Measurement, Parameter, identify, predicted};
+    let (car, name) = a.common.vehicle()?;
+    let origin = a.data.display().to_string();
+    let text = adrift_vehicle::file::read_bounded(&a.data, 16 << 20, "a measurement (CSV)")?;
+    let m = Measurement::parse(&text, &origin)?;
+    let bounds = pairs(&a.bounds, "bounds", |v| {
+        let (lo, hi) = v.split_once(':')?;
+        let (lo, hi): (f64, f64) = (lo.trim().parse().ok()?, hi.trim().parse().ok()?);
+        (lo.is_finite() && hi.is_finite() && lo < hi).then_some((lo, hi))
+    })?;
+    let weights = pairs(&a.weights, "weights", |v| {
+        v.parse::<f64>().ok().filter(|w| w.is_finite() && *w > 0.0)
+    })?;
+    let names = adrift::names::<Vehicle>("");
+    for (n, _) in &bounds {
+        if !a.params.contains(n) {
+            return Err(Error::Argument(format!(
+                "--bounds names `{n}`, which --params does not fit"
+            )));
+        }
+    }
+    let mut free = Vec::new();
+    for p in &a.params {
+        if !names.contains(p) {
+            return Err(Error::Argument(format!(
+                "no parameter `{p}`; the names are {}",
+                names.join(", ")
+            )));
+        }
+        if free.iter().any(|f: &Parameter| &f.name == p) {
+            return Err(Error::Argument(format!("`{p}` is given twice in --params")));
+        }
+        free.push(Parameter {
+            name: p.clone(),
+            bounds: bounds.iter().find(|(n, _)| n == p).map(|b| b.1),
+        });
+    }
+    let s = a.common.settings();
+    let f = identify(&car, &m, &free, &weights, &s)?;
+    let fitted_outputs = predicted(&f.params, &m, &s)?;
+    let mut files = Vec::new();
+    if let Some(dir) = &a.plot {
+        files = plots::write_fit(&m, &fitted_outputs, dir)?;
+    }
+    if let Some(out) = &a.out {
+        f.params.save(out)?;
+        files.push(out.clone());
+    }
+    let start = |n: &str| adrift::get(&car, n).unwrap_or(f64::NAN);
+    if a.common.json {
+        let params: Vec<_> = (free.iter().enumerate())
+            .map(|(k, p)| {
+                serde_json::json!({
+                    "name": p.name, "start": start(&p.name), "fitted": f.values[k],
+                    "standard_error": f.standard_errors[k], "bounds": p.bounds,
+                })
+            })
+            .collect();
+        let rms: serde_json::Map<String, serde_json::Value> = (m.channels.iter().zip(&f.rms))
+            .map(|((c, _), r)| (c.clone(), serde_json::json!(r)))
+            .collect();
+        return print_json(&serde_json::json!({
+            "vehicle": name,
+            "params": params,
+            "correlation": f.correlation,
+            "unidentifiable": f.unidentifiable.iter().map(|(i, j, rho)| serde_json::json!({
+                "a": free[*i].name, "b": free[*j].name, "correlation": rho,
+            })).collect::<Vec<_>>(),
+            "rms": rms,
+            "cost": f.cost,
+            "evaluations": f.evaluations,
+            "termination": f.termination,
+            "files": files,
+        }));
+    }
+    say!(
+        "fit of {name} to {origin} ({} samples, channels {}): {} evaluations, {}",
+        m.trace.times.len(),
+        m.channels
+            .iter()
+            .map(|c| c.0.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        f.evaluations,
+        f.termination
+    );
+    for (k, p) in free.iter().enumerate() {
+        say!(
+            "  {}: {} -> {} ± {}",
+            p.name,
+            num(start(&p.name)),
+            num(f.values[k]),
+            num(f.standard_errors[k])
+        );
+    }
+    for ((c, _), r) in m.channels.iter().zip(&f.rms) {
+        say!("  residual RMS {c}: {}", num(*r));
+    }
+    for (i, j, rho) in &f.unidentifiable {
+        say!(
+            "  not identifiable from this test: {} and {} (correlation {})",
+            free[*i].name,
+            free[*j].name,
+            num(*rho)
+        );
+    }
+    for file in &files {
+        say!("  wrote {}", file.display());
     }
     Ok(())
 }

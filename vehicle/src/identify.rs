@@ -1,0 +1,420 @@
+//! Parameter identification from a measured manoeuvre: the single-track car
+//! driven by the measured steer (a piecewise-linear input whose knots are
+//! the integrator's breakpoints), fitted to the measured channels by
+//! [`adrift::fit`] with exact Jacobians.
+//!
+//! The measurement is a CSV: a `time` column (s, increasing), a `steer`
+//! column (road-wheel angle, rad) and one or more channels among
+//! `yaw_rate` (rad/s), `lateral_accel` (m/s²), `lateral_velocity` (m/s) and
+//! `sideslip` (rad). The car starts going straight at the first sample, at
+//! its file's speed.
+
+use crate::error::Error;
+use crate::single_track::{self, Vehicle};
+use adrift::Tangent;
+use adrift::differentiable;
+use adrift::fit::{Channel, Fitted, Free, Problem, fit};
+use adrift::ode::{Method, Options, Rhs, RhsJvp, RhsVjp};
+
+/// A measured steer trace, linear between its samples.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    pub times: Vec<f64>,
+    pub steer: Vec<f64>,
+}
+
+impl Trace {
+    /// The steer at `t` and its slope (a knot belongs to the segment it
+    /// starts, as the integrator's breakpoints do).
+    pub fn at(&self, t: f64) -> (f64, f64) {
+        let n = self.times.len();
+        let k = self.times.partition_point(|&s| s <= t).clamp(1, n - 1) - 1;
+        let (t0, t1) = (self.times[k], self.times[k + 1]);
+        let slope = (self.steer[k + 1] - self.steer[k]) / (t1 - t0);
+        (self.steer[k] + slope * (t - t0), slope)
+    }
+}
+
+/// The single-track car under a measured steer (its own right-hand side:
+/// the trace is data, not a parameter).
+#[derive(Clone, Debug)]
+pub struct MeasuredSteer {
+    pub trace: Trace,
+}
+
+impl Rhs<2> for MeasuredSteer {
+    type P = Vehicle;
+    fn eval(&self, t: f64, x: &[f64; 2], p: &Vehicle) -> [f64; 2] {
+        single_track::rhs(*x, self.trace.at(t).0, p)
+    }
+    fn breakpoints(&self, _p: &Vehicle) -> Vec<f64> {
+        let n = self.trace.times.len();
+        self.trace.times[1..n - 1].to_vec()
+    }
+    fn state_jvp(&self, t: f64, x: &[f64; 2], p: &Vehicle, dx: &[f64; 2]) -> Option<[f64; 2]> {
+        let d = self.trace.at(t).0;
+        Some(single_track::rhs_jvp(*x, d, p, *dx, 0.0, &Vehicle::zero()).1)
+    }
+}
+
+impl RhsJvp<2> for MeasuredSteer {
+    fn jvp_t(
+        &self,
+        t: f64,
+        x: &[f64; 2],
+        p: &Vehicle,
+        dt: f64,
+        dx: &[f64; 2],
+        dp: &Vehicle,
+    ) -> ([f64; 2], [f64; 2]) {
+        let (d, slope) = self.trace.at(t);
+        single_track::rhs_jvp(*x, d, p, *dx, slope * dt, dp)
+    }
+}
+
+impl RhsVjp<2> for MeasuredSteer {
+    fn pullback(
+        &self,
+        t: f64,
+        x: &[f64; 2],
+        p: &Vehicle,
+    ) -> (
+        [f64; 2],
+        impl FnOnce([f64; 2]) -> (f64, [f64; 2], Vehicle) + use<>,
+    ) {
+        let (d, slope) = self.trace.at(t);
+        let (x, p) = (*x, *p);
+        (single_track::rhs(x, d, &p), move |bar: [f64; 2]| {
+            let (_, (bx, bd, bp)) = single_track::rhs_vjp(x, d, &p, bar);
+            (bd * slope, bx, bp)
+        })
+    }
+}
+
+/// The lateral acceleration `v̇ + U r` at a state and steer.
+#[differentiable]
+pub fn lateral_accel(x: [f64; 2], steer: f64, p: &Vehicle) -> f64 {
+    let f = single_track::rhs(x, steer, p);
+    f[0] + p.speed * x[1]
+}
+
+/// The channels a measurement may hold.
+pub const CHANNELS: [&str; 4] = ["yaw_rate", "lateral_accel", "lateral_velocity", "sideslip"];
+
+/// A measured manoeuvre read from CSV.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurement {
+    pub trace: Trace,
+    /// `(name, values)` per channel, in the file's order.
+    pub channels: Vec<(String, Vec<f64>)>,
+}
+
+/// The most rows a measurement may have.
+pub const MAX_ROWS: usize = 100_000;
+
+impl Measurement {
+    /// Reads the CSV `text` (`origin` names it in messages): a header, then
+    /// one row of numbers per sample.
+    ///
+    /// ```
+    /// use adrift_vehicle::identify::Measurement;
+    /// let m = Measurement::parse("time,steer,yaw_rate\n0,0,0\n0.1,0.01,0.02\n0.2,0.02,0.05\n", "m.csv").unwrap();
+    /// assert_eq!(m.channels[0].0, "yaw_rate");
+    /// assert!(Measurement::parse("time,steer\n0,0\n1,0\n", "m.csv").is_err()); // no channel
+    /// ```
+    pub fn parse(text: &str, origin: &str) -> Result<Self, Error> {
+        let bad = |line: usize, reason: String| Error::Parse {
+            origin: format!("{origin}:{line}"),
+            reason,
+        };
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
+        let Some((_, header)) = lines.next() else {
+            return Err(bad(
+                1,
+                "empty file: expected a header `time,steer,<channels>`".into(),
+            ));
+        };
+        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        for (i, n) in names.iter().enumerate() {
+            if names[..i].contains(n) {
+                return Err(bad(1, format!("column `{n}` is given twice")));
+            }
+            if n != "time" && n != "steer" && !CHANNELS.contains(&n.as_str()) {
+                return Err(bad(
+                    1,
+                    format!(
+                        "unknown column `{n}`: the columns are time, steer and channels among {}",
+                        CHANNELS.join(", ")
+                    ),
+                ));
+            }
+        }
+        let col = |name: &str| names.iter().position(|n| n == name);
+        let (Some(it), Some(is)) = (col("time"), col("steer")) else {
+            return Err(bad(
+                1,
+                "the header needs a `time` and a `steer` column".into(),
+            ));
+        };
+        let channel_cols: Vec<usize> = (0..names.len()).filter(|&i| i != it && i != is).collect();
+        if channel_cols.is_empty() {
+            return Err(bad(
+                1,
+                format!("no measured channel: add one of {}", CHANNELS.join(", ")),
+            ));
+        }
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        for (k, line) in lines {
+            if rows.len() == MAX_ROWS {
+                return Err(bad(k + 1, format!("more than {MAX_ROWS} rows")));
+            }
+            let cells: Vec<&str> = line.split(',').collect();
+            if cells.len() != names.len() {
+                return Err(bad(
+                    k + 1,
+                    format!("{} values for {} columns", cells.len(), names.len()),
+                ));
+            }
+            let mut row = Vec::with_capacity(cells.len());
+            for (c, cell) in cells.iter().enumerate() {
+                let v: f64 = cell.trim().parse().map_err(|_| {
+                    bad(
+                        k + 1,
+                        format!("`{}` in column `{}` is not a number", cell.trim(), names[c]),
+                    )
+                })?;
+                if !v.is_finite() {
+                    return Err(bad(
+                        k + 1,
+                        format!("column `{}` is not finite ({v})", names[c]),
+                    ));
+                }
+                row.push(v);
+            }
+            if let Some(last) = rows.last()
+                && row[it] <= last[it]
+            {
+                return Err(bad(
+                    k + 1,
+                    format!(
+                        "time {} does not follow {}: times must increase",
+                        row[it], last[it]
+                    ),
+                ));
+            }
+            rows.push(row);
+        }
+        if rows.len() < 3 {
+            return Err(bad(
+                1,
+                format!("{} rows: a fit needs at least 3 samples", rows.len()),
+            ));
+        }
+        let column = |i: usize| rows.iter().map(|r| r[i]).collect::<Vec<f64>>();
+        Ok(Measurement {
+            trace: Trace {
+                times: column(it),
+                steer: column(is),
+            },
+            channels: channel_cols
+                .iter()
+                .map(|&c| (names[c].clone(), column(c)))
+                .collect(),
+        })
+    }
+}
+
+/// A channel's output with its gradient, owned.
+type BoxedOutput = Box<dyn Fn(f64, &[f64; 2], &Vehicle) -> (f64, [f64; 2], Vehicle)>;
+
+/// A parameter to fit and its optional bounds, by [`adrift::names`]' name
+/// (`rear_tyre.b`, `yaw_inertia`).
+pub type Parameter = Free;
+
+/// Fits `free` parameters of `car` to `m`, each channel weighted by
+/// `weights` (by name; default `1/RMS` of its data, so channels of
+/// different units count alike).
+///
+/// ```
+/// use adrift_vehicle::identify::{identify, Measurement, Parameter};
+/// use adrift_vehicle::manoeuvre::Settings;
+/// use adrift_vehicle::single_track::Vehicle;
+/// // A measurement of the sedan itself: fitting recovers its own rear stiffness.
+/// let car = Vehicle::sedan();
+/// let m = adrift_vehicle::identify::synthetic(&car, 0.03, 3.0, 60).unwrap();
+/// let mut start = car;
+/// start.rear_tyre.b = 10.0;
+/// let free = [Parameter { name: "rear_tyre.b".into(), bounds: Some((2.0, 30.0)) }];
+/// let f = identify(&start, &m, &free, &[], &Settings::default()).unwrap();
+/// assert!((f.values[0] - 12.0).abs() < 1e-6);
+/// ```
+pub fn identify(
+    car: &Vehicle,
+    m: &Measurement,
+    free: &[Parameter],
+    weights: &[(String, f64)],
+    settings: &crate::manoeuvre::Settings,
+) -> Result<Fitted<Vehicle>, Error> {
+    car.validate()?;
+    settings.validate()?;
+    for (name, _) in weights {
+        if !m.channels.iter().any(|(c, _)| c == name) {
+            return Err(Error::Argument(format!(
+                "a weight for `{name}`, which the measurement does not have"
+            )));
+        }
+    }
+    let model = MeasuredSteer {
+        trace: m.trace.clone(),
+    };
+    let outputs: Vec<BoxedOutput> = (m.channels.iter())
+        .map(|(name, _)| -> BoxedOutput {
+            let trace = m.trace.clone();
+            match name.as_str() {
+                "yaw_rate" => Box::new(|_t, x, _p| (x[1], [0.0, 1.0], Vehicle::zero())),
+                "lateral_velocity" => Box::new(|_t, x, _p| (x[0], [1.0, 0.0], Vehicle::zero())),
+                "sideslip" => Box::new(|_t, x, p| {
+                    let (u, v) = (p.speed, x[0]);
+                    let w = u * u + v * v;
+                    let mut g = Vehicle::zero();
+                    g.speed = -v / w;
+                    ((v / u).atan(), [u / w, 0.0], g)
+                }),
+                _ => Box::new(move |t, x, p| {
+                    let (_, (gx, _, gp)) = lateral_accel_vjp(*x, trace.at(t).0, p, 1.0);
+                    (lateral_accel(*x, trace.at(t).0, p), gx, gp)
+                }),
+            }
+        })
+        .collect();
+    let channels = (m.channels.iter().zip(&outputs))
+        .map(|((name, data), output)| {
+            let rms = (data.iter().map(|v| v * v).sum::<f64>() / data.len() as f64).sqrt();
+            let weight = weights
+                .iter()
+                .find(|(n, _)| n == name)
+                .map_or(if rms > 0.0 { 1.0 / rms } else { 1.0 }, |w| w.1);
+            Channel {
+                name: name.clone(),
+                output: output.as_ref(),
+                data: data.clone(),
+                weight,
+            }
+        })
+        .collect();
+    let times = &m.trace.times;
+    let span = (times[0], times[times.len() - 1]);
+    let problem = Problem {
+        model: &model,
+        span,
+        x0: [0.0; 2],
+        times: times.clone(),
+        channels,
+        free: free.to_vec(),
+        method: Method::Dopri5,
+        options: Options {
+            rtol: settings.rtol,
+            atol: settings.atol,
+            max_steps: settings.max_steps,
+            max_step: crate::manoeuvre::STABLE_STEP / crate::linear::fastest_rate(car),
+            ..Options::default()
+        },
+    };
+    let fitted = fit(&problem, car).map_err(|e| Error::Argument(format!("the fit: {e}")))?;
+    fitted.params.validate().map_err(|e| {
+        Error::Argument(format!(
+            "the fitted car is outside the physical ranges: {e}"
+        ))
+    })?;
+    Ok(fitted)
+}
+
+/// A synthetic measurement of `car`: a steer ramped to `steer` rad over
+/// 0.5 s and held to `t_end`, sampled at `n` times, its yaw rate and
+/// lateral acceleration as the model computes them (for tests and
+/// examples).
+pub fn synthetic(car: &Vehicle, steer: f64, t_end: f64, n: usize) -> Result<Measurement, Error> {
+    let times: Vec<f64> = (0..n).map(|i| t_end * i as f64 / (n - 1) as f64).collect();
+    let steers: Vec<f64> = times.iter().map(|&t| steer * (t / 0.5).min(1.0)).collect();
+    let mut trace = Trace {
+        times: times.clone(),
+        steer: steers,
+    };
+    // The ramp's corner as a knot of its own.
+    if let Some(k) = times.iter().position(|&t| t >= 0.5)
+        && times[k] != 0.5
+    {
+        trace.times.insert(k, 0.5);
+        trace.steer.insert(k, steer);
+    }
+    let model = MeasuredSteer {
+        trace: trace.clone(),
+    };
+    let opts = Options {
+        rtol: 1e-12,
+        atol: 1e-14,
+        ..Options::default()
+    };
+    let sol = adrift::ode::simulate(
+        &model,
+        (0.0, t_end),
+        [0.0; 2],
+        car,
+        Method::Dopri5,
+        &opts,
+        &trace.times,
+    )
+    .map_err(Error::solver("a synthetic measurement"))?;
+    let yaw: Vec<f64> = sol.outputs.iter().map(|x| x[1]).collect();
+    let ay: Vec<f64> = (sol.outputs.iter().zip(&trace.times))
+        .map(|(x, &t)| lateral_accel(*x, trace.at(t).0, car))
+        .collect();
+    Ok(Measurement {
+        trace,
+        channels: vec![("yaw_rate".into(), yaw), ("lateral_accel".into(), ay)],
+    })
+}
+
+/// The fitted car's outputs at the measurement's times (for plots and
+/// residuals).
+pub fn predicted(
+    car: &Vehicle,
+    m: &Measurement,
+    settings: &crate::manoeuvre::Settings,
+) -> Result<Vec<Vec<f64>>, Error> {
+    let model = MeasuredSteer {
+        trace: m.trace.clone(),
+    };
+    let times = &m.trace.times;
+    let opts = Options {
+        rtol: settings.rtol,
+        atol: settings.atol,
+        max_steps: settings.max_steps,
+        ..Options::default()
+    };
+    let sol = adrift::ode::simulate(
+        &model,
+        (times[0], times[times.len() - 1]),
+        [0.0; 2],
+        car,
+        Method::Dopri5,
+        &opts,
+        times,
+    )
+    .map_err(Error::solver("the fitted car"))?;
+    Ok((m.channels.iter())
+        .map(|(name, _)| {
+            (sol.outputs.iter().zip(times))
+                .map(|(x, &t)| match name.as_str() {
+                    "yaw_rate" => x[1],
+                    "lateral_velocity" => x[0],
+                    "sideslip" => (x[0] / car.speed).atan(),
+                    _ => lateral_accel(*x, m.trace.at(t).0, car),
+                })
+                .collect()
+        })
+        .collect())
+}
