@@ -97,6 +97,13 @@ fn integrator_scaled(
     }
     let mut atol = settings.atol;
     if let Some(scale) = scale {
+        if scale == 0.0 {
+            return Err(Error::Argument(
+                "the car does not respond to the steer at all (no cornering force going straight): \
+                 check the tyre coefficients"
+                    .into(),
+            ));
+        }
         if (settings.rtol * scale).is_nan()
             || settings.rtol * scale < crate::manoeuvre::MIN_RESOLVED
         {

@@ -418,6 +418,55 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
         lat,
         align,
     };
+    // The shape and peak coefficients a fitted MF 6.1 file holds lie within
+    // these (a shape factor C near 1.3–1.7, a peak μ near 1, a cornering
+    // stiffness of tens of times the load, a curvature E at most 1, which
+    // the formulas clamp it to); far outside them a coefficient
+    // read one by one still makes forces whose slopes in the load or slip
+    // reach 1e300 (a newcomer's PKY4 = 1e300 ground a step steer for a
+    // minute), so they are refused by line, the range named.
+    for (section, key, v, lo, hi) in [
+        (
+            "LONGITUDINAL_COEFFICIENTS",
+            "PCX1",
+            mf61.long.pcx1,
+            0.0,
+            3.0,
+        ),
+        (
+            "LONGITUDINAL_COEFFICIENTS",
+            "PDX1",
+            mf61.long.pdx1,
+            -5.0,
+            5.0,
+        ),
+        (
+            "LONGITUDINAL_COEFFICIENTS",
+            "PKX1",
+            mf61.long.pkx1,
+            -1e3,
+            1e3,
+        ),
+        ("LATERAL_COEFFICIENTS", "PCY1", mf61.lat.pcy1, 0.0, 3.0),
+        ("LATERAL_COEFFICIENTS", "PDY1", mf61.lat.pdy1, -5.0, 5.0),
+        ("LATERAL_COEFFICIENTS", "PKY1", mf61.lat.pky1, -1e3, 1e3),
+        ("LATERAL_COEFFICIENTS", "PEY1", mf61.lat.pey1, -100.0, 10.0),
+        ("LATERAL_COEFFICIENTS", "PKY2", mf61.lat.pky2, -100.0, 100.0),
+        ("LATERAL_COEFFICIENTS", "PKY4", mf61.lat.pky4, 0.0, 10.0),
+        ("ALIGNING_COEFFICIENTS", "QCZ1", mf61.align.qcz1, 0.0, 3.0),
+    ] {
+        if !(v > lo && v < hi) {
+            let line = t.get(section, key).map_or(0, |e| e.1);
+            return Err(err(
+                file,
+                line,
+                format!(
+                    "{key} = {} is outside the range fitted MF 6.1 files hold ({lo} < {key} < {hi})",
+                    crate::error::num(v)
+                ),
+            ));
+        }
+    }
     // Coefficients the formulas divide by: zero would give an infinite
     // stiffness or force, or a NaN derivative, at every operating point.
     // The nominal load FNOMIN·LFZO must be positive as FNOMIN is.

@@ -110,8 +110,12 @@ impl<M: Model<N>, const N: usize> LinearisedModel<M, N> {
                 "the car's linearisation has no eigenvalues (a non-finite entry)".into(),
             )
         })?;
-        let fastest = eig.iter().map(|e| e.norm()).fold(0.0, f64::max);
-        if let Some(e) = eig.iter().find(|e| e.re.abs() <= 1e-12 * fastest) {
+        // Undamped: a real part at round-off of the eigenvalue's own size
+        // (a pure oscillation), not of the fastest mode's.
+        if let Some(e) = eig
+            .iter()
+            .find(|e| e.im != 0.0 && e.re.abs() <= 1e-12 * e.norm())
+        {
             return Err(Error::Argument(format!(
                 "the car has an undamped mode going straight at {} m/s (eigenvalue {} ± {}i): its \
                  response never settles, so it has no frequency response (a roll damping of 0?)",

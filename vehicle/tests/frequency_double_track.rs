@@ -142,3 +142,14 @@ fn with_mf61_tyres_every_coefficient_has_its_gradient() {
         summary(c).peak_ratio
     });
 }
+
+/// A roll mode without damping never settles: named as undamped (its
+/// eigenvalues ±iω), while an ordinary car with one fast mode is not.
+#[test]
+fn an_undamped_roll_is_named() {
+    let mut car = adrift_vehicle::double_track_file::acura_tsx();
+    (car.roll_damping_f, car.roll_damping_r) = (0.0, 0.0);
+    let err = FourWheelTransfer::of(&car).unwrap_err().to_string();
+    assert!(err.contains("undamped mode"), "{err}");
+    assert!(FourWheelTransfer::of(&adrift_vehicle::double_track_file::acura_tsx()).is_ok());
+}

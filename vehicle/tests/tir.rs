@@ -126,13 +126,27 @@ fn what_is_not_valid_is_refused_by_name() {
             with_line("TYRESIDE", "TYRESIDE = 'SYMMETRIC'"),
             "TYRESIDE = SYMMETRIC: only LEFT or RIGHT",
         ),
-        // Valid one by one, no force together (a newcomer's hang).
+        // Far outside what fitted files hold, or no force together (a
+        // newcomer's hangs and grinds).
         (
             with_line("PKY1", "PKY1 = -1e308"),
-            "no finite force or slope at FNOMIN",
+            "PKY1 = -1e308 is outside the range",
+        ),
+        (with_line("PDY1", "PDY1 = 1e308"), "outside the range"),
+        (
+            with_line("PKY4", "PKY4 = 1e300"),
+            "PKY4 = 1e300 is outside the range",
         ),
         (
-            with_line("PDY1", "PDY1 = 1e308"),
+            with_line("PCY1", "PCY1 = 0"),
+            "PCY1 = 0 is outside the range",
+        ),
+        (
+            with_line("PEY1", "PEY1 = -1e300"),
+            "PEY1 = -1e300 is outside the range",
+        ),
+        (
+            with_line("LKY", "LKY = 1e308"),
             "no finite force or slope at FNOMIN",
         ),
     ];
