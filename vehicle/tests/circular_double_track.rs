@@ -27,14 +27,6 @@ fn as_double(g: &Vehicle) -> Vec<(String, f64)> {
         .collect()
 }
 
-fn entry(g: &DoubleTrack, name: &str) -> f64 {
-    let i = adrift::names::<DoubleTrack>("")
-        .iter()
-        .position(|n| n == name)
-        .unwrap_or_else(|| panic!("{name}"));
-    adrift::flatten(g)[i]
-}
-
 #[test]
 fn switched_off_it_is_the_single_track_circle() {
     let car = Vehicle::sedan();
@@ -70,7 +62,7 @@ fn switched_off_it_is_the_single_track_circle() {
                 .iter()
                 .fold(0.0f64, |m, v| m.max(v.abs()));
             for (name, v) in as_double(gs) {
-                let x = entry(gd, &name);
+                let x = common::entry(gd, &name);
                 assert!(
                     (x - v).abs() <= 1e-9 * scale,
                     "{ay}: {what} {name}: {x} vs {v}"

@@ -7,20 +7,14 @@ use adrift_vehicle::four_wheel::{HeldSteer, step_steer};
 use adrift_vehicle::manoeuvre::{self, Settings};
 use adrift_vehicle::single_track::Vehicle;
 
+mod common;
+
 fn settings() -> Settings {
     Settings {
         rtol: 1e-11,
         atol: 1e-13,
         ..Settings::default()
     }
-}
-
-fn entry<T: adrift::Tangent>(g: &T, name: &str) -> f64 {
-    let i = adrift::names::<T>("")
-        .iter()
-        .position(|n| n == name)
-        .unwrap_or_else(|| panic!("{name}"));
-    adrift::flatten(g)[i]
 }
 
 #[test]
@@ -36,7 +30,10 @@ fn switched_off_it_is_the_single_track_step_steer() {
         ("car.front.simple.b", "car.front_tyre.b"),
         ("car.lf", "car.lf"),
     ] {
-        let (a, b) = (entry(&d.d_yaw_rate, dn), entry(&s.d_yaw_rate, sn));
+        let (a, b) = (
+            common::entry(&d.d_yaw_rate, dn),
+            common::entry(&s.d_yaw_rate, sn),
+        );
         assert!((a / b - 1.0).abs() < 1e-6, "{dn}: {a} vs {b}");
     }
     assert_eq!(d.final_state[2], 0.0);
@@ -79,7 +76,7 @@ fn gradients_match_central_differences_of_re_runs() {
         let (a, b) = (at(h), at(-h));
         for (k, g, what) in [(1, &r.d_yaw_rate, "yaw rate"), (2, &r.d_roll, "roll")] {
             let fd = (a[k] - b[k]) / (2.0 * h);
-            let ad = entry(g, name);
+            let ad = common::entry(g, name);
             assert!(
                 (fd - ad).abs() <= 1e-5 * ad.abs() + 1e-9,
                 "{what}, {name}: fd {fd} vs {ad}"

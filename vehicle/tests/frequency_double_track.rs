@@ -13,14 +13,6 @@ use common::check;
 
 type FourWheelTransfer = LinearisedModel<FourWheel, 4>;
 
-fn entry<T: adrift::Tangent>(g: &T, name: &str) -> f64 {
-    let i = adrift::names::<T>("")
-        .iter()
-        .position(|n| n == name)
-        .unwrap_or_else(|| panic!("{name}"));
-    adrift::flatten(g)[i]
-}
-
 #[test]
 fn switched_off_it_is_the_single_track_response() {
     let car = Vehicle {
@@ -49,8 +41,8 @@ fn switched_off_it_is_the_single_track_response() {
             ("speed", "speed"),
         ] {
             let (a, b) = (
-                entry(&pd.yaw_rate.d_phase, dn),
-                entry(&ps.yaw_rate.d_phase, name),
+                common::entry(&pd.yaw_rate.d_phase, dn),
+                common::entry(&ps.yaw_rate.d_phase, name),
             );
             assert!(
                 (a - b).abs() <= 1e-9 * b.abs().max(1e-12),
@@ -62,7 +54,10 @@ fn switched_off_it_is_the_single_track_response() {
     let (rs, rd) = (ss.resonance.unwrap(), sd.resonance.unwrap());
     assert!((rs.frequency - rd.frequency).abs() < 1e-12 * rs.frequency);
     assert!(
-        (entry(&rd.d_frequency, "yaw_inertia") / entry(&rs.d_frequency, "yaw_inertia") - 1.0).abs()
+        (common::entry(&rd.d_frequency, "yaw_inertia")
+            / common::entry(&rs.d_frequency, "yaw_inertia")
+            - 1.0)
+            .abs()
             < 1e-8
     );
 }
@@ -135,7 +130,7 @@ fn with_mf61_tyres_every_coefficient_has_its_gradient() {
     check("yaw phase", &car, &p.yaw_rate.d_phase, &[], |c| {
         at(c).yaw_rate.phase
     });
-    assert!(entry(&p.yaw_rate.d_phase, "rear.mf61.lat.pky1") != 0.0);
+    assert!(common::entry(&p.yaw_rate.d_phase, "rear.mf61.lat.pky1") != 0.0);
     let s = lin.summary().unwrap();
     let summary = |c: &DoubleTrack| FourWheelTransfer::of(c).unwrap().summary().unwrap();
     check("peak ratio", &car, &s.d_peak_ratio, &[], |c| {

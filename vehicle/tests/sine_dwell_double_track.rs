@@ -8,20 +8,14 @@ use adrift_vehicle::manoeuvre::Settings;
 use adrift_vehicle::sine_dwell::{run, run_four, series, series_four};
 use adrift_vehicle::single_track::Vehicle;
 
+mod common;
+
 fn settings() -> Settings {
     Settings {
         rtol: 1e-10,
         atol: 1e-12,
         ..Settings::default()
     }
-}
-
-fn entry<T: Tangent>(g: &T, name: &str) -> f64 {
-    let i = adrift::names::<T>("")
-        .iter()
-        .position(|n| n == name)
-        .unwrap_or_else(|| panic!("{name}"));
-    adrift::flatten(g)[i]
 }
 
 #[test]
@@ -46,8 +40,8 @@ fn switched_off_it_is_the_single_track_series() {
                 b.margins
             );
             let (x, y) = (
-                entry(&a.d_margins[c], "rear_tyre.mu"),
-                entry(&b.d_margins[c], "rear.simple.mu"),
+                common::entry(&a.d_margins[c], "rear_tyre.mu"),
+                common::entry(&b.d_margins[c], "rear.simple.mu"),
             );
             assert!((x - y).abs() <= 1e-4 * x.abs().max(1e-3), "{c}: {x} vs {y}");
         }
@@ -91,7 +85,7 @@ fn with_roll_the_margins_gradients_match_central_differences() {
         let (a, b) = (at(h), at(-h));
         for c in 0..3 {
             let fd = (a[c] - b[c]) / (2.0 * h);
-            let ad = entry(&r.d_margins[c], name);
+            let ad = common::entry(&r.d_margins[c], name);
             assert!(
                 (fd - ad).abs() <= 1e-5 * ad.abs() + 1e-8 / flat[j].abs(),
                 "{name}, criterion {c}: fd {fd} vs {ad}"

@@ -1,5 +1,7 @@
 //! What the double-track tests share: central differences of a metric in
-//! every parameter of a four-wheel car.
+//! every parameter of a four-wheel car, and a gradient's entry by name.
+//! (Each test binary uses some of it.)
+#![allow(dead_code)]
 
 use adrift::Tangent;
 use adrift_vehicle::double_track::DoubleTrack;
@@ -47,4 +49,9 @@ pub fn check(
             g[j]
         );
     }
+}
+
+/// The entry of a gradient named `name` (a test's typo fails by name).
+pub fn entry<T: Tangent>(g: &T, name: &str) -> f64 {
+    adrift::get(g, name).unwrap_or_else(|| panic!("no entry {name}"))
 }
