@@ -3,7 +3,7 @@
 //! Jacobians of the residuals.
 //!
 //! Each evaluation is one run with forward sensitivities in every free
-//! parameter ([`simulate_jvp`](crate::ode::simulate_jvp), the directions in
+//! parameter ([`simulate_jvp`], the directions in
 //! one pass): the outputs `y_c(t_i, x(t_i), p)` at the sample times come
 //! from the dense output, and `∂y/∂θ = ∂y/∂x · ∂x/∂θ + ∂y/∂p · ∂p/∂θ`.
 //! The derivatives are those of the discrete solution — what the solver
