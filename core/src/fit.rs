@@ -10,8 +10,9 @@
 //! computed — so the Jacobian is exact, not a finite difference.
 //!
 //! Bounds are a transformation: a parameter in `[lo, hi]` is
-//! `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z` (a bound is reached, not
-//! crossed). At the solution, with `r` the weighted residuals, `J` their
+//! `lo + (hi − lo)/(1 + e^{−z})` of an unbounded `z` (a bound is approached,
+//! never crossed; a fit that ends within 1e-4 of the range from one says
+//! so). At the solution, with `r` the weighted residuals, `J` their
 //! Jacobian in the parameters themselves, `m` residuals and `n` parameters,
 //! the standard errors are the square roots of the diagonal of
 //! `s² (JᵀJ)⁻¹`, `s² = rᵀr/(m − n)`, and a pair whose correlation passes
@@ -71,6 +72,12 @@ pub struct Fitted<P> {
     pub correlation: Vec<Vec<f64>>,
     /// Pairs `(i, j, ρ)` with `|ρ| > 0.95`: not identifiable from these data.
     pub unidentifiable: Vec<(usize, usize, f64)>,
+    /// Parameters the data carry no information on (`JᵀJ` singular in
+    /// them: their standard error is infinite).
+    pub uninformed: Vec<usize>,
+    /// Parameters that ended on a bound (their standard error assumes them
+    /// free, which they are not).
+    pub at_bound: Vec<usize>,
     /// The unweighted residuals' RMS per channel.
     pub rms: Vec<f64>,
     /// `½ Σ r²` of the weighted residuals.
@@ -307,6 +314,12 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
                 f.name
             ));
         }
+        // On a bound the transformation has no finite `z`: the start is
+        // moved just inside.
+        let v = match f.bounds {
+            Some((lo, hi)) => v.clamp(lo + 1e-4 * (hi - lo), hi - 1e-4 * (hi - lo)),
+            None => v,
+        };
         z0[k] = inverse(v, f.bounds);
     }
     let mut lsq = Lsq {
@@ -344,23 +357,59 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
     let ssr = at.r.norm_squared();
     let s2 = ssr / (m - n) as f64;
     let jtj = at.j.transpose() * &at.j;
-    let cov = jtj
-        .clone()
-        .try_inverse()
-        .map(|c| c * s2)
-        .unwrap_or_else(|| DMatrix::from_element(n, n, f64::INFINITY));
-    let standard_errors: Vec<f64> = (0..n).map(|k| cov[(k, k)].sqrt()).collect();
+    // Through the SVD: a parameter the data do not move (a zero or
+    // vanishing singular value) has an infinite variance, not a NaN.
+    let svd = jtj.clone().svd(true, true);
+    let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
+    let pinv = svd
+        .pseudo_inverse(1e-13 * top)
+        .unwrap_or_else(|_| DMatrix::zeros(n, n));
+    let cov = &pinv * s2;
+    let uninformed: Vec<usize> = (0..n)
+        .filter(|&k| {
+            let column = at.j.column(k).norm();
+            // The component of the parameter's direction outside JᵀJ's
+            // range: a direction the data never see.
+            let e = DVector::from_fn(n, |i, _| if i == k { 1.0 } else { 0.0 });
+            let seen = (&jtj * &pinv * &e - &e).norm();
+            column == 0.0 || seen > 1e-6 || !(pinv[(k, k)].is_finite() && pinv[(k, k)] > 0.0)
+        })
+        .collect();
+    let standard_errors: Vec<f64> = (0..n)
+        .map(|k| {
+            if uninformed.contains(&k) {
+                f64::INFINITY
+            } else {
+                cov[(k, k)].sqrt()
+            }
+        })
+        .collect();
     let mut correlation = vec![vec![0.0; n]; n];
     let mut unidentifiable = Vec::new();
     for i in 0..n {
         for k in 0..n {
-            let rho = cov[(i, k)] / (cov[(i, i)] * cov[(k, k)]).sqrt();
-            correlation[i][k] = if i == k { 1.0 } else { rho };
-            if i < k && (rho.is_nan() || rho.abs() > 0.95) {
+            let rho = if i == k {
+                1.0
+            } else if uninformed.contains(&i) || uninformed.contains(&k) {
+                f64::NAN
+            } else {
+                (cov[(i, k)] / (cov[(i, i)] * cov[(k, k)]).sqrt()).clamp(-1.0, 1.0)
+            };
+            correlation[i][k] = rho;
+            if i < k && !rho.is_nan() && rho.abs() > 0.95 {
                 unidentifiable.push((i, k, rho));
             }
         }
     }
+    let at_bound: Vec<usize> = (problem.free.iter().enumerate())
+        .filter(|(k, f)| {
+            f.bounds.is_some_and(|(lo, hi)| {
+                let v = theta[*k];
+                v - lo <= 1e-4 * (hi - lo) || hi - v <= 1e-4 * (hi - lo)
+            })
+        })
+        .map(|(k, _)| k)
+        .collect();
     let rms = (problem.channels.iter().enumerate())
         .map(|(c, ch)| {
             let s: f64 = (0..n_t)
@@ -375,6 +424,8 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
         standard_errors,
         correlation,
         unidentifiable,
+        uninformed,
+        at_bound,
         rms,
         cost: 0.5 * ssr,
         evaluations: lsq.evaluations,

@@ -194,3 +194,95 @@ fn a_pair_the_data_cannot_tell_apart_is_flagged() {
     assert_eq!((i, j), (0, 1));
     assert!(rho < -0.95, "{rho}");
 }
+
+/// A start on a bound leaves it (the transformation's slope is 0 there,
+/// so it starts just inside); a fit that ends on a bound says so.
+#[test]
+fn a_start_on_a_bound_moves_and_an_end_on_one_is_named() {
+    let (truth, _) = cars();
+    let mut start = truth;
+    start.car.rear_tyre.b = 10.0;
+    let times: Vec<f64> = (1..=150).map(|i| 0.02 * i as f64).collect();
+    let [r, a] = measure(&truth, &times, [0.0; 2], 1);
+    let problem = |lo: f64, hi: f64| Problem {
+        model: &StepSteerModel,
+        span: (0.0, 3.0),
+        x0: [0.0; 2],
+        times: times.clone(),
+        channels: vec![
+            Channel {
+                name: "yaw_rate".into(),
+                output: &yaw_rate,
+                data: r.clone(),
+                weight: 1e3,
+            },
+            Channel {
+                name: "lateral_accel".into(),
+                output: &ay,
+                data: a.clone(),
+                weight: 1e2,
+            },
+        ],
+        free: vec![Free {
+            name: "car.rear_tyre.b".into(),
+            bounds: Some((lo, hi)),
+        }],
+        method: Method::Dopri5,
+        options: opts(),
+    };
+    let f = fit(&problem(10.0, 20.0), &start).unwrap();
+    assert!((f.values[0] - 12.0).abs() < 1e-8, "{}", f.values[0]);
+    assert!(f.at_bound.is_empty());
+    // The truth outside the bounds: the fit stops on the nearer one and says so.
+    let f = fit(&problem(4.0, 11.0), &start).unwrap();
+    assert!(
+        (f.values[0] - 11.0).abs() < 1e-5 && f.at_bound == [0],
+        "{:?}",
+        f.values
+    );
+}
+
+/// Two parameters the model only ever uses as a product (the rear force is
+/// rear_scale · μ_r · …): the data carry no information on either alone,
+/// said as such (an infinite standard error), not as a NaN.
+#[test]
+fn an_exactly_degenerate_pair_is_uninformed_not_nan() {
+    let (truth, _) = cars();
+    let times: Vec<f64> = (1..=150).map(|i| 0.02 * i as f64).collect();
+    let [r, a] = measure(&truth, &times, [0.0; 2], 1);
+    let problem = Problem {
+        model: &StepSteerModel,
+        span: (0.0, 3.0),
+        x0: [0.0; 2],
+        times,
+        channels: vec![
+            Channel {
+                name: "yaw_rate".into(),
+                output: &yaw_rate,
+                data: r,
+                weight: 1e3,
+            },
+            Channel {
+                name: "lateral_accel".into(),
+                output: &ay,
+                data: a,
+                weight: 1e2,
+            },
+        ],
+        free: ["car.rear_scale", "car.rear_tyre.mu"]
+            .iter()
+            .map(|n| Free {
+                name: n.to_string(),
+                bounds: Some((0.5, 2.0)),
+            })
+            .collect(),
+        method: Method::Dopri5,
+        options: opts(),
+    };
+    let mut start = truth;
+    start.car.rear_scale = 1.1;
+    let f = fit(&problem, &start).unwrap();
+    assert_eq!(f.uninformed, [0, 1]);
+    assert!(f.standard_errors.iter().all(|s| *s == f64::INFINITY));
+    assert!(f.values.iter().all(|v| v.is_finite()));
+}

@@ -307,6 +307,16 @@ pub fn identify(
         .collect();
     let times = &m.trace.times;
     let span = (times[0], times[times.len() - 1]);
+    // The manoeuvres' own integrator choice (Dopri5, or KenCarp4 for a car
+    // stiff over the run) and tolerances, sized to the largest steer.
+    let steer = m.trace.steer.iter().fold(0.0f64, |a, s| a.max(s.abs()));
+    let (method, options) = settings.integrator_for(
+        &crate::manoeuvre::StepSteer {
+            car: *car,
+            steer: if steer > 0.0 { steer } else { 1e-3 },
+        },
+        span.1 - span.0,
+    )?;
     let problem = Problem {
         model: &model,
         span,
@@ -314,14 +324,8 @@ pub fn identify(
         times: times.clone(),
         channels,
         free: free.to_vec(),
-        method: Method::Dopri5,
-        options: Options {
-            rtol: settings.rtol,
-            atol: settings.atol,
-            max_steps: settings.max_steps,
-            max_step: crate::manoeuvre::STABLE_STEP / crate::linear::fastest_rate(car),
-            ..Options::default()
-        },
+        method,
+        options,
     };
     let fitted = fit(&problem, car).map_err(|e| Error::Argument(format!("the fit: {e}")))?;
     fitted.params.validate().map_err(|e| {

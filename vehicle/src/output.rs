@@ -53,6 +53,18 @@ impl Staging {
             path: path.to_path_buf(),
             reason: "not a file name".into(),
         })?;
+        // A device, a FIFO or a directory at the name is not a file to
+        // replace (renaming over /dev/full would turn the device into a
+        // file); a planted link is replaced, never followed.
+        if let Ok(meta) = std::fs::symlink_metadata(path)
+            && !(meta.file_type().is_file() || meta.file_type().is_symlink())
+        {
+            return Err(Error::Io {
+                path: path.to_path_buf(),
+                reason: "not a regular file (a device, a FIFO or a directory): nothing was written"
+                    .into(),
+            });
+        }
         let dir = path.parent().unwrap_or(Path::new(""));
         static COUNTER: AtomicU64 = AtomicU64::new(0);
         let (tmp, mut file) = loop {

@@ -1222,6 +1222,7 @@ fn pairs<T>(
     flag: &str,
     value: impl Fn(&str) -> Option<T>,
 ) -> Result<Vec<(String, T)>, Error> {
+    let mut seen = std::collections::HashSet::<String>::new();
     items
         .iter()
         .map(|item| {
@@ -1230,6 +1231,12 @@ fn pairs<T>(
             })?;
             let v = value(v.trim())
                 .ok_or_else(|| Error::Argument(format!("--{flag}: `{item}` has no valid value")))?;
+            if !seen.insert(name.trim().to_string()) {
+                return Err(Error::Argument(format!(
+                    "--{flag} names `{}` twice",
+                    name.trim()
+                )));
+            }
             Ok((name.trim().to_string(), v))
         })
         .collect()
@@ -1258,7 +1265,8 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
         }
     }
     let mut free = Vec::new();
-    for p in &a.params {
+    for p in a.params.iter().map(|p| p.trim().to_string()) {
+        let p = &p;
         if !names.contains(p) {
             return Err(Error::Argument(format!(
                 "no parameter `{p}`; the names are {}",
@@ -1276,13 +1284,14 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
     let s = a.common.settings();
     let f = identify(&car, &m, &free, &weights, &s)?;
     let fitted_outputs = predicted(&f.params, &m, &s)?;
+    // The vehicle file first: if it cannot be written, nothing is.
     let mut files = Vec::new();
-    if let Some(dir) = &a.plot {
-        files = plots::write_fit(&m, &fitted_outputs, dir)?;
-    }
     if let Some(out) = &a.out {
         f.params.save(out)?;
         files.push(out.clone());
+    }
+    if let Some(dir) = &a.plot {
+        files.extend(plots::write_fit(&m, &fitted_outputs, dir)?);
     }
     let start = |n: &str| adrift::get(&car, n).unwrap_or(f64::NAN);
     if a.common.json {
@@ -1290,12 +1299,14 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
             .map(|(k, p)| {
                 serde_json::json!({
                     "name": p.name, "start": start(&p.name), "fitted": f.values[k],
-                    "standard_error": f.standard_errors[k], "bounds": p.bounds,
+                    "standard_error": f.standard_errors[k].is_finite().then_some(f.standard_errors[k]),
+                    "identifiable": !f.uninformed.contains(&k),
+                    "at_bound": f.at_bound.contains(&k), "bounds": p.bounds,
                 })
             })
             .collect();
-        let rms: serde_json::Map<String, serde_json::Value> = (m.channels.iter().zip(&f.rms))
-            .map(|((c, _), r)| (c.clone(), serde_json::json!(r)))
+        let rms: Vec<_> = (m.channels.iter().zip(&f.rms))
+            .map(|((c, _), r)| serde_json::json!({"channel": c, "rms": r}))
             .collect();
         return print_json(&serde_json::json!({
             "vehicle": name,
@@ -1323,12 +1334,21 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
         f.termination
     );
     for (k, p) in free.iter().enumerate() {
+        let se = if f.uninformed.contains(&k) {
+            "± ∞ (the data carry no information on it alone)".to_string()
+        } else {
+            format!("± {}", num(f.standard_errors[k]))
+        };
+        let bound = if f.at_bound.contains(&k) {
+            " — at its bound (the error assumes it free)"
+        } else {
+            ""
+        };
         say!(
-            "  {}: {} -> {} ± {}",
+            "  {}: {} -> {} {se}{bound}",
             p.name,
             num(start(&p.name)),
-            num(f.values[k]),
-            num(f.standard_errors[k])
+            num(f.values[k])
         );
     }
     for ((c, _), r) in m.channels.iter().zip(&f.rms) {
