@@ -869,6 +869,12 @@ fn fit_a_measured_manoeuvre() {
         );
         assert!((got - want).abs() <= 2.0 * se, "{p}");
     }
+    assert_eq!(
+        v["warnings"].as_array().unwrap().len(),
+        0,
+        "{}",
+        v["warnings"]
+    );
     let fitted = adrift_vehicle::single_track::Vehicle::load(&out).unwrap();
     assert!((fitted.rear_tyre.b - 12.0).abs() < 0.5);
     for c in ["yaw_rate", "lateral_accel"] {
@@ -882,6 +888,43 @@ fn fit_a_measured_manoeuvre() {
         "rear_tyre.b",
     ]);
     assert!(stdout(&o).contains("rear_tyre.b: 12"), "{}", stdout(&o));
+    // Weights that claim less noise than there is, and a measurement cut
+    // to start mid-manoeuvre: fitted, and warned about.
+    let o = handling(&[
+        "fit",
+        "--data",
+        data.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b",
+        "--weights",
+        "yaw_rate=1e5,lateral_accel=1e4",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(
+        v["warnings"][0]
+            .as_str()
+            .unwrap()
+            .contains("does not describe these data"),
+        "{v}"
+    );
+    let cut: String = std::iter::once("time,steer,yaw_rate,lateral_accel\n".to_string())
+        .chain(csv.lines().skip(41).map(|l| format!("{l}\n")))
+        .collect();
+    let late = dir.join("late.csv");
+    std::fs::write(&late, cut).unwrap();
+    let o = handling(&[
+        "fit",
+        "--data",
+        late.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b",
+    ]);
+    assert!(
+        stdout(&o).contains("starts going straight"),
+        "{}",
+        stdout(&o)
+    );
     // Bad measurements and arguments: exit 2, one line, saying what.
     let bad = [
         ("time,yaw_rate\n0,0\n1,1\n2,2\n", "steer"),

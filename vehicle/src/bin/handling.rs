@@ -1294,6 +1294,32 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
         files.extend(plots::write_fit(&m, &fitted_outputs, dir)?);
     }
     let start = |n: &str| adrift::get(&car, n).unwrap_or(f64::NAN);
+    // What the numbers cannot say for themselves: residuals far above the
+    // noise the weights claim (the model does not describe the data), and
+    // data that do not start where the model does (going straight).
+    let mut warnings = Vec::new();
+    for (c, (name, data)) in m.channels.iter().enumerate() {
+        let rms = f.rms[c];
+        if let Some((_, w)) = weights.iter().find(|(n, _)| n == name)
+            && rms > 3.0 / w
+        {
+            warnings.push(format!(
+                "the {name} residuals are {}× the σ = {} its weight gives: the model does not \
+                 describe these data, or the noise is larger than that",
+                num(rms * w),
+                num(1.0 / w)
+            ));
+        }
+        let first = (data[0] - fitted_outputs[c][0]).abs();
+        if first > 5.0 * rms && first > 0.0 {
+            warnings.push(format!(
+                "the measurement's first {name} ({}) is not the model's at the first sample ({}): \
+                 the fit assumes the car starts going straight there",
+                num(data[0]),
+                num(fitted_outputs[c][0])
+            ));
+        }
+    }
     if a.common.json {
         let params: Vec<_> = (free.iter().enumerate())
             .map(|(k, p)| {
@@ -1316,6 +1342,7 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
                 "a": free[*i].name, "b": free[*j].name, "correlation": rho,
             })).collect::<Vec<_>>(),
             "rms": rms,
+            "warnings": warnings,
             "cost": f.cost,
             "evaluations": f.evaluations,
             "termination": f.termination,
@@ -1353,6 +1380,9 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
     }
     for ((c, _), r) in m.channels.iter().zip(&f.rms) {
         say!("  residual RMS {c}: {}", num(*r));
+    }
+    for w in &warnings {
+        say!("  warning: {w}");
     }
     for (i, j, rho) in &f.unidentifiable {
         say!(
