@@ -45,6 +45,10 @@ pub enum Error {
     /// rise time, break times out of order, a non-finite value).
     #[error("invalid input signal: {0}")]
     InvalidInput(String),
+    /// A bad argument to a name lookup or a fit (an unknown parameter
+    /// name, a start outside its bounds, data that cannot be fitted).
+    #[error("{0}")]
+    InvalidArgument(String),
     /// The time span is empty, reversed or not finite.
     #[error(
         "invalid time span [{}, {}]: it must be finite with t1 > t0",

@@ -168,7 +168,7 @@ impl<M: RhsJvp<N>, const N: usize> Lsq<'_, '_, M, N> {
             }
         }
         if !(r.iter().chain(j.iter()).all(|v| v.is_finite())) {
-            return Err(crate::Error::InvalidInput(
+            return Err(crate::Error::InvalidArgument(
                 "a residual or its derivative is not finite at these parameters".into(),
             ));
         }
@@ -260,7 +260,7 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
     problem: &Problem<'_, M, N>,
     start: &M::P,
 ) -> Result<Fitted<M::P>, crate::Error> {
-    let bad = |m: String| Err(crate::Error::InvalidInput(m));
+    let bad = |m: String| Err(crate::Error::InvalidArgument(m));
     if problem.free.is_empty() {
         return bad("no parameter to fit".into());
     }
@@ -299,25 +299,33 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
             "{m} residuals cannot fit {n} parameters (standard errors need more data than parameters)"
         ));
     }
+    for (k, f) in problem.free.iter().enumerate() {
+        if problem.free[..k].iter().any(|g| g.name == f.name) {
+            return bad(format!("`{}` is a free parameter twice", f.name));
+        }
+    }
     let mut z0 = DVector::zeros(n);
     for (k, f) in problem.free.iter().enumerate() {
         let v = crate::get(start, &f.name).ok_or_else(|| {
             crate::unit::<M::P>(&f.name)
                 .err()
-                .unwrap_or(crate::Error::InvalidInput(f.name.clone()))
+                .unwrap_or(crate::Error::InvalidArgument(f.name.clone()))
         })?;
         if let Some((lo, hi)) = f.bounds
             && !(lo.is_finite() && hi.is_finite() && lo < hi && v >= lo && v <= hi)
         {
             return bad(format!(
-                "`{}` starts at {v}, outside its bounds [{lo}, {hi}] (or the bounds are not an interval)",
-                f.name
+                "`{}` starts at {}, outside its bounds [{}, {}] (or the bounds are not an interval)",
+                f.name,
+                crate::num(v),
+                crate::num(lo),
+                crate::num(hi)
             ));
         }
         // On a bound the transformation has no finite `z`: the start is
         // moved just inside.
         let v = match f.bounds {
-            Some((lo, hi)) => v.clamp(lo + 1e-4 * (hi - lo), hi - 1e-4 * (hi - lo)),
+            Some((lo, hi)) => v.clamp(lo + 1e-6 * (hi - lo), hi - 1e-6 * (hi - lo)),
             None => v,
         };
         z0[k] = inverse(v, f.bounds);
@@ -346,7 +354,7 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
         return Err(e);
     }
     if !report.termination.was_successful() {
-        return Err(crate::Error::InvalidInput(format!(
+        return Err(crate::Error::InvalidArgument(format!(
             "the fit did not converge: {:?}",
             report.termination
         )));

@@ -125,7 +125,7 @@ pub fn get<T: Tangent>(x: &T, name: &str) -> Option<f64> {
 }
 
 /// Sets the scalar of `x` named `name` to `value` exactly, keeping every
-/// other scalar and the passive fields; an [`Error::InvalidInput`](crate::Error::InvalidInput) naming
+/// other scalar and the passive fields; an [`Error::InvalidArgument`](crate::Error::InvalidArgument) naming
 /// the valid names for a name `T` does not have.
 pub fn set<T: Tangent>(x: &mut T, name: &str, value: f64) -> Result<(), crate::Error> {
     let i = index::<T>(name)?;
@@ -153,7 +153,7 @@ fn index<T: Tangent>(name: &str) -> Result<usize, crate::Error> {
         } else {
             String::new()
         };
-        crate::Error::InvalidInput(format!(
+        crate::Error::InvalidArgument(format!(
             "no parameter named `{name}`; the names are {}{more}",
             shown.join(", ")
         ))

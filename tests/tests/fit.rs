@@ -62,18 +62,17 @@ fn measure(truth: &StepSteer, times: &[f64], sigma: [f64; 2], seed: u64) -> [Vec
     [r, a]
 }
 
-/// Fits `free` from `start` to the true car's data with `noise`, weighting
-/// each channel by `1/sigma`.
-fn run_fit(
+/// The fit of `free` (each with its bounds) to the true car's data with
+/// `noise`, each channel weighted by `1/sigma`.
+fn problem(
     truth: &StepSteer,
-    start: &StepSteer,
-    free: &[&str],
+    free: &[(&str, (f64, f64))],
     (noise, sigma): ([f64; 2], [f64; 2]),
     seed: u64,
-) -> Fitted<StepSteer> {
+) -> Problem<'static, StepSteerModel, 2> {
     let times: Vec<f64> = (1..=150).map(|i| 0.02 * i as f64).collect();
     let [r, a] = measure(truth, &times, noise, seed);
-    let problem = Problem {
+    Problem {
         model: &StepSteerModel,
         span: (0.0, 3.0),
         x0: [0.0; 2],
@@ -92,17 +91,27 @@ fn run_fit(
                 weight: 1.0 / sigma[1],
             },
         ],
-        free: free
-            .iter()
-            .map(|n| Free {
+        free: (free.iter())
+            .map(|(n, b)| Free {
                 name: n.to_string(),
-                bounds: Some((1e-3, 1e5)),
+                bounds: Some(*b),
             })
             .collect(),
         method: Method::Dopri5,
         options: opts(),
-    };
-    fit(&problem, start).unwrap()
+    }
+}
+
+/// Fits `free` from `start` (bounds 1e-3 to 1e5).
+fn run_fit(
+    truth: &StepSteer,
+    start: &StepSteer,
+    free: &[&str],
+    noise_sigma: ([f64; 2], [f64; 2]),
+    seed: u64,
+) -> Fitted<StepSteer> {
+    let free: Vec<(&str, (f64, f64))> = free.iter().map(|n| (*n, (1e-3, 1e5))).collect();
+    fit(&problem(truth, &free, noise_sigma, seed), start).unwrap()
 }
 
 fn cars() -> (StepSteer, StepSteer) {
@@ -195,46 +204,27 @@ fn a_pair_the_data_cannot_tell_apart_is_flagged() {
     assert!(rho < -0.95, "{rho}");
 }
 
-/// A start on a bound leaves it (the transformation's slope is 0 there,
-/// so it starts just inside); a fit that ends on a bound says so.
+/// A start on a bound leaves it (it starts just inside the logistic's
+/// range); a fit that ends on a bound says so.
 #[test]
 fn a_start_on_a_bound_moves_and_an_end_on_one_is_named() {
     let (truth, _) = cars();
     let mut start = truth;
     start.car.rear_tyre.b = 10.0;
-    let times: Vec<f64> = (1..=150).map(|i| 0.02 * i as f64).collect();
-    let [r, a] = measure(&truth, &times, [0.0; 2], 1);
-    let problem = |lo: f64, hi: f64| Problem {
-        model: &StepSteerModel,
-        span: (0.0, 3.0),
-        x0: [0.0; 2],
-        times: times.clone(),
-        channels: vec![
-            Channel {
-                name: "yaw_rate".into(),
-                output: &yaw_rate,
-                data: r.clone(),
-                weight: 1e3,
-            },
-            Channel {
-                name: "lateral_accel".into(),
-                output: &ay,
-                data: a.clone(),
-                weight: 1e2,
-            },
-        ],
-        free: vec![Free {
-            name: "car.rear_tyre.b".into(),
-            bounds: Some((lo, hi)),
-        }],
-        method: Method::Dopri5,
-        options: opts(),
-    };
-    let f = fit(&problem(10.0, 20.0), &start).unwrap();
+    let weights = ([0.0; 2], [1e-3, 1e-2]);
+    let f = fit(
+        &problem(&truth, &[("car.rear_tyre.b", (10.0, 20.0))], weights, 1),
+        &start,
+    )
+    .unwrap();
     assert!((f.values[0] - 12.0).abs() < 1e-8, "{}", f.values[0]);
     assert!(f.at_bound.is_empty());
     // The truth outside the bounds: the fit stops on the nearer one and says so.
-    let f = fit(&problem(4.0, 11.0), &start).unwrap();
+    let f = fit(
+        &problem(&truth, &[("car.rear_tyre.b", (4.0, 11.0))], weights, 1),
+        &start,
+    )
+    .unwrap();
     assert!(
         (f.values[0] - 11.0).abs() < 1e-5 && f.at_bound == [0],
         "{:?}",
@@ -248,41 +238,23 @@ fn a_start_on_a_bound_moves_and_an_end_on_one_is_named() {
 #[test]
 fn an_exactly_degenerate_pair_is_uninformed_not_nan() {
     let (truth, _) = cars();
-    let times: Vec<f64> = (1..=150).map(|i| 0.02 * i as f64).collect();
-    let [r, a] = measure(&truth, &times, [0.0; 2], 1);
-    let problem = Problem {
-        model: &StepSteerModel,
-        span: (0.0, 3.0),
-        x0: [0.0; 2],
-        times,
-        channels: vec![
-            Channel {
-                name: "yaw_rate".into(),
-                output: &yaw_rate,
-                data: r,
-                weight: 1e3,
-            },
-            Channel {
-                name: "lateral_accel".into(),
-                output: &ay,
-                data: a,
-                weight: 1e2,
-            },
-        ],
-        free: ["car.rear_scale", "car.rear_tyre.mu"]
-            .iter()
-            .map(|n| Free {
-                name: n.to_string(),
-                bounds: Some((0.5, 2.0)),
-            })
-            .collect(),
-        method: Method::Dopri5,
-        options: opts(),
-    };
+    let free = [
+        ("car.rear_scale", (0.5, 2.0)),
+        ("car.rear_tyre.mu", (0.5, 2.0)),
+    ];
     let mut start = truth;
     start.car.rear_scale = 1.1;
-    let f = fit(&problem, &start).unwrap();
+    let f = fit(&problem(&truth, &free, ([0.0; 2], [1e-3, 1e-2]), 1), &start).unwrap();
     assert_eq!(f.uninformed, [0, 1]);
     assert!(f.standard_errors.iter().all(|s| *s == f64::INFINITY));
     assert!(f.values.iter().all(|v| v.is_finite()));
+}
+
+/// A parameter named twice is refused by name.
+#[test]
+fn a_parameter_named_twice_is_refused() {
+    let (truth, _) = cars();
+    let free = [("car.mass", (1.0, 1e4)), ("car.mass", (1.0, 1e4))];
+    let err = fit(&problem(&truth, &free, ([0.0; 2], [1e-3, 1e-2]), 1), &truth).unwrap_err();
+    assert!(err.to_string().contains("twice"), "{err}");
 }

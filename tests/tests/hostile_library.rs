@@ -791,7 +791,98 @@ fn extreme_valid_cars() {
 }
 
 /// The cases, by name.
+/// The standard tests, the four-wheel car and the fit, given numbers no
+/// caller means: a value or a one-line typed error, never a panic, a hang
+/// or a NaN.
+fn standard_tests_and_fits() {
+    use adrift_vehicle::circular::{
+        FourWheel, at_lateral_accel, at_radius, characteristic_speed, circle,
+    };
+    use adrift_vehicle::double_track::DoubleTrack;
+    use adrift_vehicle::transfer::{Linearised, LinearisedModel};
+    let car = Vehicle::sedan();
+    let dt = DoubleTrack::with_roll(&car);
+    let s = Settings::default();
+    let point = |p: &adrift_vehicle::circular::CircularPoint| vec![p.steer, p.understeer_gradient];
+    for v in BAD {
+        ok_or_typed(at_lateral_accel(&car, v), point, "circle a_y");
+        ok_or_typed(at_radius(&car, v, 4.0), point, "circle radius");
+        ok_or_typed(at_radius(&car, 50.0, v), point, "circle radius a_y");
+        ok_or_typed(
+            characteristic_speed(&car, v),
+            |c| vec![c.speed],
+            "characteristic",
+        );
+        ok_or_typed(
+            circle::<FourWheel, 4>(&dt, v, None),
+            |p| vec![p.steer],
+            "four-wheel circle",
+        );
+        let lin = Linearised::of(&car).unwrap();
+        ok_or_typed(lin.at(v), |p| vec![p.yaw_rate.gain], "frequency");
+        ok_or_typed(
+            adrift_vehicle::four_wheel::step_steer(&dt, v, 1.0, &s),
+            |r| r.final_state.to_vec(),
+            "four-wheel step steer",
+        );
+        ok_or_typed(
+            adrift_vehicle::four_wheel::step_steer(&dt, 0.02, v, &s),
+            |r| r.final_state.to_vec(),
+            "four-wheel step-steer t_end",
+        );
+        ok_or_typed(
+            adrift_vehicle::sine_dwell::run_four(&dt, v, &s),
+            |r| r.margins.to_vec(),
+            "four-wheel dwell run",
+        );
+        let mut odd = car;
+        odd.speed = v;
+        ok_or_typed(
+            Linearised::of(&odd).map(|_| ()),
+            |_| vec![],
+            "linearise a bad car",
+        );
+        let mut odd = dt;
+        odd.roll_stiffness_f = v;
+        ok_or_typed(
+            LinearisedModel::<FourWheel, 4>::of(&odd).and_then(|l| l.summary()),
+            |s| vec![s.peak_ratio],
+            "four-wheel summary",
+        );
+        // A measurement with the bad number in each place.
+        use adrift_vehicle::identify::{Measurement, Parameter, identify};
+        for row in [format!("{v},0,0"), format!("1,{v},0"), format!("1,0,{v}")] {
+            let text = format!("time,steer,yaw_rate\n0,0,0\n{row}\n2,0.01,0.01\n3,0.01,0.02\n");
+            ok_or_typed(
+                Measurement::parse(&text, "m.csv"),
+                |_| vec![],
+                "measurement",
+            );
+        }
+        let m = adrift_vehicle::identify::synthetic(&car, 0.02, 2.0, 30).unwrap();
+        let free = [Parameter {
+            name: "rear_tyre.b".into(),
+            bounds: Some((v, 20.0)),
+        }];
+        ok_or_typed(
+            identify(&car, &m, &free, &[], &s),
+            |f| f.values.clone(),
+            "fit bounds",
+        );
+        let free = [Parameter {
+            name: "rear_tyre.b".into(),
+            bounds: None,
+        }];
+        ok_or_typed(
+            identify(&car, &m, &free, &[("yaw_rate".into(), v)], &s),
+            |f| f.values.clone(),
+            "fit weight",
+        );
+    }
+}
+
 const CASES: &[(&str, fn())] = &[
+    ("standard_tests_and_fits", standard_tests_and_fits),
     ("options_that_cannot_be_meant", options_that_cannot_be_meant),
     ("atol_zero_from_rest", atol_zero_from_rest),
     ("spans_states_and_outputs", spans_states_and_outputs),

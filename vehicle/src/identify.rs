@@ -98,6 +98,48 @@ pub fn lateral_accel(x: [f64; 2], steer: f64, p: &Vehicle) -> f64 {
     f[0] + p.speed * x[1]
 }
 
+/// The sideslip angle `atan(v/U)`.
+#[differentiable]
+pub fn sideslip(x: [f64; 2], p: &Vehicle) -> f64 {
+    (x[0] / p.speed).atan()
+}
+
+/// The model's output named `name` (one of [`CHANNELS`]) at `(t, x, p)`
+/// with its gradient `(∂y/∂x, ∂y/∂p)`, the steer read from `trace`.
+fn channel(name: &str, trace: Trace) -> BoxedOutput {
+    match name {
+        "yaw_rate" => Box::new(|_t, x, _p| (x[1], [0.0, 1.0], Vehicle::zero())),
+        "lateral_velocity" => Box::new(|_t, x, _p| (x[0], [1.0, 0.0], Vehicle::zero())),
+        "sideslip" => Box::new(|_t, x, p| {
+            let (y, (gx, gp)) = sideslip_vjp(*x, p, 1.0);
+            (y, gx, gp)
+        }),
+        _ => Box::new(move |t, x, p| {
+            let (y, (gx, _, gp)) = lateral_accel_vjp(*x, trace.at(t).0, p, 1.0);
+            (y, gx, gp)
+        }),
+    }
+}
+
+/// The integrator a fit and its prediction use: the manoeuvres' own choice
+/// (Dopri5, or KenCarp4 for a car stiff over the run) and tolerances, sized
+/// to the measurement's largest steer.
+fn integrator(
+    car: &Vehicle,
+    m: &Measurement,
+    settings: &crate::manoeuvre::Settings,
+) -> Result<(Method, Options), Error> {
+    let times = &m.trace.times;
+    let steer = m.trace.steer.iter().fold(0.0f64, |a, s| a.max(s.abs()));
+    settings.integrator_for(
+        &crate::manoeuvre::StepSteer {
+            car: *car,
+            steer: if steer > 0.0 { steer } else { 1e-3 },
+        },
+        times[times.len() - 1] - times[0],
+    )
+}
+
 /// The channels a measurement may hold.
 pub const CHANNELS: [&str; 4] = ["yaw_rate", "lateral_accel", "lateral_velocity", "sideslip"];
 
@@ -271,24 +313,7 @@ pub fn identify(
         trace: m.trace.clone(),
     };
     let outputs: Vec<BoxedOutput> = (m.channels.iter())
-        .map(|(name, _)| -> BoxedOutput {
-            let trace = m.trace.clone();
-            match name.as_str() {
-                "yaw_rate" => Box::new(|_t, x, _p| (x[1], [0.0, 1.0], Vehicle::zero())),
-                "lateral_velocity" => Box::new(|_t, x, _p| (x[0], [1.0, 0.0], Vehicle::zero())),
-                "sideslip" => Box::new(|_t, x, p| {
-                    let (u, v) = (p.speed, x[0]);
-                    let w = u * u + v * v;
-                    let mut g = Vehicle::zero();
-                    g.speed = -v / w;
-                    ((v / u).atan(), [u / w, 0.0], g)
-                }),
-                _ => Box::new(move |t, x, p| {
-                    let (_, (gx, _, gp)) = lateral_accel_vjp(*x, trace.at(t).0, p, 1.0);
-                    (lateral_accel(*x, trace.at(t).0, p), gx, gp)
-                }),
-            }
-        })
+        .map(|(name, _)| channel(name, m.trace.clone()))
         .collect();
     let channels = (m.channels.iter().zip(&outputs))
         .map(|((name, data), output)| {
@@ -307,16 +332,7 @@ pub fn identify(
         .collect();
     let times = &m.trace.times;
     let span = (times[0], times[times.len() - 1]);
-    // The manoeuvres' own integrator choice (Dopri5, or KenCarp4 for a car
-    // stiff over the run) and tolerances, sized to the largest steer.
-    let steer = m.trace.steer.iter().fold(0.0f64, |a, s| a.max(s.abs()));
-    let (method, options) = settings.integrator_for(
-        &crate::manoeuvre::StepSteer {
-            car: *car,
-            steer: if steer > 0.0 { steer } else { 1e-3 },
-        },
-        span.1 - span.0,
-    )?;
+    let (method, options) = integrator(car, m, settings)?;
     let problem = Problem {
         model: &model,
         span,
@@ -393,32 +409,133 @@ pub fn predicted(
         trace: m.trace.clone(),
     };
     let times = &m.trace.times;
-    let opts = Options {
-        rtol: settings.rtol,
-        atol: settings.atol,
-        max_steps: settings.max_steps,
-        ..Options::default()
-    };
+    let (method, opts) = integrator(car, m, settings)?;
     let sol = adrift::ode::simulate(
         &model,
         (times[0], times[times.len() - 1]),
         [0.0; 2],
         car,
-        Method::Dopri5,
+        method,
         &opts,
         times,
     )
     .map_err(Error::solver("the fitted car"))?;
+    // The same outputs the fit compares (one definition of each channel).
     Ok((m.channels.iter())
         .map(|(name, _)| {
+            let y = channel(name, m.trace.clone());
             (sol.outputs.iter().zip(times))
-                .map(|(x, &t)| match name.as_str() {
-                    "yaw_rate" => x[1],
-                    "lateral_velocity" => x[0],
-                    "sideslip" => (x[0] / car.speed).atan(),
-                    _ => lateral_accel(*x, m.trace.at(t).0, car),
-                })
+                .map(|(x, &t)| y(t, x, car).0)
                 .collect()
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The hand-written right-hand side under a measured steer (its time
+    //! derivative is the trace's slope) and the channels' gradients:
+    //! central differences and the dot-product identity between forward
+    //! and reverse mode.
+    use super::*;
+
+    fn trace() -> Trace {
+        Trace {
+            times: vec![0.0, 0.3, 0.7, 1.5],
+            steer: vec![0.0, 0.02, -0.01, 0.015],
+        }
+    }
+
+    fn car() -> Vehicle {
+        Vehicle::sedan()
+    }
+
+    #[test]
+    fn measured_steer_derivatives_are_exact() {
+        let m = MeasuredSteer { trace: trace() };
+        let p = car();
+        let x = [0.3, 0.1];
+        let dp = Vehicle::read_flat(
+            &(0..Vehicle::DIM)
+                .map(|i| 0.1 + 0.05 * i as f64)
+                .collect::<Vec<_>>(),
+        );
+        let (dt, dx) = (0.7, [0.4, -0.9]);
+        let w = [1.3, -0.6];
+        for t in [0.1, 0.5, 1.0, 1.4] {
+            let (f, jv) = m.jvp_t(t, &x, &p, dt, &dx, &dp);
+            assert_eq!(f, m.eval(t, &x, &p));
+            // Central differences along (dt, dx, dp), inside one segment.
+            let h = 1e-6;
+            let at = |e: f64| {
+                let mut q = p;
+                let mut d = dp;
+                d.scale(e);
+                q.accumulate(&d);
+                m.eval(t + e * dt, &[x[0] + e * dx[0], x[1] + e * dx[1]], &q)
+            };
+            let (a, b) = (at(h), at(-h));
+            for i in 0..2 {
+                let fd = (a[i] - b[i]) / (2.0 * h);
+                assert!(
+                    (fd - jv[i]).abs() <= 1e-6 * (1.0 + jv[i].abs()),
+                    "{t}: {fd} vs {}",
+                    jv[i]
+                );
+            }
+            // ⟨J·v, w⟩ = ⟨v, Jᵀ·w⟩.
+            let (fy, pb) = m.pullback(t, &x, &p);
+            assert_eq!(fy, f);
+            let (bt, bx, bp) = pb(w);
+            let lhs = jv[0] * w[0] + jv[1] * w[1];
+            let rhs = bt * dt + bx[0] * dx[0] + bx[1] * dx[1] + bp.dot(&dp);
+            assert!(
+                (lhs - rhs).abs() <= 1e-12 * lhs.abs().max(1.0),
+                "{t}: {lhs} vs {rhs}"
+            );
+        }
+    }
+
+    #[test]
+    fn channel_gradients_match_central_differences() {
+        let p = Vehicle {
+            speed: 20.0,
+            ..car()
+        };
+        let x = [-0.4, 0.2];
+        for name in CHANNELS {
+            let y = channel(name, trace());
+            let (v, gx, gp) = y(0.5, &x, &p);
+            let h = 1e-6;
+            for i in 0..2 {
+                let mut a = x;
+                let mut b = x;
+                a[i] += h;
+                b[i] -= h;
+                let fd = (y(0.5, &a, &p).0 - y(0.5, &b, &p).0) / (2.0 * h);
+                assert!(
+                    (fd - gx[i]).abs() <= 1e-6 * (1.0 + gx[i].abs()),
+                    "{name} x{i}: {fd} vs {}",
+                    gx[i]
+                );
+            }
+            let flat = adrift::flatten(&p);
+            let g = adrift::flatten(&gp);
+            for j in 0..flat.len() {
+                let e = 1e-6 * flat[j].abs().max(1e-3);
+                let at = |s: f64| {
+                    let mut q = flat.clone();
+                    q[j] += s;
+                    y(0.5, &x, &Vehicle::read_flat(&q)).0
+                };
+                let fd = (at(e) - at(-e)) / (2.0 * e);
+                assert!(
+                    (fd - g[j]).abs() <= 1e-6 * (1.0 + g[j].abs()),
+                    "{name} p{j}: {fd} vs {}",
+                    g[j]
+                );
+            }
+            assert!(v.is_finite());
+        }
+    }
 }
