@@ -358,6 +358,17 @@ fn series_of<C: Tangent>(
     per_k: &C,
     no_speed: impl Fn(&mut C),
 ) -> Result<Series<C>, Error> {
+    // An oversteerer past its critical speed at 80 km/h holds 0.3 g with
+    // the wheel turned the other way (or not at all): the test's runs,
+    // multiples of A to the left, are not defined for it.
+    if !(a.is_finite() && a > 0.0) {
+        return Err(Error::Argument(format!(
+            "the car holds 0.3 g to the left at 80 km/h with a steering-wheel angle of {} deg: \
+             past its critical speed (an oversteering balance), it has no positive A for the \
+             sine-with-dwell series",
+            num(a.to_degrees())
+        )));
+    }
     let cap = 300f64.to_radians();
     let last = if 6.5 * a > cap {
         cap
@@ -365,7 +376,7 @@ fn series_of<C: Tangent>(
         (6.5 * a).max(270f64.to_radians())
     };
     let needed = ((last / a - 1.5) / 0.5).ceil() + 1.0;
-    if needed.is_nan() || needed > 100.0 {
+    if !(needed >= 1.0 && needed <= 100.0) {
         return Err(Error::Argument(format!(
             "the series would need {} runs (A = {} deg at ratio {}): at most 100 — a car that \
              needs so little steer for 0.3 g, or so large a steering ratio, is outside the test",

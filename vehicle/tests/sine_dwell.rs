@@ -112,6 +112,24 @@ fn bad_arguments_are_refused() {
 }
 
 /// The displacement limit is 1.83 m up to 3 500 kg and 1.52 m above.
+/// An oversteerer past its critical speed at 80 km/h holds 0.3 g with the
+/// wheel turned right: A < 0. The series once planned runs at 1.5A, 2A, …
+/// up to +270° — forever, until the memory ran out.
+#[test]
+fn a_car_past_its_critical_speed_has_no_series() {
+    let car = Vehicle {
+        rear_scale: 0.5,
+        front_tyre: adrift_vehicle::tyre::Tyre {
+            b: 11.6,
+            ..Vehicle::sedan().front_tyre
+        },
+        lf: 1.08,
+        ..Vehicle::sedan()
+    };
+    let m = series(&car, 16.0, &settings()).unwrap_err().to_string();
+    assert!(m.contains("past its critical speed"), "{m}");
+}
+
 #[test]
 fn a_heavy_car_is_held_to_the_heavy_displacement_limit() {
     let car = Vehicle::sedan();
