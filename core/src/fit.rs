@@ -9,16 +9,17 @@
 //! The derivatives are those of the discrete solution — what the solver
 //! computed — so the Jacobian is exact, not a finite difference.
 //!
-//! Bounds are a transformation: a parameter in `[lo, hi]` is
-//! `lo + (hi − lo)/(1 + e^{−z})` of an unbounded `z` (a bound is approached,
-//! never crossed; a fit that ends within 1e-4 of the range from one says
-//! so). At the solution, with `r` the weighted residuals, `J` their
+//! Bounds are a change of variable (as in [`crate::optimise`]: a parameter in
+//! `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a bound
+//! is reached, never crossed, and a start on one is moved 1e-6 of the range
+//! inside; a fit that ends within 1e-4 of the range from one says so). At the solution, with `r` the weighted residuals, `J` their
 //! Jacobian in the parameters themselves, `m` residuals and `n` parameters,
 //! the standard errors are the square roots of the diagonal of
 //! `s² (JᵀJ)⁻¹`, `s² = rᵀr/(m − n)`, and a pair whose correlation passes
 //! 0.95 in magnitude is not identifiable from these data.
 
 use crate::Tangent;
+use crate::bounds::{inverse, on_bound, transform};
 use crate::ode::{Method, Options, RhsJvp, simulate_jvp};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
@@ -86,27 +87,6 @@ pub struct Fitted<P> {
     pub evaluations: usize,
     /// Why Levenberg–Marquardt stopped.
     pub termination: String,
-}
-
-/// `θ(z)` and `dθ/dz` for a bounded or free parameter.
-fn transform(z: f64, bounds: Option<(f64, f64)>) -> (f64, f64) {
-    match bounds {
-        None => (z, 1.0),
-        Some((lo, hi)) => (
-            lo + (hi - lo) * (1.0 + z.sin()) / 2.0,
-            (hi - lo) * z.cos() / 2.0,
-        ),
-    }
-}
-
-/// The `z` of a value inside its bounds.
-fn inverse(theta: f64, bounds: Option<(f64, f64)>) -> f64 {
-    match bounds {
-        None => theta,
-        Some((lo, hi)) => (2.0 * (theta - lo) / (hi - lo) - 1.0)
-            .clamp(-1.0, 1.0)
-            .asin(),
-    }
 }
 
 /// The weighted residuals and their Jacobian in the parameters `θ`.
@@ -322,12 +302,8 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
                 crate::num(hi)
             ));
         }
-        // On a bound the transformation has no finite `z`: the start is
-        // moved just inside.
-        let v = match f.bounds {
-            Some((lo, hi)) => v.clamp(lo + 1e-6 * (hi - lo), hi - 1e-6 * (hi - lo)),
-            None => v,
-        };
+        // On a bound the change of variable is stationary: `inverse`
+        // moves the start just inside.
         z0[k] = inverse(v, f.bounds);
     }
     let mut lsq = Lsq {
@@ -410,12 +386,7 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
         }
     }
     let at_bound: Vec<usize> = (problem.free.iter().enumerate())
-        .filter(|(k, f)| {
-            f.bounds.is_some_and(|(lo, hi)| {
-                let v = theta[*k];
-                v - lo <= 1e-4 * (hi - lo) || hi - v <= 1e-4 * (hi - lo)
-            })
-        })
+        .filter(|(k, f)| on_bound(theta[*k], f.bounds, 1e-4))
         .map(|(k, _)| k)
         .collect();
     let rms = (problem.channels.iter().enumerate())

@@ -38,12 +38,14 @@
 
 extern crate self as adrift;
 
+mod bounds;
 pub mod check;
 mod error;
 pub mod fit;
 #[doc = include_str!("../guide.md")]
 pub mod guide {}
 pub mod ode;
+pub mod optimise;
 mod tangent;
 
 pub use error::{Error, num};

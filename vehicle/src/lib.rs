@@ -49,7 +49,9 @@ pub mod identify;
 pub mod json;
 pub mod linear;
 pub mod manoeuvre;
+pub mod metric;
 pub mod mf61;
+pub mod optimise;
 pub mod output;
 #[cfg(feature = "plots")]
 pub mod plots;

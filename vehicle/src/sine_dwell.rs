@@ -376,7 +376,7 @@ fn series_of<C: Tangent>(
         (6.5 * a).max(270f64.to_radians())
     };
     let needed = ((last / a - 1.5) / 0.5).ceil() + 1.0;
-    if !(needed >= 1.0 && needed <= 100.0) {
+    if !(1.0..=100.0).contains(&needed) {
         return Err(Error::Argument(format!(
             "the series would need {} runs (A = {} deg at ratio {}): at most 100 — a car that \
              needs so little steer for 0.3 g, or so large a steering ratio, is outside the test",

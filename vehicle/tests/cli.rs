@@ -981,3 +981,119 @@ fn fit_a_measured_manoeuvre() {
         assert!(err.contains(needle), "`{needle}` not in {err}");
     }
 }
+
+/// `handling optimise --minimise/--maximise`: the constrained design, its
+/// JSON, the optimised vehicle file, and its refusals.
+#[test]
+fn optimise_a_constrained_design() {
+    let dir = scratch("optimise");
+    let out = dir.join("quick.toml");
+    let o = handling(&[
+        "optimise",
+        "--minimise",
+        "response_time",
+        "--params",
+        "front_tyre.b,rear_tyre.b,yaw_inertia",
+        "--bounds",
+        "yaw_inertia=2000:2500",
+        "--constraint",
+        "k_us>=0.003,overshoot<=0.05",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["objective"], "response_time");
+    assert!(j["optimum"].as_f64().unwrap() < j["start"].as_f64().unwrap());
+    let cons = j["constraints"].as_array().unwrap();
+    assert!(cons.iter().all(|c| c["active"] == true), "{cons:?}");
+    let vars = j["variables"].as_array().unwrap();
+    assert_eq!(vars[1]["name"], "rear_tyre.b");
+    assert_eq!(vars[1]["at_bound"], true);
+    assert_eq!(vars[1]["bounds"][1], 24.0); // the default: twice the start
+    assert!(j["gradient_norm"].as_f64().unwrap() <= 1e-6);
+    // The written car is the optimum, and reads back.
+    let car = adrift_vehicle::single_track::Vehicle::load(&out).unwrap();
+    assert_eq!(car.front_tyre.b, vars[0]["optimum"].as_f64().unwrap());
+    // Text names the active constraints and the iterations.
+    let o = handling(&[
+        "optimise",
+        "--maximise",
+        "linear_gain",
+        "--params",
+        "rear_scale",
+        "--constraint",
+        "k_us>=0.002",
+    ]);
+    let text = stdout(&o);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(text.contains("k_us >= 0.002") && text.contains("active: d linear_gain/d limit"));
+    assert!(text.contains("outer iterations") && text.contains("projected gradient norm"));
+    for (args, needle) in [
+        (vec!["--minimise", "k_us"], "--params"),
+        (
+            vec!["--minimise", "k_us", "--maximise", "gain", "--params", "lf"],
+            "cannot be used",
+        ),
+        (
+            vec!["--minimise", "grip", "--params", "lf"],
+            "no metric `grip`",
+        ),
+        (
+            vec![
+                "--minimise",
+                "k_us",
+                "--params",
+                "lf",
+                "--constraint",
+                "k_us=1",
+            ],
+            ">=",
+        ),
+        (
+            vec![
+                "--minimise",
+                "k_us",
+                "--params",
+                "lf",
+                "--constraint",
+                "k_us>=inf",
+            ],
+            "finite",
+        ),
+        (vec!["--minimise", "k_us", "--params", "lf,lf"], "twice"),
+        (
+            vec!["--minimise", "k_us", "--params", "lf", "--bounds", "lf=2:1"],
+            "no valid value",
+        ),
+        (
+            vec![
+                "--minimise",
+                "k_us",
+                "--params",
+                "lf",
+                "--bounds",
+                "lf=1.3:2",
+            ],
+            "outside its bounds",
+        ),
+        (
+            vec!["--minimise", "k_us", "--params", "lf", "--tolerance", "0"],
+            "tolerance",
+        ),
+        (
+            vec!["--target-gain", "4", "--params", "lf"],
+            "cannot be used",
+        ),
+    ] {
+        let mut a = vec!["optimise"];
+        a.extend(args);
+        let o = handling(&a);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{a:?}: {err}");
+        assert!(err.contains(needle), "{a:?}: `{needle}` not in {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -74,7 +74,10 @@ enum Command {
     Sweep(SweepArgs),
     /// The sensitivity map of the yaw-rate gain, ranked by elasticity.
     Sensitivity(GainArgs),
-    /// The rear scale that gives a target yaw-rate gain (Newton on the adjoint gradient).
+    /// Optimise a design: minimise or maximise a metric over chosen
+    /// parameters with bounds and constraints on other metrics (augmented
+    /// Lagrangian around L-BFGS, exact gradients); or, with --target-gain,
+    /// the rear scale that gives a target yaw-rate gain.
     Optimise(OptimiseArgs),
     /// The critical speed of an oversteering car and the divergence above it.
     CriticalSpeed(CriticalArgs),
@@ -326,12 +329,55 @@ struct GainArgs {
 }
 
 #[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("goal").required(true).args(["target_gain", "minimise", "maximise"])))]
 struct OptimiseArgs {
     #[command(flatten)]
     gain: GainArgs,
-    /// The target yaw-rate gain r(t_end)/δ, 1/s.
+    /// The target yaw-rate gain r(t_end)/δ, 1/s: a one-parameter search
+    /// on rear_scale.
+    #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["params", "constraint"])]
+    target_gain: Option<f64>,
+    /// The metric to minimise (k_us, linear_gain, gain, response_time,
+    /// peak_time, overshoot, circle_k_us, sideslip_gradient, resonance,
+    /// peak_ratio, phase_lag_1hz, dwell_margin).
+    #[arg(long, value_name = "METRIC")]
+    minimise: Option<String>,
+    /// The metric to maximise.
+    #[arg(long, value_name = "METRIC")]
+    maximise: Option<String>,
+    /// The design parameters, by name (comma-separated: rear_scale,front_tyre.b).
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    params: Vec<String>,
+    /// Bounds, `name=lo:hi` (comma-separated); half to twice the start otherwise.
+    #[arg(
+        long,
+        value_name = "BOUNDS",
+        value_delimiter = ',',
+        requires = "params"
+    )]
+    bounds: Vec<String>,
+    /// A constraint, `metric>=value` or `metric<=value` (repeat the flag
+    /// or separate by commas): `--constraint "k_us>=0.002,overshoot<=0.1"`.
+    #[arg(
+        long,
+        value_name = "CONSTRAINT",
+        value_delimiter = ',',
+        requires = "params"
+    )]
+    constraint: Vec<String>,
+    /// The lateral acceleration of the circle metrics, m/s².
+    #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
+    ay: f64,
+    /// The steering ratio of the dwell metric: the double-track file's, or
+    /// 16.
     #[arg(long, allow_hyphen_values = true)]
-    target_gain: f64,
+    steer_ratio: Option<f64>,
+    /// The first-order conditions' tolerance (scaled), in (0, 1).
+    #[arg(long, default_value = "1e-6", allow_hyphen_values = true)]
+    tolerance: f64,
+    /// Write the optimised car as a vehicle file.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -601,13 +647,16 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Some(Command::Optimise(a)) => {
+            let Some(target) = a.target_gain else {
+                return optimise_cmd(&a);
+            };
             let g = &a.gain;
             let (car, _) = g.common.vehicle()?;
             let d = target_gain(
                 &car,
                 g.steer_deg.to_radians(),
                 g.t_end,
-                a.target_gain,
+                target,
                 &g.common.settings(),
             )?;
             if g.common.json {
@@ -1240,6 +1289,229 @@ fn pairs<T>(
             Ok((name.trim().to_string(), v))
         })
         .collect()
+}
+
+/// `handling optimise --minimise/--maximise`: the constrained design.
+fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
+    use adrift::optimise::{Limit, Sense, Settings as OptSettings};
+    use adrift_vehicle::metric::{Conditions, Metric};
+    use adrift_vehicle::optimise::{Parameter, optimise};
+    let g = &a.gain;
+    let (car, name, file_ratio) = g.common.vehicle_and_ratio()?;
+    let (sense, metric) = match (&a.minimise, &a.maximise) {
+        (Some(m), None) => (Sense::Minimise, m),
+        (None, Some(m)) => (Sense::Maximise, m),
+        _ => {
+            return Err(Error::Argument(
+                "give one of --minimise and --maximise".into(),
+            ));
+        }
+    };
+    let objective = Metric::parse(metric)?;
+    if a.params.is_empty() {
+        return Err(Error::Argument(
+            "--params names the design parameters to optimise (e.g. --params rear_scale,front_tyre.b)"
+                .into(),
+        ));
+    }
+    let bounds = pairs(&a.bounds, "bounds", |v| {
+        let (lo, hi) = v.split_once(':')?;
+        let (lo, hi): (f64, f64) = (lo.trim().parse().ok()?, hi.trim().parse().ok()?);
+        (lo.is_finite() && hi.is_finite() && lo < hi).then_some((lo, hi))
+    })?;
+    let params: Vec<String> = a.params.iter().map(|p| p.trim().to_string()).collect();
+    for (n, _) in &bounds {
+        if !params.contains(n) {
+            return Err(Error::Argument(format!(
+                "--bounds names `{n}`, which --params does not optimise"
+            )));
+        }
+    }
+    let mut free: Vec<Parameter> = Vec::new();
+    for p in &params {
+        if free.iter().any(|f| &f.name == p) {
+            return Err(Error::Argument(format!("`{p}` is given twice in --params")));
+        }
+        free.push(Parameter {
+            name: p.clone(),
+            bounds: bounds.iter().find(|(n, _)| n == p).map(|b| b.1),
+        });
+    }
+    let mut constraints = Vec::new();
+    for c in &a.constraint {
+        let c = c.trim();
+        let (m, limit) = if let Some((m, v)) = c.split_once(">=") {
+            (m, v.trim().parse().ok().map(Limit::AtLeast))
+        } else if let Some((m, v)) = c.split_once("<=") {
+            (m, v.trim().parse().ok().map(Limit::AtMost))
+        } else {
+            return Err(Error::Argument(format!(
+                "--constraint takes metric>=value or metric<=value (got `{}`)",
+                adrift_vehicle::error::clip_to(c, 60)
+            )));
+        };
+        let limit = limit.filter(|l| l.value().is_finite()).ok_or_else(|| {
+            Error::Argument(format!(
+                "--constraint `{}` has no finite limit",
+                adrift_vehicle::error::clip_to(c, 60)
+            ))
+        })?;
+        constraints.push((Metric::parse(m)?, limit));
+    }
+    let conditions = Conditions {
+        steer: g.steer_deg.to_radians(),
+        t_end: g.t_end,
+        lateral_accel: a.ay,
+        steer_ratio: a.steer_ratio.or(file_ratio).unwrap_or(16.0),
+        settings: g.common.settings(),
+    };
+    let settings = OptSettings {
+        tolerance: a.tolerance,
+        ..OptSettings::default()
+    };
+    let d = optimise(
+        &car,
+        &free,
+        objective,
+        sense,
+        &constraints,
+        &conditions,
+        &settings,
+    )?;
+    if let Some(out) = &a.out {
+        d.car.save(out)?;
+    }
+    let o = &d.optimum;
+    let limit_text = |l: &Limit| match l {
+        Limit::AtMost(b) => format!("<= {b}"),
+        Limit::AtLeast(b) => format!(">= {b}"),
+    };
+    if g.common.json {
+        let variables: Vec<_> = (free.iter().enumerate())
+            .map(|(k, p)| {
+                serde_json::json!({
+                    "name": p.name,
+                    "start": d.start[k],
+                    "optimum": o.values[k],
+                    "bounds": [d.bounds[k].0, d.bounds[k].1],
+                    "at_bound": o.at_bound.iter().any(|b| b.0 == k),
+                    "d_objective": o.d_objective[k],
+                })
+            })
+            .collect();
+        let cons: Vec<_> = (o.constraints.iter().enumerate())
+            .map(|(i, c)| {
+                serde_json::json!({
+                    "metric": c.name,
+                    "limit": limit_text(&c.limit),
+                    "start": d.start_constraints.get(i),
+                    "optimum": c.value,
+                    "active": c.active,
+                    "d_objective_d_limit": c.d_objective_d_limit,
+                })
+            })
+            .collect();
+        return print_json(&serde_json::json!({
+            "vehicle": name,
+            "objective": objective.name(),
+            "unit": objective.unit(),
+            "sense": match sense { Sense::Minimise => "minimise", Sense::Maximise => "maximise" },
+            "start": o.start_objective,
+            "optimum": o.objective,
+            "variables": variables,
+            "constraints": cons,
+            "outer_iterations": o.outer_iterations,
+            "iterations": o.iterations,
+            "evaluations": o.evaluations,
+            "gradient_norm": o.gradient_norm,
+            "max_violation": o.max_violation,
+        }));
+    }
+    let verb = match sense {
+        Sense::Minimise => "minimised",
+        Sense::Maximise => "maximised",
+    };
+    let unit = |m: Metric| {
+        if m.unit().is_empty() {
+            String::new()
+        } else {
+            format!(" {}", m.unit())
+        }
+    };
+    say!(
+        "{} {verb} on {name}: {:.6} -> {:.6}{}",
+        objective.name(),
+        o.start_objective,
+        o.objective,
+        unit(objective)
+    );
+    say!(
+        "  {:<22} {:>12} {:>12}  bounds",
+        "parameter",
+        "start",
+        "optimum"
+    );
+    for (k, p) in free.iter().enumerate() {
+        let on = o
+            .at_bound
+            .iter()
+            .find(|b| b.0 == k)
+            .map_or(String::new(), |b| {
+                format!(
+                    " (on its {} bound)",
+                    if b.1 == d.bounds[k].0 {
+                        "lower"
+                    } else {
+                        "upper"
+                    }
+                )
+            });
+        say!(
+            "  {:<22} {:>12.6} {:>12.6}  [{}, {}]{on}",
+            p.name,
+            d.start[k],
+            o.values[k],
+            d.bounds[k].0,
+            d.bounds[k].1
+        );
+    }
+    if !o.constraints.is_empty() {
+        say!("  {:<22} {:>12} {:>12}", "constraint", "start", "optimum");
+    }
+    for (i, c) in o.constraints.iter().enumerate() {
+        let state = if c.active {
+            format!(
+                "active: d {}/d limit = {:+.6}",
+                objective.name(),
+                c.d_objective_d_limit
+            )
+        } else {
+            "inactive".to_string()
+        };
+        say!(
+            "  {:<22} {:>12.6} {:>12.6}  {state}",
+            format!("{} {}", c.name, limit_text(&c.limit)),
+            d.start_constraints.get(i).copied().unwrap_or(f64::NAN),
+            c.value
+        );
+    }
+    say!(
+        "  converged in {} outer iterations, {} L-BFGS iterations, {} evaluations; projected gradient norm {:.2e}, largest violation {:.2e} (scaled)",
+        o.outer_iterations,
+        o.iterations,
+        o.evaluations,
+        o.gradient_norm,
+        o.max_violation
+    );
+    if let Some(out) = &a.out {
+        let kind = if file_ratio.is_some() {
+            " (a single-track file: the design was optimised on the yaw plane)"
+        } else {
+            ""
+        };
+        say!("  wrote {}{kind}", out.display());
+    }
+    Ok(())
 }
 
 fn fit_cmd(a: &FitArgs) -> Result<(), Error> {

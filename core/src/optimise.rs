@@ -1,0 +1,795 @@
+//! Design optimisation under constraints: minimise or maximise an output
+//! over bounded parameters, subject to inequality constraints on other
+//! outputs, every one with its exact gradient.
+//!
+//! The method is an augmented Lagrangian (Powell–Hestenes–Rockafellar)
+//! around argmin's L-BFGS with a Moré–Thuente line search. Why: the
+//! outputs of a simulation are smooth but expensive, their gradients are
+//! exact and cheap (one sensitivity run), and there are few constraints.
+//! L-BFGS needs nothing but gradients and is argmin's most robust
+//! gradient method; the augmented Lagrangian turns the constraints into a
+//! short sequence of smooth unconstrained problems whose multipliers
+//! converge to the KKT multipliers, without a pure penalty's
+//! ill-conditioning. No maintained pure-Rust crate offers SQP or an
+//! interior-point method for general nonlinear constraints (NLopt's SLSQP
+//! needs a C build, COBYLA ignores gradients), so the outer loop — twenty
+//! lines — is written here and the inner solver is argmin's.
+//!
+//! Scaling makes one tolerance meaningful for every problem:
+//! - each parameter is measured in its range, `u = (θ − lo)/(hi − lo)`,
+//!   and bounds are a change of variable `u = (1 + sin z)/2` (a bound is
+//!   reached at a finite `z`, never crossed: every design the model sees is
+//!   inside its bounds);
+//! - the objective is divided by its largest slope per unit range at the
+//!   start (so the first gradient has ∞-norm 1), or by `|f|` if it is flat
+//!   there;
+//! - a constraint `g ≤ b` becomes `(g − b)/|b| ≤ 0` (`g ≥ b`:
+//!   `(b − g)/|b|`), or the same over its slope at the start if `b = 0`.
+//!
+//! The result is returned only when it satisfies the first-order (KKT)
+//! conditions: every constraint met to `tolerance`, the Lagrangian's
+//! gradient (projected on the bounds) below `tolerance`, complementarity
+//! to `tolerance`. Otherwise an error says which condition failed and
+//! where; a design the model cannot evaluate (an error from `evaluate`) is
+//! reported with its parameters.
+
+use crate::bounds::{inverse, transform};
+use crate::{Error, num};
+use argmin::core::{CostFunction, Executor, Gradient, State, TerminationReason};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use std::cell::{Cell, RefCell};
+
+/// Minimise or maximise the objective.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sense {
+    Minimise,
+    Maximise,
+}
+
+/// An inequality on a constrained output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Limit {
+    AtMost(f64),
+    AtLeast(f64),
+}
+
+impl Limit {
+    /// The limit's value.
+    pub fn value(self) -> f64 {
+        match self {
+            Limit::AtMost(b) | Limit::AtLeast(b) => b,
+        }
+    }
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Limit::AtMost(b) => write!(f, "≤ {}", num(*b)),
+            Limit::AtLeast(b) => write!(f, "≥ {}", num(*b)),
+        }
+    }
+}
+
+/// A design parameter: its name, start and bounds `(lo, hi)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variable {
+    pub name: String,
+    pub start: f64,
+    pub bounds: (f64, f64),
+}
+
+/// A constraint on an output, by the output's name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Constraint {
+    pub name: String,
+    pub limit: Limit,
+}
+
+/// What to optimise.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    /// The objective's name (for messages).
+    pub objective: String,
+    pub sense: Sense,
+    pub variables: Vec<Variable>,
+    pub constraints: Vec<Constraint>,
+}
+
+/// The outputs at one design, with their gradients with respect to the
+/// variables (in the problem's order).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outputs {
+    pub objective: f64,
+    pub d_objective: Vec<f64>,
+    /// One per constraint, in the problem's order.
+    pub constraints: Vec<f64>,
+    pub d_constraints: Vec<Vec<f64>>,
+}
+
+/// The method's settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    /// The first-order conditions' tolerance, in the scaled units above.
+    pub tolerance: f64,
+    /// Augmented-Lagrangian (outer) iterations at most.
+    pub max_outer: usize,
+    /// L-BFGS iterations per outer iteration at most.
+    pub max_inner: u64,
+    /// L-BFGS's memory (correction pairs).
+    pub memory: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            tolerance: 1e-6,
+            max_outer: 40,
+            max_inner: 400,
+            memory: 10,
+        }
+    }
+}
+
+/// A constraint at the optimum.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConstraintState {
+    pub name: String,
+    pub limit: Limit,
+    pub value: f64,
+    /// On its limit and holding the design back (a positive multiplier).
+    pub active: bool,
+    /// The optimum's sensitivity to the limit, `d(objective*)/d(limit)` in
+    /// the objective's units per the constraint's (the KKT multiplier; 0
+    /// for an inactive constraint).
+    pub d_objective_d_limit: f64,
+}
+
+/// The optimum and how it was reached.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Optimum {
+    /// The variables' values at the optimum, in order.
+    pub values: Vec<f64>,
+    pub objective: f64,
+    /// The objective at the start.
+    pub start_objective: f64,
+    /// The objective's gradient at the optimum.
+    pub d_objective: Vec<f64>,
+    pub constraints: Vec<ConstraintState>,
+    /// Variables on a bound, with the bound: `(index, lo or hi)`.
+    pub at_bound: Vec<(usize, f64)>,
+    /// Augmented-Lagrangian iterations.
+    pub outer_iterations: usize,
+    /// L-BFGS iterations over all of them.
+    pub iterations: u64,
+    /// Evaluations of the outputs (each one run with gradients).
+    pub evaluations: usize,
+    /// The ∞-norm of the Lagrangian's gradient projected on the bounds, in
+    /// the scaled units (≤ `tolerance`).
+    pub gradient_norm: f64,
+    /// The largest scaled constraint violation (≤ `tolerance`).
+    pub max_violation: f64,
+}
+
+/// The scalings and the variables' bounds.
+struct Scaled<'p> {
+    problem: &'p Problem,
+    objective: f64,
+    constraints: Vec<f64>,
+}
+
+impl Scaled<'_> {
+    fn theta(&self, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        (self.problem.variables.iter().zip(z))
+            .map(|(v, &z)| transform(z, Some(v.bounds)))
+            .unzip()
+    }
+
+    fn sign(&self) -> f64 {
+        match self.problem.sense {
+            Sense::Minimise => 1.0,
+            Sense::Maximise => -1.0,
+        }
+    }
+
+    /// The scaled objective, scaled constraints (≤ 0 feasible) and their
+    /// gradients per unit range of each variable.
+    fn scaled(&self, o: &Outputs) -> (f64, Vec<f64>, Vec<f64>, Vec<Vec<f64>>) {
+        let range: Vec<f64> = (self.problem.variables.iter())
+            .map(|v| v.bounds.1 - v.bounds.0)
+            .collect();
+        let s = self.sign() / self.objective;
+        let f = s * o.objective;
+        let df = (o.d_objective.iter().zip(&range))
+            .map(|(d, r)| s * d * r)
+            .collect();
+        let (mut c, mut dc) = (Vec::new(), Vec::new());
+        for ((k, value), grad) in self
+            .problem
+            .constraints
+            .iter()
+            .zip(&o.constraints)
+            .zip(&o.d_constraints)
+        {
+            let i = c.len();
+            let (sign, b) = match k.limit {
+                Limit::AtMost(b) => (1.0, b),
+                Limit::AtLeast(b) => (-1.0, b),
+            };
+            let sigma = self.constraints[i];
+            c.push(sign * (value - b) / sigma);
+            dc.push(
+                grad.iter()
+                    .zip(&range)
+                    .map(|(d, r)| sign * d * r / sigma)
+                    .collect(),
+            );
+        }
+        (f, df, c, dc)
+    }
+}
+
+/// The last design evaluated: its `z`, parameters, `dθ/dz` and outputs
+/// (which do not depend on the multipliers, so every subproblem reuses it).
+struct Cached {
+    z: Vec<f64>,
+    theta: Vec<f64>,
+    slope: Vec<f64>,
+    outputs: Outputs,
+}
+
+/// One outer iteration's subproblem for argmin: the augmented Lagrangian in
+/// `z`, evaluated once per point (cost and gradient share the run).
+struct Subproblem<'s, 'p, F> {
+    scaled: &'s Scaled<'p>,
+    evaluate: &'s RefCell<F>,
+    lambda: &'s [f64],
+    rho: f64,
+    cache: &'s RefCell<Option<Cached>>,
+    error: &'s RefCell<Option<Error>>,
+    evaluations: &'s Cell<usize>,
+}
+
+// By hand: a derive would ask `F: Clone`, and only references are copied.
+impl<F> Clone for Subproblem<'_, '_, F> {
+    fn clone(&self) -> Self {
+        Subproblem { ..*self }
+    }
+}
+
+/// Runs the model at `z` and checks what it returns.
+fn run<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+    scaled: &Scaled<'_>,
+    evaluate: &RefCell<F>,
+    evaluations: &Cell<usize>,
+    z: &[f64],
+) -> Result<(Vec<f64>, Vec<f64>, Outputs), Error> {
+    let (theta, slope) = scaled.theta(z);
+    evaluations.set(evaluations.get() + 1);
+    let o = (evaluate.borrow_mut())(&theta).map_err(|e| {
+        Error::InvalidArgument(format!(
+            "the model cannot be evaluated at {}: {e}; narrow the bounds to designs it can run",
+            describe(scaled.problem, &theta)
+        ))
+    })?;
+    check_outputs(scaled.problem, &theta, &o)?;
+    Ok((theta, slope, o))
+}
+
+impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Subproblem<'_, '_, F> {
+    fn at(&self, z: &[f64]) -> Result<(f64, Vec<f64>), argmin::core::Error> {
+        // L-BFGS's update divides by the curvature sᵀy, which a stationary
+        // point on a bound can make 0: its step is then not a number. That
+        // ends the inner iteration at its last good point (the next outer
+        // one starts afresh); the model never sees it.
+        if z.iter().any(|v| !v.is_finite()) {
+            return Err(argmin::core::Error::msg("a non-finite L-BFGS step"));
+        }
+        let hit = self.cache.borrow().as_ref().is_some_and(|c| c.z == z);
+        if !hit {
+            match run(self.scaled, self.evaluate, self.evaluations, z) {
+                Ok((theta, slope, outputs)) => {
+                    *self.cache.borrow_mut() = Some(Cached {
+                        z: z.to_vec(),
+                        theta,
+                        slope,
+                        outputs,
+                    });
+                }
+                Err(e) => {
+                    let text = e.to_string();
+                    *self.error.borrow_mut() = Some(e);
+                    return Err(argmin::core::Error::msg(text));
+                }
+            }
+        }
+        let cache = self.cache.borrow();
+        let c = cache.as_ref().expect("filled above");
+        let (f, df, cs, dc) = self.scaled.scaled(&c.outputs);
+        let (l, gu) = lagrangian(f, &df, &cs, &dc, self.lambda, self.rho);
+        // Per unit range to per unit z: du/dz = cos z / 2 = slope / range.
+        let ranges = self
+            .scaled
+            .problem
+            .variables
+            .iter()
+            .map(|v| v.bounds.1 - v.bounds.0);
+        let gz: Vec<f64> = (gu.iter().zip(&c.slope).zip(ranges))
+            .map(|((g, s), r)| g * s / r)
+            .collect();
+        Ok((l, gz))
+    }
+}
+
+impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> CostFunction for Subproblem<'_, '_, F> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, z: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        self.at(z).map(|a| a.0)
+    }
+}
+
+impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Gradient for Subproblem<'_, '_, F> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, z: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        self.at(z).map(|a| a.1)
+    }
+}
+
+/// `L = f + Σ ρ/2 [max(0, c + λ/ρ)² − (λ/ρ)²]` and its gradient
+/// `∇f + Σ max(0, λ + ρc) ∇c`.
+fn lagrangian(
+    f: f64,
+    df: &[f64],
+    c: &[f64],
+    dc: &[Vec<f64>],
+    lambda: &[f64],
+    rho: f64,
+) -> (f64, Vec<f64>) {
+    let mut l = f;
+    let mut g = df.to_vec();
+    for ((&ci, dci), &li) in c.iter().zip(dc).zip(lambda) {
+        let shifted = (ci + li / rho).max(0.0);
+        l += rho / 2.0 * (shifted * shifted - (li / rho) * (li / rho));
+        let w = (li + rho * ci).max(0.0);
+        for (gk, d) in g.iter_mut().zip(dci) {
+            *gk += w * d;
+        }
+    }
+    (l, g)
+}
+
+/// Minimises one subproblem from `z` (left at the best point found): the
+/// L-BFGS iterations taken, and the model's error if it ended in one.
+///
+/// A line search that steps to a design the model cannot run (an unstable
+/// car, where a metric is undefined) ends L-BFGS at its last good point.
+/// It is restarted there with the step capped at a quarter of the last cap
+/// (a trust region, in effect), in short runs after each of which the cap
+/// grows fourfold again; twelve failures in a row and the error is what to
+/// report. A capped step can miss the curvature condition, leaving L-BFGS
+/// a direction that does not descend: that too ends a run, and the next
+/// starts with a fresh memory.
+fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+    sub: &Subproblem<'_, '_, F>,
+    z: &mut Vec<f64>,
+    settings: &Settings,
+) -> Result<(u64, Option<Error>), Error> {
+    const CAPPED_RUN: u64 = 25;
+    let (mut cap, mut failures, mut taken) = (f64::INFINITY, 0, 0u64);
+    let mut last_error = None;
+    while taken < settings.max_inner {
+        let search = if cap.is_finite() {
+            MoreThuenteLineSearch::new().with_bounds(f64::EPSILON.sqrt() * cap, cap)
+        } else {
+            Ok(MoreThuenteLineSearch::new())
+        };
+        let lbfgs = search
+            .map(|ls| LBFGS::new(ls, settings.memory))
+            .and_then(|s| s.with_tolerance_grad(1e-2 * settings.tolerance))
+            .and_then(|s| s.with_tolerance_cost(0.0))
+            .map_err(|e| Error::InvalidArgument(format!("L-BFGS settings: {e}")))?;
+        let before = sub.at(z).map(|a| a.0).map_err(|_| {
+            sub.error.borrow_mut().take().unwrap_or_else(|| {
+                Error::InvalidArgument("the subproblem cannot be evaluated at its start".into())
+            })
+        })?;
+        let budget = settings.max_inner - taken;
+        let run_for = if cap.is_finite() {
+            budget.min(CAPPED_RUN)
+        } else {
+            budget
+        };
+        let start = z.clone();
+        let result = Executor::new(sub.clone(), lbfgs)
+            .configure(|s| s.param(start).max_iters(run_for))
+            .timer(false)
+            .run();
+        let state = match result {
+            Ok(r) => r.state,
+            // At the start point itself: nothing to restart from.
+            Err(e) => {
+                return Err(sub
+                    .error
+                    .borrow_mut()
+                    .take()
+                    .unwrap_or_else(|| Error::InvalidArgument(format!("L-BFGS failed: {e}"))));
+            }
+        };
+        taken += state.get_iter();
+        if let Some(best) = state.get_best_param() {
+            z.clone_from(best);
+        }
+        let progress = state.get_best_cost() < before - 1e-15 * before.abs();
+        if let Some(e) = sub.error.borrow_mut().take() {
+            failures += 1;
+            if failures >= 12 {
+                return Ok((taken, Some(e)));
+            }
+            cap = if cap.is_finite() { cap / 4.0 } else { 0.25 };
+            last_error = (!progress).then_some(e);
+            continue;
+        }
+        failures = 0;
+        // No decrease at all: a kink (a minimum over cases), a gradient
+        // that does not match its function, or the edge of what the model
+        // can run (`last_error`). The outer loop decides.
+        if !progress {
+            return Ok((taken, last_error));
+        }
+        last_error = None;
+        let converged = matches!(
+            state.get_termination_reason(),
+            Some(TerminationReason::SolverConverged)
+        );
+        if converged && !cap.is_finite() {
+            break;
+        }
+        if state.get_iter() == 0 && !cap.is_finite() {
+            // No progress and nothing to relax: the outer loop decides.
+            break;
+        }
+        cap = if cap >= 64.0 {
+            f64::INFINITY
+        } else {
+            4.0 * cap
+        };
+    }
+    Ok((taken, None))
+}
+
+fn describe(problem: &Problem, theta: &[f64]) -> String {
+    (problem.variables.iter().zip(theta))
+        .map(|(v, t)| format!("{} = {}", v.name, num(*t)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn check_outputs(problem: &Problem, theta: &[f64], o: &Outputs) -> Result<(), Error> {
+    let n = problem.variables.len();
+    let bad = |m: String| Err(Error::InvalidArgument(m));
+    if o.d_objective.len() != n
+        || o.constraints.len() != problem.constraints.len()
+        || o.d_constraints.len() != problem.constraints.len()
+        || o.d_constraints.iter().any(|d| d.len() != n)
+    {
+        return bad(format!(
+            "the outputs have the wrong shape: the problem has {n} variable(s) and {} \
+             constraint(s), and the objective and each constraint need a gradient of {n} entries",
+            problem.constraints.len()
+        ));
+    }
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !(o.objective.is_finite() && finite(&o.d_objective)) {
+        return bad(format!(
+            "{} or its gradient is not finite at {}",
+            problem.objective,
+            describe(problem, theta)
+        ));
+    }
+    for (k, (v, d)) in problem
+        .constraints
+        .iter()
+        .zip(o.constraints.iter().zip(&o.d_constraints))
+    {
+        if !(v.is_finite() && finite(d)) {
+            return bad(format!(
+                "{} or its gradient is not finite at {}",
+                k.name,
+                describe(problem, theta)
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
+    let bad = |m: String| Err(Error::InvalidArgument(m));
+    if problem.variables.is_empty() {
+        return bad("no design variable to optimise".into());
+    }
+    for (k, v) in problem.variables.iter().enumerate() {
+        if problem.variables[..k].iter().any(|w| w.name == v.name) {
+            return bad(format!("`{}` is a design variable twice", v.name));
+        }
+        let (lo, hi) = v.bounds;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return bad(format!(
+                "`{}` needs finite bounds lo < hi (got [{}, {}])",
+                v.name,
+                num(lo),
+                num(hi)
+            ));
+        }
+        if !(v.start >= lo && v.start <= hi) {
+            return bad(format!(
+                "`{}` starts at {}, outside its bounds [{}, {}]",
+                v.name,
+                num(v.start),
+                num(lo),
+                num(hi)
+            ));
+        }
+    }
+    for (k, c) in problem.constraints.iter().enumerate() {
+        if problem.constraints[..k]
+            .iter()
+            .any(|d| d.name == c.name && d.limit == c.limit)
+        {
+            return bad(format!(
+                "the constraint `{} {}` is given twice",
+                c.name, c.limit
+            ));
+        }
+        if !c.limit.value().is_finite() {
+            return bad(format!("the limit on `{}` is not finite", c.name));
+        }
+    }
+    if !(settings.tolerance.is_finite() && settings.tolerance > 0.0 && settings.tolerance < 1.0) {
+        return bad(format!(
+            "the tolerance must be in (0, 1) (got {})",
+            num(settings.tolerance)
+        ));
+    }
+    if settings.max_outer == 0 || settings.max_inner == 0 || settings.memory == 0 {
+        return bad("max_outer, max_inner and memory must be positive".into());
+    }
+    Ok(())
+}
+
+/// Optimises `problem` with `evaluate(θ)` giving the outputs and their
+/// gradients at the design `θ` (the variables' values, in order).
+///
+/// ```
+/// use adrift::optimise::{optimise, Constraint, Limit, Outputs, Problem, Sense, Settings, Variable};
+/// // Minimise (x − 2)² + (y − 1)² with x + y ≤ 2: the optimum is (1.5, 0.5),
+/// // and relaxing the limit by 1 lowers the minimum at the rate 1.
+/// let problem = Problem {
+///     objective: "distance²".into(),
+///     sense: Sense::Minimise,
+///     variables: vec![
+///         Variable { name: "x".into(), start: 0.0, bounds: (-5.0, 5.0) },
+///         Variable { name: "y".into(), start: 0.0, bounds: (-5.0, 5.0) },
+///     ],
+///     constraints: vec![Constraint { name: "x + y".into(), limit: Limit::AtMost(2.0) }],
+/// };
+/// let o = optimise(&problem, |v: &[f64]| {
+///     let (x, y) = (v[0], v[1]);
+///     Ok(Outputs {
+///         objective: (x - 2.0).powi(2) + (y - 1.0).powi(2),
+///         d_objective: vec![2.0 * (x - 2.0), 2.0 * (y - 1.0)],
+///         constraints: vec![x + y],
+///         d_constraints: vec![vec![1.0, 1.0]],
+///     })
+/// }, &Settings::default()).unwrap();
+/// assert!((o.values[0] - 1.5).abs() < 1e-6 && (o.values[1] - 0.5).abs() < 1e-6);
+/// assert!(o.constraints[0].active);
+/// assert!((o.constraints[0].d_objective_d_limit + 1.0).abs() < 1e-5);
+/// ```
+pub fn optimise<F>(problem: &Problem, evaluate: F, settings: &Settings) -> Result<Optimum, Error>
+where
+    F: FnMut(&[f64]) -> Result<Outputs, Error>,
+{
+    validate(problem, settings)?;
+    let tol = settings.tolerance;
+    let evaluate = RefCell::new(evaluate);
+    let evaluations = Cell::new(0usize);
+    let mut z: Vec<f64> = (problem.variables.iter())
+        .map(|v| inverse(v.start, Some(v.bounds)))
+        .collect();
+    // The scales, from the first evaluation.
+    let unit = Scaled {
+        problem,
+        objective: 1.0,
+        constraints: vec![1.0; problem.constraints.len()],
+    };
+    let (_, _, o0) = run(&unit, &evaluate, &evaluations, &z)?;
+    let slope_scale = |d: &[f64]| {
+        (d.iter().zip(&problem.variables))
+            .map(|(d, v)| (d * (v.bounds.1 - v.bounds.0)).abs())
+            .fold(0.0f64, f64::max)
+    };
+    let positive = |x: f64| (x > 0.0 && x.is_finite()).then_some(x);
+    let objective = positive(slope_scale(&o0.d_objective))
+        .or(positive(o0.objective.abs()))
+        .unwrap_or(1.0);
+    let constraints = (problem.constraints.iter().zip(&o0.d_constraints))
+        .map(|(c, d)| {
+            positive(c.limit.value().abs())
+                .or(positive(slope_scale(d)))
+                .unwrap_or(1.0)
+        })
+        .collect();
+    let scaled = Scaled {
+        problem,
+        objective,
+        constraints,
+    };
+    let m = problem.constraints.len();
+    let mut lambda = vec![0.0; m];
+    let mut rho = 10.0;
+    let mut last_violation = f64::INFINITY;
+    let (mut last_z, mut stalled, mut failed_outers) = (None::<Vec<f64>>, 0, 0);
+    let mut iterations = 0u64;
+    let cache = RefCell::new(None);
+    let error = RefCell::new(None);
+    let mut report = String::new();
+    let mut violated: Vec<String> = Vec::new();
+    for outer in 1..=settings.max_outer {
+        let sub = Subproblem {
+            scaled: &scaled,
+            evaluate: &evaluate,
+            lambda: &lambda,
+            rho,
+            cache: &cache,
+            error: &error,
+            evaluations: &evaluations,
+        };
+        let (inner, failed) = minimise_subproblem(&sub, &mut z, settings)?;
+        iterations += inner;
+        let cached = (cache.borrow().as_ref())
+            .filter(|c| c.z == z)
+            .map(|c| (c.theta.clone(), c.outputs.clone()));
+        let (theta, o) = match cached {
+            Some(v) => v,
+            None => {
+                let (theta, _, o) = run(&scaled, &evaluate, &evaluations, &z)?;
+                (theta, o)
+            }
+        };
+        let (_, df, c, dc) = scaled.scaled(&o);
+        let next: Vec<f64> = (lambda.iter().zip(&c))
+            .map(|(l, ci)| (l + rho * ci).max(0.0))
+            .collect();
+        let violation = c.iter().fold(0.0f64, |v, ci| v.max(*ci));
+        violated = (problem.constraints.iter().zip(&c))
+            .filter(|(_, ci)| **ci > tol)
+            .map(|(k, _)| format!("`{} {}`", k.name, k.limit))
+            .collect();
+        let complementarity =
+            (next.iter().zip(&c)).fold(0.0f64, |v, (l, ci)| v.max((l * ci).abs()));
+        let mut g = df;
+        for (w, d) in next.iter().zip(&dc) {
+            for (gk, dk) in g.iter_mut().zip(d) {
+                *gk += w * dk;
+            }
+        }
+        let mut at_bound = Vec::new();
+        for (k, v) in problem.variables.iter().enumerate() {
+            let (lo, hi) = v.bounds;
+            let u = (theta[k] - lo) / (hi - lo);
+            // On a bound the gradient may point out of the box.
+            if u <= 1e-8 && g[k] >= 0.0 {
+                g[k] = 0.0;
+                at_bound.push((k, lo));
+            } else if u >= 1.0 - 1e-8 && g[k] <= 0.0 {
+                g[k] = 0.0;
+                at_bound.push((k, hi));
+            }
+        }
+        let gradient_norm = g.iter().fold(0.0f64, |v, gk| v.max(gk.abs()));
+        report = format!(
+            "after {outer} outer iterations: largest scaled violation {}, projected gradient {}, \
+             complementarity {} (tolerance {}) at {}",
+            num(violation),
+            num(gradient_norm),
+            num(complementarity),
+            num(tol),
+            describe(problem, &theta)
+        );
+        if violation <= tol && gradient_norm <= tol && complementarity <= tol {
+            let sign = scaled.sign();
+            let states = (problem.constraints.iter().enumerate())
+                .map(|(i, k)| {
+                    // d f̃*/d b = λ ∂c̃/∂b, with c̃ = ±(g − b)/σ.
+                    let dc_db = match k.limit {
+                        Limit::AtMost(_) => -1.0,
+                        Limit::AtLeast(_) => 1.0,
+                    } / scaled.constraints[i];
+                    ConstraintState {
+                        name: k.name.clone(),
+                        limit: k.limit,
+                        value: o.constraints[i],
+                        active: next[i] > 0.0,
+                        // `+ 0.0`: an inactive constraint's is 0, not −0.
+                        d_objective_d_limit: sign * scaled.objective * next[i] * dc_db + 0.0,
+                    }
+                })
+                .collect();
+            return Ok(Optimum {
+                values: theta,
+                objective: o.objective,
+                start_objective: o0.objective,
+                d_objective: o.d_objective,
+                constraints: states,
+                at_bound,
+                outer_iterations: outer,
+                iterations,
+                evaluations: evaluations.get(),
+                gradient_norm,
+                max_violation: violation,
+            });
+        }
+        // Twelve capped retries still stepped out of what the model can
+        // run, short of an optimum. The next outer iteration's multipliers
+        // and penalty may pull the design back; a third time running, the
+        // error is the answer.
+        match failed {
+            Some(e) if failed_outers >= 2 => {
+                return Err(Error::InvalidArgument(format!(
+                    "{} cannot be improved from {} without leaving the designs the model can \
+                     run: {e}",
+                    problem.objective,
+                    describe(problem, &theta)
+                )));
+            }
+            Some(_) => failed_outers += 1,
+            None => failed_outers = 0,
+        }
+        // The same design after three outer iterations, short of an
+        // optimum: a kink (a metric that is a minimum over cases) or
+        // gradients that do not match their values. More iterations would
+        // only repeat it.
+        stalled = if last_z.as_ref() == Some(&z) {
+            stalled + 1
+        } else {
+            0
+        };
+        if stalled >= 2 && violated.is_empty() {
+            return Err(Error::InvalidArgument(format!(
+                "the optimisation of {} stalled ({report}): its outputs are not smooth there \
+                 (a minimum over cases has a kink) or their gradients do not match their values",
+                problem.objective
+            )));
+        }
+        if stalled >= 2 {
+            // Held where a constraint is still violated: infeasible.
+            break;
+        }
+        last_z = Some(z.clone());
+        if violation > 0.25 * last_violation {
+            rho = (10.0 * rho).min(1e10);
+        }
+        last_violation = violation.min(last_violation);
+        lambda = next;
+    }
+    let what = if violated.is_empty() {
+        "the outputs may not be smooth enough there, or it needs more iterations".to_string()
+    } else {
+        format!(
+            "{} still violated: no design within the bounds may meet {}",
+            violated.join(", "),
+            if violated.len() == 1 {
+                "it"
+            } else {
+                "them together"
+            }
+        )
+    };
+    Err(Error::InvalidArgument(format!(
+        "no optimum of {} found ({report}): {what}",
+        problem.objective
+    )))
+}

@@ -1,0 +1,285 @@
+//! Constrained optimisation (`adrift::optimise`) on problems whose optima
+//! are known in closed form or by the KKT conditions: the optimum, the
+//! active set, the multipliers (as d objective*/d limit, checked against
+//! re-solving with the limit moved) and the refusals.
+
+use adrift::Error;
+use adrift::optimise::Variable;
+use adrift::optimise::{Constraint, Limit, Optimum, Outputs, Problem, Sense, Settings, optimise};
+
+fn var(name: &str, start: f64, lo: f64, hi: f64) -> Variable {
+    Variable {
+        name: name.into(),
+        start,
+        bounds: (lo, hi),
+    }
+}
+
+fn problem(sense: Sense, variables: Vec<Variable>, constraints: Vec<(&str, Limit)>) -> Problem {
+    Problem {
+        objective: "f".into(),
+        sense,
+        variables,
+        constraints: constraints
+            .into_iter()
+            .map(|(n, limit)| Constraint {
+                name: n.into(),
+                limit,
+            })
+            .collect(),
+    }
+}
+
+/// Rosenbrock's function with the disc `x² + y² ≤ b` as its constraint.
+fn rosenbrock(v: &[f64]) -> Result<Outputs, Error> {
+    let (x, y) = (v[0], v[1]);
+    Ok(Outputs {
+        objective: (1.0 - x).powi(2) + 100.0 * (y - x * x).powi(2),
+        d_objective: vec![
+            -2.0 * (1.0 - x) - 400.0 * x * (y - x * x),
+            200.0 * (y - x * x),
+        ],
+        constraints: vec![x * x + y * y],
+        d_constraints: vec![vec![2.0 * x, 2.0 * y]],
+    })
+}
+
+fn rosenbrock_in(b: f64) -> Optimum {
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", -1.0, -2.0, 2.0), var("y", 1.5, -2.0, 2.0)],
+        vec![("x² + y²", Limit::AtMost(b))],
+    );
+    optimise(&p, rosenbrock, &Settings::default()).unwrap()
+}
+
+#[test]
+fn rosenbrock_on_a_disc_meets_the_kkt_conditions() {
+    let o = rosenbrock_in(1.0);
+    let (x, y) = (o.values[0], o.values[1]);
+    // The known optimum (0.7864, 0.6177), on the circle.
+    assert!(
+        (x - 0.786415).abs() < 1e-5 && (y - 0.617698).abs() < 1e-5,
+        "{o:?}"
+    );
+    assert!((x * x + y * y - 1.0).abs() < 1e-6);
+    let c = &o.constraints[0];
+    assert!(c.active && o.at_bound.is_empty());
+    // Stationarity: ∇f + λ∇c = 0 with λ = −d f*/d b.
+    let lambda = -c.d_objective_d_limit;
+    assert!(lambda > 0.0);
+    let g = rosenbrock(&o.values).unwrap();
+    for k in 0..2 {
+        let r = g.d_objective[k] + lambda * g.d_constraints[0][k];
+        assert!(r.abs() < 1e-5, "stationarity residual {r}");
+    }
+    // The multiplier is the optimum's slope in the limit: re-solve.
+    let h = 1e-4;
+    let fd = (rosenbrock_in(1.0 + h).objective - rosenbrock_in(1.0 - h).objective) / (2.0 * h);
+    assert!(
+        (c.d_objective_d_limit - fd).abs() < 1e-4 * fd.abs(),
+        "{} vs {fd}",
+        c.d_objective_d_limit
+    );
+    assert!(o.gradient_norm <= 1e-6 && o.max_violation <= 1e-6);
+    // Cost pinned as counts: a handful of outer iterations.
+    assert!(o.outer_iterations <= 12, "{o:?}");
+    assert!(o.evaluations < 400, "{}", o.evaluations);
+}
+
+#[test]
+fn an_at_least_constraint_and_its_multiplier() {
+    // min x² + y² with x + 2y ≥ b: the optimum is b(1, 2)/5, f* = b²/5.
+    let b = 2.0;
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 3.0, -5.0, 5.0), var("y", -1.0, -5.0, 5.0)],
+        vec![("x + 2y", Limit::AtLeast(b))],
+    );
+    let o = optimise(
+        &p,
+        |v: &[f64]| {
+            Ok(Outputs {
+                objective: v[0] * v[0] + v[1] * v[1],
+                d_objective: vec![2.0 * v[0], 2.0 * v[1]],
+                constraints: vec![v[0] + 2.0 * v[1]],
+                d_constraints: vec![vec![1.0, 2.0]],
+            })
+        },
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!((o.values[0] - 0.4).abs() < 1e-6 && (o.values[1] - 0.8).abs() < 1e-6);
+    assert!((o.objective - b * b / 5.0).abs() < 1e-6);
+    assert!(o.constraints[0].active);
+    assert!((o.constraints[0].d_objective_d_limit - 2.0 * b / 5.0).abs() < 1e-5);
+}
+
+#[test]
+fn bounds_are_reached_exactly_and_named() {
+    // min x + y on [1, 3] × [−2, 2]: the corner (1, −2).
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 2.0, 1.0, 3.0), var("y", 2.0, -2.0, 2.0)],
+        vec![],
+    );
+    let o = optimise(
+        &p,
+        |v: &[f64]| {
+            Ok(Outputs {
+                objective: v[0] + v[1],
+                d_objective: vec![1.0, 1.0],
+                constraints: vec![],
+                d_constraints: vec![],
+            })
+        },
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!((o.values[0] - 1.0).abs() < 1e-12 && (o.values[1] + 2.0).abs() < 1e-12);
+    assert_eq!(o.at_bound, vec![(0, 1.0), (1, -2.0)]);
+}
+
+#[test]
+fn maximise_with_an_inactive_constraint() {
+    // max −(x − 1)² − (y + 0.5)² with x ≤ 4: the constraint does not bind.
+    let p = problem(
+        Sense::Maximise,
+        vec![var("x", 0.0, -3.0, 3.0), var("y", 0.0, -3.0, 3.0)],
+        vec![("x", Limit::AtMost(4.0))],
+    );
+    let o = optimise(
+        &p,
+        |v: &[f64]| {
+            Ok(Outputs {
+                objective: -(v[0] - 1.0).powi(2) - (v[1] + 0.5).powi(2),
+                d_objective: vec![-2.0 * (v[0] - 1.0), -2.0 * (v[1] + 0.5)],
+                constraints: vec![v[0]],
+                d_constraints: vec![vec![1.0, 0.0]],
+            })
+        },
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!((o.values[0] - 1.0).abs() < 1e-6 && (o.values[1] + 0.5).abs() < 1e-6);
+    assert!(o.objective > o.start_objective);
+    let c = &o.constraints[0];
+    assert!(!c.active && c.d_objective_d_limit == 0.0);
+}
+
+fn linear(v: &[f64]) -> Result<Outputs, Error> {
+    Ok(Outputs {
+        objective: v[0] * v[0],
+        d_objective: vec![2.0 * v[0]],
+        constraints: vec![v[0]],
+        d_constraints: vec![vec![1.0]],
+    })
+}
+
+#[test]
+fn an_infeasible_constraint_is_an_error_naming_it() {
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 1.0, 0.0, 3.0)],
+        vec![("x", Limit::AtLeast(4.0))],
+    );
+    let e = optimise(&p, linear, &Settings::default()).unwrap_err();
+    let m = e.to_string();
+    assert!(m.contains("`x ≥ 4` still violated"), "{m}");
+    assert!(!m.contains('\n'));
+}
+
+#[test]
+fn a_design_the_model_cannot_run_is_reported_with_its_parameters() {
+    // max x on [0, 3], but the model fails beyond 2: the optimiser must not
+    // hand back a number it never computed.
+    let p = problem(Sense::Maximise, vec![var("x", 0.5, 0.0, 3.0)], vec![]);
+    let e = optimise(
+        &p,
+        |v: &[f64]| {
+            if v[0] > 2.0 {
+                return Err(Error::InvalidArgument("no steady state".into()));
+            }
+            Ok(Outputs {
+                objective: v[0],
+                d_objective: vec![1.0],
+                constraints: vec![],
+                d_constraints: vec![],
+            })
+        },
+        &Settings::default(),
+    )
+    .unwrap_err();
+    let m = e.to_string();
+    assert!(
+        m.contains("cannot be evaluated at x = ") && m.contains("no steady state"),
+        "{m}"
+    );
+    // Not finite outputs are named.
+    let nan = |_: &[f64]| {
+        Ok(Outputs {
+            objective: f64::NAN,
+            d_objective: vec![0.0],
+            constraints: vec![],
+            d_constraints: vec![],
+        })
+    };
+    let m = optimise(&p, nan, &Settings::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        m.contains("f or its gradient is not finite at x = 0.5"),
+        "{m}"
+    );
+}
+
+#[test]
+fn bad_problems_are_refused() {
+    let s = Settings::default();
+    let cases: Vec<(Problem, &str)> = vec![
+        (
+            problem(Sense::Minimise, vec![], vec![]),
+            "no design variable",
+        ),
+        (
+            problem(Sense::Minimise, vec![var("x", 4.0, 0.0, 3.0)], vec![]),
+            "outside its bounds",
+        ),
+        (
+            problem(
+                Sense::Minimise,
+                vec![var("x", 1.0, 0.0, f64::INFINITY)],
+                vec![],
+            ),
+            "finite bounds",
+        ),
+        (
+            problem(Sense::Minimise, vec![var("x", 1.0, 3.0, 0.0)], vec![]),
+            "finite bounds",
+        ),
+        (
+            problem(
+                Sense::Minimise,
+                vec![var("x", 1.0, 0.0, 3.0), var("x", 1.0, 0.0, 3.0)],
+                vec![],
+            ),
+            "twice",
+        ),
+        (
+            problem(
+                Sense::Minimise,
+                vec![var("x", 1.0, 0.0, 3.0)],
+                vec![("x", Limit::AtMost(f64::NAN))],
+            ),
+            "not finite",
+        ),
+    ];
+    for (p, want) in cases {
+        let m = optimise(&p, linear, &s).unwrap_err().to_string();
+        assert!(m.contains(want), "{m}");
+    }
+    // A wrong-shaped output is refused, not indexed out of range.
+    let p = problem(Sense::Minimise, vec![var("x", 1.0, 0.0, 3.0)], vec![]);
+    let m = optimise(&p, linear, &s).unwrap_err().to_string();
+    assert!(m.contains("wrong shape"), "{m}");
+}
