@@ -9,6 +9,16 @@
 //! The derivatives are those of the discrete solution — what the solver
 //! computed — so the Jacobian is exact, not a finite difference.
 //!
+//! Why forward mode and not the adjoint: Levenberg–Marquardt needs the
+//! whole `m × n` Jacobian. Forward sensitivities give it a column per
+//! parameter, all in one run, each adding about 0.26 of a plain run; the
+//! discrete adjoint gives a row per backward sweep, about 1.29 of a plain
+//! run each (the guide's cost table). A fit has more residuals than
+//! parameters (`m > n`, or there are no standard errors), so columns are
+//! always the cheaper way to `J`, by about `5m/n`. The adjoint's place is
+//! the gradient of one scalar in every parameter at once, which is what
+//! [`crate::optimise`] consumes.
+//!
 //! Bounds are a change of variable (as in [`crate::optimise`]: a parameter in
 //! `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a bound
 //! is reached, never crossed, and a start on one is moved 1e-6 of the range
@@ -21,7 +31,7 @@
 use crate::Tangent;
 use crate::bounds::{inverse, on_bound, transform};
 use crate::ode::{Method, Options, RhsJvp, simulate_jvp};
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 
 /// A channel's output `y(t, x, p)` with its gradient `(∂y/∂x, ∂y/∂p)` —
@@ -87,6 +97,29 @@ pub struct Fitted<P> {
     pub evaluations: usize,
     /// Why Levenberg–Marquardt stopped.
     pub termination: String,
+}
+
+/// Why Levenberg–Marquardt stopped, in words.
+fn termination(t: &TerminationReason) -> String {
+    use TerminationReason as T;
+    match t {
+        T::ResidualsZero => "the residuals are zero (the model reproduces the data exactly)".into(),
+        T::Orthogonal => "the residuals are orthogonal to every parameter direction (gtol)".into(),
+        T::Converged { ftol, xtol } => match (ftol, xtol) {
+            (true, true) => "the cost and the step both stopped changing (ftol and xtol)".into(),
+            (true, false) => "the cost stopped changing (ftol)".into(),
+            _ => "the step stopped changing the parameters (xtol)".into(),
+        },
+        T::NoImprovementPossible(what) => {
+            format!("no further improvement is possible in f64 ({what})")
+        }
+        T::LostPatience => "the evaluation limit was reached before convergence".into(),
+        T::Numerical(what) => format!("a residual or its Jacobian became not finite ({what})"),
+        T::User(what) => format!("the model could not be evaluated ({what})"),
+        T::NoParameters => "there is no parameter to fit".into(),
+        T::NoResiduals => "there is no residual".into(),
+        T::WrongDimensions(what) => format!("the Jacobian has the wrong shape ({what})"),
+    }
 }
 
 /// The weighted residuals and their Jacobian in the parameters `θ`.
@@ -331,8 +364,8 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
     }
     if !report.termination.was_successful() {
         return Err(crate::Error::InvalidArgument(format!(
-            "the fit did not converge: {:?}",
-            report.termination
+            "the fit did not converge: {}",
+            termination(&report.termination)
         )));
     }
     let (theta, _) = lsq.theta(&lsq.z.clone());
@@ -408,6 +441,6 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
         rms,
         cost: 0.5 * ssr,
         evaluations: lsq.evaluations,
-        termination: format!("{:?}", report.termination),
+        termination: termination(&report.termination),
     })
 }

@@ -144,6 +144,12 @@ fn noiseless_data_give_the_true_parameters_back() {
         "noiseless: {} evaluations, {}",
         f.evaluations, f.termination
     );
+    // Said in words, not the crate's Debug text (`Converged { ftol: true, .. }`).
+    assert!(
+        f.termination.starts_with("the ") && !f.termination.contains('{'),
+        "{}",
+        f.termination
+    );
 }
 
 #[test]

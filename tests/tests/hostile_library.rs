@@ -881,7 +881,127 @@ fn standard_tests_and_fits() {
     }
 }
 
+/// Design optimisation with a bad number in every place: the metrics'
+/// conditions, the bounds, the limits, the tolerance, and a model that
+/// returns it.
+fn design_optimisation() {
+    use adrift::optimise::{self as opt, Limit, Outputs, Problem, Sense, Variable};
+    use adrift_vehicle::metric::{Conditions, Metric, evaluate};
+    use adrift_vehicle::optimise::{Parameter, optimise};
+    let car = Vehicle::sedan();
+    let s = opt::Settings::default();
+    let values = |d: &adrift_vehicle::optimise::Design| d.optimum.values.clone();
+    for v in BAD {
+        for c in [
+            Conditions {
+                steer: v,
+                ..Conditions::default()
+            },
+            Conditions {
+                t_end: v,
+                ..Conditions::default()
+            },
+            Conditions {
+                lateral_accel: v,
+                ..Conditions::default()
+            },
+            Conditions {
+                steer_ratio: v,
+                ..Conditions::default()
+            },
+        ] {
+            ok_or_typed(
+                evaluate(&car, &Metric::ALL, &c),
+                |m| m.iter().map(|x| x.0).collect(),
+                "metrics at bad conditions",
+            );
+        }
+        let mut odd = car;
+        odd.rear_scale = v;
+        ok_or_typed(
+            evaluate(
+                &odd,
+                &[Metric::KUs, Metric::Resonance],
+                &Conditions::default(),
+            ),
+            |m| m.iter().map(|x| x.0).collect(),
+            "metrics of a bad car",
+        );
+        let c = Conditions::default();
+        for bounds in [(v, 2.0), (0.5, v), (v, v)] {
+            let p = [Parameter {
+                name: "rear_scale".into(),
+                bounds: Some(bounds),
+            }];
+            ok_or_typed(
+                optimise(&car, &p, Metric::KUs, Sense::Minimise, &[], &c, &s),
+                values,
+                "optimise bounds",
+            );
+        }
+        let p = [Parameter {
+            name: "rear_scale".into(),
+            bounds: Some((0.8, 1.5)),
+        }];
+        for limit in [Limit::AtMost(v), Limit::AtLeast(v)] {
+            ok_or_typed(
+                optimise(
+                    &car,
+                    &p,
+                    Metric::LinearGain,
+                    Sense::Maximise,
+                    &[(Metric::KUs, limit)],
+                    &c,
+                    &s,
+                ),
+                values,
+                "optimise limit",
+            );
+        }
+        let tol = opt::Settings {
+            tolerance: v,
+            ..opt::Settings::default()
+        };
+        ok_or_typed(
+            optimise(&car, &p, Metric::KUs, Sense::Minimise, &[], &c, &tol),
+            values,
+            "optimise tolerance",
+        );
+        // A model that returns the bad number, in the value or the gradient.
+        let problem = Problem {
+            objective: "f".into(),
+            sense: Sense::Minimise,
+            variables: vec![Variable {
+                name: "x".into(),
+                start: 0.5,
+                bounds: (0.0, 1.0),
+            }],
+            constraints: vec![],
+        };
+        for (f, g) in [(v, 1.0), (1.0, v)] {
+            let r = opt::optimise(
+                &problem,
+                |x: &[f64]| {
+                    Ok(Outputs {
+                        objective: f * x[0],
+                        d_objective: vec![g],
+                        constraints: vec![],
+                        d_constraints: vec![],
+                    })
+                },
+                &s,
+            );
+            ok_or_typed(
+                r.map_err(|e| Error::Argument(e.to_string())),
+                |o| o.values.clone(),
+                "optimise a bad model",
+            );
+        }
+    }
+}
+
 const CASES: &[(&str, fn())] = &[
+    ("design_optimisation", design_optimisation),
     ("standard_tests_and_fits", standard_tests_and_fits),
     ("options_that_cannot_be_meant", options_that_cannot_be_meant),
     ("atol_zero_from_rest", atol_zero_from_rest),
