@@ -21,10 +21,11 @@
 //!   reached at a finite `z`, never crossed: every design the model sees is
 //!   inside its bounds);
 //! - the objective is divided by its largest slope per unit range at the
-//!   start (so the first gradient has ∞-norm 1), or by `|f|` if it is flat
-//!   there;
-//! - a constraint `g ≤ b` becomes `(g − b)/|b| ≤ 0` (`g ≥ b`:
-//!   `(b − g)/|b|`), or the same over its slope at the start if `b = 0`.
+//!   start (so the first gradient has ∞-norm 1), but not by less than
+//!   1e-8 of its value (a flat objective's round-off is not a direction);
+//! - a constraint `g ≤ b` becomes `(g − b)/σ ≤ 0` (`g ≥ b`: `(b − g)/σ`),
+//!   with `σ = |b|`, but not less than 1e-3 of `|g|` and of its slope per
+//!   unit range at the start (so a limit of 0 means what it says).
 //!
 //! The result is returned only when it satisfies the first-order (KKT)
 //! conditions: every constraint met to `tolerance`, the Lagrangian's
@@ -166,7 +167,8 @@ pub struct Optimum {
     /// Evaluations of the outputs (each one run with gradients).
     pub evaluations: usize,
     /// The ∞-norm of the Lagrangian's gradient projected on the bounds, in
-    /// the scaled units (≤ `tolerance`).
+    /// the scaled units, relative to the objective's scaled gradient there
+    /// if that exceeds 1 (≤ `tolerance`).
     pub gradient_norm: f64,
     /// The largest scaled constraint violation (≤ `tolerance`).
     pub max_violation: f64,
@@ -515,7 +517,7 @@ fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
             return bad(format!("`{}` is a design variable twice", v.name));
         }
         let (lo, hi) = v.bounds;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
             return bad(format!(
                 "`{}` needs finite bounds lo < hi (got [{}, {}])",
                 v.name,
@@ -547,9 +549,12 @@ fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
             return bad(format!("the limit on `{}` is not finite", c.name));
         }
     }
-    if !(settings.tolerance.is_finite() && settings.tolerance > 0.0 && settings.tolerance < 1.0) {
+    // Finer than 1e-10 is below what simulated outputs resolve (their
+    // round-off would be taken for a kink); coarser than 1e-2 would call a
+    // design that misses its limits by a percent an optimum.
+    if !(settings.tolerance >= 1e-10 && settings.tolerance <= 1e-2) {
         return bad(format!(
-            "the tolerance must be in (0, 1) (got {})",
+            "the tolerance must be in [1e-10, 1e-2] (got {})",
             num(settings.tolerance)
         ));
     }
@@ -599,36 +604,59 @@ where
     let mut z: Vec<f64> = (problem.variables.iter())
         .map(|v| inverse(v.start, Some(v.bounds)))
         .collect();
-    // The scales, from the first evaluation.
-    let unit = Scaled {
-        problem,
-        objective: 1.0,
-        constraints: vec![1.0; problem.constraints.len()],
-    };
-    let (_, _, o0) = run(&unit, &evaluate, &evaluations, &z)?;
+    // The start as given (the first iterate may sit just inside a bound):
+    // what the result reports as the start, and where the scales come from.
+    let start: Vec<f64> = problem.variables.iter().map(|v| v.start).collect();
+    evaluations.set(1);
+    let o0 = (evaluate.borrow_mut())(&start)?;
+    check_outputs(problem, &start, &o0)?;
     let slope_scale = |d: &[f64]| {
         (d.iter().zip(&problem.variables))
             .map(|(d, v)| (d * (v.bounds.1 - v.bounds.0)).abs())
             .fold(0.0f64, f64::max)
     };
     let positive = |x: f64| (x > 0.0 && x.is_finite()).then_some(x);
-    let objective = positive(slope_scale(&o0.d_objective))
-        .or(positive(o0.objective.abs()))
-        .unwrap_or(1.0);
-    let constraints = (problem.constraints.iter().zip(&o0.d_constraints))
-        .map(|(c, d)| {
-            positive(c.limit.value().abs())
-                .or(positive(slope_scale(d)))
-                .unwrap_or(1.0)
-        })
-        .collect();
+    // The objective's slope over the box, but not below 1e-8 of its value:
+    // an objective flat in these parameters (a slope of round-off) must
+    // not have its noise scaled up into a direction to follow.
+    let objective =
+        positive(slope_scale(&o0.d_objective).max(1e-8 * o0.objective.abs())).unwrap_or(1.0);
+    // A constraint's scale is its limit, but not less than 1e-3 of its
+    // value and of its slope over the box at the start: a limit of 0 (or
+    // 1e-9) then means what it says without the violation being divided
+    // by nothing.
+    let constraints = (problem
+        .constraints
+        .iter()
+        .zip(&o0.constraints)
+        .zip(&o0.d_constraints))
+    .map(|((c, g), d)| {
+        let floor = 1e-3 * g.abs().max(slope_scale(d));
+        positive(c.limit.value().abs().max(floor)).unwrap_or(1.0)
+    })
+    .collect();
     let scaled = Scaled {
         problem,
         objective,
         constraints,
     };
-    let m = problem.constraints.len();
-    let mut lambda = vec![0.0; m];
+    // First multipliers from the start: a violated constraint's
+    // least-squares balance of the objective's gradient, `λ = −∇f·∇c/|∇c|²`
+    // (else 0). Without them the first subproblem minimises the objective
+    // nearly alone and can run off to a corner where the violation is a
+    // local minimum: an overshoot that falls again towards a stiff rear.
+    let (_, df0, c0, dc0) = scaled.scaled(&o0);
+    let mut lambda: Vec<f64> = (c0.iter().zip(&dc0))
+        .map(|(ci, d)| {
+            let dd: f64 = d.iter().map(|x| x * x).sum();
+            let fd: f64 = d.iter().zip(&df0).map(|(a, b)| a * b).sum();
+            if *ci > 0.0 && dd > 0.0 {
+                (-fd / dd).max(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let mut rho = 10.0;
     let mut last_violation = f64::INFINITY;
     let (mut last_z, mut stalled, mut failed_outers) = (None::<Vec<f64>>, 0, 0);
@@ -668,9 +696,17 @@ where
             .filter(|(_, ci)| **ci > tol)
             .map(|(k, _)| format!("`{} {}`", k.name, k.limit))
             .collect();
-        let complementarity =
-            (next.iter().zip(&c)).fold(0.0f64, |v, (l, ci)| v.max((l * ci).abs()));
-        let mut g = df;
+        // A multiplier measured against the objective's gradient (what it
+        // balances: 1 when the constraint's pull matches it), so a
+        // constraint just off its limit with a small but real multiplier
+        // is not called complementary because the objective's scale came
+        // from a steeper start.
+        let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let complementarity = (next.iter().zip(&c).zip(&dc)).fold(0.0f64, |v, ((l, ci), d)| {
+            let pull = l * norm(d) / norm(&df).max(f64::MIN_POSITIVE);
+            v.max(pull.min(1.0).min(ci.abs()).max((l * ci).abs()))
+        });
+        let mut g = df.clone();
         for (w, d) in next.iter().zip(&dc) {
             for (gk, dk) in g.iter_mut().zip(d) {
                 *gk += w * dk;
@@ -680,16 +716,25 @@ where
         for (k, v) in problem.variables.iter().enumerate() {
             let (lo, hi) = v.bounds;
             let u = (theta[k] - lo) / (hi - lo);
-            // On a bound the gradient may point out of the box.
+            // On a bound the gradient may point out of the box. If it
+            // points in, the change of variable hides it (dθ/dz = 0 there):
+            // the next subproblem starts just inside, where it shows.
             if u <= 1e-8 && g[k] >= 0.0 {
                 g[k] = 0.0;
                 at_bound.push((k, lo));
             } else if u >= 1.0 - 1e-8 && g[k] <= 0.0 {
                 g[k] = 0.0;
                 at_bound.push((k, hi));
+            } else if u <= 1e-8 || u >= 1.0 - 1e-8 {
+                z[k] = inverse(theta[k], Some(v.bounds));
             }
         }
-        let gradient_norm = g.iter().fold(0.0f64, |v, gk| v.max(gk.abs()));
+        // Relative to the objective's own gradient where that has grown
+        // past its start (near a fold of the model, say, where it is large
+        // and known to fewer digits): stationarity means the terms cancel
+        // to `tolerance` of their size.
+        let size = df.iter().fold(1.0f64, |v, d| v.max(d.abs()));
+        let gradient_norm = g.iter().fold(0.0f64, |v, gk| v.max(gk.abs())) / size;
         report = format!(
             "after {outer} outer iterations: largest scaled violation {}, projected gradient {}, \
              complementarity {} (tolerance {}) at {}",
@@ -752,23 +797,62 @@ where
         // optimum: a kink (a metric that is a minimum over cases) or
         // gradients that do not match their values. More iterations would
         // only repeat it.
-        stalled = if last_z.as_ref() == Some(&z) {
+        // Only an unsolved subproblem stalls: a point that solves its
+        // subproblem (on a bound, say) while a constraint is violated is
+        // the outer loop's to move, by the multipliers and the penalty.
+        stalled = if last_z.as_ref() == Some(&z) && gradient_norm > tol {
             stalled + 1
         } else {
             0
         };
-        if stalled >= 2 && violated.is_empty() {
+        if stalled >= 2 {
+            let why = if violated.is_empty() {
+                let grew = o.objective.abs() > 1e3 * o0.objective.abs().max(f64::MIN_POSITIVE);
+                format!(
+                    "its outputs are not smooth there (a minimum over cases has a kink), their \
+                     gradients do not match their values, the tolerance is finer than their \
+                     accuracy{}",
+                    if grew {
+                        format!(
+                            ", or {} is unbounded (it went from {} to {})",
+                            problem.objective,
+                            num(o0.objective),
+                            num(o.objective)
+                        )
+                    } else {
+                        String::new()
+                    }
+                )
+            } else {
+                format!(
+                    "{} still violated and the violation no longer falls: the constraints may \
+                     not be satisfiable together within the bounds, or their gradients do not \
+                     match their values",
+                    violated.join(", ")
+                )
+            };
             return Err(Error::InvalidArgument(format!(
-                "the optimisation of {} stalled ({report}): its outputs are not smooth there \
-                 (a minimum over cases has a kink) or their gradients do not match their values",
+                "the optimisation of {} stalled ({report}): {why}",
                 problem.objective
             )));
         }
-        if stalled >= 2 {
-            // Held where a constraint is still violated: infeasible.
-            break;
-        }
         last_z = Some(z.clone());
+        // Solved subproblems, a penalty grown a thousandfold, and the
+        // violation the same to nine digits: a local minimum of the
+        // violation, which no multiplier moves.
+        if violation > tol
+            && gradient_norm <= tol
+            && rho >= 1e4
+            && (violation - last_violation).abs() <= 1e-9 * violation
+        {
+            return Err(Error::InvalidArgument(format!(
+                "{} still violated at {}, where no move within the bounds reduces the violation \
+                 ({report}): the constraints may be infeasible within the bounds, or feasible \
+                 designs lie elsewhere (start from one, or narrow the bounds)",
+                violated.join(", "),
+                describe(problem, &theta)
+            )));
+        }
         if violation > 0.25 * last_violation {
             rho = (10.0 * rho).min(1e10);
         }
@@ -776,16 +860,13 @@ where
         lambda = next;
     }
     let what = if violated.is_empty() {
-        "the outputs may not be smooth enough there, or it needs more iterations".to_string()
+        "it needs more outer iterations (max_outer), or the outputs are not smooth enough there"
+            .to_string()
     } else {
         format!(
-            "{} still violated: no design within the bounds may meet {}",
-            violated.join(", "),
-            if violated.len() == 1 {
-                "it"
-            } else {
-                "them together"
-            }
+            "{} still violated: the constraints may not be satisfiable together within the \
+             bounds, or it needs more outer iterations (max_outer)",
+            violated.join(", ")
         )
     };
     Err(Error::InvalidArgument(format!(

@@ -283,3 +283,79 @@ fn bad_problems_are_refused() {
     let m = optimise(&p, linear, &s).unwrap_err().to_string();
     assert!(m.contains("wrong shape"), "{m}");
 }
+
+/// Findings of a newcomer's review, each a case that once gave a wrong
+/// answer or a false refusal.
+#[test]
+fn a_design_driven_onto_a_bound_comes_back_when_a_constraint_pulls() {
+    // max x on [0, 2] with x ≤ 1: the first subproblem (no multiplier yet)
+    // runs onto the bound x = 2, where the change of variable hides the
+    // gradient; the constraint must still bring it back to 1.
+    let p = problem(
+        Sense::Maximise,
+        vec![var("x", 0.5, 0.0, 2.0)],
+        vec![("x", Limit::AtMost(1.0))],
+    );
+    let o = optimise(&p, linear_objective, &Settings::default()).unwrap();
+    assert!((o.values[0] - 1.0).abs() < 1e-6, "{o:?}");
+    assert!(o.at_bound.is_empty() && o.constraints[0].active);
+    assert!((o.constraints[0].d_objective_d_limit - 1.0).abs() < 1e-5);
+}
+
+fn linear_objective(v: &[f64]) -> Result<Outputs, Error> {
+    Ok(Outputs {
+        objective: v[0],
+        d_objective: vec![1.0],
+        constraints: vec![v[0]],
+        d_constraints: vec![vec![1.0]],
+    })
+}
+
+#[test]
+fn a_limit_of_zero_means_what_it_says() {
+    // min x on [−1, 1] with x ≥ 0, and the same with x ≥ 1e-9.
+    for b in [0.0, 1e-9] {
+        let p = problem(
+            Sense::Minimise,
+            vec![var("x", 0.7, -1.0, 1.0)],
+            vec![("x", Limit::AtLeast(b))],
+        );
+        let o = optimise(&p, linear_objective, &Settings::default()).unwrap();
+        assert!((o.values[0] - b).abs() < 1e-9, "{b}: {o:?}");
+        assert!((o.constraints[0].d_objective_d_limit - 1.0).abs() < 1e-5);
+    }
+}
+
+#[test]
+fn the_start_is_reported_as_given_and_huge_ranges_are_refused() {
+    // A start on a bound is moved inside for the search, but the start's
+    // objective is the objective at the start.
+    let p = problem(Sense::Maximise, vec![var("x", 1.0, 0.0, 1.0)], vec![]);
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: v[0],
+            d_objective: vec![1.0],
+            constraints: vec![],
+            d_constraints: vec![],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert_eq!(o.start_objective, 1.0);
+    assert_eq!(o.values[0], 1.0);
+    let p = problem(Sense::Maximise, vec![var("x", 1.0, -1e308, 1e308)], vec![]);
+    let m = optimise(&p, f, &Settings::default())
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("finite bounds"), "{m}");
+    for tolerance in [1e-15, 0.5, f64::NAN] {
+        let s = Settings {
+            tolerance,
+            ..Settings::default()
+        };
+        let m = optimise(&p, f, &s).unwrap_err().to_string();
+        assert!(
+            m.contains("finite bounds") || m.contains("tolerance"),
+            "{m}"
+        );
+    }
+}

@@ -23,7 +23,8 @@ pub enum Metric {
     KUs,
     /// The linear steady yaw-rate gain `U/(L + K_us U²)`, 1/s.
     LinearGain,
-    /// The step-steer yaw-rate gain `r(t_end)/δ`, 1/s.
+    /// The step-steer yaw-rate gain `r(t_end)/δ`, 1/s (an error for a car
+    /// with no stable steady state: a spinning car's yaw rate is no gain).
     Gain,
     /// The step response's 90 % yaw-rate response time, s (ISO 7401).
     ResponseTime,
@@ -151,6 +152,34 @@ impl Default for Conditions {
     }
 }
 
+impl Conditions {
+    /// Every condition in range, whether or not the metrics asked for use
+    /// it (a bad flag is refused, not ignored).
+    pub fn validate(&self) -> Result<(), Error> {
+        check_gain_steer(self.steer)?;
+        if !(self.t_end > 0.0 && self.t_end <= crate::manoeuvre::MAX_T_END) {
+            return Err(Error::Argument(format!(
+                "the step response's end time must be in (0, {}] s (got {})",
+                num(crate::manoeuvre::MAX_T_END),
+                num(self.t_end)
+            )));
+        }
+        if !(self.lateral_accel.is_finite() && self.lateral_accel != 0.0) {
+            return Err(Error::Argument(format!(
+                "the circle metrics' lateral acceleration must be finite and non-zero (got {} m/s²)",
+                num(self.lateral_accel)
+            )));
+        }
+        if !(self.steer_ratio > 0.0 && self.steer_ratio.is_finite()) {
+            return Err(Error::Argument(format!(
+                "the steering ratio must be positive and finite (got {})",
+                num(self.steer_ratio)
+            )));
+        }
+        self.settings.validate()
+    }
+}
+
 /// The metrics of `car`, in order, each as `(value, gradient)` with the
 /// gradient a [`Vehicle`] of partial derivatives.
 ///
@@ -169,6 +198,7 @@ pub fn evaluate(
     c: &Conditions,
 ) -> Result<Vec<(f64, Vehicle)>, Error> {
     car.validate()?;
+    c.validate()?;
     let wants = |group: &[Metric]| metrics_wanted.iter().any(|m| group.contains(m));
     let mut out = Vec::with_capacity(metrics_wanted.len());
     // Each group's computation, run once if any of its metrics is wanted.
@@ -219,6 +249,15 @@ pub fn evaluate(
             }
             Metric::Gain => {
                 let (r, _) = step.as_ref().expect("the step group ran");
+                // A car that has not settled (a spin) has a yaw rate at
+                // t_end but no gain.
+                if !r.steady.as_ref().is_some_and(|s| s.stable) {
+                    return Err(Error::Argument(format!(
+                        "the step response has no stable steady state to settle to by t_end = {} \
+                         s: r(t_end)/δ is a transient (a spin, or not yet settled), not a gain",
+                        num(c.t_end)
+                    )));
+                }
                 (r.gain(), scaled(r.d_yaw_rate.car, 1.0 / c.steer))
             }
             Metric::ResponseTime | Metric::PeakTime | Metric::Overshoot => {

@@ -94,6 +94,31 @@ pub fn optimise(
                 )));
             }
         };
+        // Both ends must be cars: a bound outside a parameter's physical
+        // range (a default one too: twice E = 0.97 passes E ≤ 1) is refused
+        // here, with the range, rather than met mid-search.
+        for end in [bounds.0, bounds.1] {
+            let mut c = *car;
+            if adrift::set(&mut c, name, end).is_ok()
+                && let Err(e) = c.validate()
+            {
+                return Err(Error::Argument(format!(
+                    "the {} bounds [{}, {}] of `{name}` leave the physical range: {e}{}",
+                    if p.bounds.is_some() {
+                        "given"
+                    } else {
+                        "default"
+                    },
+                    crate::error::num(bounds.0),
+                    crate::error::num(bounds.1),
+                    if p.bounds.is_some() {
+                        ""
+                    } else {
+                        " (give bounds inside it)"
+                    }
+                )));
+            }
+        }
         variables.push(Variable {
             name: name.to_string(),
             start,
@@ -102,6 +127,10 @@ pub fn optimise(
     }
     let mut metrics = vec![objective];
     metrics.extend(constraints.iter().map(|c| c.0));
+    // The start first, on its own: conditions the metrics cannot be
+    // measured at (a zero steer, say) are reported as what they are, not
+    // as a design the search should avoid.
+    evaluate(car, &metrics, conditions)?;
     let problem = Problem {
         objective: objective.name().to_string(),
         sense,

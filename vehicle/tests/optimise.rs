@@ -191,3 +191,95 @@ fn what_cannot_be_optimised_says_why() {
     // optimiser stops and says so rather than printing a non-optimum.
     assert!(Metric::parse("dwell_margin").is_ok());
 }
+
+/// Cases a newcomer's review found answered wrongly, each now right.
+#[test]
+fn reviewed_cases() {
+    let car = Vehicle::sedan();
+    let c = Conditions::default();
+    let s = Settings::default();
+    // Once "no design within the bounds may meet it": the first subproblem
+    // ran onto rear_scale's upper bound, where the change of variable hid
+    // the constraint's pull back.
+    let d = optimise(
+        &car,
+        &[param("rear_scale", None)],
+        Metric::ResponseTime,
+        Sense::Minimise,
+        &[(Metric::Overshoot, Limit::AtMost(0.05))],
+        &c,
+        &s,
+    )
+    .unwrap();
+    assert!(
+        (d.car.rear_scale - 0.838792).abs() < 1e-5,
+        "{}",
+        d.car.rear_scale
+    );
+    assert!(d.optimum.constraints[0].active);
+    // Once refused as infeasible: K_us ≥ 0, whose optimum is the neutral
+    // car, U/L, with dG/dK = −U³/L² there.
+    let d = optimise(
+        &car,
+        &[param("rear_scale", None)],
+        Metric::LinearGain,
+        Sense::Maximise,
+        &[(Metric::KUs, Limit::AtLeast(0.0))],
+        &c,
+        &s,
+    )
+    .unwrap();
+    let l = car.lf + car.lr;
+    assert!((d.optimum.objective - car.speed / l).abs() < 1e-6);
+    let slope = -car.speed.powi(3) / (l * l);
+    assert!((d.optimum.constraints[0].d_objective_d_limit - slope).abs() < 1e-5 * slope.abs());
+    // Once "converged" at 579 1/s: a spinning car's r(t_end)/δ is no gain.
+    let e = optimise(
+        &car,
+        &[param("rear_scale", Some((0.3, 2.0)))],
+        Metric::Gain,
+        Sense::Maximise,
+        &[],
+        &c,
+        &s,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("no stable steady state"), "{e}");
+    // Default bounds that leave the physical range (E ≤ 1) are refused up
+    // front, and bad conditions are named as such.
+    let e = optimise(
+        &car,
+        &[param("front_tyre.e", None)],
+        Metric::KUs,
+        Sense::Minimise,
+        &[],
+        &c,
+        &s,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("default bounds") && e.contains("give bounds inside it"),
+        "{e}"
+    );
+    let zero_steer = Conditions {
+        steer: 0.0,
+        ..Conditions::default()
+    };
+    let e = optimise(
+        &car,
+        &[param("rear_scale", None)],
+        Metric::Gain,
+        Sense::Maximise,
+        &[],
+        &zero_steer,
+        &s,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("non-zero steer") && !e.contains("narrow the bounds"),
+        "{e}"
+    );
+}

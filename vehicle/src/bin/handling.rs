@@ -1352,7 +1352,8 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
         };
         let limit = limit.filter(|l| l.value().is_finite()).ok_or_else(|| {
             Error::Argument(format!(
-                "--constraint `{}` has no finite limit",
+                "--constraint `{}`: the limit on the right is not a finite number (the form is \
+                 metric>=value or metric<=value)",
                 adrift_vehicle::error::clip_to(c, 60)
             ))
         })?;
@@ -1383,8 +1384,17 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
     }
     let o = &d.optimum;
     let limit_text = |l: &Limit| match l {
-        Limit::AtMost(b) => format!("<= {b}"),
-        Limit::AtLeast(b) => format!(">= {b}"),
+        Limit::AtMost(b) => format!("<= {}", num(*b)),
+        Limit::AtLeast(b) => format!(">= {}", num(*b)),
+    };
+    // Six decimals where they read well, six significant digits elsewhere
+    // (a K_us of −3e-12 is not "-0.000000").
+    let fix = |v: f64| {
+        if v == 0.0 || (1e-3..1e6).contains(&v.abs()) {
+            format!("{v:.6}")
+        } else {
+            format!("{v:.5e}")
+        }
     };
     if g.common.json {
         let variables: Vec<_> = (free.iter().enumerate())
@@ -1401,9 +1411,13 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
             .collect();
         let cons: Vec<_> = (o.constraints.iter().enumerate())
             .map(|(i, c)| {
+                let (kind, value) = match c.limit {
+                    Limit::AtMost(b) => ("at_most", b),
+                    Limit::AtLeast(b) => ("at_least", b),
+                };
                 serde_json::json!({
                     "metric": c.name,
-                    "limit": limit_text(&c.limit),
+                    "limit": { kind: value },
                     "start": d.start_constraints.get(i),
                     "optimum": c.value,
                     "active": c.active,
@@ -1439,10 +1453,10 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
         }
     };
     say!(
-        "{} {verb} on {name}: {:.6} -> {:.6}{}",
+        "{} {verb} on {name}: {} -> {}{}",
         objective.name(),
-        o.start_objective,
-        o.objective,
+        fix(o.start_objective),
+        fix(o.objective),
         unit(objective)
     );
     say!(
@@ -1467,12 +1481,12 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
                 )
             });
         say!(
-            "  {:<22} {:>12.6} {:>12.6}  [{}, {}]{on}",
+            "  {:<22} {:>12} {:>12}  [{}, {}]{on}",
             p.name,
-            d.start[k],
-            o.values[k],
-            d.bounds[k].0,
-            d.bounds[k].1
+            fix(d.start[k]),
+            fix(o.values[k]),
+            num(d.bounds[k].0),
+            num(d.bounds[k].1)
         );
     }
     if !o.constraints.is_empty() {
@@ -1489,10 +1503,10 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
             "inactive".to_string()
         };
         say!(
-            "  {:<22} {:>12.6} {:>12.6}  {state}",
+            "  {:<22} {:>12} {:>12}  {state}",
             format!("{} {}", c.name, limit_text(&c.limit)),
-            d.start_constraints.get(i).copied().unwrap_or(f64::NAN),
-            c.value
+            fix(d.start_constraints.get(i).copied().unwrap_or(f64::NAN)),
+            fix(c.value)
         );
     }
     say!(
