@@ -14,6 +14,9 @@
 //! - the standard tests: ISO 4138 steady-state circular ([`circular`]),
 //!   ISO 7401 frequency response ([`transfer`], and [`frequency`] in the
 //!   time domain), FMVSS 126 sine with dwell ([`sine_dwell`]);
+//! - gradients put to work: fitting a car to a measured run ([`identify`])
+//!   and optimising a design under constraints on handling metrics
+//!   ([`optimise`], the metrics in [`metric`]);
 //! - vehicles as TOML files ([`file`](mod@file)), and the seed handling
 //!   study with its report ([`study`], [`json`]) and, with the `plots`
 //!   feature (on by default), its figures (`plots`).
