@@ -118,6 +118,9 @@ pub struct Settings {
     pub max_outer: usize,
     /// L-BFGS iterations per outer iteration at most.
     pub max_inner: u64,
+    /// Evaluations of the outputs at most (each one model run with
+    /// gradients): a bound on the cost, reported as an error when reached.
+    pub max_evaluations: usize,
     /// L-BFGS's memory (correction pairs).
     pub memory: usize,
 }
@@ -128,6 +131,7 @@ impl Default for Settings {
             tolerance: 1e-6,
             max_outer: 40,
             max_inner: 400,
+            max_evaluations: 20_000,
             memory: 10,
         }
     }
@@ -139,12 +143,14 @@ pub struct ConstraintState {
     pub name: String,
     pub limit: Limit,
     pub value: f64,
-    /// On its limit and holding the design back (a positive multiplier).
+    /// On its limit and holding the design back: its multiplier's pull,
+    /// against the objective's gradient, above the tolerance.
     pub active: bool,
     /// The optimum's sensitivity to the limit, `d(objective*)/d(limit)` in
-    /// the objective's units per the constraint's (the KKT multiplier; 0
-    /// for an inactive constraint).
-    pub d_objective_d_limit: f64,
+    /// the objective's units per the constraint's (the KKT multiplier; about
+    /// 0 for an inactive constraint). `None` where it is not defined: an
+    /// active constraint whose gradient vanishes there (`x² ≤ 0`).
+    pub d_objective_d_limit: Option<f64>,
 }
 
 /// The optimum and how it was reached.
@@ -251,6 +257,7 @@ struct Subproblem<'s, 'p, F> {
     cache: &'s RefCell<Option<Cached>>,
     error: &'s RefCell<Option<Error>>,
     evaluations: &'s Cell<usize>,
+    max_evaluations: usize,
 }
 
 // By hand: a derive would ask `F: Clone`, and only references are copied.
@@ -289,6 +296,9 @@ impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Subproblem<'_, '_, F> {
             return Err(argmin::core::Error::msg("a non-finite L-BFGS step"));
         }
         let hit = self.cache.borrow().as_ref().is_some_and(|c| c.z == z);
+        if !hit && self.evaluations.get() >= self.max_evaluations {
+            return Err(argmin::core::Error::msg("the evaluation limit"));
+        }
         if !hit {
             match run(self.scaled, self.evaluate, self.evaluations, z) {
                 Ok((theta, slope, outputs)) => {
@@ -393,6 +403,10 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             .and_then(|s| s.with_tolerance_grad(1e-2 * settings.tolerance))
             .and_then(|s| s.with_tolerance_cost(0.0))
             .map_err(|e| Error::InvalidArgument(format!("L-BFGS settings: {e}")))?;
+        if sub.evaluations.get() >= sub.max_evaluations {
+            // The caller reports the limit.
+            return Ok((taken, None));
+        }
         let before = sub.at(z).map(|a| a.0).map_err(|_| {
             sub.error.borrow_mut().take().unwrap_or_else(|| {
                 Error::InvalidArgument("the subproblem cannot be evaluated at its start".into())
@@ -558,8 +572,14 @@ fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
             num(settings.tolerance)
         ));
     }
-    if settings.max_outer == 0 || settings.max_inner == 0 || settings.memory == 0 {
-        return bad("max_outer, max_inner and memory must be positive".into());
+    if settings.max_outer == 0
+        || settings.max_inner == 0
+        || settings.memory == 0
+        || settings.max_evaluations < 2
+    {
+        return bad(
+            "max_outer, max_inner and memory must be positive, max_evaluations at least 2".into(),
+        );
     }
     Ok(())
 }
@@ -591,7 +611,7 @@ fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
 /// }, &Settings::default()).unwrap();
 /// assert!((o.values[0] - 1.5).abs() < 1e-6 && (o.values[1] - 0.5).abs() < 1e-6);
 /// assert!(o.constraints[0].active);
-/// assert!((o.constraints[0].d_objective_d_limit + 1.0).abs() < 1e-5);
+/// assert!((o.constraints[0].d_objective_d_limit.unwrap() + 1.0).abs() < 1e-5);
 /// ```
 pub fn optimise<F>(problem: &Problem, evaluate: F, settings: &Settings) -> Result<Optimum, Error>
 where
@@ -674,9 +694,24 @@ where
             cache: &cache,
             error: &error,
             evaluations: &evaluations,
+            max_evaluations: settings.max_evaluations,
         };
         let (inner, failed) = minimise_subproblem(&sub, &mut z, settings)?;
         iterations += inner;
+        if evaluations.get() >= settings.max_evaluations {
+            return Err(Error::InvalidArgument(format!(
+                "the optimisation of {} reached its evaluation limit ({}, max_evaluations) before \
+                 the first-order conditions held ({}); near the edge of the designs the \
+                 model can run, or with outputs that are not smooth, it can take that many",
+                problem.objective,
+                settings.max_evaluations,
+                if report.is_empty() {
+                    "in its first outer iteration"
+                } else {
+                    &report
+                }
+            )));
+        }
         let cached = (cache.borrow().as_ref())
             .filter(|c| c.z == z)
             .map(|c| (c.theta.clone(), c.outputs.clone()));
@@ -753,13 +788,23 @@ where
                         Limit::AtMost(_) => -1.0,
                         Limit::AtLeast(_) => 1.0,
                     } / scaled.constraints[i];
+                    // Active: its pull on the design, against the
+                    // objective's, is above the tolerance (a multiplier of
+                    // 1e-13 is a constraint that merely touches its limit).
+                    let pull = next[i] * norm(&dc[i]) / norm(&df).max(f64::MIN_POSITIVE);
+                    // A constraint whose gradient vanishes on its limit
+                    // (x² ≤ 0: an equality in disguise) holds the design
+                    // with an unbounded multiplier: its slope in the limit
+                    // is not a number to print.
+                    let degenerate = pull > tol && norm(&dc[i]) < 1e-4 * norm(&dc0[i]);
                     ConstraintState {
                         name: k.name.clone(),
                         limit: k.limit,
                         value: o.constraints[i],
-                        active: next[i] > 0.0,
+                        active: pull > tol,
                         // `+ 0.0`: an inactive constraint's is 0, not −0.
-                        d_objective_d_limit: sign * scaled.objective * next[i] * dc_db + 0.0,
+                        d_objective_d_limit: (!degenerate)
+                            .then(|| sign * scaled.objective * next[i] * dc_db + 0.0),
                     }
                 })
                 .collect();

@@ -66,7 +66,7 @@ fn rosenbrock_on_a_disc_meets_the_kkt_conditions() {
     let c = &o.constraints[0];
     assert!(c.active && o.at_bound.is_empty());
     // Stationarity: ∇f + λ∇c = 0 with λ = −d f*/d b.
-    let lambda = -c.d_objective_d_limit;
+    let lambda = -c.d_objective_d_limit.unwrap();
     assert!(lambda > 0.0);
     let g = rosenbrock(&o.values).unwrap();
     for k in 0..2 {
@@ -77,9 +77,9 @@ fn rosenbrock_on_a_disc_meets_the_kkt_conditions() {
     let h = 1e-4;
     let fd = (rosenbrock_in(1.0 + h).objective - rosenbrock_in(1.0 - h).objective) / (2.0 * h);
     assert!(
-        (c.d_objective_d_limit - fd).abs() < 1e-4 * fd.abs(),
+        (c.d_objective_d_limit.unwrap() - fd).abs() < 1e-4 * fd.abs(),
         "{} vs {fd}",
-        c.d_objective_d_limit
+        c.d_objective_d_limit.unwrap()
     );
     assert!(o.gradient_norm <= 1e-6 && o.max_violation <= 1e-6);
     // Cost pinned as counts: a handful of outer iterations.
@@ -112,7 +112,7 @@ fn an_at_least_constraint_and_its_multiplier() {
     assert!((o.values[0] - 0.4).abs() < 1e-6 && (o.values[1] - 0.8).abs() < 1e-6);
     assert!((o.objective - b * b / 5.0).abs() < 1e-6);
     assert!(o.constraints[0].active);
-    assert!((o.constraints[0].d_objective_d_limit - 2.0 * b / 5.0).abs() < 1e-5);
+    assert!((o.constraints[0].d_objective_d_limit.unwrap() - 2.0 * b / 5.0).abs() < 1e-5);
 }
 
 #[test]
@@ -164,7 +164,7 @@ fn maximise_with_an_inactive_constraint() {
     assert!((o.values[0] - 1.0).abs() < 1e-6 && (o.values[1] + 0.5).abs() < 1e-6);
     assert!(o.objective > o.start_objective);
     let c = &o.constraints[0];
-    assert!(!c.active && c.d_objective_d_limit == 0.0);
+    assert!(!c.active && c.d_objective_d_limit == Some(0.0));
 }
 
 fn linear(v: &[f64]) -> Result<Outputs, Error> {
@@ -299,7 +299,7 @@ fn a_design_driven_onto_a_bound_comes_back_when_a_constraint_pulls() {
     let o = optimise(&p, linear_objective, &Settings::default()).unwrap();
     assert!((o.values[0] - 1.0).abs() < 1e-6, "{o:?}");
     assert!(o.at_bound.is_empty() && o.constraints[0].active);
-    assert!((o.constraints[0].d_objective_d_limit - 1.0).abs() < 1e-5);
+    assert!((o.constraints[0].d_objective_d_limit.unwrap() - 1.0).abs() < 1e-5);
 }
 
 fn linear_objective(v: &[f64]) -> Result<Outputs, Error> {
@@ -322,7 +322,7 @@ fn a_limit_of_zero_means_what_it_says() {
         );
         let o = optimise(&p, linear_objective, &Settings::default()).unwrap();
         assert!((o.values[0] - b).abs() < 1e-9, "{b}: {o:?}");
-        assert!((o.constraints[0].d_objective_d_limit - 1.0).abs() < 1e-5);
+        assert!((o.constraints[0].d_objective_d_limit.unwrap() - 1.0).abs() < 1e-5);
     }
 }
 
@@ -358,4 +358,76 @@ fn the_start_is_reported_as_given_and_huge_ranges_are_refused() {
             "{m}"
         );
     }
+}
+
+/// The second review's findings.
+#[test]
+fn a_vanishing_constraint_gradient_has_no_multiplier() {
+    // min x with x² ≤ 0: the optimum is 0, but f* = −√b has an infinite
+    // slope in the limit there.
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.5, -1.0, 1.0)],
+        vec![("x²", Limit::AtMost(0.0))],
+    );
+    let o = optimise(
+        &p,
+        |v: &[f64]| {
+            Ok(Outputs {
+                objective: v[0],
+                d_objective: vec![1.0],
+                constraints: vec![v[0] * v[0]],
+                d_constraints: vec![vec![2.0 * v[0]]],
+            })
+        },
+        &Settings::default(),
+    );
+    match o {
+        Ok(o) => {
+            assert!(o.values[0].abs() < 1e-2, "{o:?}");
+            assert!(
+                o.constraints[0].active && o.constraints[0].d_objective_d_limit.is_none(),
+                "{o:?}"
+            );
+        }
+        Err(e) => assert!(e.to_string().contains("x²"), "{e}"),
+    }
+}
+
+#[test]
+fn a_constraint_that_only_touches_is_not_active() {
+    // min x on [0, 1] with x ≤ 0: the bound holds the design at 0, where
+    // the constraint touches its limit without a pull.
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.5, 0.0, 1.0)],
+        vec![("x", Limit::AtMost(0.0))],
+    );
+    let o = optimise(&p, linear_objective, &Settings::default()).unwrap();
+    assert_eq!(o.at_bound, vec![(0, 0.0)]);
+    let c = &o.constraints[0];
+    assert!(
+        !c.active && c.d_objective_d_limit.unwrap().abs() < 1e-6,
+        "{o:?}"
+    );
+}
+
+#[test]
+fn the_evaluation_limit_is_an_error() {
+    let s = Settings {
+        max_evaluations: 5,
+        ..Settings::default()
+    };
+    let m = optimise(
+        &problem(
+            Sense::Minimise,
+            vec![var("x", -1.0, -2.0, 2.0), var("y", 1.5, -2.0, 2.0)],
+            vec![("x² + y²", Limit::AtMost(1.0))],
+        ),
+        rosenbrock,
+        &s,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(m.contains("evaluation limit (5"), "{m}");
 }

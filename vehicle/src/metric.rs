@@ -21,7 +21,8 @@ use adrift::Tangent;
 pub enum Metric {
     /// The linear understeer gradient `K_us`, rad/(m/s²).
     KUs,
-    /// The linear steady yaw-rate gain `U/(L + K_us U²)`, 1/s.
+    /// The linear steady yaw-rate gain `U/(L + K_us U²)`, 1/s (an error
+    /// past an oversteerer's critical speed, where it has none).
     LinearGain,
     /// The step-steer yaw-rate gain `r(t_end)/δ`, 1/s (an error for a car
     /// with no stable steady state: a spinning car's yaw rate is no gain).
@@ -244,6 +245,17 @@ pub fn evaluate(
                 (k, d)
             }
             Metric::LinearGain => {
+                // Past an oversteerer's critical speed L + K_us U² < 0: the
+                // linear car diverges, and U/(L + K_us U²) is no gain.
+                let k = linear::understeer_gradient(car);
+                if car.lf + car.lr + k * car.speed * car.speed <= 0.0 {
+                    return Err(Error::Argument(format!(
+                        "the linear car is past its critical speed (K_us = {} rad/(m/s²) at {} \
+                         m/s): it diverges and has no steady yaw-rate gain",
+                        num(k),
+                        num(car.speed)
+                    )));
+                }
                 let (g, (d,)) = linear::yaw_rate_gain_vjp(car, 1.0);
                 (g, d)
             }

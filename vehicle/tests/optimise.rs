@@ -70,7 +70,10 @@ fn the_quickest_response_meets_the_kkt_conditions() {
     // ∇t − λ_k ∇K + λ_o ∇overshoot = 0, with λ = ∓ d t*/d limit.
     let c = Conditions::default();
     let metrics = [Metric::ResponseTime, Metric::KUs, Metric::Overshoot];
-    let (lk, lo) = (k.d_objective_d_limit, -os.d_objective_d_limit);
+    let (lk, lo) = (
+        k.d_objective_d_limit.unwrap(),
+        -os.d_objective_d_limit.unwrap(),
+    );
     assert!(lk > 0.0 && lo > 0.0);
     for name in ["front_tyre.b", "yaw_inertia"] {
         let g = fd(&d.car, name, &metrics, &c);
@@ -89,9 +92,9 @@ fn the_quickest_response_meets_the_kkt_conditions() {
     let slope =
         (quickest(0.05 + h).optimum.objective - quickest(0.05 - h).optimum.objective) / (2.0 * h);
     assert!(
-        (slope - os.d_objective_d_limit).abs() < 1e-3 * slope.abs(),
+        (slope - os.d_objective_d_limit.unwrap()).abs() < 1e-3 * slope.abs(),
         "{slope} vs {}",
-        os.d_objective_d_limit
+        os.d_objective_d_limit.unwrap()
     );
     // Costs as counts.
     assert!(o.outer_iterations <= 8, "{}", o.outer_iterations);
@@ -145,7 +148,7 @@ fn the_linear_gain_optimum_in_closed_form() {
     );
     let u = car.speed;
     let slope = -u.powi(3) / (l + k_min * u * u).powi(2);
-    let m = d.optimum.constraints[0].d_objective_d_limit;
+    let m = d.optimum.constraints[0].d_objective_d_limit.unwrap();
     assert!((m - slope).abs() < 1e-6 * slope.abs(), "{m} vs {slope}");
 }
 
@@ -232,7 +235,9 @@ fn reviewed_cases() {
     let l = car.lf + car.lr;
     assert!((d.optimum.objective - car.speed / l).abs() < 1e-6);
     let slope = -car.speed.powi(3) / (l * l);
-    assert!((d.optimum.constraints[0].d_objective_d_limit - slope).abs() < 1e-5 * slope.abs());
+    assert!(
+        (d.optimum.constraints[0].d_objective_d_limit.unwrap() - slope).abs() < 1e-5 * slope.abs()
+    );
     // Once "converged" at 579 1/s: a spinning car's r(t_end)/δ is no gain.
     let e = optimise(
         &car,
@@ -246,6 +251,32 @@ fn reviewed_cases() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("no stable steady state"), "{e}");
+    // Once "still violated" from a feasible start: in five parameters the
+    // search crossed the linear gain's pole (past the critical speed),
+    // where U/(L + K U²) is no gain. Every subset gives U/(L + K_min U²).
+    let d = optimise(
+        &car,
+        &[
+            param("rear_scale", None),
+            param("front_tyre.b", None),
+            param("rear_tyre.b", None),
+            param("front_tyre.c", Some((1.0, 2.0))),
+            param("rear_tyre.c", Some((1.0, 2.0))),
+        ],
+        Metric::LinearGain,
+        Sense::Maximise,
+        &[(Metric::KUs, Limit::AtLeast(0.002))],
+        &c,
+        &s,
+    )
+    .unwrap();
+    let l = car.lf + car.lr;
+    let best = car.speed / (l + 0.002 * car.speed * car.speed);
+    assert!(
+        (d.optimum.objective - best).abs() < 1e-6 * best,
+        "{}",
+        d.optimum.objective
+    );
     // Default bounds that leave the physical range (E ≤ 1) are refused up
     // front, and bad conditions are named as such.
     let e = optimise(

@@ -372,7 +372,7 @@ struct OptimiseArgs {
     /// 16.
     #[arg(long, allow_hyphen_values = true)]
     steer_ratio: Option<f64>,
-    /// The first-order conditions' tolerance (scaled), in (0, 1).
+    /// The first-order conditions' tolerance (scaled), in [1e-10, 1e-2].
     #[arg(long, default_value = "1e-6", allow_hyphen_values = true)]
     tolerance: f64,
     /// Write the optimised car as a vehicle file.
@@ -1494,11 +1494,10 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
     }
     for (i, c) in o.constraints.iter().enumerate() {
         let state = if c.active {
-            format!(
-                "active: d {}/d limit = {:+.6}",
-                objective.name(),
-                c.d_objective_d_limit
-            )
+            match c.d_objective_d_limit {
+                Some(m) => format!("active: d {}/d limit = {m:+.6}", objective.name()),
+                None => "active, with a vanishing gradient: d/d limit is not defined".into(),
+            }
         } else {
             "inactive".to_string()
         };
