@@ -254,6 +254,8 @@ struct Subproblem<'s, 'p, F> {
     evaluate: &'s RefCell<F>,
     lambda: &'s [f64],
     rho: f64,
+    /// Minimise the violation `½ Σ max(0, c)²` alone (a restoration).
+    restore: bool,
     cache: &'s RefCell<Option<Cached>>,
     error: &'s RefCell<Option<Error>>,
     evaluations: &'s Cell<usize>,
@@ -319,7 +321,14 @@ impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Subproblem<'_, '_, F> {
         let cache = self.cache.borrow();
         let c = cache.as_ref().expect("filled above");
         let (f, df, cs, dc) = self.scaled.scaled(&c.outputs);
-        let (l, gu) = lagrangian(f, &df, &cs, &dc, self.lambda, self.rho);
+        let (l, gu) = if self.restore {
+            let zero = vec![0.0; df.len()];
+            let none = vec![0.0; cs.len()];
+            let (l, g) = lagrangian(0.0, &zero, &cs, &dc, &none, 1.0);
+            (l, g)
+        } else {
+            lagrangian(f, &df, &cs, &dc, self.lambda, self.rho)
+        };
         // Per unit range to per unit z: du/dz = cos z / 2 = slope / range.
         let ranges = self
             .scaled
@@ -388,9 +397,10 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     sub: &Subproblem<'_, '_, F>,
     z: &mut Vec<f64>,
     settings: &Settings,
+    first_cap: f64,
 ) -> Result<(u64, Option<Error>), Error> {
     const CAPPED_RUN: u64 = 25;
-    let (mut cap, mut failures, mut taken) = (f64::INFINITY, 0, 0u64);
+    let (mut cap, mut failures, mut taken) = (first_cap, 0, 0u64);
     let mut last_error = None;
     while taken < settings.max_inner {
         let search = if cap.is_finite() {
@@ -680,6 +690,7 @@ where
     let mut rho = 10.0;
     let mut last_violation = f64::INFINITY;
     let (mut last_z, mut stalled, mut failed_outers) = (None::<Vec<f64>>, 0, 0);
+    let (z0, mut restored) = (z.clone(), false);
     let mut iterations = 0u64;
     let cache = RefCell::new(None);
     let error = RefCell::new(None);
@@ -691,12 +702,13 @@ where
             evaluate: &evaluate,
             lambda: &lambda,
             rho,
+            restore: false,
             cache: &cache,
             error: &error,
             evaluations: &evaluations,
             max_evaluations: settings.max_evaluations,
         };
-        let (inner, failed) = minimise_subproblem(&sub, &mut z, settings)?;
+        let (inner, failed) = minimise_subproblem(&sub, &mut z, settings, f64::INFINITY)?;
         iterations += inner;
         if evaluations.get() >= settings.max_evaluations {
             return Err(Error::InvalidArgument(format!(
@@ -890,6 +902,39 @@ where
             && rho >= 1e4
             && (violation - last_violation).abs() <= 1e-9 * violation
         {
+            // Once: minimise the violation alone from the start, and if
+            // that finds a design that meets every constraint, begin again
+            // there (the objective had pulled the search over a hump of the
+            // violation into a corner).
+            if !restored {
+                restored = true;
+                let sub = Subproblem {
+                    scaled: &scaled,
+                    evaluate: &evaluate,
+                    lambda: &lambda,
+                    rho,
+                    restore: true,
+                    cache: &cache,
+                    error: &error,
+                    evaluations: &evaluations,
+                    max_evaluations: settings.max_evaluations,
+                };
+                let mut zr = z0.clone();
+                // Short steps first: the change of variable is periodic, and a
+                // long one could carry the restoration over the hump again.
+                let (inner, _) = minimise_subproblem(&sub, &mut zr, settings, 0.1)?;
+                iterations += inner;
+                let (_, _, or) = run(&scaled, &evaluate, &evaluations, &zr)?;
+                let (_, _, cr, _) = scaled.scaled(&or);
+                if cr.iter().all(|c| *c <= tol) {
+                    z = zr;
+                    lambda = vec![0.0; lambda.len()];
+                    rho = 100.0;
+                    last_violation = f64::INFINITY;
+                    last_z = None;
+                    continue;
+                }
+            }
             return Err(Error::InvalidArgument(format!(
                 "{} still violated at {}, where no move within the bounds reduces the violation \
                  ({report}): the constraints may be infeasible within the bounds, or feasible \

@@ -220,6 +220,26 @@ fn reviewed_cases() {
         d.car.rear_scale
     );
     assert!(d.optimum.constraints[0].active);
+    // With 0.045 the first subproblems still ran over the overshoot's hump
+    // (it peaks near rear_scale 1.5 and falls again towards 2) into the
+    // corner, a local minimum of the violation; a restoration from the
+    // start finds the feasible side.
+    let d = optimise(
+        &car,
+        &[param("rear_scale", None)],
+        Metric::ResponseTime,
+        Sense::Minimise,
+        &[(Metric::Overshoot, Limit::AtMost(0.045))],
+        &c,
+        &s,
+    )
+    .unwrap();
+    assert!(
+        (d.car.rear_scale - 0.830554).abs() < 1e-5,
+        "{}",
+        d.car.rear_scale
+    );
+    assert!((d.optimum.constraints[0].value - 0.045).abs() < 1e-8);
     // Once refused as infeasible: K_us ≥ 0, whose optimum is the neutral
     // car, U/L, with dG/dK = −U³/L² there.
     let d = optimise(
