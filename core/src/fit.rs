@@ -325,7 +325,12 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
                 .unwrap_or(crate::Error::InvalidArgument(f.name.clone()))
         })?;
         if let Some((lo, hi)) = f.bounds
-            && !(lo.is_finite() && hi.is_finite() && lo < hi && v >= lo && v <= hi)
+            && !(lo.is_finite()
+                && hi.is_finite()
+                && lo < hi
+                && (hi - lo).is_finite()
+                && v >= lo
+                && v <= hi)
         {
             return bad(format!(
                 "`{}` starts at {}, outside its bounds [{}, {}] (or the bounds are not an interval)",

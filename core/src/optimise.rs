@@ -931,7 +931,7 @@ where
                     lambda = vec![0.0; lambda.len()];
                     rho = 100.0;
                     last_violation = f64::INFINITY;
-                    last_z = None;
+                    (last_z, stalled, failed_outers) = (None, 0, 0);
                     continue;
                 }
             }

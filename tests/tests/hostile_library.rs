@@ -865,6 +865,20 @@ fn standard_tests_and_fits() {
             bounds: Some((v, 20.0)),
         }];
         ok_or_typed(
+            identify(
+                &car,
+                &m,
+                &[Parameter {
+                    name: "rear_tyre.b".into(),
+                    bounds: Some((-1e308, 1e308)),
+                }],
+                &[],
+                &s,
+            ),
+            |f| f.values.clone(),
+            "fit bounds of an infinite range",
+        );
+        ok_or_typed(
             identify(&car, &m, &free, &[], &s),
             |f| f.values.clone(),
             "fit bounds",
