@@ -638,6 +638,8 @@ where
     // what the result reports as the start, and where the scales come from.
     let start: Vec<f64> = problem.variables.iter().map(|v| v.start).collect();
     evaluations.set(1);
+    // Unwrapped: what fails at the start (a condition the model cannot be
+    // run at) is said as the model says it, not as a design to avoid.
     let o0 = (evaluate.borrow_mut())(&start)?;
     check_outputs(problem, &start, &o0)?;
     let slope_scale = |d: &[f64]| {

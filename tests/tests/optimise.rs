@@ -288,9 +288,10 @@ fn bad_problems_are_refused() {
 /// answer or a false refusal.
 #[test]
 fn a_design_driven_onto_a_bound_comes_back_when_a_constraint_pulls() {
-    // max x on [0, 2] with x ≤ 1: the first subproblem (no multiplier yet)
-    // runs onto the bound x = 2, where the change of variable hides the
-    // gradient; the constraint must still bring it back to 1.
+    // max x on [0, 2] with x ≤ 1: the objective pulls to the bound x = 2,
+    // the constraint back to 1, with the right multiplier. (The trap of a
+    // design stuck on a bound whose gradient points in shows on the car:
+    // `reviewed_cases` in adrift-vehicle's optimise tests.)
     let p = problem(
         Sense::Maximise,
         vec![var("x", 0.5, 0.0, 2.0)],
@@ -382,16 +383,10 @@ fn a_vanishing_constraint_gradient_has_no_multiplier() {
         },
         &Settings::default(),
     );
-    match o {
-        Ok(o) => {
-            assert!(o.values[0].abs() < 1e-2, "{o:?}");
-            assert!(
-                o.constraints[0].active && o.constraints[0].d_objective_d_limit.is_none(),
-                "{o:?}"
-            );
-        }
-        Err(e) => assert!(e.to_string().contains("x²"), "{e}"),
-    }
+    let o = o.unwrap();
+    assert!(o.values[0].abs() < 1e-2, "{o:?}");
+    let c = &o.constraints[0];
+    assert!(c.active && c.d_objective_d_limit.is_none(), "{o:?}");
 }
 
 #[test]
@@ -430,4 +425,28 @@ fn the_evaluation_limit_is_an_error() {
     .unwrap_err()
     .to_string();
     assert!(m.contains("evaluation limit (5"), "{m}");
+}
+
+/// A minimum at a kink (|x − 0.3|): no gradient there vanishes, so the
+/// optimiser must not print an optimum it cannot verify — unless it lands
+/// on the kink itself.
+#[test]
+fn a_kink_is_not_passed_off_as_an_optimum() {
+    let p = problem(Sense::Minimise, vec![var("x", 0.8, 0.0, 1.0)], vec![]);
+    let r = optimise(
+        &p,
+        |v: &[f64]| {
+            Ok(Outputs {
+                objective: (v[0] - 0.3).abs(),
+                d_objective: vec![(v[0] - 0.3).signum()],
+                constraints: vec![],
+                d_constraints: vec![],
+            })
+        },
+        &Settings::default(),
+    );
+    match r {
+        Ok(o) => assert!((o.values[0] - 0.3).abs() < 1e-9, "{o:?}"),
+        Err(e) => assert!(e.to_string().contains("not smooth"), "{e}"),
+    }
 }

@@ -127,10 +127,6 @@ pub fn optimise(
     }
     let mut metrics = vec![objective];
     metrics.extend(constraints.iter().map(|c| c.0));
-    // The start first, on its own: conditions the metrics cannot be
-    // measured at (a zero steer, say) are reported as what they are, not
-    // as a design the search should avoid.
-    evaluate(car, &metrics, conditions)?;
     let problem = Problem {
         objective: objective.name().to_string(),
         sense,

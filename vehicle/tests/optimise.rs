@@ -190,9 +190,6 @@ fn what_cannot_be_optimised_says_why() {
         e.contains("without leaving the designs the model can run") && e.contains("rear_scale = "),
         "{e}"
     );
-    // A worst-margin objective is a minimum over runs: at its kink the
-    // optimiser stops and says so rather than printing a non-optimum.
-    assert!(Metric::parse("dwell_margin").is_ok());
 }
 
 /// Cases a newcomer's review found answered wrongly, each now right.

@@ -1314,29 +1314,10 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
                 .into(),
         ));
     }
-    let bounds = pairs(&a.bounds, "bounds", |v| {
-        let (lo, hi) = v.split_once(':')?;
-        let (lo, hi): (f64, f64) = (lo.trim().parse().ok()?, hi.trim().parse().ok()?);
-        (lo.is_finite() && hi.is_finite() && lo < hi).then_some((lo, hi))
-    })?;
-    let params: Vec<String> = a.params.iter().map(|p| p.trim().to_string()).collect();
-    for (n, _) in &bounds {
-        if !params.contains(n) {
-            return Err(Error::Argument(format!(
-                "--bounds names `{n}`, which --params does not optimise"
-            )));
-        }
-    }
-    let mut free: Vec<Parameter> = Vec::new();
-    for p in &params {
-        if free.iter().any(|f| &f.name == p) {
-            return Err(Error::Argument(format!("`{p}` is given twice in --params")));
-        }
-        free.push(Parameter {
-            name: p.clone(),
-            bounds: bounds.iter().find(|(n, _)| n == p).map(|b| b.1),
-        });
-    }
+    let free: Vec<Parameter> = params_with_bounds(&a.params, &a.bounds, "optimise", None)?
+        .into_iter()
+        .map(|(name, bounds)| Parameter { name, bounds })
+        .collect();
     let mut constraints = Vec::new();
     for c in &a.constraint {
         let c = c.trim();
@@ -1527,45 +1508,61 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
     Ok(())
 }
 
+type NamedBounds = Vec<(String, Option<(f64, f64)>)>;
+
+/// `--params` (trimmed, each once) with their `--bounds name=lo:hi`, for
+/// `fit` and `optimise`; `names`, if given, are the only valid parameters.
+fn params_with_bounds(
+    params: &[String],
+    bounds: &[String],
+    verb: &str,
+    names: Option<&[String]>,
+) -> Result<NamedBounds, Error> {
+    let bounds = pairs(bounds, "bounds", |v| {
+        let (lo, hi) = v.split_once(':')?;
+        let (lo, hi): (f64, f64) = (lo.trim().parse().ok()?, hi.trim().parse().ok()?);
+        (lo.is_finite() && hi.is_finite() && lo < hi).then_some((lo, hi))
+    })
+    .map_err(|e| Error::Argument(format!("{e} (the form is name=lo:hi, finite, lo < hi)")))?;
+    let params: Vec<String> = params.iter().map(|p| p.trim().to_string()).collect();
+    if let Some((n, _)) = bounds.iter().find(|(n, _)| !params.contains(n)) {
+        return Err(Error::Argument(format!(
+            "--bounds names `{n}`, which --params does not {verb}"
+        )));
+    }
+    let mut out: NamedBounds = Vec::new();
+    for p in params {
+        if let Some(names) = names
+            && !names.contains(&p)
+        {
+            return Err(Error::Argument(format!(
+                "no parameter `{p}`; the names are {}",
+                names.join(", ")
+            )));
+        }
+        if out.iter().any(|f| f.0 == p) {
+            return Err(Error::Argument(format!("`{p}` is given twice in --params")));
+        }
+        let b = bounds.iter().find(|(n, _)| *n == p).map(|b| b.1);
+        out.push((p, b));
+    }
+    Ok(out)
+}
+
 fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
     use adrift_vehicle::identify::{Measurement, Parameter, identify, predicted};
     let (car, name) = a.common.vehicle()?;
     let origin = a.data.display().to_string();
     let text = adrift_vehicle::file::read_bounded(&a.data, 16 << 20, "a measurement (CSV)")?;
     let m = Measurement::parse(&text, &origin)?;
-    let bounds = pairs(&a.bounds, "bounds", |v| {
-        let (lo, hi) = v.split_once(':')?;
-        let (lo, hi): (f64, f64) = (lo.trim().parse().ok()?, hi.trim().parse().ok()?);
-        (lo.is_finite() && hi.is_finite() && lo < hi).then_some((lo, hi))
-    })?;
     let weights = pairs(&a.weights, "weights", |v| {
         v.parse::<f64>().ok().filter(|w| w.is_finite() && *w > 0.0)
     })?;
     let names = adrift::names::<Vehicle>("");
-    for (n, _) in &bounds {
-        if !a.params.contains(n) {
-            return Err(Error::Argument(format!(
-                "--bounds names `{n}`, which --params does not fit"
-            )));
-        }
-    }
-    let mut free = Vec::new();
-    for p in a.params.iter().map(|p| p.trim().to_string()) {
-        let p = &p;
-        if !names.contains(p) {
-            return Err(Error::Argument(format!(
-                "no parameter `{p}`; the names are {}",
-                names.join(", ")
-            )));
-        }
-        if free.iter().any(|f: &Parameter| &f.name == p) {
-            return Err(Error::Argument(format!("`{p}` is given twice in --params")));
-        }
-        free.push(Parameter {
-            name: p.clone(),
-            bounds: bounds.iter().find(|(n, _)| n == p).map(|b| b.1),
-        });
-    }
+    let free: Vec<Parameter> = params_with_bounds(&a.params, &a.bounds, "fit", Some(&names))?
+        .into_iter()
+        .map(|(name, bounds)| Parameter { name, bounds })
+        .collect();
     let s = a.common.settings();
     let f = identify(&car, &m, &free, &weights, &s)?;
     let fitted_outputs = predicted(&f.params, &m, &s)?;
