@@ -9,15 +9,18 @@
 //! The derivatives are those of the discrete solution — what the solver
 //! computed — so the Jacobian is exact, not a finite difference.
 //!
-//! Why forward mode and not the adjoint: Levenberg–Marquardt needs the
-//! whole `m × n` Jacobian. Forward sensitivities give it a column per
-//! parameter, all in one run, each adding about 0.26 of a plain run; the
-//! discrete adjoint gives a row per backward sweep, about 1.29 of a plain
-//! run each (the guide's cost table). A fit has more residuals than
-//! parameters (`m > n`, or there are no standard errors), so columns are
-//! always the cheaper way to `J`, by about `5m/n`. The adjoint's place is
-//! the gradient of one scalar in every parameter at once, which is what
-//! [`crate::optimise`] consumes.
+//! Why forward mode by default: Levenberg–Marquardt needs the whole
+//! `m × n` Jacobian. Forward sensitivities give it a column per parameter,
+//! all in one run; the discrete adjoint gives a row per residual, one
+//! backward sweep each ([`Jacobian::Adjoint`]). A fit has more residuals
+//! than parameters (`m > n`, or there are no standard errors), so columns
+//! are the cheaper way to `J` whatever `n` is: `cargo bench -p adrift-tests
+//! --bench perf` measures both on the sedan's 300-residual fit: the adjoint
+//! rows cost 136 times the forward columns at 3 parameters and 86 times at
+//! 15 (each row is a whole backward sweep, about 0.16 ms there). The adjoint rows are exact too, and agree with the columns
+//! to round-off: they are an independent check of a fit's Jacobian. The
+//! adjoint's own place is the gradient of one scalar in every parameter at
+//! once, which is what [`crate::optimise`] consumes.
 //!
 //! Bounds are a change of variable (as in [`crate::optimise`]: a parameter in
 //! `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a bound
@@ -30,7 +33,7 @@
 
 use crate::Tangent;
 use crate::bounds::{inverse, on_bound, transform};
-use crate::ode::{Method, Options, RhsJvp, simulate_jvp};
+use crate::ode::{Method, Options, RhsJvp, RhsVjp, adjoint_outputs, simulate, simulate_jvp};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 
@@ -57,6 +60,22 @@ pub struct Free {
     pub bounds: Option<(f64, f64)>,
 }
 
+/// How a fit forms the residuals' Jacobian. Both ways are exact
+/// derivatives of the discrete solution and agree to round-off.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Jacobian {
+    /// A column per free parameter: one run carrying a forward-sensitivity
+    /// direction for each. The cheaper way whenever there are more
+    /// residuals than parameters, which a fit needs.
+    #[default]
+    Forward,
+    /// A row per residual: one plain run, then one discrete-adjoint sweep
+    /// for each residual ([`adjoint_outputs`] with the residual's
+    /// cotangent at its sample). Costs about `m` sweeps per evaluation; use
+    /// it to check the forward Jacobian by an independent mode.
+    Adjoint,
+}
+
 /// What to fit: the model's run, the sample times, the channels and the
 /// free parameters; the rest of the parameters stay as `start` has them.
 pub struct Problem<'a, M: RhsJvp<N>, const N: usize> {
@@ -69,6 +88,8 @@ pub struct Problem<'a, M: RhsJvp<N>, const N: usize> {
     pub free: Vec<Free>,
     pub method: Method,
     pub options: Options,
+    /// Forward columns (the default) or adjoint rows.
+    pub jacobian: Jacobian,
 }
 
 /// The fit and what it says about the data.
@@ -128,7 +149,81 @@ struct Evaluated {
     j: DMatrix<f64>,
 }
 
-struct Lsq<'p, 'a, M: RhsJvp<N>, const N: usize> {
+/// The weighted residuals `r` (channel by channel, each over the sample
+/// times) and their Jacobian in the free parameters at `p`, formed as
+/// `problem.jacobian` says.
+fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    p: &M::P,
+) -> Result<Evaluated, crate::Error> {
+    let units: Vec<M::P> = (pr.free.iter())
+        .map(|f| crate::unit::<M::P>(&f.name))
+        .collect::<Result<_, _>>()?;
+    let (n_t, n) = (pr.times.len(), units.len());
+    let mut r = DVector::zeros(n_t * pr.channels.len());
+    let mut j = DMatrix::zeros(r.len(), n);
+    match pr.jacobian {
+        Jacobian::Forward => {
+            let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
+            let (sol, tan) = simulate_jvp(
+                pr.model,
+                pr.span,
+                pr.x0,
+                p,
+                &dirs,
+                pr.method,
+                &pr.options,
+                &pr.times,
+            )?;
+            for (c, ch) in pr.channels.iter().enumerate() {
+                for (i, &t) in pr.times.iter().enumerate() {
+                    let row = c * n_t + i;
+                    let (y, gx, gp) = (ch.output)(t, &sol.outputs[i], p);
+                    r[row] = ch.weight * (y - ch.data[i]);
+                    for (k, u) in units.iter().enumerate() {
+                        let dx = tan.outputs[k][i];
+                        let d = gx.iter().zip(&dx).map(|(a, b)| a * b).sum::<f64>() + gp.dot(u);
+                        j[(row, k)] = ch.weight * d;
+                    }
+                }
+            }
+        }
+        Jacobian::Adjoint => {
+            let sol = simulate(
+                pr.model,
+                pr.span,
+                pr.x0,
+                p,
+                pr.method,
+                &pr.options,
+                &pr.times,
+            )?;
+            // One sweep per residual: its only cotangent is at its sample.
+            let mut bar = vec![[0.0; N]; n_t];
+            for (c, ch) in pr.channels.iter().enumerate() {
+                for (i, &t) in pr.times.iter().enumerate() {
+                    let row = c * n_t + i;
+                    let (y, gx, gp) = (ch.output)(t, &sol.outputs[i], p);
+                    r[row] = ch.weight * (y - ch.data[i]);
+                    bar[i] = gx.map(|g| ch.weight * g);
+                    let through_x = adjoint_outputs(pr.model, &sol, p, [0.0; N], &bar)?;
+                    bar[i] = [0.0; N];
+                    for (k, u) in units.iter().enumerate() {
+                        j[(row, k)] = through_x.p.dot(u) + ch.weight * gp.dot(u);
+                    }
+                }
+            }
+        }
+    }
+    if !(r.iter().chain(j.iter()).all(|v| v.is_finite())) {
+        return Err(crate::Error::InvalidArgument(
+            "a residual or its derivative is not finite at these parameters".into(),
+        ));
+    }
+    Ok(Evaluated { r, j })
+}
+
+struct Lsq<'p, 'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize> {
     problem: &'p Problem<'a, M, N>,
     start: M::P,
     z: DVector<f64>,
@@ -137,7 +232,7 @@ struct Lsq<'p, 'a, M: RhsJvp<N>, const N: usize> {
     evaluations: usize,
 }
 
-impl<M: RhsJvp<N>, const N: usize> Lsq<'_, '_, M, N> {
+impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> Lsq<'_, '_, M, N> {
     fn params_at(&self, theta: &[f64]) -> Result<M::P, crate::Error> {
         let mut p = self.start;
         for (f, &v) in self.problem.free.iter().zip(theta) {
@@ -146,46 +241,9 @@ impl<M: RhsJvp<N>, const N: usize> Lsq<'_, '_, M, N> {
         Ok(p)
     }
 
-    /// One run with sensitivities at the parameters `θ`.
+    /// The weighted residuals and their Jacobian at the parameters `θ`.
     fn evaluate(&self, theta: &[f64]) -> Result<Evaluated, crate::Error> {
-        let pr = self.problem;
-        let p = self.params_at(theta)?;
-        let units: Vec<M::P> = (pr.free.iter())
-            .map(|f| crate::unit::<M::P>(&f.name))
-            .collect::<Result<_, _>>()?;
-        let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
-        let (sol, tan) = simulate_jvp(
-            pr.model,
-            pr.span,
-            pr.x0,
-            &p,
-            &dirs,
-            pr.method,
-            &pr.options,
-            &pr.times,
-        )?;
-        let m = pr.times.len() * pr.channels.len();
-        let mut r = DVector::zeros(m);
-        let mut j = DMatrix::zeros(m, pr.free.len());
-        for (c, ch) in pr.channels.iter().enumerate() {
-            for (i, &t) in pr.times.iter().enumerate() {
-                let row = c * pr.times.len() + i;
-                let x = sol.outputs[i];
-                let (y, gx, gp) = (ch.output)(t, &x, &p);
-                r[row] = ch.weight * (y - ch.data[i]);
-                for (k, u) in units.iter().enumerate() {
-                    let dx = tan.outputs[k][i];
-                    let d: f64 = gx.iter().zip(&dx).map(|(a, b)| a * b).sum::<f64>() + gp.dot(u);
-                    j[(row, k)] = ch.weight * d;
-                }
-            }
-        }
-        if !(r.iter().chain(j.iter()).all(|v| v.is_finite())) {
-            return Err(crate::Error::InvalidArgument(
-                "a residual or its derivative is not finite at these parameters".into(),
-            ));
-        }
-        Ok(Evaluated { r, j })
+        evaluate(self.problem, &self.params_at(theta)?)
     }
 
     fn theta(&self, z: &DVector<f64>) -> (Vec<f64>, Vec<f64>) {
@@ -196,7 +254,9 @@ impl<M: RhsJvp<N>, const N: usize> Lsq<'_, '_, M, N> {
     }
 }
 
-impl<M: RhsJvp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn> for Lsq<'_, '_, M, N> {
+impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn>
+    for Lsq<'_, '_, M, N>
+{
     type ResidualStorage = Owned<f64, Dyn>;
     type JacobianStorage = Owned<f64, Dyn, Dyn>;
     type ParameterStorage = Owned<f64, Dyn>;
@@ -234,45 +294,8 @@ impl<M: RhsJvp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn> for Lsq<'_
     }
 }
 
-/// Fits `problem`'s free parameters from `start`.
-///
-/// ```
-/// use adrift::fit::{fit, Channel, Free, Problem};
-/// use adrift::ode::{Method, Options};
-/// use adrift::{differentiable, rhs, Tangent};
-///
-/// #[derive(Clone, Copy, Debug, Tangent)]
-/// struct Decay { k: f64, gain: f64 }
-/// #[differentiable]
-/// fn decay(_t: f64, x: [f64; 1], p: &Decay) -> [f64; 1] {
-///     [p.gain - p.k * x[0]]
-/// }
-/// rhs!(DecayModel = decay; 1, Decay);
-///
-/// // Samples of x(t) = (g/k)(1 − e^{−kt}) for k = 2, g = 3.
-/// let times: Vec<f64> = (1..=20).map(|i| 0.1 * i as f64).collect();
-/// let data = times.iter().map(|t| 1.5 * (1.0 - (-2.0 * t).exp())).collect();
-/// let state = |_t: f64, x: &[f64; 1], _p: &Decay| (x[0], [1.0], Decay::zero());
-/// let problem = Problem {
-///     model: &DecayModel,
-///     span: (0.0, 2.0),
-///     x0: [0.0],
-///     times,
-///     channels: vec![Channel { name: "x".into(), output: &state, data, weight: 1.0 }],
-///     free: vec![
-///         Free { name: "k".into(), bounds: Some((0.1, 10.0)) },
-///         Free { name: "gain".into(), bounds: None },
-///     ],
-///     method: Method::Dopri5,
-///     options: Options { rtol: 1e-12, atol: 1e-14, ..Options::default() },
-/// };
-/// let f = fit(&problem, &Decay { k: 1.0, gain: 1.0 }).unwrap();
-/// assert!((f.values[0] - 2.0).abs() < 1e-6 && (f.values[1] - 3.0).abs() < 1e-6);
-/// ```
-pub fn fit<M: RhsJvp<N>, const N: usize>(
-    problem: &Problem<'_, M, N>,
-    start: &M::P,
-) -> Result<Fitted<M::P>, crate::Error> {
+/// The problem's data and names, before any run.
+fn check<M: RhsJvp<N>, const N: usize>(problem: &Problem<'_, M, N>) -> Result<(), crate::Error> {
     let bad = |m: String| Err(crate::Error::InvalidArgument(m));
     if problem.free.is_empty() {
         return bad("no parameter to fit".into());
@@ -305,17 +328,128 @@ pub fn fit<M: RhsJvp<N>, const N: usize>(
             return bad(format!("channel `{}` needs a positive weight", ch.name));
         }
     }
+    for (k, f) in problem.free.iter().enumerate() {
+        if problem.free[..k].iter().any(|g| g.name == f.name) {
+            return bad(format!("`{}` is a free parameter twice", f.name));
+        }
+    }
+    Ok(())
+}
+
+/// The weighted residuals of `problem` at `p` and their Jacobian in its
+/// free parameters, as a fit sees them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Residuals {
+    /// `wᶜ (yᶜ(tᵢ) − dataᶜᵢ)`, channel by channel, each over the sample times.
+    pub r: Vec<f64>,
+    /// `∂rₖ/∂θⱼ`: a row per residual, a column per free parameter.
+    pub jacobian: Vec<Vec<f64>>,
+}
+
+/// The residuals and their exact Jacobian at `p`, by the mode
+/// `problem.jacobian` names: to check a model's fit Jacobian one mode
+/// against the other, or to feed another least-squares method.
+///
+/// ```
+/// use adrift::fit::{residuals, Channel, Free, Jacobian, Problem};
+/// use adrift::ode::{Method, Options};
+/// use adrift::{differentiable, rhs, Tangent};
+///
+/// #[derive(Clone, Copy, Tangent)]
+/// struct Rate { k: f64 }
+/// #[differentiable]
+/// fn decay(_t: f64, x: [f64; 1], p: &Rate) -> [f64; 1] {
+///     [-p.k * x[0]]
+/// }
+/// rhs!(Decay = decay; 1, Rate);
+///
+/// let state = |_t: f64, x: &[f64; 1], _p: &Rate| (x[0], [1.0], Rate::zero());
+/// let mut problem = Problem {
+///     model: &Decay,
+///     span: (0.0, 1.0),
+///     x0: [1.0],
+///     times: vec![0.5, 1.0],
+///     channels: vec![Channel { name: "x".into(), output: &state, data: vec![0.0, 0.0], weight: 1.0 }],
+///     free: vec![Free { name: "k".into(), bounds: None }],
+///     method: Method::Dopri5,
+///     options: Options { rtol: 1e-12, atol: 1e-14, ..Options::default() },
+///     jacobian: Jacobian::Forward,
+/// };
+/// let forward = residuals(&problem, &Rate { k: 2.0 }).unwrap();
+/// problem.jacobian = Jacobian::Adjoint;
+/// let adjoint = residuals(&problem, &Rate { k: 2.0 }).unwrap();
+/// // x(t) = e^{−kt}, so ∂x/∂k = −t e^{−kt}: both modes give it.
+/// for (i, t) in [0.5f64, 1.0].iter().enumerate() {
+///     let exact = -t * (-2.0 * t).exp();
+///     assert!((forward.jacobian[i][0] - exact).abs() < 1e-9);
+///     assert!((forward.jacobian[i][0] - adjoint.jacobian[i][0]).abs() < 1e-14);
+/// }
+/// ```
+pub fn residuals<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    problem: &Problem<'_, M, N>,
+    p: &M::P,
+) -> Result<Residuals, crate::Error> {
+    check(problem)?;
+    let e = evaluate(problem, p)?;
+    Ok(Residuals {
+        r: e.r.iter().copied().collect(),
+        jacobian: e
+            .j
+            .row_iter()
+            .map(|row| row.iter().copied().collect())
+            .collect(),
+    })
+}
+
+/// Fits `problem`'s free parameters from `start`.
+///
+/// ```
+/// use adrift::fit::{fit, Channel, Free, Jacobian, Problem};
+/// use adrift::ode::{Method, Options};
+/// use adrift::{differentiable, rhs, Tangent};
+///
+/// #[derive(Clone, Copy, Debug, Tangent)]
+/// struct Decay { k: f64, gain: f64 }
+/// #[differentiable]
+/// fn decay(_t: f64, x: [f64; 1], p: &Decay) -> [f64; 1] {
+///     [p.gain - p.k * x[0]]
+/// }
+/// rhs!(DecayModel = decay; 1, Decay);
+///
+/// // Samples of x(t) = (g/k)(1 − e^{−kt}) for k = 2, g = 3.
+/// let times: Vec<f64> = (1..=20).map(|i| 0.1 * i as f64).collect();
+/// let data = times.iter().map(|t| 1.5 * (1.0 - (-2.0 * t).exp())).collect();
+/// let state = |_t: f64, x: &[f64; 1], _p: &Decay| (x[0], [1.0], Decay::zero());
+/// let problem = Problem {
+///     model: &DecayModel,
+///     span: (0.0, 2.0),
+///     x0: [0.0],
+///     times,
+///     channels: vec![Channel { name: "x".into(), output: &state, data, weight: 1.0 }],
+///     free: vec![
+///         Free { name: "k".into(), bounds: Some((0.1, 10.0)) },
+///         Free { name: "gain".into(), bounds: None },
+///     ],
+///     method: Method::Dopri5,
+///     options: Options { rtol: 1e-12, atol: 1e-14, ..Options::default() },
+///     jacobian: Jacobian::Forward,
+/// };
+/// let f = fit(&problem, &Decay { k: 1.0, gain: 1.0 }).unwrap();
+/// assert!((f.values[0] - 2.0).abs() < 1e-6 && (f.values[1] - 3.0).abs() < 1e-6);
+/// ```
+pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    problem: &Problem<'_, M, N>,
+    start: &M::P,
+) -> Result<Fitted<M::P>, crate::Error> {
+    check(problem)?;
+    let bad = |m: String| Err(crate::Error::InvalidArgument(m));
+    let n_t = problem.times.len();
     let m = n_t * problem.channels.len();
     let n = problem.free.len();
     if m <= n {
         return bad(format!(
             "{m} residuals cannot fit {n} parameters (standard errors need more data than parameters)"
         ));
-    }
-    for (k, f) in problem.free.iter().enumerate() {
-        if problem.free[..k].iter().any(|g| g.name == f.name) {
-            return bad(format!("`{}` is a free parameter twice", f.name));
-        }
     }
     let mut z0 = DVector::zeros(n);
     for (k, f) in problem.free.iter().enumerate() {

@@ -2,7 +2,7 @@
 //! true parameters back to 1e-8; noisy data within two standard errors;
 //! a pair the data cannot tell apart is flagged.
 
-use adrift::fit::{Channel, Fitted, Free, Problem, fit};
+use adrift::fit::{Channel, Fitted, Free, Jacobian, Problem, fit, residuals};
 use adrift::ode::{Method, Options};
 use adrift::{Tangent, differentiable};
 use adrift_vehicle::manoeuvre::{StepSteer, StepSteerModel};
@@ -99,6 +99,7 @@ fn problem(
             .collect(),
         method: Method::Dopri5,
         options: opts(),
+        jacobian: Jacobian::Forward,
     }
 }
 
@@ -263,4 +264,93 @@ fn a_parameter_named_twice_is_refused() {
     let free = [("car.mass", (1.0, 1e4)), ("car.mass", (1.0, 1e4))];
     let err = fit(&problem(&truth, &free, ([0.0; 2], [1e-3, 1e-2]), 1), &truth).unwrap_err();
     assert!(err.to_string().contains("twice"), "{err}");
+}
+
+/// `problem` on every `every`-th sample only: the adjoint rows cost a sweep
+/// each.
+fn thinned(
+    mut p: Problem<'static, StepSteerModel, 2>,
+    every: usize,
+) -> Problem<'static, StepSteerModel, 2> {
+    let keep = |v: &[f64]| v.iter().step_by(every).copied().collect::<Vec<f64>>();
+    p.times = keep(&p.times);
+    for ch in &mut p.channels {
+        ch.data = keep(&ch.data);
+    }
+    p
+}
+
+/// Forward columns and adjoint rows are two independent modes through the
+/// same discrete solution: they agree to round-off, and both match central
+/// differences of the residuals.
+#[test]
+fn forward_columns_and_adjoint_rows_agree() {
+    let (truth, start) = cars();
+    let free: Vec<(&str, (f64, f64))> = [
+        "car.rear_tyre.b",
+        "car.front_tyre.mu",
+        "car.yaw_inertia",
+        "car.speed",
+    ]
+    .iter()
+    .map(|n| (*n, (1e-3, 1e5)))
+    .collect();
+    let mut pr = thinned(problem(&truth, &free, ([1e-3, 1e-2], [1e-3, 1e-2]), 3), 5);
+    let fwd = residuals(&pr, &start).unwrap();
+    pr.jacobian = Jacobian::Adjoint;
+    let adj = residuals(&pr, &start).unwrap();
+    assert_eq!(fwd.r.len(), 60);
+    assert_eq!(fwd.r, adj.r, "the same run, the same residuals");
+    for (k, (name, _)) in free.iter().enumerate() {
+        let column = |j: &[Vec<f64>]| j.iter().map(|row| row[k]).collect::<Vec<f64>>();
+        let (f, a) = (column(&fwd.jacobian), column(&adj.jacobian));
+        let scale = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(scale > 0.0, "{name}: the residuals do not move");
+        let worst = f
+            .iter()
+            .zip(&a)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            worst < 1e-12 * scale,
+            "{name}: forward vs adjoint {worst:e} of {scale:e}"
+        );
+        // Central differences of the residuals themselves.
+        let v = adrift::get(&start, name).unwrap();
+        let h = 1e-6 * v.abs();
+        let at = |x: f64| {
+            let mut p = start;
+            adrift::set(&mut p, name, x).unwrap();
+            residuals(&pr, &p).unwrap().r
+        };
+        let (up, down) = (at(v + h), at(v - h));
+        let fd_worst = (0..f.len()).fold(0.0f64, |m, i| {
+            m.max(((up[i] - down[i]) / (2.0 * h) - a[i]).abs())
+        });
+        assert!(
+            fd_worst < 1e-5 * scale,
+            "{name}: adjoint vs central differences {fd_worst:e} of {scale:e}"
+        );
+    }
+}
+
+/// A fit by adjoint rows takes the same path as by forward columns.
+#[test]
+fn a_fit_by_adjoint_rows_is_the_forward_fit() {
+    let (truth, start) = cars();
+    let free: Vec<(&str, (f64, f64))> = FREE.iter().map(|n| (*n, (1e-3, 1e5))).collect();
+    let mut pr = thinned(problem(&truth, &free, ([0.0; 2], [1e-3, 1e-2]), 1), 5);
+    let fwd = fit(&pr, &start).unwrap();
+    pr.jacobian = Jacobian::Adjoint;
+    let adj = fit(&pr, &start).unwrap();
+    for (k, name) in FREE.iter().enumerate() {
+        let want = adrift::get(&truth, name).unwrap();
+        assert!(
+            (adj.values[k] / want - 1.0).abs() < 1e-8,
+            "{name}: {} vs {want}",
+            adj.values[k]
+        );
+        assert!((adj.values[k] / fwd.values[k] - 1.0).abs() < 1e-10);
+        assert!((adj.standard_errors[k] / fwd.standard_errors[k] - 1.0).abs() < 1e-6);
+    }
+    assert_eq!(adj.evaluations, fwd.evaluations);
 }

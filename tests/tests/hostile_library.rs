@@ -1014,7 +1014,82 @@ fn design_optimisation() {
     }
 }
 
+/// `adrift::fit`'s residuals and fit, in both Jacobian modes, with a bad
+/// number in the parameters, the data, the weights and the sample times:
+/// a typed error or a finite result, and the two modes refuse alike.
+fn fit_jacobian_modes() {
+    use adrift::fit::{Channel, Free, Jacobian, Problem, fit, residuals};
+    let yaw = |_t: f64, x: &[f64; 2], _p: &StepSteer| (x[1], [0.0, 1.0], StepSteer::zero());
+    let build = |v: f64, place: usize, jacobian: Jacobian| {
+        let mut times: Vec<f64> = (1..=10).map(|i| 0.1 * i as f64).collect();
+        let mut data = vec![0.01; 10];
+        let mut weight = 1.0;
+        match place {
+            0 => times[3] = v,
+            1 => data[4] = v,
+            2 => weight = v,
+            _ => {}
+        }
+        Problem {
+            model: &StepSteerModel,
+            span: (0.0, 1.0),
+            x0: [0.0; 2],
+            times,
+            channels: vec![Channel {
+                name: "yaw_rate".into(),
+                output: &yaw,
+                data,
+                weight,
+            }],
+            free: vec![Free {
+                name: "car.rear_tyre.b".into(),
+                bounds: None,
+            }],
+            method: Method::Dopri5,
+            options: opts(),
+            jacobian,
+        }
+    };
+    let check = |r: Result<Vec<f64>, CoreError>, what: &str| match r {
+        Ok(v) => assert!(finite(&v), "{what}: a non-finite result"),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(
+                !m.is_empty() && !m.contains('\n') && m.len() < 400,
+                "{what}: {m}"
+            );
+        }
+    };
+    for v in BAD {
+        for place in 0..4 {
+            let mut p = seed();
+            if place == 3 {
+                p.car.rear_tyre.b = v;
+            }
+            let [fwd, adj] = [Jacobian::Forward, Jacobian::Adjoint].map(|j| {
+                residuals(&build(v, place, j), &p).map(|r| {
+                    let mut all = r.r;
+                    all.extend(r.jacobian.concat());
+                    all
+                })
+            });
+            assert_eq!(
+                fwd.is_ok(),
+                adj.is_ok(),
+                "{v} in place {place}: one mode refused"
+            );
+            check(fwd, "residuals, forward");
+            check(adj, "residuals, adjoint");
+            check(
+                fit(&build(v, place, Jacobian::Adjoint), &p).map(|f| f.values),
+                "fit by adjoint rows",
+            );
+        }
+    }
+}
+
 const CASES: &[(&str, fn())] = &[
+    ("fit_jacobian_modes", fit_jacobian_modes),
     ("design_optimisation", design_optimisation),
     ("standard_tests_and_fits", standard_tests_and_fits),
     ("options_that_cannot_be_meant", options_that_cannot_be_meant),

@@ -13,7 +13,7 @@ use crate::error::Error;
 use crate::single_track::{self, Vehicle};
 use adrift::Tangent;
 use adrift::differentiable;
-use adrift::fit::{Channel, Fitted, Free, Problem, fit};
+use adrift::fit::{Channel, Fitted, Free, Jacobian, Problem, fit};
 use adrift::ode::{Method, Options, Rhs, RhsJvp, RhsVjp};
 
 /// A measured steer trace, linear between its samples.
@@ -342,6 +342,7 @@ pub fn identify(
         free: free.to_vec(),
         method,
         options,
+        jacobian: Jacobian::Forward,
     };
     let fitted = fit(&problem, car).map_err(|e| Error::Argument(format!("the fit: {e}")))?;
     fitted.params.validate().map_err(|e| {

@@ -4,7 +4,8 @@
 //! adjoint, finite differences and num-dual dual numbers, scaling in the
 //! parameter count and (a platoon of N cars) in the state dimension, the
 //! adjoint's memory with and without a checkpoint budget, the first
-//! gradient of a fresh process, and throughput on all cores.
+//! gradient of a fresh process, throughput on all cores, and a fit's
+//! Jacobian by forward columns against adjoint rows.
 //!
 //! ```text
 //! cargo bench -p adrift-tests --bench perf            # quick: about 10 s
@@ -17,6 +18,7 @@
 //! same problem on the same machine), its medians join the table.
 
 mod dual;
+mod fit;
 mod solver;
 // (Only the companions of most of these are timed.)
 #[allow(dead_code)]
@@ -638,6 +640,7 @@ fn main() {
     // 7. Manoeuvres and the stiff solver.
     table.section("manoeuvres: breakpoints, events, the stiff solver");
     let crawl_adj = solver::rows(rounds, &mut table, &mut targets);
+    fit::rows(group_rounds, &mut table, &mut targets);
 
     // 8. Side by side with diffrax and CasADi, if their run is at hand.
     let python = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/perf/python.json");
