@@ -69,12 +69,7 @@ pub enum Error {
     )]
     SingularJacobian { residual: f64 },
     /// An output time lies outside the time span or the times are not sorted.
-    #[error(
-        "output time {} is outside [{}, {}] or out of order",
-        num(*t),
-        num(*t0),
-        num(*t1)
-    )]
+    #[error("{}", output_time(*t, *t0, *t1))]
     InvalidOutputTime { t: f64, t0: f64, t1: f64 },
     /// Recomputing the steps from a checkpoint did not reproduce the
     /// forward run: the reverse pass was given other parameters or another
@@ -101,6 +96,33 @@ pub enum Error {
         given: f64,
         used: f64,
     },
+}
+
+/// Which way an output time is wrong; by how much when it is off the span,
+/// since `3.0 * 0.1` is `0.30000000000000004` and six digits would not show it.
+fn output_time(t: f64, t0: f64, t1: f64) -> String {
+    if t.is_nan() {
+        "an output time is NaN".into()
+    } else if t > t1 {
+        format!(
+            "output time {} is after the span's end {} (by {:.2e})",
+            num(t),
+            num(t1),
+            t - t1
+        )
+    } else if t < t0 {
+        format!(
+            "output time {} is before the span's start {} (by {:.2e})",
+            num(t),
+            num(t0),
+            t0 - t
+        )
+    } else {
+        format!(
+            "output time {} comes before the one ahead of it (the output times must not decrease)",
+            num(t)
+        )
+    }
 }
 
 /// A number for a message: up to 6 significant digits, plain where that

@@ -12,15 +12,22 @@
 //! Why forward mode by default: Levenberg–Marquardt needs the whole
 //! `m × n` Jacobian. Forward sensitivities give it a column per parameter,
 //! all in one run; the discrete adjoint gives a row per residual, one
-//! backward sweep each ([`Jacobian::Adjoint`]). A fit has more residuals
-//! than parameters (`m > n`, or there are no standard errors), so columns
-//! are the cheaper way to `J` whatever `n` is: `cargo bench -p adrift-tests
-//! --bench perf` measures both on the sedan's 300-residual fit: the adjoint
-//! rows cost 136 times the forward columns at 3 parameters and 86 times at
-//! 15 (each row is a whole backward sweep, about 0.16 ms there). The adjoint rows are exact too, and agree with the columns
-//! to round-off: they are an independent check of a fit's Jacobian. The
-//! adjoint's own place is the gradient of one scalar in every parameter at
-//! once, which is what [`crate::optimise`] consumes.
+//! backward sweep of the whole run each ([`Jacobian::Adjoint`]). A fit has
+//! more residuals than parameters (`m > n`, or there are no standard
+//! errors), so columns are the cheaper way to `J` whatever `n` is, and the
+//! adjoint's cost grows with `m`: `cargo bench -p adrift-tests --bench
+//! perf` measures both on the sedan's 300-residual fit, the adjoint rows
+//! costing 136 times the forward columns at 3 parameters and 86 times at
+//! 15 (about 0.16 ms a sweep there). The adjoint rows are exact too and
+//! agree with the columns to round-off: they are an independent check of
+//! a fit's Jacobian. The adjoint's own place is the gradient of one scalar
+//! in every parameter at once, which is what [`crate::optimise`] consumes.
+//!
+//! A trial step at which the model cannot be run (the run fails, or a
+//! residual is not finite) is rejected as a step that raised the cost would
+//! be: the trust region shrinks and the fit goes on from the last good
+//! point ([`Fitted::rejected`] counts them). Only a start that cannot be
+//! run is an error at once.
 //!
 //! Bounds are a change of variable (as in [`crate::optimise`]: a parameter in
 //! `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a bound
@@ -70,9 +77,12 @@ pub enum Jacobian {
     #[default]
     Forward,
     /// A row per residual: one plain run, then one discrete-adjoint sweep
-    /// for each residual ([`adjoint_outputs`] with the residual's
-    /// cotangent at its sample). Costs about `m` sweeps per evaluation; use
-    /// it to check the forward Jacobian by an independent mode.
+    /// of the whole run for each residual ([`adjoint_outputs`] with the
+    /// residual's cotangent at its sample). Its cost grows with the number
+    /// of residuals `m`, and with what each sweep costs: the replays a
+    /// `max_checkpoints` budget needs, a linear solve per stage for
+    /// KenCarp4. Use it to check the forward Jacobian by an independent
+    /// mode, on few samples.
     Adjoint,
 }
 
@@ -100,12 +110,17 @@ pub struct Fitted<P> {
     /// The free parameters' fitted values and standard errors, in order.
     pub values: Vec<f64>,
     pub standard_errors: Vec<f64>,
-    /// Their correlation matrix.
+    /// Their correlation matrix: that of `(JᵀJ + εI)⁻¹` as `ε → 0`, so
+    /// defined for an exact fit and for parameters the data do not
+    /// determine (±1 between two determined only together, −1 for two used
+    /// only as a product; 0 between one of those and a determined one).
     pub correlation: Vec<Vec<f64>>,
     /// Pairs `(i, j, ρ)` with `|ρ| > 0.95`: not identifiable from these data.
     pub unidentifiable: Vec<(usize, usize, f64)>,
-    /// Parameters the data carry no information on (`JᵀJ` singular in
-    /// them: their standard error is infinite).
+    /// Parameters the data do not determine, alone or with others (`JᵀJ`
+    /// singular in their directions: their standard error is infinite).
+    /// Two that the model uses only as a product are both here, and their
+    /// pair is in `unidentifiable` with `ρ = ±1`.
     pub uninformed: Vec<usize>,
     /// Parameters that ended on a bound (their standard error assumes them
     /// free, which they are not).
@@ -114,8 +129,14 @@ pub struct Fitted<P> {
     pub rms: Vec<f64>,
     /// `½ Σ r²` of the weighted residuals.
     pub cost: f64,
-    /// Residual evaluations (each one run with sensitivities).
+    /// Residual evaluations, each with its Jacobian: one run with
+    /// sensitivities ([`Jacobian::Forward`]) or one run and a backward
+    /// sweep per residual ([`Jacobian::Adjoint`]).
     pub evaluations: usize,
+    /// Trial steps at which the model could not be run (a run that failed,
+    /// or a residual that was not finite): rejected as a step that raised
+    /// the cost would be, so the trust region shrinks away from them.
+    pub rejected: usize,
     /// Why Levenberg–Marquardt stopped.
     pub termination: String,
 }
@@ -228,8 +249,13 @@ struct Lsq<'p, 'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize> {
     start: M::P,
     z: DVector<f64>,
     at: Option<Evaluated>,
+    /// Why the model could not be run at the last trial where it could not.
     error: Option<crate::Error>,
     evaluations: usize,
+    rejected: usize,
+    /// The largest residual norm met, which a failed trial's stand-in
+    /// residuals exceed tenfold.
+    worst_norm: f64,
 }
 
 impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> Lsq<'_, '_, M, N> {
@@ -266,9 +292,13 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn
         let (theta, _) = self.theta(z);
         self.evaluations += 1;
         match self.evaluate(&theta) {
-            Ok(e) => self.at = Some(e),
+            Ok(e) => {
+                self.worst_norm = self.worst_norm.max(e.r.norm());
+                self.at = Some(e);
+            }
             Err(e) => {
                 self.at = None;
+                self.rejected += 1;
                 self.error = Some(e);
             }
         }
@@ -279,7 +309,16 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn
     }
 
     fn residuals(&self) -> Option<DVector<f64>> {
-        self.at.as_ref().map(|e| e.r.clone())
+        if let Some(e) = &self.at {
+            return Some(e.r.clone());
+        }
+        // A trial the model cannot run: residuals ten times the largest
+        // norm met, which the trust region rejects and shrinks from (the
+        // crate stops at `None`; MINPACK's users reject such steps alike).
+        // It only asks for a Jacobian where a step was accepted.
+        let m = self.problem.times.len() * self.problem.channels.len();
+        let v = 10.0 * self.worst_norm.max(1.0) / (m as f64).sqrt();
+        Some(DVector::from_element(m, v.min(1e150)))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
@@ -337,7 +376,7 @@ fn check<M: RhsJvp<N>, const N: usize>(problem: &Problem<'_, M, N>) -> Result<()
 }
 
 /// The weighted residuals of `problem` at `p` and their Jacobian in its
-/// free parameters, as a fit sees them.
+/// free parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Residuals {
     /// `wᶜ (yᶜ(tᵢ) − dataᶜᵢ)`, channel by channel, each over the sample times.
@@ -348,7 +387,9 @@ pub struct Residuals {
 
 /// The residuals and their exact Jacobian at `p`, by the mode
 /// `problem.jacobian` names: to check a model's fit Jacobian one mode
-/// against the other, or to feed another least-squares method.
+/// against the other, or to feed another least-squares method. The
+/// Jacobian is in the parameters themselves: the free parameters' bounds
+/// play no part here (nor are they checked; [`fit`] checks them).
 ///
 /// ```
 /// use adrift::fit::{residuals, Channel, Free, Jacobian, Problem};
@@ -485,9 +526,11 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         at: None,
         error: None,
         evaluations: 0,
+        rejected: 0,
+        worst_norm: 0.0,
     };
     lsq.set_params(&z0);
-    if let Some(e) = lsq.error.take() {
+    if let (None, Some(e)) = (&lsq.at, lsq.error.take()) {
         return Err(e);
     }
     let (mut lsq, report) = LevenbergMarquardt::new()
@@ -496,14 +539,17 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         .with_gtol(0.0)
         .with_patience(200)
         .minimize(lsq);
-    if let Some(e) = lsq.error.take()
-        && lsq.at.is_none()
-    {
-        return Err(e);
-    }
-    if !report.termination.was_successful() {
+    let failed = lsq.error.take();
+    if !report.termination.was_successful() || lsq.at.is_none() {
+        let because = match (&failed, lsq.rejected) {
+            (Some(e), k) => {
+                format!("; the model could not be run at {k} trial steps, the last: {e}")
+            }
+            (None, 0) => String::new(),
+            (None, k) => format!("; the model could not be run at {k} trial steps"),
+        };
         return Err(crate::Error::InvalidArgument(format!(
-            "the fit did not converge: {}",
+            "the fit did not converge: {}{because}",
             termination(&report.termination)
         )));
     }
@@ -521,14 +567,15 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         .pseudo_inverse(1e-13 * top)
         .unwrap_or_else(|_| DMatrix::zeros(n, n));
     let cov = &pinv * s2;
+    // The projector onto the directions the data never see (outside JᵀJ's
+    // range): a parameter with a component there is not determined.
+    let unseen = DMatrix::identity(n, n) - &jtj * &pinv;
     let uninformed: Vec<usize> = (0..n)
         .filter(|&k| {
             let column = at.j.column(k).norm();
-            // The component of the parameter's direction outside JᵀJ's
-            // range: a direction the data never see.
-            let e = DVector::from_fn(n, |i, _| if i == k { 1.0 } else { 0.0 });
-            let seen = (&jtj * &pinv * &e - &e).norm();
-            column == 0.0 || seen > 1e-6 || !(pinv[(k, k)].is_finite() && pinv[(k, k)] > 0.0)
+            column == 0.0
+                || unseen[(k, k)].sqrt() > 1e-6
+                || !(pinv[(k, k)].is_finite() && pinv[(k, k)] > 0.0)
         })
         .collect();
     let standard_errors: Vec<f64> = (0..n)
@@ -544,15 +591,28 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let mut unidentifiable = Vec::new();
     for i in 0..n {
         for k in 0..n {
-            let rho = if i == k {
-                1.0
-            } else if uninformed.contains(&i) || uninformed.contains(&k) {
-                f64::NAN
-            } else {
-                (cov[(i, k)] / (cov[(i, i)] * cov[(k, k)]).sqrt()).clamp(-1.0, 1.0)
+            // The limit of (JᵀJ + εI)⁻¹'s correlation as ε → 0: between
+            // two determined parameters (JᵀJ)⁺'s, which is the covariance's
+            // and defined for an exact fit (s² = 0) too; between two that
+            // are not, the unseen directions' (−1 for two used only as a
+            // product); between one of each, 0.
+            let informed = |j: usize| !uninformed.contains(&j);
+            let ratio = |c: &DMatrix<f64>| {
+                let d = (c[(i, i)] * c[(k, k)]).sqrt();
+                if d > 0.0 {
+                    (c[(i, k)] / d).clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                }
+            };
+            let rho = match (i == k, informed(i), informed(k)) {
+                (true, _, _) => 1.0,
+                (false, true, true) => ratio(&pinv),
+                (false, false, false) => ratio(&unseen),
+                _ => 0.0,
             };
             correlation[i][k] = rho;
-            if i < k && !rho.is_nan() && rho.abs() > 0.95 {
+            if i < k && rho.abs() > 0.95 {
                 unidentifiable.push((i, k, rho));
             }
         }
@@ -580,6 +640,7 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         rms,
         cost: 0.5 * ssr,
         evaluations: lsq.evaluations,
+        rejected: lsq.rejected,
         termination: termination(&report.termination),
     })
 }

@@ -241,7 +241,8 @@ fn a_start_on_a_bound_moves_and_an_end_on_one_is_named() {
 
 /// Two parameters the model only ever uses as a product (the rear force is
 /// rear_scale · μ_r · …): the data carry no information on either alone,
-/// said as such (an infinite standard error), not as a NaN.
+/// said as such (an infinite standard error, and the pair flagged), not as
+/// a NaN.
 #[test]
 fn an_exactly_degenerate_pair_is_uninformed_not_nan() {
     let (truth, _) = cars();
@@ -255,6 +256,15 @@ fn an_exactly_degenerate_pair_is_uninformed_not_nan() {
     assert_eq!(f.uninformed, [0, 1]);
     assert!(f.standard_errors.iter().all(|s| *s == f64::INFINITY));
     assert!(f.values.iter().all(|v| v.is_finite()));
+    // Determined only together: the pair is flagged, correlated as a product.
+    assert!(
+        f.correlation.concat().iter().all(|r| r.is_finite()),
+        "{:?}",
+        f.correlation
+    );
+    assert_eq!(f.unidentifiable.len(), 1, "{:?}", f.correlation);
+    let (i, j, rho) = f.unidentifiable[0];
+    assert!((i, j) == (0, 1) && rho < -0.999, "{rho}");
 }
 
 /// A parameter named twice is refused by name.
@@ -333,7 +343,8 @@ fn forward_columns_and_adjoint_rows_agree() {
     }
 }
 
-/// A fit by adjoint rows takes the same path as by forward columns.
+/// A fit by adjoint rows ends where the forward fit does. (Its path may
+/// differ by a step: the Jacobians agree to round-off, not bit for bit.)
 #[test]
 fn a_fit_by_adjoint_rows_is_the_forward_fit() {
     let (truth, start) = cars();
@@ -352,5 +363,70 @@ fn a_fit_by_adjoint_rows_is_the_forward_fit() {
         assert!((adj.values[k] / fwd.values[k] - 1.0).abs() < 1e-10);
         assert!((adj.standard_errors[k] / fwd.standard_errors[k] - 1.0).abs() < 1e-6);
     }
-    assert_eq!(adj.evaluations, fwd.evaluations);
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Rate {
+    k: f64,
+}
+
+#[differentiable]
+fn decay(_t: f64, x: [f64; 1], p: &Rate) -> [f64; 1] {
+    [-p.k * x[0]]
+}
+adrift::rhs!(Decay = decay; 1, Rate);
+
+/// `√k · x`: no value for k < 0.
+#[differentiable]
+fn root_k_x(_t: f64, x: [f64; 1], p: &Rate) -> f64 {
+    p.k.sqrt() * x[0]
+}
+
+fn root_k_channel(t: f64, x: &[f64; 1], p: &Rate) -> (f64, [f64; 1], Rate) {
+    let (y, (_, gx, gp)) = root_k_x_vjp(t, *x, p, 1.0);
+    (y, gx, gp)
+}
+
+/// A trial step where the model cannot be run (here k < 0, where √k has
+/// no value) is rejected like a step that raised the cost, and the fit
+/// goes on from the last good point to the truth; it is counted.
+#[test]
+fn a_trial_step_the_model_cannot_run_is_rejected_not_fatal() {
+    let times: Vec<f64> = (1..=40).map(|i| 0.05 * i as f64).collect();
+    let truth = Rate { k: 4.0 };
+    let data: Vec<f64> = (times.iter())
+        .map(|&t| root_k_x(t, [(-truth.k * t).exp()], &truth))
+        .collect();
+    for jacobian in [Jacobian::Forward, Jacobian::Adjoint] {
+        let problem = Problem {
+            model: &Decay,
+            span: (0.0, 2.0),
+            x0: [1.0],
+            times: times.clone(),
+            channels: vec![Channel {
+                name: "root_k_x".into(),
+                output: &root_k_channel,
+                data: data.clone(),
+                weight: 1.0,
+            }],
+            free: vec![Free {
+                name: "k".into(),
+                bounds: None,
+            }],
+            method: Method::Dopri5,
+            options: opts(),
+            jacobian,
+        };
+        // From k = 50 the first step overshoots below 0.
+        let f = fit(&problem, &Rate { k: 50.0 }).unwrap();
+        assert!(
+            (f.values[0] - 4.0).abs() < 1e-8,
+            "{jacobian:?}: {}",
+            f.values[0]
+        );
+        assert!(
+            f.rejected > 0,
+            "{jacobian:?}: no trial step failed, the test shows nothing"
+        );
+    }
 }

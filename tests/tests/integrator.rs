@@ -821,6 +821,17 @@ fn checkpointed_adjoint_is_identical() {
         adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out[..2]),
         Err(Error::InvalidOption(_))
     ));
+    // A bad output cotangent is named by its output's time and component.
+    let mut bad_out = bar_out.clone();
+    bad_out[2][1] = f64::NAN;
+    match adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bad_out) {
+        Err(Error::NotFinite {
+            what: "output cotangent",
+            t,
+            component: 1,
+        }) => assert_eq!(t, times[2]),
+        other => panic!("{other:?}"),
+    }
     for budget in [2, 3, 8, 64] {
         let opts = Options {
             max_checkpoints: Some(budget),
@@ -1027,4 +1038,38 @@ fn many_directions_share_the_stages() {
             );
         }
     }
+}
+
+/// An output time a rounding past the span's end says by how much: six
+/// digits alone would print `0.3 is after 0.3`.
+#[test]
+fn an_output_time_off_the_span_says_by_how_much() {
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 0.01,
+    };
+    let run = |times: &[f64]| {
+        simulate(
+            &StepSteerModel,
+            (0.0, 0.3),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &Options::default(),
+            times,
+        )
+        .map(|_| ())
+        .unwrap_err()
+        .to_string()
+    };
+    let m = run(&[0.1, 0.2, 3.0 * 0.1]);
+    assert_eq!(
+        m,
+        "output time 0.3 is after the span's end 0.3 (by 5.55e-17)"
+    );
+    let m = run(&[-1e-9, 0.1]);
+    assert!(m.contains("before the span's start 0 (by 1.00e-9)"), "{m}");
+    let m = run(&[0.2, 0.1]);
+    assert!(m.contains("must not decrease"), "{m}");
+    assert_eq!(run(&[f64::NAN]), "an output time is NaN");
 }

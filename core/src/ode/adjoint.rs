@@ -348,8 +348,15 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     if let Some(c) = first_non_finite(&bar) {
         return Err(bad("cotangent", c));
     }
-    if let Some(c) = bar_outputs.iter().find_map(first_non_finite) {
-        return Err(bad("output cotangent", c));
+    // An output's cotangent is named by its own time, not the span's end.
+    for (ybar, &t) in bar_outputs.iter().zip(&sol.output_times) {
+        if let Some(component) = first_non_finite(ybar) {
+            return Err(Error::NotFinite {
+                what: "output cotangent",
+                t,
+                component,
+            });
+        }
     }
     // The outputs' cotangents by the step they fell in (in step order), or
     // at t0: the initial state itself.

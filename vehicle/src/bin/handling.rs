@@ -1627,6 +1627,7 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
             "warnings": warnings,
             "cost": f.cost,
             "evaluations": f.evaluations,
+            "rejected_trials": f.rejected,
             "termination": f.termination,
             "files": files,
         }));
@@ -1662,6 +1663,13 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
     }
     for ((c, _), r) in m.channels.iter().zip(&f.rms) {
         say!("  residual RMS {c}: {}", num(*r));
+    }
+    if f.rejected > 0 {
+        say!(
+            "  {} trial step{} the model could not run, rejected",
+            f.rejected,
+            if f.rejected == 1 { "" } else { "s" }
+        );
     }
     for w in &warnings {
         say!("  warning: {w}");
