@@ -38,6 +38,10 @@ pub enum Error {
         t: f64,
         component: usize,
     },
+    /// A parameter is NaN or infinite, named as [`crate::names`] names it
+    /// (`car.rear_tyre.b`; empty for a bare `f64`).
+    #[error("{} is {value}, not a finite number", parameter(name))]
+    NotFiniteParameter { name: String, value: f64 },
     /// The options are inconsistent or out of range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
@@ -96,6 +100,14 @@ pub enum Error {
         given: f64,
         used: f64,
     },
+}
+
+fn parameter(name: &str) -> String {
+    if name.is_empty() {
+        "the parameter".into()
+    } else {
+        format!("parameter `{name}`")
+    }
 }
 
 /// Which way an output time is wrong; by how much when it is off the span,

@@ -199,8 +199,32 @@ fn bad_input_is_a_typed_error() {
             &o,
             &[]
         ),
-        Err(Error::NotFinite { .. })
+        Err(Error::NotFiniteParameter {
+            value: f64::INFINITY,
+            ..
+        })
     ));
+    // The parameter by name, as `adrift::names` gives it.
+    let e = simulate(
+        &StepSteerModel,
+        (0.0, 1.0),
+        [0.0; 2],
+        &StepSteer {
+            car: Vehicle {
+                yaw_inertia: f64::NAN,
+                ..Vehicle::sedan()
+            },
+            steer: 0.01,
+        },
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "parameter `car.yaw_inertia` is NaN, not a finite number"
+    );
     let few = Options {
         max_steps: 3,
         rtol: 1e-12,

@@ -342,7 +342,7 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
         t: t1,
         component: c,
     };
-    check_params(p, t1)?;
+    check_params(p)?;
     check_same_params(p, &sol.params, "run")?;
     check_same_model(m, sol, p)?;
     if let Some(c) = first_non_finite(&bar) {

@@ -586,7 +586,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             "events are located on a dense output: Method::Dopri5 or Method::KenCarp4".into(),
         ));
     }
-    check_params(p, span.0)?;
+    check_params(p)?;
     let (t0, t1) = span;
     let mut stats = Stats::default();
     let breaks = Breaks::of(m, p, span)?;
@@ -673,12 +673,12 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
 
 /// Parameters must be finite: a NaN would otherwise surface far from its
 /// cause, or not at all.
-pub(crate) fn check_params<P: Tangent>(p: &P, t: f64) -> Result<(), Error> {
-    match crate::flatten(p).iter().position(|v| !v.is_finite()) {
-        Some(c) => Err(Error::NotFinite {
-            what: "parameter",
-            t,
-            component: c,
+pub(crate) fn check_params<P: Tangent>(p: &P) -> Result<(), Error> {
+    let flat = crate::flatten(p);
+    match flat.iter().position(|v| !v.is_finite()) {
+        Some(c) => Err(Error::NotFiniteParameter {
+            name: crate::names::<P>("").swap_remove(c),
+            value: flat[c],
         }),
         None => Ok(()),
     }
@@ -973,7 +973,7 @@ fn replay_all<M: Rhs<N>, const N: usize>(
             "replay needs every step size: simulate without max_checkpoints".into(),
         ));
     }
-    check_params(p, sol.span.0)?;
+    check_params(p)?;
     if let Some(c) = first_non_finite(&x0) {
         return Err(Error::NotFinite {
             what: "initial state",

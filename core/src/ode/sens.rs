@@ -419,7 +419,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
     events: &[Event<'_, N, M::P>],
 ) -> Result<(Solution<N>, Tangents<N>), Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
-    check_params(p, span.0)?;
+    check_params(p)?;
     let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
     macro_rules! go {
         ($tab:expr) => {{
@@ -617,7 +617,7 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
             None => Ok(out),
         }
     }
-    check_params(p, sol.span.1)?;
+    check_params(p)?;
     check_same_params(p, &sol.params, "run")?;
     check_same_model(m, sol, p)?;
     sol.not_stopped("d_final_d_t_end")?;

@@ -126,7 +126,7 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
         });
     }
     check_time(t)?;
-    check_params(p, t)?;
+    check_params(p)?;
     if !(opts.tol >= 0.0 && opts.tol.is_finite()) {
         return Err(Error::InvalidOption(format!(
             "Newton tolerance must be finite and non-negative (got {})",
@@ -229,7 +229,7 @@ pub fn steady_gradient<M: RhsVjp<N>, const N: usize>(
     w: [f64; N],
 ) -> Result<M::P, Error> {
     check_time(t)?;
-    check_params(p, t)?;
+    check_params(p)?;
     if t.to_bits() != steady.t.to_bits() {
         return Err(Error::Mismatch {
             what: "time",
