@@ -26,23 +26,33 @@
 //! A trial step at which the model cannot be run (the run fails, or a
 //! residual is not finite) is rejected as a step that raised the cost would
 //! be: the trust region shrinks and the fit goes on from the last good
-//! point ([`Fitted::rejected`] counts them). Only a start that cannot be
-//! run is an error at once.
+//! point ([`Fitted::rejected`] counts them). A start that cannot be run is
+//! an error at once; so is a fit that stops where a Gauss–Newton step
+//! would still remove more than 1e-6 of the cost (against such trials, or
+//! where the data do not bound the parameters and the cost falls on
+//! forever): a point on a slope is not a fit.
 //!
-//! Bounds are a change of variable (as in [`crate::optimise`]: a parameter in
-//! `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a bound
-//! is reached, never crossed, and a start on one is moved 1e-6 of the range
-//! inside; a fit that ends within 1e-4 of the range from one says so). At the solution, with `r` the weighted residuals, `J` their
-//! Jacobian in the parameters themselves, `m` residuals and `n` parameters,
-//! the standard errors are the square roots of the diagonal of
-//! `s² (JᵀJ)⁻¹`, `s² = rᵀr/(m − n)`, and a pair whose correlation passes
-//! 0.95 in magnitude is not identifiable from these data.
+//! Bounds are a change of variable (as in [`crate::optimise`]: a parameter
+//! in `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a
+//! bound is reached, never crossed, and a start on one is moved 1e-6 of
+//! the range inside; a fit that ends within 1e-4 of the range from one
+//! says so). At the solution, with `r` the weighted residuals, `J` their
+//! Jacobian in the parameters themselves and `m` residuals, the standard
+//! errors are the square roots of the diagonal of `s² (JᵀJ)⁺`,
+//! `s² = rᵀr/(m − rank J)`, and a pair whose correlation passes 0.95 in
+//! magnitude is not identifiable from these data. `JᵀJ` is taken with its
+//! columns scaled to unit norm, so that whether a parameter counts as
+//! determined (a singular value above 1e-13 of the largest) does not
+//! depend on its units.
 
 use crate::Tangent;
 use crate::bounds::{inverse, on_bound, transform};
-use crate::ode::{Method, Options, RhsJvp, RhsVjp, adjoint_outputs, simulate, simulate_jvp};
+use crate::ode::{
+    Method, Options, RhsJvp, RhsVjp, Solution, adjoint_outputs, simulate, simulate_jvp,
+};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use std::cell::RefCell;
 
 /// A channel's output `y(t, x, p)` with its gradient `(∂y/∂x, ∂y/∂p)` —
 /// from a `#[differentiable]` function's `_vjp` with weight 1.
@@ -110,10 +120,11 @@ pub struct Fitted<P> {
     /// The free parameters' fitted values and standard errors, in order.
     pub values: Vec<f64>,
     pub standard_errors: Vec<f64>,
-    /// Their correlation matrix: that of `(JᵀJ + εI)⁻¹` as `ε → 0`, so
-    /// defined for an exact fit and for parameters the data do not
-    /// determine (±1 between two determined only together, −1 for two used
-    /// only as a product; 0 between one of those and a determined one).
+    /// Their correlation matrix: that of `(JᵀJ + εD²)⁻¹` as `ε → 0` (`D`
+    /// the columns' norms), so defined for an exact fit and for parameters
+    /// the data do not determine: ±1 between two determined only together
+    /// (the sign of their trade-off: −1 for a product of two positive
+    /// parameters), 0 between one of those and a determined one.
     pub correlation: Vec<Vec<f64>>,
     /// Pairs `(i, j, ρ)` with `|ρ| > 0.95`: not identifiable from these data.
     pub unidentifiable: Vec<(usize, usize, f64)>,
@@ -129,9 +140,11 @@ pub struct Fitted<P> {
     pub rms: Vec<f64>,
     /// `½ Σ r²` of the weighted residuals.
     pub cost: f64,
-    /// Residual evaluations, each with its Jacobian: one run with
-    /// sensitivities ([`Jacobian::Forward`]) or one run and a backward
-    /// sweep per residual ([`Jacobian::Adjoint`]).
+    /// Residual evaluations by Levenberg–Marquardt, rejected trials
+    /// included: each one run with sensitivities ([`Jacobian::Forward`]),
+    /// or one plain run and, where a step was accepted, a backward sweep
+    /// per residual ([`Jacobian::Adjoint`]). The final evaluation at the
+    /// fitted values, for the statistics, is not counted.
     pub evaluations: usize,
     /// Trial steps at which the model could not be run (a run that failed,
     /// or a residual that was not finite): rejected as a step that raised
@@ -170,20 +183,31 @@ struct Evaluated {
     j: DMatrix<f64>,
 }
 
+/// A run at some parameters: the residuals, and the Jacobian when the run
+/// gave it (forward mode) or the solution to sweep back through for it
+/// (adjoint mode, only where it is asked for: a rejected trial needs none).
+struct Point<const N: usize> {
+    r: DVector<f64>,
+    j: Option<DMatrix<f64>>,
+    sol: Option<Solution<N>>,
+}
+
+fn units<M: RhsJvp<N>, const N: usize>(pr: &Problem<'_, M, N>) -> Result<Vec<M::P>, crate::Error> {
+    (pr.free.iter())
+        .map(|f| crate::unit::<M::P>(&f.name))
+        .collect()
+}
+
 /// The weighted residuals `r` (channel by channel, each over the sample
-/// times) and their Jacobian in the free parameters at `p`, formed as
-/// `problem.jacobian` says.
-fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+/// times) at `p`, with their Jacobian in forward mode.
+fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
-) -> Result<Evaluated, crate::Error> {
-    let units: Vec<M::P> = (pr.free.iter())
-        .map(|f| crate::unit::<M::P>(&f.name))
-        .collect::<Result<_, _>>()?;
-    let (n_t, n) = (pr.times.len(), units.len());
+) -> Result<Point<N>, crate::Error> {
+    let units = units(pr)?;
+    let n_t = pr.times.len();
     let mut r = DVector::zeros(n_t * pr.channels.len());
-    let mut j = DMatrix::zeros(r.len(), n);
-    match pr.jacobian {
+    let point = match pr.jacobian {
         Jacobian::Forward => {
             let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
             let (sol, tan) = simulate_jvp(
@@ -196,6 +220,7 @@ fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                 &pr.options,
                 &pr.times,
             )?;
+            let mut j = DMatrix::zeros(r.len(), units.len());
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
                     let row = c * n_t + i;
@@ -208,6 +233,11 @@ fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                     }
                 }
             }
+            Point {
+                r,
+                j: Some(j),
+                sol: None,
+            }
         }
         Jacobian::Adjoint => {
             let sol = simulate(
@@ -219,43 +249,91 @@ fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                 &pr.options,
                 &pr.times,
             )?;
-            // One sweep per residual: its only cotangent is at its sample.
+            for (c, ch) in pr.channels.iter().enumerate() {
+                for (i, &t) in pr.times.iter().enumerate() {
+                    let (y, _, _) = (ch.output)(t, &sol.outputs[i], p);
+                    r[c * n_t + i] = ch.weight * (y - ch.data[i]);
+                }
+            }
+            Point {
+                r,
+                j: None,
+                sol: Some(sol),
+            }
+        }
+    };
+    if let Some(row) = point.r.iter().position(|v| !v.is_finite()) {
+        let (c, i) = (row / n_t, row % n_t);
+        return Err(crate::Error::InvalidArgument(format!(
+            "channel `{}`'s residual at t = {} is {}",
+            pr.channels[c].name,
+            crate::num(pr.times[i]),
+            point.r[row]
+        )));
+    }
+    Ok(point)
+}
+
+/// The Jacobian at a point: the forward run's, or one adjoint sweep per
+/// residual, whose only cotangent is at its sample.
+fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    p: &M::P,
+    point: &Point<N>,
+) -> Result<DMatrix<f64>, crate::Error> {
+    let j = match (&point.j, &point.sol) {
+        (Some(j), _) => j.clone(),
+        (None, Some(sol)) => {
+            let units = units(pr)?;
+            let n_t = pr.times.len();
+            let mut j = DMatrix::zeros(point.r.len(), units.len());
             let mut bar = vec![[0.0; N]; n_t];
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
-                    let row = c * n_t + i;
-                    let (y, gx, gp) = (ch.output)(t, &sol.outputs[i], p);
-                    r[row] = ch.weight * (y - ch.data[i]);
+                    let (_, gx, gp) = (ch.output)(t, &sol.outputs[i], p);
                     bar[i] = gx.map(|g| ch.weight * g);
-                    let through_x = adjoint_outputs(pr.model, &sol, p, [0.0; N], &bar)?;
+                    let through_x = adjoint_outputs(pr.model, sol, p, [0.0; N], &bar)?;
                     bar[i] = [0.0; N];
                     for (k, u) in units.iter().enumerate() {
-                        j[(row, k)] = through_x.p.dot(u) + ch.weight * gp.dot(u);
+                        j[(c * n_t + i, k)] = through_x.p.dot(u) + ch.weight * gp.dot(u);
                     }
                 }
             }
+            j
         }
-    }
-    if !(r.iter().chain(j.iter()).all(|v| v.is_finite())) {
+        (None, None) => unreachable!("a point has its Jacobian or its run"),
+    };
+    if j.iter().any(|v| !v.is_finite()) {
         return Err(crate::Error::InvalidArgument(
-            "a residual or its derivative is not finite at these parameters".into(),
+            "a residual's derivative is not finite at these parameters".into(),
         ));
     }
-    Ok(Evaluated { r, j })
+    Ok(j)
+}
+
+/// The residuals and their Jacobian at `p`, formed as `problem.jacobian`
+/// says.
+fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    p: &M::P,
+) -> Result<Evaluated, crate::Error> {
+    let point = run(pr, p)?;
+    let j = jacobian_at(pr, p, &point)?;
+    Ok(Evaluated { r: point.r, j })
 }
 
 struct Lsq<'p, 'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize> {
     problem: &'p Problem<'a, M, N>,
     start: M::P,
     z: DVector<f64>,
-    at: Option<Evaluated>,
+    at: Option<Point<N>>,
     /// Why the model could not be run at the last trial where it could not.
     error: Option<crate::Error>,
+    /// Why the Jacobian could not be formed, if it could not (the crate
+    /// asks for it through `&self`).
+    jacobian_error: RefCell<Option<crate::Error>>,
     evaluations: usize,
     rejected: usize,
-    /// The largest residual norm met, which a failed trial's stand-in
-    /// residuals exceed tenfold.
-    worst_norm: f64,
 }
 
 impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> Lsq<'_, '_, M, N> {
@@ -267,16 +345,24 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> Lsq<'_, '_, M, N> {
         Ok(p)
     }
 
-    /// The weighted residuals and their Jacobian at the parameters `θ`.
-    fn evaluate(&self, theta: &[f64]) -> Result<Evaluated, crate::Error> {
-        evaluate(self.problem, &self.params_at(theta)?)
-    }
-
     fn theta(&self, z: &DVector<f64>) -> (Vec<f64>, Vec<f64>) {
         (self.problem.free.iter())
             .zip(z.iter())
             .map(|(f, &z)| transform(z, f.bounds))
             .unzip()
+    }
+
+    /// The Jacobian in `z` (the unbounded variables) at the current point.
+    fn jacobian_z(&self) -> Result<DMatrix<f64>, crate::Error> {
+        let (theta, dtheta) = self.theta(&self.z);
+        let point = self.at.as_ref().ok_or_else(|| {
+            crate::Error::InvalidArgument("no Jacobian where the model could not be run".into())
+        })?;
+        let mut j = jacobian_at(self.problem, &self.params_at(&theta)?, point)?;
+        for (k, d) in dtheta.iter().enumerate() {
+            j.column_mut(k).scale_mut(*d);
+        }
+        Ok(j)
     }
 }
 
@@ -291,11 +377,8 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn
         self.z = z.clone();
         let (theta, _) = self.theta(z);
         self.evaluations += 1;
-        match self.evaluate(&theta) {
-            Ok(e) => {
-                self.worst_norm = self.worst_norm.max(e.r.norm());
-                self.at = Some(e);
-            }
+        match self.params_at(&theta).and_then(|p| run(self.problem, &p)) {
+            Ok(point) => self.at = Some(point),
             Err(e) => {
                 self.at = None;
                 self.rejected += 1;
@@ -309,28 +392,72 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn
     }
 
     fn residuals(&self) -> Option<DVector<f64>> {
-        if let Some(e) = &self.at {
-            return Some(e.r.clone());
+        if let Some(point) = &self.at {
+            return Some(point.r.clone());
         }
-        // A trial the model cannot run: residuals ten times the largest
-        // norm met, which the trust region rejects and shrinks from (the
-        // crate stops at `None`; MINPACK's users reject such steps alike).
-        // It only asks for a Jacobian where a step was accepted.
+        // A trial the model cannot run: residuals whose norm overflows,
+        // which the trust region takes for a rise in the cost, rejects and
+        // shrinks from (the crate would stop at `None`). It asks for a
+        // Jacobian only where it accepted a step.
         let m = self.problem.times.len() * self.problem.channels.len();
-        let v = 10.0 * self.worst_norm.max(1.0) / (m as f64).sqrt();
-        Some(DVector::from_element(m, v.min(1e150)))
+        Some(DVector::from_element(m, f64::MAX))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let (_, dtheta) = self.theta(&self.z);
-        self.at.as_ref().map(|e| {
-            let mut j = e.j.clone();
-            for (k, d) in dtheta.iter().enumerate() {
-                j.column_mut(k).scale_mut(*d);
-            }
-            j
-        })
+        self.jacobian_z()
+            .map_err(|e| *self.jacobian_error.borrow_mut() = Some(e))
+            .ok()
     }
+}
+
+/// The largest share of the cost a Gauss–Newton step may still remove at a
+/// fit: round-off at a converged one is far below it, a stop on a slope far
+/// above.
+const STATIONARY: f64 = 1e-6;
+
+/// `‖v‖₂` without overflow or underflow in the squares.
+fn norm<'v>(v: impl Iterator<Item = &'v f64> + Clone) -> f64 {
+    let top = v.clone().fold(0.0f64, |m, x| m.max(x.abs()));
+    if top == 0.0 || !top.is_finite() {
+        return top;
+    }
+    top * v.map(|x| (x / top).powi(2)).sum::<f64>().sqrt()
+}
+
+fn plural(k: usize) -> &'static str {
+    if k == 1 { "" } else { "s" }
+}
+
+/// The share of `‖r‖²` that a Gauss–Newton step in the `cols` parameters
+/// would remove: `r̂ᵀ J (JᵀJ)⁺ Jᵀ r̂` for `r̂ = r/‖r‖`, in columns scaled to
+/// unit norm (0 at a minimum in those parameters).
+fn gauss_newton_share(
+    j: &DMatrix<f64>,
+    r: &DVector<f64>,
+    cols: &[usize],
+) -> Result<f64, crate::Error> {
+    let r_norm = norm(r.iter());
+    let scaled: Vec<DVector<f64>> = (cols.iter())
+        .map(|&k| {
+            let c = j.column(k).into_owned();
+            let d = norm(c.iter());
+            if d > 0.0 { c / d } else { c }
+        })
+        .collect();
+    if r_norm == 0.0 || scaled.is_empty() {
+        return Ok(0.0);
+    }
+    let js = DMatrix::from_columns(&scaled);
+    let g = js.transpose() * (r / r_norm);
+    let a = js.transpose() * &js;
+    let svd = nalgebra::SVD::try_new(a, true, true, f64::EPSILON, 10_000).ok_or_else(|| {
+        crate::Error::InvalidArgument("the fit's JᵀJ has no SVD (it did not converge)".into())
+    })?;
+    let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
+    let pinv = svd
+        .pseudo_inverse(1e-13 * top)
+        .unwrap_or_else(|_| DMatrix::zeros(cols.len(), cols.len()));
+    Ok((g.transpose() * pinv * &g)[(0, 0)])
 }
 
 /// The problem's data and names, before any run.
@@ -525,13 +652,15 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         z: z0.clone(),
         at: None,
         error: None,
+        jacobian_error: RefCell::new(None),
         evaluations: 0,
         rejected: 0,
-        worst_norm: 0.0,
     };
     lsq.set_params(&z0);
     if let (None, Some(e)) = (&lsq.at, lsq.error.take()) {
-        return Err(e);
+        return Err(crate::Error::InvalidArgument(format!(
+            "the model cannot be run at the start: {e}"
+        )));
     }
     let (mut lsq, report) = LevenbergMarquardt::new()
         .with_ftol(1e-14)
@@ -540,40 +669,105 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         .with_patience(200)
         .minimize(lsq);
     let failed = lsq.error.take();
-    if !report.termination.was_successful() || lsq.at.is_none() {
-        let because = match (&failed, lsq.rejected) {
-            (Some(e), k) => {
-                format!("; the model could not be run at {k} trial steps, the last: {e}")
-            }
-            (None, 0) => String::new(),
-            (None, k) => format!("; the model could not be run at {k} trial steps"),
-        };
+    let rejected = match (&failed, lsq.rejected) {
+        (_, 0) => String::new(),
+        (Some(e), k) => format!(
+            "; the model could not be run at {k} trial step{}, the last: {e}",
+            plural(k)
+        ),
+        (None, k) => format!(
+            "; the model could not be run at {k} trial step{}",
+            plural(k)
+        ),
+    };
+    if let Some(e) = lsq.jacobian_error.take() {
         return Err(crate::Error::InvalidArgument(format!(
-            "the fit did not converge: {}{because}",
+            "the fit did not converge: the residuals' Jacobian could not be formed: {e}"
+        )));
+    }
+    if !report.termination.was_successful() || lsq.at.is_none() {
+        return Err(crate::Error::InvalidArgument(format!(
+            "the fit did not converge: {}{rejected}",
             termination(&report.termination)
         )));
     }
     let (theta, _) = lsq.theta(&lsq.z.clone());
-    let at = lsq.evaluate(&theta)?;
     let params = lsq.params_at(&theta)?;
-    let ssr = at.r.norm_squared();
-    let s2 = ssr / (m - n) as f64;
-    let jtj = at.j.transpose() * &at.j;
+    let at = evaluate(problem, &params)?;
+    let r_norm = norm(at.r.iter());
+    if !(r_norm * r_norm).is_finite() {
+        return Err(crate::Error::InvalidArgument(format!(
+            "the residuals at the fit are too large for their squares in f64 (norm {})",
+            crate::num(r_norm)
+        )));
+    }
+    let at_bound: Vec<usize> = (problem.free.iter().enumerate())
+        .filter(|(k, f)| on_bound(theta[*k], f.bounds, 1e-4))
+        .map(|(k, _)| k)
+        .collect();
+    // At a least-squares minimum the residuals are orthogonal to every
+    // direction the parameters can still move in: the Gauss–Newton step
+    // there would remove nothing. The trust region can also stop against
+    // trial steps the model cannot run, short of the minimum; that is not a
+    // fit. (An exact fit's residuals are round-off in no particular
+    // direction, so the test is for residuals above round-off.)
+    let interior: Vec<usize> = (0..n).filter(|k| !at_bound.contains(k)).collect();
+    let share = gauss_newton_share(&at.j, &at.r, &interior)?;
+    // The size of the weighted data and of the model's outputs, which
+    // round-off in the residuals is relative to.
+    let size = (problem.channels.iter().enumerate())
+        .flat_map(|(c, ch)| {
+            let r = &at.r;
+            (ch.data.iter().enumerate()).map(move |(i, d)| {
+                let wd = ch.weight * d;
+                wd.abs().max((r[c * n_t + i] + wd).abs())
+            })
+        })
+        .fold(0.0f64, f64::max);
+    if share > STATIONARY && r_norm > 1e-6 * size * (m as f64).sqrt() {
+        return Err(crate::Error::InvalidArgument(format!(
+            "the fit stopped at [{}] where the cost still falls: a Gauss–Newton step would remove \
+             {:.1e} of it (the data may not bound these parameters, or the model cannot be run \
+             toward the minimum){rejected}",
+            (theta.iter().map(|v| crate::num(*v)))
+                .collect::<Vec<_>>()
+                .join(", "),
+            share
+        )));
+    }
+    let ssr = r_norm * r_norm;
+    // The statistics in columns scaled to unit norm, so that whether a
+    // parameter counts as determined does not depend on its units.
+    let scale: Vec<f64> = (0..n).map(|k| norm(at.j.column(k).iter())).collect();
+    let mut js = at.j.clone();
+    for (k, d) in scale.iter().enumerate() {
+        if *d > 0.0 {
+            js.column_mut(k).unscale_mut(*d);
+        }
+    }
+    let jtj = js.transpose() * &js;
     // Through the SVD: a parameter the data do not move (a zero or
     // vanishing singular value) has an infinite variance, not a NaN.
-    let svd = jtj.clone().svd(true, true);
+    let svd =
+        nalgebra::SVD::try_new(jtj.clone(), true, true, f64::EPSILON, 10_000).ok_or_else(|| {
+            crate::Error::InvalidArgument(
+                "the standard errors could not be computed: JᵀJ's SVD did not converge".into(),
+            )
+        })?;
     let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
+    let cutoff = 1e-13 * top;
+    let rank = svd.singular_values.iter().filter(|v| **v > cutoff).count();
     let pinv = svd
-        .pseudo_inverse(1e-13 * top)
+        .pseudo_inverse(cutoff)
         .unwrap_or_else(|_| DMatrix::zeros(n, n));
-    let cov = &pinv * s2;
+    // The residual variance over the degrees of freedom the data leave.
+    let s = r_norm / ((m - rank.min(m - 1)) as f64).sqrt();
     // The projector onto the directions the data never see (outside JᵀJ's
     // range): a parameter with a component there is not determined.
     let unseen = DMatrix::identity(n, n) - &jtj * &pinv;
     let uninformed: Vec<usize> = (0..n)
         .filter(|&k| {
-            let column = at.j.column(k).norm();
-            column == 0.0
+            scale[k] == 0.0
                 || unseen[(k, k)].sqrt() > 1e-6
                 || !(pinv[(k, k)].is_finite() && pinv[(k, k)] > 0.0)
         })
@@ -583,7 +777,7 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             if uninformed.contains(&k) {
                 f64::INFINITY
             } else {
-                cov[(k, k)].sqrt()
+                s / scale[k] * pinv[(k, k)].sqrt()
             }
         })
         .collect();
@@ -591,11 +785,12 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let mut unidentifiable = Vec::new();
     for i in 0..n {
         for k in 0..n {
-            // The limit of (JᵀJ + εI)⁻¹'s correlation as ε → 0: between
-            // two determined parameters (JᵀJ)⁺'s, which is the covariance's
-            // and defined for an exact fit (s² = 0) too; between two that
-            // are not, the unseen directions' (−1 for two used only as a
-            // product); between one of each, 0.
+            // The limit of (JᵀJ + εD²)⁻¹'s correlation as ε → 0 (D the
+            // column scales): between two determined parameters (JᵀJ)⁺'s,
+            // which is the covariance's and defined for an exact fit
+            // (s² = 0) too; between two that are not, the unseen
+            // directions' (±1 for two used only as a product); between one
+            // of each, 0.
             let informed = |j: usize| !uninformed.contains(&j);
             let ratio = |c: &DMatrix<f64>| {
                 let d = (c[(i, i)] * c[(k, k)]).sqrt();
@@ -617,10 +812,6 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
         }
     }
-    let at_bound: Vec<usize> = (problem.free.iter().enumerate())
-        .filter(|(k, f)| on_bound(theta[*k], f.bounds, 1e-4))
-        .map(|(k, _)| k)
-        .collect();
     let rms = (problem.channels.iter().enumerate())
         .map(|(c, ch)| {
             let s: f64 = (0..n_t)

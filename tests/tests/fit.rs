@@ -430,3 +430,148 @@ fn a_trial_step_the_model_cannot_run_is_rejected_not_fatal() {
         );
     }
 }
+
+/// The decay's state, observed only while k ≤ `limit` (NaN beyond: a model
+/// that cannot be run there).
+fn observed_below(limit: f64) -> impl Fn(f64, &[f64; 1], &Rate) -> (f64, [f64; 1], Rate) {
+    move |_t, x, p| {
+        let y = if p.k <= limit { x[0] } else { f64::NAN };
+        (y, [1.0], Rate::zero())
+    }
+}
+
+/// A fit the trust region cannot finish because the minimum lies where the
+/// model cannot be run stops short of it: an error that says so, not the
+/// edge passed off as a fit; and a start that cannot be run is named.
+#[test]
+fn a_fit_stopped_short_by_points_the_model_cannot_run_is_an_error() {
+    let times: Vec<f64> = (1..=40).map(|i| 0.05 * i as f64).collect();
+    let data: Vec<f64> = times.iter().map(|t| (-4.0 * t).exp()).collect();
+    let channel = observed_below(3.9);
+    let problem = Problem {
+        model: &Decay,
+        span: (0.0, 2.0),
+        x0: [1.0],
+        times,
+        channels: vec![Channel {
+            name: "x".into(),
+            output: &channel,
+            data,
+            weight: 1.0,
+        }],
+        free: vec![Free {
+            name: "k".into(),
+            bounds: None,
+        }],
+        method: Method::Dopri5,
+        options: opts(),
+        jacobian: Jacobian::Forward,
+    };
+    let e = fit(&problem, &Rate { k: 1.0 }).unwrap_err().to_string();
+    assert!(
+        e.contains("where the cost still falls")
+            && e.contains("could not be run at")
+            && !e.contains('\n'),
+        "{e}"
+    );
+    let e = fit(&problem, &Rate { k: 5.0 }).unwrap_err().to_string();
+    assert!(
+        e.starts_with(
+            "the model cannot be run at the start: channel `x`'s residual at t = 0.05 is NaN"
+        ),
+        "{e}"
+    );
+    // With the minimum where the model runs, the same guard is no obstacle.
+    let channel = observed_below(4.05);
+    let problem = Problem {
+        channels: vec![Channel {
+            name: "x".into(),
+            output: &channel,
+            data: problem.channels[0].data.clone(),
+            weight: 1.0,
+        }],
+        ..problem
+    };
+    let f = fit(&problem, &Rate { k: 1.0 }).unwrap();
+    assert!((f.values[0] - 4.0).abs() < 1e-8, "{}", f.values[0]);
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Offset {
+    k: f64,
+    d: f64,
+}
+
+#[differentiable]
+fn decay_offset(_t: f64, x: [f64; 1], p: &Offset) -> [f64; 1] {
+    [-p.k * x[0]]
+}
+adrift::rhs!(DecayOffset = decay_offset; 1, Offset);
+
+/// Whether a parameter is determined does not depend on its units: an
+/// offset entering as `s·d` has the standard error `σ_d(1)/s` for s from 1
+/// to 1e-9, and its correlations do not move.
+#[test]
+fn a_parameters_units_do_not_decide_whether_it_is_determined() {
+    let times: Vec<f64> = (1..=40).map(|i| 0.05 * i as f64).collect();
+    let mut seed = 5u64;
+    let data: Vec<f64> = (times.iter())
+        .map(|t| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (-2.0 * t).exp() + 0.3 + 1e-3 * (((seed >> 11) as f64) / (1u64 << 53) as f64 - 0.5)
+        })
+        .collect();
+    let at_scale = |s: f64| {
+        let output = move |_t: f64, x: &[f64; 1], p: &Offset| {
+            (x[0] + s * p.d, [1.0], Offset { k: 0.0, d: s })
+        };
+        let problem = Problem {
+            model: &DecayOffset,
+            span: (0.0, 2.0),
+            x0: [1.0],
+            times: times.clone(),
+            channels: vec![Channel {
+                name: "y".into(),
+                output: &output,
+                data: data.clone(),
+                weight: 1e3,
+            }],
+            free: vec![
+                Free {
+                    name: "k".into(),
+                    bounds: None,
+                },
+                Free {
+                    name: "d".into(),
+                    bounds: None,
+                },
+            ],
+            method: Method::Dopri5,
+            options: opts(),
+            jacobian: Jacobian::Forward,
+        };
+        fit(&problem, &Offset { k: 1.0, d: 0.1 / s }).unwrap()
+    };
+    let one = at_scale(1.0);
+    assert!(one.uninformed.is_empty());
+    for s in [1e-4, 1e-7, 1e-9] {
+        let f = at_scale(s);
+        assert!(
+            f.uninformed.is_empty(),
+            "s = {s:e}: {:?}",
+            f.standard_errors
+        );
+        assert!(
+            (f.standard_errors[1] * s / one.standard_errors[1] - 1.0).abs() < 1e-5,
+            "s = {s:e}"
+        );
+        assert!(
+            (f.standard_errors[0] / one.standard_errors[0] - 1.0).abs() < 1e-5,
+            "s = {s:e}"
+        );
+        assert!(
+            (f.correlation[0][1] - one.correlation[0][1]).abs() < 1e-6,
+            "s = {s:e}"
+        );
+    }
+}

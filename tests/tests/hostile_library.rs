@@ -1086,6 +1086,30 @@ fn fit_jacobian_modes() {
             );
         }
     }
+    // Weights whose residuals' squares overflow (JᵀJ's SVD once looped on
+    // the NaN forever), and a start that diverges (residuals near 1e171).
+    let huge_weight = |w: f64, j: Jacobian| Problem {
+        channels: vec![Channel {
+            name: "yaw_rate".into(),
+            output: &yaw,
+            data: vec![0.01; 10],
+            weight: w,
+        }],
+        ..build(1.0, 4, j)
+    };
+    for w in [1e100, 1e150, 1e160, 1e200, 1e250] {
+        for j in [Jacobian::Forward, Jacobian::Adjoint] {
+            check(
+                fit(&huge_weight(w, j), &seed()).map(|f| {
+                    let mut all = f.values.clone();
+                    all.extend(&f.standard_errors);
+                    all.push(f.cost);
+                    all
+                }),
+                "fit with a huge weight",
+            );
+        }
+    }
 }
 
 const CASES: &[(&str, fn())] = &[
