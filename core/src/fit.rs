@@ -672,13 +672,10 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let rejected = match (&failed, lsq.rejected) {
         (_, 0) => String::new(),
         (Some(e), k) => format!(
-            "; the model could not be run at {k} trial step{}, the last: {e}",
+            "; {k} trial step{} could not be run, the last: {e}",
             plural(k)
         ),
-        (None, k) => format!(
-            "; the model could not be run at {k} trial step{}",
-            plural(k)
-        ),
+        (None, k) => format!("; {k} trial step{} could not be run", plural(k)),
     };
     if let Some(e) = lsq.jacobian_error.take() {
         return Err(crate::Error::InvalidArgument(format!(
@@ -697,7 +694,8 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let r_norm = norm(at.r.iter());
     if !(r_norm * r_norm).is_finite() {
         return Err(crate::Error::InvalidArgument(format!(
-            "the residuals at the fit are too large for their squares in f64 (norm {})",
+            "the weighted residuals reach a norm of {}, whose square f64 cannot hold: lower the \
+             weights (or the fit diverged from its start)",
             crate::num(r_norm)
         )));
     }
@@ -726,9 +724,9 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         .fold(0.0f64, f64::max);
     if share > STATIONARY && r_norm > 1e-6 * size * (m as f64).sqrt() {
         return Err(crate::Error::InvalidArgument(format!(
-            "the fit stopped at [{}] where the cost still falls: a Gauss–Newton step would remove \
-             {:.1e} of it (the data may not bound these parameters, or the model cannot be run \
-             toward the minimum){rejected}",
+            "the fit stopped at [{}] where the cost still falls (a Gauss–Newton step would remove \
+             {:.1e} of it: the data do not bound it, trials the model cannot run block it, or the \
+             model switches without an event){rejected}",
             (theta.iter().map(|v| crate::num(*v)))
                 .collect::<Vec<_>>()
                 .join(", "),
@@ -757,18 +755,28 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
     let cutoff = 1e-13 * top;
     let rank = svd.singular_values.iter().filter(|v| **v > cutoff).count();
+    // The projector onto the directions the data never see, from the
+    // singular vectors below the cutoff (not I − JᵀJ(JᵀJ)⁺, whose round-off
+    // grows with the condition number and called determined parameters
+    // undetermined): a parameter with a component there is not determined.
+    let mut unseen = DMatrix::zeros(n, n);
+    if let Some(v_t) = &svd.v_t {
+        for (i, sv) in svd.singular_values.iter().enumerate() {
+            if *sv <= cutoff {
+                let v = v_t.row(i);
+                unseen += v.transpose() * v;
+            }
+        }
+    }
     let pinv = svd
         .pseudo_inverse(cutoff)
         .unwrap_or_else(|_| DMatrix::zeros(n, n));
     // The residual variance over the degrees of freedom the data leave.
     let s = r_norm / ((m - rank.min(m - 1)) as f64).sqrt();
-    // The projector onto the directions the data never see (outside JᵀJ's
-    // range): a parameter with a component there is not determined.
-    let unseen = DMatrix::identity(n, n) - &jtj * &pinv;
     let uninformed: Vec<usize> = (0..n)
         .filter(|&k| {
             scale[k] == 0.0
-                || unseen[(k, k)].sqrt() > 1e-6
+                || unseen[(k, k)] > 1e-10
                 || !(pinv[(k, k)].is_finite() && pinv[(k, k)] > 0.0)
         })
         .collect();

@@ -470,7 +470,7 @@ fn a_fit_stopped_short_by_points_the_model_cannot_run_is_an_error() {
     let e = fit(&problem, &Rate { k: 1.0 }).unwrap_err().to_string();
     assert!(
         e.contains("where the cost still falls")
-            && e.contains("could not be run at")
+            && e.contains("could not be run, the last")
             && !e.contains('\n'),
         "{e}"
     );
@@ -573,5 +573,109 @@ fn a_parameters_units_do_not_decide_whether_it_is_determined() {
             (f.correlation[0][1] - one.correlation[0][1]).abs() < 1e-6,
             "s = {s:e}"
         );
+    }
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Mix {
+    a: f64,
+    b: f64,
+    c: f64,
+    d: f64,
+}
+
+#[differentiable]
+fn mix_decay(_t: f64, x: [f64; 1], p: &Mix) -> [f64; 1] {
+    [-p.a * x[0]]
+}
+adrift::rhs!(MixDecay = mix_decay; 1, Mix);
+
+/// `b·x + c·(x + 0.1x²) + d`: four parameters, strongly correlated but all
+/// determined (JᵀJ's condition number near 1e7 in unit columns). None is
+/// called undetermined, and the standard errors and correlations are those
+/// of `s² (JᵀJ)⁻¹` formed here independently.
+#[test]
+fn strongly_correlated_parameters_are_still_determined() {
+    let times: Vec<f64> = (1..=20).map(|i| 0.1 * i as f64).collect();
+    let output = |_t: f64, x: &[f64; 1], p: &Mix| {
+        let x = x[0];
+        let y = p.b * x + p.c * (x + 0.1 * x * x) + p.d;
+        (
+            y,
+            [p.b + p.c * (1.0 + 0.2 * x)],
+            Mix {
+                a: 0.0,
+                b: x,
+                c: x + 0.1 * x * x,
+                d: 1.0,
+            },
+        )
+    };
+    let mut seed = 11u64;
+    let truth = Mix {
+        a: 1.2,
+        b: 0.7,
+        c: 0.4,
+        d: 0.1,
+    };
+    let data: Vec<f64> = (times.iter())
+        .map(|t| {
+            let x = (-truth.a * t).exp();
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            output(*t, &[x], &truth).0 + 1e-4 * (((seed >> 11) as f64) / (1u64 << 53) as f64 - 0.5)
+        })
+        .collect();
+    let problem = Problem {
+        model: &MixDecay,
+        span: (0.0, 2.0),
+        x0: [1.0],
+        times,
+        channels: vec![Channel {
+            name: "y".into(),
+            output: &output,
+            data,
+            weight: 1.0,
+        }],
+        free: ["a", "b", "c", "d"]
+            .iter()
+            .map(|n| Free {
+                name: n.to_string(),
+                bounds: None,
+            })
+            .collect(),
+        method: Method::Dopri5,
+        options: opts(),
+        jacobian: Jacobian::Forward,
+    };
+    let f = fit(
+        &problem,
+        &Mix {
+            a: 1.5,
+            b: 0.5,
+            c: 0.5,
+            d: 0.0,
+        },
+    )
+    .unwrap();
+    assert!(f.uninformed.is_empty(), "{:?}", f.standard_errors);
+    let at = residuals(&problem, &f.params).unwrap();
+    let j = nalgebra::DMatrix::from_fn(20, 4, |i, k| at.jacobian[i][k]);
+    let cov = (j.transpose() * &j).try_inverse().unwrap()
+        * (at.r.iter().map(|r| r * r).sum::<f64>() / 16.0);
+    for k in 0..4 {
+        let se = cov[(k, k)].sqrt();
+        assert!(
+            (f.standard_errors[k] / se - 1.0).abs() < 1e-6,
+            "{k}: {} vs {se}",
+            f.standard_errors[k]
+        );
+        for i in 0..4 {
+            let rho = cov[(i, k)] / (cov[(i, i)] * cov[(k, k)]).sqrt();
+            assert!(
+                (f.correlation[i][k] - rho).abs() < 1e-6,
+                "{i}, {k}: {} vs {rho}",
+                f.correlation[i][k]
+            );
+        }
     }
 }
