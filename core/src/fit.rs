@@ -188,8 +188,14 @@ struct Evaluated {
 /// (adjoint mode, only where it is asked for: a rejected trial needs none).
 struct Point<const N: usize> {
     r: DVector<f64>,
-    j: Option<DMatrix<f64>>,
-    sol: Option<Solution<N>>,
+    derivatives: Derivatives<N>,
+}
+
+enum Derivatives<const N: usize> {
+    /// Forward mode: the Jacobian itself.
+    Columns(DMatrix<f64>),
+    /// Adjoint mode: the run its rows are swept back through.
+    Run(Box<Solution<N>>),
 }
 
 fn units<M: RhsJvp<N>, const N: usize>(pr: &Problem<'_, M, N>) -> Result<Vec<M::P>, crate::Error> {
@@ -235,8 +241,7 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
             Point {
                 r,
-                j: Some(j),
-                sol: None,
+                derivatives: Derivatives::Columns(j),
             }
         }
         Jacobian::Adjoint => {
@@ -257,8 +262,7 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
             Point {
                 r,
-                j: None,
-                sol: Some(sol),
+                derivatives: Derivatives::Run(Box::new(sol)),
             }
         }
     };
@@ -281,9 +285,9 @@ fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     p: &M::P,
     point: &Point<N>,
 ) -> Result<DMatrix<f64>, crate::Error> {
-    let j = match (&point.j, &point.sol) {
-        (Some(j), _) => j.clone(),
-        (None, Some(sol)) => {
+    let j = match &point.derivatives {
+        Derivatives::Columns(j) => j.clone(),
+        Derivatives::Run(sol) => {
             let units = units(pr)?;
             let n_t = pr.times.len();
             let mut j = DMatrix::zeros(point.r.len(), units.len());
@@ -301,7 +305,6 @@ fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
             j
         }
-        (None, None) => unreachable!("a point has its Jacobian or its run"),
     };
     if j.iter().any(|v| !v.is_finite()) {
         return Err(crate::Error::InvalidArgument(
