@@ -275,7 +275,22 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             point.r[row]
         )));
     }
+    // A trial whose derivatives are not finite is rejected like one that
+    // cannot be run (the crate asks for the Jacobian only where it has
+    // accepted the step, too late to reject it).
+    if let Derivatives::Columns(j) = &point.derivatives {
+        finite_jacobian(j)?;
+    }
     Ok(point)
+}
+
+fn finite_jacobian(j: &DMatrix<f64>) -> Result<(), crate::Error> {
+    if j.iter().any(|v| !v.is_finite()) {
+        return Err(crate::Error::InvalidArgument(
+            "a residual's derivative is not finite at these parameters".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// The Jacobian at a point: the forward run's, or one adjoint sweep per
@@ -306,11 +321,7 @@ fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             j
         }
     };
-    if j.iter().any(|v| !v.is_finite()) {
-        return Err(crate::Error::InvalidArgument(
-            "a residual's derivative is not finite at these parameters".into(),
-        ));
-    }
+    finite_jacobian(&j)?;
     Ok(j)
 }
 
@@ -431,36 +442,92 @@ fn plural(k: usize) -> &'static str {
     if k == 1 { "" } else { "s" }
 }
 
-/// The share of `‖r‖²` that a Gauss–Newton step in the `cols` parameters
-/// would remove: `r̂ᵀ J (JᵀJ)⁺ Jᵀ r̂` for `r̂ = r/‖r‖`, in columns scaled to
-/// unit norm (0 at a minimum in those parameters).
-fn gauss_newton_share(
-    j: &DMatrix<f64>,
-    r: &DVector<f64>,
-    cols: &[usize],
-) -> Result<f64, crate::Error> {
-    let r_norm = norm(r.iter());
-    let scaled: Vec<DVector<f64>> = (cols.iter())
-        .map(|&k| {
-            let c = j.column(k).into_owned();
-            let d = norm(c.iter());
-            if d > 0.0 { c / d } else { c }
+/// `JᵀJ` of some of `J`'s columns, each scaled to unit norm (so that
+/// whether a direction counts as seen by the data does not depend on the
+/// parameters' units), through its SVD.
+struct Gram {
+    /// The columns' norms (0 for a column the residuals do not depend on,
+    /// which stays 0).
+    scale: Vec<f64>,
+    /// The scaled columns.
+    js: DMatrix<f64>,
+    /// `(JᵀJ)⁺` in the scaled columns, singular values below 1e-13 of the
+    /// largest taken as zero.
+    pinv: DMatrix<f64>,
+    /// The projector onto the directions the data never see, from the
+    /// singular vectors below that cutoff (not `I − JᵀJ(JᵀJ)⁺`, whose
+    /// round-off grows with the condition number and called determined
+    /// parameters undetermined).
+    unseen: DMatrix<f64>,
+    rank: usize,
+}
+
+impl Gram {
+    fn of(j: &DMatrix<f64>, cols: &[usize]) -> Result<Gram, crate::Error> {
+        let scale: Vec<f64> = cols.iter().map(|&k| norm(j.column(k).iter())).collect();
+        let columns: Vec<DVector<f64>> = (cols.iter().zip(&scale))
+            .map(|(&k, &d)| {
+                let c = j.column(k).into_owned();
+                if d > 0.0 { c / d } else { c }
+            })
+            .collect();
+        let n = cols.len();
+        if n == 0 {
+            // nalgebra has no SVD of an empty matrix.
+            return Ok(Gram {
+                scale,
+                js: DMatrix::zeros(j.nrows(), 0),
+                pinv: DMatrix::zeros(0, 0),
+                unseen: DMatrix::zeros(0, 0),
+                rank: 0,
+            });
+        }
+        let js = DMatrix::from_columns(&columns);
+        let jtj = js.transpose() * &js;
+        // Through the SVD: a parameter the data do not move (a zero or
+        // vanishing singular value) has an infinite variance, not a NaN.
+        // nalgebra's loops forever on a NaN; the columns are finite and at
+        // most 1 here, and the iterations are bounded besides.
+        let svd =
+            nalgebra::SVD::try_new(jtj, true, true, f64::EPSILON, 10_000).ok_or_else(|| {
+                crate::Error::InvalidArgument(
+                    "the standard errors could not be computed: JᵀJ's SVD did not converge".into(),
+                )
+            })?;
+        let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
+        let cutoff = 1e-13 * top;
+        let rank = svd.singular_values.iter().filter(|v| **v > cutoff).count();
+        let mut unseen = DMatrix::zeros(n, n);
+        if let Some(v_t) = &svd.v_t {
+            for (i, sv) in svd.singular_values.iter().enumerate() {
+                if *sv <= cutoff {
+                    let v = v_t.row(i);
+                    unseen += v.transpose() * v;
+                }
+            }
+        }
+        let pinv = svd
+            .pseudo_inverse(cutoff)
+            .unwrap_or_else(|_| DMatrix::zeros(n, n));
+        Ok(Gram {
+            scale,
+            js,
+            pinv,
+            unseen,
+            rank,
         })
-        .collect();
-    if r_norm == 0.0 || scaled.is_empty() {
-        return Ok(0.0);
     }
-    let js = DMatrix::from_columns(&scaled);
-    let g = js.transpose() * (r / r_norm);
-    let a = js.transpose() * &js;
-    let svd = nalgebra::SVD::try_new(a, true, true, f64::EPSILON, 10_000).ok_or_else(|| {
-        crate::Error::InvalidArgument("the fit's JᵀJ has no SVD (it did not converge)".into())
-    })?;
-    let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
-    let pinv = svd
-        .pseudo_inverse(1e-13 * top)
-        .unwrap_or_else(|_| DMatrix::zeros(cols.len(), cols.len()));
-    Ok((g.transpose() * pinv * &g)[(0, 0)])
+
+    /// The share of `‖r‖²` a Gauss–Newton step in these columns would
+    /// remove: `r̂ᵀ J (JᵀJ)⁺ Jᵀ r̂` for `r̂ = r/‖r‖` (0 at a minimum in them).
+    fn gauss_newton_share(&self, r: &DVector<f64>) -> f64 {
+        let r_norm = norm(r.iter());
+        if r_norm == 0.0 || self.scale.is_empty() {
+            return 0.0;
+        }
+        let g = self.js.transpose() * (r / r_norm);
+        (g.transpose() * &self.pinv * &g)[(0, 0)]
+    }
 }
 
 /// The problem's data and names, before any run.
@@ -712,8 +779,22 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     // trial steps the model cannot run, short of the minimum; that is not a
     // fit. (An exact fit's residuals are round-off in no particular
     // direction, so the test is for residuals above round-off.)
-    let interior: Vec<usize> = (0..n).filter(|k| !at_bound.contains(k)).collect();
-    let share = gauss_newton_share(&at.j, &at.r, &interior)?;
+    // A parameter that a bound holds back (near it, the cost falling
+    // outward) may keep its slope; the others may not.
+    let held = |k: usize| {
+        let Some((lo, hi)) = problem.free[k].bounds else {
+            return false;
+        };
+        let slope = at.j.column(k).dot(&at.r);
+        at_bound.contains(&k)
+            && if theta[k] - lo < hi - theta[k] {
+                slope > 0.0
+            } else {
+                slope < 0.0
+            }
+    };
+    let interior: Vec<usize> = (0..n).filter(|&k| !held(k)).collect();
+    let share = Gram::of(&at.j, &interior)?.gauss_newton_share(&at.r);
     // The size of the weighted data and of the model's outputs, which
     // round-off in the residuals is relative to.
     let size = (problem.channels.iter().enumerate())
@@ -737,43 +818,14 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         )));
     }
     let ssr = r_norm * r_norm;
-    // The statistics in columns scaled to unit norm, so that whether a
-    // parameter counts as determined does not depend on its units.
-    let scale: Vec<f64> = (0..n).map(|k| norm(at.j.column(k).iter())).collect();
-    let mut js = at.j.clone();
-    for (k, d) in scale.iter().enumerate() {
-        if *d > 0.0 {
-            js.column_mut(k).unscale_mut(*d);
-        }
-    }
-    let jtj = js.transpose() * &js;
-    // Through the SVD: a parameter the data do not move (a zero or
-    // vanishing singular value) has an infinite variance, not a NaN.
-    let svd =
-        nalgebra::SVD::try_new(jtj.clone(), true, true, f64::EPSILON, 10_000).ok_or_else(|| {
-            crate::Error::InvalidArgument(
-                "the standard errors could not be computed: JᵀJ's SVD did not converge".into(),
-            )
-        })?;
-    let top = svd.singular_values.iter().fold(0.0f64, |m, v| m.max(*v));
-    let cutoff = 1e-13 * top;
-    let rank = svd.singular_values.iter().filter(|v| **v > cutoff).count();
-    // The projector onto the directions the data never see, from the
-    // singular vectors below the cutoff (not I − JᵀJ(JᵀJ)⁺, whose round-off
-    // grows with the condition number and called determined parameters
-    // undetermined): a parameter with a component there is not determined.
-    let mut unseen = DMatrix::zeros(n, n);
-    if let Some(v_t) = &svd.v_t {
-        for (i, sv) in svd.singular_values.iter().enumerate() {
-            if *sv <= cutoff {
-                let v = v_t.row(i);
-                unseen += v.transpose() * v;
-            }
-        }
-    }
-    let pinv = svd
-        .pseudo_inverse(cutoff)
-        .unwrap_or_else(|_| DMatrix::zeros(n, n));
+    let all: Vec<usize> = (0..n).collect();
+    let Gram {
+        scale,
+        pinv,
+        unseen,
+        rank,
+        ..
+    } = Gram::of(&at.j, &all)?;
     // The residual variance over the degrees of freedom the data leave.
     let s = r_norm / ((m - rank.min(m - 1)) as f64).sqrt();
     let uninformed: Vec<usize> = (0..n)

@@ -291,8 +291,9 @@ fn thinned(
 }
 
 /// Forward columns and adjoint rows are two independent modes through the
-/// same discrete solution: they agree to round-off, and both match central
-/// differences of the residuals.
+/// same discrete solution: they agree to round-off (entry by entry and by
+/// the dot-product identity), and both match central differences of the
+/// residuals.
 #[test]
 fn forward_columns_and_adjoint_rows_agree() {
     let (truth, start) = cars();
@@ -311,6 +312,30 @@ fn forward_columns_and_adjoint_rows_agree() {
     let adj = residuals(&pr, &start).unwrap();
     assert_eq!(fwd.r.len(), 60);
     assert_eq!(fwd.r, adj.r, "the same run, the same residuals");
+    // The dot-product identity ⟨J_fwd·v, w⟩ = ⟨v, J_adjᵀ·w⟩ for unrelated v, w.
+    let v: Vec<f64> = (0..free.len())
+        .map(|k| (0.7 * k as f64 + 0.3).sin())
+        .collect();
+    let w: Vec<f64> = (0..fwd.r.len())
+        .map(|i| (1.3 * i as f64 + 0.1).cos())
+        .collect();
+    let jv_w: f64 = (fwd.jacobian.iter().zip(&w))
+        .map(|(row, wi)| wi * row.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>())
+        .sum();
+    let v_jtw: f64 = (0..v.len())
+        .map(|k| {
+            v[k] * adj
+                .jacobian
+                .iter()
+                .zip(&w)
+                .map(|(row, wi)| row[k] * wi)
+                .sum::<f64>()
+        })
+        .sum();
+    let size: f64 = (fwd.jacobian.iter().zip(&w))
+        .map(|(row, wi)| wi.abs() * row.iter().zip(&v).map(|(a, b)| (a * b).abs()).sum::<f64>())
+        .sum();
+    assert!((jv_w - v_jtw).abs() < 1e-13 * size, "{jv_w} vs {v_jtw}");
     for (k, (name, _)) in free.iter().enumerate() {
         let column = |j: &[Vec<f64>]| j.iter().map(|row| row[k]).collect::<Vec<f64>>();
         let (f, a) = (column(&fwd.jacobian), column(&adj.jacobian));
@@ -387,36 +412,49 @@ fn root_k_channel(t: f64, x: &[f64; 1], p: &Rate) -> (f64, [f64; 1], Rate) {
     (y, gx, gp)
 }
 
+/// `k` of the decay x′ = −kx, x(0) = 1, fitted to `data` at 40 samples
+/// over 2 s through one channel.
+fn rate_problem<'a>(
+    output: adrift::fit::Output<'a, 1, Rate>,
+    data: &[f64],
+    jacobian: Jacobian,
+) -> Problem<'a, Decay, 1> {
+    Problem {
+        model: &Decay,
+        span: (0.0, 2.0),
+        x0: [1.0],
+        times: rate_times(),
+        channels: vec![Channel {
+            name: "x".into(),
+            output,
+            data: data.to_vec(),
+            weight: 1.0,
+        }],
+        free: vec![Free {
+            name: "k".into(),
+            bounds: None,
+        }],
+        method: Method::Dopri5,
+        options: opts(),
+        jacobian,
+    }
+}
+
+fn rate_times() -> Vec<f64> {
+    (1..=40).map(|i| 0.05 * i as f64).collect()
+}
+
 /// A trial step where the model cannot be run (here k < 0, where √k has
 /// no value) is rejected like a step that raised the cost, and the fit
 /// goes on from the last good point to the truth; it is counted.
 #[test]
 fn a_trial_step_the_model_cannot_run_is_rejected_not_fatal() {
-    let times: Vec<f64> = (1..=40).map(|i| 0.05 * i as f64).collect();
     let truth = Rate { k: 4.0 };
-    let data: Vec<f64> = (times.iter())
+    let data: Vec<f64> = (rate_times().iter())
         .map(|&t| root_k_x(t, [(-truth.k * t).exp()], &truth))
         .collect();
     for jacobian in [Jacobian::Forward, Jacobian::Adjoint] {
-        let problem = Problem {
-            model: &Decay,
-            span: (0.0, 2.0),
-            x0: [1.0],
-            times: times.clone(),
-            channels: vec![Channel {
-                name: "root_k_x".into(),
-                output: &root_k_channel,
-                data: data.clone(),
-                weight: 1.0,
-            }],
-            free: vec![Free {
-                name: "k".into(),
-                bounds: None,
-            }],
-            method: Method::Dopri5,
-            options: opts(),
-            jacobian,
-        };
+        let problem = rate_problem(&root_k_channel, &data, jacobian);
         // From k = 50 the first step overshoots below 0.
         let f = fit(&problem, &Rate { k: 50.0 }).unwrap();
         assert!(
@@ -445,28 +483,9 @@ fn observed_below(limit: f64) -> impl Fn(f64, &[f64; 1], &Rate) -> (f64, [f64; 1
 /// edge passed off as a fit; and a start that cannot be run is named.
 #[test]
 fn a_fit_stopped_short_by_points_the_model_cannot_run_is_an_error() {
-    let times: Vec<f64> = (1..=40).map(|i| 0.05 * i as f64).collect();
-    let data: Vec<f64> = times.iter().map(|t| (-4.0 * t).exp()).collect();
+    let data: Vec<f64> = rate_times().iter().map(|t| (-4.0 * t).exp()).collect();
     let channel = observed_below(3.9);
-    let problem = Problem {
-        model: &Decay,
-        span: (0.0, 2.0),
-        x0: [1.0],
-        times,
-        channels: vec![Channel {
-            name: "x".into(),
-            output: &channel,
-            data,
-            weight: 1.0,
-        }],
-        free: vec![Free {
-            name: "k".into(),
-            bounds: None,
-        }],
-        method: Method::Dopri5,
-        options: opts(),
-        jacobian: Jacobian::Forward,
-    };
+    let problem = rate_problem(&channel, &data, Jacobian::Forward);
     let e = fit(&problem, &Rate { k: 1.0 }).unwrap_err().to_string();
     assert!(
         e.contains("where the cost still falls")
@@ -483,15 +502,7 @@ fn a_fit_stopped_short_by_points_the_model_cannot_run_is_an_error() {
     );
     // With the minimum where the model runs, the same guard is no obstacle.
     let channel = observed_below(4.05);
-    let problem = Problem {
-        channels: vec![Channel {
-            name: "x".into(),
-            output: &channel,
-            data: problem.channels[0].data.clone(),
-            weight: 1.0,
-        }],
-        ..problem
-    };
+    let problem = rate_problem(&channel, &data, Jacobian::Forward);
     let f = fit(&problem, &Rate { k: 1.0 }).unwrap();
     assert!((f.values[0] - 4.0).abs() < 1e-8, "{}", f.values[0]);
 }
@@ -678,4 +689,27 @@ fn strongly_correlated_parameters_are_still_determined() {
             );
         }
     }
+}
+
+/// A trial whose residuals are finite but whose derivatives are not is
+/// rejected like one the model cannot run (accepted, its Jacobian could not
+/// be formed and the fit would end there).
+#[test]
+fn a_trial_with_non_finite_derivatives_is_rejected() {
+    let data: Vec<f64> = rate_times().iter().map(|t| (-4.0 * t).exp()).collect();
+    let channel = |_t: f64, x: &[f64; 1], p: &Rate| {
+        let g = if p.k >= 3.9 { 1.0 } else { f64::NAN };
+        (x[0], [g], Rate::zero())
+    };
+    // From k = 10 a trial overshoots below 3.9, where the derivative is NaN.
+    let f = fit(
+        &rate_problem(&channel, &data, Jacobian::Forward),
+        &Rate { k: 10.0 },
+    )
+    .unwrap();
+    assert!((f.values[0] - 4.0).abs() < 1e-8, "{}", f.values[0]);
+    assert!(
+        f.rejected > 0,
+        "no trial went below 3.9: the test shows nothing"
+    );
 }

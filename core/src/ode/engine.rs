@@ -677,7 +677,9 @@ pub(crate) fn check_params<P: Tangent>(p: &P) -> Result<(), Error> {
     let flat = crate::flatten(p);
     match flat.iter().position(|v| !v.is_finite()) {
         Some(c) => Err(Error::NotFiniteParameter {
-            name: crate::names::<P>("").swap_remove(c),
+            // A hand-written `Tangent` may name fewer scalars than it has.
+            name: (crate::names::<P>("").get(c).cloned())
+                .unwrap_or_else(|| format!("component {c}")),
             value: flat[c],
         }),
         None => Ok(()),
