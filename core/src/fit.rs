@@ -35,8 +35,8 @@
 //! Bounds are a change of variable (as in [`crate::optimise`]: a parameter
 //! in `[lo, hi]` is `lo + (hi − lo)(1 + sin z)/2` of an unbounded `z`; a
 //! bound is reached, never crossed, and a start on one is moved 1e-6 of
-//! the range inside; a fit that ends within 1e-4 of the range from one
-//! says so). At the solution, with `r` the weighted residuals, `J` their
+//! the range inside; a parameter a bound holds, within 1e-4 of the range
+//! from it with the cost still falling outward, is named). At the solution, with `r` the weighted residuals, `J` their
 //! Jacobian in the parameters themselves and `m` residuals, the standard
 //! errors are the square roots of the diagonal of `s² (JᵀJ)⁺`,
 //! `s² = rᵀr/(m − rank J)`, and a pair whose correlation passes 0.95 in
@@ -133,8 +133,9 @@ pub struct Fitted<P> {
     /// Two that the model uses only as a product are both here, and their
     /// pair is in `unidentifiable` with `ρ = ±1`.
     pub uninformed: Vec<usize>,
-    /// Parameters that ended on a bound (their standard error assumes them
-    /// free, which they are not).
+    /// Parameters a bound holds: within 1e-4 of the range from it, with the
+    /// cost still falling outward (their standard error assumes them free,
+    /// which they are not).
     pub at_bound: Vec<usize>,
     /// The unweighted residuals' RMS per channel.
     pub rms: Vec<f64>,
@@ -769,31 +770,35 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             crate::num(r_norm)
         )));
     }
-    let at_bound: Vec<usize> = (problem.free.iter().enumerate())
-        .filter(|(k, f)| on_bound(theta[*k], f.bounds, 1e-4))
-        .map(|(k, _)| k)
-        .collect();
-    // At a least-squares minimum the residuals are orthogonal to every
-    // direction the parameters can still move in: the Gauss–Newton step
-    // there would remove nothing. The trust region can also stop against
-    // trial steps the model cannot run, short of the minimum; that is not a
-    // fit. (An exact fit's residuals are round-off in no particular
-    // direction, so the test is for residuals above round-off.)
-    // A parameter that a bound holds back (near it, the cost falling
-    // outward) may keep its slope; the others may not.
-    let held = |k: usize| {
-        let Some((lo, hi)) = problem.free[k].bounds else {
-            return false;
-        };
-        let slope = at.j.column(k).dot(&at.r);
-        at_bound.contains(&k)
-            && if theta[k] - lo < hi - theta[k] {
+    // A parameter a bound holds: near it (within 1e-4 of the range) with
+    // the cost still falling outward, by more than round-off (its own
+    // Gauss–Newton share above the slope test's). Near a bound at an
+    // interior minimum is not held: bounds of 1e-3 to 1e5 put B = 3.9
+    // within 1e-4 of the range, with a slope of either sign at round-off.
+    let at_bound: Vec<usize> = (0..n)
+        .filter(|&k| {
+            let Some((lo, hi)) = problem.free[k].bounds else {
+                return false;
+            };
+            let column = at.j.column(k);
+            let slope = column.dot(&at.r);
+            let cosine = slope / norm(column.iter()) / r_norm;
+            let outward = if theta[k] - lo < hi - theta[k] {
                 slope > 0.0
             } else {
                 slope < 0.0
-            }
-    };
-    let interior: Vec<usize> = (0..n).filter(|&k| !held(k)).collect();
+            };
+            on_bound(theta[k], Some((lo, hi)), 1e-4) && outward && cosine * cosine > STATIONARY
+        })
+        .collect();
+    // At a least-squares minimum the residuals are orthogonal to every
+    // direction the parameters can still move in (but those a bound
+    // holds): the Gauss–Newton step there would remove nothing. The trust
+    // region can also stop against trial steps the model cannot run, short
+    // of the minimum; that is not a fit. (An exact fit's residuals are
+    // round-off in no particular direction, so the test is for residuals
+    // above round-off.)
+    let interior: Vec<usize> = (0..n).filter(|k| !at_bound.contains(k)).collect();
     let share = Gram::of(&at.j, &interior)?.gauss_newton_share(&at.r);
     // The size of the weighted data and of the model's outputs, which
     // round-off in the residuals is relative to.

@@ -209,6 +209,9 @@ fn a_pair_the_data_cannot_tell_apart_is_flagged() {
     let (i, j, rho) = f.unidentifiable[0];
     assert_eq!((i, j), (0, 1));
     assert!(rho < -0.95, "{rho}");
+    // B and C end within 1e-4 of their wide range (1e-3 to 1e5) from the
+    // lower bound, at an interior minimum: no bound holds them.
+    assert!(f.at_bound.is_empty(), "{:?} at {:?}", f.at_bound, f.values);
 }
 
 /// A start on a bound leaves it (it starts just inside the logistic's
