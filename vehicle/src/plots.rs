@@ -54,7 +54,12 @@ pub const FILES: [&str; 12] = [
 /// let files = plots::write_all(&s, &s.report("the built-in sedan"), dir).unwrap();
 /// assert_eq!(files.len(), plots::FILES.len());
 /// ```
-pub fn write_all(study: &Study, report: &str, dir: &Path) -> Result<Vec<PathBuf>, Error> {
+pub fn stage_all(
+    study: &Study,
+    report: &str,
+    dir: &Path,
+    out: &mut Outputs,
+) -> Result<Vec<PathBuf>, Error> {
     type Draw = fn(&Study, &mut String) -> Res;
     let draws: [Draw; 11] = [
         pacejka_curves,
@@ -80,7 +85,7 @@ pub fn write_all(study: &Study, report: &str, dir: &Path) -> Result<Vec<PathBuf>
     }
     let page = index_html(study, report, &FILES, &texts);
     texts.push(page);
-    write_files(
+    stage_files(
         dir,
         (FILES.iter().zip(texts))
             .map(|(name, text)| {
@@ -91,7 +96,15 @@ pub fn write_all(study: &Study, report: &str, dir: &Path) -> Result<Vec<PathBuf>
                 (*name, f)
             })
             .collect(),
+        out,
     )
+}
+
+/// [`stage_all`] and commit: whole files or none.
+pub fn write_all(study: &Study, report: &str, dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Outputs::default();
+    stage_all(study, report, dir, &mut out)?;
+    out.commit()
 }
 
 /// `<`, `>`, `&` and quotes as HTML entities.
@@ -568,14 +581,15 @@ pub const TYRE_FILES: [&str; 3] = [
 /// same loads, and the friction ellipse (combined `Fy` against `Fx` as κ
 /// sweeps, at several slip angles) at `q`'s load — over the file's ranges
 /// where it gives them. Written as [`write_all`] writes (whole files or none).
-pub fn write_tyre(
+pub fn stage_tyre(
     tir: &crate::tir::TirFile,
     q: &crate::mf61::Point,
     dir: &Path,
+    out: &mut Outputs,
 ) -> Result<Vec<PathBuf>, Error> {
     type Draw = fn(&crate::tir::TirFile, &crate::mf61::Point, &mut String) -> Res;
     let draws: [Draw; 3] = [tyre_fy_alpha, tyre_fx_kappa, tyre_ellipse];
-    write_files(
+    stage_files(
         dir,
         (TYRE_FILES.iter().zip(draws))
             .map(|(name, draw)| {
@@ -583,7 +597,19 @@ pub fn write_tyre(
                 (*name, f)
             })
             .collect(),
+        out,
     )
+}
+
+/// [`stage_tyre`] and commit: whole files or none.
+pub fn write_tyre(
+    tir: &crate::tir::TirFile,
+    q: &crate::mf61::Point,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Outputs::default();
+    stage_tyre(tir, q, dir, &mut out)?;
+    out.commit()
 }
 
 /// `n + 1` points from `lo` to `hi`.
@@ -662,20 +688,120 @@ fn chart(
 /// One file's drawing, into the string it is given.
 type Drawing<'a> = Box<dyn Fn(&mut String) -> Res + 'a>;
 
-/// Draws each `(name, draw)` into `dir` as [`write_all`] does: whole
-/// files or none.
-fn write_files(dir: &Path, draws: Vec<(&str, Drawing<'_>)>) -> Result<Vec<PathBuf>, Error> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(Error::Io {
-            path: dir.to_path_buf(),
-            reason: "not a directory".into(),
-        });
+/// Every output of one command, staged: files are written to temporaries
+/// beside their targets ([`Staging`]) and directories created as needed,
+/// and only [`Outputs::commit`] renames the files into place. Dropped
+/// uncommitted (a later step failed), it removes its temporaries and the
+/// directories it created, so a run that fails writes nothing.
+///
+/// ```
+/// use adrift_vehicle::plots::Outputs;
+/// let dir = std::env::temp_dir().join(format!("adrift-doc-outputs-{}", std::process::id()));
+/// let _ = std::fs::remove_dir_all(&dir);
+/// let mut o = Outputs::default();
+/// o.dir(&dir.join("plots")).unwrap();
+/// o.file(&dir.join("plots").join("a.txt"), b"a").unwrap();
+/// drop(o); // not committed: nothing is left, not even the directories
+/// assert!(!dir.exists());
+/// let mut o = Outputs::default();
+/// o.dir(&dir).unwrap();
+/// o.file(&dir.join("b.txt"), b"b").unwrap();
+/// assert_eq!(o.commit().unwrap(), vec![dir.join("b.txt")]);
+/// assert_eq!(std::fs::read(dir.join("b.txt")).unwrap(), b"b");
+/// ```
+#[derive(Debug, Default)]
+pub struct Outputs {
+    staged: Option<Staging>,
+    /// Directories this set created, outermost first.
+    made: Vec<PathBuf>,
+}
+
+impl Outputs {
+    /// Makes `dir` a directory (creating it and any missing parents, each
+    /// removed again if the set is not committed). A dangling symbolic link
+    /// or anything else in the way is refused by name.
+    pub fn dir(&mut self, dir: &Path) -> Result<(), Error> {
+        let io = |path: &Path, reason: String| Error::Io {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let mut missing = Vec::new();
+        let mut at = Some(dir);
+        while let Some(d) = at.filter(|d| !d.as_os_str().is_empty()) {
+            match std::fs::symlink_metadata(d) {
+                Ok(m) if m.is_dir() => break,
+                Ok(m) if m.file_type().is_symlink() => {
+                    if std::fs::metadata(d).is_ok_and(|m| m.is_dir()) {
+                        break;
+                    }
+                    let to = std::fs::read_link(d)
+                        .map(|t| {
+                            format!(" (to `{}`)", crate::error::clip(&t.display().to_string()))
+                        })
+                        .unwrap_or_default();
+                    let what = if std::fs::metadata(d).is_ok() {
+                        "is a symbolic link to something that is not a directory"
+                    } else {
+                        "is a dangling symbolic link"
+                    };
+                    return Err(io(d, format!("{what}{to}; nothing was written")));
+                }
+                Ok(_) => {
+                    return Err(io(d, "not a directory; nothing was written".into()));
+                }
+                Err(_) => missing.push(d.to_path_buf()),
+            }
+            at = d.parent();
+        }
+        for d in missing.into_iter().rev() {
+            match std::fs::create_dir(&d) {
+                Ok(()) => self.made.push(d),
+                // Made meanwhile by another run: it is not ours to remove.
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && d.is_dir() => {}
+                Err(e) => return Err(io(&d, e.to_string())),
+            }
+        }
+        Ok(())
     }
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
-        path: dir.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    let mut staged = Staging::default();
+
+    /// Stages `bytes` for `path`, whose directory must exist (or have been
+    /// made by [`Outputs::dir`]); a link at `path` is replaced, not followed.
+    pub fn file(&mut self, path: &Path, bytes: &[u8]) -> Result<(), Error> {
+        self.staged
+            .get_or_insert_with(Staging::default)
+            .add(path, bytes)
+    }
+
+    /// Renames every staged file into place; returns their paths.
+    pub fn commit(mut self) -> Result<Vec<PathBuf>, Error> {
+        let files = match self.staged.take() {
+            Some(s) => s.commit()?,
+            None => Vec::new(),
+        };
+        self.made.clear();
+        Ok(files)
+    }
+}
+
+impl Drop for Outputs {
+    fn drop(&mut self) {
+        // The temporaries first, then the (now empty) directories made.
+        drop(self.staged.take());
+        for d in self.made.iter().rev() {
+            let _ = std::fs::remove_dir(d);
+        }
+    }
+}
+
+/// Draws each `(name, draw)` and stages it in `dir` (see [`Outputs`]);
+/// returns the paths staged.
+fn stage_files(
+    dir: &Path,
+    draws: Vec<(&str, Drawing<'_>)>,
+    out: &mut Outputs,
+) -> Result<Vec<PathBuf>, Error> {
+    out.dir(dir)?;
+    let mut paths = Vec::new();
     for (name, draw) in draws {
         let path = dir.join(name);
         let mut text = String::new();
@@ -683,9 +809,10 @@ fn write_files(dir: &Path, draws: Vec<(&str, Drawing<'_>)>) -> Result<Vec<PathBu
             path: path.clone(),
             reason: e.to_string(),
         })?;
-        staged.add(&path, text.as_bytes())?;
+        out.file(&path, text.as_bytes())?;
+        paths.push(path);
     }
-    staged.commit()
+    Ok(paths)
 }
 
 /// The files [`write_circular`] writes.
@@ -754,12 +881,13 @@ fn circle_steer_chart<P>(
 /// lateral acceleration from `at` (one method's steady state), with `points`
 /// marked and the neutral car's steer for a `wheelbase` (m) beside it;
 /// written as [`write_all`] writes (whole files or none).
-pub fn write_circular<P>(
+pub fn stage_circular<P>(
     at: &dyn Fn(f64) -> Result<SteadyCircle<P>, Error>,
     points: &[SteadyCircle<P>],
     radius: Option<f64>,
     wheelbase: f64,
     dir: &Path,
+    out: &mut Outputs,
 ) -> Result<Vec<PathBuf>, Error> {
     let curve = circle_curve(at, points);
     let method = match radius {
@@ -787,21 +915,36 @@ pub fn write_circular<P>(
             )],
         )
     };
-    write_files(
+    stage_files(
         dir,
         vec![
             (CIRCULAR_FILES[0], Box::new(steer)),
             (CIRCULAR_FILES[1], Box::new(sideslip)),
         ],
+        out,
     )
+}
+
+/// [`stage_circular`] and commit: whole files or none.
+pub fn write_circular<P>(
+    at: &dyn Fn(f64) -> Result<SteadyCircle<P>, Error>,
+    points: &[SteadyCircle<P>],
+    radius: Option<f64>,
+    wheelbase: f64,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Outputs::default();
+    stage_circular(at, points, radius, wheelbase, dir, &mut out)?;
+    out.commit()
 }
 
 /// Measured against fitted, one chart per channel (`fit_<channel>.svg`),
 /// written as [`write_all`] writes.
-pub fn write_fit(
+pub fn stage_fit(
     m: &crate::identify::Measurement,
     fitted: &[Vec<f64>],
     dir: &Path,
+    out: &mut Outputs,
 ) -> Result<Vec<PathBuf>, Error> {
     let names: Vec<String> = m
         .channels
@@ -829,7 +972,18 @@ pub fn write_fit(
         });
         draws.push((name.as_str(), draw));
     }
-    write_files(dir, draws)
+    stage_files(dir, draws, out)
+}
+
+/// [`stage_fit`] and commit: whole files or none.
+pub fn write_fit(
+    m: &crate::identify::Measurement,
+    fitted: &[Vec<f64>],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Outputs::default();
+    stage_fit(m, fitted, dir, &mut out)?;
+    out.commit()
 }
 
 /// The files [`write_frequency`] writes.
@@ -916,24 +1070,38 @@ fn frequency_chart<P>(
 /// gains (over their steady values) and phases against frequency, from the
 /// linearisation `lin` to 2 Hz (or the highest point), with `points` marked
 /// (labelled as sine runs when `measured`); written as [`write_all`] writes.
-pub fn write_frequency<M: crate::circular::Model<N>, const N: usize>(
+pub fn stage_frequency<M: crate::circular::Model<N>, const N: usize>(
     lin: &Linearised<M, N>,
     points: &[Freq<M::P>],
     measured: bool,
     dir: &Path,
+    out: &mut Outputs,
 ) -> Result<Vec<PathBuf>, Error> {
     let top = points.iter().map(|p| p.frequency).fold(2.0, f64::max);
     let (curve, steady) = frequency_curve(lin, top)?;
     let mark = if measured { "sine run" } else { "asked" };
     let gains = |out: &mut String| frequency_chart(out, &curve, &steady, points, mark, false);
     let phases = |out: &mut String| frequency_chart(out, &curve, &steady, points, mark, true);
-    write_files(
+    stage_files(
         dir,
         vec![
             (FREQUENCY_FILES[0], Box::new(gains)),
             (FREQUENCY_FILES[1], Box::new(phases)),
         ],
+        out,
     )
+}
+
+/// [`stage_frequency`] and commit: whole files or none.
+pub fn write_frequency<M: crate::circular::Model<N>, const N: usize>(
+    lin: &Linearised<M, N>,
+    points: &[Freq<M::P>],
+    measured: bool,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Outputs::default();
+    stage_frequency(lin, points, measured, dir, &mut out)?;
+    out.commit()
 }
 
 /// The study's ISO 4138 curve: the constant-speed circle to 12 m/s² or the
@@ -1050,13 +1218,25 @@ pub const DWELL_FILES: [&str; 1] = ["fmvss126_ratios.svg"];
 
 /// FMVSS 126's yaw-rate ratios of a series against the amplitude, with the
 /// limits; written as [`write_all`] writes.
+pub fn stage_dwell<C>(
+    series: &crate::sine_dwell::Series<C>,
+    steer_ratio: f64,
+    dir: &Path,
+    out: &mut Outputs,
+) -> Result<Vec<PathBuf>, Error> {
+    let draw = |out: &mut String| dwell_chart(out, &series.runs, steer_ratio);
+    stage_files(dir, vec![(DWELL_FILES[0], Box::new(draw))], out)
+}
+
+/// [`stage_dwell`] and commit: whole files or none.
 pub fn write_dwell<C>(
     series: &crate::sine_dwell::Series<C>,
     steer_ratio: f64,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, Error> {
-    let draw = |out: &mut String| dwell_chart(out, &series.runs, steer_ratio);
-    write_files(dir, vec![(DWELL_FILES[0], Box::new(draw))])
+    let mut out = Outputs::default();
+    stage_dwell(series, steer_ratio, dir, &mut out)?;
+    out.commit()
 }
 
 fn loads(tir: &crate::tir::TirFile) -> [f64; 3] {

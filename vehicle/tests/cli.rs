@@ -1097,3 +1097,135 @@ fn optimise_a_constrained_design() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A synthetic sedan run as a fit CSV (no noise), written into `dir`.
+fn fit_csv(dir: &std::path::Path) -> PathBuf {
+    let m =
+        adrift_vehicle::identify::synthetic(&Vehicle::sedan(), 3f64.to_radians(), 2.0, 41).unwrap();
+    let mut csv = String::from("time,steer,yaw_rate,lateral_accel\n");
+    for i in 0..m.trace.times.len() {
+        csv += &format!(
+            "{},{},{},{}\n",
+            m.trace.times[i], m.trace.steer[i], m.channels[0].1[i], m.channels[1].1[i]
+        );
+    }
+    let data = dir.join("run.csv");
+    std::fs::write(&data, csv).unwrap();
+    data
+}
+
+/// Every command's outputs are staged and renamed into place only when all
+/// were written: a run that fails leaves nothing behind (neither the
+/// vehicle file of `fit --out` beside a plot directory that cannot be
+/// made, nor a directory it created), and prints no result.
+#[test]
+fn a_failing_run_writes_nothing() {
+    let dir = scratch("staged");
+    let data = fit_csv(&dir);
+    let out = dir.join("fitted.toml");
+    let o = handling(&[
+        "fit",
+        "--data",
+        data.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        "/dev/full/x",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("/dev/full"), "{}", stderr(&o));
+    assert!(!out.exists(), "fit --out was written by a failing run");
+    assert!(stdout(&o).is_empty(), "{}", stdout(&o));
+    // A plot directory whose parents it had to make: removed with them.
+    let deep = dir.join("new").join("plots");
+    let o = handling(&[
+        "fit",
+        "--data",
+        data.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b",
+        "--out",
+        dir.join("no-such-dir").join("f.toml").to_str().unwrap(),
+        "--plot",
+        deep.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!dir.join("new").exists(), "a failing run left a directory");
+    // The same run, its outputs writable: both are written.
+    let o = handling(&[
+        "fit",
+        "--data",
+        data.to_str().unwrap(),
+        "--params",
+        "rear_tyre.b",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        deep.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.exists() && deep.join("fit_yaw_rate.svg").exists());
+    // Every subcommand with --plot or --out into a path that cannot be made.
+    let tir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/mf61/MagicFormula61_Parameters.tir"
+    );
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["steady-state-circular", "--plot", "/dev/full/x"],
+        vec!["frequency-response", "--plot", "/dev/full/x"],
+        vec!["sine-with-dwell", "--plot", "/dev/full/x"],
+        vec![
+            "tyre",
+            "--tir",
+            tir,
+            "--fz",
+            "4000",
+            "--kappa",
+            "0",
+            "--alpha",
+            "0.02",
+            "--gamma",
+            "0",
+            "--plot",
+            "/dev/full/x",
+        ],
+        vec!["--out", "/dev/full/x"],
+        vec![
+            "optimise",
+            "--minimise",
+            "k_us",
+            "--params",
+            "rear_scale",
+            "--out",
+            "/dev/full/x",
+        ],
+    ];
+    for args in cases {
+        let o = handling(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stdout(&o).is_empty(), "{args:?} printed {}", stdout(&o));
+        assert_eq!(stderr(&o).lines().count(), 1, "{args:?}");
+    }
+}
+
+/// A dangling symbolic link where a directory of plots or a report should
+/// go is named as such (it said "File exists (os error 17)").
+#[test]
+fn a_dangling_link_in_the_way_is_named() {
+    let dir = scratch("dangling");
+    let link = dir.join("report");
+    std::os::unix::fs::symlink(dir.join("nowhere"), &link).unwrap();
+    for args in [
+        vec!["--out", link.to_str().unwrap()],
+        vec!["steady-state-circular", "--plot", link.to_str().unwrap()],
+    ] {
+        let o = handling(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let e = stderr(&o);
+        assert!(e.contains("is a dangling symbolic link"), "{args:?}: {e}");
+        assert!(!e.contains("os error 17"), "{e}");
+        assert!(!dir.join("nowhere").exists());
+    }
+}

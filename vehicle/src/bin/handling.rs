@@ -479,6 +479,30 @@ impl Common {
     }
 }
 
+/// A command's one set of outputs (`--plot DIR`, if given): staged by
+/// `stage` and committed, whole or not at all ([`plots::Outputs`]).
+fn staged(
+    dir: &Option<PathBuf>,
+    stage: impl FnOnce(&std::path::Path, &mut plots::Outputs) -> Result<Vec<PathBuf>, Error>,
+) -> Result<Vec<PathBuf>, Error> {
+    let Some(dir) = dir else {
+        return Ok(Vec::new());
+    };
+    let mut outputs = plots::Outputs::default();
+    stage(dir, &mut outputs)?;
+    outputs.commit()
+}
+
+/// Stages `car` as a vehicle file at `path` (validated, as `Vehicle::save`).
+fn stage_vehicle(
+    car: &Vehicle,
+    path: &std::path::Path,
+    outputs: &mut plots::Outputs,
+) -> Result<(), Error> {
+    car.validate()?;
+    outputs.file(path, car.to_toml().as_bytes())
+}
+
 fn print_json(v: &impl serde::Serialize) -> Result<(), Error> {
     let s = serde_json::to_string_pretty(v).map_err(|e| Error::Argument(e.to_string()))?;
     say!("{s}");
@@ -903,10 +927,9 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
     let speeds: Vec<_> = (a.ay.iter())
         .map(|&ay| characteristic_speed(&car, ay))
         .collect();
-    let files = match &a.plot {
-        Some(dir) => plots::write_circular(&at, &points, a.radius, car.lf + car.lr, dir)?,
-        None => Vec::new(),
-    };
+    let files = staged(&a.plot, |dir, o| {
+        plots::stage_circular(&at, &points, a.radius, car.lf + car.lr, dir, o)
+    })?;
     let method = match a.radius {
         Some(_) => "constant radius",
         None => "constant speed",
@@ -999,10 +1022,9 @@ fn circular_double_track(
     let speeds: Vec<_> = (a.ay.iter())
         .map(|&ay| characteristic::<FourWheel, 4>(car, ay).ok())
         .collect();
-    let files = match &a.plot {
-        Some(dir) => plots::write_circular(&at, &points, a.radius, car.lf + car.lr, dir)?,
-        None => Vec::new(),
-    };
+    let files = staged(&a.plot, |dir, o| {
+        plots::stage_circular(&at, &points, a.radius, car.lf + car.lr, dir, o)
+    })?;
     let method = match a.radius {
         Some(_) => "constant radius",
         None => "constant speed",
@@ -1103,15 +1125,15 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
         let points = (a.freqs.iter())
             .map(|&f| lin.at(f))
             .collect::<Result<Vec<_>, _>>()?;
-        let files = match &a.plot {
-            Some(dir) => plots::write_frequency(&lin, &points, false, dir)?,
-            None => Vec::new(),
-        };
+        let summary = lin.summary()?;
+        let files = staged(&a.plot, |dir, o| {
+            plots::stage_frequency(&lin, &points, false, dir, o)
+        })?;
         return frequency_report(
             a,
             &car,
             car.speed,
-            &lin.summary()?,
+            &summary,
             &points,
             &files,
             "double-track linearisation",
@@ -1148,10 +1170,10 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
             .map(|&f| lin.at(f))
             .collect::<Result<_, _>>()?
     };
-    let files = match &a.plot {
-        Some(dir) => plots::write_frequency(&lin, &points, a.time_domain, dir)?,
-        None => Vec::new(),
-    };
+    let summary = lin.summary()?;
+    let files = staged(&a.plot, |dir, o| {
+        plots::stage_frequency(&lin, &points, a.time_domain, dir, o)
+    })?;
     let method = if a.time_domain {
         "sine runs of the nonlinear model"
     } else {
@@ -1161,7 +1183,7 @@ fn frequency_cmd(a: &FrequencyArgs) -> Result<(), Error> {
         a,
         &car,
         car.speed,
-        &lin.summary()?,
+        &summary,
         &points,
         &files,
         method,
@@ -1360,9 +1382,13 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
         &conditions,
         &settings,
     )?;
+    // The file is written before anything is printed: a run that prints
+    // a result has written it, and one that fails has written nothing.
+    let mut outputs = plots::Outputs::default();
     if let Some(out) = &a.out {
-        d.car.save(out)?;
+        stage_vehicle(&d.car, out, &mut outputs)?;
     }
+    outputs.commit()?;
     let o = &d.optimum;
     let limit_text = |l: &Limit| match l {
         Limit::AtMost(b) => format!("<= {}", num(*b)),
@@ -1566,15 +1592,16 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
     let s = a.common.settings();
     let f = identify(&car, &m, &free, &weights, &s)?;
     let fitted_outputs = predicted(&f.params, &m, &s)?;
-    // The vehicle file first: if it cannot be written, nothing is.
-    let mut files = Vec::new();
+    // Every output staged, then all renamed into place at once: a plot
+    // that cannot be written leaves no vehicle file behind either.
+    let mut outputs = plots::Outputs::default();
     if let Some(out) = &a.out {
-        f.params.save(out)?;
-        files.push(out.clone());
+        stage_vehicle(&f.params, out, &mut outputs)?;
     }
     if let Some(dir) = &a.plot {
-        files.extend(plots::write_fit(&m, &fitted_outputs, dir)?);
+        plots::stage_fit(&m, &fitted_outputs, dir, &mut outputs)?;
     }
+    let files = outputs.commit()?;
     let start = |n: &str| adrift::get(&car, n).unwrap_or(f64::NAN);
     // What the numbers cannot say for themselves: residuals far above the
     // noise the weights claim (the model does not describe the data), and
@@ -1742,10 +1769,7 @@ fn dwell_report<C: adrift::Tangent + Copy>(
         serde_json::json!(m)
     };
     let worst = s.worst();
-    let files = match &a.plot {
-        Some(dir) => plots::write_dwell(s, steer_ratio, dir)?,
-        None => Vec::new(),
-    };
+    let files = staged(&a.plot, |dir, o| plots::stage_dwell(s, steer_ratio, dir, o))?;
     if a.common.json {
         let runs: Vec<_> = s
             .runs
@@ -1845,10 +1869,7 @@ fn tyre(a: &TyreArgs) -> Result<(), Error> {
                 .into(),
         ));
     }
-    let files = match &a.plot {
-        Some(dir) => plots::write_tyre(&file, &q, dir)?,
-        None => Vec::new(),
-    };
+    let files = staged(&a.plot, |dir, o| plots::stage_tyre(&file, &q, dir, o))?;
     if a.json {
         return print_json(&out);
     }
