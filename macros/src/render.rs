@@ -341,6 +341,15 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
             let (n, d) = (atom(n), atom(d));
             (quote!(#n * (#t / #d)), false)
         }
+        // 0·∞ = 0: the product unless the tangent is 0 and the partial is
+        // not finite (where `e * t` would be NaN).
+        Partial::Strong(e) => {
+            let e = atom(e);
+            (
+                quote!(if #t != 0.0 || #e.abs() < f64::INFINITY { #e * #t } else { 0.0 }),
+                false,
+            )
+        }
         Partial::When(c) => (quote!(if #c { #t } else { 0.0 }), false),
         // (The forward direction; the reverse sweep writes `from_f64`, vjp.rs.)
         Partial::Cast => (quote!(::adrift::__private::to_f64(#t)), false),

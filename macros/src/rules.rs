@@ -23,8 +23,11 @@
 //!   equals, the clamped value first on a tie; `copysign`: ±1 by the signs
 //!   the primal compares, 0 in the sign source;
 //! - `sqrt`, `cbrt` at 0, `ln` at 0, `powf` w.r.t. the exponent at a base
-//!   ≤ 0: the derivative is infinite or undefined and comes out as ±inf or
-//!   NaN, as the mathematics says; nothing is clamped silently.
+//!   < 0: the derivative is infinite or undefined and comes out as ±inf or
+//!   NaN, as the mathematics says; nothing is clamped silently;
+//! - `powf` at a zero base: the limits from a > 0 (the table at its rule),
+//!   with 0 for the exponent's `0·ln 0` where y = 0, and a zero tangent
+//!   contributes exactly 0 even where a partial is infinite (`Strong`).
 
 use proc_macro2::TokenStream;
 use quote::quote;
@@ -52,6 +55,14 @@ pub enum Partial {
     When(TokenStream),
     /// ∂ = 0 where the condition holds, else 1.
     Unless(TokenStream),
+    /// ∂ = the expression, which may be infinite or NaN at a singular point
+    /// of the rule (`powf` at a zero base). There a zero tangent (JVP) or
+    /// cotangent (VJP) contributes exactly 0 — a strong zero, 0·∞ = 0 — so
+    /// an input that is not perturbed cannot make a NaN; a nonzero one
+    /// meets the infinite partial honestly. Where the partial is finite it
+    /// is `Times`, also when differentiated again (`order = 2`): the guard
+    /// only takes the other branch where the product would be NaN.
+    Strong(TokenStream),
     /// `x as f64` of a value whose type the macro cannot see (a field):
     /// 1 if it is an `f64`, 0 if it is an integer (passive), decided by the
     /// type (`adrift::__private::CastF64`), so no derivative is dropped.
@@ -284,12 +295,40 @@ pub static INTRINSICS: &[Rule] = &[
             quote!(if #k == 0 { 0.0 } else { f64::from(#k) * #a.powi(i32::wrapping_sub(#k, 1)) }),
         )]]
     }),
-    // y = a.powf(b): ∂a = b a^(b-1) (exactly 0 for b = 0), ∂b = y ln a.
+    // y = a.powf(b): ∂a = b a^(b-1), ∂b = y ln a. At a zero base, each
+    // the limit from a > 0:
+    //
+    //   b > 1      y = 0    ∂a = 0     ∂b = 0
+    //   b = 1      y = 0    ∂a = 1     ∂b = 0
+    //   0 < b < 1  y = 0    ∂a = +∞    ∂b = 0
+    //   b = 0      y = 1    ∂a = 0     ∂b = −∞
+    //   b < 0      y = +∞   ∂a = −∞    ∂b = −∞
+    //
+    // ∂b = y ln a is 0·(−∞) where y = 0 and is defined as 0 there: the
+    // limit (a^b ln a → 0 for b > 0), and exactly the derivative along
+    // a = 0, where y = 0 for every b > 0 (JAX and PyTorch also give 0). At
+    // b = 0 it is the honest −∞ (ln a; along a = 0, y jumps from 1 to 0 as
+    // b leaves 0), where JAX and PyTorch give 0.
+    //
+    // ∂a = 0·0^(-1) at a = b = 0 is 0 (y = 1 for every a), guarded at that
+    // point only: at a > 0 the second order (`order = 2` differentiates
+    // this expression) must keep d(∂a)/db = a^(b-1) at b = 0.
+    //
+    // Both partials are `Strong`: where they are infinite (above) or NaN
+    // (ln a at a < 0), a zero tangent or cotangent contributes exactly 0,
+    // so an input that is not perturbed cannot poison the others' tangents
+    // (a lifted wheel, `(fz.max(0.0) / fz0).powf(p)` at fz < 0, has zero
+    // sensitivities); a nonzero one gets the infinity.
+    //
+    // Second order at a = 0: the branch y = 0 is constant, so the mixed
+    // derivative ∂²y/∂a∂b is 0 there — the limit from a > 0 for b > 1 (for
+    // b ≤ 1 that limit is −∞: ∂a is infinite there, or jumps as b crosses
+    // 1); ∂²y/∂a² = b(b−1)a^(b−2) comes from this rule applied again.
     rule!("powf", Method, 2, 0, 1, |x, n, y| {
         let (a, b) = (&x[0], &x[1]);
         vec![vec![
-            Times(quote!(if #b == 0.0 { 0.0 } else { #b * #a.powf(#b - 1.0) })),
-            Times(quote!(#y * #a.ln())),
+            Strong(quote!(if #b == 0.0 && #a == 0.0 { 0.0 } else { #b * #a.powf(#b - 1.0) })),
+            Strong(quote!(if #y == 0.0 { 0.0 } else { #y * #a.ln() })),
         ]]
     }),
     rule!("hypot", Method, 2, 0, 1, |x, n, y| {
