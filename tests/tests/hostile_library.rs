@@ -1205,3 +1205,80 @@ fn every_case_in_its_own_process() {
     }
     assert!(failed.is_empty(), "{}", failed.join("\n"));
 }
+
+/// Review of misleading messages: each is refused by its own check, with a
+/// typed error that names the cause (appended; runs in this process, none
+/// of it can hang).
+#[test]
+fn misleading_inputs_are_refused_by_their_own_check() {
+    use adrift::ode::input::Sine;
+    use adrift_vehicle::identify::{Measurement, Parameter, identify};
+    // A frequency whose period overflows: check() says so (it passed, and
+    // simulate refused "breakpoint 1 is inf … its check() says which").
+    let s = Sine {
+        t0: 0.0,
+        amplitude: 1.0,
+        frequency: 1e-310,
+        cycles: 1.0,
+    };
+    let e = s.check().unwrap_err().to_string();
+    assert!(e.contains("ends at") && e.contains("inf"), "{e}");
+    assert!(Sine::new(0.0, 1.0, 1e-310, 1.0).is_err());
+    assert!(Sine::new(0.0, 1.0, 1.0, 1.0).is_ok());
+    // A fit's data: one cell of 1e308 overflows the sum of squares.
+    let mut csv = String::from("time,steer,yaw_rate\n");
+    for i in 0..20 {
+        let y = if i == 5 { 1e308 } else { 0.01 * i as f64 };
+        csv += &format!("{},{},{y}\n", 0.1 * i as f64, 0.01 * (i > 0) as u8 as f64);
+    }
+    let m = Measurement::parse(&csv, "m.csv").unwrap();
+    let b = |bounds| {
+        [Parameter {
+            name: "rear_tyre.b".into(),
+            bounds,
+        }]
+    };
+    let e = identify(&Vehicle::sedan(), &m, &b(None), &[], &Settings::default()).unwrap_err();
+    assert!(
+        matches!(e, Error::DataOverflow { ref channel, sample: 6, .. } if channel == "yaw_rate"),
+        "{e}"
+    );
+    // Bounds whose range overflows.
+    let small = Measurement::parse(
+        "time,steer,yaw_rate\n0,0,0\n0.1,0.01,0.01\n0.2,0.01,0.02\n",
+        "s.csv",
+    )
+    .unwrap();
+    let e = identify(
+        &Vehicle::sedan(),
+        &small,
+        &b(Some((-1e308, 1e308))),
+        &[],
+        &Settings::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, Error::BoundsOverflow { .. }), "{e}");
+    assert!(e.to_string().contains("overflows"), "{e}");
+    // A steer of zero throughout: the model's outputs are 0 whatever the
+    // parameters.
+    let zero = Measurement::parse(
+        "time,steer,yaw_rate\n0,0,0.1\n0.1,0,0.1\n0.2,0,0.1\n",
+        "z.csv",
+    )
+    .unwrap();
+    let e = identify(
+        &Vehicle::sedan(),
+        &zero,
+        &b(None),
+        &[],
+        &Settings::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, Error::NoInformation { .. }), "{e}");
+    // A byte-order mark before the header is not part of `time`.
+    let bom = "\u{feff}time,steer,yaw_rate\n0,0,0\n0.1,0.01,0.01\n0.2,0.01,0.02\n";
+    assert_eq!(
+        Measurement::parse(bom, "b.csv").unwrap().trace.times.len(),
+        3
+    );
+}

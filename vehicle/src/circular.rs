@@ -410,7 +410,7 @@ pub fn circle<M: Model<N>, const N: usize>(
             if !(radius.is_finite() && (5.0..=10_000.0).contains(&radius)) {
                 return Err(Error::Argument(format!(
                     "the radius must be in [5, 10000] m (got {})",
-                    num(radius)
+                    crate::error::exact(radius)
                 )));
             }
             let speed = (ay.abs() * radius).sqrt();
@@ -434,7 +434,7 @@ fn check_lateral_accel(ay: f64) -> Result<(), Error> {
     if !(ay.is_finite() && ay != 0.0 && ay.abs() <= 30.0) {
         return Err(Error::Argument(format!(
             "the lateral acceleration must be non-zero and at most 30 m/s² in magnitude (got {})",
-            num(ay)
+            crate::error::exact(ay)
         )));
     }
     Ok(())
@@ -480,6 +480,44 @@ fn steady_circle<M: Model<N>, const N: usize>(
         if at.is_ok() {
             return at;
         }
+    }
+    // Most often the car cannot hold that much: its steady states end at a
+    // grip limit below `a_y` (the sedan's near 9.7 m/s²). The limit, by
+    // bisection on where a steady state is found, names what it can hold.
+    let holds = |a: f64| {
+        first(a)
+            .and_then(|(x, d)| circle_newton::<M, N>(car, a, x, d))
+            .or_else(|_| {
+                let mut at =
+                    first(a / 8.0).and_then(|(x, d)| circle_newton::<M, N>(car, a / 8.0, x, d));
+                for k in 2..=8 {
+                    at = at.and_then(|(x, d)| circle_newton::<M, N>(car, a * k as f64 / 8.0, x, d));
+                }
+                at
+            })
+            .is_ok()
+    };
+    let (mut lo, mut hi) = (0.0, ay);
+    if holds(ay * 1e-3) {
+        lo = ay * 1e-3;
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if holds(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    if lo != 0.0 {
+        return Err(Error::CannotHold(format!(
+            "the car cannot hold a lateral acceleration of {} m/s² at {} m/s: its steady states \
+             end near {} m/s² ({} g), where its tyres' grip runs out; ask for less",
+            crate::error::exact(ay),
+            num(u),
+            num(lo),
+            num(lo / crate::GRAVITY)
+        )));
     }
     direct.map_err(|e| {
         Error::Argument(format!(

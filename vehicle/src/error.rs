@@ -42,6 +42,58 @@ pub enum Error {
     /// cannot be computed for it (the message says why, and what to do).
     #[error("{0}")]
     Argument(String),
+    /// Measured data too large to weigh: the channel's sum of squares
+    /// overflows `f64` (its RMS, the default weight's scale, is infinite).
+    #[error(
+        "the `{channel}` data are too large to fit: {} at sample {sample} makes their sum of \
+         squares overflow (f64 ends near 1.8e308); check the column's units",
+        exact(*value)
+    )]
+    DataOverflow {
+        channel: String,
+        /// The largest value (in magnitude) and its sample, from 1.
+        value: f64,
+        sample: usize,
+    },
+    /// Bounds whose range `hi − lo` overflows `f64`: no change of variable
+    /// maps them.
+    #[error(
+        "the bounds of `{name}`, [{}, {}], span a range that overflows f64 (hi − lo is infinite): \
+         give a narrower range",
+        exact(*lo),
+        exact(*hi)
+    )]
+    BoundsOverflow { name: String, lo: f64, hi: f64 },
+    /// The data carry no information on the parameters: the model's
+    /// outputs on this run do not depend on them at all.
+    #[error("the data carry no information on {params}: {why}")]
+    NoInformation { params: String, why: String },
+    /// An operating point outside what a tyre file (or the model) takes,
+    /// the value with every digit that shows why.
+    #[error("{what} {} is outside {range}", with_unit(*value, unit))]
+    OutOfRange {
+        what: &'static str,
+        unit: &'static str,
+        value: f64,
+        /// The range as written, e.g. "the file's range [0, 18000] N".
+        range: String,
+    },
+    /// A steady state the car cannot hold: beyond its grip.
+    #[error("{0}")]
+    CannotHold(String),
+    /// A run whose solver would take more steps than allowed, estimated up
+    /// front from the car's fastest mode.
+    #[error(
+        "{what} would take about {} solver steps ({why}), more than max_steps = {max_steps}: {fix}",
+        num(*needed)
+    )]
+    TooManySteps {
+        what: &'static str,
+        needed: f64,
+        max_steps: usize,
+        why: String,
+        fix: &'static str,
+    },
     /// The integrator or Newton's method failed.
     #[error("{context}: {source}")]
     Solver {
@@ -66,6 +118,15 @@ pub fn exact(x: f64) -> String {
         format!("{x}")
     } else {
         format!("{x:e}")
+    }
+}
+
+/// [`exact`] with its unit, if any (`18000.001 N`, `0.6`).
+fn with_unit(x: f64, unit: &str) -> String {
+    if unit.is_empty() {
+        exact(x)
+    } else {
+        format!("{} {unit}", exact(x))
     }
 }
 

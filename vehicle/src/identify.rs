@@ -169,6 +169,9 @@ impl Measurement {
             origin: format!("{origin}:{line}"),
             reason,
         };
+        // A byte-order mark (as spreadsheets write UTF-8 CSV) is not part
+        // of the first column's name; the TOML reader skips it too.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text
             .lines()
             .enumerate()
@@ -307,6 +310,47 @@ pub fn identify(
             return Err(Error::Argument(format!(
                 "a weight for `{name}`, which the measurement does not have"
             )));
+        }
+    }
+    for p in free {
+        if let Some((lo, hi)) = p.bounds
+            && lo.is_finite()
+            && hi.is_finite()
+            && !(hi - lo).is_finite()
+        {
+            return Err(Error::BoundsOverflow {
+                name: p.name.clone(),
+                lo,
+                hi,
+            });
+        }
+    }
+    // Going straight the whole run, the car's outputs are 0 whatever its
+    // parameters: nothing to fit (the fit would return the start with
+    // infinite errors, as if it had found something).
+    if m.trace.steer.iter().all(|&s| s == 0.0) {
+        return Err(Error::NoInformation {
+            params: free
+                .iter()
+                .map(|p| format!("`{}`", p.name))
+                .collect::<Vec<_>>()
+                .join(", "),
+            why: "the steer is 0 throughout, so the car goes straight and its outputs are 0 \
+                  whatever the parameters (the model cannot produce other data)"
+                .into(),
+        });
+    }
+    for (name, data) in &m.channels {
+        let sum: f64 = data.iter().map(|v| v * v).sum();
+        if !sum.is_finite() {
+            let (k, v) = (data.iter().enumerate())
+                .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+                .map_or((0, f64::NAN), |(k, v)| (k, *v));
+            return Err(Error::DataOverflow {
+                channel: name.clone(),
+                value: v,
+                sample: k + 1,
+            });
         }
     }
     let model = MeasuredSteer {

@@ -12,7 +12,7 @@
 //! does not read. Coefficients the formulas divide by (`LFZO`, `LMUY`,
 //! `PKY2`) are refused at zero.
 
-use crate::error::{Error, num};
+use crate::error::Error;
 use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
 use adrift::Tangent;
 use std::collections::HashMap;
@@ -693,47 +693,103 @@ pub fn load(path: &std::path::Path) -> Result<TirFile, Error> {
     parse(&text, &path.display().to_string())
 }
 
+/// MF 6.1's default low-speed threshold `VXLOW` (m/s), for a file that
+/// gives none: below it MF-Tyre and MFeval switch to their low-speed model,
+/// which this crate does not reproduce.
+pub const DEFAULT_VXLOW: f64 = 1.0;
+
 impl TirFile {
+    /// The low-speed threshold in force: the file's `VXLOW`, else MF 6.1's
+    /// default [`DEFAULT_VXLOW`] (1 m/s).
+    pub fn low_speed(&self) -> f64 {
+        self.vxlow.unwrap_or(DEFAULT_VXLOW)
+    }
+
     /// Whether the point `q` lies where the file was fitted (its ranges,
-    /// and at least `VXLOW`: MFeval's low-speed model and input
+    /// and a forward speed of at least `VXLOW`, MF 6.1's default of 1 m/s
+    /// when the file gives none: MFeval's low-speed model and input
     /// saturation are not reproduced, so outside them this model does not
-    /// say what MFeval would); the error names the input and its range.
+    /// say what MFeval would); a negative speed (a wheel rolling backwards)
+    /// is refused. The error names the input and its range, with every
+    /// digit of the value that shows why (`18000.001 N`, not `18000 N`).
+    ///
+    /// ```
+    /// use adrift_vehicle::{mf61::Point, tir};
+    /// let t = tir::parse(include_str!("../tests/fixtures/mf61/MagicFormula61_Parameters.tir"), "t.tir").unwrap();
+    /// let q = Point { fz: 18000.001, kappa: 0.0, alpha: 0.0, gamma: 0.0, vx: 16.7, p: 260000.0 };
+    /// let e = t.check_point(&q).unwrap_err().to_string();
+    /// assert!(e.contains("18000.001 N is outside the file's range"), "{e}");
+    /// let slow = Point { fz: 4000.0, vx: 0.0, ..q };
+    /// assert!(t.check_point(&slow).unwrap_err().to_string().contains("VXLOW"));
+    /// ```
     pub fn check_point(&self, q: &crate::mf61::Point) -> Result<(), Error> {
+        use crate::error::exact;
         let r = &self.ranges;
+        let vxlow = self.low_speed();
+        if q.vx.is_finite() && q.vx < 0.0 {
+            return Err(Error::OutOfRange {
+                what: "the speed",
+                unit: "m/s",
+                value: q.vx,
+                range: format!(
+                    "what this model takes: it is negative (a wheel rolling backwards is not \
+                     modelled); give a forward speed of at least VXLOW = {} m/s",
+                    exact(vxlow)
+                ),
+            });
+        }
         let inputs = [
             ("the load Fz", "N", q.fz, r.fz),
             ("the longitudinal slip", "", q.kappa, r.kappa),
             ("the slip angle", "rad", q.alpha, r.alpha),
             ("the inclination", "rad", q.gamma, r.gamma),
             ("the pressure", "Pa", q.p, r.pressure),
-            ("the speed", "m/s", q.vx, (self.vxlow, None)),
         ];
         for (what, unit, v, (lo, hi)) in inputs {
             let below = lo.is_some_and(|lo| v < lo);
             let above = hi.is_some_and(|hi| v > hi);
             if !v.is_finite() || below || above {
                 let range = match (lo, hi) {
-                    (Some(lo), Some(hi)) => format!("[{}, {}]", num(lo), num(hi)),
-                    (Some(lo), None) => format!("at least {}", num(lo)),
-                    (None, Some(hi)) => format!("at most {}", num(hi)),
+                    (Some(lo), Some(hi)) => format!("[{}, {}]", exact(lo), exact(hi)),
+                    (Some(lo), None) => format!("at least {}", exact(lo)),
+                    (None, Some(hi)) => format!("at most {}", exact(hi)),
                     (None, None) => "finite".into(),
                 };
-                return Err(Error::Argument(format!(
-                    "{what} {} {unit} is outside the file's range {range} {unit}",
-                    num(v)
-                )));
+                return Err(Error::OutOfRange {
+                    what,
+                    unit,
+                    value: v,
+                    range: format!("the file's range {range} {unit}").trim_end().into(),
+                });
             }
+        }
+        if !(q.vx >= vxlow) {
+            let whose = if self.vxlow.is_some() {
+                "the file's VXLOW"
+            } else {
+                "VXLOW, MF 6.1's default (the file gives none)"
+            };
+            return Err(Error::OutOfRange {
+                what: "the speed",
+                unit: "m/s",
+                value: q.vx,
+                range: format!(
+                    "the model's range: at least {} m/s, {whose}; below it MF-Tyre's low-speed \
+                     model applies, which this crate does not reproduce",
+                    exact(vxlow)
+                ),
+            });
         }
         if q.fz <= 0.0 {
             return Err(Error::Argument(format!(
                 "the load Fz must be positive (got {} N)",
-                num(q.fz)
+                exact(q.fz)
             )));
         }
         if q.p <= 0.0 {
             return Err(Error::Argument(format!(
                 "the pressure must be positive (got {} Pa)",
-                num(q.p)
+                exact(q.p)
             )));
         }
         Ok(())

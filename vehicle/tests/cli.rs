@@ -1229,3 +1229,160 @@ fn a_dangling_link_in_the_way_is_named() {
         assert!(!dir.join("nowhere").exists());
     }
 }
+
+/// Messages that misled, each now naming its cause in one line, exit 2.
+#[test]
+fn misleading_messages_name_their_cause() {
+    let dir = scratch("misleading");
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let mut big = String::from("time,steer,yaw_rate\n");
+    let mut zero = big.clone();
+    for i in 0..20 {
+        let y = if i == 5 { 1e308 } else { 0.01 * i as f64 };
+        big += &format!("{},0.01,{y}\n", 0.1 * i as f64);
+        zero += &format!("{},0,0.1\n", 0.1 * i as f64);
+    }
+    let big = write("big.csv", &big);
+    let zero = write("zero.csv", &zero);
+    let good = fit_csv(&dir);
+    let bom = write(
+        "bom.csv",
+        &format!("\u{feff}{}", std::fs::read_to_string(&good).unwrap()),
+    );
+    let civic = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
+    let quoted = write(
+        "quoted.toml",
+        &std::fs::read_to_string(civic)
+            .unwrap()
+            .replace("\nversion = 2\n", "\n\"version\" = 2\n"),
+    );
+    let tir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/mf61/MagicFormula61_Parameters.tir"
+    );
+    let point = ["--kappa", "0", "--alpha", "0.02", "--gamma", "0"];
+    let tyre = |extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = ["tyre", "--tir", tir].map(String::from).to_vec();
+        v.extend(point.iter().chain(extra).map(|s| s.to_string()));
+        v
+    };
+    let s = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let cases: Vec<(Vec<String>, &str, &str)> = vec![
+        (
+            s(&["fit", "--data", &big, "--params", "rear_tyre.b"]),
+            "too large to fit",
+            "positive weight",
+        ),
+        (
+            s(&[
+                "fit",
+                "--data",
+                &zero,
+                "--params",
+                "rear_tyre.b",
+                "--bounds",
+                "rear_tyre.b=-1e308:1e308",
+            ]),
+            "overflows",
+            "starts at",
+        ),
+        (
+            s(&[
+                "fit",
+                "--data",
+                &zero,
+                "--params",
+                "rear_tyre.b,front_tyre.b",
+            ]),
+            "no information",
+            "± ∞",
+        ),
+        (
+            tyre(&["--fz", "18000.001"]),
+            "18000.001 N is outside the file's range [0, 18000] N",
+            "18000 N is",
+        ),
+        (
+            s(&["steady-state-circular", "--ay", "9.8"]),
+            "cannot hold a lateral acceleration of 9.8 m/s²",
+            "Jacobian",
+        ),
+        (
+            s(&["critical-speed", "--vehicle", civic]),
+            "[rear_tyre]",
+            "rear_scale",
+        ),
+    ];
+    for (args, needle, not) in cases {
+        let o = handling(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(e.contains(needle), "`{needle}` not in {e}");
+        assert!(!e.contains(not), "`{not}` in {e}");
+    }
+    // A BOM before the CSV header, as before the TOML one, is skipped.
+    let o = handling(&["fit", "--data", &bom, "--params", "rear_tyre.b"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A quoted key is the same key: the file is read as version 2.
+    let o = handling(&[
+        "step-steer",
+        "--vehicle",
+        &quoted,
+        "--steer-deg",
+        "1",
+        "--t-end",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).starts_with("double-track step steer"),
+        "{}",
+        stdout(&o)
+    );
+}
+
+/// Below the low-speed threshold (the file's VXLOW, else MF 6.1's default
+/// of 1 m/s) and at negative speeds, `handling tyre` refuses the point (it
+/// returned forces and moments, Mz 9.55 N m at −16.7 m/s).
+#[test]
+fn tyre_speeds_below_vxlow_are_refused() {
+    let dir = scratch("vxlow");
+    let text = include_str!("fixtures/mf61/MagicFormula61_Parameters.tir");
+    let no_vxlow: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("VXLOW"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let tir = dir.join("no_vxlow.tir");
+    std::fs::write(&tir, no_vxlow).unwrap();
+    let tir = tir.to_str().unwrap();
+    let at = |vx: &str| {
+        handling(&[
+            "tyre", "--tir", tir, "--fz", "4000", "--kappa", "0", "--alpha", "0.02", "--gamma",
+            "0", "--vx", vx,
+        ])
+    };
+    for (vx, needle) in [
+        ("0", "at least 1 m/s, VXLOW, MF 6.1's default"),
+        ("1e-300", "at least 1 m/s, VXLOW, MF 6.1's default"),
+        ("0.999", "at least 1 m/s"),
+        (
+            "-16.7",
+            "-16.7 m/s is outside what this model takes: it is negative",
+        ),
+    ] {
+        let o = at(vx);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "--vx {vx}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(e.contains(needle), "--vx {vx}: `{needle}` not in {e}");
+        assert!(stdout(&o).is_empty());
+    }
+    assert!(at("1").status.success());
+    assert!(at("16.7").status.success());
+}

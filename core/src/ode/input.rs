@@ -229,7 +229,19 @@ impl Sine {
         finite("the sine's start time", self.t0)?;
         finite("the sine's amplitude", self.amplitude)?;
         positive("the sine's frequency", self.frequency)?;
-        positive("the sine's number of cycles", self.cycles)
+        positive("the sine's number of cycles", self.cycles)?;
+        // Its end, t0 + cycles/frequency, must be a time too (a frequency
+        // of 1e-310 puts it at infinity, which simulate refused naming
+        // this check).
+        let end = self.t0 + self.cycles / self.frequency;
+        if !end.is_finite() {
+            return Err(Error::InvalidInput(format!(
+                "the sine ends at t0 + cycles/frequency = {end} (t0 {}, {} cycles at {} Hz): \
+                 give a frequency and cycles whose ratio is a finite time",
+                self.t0, self.cycles, self.frequency
+            )));
+        }
+        Ok(())
     }
 
     /// The start and end of the sine (NaN for one that fails

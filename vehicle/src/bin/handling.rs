@@ -210,7 +210,10 @@ struct TyreArgs {
     /// Inclination (camber) angle, rad (inside CAMMIN–CAMMAX).
     #[arg(long, value_name = "RAD", allow_hyphen_values = true)]
     gamma: f64,
-    /// Forward speed of the contact centre, m/s (at least the file's VXLOW).
+    /// Forward speed of the contact centre, m/s: at least the file's VXLOW,
+    /// or MF 6.1's default of 1 m/s if it gives none (below it MF-Tyre's
+    /// low-speed model applies, not reproduced here); a negative speed is
+    /// refused.
     #[arg(
         long,
         value_name = "M_S",
@@ -707,7 +710,21 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Some(Command::CriticalSpeed(a)) => {
-            let (car, _) = a.common.vehicle()?;
+            let (car, _, ratio) = a.common.vehicle_and_ratio()?;
+            // A version-2 file's yaw plane has no rear_scale to lower: name
+            // the keys such a file has.
+            if ratio.is_some() {
+                let lin = adrift_vehicle::linear::Linear::of(&car)?;
+                if lin.critical_speed.is_none() {
+                    return Err(Error::Argument(format!(
+                        "the car understeers (K_us = {:.5} rad s²/m): only an oversteering \
+                         balance has a critical speed; in this version-2 file, soften the rear \
+                         ([rear_tyre] b, c or mu, or its .tir file's PKY1 or LKY) or stiffen the \
+                         front ([front_tyre]), or move the centre of mass back (raise lf, lower lr)",
+                        lin.understeer_gradient
+                    )));
+                }
+            }
             let d = critical_speed(
                 &car,
                 a.steer_deg.to_radians(),
@@ -858,35 +875,29 @@ fn used_entries<T: adrift::Tangent>(
     serde_json::json!(m)
 }
 
-/// Whether a vehicle file says `version = 2` (spaces and tabs allowed).
+/// Whether a vehicle file says `version = 2`.
 fn is_version_2(text: &str) -> bool {
-    version_line(text).is_some_and(|v| v == "2")
+    version_value(text).is_some_and(|v| v.as_integer() == Some(2))
 }
 
-/// The value of a top-level `version = …` line, as written (spaces out).
-fn version_line(text: &str) -> Option<String> {
-    text.lines()
-        .take_while(|l| !l.trim_start().starts_with('['))
-        .find_map(|l| {
-            let code: String = l
-                .split('#')
-                .next()
-                .unwrap_or("")
-                .split_whitespace()
-                .collect();
-            code.strip_prefix("version=").map(str::to_string)
-        })
+/// The file's top-level `version` value, read as TOML (so `"version" = 2`,
+/// a quoted key, is the same key); `None` if it has none or is not TOML
+/// (the vehicle reader then says why).
+fn version_value(text: &str) -> Option<toml::Value> {
+    let table: toml::Table = toml::from_str(text).ok()?;
+    table.get("version").cloned()
 }
 
 /// A `version` other than 2 (single-track files have none) is refused by
 /// name, not read as a single-track file with an unknown field.
 fn check_version(text: &str, name: &str) -> Result<(), Error> {
-    match version_line(text) {
+    match version_value(text) {
         None => Ok(()),
-        Some(v) if v == "2" => Ok(()),
+        Some(v) if v.as_integer() == Some(2) => Ok(()),
         Some(v) => Err(Error::Argument(format!(
-            "{name}: version = {v} is not a vehicle file version: single-track files have no \
-             version key, double-track files say version = 2"
+            "{name}: version = {} is not a vehicle file version: single-track files have no \
+             version key, double-track files say version = 2",
+            adrift_vehicle::error::clip_to(&v.to_string(), 40)
         ))),
     }
 }
@@ -1628,6 +1639,14 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
                 num(fitted_outputs[c][0])
             ));
         }
+    }
+    if !free.is_empty() && f.uninformed.len() == free.len() {
+        warnings.push(
+            "the data carry no information on any fitted parameter (every standard error is \
+             infinite): the values are where the fit started, not a result; the model may not \
+             produce these data at all"
+                .into(),
+        );
     }
     if a.common.json {
         let params: Vec<_> = (free.iter().enumerate())
