@@ -100,6 +100,33 @@ pub enum Error {
         given: f64,
         used: f64,
     },
+    /// A derivative pass on a run whose steps the probe could not check
+    /// (`Options::probe`): its frozen-step derivative may be the discrete
+    /// map's and not the solution's, where the steps were limited by
+    /// stability (a fast mode at rest).
+    #[error("{}", unchecked(*lost_at))]
+    UncheckedSteps {
+        /// Where the probe's tangent stopped being finite (a model whose
+        /// derivative is singular there); `None`: the model has no
+        /// `state_jvp`.
+        lost_at: Option<f64>,
+    },
+}
+
+fn unchecked(lost_at: Option<f64>) -> String {
+    let fix = "or set Options::probe = false to take the discrete map's derivative as it is";
+    match lost_at {
+        None => format!(
+            "cannot check this run's steps for derivatives: the model has no state_jvp (declare \
+             it with rhs!, or implement Rhs::state_jvp), {fix}"
+        ),
+        Some(t) => format!(
+            "the probe tangent stopped being finite at t = {} (the model's Jacobian is not finite \
+             there), so the steps from there on are unchecked and the derivative may not exist; \
+             smooth the model there, {fix}",
+            num(t)
+        ),
+    }
 }
 
 fn parameter(name: &str) -> String {

@@ -19,9 +19,15 @@
 //! perf` measures both on the sedan's 300-residual fit, the adjoint rows
 //! costing 136 times the forward columns at 3 parameters and 86 times at
 //! 15 (about 0.16 ms a sweep there). The adjoint rows are exact too and
-//! agree with the columns to round-off: they are an independent check of
-//! a fit's Jacobian. The adjoint's own place is the gradient of one scalar
-//! in every parameter at once, which is what [`crate::optimise`] consumes.
+//! agree with the columns to round-off — which checks the implementation
+//! of the two passes against each other, not that either is the
+//! solution's derivative: both differentiate the same frozen steps, so
+//! they agree even when both are wrong. That the steps are ones on which
+//! the derivative is the solution's is the probe's work
+//! ([`Options::probe`](crate::ode::Options::probe)), and only central
+//! differences of whole re-runs check it from outside. The adjoint's own
+//! place is the gradient of one scalar in every parameter at once, which
+//! is what [`crate::optimise`] consumes.
 //!
 //! A trial step at which the model cannot be run (the run fails, or a
 //! residual is not finite) is rejected as a step that raised the cost would

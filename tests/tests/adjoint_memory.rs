@@ -31,6 +31,68 @@ fn checkpoint_budget_bounds_memory() {
     assert!(full5 >= 5 * full4, "{full4} → {full5} bytes");
     // With 32 checkpoints: 2·32 states of the controller and the replay,
     // a few KiB, the same for ten times the steps.
-    assert!(b5 <= 8 * 1024, "{b5} bytes");
+    // (A cursor holds the state, the FSAL stage and the probe tangent with
+    // its first stage.)
+    assert!(b5 <= 12 * 1024, "{b5} bytes");
     assert!(b5 <= b4 + 256, "{b4} → {b5} bytes");
+}
+
+/// A budget far too small for the run is refused by the adjoint at once,
+/// with the budget that would do, instead of replaying each step hundreds
+/// of times (two checkpoints over 480 000 steps ran past 30 s).
+#[test]
+fn a_budget_too_small_for_the_run_is_refused_up_front() {
+    use adrift::ode::{MAX_REPLAYS, Method, Options, adjoint_final, simulate};
+    use adrift_tests::models::{StepSteer, StepSteerModel};
+    use adrift_vehicle::single_track::Vehicle;
+    let p = StepSteer {
+        car: Vehicle::sedan(),
+        steer: 0.01,
+    };
+    let h = 4.0 / 200_000.0;
+    let opts = Options {
+        h0: Some(h),
+        max_step: h,
+        max_checkpoints: Some(2),
+        ..Options::default()
+    };
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &opts,
+        &[],
+    )
+    .unwrap();
+    let err = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("raise max_checkpoints to"), "{msg}");
+    assert!(msg.contains(&format!("at most {MAX_REPLAYS}")), "{msg}");
+    // The budget it names works, within the replay limit.
+    let need: usize = msg
+        .split("raise max_checkpoints to ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, 4.0),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &Options {
+            max_checkpoints: Some(need),
+            ..opts
+        },
+        &[],
+    )
+    .unwrap();
+    let g = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap();
+    assert!(g.stats.rhs_evals <= MAX_REPLAYS * sol.stats.rhs_evals);
 }

@@ -88,6 +88,18 @@ fn a_half_life_and_its_gradient() {
     assert!((g.p.k - tan.events[0][0].0).abs() < 1e-14);
     assert!((g.p.c - tan.events[1][0].0).abs() < 1e-14);
     assert!((g.x0[0] - tan.events[2][0].0).abs() < 1e-14);
+    // One cotangent per event that fired, zeros spelled out: an empty
+    // slice (once read as zeros, d t*/d k = 0) and one too many are errors.
+    for bar in [&[][..], &[(1.0, [0.0]), (1.0, [0.0])][..]] {
+        let err = adjoint_events(&DecayModel, &events, &sol, &p, [0.0], &[], bar).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("event cotangents for 1 events that fired"),
+            "{err}"
+        );
+    }
+    let none = adjoint_events(&DecayModel, &events, &sol, &p, [0.0], &[], &[(0.0, [0.0])]).unwrap();
+    assert_eq!((none.p.k, none.p.c, none.x0[0]), (0.0, 0.0, 0.0));
 }
 
 // ---- A falling ball: Dopri5 is exact on the parabola, so are t* and its derivatives.
@@ -158,7 +170,7 @@ fn a_terminal_event_ends_the_run_with_exact_derivatives() {
         &sol,
         &g,
         [0.0, 2.0],
-        &[],
+        &[[0.0; 2]; 3],
         &[(3.0, [0.0, 0.0])],
     )
     .unwrap();
@@ -196,7 +208,7 @@ fn a_terminal_event_ends_the_run_with_exact_derivatives() {
         &sc,
         &g,
         [0.0, 2.0],
-        &[],
+        &[[0.0; 2]; 3],
         &[(3.0, [0.0, 0.0])],
     )
     .unwrap();

@@ -745,10 +745,11 @@ fn derivative_with_respect_to_t_end() {
     assert!((f[0] - d[0]).abs() < 1e-6 && (f[1] - d[1]).abs() < 1e-6);
 }
 
-/// Tangent-aware error control: a car at rest with no steer has a zero
-/// error estimate, so the primal controller takes giant steps and the
-/// frozen-step derivative with respect to the steer is meaningless; with
-/// the tangents in the error norm it matches a small-step reference.
+/// A car at rest with no steer has a zero error estimate, so without the
+/// probe the primal controller takes giant steps and the frozen-step
+/// derivative with respect to the steer is meaningless; with the probe
+/// (the default) or the tangents in the error norm it matches a
+/// small-step reference.
 #[test]
 fn tangent_aware_error_control() {
     let p = StepSteer {
@@ -774,6 +775,7 @@ fn tangent_aware_error_control() {
     let base = Options {
         rtol: 1e-8,
         atol: 1e-10,
+        probe: false,
         ..Options::default()
     };
     let (frozen, frozen_steps) = run(&base);
@@ -781,14 +783,22 @@ fn tangent_aware_error_control() {
         tangent_error_control: true,
         ..base.clone()
     });
+    let (probed, probed_steps) = run(&Options {
+        probe: true,
+        ..base.clone()
+    });
+    eprintln!("steps: frozen {frozen_steps}, tangents {aware_steps}, probe {probed_steps}");
+    assert!(probed_steps > frozen_steps);
     let (reference, _) = run(&Options {
         max_step: 0.005,
         ..base.clone()
     });
-    assert!(
-        (aware - reference).abs() <= 1e-6 * reference.abs(),
-        "{aware} vs {reference}"
-    );
+    for got in [aware, probed] {
+        assert!(
+            (got - reference).abs() <= 1e-6 * reference.abs(),
+            "{got} vs {reference}"
+        );
+    }
     assert!(
         (frozen - reference).abs() > 1.0 * reference.abs(),
         "the frozen-step gradient should be off here: {frozen}"

@@ -174,7 +174,8 @@ pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
 ) -> Result<Gradient<N, M::P>, Error> {
     if bar_outputs.len() != sol.output_times.len() {
         return Err(Error::InvalidOption(format!(
-            "{} output cotangents for {} output times",
+            "{} output cotangents for {} output times: give one per output ([0.0; N] for an \
+             output the loss does not use)",
             bar_outputs.len(),
             sol.output_times.len()
         )));
@@ -186,7 +187,10 @@ pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
 /// The gradient of `L(x(t_end), y(τ₁), …, (t*₁, x*₁), …)` — a loss that
 /// also depends on the times and states of the events that fired
 /// (`sol.events`, from [`simulate_events`](super::simulate_events) with the
-/// same `events`): `bar_events[j] = (∂L/∂t*ⱼ, ∂L/∂x*ⱼ)` for `sol.events[j]`.
+/// same `events`): `bar_events[j] = (∂L/∂t*ⱼ, ∂L/∂x*ⱼ)` for `sol.events[j]`,
+/// one for every event that fired, and `bar_outputs[k]` one for every
+/// output time (zeros where the loss does not depend on it: an empty slice
+/// for a run with events or outputs is an error, not zeros).
 /// With a terminal event, `bar` is the cotangent of the final state, which
 /// is the event state. Each event enters the reverse sweep at its step, as
 /// an output cotangent at `t*` plus the implicit function theorem's term
@@ -227,26 +231,27 @@ pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
     bar_outputs: &[[f64; N]],
     bar_events: &[(f64, [f64; N])],
 ) -> Result<Gradient<N, M::P>, Error> {
-    if !bar_outputs.is_empty() && bar_outputs.len() != sol.output_times.len() {
+    // One cotangent per output and per event that fired, zeros spelled
+    // out: an empty slice read as zeros dropped a loss's event terms
+    // without a word (d t*/d p came out 0).
+    if bar_outputs.len() != sol.output_times.len() {
         return Err(Error::InvalidOption(format!(
-            "{} output cotangents for {} output times",
+            "{} output cotangents for {} output times: give one per output ([0.0; N] for an \
+             output the loss does not use)",
             bar_outputs.len(),
             sol.output_times.len()
         )));
     }
-    if !bar_events.is_empty() && bar_events.len() != sol.events.len() {
+    if bar_events.len() != sol.events.len() {
         return Err(Error::InvalidOption(format!(
-            "{} event cotangents for {} events that fired",
+            "{} event cotangents for {} events that fired: give one (∂L/∂t*, ∂L/∂x*) per event \
+             in sol.events ((0.0, [0.0; N]) for an event the loss does not use), or call \
+             adjoint_outputs for a loss without event terms",
             bar_events.len(),
             sol.events.len()
         )));
     }
     check_same_events(events, &sol.events, p)?;
-    let bar_outputs = if bar_outputs.is_empty() {
-        &vec![[0.0; N]; sol.output_times.len()][..]
-    } else {
-        bar_outputs
-    };
     adjoint(
         m,
         None::<&NoCost<M::P>>,
@@ -345,6 +350,7 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     check_params(p)?;
     check_same_params(p, &sol.params, "run")?;
     check_same_model(m, sol, p)?;
+    sol.steps_checked()?;
     if let Some(c) = first_non_finite(&bar) {
         return Err(bad("cotangent", c));
     }

@@ -58,6 +58,28 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
         .max_checkpoints
         .unwrap_or(2)
         .clamp(2, steps.saturating_add(2));
+    // Refused up front, not after minutes: a budget so small for the run
+    // that the reverse pass would replay each step more than MAX_REPLAYS
+    // times, and more than MAX_REPLAYED steps in all (two checkpoints over
+    // 480 000 steps: about 980 replays of each).
+    let longest = (sol.cursors.iter().map(|c| c.n))
+        .chain(std::iter::once(steps))
+        .collect::<Vec<_>>()
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .max()
+        .unwrap_or(0);
+    let replays = replays_for(budget, longest);
+    if replays > MAX_REPLAYS && replays.saturating_mul(steps) > MAX_REPLAYED {
+        let need = (budget..)
+            .find(|&b| replays_for(b, (2 * steps).div_ceil(b)) <= MAX_REPLAYS)
+            .unwrap_or(steps);
+        return Err(Error::InvalidOption(format!(
+            "max_checkpoints = {budget} over {steps} steps would replay each step up to \
+             {replays} times in the reverse pass (at most {MAX_REPLAYS}): raise max_checkpoints \
+             to {need} or more"
+        )));
+    }
     for i in (0..sol.cursors.len()).rev() {
         let (b, expect) = match sol.cursors.get(i + 1) {
             Some(c) => (c.n, (c.t, c.x)),
@@ -69,6 +91,24 @@ pub(crate) fn for_each_step_rev<M: Rhs<N>, const N: usize, const S: usize>(
         }
     }
     Ok(())
+}
+
+/// The most times a reverse pass replays a step from its checkpoints
+/// (when it would replay more than [`MAX_REPLAYED`] steps in all): the
+/// reverse pass then costs at most that many forward runs.
+pub const MAX_REPLAYS: usize = 16;
+
+/// Replayed steps that are cheap whatever the replays per step.
+pub const MAX_REPLAYED: usize = 1_000_000;
+
+/// The least `r` with `β(slots, r) ≥ len`: the replays of each step that
+/// reversing a segment of `len` steps takes.
+fn replays_for(slots: usize, len: usize) -> usize {
+    let mut r = 1;
+    while beta(slots, r) < len as u128 {
+        r += 1;
+    }
+    r
 }
 
 /// `β(s, r) = C(s + r, s)`, saturating: the most steps `s` slots reverse

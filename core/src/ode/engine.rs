@@ -17,6 +17,7 @@ use super::events::{self, Event, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
 use super::implicit;
 use super::options::{Method, Options, Stats};
+use super::probe::{self, Probed};
 use super::tableau::Tableau;
 use super::{Rhs, combine, first_non_finite};
 use crate::Tangent;
@@ -71,6 +72,8 @@ pub struct Solution<const N: usize> {
     /// another model (of the same size) would differentiate a run that
     /// never happened.
     pub(crate) f0: [f64; N],
+    /// Whether the probe checked the steps (probe.rs).
+    pub(crate) probed: Probed,
 }
 
 impl<const N: usize> Solution<N> {
@@ -132,6 +135,15 @@ impl<const N: usize> Solution<N> {
         self.stop_end.and(self.events.last())
     }
 
+    /// Refuses a derivative pass on steps the probe could not check.
+    pub(crate) fn steps_checked(&self) -> Result<(), Error> {
+        match self.probed {
+            Probed::Yes | Probed::Off => Ok(()),
+            Probed::NoJacobian => Err(Error::UncheckedSteps { lost_at: None }),
+            Probed::Lost { t } => Err(Error::UncheckedSteps { lost_at: Some(t) }),
+        }
+    }
+
     /// The end `(t, x)` of the last step as the stepping computed it.
     pub(crate) fn last_node(&self) -> (f64, [f64; N]) {
         self.stop_end.unwrap_or((self.span.1, self.final_state))
@@ -166,6 +178,24 @@ pub(crate) struct Cursor<const N: usize> {
     rejected_last: bool,
     /// The next breakpoint to step onto (an index into `Breaks::times`).
     next_break: usize,
+    /// The probe tangent (probe.rs) at `(t, x)`.
+    probe: Probe<N>,
+}
+
+/// The probe's state at a cursor.
+#[derive(Clone, Copy, Debug)]
+enum Probe<const N: usize> {
+    /// Carried, with its first stage if known (FSAL, or a rejected trial's).
+    On {
+        s: [f64; N],
+        ds1: Option<[f64; N]>,
+    },
+    /// Not carried: a fixed-step method, or `Options::probe` off.
+    Off,
+    NoJacobian,
+    Lost {
+        t: f64,
+    },
 }
 
 /// One accepted step: from `x` at `t` with size `h` to `xn` at `tn`.
@@ -199,6 +229,7 @@ impl<const N: usize> Cursor<N> {
             h: opts.step.min(opts.max_step),
             rejected_last: false,
             next_break: 0,
+            probe: Probe::Off,
         };
         if tab.e.is_some() {
             let k1 = m.eval(t0, &x0, p);
@@ -224,8 +255,27 @@ impl<const N: usize> Cursor<N> {
                 ),
             };
             cur.k1 = Some(k1);
+            if opts.probe && tab.gamma == 0.0 {
+                let s = probe::initial(&x0, probe::floor(opts.rtol, opts.atol));
+                stats.probe_evals += 1;
+                cur.probe = match m.state_jvp(t0, &x0, p, &s) {
+                    None => Probe::NoJacobian,
+                    Some(ds) if first_non_finite(&ds).is_some() => Probe::Lost { t: t0 },
+                    Some(ds) => Probe::On { s, ds1: Some(ds) },
+                };
+            }
         }
         Ok(cur)
+    }
+
+    /// What the probe says of the steps so far.
+    pub(crate) fn probed(&self) -> Probed {
+        match self.probe {
+            Probe::On { .. } => Probed::Yes,
+            Probe::Off => Probed::Off,
+            Probe::NoJacobian => Probed::NoJacobian,
+            Probe::Lost { t } => Probed::Lost { t },
+        }
     }
 
     /// Takes the next accepted step (after any rejected trials) towards `t1`,
@@ -354,6 +404,37 @@ impl<const N: usize> Cursor<N> {
             if opts.tangent_error_control {
                 err = err.max(stepper.extra_error(h, &e, opts));
             }
+            // The probe's own error joins the state's (probe.rs).
+            let mut probe_next = self.probe;
+            if let Probe::On { s, ds1 } = self.probe {
+                let ds = stepper.probe((t, h, &x), &k, &s, ds1, at, stats)?;
+                probe_next = match ds {
+                    Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
+                        let mut pest = [0.0; N];
+                        for d in 0..N {
+                            for (i, dsi) in ds.iter().enumerate() {
+                                pest[d] += h * e[i] * dsi[d];
+                            }
+                        }
+                        let sn = combine(&s, h, &tab.b, &ds);
+                        let perr = wrms(&pest, &s, &sn, opts);
+                        if perr.is_finite() {
+                            err = err.max(perr);
+                            // Until accepted, the first stage is kept
+                            // for the next trial from the same point.
+                            self.probe = Probe::On {
+                                s,
+                                ds1: Some(ds[0]),
+                            };
+                            let last = tab.fsal.then_some(ds[S - 1]);
+                            Probe::On { s: sn, ds1: last }
+                        } else {
+                            Probe::Lost { t }
+                        }
+                    }
+                    _ => Probe::Lost { t },
+                };
+            }
             if !err.is_finite() {
                 // Non-finite stages are the model's failure; finite stages
                 // with an infinite error (a change in a component that has
@@ -381,12 +462,32 @@ impl<const N: usize> Cursor<N> {
                 self.t = if h == t_end - t { t_end } else { t + h };
                 self.x = xn;
                 self.k1 = if tab.fsal { Some(k[S - 1]) } else { None };
+                self.probe = match probe_next {
+                    Probe::On { s, ds1 } => {
+                        let floor = probe::floor(opts.rtol, opts.atol);
+                        match probe::renormaliser(&s, &xn, floor) {
+                            // A power of two: exact, the first stage with it.
+                            Some(c) => Probe::On {
+                                s: s.map(|v| v * c),
+                                ds1: ds1.map(|d| d.map(|v| v * c)),
+                            },
+                            None => Probe::On {
+                                s: probe::initial(&xn, floor),
+                                ds1: None,
+                            },
+                        }
+                    }
+                    other => other,
+                };
                 if at.end.is_some() {
                     // A restart: the last stage was the other segment's
                     // formula, and the shortened step says nothing of the
                     // size the solution allows beyond the breakpoint.
                     self.next_break += 1;
                     self.k1 = None;
+                    if let Probe::On { ds1, .. } = &mut self.probe {
+                        *ds1 = None;
+                    }
                     self.h = self.h.max(wanted).min(opts.max_step);
                 }
                 return Ok(Accepted {
@@ -434,6 +535,19 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
     fn event(&mut self, _st: &Accepted<N, S>, _hit: &EventHit<N>) -> Result<(), Error> {
         Ok(())
     }
+    /// The probe's stages for the trial step (probe.rs): every pass must
+    /// compute them by [`probe::stages`], the same operations, so that
+    /// every pass takes the same steps.
+    #[allow(clippy::too_many_arguments)]
+    fn probe(
+        &mut self,
+        step: (f64, f64, &[f64; N]),
+        k: &[[f64; N]; S],
+        s: &[f64; N],
+        ds1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error>;
     /// The trial step was accepted.
     fn accept(&mut self, st: &Accepted<N, S>);
     /// `extra_error` may change the steps (the primal cannot replay them).
@@ -611,6 +725,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         events: Vec::new(),
         stop_end: None,
         f0: [0.0; N],
+        probed: Probed::Yes,
     };
     record(&mut sol, &cur, None);
     let mut next_out = 0;
@@ -662,12 +777,14 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             sol.output_times.truncate(next_out);
             sol.final_state = hit.x;
             sol.stats = stats;
+            sol.probed = cur.probed();
             return Ok(sol);
         }
         stepper.accept(&st);
     }
     sol.final_state = cur.x;
     sol.stats = stats;
+    sol.probed = cur.probed();
     Ok(sol)
 }
 

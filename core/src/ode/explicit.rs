@@ -7,6 +7,7 @@ use super::breaks::StepAt;
 use super::engine::{Accepted, Stepper};
 use super::implicit;
 use super::options::{Options, Stats};
+use super::probe;
 use super::tableau::Tableau;
 use super::{Rhs, combine};
 use crate::error::Error;
@@ -82,6 +83,17 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
             k1,
             &mut stats.rhs_evals,
         )))
+    }
+    fn probe(
+        &mut self,
+        step: (f64, f64, &[f64; N]),
+        k: &[[f64; N]; S],
+        s: &[f64; N],
+        ds1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
+        probe::stages(self.m, self.tab, self.p, step, k, s, ds1, at, stats)
     }
     fn accept(&mut self, _: &Accepted<N, S>) {}
 }

@@ -78,12 +78,14 @@ mod explicit;
 mod implicit;
 pub mod input;
 mod options;
+mod probe;
 mod sens;
 mod steady;
 pub mod tableau;
 mod tape;
 
 pub use adjoint::{Gradient, adjoint_events, adjoint_final, adjoint_integral, adjoint_outputs};
+pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
 pub use engine::{Solution, replay, replay_events, replay_outputs, simulate, simulate_events};
 pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};

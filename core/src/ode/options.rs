@@ -75,13 +75,28 @@ pub struct Options {
     pub tangent_error_control: bool,
     /// Store at most this many states for the adjoint (≥ 2), thinning them
     /// online (the step count is not known in advance): the reverse pass
-    /// recomputes the rest (see adjoint.rs). `None`: store every state.
+    /// recomputes the rest (see adjoint.rs). `None`: store every state. A
+    /// budget so small that the reverse pass would replay a step more than
+    /// [`MAX_REPLAYS`](super::MAX_REPLAYS) times (and over
+    /// [`MAX_REPLAYED`](super::MAX_REPLAYED) steps in all) is refused by
+    /// the adjoint, with the budget that would do.
     pub max_checkpoints: Option<usize>,
     /// The most bytes [`adjoint_run`](super::adjoint_run) keeps of the
     /// stages' pullbacks from the forward pass; a run that would need more
     /// recomputes them in the reverse pass instead, as
     /// [`adjoint_final`](super::adjoint_final) does.
     pub max_tape_bytes: usize,
+    /// Carry a probe tangent (one fixed pseudo-random direction in the
+    /// state) through every adaptive step and hold its error to the
+    /// tolerances too, so that the steps the derivative passes freeze
+    /// resolve every mode of `∂f/∂x`, not only those the state excites
+    /// (see the guide, "Derivatives that are the solution's"). On by
+    /// default; it needs [`Rhs::state_jvp`](super::Rhs::state_jvp) (`rhs!`
+    /// models have it). Off, the derivative passes return the exact
+    /// derivative of the discrete map, which where the steps are limited
+    /// by stability rather than accuracy (a model started at an
+    /// equilibrium of a fast mode) can be far from the solution's.
+    pub probe: bool,
 }
 
 impl Default for Options {
@@ -100,6 +115,7 @@ impl Default for Options {
             tangent_error_control: false,
             max_checkpoints: None,
             max_tape_bytes: 64 << 20,
+            probe: true,
         }
     }
 }
@@ -191,4 +207,7 @@ pub struct Stats {
     pub jacobians: usize,
     pub factorizations: usize,
     pub newton_iterations: usize,
+    /// The probe's JVPs (and, for an implicit method, the `N` of its
+    /// Jacobian at each trial step), counted apart from the passes' own.
+    pub probe_evals: usize,
 }

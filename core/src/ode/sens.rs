@@ -260,6 +260,18 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         Ok(Some(k))
     }
 
+    fn probe(
+        &mut self,
+        step: (f64, f64, &[f64; N]),
+        k: &[[f64; N]; S],
+        s: &[f64; N],
+        ds1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
+        super::probe::stages(self.m, self.tab, self.p, step, k, s, ds1, at, stats)
+    }
+
     fn extra_error(&self, h: f64, e: &[f64; S], opts: &Options) -> f64 {
         let mut worst = 0.0_f64;
         for d in 0..self.dx.len() {
@@ -443,6 +455,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                 outs: vec![Vec::new(); directions.len()],
             };
             let sol = run(m, tab, span, x0, p, method, opts, outputs, events, &mut st)?;
+            sol.steps_checked()?;
             let final_state = st.stop.take().unwrap_or(st.dx);
             // A NaN tangent with a finite primal would otherwise pass silently.
             let t1 = span.1;
@@ -621,6 +634,7 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     check_same_params(p, &sol.params, "run")?;
     check_same_model(m, sol, p)?;
     sol.not_stopped("d_final_d_t_end")?;
+    sol.steps_checked()?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))
 }
 

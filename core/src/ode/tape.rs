@@ -87,6 +87,18 @@ where
         Ok(Some(k))
     }
 
+    fn probe(
+        &mut self,
+        step: (f64, f64, &[f64; N]),
+        k: &[[f64; N]; S],
+        s: &[f64; N],
+        ds1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error> {
+        super::probe::stages(self.m, self.tab, self.p, step, k, s, ds1, at, stats)
+    }
+
     fn accept(&mut self, st: &Accepted<N, S>) {
         if self.over {
             return;
@@ -171,6 +183,7 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         st.per_step =
             std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
         let sol = run(m, tab, span, x0, p, method, opts, &[], &[], &mut st)?;
+        sol.steps_checked()?;
         if st.over {
             return recompute(sol);
         }

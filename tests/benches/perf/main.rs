@@ -73,6 +73,28 @@ fn try_gradient(p: &StepSteer) -> Result<StepSteer, adrift::Error> {
     Ok(adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])?.p)
 }
 
+/// The seed's gradient on steps chosen without the probe (what the
+/// gradient cost before the probe joined the error control).
+fn unprobed_gradient(p: &StepSteer) -> StepSteer {
+    let o = Options {
+        probe: false,
+        ..opts()
+    };
+    let sol = simulate(
+        &StepSteerModel,
+        (0.0, T_END),
+        [0.0; 2],
+        p,
+        Method::Dopri5,
+        &o,
+        &[],
+    )
+    .expect("the seed problem runs");
+    adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])
+        .expect("the seed problem has a gradient")
+        .p
+}
+
 /// The seed's gradient by `adjoint_run` (the forward pass keeps the stages'
 /// pullbacks).
 fn taped(p: &StepSteer) -> StepSteer {
@@ -410,6 +432,12 @@ fn main() {
             black_box(taped(black_box(&p)));
         },
     );
+    seed_rows.add(
+        "adjoint gradient, all 15 parameters, without the probe (`Options::probe = false`)",
+        || {
+            black_box(unprobed_gradient(black_box(&p)));
+        },
+    );
     seed_rows.add("central differences, all 15 parameters (30 runs)", || {
         black_box(central());
     });
@@ -417,7 +445,8 @@ fn main() {
         black_box(dual_run());
     });
     let sr = seed_rows.run(rounds);
-    let (primal, fwd1, adj, taped_t, dual_t) = (sr[0].1, sr[1].1, sr[3].1, sr[4].1, sr[6].1);
+    let (primal, fwd1, adj, taped_t, unprobed_t, dual_t) =
+        (sr[0].1, sr[1].1, sr[3].1, sr[4].1, sr[5].1, sr[7].1);
     for (name, t) in &sr {
         table.row(name, *t, Some(primal));
     }
@@ -442,6 +471,28 @@ fn main() {
     targets.check(
         format!("forward, 1 direction not slower than num-dual: {rd:.2}× num-dual's time"),
         rd <= 1.0,
+    );
+    let rg = adj.as_secs_f64() / unprobed_t.as_secs_f64();
+    let unprobed_steps = simulate(
+        &StepSteerModel,
+        (0.0, T_END),
+        [0.0; 2],
+        &p,
+        Method::Dopri5,
+        &Options {
+            probe: false,
+            ..opts()
+        },
+        &[],
+    )
+    .expect("the seed problem runs")
+    .stats
+    .accepted;
+    targets.check(
+        format!(
+            "the probe costs the gradient ≤ 1.3×: {rg:.2}× ({steps} steps against {unprobed_steps})"
+        ),
+        rg <= 1.3,
     );
     let ra = adj.as_secs_f64() / primal.as_secs_f64();
     targets.check(

@@ -1,0 +1,84 @@
+//! Derivatives that are the solution's, not only the discrete map's: a fast
+//! mode at rest (started at its equilibrium) lets the step controller grow
+//! the step past the explicit stability limit, where the frozen-step
+//! tangent of that mode grows instead of decaying. The probe tangent
+//! (Options::probe, on by default) keeps every pass's steps where the
+//! tangents are resolved; these tests compare both passes with the exact
+//! derivative and with central differences of whole re-runs.
+
+use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::{Tangent, differentiable, rhs};
+
+/// The fast mode's rate and its equilibrium.
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Fast {
+    lambda: f64,
+    p: f64,
+}
+
+/// `x₀' = −λ(x₀ − p)`, `x₁' = x₀ − x₁`: a fast lag onto `p` feeding a slow one.
+#[differentiable]
+fn fast(_t: f64, x: [f64; 2], q: &Fast) -> [f64; 2] {
+    [-q.lambda * (x[0] - q.p), x[0] - x[1]]
+}
+rhs!(FastModel = fast; 2, Fast);
+
+/// `d x₁(T)/d p` from `x = [1, 0]` at `p = 1`: the tangent of the fast lag is
+/// `1 − e^{−λt}`, which the slow one integrates.
+fn exact(lambda: f64, t: f64) -> f64 {
+    1.0 - lambda / (lambda - 1.0) * (-t).exp() + (-lambda * t).exp() / (lambda - 1.0)
+}
+
+fn opts(rtol: f64) -> Options {
+    Options {
+        rtol,
+        atol: rtol * 1e-2,
+        ..Options::default()
+    }
+}
+
+/// Forward, adjoint and a central difference of whole re-runs of `x₁(T)`.
+fn derivatives(lambda: f64, rtol: f64, method: Method) -> (f64, f64, f64, usize) {
+    let (span, x0) = ((0.0, 3.0), [1.0, 0.0]);
+    let q = Fast { lambda, p: 1.0 };
+    let o = opts(rtol);
+    let dp = Fast {
+        lambda: 0.0,
+        p: 1.0,
+    };
+    let (sol, tan) = simulate_jvp(&FastModel, span, x0, &q, &[([0.0; 2], dp)], method, &o, &[])
+        .expect("forward");
+    let adj = adjoint_final(&FastModel, &sol, &q, [0.0, 1.0]).expect("adjoint");
+    let x1 = |p: f64| {
+        let run = simulate(&FastModel, span, x0, &Fast { p, ..q }, method, &o, &[]).unwrap();
+        run.final_state[1]
+    };
+    let d = 1e-4;
+    let fd = (x1(1.0 + d) - x1(1.0 - d)) / (2.0 * d);
+    (tan.final_state[0][1], adj.p.p, fd, sol.steps())
+}
+
+#[test]
+fn a_fast_mode_at_rest_gives_the_solutions_derivative() {
+    for method in [Method::Dopri5, Method::KenCarp4] {
+        for lambda in [50.0, 200.0, 1e4] {
+            for rtol in [1e-6, 1e-8, 1e-10] {
+                let (fwd, adj, fd, steps) = derivatives(lambda, rtol, method);
+                let want = exact(lambda, 3.0);
+                let (ef, ea, ed) = ((fwd - want).abs(), (adj - want).abs(), (fd - want).abs());
+                eprintln!(
+                    "{method:?} λ {lambda:e} rtol {rtol:e}: fwd err {ef:.2e} adj err {ea:.2e} fd err {ed:.2e} steps {steps}"
+                );
+                // Global error of a run at rtol: within 100 rtol of the exact value.
+                assert!(
+                    ef <= 100.0 * rtol,
+                    "{method:?} λ {lambda} rtol {rtol}: forward {fwd} vs {want}"
+                );
+                assert!(
+                    ea <= 100.0 * rtol,
+                    "{method:?} λ {lambda} rtol {rtol}: adjoint {adj} vs {want}"
+                );
+            }
+        }
+    }
+}
