@@ -22,7 +22,7 @@
 //! ```
 
 use crate::double_track::{AxleTyre, DoubleTrack};
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::file::MAX_FILE_BYTES;
 use crate::mf61::Mf61;
 use crate::tyre::Tyre;
@@ -101,6 +101,18 @@ impl DoubleTrack {
     /// assert_eq!(DoubleTrack::from_toml(&car.to_toml().unwrap(), "civic", std::path::Path::new(".")).unwrap(), car);
     /// ```
     pub fn from_toml(text: &str, origin: &str, dir: &Path) -> Result<DoubleTrack, Error> {
+        Self::from_toml_with_warnings(text, origin, dir).map(|(car, _)| car)
+    }
+
+    /// [`DoubleTrack::from_toml`], with the warnings of its MF 6.1 tyre
+    /// files ([`crate::tir::Warning`]: coefficients outside the usual
+    /// ranges, read as written).
+    pub fn from_toml_with_warnings(
+        text: &str,
+        origin: &str,
+        dir: &Path,
+    ) -> Result<(DoubleTrack, Vec<crate::tir::Warning>), Error> {
+        let warnings = std::cell::RefCell::new(Vec::new());
         let f: FileV2 = toml::from_str(text).map_err(|e| Error::Parse {
             origin: match e.span() {
                 Some(span) => format!("{origin} line {}", line_of(text, span.start)),
@@ -137,6 +149,7 @@ impl DoubleTrack {
                     let file = crate::tir::load(&dir.join(tir)).map_err(|e| {
                         Error::Argument(format!("{origin}: its MF 6.1 tyre file `{tir}`: {e}"))
                     })?;
+                    warnings.borrow_mut().extend(file.warnings.iter().cloned());
                     AxleTyre {
                         mf: true,
                         simple: Tyre::ZERO,
@@ -170,7 +183,7 @@ impl DoubleTrack {
             roll: f.roll,
         };
         car.validate()?;
-        Ok(car)
+        Ok((car, warnings.into_inner()))
     }
 
     /// Reads a version-2 vehicle file (a regular file of at most 64 KiB).
@@ -276,7 +289,58 @@ impl DoubleTrack {
                 crate::error::num(self.mass * crate::GRAVITY * arm)
             )));
         }
+        // The solver's cost is set by the car's fastest mode: bounded here,
+        // before any run, as the single-track file bounds its own.
+        let j = crate::circular::jacobian::<crate::circular::FourWheel, 4>([0.0; 4], 0.0, self);
+        let rate = crate::circular::eigenvalues(&j)
+            .map_or(f64::NAN, |e| e.iter().map(|e| e.norm()).fold(0.0, f64::max));
+        if !(rate <= crate::file::MAX_RATE) {
+            return Err(Error::StiffCar {
+                rate,
+                cause: self.stiff_cause(loads),
+            });
+        }
         Ok(())
+    }
+
+    /// What makes the car stiff: an MF 6.1 tyre whose forces change absurdly
+    /// fast with the load (∂F/∂Fz beyond 1e4, a real tyre's is about its μ),
+    /// named with the coefficient that does it; else the usual remedies.
+    fn stiff_cause(&self, loads: [f64; 2]) -> String {
+        let slope = |m: &Mf61, t: &AxleTyre, fz: f64| {
+            let q = crate::mf61::Point {
+                fz,
+                kappa: 0.0,
+                alpha: 0.0,
+                gamma: 0.0,
+                vx: self.speed,
+                p: t.pressure,
+            };
+            let dq = crate::mf61::Point {
+                fz: 1.0,
+                ..crate::mf61::Point::zero()
+            };
+            let d = crate::mf61::forces_jvp(m, &q, &Mf61::zero(), &dq).1;
+            d.fx.abs().max(d.fy.abs())
+        };
+        for ((name, t), fz) in [("front", &self.front), ("rear", &self.rear)]
+            .into_iter()
+            .zip(loads)
+        {
+            if t.mf && !(slope(&t.mf61, t, fz) <= 1e4) {
+                let (_, key, value) = crate::tir::blame(&t.mf61, |m| !(slope(m, t, fz) <= 1e4));
+                return format!(
+                    "the {name} tyre's force changes with its load by {} N per N at its static \
+                     load ({} N), from {key} = {} in its .tir file: check {key}",
+                    num(slope(&t.mf61, t, fz)),
+                    num(fz),
+                    crate::error::exact(value)
+                );
+            }
+        }
+        "raise the speed, mass or inertias, or lower the tyres' cornering stiffness or the roll \
+         stiffness"
+            .into()
     }
 
     /// The vehicle in the version-2 schema; numbers read back bit for bit.

@@ -94,6 +94,20 @@ pub enum Error {
         why: String,
         fix: &'static str,
     },
+    /// A double-track car whose fastest mode at straight running is beyond
+    /// what the integrators follow ([`crate::file::MAX_RATE`]), refused up
+    /// front: its cost would be the solver's steps (an explicit step per
+    /// `2/|λ|` s; an implicit solver meets the same mode in every Newton
+    /// solve), and a PKY4 of 1e300 ground a step steer for a minute.
+    #[error(
+        "the car's fastest mode going straight has a rate of {} 1/s, beyond the {} 1/s the \
+         integrators follow (an explicit solver would take about {} steps per second of motion): \
+         {cause}",
+        num(*rate),
+        num(crate::file::MAX_RATE),
+        num(*rate / crate::manoeuvre::STABLE_STEP)
+    )]
+    StiffCar { rate: f64, cause: String },
     /// The integrator or Newton's method failed.
     #[error("{context}: {source}")]
     Solver {

@@ -51,7 +51,60 @@ pub struct TirFile {
     /// (`ALPMIN`, `ALPMAX`, rad), inclination (`CAMMIN`, `CAMMAX`, rad),
     /// pressure (`PRESMIN`, `PRESMAX`, Pa).
     pub ranges: Ranges,
+    /// Values read as written that lie outside the ranges fitted MF 6.1
+    /// files usually hold ([`USUAL`]), each naming its key: worth a look,
+    /// not a reason to refuse what a fitting tool produced.
+    pub warnings: Vec<Warning>,
 }
+
+/// A coefficient outside the range fitted MF 6.1 files usually hold: the
+/// file is read as written, and the value reported.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Warning {
+    /// The file and line (`file:line`).
+    pub origin: String,
+    pub key: &'static str,
+    pub value: f64,
+    /// The usual open range `(low, high)`.
+    pub usual: (f64, f64),
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} = {} is outside the range fitted MF 6.1 files usually hold ({} < {} < {}); \
+             read as written",
+            self.origin,
+            self.key,
+            crate::error::exact(self.value),
+            crate::error::exact(self.usual.0),
+            self.key,
+            crate::error::exact(self.usual.1)
+        )
+    }
+}
+
+/// The ranges the shape, peak, stiffness and curvature coefficients of
+/// fitted MF 6.1 files usually lie in (`section`, `key`, low, high, open):
+/// a shape factor C near 1.3–1.7, a peak μ near 1, a cornering stiffness of
+/// tens of times the load, a curvature E at most 1 (which the formulas
+/// clamp it to). Real files leave them (an FSAE tyre's fitted `QCZ1` is
+/// 58.8), so a value outside is a [`Warning`], never a refusal; what the
+/// reader refuses is a file whose forces or slopes are not finite, or
+/// absurd, over its own ranges ([`parse`]).
+pub const USUAL: [(&str, &str, f64, f64); 10] = [
+    ("LONGITUDINAL_COEFFICIENTS", "PCX1", 0.0, 3.0),
+    ("LONGITUDINAL_COEFFICIENTS", "PDX1", -5.0, 5.0),
+    ("LONGITUDINAL_COEFFICIENTS", "PKX1", -1e3, 1e3),
+    ("LATERAL_COEFFICIENTS", "PCY1", 0.0, 3.0),
+    ("LATERAL_COEFFICIENTS", "PDY1", -5.0, 5.0),
+    ("LATERAL_COEFFICIENTS", "PKY1", -1e3, 1e3),
+    ("LATERAL_COEFFICIENTS", "PEY1", -100.0, 10.0),
+    ("LATERAL_COEFFICIENTS", "PKY2", -100.0, 100.0),
+    ("LATERAL_COEFFICIENTS", "PKY4", 0.0, 10.0),
+    ("ALIGNING_COEFFICIENTS", "QCZ1", 0.0, 3.0),
+];
 
 /// A file's valid input ranges (`None`: not given).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -418,53 +471,19 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
         lat,
         align,
     };
-    // The shape and peak coefficients a fitted MF 6.1 file holds lie within
-    // these (a shape factor C near 1.3–1.7, a peak μ near 1, a cornering
-    // stiffness of tens of times the load, a curvature E at most 1, which
-    // the formulas clamp it to); far outside them a coefficient
-    // read one by one still makes forces whose slopes in the load or slip
-    // reach 1e300 (a newcomer's PKY4 = 1e300 ground a step steer for a
-    // minute), so they are refused by line, the range named.
-    for (section, key, v, lo, hi) in [
-        (
-            "LONGITUDINAL_COEFFICIENTS",
-            "PCX1",
-            mf61.long.pcx1,
-            0.0,
-            3.0,
-        ),
-        (
-            "LONGITUDINAL_COEFFICIENTS",
-            "PDX1",
-            mf61.long.pdx1,
-            -5.0,
-            5.0,
-        ),
-        (
-            "LONGITUDINAL_COEFFICIENTS",
-            "PKX1",
-            mf61.long.pkx1,
-            -1e3,
-            1e3,
-        ),
-        ("LATERAL_COEFFICIENTS", "PCY1", mf61.lat.pcy1, 0.0, 3.0),
-        ("LATERAL_COEFFICIENTS", "PDY1", mf61.lat.pdy1, -5.0, 5.0),
-        ("LATERAL_COEFFICIENTS", "PKY1", mf61.lat.pky1, -1e3, 1e3),
-        ("LATERAL_COEFFICIENTS", "PEY1", mf61.lat.pey1, -100.0, 10.0),
-        ("LATERAL_COEFFICIENTS", "PKY2", mf61.lat.pky2, -100.0, 100.0),
-        ("LATERAL_COEFFICIENTS", "PKY4", mf61.lat.pky4, 0.0, 10.0),
-        ("ALIGNING_COEFFICIENTS", "QCZ1", mf61.align.qcz1, 0.0, 3.0),
-    ] {
+    let mut warnings = Vec::new();
+    for (section, key, lo, hi) in USUAL {
+        let Ok(v) = t.number(section, key) else {
+            continue;
+        };
         if !(v > lo && v < hi) {
             let line = t.get(section, key).map_or(0, |e| e.1);
-            return Err(err(
-                file,
-                line,
-                format!(
-                    "{key} = {} is outside the range fitted MF 6.1 files hold ({lo} < {key} < {hi})",
-                    crate::error::num(v)
-                ),
-            ));
+            warnings.push(Warning {
+                origin: format!("{file}:{line}"),
+                key,
+                value: v,
+                usual: (lo, hi),
+            });
         }
     }
     // Coefficients the formulas divide by: zero would give an infinite
@@ -513,76 +532,215 @@ pub fn parse(text: &str, file: &str) -> Result<TirFile, Error> {
     if let Some(p) = inflpres {
         positive(p, "OPERATING_CONDITIONS", "INFLPRES")?;
     }
+    let ranges = Ranges {
+        fz: (
+            t.optional("VERTICAL_FORCE_RANGE", "FZMIN")?
+                .map(|v| v * t.force),
+            t.optional("VERTICAL_FORCE_RANGE", "FZMAX")?
+                .map(|v| v * t.force),
+        ),
+        kappa: (
+            t.optional("LONG_SLIP_RANGE", "KPUMIN")?,
+            t.optional("LONG_SLIP_RANGE", "KPUMAX")?,
+        ),
+        alpha: (
+            t.optional("SLIP_ANGLE_RANGE", "ALPMIN")?,
+            t.optional("SLIP_ANGLE_RANGE", "ALPMAX")?,
+        ),
+        gamma: (
+            t.optional("INCLINATION_ANGLE_RANGE", "CAMMIN")?,
+            t.optional("INCLINATION_ANGLE_RANGE", "CAMMAX")?,
+        ),
+        pressure: (
+            t.optional("INFLATION_PRESSURE_RANGE", "PRESMIN")?
+                .map(|v| v * t.pressure),
+            t.optional("INFLATION_PRESSURE_RANGE", "PRESMAX")?
+                .map(|v| v * t.pressure),
+        ),
+    };
     // Coefficients valid one by one can still give no force together (a
-    // 1e308 overflowing): the file is refused, not a solver later.
-    let q = crate::mf61::Point {
-        fz: mf61.fnomin,
-        kappa: 0.05,
-        alpha: 0.05,
-        gamma: 0.0,
-        vx: 16.7,
-        p: inflpres.unwrap_or(mf61.nompres),
-    };
-    // The forces and their slopes in the slips (what a car's solver needs).
-    let dq = crate::mf61::Point {
-        fz: 0.0,
-        kappa: 1.0,
-        alpha: 1.0,
-        gamma: 0.0,
-        vx: 0.0,
-        p: 0.0,
-    };
-    let (f, d) = crate::mf61::forces_jvp(&mf61, &q, &crate::mf61::Mf61::zero(), &dq);
-    let all = [f.fx, f.fy, f.mz, d.fx, d.fy, d.mz];
-    if !all.iter().all(|v| v.is_finite()) {
-        return Err(err(
-            file,
-            0,
-            format!(
-                "the coefficients give no finite force or slope at FNOMIN (κ = α = 0.05): Fx {}, \
-                 Fy {}, Mz {}, slopes {}, {}, {}",
-                crate::error::num(f.fx),
-                crate::error::num(f.fy),
-                crate::error::num(f.mz),
-                crate::error::num(d.fx),
-                crate::error::num(d.fy),
-                crate::error::num(d.mz)
-            ),
-        ));
-    }
+    // 1e308 overflowing), or forces no tyre makes (PVY1 = 1e300 shifts Fy
+    // by 1e304 N): the file is refused by the key that does it, not a
+    // solver later with "non-finite stage cotangent".
+    evaluate(&t, &mf61, &ranges, inflpres.unwrap_or(mf61.nompres))?;
     Ok(TirFile {
         mf61,
         inflpres,
         tyreside,
         longvl: t.optional("MODEL", "LONGVL")?.map(|v| v * t.length),
         vxlow: t.optional("MODEL", "VXLOW")?.map(|v| v * t.length),
-        ranges: Ranges {
-            fz: (
-                t.optional("VERTICAL_FORCE_RANGE", "FZMIN")?
-                    .map(|v| v * t.force),
-                t.optional("VERTICAL_FORCE_RANGE", "FZMAX")?
-                    .map(|v| v * t.force),
-            ),
-            kappa: (
-                t.optional("LONG_SLIP_RANGE", "KPUMIN")?,
-                t.optional("LONG_SLIP_RANGE", "KPUMAX")?,
-            ),
-            alpha: (
-                t.optional("SLIP_ANGLE_RANGE", "ALPMIN")?,
-                t.optional("SLIP_ANGLE_RANGE", "ALPMAX")?,
-            ),
-            gamma: (
-                t.optional("INCLINATION_ANGLE_RANGE", "CAMMIN")?,
-                t.optional("INCLINATION_ANGLE_RANGE", "CAMMAX")?,
-            ),
-            pressure: (
-                t.optional("INFLATION_PRESSURE_RANGE", "PRESMIN")?
-                    .map(|v| v * t.pressure),
-                t.optional("INFLATION_PRESSURE_RANGE", "PRESMAX")?
-                    .map(|v| v * t.pressure),
-            ),
-        },
+        ranges,
+        warnings,
     })
+}
+
+/// The most force per unit of load, and the most slope in slip per unit of
+/// load, a tyre is taken to make (`|F| ≤ 100 Fz`, `|∂F/∂α|, |∂F/∂κ| ≤
+/// 1e4 Fz` per radian; `Mz` likewise times the radius, with `Fz` at least
+/// `FNOMIN`). Real tyres have μ below 4 and stiffnesses of tens of times
+/// the load: beyond these a coefficient, not a tyre, is speaking.
+pub const ABSURD: (f64, f64) = (100.0, 1e4);
+
+/// What is wrong at a point, if anything: `(what, value)`.
+fn fault(t: &Mf61, q: &crate::mf61::Point) -> Option<(String, f64)> {
+    use crate::mf61::{Point, forces_jvp};
+    let along = |f: fn(&mut Point)| {
+        let mut dq = Point::zero();
+        f(&mut dq);
+        forces_jvp(t, q, &Mf61::zero(), &dq)
+    };
+    let (f, by_alpha) = along(|d| d.alpha = 1.0);
+    let (_, by_kappa) = along(|d| d.kappa = 1.0);
+    let (_, by_load) = along(|d| d.fz = 1.0);
+    let load = q.fz.max(t.fnomin);
+    let (fmax, kmax) = (ABSURD.0 * load, ABSURD.1 * load);
+    let checks = [
+        ("Fx", f.fx, fmax),
+        ("Fy", f.fy, fmax),
+        ("Mz", f.mz, fmax * t.r0),
+        ("∂Fx/∂κ", by_kappa.fx, kmax),
+        ("∂Fy/∂κ", by_kappa.fy, kmax),
+        ("∂Fx/∂α", by_alpha.fx, kmax),
+        ("∂Fy/∂α", by_alpha.fy, kmax),
+        ("∂Mz/∂α", by_alpha.mz, kmax * t.r0),
+        ("∂Mz/∂κ", by_kappa.mz, kmax * t.r0),
+        // The load slopes only need to be numbers: a steep one is the
+        // solver's cost, bounded where it arises (the car's fastest mode).
+        ("∂Fx/∂Fz", by_load.fx, f64::INFINITY),
+        ("∂Fy/∂Fz", by_load.fy, f64::INFINITY),
+        ("∂Mz/∂Fz", by_load.mz, f64::INFINITY),
+    ];
+    checks
+        .into_iter()
+        .find(|(_, v, max)| !(v.abs() <= *max))
+        .map(|(what, v, _)| (what.to_string(), v))
+}
+
+/// The coefficient names of [`Mf61`] as `.tir` keys (`lat.pvy1` → `PVY1`),
+/// with the section each is read from.
+pub(crate) fn key_of(name: &str) -> (&'static str, String) {
+    let (group, field) = name.split_once('.').unwrap_or(("", name));
+    let section = match group {
+        "scale" => "SCALING_COEFFICIENTS",
+        "long" => "LONGITUDINAL_COEFFICIENTS",
+        "lat" => "LATERAL_COEFFICIENTS",
+        "align" => "ALIGNING_COEFFICIENTS",
+        _ => match field {
+            "fnomin" => return ("VERTICAL", "FNOMIN".into()),
+            "r0" => return ("DIMENSION", "UNLOADED_RADIUS".into()),
+            _ => return ("OPERATING_CONDITIONS", "NOMPRES".into()),
+        },
+    };
+    (section, field.to_ascii_uppercase())
+}
+
+/// The coefficient to blame for `bad`: of those whose neutral value (0, or
+/// 1 for a scaling factor) mends it, the largest in magnitude; else the
+/// largest. Returns its `.tir` section, key and value.
+pub(crate) fn blame(mf61: &Mf61, bad: impl Fn(&Mf61) -> bool) -> (&'static str, String, f64) {
+    let names = adrift::names::<Mf61>("");
+    let flat = adrift::flatten(mf61);
+    let mut order: Vec<usize> = (0..flat.len())
+        .filter(|&k| !matches!(names[k].as_str(), "fnomin" | "r0" | "nompres"))
+        .collect();
+    order.sort_by(|&a, &b| flat[b].abs().total_cmp(&flat[a].abs()));
+    let neutral = |name: &str| if name.starts_with("scale.") { 1.0 } else { 0.0 };
+    let k = order
+        .iter()
+        .copied()
+        .find(|&k| {
+            let mut v = flat.clone();
+            v[k] = neutral(&names[k]);
+            !bad(&Mf61::read_flat(&v))
+        })
+        .unwrap_or(order[0]);
+    let (section, key) = key_of(&names[k]);
+    (section, key, flat[k])
+}
+
+/// Evaluates the forces and their slopes over the file's own ranges (load,
+/// slip, slip angle, inclination and pressure: their ends and middles, or
+/// FNOMIN, 0 and the pressure in use where a range is not given) and
+/// refuses a file that gives no finite or no plausible ([`ABSURD`]) value
+/// somewhere there, naming the coefficient whose neutral value (0, or 1
+/// for a scaling factor) puts it right, else the largest one.
+fn evaluate(t: &Entries<'_>, mf61: &Mf61, r: &Ranges, pressure: f64) -> Result<(), Error> {
+    let three = |(lo, hi): (Option<f64>, Option<f64>), mid: f64| -> Vec<f64> {
+        let mut v = vec![mid];
+        v.extend(lo.filter(|x| x.is_finite()));
+        v.extend(hi.filter(|x| x.is_finite()));
+        v
+    };
+    let fzs: Vec<f64> = three(r.fz, mf61.fnomin)
+        .into_iter()
+        .filter(|&f| f > 0.0)
+        .collect();
+    let kappas = three(r.kappa, 0.0);
+    let alphas = three(r.alpha, 0.0);
+    let gammas = three(r.gamma, 0.0);
+    let pressures: Vec<f64> = three(r.pressure, pressure)
+        .into_iter()
+        .filter(|&p| p > 0.0)
+        .collect();
+    let mut points = Vec::new();
+    for &fz in &fzs {
+        for &gamma in &gammas {
+            for &p in &pressures {
+                let at = |kappa, alpha| crate::mf61::Point {
+                    fz,
+                    kappa,
+                    alpha,
+                    gamma,
+                    vx: 16.7,
+                    p,
+                };
+                for &kappa in &kappas {
+                    for &alpha in &alphas {
+                        points.push(at(kappa, alpha));
+                    }
+                }
+                // Where each curve is steepest: its argument 0, at slip
+                // −SHx and slip angle −SHy (the slope there is the stiffness
+                // Kxκ or Kyα; a huge LKY makes Fy a step, flat at every
+                // other point).
+                let fz0 = mf61.fnomin * mf61.scale.lfzo;
+                let dfz = (fz - fz0) / fz0;
+                let shx = (mf61.long.phx1 + mf61.long.phx2 * dfz) * mf61.scale.lhx;
+                let shy = crate::mf61::lateral_parts(mf61, &at(0.0, 0.0), gamma).shy;
+                for (kappa, alpha) in [(-shx, 0.0), (0.0, -shy)] {
+                    if kappa.is_finite() && alpha.is_finite() {
+                        points.push(at(kappa, alpha));
+                    }
+                }
+            }
+        }
+    }
+    let Some((q, (what, value))) = points.iter().find_map(|q| fault(mf61, q).map(|f| (*q, f)))
+    else {
+        return Ok(());
+    };
+    let (section, key, blamed) = blame(mf61, |m| fault(m, &q).is_some());
+    let line = t.get(section, &key).map_or(0, |e| e.1);
+    let how = if value.is_finite() {
+        "an absurd value"
+    } else {
+        "no finite value"
+    };
+    Err(err(
+        t.file,
+        line,
+        format!(
+            "{key} = {} gives {what} {how} ({}) over the file's ranges, at Fz {} N, κ {}, α {} rad, \
+             γ {} rad, {} Pa: check {key}",
+            crate::error::exact(blamed),
+            crate::error::num(value),
+            crate::error::num(q.fz),
+            crate::error::num(q.kappa),
+            crate::error::num(q.alpha),
+            crate::error::num(q.gamma),
+            crate::error::num(q.p)
+        ),
+    ))
 }
 
 /// The `[UNITS]` section: factors to SI for length, force and pressure;

@@ -62,6 +62,11 @@ fn other_units_are_converted_and_give_the_same_forces() {
     text = text.replace("[UNITS]", "[UNITS]\nPRESSURE = 'kPa'");
     text = text.replace("INFLPRES                 =    260000", "INFLPRES = 260");
     text = text.replace("NOMPRES                  =    260000", "NOMPRES = 260");
+    // The load and pressure ranges too: the reader evaluates the forces
+    // over them.
+    text = text.replace("FZMAX                    =    18000", "FZMAX = 18");
+    text = text.replace("PRESMIN                  =    200000", "PRESMIN = 200");
+    text = text.replace("PRESMAX                  =    400000", "PRESMAX = 400");
     let other = parse(&text).unwrap();
     let q = Point {
         fz: 5000.0,
@@ -126,28 +131,24 @@ fn what_is_not_valid_is_refused_by_name() {
             with_line("TYRESIDE", "TYRESIDE = 'SYMMETRIC'"),
             "TYRESIDE = SYMMETRIC: only LEFT or RIGHT",
         ),
-        // Far outside what fitted files hold, or no force together (a
-        // newcomer's hangs and grinds).
+        // No finite or no plausible force or slope over the file's own
+        // ranges: refused by the key that does it.
+        (with_line("PKY1", "PKY1 = -1e308"), "PKY1 = -1e308 gives"),
         (
-            with_line("PKY1", "PKY1 = -1e308"),
-            "PKY1 = -1e308 is outside the range",
+            with_line("PDY1", "PDY1 = 1e308"),
+            "PDY1 = 1e308 gives Fy no finite value",
         ),
-        (with_line("PDY1", "PDY1 = 1e308"), "outside the range"),
+        (with_line("LKY", "LKY = 1e308"), "LKY = 1e308 gives"),
+        // PVY1 = 1e300 shifted Fy by 1e304 N and passed, to fail in a solver
+        // with "non-finite stage cotangent … (component 0)".
         (
-            with_line("PKY4", "PKY4 = 1e300"),
-            "PKY4 = 1e300 is outside the range",
+            with_line("PVY1", "PVY1 = 1e300"),
+            "PVY1 = 1e300 gives Fy an absurd value",
         ),
+        // LKY = 1e300 made Fy a step: "the car does not respond to the steer".
         (
-            with_line("PCY1", "PCY1 = 0"),
-            "PCY1 = 0 is outside the range",
-        ),
-        (
-            with_line("PEY1", "PEY1 = -1e300"),
-            "PEY1 = -1e300 is outside the range",
-        ),
-        (
-            with_line("LKY", "LKY = 1e308"),
-            "no finite force or slope at FNOMIN",
+            with_line("LKY", "LKY = 1e300"),
+            "LKY = 1e300 gives ∂Fy/∂α an absurd value",
         ),
     ];
     for (text, needle) in cases {
@@ -189,4 +190,96 @@ fn unread_table_sections_are_skipped() {
     assert_eq!(with, parse(TEXT).unwrap());
     let e = parse(&with_line("PCY1", " 1.0    0.4")).unwrap_err();
     assert!(e.contains("expected KEY = value"), "{e}");
+}
+
+/// Values outside the ranges fitted files usually hold are read as written
+/// and reported, by key, in the reader's typed list of warnings: a reader
+/// must not refuse what a fitting tool produced. (It refused PKY4 = 1e300,
+/// PCY1 = 0 and PEY1 = -1e300 outright, and a real FSAE file's QCZ1.)
+#[test]
+fn unusual_values_are_read_with_a_warning() {
+    let fsae = include_str!("fixtures/mf61/fsae_like.tir");
+    let t = tir::parse(fsae, "fsae_like.tir").unwrap();
+    assert_eq!(t.mf61.align.qcz1, 58.8187);
+    assert_eq!(t.mf61.fnomin, 1100.0);
+    assert_eq!(t.warnings.len(), 1, "{:?}", t.warnings);
+    let w = &t.warnings[0];
+    assert_eq!((w.key, w.value, w.usual), ("QCZ1", 58.8187, (0.0, 3.0)));
+    let line = fsae.lines().position(|l| l.starts_with("QCZ1")).unwrap() + 1;
+    assert_eq!(
+        w.to_string(),
+        format!(
+            "fsae_like.tir:{line}: QCZ1 = 58.8187 is outside the range fitted MF 6.1 files \
+             usually hold (0 < QCZ1 < 3); read as written"
+        )
+    );
+    // Its forces are the formula's at any point of its ranges.
+    let q = Point {
+        fz: 700.0,
+        kappa: 0.02,
+        alpha: 0.05,
+        gamma: 0.0,
+        vx: 15.0,
+        p: 83000.0,
+    };
+    t.check_point(&q).unwrap();
+    let f = forces(&t.mf61, &q);
+    assert!(f.fx.is_finite() && f.fy.is_finite() && f.mz.is_finite());
+    // The example file has none; each of these loads with one, naming it.
+    assert!(parse(TEXT).unwrap().warnings.is_empty());
+    for (key, line) in [
+        ("PKY4", "PKY4 = 1e300"),
+        ("PCY1", "PCY1 = 0"),
+        ("PEY1", "PEY1 = -1e300"),
+        ("QCZ1", "QCZ1 = 58.8187"),
+    ] {
+        let t = parse(&with_line(key, line)).unwrap();
+        assert_eq!(t.warnings.len(), 1, "{line}");
+        assert_eq!(t.warnings[0].key, key);
+        assert!(
+            t.warnings[0].to_string().starts_with("t.tir:"),
+            "{}",
+            t.warnings[0]
+        );
+    }
+}
+
+/// A tyre whose force changes with the load at 1e298 N per N (PKY4 =
+/// 1e300) makes a car whose fastest mode no integrator follows: refused up
+/// front with the rate, an estimate of the steps, and the key (a step steer
+/// ground for a minute), while the same car on the example file runs.
+#[test]
+fn a_tyre_too_steep_in_the_load_is_refused_before_any_run() {
+    use adrift_vehicle::double_track::DoubleTrack;
+    use adrift_vehicle::manoeuvre::Settings;
+    let dir = std::env::temp_dir().join(format!("adrift-tir-steep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("ok.tir"), TEXT).unwrap();
+    std::fs::write(dir.join("steep.tir"), with_line("PKY4", "PKY4 = 1e300")).unwrap();
+    let car = adrift_vehicle::double_track_file::civic_si()
+        .to_toml()
+        .unwrap();
+    let with = |tir: &str| {
+        car.replacen(
+            "[rear_tyre]\nmodel = \"pacejka\"\nb = 10.7496\nc = 1.3\ne = 0.97\nmu = 1.0",
+            &format!("[rear_tyre]\nmodel = \"mf61\"\ntir = \"{tir}\""),
+            1,
+        )
+    };
+    let ok = DoubleTrack::from_toml(&with("ok.tir"), "ok.toml", &dir).unwrap();
+    let start = std::time::Instant::now();
+    adrift_vehicle::four_wheel::step_steer(&ok, 0.2, 1.0, &Settings::default()).unwrap();
+    let e = DoubleTrack::from_toml(&with("steep.tir"), "steep.toml", &dir).unwrap_err();
+    assert!(start.elapsed().as_secs() < 20);
+    assert!(
+        matches!(e, adrift_vehicle::Error::StiffCar { rate, .. } if rate > 1e200),
+        "{e}"
+    );
+    let m = e.to_string();
+    assert!(
+        m.contains("steps per second") && m.contains("PKY4 = 1e300"),
+        "{m}"
+    );
+    assert_eq!(m.lines().count(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

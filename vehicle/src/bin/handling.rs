@@ -430,7 +430,7 @@ impl Common {
             return Ok((Vehicle::from_toml(&text, &name)?, name, None));
         }
         let dir = path.parent().unwrap_or(std::path::Path::new("."));
-        let car = adrift_vehicle::double_track::DoubleTrack::from_toml(&text, &name, dir)?;
+        let car = double_track_file(&text, &name, dir)?;
         match car.yaw_plane() {
             Some(plane) => Ok((
                 plane,
@@ -462,7 +462,7 @@ impl Common {
             return Ok(None);
         }
         let dir = path.parent().unwrap_or(std::path::Path::new("."));
-        let car = adrift_vehicle::double_track::DoubleTrack::from_toml(&text, &name, dir)?;
+        let car = double_track_file(&text, &name, dir)?;
         Ok(Some((car, name)))
     }
 
@@ -504,6 +504,28 @@ fn stage_vehicle(
 ) -> Result<(), Error> {
     car.validate()?;
     outputs.file(path, car.to_toml().as_bytes())
+}
+
+/// A warning on one line of standard error (`handling: warning: …`); the
+/// run goes on. If standard error cannot be written, the warning is lost,
+/// not the run.
+fn warn(msg: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "handling: warning: {}", one_line(msg));
+}
+
+/// A version-2 vehicle file, its tyre files' warnings printed.
+fn double_track_file(
+    text: &str,
+    name: &str,
+    dir: &std::path::Path,
+) -> Result<adrift_vehicle::double_track::DoubleTrack, Error> {
+    let (car, warnings) =
+        adrift_vehicle::double_track::DoubleTrack::from_toml_with_warnings(text, name, dir)?;
+    for w in &warnings {
+        warn(&w.to_string());
+    }
+    Ok(car)
 }
 
 fn print_json(v: &impl serde::Serialize) -> Result<(), Error> {
@@ -1855,6 +1877,9 @@ fn dwell_report<C: adrift::Tangent + Copy>(
 
 fn tyre(a: &TyreArgs) -> Result<(), Error> {
     let file = adrift_vehicle::tir::load(&a.tir)?;
+    for w in &file.warnings {
+        warn(&w.to_string());
+    }
     let q = adrift_vehicle::mf61::Point {
         fz: a.fz,
         kappa: a.kappa,
