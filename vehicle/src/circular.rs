@@ -511,8 +511,8 @@ fn steady_circle<M: Model<N>, const N: usize>(
     }
     if lo != 0.0 {
         return Err(Error::CannotHold(format!(
-            "the car cannot hold a lateral acceleration of {} m/s² at {} m/s: its steady states \
-             end near {} m/s² ({} g), where its tyres' grip runs out; ask for less",
+            "the car cannot hold a lateral acceleration of {} m/s² at {} m/s: it has no steady \
+             state beyond about {} m/s² ({} g), where its tyres' grip runs out; ask for less",
             crate::error::exact(ay),
             num(u),
             num(lo),
