@@ -1317,17 +1317,28 @@ fn misleading_messages_name_their_cause() {
             "rear_scale",
         ),
     ];
+    // Every case is run and each failure listed (each is its own defect).
+    let mut failed = Vec::new();
     for (args, needle, not) in cases {
         let o = handling(&args.iter().map(String::as_str).collect::<Vec<_>>());
         let e = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
-        assert_eq!(e.lines().count(), 1, "{e}");
-        assert!(e.contains(needle), "`{needle}` not in {e}");
-        assert!(!e.contains(not), "`{not}` in {e}");
+        if o.status.code() != Some(2)
+            || e.lines().count() != 1
+            || !e.contains(needle)
+            || e.contains(not)
+        {
+            failed.push(format!(
+                "{:?} ({:?}): wanted `{needle}`, not `{not}`: {e}",
+                args.get(..2),
+                o.status.code()
+            ));
+        }
     }
     // A BOM before the CSV header, as before the TOML one, is skipped.
     let o = handling(&["fit", "--data", &bom, "--params", "rear_tyre.b"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    if !o.status.success() {
+        failed.push(format!("BOM: {}", stderr(&o)));
+    }
     // A quoted key is the same key: the file is read as version 2.
     let o = handling(&[
         "step-steer",
@@ -1338,12 +1349,10 @@ fn misleading_messages_name_their_cause() {
         "--t-end",
         "1",
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stdout(&o).starts_with("double-track step steer"),
-        "{}",
-        stdout(&o)
-    );
+    if !stdout(&o).starts_with("double-track step steer") {
+        failed.push(format!("quoted version: {}", stderr(&o)));
+    }
+    assert!(failed.is_empty(), "\n{}", failed.join("\n"));
 }
 
 /// Below the low-speed threshold (the file's VXLOW, else MF 6.1's default
