@@ -294,7 +294,7 @@ impl DoubleTrack {
         let j = crate::circular::jacobian::<crate::circular::FourWheel, 4>([0.0; 4], 0.0, self);
         let rate = crate::circular::eigenvalues(&j)
             .map_or(f64::NAN, |e| e.iter().map(|e| e.norm()).fold(0.0, f64::max));
-        if !(rate <= crate::file::MAX_RATE) {
+        if rate.is_nan() || rate > crate::file::MAX_RATE {
             return Err(Error::StiffCar {
                 rate,
                 cause: self.stiff_cause(loads),
@@ -323,12 +323,13 @@ impl DoubleTrack {
             let d = crate::mf61::forces_jvp(m, &q, &Mf61::zero(), &dq).1;
             d.fx.abs().max(d.fy.abs())
         };
+        let steep = |s: f64| s.is_nan() || s > 1e4;
         for ((name, t), fz) in [("front", &self.front), ("rear", &self.rear)]
             .into_iter()
             .zip(loads)
         {
-            if t.mf && !(slope(&t.mf61, t, fz) <= 1e4) {
-                let (_, key, value) = crate::tir::blame(&t.mf61, |m| !(slope(m, t, fz) <= 1e4));
+            if t.mf && steep(slope(&t.mf61, t, fz)) {
+                let (_, key, value) = crate::tir::blame(&t.mf61, |m| steep(slope(m, t, fz)));
                 return format!(
                     "the {name} tyre's force changes with its load by {} N per N at its static \
                      load ({} N), from {key} = {} in its .tir file: check {key}",

@@ -612,7 +612,7 @@ fn fault(t: &Mf61, q: &crate::mf61::Point) -> Option<(String, f64)> {
     ];
     checks
         .into_iter()
-        .find(|(_, v, max)| !(v.abs() <= *max))
+        .find(|(_, v, max)| v.is_nan() || v.abs() > *max)
         .map(|(what, v, _)| (what.to_string(), v))
 }
 
@@ -921,7 +921,7 @@ impl TirFile {
                 });
             }
         }
-        if !(q.vx >= vxlow) {
+        if !q.vx.is_finite() || q.vx < vxlow {
             let whose = if self.vxlow.is_some() {
                 "the file's VXLOW"
             } else {
