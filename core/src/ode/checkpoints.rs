@@ -142,12 +142,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
 ) -> Result<Cursor<N>, Error> {
     let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
     let len = b.saturating_sub(a);
-    let mut primal = Primal {
-        m,
-        tab,
-        p,
-        opts: &sol.opts,
-    };
+    let mut primal = Primal::new(m, tab, p, &sol.opts);
     let mut c = cur;
     // Few enough steps to hold them all: `slots` states besides `cur`,
     // whose step is replayed from `cur` itself (β(s, 1) = s + 1). With no

@@ -185,9 +185,11 @@ pub(crate) struct Cursor<const N: usize> {
 /// The probe's state at a cursor.
 #[derive(Clone, Copy, Debug)]
 enum Probe<const N: usize> {
-    /// Carried, with its first stage if known (FSAL, or a rejected trial's).
+    /// Carried: the tangent `s`, its forcing `g`, and its first stage if
+    /// known (FSAL, or a rejected trial's).
     On {
         s: [f64; N],
+        g: [f64; N],
         ds1: Option<[f64; N]>,
     },
     /// Not carried: a fixed-step method, or `Options::probe` off.
@@ -211,10 +213,11 @@ pub(crate) struct Accepted<const N: usize, const S: usize> {
 impl<const N: usize> Cursor<N> {
     /// The state before the first step (for adaptive methods: the first
     /// stage and the initial step size).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn start<M: Rhs<N>, const S: usize>(
         m: &M,
         tab: &Tableau<S>,
-        t0: f64,
+        (t0, t1): (f64, f64),
         x0: [f64; N],
         p: &M::P,
         opts: &Options,
@@ -256,12 +259,18 @@ impl<const N: usize> Cursor<N> {
             };
             cur.k1 = Some(k1);
             if opts.probe && tab.gamma == 0.0 {
-                let s = probe::initial(&x0, probe::floor(opts.rtol, opts.atol));
+                let floor = probe::floor(opts.rtol, opts.atol);
+                let g = probe::forcing(&x0, floor, t1 - t0);
+                let s = [0.0; N];
                 stats.probe_evals += 1;
-                cur.probe = match m.state_jvp(t0, &x0, p, &s) {
+                cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g) {
                     None => Probe::NoJacobian,
                     Some(ds) if first_non_finite(&ds).is_some() => Probe::Lost { t: t0 },
-                    Some(ds) => Probe::On { s, ds1: Some(ds) },
+                    Some(ds) => Probe::On {
+                        s,
+                        g,
+                        ds1: Some(ds),
+                    },
                 };
             }
         }
@@ -386,6 +395,10 @@ impl<const N: usize> Cursor<N> {
             }
             self.tried += 1;
             let at = place(h);
+            stepper.will_probe(match self.probe {
+                Probe::On { s, g, ds1 } => Some((s, g, ds1)),
+                _ => None,
+            });
             let Some(k) = stepper.stages(t, h, &x, self.k1, at, stats)? else {
                 // The stage equations did not converge: a much smaller step.
                 stats.rejected += 1;
@@ -406,8 +419,8 @@ impl<const N: usize> Cursor<N> {
             }
             // The probe's own error joins the state's (probe.rs).
             let mut probe_next = self.probe;
-            if let Probe::On { s, ds1 } = self.probe {
-                let ds = stepper.probe((t, h, &x), &k, &s, ds1, at, stats)?;
+            if let Probe::On { s, g, ds1 } = self.probe {
+                let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
                 probe_next = match ds {
                     Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
                         let mut pest = [0.0; N];
@@ -424,10 +437,15 @@ impl<const N: usize> Cursor<N> {
                             // for the next trial from the same point.
                             self.probe = Probe::On {
                                 s,
+                                g,
                                 ds1: Some(ds[0]),
                             };
                             let last = tab.fsal.then_some(ds[S - 1]);
-                            Probe::On { s: sn, ds1: last }
+                            Probe::On {
+                                s: sn,
+                                g,
+                                ds1: last,
+                            }
                         } else {
                             Probe::Lost { t }
                         }
@@ -463,18 +481,15 @@ impl<const N: usize> Cursor<N> {
                 self.x = xn;
                 self.k1 = if tab.fsal { Some(k[S - 1]) } else { None };
                 self.probe = match probe_next {
-                    Probe::On { s, ds1 } => {
+                    Probe::On { s, g, ds1 } => {
                         let floor = probe::floor(opts.rtol, opts.atol);
-                        match probe::renormaliser(&s, &xn, floor) {
-                            // A power of two: exact, the first stage with it.
-                            Some(c) => Probe::On {
-                                s: s.map(|v| v * c),
-                                ds1: ds1.map(|d| d.map(|v| v * c)),
-                            },
-                            None => Probe::On {
-                                s: probe::initial(&xn, floor),
-                                ds1: None,
-                            },
+                        // A power of two (exact, the first stage with it),
+                        // only where a growing probe nears overflow.
+                        let c = probe::rescale(&s, &xn, floor);
+                        Probe::On {
+                            s: s.map(|v| v * c),
+                            g: g.map(|v| v * c),
+                            ds1: ds1.map(|d| d.map(|v| v * c)),
                         }
                     }
                     other => other,
@@ -543,11 +558,14 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        s: &[f64; N],
+        sg: (&[f64; N], &[f64; N]),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error>;
+    /// The probe's state before the next trial's `stages` (`None`: none),
+    /// for a stepper that computes the probe's stages with its own.
+    fn will_probe(&mut self, _probe: Option<([f64; N], [f64; N], Option<[f64; N]>)>) {}
     /// The trial step was accepted.
     fn accept(&mut self, st: &Accepted<N, S>);
     /// `extra_error` may change the steps (the primal cannot replay them).
@@ -643,7 +661,7 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
         opts,
         outputs,
         events,
-        &mut Primal { m, tab, p, opts }
+        &mut Primal::new(m, tab, p, opts)
     ))
 }
 
@@ -704,7 +722,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     let (t0, t1) = span;
     let mut stats = Stats::default();
     let breaks = Breaks::of(m, p, span)?;
-    let mut cur = Cursor::start(m, tab, t0, x0, p, opts, &mut stats)?;
+    let mut cur = Cursor::start(m, tab, (t0, t1), x0, p, opts, &mut stats)?;
     let mut sol = Solution {
         method,
         span,
@@ -1156,12 +1174,7 @@ pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
         return Err(Error::ReplayMismatch { t: sol.span.0 });
     };
     let mut stats = Stats::default();
-    let mut primal = Primal {
-        m,
-        tab,
-        p,
-        opts: &sol.opts,
-    };
+    let mut primal = Primal::new(m, tab, p, &sol.opts);
     loop {
         let st = cur.step(
             tab,

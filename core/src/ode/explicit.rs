@@ -56,6 +56,23 @@ pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
     pub p: &'a M::P,
     /// The tolerances (an implicit method's Newton scale).
     pub opts: &'a Options,
+    /// The probe's state for the next trial (`Stepper::will_probe`), and
+    /// its stages, computed with the step's own in one evaluation each.
+    probe_in: Option<([f64; N], [f64; N], Option<[f64; N]>)>,
+    probe_out: Option<Option<[[f64; N]; S]>>,
+}
+
+impl<'a, M: Rhs<N>, const N: usize, const S: usize> Primal<'a, M, N, S> {
+    pub(crate) fn new(m: &'a M, tab: &'a Tableau<S>, p: &'a M::P, opts: &'a Options) -> Self {
+        Primal {
+            m,
+            tab,
+            p,
+            opts,
+            probe_in: None,
+            probe_out: None,
+        }
+    }
 }
 
 impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, N, S> {
@@ -71,6 +88,21 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         if self.tab.gamma != 0.0 {
             let tols = (self.opts.rtol, self.opts.atol);
             return implicit::stages(self.m, self.tab, t, h, at.lim, x, self.p, k1, tols, stats);
+        }
+        if let Some((s, g, ds1)) = self.probe_in.take() {
+            let (k, ds) = probe::with_stages(
+                self.m,
+                self.tab,
+                self.p,
+                (t, h, x),
+                k1,
+                (&s, &g),
+                ds1,
+                at,
+                stats,
+            );
+            self.probe_out = Some(ds);
+            return Ok(Some(k));
         }
         Ok(Some(stages(
             self.m,
@@ -88,12 +120,19 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        s: &[f64; N],
+        sg: (&[f64; N], &[f64; N]),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error> {
-        probe::stages(self.m, self.tab, self.p, step, k, s, ds1, at, stats)
+        if let Some(ds) = self.probe_out.take() {
+            return Ok(ds);
+        }
+        probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
+    }
+    fn will_probe(&mut self, probe: Option<([f64; N], [f64; N], Option<[f64; N]>)>) {
+        self.probe_in = probe;
+        self.probe_out = None;
     }
     fn accept(&mut self, _: &Accepted<N, S>) {}
 }

@@ -137,6 +137,20 @@ pub trait Rhs<const N: usize> {
     fn state_jvp(&self, _t: f64, _x: &[f64; N], _p: &Self::P, _dx: &[f64; N]) -> Option<[f64; N]> {
         None
     }
+
+    /// `(f, ∂f/∂x·dx)` in one evaluation, for the step controller's probe
+    /// ([`Options::probe`]); it must equal `(eval, state_jvp)` bit for bit,
+    /// as the default is. [`rhs!`](crate::rhs) models compute both in one
+    /// pass of their JVP.
+    fn eval_state_jvp(
+        &self,
+        t: f64,
+        x: &[f64; N],
+        p: &Self::P,
+        dx: &[f64; N],
+    ) -> ([f64; N], Option<[f64; N]>) {
+        (self.eval(t, x, p), self.state_jvp(t, x, p, dx))
+    }
 }
 
 /// Forward mode of a right-hand side.
@@ -557,6 +571,18 @@ macro_rules! rhs {
             ) -> ::std::option::Option<[f64; $n]> {
                 let zero = <$p as $crate::Tangent>::zero();
                 ::std::option::Option::Some($($f)::+::jvp_full(t, *x, p, 0.0, *dx, &zero).1)
+            }
+            #[inline]
+            fn eval_state_jvp(
+                &self,
+                t: f64,
+                x: &[f64; $n],
+                p: &$p,
+                dx: &[f64; $n],
+            ) -> ([f64; $n], ::std::option::Option<[f64; $n]>) {
+                let zero = <$p as $crate::Tangent>::zero();
+                let (f, df) = $($f)::+::jvp_full(t, *x, p, 0.0, *dx, &zero);
+                (f, ::std::option::Option::Some(df))
             }
             $($brk)*
         }

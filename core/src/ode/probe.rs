@@ -1,4 +1,4 @@
-//! The probe: one tangent carried through every adaptive step and held to
+//! The probe: one tangent carried through every Dopri5 step and held to
 //! the tolerances, so that the step sequence the derivative passes freeze
 //! is one on which the derivatives are the solution's.
 //!
@@ -6,35 +6,36 @@
 //! in the *state* limits the step — a model started at an equilibrium of a
 //! fast mode, a trimmed car whose wheel-spin modes are at rest — the error
 //! estimate is round-off, the controller grows `h` past the explicit
-//! stability limit (Dopri5: `|hλ| ≈ 3.3`), and the tangent map of the fast
+//! stability limit (Dopri5: `|hλ| ≈ 3.3`), and the tangent of the fast
 //! mode, which the state never excites, grows instead of decaying: both
 //! passes then agree with each other (one is the transpose of the other)
-//! and both are wrong. An implicit method is stable there but skips the
-//! fast transient that a parameter excites in the tangent.
+//! and both are wrong.
 //!
-//! A tangent along a fixed pseudo-random state direction excites every
-//! mode of `∂f/∂x`. Its local error (the method's embedded estimate of the
-//! tangent, the same norm and tolerances as the state's) joins the step
-//! controller: a mode the steps do not resolve, or let grow, shows in it
-//! whatever the parameters, so the parameters' tangents and the adjoint
-//! (the exact transpose of the same tangent map) are resolved with it. It
-//! is renormalised by a power of two after each accepted step (exact, so a
-//! replay from a checkpoint reproduces it bit for bit), which keeps it at
-//! the state's size while it aligns with the slowest-decaying mode; a
-//! fast mode that an unstable step lets grow from round-off then shows
-//! within a few steps, as it would in the parameters' tangents.
+//! The probe is the tangent of a pseudo-parameter that moves the
+//! equilibrium of every mode: `s′ = J s + g` from `s = 0`, with `g` a
+//! fixed pseudo-random vector scaled by the state's size. It behaves as a
+//! parameter's tangent does — a transient in every mode of `J = ∂f/∂x`
+//! where the parameter starts to act, then a quasi-steady response — so
+//! its local error (the method's embedded estimate, the state's norm and
+//! tolerances) joins the step controller without asking more of the steps
+//! than the parameters' tangents need: a transient the steps do not
+//! resolve, or a fast mode an unstable step lets grow from round-off,
+//! shows in it as in them, whatever the parameters, and the adjoint (the
+//! exact transpose of the same tangent map) is resolved with them. (A free
+//! random direction decays for ever and, renormalised, asked for three
+//! times the steps on the seed problem.)
 //!
-//! The probe's stages use [`Rhs::state_jvp`]: `dkᵢ = J(Tᵢ, Xᵢ)·(s + h Σⱼ aᵢⱼ dkⱼ)`.
+//! The stages use [`Rhs::state_jvp`]: `dkᵢ = J(Tᵢ, Xᵢ)·(s + h Σⱼ aᵢⱼ dkⱼ) + g`.
 //! Every pass (the primal, a sensitivity run, a replay from a checkpoint)
 //! computes them by the same operations, so every pass takes the same
 //! steps.
 //!
 //! Only the explicit adaptive method carries it. KenCarp4 is L-stable and
 //! stiffly accurate: a fast mode's tangent decays in its steps as the
-//! solution's does, however large `hλ` (tested on the same problems to
-//! the run's tolerance), and a probe through its implicit stages would
-//! need a Jacobian per stage. The fixed-step methods take the steps the
-//! user chose; their derivatives are those steps' map.
+//! solution's does, however large `hλ` (tested on the same problems to the
+//! run's tolerance), and a probe through its implicit stages would need a
+//! Jacobian per stage. The fixed-step methods take the steps the user
+//! chose; their derivatives are those steps' map.
 
 use super::Rhs;
 use super::breaks::StepAt;
@@ -60,39 +61,106 @@ pub(crate) enum Probed {
     Lost { t: f64 },
 }
 
-/// A deterministic direction with every component of size 0.5 to 1 and
-/// mixed signs, scaled by the state's size (`|x| + floor`).
-pub(crate) fn initial<const N: usize>(x: &[f64; N], floor: f64) -> [f64; N] {
-    let mut s = [0.0; N];
+/// The probe's forcing: a deterministic direction with every component of
+/// size 0.5 to 1 and mixed signs, scaled by the state's size
+/// (`|x₀| + floor`) per length of the span, times 10³: the probe moves each
+/// state by about a thousand times its own size over the run, so that its
+/// error is measured against `rtol` of its size, not `atol` (it is
+/// linear: its size is free).
+pub(crate) fn forcing<const N: usize>(x0: &[f64; N], floor: f64, span: f64) -> [f64; N] {
+    let mut g = [0.0; N];
     for d in 0..N {
         // The golden ratio's fractional parts are equidistributed: no two
         // components alike, no component zero.
         let u = ((d as f64 + 1.0) * 0.618_033_988_749_895).fract();
         let sign = if (d * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 };
-        s[d] = sign * (0.5 + 0.5 * u) * (x[d].abs() + floor);
+        g[d] = sign * (0.5 + 0.5 * u) * (x0[d].abs() + floor) * 1e3 / span;
     }
-    s
+    g
 }
 
-/// The size below which a component is measured against `atol`'s scale.
+/// The size below which a component is measured against `atol`'s scale
+/// (under pure absolute control, `rtol = 0`, a thousand times `atol`).
 pub(crate) fn floor(rtol: f64, atol: f64) -> f64 {
-    atol / rtol.max(1e-3)
+    if rtol > 0.0 { atol / rtol } else { 1e3 * atol }
 }
 
-/// The power of two that brings `max |sᵢ| / (|xᵢ| + floor)` into `[1, 2)`
-/// (`None`: the probe vanished or is not finite).
-pub(crate) fn renormaliser<const N: usize>(s: &[f64; N], x: &[f64; N], floor: f64) -> Option<f64> {
+/// The power of two to scale the probe (and its forcing) by: 1 unless it
+/// has grown past 2⁶⁰ times the state's size (an unstable model over a
+/// long run), which would end in an overflow.
+pub(crate) fn rescale<const N: usize>(s: &[f64; N], x: &[f64; N], floor: f64) -> f64 {
     let mut size = 0.0_f64;
     for d in 0..N {
         size = size.max(s[d].abs() / (x[d].abs() + floor));
     }
-    if !(size.is_finite() && size > 0.0) {
-        return None;
+    if size.is_finite() && size > 2f64.powi(60) {
+        (-size.log2().floor()).exp2()
+    } else {
+        1.0
     }
-    if (1.0..2.0).contains(&size) {
-        return Some(1.0);
+}
+
+/// The probe's first stage `J(t, x)·s + g` (`None`: no `state_jvp`).
+pub(crate) fn first_stage<M: Rhs<N> + ?Sized, const N: usize>(
+    m: &M,
+    t: f64,
+    x: &[f64; N],
+    p: &M::P,
+    s: &[f64; N],
+    g: &[f64; N],
+) -> Option<[f64; N]> {
+    m.state_jvp(t, x, p, s)
+        .map(|js| combine(g, 1.0, &[1.0], &[js]))
+}
+
+/// The step's stages and the probe's together, each stage by one
+/// [`Rhs::eval_state_jvp`] (for `rhs!` models one pass of the JVP, where
+/// `stages` takes an evaluation and a JVP): the same values, bit for bit,
+/// as `explicit::stages` and [`stages`] give. The probe's are `None` for
+/// a model without `state_jvp`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn with_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    p: &M::P,
+    (t, h, x): (f64, f64, &[f64; N]),
+    k1: Option<[f64; N]>,
+    (s, g): (&[f64; N], &[f64; N]),
+    ds1: Option<[f64; N]>,
+    at: StepAt,
+    stats: &mut Stats,
+) -> ([[f64; N]; S], Option<[[f64; N]; S]>) {
+    let mut k = [[0.0; N]; S];
+    let mut ds = [[0.0; N]; S];
+    let mut ok = true;
+    for i in 0..S {
+        let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
+        let si = combine(s, h, &tab.a[i][..i], &ds[..i]);
+        let ti = stage_time(t, tab.c[i], h, at.lim);
+        let (known_k, known_ds) = if i == 0 { (k1, ds1) } else { (None, None) };
+        match (known_k, known_ds) {
+            (Some(ki), Some(dsi)) => (k[i], ds[i]) = (ki, dsi),
+            (Some(ki), None) => {
+                k[i] = ki;
+                stats.probe_evals += 1;
+                match first_stage(m, ti, &xi, p, &si, g) {
+                    Some(d) => ds[i] = d,
+                    None => ok = false,
+                }
+            }
+            (None, _) => {
+                stats.rhs_evals += 1;
+                stats.probe_evals += 1;
+                let (f, js) = m.eval_state_jvp(ti, &xi, p, &si);
+                k[i] = f;
+                match js {
+                    Some(js) => ds[i] = combine(g, 1.0, &[1.0], &[js]),
+                    None => ok = false,
+                }
+            }
+        }
     }
-    Some((-size.log2().floor()).exp2())
+    (k, ok.then_some(ds))
 }
 
 /// The probe's stages for a trial step whose stages `k` are computed
@@ -106,7 +174,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     p: &M::P,
     (t, h, x): (f64, f64, &[f64; N]),
     k: &[[f64; N]; S],
-    s: &[f64; N],
+    (s, g): (&[f64; N], &[f64; N]),
     ds1: Option<[f64; N]>,
     at: StepAt,
     stats: &mut Stats,
@@ -116,7 +184,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         Some(d) => d,
         None => {
             stats.probe_evals += 1;
-            match m.state_jvp(t, x, p, s) {
+            match first_stage(m, t, x, p, s, g) {
                 Some(d) => d,
                 None => return Ok(None),
             }
@@ -126,7 +194,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
         let si = combine(s, h, &tab.a[i][..i], &ds[..i]);
         stats.probe_evals += 1;
-        match m.state_jvp(stage_time(t, tab.c[i], h, at.lim), &xi, p, &si) {
+        match first_stage(m, stage_time(t, tab.c[i], h, at.lim), &xi, p, &si, g) {
             Some(d) => ds[i] = d,
             None => return Ok(None),
         }

@@ -264,12 +264,12 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        s: &[f64; N],
+        sg: (&[f64; N], &[f64; N]),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error> {
-        super::probe::stages(self.m, self.tab, self.p, step, k, s, ds1, at, stats)
+        super::probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
     }
 
     fn extra_error(&self, h: f64, e: &[f64; S], opts: &Options) -> f64 {

@@ -91,12 +91,12 @@ where
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        s: &[f64; N],
+        sg: (&[f64; N], &[f64; N]),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error> {
-        super::probe::stages(self.m, self.tab, self.p, step, k, s, ds1, at, stats)
+        super::probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
     }
 
     fn accept(&mut self, st: &Accepted<N, S>) {
