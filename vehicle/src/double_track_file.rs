@@ -294,7 +294,14 @@ impl DoubleTrack {
         let j = crate::circular::jacobian::<crate::circular::FourWheel, 4>([0.0; 4], 0.0, self);
         let rate = crate::circular::eigenvalues(&j)
             .map_or(f64::NAN, |e| e.iter().map(|e| e.norm()).fold(0.0, f64::max));
-        if rate.is_nan() || rate > crate::file::MAX_RATE {
+        if rate.is_nan() {
+            return Err(Error::Argument(
+                "the car's linearisation going straight is not finite (its forces' slopes \
+                 overflow): check the tyre coefficients"
+                    .into(),
+            ));
+        }
+        if rate > crate::file::MAX_RATE {
             return Err(Error::StiffCar {
                 rate,
                 cause: self.stiff_cause(loads),
