@@ -11,6 +11,13 @@
 //! lines without a key (`[SHAPE]`'s table) are skipped in sections the model
 //! does not read. Coefficients the formulas divide by (`LFZO`, `LMUY`,
 //! `PKY2`) are refused at zero.
+//!
+//! What a fitting tool wrote is never refused for being unusual: a value
+//! outside the ranges fitted files usually hold ([`USUAL`]) is read as
+//! written and reported in [`TirFile::warnings`]. A file is refused when it
+//! cannot be evaluated: its forces or their slopes are not finite, or are
+//! absurd ([`ABSURD`]), somewhere over its own ranges, and the message names
+//! the coefficient that does it.
 
 use crate::error::Error;
 use crate::mf61::{Aligning, Lateral, Longitudinal, Mf61, Scaling};
