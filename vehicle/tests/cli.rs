@@ -1395,3 +1395,72 @@ fn tyre_speeds_below_vxlow_are_refused() {
     assert!(at("1").status.success());
     assert!(at("16.7").status.success());
 }
+
+/// A real fitted file's unusual value is read and warned of on stderr, by
+/// key, while the result goes to stdout (an FSAE file's QCZ1 = 58.8187 was
+/// refused); a tyre too steep in the load for any solver is refused before
+/// the run, at once, with the key (PKY4 = 1e300 ground for a minute).
+#[test]
+fn tyre_files_warn_and_steep_tyres_are_refused_up_front() {
+    let fsae = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/mf61/fsae_like.tir"
+    );
+    let o = handling(&[
+        "tyre", "--tir", fsae, "--fz", "700", "--kappa", "0", "--alpha", "0.05", "--gamma", "0",
+        "--vx", "15",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(
+        e.starts_with("handling: warning: ") && e.contains("QCZ1 = 58.8187 is outside"),
+        "{e}"
+    );
+    assert!(
+        stdout(&o).starts_with("MF 6.1 at Fz 700 N"),
+        "{}",
+        stdout(&o)
+    );
+    // A double-track car on a tyre whose force changes by 3e297 N per N of load.
+    let dir = scratch("steep");
+    let text = include_str!("fixtures/mf61/MagicFormula61_Parameters.tir");
+    let steep: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("PKY4 ") {
+                "PKY4 = 1e300\n".to_string()
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    std::fs::write(dir.join("steep.tir"), steep).unwrap();
+    let car = adrift_vehicle::double_track_file::civic_si()
+        .to_toml()
+        .unwrap()
+        .replacen(
+            "[rear_tyre]\nmodel = \"pacejka\"\nb = 10.7496\nc = 1.3\ne = 0.97\nmu = 1.0",
+            "[rear_tyre]\nmodel = \"mf61\"\ntir = \"steep.tir\"",
+            1,
+        );
+    std::fs::write(dir.join("car.toml"), car).unwrap();
+    let start = std::time::Instant::now();
+    let o = handling(&[
+        "step-steer",
+        "--vehicle",
+        dir.join("car.toml").to_str().unwrap(),
+        "--steer-deg",
+        "1",
+        "--t-end",
+        "2",
+    ]);
+    assert!(start.elapsed().as_secs() < 10, "{:?}", start.elapsed());
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(
+        e.contains("steps per second") && e.contains("from PKY4 = 1e300"),
+        "{e}"
+    );
+}
