@@ -483,36 +483,14 @@ fn steady_circle<M: Model<N>, const N: usize>(
     }
     // Most often the car cannot hold that much: its steady states end at a
     // grip limit below `a_y` (the sedan's near 9.7 m/s²). The limit, by
-    // bisection on where a steady state is found, names what it can hold.
-    let holds = |a: f64| {
-        first(a)
-            .and_then(|(x, d)| circle_newton::<M, N>(car, a, x, d))
-            .or_else(|_| {
-                let mut at =
-                    first(a / 8.0).and_then(|(x, d)| circle_newton::<M, N>(car, a / 8.0, x, d));
-                for k in 2..=8 {
-                    at = at.and_then(|(x, d)| circle_newton::<M, N>(car, a * k as f64 / 8.0, x, d));
-                }
-                at
-            })
-            .is_ok()
-    };
-    let (mut lo, mut hi) = (0.0, ay);
-    if holds(ay * 1e-3) {
-        lo = ay * 1e-3;
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if holds(mid) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-    }
+    // continuation along `a_y` from straight running (the branch the car
+    // reaches) and bisection of the last step, names what it can hold.
+    let lo = grip_limit::<M, N>(car, ay, &first);
     if lo != 0.0 {
         return Err(Error::CannotHold(format!(
-            "the car cannot hold a lateral acceleration of {} m/s² at {} m/s: it has no steady \
-             state beyond about {} m/s² ({} g), where its tyres' grip runs out; ask for less",
+            "the car cannot hold a lateral acceleration of {} m/s² at {} m/s: following its \
+             steady states from straight running, it has no steady state beyond about {} m/s² \
+             ({} g), where its tyres' grip runs out; ask for less",
             crate::error::exact(ay),
             num(u),
             num(lo),
@@ -526,6 +504,42 @@ fn steady_circle<M: Model<N>, const N: usize>(
             num(ay)
         ))
     })
+}
+
+/// The largest `|a_y|` up to `|ay|` (in its sign) that the branch of steady
+/// circles from straight running reaches (0 if none): 64 continuation
+/// steps, then 40 bisections of the step that failed, each from the last
+/// state found.
+fn grip_limit<M: Model<N>, const N: usize>(
+    car: &M::P,
+    ay: f64,
+    first: &dyn Fn(f64) -> Result<([f64; N], f64), Error>,
+) -> f64 {
+    let steps = 64;
+    let Ok(mut at) = first(ay / steps as f64)
+        .and_then(|(x, d)| circle_newton::<M, N>(car, ay / steps as f64, x, d))
+    else {
+        return 0.0;
+    };
+    let mut lo = ay / steps as f64;
+    for k in 2..=steps {
+        let a = ay * k as f64 / steps as f64;
+        match circle_newton::<M, N>(car, a, at.0, at.1) {
+            Ok(next) => (at, lo) = (next, a),
+            Err(_) => {
+                let mut hi = a;
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    match circle_newton::<M, N>(car, mid, at.0, at.1) {
+                        Ok(next) => (at, lo) = (next, mid),
+                        Err(_) => hi = mid,
+                    }
+                }
+                return lo;
+            }
+        }
+    }
+    lo
 }
 
 /// Newton on the steady circle `f(x, δ) = 0`, `U r = a_y` in `(x, δ)`
