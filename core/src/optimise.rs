@@ -16,23 +16,37 @@
 //! lines — is written here and the inner solver is argmin's.
 //!
 //! Scaling makes one tolerance meaningful for every problem:
-//! - each parameter is measured in its range, `u = (θ − lo)/(hi − lo)`,
-//!   and bounds are a change of variable `u = (1 + sin z)/2` (a bound is
-//!   reached at a finite `z`, never crossed: every design the model sees is
-//!   inside its bounds);
-//! - the objective is divided by its largest slope per unit range at the
+//! - each parameter is measured in a unit `d`: its range where that is
+//!   within [`WINDOW`] typical sizes of the start each side (the typical
+//!   size is the start's magnitude, or 1 for a start below 1, and never
+//!   more than the range), else the width of a window of that many
+//!   typical sizes about the start. Bounds are a change of variable
+//!   `θ = wlo + (whi − wlo)(1 + sin z)/2` over that window `[wlo, whi]`
+//!   (a bound is reached at a finite `z`, never crossed: every design the
+//!   model sees is inside its bounds). A window edge that is not a bound
+//!   and holds the design back is moved out: the window becomes twenty
+//!   times as wide, about the design (clipped to the box). Measured in its
+//!   range, a variable in ±1e15 would have the whole feasible region of
+//!   `x ≥ 1` within 1e-15 of a unit, and the sine could not even resolve
+//!   `x` to 0.1;
+//! - the objective is divided by its largest slope per unit `d` at the
 //!   start (so the first gradient has ∞-norm 1), but not by less than
 //!   1e-8 of its value (a flat objective's round-off is not a direction);
 //! - a constraint `g ≤ b` becomes `(g − b)/σ ≤ 0` (`g ≥ b`: `(b − g)/σ`),
 //!   with `σ = |b|`, but not less than 1e-3 of `|g|` and of its slope per
-//!   unit range at the start (so a limit of 0 means what it says).
+//!   unit `d` at the start (so a limit of 0 means what it says). `σ` is in
+//!   the constraint's own units and does not grow with the box.
 //!
 //! The result is returned only when it satisfies the first-order (KKT)
-//! conditions: every constraint met to `tolerance`, the Lagrangian's
+//! conditions: every constraint met in its own units, from the values the
+//! model returned (its excess over the limit at most `tolerance` times the
+//! limit, or for a limit of 0 times the floor above but never more than 1:
+//! a start far from the limit must not loosen it), the Lagrangian's
 //! gradient (projected on the bounds) below `tolerance`, complementarity
-//! to `tolerance`. Otherwise an error says which condition failed and
-//! where; a design the model cannot evaluate (an error from `evaluate`) is
-//! reported with its parameters.
+//! to `tolerance`. Where the penalty has not yet pushed the design that
+//! close, the outer iterations go on, the penalty growing. Otherwise an
+//! error says which condition failed and where; a design the model cannot
+//! evaluate (an error from `evaluate`) is reported with its parameters.
 
 use crate::bounds::{inverse, transform};
 use crate::{Error, num};
@@ -109,10 +123,22 @@ pub struct Outputs {
     pub d_constraints: Vec<Vec<f64>>,
 }
 
+/// How many typical sizes of a variable (its start's magnitude, or 1) its
+/// change of variable spans each side of the start, where the box is wider.
+pub const WINDOW: f64 = 10.0;
+
+/// The most L-BFGS correction pairs [`Settings::memory`] may ask for.
+/// Beyond a few tens they no longer improve the steps, and each pair costs
+/// two vectors of the variables' length.
+pub const MAX_MEMORY: usize = 1000;
+
 /// The method's settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
-    /// The first-order conditions' tolerance, in the scaled units above.
+    /// The first-order conditions' tolerance, 1e-10 to 1e-2: a
+    /// constraint's excess over its limit relative to the limit (see the
+    /// module doc for a limit of 0), and the projected gradient of the
+    /// Lagrangian relative to the objective's in the scaled units above.
     pub tolerance: f64,
     /// Augmented-Lagrangian (outer) iterations at most.
     pub max_outer: usize,
@@ -121,8 +147,48 @@ pub struct Settings {
     /// Evaluations of the outputs at most (each one model run with
     /// gradients): a bound on the cost, reported as an error when reached.
     pub max_evaluations: usize,
-    /// L-BFGS's memory (correction pairs).
+    /// L-BFGS's memory (correction pairs), 1 to [`MAX_MEMORY`]: a budget,
+    /// not an allocation (a run of `k` iterations stores at most `k`).
     pub memory: usize,
+}
+
+impl Settings {
+    /// Settings the method can run with: a tolerance in [1e-10, 1e-2],
+    /// positive iteration limits, at least 2 evaluations and a memory of 1
+    /// to [`MAX_MEMORY`] pairs.
+    ///
+    /// ```
+    /// use adrift::optimise::Settings;
+    /// assert!(Settings::default().validate().is_ok());
+    /// let e = Settings { memory: usize::MAX, ..Settings::default() }.validate().unwrap_err();
+    /// assert!(e.to_string().contains("memory must be in [1, 1000]"));
+    /// ```
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |m: String| Err(Error::InvalidOption(m));
+        // Finer than 1e-10 is below what simulated outputs resolve (their
+        // round-off would be taken for a kink); coarser than 1e-2 would
+        // call a design that misses its limits by a percent an optimum.
+        if !(self.tolerance >= 1e-10 && self.tolerance <= 1e-2) {
+            return bad(format!(
+                "the tolerance must be in [1e-10, 1e-2] (got {})",
+                num(self.tolerance)
+            ));
+        }
+        if self.max_outer == 0 || self.max_inner == 0 || self.max_evaluations < 2 {
+            return bad(
+                "max_outer and max_inner must be positive, max_evaluations at least 2".into(),
+            );
+        }
+        // argmin's L-BFGS reserves its memory up front: usize::MAX pairs
+        // overflowed the capacity (a panic) and 2^40 aborted the process.
+        if !(1..=MAX_MEMORY).contains(&self.memory) {
+            return bad(format!(
+                "memory must be in [1, {MAX_MEMORY}] L-BFGS correction pairs (got {})",
+                self.memory
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for Settings {
@@ -176,22 +242,88 @@ pub struct Optimum {
     /// the scaled units, relative to the objective's scaled gradient there
     /// if that exceeds 1 (≤ `tolerance`).
     pub gradient_norm: f64,
-    /// The largest scaled constraint violation (≤ `tolerance`).
+    /// The largest constraint violation relative to its limit (for a limit
+    /// of 0, to the floor of the module doc): ≤ `tolerance`.
     pub max_violation: f64,
 }
 
-/// The scalings and the variables' bounds.
+/// The scalings and the variables' changes of variable.
 struct Scaled<'p> {
     problem: &'p Problem,
     objective: f64,
+    /// Per constraint, `σ`: its limit, or a floor, in its own units.
     constraints: Vec<f64>,
+    /// Per constraint, what its excess over the limit is measured against
+    /// for the result: the limit, or for a limit of (nearly) 0 the floor of
+    /// `σ` but never more than 1, in the constraint's own units. (`σ`'s
+    /// floor comes from the start, and a start far from the limit, x = 1e6
+    /// for `x ≥ 1`, would loosen it a thousandfold.)
+    allowances: Vec<f64>,
+    /// Per variable, the unit `d` it is measured in (fixed at the start).
+    units: Vec<f64>,
+    /// Per variable, the window `[wlo, whi]` its `z` spans now.
+    windows: Vec<(f64, f64)>,
 }
 
 impl Scaled<'_> {
     fn theta(&self, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        (self.problem.variables.iter().zip(z))
-            .map(|(v, &z)| transform(z, Some(v.bounds)))
+        (self.windows.iter().zip(z))
+            .map(|(w, &z)| transform(z, Some(*w)))
             .unzip()
+    }
+
+    /// Per variable, the unit `d` over its window's width: L-BFGS works in
+    /// `y = z/a`, so that the Lagrangian's slope per unit `y` is its slope
+    /// per unit `d` times `cos z / 2` whatever the window (in `z` it would
+    /// grow with the window, and a window 1e14 times `d` asked for `z`
+    /// within 1e-22 of a bound). 1 for a window that has not moved.
+    fn stretch(&self) -> Vec<f64> {
+        (self.units.iter().zip(&self.windows))
+            .map(|(d, w)| d / (w.1 - w.0))
+            .collect()
+    }
+
+    /// Moves out each window edge that is not a bound and holds the design
+    /// back (the descent direction `−g` points out through it), to twenty
+    /// times the width about the design, and puts `z` where `theta` is in
+    /// the new window. Whether any moved (the caller clears the cache: a
+    /// `z` now means another design).
+    fn widen(&mut self, z: &mut [f64], theta: &[f64], g: &[f64]) -> bool {
+        let mut moved = false;
+        for (k, v) in self.problem.variables.iter().enumerate() {
+            let (lo, hi) = v.bounds;
+            let (wlo, whi) = self.windows[k];
+            let u = (theta[k] - wlo) / (whi - wlo);
+            let out = (u <= 1e-8 && wlo > lo && g[k] > 0.0)
+                || (u >= 1.0 - 1e-8 && whi < hi && g[k] < 0.0);
+            if out {
+                let half = 10.0 * (whi - wlo);
+                self.windows[k] = ((theta[k] - half).max(lo), (theta[k] + half).min(hi));
+                z[k] = inverse(theta[k], Some(self.windows[k]));
+                moved = true;
+            }
+        }
+        moved
+    }
+
+    /// Each constraint's excess over its limit in its own units, relative
+    /// to `σ` (its limit, or the floor for a limit of 0): met to the
+    /// tolerance when at most it.
+    fn excess(&self, values: &[f64]) -> Vec<f64> {
+        (self
+            .problem
+            .constraints
+            .iter()
+            .zip(values)
+            .zip(&self.allowances))
+        .map(|((k, &g), &allowance)| {
+            let over = match k.limit {
+                Limit::AtMost(b) => g - b,
+                Limit::AtLeast(b) => b - g,
+            };
+            over / allowance
+        })
+        .collect()
     }
 
     fn sign(&self) -> f64 {
@@ -202,14 +334,12 @@ impl Scaled<'_> {
     }
 
     /// The scaled objective, scaled constraints (≤ 0 feasible) and their
-    /// gradients per unit range of each variable.
+    /// gradients per unit `d` of each variable.
     fn scaled(&self, o: &Outputs) -> (f64, Vec<f64>, Vec<f64>, Vec<Vec<f64>>) {
-        let range: Vec<f64> = (self.problem.variables.iter())
-            .map(|v| v.bounds.1 - v.bounds.0)
-            .collect();
+        let range = &self.units;
         let s = self.sign() / self.objective;
         let f = s * o.objective;
-        let df = (o.d_objective.iter().zip(&range))
+        let df = (o.d_objective.iter().zip(range))
             .map(|(d, r)| s * d * r)
             .collect();
         let (mut c, mut dc) = (Vec::new(), Vec::new());
@@ -229,7 +359,7 @@ impl Scaled<'_> {
             c.push(sign * (value - b) / sigma);
             dc.push(
                 grad.iter()
-                    .zip(&range)
+                    .zip(range)
                     .map(|(d, r)| sign * d * r / sigma)
                     .collect(),
             );
@@ -260,12 +390,17 @@ struct Subproblem<'s, 'p, F> {
     error: &'s RefCell<Option<Error>>,
     evaluations: &'s Cell<usize>,
     max_evaluations: usize,
+    /// [`Scaled::stretch`], for the windows the subproblem runs in.
+    stretch: Vec<f64>,
 }
 
 // By hand: a derive would ask `F: Clone`, and only references are copied.
 impl<F> Clone for Subproblem<'_, '_, F> {
     fn clone(&self) -> Self {
-        Subproblem { ..*self }
+        Subproblem {
+            stretch: self.stretch.clone(),
+            ..*self
+        }
     }
 }
 
@@ -289,14 +424,19 @@ fn run<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
 }
 
 impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Subproblem<'_, '_, F> {
-    fn at(&self, z: &[f64]) -> Result<(f64, Vec<f64>), argmin::core::Error> {
+    /// The subproblem and its gradient at L-BFGS's `y` (`z = a y`,
+    /// [`Scaled::stretch`]).
+    fn at(&self, y: &[f64]) -> Result<(f64, Vec<f64>), argmin::core::Error> {
         // L-BFGS's update divides by the curvature sᵀy, which a stationary
         // point on a bound can make 0: its step is then not a number. That
         // ends the inner iteration at its last good point (the next outer
         // one starts afresh); the model never sees it.
-        if z.iter().any(|v| !v.is_finite()) {
+        if y.iter().any(|v| !v.is_finite()) {
             return Err(argmin::core::Error::msg("a non-finite L-BFGS step"));
         }
+        let a = &self.stretch;
+        let z: Vec<f64> = y.iter().zip(a).map(|(y, a)| y * a).collect();
+        let z = z.as_slice();
         let hit = self.cache.borrow().as_ref().is_some_and(|c| c.z == z);
         if !hit && self.evaluations.get() >= self.max_evaluations {
             return Err(argmin::core::Error::msg("the evaluation limit"));
@@ -329,17 +469,11 @@ impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Subproblem<'_, '_, F> {
         } else {
             lagrangian(f, &df, &cs, &dc, self.lambda, self.rho)
         };
-        // Per unit range to per unit z: du/dz = cos z / 2 = slope / range.
-        let ranges = self
-            .scaled
-            .problem
-            .variables
-            .iter()
-            .map(|v| v.bounds.1 - v.bounds.0);
-        let gz: Vec<f64> = (gu.iter().zip(&c.slope).zip(ranges))
-            .map(|((g, s), r)| g * s / r)
+        // Per unit d to per unit y: the slope dθ/dz over d, times a.
+        let gy: Vec<f64> = (gu.iter().zip(&c.slope).zip(&self.scaled.units).zip(a))
+            .map(|(((g, s), r), a)| g * s / r * a)
             .collect();
-        Ok((l, gz))
+        Ok((l, gy))
     }
 }
 
@@ -399,6 +533,24 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     settings: &Settings,
     first_cap: f64,
 ) -> Result<(u64, Option<Error>), Error> {
+    let y0: Vec<f64> = z.iter().zip(&sub.stretch).map(|(z, a)| z / a).collect();
+    let mut y = y0.clone();
+    let result = minimise_in_y(sub, &mut y, settings, first_cap);
+    // Unmoved, `z` is left as it was to the bit (y·a need not be): the
+    // outer loop takes the same design three times running for a stall.
+    if y != y0 {
+        *z = y.iter().zip(&sub.stretch).map(|(y, a)| y * a).collect();
+    }
+    result
+}
+
+/// [`minimise_subproblem`] in L-BFGS's variables `y`.
+fn minimise_in_y<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+    sub: &Subproblem<'_, '_, F>,
+    y: &mut Vec<f64>,
+    settings: &Settings,
+    first_cap: f64,
+) -> Result<(u64, Option<Error>), Error> {
     const CAPPED_RUN: u64 = 25;
     let (mut cap, mut failures, mut taken) = (first_cap, 0, 0u64);
     let mut last_error = None;
@@ -408,8 +560,19 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         } else {
             Ok(MoreThuenteLineSearch::new())
         };
+        let budget = settings.max_inner - taken;
+        let run_for = if cap.is_finite() {
+            budget.min(CAPPED_RUN)
+        } else {
+            budget
+        };
+        // A run of k iterations keeps at most k pairs, and argmin reserves
+        // all of its memory up front: the memory is a budget, not a size.
+        let memory = settings
+            .memory
+            .min(usize::try_from(run_for).unwrap_or(usize::MAX));
         let lbfgs = search
-            .map(|ls| LBFGS::new(ls, settings.memory))
+            .map(|ls| LBFGS::new(ls, memory))
             .and_then(|s| s.with_tolerance_grad(1e-2 * settings.tolerance))
             .and_then(|s| s.with_tolerance_cost(0.0))
             .map_err(|e| Error::InvalidArgument(format!("L-BFGS settings: {e}")))?;
@@ -417,18 +580,12 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             // The caller reports the limit.
             return Ok((taken, None));
         }
-        let before = sub.at(z).map(|a| a.0).map_err(|_| {
+        let before = sub.at(y).map(|a| a.0).map_err(|_| {
             sub.error.borrow_mut().take().unwrap_or_else(|| {
                 Error::InvalidArgument("the subproblem cannot be evaluated at its start".into())
             })
         })?;
-        let budget = settings.max_inner - taken;
-        let run_for = if cap.is_finite() {
-            budget.min(CAPPED_RUN)
-        } else {
-            budget
-        };
-        let start = z.clone();
+        let start = y.clone();
         let result = Executor::new(sub.clone(), lbfgs)
             .configure(|s| s.param(start).max_iters(run_for))
             .timer(false)
@@ -446,7 +603,7 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         };
         taken += state.get_iter();
         if let Some(best) = state.get_best_param() {
-            z.clone_from(best);
+            y.clone_from(best);
         }
         let progress = state.get_best_cost() < before - 1e-15 * before.abs();
         if let Some(e) = sub.error.borrow_mut().take() {
@@ -573,25 +730,7 @@ fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
             return bad(format!("the limit on `{}` is not finite", c.name));
         }
     }
-    // Finer than 1e-10 is below what simulated outputs resolve (their
-    // round-off would be taken for a kink); coarser than 1e-2 would call a
-    // design that misses its limits by a percent an optimum.
-    if !(settings.tolerance >= 1e-10 && settings.tolerance <= 1e-2) {
-        return bad(format!(
-            "the tolerance must be in [1e-10, 1e-2] (got {})",
-            num(settings.tolerance)
-        ));
-    }
-    if settings.max_outer == 0
-        || settings.max_inner == 0
-        || settings.memory == 0
-        || settings.max_evaluations < 2
-    {
-        return bad(
-            "max_outer, max_inner and memory must be positive, max_evaluations at least 2".into(),
-        );
-    }
-    Ok(())
+    settings.validate()
 }
 
 /// Optimises `problem` with `evaluate(θ)` giving the outputs and their
@@ -631,8 +770,18 @@ where
     let tol = settings.tolerance;
     let evaluate = RefCell::new(evaluate);
     let evaluations = Cell::new(0usize);
-    let mut z: Vec<f64> = (problem.variables.iter())
-        .map(|v| inverse(v.start, Some(v.bounds)))
+    // Each variable's window: its box, unless that is wider than WINDOW
+    // typical sizes each side of the start (then that much of it).
+    let windows: Vec<(f64, f64)> = (problem.variables.iter())
+        .map(|v| {
+            let (lo, hi) = v.bounds;
+            let half = WINDOW * v.start.abs().max(1.0).min(hi - lo);
+            ((v.start - half).max(lo), (v.start + half).min(hi))
+        })
+        .collect();
+    let units: Vec<f64> = windows.iter().map(|w| w.1 - w.0).collect();
+    let mut z: Vec<f64> = (problem.variables.iter().zip(&windows))
+        .map(|(v, w)| inverse(v.start, Some(*w)))
         .collect();
     // The start as given (the first iterate may sit just inside a bound):
     // what the result reports as the start, and where the scales come from.
@@ -643,20 +792,21 @@ where
     let o0 = (evaluate.borrow_mut())(&start)?;
     check_outputs(problem, &start, &o0)?;
     let slope_scale = |d: &[f64]| {
-        (d.iter().zip(&problem.variables))
-            .map(|(d, v)| (d * (v.bounds.1 - v.bounds.0)).abs())
+        (d.iter().zip(&units))
+            .map(|(d, u)| (d * u).abs())
             .fold(0.0f64, f64::max)
     };
     let positive = |x: f64| (x > 0.0 && x.is_finite()).then_some(x);
-    // The objective's slope over the box, but not below 1e-8 of its value:
+    // The objective's slope per unit d, but not below 1e-8 of its value:
     // an objective flat in these parameters (a slope of round-off) must
     // not have its noise scaled up into a direction to follow.
     let objective =
         positive(slope_scale(&o0.d_objective).max(1e-8 * o0.objective.abs())).unwrap_or(1.0);
     // A constraint's scale is its limit, but not less than 1e-3 of its
-    // value and of its slope over the box at the start: a limit of 0 (or
+    // value and of its slope per unit d at the start: a limit of 0 (or
     // 1e-9) then means what it says without the violation being divided
-    // by nothing.
+    // by nothing. Its slope over the whole box would not do: a box of
+    // ±1e9 made the scale of `x ≥ 1` 2e6, and x = 0.506 met it to 1e-6.
     let constraints = (problem
         .constraints
         .iter()
@@ -664,13 +814,20 @@ where
         .zip(&o0.d_constraints))
     .map(|((c, g), d)| {
         let floor = 1e-3 * g.abs().max(slope_scale(d));
-        positive(c.limit.value().abs().max(floor)).unwrap_or(1.0)
-    })
-    .collect();
-    let scaled = Scaled {
+        let b = c.limit.value().abs();
+        (
+            positive(b.max(floor)).unwrap_or(1.0),
+            positive(b.max(floor.min(1.0))).unwrap_or(1.0),
+        )
+    });
+    let (constraints, allowances) = constraints.unzip();
+    let mut scaled = Scaled {
         problem,
         objective,
         constraints,
+        allowances,
+        units,
+        windows,
     };
     // First multipliers from the start: a violated constraint's
     // least-squares balance of the objective's gradient, `λ = −∇f·∇c/|∇c|²`
@@ -692,7 +849,7 @@ where
     let mut rho = 10.0;
     let mut last_violation = f64::INFINITY;
     let (mut last_z, mut stalled, mut failed_outers) = (None::<Vec<f64>>, 0, 0);
-    let (z0, mut restored) = (z.clone(), false);
+    let (z0, windows0, mut restored) = (z.clone(), scaled.windows.clone(), false);
     let mut iterations = 0u64;
     let cache = RefCell::new(None);
     let error = RefCell::new(None);
@@ -709,6 +866,7 @@ where
             error: &error,
             evaluations: &evaluations,
             max_evaluations: settings.max_evaluations,
+            stretch: scaled.stretch(),
         };
         let (inner, failed) = minimise_subproblem(&sub, &mut z, settings, f64::INFINITY)?;
         iterations += inner;
@@ -740,9 +898,13 @@ where
         let next: Vec<f64> = (lambda.iter().zip(&c))
             .map(|(l, ci)| (l + rho * ci).max(0.0))
             .collect();
-        let violation = c.iter().fold(0.0f64, |v, ci| v.max(*ci));
-        violated = (problem.constraints.iter().zip(&c))
-            .filter(|(_, ci)| **ci > tol)
+        // Met or not in the constraints' own units: the excess over each
+        // limit against `tolerance` of the limit (or of the floor for a
+        // limit of 0), from the values the model returned.
+        let excess = scaled.excess(&o.constraints);
+        let violation = excess.iter().fold(0.0f64, |v, e| v.max(*e));
+        violated = (problem.constraints.iter().zip(&excess))
+            .filter(|(_, e)| **e > tol)
             .map(|(k, _)| format!("`{} {}`", k.name, k.limit))
             .collect();
         // A multiplier measured against the objective's gradient (what it
@@ -761,21 +923,38 @@ where
                 *gk += w * dk;
             }
         }
+        // A window edge that is not a bound but holds the design back
+        // (the design would go on past it) is moved out, and the outer
+        // iteration is done again there: no multiplier or penalty learns
+        // from a design that an edge of the search, not the problem, held.
+        if scaled.widen(&mut z, &theta, &g) {
+            // The cache is by z, and z now means another design.
+            *cache.borrow_mut() = None;
+            last_z = None;
+            stalled = 0;
+            report = format!(
+                "after {outer} outer iterations: the search window moved out at {}",
+                describe(problem, &theta)
+            );
+            continue;
+        }
         let mut at_bound = Vec::new();
         for (k, v) in problem.variables.iter().enumerate() {
             let (lo, hi) = v.bounds;
-            let u = (theta[k] - lo) / (hi - lo);
+            let (wlo, whi) = scaled.windows[k];
+            let u = (theta[k] - wlo) / (whi - wlo);
             // On a bound the gradient may point out of the box. If it
             // points in, the change of variable hides it (dθ/dz = 0 there):
-            // the next subproblem starts just inside, where it shows.
-            if u <= 1e-8 && g[k] >= 0.0 {
+            // the next subproblem starts just inside, where it shows. (A
+            // window edge that is not a bound holds nothing: `widen`.)
+            if u <= 1e-8 && g[k] >= 0.0 && wlo <= lo {
                 g[k] = 0.0;
                 at_bound.push((k, lo));
-            } else if u >= 1.0 - 1e-8 && g[k] <= 0.0 {
+            } else if u >= 1.0 - 1e-8 && g[k] <= 0.0 && whi >= hi {
                 g[k] = 0.0;
                 at_bound.push((k, hi));
             } else if u <= 1e-8 || u >= 1.0 - 1e-8 {
-                z[k] = inverse(theta[k], Some(v.bounds));
+                z[k] = inverse(theta[k], Some(scaled.windows[k]));
             }
         }
         // Relative to the objective's own gradient where that has grown
@@ -910,25 +1089,42 @@ where
             // violation into a corner).
             if !restored {
                 restored = true;
-                let sub = Subproblem {
-                    scaled: &scaled,
-                    evaluate: &evaluate,
-                    lambda: &lambda,
-                    rho,
-                    restore: true,
-                    cache: &cache,
-                    error: &error,
-                    evaluations: &evaluations,
-                    max_evaluations: settings.max_evaluations,
-                };
                 let mut zr = z0.clone();
+                scaled.windows.clone_from(&windows0);
+                *cache.borrow_mut() = None;
                 // Short steps first: the change of variable is periodic, and a
                 // long one could carry the restoration over the hump again.
-                let (inner, _) = minimise_subproblem(&sub, &mut zr, settings, 0.1)?;
-                iterations += inner;
-                let (_, _, or) = run(&scaled, &evaluate, &evaluations, &zr)?;
-                let (_, _, cr, _) = scaled.scaled(&or);
-                if cr.iter().all(|c| *c <= tol) {
+                // A window edge that holds it back is moved out, as above.
+                let or = loop {
+                    let sub = Subproblem {
+                        scaled: &scaled,
+                        evaluate: &evaluate,
+                        lambda: &lambda,
+                        rho,
+                        restore: true,
+                        cache: &cache,
+                        error: &error,
+                        evaluations: &evaluations,
+                        max_evaluations: settings.max_evaluations,
+                        stretch: scaled.stretch(),
+                    };
+                    let (inner, _) = minimise_subproblem(&sub, &mut zr, settings, 0.1)?;
+                    iterations += inner;
+                    let (theta_r, _, or) = run(&scaled, &evaluate, &evaluations, &zr)?;
+                    // The violation's gradient, `Σ max(0, c) ∇c`.
+                    let (_, _, cr, dcr) = scaled.scaled(&or);
+                    let mut gr = vec![0.0; zr.len()];
+                    for (ci, d) in cr.iter().zip(&dcr) {
+                        for (gk, dk) in gr.iter_mut().zip(d) {
+                            *gk += ci.max(0.0) * dk;
+                        }
+                    }
+                    if !scaled.widen(&mut zr, &theta_r, &gr) {
+                        break or;
+                    }
+                    *cache.borrow_mut() = None;
+                };
+                if scaled.excess(&or.constraints).iter().all(|e| *e <= tol) {
                     z = zr;
                     lambda = vec![0.0; lambda.len()];
                     rho = 100.0;

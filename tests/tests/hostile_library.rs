@@ -1112,7 +1112,71 @@ fn fit_jacobian_modes() {
     }
 }
 
+/// The design optimiser's L-BFGS memory: argmin reserves it up front, so
+/// `usize::MAX` pairs overflowed the capacity (a panic) and 2^40 aborted
+/// the process on the allocation. Anything above the maximum is refused,
+/// naming the field and the maximum; the maximum itself runs.
+fn optimisation_memory() {
+    use adrift::optimise::{self as opt, Limit, Outputs, Problem, Sense, Variable};
+    use adrift_vehicle::metric::{Conditions, Metric};
+    use adrift_vehicle::optimise::{Parameter, optimise};
+    let problem = Problem {
+        objective: "f".into(),
+        sense: Sense::Minimise,
+        variables: vec![Variable {
+            name: "x".into(),
+            start: 0.5,
+            bounds: (0.0, 1.0),
+        }],
+        constraints: vec![opt::Constraint {
+            name: "x".into(),
+            limit: Limit::AtLeast(0.25),
+        }],
+    };
+    let model = |x: &[f64]| {
+        Ok(Outputs {
+            objective: x[0] * x[0],
+            d_objective: vec![2.0 * x[0]],
+            constraints: vec![x[0]],
+            d_constraints: vec![vec![1.0]],
+        })
+    };
+    let p = [Parameter {
+        name: "rear_scale".into(),
+        bounds: Some((0.8, 1.5)),
+    }];
+    let car = Vehicle::sedan();
+    let c = Conditions::default();
+    for memory in [usize::MAX, 1 << 40, usize::MAX / 24 + 1, 1001, 0] {
+        let s = opt::Settings {
+            memory,
+            ..opt::Settings::default()
+        };
+        let e = opt::optimise(&problem, model, &s).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            matches!(e, CoreError::InvalidOption(_))
+                && m.contains("memory must be in [1, 1000]")
+                && m.contains(&format!("got {memory}")),
+            "{memory}: {m}"
+        );
+        let m = optimise(&car, &p, Metric::KUs, Sense::Minimise, &[], &c, &s)
+            .unwrap_err()
+            .to_string();
+        assert!(m.contains("memory must be in [1, 1000]"), "{memory}: {m}");
+    }
+    for memory in [1, 1000] {
+        let s = opt::Settings {
+            memory,
+            ..opt::Settings::default()
+        };
+        let o = opt::optimise(&problem, model, &s).unwrap();
+        assert!((o.values[0] - 0.25).abs() < 1e-6, "{memory}: {o:?}");
+    }
+}
+
 const CASES: &[(&str, fn())] = &[
+    ("optimisation_memory", optimisation_memory),
     ("fit_jacobian_modes", fit_jacobian_modes),
     ("design_optimisation", design_optimisation),
     ("standard_tests_and_fits", standard_tests_and_fits),

@@ -450,3 +450,128 @@ fn a_kink_is_not_passed_off_as_an_optimum() {
         Err(e) => assert!(e.to_string().contains("not smooth"), "{e}"),
     }
 }
+
+/// A constraint with a limit other than 0 holds to the tolerance in its
+/// own terms: its excess over the limit at most `tolerance` of the limit,
+/// whatever the box.
+fn holds(value: f64, limit: Limit, tolerance: f64) -> bool {
+    let excess = match limit {
+        Limit::AtMost(b) => value - b,
+        Limit::AtLeast(b) => b - value,
+    };
+    excess <= tolerance * limit.value().abs()
+}
+
+/// On a wide box the constraint's scale once came from its slope over the
+/// whole range: with bounds ±1e9 the violation of x ≥ 1 was divided by
+/// 2e6, and x = 0.506 passed as an optimum with the constraint "active";
+/// with ±1e15 the answer was x = 0.5, the unconstrained minimum. The
+/// variables are now measured in a typical size (the start's, or 1) where
+/// the box is far wider than that, and every constraint is met in its own
+/// units before a result is returned.
+#[test]
+fn a_wide_box_does_not_drown_a_constraint() {
+    for half in [1e3, 1e9, 1e15] {
+        for start in [0.0, 0.2, 3.0] {
+            let p = problem(
+                Sense::Minimise,
+                vec![var("x", start, -half, half)],
+                vec![("x", Limit::AtLeast(1.0))],
+            );
+            let f = |v: &[f64]| {
+                Ok(Outputs {
+                    objective: (v[0] - 0.5).powi(2),
+                    d_objective: vec![2.0 * (v[0] - 0.5)],
+                    constraints: vec![v[0]],
+                    d_constraints: vec![vec![1.0]],
+                })
+            };
+            for tolerance in [1e-6, 1e-2] {
+                let s = Settings {
+                    tolerance,
+                    ..Settings::default()
+                };
+                let o = optimise(&p, f, &s)
+                    .unwrap_or_else(|e| panic!("±{half} from {start}, tol {tolerance}: {e}"));
+                let x = o.values[0];
+                assert!(
+                    holds(x, Limit::AtLeast(1.0), tolerance),
+                    "±{half} from {start}, tol {tolerance}: x = {x}"
+                );
+                assert!((x - 1.0).abs() <= tolerance, "±{half}: x = {x}");
+                let c = &o.constraints[0];
+                assert!(c.active && o.at_bound.is_empty(), "{o:?}");
+                // f* = (b − 1/2)²: d f*/d b = 1 at b = 1.
+                let m = c.d_objective_d_limit.unwrap();
+                assert!((m - 1.0).abs() < 10.0 * tolerance, "±{half}: {m}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_wide_box_in_two_variables_finds_the_closest_feasible_point() {
+    // min x² + y² with x + y ≥ 1: the optimum is (0.5, 0.5), f* = b²/2.
+    // On ±1e9 the whole unit the start (0, 0) falls short was once scaled
+    // to a violation of 5e-7, met, and the search stalled there.
+    for half in [1e9, 1e15] {
+        let p = problem(
+            Sense::Minimise,
+            vec![var("x", 0.0, -half, half), var("y", 0.0, -half, half)],
+            vec![("x + y", Limit::AtLeast(1.0))],
+        );
+        let o = optimise(
+            &p,
+            |v: &[f64]| {
+                Ok(Outputs {
+                    objective: v[0] * v[0] + v[1] * v[1],
+                    d_objective: vec![2.0 * v[0], 2.0 * v[1]],
+                    constraints: vec![v[0] + v[1]],
+                    d_constraints: vec![vec![1.0, 1.0]],
+                })
+            },
+            &Settings::default(),
+        )
+        .unwrap_or_else(|e| panic!("±{half}: {e}"));
+        let (x, y) = (o.values[0], o.values[1]);
+        assert!(
+            (x - 0.5).abs() < 1e-6 && (y - 0.5).abs() < 1e-6,
+            "±{half}: {o:?}"
+        );
+        assert!(holds(x + y, Limit::AtLeast(1.0), 1e-6));
+        let c = &o.constraints[0];
+        assert!(c.active, "{o:?}");
+        assert!((c.d_objective_d_limit.unwrap() - 1.0).abs() < 1e-5, "{o:?}");
+    }
+}
+
+/// The window a wide box is searched in moves out when its edge, not a
+/// bound, holds the design: a minimum 1e12 away and a bound 1e15 away are
+/// both reached from a start of 0 (whose window is ±10).
+#[test]
+fn a_window_edge_is_not_a_bound() {
+    let p = problem(Sense::Minimise, vec![var("x", 0.0, -1e15, 1e15)], vec![]);
+    let far = |v: &[f64]| {
+        Ok(Outputs {
+            objective: (v[0] - 1e12).powi(2),
+            d_objective: vec![2.0 * (v[0] - 1e12)],
+            constraints: vec![],
+            d_constraints: vec![],
+        })
+    };
+    let o = optimise(&p, far, &Settings::default()).unwrap();
+    assert!((o.values[0] - 1e12).abs() < 1e-6 * 1e12, "{o:?}");
+    assert!(o.at_bound.is_empty() && o.evaluations < 1000, "{o:?}");
+    let down = |v: &[f64]| {
+        Ok(Outputs {
+            objective: v[0],
+            d_objective: vec![1.0],
+            constraints: vec![],
+            d_constraints: vec![],
+        })
+    };
+    let o = optimise(&p, down, &Settings::default()).unwrap();
+    assert_eq!(o.values[0], -1e15);
+    assert_eq!(o.at_bound, vec![(0, -1e15)]);
+    assert!(o.evaluations < 1000, "{o:?}");
+}

@@ -331,3 +331,48 @@ fn reviewed_cases() {
         "{e}"
     );
 }
+
+/// A wide box once let the constraint's scale drown its violation: over
+/// yaw_inertia in [0.1, 1e7] the overshoot's scale was its slope over the
+/// whole range (0.41), so `overshoot ≤ 0.01` at a tolerance of 1e-2 was
+/// "converged" at 0.010274, 2.7 % over the limit. Now each constraint is
+/// met to the tolerance of its own limit, whatever the box.
+#[test]
+fn a_wide_box_meets_the_limit_to_the_tolerance() {
+    let run = |tolerance: f64| {
+        optimise(
+            &Vehicle::sedan(),
+            &[param("yaw_inertia", Some((0.1, 1e7)))],
+            Metric::ResponseTime,
+            Sense::Minimise,
+            &[(Metric::Overshoot, Limit::AtMost(0.01))],
+            &Conditions::default(),
+            &Settings {
+                tolerance,
+                ..Settings::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("tolerance {tolerance}: {e}"))
+    };
+    let coarse = run(1e-2);
+    let fine = run(1e-6);
+    for (d, tolerance) in [(&coarse, 1e-2), (&fine, 1e-6)] {
+        let os = &d.optimum.constraints[0];
+        assert!(
+            os.active && os.value <= 0.01 * (1.0 + tolerance),
+            "tolerance {tolerance}: overshoot {}",
+            os.value
+        );
+        // The sedan starts at 10 % overshoot: meeting 1 % costs response.
+        assert!(d.start_constraints[0] > 0.1 && d.optimum.objective > d.optimum.start_objective);
+    }
+    assert!((fine.optimum.constraints[0].value - 0.01).abs() < 1e-8);
+    // The design is where the overshoot is 0.01, well inside the box.
+    let inertia = |d: &Design| d.car.yaw_inertia;
+    assert!(
+        (inertia(&coarse) - inertia(&fine)).abs() < 1e-2 * inertia(&fine),
+        "{} vs {}",
+        inertia(&coarse),
+        inertia(&fine)
+    );
+}
