@@ -82,3 +82,59 @@ fn a_fast_mode_at_rest_gives_the_solutions_derivative() {
         }
     }
 }
+
+/// A fixed step past a fast mode's stability limit: the primal at rest looks
+/// right, the frozen-step tangent of that mode grows; the derivative passes
+/// are refused, naming the step that would do. Within the limit they run.
+#[test]
+fn a_fixed_step_past_the_stability_limit_is_refused() {
+    let (span, x0) = ((0.0, 3.0), [1.0, 0.0]);
+    let q = Fast {
+        lambda: 200.0,
+        p: 1.0,
+    };
+    let dp = Fast {
+        lambda: 0.0,
+        p: 1.0,
+    };
+    // Real-axis limits: Euler h|λ| < 2, RK4 h|λ| < 2.79.
+    for (method, unstable, stable) in [(Method::Euler, 0.011, 0.009), (Method::Rk4, 0.015, 0.012)] {
+        let at = |step: f64| Options {
+            step,
+            ..Options::default()
+        };
+        let sol = simulate(&FastModel, span, x0, &q, method, &at(unstable), &[]).unwrap();
+        assert!(
+            (sol.final_state[0] - 1.0).abs() < 1e-12,
+            "the primal is at rest"
+        );
+        let err = adjoint_final(&FastModel, &sol, &q, [0.0, 1.0]).unwrap_err();
+        assert!(
+            matches!(err, adrift::Error::UnstableStep { h_lambda, .. } if h_lambda > 2.0),
+            "{method:?}: {err}"
+        );
+        let fwd = simulate_jvp(
+            &FastModel,
+            span,
+            x0,
+            &q,
+            &[([0.0; 2], dp)],
+            method,
+            &at(unstable),
+            &[],
+        );
+        assert!(
+            matches!(fwd, Err(adrift::Error::UnstableStep { .. })),
+            "{method:?}"
+        );
+        // Within the limit: the discrete map's derivative, near the solution's.
+        let sol = simulate(&FastModel, span, x0, &q, method, &at(stable), &[]).unwrap();
+        let g = adjoint_final(&FastModel, &sol, &q, [0.0, 1.0]).unwrap();
+        let want = exact(200.0, 3.0);
+        assert!(
+            (g.p.p - want).abs() < 0.05 * want,
+            "{method:?}: {} vs {want}",
+            g.p.p
+        );
+    }
+}

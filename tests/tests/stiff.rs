@@ -141,7 +141,9 @@ fn a_stiff_system_takes_few_steps_with_exact_gradients() {
     )
     .unwrap();
     eprintln!("KenCarp4: {:?}", sol.stats);
-    assert!(sol.steps() < 400, "{} steps", sol.steps());
+    // 519 measured: the probe (Options::probe) resolves the tangents'
+    // transients as well as the state's.
+    assert!(sol.steps() < 600, "{} steps", sol.steps());
     check_gradients(
         &ModesModel,
         (0.0, 10.0),
@@ -220,7 +222,8 @@ fn robertson_matches_the_reference_to_1e11() {
     }
     // A run an explicit method cannot take: at the stability limit of the
     // fast mode (|λ| ≈ 1e4 at t = 40), Dopri5 needs millions of steps.
-    assert!(sol.steps() < 1000, "{} steps", sol.steps());
+    // (1119 measured with the probe, 929 without.)
+    assert!(sol.steps() < 1200, "{} steps", sol.steps());
     let explicit = Options {
         max_steps: 100_000,
         ..opts.clone()
@@ -339,7 +342,38 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
     let g = adjoint_final(&Vdp, &run, &1000.0, [1.0, 0.0]).unwrap();
     let fwd = tan.final_state[0][0];
     assert!((fwd - g.p).abs() < 1e-6 * fwd.abs(), "{fwd} vs {}", g.p);
-    assert!(g.p.abs() < 1e-3 && g.stats.factorizations > 0);
+    // Against central differences of whole re-runs at a tight tolerance
+    // (the phase through the jumps, -6.33462e-4, the same for steps of 1e-1
+    // to 1e-3 in mu): the tangent through each jump is amplified as the
+    // linearised dynamics are, and the probe, which holds the steps where
+    // the tangents are resolved, gets it to 1e-4 at rtol 1e-10 (0.8 % at
+    // 1e-8; at 1e-6 it is still 2.4x off, and without the probe it had the
+    // wrong sign there).
+    let tight = Options {
+        rtol: 1e-10,
+        atol: 1e-13,
+        ..Options::default()
+    };
+    let at = |mu: f64| {
+        simulate(
+            &Vdp,
+            (0.0, 900.0),
+            [2.0, 0.0],
+            &mu,
+            Method::KenCarp4,
+            &tight,
+            &[],
+        )
+        .unwrap()
+    };
+    let fd = (at(1000.0 + 1e-2).final_state[0] - at(1000.0 - 1e-2).final_state[0]) / 2e-2;
+    let g_tight = adjoint_final(&Vdp, &at(1000.0), &1000.0, [1.0, 0.0]).unwrap();
+    assert!(
+        (g_tight.p - fd).abs() < 1e-3 * fd.abs(),
+        "{} vs {fd}",
+        g_tight.p
+    );
+    assert!(g.stats.factorizations > 0);
 }
 
 // ---- The single-track car with first-order tyre relaxation at 0.1 m/s

@@ -141,6 +141,7 @@ impl<const N: usize> Solution<N> {
             Probed::Yes | Probed::Off => Ok(()),
             Probed::NoJacobian => Err(Error::UncheckedSteps { lost_at: None }),
             Probed::Lost { t } => Err(Error::UncheckedSteps { lost_at: Some(t) }),
+            Probed::Unstable { t, h, h_lambda } => Err(Error::UnstableStep { t, h, h_lambda }),
         }
     }
 
@@ -180,6 +181,10 @@ pub(crate) struct Cursor<const N: usize> {
     next_break: usize,
     /// The probe tangent (probe.rs) at `(t, x)`.
     probe: Probe<N>,
+    /// Fixed steps in a row whose probe grew in a mode past the stability
+    /// limit, and the last step's probe and its first stage.
+    strikes: usize,
+    watch: Option<([f64; N], [f64; N])>,
 }
 
 /// The probe's state at a cursor.
@@ -189,7 +194,7 @@ enum Probe<const N: usize> {
     /// known (FSAL, or a rejected trial's).
     On {
         s: [f64; N],
-        g: [f64; N],
+        g: probe::Forcing<N>,
         ds1: Option<[f64; N]>,
     },
     /// Not carried: a fixed-step method, or `Options::probe` off.
@@ -197,6 +202,12 @@ enum Probe<const N: usize> {
     NoJacobian,
     Lost {
         t: f64,
+    },
+    /// A fixed step past the stability limit of a mode (probe.rs).
+    Unstable {
+        t: f64,
+        h: f64,
+        h_lambda: f64,
     },
 }
 
@@ -233,6 +244,8 @@ impl<const N: usize> Cursor<N> {
             rejected_last: false,
             next_break: 0,
             probe: Probe::Off,
+            strikes: 0,
+            watch: None,
         };
         if tab.e.is_some() {
             let k1 = m.eval(t0, &x0, p);
@@ -258,21 +271,21 @@ impl<const N: usize> Cursor<N> {
                 ),
             };
             cur.k1 = Some(k1);
-            if opts.probe && tab.gamma == 0.0 {
-                let floor = probe::floor(opts.rtol, opts.atol);
-                let g = probe::forcing(&x0, floor, t1 - t0);
-                let s = [0.0; N];
-                stats.probe_evals += 1;
-                cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g) {
-                    None => Probe::NoJacobian,
-                    Some(ds) if first_non_finite(&ds).is_some() => Probe::Lost { t: t0 },
-                    Some(ds) => Probe::On {
-                        s,
-                        g,
-                        ds1: Some(ds),
-                    },
-                };
-            }
+        }
+        if opts.probe {
+            let floor = probe::floor(opts.rtol, opts.atol);
+            let g = probe::Forcing::new(&x0, floor, (t0, t1));
+            let s = [0.0; N];
+            stats.probe_evals += 1;
+            cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g) {
+                None => Probe::NoJacobian,
+                Some(ds) if first_non_finite(&ds).is_some() => Probe::Lost { t: t0 },
+                Some(ds) => Probe::On {
+                    s,
+                    g,
+                    ds1: Some(ds),
+                },
+            };
         }
         Ok(cur)
     }
@@ -284,6 +297,7 @@ impl<const N: usize> Cursor<N> {
             Probe::Off => Probed::Off,
             Probe::NoJacobian => Probed::NoJacobian,
             Probe::Lost { t } => Probed::Lost { t },
+            Probe::Unstable { t, h, h_lambda } => Probed::Unstable { t, h, h_lambda },
         }
     }
 
@@ -343,10 +357,50 @@ impl<const N: usize> Cursor<N> {
                 });
             }
             let at = place(h);
+            stepper.will_probe(match self.probe {
+                Probe::On { s, g, ds1 } => Some((s, g, ds1)),
+                _ => None,
+            });
             let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
                 return Err(Error::StepSizeTooSmall { t, h });
             };
             let xn = combine(&x, h, &tab.b, &k);
+            // No error control to hold the probe: it only watches for a
+            // step past a mode's stability limit (probe.rs).
+            if let Probe::On { s, g, ds1 } = self.probe {
+                let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
+                let floor = probe::floor(opts.rtol, opts.atol);
+                self.probe = match ds {
+                    Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
+                        let sn = combine(&s, h, &tab.b, &ds);
+                        // The increments evolve by the steps' homogeneous
+                        // map whatever the forcing: increments that grow
+                        // in a mode of h|λ| > 2 are its instability.
+                        let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t)]);
+                        let growing = self.watch.and_then(|(s0, js0)| {
+                            probe::growing_mode(h, (&s0, &js0), (&s, &js), &sn, &x, floor)
+                        });
+                        self.strikes = if growing.is_some() {
+                            self.strikes + 1
+                        } else {
+                            0
+                        };
+                        let c = probe::rescale(&sn, &xn, floor);
+                        self.watch = Some((s.map(|v| v * c), js.map(|v| v * c)));
+                        match growing {
+                            Some(h_lambda) if self.strikes >= probe::STRIKES => {
+                                Probe::Unstable { t, h, h_lambda }
+                            }
+                            _ => Probe::On {
+                                s: sn.map(|v| v * c),
+                                g: g.scaled(c),
+                                ds1: None,
+                            },
+                        }
+                    }
+                    _ => Probe::Lost { t },
+                };
+            }
             let tn = if t + h >= t_end || h == t_end - t {
                 t_end
             } else {
@@ -488,7 +542,7 @@ impl<const N: usize> Cursor<N> {
                         let c = probe::rescale(&s, &xn, floor);
                         Probe::On {
                             s: s.map(|v| v * c),
-                            g: g.map(|v| v * c),
+                            g: g.scaled(c),
                             ds1: ds1.map(|d| d.map(|v| v * c)),
                         }
                     }
@@ -558,14 +612,14 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        sg: (&[f64; N], &[f64; N]),
+        sg: (&[f64; N], &probe::Forcing<N>),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error>;
     /// The probe's state before the next trial's `stages` (`None`: none),
     /// for a stepper that computes the probe's stages with its own.
-    fn will_probe(&mut self, _probe: Option<([f64; N], [f64; N], Option<[f64; N]>)>) {}
+    fn will_probe(&mut self, _probe: Option<([f64; N], probe::Forcing<N>, Option<[f64; N]>)>) {}
     /// The trial step was accepted.
     fn accept(&mut self, st: &Accepted<N, S>);
     /// `extra_error` may change the steps (the primal cannot replay them).

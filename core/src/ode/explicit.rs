@@ -58,7 +58,7 @@ pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
     pub opts: &'a Options,
     /// The probe's state for the next trial (`Stepper::will_probe`), and
     /// its stages, computed with the step's own in one evaluation each.
-    probe_in: Option<([f64; N], [f64; N], Option<[f64; N]>)>,
+    probe_in: Option<([f64; N], probe::Forcing<N>, Option<[f64; N]>)>,
     probe_out: Option<Option<[[f64; N]; S]>>,
 }
 
@@ -120,7 +120,7 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        sg: (&[f64; N], &[f64; N]),
+        sg: (&[f64; N], &probe::Forcing<N>),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
@@ -130,7 +130,7 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         }
         probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
     }
-    fn will_probe(&mut self, probe: Option<([f64; N], [f64; N], Option<[f64; N]>)>) {
+    fn will_probe(&mut self, probe: Option<([f64; N], probe::Forcing<N>, Option<[f64; N]>)>) {
         self.probe_in = probe;
         self.probe_out = None;
     }

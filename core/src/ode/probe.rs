@@ -30,17 +30,24 @@
 //! computes them by the same operations, so every pass takes the same
 //! steps.
 //!
-//! Only the explicit adaptive method carries it. KenCarp4 is L-stable and
-//! stiffly accurate: a fast mode's tangent decays in its steps as the
-//! solution's does, however large `hλ` (tested on the same problems to the
-//! run's tolerance), and a probe through its implicit stages would need a
-//! Jacobian per stage. The fixed-step methods take the steps the user
-//! chose; their derivatives are those steps' map.
+//! KenCarp4 carries it too: L-stable, it does not let a fast mode grow,
+//! but where the state is at rest its steps grow to the span's length
+//! and skip the transients a parameter starts in the tangents (1.4e-3
+//! off at every rtol on a model at rest). Its probe stages solve
+//! `(I − hγJᵢ) dkᵢ = Jᵢ zᵢ + g(Tᵢ)` with `Jᵢ` at each converged stage (`N`
+//! JVPs and an LU a stage, as the derivative passes do: the step's
+//! starting Jacobian on the left was off by `O(h)` wherever `J` moves and
+//! asked for 20× the steps on stiff problems).
+//!
+//! The fixed-step methods carry it with no error control to hold it:
+//! there it only watches for a step past the stability limit of a mode
+//! ([`STRIKES`]), where the derivative passes are then refused.
 
 use super::Rhs;
 use super::breaks::StepAt;
 use super::combine;
 use super::explicit::stage_time;
+use super::implicit;
 use super::options::Stats;
 use super::tableau::Tableau;
 use crate::error::Error;
@@ -48,8 +55,8 @@ use crate::error::Error;
 /// What became of the probe in a run, which the derivative passes consult.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Probed {
-    /// Every Dopri5 step was controlled with the probe (or the method
-    /// carries none: KenCarp4, the fixed-step methods).
+    /// Every adaptive step was controlled with the probe, every fixed
+    /// step was within the stability limits.
     Yes,
     /// `Options::probe` was off: the derivatives are the discrete map's.
     Off,
@@ -59,24 +66,99 @@ pub(crate) enum Probed {
     /// derivative is singular there): the steps from `t` on were chosen
     /// without it.
     Lost { t: f64 },
+    /// A fixed step `h` past the stability limit of a mode of `∂f/∂x`
+    /// from `t` on (`h·|λ|` about `h_lambda`).
+    Unstable { t: f64, h: f64, h_lambda: f64 },
 }
 
-/// The probe's forcing: a deterministic direction with every component of
-/// size 0.5 to 1 and mixed signs, scaled by the state's size
-/// (`|x₀| + floor`) per length of the span, times 10³: the probe moves each
-/// state by about a thousand times its own size over the run, so that its
-/// error is measured against `rtol` of its size, not `atol` (it is
-/// linear: its size is free).
-pub(crate) fn forcing<const N: usize>(x0: &[f64; N], floor: f64, span: f64) -> [f64; N] {
-    let mut g = [0.0; N];
+/// Fixed steps in a row whose probe increments grow in a mode with
+/// `h|λ| > 2` ([`growing_mode`]; past the real-axis stability limit of
+/// Euler and Heun, 2, and near RK4's, 2.79) that mark the steps unstable
+/// for the derivatives. A mode the step resolves (an unstable car's
+/// included) grows at `h|λ| ≪ 1`; a stable mode's increments shrink.
+pub(crate) const STRIKES: usize = 3;
+
+/// `max |vᵢ| / (|xᵢ| + floor)`.
+pub(crate) fn size<const N: usize>(v: &[f64; N], x: &[f64; N], floor: f64) -> f64 {
+    let mut size = 0.0_f64;
     for d in 0..N {
-        // The golden ratio's fractional parts are equidistributed: no two
-        // components alike, no component zero.
-        let u = ((d as f64 + 1.0) * 0.618_033_988_749_895).fract();
-        let sign = if (d * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 };
-        g[d] = sign * (0.5 + 0.5 * u) * (x0[d].abs() + floor) * 1e3 / span;
+        size = size.max(v[d].abs() / (x[d].abs() + floor));
     }
-    g
+    size
+}
+
+/// `Some(h|λ|)` when the probe's increment grows from one fixed step to
+/// the next in a mode with `h|λ| > 2`: for `s₀ → s₁ → s₂` with `J sᵢ`
+/// known, the increments `dᵢ = sᵢ₊₁ − sᵢ` evolve by the steps' homogeneous
+/// map (the forcing, nearly constant over a step, cancels), and
+/// `h‖J d₀‖/‖d₀‖` is the dominant mode's `h|λ|` once it dominates.
+pub(crate) fn growing_mode<const N: usize>(
+    h: f64,
+    (s0, ds0): (&[f64; N], &[f64; N]),
+    (s1, ds1): (&[f64; N], &[f64; N]),
+    s2: &[f64; N],
+    x: &[f64; N],
+    floor: f64,
+) -> Option<f64> {
+    let (mut d0, mut d1, mut jd0) = ([0.0; N], [0.0; N], [0.0; N]);
+    for i in 0..N {
+        d0[i] = s1[i] - s0[i];
+        d1[i] = s2[i] - s1[i];
+        jd0[i] = ds1[i] - ds0[i];
+    }
+    let size0 = size(&d0, x, floor);
+    if !(size0 > 0.0) {
+        return None;
+    }
+    let h_lambda = h * size(&jd0, x, floor) / size0;
+    (size(&d1, x, floor) > size0 && h_lambda > 2.0).then_some(h_lambda)
+}
+
+/// The probe's forcing `g(t) = g₀ (1 + (t − t₀)/(t₁ − t₀))`: a fixed
+/// deterministic direction `g₀`, every component of size 0.5 to 1 with
+/// mixed signs, scaled by the state's size (`|x₀| + floor`) per length of
+/// the span, times 10³ — the probe moves each state by about a thousand
+/// times its own size over the run, so that its error is measured against
+/// `rtol` of its size, not `atol` (it is linear: its size is free). It
+/// drifts in time so that the probe never sits exactly at a fixed point of
+/// a fast mode: a constant forcing let it reach one in floating point
+/// (every stage exactly zero in that mode), blind to an unstable step
+/// there while the adjoint, which has no such fixed point, blew up.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Forcing<const N: usize> {
+    g: [f64; N],
+    t0: f64,
+    rate: f64,
+}
+
+impl<const N: usize> Forcing<N> {
+    pub(crate) fn new(x0: &[f64; N], floor: f64, (t0, t1): (f64, f64)) -> Self {
+        let mut g = [0.0; N];
+        for d in 0..N {
+            // The golden ratio's fractional parts are equidistributed: no
+            // two components alike, no component zero.
+            let u = ((d as f64 + 1.0) * 0.618_033_988_749_895).fract();
+            let sign = if (d * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 };
+            g[d] = sign * (0.5 + 0.5 * u) * (x0[d].abs() + floor) * 1e3 / (t1 - t0);
+        }
+        Forcing {
+            g,
+            t0,
+            rate: 1.0 / (t1 - t0),
+        }
+    }
+
+    pub(crate) fn at(&self, t: f64) -> [f64; N] {
+        let f = 1.0 + (t - self.t0) * self.rate;
+        self.g.map(|v| v * f)
+    }
+
+    pub(crate) fn scaled(&self, c: f64) -> Self {
+        Forcing {
+            g: self.g.map(|v| v * c),
+            ..*self
+        }
+    }
 }
 
 /// The size below which a component is measured against `atol`'s scale
@@ -89,10 +171,7 @@ pub(crate) fn floor(rtol: f64, atol: f64) -> f64 {
 /// has grown past 2⁶⁰ times the state's size (an unstable model over a
 /// long run), which would end in an overflow.
 pub(crate) fn rescale<const N: usize>(s: &[f64; N], x: &[f64; N], floor: f64) -> f64 {
-    let mut size = 0.0_f64;
-    for d in 0..N {
-        size = size.max(s[d].abs() / (x[d].abs() + floor));
-    }
+    let size = size(s, x, floor);
     if size.is_finite() && size > 2f64.powi(60) {
         (-size.log2().floor()).exp2()
     } else {
@@ -100,17 +179,17 @@ pub(crate) fn rescale<const N: usize>(s: &[f64; N], x: &[f64; N], floor: f64) ->
     }
 }
 
-/// The probe's first stage `J(t, x)·s + g` (`None`: no `state_jvp`).
+/// The probe's stage `J(t, x)·s + g(t)` (`None`: no `state_jvp`).
 pub(crate) fn first_stage<M: Rhs<N> + ?Sized, const N: usize>(
     m: &M,
     t: f64,
     x: &[f64; N],
     p: &M::P,
     s: &[f64; N],
-    g: &[f64; N],
+    g: &Forcing<N>,
 ) -> Option<[f64; N]> {
     m.state_jvp(t, x, p, s)
-        .map(|js| combine(g, 1.0, &[1.0], &[js]))
+        .map(|js| combine(&g.at(t), 1.0, &[1.0], &[js]))
 }
 
 /// The step's stages and the probe's together, each stage by one
@@ -125,7 +204,7 @@ pub(crate) fn with_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     p: &M::P,
     (t, h, x): (f64, f64, &[f64; N]),
     k1: Option<[f64; N]>,
-    (s, g): (&[f64; N], &[f64; N]),
+    (s, g): (&[f64; N], &Forcing<N>),
     ds1: Option<[f64; N]>,
     at: StepAt,
     stats: &mut Stats,
@@ -154,7 +233,7 @@ pub(crate) fn with_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
                 let (f, js) = m.eval_state_jvp(ti, &xi, p, &si);
                 k[i] = f;
                 match js {
-                    Some(js) => ds[i] = combine(g, 1.0, &[1.0], &[js]),
+                    Some(js) => ds[i] = combine(&g.at(ti), 1.0, &[1.0], &[js]),
                     None => ok = false,
                 }
             }
@@ -174,7 +253,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     p: &M::P,
     (t, h, x): (f64, f64, &[f64; N]),
     k: &[[f64; N]; S],
-    (s, g): (&[f64; N], &[f64; N]),
+    (s, g): (&[f64; N], &Forcing<N>),
     ds1: Option<[f64; N]>,
     at: StepAt,
     stats: &mut Stats,
@@ -190,6 +269,9 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
             }
         }
     };
+    if tab.gamma != 0.0 {
+        return implicit_stages(m, tab, p, (t, h, x), k, (s, g), ds, at, stats);
+    }
     for i in 1..S {
         let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
         let si = combine(s, h, &tab.a[i][..i], &ds[..i]);
@@ -198,6 +280,39 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
             Some(d) => ds[i] = d,
             None => return Ok(None),
         }
+    }
+    Ok(Some(ds))
+}
+
+/// An ESDIRK's probe stages: `(I − hγJᵢ) dkᵢ = Jᵢ zᵢ + g(Tᵢ)` with
+/// `zᵢ = s + h Σⱼ<ᵢ aᵢⱼ dkⱼ` and `Jᵢ` at the converged stage.
+#[allow(clippy::too_many_arguments)]
+fn implicit_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
+    m: &M,
+    tab: &Tableau<S>,
+    p: &M::P,
+    (t, h, x): (f64, f64, &[f64; N]),
+    k: &[[f64; N]; S],
+    (s, g): (&[f64; N], &Forcing<N>),
+    mut ds: [[f64; N]; S],
+    at: StepAt,
+    stats: &mut Stats,
+) -> Result<Option<[[f64; N]; S]>, Error> {
+    for i in 1..S {
+        let yi = implicit::stage_value(tab, x, h, k, i);
+        let ti = stage_time(t, tab.c[i], h, at.lim);
+        let zi = combine(s, h, &tab.a[i][..i], &ds[..i]);
+        let mut own = Stats::default();
+        let jac = implicit::jacobian(m, ti, &yi, p, &mut own)?;
+        let lu = implicit::iteration_matrix(&jac, h * tab.gamma, false, &mut own);
+        stats.probe_evals += own.jvp_evals + 1;
+        let Some(rhs) = first_stage(m, ti, &yi, p, &zi, g) else {
+            return Ok(None);
+        };
+        let Some(d) = implicit::solve(&lu, &rhs) else {
+            return Ok(None);
+        };
+        ds[i] = d;
     }
     Ok(Some(ds))
 }

@@ -264,7 +264,7 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         &mut self,
         step: (f64, f64, &[f64; N]),
         k: &[[f64; N]; S],
-        sg: (&[f64; N], &[f64; N]),
+        sg: (&[f64; N], &super::probe::Forcing<N>),
         ds1: Option<[f64; N]>,
         at: StepAt,
         stats: &mut Stats,
