@@ -108,6 +108,23 @@ pub enum Error {
         num(*rate / crate::manoeuvre::STABLE_STEP)
     )]
     StiffCar { rate: f64, cause: String },
+    /// An input larger than the crate computes within its budget (about
+    /// 10 s and 1 GB on a 2-core machine): refused before the work, with
+    /// its size, the limit and what it would cost.
+    #[error(
+        "{} has {count} {unit}, more than the {limit} allowed: {why}",
+        clip(what)
+    )]
+    TooLarge {
+        /// The input, e.g. "x.tir" or "--ay".
+        what: String,
+        count: u64,
+        limit: u64,
+        /// What is counted, e.g. "bytes", "keys", "values".
+        unit: &'static str,
+        /// Why the limit, and the cost or the way round it.
+        why: String,
+    },
     /// The integrator or Newton's method failed.
     #[error("{context}: {source}")]
     Solver {

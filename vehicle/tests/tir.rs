@@ -283,3 +283,64 @@ fn a_tyre_too_steep_in_the_load_is_refused_before_any_run() {
     assert_eq!(m.lines().count(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A text beyond the size or key limits is refused before it is read
+/// further (a 30 MB text of 2 million keys took 2.1 s and 640 MB to parse);
+/// a file at the limits is read. Counts, not times: the limits are
+/// `tir::MAX_BYTES` and `tir::MAX_KEYS`.
+#[test]
+fn files_beyond_the_size_and_key_limits_are_refused() {
+    use adrift_vehicle::error::Error;
+    // The example with padding keys in a section the model does not read.
+    let padded = |keys: usize| {
+        let mut t = format!("{TEXT}\n[PADDING]\n");
+        for i in 0..keys {
+            t.push_str(&format!("K{i} = 1\n"));
+        }
+        t
+    };
+    let own = TEXT.lines().filter(|l| tir_key(l)).count();
+    assert!(own < 1000, "{own}");
+    // At the key limit: read.
+    parse(&padded(tir::MAX_KEYS - own)).unwrap();
+    // One more: refused, naming the line of the key past the limit.
+    let text = padded(tir::MAX_KEYS - own + 1);
+    match tir::parse(&text, "t.tir") {
+        Err(Error::TooLarge {
+            count, limit, unit, ..
+        }) => assert_eq!((count, limit, unit), (10_001, 10_000, "keys")),
+        other => panic!("{other:?}"),
+    }
+    let e = parse(&text).unwrap_err();
+    assert!(
+        e.starts_with("t.tir has 10001 keys, more than the 10000 allowed")
+            && e.contains(&format!("line {}", text.lines().count())),
+        "{e}"
+    );
+    // Beyond the size limit, in comments that cost nothing else: refused by
+    // size, whatever the keys.
+    let mut big = TEXT.to_string();
+    while big.len() <= tir::MAX_BYTES {
+        big.push_str("$ a comment line of the kind every file has, repeated\n");
+    }
+    match tir::parse(&big, "big.tir") {
+        Err(Error::TooLarge { count, limit, .. }) => {
+            assert_eq!((count, limit), (big.len() as u64, 1 << 20))
+        }
+        other => panic!("{other:?}"),
+    }
+    let e = parse(&big).unwrap_err();
+    assert!(e.contains("bytes, more than the 1048576 allowed"), "{e}");
+    // Just under it: read.
+    big.truncate(TEXT.len());
+    while big.len() + 60 <= tir::MAX_BYTES {
+        big.push_str("$ a comment line of the kind every file has, repeated\n");
+    }
+    parse(&big).unwrap();
+}
+
+/// Whether a line of the example is a `KEY = value` entry.
+fn tir_key(line: &str) -> bool {
+    let body = line.split(['$', '!']).next().unwrap_or("").trim();
+    !body.starts_with('[') && body.contains('=')
+}
