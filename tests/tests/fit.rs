@@ -389,7 +389,12 @@ fn a_fit_by_adjoint_rows_is_the_forward_fit() {
             adj.values[k]
         );
         assert!((adj.values[k] / fwd.values[k] - 1.0).abs() < 1e-10);
-        assert!((adj.standard_errors[k] / fwd.standard_errors[k] - 1.0).abs() < 1e-6);
+        // Noiseless data: a standard error is s·√((JᵀJ)⁻¹)ₖₖ with s from
+        // round-off residuals, which differ with the path; the Jacobian's
+        // part is what the two modes share.
+        let s_ratio = (adj.cost / fwd.cost).sqrt();
+        let ratio = adj.standard_errors[k] / fwd.standard_errors[k] / s_ratio;
+        assert!((ratio - 1.0).abs() < 1e-6, "{name}: {ratio}");
     }
 }
 

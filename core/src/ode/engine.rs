@@ -277,7 +277,7 @@ impl<const N: usize> Cursor<N> {
             let g = probe::Forcing::new(&x0, floor, (t0, t1));
             let s = [0.0; N];
             stats.probe_evals += 1;
-            cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g) {
+            cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g.at(t0, 0.0)) {
                 None => Probe::NoJacobian,
                 Some(ds) if first_non_finite(&ds).is_some() => Probe::Lost { t: t0 },
                 Some(ds) => Probe::On {
@@ -376,7 +376,7 @@ impl<const N: usize> Cursor<N> {
                         // The increments evolve by the steps' homogeneous
                         // map whatever the forcing: increments that grow
                         // in a mode of h|λ| > 2 are its instability.
-                        let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t)]);
+                        let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t, 0.0)]);
                         let growing = self.watch.and_then(|(s0, js0)| {
                             probe::growing_mode(h, (&s0, &js0), (&s, &js), &sn, &x, floor)
                         });

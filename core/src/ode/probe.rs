@@ -148,8 +148,11 @@ impl<const N: usize> Forcing<N> {
         }
     }
 
-    pub(crate) fn at(&self, t: f64) -> [f64; N] {
-        let f = 1.0 + (t - self.t0) * self.rate;
+    /// `g(t + dt)`, with `t − t₀` taken before `dt` is added: far from the
+    /// time origin `t + c·h` rounds to the spacing of `t` (2 at 1e16),
+    /// and a forcing read at the rounded stage times is not smooth.
+    pub(crate) fn at(&self, t: f64, dt: f64) -> [f64; N] {
+        let f = 1.0 + ((t - self.t0) + dt) * self.rate;
         self.g.map(|v| v * f)
     }
 
@@ -179,17 +182,18 @@ pub(crate) fn rescale<const N: usize>(s: &[f64; N], x: &[f64; N], floor: f64) ->
     }
 }
 
-/// The probe's stage `J(t, x)·s + g(t)` (`None`: no `state_jvp`).
+/// The probe's stage `J(tᵢ, x)·s + g` (`None`: no `state_jvp`), with `g`
+/// the forcing at the stage ([`Forcing::at`]).
 pub(crate) fn first_stage<M: Rhs<N> + ?Sized, const N: usize>(
     m: &M,
-    t: f64,
+    ti: f64,
     x: &[f64; N],
     p: &M::P,
     s: &[f64; N],
-    g: &Forcing<N>,
+    g: &[f64; N],
 ) -> Option<[f64; N]> {
-    m.state_jvp(t, x, p, s)
-        .map(|js| combine(&g.at(t), 1.0, &[1.0], &[js]))
+    m.state_jvp(ti, x, p, s)
+        .map(|js| combine(g, 1.0, &[1.0], &[js]))
 }
 
 /// The step's stages and the probe's together, each stage by one
@@ -222,7 +226,7 @@ pub(crate) fn with_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
             (Some(ki), None) => {
                 k[i] = ki;
                 stats.probe_evals += 1;
-                match first_stage(m, ti, &xi, p, &si, g) {
+                match first_stage(m, ti, &xi, p, &si, &g.at(t, tab.c[i] * h)) {
                     Some(d) => ds[i] = d,
                     None => ok = false,
                 }
@@ -233,7 +237,7 @@ pub(crate) fn with_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
                 let (f, js) = m.eval_state_jvp(ti, &xi, p, &si);
                 k[i] = f;
                 match js {
-                    Some(js) => ds[i] = combine(&g.at(ti), 1.0, &[1.0], &[js]),
+                    Some(js) => ds[i] = combine(&g.at(t, tab.c[i] * h), 1.0, &[1.0], &[js]),
                     None => ok = false,
                 }
             }
@@ -263,7 +267,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         Some(d) => d,
         None => {
             stats.probe_evals += 1;
-            match first_stage(m, t, x, p, s, g) {
+            match first_stage(m, t, x, p, s, &g.at(t, 0.0)) {
                 Some(d) => d,
                 None => return Ok(None),
             }
@@ -276,7 +280,8 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
         let si = combine(s, h, &tab.a[i][..i], &ds[..i]);
         stats.probe_evals += 1;
-        match first_stage(m, stage_time(t, tab.c[i], h, at.lim), &xi, p, &si, g) {
+        let gi = g.at(t, tab.c[i] * h);
+        match first_stage(m, stage_time(t, tab.c[i], h, at.lim), &xi, p, &si, &gi) {
             Some(d) => ds[i] = d,
             None => return Ok(None),
         }
@@ -306,7 +311,7 @@ fn implicit_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         let jac = implicit::jacobian(m, ti, &yi, p, &mut own)?;
         let lu = implicit::iteration_matrix(&jac, h * tab.gamma, false, &mut own);
         stats.probe_evals += own.jvp_evals + 1;
-        let Some(rhs) = first_stage(m, ti, &yi, p, &zi, g) else {
+        let Some(rhs) = first_stage(m, ti, &yi, p, &zi, &g.at(t, tab.c[i] * h)) else {
             return Ok(None);
         };
         let Some(d) = implicit::solve(&lu, &rhs) else {
