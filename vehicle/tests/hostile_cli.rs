@@ -853,3 +853,33 @@ proptest! {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// Inputs within every other limit whose cost grew with a count are
+/// bounded by it: refused up front, one line with the count, the limit
+/// and the cost, and accepted at the limit. Counts, not times: the times
+/// are measured by hand and in the guide.
+#[test]
+fn costly_counts_are_bounded() {
+    // steady-state-circular: 10 000 --ay values on an MF 6.1 four-wheel car
+    // took 21 s and 2.5 GB (515 MB of JSON); at most 200 are taken.
+    let values = |n: usize| {
+        (0..n)
+            .map(|k| format!("{}", 0.5 + 5.0 * k as f64 / n as f64))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/civic_si.toml");
+    for car in [&[][..], &["--vehicle", preset][..]] {
+        let many = values(201);
+        let args = [&["steady-state-circular", "--ay", &many, "--json"][..], car].concat();
+        refused(
+            &args,
+            "--ay has 201 values, more than the 200 allowed: each is a steady state",
+        );
+    }
+    let most = values(200);
+    let out = accepted(&["steady-state-circular", "--ay", &most, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v.as_array().map(Vec::len), Some(200));
+    refused(&["steady-state-circular", "--ay", ""], "--ay");
+}

@@ -128,7 +128,7 @@ struct FitArgs {
 struct CircularArgs {
     #[command(flatten)]
     common: Common,
-    /// The lateral accelerations, m/s² (comma-separated).
+    /// The lateral accelerations, m/s² (comma-separated; 1 to 200 values).
     #[arg(
         long,
         value_name = "AY",
@@ -534,8 +534,56 @@ fn print_json(v: &impl serde::Serialize) -> Result<(), Error> {
     Ok(())
 }
 
+/// A JSON array printed element by element as [`print_json`] prints it
+/// whole: one element's tree in memory at a time (the steady circle's
+/// 10 000 points, each some 50 KB of gradients on an MF 6.1 car, built a
+/// 2.5 GB tree).
+fn print_json_seq(items: impl Iterator<Item = serde_json::Value>) -> Result<(), Error> {
+    use serde::Serializer as _;
+    use std::io::Write as _;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let mut ser = serde_json::Serializer::pretty(&mut out);
+    ser.collect_seq(items)
+        .map_err(|e| stdout_error(std::io::Error::from(e)))?;
+    writeln!(out).map_err(stdout_error)?;
+    out.flush().map_err(stdout_error)
+}
+
 /// The most points of a sweep: each is a Newton solve or a simulation.
 const MAX_POINTS: usize = 10_000;
+
+/// The most `--ay` values of `steady-state-circular`: each is a steady
+/// state with its second derivatives and a characteristic speed (a Newton
+/// search of such states), up to 13 ms on an MF 6.1 four-wheel car (on a
+/// tight circle, where each state is found by continuation from straight
+/// running), so these take at most about 2.5 s; 10 000 took 21 s and 2.5 GB.
+const MAX_CIRCLE_POINTS: usize = 200;
+
+/// What the worst `--ay` value costs, s (measured, 2-core machine).
+const CIRCLE_POINT_COST: f64 = 0.013;
+
+fn check_circle_count(n: usize) -> Result<(), Error> {
+    if n == 0 {
+        return Err(Error::Argument(format!(
+            "--ay takes 1 to {MAX_CIRCLE_POINTS} values"
+        )));
+    }
+    if n > MAX_CIRCLE_POINTS {
+        return Err(Error::TooLarge {
+            what: "--ay".into(),
+            count: n as u64,
+            limit: MAX_CIRCLE_POINTS as u64,
+            unit: "values",
+            why: format!(
+                "each is a steady state with second derivatives and a characteristic speed, up \
+                 to {} ms on an MF 6.1 four-wheel car (these: up to {} s); split them over runs",
+                num(CIRCLE_POINT_COST * 1e3),
+                num(CIRCLE_POINT_COST * n as f64)
+            ),
+        });
+    }
+    Ok(())
+}
 
 fn linspace(from: f64, to: f64, n: u64) -> Result<Vec<f64>, Error> {
     let n = usize::try_from(n).unwrap_or(usize::MAX);
@@ -939,15 +987,11 @@ fn largest<T: adrift::Tangent>(g: &T, car: &T) -> String {
 
 fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
     use adrift_vehicle::circular::{at_lateral_accel, at_radius, characteristic_speed};
+    check_circle_count(a.ay.len())?;
     if let Some((car, name)) = a.common.double_track()? {
         return circular_double_track(a, &car, &name);
     }
     let (car, _) = a.common.vehicle()?;
-    if a.ay.is_empty() || a.ay.len() > MAX_POINTS {
-        return Err(Error::Argument(format!(
-            "--ay takes 1 to {MAX_POINTS} values"
-        )));
-    }
     let at = |ay: f64| match a.radius {
         Some(r) => at_radius(&car, r, ay),
         None => at_lateral_accel(&car, ay),
@@ -968,32 +1012,28 @@ fn circular_cmd(a: &CircularArgs) -> Result<(), Error> {
         None => "constant speed",
     };
     if a.common.json {
-        let v: Vec<_> = points
-            .iter()
-            .zip(&speeds)
-            .map(|(p, c)| {
-                serde_json::json!({
-                    "method": method,
-                    "radius": a.radius,
-                    "lateral_accel": p.lateral_accel,
-                    "speed": p.speed,
-                    "steer_deg": p.steer.to_degrees(),
-                    "sideslip_deg": p.sideslip().to_degrees(),
-                    "understeer_gradient": p.understeer_gradient,
-                    "sideslip_gradient": p.sideslip_gradient,
-                    "stable": p.stable,
-                    "d_steer": gradient_json(&p.d_steer),
-                    "d_understeer_gradient": gradient_json(&p.d_understeer_gradient),
-                    "d_sideslip_gradient": gradient_json(&p.d_sideslip_gradient),
-                    "characteristic_speed": c.as_ref().ok().filter(|c| !c.critical).map(|c| c.speed),
-                    "critical_speed": c.as_ref().ok().filter(|c| c.critical).map(|c| c.speed),
-                    "d_speed": c.as_ref().ok().map(|c| gradient_json(&c.d_speed)),
-                    "speed_error": c.as_ref().err().map(|e| e.to_string()),
-                    "plots": files,
-                })
+        let v = points.iter().zip(&speeds).map(|(p, c)| {
+            serde_json::json!({
+                "method": method,
+                "radius": a.radius,
+                "lateral_accel": p.lateral_accel,
+                "speed": p.speed,
+                "steer_deg": p.steer.to_degrees(),
+                "sideslip_deg": p.sideslip().to_degrees(),
+                "understeer_gradient": p.understeer_gradient,
+                "sideslip_gradient": p.sideslip_gradient,
+                "stable": p.stable,
+                "d_steer": gradient_json(&p.d_steer),
+                "d_understeer_gradient": gradient_json(&p.d_understeer_gradient),
+                "d_sideslip_gradient": gradient_json(&p.d_sideslip_gradient),
+                "characteristic_speed": c.as_ref().ok().filter(|c| !c.critical).map(|c| c.speed),
+                "critical_speed": c.as_ref().ok().filter(|c| c.critical).map(|c| c.speed),
+                "d_speed": c.as_ref().ok().map(|c| gradient_json(&c.d_speed)),
+                "speed_error": c.as_ref().err().map(|e| e.to_string()),
+                "plots": files,
             })
-            .collect();
-        return print_json(&v);
+        });
+        return print_json_seq(v);
     }
     match a.radius {
         Some(r) => say!(
@@ -1042,11 +1082,7 @@ fn circular_double_track(
     name: &str,
 ) -> Result<(), Error> {
     use adrift_vehicle::circular::{FourWheel, characteristic, circle};
-    if a.ay.is_empty() || a.ay.len() > MAX_POINTS {
-        return Err(Error::Argument(format!(
-            "--ay takes 1 to {MAX_POINTS} values"
-        )));
-    }
+    check_circle_count(a.ay.len())?;
     let at = |ay: f64| circle::<FourWheel, 4>(car, ay, a.radius);
     let points = (a.ay.iter())
         .map(|&ay| at(ay))
@@ -1064,35 +1100,31 @@ fn circular_double_track(
     };
     let by = |g: &adrift_vehicle::double_track::DoubleTrack| used_entries(g, car);
     if a.common.json {
-        let v: Vec<_> = points
-            .iter()
-            .zip(&speeds)
-            .map(|(p, c)| {
-                serde_json::json!({
-                    "model": "double_track",
-                    "method": method,
-                    "radius": a.radius,
-                    "lateral_accel": p.lateral_accel,
-                    "speed": p.speed,
-                    "steer_deg": p.steer.to_degrees(),
-                    "steering_wheel_deg": (p.steer * car.steer_ratio).to_degrees(),
-                    "sideslip_deg": p.sideslip().to_degrees(),
-                    "understeer_gradient": p.understeer_gradient,
-                    "sideslip_gradient": p.sideslip_gradient,
-                    "stable": p.stable,
-                    "roll_deg": p.roll.map(|r| r.0.to_degrees()),
-                    "roll_gradient": p.roll.map(|r| r.1),
-                    "d_steer": by(&p.d_steer),
-                    "d_understeer_gradient": by(&p.d_understeer_gradient),
-                    "d_sideslip_gradient": by(&p.d_sideslip_gradient),
-                    "d_roll_gradient": p.roll.map(|r| by(&r.2)),
-                    "characteristic_speed": c.map(|c| c.speed),
-                    "d_characteristic_speed": c.map(|c| by(&c.d_speed)),
-                    "plots": files,
-                })
+        let v = points.iter().zip(&speeds).map(|(p, c)| {
+            serde_json::json!({
+                "model": "double_track",
+                "method": method,
+                "radius": a.radius,
+                "lateral_accel": p.lateral_accel,
+                "speed": p.speed,
+                "steer_deg": p.steer.to_degrees(),
+                "steering_wheel_deg": (p.steer * car.steer_ratio).to_degrees(),
+                "sideslip_deg": p.sideslip().to_degrees(),
+                "understeer_gradient": p.understeer_gradient,
+                "sideslip_gradient": p.sideslip_gradient,
+                "stable": p.stable,
+                "roll_deg": p.roll.map(|r| r.0.to_degrees()),
+                "roll_gradient": p.roll.map(|r| r.1),
+                "d_steer": by(&p.d_steer),
+                "d_understeer_gradient": by(&p.d_understeer_gradient),
+                "d_sideslip_gradient": by(&p.d_sideslip_gradient),
+                "d_roll_gradient": p.roll.map(|r| by(&r.2)),
+                "characteristic_speed": c.map(|c| c.speed),
+                "d_characteristic_speed": c.map(|c| by(&c.d_speed)),
+                "plots": files,
             })
-            .collect();
-        return print_json(&v);
+        });
+        return print_json_seq(v);
     }
     say!(
         "ISO 4138 steady-state circle, {method}, double-track car {name} (road-wheel steer; steering ratio {}):",
