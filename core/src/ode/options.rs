@@ -86,16 +86,21 @@ pub struct Options {
     /// recomputes them in the reverse pass instead, as
     /// [`adjoint_final`](super::adjoint_final) does.
     pub max_tape_bytes: usize,
-    /// Carry a probe tangent (one fixed pseudo-random direction in the
-    /// state) through every adaptive step and hold its error to the
+    /// Carry a probe tangent through every step and hold its error to the
     /// tolerances too, so that the steps the derivative passes freeze
     /// resolve every mode of `∂f/∂x`, not only those the state excites
-    /// (see the guide, "Derivatives that are the solution's"). On by
-    /// default; it needs [`Rhs::state_jvp`](super::Rhs::state_jvp) (`rhs!`
-    /// models have it). Off, the derivative passes return the exact
-    /// derivative of the discrete map, which where the steps are limited
-    /// by stability rather than accuracy (a model started at an
-    /// equilibrium of a fast mode) can be far from the solution's.
+    /// (see the guide, "Derivatives that are the solution's"): for Dopri5
+    /// and KenCarp4 it joins the step controller; for the fixed-step
+    /// methods it watches for a step past a mode's stability limit, and
+    /// the derivative passes are then refused ([`Error::UnstableStep`]).
+    /// On by default; it needs [`Rhs::state_jvp`](super::Rhs::state_jvp)
+    /// (`rhs!` models have it; without it the derivative passes return
+    /// [`Error::UncheckedSteps`]). Its cost: on a non-stiff car, 1.12× the
+    /// gradient; KenCarp4's primal takes a Jacobian per stage for it. Off,
+    /// the derivative passes return the exact derivative of the discrete
+    /// map, which where the steps are limited by stability rather than
+    /// accuracy (a model started at an equilibrium of a fast mode) can be
+    /// far from the solution's.
     pub probe: bool,
 }
 
