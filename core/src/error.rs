@@ -16,7 +16,8 @@ pub enum Error {
     #[error(
         "step size {} underflow at t = {}; below it t does not move (its spacing there is {}): \
          an undeclared jump in t (declare a breakpoint), a singularity, stiffness for an explicit \
-         method (Method::KenCarp4), or a time origin too far from the span (shift it)",
+         method (Method::KenCarp4), atol = 0 with a component that leaves exactly 0 (give atol \
+         a floor), or a time origin too far from the span (shift it)",
         num(*h),
         num(*t),
         num(spacing(*t))

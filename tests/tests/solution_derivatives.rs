@@ -138,3 +138,41 @@ fn a_fixed_step_past_the_stability_limit_is_refused() {
         );
     }
 }
+
+/// Pure relative error control (atol = 0) on a state of zeros at rest: the
+/// probe must still have a size (it was all zeros, and every pass gave
+/// −1.2e71 for a derivative of 1).
+#[test]
+fn a_state_of_zeros_under_pure_relative_control() {
+    let q = Fast {
+        lambda: 1e4,
+        p: 0.0,
+    };
+    let dp = Fast {
+        lambda: 0.0,
+        p: 1.0,
+    };
+    for rtol in [1e-4, 1e-8] {
+        let o = Options {
+            rtol,
+            atol: 0.0,
+            ..Options::default()
+        };
+        let (sol, tan) = simulate_jvp(
+            &FastModel,
+            (0.0, 3.0),
+            [0.0; 2],
+            &q,
+            &[([0.0; 2], dp)],
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .unwrap();
+        let adj = adjoint_final(&FastModel, &sol, &q, [1.0, 0.0]).unwrap();
+        // x₀ follows p at once (λ = 1e4): d x₀(3)/d p = 1 − e^{−3e4}.
+        for got in [tan.final_state[0][0], adj.p.p] {
+            assert!((got - 1.0).abs() < 100.0 * rtol, "rtol {rtol}: {got}");
+        }
+    }
+}

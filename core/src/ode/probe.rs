@@ -166,8 +166,17 @@ impl<const N: usize> Forcing<N> {
 
 /// The size below which a component is measured against `atol`'s scale
 /// (under pure absolute control, `rtol = 0`, a thousand times `atol`).
+/// Under pure relative control, `atol = 0`, the error norm has no scale
+/// and any size will do but none: a state of zeros gave a probe of zeros,
+/// which checked nothing (−1.2e71 by every pass where the answer was 1).
 pub(crate) fn floor(rtol: f64, atol: f64) -> f64 {
-    if rtol > 0.0 { atol / rtol } else { 1e3 * atol }
+    if atol == 0.0 {
+        1.0
+    } else if rtol > 0.0 {
+        atol / rtol
+    } else {
+        1e3 * atol
+    }
 }
 
 /// The power of two to scale the probe (and its forcing) by: 1 unless it
