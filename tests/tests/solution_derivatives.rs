@@ -176,3 +176,37 @@ fn a_state_of_zeros_under_pure_relative_control() {
         }
     }
 }
+
+/// `Stats::stiff_steps` tells a run whose steps a fast mode's stability
+/// limits (a stiff model, at rest or not: KenCarp4's case) from one whose
+/// steps accuracy sets.
+#[test]
+fn the_stats_count_steps_at_the_stability_edge() {
+    let run = |lambda: f64, method: Method| {
+        let q = Fast { lambda, p: 1.0 };
+        simulate(
+            &FastModel,
+            (0.0, 3.0),
+            [1.0, 0.0],
+            &q,
+            method,
+            &opts(1e-6),
+            &[],
+        )
+        .unwrap()
+    };
+    let stiff = run(1e4, Method::Dopri5);
+    eprintln!("λ 1e4: {:?}", stiff.stats);
+    // The controller oscillates about the edge: about half its steps past
+    // 3.25 (4671 of 9080 measured).
+    assert!(
+        stiff.stats.stiff_steps > stiff.steps() / 4,
+        "{:?}",
+        stiff.stats
+    );
+    assert!(run(1e4, Method::KenCarp4).steps() * 100 < stiff.steps());
+    // Without a fast mode no step is near the edge.
+    let slow = run(2.0, Method::Dopri5);
+    eprintln!("λ 2: {:?}", slow.stats);
+    assert!(slow.stats.stiff_steps == 0, "{:?}", slow.stats);
+}

@@ -473,6 +473,7 @@ impl<const N: usize> Cursor<N> {
             }
             // The probe's own error joins the state's (probe.rs).
             let mut probe_next = self.probe;
+            let mut at_edge = false;
             if let Probe::On { s, g, ds1 } = self.probe {
                 let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
                 probe_next = match ds {
@@ -486,6 +487,7 @@ impl<const N: usize> Cursor<N> {
                         let sn = combine(&s, h, &tab.b, &ds);
                         let perr = wrms(&pest, &s, &sn, opts);
                         if perr.is_finite() {
+                            at_edge = probe::at_stability_edge(tab, h, &s, &ds, &sn);
                             err = err.max(perr);
                             // Until accepted, the first stage is kept
                             // for the next trial from the same point.
@@ -527,6 +529,7 @@ impl<const N: usize> Cursor<N> {
                 }
             }
             if err <= 1.0 {
+                stats.stiff_steps += usize::from(at_edge);
                 let fac = grow_factor(err, tab.order, self.rejected_last, opts);
                 self.rejected_last = false;
                 self.h = (h * fac).min(opts.max_step);

@@ -212,7 +212,13 @@ pub struct Stats {
     pub jacobians: usize,
     pub factorizations: usize,
     pub newton_iterations: usize,
-    /// The probe's JVPs (and, for an implicit method, the `N` of its
-    /// Jacobian at each trial step), counted apart from the passes' own.
+    /// The probe's JVPs (and, for an implicit method, the `N` of each
+    /// stage's Jacobian), counted apart from the passes' own.
     pub probe_evals: usize,
+    /// Accepted explicit steps at the edge of the method's stability region
+    /// by the probe's last two stages (`h‖Δk‖/‖ΔY‖ > 3.25`, the test of
+    /// Hairer's dopri5.f, at no cost; [`Options::probe`]): most of the
+    /// steps there means a stiff run — take KenCarp4 (or, with a mode at
+    /// rest and no derivative to take, the probe off).
+    pub stiff_steps: usize,
 }
