@@ -36,6 +36,19 @@
 //!   with `σ = |b|`, but not less than 1e-3 of `|g|` and of its slope per
 //!   unit `d` at the start (so a limit of 0 means what it says). `σ` is in
 //!   the constraint's own units and does not grow with the box.
+//! - these scales are the start's, and they say what is stationary only
+//!   near it: from x = 5e8 in ±1e9, `(x − 0.5)²` has a slope of 1e9, and
+//!   at x = 9.4, where its slope is 18, the scaled gradient was 2e-8 and
+//!   passed. Where the design has gone a hundred times smaller than its
+//!   unit `d` (its own window, the one a start there would get, that much
+//!   narrower), or ten times smaller and meets the conditions below, every
+//!   scale is measured again there, as from a start there: the window and
+//!   unit, `σ`, and the objective's scale, now not below what its
+//!   curvature gives (its departure from its tangent over a step of a
+//!   typical size, one more evaluation: the slope near an optimum is
+//!   nearly 0 and would ask for round-off). The multipliers carry over and
+//!   the search goes on; a result is returned only when it meets the
+//!   conditions in the scales of a design within ten times its own size.
 //!
 //! The result is returned only when it satisfies the first-order (KKT)
 //! conditions: every constraint met in its own units, from the values the
@@ -239,8 +252,9 @@ pub struct Optimum {
     /// Evaluations of the outputs (each one run with gradients).
     pub evaluations: usize,
     /// The ∞-norm of the Lagrangian's gradient projected on the bounds, in
-    /// the scaled units, relative to the objective's scaled gradient there
-    /// if that exceeds 1 (≤ `tolerance`).
+    /// the scaled units (measured again where the design went far from the
+    /// start: the module doc), relative to the objective's scaled gradient
+    /// there if that exceeds 1 (≤ `tolerance`).
     pub gradient_norm: f64,
     /// The largest constraint violation relative to its limit (for a limit
     /// of 0, to the floor of the module doc): ≤ `tolerance`.
@@ -688,6 +702,116 @@ fn check_outputs(problem: &Problem, theta: &[f64], o: &Outputs) -> Result<(), Er
     Ok(())
 }
 
+/// The objective's departure from its tangent over one step of a typical
+/// size from `theta` (each variable's window width over `2 WINDOW`, into
+/// the box): `|f(θ + Δ) − f(θ) − ∇f·Δ|`, at the cost of one evaluation. 0
+/// where the model cannot be run there, or the evaluation limit is reached
+/// (the slope alone then sets the scale).
+fn curvature<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+    problem: &Problem,
+    evaluate: &RefCell<F>,
+    evaluations: &Cell<usize>,
+    max_evaluations: usize,
+    theta: &[f64],
+    o: &Outputs,
+    windows: &[(f64, f64)],
+) -> f64 {
+    if evaluations.get() >= max_evaluations {
+        return 0.0;
+    }
+    let step: Vec<f64> = (problem.variables.iter().zip(theta).zip(windows))
+        .map(|((v, &t), w)| {
+            let d = (w.1 - w.0) / (2.0 * WINDOW);
+            if t + d <= v.bounds.1 { d } else { -d }
+        })
+        .collect();
+    let at: Vec<f64> = theta.iter().zip(&step).map(|(t, d)| t + d).collect();
+    evaluations.set(evaluations.get() + 1);
+    match (evaluate.borrow_mut())(&at) {
+        Ok(p) if check_outputs(problem, &at, &p).is_ok() => {
+            let tangent: f64 = o.d_objective.iter().zip(&step).map(|(g, d)| g * d).sum();
+            let c = (p.objective - o.objective - tangent).abs();
+            if c.is_finite() { c } else { 0.0 }
+        }
+        _ => 0.0,
+    }
+}
+
+/// How many times narrower than its unit `d` a variable's own window (the
+/// one a start at the design would get) must be before the scales are
+/// measured again there: the design has moved far from the start, towards
+/// an answer much smaller than it.
+const RESCALE: f64 = 100.0;
+
+/// How many times narrower than its unit a variable's own window must be
+/// for a design that meets the first-order conditions in the start's
+/// scales to be measured again before it is returned: met there too, it
+/// is; else the search goes on in them.
+const CONFIRM: f64 = 10.0;
+
+/// Each variable's window about `theta`: its box, unless that is wider
+/// than [`WINDOW`] typical sizes each side of `theta` (then that much of it).
+fn windows_about(problem: &Problem, theta: &[f64]) -> Vec<(f64, f64)> {
+    (problem.variables.iter().zip(theta))
+        .map(|(v, &t)| {
+            let (lo, hi) = v.bounds;
+            let half = WINDOW * t.abs().max(1.0).min(hi - lo);
+            ((t - half).max(lo), (t + half).min(hi))
+        })
+        .collect()
+}
+
+/// The objective's scale and each constraint's `σ` and allowance, for the
+/// variables measured in `units`, from the outputs `o` at one design (the
+/// start, or where the scales are measured again). `curvature` is the
+/// objective's departure from its tangent over a step of a typical size
+/// (0 at the start, which is not probed).
+fn measure(
+    problem: &Problem,
+    units: &[f64],
+    o: &Outputs,
+    curvature: f64,
+) -> (f64, Vec<f64>, Vec<f64>) {
+    let slope_scale = |d: &[f64]| {
+        (d.iter().zip(units))
+            .map(|(d, u)| (d * u).abs())
+            .fold(0.0f64, f64::max)
+    };
+    let positive = |x: f64| (x > 0.0 && x.is_finite()).then_some(x);
+    // The objective's slope per unit d, but not below 1e-8 of its value:
+    // an objective flat in these parameters (a slope of round-off) must
+    // not have its noise scaled up into a direction to follow. Where it
+    // was probed, not below the slope its curvature gives at a typical
+    // size from here: a design measured again near its optimum, where
+    // the slope is nearly 0, must not be asked for one of round-off.
+    let objective = positive(
+        slope_scale(&o.d_objective)
+            .max(1e-8 * o.objective.abs())
+            .max(4.0 * WINDOW * curvature),
+    )
+    .unwrap_or(1.0);
+    // A constraint's scale is its limit, but not less than 1e-3 of its
+    // value and of its slope per unit d at the start: a limit of 0 (or
+    // 1e-9) then means what it says without the violation being divided
+    // by nothing. Its slope over the whole box would not do: a box of
+    // ±1e9 made the scale of `x ≥ 1` 2e6, and x = 0.506 met it to 1e-6.
+    let (constraints, allowances) = (problem
+        .constraints
+        .iter()
+        .zip(&o.constraints)
+        .zip(&o.d_constraints))
+    .map(|((c, g), d)| {
+        let floor = 1e-3 * g.abs().max(slope_scale(d));
+        let b = c.limit.value().abs();
+        (
+            positive(b.max(floor)).unwrap_or(1.0),
+            positive(b.max(floor.min(1.0))).unwrap_or(1.0),
+        )
+    })
+    .unzip();
+    (objective, constraints, allowances)
+}
+
 fn validate(problem: &Problem, settings: &Settings) -> Result<(), Error> {
     let bad = |m: String| Err(Error::InvalidArgument(m));
     if problem.variables.is_empty() {
@@ -770,15 +894,10 @@ where
     let tol = settings.tolerance;
     let evaluate = RefCell::new(evaluate);
     let evaluations = Cell::new(0usize);
-    // Each variable's window: its box, unless that is wider than WINDOW
-    // typical sizes each side of the start (then that much of it).
-    let windows: Vec<(f64, f64)> = (problem.variables.iter())
-        .map(|v| {
-            let (lo, hi) = v.bounds;
-            let half = WINDOW * v.start.abs().max(1.0).min(hi - lo);
-            ((v.start - half).max(lo), (v.start + half).min(hi))
-        })
-        .collect();
+    let windows = windows_about(
+        problem,
+        &(problem.variables.iter().map(|v| v.start)).collect::<Vec<_>>(),
+    );
     let units: Vec<f64> = windows.iter().map(|w| w.1 - w.0).collect();
     let mut z: Vec<f64> = (problem.variables.iter().zip(&windows))
         .map(|(v, w)| inverse(v.start, Some(*w)))
@@ -791,36 +910,7 @@ where
     // run at) is said as the model says it, not as a design to avoid.
     let o0 = (evaluate.borrow_mut())(&start)?;
     check_outputs(problem, &start, &o0)?;
-    let slope_scale = |d: &[f64]| {
-        (d.iter().zip(&units))
-            .map(|(d, u)| (d * u).abs())
-            .fold(0.0f64, f64::max)
-    };
-    let positive = |x: f64| (x > 0.0 && x.is_finite()).then_some(x);
-    // The objective's slope per unit d, but not below 1e-8 of its value:
-    // an objective flat in these parameters (a slope of round-off) must
-    // not have its noise scaled up into a direction to follow.
-    let objective =
-        positive(slope_scale(&o0.d_objective).max(1e-8 * o0.objective.abs())).unwrap_or(1.0);
-    // A constraint's scale is its limit, but not less than 1e-3 of its
-    // value and of its slope per unit d at the start: a limit of 0 (or
-    // 1e-9) then means what it says without the violation being divided
-    // by nothing. Its slope over the whole box would not do: a box of
-    // ±1e9 made the scale of `x ≥ 1` 2e6, and x = 0.506 met it to 1e-6.
-    let constraints = (problem
-        .constraints
-        .iter()
-        .zip(&o0.constraints)
-        .zip(&o0.d_constraints))
-    .map(|((c, g), d)| {
-        let floor = 1e-3 * g.abs().max(slope_scale(d));
-        let b = c.limit.value().abs();
-        (
-            positive(b.max(floor)).unwrap_or(1.0),
-            positive(b.max(floor.min(1.0))).unwrap_or(1.0),
-        )
-    });
-    let (constraints, allowances) = constraints.unzip();
+    let (objective, constraints, allowances) = measure(problem, &units, &o0, 0.0);
     let mut scaled = Scaled {
         problem,
         objective,
@@ -834,7 +924,7 @@ where
     // (else 0). Without them the first subproblem minimises the objective
     // nearly alone and can run off to a corner where the violation is a
     // local minimum: an overshoot that falls again towards a stiff rear.
-    let (_, df0, c0, dc0) = scaled.scaled(&o0);
+    let (_, df0, c0, mut dc0) = scaled.scaled(&o0);
     let mut lambda: Vec<f64> = (c0.iter().zip(&dc0))
         .map(|(ci, d)| {
             let dd: f64 = d.iter().map(|x| x * x).sum();
@@ -972,7 +1062,61 @@ where
             num(tol),
             describe(problem, &theta)
         );
-        if violation <= tol && gradient_norm <= tol && complementarity <= tol {
+        // Far from the start, towards an answer much smaller than it (a
+        // start of 5e8 in ±1e9 for an optimum of 1), the scales of the
+        // start no longer say what is stationary: the objective's slope
+        // per unit there was 1e9, and at x = 9.4, where it is 18, the
+        // scaled gradient was 2e-8 of it. They are measured again where
+        // the design is, as from a start there (its own window, the
+        // objective's slope in it and its curvature over a typical size,
+        // each constraint's σ), the multipliers carried over in the new
+        // scales, and the outer iteration is done again. So is a design
+        // that meets the conditions in the start's scales but is ten times
+        // smaller than the start: it is returned only if it meets them in
+        // its own. The units only shrink (each time at least tenfold), so
+        // this ends.
+        let own = windows_about(problem, &theta);
+        let narrower =
+            |by: f64| (own.iter().zip(&scaled.units)).any(|(w, d)| by * (w.1 - w.0) <= *d);
+        let passes = violation <= tol && gradient_norm <= tol && complementarity <= tol;
+        if narrower(RESCALE) || (passes && narrower(CONFIRM)) {
+            let units: Vec<f64> = own.iter().map(|w| w.1 - w.0).collect();
+            let bend = curvature(
+                problem,
+                &evaluate,
+                &evaluations,
+                settings.max_evaluations,
+                &theta,
+                &o,
+                &own,
+            );
+            let (objective, constraints, allowances) = measure(problem, &units, &o, bend);
+            // The same d f / d c in the new scales: λ̃ = μ σ / S.
+            lambda = (next.iter().enumerate())
+                .map(|(i, l)| {
+                    l * scaled.objective / objective * constraints[i] / scaled.constraints[i]
+                })
+                .collect();
+            for (i, d) in dc0.iter_mut().enumerate() {
+                for (k, dk) in d.iter_mut().enumerate() {
+                    *dk *= units[k] / scaled.units[k] * scaled.constraints[i] / constraints[i];
+                }
+            }
+            z = (theta.iter().zip(&own))
+                .map(|(t, w)| inverse(*t, Some(*w)))
+                .collect();
+            (scaled.objective, scaled.constraints, scaled.allowances) =
+                (objective, constraints, allowances);
+            (scaled.units, scaled.windows) = (units, own);
+            *cache.borrow_mut() = None;
+            (rho, last_violation, last_z, stalled) = (10.0, f64::INFINITY, None, 0);
+            report = format!(
+                "after {outer} outer iterations: the scales were measured again at {}",
+                describe(problem, &theta)
+            );
+            continue;
+        }
+        if passes {
             let sign = scaled.sign();
             let states = (problem.constraints.iter().enumerate())
                 .map(|(i, k)| {

@@ -575,3 +575,129 @@ fn a_window_edge_is_not_a_bound() {
     assert_eq!(o.at_bound, vec![(0, -1e15)]);
     assert!(o.evaluations < 1000, "{o:?}");
 }
+
+/// A start far from the optimum of a wide box: the objective's scale came
+/// from its slope at the start, 1e9 per unit there, and the stationarity
+/// test was measured against it, so x = 9.36 (where the scaled gradient
+/// was 1.8e-8) passed as an optimum of `(x − 0.5)²` with `x ≥ 1`, the
+/// constraint inactive (from −5e8, 7.4; at tolerance 1e-2, 4e4; at 1e-10
+/// it stalled instead). The scales are now measured again where the
+/// design has moved to, and every start converges to x = 1 with its
+/// multiplier.
+#[test]
+fn a_far_start_in_a_wide_box_converges_to_the_optimum() {
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: (v[0] - 0.5).powi(2),
+            d_objective: vec![2.0 * (v[0] - 0.5)],
+            constraints: vec![v[0]],
+            d_constraints: vec![vec![1.0]],
+        })
+    };
+    for half in [1e9, 1e15] {
+        for start in [5e8, -5e8, 1e6, 0.2] {
+            let p = problem(
+                Sense::Minimise,
+                vec![var("x", start, -half, half)],
+                vec![("x", Limit::AtLeast(1.0))],
+            );
+            for tolerance in [1e-6, 1e-2, 1e-10] {
+                let s = Settings {
+                    tolerance,
+                    ..Settings::default()
+                };
+                let o = optimise(&p, f, &s)
+                    .unwrap_or_else(|e| panic!("±{half} from {start}, tol {tolerance}: {e}"));
+                let x = o.values[0];
+                let at = format!("±{half} from {start}, tol {tolerance}: {o:?}");
+                assert!(holds(x, Limit::AtLeast(1.0), tolerance), "{at}");
+                assert!((x - 1.0).abs() <= tolerance, "{at}");
+                let c = &o.constraints[0];
+                assert!(c.active && o.at_bound.is_empty(), "{at}");
+                let m = c.d_objective_d_limit.unwrap();
+                assert!((m - 1.0).abs() < 10.0 * tolerance, "{at}");
+                assert!(o.evaluations < 2000, "{at}");
+            }
+        }
+    }
+}
+
+/// The same in two variables: min x² + y² with x + y ≥ 1 from far starts
+/// is (0.5, 0.5) with the multiplier 1 (from (5e8, 5e8) it was once
+/// (6.67, 6.67), the constraint inactive).
+#[test]
+fn a_far_start_in_two_variables_converges_to_the_optimum() {
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: v[0] * v[0] + v[1] * v[1],
+            d_objective: vec![2.0 * v[0], 2.0 * v[1]],
+            constraints: vec![v[0] + v[1]],
+            d_constraints: vec![vec![1.0, 1.0]],
+        })
+    };
+    for half in [1e9, 1e15] {
+        for (x0, y0) in [(5e8, 5e8), (-5e8, 3e8), (1e6, -2e6), (0.2, 0.2)] {
+            let p = problem(
+                Sense::Minimise,
+                vec![var("x", x0, -half, half), var("y", y0, -half, half)],
+                vec![("x + y", Limit::AtLeast(1.0))],
+            );
+            for tolerance in [1e-6, 1e-2] {
+                let s = Settings {
+                    tolerance,
+                    ..Settings::default()
+                };
+                let o = optimise(&p, f, &s)
+                    .unwrap_or_else(|e| panic!("±{half} from ({x0}, {y0}), tol {tolerance}: {e}"));
+                let (x, y) = (o.values[0], o.values[1]);
+                let at = format!("±{half} from ({x0}, {y0}), tol {tolerance}: {o:?}");
+                assert!(holds(x + y, Limit::AtLeast(1.0), tolerance), "{at}");
+                assert!(
+                    (x - 0.5).abs() <= tolerance && (y - 0.5).abs() <= tolerance,
+                    "{at}"
+                );
+                let c = &o.constraints[0];
+                assert!(c.active && o.at_bound.is_empty(), "{at}");
+                let m = c.d_objective_d_limit.unwrap();
+                assert!((m - 1.0).abs() < 10.0 * tolerance, "{at}");
+            }
+        }
+    }
+}
+
+/// Without constraints too: the minimum of `(x − 3)²` and of `(x − 3)⁴`
+/// from starts far from it. (From 5e8 on ±1e9 the quartic's was once
+/// x = 1.08e6 at tolerance 1e-6: its slope there, 5e18, was 1e-8 of the
+/// start's. A quartic's minimum is flat, so its x is known to about the
+/// cube root of the tolerance.)
+#[test]
+fn a_far_start_finds_an_unconstrained_minimum() {
+    for power in [2, 4] {
+        let f = move |v: &[f64]| {
+            Ok(Outputs {
+                objective: (v[0] - 3.0).powi(power),
+                d_objective: vec![f64::from(power) * (v[0] - 3.0).powi(power - 1)],
+                constraints: vec![],
+                d_constraints: vec![],
+            })
+        };
+        for start in [5e8, -5e8, 1e6, 1e3] {
+            for tolerance in [1e-6, 1e-10] {
+                let p = problem(Sense::Minimise, vec![var("x", start, -1e9, 1e9)], vec![]);
+                let s = Settings {
+                    tolerance,
+                    ..Settings::default()
+                };
+                let o = optimise(&p, f, &s)
+                    .unwrap_or_else(|e| panic!("power {power} from {start}, tol {tolerance}: {e}"));
+                let error = (o.values[0] - 3.0).abs();
+                let within = if power == 2 { 3.0 * tolerance } else { 0.2 };
+                assert!(
+                    error <= within,
+                    "power {power} from {start}, tol {tolerance}: {o:?}"
+                );
+                assert!(o.at_bound.is_empty() && o.evaluations < 1000, "{o:?}");
+            }
+        }
+    }
+}
