@@ -1,6 +1,7 @@
-//! The probe: one tangent carried through every Dopri5 step and held to
-//! the tolerances, so that the step sequence the derivative passes freeze
-//! is one on which the derivatives are the solution's.
+//! The probe: one tangent carried through every step and, in the
+//! adaptive methods, held to the tolerances, so that the step sequence the
+//! derivative passes freeze is one on which the derivatives are the
+//! solution's.
 //!
 //! Frozen-step derivatives are exact for the discrete map. Where nothing
 //! in the *state* limits the step — a model started at an equilibrium of a
@@ -25,10 +26,11 @@
 //! random direction decays for ever and, renormalised, asked for three
 //! times the steps on the seed problem.)
 //!
-//! The stages use [`Rhs::state_jvp`]: `dkᵢ = J(Tᵢ, Xᵢ)·(s + h Σⱼ aᵢⱼ dkⱼ) + g`.
-//! Every pass (the primal, a sensitivity run, a replay from a checkpoint)
-//! computes them by the same operations, so every pass takes the same
-//! steps.
+//! The stages use [`Rhs::state_jvp`]: `dkᵢ = J(Tᵢ, Xᵢ)·(s + h Σⱼ aᵢⱼ dkⱼ) + g`
+//! (the primal takes them with its own stages in one JVP pass each,
+//! [`Rhs::eval_state_jvp`]). Every pass (the primal, a sensitivity run, a
+//! replay from a checkpoint) computes them by the same operations, so
+//! every pass takes the same steps.
 //!
 //! KenCarp4 carries it too: L-stable, it does not let a fast mode grow,
 //! but where the state is at rest its steps grow to the span's length
