@@ -125,6 +125,25 @@ pub enum Error {
         /// Why the limit, and the cost or the way round it.
         why: String,
     },
+    /// A computation whose model calls pass its budget (each evaluation of
+    /// the right-hand side, and each direction of a JVP or pullback):
+    /// refused up front when its typical cost already would (`spent`
+    /// false), or stopped once it has spent the budget (`spent` true).
+    #[error(
+        "{what} {} {} model calls, more than its budget of {} (about {} s): {why}",
+        if *spent { "stopped after" } else { "would take about" },
+        num(*calls as f64),
+        num(*budget as f64),
+        num(*budget as f64 * crate::identify::SECONDS_PER_CALL)
+    )]
+    OverBudget {
+        what: &'static str,
+        calls: u64,
+        budget: u64,
+        spent: bool,
+        /// Why, and what to do.
+        why: String,
+    },
     /// The integrator or Newton's method failed.
     #[error("{context}: {source}")]
     Solver {

@@ -36,15 +36,58 @@ impl Trace {
 }
 
 /// The single-track car under a measured steer (its own right-hand side:
-/// the trace is data, not a parameter).
+/// the trace is data, not a parameter), counting its calls (each
+/// evaluation, and each direction of a JVP or pullback) against an
+/// optional budget: once it is spent every call returns NaN, so every run
+/// fails at its first step and a fit that has spent it ends at once.
 #[derive(Clone, Debug)]
 pub struct MeasuredSteer {
     pub trace: Trace,
+    calls: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    budget: u64,
+}
+
+impl MeasuredSteer {
+    /// The car under `trace`, unbounded.
+    pub fn new(trace: Trace) -> Self {
+        Self::with_budget(trace, u64::MAX)
+    }
+
+    /// The car under `trace`, its calls bounded by `budget` (shared by the
+    /// clones, which count together).
+    pub fn with_budget(trace: Trace, budget: u64) -> Self {
+        MeasuredSteer {
+            trace,
+            calls: Default::default(),
+            budget,
+        }
+    }
+
+    /// The calls made so far (of this model and its clones).
+    pub fn calls(&self) -> u64 {
+        self.calls.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Whether the budget is spent.
+    pub fn spent(&self) -> bool {
+        self.calls() >= self.budget
+    }
+
+    /// Counts a call: `false` once the budget is spent.
+    fn call(&self) -> bool {
+        self.calls
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            .saturating_add(1)
+            <= self.budget
+    }
 }
 
 impl Rhs<2> for MeasuredSteer {
     type P = Vehicle;
     fn eval(&self, t: f64, x: &[f64; 2], p: &Vehicle) -> [f64; 2] {
+        if !self.call() {
+            return [f64::NAN; 2];
+        }
         single_track::rhs(*x, self.trace.at(t).0, p)
     }
     fn breakpoints(&self, _p: &Vehicle) -> Vec<f64> {
@@ -52,6 +95,9 @@ impl Rhs<2> for MeasuredSteer {
         self.trace.times[1..n - 1].to_vec()
     }
     fn state_jvp(&self, t: f64, x: &[f64; 2], p: &Vehicle, dx: &[f64; 2]) -> Option<[f64; 2]> {
+        if !self.call() {
+            return Some([f64::NAN; 2]);
+        }
         let d = self.trace.at(t).0;
         Some(single_track::rhs_jvp(*x, d, p, *dx, 0.0, &Vehicle::zero()).1)
     }
@@ -67,6 +113,9 @@ impl RhsJvp<2> for MeasuredSteer {
         dx: &[f64; 2],
         dp: &Vehicle,
     ) -> ([f64; 2], [f64; 2]) {
+        if !self.call() {
+            return ([f64::NAN; 2], [f64::NAN; 2]);
+        }
         let (d, slope) = self.trace.at(t);
         single_track::rhs_jvp(*x, d, p, *dx, slope * dt, dp)
     }
@@ -84,7 +133,12 @@ impl RhsVjp<2> for MeasuredSteer {
     ) {
         let (d, slope) = self.trace.at(t);
         let (x, p) = (*x, *p);
-        (single_track::rhs(x, d, &p), move |bar: [f64; 2]| {
+        let f = if self.call() {
+            single_track::rhs(x, d, &p)
+        } else {
+            [f64::NAN; 2]
+        };
+        (f, move |bar: [f64; 2]| {
             let (_, (bx, bd, bp)) = single_track::rhs_vjp(x, d, &p, bar);
             (bd * slope, bx, bp)
         })
@@ -151,8 +205,33 @@ pub struct Measurement {
     pub channels: Vec<(String, Vec<f64>)>,
 }
 
-/// The most rows a measurement may have.
-pub const MAX_ROWS: usize = 100_000;
+/// The most rows a measurement may have. Every sample is a breakpoint of
+/// the steer, so each evaluation of a fit takes at least a step per row, in
+/// each of the fitted parameters' directions: a fit of every parameter to
+/// 20 000 rows takes about 4 s (of [`MAX_FIT_CALLS`]); at 100 000 rows a
+/// fit took 56 s.
+pub const MAX_ROWS: usize = 20_000;
+
+/// The model calls a fit may make (each evaluation of the car's right-hand
+/// side, and each direction of its JVP): about 7 s on a 2-core machine
+/// ([`SECONDS_PER_CALL`]). A fit whose typical cost passes it is refused
+/// before it starts ([`Error::OverBudget`]); one that spends it (its trials
+/// reached cars that take a great many steps: 13 unbounded parameters ran
+/// 347 s on 10 000 rows) is stopped, and says so.
+pub const MAX_FIT_CALLS: u64 = 40_000_000;
+
+/// What a model call costs, measured (s, 2-core machine, release build):
+/// 170–200 ns, the fit's own work included.
+pub const SECONDS_PER_CALL: f64 = 1.8e-7;
+
+/// The model calls of a typical fit of `params` parameters to `rows`
+/// samples: a dozen evaluations, each a forward-sensitivity run of at
+/// least a step per sample, of 5.5 calls per step in each of the primal,
+/// the probe and the parameters' directions (measured: 15.4 M calls for
+/// 1 parameter and 36.4 M for 3 on 100 000 rows, 10 and 12 evaluations).
+pub fn typical_fit_calls(rows: usize, params: usize) -> u64 {
+    (12.0 * 5.5 * (params as f64 + 2.0) * rows.saturating_sub(1) as f64) as u64
+}
 
 impl Measurement {
     /// Reads the CSV `text` (`origin` names it in messages): a header, then
@@ -214,7 +293,14 @@ impl Measurement {
         let mut rows: Vec<Vec<f64>> = Vec::new();
         for (k, line) in lines {
             if rows.len() == MAX_ROWS {
-                return Err(bad(k + 1, format!("more than {MAX_ROWS} rows")));
+                return Err(bad(
+                    k + 1,
+                    format!(
+                        "more than {MAX_ROWS} rows: a fit takes a solver step per row in each \
+                         fitted parameter's direction at every evaluation (100 000 rows took \
+                         56 s); keep every k-th row"
+                    ),
+                ));
             }
             let cells: Vec<&str> = line.split(',').collect();
             if cells.len() != names.len() {
@@ -296,12 +382,29 @@ pub type Parameter = Free;
 /// let f = identify(&start, &m, &free, &[], &Settings::default()).unwrap();
 /// assert!((f.values[0] - 12.0).abs() < 1e-6);
 /// ```
+///
+/// Its model calls are bounded by [`MAX_FIT_CALLS`] ([`identify_within`]).
 pub fn identify(
     car: &Vehicle,
     m: &Measurement,
     free: &[Parameter],
     weights: &[(String, f64)],
     settings: &crate::manoeuvre::Settings,
+) -> Result<Fitted<Vehicle>, Error> {
+    identify_within(car, m, free, weights, settings, MAX_FIT_CALLS)
+}
+
+/// [`identify`] within a budget of `budget` model calls: a fit whose
+/// typical cost ([`typical_fit_calls`]) passes it is refused before any
+/// run, and one that spends it is stopped; both with
+/// [`Error::OverBudget`].
+pub fn identify_within(
+    car: &Vehicle,
+    m: &Measurement,
+    free: &[Parameter],
+    weights: &[(String, f64)],
+    settings: &crate::manoeuvre::Settings,
+    budget: u64,
 ) -> Result<Fitted<Vehicle>, Error> {
     car.validate()?;
     settings.validate()?;
@@ -353,9 +456,27 @@ pub fn identify(
             });
         }
     }
-    let model = MeasuredSteer {
-        trace: m.trace.clone(),
-    };
+    let rows = m.trace.times.len();
+    let typical = typical_fit_calls(rows, free.len());
+    if typical > budget {
+        // The rows that would fit, at this many parameters.
+        let most = (budget as f64 / typical as f64 * rows as f64).floor();
+        return Err(Error::OverBudget {
+            what: "the fit",
+            calls: typical,
+            budget,
+            spent: false,
+            why: format!(
+                "a dozen evaluations of {} parameters over {rows} samples, each a step per \
+                 sample in {} directions; thin the data to at most {} rows or fit fewer \
+                 parameters",
+                free.len(),
+                free.len() + 2,
+                most
+            ),
+        });
+    }
+    let model = MeasuredSteer::with_budget(m.trace.clone(), budget);
     let outputs: Vec<BoxedOutput> = (m.channels.iter())
         .map(|(name, _)| channel(name, m.trace.clone()))
         .collect();
@@ -388,7 +509,25 @@ pub fn identify(
         options,
         jacobian: Jacobian::Forward,
     };
-    let fitted = fit(&problem, car).map_err(|e| Error::Argument(format!("the fit: {e}")))?;
+    let fitted = fit(&problem, car);
+    if model.spent() {
+        let why = match &fitted {
+            Err(e) => format!(": {}", crate::error::clip_to(&e.to_string(), 120)),
+            Ok(_) => String::new(),
+        };
+        return Err(Error::OverBudget {
+            what: "the fit",
+            calls: model.calls(),
+            budget,
+            spent: true,
+            why: format!(
+                "its trials reached cars that take a great many solver steps, or it needs more \
+                 evaluations than a fit of these data should; bound the parameters (--bounds), \
+                 fit fewer, or start nearer{why}"
+            ),
+        });
+    }
+    let fitted = fitted.map_err(|e| Error::Argument(format!("the fit: {e}")))?;
     fitted.params.validate().map_err(|e| {
         Error::Argument(format!(
             "the fitted car is outside the physical ranges: {e}"
@@ -415,9 +554,7 @@ pub fn synthetic(car: &Vehicle, steer: f64, t_end: f64, n: usize) -> Result<Meas
         trace.times.insert(k, 0.5);
         trace.steer.insert(k, steer);
     }
-    let model = MeasuredSteer {
-        trace: trace.clone(),
-    };
+    let model = MeasuredSteer::new(trace.clone());
     let opts = Options {
         rtol: 1e-12,
         atol: 1e-14,
@@ -450,9 +587,7 @@ pub fn predicted(
     m: &Measurement,
     settings: &crate::manoeuvre::Settings,
 ) -> Result<Vec<Vec<f64>>, Error> {
-    let model = MeasuredSteer {
-        trace: m.trace.clone(),
-    };
+    let model = MeasuredSteer::new(m.trace.clone());
     let times = &m.trace.times;
     let (method, opts) = integrator(car, m, settings)?;
     let sol = adrift::ode::simulate(
@@ -497,7 +632,7 @@ mod tests {
 
     #[test]
     fn measured_steer_derivatives_are_exact() {
-        let m = MeasuredSteer { trace: trace() };
+        let m = MeasuredSteer::new(trace());
         let p = car();
         let x = [0.3, 0.1];
         let dp = Vehicle::read_flat(

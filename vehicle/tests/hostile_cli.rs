@@ -882,4 +882,21 @@ fn costly_counts_are_bounded() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v.as_array().map(Vec::len), Some(200));
     refused(&["steady-state-circular", "--ay", ""], "--ay");
+    // fit: 100 000 rows took 56 s; at most 20 000 are read.
+    let dir = scratch("costly");
+    let csv = |rows: usize| {
+        let mut s = String::from("time,steer,yaw_rate\n");
+        for k in 0..rows {
+            let t = k as f64 * 1e-3;
+            s.push_str(&format!("{t},{},{}\n", 0.01 * t, 0.02 * t));
+        }
+        let p = dir.join(format!("{rows}.csv"));
+        std::fs::write(&p, s).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    refused(
+        &["fit", "--data", &csv(20_001), "--params", "rear_tyre.b"],
+        "20001.csv:20002: more than 20000 rows",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -103,7 +103,11 @@ struct FitArgs {
     common: Common,
     /// The measurement: a CSV with `time` (s), `steer` (road wheel, rad) and
     /// channels among yaw_rate (rad/s), lateral_accel (m/s²),
-    /// lateral_velocity (m/s), sideslip (rad).
+    /// lateral_velocity (m/s), sideslip (rad); at most 20 000 rows (each is
+    /// a solver step in every fitted parameter's direction per evaluation:
+    /// keep every k-th row of a denser log). A fit stops after 4e7 model
+    /// calls (about 7 s), and one that would typically take more is
+    /// refused before it starts.
     #[arg(long, value_name = "CSV")]
     data: PathBuf,
     /// The parameters to fit, by name (comma-separated: rear_tyre.b,yaw_inertia).

@@ -1,0 +1,131 @@
+//! Inputs within every documented limit whose cost grew without bound are
+//! bounded by a count: refused before the work with an estimate, or
+//! stopped when a budget of model calls is spent. Counts, not times: the
+//! times are measured by hand and given in the guide.
+
+use adrift_vehicle::error::Error;
+use adrift_vehicle::identify::{
+    MAX_FIT_CALLS, MAX_ROWS, Measurement, Parameter, identify, identify_within, synthetic,
+    typical_fit_calls,
+};
+use adrift_vehicle::manoeuvre::Settings;
+use adrift_vehicle::single_track::Vehicle;
+
+/// A CSV of `rows` samples (time, steer, yaw_rate).
+fn csv(rows: usize) -> String {
+    let mut s = String::from("time,steer,yaw_rate\n");
+    for k in 0..rows {
+        let t = k as f64 * 1e-3;
+        s.push_str(&format!("{t},{},{}\n", 0.01 * t, 0.02 * t));
+    }
+    s
+}
+
+/// `handling fit` at the old 100 000-row limit took 56 s: a measurement
+/// holds at most 20 000 rows, and the row past it is named.
+#[test]
+fn a_measurement_holds_at_most_max_rows() {
+    assert_eq!(MAX_ROWS, 20_000);
+    let m = Measurement::parse(&csv(MAX_ROWS), "m.csv").unwrap();
+    assert_eq!(m.trace.times.len(), MAX_ROWS);
+    let e = Measurement::parse(&csv(MAX_ROWS + 1), "m.csv")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("m.csv:20002: more than 20000 rows"), "{e}");
+}
+
+fn free(names: &[&str]) -> Vec<Parameter> {
+    names
+        .iter()
+        .map(|n| Parameter {
+            name: (*n).into(),
+            bounds: None,
+        })
+        .collect()
+}
+
+/// Every parameter of the single-track car, unbounded: the data cannot
+/// determine them all, and the fit wanders to cars that take a great many
+/// steps (on 10 000 rows it ran for 347 s, and over 300 s from the true
+/// car). It stops once its budget of model calls is spent, and says so.
+#[test]
+fn a_fit_stops_when_its_budget_is_spent() {
+    let car = Vehicle::sedan();
+    let m = synthetic(&car, 0.03, 3.0, 300).unwrap();
+    let all = [
+        "mass",
+        "yaw_inertia",
+        "lf",
+        "lr",
+        "rear_scale",
+        "front_tyre.b",
+        "front_tyre.c",
+        "front_tyre.e",
+        "front_tyre.mu",
+        "rear_tyre.b",
+        "rear_tyre.c",
+        "rear_tyre.e",
+        "rear_tyre.mu",
+    ];
+    let mut start = car;
+    start.rear_tyre.b = 8.0;
+    let budget = 2_000_000;
+    assert!(typical_fit_calls(m.trace.times.len(), all.len()) < budget);
+    let s = Settings::default();
+    match identify_within(&start, &m, &free(&all), &[], &s, budget) {
+        Err(Error::OverBudget {
+            calls,
+            budget: b,
+            spent: true,
+            ..
+        }) => {
+            assert_eq!(b, budget);
+            // Stopped promptly: once spent, each trial fails at its first call.
+            assert!(calls >= budget && calls < budget + 100_000, "{calls}");
+        }
+        other => panic!("{:?}", other.map(|f| f.values)),
+    }
+    // A fit the data determine finishes well within the same budget.
+    let f = identify_within(&start, &m, &free(&["rear_tyre.b"]), &[], &s, budget).unwrap();
+    assert!((f.values[0] - 12.0).abs() < 1e-6, "{:?}", f.values);
+}
+
+/// A fit whose typical cost (a dozen evaluations of a step per sample in
+/// each direction) passes the budget is refused before any run, with the
+/// rows that would do.
+#[test]
+fn a_fit_beyond_its_budget_is_refused_up_front() {
+    let car = Vehicle::sedan();
+    let m = Measurement::parse(&csv(MAX_ROWS), "m.csv").unwrap();
+    let names = ["rear_tyre.b", "front_tyre.b", "yaw_inertia"];
+    let typical = typical_fit_calls(MAX_ROWS, names.len());
+    assert!(typical < MAX_FIT_CALLS);
+    let s = Settings::default();
+    let e = identify_within(&car, &m, &free(&names), &[], &s, typical - 1).unwrap_err();
+    let text = e.to_string();
+    match e {
+        Error::OverBudget {
+            calls,
+            spent: false,
+            ..
+        } => assert_eq!(calls, typical),
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        text.starts_with("the fit would take about")
+            && text.contains("thin the data to at most 19999 rows"),
+        "{text}"
+    );
+    // The default budget: a library caller's measurement is not held to
+    // the CSV's row limit, but to the budget.
+    let mut big = m.clone();
+    for k in MAX_ROWS..150_000 {
+        big.trace.times.push(k as f64 * 1e-3);
+        big.trace.steer.push(0.01);
+        big.channels[0].1.push(0.0);
+    }
+    match identify(&car, &big, &free(&names), &[], &s) {
+        Err(Error::OverBudget { spent: false, .. }) => {}
+        other => panic!("{:?}", other.map(|f| f.values)),
+    }
+}
