@@ -129,12 +129,13 @@ fn integrator_scaled(
         Solver::Explicit => false,
         Solver::Stiff => true,
     };
-    if stiff {
-        opts.max_step = f64::INFINITY;
-        return Ok((Method::KenCarp4, opts));
+    if !stiff {
+        crate::manoeuvre::check_step_budget(t_end, &opts)?;
     }
-    crate::manoeuvre::check_step_budget(t_end, &opts)?;
-    Ok((Method::Dopri5, opts))
+    // The steps are the core's to choose (its probe holds Dopri5 where the
+    // derivatives are the solution's); the fastest mode only chose.
+    opts.max_step = f64::INFINITY;
+    Ok((if stiff { Method::KenCarp4 } else { Method::Dopri5 }, opts))
 }
 
 /// The double-track `car` after a step of `steer_sw` rad at the steering

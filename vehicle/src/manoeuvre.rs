@@ -215,10 +215,13 @@ impl Settings {
         };
         if !stiff {
             check_step_budget(t_end, &opts)?;
-            return Ok((Method::Dopri5, opts));
         }
+        // The steps themselves are the core's to choose: its probe
+        // (`Options::probe`) holds Dopri5 where the frozen-step
+        // derivatives are the solution's; the fastest mode's bound only
+        // chose the method and the budget.
         opts.max_step = f64::INFINITY;
-        Ok((Method::KenCarp4, opts))
+        Ok((if stiff { Method::KenCarp4 } else { Method::Dopri5 }, opts))
     }
 
     /// The integrator options for the step steer `p`: the absolute
