@@ -61,13 +61,18 @@ fn opts() -> Options {
 
 /// One gradient of the seed problem (all parameters, by the adjoint).
 fn try_gradient(p: &StepSteer) -> Result<StepSteer, adrift::Error> {
+    gradient_with(p, &opts())
+}
+
+/// The seed's gradient with the given options.
+fn gradient_with(p: &StepSteer, o: &Options) -> Result<StepSteer, adrift::Error> {
     let sol = simulate(
         &StepSteerModel,
         (0.0, T_END),
         [0.0; 2],
         p,
         Method::Dopri5,
-        &opts(),
+        o,
         &[],
     )?;
     Ok(adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])?.p)
@@ -80,19 +85,7 @@ fn unprobed_gradient(p: &StepSteer) -> StepSteer {
         probe: false,
         ..opts()
     };
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, T_END),
-        [0.0; 2],
-        p,
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .expect("the seed problem runs");
-    adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])
-        .expect("the seed problem has a gradient")
-        .p
+    gradient_with(p, &o).expect("the seed problem has a gradient")
 }
 
 /// The seed's gradient by `adjoint_run` (the forward pass keeps the stages'
