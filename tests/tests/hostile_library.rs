@@ -1289,6 +1289,13 @@ fn misleading_inputs_are_refused_by_their_own_check() {
     assert!(e.contains("ends at") && e.contains("inf"), "{e}");
     assert!(Sine::new(0.0, 1.0, 1e-310, 1.0).is_err());
     assert!(Sine::new(0.0, 1.0, 1.0, 1.0).is_ok());
+    // The same for a sine with dwell: 0.75/1e-310 is infinite.
+    use adrift::ode::input::SineWithDwell;
+    let e = SineWithDwell::new(0.0, 1.0, 1e-310, 0.5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("completed at") && e.contains("inf"), "{e}");
+    assert!(SineWithDwell::new(0.0, 1.0, 0.7, 0.5).is_ok());
     // A fit's data: one cell of 1e308 overflows the sum of squares.
     let mut csv = String::from("time,steer,yaw_rate\n");
     for i in 0..20 {

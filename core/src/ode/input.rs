@@ -321,6 +321,16 @@ impl SineWithDwell {
                 self.dwell
             )));
         }
+        // Every breakpoint a finite time: a frequency of 1e-310 puts the
+        // peak at infinity, which only the integrator would then refuse.
+        let end = self.t0 + 1.0 / self.frequency + self.dwell;
+        if !end.is_finite() {
+            return Err(Error::InvalidInput(format!(
+                "the steer is completed at t0 + 1/frequency + dwell = {end} (t0 {}, {} Hz, dwell \
+                 {} s): give a frequency and dwell whose times are finite",
+                self.t0, self.frequency, self.dwell
+            )));
+        }
         Ok(())
     }
 
