@@ -351,6 +351,23 @@ fn check_ratio(steer_ratio: f64) -> Result<(), Error> {
 /// passes it (FMVSS 126 S7.9.4) — each run by `run`. A run at `k·A` has
 /// its amplitude derivative chained through `A(p)`: `per_k` is the
 /// gradient of its own amplitude per unit `k`.
+/// The series' last amplitude and its number of runs for `A = a`.
+fn series_plan(a: f64) -> (f64, f64) {
+    let cap = 300f64.to_radians();
+    let last = if 6.5 * a > cap {
+        cap
+    } else {
+        (6.5 * a).max(270f64.to_radians())
+    };
+    (last, ((last / a - 1.5) / 0.5).ceil() + 1.0)
+}
+
+/// The number of runs of a series at `A = a`, if it is one the test has.
+fn series_runs(a: f64) -> Option<usize> {
+    let (_, n) = series_plan(a);
+    (a.is_finite() && a > 0.0 && (1.0..=100.0).contains(&n)).then_some(n as usize + 1)
+}
+
 fn series_of<C: Tangent>(
     a: f64,
     steer_ratio: f64,
@@ -369,13 +386,7 @@ fn series_of<C: Tangent>(
             num(a.to_degrees())
         )));
     }
-    let cap = 300f64.to_radians();
-    let last = if 6.5 * a > cap {
-        cap
-    } else {
-        (6.5 * a).max(270f64.to_radians())
-    };
-    let needed = ((last / a - 1.5) / 0.5).ceil() + 1.0;
+    let (last, needed) = series_plan(a);
     if !(1.0..=100.0).contains(&needed) {
         return Err(Error::Argument(format!(
             "the series would need {} runs (A = {} deg at ratio {}): at most 100 — a car that \
@@ -477,6 +488,43 @@ pub fn run_four(
     amplitude: f64,
     settings: &Settings,
 ) -> Result<Run<DoubleTrack>, Error> {
+    run_four_within(car, amplitude, settings, 1)
+}
+
+/// What the double-track series may cost, s: its runs' solver steps are
+/// held to this over the whole series ([`dwell_step_cost`] a step).
+pub const DWELL_BUDGET: f64 = 8.0;
+
+/// The cost of one solver step of a double-track sine-with-dwell run, s,
+/// its three adjoints included (measured over whole series, 2-core
+/// machine): Dopri5 47 µs and KenCarp4 104 µs with simple tyres, 118 µs
+/// and 472 µs with MF 6.1 ones.
+pub fn dwell_step_cost(car: &DoubleTrack, method: adrift::ode::Method) -> f64 {
+    let stiff = matches!(method, adrift::ode::Method::KenCarp4);
+    match (car.front.mf || car.rear.mf, stiff) {
+        (false, false) => 47e-6,
+        (false, true) => 104e-6,
+        (true, false) => 118e-6,
+        (true, true) => 472e-6,
+    }
+}
+
+/// The most solver steps a run of a series of `runs` may take: the share
+/// of [`DWELL_BUDGET`] of each (none below the settings' `max_steps`
+/// otherwise).
+pub fn dwell_step_cap(car: &DoubleTrack, method: adrift::ode::Method, runs: usize) -> usize {
+    (DWELL_BUDGET / (runs.max(1) as f64 * dwell_step_cost(car, method))) as usize
+}
+
+/// [`run_four`] as the `runs`-th share of a series' budget: a run that
+/// would take more steps than [`dwell_step_cap`] is stopped there and
+/// refused, with what the series would cost ([`Error::TooManySteps`]).
+fn run_four_within(
+    car: &DoubleTrack,
+    amplitude: f64,
+    settings: &Settings,
+    runs: usize,
+) -> Result<Run<DoubleTrack>, Error> {
     let car = DoubleTrack {
         speed: SPEED,
         ..*car
@@ -492,7 +540,10 @@ pub fn run_four(
     let steer = SineWithDwell::fmvss126(amplitude).map_err(|e| Error::Argument(e.to_string()))?;
     let p = DwellFour { car, steer };
     let cos = steer.breakpoints()[3];
-    let (method, opts) = crate::four_wheel::integrator(&car, settings, cos + 3.0)?;
+    let (method, mut opts) = crate::four_wheel::integrator(&car, settings, cos + 3.0)?;
+    let cap = dwell_step_cap(&car, method, runs);
+    let capped = cap < opts.max_steps;
+    opts.max_steps = opts.max_steps.min(cap.max(1));
     let events = [
         Event::new(&YawMinimumFour, Direction::Rising),
         Event::new(&AfterCos1Four, Direction::Rising),
@@ -509,6 +560,39 @@ pub fn run_four(
         amplitude,
         |g: &DwellFour| (g.car, g.steer.amplitude),
     )
+    .map_err(|e| match e {
+        Error::Solver {
+            source: adrift::Error::MaxSteps { max_steps, t },
+            ..
+        } if capped && t > 0.0 => {
+            let t_end = cos + 3.0;
+            let needed = max_steps as f64 * t_end / t;
+            let cost = dwell_step_cost(&car, method);
+            Error::TooManySteps {
+                what: "a sine-with-dwell run of this car",
+                needed,
+                max_steps,
+                why: format!(
+                    "{} reached t = {} of {} s in {max_steps}; at about {} µs a step with its \
+                     adjoints, the series of {runs} runs would take about {} s, and it is held \
+                     to {} s",
+                    match method {
+                        adrift::ode::Method::KenCarp4 => "KenCarp4",
+                        _ => "Dopri5",
+                    },
+                    num(t),
+                    num(t_end),
+                    num(cost * 1e6),
+                    num(needed * cost * runs as f64),
+                    num(DWELL_BUDGET)
+                ),
+                fix: "its fast modes are too fast or too lightly damped to follow: raise the yaw \
+                      or roll inertia or the roll damping, lower the roll stiffness, or loosen \
+                      --rtol",
+            }
+        }
+        e => e,
+    })
 }
 
 /// The whole series for the double-track `car` at its own steering ratio
@@ -526,10 +610,11 @@ pub fn series_four(car: &DoubleTrack, settings: &Settings) -> Result<Series<Doub
     per_k.scale(car.steer_ratio);
     per_k.steer_ratio += at.steer;
     per_k.speed = 0.0;
+    let runs = series_runs(a).unwrap_or(1);
     series_of(
         a,
         car.steer_ratio,
-        |amplitude| run_four(car, amplitude, settings),
+        |amplitude| run_four_within(car, amplitude, settings, runs),
         &per_k,
         |g: &mut DoubleTrack| g.speed = 0.0,
     )

@@ -129,3 +129,45 @@ fn a_fit_beyond_its_budget_is_refused_up_front() {
         other => panic!("{:?}", other.map(|f| f.values)),
     }
 }
+
+/// FMVSS 126 on a four-wheel car with every value in range but the
+/// extremes (100 t, yaw and roll inertias of 0.1 kg m², roll stiffnesses
+/// of 1e8 N m/rad): its fastest mode (about 8e6 1/s) is below MAX_RATE, so
+/// the file is read and KenCarp4 chosen, but each run took 20 000 steps and
+/// the series 29–62 s. Each run is held to its share of the series'
+/// budget, and the first to pass it is refused by count, with the cost.
+#[test]
+fn a_dwell_series_beyond_its_step_budget_is_refused() {
+    use adrift::ode::Method;
+    use adrift_vehicle::double_track_file::civic_si;
+    use adrift_vehicle::sine_dwell::{dwell_step_cap, series_four};
+    let mut car = civic_si();
+    car.mass = 1e5;
+    car.yaw_inertia = 0.1;
+    car.roll_inertia = 0.1;
+    car.roll_stiffness_f = 1e8;
+    car.roll_stiffness_r = 1e8;
+    car.validate().unwrap();
+    let s = Settings::default();
+    let cap = dwell_step_cap(&car, Method::KenCarp4, 12);
+    assert!(cap < s.max_steps, "{cap}");
+    let e = series_four(&car, &s).unwrap_err();
+    let text = e.to_string();
+    match e {
+        Error::TooManySteps {
+            max_steps, needed, ..
+        } => {
+            assert_eq!(max_steps, cap);
+            assert!(needed > 2.0 * cap as f64, "{needed}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        text.starts_with("a sine-with-dwell run of this car would take about")
+            && text.contains("it is held to 8 s"),
+        "{text}"
+    );
+    // The preset itself runs its whole series within the budget.
+    let series = series_four(&civic_si(), &s).unwrap();
+    assert_eq!(series.runs.len(), 11);
+}
