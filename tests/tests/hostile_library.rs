@@ -1353,3 +1353,49 @@ fn misleading_inputs_are_refused_by_their_own_check() {
         3
     );
 }
+
+/// Inputs whose cost grew with their size are refused by count, with a
+/// typed error, before the work (appended; runs in this process): a `.tir`
+/// text of 2 million keys (30 MB took 2.1 s and 640 MB), a measurement of
+/// 150 000 samples given to the fit directly (the CSV holds at most
+/// 20 000).
+#[test]
+fn oversized_inputs_are_refused_by_count() {
+    use adrift_vehicle::identify::{Measurement, Parameter, identify};
+    let mut text = String::from("[MODEL]\nFITTYP = 61\n[PADDING]\n");
+    for i in 0..2_000_000 {
+        text.push_str(&format!("K{i}=1\n"));
+    }
+    match adrift_vehicle::tir::parse(&text, "big.tir") {
+        Err(Error::TooLarge { unit, limit, .. }) => {
+            assert_eq!((unit, limit), ("bytes", 1 << 20))
+        }
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    text.truncate(900_000);
+    match adrift_vehicle::tir::parse(&text, "many.tir") {
+        Err(Error::TooLarge { unit, limit, .. }) => assert_eq!((unit, limit), ("keys", 10_000)),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    let mut m = Measurement::parse(
+        "time,steer,yaw_rate\n0,0,0\n0.1,0.01,0.01\n0.2,0.01,0.02\n",
+        "m.csv",
+    )
+    .unwrap();
+    for k in 3..150_000 {
+        m.trace.times.push(k as f64 * 0.1);
+        m.trace.steer.push(0.01);
+        m.channels[0].1.push(0.02);
+    }
+    let free: Vec<Parameter> = ["rear_tyre.b", "front_tyre.b", "yaw_inertia"]
+        .iter()
+        .map(|n| Parameter {
+            name: (*n).into(),
+            bounds: None,
+        })
+        .collect();
+    match identify(&Vehicle::sedan(), &m, &free, &[], &Settings::default()) {
+        Err(Error::OverBudget { spent: false, .. }) => {}
+        other => panic!("{:?}", other.map(|f| f.values)),
+    }
+}
