@@ -135,7 +135,14 @@ fn integrator_scaled(
     // The steps are the core's to choose (its probe holds Dopri5 where the
     // derivatives are the solution's); the fastest mode only chose.
     opts.max_step = f64::INFINITY;
-    Ok((if stiff { Method::KenCarp4 } else { Method::Dopri5 }, opts))
+    Ok((
+        if stiff {
+            Method::KenCarp4
+        } else {
+            Method::Dopri5
+        },
+        opts,
+    ))
 }
 
 /// The double-track `car` after a step of `steer_sw` rad at the steering

@@ -221,7 +221,14 @@ impl Settings {
         // derivatives are the solution's; the fastest mode's bound only
         // chose the method and the budget.
         opts.max_step = f64::INFINITY;
-        Ok((if stiff { Method::KenCarp4 } else { Method::Dopri5 }, opts))
+        Ok((
+            if stiff {
+                Method::KenCarp4
+            } else {
+                Method::Dopri5
+            },
+            opts,
+        ))
     }
 
     /// The integrator options for the step steer `p`: the absolute
