@@ -65,10 +65,11 @@ fn fastest_rate(car: &DoubleTrack) -> f64 {
 }
 
 /// The integrator for a run of `t_end` s of the double-track `car`: the
-/// settings' tolerances, Dopri5 with steps of at most
-/// [`STABLE_STEP`]` / |λ|` of the fastest mode at straight running, or
-/// KenCarp4 for a car stiff over the run (as the single-track manoeuvres
-/// choose, [`Settings::integrator_for`]).
+/// settings' tolerances, Dopri5 (its steps held by the core's probe), or
+/// KenCarp4 for a car stiff over the run — Dopri5 needing more than
+/// [`STIFF_STEPS`] steps of [`STABLE_STEP`]` / |λ|` of the fastest mode at
+/// straight running (as the single-track manoeuvres choose,
+/// [`Settings::integrator_for`]).
 pub fn integrator(
     car: &DoubleTrack,
     settings: &Settings,

@@ -107,15 +107,16 @@ pub enum Solver {
     /// KenCarp4.
     #[default]
     Auto,
-    /// Dopri5 (explicit, steps of at most [`STABLE_STEP`]` / |λ|`).
+    /// Dopri5 (explicit; its steps held by the core's probe where the
+    /// derivatives are the solution's, `adrift::ode::Options::probe`).
     Explicit,
     /// KenCarp4 (L-stable ESDIRK: steps limited by accuracy alone).
     Stiff,
 }
 
 /// `Solver::Auto` takes the stiff method when Dopri5's stability bound
-/// alone (steps of at most [`STABLE_STEP`]` / |λ|` of the fastest mode)
-/// asks for more than this many steps over the run: a car at crawling
+/// alone (steps of [`STABLE_STEP`]` / |λ|` of the fastest mode) would ask
+/// for more than this many steps over the run: a car at crawling
 /// speed, whose fastest mode `|λ| ≈ C/(mU)` grows as the speed falls,
 /// settles in milliseconds and is then only held on a steady state.
 pub const STIFF_STEPS: f64 = 1000.0;
@@ -123,9 +124,11 @@ pub const STIFF_STEPS: f64 = 1000.0;
 /// The most samples a recorded time series may have.
 pub const MAX_SAMPLES: usize = 1_000_000;
 
-/// The largest `h|λ|` a manoeuvre lets Dopri5 take on the car's fastest
-/// linear mode ([`crate::linear::fastest_rate`]): there the method damps
-/// it by a factor of about 7 per step.
+/// The `h|λ|` on the car's fastest linear mode
+/// ([`crate::linear::fastest_rate`]) by which a manoeuvre counts the steps
+/// Dopri5 would need (to choose the method and refuse a run past
+/// `max_steps` up front): there the method damps the mode by a factor of
+/// about 7 per step. The steps themselves the core's probe holds.
 pub const STABLE_STEP: f64 = 2.0;
 
 /// The longest manoeuvre, s.
@@ -191,9 +194,11 @@ impl Settings {
         Ok(())
     }
 
-    /// The method and options for the step steer `p` over `t_end` s: as
-    /// [`Settings::options_for`] with Dopri5, or KenCarp4 without the step
-    /// cap when the car is stiff over the run ([`Solver`], [`STIFF_STEPS`]).
+    /// The method and options for the step steer `p` over `t_end` s:
+    /// [`Settings::options_for`]'s tolerances, with Dopri5, or KenCarp4 when
+    /// the car is stiff over the run ([`Solver`], [`STIFF_STEPS`]); the step
+    /// cap `options_for` counts with is dropped (the core's probe holds the
+    /// steps where the derivatives are the solution's).
     ///
     /// ```
     /// use adrift::ode::Method;
