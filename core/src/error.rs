@@ -116,20 +116,26 @@ pub enum Error {
     /// stability limit of a mode of `∂f/∂x` from `t` on (`h·|λ|` about
     /// `h_lambda`): the primal may look right (the mode at rest), but the
     /// frozen-step tangent of that mode grows.
-    #[error("{}", unstable(*t, *h, *h_lambda))]
-    UnstableStep { t: f64, h: f64, h_lambda: f64 },
+    #[error("{}", unstable(*t, *h, *h_lambda, *stable))]
+    UnstableStep {
+        t: f64,
+        h: f64,
+        h_lambda: f64,
+        /// A step at which that mode is stable.
+        stable: f64,
+    },
 }
 
-fn unstable(t: f64, h: f64, h_lambda: f64) -> String {
+fn unstable(t: f64, h: f64, h_lambda: f64, stable: f64) -> String {
     format!(
         "the fixed step {} is past the stability limit of a mode of the model's Jacobian from \
          t = {} (h·|λ| ≈ {}): there the frozen-step derivatives grow where the solution's decay; \
-         take a step below {}, or Method::Dopri5, or set Options::probe = false to take the \
-         discrete map's derivative as it is",
+         take a step below {} (for that mode), or Method::Rk4 or Method::Dopri5, or set \
+         Options::probe = false to take the discrete map's derivative as it is",
         num(h),
         num(t),
         num(h_lambda),
-        num(h * 1.5 / h_lambda)
+        num(stable)
     )
 }
 

@@ -32,8 +32,9 @@ fn checkpoint_budget_bounds_memory() {
     // With 32 checkpoints: 2·32 states of the controller and the replay,
     // a few KiB, the same for ten times the steps.
     // (A cursor holds the state, the FSAL stage, and the probe: its
-    // tangent, forcing and first stage, and the fixed-step watch.)
-    assert!(b5 <= 16 * 1024, "{b5} bytes");
+    // tangent, forcing and first stage, and the fixed-step watch's last two
+    // probe values.)
+    assert!(b5 <= 20 * 1024, "{b5} bytes");
     assert!(b5 <= b4 + 256, "{b4} → {b5} bytes");
 }
 

@@ -210,3 +210,67 @@ fn the_stats_count_steps_at_the_stability_edge() {
     eprintln!("λ 2: {:?}", slow.stats);
     assert!(slow.stats.stiff_steps == 0, "{:?}", slow.stats);
 }
+
+/// A lag driving a lightly damped oscillation (ω = 300 rad/s, ζ = 0.01).
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Ringing {
+    a: f64,
+}
+
+#[differentiable]
+fn ringing(_t: f64, x: [f64; 3], q: &Ringing) -> [f64; 3] {
+    let (w, z) = (300.0, 0.01);
+    [
+        -100.0 * (x[0] - q.a),
+        x[2],
+        -w * w * (x[1] - x[0]) - 2.0 * z * w * x[2],
+    ]
+}
+rhs!(RingingModel = ringing; 3, Ringing);
+
+/// Euler and Heun hold no part of the imaginary axis: at any step they grow
+/// a lightly damped oscillation the solution damps. At rest it is invisible
+/// in the state; the derivative passes are refused (Euler at h = 1e-4 gave
+/// 1856 for a derivative near 1). RK4 within its limits runs, and agrees
+/// with a tight Dopri5 run.
+#[test]
+fn a_fixed_step_growing_an_oscillation_is_refused() {
+    let (span, x0, q) = ((0.0, 2.0), [1.0, 1.0, 0.0], Ringing { a: 1.0 });
+    let fixed = |step: f64| Options {
+        step,
+        ..Options::default()
+    };
+    for (method, step) in [(Method::Euler, 1e-4), (Method::Heun, 3e-3)] {
+        let sol = simulate(&RingingModel, span, x0, &q, method, &fixed(step), &[]).unwrap();
+        assert_eq!(sol.final_state, x0, "{method:?}: the primal stays at rest");
+        match adjoint_final(&RingingModel, &sol, &q, [0.0, 1.0, 0.0]) {
+            Err(adrift::Error::UnstableStep { stable, .. }) => {
+                assert!(stable < step, "{method:?}: {stable}")
+            }
+            other => panic!("{method:?} at h = {step}: {other:?}"),
+        }
+    }
+    let tight = Options {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Options::default()
+    };
+    let want = adjoint_final(
+        &RingingModel,
+        &simulate(&RingingModel, span, x0, &q, Method::Dopri5, &tight, &[]).unwrap(),
+        &q,
+        [0.0, 1.0, 0.0],
+    )
+    .unwrap()
+    .p
+    .a;
+    let sol = simulate(&RingingModel, span, x0, &q, Method::Rk4, &fixed(1e-3), &[]).unwrap();
+    let got = adjoint_final(&RingingModel, &sol, &q, [0.0, 1.0, 0.0])
+        .unwrap()
+        .p
+        .a;
+    assert!(
+        (got - want).abs() < 1e-3 * want.abs(),
+        "RK4 {got} vs Dopri5 {want}"
+    );
+}

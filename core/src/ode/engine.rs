@@ -141,7 +141,17 @@ impl<const N: usize> Solution<N> {
             Probed::Yes | Probed::Off => Ok(()),
             Probed::NoJacobian => Err(Error::UncheckedSteps { lost_at: None }),
             Probed::Lost { t } => Err(Error::UncheckedSteps { lost_at: Some(t) }),
-            Probed::Unstable { t, h, h_lambda } => Err(Error::UnstableStep { t, h, h_lambda }),
+            Probed::Unstable {
+                t,
+                h,
+                h_lambda,
+                stable,
+            } => Err(Error::UnstableStep {
+                t,
+                h,
+                h_lambda,
+                stable,
+            }),
         }
     }
 
@@ -184,7 +194,7 @@ pub(crate) struct Cursor<const N: usize> {
     /// Fixed steps in a row whose probe grew in a mode past the stability
     /// limit, and the last step's probe and its first stage.
     strikes: usize,
-    watch: Option<([f64; N], [f64; N])>,
+    watch: [Option<([f64; N], [f64; N])>; 2],
 }
 
 /// The probe's state at a cursor.
@@ -208,6 +218,7 @@ enum Probe<const N: usize> {
         t: f64,
         h: f64,
         h_lambda: f64,
+        stable: f64,
     },
 }
 
@@ -245,7 +256,7 @@ impl<const N: usize> Cursor<N> {
             next_break: 0,
             probe: Probe::Off,
             strikes: 0,
-            watch: None,
+            watch: [None, None],
         };
         if tab.e.is_some() {
             let k1 = m.eval(t0, &x0, p);
@@ -297,7 +308,17 @@ impl<const N: usize> Cursor<N> {
             Probe::Off => Probed::Off,
             Probe::NoJacobian => Probed::NoJacobian,
             Probe::Lost { t } => Probed::Lost { t },
-            Probe::Unstable { t, h, h_lambda } => Probed::Unstable { t, h, h_lambda },
+            Probe::Unstable {
+                t,
+                h,
+                h_lambda,
+                stable,
+            } => Probed::Unstable {
+                t,
+                h,
+                h_lambda,
+                stable,
+            },
         }
     }
 
@@ -377,19 +398,29 @@ impl<const N: usize> Cursor<N> {
                         // map whatever the forcing: increments that grow
                         // in a mode of h|λ| > 2 are its instability.
                         let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t, 0.0)]);
-                        let growing = self.watch.and_then(|(s0, js0)| {
-                            probe::growing_mode(h, (&s0, &js0), (&s, &js), &sn, &x, floor)
-                        });
+                        let growing = match self.watch {
+                            [Some(a), Some(b)] => {
+                                probe::growing_mode(tab, h, [a, b, (s, js)], &x, floor)
+                            }
+                            _ => None,
+                        };
                         self.strikes = if growing.is_some() {
                             self.strikes + 1
                         } else {
                             0
                         };
                         let c = probe::rescale(&sn, &xn, floor);
-                        self.watch = Some((s.map(|v| v * c), js.map(|v| v * c)));
+                        let scale =
+                            |(v, w): ([f64; N], [f64; N])| (v.map(|e| e * c), w.map(|e| e * c));
+                        self.watch = [self.watch[1].map(scale), Some(scale((s, js)))];
                         match growing {
-                            Some(h_lambda) if self.strikes >= probe::STRIKES => {
-                                Probe::Unstable { t, h, h_lambda }
+                            Some((h_lambda, stable)) if self.strikes >= probe::STRIKES => {
+                                Probe::Unstable {
+                                    t,
+                                    h,
+                                    h_lambda,
+                                    stable,
+                                }
                             }
                             _ => Probe::On {
                                 s: sn.map(|v| v * c),

@@ -69,15 +69,20 @@ pub(crate) enum Probed {
     /// without it.
     Lost { t: f64 },
     /// A fixed step `h` past the stability limit of a mode of `∂f/∂x`
-    /// from `t` on (`h·|λ|` about `h_lambda`).
-    Unstable { t: f64, h: f64, h_lambda: f64 },
+    /// from `t` on (`h·|λ|` about `h_lambda`; `stable` a step that would
+    /// do).
+    Unstable {
+        t: f64,
+        h: f64,
+        h_lambda: f64,
+        stable: f64,
+    },
 }
 
-/// Fixed steps in a row whose probe increments grow in a mode with
-/// `h|λ| > 2` ([`growing_mode`]; past the real-axis stability limit of
-/// Euler and Heun, 2, and near RK4's, 2.79) that mark the steps unstable
-/// for the derivatives. A mode the step resolves (an unstable car's
-/// included) grows at `h|λ| ≪ 1`; a stable mode's increments shrink.
+/// Fixed steps in a row whose probe shows a mode the steps amplify and the
+/// solution damps ([`growing_mode`]) that mark the steps unstable for the
+/// derivatives. A mode that grows in the solution (an unstable car's) is
+/// not one.
 pub(crate) const STRIKES: usize = 3;
 
 /// `max |vᵢ| / (|xᵢ| + floor)`.
@@ -89,31 +94,96 @@ pub(crate) fn size<const N: usize>(v: &[f64; N], x: &[f64; N], floor: f64) -> f6
     size
 }
 
-/// `Some(h|λ|)` when the probe's increment grows from one fixed step to
-/// the next in a mode with `h|λ| > 2`: for `s₀ → s₁ → s₂` with `J sᵢ`
-/// known, the increments `dᵢ = sᵢ₊₁ − sᵢ` evolve by the steps' homogeneous
-/// map (the forcing, nearly constant over a step, cancels), and
-/// `h‖J d₀‖/‖d₀‖` is the dominant mode's `h|λ|` once it dominates.
-pub(crate) fn growing_mode<const N: usize>(
+/// `Some((h|λ|, a step that would do))` when a fixed step amplifies a
+/// mode the solution damps. From three probe values `s₀, s₁, s₂` with `J sᵢ`
+/// known, the increments `d₀ = s₁ − s₀`, `d₁ = s₂ − s₁` evolve by the
+/// steps' homogeneous map (the forcing, nearly constant over a step,
+/// cancels), so they span the modes that map favours; the Ritz values of
+/// `J` on that span (a 2×2 problem, with `J d` from the `J s` known) are
+/// those modes' `λ`, real or a complex pair. A value with `Re λ < 0` (the
+/// solution decays) and `|R(hλ)| > 1` (the method's stability function:
+/// the step grows it) is an instability of the steps: past Euler's and
+/// Heun's limit of 2 on the real axis, RK4's of 2.79, or — Euler and Heun
+/// hold no part of the imaginary axis — any lightly damped oscillation.
+pub(crate) fn growing_mode<const N: usize, const S: usize>(
+    tab: &Tableau<S>,
     h: f64,
-    (s0, ds0): (&[f64; N], &[f64; N]),
-    (s1, ds1): (&[f64; N], &[f64; N]),
-    s2: &[f64; N],
+    [(s0, j0), (s1, j1), (s2, j2)]: [([f64; N], [f64; N]); 3],
     x: &[f64; N],
     floor: f64,
-) -> Option<f64> {
-    let (mut d0, mut d1, mut jd0) = ([0.0; N], [0.0; N], [0.0; N]);
-    for i in 0..N {
-        d0[i] = s1[i] - s0[i];
-        d1[i] = s2[i] - s1[i];
-        jd0[i] = ds1[i] - ds0[i];
+) -> Option<(f64, f64)> {
+    // Weighted by the state's size, so that no unit dominates.
+    let w = |d: usize| x[d].abs() + floor;
+    let (mut a, mut b, mut ja, mut jb) = ([0.0; N], [0.0; N], [0.0; N], [0.0; N]);
+    for d in 0..N {
+        a[d] = (s1[d] - s0[d]) / w(d);
+        b[d] = (s2[d] - s1[d]) / w(d);
+        ja[d] = (j1[d] - j0[d]) / w(d);
+        jb[d] = (j2[d] - j1[d]) / w(d);
     }
-    let size0 = size(&d0, x, floor);
-    if !(size0 > 0.0) {
+    let dot = |u: &[f64; N], v: &[f64; N]| (0..N).map(|d| u[d] * v[d]).sum::<f64>();
+    let (gaa, gab, gbb) = (dot(&a, &a), dot(&a, &b), dot(&b, &b));
+    let det_g = gaa * gbb - gab * gab;
+    // The 2×2 Ritz matrix G⁻¹H, or the Rayleigh quotient where the two
+    // increments are parallel (a single real mode).
+    let values: Vec<nalgebra::Complex<f64>> = if det_g > 1e-12 * gaa * gbb && det_g > 0.0 {
+        let (haa, hab, hba, hbb) = (dot(&a, &ja), dot(&a, &jb), dot(&b, &ja), dot(&b, &jb));
+        let m = [
+            (gbb * haa - gab * hba) / det_g,
+            (gbb * hab - gab * hbb) / det_g,
+            (gaa * hba - gab * haa) / det_g,
+            (gaa * hbb - gab * hab) / det_g,
+        ];
+        let (tr, det) = (m[0] + m[3], m[0] * m[3] - m[1] * m[2]);
+        let disc = nalgebra::Complex::new(tr * tr / 4.0 - det, 0.0).sqrt();
+        let half = nalgebra::Complex::new(tr / 2.0, 0.0);
+        vec![half + disc, half - disc]
+    } else if gbb > 0.0 {
+        vec![nalgebra::Complex::new(dot(&b, &jb) / gbb, 0.0)]
+    } else {
         return None;
+    };
+    values
+        .into_iter()
+        .filter(|l| l.re.is_finite() && l.im.is_finite() && l.re < 0.0)
+        .map(|l| l * h)
+        .filter(|&z| stability(tab, z).norm() > 1.0 + 1e-9)
+        .map(|z| {
+            // The largest fraction of the step at which |R| ≤ 1, by bisection.
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if stability(tab, z * mid).norm() <= 1.0 {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
+            }
+            (z.norm(), 0.9 * lo * h)
+        })
+        .max_by(|p, q| p.0.total_cmp(&q.0))
+}
+
+/// The stability function `R(z)` of an explicit tableau: one step of
+/// `y′ = λy` from `y = 1` with `z = hλ`.
+fn stability<const S: usize>(
+    tab: &Tableau<S>,
+    z: nalgebra::Complex<f64>,
+) -> nalgebra::Complex<f64> {
+    let one = nalgebra::Complex::new(1.0, 0.0);
+    let mut k = [nalgebra::Complex::new(0.0, 0.0); S];
+    for i in 0..S {
+        let mut arg = one;
+        for j in 0..i {
+            arg += k[j] * tab.a[i][j];
+        }
+        k[i] = z * arg;
     }
-    let h_lambda = h * size(&jd0, x, floor) / size0;
-    (size(&d1, x, floor) > size0 && h_lambda > 2.0).then_some(h_lambda)
+    let mut r = one;
+    for i in 0..S {
+        r += k[i] * tab.b[i];
+    }
+    r
 }
 
 /// The probe's forcing `g(t) = g₀ (1 + (t − t₀)/(t₁ − t₀))`: a fixed
