@@ -395,8 +395,9 @@ impl<const N: usize> Cursor<N> {
                     Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
                         let sn = combine(&s, h, &tab.b, &ds);
                         // The increments evolve by the steps' homogeneous
-                        // map whatever the forcing: increments that grow
-                        // in a mode of h|λ| > 2 are its instability.
+                        // map whatever the forcing: a mode they show that
+                        // the solution damps and the step grows is the
+                        // steps' instability (probe::growing_mode).
                         let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t, 0.0)]);
                         let growing = match self.watch {
                             [Some(a), Some(b)] => {
