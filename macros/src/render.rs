@@ -341,6 +341,13 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
             let (n, d) = (atom(n), atom(d));
             (quote!(#n * (#t / #d)), false)
         }
+        Partial::FlatRatio(n, d) => {
+            let (n, d) = (atom(n), atom(d));
+            (
+                quote!(if #n == 0.0 && #t.abs() == f64::INFINITY { 0.0 } else { #n * (#t / #d) }),
+                false,
+            )
+        }
         // 0·∞ = 0: the product unless the tangent is 0 and the partial is
         // not finite (where `e * t` would be NaN).
         Partial::Strong(e) => {
@@ -372,7 +379,9 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
         terms
             .iter()
             .filter(|(p, _)| match p {
-                Partial::Ratio(_, e) | Partial::Over(e) => e.to_string() == key,
+                Partial::Ratio(_, e) | Partial::FlatRatio(_, e) | Partial::Over(e) => {
+                    e.to_string() == key
+                }
                 _ => false,
             })
             .count()
@@ -380,7 +389,9 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
     };
     for (p, t) in terms {
         let den = match p {
-            Partial::Ratio(_, d) | Partial::Over(d) if shares(d) => Some(d),
+            Partial::Ratio(_, d) | Partial::FlatRatio(_, d) | Partial::Over(d) if shares(d) => {
+                Some(d)
+            }
             _ => None,
         };
         if let Some(d) = den {
@@ -396,6 +407,10 @@ pub fn combine(terms: &[(Partial, TokenStream)]) -> TokenStream {
                 Partial::Ratio(n, _) => {
                     let n = atom(n);
                     quote!(#n * #t)
+                }
+                Partial::FlatRatio(n, _) => {
+                    let n = atom(n);
+                    quote!(if #n == 0.0 && #t.abs() == f64::INFINITY { 0.0 } else { #n * #t })
                 }
                 _ => t.clone(),
             };

@@ -50,6 +50,14 @@ pub enum Partial {
     /// same `bar / d` each time, which the compiler computes once). For
     /// `a / b` that is one division where `1/b` and `−y/b` took two.
     Ratio(TokenStream, TokenStream),
+    /// A `Ratio` whose numerator is exactly 0 where the output is flat
+    /// along this input (`a / b` at `a = 0` is 0 for every `b`): there an
+    /// infinite tangent or cotangent contributes 0, not `0·∞ = NaN`. A
+    /// lifted wheel's `(fz.max(0.0) / fz0).powf(p)` with p < 1 sends an
+    /// infinite cotangent into the ratio; the load `fz0`'s gradient is 0.
+    /// Elsewhere it is `Ratio` (the guard takes the other branch only
+    /// where the product would be NaN, so `order = 2` keeps its terms).
+    FlatRatio(TokenStream, TokenStream),
     /// ∂ = 1 where the condition holds, else 0 (no multiplication by 0,
     /// so an infinite tangent on the other side does not make a NaN).
     When(TokenStream),
@@ -181,7 +189,7 @@ pub static MUL: Rule = rule!("mul", Infix("*"), 2, 0, 1, |x, n, y| {
 });
 pub static DIV: Rule = rule!("div", Infix("/"), 2, 0, 1, |x, n, y| {
     let b = &x[1];
-    vec![vec![Over(quote!(#b)), Ratio(quote!(-#y), quote!(#b))]]
+    vec![vec![Over(quote!(#b)), FlatRatio(quote!(-#y), quote!(#b))]]
 });
 
 /// `a % b` on `f64` (truncated remainder, `a − b·trunc(a/b)`): ∂a = 1, and

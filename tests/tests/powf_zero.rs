@@ -24,6 +24,13 @@ pub fn lifted_wheel(fz: f64, fz0: f64, p: f64) -> f64 {
     (fz.max(0.0) / fz0).powf(p)
 }
 
+/// A zero numerator under an infinite cotangent: `√(a / b)` at a = 0 is
+/// 0 for every b (∂/∂b exactly 0), and infinitely steep in a.
+#[differentiable(order = 2)]
+pub fn root_of_ratio(a: f64, b: f64) -> f64 {
+    (a / b).sqrt()
+}
+
 /// A constant exponent below 1: `∂x = ∞` at 0, so only a zero tangent is safe.
 #[differentiable]
 pub fn root(x: f64) -> f64 {
@@ -113,14 +120,11 @@ fn lifted_wheel_sensitivities_are_zero() {
                 let (y, dy) = lifted_wheel_jvp(x.0, x.1, x.2, v.0, v.1, v.2);
                 assert_eq!((y, dy), (0.0, 0.0), "fz = {fz}, p = {p}, v = {v:?}");
             }
-            if p >= 1.0 {
-                // Reverse mode. (For p < 1 the base's cotangent is +∞ —
-                // ∂y/∂base is — and the division's `−base·∞` in the
-                // load's partial is NaN: a zero *partial* times an infinite
-                // cotangent, outside this rule.)
-                let (_, g) = lifted_wheel_vjp(x.0, x.1, x.2, 1.0);
-                assert_eq!(g, (0.0, 0.0, 0.0), "fz = {fz}, p = {p}");
-            }
+            // Reverse mode. For p < 1 the base's cotangent is +∞ (∂y/∂base
+            // is), and the division's partial in the load, −base/fz0, is
+            // exactly 0 (the ratio is 0 for every fz0): 0, not 0·∞ = NaN.
+            let (_, g) = lifted_wheel_vjp(x.0, x.1, x.2, 1.0);
+            assert_eq!(g, (0.0, 0.0, 0.0), "fz = {fz}, p = {p}");
             if fz == -500.0 {
                 // The function is 0 all around: finite differences agree.
                 let r = check::gradient(
@@ -134,9 +138,7 @@ fn lifted_wheel_sensitivities_are_zero() {
                     &1.0,
                 );
                 assert!(r.jvp == vec![0.0] && r.fd_smooth, "{r:#?}");
-                if p >= 1.0 {
-                    r.assert_ok();
-                }
+                r.assert_ok();
             }
         }
     }
@@ -224,4 +226,31 @@ fn second_order_matches_differences_on_the_smooth_side() {
             check::gradient(grad, hv, hv, &(x, n), &(0.1 * x, -0.3), &(0.4, 1.1)).assert_ok();
         }
     }
+}
+
+#[test]
+fn flat_ratio_under_an_infinite_cotangent() {
+    let (y, (bar_a, bar_b)) = root_of_ratio_vjp(0.0, 2.0, 1.0);
+    assert_eq!((y, bar_a, bar_b), (0.0, f64::INFINITY, 0.0));
+    // A NaN cotangent still propagates: the guard is for 0·∞ only.
+    let (_, (_, bar_b)) = root_of_ratio_vjp(0.0, 2.0, f64::NAN);
+    assert!(bar_b.is_nan());
+    // Off the singular point, the ratio's partial is the plain one, at both
+    // orders.
+    check::gradient(
+        |p: &(f64, f64)| root_of_ratio(p.0, p.1),
+        |p: &(f64, f64), v: &(f64, f64)| root_of_ratio_jvp(p.0, p.1, v.0, v.1),
+        |p: &(f64, f64), w: &f64| root_of_ratio_vjp(p.0, p.1, *w),
+        &(0.3, 2.0),
+        &(0.05, -0.4),
+        &0.9,
+    )
+    .assert_ok();
+    // vᵀHv at (a, b) = (0.3, 2) in v = (1, 0): d²/da² √(a/b) = −(1/4) a^(-3/2) b^(-1/2).
+    let ((_, _), (_, vhv)) = root_of_ratio_jvp_jvp(0.3, 2.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+    let exact = -0.25 * 0.3f64.powf(-1.5) / 2.0f64.sqrt();
+    assert!(
+        (vhv - exact).abs() < 1e-12 * exact.abs(),
+        "{vhv} vs {exact}"
+    );
 }
