@@ -8,6 +8,7 @@ use adrift::Tangent;
 
 pub mod alloc;
 pub mod bench;
+pub mod braking;
 pub mod corpus_gen;
 pub mod models;
 pub mod strategies;

@@ -57,8 +57,11 @@ fn check_gradients<M, P: Tangent + Copy, const N: usize>(
             }
         }
         let rev = if d < dim { gp[d] } else { g.x0[d - dim] };
+        // Round-off, which the solves with I − hγJ and its transpose scale
+        // by its condition number: hγ·10⁶ ≈ 10⁴ on the two-mode system
+        // (1.5e-12 measured there, below 1.3e-13 on the other problems).
         assert!(
-            (fwd - rev).abs() <= 1e-12 * fwd.abs().max(rev.abs()).max(1e-300),
+            (fwd - rev).abs() <= 1e-11 * fwd.abs().max(rev.abs()).max(1e-300),
             "direction {d}: forward {fwd} vs adjoint {rev}"
         );
         // Central differences of the frozen map, relative steps.

@@ -483,7 +483,7 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         let implicit = if tab.gamma != 0.0 {
             let tols = (sol.opts.rtol, sol.opts.atol);
             match implicit::stages(m, tab, t, h, at.lim, x, p, None, tols, &mut inner)? {
-                Some(k) => Some(k),
+                Some((k, _)) => Some(k),
                 None => return Err(Error::ReplayMismatch { t }),
             }
         } else {

@@ -1122,15 +1122,15 @@ fn replay_all<M: Rhs<N>, const N: usize>(
             let k = if tab.gamma != 0.0 {
                 let tols = (sol.opts.rtol, sol.opts.atol);
                 let mut stats = Stats::default();
-                implicit::stages(m, tab, t, h, lim, &x, p, None, tols, &mut stats)?.ok_or_else(
-                    || {
+                implicit::stages(m, tab, t, h, lim, &x, p, None, tols, &mut stats)?
+                    .map(|(k, _)| k)
+                    .ok_or_else(|| {
                         Error::InvalidInput(format!(
                             "at these parameters the stage equations of the step at t = {} \
                              do not converge: replay the run with a smaller change",
                             num(sol.t[n])
                         ))
-                    },
-                )?
+                    })?
             } else {
                 stages(m, tab, t, h, lim, &x, p, None, &mut evals)
             };

@@ -60,6 +60,9 @@ pub(crate) struct Primal<'a, M: Rhs<N>, const N: usize, const S: usize> {
     /// its stages, computed with the step's own in one evaluation each.
     probe_in: Option<([f64; N], probe::Forcing<N>, Option<[f64; N]>)>,
     probe_out: Option<Option<[[f64; N]; S]>>,
+    /// An implicit method's factorised iteration matrix of the trial step,
+    /// which the probe's stages are solved with.
+    lu: Option<implicit::Lu<N>>,
 }
 
 impl<'a, M: Rhs<N>, const N: usize, const S: usize> Primal<'a, M, N, S> {
@@ -71,6 +74,7 @@ impl<'a, M: Rhs<N>, const N: usize, const S: usize> Primal<'a, M, N, S> {
             opts,
             probe_in: None,
             probe_out: None,
+            lu: None,
         }
     }
 }
@@ -87,7 +91,12 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
     ) -> Result<Option<[[f64; N]; S]>, Error> {
         if self.tab.gamma != 0.0 {
             let tols = (self.opts.rtol, self.opts.atol);
-            return implicit::stages(self.m, self.tab, t, h, at.lim, x, self.p, k1, tols, stats);
+            let solved =
+                implicit::stages(self.m, self.tab, t, h, at.lim, x, self.p, k1, tols, stats)?;
+            return Ok(solved.map(|(k, lu)| {
+                self.lu = Some(lu);
+                k
+            }));
         }
         if let Some((s, g, ds1)) = self.probe_in.take() {
             let (k, ds) = probe::with_stages(
@@ -128,7 +137,8 @@ impl<M: Rhs<N>, const N: usize, const S: usize> Stepper<N, S> for Primal<'_, M, 
         if let Some(ds) = self.probe_out.take() {
             return Ok(ds);
         }
-        probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
+        let pre = (self.lu.as_ref()).map(|lu| (lu, (self.opts.rtol, self.opts.atol)));
+        probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, pre, stats)
     }
     fn will_probe(&mut self, probe: Option<([f64; N], probe::Forcing<N>, Option<[f64; N]>)>) {
         self.probe_in = probe;

@@ -77,6 +77,7 @@ mod events;
 mod explicit;
 mod implicit;
 pub mod input;
+mod lu;
 mod options;
 mod probe;
 mod sens;

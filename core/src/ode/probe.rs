@@ -36,10 +36,11 @@
 //! but where the state is at rest its steps grow to the span's length
 //! and skip the transients a parameter starts in the tangents (1.4e-3
 //! off at every rtol on a model at rest). Its probe stages solve
-//! `(I − hγJᵢ) dkᵢ = Jᵢ zᵢ + g(Tᵢ)` with `Jᵢ` at each converged stage (`N`
-//! JVPs and an LU a stage, as the derivative passes do: the step's
-//! starting Jacobian on the left was off by `O(h)` wherever `J` moves and
-//! asked for 20× the steps on stiff problems).
+//! `(I − hγJᵢ) dkᵢ = Jᵢ zᵢ + g(Tᵢ)` with `Jᵢ` at each converged stage, by
+//! iterating with the step's own factorisation and one JVP at the stage an
+//! iteration (about two a stage; the step's starting Jacobian alone, with
+//! no iteration, was off by `O(h)` wherever `J` moves and asked for 20×
+//! the steps on stiff problems).
 //!
 //! The fixed-step methods carry it with no error control to hold it:
 //! there it only watches for a step past the stability limit of a mode
@@ -365,6 +366,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     (s, g): (&[f64; N], &Forcing<N>),
     ds1: Option<[f64; N]>,
     at: StepAt,
+    pre: Option<Preconditioner<'_, N>>,
     stats: &mut Stats,
 ) -> Result<Option<[[f64; N]; S]>, Error> {
     let mut ds = [[0.0; N]; S];
@@ -379,7 +381,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         }
     };
     if tab.gamma != 0.0 {
-        return implicit_stages(m, tab, p, (t, h, x), k, (s, g), ds, at, stats);
+        return implicit_stages(m, tab, p, (t, h, x), k, (s, g), ds, at, pre, stats);
     }
     for i in 1..S {
         let xi = combine(x, h, &tab.a[i][..i], &k[..i]);
@@ -394,8 +396,25 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     Ok(Some(ds))
 }
 
+/// What an ESDIRK's probe stages are solved with: the factorised
+/// `I − hγJ` the trial step's stages were (`J` at the step's start, or at
+/// a stage where Newton refreshed it), and the tolerances.
+pub(crate) type Preconditioner<'a, const N: usize> = (&'a implicit::Lu<N>, (f64, f64));
+
+/// Iterations of a probe stage before its own Jacobian is formed instead.
+const MAX_PROBE_ITERATIONS: usize = 6;
+
 /// An ESDIRK's probe stages: `(I − hγJᵢ) dkᵢ = Jᵢ zᵢ + g(Tᵢ)` with
-/// `zᵢ = s + h Σⱼ<ᵢ aᵢⱼ dkⱼ` and `Jᵢ` at the converged stage.
+/// `zᵢ = s + h Σⱼ<ᵢ aᵢⱼ dkⱼ` and `Jᵢ` at the converged stage. Each is
+/// solved by iterating `dk ← dk + (I − hγJ)⁻¹ rᵢ(dk)` on its residual
+/// `rᵢ(dk) = Jᵢ(zᵢ + hγ dk) + g − dk` (one JVP at the stage an iteration)
+/// with the step's factorisation, from the previous stage's value, until
+/// the error left is below `NEWTON_KAPPA` of the tolerance, as the stages
+/// themselves are. The step's `J` on the left only sets how fast it
+/// converges (`Jᵢ` on the right gives the fixed point), where solving with
+/// it alone was `O(h)` off and asked for 20× the steps on stiff problems.
+/// A stage that does not converge in [`MAX_PROBE_ITERATIONS`] gets its
+/// own Jacobian and LU (`N` JVPs), as every stage took before.
 #[allow(clippy::too_many_arguments)]
 fn implicit_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     m: &M,
@@ -406,17 +425,30 @@ fn implicit_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     (s, g): (&[f64; N], &Forcing<N>),
     mut ds: [[f64; N]; S],
     at: StepAt,
+    pre: Option<Preconditioner<'_, N>>,
     stats: &mut Stats,
 ) -> Result<Option<[[f64; N]; S]>, Error> {
+    let hg = h * tab.gamma;
     for i in 1..S {
         let yi = implicit::stage_value(tab, x, h, k, i);
         let ti = stage_time(t, tab.c[i], h, at.lim);
         let zi = combine(s, h, &tab.a[i][..i], &ds[..i]);
+        let gi = g.at(t, tab.c[i] * h);
+        if let Some((lu, tols)) = pre {
+            match iterate(m, (ti, &yi, p), (&zi, &gi, hg), ds[i - 1], lu, tols, stats) {
+                Iterated::Converged(d) => {
+                    ds[i] = d;
+                    continue;
+                }
+                Iterated::NoJacobian => return Ok(None),
+                Iterated::Slow => {}
+            }
+        }
         let mut own = Stats::default();
         let jac = implicit::jacobian(m, ti, &yi, p, &mut own)?;
-        let lu = implicit::iteration_matrix(&jac, h * tab.gamma, false, &mut own);
+        let lu = implicit::iteration_matrix(&jac, hg, false, &mut own);
         stats.probe_evals += own.jvp_evals + 1;
-        let Some(rhs) = first_stage(m, ti, &yi, p, &zi, &g.at(t, tab.c[i] * h)) else {
+        let Some(rhs) = first_stage(m, ti, &yi, p, &zi, &gi) else {
             return Ok(None);
         };
         let Some(d) = implicit::solve(&lu, &rhs) else {
@@ -425,4 +457,72 @@ fn implicit_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         ds[i] = d;
     }
     Ok(Some(ds))
+}
+
+/// How a probe stage's iteration ended.
+enum Iterated<const N: usize> {
+    Converged([f64; N]),
+    /// Not converging fast enough: the stage's own Jacobian will do.
+    Slow,
+    /// The model has no `state_jvp`.
+    NoJacobian,
+}
+
+/// The iteration of [`implicit_stages`] for one stage.
+#[allow(clippy::too_many_arguments)]
+fn iterate<M: Rhs<N> + ?Sized, const N: usize>(
+    m: &M,
+    (ti, yi, p): (f64, &[f64; N], &M::P),
+    (zi, gi, hg): (&[f64; N], &[f64; N], f64),
+    mut d: [f64; N],
+    lu: &implicit::Lu<N>,
+    (rtol, atol): (f64, f64),
+    stats: &mut Stats,
+) -> Iterated<N> {
+    let mut last = f64::INFINITY;
+    let mut eta = 1.0;
+    for it in 0..MAX_PROBE_ITERATIONS {
+        let dir = combine(zi, hg, &[1.0], &[d]);
+        stats.probe_evals += 1;
+        let Some(jd) = m.state_jvp(ti, yi, p, &dir) else {
+            return Iterated::NoJacobian;
+        };
+        let mut r = [0.0; N];
+        for c in 0..N {
+            r[c] = jd[c] + gi[c] - d[c];
+        }
+        let Some(delta) = implicit::solve(lu, &r) else {
+            return Iterated::Slow;
+        };
+        // The update of the probe's stage value `zᵢ + hγ dk`, in units of
+        // the tolerance.
+        let mut size = 0.0_f64;
+        for c in 0..N {
+            d[c] += delta[c];
+            let w = rtol * (zi[c] + hg * d[c]).abs() + atol;
+            size = size.max(if w > 0.0 {
+                (hg * delta[c]).abs() / w
+            } else {
+                0.0
+            });
+        }
+        if !size.is_finite() {
+            return Iterated::Slow;
+        }
+        if size == 0.0 {
+            return Iterated::Converged(d);
+        }
+        if it > 0 {
+            let theta = size / last;
+            if theta >= 0.9 {
+                return Iterated::Slow;
+            }
+            eta = theta / (1.0 - theta);
+        }
+        if eta * size <= implicit::NEWTON_KAPPA {
+            return Iterated::Converged(d);
+        }
+        last = size;
+    }
+    Iterated::Slow
 }

@@ -50,6 +50,9 @@ struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     /// Scratch per direction: one stage's input and output tangents.
     dxi: Vec<[f64; N]>,
     dki: Vec<[f64; N]>,
+    /// An implicit method's factorised iteration matrix of the trial step
+    /// (the probe's preconditioner).
+    lu: Option<implicit::Lu<N>>,
     /// Per direction: the tangents of the dense outputs.
     outs: Vec<Vec<[f64; N]>>,
     /// Per direction: the tangents of the breakpoints (sorted as the run's).
@@ -97,10 +100,12 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stage<'_, M, N, S> {
     ) -> Result<Option<[[f64; N]; S]>, Error> {
         let tab = self.tab;
         let tols = (self.opts.rtol, self.opts.atol);
-        let Some(k) = implicit::stages(self.m, tab, t, h, at.lim, x, self.p, k1, tols, stats)?
+        let Some((k, lu)) =
+            implicit::stages(self.m, tab, t, h, at.lim, x, self.p, k1, tols, stats)?
         else {
             return Ok(None);
         };
+        self.lu = Some(lu);
         let nd = self.dx.len();
         if nd == 0 {
             return Ok(Some(k));
@@ -269,7 +274,8 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error> {
-        super::probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
+        let pre = (self.lu.as_ref()).map(|lu| (lu, (self.opts.rtol, self.opts.atol)));
+        super::probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, pre, stats)
     }
 
     fn extra_error(&self, h: f64, e: &[f64; S], opts: &Options) -> f64 {
@@ -452,6 +458,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                 dk1: None,
                 dxi: vec![[0.0; N]; directions.len()],
                 dki: vec![[0.0; N]; directions.len()],
+                lu: None,
                 outs: vec![Vec::new(); directions.len()],
             };
             let sol = run(m, tab, span, x0, p, method, opts, outputs, events, &mut st)?;
@@ -574,7 +581,7 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
         let implicit = if tab.gamma != 0.0 {
             let tols = (sol.opts.rtol, sol.opts.atol);
             match implicit::stages(m, tab, t, h, lim, &x, p, None, tols, &mut stats)? {
-                Some(k) => Some(k),
+                Some((k, _)) => Some(k),
                 None => return Err(Error::ReplayMismatch { t }),
             }
         } else {

@@ -96,7 +96,7 @@ where
         at: StepAt,
         stats: &mut Stats,
     ) -> Result<Option<[[f64; N]; S]>, Error> {
-        super::probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, stats)
+        super::probe::stages(self.m, self.tab, self.p, step, k, sg, ds1, at, None, stats)
     }
 
     fn accept(&mut self, st: &Accepted<N, S>) {
