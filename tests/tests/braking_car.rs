@@ -21,6 +21,10 @@ fn opts(rtol: f64, probe: bool) -> Options {
 /// d(distance at 3 s)/d radius: forward, adjoint, and central differences
 /// of whole re-runs (at the same options).
 fn d_distance_d_radius(o: &Options) -> (f64, f64, f64, usize) {
+    d_distance_d_radius_by(Method::Dopri5, o)
+}
+
+fn d_distance_d_radius_by(method: Method, o: &Options) -> (f64, f64, f64, usize) {
     let p = car();
     let mut dp = Car::zero();
     dp.radius = 1.0;
@@ -30,7 +34,7 @@ fn d_distance_d_radius(o: &Options) -> (f64, f64, f64, usize) {
         trim(),
         &p,
         &[([0.0; 5], dp)],
-        Method::Dopri5,
+        method,
         o,
         &[],
     )
@@ -38,7 +42,7 @@ fn d_distance_d_radius(o: &Options) -> (f64, f64, f64, usize) {
     let adj = adjoint_final(&BrakingCar, &sol, &p, [0.0, 1.0, 0.0, 0.0, 0.0]).unwrap();
     let s = |radius: f64| {
         let q = Car { radius, ..p };
-        simulate(&BrakingCar, SPAN, trim(), &q, Method::Dopri5, o, &[])
+        simulate(&BrakingCar, SPAN, trim(), &q, method, o, &[])
             .unwrap()
             .final_state[1]
     };
@@ -77,4 +81,26 @@ fn without_the_probe_the_frozen_steps_are_far_off() {
         (fwd - reference).abs() > 0.1 * reference.abs(),
         "and both are wrong"
     );
+}
+
+/// KenCarp4's stages are solved to 1 % of the tolerance, and its passes
+/// differentiate the stage equations at the computed stages: the
+/// solution's derivative to the run's tolerance, forward ≡ adjoint to
+/// round-off, and central differences of whole re-runs (whose Newton
+/// iterations vary with the parameter) agree to their own noise.
+#[test]
+fn the_stiff_method_gets_the_solutions_derivative_too() {
+    let (_, _, reference, _) = d_distance_d_radius(&opts(1e-12, true));
+    for rtol in [1e-6, 1e-8, 1e-10] {
+        let (fwd, adj, fd, steps) = d_distance_d_radius_by(Method::KenCarp4, &opts(rtol, true));
+        eprintln!(
+            "KenCarp4 rtol {rtol:e}: forward {fwd:.10e} adjoint {adj:.10e} re-runs {fd:.10e} \
+             reference {reference:.10e} ({steps} steps)"
+        );
+        let rel = |v: f64| (v - reference).abs() / reference.abs();
+        assert!((fwd - adj).abs() <= 1e-12 * fwd.abs(), "{fwd} vs {adj}");
+        // Measured: 3e-9, 1.3e-9, 1.3e-9: the reference differences' own noise.
+        assert!(rel(fwd) < 100.0 * rtol, "rtol {rtol}: {fwd} vs {reference}");
+        assert!(rel(fd) < 1e-5, "rtol {rtol}: re-runs {fd} vs {reference}");
+    }
 }
