@@ -7,6 +7,7 @@
 use adrift::Tangent;
 
 pub mod alloc;
+pub mod bari;
 pub mod bench;
 pub mod braking;
 pub mod corpus_gen;
