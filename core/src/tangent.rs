@@ -144,7 +144,7 @@ pub fn unit<T: Tangent>(name: &str) -> Result<T, crate::Error> {
     Ok(T::read_flat(&v))
 }
 
-fn index<T: Tangent>(name: &str) -> Result<usize, crate::Error> {
+pub(crate) fn index<T: Tangent>(name: &str) -> Result<usize, crate::Error> {
     let all = names::<T>("");
     all.iter().position(|n| n == name).ok_or_else(|| {
         let shown: Vec<&str> = all.iter().take(40).map(String::as_str).collect();

@@ -7,6 +7,9 @@
 //! constants are the parameters, so that every problem also has a
 //! gradient to take.
 
+// The references keep the test set's digits as published.
+#![allow(clippy::excessive_precision)]
+
 use adrift::{differentiable, rhs};
 
 /// One problem: its span, initial state, parameters, reference final

@@ -84,6 +84,7 @@ mod sens;
 mod steady;
 pub mod tableau;
 mod tape;
+mod trim;
 
 pub use adjoint::{Gradient, adjoint_events, adjoint_final, adjoint_integral, adjoint_outputs};
 pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
@@ -92,8 +93,9 @@ pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp, simulate_jvp_events};
 pub use steady::MAX_NEWTON_ITERATIONS;
-pub use steady::{NewtonOptions, Steady, steady_gradient, steady_state};
+pub use steady::{Linearisation, NewtonOptions, Steady, linearise, steady_gradient, steady_state};
 pub use tape::adjoint_run;
+pub use trim::{Trim, TrimGradient, TrimOptions, TrimSpec, trim, trim_gradient};
 
 use crate::Tangent;
 

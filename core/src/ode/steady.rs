@@ -198,6 +198,77 @@ pub fn steady_state<M: RhsJvp<N>, const N: usize>(
     }
 }
 
+/// `∂f/∂x` at any state and its eigenvalues: the modes there, to size a
+/// step (an explicit method is stable for `h·|λ|` within its region:
+/// Dopri5's reaches about 3.3 on the negative real axis) or to check one.
+#[derive(Clone, Debug)]
+pub struct Linearisation {
+    pub jacobian: DMatrix<f64>,
+    pub eigenvalues: Vec<Complex<f64>>,
+}
+
+impl Linearisation {
+    /// The largest `|λ|`: the fastest mode.
+    pub fn spectral_radius(&self) -> f64 {
+        self.eigenvalues
+            .iter()
+            .fold(0.0, |a: f64, e| a.max(e.norm()))
+    }
+}
+
+/// The Jacobian `∂f/∂x` at `(t, x)` (from `N` JVPs, exact) and its
+/// eigenvalues.
+///
+/// ```
+/// use adrift::{differentiable, rhs};
+/// use adrift::ode::linearise;
+///
+/// /// A wheel's spin mode (1/τ = 250 1/s) driving a slow one.
+/// #[differentiable]
+/// fn two(t: f64, x: [f64; 2], tau: &f64) -> [f64; 2] {
+///     [-x[0] / tau, x[0] - 0.5 * x[1]]
+/// }
+/// rhs!(Two = two; 2, f64);
+///
+/// let l = linearise(&Two, 0.0, [1.0, 0.0], &0.004).unwrap();
+/// assert!((l.spectral_radius() - 250.0).abs() < 1e-9);
+/// assert_eq!(l.jacobian[(1, 0)], 1.0);
+/// // Dopri5 is stable up to h ≈ 3.3 / 250 = 13 ms on this model.
+/// ```
+pub fn linearise<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    t: f64,
+    x: [f64; N],
+    p: &M::P,
+) -> Result<Linearisation, Error> {
+    if let Some(c) = first_non_finite(&x) {
+        return Err(Error::NotFinite {
+            what: "state",
+            t,
+            component: c,
+        });
+    }
+    check_time(t)?;
+    check_params(p)?;
+    let (_, j) = jacobian(m, t, &x, p);
+    if let Some(c) = j.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NotFinite {
+            what: "Jacobian",
+            t,
+            component: c % N.max(1),
+        });
+    }
+    let Some(schur) = Schur::try_new(j.clone(), f64::EPSILON, 10_000) else {
+        return Err(Error::InvalidArgument(
+            "the eigenvalues of the Jacobian did not converge".into(),
+        ));
+    };
+    Ok(Linearisation {
+        eigenvalues: schur.complex_eigenvalues().iter().copied().collect(),
+        jacobian: j,
+    })
+}
+
 /// `d(wᵀ x*)/dp` at a steady state, by the implicit function theorem: one
 /// transposed solve and one VJP.
 ///
