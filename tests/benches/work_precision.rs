@@ -29,7 +29,7 @@ use plotters::prelude::*;
 use std::hint::black_box;
 use std::time::Duration;
 
-const METHODS: [Method; 2] = [Method::Dopri5, Method::KenCarp4];
+const METHODS: [Method; 3] = [Method::Dopri5, Method::KenCarp4, Method::Auto];
 const RTOLS: [f64; 7] = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10];
 /// Below this fraction of the largest reference component, errors are
 /// measured against it.
@@ -45,6 +45,8 @@ struct Point {
 }
 
 struct Run {
+    /// The method the run used (`Auto`'s choice).
+    used: Method,
     steps: usize,
     error: f64,
     newton_per_stage: f64,
@@ -93,7 +95,7 @@ where
                 continue;
             }
             let trials = (sol.stats.accepted + sol.stats.rejected).max(1);
-            let implicit_stages = if method == Method::KenCarp4 { 5 } else { 1 };
+            let implicit_stages = if sol.method == Method::KenCarp4 { 5 } else { 1 };
             let (o1, o2) = (o.clone(), o.clone());
             let p = pr.p;
             let a = timer.add("primal", move || {
@@ -108,6 +110,7 @@ where
                 method,
                 rtol,
                 run: Some(Run {
+                    used: sol.method,
                     steps: sol.steps(),
                     error: bari::error(&sol.final_state, &pr.reference, FLOOR),
                     newton_per_stage: sol.stats.newton_iterations as f64
@@ -185,12 +188,16 @@ fn main() {
         for pt in points {
             match &pt.run {
                 Some(r) => println!(
-                    "| {name} | {:?} | {:.0e} | {} | {:.1e} | {} | {} | {} |",
-                    pt.method,
+                    "| {name} | {} | {:.0e} | {} | {:.1e} | {} | {} | {} |",
+                    if pt.method == r.used {
+                        format!("{:?}", pt.method)
+                    } else {
+                        format!("{:?} → {:?}", pt.method, r.used)
+                    },
                     pt.rtol,
                     r.steps,
                     r.error,
-                    if pt.method == Method::KenCarp4 {
+                    if r.used == Method::KenCarp4 {
                         format!("{:.2}", r.newton_per_stage)
                     } else {
                         "—".into()
@@ -205,8 +212,9 @@ fn main() {
             }
         }
     }
-    // The braking car's targets: the stiff method against Dopri5 (whose
-    // probe holds its steps where its derivatives are right).
+    // The braking car's targets: the stiff method and the automatic choice
+    // against Dopri5 (whose probe holds its steps where its derivatives are
+    // right).
     let car_points = &results[0].1;
     for rtol in [1e-6, 1e-10] {
         let at = |m: Method| {
@@ -216,10 +224,14 @@ fn main() {
                 .and_then(|p| p.run.as_ref())
                 .map(|r| r.gradient.as_secs_f64())
         };
-        if let (Some(d), Some(k)) = (at(Method::Dopri5), at(Method::KenCarp4)) {
+        if let (Some(d), Some(k), Some(a)) =
+            (at(Method::Dopri5), at(Method::KenCarp4), at(Method::Auto))
+        {
             println!(
-                "braking car, rtol {rtol:.0e}: primal + gradient, Dopri5 / KenCarp4 = {:.2}",
-                d / k
+                "braking car, rtol {rtol:.0e}: primal + gradient, Dopri5 / KenCarp4 = {:.2}, \
+                 Dopri5 / Auto = {:.2}",
+                d / k,
+                d / a
             );
         }
     }
@@ -248,7 +260,11 @@ fn draw_into(results: &[(&str, Vec<Point>)], out: &mut String) -> Res {
         "Work against precision: primal (solid) and primal + adjoint gradient (dashed)",
         ("sans-serif", 22),
     )?;
-    let colours = [RGBColor(31, 119, 180), RGBColor(214, 39, 40)];
+    let colours = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+    ];
     for (area, (name, points)) in root.split_evenly((2, 3)).iter().zip(results) {
         let runs: Vec<(&Point, &Run)> = points
             .iter()

@@ -9,6 +9,7 @@
 //! leave less than 1 % of itself is stretched to `t1`), so `t1` is a node of
 //! the step sequence.
 
+use super::auto;
 use super::breaks::{Breaks, StepAt};
 use super::checkpoints::replayable;
 use super::controller::{grow_factor, initial_step, shrink_factor, wrms};
@@ -74,6 +75,9 @@ pub struct Solution<const N: usize> {
     pub(crate) f0: [f64; N],
     /// Whether the probe checked the steps (probe.rs).
     pub(crate) probed: Probed,
+    /// A watched Dopri5 run (`Method::Auto`, auto.rs) stopped here as
+    /// stiff: its caller starts again with KenCarp4.
+    pub(crate) restart: bool,
 }
 
 impl<const N: usize> Solution<N> {
@@ -740,18 +744,54 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
     outputs: &[f64],
     events: &[Event<'_, N, M::P>],
 ) -> Result<Solution<N>, Error> {
-    dispatch!(method, |tab| run(
-        m,
-        tab,
-        span,
-        x0,
-        p,
-        method,
-        opts,
-        outputs,
-        events,
-        &mut Primal::new(m, tab, p, opts)
-    ))
+    let go = |method: Method, watch: bool| {
+        dispatch!(method, |tab| run(
+            m,
+            tab,
+            span,
+            x0,
+            p,
+            method,
+            opts,
+            outputs,
+            events,
+            &mut Primal::new(m, tab, p, opts),
+            watch
+        ))
+    };
+    match resolve(m, span, &x0, p, method, opts)? {
+        (method, false) => go(method, false),
+        (_, true) => {
+            let sol = go(Method::Dopri5, true)?;
+            if sol.restart {
+                go(Method::KenCarp4, false)
+            } else {
+                Ok(sol)
+            }
+        }
+    }
+}
+
+/// The method a run starts with and whether Dopri5 is watched for
+/// stiffness (`Method::Auto`, auto.rs); other methods are themselves.
+pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
+    m: &M,
+    span: (f64, f64),
+    x0: &[f64; N],
+    p: &M::P,
+    method: Method,
+    opts: &Options,
+) -> Result<(Method, bool), Error> {
+    if method != Method::Auto {
+        return Ok((method, false));
+    }
+    // The inputs are checked before the model is evaluated on them.
+    check_inputs(span, x0, opts, &[], Method::Dopri5)?;
+    check_params(p)?;
+    Ok(match auto::start(m, span, x0, p, opts) {
+        auto::Start::Stiff => (Method::KenCarp4, false),
+        auto::Start::Explicit { watch } => (Method::Dopri5, watch),
+    })
 }
 
 pub(crate) fn check_inputs<const N: usize>(
@@ -800,6 +840,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     outputs: &[f64],
     events: &[Event<'_, N, M::P>],
     stepper: &mut St,
+    watch: bool,
 ) -> Result<Solution<N>, Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
     if !events.is_empty() && !method.has_dense() {
@@ -833,6 +874,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         stop_end: None,
         f0: [0.0; N],
         probed: Probed::Yes,
+        restart: false,
     };
     record(&mut sol, &cur, None);
     let mut next_out = 0;
@@ -842,9 +884,22 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         stepper.output(None);
         next_out += 1;
     }
+    // Consecutive steps at the stability limit, for `Method::Auto`.
+    let mut streak = 0;
     while cur.t < t1 {
         let n = cur.n;
+        let edge = stats.stiff_steps;
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
+        streak = if stats.stiff_steps > edge {
+            streak + 1
+        } else {
+            0
+        };
+        if watch && auto::stiff(streak, n + 1, cur.t, span) {
+            sol.restart = true;
+            sol.stats = stats;
+            return Ok(sol);
+        }
         if n == 0 {
             sol.f0 = st.k[0];
         }

@@ -172,6 +172,13 @@ macro_rules! dispatch {
                 let $tab = &$crate::ode::tableau::kencarp4();
                 $body
             }
+            // Resolved to one of the two before any run (engine::resolve),
+            // so a solution's method is never `Auto`: this arm is the
+            // explicit start, for completeness.
+            $crate::ode::Method::Auto => {
+                let $tab = &$crate::ode::tableau::dopri5();
+                $body
+            }
         }
     };
 }

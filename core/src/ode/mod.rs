@@ -68,6 +68,7 @@
 )]
 
 mod adjoint;
+mod auto;
 mod breaks;
 mod checkpoints;
 mod controller;
@@ -87,6 +88,7 @@ mod tape;
 mod trim;
 
 pub use adjoint::{Gradient, adjoint_events, adjoint_final, adjoint_integral, adjoint_outputs};
+pub use auto::{AUTO_STEPS, AUTO_STREAK};
 pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
 pub use engine::{Solution, replay, replay_events, replay_outputs, simulate, simulate_events};
 pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};

@@ -22,12 +22,26 @@ pub enum Method {
     /// derivative passes differentiate the converged stages by the implicit
     /// function theorem: the model needs forward mode (`rhs!` gives it).
     KenCarp4,
+    /// Dopri5 where it is cheaper, KenCarp4 where the run is stiff
+    /// (auto.rs): KenCarp4 from the start if the modes of `∂f/∂x` at `t0`
+    /// would hold Dopri5 at its stability limit for more than
+    /// [`AUTO_STEPS`](super::AUTO_STEPS) steps; otherwise Dopri5, and if its
+    /// probe finds it at the stability limit for
+    /// [`AUTO_STREAK`](super::AUTO_STREAK) steps in a row on a run it would
+    /// take more than `AUTO_STEPS` to finish, the run starts again with
+    /// KenCarp4. Each run uses one method, which [`Solution::method`]
+    /// names, so its derivatives are those of that method's steps.
+    /// KenCarp4 needs the model's forward mode (`rhs!`); a model without
+    /// it runs Dopri5.
+    ///
+    /// [`Solution::method`]: super::Solution::method
+    Auto,
 }
 
 impl Method {
     /// Whether the method has a dense output (output times, events).
     pub fn has_dense(self) -> bool {
-        matches!(self, Method::Dopri5 | Method::KenCarp4)
+        matches!(self, Method::Dopri5 | Method::KenCarp4 | Method::Auto)
     }
 }
 

@@ -439,9 +439,10 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
     check_inputs(span, &x0, opts, outputs, method)?;
     check_params(p)?;
     let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
+    // `None`: a watched Dopri5 run found the problem stiff (auto.rs).
     macro_rules! go {
-        ($tab:expr) => {{
-            let tab = $tab;
+        ($tab:expr, $method:expr, $watch:expr) => {{
+            let (tab, method) = ($tab, $method);
             let mut st = Stage {
                 dtau: dtau.clone(),
                 moved: vec![(0.0, 0.0); directions.len()],
@@ -461,7 +462,12 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                 lu: None,
                 outs: vec![Vec::new(); directions.len()],
             };
-            let sol = run(m, tab, span, x0, p, method, opts, outputs, events, &mut st)?;
+            let sol = run(
+                m, tab, span, x0, p, method, opts, outputs, events, &mut st, $watch,
+            )?;
+            if sol.restart {
+                return Ok(None);
+            }
             sol.steps_checked()?;
             let final_state = st.stop.take().unwrap_or(st.dx);
             // A NaN tangent with a finite primal would otherwise pass silently.
@@ -476,17 +482,26 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                     });
                 }
             }
-            Ok((
+            Ok(Some((
                 sol,
                 Tangents {
                     final_state,
                     outputs: st.outs,
                     events: st.hits,
                 },
-            ))
+            )))
         }};
     }
-    dispatch!(method, |t| go!(t))
+    let once = |method: Method, watch: bool| -> Result<Option<(Solution<N>, Tangents<N>)>, Error> {
+        dispatch!(method, |t| go!(t, method, watch))
+    };
+    let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
+    match once(method, watch)? {
+        Some(done) => Ok(done),
+        None => once(Method::KenCarp4, false)?.ok_or(Error::InvalidOption(
+            "Method::Auto: the stiff method was asked to start again".into(),
+        )),
+    }
 }
 
 /// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the

@@ -163,8 +163,10 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         let g = adjoint_final(m, &sol, p, bar)?;
         Ok((sol, g))
     };
+    let requested = method;
+    let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
     if method == Method::KenCarp4 || opts.max_checkpoints.is_some() {
-        return recompute(super::simulate(m, span, x0, p, method, opts, &[])?);
+        return recompute(super::simulate(m, span, x0, p, requested, opts, &[])?);
     }
     dispatch!(method, |tab| {
         let pull = |t: f64, x: &[f64; N]| m.pullback(t, x, p);
@@ -182,7 +184,18 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         };
         st.per_step =
             std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
-        let sol = run(m, tab, span, x0, p, method, opts, &[], &[], &mut st)?;
+        let sol = run(m, tab, span, x0, p, method, opts, &[], &[], &mut st, watch)?;
+        if sol.restart {
+            return recompute(super::simulate(
+                m,
+                span,
+                x0,
+                p,
+                Method::KenCarp4,
+                opts,
+                &[],
+            )?);
+        }
         sol.steps_checked()?;
         if st.over {
             return recompute(sol);

@@ -1,0 +1,230 @@
+//! `Method::Auto`: Dopri5 where it is the cheaper method, KenCarp4 where a
+//! stiff mode would hold Dopri5 at its stability limit for thousands of
+//! steps — chosen at `t0` from the modes there, or on the way by the
+//! probe's stiffness test (the run then starts again with KenCarp4) — and
+//! every derivative pass follows the run's method.
+
+use adrift::ode::{
+    AUTO_STEPS, Method, Options, Rhs, adjoint_final, adjoint_run, simulate, simulate_jvp,
+};
+use adrift_tests::bari::{self, Problem};
+use adrift_tests::braking;
+
+fn opts<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
+    Options {
+        rtol,
+        atol: rtol * pr.atol_per_rtol,
+        ..Options::default()
+    }
+}
+
+#[test]
+fn the_trimmed_braking_car_stays_explicit() {
+    // Wheel-spin modes near 400 1/s over 3 s: at most 1348 Dopri5 steps,
+    // which Dopri5 takes faster than KenCarp4 its ~5× fewer (the
+    // work-precision bench).
+    for rtol in [1e-6, 1e-10] {
+        let o = Options {
+            rtol,
+            atol: rtol * 1e-2,
+            ..Options::default()
+        };
+        let (p, x0) = (braking::car(), braking::trim());
+        let auto = simulate(
+            &braking::BrakingCar,
+            braking::SPAN,
+            x0,
+            &p,
+            Method::Auto,
+            &o,
+            &[],
+        )
+        .unwrap();
+        let dopri = simulate(
+            &braking::BrakingCar,
+            braking::SPAN,
+            x0,
+            &p,
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .unwrap();
+        assert_eq!(auto.method, Method::Dopri5);
+        assert_eq!(
+            auto.final_state, dopri.final_state,
+            "the same run, bit for bit"
+        );
+        assert_eq!(auto.steps(), dopri.steps());
+    }
+}
+
+#[test]
+fn stiff_problems_get_the_stiff_method() {
+    // HIRES: stiff from t0 (10⁴ Dopri5 steps); Robertson: not at t0 (its
+    // fast mode needs y₂ > 0), found on the way; Pollution and Van der Pol.
+    let hires = bari::hires_problem();
+    let sol = simulate(
+        &bari::Hires,
+        hires.span,
+        hires.x0,
+        &hires.p,
+        Method::Auto,
+        &opts(&hires, 1e-8),
+        &[],
+    )
+    .unwrap();
+    assert_eq!(sol.method, Method::KenCarp4);
+    assert!(bari::error(&sol.final_state, &hires.reference, 1e-6) < 1e-7);
+
+    let rober = bari::robertson();
+    let o = opts(&rober, 1e-8);
+    let sol = simulate(
+        &bari::Rober,
+        rober.span,
+        rober.x0,
+        &rober.p,
+        Method::Auto,
+        &o,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(sol.method, Method::KenCarp4);
+    assert!(bari::error(&sol.final_state, &rober.reference, 1e-6) < 1e-7);
+
+    let pollu = bari::pollution();
+    let sol = simulate(
+        &bari::Pollu,
+        pollu.span,
+        pollu.x0,
+        &pollu.p,
+        Method::Auto,
+        &opts(&pollu, 1e-8),
+        &[],
+    )
+    .unwrap();
+    assert_eq!(sol.method, Method::KenCarp4);
+
+    let vdp = bari::van_der_pol();
+    let sol = simulate(
+        &bari::Vdp,
+        vdp.span,
+        vdp.x0,
+        &vdp.p,
+        Method::Auto,
+        &opts(&vdp, 1e-8),
+        &[],
+    )
+    .unwrap();
+    assert_eq!(sol.method, Method::KenCarp4);
+    assert!(bari::error(&sol.final_state, &vdp.reference, 1e-6) < 1e-6);
+}
+
+#[test]
+fn every_pass_follows_the_runs_method() {
+    let rober = bari::robertson();
+    let (m, o) = (&bari::Rober, opts(&rober, 1e-7));
+    let span = (0.0, 1e5);
+    let w = [1.0, 1e4, 1.0];
+    let sol = simulate(m, span, rober.x0, &rober.p, Method::Auto, &o, &[]).unwrap();
+    assert_eq!(sol.method, Method::KenCarp4, "stiff by t = 1e5");
+    let g = adjoint_final(m, &sol, &rober.p, w).unwrap();
+    // The sensitivity run chooses as the primal did, step for step.
+    let v = [([0.0; 3], [1.0, 0.0, 0.0])];
+    let (sol2, tan) = simulate_jvp(m, span, rober.x0, &rober.p, &v, Method::Auto, &o, &[]).unwrap();
+    assert_eq!(
+        (sol2.method, sol2.final_state),
+        (sol.method, sol.final_state)
+    );
+    let fwd: f64 = (0..3).map(|i| w[i] * tan.final_state[0][i]).sum();
+    assert!(
+        (fwd - g.p[0]).abs() <= 1e-9 * fwd.abs(),
+        "{fwd} vs {}",
+        g.p[0]
+    );
+    // adjoint_run takes the same run.
+    let (sol3, g3) = adjoint_run(m, span, rober.x0, &rober.p, Method::Auto, &o, w).unwrap();
+    assert_eq!(
+        (sol3.method, sol3.final_state),
+        (sol.method, sol.final_state)
+    );
+    assert_eq!(g3.p, g.p);
+    // Central differences of whole Auto re-runs (each choosing again).
+    let at = |k0: f64| {
+        let p = [k0, rober.p[1], rober.p[2]];
+        let x = simulate(m, span, rober.x0, &p, Method::Auto, &o, &[])
+            .unwrap()
+            .final_state;
+        (0..3).map(|i| w[i] * x[i]).sum::<f64>()
+    };
+    let h = 1e-6 * rober.p[0];
+    let fd = (at(rober.p[0] + h) - at(rober.p[0] - h)) / (2.0 * h);
+    assert!((fd - fwd).abs() <= 1e-4 * fwd.abs(), "{fd} vs {fwd}");
+}
+
+/// A model written by hand, with no forward mode: KenCarp4 is impossible
+/// and the probe cannot watch, so Auto is Dopri5 throughout.
+struct NoJacobian;
+impl Rhs<1> for NoJacobian {
+    type P = f64;
+    fn eval(&self, _t: f64, x: &[f64; 1], k: &f64) -> [f64; 1] {
+        [-k * x[0]]
+    }
+}
+
+#[test]
+fn a_model_without_forward_mode_runs_explicit() {
+    // Stiff enough at t0 (1e4 · 10 / 3.3 > AUTO_STEPS) that KenCarp4 would be chosen.
+    assert!(1e4 * 10.0 / 3.3 > AUTO_STEPS as f64);
+    let o = Options {
+        max_steps: 100_000,
+        ..Options::default()
+    };
+    let sol = simulate(&NoJacobian, (0.0, 10.0), [1.0], &1e4, Method::Auto, &o, &[]).unwrap();
+    assert_eq!(sol.method, Method::Dopri5);
+}
+
+#[test]
+fn bad_inputs_are_refused_before_the_model_is_evaluated() {
+    let rober = bari::robertson();
+    let o = opts(&rober, 1e-6);
+    for x0 in [[f64::NAN, 0.0, 0.0], [f64::INFINITY, 0.0, 0.0]] {
+        assert!(
+            simulate(
+                &bari::Rober,
+                (0.0, 1.0),
+                x0,
+                &rober.p,
+                Method::Auto,
+                &o,
+                &[]
+            )
+            .is_err()
+        );
+    }
+    assert!(
+        simulate(
+            &bari::Rober,
+            (1.0, 0.0),
+            rober.x0,
+            &rober.p,
+            Method::Auto,
+            &o,
+            &[]
+        )
+        .is_err()
+    );
+    let nan = [f64::NAN, 3e7, 1e4];
+    assert!(
+        simulate(
+            &bari::Rober,
+            (0.0, 1.0),
+            rober.x0,
+            &nan,
+            Method::Auto,
+            &o,
+            &[]
+        )
+        .is_err()
+    );
+}
