@@ -228,3 +228,55 @@ fn bad_inputs_are_refused_before_the_model_is_evaluated() {
         .is_err()
     );
 }
+
+/// The seed's car, stiff at a crawl (its fastest mode `|λ| ≈ C/(mU)`):
+/// smooth there, KenCarp4 takes a few dozen steps where Dopri5's
+/// stability needs thousands, and the trial finds it; at road speed the
+/// car is not stiff and stays explicit.
+#[test]
+fn the_seed_car_at_a_crawl_gets_the_stiff_method() {
+    use adrift_tests::models::{StepSteer, StepSteerModel};
+    use adrift_vehicle::single_track::Vehicle;
+    let o = Options {
+        rtol: 1e-8,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    for (speed, want) in [(0.1, Method::KenCarp4), (25.0, Method::Dopri5)] {
+        let p = StepSteer {
+            car: Vehicle {
+                speed,
+                ..Vehicle::sedan()
+            },
+            steer: 0.02,
+        };
+        let sol = simulate(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            Method::Auto,
+            &o,
+            &[],
+        )
+        .unwrap();
+        let explicit = simulate(
+            &StepSteerModel,
+            (0.0, 4.0),
+            [0.0; 2],
+            &p,
+            Method::Dopri5,
+            &o,
+            &[],
+        )
+        .unwrap();
+        eprintln!(
+            "{speed} m/s: {:?} in {} steps (Dopri5 {}, stiff {})",
+            sol.method,
+            sol.steps(),
+            explicit.steps(),
+            explicit.stats.stiff_steps
+        );
+        assert_eq!(sol.method, want, "at {speed} m/s");
+    }
+}

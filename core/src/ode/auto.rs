@@ -11,27 +11,39 @@
 //! and Robertson, Van der Pol at μ = 1000 and Pollution do not finish
 //! with Dopri5 at all.
 //!
-//! Two tests, both by counts of stability-limited steps:
-//! - at `t0`, the eigenvalues of `∂f/∂x` (`N` JVPs): the steps Dopri5's
-//!   stability (`h·|Re λ| ≤ 3.3`) would need over the span if the fastest
-//!   decaying mode stayed as fast;
-//! - during a Dopri5 run, dopri5.f's test on the probe at each step
-//!   (`Stats::stiff_steps`, no evaluation): [`AUTO_STREAK`] steps in a row
-//!   at the limit, on a run whose pace so far projects past [`AUTO_STEPS`],
-//!   stop it, and the run starts again with KenCarp4 (a mode that becomes
-//!   stiff on the way, as Robertson's). The prefix is lost work, bounded by
-//!   the steps that showed the stiffness.
+//! So the choice is by the steps each method would take, measured:
+//! - a *candidate* is a run the stability limit would hold Dopri5 to more
+//!   than [`AUTO_STEPS`] steps: at `t0` by the eigenvalues of `∂f/∂x`
+//!   there (`N` JVPs; `h·|Re λ| ≤ 3.3`), or during a Dopri5 run by
+//!   dopri5.f's test on the probe (`Stats::stiff_steps`, no evaluation):
+//!   [`AUTO_STREAK`] steps in a row at the limit, on a run whose pace so
+//!   far projects past `AUTO_STEPS` (a mode that becomes stiff on the way,
+//!   as Robertson's);
+//! - a *trial* then takes a few KenCarp4 steps from there (no probe or
+//!   outputs, up to the next breakpoint) and compares its step with
+//!   Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
+//!   longer by more than its cost a step (`4 + N` Dopri5 steps, from the
+//!   bench: a Jacobian of `N` JVPs and five Newton-solved stages, against
+//!   seven explicit ones). A candidate the trial declines is tried again
+//!   only after the run has doubled its steps. A stiff, smooth car at a
+//!   crawl takes 26× fewer steps with KenCarp4 and gets it; the trimmed
+//!   braking car, whose brake ramp and slips keep KenCarp4's steps within
+//!   4.4× of Dopri5's, stays explicit.
 //!
-//! Each run is one method's, so the derivative passes differentiate the
-//! steps that run took; switching back and forth inside one run is not
-//! done.
+//! A run found stiff part-way starts again with KenCarp4 from `t0` (the
+//! prefix is lost work): each run is one method's, so the derivative
+//! passes differentiate the steps that run took; switching back and forth
+//! inside one run is not done.
 
-use super::Rhs;
-use super::options::Options;
+use super::controller::{grow_factor, shrink_factor, wrms};
+use super::implicit;
+use super::options::{Options, Stats};
+use super::tableau;
+use super::{Rhs, combine};
 
-/// The stability-limited Dopri5 steps over a run past which the stiff
-/// method is chosen.
-pub const AUTO_STEPS: usize = 2000;
+/// The stability-limited Dopri5 steps over a run past which KenCarp4 is
+/// tried: below it, a restart or a trial costs more than it can save.
+pub const AUTO_STEPS: usize = 500;
 
 /// Consecutive Dopri5 steps at the stability limit that show a run stiff.
 pub const AUTO_STREAK: usize = 15;
@@ -49,10 +61,12 @@ pub(crate) enum Start {
     Explicit { watch: bool },
 }
 
-/// The choice at `t0`, from the linearisation there.
+/// The choice at `t0`, from the linearisation there and, for a candidate,
+/// a trial (`end`: the first breakpoint, or `t1`).
 pub(crate) fn start<M: Rhs<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
+    end: f64,
     x0: &[f64; N],
     p: &M::P,
     opts: &Options,
@@ -80,19 +94,85 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
         .filter(|e| e.re < 0.0)
         .fold(0.0_f64, |a, e| a.max(-e.re));
     let steps = (span.1 - span.0) * fastest / DOPRI5_LIMIT;
-    if steps > AUTO_STEPS as f64 {
+    if steps > AUTO_STEPS as f64 && pays(m, p, (span.0, *x0), DOPRI5_LIMIT / fastest, end, opts) {
         Start::Stiff
     } else {
         Start::Explicit { watch }
     }
 }
 
-/// Whether a watched Dopri5 run should start again with KenCarp4: `streak`
-/// steps in a row at the stability limit, `n` steps taken to `t`.
-pub(crate) fn stiff(streak: usize, n: usize, t: f64, span: (f64, f64)) -> bool {
+/// Whether a watched Dopri5 run is a candidate: `streak` steps in a row at
+/// the stability limit, `n` steps taken to `t`.
+pub(crate) fn candidate(streak: usize, n: usize, t: f64, span: (f64, f64)) -> bool {
     if streak < AUTO_STREAK || !(t > span.0) {
         return false;
     }
     let projected = n as f64 * (span.1 - span.0) / (t - span.0);
     projected > AUTO_STEPS as f64
+}
+
+/// KenCarp4 steps a trial takes.
+const TRIAL_STEPS: usize = 6;
+
+/// Whether KenCarp4's steps from `(t, x)` are longer than Dopri5's `h` by
+/// more than its cost a step: a trial of [`TRIAL_STEPS`] accepted steps
+/// (fewer if it reaches `end`), from ten times `h`, under the run's
+/// tolerances and step controller. Its work is not counted in the run's
+/// `Stats`: it is a measurement, not part of the solution.
+pub(crate) fn pays<M: Rhs<N>, const N: usize>(
+    m: &M,
+    p: &M::P,
+    (t0, x0): (f64, [f64; N]),
+    h: f64,
+    end: f64,
+    opts: &Options,
+) -> bool {
+    let tab = tableau::kencarp4();
+    let Some(e) = tab.e else {
+        return false;
+    };
+    let (mut t, mut x) = (t0, x0);
+    let mut step = (10.0 * h).min(opts.max_step);
+    let mut stats = Stats::default();
+    let (mut accepted, mut tries) = (0, 0);
+    while accepted < TRIAL_STEPS && t < end && tries < 4 * TRIAL_STEPS {
+        tries += 1;
+        let hs = step.min(end - t);
+        let tols = (opts.rtol, opts.atol);
+        let k = match implicit::stages(m, &tab, t, hs, f64::INFINITY, &x, p, None, tols, &mut stats)
+        {
+            Ok(Some((k, _))) => k,
+            Ok(None) => {
+                step *= 0.25;
+                continue;
+            }
+            // No Jacobian, or a model that fails there: Dopri5 it is.
+            Err(_) => return false,
+        };
+        let xn = combine(&x, hs, &tab.b, &k);
+        let mut est = [0.0; N];
+        for d in 0..N {
+            for (i, ki) in k.iter().enumerate() {
+                est[d] += hs * e[i] * ki[d];
+            }
+        }
+        let err = wrms(&est, &x, &xn, opts);
+        if !err.is_finite() {
+            return false;
+        }
+        if err <= 1.0 {
+            accepted += 1;
+            t += hs;
+            x = xn;
+            step = (hs * grow_factor(err, tab.order, false, opts)).min(opts.max_step);
+        } else {
+            step = hs * shrink_factor(err, tab.order, opts);
+        }
+    }
+    if accepted == 0 {
+        return false;
+    }
+    // The mean step, against Dopri5's, and KenCarp4's cost a step.
+    let gain = (t - t0) / accepted as f64 / h;
+    gain > (4 + N) as f64
 }

@@ -788,7 +788,8 @@ pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
     // The inputs are checked before the model is evaluated on them.
     check_inputs(span, x0, opts, &[], Method::Dopri5)?;
     check_params(p)?;
-    Ok(match auto::start(m, span, x0, p, opts) {
+    let end = (Breaks::of(m, p, span)?.times.first().copied()).unwrap_or(span.1);
+    Ok(match auto::start(m, span, end, x0, p, opts) {
         auto::Start::Stiff => (Method::KenCarp4, false),
         auto::Start::Explicit { watch } => (Method::Dopri5, watch),
     })
@@ -884,21 +885,37 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         stepper.output(None);
         next_out += 1;
     }
-    // Consecutive steps at the stability limit, for `Method::Auto`.
-    let mut streak = 0;
+    // `Method::Auto`'s watch, as dopri5.f counts: steps at the stability
+    // limit since the streak began (six calm steps in a row end it), when
+    // and at which step it began, and the step count before which no trial
+    // is taken again.
+    let (mut streak, mut calm, mut since, mut next_trial) = (0, 0, (t0, 0), 0);
     while cur.t < t1 {
         let n = cur.n;
-        let edge = stats.stiff_steps;
+        let (edge, t_before) = (stats.stiff_steps, cur.t);
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
-        streak = if stats.stiff_steps > edge {
-            streak + 1
+        if stats.stiff_steps > edge {
+            if streak == 0 {
+                since = (t_before, n);
+            }
+            (streak, calm) = (streak + 1, 0);
         } else {
-            0
-        };
-        if watch && auto::stiff(streak, n + 1, cur.t, span) {
-            sol.restart = true;
-            sol.stats = stats;
-            return Ok(sol);
+            calm += 1;
+            if calm == 6 {
+                streak = 0;
+            }
+        }
+        if watch && n + 1 >= next_trial && auto::candidate(streak, n + 1, cur.t, span) {
+            let end = (sol.breaks.times.iter().copied())
+                .find(|&b| b > cur.t)
+                .unwrap_or(t1);
+            let h = (cur.t - since.0) / (n + 1 - since.1) as f64;
+            if auto::pays(m, p, (cur.t, cur.x), h, end, opts) {
+                sol.restart = true;
+                sol.stats = stats;
+                return Ok(sol);
+            }
+            next_trial = 2 * (n + 1);
         }
         if n == 0 {
             sol.f0 = st.k[0];

@@ -23,16 +23,15 @@ pub enum Method {
     /// function theorem: the model needs forward mode (`rhs!` gives it).
     KenCarp4,
     /// Dopri5 where it is cheaper, KenCarp4 where the run is stiff
-    /// (auto.rs): KenCarp4 from the start if the modes of `∂f/∂x` at `t0`
-    /// would hold Dopri5 at its stability limit for more than
-    /// [`AUTO_STEPS`](super::AUTO_STEPS) steps; otherwise Dopri5, and if its
-    /// probe finds it at the stability limit for
-    /// [`AUTO_STREAK`](super::AUTO_STREAK) steps in a row on a run it would
-    /// take more than `AUTO_STEPS` to finish, the run starts again with
-    /// KenCarp4. Each run uses one method, which [`Solution::method`]
-    /// names, so its derivatives are those of that method's steps.
-    /// KenCarp4 needs the model's forward mode (`rhs!`); a model without
-    /// it runs Dopri5.
+    /// (auto.rs). A run the stability limit would hold Dopri5 to more than
+    /// [`AUTO_STEPS`](super::AUTO_STEPS) steps — by the modes of `∂f/∂x`
+    /// at `t0`, or by Dopri5's probe finding it at the limit for
+    /// [`AUTO_STREAK`](super::AUTO_STREAK) steps on the way — gets a trial
+    /// of a few KenCarp4 steps there, and KenCarp4 runs (from `t0`) if its
+    /// steps are longer than Dopri5's by more than its cost a step. Each
+    /// run uses one method, which [`Solution::method`] names, so its
+    /// derivatives are those of that method's steps. KenCarp4 needs the
+    /// model's forward mode (`rhs!`); a model without it runs Dopri5.
     ///
     /// [`Solution::method`]: super::Solution::method
     Auto,
