@@ -124,6 +124,67 @@ pub enum Error {
         /// A step at which that mode is stable.
         stable: f64,
     },
+    /// A trim's equations do not determine its unknowns: `equations` (the
+    /// states whose derivative is kept) depend on no unknown, or
+    /// `unknowns` (free states and parameters, by name) enter no kept
+    /// equation.
+    #[error("{}", trim_singular(equations, unknowns))]
+    TrimSingular {
+        equations: Vec<usize>,
+        unknowns: Vec<String>,
+    },
+    /// A trim's Newton iteration did not converge; `drifting` is the
+    /// unknown that moved most, relative to its size, in the last step,
+    /// from `from` to `to`.
+    #[error("{}", trim_failed(*iterations, *residual, drifting, *from, *to))]
+    TrimFailed {
+        iterations: usize,
+        residual: f64,
+        drifting: String,
+        from: f64,
+        to: f64,
+    },
+}
+
+fn trim_singular(equations: &[usize], unknowns: &[String]) -> String {
+    let mut parts = Vec::new();
+    if !equations.is_empty() {
+        let list: Vec<String> = equations.iter().map(|i| i.to_string()).collect();
+        parts.push(format!(
+            "the derivative of state {} depends on none of the unknowns, so nothing the trim \
+             solves for can bring it to 0: declare the state ignorable (a distance or a \
+             heading), or free a parameter it depends on",
+            list.join(", ")
+        ));
+    }
+    if !unknowns.is_empty() {
+        parts.push(format!(
+            "{} enters none of the kept equations, so the trim cannot use it to hold a state: \
+             free another parameter (or hold that state)",
+            unknowns.join(", ")
+        ));
+    }
+    if parts.is_empty() {
+        parts.push(
+            "the Jacobian of its equations in its unknowns is singular there: the free \
+             parameters cannot hold the held states independently, or the start is at a \
+             saturation (start closer to the trim)"
+                .into(),
+        );
+    }
+    format!("trim: {}", parts.join("; and "))
+}
+
+fn trim_failed(iterations: usize, residual: f64, drifting: &str, from: f64, to: f64) -> String {
+    format!(
+        "trim: Newton's method did not converge in {iterations} iterations (residual {}); \
+         `{drifting}` moved most in the last step, from {} to {}: if it runs away, it cannot \
+         hold the held states (free another parameter); if it creeps, the root may be multiple \
+         (raise max_iterations); otherwise start closer to the trim",
+        num(residual),
+        num(from),
+        num(to)
+    )
 }
 
 fn unstable(t: f64, h: f64, h_lambda: f64, stable: f64) -> String {

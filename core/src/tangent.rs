@@ -147,6 +147,13 @@ pub fn unit<T: Tangent>(name: &str) -> Result<T, crate::Error> {
 pub(crate) fn index<T: Tangent>(name: &str) -> Result<usize, crate::Error> {
     let all = names::<T>("");
     all.iter().position(|n| n == name).ok_or_else(|| {
+        // A bare scalar's one name is empty: say so rather than list nothing.
+        if all.len() == 1 && all[0].is_empty() {
+            return crate::Error::InvalidArgument(format!(
+                "no parameter named `{name}`: the parameters are one bare scalar, whose name \
+                 is the empty string \"\""
+            ));
+        }
         let shown: Vec<&str> = all.iter().take(40).map(String::as_str).collect();
         let more = if all.len() > 40 {
             format!(", … ({} in all)", all.len())

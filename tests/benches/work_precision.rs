@@ -18,7 +18,12 @@
 //! ```
 //!
 //! It prints one table (markdown) and writes the diagram to
-//! `docs/work_precision.svg`.
+//! `docs/work_precision.svg`. If `tests/benches/work_precision_python.json`
+//! exists (written by `work_precision_compare.py`, which runs the same
+//! problems in CasADi's cvodes and diffrax's Kvaerno5 on the same machine),
+//! a second table puts beside each of those runs the time of adrift's
+//! `Method::Auto` at the same accuracy or better. The braking car's
+//! reference goes to `work_precision_car_reference.json` for the script.
 
 use adrift::Tangent;
 use adrift::ode::{Method, Options, RhsVjp, adjoint_final, simulate};
@@ -171,6 +176,14 @@ fn main() {
         },
         atol_per_rtol: 1e-2,
     };
+    let here = concat!(env!("CARGO_MANIFEST_DIR"), "/benches");
+    let car_ref = format!("{here}/work_precision_car_reference.json");
+    if let Err(e) = std::fs::write(
+        &car_ref,
+        serde_json::to_string(&car.reference.to_vec()).unwrap_or_default(),
+    ) {
+        eprintln!("cannot write {car_ref}: {e}");
+    }
     let rober = bari::robertson();
     let vdp = bari::van_der_pol();
     let hires = bari::hires_problem();
@@ -235,6 +248,7 @@ fn main() {
             );
         }
     }
+    compare(&results, &format!("{here}/work_precision_python.json"));
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/work_precision.svg");
     match draw(&results) {
         Ok(svg) => match std::fs::write(path, svg) {
@@ -242,6 +256,67 @@ fn main() {
             Err(e) => eprintln!("cannot write {path}: {e}"),
         },
         Err(e) => eprintln!("cannot draw the diagram: {e}"),
+    }
+}
+
+/// The external runs of `work_precision_compare.py` beside adrift's Auto
+/// at the same accuracy or better (its cheapest such run of the ladder).
+fn compare(results: &[(&str, Vec<Point>)], path: &str) {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return;
+    };
+    let Ok(json) = serde_json::from_str::<serde_json::Value>(&text) else {
+        eprintln!("{path}: not JSON");
+        return;
+    };
+    println!();
+    println!(
+        "Beside {} ({}):",
+        path,
+        json["machine"].as_str().unwrap_or("?")
+    );
+    println!();
+    println!(
+        "| problem | tool | rtol | error | primal | gradient | adrift Auto at ≤ that error: primal | gradient |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    for r in json["runs"].as_array().into_iter().flatten() {
+        let (Some(name), Some(tool), Some(rtol), Some(err), Some(tp), Some(tg)) = (
+            r["problem"].as_str(),
+            r["tool"].as_str(),
+            r["rtol"].as_f64(),
+            r["error"].as_f64(),
+            r["primal_s"].as_f64(),
+            r["gradient_s"].as_f64(),
+        ) else {
+            continue;
+        };
+        let ours = results
+            .iter()
+            .find(|(n, _)| *n == name)
+            .and_then(|(_, pts)| {
+                pts.iter()
+                    .filter(|p| p.method == Method::Auto)
+                    .filter_map(|p| p.run.as_ref())
+                    .filter(|r| r.error <= err)
+                    .min_by(|a, b| a.gradient.cmp(&b.gradient))
+            });
+        let (a, b) = match ours {
+            Some(o) => (
+                format!("{} ({:.2}×)", fmt(o.primal), o.primal.as_secs_f64() / tp),
+                format!(
+                    "{} ({:.2}×)",
+                    fmt(o.gradient),
+                    o.gradient.as_secs_f64() / tg
+                ),
+            ),
+            None => ("— (not reached)".into(), "—".into()),
+        };
+        println!(
+            "| {name} | {tool} | {rtol:.0e} | {err:.1e} | {} | {} | {a} | {b} |",
+            fmt(Duration::from_secs_f64(tp)),
+            fmt(Duration::from_secs_f64(tg)),
+        );
     }
 }
 

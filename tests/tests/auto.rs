@@ -280,3 +280,146 @@ fn the_seed_car_at_a_crawl_gets_the_stiff_method() {
         assert_eq!(sol.method, want, "at {speed} m/s");
     }
 }
+
+/// A newcomer's lateral car with a 1 ms steer actuator: stiff throughout.
+#[derive(Clone, Copy, Debug, adrift::Tangent)]
+struct Lat {
+    u: f64,
+    m: f64,
+    iz: f64,
+    a: f64,
+    b: f64,
+    cf: f64,
+    cr: f64,
+    tau: f64,
+    steer: adrift::ode::input::Step,
+}
+
+#[adrift::differentiable]
+fn lat(t: f64, x: [f64; 3], p: &Lat) -> [f64; 3] {
+    let (v, r, d) = (x[0], x[1], x[2]);
+    let fyf = p.cf * (d - (v + p.a * r) / p.u);
+    let fyr = p.cr * (-(v - p.b * r) / p.u);
+    [
+        (fyf + fyr) / p.m - p.u * r,
+        (p.a * fyf - p.b * fyr) / p.iz,
+        (p.steer.at(t) - d) / p.tau,
+    ]
+}
+#[adrift::differentiable]
+fn lat_breaks(p: &Lat) -> [f64; 2] {
+    p.steer.breakpoints()
+}
+adrift::rhs!(LatModel = lat; 3, Lat; breakpoints = lat_breaks);
+
+#[test]
+fn a_steer_actuator_is_found_stiff_at_every_tolerance() {
+    // The steer ramp at t0 held the first trial short, and at rtol 1e-8
+    // the probe alone never saw the actuator at its stability limit: both
+    // kept Dopri5 (1261 steps against KenCarp4's 146).
+    for start in [0.0, 0.1] {
+        let p = Lat {
+            u: 25.0,
+            m: 1500.0,
+            iz: 2500.0,
+            a: 1.2,
+            b: 1.5,
+            cf: 80_000.0,
+            cr: 100_000.0,
+            tau: 1e-3,
+            steer: adrift::ode::input::Step::new(start, 0.05, 0.02).unwrap(),
+        };
+        for rtol in [1e-6, 1e-8, 1e-10] {
+            let o = Options {
+                rtol,
+                atol: rtol * 1e-3,
+                ..Options::default()
+            };
+            let run = |m| simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, m, &o, &[]).unwrap();
+            let (auto, stiff) = (run(Method::Auto), run(Method::KenCarp4));
+            eprintln!(
+                "step at {start}, rtol {rtol:e}: Auto {:?} {} steps ({} discarded), KenCarp4 {}",
+                auto.method,
+                auto.steps(),
+                auto.stats.discarded_steps,
+                stiff.steps()
+            );
+            assert_eq!(
+                auto.method,
+                Method::KenCarp4,
+                "step at {start}, rtol {rtol}"
+            );
+            assert_eq!(auto.final_state, stiff.final_state);
+            // Without the probe the state's own stiffness test watches.
+            let quiet = Options {
+                probe: false,
+                ..o.clone()
+            };
+            let run = simulate(
+                &LatModel,
+                (0.0, 4.0),
+                [0.0; 3],
+                &p,
+                Method::Auto,
+                &quiet,
+                &[],
+            );
+            assert_eq!(
+                run.unwrap().method,
+                Method::KenCarp4,
+                "probe off, rtol {rtol}"
+            );
+            // The explicit attempt, if any, cost less than the stiff run:
+            // measured 59, 193 and 812 discarded Dopri5 steps with the
+            // steer at t0 (470 KenCarp4 steps at 1e-10, each 5–8 of them),
+            // none with the steer at 0.1 s.
+            assert!(
+                auto.stats.discarded_steps <= 2 * auto.steps(),
+                "{:?}",
+                auto.stats
+            );
+        }
+    }
+}
+
+#[test]
+fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
+    // A 0.1 ms actuator: KenCarp4 needs under 150 trial steps at the
+    // default tolerances, Dopri5 about 12 000 (4 s at h ≤ 3.3e-4), and runs
+    // out of 150 before its watch has decided.
+    let p = Lat {
+        u: 25.0,
+        m: 1500.0,
+        iz: 2500.0,
+        a: 1.2,
+        b: 1.5,
+        cf: 80_000.0,
+        cr: 100_000.0,
+        tau: 1e-4,
+        steer: adrift::ode::input::Step::new(0.1, 0.05, 0.02).unwrap(),
+    };
+    let o = Options {
+        max_steps: 150,
+        ..Options::default()
+    };
+    let stiff = simulate(
+        &LatModel,
+        (0.0, 4.0),
+        [0.0; 3],
+        &p,
+        Method::KenCarp4,
+        &o,
+        &[],
+    )
+    .unwrap();
+    let explicit = simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, Method::Dopri5, &o, &[]);
+    assert!(
+        matches!(explicit, Err(adrift::Error::MaxSteps { .. })),
+        "{explicit:?}"
+    );
+    let auto = simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, Method::Auto, &o, &[]).unwrap();
+    assert_eq!(
+        (auto.method, auto.final_state),
+        (Method::KenCarp4, stiff.final_state)
+    );
+}

@@ -184,44 +184,65 @@ fn bad_specs_say_what_to_write() {
         ignorable: &[1],
     });
     assert!(m.contains("freed twice"), "{m}");
-    // The distance's row kept in: ṡ = u ≠ 0 has no root.
-    let r = trim(
-        &Driven,
-        0.0,
-        start(25.0),
-        &p,
-        &TrimSpec {
-            ignorable: &[],
-            ..SPEC
-        },
-        &o,
-    );
-    assert!(r.is_err());
-    // A free parameter the equations do not see: no isolated trim.
-    let r = trim(
-        &Driven,
-        0.0,
-        start(25.0),
-        &p,
-        &TrimSpec {
-            free: &["inertia"],
-            ..SPEC
-        },
-        &o,
-    );
+    let with = |spec: TrimSpec| trim(&Driven, 0.0, start(25.0), &p, &spec, &o);
+    // The distance's row kept in: ṡ = u ≠ 0 depends on no unknown.
+    let r = with(TrimSpec {
+        ignorable: &[],
+        ..SPEC
+    });
     assert!(
-        matches!(
-            r,
-            Err(Error::SingularJacobian { .. }) | Err(Error::NewtonFailed { .. })
-        ),
+        matches!(&r, Err(Error::TrimSingular { equations, .. }) if equations == &[1]),
         "{r:?}"
     );
+    assert!(
+        r.unwrap_err()
+            .to_string()
+            .contains("declare the state ignorable")
+    );
+    // A free parameter the kept equations do not see: named.
+    let m = with(TrimSpec {
+        free: &["inertia"],
+        ..SPEC
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(
+        m.contains("`inertia` enters none of the kept equations"),
+        "{m}"
+    );
+    // A state declared ignorable that the equations depend on (the front
+    // wheel's speed sets its slip): refused, not a false trim.
+    let m = with(TrimSpec {
+        ignorable: &[1, 2],
+        ..SPEC
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(m.contains("state 2 is declared ignorable"), "{m}");
     // Hostile numbers.
     let bad = TrimOptions {
         rtol: f64::NAN,
         ..o.clone()
     };
     assert!(trim(&Driven, 0.0, start(25.0), &p, &SPEC, &bad).is_err());
+    for bad in [
+        TrimOptions {
+            max_iterations: 0,
+            ..o.clone()
+        },
+        TrimOptions {
+            rtol: 10.0,
+            ..o.clone()
+        },
+    ] {
+        let m = trim(&Driven, 0.0, start(25.0), &p, &SPEC, &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            m.contains("max_iterations must be") || m.contains("must be below 1"),
+            "{m}"
+        );
+    }
     let mut s = start(25.0);
     s[2] = f64::INFINITY;
     assert!(trim(&Driven, 0.0, s, &p, &SPEC, &o).is_err());
@@ -266,4 +287,55 @@ fn the_linearisation_at_the_trim_has_the_trims_modes_and_the_distances_zero() {
     bad[0] = f64::NAN;
     assert!(adrift::ode::linearise(&Driven, 0.0, bad, &tr.p).is_err());
     assert!(adrift::ode::linearise(&Driven, f64::INFINITY, tr.x, &tr.p).is_err());
+}
+
+/// A triple root: Newton converges only linearly (steps shrinking by 2/3),
+/// which is not the round-off stagnation the stop accepts: it either
+/// reaches the tolerance or says it did not converge.
+#[adrift::differentiable]
+fn cubic(_t: f64, x: [f64; 1], c: &f64) -> [f64; 1] {
+    let d = x[0] - c;
+    [-d * d * d]
+}
+adrift::rhs!(Cubic = cubic; 1, f64);
+
+#[test]
+fn slow_convergence_is_not_taken_for_round_off() {
+    let o = TrimOptions::default();
+    let m = trim(&Cubic, 0.0, [2.0], &1.0, &TrimSpec::default(), &o)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        m.contains("did not converge") && m.contains("state 0"),
+        "{m}"
+    );
+    // With iterations enough, (2/3)^n reaches the step tolerance.
+    let more = TrimOptions {
+        max_iterations: 200,
+        ..o
+    };
+    let tr = trim(&Cubic, 0.0, [2.0], &1.0, &TrimSpec::default(), &more).unwrap();
+    assert!((tr.x[0] - 1.0).abs() <= 1e-9, "{tr:?}");
+}
+
+#[test]
+fn a_bare_scalar_parameter_is_named_by_the_empty_string() {
+    // ẋ = k − x, held at x = 2 by freeing k (whose name is "").
+    let spec = TrimSpec {
+        fixed: &[0],
+        free: &["k"],
+        ignorable: &[],
+    };
+    let m = trim(&Cubic, 0.0, [2.0], &1.0, &spec, &TrimOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("empty string"), "{m}");
+    let spec = TrimSpec {
+        fixed: &[0],
+        free: &[""],
+        ignorable: &[],
+    };
+    let tr = trim(&Cubic, 0.0, [2.0], &1.0, &spec, &TrimOptions::default());
+    // (−(2 − c)³ = 0 at c = 2: a triple root in c, found slowly or refused.)
+    assert!(tr.is_ok() || tr.unwrap_err().to_string().contains("did not converge"));
 }

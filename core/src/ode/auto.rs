@@ -20,7 +20,7 @@
 //!   far projects past `AUTO_STEPS` (a mode that becomes stiff on the way,
 //!   as Robertson's);
 //! - a *trial* then takes a few KenCarp4 steps from there (no probe or
-//!   outputs, up to the next breakpoint) and compares its step with
+//!   outputs; through the breakpoints) and compares its step with
 //!   Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
 //!   longer by more than its cost a step (`4 + N` Dopri5 steps, from the
 //!   bench: a Jacobian of `N` JVPs and five Newton-solved stages, against
@@ -48,25 +48,54 @@ pub const AUTO_STEPS: usize = 500;
 /// Consecutive Dopri5 steps at the stability limit that show a run stiff.
 pub const AUTO_STREAK: usize = 15;
 
+/// `h·ρ` from which a Dopri5 step counts as held by its stability: 80 %
+/// of its limit. dopri5.f's 3.25 let half the steps of a run held at
+/// `h·λ ≈ 0.93–1.12 × 3.3` (a steer actuator at tight tolerances) pass as
+/// calm, and the streak rarely reached 15.
+pub(crate) const NEAR_EDGE: f64 = 0.8 * DOPRI5_LIMIT;
+
 /// Dopri5's stability limit on the negative real axis.
 const DOPRI5_LIMIT: f64 = 3.3;
 
+/// How a Dopri5 run is watched for stiffness.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Watch {
+    /// Watched at all (KenCarp4 is possible: the model has forward mode).
+    pub on: bool,
+    /// Dopri5's stability step by the fastest decaying mode at `t0` (∞:
+    /// none known): steps of 70 % of it or more count as held by it, where
+    /// dopri5.f's own estimate of `h·ρ` runs low (a fast mode that the
+    /// state hardly excites reads as a slower one).
+    pub stable_step: f64,
+}
+
+impl Watch {
+    pub(crate) const OFF: Watch = Watch {
+        on: false,
+        stable_step: f64::INFINITY,
+    };
+
+    /// Whether an accepted step of size `h` with dopri5.f's estimate
+    /// `h_rho` is held by Dopri5's stability.
+    pub(crate) fn near_edge(&self, h: f64, h_rho: f64) -> bool {
+        h_rho > NEAR_EDGE || h >= 0.7 * self.stable_step
+    }
+}
+
 /// What `Method::Auto` starts with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Start {
     /// KenCarp4 from `t0`.
     Stiff,
-    /// Dopri5, watched by the probe (`watch`: KenCarp4 is possible and
-    /// the probe is on).
-    Explicit { watch: bool },
+    /// Dopri5, watched.
+    Explicit { watch: Watch },
 }
 
 /// The choice at `t0`, from the linearisation there and, for a candidate,
-/// a trial (`end`: the first breakpoint, or `t1`).
+/// a trial.
 pub(crate) fn start<M: Rhs<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
-    end: f64,
     x0: &[f64; N],
     p: &M::P,
     opts: &Options,
@@ -75,15 +104,18 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
     for c in 0..N {
         let mut e = [0.0; N];
         e[c] = 1.0;
-        // No forward mode: no KenCarp4, and no probe to watch with.
+        // No forward mode: no KenCarp4.
         let Some(col) = m.state_jvp(span.0, x0, p, &e) else {
-            return Start::Explicit { watch: false };
+            return Start::Explicit { watch: Watch::OFF };
         };
         for r in 0..N {
             j[(r, c)] = col[r];
         }
     }
-    let watch = opts.probe;
+    let mut watch = Watch {
+        on: true,
+        stable_step: f64::INFINITY,
+    };
     if j.iter().any(|v| !v.is_finite()) {
         return Start::Explicit { watch };
     }
@@ -93,8 +125,11 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
     let fastest = (schur.complex_eigenvalues().iter())
         .filter(|e| e.re < 0.0)
         .fold(0.0_f64, |a, e| a.max(-e.re));
+    if fastest > 0.0 {
+        watch.stable_step = DOPRI5_LIMIT / fastest;
+    }
     let steps = (span.1 - span.0) * fastest / DOPRI5_LIMIT;
-    if steps > AUTO_STEPS as f64 && pays(m, p, (span.0, *x0), DOPRI5_LIMIT / fastest, end, opts) {
+    if steps > AUTO_STEPS as f64 && pays(m, p, (span.0, *x0), watch.stable_step, span.1, opts) {
         Start::Stiff
     } else {
         Start::Explicit { watch }
@@ -112,13 +147,16 @@ pub(crate) fn candidate(streak: usize, n: usize, t: f64, span: (f64, f64)) -> bo
 }
 
 /// KenCarp4 steps a trial takes.
-const TRIAL_STEPS: usize = 6;
+const TRIAL_STEPS: usize = 10;
 
 /// Whether KenCarp4's steps from `(t, x)` are longer than Dopri5's `h` by
 /// more than its cost a step: a trial of [`TRIAL_STEPS`] accepted steps
 /// (fewer if it reaches `end`), from ten times `h`, under the run's
-/// tolerances and step controller. Its work is not counted in the run's
-/// `Stats`: it is a measurement, not part of the solution.
+/// tolerances and step controller, measured by its longest three steps in
+/// a row (a transient at the start, or a kink of an input the trial steps
+/// across, holds some short: a steer ramp at `t0` did). Its work is not
+/// counted in the run's `Stats`: it is a measurement, not part of the
+/// solution.
 pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     m: &M,
     p: &M::P,
@@ -135,6 +173,8 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     let mut step = (10.0 * h).min(opts.max_step);
     let mut stats = Stats::default();
     let (mut accepted, mut tries) = (0, 0);
+    // The last three accepted steps, and the longest three in a row.
+    let (mut last, mut best) = ([0.0_f64; 3], 0.0_f64);
     while accepted < TRIAL_STEPS && t < end && tries < 4 * TRIAL_STEPS {
         tries += 1;
         let hs = step.min(end - t);
@@ -161,7 +201,11 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
             return false;
         }
         if err <= 1.0 {
+            last[accepted % 3] = hs;
             accepted += 1;
+            if accepted >= 3 {
+                best = best.max(last.iter().sum::<f64>() / 3.0);
+            }
             t += hs;
             x = xn;
             step = (hs * grow_factor(err, tab.order, false, opts)).min(opts.max_step);
@@ -172,7 +216,12 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     if accepted == 0 {
         return false;
     }
-    // The mean step, against Dopri5's, and KenCarp4's cost a step.
-    let gain = (t - t0) / accepted as f64 / h;
-    gain > (4 + N) as f64
+    // The longest three steps in a row (all of them, if the trial reached
+    // the end in fewer), against Dopri5's, and KenCarp4's cost a step.
+    let mean = if accepted >= 3 {
+        best
+    } else {
+        (t - t0) / accepted as f64
+    };
+    mean / h > (4 + N) as f64
 }

@@ -81,6 +81,13 @@ pub struct Solution<const N: usize> {
 }
 
 impl<const N: usize> Solution<N> {
+    /// `sol`, with the steps of this discarded attempt counted
+    /// (`Stats::discarded_steps`).
+    pub(crate) fn discarded(&self, mut sol: Solution<N>) -> Solution<N> {
+        sol.stats.discarded_steps += self.stats.accepted + self.stats.rejected;
+        sol
+    }
+
     /// The number of accepted steps.
     ///
     /// ```
@@ -234,6 +241,9 @@ pub(crate) struct Accepted<const N: usize, const S: usize> {
     pub x: [f64; N],
     pub xn: [f64; N],
     pub k: [[f64; N]; S],
+    /// dopri5.f's estimate of `h·ρ(J)` on the step (0: none), which
+    /// `Method::Auto` watches.
+    pub h_rho: f64,
 }
 
 impl<const N: usize> Cursor<N> {
@@ -456,7 +466,15 @@ impl<const N: usize> Cursor<N> {
             if at.end.is_some() {
                 self.next_break += 1;
             }
-            return Ok(Accepted { t, h, tn, x, xn, k });
+            return Ok(Accepted {
+                t,
+                h,
+                tn,
+                x,
+                xn,
+                k,
+                h_rho: 0.0,
+            });
         };
         let mut h = self.h;
         loop {
@@ -509,7 +527,7 @@ impl<const N: usize> Cursor<N> {
             }
             // The probe's own error joins the state's (probe.rs).
             let mut probe_next = self.probe;
-            let mut at_edge = false;
+            let mut h_rho = 0.0_f64;
             if let Probe::On { s, g, ds1 } = self.probe {
                 let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
                 probe_next = match ds {
@@ -523,7 +541,7 @@ impl<const N: usize> Cursor<N> {
                         let sn = combine(&s, h, &tab.b, &ds);
                         let perr = wrms(&pest, &s, &sn, opts);
                         if perr.is_finite() {
-                            at_edge = probe::at_stability_edge(tab, h, &s, &ds, &sn);
+                            h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
                             err = err.max(perr);
                             // Until accepted, the first stage is kept
                             // for the next trial from the same point.
@@ -565,7 +583,12 @@ impl<const N: usize> Cursor<N> {
                 }
             }
             if err <= 1.0 {
-                stats.stiff_steps += usize::from(at_edge);
+                // dopri5.f's test on the probe, and on the state itself as
+                // dopri5.f takes it (the probe alone missed a steer
+                // actuator's mode at tight tolerances, and is off with
+                // `probe: false`).
+                h_rho = h_rho.max(probe::stiffness(tab, h, &x, &k, &xn));
+                stats.stiff_steps += usize::from(h_rho > probe::EDGE);
                 let fac = grow_factor(err, tab.order, self.rejected_last, opts);
                 self.rejected_last = false;
                 self.h = (h * fac).min(opts.max_step);
@@ -605,6 +628,7 @@ impl<const N: usize> Cursor<N> {
                     x,
                     xn,
                     k,
+                    h_rho,
                 });
             }
             stats.rejected += 1;
@@ -744,7 +768,7 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
     outputs: &[f64],
     events: &[Event<'_, N, M::P>],
 ) -> Result<Solution<N>, Error> {
-    let go = |method: Method, watch: bool| {
+    let go = |method: Method, watch: auto::Watch| {
         dispatch!(method, |tab| run(
             m,
             tab,
@@ -756,19 +780,20 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
             outputs,
             events,
             &mut Primal::new(m, tab, p, opts),
-            watch
+            watch,
         ))
     };
+    let off = auto::Watch::OFF;
     match resolve(m, span, &x0, p, method, opts)? {
-        (method, false) => go(method, false),
-        (_, true) => {
-            let sol = go(Method::Dopri5, true)?;
-            if sol.restart {
-                go(Method::KenCarp4, false)
-            } else {
-                Ok(sol)
-            }
-        }
+        (method, watch) if !watch.on => go(method, off),
+        (_, watch) => match go(Method::Dopri5, watch) {
+            Ok(sol) if !sol.restart => Ok(sol),
+            Ok(first) => go(Method::KenCarp4, off).map(|sol| first.discarded(sol)),
+            // Dopri5 ran out of steps before its watch decided: KenCarp4
+            // may not.
+            Err(Error::MaxSteps { .. }) => go(Method::KenCarp4, off),
+            Err(e) => Err(e),
+        },
     }
 }
 
@@ -781,16 +806,15 @@ pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
     p: &M::P,
     method: Method,
     opts: &Options,
-) -> Result<(Method, bool), Error> {
+) -> Result<(Method, auto::Watch), Error> {
     if method != Method::Auto {
-        return Ok((method, false));
+        return Ok((method, auto::Watch::OFF));
     }
     // The inputs are checked before the model is evaluated on them.
     check_inputs(span, x0, opts, &[], Method::Dopri5)?;
     check_params(p)?;
-    let end = (Breaks::of(m, p, span)?.times.first().copied()).unwrap_or(span.1);
-    Ok(match auto::start(m, span, end, x0, p, opts) {
-        auto::Start::Stiff => (Method::KenCarp4, false),
+    Ok(match auto::start(m, span, x0, p, opts) {
+        auto::Start::Stiff => (Method::KenCarp4, auto::Watch::OFF),
         auto::Start::Explicit { watch } => (Method::Dopri5, watch),
     })
 }
@@ -841,7 +865,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     outputs: &[f64],
     events: &[Event<'_, N, M::P>],
     stepper: &mut St,
-    watch: bool,
+    watch: auto::Watch,
 ) -> Result<Solution<N>, Error> {
     check_inputs(span, &x0, opts, outputs, method)?;
     if !events.is_empty() && !method.has_dense() {
@@ -892,9 +916,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     let (mut streak, mut calm, mut since, mut next_trial) = (0, 0, (t0, 0), 0);
     while cur.t < t1 {
         let n = cur.n;
-        let (edge, t_before) = (stats.stiff_steps, cur.t);
+        let t_before = cur.t;
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
-        if stats.stiff_steps > edge {
+        if watch.near_edge(st.h, st.h_rho) {
             if streak == 0 {
                 since = (t_before, n);
             }
@@ -905,12 +929,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
                 streak = 0;
             }
         }
-        if watch && n + 1 >= next_trial && auto::candidate(streak, n + 1, cur.t, span) {
-            let end = (sol.breaks.times.iter().copied())
-                .find(|&b| b > cur.t)
-                .unwrap_or(t1);
+        if watch.on && n + 1 >= next_trial && auto::candidate(streak, n + 1, cur.t, span) {
             let h = (cur.t - since.0) / (n + 1 - since.1) as f64;
-            if auto::pays(m, p, (cur.t, cur.x), h, end, opts) {
+            if auto::pays(m, p, (cur.t, cur.x), h, t1, opts) {
                 sol.restart = true;
                 sol.stats = stats;
                 return Ok(sol);

@@ -229,9 +229,14 @@ pub struct Stats {
     /// stage's Jacobian), counted apart from the passes' own.
     pub probe_evals: usize,
     /// Accepted explicit steps at the edge of the method's stability region
-    /// by the probe's last two stages (`h‖Δk‖/‖ΔY‖ > 3.25`, the test of
-    /// Hairer's dopri5.f, at no cost; [`Options::probe`]): most of the
-    /// steps there means a stiff run — take KenCarp4 (or, with a mode at
-    /// rest and no derivative to take, the probe off).
+    /// by the last two stages of the probe or of the state
+    /// (`h‖Δk‖/‖ΔY‖ > 3.25`, the test of Hairer's dopri5.f, at no cost;
+    /// [`Options::probe`]): most of the steps there means a stiff run —
+    /// take KenCarp4 or `Method::Auto` (or, with a mode at rest and no
+    /// derivative to take, the probe off).
     pub stiff_steps: usize,
+    /// Steps of a Dopri5 attempt that [`Method::Auto`] found stiff and
+    /// discarded, to run KenCarp4 from `t0` instead: lost work, not in the
+    /// other counts, which are the returned run's.
+    pub discarded_steps: usize,
 }

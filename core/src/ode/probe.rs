@@ -252,20 +252,20 @@ pub(crate) fn floor(rtol: f64, atol: f64) -> f64 {
     }
 }
 
-/// Whether an explicit step sits at the edge of its stability region, by
-/// dopri5.f's test on the probe (Hairer, Nørsett & Wanner I, §II.10): the
-/// last two stages, both at `t + h`, give `hρ ≈ h‖dkₛ − dkₛ₋₁‖/‖Sₛ − Sₛ₋₁‖`,
-/// and past 3.25 Dopri5 is at its real-axis limit (3.3). Only for a tableau
-/// whose last two nodes are both 1 (Dopri5's).
-pub(crate) fn at_stability_edge<const N: usize, const S: usize>(
+/// `hρ` of an explicit step, by dopri5.f's estimate on the probe or the
+/// state (Hairer, Nørsett & Wanner I, §II.10): the last two stages, both
+/// at `t + h`, give `hρ ≈ h‖dkₛ − dkₛ₋₁‖/‖Sₛ − Sₛ₋₁‖`; past 3.25 Dopri5 is
+/// at its real-axis limit (3.3). 0 where it says nothing (a tableau whose
+/// last two nodes are not both 1, as Dopri5's are, or equal stages).
+pub(crate) fn stiffness<const N: usize, const S: usize>(
     tab: &Tableau<S>,
     h: f64,
     s: &[f64; N],
     ds: &[[f64; N]; S],
     sn: &[f64; N],
-) -> bool {
+) -> f64 {
     if S < 2 || tab.gamma != 0.0 || tab.c[S - 1] != 1.0 || tab.c[S - 2] != 1.0 {
-        return false;
+        return 0.0;
     }
     let before = combine(s, h, &tab.a[S - 2][..S - 2], &ds[..S - 2]);
     let (mut num, mut den) = (0.0, 0.0);
@@ -273,8 +273,15 @@ pub(crate) fn at_stability_edge<const N: usize, const S: usize>(
         num += (ds[S - 1][d] - ds[S - 2][d]).powi(2);
         den += (sn[d] - before[d]).powi(2);
     }
-    den > 0.0 && h * (num / den).sqrt() > 3.25
+    if den > 0.0 {
+        h * (num / den).sqrt()
+    } else {
+        0.0
+    }
 }
+
+/// `hρ` past which a Dopri5 step is at its stability limit (dopri5.f).
+pub(crate) const EDGE: f64 = 3.25;
 
 /// The power of two to scale the probe (and its forcing) by: 1 unless it
 /// has grown past 2⁶⁰ times the state's size (an unstable model over a

@@ -439,7 +439,8 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
     check_inputs(span, &x0, opts, outputs, method)?;
     check_params(p)?;
     let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
-    // `None`: a watched Dopri5 run found the problem stiff (auto.rs).
+    // `Err(attempt)`: a watched Dopri5 run found the problem stiff
+    // (auto.rs).
     macro_rules! go {
         ($tab:expr, $method:expr, $watch:expr) => {{
             let (tab, method) = ($tab, $method);
@@ -466,7 +467,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                 m, tab, span, x0, p, method, opts, outputs, events, &mut st, $watch,
             )?;
             if sol.restart {
-                return Ok(None);
+                return Ok(Err(sol));
             }
             sol.steps_checked()?;
             let final_state = st.stop.take().unwrap_or(st.dx);
@@ -482,7 +483,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
                     });
                 }
             }
-            Ok(Some((
+            Ok(Ok((
                 sol,
                 Tangents {
                     final_state,
@@ -492,15 +493,24 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
             )))
         }};
     }
-    let once = |method: Method, watch: bool| -> Result<Option<(Solution<N>, Tangents<N>)>, Error> {
+    type Once<const N: usize> = Result<(Solution<N>, Tangents<N>), Solution<N>>;
+    let once = |method: Method, watch: super::auto::Watch| -> Result<Once<N>, Error> {
         dispatch!(method, |t| go!(t, method, watch))
     };
-    let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
-    match once(method, watch)? {
-        Some(done) => Ok(done),
-        None => once(Method::KenCarp4, false)?.ok_or(Error::InvalidOption(
+    let stiff = || match once(Method::KenCarp4, super::auto::Watch::OFF)? {
+        Ok(done) => Ok(done),
+        // (Only a watched run asks to start again.)
+        Err(_) => Err(Error::InvalidOption(
             "Method::Auto: the stiff method was asked to start again".into(),
         )),
+    };
+    let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
+    match once(method, watch) {
+        Ok(Ok(done)) => Ok(done),
+        Ok(Err(first)) => stiff().map(|(sol, tan)| (first.discarded(sol), tan)),
+        // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
+        Err(Error::MaxSteps { .. }) if watch.on => stiff(),
+        Err(e) => Err(e),
     }
 }
 

@@ -248,7 +248,12 @@ pub fn linearise<M: RhsJvp<N>, const N: usize>(
             component: c,
         });
     }
-    check_time(t)?;
+    if !t.is_finite() {
+        return Err(Error::InvalidArgument(format!(
+            "linearise: the time must be finite (got {})",
+            num(t)
+        )));
+    }
     check_params(p)?;
     let (_, j) = jacobian(m, t, &x, p);
     if let Some(c) = j.iter().position(|v| !v.is_finite()) {

@@ -184,18 +184,14 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         };
         st.per_step =
             std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
-        let sol = run(m, tab, span, x0, p, method, opts, &[], &[], &mut st, watch)?;
-        if sol.restart {
-            return recompute(super::simulate(
-                m,
-                span,
-                x0,
-                p,
-                Method::KenCarp4,
-                opts,
-                &[],
-            )?);
-        }
+        let stiff = || super::simulate(m, span, x0, p, Method::KenCarp4, opts, &[]);
+        let sol = match run(m, tab, span, x0, p, method, opts, &[], &[], &mut st, watch) {
+            Ok(sol) if sol.restart => return recompute(sol.discarded(stiff()?)),
+            Ok(sol) => sol,
+            // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
+            Err(Error::MaxSteps { .. }) if watch.on => return recompute(stiff()?),
+            Err(e) => return Err(e),
+        };
         sol.steps_checked()?;
         if st.over {
             return recompute(sol);

@@ -227,11 +227,17 @@ pub fn trim<M: RhsJvp<N>, const N: usize>(
             num(opts.atol)
         )));
     }
-    if opts.max_iterations > super::MAX_NEWTON_ITERATIONS {
+    if !(1..=super::MAX_NEWTON_ITERATIONS).contains(&opts.max_iterations) {
         return Err(invalid(format!(
-            "trim: max_iterations must be at most {} (got {})",
+            "trim: max_iterations must be 1 to {} (got {})",
             super::MAX_NEWTON_ITERATIONS,
             opts.max_iterations
+        )));
+    }
+    if opts.rtol >= 1.0 {
+        return Err(invalid(format!(
+            "trim: rtol is a relative step tolerance and must be below 1 (got {}; 1e-10 is usual)",
+            num(opts.rtol)
         )));
     }
     let (states, params, rows) = resolve::<M::P, N>(spec)?;
@@ -239,6 +245,7 @@ pub fn trim<M: RhsJvp<N>, const N: usize>(
     let (mut x, mut q) = (start, *p);
     let mut flat = crate::flatten(&q);
     let mut last = f64::INFINITY;
+    let mut last_step: Vec<(f64, f64)> = Vec::new();
     let mut it = 0;
     loop {
         let (f, g) = residual_and_jacobian(m, t, &x, &q, at);
@@ -257,42 +264,124 @@ pub fn trim<M: RhsJvp<N>, const N: usize>(
                 component: rows[c % rows.len()],
             });
         }
+        if it == 0 {
+            check_ignorable::<M, N>(m, t, &x, &q, spec.ignorable, &rows)?;
+        }
         if it == opts.max_iterations {
-            return Err(Error::NewtonFailed {
-                iterations: it,
-                residual,
-            });
+            return Err(drifting::<M::P>(&states, &params, &last_step, it, residual));
         }
         let rhs = DVector::from_iterator(rows.len(), rows.iter().map(|&i| -f[i]));
         let Some(delta) = g.clone().lu().solve(&rhs) else {
-            return Err(Error::SingularJacobian { residual });
+            return Err(singular::<M::P>(&g, &states, &params, &rows));
         };
-        // The step, each unknown in its own units.
-        let mut size = 0.0_f64;
+        // The step, each unknown in its own units, and relative to itself.
+        let (mut size, mut rel) = (0.0_f64, 0.0_f64);
+        last_step.clear();
         for (c, &j) in states.iter().enumerate() {
+            last_step.push((x[j], x[j] + delta[c]));
             x[j] += delta[c];
             size = size.max(delta[c].abs() / (opts.rtol * x[j].abs() + opts.atol));
+            rel = rel.max(delta[c].abs() / x[j].abs().max(f64::MIN_POSITIVE));
         }
         for (c, &k) in params.iter().enumerate() {
             let d = delta[states.len() + c];
+            last_step.push((flat[k], flat[k] + d));
             flat[k] += d;
             size = size.max(d.abs() / (opts.rtol * flat[k].abs() + opts.atol));
+            rel = rel.max(d.abs() / flat[k].abs().max(f64::MIN_POSITIVE));
         }
         q.assign_flat(&flat);
         it += 1;
         if !size.is_finite() {
-            return Err(Error::NewtonFailed {
-                iterations: it,
-                residual,
-            });
+            return Err(drifting::<M::P>(&states, &params, &last_step, it, residual));
         }
-        // Converged, or stagnant at round-off (steps no longer shrinking
-        // while within a thousand tolerances): either way, this is the trim.
-        let stagnant = it >= 3 && size >= 0.5 * last && size <= 1e3;
+        // Converged, or stagnant at round-off: steps no longer shrinking
+        // and at the last digits of the unknowns (a Newton that converges
+        // slowly, at a multiple root, is not stagnant: it goes on).
+        let stagnant = it >= 3 && size >= 0.5 * last && rel <= 1e3 * f64::EPSILON;
         if size <= 1.0 || stagnant {
             return finish(m, t, x, q, (states, params, rows), it);
         }
         last = size;
+    }
+}
+
+/// Ignorable states must not feed the kept equations: such a state is a
+/// real unknown (held, it would be a fixed state; free, a dynamic one).
+fn check_ignorable<M: RhsJvp<N>, const N: usize>(
+    m: &M,
+    t: f64,
+    x: &[f64; N],
+    q: &M::P,
+    ignorable: &[usize],
+    rows: &[usize],
+) -> Result<(), Error> {
+    let zero = M::P::zero();
+    for &j in ignorable {
+        let mut e = [0.0; N];
+        e[j] = 1.0;
+        let (_, col) = m.jvp(t, x, q, &e, &zero);
+        if let Some(&i) = rows.iter().find(|&&i| col[i] != 0.0) {
+            return Err(invalid(format!(
+                "trim: state {j} is declared ignorable, but the derivative of state {i} depends \
+                 on it (∂f{i}/∂x{j} = {}): an ignorable state (a distance, a heading) feeds \
+                 nothing back; hold it (`fixed`, with a free parameter) or leave it free",
+                num(col[i])
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The names of the unknowns: `x[j]` for a state, the parameter's name.
+fn unknown_names<P: Tangent>(states: &[usize], params: &[usize]) -> Vec<String> {
+    let names = crate::names::<P>("");
+    (states.iter().map(|j| format!("state {j}")))
+        .chain(params.iter().map(|&k| format!("`{}`", names[k])))
+        .collect()
+}
+
+/// Why `∂G/∂z` is singular, when a row or a column of it is zero.
+fn singular<P: Tangent>(
+    g: &DMatrix<f64>,
+    states: &[usize],
+    params: &[usize],
+    rows: &[usize],
+) -> Error {
+    let names = unknown_names::<P>(states, params);
+    let equations = (0..g.nrows())
+        .filter(|&r| g.row(r).iter().all(|v| *v == 0.0))
+        .map(|r| rows[r])
+        .collect();
+    let unknowns = (0..g.ncols())
+        .filter(|&c| g.column(c).iter().all(|v| *v == 0.0))
+        .map(|c| names[c].clone())
+        .collect();
+    Error::TrimSingular {
+        equations,
+        unknowns,
+    }
+}
+
+/// Newton did not converge: the unknown that moved most in the last step.
+fn drifting<P: Tangent>(
+    states: &[usize],
+    params: &[usize],
+    last_step: &[(f64, f64)],
+    iterations: usize,
+    residual: f64,
+) -> Error {
+    let names = unknown_names::<P>(states, params);
+    let moved = |(a, b): &(f64, f64)| (b - a).abs() / a.abs().max(b.abs()).max(f64::MIN_POSITIVE);
+    let (i, &(from, to)) = (last_step.iter().enumerate())
+        .max_by(|x, y| moved(x.1).total_cmp(&moved(y.1)))
+        .unwrap_or((0, &(f64::NAN, f64::NAN)));
+    Error::TrimFailed {
+        iterations,
+        residual,
+        drifting: names.get(i).cloned().unwrap_or_default(),
+        from,
+        to,
     }
 }
 
