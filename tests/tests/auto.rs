@@ -18,6 +18,14 @@ fn opts<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
     }
 }
 
+/// A Bari problem under `Method::Auto` at rtol 1e-8.
+fn auto<M: adrift::ode::RhsVjp<N>, const N: usize>(
+    m: &M,
+    pr: &Problem<N, M::P>,
+) -> adrift::ode::Solution<N> {
+    simulate(m, pr.span, pr.x0, &pr.p, Method::Auto, &opts(pr, 1e-8), &[]).unwrap()
+}
+
 #[test]
 fn the_trimmed_braking_car_stays_explicit() {
     // Wheel-spin modes near 400 1/s over 3 s: at most 1348 Dopri5 steps,
@@ -64,16 +72,7 @@ fn stiff_problems_get_the_stiff_method() {
     // HIRES: stiff from t0 (10⁴ Dopri5 steps); Robertson: not at t0 (its
     // fast mode needs y₂ > 0), found on the way; Pollution and Van der Pol.
     let hires = bari::hires_problem();
-    let sol = simulate(
-        &bari::Hires,
-        hires.span,
-        hires.x0,
-        &hires.p,
-        Method::Auto,
-        &opts(&hires, 1e-8),
-        &[],
-    )
-    .unwrap();
+    let sol = auto(&bari::Hires, &hires);
     assert_eq!(sol.method, Method::KenCarp4);
     assert!(bari::error(&sol.final_state, &hires.reference, 1e-6) < 1e-7);
 
@@ -93,29 +92,11 @@ fn stiff_problems_get_the_stiff_method() {
     assert!(bari::error(&sol.final_state, &rober.reference, 1e-6) < 1e-7);
 
     let pollu = bari::pollution();
-    let sol = simulate(
-        &bari::Pollu,
-        pollu.span,
-        pollu.x0,
-        &pollu.p,
-        Method::Auto,
-        &opts(&pollu, 1e-8),
-        &[],
-    )
-    .unwrap();
+    let sol = auto(&bari::Pollu, &pollu);
     assert_eq!(sol.method, Method::KenCarp4);
 
     let vdp = bari::van_der_pol();
-    let sol = simulate(
-        &bari::Vdp,
-        vdp.span,
-        vdp.x0,
-        &vdp.p,
-        Method::Auto,
-        &opts(&vdp, 1e-8),
-        &[],
-    )
-    .unwrap();
+    let sol = auto(&bari::Vdp, &vdp);
     assert_eq!(sol.method, Method::KenCarp4);
     assert!(bari::error(&sol.final_state, &vdp.reference, 1e-6) < 1e-6);
 }
@@ -312,23 +293,29 @@ fn lat_breaks(p: &Lat) -> [f64; 2] {
 }
 adrift::rhs!(LatModel = lat; 3, Lat; breakpoints = lat_breaks);
 
+/// The car at 25 m/s, its actuator's time constant `tau`, steered by
+/// 0.02 rad over 50 ms from `start`.
+fn lat_car(tau: f64, start: f64) -> Lat {
+    Lat {
+        u: 25.0,
+        m: 1500.0,
+        iz: 2500.0,
+        a: 1.2,
+        b: 1.5,
+        cf: 80_000.0,
+        cr: 100_000.0,
+        tau,
+        steer: adrift::ode::input::Step::new(start, 0.05, 0.02).unwrap(),
+    }
+}
+
 #[test]
 fn a_steer_actuator_is_found_stiff_at_every_tolerance() {
     // The steer ramp at t0 held the first trial short, and at rtol 1e-8
     // the probe alone never saw the actuator at its stability limit: both
     // kept Dopri5 (1261 steps against KenCarp4's 146).
     for start in [0.0, 0.1] {
-        let p = Lat {
-            u: 25.0,
-            m: 1500.0,
-            iz: 2500.0,
-            a: 1.2,
-            b: 1.5,
-            cf: 80_000.0,
-            cr: 100_000.0,
-            tau: 1e-3,
-            steer: adrift::ode::input::Step::new(start, 0.05, 0.02).unwrap(),
-        };
+        let p = lat_car(1e-3, start);
         for rtol in [1e-6, 1e-8, 1e-10] {
             let o = Options {
                 rtol,
@@ -387,17 +374,7 @@ fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
     // A 0.1 ms actuator: KenCarp4 needs under 150 trial steps at the
     // default tolerances, Dopri5 about 12 000 (4 s at h ≤ 3.3e-4), and runs
     // out of 150 before its watch has decided.
-    let p = Lat {
-        u: 25.0,
-        m: 1500.0,
-        iz: 2500.0,
-        a: 1.2,
-        b: 1.5,
-        cf: 80_000.0,
-        cr: 100_000.0,
-        tau: 1e-4,
-        steer: adrift::ode::input::Step::new(0.1, 0.05, 0.02).unwrap(),
-    };
+    let p = lat_car(1e-4, 0.1);
     let o = Options {
         max_steps: 150,
         ..Options::default()

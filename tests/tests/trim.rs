@@ -70,18 +70,15 @@ fn start(u: f64) -> [f64; 4] {
     [u, 0.0, u / 0.31, u / 0.31]
 }
 
+/// The car trimmed at 25 m/s by the default options.
+fn trimmed(p: &Car) -> adrift::ode::Trim<4, Car> {
+    trim(&Driven, 0.0, start(25.0), p, &SPEC, &TrimOptions::default()).unwrap()
+}
+
 #[test]
 fn the_drive_torque_balances_drag_and_rolling_resistance() {
     let p = car();
-    let tr = trim(
-        &Driven,
-        0.0,
-        start(25.0),
-        &p,
-        &SPEC,
-        &TrimOptions::default(),
-    )
-    .unwrap();
+    let tr = trimmed(&p);
     // The rear tyre carries the whole resistance; the front rolls free.
     let resist = p.drag * 625.0 + p.rolling * p.mass * G;
     assert!(
@@ -254,15 +251,7 @@ fn bad_specs_say_what_to_write() {
 #[test]
 fn the_linearisation_at_the_trim_has_the_trims_modes_and_the_distances_zero() {
     let p = car();
-    let tr = trim(
-        &Driven,
-        0.0,
-        start(25.0),
-        &p,
-        &SPEC,
-        &TrimOptions::default(),
-    )
-    .unwrap();
+    let tr = trimmed(&p);
     let l = adrift::ode::linearise(&Driven, 0.0, tr.x, &tr.p).unwrap();
     // The distance adds a zero mode (ṡ = u feeds nothing back).
     assert_eq!(l.eigenvalues.len(), 4);
