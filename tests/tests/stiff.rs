@@ -506,7 +506,11 @@ fn an_integral_cost_is_differentiated_through_implicit_stages() {
     assert!((q - trap).abs() < 1e-6 * q.abs(), "{q} vs {trap}");
     let flat = adrift::flatten(&p);
     for j in 0..Modes::DIM {
-        let e = 1e-6 * flat[j].abs();
+        // Whole re-runs vary at the Newton tolerance (1 % of rtol, as the
+        // stage iterations stop at different counts): a relative step of
+        // 1e-4 keeps that noise two orders below the derivative's 1e-6,
+        // with a truncation error of 1e-8.
+        let e = 1e-4 * flat[j].abs();
         let at = |s: f64| {
             let mut v = flat.clone();
             v[j] += s;

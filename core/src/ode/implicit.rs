@@ -8,7 +8,8 @@
 //! - **Newton.** Modified Newton with the exact Jacobian `J = ∂f/∂x` at the
 //!   step's start, formed from `N` JVPs of the model (no finite
 //!   differences), and one LU factorisation of `I − hγJ` for all stages of
-//!   the step (lu.rs). A stage is iterated until the error its update
+//!   the step (lu.rs). A stage starts from the line through the two stages
+//!   before it, at its node, and is iterated until the error its update
 //!   leaves, estimated from the convergence rate `θ` as `θ/(1 − θ)·‖Δ‖`
 //!   (Hairer & Wanner IV.8), is below [`NEWTON_KAPPA`] of the tolerance in
 //!   the error norm: iterating further changes the stage by less than the
@@ -199,7 +200,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
                 hg,
                 tols: (rtol, atol),
             };
-            solved = newton(m, &stage, k[i - 1], p, &lu, &mut eta, stats);
+            solved = newton(m, &stage, predict(tab, &k, i), p, &lu, &mut eta, stats);
             if solved.is_some() {
                 break;
             }
@@ -212,6 +213,24 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
         }
     }
     Ok(Some((k, lu)))
+}
+
+/// The predicted slope of stage `i`: the line through the two stages
+/// before it, at its node (the stage before, for the first implicit one).
+fn predict<const N: usize, const S: usize>(
+    tab: &Tableau<S>,
+    k: &[[f64; N]; S],
+    i: usize,
+) -> [f64; N] {
+    if i < 2 || tab.c[i - 1] == tab.c[i - 2] {
+        return k[i - 1];
+    }
+    let w = (tab.c[i] - tab.c[i - 1]) / (tab.c[i - 1] - tab.c[i - 2]);
+    let mut out = k[i - 1];
+    for d in 0..N {
+        out[d] += w * (k[i - 1][d] - k[i - 2][d]);
+    }
+    out
 }
 
 /// One implicit stage's equation `Y = z + hγ f(T, Y)`, and the tolerances
