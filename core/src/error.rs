@@ -127,11 +127,12 @@ pub enum Error {
     /// A trim's equations do not determine its unknowns: `equations` (the
     /// states whose derivative is kept) depend on no unknown, or
     /// `unknowns` (free states and parameters, by name) enter no kept
-    /// equation.
-    #[error("{}", trim_singular(equations, unknowns))]
+    /// equation, at Newton's iterate `iteration` (0: the start).
+    #[error("{}", trim_singular(equations, unknowns, *iteration))]
     TrimSingular {
         equations: Vec<usize>,
         unknowns: Vec<String>,
+        iteration: usize,
     },
     /// A trim's Newton iteration did not converge; `drifting` is the
     /// unknown that moved most, relative to its size, in the last step,
@@ -146,7 +147,7 @@ pub enum Error {
     },
 }
 
-fn trim_singular(equations: &[usize], unknowns: &[String]) -> String {
+fn trim_singular(equations: &[usize], unknowns: &[String], iteration: usize) -> String {
     let mut parts = Vec::new();
     if !equations.is_empty() {
         let list: Vec<String> = equations.iter().map(|i| i.to_string()).collect();
@@ -172,18 +173,25 @@ fn trim_singular(equations: &[usize], unknowns: &[String]) -> String {
                 .into(),
         );
     }
-    format!("trim: {}", parts.join("; and "))
+    let at = if iteration > 0 {
+        format!(
+            " (at Newton's iterate {iteration}, not the start: a model saturated there, as a \
+             tyre past its peak, reads so too, and a trim past what the car can hold ends so; \
+             start closer, or approach it in steps)"
+        )
+    } else {
+        String::new()
+    };
+    format!("trim: {}{at}", parts.join("; and "))
 }
 
 fn trim_failed(iterations: usize, residual: f64, drifting: &str, from: f64, to: f64) -> String {
     format!(
         "trim: Newton's method did not converge in {iterations} iterations (residual {}); \
-         `{drifting}` moved most in the last step, from {} to {}: if it runs away, it cannot \
-         hold the held states (free another parameter); if it creeps, the root may be multiple \
-         (raise max_iterations); otherwise start closer to the trim",
+         {drifting} moved most in the last step, from {from} to {to}: if it runs away, it \
+         cannot hold the held states (free another parameter); if it creeps, the root may be \
+         multiple (raise max_iterations); otherwise start closer to the trim",
         num(residual),
-        num(from),
-        num(to)
     )
 }
 

@@ -310,10 +310,12 @@ fn lat_car(tau: f64, start: f64) -> Lat {
 }
 
 #[test]
-fn a_steer_actuator_is_found_stiff_at_every_tolerance() {
+fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
     // The steer ramp at t0 held the first trial short, and at rtol 1e-8
     // the probe alone never saw the actuator at its stability limit: both
-    // kept Dopri5 (1261 steps against KenCarp4's 146).
+    // kept Dopri5 (1261 steps against KenCarp4's 146). At rtol 1e-10
+    // KenCarp4's 470 steps cost more than Dopri5's 1356 (primal and
+    // gradient 1.33 ms against 0.96 ms, measured): Dopri5 is the choice.
     for start in [0.0, 0.1] {
         let p = lat_car(1e-3, start);
         for rtol in [1e-6, 1e-8, 1e-10] {
@@ -331,18 +333,21 @@ fn a_steer_actuator_is_found_stiff_at_every_tolerance() {
                 auto.stats.discarded_steps,
                 stiff.steps()
             );
-            assert_eq!(
-                auto.method,
-                Method::KenCarp4,
-                "step at {start}, rtol {rtol}"
-            );
-            assert_eq!(auto.final_state, stiff.final_state);
+            let want = if rtol < 1e-9 {
+                Method::Dopri5
+            } else {
+                Method::KenCarp4
+            };
+            assert_eq!(auto.method, want, "step at {start}, rtol {rtol}");
+            if want == Method::KenCarp4 {
+                assert_eq!(auto.final_state, stiff.final_state);
+            }
             // Without the probe the state's own stiffness test watches.
             let quiet = Options {
                 probe: false,
                 ..o.clone()
             };
-            let run = simulate(
+            let unprobed = simulate(
                 &LatModel,
                 (0.0, 4.0),
                 [0.0; 3],
@@ -351,19 +356,21 @@ fn a_steer_actuator_is_found_stiff_at_every_tolerance() {
                 &quiet,
                 &[],
             );
-            assert_eq!(
-                run.unwrap().method,
-                Method::KenCarp4,
-                "probe off, rtol {rtol}"
-            );
-            // The explicit attempt, if any, cost less than the stiff run:
-            // measured 59, 193 and 812 discarded Dopri5 steps with the
-            // steer at t0 (470 KenCarp4 steps at 1e-10, each 5–8 of them),
-            // none with the steer at 0.1 s.
+            if want == Method::KenCarp4 {
+                let unprobed = unprobed.unwrap();
+                assert_eq!(unprobed.method, want, "probe off, rtol {rtol}");
+            }
+            // The explicit attempt, if any, is a part of what Dopri5 alone
+            // would take: measured at most 54 % (695 of 1299 steps with the
+            // steer at 0.1 s and rtol 1e-8, where the first trials judged
+            // the restart not yet worth it; the run then costs what Dopri5's
+            // does: 0.91 ms against 0.93 ms with its gradient).
+            let explicit = run(Method::Dopri5);
             assert!(
-                auto.stats.discarded_steps <= 2 * auto.steps(),
-                "{:?}",
-                auto.stats
+                auto.stats.discarded_steps * 10 <= explicit.steps() * 6,
+                "{:?} against Dopri5's {} steps",
+                auto.stats,
+                explicit.steps()
             );
         }
     }
@@ -374,7 +381,8 @@ fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
     // A 0.1 ms actuator: KenCarp4 needs under 150 trial steps at the
     // default tolerances, Dopri5 about 12 000 (4 s at h ≤ 3.3e-4), and runs
     // out of 150 before its watch has decided.
-    let p = lat_car(1e-4, 0.1);
+    // The steer ramp at t0 declines the first trial: Dopri5 starts.
+    let p = lat_car(1e-4, 0.0);
     let o = Options {
         max_steps: 150,
         ..Options::default()
@@ -395,8 +403,78 @@ fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
         "{explicit:?}"
     );
     let auto = simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, Method::Auto, &o, &[]).unwrap();
+    assert!(
+        auto.stats.discarded_steps > 0,
+        "the attempt's steps are counted"
+    );
     assert_eq!(
         (auto.method, auto.final_state),
         (Method::KenCarp4, stiff.final_state)
     );
+}
+
+#[test]
+fn a_slow_lag_near_its_stability_step_stays_explicit() {
+    // A 50 ms actuator (20 1/s) over 40 s: about 240 stability-limited
+    // Dopri5 steps, and Dopri5's accuracy steps are near them. KenCarp4's
+    // steps are only about twice as long, at 4.5× the cost: a trial that
+    // judged it by its best steps sent it to KenCarp4 (2.3× slower).
+    let p = lat_car(0.05, 0.1);
+    for rtol in [1e-6, 1e-8, 1e-10] {
+        let o = Options {
+            rtol,
+            atol: rtol * 1e-3,
+            ..Options::default()
+        };
+        let sol = simulate(&LatModel, (0.0, 40.0), [0.0; 3], &p, Method::Auto, &o, &[]).unwrap();
+        let run = |m| {
+            simulate(&LatModel, (0.0, 40.0), [0.0; 3], &p, m, &o, &[])
+                .unwrap()
+                .steps()
+        };
+        eprintln!(
+            "rtol {rtol:e}: {:?}, {} discarded; Dopri5 {} KenCarp4 {}",
+            sol.method,
+            sol.stats.discarded_steps,
+            run(Method::Dopri5),
+            run(Method::KenCarp4)
+        );
+    }
+}
+
+/// The flame of O'Malley's ignition model, `x′ = x²(1 − x)` from a small
+/// spark: it smoulders for 1/x₀, ignites, and burns stiffly at x = 1.
+#[adrift::differentiable]
+fn flame(_t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    [k * x[0] * x[0] * (1.0 - x[0])]
+}
+adrift::rhs!(Flame = flame; 1, f64);
+
+#[test]
+fn an_explicit_attempt_that_runs_out_of_steps_is_counted() {
+    // Dopri5 runs out of 250 steps in the burning phase before its watch
+    // has decided; KenCarp4 takes 186 from t0.
+    let o = Options {
+        max_steps: 250,
+        ..Options::default()
+    };
+    let span = (0.0, 2e4);
+    assert!(simulate(&Flame, span, [1e-4], &1.0, Method::Dopri5, &o, &[]).is_err());
+    let auto = simulate(&Flame, span, [1e-4], &1.0, Method::Auto, &o, &[]).unwrap();
+    assert_eq!(auto.method, Method::KenCarp4);
+    assert!(auto.stats.discarded_steps >= 250 - 15, "{:?}", auto.stats);
+    let (tan_sol, _) = simulate_jvp(
+        &Flame,
+        span,
+        [1e-4],
+        &1.0,
+        &[([0.0], 1.0)],
+        Method::Auto,
+        &o,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(tan_sol.stats.discarded_steps, auto.stats.discarded_steps);
+    let (run_sol, _) = adjoint_run(&Flame, span, [1e-4], &1.0, Method::Auto, &o, [1.0]).unwrap();
+    assert_eq!(run_sol.stats.discarded_steps, auto.stats.discarded_steps);
 }

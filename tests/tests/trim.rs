@@ -328,3 +328,75 @@ fn a_bare_scalar_parameter_is_named_by_the_empty_string() {
     // (−(2 − c)³ = 0 at c = 2: a triple root in c, found slowly or refused.)
     assert!(tr.is_ok() || tr.unwrap_err().to_string().contains("did not converge"));
 }
+
+/// ẋ = −2x: its trim is exactly 0, which Newton lands on in one step.
+#[adrift::differentiable]
+fn decay(_t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    [-k * x[0]]
+}
+adrift::rhs!(Decay = decay; 1, f64);
+
+#[test]
+fn a_trim_exactly_at_zero_under_pure_relative_control() {
+    let o = TrimOptions {
+        atol: 0.0,
+        ..TrimOptions::default()
+    };
+    let tr = trim(&Decay, 0.0, [1.0], &2.0, &TrimSpec::default(), &o).unwrap();
+    assert_eq!(tr.x, [0.0]);
+}
+
+/// `s` reads as ignorable where `v = 0` (its term `−0.1·s·v` vanishes), and
+/// `v` relaxes to 1: at the trim the speed's equation depends on `s`.
+#[adrift::differentiable]
+fn creeping(_t: f64, x: [f64; 3], push: &f64) -> [f64; 3] {
+    let (u, v, s) = (x[0], x[1], x[2]);
+    [push - 0.01 * u * u - 0.1 * s * v, 1.0 - v, u]
+}
+adrift::rhs!(Creeping = creeping; 3, f64);
+
+#[test]
+fn an_ignorable_state_is_checked_at_the_trim_too() {
+    let spec = TrimSpec {
+        fixed: &[0],
+        free: &[""],
+        ignorable: &[2],
+    };
+    let m = trim(
+        &Creeping,
+        0.0,
+        [20.0, 0.0, 5.0],
+        &0.0,
+        &spec,
+        &TrimOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(m.contains("state 2 is declared ignorable"), "{m}");
+}
+
+#[test]
+fn a_failed_trim_names_the_unknown_once_and_shows_its_digits() {
+    let m = trim(
+        &Cubic,
+        0.0,
+        [2.0],
+        &1.0,
+        &TrimSpec::default(),
+        &TrimOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(m.contains("state 0 moved most") && !m.contains("``"), "{m}");
+    // The creep shows: the two values differ in the digits printed.
+    let from_to: Vec<&str> = m
+        .split(" from ")
+        .nth(1)
+        .unwrap()
+        .split(':')
+        .next()
+        .unwrap()
+        .split(" to ")
+        .collect();
+    assert_ne!(from_to[0], from_to[1], "{m}");
+}

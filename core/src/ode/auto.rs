@@ -22,9 +22,11 @@
 //! - a *trial* then takes a few KenCarp4 steps from there (no probe or
 //!   outputs; through the breakpoints) and compares its step with
 //!   Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
-//!   longer by more than its cost a step (`4 + N` Dopri5 steps, from the
-//!   bench: a Jacobian of `N` JVPs and five Newton-solved stages, against
-//!   seven explicit ones). A candidate the trial declines is tried again
+//!   longer by more than its cost a step (about `1.5 + N` Dopri5 steps, as
+//!   measured on the bench: a Jacobian of `N` JVPs and five Newton-solved
+//!   stages, against seven explicit ones) — and, part-way, only if redoing
+//!   the prefix with KenCarp4 and finishing with it costs less than
+//!   finishing with Dopri5 ([`restart_pays`]). A candidate the trial declines is tried again
 //!   only after the run has doubled its steps. A stiff, smooth car at a
 //!   crawl takes 26× fewer steps with KenCarp4 and gets it; the trimmed
 //!   braking car, whose brake ramp and slips keep KenCarp4's steps within
@@ -35,9 +37,11 @@
 //! passes differentiate the steps that run took; switching back and forth
 //! inside one run is not done.
 
+use super::breaks::StepAt;
 use super::controller::{grow_factor, shrink_factor, wrms};
 use super::implicit;
 use super::options::{Options, Stats};
+use super::probe;
 use super::tableau;
 use super::{Rhs, combine};
 
@@ -129,7 +133,15 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
         watch.stable_step = DOPRI5_LIMIT / fastest;
     }
     let steps = (span.1 - span.0) * fastest / DOPRI5_LIMIT;
-    if steps > AUTO_STEPS as f64 && pays(m, p, (span.0, *x0), watch.stable_step, span.1, opts) {
+    // The probe as the run would start it.
+    let probe = opts.probe.then(|| {
+        let floor = probe::floor(opts.rtol, opts.atol);
+        ([0.0; N], probe::Forcing::new(x0, floor, span))
+    });
+    // From t0 there is no prefix to redo: the steps' ratio against the cost.
+    if steps > AUTO_STEPS as f64
+        && pays(m, p, (span.0, *x0), probe, watch.stable_step, span.1, opts) > cost_ratio(N)
+    {
         Start::Stiff
     } else {
         Start::Explicit { watch }
@@ -146,49 +158,63 @@ pub(crate) fn candidate(streak: usize, n: usize, t: f64, span: (f64, f64)) -> bo
     projected > AUTO_STEPS as f64
 }
 
+/// A KenCarp4 step's cost in Dopri5 steps, for `N` states: measured
+/// 3.4 at N = 3 (a steer-actuator car), 5.4 at N = 5 (the braking car),
+/// 10 at N = 8 (HIRES) on the work-precision bench — the Jacobian's `N`
+/// JVPs and five Newton-solved stages against seven explicit stages.
+fn cost_ratio(n: usize) -> f64 {
+    1.5 + n as f64
+}
+
 /// KenCarp4 steps a trial takes.
 const TRIAL_STEPS: usize = 10;
 
-/// Whether KenCarp4's steps from `(t, x)` are longer than Dopri5's `h` by
-/// more than its cost a step: a trial of [`TRIAL_STEPS`] accepted steps
+/// How many times longer than Dopri5's `h` KenCarp4's steps from `(t, x)`
+/// are (0: it cannot take them): a trial of [`TRIAL_STEPS`] accepted steps
 /// (fewer if it reaches `end`), from ten times `h`, under the run's
-/// tolerances and step controller, measured by its longest three steps in
-/// a row (a transient at the start, or a kink of an input the trial steps
-/// across, holds some short: a steer ramp at `t0` did). Its work is not
+/// tolerances and step controller, measured by its mean step after the
+/// first (which starts from a guess). A transient at the start, or a kink
+/// the trial steps across, holds it short: a steer ramp at `t0` declines
+/// the trial there, and the run's watch takes it up again after the ramp.
+/// (The longest three steps in a row were too kind: they sent a lag of
+/// 20 1/s over 40 s to KenCarp4, 2.3× slower there.) Its work is not
 /// counted in the run's `Stats`: it is a measurement, not part of the
 /// solution.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     m: &M,
     p: &M::P,
     (t0, x0): (f64, [f64; N]),
+    probe: Option<([f64; N], probe::Forcing<N>)>,
     h: f64,
     end: f64,
     opts: &Options,
-) -> bool {
+) -> f64 {
     let tab = tableau::kencarp4();
     let Some(e) = tab.e else {
-        return false;
+        return 0.0;
     };
     let (mut t, mut x) = (t0, x0);
+    let mut probe = probe;
     let mut step = (10.0 * h).min(opts.max_step);
     let mut stats = Stats::default();
     let (mut accepted, mut tries) = (0, 0);
-    // The last three accepted steps, and the longest three in a row.
-    let (mut last, mut best) = ([0.0_f64; 3], 0.0_f64);
+    // Where the first accepted step ended (the trial's own start-up).
+    let mut after_first = t0;
     while accepted < TRIAL_STEPS && t < end && tries < 4 * TRIAL_STEPS {
         tries += 1;
         let hs = step.min(end - t);
         let tols = (opts.rtol, opts.atol);
-        let k = match implicit::stages(m, &tab, t, hs, f64::INFINITY, &x, p, None, tols, &mut stats)
-        {
-            Ok(Some((k, _))) => k,
-            Ok(None) => {
-                step *= 0.25;
-                continue;
-            }
-            // No Jacobian, or a model that fails there: Dopri5 it is.
-            Err(_) => return false,
-        };
+        let (k, lu) =
+            match implicit::stages(m, &tab, t, hs, f64::INFINITY, &x, p, None, tols, &mut stats) {
+                Ok(Some(solved)) => solved,
+                Ok(None) => {
+                    step *= 0.25;
+                    continue;
+                }
+                // No Jacobian, or a model that fails there: Dopri5 it is.
+                Err(_) => return 0.0,
+            };
         let xn = combine(&x, hs, &tab.b, &k);
         let mut est = [0.0; N];
         for d in 0..N {
@@ -196,17 +222,50 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
                 est[d] += hs * e[i] * ki[d];
             }
         }
-        let err = wrms(&est, &x, &xn, opts);
+        let mut err = wrms(&est, &x, &xn, opts);
+        // The probe holds the run's steps as much as the state does (its
+        // drifting forcing keeps a steady run's tangents moving): the
+        // trial carries it too, or it measures steps the run never takes.
+        let mut probe_next = probe;
+        if let Some((s, g)) = probe {
+            let at = StepAt::of(&Default::default(), t, t + hs);
+            let pre = Some((&lu, tols));
+            match super::probe::stages(
+                m,
+                &tab,
+                p,
+                (t, hs, &x),
+                &k,
+                (&s, &g),
+                None,
+                at,
+                pre,
+                &mut stats,
+            ) {
+                Ok(Some(ds)) => {
+                    let sn = combine(&s, hs, &tab.b, &ds);
+                    let mut pest = [0.0; N];
+                    for d in 0..N {
+                        for (i, dsi) in ds.iter().enumerate() {
+                            pest[d] += hs * e[i] * dsi[d];
+                        }
+                    }
+                    err = err.max(wrms(&pest, &s, &sn, opts));
+                    probe_next = Some((sn, g));
+                }
+                _ => return 0.0,
+            }
+        }
         if !err.is_finite() {
-            return false;
+            return 0.0;
         }
         if err <= 1.0 {
-            last[accepted % 3] = hs;
+            probe = probe_next;
             accepted += 1;
-            if accepted >= 3 {
-                best = best.max(last.iter().sum::<f64>() / 3.0);
-            }
             t += hs;
+            if accepted == 1 {
+                after_first = t;
+            }
             x = xn;
             step = (hs * grow_factor(err, tab.order, false, opts)).min(opts.max_step);
         } else {
@@ -214,14 +273,32 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
         }
     }
     if accepted == 0 {
-        return false;
+        return 0.0;
     }
-    // The longest three steps in a row (all of them, if the trial reached
-    // the end in fewer), against Dopri5's, and KenCarp4's cost a step.
-    let mean = if accepted >= 3 {
-        best
+    // The mean step after the first (all of them, if that is all there
+    // is), against Dopri5's, and KenCarp4's cost a step.
+    let mean = if accepted >= 2 {
+        (t - after_first) / (accepted - 1) as f64
     } else {
-        (t - t0) / accepted as f64
+        t - t0
     };
-    mean / h > (4 + N) as f64
+    mean / h
+}
+
+/// Whether a run found stiff at `t`, after `held` Dopri5 steps held by
+/// stability and `calm` others, should start again with KenCarp4, whose
+/// steps the trial measured `gain` times Dopri5's `h`: the restart redoes
+/// the prefix (its calm steps as many, its held ones `gain` times fewer)
+/// and takes the rest at KenCarp4's step, each at its cost, against the
+/// Dopri5 steps left. (A lag whose transient took Dopri5 150 steps, with
+/// 170 left at its stability step, is cheaper finished explicitly.)
+pub(crate) fn restart_pays<const N: usize>(
+    (held, calm): (usize, usize),
+    gain: f64,
+    h: f64,
+    left: f64,
+) -> bool {
+    let explicit = left / h;
+    let stiff = cost_ratio(N) * (calm as f64 + held as f64 / gain + explicit / gain);
+    gain > cost_ratio(N) && stiff < explicit
 }

@@ -83,9 +83,14 @@ pub struct Solution<const N: usize> {
 impl<const N: usize> Solution<N> {
     /// `sol`, with the steps of this discarded attempt counted
     /// (`Stats::discarded_steps`).
-    pub(crate) fn discarded(&self, mut sol: Solution<N>) -> Solution<N> {
-        sol.stats.discarded_steps += self.stats.accepted + self.stats.rejected;
-        sol
+    pub(crate) fn discarded(&self, sol: Solution<N>) -> Solution<N> {
+        sol.with_discarded(self.stats.accepted + self.stats.rejected)
+    }
+
+    /// This run, with `steps` of a discarded attempt counted.
+    pub(crate) fn with_discarded(mut self, steps: usize) -> Solution<N> {
+        self.stats.discarded_steps += steps;
+        self
     }
 
     /// The number of accepted steps.
@@ -313,6 +318,14 @@ impl<const N: usize> Cursor<N> {
             };
         }
         Ok(cur)
+    }
+
+    /// The probe's tangent and forcing at the cursor, if it is carried.
+    pub(crate) fn probe_state(&self) -> Option<([f64; N], probe::Forcing<N>)> {
+        match self.probe {
+            Probe::On { s, g, .. } => Some((s, g)),
+            _ => None,
+        }
     }
 
     /// What the probe says of the steps so far.
@@ -791,7 +804,9 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
             Ok(first) => go(Method::KenCarp4, off).map(|sol| first.discarded(sol)),
             // Dopri5 ran out of steps before its watch decided: KenCarp4
             // may not.
-            Err(Error::MaxSteps { .. }) => go(Method::KenCarp4, off),
+            Err(Error::MaxSteps { max_steps, .. }) => {
+                go(Method::KenCarp4, off).map(|sol| sol.with_discarded(max_steps))
+            }
             Err(e) => Err(e),
         },
     }
@@ -911,14 +926,16 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     }
     // `Method::Auto`'s watch, as dopri5.f counts: steps at the stability
     // limit since the streak began (six calm steps in a row end it), when
-    // and at which step it began, and the step count before which no trial
-    // is taken again.
+    // and at which step it began, the step count before which no trial is
+    // taken again, and the steps held by stability in all.
     let (mut streak, mut calm, mut since, mut next_trial) = (0, 0, (t0, 0), 0);
+    let mut held = 0;
     while cur.t < t1 {
         let n = cur.n;
         let t_before = cur.t;
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
         if watch.near_edge(st.h, st.h_rho) {
+            held += 1;
             if streak == 0 {
                 since = (t_before, n);
             }
@@ -931,7 +948,8 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         }
         if watch.on && n + 1 >= next_trial && auto::candidate(streak, n + 1, cur.t, span) {
             let h = (cur.t - since.0) / (n + 1 - since.1) as f64;
-            if auto::pays(m, p, (cur.t, cur.x), h, t1, opts) {
+            let gain = auto::pays(m, p, (cur.t, cur.x), cur.probe_state(), h, t1, opts);
+            if auto::restart_pays::<N>((held, n + 1 - held), gain, h, t1 - cur.t) {
                 sol.restart = true;
                 sol.stats = stats;
                 return Ok(sol);

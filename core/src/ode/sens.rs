@@ -509,7 +509,9 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
         Ok(Ok(done)) => Ok(done),
         Ok(Err(first)) => stiff().map(|(sol, tan)| (first.discarded(sol), tan)),
         // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
-        Err(Error::MaxSteps { .. }) if watch.on => stiff(),
+        Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
+            stiff().map(|(sol, tan)| (sol.with_discarded(max_steps), tan))
+        }
         Err(e) => Err(e),
     }
 }

@@ -189,7 +189,9 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
             Ok(sol) if sol.restart => return recompute(sol.discarded(stiff()?)),
             Ok(sol) => sol,
             // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
-            Err(Error::MaxSteps { .. }) if watch.on => return recompute(stiff()?),
+            Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
+                return recompute(stiff()?.with_discarded(max_steps));
+            }
             Err(e) => return Err(e),
         };
         sol.steps_checked()?;

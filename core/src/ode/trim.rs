@@ -272,23 +272,31 @@ pub fn trim<M: RhsJvp<N>, const N: usize>(
         }
         let rhs = DVector::from_iterator(rows.len(), rows.iter().map(|&i| -f[i]));
         let Some(delta) = g.clone().lu().solve(&rhs) else {
-            return Err(singular::<M::P>(&g, &states, &params, &rows));
+            return Err(singular::<M::P>(&g, &states, &params, &rows, it));
         };
         // The step, each unknown in its own units, and relative to itself.
         let (mut size, mut rel) = (0.0_f64, 0.0_f64);
         last_step.clear();
+        // (Against the larger of the value before and after the step, as
+        // the integrator's error norm: a root exactly at 0 with atol = 0
+        // is then a step of 1/rtol, not of ∞.)
+        let measure = |from: f64, d: f64, size: &mut f64, rel: &mut f64| {
+            if d != 0.0 {
+                let big = from.abs().max((from + d).abs());
+                *size = size.max(d.abs() / (opts.rtol * big + opts.atol));
+                *rel = rel.max(d.abs() / big.max(f64::MIN_POSITIVE));
+            }
+        };
         for (c, &j) in states.iter().enumerate() {
             last_step.push((x[j], x[j] + delta[c]));
+            measure(x[j], delta[c], &mut size, &mut rel);
             x[j] += delta[c];
-            size = size.max(delta[c].abs() / (opts.rtol * x[j].abs() + opts.atol));
-            rel = rel.max(delta[c].abs() / x[j].abs().max(f64::MIN_POSITIVE));
         }
         for (c, &k) in params.iter().enumerate() {
             let d = delta[states.len() + c];
             last_step.push((flat[k], flat[k] + d));
+            measure(flat[k], d, &mut size, &mut rel);
             flat[k] += d;
-            size = size.max(d.abs() / (opts.rtol * flat[k].abs() + opts.atol));
-            rel = rel.max(d.abs() / flat[k].abs().max(f64::MIN_POSITIVE));
         }
         q.assign_flat(&flat);
         it += 1;
@@ -300,6 +308,9 @@ pub fn trim<M: RhsJvp<N>, const N: usize>(
         // slowly, at a multiple root, is not stagnant: it goes on).
         let stagnant = it >= 3 && size >= 0.5 * last && rel <= 1e3 * f64::EPSILON;
         if size <= 1.0 || stagnant {
+            // At the trim too: a dependence that vanished at the start
+            // (through a state that was 0 there) is still one.
+            check_ignorable::<M, N>(m, t, &x, &q, spec.ignorable, &rows)?;
             return finish(m, t, x, q, (states, params, rows), it);
         }
         last = size;
@@ -333,11 +344,15 @@ fn check_ignorable<M: RhsJvp<N>, const N: usize>(
     Ok(())
 }
 
-/// The names of the unknowns: `x[j]` for a state, the parameter's name.
+/// The names of the unknowns: `state j`, or the parameter's name in
+/// backticks (a bare scalar's is empty: "the parameter").
 fn unknown_names<P: Tangent>(states: &[usize], params: &[usize]) -> Vec<String> {
     let names = crate::names::<P>("");
     (states.iter().map(|j| format!("state {j}")))
-        .chain(params.iter().map(|&k| format!("`{}`", names[k])))
+        .chain(params.iter().map(|&k| match names[k].as_str() {
+            "" => "the parameter".to_string(),
+            name => format!("`{name}`"),
+        }))
         .collect()
 }
 
@@ -347,6 +362,7 @@ fn singular<P: Tangent>(
     states: &[usize],
     params: &[usize],
     rows: &[usize],
+    iteration: usize,
 ) -> Error {
     let names = unknown_names::<P>(states, params);
     let equations = (0..g.nrows())
@@ -360,6 +376,7 @@ fn singular<P: Tangent>(
     Error::TrimSingular {
         equations,
         unknowns,
+        iteration,
     }
 }
 
