@@ -15,23 +15,24 @@
 //! - a *candidate* is a run the stability limit would hold Dopri5 to more
 //!   than [`AUTO_STEPS`] steps: at `t0` by the eigenvalues of `∂f/∂x`
 //!   there (`N` JVPs; `h·|Re λ| ≤ 3.3`), or during a Dopri5 run by
-//!   dopri5.f's test on the probe (`Stats::stiff_steps`, no evaluation):
-//!   [`AUTO_STREAK`] steps in a row at the limit, on a run whose pace so
-//!   far projects past `AUTO_STEPS` (a mode that becomes stiff on the way,
-//!   as Robertson's);
-//! - a *trial* then takes a few KenCarp4 steps from there (no probe or
-//!   outputs; through the breakpoints) and compares its step with
-//!   Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
+//!   [`AUTO_STREAK`] steps held by stability (six calm steps end a streak;
+//!   [`Watch::near_edge`]: dopri5.f's estimate of `h·ρ` on the probe or the
+//!   state, at no evaluation, or the step against the `t0` modes'
+//!   stability step) on a run whose pace projects past `AUTO_STEPS` (a
+//!   mode that becomes stiff on the way, as Robertson's);
+//! - a *trial* then takes ten KenCarp4 steps from there, with the probe
+//!   and through the breakpoints ([`pays`]), and compares its mean step
+//!   with Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
 //!   longer by more than its cost a step (about `1.5 + N` Dopri5 steps, as
 //!   measured on the bench: a Jacobian of `N` JVPs and five Newton-solved
-//!   stages, against seven explicit ones) — and, part-way, only if redoing
+//!   stages, against seven explicit ones) and, part-way, only if redoing
 //!   the prefix with KenCarp4 and finishing with it costs less than
-//!   finishing with Dopri5 ([`restart_pays`]). A candidate the trial declines is tried again
-//!   only after the run has doubled its steps. A stiff, smooth car at a
-//!   crawl takes 26× fewer steps with KenCarp4 and gets it; the trimmed
-//!   braking car, whose brake ramp and slips keep KenCarp4's steps within
-//!   4.4× of Dopri5's, stays explicit.
-//!
+//!   finishing with Dopri5 ([`restart_pays`]). A candidate the trial
+//!   declines is tried again only after the run has doubled its steps. A
+//!   stiff, smooth car at a crawl takes 32× fewer steps with KenCarp4 and
+//!   gets it; the trimmed braking car, whose brake ramp and slips keep
+//!   KenCarp4's steps within 4.4× of Dopri5's, stays explicit.
+
 //! A run found stiff part-way starts again with KenCarp4 from `t0` (the
 //! prefix is lost work): each run is one method's, so the derivative
 //! passes differentiate the steps that run took; switching back and forth
@@ -49,7 +50,8 @@ use super::{Rhs, combine};
 /// tried: below it, a restart or a trial costs more than it can save.
 pub const AUTO_STEPS: usize = 500;
 
-/// Consecutive Dopri5 steps at the stability limit that show a run stiff.
+/// Dopri5 steps held by stability, with fewer than six calm ones between,
+/// that make a run a candidate.
 pub const AUTO_STREAK: usize = 15;
 
 /// `h·ρ` from which a Dopri5 step counts as held by its stability: 80 %
