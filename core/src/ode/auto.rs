@@ -32,7 +32,7 @@
 //!   stiff, smooth car at a crawl takes 32× fewer steps with KenCarp4 and
 //!   gets it; the trimmed braking car, whose brake ramp and slips keep
 //!   KenCarp4's steps within 4.4× of Dopri5's, stays explicit.
-
+//!
 //! A run found stiff part-way starts again with KenCarp4 from `t0` (the
 //! prefix is lost work): each run is one method's, so the derivative
 //! passes differentiate the steps that run took; switching back and forth
