@@ -361,10 +361,11 @@ fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
                 assert_eq!(unprobed.method, want, "probe off, rtol {rtol}");
             }
             // The explicit attempt, if any, is a part of what Dopri5 alone
-            // would take: measured at most 54 % (695 of 1299 steps with the
-            // steer at 0.1 s and rtol 1e-8, where the first trials judged
-            // the restart not yet worth it; the run then costs what Dopri5's
-            // does: 0.91 ms against 0.93 ms with its gradient).
+            // would take: measured at most 59 % (764 of 1299 steps, the
+            // trials' KenCarp4 steps included, with the steer at 0.1 s and
+            // rtol 1e-8, where the first trials judged the restart not yet
+            // worth it; the run then costs what Dopri5's does: 0.91 ms
+            // against 0.93 ms with its gradient).
             let explicit = run(Method::Dopri5);
             assert!(
                 auto.stats.discarded_steps * 10 <= explicit.steps() * 6,

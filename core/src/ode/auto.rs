@@ -39,7 +39,7 @@
 //! inside one run is not done.
 
 use super::breaks::StepAt;
-use super::controller::{grow_factor, shrink_factor, wrms};
+use super::controller::{estimate, grow_factor, shrink_factor, wrms};
 use super::implicit;
 use super::options::{Options, Stats};
 use super::probe;
@@ -73,12 +73,16 @@ pub(crate) struct Watch {
     /// dopri5.f's own estimate of `h·ρ` runs low (a fast mode that the
     /// state hardly excites reads as a slower one).
     pub stable_step: f64,
+    /// KenCarp4 steps the choice at `t0` tried (the run counts them in
+    /// `Stats::discarded_steps`).
+    pub trial_steps: usize,
 }
 
 impl Watch {
     pub(crate) const OFF: Watch = Watch {
         on: false,
         stable_step: f64::INFINITY,
+        trial_steps: 0,
     };
 
     /// Whether an accepted step of size `h` with dopri5.f's estimate
@@ -91,8 +95,8 @@ impl Watch {
 /// What `Method::Auto` starts with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Start {
-    /// KenCarp4 from `t0`.
-    Stiff,
+    /// KenCarp4 from `t0`, after a trial of that many steps.
+    Stiff(usize),
     /// Dopri5, watched.
     Explicit { watch: Watch },
 }
@@ -121,6 +125,7 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
     let mut watch = Watch {
         on: true,
         stable_step: f64::INFINITY,
+        trial_steps: 0,
     };
     if j.iter().any(|v| !v.is_finite()) {
         return Start::Explicit { watch };
@@ -141,13 +146,23 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
         ([0.0; N], probe::Forcing::new(x0, floor, span))
     });
     // From t0 there is no prefix to redo: the steps' ratio against the cost.
-    if steps > AUTO_STEPS as f64
-        && pays(m, p, (span.0, *x0), probe, watch.stable_step, span.1, opts) > cost_ratio(N)
-    {
-        Start::Stiff
-    } else {
-        Start::Explicit { watch }
+    if steps > AUTO_STEPS as f64 {
+        let trial = (span.0, *x0);
+        let gain = pays(
+            m,
+            p,
+            trial,
+            probe,
+            watch.stable_step,
+            span.1,
+            opts,
+            &mut watch.trial_steps,
+        );
+        if gain > cost_ratio(N) {
+            return Start::Stiff(watch.trial_steps);
+        }
     }
+    Start::Explicit { watch }
 }
 
 /// Whether a watched Dopri5 run is a candidate: `streak` steps in a row at
@@ -179,9 +194,9 @@ const TRIAL_STEPS: usize = 10;
 /// the trial steps across, holds it short: a steer ramp at `t0` declines
 /// the trial there, and the run's watch takes it up again after the ramp.
 /// (The longest three steps in a row were too kind: they sent a lag of
-/// 20 1/s over 40 s to KenCarp4, 2.3× slower there.) Its work is not
-/// counted in the run's `Stats`: it is a measurement, not part of the
-/// solution.
+/// 20 1/s over 40 s to KenCarp4, 2.3× slower there.) Its trial steps are
+/// added to `tried` (`Stats::discarded_steps`): lost work, as a discarded
+/// attempt's.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     m: &M,
@@ -191,6 +206,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     h: f64,
     end: f64,
     opts: &Options,
+    tried: &mut usize,
 ) -> f64 {
     let tab = tableau::kencarp4();
     let Some(e) = tab.e else {
@@ -205,6 +221,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     let mut after_first = t0;
     while accepted < TRIAL_STEPS && t < end && tries < 4 * TRIAL_STEPS {
         tries += 1;
+        *tried += 1;
         let hs = step.min(end - t);
         let tols = (opts.rtol, opts.atol);
         let (k, lu) =
@@ -218,13 +235,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
                 Err(_) => return 0.0,
             };
         let xn = combine(&x, hs, &tab.b, &k);
-        let mut est = [0.0; N];
-        for d in 0..N {
-            for (i, ki) in k.iter().enumerate() {
-                est[d] += hs * e[i] * ki[d];
-            }
-        }
-        let mut err = wrms(&est, &x, &xn, opts);
+        let mut err = wrms(&estimate(hs, &e, &k), &x, &xn, opts);
         // The probe holds the run's steps as much as the state does (its
         // drifting forcing keeps a steady run's tangents moving): the
         // trial carries it too, or it measures steps the run never takes.
@@ -246,13 +257,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
             ) {
                 Ok(Some(ds)) => {
                     let sn = combine(&s, hs, &tab.b, &ds);
-                    let mut pest = [0.0; N];
-                    for d in 0..N {
-                        for (i, dsi) in ds.iter().enumerate() {
-                            pest[d] += hs * e[i] * dsi[d];
-                        }
-                    }
-                    err = err.max(wrms(&pest, &s, &sn, opts));
+                    err = err.max(wrms(&estimate(hs, &e, &ds), &s, &sn, opts));
                     probe_next = Some((sn, g));
                 }
                 _ => return 0.0,

@@ -30,6 +30,21 @@ pub(crate) fn wrms<const N: usize>(
     (s / N as f64).sqrt()
 }
 
+/// The embedded error estimate `h Σᵢ eᵢ kᵢ` of a step's stages `k`.
+pub(crate) fn estimate<const N: usize, const S: usize>(
+    h: f64,
+    e: &[f64; S],
+    k: &[[f64; N]; S],
+) -> [f64; N] {
+    let mut est = [0.0; N];
+    for d in 0..N {
+        for (i, ki) in k.iter().enumerate() {
+            est[d] += h * e[i] * ki[d];
+        }
+    }
+    est
+}
+
 /// Hairer's initial step (`hinit` of dopri5.f).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn initial_step<M: Rhs<N>, const N: usize>(

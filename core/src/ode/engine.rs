@@ -12,7 +12,7 @@
 use super::auto;
 use super::breaks::{Breaks, StepAt};
 use super::checkpoints::replayable;
-use super::controller::{grow_factor, initial_step, shrink_factor, wrms};
+use super::controller::{estimate, grow_factor, initial_step, shrink_factor, wrms};
 use super::dense::dense;
 use super::events::{self, Event, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
@@ -84,7 +84,7 @@ impl<const N: usize> Solution<N> {
     /// `sol`, with the steps of this discarded attempt counted
     /// (`Stats::discarded_steps`).
     pub(crate) fn discarded(&self, sol: Solution<N>) -> Solution<N> {
-        sol.with_discarded(self.stats.accepted + self.stats.rejected)
+        sol.with_discarded(self.stats.accepted + self.stats.rejected + self.stats.discarded_steps)
     }
 
     /// This run, with `steps` of a discarded attempt counted.
@@ -528,13 +528,7 @@ impl<const N: usize> Cursor<N> {
                 continue;
             };
             let xn = combine(&x, h, &tab.b, &k);
-            let mut est = [0.0; N];
-            for d in 0..N {
-                for (i, ki) in k.iter().enumerate() {
-                    est[d] += h * e[i] * ki[d];
-                }
-            }
-            let mut err = wrms(&est, &x, &xn, opts);
+            let mut err = wrms(&estimate(h, &e, &k), &x, &xn, opts);
             if opts.tangent_error_control {
                 err = err.max(stepper.extra_error(h, &e, opts));
             }
@@ -545,14 +539,8 @@ impl<const N: usize> Cursor<N> {
                 let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
                 probe_next = match ds {
                     Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
-                        let mut pest = [0.0; N];
-                        for d in 0..N {
-                            for (i, dsi) in ds.iter().enumerate() {
-                                pest[d] += h * e[i] * dsi[d];
-                            }
-                        }
                         let sn = combine(&s, h, &tab.b, &ds);
-                        let perr = wrms(&pest, &s, &sn, opts);
+                        let perr = wrms(&estimate(h, &e, &ds), &s, &sn, opts);
                         if perr.is_finite() {
                             h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
                             err = err.max(perr);
@@ -798,14 +786,15 @@ pub fn simulate_events<M: Rhs<N>, const N: usize>(
     };
     let off = auto::Watch::OFF;
     match resolve(m, span, &x0, p, method, opts)? {
-        (method, watch) if !watch.on => go(method, off),
+        (method, watch) if !watch.on => go(method, watch),
         (_, watch) => match go(Method::Dopri5, watch) {
             Ok(sol) if !sol.restart => Ok(sol),
             Ok(first) => go(Method::KenCarp4, off).map(|sol| first.discarded(sol)),
             // Dopri5 ran out of steps before its watch decided: KenCarp4
             // may not.
             Err(Error::MaxSteps { max_steps, .. }) => {
-                go(Method::KenCarp4, off).map(|sol| sol.with_discarded(max_steps))
+                let lost = max_steps + watch.trial_steps;
+                go(Method::KenCarp4, off).map(|sol| sol.with_discarded(lost))
             }
             Err(e) => Err(e),
         },
@@ -829,7 +818,13 @@ pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
     check_inputs(span, x0, opts, &[], Method::Dopri5)?;
     check_params(p)?;
     Ok(match auto::start(m, span, x0, p, opts) {
-        auto::Start::Stiff => (Method::KenCarp4, auto::Watch::OFF),
+        auto::Start::Stiff(trial_steps) => (
+            Method::KenCarp4,
+            auto::Watch {
+                trial_steps,
+                ..auto::Watch::OFF
+            },
+        ),
         auto::Start::Explicit { watch } => (Method::Dopri5, watch),
     })
 }
@@ -930,6 +925,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     // taken again, and the steps held by stability in all.
     let (mut streak, mut calm, mut since, mut next_trial) = (0, 0, (t0, 0), 0);
     let mut held = 0;
+    stats.discarded_steps += watch.trial_steps;
     while cur.t < t1 {
         let n = cur.n;
         let t_before = cur.t;
@@ -948,7 +944,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         }
         if watch.on && n + 1 >= next_trial && auto::candidate(streak, n + 1, cur.t, span) {
             let h = (cur.t - since.0) / (n + 1 - since.1) as f64;
-            let gain = auto::pays(m, p, (cur.t, cur.x), cur.probe_state(), h, t1, opts);
+            let probe = cur.probe_state();
+            let tried = &mut stats.discarded_steps;
+            let gain = auto::pays(m, p, (cur.t, cur.x), probe, h, t1, opts, tried);
             if auto::restart_pays::<N>((held, n + 1 - held), gain, h, t1 - cur.t) {
                 sol.restart = true;
                 sol.stats = stats;

@@ -235,8 +235,9 @@ pub struct Stats {
     /// take KenCarp4 or `Method::Auto` (or, with a mode at rest and no
     /// derivative to take, the probe off).
     pub stiff_steps: usize,
-    /// Steps of a Dopri5 attempt that [`Method::Auto`] found stiff and
-    /// discarded, to run KenCarp4 from `t0` instead: lost work, not in the
-    /// other counts, which are the returned run's.
+    /// [`Method::Auto`]'s lost work: the steps of a Dopri5 attempt it found
+    /// stiff and discarded (to run KenCarp4 from `t0` instead), and the
+    /// KenCarp4 steps of its trials (tried or accepted). Not in the other
+    /// counts, which are the returned run's.
     pub discarded_steps: usize,
 }

@@ -510,7 +510,8 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
         Ok(Err(first)) => stiff().map(|(sol, tan)| (first.discarded(sol), tan)),
         // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
         Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
-            stiff().map(|(sol, tan)| (sol.with_discarded(max_steps), tan))
+            let lost = max_steps + watch.trial_steps;
+            stiff().map(|(sol, tan)| (sol.with_discarded(lost), tan))
         }
         Err(e) => Err(e),
     }

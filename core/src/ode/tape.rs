@@ -190,7 +190,7 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
             Ok(sol) => sol,
             // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
             Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
-                return recompute(stiff()?.with_discarded(max_steps));
+                return recompute(stiff()?.with_discarded(max_steps + watch.trial_steps));
             }
             Err(e) => return Err(e),
         };
