@@ -5,7 +5,7 @@
 
 use crate::double_track::{self, DoubleTrack};
 use crate::error::{Error, num};
-use crate::manoeuvre::{STABLE_STEP, STIFF_STEPS, Settings, Solver};
+use crate::manoeuvre::{STABLE_STEP, Settings, Solver};
 use adrift::ode::{Method, Options, adjoint_final, simulate};
 use adrift::{Tangent, differentiable, rhs};
 
@@ -38,6 +38,8 @@ pub struct StepResponse {
     pub d_lateral_velocity: HeldSteer,
     pub d_roll: HeldSteer,
     pub steps: usize,
+    /// The integrator that ran (Dopri5 or KenCarp4; under
+    /// [`Solver::Auto`], the one the core chose).
     pub method: Method,
 }
 
@@ -65,11 +67,11 @@ fn fastest_rate(car: &DoubleTrack) -> f64 {
 }
 
 /// The integrator for a run of `t_end` s of the double-track `car`: the
-/// settings' tolerances, Dopri5 (its steps held by the core's probe), or
-/// KenCarp4 for a car stiff over the run — Dopri5 needing more than
-/// [`STIFF_STEPS`] steps of [`STABLE_STEP`]` / |λ|` of the fastest mode at
-/// straight running (as the single-track manoeuvres choose,
-/// [`Settings::integrator_for`]).
+/// settings' tolerances and the method their [`Solver`] names
+/// ([`Method::Auto`] by default), as the single-track manoeuvres choose
+/// ([`Settings::integrator_for`]). An explicit run that would need more
+/// than `max_steps` steps of [`STABLE_STEP`]` / |λ|` of the fastest mode
+/// at straight running is refused up front.
 pub fn integrator(
     car: &DoubleTrack,
     settings: &Settings,
@@ -125,25 +127,19 @@ fn integrator_scaled(
         max_step: STABLE_STEP / rate,
         ..Options::default()
     };
-    let stiff = match settings.solver {
-        Solver::Auto => t_end / opts.max_step > STIFF_STEPS,
-        Solver::Explicit => false,
-        Solver::Stiff => true,
+    let method = match settings.solver {
+        Solver::Auto => Method::Auto,
+        Solver::Explicit => Method::Dopri5,
+        Solver::Stiff => Method::KenCarp4,
     };
-    if !stiff {
+    if method == Method::Dopri5 {
         crate::manoeuvre::check_step_budget(t_end, &opts)?;
     }
     // The steps are the core's to choose (its probe holds Dopri5 where the
-    // derivatives are the solution's); the fastest mode only chose.
+    // derivatives are the solution's); the fastest mode only sized the
+    // explicit budget.
     opts.max_step = f64::INFINITY;
-    Ok((
-        if stiff {
-            Method::KenCarp4
-        } else {
-            Method::Dopri5
-        },
-        opts,
-    ))
+    Ok((method, opts))
 }
 
 /// The double-track `car` after a step of `steer_sw` rad at the steering
@@ -223,6 +219,6 @@ pub fn step_steer(
         d_lateral_velocity,
         d_roll,
         steps: sol.steps(),
-        method,
+        method: sol.method,
     })
 }

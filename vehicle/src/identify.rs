@@ -176,7 +176,7 @@ fn channel(name: &str, trace: Trace) -> BoxedOutput {
 }
 
 /// The integrator a fit and its prediction use: the manoeuvres' own choice
-/// (Dopri5, or KenCarp4 for a car stiff over the run) and tolerances, sized
+/// (the settings' method, `Method::Auto` by default) and tolerances, sized
 /// to the measurement's largest steer.
 fn integrator(
     car: &Vehicle,

@@ -123,7 +123,8 @@ pub struct StepSteerJson {
     pub d_yaw_rate_d_t_end: f64,
     pub metrics: Option<MetricsJson>,
     pub steps: usize,
-    /// The integrator: `Dopri5`, or `KenCarp4` for a car stiff over the run.
+    /// The integrator that ran: `Dopri5` or `KenCarp4` (under `--solver
+    /// auto`, the core's choice for this car and run).
     #[serde(default)]
     pub method: String,
 }

@@ -103,8 +103,10 @@ pub struct Settings {
 /// The integrator a manoeuvre uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Solver {
-    /// Dopri5, unless the car is stiff over the run ([`STIFF_STEPS`]), then
-    /// KenCarp4.
+    /// The core's [`Method::Auto`]: Dopri5, or KenCarp4 where the car is
+    /// stiff enough over the run that its longer steps pay for their cost
+    /// (measured from the car's modes at the start and Dopri5's own
+    /// stability estimate during the run).
     #[default]
     Auto,
     /// Dopri5 (explicit; its steps held by the core's probe where the
@@ -113,13 +115,6 @@ pub enum Solver {
     /// KenCarp4 (L-stable ESDIRK: steps limited by accuracy alone).
     Stiff,
 }
-
-/// `Solver::Auto` takes the stiff method when Dopri5's stability bound
-/// alone (steps of [`STABLE_STEP`]` / |λ|` of the fastest mode) would ask
-/// for more than this many steps over the run: a car at crawling
-/// speed, whose fastest mode `|λ| ≈ C/(mU)` grows as the speed falls,
-/// settles in milliseconds and is then only held on a steady state.
-pub const STIFF_STEPS: f64 = 1000.0;
 
 /// The most samples a recorded time series may have.
 pub const MAX_SAMPLES: usize = 1_000_000;
@@ -195,45 +190,43 @@ impl Settings {
     }
 
     /// The method and options for the step steer `p` over `t_end` s:
-    /// [`Settings::options_for`]'s tolerances, with Dopri5, or KenCarp4 when
-    /// the car is stiff over the run ([`Solver`], [`STIFF_STEPS`]); the step
-    /// cap `options_for` counts with is dropped (the core's probe holds the
-    /// steps where the derivatives are the solution's).
+    /// [`Settings::options_for`]'s tolerances, with the method the
+    /// settings' [`Solver`] names ([`Method::Auto`] by default: the core
+    /// chooses between Dopri5 and KenCarp4 by the steps each would take);
+    /// the step cap `options_for` counts with is dropped (the core's probe
+    /// holds the steps where the derivatives are the solution's). An
+    /// explicit run that would need more than `max_steps` steps of that cap
+    /// is refused up front.
     ///
     /// ```
     /// use adrift::ode::Method;
-    /// use adrift_vehicle::{manoeuvre::{Settings, StepSteer}, single_track::Vehicle};
+    /// use adrift_vehicle::{manoeuvre::{step_steer, Settings, StepSteer}, single_track::Vehicle};
     /// let s = Settings::default();
-    /// let at = |speed: f64| {
-    ///     let car = Vehicle { speed, ..Vehicle::sedan() };
-    ///     s.integrator_for(&StepSteer { car, steer: 0.02 }, 4.0).unwrap().0
-    /// };
-    /// assert_eq!(at(20.0), Method::Dopri5);
-    /// assert_eq!(at(0.1), Method::KenCarp4); // |λ| ≈ 1300 1/s: 2600 explicit steps
+    /// let car = |speed: f64| Vehicle { speed, ..Vehicle::sedan() };
+    /// let (method, _) = s.integrator_for(&StepSteer { car: car(20.0), steer: 0.02 }, 4.0).unwrap();
+    /// assert_eq!(method, Method::Auto);
+    /// // Which method a run took is in its result.
+    /// let ran = |speed: f64| step_steer(&car(speed), 0.02, 4.0, &s).unwrap().method;
+    /// assert_eq!(ran(20.0), Method::Dopri5);
+    /// assert_eq!(ran(0.1), Method::KenCarp4); // |λ| ≈ 1300 1/s: 1600 explicit steps
     /// ```
     pub fn integrator_for(&self, p: &StepSteer, t_end: f64) -> Result<(Method, Options), Error> {
         let mut opts = self.options_for(p)?;
-        let stiff = match self.solver {
-            Solver::Auto => t_end / opts.max_step > STIFF_STEPS,
-            Solver::Explicit => false,
-            Solver::Stiff => true,
+        let method = match self.solver {
+            Solver::Auto => Method::Auto,
+            Solver::Explicit => Method::Dopri5,
+            Solver::Stiff => Method::KenCarp4,
         };
-        if !stiff {
+        if method == Method::Dopri5 {
             check_step_budget(t_end, &opts)?;
         }
         // The steps themselves are the core's to choose: its probe
         // (`Options::probe`) holds Dopri5 where the frozen-step
-        // derivatives are the solution's; the fastest mode's bound only
-        // chose the method and the budget.
+        // derivatives are the solution's, and `Method::Auto` hands a run
+        // past `max_steps` to KenCarp4; the fastest mode's bound only
+        // sized the explicit budget.
         opts.max_step = f64::INFINITY;
-        Ok((
-            if stiff {
-                Method::KenCarp4
-            } else {
-                Method::Dopri5
-            },
-            opts,
-        ))
+        Ok((method, opts))
     }
 
     /// The integrator options for the step steer `p`: the absolute
@@ -457,7 +450,8 @@ pub struct StepResponse {
     /// The equilibrium Newton finds from the final state, if any.
     pub steady: Option<Cornering>,
     pub stats: Stats,
-    /// The integrator that computed it ([`Settings::integrator_for`]).
+    /// The integrator that computed it (Dopri5 or KenCarp4; under
+    /// [`Solver::Auto`], the one the core chose).
     pub method: Method,
 }
 
@@ -572,7 +566,7 @@ pub fn step_steer(
         d_t_end,
         steady: cornering(&p, sol.final_state).ok(),
         stats: sol.stats,
-        method,
+        method: sol.method,
     })
 }
 

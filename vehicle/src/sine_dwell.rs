@@ -189,8 +189,8 @@ pub fn run(
         .map_err(|e| Error::Argument(e.to_string()))?;
     let p = Dwell { car, steer };
     let cos = steer.breakpoints()[3];
-    // The manoeuvres' own integrator choice and limits (Dopri5's step cap,
-    // or KenCarp4 for a car stiff over the run).
+    // The manoeuvres' own integrator choice and limits (the settings'
+    // method, `Method::Auto` by default, and tolerances).
     let (method, opts) = settings.integrator_for(
         &crate::manoeuvre::StepSteer {
             car,
@@ -498,14 +498,22 @@ pub const DWELL_BUDGET: f64 = 8.0;
 /// The cost of one solver step of a double-track sine-with-dwell run, s,
 /// its three adjoints included (measured over whole series, 2-core
 /// machine): Dopri5 47 µs and KenCarp4 104 µs with simple tyres, 118 µs
-/// and 472 µs with MF 6.1 ones.
+/// and 472 µs with MF 6.1 ones. [`Method::Auto`](adrift::ode::Method::Auto)
+/// costs both: its worst is a Dopri5 attempt that runs out of steps and
+/// hands the run to KenCarp4, which may take as many again.
 pub fn dwell_step_cost(car: &DoubleTrack, method: adrift::ode::Method) -> f64 {
-    let stiff = matches!(method, adrift::ode::Method::KenCarp4);
-    match (car.front.mf || car.rear.mf, stiff) {
+    use adrift::ode::Method;
+    let mf = car.front.mf || car.rear.mf;
+    let cost = |stiff: bool| match (mf, stiff) {
         (false, false) => 47e-6,
         (false, true) => 104e-6,
         (true, false) => 118e-6,
         (true, true) => 472e-6,
+    };
+    match method {
+        Method::Auto => cost(false) + cost(true),
+        Method::KenCarp4 => cost(true),
+        _ => cost(false),
     }
 }
 
@@ -567,7 +575,13 @@ fn run_four_within(
         } if capped && t > 0.0 => {
             let t_end = cos + 3.0;
             let needed = max_steps as f64 * t_end / t;
-            let cost = dwell_step_cost(&car, method);
+            // Under Auto, a run out of steps is KenCarp4's: the explicit
+            // attempt, if there was one, handed over.
+            let ran = match method {
+                adrift::ode::Method::Auto => adrift::ode::Method::KenCarp4,
+                m => m,
+            };
+            let cost = dwell_step_cost(&car, ran);
             Error::TooManySteps {
                 what: "a sine-with-dwell run of this car",
                 needed,
@@ -578,6 +592,7 @@ fn run_four_within(
                      to {} s",
                     match method {
                         adrift::ode::Method::KenCarp4 => "KenCarp4",
+                        adrift::ode::Method::Auto => "KenCarp4 (the core's choice)",
                         _ => "Dopri5",
                     },
                     num(t),

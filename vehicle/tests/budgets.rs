@@ -149,7 +149,7 @@ fn a_dwell_series_beyond_its_step_budget_is_refused() {
     car.roll_stiffness_r = 1e8;
     car.validate().unwrap();
     let s = Settings::default();
-    let cap = dwell_step_cap(&car, Method::KenCarp4, 12);
+    let cap = dwell_step_cap(&car, Method::Auto, 12);
     assert!(cap < s.max_steps, "{cap}");
     let e = series_four(&car, &s).unwrap_err();
     let text = e.to_string();

@@ -165,8 +165,24 @@ fn resources_are_bounded() {
                 "4",
                 "--max-steps",
                 "3",
+                "--solver",
+                "explicit",
             ],
             "this run needs at least 15 steps",
+        ),
+        // Auto cannot refuse up front (KenCarp4 may need fewer steps than
+        // Dopri5's stability bound): it says where the steps ran out.
+        (
+            vec![
+                "step-steer",
+                "--steer-deg",
+                "1",
+                "--t-end",
+                "4",
+                "--max-steps",
+                "3",
+            ],
+            "maximum number of steps (3) reached at t = ",
         ),
         (
             vec!["--vehicle", "/dev/zero"],

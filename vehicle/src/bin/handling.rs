@@ -254,8 +254,9 @@ struct Common {
     #[arg(long, value_name = "N", default_value_t = 1_000_000, allow_hyphen_values = true,
           value_parser = clap::value_parser!(u64).range(1..=MAX_STEPS_LIMIT as u64))]
     max_steps: u64,
-    /// The integrator: auto (Dopri5, or the stiff KenCarp4 when the car is
-    /// stiff over the run, e.g. at a crawl), explicit (Dopri5) or stiff.
+    /// The integrator: auto (the core's choice: Dopri5, or the stiff
+    /// KenCarp4 where the car is stiff enough over the run that its longer
+    /// steps pay, e.g. at a crawl), explicit (Dopri5) or stiff.
     #[arg(long, value_enum, default_value = "auto")]
     solver: SolverArg,
     /// Print one JSON object instead of text.
