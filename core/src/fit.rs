@@ -54,7 +54,8 @@
 use crate::Tangent;
 use crate::bounds::{inverse, on_bound, transform};
 use crate::ode::{
-    Method, Options, RhsJvp, RhsVjp, Solution, adjoint_outputs, simulate, simulate_jvp,
+    Event, Method, Options, RhsJvp, RhsVjp, Solution, adjoint_events, simulate_events,
+    simulate_jvp_events,
 };
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
@@ -72,6 +73,78 @@ pub struct Channel<'a, const N: usize, P> {
     pub data: Vec<f64>,
     /// The residuals' weight (`1/σ` of the channel's noise: the channels'
     /// units then cancel).
+    pub weight: f64,
+}
+
+/// An output at an event `y(t*, x*, p)` with its gradient
+/// `(y, ∂y/∂t, ∂y/∂x, ∂y/∂p)` — a `#[differentiable]` function's `_vjp`
+/// with weight 1. The time enters too: an event's time moves with the
+/// parameters.
+pub type HitOutput<'a, const N: usize, P> =
+    &'a dyn Fn(f64, &[f64; N], &P) -> (f64, f64, [f64; N], P);
+
+/// What a [`Mark`] measured at its event.
+pub enum Quantity<'a, const N: usize, P> {
+    /// The event's time `t*` (a stopping time, the moment a wheel locks).
+    Time,
+    /// An output of the event state (a stopping distance).
+    Output(HitOutput<'a, N, P>),
+}
+
+/// One measured event: when, or in what state, the run reached it — a
+/// measured stop, say, as a terminal event of [`Problem::events`]. Its
+/// residual is `weight · (quantity − data)`, with the derivative of the
+/// event's time and state by the implicit function theorem at the root.
+///
+/// ```
+/// use adrift::fit::{fit, Free, Jacobian, Mark, Problem, Quantity};
+/// use adrift::ode::{Direction, Event, Method, Options};
+/// use adrift::{differentiable, event, rhs, Tangent};
+///
+/// #[derive(Clone, Copy, Debug, Tangent)]
+/// struct Drop { g: f64, drag: f64 }
+/// #[differentiable]
+/// fn fall(_t: f64, x: [f64; 2], p: &Drop) -> [f64; 2] {
+///     [x[1], -p.g + p.drag * x[1] * x[1]]
+/// }
+/// rhs!(Fall = fall; 2, Drop);
+/// #[differentiable]
+/// fn floor(_t: f64, x: [f64; 2], _p: &Drop) -> f64 {
+///     x[0]
+/// }
+/// event!(Floor = floor; 2, Drop);
+///
+/// // Dropped from a height h: the measured impact time and speed.
+/// let speed = |_t: f64, x: &[f64; 2], _p: &Drop| (x[1], 0.0, [0.0, 1.0], Drop::zero());
+/// let mark = |quantity, data| Mark { name: "impact".into(), event: 0, occurrence: 0, quantity, data, weight: 1.0 };
+/// let problem = |h: f64, t: f64, v: f64| Problem {
+///     model: &Fall,
+///     span: (0.0, 10.0),
+///     x0: [h, 0.0],
+///     times: vec![],
+///     channels: vec![],
+///     events: vec![Event::terminal(&Floor, Direction::Falling)],
+///     marks: vec![mark(Quantity::Time, t), mark(Quantity::Output(&speed), v)],
+///     free: vec![Free { name: "g".into(), bounds: None }],
+///     method: Method::Dopri5,
+///     options: Options { rtol: 1e-12, atol: 1e-12, ..Options::default() },
+///     jacobian: Jacobian::Forward,
+/// };
+/// // Without drag, t* = √(2h/g) and v* = −√(2gh): g = 9.81 back from its marks.
+/// let (h, g) = (2.0, 9.81_f64);
+/// let f = fit(&problem(h, (2.0 * h / g).sqrt(), -(2.0 * g * h).sqrt()), &Drop { g: 5.0, drag: 0.0 }).unwrap();
+/// assert!((f.values[0] - g).abs() < 1e-8);
+/// ```
+pub struct Mark<'a, const N: usize, P> {
+    pub name: String,
+    /// Which of [`Problem::events`] it is.
+    pub event: usize,
+    /// Which of that event's crossings, in time order (0: the first).
+    pub occurrence: usize,
+    pub quantity: Quantity<'a, N, P>,
+    /// The measured value.
+    pub data: f64,
+    /// `1/σ` of its noise.
     pub weight: f64,
 }
 
@@ -102,15 +175,23 @@ pub enum Jacobian {
     Adjoint,
 }
 
-/// What to fit: the model's run, the sample times, the channels and the
-/// free parameters; the rest of the parameters stay as `start` has them.
+/// What to fit: the model's run, the sample times, the channels, the
+/// measured events and the free parameters; the rest of the parameters
+/// stay as `start` has them.
 pub struct Problem<'a, M: RhsJvp<N>, const N: usize> {
     pub model: &'a M,
     pub span: (f64, f64),
     pub x0: [f64; N],
-    /// The sample times, increasing, inside `span`.
+    /// The sample times, increasing, inside `span` (and before a terminal
+    /// event's stop: a run that stops before a sample cannot be compared
+    /// with it, and is refused).
     pub times: Vec<f64>,
     pub channels: Vec<Channel<'a, N, M::P>>,
+    /// The events the run watches; a terminal one ends it (a measured
+    /// stop).
+    pub events: Vec<Event<'a, N, M::P>>,
+    /// The measured events, residuals after the channels'.
+    pub marks: Vec<Mark<'a, N, M::P>>,
     pub free: Vec<Free>,
     pub method: Method,
     pub options: Options,
@@ -143,7 +224,8 @@ pub struct Fitted<P> {
     /// cost still falling outward (their standard error assumes them free,
     /// which they are not).
     pub at_bound: Vec<usize>,
-    /// The unweighted residuals' RMS per channel.
+    /// The unweighted residuals' RMS per channel, then each mark's
+    /// unweighted misfit `|quantity − data|`.
     pub rms: Vec<f64>,
     /// `½ Σ r²` of the weighted residuals.
     pub cost: f64,
@@ -211,19 +293,74 @@ fn units<M: RhsJvp<N>, const N: usize>(pr: &Problem<'_, M, N>) -> Result<Vec<M::
         .collect()
 }
 
+/// The rows of the residuals: the channels' (each over the sample times),
+/// then the marks'.
+fn rows<M: RhsJvp<N>, const N: usize>(pr: &Problem<'_, M, N>) -> usize {
+    pr.times.len() * pr.channels.len() + pr.marks.len()
+}
+
+/// Where in `sol.events` a mark's crossing is, or why the run has none.
+fn hit_of<const N: usize, P>(
+    sol: &Solution<N>,
+    mark: &Mark<'_, N, P>,
+) -> Result<usize, crate::Error> {
+    let mut hits = (sol.events.iter().enumerate()).filter(|(_, h)| h.event == mark.event);
+    let fired = hits.clone().count();
+    hits.nth(mark.occurrence).map(|(j, _)| j).ok_or_else(|| {
+        crate::Error::InvalidArgument(format!(
+            "mark `{}` is crossing {} of event {}, but the run (to t = {}) crossed it {fired} time{}",
+            mark.name,
+            mark.occurrence,
+            mark.event,
+            crate::num(sol.span.1),
+            plural(fired)
+        ))
+    })
+}
+
+/// A mark's value at its crossing `(t*, x*)`, with `(∂/∂t, ∂/∂x, ∂/∂p)`.
+fn mark_value<const N: usize, P: Tangent>(
+    mark: &Mark<'_, N, P>,
+    t: f64,
+    x: &[f64; N],
+    p: &P,
+) -> (f64, f64, [f64; N], P) {
+    match mark.quantity {
+        Quantity::Time => (t, 1.0, [0.0; N], P::zero()),
+        Quantity::Output(y) => y(t, x, p),
+    }
+}
+
+/// A run that stopped (a terminal event) before the last sample time.
+fn check_samples<M: RhsJvp<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    sol: &Solution<N>,
+) -> Result<(), crate::Error> {
+    if sol.outputs.len() < pr.times.len() {
+        return Err(crate::Error::InvalidArgument(format!(
+            "the run stopped at t = {} (a terminal event), before the sample at t = {}: sample \
+             only up to the stop (the stop itself is a mark)",
+            crate::num(sol.span.1),
+            crate::num(pr.times[sol.outputs.len()])
+        )));
+    }
+    Ok(())
+}
+
 /// The weighted residuals `r` (channel by channel, each over the sample
-/// times) at `p`, with their Jacobian in forward mode.
+/// times, then the marks) at `p`, with their Jacobian in forward mode.
 fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
 ) -> Result<Point<N>, crate::Error> {
     let units = units(pr)?;
     let n_t = pr.times.len();
-    let mut r = DVector::zeros(n_t * pr.channels.len());
+    let n_c = n_t * pr.channels.len();
+    let mut r = DVector::zeros(rows(pr));
     let point = match pr.jacobian {
         Jacobian::Forward => {
             let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
-            let (sol, tan) = simulate_jvp(
+            let (sol, tan) = simulate_jvp_events(
                 pr.model,
                 pr.span,
                 pr.x0,
@@ -232,7 +369,9 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                 pr.method,
                 &pr.options,
                 &pr.times,
+                &pr.events,
             )?;
+            check_samples(pr, &sol)?;
             let mut j = DMatrix::zeros(r.len(), units.len());
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
@@ -246,13 +385,26 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                     }
                 }
             }
+            for (q, mark) in pr.marks.iter().enumerate() {
+                let row = n_c + q;
+                let hit = hit_of(&sol, mark)?;
+                let (t, x) = (sol.events[hit].t, sol.events[hit].x);
+                let (y, gt, gx, gp) = mark_value(mark, t, &x, p);
+                r[row] = mark.weight * (y - mark.data);
+                for (k, u) in units.iter().enumerate() {
+                    let (dt, dx) = tan.events[k][hit];
+                    let d =
+                        gt * dt + gx.iter().zip(&dx).map(|(a, b)| a * b).sum::<f64>() + gp.dot(u);
+                    j[(row, k)] = mark.weight * d;
+                }
+            }
             Point {
                 r,
                 derivatives: Derivatives::Columns(j),
             }
         }
         Jacobian::Adjoint => {
-            let sol = simulate(
+            let sol = simulate_events(
                 pr.model,
                 pr.span,
                 pr.x0,
@@ -260,12 +412,18 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                 pr.method,
                 &pr.options,
                 &pr.times,
+                &pr.events,
             )?;
+            check_samples(pr, &sol)?;
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
                     let (y, _, _) = (ch.output)(t, &sol.outputs[i], p);
                     r[c * n_t + i] = ch.weight * (y - ch.data[i]);
                 }
+            }
+            for (q, mark) in pr.marks.iter().enumerate() {
+                let hit = &sol.events[hit_of(&sol, mark)?];
+                r[n_c + q] = mark.weight * (mark_value(mark, hit.t, &hit.x, p).0 - mark.data);
             }
             Point {
                 r,
@@ -274,13 +432,21 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         }
     };
     if let Some(row) = point.r.iter().position(|v| !v.is_finite()) {
-        let (c, i) = (row / n_t, row % n_t);
-        return Err(crate::Error::InvalidArgument(format!(
-            "channel `{}`'s residual at t = {} is {}",
-            pr.channels[c].name,
-            crate::num(pr.times[i]),
-            point.r[row]
-        )));
+        return Err(crate::Error::InvalidArgument(if row < n_c {
+            let (c, i) = (row / n_t, row % n_t);
+            format!(
+                "channel `{}`'s residual at t = {} is {}",
+                pr.channels[c].name,
+                crate::num(pr.times[i]),
+                point.r[row]
+            )
+        } else {
+            format!(
+                "mark `{}`'s residual is {}",
+                pr.marks[row - n_c].name,
+                point.r[row]
+            )
+        }));
     }
     // A trial whose derivatives are not finite is rejected like one that
     // cannot be run (the crate asks for the Jacobian only where it has
@@ -301,7 +467,8 @@ fn finite_jacobian(j: &DMatrix<f64>) -> Result<(), crate::Error> {
 }
 
 /// The Jacobian at a point: the forward run's, or one adjoint sweep per
-/// residual, whose only cotangent is at its sample.
+/// residual, whose only cotangent is at its sample (or its mark's
+/// crossing).
 fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
@@ -312,18 +479,38 @@ fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
         Derivatives::Run(sol) => {
             let units = units(pr)?;
             let n_t = pr.times.len();
+            let n_c = n_t * pr.channels.len();
             let mut j = DMatrix::zeros(point.r.len(), units.len());
-            let mut bar = vec![[0.0; N]; n_t];
+            let mut bar = vec![[0.0; N]; sol.output_times.len()];
+            let mut bar_events = vec![(0.0, [0.0; N]); sol.events.len()];
+            let mut sweep = |row: usize,
+                             bar: &[[f64; N]],
+                             bar_events: &[(f64, [f64; N])],
+                             weight: f64,
+                             gp: &M::P|
+             -> Result<(), crate::Error> {
+                let through =
+                    adjoint_events(pr.model, &pr.events, sol, p, [0.0; N], bar, bar_events)?;
+                for (k, u) in units.iter().enumerate() {
+                    j[(row, k)] = through.p.dot(u) + weight * gp.dot(u);
+                }
+                Ok(())
+            };
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
                     let (_, gx, gp) = (ch.output)(t, &sol.outputs[i], p);
                     bar[i] = gx.map(|g| ch.weight * g);
-                    let through_x = adjoint_outputs(pr.model, sol, p, [0.0; N], &bar)?;
+                    sweep(c * n_t + i, &bar, &bar_events, ch.weight, &gp)?;
                     bar[i] = [0.0; N];
-                    for (k, u) in units.iter().enumerate() {
-                        j[(c * n_t + i, k)] = through_x.p.dot(u) + ch.weight * gp.dot(u);
-                    }
                 }
+            }
+            for (q, mark) in pr.marks.iter().enumerate() {
+                let at = hit_of(sol, mark)?;
+                let hit = &sol.events[at];
+                let (_, gt, gx, gp) = mark_value(mark, hit.t, &hit.x, p);
+                bar_events[at] = (mark.weight * gt, gx.map(|g| mark.weight * g));
+                sweep(n_c + q, &bar, &bar_events, mark.weight, &gp)?;
+                bar_events[at] = (0.0, [0.0; N]);
             }
             j
         }
@@ -420,8 +607,7 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn
         // which the trust region takes for a rise in the cost, rejects and
         // shrinks from (the crate would stop at `None`). It asks for a
         // Jacobian only where it accepted a step.
-        let m = self.problem.times.len() * self.problem.channels.len();
-        Some(DVector::from_element(m, f64::MAX))
+        Some(DVector::from_element(rows(self.problem), f64::MAX))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
@@ -544,8 +730,11 @@ fn check<M: RhsJvp<N>, const N: usize>(problem: &Problem<'_, M, N>) -> Result<()
         return bad("no parameter to fit".into());
     }
     let n_t = problem.times.len();
-    if n_t == 0 || problem.channels.is_empty() {
-        return bad("no data to fit (no sample time or no channel)".into());
+    if (n_t == 0 || problem.channels.is_empty()) && problem.marks.is_empty() {
+        return bad("no data to fit (no sample time or no channel, and no mark)".into());
+    }
+    if n_t == 0 && !problem.channels.is_empty() {
+        return bad("channels need sample times (there are none)".into());
     }
     if problem
         .times
@@ -571,6 +760,23 @@ fn check<M: RhsJvp<N>, const N: usize>(problem: &Problem<'_, M, N>) -> Result<()
             return bad(format!("channel `{}` needs a positive weight", ch.name));
         }
     }
+    for mark in &problem.marks {
+        if mark.event >= problem.events.len() {
+            return bad(format!(
+                "mark `{}` is at event {}, but the problem has {} event{} (0-based)",
+                mark.name,
+                mark.event,
+                problem.events.len(),
+                plural(problem.events.len())
+            ));
+        }
+        if !mark.data.is_finite() {
+            return bad(format!("mark `{}`'s value is not finite", mark.name));
+        }
+        if !(mark.weight.is_finite() && mark.weight > 0.0) {
+            return bad(format!("mark `{}` needs a positive weight", mark.name));
+        }
+    }
     for (k, f) in problem.free.iter().enumerate() {
         if problem.free[..k].iter().any(|g| g.name == f.name) {
             return bad(format!("`{}` is a free parameter twice", f.name));
@@ -583,7 +789,8 @@ fn check<M: RhsJvp<N>, const N: usize>(problem: &Problem<'_, M, N>) -> Result<()
 /// free parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Residuals {
-    /// `wᶜ (yᶜ(tᵢ) − dataᶜᵢ)`, channel by channel, each over the sample times.
+    /// `wᶜ (yᶜ(tᵢ) − dataᶜᵢ)`, channel by channel, each over the sample
+    /// times, then each mark's `w (y − data)`.
     pub r: Vec<f64>,
     /// `∂rₖ/∂θⱼ`: a row per residual, a column per free parameter.
     pub jacobian: Vec<Vec<f64>>,
@@ -613,6 +820,8 @@ pub struct Residuals {
 ///     model: &Decay,
 ///     span: (0.0, 1.0),
 ///     x0: [1.0],
+///     events: vec![],
+///     marks: vec![],
 ///     times: vec![0.5, 1.0],
 ///     channels: vec![Channel { name: "x".into(), output: &state, data: vec![0.0, 0.0], weight: 1.0 }],
 ///     free: vec![Free { name: "k".into(), bounds: None }],
@@ -669,6 +878,8 @@ pub fn residuals<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
 ///     model: &DecayModel,
 ///     span: (0.0, 2.0),
 ///     x0: [0.0],
+///     events: vec![],
+///     marks: vec![],
 ///     times,
 ///     channels: vec![Channel { name: "x".into(), output: &state, data, weight: 1.0 }],
 ///     free: vec![
@@ -689,7 +900,8 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     check(problem)?;
     let bad = |m: String| Err(crate::Error::InvalidArgument(m));
     let n_t = problem.times.len();
-    let m = n_t * problem.channels.len();
+    let n_c = n_t * problem.channels.len();
+    let m = rows(problem);
     let n = problem.free.len();
     if m <= n {
         return bad(format!(
@@ -808,14 +1020,14 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let share = Gram::of(&at.j, &interior)?.gauss_newton_share(&at.r);
     // The size of the weighted data and of the model's outputs, which
     // round-off in the residuals is relative to.
+    let weighted = |row: usize, wd: f64| wd.abs().max((at.r[row] + wd).abs());
     let size = (problem.channels.iter().enumerate())
         .flat_map(|(c, ch)| {
-            let r = &at.r;
-            (ch.data.iter().enumerate()).map(move |(i, d)| {
-                let wd = ch.weight * d;
-                wd.abs().max((r[c * n_t + i] + wd).abs())
-            })
+            (ch.data.iter().enumerate()).map(move |(i, d)| weighted(c * n_t + i, ch.weight * d))
         })
+        .chain(
+            (problem.marks.iter().enumerate()).map(|(q, k)| weighted(n_c + q, k.weight * k.data)),
+        )
         .fold(0.0f64, f64::max);
     if share > STATIONARY && r_norm > 1e-6 * size * (m as f64).sqrt() {
         return Err(crate::Error::InvalidArgument(format!(
@@ -893,6 +1105,7 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                 .sum();
             (s / n_t as f64).sqrt()
         })
+        .chain((problem.marks.iter().enumerate()).map(|(q, k)| (at.r[n_c + q] / k.weight).abs()))
         .collect();
     Ok(Fitted {
         params,

@@ -76,6 +76,8 @@ fn problem(
         model: &StepSteerModel,
         span: (0.0, 3.0),
         x0: [0.0; 2],
+        events: vec![],
+        marks: vec![],
         times,
         channels: vec![
             Channel {
@@ -431,6 +433,8 @@ fn rate_problem<'a>(
         model: &Decay,
         span: (0.0, 2.0),
         x0: [1.0],
+        events: vec![],
+        marks: vec![],
         times: rate_times(),
         channels: vec![Channel {
             name: "x".into(),
@@ -548,6 +552,8 @@ fn a_parameters_units_do_not_decide_whether_it_is_determined() {
             model: &DecayOffset,
             span: (0.0, 2.0),
             x0: [1.0],
+            events: vec![],
+            marks: vec![],
             times: times.clone(),
             channels: vec![Channel {
                 name: "y".into(),
@@ -648,6 +654,8 @@ fn strongly_correlated_parameters_are_still_determined() {
         model: &MixDecay,
         span: (0.0, 2.0),
         x0: [1.0],
+        events: vec![],
+        marks: vec![],
         times,
         channels: vec![Channel {
             name: "y".into(),

@@ -1034,6 +1034,8 @@ fn fit_jacobian_modes() {
             model: &StepSteerModel,
             span: (0.0, 1.0),
             x0: [0.0; 2],
+            events: vec![],
+            marks: vec![],
             times,
             channels: vec![Channel {
                 name: "yaw_rate".into(),

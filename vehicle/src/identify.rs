@@ -502,6 +502,8 @@ pub fn identify_within(
         model: &model,
         span,
         x0: [0.0; 2],
+        events: vec![],
+        marks: vec![],
         times: times.clone(),
         channels,
         free: free.to_vec(),
