@@ -32,6 +32,8 @@ fn problem(n: usize, jacobian: Jacobian) -> Problem<'static, StepSteerModel, 2> 
         model: &StepSteerModel,
         span: (0.0, 3.0),
         x0: [0.0; 2],
+        events: vec![],
+        marks: vec![],
         channels: vec![
             channel("yaw_rate", &yaw_rate),
             channel("lateral_velocity", &lateral_velocity),
