@@ -62,7 +62,9 @@ use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use std::cell::RefCell;
 
 /// A channel's output `y(t, x, p)` with its gradient `(∂y/∂x, ∂y/∂p)` —
-/// from a `#[differentiable]` function's `_vjp` with weight 1.
+/// from a `#[differentiable]` function's `_vjp` with weight 1, whose
+/// `(y, (∂y/∂t, ∂y/∂x, ∂y/∂p))` it takes without `∂y/∂t` (the sample times
+/// are fixed): `|t, x, p| { let (y, (_, dx, dp)) = f_vjp(t, *x, p, 1.0); (y, dx, dp) }`.
 pub type Output<'a, const N: usize, P> = &'a dyn Fn(f64, &[f64; N], &P) -> (f64, [f64; N], P);
 
 /// One measured channel: a model output and its samples.
@@ -77,9 +79,29 @@ pub struct Channel<'a, const N: usize, P> {
 }
 
 /// An output at an event `y(t*, x*, p)` with its gradient
-/// `(y, ∂y/∂t, ∂y/∂x, ∂y/∂p)` — a `#[differentiable]` function's `_vjp`
-/// with weight 1. The time enters too: an event's time moves with the
-/// parameters.
+/// `(y, ∂y/∂t, ∂y/∂x, ∂y/∂p)`. The time enters too: an event's time moves
+/// with the parameters, so a `∂y/∂t` left at 0 for an output that depends
+/// on `t` gives a wrong Jacobian row that both modes agree on. Take it
+/// from a `#[differentiable]` function's `_vjp` at weight 1, which
+/// returns `(y, (∂y/∂t, ∂y/∂x, ∂y/∂p))`:
+///
+/// ```
+/// use adrift::{differentiable, Tangent};
+/// #[derive(Clone, Copy, Tangent)]
+/// struct Car { v0: f64 }
+/// /// The mean deceleration to a stop at `t`.
+/// #[differentiable]
+/// fn mean_decel(t: f64, _x: [f64; 2], p: &Car) -> f64 {
+///     p.v0 / t
+/// }
+/// let output = |t: f64, x: &[f64; 2], p: &Car| {
+///     let (y, (dt, dx, dp)) = mean_decel_vjp(t, *x, p, 1.0);
+///     (y, dt, dx, dp)
+/// };
+/// let hit: adrift::fit::HitOutput<2, Car> = &output;
+/// let (y, dt, _, dp) = hit(2.0, &[0.0; 2], &Car { v0: 20.0 });
+/// assert_eq!((y, dt, dp.v0), (10.0, -5.0, 0.5));
+/// ```
 pub type HitOutput<'a, const N: usize, P> =
     &'a dyn Fn(f64, &[f64; N], &P) -> (f64, f64, [f64; N], P);
 
@@ -139,7 +161,9 @@ pub struct Mark<'a, const N: usize, P> {
     pub name: String,
     /// Which of [`Problem::events`] it is.
     pub event: usize,
-    /// Which of that event's crossings, in time order (0: the first).
+    /// Which of that event's crossings, in time order (0: the first;
+    /// only crossings in the event's [`Direction`](crate::ode::Direction)
+    /// count, as only they fire).
     pub occurrence: usize,
     pub quantity: Quantity<'a, N, P>,
     /// The measured value.
@@ -299,6 +323,19 @@ fn rows<M: RhsJvp<N>, const N: usize>(pr: &Problem<'_, M, N>) -> usize {
     pr.times.len() * pr.channels.len() + pr.marks.len()
 }
 
+/// How the run ended, for a message: at its span's end, or at a terminal
+/// event's crossing.
+fn ended<const N: usize>(sol: &Solution<N>) -> String {
+    match sol.stopped() {
+        Some(hit) => format!(
+            "ended at t = {}, on terminal event {}",
+            crate::num(hit.t),
+            hit.event
+        ),
+        None => format!("ran to t = {}", crate::num(sol.span.1)),
+    }
+}
+
 /// Where in `sol.events` a mark's crossing is, or why the run has none.
 fn hit_of<const N: usize, P>(
     sol: &Solution<N>,
@@ -308,11 +345,11 @@ fn hit_of<const N: usize, P>(
     let fired = hits.clone().count();
     hits.nth(mark.occurrence).map(|(j, _)| j).ok_or_else(|| {
         crate::Error::InvalidArgument(format!(
-            "mark `{}` is crossing {} of event {}, but the run (to t = {}) crossed it {fired} time{}",
+            "mark `{}` is crossing {} of event {}, but the run {} and crossed it {fired} time{}",
             mark.name,
             mark.occurrence,
             mark.event,
-            crate::num(sol.span.1),
+            ended(sol),
             plural(fired)
         ))
     })
@@ -338,9 +375,9 @@ fn check_samples<M: RhsJvp<N>, const N: usize>(
 ) -> Result<(), crate::Error> {
     if sol.outputs.len() < pr.times.len() {
         return Err(crate::Error::InvalidArgument(format!(
-            "the run stopped at t = {} (a terminal event), before the sample at t = {}: sample \
-             only up to the stop (the stop itself is a mark)",
-            crate::num(sol.span.1),
+            "the run {}, before the sample at t = {}: sample only up to the stop (the stop \
+             itself is a mark)",
+            ended(sol),
             crate::num(pr.times[sol.outputs.len()])
         )));
     }

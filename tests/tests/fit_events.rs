@@ -234,7 +234,8 @@ fn samples_after_the_stop_and_absent_crossings_are_refused() {
     pr.times[11] = 19.0;
     let e = residuals(&pr, &truth()).unwrap_err().to_string();
     assert!(
-        e.contains("the run stopped at t = ") && e.contains("before the sample at t = 19"),
+        e.starts_with("the run ended at t = ")
+            && e.contains(", on terminal event 0, before the sample at t = 19"),
         "{e}"
     );
     // A second stop never happens: the run ends at the first.
@@ -243,7 +244,8 @@ fn samples_after_the_stop_and_absent_crossings_are_refused() {
     let e = residuals(&pr, &truth()).unwrap_err().to_string();
     assert!(
         e.contains("mark `stopping distance` is crossing 1 of event 0")
-            && e.contains("crossed it 1 time"),
+            && e.contains("ended at t = ")
+            && e.contains("on terminal event 0 and crossed it 1 time"),
         "{e}"
     );
     // A mark at an event the problem does not watch.

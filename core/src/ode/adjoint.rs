@@ -477,14 +477,21 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
             }
         }
         // Forward through the stages, keeping their pullbacks. An implicit
-        // method's stages are solved again (the forward run's computation:
-        // the same bits), and each implicit stage keeps the factorised
-        // transpose of its iteration matrix at the converged stage.
+        // method's stages are the forward run's (kept by it, or, replayed
+        // from a checkpoint, solved again: the same bits), and each
+        // implicit stage keeps the factorised transpose of its iteration
+        // matrix at the converged stage.
         let implicit = if tab.gamma != 0.0 {
-            let tols = (sol.opts.rtol, sol.opts.atol);
-            match implicit::stages(m, tab, t, h, at.lim, x, p, None, tols, &mut inner)? {
-                Some((k, _)) => Some(k),
-                None => return Err(Error::ReplayMismatch { t }),
+            match sol.stages.get(n * S..(n + 1) * S) {
+                // As the forward run kept them.
+                Some(kept) => Some(std::array::from_fn::<_, S, _>(|i| kept[i])),
+                None => {
+                    let tols = (sol.opts.rtol, sol.opts.atol);
+                    match implicit::stages(m, tab, t, h, at.lim, x, p, None, tols, &mut inner)? {
+                        Some((k, _)) => Some(k),
+                        None => return Err(Error::ReplayMismatch { t }),
+                    }
+                }
             }
         } else {
             None

@@ -23,15 +23,17 @@
 //! - a *trial* then takes ten KenCarp4 steps from there, with the probe
 //!   and through the breakpoints ([`pays`]), and compares its mean step
 //!   with Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
-//!   longer by more than its cost a step (about `1.5 + N` Dopri5 steps, as
-//!   measured on the bench: a Jacobian of `N` JVPs and five Newton-solved
-//!   stages, against seven explicit ones) and, part-way, only if redoing
-//!   the prefix with KenCarp4 and finishing with it costs less than
-//!   finishing with Dopri5 ([`restart_pays`]). A candidate the trial
+//!   longer by more than its cost a step (about `0.5 + 0.75·N` Dopri5
+//!   steps with the adjoint gradient, as measured on the bench: a
+//!   Jacobian of `N` JVPs and five Newton-solved stages, and a Jacobian
+//!   and a transposed solve at each implicit stage in reverse, against
+//!   seven explicit stages and their pullbacks) and, part-way, only if
+//!   redoing the prefix with KenCarp4 and finishing with it costs less
+//!   than finishing with Dopri5 ([`restart_pays`]). A candidate the trial
 //!   declines is tried again only after the run has doubled its steps. A
 //!   stiff, smooth car at a crawl takes 32× fewer steps with KenCarp4 and
-//!   gets it; the trimmed braking car, whose brake ramp and slips keep
-//!   KenCarp4's steps within 4.4× of Dopri5's, stays explicit.
+//!   gets it; the trimmed braking car, whose 334 Dopri5 steps at rtol
+//!   1e-6 are too few for a trial to pay, stays explicit.
 //!
 //! A run found stiff part-way starts again with KenCarp4 from `t0` (the
 //! prefix is lost work): each run is one method's, so the derivative
@@ -175,12 +177,14 @@ pub(crate) fn candidate(streak: usize, n: usize, t: f64, span: (f64, f64)) -> bo
     projected > AUTO_STEPS as f64
 }
 
-/// A KenCarp4 step's cost in Dopri5 steps, for `N` states: measured
-/// 3.4 at N = 3 (a steer-actuator car), 5.4 at N = 5 (the braking car),
-/// 10 at N = 8 (HIRES) on the work-precision bench — the Jacobian's `N`
-/// JVPs and five Newton-solved stages against seven explicit stages.
+/// A KenCarp4 step's cost in Dopri5 steps, for `N` states, the primal and
+/// its adjoint gradient together: measured 4.0 at N = 5 (the braking car)
+/// and 6.6 at N = 8 (HIRES) on the work-precision bench — the Jacobian's
+/// `N` JVPs and five Newton-solved stages, and in the adjoint a Jacobian
+/// and a transposed solve at each implicit stage, against seven explicit
+/// stages and their pullbacks.
 fn cost_ratio(n: usize) -> f64 {
-    1.5 + n as f64
+    0.5 + 0.75 * n as f64
 }
 
 /// KenCarp4 steps a trial takes.
@@ -257,7 +261,8 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
             ) {
                 Ok(Some(ds)) => {
                     let sn = combine(&s, hs, &tab.b, &ds);
-                    err = err.max(wrms(&estimate(hs, &e, &ds), &s, &sn, opts));
+                    let est = estimate(hs, &e, &ds);
+                    err = err.max(super::probe::error(&est, (&s, &sn), (&x, &xn), opts));
                     probe_next = Some((sn, g));
                 }
                 _ => return 0.0,

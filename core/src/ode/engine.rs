@@ -78,6 +78,11 @@ pub struct Solution<const N: usize> {
     /// A watched Dopri5 run (`Method::Auto`, auto.rs) stopped here as
     /// stiff: its caller starts again with KenCarp4.
     pub(crate) restart: bool,
+    /// An implicit method's stage slopes, `S` per accepted step (none with
+    /// a checkpoint budget): the reverse pass reads them instead of solving
+    /// each step's stages again, which cost it a Jacobian and the Newton
+    /// iterations of the forward run (`S·N·8` bytes a step).
+    pub(crate) stages: Vec<[f64; N]>,
 }
 
 impl<const N: usize> Solution<N> {
@@ -540,7 +545,7 @@ impl<const N: usize> Cursor<N> {
                 probe_next = match ds {
                     Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
                         let sn = combine(&s, h, &tab.b, &ds);
-                        let perr = wrms(&estimate(h, &e, &ds), &s, &sn, opts);
+                        let perr = probe::error(&estimate(h, &e, &ds), (&s, &sn), (&x, &xn), opts);
                         if perr.is_finite() {
                             h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
                             err = err.max(perr);
@@ -910,8 +915,10 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         f0: [0.0; N],
         probed: Probed::Yes,
         restart: false,
+        stages: Vec::new(),
     };
     record(&mut sol, &cur, None);
+    let keep_stages = tab.gamma != 0.0 && opts.max_checkpoints.is_none();
     let mut next_out = 0;
     while next_out < outputs.len() && outputs[next_out] <= t0 {
         sol.outputs.push(x0);
@@ -988,6 +995,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         sol.events.extend(hits);
         stats.accepted += 1;
         record(&mut sol, &cur, Some(st.h));
+        if keep_stages {
+            sol.stages.extend_from_slice(&st.k);
+        }
         if let Some(hit) = stop {
             sol.stop_end = Some((cur.t, cur.x));
             sol.output_times.truncate(next_out);

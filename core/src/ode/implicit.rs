@@ -217,7 +217,7 @@ pub(crate) fn stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
 
 /// The predicted slope of stage `i`: the line through the two stages
 /// before it, at its node (the stage before, for the first implicit one).
-fn predict<const N: usize, const S: usize>(
+pub(crate) fn predict<const N: usize, const S: usize>(
     tab: &Tableau<S>,
     k: &[[f64; N]; S],
     i: usize,

@@ -24,7 +24,8 @@
 //! shows in it as in them, whatever the parameters, and the adjoint (the
 //! exact transpose of the same tangent map) is resolved with them. (A free
 //! random direction decays for ever and, renormalised, asked for three
-//! times the steps on the seed problem.)
+//! times the steps on the seed problem.) Its error is weighed against its
+//! own size in the state's units ([`error`]), as a sensitivity's is.
 //!
 //! The stages use [`Rhs::state_jvp`]: `dkᵢ = J(Tᵢ, Xᵢ)·(s + h Σⱼ aᵢⱼ dkⱼ) + g`
 //! (the primal takes them with its own stages in one JVP pass each,
@@ -85,6 +86,48 @@ pub(crate) enum Probed {
 /// derivatives. A mode that grows in the solution (an unstable car's) is
 /// not one.
 pub(crate) const STRIKES: usize = 3;
+
+/// The probe's error norm: the RMS of its estimate `est` over the scale
+/// `atol + rtol·max(|s|, |sₙ|) + σ·(atol + rtol·max(|x|, |xₙ|))` in each
+/// component, `σ` the probe's size against the state's ([`size`]).
+///
+/// A tangent's error matters against the tangent's own size, in the
+/// state's units — the state's tolerance scaled by `σ`, as CVODES scales a
+/// sensitivity's absolute tolerance by the parameter's (`atolS = atol/p̄`)
+/// — not against a component where the tangent happens to be small. Held
+/// to `rtol·|s|` alone, a component that is a near-cancellation of larger
+/// ones asked for its relative accuracy: the trimmed braking car's load
+/// transfer (`∝ Fx_f + Fx_r`, the probe's slips a difference of speeds
+/// 100× larger) held KenCarp4 to 1.3–2.4× the steps the state needed and
+/// Dopri5 to 1.5× at rtol 1e-8, with the parameters' derivatives no more
+/// accurate for it. At `t₀` the probe is zero, `σ = 0`, and a transient
+/// starting from rest is held to its own relative accuracy.
+pub(crate) fn error<const N: usize>(
+    est: &[f64; N],
+    (s, sn): (&[f64; N], &[f64; N]),
+    (x, xn): (&[f64; N], &[f64; N]),
+    opts: &super::options::Options,
+) -> f64 {
+    if N == 0 {
+        return 0.0;
+    }
+    let floor = floor(opts.rtol, opts.atol);
+    let mut sigma = 0.0_f64;
+    for d in 0..N {
+        let sd = s[d].abs().max(sn[d].abs());
+        sigma = sigma.max(sd / (x[d].abs().max(xn[d].abs()) + floor));
+    }
+    let mut sum = 0.0;
+    for d in 0..N {
+        let sc = opts.atol
+            + opts.rtol * s[d].abs().max(sn[d].abs())
+            + sigma * (opts.atol + opts.rtol * x[d].abs().max(xn[d].abs()));
+        if est[d] != 0.0 {
+            sum += (est[d] / sc) * (est[d] / sc);
+        }
+    }
+    (sum / N as f64).sqrt()
+}
 
 /// `max |vᵢ| / (|xᵢ| + floor)`.
 pub(crate) fn size<const N: usize>(v: &[f64; N], x: &[f64; N], floor: f64) -> f64 {
@@ -436,19 +479,34 @@ fn implicit_stages<M: Rhs<N> + ?Sized, const N: usize, const S: usize>(
     stats: &mut Stats,
 ) -> Result<Option<[[f64; N]; S]>, Error> {
     let hg = h * tab.gamma;
+    // The convergence rate's factor θ/(1 − θ), carried from stage to stage
+    // and relaxed towards 1 as Newton's is (implicit.rs): a stage whose
+    // first update is already below the tolerance then stops there.
+    let mut eta: f64 = 1.0;
     for i in 1..S {
         let yi = implicit::stage_value(tab, x, h, k, i);
         let ti = stage_time(t, tab.c[i], h, at.lim);
         let zi = combine(s, h, &tab.a[i][..i], &ds[..i]);
         let gi = g.at(t, tab.c[i] * h);
         if let Some((lu, tols)) = pre {
-            match iterate(m, (ti, &yi, p), (&zi, &gi, hg), ds[i - 1], lu, tols, stats) {
+            eta = eta.max(f64::EPSILON).powf(0.8);
+            let start = implicit::predict(tab, &ds, i);
+            match iterate(
+                m,
+                (ti, &yi, p),
+                (&zi, &gi, hg),
+                start,
+                lu,
+                tols,
+                &mut eta,
+                stats,
+            ) {
                 Iterated::Converged(d) => {
                     ds[i] = d;
                     continue;
                 }
                 Iterated::NoJacobian => return Ok(None),
-                Iterated::Slow => {}
+                Iterated::Slow => eta = 1.0,
             }
         }
         let mut own = Stats::default();
@@ -484,10 +542,10 @@ fn iterate<M: Rhs<N> + ?Sized, const N: usize>(
     mut d: [f64; N],
     lu: &implicit::Lu<N>,
     (rtol, atol): (f64, f64),
+    eta: &mut f64,
     stats: &mut Stats,
 ) -> Iterated<N> {
     let mut last = f64::INFINITY;
-    let mut eta = 1.0;
     for it in 0..MAX_PROBE_ITERATIONS {
         let dir = combine(zi, hg, &[1.0], &[d]);
         stats.probe_evals += 1;
@@ -524,9 +582,9 @@ fn iterate<M: Rhs<N> + ?Sized, const N: usize>(
             if theta >= 0.9 {
                 return Iterated::Slow;
             }
-            eta = theta / (1.0 - theta);
+            *eta = theta / (1.0 - theta);
         }
-        if eta * size <= implicit::NEWTON_KAPPA {
+        if *eta * size <= implicit::NEWTON_KAPPA {
             return Iterated::Converged(d);
         }
         last = size;
