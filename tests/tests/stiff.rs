@@ -423,6 +423,10 @@ fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
     )
     .unwrap();
     let g = adjoint_final(&relaxation::RelaxedModel, &full, &p, [0.0, 1.0, 0.0, 0.0]).unwrap();
+    // The run kept its stages: the reverse pass solves none again, and
+    // forms only the Jacobian of each of the five implicit stages.
+    assert_eq!(g.stats.newton_iterations, 0);
+    assert_eq!(g.stats.jacobians, 5 * full.steps());
     for budget in [2, 5, 40] {
         let o = Options {
             max_checkpoints: Some(budget),
@@ -445,6 +449,8 @@ fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
             "budget {budget}"
         );
         assert_eq!(gc.x0, g.x0);
+        // From a checkpoint the stages are solved again.
+        assert!(gc.stats.newton_iterations > 0);
     }
 }
 
