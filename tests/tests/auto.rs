@@ -314,8 +314,9 @@ fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
     // The steer ramp at t0 held the first trial short, and at rtol 1e-8
     // the probe alone never saw the actuator at its stability limit: both
     // kept Dopri5 (1261 steps against KenCarp4's 146). At rtol 1e-10
-    // KenCarp4's 470 steps cost more than Dopri5's 1356 (primal and
-    // gradient 1.33 ms against 0.96 ms, measured): Dopri5 is the choice.
+    // KenCarp4's 468 steps cost as much as Dopri5's 1352 (primal and
+    // gradient 1.33 ms against 1.30 ms, measured; at 1e-6, 0.15 ms against
+    // 1.21 ms): Dopri5 is the choice there.
     for start in [0.0, 0.1] {
         let p = lat_car(1e-3, start);
         for rtol in [1e-6, 1e-8, 1e-10] {

@@ -144,7 +144,7 @@ fn a_stiff_system_takes_few_steps_with_exact_gradients() {
     )
     .unwrap();
     eprintln!("KenCarp4: {:?}", sol.stats);
-    // 519 measured: the probe (Options::probe) resolves the tangents'
+    // 430 measured: the probe (Options::probe) resolves the tangents
     // transients as well as the state's.
     assert!(sol.steps() < 600, "{} steps", sol.steps());
     check_gradients(
@@ -225,7 +225,7 @@ fn robertson_matches_the_reference_to_1e11() {
     }
     // A run an explicit method cannot take: at the stability limit of the
     // fast mode (|λ| ≈ 1e4 at t = 40), Dopri5 needs millions of steps.
-    // (1119 measured with the probe, 929 without.)
+    // (1047 measured with the probe, 929 without.)
     assert!(sol.steps() < 1200, "{} steps", sol.steps());
     let explicit = Options {
         max_steps: 100_000,
