@@ -274,3 +274,44 @@ fn a_fixed_step_growing_an_oscillation_is_refused() {
         "RK4 {got} vs Dopri5 {want}"
     );
 }
+
+/// A 200 1/s lag at rest beside a slow state (the README's example): the
+/// lag's own derivative `d x₀(3)/d p = 1`, whose tangent component is small
+/// against the probe's slow one. An explicit method's probe must hold each
+/// component to its own relative accuracy: weighed against the probe's
+/// size instead, Dopri5 stepped past its stability limit and gave 0.9939
+/// at rtol 1e-4 (6e-3 off, 60× the tolerance).
+#[differentiable]
+fn lag_beside_slow(_t: f64, x: [f64; 2], p: &f64) -> [f64; 2] {
+    [-200.0 * (x[0] - p), x[0] - x[1]]
+}
+rhs!(LagBesideSlow = lag_beside_slow; 2, f64);
+
+#[test]
+fn a_fast_lag_at_rest_is_resolved_in_its_own_component() {
+    for method in [Method::Dopri5, Method::KenCarp4] {
+        for rtol in [1e-4, 1e-6, 1e-9] {
+            let o = Options {
+                rtol,
+                atol: rtol * 1e-2,
+                ..Options::default()
+            };
+            let sol = simulate(
+                &LagBesideSlow,
+                (0.0, 3.0),
+                [1.0, 1.0],
+                &1.0,
+                method,
+                &o,
+                &[],
+            )
+            .unwrap();
+            let g = adjoint_final(&LagBesideSlow, &sol, &1.0, [1.0, 0.0]).unwrap();
+            assert!(
+                (g.p - 1.0).abs() < 10.0 * rtol,
+                "{method:?} at rtol {rtol}: d x0(3)/d p = {} (exact 1)",
+                g.p
+            );
+        }
+    }
+}

@@ -84,8 +84,8 @@ pub enum Error {
     /// A run whose solver would take more steps than allowed, estimated up
     /// front from the car's fastest mode.
     #[error(
-        "{what} would take about {} solver steps ({why}), more than max_steps = {max_steps}: {fix}",
-        num(*needed)
+        "{what} would take about {} solver steps ({why}), more than the {max_steps} it may take: {fix}",
+        num(needed.ceil())
     )]
     TooManySteps {
         what: &'static str,

@@ -419,8 +419,11 @@ impl Study {
             deg(s.params.steer),
             c.speed,
             s.t_end,
-            match s.method {
-                adrift::ode::Method::KenCarp4 => "KenCarp4: the car is stiff at this speed",
+            match (s.method, self.settings.solver) {
+                (adrift::ode::Method::KenCarp4, crate::manoeuvre::Solver::Auto) => {
+                    "KenCarp4: the car is stiff at this speed"
+                }
+                (adrift::ode::Method::KenCarp4, _) => "KenCarp4, as the settings ask",
                 _ => "Dopri5",
             }
         );

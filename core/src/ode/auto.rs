@@ -262,7 +262,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
                 Ok(Some(ds)) => {
                     let sn = combine(&s, hs, &tab.b, &ds);
                     let est = estimate(hs, &e, &ds);
-                    err = err.max(super::probe::error(&est, (&s, &sn), (&x, &xn), opts));
+                    err = err.max(super::probe::error(&est, (&s, &sn), (&x, &xn), opts, true));
                     probe_next = Some((sn, g));
                 }
                 _ => return 0.0,
@@ -279,7 +279,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
                 after_first = t;
             }
             x = xn;
-            step = (hs * grow_factor(err, tab.order, false, opts)).min(opts.max_step);
+            step = (hs * grow_factor(err, tab.order, (1e-4, 0.0), false, opts)).min(opts.max_step);
         } else {
             step = hs * shrink_factor(err, tab.order, opts);
         }

@@ -12,7 +12,7 @@
 use super::auto;
 use super::breaks::{Breaks, StepAt};
 use super::checkpoints::replayable;
-use super::controller::{estimate, grow_factor, initial_step, shrink_factor, wrms};
+use super::controller::{PI_BETA, estimate, grow_factor, initial_step, shrink_factor, wrms};
 use super::dense::dense;
 use super::events::{self, Event, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
@@ -208,6 +208,9 @@ pub(crate) struct Cursor<const N: usize> {
     /// The next trial step (adaptive methods).
     h: f64,
     rejected_last: bool,
+    /// The last accepted step's error norm (the stabilised control's
+    /// memory, controller.rs).
+    err_prev: f64,
     /// The next breakpoint to step onto (an index into `Breaks::times`).
     next_break: usize,
     /// The probe tangent (probe.rs) at `(t, x)`.
@@ -277,6 +280,7 @@ impl<const N: usize> Cursor<N> {
             k1: None,
             h: opts.step.min(opts.max_step),
             rejected_last: false,
+            err_prev: 1e-4,
             next_break: 0,
             probe: Probe::Off,
             strikes: 0,
@@ -545,7 +549,9 @@ impl<const N: usize> Cursor<N> {
                 probe_next = match ds {
                     Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
                         let sn = combine(&s, h, &tab.b, &ds);
-                        let perr = probe::error(&estimate(h, &e, &ds), (&s, &sn), (&x, &xn), opts);
+                        let est = estimate(h, &e, &ds);
+                        let implicit = tab.gamma != 0.0;
+                        let perr = probe::error(&est, (&s, &sn), (&x, &xn), opts, implicit);
                         if perr.is_finite() {
                             h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
                             err = err.max(perr);
@@ -595,8 +601,16 @@ impl<const N: usize> Cursor<N> {
                 // `probe: false`).
                 h_rho = h_rho.max(probe::stiffness(tab, h, &x, &k, &xn));
                 stats.stiff_steps += usize::from(h_rho > probe::EDGE);
-                let fac = grow_factor(err, tab.order, self.rejected_last, opts);
+                let beta = if tab.gamma == 0.0 { PI_BETA } else { 0.0 };
+                let fac = grow_factor(
+                    err,
+                    tab.order,
+                    (self.err_prev, beta),
+                    self.rejected_last,
+                    opts,
+                );
                 self.rejected_last = false;
+                self.err_prev = err.max(1e-4);
                 self.h = (h * fac).min(opts.max_step);
                 self.n += 1;
                 self.t = if h == t_end - t { t_end } else { t + h };

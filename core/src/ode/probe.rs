@@ -24,8 +24,9 @@
 //! shows in it as in them, whatever the parameters, and the adjoint (the
 //! exact transpose of the same tangent map) is resolved with them. (A free
 //! random direction decays for ever and, renormalised, asked for three
-//! times the steps on the seed problem.) Its error is weighed against its
-//! own size in the state's units ([`error`]), as a sensitivity's is.
+//! times the steps on the seed problem.) An implicit method weighs its
+//! error against its own size in the state's units, as a sensitivity's
+//! is; an explicit one, component by component ([`error`]).
 //!
 //! The stages use [`Rhs::state_jvp`]: `dkᵢ = J(Tᵢ, Xᵢ)·(s + h Σⱼ aᵢⱼ dkⱼ) + g`
 //! (the primal takes them with its own stages in one JVP pass each,
@@ -88,34 +89,46 @@ pub(crate) enum Probed {
 pub(crate) const STRIKES: usize = 3;
 
 /// The probe's error norm: the RMS of its estimate `est` over the scale
-/// `atol + rtol·max(|s|, |sₙ|) + σ·(atol + rtol·max(|x|, |xₙ|))` in each
-/// component, `σ` the probe's size against the state's ([`size`]).
+/// `atol + rtol·max(|s|, |sₙ|)` in each component, and for an `implicit`
+/// method `σ·(atol + rtol·max(|x|, |xₙ|))` besides, `σ` the probe's size
+/// against the state's ([`size`]).
 ///
-/// A tangent's error matters against the tangent's own size, in the
-/// state's units — the state's tolerance scaled by `σ`, as CVODES scales a
-/// sensitivity's absolute tolerance by the parameter's (`atolS = atol/p̄`)
-/// — not against a component where the tangent happens to be small. Held
-/// to `rtol·|s|` alone, a component that is a near-cancellation of larger
-/// ones asked for its relative accuracy: the trimmed braking car's load
-/// transfer (`∝ Fx_f + Fx_r`, the probe's slips a difference of speeds
-/// 100× larger) held KenCarp4 to 1.3–2.4× the steps the state needed and
-/// Dopri5 to 1.5× at rtol 1e-8, with the parameters' derivatives no more
-/// accurate for it. At `t₀` the probe is zero, `σ = 0`, and a transient
-/// starting from rest is held to its own relative accuracy.
+/// An explicit method's probe must see a fast mode grow past the
+/// stability limit in whatever component it starts, however small the
+/// probe is there: each component is held to its own relative accuracy.
+/// (Scaled by `σ`, a 200 1/s lag at rest beside a slow state let Dopri5
+/// past its limit and its derivative came out 0.6 % off at rtol 1e-4,
+/// against 6e-5.)
+///
+/// An L-stable method lets no mode grow, and there a tangent's error
+/// matters against the tangent's own size in the state's units — the
+/// state's tolerance scaled by `σ`, as CVODES scales a sensitivity's
+/// absolute tolerance by the parameter's (`atolS = atol/p̄`) — not against
+/// a component where it happens to be small. Held to `rtol·|s|` alone, a
+/// component that is a near-cancellation of larger ones asked for its
+/// relative accuracy: the trimmed braking car's load transfer (`∝ Fx_f +
+/// Fx_r`, the probe's slips a difference of speeds 100× larger) held
+/// KenCarp4 to 1.3–2.4× the steps the state needed, with the parameters'
+/// derivatives no more accurate for it. At `t₀` the probe is zero,
+/// `σ = 0`, and a transient starting from rest is held to its own
+/// relative accuracy.
 pub(crate) fn error<const N: usize>(
     est: &[f64; N],
     (s, sn): (&[f64; N], &[f64; N]),
     (x, xn): (&[f64; N], &[f64; N]),
     opts: &super::options::Options,
+    implicit: bool,
 ) -> f64 {
     if N == 0 {
         return 0.0;
     }
     let floor = floor(opts.rtol, opts.atol);
     let mut sigma = 0.0_f64;
-    for d in 0..N {
-        let sd = s[d].abs().max(sn[d].abs());
-        sigma = sigma.max(sd / (x[d].abs().max(xn[d].abs()) + floor));
+    if implicit {
+        for d in 0..N {
+            let sd = s[d].abs().max(sn[d].abs());
+            sigma = sigma.max(sd / (x[d].abs().max(xn[d].abs()) + floor));
+        }
     }
     let mut sum = 0.0;
     for d in 0..N {

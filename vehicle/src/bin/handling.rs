@@ -630,9 +630,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 num(out.sideslip_deg),
                 num(out.lateral_accel_g)
             );
-            if r.method == adrift::ode::Method::KenCarp4 {
-                say!("  integrated by KenCarp4, the stiff solver");
-            }
+            say!("  integrated by {}", method_name(r.method));
             if let Some(m) = &m {
                 say_raw!("  response time to 90 % {:.3} s", m.response_time);
                 match &m.peak {
@@ -917,9 +915,7 @@ fn step_steer_double_track(
         largest(&r.d_yaw_rate, &params),
         largest(&r.d_roll, &params)
     );
-    if r.method == adrift::ode::Method::KenCarp4 {
-        say!("  integrated by KenCarp4, the stiff solver");
-    }
+    say!("  integrated by {}", method_name(r.method));
     Ok(())
 }
 
@@ -983,6 +979,14 @@ fn gradient_json(g: &Vehicle) -> serde_json::Value {
 }
 
 /// The three largest scaled sensitivities `p·∂m/∂p` of a gradient, as text.
+/// The integrator a run took, as the report names it.
+fn method_name(m: adrift::ode::Method) -> &'static str {
+    match m {
+        adrift::ode::Method::KenCarp4 => "KenCarp4, the stiff solver",
+        _ => "Dopri5",
+    }
+}
+
 fn largest<T: adrift::Tangent>(g: &T, car: &T) -> String {
     (adrift_vehicle::study::largest_scaled(g, car).iter())
         .map(|(n, e)| format!("{n} {}", num(*e)))
