@@ -315,3 +315,93 @@ fn a_fast_lag_at_rest_is_resolved_in_its_own_component() {
         }
     }
 }
+
+/// A newcomer's current through a resistance that depends on a
+/// temperature held at 300 K: a 100 1/s lag at rest beside a slow state
+/// whose probe component swamps it. The probe's error alone let Dopri5
+/// take ~600 steps at `h|λ|` up to 4.8, and d i(20)/d v came out 33 % off
+/// at rtol 1e-4; the steps are now held to `3/|λ|` of the modes at `t0`.
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Heated {
+    q: f64,
+    vs: f64,
+    r0: f64,
+    alpha: f64,
+    tau: f64,
+}
+
+#[differentiable]
+fn heated(_t: f64, x: [f64; 2], p: &Heated) -> [f64; 2] {
+    [
+        p.q,
+        (p.vs / (p.r0 * (1.0 + p.alpha * (x[0] - 293.0))) - x[1]) / p.tau,
+    ]
+}
+rhs!(HeatedModel = heated; 2, Heated);
+
+#[test]
+fn a_lag_swamped_by_a_slow_state_is_held_to_its_stability_limit() {
+    let p = Heated {
+        q: 0.0,
+        vs: 0.01,
+        r0: 10.0,
+        alpha: 0.004,
+        tau: 0.01,
+    };
+    let resistance = p.r0 * (1.0 + p.alpha * 7.0);
+    let x0 = [300.0, p.vs / resistance];
+    // At rest: i = v / R(300 K) throughout, so d i / d v = 1/R.
+    let exact = 1.0 / resistance;
+    for rtol in [1e-4, 1e-6, 1e-9] {
+        let o = Options {
+            rtol,
+            atol: rtol * 1e-3,
+            ..Options::default()
+        };
+        let sol = simulate(&HeatedModel, (0.0, 20.0), x0, &p, Method::Dopri5, &o, &[]).unwrap();
+        let g = adjoint_final(&HeatedModel, &sol, &p, [0.0, 1.0]).unwrap();
+        assert!(
+            (g.p.vs / exact - 1.0).abs() < 10.0 * rtol,
+            "rtol {rtol}: d i/d v = {} (exact {exact}) in {} steps",
+            g.p.vs,
+            sol.steps()
+        );
+    }
+}
+
+/// The seed's car at 0.7 m/s (a 246 1/s mode at straight running): Dopri5's
+/// gradient is KenCarp4's to 1e-8 at the manoeuvres' default rtol 1e-10
+/// (it was 3.1e-5 off, with 278 of 438 steps past the stability limit,
+/// and `Method::Auto` kept it).
+#[test]
+fn a_slow_car_under_dopri5_has_the_solution_s_gradient() {
+    use adrift_vehicle::manoeuvre::{Settings, Solver, step_steer};
+    use adrift_vehicle::single_track::Vehicle;
+    let car = Vehicle {
+        speed: 0.7,
+        ..Vehicle::sedan()
+    };
+    let run = |solver| {
+        let s = Settings {
+            solver,
+            ..Settings::default()
+        };
+        step_steer(&car, 2f64.to_radians(), 4.0, &s).unwrap()
+    };
+    let (explicit, stiff) = (run(Solver::Explicit), run(Solver::Stiff));
+    assert_eq!(explicit.method, Method::Dopri5);
+    let (d, k) = (
+        explicit.d_yaw_rate.car.rear_scale,
+        stiff.d_yaw_rate.car.rear_scale,
+    );
+    assert!(
+        (d / k - 1.0).abs() < 1e-8,
+        "Dopri5 {d} against KenCarp4 {k}"
+    );
+    // Auto's choice, whichever it is, has the same gradient.
+    let auto = run(Solver::Auto).d_yaw_rate.car.rear_scale;
+    assert!(
+        (auto / k - 1.0).abs() < 1e-8,
+        "Auto {auto} against KenCarp4 {k}"
+    );
+}

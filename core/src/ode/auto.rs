@@ -23,7 +23,7 @@
 //! - a *trial* then takes ten KenCarp4 steps from there, with the probe
 //!   and through the breakpoints ([`pays`]), and compares its mean step
 //!   with Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
-//!   longer by more than its cost a step (about `0.5 + 0.75·N` Dopri5
+//!   longer by more than its cost a step (about `1 + 0.7·N` Dopri5
 //!   steps with the adjoint gradient, as measured on the bench: a
 //!   Jacobian of `N` JVPs and five Newton-solved stages, and a Jacobian
 //!   and a transposed solve at each implicit stage in reverse, against
@@ -178,13 +178,14 @@ pub(crate) fn candidate(streak: usize, n: usize, t: f64, span: (f64, f64)) -> bo
 }
 
 /// A KenCarp4 step's cost in Dopri5 steps, for `N` states, the primal and
-/// its adjoint gradient together: measured 4.0 at N = 5 (the braking car)
-/// and 6.6 at N = 8 (HIRES) on the work-precision bench — the Jacobian's
+/// its adjoint gradient together: measured 3.0 at N = 3 (a 1 ms steer
+/// actuator), 4.0 at N = 5 (the braking car) and 6.6 at N = 8 (HIRES) on
+/// the work-precision bench — the Jacobian's
 /// `N` JVPs and five Newton-solved stages, and in the adjoint a Jacobian
 /// and a transposed solve at each implicit stage, against seven explicit
 /// stages and their pullbacks.
 fn cost_ratio(n: usize) -> f64 {
-    0.5 + 0.75 * n as f64
+    1.0 + 0.7 * n as f64
 }
 
 /// KenCarp4 steps a trial takes.
@@ -279,7 +280,7 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
                 after_first = t;
             }
             x = xn;
-            step = (hs * grow_factor(err, tab.order, (1e-4, 0.0), false, opts)).min(opts.max_step);
+            step = (hs * grow_factor(err, tab.order, false, opts)).min(opts.max_step);
         } else {
             step = hs * shrink_factor(err, tab.order, opts);
         }

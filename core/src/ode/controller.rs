@@ -88,35 +88,17 @@ pub(crate) fn initial_step<M: Rhs<N>, const N: usize>(
 }
 
 /// The factor on an accepted step of a method of order `order` with error
-/// norm `err ≤ 1`: `safety·err^(−(1/order − 0.75β))·prev^β` within
-/// `[min_factor, max_factor]` (`prev` the last accepted step's error, at
-/// least 1e-4), and no growth right after a rejection.
-///
-/// `β > 0` is dopri5.f's stabilised control (Hairer, Nørsett & Wanner I,
-/// §IV.2; `β = 0.04` there, [`PI_BETA`]): where a fast mode holds an
-/// explicit method at its stability limit, the plain `err^(−1/order)`
-/// overshoots the limit and rejects every few steps (13 % of the trimmed
-/// braking car's Dopri5 trials at rtol 1e-6); the previous error damps it.
-pub(crate) fn grow_factor(
-    err: f64,
-    order: u32,
-    (prev, beta): (f64, f64),
-    rejected_last: bool,
-    opts: &Options,
-) -> f64 {
+/// norm `err ≤ 1`: `safety·err^(−1/order)` within `[min_factor,
+/// max_factor]`, and no growth right after a rejection.
+pub(crate) fn grow_factor(err: f64, order: u32, rejected_last: bool, opts: &Options) -> f64 {
     let fac = if err == 0.0 {
         opts.max_factor
     } else {
-        let q = 1.0 / f64::from(order);
-        opts.safety * err.powf(-(q - 0.75 * beta)) * prev.max(1e-4).powf(beta)
+        opts.safety * err.powf(-1.0 / f64::from(order))
     };
     let fac = fac.clamp(opts.min_factor, opts.max_factor);
     if rejected_last { fac.min(1.0) } else { fac }
 }
-
-/// dopri5.f's `β` of the stabilised step-size control of the explicit
-/// methods ([`grow_factor`]).
-pub(crate) const PI_BETA: f64 = 0.04;
 
 /// The factor on a rejected trial step (`err > 1`): at most `safety·err^(−1/order)`,
 /// at least `min_factor`.

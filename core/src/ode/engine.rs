@@ -12,7 +12,7 @@
 use super::auto;
 use super::breaks::{Breaks, StepAt};
 use super::checkpoints::replayable;
-use super::controller::{PI_BETA, estimate, grow_factor, initial_step, shrink_factor, wrms};
+use super::controller::{estimate, grow_factor, initial_step, shrink_factor, wrms};
 use super::dense::dense;
 use super::events::{self, Event, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
@@ -208,9 +208,9 @@ pub(crate) struct Cursor<const N: usize> {
     /// The next trial step (adaptive methods).
     h: f64,
     rejected_last: bool,
-    /// The last accepted step's error norm (the stabilised control's
-    /// memory, controller.rs).
-    err_prev: f64,
+    /// An explicit method's step bound from the modes at `t0`, where the
+    /// probe checks the steps ([`probe::stable_cap`]; ∞ otherwise).
+    stable_cap: f64,
     /// The next breakpoint to step onto (an index into `Breaks::times`).
     next_break: usize,
     /// The probe tangent (probe.rs) at `(t, x)`.
@@ -280,7 +280,7 @@ impl<const N: usize> Cursor<N> {
             k1: None,
             h: opts.step.min(opts.max_step),
             rejected_last: false,
-            err_prev: 1e-4,
+            stable_cap: f64::INFINITY,
             next_break: 0,
             probe: Probe::Off,
             strikes: 0,
@@ -325,6 +325,10 @@ impl<const N: usize> Cursor<N> {
                     ds1: Some(ds),
                 },
             };
+            if tab.gamma == 0.0 && tab.e.is_some() && matches!(cur.probe, Probe::On { .. }) {
+                cur.stable_cap = probe::stable_cap(m, t0, &x0, p, stats);
+                cur.h = cur.h.min(cur.stable_cap);
+            }
         }
         Ok(cur)
     }
@@ -600,18 +604,22 @@ impl<const N: usize> Cursor<N> {
                 // actuator's mode at tight tolerances, and is off with
                 // `probe: false`).
                 h_rho = h_rho.max(probe::stiffness(tab, h, &x, &k, &xn));
-                stats.stiff_steps += usize::from(h_rho > probe::EDGE);
-                let beta = if tab.gamma == 0.0 { PI_BETA } else { 0.0 };
-                let fac = grow_factor(
-                    err,
-                    tab.order,
-                    (self.err_prev, beta),
-                    self.rejected_last,
-                    opts,
-                );
+                // Near the edge by dopri5.f's estimate, or by the modes at
+                // `t0` (the estimate reads low on a mode the state and
+                // the probe hardly excite).
+                let at_edge = h_rho > super::auto::NEAR_EDGE || h >= 0.9 * self.stable_cap;
+                stats.stiff_steps += usize::from(at_edge);
+                let fac = grow_factor(err, tab.order, self.rejected_last, opts);
                 self.rejected_last = false;
-                self.err_prev = err.max(1e-4);
-                self.h = (h * fac).min(opts.max_step);
+                self.h = (h * fac).min(opts.max_step).min(self.stable_cap);
+                // Past the stability limit by dopri5.f's estimate (a mode
+                // faster than those at `t0`, or one the probe's error,
+                // small in that mode, let past): the next step is held
+                // inside it, where the derivatives are the solution's.
+                if tab.gamma == 0.0 && matches!(self.probe, Probe::On { .. }) && h_rho > probe::EDGE
+                {
+                    self.h = self.h.min(h * probe::EDGE_HOLD / h_rho);
+                }
                 self.n += 1;
                 self.t = if h == t_end - t { t_end } else { t + h };
                 self.x = xn;
@@ -639,7 +647,7 @@ impl<const N: usize> Cursor<N> {
                     if let Probe::On { ds1, .. } = &mut self.probe {
                         *ds1 = None;
                     }
-                    self.h = self.h.max(wanted).min(opts.max_step);
+                    self.h = self.h.max(wanted).min(opts.max_step).min(self.stable_cap);
                 }
                 return Ok(Accepted {
                     t,

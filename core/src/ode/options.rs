@@ -228,10 +228,12 @@ pub struct Stats {
     /// The probe's JVPs (and, for an implicit method, the `N` of each
     /// stage's Jacobian), counted apart from the passes' own.
     pub probe_evals: usize,
-    /// Accepted explicit steps at the edge of the method's stability region
-    /// by the last two stages of the probe or of the state
-    /// (`h‖Δk‖/‖ΔY‖ > 3.25`, the test of Hairer's dopri5.f, at no cost;
-    /// [`Options::probe`]): most of the steps there means a stiff run —
+    /// Accepted explicit steps near the edge of the method's stability
+    /// region by the last two stages of the probe or of the state
+    /// (`h‖Δk‖/‖ΔY‖ > 0.8 × 3.3`, the estimate of Hairer's dopri5.f, at no
+    /// cost), or by the fastest mode at `t0` (`h|λ|` within 10 % of the
+    /// 3.0 the probe holds the steps to, [`Options::probe`]): most of the
+    /// steps there means a stiff run —
     /// take KenCarp4 or `Method::Auto` (or, with a mode at rest and no
     /// derivative to take, the probe off).
     pub stiff_steps: usize,

@@ -339,6 +339,56 @@ pub(crate) fn stiffness<const N: usize, const S: usize>(
 /// `hρ` past which a Dopri5 step is at its stability limit (dopri5.f).
 pub(crate) const EDGE: f64 = 3.25;
 
+/// The `h|λ|` an explicit method's steps are held to where the probe
+/// checks them: inside Dopri5's real-axis limit of 3.3.
+pub(crate) const EDGE_HOLD: f64 = 3.0;
+
+/// The largest step an explicit method may take from `(t0, x0)` with its
+/// derivatives the solution's: [`EDGE_HOLD`]` / |λ|` of the fastest
+/// decaying mode of `∂f/∂x` there (`N` JVPs and an eigen-decomposition;
+/// ∞ if there is none, or it cannot be formed).
+///
+/// The probe's error alone let steps past the limit where a fast mode's
+/// tangent component is small against its slow ones: the seed's car at
+/// 0.7 m/s (a 246 1/s mode) took 278 of its 438 Dopri5 steps past it, and
+/// d r/d rear_scale came out 3.1e-5 off at rtol 1e-10; held to
+/// `3/|λ|`, 470 steps and the derivative to 10 digits. A mode that grows
+/// is the solution's own and not a bound.
+pub(crate) fn stable_cap<M: Rhs<N> + ?Sized, const N: usize>(
+    m: &M,
+    t0: f64,
+    x0: &[f64; N],
+    p: &M::P,
+    stats: &mut Stats,
+) -> f64 {
+    let mut j = nalgebra::DMatrix::zeros(N, N);
+    for c in 0..N {
+        let mut e = [0.0; N];
+        e[c] = 1.0;
+        stats.probe_evals += 1;
+        let Some(col) = m.state_jvp(t0, x0, p, &e) else {
+            return f64::INFINITY;
+        };
+        for r in 0..N {
+            j[(r, c)] = col[r];
+        }
+    }
+    if N == 0 || j.iter().any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let Some(schur) = nalgebra::Schur::try_new(j, f64::EPSILON, 10_000) else {
+        return f64::INFINITY;
+    };
+    let fastest = (schur.complex_eigenvalues().iter())
+        .filter(|e| e.re < 0.0)
+        .fold(0.0_f64, |a, e| a.max(e.norm()));
+    if fastest > 0.0 {
+        EDGE_HOLD / fastest
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// The power of two to scale the probe (and its forcing) by: 1 unless it
 /// has grown past 2⁶⁰ times the state's size (an unstable model over a
 /// long run), which would end in an overflow.
