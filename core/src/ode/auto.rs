@@ -32,7 +32,7 @@
 //!   than finishing with Dopri5 ([`restart_pays`]). A candidate the trial
 //!   declines is tried again only after the run has doubled its steps. A
 //!   stiff, smooth car at a crawl takes 32× fewer steps with KenCarp4 and
-//!   gets it; the trimmed braking car, whose 334 Dopri5 steps at rtol
+//!   gets it; the trimmed braking car, whose 420 Dopri5 steps at rtol
 //!   1e-6 are too few for a trial to pay, stays explicit.
 //!
 //! A run found stiff part-way starts again with KenCarp4 from `t0` (the
