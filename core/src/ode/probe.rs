@@ -352,7 +352,7 @@ pub(crate) const EDGE_HOLD: f64 = 3.0;
 /// tangent component is small against its slow ones: the seed's car at
 /// 0.7 m/s (a 246 1/s mode) took 278 of its 438 Dopri5 steps past it, and
 /// d r/d rear_scale came out 3.1e-5 off at rtol 1e-10; held to
-/// `3/|λ|`, 470 steps and the derivative to 10 digits. A mode that grows
+/// `3/|λ|`, 468 steps and the derivative to 10 digits. A mode that grows
 /// is the solution's own and not a bound.
 pub(crate) fn stable_cap<M: Rhs<N> + ?Sized, const N: usize>(
     m: &M,
