@@ -112,32 +112,16 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
     p: &M::P,
     opts: &Options,
 ) -> Start {
-    let mut j = nalgebra::DMatrix::zeros(N, N);
-    for c in 0..N {
-        let mut e = [0.0; N];
-        e[c] = 1.0;
-        // No forward mode: no KenCarp4.
-        let Some(col) = m.state_jvp(span.0, x0, p, &e) else {
-            return Start::Explicit { watch: Watch::OFF };
-        };
-        for r in 0..N {
-            j[(r, c)] = col[r];
-        }
-    }
+    // No forward mode: no KenCarp4.
+    let Some(modes) = probe::decaying_modes(m, span.0, x0, p, &mut 0) else {
+        return Start::Explicit { watch: Watch::OFF };
+    };
     let mut watch = Watch {
         on: true,
         stable_step: f64::INFINITY,
         trial_steps: 0,
     };
-    if j.iter().any(|v| !v.is_finite()) {
-        return Start::Explicit { watch };
-    }
-    let Some(schur) = nalgebra::Schur::try_new(j, f64::EPSILON, 10_000) else {
-        return Start::Explicit { watch };
-    };
-    let fastest = (schur.complex_eigenvalues().iter())
-        .filter(|e| e.re < 0.0)
-        .fold(0.0_f64, |a, e| a.max(-e.re));
+    let fastest = modes.iter().fold(0.0_f64, |a, e| a.max(-e.re));
     if fastest > 0.0 {
         watch.stable_step = DOPRI5_LIMIT / fastest;
     }

@@ -336,6 +336,43 @@ pub(crate) fn stiffness<const N: usize, const S: usize>(
     }
 }
 
+/// The decaying modes (eigenvalues with `Re λ < 0`) of `∂f/∂x` at
+/// `(t, x)`, by `N` JVPs (counted in `evals`) and a Schur decomposition:
+/// `None` for a model without forward mode; none where the Jacobian is not
+/// finite or its Schur form does not converge.
+pub(crate) fn decaying_modes<M: Rhs<N> + ?Sized, const N: usize>(
+    m: &M,
+    t: f64,
+    x: &[f64; N],
+    p: &M::P,
+    evals: &mut usize,
+) -> Option<Vec<nalgebra::Complex<f64>>> {
+    let mut j = nalgebra::DMatrix::zeros(N, N);
+    for c in 0..N {
+        let mut e = [0.0; N];
+        e[c] = 1.0;
+        *evals += 1;
+        let col = m.state_jvp(t, x, p, &e)?;
+        for r in 0..N {
+            j[(r, c)] = col[r];
+        }
+    }
+    if N == 0 || j.iter().any(|v| !v.is_finite()) {
+        return Some(Vec::new());
+    }
+    let Some(schur) = nalgebra::Schur::try_new(j, f64::EPSILON, 10_000) else {
+        return Some(Vec::new());
+    };
+    Some(
+        schur
+            .complex_eigenvalues()
+            .iter()
+            .filter(|e| e.re < 0.0)
+            .copied()
+            .collect(),
+    )
+}
+
 /// `hρ` past which a Dopri5 step is at its stability limit (dopri5.f).
 pub(crate) const EDGE: f64 = 3.25;
 
@@ -361,27 +398,8 @@ pub(crate) fn stable_cap<M: Rhs<N> + ?Sized, const N: usize>(
     p: &M::P,
     stats: &mut Stats,
 ) -> f64 {
-    let mut j = nalgebra::DMatrix::zeros(N, N);
-    for c in 0..N {
-        let mut e = [0.0; N];
-        e[c] = 1.0;
-        stats.probe_evals += 1;
-        let Some(col) = m.state_jvp(t0, x0, p, &e) else {
-            return f64::INFINITY;
-        };
-        for r in 0..N {
-            j[(r, c)] = col[r];
-        }
-    }
-    if N == 0 || j.iter().any(|v| !v.is_finite()) {
-        return f64::INFINITY;
-    }
-    let Some(schur) = nalgebra::Schur::try_new(j, f64::EPSILON, 10_000) else {
-        return f64::INFINITY;
-    };
-    let fastest = (schur.complex_eigenvalues().iter())
-        .filter(|e| e.re < 0.0)
-        .fold(0.0_f64, |a, e| a.max(e.norm()));
+    let modes = decaying_modes(m, t0, x0, p, &mut stats.probe_evals).unwrap_or_default();
+    let fastest = modes.iter().fold(0.0_f64, |a, e| a.max(e.norm()));
     if fastest > 0.0 {
         EDGE_HOLD / fastest
     } else {
