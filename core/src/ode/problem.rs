@@ -1,0 +1,560 @@
+//! The integration problem as one value, and a run that keeps it.
+//!
+//! A [`Problem`] holds everything a run depends on — the model, span,
+//! initial state, parameters, method, options, output times and events —
+//! so that every pass reads them from one place. [`Problem::solve`] gives a
+//! [`Run`], which borrows its problem: its derivative passes
+//! ([`Run::adjoint`], [`Run::adjoint_integral`], [`Run::replay`]) take the
+//! model, the parameters and the events from it, so they cannot be handed
+//! another model or other parameters than the run used. A forward
+//! sensitivity run ([`Problem::solve_jvp`]) and the recorded adjoint run
+//! ([`Problem::solve_adjoint`]) are passes of the problem itself.
+//!
+//! The free functions of this module ([`simulate`](super::simulate),
+//! [`adjoint_final`](super::adjoint_final), …) are the layer underneath,
+//! with every input positional; they check at run time that a derivative
+//! pass is given the run's model and parameters.
+//!
+//! ```
+//! use adrift::{differentiable, rhs};
+//! use adrift::ode::{Options, Problem, Seed};
+//!
+//! /// ẋ = −k x: decay.
+//! #[differentiable]
+//! fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+//!     [-k * x[0]]
+//! }
+//! rhs!(Decay = decay; 1, f64);
+//!
+//! let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+//! let problem = Problem::new(&Decay, (0.0, 2.0), [1.0], 0.5).options(opts);
+//! let run = problem.solve().unwrap();
+//! assert!((run.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
+//! // d x(2) / d k = −2 e^{−1}, reverse and forward:
+//! let g = run.adjoint(Seed::final_state([1.0])).unwrap();
+//! assert!((g.p + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
+//! let (_, tangents) = problem.solve_jvp(&[([0.0], 1.0)]).unwrap();
+//! assert!((tangents.final_state[0][0] - g.p).abs() < 1e-14);
+//! ```
+
+use nalgebra::DMatrix;
+
+use super::adjoint::{self, Gradient};
+use super::engine::{self, Solution};
+use super::events::Event;
+use super::options::{Method, Options};
+use super::sens::{self, Tangents};
+use super::{CostVjp, Rhs, RhsJvp, RhsVjp};
+use crate::error::Error;
+
+/// `ẋ = f(t, x, p)` over `span` from `x0`: the model, its parameters, the
+/// method and options, the output times and the events watched.
+///
+/// Built with [`Problem::new`] (the method [`Method::Auto`], default
+/// [`Options`], no outputs, no events) and the setters below, or as a
+/// struct literal: the fields are public.
+///
+/// ```
+/// use adrift::{differentiable, event, rhs};
+/// use adrift::ode::{Direction, Event, Method, Options, Problem};
+///
+/// /// A ball dropped from 1 m, and the floor.
+/// #[differentiable]
+/// fn fall(t: f64, x: [f64; 2], g: &f64) -> [f64; 2] {
+///     [x[1], -g]
+/// }
+/// rhs!(Fall = fall; 2, f64);
+/// #[differentiable]
+/// fn floor(t: f64, x: [f64; 2], g: &f64) -> f64 {
+///     x[0]
+/// }
+/// event!(Floor = floor; 2, f64);
+///
+/// let problem = Problem::new(&Fall, (0.0, 5.0), [1.0, 0.0], 9.81)
+///     .method(Method::Dopri5)
+///     .outputs(&[0.1, 0.2])
+///     .events(&[Event::terminal(&Floor, Direction::Falling)]);
+/// let run = problem.solve().unwrap();
+/// let hit = run.stopped().unwrap();
+/// assert!((hit.t - (2.0 / 9.81_f64).sqrt()).abs() < 1e-12); // Dopri5 is exact on a parabola
+/// assert_eq!(run.outputs.len(), 2);
+/// ```
+pub struct Problem<'a, M: Rhs<N>, const N: usize> {
+    pub model: &'a M,
+    pub span: (f64, f64),
+    pub x0: [f64; N],
+    pub p: M::P,
+    pub method: Method,
+    pub options: Options,
+    /// Sorted times in the span where the run gives the state (a dense
+    /// output: Dopri5, KenCarp4 or Auto).
+    pub outputs: Vec<f64>,
+    /// The zero crossings watched in every pass ([`Event`]); a terminal
+    /// one ends the run.
+    pub events: Vec<Event<'a, N, M::P>>,
+}
+
+// By hand: derived, they would ask `M: Clone + Debug` of the model, which
+// the problem only borrows.
+impl<M: Rhs<N>, const N: usize> Clone for Problem<'_, M, N> {
+    fn clone(&self) -> Self {
+        Problem {
+            outputs: self.outputs.clone(),
+            events: self.events.clone(),
+            options: self.options.clone(),
+            ..*self
+        }
+    }
+}
+
+impl<M: Rhs<N>, const N: usize> std::fmt::Debug for Problem<'_, M, N>
+where
+    M::P: std::fmt::Debug,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Problem")
+            .field("span", &self.span)
+            .field("x0", &self.x0)
+            .field("p", &self.p)
+            .field("method", &self.method)
+            .field("options", &self.options)
+            .field("outputs", &self.outputs)
+            .field("events", &self.events)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
+    /// The problem with [`Method::Auto`], default [`Options`], no output
+    /// times and no events.
+    pub fn new(model: &'a M, span: (f64, f64), x0: [f64; N], p: M::P) -> Self {
+        Problem {
+            model,
+            span,
+            x0,
+            p,
+            method: Method::Auto,
+            options: Options::default(),
+            outputs: Vec::new(),
+            events: Vec::new(),
+        }
+    }
+
+    /// With `method`.
+    pub fn method(mut self, method: Method) -> Self {
+        self.method = method;
+        self
+    }
+
+    /// With `options`.
+    pub fn options(mut self, options: Options) -> Self {
+        self.options = options;
+        self
+    }
+
+    /// With the states at `times` (sorted, in the span) in the run's
+    /// `outputs`.
+    pub fn outputs(mut self, times: &[f64]) -> Self {
+        self.outputs = times.to_vec();
+        self
+    }
+
+    /// Watching `events` ([`Event`]).
+    pub fn events(mut self, events: &[Event<'a, N, M::P>]) -> Self {
+        self.events = events.to_vec();
+        self
+    }
+
+    /// With other parameters (everything else the same): for a sweep, or a
+    /// central difference of whole re-runs.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Problem, Seed};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let problem = Problem::new(&Decay, (0.0, 2.0), [1.0], 0.5);
+    /// let at = |k: f64| problem.with_params(k).solve().unwrap().final_state[0];
+    /// let fd = (at(0.5 + 1e-5) - at(0.5 - 1e-5)) / 2e-5;
+    /// let g = problem.solve().unwrap().adjoint(Seed::final_state([1.0])).unwrap();
+    /// assert!((g.p - fd).abs() < 1e-5);
+    /// ```
+    pub fn with_params(&self, p: M::P) -> Self {
+        Problem { p, ..self.clone() }
+    }
+
+    /// Integrates the problem ([`simulate_events`](super::simulate_events)):
+    /// the accepted steps, the outputs, the events that fired and the final
+    /// state, in a [`Run`] that keeps the problem for its derivative passes.
+    pub fn solve(&self) -> Result<Run<'_, M, N>, Error> {
+        let solution = engine::simulate_events(
+            self.model,
+            self.span,
+            self.x0,
+            &self.p,
+            self.method,
+            &self.options,
+            &self.outputs,
+            &self.events,
+        )?;
+        Ok(Run {
+            problem: self,
+            solution,
+        })
+    }
+
+    /// Integrates the problem with the tangents of `directions`, each
+    /// `(dx0, dp)`: of the final state, of each output and of each event
+    /// that fired ([`Tangents`]), on the run's own steps
+    /// ([`simulate_jvp_events`](super::simulate_jvp_events)).
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::Problem;
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// // dx(1)/dx0 = e^{−k} and dx(1)/dk = −e^{−k}, at k = 1:
+    /// let problem = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0);
+    /// let (run, tan) = problem.solve_jvp(&[([1.0], 0.0), ([0.0], 1.0)]).unwrap();
+    /// assert!((tan.final_state[0][0] - run.final_state[0]).abs() < 1e-12);
+    /// assert!((tan.final_state[1][0] + (-1.0_f64).exp()).abs() < 1e-5);
+    /// ```
+    pub fn solve_jvp(
+        &self,
+        directions: &[([f64; N], M::P)],
+    ) -> Result<(Run<'_, M, N>, Tangents<N>), Error>
+    where
+        M: RhsJvp<N>,
+    {
+        let (solution, tangents) = sens::simulate_jvp_events(
+            self.model,
+            self.span,
+            self.x0,
+            &self.p,
+            directions,
+            self.method,
+            &self.options,
+            &self.outputs,
+            &self.events,
+        )?;
+        Ok((
+            Run {
+                problem: self,
+                solution,
+            },
+            tangents,
+        ))
+    }
+
+    /// The full sensitivity matrices of the final state: `∂x(t1)/∂x0`
+    /// (N × N) and `∂x(t1)/∂p` (N × the parameters' count), column by
+    /// column ([`sensitivities`](super::sensitivities)). A problem with
+    /// events or outputs is refused: take [`Problem::solve_jvp`] there.
+    pub fn sensitivities(&self) -> Result<(Run<'_, M, N>, DMatrix<f64>, DMatrix<f64>), Error>
+    where
+        M: RhsJvp<N>,
+    {
+        self.plain("sensitivities")?;
+        let (solution, dx0, dp) = sens::sensitivities(
+            self.model,
+            self.span,
+            self.x0,
+            &self.p,
+            self.method,
+            &self.options,
+        )?;
+        Ok((
+            Run {
+                problem: self,
+                solution,
+            },
+            dx0,
+            dp,
+        ))
+    }
+
+    /// Integrates the problem and returns the gradient of `L(x(t1))`
+    /// (`bar = ∂L/∂x(t1)`) with the run: [`Run::adjoint`]'s gradient, to
+    /// round-off, at less cost where the stages' pullbacks fit
+    /// [`Options::max_tape_bytes`] ([`adjoint_run`](super::adjoint_run)).
+    /// A problem with events or outputs is refused: take
+    /// [`Problem::solve`] and [`Run::adjoint`] there.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Method, Problem, Seed};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let problem = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).method(Method::Dopri5);
+    /// let (run, g) = problem.solve_adjoint([1.0]).unwrap();
+    /// let again = run.adjoint(Seed::final_state([1.0])).unwrap();
+    /// assert!((g.p - again.p).abs() < 1e-14);
+    /// ```
+    pub fn solve_adjoint(
+        &self,
+        bar: [f64; N],
+    ) -> Result<(Run<'_, M, N>, Gradient<N, M::P>), Error>
+    where
+        M: RhsVjp<N>,
+    {
+        self.plain("solve_adjoint")?;
+        let (solution, g) = super::tape::adjoint_run(
+            self.model,
+            self.span,
+            self.x0,
+            &self.p,
+            self.method,
+            &self.options,
+            bar,
+        )?;
+        Ok((
+            Run {
+                problem: self,
+                solution,
+            },
+            g,
+        ))
+    }
+
+    /// Refuses a pass that gives only the final state's derivatives on a
+    /// problem with outputs or events, which it would drop.
+    fn plain(&self, pass: &str) -> Result<(), Error> {
+        if self.outputs.is_empty() && self.events.is_empty() {
+            return Ok(());
+        }
+        Err(Error::InvalidOption(format!(
+            "{pass} gives the final state's derivatives only, and this problem has {} output \
+             times and {} events: take solve() and Run::adjoint, or solve_jvp",
+            self.outputs.len(),
+            self.events.len()
+        )))
+    }
+}
+
+/// The cotangents of a loss `L` with respect to a run's results, for
+/// [`Run::adjoint`]: `∂L/∂x(t_end)`, and, where the loss depends on them,
+/// one `∂L/∂y(τₖ)` per output time and one `(∂L/∂t*ⱼ, ∂L/∂x*ⱼ)` per event
+/// that fired (`run.events[j]`). Leaving the outputs or the events out says
+/// the loss does not depend on them; giving them takes one for each (an
+/// empty list for a run with outputs is an error, not zeros).
+///
+/// With a terminal event the final state is the event's state, and its
+/// cotangent includes the motion of the stop time.
+///
+/// ```
+/// use adrift::ode::Seed;
+/// let bars = [[0.5], [1.0]];
+/// let seed = Seed::final_state([0.0]).outputs(&bars);
+/// assert_eq!(seed.final_state, [0.0]);
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct Seed<'s, const N: usize> {
+    pub final_state: [f64; N],
+    pub outputs: Option<&'s [[f64; N]]>,
+    pub events: Option<&'s [(f64, [f64; N])]>,
+}
+
+impl<'s, const N: usize> Seed<'s, N> {
+    /// A loss of the final state alone, `bar = ∂L/∂x(t_end)`.
+    pub fn final_state(bar: [f64; N]) -> Self {
+        Seed {
+            final_state: bar,
+            outputs: None,
+            events: None,
+        }
+    }
+
+    /// With the outputs' cotangents, one per output time.
+    pub fn outputs(mut self, bars: &'s [[f64; N]]) -> Self {
+        self.outputs = Some(bars);
+        self
+    }
+
+    /// With the events' cotangents, one per event that fired.
+    pub fn events(mut self, bars: &'s [(f64, [f64; N])]) -> Self {
+        self.events = Some(bars);
+        self
+    }
+}
+
+/// A solved [`Problem`]: its [`Solution`] (read through `Deref`: `run.t`,
+/// `run.final_state`, `run.events`, …) and the problem it solved, which
+/// the derivative passes read.
+pub struct Run<'a, M: Rhs<N>, const N: usize> {
+    problem: &'a Problem<'a, M, N>,
+    solution: Solution<N>,
+}
+
+impl<M: Rhs<N>, const N: usize> Clone for Run<'_, M, N> {
+    fn clone(&self) -> Self {
+        Run {
+            problem: self.problem,
+            solution: self.solution.clone(),
+        }
+    }
+}
+
+impl<M: Rhs<N>, const N: usize> std::fmt::Debug for Run<'_, M, N> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Run")
+            .field("solution", &self.solution)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<M: Rhs<N>, const N: usize> std::ops::Deref for Run<'_, M, N> {
+    type Target = Solution<N>;
+    fn deref(&self) -> &Solution<N> {
+        &self.solution
+    }
+}
+
+impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
+    /// The problem this run solved.
+    pub fn problem(&self) -> &'a Problem<'a, M, N> {
+        self.problem
+    }
+
+    /// The solution.
+    pub fn solution(&self) -> &Solution<N> {
+        &self.solution
+    }
+
+    /// The solution, without the problem.
+    pub fn into_solution(self) -> Solution<N> {
+        self.solution
+    }
+
+    /// The gradient of a loss of the run's results with respect to `x0`
+    /// and `p` ([`Gradient`]), by the discrete adjoint of the steps taken:
+    /// the seed ([`Seed`]) gives the loss's cotangents of the final state,
+    /// and of the outputs and the events where it depends on them.
+    ///
+    /// ```
+    /// use adrift::{differentiable, event, rhs};
+    /// use adrift::ode::{Direction, Event, Options, Problem, Seed};
+    ///
+    /// #[differentiable]
+    /// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    ///     [-k * x[0]]
+    /// }
+    /// rhs!(Decay = decay; 1, f64);
+    /// #[differentiable]
+    /// fn half(t: f64, x: [f64; 1], k: &f64) -> f64 {
+    ///     x[0] - 0.5
+    /// }
+    /// event!(Half = half; 1, f64);
+    ///
+    /// // The half-life t* = ln 2 / k, so d t* / d k = −ln 2 / k².
+    /// let k = 1.5;
+    /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+    /// let problem = Problem::new(&Decay, (0.0, 2.0), [1.0], k)
+    ///     .options(opts)
+    ///     .events(&[Event::new(&Half, Direction::Falling)]);
+    /// let run = problem.solve().unwrap();
+    /// let g = run.adjoint(Seed::final_state([0.0]).events(&[(1.0, [0.0])])).unwrap();
+    /// assert!((g.p + 2f64.ln() / (k * k)).abs() < 1e-9);
+    /// // A seed must give one cotangent per event that fired, when it gives any:
+    /// assert!(run.adjoint(Seed::final_state([0.0]).events(&[])).is_err());
+    /// ```
+    pub fn adjoint(&self, seed: Seed<'_, N>) -> Result<Gradient<N, M::P>, Error>
+    where
+        M: RhsVjp<N>,
+    {
+        let zeros_out;
+        let outputs = match seed.outputs {
+            Some(bars) => bars,
+            None => {
+                zeros_out = vec![[0.0; N]; self.output_times.len()];
+                &zeros_out
+            }
+        };
+        let zeros_ev;
+        let events = match seed.events {
+            Some(bars) => bars,
+            None => {
+                zeros_ev = vec![(0.0, [0.0; N]); self.solution.events.len()];
+                &zeros_ev
+            }
+        };
+        let p = self.problem;
+        adjoint::adjoint_events(
+            p.model,
+            &p.events,
+            &self.solution,
+            &p.p,
+            seed.final_state,
+            outputs,
+            events,
+        )
+    }
+
+    /// An integral cost `Q = ∫ g(t, x, p) dt` over the run (a
+    /// [`cost!`](crate::cost) function) and the gradient of `Q + L(x(t1))`
+    /// (`bar = ∂L/∂x(t1)`) ([`adjoint_integral`](super::adjoint_integral)).
+    pub fn adjoint_integral<G: CostVjp<N, P = M::P>>(
+        &self,
+        g: &G,
+        bar: [f64; N],
+    ) -> Result<(f64, Gradient<N, M::P>), Error>
+    where
+        M: RhsVjp<N>,
+    {
+        adjoint::adjoint_integral(
+            self.problem.model,
+            g,
+            &self.solution,
+            &self.problem.p,
+            bar,
+        )
+    }
+
+    /// The run's step sequence replayed (its exact step sizes, no error
+    /// control) from `x0` with parameters `p`: the discrete map whose
+    /// exact derivatives the passes compute, for checking them by finite
+    /// differences with frozen steps ([`replay_events`](super::replay_events)).
+    /// Gives the final state, the outputs and each event's `(t*, x*)`.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Problem, Seed};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let problem = Problem::new(&Decay, (0.0, 2.0), [1.0], 0.5);
+    /// let run = problem.solve().unwrap();
+    /// assert_eq!(run.replay([1.0], &0.5).unwrap().0, run.final_state);
+    /// let x_at = |k: f64| run.replay([1.0], &k).unwrap().0[0];
+    /// let fd = (x_at(0.5 + 1e-6) - x_at(0.5 - 1e-6)) / 2e-6;
+    /// let g = run.adjoint(Seed::final_state([1.0])).unwrap();
+    /// assert!((fd - g.p).abs() < 1e-8);
+    /// ```
+    #[allow(clippy::type_complexity)]
+    pub fn replay(
+        &self,
+        x0: [f64; N],
+        p: &M::P,
+    ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
+        engine::replay_events(self.problem.model, &self.problem.events, &self.solution, x0, p)
+    }
+
+    /// `∂x(t1)/∂t1`: the final state's rate, the derivative with respect
+    /// to the end of the span ([`d_final_d_t_end`](super::d_final_d_t_end)).
+    pub fn d_final_d_t_end(&self) -> Result<[f64; N], Error>
+    where
+        M: RhsJvp<N>,
+    {
+        sens::d_final_d_t_end(self.problem.model, &self.solution, &self.problem.p)
+    }
+}
