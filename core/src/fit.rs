@@ -53,10 +53,7 @@
 
 use crate::Tangent;
 use crate::bounds::{inverse, on_bound, transform};
-use crate::ode::{
-    Event, Method, Options, RhsJvp, RhsVjp, Solution, adjoint_events, simulate_events,
-    simulate_jvp_events,
-};
+use crate::ode::{self, Event, Method, Options, RhsJvp, RhsVjp, Seed, Solution};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use std::cell::RefCell;
@@ -120,7 +117,7 @@ pub enum Quantity<'a, const N: usize, P> {
 ///
 /// ```
 /// use adrift::fit::{fit, Free, Jacobian, Mark, Problem, Quantity};
-/// use adrift::ode::{Direction, Event, Method, Options};
+/// use adrift::ode::{Direction, Event, Method, Options, Problem, Seed};
 /// use adrift::{differentiable, event, rhs, Tangent};
 ///
 /// #[derive(Clone, Copy, Debug, Tangent)]
@@ -299,16 +296,16 @@ struct Evaluated {
 /// A run at some parameters: the residuals, and the Jacobian when the run
 /// gave it (forward mode) or the solution to sweep back through for it
 /// (adjoint mode, only where it is asked for: a rejected trial needs none).
-struct Point<const N: usize> {
+struct Point<'a, M: RhsJvp<N>, const N: usize> {
     r: DVector<f64>,
-    derivatives: Derivatives<N>,
+    derivatives: Derivatives<'a, M, N>,
 }
 
-enum Derivatives<const N: usize> {
+enum Derivatives<'a, M: RhsJvp<N>, const N: usize> {
     /// Forward mode: the Jacobian itself.
     Columns(DMatrix<f64>),
     /// Adjoint mode: the run its rows are swept back through.
-    Run(Box<Solution<N>>),
+    Run(Box<ode::Run<'a, M, N>>),
 }
 
 fn units<M: RhsJvp<N>, const N: usize>(pr: &Problem<'_, M, N>) -> Result<Vec<M::P>, crate::Error> {
@@ -386,10 +383,10 @@ fn check_samples<M: RhsJvp<N>, const N: usize>(
 
 /// The weighted residuals `r` (channel by channel, each over the sample
 /// times, then the marks) at `p`, with their Jacobian in forward mode.
-fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
-    pr: &Problem<'_, M, N>,
+fn run<'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    pr: &Problem<'a, M, N>,
     p: &M::P,
-) -> Result<Point<N>, crate::Error> {
+) -> Result<Point<'a, M, N>, crate::Error> {
     let units = units(pr)?;
     let n_t = pr.times.len();
     let n_c = n_t * pr.channels.len();
@@ -397,17 +394,12 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let point = match pr.jacobian {
         Jacobian::Forward => {
             let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
-            let (sol, tan) = simulate_jvp_events(
-                pr.model,
-                pr.span,
-                pr.x0,
-                p,
-                &dirs,
-                pr.method,
-                &pr.options,
-                &pr.times,
-                &pr.events,
-            )?;
+            let (sol, tan) = ode::Problem::new(pr.model, pr.span, pr.x0, *p)
+                .method(pr.method)
+                .options(&pr.options)
+                .outputs(&pr.times)
+                .events(&pr.events)
+                .solve_jvp(&dirs)?;
             check_samples(pr, &sol)?;
             let mut j = DMatrix::zeros(r.len(), units.len());
             for (c, ch) in pr.channels.iter().enumerate() {
@@ -441,16 +433,12 @@ fn run<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
         }
         Jacobian::Adjoint => {
-            let sol = simulate_events(
-                pr.model,
-                pr.span,
-                pr.x0,
-                p,
-                pr.method,
-                &pr.options,
-                &pr.times,
-                &pr.events,
-            )?;
+            let sol = ode::Problem::new(pr.model, pr.span, pr.x0, *p)
+                .method(pr.method)
+                .options(&pr.options)
+                .outputs(&pr.times)
+                .events(&pr.events)
+                .solve()?;
             check_samples(pr, &sol)?;
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
@@ -509,7 +497,7 @@ fn finite_jacobian(j: &DMatrix<f64>) -> Result<(), crate::Error> {
 fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
-    point: &Point<N>,
+    point: &Point<'_, M, N>,
 ) -> Result<DMatrix<f64>, crate::Error> {
     let j = match &point.derivatives {
         Derivatives::Columns(j) => j.clone(),
@@ -527,7 +515,7 @@ fn jacobian_at<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
                              gp: &M::P|
              -> Result<(), crate::Error> {
                 let through =
-                    adjoint_events(pr.model, &pr.events, sol, p, [0.0; N], bar, bar_events)?;
+                    sol.adjoint(Seed::final_state([0.0; N]).outputs(bar).events(bar_events))?;
                 for (k, u) in units.iter().enumerate() {
                     j[(row, k)] = through.p.dot(u) + weight * gp.dot(u);
                 }
@@ -571,7 +559,7 @@ struct Lsq<'p, 'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize> {
     problem: &'p Problem<'a, M, N>,
     start: M::P,
     z: DVector<f64>,
-    at: Option<Point<N>>,
+    at: Option<Point<'a, M, N>>,
     /// Why the model could not be run at the last trial where it could not.
     error: Option<crate::Error>,
     /// Why the Jacobian could not be formed, if it could not (the crate
@@ -841,7 +829,7 @@ pub struct Residuals {
 ///
 /// ```
 /// use adrift::fit::{residuals, Channel, Free, Jacobian, Problem};
-/// use adrift::ode::{Method, Options};
+/// use adrift::ode::{Method, Options, Problem, Seed};
 /// use adrift::{differentiable, rhs, Tangent};
 ///
 /// #[derive(Clone, Copy, Tangent)]
@@ -896,7 +884,7 @@ pub fn residuals<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
 ///
 /// ```
 /// use adrift::fit::{fit, Channel, Free, Jacobian, Problem};
-/// use adrift::ode::{Method, Options};
+/// use adrift::ode::{Method, Options, Problem, Seed};
 /// use adrift::{differentiable, rhs, Tangent};
 ///
 /// #[derive(Clone, Copy, Debug, Tangent)]

@@ -6,7 +6,7 @@
 use crate::double_track::{self, DoubleTrack};
 use crate::error::{Error, num};
 use crate::manoeuvre::{STABLE_STEP, Settings, Solver};
-use adrift::ode::{Method, Options, adjoint_final, simulate};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 
 /// The car with its steering wheel held at `steer_sw` (rad).
@@ -181,18 +181,14 @@ pub fn step_steer(
     let times: Vec<f64> = (0..n)
         .map(|k| (k as f64 / (n - 1) as f64) * t_end)
         .collect();
-    let sol = simulate(
-        &HeldModel,
-        (0.0, t_end),
-        [0.0; 4],
-        &p,
-        method,
-        &opts,
-        &times,
-    )
-    .map_err(Error::solver("double-track step steer"))?;
+    let sol = Problem::new(&HeldModel, (0.0, t_end), [0.0; 4], p)
+        .method(method)
+        .options(&opts)
+        .outputs(&times)
+        .solve()
+        .map_err(Error::solver("double-track step steer"))?;
     let adjoint = |w: [f64; 4]| {
-        adjoint_final(&HeldModel, &sol, &p, w)
+        sol.adjoint(Seed::final_state(w))
             .map(|g| g.p)
             .map_err(Error::solver("double-track step-steer adjoint"))
     };

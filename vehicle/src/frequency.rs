@@ -17,8 +17,8 @@
 use crate::error::Error;
 use crate::manoeuvre::{Settings, StepSteer};
 use crate::single_track::{self, Vehicle};
+use adrift::ode::Problem;
 use adrift::ode::input::Sine;
-use adrift::ode::{adjoint_integral, simulate};
 use adrift::{Tangent, cost, differentiable, rhs};
 use std::f64::consts::TAU;
 
@@ -180,16 +180,11 @@ pub fn frequency_point(
         max_step: opts.max_step.min(0.05 / frequency),
         ..opts
     };
-    let sol = simulate(
-        &SineSteerModel,
-        (0.0, t_end),
-        [0.0; 2],
-        &p,
-        method,
-        &opts,
-        &[],
-    )
-    .map_err(Error::solver("sine steer"))?;
+    let sol = Problem::new(&SineSteerModel, (0.0, t_end), [0.0; 2], p)
+        .method(method)
+        .options(&opts)
+        .solve()
+        .map_err(Error::solver("sine steer"))?;
     let scale = 2.0 * frequency / WINDOW_PERIODS;
     let coefficient = |c: &dyn Fn() -> Result<(f64, SineSteer), adrift::Error>| {
         c().map(|(q, g)| (q * scale, g.car))
@@ -217,18 +212,22 @@ pub fn frequency_point(
     };
     let yaw = response(
         coefficient(&|| {
-            adjoint_integral(&SineSteerModel, &YawCos, &sol, &p, [0.0; 2]).map(|(q, g)| (q, g.p))
+            sol.adjoint_integral(&YawCos, [0.0; 2])
+                .map(|(q, g)| (q, g.p))
         })?,
         coefficient(&|| {
-            adjoint_integral(&SineSteerModel, &YawSin, &sol, &p, [0.0; 2]).map(|(q, g)| (q, g.p))
+            sol.adjoint_integral(&YawSin, [0.0; 2])
+                .map(|(q, g)| (q, g.p))
         })?,
     );
     let ay = response(
         coefficient(&|| {
-            adjoint_integral(&SineSteerModel, &AyCos, &sol, &p, [0.0; 2]).map(|(q, g)| (q, g.p))
+            sol.adjoint_integral(&AyCos, [0.0; 2])
+                .map(|(q, g)| (q, g.p))
         })?,
         coefficient(&|| {
-            adjoint_integral(&SineSteerModel, &AySin, &sol, &p, [0.0; 2]).map(|(q, g)| (q, g.p))
+            sol.adjoint_integral(&AySin, [0.0; 2])
+                .map(|(q, g)| (q, g.p))
         })?,
     );
     let all: Vec<f64> = [yaw.gain, yaw.phase, ay.gain, ay.phase]

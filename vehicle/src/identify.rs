@@ -14,7 +14,7 @@ use crate::single_track::{self, Vehicle};
 use adrift::Tangent;
 use adrift::differentiable;
 use adrift::fit::{Channel, Fitted, Free, Jacobian, Problem, fit};
-use adrift::ode::{Method, Options, Rhs, RhsJvp, RhsVjp};
+use adrift::ode::{self, Method, Options, Rhs, RhsJvp, RhsVjp};
 
 /// A measured steer trace, linear between its samples.
 #[derive(Clone, Debug, PartialEq)]
@@ -562,16 +562,12 @@ pub fn synthetic(car: &Vehicle, steer: f64, t_end: f64, n: usize) -> Result<Meas
         atol: 1e-14,
         ..Options::default()
     };
-    let sol = adrift::ode::simulate(
-        &model,
-        (0.0, t_end),
-        [0.0; 2],
-        car,
-        Method::Dopri5,
-        &opts,
-        &trace.times,
-    )
-    .map_err(Error::solver("a synthetic measurement"))?;
+    let sol = ode::Problem::new(&model, (0.0, t_end), [0.0; 2], *car)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .outputs(&trace.times)
+        .solve()
+        .map_err(Error::solver("a synthetic measurement"))?;
     let yaw: Vec<f64> = sol.outputs.iter().map(|x| x[1]).collect();
     let ay: Vec<f64> = (sol.outputs.iter().zip(&trace.times))
         .map(|(x, &t)| lateral_accel(*x, trace.at(t).0, car))
@@ -592,16 +588,12 @@ pub fn predicted(
     let model = MeasuredSteer::new(m.trace.clone());
     let times = &m.trace.times;
     let (method, opts) = integrator(car, m, settings)?;
-    let sol = adrift::ode::simulate(
-        &model,
-        (times[0], times[times.len() - 1]),
-        [0.0; 2],
-        car,
-        method,
-        &opts,
-        times,
-    )
-    .map_err(Error::solver("the fitted car"))?;
+    let sol = ode::Problem::new(&model, (times[0], times[times.len() - 1]), [0.0; 2], *car)
+        .method(method)
+        .options(&opts)
+        .outputs(times)
+        .solve()
+        .map_err(Error::solver("the fitted car"))?;
     // The same outputs the fit compares (one definition of each channel).
     Ok((m.channels.iter())
         .map(|(name, _)| {

@@ -12,11 +12,7 @@
 use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
-use adrift::ode::{
-    Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Rhs, RhsJvp,
-    RhsVjp, Stats, adjoint_events, adjoint_final, d_final_d_t_end, simulate, simulate_events,
-    steady_gradient, steady_state,
-};
+use adrift::ode::{Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem, Rhs, RhsJvp, RhsVjp, Seed, Stats, steady_gradient, steady_state};
 use adrift::{Tangent, differentiable, rhs};
 
 /// The step-steer model's parameters: the vehicle and the steer angle
@@ -61,13 +57,13 @@ impl StepSteer {
 /// is its declaration to the integrator.
 ///
 /// ```
-/// use adrift::ode::{simulate, Method, Options};
+/// use adrift::ode::{Method, Options, Problem, Seed};
 /// use adrift_vehicle::manoeuvre::{held_steer, StepSteer, StepSteerModel};
 /// use adrift_vehicle::single_track::Vehicle;
 ///
 /// let p = StepSteer { car: Vehicle::sedan(), steer: 1f64.to_radians() };
 /// assert!(held_steer(0.0, [0.0; 2], &p)[1] > 0.0); // the yaw rate starts to build
-/// let sol = simulate(&StepSteerModel, (0.0, 4.0), [0.0; 2], &p, Method::Dopri5, &Options::default(), &[])
+/// let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p).method(Method::Dopri5).options(&Options::default()).solve()
 ///     .unwrap();
 /// assert!((sol.final_state[1] - 0.0908).abs() < 1e-4);
 /// ```
@@ -536,23 +532,21 @@ pub fn step_steer(
     let times: Vec<f64> = (0..n)
         .map(|k| (k as f64 / (n - 1) as f64) * t_end)
         .collect();
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, t_end),
-        [0.0; 2],
-        &p,
-        method,
-        &opts,
-        &times,
-    )
-    .map_err(Error::solver("step steer"))?;
-    let d_yaw_rate = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
+    let sol = Problem::new(&StepSteerModel, (0.0, t_end), [0.0; 2], p)
+        .method(method)
+        .options(&opts)
+        .outputs(&times)
+        .solve()
+        .map_err(Error::solver("step steer"))?;
+    let d_yaw_rate = sol
+        .adjoint(Seed::final_state([0.0, 1.0]))
         .map_err(Error::solver("step-steer adjoint"))?
         .p;
-    let d_lateral_velocity = adjoint_final(&StepSteerModel, &sol, &p, [1.0, 0.0])
+    let d_lateral_velocity = sol
+        .adjoint(Seed::final_state([1.0, 0.0]))
         .map_err(Error::solver("step-steer adjoint"))?
         .p;
-    let d_t_end = d_final_d_t_end(&StepSteerModel, &sol, &p).map_err(Error::solver("d/d t_end"))?;
+    let d_t_end = sol.d_final_d_t_end().map_err(Error::solver("d/d t_end"))?;
     let [v, r] = sol.final_state;
     Ok(StepResponse {
         params: p,
@@ -725,22 +719,17 @@ pub fn metrics(resp: &StepResponse, settings: &Settings) -> Result<Metrics, Erro
         Event::new(&level, Direction::Rising),
         Event::new(&maxima, Direction::Falling),
     ];
-    let sol = simulate_events(
-        &StepSteerModel,
-        (0.0, t_end),
-        [0.0; 2],
-        p,
-        method,
-        &opts,
-        &[],
-        &events,
-    )
-    .map_err(Error::solver("step steer"))?;
+    let sol = Problem::new(&StepSteerModel, (0.0, t_end), [0.0; 2], *p)
+        .method(method)
+        .options(&opts)
+        .events(&events)
+        .solve()
+        .map_err(Error::solver("step steer"))?;
     // The gradient of one event's time (or yaw rate) as the run computed it.
     let event_gradient = |j: usize, seed: (f64, [f64; 2])| {
         let mut bar = vec![(0.0, [0.0; 2]); sol.events.len()];
         bar[j] = seed;
-        adjoint_events(&StepSteerModel, &events, &sol, p, [0.0; 2], &[], &bar)
+        sol.adjoint(Seed::final_state([0.0; 2]).outputs(&[]).events(&bar))
             .map(|g| g.p)
             .map_err(Error::solver("step-steer event adjoint"))
     };

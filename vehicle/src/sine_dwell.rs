@@ -31,7 +31,7 @@ use crate::error::{Error, num};
 use crate::manoeuvre::Settings;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::input::SineWithDwell;
-use adrift::ode::{Direction, Event, adjoint_events, simulate_events};
+use adrift::ode::{Direction, Event, Problem, Seed};
 use adrift::{Tangent, differentiable, event, rhs};
 
 /// The car under a (road-wheel) sine with dwell.
@@ -234,17 +234,13 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
 ) -> Result<Run<C>, Error> {
     let cos = steer.breakpoints()[3];
     let t_disp = steer.t0 + 1.07;
-    let sol = simulate_events(
-        model,
-        (0.0, cos + 3.0),
-        [0.0; N],
-        p,
-        method,
-        opts,
-        &[t_disp],
-        events,
-    )
-    .map_err(Error::solver("sine with dwell"))?;
+    let sol = Problem::new(model, (0.0, cos + 3.0), [0.0; N], *p)
+        .method(method)
+        .options(opts)
+        .outputs(&[t_disp])
+        .events(events)
+        .solve()
+        .map_err(Error::solver("sine with dwell"))?;
     // The peak after the reversal: the first yaw-rate minimum below zero
     // (the steer goes left first).
     let peak = (sol.events.iter())
@@ -262,9 +258,13 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
     let y = sol.outputs[0][iy];
     let n = sol.events.len();
     let gradient = |bar_events: Vec<(f64, [f64; N])>, bar_end: [f64; N], bar_out: [f64; N]| {
-        adjoint_events(model, events, &sol, p, bar_end, &[bar_out], &bar_events)
-            .map(|g| car_of(&g.p))
-            .map_err(Error::solver("sine-with-dwell adjoint"))
+        sol.adjoint(
+            Seed::final_state(bar_end)
+                .outputs(&[bar_out])
+                .events(&bar_events),
+        )
+        .map(|g| car_of(&g.p))
+        .map_err(Error::solver("sine-with-dwell adjoint"))
     };
     let ratio_margin = |i: usize, q: f64, terminal: bool| {
         // margin = limit − r_i / r_p.

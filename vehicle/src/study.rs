@@ -16,7 +16,7 @@ use crate::manoeuvre::{
 };
 use crate::single_track::Vehicle;
 use adrift::Tangent;
-use adrift::ode::simulate_jvp;
+use adrift::ode::Problem;
 use std::fmt::Write;
 
 /// The linear validation gate: a small steer, nonlinear vs linear yaw rate.
@@ -292,17 +292,11 @@ fn gradient_check(
     let p = StepSteer { car: *car, steer };
     let mut dir = StepSteer::zero();
     dir.car.rear_scale = 1.0;
-    let (_, tangents) = simulate_jvp(
-        &StepSteerModel,
-        (0.0, resp.t_end),
-        [0.0; 2],
-        &p,
-        &[([0.0; 2], dir)],
-        resp.method,
-        &settings.integrator_for(&p, resp.t_end)?.1,
-        &[],
-    )
-    .map_err(Error::solver("forward sensitivity"))?;
+    let (_, tangents) = Problem::new(&StepSteerModel, (0.0, resp.t_end), [0.0; 2], p)
+        .method(resp.method)
+        .options(&settings.integrator_for(&p, resp.t_end)?.1)
+        .solve_jvp(&[([0.0; 2], dir)])
+        .map_err(Error::solver("forward sensitivity"))?;
     let forward = tangents.final_state[0][1];
     let reverse = resp.d_yaw_rate.car.rear_scale;
     // A relative step keeps the perturbed cars inside the valid range.

@@ -3,7 +3,7 @@
 //! A [`Problem`] holds everything a run depends on — the model, span,
 //! initial state, parameters, method, options, output times and events —
 //! so that every pass reads them from one place. [`Problem::solve`] gives a
-//! [`Run`], which borrows its problem: its derivative passes
+//! [`Run`], which keeps a copy of its problem: its derivative passes
 //! ([`Run::adjoint`], [`Run::adjoint_integral`], [`Run::replay`]) take the
 //! model, the parameters and the events from it, so they cannot be handed
 //! another model or other parameters than the run used. A forward
@@ -146,9 +146,9 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         self
     }
 
-    /// With `options`.
-    pub fn options(mut self, options: Options) -> Self {
-        self.options = options;
+    /// With `options` (given or borrowed).
+    pub fn options(mut self, options: impl std::borrow::Borrow<Options>) -> Self {
+        self.options = options.borrow().clone();
         self
     }
 
@@ -189,7 +189,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// Integrates the problem ([`simulate_events`](super::simulate_events)):
     /// the accepted steps, the outputs, the events that fired and the final
     /// state, in a [`Run`] that keeps the problem for its derivative passes.
-    pub fn solve(&self) -> Result<Run<'_, M, N>, Error> {
+    pub fn solve(&self) -> Result<Run<'a, M, N>, Error> {
         let solution = engine::simulate_events(
             self.model,
             self.span,
@@ -201,7 +201,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
             &self.events,
         )?;
         Ok(Run {
-            problem: self,
+            problem: self.clone(),
             solution,
         })
     }
@@ -228,7 +228,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     pub fn solve_jvp(
         &self,
         directions: &[([f64; N], M::P)],
-    ) -> Result<(Run<'_, M, N>, Tangents<N>), Error>
+    ) -> Result<(Run<'a, M, N>, Tangents<N>), Error>
     where
         M: RhsJvp<N>,
     {
@@ -245,7 +245,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         )?;
         Ok((
             Run {
-                problem: self,
+                problem: self.clone(),
                 solution,
             },
             tangents,
@@ -256,7 +256,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// (N × N) and `∂x(t1)/∂p` (N × the parameters' count), column by
     /// column ([`sensitivities`](super::sensitivities)). A problem with
     /// events or outputs is refused: take [`Problem::solve_jvp`] there.
-    pub fn sensitivities(&self) -> Result<(Run<'_, M, N>, DMatrix<f64>, DMatrix<f64>), Error>
+    pub fn sensitivities(&self) -> Result<(Run<'a, M, N>, DMatrix<f64>, DMatrix<f64>), Error>
     where
         M: RhsJvp<N>,
     {
@@ -271,7 +271,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         )?;
         Ok((
             Run {
-                problem: self,
+                problem: self.clone(),
                 solution,
             },
             dx0,
@@ -299,10 +299,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// let again = run.adjoint(Seed::final_state([1.0])).unwrap();
     /// assert!((g.p - again.p).abs() < 1e-14);
     /// ```
-    pub fn solve_adjoint(
-        &self,
-        bar: [f64; N],
-    ) -> Result<(Run<'_, M, N>, Gradient<N, M::P>), Error>
+    pub fn solve_adjoint(&self, bar: [f64; N]) -> Result<(Run<'a, M, N>, Gradient<N, M::P>), Error>
     where
         M: RhsVjp<N>,
     {
@@ -318,7 +315,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         )?;
         Ok((
             Run {
-                problem: self,
+                problem: self.clone(),
                 solution,
             },
             g,
@@ -387,17 +384,18 @@ impl<'s, const N: usize> Seed<'s, N> {
 }
 
 /// A solved [`Problem`]: its [`Solution`] (read through `Deref`: `run.t`,
-/// `run.final_state`, `run.events`, …) and the problem it solved, which
-/// the derivative passes read.
+/// `run.final_state`, `run.events`, …) and a copy of the problem it
+/// solved, which the derivative passes read (the model and the events
+/// stay borrowed).
 pub struct Run<'a, M: Rhs<N>, const N: usize> {
-    problem: &'a Problem<'a, M, N>,
+    problem: Problem<'a, M, N>,
     solution: Solution<N>,
 }
 
 impl<M: Rhs<N>, const N: usize> Clone for Run<'_, M, N> {
     fn clone(&self) -> Self {
         Run {
-            problem: self.problem,
+            problem: self.problem.clone(),
             solution: self.solution.clone(),
         }
     }
@@ -420,8 +418,8 @@ impl<M: Rhs<N>, const N: usize> std::ops::Deref for Run<'_, M, N> {
 
 impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     /// The problem this run solved.
-    pub fn problem(&self) -> &'a Problem<'a, M, N> {
-        self.problem
+    pub fn problem(&self) -> &Problem<'a, M, N> {
+        &self.problem
     }
 
     /// The solution.
@@ -486,7 +484,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 &zeros_ev
             }
         };
-        let p = self.problem;
+        let p = &self.problem;
         adjoint::adjoint_events(
             p.model,
             &p.events,
@@ -509,13 +507,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     where
         M: RhsVjp<N>,
     {
-        adjoint::adjoint_integral(
-            self.problem.model,
-            g,
-            &self.solution,
-            &self.problem.p,
-            bar,
-        )
+        adjoint::adjoint_integral(self.problem.model, g, &self.solution, &self.problem.p, bar)
     }
 
     /// The run's step sequence replayed (its exact step sizes, no error
@@ -546,7 +538,13 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         x0: [f64; N],
         p: &M::P,
     ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
-        engine::replay_events(self.problem.model, &self.problem.events, &self.solution, x0, p)
+        engine::replay_events(
+            self.problem.model,
+            &self.problem.events,
+            &self.solution,
+            x0,
+            p,
+        )
     }
 
     /// `∂x(t1)/∂t1`: the final state's rate, the derivative with respect
