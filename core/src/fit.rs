@@ -3,8 +3,8 @@
 //! Jacobians of the residuals.
 //!
 //! Each evaluation is one run with forward sensitivities in every free
-//! parameter ([`simulate_jvp`](crate::ode::simulate_jvp), the directions in
-//! one pass): the outputs `y_c(t_i, x(t_i), p)` at the sample times come
+//! parameter ([`Problem::solve_jvp`](crate::ode::Problem::solve_jvp), the
+//! directions in one pass): the outputs `y_c(t_i, x(t_i), p)` at the sample times come
 //! from the dense output, and `∂y/∂θ = ∂y/∂x · ∂x/∂θ + ∂y/∂p · ∂p/∂θ`.
 //! The derivatives are those of the discrete solution — what the solver
 //! computed — so the Jacobian is exact, not a finite difference.
@@ -187,8 +187,8 @@ pub enum Jacobian {
     #[default]
     Forward,
     /// A row per residual: one plain run, then one discrete-adjoint sweep
-    /// of the whole run for each residual ([`adjoint_outputs`](crate::ode::adjoint_outputs) with the
-    /// residual's cotangent at its sample). Its cost grows with the number
+    /// of the whole run for each residual ([`Run::adjoint`](crate::ode::Run::adjoint)
+    /// with the residual's cotangent at its sample). Its cost grows with the number
     /// of residuals `m`, and with what each sweep costs: the replays a
     /// `max_checkpoints` budget needs, a linear solve per stage for
     /// KenCarp4. Use it to check the forward Jacobian by an independent

@@ -3,7 +3,7 @@
 //! atol 1e-11. Run with `cargo bench -p adrift-tests --bench integrator`.
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::single_track::Vehicle;
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
@@ -23,46 +23,30 @@ fn integrator(c: &mut Criterion) {
     let mut g = c.benchmark_group("step_steer");
     g.bench_function("primal", |b| {
         b.iter(|| {
-            simulate(
-                &StepSteerModel,
-                (0.0, 4.0),
-                [0.0; 2],
-                black_box(&p),
-                Method::Dopri5,
-                &opts,
-                &[],
-            )
-            .unwrap()
+            Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], *(black_box(&p)))
+                .method(Method::Dopri5)
+                .options(&opts)
+                .solve()
+                .unwrap()
         })
     });
     g.bench_function("forward_1_direction", |b| {
         b.iter(|| {
-            simulate_jvp(
-                &StepSteerModel,
-                (0.0, 4.0),
-                [0.0; 2],
-                black_box(&p),
-                &[([0.0; 2], dp)],
-                Method::Dopri5,
-                &opts,
-                &[],
-            )
-            .unwrap()
+            Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], *(black_box(&p)))
+                .method(Method::Dopri5)
+                .options(&opts)
+                .solve_jvp(&[([0.0; 2], dp)])
+                .unwrap()
         })
     });
     g.bench_function("adjoint_all_parameters", |b| {
         b.iter(|| {
-            let sol = simulate(
-                &StepSteerModel,
-                (0.0, 4.0),
-                [0.0; 2],
-                black_box(&p),
-                Method::Dopri5,
-                &opts,
-                &[],
-            )
-            .unwrap();
-            adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap()
+            let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], *(black_box(&p)))
+                .method(Method::Dopri5)
+                .options(&opts)
+                .solve()
+                .unwrap();
+            sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap()
         })
     });
     g.bench_function("adjoint_all_parameters_budget_8", |b| {
@@ -71,17 +55,12 @@ fn integrator(c: &mut Criterion) {
             ..opts.clone()
         };
         b.iter(|| {
-            let sol = simulate(
-                &StepSteerModel,
-                (0.0, 4.0),
-                [0.0; 2],
-                black_box(&p),
-                Method::Dopri5,
-                &o,
-                &[],
-            )
-            .unwrap();
-            adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap()
+            let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], *(black_box(&p)))
+                .method(Method::Dopri5)
+                .options(&o)
+                .solve()
+                .unwrap();
+            sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap()
         })
     });
     g.finish();

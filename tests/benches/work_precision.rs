@@ -26,8 +26,8 @@
 //! reference goes to `work_precision_car_reference.json` for the script.
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, RhsVjp, adjoint_final, simulate};
-use adrift_tests::bari::{self, Problem};
+use adrift::ode::{Method, Options, Problem, RhsVjp, Seed};
+use adrift_tests::bari::{self, Case};
 use adrift_tests::bench::Interleaved;
 use adrift_tests::braking;
 use plotters::prelude::*;
@@ -59,7 +59,7 @@ struct Run {
     gradient: Duration,
 }
 
-fn options<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
+fn options<const N: usize, P>(pr: &Case<N, P>, rtol: f64) -> Options {
     Options {
         rtol,
         atol: rtol * pr.atol_per_rtol,
@@ -68,7 +68,7 @@ fn options<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
     }
 }
 
-fn sweep<M, const N: usize>(model: &M, pr: &Problem<N, M::P>, rounds: usize) -> Vec<Point>
+fn sweep<M, const N: usize>(model: &M, pr: &Case<N, M::P>, rounds: usize) -> Vec<Point>
 where
     M: RhsVjp<N>,
     M::P: Tangent + Copy,
@@ -82,7 +82,10 @@ where
     for method in METHODS {
         for rtol in RTOLS {
             let o = options(pr, rtol);
-            let run = simulate(model, pr.span, pr.x0, &pr.p, method, &o, &[]);
+            let run = Problem::new(model, pr.span, pr.x0, pr.p)
+                .method(method)
+                .options(&o)
+                .solve();
             let Ok(sol) = run else {
                 points.push(Point {
                     method,
@@ -91,7 +94,7 @@ where
                 });
                 continue;
             };
-            if adjoint_final(model, &sol, &pr.p, w).is_err() {
+            if sol.adjoint(Seed::final_state(w)).is_err() {
                 points.push(Point {
                     method,
                     rtol,
@@ -104,11 +107,21 @@ where
             let (o1, o2) = (o.clone(), o.clone());
             let p = pr.p;
             let a = timer.add("primal", move || {
-                black_box(simulate(model, pr.span, pr.x0, &p, method, &o1, &[]).unwrap());
+                black_box(
+                    Problem::new(model, pr.span, pr.x0, p)
+                        .method(method)
+                        .options(&o1)
+                        .solve()
+                        .unwrap(),
+                );
             });
             let b = timer.add("gradient", move || {
-                let sol = simulate(model, pr.span, pr.x0, &p, method, &o2, &[]).unwrap();
-                black_box(adjoint_final(model, &sol, &p, w).unwrap());
+                let sol = Problem::new(model, pr.span, pr.x0, p)
+                    .method(method)
+                    .options(&o2)
+                    .solve()
+                    .unwrap();
+                black_box(sol.adjoint(Seed::final_state(w)).unwrap());
             });
             rows.push((points.len(), a, b));
             points.push(Point {
@@ -150,7 +163,7 @@ fn fmt(t: Duration) -> String {
 fn main() {
     let full = std::env::args().any(|a| a == "--full");
     let rounds = if full { 9 } else { 3 };
-    let car = Problem {
+    let car = Case {
         name: "braking car",
         span: braking::SPAN,
         x0: braking::trim(),
@@ -162,17 +175,12 @@ fn main() {
                 ..Options::default()
             };
             let (x0, p) = (braking::trim(), braking::car());
-            simulate(
-                &braking::BrakingCar,
-                braking::SPAN,
-                x0,
-                &p,
-                Method::Dopri5,
-                &o,
-                &[],
-            )
-            .expect("the braking car's reference run")
-            .final_state
+            Problem::new(&braking::BrakingCar, braking::SPAN, x0, p)
+                .method(Method::Dopri5)
+                .options(&o)
+                .solve()
+                .expect("the braking car's reference run")
+                .final_state
         },
         atol_per_rtol: 1e-2,
     };

@@ -14,7 +14,7 @@
 //! cargo run --release -p adrift-tests --example relaxation
 //! ```
 
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 use adrift_vehicle::GRAVITY;
 use adrift_vehicle::manoeuvre::{Settings, step_steer};
@@ -83,18 +83,13 @@ pub fn run() -> Result<Report, Box<dyn std::error::Error>> {
         ..Options::default()
     };
     let solve = |p: &Relaxed| {
-        simulate(
-            &RelaxedModel,
-            (0.0, t_end),
-            [0.0; 4],
-            p,
-            Method::Dopri5,
-            &opts,
-            &[],
-        )
+        Problem::new(&RelaxedModel, (0.0, t_end), [0.0; 4], *p)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .solve()
     };
     let sol = solve(&p)?;
-    let adjoint = adjoint_final(&RelaxedModel, &sol, &p, [0.0, 1.0, 0.0, 0.0])?.p;
+    let adjoint = sol.adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0]))?.p;
     // Forward mode: every parameter direction in one pass over the steps.
     let names = adrift::names::<Relaxed>("");
     let base = adrift::flatten(&p);
@@ -105,16 +100,10 @@ pub fn run() -> Result<Report, Box<dyn std::error::Error>> {
             ([0.0; 4], Relaxed::read_flat(&e))
         })
         .collect();
-    let (_, tangents) = simulate_jvp(
-        &RelaxedModel,
-        (0.0, t_end),
-        [0.0; 4],
-        &p,
-        &directions,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )?;
+    let (_, tangents) = Problem::new(&RelaxedModel, (0.0, t_end), [0.0; 4], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&directions)?;
     let mut gradient = Vec::new();
     for (i, (name, adj)) in names.iter().zip(adrift::flatten(&adjoint)).enumerate() {
         let h = 1e-5 * base[i].abs().max(1e-3);

@@ -15,7 +15,7 @@ use adrift::{differentiable, rhs};
 /// One problem: its span, initial state, parameters, reference final
 /// state, and the absolute tolerance its components need (relative to
 /// `rtol`: the test set's runs use atol = rtol, Robertson's a tiny one).
-pub struct Problem<const N: usize, P> {
+pub struct Case<const N: usize, P> {
     pub name: &'static str,
     pub span: (f64, f64),
     pub x0: [f64; N],
@@ -45,8 +45,8 @@ pub fn rober(_t: f64, y: [f64; 3], k: &[f64; 3]) -> [f64; 3] {
 }
 rhs!(pub Rober = rober; 3, [f64; 3]);
 
-pub fn robertson() -> Problem<3, [f64; 3]> {
-    Problem {
+pub fn robertson() -> Case<3, [f64; 3]> {
+    Case {
         name: "Robertson",
         span: (0.0, 1e11),
         x0: [1.0, 0.0, 0.0],
@@ -70,8 +70,8 @@ rhs!(pub Vdp = vdp; 2, f64);
 
 /// VDPOL (ε = 1e-6, t = 2) is this at μ = 1000 and t = 2000, with `x′`
 /// scaled by 1/μ.
-pub fn van_der_pol() -> Problem<2, f64> {
-    Problem {
+pub fn van_der_pol() -> Case<2, f64> {
+    Case {
         name: "Van der Pol μ = 1e3",
         span: (0.0, 2000.0),
         x0: [2.0, 0.0],
@@ -100,8 +100,8 @@ pub fn hires(_t: f64, y: [f64; 8], k: &[f64; 3]) -> [f64; 8] {
 }
 rhs!(pub Hires = hires; 8, [f64; 3]);
 
-pub fn hires_problem() -> Problem<8, [f64; 3]> {
-    Problem {
+pub fn hires_problem() -> Case<8, [f64; 3]> {
+    Case {
         name: "HIRES",
         span: (0.0, 321.8122),
         x0: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0057],
@@ -177,7 +177,7 @@ pub fn pollu(_t: f64, y: [f64; 20], k: &[f64; 25]) -> [f64; 20] {
 }
 rhs!(pub Pollu = pollu; 20, [f64; 25]);
 
-pub fn pollution() -> Problem<20, [f64; 25]> {
+pub fn pollution() -> Case<20, [f64; 25]> {
     let mut x0 = [0.0; 20];
     for (i, v) in [
         (1, 0.2),
@@ -189,7 +189,7 @@ pub fn pollution() -> Problem<20, [f64; 25]> {
     ] {
         x0[i] = v;
     }
-    Problem {
+    Case {
         name: "Pollution",
         span: (0.0, 60.0),
         x0,

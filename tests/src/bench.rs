@@ -5,7 +5,7 @@
 use crate::alloc::measure;
 use crate::models::{StepSteer, StepSteerModel};
 use crate::uniform_stream;
-use adrift::ode::{Method, Options, adjoint_final, simulate};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift_vehicle::single_track::Vehicle;
 use adrift_vehicle::tyre::Tyre;
 use std::time::{Duration, Instant};
@@ -102,17 +102,12 @@ pub fn adjoint_memory(steps: usize, budget: Option<usize>) -> MemoryRow {
     };
     let start = Instant::now();
     let ((fwd, grad), usage) = measure(|| {
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &opts,
-            &[],
-        )
-        .expect("forward run");
-        let g = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).expect("adjoint");
+        let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .solve()
+            .expect("forward run");
+        let g = sol.adjoint(Seed::final_state([0.0, 1.0])).expect("adjoint");
         (sol.stats, g)
     });
     MemoryRow {

@@ -43,7 +43,7 @@ fn checkpoint_budget_bounds_memory() {
 /// of times (two checkpoints over 480 000 steps ran past 30 s).
 #[test]
 fn a_budget_too_small_for_the_run_is_refused_up_front() {
-    use adrift::ode::{MAX_REPLAYS, Method, Options, adjoint_final, simulate};
+    use adrift::ode::{MAX_REPLAYS, Method, Options, Problem, Seed};
     use adrift_tests::models::{StepSteer, StepSteerModel};
     use adrift_vehicle::single_track::Vehicle;
     let p = StepSteer {
@@ -57,17 +57,12 @@ fn a_budget_too_small_for_the_run_is_refused_up_front() {
         max_checkpoints: Some(2),
         ..Options::default()
     };
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let err = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap_err();
+    let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let err = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("raise max_checkpoints to"), "{msg}");
     assert!(msg.contains(&format!("at most {MAX_REPLAYS}")), "{msg}");
@@ -81,19 +76,14 @@ fn a_budget_too_small_for_the_run_is_refused_up_front() {
         .unwrap()
         .parse()
         .unwrap();
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &Options {
+    let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&Options {
             max_checkpoints: Some(need),
             ..opts
-        },
-        &[],
-    )
-    .unwrap();
-    let g = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap();
+        })
+        .solve()
+        .unwrap();
+    let g = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
     assert!(g.stats.rhs_evals <= MAX_REPLAYS * sol.stats.rhs_evals);
 }

@@ -4,13 +4,11 @@
 //! probe's stiffness test (the run then starts again with KenCarp4) — and
 //! every derivative pass follows the run's method.
 
-use adrift::ode::{
-    AUTO_STEPS, Method, Options, Rhs, adjoint_final, adjoint_run, simulate, simulate_jvp,
-};
-use adrift_tests::bari::{self, Problem};
+use adrift::ode::{AUTO_STEPS, Method, Options, Problem, Rhs, Seed};
+use adrift_tests::bari::{self, Case};
 use adrift_tests::braking;
 
-fn opts<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
+fn opts<const N: usize, P>(pr: &Case<N, P>, rtol: f64) -> Options {
     Options {
         rtol,
         atol: rtol * pr.atol_per_rtol,
@@ -21,9 +19,14 @@ fn opts<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
 /// A Bari problem under `Method::Auto` at rtol 1e-8.
 fn auto<M: adrift::ode::RhsVjp<N>, const N: usize>(
     m: &M,
-    pr: &Problem<N, M::P>,
+    pr: &Case<N, M::P>,
 ) -> adrift::ode::Solution<N> {
-    simulate(m, pr.span, pr.x0, &pr.p, Method::Auto, &opts(pr, 1e-8), &[]).unwrap()
+    Problem::new(m, pr.span, pr.x0, pr.p)
+        .method(Method::Auto)
+        .options(opts(pr, 1e-8))
+        .solve()
+        .unwrap()
+        .into_solution()
 }
 
 #[test]
@@ -38,26 +41,16 @@ fn the_trimmed_braking_car_stays_explicit() {
             ..Options::default()
         };
         let (p, x0) = (braking::car(), braking::trim());
-        let auto = simulate(
-            &braking::BrakingCar,
-            braking::SPAN,
-            x0,
-            &p,
-            Method::Auto,
-            &o,
-            &[],
-        )
-        .unwrap();
-        let dopri = simulate(
-            &braking::BrakingCar,
-            braking::SPAN,
-            x0,
-            &p,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap();
+        let auto = Problem::new(&braking::BrakingCar, braking::SPAN, x0, p)
+            .method(Method::Auto)
+            .options(&o)
+            .solve()
+            .unwrap();
+        let dopri = Problem::new(&braking::BrakingCar, braking::SPAN, x0, p)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap();
         assert_eq!(auto.method, Method::Dopri5);
         assert_eq!(
             auto.final_state, dopri.final_state,
@@ -78,16 +71,11 @@ fn stiff_problems_get_the_stiff_method() {
 
     let rober = bari::robertson();
     let o = opts(&rober, 1e-8);
-    let sol = simulate(
-        &bari::Rober,
-        rober.span,
-        rober.x0,
-        &rober.p,
-        Method::Auto,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&bari::Rober, rober.span, rober.x0, rober.p)
+        .method(Method::Auto)
+        .options(&o)
+        .solve()
+        .unwrap();
     assert_eq!(sol.method, Method::KenCarp4);
     assert!(bari::error(&sol.final_state, &rober.reference, 1e-6) < 1e-7);
 
@@ -107,12 +95,20 @@ fn every_pass_follows_the_runs_method() {
     let (m, o) = (&bari::Rober, opts(&rober, 1e-7));
     let span = (0.0, 1e5);
     let w = [1.0, 1e4, 1.0];
-    let sol = simulate(m, span, rober.x0, &rober.p, Method::Auto, &o, &[]).unwrap();
+    let sol = Problem::new(m, span, rober.x0, rober.p)
+        .method(Method::Auto)
+        .options(&o)
+        .solve()
+        .unwrap();
     assert_eq!(sol.method, Method::KenCarp4, "stiff by t = 1e5");
-    let g = adjoint_final(m, &sol, &rober.p, w).unwrap();
+    let g = sol.adjoint(Seed::final_state(w)).unwrap();
     // The sensitivity run chooses as the primal did, step for step.
     let v = [([0.0; 3], [1.0, 0.0, 0.0])];
-    let (sol2, tan) = simulate_jvp(m, span, rober.x0, &rober.p, &v, Method::Auto, &o, &[]).unwrap();
+    let (sol2, tan) = Problem::new(m, span, rober.x0, rober.p)
+        .method(Method::Auto)
+        .options(&o)
+        .solve_jvp(&v)
+        .unwrap();
     assert_eq!(
         (sol2.method, sol2.final_state),
         (sol.method, sol.final_state)
@@ -124,7 +120,11 @@ fn every_pass_follows_the_runs_method() {
         g.p[0]
     );
     // adjoint_run takes the same run.
-    let (sol3, g3) = adjoint_run(m, span, rober.x0, &rober.p, Method::Auto, &o, w).unwrap();
+    let (sol3, g3) = Problem::new(m, span, rober.x0, rober.p)
+        .method(Method::Auto)
+        .options(&o)
+        .solve_adjoint(w)
+        .unwrap();
     assert_eq!(
         (sol3.method, sol3.final_state),
         (sol.method, sol.final_state)
@@ -133,7 +133,10 @@ fn every_pass_follows_the_runs_method() {
     // Central differences of whole Auto re-runs (each choosing again).
     let at = |k0: f64| {
         let p = [k0, rober.p[1], rober.p[2]];
-        let x = simulate(m, span, rober.x0, &p, Method::Auto, &o, &[])
+        let x = Problem::new(m, span, rober.x0, p)
+            .method(Method::Auto)
+            .options(&o)
+            .solve()
             .unwrap()
             .final_state;
         (0..3).map(|i| w[i] * x[i]).sum::<f64>()
@@ -161,7 +164,11 @@ fn a_model_without_forward_mode_runs_explicit() {
         max_steps: 100_000,
         ..Options::default()
     };
-    let sol = simulate(&NoJacobian, (0.0, 10.0), [1.0], &1e4, Method::Auto, &o, &[]).unwrap();
+    let sol = Problem::new(&NoJacobian, (0.0, 10.0), [1.0], 1e4)
+        .method(Method::Auto)
+        .options(&o)
+        .solve()
+        .unwrap();
     assert_eq!(sol.method, Method::Dopri5);
 }
 
@@ -171,42 +178,27 @@ fn bad_inputs_are_refused_before_the_model_is_evaluated() {
     let o = opts(&rober, 1e-6);
     for x0 in [[f64::NAN, 0.0, 0.0], [f64::INFINITY, 0.0, 0.0]] {
         assert!(
-            simulate(
-                &bari::Rober,
-                (0.0, 1.0),
-                x0,
-                &rober.p,
-                Method::Auto,
-                &o,
-                &[]
-            )
-            .is_err()
+            Problem::new(&bari::Rober, (0.0, 1.0), x0, rober.p)
+                .method(Method::Auto)
+                .options(&o)
+                .solve()
+                .is_err()
         );
     }
     assert!(
-        simulate(
-            &bari::Rober,
-            (1.0, 0.0),
-            rober.x0,
-            &rober.p,
-            Method::Auto,
-            &o,
-            &[]
-        )
-        .is_err()
+        Problem::new(&bari::Rober, (1.0, 0.0), rober.x0, rober.p)
+            .method(Method::Auto)
+            .options(&o)
+            .solve()
+            .is_err()
     );
     let nan = [f64::NAN, 3e7, 1e4];
     assert!(
-        simulate(
-            &bari::Rober,
-            (0.0, 1.0),
-            rober.x0,
-            &nan,
-            Method::Auto,
-            &o,
-            &[]
-        )
-        .is_err()
+        Problem::new(&bari::Rober, (0.0, 1.0), rober.x0, nan)
+            .method(Method::Auto)
+            .options(&o)
+            .solve()
+            .is_err()
     );
 }
 
@@ -231,26 +223,16 @@ fn the_seed_car_at_a_crawl_gets_the_stiff_method() {
             },
             steer: 0.02,
         };
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            Method::Auto,
-            &o,
-            &[],
-        )
-        .unwrap();
-        let explicit = simulate(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap();
+        let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Auto)
+            .options(&o)
+            .solve()
+            .unwrap();
+        let explicit = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap();
         eprintln!(
             "{speed} m/s: {:?} in {} steps (Dopri5 {}, stiff {})",
             sol.method,
@@ -325,7 +307,13 @@ fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
                 atol: rtol * 1e-3,
                 ..Options::default()
             };
-            let run = |m| simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, m, &o, &[]).unwrap();
+            let run = |m| {
+                Problem::new(&LatModel, (0.0, 4.0), [0.0; 3], p)
+                    .method(m)
+                    .options(&o)
+                    .solve()
+                    .unwrap()
+            };
             let (auto, stiff) = (run(Method::Auto), run(Method::KenCarp4));
             eprintln!(
                 "step at {start}, rtol {rtol:e}: Auto {:?} {} steps ({} discarded), KenCarp4 {}",
@@ -348,15 +336,10 @@ fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
                 probe: false,
                 ..o.clone()
             };
-            let unprobed = simulate(
-                &LatModel,
-                (0.0, 4.0),
-                [0.0; 3],
-                &p,
-                Method::Auto,
-                &quiet,
-                &[],
-            );
+            let unprobed = Problem::new(&LatModel, (0.0, 4.0), [0.0; 3], p)
+                .method(Method::Auto)
+                .options(&quiet)
+                .solve();
             if want == Method::KenCarp4 {
                 let unprobed = unprobed.unwrap();
                 assert_eq!(unprobed.method, want, "probe off, rtol {rtol}");
@@ -389,22 +372,24 @@ fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
         max_steps: 150,
         ..Options::default()
     };
-    let stiff = simulate(
-        &LatModel,
-        (0.0, 4.0),
-        [0.0; 3],
-        &p,
-        Method::KenCarp4,
-        &o,
-        &[],
-    )
-    .unwrap();
-    let explicit = simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, Method::Dopri5, &o, &[]);
+    let stiff = Problem::new(&LatModel, (0.0, 4.0), [0.0; 3], p)
+        .method(Method::KenCarp4)
+        .options(&o)
+        .solve()
+        .unwrap();
+    let explicit = Problem::new(&LatModel, (0.0, 4.0), [0.0; 3], p)
+        .method(Method::Dopri5)
+        .options(&o)
+        .solve();
     assert!(
         matches!(explicit, Err(adrift::Error::MaxSteps { .. })),
         "{explicit:?}"
     );
-    let auto = simulate(&LatModel, (0.0, 4.0), [0.0; 3], &p, Method::Auto, &o, &[]).unwrap();
+    let auto = Problem::new(&LatModel, (0.0, 4.0), [0.0; 3], p)
+        .method(Method::Auto)
+        .options(&o)
+        .solve()
+        .unwrap();
     assert!(
         auto.stats.discarded_steps > 0,
         "the attempt's steps are counted"
@@ -428,9 +413,16 @@ fn a_slow_lag_near_its_stability_step_stays_explicit() {
             atol: rtol * 1e-3,
             ..Options::default()
         };
-        let sol = simulate(&LatModel, (0.0, 40.0), [0.0; 3], &p, Method::Auto, &o, &[]).unwrap();
+        let sol = Problem::new(&LatModel, (0.0, 40.0), [0.0; 3], p)
+            .method(Method::Auto)
+            .options(&o)
+            .solve()
+            .unwrap();
         let run = |m| {
-            simulate(&LatModel, (0.0, 40.0), [0.0; 3], &p, m, &o, &[])
+            Problem::new(&LatModel, (0.0, 40.0), [0.0; 3], p)
+                .method(m)
+                .options(&o)
+                .solve()
                 .unwrap()
                 .steps()
         };
@@ -461,22 +453,30 @@ fn an_explicit_attempt_that_runs_out_of_steps_is_counted() {
         ..Options::default()
     };
     let span = (0.0, 2e4);
-    assert!(simulate(&Flame, span, [1e-4], &1.0, Method::Dopri5, &o, &[]).is_err());
-    let auto = simulate(&Flame, span, [1e-4], &1.0, Method::Auto, &o, &[]).unwrap();
+    assert!(
+        Problem::new(&Flame, span, [1e-4], 1.0)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .is_err()
+    );
+    let auto = Problem::new(&Flame, span, [1e-4], 1.0)
+        .method(Method::Auto)
+        .options(&o)
+        .solve()
+        .unwrap();
     assert_eq!(auto.method, Method::KenCarp4);
     assert!(auto.stats.discarded_steps >= 250 - 15, "{:?}", auto.stats);
-    let (tan_sol, _) = simulate_jvp(
-        &Flame,
-        span,
-        [1e-4],
-        &1.0,
-        &[([0.0], 1.0)],
-        Method::Auto,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let (tan_sol, _) = Problem::new(&Flame, span, [1e-4], 1.0)
+        .method(Method::Auto)
+        .options(&o)
+        .solve_jvp(&[([0.0], 1.0)])
+        .unwrap();
     assert_eq!(tan_sol.stats.discarded_steps, auto.stats.discarded_steps);
-    let (run_sol, _) = adjoint_run(&Flame, span, [1e-4], &1.0, Method::Auto, &o, [1.0]).unwrap();
+    let (run_sol, _) = Problem::new(&Flame, span, [1e-4], 1.0)
+        .method(Method::Auto)
+        .options(&o)
+        .solve_adjoint([1.0])
+        .unwrap();
     assert_eq!(run_sol.stats.discarded_steps, auto.stats.discarded_steps);
 }

@@ -5,11 +5,11 @@
 //! with central differences of whole re-runs.
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, RhsJvp, RhsVjp, adjoint_final, simulate, simulate_jvp};
-use adrift_tests::bari::{self, Problem};
+use adrift::ode::{Method, Options, Problem, RhsJvp, RhsVjp, Seed};
+use adrift_tests::bari::{self, Case};
 use adrift_tests::direction;
 
-fn opts<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
+fn opts<const N: usize, P>(pr: &Case<N, P>, rtol: f64) -> Options {
     Options {
         rtol,
         atol: rtol * pr.atol_per_rtol,
@@ -22,32 +22,30 @@ fn opts<const N: usize, P>(pr: &Problem<N, P>, rtol: f64) -> Options {
 /// the rate constants: forward and adjoint agree to round-off (`dot_rel`:
 /// amplified by the condition of `I − hγJ`), and central differences of
 /// whole re-runs to `fd_rel`.
-fn check<M, const N: usize>(m: &M, pr: &Problem<N, M::P>, dot_rel: f64, fd_rel: f64)
+fn check<M, const N: usize>(m: &M, pr: &Case<N, M::P>, dot_rel: f64, fd_rel: f64)
 where
     M: RhsJvp<N> + RhsVjp<N>,
     M::P: Tangent + Copy,
 {
     let o = opts(pr, 1e-8);
-    let sol = simulate(m, pr.span, pr.x0, &pr.p, Method::KenCarp4, &o, &[]).unwrap();
+    let sol = Problem::new(m, pr.span, pr.x0, pr.p)
+        .method(Method::KenCarp4)
+        .options(&o)
+        .solve()
+        .unwrap();
     let err = bari::error(&sol.final_state, &pr.reference, 1e-6);
     assert!(err < 1e-7, "{}: error {err:.1e} at rtol 1e-8", pr.name);
 
     let scale = pr.reference.iter().fold(0.0_f64, |a, v| a.max(v.abs())) * 1e-6;
     let w: [f64; N] = std::array::from_fn(|i| 1.0 / pr.reference[i].abs().max(scale));
     let v = direction(&pr.p, 7);
-    let (_, tan) = simulate_jvp(
-        m,
-        pr.span,
-        pr.x0,
-        &pr.p,
-        &[([0.0; N], v)],
-        Method::KenCarp4,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let (_, tan) = Problem::new(m, pr.span, pr.x0, pr.p)
+        .method(Method::KenCarp4)
+        .options(&o)
+        .solve_jvp(&[([0.0; N], v)])
+        .unwrap();
     let fwd: f64 = (0..N).map(|i| w[i] * tan.final_state[0][i]).sum();
-    let g = adjoint_final(m, &sol, &pr.p, w).unwrap();
+    let g = sol.adjoint(Seed::final_state(w)).unwrap();
     let (gf, vf) = (adrift::flatten(&g.p), adrift::flatten(&v));
     let rev: f64 = gf.iter().zip(&vf).map(|(a, b)| a * b).sum();
     assert!(
@@ -60,7 +58,10 @@ where
             .map(|(p, d)| p + e * d)
             .collect();
         let q = M::P::read_flat(&q);
-        let x = simulate(m, pr.span, pr.x0, &q, Method::KenCarp4, &o, &[])
+        let x = Problem::new(m, pr.span, pr.x0, q)
+            .method(Method::KenCarp4)
+            .options(&o)
+            .solve()
             .unwrap()
             .final_state;
         (0..N).map(|i| w[i] * x[i]).sum::<f64>()

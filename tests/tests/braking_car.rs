@@ -6,7 +6,7 @@
 //! the probe.
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift_tests::braking::{BrakingCar, Car, SPAN, car, trim};
 
 fn opts(rtol: f64, probe: bool) -> Options {
@@ -28,21 +28,20 @@ fn d_distance_d_radius_by(method: Method, o: &Options) -> (f64, f64, f64, usize)
     let p = car();
     let mut dp = Car::zero();
     dp.radius = 1.0;
-    let (sol, tan) = simulate_jvp(
-        &BrakingCar,
-        SPAN,
-        trim(),
-        &p,
-        &[([0.0; 5], dp)],
-        method,
-        o,
-        &[],
-    )
-    .unwrap();
-    let adj = adjoint_final(&BrakingCar, &sol, &p, [0.0, 1.0, 0.0, 0.0, 0.0]).unwrap();
+    let (sol, tan) = Problem::new(&BrakingCar, SPAN, trim(), p)
+        .method(method)
+        .options(o)
+        .solve_jvp(&[([0.0; 5], dp)])
+        .unwrap();
+    let adj = sol
+        .adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0, 0.0]))
+        .unwrap();
     let s = |radius: f64| {
         let q = Car { radius, ..p };
-        simulate(&BrakingCar, SPAN, trim(), &q, method, o, &[])
+        Problem::new(&BrakingCar, SPAN, trim(), q)
+            .method(method)
+            .options(o)
+            .solve()
             .unwrap()
             .final_state[1]
     };

@@ -11,10 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use adrift::ode::input::SineWithDwell;
-use adrift::ode::{
-    Method, Options, Rhs, adjoint_final, adjoint_outputs, replay, replay_outputs, simulate,
-    simulate_jvp,
-};
+use adrift::ode::{Method, Options, Problem, Rhs, Run, Seed};
 use adrift::{Tangent, differentiable, rhs};
 use std::f64::consts::TAU;
 
@@ -107,16 +104,11 @@ fn directions() -> Vec<([f64; 2], Lags)> {
 #[test]
 fn steps_onto_every_breakpoint_and_matches_the_closed_form() {
     let p = car();
-    let sol = simulate(
-        &LagModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &tight(),
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&LagModel, (0.0, T_END), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(tight())
+        .solve()
+        .unwrap();
     let b = p.u.breakpoints();
     assert_eq!(sol.breakpoints(), b);
     for tau in b {
@@ -138,21 +130,15 @@ fn steps_onto_every_breakpoint_and_matches_the_closed_form() {
 fn gradient_matches_the_closed_form_forward_and_reverse() {
     let p = car();
     let dirs = directions();
-    let (sol, tan) = simulate_jvp(
-        &LagModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        &dirs,
-        Method::Dopri5,
-        &tight(),
-        &[],
-    )
-    .unwrap();
+    let (sol, tan) = Problem::new(&LagModel, (0.0, T_END), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(tight())
+        .solve_jvp(&dirs)
+        .unwrap();
     for out in 0..2 {
         let mut bar = [0.0; 2];
         bar[out] = 1.0;
-        let g = adjoint_final(&LagModel, &sol, &p, bar).unwrap();
+        let g = sol.adjoint(Seed::final_state(bar)).unwrap();
         let g = adrift::flatten(&g.p);
         let mut wbar = [0.0; 2];
         wbar[out] = 1.0;
@@ -190,23 +176,20 @@ fn gradient_is_the_derivative_of_the_discrete_run_with_moving_nodes() {
     // Outputs next to the breakpoints: their steps move.
     let outs = [0.2, 0.3, 1.3, 1.6, 1.9, 2.2, 2.9];
     let dirs = directions();
-    let (sol, tan) = simulate_jvp(
-        &LagModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &outs,
-    )
-    .unwrap();
+    let (sol, tan) = Problem::new(&LagModel, (0.0, T_END), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .outputs(&outs)
+        .solve_jvp(&dirs)
+        .unwrap();
     let flat = adrift::flatten(&p);
     for (j, name) in adrift::names::<Lags>("").iter().enumerate() {
         let at = |e: f64| {
             let mut q = flat.clone();
             q[j] += e;
-            replay_outputs(&LagModel, &sol, [0.0; 2], &Lags::read_flat(&q)).unwrap()
+            sol.replay([0.0; 2], &Lags::read_flat(&q))
+                .map(|(x, outs, _)| (x, outs))
+                .unwrap()
         };
         let e = 1e-6;
         let ((xp, op), (xm, om)) = (at(e), at(-e));
@@ -232,7 +215,9 @@ fn gradient_is_the_derivative_of_the_discrete_run_with_moving_nodes() {
     let w: Vec<[f64; 2]> = (0..outs.len())
         .map(|k| [1.0 + k as f64, 0.5 - k as f64])
         .collect();
-    let g = adjoint_outputs(&LagModel, &sol, &p, [0.3, -0.7], &w).unwrap();
+    let g = sol
+        .adjoint(Seed::final_state([0.3, -0.7]).outputs(&w))
+        .unwrap();
     let g = adrift::flatten(&g.p);
     for j in 0..Lags::DIM {
         let mut lhs = 0.3 * tan.final_state[j][0] - 0.7 * tan.final_state[j][1];
@@ -248,7 +233,10 @@ fn gradient_is_the_derivative_of_the_discrete_run_with_moving_nodes() {
     // The replay reproduces the run at the same parameters (to the last
     // bits: it evaluates each first stage at the stored node rather than
     // reusing the FSAL stage at t + h).
-    let (x, o) = replay_outputs(&LagModel, &sol, [0.0; 2], &p).unwrap();
+    let (x, o) = sol
+        .replay([0.0; 2], &p)
+        .map(|(x, outs, _)| (x, outs))
+        .unwrap();
     for (a, b) in o
         .iter()
         .chain([&x])
@@ -277,25 +265,17 @@ fn breakpoints_save_steps_at_the_same_accuracy() {
             ..Options::default()
         };
         let sol = if blind {
-            simulate(
-                &LagBlind,
-                (0.0, T_END),
-                [0.0; 2],
-                &p,
-                Method::Dopri5,
-                &opts,
-                &[],
-            )
+            Problem::new(&LagBlind, (0.0, T_END), [0.0; 2], p)
+                .method(Method::Dopri5)
+                .options(&opts)
+                .solve()
+                .map(Run::into_solution)
         } else {
-            simulate(
-                &LagModel,
-                (0.0, T_END),
-                [0.0; 2],
-                &p,
-                Method::Dopri5,
-                &opts,
-                &[],
-            )
+            Problem::new(&LagModel, (0.0, T_END), [0.0; 2], p)
+                .method(Method::Dopri5)
+                .options(&opts)
+                .solve()
+                .map(Run::into_solution)
         }
         .unwrap();
         (sol.steps(), sol.stats.rhs_evals, error(sol.final_state))
@@ -355,24 +335,22 @@ fn a_jump_is_integrated_exactly_and_its_time_differentiated() {
             step: 0.3,
             ..opts.clone()
         };
-        let sol = simulate(&SwitchModel, (0.0, 2.0), [0.0], &p, method, &opts, &[]).unwrap();
+        let sol = Problem::new(&SwitchModel, (0.0, 2.0), [0.0], p)
+            .method(method)
+            .options(&opts)
+            .solve()
+            .unwrap();
         assert!(
             (sol.final_state[0] - 1.3).abs() < 1e-14,
             "{method:?}: {}",
             sol.final_state[0]
         );
-        let (_, tan) = simulate_jvp(
-            &SwitchModel,
-            (0.0, 2.0),
-            [0.0],
-            &p,
-            &[([0.0], Switch { tau: 1.0 })],
-            method,
-            &opts,
-            &[],
-        )
-        .unwrap();
-        let g = adjoint_final(&SwitchModel, &sol, &p, [1.0]).unwrap();
+        let (_, tan) = Problem::new(&SwitchModel, (0.0, 2.0), [0.0], p)
+            .method(method)
+            .options(&opts)
+            .solve_jvp(&[([0.0], Switch { tau: 1.0 })])
+            .unwrap();
+        let g = sol.adjoint(Seed::final_state([1.0])).unwrap();
         assert!(
             (tan.final_state[0][0] + 1.0).abs() < 1e-13,
             "{method:?}: {}",
@@ -382,28 +360,18 @@ fn a_jump_is_integrated_exactly_and_its_time_differentiated() {
     }
     // Undeclared, the controller resolves the jump with many rejected steps
     // and the derivative with respect to τ is silently zero.
-    let blind = simulate(
-        &SwitchBlind,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let declared = simulate(
-        &SwitchModel,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let blind = Problem::new(&SwitchBlind, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let declared = Problem::new(&SwitchModel, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert!(blind.stats.rejected > declared.stats.rejected);
-    let g = adjoint_final(&SwitchBlind, &blind, &p, [1.0]).unwrap();
+    let g = blind.adjoint(Seed::final_state([1.0])).unwrap();
     assert_eq!(g.p.tau, 0.0);
 }
 
@@ -427,8 +395,16 @@ fn a_breakpoint_restart_costs_one_evaluation() {
     };
     // Fixed 0.25 steps (the controller may not grow them): τ = 1 is a node
     // either way; declared, it only adds the fresh first stage.
-    let a = simulate(&Plain, (0.0, 2.0), [1.0], &p, Method::Dopri5, &opts, &[]).unwrap();
-    let b = simulate(&Broken, (0.0, 2.0), [1.0], &p, Method::Dopri5, &opts, &[]).unwrap();
+    let a = Problem::new(&Plain, (0.0, 2.0), [1.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let b = Problem::new(&Broken, (0.0, 2.0), [1.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert_eq!((a.steps(), b.steps()), (8, 8));
     assert_eq!(b.stats.rhs_evals, a.stats.rhs_evals + 1);
 }
@@ -441,33 +417,23 @@ fn checkpointed_gradient_equals_the_full_memory_one() {
         atol: 1e-11,
         ..Options::default()
     };
-    let full = simulate(
-        &LagModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let g = adjoint_final(&LagModel, &full, &p, [1.0, -2.0]).unwrap();
+    let full = Problem::new(&LagModel, (0.0, T_END), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let g = full.adjoint(Seed::final_state([1.0, -2.0])).unwrap();
     for budget in [2, 3, 7, 50] {
         let o = Options {
             max_checkpoints: Some(budget),
             ..opts.clone()
         };
-        let sol = simulate(
-            &LagModel,
-            (0.0, T_END),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap();
-        let gc = adjoint_final(&LagModel, &sol, &p, [1.0, -2.0]).unwrap();
+        let sol = Problem::new(&LagModel, (0.0, T_END), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap();
+        let gc = sol.adjoint(Seed::final_state([1.0, -2.0])).unwrap();
         assert_eq!(
             adrift::flatten(&gc.p),
             adrift::flatten(&g.p),
@@ -492,15 +458,11 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
         }
     }
     let run = |b: Vec<f64>| {
-        simulate(
-            &Given(b),
-            (0.0, 1.0),
-            [1.0],
-            &0.0,
-            Method::Dopri5,
-            &Options::default(),
-            &[],
-        )
+        Problem::new(&Given(b), (0.0, 1.0), [1.0], 0.0)
+            .method(Method::Dopri5)
+            .options(Options::default())
+            .solve()
+            .map(Run::into_solution)
     };
     let sol = run(vec![1.0, -1.0, 0.0, 0.5, 0.5, 2.0]).unwrap();
     assert_eq!(sol.breakpoints(), [0.5]);
@@ -522,15 +484,10 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
     }
     for method in [Method::Dopri5, Method::KenCarp4] {
         let opts = Options::default();
-        let sol = simulate(
-            &UndefinedFrom(1.0),
-            (0.0, 1.0),
-            [1.0],
-            &0.0,
-            method,
-            &opts,
-            &[],
-        );
+        let sol = Problem::new(&UndefinedFrom(1.0), (0.0, 1.0), [1.0], 0.0)
+            .method(method)
+            .options(&opts)
+            .solve();
         let sol = sol.unwrap_or_else(|e| panic!("{method:?}: {e}"));
         assert_eq!(sol.t.last(), Some(&1.0));
         assert!((sol.x.last().unwrap()[0] - (-1.0f64).exp()).abs() < 1e-6);
@@ -540,17 +497,16 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
     assert!(err.to_string().contains("breakpoint 1"), "{err}");
     // The replay refuses parameters that move a breakpoint past a step.
     let p = Switch { tau: 0.7 };
-    let sol = simulate(
-        &SwitchModel,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        Method::Dopri5,
-        &Options::default(),
-        &[],
-    )
-    .unwrap();
-    assert!(replay(&SwitchModel, &sol, [0.0], &Switch { tau: 2.5 }).is_err());
+    let sol = Problem::new(&SwitchModel, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(Options::default())
+        .solve()
+        .unwrap();
+    assert!(
+        sol.replay([0.0], &Switch { tau: 2.5 })
+            .map(|r| r.0)
+            .is_err()
+    );
 }
 
 /// Two jumps at one time (`ẋ = H(t − a) + H(t − b)`, `a = b`): one node,
@@ -579,17 +535,12 @@ fn coincident_breakpoints_that_would_split_are_refused() {
     let opts = Options::default();
     // Apart: exact, dx/da = dx/db = −1.
     let p = TwoJumps { a: 1.0, b: 1.5 };
-    let sol = simulate(
-        &TwoJumpsModel,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let g = adjoint_final(&TwoJumpsModel, &sol, &p, [1.0]).unwrap();
+    let sol = Problem::new(&TwoJumpsModel, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let g = sol.adjoint(Seed::final_state([1.0])).unwrap();
     assert!(
         (g.p.a + 1.0).abs() < 1e-12 && (g.p.b + 1.0).abs() < 1e-12,
         "{:?}",
@@ -597,45 +548,28 @@ fn coincident_breakpoints_that_would_split_are_refused() {
     );
     // Together: the value is right, the derivatives are refused by name.
     let p = TwoJumps { a: 1.0, b: 1.0 };
-    let sol = simulate(
-        &TwoJumpsModel,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&TwoJumpsModel, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert!((sol.final_state[0] - 2.0).abs() < 1e-13);
-    let err = adjoint_final(&TwoJumpsModel, &sol, &p, [1.0]).unwrap_err();
+    let err = sol.adjoint(Seed::final_state([1.0])).unwrap_err();
     assert!(err.to_string().contains("coincide at t = 1"), "{err}");
     let dir = [([0.0], TwoJumps { a: 1.0, b: 0.0 })];
-    let err = simulate_jvp(
-        &TwoJumpsModel,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        &dir,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap_err();
+    let err = Problem::new(&TwoJumpsModel, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&dir)
+        .unwrap_err();
     assert!(err.to_string().contains("move apart"), "{err}");
     // Moving together they are one node, and fine.
     let both = [([0.0], TwoJumps { a: 1.0, b: 1.0 })];
-    let (_, tan) = simulate_jvp(
-        &TwoJumpsModel,
-        (0.0, 2.0),
-        [0.0],
-        &p,
-        &both,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (_, tan) = Problem::new(&TwoJumpsModel, (0.0, 2.0), [0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&both)
+        .unwrap();
     assert!((tan.final_state[0][0] + 2.0).abs() < 1e-12);
 }
 
@@ -668,16 +602,11 @@ fn invalid_signals_built_field_by_field_are_refused() {
     };
     assert!(table_breakpoints(&table)[0].is_nan());
     let p = Lags { u: dwell, ..car() };
-    let err = simulate(
-        &LagModel,
-        (0.0, 3.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &Options::default(),
-        &[],
-    )
-    .unwrap_err();
+    let err = Problem::new(&LagModel, (0.0, 3.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(Options::default())
+        .solve()
+        .unwrap_err();
     assert!(err.to_string().contains("check()"), "{err}");
 }
 
@@ -701,7 +630,11 @@ fn steps_far_from_the_origin_use_the_increment_taken() {
             step,
             ..Options::default()
         };
-        let sol = simulate(&Climb, span, [0.0], &2.0, method, &opts, &[]).unwrap();
+        let sol = Problem::new(&Climb, span, [0.0], 2.0)
+            .method(method)
+            .options(&opts)
+            .solve()
+            .unwrap();
         assert!(
             (sol.final_state[0] - 16.0).abs() < 1e-14,
             "{method:?} step {step}: {:?}",
@@ -715,20 +648,32 @@ fn steps_far_from_the_origin_use_the_increment_taken() {
         h0: Some(1.5),
         ..Options::default()
     };
-    let sol = simulate(&Climb, span, [0.0], &2.0, Method::Dopri5, &dopri, &[]).unwrap();
+    let sol = Problem::new(&Climb, span, [0.0], 2.0)
+        .method(Method::Dopri5)
+        .options(&dopri)
+        .solve()
+        .unwrap();
     assert_eq!(sol.final_state[0], 16.0);
     // A step below the spacing of t (2 at 1e16) cannot move it.
     let tiny = Options {
         step: 0.5,
         ..Options::default()
     };
-    let err = simulate(&Climb, span, [0.0], &2.0, Method::Euler, &tiny, &[]).unwrap_err();
+    let err = Problem::new(&Climb, span, [0.0], 2.0)
+        .method(Method::Euler)
+        .options(&tiny)
+        .solve()
+        .unwrap_err();
     assert!(err.to_string().contains("spacing there is 2"), "{err}");
     // min_step: named as such.
     let floor = Options {
         min_step: 1.0,
         ..Options::default()
     };
-    let err = simulate(&Climb, (0.0, 5.0), [0.0], &2.0, Method::Dopri5, &floor, &[]).unwrap_err();
+    let err = Problem::new(&Climb, (0.0, 5.0), [0.0], 2.0)
+        .method(Method::Dopri5)
+        .options(&floor)
+        .solve()
+        .unwrap_err();
     assert!(err.to_string().contains("below min_step"), "{err}");
 }

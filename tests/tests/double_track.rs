@@ -4,7 +4,7 @@
 //! gradients are exact (forward ≡ adjoint, central differences of the
 //! frozen map).
 
-use adrift::ode::{Method, Options, adjoint_final, replay, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::double_track::{self, DoubleTrack};
@@ -46,36 +46,25 @@ fn with_every_four_wheel_effect_off_it_is_the_single_track_model() {
         step: 1e-3,
         ..opts()
     };
-    let s4 = simulate(
-        &HeldModel,
-        (0.0, 3.0),
-        [0.0; 4],
-        &p4,
-        Method::Rk4,
-        &fixed,
-        &[],
-    )
-    .unwrap();
-    let s2 = simulate(
-        &StepSteerModel,
-        (0.0, 3.0),
-        [0.0; 2],
-        &p2,
-        Method::Rk4,
-        &fixed,
-        &[],
-    )
-    .unwrap();
+    let s4 = Problem::new(&HeldModel, (0.0, 3.0), [0.0; 4], p4)
+        .method(Method::Rk4)
+        .options(&fixed)
+        .solve()
+        .unwrap();
+    let s2 = Problem::new(&StepSteerModel, (0.0, 3.0), [0.0; 2], p2)
+        .method(Method::Rk4)
+        .options(&fixed)
+        .solve()
+        .unwrap();
     for d in 0..2 {
         assert!((s4.final_state[d] - s2.final_state[d]).abs() <= 1e-13 * s2.final_state[d].abs());
     }
     assert_eq!((s4.final_state[2], s4.final_state[3]), (0.0, 0.0));
-    let g4 = adjoint_final(&HeldModel, &s4, &p4, [0.0, 1.0, 0.0, 0.0])
+    let g4 = s4
+        .adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0]))
         .unwrap()
         .p;
-    let g2 = adjoint_final(&StepSteerModel, &s2, &p2, [0.0, 1.0])
-        .unwrap()
-        .p;
+    let g2 = s2.adjoint(Seed::final_state([0.0, 1.0])).unwrap().p;
     let pairs = [
         (g4.car.mass, g2.car.mass),
         (g4.car.yaw_inertia, g2.car.yaw_inertia),
@@ -137,16 +126,11 @@ fn with_roll_load_transfer_and_mf61_tyres_the_gradients_are_exact() {
         atol: 1e-10,
         ..Options::default()
     };
-    let sol = simulate(
-        &HeldModel,
-        (0.0, 2.0),
-        [0.0; 4],
-        &p,
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&HeldModel, (0.0, 2.0), [0.0; 4], p)
+        .method(Method::Dopri5)
+        .options(&o)
+        .solve()
+        .unwrap();
     // It rolls outwards and carries more load outside.
     let x = sol.final_state;
     assert!(x[1] > 0.0 && x[2] > 0.0, "{x:?}");
@@ -164,7 +148,7 @@ fn with_roll_load_transfer_and_mf61_tyres_the_gradients_are_exact() {
     ];
     let flat = adrift::flatten(&p);
     let g = adrift::flatten(
-        &adjoint_final(&HeldModel, &sol, &p, [0.0, 1.0, 0.0, 0.0])
+        &sol.adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0]))
             .unwrap()
             .p,
     );
@@ -175,17 +159,11 @@ fn with_roll_load_transfer_and_mf61_tyres_the_gradients_are_exact() {
             .unwrap_or_else(|| panic!("{name}"));
         let mut e = vec![0.0; Held::DIM];
         e[j] = 1.0;
-        let (_, tan) = simulate_jvp(
-            &HeldModel,
-            (0.0, 2.0),
-            [0.0; 4],
-            &p,
-            &[([0.0; 4], Held::read_flat(&e))],
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap();
+        let (_, tan) = Problem::new(&HeldModel, (0.0, 2.0), [0.0; 4], p)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve_jvp(&[([0.0; 4], Held::read_flat(&e))])
+            .unwrap();
         let fwd = tan.final_state[0][1];
         assert!(
             (fwd - g[j]).abs() <= 1e-12 * fwd.abs().max(1e-12),
@@ -200,7 +178,7 @@ fn with_roll_load_transfer_and_mf61_tyres_the_gradients_are_exact() {
             let mut d = Held::read_flat(&e);
             d.scale(s);
             q.accumulate(&d);
-            replay(&HeldModel, &sol, [0.0; 4], &q).unwrap()[1]
+            sol.replay([0.0; 4], &q).map(|r| r.0).unwrap()[1]
         };
         let fd = (at(h) - at(-h)) / (2.0 * h);
         assert!(

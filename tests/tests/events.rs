@@ -9,10 +9,7 @@
 // Index loops over states and parameters read as the formulas they check.
 #![allow(clippy::needless_range_loop)]
 
-use adrift::ode::{
-    Direction, Event, Method, Options, adjoint_events, adjoint_final, d_final_d_t_end,
-    replay_events, simulate_events, simulate_jvp_events,
-};
+use adrift::ode::{Direction, Event, Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, event, rhs};
 
 fn tight() -> Options {
@@ -52,18 +49,12 @@ fn a_half_life_and_its_gradient() {
         ([0.0], Decay { k: 0.0, c: 1.0 }),
         ([1.0], Decay { k: 0.0, c: 0.0 }),
     ];
-    let (sol, tan) = simulate_jvp_events(
-        &DecayModel,
-        (0.0, 3.0),
-        [1.0],
-        &p,
-        &dirs,
-        Method::Dopri5,
-        &tight(),
-        &[],
-        &events,
-    )
-    .unwrap();
+    let (sol, tan) = Problem::new(&DecayModel, (0.0, 3.0), [1.0], p)
+        .method(Method::Dopri5)
+        .options(tight())
+        .events(&events)
+        .solve_jvp(&dirs)
+        .unwrap();
     assert_eq!(sol.events.len(), 1);
     let hit = sol.events[0];
     let l = (1.0 / p.c).ln();
@@ -84,21 +75,35 @@ fn a_half_life_and_its_gradient() {
         );
     }
     // Reverse: the event time's gradient in one pass.
-    let g = adjoint_events(&DecayModel, &events, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap();
+    let g = sol
+        .adjoint(
+            Seed::final_state([0.0])
+                .outputs(&[])
+                .events(&[(1.0, [0.0])]),
+        )
+        .unwrap();
     assert!((g.p.k - tan.events[0][0].0).abs() < 1e-14);
     assert!((g.p.c - tan.events[1][0].0).abs() < 1e-14);
     assert!((g.x0[0] - tan.events[2][0].0).abs() < 1e-14);
     // One cotangent per event that fired, zeros spelled out: an empty
     // slice (once read as zeros, d t*/d k = 0) and one too many are errors.
     for bar in [&[][..], &[(1.0, [0.0]), (1.0, [0.0])][..]] {
-        let err = adjoint_events(&DecayModel, &events, &sol, &p, [0.0], &[], bar).unwrap_err();
+        let err = sol
+            .adjoint(Seed::final_state([0.0]).outputs(&[]).events(bar))
+            .unwrap_err();
         assert!(
             err.to_string()
                 .contains("event cotangents for 1 events that fired"),
             "{err}"
         );
     }
-    let none = adjoint_events(&DecayModel, &events, &sol, &p, [0.0], &[], &[(0.0, [0.0])]).unwrap();
+    let none = sol
+        .adjoint(
+            Seed::final_state([0.0])
+                .outputs(&[])
+                .events(&[(0.0, [0.0])]),
+        )
+        .unwrap();
     assert_eq!((none.p.k, none.p.c, none.x0[0]), (0.0, 0.0, 0.0));
 }
 
@@ -123,18 +128,13 @@ fn a_terminal_event_ends_the_run_with_exact_derivatives() {
     let outs = [0.1, 0.5, 0.6, 0.7, 3.0];
     let dirs = [([1.0, 0.0], 0.0), ([0.0, 0.0], 1.0), ([0.0, 1.0], 0.0)];
     let opts = Options::default();
-    let (sol, tan) = simulate_jvp_events(
-        &Fall,
-        (0.0, 5.0),
-        [h, 0.0],
-        &g,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &outs,
-        &events,
-    )
-    .unwrap();
+    let (sol, tan) = Problem::new(&Fall, (0.0, 5.0), [h, 0.0], g)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .outputs(&outs)
+        .events(&events)
+        .solve_jvp(&dirs)
+        .unwrap();
     let ts = (2.0 * h / g).sqrt();
     let hit = *sol.stopped().unwrap();
     assert!((hit.t - ts).abs() < 1e-14, "{} vs {ts}", hit.t);
@@ -164,16 +164,13 @@ fn a_terminal_event_ends_the_run_with_exact_derivatives() {
         assert_eq!(tan.final_state[d], dx);
     }
     // The adjoint of L = 3 t* + 2 v* (the final state is the event state).
-    let g_adj = adjoint_events(
-        &Fall,
-        &events,
-        &sol,
-        &g,
-        [0.0, 2.0],
-        &[[0.0; 2]; 3],
-        &[(3.0, [0.0, 0.0])],
-    )
-    .unwrap();
+    let g_adj = sol
+        .adjoint(
+            Seed::final_state([0.0, 2.0])
+                .outputs(&[[0.0; 2]; 3])
+                .events(&[(3.0, [0.0, 0.0])]),
+        )
+        .unwrap();
     let fwd = |d: usize| 3.0 * tan.events[d][0].0 + 2.0 * tan.final_state[d][1];
     assert!(
         (g_adj.x0[0] - fwd(0)).abs() < 1e-13,
@@ -183,35 +180,35 @@ fn a_terminal_event_ends_the_run_with_exact_derivatives() {
     );
     assert!((g_adj.p - fwd(1)).abs() < 1e-13);
     assert!((g_adj.x0[1] - fwd(2)).abs() < 1e-13);
-    // Passes that cannot see the event refuse the stopped run.
-    assert!(adjoint_final(&Fall, &sol, &g, [1.0, 0.0]).is_err());
-    assert!(d_final_d_t_end(&Fall, &sol, &g).is_err());
+    // A loss of the final state alone still sees the stop: the final state
+    // is the event state, whose motion with t* its cotangent carries (the
+    // seed's events left out: no terms of t* itself).
+    let g_final = sol.adjoint(Seed::final_state([0.0, 2.0])).unwrap();
+    let fwd_v = |d: usize| 2.0 * tan.final_state[d][1];
+    assert!((g_final.x0[0] - fwd_v(0)).abs() < 1e-13);
+    assert!((g_final.p - fwd_v(1)).abs() < 1e-13);
+    assert!((g_final.x0[1] - fwd_v(2)).abs() < 1e-13);
+    // The end-time derivative has no meaning at a stop.
+    assert!(sol.d_final_d_t_end().is_err());
     // Checkpointed, the same gradient bit for bit.
     let o = Options {
         max_checkpoints: Some(2),
         ..opts
     };
-    let sc = simulate_events(
-        &Fall,
-        (0.0, 5.0),
-        [h, 0.0],
-        &g,
-        Method::Dopri5,
-        &o,
-        &outs,
-        &events,
-    )
-    .unwrap();
-    let gc = adjoint_events(
-        &Fall,
-        &events,
-        &sc,
-        &g,
-        [0.0, 2.0],
-        &[[0.0; 2]; 3],
-        &[(3.0, [0.0, 0.0])],
-    )
-    .unwrap();
+    let sc = Problem::new(&Fall, (0.0, 5.0), [h, 0.0], g)
+        .method(Method::Dopri5)
+        .options(&o)
+        .outputs(&outs)
+        .events(&events)
+        .solve()
+        .unwrap();
+    let gc = sc
+        .adjoint(
+            Seed::final_state([0.0, 2.0])
+                .outputs(&[[0.0; 2]; 3])
+                .events(&[(3.0, [0.0, 0.0])]),
+        )
+        .unwrap();
     assert_eq!((gc.x0, gc.p), (g_adj.x0, g_adj.p));
 }
 
@@ -232,22 +229,22 @@ event!(Reaches = reaches; 1, f64);
 fn a_threshold_on_a_clock_moves_one_for_one() {
     let events = [Event::terminal(&Reaches, Direction::Rising)];
     let q = 0.737;
-    let (sol, tan) = simulate_jvp_events(
-        &Clock,
-        (0.0, 2.0),
-        [0.0],
-        &q,
-        &[([0.0], 1.0)],
-        Method::Dopri5,
-        &Options::default(),
-        &[],
-        &events,
-    )
-    .unwrap();
+    let (sol, tan) = Problem::new(&Clock, (0.0, 2.0), [0.0], q)
+        .method(Method::Dopri5)
+        .options(Options::default())
+        .events(&events)
+        .solve_jvp(&[([0.0], 1.0)])
+        .unwrap();
     assert!((sol.events[0].t - q).abs() < 1e-15);
     // One to round-off: the interpolant's slope is 1 up to its rounding.
     assert!((tan.events[0][0].0 - 1.0).abs() < 1e-15);
-    let g = adjoint_events(&Clock, &events, &sol, &q, [0.0], &[], &[(1.0, [0.0])]).unwrap();
+    let g = sol
+        .adjoint(
+            Seed::final_state([0.0])
+                .outputs(&[])
+                .events(&[(1.0, [0.0])]),
+        )
+        .unwrap();
     assert!((g.p - 1.0).abs() < 1e-15);
 }
 
@@ -313,18 +310,12 @@ fn event_gradients_are_derivatives_of_the_discrete_map() {
         .collect();
     dirs.push(([1.0, 0.0], Osc::zero()));
     dirs.push(([0.0, 1.0], Osc::zero()));
-    let (sol, tan) = simulate_jvp_events(
-        &OscModel,
-        (0.0, 20.0),
-        x0,
-        &p,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &[],
-        &events,
-    )
-    .unwrap();
+    let (sol, tan) = Problem::new(&OscModel, (0.0, 20.0), x0, p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .events(&events)
+        .solve_jvp(&dirs)
+        .unwrap();
     let turns = sol.events.iter().filter(|h| h.event == 0).count();
     let stop = sol.stopped().expect("the bound ends the run");
     assert_eq!(stop.event, 1);
@@ -348,7 +339,7 @@ fn event_gradients_are_derivatives_of_the_discrete_map() {
         } else {
             x[d - Osc::DIM] += e;
         }
-        replay_events(&OscModel, &events, &sol, x, &Osc::read_flat(&q)).unwrap()
+        sol.replay(x, &Osc::read_flat(&q)).unwrap()
     };
     for d in 0..dirs.len() {
         let e = 1e-6;
@@ -379,7 +370,9 @@ fn event_gradients_are_derivatives_of_the_discrete_map() {
         .map(|j| (0.3 + j as f64, [1.0 - 0.5 * j as f64, 0.25 * j as f64]))
         .collect();
     let bar = [0.7, -1.1];
-    let g = adjoint_events(&OscModel, &events, &sol, &p, bar, &[], &bar_events).unwrap();
+    let g = sol
+        .adjoint(Seed::final_state(bar).outputs(&[]).events(&bar_events))
+        .unwrap();
     let gp = adrift::flatten(&g.p);
     for d in 0..dirs.len() {
         let mut lhs = bar[0] * tan.final_state[d][0] + bar[1] * tan.final_state[d][1];
@@ -427,17 +420,13 @@ fn crossings_are_found_in_their_direction_and_time_order() {
         ..Options::default()
     };
     let run = |events: &[Event<'_, 1, f64>]| {
-        simulate_events(
-            &Still,
-            (0.0, 4.1),
-            [0.0],
-            &w,
-            Method::Dopri5,
-            &opts,
-            &[],
-            events,
-        )
-        .unwrap()
+        Problem::new(&Still, (0.0, 4.1), [0.0], w)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .events(events)
+            .solve()
+            .unwrap()
+            .into_solution()
     };
     let times = |dir| {
         let sol = run(&[Event::new(&Wave, dir)]);
@@ -474,56 +463,43 @@ event!(Cube = cube; 1, f64);
 fn a_grazing_crossing_has_no_time_derivative() {
     let events = [Event::new(&Cube, Direction::Rising)];
     let opts = Options::default();
-    let sol = simulate_events(
-        &Still,
-        (0.0, 2.0),
-        [0.0],
-        &1.0,
-        Method::Dopri5,
-        &opts,
-        &[],
-        &events,
-    )
-    .unwrap();
+    let sol = Problem::new(&Still, (0.0, 2.0), [0.0], 1.0)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .events(&events)
+        .solve()
+        .unwrap();
     assert!((sol.events[0].t - 1.0).abs() < 1e-5);
-    let err = simulate_jvp_events(
-        &Still,
-        (0.0, 2.0),
-        [0.0],
-        &1.0,
-        &[([0.0], 1.0)],
-        Method::Dopri5,
-        &opts,
-        &[],
-        &events,
-    )
-    .unwrap_err();
+    let err = Problem::new(&Still, (0.0, 2.0), [0.0], 1.0)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .events(&events)
+        .solve_jvp(&[([0.0], 1.0)])
+        .unwrap_err();
     assert!(err.to_string().contains("grazes"), "{err}");
-    let err = adjoint_events(&Still, &events, &sol, &1.0, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
+    let err = sol
+        .adjoint(
+            Seed::final_state([0.0])
+                .outputs(&[])
+                .events(&[(1.0, [0.0])]),
+        )
+        .unwrap_err();
     assert!(err.to_string().contains("grazes"), "{err}");
     // Fixed-step methods have no dense output to search.
-    let fixed = simulate_events(
-        &Still,
-        (0.0, 2.0),
-        [0.0],
-        &1.0,
-        Method::Rk4,
-        &opts,
-        &[],
-        &events,
-    );
+    let fixed = Problem::new(&Still, (0.0, 2.0), [0.0], 1.0)
+        .method(Method::Rk4)
+        .options(&opts)
+        .events(&events)
+        .solve();
     assert!(matches!(fixed, Err(adrift::Error::InvalidOption(_))));
     // Cotangents must match the events that fired.
-    let err = adjoint_events(
-        &Still,
-        &events,
-        &sol,
-        &1.0,
-        [0.0],
-        &[],
-        &[(1.0, [0.0]), (1.0, [0.0])],
-    )
-    .unwrap_err();
+    let err = sol
+        .adjoint(
+            Seed::final_state([0.0])
+                .outputs(&[])
+                .events(&[(1.0, [0.0]), (1.0, [0.0])]),
+        )
+        .unwrap_err();
     assert!(err.to_string().contains("event cotangents"), "{err}");
 }
 
@@ -552,31 +528,23 @@ fn the_first_time_the_sideslip_exceeds_a_bound_with_its_gradient() {
         ..Options::default()
     };
     let time = |q: &StepSteer| {
-        let sol = simulate_events(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            q,
-            Method::Dopri5,
-            &opts,
-            &[],
-            &events,
-        )
-        .unwrap();
+        let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], *q)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .events(&events)
+            .solve()
+            .unwrap();
         (sol.stopped().expect("the bound is crossed").t, sol)
     };
     let (t, sol) = time(&p);
     assert!(t > 0.05 && t < 1.0, "{t}");
-    let g = adjoint_events(
-        &StepSteerModel,
-        &events,
-        &sol,
-        &p,
-        [0.0; 2],
-        &[],
-        &[(1.0, [0.0; 2])],
-    )
-    .unwrap();
+    let g = sol
+        .adjoint(
+            Seed::final_state([0.0; 2])
+                .outputs(&[])
+                .events(&[(1.0, [0.0; 2])]),
+        )
+        .unwrap();
     let flat = adrift::flatten(&p);
     // Central differences of whole re-runs (each choosing its own steps,
     // at a tolerance far below the difference's).
@@ -596,47 +564,6 @@ fn the_first_time_the_sideslip_exceeds_a_bound_with_its_gradient() {
     }
 }
 
-/// The derivative passes check that they are given the run's events and
-/// the run's model.
-#[test]
-fn other_events_or_another_model_are_refused() {
-    let p = Decay { k: 1.5, c: 0.3 };
-    let events = [Event::new(&Below, Direction::Falling)];
-    let sol = simulate_events(
-        &DecayModel,
-        (0.0, 3.0),
-        [1.0],
-        &p,
-        Method::Dopri5,
-        &tight(),
-        &[],
-        &events,
-    )
-    .unwrap();
-    #[differentiable]
-    fn late_time(t: f64, _x: [f64; 1], _p: &Decay) -> f64 {
-        t - 1.0
-    }
-    event!(LateTime = late_time; 1, Decay);
-    let other = [Event::new(&LateTime, Direction::Falling)];
-    let err =
-        adjoint_events(&DecayModel, &other, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
-    assert!(err.to_string().contains("another event function"), "{err}");
-    let turned = [Event::new(&Below, Direction::Rising)];
-    let err =
-        adjoint_events(&DecayModel, &turned, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
-    assert!(err.to_string().contains("pass the run's events"), "{err}");
-    // Another model of the same size and parameters.
-    #[differentiable]
-    fn grow(_t: f64, x: [f64; 1], p: &Decay) -> [f64; 1] {
-        [p.k * x[0]]
-    }
-    rhs!(Grow = grow; 1, Decay);
-    let err = adjoint_events(&Grow, &events, &sol, &p, [0.0], &[], &[(1.0, [0.0])]).unwrap_err();
-    assert!(err.to_string().contains("another model"), "{err}");
-    assert!(adjoint_final(&Grow, &sol, &p, [1.0]).is_err());
-}
-
 /// A run that events only watched (none stopped it) replays without them:
 /// the steps are the same, so the final state and outputs are bit for bit.
 #[test]
@@ -644,18 +571,17 @@ fn a_run_with_watching_events_replays_without_them() {
     let p = osc_p();
     let events = [Event::new(&Turning, Direction::Either)];
     let opts = Options::default();
-    let sol = simulate_events(
-        &OscModel,
-        (0.0, 5.0),
-        [1.0, 0.0],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[2.5],
-        &events,
-    )
-    .unwrap();
+    let sol = Problem::new(&OscModel, (0.0, 5.0), [1.0, 0.0], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .outputs(&[2.5])
+        .events(&events)
+        .solve()
+        .unwrap();
     assert!(!sol.events.is_empty() && sol.stopped().is_none());
-    let (x, outs) = adrift::ode::replay_outputs(&OscModel, &sol, [1.0, 0.0], &p).unwrap();
+    let (x, outs) = sol
+        .replay([1.0, 0.0], &p)
+        .map(|(x, outs, _)| (x, outs))
+        .unwrap();
     assert_eq!((x, outs), (sol.final_state, sol.outputs.clone()));
 }

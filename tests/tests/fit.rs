@@ -3,7 +3,7 @@
 //! a pair the data cannot tell apart is flagged.
 
 use adrift::fit::{Channel, Fitted, Free, Jacobian, Problem, fit, residuals};
-use adrift::ode::{Method, Options};
+use adrift::ode::{self, Method, Options};
 use adrift::{Tangent, differentiable};
 use adrift_vehicle::manoeuvre::{StepSteer, StepSteerModel};
 use adrift_vehicle::single_track::{self, Vehicle};
@@ -35,16 +35,12 @@ fn opts() -> Options {
 /// Samples of the true car's yaw rate and lateral acceleration, with
 /// Gaussian noise of `sigma` (a fixed-seed generator: the same data every run).
 fn measure(truth: &StepSteer, times: &[f64], sigma: [f64; 2], seed: u64) -> [Vec<f64>; 2] {
-    let sol = adrift::ode::simulate(
-        &StepSteerModel,
-        (0.0, 3.0),
-        [0.0; 2],
-        truth,
-        Method::Dopri5,
-        &opts(),
-        times,
-    )
-    .unwrap();
+    let sol = ode::Problem::new(&StepSteerModel, (0.0, 3.0), [0.0; 2], *truth)
+        .method(Method::Dopri5)
+        .options(opts())
+        .outputs(times)
+        .solve()
+        .unwrap();
     let mut state = seed;
     let mut uniform = || {
         state = state

@@ -7,7 +7,7 @@
 //! give the true car back.
 
 use adrift::fit::{Channel, Free, Jacobian, Mark, Problem, Quantity, fit, residuals};
-use adrift::ode::{Direction, Event, Method, Options, simulate_events};
+use adrift::ode::{self, Direction, Event, Method, Options};
 use adrift::{Tangent, differentiable, event, rhs};
 
 #[derive(Clone, Copy, Debug, Tangent)]
@@ -80,17 +80,13 @@ const SPAN: (f64, f64) = (0.0, 20.0);
 /// The true car's speed at `times` and its stopping time and distance.
 fn measure(times: &[f64]) -> (Vec<f64>, f64, f64) {
     let events = [Event::terminal(&Stopped, Direction::Falling)];
-    let sol = simulate_events(
-        &Braking,
-        SPAN,
-        [0.0, V0],
-        &truth(),
-        Method::Dopri5,
-        &opts(),
-        times,
-        &events,
-    )
-    .unwrap();
+    let sol = ode::Problem::new(&Braking, SPAN, [0.0, V0], truth())
+        .method(Method::Dopri5)
+        .options(opts())
+        .outputs(times)
+        .events(&events)
+        .solve()
+        .unwrap();
     let stop = sol.stopped().unwrap();
     (
         sol.outputs.iter().map(|x| x[1]).collect(),

@@ -10,9 +10,8 @@
 use adrift::Error as CoreError;
 use adrift::Tangent;
 use adrift::ode::{
-    MAX_NEWTON_ITERATIONS, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, adjoint_final,
-    adjoint_outputs, d_final_d_t_end, replay, simulate, simulate_jvp, steady_gradient,
-    steady_state,
+    MAX_NEWTON_ITERATIONS, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem, Seed,
+    steady_gradient, steady_state,
 };
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::Error;
@@ -67,15 +66,10 @@ fn ok_or_typed<T>(r: Result<T, Error>, values: impl Fn(&T) -> Vec<f64>, what: &s
 fn options_that_cannot_be_meant() {
     let p = seed();
     let run = |o: &Options| {
-        simulate(
-            &StepSteerModel,
-            (0.0, 1.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            o,
-            &[],
-        )
+        Problem::new(&StepSteerModel, (0.0, 1.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(o)
+            .solve()
     };
     let bad = [
         Options {
@@ -185,67 +179,46 @@ fn atol_zero_from_rest() {
         atol: 0.0,
         ..opts()
     };
-    let zero = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let zero = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&o)
+        .solve()
+        .unwrap();
     let tight = Options {
         rtol: 1e-12,
         atol: 1e-14,
         max_steps: 100_000,
         ..opts()
     };
-    let want = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &tight,
-        &[],
-    )
-    .unwrap();
+    let want = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&tight)
+        .solve()
+        .unwrap();
     for d in 0..2 {
         let (a, b) = (zero.final_state[d], want.final_state[d]);
         assert!((a - b).abs() <= 1e-7 * b.abs(), "{a} vs {b}");
     }
     // A component that stays exactly 0 (no steer) is no obstacle either.
     let straight = StepSteer { steer: 0.0, ..p };
-    let s = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &straight,
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let s = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], straight)
+        .method(Method::Dopri5)
+        .options(&o)
+        .solve()
+        .unwrap();
     assert_eq!(s.final_state, [0.0; 2]);
     // The adjoint of the atol = 0 run equals forward mode.
-    let g = adjoint_final(&StepSteerModel, &zero, &p, [0.0, 1.0]).unwrap();
+    let g = zero.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
     let dir = {
         let mut d = adrift::zero_like(&p);
         d.car.rear_scale = 1.0;
         d
     };
-    let (_, tan) = simulate_jvp(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        &[([0.0; 2], dir)],
-        Method::Dopri5,
-        &o,
-        &[],
-    )
-    .unwrap();
+    let (_, tan) = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&o)
+        .solve_jvp(&[([0.0; 2], dir)])
+        .unwrap();
     let f = tan.final_state[0][1];
     assert!((g.p.car.rear_scale - f).abs() <= 1e-12 * f.abs());
 }
@@ -253,7 +226,11 @@ fn atol_zero_from_rest() {
 fn spans_states_and_outputs() {
     let p = seed();
     let run = |span, x0, outs: &[f64]| {
-        simulate(&StepSteerModel, span, x0, &p, Method::Dopri5, &opts(), outs)
+        Problem::new(&StepSteerModel, span, x0, p)
+            .method(Method::Dopri5)
+            .options(opts())
+            .outputs(outs)
+            .solve()
     };
     for v in BAD {
         for span in [(0.0, v), (v, 1.0), (v, v)] {
@@ -277,41 +254,31 @@ fn spans_states_and_outputs() {
 
 fn huge_checkpoint_budget() {
     let p = seed();
-    let full = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts(),
-        &[],
-    )
-    .unwrap();
-    let want = adjoint_final(&StepSteerModel, &full, &p, [0.0, 1.0]).unwrap();
+    let full = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(opts())
+        .solve()
+        .unwrap();
+    let want = full.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
     for b in [2, 3, 1000, usize::MAX / 2, usize::MAX] {
         let o = Options {
             max_checkpoints: Some(b),
             ..opts()
         };
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap();
-        let got = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap();
+        let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap();
+        let got = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
         assert_eq!(
             adrift::flatten(&got.p),
             adrift::flatten(&want.p),
             "budget {b}"
         );
         assert_eq!(
-            d_final_d_t_end(&StepSteerModel, &sol, &p).unwrap(),
-            d_final_d_t_end(&StepSteerModel, &full, &p).unwrap(),
+            sol.d_final_d_t_end().unwrap(),
+            full.d_final_d_t_end().unwrap(),
             "budget {b}"
         );
     }
@@ -320,103 +287,40 @@ fn huge_checkpoint_budget() {
 fn d_t_end_checkpointed_equals_full() {
     let p = seed();
     for (t1, budgets) in [(3.0, vec![2, 3, 5]), (30.0, vec![2, 10, 10_000, 50_000])] {
-        let full = simulate(
-            &StepSteerModel,
-            (0.0, t1),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &opts(),
-            &[],
-        )
-        .unwrap();
-        let want = d_final_d_t_end(&StepSteerModel, &full, &p).unwrap();
+        let full = Problem::new(&StepSteerModel, (0.0, t1), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(opts())
+            .solve()
+            .unwrap();
+        let want = full.d_final_d_t_end().unwrap();
         for b in budgets {
             let o = Options {
                 max_checkpoints: Some(b),
                 ..opts()
             };
-            let sol = simulate(
-                &StepSteerModel,
-                (0.0, t1),
-                [0.0; 2],
-                &p,
-                Method::Dopri5,
-                &o,
-                &[],
-            )
-            .unwrap();
-            assert_eq!(
-                d_final_d_t_end(&StepSteerModel, &sol, &p).unwrap(),
-                want,
-                "t1 {t1}, budget {b}"
-            );
+            let sol = Problem::new(&StepSteerModel, (0.0, t1), [0.0; 2], p)
+                .method(Method::Dopri5)
+                .options(&o)
+                .solve()
+                .unwrap();
+            assert_eq!(sol.d_final_d_t_end().unwrap(), want, "t1 {t1}, budget {b}");
         }
     }
 }
 
-fn derivative_passes_refuse_other_parameters() {
+/// A run's derivative passes read its problem's parameters, so they
+/// cannot be given others; replay exists to run other parameters, and
+/// must accept them.
+fn replay_accepts_other_parameters() {
     let p = seed();
     let mut other = p;
     other.car.rear_tyre.b *= 1.0 + 1e-12;
-    for budget in [None, Some(4)] {
-        let o = Options {
-            max_checkpoints: budget,
-            ..opts()
-        };
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, 2.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &o,
-            &[1.0],
-        )
+    let sol = Problem::new(&StepSteerModel, (0.0, 2.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(opts())
+        .solve()
         .unwrap();
-        let mismatch = |e: CoreError| {
-            matches!(
-                e,
-                CoreError::Mismatch {
-                    what: "parameter",
-                    component: 9,
-                    ..
-                }
-            )
-        };
-        assert!(mismatch(
-            adjoint_final(&StepSteerModel, &sol, &other, [0.0, 1.0]).unwrap_err()
-        ));
-        assert!(mismatch(
-            adjoint_outputs(&StepSteerModel, &sol, &other, [0.0; 2], &[[1.0, 0.0]]).unwrap_err()
-        ));
-        assert!(mismatch(
-            d_final_d_t_end(&StepSteerModel, &sol, &other).unwrap_err()
-        ));
-        // The run's own parameters are fine, and a message says what to do.
-        assert!(adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).is_ok());
-        let m = adjoint_final(&StepSteerModel, &sol, &other, [0.0, 1.0])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            m.contains("parameter component 9") && m.contains("pass the values"),
-            "{m}"
-        );
-    }
-    // replay exists to run other parameters: it must accept them.
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, 2.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts(),
-        &[],
-    )
-    .unwrap();
-    assert!(finite(
-        &replay(&StepSteerModel, &sol, [0.0; 2], &other).unwrap()
-    ));
+    assert!(finite(&sol.replay([0.0; 2], &other).map(|r| r.0).unwrap()));
 }
 
 fn steady_states_hostile() {
@@ -1191,8 +1095,8 @@ const CASES: &[(&str, fn())] = &[
         d_t_end_checkpointed_equals_full,
     ),
     (
-        "derivative_passes_refuse_other_parameters",
-        derivative_passes_refuse_other_parameters,
+        "replay_accepts_other_parameters",
+        replay_accepts_other_parameters,
     ),
     ("steady_states_hostile", steady_states_hostile),
     ("messages_print_few_digits", messages_print_few_digits),

@@ -3,7 +3,7 @@
 //! quadrature over the stages is, step for step), and against central
 //! differences of that discrete map.
 
-use adrift::ode::{Method, Options, adjoint_final, adjoint_integral, simulate};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, cost, differentiable, rhs};
 use adrift_tests::models::{StepSteer, held_steer};
 use adrift_vehicle::single_track::Vehicle;
@@ -58,13 +58,21 @@ fn quadrature_and_gradient_equal_the_augmented_state() {
     for method in [Method::Euler, Method::Heun, Method::Rk4, Method::Dopri5] {
         let opts = fixed(method);
         let span = (0.0, 3.0);
-        let sol = simulate(&Model, span, [0.0; 2], &p, method, &opts, &[]).unwrap();
-        let aug = simulate(&Augmented, span, [0.0; 3], &p, method, &opts, &[]).unwrap();
+        let sol = Problem::new(&Model, span, [0.0; 2], p)
+            .method(method)
+            .options(&opts)
+            .solve()
+            .unwrap();
+        let aug = Problem::new(&Augmented, span, [0.0; 3], p)
+            .method(method)
+            .options(&opts)
+            .solve()
+            .unwrap();
         assert_eq!(sol.stats.accepted, aug.stats.accepted);
         // The gradient of L = x(t1)·w + Q both ways.
         let w = [0.3, -2.0];
-        let (q, grad) = adjoint_integral(&Model, &Effort, &sol, &p, w).unwrap();
-        let want = adjoint_final(&Augmented, &aug, &p, [w[0], w[1], 1.0]).unwrap();
+        let (q, grad) = sol.adjoint_integral(&Effort, w).unwrap();
+        let want = aug.adjoint(Seed::final_state([w[0], w[1], 1.0])).unwrap();
         let qa = aug.final_state[2];
         assert!(
             q > 0.0 && (q - qa).abs() <= 1e-13 * qa,
@@ -96,8 +104,12 @@ fn integral_gradient_matches_finite_differences() {
     let p = seed();
     let opts = fixed(Method::Rk4);
     let q_of = |q: &StepSteer| {
-        let sol = simulate(&Model, (0.0, 3.0), [0.0; 2], q, Method::Rk4, &opts, &[]).unwrap();
-        adjoint_integral(&Model, &Effort, &sol, q, [0.0; 2]).unwrap()
+        let sol = Problem::new(&Model, (0.0, 3.0), [0.0; 2], *q)
+            .method(Method::Rk4)
+            .options(&opts)
+            .solve()
+            .unwrap();
+        sol.adjoint_integral(&Effort, [0.0; 2]).unwrap()
     };
     let (_, grad) = q_of(&p);
     for seed in 0..4 {
@@ -121,14 +133,22 @@ fn checkpointed_integral_is_identical() {
         atol: 1e-11,
         ..Options::default()
     };
-    let full = simulate(&Model, (0.0, 4.0), [0.0; 2], &p, Method::Dopri5, &opts, &[]).unwrap();
-    let want = adjoint_integral(&Model, &Effort, &full, &p, [0.0; 2]).unwrap();
+    let full = Problem::new(&Model, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let want = full.adjoint_integral(&Effort, [0.0; 2]).unwrap();
     let o = Options {
         max_checkpoints: Some(4),
         ..opts
     };
-    let sol = simulate(&Model, (0.0, 4.0), [0.0; 2], &p, Method::Dopri5, &o, &[]).unwrap();
-    let got = adjoint_integral(&Model, &Effort, &sol, &p, [0.0; 2]).unwrap();
+    let sol = Problem::new(&Model, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&o)
+        .solve()
+        .unwrap();
+    let got = sol.adjoint_integral(&Effort, [0.0; 2]).unwrap();
     assert_eq!(got.0, want.0);
     assert_eq!(adrift::flatten(&got.1.p), adrift::flatten(&want.1.p));
 }

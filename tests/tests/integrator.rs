@@ -3,7 +3,7 @@
 //! the discrete adjoint against analytic derivatives and each other, typed
 //! errors, and the seed study's gradient.
 
-use adrift::ode::{Method, Options, Rhs, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Rhs, Seed};
 use adrift::{Error, Tangent, differentiable, rhs};
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::single_track::{self, Vehicle};
@@ -44,7 +44,11 @@ fn error_at(method: Method, h: f64) -> f64 {
             ..Options::default()
         },
     };
-    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, method, &opts, &[]).unwrap();
+    let sol = Problem::new(&Spiral, (0.0, 2.0), X0, P)
+        .method(method)
+        .options(&opts)
+        .solve()
+        .unwrap();
     let ex = exact(2.0, X0, P);
     (sol.final_state[0] - ex[0]).hypot(sol.final_state[1] - ex[1])
 }
@@ -74,7 +78,12 @@ fn dense_output_is_accurate() {
         ..Options::default()
     };
     let times: Vec<f64> = (0..=40).map(|i| i as f64 * 0.05).collect();
-    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &times).unwrap();
+    let sol = Problem::new(&Spiral, (0.0, 2.0), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .outputs(&times)
+        .solve()
+        .unwrap();
     assert_eq!(sol.outputs.len(), times.len());
     for (t, x) in times.iter().zip(&sol.outputs) {
         let ex = exact(*t, X0, P);
@@ -95,24 +104,23 @@ fn fsal_evaluation_count() {
         atol: 1e-10,
         ..Options::default()
     };
-    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &[]).unwrap();
+    let sol = Problem::new(&Spiral, (0.0, 2.0), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     let s = sol.stats;
     assert_eq!(s.rhs_evals, 2 + 6 * (s.accepted + s.rejected), "{s:?}");
     assert_eq!(sol.t.len(), s.accepted + 1);
     assert_eq!(*sol.t.last().unwrap(), 2.0);
-    let fixed = simulate(
-        &Spiral,
-        (0.0, 1.0),
-        X0,
-        &P,
-        Method::Rk4,
-        &Options {
+    let fixed = Problem::new(&Spiral, (0.0, 1.0), X0, P)
+        .method(Method::Rk4)
+        .options(&Options {
             step: 0.1,
             ..Options::default()
-        },
-        &[],
-    )
-    .unwrap();
+        })
+        .solve()
+        .unwrap();
     assert_eq!((fixed.stats.accepted, fixed.stats.rhs_evals), (10, 40));
 }
 
@@ -131,17 +139,11 @@ fn sensitivities_of_a_linear_ode() {
         ([0.0, 0.0], [0.0, 1.0]),
         ([1.0, 0.0], [0.0, 0.0]),
     ];
-    let (sol, tans) = simulate_jvp(
-        &Spiral,
-        (0.0, t1),
-        X0,
-        &P,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (sol, tans) = Problem::new(&Spiral, (0.0, t1), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&dirs)
+        .unwrap();
     let tans = tans.final_state;
     let ex = exact(t1, X0, P);
     // d/da = −t x(t); d/dw = t·[[0, 1], [−1, 0]] x(t); d/dx0[0] = column 0 of e^{At}.
@@ -157,7 +159,7 @@ fn sensitivities_of_a_linear_ode() {
     for out in 0..2 {
         let mut bar = [0.0; 2];
         bar[out] = 1.0;
-        let (bar_x0, bar_p) = adjoint_final(&Spiral, &sol, &P, bar).unwrap().into_parts();
+        let (bar_x0, bar_p) = sol.adjoint(Seed::final_state(bar)).unwrap().into_parts();
         let fwd = [tans[0][out], tans[1][out], tans[2][out]];
         let rev = [bar_p[0], bar_p[1], bar_x0[0]];
         for (f, r) in fwd.iter().zip(rev) {
@@ -174,52 +176,45 @@ fn sensitivities_of_a_linear_ode() {
 fn bad_input_is_a_typed_error() {
     let o = Options::default();
     assert!(matches!(
-        simulate(&Spiral, (1.0, 0.0), X0, &P, Method::Dopri5, &o, &[]),
+        Problem::new(&Spiral, (1.0, 0.0), X0, P)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve(),
         Err(Error::InvalidSpan { .. })
     ));
     assert!(matches!(
-        simulate(
-            &Spiral,
-            (0.0, 1.0),
-            [f64::NAN, 0.0],
-            &P,
-            Method::Dopri5,
-            &o,
-            &[]
-        ),
+        Problem::new(&Spiral, (0.0, 1.0), [f64::NAN, 0.0], P)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve(),
         Err(Error::NotFinite { .. })
     ));
     assert!(matches!(
-        simulate(
-            &Spiral,
-            (0.0, 1.0),
-            X0,
-            &[f64::INFINITY, 1.0],
-            Method::Dopri5,
-            &o,
-            &[]
-        ),
+        Problem::new(&Spiral, (0.0, 1.0), X0, [f64::INFINITY, 1.0])
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve(),
         Err(Error::NotFiniteParameter {
             value: f64::INFINITY,
             ..
         })
     ));
     // The parameter by name, as `adrift::names` gives it.
-    let e = simulate(
+    let e = Problem::new(
         &StepSteerModel,
         (0.0, 1.0),
         [0.0; 2],
-        &StepSteer {
+        StepSteer {
             car: Vehicle {
                 yaw_inertia: f64::NAN,
                 ..Vehicle::sedan()
             },
             steer: 0.01,
         },
-        Method::Dopri5,
-        &o,
-        &[],
     )
+    .method(Method::Dopri5)
+    .options(&o)
+    .solve()
     .unwrap_err();
     assert_eq!(
         e.to_string(),
@@ -232,7 +227,10 @@ fn bad_input_is_a_typed_error() {
         ..Options::default()
     };
     assert!(matches!(
-        simulate(&Spiral, (0.0, 10.0), X0, &P, Method::Dopri5, &few, &[]),
+        Problem::new(&Spiral, (0.0, 10.0), X0, P)
+            .method(Method::Dopri5)
+            .options(&few)
+            .solve(),
         Err(Error::MaxSteps { .. })
     ));
     let neg = Options {
@@ -240,15 +238,26 @@ fn bad_input_is_a_typed_error() {
         ..Options::default()
     };
     assert!(matches!(
-        simulate(&Spiral, (0.0, 1.0), X0, &P, Method::Dopri5, &neg, &[]),
+        Problem::new(&Spiral, (0.0, 1.0), X0, P)
+            .method(Method::Dopri5)
+            .options(&neg)
+            .solve(),
         Err(Error::InvalidOption(_))
     ));
     assert!(matches!(
-        simulate(&Spiral, (0.0, 1.0), X0, &P, Method::Dopri5, &o, &[0.5, 0.2]),
+        Problem::new(&Spiral, (0.0, 1.0), X0, P)
+            .method(Method::Dopri5)
+            .options(&o)
+            .outputs(&[0.5, 0.2])
+            .solve(),
         Err(Error::InvalidOutputTime { .. })
     ));
     assert!(matches!(
-        simulate(&Spiral, (0.0, 1.0), X0, &P, Method::Rk4, &o, &[0.5]),
+        Problem::new(&Spiral, (0.0, 1.0), X0, P)
+            .method(Method::Rk4)
+            .options(&o)
+            .outputs(&[0.5])
+            .solve(),
         Err(Error::InvalidOption(_))
     ));
 }
@@ -270,22 +279,14 @@ fn seed_gradient_in_both_modes() {
     };
     let mut dp = StepSteer::zero();
     dp.car.rear_scale = 1.0;
-    let (sol, tans) = simulate_jvp(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        &[([0.0; 2], dp)],
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (sol, tans) = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&[([0.0; 2], dp)])
+        .unwrap();
     let tans = tans.final_state;
     let fwd = tans[0][1];
-    let bar_p = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
-        .unwrap()
-        .p;
+    let bar_p = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap().p;
     let rev = bar_p.car.rear_scale;
     assert!((fwd - rev).abs() <= 1e-12 * fwd.abs(), "{fwd} vs {rev}");
     assert!((fwd - -8.2360e-2).abs() < 5e-7, "{fwd}");
@@ -294,16 +295,11 @@ fn seed_gradient_in_both_modes() {
         "{fwd}"
     );
     // The primal is the one simulate computes.
-    let plain = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let plain = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert_eq!(plain.final_state, sol.final_state);
     assert!(StepSteerModel.eval(0.0, &[0.0; 2], &p)[1] > 0.0);
 }
@@ -325,22 +321,18 @@ fn adjoint_of_outputs_matches_forward_tangents() {
         ([1.0, 0.0], [0.0, 0.0]),
         ([0.0, 1.0], [0.0, 0.0]),
     ];
-    let (sol, tans) = simulate_jvp(
-        &Spiral,
-        (0.0, 2.0),
-        X0,
-        &P,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &times,
-    )
-    .unwrap();
+    let (sol, tans) = Problem::new(&Spiral, (0.0, 2.0), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .outputs(&times)
+        .solve_jvp(&dirs)
+        .unwrap();
     let w: Vec<[f64; 2]> = (0..times.len())
         .map(|k| [0.5 - 0.2 * k as f64, 0.1 * k as f64 - 0.3])
         .collect();
     let w_end = [0.3, -0.7];
-    let (bar_x0, bar_p) = adjoint::adjoint_outputs(&Spiral, &sol, &P, w_end, &w)
+    let (bar_x0, bar_p) = sol
+        .adjoint(Seed::final_state(w_end).outputs(&w))
         .unwrap()
         .into_parts();
     let reverse = [bar_p[0], bar_p[1], bar_x0[0], bar_x0[1]];
@@ -360,10 +352,6 @@ fn adjoint_of_outputs_matches_forward_tangents() {
     assert!((d_out[0] + 0.77 * ex[0]).abs() < 1e-6 && (d_out[1] + 0.77 * ex[1]).abs() < 1e-6);
 }
 
-mod adjoint {
-    pub use adrift::ode::adjoint_outputs;
-}
-
 /// The full sensitivity matrices in one pass agree with chosen directions.
 #[test]
 fn sensitivity_matrices() {
@@ -372,23 +360,20 @@ fn sensitivity_matrices() {
         atol: 1e-11,
         ..Options::default()
     };
-    let (_, dx0, dp) =
-        adrift::ode::sensitivities(&Spiral, (0.0, 1.0), X0, &P, Method::Dopri5, &opts).unwrap();
+    let (_, dx0, dp) = Problem::new(&Spiral, (0.0, 1.0), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .sensitivities()
+        .unwrap();
     assert_eq!(
         (dx0.nrows(), dx0.ncols(), dp.nrows(), dp.ncols()),
         (2, 2, 2, 2)
     );
-    let (_, t) = simulate_jvp(
-        &Spiral,
-        (0.0, 1.0),
-        X0,
-        &P,
-        &[([0.0; 2], [0.0, 1.0])],
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (_, t) = Problem::new(&Spiral, (0.0, 1.0), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&[([0.0; 2], [0.0, 1.0])])
+        .unwrap();
     // Four directions on a 2-state model go through the local Jacobian
     // (two pullbacks per stage), one direction through a JVP: equal to
     // round-off, not bit for bit.
@@ -427,7 +412,7 @@ proptest::proptest! {
         let lam = if disc >= 0.0 { tr.abs() / 2.0 + disc.sqrt() } else { det.abs().sqrt() };
         let opts = Options { rtol: 1e-8, atol: 1e-10, max_step: 1.0 / lam.max(1e-3), ..Options::default() };
         let dir = adrift_tests::direction(&p, seed);
-        let Ok((sol, tans)) = simulate_jvp(&StepSteerModel, (0.0, 2.0), [0.0; 2], &p, &[([0.0; 2], dir)], Method::Dopri5, &opts, &[]) else {
+        let Ok((sol, tans)) = Problem::new(&StepSteerModel, (0.0, 2.0), [0.0; 2], p).method(Method::Dopri5).options(&opts).solve_jvp(&[([0.0; 2], dir)]) else {
             // Some random vehicles diverge (strong oversteer at speed); not this test's subject.
             return Ok(());
         };
@@ -444,12 +429,12 @@ proptest::proptest! {
         let (trace, det) = (c0[0] + c1[1], c0[0] * c1[1] - c1[0] * c0[1]);
         proptest::prop_assume!(trace < 0.0 && det > 0.0);
         let w = adrift_tests::random_like(&[0.0; 2], seed ^ 11);
-        let bar_p = adjoint_final(&StepSteerModel, &sol, &p, w).unwrap().p;
+        let bar_p = sol.adjoint(Seed::final_state(w)).unwrap().p;
         // A checkpoint budget replays the same operations: the gradient is
         // bit-for-bit the full-memory one (well within 1e-14 relative).
         let budget = Options { max_checkpoints: Some(3), ..opts.clone() };
-        let cp = simulate(&StepSteerModel, (0.0, 2.0), [0.0; 2], &p, Method::Dopri5, &budget, &[]).unwrap();
-        let cp_bar = adjoint_final(&StepSteerModel, &cp, &p, w).unwrap().p;
+        let cp = Problem::new(&StepSteerModel, (0.0, 2.0), [0.0; 2], p).method(Method::Dopri5).options(&budget).solve().unwrap();
+        let cp_bar = cp.adjoint(Seed::final_state(w)).unwrap().p;
         proptest::prop_assert_eq!(adrift::flatten(&cp_bar), adrift::flatten(&bar_p));
         let fwd = w[0] * tans.final_state[0][0] + w[1] * tans.final_state[0][1];
         let rev = bar_p.dot(&dir);
@@ -460,7 +445,7 @@ proptest::proptest! {
         // 1/|λ| of the car's fastest mode, where they agree to round-off.
         let mag: f64 = adrift::flatten(&bar_p).iter().zip(adrift::flatten(&dir)).map(|(a, b)| (a * b).abs()).sum();
         proptest::prop_assert!((fwd - rev).abs() <= 1e-10 * mag.max(fwd.abs()), "forward {fwd} vs adjoint {rev}");
-        let replay = |q: &StepSteer| adrift::ode::replay(&StepSteerModel, &sol, [0.0; 2], q).unwrap();
+        let replay = |q: &StepSteer| sol.replay([0.0; 2], q).map(|r| r.0).unwrap();
         let fd = adrift::check::directional_fd(replay, &p, &dir);
         let fdw = w[0] * fd[0] + w[1] * fd[1];
         // Where the frozen-step map is too nonlinear for finite differences
@@ -485,7 +470,7 @@ proptest::proptest! {
 /// reference (fixture).
 #[test]
 fn seed_steady_state_matches_the_reference() {
-    use adrift::ode::{NewtonOptions, steady_gradient, steady_state};
+    use adrift::ode::{NewtonOptions, Problem, steady_gradient, steady_state};
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/fixtures/handling_cases.json"
@@ -503,16 +488,11 @@ fn seed_steady_state_matches_the_reference() {
         atol: 1e-12,
         ..Options::default()
     };
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     let s = steady_state(
         &StepSteerModel,
         4.0,
@@ -629,7 +609,7 @@ fn case_params(case: &serde_json::Value) -> StepSteer {
 /// equilibrium, its stability and its gradient likewise.
 #[test]
 fn all_reference_cases() {
-    use adrift::ode::{NewtonOptions, steady_gradient, steady_state};
+    use adrift::ode::{NewtonOptions, Problem, Seed, steady_gradient, steady_state};
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/fixtures/handling_cases.json"
@@ -650,16 +630,11 @@ fn all_reference_cases() {
     for (i, case) in cases.iter().enumerate() {
         let p = case_params(case);
         let t_end = case["t_end"].as_f64().unwrap();
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, t_end),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &opts,
-            &[],
-        )
-        .unwrap();
+        let sol = Problem::new(&StepSteerModel, (0.0, t_end), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .solve()
+            .unwrap();
         let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-300);
         assert!(
             rel(sol.final_state[1], case["yaw_rate"].as_f64().unwrap()) < 1e-6,
@@ -688,7 +663,7 @@ fn all_reference_cases() {
         for (component, key) in [(1, "d_yaw_rate"), (0, "d_lateral_velocity")] {
             let mut bar = [0.0; 2];
             bar[component] = 1.0;
-            let g = adjoint_final(&StepSteerModel, &sol, &p, bar).unwrap().p;
+            let g = sol.adjoint(Seed::final_state(bar)).unwrap().p;
             check(&g, &case[key], key, 1e-6);
         }
         if let Some(st) = case.get("steady") {
@@ -728,18 +703,32 @@ fn derivative_with_respect_to_t_end() {
         atol: 1e-11,
         ..Options::default()
     };
-    let sol = simulate(&Spiral, (0.0, 2.0), X0, &P, Method::Dopri5, &opts, &[]).unwrap();
-    let d = adrift::ode::d_final_d_t_end(&Spiral, &sol, &P).unwrap();
-    let moved = |dh: f64| {
-        let mut s = sol.clone();
-        *s.h.last_mut().unwrap() += dh;
-        adrift::ode::replay(&Spiral, &s, X0, &P).unwrap()
+    let sol = Problem::new(&Spiral, (0.0, 2.0), X0, P)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let d = sol.d_final_d_t_end().unwrap();
+    // Central differences of whole re-runs to a moved end, at a tolerance
+    // where their error (~1e-12 / eps) is below the check's.
+    let tight = Options {
+        rtol: 1e-13,
+        atol: 1e-15,
+        ..Options::default()
     };
-    let eps = 1e-5;
+    let moved = |dt: f64| {
+        Problem::new(&Spiral, (0.0, 2.0 + dt), X0, P)
+            .method(Method::Dopri5)
+            .options(&tight)
+            .solve()
+            .unwrap()
+            .final_state
+    };
+    let eps = 1e-4;
     let (a, b) = (moved(eps), moved(-eps));
     for c in 0..2 {
         let fd = (a[c] - b[c]) / (2.0 * eps);
-        assert!((fd - d[c]).abs() < 1e-8, "{fd} vs {}", d[c]);
+        assert!((fd - d[c]).abs() < 1e-7, "{fd} vs {}", d[c]);
     }
     let f = adrift::ode::Rhs::eval(&Spiral, 2.0, &sol.final_state, &P);
     assert!((f[0] - d[0]).abs() < 1e-6 && (f[1] - d[1]).abs() < 1e-6);
@@ -759,17 +748,11 @@ fn tangent_aware_error_control() {
     let mut dp = StepSteer::zero();
     dp.steer = 1.0;
     let run = |opts: &Options| {
-        let (sol, t) = simulate_jvp(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            &[([0.0; 2], dp)],
-            Method::Dopri5,
-            opts,
-            &[],
-        )
-        .unwrap();
+        let (sol, t) = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(opts)
+            .solve_jvp(&[([0.0; 2], dp)])
+            .unwrap();
         (t.final_state[0][1], sol.stats.accepted)
     };
     let base = Options {
@@ -825,40 +808,38 @@ fn checkpointed_adjoint_is_identical() {
         ..Options::default()
     };
     let times = [0.5, 1.0, 2.0, 3.999];
-    let full = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &full_opts,
-        &times,
-    )
-    .unwrap();
+    let full = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&full_opts)
+        .outputs(&times)
+        .solve()
+        .unwrap();
     assert!(full.h.len() >= 2000, "{} steps", full.h.len());
     let bar_out: Vec<[f64; 2]> = times.iter().map(|t| [0.1 * t, -t]).collect();
-    let want = adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out).unwrap();
-    let want_dt = adrift::ode::d_final_d_t_end(&StepSteerModel, &full, &p).unwrap();
+    let want = full
+        .adjoint(Seed::final_state([0.0, 1.0]).outputs(&bar_out))
+        .unwrap();
+    let want_dt = full.d_final_d_t_end().unwrap();
     // Cost pinned by counts: full memory runs one pullback per needed
     // Dopri5 stage (6, the FSAL stage has weight 0) and recomputes nothing.
-    let plain = adjoint_final(&StepSteerModel, &full, &p, [0.0, 1.0]).unwrap();
+    let plain = full.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
     assert_eq!(
         (plain.stats.vjp_evals, plain.stats.rhs_evals),
         (6 * full.h.len(), 0)
     );
     // Bad cotangents are errors, not NaN gradients.
     assert!(matches!(
-        adjoint_final(&StepSteerModel, &full, &p, [f64::NAN, 1.0]),
+        full.adjoint(Seed::final_state([f64::NAN, 1.0])),
         Err(Error::NotFinite { .. })
     ));
     assert!(matches!(
-        adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bar_out[..2]),
+        full.adjoint(Seed::final_state([0.0, 1.0]).outputs(&bar_out[..2])),
         Err(Error::InvalidOption(_))
     ));
     // A bad output cotangent is named by its output's time and component.
     let mut bad_out = bar_out.clone();
     bad_out[2][1] = f64::NAN;
-    match adjoint::adjoint_outputs(&StepSteerModel, &full, &p, [0.0, 1.0], &bad_out) {
+    match full.adjoint(Seed::final_state([0.0, 1.0]).outputs(&bad_out)) {
         Err(Error::NotFinite {
             what: "output cotangent",
             t,
@@ -871,16 +852,12 @@ fn checkpointed_adjoint_is_identical() {
             max_checkpoints: Some(budget),
             ..full_opts.clone()
         };
-        let sol = simulate(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &opts,
-            &times,
-        )
-        .unwrap();
+        let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .outputs(&times)
+            .solve()
+            .unwrap();
         assert!(
             sol.x.len() <= budget,
             "budget {budget}: {} states stored",
@@ -888,18 +865,16 @@ fn checkpointed_adjoint_is_identical() {
         );
         assert_eq!(sol.stats, full.stats);
         assert_eq!(sol.final_state, full.final_state);
-        let got =
-            adjoint::adjoint_outputs(&StepSteerModel, &sol, &p, [0.0, 1.0], &bar_out).unwrap();
+        let got = sol
+            .adjoint(Seed::final_state([0.0, 1.0]).outputs(&bar_out))
+            .unwrap();
         assert_eq!(got.x0, want.x0, "budget {budget}");
         assert_eq!(
             adrift::flatten(&got.p),
             adrift::flatten(&want.p),
             "budget {budget}"
         );
-        assert_eq!(
-            adrift::ode::d_final_d_t_end(&StepSteerModel, &sol, &p).unwrap(),
-            want_dt
-        );
+        assert_eq!(sol.d_final_d_t_end().unwrap(), want_dt);
         // Nothing is stored per step; the replay's cost is pinned by counts:
         // every trial step (6 new stages each) at most r times, the least r
         // with C(b + r, b) ≥ the longest segment between checkpoints.
@@ -919,34 +894,15 @@ fn checkpointed_adjoint_is_identical() {
             got.stats.rhs_evals
         );
         assert_eq!(got.stats.vjp_evals, want.stats.vjp_evals);
-        // The adjoint of other parameters than the forward run's is refused,
-        // naming the parameter, on the checkpointed path as on the full one.
-        let mut other = p;
-        other.car.mass *= 1.01;
-        for run in [&sol, &full] {
-            assert!(matches!(
-                adjoint_final(&StepSteerModel, run, &other, [0.0, 1.0]),
-                Err(Error::Mismatch {
-                    what: "parameter",
-                    component: 0,
-                    ..
-                })
-            ));
-        }
     }
     assert!(matches!(
-        simulate(
-            &StepSteerModel,
-            (0.0, 1.0),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &Options {
+        Problem::new(&StepSteerModel, (0.0, 1.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&Options {
                 max_checkpoints: Some(1),
                 ..Options::default()
-            },
-            &[]
-        ),
+            })
+            .solve(),
         Err(Error::InvalidOption(_))
     ));
 }
@@ -969,32 +925,34 @@ fn checkpoint_replay_through_rejected_steps() {
         ..Options::default()
     };
     let (span, x0, mu) = ((0.0, 20.0), [2.0, 0.0], 5.0);
-    let full = simulate(&VanDerPol, span, x0, &mu, Method::Dopri5, &opts, &[]).unwrap();
+    let full = Problem::new(&VanDerPol, span, x0, mu)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert!(full.stats.rejected > 10, "{:?}", full.stats);
-    let want = adjoint_final(&VanDerPol, &full, &mu, [1.0, 0.5]).unwrap();
+    let want = full.adjoint(Seed::final_state([1.0, 0.5])).unwrap();
     for budget in [2, 5, 17] {
         let o = Options {
             max_checkpoints: Some(budget),
             ..opts.clone()
         };
-        let sol = simulate(&VanDerPol, span, x0, &mu, Method::Dopri5, &o, &[]).unwrap();
+        let sol = Problem::new(&VanDerPol, span, x0, mu)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap();
         assert_eq!(sol.stats, full.stats);
-        let got = adjoint_final(&VanDerPol, &sol, &mu, [1.0, 0.5]).unwrap();
+        let got = sol.adjoint(Seed::final_state([1.0, 0.5])).unwrap();
         assert_eq!((got.x0, got.p), (want.x0, want.p), "budget {budget}");
         assert!(got.stats.rejected >= full.stats.rejected);
     }
     // Forward mode agrees with the adjoint to round-off here too.
-    let (_, t) = simulate_jvp(
-        &VanDerPol,
-        span,
-        x0,
-        &mu,
-        &[([0.0; 2], 1.0)],
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (_, t) = Problem::new(&VanDerPol, span, x0, mu)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&[([0.0; 2], 1.0)])
+        .unwrap();
     let fwd = t.final_state[0][0] + 0.5 * t.final_state[0][1];
     assert!(
         (fwd - want.p).abs() <= 1e-10 * want.p.abs(),
@@ -1019,17 +977,11 @@ fn many_directions_share_the_stages() {
     };
     let all = adrift_tests::parameter_directions::<StepSteer, 2>(StepSteer::DIM);
     let run = |dirs: &[([f64; 2], StepSteer)]| {
-        simulate_jvp(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            dirs,
-            Method::Dopri5,
-            &opts,
-            &[],
-        )
-        .unwrap()
+        Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .solve_jvp(dirs)
+            .unwrap()
     };
     let (few, _) = run(&all[..2]);
     let (many, t_all) = run(&all);
@@ -1044,16 +996,11 @@ fn many_directions_share_the_stages() {
     assert_eq!(few.stats.accepted, many.stats.accepted);
     // The stage values the Jacobian path returns are the primal's, bit for
     // bit: the same steps and the same final state as `simulate`.
-    let plain = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let plain = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert_eq!(many.final_state, plain.final_state);
     assert_eq!(few.final_state, plain.final_state);
     // Compared as p·∂x/∂p, all on one scale (mass's entry is a near-zero
@@ -1083,18 +1030,14 @@ fn an_output_time_off_the_span_says_by_how_much() {
         steer: 0.01,
     };
     let run = |times: &[f64]| {
-        simulate(
-            &StepSteerModel,
-            (0.0, 0.3),
-            [0.0; 2],
-            &p,
-            Method::Dopri5,
-            &Options::default(),
-            times,
-        )
-        .map(|_| ())
-        .unwrap_err()
-        .to_string()
+        Problem::new(&StepSteerModel, (0.0, 0.3), [0.0; 2], p)
+            .method(Method::Dopri5)
+            .options(Options::default())
+            .outputs(times)
+            .solve()
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
     };
     let m = run(&[0.1, 0.2, 3.0 * 0.1]);
     assert_eq!(

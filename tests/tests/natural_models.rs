@@ -9,7 +9,7 @@
 //! the discrete adjoint and by forward sensitivities, agrees to round-off,
 //! and with central differences of the whole simulation.
 
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 
 /// Magic-formula coefficients; the forces are its methods.
@@ -158,20 +158,15 @@ fn natural_model_gradients_adjoint_forward_and_fd() {
     };
     let t_end = 0.8;
     let solve = |p: &Car| {
-        simulate(
-            &NaturalCar,
-            (0.0, t_end),
-            [0.0; 2],
-            p,
-            Method::Dopri5,
-            &opts,
-            &[],
-        )
+        Problem::new(&NaturalCar, (0.0, t_end), [0.0; 2], *p)
+            .method(Method::Dopri5)
+            .options(&opts)
+            .solve()
     };
     let sol = solve(&p).unwrap();
     let r_end = sol.final_state[1];
     assert!(r_end.abs() > 1e-3, "the car turns: r = {r_end}");
-    let adj = adjoint_final(&NaturalCar, &sol, &p, [0.0, 1.0]).unwrap().p;
+    let adj = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap().p;
     let n = Car::DIM;
     // The flags are configuration: no slots (4 wheels × 2 + 4 + 6).
     assert_eq!(n, 18);
@@ -182,17 +177,11 @@ fn natural_model_gradients_adjoint_forward_and_fd() {
             ([0.0; 2], Car::read_flat(&e))
         })
         .collect();
-    let (_, tan) = simulate_jvp(
-        &NaturalCar,
-        (0.0, t_end),
-        [0.0; 2],
-        &p,
-        &directions,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (_, tan) = Problem::new(&NaturalCar, (0.0, t_end), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&directions)
+        .unwrap();
     let adj = adrift::flatten(&adj);
     let names = adrift::names::<Car>("");
     let largest = adj.iter().fold(0.0f64, |m, g| m.max(g.abs()));

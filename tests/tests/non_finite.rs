@@ -4,10 +4,7 @@
 //! a NaN passed on.
 
 use adrift::Tangent;
-use adrift::ode::{
-    Method, NewtonOptions, Options, adjoint_final, adjoint_integral, adjoint_outputs,
-    d_final_d_t_end, replay, sensitivities, simulate, simulate_jvp, steady_gradient, steady_state,
-};
+use adrift::ode::{Method, NewtonOptions, Options, Problem, Seed, steady_gradient, steady_state};
 use adrift::{cost, differentiable};
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::single_track::Vehicle;
@@ -61,36 +58,36 @@ proptest! {
         let o = opts(budget);
         let span = (0.0, 2.0);
         let times = [0.5, 1.0];
-        if let Ok(sol) = simulate(&StepSteerModel, span, [0.0; 2], &bad, Method::Dopri5, &o, &times) {
+        if let Ok(sol) = Problem::new(&StepSteerModel, span, [0.0; 2], bad).method(Method::Dopri5).options(&o).outputs(&times).solve() {
             prop_assert!(finite(&sol.final_state) && finite(sol.outputs.as_flattened()));
-            if let Ok(g) = adjoint_final(&StepSteerModel, &sol, &bad, [0.0, 1.0]) {
+            if let Ok(g) = sol.adjoint(Seed::final_state([0.0, 1.0])) {
                 prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
             }
-            if let Ok(d) = d_final_d_t_end(&StepSteerModel, &sol, &bad) {
+            if let Ok(d) = sol.d_final_d_t_end() {
                 prop_assert!(finite(&d));
             }
         }
         let dirs = [([0.0; 2], adrift_tests::direction(&good, 1))];
-        if let Ok((sol, t)) = simulate_jvp(&StepSteerModel, span, [0.0; 2], &bad, &dirs, Method::Dopri5, &o, &times) {
+        if let Ok((sol, t)) = Problem::new(&StepSteerModel, span, [0.0; 2], bad).method(Method::Dopri5).options(&o).outputs(&times).solve_jvp(&dirs) {
             prop_assert!(finite(&sol.final_state) && finite(t.final_state.as_flattened()));
         }
-        if let Ok((_, dx0, dp)) = sensitivities(&StepSteerModel, span, [0.0; 2], &bad, Method::Rk4, &Options { step: 0.01, ..o.clone() }) {
+        if let Ok((_, dx0, dp)) = Problem::new(&StepSteerModel, span, [0.0; 2], bad).method(Method::Rk4).options(&Options { step: 0.01, ..o.clone() }).sensitivities() {
             prop_assert!(finite(dx0.as_slice()) && finite(dp.as_slice()));
         }
         // The reverse passes and the steady state given a good forward run
         // but spoiled parameters (or the other way round).
-        let sol = simulate(&StepSteerModel, span, [0.0; 2], &good, Method::Dopri5, &o, &times).unwrap();
+        let sol = Problem::new(&StepSteerModel, span, [0.0; 2], good).method(Method::Dopri5).options(&o).outputs(&times).solve().unwrap();
         let p = &bad;
-        if let Ok(g) = adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0]) {
+        if let Ok(g) = sol.adjoint(Seed::final_state([0.0, 1.0])) {
             prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
         }
-        if let Ok(g) = adjoint_outputs(&StepSteerModel, &sol, p, [0.0; 2], &[[1.0, 0.0], [0.0, 1.0]]) {
+        if let Ok(g) = sol.adjoint(Seed::final_state([0.0; 2]).outputs(&[[1.0, 0.0], [0.0, 1.0]])) {
             prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
         }
-        if let Ok((q, g)) = adjoint_integral(&StepSteerModel, &YawEnergy, &sol, p, [0.0; 2]) {
+        if let Ok((q, g)) = sol.adjoint_integral(&YawEnergy, [0.0; 2]) {
             prop_assert!(q.is_finite() && finite(&g.x0) && finite(&adrift::flatten(&g.p)));
         }
-        if !budget && let Ok(x) = replay(&StepSteerModel, &sol, [0.0; 2], p) {
+        if !budget && let Ok(x) = sol.replay([0.0; 2], p).map(|r| r.0) {
             prop_assert!(finite(&x));
         }
         if let Ok(s) = steady_state(&StepSteerModel, 0.0, sol.final_state, p, &NewtonOptions::default()) {
@@ -124,16 +121,16 @@ proptest! {
             _ => span = (0.0, a),
         }
         for method in [Method::Euler, Method::Rk4, Method::Dopri5] {
-            if let Ok(sol) = simulate(&StepSteerModel, span, x0, &p, method, &o, &[]) {
+            if let Ok(sol) = Problem::new(&StepSteerModel, span, x0, p).method(method).options(&o).solve() {
                 prop_assert!(finite(&sol.final_state));
                 for bar in [[a, b], [0.0, 1.0]] {
-                    if let Ok(g) = adjoint_final(&StepSteerModel, &sol, &p, bar) {
+                    if let Ok(g) = sol.adjoint(Seed::final_state(bar)) {
                         prop_assert!(finite(&g.x0) && finite(&adrift::flatten(&g.p)));
                     }
                 }
             }
             let dirs = [([a, b], p)];
-            if let Ok((_, t)) = simulate_jvp(&StepSteerModel, span, x0, &p, &dirs, method, &o, &[]) {
+            if let Ok((_, t)) = Problem::new(&StepSteerModel, span, x0, p).method(method).options(&o).solve_jvp(&dirs) {
                 prop_assert!(finite(&t.final_state[0]));
             }
         }

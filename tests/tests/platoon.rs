@@ -3,7 +3,7 @@
 //! equals forward sensitivities, and a follower responds to the leader.
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift_tests::models::{Platoon, platoon4, platoon16};
 use adrift_tests::parameter_directions;
 
@@ -16,33 +16,22 @@ fn platoon_adjoint_matches_forward() {
         ..Options::default()
     };
     const M: usize = 4 * platoon4::N;
-    let sol = simulate(
-        &platoon4::Model,
-        (0.0, 4.0),
-        [0.0; M],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&platoon4::Model, (0.0, 4.0), [0.0; M], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     // The last car's lateral position.
     let mut bar = [0.0; M];
     bar[M - 4] = 1.0;
-    let g = adjoint_final(&platoon4::Model, &sol, &p, bar).unwrap();
+    let g = sol.adjoint(Seed::final_state(bar)).unwrap();
     let names = adrift::names::<Platoon>("");
     let dirs = parameter_directions::<Platoon, M>(Platoon::DIM);
-    let (_, t) = simulate_jvp(
-        &platoon4::Model,
-        (0.0, 4.0),
-        [0.0; M],
-        &p,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (_, t) = Problem::new(&platoon4::Model, (0.0, 4.0), [0.0; M], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&dirs)
+        .unwrap();
     let adj = adrift::flatten(&g.p);
     let largest = adj.iter().fold(0.0f64, |a, b| a.max(b.abs()));
     for (i, n) in names.iter().enumerate() {
@@ -62,27 +51,17 @@ fn platoon_adjoint_matches_forward() {
 fn larger_platoons_integrate() {
     let p = Platoon::sedan();
     const M: usize = 4 * platoon16::N;
-    let sol = simulate(
-        &platoon16::Model,
-        (0.0, 4.0),
-        [0.0; M],
-        &p,
-        Method::Dopri5,
-        &Options::default(),
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&platoon16::Model, (0.0, 4.0), [0.0; M], p)
+        .method(Method::Dopri5)
+        .options(Options::default())
+        .solve()
+        .unwrap();
     // The first car of a 16-car platoon moves like the first of a 4-car one.
-    let small = simulate(
-        &platoon4::Model,
-        (0.0, 4.0),
-        [0.0; 16],
-        &p,
-        Method::Dopri5,
-        &Options::default(),
-        &[],
-    )
-    .unwrap();
+    let small = Problem::new(&platoon4::Model, (0.0, 4.0), [0.0; 16], p)
+        .method(Method::Dopri5)
+        .options(Options::default())
+        .solve()
+        .unwrap();
     assert!((sol.final_state[0] - small.final_state[0]).abs() < 1e-5 * small.final_state[0].abs());
 }
 
@@ -98,46 +77,26 @@ fn many_parameters_adjoint_matches_forward() {
         atol: 1e-11,
         ..Options::default()
     };
-    let sol = simulate(
-        &yaw_poly64::Model,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let seed = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p.base,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&yaw_poly64::Model, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let seed = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p.base)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert_eq!(sol.final_state, seed.final_state);
-    let g = adrift::flatten(
-        &adjoint_final(&yaw_poly64::Model, &sol, &p, [0.0, 1.0])
-            .unwrap()
-            .p,
-    );
+    let g = adrift::flatten(&sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap().p);
     let dim = yaw_poly64::Params::DIM;
     assert_eq!(dim, 15 + 64);
     let dirs = parameter_directions::<yaw_poly64::Params, 2>(dim);
-    let (_, t) = simulate_jvp(
-        &yaw_poly64::Model,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        &dirs,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (_, t) = Problem::new(&yaw_poly64::Model, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_jvp(&dirs)
+        .unwrap();
     let largest = g.iter().fold(0.0f64, |a, b| a.max(b.abs()));
     for (i, (fwd, adj)) in t.final_state.iter().zip(&g).enumerate() {
         assert!((fwd[1] - adj).abs() <= 1e-10 * largest, "parameter {i}");

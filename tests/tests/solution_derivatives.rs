@@ -6,7 +6,7 @@
 //! tangents are resolved; these tests compare both passes with the exact
 //! derivative and with central differences of whole re-runs.
 
-use adrift::ode::{Method, Options, adjoint_final, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 
 /// The fast mode's rate and its equilibrium.
@@ -46,11 +46,18 @@ fn derivatives(lambda: f64, rtol: f64, method: Method) -> (f64, f64, f64, usize)
         lambda: 0.0,
         p: 1.0,
     };
-    let (sol, tan) = simulate_jvp(&FastModel, span, x0, &q, &[([0.0; 2], dp)], method, &o, &[])
+    let (sol, tan) = Problem::new(&FastModel, span, x0, q)
+        .method(method)
+        .options(&o)
+        .solve_jvp(&[([0.0; 2], dp)])
         .expect("forward");
-    let adj = adjoint_final(&FastModel, &sol, &q, [0.0, 1.0]).expect("adjoint");
+    let adj = sol.adjoint(Seed::final_state([0.0, 1.0])).expect("adjoint");
     let x1 = |p: f64| {
-        let run = simulate(&FastModel, span, x0, &Fast { p, ..q }, method, &o, &[]).unwrap();
+        let run = Problem::new(&FastModel, span, x0, Fast { p, ..q })
+            .method(method)
+            .options(&o)
+            .solve()
+            .unwrap();
         run.final_state[1]
     };
     let d = 1e-4;
@@ -103,33 +110,35 @@ fn a_fixed_step_past_the_stability_limit_is_refused() {
             step,
             ..Options::default()
         };
-        let sol = simulate(&FastModel, span, x0, &q, method, &at(unstable), &[]).unwrap();
+        let sol = Problem::new(&FastModel, span, x0, q)
+            .method(method)
+            .options(at(unstable))
+            .solve()
+            .unwrap();
         assert!(
             (sol.final_state[0] - 1.0).abs() < 1e-12,
             "the primal is at rest"
         );
-        let err = adjoint_final(&FastModel, &sol, &q, [0.0, 1.0]).unwrap_err();
+        let err = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap_err();
         assert!(
             matches!(err, adrift::Error::UnstableStep { h_lambda, .. } if h_lambda > 2.0),
             "{method:?}: {err}"
         );
-        let fwd = simulate_jvp(
-            &FastModel,
-            span,
-            x0,
-            &q,
-            &[([0.0; 2], dp)],
-            method,
-            &at(unstable),
-            &[],
-        );
+        let fwd = Problem::new(&FastModel, span, x0, q)
+            .method(method)
+            .options(at(unstable))
+            .solve_jvp(&[([0.0; 2], dp)]);
         assert!(
             matches!(fwd, Err(adrift::Error::UnstableStep { .. })),
             "{method:?}"
         );
         // Within the limit: the discrete map's derivative, near the solution's.
-        let sol = simulate(&FastModel, span, x0, &q, method, &at(stable), &[]).unwrap();
-        let g = adjoint_final(&FastModel, &sol, &q, [0.0, 1.0]).unwrap();
+        let sol = Problem::new(&FastModel, span, x0, q)
+            .method(method)
+            .options(at(stable))
+            .solve()
+            .unwrap();
+        let g = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
         let want = exact(200.0, 3.0);
         assert!(
             (g.p.p - want).abs() < 0.05 * want,
@@ -158,18 +167,12 @@ fn a_state_of_zeros_under_pure_relative_control() {
             atol: 0.0,
             ..Options::default()
         };
-        let (sol, tan) = simulate_jvp(
-            &FastModel,
-            (0.0, 3.0),
-            [0.0; 2],
-            &q,
-            &[([0.0; 2], dp)],
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap();
-        let adj = adjoint_final(&FastModel, &sol, &q, [1.0, 0.0]).unwrap();
+        let (sol, tan) = Problem::new(&FastModel, (0.0, 3.0), [0.0; 2], q)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve_jvp(&[([0.0; 2], dp)])
+            .unwrap();
+        let adj = sol.adjoint(Seed::final_state([1.0, 0.0])).unwrap();
         // x₀ follows p at once (λ = 1e4): d x₀(3)/d p = 1 − e^{−3e4}.
         for got in [tan.final_state[0][0], adj.p.p] {
             assert!((got - 1.0).abs() < 100.0 * rtol, "rtol {rtol}: {got}");
@@ -184,16 +187,11 @@ fn a_state_of_zeros_under_pure_relative_control() {
 fn the_stats_count_steps_at_the_stability_edge() {
     let run = |lambda: f64, method: Method| {
         let q = Fast { lambda, p: 1.0 };
-        simulate(
-            &FastModel,
-            (0.0, 3.0),
-            [1.0, 0.0],
-            &q,
-            method,
-            &opts(1e-6),
-            &[],
-        )
-        .unwrap()
+        Problem::new(&FastModel, (0.0, 3.0), [1.0, 0.0], q)
+            .method(method)
+            .options(opts(1e-6))
+            .solve()
+            .unwrap()
     };
     let stiff = run(1e4, Method::Dopri5);
     eprintln!("λ 1e4: {:?}", stiff.stats);
@@ -241,9 +239,13 @@ fn a_fixed_step_growing_an_oscillation_is_refused() {
         ..Options::default()
     };
     for (method, step) in [(Method::Euler, 1e-4), (Method::Heun, 3e-3)] {
-        let sol = simulate(&RingingModel, span, x0, &q, method, &fixed(step), &[]).unwrap();
+        let sol = Problem::new(&RingingModel, span, x0, q)
+            .method(method)
+            .options(fixed(step))
+            .solve()
+            .unwrap();
         assert_eq!(sol.final_state, x0, "{method:?}: the primal stays at rest");
-        match adjoint_final(&RingingModel, &sol, &q, [0.0, 1.0, 0.0]) {
+        match sol.adjoint(Seed::final_state([0.0, 1.0, 0.0])) {
             Err(adrift::Error::UnstableStep { stable, .. }) => {
                 assert!(stable < step, "{method:?}: {stable}")
             }
@@ -255,20 +257,21 @@ fn a_fixed_step_growing_an_oscillation_is_refused() {
         atol: 1e-13,
         ..Options::default()
     };
-    let want = adjoint_final(
-        &RingingModel,
-        &simulate(&RingingModel, span, x0, &q, Method::Dopri5, &tight, &[]).unwrap(),
-        &q,
-        [0.0, 1.0, 0.0],
-    )
+    let want = (Problem::new(&RingingModel, span, x0, q)
+        .method(Method::Dopri5)
+        .options(&tight)
+        .solve()
+        .unwrap())
+    .adjoint(Seed::final_state([0.0, 1.0, 0.0]))
     .unwrap()
     .p
     .a;
-    let sol = simulate(&RingingModel, span, x0, &q, Method::Rk4, &fixed(1e-3), &[]).unwrap();
-    let got = adjoint_final(&RingingModel, &sol, &q, [0.0, 1.0, 0.0])
-        .unwrap()
-        .p
-        .a;
+    let sol = Problem::new(&RingingModel, span, x0, q)
+        .method(Method::Rk4)
+        .options(fixed(1e-3))
+        .solve()
+        .unwrap();
+    let got = sol.adjoint(Seed::final_state([0.0, 1.0, 0.0])).unwrap().p.a;
     assert!(
         (got - want).abs() < 1e-3 * want.abs(),
         "RK4 {got} vs Dopri5 {want}"
@@ -296,17 +299,12 @@ fn a_fast_lag_at_rest_is_resolved_in_its_own_component() {
                 atol: rtol * 1e-2,
                 ..Options::default()
             };
-            let sol = simulate(
-                &LagBesideSlow,
-                (0.0, 3.0),
-                [1.0, 1.0],
-                &1.0,
-                method,
-                &o,
-                &[],
-            )
-            .unwrap();
-            let g = adjoint_final(&LagBesideSlow, &sol, &1.0, [1.0, 0.0]).unwrap();
+            let sol = Problem::new(&LagBesideSlow, (0.0, 3.0), [1.0, 1.0], 1.0)
+                .method(method)
+                .options(&o)
+                .solve()
+                .unwrap();
+            let g = sol.adjoint(Seed::final_state([1.0, 0.0])).unwrap();
             assert!(
                 (g.p - 1.0).abs() < 10.0 * rtol,
                 "{method:?} at rtol {rtol}: d x0(3)/d p = {} (exact 1)",
@@ -358,8 +356,12 @@ fn a_lag_swamped_by_a_slow_state_is_held_to_its_stability_limit() {
             atol: rtol * 1e-3,
             ..Options::default()
         };
-        let sol = simulate(&HeatedModel, (0.0, 20.0), x0, &p, Method::Dopri5, &o, &[]).unwrap();
-        let g = adjoint_final(&HeatedModel, &sol, &p, [0.0, 1.0]).unwrap();
+        let sol = Problem::new(&HeatedModel, (0.0, 20.0), x0, p)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap();
+        let g = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
         assert!(
             (g.p.vs / exact - 1.0).abs() < 10.0 * rtol,
             "rtol {rtol}: d i/d v = {} (exact {exact}) in {} steps",

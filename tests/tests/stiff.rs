@@ -7,10 +7,7 @@
 // Index loops over states and parameters read as the formulas they check.
 #![allow(clippy::needless_range_loop)]
 
-use adrift::ode::{
-    Method, Options, adjoint_final, adjoint_outputs, d_final_d_t_end, replay, replay_outputs,
-    simulate, simulate_jvp,
-};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 
 /// Checks a run's gradients: forward along every parameter and initial
@@ -40,12 +37,17 @@ fn check_gradients<M, P: Tangent + Copy, const N: usize>(
         e[j] = 1.0;
         dirs.push((e, P::zero()));
     }
-    let (sol, tan) = simulate_jvp(m, span, x0, p, &dirs, Method::KenCarp4, opts, outs).unwrap();
+    let (sol, tan) = Problem::new(m, span, x0, *p)
+        .method(Method::KenCarp4)
+        .options(opts)
+        .outputs(outs)
+        .solve_jvp(&dirs)
+        .unwrap();
     let w: [f64; N] = std::array::from_fn(|i| 1.0 + i as f64);
     let wo: Vec<[f64; N]> = (0..outs.len())
         .map(|k| std::array::from_fn(|i| 0.5 - (i + k) as f64))
         .collect();
-    let g = adjoint_outputs(m, &sol, p, w, &wo).unwrap();
+    let g = sol.adjoint(Seed::final_state(w).outputs(&wo)).unwrap();
     let gp = adrift::flatten(&g.p);
     let flat = adrift::flatten(p);
     for (d, _) in dirs.iter().enumerate() {
@@ -76,7 +78,10 @@ fn check_gradients<M, P: Tangent + Copy, const N: usize>(
                 x[d - dim] += s;
                 s
             };
-            let (xf, o) = replay_outputs(m, &sol, x, &P::read_flat(&q)).unwrap();
+            let (xf, o) = sol
+                .replay(x, &P::read_flat(&q))
+                .map(|(x, outs, _)| (x, outs))
+                .unwrap();
             let mut v = 0.0;
             for i in 0..N {
                 v += w[i] * xf[i];
@@ -97,7 +102,7 @@ fn check_gradients<M, P: Tangent + Copy, const N: usize>(
         );
     }
     // The replay is the run.
-    let x = replay(m, &sol, x0, p).unwrap();
+    let x = sol.replay(x0, p).map(|r| r.0).unwrap();
     for i in 0..N {
         assert!((x[i] - sol.final_state[i]).abs() <= 1e-14 * x[i].abs().max(1e-300));
     }
@@ -133,16 +138,11 @@ fn a_stiff_system_takes_few_steps_with_exact_gradients() {
         atol: 1e-10,
         ..Options::default()
     };
-    let sol = simulate(
-        &ModesModel,
-        (0.0, 10.0),
-        [1.0, 0.0],
-        &p,
-        Method::KenCarp4,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&ModesModel, (0.0, 10.0), [1.0, 0.0], p)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .solve()
+        .unwrap();
     eprintln!("KenCarp4: {:?}", sol.stats);
     // 430 measured: the probe (Options::probe) resolves the tangents
     // transients as well as the state's.
@@ -157,7 +157,7 @@ fn a_stiff_system_takes_few_steps_with_exact_gradients() {
         1e-6,
     );
     // d x(t1)/d t1 of the implicit last step, against the frozen-map difference.
-    let dt = d_final_d_t_end(&ModesModel, &sol, &p).unwrap();
+    let dt = sol.d_final_d_t_end().unwrap();
     let f = adrift::ode::Rhs::eval(&ModesModel, 10.0, &sol.final_state, &p);
     assert!(
         (dt[0] - f[0]).abs() < 1e-5 * f[0].abs().max(1.0),
@@ -203,16 +203,11 @@ fn robertson_matches_the_reference_to_1e11() {
         atol: 1e-20,
         ..Options::default()
     };
-    let sol = simulate(
-        &Rober,
-        (0.0, 1e11),
-        [1.0, 0.0, 0.0],
-        &RATES,
-        Method::KenCarp4,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&Rober, (0.0, 1e11), [1.0, 0.0, 0.0], RATES)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .solve()
+        .unwrap();
     eprintln!("ROBER: {:?}", sol.stats);
     for i in 0..3 {
         let rel = (sol.final_state[i] - want[i]).abs() / want[i];
@@ -232,16 +227,11 @@ fn robertson_matches_the_reference_to_1e11() {
         ..opts.clone()
     };
     assert!(
-        simulate(
-            &Rober,
-            (0.0, 1e11),
-            [1.0, 0.0, 0.0],
-            &RATES,
-            Method::Dopri5,
-            &explicit,
-            &[]
-        )
-        .is_err()
+        Problem::new(&Rober, (0.0, 1e11), [1.0, 0.0, 0.0], RATES)
+            .method(Method::Dopri5)
+            .options(&explicit)
+            .solve()
+            .is_err()
     );
 }
 
@@ -280,16 +270,11 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
         atol: 1e-12,
         ..Options::default()
     };
-    let sol = simulate(
-        &Vdp,
-        (0.0, 2000.0),
-        [2.0, 0.0],
-        &1000.0,
-        Method::KenCarp4,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let sol = Problem::new(&Vdp, (0.0, 2000.0), [2.0, 0.0], 1000.0)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .solve()
+        .unwrap();
     eprintln!("VDPOL: {:?}", sol.stats);
     for i in 0..2 {
         let rel = (sol.final_state[i] - want[i]).abs() / want[i].abs();
@@ -321,28 +306,17 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
     // round-off is amplified with them: forward and adjoint then agree to
     // about 3e-8 (measured; Dopri5 on the same span agrees no better, and
     // its frozen-step gradients, taken at its stability limit, are ~1e39).
-    let run = simulate(
-        &Vdp,
-        (0.0, 900.0),
-        [2.0, 0.0],
-        &1000.0,
-        Method::KenCarp4,
-        &g_opts,
-        &[],
-    )
-    .unwrap();
-    let (_, tan) = simulate_jvp(
-        &Vdp,
-        (0.0, 900.0),
-        [2.0, 0.0],
-        &1000.0,
-        &[([0.0, 0.0], 1.0)],
-        Method::KenCarp4,
-        &g_opts,
-        &[],
-    )
-    .unwrap();
-    let g = adjoint_final(&Vdp, &run, &1000.0, [1.0, 0.0]).unwrap();
+    let run = Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], 1000.0)
+        .method(Method::KenCarp4)
+        .options(&g_opts)
+        .solve()
+        .unwrap();
+    let (_, tan) = Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], 1000.0)
+        .method(Method::KenCarp4)
+        .options(&g_opts)
+        .solve_jvp(&[([0.0, 0.0], 1.0)])
+        .unwrap();
+    let g = run.adjoint(Seed::final_state([1.0, 0.0])).unwrap();
     let fwd = tan.final_state[0][0];
     assert!((fwd - g.p).abs() < 1e-6 * fwd.abs(), "{fwd} vs {}", g.p);
     // Against central differences of whole re-runs at a tight tolerance
@@ -358,19 +332,14 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
         ..Options::default()
     };
     let at = |mu: f64| {
-        simulate(
-            &Vdp,
-            (0.0, 900.0),
-            [2.0, 0.0],
-            &mu,
-            Method::KenCarp4,
-            &tight,
-            &[],
-        )
-        .unwrap()
+        Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], mu)
+            .method(Method::KenCarp4)
+            .options(&tight)
+            .solve()
+            .unwrap()
     };
     let fd = (at(1000.0 + 1e-2).final_state[0] - at(1000.0 - 1e-2).final_state[0]) / 2e-2;
-    let g_tight = adjoint_final(&Vdp, &at(1000.0), &1000.0, [1.0, 0.0]).unwrap();
+    let g_tight = (at(1000.0)).adjoint(Seed::final_state([1.0, 0.0])).unwrap();
     assert!(
         (g_tight.p - fd).abs() < 1e-3 * fd.abs(),
         "{} vs {fd}",
@@ -412,17 +381,14 @@ fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
         1e-6,
     );
     // A checkpoint budget replays the implicit steps bit for bit.
-    let full = simulate(
-        &relaxation::RelaxedModel,
-        (0.0, 2.0),
-        [0.0; 4],
-        &p,
-        Method::KenCarp4,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    let g = adjoint_final(&relaxation::RelaxedModel, &full, &p, [0.0, 1.0, 0.0, 0.0]).unwrap();
+    let full = Problem::new(&relaxation::RelaxedModel, (0.0, 2.0), [0.0; 4], p)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    let g = full
+        .adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0]))
+        .unwrap();
     // The run kept its stages: the reverse pass solves none again, and
     // forms only the Jacobian of each of the five implicit stages.
     assert_eq!(g.stats.newton_iterations, 0);
@@ -432,17 +398,14 @@ fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
             max_checkpoints: Some(budget),
             ..opts.clone()
         };
-        let sol = simulate(
-            &relaxation::RelaxedModel,
-            (0.0, 2.0),
-            [0.0; 4],
-            &p,
-            Method::KenCarp4,
-            &o,
-            &[],
-        )
-        .unwrap();
-        let gc = adjoint_final(&relaxation::RelaxedModel, &sol, &p, [0.0, 1.0, 0.0, 0.0]).unwrap();
+        let sol = Problem::new(&relaxation::RelaxedModel, (0.0, 2.0), [0.0; 4], p)
+            .method(Method::KenCarp4)
+            .options(&o)
+            .solve()
+            .unwrap();
+        let gc = sol
+            .adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0]))
+            .unwrap();
         assert_eq!(
             adrift::flatten(&gc.p),
             adrift::flatten(&g.p),
@@ -475,31 +438,22 @@ fn an_integral_cost_is_differentiated_through_implicit_stages() {
         ..Options::default()
     };
     let q_at = |q: &Modes| {
-        let sol = simulate(
-            &ModesModel,
-            (0.0, 2.0),
-            [1.0, 0.0],
-            q,
-            Method::KenCarp4,
-            &opts,
-            &[],
-        )
-        .unwrap();
-        adrift::ode::adjoint_integral(&ModesModel, &ModesCost, &sol, q, [0.0; 2]).unwrap()
+        let sol = Problem::new(&ModesModel, (0.0, 2.0), [1.0, 0.0], *q)
+            .method(Method::KenCarp4)
+            .options(&opts)
+            .solve()
+            .unwrap();
+        sol.adjoint_integral(&ModesCost, [0.0; 2]).unwrap()
     };
     let (q, g) = q_at(&p);
     // The method's quadrature against a fine trapezoid rule on the dense output.
     let ts: Vec<f64> = (0..=4000).map(|i| 2.0 * i as f64 / 4000.0).collect();
-    let dense = simulate(
-        &ModesModel,
-        (0.0, 2.0),
-        [1.0, 0.0],
-        &p,
-        Method::KenCarp4,
-        &opts,
-        &ts,
-    )
-    .unwrap();
+    let dense = Problem::new(&ModesModel, (0.0, 2.0), [1.0, 0.0], p)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .outputs(&ts)
+        .solve()
+        .unwrap();
     let gs: Vec<f64> = ts
         .iter()
         .zip(&dense.outputs)
@@ -544,16 +498,11 @@ fn a_subnormal_first_step_is_a_step_underflow() {
         h0: Some(5e-324),
         ..Options::default()
     };
-    let err = simulate(
-        &ModesModel,
-        (0.0, 1.0),
-        [1.0, 0.0],
-        &p,
-        Method::KenCarp4,
-        &opts,
-        &[],
-    )
-    .unwrap_err();
+    let err = Problem::new(&ModesModel, (0.0, 1.0), [1.0, 0.0], p)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .solve()
+        .unwrap_err();
     assert!(
         matches!(err, adrift::Error::StepSizeTooSmall { .. }),
         "{err}"
@@ -563,15 +512,10 @@ fn a_subnormal_first_step_is_a_step_underflow() {
         ..Options::default()
     };
     assert!(
-        simulate(
-            &ModesModel,
-            (0.0, 1.0),
-            [1.0, 0.0],
-            &p,
-            Method::KenCarp4,
-            &fine,
-            &[]
-        )
-        .is_ok()
+        Problem::new(&ModesModel, (0.0, 1.0), [1.0, 0.0], p)
+            .method(Method::KenCarp4)
+            .options(&fine)
+            .solve()
+            .is_ok()
     );
 }

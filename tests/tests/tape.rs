@@ -5,7 +5,7 @@
 //! are `simulate`'s, bit for bit.
 
 use adrift::ode::input::SineWithDwell;
-use adrift::ode::{Method, Options, adjoint_final, adjoint_run, simulate};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::single_track::{self, Vehicle};
@@ -29,31 +29,21 @@ fn the_seed_gradient_equals_adjoint_final() {
         atol: 1e-11,
         ..Options::default()
     };
-    let (sol, g) = adjoint_run(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        [0.0, 1.0],
-    )
-    .unwrap();
-    let plain = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        &[],
-    )
-    .unwrap();
+    let (sol, g) = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_adjoint([0.0, 1.0])
+        .unwrap();
+    let plain = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve()
+        .unwrap();
     assert_eq!(
         (sol.final_state, sol.t.clone()),
         (plain.final_state, plain.t.clone())
     );
-    let h = adjoint_final(&StepSteerModel, &plain, &p, [0.0, 1.0]).unwrap();
+    let h = plain.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
     close(&g.p, &h.p, &g.x0, &h.x0, 1e-13);
     // Each stage's reverse sweep once (the FSAL stage serving two steps),
     // none of their forward sweeps again.
@@ -63,16 +53,11 @@ fn the_seed_gradient_equals_adjoint_final() {
         max_tape_bytes: 1000,
         ..opts.clone()
     };
-    let (_, r) = adjoint_run(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &tight,
-        [0.0, 1.0],
-    )
-    .unwrap();
+    let (_, r) = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&tight)
+        .solve_adjoint([0.0, 1.0])
+        .unwrap();
     assert_eq!((adrift::flatten(&r.p), r.x0), (adrift::flatten(&h.p), h.x0));
     // Fixed-step and stiff methods, and a checkpoint budget, work too.
     for (method, o) in [
@@ -92,17 +77,12 @@ fn the_seed_gradient_equals_adjoint_final() {
             },
         ),
     ] {
-        let (sol, g) = adjoint_run(
-            &StepSteerModel,
-            (0.0, 4.0),
-            [0.0; 2],
-            &p,
-            method,
-            &o,
-            [0.0, 1.0],
-        )
-        .unwrap();
-        let h = adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0]).unwrap();
+        let (sol, g) = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+            .method(method)
+            .options(&o)
+            .solve_adjoint([0.0, 1.0])
+            .unwrap();
+        let h = sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
         close(&g.p, &h.p, &g.x0, &h.x0, 1e-12);
     }
 }
@@ -134,17 +114,12 @@ fn moving_breakpoints_are_carried_too() {
         atol: 1e-10,
         ..Options::default()
     };
-    let (sol, g) = adjoint_run(
-        &DwellModel,
-        (0.0, 3.5),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &opts,
-        [0.3, 1.0],
-    )
-    .unwrap();
-    let h = adjoint_final(&DwellModel, &sol, &p, [0.3, 1.0]).unwrap();
+    let (sol, g) = Problem::new(&DwellModel, (0.0, 3.5), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&opts)
+        .solve_adjoint([0.3, 1.0])
+        .unwrap();
+    let h = sol.adjoint(Seed::final_state([0.3, 1.0])).unwrap();
     close(&g.p, &h.p, &g.x0, &h.x0, 1e-12);
     assert!(g.p.steer.dwell != 0.0 && g.p.steer.t0 != 0.0);
 }

@@ -12,7 +12,10 @@
 use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
-use adrift::ode::{Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem, Rhs, RhsJvp, RhsVjp, Seed, Stats, steady_gradient, steady_state};
+use adrift::ode::{
+    Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem, Rhs,
+    RhsJvp, RhsVjp, Seed, Stats, steady_gradient, steady_state,
+};
 use adrift::{Tangent, differentiable, rhs};
 
 /// The step-steer model's parameters: the vehicle and the steer angle

@@ -50,8 +50,8 @@
 use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
 use super::dense::{dense_partials, weights};
-use super::engine::{Solution, check_params, check_same_model, check_same_params};
-use super::events::{Event, check_same_events, hit_adjoint};
+use super::engine::Solution;
+use super::events::{Event, hit_adjoint};
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
 use super::options::Stats;
@@ -83,13 +83,13 @@ impl<const N: usize, P> Gradient<N, P> {
     /// #     [-k * x[0]]
     /// # }
     /// # rhs!(Decay = decay; 1, f64);
-    /// use adrift::ode::{adjoint_final, simulate, Method, Options};
+    /// use adrift::ode::{Options, Problem, Seed};
     ///
     /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-    /// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
-    /// let (bar_x0, bar_k) = adjoint_final(&Decay, &sol, &0.5, [1.0]).unwrap().into_parts();
+    /// let run = Problem::new(&Decay, (0.0, 2.0), [1.0], 0.5).options(opts).solve().unwrap();
+    /// let (bar_x0, bar_k) = run.adjoint(Seed::final_state([1.0])).unwrap().into_parts();
     /// // x(T) = x0 e^{−kT}: d/dx0 is x(T) itself (x0 = 1), d/dk is −T x(T).
-    /// assert!((bar_x0[0] - sol.final_state[0]).abs() < 1e-15);
+    /// assert!((bar_x0[0] - run.final_state[0]).abs() < 1e-15);
     /// assert!((bar_k + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
     /// ```
     pub fn into_parts(self) -> ([f64; N], P) {
@@ -97,132 +97,16 @@ impl<const N: usize, P> Gradient<N, P> {
     }
 }
 
-/// The gradient of `L(x(t1))` with respect to `x0` and `p`, given
-/// `bar = ∂L/∂x(t1)` and the forward run `sol` (from [`simulate`](super::simulate)
-/// with the same model, parameters and method).
-///
-/// ```
-/// # use adrift::{differentiable, rhs, Tangent};
-/// # #[derive(Clone, Copy, Tangent)]
-/// # struct Spring { k: f64, c: f64 }
-/// # #[differentiable]
-/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
-/// #     [x[1], -p.k * x[0] - p.c * x[1]]
-/// # }
-/// # rhs!(SpringModel = spring; 2, Spring);
-/// use adrift::ode::{adjoint_final, simulate, simulate_jvp, Method, Options};
-///
-/// let p = Spring { k: 4.0, c: 0.3 };
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let sol = simulate(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, &[]).unwrap();
-/// // L = x₀(T)², so ∂L/∂x(T) = [2 x₀(T), 0]; one pass gives ∂L/∂k and ∂L/∂c.
-/// let bar = [2.0 * sol.final_state[0], 0.0];
-/// let g = adjoint_final(&SpringModel, &sol, &p, bar).unwrap();
-/// assert!(g.stats.vjp_evals > 0);
-/// // Forward mode along c agrees to round-off:
-/// let dc = ([0.0, 0.0], Spring { k: 0.0, c: 1.0 });
-/// let (_, tan) =
-///     simulate_jvp(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, &[dc], Method::Dopri5, &opts, &[]).unwrap();
-/// assert!((g.p.c - bar[0] * tan.final_state[0][0]).abs() < 1e-10);
-/// ```
-pub fn adjoint_final<M: RhsVjp<N>, const N: usize>(
-    m: &M,
-    sol: &Solution<N>,
-    p: &M::P,
-    bar: [f64; N],
-) -> Result<Gradient<N, M::P>, Error> {
-    sol.not_stopped("adjoint_final")?;
-    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, &[], &[], &[]).map(|(_, g)| g)
-}
-
-/// The gradient of `L(x(t1), y(τ₁), …, y(τₖ))` with respect to `x0` and
-/// `p`, where `y(τ)` are the run's dense outputs (`sol.outputs`): `bar` is
-/// `∂L/∂x(t1)` and `bar_outputs[k]` is `∂L/∂y(τₖ)` — e.g. for a least-squares
-/// fit to a measured trace, `2 (y(τₖ) − yₖ)`. The outputs are differentiated
-/// through the method's interpolant (Dopri5's continuous extension, which
-/// also uses the step's last (FSAL) stage, or KenCarp4's cubic Hermite).
-///
-/// ```
-/// # use adrift::{differentiable, rhs};
-/// # #[differentiable]
-/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-/// #     [-k * x[0]]
-/// # }
-/// # rhs!(Decay = decay; 1, f64);
-/// use adrift::ode::{adjoint_outputs, simulate, simulate_jvp, Method, Options};
-///
-/// // Fit k to a trace measured with k = 0.6: L = Σ (y(τ) − data)².
-/// let (k, times) = (0.5, [0.5, 1.0, 1.5]);
-/// let data = times.map(|t: f64| (-0.6 * t).exp());
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &k, Method::Dopri5, &opts, &times).unwrap();
-/// let bar: Vec<[f64; 1]> = sol.outputs.iter().zip(&data).map(|(y, d)| [2.0 * (y[0] - d)]).collect();
-/// let g = adjoint_outputs(&Decay, &sol, &k, [0.0], &bar).unwrap();
-/// assert!(g.p < 0.0); // k is too small: raising it lowers the misfit
-/// // The same derivative by forward mode through the dense outputs:
-/// let (_, tan) =
-///     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &k, &[([0.0], 1.0)], Method::Dopri5, &opts, &times).unwrap();
-/// let fwd: f64 = tan.outputs[0].iter().zip(&bar).map(|(dy, b)| dy[0] * b[0]).sum();
-/// assert!((g.p - fwd).abs() < 1e-12);
-/// ```
-pub fn adjoint_outputs<M: RhsVjp<N>, const N: usize>(
-    m: &M,
-    sol: &Solution<N>,
-    p: &M::P,
-    bar: [f64; N],
-    bar_outputs: &[[f64; N]],
-) -> Result<Gradient<N, M::P>, Error> {
-    if bar_outputs.len() != sol.output_times.len() {
-        return Err(Error::InvalidOption(format!(
-            "{} output cotangents for {} output times: give one per output ([0.0; N] for an \
-             output the loss does not use)",
-            bar_outputs.len(),
-            sol.output_times.len()
-        )));
-    }
-    sol.not_stopped("adjoint_outputs")?;
-    adjoint(m, None::<&NoCost<M::P>>, sol, p, bar, bar_outputs, &[], &[]).map(|(_, g)| g)
-}
-
-/// The gradient of `L(x(t_end), y(τ₁), …, (t*₁, x*₁), …)` — a loss that
-/// also depends on the times and states of the events that fired
-/// (`sol.events`, from [`simulate_events`](super::simulate_events) with the
-/// same `events`): `bar_events[j] = (∂L/∂t*ⱼ, ∂L/∂x*ⱼ)` for `sol.events[j]`,
-/// one for every event that fired, and `bar_outputs[k]` one for every
-/// output time (zeros where the loss does not depend on it: an empty slice
-/// for a run with events or outputs is an error, not zeros).
-/// With a terminal event, `bar` is the cotangent of the final state, which
-/// is the event state. Each event enters the reverse sweep at its step, as
-/// an output cotangent at `t*` plus the implicit function theorem's term
-/// for `t*`'s motion ([`events`](super) module).
-///
-/// ```
-/// use adrift::{differentiable, event, rhs};
-/// use adrift::ode::{adjoint_events, simulate_events, simulate_jvp_events, Direction, Event, Method, Options};
-///
-/// #[differentiable]
-/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-///     [-k * x[0]]
-/// }
-/// rhs!(Decay = decay; 1, f64);
-/// #[differentiable]
-/// fn half(t: f64, x: [f64; 1], k: &f64) -> f64 {
-///     x[0] - 0.5
-/// }
-/// event!(Half = half; 1, f64);
-///
-/// // t* = ln 2 / k: the half-life, and d t* / d k = −ln 2 / k².
-/// let (k, events) = (1.5, [Event::new(&Half, Direction::Falling)]);
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let sol = simulate_events(&Decay, (0.0, 2.0), [1.0], &k, Method::Dopri5, &opts, &[], &events).unwrap();
-/// let g = adjoint_events(&Decay, &events, &sol, &k, [0.0], &[], &[(1.0, [0.0])]).unwrap();
-/// assert!((g.p + 2f64.ln() / (k * k)).abs() < 1e-9);
-/// let (_, tan) = simulate_jvp_events(&Decay, (0.0, 2.0), [1.0], &k, &[([0.0], 1.0)], Method::Dopri5, &opts, &[], &events)
-///     .unwrap();
-/// assert!((tan.events[0][0].0 - g.p).abs() < 1e-14);
-/// ```
+/// The gradient of `L(x(t_end), y(τ₁), …, (t*₁, x*₁), …)` — a loss of the
+/// final state, the outputs and the times and states of the events that
+/// fired ([`Run::adjoint`](super::Run::adjoint)): `bar_outputs[k]` for each
+/// output time and `bar_events[j] = (∂L/∂t*ⱼ, ∂L/∂x*ⱼ)` for `sol.events[j]`,
+/// one each. With a terminal event, `bar` is the cotangent of the final
+/// state, which is the event state. Each event enters the reverse sweep at
+/// its step, as an output cotangent at `t*` plus the implicit function
+/// theorem's term for `t*`'s motion ([`events`](super) module).
 #[allow(clippy::too_many_arguments)]
-pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
+pub(crate) fn adjoint_events<M: RhsVjp<N>, const N: usize>(
     m: &M,
     events: &[Event<'_, N, M::P>],
     sol: &Solution<N>,
@@ -237,7 +121,8 @@ pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
     if bar_outputs.len() != sol.output_times.len() {
         return Err(Error::InvalidOption(format!(
             "{} output cotangents for {} output times: give one per output ([0.0; N] for an \
-             output the loss does not use)",
+             output the loss does not use), or leave the seed's outputs out for a loss without \
+             output terms",
             bar_outputs.len(),
             sol.output_times.len()
         )));
@@ -245,13 +130,12 @@ pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
     if bar_events.len() != sol.events.len() {
         return Err(Error::InvalidOption(format!(
             "{} event cotangents for {} events that fired: give one (∂L/∂t*, ∂L/∂x*) per event \
-             in sol.events ((0.0, [0.0; N]) for an event the loss does not use), or call \
-             adjoint_outputs for a loss without event terms",
+             in run.events ((0.0, [0.0; N]) for an event the loss does not use), or leave the \
+             seed's events out for a loss without event terms",
             bar_events.len(),
             sol.events.len()
         )));
     }
-    check_same_events(events, &sol.events, p)?;
     adjoint(
         m,
         None::<&NoCost<M::P>>,
@@ -268,35 +152,8 @@ pub fn adjoint_events<M: RhsVjp<N>, const N: usize>(
 /// The integral cost `Q = ∫ g(t, x, p) dt` over the run, computed by the
 /// method's quadrature on the recorded stages, and the gradient of
 /// `L(x(t1)) + Q` with respect to `x0` and `p` (`bar = ∂L/∂x(t1)`; zeros
-/// for `Q` alone).
-///
-/// ```
-/// use adrift::{cost, differentiable, rhs};
-/// use adrift::ode::{adjoint_integral, simulate, Method, Options};
-///
-/// #[differentiable]
-/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-///     [-k * x[0]]
-/// }
-/// rhs!(Decay = decay; 1, f64);
-/// #[differentiable]
-/// fn square(t: f64, x: [f64; 1], k: &f64) -> f64 {
-///     x[0] * x[0]
-/// }
-/// cost!(Square = square; 1, f64);
-///
-/// // Q(k) = ∫₀¹ e^{−2kt} dt = (1 − e^{−2k}) / 2k.
-/// let k = 0.5;
-/// let opts = Options { step: 1e-3, ..Options::default() };
-/// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &k, Method::Rk4, &opts, &[]).unwrap();
-/// let (q, grad) = adjoint_integral(&Decay, &Square, &sol, &k, [0.0]).unwrap();
-/// let e = (-2.0 * k as f64).exp();
-/// assert!((q - (1.0 - e) / (2.0 * k)).abs() < 1e-12);
-/// let dq_dk = (2.0 * k * e - (1.0 - e)) / (2.0 * k * k);
-/// assert!((grad.p - dq_dk).abs() < 1e-12);
-/// assert!((grad.x0[0] - 2.0 * q).abs() < 1e-12); // Q is quadratic in x0 = 1
-/// ```
-pub fn adjoint_integral<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
+/// for `Q` alone) ([`Run::adjoint_integral`](super::Run::adjoint_integral)).
+pub(crate) fn adjoint_integral<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     m: &M,
     g: &G,
     sol: &Solution<N>,
@@ -347,9 +204,6 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
         t: t1,
         component: c,
     };
-    check_params(p)?;
-    check_same_params(p, &sol.params, "run")?;
-    check_same_model(m, sol, p)?;
     sol.steps_checked()?;
     if let Some(c) = first_non_finite(&bar) {
         return Err(bad("cotangent", c));
@@ -369,6 +223,10 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     let mut in_steps = Vec::new();
     let mut at_start = [0.0; N];
     for (at, ybar) in sol.output_steps.iter().zip(bar_outputs) {
+        // An output the loss does not use costs the reverse pass nothing.
+        if ybar.iter().all(|&v| v == 0.0) {
+            continue;
+        }
         match at {
             None => (0..N).for_each(|d| at_start[d] += ybar[d]),
             Some((n, theta)) => in_steps.push((*n, *theta, *ybar)),

@@ -58,21 +58,14 @@ pub struct Solution<const N: usize> {
     /// The primal's controller reproduces the steps (not so when the
     /// tangents took part in error control).
     pub(crate) replayable: bool,
-    /// The parameters of the run, flattened: a derivative pass given
-    /// others would differentiate a run that never happened.
-    pub(crate) params: Vec<f64>,
     /// The breakpoints the run stepped onto.
     pub(crate) breaks: Breaks,
-    /// The events that fired, in time order ([`simulate_events`]); with a
+    /// The events that fired, in time order; with a
     /// terminal one, it is the last, and the run ended there.
     pub events: Vec<EventHit<N>>,
     /// With a terminal event: the end of the whole step it fell in (the
     /// step's own computation, which a replay reproduces).
     pub(crate) stop_end: Option<(f64, [f64; N])>,
-    /// `f(t0, x0, p)` as the run evaluated it: a derivative pass given
-    /// another model (of the same size) would differentiate a run that
-    /// never happened.
-    pub(crate) f0: [f64; N],
     /// Whether the probe checked the steps (probe.rs).
     pub(crate) probed: Probed,
     /// A watched Dopri5 run (`Method::Auto`, auto.rs) stopped here as
@@ -185,8 +178,8 @@ impl<const N: usize> Solution<N> {
     pub(crate) fn not_stopped(&self, pass: &str) -> Result<(), Error> {
         match self.stopped() {
             Some(hit) => Err(Error::InvalidOption(format!(
-                "the run ended at a terminal event (t = {}): {pass} needs the events too \
-                 (adjoint_events, simulate_jvp_events)",
+                "the run ended at a terminal event (t = {}), not at the span's end: {pass} needs \
+                 a run that reaches it",
                 num(hit.t)
             ))),
             None => Ok(()),
@@ -719,74 +712,13 @@ pub(crate) trait Stepper<const N: usize, const S: usize> {
     }
 }
 
-/// Integrates `ẋ = f(t, x, p)` over `span` from `x0`, returning the
-/// accepted steps, the states at `outputs` (sorted times in the span;
-/// Dopri5's continuous extension) and the final state.
-///
-/// ```
-/// use adrift::{differentiable, rhs, Tangent};
-/// use adrift::ode::{simulate, Method, Options};
-///
-/// #[derive(Clone, Copy, Tangent)]
-/// struct Spring { k: f64, c: f64 }
-/// #[differentiable]
-/// fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
-///     [x[1], -p.k * x[0] - p.c * x[1]]
-/// }
-/// rhs!(SpringModel = spring; 2, Spring);
-///
-/// // Undamped with k = 4 from rest at 1: the position is cos 2t.
-/// let p = Spring { k: 4.0, c: 0.0 };
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let sol = simulate(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, &[1.0, 2.0]).unwrap();
-/// for (t, y) in sol.output_times.iter().zip(&sol.outputs) {
-///     assert!((y[0] - (2.0 * t).cos()).abs() < 1e-8);
-/// }
-/// assert!((sol.final_state[0] - 6.0_f64.cos()).abs() < 1e-8);
-/// assert_eq!(sol.t.last(), Some(&3.0));
-/// ```
-pub fn simulate<M: Rhs<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
-    method: Method,
-    opts: &Options,
-    outputs: &[f64],
-) -> Result<Solution<N>, Error> {
-    simulate_events(m, span, x0, p, method, opts, outputs, &[])
-}
-
-/// [`simulate`], watching for `events` ([`Event`]): each one that fires is
-/// in `sol.events` (time, state, which event), and a terminal one ends the
-/// run there ([`Solution::stopped`]; outputs after it are dropped). Needs
-/// a dense output (Dopri5 or KenCarp4).
-///
-/// ```
-/// use adrift::{differentiable, event, rhs};
-/// use adrift::ode::{simulate_events, Direction, Event, Method, Options};
-///
-/// /// A ball dropped from 1 m, and the floor.
-/// #[differentiable]
-/// fn fall(t: f64, x: [f64; 2], g: &f64) -> [f64; 2] {
-///     [x[1], -g]
-/// }
-/// rhs!(Fall = fall; 2, f64);
-/// #[differentiable]
-/// fn floor(t: f64, x: [f64; 2], g: &f64) -> f64 {
-///     x[0]
-/// }
-/// event!(Floor = floor; 2, f64);
-///
-/// let events = [Event::terminal(&Floor, Direction::Falling)];
-/// let sol = simulate_events(&Fall, (0.0, 5.0), [1.0, 0.0], &9.81, Method::Dopri5, &Options::default(), &[], &events)
-///     .unwrap();
-/// let hit = sol.stopped().unwrap();
-/// assert!((hit.t - (2.0 / 9.81_f64).sqrt()).abs() < 1e-12); // Dopri5 is exact on a parabola
-/// assert_eq!(sol.final_state, hit.x);
-/// ```
+/// Integrates `ẋ = f(t, x, p)` over `span` from `x0` ([`Problem::solve`](super::Problem::solve)):
+/// the accepted steps, the states at `outputs` (sorted times in the span,
+/// from the method's dense output), the events that fired (a terminal one
+/// ends the run) and the final state. `Method::Auto` starts with Dopri5
+/// watched for stiffness and hands a stiff run to KenCarp4 (auto.rs).
 #[allow(clippy::too_many_arguments)]
-pub fn simulate_events<M: Rhs<N>, const N: usize>(
+pub(crate) fn simulate<M: Rhs<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
     x0: [f64; N],
@@ -930,11 +862,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         cursors: Vec::new(),
         opts: opts.clone(),
         replayable: !(opts.tangent_error_control && stepper.controls_steps()),
-        params: crate::flatten(p),
         breaks,
         events: Vec::new(),
         stop_end: None,
-        f0: [0.0; N],
         probed: Probed::Yes,
         restart: false,
         stages: Vec::new(),
@@ -982,9 +912,6 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
                 return Ok(sol);
             }
             next_trial = 2 * (n + 1);
-        }
-        if n == 0 {
-            sol.f0 = st.k[0];
         }
         let hits = if events.is_empty() {
             Vec::new()
@@ -1051,29 +978,6 @@ pub(crate) fn check_params<P: Tangent>(p: &P) -> Result<(), Error> {
     }
 }
 
-/// The model must be the run's: `f(t0, x0, p)` bit for bit as the run
-/// evaluated it (one evaluation, not counted in the pass's `Stats`).
-pub(crate) fn check_same_model<M: Rhs<N>, const N: usize>(
-    m: &M,
-    sol: &Solution<N>,
-    p: &M::P,
-) -> Result<(), Error> {
-    let Some(x0) = sol.x.first() else {
-        return Ok(());
-    };
-    let f0 = m.eval(sol.span.0, x0, p);
-    match (f0.iter().zip(&sol.f0)).position(|(a, b)| a.to_bits() != b.to_bits()) {
-        Some(c) => Err(Error::Mismatch {
-            what: "right-hand side at t0",
-            of: "run (another model?)",
-            component: c,
-            given: f0[c],
-            used: sol.f0[c],
-        }),
-        None => Ok(()),
-    }
-}
-
 /// `p` must be the parameters `used` (flattened) bit for bit: derivative
 /// passes differentiate the computation that was done, with its values.
 pub(crate) fn check_same_params<P: Tangent>(
@@ -1100,111 +1004,21 @@ pub(crate) fn check_same_params<P: Tangent>(
 
 /// Re-runs the step sequence of `sol` (its exact step sizes, no error
 /// control) from `x0` with parameters `p`: the discrete map whose exact
-/// derivatives [`simulate_jvp`](super::simulate_jvp) and the adjoint
-/// compute, for checking them by finite differences with frozen steps.
+/// derivatives the forward and reverse passes compute, for checking them by
+/// finite differences with frozen steps ([`Run::replay`](super::Run::replay)).
 /// The nodes at the model's breakpoints move with `p` (the steps on either
-/// side change size), all others stay. Needs the full step record (a run
-/// without `max_checkpoints`).
-///
-/// ```
-/// # use adrift::{differentiable, rhs};
-/// use adrift::ode::{replay, simulate, simulate_jvp, Method, Options};
-/// # #[differentiable]
-/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-/// #     [-k * x[0]]
-/// # }
-/// # rhs!(Decay = decay; 1, f64);
-/// let opts = Options::default();
-/// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
-/// // The same inputs reproduce the final state bit for bit:
-/// assert_eq!(replay(&Decay, &sol, [1.0], &0.5).unwrap(), sol.final_state);
-/// // A frozen-step central difference in k matches the forward sensitivity:
-/// let x_at = |k: f64| replay(&Decay, &sol, [1.0], &k).unwrap()[0];
-/// let fd = (x_at(0.5 + 1e-6) - x_at(0.5 - 1e-6)) / 2e-6;
-/// let (_, tan) =
-///     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts, &[]).unwrap();
-/// assert!((fd - tan.final_state[0][0]).abs() < 1e-8);
-/// ```
-pub fn replay<M: Rhs<N>, const N: usize>(
-    m: &M,
-    sol: &Solution<N>,
-    x0: [f64; N],
-    p: &M::P,
-) -> Result<[f64; N], Error> {
-    replay_outputs(m, sol, x0, p).map(|(x, _)| x)
-}
-
-/// [`replay`], also returning the dense outputs at `sol.output_times`
-/// (where a step moved, at the θ of the output's fixed time in the moved step).
-///
-/// ```
-/// # use adrift::{differentiable, rhs};
-/// use adrift::ode::{replay_outputs, simulate, Method, Options};
-/// # #[differentiable]
-/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-/// #     [-k * x[0]]
-/// # }
-/// # rhs!(Decay = decay; 1, f64);
-/// let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &Options::default(), &[0.0, 1.0]).unwrap();
-/// let (x, outs) = replay_outputs(&Decay, &sol, [1.0], &0.5).unwrap();
-/// assert_eq!((x, outs), (sol.final_state, sol.outputs.clone()));
-/// ```
-pub fn replay_outputs<M: Rhs<N>, const N: usize>(
-    m: &M,
-    sol: &Solution<N>,
-    x0: [f64; N],
-    p: &M::P,
-) -> Result<([f64; N], Vec<[f64; N]>), Error> {
-    sol.not_stopped("replay")?;
-    replay_all(m, sol, x0, p, &[]).map(|(x, outs, _)| (x, outs))
-}
-
-/// [`replay_outputs`] for a run with events: also each event of
-/// `sol.events` located again on its step's replayed interpolant, as
-/// `(t*, x*)`; with a terminal event the final state is its `x*`. For
-/// checking event sensitivities by finite differences of the discrete map.
-///
-/// ```
-/// use adrift::{differentiable, event, rhs};
-/// use adrift::ode::{replay_events, simulate_events, Direction, Event, Method, Options};
-///
-/// #[differentiable]
-/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-///     [-k * x[0]]
-/// }
-/// rhs!(Decay = decay; 1, f64);
-/// #[differentiable]
-/// fn half(t: f64, x: [f64; 1], k: &f64) -> f64 {
-///     x[0] - 0.5
-/// }
-/// event!(Half = half; 1, f64);
-///
-/// let events = [Event::terminal(&Half, Direction::Falling)];
-/// let sol = simulate_events(&Decay, (0.0, 2.0), [1.0], &1.0, Method::Dopri5, &Options::default(), &[], &events).unwrap();
-/// let (x, _, hits) = replay_events(&Decay, &events, &sol, [1.0], &1.0).unwrap();
-/// assert_eq!((hits[0].0, x), (sol.events[0].t, sol.final_state));
-/// ```
+/// side change size), all others stay; each event of `sol.events` is
+/// located again on its step's replayed interpolant, as `(t*, x*)`, and
+/// with a terminal event the final state is its `x*`. Needs the full step
+/// record (a run without `max_checkpoints`).
 #[allow(clippy::type_complexity)]
-pub fn replay_events<M: Rhs<N>, const N: usize>(
+pub(crate) fn replay<M: Rhs<N>, const N: usize>(
     m: &M,
     events: &[Event<'_, N, M::P>],
     sol: &Solution<N>,
     x0: [f64; N],
     p: &M::P,
 ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
-    // The same events (their values at the run's parameters differ from a
-    // replay's, so only how they were watched is compared).
-    for hit in &sol.events {
-        match events.get(hit.event) {
-            Some(e) if (e.direction, e.terminal) == hit.watched => {}
-            _ => {
-                return Err(Error::InvalidOption(format!(
-                    "event {} fired in the run, watched as {:?}: pass the run's events",
-                    hit.event, hit.watched.0
-                )));
-            }
-        }
-    }
     replay_all(m, sol, x0, p, events)
 }
 
@@ -1287,8 +1101,7 @@ fn replay_all<M: Rhs<N>, const N: usize>(
                 };
                 outs.push(dense(tab.dense, &x, &xn, &k, h, theta));
             }
-            // Without the events (replay, replay_outputs: a run they did
-            // not stop), their hits are not asked for.
+            // A problem without events has no hits to locate.
             let here = sol.events.iter().filter(|e| e.step == n);
             if !events.is_empty() && here.clone().next().is_some() {
                 let curve = StepCurve {

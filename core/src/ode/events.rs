@@ -196,11 +196,6 @@ pub struct EventHit<const N: usize> {
     /// The size of `g`'s rate over the step, `max |G(θ)| / h` over the
     /// samples: what "`dg/dt` vanishes" is measured against.
     pub(crate) rate_scale: f64,
-    /// `g(t, x)` as found, and how the event was watched: a derivative
-    /// pass given other events would differentiate crossings that never
-    /// happened.
-    pub(crate) g_at: f64,
-    pub(crate) watched: (Direction, bool),
 }
 
 /// Sample points per step, ends included.
@@ -234,15 +229,8 @@ impl<const N: usize, const S: usize> StepCurve<'_, N, S> {
         e.eval(self.time(theta), &self.state(theta), p)
     }
 
-    /// The hit of event `e` (number `event`) at `theta`.
-    fn hit<P: Tangent>(
-        &self,
-        (event, e): (usize, &Event<'_, N, P>),
-        p: &P,
-        step: usize,
-        theta: f64,
-        g_size: f64,
-    ) -> EventHit<N> {
+    /// The hit of event number `event` at `theta`.
+    fn hit(&self, event: usize, step: usize, theta: f64, g_size: f64) -> EventHit<N> {
         let (_, by_theta) = dense_partials(self.kind, self.x, self.xn, self.k, self.h, theta);
         let (t, x) = (self.time(theta), self.state(theta));
         EventHit {
@@ -253,8 +241,6 @@ impl<const N: usize, const S: usize> StepCurve<'_, N, S> {
             theta,
             slope: by_theta.map(|v| v / self.h),
             rate_scale: g_size / self.h.abs(),
-            g_at: e.g.eval(t, &x, p),
-            watched: (e.direction, e.terminal),
         }
     }
 }
@@ -285,7 +271,7 @@ pub(crate) fn find<const N: usize, const S: usize, P: Tangent>(
         for w in samples.windows(2) {
             if e.direction.crosses(w[0].1, w[1].1) {
                 let theta = root(e.g, p, curve, w[0], w[1]);
-                hits.push(curve.hit((i, e), p, step, theta, size));
+                hits.push(curve.hit(i, step, theta, size));
                 if e.terminal {
                     break;
                 }
@@ -411,41 +397,4 @@ pub(crate) fn hit_adjoint<const N: usize, P: Tangent>(
         ybar[d] += gx[d];
     }
     Ok((gp, ybar))
-}
-
-/// The events given to a derivative pass must be the run's: each hit's
-/// event watched the same way, its function giving the same value at the
-/// hit, bit for bit.
-pub(crate) fn check_same_events<const N: usize, P: Tangent>(
-    events: &[Event<'_, N, P>],
-    hits: &[EventHit<N>],
-    p: &P,
-) -> Result<(), Error> {
-    for hit in hits {
-        let Some(e) = events.get(hit.event) else {
-            return Err(Error::InvalidOption(format!(
-                "event {} fired in the run, but {} events were given: pass the run's events",
-                hit.event,
-                events.len()
-            )));
-        };
-        if (e.direction, e.terminal) != hit.watched {
-            return Err(Error::InvalidOption(format!(
-                "event {} was watched as {:?} (terminal: {}) in the run, and is given as {:?} \
-                 (terminal: {}): pass the run's events",
-                hit.event, hit.watched.0, hit.watched.1, e.direction, e.terminal
-            )));
-        }
-        let g = e.g.eval(hit.t, &hit.x, p);
-        if g.to_bits() != hit.g_at.to_bits() {
-            return Err(Error::Mismatch {
-                what: "event function at its crossing",
-                of: "run (another event function?)",
-                component: hit.event,
-                given: g,
-                used: hit.g_at,
-            });
-        }
-    }
-    Ok(())
 }

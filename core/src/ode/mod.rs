@@ -3,16 +3,20 @@
 //! - [`Rhs`], [`RhsJvp`], [`RhsVjp`]: what a model provides, one capability
 //!   each; [`rhs!`](crate::rhs) implements all three for a
 //!   `#[differentiable] fn f(t: f64, x: [f64; N], p: &P) -> [f64; N]`.
-//! - [`simulate`]: explicit Runge–Kutta (Euler, Heun, RK4 at a fixed step;
-//!   Dopri5 with error control and dense output) and the stiff ESDIRK
-//!   KenCarp4 (L-stable, with error control and a Hermite interpolant);
-//!   [`simulate_events`]: with zero-crossing events, recorded or terminal.
-//! - [`simulate_jvp`], [`sensitivities`]: discrete forward sensitivities
-//!   (chosen directions, or the full matrices).
-//! - [`adjoint_final`], [`adjoint_outputs`], [`adjoint_integral`],
-//!   [`adjoint_events`]: the discrete adjoint of a function of the final
-//!   state, of the dense outputs, of an integral cost `∫ g(t, x, p) dt`
-//!   ([`cost!`](crate::cost)), and of the events' times and states.
+//! - [`Problem`]: a run's inputs in one value — the model, span, initial
+//!   state and parameters, the method (explicit Runge–Kutta: Euler, Heun,
+//!   RK4 at a fixed step, Dopri5 with error control and dense output; the
+//!   stiff ESDIRK KenCarp4, L-stable with a Hermite interpolant; `Auto`,
+//!   which chooses), the options, the output times and the zero-crossing
+//!   events (recorded or terminal).
+//! - [`Problem::solve`] gives a [`Run`]: the [`Solution`] and its problem.
+//!   [`Run::adjoint`] is the discrete adjoint of a loss of the final state,
+//!   the dense outputs and the events' times and states (a [`Seed`]);
+//!   [`Run::adjoint_integral`] of an integral cost `∫ g(t, x, p) dt`
+//!   ([`cost!`](crate::cost)); [`Run::replay`] the frozen-step map.
+//! - [`Problem::solve_jvp`], [`Problem::sensitivities`]: discrete forward
+//!   sensitivities (chosen directions, or the full matrices);
+//!   [`Problem::solve_adjoint`]: the run and its adjoint in one pass.
 //! - [`steady_state`], [`steady_gradient`]: equilibria by Newton's method,
 //!   their eigenvalues, and their gradients by the implicit function theorem.
 //!
@@ -33,12 +37,13 @@
 //! Newton iteration), `dense.rs` (the interpolants), `breaks.rs`
 //! (breakpoints), `events.rs` (zero crossings), `checkpoints.rs` (the
 //! reverse visit, Revolve), `tape.rs` (the recorded adjoint run),
+//! `problem.rs` (the problem and its run),
 //! `sens.rs` (forward sensitivities), `adjoint.rs` (the discrete adjoint),
 //! `steady.rs` (equilibria), `input.rs` (input signals).
 //!
 //! ```
 //! use adrift::{differentiable, rhs};
-//! use adrift::ode::{simulate, simulate_jvp, adjoint_final, Method, Options};
+//! use adrift::ode::{Method, Options, Problem, Seed};
 //!
 //! /// ẋ = −k x: decay.
 //! #[differentiable]
@@ -48,12 +53,12 @@
 //! rhs!(Decay = decay; 1, f64);
 //!
 //! let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-//! let sol = simulate(&Decay, (0.0, 2.0), [1.0], &0.5, Method::Dopri5, &opts, &[]).unwrap();
-//! assert!((sol.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
+//! let problem = Problem::new(&Decay, (0.0, 2.0), [1.0], 0.5).method(Method::Dopri5).options(opts);
+//! let run = problem.solve().unwrap();
+//! assert!((run.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
 //! // d x(2) / d k = −2 e^{−1}, forward and reverse:
-//! let (_, tangents) =
-//!     simulate_jvp(&Decay, (0.0, 2.0), [1.0], &0.5, &[([0.0], 1.0)], Method::Dopri5, &opts, &[]).unwrap();
-//! let bar_k = adjoint_final(&Decay, &sol, &0.5, [1.0]).unwrap().p;
+//! let (_, tangents) = problem.solve_jvp(&[([0.0], 1.0)]).unwrap();
+//! let bar_k = run.adjoint(Seed::final_state([1.0])).unwrap().p;
 //! let dk = tangents.final_state[0][0];
 //! assert!((dk + 2.0 * (-1.0_f64).exp()).abs() < 1e-8);
 //! assert!((dk - bar_k).abs() < 1e-14);
@@ -88,27 +93,27 @@ pub mod tableau;
 mod tape;
 mod trim;
 
-pub use adjoint::{Gradient, adjoint_events, adjoint_final, adjoint_integral, adjoint_outputs};
+pub use adjoint::Gradient;
 pub use auto::{AUTO_STEPS, AUTO_STREAK};
 pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
-pub use engine::{Solution, replay, replay_events, replay_outputs, simulate, simulate_events};
+pub use engine::Solution;
 pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use problem::{Problem, Run, Seed};
-pub use sens::{Tangents, d_final_d_t_end, sensitivities, simulate_jvp, simulate_jvp_events};
+pub use sens::Tangents;
 pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{Linearisation, NewtonOptions, Steady, linearise, steady_gradient, steady_state};
-pub use tape::adjoint_run;
 pub use trim::{Trim, TrimGradient, TrimOptions, TrimSpec, trim, trim_gradient};
 
 use crate::Tangent;
 
 /// A right-hand side `f(t, x, p)` with an `N`-dimensional state.
 ///
-/// [`simulate`] and [`replay`] need only this; a hand-written model works:
+/// [`Problem::solve`] and [`Run::replay`] need only this; a hand-written
+/// model works:
 ///
 /// ```
-/// use adrift::ode::{simulate, Method, Options, Rhs};
+/// use adrift::ode::{Method, Options, Problem, Rhs};
 ///
 /// /// ẋ = −k x, without derivatives.
 /// struct Decay;
@@ -120,8 +125,8 @@ use crate::Tangent;
 /// }
 ///
 /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &1.0, Method::Dopri5, &opts, &[]).unwrap();
-/// assert!((sol.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
+/// let run = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).method(Method::Dopri5).options(opts).solve().unwrap();
+/// assert!((run.final_state[0] - (-1.0_f64).exp()).abs() < 1e-9);
 /// ```
 pub trait Rhs<const N: usize> {
     /// The parameters (any [`Tangent`] type).
@@ -411,7 +416,7 @@ pub trait RhsVjp<const N: usize>: Rhs<N> {
 }
 
 /// A scalar running cost `g(t, x, p)` in reverse mode, for losses with an
-/// integral term `∫ g dt` ([`adjoint_integral`]); [`cost!`](crate::cost)
+/// integral term `∫ g dt` ([`Run::adjoint_integral`]); [`cost!`](crate::cost)
 /// implements it for a `#[differentiable] fn g(t: f64, x: [f64; N], p: &P) -> f64`.
 pub trait CostVjp<const N: usize> {
     type P: Tangent;
@@ -427,7 +432,7 @@ pub trait CostVjp<const N: usize> {
     );
 }
 
-/// Declares a running cost for [`adjoint_integral`] from a
+/// Declares a running cost for [`Run::adjoint_integral`] from a
 /// `#[differentiable] fn g(t: f64, x: [f64; N], p: &P) -> f64`: a unit
 /// struct implementing [`CostVjp`].
 ///

@@ -94,10 +94,10 @@ pub struct Options {
     /// [`MAX_REPLAYED`](super::MAX_REPLAYED) steps in all) is refused by
     /// the adjoint, with the budget that would do.
     pub max_checkpoints: Option<usize>,
-    /// The most bytes [`adjoint_run`](super::adjoint_run) keeps of the
-    /// stages' pullbacks from the forward pass; a run that would need more
-    /// recomputes them in the reverse pass instead, as
-    /// [`adjoint_final`](super::adjoint_final) does.
+    /// The most bytes [`Problem::solve_adjoint`](super::Problem::solve_adjoint)
+    /// keeps of the stages' pullbacks from the forward pass; a run that
+    /// would need more recomputes them in the reverse pass instead, as
+    /// [`Run::adjoint`](super::Run::adjoint) does.
     pub max_tape_bytes: usize,
     /// Carry a probe tangent through every step and hold its error to the
     /// tolerances too, so that the steps the derivative passes freeze

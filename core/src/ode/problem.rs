@@ -10,11 +10,6 @@
 //! sensitivity run ([`Problem::solve_jvp`]) and the recorded adjoint run
 //! ([`Problem::solve_adjoint`]) are passes of the problem itself.
 //!
-//! The free functions of this module ([`simulate`](super::simulate),
-//! [`adjoint_final`](super::adjoint_final), …) are the layer underneath,
-//! with every input positional; they check at run time that a derivative
-//! pass is given the run's model and parameters.
-//!
 //! ```
 //! use adrift::{differentiable, rhs};
 //! use adrift::ode::{Options, Problem, Seed};
@@ -186,11 +181,11 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         Problem { p, ..self.clone() }
     }
 
-    /// Integrates the problem ([`simulate_events`](super::simulate_events)):
+    /// Integrates the problem:
     /// the accepted steps, the outputs, the events that fired and the final
     /// state, in a [`Run`] that keeps the problem for its derivative passes.
     pub fn solve(&self) -> Result<Run<'a, M, N>, Error> {
-        let solution = engine::simulate_events(
+        let solution = engine::simulate(
             self.model,
             self.span,
             self.x0,
@@ -209,7 +204,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// Integrates the problem with the tangents of `directions`, each
     /// `(dx0, dp)`: of the final state, of each output and of each event
     /// that fired ([`Tangents`]), on the run's own steps
-    /// ([`simulate_jvp_events`](super::simulate_jvp_events)).
+    ///.
     ///
     /// ```
     /// # use adrift::{differentiable, rhs};
@@ -232,7 +227,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     where
         M: RhsJvp<N>,
     {
-        let (solution, tangents) = sens::simulate_jvp_events(
+        let (solution, tangents) = sens::simulate_jvp(
             self.model,
             self.span,
             self.x0,
@@ -254,7 +249,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
 
     /// The full sensitivity matrices of the final state: `∂x(t1)/∂x0`
     /// (N × N) and `∂x(t1)/∂p` (N × the parameters' count), column by
-    /// column ([`sensitivities`](super::sensitivities)). A problem with
+    /// column. A problem with
     /// events or outputs is refused: take [`Problem::solve_jvp`] there.
     pub fn sensitivities(&self) -> Result<(Run<'a, M, N>, DMatrix<f64>, DMatrix<f64>), Error>
     where
@@ -282,7 +277,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// Integrates the problem and returns the gradient of `L(x(t1))`
     /// (`bar = ∂L/∂x(t1)`) with the run: [`Run::adjoint`]'s gradient, to
     /// round-off, at less cost where the stages' pullbacks fit
-    /// [`Options::max_tape_bytes`] ([`adjoint_run`](super::adjoint_run)).
+    /// [`Options::max_tape_bytes`].
     /// A problem with events or outputs is refused: take
     /// [`Problem::solve`] and [`Run::adjoint`] there.
     ///
@@ -498,7 +493,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
 
     /// An integral cost `Q = ∫ g(t, x, p) dt` over the run (a
     /// [`cost!`](crate::cost) function) and the gradient of `Q + L(x(t1))`
-    /// (`bar = ∂L/∂x(t1)`) ([`adjoint_integral`](super::adjoint_integral)).
+    /// (`bar = ∂L/∂x(t1)`).
     pub fn adjoint_integral<G: CostVjp<N, P = M::P>>(
         &self,
         g: &G,
@@ -513,7 +508,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     /// The run's step sequence replayed (its exact step sizes, no error
     /// control) from `x0` with parameters `p`: the discrete map whose
     /// exact derivatives the passes compute, for checking them by finite
-    /// differences with frozen steps ([`replay_events`](super::replay_events)).
+    /// differences with frozen steps.
     /// Gives the final state, the outputs and each event's `(t*, x*)`.
     ///
     /// ```
@@ -538,7 +533,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         x0: [f64; N],
         p: &M::P,
     ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
-        engine::replay_events(
+        engine::replay(
             self.problem.model,
             &self.problem.events,
             &self.solution,
@@ -548,7 +543,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     }
 
     /// `∂x(t1)/∂t1`: the final state's rate, the derivative with respect
-    /// to the end of the span ([`d_final_d_t_end`](super::d_final_d_t_end)).
+    /// to the end of the span.
     pub fn d_final_d_t_end(&self) -> Result<[f64; N], Error>
     where
         M: RhsJvp<N>,

@@ -23,10 +23,7 @@
 use super::breaks::{Breaks, StepAt};
 use super::controller::wrms;
 use super::dense::{dense, dense_partials};
-use super::engine::{
-    Accepted, Solution, Stepper, check_inputs, check_params, check_same_model, check_same_params,
-    last_step, run,
-};
+use super::engine::{Accepted, Solution, Stepper, check_inputs, check_params, last_step, run};
 use super::events::{Event, EventHit, hit_tangent};
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
@@ -344,88 +341,15 @@ pub struct Tangents<const N: usize> {
     pub events: Vec<Vec<(f64, [f64; N])>>,
 }
 
-/// Integrates like [`simulate`](super::simulate) and returns, for each
-/// direction `(dx0, dp)`, the tangents of the final state and of the
-/// outputs.
-///
+/// Integrates like [`simulate`](super::engine::simulate) and returns, for
+/// each direction `(dx0, dp)`, the tangents of the final state, of the
+/// outputs and of each event that fired ([`Problem::solve_jvp`](super::Problem::solve_jvp)).
 /// The step sequence is the primal's (frozen): the result is the exact
-/// derivative of the discrete solution.
-///
-/// ```
-/// # use adrift::{differentiable, rhs, Tangent};
-/// # #[derive(Clone, Copy, Tangent)]
-/// # struct Spring { k: f64, c: f64 }
-/// # #[differentiable]
-/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
-/// #     [x[1], -p.k * x[0] - p.c * x[1]]
-/// # }
-/// # rhs!(SpringModel = spring; 2, Spring);
-/// use adrift::ode::{replay, simulate_jvp, Method, Options};
-///
-/// let p = Spring { k: 4.0, c: 0.3 };
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// // Two directions in one pass: the initial position, and the stiffness.
-/// let dirs = [([1.0, 0.0], Spring { k: 0.0, c: 0.0 }), ([0.0, 0.0], Spring { k: 1.0, c: 0.0 })];
-/// let (sol, tan) =
-///     simulate_jvp(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, &dirs, Method::Dopri5, &opts, &[1.5]).unwrap();
-/// assert_eq!((tan.final_state.len(), tan.outputs[1].len()), (2, 1));
-/// // Linear in x: the tangent along x0 = [1, 0] is the trajectory itself.
-/// assert!((tan.outputs[0][0][0] - sol.outputs[0][0]).abs() < 1e-12);
-/// // The k tangent is the derivative of the frozen-step map:
-/// let x_at = |k: f64| replay(&SpringModel, &sol, [1.0, 0.0], &Spring { k, ..p }).unwrap()[0];
-/// let fd = (x_at(4.0 + 1e-6) - x_at(4.0 - 1e-6)) / 2e-6;
-/// assert!((fd - tan.final_state[1][0]).abs() < 1e-7);
-/// ```
+/// derivative of the discrete solution. An event's tangent `(dt*, dx*)`
+/// comes from the implicit function theorem at the root; with a terminal
+/// event, the final state's tangent is the event state's, `t*` moving.
 #[allow(clippy::too_many_arguments)]
-pub fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
-    directions: &[([f64; N], M::P)],
-    method: Method,
-    opts: &Options,
-    outputs: &[f64],
-) -> Result<(Solution<N>, Tangents<N>), Error> {
-    simulate_jvp_events(m, span, x0, p, directions, method, opts, outputs, &[])
-}
-
-/// [`simulate_jvp`] watching for `events` (as [`simulate_events`](super::simulate_events)):
-/// also the tangents `(dt*, dx*)` of each event that fired
-/// (`Tangents::events[d][j]` for `sol.events[j]`), by the implicit function
-/// theorem at the root; with a terminal event, the final state's tangent
-/// is the event state's, `t*` moving.
-///
-/// ```
-/// use adrift::{differentiable, event, rhs};
-/// use adrift::ode::{simulate_jvp_events, Direction, Event, Method, Options};
-///
-/// /// A ball dropped from height h under gravity g = 9.81.
-/// #[differentiable]
-/// fn fall(t: f64, x: [f64; 2], g: &f64) -> [f64; 2] {
-///     [x[1], -g]
-/// }
-/// rhs!(Fall = fall; 2, f64);
-/// #[differentiable]
-/// fn floor(t: f64, x: [f64; 2], g: &f64) -> f64 {
-///     x[0]
-/// }
-/// event!(Floor = floor; 2, f64);
-///
-/// // t* = √(2h/g): d t*/d h = 1/√(2hg), and the impact speed moves too.
-/// let (h, g) = (1.0, 9.81);
-/// let events = [Event::terminal(&Floor, Direction::Falling)];
-/// let (sol, tan) = simulate_jvp_events(
-///     &Fall, (0.0, 5.0), [h, 0.0], &g, &[([1.0, 0.0], 0.0)], Method::Dopri5, &Default::default(), &[], &events,
-/// ).unwrap();
-/// let (dt, dx) = tan.events[0][0];
-/// assert!((dt - 1.0 / (2.0 * h * g).sqrt()).abs() < 1e-12);
-/// assert_eq!(dx[0], 0.0); // on the floor whatever h
-/// assert!((tan.final_state[0][1] + (g / (2.0 * h)).sqrt()).abs() < 1e-12);
-/// # let _ = sol;
-/// ```
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
+pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
     x0: [f64; N],
@@ -520,31 +444,7 @@ pub fn simulate_jvp_events<M: RhsJvp<N>, const N: usize>(
 /// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the
 /// order of [`names`](crate::names)), all in one pass over the steps.
 ///
-/// ```
-/// # use adrift::{differentiable, rhs, Tangent};
-/// # #[derive(Clone, Copy, Tangent)]
-/// # struct Spring { k: f64, c: f64 }
-/// # #[differentiable]
-/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
-/// #     [x[1], -p.k * x[0] - p.c * x[1]]
-/// # }
-/// # rhs!(SpringModel = spring; 2, Spring);
-/// use adrift::ode::{adjoint_final, sensitivities, Method, Options};
-///
-/// let p = Spring { k: 4.0, c: 0.3 };
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let (sol, dx0, dp) =
-///     sensitivities(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts).unwrap();
-/// assert_eq!((dx0.shape(), dp.shape()), ((2, 2), (2, 2)));
-/// assert_eq!(adrift::names::<Spring>(""), ["k", "c"]); // the columns of dp
-/// // Liouville: det(dx(T)/dx0) = exp(∫ tr ∂f/∂x dt) = exp(−c T).
-/// assert!((dx0.determinant() - (-0.3_f64 * 3.0).exp()).abs() < 1e-8);
-/// // Row 0 is the gradient of the final position, as one adjoint pass gives it:
-/// let g = adjoint_final(&SpringModel, &sol, &p, [1.0, 0.0]).unwrap();
-/// assert!((dx0[(0, 0)] - g.x0[0]).abs() < 1e-10 && (dx0[(0, 1)] - g.x0[1]).abs() < 1e-10);
-/// assert!((dp[(0, 0)] - g.p.k).abs() < 1e-10 && (dp[(0, 1)] - g.p.c).abs() < 1e-10);
-/// ```
-pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
+pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
     x0: [f64; N],
@@ -564,7 +464,7 @@ pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
         e[j] = 1.0;
         dirs.push(([0.0; N], M::P::read_flat(&e)));
     }
-    let (sol, tans) = simulate_jvp(m, span, x0, p, &dirs, method, opts, &[])?;
+    let (sol, tans) = simulate_jvp(m, span, x0, p, &dirs, method, opts, &[], &[])?;
     let dx0 = DMatrix::from_fn(N, N, |i, j| tans.final_state[j][i]);
     let dp = DMatrix::from_fn(N, dim, |i, j| tans.final_state[N + j][i]);
     Ok((sol, dx0, dp))
@@ -574,22 +474,7 @@ pub fn sensitivities<M: RhsJvp<N>, const N: usize>(
 /// last step's size `t1 − t_last` (and its stage times) moving with `t1`.
 /// For a loss `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end(..)`.
 ///
-/// ```
-/// use adrift::{differentiable, rhs};
-/// use adrift::ode::{d_final_d_t_end, simulate, Method, Options};
-///
-/// #[differentiable]
-/// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
-///     [-k * x[0]]
-/// }
-/// rhs!(Decay = decay; 1, f64);
-///
-/// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &2.0, Method::Rk4, &Options::default(), &[]).unwrap();
-/// // dx/dt1 = ẋ(t1) = −k x(t1), to the method's accuracy.
-/// let dx = d_final_d_t_end(&Decay, &sol, &2.0).unwrap();
-/// assert!((dx[0] + 2.0 * sol.final_state[0]).abs() < 1e-6);
-/// ```
-pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
+pub(crate) fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     m: &M,
     sol: &Solution<N>,
     p: &M::P,
@@ -665,9 +550,6 @@ pub fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
             None => Ok(out),
         }
     }
-    check_params(p)?;
-    check_same_params(p, &sol.params, "run")?;
-    check_same_model(m, sol, p)?;
     sol.not_stopped("d_final_d_t_end")?;
     sol.steps_checked()?;
     dispatch!(sol.method, |tab| go(m, tab, sol, p))

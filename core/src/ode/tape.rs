@@ -1,28 +1,29 @@
 //! The run and its adjoint in one call, keeping each stage's pullback from
-//! the forward pass ([`adjoint_run`]).
+//! the forward pass ([`adjoint_run`], [`Problem::solve_adjoint`](super::Problem::solve_adjoint)).
 //!
-//! [`adjoint_final`](super::adjoint_final) stores a state per step and, in
-//! the reverse pass, re-runs each stage's forward sweep to get its
+//! A run's own reverse pass ([`Run::adjoint`](super::Run::adjoint)) stores a
+//! state per step and re-runs each stage's forward sweep to get its
 //! pullback. Here the forward pass evaluates every stage through its
 //! pullback (whose primal output equals `f`'s bit for bit, so the steps are
-//! `simulate`'s) and keeps the closures of the accepted steps, so the
+//! the plain run's) and keeps the closures of the accepted steps, so the
 //! reverse pass runs only the reverse sweeps. The closures are the model's
 //! own generated type, stored unboxed. A budget decides: a run whose tape
 //! would pass [`Options::max_tape_bytes`] drops it and recomputes, as
-//! `adjoint_final` does.
+//! the plain reverse pass does.
 //!
 //! FSAL: Dopri5's first stage is the last stage of the step before, so its
 //! cotangent is carried to that step and added to its last stage's (one
 //! call of that closure for both uses); the first step's first stage, from
 //! the controller's start, is pulled back afresh.
 
+use super::adjoint::adjoint_events;
 use super::adjoint::{Gradient, StageBack, finite_gradient};
 use super::breaks::StepAt;
 use super::engine::{Accepted, Solution, Stepper, run};
 use super::explicit::{dispatch, stage_time};
 use super::options::{Method, Options, Stats};
 use super::tableau::Tableau;
-use super::{RhsVjp, adjoint_final, combine, first_non_finite};
+use super::{RhsVjp, combine, first_non_finite};
 use crate::Tangent;
 use crate::error::Error;
 
@@ -116,34 +117,15 @@ where
     }
 }
 
-/// Integrates like [`simulate`](super::simulate) and returns the run with
-/// the gradient of `L(x(t1))` (`bar = ∂L/∂x(t1)`) with respect to `x0` and
-/// `p` — [`adjoint_final`](super::adjoint_final)'s gradient, to round-off,
-/// at less cost: the stages' pullbacks are kept from the forward pass
-/// (within [`Options::max_tape_bytes`]; explicit methods without a
-/// checkpoint budget — otherwise it is `simulate` and `adjoint_final`).
-///
-/// ```
-/// # use adrift::{differentiable, rhs, Tangent};
-/// # #[derive(Clone, Copy, Tangent)]
-/// # struct Spring { k: f64, c: f64 }
-/// # #[differentiable]
-/// # fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
-/// #     [x[1], -p.k * x[0] - p.c * x[1]]
-/// # }
-/// # rhs!(SpringModel = spring; 2, Spring);
-/// use adrift::ode::{adjoint_final, adjoint_run, simulate, Method, Options};
-///
-/// let p = Spring { k: 4.0, c: 0.3 };
-/// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let (sol, g) = adjoint_run(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, [1.0, 0.0]).unwrap();
-/// let again = simulate(&SpringModel, (0.0, 3.0), [1.0, 0.0], &p, Method::Dopri5, &opts, &[]).unwrap();
-/// assert_eq!(sol.final_state, again.final_state); // the same steps
-/// let h = adjoint_final(&SpringModel, &again, &p, [1.0, 0.0]).unwrap();
-/// assert!((g.p.k - h.p.k).abs() < 1e-13 && (g.x0[0] - h.x0[0]).abs() < 1e-13);
-/// ```
+/// Integrates like [`simulate`](super::engine::simulate) and returns the
+/// run with the gradient of `L(x(t1))` (`bar = ∂L/∂x(t1)`) with respect to
+/// `x0` and `p` ([`Problem::solve_adjoint`](super::Problem::solve_adjoint)):
+/// the reverse pass's gradient, to round-off, at less cost: the stages'
+/// pullbacks are kept from the forward pass (within
+/// [`Options::max_tape_bytes`]; explicit methods without a checkpoint
+/// budget — otherwise it is a run and its reverse pass).
 #[allow(clippy::too_many_arguments)]
-pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
+pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
     m: &M,
     span: (f64, f64),
     x0: [f64; N],
@@ -160,13 +142,22 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         });
     }
     let recompute = |sol: Solution<N>| {
-        let g = adjoint_final(m, &sol, p, bar)?;
+        let g = adjoint_events(m, &[], &sol, p, bar, &[], &[])?;
         Ok((sol, g))
     };
     let requested = method;
     let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
     if method == Method::KenCarp4 || opts.max_checkpoints.is_some() {
-        return recompute(super::simulate(m, span, x0, p, requested, opts, &[])?);
+        return recompute(super::engine::simulate(
+            m,
+            span,
+            x0,
+            p,
+            requested,
+            opts,
+            &[],
+            &[],
+        )?);
     }
     dispatch!(method, |tab| {
         let pull = |t: f64, x: &[f64; N]| m.pullback(t, x, p);
@@ -184,7 +175,7 @@ pub fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         };
         st.per_step =
             std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
-        let stiff = || super::simulate(m, span, x0, p, Method::KenCarp4, opts, &[]);
+        let stiff = || super::engine::simulate(m, span, x0, p, Method::KenCarp4, opts, &[], &[]);
         let sol = match run(m, tab, span, x0, p, method, opts, &[], &[], &mut st, watch) {
             Ok(sol) if sol.restart => return recompute(sol.discarded(stiff()?)),
             Ok(sol) => sol,

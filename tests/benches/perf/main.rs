@@ -25,7 +25,7 @@ mod solver;
 mod loops;
 
 use adrift::Tangent;
-use adrift::ode::{Method, Options, adjoint_final, adjoint_run, simulate, simulate_jvp};
+use adrift::ode::{Method, Options, Problem, Seed};
 use adrift_tests::alloc::Counting;
 use adrift_tests::bench::{Interleaved, adjoint_memory, random_vehicle};
 use adrift_tests::models::{
@@ -66,16 +66,11 @@ fn try_gradient(p: &StepSteer) -> Result<StepSteer, adrift::Error> {
 
 /// The seed's gradient with the given options.
 fn gradient_with(p: &StepSteer, o: &Options) -> Result<StepSteer, adrift::Error> {
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, T_END),
-        [0.0; 2],
-        p,
-        Method::Dopri5,
-        o,
-        &[],
-    )?;
-    Ok(adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])?.p)
+    let sol = Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *p)
+        .method(Method::Dopri5)
+        .options(o)
+        .solve()?;
+    Ok(sol.adjoint(Seed::final_state([0.0, 1.0]))?.p)
 }
 
 /// The seed's gradient on steps chosen without the probe (what the
@@ -91,45 +86,30 @@ fn unprobed_gradient(p: &StepSteer) -> StepSteer {
 /// The seed's gradient by `adjoint_run` (the forward pass keeps the stages'
 /// pullbacks).
 fn taped(p: &StepSteer) -> StepSteer {
-    adjoint_run(
-        &StepSteerModel,
-        (0.0, T_END),
-        [0.0; 2],
-        p,
-        Method::Dopri5,
-        &opts(),
-        [0.0, 1.0],
-    )
-    .expect("the seed problem has a gradient")
-    .1
-    .p
+    Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *p)
+        .method(Method::Dopri5)
+        .options(opts())
+        .solve_adjoint([0.0, 1.0])
+        .expect("the seed problem has a gradient")
+        .1
+        .p
 }
 
 /// The peak bytes `adjoint_run` holds for the seed problem beyond what
 /// `simulate` alone does (the counting allocator), and its steps.
 fn tape_size(p: &StepSteer) -> (usize, usize) {
     let run = || {
-        adjoint_run(
-            &StepSteerModel,
-            (0.0, T_END),
-            [0.0; 2],
-            p,
-            Method::Dopri5,
-            &opts(),
-            [0.0, 1.0],
-        )
+        Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *p)
+            .method(Method::Dopri5)
+            .options(opts())
+            .solve_adjoint([0.0, 1.0])
     };
     let (r, with) = adrift_tests::alloc::measure(run);
     let plain = || {
-        simulate(
-            &StepSteerModel,
-            (0.0, T_END),
-            [0.0; 2],
-            p,
-            Method::Dopri5,
-            &opts(),
-            &[],
-        )
+        Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *p)
+            .method(Method::Dopri5)
+            .options(opts())
+            .solve()
     };
     let (_, without) = adrift_tests::alloc::measure(plain);
     let steps = r.map_or(1, |(sol, _)| sol.steps()).max(1);
@@ -346,16 +326,11 @@ fn main() {
     let p = seed();
     let o = opts();
     let solve = |q: &StepSteer| {
-        simulate(
-            &StepSteerModel,
-            (0.0, T_END),
-            [0.0; 2],
-            q,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap()
+        Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *q)
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve()
+            .unwrap()
     };
     let primal_sol = solve(&p);
     let steps = primal_sol.stats.accepted;
@@ -368,17 +343,11 @@ fn main() {
     let one = [([0.0; 2], dp)];
     let all = directions(StepSteer::DIM);
     let forward = |dirs: &[([f64; 2], StepSteer)]| {
-        simulate_jvp(
-            &StepSteerModel,
-            (0.0, T_END),
-            [0.0; 2],
-            black_box(&p),
-            dirs,
-            Method::Dopri5,
-            &o,
-            &[],
-        )
-        .unwrap()
+        Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *(black_box(&p)))
+            .method(Method::Dopri5)
+            .options(&o)
+            .solve_jvp(dirs)
+            .unwrap()
     };
     let dual_p = dual::CarG::seeded_rear_scale(&p.car, p.steer);
     let dual_run = || {
@@ -466,21 +435,16 @@ fn main() {
         rd <= 1.0,
     );
     let rg = adj.as_secs_f64() / unprobed_t.as_secs_f64();
-    let unprobed_steps = simulate(
-        &StepSteerModel,
-        (0.0, T_END),
-        [0.0; 2],
-        &p,
-        Method::Dopri5,
-        &Options {
+    let unprobed_steps = Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], p)
+        .method(Method::Dopri5)
+        .options(&Options {
             probe: false,
             ..opts()
-        },
-        &[],
-    )
-    .expect("the seed problem runs")
-    .stats
-    .accepted;
+        })
+        .solve()
+        .expect("the seed problem runs")
+        .stats
+        .accepted;
     targets.check(
         format!(
             "the probe costs the gradient ≤ 1.3×: {rg:.2}× ({steps} steps against {unprobed_steps})"
@@ -534,16 +498,16 @@ fn main() {
         ($($m:ident),*) => {$({
             type Pm = $m::Params;
             let pp = Pm::seed();
-            let run = || simulate(&$m::Model, (0.0, T_END), [0.0; 2], &pp, Method::Dopri5, &o, &[]).unwrap();
+            let run = || Problem::new(&$m::Model, (0.0, T_END), [0.0; 2], pp).method(Method::Dopri5).options(&o).solve().unwrap();
             let dirs = parameter_directions::<Pm, 2>(Pm::DIM);
             let mut rows = Interleaved::default();
             rows.add("primal", || { black_box(run()); });
             rows.add("forward", || {
-                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; 2], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
+                black_box(Problem::new(&$m::Model, (0.0, T_END), [0.0; 2], pp).method(Method::Dopri5).options(&o).solve_jvp(&dirs).unwrap());
             });
             rows.add("adjoint", || {
                 let s = run();
-                black_box(adjoint_final(&$m::Model, &s, &pp, [0.0, 1.0]).unwrap());
+                black_box(s.adjoint(Seed::final_state([0.0, 1.0])).unwrap());
             });
             let r = rows.run(group_rounds);
             let (t_p, t_f, t_a) = (r[0].1, r[1].1, r[2].1);
@@ -560,7 +524,7 @@ fn main() {
         ($($m:ident),*) => {$({
             const M: usize = 4 * $m::N;
             let pp = Platoon::sedan();
-            let run = || simulate(&$m::Model, (0.0, T_END), [0.0; M], &pp, Method::Dopri5, &o, &[]).unwrap();
+            let run = || Problem::new(&$m::Model, (0.0, T_END), [0.0; M], pp).method(Method::Dopri5).options(&o).solve().unwrap();
             let sol = run();
             let mut bar = [0.0; M];
             bar[M - 4] = 1.0;
@@ -569,11 +533,11 @@ fn main() {
             let mut rows = Interleaved::default();
             rows.add("primal", || { black_box(run()); });
             rows.add("forward", || {
-                black_box(simulate_jvp(&$m::Model, (0.0, T_END), [0.0; M], &pp, &dirs, Method::Dopri5, &o, &[]).unwrap());
+                black_box(Problem::new(&$m::Model, (0.0, T_END), [0.0; M], pp).method(Method::Dopri5).options(&o).solve_jvp(&dirs).unwrap());
             });
             rows.add("adjoint", || {
                 let s = run();
-                black_box(adjoint_final(&$m::Model, &s, &pp, bar).unwrap());
+                black_box(s.adjoint(Seed::final_state(bar)).unwrap());
             });
             let r = rows.run(group_rounds);
             let (t_p, t_f, t_a) = (r[0].1, r[1].1, r[2].1);

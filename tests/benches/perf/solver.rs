@@ -4,9 +4,7 @@
 //! and the stiff solver against Dopri5 on the car at a crawl.
 
 use adrift::ode::input::SineWithDwell;
-use adrift::ode::{
-    Direction, Event, Method, Options, adjoint_events, adjoint_final, simulate, simulate_events,
-};
+use adrift::ode::{Direction, Event, Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, event, rhs};
 use adrift_tests::bench::Interleaved;
 use adrift_tests::models::{StepSteer, StepSteerModel};
@@ -75,17 +73,12 @@ fn events() -> [Event<'static, 2, Dwell>; 2] {
 /// respect to every car and steer parameter, in one adjoint pass.
 pub fn yaw_rate_ratio(p: &Dwell, opts: &Options) -> (f64, Dwell, usize) {
     let ev = events();
-    let sol = simulate_events(
-        &DwellModel,
-        (0.0, 10.0),
-        [0.0; 2],
-        p,
-        Method::Dopri5,
-        opts,
-        &[],
-        &ev,
-    )
-    .expect("the FMVSS 126 run");
+    let sol = Problem::new(&DwellModel, (0.0, 10.0), [0.0; 2], *p)
+        .method(Method::Dopri5)
+        .options(opts)
+        .events(&ev)
+        .solve()
+        .expect("the FMVSS 126 run");
     let peak = (sol.events.iter())
         .position(|h| h.event == 0 && h.x[1] < 0.0)
         .expect("a yaw-rate peak after the reversal");
@@ -95,7 +88,8 @@ pub fn yaw_rate_ratio(p: &Dwell, opts: &Options) -> (f64, Dwell, usize) {
     let mut bar = vec![(0.0, [0.0; 2]); sol.events.len()];
     bar[peak] = (0.0, [0.0, -ratio / rp]);
     // The terminal event's state is the final state: its cotangent is `bar`.
-    let g = adjoint_events(&DwellModel, &ev, &sol, p, [0.0, 1.0 / rp], &[], &bar)
+    let g = sol
+        .adjoint(Seed::final_state([0.0, 1.0 / rp]).outputs(&[]).events(&bar))
         .expect("the ratio's adjoint");
     (ratio, g.p, sol.steps())
 }
@@ -115,17 +109,12 @@ pub fn crawl_rear() -> f64 {
         },
         steer: 1f64.to_radians(),
     };
-    let sol = simulate(
-        &StepSteerModel,
-        (0.0, 4.0),
-        [0.0; 2],
-        &p,
-        Method::KenCarp4,
-        &opts,
-        &[],
-    )
-    .unwrap();
-    adjoint_final(&StepSteerModel, &sol, &p, [0.0, 1.0])
+    let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
+        .method(Method::KenCarp4)
+        .options(&opts)
+        .solve()
+        .unwrap();
+    sol.adjoint(Seed::final_state([0.0, 1.0]))
         .unwrap()
         .p
         .car
@@ -157,17 +146,12 @@ pub fn rows(
         || {
             let ev = events();
             black_box(
-                simulate_events(
-                    &DwellModel,
-                    (0.0, 10.0),
-                    [0.0; 2],
-                    &p,
-                    Method::Dopri5,
-                    &opts,
-                    &[],
-                    &ev,
-                )
-                .unwrap(),
+                Problem::new(&DwellModel, (0.0, 10.0), [0.0; 2], p)
+                    .method(Method::Dopri5)
+                    .options(&opts)
+                    .events(&ev)
+                    .solve()
+                    .unwrap(),
             );
         },
     );
@@ -205,13 +189,15 @@ pub fn rows(
         steer: 1f64.to_radians(),
     };
     let run = |m: Method, p: &StepSteer| {
-        simulate(&StepSteerModel, (0.0, 4.0), [0.0; 2], p, m, &opts, &[]).unwrap()
+        Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], *p)
+            .method(m)
+            .options(&opts)
+            .solve()
+            .unwrap()
     };
     let grad = |m: Method, p: &StepSteer| {
         let sol = run(m, p);
-        adjoint_final(&StepSteerModel, &sol, p, [0.0, 1.0])
-            .unwrap()
-            .p
+        sol.adjoint(Seed::final_state([0.0, 1.0])).unwrap().p
     };
     let (d, k) = (run(Method::Dopri5, &crawl), run(Method::KenCarp4, &crawl));
     let seed = StepSteer {
@@ -282,16 +268,11 @@ pub fn rows(
         sigma_r: 0.6,
     };
     let rrun = |m: Method| {
-        simulate(
-            &relaxation::RelaxedModel,
-            (0.0, 4.0),
-            [0.0; 4],
-            &relaxed,
-            m,
-            &opts,
-            &[],
-        )
-        .unwrap()
+        Problem::new(&relaxation::RelaxedModel, (0.0, 4.0), [0.0; 4], relaxed)
+            .method(m)
+            .options(&opts)
+            .solve()
+            .unwrap()
     };
     let (rd, rk) = (rrun(Method::Dopri5), rrun(Method::KenCarp4));
     let mut rr = Interleaved::default();
