@@ -117,7 +117,7 @@ pub enum Quantity<'a, const N: usize, P> {
 ///
 /// ```
 /// use adrift::fit::{fit, Free, Jacobian, Mark, Problem, Quantity};
-/// use adrift::ode::{Direction, Event, Method, Options, Problem, Seed};
+/// use adrift::ode::{Direction, Event, Method, Options};
 /// use adrift::{differentiable, event, rhs, Tangent};
 ///
 /// #[derive(Clone, Copy, Debug, Tangent)]
@@ -829,7 +829,7 @@ pub struct Residuals {
 ///
 /// ```
 /// use adrift::fit::{residuals, Channel, Free, Jacobian, Problem};
-/// use adrift::ode::{Method, Options, Problem, Seed};
+/// use adrift::ode::{Method, Options};
 /// use adrift::{differentiable, rhs, Tangent};
 ///
 /// #[derive(Clone, Copy, Tangent)]
@@ -884,7 +884,7 @@ pub fn residuals<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
 ///
 /// ```
 /// use adrift::fit::{fit, Channel, Free, Jacobian, Problem};
-/// use adrift::ode::{Method, Options, Problem, Seed};
+/// use adrift::ode::{Method, Options};
 /// use adrift::{differentiable, rhs, Tangent};
 ///
 /// #[derive(Clone, Copy, Debug, Tangent)]

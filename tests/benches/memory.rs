@@ -1,7 +1,7 @@
 //! The adjoint's memory and recompute cost against the step count, with
 //! and without a checkpoint budget: `cargo bench -p adrift-tests --bench memory`.
 //! The seed's 1° step steer is forced to take 10³…10⁶ equal Dopri5 steps;
-//! bytes are the peak held from the start of `simulate` to the end of the
+//! bytes are the peak held from the start of `solve` to the end of the
 //! adjoint (a counting allocator), the recompute factor is the right-hand
 //! sides the reverse pass evaluated to replay steps over those of the
 //! forward run.

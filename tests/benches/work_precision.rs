@@ -6,7 +6,7 @@
 //! point is one tolerance: the final state's error against the reference
 //! (the largest component error relative to the reference, components
 //! below 1e-6 of the largest measured against that), and the median time
-//! of the run and of the run plus its adjoint gradient (`adjoint_final` of
+//! of the run and of the run plus its adjoint gradient (`Run::adjoint` of
 //! a weighted sum of the final state, to every rate constant). The fixed
 //! step methods have no tolerance to sweep and are left out. Runs an
 //! explicit method cannot take in 2·10⁵ steps (its stability limit) are

@@ -70,7 +70,7 @@ impl<'a> Interleaved<'a> {
 pub struct MemoryRow {
     pub steps: usize,
     pub budget: Option<usize>,
-    /// Peak bytes held from the start of `simulate` to the end of the adjoint.
+    /// Peak bytes held from the start of `solve` to the end of the adjoint.
     pub peak_bytes: usize,
     /// Right-hand sides the reverse pass evaluated to replay steps, over
     /// those of the forward run.

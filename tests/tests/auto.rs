@@ -119,7 +119,7 @@ fn every_pass_follows_the_runs_method() {
         "{fwd} vs {}",
         g.p[0]
     );
-    // adjoint_run takes the same run.
+    // solve_adjoint takes the same run.
     let (sol3, g3) = Problem::new(m, span, rober.x0, rober.p)
         .method(Method::Auto)
         .options(&o)

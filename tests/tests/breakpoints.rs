@@ -4,7 +4,7 @@
 //! formula, and restarts after it. Breakpoints that move with the
 //! parameters (the dwell's start, the sine's frequency) are differentiated
 //! too: forward ≡ adjoint to round-off, both equal to central differences
-//! of the whole discrete run with the breakpoint nodes moved (`replay`), and
+//! of the whole discrete run with the breakpoint nodes moved (`Run::replay`), and
 //! close to the closed-form solution's exact gradient.
 
 // Index loops over states and parameters read as the formulas they check.
@@ -460,7 +460,6 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
     let run = |b: Vec<f64>| {
         Problem::new(&Given(b), (0.0, 1.0), [1.0], 0.0)
             .method(Method::Dopri5)
-            .options(Options::default())
             .solve()
             .map(Run::into_solution)
     };
@@ -499,7 +498,6 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
     let p = Switch { tau: 0.7 };
     let sol = Problem::new(&SwitchModel, (0.0, 2.0), [0.0], p)
         .method(Method::Dopri5)
-        .options(Options::default())
         .solve()
         .unwrap();
     assert!(
@@ -604,7 +602,6 @@ fn invalid_signals_built_field_by_field_are_refused() {
     let p = Lags { u: dwell, ..car() };
     let err = Problem::new(&LagModel, (0.0, 3.0), [0.0; 2], p)
         .method(Method::Dopri5)
-        .options(Options::default())
         .solve()
         .unwrap_err();
     assert!(err.to_string().contains("check()"), "{err}");

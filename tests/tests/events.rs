@@ -3,7 +3,7 @@
 //! terminal, with exact sensitivities of the event times and states by the
 //! implicit function theorem: closed forms (a half-life, a falling ball, a
 //! threshold on a clock), forward ≡ adjoint to round-off, and central
-//! differences of the discrete map (`replay_events`) on a damped
+//! differences of the discrete map (`Run::replay`) on a damped
 //! oscillator's turning points.
 
 // Index loops over states and parameters read as the formulas they check.
@@ -231,7 +231,6 @@ fn a_threshold_on_a_clock_moves_one_for_one() {
     let q = 0.737;
     let (sol, tan) = Problem::new(&Clock, (0.0, 2.0), [0.0], q)
         .method(Method::Dopri5)
-        .options(Options::default())
         .events(&events)
         .solve_jvp(&[([0.0], 1.0)])
         .unwrap();

@@ -390,7 +390,7 @@ proptest::proptest! {
     /// Over random vehicles and steer angles: the adjoint gradient equals the
     /// forward sensitivities to 1e-10 relative, and both equal central finite
     /// differences of the same discrete solver with its steps frozen
-    /// (`replay`), to 1e-6 of the magnitude of the terms; a checkpointed
+    /// (`Run::replay`), to 1e-6 of the magnitude of the terms; a checkpointed
     /// adjoint equals the full-memory one.
     #[test]
     fn random_vehicles_adjoint_forward_and_fd(car in adrift_tests::strategies::vehicle(), steer_abs in 0.005..0.08f64, left in proptest::prelude::any::<bool>(), seed in proptest::prelude::any::<u64>()) {
@@ -995,7 +995,7 @@ fn many_directions_share_the_stages() {
     );
     assert_eq!(few.stats.accepted, many.stats.accepted);
     // The stage values the Jacobian path returns are the primal's, bit for
-    // bit: the same steps and the same final state as `simulate`.
+    // bit: the same steps and the same final state as `solve`.
     let plain = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
         .method(Method::Dopri5)
         .options(&opts)
@@ -1032,7 +1032,6 @@ fn an_output_time_off_the_span_says_by_how_much() {
     let run = |times: &[f64]| {
         Problem::new(&StepSteerModel, (0.0, 0.3), [0.0; 2], p)
             .method(Method::Dopri5)
-            .options(Options::default())
             .outputs(times)
             .solve()
             .map(|_| ())

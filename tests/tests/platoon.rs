@@ -53,13 +53,11 @@ fn larger_platoons_integrate() {
     const M: usize = 4 * platoon16::N;
     let sol = Problem::new(&platoon16::Model, (0.0, 4.0), [0.0; M], p)
         .method(Method::Dopri5)
-        .options(Options::default())
         .solve()
         .unwrap();
     // The first car of a 16-car platoon moves like the first of a 4-car one.
     let small = Problem::new(&platoon4::Model, (0.0, 4.0), [0.0; 16], p)
         .method(Method::Dopri5)
-        .options(Options::default())
         .solve()
         .unwrap();
     assert!((sol.final_state[0] - small.final_state[0]).abs() < 1e-5 * small.final_state[0].abs());

@@ -2,7 +2,7 @@
 //! the model's exact Jacobian): reference solutions of the Bari test set
 //! (Robertson's kinetics, Van der Pol at μ = 1000), and on every problem
 //! forward ≡ adjoint to round-off and both equal to central differences of
-//! the frozen discrete map (`replay`), with the costs pinned by counts.
+//! the frozen discrete map (`Run::replay`), with the costs pinned by counts.
 
 // Index loops over states and parameters read as the formulas they check.
 #![allow(clippy::needless_range_loop)]

@@ -1,8 +1,8 @@
-//! `adjoint_run`: the run and its adjoint in one call, with the stages'
-//! pullbacks kept from the forward pass. Its gradient is `adjoint_final`'s
+//! `Problem::solve_adjoint`: the run and its adjoint in one call, with the stages'
+//! pullbacks kept from the forward pass. Its gradient is `Run::adjoint`'s
 //! to round-off on the seed car, on an input with moving breakpoints, and
 //! when the tape does not fit its budget (then it recomputes); the steps
-//! are `simulate`'s, bit for bit.
+//! are `solve`'s, bit for bit.
 
 use adrift::ode::input::SineWithDwell;
 use adrift::ode::{Method, Options, Problem, Seed};

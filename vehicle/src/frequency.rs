@@ -12,7 +12,7 @@
 //! start; the window's start and the sine's end are breakpoints, so the
 //! quadrature never straddles them). With `y = Y sin(ωτ + φ)`, the gain is
 //! `√(a² + b²)/A` and the phase `φ = atan2(a, b)` (negative: a lag). Their
-//! gradients come from one adjoint of each integral (`adjoint_integral`).
+//! gradients come from one adjoint of each integral (`Run::adjoint_integral`).
 
 use crate::error::Error;
 use crate::manoeuvre::{Settings, StepSteer};

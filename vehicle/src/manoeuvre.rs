@@ -60,15 +60,14 @@ impl StepSteer {
 /// is its declaration to the integrator.
 ///
 /// ```
-/// use adrift::ode::{Method, Options, Problem, Seed};
+/// use adrift::ode::{Method, Problem};
 /// use adrift_vehicle::manoeuvre::{held_steer, StepSteer, StepSteerModel};
 /// use adrift_vehicle::single_track::Vehicle;
 ///
 /// let p = StepSteer { car: Vehicle::sedan(), steer: 1f64.to_radians() };
 /// assert!(held_steer(0.0, [0.0; 2], &p)[1] > 0.0); // the yaw rate starts to build
-/// let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p).method(Method::Dopri5).options(&Options::default()).solve()
-///     .unwrap();
-/// assert!((sol.final_state[1] - 0.0908).abs() < 1e-4);
+/// let run = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p).method(Method::Dopri5).solve().unwrap();
+/// assert!((run.final_state[1] - 0.0908).abs() < 1e-4);
 /// ```
 #[differentiable]
 pub fn held_steer(_t: f64, x: [f64; 2], p: &StepSteer) -> [f64; 2] {

@@ -18,7 +18,7 @@
 //!   limit (positive: passes).
 //! - The peak and the times after COS are events of the run (the peak: the
 //!   yaw acceleration crossing zero), the displacement a dense output; each
-//!   margin's gradient is one `adjoint_events`.
+//!   margin's gradient is one `Run::adjoint` with the events' cotangents.
 //!
 //! The displacement integrates `ẏ = U sin ψ + v cos ψ`, `ψ̇ = r` beside the
 //! car's states (`[v, r]`, or `[v, r, φ, φ̇]`); one routine measures either

@@ -16,7 +16,7 @@ pub(crate) fn replayable<const N: usize>(sol: &Solution<N>) -> Result<(), Error>
     } else {
         Err(Error::InvalidOption(
             "a checkpointed run whose steps the tangents controlled cannot be replayed: \
-             take the adjoint's forward run from `simulate`"
+             take the adjoint's forward run from `solve`"
                 .into(),
         ))
     }

@@ -95,14 +95,14 @@ impl<const N: usize> Solution<N> {
     ///
     /// ```
     /// # use adrift::{differentiable, rhs};
-    /// use adrift::ode::{simulate, Method, Options};
+    /// use adrift::ode::{Method, Options, Problem};
     /// # #[differentiable]
     /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
     /// #     [-k * x[0]]
     /// # }
     /// # rhs!(Decay = decay; 1, f64);
     /// let opts = Options { step: 0.25, ..Options::default() };
-    /// let sol = simulate(&Decay, (0.0, 1.0), [1.0], &1.0, Method::Euler, &opts, &[]).unwrap();
+    /// let sol = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).method(Method::Euler).options(&opts).solve().unwrap();
     /// assert_eq!(sol.steps(), 4);
     /// assert_eq!(sol.t, [0.0, 0.25, 0.5, 0.75, 1.0]);
     /// assert_eq!(sol.x.len(), sol.steps() + 1);
@@ -120,7 +120,7 @@ impl<const N: usize> Solution<N> {
     /// ```
     /// use adrift::{differentiable, rhs};
     /// use adrift::ode::input::Ramp;
-    /// use adrift::ode::{simulate, Method, Options};
+    /// use adrift::ode::{Method, Problem};
     ///
     /// /// A first-order lag following a ramp that holds from 0.5 s on.
     /// #[differentiable]
@@ -134,9 +134,9 @@ impl<const N: usize> Solution<N> {
     /// rhs!(Lag = lag; 1, Ramp; breakpoints = lag_breaks);
     ///
     /// let u = Ramp::new(0.0, 0.5, 2.0).unwrap();
-    /// let sol = simulate(&Lag, (0.0, 2.0), [0.0], &u, Method::Dopri5, &Options::default(), &[]).unwrap();
-    /// assert_eq!(sol.breakpoints(), [0.5]); // the ramp's start is t0 itself
-    /// assert!(sol.t.contains(&0.5));
+    /// let run = Problem::new(&Lag, (0.0, 2.0), [0.0], u).method(Method::Dopri5).solve().unwrap();
+    /// assert_eq!(run.breakpoints(), [0.5]); // the ramp's start is t0 itself
+    /// assert!(run.t.contains(&0.5));
     /// ```
     pub fn breakpoints(&self) -> &[f64] {
         &self.breaks.times

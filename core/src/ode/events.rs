@@ -126,7 +126,7 @@ macro_rules! event {
 ///
 /// ```
 /// use adrift::{differentiable, event, rhs};
-/// use adrift::ode::{simulate_events, Direction, Event, Method, Options};
+/// use adrift::ode::{Direction, Event, Method, Options, Problem};
 ///
 /// #[differentiable]
 /// fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
@@ -141,7 +141,7 @@ macro_rules! event {
 ///
 /// let events = [Event::new(&Half, Direction::Falling)];
 /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
-/// let sol = simulate_events(&Decay, (0.0, 2.0), [1.0], &1.0, Method::Dopri5, &opts, &[], &events).unwrap();
+/// let sol = Problem::new(&Decay, (0.0, 2.0), [1.0], 1.0).method(Method::Dopri5).options(&opts).events(&events).solve().unwrap();
 /// assert!((sol.events[0].t - 2f64.ln()).abs() < 1e-10);
 /// ```
 #[derive(Clone, Copy)]

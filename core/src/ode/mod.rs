@@ -510,7 +510,7 @@ macro_rules! cost {
 /// ```
 /// use adrift::{differentiable, rhs, Tangent};
 /// use adrift::ode::input::SineWithDwell;
-/// use adrift::ode::{adjoint_final, simulate, Method, Options};
+/// use adrift::ode::{Method, Problem, Seed};
 ///
 /// #[derive(Clone, Copy, Tangent)]
 /// pub struct Lag { rate: f64, steer: SineWithDwell }
@@ -526,10 +526,10 @@ macro_rules! cost {
 /// rhs!(pub LagModel = lag; 1, Lag; breakpoints = lag_breaks);
 ///
 /// let p = Lag { rate: 5.0, steer: SineWithDwell::fmvss126(0.1).unwrap() };
-/// let sol = simulate(&LagModel, (0.0, 3.0), [0.0], &p, Method::Dopri5, &Options::default(), &[]).unwrap();
+/// let sol = Problem::new(&LagModel, (0.0, 3.0), [0.0], p).method(Method::Dopri5).solve().unwrap();
 /// assert!(p.steer.breakpoints().iter().all(|b| sol.t.contains(b)));
 /// // d x(3) / d dwell, with the dwell's end and the completion of steer moving:
-/// let g = adjoint_final(&LagModel, &sol, &p, [1.0]).unwrap();
+/// let g = sol.adjoint(Seed::final_state([1.0])).unwrap();
 /// assert!(g.p.steer.dwell.is_finite());
 /// ```
 #[macro_export]

@@ -48,13 +48,13 @@ impl Method {
 ///
 /// ```
 /// # use adrift::{differentiable, rhs};
-/// use adrift::ode::{simulate, Method, Options};
+/// use adrift::ode::{Method, Options, Problem};
 /// # #[differentiable]
 /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
 /// #     [-k * x[0]]
 /// # }
 /// # rhs!(Decay = decay; 1, f64);
-/// let run = |method, opts: &Options| simulate(&Decay, (0.0, 1.0), [1.0], &1.0, method, opts, &[]);
+/// let run = |method, opts: &Options| Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).method(method).options(opts).solve();
 /// // Tighter tolerances, more Dopri5 steps:
 /// let tight = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
 /// let (a, b) = (run(Method::Dopri5, &tight), run(Method::Dopri5, &Options::default()));

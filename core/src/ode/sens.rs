@@ -472,7 +472,7 @@ pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
 
 /// `d x(t1) / d t1` of the discrete solution: the earlier steps frozen, the
 /// last step's size `t1 − t_last` (and its stage times) moving with `t1`.
-/// For a loss `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end(..)`.
+/// For a loss `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end`.
 ///
 pub(crate) fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     m: &M,

@@ -83,7 +83,7 @@ fn unprobed_gradient(p: &StepSteer) -> StepSteer {
     gradient_with(p, &o).expect("the seed problem has a gradient")
 }
 
-/// The seed's gradient by `adjoint_run` (the forward pass keeps the stages'
+/// The seed's gradient by `solve_adjoint` (the forward pass keeps the stages'
 /// pullbacks).
 fn taped(p: &StepSteer) -> StepSteer {
     Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *p)
@@ -95,8 +95,8 @@ fn taped(p: &StepSteer) -> StepSteer {
         .p
 }
 
-/// The peak bytes `adjoint_run` holds for the seed problem beyond what
-/// `simulate` alone does (the counting allocator), and its steps.
+/// The peak bytes `solve_adjoint` holds for the seed problem beyond what
+/// `solve` alone does (the counting allocator), and its steps.
 fn tape_size(p: &StepSteer) -> (usize, usize) {
     let run = || {
         Problem::new(&StepSteerModel, (0.0, T_END), [0.0; 2], *p)
@@ -373,7 +373,7 @@ fn main() {
         g
     };
     let mut seed_rows = Interleaved::default();
-    seed_rows.add("primal `simulate`", || {
+    seed_rows.add("primal `solve`", || {
         black_box(solve(black_box(&p)));
     });
     seed_rows.add("forward sensitivity, 1 direction (rear_scale)", || {
@@ -389,7 +389,7 @@ fn main() {
         black_box(gradient(black_box(&p)));
     });
     seed_rows.add(
-        "adjoint gradient, all 15 parameters, `adjoint_run` (pullbacks kept)",
+        "adjoint gradient, all 15 parameters, `solve_adjoint` (pullbacks kept)",
         || {
             black_box(taped(black_box(&p)));
         },
@@ -459,16 +459,16 @@ fn main() {
     let rt = taped_t.as_secs_f64() / primal.as_secs_f64();
     let (tape_bytes, tape_steps) = tape_size(&p);
     table.text(
-        "`adjoint_run` tape",
+        "`solve_adjoint` tape",
         format!("{} bytes per step", tape_bytes / tape_steps),
         format!(
-            "{:.1} KB for {tape_steps} steps; without it (`adjoint_final`): {}-byte states per step, {ra:.2}× the primal",
+            "{:.1} KB for {tape_steps} steps; without it (`Run::adjoint`): {}-byte states per step, {ra:.2}× the primal",
             tape_bytes as f64 / 1e3,
             8 * (2 + 3)
         ),
     );
     targets.check(
-        format!("adjoint with the pullbacks kept (`adjoint_run`) ≤ 2.0× the primal: {rt:.2}× (recomputed: {ra:.2}×)"),
+        format!("adjoint with the pullbacks kept (`solve_adjoint`) ≤ 2.0× the primal: {rt:.2}× (recomputed: {ra:.2}×)"),
         rt <= 2.0,
     );
 
