@@ -50,11 +50,11 @@
 use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
 use super::dense::{dense_partials, weights};
-use super::engine::Solution;
 use super::events::{Event, hit_adjoint};
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
 use super::options::Stats;
+use super::solution::Solution;
 use super::tableau::Dense;
 use super::tableau::Tableau;
 use super::{CostVjp, RhsVjp, combine, first_non_finite};

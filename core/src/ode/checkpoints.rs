@@ -4,9 +4,10 @@
 //! checkpointing (Revolve) in between.
 
 use super::Rhs;
-use super::engine::{Cursor, Solution};
+use super::cursor::Cursor;
 use super::explicit::Primal;
 use super::options::Stats;
+use super::solution::Solution;
 use super::tableau::Tableau;
 use crate::error::Error;
 

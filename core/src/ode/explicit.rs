@@ -4,7 +4,7 @@
 //! count, a const generic).
 
 use super::breaks::StepAt;
-use super::engine::{Accepted, Stepper};
+use super::cursor::{Accepted, Stepper};
 use super::implicit;
 use super::options::{Options, Stats};
 use super::probe;

@@ -30,16 +30,21 @@
 //! (the jump term); and an event's time, by the implicit function theorem
 //! on its crossing (a terminal one ends the run there).
 //!
-//! Where each part lives: `engine.rs` (the accepted-step loop, replay),
-//! `options.rs` (methods and options), `tableau.rs` (the Butcher tables),
-//! `controller.rs` (the error norm and the step-size rule), `explicit.rs`
-//! (the explicit stages), `implicit.rs` (the ESDIRK stages and their
-//! Newton iteration), `dense.rs` (the interpolants), `breaks.rs`
-//! (breakpoints), `events.rs` (zero crossings), `checkpoints.rs` (the
-//! reverse visit, Revolve), `tape.rs` (the recorded adjoint run),
-//! `problem.rs` (the problem and its run),
-//! `sens.rs` (forward sensitivities), `adjoint.rs` (the discrete adjoint),
-//! `steady.rs` (equilibria), `input.rs` (input signals).
+//! Where each part lives, from the front end down: `problem.rs` (the
+//! problem and its run), `options.rs` (methods and options),
+//! `validate.rs` (the inputs' checks), `engine.rs` (a run: the method
+//! chosen, the accepted steps walked), `cursor.rs` (one accepted step, in
+//! its phases), `solution.rs` (the solved trajectory), `replay.rs` (the
+//! steps taken again), `auto.rs` (`Method::Auto`'s choice), `probe.rs`
+//! (the probe tangent), `controller.rs` (the error norm and the step-size
+//! rule), `explicit.rs` and `implicit.rs` (the explicit and ESDIRK stages,
+//! with the latter's Newton iteration), `tableau.rs` (the Butcher tables),
+//! `dense.rs` (the interpolants), `breaks.rs` (breakpoints), `events.rs`
+//! (zero crossings); the derivative passes `sens.rs` (forward
+//! sensitivities), `adjoint.rs` (the discrete adjoint), `checkpoints.rs`
+//! (the reverse visit, Revolve), `tape.rs` (the recorded adjoint run);
+//! `steady.rs` and `trim.rs` (equilibria and trims), `input.rs` (input
+//! signals).
 //!
 //! ```
 //! use adrift::{differentiable, rhs};
@@ -77,6 +82,7 @@ mod auto;
 mod breaks;
 mod checkpoints;
 mod controller;
+mod cursor;
 mod dense;
 mod engine;
 mod events;
@@ -87,20 +93,23 @@ mod lu;
 mod options;
 mod probe;
 mod problem;
+mod replay;
 mod sens;
+mod solution;
 mod steady;
 pub mod tableau;
 mod tape;
 mod trim;
+mod validate;
 
 pub use adjoint::Gradient;
 pub use auto::{AUTO_STEPS, AUTO_STREAK};
 pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
-pub use engine::Solution;
 pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use problem::{Problem, Run, Seed};
 pub use sens::Tangents;
+pub use solution::Solution;
 pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{Linearisation, NewtonOptions, Steady, linearise, steady_gradient, steady_state};
 pub use trim::{Trim, TrimGradient, TrimOptions, TrimSpec, trim, trim_gradient};

@@ -35,10 +35,11 @@
 use nalgebra::DMatrix;
 
 use super::adjoint::{self, Gradient};
-use super::engine::{self, Solution};
+use super::engine;
 use super::events::Event;
 use super::options::{Method, Options};
 use super::sens::{self, Tangents};
+use super::solution::Solution;
 use super::{CostVjp, Rhs, RhsJvp, RhsVjp};
 use crate::error::Error;
 
@@ -533,7 +534,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         x0: [f64; N],
         p: &M::P,
     ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
-        engine::replay(
+        super::replay::replay(
             self.problem.model,
             &self.problem.events,
             &self.solution,

@@ -22,13 +22,17 @@
 
 use super::breaks::{Breaks, StepAt};
 use super::controller::wrms;
+use super::cursor::{Accepted, Stepper};
 use super::dense::{dense, dense_partials};
-use super::engine::{Accepted, Solution, Stepper, check_inputs, check_params, last_step, run};
+use super::engine::run;
 use super::events::{Event, EventHit, hit_tangent};
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
 use super::options::{Method, Options, Stats};
+use super::replay::last_step;
+use super::solution::Solution;
 use super::tableau::Tableau;
+use super::validate::{check_inputs, check_params};
 use super::{RhsJvp, combine, first_non_finite};
 use crate::Tangent;
 use crate::error::Error;

@@ -7,7 +7,7 @@
 //! a scalar `wᵀx*` costs one transposed solve `J_xᵀ λ = w` and one VJP:
 //! `d(wᵀx*)/dp = −J_pᵀ λ`. Stability: the eigenvalues of `J_x`.
 
-use super::engine::{check_params, check_same_params};
+use super::validate::{check_params, check_same_params};
 use super::{RhsJvp, RhsVjp, first_non_finite};
 use crate::Tangent;
 use crate::error::{Error, num};

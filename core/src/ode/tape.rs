@@ -19,9 +19,11 @@
 use super::adjoint::adjoint_events;
 use super::adjoint::{Gradient, StageBack, finite_gradient};
 use super::breaks::StepAt;
-use super::engine::{Accepted, Solution, Stepper, run};
+use super::cursor::{Accepted, Stepper};
+use super::engine::run;
 use super::explicit::{dispatch, stage_time};
 use super::options::{Method, Options, Stats};
+use super::solution::Solution;
 use super::tableau::Tableau;
 use super::{RhsVjp, combine, first_non_finite};
 use crate::Tangent;

@@ -14,7 +14,7 @@
 //! absolute residual across mixed units (N against rad/s); it stops when
 //! they are that small, or when they stop shrinking at round-off.
 
-use super::engine::check_params;
+use super::validate::check_params;
 use super::{RhsJvp, RhsVjp, first_non_finite};
 use crate::Tangent;
 use crate::error::{Error, num};

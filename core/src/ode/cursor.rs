@@ -1,0 +1,544 @@
+//! One accepted step at a time. A [`Cursor`] is everything carried from
+//! one accepted step to the next (so a copy replays the run bit for bit); a
+//! [`Stepper`] is what a pass does with a trial step's stages (the primal
+//! evaluates `f`, the sensitivity pass its JVP, the recorded adjoint keeps
+//! the pullbacks); [`Cursor::step`] takes the trials up to the next
+//! accepted step, onto the next breakpoint first.
+//!
+//! The last step is shortened to end exactly at `t1` (and a step that would
+//! leave less than 1 % of itself is stretched to `t1`), so `t1` is a node of
+//! the step sequence.
+
+use super::breaks::{Breaks, StepAt};
+use super::controller::{estimate, grow_factor, initial_step, shrink_factor, wrms};
+use super::events::EventHit;
+use super::options::{Options, Stats};
+use super::probe::{self, Probed};
+use super::tableau::Tableau;
+use super::{Rhs, combine, first_non_finite};
+use crate::error::Error;
+
+/// Everything the step loop carries from one accepted step to the next:
+/// from a copy, the run continues bit-for-bit as it did the first time.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Cursor<const N: usize> {
+    /// Steps accepted so far, and trial steps (accepted or rejected).
+    pub n: usize,
+    tried: usize,
+    pub t: f64,
+    pub x: [f64; N],
+    /// The first stage at `(t, x)` (FSAL; adaptive methods only).
+    k1: Option<[f64; N]>,
+    /// The next trial step (adaptive methods).
+    h: f64,
+    rejected_last: bool,
+    /// An explicit method's step bound from the modes at `t0`, where the
+    /// probe checks the steps ([`probe::stable_cap`]; ∞ otherwise).
+    stable_cap: f64,
+    /// The next breakpoint to step onto (an index into `Breaks::times`).
+    next_break: usize,
+    /// The probe tangent (probe.rs) at `(t, x)`.
+    probe: Probe<N>,
+    /// Fixed steps in a row whose probe grew in a mode past the stability
+    /// limit, and the last step's probe and its first stage.
+    strikes: usize,
+    watch: [Option<([f64; N], [f64; N])>; 2],
+}
+
+/// The probe's state at a cursor.
+#[derive(Clone, Copy, Debug)]
+enum Probe<const N: usize> {
+    /// Carried: the tangent `s`, its forcing `g`, and its first stage if
+    /// known (FSAL, or a rejected trial's).
+    On {
+        s: [f64; N],
+        g: probe::Forcing<N>,
+        ds1: Option<[f64; N]>,
+    },
+    /// Not carried: a fixed-step method, or `Options::probe` off.
+    Off,
+    NoJacobian,
+    Lost {
+        t: f64,
+    },
+    /// A fixed step past the stability limit of a mode (probe.rs).
+    Unstable {
+        t: f64,
+        h: f64,
+        h_lambda: f64,
+        stable: f64,
+    },
+}
+
+/// One accepted step: from `x` at `t` with size `h` to `xn` at `tn`.
+pub(crate) struct Accepted<const N: usize, const S: usize> {
+    pub t: f64,
+    pub h: f64,
+    pub tn: f64,
+    pub x: [f64; N],
+    pub xn: [f64; N],
+    pub k: [[f64; N]; S],
+    /// dopri5.f's estimate of `h·ρ(J)` on the step (0: none), which
+    /// `Method::Auto` watches.
+    pub h_rho: f64,
+}
+
+impl<const N: usize> Cursor<N> {
+    /// The state before the first step (for adaptive methods: the first
+    /// stage and the initial step size).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn start<M: Rhs<N>, const S: usize>(
+        m: &M,
+        tab: &Tableau<S>,
+        (t0, t1): (f64, f64),
+        x0: [f64; N],
+        p: &M::P,
+        opts: &Options,
+        stats: &mut Stats,
+    ) -> Result<Self, Error> {
+        let mut cur = Cursor {
+            n: 0,
+            tried: 0,
+            t: t0,
+            x: x0,
+            k1: None,
+            h: opts.step.min(opts.max_step),
+            rejected_last: false,
+            stable_cap: f64::INFINITY,
+            next_break: 0,
+            probe: Probe::Off,
+            strikes: 0,
+            watch: [None, None],
+        };
+        if tab.e.is_some() {
+            let k1 = m.eval(t0, &x0, p);
+            stats.rhs_evals += 1;
+            if let Some(c) = first_non_finite(&k1) {
+                return Err(Error::NotFinite {
+                    what: "derivative",
+                    t: t0,
+                    component: c,
+                });
+            }
+            cur.h = match opts.h0 {
+                Some(h) => h.min(opts.max_step),
+                None => initial_step(
+                    m,
+                    t0,
+                    &x0,
+                    &k1,
+                    p,
+                    opts,
+                    tab.order - 1,
+                    &mut stats.rhs_evals,
+                ),
+            };
+            cur.k1 = Some(k1);
+        }
+        if opts.probe {
+            let floor = probe::floor(opts.rtol, opts.atol);
+            let g = probe::Forcing::new(&x0, floor, (t0, t1));
+            let s = [0.0; N];
+            stats.probe_evals += 1;
+            cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g.at(t0, 0.0)) {
+                None => Probe::NoJacobian,
+                Some(ds) if first_non_finite(&ds).is_some() => Probe::Lost { t: t0 },
+                Some(ds) => Probe::On {
+                    s,
+                    g,
+                    ds1: Some(ds),
+                },
+            };
+            if tab.gamma == 0.0 && tab.e.is_some() && matches!(cur.probe, Probe::On { .. }) {
+                cur.stable_cap = probe::stable_cap(m, t0, &x0, p, stats);
+                cur.h = cur.h.min(cur.stable_cap);
+            }
+        }
+        Ok(cur)
+    }
+
+    /// The probe's tangent and forcing at the cursor, if it is carried.
+    pub(crate) fn probe_state(&self) -> Option<([f64; N], probe::Forcing<N>)> {
+        match self.probe {
+            Probe::On { s, g, .. } => Some((s, g)),
+            _ => None,
+        }
+    }
+
+    /// What the probe says of the steps so far.
+    pub(crate) fn probed(&self) -> Probed {
+        match self.probe {
+            Probe::On { .. } => Probed::Yes,
+            Probe::Off => Probed::Off,
+            Probe::NoJacobian => Probed::NoJacobian,
+            Probe::Lost { t } => Probed::Lost { t },
+            Probe::Unstable {
+                t,
+                h,
+                h_lambda,
+                stable,
+            } => Probed::Unstable {
+                t,
+                h,
+                h_lambda,
+                stable,
+            },
+        }
+    }
+
+    /// Takes the next accepted step (after any rejected trials) towards `t1`,
+    /// onto the next breakpoint first.
+    pub(crate) fn step<St: Stepper<N, S>, const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        t1: f64,
+        breaks: &Breaks,
+        opts: &Options,
+        stepper: &mut St,
+        stats: &mut Stats,
+    ) -> Result<Accepted<N, S>, Error> {
+        let (t, x) = (self.t, self.x);
+        // Breakpoints lie in (t0, t1): the next one, if any, ends the stretch.
+        let next_break = breaks.times.get(self.next_break).copied();
+        let t_end = next_break.unwrap_or(t1);
+        let start = breaks.at(t);
+        // Where a trial of size `h` sits: ending on the breakpoint, its
+        // stages stay before it.
+        let place = |h: f64| {
+            let reaches = h == t_end - t;
+            let end = (next_break.is_some() && reaches).then_some(self.next_break);
+            // A breakpoint exactly at t1 does not move the end, but the
+            // last step's stages still belong to the segment before it.
+            let at_t1 = next_break.is_none() && reaches && breaks.end == Some(t1);
+            StepAt {
+                lim: if end.is_some() || at_t1 {
+                    t_end.next_down()
+                } else {
+                    f64::INFINITY
+                },
+                start,
+                end,
+            }
+        };
+        let Some(e) = tab.e else {
+            if self.tried >= opts.max_steps {
+                return Err(Error::MaxSteps {
+                    max_steps: opts.max_steps,
+                    t,
+                });
+            }
+            let mut h = opts.step.min(opts.max_step);
+            if t + 1.01 * h >= t_end {
+                h = t_end - t;
+            } else {
+                // The increment t can take: far from 0 it is coarser than
+                // the step asked for, and the stages must use the one taken.
+                h = (t + h) - t;
+            }
+            if !(h > 0.0) {
+                return Err(Error::StepSizeTooSmall {
+                    t,
+                    h: opts.step.min(opts.max_step),
+                });
+            }
+            let at = place(h);
+            stepper.will_probe(match self.probe {
+                Probe::On { s, g, ds1 } => Some((s, g, ds1)),
+                _ => None,
+            });
+            let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
+                return Err(Error::StepSizeTooSmall { t, h });
+            };
+            let xn = combine(&x, h, &tab.b, &k);
+            // No error control to hold the probe: it only watches for a
+            // step past a mode's stability limit (probe.rs).
+            if let Probe::On { s, g, ds1 } = self.probe {
+                let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
+                let floor = probe::floor(opts.rtol, opts.atol);
+                self.probe = match ds {
+                    Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
+                        let sn = combine(&s, h, &tab.b, &ds);
+                        // The increments evolve by the steps' homogeneous
+                        // map whatever the forcing: a mode they show that
+                        // the solution damps and the step grows is the
+                        // steps' instability (probe::growing_mode).
+                        let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t, 0.0)]);
+                        let growing = match self.watch {
+                            [Some(a), Some(b)] => {
+                                probe::growing_mode(tab, h, [a, b, (s, js)], &x, floor)
+                            }
+                            _ => None,
+                        };
+                        self.strikes = if growing.is_some() {
+                            self.strikes + 1
+                        } else {
+                            0
+                        };
+                        let c = probe::rescale(&sn, &xn, floor);
+                        let scale =
+                            |(v, w): ([f64; N], [f64; N])| (v.map(|e| e * c), w.map(|e| e * c));
+                        self.watch = [self.watch[1].map(scale), Some(scale((s, js)))];
+                        match growing {
+                            Some((h_lambda, stable)) if self.strikes >= probe::STRIKES => {
+                                Probe::Unstable {
+                                    t,
+                                    h,
+                                    h_lambda,
+                                    stable,
+                                }
+                            }
+                            _ => Probe::On {
+                                s: sn.map(|v| v * c),
+                                g: g.scaled(c),
+                                ds1: None,
+                            },
+                        }
+                    }
+                    _ => Probe::Lost { t },
+                };
+            }
+            let tn = if t + h >= t_end || h == t_end - t {
+                t_end
+            } else {
+                t + h
+            };
+            if let Some(c) = first_non_finite(&xn) {
+                return Err(Error::NotFinite {
+                    what: "state",
+                    t: tn,
+                    component: c,
+                });
+            }
+            self.tried += 1;
+            self.n += 1;
+            self.t = tn;
+            self.x = xn;
+            if at.end.is_some() {
+                self.next_break += 1;
+            }
+            return Ok(Accepted {
+                t,
+                h,
+                tn,
+                x,
+                xn,
+                k,
+                h_rho: 0.0,
+            });
+        };
+        let mut h = self.h;
+        loop {
+            if self.tried >= opts.max_steps {
+                return Err(Error::MaxSteps {
+                    max_steps: opts.max_steps,
+                    t,
+                });
+            }
+            // The size the controller wants, before the end shortens it.
+            let wanted = h;
+            if t + 1.01 * h >= t_end {
+                h = t_end - t;
+            } else {
+                h = (t + h) - t;
+            }
+            if h < opts.min_step && h < t_end - t {
+                return Err(Error::BelowMinStep {
+                    t,
+                    h,
+                    min_step: opts.min_step,
+                });
+            }
+            if !(h > 0.0) {
+                return Err(Error::StepSizeTooSmall { t, h: wanted });
+            }
+            self.tried += 1;
+            let at = place(h);
+            stepper.will_probe(match self.probe {
+                Probe::On { s, g, ds1 } => Some((s, g, ds1)),
+                _ => None,
+            });
+            let Some(k) = stepper.stages(t, h, &x, self.k1, at, stats)? else {
+                // The stage equations did not converge: a much smaller step.
+                stats.rejected += 1;
+                self.rejected_last = true;
+                h *= 0.25;
+                continue;
+            };
+            let xn = combine(&x, h, &tab.b, &k);
+            let mut err = wrms(&estimate(h, &e, &k), &x, &xn, opts);
+            if opts.tangent_error_control {
+                err = err.max(stepper.extra_error(h, &e, opts));
+            }
+            // The probe's own error joins the state's (probe.rs).
+            let mut probe_next = self.probe;
+            let mut h_rho = 0.0_f64;
+            if let Probe::On { s, g, ds1 } = self.probe {
+                let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
+                probe_next = match ds {
+                    Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
+                        let sn = combine(&s, h, &tab.b, &ds);
+                        let est = estimate(h, &e, &ds);
+                        let implicit = tab.gamma != 0.0;
+                        let perr = probe::error(&est, (&s, &sn), (&x, &xn), opts, implicit);
+                        if perr.is_finite() {
+                            h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
+                            err = err.max(perr);
+                            // Until accepted, the first stage is kept
+                            // for the next trial from the same point.
+                            self.probe = Probe::On {
+                                s,
+                                g,
+                                ds1: Some(ds[0]),
+                            };
+                            let last = tab.fsal.then_some(ds[S - 1]);
+                            Probe::On {
+                                s: sn,
+                                g,
+                                ds1: last,
+                            }
+                        } else {
+                            Probe::Lost { t }
+                        }
+                    }
+                    _ => Probe::Lost { t },
+                };
+            }
+            if !err.is_finite() {
+                // Non-finite stages are the model's failure; finite stages
+                // with an infinite error (a change in a component that has
+                // no scale under atol = 0) only reject the step.
+                if let Some(c) = k.iter().find_map(first_non_finite) {
+                    return Err(Error::NotFinite {
+                        what: "derivative",
+                        t,
+                        component: c,
+                    });
+                }
+                if let Some(c) = first_non_finite(&xn) {
+                    return Err(Error::NotFinite {
+                        what: "state",
+                        t,
+                        component: c,
+                    });
+                }
+            }
+            if err <= 1.0 {
+                // dopri5.f's test on the probe, and on the state itself as
+                // dopri5.f takes it (the probe alone missed a steer
+                // actuator's mode at tight tolerances, and is off with
+                // `probe: false`).
+                h_rho = h_rho.max(probe::stiffness(tab, h, &x, &k, &xn));
+                // Near the edge by dopri5.f's estimate, or by the modes at
+                // `t0` (the estimate reads low on a mode the state and
+                // the probe hardly excite).
+                let at_edge = h_rho > super::auto::NEAR_EDGE || h >= 0.9 * self.stable_cap;
+                stats.stiff_steps += usize::from(at_edge);
+                let fac = grow_factor(err, tab.order, self.rejected_last, opts);
+                self.rejected_last = false;
+                self.h = (h * fac).min(opts.max_step).min(self.stable_cap);
+                // Past the stability limit by dopri5.f's estimate (a mode
+                // faster than those at `t0`, or one the probe's error,
+                // small in that mode, let past): the next step is held
+                // inside it, where the derivatives are the solution's.
+                if tab.gamma == 0.0 && matches!(self.probe, Probe::On { .. }) && h_rho > probe::EDGE
+                {
+                    self.h = self.h.min(h * probe::EDGE_HOLD / h_rho);
+                }
+                self.n += 1;
+                self.t = if h == t_end - t { t_end } else { t + h };
+                self.x = xn;
+                self.k1 = if tab.fsal { Some(k[S - 1]) } else { None };
+                self.probe = match probe_next {
+                    Probe::On { s, g, ds1 } => {
+                        let floor = probe::floor(opts.rtol, opts.atol);
+                        // A power of two (exact, the first stage with it),
+                        // only where a growing probe nears overflow.
+                        let c = probe::rescale(&s, &xn, floor);
+                        Probe::On {
+                            s: s.map(|v| v * c),
+                            g: g.scaled(c),
+                            ds1: ds1.map(|d| d.map(|v| v * c)),
+                        }
+                    }
+                    other => other,
+                };
+                if at.end.is_some() {
+                    // A restart: the last stage was the other segment's
+                    // formula, and the shortened step says nothing of the
+                    // size the solution allows beyond the breakpoint.
+                    self.next_break += 1;
+                    self.k1 = None;
+                    if let Probe::On { ds1, .. } = &mut self.probe {
+                        *ds1 = None;
+                    }
+                    self.h = self.h.max(wanted).min(opts.max_step).min(self.stable_cap);
+                }
+                return Ok(Accepted {
+                    t,
+                    h,
+                    tn: self.t,
+                    x,
+                    xn,
+                    k,
+                    h_rho,
+                });
+            }
+            stats.rejected += 1;
+            self.rejected_last = true;
+            h *= shrink_factor(err, tab.order, opts);
+        }
+    }
+}
+
+/// How the engine evaluates the stages of a trial step and learns which
+/// steps were accepted: the primal run evaluates `f`; the sensitivity run
+/// evaluates `f`'s JVP, carrying tangents through the same stages.
+pub(crate) trait Stepper<const N: usize, const S: usize> {
+    /// The stages of a trial step (`k1`: the first stage, if known; `at`:
+    /// the latest stage time and the breakpoints at its ends).
+    fn stages(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64; N],
+        k1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error>;
+    /// An error norm of the trial step beyond the primal's (tangent-aware
+    /// error control); `e` are the tableau's error weights.
+    fn extra_error(&self, _h: f64, _e: &[f64; S], _opts: &Options) -> f64 {
+        0.0
+    }
+    /// A dense output at `t + θh` inside the step about to be accepted
+    /// (`None`: at `t0`, before any step).
+    fn output(&mut self, _at: Option<(&Accepted<N, S>, f64)>) {}
+    /// An event fired inside the step about to be accepted (called in time
+    /// order, after the step's outputs; a terminal one is the last, and the
+    /// step is then not accepted).
+    fn event(&mut self, _st: &Accepted<N, S>, _hit: &EventHit<N>) -> Result<(), Error> {
+        Ok(())
+    }
+    /// The probe's stages for the trial step (probe.rs): every pass must
+    /// compute them by [`probe::stages`], the same operations, so that
+    /// every pass takes the same steps.
+    #[allow(clippy::too_many_arguments)]
+    fn probe(
+        &mut self,
+        step: (f64, f64, &[f64; N]),
+        k: &[[f64; N]; S],
+        sg: (&[f64; N], &probe::Forcing<N>),
+        ds1: Option<[f64; N]>,
+        at: StepAt,
+        stats: &mut Stats,
+    ) -> Result<Option<[[f64; N]; S]>, Error>;
+    /// The probe's state before the next trial's `stages` (`None`: none),
+    /// for a stepper that computes the probe's stages with its own.
+    fn will_probe(&mut self, _probe: Option<([f64; N], probe::Forcing<N>, Option<[f64; N]>)>) {}
+    /// The trial step was accepted.
+    fn accept(&mut self, st: &Accepted<N, S>);
+    /// `extra_error` may change the steps (the primal cannot replay them).
+    fn controls_steps(&self) -> bool {
+        false
+    }
+}

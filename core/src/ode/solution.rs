@@ -1,0 +1,173 @@
+//! A solved trajectory ([`Solution`]): the accepted step sequence, the
+//! stored states or checkpoints, the outputs, the events that fired, and
+//! what the derivative passes need to take the run's steps again.
+
+use super::breaks::Breaks;
+use super::cursor::Cursor;
+use super::events::EventHit;
+use super::options::{Method, Options, Stats};
+use super::probe::Probed;
+use crate::error::{Error, num};
+
+/// A solved trajectory: the accepted step sequence and the outputs.
+#[derive(Clone, Debug)]
+pub struct Solution<const N: usize> {
+    pub method: Method,
+    pub span: (f64, f64),
+    /// The step boundaries: `t[0] = t0`, …, `t[last] = t1`. With
+    /// `Options::max_checkpoints`, empty: the reverse pass recomputes them
+    /// from the checkpoints, so memory does not grow with the step count.
+    pub t: Vec<f64>,
+    /// The exact step sizes taken (`t[n+1]` may differ from `t[n] + h[n]`
+    /// in the last bit; the adjoint needs the `h` the stages used). Empty
+    /// with `Options::max_checkpoints`, like `t`.
+    pub h: Vec<f64>,
+    /// The stored states: all step boundaries by default (`x[n]` at `t[n]`),
+    /// or, with `Options::max_checkpoints`, only checkpoints, at the step
+    /// indices `x_steps`.
+    pub x: Vec<[f64; N]>,
+    /// The step indices of the stored states.
+    pub x_steps: Vec<usize>,
+    /// The requested output times.
+    pub output_times: Vec<f64>,
+    /// The states at the requested output times (dense output).
+    pub outputs: Vec<[f64; N]>,
+    pub final_state: [f64; N],
+    pub stats: Stats,
+    /// Where each output fell: the step and θ inside it (`None`: at `t0`).
+    pub(crate) output_steps: Vec<Option<(usize, f64)>>,
+    /// With a checkpoint budget, the controller's state at each checkpoint
+    /// (parallel to `x_steps`), from which the step sequence is replayed.
+    pub(crate) cursors: Vec<Cursor<N>>,
+    pub(crate) opts: Options,
+    /// The primal's controller reproduces the steps (not so when the
+    /// tangents took part in error control).
+    pub(crate) replayable: bool,
+    /// The breakpoints the run stepped onto.
+    pub(crate) breaks: Breaks,
+    /// The events that fired, in time order; with a
+    /// terminal one, it is the last, and the run ended there.
+    pub events: Vec<EventHit<N>>,
+    /// With a terminal event: the end of the whole step it fell in (the
+    /// step's own computation, which a replay reproduces).
+    pub(crate) stop_end: Option<(f64, [f64; N])>,
+    /// Whether the probe checked the steps (probe.rs).
+    pub(crate) probed: Probed,
+    /// A watched Dopri5 run (`Method::Auto`, auto.rs) stopped here as
+    /// stiff: its caller starts again with KenCarp4.
+    pub(crate) restart: bool,
+    /// An implicit method's stage slopes, `S` per accepted step (none with
+    /// a checkpoint budget): the reverse pass reads them instead of solving
+    /// each step's stages again, which cost it a Jacobian and the Newton
+    /// iterations of the forward run (`S·N·8` bytes a step).
+    pub(crate) stages: Vec<[f64; N]>,
+}
+
+impl<const N: usize> Solution<N> {
+    /// `sol`, with the steps of this discarded attempt counted
+    /// (`Stats::discarded_steps`).
+    pub(crate) fn discarded(&self, sol: Solution<N>) -> Solution<N> {
+        sol.with_discarded(self.stats.accepted + self.stats.rejected + self.stats.discarded_steps)
+    }
+
+    /// This run, with `steps` of a discarded attempt counted.
+    pub(crate) fn with_discarded(mut self, steps: usize) -> Solution<N> {
+        self.stats.discarded_steps += steps;
+        self
+    }
+
+    /// The number of accepted steps.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Method, Options, Problem};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let opts = Options { step: 0.25, ..Options::default() };
+    /// let sol = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).method(Method::Euler).options(&opts).solve().unwrap();
+    /// assert_eq!(sol.steps(), 4);
+    /// assert_eq!(sol.t, [0.0, 0.25, 0.5, 0.75, 1.0]);
+    /// assert_eq!(sol.x.len(), sol.steps() + 1);
+    /// // Euler on ẋ = −x: each step multiplies by 1 − h = 0.75 (exactly, here).
+    /// assert_eq!(sol.final_state[0], 0.75_f64.powi(4));
+    /// ```
+    pub fn steps(&self) -> usize {
+        self.stats.accepted
+    }
+
+    /// The model's breakpoints that the run stepped onto: those in
+    /// `(t0, t1)`, sorted, each a node of the step sequence (in `t`); one
+    /// exactly at `t1` only keeps the last step's stages before it.
+    ///
+    /// ```
+    /// use adrift::{differentiable, rhs};
+    /// use adrift::ode::input::Ramp;
+    /// use adrift::ode::{Method, Problem};
+    ///
+    /// /// A first-order lag following a ramp that holds from 0.5 s on.
+    /// #[differentiable]
+    /// fn lag(t: f64, x: [f64; 1], u: &Ramp) -> [f64; 1] {
+    ///     [u.at(t) - x[0]]
+    /// }
+    /// #[differentiable]
+    /// fn lag_breaks(u: &Ramp) -> [f64; 2] {
+    ///     u.breakpoints()
+    /// }
+    /// rhs!(Lag = lag; 1, Ramp; breakpoints = lag_breaks);
+    ///
+    /// let u = Ramp::new(0.0, 0.5, 2.0).unwrap();
+    /// let run = Problem::new(&Lag, (0.0, 2.0), [0.0], u).method(Method::Dopri5).solve().unwrap();
+    /// assert_eq!(run.breakpoints(), [0.5]); // the ramp's start is t0 itself
+    /// assert!(run.t.contains(&0.5));
+    /// ```
+    pub fn breakpoints(&self) -> &[f64] {
+        &self.breaks.times
+    }
+
+    /// The terminal event that ended the run, if one did: the run's end
+    /// time is its `t` and the final state its `x`. (The step record still
+    /// holds the whole step it fell in, whose interpolant gave them.)
+    pub fn stopped(&self) -> Option<&EventHit<N>> {
+        self.stop_end.and(self.events.last())
+    }
+
+    /// Refuses a derivative pass on steps the probe could not check.
+    pub(crate) fn steps_checked(&self) -> Result<(), Error> {
+        match self.probed {
+            Probed::Yes | Probed::Off => Ok(()),
+            Probed::NoJacobian => Err(Error::UncheckedSteps { lost_at: None }),
+            Probed::Lost { t } => Err(Error::UncheckedSteps { lost_at: Some(t) }),
+            Probed::Unstable {
+                t,
+                h,
+                h_lambda,
+                stable,
+            } => Err(Error::UnstableStep {
+                t,
+                h,
+                h_lambda,
+                stable,
+            }),
+        }
+    }
+
+    /// The end `(t, x)` of the last step as the stepping computed it.
+    pub(crate) fn last_node(&self) -> (f64, [f64; N]) {
+        self.stop_end.unwrap_or((self.span.1, self.final_state))
+    }
+
+    /// Refuses a derivative pass that cannot see a terminal event.
+    pub(crate) fn not_stopped(&self, pass: &str) -> Result<(), Error> {
+        match self.stopped() {
+            Some(hit) => Err(Error::InvalidOption(format!(
+                "the run ended at a terminal event (t = {}), not at the span's end: {pass} needs \
+                 a run that reaches it",
+                num(hit.t)
+            ))),
+            None => Ok(()),
+        }
+    }
+}
