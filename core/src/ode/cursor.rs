@@ -197,151 +197,87 @@ impl<const N: usize> Cursor<N> {
         stepper: &mut St,
         stats: &mut Stats,
     ) -> Result<Accepted<N, S>, Error> {
+        let stretch = Stretch::ahead(self, breaks, t1);
+        match &tab.e {
+            None => self.fixed_step(tab, &stretch, opts, stepper, stats),
+            Some(e) => self.adaptive_step(tab, e, &stretch, opts, stepper, stats),
+        }
+    }
+
+    /// A fixed step: its size, its stages, the probe's watch for a step
+    /// past a mode's stability limit, and the move.
+    fn fixed_step<St: Stepper<N, S>, const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        stretch: &Stretch,
+        opts: &Options,
+        stepper: &mut St,
+        stats: &mut Stats,
+    ) -> Result<Accepted<N, S>, Error> {
         let (t, x) = (self.t, self.x);
-        // Breakpoints lie in (t0, t1): the next one, if any, ends the stretch.
-        let next_break = breaks.times.get(self.next_break).copied();
-        let t_end = next_break.unwrap_or(t1);
-        let start = breaks.at(t);
-        // Where a trial of size `h` sits: ending on the breakpoint, its
-        // stages stay before it.
-        let place = |h: f64| {
-            let reaches = h == t_end - t;
-            let end = (next_break.is_some() && reaches).then_some(self.next_break);
-            // A breakpoint exactly at t1 does not move the end, but the
-            // last step's stages still belong to the segment before it.
-            let at_t1 = next_break.is_none() && reaches && breaks.end == Some(t1);
-            StepAt {
-                lim: if end.is_some() || at_t1 {
-                    t_end.next_down()
-                } else {
-                    f64::INFINITY
-                },
-                start,
-                end,
-            }
+        self.within_budget(opts)?;
+        let asked = opts.step.min(opts.max_step);
+        let h = fit_to_stretch(t, asked, stretch.t_end);
+        if !(h > 0.0) {
+            return Err(Error::StepSizeTooSmall { t, h: asked });
+        }
+        let at = stretch.place(t, h);
+        self.announce_probe(stepper);
+        let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
+            return Err(Error::StepSizeTooSmall { t, h });
         };
-        let Some(e) = tab.e else {
-            if self.tried >= opts.max_steps {
-                return Err(Error::MaxSteps {
-                    max_steps: opts.max_steps,
-                    t,
-                });
-            }
-            let mut h = opts.step.min(opts.max_step);
-            if t + 1.01 * h >= t_end {
-                h = t_end - t;
-            } else {
-                // The increment t can take: far from 0 it is coarser than
-                // the step asked for, and the stages must use the one taken.
-                h = (t + h) - t;
-            }
-            if !(h > 0.0) {
-                return Err(Error::StepSizeTooSmall {
-                    t,
-                    h: opts.step.min(opts.max_step),
-                });
-            }
-            let at = place(h);
-            stepper.will_probe(match self.probe {
-                Probe::On { s, g, ds1 } => Some((s, g, ds1)),
-                _ => None,
-            });
-            let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
-                return Err(Error::StepSizeTooSmall { t, h });
-            };
-            let xn = combine(&x, h, &tab.b, &k);
-            // No error control to hold the probe: it only watches for a
-            // step past a mode's stability limit (probe.rs).
-            if let Probe::On { s, g, ds1 } = self.probe {
-                let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
-                let floor = probe::floor(opts.rtol, opts.atol);
-                self.probe = match ds {
-                    Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
-                        let sn = combine(&s, h, &tab.b, &ds);
-                        // The increments evolve by the steps' homogeneous
-                        // map whatever the forcing: a mode they show that
-                        // the solution damps and the step grows is the
-                        // steps' instability (probe::growing_mode).
-                        let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t, 0.0)]);
-                        let growing = match self.watch {
-                            [Some(a), Some(b)] => {
-                                probe::growing_mode(tab, h, [a, b, (s, js)], &x, floor)
-                            }
-                            _ => None,
-                        };
-                        self.strikes = if growing.is_some() {
-                            self.strikes + 1
-                        } else {
-                            0
-                        };
-                        let c = probe::rescale(&sn, &xn, floor);
-                        let scale =
-                            |(v, w): ([f64; N], [f64; N])| (v.map(|e| e * c), w.map(|e| e * c));
-                        self.watch = [self.watch[1].map(scale), Some(scale((s, js)))];
-                        match growing {
-                            Some((h_lambda, stable)) if self.strikes >= probe::STRIKES => {
-                                Probe::Unstable {
-                                    t,
-                                    h,
-                                    h_lambda,
-                                    stable,
-                                }
-                            }
-                            _ => Probe::On {
-                                s: sn.map(|v| v * c),
-                                g: g.scaled(c),
-                                ds1: None,
-                            },
-                        }
-                    }
-                    _ => Probe::Lost { t },
-                };
-            }
-            let tn = if t + h >= t_end || h == t_end - t {
-                t_end
-            } else {
-                t + h
-            };
-            if let Some(c) = first_non_finite(&xn) {
-                return Err(Error::NotFinite {
-                    what: "state",
-                    t: tn,
-                    component: c,
-                });
-            }
-            self.tried += 1;
-            self.n += 1;
-            self.t = tn;
-            self.x = xn;
-            if at.end.is_some() {
-                self.next_break += 1;
-            }
-            return Ok(Accepted {
-                t,
-                h,
-                tn,
-                x,
-                xn,
-                k,
-                h_rho: 0.0,
-            });
+        let xn = combine(&x, h, &tab.b, &k);
+        self.watch_stability(tab, (t, h, &x, &xn), &k, at, opts, stepper, stats)?;
+        let tn = if t + h >= stretch.t_end || h == stretch.t_end - t {
+            stretch.t_end
+        } else {
+            t + h
         };
+        if let Some(c) = first_non_finite(&xn) {
+            return Err(Error::NotFinite {
+                what: "state",
+                t: tn,
+                component: c,
+            });
+        }
+        self.tried += 1;
+        self.n += 1;
+        self.t = tn;
+        self.x = xn;
+        if at.end.is_some() {
+            self.next_break += 1;
+        }
+        Ok(Accepted {
+            t,
+            h,
+            tn,
+            x,
+            xn,
+            k,
+            h_rho: 0.0,
+        })
+    }
+
+    /// An adaptive step: trials until one meets the tolerances — its size,
+    /// its stages, the error of the state and of the probe, then the
+    /// step accepted or rejected (Hairer & Wanner, §II.4).
+    fn adaptive_step<St: Stepper<N, S>, const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        e: &[f64; S],
+        stretch: &Stretch,
+        opts: &Options,
+        stepper: &mut St,
+        stats: &mut Stats,
+    ) -> Result<Accepted<N, S>, Error> {
+        let (t, x) = (self.t, self.x);
         let mut h = self.h;
         loop {
-            if self.tried >= opts.max_steps {
-                return Err(Error::MaxSteps {
-                    max_steps: opts.max_steps,
-                    t,
-                });
-            }
+            self.within_budget(opts)?;
             // The size the controller wants, before the end shortens it.
             let wanted = h;
-            if t + 1.01 * h >= t_end {
-                h = t_end - t;
-            } else {
-                h = (t + h) - t;
-            }
-            if h < opts.min_step && h < t_end - t {
+            h = fit_to_stretch(t, h, stretch.t_end);
+            if h < opts.min_step && h < stretch.t_end - t {
                 return Err(Error::BelowMinStep {
                     t,
                     h,
@@ -352,11 +288,8 @@ impl<const N: usize> Cursor<N> {
                 return Err(Error::StepSizeTooSmall { t, h: wanted });
             }
             self.tried += 1;
-            let at = place(h);
-            stepper.will_probe(match self.probe {
-                Probe::On { s, g, ds1 } => Some((s, g, ds1)),
-                _ => None,
-            });
+            let at = stretch.place(t, h);
+            self.announce_probe(stepper);
             let Some(k) = stepper.stages(t, h, &x, self.k1, at, stats)? else {
                 // The stage equations did not converge: a much smaller step.
                 stats.rejected += 1;
@@ -365,62 +298,17 @@ impl<const N: usize> Cursor<N> {
                 continue;
             };
             let xn = combine(&x, h, &tab.b, &k);
-            let mut err = wrms(&estimate(h, &e, &k), &x, &xn, opts);
+            let mut err = wrms(&estimate(h, e, &k), &x, &xn, opts);
             if opts.tangent_error_control {
-                err = err.max(stepper.extra_error(h, &e, opts));
+                err = err.max(stepper.extra_error(h, e, opts));
             }
-            // The probe's own error joins the state's (probe.rs).
-            let mut probe_next = self.probe;
-            let mut h_rho = 0.0_f64;
-            if let Probe::On { s, g, ds1 } = self.probe {
-                let ds = stepper.probe((t, h, &x), &k, (&s, &g), ds1, at, stats)?;
-                probe_next = match ds {
-                    Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
-                        let sn = combine(&s, h, &tab.b, &ds);
-                        let est = estimate(h, &e, &ds);
-                        let implicit = tab.gamma != 0.0;
-                        let perr = probe::error(&est, (&s, &sn), (&x, &xn), opts, implicit);
-                        if perr.is_finite() {
-                            h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
-                            err = err.max(perr);
-                            // Until accepted, the first stage is kept
-                            // for the next trial from the same point.
-                            self.probe = Probe::On {
-                                s,
-                                g,
-                                ds1: Some(ds[0]),
-                            };
-                            let last = tab.fsal.then_some(ds[S - 1]);
-                            Probe::On {
-                                s: sn,
-                                g,
-                                ds1: last,
-                            }
-                        } else {
-                            Probe::Lost { t }
-                        }
-                    }
-                    _ => Probe::Lost { t },
-                };
+            let (probe_next, probe_err, mut h_rho) =
+                self.probe_trial(tab, e, (t, h, &x, &xn), &k, at, opts, stepper, stats)?;
+            if let Some(probe_err) = probe_err {
+                err = err.max(probe_err);
             }
             if !err.is_finite() {
-                // Non-finite stages are the model's failure; finite stages
-                // with an infinite error (a change in a component that has
-                // no scale under atol = 0) only reject the step.
-                if let Some(c) = k.iter().find_map(first_non_finite) {
-                    return Err(Error::NotFinite {
-                        what: "derivative",
-                        t,
-                        component: c,
-                    });
-                }
-                if let Some(c) = first_non_finite(&xn) {
-                    return Err(Error::NotFinite {
-                        what: "state",
-                        t,
-                        component: c,
-                    });
-                }
+                trial_finite(t, &k, &xn)?;
             }
             if err <= 1.0 {
                 // dopri5.f's test on the probe, and on the state itself as
@@ -428,66 +316,295 @@ impl<const N: usize> Cursor<N> {
                 // actuator's mode at tight tolerances, and is off with
                 // `probe: false`).
                 h_rho = h_rho.max(probe::stiffness(tab, h, &x, &k, &xn));
-                // Near the edge by dopri5.f's estimate, or by the modes at
-                // `t0` (the estimate reads low on a mode the state and
-                // the probe hardly excite).
-                let at_edge = h_rho > super::auto::NEAR_EDGE || h >= 0.9 * self.stable_cap;
-                stats.stiff_steps += usize::from(at_edge);
-                let fac = grow_factor(err, tab.order, self.rejected_last, opts);
-                self.rejected_last = false;
-                self.h = (h * fac).min(opts.max_step).min(self.stable_cap);
-                // Past the stability limit by dopri5.f's estimate (a mode
-                // faster than those at `t0`, or one the probe's error,
-                // small in that mode, let past): the next step is held
-                // inside it, where the derivatives are the solution's.
-                if tab.gamma == 0.0 && matches!(self.probe, Probe::On { .. }) && h_rho > probe::EDGE
-                {
-                    self.h = self.h.min(h * probe::EDGE_HOLD / h_rho);
-                }
-                self.n += 1;
-                self.t = if h == t_end - t { t_end } else { t + h };
-                self.x = xn;
-                self.k1 = if tab.fsal { Some(k[S - 1]) } else { None };
-                self.probe = match probe_next {
-                    Probe::On { s, g, ds1 } => {
-                        let floor = probe::floor(opts.rtol, opts.atol);
-                        // A power of two (exact, the first stage with it),
-                        // only where a growing probe nears overflow.
-                        let c = probe::rescale(&s, &xn, floor);
-                        Probe::On {
-                            s: s.map(|v| v * c),
-                            g: g.scaled(c),
-                            ds1: ds1.map(|d| d.map(|v| v * c)),
-                        }
-                    }
-                    other => other,
-                };
-                if at.end.is_some() {
-                    // A restart: the last stage was the other segment's
-                    // formula, and the shortened step says nothing of the
-                    // size the solution allows beyond the breakpoint.
-                    self.next_break += 1;
-                    self.k1 = None;
-                    if let Probe::On { ds1, .. } = &mut self.probe {
-                        *ds1 = None;
-                    }
-                    self.h = self.h.max(wanted).min(opts.max_step).min(self.stable_cap);
-                }
-                return Ok(Accepted {
+                let step = Accepted {
                     t,
                     h,
-                    tn: self.t,
+                    tn: if h == stretch.t_end - t {
+                        stretch.t_end
+                    } else {
+                        t + h
+                    },
                     x,
                     xn,
                     k,
                     h_rho,
-                });
+                };
+                self.accept_trial(tab, &step, err, wanted, probe_next, at, opts, stats);
+                return Ok(step);
             }
             stats.rejected += 1;
             self.rejected_last = true;
             h *= shrink_factor(err, tab.order, opts);
         }
     }
+
+    /// Out of trial steps: `Options::max_steps` counts every trial.
+    fn within_budget(&self, opts: &Options) -> Result<(), Error> {
+        if self.tried >= opts.max_steps {
+            return Err(Error::MaxSteps {
+                max_steps: opts.max_steps,
+                t: self.t,
+            });
+        }
+        Ok(())
+    }
+
+    /// The probe's state, told to a stepper that computes the probe's
+    /// stages with its own.
+    fn announce_probe<St: Stepper<N, S>, const S: usize>(&self, stepper: &mut St) {
+        stepper.will_probe(match self.probe {
+            Probe::On { s, g, ds1 } => Some((s, g, ds1)),
+            _ => None,
+        });
+    }
+
+    /// A fixed step's probe: no error control to hold it, it only watches
+    /// for a step past a mode's stability limit (probe.rs), a mode the
+    /// solution damps and [`probe::STRIKES`] steps in a row amplify.
+    #[allow(clippy::too_many_arguments)]
+    fn watch_stability<St: Stepper<N, S>, const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        (t, h, x, xn): (f64, f64, &[f64; N], &[f64; N]),
+        k: &[[f64; N]; S],
+        at: StepAt,
+        opts: &Options,
+        stepper: &mut St,
+        stats: &mut Stats,
+    ) -> Result<(), Error> {
+        let Probe::On { s, g, ds1 } = self.probe else {
+            return Ok(());
+        };
+        let ds = stepper.probe((t, h, x), k, (&s, &g), ds1, at, stats)?;
+        let floor = probe::floor(opts.rtol, opts.atol);
+        self.probe = match ds {
+            Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
+                let sn = combine(&s, h, &tab.b, &ds);
+                // The increments evolve by the steps' homogeneous map
+                // whatever the forcing: a mode they show that the solution
+                // damps and the step grows is the steps' instability
+                // (probe::growing_mode).
+                let js = combine(&ds[0], -1.0, &[1.0], &[g.at(t, 0.0)]);
+                let growing = match self.watch {
+                    [Some(a), Some(b)] => probe::growing_mode(tab, h, [a, b, (s, js)], x, floor),
+                    _ => None,
+                };
+                self.strikes = if growing.is_some() {
+                    self.strikes + 1
+                } else {
+                    0
+                };
+                let c = probe::rescale(&sn, xn, floor);
+                let scale = |(v, w): ([f64; N], [f64; N])| (v.map(|e| e * c), w.map(|e| e * c));
+                self.watch = [self.watch[1].map(scale), Some(scale((s, js)))];
+                match growing {
+                    Some((h_lambda, stable)) if self.strikes >= probe::STRIKES => Probe::Unstable {
+                        t,
+                        h,
+                        h_lambda,
+                        stable,
+                    },
+                    _ => Probe::On {
+                        s: sn.map(|v| v * c),
+                        g: g.scaled(c),
+                        ds1: None,
+                    },
+                }
+            }
+            _ => Probe::Lost { t },
+        };
+        Ok(())
+    }
+
+    /// An adaptive trial's probe: its stages, its error (which joins the
+    /// state's, probe.rs; `None` where it has none) and dopri5.f's `hρ` on it; the probe after the
+    /// trial, should it be accepted. Until then the trial's first stage is
+    /// kept for the next trial from the same point.
+    #[allow(clippy::too_many_arguments)]
+    fn probe_trial<St: Stepper<N, S>, const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        e: &[f64; S],
+        (t, h, x, xn): (f64, f64, &[f64; N], &[f64; N]),
+        k: &[[f64; N]; S],
+        at: StepAt,
+        opts: &Options,
+        stepper: &mut St,
+        stats: &mut Stats,
+    ) -> Result<(Probe<N>, Option<f64>, f64), Error> {
+        let Probe::On { s, g, ds1 } = self.probe else {
+            return Ok((self.probe, None, 0.0));
+        };
+        let lost = Probe::Lost { t };
+        let ds = stepper.probe((t, h, x), k, (&s, &g), ds1, at, stats)?;
+        let Some(ds) = ds.filter(|ds| ds.iter().all(|d| first_non_finite(d).is_none())) else {
+            return Ok((lost, None, 0.0));
+        };
+        let sn = combine(&s, h, &tab.b, &ds);
+        let est = estimate(h, e, &ds);
+        let implicit = tab.gamma != 0.0;
+        let err = probe::error(&est, (&s, &sn), (x, xn), opts, implicit);
+        if !err.is_finite() {
+            return Ok((lost, None, 0.0));
+        }
+        let h_rho = probe::stiffness(tab, h, &s, &ds, &sn);
+        self.probe = Probe::On {
+            s,
+            g,
+            ds1: Some(ds[0]),
+        };
+        let last = tab.fsal.then_some(ds[S - 1]);
+        Ok((
+            Probe::On {
+                s: sn,
+                g,
+                ds1: last,
+            },
+            Some(err),
+            h_rho,
+        ))
+    }
+
+    /// Moves the cursor over an accepted trial: the next step's size (the
+    /// controller's, inside the stability hold where the probe checks an
+    /// explicit method's steps), the FSAL stage, the probe rescaled where
+    /// it nears overflow, and a restart past a breakpoint.
+    #[allow(clippy::too_many_arguments)]
+    fn accept_trial<const S: usize>(
+        &mut self,
+        tab: &Tableau<S>,
+        step: &Accepted<N, S>,
+        err: f64,
+        wanted: f64,
+        probe_next: Probe<N>,
+        at: StepAt,
+        opts: &Options,
+        stats: &mut Stats,
+    ) {
+        let (h, h_rho) = (step.h, step.h_rho);
+        // Near the edge by dopri5.f's estimate, or by the modes at `t0`
+        // (the estimate reads low on a mode the state and the probe hardly
+        // excite).
+        let at_edge = h_rho > super::auto::NEAR_EDGE || h >= 0.9 * self.stable_cap;
+        stats.stiff_steps += usize::from(at_edge);
+        let fac = grow_factor(err, tab.order, self.rejected_last, opts);
+        self.rejected_last = false;
+        self.h = (h * fac).min(opts.max_step).min(self.stable_cap);
+        // Past the stability limit by dopri5.f's estimate (a mode faster
+        // than those at `t0`, or one the probe's error, small in that mode,
+        // let past): the next step is held inside it, where the derivatives
+        // are the solution's.
+        if tab.gamma == 0.0 && matches!(self.probe, Probe::On { .. }) && h_rho > probe::EDGE {
+            self.h = self.h.min(h * probe::EDGE_HOLD / h_rho);
+        }
+        self.n += 1;
+        self.t = step.tn;
+        self.x = step.xn;
+        self.k1 = if tab.fsal { Some(step.k[S - 1]) } else { None };
+        self.probe = match probe_next {
+            Probe::On { s, g, ds1 } => {
+                let floor = probe::floor(opts.rtol, opts.atol);
+                // A power of two (exact, the first stage with it), only
+                // where a growing probe nears overflow.
+                let c = probe::rescale(&s, &step.xn, floor);
+                Probe::On {
+                    s: s.map(|v| v * c),
+                    g: g.scaled(c),
+                    ds1: ds1.map(|d| d.map(|v| v * c)),
+                }
+            }
+            other => other,
+        };
+        if at.end.is_some() {
+            // A restart: the last stage was the other segment's formula,
+            // and the shortened step says nothing of the size the solution
+            // allows beyond the breakpoint.
+            self.next_break += 1;
+            self.k1 = None;
+            if let Probe::On { ds1, .. } = &mut self.probe {
+                *ds1 = None;
+            }
+            self.h = self.h.max(wanted).min(opts.max_step).min(self.stable_cap);
+        }
+    }
+}
+
+/// The stretch of the span a step lies in: up to the next breakpoint (they
+/// lie in `(t0, t1)`), or to `t1`.
+struct Stretch {
+    t_end: f64,
+    /// The next breakpoint's index into `Breaks::times`, if one ends it.
+    next_break: Option<usize>,
+    /// The segment a step from the cursor starts in.
+    start: Option<usize>,
+    /// A breakpoint exactly at `t1` (it does not move the end, but the last
+    /// step's stages still belong to the segment before it).
+    break_at_t1: bool,
+}
+
+impl Stretch {
+    fn ahead<const N: usize>(cur: &Cursor<N>, breaks: &Breaks, t1: f64) -> Self {
+        let next = breaks.times.get(cur.next_break).copied();
+        Stretch {
+            t_end: next.unwrap_or(t1),
+            next_break: next.map(|_| cur.next_break),
+            start: breaks.at(cur.t),
+            break_at_t1: next.is_none() && breaks.end == Some(t1),
+        }
+    }
+
+    /// Where a trial of size `h` from `t` sits: ending on the breakpoint,
+    /// its stages stay before it.
+    fn place(&self, t: f64, h: f64) -> StepAt {
+        let reaches = h == self.t_end - t;
+        let end = self.next_break.filter(|_| reaches);
+        StepAt {
+            lim: if end.is_some() || (reaches && self.break_at_t1) {
+                self.t_end.next_down()
+            } else {
+                f64::INFINITY
+            },
+            start: self.start,
+            end,
+        }
+    }
+}
+
+/// A step of `h` from `t`, shortened to end exactly on `t_end` (stretched
+/// to it when less than 1 % of itself would be left), otherwise the
+/// increment `t` can take: far from 0 it is coarser than the step asked
+/// for, and the stages must use the one taken.
+fn fit_to_stretch(t: f64, h: f64, t_end: f64) -> f64 {
+    if t + 1.01 * h >= t_end {
+        t_end - t
+    } else {
+        (t + h) - t
+    }
+}
+
+/// A trial whose error is not finite: non-finite stages are the model's
+/// failure; finite stages with an infinite error (a change in a component
+/// that has no scale under atol = 0) only reject the step.
+fn trial_finite<const N: usize, const S: usize>(
+    t: f64,
+    k: &[[f64; N]; S],
+    xn: &[f64; N],
+) -> Result<(), Error> {
+    if let Some(c) = k.iter().find_map(first_non_finite) {
+        return Err(Error::NotFinite {
+            what: "derivative",
+            t,
+            component: c,
+        });
+    }
+    if let Some(c) = first_non_finite(xn) {
+        return Err(Error::NotFinite {
+            what: "state",
+            t,
+            component: c,
+        });
+    }
+    Ok(())
 }
 
 /// How the engine evaluates the stages of a trial step and learns which
