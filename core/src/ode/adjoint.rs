@@ -50,10 +50,11 @@
 use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
 use super::dense::{dense_partials, weights};
-use super::events::{Event, hit_adjoint};
+use super::events::hit_adjoint;
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
 use super::options::Stats;
+use super::problem::Problem;
 use super::solution::Solution;
 use super::tableau::Dense;
 use super::tableau::Tableau;
@@ -105,12 +106,9 @@ impl<const N: usize, P> Gradient<N, P> {
 /// state, which is the event state. Each event enters the reverse sweep at
 /// its step, as an output cotangent at `t*` plus the implicit function
 /// theorem's term for `t*`'s motion ([`events`](super) module).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn adjoint_events<M: RhsVjp<N>, const N: usize>(
-    m: &M,
-    events: &[Event<'_, N, M::P>],
+    pr: &Problem<'_, M, N>,
     sol: &Solution<N>,
-    p: &M::P,
     bar: [f64; N],
     bar_outputs: &[[f64; N]],
     bar_events: &[(f64, [f64; N])],
@@ -136,17 +134,7 @@ pub(crate) fn adjoint_events<M: RhsVjp<N>, const N: usize>(
             sol.events.len()
         )));
     }
-    adjoint(
-        m,
-        None::<&NoCost<M::P>>,
-        sol,
-        p,
-        bar,
-        bar_outputs,
-        events,
-        bar_events,
-    )
-    .map(|(_, g)| g)
+    adjoint(pr, None::<&NoCost<M::P>>, sol, bar, bar_outputs, bar_events).map(|(_, g)| g)
 }
 
 /// The integral cost `Q = ∫ g(t, x, p) dt` over the run, computed by the
@@ -154,14 +142,13 @@ pub(crate) fn adjoint_events<M: RhsVjp<N>, const N: usize>(
 /// `L(x(t1)) + Q` with respect to `x0` and `p` (`bar = ∂L/∂x(t1)`; zeros
 /// for `Q` alone) ([`Run::adjoint_integral`](super::Run::adjoint_integral)).
 pub(crate) fn adjoint_integral<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
-    m: &M,
+    pr: &Problem<'_, M, N>,
     g: &G,
     sol: &Solution<N>,
-    p: &M::P,
     bar: [f64; N],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
     sol.not_stopped("adjoint_integral")?;
-    let (q, grad) = adjoint(m, Some(g), sol, p, bar, &[], &[], &[])?;
+    let (q, grad) = adjoint(pr, Some(g), sol, bar, &[], &[])?;
     if !q.is_finite() {
         return Err(Error::NotFinite {
             what: "integral cost",
@@ -187,17 +174,15 @@ impl<P: Tangent, const N: usize> CostVjp<N> for NoCost<P> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
-    m: &M,
+    pr: &Problem<'_, M, N>,
     cost: Option<&G>,
     sol: &Solution<N>,
-    p: &M::P,
     bar: [f64; N],
     bar_outputs: &[[f64; N]],
-    events: &[Event<'_, N, M::P>],
     bar_events: &[(f64, [f64; N])],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
+    let (p, events) = (&pr.p, &pr.events[..]);
     let (t0, t1) = sol.span;
     let bad = |what, c| Error::NotFinite {
         what,
@@ -264,7 +249,12 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     in_steps.sort_by_key(|o| o.0);
     let mut stats = Stats::default();
     let (mut lam, mut bar_p, q) = dispatch!(sol.method, |t| reverse(
-        m, cost, t, sol, p, lam_end, &in_steps, &mut stats
+        pr,
+        cost,
+        (t, sol),
+        lam_end,
+        &in_steps,
+        &mut stats
     ))?;
     bar_p.accumulate(&bar_p_events);
     for d in 0..N {
@@ -281,17 +271,15 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     ))
 }
 
-#[allow(clippy::too_many_arguments)]
 fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize>(
-    m: &M,
+    pr: &Problem<'_, M, N>,
     cost: Option<&G>,
-    tab: &Tableau<S>,
-    sol: &Solution<N>,
-    p: &M::P,
+    (tab, sol): (&Tableau<S>, &Solution<N>),
     bar: [f64; N],
     outputs: &[(usize, f64, [f64; N])],
     stats: &mut Stats,
 ) -> Result<([f64; N], M::P, f64), Error> {
+    let (m, p) = (pr.model, &pr.p);
     // Which stages carry a cotangent: those with a weight (in the solution
     // and the quadrature alike), or feeding a later stage that does.
     let needed_for = |dense: bool| {

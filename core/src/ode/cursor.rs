@@ -198,9 +198,15 @@ impl<const N: usize> Cursor<N> {
         stats: &mut Stats,
     ) -> Result<Accepted<N, S>, Error> {
         let stretch = Stretch::ahead(self, breaks, t1);
+        let mut pass = Pass {
+            tab,
+            opts,
+            stepper,
+            stats,
+        };
         match &tab.e {
-            None => self.fixed_step(tab, &stretch, opts, stepper, stats),
-            Some(e) => self.adaptive_step(tab, e, &stretch, opts, stepper, stats),
+            None => self.fixed_step(&mut pass, &stretch),
+            Some(e) => self.adaptive_step(&mut pass, e, &stretch),
         }
     }
 
@@ -208,12 +214,10 @@ impl<const N: usize> Cursor<N> {
     /// past a mode's stability limit, and the move.
     fn fixed_step<St: Stepper<N, S>, const S: usize>(
         &mut self,
-        tab: &Tableau<S>,
+        pass: &mut Pass<'_, St, S>,
         stretch: &Stretch,
-        opts: &Options,
-        stepper: &mut St,
-        stats: &mut Stats,
     ) -> Result<Accepted<N, S>, Error> {
+        let (tab, opts) = (pass.tab, pass.opts);
         let (t, x) = (self.t, self.x);
         self.within_budget(opts)?;
         let asked = opts.step.min(opts.max_step);
@@ -222,12 +226,12 @@ impl<const N: usize> Cursor<N> {
             return Err(Error::StepSizeTooSmall { t, h: asked });
         }
         let at = stretch.place(t, h);
-        self.announce_probe(stepper);
-        let Some(k) = stepper.stages(t, h, &x, None, at, stats)? else {
+        self.announce_probe(pass.stepper);
+        let Some(k) = pass.stepper.stages(t, h, &x, None, at, pass.stats)? else {
             return Err(Error::StepSizeTooSmall { t, h });
         };
         let xn = combine(&x, h, &tab.b, &k);
-        self.watch_stability(tab, (t, h, &x, &xn), &k, at, opts, stepper, stats)?;
+        self.watch_stability(pass, (t, h, &x, &xn), &k, at)?;
         let tn = if t + h >= stretch.t_end || h == stretch.t_end - t {
             stretch.t_end
         } else {
@@ -263,13 +267,11 @@ impl<const N: usize> Cursor<N> {
     /// step accepted or rejected (Hairer & Wanner, §II.4).
     fn adaptive_step<St: Stepper<N, S>, const S: usize>(
         &mut self,
-        tab: &Tableau<S>,
+        pass: &mut Pass<'_, St, S>,
         e: &[f64; S],
         stretch: &Stretch,
-        opts: &Options,
-        stepper: &mut St,
-        stats: &mut Stats,
     ) -> Result<Accepted<N, S>, Error> {
+        let (tab, opts) = (pass.tab, pass.opts);
         let (t, x) = (self.t, self.x);
         let mut h = self.h;
         loop {
@@ -289,10 +291,10 @@ impl<const N: usize> Cursor<N> {
             }
             self.tried += 1;
             let at = stretch.place(t, h);
-            self.announce_probe(stepper);
-            let Some(k) = stepper.stages(t, h, &x, self.k1, at, stats)? else {
+            self.announce_probe(pass.stepper);
+            let Some(k) = pass.stepper.stages(t, h, &x, self.k1, at, pass.stats)? else {
                 // The stage equations did not converge: a much smaller step.
-                stats.rejected += 1;
+                pass.stats.rejected += 1;
                 self.rejected_last = true;
                 h *= 0.25;
                 continue;
@@ -300,10 +302,10 @@ impl<const N: usize> Cursor<N> {
             let xn = combine(&x, h, &tab.b, &k);
             let mut err = wrms(&estimate(h, e, &k), &x, &xn, opts);
             if opts.tangent_error_control {
-                err = err.max(stepper.extra_error(h, e, opts));
+                err = err.max(pass.stepper.extra_error(h, e, opts));
             }
             let (probe_next, probe_err, mut h_rho) =
-                self.probe_trial(tab, e, (t, h, &x, &xn), &k, at, opts, stepper, stats)?;
+                self.probe_trial(pass, e, (t, h, &x, &xn), &k, at)?;
             if let Some(probe_err) = probe_err {
                 err = err.max(probe_err);
             }
@@ -329,10 +331,10 @@ impl<const N: usize> Cursor<N> {
                     k,
                     h_rho,
                 };
-                self.accept_trial(tab, &step, err, wanted, probe_next, at, opts, stats);
+                self.accept_trial(pass, &step, (err, wanted), probe_next, at);
                 return Ok(step);
             }
-            stats.rejected += 1;
+            pass.stats.rejected += 1;
             self.rejected_last = true;
             h *= shrink_factor(err, tab.order, opts);
         }
@@ -361,21 +363,20 @@ impl<const N: usize> Cursor<N> {
     /// A fixed step's probe: no error control to hold it, it only watches
     /// for a step past a mode's stability limit (probe.rs), a mode the
     /// solution damps and [`probe::STRIKES`] steps in a row amplify.
-    #[allow(clippy::too_many_arguments)]
     fn watch_stability<St: Stepper<N, S>, const S: usize>(
         &mut self,
-        tab: &Tableau<S>,
+        pass: &mut Pass<'_, St, S>,
         (t, h, x, xn): (f64, f64, &[f64; N], &[f64; N]),
         k: &[[f64; N]; S],
         at: StepAt,
-        opts: &Options,
-        stepper: &mut St,
-        stats: &mut Stats,
     ) -> Result<(), Error> {
+        let (tab, opts) = (pass.tab, pass.opts);
         let Probe::On { s, g, ds1 } = self.probe else {
             return Ok(());
         };
-        let ds = stepper.probe((t, h, x), k, (&s, &g), ds1, at, stats)?;
+        let ds = pass
+            .stepper
+            .probe((t, h, x), k, (&s, &g), ds1, at, pass.stats)?;
         let floor = probe::floor(opts.rtol, opts.atol);
         self.probe = match ds {
             Some(ds) if ds.iter().all(|d| first_non_finite(d).is_none()) => {
@@ -420,23 +421,22 @@ impl<const N: usize> Cursor<N> {
     /// state's, probe.rs; `None` where it has none) and dopri5.f's `hρ` on it; the probe after the
     /// trial, should it be accepted. Until then the trial's first stage is
     /// kept for the next trial from the same point.
-    #[allow(clippy::too_many_arguments)]
     fn probe_trial<St: Stepper<N, S>, const S: usize>(
         &mut self,
-        tab: &Tableau<S>,
+        pass: &mut Pass<'_, St, S>,
         e: &[f64; S],
         (t, h, x, xn): (f64, f64, &[f64; N], &[f64; N]),
         k: &[[f64; N]; S],
         at: StepAt,
-        opts: &Options,
-        stepper: &mut St,
-        stats: &mut Stats,
     ) -> Result<(Probe<N>, Option<f64>, f64), Error> {
+        let (tab, opts) = (pass.tab, pass.opts);
         let Probe::On { s, g, ds1 } = self.probe else {
             return Ok((self.probe, None, 0.0));
         };
         let lost = Probe::Lost { t };
-        let ds = stepper.probe((t, h, x), k, (&s, &g), ds1, at, stats)?;
+        let ds = pass
+            .stepper
+            .probe((t, h, x), k, (&s, &g), ds1, at, pass.stats)?;
         let Some(ds) = ds.filter(|ds| ds.iter().all(|d| first_non_finite(d).is_none())) else {
             return Ok((lost, None, 0.0));
         };
@@ -469,24 +469,21 @@ impl<const N: usize> Cursor<N> {
     /// controller's, inside the stability hold where the probe checks an
     /// explicit method's steps), the FSAL stage, the probe rescaled where
     /// it nears overflow, and a restart past a breakpoint.
-    #[allow(clippy::too_many_arguments)]
-    fn accept_trial<const S: usize>(
+    fn accept_trial<St, const S: usize>(
         &mut self,
-        tab: &Tableau<S>,
+        pass: &mut Pass<'_, St, S>,
         step: &Accepted<N, S>,
-        err: f64,
-        wanted: f64,
+        (err, wanted): (f64, f64),
         probe_next: Probe<N>,
         at: StepAt,
-        opts: &Options,
-        stats: &mut Stats,
     ) {
+        let (tab, opts) = (pass.tab, pass.opts);
         let (h, h_rho) = (step.h, step.h_rho);
         // Near the edge by dopri5.f's estimate, or by the modes at `t0`
         // (the estimate reads low on a mode the state and the probe hardly
         // excite).
         let at_edge = h_rho > super::auto::NEAR_EDGE || h >= 0.9 * self.stable_cap;
-        stats.stiff_steps += usize::from(at_edge);
+        pass.stats.stiff_steps += usize::from(at_edge);
         let fac = grow_factor(err, tab.order, self.rejected_last, opts);
         self.rejected_last = false;
         self.h = (h * fac).min(opts.max_step).min(self.stable_cap);
@@ -527,6 +524,15 @@ impl<const N: usize> Cursor<N> {
             self.h = self.h.max(wanted).min(opts.max_step).min(self.stable_cap);
         }
     }
+}
+
+/// What a step's phases share: the method, the options, the pass's
+/// stepper and its counts.
+struct Pass<'a, St, const S: usize> {
+    tab: &'a Tableau<S>,
+    opts: &'a Options,
+    stepper: &'a mut St,
+    stats: &'a mut Stats,
 }
 
 /// The stretch of the span a step lies in: up to the next breakpoint (they

@@ -9,10 +9,11 @@ use super::auto;
 use super::breaks::Breaks;
 use super::cursor::{Cursor, Stepper};
 use super::dense::dense;
-use super::events::{self, Event, StepCurve};
+use super::events::{self, StepCurve};
 use super::explicit::{Primal, dispatch};
-use super::options::{Method, Options, Stats};
+use super::options::{Method, Stats};
 use super::probe::Probed;
+use super::problem::Problem;
 use super::solution::Solution;
 use super::tableau::Tableau;
 use super::validate::{check_inputs, check_params};
@@ -23,34 +24,20 @@ use crate::error::Error;
 /// from the method's dense output), the events that fired (a terminal one
 /// ends the run) and the final state. `Method::Auto` starts with Dopri5
 /// watched for stiffness and hands a stiff run to KenCarp4 (auto.rs).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate<M: Rhs<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
-    method: Method,
-    opts: &Options,
-    outputs: &[f64],
-    events: &[Event<'_, N, M::P>],
+    pr: &Problem<'_, M, N>,
 ) -> Result<Solution<N>, Error> {
     let go = |method: Method, watch: auto::Watch| {
         dispatch!(method, |tab| run(
-            m,
+            pr,
             tab,
-            span,
-            x0,
-            p,
             method,
-            opts,
-            outputs,
-            events,
-            &mut Primal::new(m, tab, p, opts),
+            &mut Primal::new(pr.model, tab, &pr.p, &pr.options),
             watch,
         ))
     };
     let off = auto::Watch::OFF;
-    match resolve(m, span, &x0, p, method, opts)? {
+    match resolve(pr)? {
         (method, watch) if !watch.on => go(method, watch),
         (_, watch) => match go(Method::Dopri5, watch) {
             Ok(sol) if !sol.restart => Ok(sol),
@@ -69,16 +56,12 @@ pub(crate) fn simulate<M: Rhs<N>, const N: usize>(
 /// The method a run starts with and whether Dopri5 is watched for
 /// stiffness (`Method::Auto`, auto.rs); other methods are themselves.
 pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: &[f64; N],
-    p: &M::P,
-    method: Method,
-    opts: &Options,
+    pr: &Problem<'_, M, N>,
 ) -> Result<(Method, auto::Watch), Error> {
-    if method != Method::Auto {
-        return Ok((method, auto::Watch::OFF));
+    if pr.method != Method::Auto {
+        return Ok((pr.method, auto::Watch::OFF));
     }
+    let (m, span, x0, p, opts) = (pr.model, pr.span, &pr.x0, &pr.p, &pr.options);
     // The inputs are checked before the model is evaluated on them.
     check_inputs(span, x0, opts, &[], Method::Dopri5)?;
     check_params(p)?;
@@ -94,20 +77,17 @@ pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+/// One method's run of the problem (`method`, resolved from `Method::Auto`
+/// where it asks), its stages taken by `stepper`.
 pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
-    m: &M,
+    pr: &Problem<'_, M, N>,
     tab: &Tableau<S>,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
     method: Method,
-    opts: &Options,
-    outputs: &[f64],
-    events: &[Event<'_, N, M::P>],
     stepper: &mut St,
     watch: auto::Watch,
 ) -> Result<Solution<N>, Error> {
+    let (m, span, x0, p, opts) = (pr.model, pr.span, pr.x0, &pr.p, &pr.options);
+    let (outputs, events) = (&pr.outputs[..], &pr.events[..]);
     check_inputs(span, &x0, opts, outputs, method)?;
     if !events.is_empty() && !method.has_dense() {
         return Err(Error::InvalidOption(

@@ -186,16 +186,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// the accepted steps, the outputs, the events that fired and the final
     /// state, in a [`Run`] that keeps the problem for its derivative passes.
     pub fn solve(&self) -> Result<Run<'a, M, N>, Error> {
-        let solution = engine::simulate(
-            self.model,
-            self.span,
-            self.x0,
-            &self.p,
-            self.method,
-            &self.options,
-            &self.outputs,
-            &self.events,
-        )?;
+        let solution = engine::simulate(self)?;
         Ok(Run {
             problem: self.clone(),
             solution,
@@ -228,17 +219,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     where
         M: RhsJvp<N>,
     {
-        let (solution, tangents) = sens::simulate_jvp(
-            self.model,
-            self.span,
-            self.x0,
-            &self.p,
-            directions,
-            self.method,
-            &self.options,
-            &self.outputs,
-            &self.events,
-        )?;
+        let (solution, tangents) = sens::simulate_jvp(self, directions)?;
         Ok((
             Run {
                 problem: self.clone(),
@@ -257,14 +238,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         M: RhsJvp<N>,
     {
         self.plain("sensitivities")?;
-        let (solution, dx0, dp) = sens::sensitivities(
-            self.model,
-            self.span,
-            self.x0,
-            &self.p,
-            self.method,
-            &self.options,
-        )?;
+        let (solution, dx0, dp) = sens::sensitivities(self)?;
         Ok((
             Run {
                 problem: self.clone(),
@@ -300,15 +274,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         M: RhsVjp<N>,
     {
         self.plain("solve_adjoint")?;
-        let (solution, g) = super::tape::adjoint_run(
-            self.model,
-            self.span,
-            self.x0,
-            &self.p,
-            self.method,
-            &self.options,
-            bar,
-        )?;
+        let (solution, g) = super::tape::adjoint_run(self, bar)?;
         Ok((
             Run {
                 problem: self.clone(),
@@ -480,12 +446,9 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 &zeros_ev
             }
         };
-        let p = &self.problem;
         adjoint::adjoint_events(
-            p.model,
-            &p.events,
+            &self.problem,
             &self.solution,
-            &p.p,
             seed.final_state,
             outputs,
             events,
@@ -503,7 +466,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     where
         M: RhsVjp<N>,
     {
-        adjoint::adjoint_integral(self.problem.model, g, &self.solution, &self.problem.p, bar)
+        adjoint::adjoint_integral(&self.problem, g, &self.solution, bar)
     }
 
     /// The run's step sequence replayed (its exact step sizes, no error
@@ -534,13 +497,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         x0: [f64; N],
         p: &M::P,
     ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
-        super::replay::replay(
-            self.problem.model,
-            &self.problem.events,
-            &self.solution,
-            x0,
-            p,
-        )
+        super::replay::replay(&self.problem, &self.solution, x0, p)
     }
 
     /// `∂x(t1)/∂t1`: the final state's rate, the derivative with respect
@@ -549,6 +506,6 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     where
         M: RhsJvp<N>,
     {
-        sens::d_final_d_t_end(self.problem.model, &self.solution, &self.problem.p)
+        sens::d_final_d_t_end(&self.problem, &self.solution)
     }
 }

@@ -9,6 +9,7 @@ use super::events::{self, Event, StepCurve};
 use super::explicit::{Primal, dispatch, stages};
 use super::implicit;
 use super::options::Stats;
+use super::problem::Problem;
 use super::solution::Solution;
 use super::tableau::Tableau;
 use super::validate::check_params;
@@ -26,12 +27,12 @@ use crate::error::{Error, num};
 /// record (a run without `max_checkpoints`).
 #[allow(clippy::type_complexity)]
 pub(crate) fn replay<M: Rhs<N>, const N: usize>(
-    m: &M,
-    events: &[Event<'_, N, M::P>],
+    pr: &Problem<'_, M, N>,
     sol: &Solution<N>,
     x0: [f64; N],
     p: &M::P,
 ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
+    let (m, events) = (pr.model, &pr.events[..]);
     fn go<M: Rhs<N>, const N: usize, const S: usize>(
         m: &M,
         tab: &Tableau<S>,

@@ -29,6 +29,7 @@ use super::events::{Event, EventHit, hit_tangent};
 use super::explicit::{dispatch, stage_time};
 use super::implicit;
 use super::options::{Method, Options, Stats};
+use super::problem::Problem;
 use super::replay::last_step;
 use super::solution::Solution;
 use super::tableau::Tableau;
@@ -352,19 +353,13 @@ pub struct Tangents<const N: usize> {
 /// derivative of the discrete solution. An event's tangent `(dt*, dx*)`
 /// comes from the implicit function theorem at the root; with a terminal
 /// event, the final state's tangent is the event state's, `t*` moving.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
+    pr: &Problem<'_, M, N>,
     directions: &[([f64; N], M::P)],
-    method: Method,
-    opts: &Options,
-    outputs: &[f64],
-    events: &[Event<'_, N, M::P>],
 ) -> Result<(Solution<N>, Tangents<N>), Error> {
-    check_inputs(span, &x0, opts, outputs, method)?;
+    let (m, span, x0, p, opts) = (pr.model, pr.span, pr.x0, &pr.p, &pr.options);
+    let (outputs, events) = (&pr.outputs[..], &pr.events[..]);
+    check_inputs(span, &x0, opts, outputs, pr.method)?;
     check_params(p)?;
     let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
     // `Err(attempt)`: a watched Dopri5 run found the problem stiff
@@ -391,9 +386,7 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
                 lu: None,
                 outs: vec![Vec::new(); directions.len()],
             };
-            let sol = run(
-                m, tab, span, x0, p, method, opts, outputs, events, &mut st, $watch,
-            )?;
+            let sol = run(pr, tab, method, &mut st, $watch)?;
             if sol.restart {
                 return Ok(Err(sol));
             }
@@ -432,7 +425,7 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
             "Method::Auto: the stiff method was asked to start again".into(),
         )),
     };
-    let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
+    let (method, watch) = super::engine::resolve(pr)?;
     match once(method, watch) {
         Ok(Ok(done)) => Ok(done),
         Ok(Err(first)) => stiff().map(|(sol, tan)| (first.discarded(sol), tan)),
@@ -449,12 +442,7 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
 /// order of [`names`](crate::names)), all in one pass over the steps.
 ///
 pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
-    method: Method,
-    opts: &Options,
+    pr: &Problem<'_, M, N>,
 ) -> Result<(Solution<N>, DMatrix<f64>, DMatrix<f64>), Error> {
     let dim = <M::P as Tangent>::DIM;
     let mut dirs = Vec::with_capacity(N + dim);
@@ -468,7 +456,7 @@ pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
         e[j] = 1.0;
         dirs.push(([0.0; N], M::P::read_flat(&e)));
     }
-    let (sol, tans) = simulate_jvp(m, span, x0, p, &dirs, method, opts, &[], &[])?;
+    let (sol, tans) = simulate_jvp(pr, &dirs)?;
     let dx0 = DMatrix::from_fn(N, N, |i, j| tans.final_state[j][i]);
     let dp = DMatrix::from_fn(N, dim, |i, j| tans.final_state[N + j][i]);
     Ok((sol, dx0, dp))
@@ -479,9 +467,8 @@ pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
 /// For a loss `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end`.
 ///
 pub(crate) fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
-    m: &M,
+    pr: &Problem<'_, M, N>,
     sol: &Solution<N>,
-    p: &M::P,
 ) -> Result<[f64; N], Error> {
     fn go<M: RhsJvp<N>, const N: usize, const S: usize>(
         m: &M,
@@ -556,7 +543,7 @@ pub(crate) fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
     }
     sol.not_stopped("d_final_d_t_end")?;
     sol.steps_checked()?;
-    dispatch!(sol.method, |tab| go(m, tab, sol, p))
+    dispatch!(sol.method, |tab| go(pr.model, tab, sol, &pr.p))
 }
 
 /// Per direction, the tangents of the run's breakpoints (sorted as

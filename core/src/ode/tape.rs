@@ -22,7 +22,8 @@ use super::breaks::StepAt;
 use super::cursor::{Accepted, Stepper};
 use super::engine::run;
 use super::explicit::{dispatch, stage_time};
-use super::options::{Method, Options, Stats};
+use super::options::{Method, Stats};
+use super::problem::Problem;
 use super::solution::Solution;
 use super::tableau::Tableau;
 use super::{RhsVjp, combine, first_non_finite};
@@ -126,16 +127,11 @@ where
 /// pullbacks are kept from the forward pass (within
 /// [`Options::max_tape_bytes`]; explicit methods without a checkpoint
 /// budget — otherwise it is a run and its reverse pass).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
-    m: &M,
-    span: (f64, f64),
-    x0: [f64; N],
-    p: &M::P,
-    method: Method,
-    opts: &Options,
+    pr: &Problem<'_, M, N>,
     bar: [f64; N],
 ) -> Result<(Solution<N>, Gradient<N, M::P>), Error> {
+    let (m, span, p, opts) = (pr.model, pr.span, &pr.p, &pr.options);
     if let Some(c) = first_non_finite(&bar) {
         return Err(Error::NotFinite {
             what: "cotangent",
@@ -144,22 +140,12 @@ pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         });
     }
     let recompute = |sol: Solution<N>| {
-        let g = adjoint_events(m, &[], &sol, p, bar, &[], &[])?;
+        let g = adjoint_events(pr, &sol, bar, &[], &[])?;
         Ok((sol, g))
     };
-    let requested = method;
-    let (method, watch) = super::engine::resolve(m, span, &x0, p, method, opts)?;
+    let (method, watch) = super::engine::resolve(pr)?;
     if method == Method::KenCarp4 || opts.max_checkpoints.is_some() {
-        return recompute(super::engine::simulate(
-            m,
-            span,
-            x0,
-            p,
-            requested,
-            opts,
-            &[],
-            &[],
-        )?);
+        return recompute(super::engine::simulate(pr)?);
     }
     dispatch!(method, |tab| {
         let pull = |t: f64, x: &[f64; N]| m.pullback(t, x, p);
@@ -177,8 +163,8 @@ pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         };
         st.per_step =
             std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
-        let stiff = || super::engine::simulate(m, span, x0, p, Method::KenCarp4, opts, &[], &[]);
-        let sol = match run(m, tab, span, x0, p, method, opts, &[], &[], &mut st, watch) {
+        let stiff = || super::engine::simulate(&pr.clone().method(Method::KenCarp4));
+        let sol = match run(pr, tab, method, &mut st, watch) {
             Ok(sol) if sol.restart => return recompute(sol.discarded(stiff()?)),
             Ok(sol) => sol,
             // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
