@@ -8,7 +8,8 @@
 pub enum Error {
     /// The solver took `max_steps` steps without reaching the end.
     #[error(
-        "maximum number of steps ({max_steps}) reached at t = {}; raise `max_steps` or loosen the tolerances",
+        "maximum number of steps ({max_steps}) reached at t = {}; raise `max_steps`, or loosen the \
+         tolerances (an adaptive method) or take a larger `step` (a fixed-step one)",
         num(*t)
     )]
     MaxSteps { max_steps: usize, t: f64 },
@@ -50,8 +51,10 @@ pub enum Error {
     /// rise time, break times out of order, a non-finite value).
     #[error("invalid input signal: {0}")]
     InvalidInput(String),
-    /// A bad argument to a name lookup or a fit (an unknown parameter
-    /// name, a start outside its bounds, data that cannot be fitted).
+    /// A bad argument to a name lookup, a fit or a derivative pass (an
+    /// unknown parameter name, a start outside its bounds, data that cannot
+    /// be fitted, a seed with a cotangent too few, a pass the run cannot
+    /// take).
     #[error("{0}")]
     InvalidArgument(String),
     /// The time span is empty, reversed or not finite.
@@ -77,14 +80,23 @@ pub enum Error {
     #[error("{}", output_time(*t, *t0, *t1))]
     InvalidOutputTime { t: f64, t0: f64, t1: f64 },
     /// Recomputing the steps from a checkpoint did not reproduce the
-    /// forward run: the reverse pass was given other parameters or another
-    /// model than the simulation.
+    /// forward run: a model that does not give the same values for the
+    /// same inputs.
     #[error(
-        "recomputing from a checkpoint did not reproduce the forward run at t = {}; \
-         pass the adjoint the model and parameters that produced the solution",
+        "recomputing from a checkpoint did not reproduce the forward run at t = {}; the model \
+         must give the same values for the same inputs (no state kept between calls)",
         num(*t)
     )]
     ReplayMismatch { t: f64 },
+    /// A replay at other parameters ([`Run::replay`](crate::ode::Run::replay))
+    /// moved too far from the run for its frozen steps: a breakpoint past
+    /// its step, an event out of its step, stage equations that no longer
+    /// converge.
+    #[error(
+        "at these parameters {what} in the step at t = {}: replay the run with a smaller change",
+        num(*t)
+    )]
+    ReplayTooFar { t: f64, what: &'static str },
     /// A derivative pass was given other parameters (or another time) than
     /// the run or steady state it differentiates: its result would be the
     /// derivative of nothing that was computed.

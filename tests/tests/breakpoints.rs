@@ -500,10 +500,16 @@ fn breakpoints_at_the_span_ends_duplicates_and_bad_ones() {
         .method(Method::Dopri5)
         .solve()
         .unwrap();
+    let err = sol.replay([0.0], &Switch { tau: 2.5 }).unwrap_err();
     assert!(
-        sol.replay([0.0], &Switch { tau: 2.5 })
-            .map(|r| r.0)
-            .is_err()
+        matches!(
+            err,
+            adrift::Error::ReplayTooFar {
+                what: "a breakpoint moves past its step",
+                ..
+            }
+        ),
+        "{err}"
     );
 }
 

@@ -126,7 +126,7 @@ fn a_seed_names_what_the_loss_depends_on() {
             .adjoint(Seed::final_state([1.0, 0.0]).outputs(bad))
             .unwrap_err();
         assert!(
-            matches!(err, Error::InvalidOption(ref m) if m.contains("output cotangents for 3")),
+            matches!(err, Error::InvalidArgument(ref m) if m.contains("output cotangents for 3")),
             "{err}"
         );
     }
@@ -180,4 +180,83 @@ fn a_run_keeps_its_problem() {
     assert!((x[0] - (20.0 - 0.81)).abs() < 1e-12, "{x:?}");
     let moon = other.solve().unwrap();
     assert!((moon.final_state[0] - (20.0 - 0.81)).abs() < 1e-12);
+}
+
+/// What a newcomer's hostile inputs met, each named for what it is: a NaN
+/// in a direction (named by direction and field, before the run), a NaN
+/// event cotangent (at the event's time), a seed for outputs a stop
+/// dropped (the stop named), a replay whose event left its step, a dense
+/// output on a fixed-step method (Auto named among those that have one),
+/// and a fixed step too small for `max_steps` (a larger `step` named).
+#[test]
+fn hostile_inputs_are_named_for_what_they_are() {
+    let events = [Event::terminal(&Floor, Direction::Falling)];
+    let problem = Problem::new(&Fall, (0.0, 10.0), [20.0, 0.0], ball())
+        .method(Method::Dopri5)
+        .outputs(&[1.0, 9.0])
+        .events(&events);
+    let nan_drag = Ball {
+        drag: f64::NAN,
+        ..Ball::zero()
+    };
+    let err = problem.solve_jvp(&[([0.0; 2], nan_drag)]).unwrap_err();
+    let m = err.to_string();
+    assert!(
+        matches!(err, Error::InvalidArgument(_))
+            && m.contains("direction 0")
+            && m.contains("`drag`"),
+        "{m}"
+    );
+    let run = problem.solve().unwrap();
+    let t_stop = run.stopped().unwrap().t;
+    assert!(t_stop < 9.0 && run.outputs.len() == 1);
+    let err = run
+        .adjoint(Seed::default().events(&[(f64::NAN, [0.0; 2])]))
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::NotFinite { t, component: 0, .. } if t == t_stop),
+        "{err}"
+    );
+    let m = run
+        .adjoint(Seed::default().outputs(&[[1.0, 0.0]; 2]))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        m.contains("of the 2 asked for: the run stopped at t = "),
+        "{m}"
+    );
+    // From 40 m instead of 20, the floor is reached in another step.
+    let err = run.replay([40.0, 0.0], &ball()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::ReplayTooFar {
+                what: "an event of the run no longer fires",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let m = problem
+        .clone()
+        .method(Method::Rk4)
+        .events(&[])
+        .solve()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        m.contains("Method::Auto, Method::Dopri5 or Method::KenCarp4"),
+        "{m}"
+    );
+    let tiny = Options {
+        step: 1e-9,
+        ..Options::default()
+    };
+    let m = Problem::new(&Fall, (0.0, 1.0), [20.0, 0.0], ball())
+        .method(Method::Rk4)
+        .options(tiny)
+        .solve()
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("take a larger `step`"), "{m}");
 }

@@ -117,16 +117,25 @@ pub(crate) fn adjoint_events<M: RhsVjp<N>, const N: usize>(
     // out: an empty slice read as zeros dropped a loss's event terms
     // without a word (d t*/d p came out 0).
     if bar_outputs.len() != sol.output_times.len() {
-        return Err(Error::InvalidOption(format!(
-            "{} output cotangents for {} output times: give one per output ([0.0; N] for an \
-             output the loss does not use), or leave the seed's outputs out for a loss without \
-             output terms",
+        // A terminal event drops the outputs after it.
+        let stop = match sol.stopped() {
+            Some(hit) if sol.output_times.len() < pr.outputs.len() => format!(
+                " (of the {} asked for: the run stopped at t = {}, before the others)",
+                pr.outputs.len(),
+                crate::num(hit.t)
+            ),
+            _ => String::new(),
+        };
+        return Err(Error::InvalidArgument(format!(
+            "{} output cotangents for {} output times{stop}: give one per output in \
+             run.outputs ([0.0; N] for an output the loss does not use), or leave the seed's \
+             outputs out for a loss without output terms",
             bar_outputs.len(),
             sol.output_times.len()
         )));
     }
     if bar_events.len() != sol.events.len() {
-        return Err(Error::InvalidOption(format!(
+        return Err(Error::InvalidArgument(format!(
             "{} event cotangents for {} events that fired: give one (∂L/∂t*, ∂L/∂x*) per event \
              in run.events ((0.0, [0.0; N]) for an event the loss does not use), or leave the \
              seed's events out for a loss without event terms",
@@ -217,12 +226,19 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
             Some((n, theta)) => in_steps.push((*n, *theta, *ybar)),
         }
     }
-    if let Some(c) = bar_events.iter().find_map(|(t, x)| {
-        (!t.is_finite())
+    // An event's cotangent is named by the event's time; component 0 is
+    // ∂L/∂t*'s, then ∂L/∂x*'s from 1.
+    for ((bt, bx), hit) in bar_events.iter().zip(&sol.events) {
+        let c = (!bt.is_finite())
             .then_some(0)
-            .or_else(|| first_non_finite(x))
-    }) {
-        return Err(bad("event cotangent", c));
+            .or_else(|| first_non_finite(bx).map(|c| c + 1));
+        if let Some(component) = c {
+            return Err(Error::NotFinite {
+                what: "event cotangent (∂L/∂t*, then ∂L/∂x*)",
+                t: hit.t,
+                component,
+            });
+        }
     }
     // Events enter at their steps: an output cotangent at t* and the
     // implicit function theorem's term for t*'s motion. A terminal event's

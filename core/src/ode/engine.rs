@@ -91,7 +91,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     check_inputs(span, &x0, opts, outputs, method)?;
     if !events.is_empty() && !method.has_dense() {
         return Err(Error::InvalidOption(
-            "events are located on a dense output: Method::Dopri5 or Method::KenCarp4".into(),
+            "events are located on a dense output: Method::Auto, Method::Dopri5 or Method::KenCarp4".into(),
         ));
     }
     check_params(p)?;

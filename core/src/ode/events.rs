@@ -365,7 +365,7 @@ pub(crate) fn rate<const N: usize, P: Tangent>(
         scale += (gx[d] * hit.slope[d]).abs();
     }
     if !(den.abs() > 100.0 * f64::EPSILON * (scale + hit.rate_scale)) {
-        return Err(Error::InvalidInput(format!(
+        return Err(Error::InvalidArgument(format!(
             "event {} at t = {} grazes zero (dg/dt = {}): its time has no derivative",
             hit.event,
             num(hit.t),

@@ -70,7 +70,9 @@ impl Method {
 pub struct Options {
     pub rtol: f64,
     pub atol: f64,
-    /// The step of the fixed-step methods.
+    /// The step of the fixed-step methods (the last one shortened to end
+    /// exactly at `t1`, or stretched to it where less than 1 % of a step
+    /// would be left; likewise onto each breakpoint).
     pub step: f64,
     /// The first step of the adaptive methods (`None`: Hairer's initial step
     /// selection).

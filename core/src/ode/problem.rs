@@ -161,6 +161,11 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         self
     }
 
+    /// From another initial state (everything else the same).
+    pub fn with_x0(&self, x0: [f64; N]) -> Self {
+        Problem { x0, ..self.clone() }
+    }
+
     /// With other parameters (everything else the same): for a sweep, or a
     /// central difference of whole re-runs.
     ///
@@ -195,8 +200,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
 
     /// Integrates the problem with the tangents of `directions`, each
     /// `(dx0, dp)`: of the final state, of each output and of each event
-    /// that fired ([`Tangents`]), on the run's own steps
-    ///.
+    /// that fired ([`Tangents`]), on the run's own steps.
     ///
     /// ```
     /// # use adrift::{differentiable, rhs};
@@ -290,7 +294,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         if self.outputs.is_empty() && self.events.is_empty() {
             return Ok(());
         }
-        Err(Error::InvalidOption(format!(
+        Err(Error::InvalidArgument(format!(
             "{pass} gives the final state's derivatives only, and this problem has {} output \
              times and {} events: take solve() and Run::adjoint, or solve_jvp",
             self.outputs.len(),
@@ -307,19 +311,28 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
 /// empty list for a run with outputs is an error, not zeros).
 ///
 /// With a terminal event the final state is the event's state, and its
-/// cotangent includes the motion of the stop time.
+/// cotangent includes the motion of the stop time. `Seed::default()` is
+/// the zero seed, to start a loss of the outputs or the events alone:
+/// `Seed::default().events(&bars)`.
 ///
 /// ```
 /// use adrift::ode::Seed;
 /// let bars = [[0.5], [1.0]];
-/// let seed = Seed::final_state([0.0]).outputs(&bars);
-/// assert_eq!(seed.final_state, [0.0]);
+/// let seed = Seed::default().outputs(&bars); // a loss of two outputs alone
+/// assert_eq!((seed.final_state, seed.events.is_none()), ([0.0], true));
 /// ```
 #[derive(Clone, Copy, Debug)]
 pub struct Seed<'s, const N: usize> {
     pub final_state: [f64; N],
     pub outputs: Option<&'s [[f64; N]]>,
     pub events: Option<&'s [(f64, [f64; N])]>,
+}
+
+// By hand: `[f64; N]` has no `Default` for every `N`.
+impl<const N: usize> Default for Seed<'_, N> {
+    fn default() -> Self {
+        Seed::final_state([0.0; N])
+    }
 }
 
 impl<'s, const N: usize> Seed<'s, N> {

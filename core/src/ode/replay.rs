@@ -14,7 +14,7 @@ use super::solution::Solution;
 use super::tableau::Tableau;
 use super::validate::check_params;
 use super::{Rhs, combine, first_non_finite};
-use crate::error::{Error, num};
+use crate::error::Error;
 
 /// Re-runs the step sequence of `sol` (its exact step sizes, no error
 /// control) from `x0` with parameters `p`: the discrete map whose exact
@@ -43,8 +43,9 @@ pub(crate) fn replay<M: Rhs<N>, const N: usize>(
     ) -> Result<([f64; N], Vec<[f64; N]>, Vec<(f64, [f64; N])>), Error> {
         let list = m.breakpoints(p);
         if list.len() != sol.breaks.len || list.iter().any(|v| !v.is_finite()) {
-            return Err(Error::InvalidInput(format!(
-                "the model gave {} breakpoints, the run had {} (or one is not finite)",
+            return Err(Error::InvalidArgument(format!(
+                "at these parameters the model gives {} breakpoints, the run had {} (or one is \
+                 not finite): replay at parameters with as many breakpoints",
                 list.len(),
                 sol.breaks.len
             )));
@@ -66,11 +67,10 @@ pub(crate) fn replay<M: Rhs<N>, const N: usize>(
             let moved = moved_t || moved_tn;
             let h = if moved { tn - t } else { h0 };
             if !(h > 0.0) {
-                return Err(Error::InvalidInput(format!(
-                    "at these parameters a breakpoint moves past the step at t = {}: \
-                     replay the run with a smaller change",
-                    num(sol.t[n])
-                )));
+                return Err(Error::ReplayTooFar {
+                    t: sol.t[n],
+                    what: "a breakpoint moves past its step",
+                });
             }
             let lim = if moved_tn || sol.breaks.end == Some(tn) {
                 tn.next_down()
@@ -82,12 +82,9 @@ pub(crate) fn replay<M: Rhs<N>, const N: usize>(
                 let mut stats = Stats::default();
                 implicit::stages(m, tab, t, h, lim, &x, p, None, tols, &mut stats)?
                     .map(|(k, _)| k)
-                    .ok_or_else(|| {
-                        Error::InvalidInput(format!(
-                            "at these parameters the stage equations of the step at t = {} \
-                             do not converge: replay the run with a smaller change",
-                            num(sol.t[n])
-                        ))
+                    .ok_or(Error::ReplayTooFar {
+                        t: sol.t[n],
+                        what: "the stage equations do not converge",
                     })?
             } else {
                 stages(m, tab, t, h, lim, &x, p, None, &mut evals)
@@ -125,12 +122,10 @@ pub(crate) fn replay<M: Rhs<N>, const N: usize>(
                                 .total_cmp(&(b.theta - old.theta).abs())
                         })
                     else {
-                        return Err(Error::InvalidInput(format!(
-                            "at these parameters event {} no longer fires in the step at t = {}: \
-                             replay the run with a smaller change",
-                            old.event,
-                            num(sol.t[n])
-                        )));
+                        return Err(Error::ReplayTooFar {
+                            t: sol.t[n],
+                            what: "an event of the run no longer fires",
+                        });
                     };
                     hits.push((new.t, new.x));
                 }

@@ -360,6 +360,7 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     let (m, span, x0, p, opts) = (pr.model, pr.span, pr.x0, &pr.p, &pr.options);
     let (outputs, events) = (&pr.outputs[..], &pr.events[..]);
     check_inputs(span, &x0, opts, outputs, pr.method)?;
+    check_directions(directions)?;
     check_params(p)?;
     let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
     // `Err(attempt)`: a watched Dopri5 run found the problem stiff
@@ -393,7 +394,7 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
             sol.steps_checked()?;
             let final_state = st.stop.take().unwrap_or(st.dx);
             // A NaN tangent with a finite primal would otherwise pass silently.
-            let t1 = span.1;
+            let t1 = sol.stopped().map_or(span.1, |hit| hit.t);
             let hit_states = st.hits.iter().flatten().map(|h| &h.1);
             for dx in (final_state.iter().chain(st.outs.iter().flatten())).chain(hit_states) {
                 if let Some(c) = first_non_finite(dx) {
@@ -436,6 +437,30 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
         }
         Err(e) => Err(e),
     }
+}
+
+/// Directions must be finite: a NaN in one would surface as a tangent at
+/// the end of the run, far from its cause.
+fn check_directions<const N: usize, P: Tangent>(directions: &[([f64; N], P)]) -> Result<(), Error> {
+    for (d, (dx0, dp)) in directions.iter().enumerate() {
+        if let Some(c) = first_non_finite(dx0) {
+            return Err(Error::InvalidArgument(format!(
+                "direction {d}: its dx0[{c}] is {}: give finite directions",
+                dx0[c]
+            )));
+        }
+        let flat = crate::flatten(dp);
+        if let Some(c) = flat.iter().position(|v| !v.is_finite()) {
+            let name = (crate::names::<P>("").get(c).cloned())
+                .filter(|n| !n.is_empty())
+                .unwrap_or_else(|| format!("component {c}"));
+            return Err(Error::InvalidArgument(format!(
+                "direction {d}: its dp `{name}` is {}: give finite directions",
+                flat[c]
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the
@@ -561,8 +586,8 @@ where
     dps.map(|dp| {
         let all = m.breakpoints_jvp(p, dp);
         if all.len() != breaks.len {
-            return Err(Error::InvalidInput(format!(
-                "breakpoints_jvp gave {} tangents for {} breakpoints",
+            return Err(Error::InvalidArgument(format!(
+                "breakpoints_jvp gave {} tangents for {} breakpoints: give one per breakpoint",
                 all.len(),
                 breaks.len
             )));

@@ -162,7 +162,7 @@ impl<const N: usize> Solution<N> {
     /// Refuses a derivative pass that cannot see a terminal event.
     pub(crate) fn not_stopped(&self, pass: &str) -> Result<(), Error> {
         match self.stopped() {
-            Some(hit) => Err(Error::InvalidOption(format!(
+            Some(hit) => Err(Error::InvalidArgument(format!(
                 "the run ended at a terminal event (t = {}), not at the span's end: {pass} needs \
                  a run that reaches it",
                 num(hit.t)

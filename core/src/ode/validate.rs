@@ -36,7 +36,8 @@ pub(crate) fn check_inputs<const N: usize>(
     }
     if !outputs.is_empty() && !method.has_dense() {
         return Err(Error::InvalidOption(
-            "output times need a dense output: Method::Dopri5 or Method::KenCarp4".into(),
+            "output times need a dense output: Method::Auto, Method::Dopri5 or Method::KenCarp4"
+                .into(),
         ));
     }
     Ok(())
