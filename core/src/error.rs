@@ -8,8 +8,8 @@
 pub enum Error {
     /// The solver took `max_steps` steps without reaching the end.
     #[error(
-        "maximum number of steps ({max_steps}) reached at t = {}; raise `max_steps`, or loosen the \
-         tolerances (an adaptive method) or take a larger `step` (a fixed-step one)",
+        "maximum number of steps ({max_steps}) reached at t = {}; raise `max_steps`, loosen the \
+         tolerances, or (fixed steps) take a larger `step`",
         num(*t)
     )]
     MaxSteps { max_steps: usize, t: f64 },

@@ -365,6 +365,123 @@ fn mark_value<const N: usize, P: Tangent>(
     }
 }
 
+/// The channels' and marks' derivatives are written by hand (or taken from
+/// a `_vjp`): checked by central differences at `p`, at the first and last
+/// samples and at each mark's crossing, since a wrong one gives a Jacobian
+/// both modes agree on, and a fit that stops where the cost is not
+/// stationary.
+fn check_partials<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    p: &M::P,
+) -> Result<(), crate::Error> {
+    let sol = ode::Problem::new(pr.model, pr.span, pr.x0, *p)
+        .method(pr.method)
+        .options(&pr.options)
+        .outputs(&pr.times)
+        .events(&pr.events)
+        .solve()?;
+    let samples = match sol.outputs.len() {
+        0 => vec![],
+        1 => vec![0],
+        n => vec![0, n - 1],
+    };
+    for ch in &pr.channels {
+        for &i in &samples {
+            let (t, x) = (pr.times[i], sol.outputs[i]);
+            let (_, gx, gp) = (ch.output)(t, &x, p);
+            let y = |t: f64, x: &[f64; N], p: &M::P| (ch.output)(t, x, p).0;
+            partials_agree(&y, (t, &x, p), (None, &gx, &gp)).map_err(|(what, given, fd)| {
+                crate::Error::InvalidArgument(format!(
+                    "channel `{}`'s {what} is {} at t = {}, where central differences of its \
+                     value give {}: check the output's derivatives (or take them from a \
+                     #[differentiable] function's _vjp)",
+                    ch.name,
+                    crate::num(given),
+                    crate::num(t),
+                    crate::num(fd)
+                ))
+            })?;
+        }
+    }
+    for mark in &pr.marks {
+        let Quantity::Output(out) = mark.quantity else {
+            continue;
+        };
+        let Ok(j) = hit_of(&sol, mark) else {
+            continue;
+        };
+        let (t, x) = (sol.events[j].t, sol.events[j].x);
+        let (_, gt, gx, gp) = out(t, &x, p);
+        let y = |t: f64, x: &[f64; N], p: &M::P| out(t, x, p).0;
+        partials_agree(&y, (t, &x, p), (Some(gt), &gx, &gp)).map_err(|(what, given, fd)| {
+            crate::Error::InvalidArgument(format!(
+                "mark `{}`'s {what} is {} at its crossing (t = {}), where central differences \
+                 of its value give {}: check the output's derivatives (∂y/∂t too: the crossing \
+                 moves with the parameters)",
+                mark.name,
+                crate::num(given),
+                crate::num(t),
+                crate::num(fd)
+            ))
+        })?;
+    }
+    Ok(())
+}
+
+/// `Err((which, given, central difference))` for the first partial of `y`
+/// at `(t, x, p)` that central differences contradict: each scaled by its
+/// variable's size (`∂y/∂v · (|v| + 1)`, the change of `y` for a relative
+/// change of `v`) and compared against the largest of them, at 1e-3 — a
+/// missing or mistyped term, not the differences' own error.
+#[allow(clippy::type_complexity)]
+fn partials_agree<const N: usize, P: Tangent>(
+    y: &dyn Fn(f64, &[f64; N], &P) -> f64,
+    (t, x, p): (f64, &[f64; N], &P),
+    (gt, gx, gp): (Option<f64>, &[f64; N], &P),
+) -> Result<(), (String, f64, f64)> {
+    let central = |v: f64, at: &dyn Fn(f64) -> f64| {
+        let e = 1e-6 * (v.abs() + 1.0);
+        (at(v + e) - at(v - e)) / (2.0 * e)
+    };
+    // (name, variable's value, given, central difference)
+    let mut all: Vec<(String, f64, f64, f64)> = Vec::new();
+    if let Some(gt) = gt {
+        all.push(("∂y/∂t".into(), t, gt, central(t, &|s| y(s, x, p))));
+    }
+    for d in 0..N {
+        let at = |v: f64| {
+            let mut z = *x;
+            z[d] = v;
+            y(t, &z, p)
+        };
+        all.push((format!("∂y/∂x[{d}]"), x[d], gx[d], central(x[d], &at)));
+    }
+    let (flat, given) = (crate::flatten(p), crate::flatten(gp));
+    let names = crate::names::<P>("");
+    for c in 0..flat.len() {
+        let at = |v: f64| {
+            let (mut q, mut w) = (*p, flat.clone());
+            w[c] = v;
+            q.assign_flat(&w);
+            y(t, x, &q)
+        };
+        let name = names.get(c).filter(|n| !n.is_empty()).cloned();
+        let name = name.map_or_else(|| "∂y/∂p".to_string(), |n| format!("∂y/∂p.{n}"));
+        all.push((name, flat[c], given[c], central(flat[c], &at)));
+    }
+    let size = |(_, v, a, b): &(String, f64, f64, f64)| (a.abs().max(b.abs())) * (v.abs() + 1.0);
+    let scale = all.iter().map(size).fold(0.0, f64::max);
+    for (name, v, given, fd) in all {
+        if !fd.is_finite() || !given.is_finite() {
+            continue;
+        }
+        if (given - fd).abs() * (v.abs() + 1.0) > 1e-3 * scale {
+            return Err((name, given, fd));
+        }
+    }
+    Ok(())
+}
+
 /// A run that stopped (a terminal event) before the last sample time.
 fn check_samples<M: RhsJvp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
@@ -870,6 +987,7 @@ pub fn residuals<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
 ) -> Result<Residuals, crate::Error> {
     check(problem)?;
     let e = evaluate(problem, p)?;
+    check_partials(problem, p)?;
     Ok(Residuals {
         r: e.r.iter().copied().collect(),
         jacobian: e
@@ -976,6 +1094,7 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             "the model cannot be run at the start: {e}"
         )));
     }
+    check_partials(problem, &lsq.params_at(z0.as_slice())?)?;
     let (mut lsq, report) = LevenbergMarquardt::new()
         .with_ftol(1e-14)
         .with_xtol(1e-14)

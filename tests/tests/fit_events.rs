@@ -270,3 +270,33 @@ fn samples_after_the_stop_and_absent_crossings_are_refused() {
             .contains("positive weight")
     );
 }
+
+/// Hand-written output derivatives are checked by central differences
+/// before they are used: a mean deceleration whose `∂y/∂t` is left at 0
+/// (the crossing moves with the parameters, so its row would be wrong in
+/// both modes), or a speed channel whose `∂y/∂x` names the wrong state, is
+/// refused naming the output and the partial; the true derivatives pass.
+#[test]
+fn wrong_hand_written_output_derivatives_are_refused() {
+    fn decel_no_dt(t: f64, x: &[f64; 2], p: &Brake) -> (f64, f64, [f64; 2], Brake) {
+        let (y, _, dx, dp) = decel(t, x, p);
+        (y, 0.0, dx, dp)
+    }
+    fn speed_wrong_state(_t: f64, x: &[f64; 2], _p: &Brake) -> (f64, [f64; 2], Brake) {
+        (x[1], [1.0, 0.0], Brake::zero())
+    }
+    assert!(residuals(&problem(Jacobian::Forward, true), &trial()).is_ok());
+    let mut pr = problem(Jacobian::Forward, true);
+    pr.marks[2].quantity = Quantity::Output(&decel_no_dt);
+    for err in [
+        residuals(&pr, &trial()).unwrap_err(),
+        fit(&pr, &trial()).unwrap_err(),
+    ] {
+        let m = err.to_string();
+        assert!(m.contains("mark `mean deceleration`'s ∂y/∂t is 0"), "{m}");
+    }
+    let mut pr = problem(Jacobian::Adjoint, true);
+    pr.channels[0].output = &speed_wrong_state;
+    let m = residuals(&pr, &trial()).unwrap_err().to_string();
+    assert!(m.contains("channel `speed`'s ∂y/∂x[0] is 1"), "{m}");
+}

@@ -258,5 +258,5 @@ fn hostile_inputs_are_named_for_what_they_are() {
         .solve()
         .unwrap_err()
         .to_string();
-    assert!(m.contains("take a larger `step`"), "{m}");
+    assert!(m.contains("(fixed steps) take a larger `step`"), "{m}");
 }
