@@ -632,12 +632,12 @@ fn run(cli: Cli) -> Result<(), Error> {
             );
             say!("  integrated by {}", method_name(r.method));
             if let Some(m) = &m {
-                say_raw!("  response time to 90 % {:.3} s", m.response_time);
+                say_raw!("  response time to 90 % {} s", num(m.response_time));
                 match &m.peak {
                     Some(p) => say!(
-                        ", overshoot {:.1} % at {:.3} s",
-                        100.0 * p.overshoot,
-                        p.time
+                        ", overshoot {} % at {} s",
+                        num(100.0 * p.overshoot),
+                        num(p.time)
                     ),
                     None => say!(", no overshoot"),
                 }
@@ -2023,7 +2023,17 @@ fn shorten_quoted(msg: &str) -> String {
 /// escaped, at most 600 characters (the user's own text is cut shorter
 /// where it is quoted).
 fn one_line(msg: &str) -> String {
-    adrift_vehicle::error::clip_to(msg, 600)
+    adrift_vehicle::error::clip_to(&in_cli_terms(msg), 600)
+}
+
+/// The library's advice names its options' fields; the command's user has
+/// flags (and no fixed-step solver).
+fn in_cli_terms(msg: &str) -> String {
+    msg.replace(
+        ", loosen the tolerances, or (fixed steps) take a larger `step`",
+        " or loosen `--rtol`",
+    )
+    .replace("raise `max_steps`", "raise `--max-steps`")
 }
 
 fn main() -> ExitCode {
