@@ -834,7 +834,7 @@ fn checkpointed_adjoint_is_identical() {
     ));
     assert!(matches!(
         full.adjoint(Seed::final_state([0.0, 1.0]).outputs(&bar_out[..2])),
-        Err(Error::InvalidOption(_))
+        Err(Error::InvalidArgument(_))
     ));
     // A bad output cotangent is named by its output's time and component.
     let mut bad_out = bar_out.clone();

@@ -632,12 +632,12 @@ fn run(cli: Cli) -> Result<(), Error> {
             );
             say!("  integrated by {}", method_name(r.method));
             if let Some(m) = &m {
-                say_raw!("  response time to 90 % {} s", num(m.response_time));
+                say_raw!("  response time to 90 % {} s", three(m.response_time));
                 match &m.peak {
                     Some(p) => say!(
                         ", overshoot {} % at {} s",
-                        num(100.0 * p.overshoot),
-                        num(p.time)
+                        three(100.0 * p.overshoot),
+                        three(p.time)
                     ),
                     None => say!(", no overshoot"),
                 }
@@ -2024,6 +2024,20 @@ fn shorten_quoted(msg: &str) -> String {
 /// where it is quoted).
 fn one_line(msg: &str) -> String {
     adrift_vehicle::error::clip_to(&in_cli_terms(msg), 600)
+}
+
+/// Three significant digits, as a measured time or percentage is read
+/// (a time of 2e-5 s printed to 3 decimals read 0.000 s).
+fn three(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() {
+        format!("{x}")
+    } else if !(1e-3..1e6).contains(&a) {
+        format!("{x:.2e}")
+    } else {
+        let decimals = (2 - a.log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    }
 }
 
 /// The library's advice names its options' fields; the command's user has
