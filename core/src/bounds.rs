@@ -36,6 +36,7 @@ pub(crate) fn inverse(theta: f64, bounds: Option<(f64, f64)>) -> f64 {
 }
 
 /// Whether `theta` is within `tol` of the range from one of its bounds.
+#[cfg(feature = "fit")]
 pub(crate) fn on_bound(theta: f64, bounds: Option<(f64, f64)>, tol: f64) -> bool {
     bounds.is_some_and(|(lo, hi)| theta - lo <= tol * (hi - lo) || hi - theta <= tol * (hi - lo))
 }
@@ -59,6 +60,7 @@ mod tests {
         // A start on a bound is moved inside, where the slope is not 0.
         let (at, slope) = transform(inverse(2.0, b), b);
         assert!(at > 2.0 && slope.abs() > 1e-4);
+        #[cfg(feature = "fit")]
         assert!(on_bound(at, b, 1e-4) && !on_bound(3.0, b, 1e-4));
     }
 }

@@ -35,16 +35,27 @@
 //!
 //! The [`guide`] documents the generated signatures, the supported forms and
 //! the integrator in depth (every example in it is a doc test).
+//!
+//! Features (all on by default): `ode` (the integrator and its derivative
+//! passes, [`ode`]), `fit` (fitting to measured data, [`fit`]; needs `ode`)
+//! and `optimise` (constrained design optimisation, [`optimise`]). Without
+//! them (`default-features = false`) the crate is the macro, [`Tangent`]
+//! and [`check`], on 9 crates in all.
 
 extern crate self as adrift;
 
+#[cfg(any(feature = "fit", feature = "optimise"))]
 mod bounds;
 pub mod check;
 mod error;
+#[cfg(feature = "fit")]
 pub mod fit;
+#[cfg(all(feature = "ode", feature = "fit", feature = "optimise"))]
 #[doc = include_str!("../guide.md")]
 pub mod guide {}
+#[cfg(feature = "ode")]
 pub mod ode;
+#[cfg(feature = "optimise")]
 pub mod optimise;
 mod tangent;
 
