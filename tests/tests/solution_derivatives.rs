@@ -372,9 +372,9 @@ fn a_lag_swamped_by_a_slow_state_is_held_to_its_stability_limit() {
 }
 
 /// The seed's car at 0.7 m/s (a 246 1/s mode at straight running): Dopri5's
-/// gradient is KenCarp4's to 1e-8 at the manoeuvres' default rtol 1e-10
-/// (it was 3.1e-5 off, with 278 of 438 steps past the stability limit,
-/// and `Method::Auto` kept it).
+/// gradient is KenCarp4's to 1e-8 at the manoeuvres' default rtol 1e-10,
+/// and central differences of whole re-runs' (it was 3.1e-5 off, with 278
+/// of 438 steps past the stability limit, and `Method::Auto` kept it).
 #[test]
 fn a_slow_car_under_dopri5_has_the_solution_s_gradient() {
     use adrift_vehicle::manoeuvre::{Settings, Solver, step_steer};
@@ -405,5 +405,28 @@ fn a_slow_car_under_dopri5_has_the_solution_s_gradient() {
     assert!(
         (auto / k - 1.0).abs() < 1e-8,
         "Auto {auto} against KenCarp4 {k}"
+    );
+    // And it is the solution's: central differences of whole re-runs, at a
+    // tolerance and a step (1e-4) where their own error is below 1e-8, far
+    // below the 3.1e-5 the unheld steps were off (measured: 9e-9).
+    let tight = Settings {
+        solver: Solver::Explicit,
+        rtol: 1e-12,
+        ..Settings::default()
+    };
+    let yaw_at = |scale: f64| {
+        let c = Vehicle {
+            rear_scale: scale,
+            ..car
+        };
+        step_steer(&c, 2f64.to_radians(), 4.0, &tight)
+            .unwrap()
+            .yaw_rate
+    };
+    let h = 1e-4 * car.rear_scale;
+    let fd = (yaw_at(car.rear_scale + h) - yaw_at(car.rear_scale - h)) / (2.0 * h);
+    assert!(
+        (d / fd - 1.0).abs() < 1e-7,
+        "Dopri5 {d} against central differences {fd}"
     );
 }
