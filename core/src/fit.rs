@@ -220,6 +220,18 @@ pub struct Problem<'a, M: RhsJvp<N>, const N: usize> {
     pub jacobian: Jacobian,
 }
 
+impl<'a, M: RhsJvp<N>, const N: usize> Problem<'a, M, N> {
+    /// The run at parameters `p`: the model's, over the span, sampled at
+    /// the sample times, watching the events.
+    fn run_at(&self, p: &M::P) -> ode::Problem<'a, M, N> {
+        ode::Problem::new(self.model, self.span, self.x0, *p)
+            .method(self.method)
+            .options(&self.options)
+            .outputs(&self.times)
+            .events(&self.events)
+    }
+}
+
 /// The fit and what it says about the data.
 #[derive(Clone, Debug)]
 pub struct Fitted<P> {
@@ -374,12 +386,7 @@ fn check_partials<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
 ) -> Result<(), crate::Error> {
-    let sol = ode::Problem::new(pr.model, pr.span, pr.x0, *p)
-        .method(pr.method)
-        .options(&pr.options)
-        .outputs(&pr.times)
-        .events(&pr.events)
-        .solve()?;
+    let sol = pr.run_at(p).solve()?;
     let samples = match sol.outputs.len() {
         0 => vec![],
         1 => vec![0],
@@ -511,12 +518,7 @@ fn run<'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let point = match pr.jacobian {
         Jacobian::Forward => {
             let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
-            let (sol, tan) = ode::Problem::new(pr.model, pr.span, pr.x0, *p)
-                .method(pr.method)
-                .options(&pr.options)
-                .outputs(&pr.times)
-                .events(&pr.events)
-                .solve_jvp(&dirs)?;
+            let (sol, tan) = pr.run_at(p).solve_jvp(&dirs)?;
             check_samples(pr, &sol)?;
             let mut j = DMatrix::zeros(r.len(), units.len());
             for (c, ch) in pr.channels.iter().enumerate() {
@@ -550,12 +552,7 @@ fn run<'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
         }
         Jacobian::Adjoint => {
-            let sol = ode::Problem::new(pr.model, pr.span, pr.x0, *p)
-                .method(pr.method)
-                .options(&pr.options)
-                .outputs(&pr.times)
-                .events(&pr.events)
-                .solve()?;
+            let sol = pr.run_at(p).solve()?;
             check_samples(pr, &sol)?;
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
