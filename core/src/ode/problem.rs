@@ -234,9 +234,37 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     }
 
     /// The full sensitivity matrices of the final state: `∂x(t1)/∂x0`
-    /// (N × N) and `∂x(t1)/∂p` (N × the parameters' count), column by
-    /// column. A problem with
-    /// events or outputs is refused: take [`Problem::solve_jvp`] there.
+    /// (N × N) and `∂x(t1)/∂p` (N × the parameters' count, columns in the
+    /// order of [`names`](crate::names)), all in one pass over the steps.
+    /// A problem with events or outputs is refused: take
+    /// [`Problem::solve_jvp`] there.
+    ///
+    /// ```
+    /// use adrift::{differentiable, rhs, Tangent};
+    /// use adrift::ode::{Method, Options, Problem, Seed};
+    ///
+    /// #[derive(Clone, Copy, Tangent)]
+    /// struct Spring { k: f64, c: f64 }
+    /// #[differentiable]
+    /// fn spring(t: f64, x: [f64; 2], p: &Spring) -> [f64; 2] {
+    ///     [x[1], -p.k * x[0] - p.c * x[1]]
+    /// }
+    /// rhs!(SpringModel = spring; 2, Spring);
+    ///
+    /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+    /// let problem = Problem::new(&SpringModel, (0.0, 3.0), [1.0, 0.0], Spring { k: 4.0, c: 0.3 })
+    ///     .method(Method::Dopri5)
+    ///     .options(opts);
+    /// let (run, dx0, dp) = problem.sensitivities().unwrap();
+    /// assert_eq!((dx0.shape(), dp.shape()), ((2, 2), (2, 2)));
+    /// assert_eq!(adrift::names::<Spring>(""), ["k", "c"]); // the columns of dp
+    /// // Liouville: det(dx(T)/dx0) = exp(∫ tr ∂f/∂x dt) = exp(−c T).
+    /// assert!((dx0.determinant() - (-0.3_f64 * 3.0).exp()).abs() < 1e-8);
+    /// // Row 0 is the gradient of the final position, as one adjoint pass gives it:
+    /// let g = run.adjoint(Seed::final_state([1.0, 0.0])).unwrap();
+    /// assert!((dx0[(0, 0)] - g.x0[0]).abs() < 1e-10 && (dx0[(0, 1)] - g.x0[1]).abs() < 1e-10);
+    /// assert!((dp[(0, 0)] - g.p.k).abs() < 1e-10 && (dp[(0, 1)] - g.p.c).abs() < 1e-10);
+    /// ```
     pub fn sensitivities(&self) -> Result<(Run<'a, M, N>, DMatrix<f64>, DMatrix<f64>), Error>
     where
         M: RhsJvp<N>,
@@ -439,6 +467,33 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     /// // A seed must give one cotangent per event that fired, when it gives any:
     /// assert!(run.adjoint(Seed::final_state([0.0]).events(&[])).is_err());
     /// ```
+    ///
+    /// A loss of the dense outputs, differentiated through the method's
+    /// interpolant (Dopri5's continuous extension, KenCarp4's Hermite):
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// use adrift::ode::{Options, Problem, Seed};
+    ///
+    /// // Fit k to a trace measured with k = 0.6: L = Σ (y(τ) − data)².
+    /// let times = [0.5, 1.0, 1.5];
+    /// let data = times.map(|t: f64| (-0.6 * t).exp());
+    /// let opts = Options { rtol: 1e-10, atol: 1e-12, ..Options::default() };
+    /// let problem = Problem::new(&Decay, (0.0, 2.0), [1.0], 0.5).options(opts).outputs(&times);
+    /// let run = problem.solve().unwrap();
+    /// let bar: Vec<[f64; 1]> = run.outputs.iter().zip(&data).map(|(y, d)| [2.0 * (y[0] - d)]).collect();
+    /// let g = run.adjoint(Seed::default().outputs(&bar)).unwrap();
+    /// assert!(g.p < 0.0); // k is too small: raising it lowers the misfit
+    /// // The same derivative by forward mode through the dense outputs:
+    /// let (_, tan) = problem.solve_jvp(&[([0.0], 1.0)]).unwrap();
+    /// let fwd: f64 = tan.outputs[0].iter().zip(&bar).map(|(dy, b)| dy[0] * b[0]).sum();
+    /// assert!((g.p - fwd).abs() < 1e-12);
+    /// ```
     pub fn adjoint(&self, seed: Seed<'_, N>) -> Result<Gradient<N, M::P>, Error>
     where
         M: RhsVjp<N>,
@@ -513,8 +568,24 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         super::replay::replay(&self.problem, &self.solution, x0, p)
     }
 
-    /// `∂x(t1)/∂t1`: the final state's rate, the derivative with respect
-    /// to the end of the span.
+    /// `∂x(t1)/∂t1` of the discrete solution: the earlier steps frozen, the
+    /// last step's size (and its stage times) moving with `t1`. For a loss
+    /// `L(x(t1))`, `dL/dt1 = ∂L/∂x(t1) · d_final_d_t_end()`. A run a
+    /// terminal event stopped is refused (its end is the event's).
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Method, Problem};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let run = Problem::new(&Decay, (0.0, 1.0), [1.0], 2.0).method(Method::Rk4).solve().unwrap();
+    /// // dx/dt1 = ẋ(t1) = −k x(t1), to the method's accuracy.
+    /// let dx = run.d_final_d_t_end().unwrap();
+    /// assert!((dx[0] + 2.0 * run.final_state[0]).abs() < 1e-6);
+    /// ```
     pub fn d_final_d_t_end(&self) -> Result<[f64; N], Error>
     where
         M: RhsJvp<N>,
