@@ -378,36 +378,49 @@ fn mark_value<const N: usize, P: Tangent>(
 }
 
 /// The channels' and marks' derivatives are written by hand (or taken from
-/// a `_vjp`): checked by central differences at `p`, at the first and last
-/// samples and at each mark's crossing, since a wrong one gives a Jacobian
-/// both modes agree on, and a fit that stops where the cost is not
-/// stationary.
+/// a `_vjp`): checked by central differences at `p`, since a wrong one
+/// gives a Jacobian both modes agree on, and a fit that stops where the
+/// cost is not stationary. A channel is checked at up to three samples
+/// spread over the record (a quarter in, half-way, the last) and refused
+/// only where it disagrees at each of them: a wrong formula is wrong
+/// almost everywhere, while an output's kink (`max(x, 0)` at a state at
+/// rest, often the first sample's) sits at a point. A mark is checked at
+/// its crossing.
 fn check_partials<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
 ) -> Result<(), crate::Error> {
     let sol = pr.run_at(p).solve()?;
-    let samples = match sol.outputs.len() {
-        0 => vec![],
-        1 => vec![0],
-        n => vec![0, n - 1],
-    };
+    let n = sol.outputs.len();
+    let mut samples: Vec<usize> = [n / 4, n / 2, n.saturating_sub(1)]
+        .into_iter()
+        .filter(|&i| i < n)
+        .collect();
+    samples.dedup();
     for ch in &pr.channels {
+        let y = |t: f64, x: &[f64; N], p: &M::P| (ch.output)(t, x, p).0;
+        let mut last = None;
         for &i in &samples {
             let (t, x) = (pr.times[i], sol.outputs[i]);
             let (_, gx, gp) = (ch.output)(t, &x, p);
-            let y = |t: f64, x: &[f64; N], p: &M::P| (ch.output)(t, x, p).0;
-            partials_agree(&y, (t, &x, p), (None, &gx, &gp)).map_err(|(what, given, fd)| {
-                crate::Error::InvalidArgument(format!(
-                    "channel `{}`'s {what} is {} at t = {}, where central differences of its \
-                     value give {}: check the output's derivatives (or take them from a \
-                     #[differentiable] function's _vjp)",
-                    ch.name,
-                    crate::num(given),
-                    crate::num(t),
-                    crate::num(fd)
-                ))
-            })?;
+            match partials_agree(&y, (t, &x, p), (None, &gx, &gp)) {
+                Ok(()) => {
+                    last = None;
+                    break;
+                }
+                Err(e) => last = Some((t, e)),
+            }
+        }
+        if let Some((t, (what, given, fd))) = last {
+            return Err(crate::Error::InvalidArgument(format!(
+                "channel `{}`'s {what} is {} at t = {}, where central differences of its value \
+                 give {} (and it disagrees at each sample checked): check the output's \
+                 derivatives (or take them from a #[differentiable] function's _vjp)",
+                ch.name,
+                crate::num(given),
+                crate::num(t),
+                crate::num(fd)
+            )));
         }
     }
     for mark in &pr.marks {
@@ -438,8 +451,11 @@ fn check_partials<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
 /// `Err((which, given, central difference))` for the first partial of `y`
 /// at `(t, x, p)` that central differences contradict: each scaled by its
 /// variable's size (`∂y/∂v · (|v| + 1)`, the change of `y` for a relative
-/// change of `v`) and compared against the largest of them, at 1e-3 — a
-/// missing or mistyped term, not the differences' own error.
+/// change of `v`) and compared against the largest of them, at 1e-3, above
+/// the differences' round-off (`|y|` times 1e-9 in those units: an output
+/// with a large offset, a position of 1e9 m, has differences good to only
+/// a few digits) — a missing or mistyped term, not the differences' own
+/// error.
 #[allow(clippy::type_complexity)]
 fn partials_agree<const N: usize, P: Tangent>(
     y: &dyn Fn(f64, &[f64; N], &P) -> f64,
@@ -478,11 +494,12 @@ fn partials_agree<const N: usize, P: Tangent>(
     }
     let size = |(_, v, a, b): &(String, f64, f64, f64)| (a.abs().max(b.abs())) * (v.abs() + 1.0);
     let scale = all.iter().map(size).fold(0.0, f64::max);
+    let round_off = 1e-9 * y(t, x, p).abs();
     for (name, v, given, fd) in all {
         if !fd.is_finite() || !given.is_finite() {
             continue;
         }
-        if (given - fd).abs() * (v.abs() + 1.0) > 1e-3 * scale {
+        if (given - fd).abs() * (v.abs() + 1.0) > 1e-3 * scale + round_off {
             return Err((name, given, fd));
         }
     }

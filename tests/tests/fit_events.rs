@@ -6,7 +6,7 @@
 //! and both match central differences of whole re-runs; noiseless data
 //! give the true car back.
 
-use adrift::fit::{Channel, Free, Jacobian, Mark, Problem, Quantity, fit, residuals};
+use adrift::fit::{self, Channel, Free, Jacobian, Mark, Problem, Quantity, fit, residuals};
 use adrift::ode::{self, Direction, Event, Method, Options};
 use adrift::{Tangent, differentiable, event, rhs};
 
@@ -299,4 +299,24 @@ fn wrong_hand_written_output_derivatives_are_refused() {
     pr.channels[0].output = &speed_wrong_state;
     let m = residuals(&pr, &trial()).unwrap_err().to_string();
     assert!(m.contains("channel `speed`'s ∂y/∂x[0] is 1"), "{m}");
+}
+
+/// The check does not refuse right derivatives its own differences cannot
+/// resolve: an output with a large offset (central differences good to
+/// 1e-1 there), or one whose derivative is off at a point only, as at a
+/// kink (here up to t = 1, the first sample checked), is accepted.
+#[test]
+fn right_output_derivatives_are_not_refused() {
+    fn far(_t: f64, x: &[f64; 2], _p: &Brake) -> (f64, [f64; 2], Brake) {
+        (x[1] + 1e9, [0.0, 1.0], Brake::zero())
+    }
+    fn off_early(t: f64, x: &[f64; 2], _p: &Brake) -> (f64, [f64; 2], Brake) {
+        let slope = if t <= 1.0 { 0.0 } else { 1.0 };
+        (x[1], [0.0, slope], Brake::zero())
+    }
+    for output in [&far as fit::Output<'_, 2, Brake>, &off_early] {
+        let mut pr = problem(Jacobian::Forward, true);
+        pr.channels[0].output = output;
+        assert!(residuals(&pr, &trial()).is_ok());
+    }
 }
