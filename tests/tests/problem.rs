@@ -180,6 +180,10 @@ fn a_run_keeps_its_problem() {
     assert!((x[0] - (20.0 - 0.81)).abs() < 1e-12, "{x:?}");
     let moon = other.solve().unwrap();
     assert!((moon.final_state[0] - (20.0 - 0.81)).abs() < 1e-12);
+    // From 10 m instead, everything else the same.
+    let lower = other.with_x0([10.0, 0.0]);
+    assert_eq!((lower.p.g, lower.span), (1.62, problem.span));
+    assert!((lower.solve().unwrap().final_state[0] - (10.0 - 0.81)).abs() < 1e-12);
 }
 
 /// What a newcomer's hostile inputs met, each named for what it is: a NaN

@@ -184,6 +184,19 @@ fn resources_are_bounded() {
             ],
             "maximum number of steps (3) reached at t = ",
         ),
+        // In the command's terms: its flags, not the library's fields.
+        (
+            vec![
+                "step-steer",
+                "--steer-deg",
+                "1",
+                "--t-end",
+                "4",
+                "--max-steps",
+                "3",
+            ],
+            "; raise `--max-steps` or loosen `--rtol`",
+        ),
         (
             vec!["--vehicle", "/dev/zero"],
             "/dev/zero: not a regular file",

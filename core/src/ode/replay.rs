@@ -148,7 +148,7 @@ pub(crate) fn replay<M: Rhs<N>, const N: usize>(
     }
     if sol.h.len() != sol.steps() {
         return Err(Error::InvalidOption(
-            "replay needs every step size: simulate without max_checkpoints".into(),
+            "replay needs every step size: solve the problem without max_checkpoints".into(),
         ));
     }
     check_params(p)?;

@@ -2090,3 +2090,17 @@ fn fail(msg: &str) -> ExitCode {
     let _ = writeln!(std::io::stderr(), "handling: {}", one_line(msg));
     ExitCode::from(2)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::three;
+
+    /// A time is printed with its significant digits, however small.
+    #[test]
+    fn three_significant_digits() {
+        assert_eq!(three(2e-5), "2.00e-5");
+        assert_eq!(three(0.168094), "0.168");
+        assert_eq!(three(10.4247), "10.4");
+        assert_eq!(three(0.0), "0");
+    }
+}
