@@ -50,8 +50,8 @@ struct Point {
 }
 
 struct Run {
-    /// The method the run used (`Auto`'s choice).
-    used: Method,
+    /// The methods the run used, in order (`Auto`'s choice).
+    used: Vec<Method>,
     steps: usize,
     error: f64,
     newton_per_stage: f64,
@@ -103,7 +103,11 @@ where
                 continue;
             }
             let trials = (sol.stats.accepted + sol.stats.rejected).max(1);
-            let implicit_stages = if sol.method == Method::KenCarp4 { 5 } else { 1 };
+            let implicit_stages = if sol.methods().contains(&Method::KenCarp4) {
+                5
+            } else {
+                1
+            };
             let (o1, o2) = (o.clone(), o.clone());
             let p = pr.p;
             let a = timer.add("primal", move || {
@@ -128,7 +132,7 @@ where
                 method,
                 rtol,
                 run: Some(Run {
-                    used: sol.method,
+                    used: sol.methods(),
                     steps: sol.steps(),
                     error: bari::error(&sol.final_state, &pr.reference, FLOOR),
                     newton_per_stage: sol.stats.newton_iterations as f64
@@ -210,15 +214,16 @@ fn main() {
             match &pt.run {
                 Some(r) => println!(
                     "| {name} | {} | {:.0e} | {} | {:.1e} | {} | {} | {} |",
-                    if pt.method == r.used {
+                    if r.used == [pt.method] {
                         format!("{:?}", pt.method)
                     } else {
-                        format!("{:?} → {:?}", pt.method, r.used)
+                        let used: Vec<String> = r.used.iter().map(|m| format!("{m:?}")).collect();
+                        format!("{:?} → {}", pt.method, used.join(" + "))
                     },
                     pt.rtol,
                     r.steps,
                     r.error,
-                    if r.used == Method::KenCarp4 {
+                    if r.used.contains(&Method::KenCarp4) {
                         format!("{:.2}", r.newton_per_stage)
                     } else {
                         "—".into()

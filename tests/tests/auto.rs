@@ -1,8 +1,9 @@
 //! `Method::Auto`: Dopri5 where it is the cheaper method, KenCarp4 where a
 //! stiff mode would hold Dopri5 at its stability limit for thousands of
 //! steps — chosen at `t0` from the modes there, or on the way by the
-//! probe's stiffness test (the run then starts again with KenCarp4) — and
-//! every derivative pass follows the run's method.
+//! probe's stiffness test (the run then goes on with KenCarp4 from there,
+//! and back to Dopri5 where the stiffness is gone) — and every derivative
+//! pass follows the run's methods (tests/switching.rs chains the pieces).
 
 use adrift::ode::{AUTO_STEPS, Method, Options, Problem, Rhs, Seed};
 use adrift_tests::bari::{self, Case};
@@ -30,11 +31,13 @@ fn auto<M: adrift::ode::RhsVjp<N>, const N: usize>(
 }
 
 #[test]
-fn the_trimmed_braking_car_stays_explicit() {
-    // Wheel-spin modes near 400 1/s over 3 s: at most 1348 Dopri5 steps,
-    // which Dopri5 takes faster than KenCarp4 its ~5× fewer (the
-    // work-precision bench).
-    for rtol in [1e-6, 1e-10] {
+fn the_trimmed_braking_car_stays_explicit_where_dopri5_pays() {
+    // Wheel-spin modes near 400 1/s over 3 s: at rtol 1e-10 Dopri5's 1351
+    // steps cost less than KenCarp4's 590 (1.66 ms against 2.65 ms with
+    // the gradient, the work-precision bench), and at 1e-4 its 340 are
+    // too few for a trial to find. (At 1e-6 to 1e-8 the run goes on with
+    // KenCarp4 part-way: tests/switching.rs.)
+    for rtol in [1e-4, 1e-10] {
         let o = Options {
             rtol,
             atol: rtol * 1e-2,
@@ -51,7 +54,7 @@ fn the_trimmed_braking_car_stays_explicit() {
             .options(&o)
             .solve()
             .unwrap();
-        assert_eq!(auto.method, Method::Dopri5);
+        assert_eq!(auto.methods(), [Method::Dopri5]);
         assert_eq!(
             auto.final_state, dopri.final_state,
             "the same run, bit for bit"
@@ -62,11 +65,17 @@ fn the_trimmed_braking_car_stays_explicit() {
 
 #[test]
 fn stiff_problems_get_the_stiff_method() {
-    // HIRES: stiff from t0 (10⁴ Dopri5 steps); Robertson: not at t0 (its
-    // fast mode needs y₂ > 0), found on the way; Pollution and Van der Pol.
+    // HIRES: stiff after its first seconds (10⁴ Dopri5 steps), and not
+    // in its last decay; Robertson: not at t0 (its fast mode needs
+    // y₂ > 0), found on the way; Pollution, stiff from t0; Van der Pol,
+    // stiff on its slow branches and not through its jumps.
     let hires = bari::hires_problem();
     let sol = auto(&bari::Hires, &hires);
-    assert_eq!(sol.method, Method::KenCarp4);
+    eprintln!("HIRES {:?} at {:?}", sol.methods(), sol.switches);
+    assert_eq!(
+        sol.methods(),
+        [Method::Dopri5, Method::KenCarp4, Method::Dopri5]
+    );
     assert!(bari::error(&sol.final_state, &hires.reference, 1e-6) < 1e-7);
 
     let rober = bari::robertson();
@@ -76,16 +85,30 @@ fn stiff_problems_get_the_stiff_method() {
         .options(&o)
         .solve()
         .unwrap();
-    assert_eq!(sol.method, Method::KenCarp4);
+    assert_eq!(sol.methods(), [Method::Dopri5, Method::KenCarp4]);
     assert!(bari::error(&sol.final_state, &rober.reference, 1e-6) < 1e-7);
 
     let pollu = bari::pollution();
     let sol = auto(&bari::Pollu, &pollu);
-    assert_eq!(sol.method, Method::KenCarp4);
+    assert_eq!(sol.methods(), [Method::KenCarp4]);
 
     let vdp = bari::van_der_pol();
     let sol = auto(&bari::Vdp, &vdp);
-    assert_eq!(sol.method, Method::KenCarp4);
+    let stiff = Problem::new(&bari::Vdp, vdp.span, vdp.x0, vdp.p)
+        .method(Method::KenCarp4)
+        .options(opts(&vdp, 1e-8))
+        .solve()
+        .unwrap();
+    eprintln!(
+        "Van der Pol {:?}: {} steps, KenCarp4 alone {}",
+        sol.methods(),
+        sol.steps(),
+        stiff.steps()
+    );
+    // Each jump to the other branch is Dopri5's, each branch KenCarp4's.
+    let methods = sol.methods();
+    assert!(methods.len() >= 4, "{methods:?}");
+    assert!(methods.windows(2).all(|w| w[0] != w[1]));
     assert!(bari::error(&sol.final_state, &vdp.reference, 1e-6) < 1e-6);
 }
 
@@ -100,7 +123,11 @@ fn every_pass_follows_the_runs_method() {
         .options(&o)
         .solve()
         .unwrap();
-    assert_eq!(sol.method, Method::KenCarp4, "stiff by t = 1e5");
+    assert_eq!(
+        sol.methods(),
+        [Method::Dopri5, Method::KenCarp4],
+        "stiff by t = 1e5"
+    );
     let g = sol.adjoint(Seed::final_state(w)).unwrap();
     // The sensitivity run chooses as the primal did, step for step.
     let v = [([0.0; 3], [1.0, 0.0, 0.0])];
@@ -110,8 +137,8 @@ fn every_pass_follows_the_runs_method() {
         .solve_jvp(&v)
         .unwrap();
     assert_eq!(
-        (sol2.method, sol2.final_state),
-        (sol.method, sol.final_state)
+        (&sol2.switches, sol2.final_state),
+        (&sol.switches, sol.final_state)
     );
     let fwd: f64 = (0..3).map(|i| w[i] * tan.final_state[0][i]).sum();
     assert!(
@@ -126,8 +153,8 @@ fn every_pass_follows_the_runs_method() {
         .solve_adjoint(w)
         .unwrap();
     assert_eq!(
-        (sol3.method, sol3.final_state),
-        (sol.method, sol.final_state)
+        (&sol3.switches, sol3.final_state),
+        (&sol.switches, sol.final_state)
     );
     assert_eq!(g3.p, g.p);
     // Central differences of whole Auto re-runs (each choosing again).
@@ -235,12 +262,15 @@ fn the_seed_car_at_a_crawl_gets_the_stiff_method() {
             .unwrap();
         eprintln!(
             "{speed} m/s: {:?} in {} steps (Dopri5 {}, stiff {})",
-            sol.method,
+            sol.methods(),
             sol.steps(),
             explicit.steps(),
             explicit.stats.stiff_steps
         );
-        assert_eq!(sol.method, want, "at {speed} m/s");
+        assert_eq!(sol.methods().last(), Some(&want), "at {speed} m/s");
+        if want == Method::KenCarp4 {
+            assert!(sol.steps() * 10 < explicit.steps());
+        }
     }
 }
 
@@ -291,14 +321,32 @@ fn lat_car(tau: f64, start: f64) -> Lat {
     }
 }
 
+/// A run's cost in Dopri5 steps, by the work-precision bench's measure
+/// of a KenCarp4 step with its adjoint (`1 + 0.7·N` Dopri5 steps): its
+/// pieces' steps, and the trials' KenCarp4 steps.
+fn cost<const N: usize>(sol: &adrift::ode::Solution<N>) -> f64 {
+    let stiff = 1.0 + 0.7 * N as f64;
+    let starts: Vec<usize> = std::iter::once(0)
+        .chain(sol.switches.iter().map(|s| s.step))
+        .chain(std::iter::once(sol.steps()))
+        .collect();
+    let pieces = sol.methods().into_iter().zip(starts.windows(2));
+    let steps: f64 = pieces
+        .map(|(m, w)| {
+            let n = (w[1] - w[0]) as f64;
+            if m == Method::KenCarp4 { stiff * n } else { n }
+        })
+        .sum();
+    steps + stiff * sol.stats.discarded_steps as f64
+}
+
 #[test]
 fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
-    // The steer ramp at t0 held the first trial short, and at rtol 1e-8
-    // the probe alone never saw the actuator at its stability limit: both
-    // kept Dopri5 (1261 steps against KenCarp4's 146). At rtol 1e-10
+    // The steer ramp at t0 holds the first trial short: Dopri5 starts, and
+    // the run goes on with KenCarp4 once the ramp is past. At rtol 1e-10
     // KenCarp4's 468 steps cost as much as Dopri5's 1352 (primal and
     // gradient 1.33 ms against 1.30 ms, measured; at 1e-6, 0.15 ms against
-    // 1.21 ms): Dopri5 is the choice there.
+    // 1.21 ms): either will do there, and the switched run costs no more.
     for start in [0.0, 0.1] {
         let p = lat_car(1e-3, start);
         for rtol in [1e-6, 1e-8, 1e-10] {
@@ -315,22 +363,32 @@ fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
                     .unwrap()
             };
             let (auto, stiff) = (run(Method::Auto), run(Method::KenCarp4));
+            let explicit = run(Method::Dopri5);
             eprintln!(
-                "step at {start}, rtol {rtol:e}: Auto {:?} {} steps ({} discarded), KenCarp4 {}",
-                auto.method,
+                "step at {start}, rtol {rtol:e}: Auto {:?} {} steps ({} discarded), KenCarp4 {}, \
+                 cost {:.0} against Dopri5's {:.0} and KenCarp4's {:.0}",
+                auto.methods(),
                 auto.steps(),
                 auto.stats.discarded_steps,
-                stiff.steps()
+                stiff.steps(),
+                cost(&auto),
+                cost(&explicit),
+                cost(&stiff)
             );
-            let want = if rtol < 1e-9 {
-                Method::Dopri5
-            } else {
-                Method::KenCarp4
-            };
-            assert_eq!(auto.method, want, "step at {start}, rtol {rtol}");
-            if want == Method::KenCarp4 {
+            let want = Method::KenCarp4;
+            assert_eq!(
+                auto.methods().last(),
+                Some(&want),
+                "step at {start}, rtol {rtol}"
+            );
+            if auto.methods() == [Method::KenCarp4] {
                 assert_eq!(auto.final_state, stiff.final_state);
             }
+            // Within 1.7× of the cheaper method alone: the declined trials'
+            // KenCarp4 steps (55 with the ramp at 0.1 s at rtol 1e-6, cost
+            // 360 against KenCarp4's 223 and Dopri5's 1369).
+            let best = cost(&explicit).min(cost(&stiff));
+            assert!(cost(&auto) <= 1.7 * best, "{} against {best}", cost(&auto));
             // Without the probe the state's own stiffness test watches.
             let quiet = Options {
                 probe: false,
@@ -340,23 +398,16 @@ fn a_steer_actuator_gets_the_cheaper_method_at_each_tolerance() {
                 .method(Method::Auto)
                 .options(&quiet)
                 .solve();
-            if want == Method::KenCarp4 {
+            {
                 let unprobed = unprobed.unwrap();
-                assert_eq!(unprobed.method, want, "probe off, rtol {rtol}");
+                assert_eq!(
+                    unprobed.methods().last(),
+                    Some(&want),
+                    "probe off, rtol {rtol}"
+                );
             }
-            // The explicit attempt, if any, is a part of what Dopri5 alone
-            // would take: measured at most 59 % (764 of 1299 steps, the
-            // trials' KenCarp4 steps included, with the steer at 0.1 s and
-            // rtol 1e-8, where the first trials judged the restart not yet
-            // worth it; the run then costs what Dopri5's does: 0.91 ms
-            // against 0.93 ms with its gradient).
-            let explicit = run(Method::Dopri5);
-            assert!(
-                auto.stats.discarded_steps * 10 <= explicit.steps() * 6,
-                "{:?} against Dopri5's {} steps",
-                auto.stats,
-                explicit.steps()
-            );
+            // Lost work is the trials' only: no prefix is run again.
+            assert!(auto.stats.discarded_steps <= 60, "{:?}", auto.stats);
         }
     }
 }
@@ -390,14 +441,17 @@ fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
         .options(&o)
         .solve()
         .unwrap();
+    // Dopri5's prefix and KenCarp4's rest within the one budget.
+    assert_eq!(auto.methods(), [Method::Dopri5, Method::KenCarp4]);
+    assert!(auto.stats.accepted + auto.stats.rejected <= 150);
     assert!(
         auto.stats.discarded_steps > 0,
-        "the attempt's steps are counted"
+        "the trial's steps are counted"
     );
-    assert_eq!(
-        (auto.method, auto.final_state),
-        (Method::KenCarp4, stiff.final_state)
-    );
+    for i in 0..3 {
+        let scale = stiff.final_state[i].abs().max(1e-3);
+        assert!((auto.final_state[i] - stiff.final_state[i]).abs() < 1e-4 * scale);
+    }
 }
 
 #[test]
@@ -428,7 +482,7 @@ fn a_slow_lag_near_its_stability_step_stays_explicit() {
         };
         eprintln!(
             "rtol {rtol:e}: {:?}, {} discarded; Dopri5 {} KenCarp4 {}",
-            sol.method,
+            sol.methods(),
             sol.stats.discarded_steps,
             run(Method::Dopri5),
             run(Method::KenCarp4)

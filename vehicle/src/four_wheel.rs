@@ -6,7 +6,7 @@
 use crate::double_track::{self, DoubleTrack};
 use crate::error::{Error, num};
 use crate::manoeuvre::{STABLE_STEP, Settings, Solver};
-use adrift::ode::{Method, Options, Problem, Seed};
+use adrift::ode::{Method, Options, Problem, Seed, Switch};
 use adrift::{Tangent, differentiable, rhs};
 
 /// The car with its steering wheel held at `steer_sw` (rad).
@@ -39,8 +39,10 @@ pub struct StepResponse {
     pub d_roll: HeldSteer,
     pub steps: usize,
     /// The integrator that ran (Dopri5 or KenCarp4; under
-    /// [`Solver::Auto`], the one the core chose).
+    /// [`Solver::Auto`], the one the core chose), and where a
+    /// `Solver::Auto` run went on with the other one.
     pub method: Method,
+    pub switches: Vec<Switch>,
 }
 
 /// The size of the response to a held steering-wheel angle `steer_sw`: the
@@ -216,5 +218,6 @@ pub fn step_steer(
         d_roll,
         steps: sol.steps(),
         method: sol.method,
+        switches: sol.switches.clone(),
     })
 }

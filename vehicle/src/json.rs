@@ -124,9 +124,12 @@ pub struct StepSteerJson {
     pub metrics: Option<MetricsJson>,
     pub steps: usize,
     /// The integrator that ran: `Dopri5` or `KenCarp4` (under `--solver
-    /// auto`, the core's choice for this car and run).
+    /// auto`, the core's choice for this car and run), and where the run
+    /// went on with the other one: `(t, method)`.
     #[serde(default)]
     pub method: String,
+    #[serde(default)]
+    pub switches: Vec<(f64, String)>,
 }
 
 impl StepSteerJson {
@@ -157,6 +160,9 @@ impl StepSteerJson {
             metrics: metrics.map(MetricsJson::from),
             steps: r.stats.accepted,
             method: format!("{:?}", r.method),
+            switches: (r.switches.iter())
+                .map(|s| (s.t, format!("{:?}", s.to)))
+                .collect(),
         }
     }
 }

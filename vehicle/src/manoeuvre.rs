@@ -14,7 +14,7 @@ use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::{
     Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem, Rhs,
-    RhsJvp, RhsVjp, Seed, Stats, steady_gradient, steady_state,
+    RhsJvp, RhsVjp, Seed, Stats, Switch, steady_gradient, steady_state,
 };
 use adrift::{Tangent, differentiable, rhs};
 
@@ -203,10 +203,12 @@ impl Settings {
     /// let car = |speed: f64| Vehicle { speed, ..Vehicle::sedan() };
     /// let (method, _) = s.integrator_for(&StepSteer { car: car(20.0), steer: 0.02 }, 4.0).unwrap();
     /// assert_eq!(method, Method::Auto);
-    /// // Which method a run took is in its result.
-    /// let ran = |speed: f64| step_steer(&car(speed), 0.02, 4.0, &s).unwrap().method;
-    /// assert_eq!(ran(20.0), Method::Dopri5);
-    /// assert_eq!(ran(0.1), Method::KenCarp4); // |λ| ≈ 1300 1/s: 1600 explicit steps
+    /// // Which methods a run took are in its result.
+    /// let ran = |speed: f64| step_steer(&car(speed), 0.02, 4.0, &s).unwrap();
+    /// assert_eq!(ran(20.0).method, Method::Dopri5);
+    /// assert!(ran(20.0).switches.is_empty());
+    /// // |λ| ≈ 1300 1/s at a crawl: 1600 explicit steps, KenCarp4 after the steer.
+    /// assert_eq!(ran(0.1).switches.last().map(|s| s.to), Some(Method::KenCarp4));
     /// ```
     pub fn integrator_for(&self, p: &StepSteer, t_end: f64) -> Result<(Method, Options), Error> {
         let mut opts = self.options_for(p)?;
@@ -449,8 +451,10 @@ pub struct StepResponse {
     pub steady: Option<Cornering>,
     pub stats: Stats,
     /// The integrator that computed it (Dopri5 or KenCarp4; under
-    /// [`Solver::Auto`], the one the core chose).
+    /// [`Solver::Auto`], the one the core chose), and where a
+    /// `Solver::Auto` run went on with the other one.
     pub method: Method,
+    pub switches: Vec<Switch>,
 }
 
 impl StepResponse {
@@ -563,7 +567,26 @@ pub fn step_steer(
         steady: cornering(&p, sol.final_state).ok(),
         stats: sol.stats,
         method: sol.method,
+        switches: sol.switches.clone(),
     })
+}
+
+/// The methods a run took, for a report: `Dopri5`, or `Dopri5, then
+/// KenCarp4 from t = 0.954 s` where a `Solver::Auto` run switched.
+///
+/// ```
+/// use adrift::ode::{Method, Switch};
+/// use adrift_vehicle::manoeuvre::integrated_by;
+/// assert_eq!(integrated_by(Method::Dopri5, &[]), "Dopri5");
+/// let at = Switch { t: 0.954, step: 176, to: Method::KenCarp4 };
+/// assert_eq!(integrated_by(Method::Dopri5, &[at]), "Dopri5, then KenCarp4 from t = 0.954 s");
+/// ```
+pub fn integrated_by(method: Method, switches: &[Switch]) -> String {
+    let mut text = format!("{method:?}");
+    for s in switches {
+        text += &format!(", then {:?} from t = {} s", s.to, adrift::num(s.t));
+    }
+    text
 }
 
 /// ISO 7401-style metrics of a step-steer yaw-rate response (for an ideal

@@ -413,12 +413,14 @@ impl Study {
             deg(s.params.steer),
             c.speed,
             s.t_end,
-            match (s.method, self.settings.solver) {
-                (adrift::ode::Method::KenCarp4, crate::manoeuvre::Solver::Auto) => {
-                    "KenCarp4: the car is stiff at this speed"
+            match (s.method, s.switches.is_empty(), self.settings.solver) {
+                (adrift::ode::Method::KenCarp4, true, crate::manoeuvre::Solver::Auto) => {
+                    "KenCarp4: the car is stiff at this speed".into()
                 }
-                (adrift::ode::Method::KenCarp4, _) => "KenCarp4, as the settings ask",
-                _ => "Dopri5",
+                (adrift::ode::Method::KenCarp4, true, _) => "KenCarp4, as the settings ask".into(),
+                (_, true, _) => "Dopri5".into(),
+                (m, false, _) =>
+                    crate::manoeuvre::integrated_by(m, &s.switches) + ": the car is stiff there",
             }
         );
         let _ = writeln!(

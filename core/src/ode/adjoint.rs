@@ -191,6 +191,9 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     bar_outputs: &[[f64; N]],
     bar_events: &[(f64, [f64; N])],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
+    if !sol.pieces.is_empty() {
+        return chained(pr, cost, sol, bar, bar_outputs, bar_events);
+    }
     let (p, events) = (&pr.p, &pr.events[..]);
     let (t0, t1) = sol.span;
     let bad = |what, c| Error::NotFinite {
@@ -277,6 +280,49 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
         lam[d] += at_start[d];
     }
     finite_gradient(&lam, &bar_p, t0)?;
+    Ok((
+        q,
+        Gradient {
+            x0: lam,
+            p: bar_p,
+            stats,
+        },
+    ))
+}
+
+/// The adjoint of a switched run: its pieces last to first, each one's
+/// `x0` cotangent the final cotangent of the piece before, their
+/// parameter cotangents and integral costs summed; the outputs' and the
+/// events' cotangents (none given: zeros) handed to the piece they fell in.
+fn chained<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    cost: Option<&G>,
+    sol: &Solution<N>,
+    bar: [f64; N],
+    bar_outputs: &[[f64; N]],
+    bar_events: &[(f64, [f64; N])],
+) -> Result<(f64, Gradient<N, M::P>), Error> {
+    let (mut lam, mut bar_p, mut q) = (bar, M::P::zero(), 0.0);
+    let mut stats = Stats::default();
+    let (mut outs, mut evs) = (bar_outputs.len(), bar_events.len());
+    for pc in sol.pieces.iter().rev() {
+        // (An empty list stays empty: a loss without those terms.)
+        let o = outs.saturating_sub(pc.output_times.len())..outs;
+        let e = evs.saturating_sub(pc.events.len())..evs;
+        (outs, evs) = (o.start, e.start);
+        let (qk, g) = adjoint(
+            &pc.piece_problem(pr),
+            cost,
+            pc,
+            lam,
+            &bar_outputs[o],
+            &bar_events[e],
+        )?;
+        lam = g.x0;
+        bar_p.accumulate(&g.p);
+        q += qk;
+        stats.add(&g.stats);
+    }
     Ok((
         q,
         Gradient {

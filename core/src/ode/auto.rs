@@ -1,44 +1,39 @@
-//! [`Method::Auto`](super::Method::Auto): the choice between Dopri5 and
-//! KenCarp4 for a run.
+//! [`Method::Auto`](super::Method::Auto): Dopri5 or KenCarp4, step by
+//! step, for what each costs there.
 //!
 //! KenCarp4 takes far fewer steps where a stiff mode holds Dopri5 at its
 //! stability limit, but each step costs more (five implicit stages, a
-//! Jacobian and an LU: 4–10× a Dopri5 step on the work-precision bench).
-//! So the stiff method pays only where the explicit one would take many
-//! stability-limited steps: the bench's trimmed braking car (wheel-spin
-//! modes near 400 1/s over 3 s, 371–1348 Dopri5 steps) runs faster with
-//! Dopri5 at every tolerance, HIRES (10⁴ steps) 15× faster with KenCarp4,
-//! and Robertson, Van der Pol at μ = 1000 and Pollution do not finish
-//! with Dopri5 at all.
+//! Jacobian and an LU: 3–7× a Dopri5 step with its adjoint on the
+//! work-precision bench). So the stiff method pays only where the
+//! explicit one would take many stability-limited steps, and only there:
+//! Van der Pol at μ = 1000 is stiff on its slow branches and not through
+//! its jumps, HIRES stiff after its first seconds and not in its last
+//! decay, the trimmed braking car stiff once its wheels slip.
 //!
-//! So the choice is by the steps each method would take, measured:
-//! - a *candidate* is a run the stability limit would hold Dopri5 to more
-//!   than [`AUTO_STEPS`] steps: at `t0` by the eigenvalues of `∂f/∂x`
-//!   there (`N` JVPs; `h·|Re λ| ≤ 3.3`), or during a Dopri5 run by
-//!   [`AUTO_STREAK`] steps held by stability (six calm steps end a streak;
-//!   [`Watch::near_edge`]: dopri5.f's estimate of `h·ρ` on the probe or the
-//!   state, at no evaluation, or the step against the `t0` modes'
-//!   stability step) on a run whose pace projects past `AUTO_STEPS` (a
-//!   mode that becomes stiff on the way, as Robertson's);
-//! - a *trial* then takes ten KenCarp4 steps from there, with the probe
-//!   and through the breakpoints ([`pays`]), and compares its mean step
-//!   with Dopri5's: KenCarp4 is taken, for the whole run, if its steps are
-//!   longer by more than its cost a step (about `1 + 0.7·N` Dopri5
-//!   steps with the adjoint gradient, as measured on the bench: a
-//!   Jacobian of `N` JVPs and five Newton-solved stages, and a Jacobian
-//!   and a transposed solve at each implicit stage in reverse, against
-//!   seven explicit stages and their pullbacks) and, part-way, only if
-//!   redoing the prefix with KenCarp4 and finishing with it costs less
-//!   than finishing with Dopri5 ([`restart_pays`]). A candidate the trial
-//!   declines is tried again only after the run has doubled its steps. A
-//!   stiff, smooth car at a crawl takes 32× fewer steps with KenCarp4 and
-//!   gets it; the trimmed braking car, whose 420 Dopri5 steps at rtol
-//!   1e-6 are too few for a trial to pay, stays explicit.
+//! A run is a chain of pieces, each one method's (engine.rs), switched at
+//! an accepted step's node (never a breakpoint's):
+//! - at `t0`, KenCarp4 if the eigenvalues of `∂f/∂x` there (`N` JVPs;
+//!   `h·|Re λ| ≤ 3.3`) would hold Dopri5 to more than [`AUTO_STEPS`]
+//!   steps and a *trial* of ten KenCarp4 steps ([`pays`], with the probe
+//!   and through the breakpoints) finds its steps longer than Dopri5's by
+//!   more than its cost a step ([`switch_pays`]: about `1 + 0.7·N` Dopri5
+//!   steps with the adjoint gradient, as measured on the bench);
+//! - in a Dopri5 piece, after [`AUTO_STREAK`] steps held by stability
+//!   (six calm steps end a streak; [`Watch::near_edge`]: dopri5.f's
+//!   estimate of `h·ρ` on the probe or the state, at no evaluation, or the
+//!   step against the piece's starting modes' stability step) on a piece
+//!   whose pace projects past `AUTO_STEPS`, by the same trial from there;
+//!   a candidate the trial declines is tried again only after the piece
+//!   has doubled its steps;
+//! - in a KenCarp4 piece, every [`BACK_EVERY`] steps, by the modes at the
+//!   node: back to Dopri5 where its stability step, times that cost,
+//!   exceeds twice KenCarp4's recent step ([`back_pays`]; the factor two
+//!   keeps a run from switching back and forth where both cost alike).
 //!
-//! A run found stiff part-way starts again with KenCarp4 from `t0` (the
-//! prefix is lost work): each run is one method's, so the derivative
-//! passes differentiate the steps that run took; switching back and forth
-//! inside one run is not done.
+//! The steps already taken are kept at a switch (only the trial's are
+//! lost work, `Stats::discarded_steps`), and the derivative passes chain
+//! the pieces, each differentiating the steps its method took, so the
+//! derivatives are the discrete switched run's, exactly.
 
 use super::breaks::StepAt;
 use super::controller::{estimate, grow_factor, shrink_factor, wrms};
@@ -97,8 +92,8 @@ impl Watch {
 /// What `Method::Auto` starts with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Start {
-    /// KenCarp4 from `t0`, after a trial of that many steps.
-    Stiff(usize),
+    /// KenCarp4 from `t0`, watched, after a trial (its steps in the watch).
+    Stiff(Watch),
     /// Dopri5, watched.
     Explicit { watch: Watch },
 }
@@ -144,8 +139,11 @@ pub(crate) fn start<M: Rhs<N>, const N: usize>(
             opts,
             &mut watch.trial_steps,
         );
-        if gain > cost_ratio(N) {
-            return Start::Stiff(watch.trial_steps);
+        if switch_pays::<N>(gain) {
+            return Start::Stiff(Watch {
+                stable_step: f64::INFINITY,
+                ..watch
+            });
         }
     }
     Start::Explicit { watch }
@@ -282,20 +280,42 @@ pub(crate) fn pays<M: Rhs<N>, const N: usize>(
     mean / h
 }
 
-/// Whether a run found stiff at `t`, after `held` Dopri5 steps held by
-/// stability and `calm` others, should start again with KenCarp4, whose
-/// steps the trial measured `gain` times Dopri5's `h`: the restart redoes
-/// the prefix (its calm steps as many, its held ones `gain` times fewer)
-/// and takes the rest at KenCarp4's step, each at its cost, against the
-/// Dopri5 steps left. (A lag whose transient took Dopri5 150 steps, with
-/// 170 left at its stability step, is cheaper finished explicitly.)
-pub(crate) fn restart_pays<const N: usize>(
-    (held, calm): (usize, usize),
-    gain: f64,
+/// Whether KenCarp4, whose steps a trial measured `gain` times Dopri5's,
+/// takes the rest of a run for less than Dopri5: its steps longer by more
+/// than its cost a step. (The Dopri5 steps already taken are kept.)
+pub(crate) fn switch_pays<const N: usize>(gain: f64) -> bool {
+    gain > cost_ratio(N)
+}
+
+/// KenCarp4 steps between looks at the modes, for a switch back to Dopri5.
+pub(crate) const BACK_EVERY: usize = 25;
+
+/// The most pieces a run is cut into: past it the last one keeps its
+/// method (a run that would switch back and forth more often gains
+/// nothing by it).
+pub(crate) const MAX_PIECES: usize = 16;
+
+/// Whether Dopri5 takes the rest of a stiff piece for less than KenCarp4,
+/// whose steps are `h` long at `(t, x)`: the modes there (`N` JVPs, in
+/// `stats.jvp_evals`) hold Dopri5 to `3.3/|λ|max`; it pays where
+/// `cost_ratio` of those steps are longer than `h` by a margin of two,
+/// the gap that keeps a run from switching back and forth where either
+/// method costs about the same (KenCarp4 is taken for a gain past
+/// `cost_ratio`, given back below half of it). Gives Dopri5's stability
+/// step there.
+pub(crate) fn back_pays<M: Rhs<N>, const N: usize>(
+    m: &M,
+    (t, x): (f64, &[f64; N]),
+    p: &M::P,
     h: f64,
-    left: f64,
-) -> bool {
-    let explicit = left / h;
-    let stiff = cost_ratio(N) * (calm as f64 + held as f64 / gain + explicit / gain);
-    gain > cost_ratio(N) && stiff < explicit
+    stats: &mut Stats,
+) -> Option<f64> {
+    let modes = probe::decaying_modes(m, t, x, p, &mut stats.jvp_evals)?;
+    let fastest = modes.iter().fold(0.0_f64, |a, e| a.max(e.norm()));
+    let stable = if fastest > 0.0 {
+        DOPRI5_LIMIT / fastest
+    } else {
+        f64::INFINITY
+    };
+    (cost_ratio(N) * stable > 2.0 * h).then_some(stable)
 }

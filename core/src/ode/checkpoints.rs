@@ -141,7 +141,7 @@ fn segment<M: Rhs<N>, const N: usize, const S: usize>(
     stats: &mut Stats,
     f: &mut impl FnMut(usize, f64, f64, f64, &[f64; N]) -> Result<(), Error>,
 ) -> Result<Cursor<N>, Error> {
-    let (a, t1, opts) = (cur.n, sol.span.1, &sol.opts);
+    let (a, t1, opts) = (cur.n, sol.target, &sol.opts);
     let len = b.saturating_sub(a);
     let mut primal = Primal::new(m, tab, p, &sol.opts);
     let mut c = cur;

@@ -85,7 +85,9 @@ pub(crate) struct Accepted<const N: usize, const S: usize> {
 
 impl<const N: usize> Cursor<N> {
     /// The state before the first step (for adaptive methods: the first
-    /// stage and the initial step size).
+    /// stage and the initial step size), with the probe's tangent and
+    /// forcing `carried` from an earlier piece of the run (none: the
+    /// probe starts at `t0`).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn start<M: Rhs<N>, const S: usize>(
         m: &M,
@@ -94,6 +96,7 @@ impl<const N: usize> Cursor<N> {
         x0: [f64; N],
         p: &M::P,
         opts: &Options,
+        carried: Option<([f64; N], probe::Forcing<N>)>,
         stats: &mut Stats,
     ) -> Result<Self, Error> {
         let mut cur = Cursor {
@@ -137,8 +140,7 @@ impl<const N: usize> Cursor<N> {
         }
         if opts.probe {
             let floor = probe::floor(opts.rtol, opts.atol);
-            let g = probe::Forcing::new(&x0, floor, (t0, t1));
-            let s = [0.0; N];
+            let (s, g) = carried.unwrap_or(([0.0; N], probe::Forcing::new(&x0, floor, (t0, t1))));
             stats.probe_evals += 1;
             cur.probe = match probe::first_stage(m, t0, &x0, p, &s, &g.at(t0, 0.0)) {
                 None => Probe::NoJacobian,

@@ -1,60 +1,204 @@
-//! The run: [`simulate`] resolves the method (`Method::Auto`'s choice,
-//! auto.rs, and a stiff Dopri5 attempt handed to KenCarp4), and [`run`]
-//! walks the accepted steps of one method through a pass's [`Stepper`],
-//! taking the dense outputs and the events, and recording the states (or
-//! checkpoints) the reverse pass needs.
+//! The run: [`simulate`] resolves the method (`Method::Auto`'s choice at
+//! `t0`, auto.rs) and chains the pieces of a run that switches method
+//! ([`pieces`]); [`run`] walks the accepted steps of one method through a
+//! pass's [`Stepper`], taking the dense outputs and the events, recording
+//! the states (or checkpoints) the reverse pass needs, and, watched, ends
+//! its piece where another method would take the rest for less.
 
 use super::Rhs;
 use super::auto;
 use super::breaks::Breaks;
 use super::cursor::{Cursor, Stepper};
 use super::dense::dense;
-use super::events::{self, StepCurve};
+use super::events::{self, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch};
 use super::options::{Method, Stats};
-use super::probe::Probed;
+use super::probe::{Forcing, Probed};
 use super::problem::Problem;
-use super::solution::Solution;
+use super::solution::{Next, Solution, Switch};
 use super::tableau::Tableau;
 use super::validate::{check_inputs, check_params};
 use crate::error::Error;
 
+/// The probe's tangent and forcing handed from one piece to the next.
+pub(crate) type Carried<const N: usize> = Option<([f64; N], Forcing<N>)>;
+
 /// Integrates `ẋ = f(t, x, p)` over `span` from `x0` ([`Problem::solve`](super::Problem::solve)):
 /// the accepted steps, the states at `outputs` (sorted times in the span,
 /// from the method's dense output), the events that fired (a terminal one
-/// ends the run) and the final state. `Method::Auto` starts with Dopri5
-/// watched for stiffness and hands a stiff run to KenCarp4 (auto.rs).
+/// ends the run) and the final state. `Method::Auto` takes Dopri5 or
+/// KenCarp4 at `t0`, watches the run, and goes on with the other method
+/// where it would take the rest for less (auto.rs).
 pub(crate) fn simulate<M: Rhs<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
 ) -> Result<Solution<N>, Error> {
-    let go = |method: Method, watch: auto::Watch| {
+    let go = |sub: &Problem<'_, M, N>, method: Method, watch: auto::Watch, carried| {
         dispatch!(method, |tab| run(
-            pr,
+            sub,
             tab,
             method,
-            &mut Primal::new(pr.model, tab, &pr.p, &pr.options),
+            &mut Primal::new(sub.model, tab, &sub.p, &sub.options),
             watch,
+            carried,
         ))
     };
-    let off = auto::Watch::OFF;
-    match resolve(pr)? {
-        (method, watch) if !watch.on => go(method, watch),
-        (_, watch) => match go(Method::Dopri5, watch) {
-            Ok(sol) if !sol.restart => Ok(sol),
-            Ok(first) => go(Method::KenCarp4, off).map(|sol| first.discarded(sol)),
-            // Dopri5 ran out of steps before its watch decided: KenCarp4
-            // may not.
-            Err(Error::MaxSteps { max_steps, .. }) => {
-                let lost = max_steps + watch.trial_steps;
-                go(Method::KenCarp4, off).map(|sol| sol.with_discarded(lost))
-            }
-            Err(e) => Err(e),
-        },
+    let (method, watch) = resolve(pr)?;
+    if !watch.on {
+        return go(pr, method, watch, None);
+    }
+    match pieces(pr, (method, watch), |sub, method, watch, carried, _| {
+        go(sub, method, watch, carried)
+    }) {
+        // A watched Dopri5 run that ran out of steps before its watch
+        // decided: KenCarp4 may not.
+        Err(Error::MaxSteps { max_steps, .. }) if method == Method::Dopri5 => {
+            let lost = max_steps + watch.trial_steps;
+            go(pr, Method::KenCarp4, auto::Watch::OFF, None).map(|sol| sol.with_discarded(lost))
+        }
+        done => done,
     }
 }
 
-/// The method a run starts with and whether Dopri5 is watched for
-/// stiffness (`Method::Auto`, auto.rs); other methods are themselves.
+/// The pieces of a watched run (`Method::Auto`), joined: `piece(sub,
+/// method, watch, carried, k)` runs piece `k` — the problem `sub` from
+/// where the last piece ended, with the outputs left — by `method`, and
+/// the next one starts where it ends at a switch. Each piece's step budget
+/// is what the earlier ones left of `max_steps`.
+pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
+    pr: &Problem<'a, M, N>,
+    (method, watch): (Method, auto::Watch),
+    mut piece: impl FnMut(
+        &Problem<'a, M, N>,
+        Method,
+        auto::Watch,
+        Carried<N>,
+        usize,
+    ) -> Result<Solution<N>, Error>,
+) -> Result<Solution<N>, Error> {
+    let (mut sub, mut method, mut watch) = (pr.clone(), method, watch);
+    let mut carried = None;
+    let mut done: Vec<Solution<N>> = Vec::new();
+    let max_steps = pr.options.max_steps;
+    let mut tried = 0;
+    loop {
+        if done.len() + 1 >= auto::MAX_PIECES {
+            watch.on = false;
+        }
+        let mut sol = match piece(&sub, method, watch, carried, done.len()) {
+            Ok(sol) => sol,
+            // The budget is the whole run's.
+            Err(Error::MaxSteps { t, .. }) => return Err(Error::MaxSteps { max_steps, t }),
+            Err(e) => return Err(e),
+        };
+        let Some(next) = sol.switch.take() else {
+            done.push(sol);
+            break;
+        };
+        tried += sol.stats.accepted + sol.stats.rejected;
+        if tried >= max_steps {
+            return Err(Error::MaxSteps {
+                max_steps,
+                t: sol.span.1,
+            });
+        }
+        sub.span.0 = sol.span.1;
+        sub.x0 = sol.final_state;
+        sub.outputs.drain(..sol.output_times.len());
+        sub.options = super::Options {
+            h0: Some(next.h0),
+            max_steps: max_steps - tried,
+            ..pr.options.clone()
+        };
+        sub.method = next.method;
+        method = next.method;
+        watch = auto::Watch {
+            on: true,
+            stable_step: next.stable_step,
+            trial_steps: 0,
+        };
+        carried = next.probe;
+        done.push(sol);
+    }
+    Ok(join(pr, done))
+}
+
+/// One solution of a run's pieces: their steps, states, outputs and events
+/// in a row (a lone piece is the run itself), the pieces kept whole for
+/// the derivative passes.
+fn join<M: Rhs<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    mut pieces: Vec<Solution<N>>,
+) -> Solution<N> {
+    if pieces.len() == 1 {
+        return pieces.remove(0);
+    }
+    let (first, last) = (&pieces[0], &pieces[pieces.len() - 1]);
+    let mut sol = Solution {
+        method: first.method,
+        switches: Vec::new(),
+        span: pr.span,
+        t: Vec::new(),
+        h: Vec::new(),
+        x: Vec::new(),
+        x_steps: Vec::new(),
+        output_times: Vec::new(),
+        outputs: Vec::new(),
+        final_state: last.final_state,
+        stats: Stats::default(),
+        output_steps: Vec::new(),
+        cursors: Vec::new(),
+        opts: pr.options.clone(),
+        replayable: pieces.iter().all(|pc| pc.replayable),
+        breaks: first.breaks.clone(),
+        events: Vec::new(),
+        stop_end: last.stop_end,
+        probed: (pieces.iter().map(|pc| pc.probed))
+            .find(|pr| *pr != Probed::Yes)
+            .unwrap_or(Probed::Yes),
+        switch: None,
+        target: pr.span.1,
+        pieces: Vec::new(),
+        stages: Vec::new(),
+    };
+    let mut offset = 0;
+    for (k, pc) in pieces.iter().enumerate() {
+        // A later piece's first node is the last one's end.
+        let later = usize::from(k > 0);
+        sol.t.extend(&pc.t[later.min(pc.t.len())..]);
+        sol.h.extend(&pc.h);
+        for (x, &n) in pc.x.iter().zip(&pc.x_steps) {
+            if k == 0 || n > 0 {
+                sol.x.push(*x);
+                sol.x_steps.push(n + offset);
+            }
+        }
+        sol.output_times.extend(&pc.output_times);
+        sol.outputs.extend(&pc.outputs);
+        (sol.output_steps).extend(
+            pc.output_steps
+                .iter()
+                .map(|at| at.map(|(n, th)| (n + offset, th))),
+        );
+        (sol.events).extend(pc.events.iter().map(|e| EventHit {
+            step: e.step + offset,
+            ..*e
+        }));
+        sol.stats.add(&pc.stats);
+        if k > 0 {
+            sol.switches.push(Switch {
+                t: pc.span.0,
+                step: offset,
+                to: pc.method,
+            });
+        }
+        offset += pc.steps();
+    }
+    sol.pieces = pieces;
+    sol
+}
+
+/// The method a run starts with and whether it is watched for a switch
+/// (`Method::Auto`, auto.rs); other methods are themselves, unwatched.
 pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
 ) -> Result<(Method, auto::Watch), Error> {
@@ -66,25 +210,23 @@ pub(crate) fn resolve<M: Rhs<N>, const N: usize>(
     check_inputs(span, x0, opts, &[], Method::Dopri5)?;
     check_params(p)?;
     Ok(match auto::start(m, span, x0, p, opts) {
-        auto::Start::Stiff(trial_steps) => (
-            Method::KenCarp4,
-            auto::Watch {
-                trial_steps,
-                ..auto::Watch::OFF
-            },
-        ),
+        auto::Start::Stiff(watch) => (Method::KenCarp4, watch),
         auto::Start::Explicit { watch } => (Method::Dopri5, watch),
     })
 }
 
 /// One method's run of the problem (`method`, resolved from `Method::Auto`
-/// where it asks), its stages taken by `stepper`.
+/// where it asks), its stages taken by `stepper`, the probe `carried` from
+/// an earlier piece (none: it starts here). Watched, it ends at the node
+/// where the other method would take the rest for less, saying so in
+/// `Solution::switch`.
 pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     pr: &Problem<'_, M, N>,
     tab: &Tableau<S>,
     method: Method,
     stepper: &mut St,
     watch: auto::Watch,
+    carried: Carried<N>,
 ) -> Result<Solution<N>, Error> {
     let (m, span, x0, p, opts) = (pr.model, pr.span, pr.x0, &pr.p, &pr.options);
     let (outputs, events) = (&pr.outputs[..], &pr.events[..]);
@@ -98,9 +240,10 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     let (t0, t1) = span;
     let mut stats = Stats::default();
     let breaks = Breaks::of(m, p, span)?;
-    let mut cur = Cursor::start(m, tab, (t0, t1), x0, p, opts, &mut stats)?;
+    let mut cur = Cursor::start(m, tab, (t0, t1), x0, p, opts, carried, &mut stats)?;
     let mut sol = Solution {
         method,
+        switches: Vec::new(),
         span,
         t: Vec::new(),
         x: Vec::new(),
@@ -118,7 +261,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         events: Vec::new(),
         stop_end: None,
         probed: Probed::Yes,
-        restart: false,
+        switch: None,
+        target: t1,
+        pieces: Vec::new(),
         stages: Vec::new(),
     };
     record(&mut sol, &cur, None);
@@ -130,19 +275,21 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         stepper.output(None);
         next_out += 1;
     }
-    // `Method::Auto`'s watch, as dopri5.f counts: steps at the stability
-    // limit since the streak began (six calm steps in a row end it), when
-    // and at which step it began, the step count before which no trial is
-    // taken again, and the steps held by stability in all.
+    // `Method::Auto`'s watch of an explicit piece, as dopri5.f counts:
+    // steps at the stability limit since the streak began (six calm steps
+    // in a row end it), when and at which step it began, and the step
+    // count before which no trial is taken again.
     let (mut streak, mut calm, mut since, mut next_trial) = (0, 0, (t0, 0), 0);
-    let mut held = 0;
+    // The stiff method's watch: where the last look at the modes was, and
+    // the steps since.
+    let explicit = tab.gamma == 0.0;
+    let mut back = (t0, 0);
     stats.discarded_steps += watch.trial_steps;
     while cur.t < t1 {
         let n = cur.n;
         let t_before = cur.t;
         let st = cur.step(tab, t1, &sol.breaks, opts, stepper, &mut stats)?;
         if watch.near_edge(st.h, st.h_rho) {
-            held += 1;
             if streak == 0 {
                 since = (t_before, n);
             }
@@ -153,17 +300,46 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
                 streak = 0;
             }
         }
-        if watch.on && n + 1 >= next_trial && auto::candidate(streak, n + 1, cur.t, span) {
+        // Watched: where the other method would take the rest for less,
+        // this piece ends after the step (never on a breakpoint, whose
+        // node moves with the parameters).
+        let mut next = None;
+        let switchable = watch.on && cur.t < t1 && sol.breaks.at(cur.t).is_none();
+        if switchable
+            && explicit
+            && n + 1 >= next_trial
+            && auto::candidate(streak, n + 1, cur.t, span)
+        {
             let h = (cur.t - since.0) / (n + 1 - since.1) as f64;
             let probe = cur.probe_state();
             let tried = &mut stats.discarded_steps;
             let gain = auto::pays(m, p, (cur.t, cur.x), probe, h, t1, opts, tried);
-            if auto::restart_pays::<N>((held, n + 1 - held), gain, h, t1 - cur.t) {
-                sol.restart = true;
-                sol.stats = stats;
-                return Ok(sol);
+            if auto::switch_pays::<N>(gain) {
+                next = Some(Next {
+                    method: Method::KenCarp4,
+                    h0: gain * h,
+                    stable_step: f64::INFINITY,
+                    probe,
+                });
             }
             next_trial = 2 * (n + 1);
+        }
+        if switchable && !explicit {
+            back.1 += 1;
+            if back.1 == auto::BACK_EVERY {
+                let mean = (cur.t - back.0) / auto::BACK_EVERY as f64;
+                back = (cur.t, 0);
+                if let Some(stable_step) =
+                    auto::back_pays(m, (cur.t, &cur.x), p, mean.max(st.h), &mut stats)
+                {
+                    next = Some(Next {
+                        method: Method::Dopri5,
+                        h0: st.h.min(0.8 * stable_step),
+                        stable_step,
+                        probe: cur.probe_state(),
+                    });
+                }
+            }
         }
         let hits = if events.is_empty() {
             Vec::new()
@@ -208,6 +384,13 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             return Ok(sol);
         }
         stepper.accept(&st);
+        if next.is_some() {
+            // The outputs after it are the next piece's.
+            sol.span.1 = cur.t;
+            sol.output_times.truncate(next_out);
+            sol.switch = next;
+            break;
+        }
     }
     sol.final_state = cur.x;
     sol.stats = stats;

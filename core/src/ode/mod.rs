@@ -109,7 +109,7 @@ pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
 pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use problem::{Problem, Run, Seed};
 pub use sens::Tangents;
-pub use solution::Solution;
+pub use solution::{Solution, Switch};
 pub use steady::MAX_NEWTON_ITERATIONS;
 pub use steady::{Linearisation, NewtonOptions, Steady, linearise, steady_gradient, steady_state};
 pub use trim::{Trim, TrimGradient, TrimOptions, TrimSpec, trim, trim_gradient};

@@ -22,18 +22,21 @@ pub enum Method {
     /// derivative passes differentiate the converged stages by the implicit
     /// function theorem: the model needs forward mode (`rhs!` gives it).
     KenCarp4,
-    /// Dopri5 where it is cheaper, KenCarp4 where the run is stiff
-    /// (auto.rs). A run the stability limit would hold Dopri5 to more than
-    /// [`AUTO_STEPS`](super::AUTO_STEPS) steps — by the modes of `∂f/∂x`
-    /// at `t0`, or by Dopri5's probe finding it at the limit for
-    /// [`AUTO_STREAK`](super::AUTO_STREAK) steps on the way — gets a trial
-    /// of a few KenCarp4 steps there, and KenCarp4 runs (from `t0`) if its
-    /// steps are longer than Dopri5's by more than its cost a step. Each
-    /// run uses one method, which [`Solution::method`] names, so its
-    /// derivatives are those of that method's steps. KenCarp4 needs the
-    /// model's forward mode (`rhs!`); a model without it runs Dopri5.
+    /// Dopri5 where it is cheaper, KenCarp4 where the run is stiff, switched
+    /// part-way (auto.rs). Where the stability limit would hold Dopri5 to
+    /// more than [`AUTO_STEPS`](super::AUTO_STEPS) steps — by the modes of
+    /// `∂f/∂x` at `t0`, or by Dopri5's probe finding it at the limit for
+    /// [`AUTO_STREAK`](super::AUTO_STREAK) steps on the way — a trial of a
+    /// few KenCarp4 steps decides, and the run goes on with KenCarp4 if its
+    /// steps are longer than Dopri5's by more than its cost a step; a
+    /// KenCarp4 piece goes back to Dopri5 where the modes no longer hold
+    /// Dopri5 back. The steps taken are kept, [`Solution::switches`] says
+    /// where the method changed, and the derivative passes chain the
+    /// pieces: the derivatives are those of the steps each method took.
+    /// KenCarp4 needs the model's forward mode (`rhs!`); a model without
+    /// it runs Dopri5.
     ///
-    /// [`Solution::method`]: super::Solution::method
+    /// [`Solution::switches`]: super::Solution::switches
     Auto,
 }
 
@@ -239,9 +242,27 @@ pub struct Stats {
     /// take KenCarp4 or `Method::Auto` (or, with a mode at rest and no
     /// derivative to take, the probe off).
     pub stiff_steps: usize,
-    /// [`Method::Auto`]'s lost work: the steps of a Dopri5 attempt it found
-    /// stiff and discarded (to run KenCarp4 from `t0` instead), and the
-    /// KenCarp4 steps of its trials (tried or accepted). Not in the other
+    /// [`Method::Auto`]'s lost work: the KenCarp4 steps of its trials
+    /// (tried or accepted), and the steps of a Dopri5 attempt that ran out
+    /// of `max_steps` before its watch decided (KenCarp4 then runs from
+    /// `t0`). Not in the other
     /// counts, which are the returned run's.
     pub discarded_steps: usize,
+}
+
+impl Stats {
+    /// The counts of two runs (or two pieces of one) together.
+    pub(crate) fn add(&mut self, o: &Stats) {
+        self.accepted += o.accepted;
+        self.rejected += o.rejected;
+        self.rhs_evals += o.rhs_evals;
+        self.jvp_evals += o.jvp_evals;
+        self.vjp_evals += o.vjp_evals;
+        self.jacobians += o.jacobians;
+        self.factorizations += o.factorizations;
+        self.newton_iterations += o.newton_iterations;
+        self.probe_evals += o.probe_evals;
+        self.stiff_steps += o.stiff_steps;
+        self.discarded_steps += o.discarded_steps;
+    }
 }

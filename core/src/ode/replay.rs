@@ -146,6 +146,17 @@ pub(crate) fn replay<M: Rhs<N>, const N: usize>(
         }
         Ok((x, outs, hits))
     }
+    if !sol.pieces.is_empty() {
+        // A switched run: its pieces in turn, each from the last one's end.
+        let (mut x, mut outs, mut hits) = (x0, Vec::new(), Vec::new());
+        for pc in &sol.pieces {
+            let (xn, o, h) = replay(&pc.piece_problem(pr), pc, x, p)?;
+            x = xn;
+            outs.extend(o);
+            hits.extend(h);
+        }
+        return Ok((x, outs, hits));
+    }
     if sol.h.len() != sol.steps() {
         return Err(Error::InvalidOption(
             "replay needs every step size: solve the problem without max_checkpoints".into(),
@@ -187,14 +198,14 @@ pub(crate) fn last_step<M: Rhs<N>, const N: usize, const S: usize>(
     loop {
         let st = cur.step(
             tab,
-            sol.span.1,
+            sol.target,
             &sol.breaks,
             &sol.opts,
             &mut primal,
             &mut stats,
         )?;
         if cur.n > n {
-            if (cur.t, cur.x) != (sol.span.1, sol.final_state) {
+            if (cur.t, cur.x) != sol.last_node() {
                 return Err(Error::ReplayMismatch { t: cur.t });
             }
             return Ok(Some((st.t, st.h, st.x)));

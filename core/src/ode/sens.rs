@@ -353,8 +353,8 @@ pub struct Tangents<const N: usize> {
 /// derivative of the discrete solution. An event's tangent `(dt*, dx*)`
 /// comes from the implicit function theorem at the root; with a terminal
 /// event, the final state's tangent is the event state's, `t*` moving.
-pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
-    pr: &Problem<'_, M, N>,
+pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
+    pr: &Problem<'a, M, N>,
     directions: &[([f64; N], M::P)],
 ) -> Result<(Solution<N>, Tangents<N>), Error> {
     let (m, span, x0, p, opts) = (pr.model, pr.span, pr.x0, &pr.p, &pr.options);
@@ -362,81 +362,96 @@ pub(crate) fn simulate_jvp<M: RhsJvp<N>, const N: usize>(
     check_inputs(span, &x0, opts, outputs, pr.method)?;
     check_directions(directions)?;
     check_params(p)?;
-    let dtau = breakpoint_tangents(m, p, span, directions.iter().map(|d| &d.1))?;
-    // `Err(attempt)`: a watched Dopri5 run found the problem stiff
-    // (auto.rs).
-    macro_rules! go {
-        ($tab:expr, $method:expr, $watch:expr) => {{
-            let (tab, method) = ($tab, $method);
+    // The tangents carried from piece to piece of a switched run, and
+    // gathered over them.
+    let dx0: Vec<[f64; N]> = directions.iter().map(|d| d.0).collect();
+    let mut dx = dx0.clone();
+    let mut outs = vec![Vec::new(); directions.len()];
+    let mut hits = vec![Vec::new(); directions.len()];
+    let dp: Vec<M::P> = directions.iter().map(|d| d.1).collect();
+    let mut piece = |sub: &Problem<'a, M, N>, method: Method, watch, carried, k: usize| {
+        if k == 0 {
+            dx.clone_from(&dx0);
+            outs.iter_mut().for_each(Vec::clear);
+            hits.iter_mut().for_each(Vec::clear);
+        }
+        let dtau = breakpoint_tangents(m, p, sub.span, dp.iter())?;
+        dispatch!(method, |tab| {
             let mut st = Stage {
-                dtau: dtau.clone(),
-                moved: vec![(0.0, 0.0); directions.len()],
+                dtau,
+                moved: vec![(0.0, 0.0); dx.len()],
                 events,
-                opts,
-                hits: vec![Vec::new(); directions.len()],
+                opts: &sub.options,
+                hits: vec![Vec::new(); dx.len()],
                 stop: None,
                 m,
                 tab,
                 p,
-                dp: directions.iter().map(|d| d.1).collect(),
-                dx: directions.iter().map(|d| d.0).collect(),
-                dk: vec![[[0.0; N]; _]; directions.len()],
+                dp: dp.clone(),
+                dx: dx.clone(),
+                dk: vec![[[0.0; N]; _]; dx.len()],
                 dk1: None,
-                dxi: vec![[0.0; N]; directions.len()],
-                dki: vec![[0.0; N]; directions.len()],
+                dxi: vec![[0.0; N]; dx.len()],
+                dki: vec![[0.0; N]; dx.len()],
                 lu: None,
-                outs: vec![Vec::new(); directions.len()],
+                outs: vec![Vec::new(); dx.len()],
             };
-            let sol = run(pr, tab, method, &mut st, $watch)?;
-            if sol.restart {
-                return Ok(Err(sol));
-            }
+            let sol = run(sub, tab, method, &mut st, watch, carried)?;
             sol.steps_checked()?;
-            let final_state = st.stop.take().unwrap_or(st.dx);
-            // A NaN tangent with a finite primal would otherwise pass silently.
-            let t1 = sol.stopped().map_or(span.1, |hit| hit.t);
-            let hit_states = st.hits.iter().flatten().map(|h| &h.1);
-            for dx in (final_state.iter().chain(st.outs.iter().flatten())).chain(hit_states) {
-                if let Some(c) = first_non_finite(dx) {
-                    return Err(Error::NotFinite {
-                        what: "tangent",
-                        t: t1,
-                        component: c,
-                    });
-                }
+            dx = st.stop.take().unwrap_or(st.dx);
+            for (all, new) in outs.iter_mut().zip(st.outs) {
+                all.extend(new);
             }
-            Ok(Ok((
-                sol,
-                Tangents {
-                    final_state,
-                    outputs: st.outs,
-                    events: st.hits,
-                },
-            )))
-        }};
-    }
-    type Once<const N: usize> = Result<(Solution<N>, Tangents<N>), Solution<N>>;
-    let once = |method: Method, watch: super::auto::Watch| -> Result<Once<N>, Error> {
-        dispatch!(method, |t| go!(t, method, watch))
-    };
-    let stiff = || match once(Method::KenCarp4, super::auto::Watch::OFF)? {
-        Ok(done) => Ok(done),
-        // (Only a watched run asks to start again.)
-        Err(_) => Err(Error::InvalidOption(
-            "Method::Auto: the stiff method was asked to start again".into(),
-        )),
+            for (all, new) in hits.iter_mut().zip(st.hits) {
+                all.extend(new);
+            }
+            Ok(sol)
+        })
     };
     let (method, watch) = super::engine::resolve(pr)?;
-    match once(method, watch) {
-        Ok(Ok(done)) => Ok(done),
-        Ok(Err(first)) => stiff().map(|(sol, tan)| (first.discarded(sol), tan)),
-        // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
-        Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
+    let solved = if watch.on {
+        super::engine::pieces(pr, (method, watch), &mut piece)
+    } else {
+        piece(pr, method, watch, None, 0)
+    };
+    let sol = match solved {
+        Ok(sol) => sol,
+        // A watched Dopri5 run that ran out of steps before its watch
+        // decided: KenCarp4 may not.
+        Err(Error::MaxSteps { max_steps, .. }) if watch.on && method == Method::Dopri5 => {
             let lost = max_steps + watch.trial_steps;
-            stiff().map(|(sol, tan)| (sol.with_discarded(lost), tan))
+            let off = super::auto::Watch::OFF;
+            piece(
+                &pr.clone().method(Method::KenCarp4),
+                Method::KenCarp4,
+                off,
+                None,
+                0,
+            )?
+            .with_discarded(lost)
         }
-        Err(e) => Err(e),
+        Err(e) => return Err(e),
+    };
+    // A NaN tangent with a finite primal would otherwise pass silently.
+    let t1 = sol.stopped().map_or(span.1, |hit| hit.t);
+    let hit_states = hits.iter().flatten().map(|h| &h.1);
+    for d in (dx.iter().chain(outs.iter().flatten())).chain(hit_states) {
+        if let Some(c) = first_non_finite(d) {
+            return Err(Error::NotFinite {
+                what: "tangent",
+                t: t1,
+                component: c,
+            });
+        }
     }
+    Ok((
+        sol,
+        Tangents {
+            final_state: dx,
+            outputs: outs,
+            events: hits,
+        },
+    ))
 }
 
 /// Directions must be finite: a NaN in one would surface as a tangent at
@@ -567,6 +582,10 @@ pub(crate) fn d_final_d_t_end<M: RhsJvp<N>, const N: usize>(
         }
     }
     sol.not_stopped("d_final_d_t_end")?;
+    // A switched run's end moves only its last piece's last step.
+    if let Some(last) = sol.pieces.last() {
+        return d_final_d_t_end(&last.piece_problem(pr), last);
+    }
     sol.steps_checked()?;
     dispatch!(sol.method, |tab| go(pr.model, tab, sol, &pr.p))
 }

@@ -1,18 +1,53 @@
 //! A solved trajectory ([`Solution`]): the accepted step sequence, the
 //! stored states or checkpoints, the outputs, the events that fired, and
 //! what the derivative passes need to take the run's steps again.
+//!
+//! A [`Method::Auto`] run that switched method is a chain of pieces, each
+//! one method's run from where the last one ended ([`Switch`]): the
+//! solution shows them joined, and keeps each piece whole for the
+//! derivative passes, which chain them (the tangents at a switch are the
+//! next piece's initial tangents, its adjoint the last one's final
+//! cotangent), so the derivatives are exact for the switched run.
 
+use super::Rhs;
 use super::breaks::Breaks;
 use super::cursor::Cursor;
 use super::events::EventHit;
 use super::options::{Method, Options, Stats};
-use super::probe::Probed;
+use super::probe::{Forcing, Probed};
+use super::problem::Problem;
 use crate::error::{Error, num};
+
+/// Where a [`Method::Auto`] run changed method: at the node `t` after
+/// `step` accepted steps it went on with `to`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Switch {
+    pub t: f64,
+    pub step: usize,
+    pub to: Method,
+}
+
+/// What a piece of a run that ends at a switch hands the next one.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Next<const N: usize> {
+    pub method: Method,
+    /// The next piece's first trial step.
+    pub h0: f64,
+    /// Dopri5's stability step by the fastest mode there (∞: none known).
+    pub stable_step: f64,
+    /// The probe's tangent and forcing, carried on.
+    pub probe: Option<([f64; N], Forcing<N>)>,
+}
 
 /// A solved trajectory: the accepted step sequence and the outputs.
 #[derive(Clone, Debug)]
 pub struct Solution<const N: usize> {
+    /// The method of the first step (`Method::Auto` resolved); where the
+    /// run changed method, [`switches`](Solution::switches) says to what.
     pub method: Method,
+    /// Where a `Method::Auto` run changed method, in time order (empty:
+    /// one method throughout).
+    pub switches: Vec<Switch>,
     pub span: (f64, f64),
     /// The step boundaries: `t[0] = t0`, …, `t[last] = t1`. With
     /// `Options::max_checkpoints`, empty: the reverse pass recomputes them
@@ -53,9 +88,14 @@ pub struct Solution<const N: usize> {
     pub(crate) stop_end: Option<(f64, [f64; N])>,
     /// Whether the probe checked the steps (probe.rs).
     pub(crate) probed: Probed,
-    /// A watched Dopri5 run (`Method::Auto`, auto.rs) stopped here as
-    /// stiff: its caller starts again with KenCarp4.
-    pub(crate) restart: bool,
+    /// A watched run (`Method::Auto`, auto.rs) ended here, at `span.1`, to
+    /// go on with another method.
+    pub(crate) switch: Option<Next<N>>,
+    /// The end the step controller was heading for (the problem's `t1`):
+    /// past `span.1` for a piece that ended at a switch.
+    pub(crate) target: f64,
+    /// A switched run's pieces, each one method's (empty: one method).
+    pub(crate) pieces: Vec<Solution<N>>,
     /// An implicit method's stage slopes, `S` per accepted step (none with
     /// a checkpoint budget): the reverse pass reads them instead of solving
     /// each step's stages again, which cost it a Jacobian and the Newton
@@ -64,16 +104,32 @@ pub struct Solution<const N: usize> {
 }
 
 impl<const N: usize> Solution<N> {
-    /// `sol`, with the steps of this discarded attempt counted
-    /// (`Stats::discarded_steps`).
-    pub(crate) fn discarded(&self, sol: Solution<N>) -> Solution<N> {
-        sol.with_discarded(self.stats.accepted + self.stats.rejected + self.stats.discarded_steps)
-    }
-
     /// This run, with `steps` of a discarded attempt counted.
     pub(crate) fn with_discarded(mut self, steps: usize) -> Solution<N> {
         self.stats.discarded_steps += steps;
         self
+    }
+
+    /// The methods the run took, in order: one, unless a `Method::Auto`
+    /// run switched ([`switches`](Solution::switches) says where).
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Method, Problem};
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// // A slow decay is not stiff: Dopri5 throughout.
+    /// let run = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).method(Method::Auto).solve().unwrap();
+    /// assert_eq!(run.methods(), [Method::Dopri5]);
+    /// assert!(run.switches.is_empty());
+    /// ```
+    pub fn methods(&self) -> Vec<Method> {
+        std::iter::once(self.method)
+            .chain(self.switches.iter().map(|s| s.to))
+            .collect()
     }
 
     /// The number of accepted steps.
@@ -157,6 +213,19 @@ impl<const N: usize> Solution<N> {
     /// The end `(t, x)` of the last step as the stepping computed it.
     pub(crate) fn last_node(&self) -> (f64, [f64; N]) {
         self.stop_end.unwrap_or((self.span.1, self.final_state))
+    }
+
+    /// The problem one piece of a switched run solved: from its start, with
+    /// its method, options and outputs.
+    pub(crate) fn piece_problem<'a, M: Rhs<N>>(&self, pr: &Problem<'a, M, N>) -> Problem<'a, M, N> {
+        Problem {
+            span: self.span,
+            x0: self.x[0],
+            method: self.method,
+            options: self.opts.clone(),
+            outputs: self.output_times.clone(),
+            ..pr.clone()
+        }
     }
 
     /// Refuses a derivative pass that cannot see a terminal event.

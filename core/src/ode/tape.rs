@@ -21,7 +21,7 @@ use super::adjoint::{Gradient, StageBack, finite_gradient};
 use super::breaks::StepAt;
 use super::cursor::{Accepted, Stepper};
 use super::engine::run;
-use super::explicit::{dispatch, stage_time};
+use super::explicit::{Primal, dispatch, stage_time};
 use super::options::{Method, Stats};
 use super::problem::Problem;
 use super::solution::Solution;
@@ -127,8 +127,8 @@ where
 /// pullbacks are kept from the forward pass (within
 /// [`Options::max_tape_bytes`]; explicit methods without a checkpoint
 /// budget — otherwise it is a run and its reverse pass).
-pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
-    pr: &Problem<'_, M, N>,
+pub(crate) fn adjoint_run<'a, M: RhsVjp<N>, const N: usize>(
+    pr: &Problem<'a, M, N>,
     bar: [f64; N],
 ) -> Result<(Solution<N>, Gradient<N, M::P>), Error> {
     let (m, span, p, opts) = (pr.model, pr.span, &pr.p, &pr.options);
@@ -163,13 +163,32 @@ pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
         };
         st.per_step =
             std::mem::size_of_val(&st.trial) + std::mem::size_of::<[[f64; N]; 1]>() * tab.a.len();
-        let stiff = || super::engine::simulate(&pr.clone().method(Method::KenCarp4));
-        let sol = match run(pr, tab, method, &mut st, watch) {
-            Ok(sol) if sol.restart => return recompute(sol.discarded(stiff()?)),
+        // Watched, the first piece is taped and the rest of a switched run
+        // reversed from its record.
+        let solved = if watch.on {
+            let mut plain = |sub: &Problem<'a, M, N>, method: Method, w, carried, k: usize| {
+                if k == 0 {
+                    return run(sub, tab, method, &mut st, w, carried);
+                }
+                dispatch!(method, |t| run(
+                    sub,
+                    t,
+                    method,
+                    &mut Primal::new(m, t, p, &sub.options),
+                    w,
+                    carried
+                ))
+            };
+            super::engine::pieces(pr, (method, watch), &mut plain)
+        } else {
+            run(pr, tab, method, &mut st, watch, None)
+        };
+        let sol = match solved {
             Ok(sol) => sol,
             // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
             Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
-                return recompute(stiff()?.with_discarded(max_steps + watch.trial_steps));
+                let stiff = super::engine::simulate(&pr.clone().method(Method::KenCarp4))?;
+                return recompute(stiff.with_discarded(max_steps + watch.trial_steps));
             }
             Err(e) => return Err(e),
         };
@@ -178,7 +197,24 @@ pub(crate) fn adjoint_run<M: RhsVjp<N>, const N: usize>(
             return recompute(sol);
         }
         let Taping { tape, mut pull, .. } = st;
-        let g = reverse(m, tab, &sol, p, bar, tape, &mut pull)?;
+        let Some((first, rest)) = sol.pieces.split_first() else {
+            let g = reverse(m, tab, &sol, p, bar, tape, &mut pull)?;
+            return Ok((sol, g));
+        };
+        // The later pieces first, as `Run::adjoint` takes them; the taped
+        // one with their cotangent at its end.
+        let mut lam = bar;
+        let mut bar_p = M::P::zero();
+        let mut stats = Stats::default();
+        for pc in rest.iter().rev() {
+            let g = adjoint_events(&pc.piece_problem(pr), pc, lam, &[], &[])?;
+            lam = g.x0;
+            bar_p.accumulate(&g.p);
+            stats.add(&g.stats);
+        }
+        let mut g = reverse(m, tab, first, p, lam, tape, &mut pull)?;
+        g.p.accumulate(&bar_p);
+        g.stats.add(&stats);
         Ok((sol, g))
     })
 }

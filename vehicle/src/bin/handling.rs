@@ -630,7 +630,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 num(out.sideslip_deg),
                 num(out.lateral_accel_g)
             );
-            say!("  integrated by {}", method_name(r.method));
+            say!("  integrated by {}", method_name(r.method, &r.switches));
             if let Some(m) = &m {
                 say_raw!("  response time to 90 % {} s", three(m.response_time));
                 match &m.peak {
@@ -888,6 +888,7 @@ fn step_steer_double_track(
             "d_roll": by(&r.d_roll),
             "steps": r.steps,
             "method": format!("{:?}", r.method),
+            "switches": r.switches.iter().map(|s| (s.t, format!("{:?}", s.to))).collect::<Vec<_>>(),
         }));
     }
     say!(
@@ -915,7 +916,7 @@ fn step_steer_double_track(
         largest(&r.d_yaw_rate, &params),
         largest(&r.d_roll, &params)
     );
-    say!("  integrated by {}", method_name(r.method));
+    say!("  integrated by {}", method_name(r.method, &r.switches));
     Ok(())
 }
 
@@ -980,11 +981,11 @@ fn gradient_json(g: &Vehicle) -> serde_json::Value {
 
 /// The three largest scaled sensitivities `p·∂m/∂p` of a gradient, as text.
 /// The integrator a run took, as the report names it.
-fn method_name(m: adrift::ode::Method) -> &'static str {
-    match m {
-        adrift::ode::Method::KenCarp4 => "KenCarp4, the stiff solver",
-        _ => "Dopri5",
+fn method_name(m: adrift::ode::Method, switches: &[adrift::ode::Switch]) -> String {
+    if switches.is_empty() && m == adrift::ode::Method::KenCarp4 {
+        return "KenCarp4, the stiff solver".into();
     }
+    adrift_vehicle::manoeuvre::integrated_by(m, switches)
 }
 
 fn largest<T: adrift::Tangent>(g: &T, car: &T) -> String {
