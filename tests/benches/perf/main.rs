@@ -647,7 +647,7 @@ fn main() {
 
     // 7. Manoeuvres and the stiff solver.
     table.section("manoeuvres: breakpoints, events, the stiff solver");
-    let crawl_adj = solver::rows(rounds, &mut table, &mut targets);
+    let (crawl_adj, crawl_auto) = solver::rows(rounds, &mut table, &mut targets);
     fit::rows(group_rounds, &mut table, &mut targets);
 
     // 8. Side by side with diffrax and CasADi, if their run is at hand.
@@ -689,22 +689,34 @@ fn main() {
                     if let Some(s) = v[key]["median_s"].as_f64() {
                         let t = Duration::from_secs_f64(s);
                         let first = v[key]["first_call_s"].as_f64().unwrap_or(f64::NAN);
-                        // The stiff rows against adrift's stiff gradient.
-                        let (ours, what) = if key.contains("stiff") {
-                            (crawl_adj, "adrift's KenCarp4 adjoint")
+                        // The stiff rows against adrift's stiff gradients:
+                        // KenCarp4's and the default Auto's.
+                        let against = if key.contains("stiff") {
+                            format!(
+                                "{:.1}× adrift's KenCarp4 adjoint, {:.1}× Auto's",
+                                s / crawl_adj.as_secs_f64(),
+                                s / crawl_auto.as_secs_f64()
+                            )
                         } else {
-                            (adj, "adrift's adjoint")
+                            format!("{:.1}× adrift's adjoint", s / adj.as_secs_f64())
                         };
                         table.text(
                             name,
                             fmt(t),
-                            format!(
-                                "{:.1}× {what}; first call {:.0} ms",
-                                s / ours.as_secs_f64(),
-                                first * 1e3
-                            ),
+                            format!("{against}; first call {:.0} ms", first * 1e3),
                         );
                     }
+                }
+                if let Some(s) = v["casadi_stiff_adjoint"]["median_s"].as_f64() {
+                    let r = s / crawl_auto.as_secs_f64();
+                    targets.check(
+                        format!(
+                            "stiff (crawl): Auto's gradient ≥ 10× faster than CasADi cvodes' (BDF): \
+                             {r:.1}× (KenCarp4 alone: {:.1}×)",
+                            s / crawl_adj.as_secs_f64()
+                        ),
+                        r >= 10.0,
+                    );
                 }
                 for (key, factor, name) in [
                     ("diffrax_adjoint", 10.0, "diffrax"),
@@ -721,7 +733,17 @@ fn main() {
                     }
                 }
                 if let Some(g) = v["gradient"].as_object() {
-                    let (seed_rear, crawl_rear) = (g_rear(&gradient(&p)), solver::crawl_rear());
+                    let (seed_rear, crawl_rear) =
+                        (g_rear(&gradient(&p)), solver::crawl_rear(Method::KenCarp4));
+                    let auto_rear = solver::crawl_rear(Method::Auto);
+                    table.text(
+                        "adrift Auto (crawl): d r(4 s)/d rear_scale",
+                        format!("{auto_rear:.10e}"),
+                        format!(
+                            "rel. diff to KenCarp4's {:.1e}",
+                            (auto_rear - crawl_rear).abs() / crawl_rear.abs()
+                        ),
+                    );
                     for (k, val) in g {
                         let ours = if k.contains("stiff") {
                             crawl_rear

@@ -94,9 +94,9 @@ pub fn yaw_rate_ratio(p: &Dwell, opts: &Options) -> (f64, Dwell, usize) {
     (ratio, g.p, sol.steps())
 }
 
-/// `d r(4 s)/d rear_scale` of the 1° step steer at 0.1 m/s by KenCarp4 at
+/// `d r(4 s)/d rear_scale` of the 1° step steer at 0.1 m/s by `method` at
 /// the table's tolerances (compare.py's stiff case).
-pub fn crawl_rear() -> f64 {
+pub fn crawl_rear(method: Method) -> f64 {
     let opts = Options {
         rtol: 1e-9,
         atol: 1e-11,
@@ -110,7 +110,7 @@ pub fn crawl_rear() -> f64 {
         steer: 1f64.to_radians(),
     };
     let sol = Problem::new(&StepSteerModel, (0.0, 4.0), [0.0; 2], p)
-        .method(Method::KenCarp4)
+        .method(method)
         .options(&opts)
         .solve()
         .unwrap();
@@ -122,13 +122,13 @@ pub fn crawl_rear() -> f64 {
 }
 
 /// The rows and targets of this module, appended to the perf table.
-/// Returns the median of KenCarp4's adjoint gradient at the crawl, for the
-/// comparison with diffrax's and CasADi's stiff solvers.
+/// Returns the medians of KenCarp4's and Auto's adjoint gradients at the
+/// crawl, for the comparison with diffrax's and CasADi's stiff solvers.
 pub fn rows(
     rounds: usize,
     table: &mut crate::Table,
     targets: &mut crate::Targets,
-) -> std::time::Duration {
+) -> (std::time::Duration, std::time::Duration) {
     let row = |t: &mut crate::Table, n: &str, d, r| t.row(n, d, r);
     let opts = Options {
         rtol: 1e-9,
@@ -217,6 +217,9 @@ pub fn rows(
     st.add("crawl (0.1 m/s): KenCarp4 adjoint gradient", || {
         black_box(grad(Method::KenCarp4, &crawl));
     });
+    st.add("crawl (0.1 m/s): Auto adjoint gradient", || {
+        black_box(grad(Method::Auto, &crawl));
+    });
     st.add("seed (25 m/s, not stiff): Dopri5 primal", || {
         black_box(run(Method::Dopri5, &seed));
     });
@@ -228,9 +231,21 @@ pub fn rows(
     row(table, &t[1].0, t[1].1, Some(t[0].1));
     row(table, &t[2].0, t[2].1, None);
     row(table, &t[3].0, t[3].1, Some(t[2].1));
-    row(table, &t[4].0, t[4].1, None);
-    row(table, &t[5].0, t[5].1, Some(t[4].1));
+    row(table, &t[4].0, t[4].1, Some(t[2].1));
+    row(table, &t[5].0, t[5].1, None);
+    row(table, &t[6].0, t[6].1, Some(t[5].1));
     let (ds, ks) = (run(Method::Dopri5, &seed), run(Method::KenCarp4, &seed));
+    let auto = run(Method::Auto, &crawl);
+    table.text(
+        "crawl: Auto's pieces",
+        format!("{:?}", auto.methods()),
+        format!(
+            "{} steps, {} of them Dopri5's; {} trial steps lost",
+            auto.steps(),
+            auto.switches.first().map_or(auto.steps(), |s| s.step),
+            auto.stats.discarded_steps
+        ),
+    );
     table.text(
         "crawl: steps Dopri5 / KenCarp4 (rtol 1e-9)",
         format!("{} / {}", d.steps(), k.steps()),
@@ -247,7 +262,7 @@ pub fn rows(
         format!("{} / {}", ds.steps(), ks.steps()),
         "the explicit method's case".into(),
     );
-    let crawl_adjoint = t[3].1;
+    let crawl_adjoint = (t[3].1, t[4].1);
     let fewer = d.steps() as f64 / k.steps() as f64;
     let faster = t[0].1.as_secs_f64() / t[1].1.as_secs_f64();
     targets.check(
