@@ -589,6 +589,16 @@ impl Lowerer<'_> {
             let r = self.decision_tokens(recv);
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
         }
+        // A test of a number (`x.is_finite()`) is a decision: no derivative,
+        // read from the primal.
+        if rules::PREDICATES.contains(&name.as_str())
+            && m.args.is_empty()
+            && matches!(&recv, Val::Diff(_, Shape::Scalar))
+        {
+            let r = self.decision_tokens(recv);
+            let meth = &m.method;
+            return Some(Val::Inact(quote!(#r.#meth()), Shape::Bool));
+        }
         // A method of a struct (`t.fy(a)`): a `#[differentiable]` method,
         // called through its companions (`t.__fy_jvp_full(..)`). A name of an
         // f64 intrinsic is the intrinsic, unless the receiver is `self` or an

@@ -298,7 +298,7 @@ impl<'a> Lowerer<'a> {
                 // Checks read values and never produce one: the plain
                 // function keeps them as written; the companions, which
                 // compute the same values, skip them.
-                syn::Stmt::Macro(m) if is_assertion(&m.mac.path) => {}
+                syn::Stmt::Macro(m) if is_assertion(&m.mac.path) || is_print(&m.mac.path) => {}
                 // An error the first expansion already reported (a generated
                 // JVP differentiated again under `order = 2`).
                 syn::Stmt::Macro(m)
@@ -311,7 +311,8 @@ impl<'a> Lowerer<'a> {
                     m.mac.path.span(),
                     format!(
                         "macro calls are not supported by `#[differentiable]` (only `assert!`, \
-                         `debug_assert!` and their `_eq`/`_ne` forms, as statements); {SUPPORTED}"
+                         `debug_assert!` and their `_eq`/`_ne` forms, and `println!`, `print!`, \
+                         `eprintln!`, `eprint!` and `dbg!`, as statements); {SUPPORTED}"
                     ),
                 ),
                 syn::Stmt::Expr(Expr::Return(r), _) => {
@@ -778,6 +779,18 @@ pub(crate) fn strip_version(id: &Ident) -> String {
         }
         _ => s,
     }
+}
+
+/// `print!`, `println!`, `eprint!`, `eprintln!` and `dbg!` as statements:
+/// output of the plain function, which keeps them as written; the
+/// companions, computing the same values, do not print them again.
+fn is_print(path: &syn::Path) -> bool {
+    let Some(last) = path.segments.last() else {
+        return false;
+    };
+    ["print", "println", "eprint", "eprintln", "dbg"]
+        .iter()
+        .any(|n| last.ident == n)
 }
 
 /// `assert!`, `debug_assert!` and their `_eq`/`_ne` forms.

@@ -415,6 +415,17 @@ pub static INTRINSICS: &[Rule] = &[
     }),
 ];
 
+/// The tests of a number (`x.is_finite()`): decisions, with no derivative.
+pub const PREDICATES: [&str; 7] = [
+    "is_finite",
+    "is_nan",
+    "is_infinite",
+    "is_normal",
+    "is_subnormal",
+    "is_sign_positive",
+    "is_sign_negative",
+];
+
 pub fn intrinsic(name: &str) -> Option<&'static Rule> {
     INTRINSICS.iter().find(|r| r.name == name)
 }

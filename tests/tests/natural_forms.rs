@@ -439,3 +439,20 @@ corpus! {
         (t.1 * t.0, s.0 + t.1)
     }
 }
+
+// Tests of a number are decisions (`x.is_finite()`), and printing is the
+// plain function's: the companions compute the same values silently.
+corpus! {
+    guarded_by_tests(x: f64 = -2.0..2.0, y: f64 = -2.0..2.0) -> f64 {
+        let r = x * y;
+        let safe = if r.is_finite() && !r.is_nan() && x.is_normal() { r } else { 0.0 };
+        if y.is_sign_negative() || x.is_infinite() { safe - y.sin() } else { safe * x.cos() }
+    }
+    printed_on_the_way(x: f64 = -2.0..2.0, k: f64 = 0.5..2.0) -> f64 {
+        let y = x * k;
+        println!("y = {y}");
+        eprintln!("k = {k}");
+        dbg!(y);
+        y.sin() + k
+    }
+}

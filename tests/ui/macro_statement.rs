@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    println!("{}", x);
+    panic!("{}", x);
     x
 }
 
