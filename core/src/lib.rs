@@ -191,6 +191,17 @@ pub mod __private {
         )*};
     }
     passive_cast!(u8 u16 u32 u64 u128 usize i8 i16 i32 i64 i128 isize);
+    // (`f64::from(flag)` of a bool field.)
+    impl CastF64 for bool {
+        #[inline]
+        fn tangent_f64(self) -> f64 {
+            0.0
+        }
+        #[inline]
+        fn cotangent(_: f64) -> bool {
+            false
+        }
+    }
     #[inline]
     pub fn to_f64<T: CastF64>(t: T) -> f64 {
         t.tangent_f64()

@@ -243,3 +243,65 @@ fn a_switched_run_s_gradient_is_the_solution_s() {
     assert!((g - rerun).abs() <= 1e-4 * exact.abs(), "{g} vs {rerun}");
     assert!((g - exact).abs() <= 1e-5 * exact.abs(), "{g} vs {exact}");
 }
+
+/// A lag whose rate decays from 10⁴ 1/s to 1 1/s, following a sine:
+/// stiff at first, then not.
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Relax {
+    k: f64,
+    tau: f64,
+    w: f64,
+    c: f64,
+}
+
+#[differentiable]
+fn relax(t: f64, x: [f64; 2], p: &Relax) -> [f64; 2] {
+    let a = p.k * (-t / p.tau).exp() + 1.0;
+    [-a * (x[0] - (p.w * t).sin()), x[0] - p.c * x[1]]
+}
+adrift::rhs!(RelaxModel = relax; 2, Relax);
+
+#[test]
+fn max_steps_is_the_switched_run_s_budget() {
+    let p = Relax {
+        k: 1e4,
+        tau: 0.3,
+        w: 2.0,
+        c: 0.5,
+    };
+    let solve = |max_steps: usize| {
+        let o = Options {
+            rtol: 1e-8,
+            atol: 1e-10,
+            max_steps,
+            ..Options::default()
+        };
+        Problem::new(&RelaxModel, (0.0, 5.0), [0.0, 1.0], p)
+            .options(o)
+            .solve()
+    };
+    let free = solve(100_000).unwrap();
+    let used = free.stats.accepted + free.stats.rejected;
+    eprintln!(
+        "{:?} at {:?}: {used} trial steps",
+        free.methods(),
+        free.switches
+    );
+    assert_eq!(
+        free.methods(),
+        [Method::Dopri5, Method::KenCarp4, Method::Dopri5]
+    );
+    // Enough budget: the same run, whatever the budget.
+    let enough = solve(used).unwrap();
+    assert_eq!(enough.final_state, free.final_state);
+    assert_eq!(enough.switches, free.switches);
+    // Too little, after the switches: the run's own error, not a run of
+    // another method from t0.
+    match solve(used - 1) {
+        Err(adrift::Error::MaxSteps { max_steps, t }) => {
+            assert_eq!(max_steps, used - 1);
+            assert!(t > free.switches[1].t, "ran out at {t}");
+        }
+        other => panic!("{other:?}"),
+    }
+}

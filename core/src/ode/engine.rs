@@ -49,13 +49,32 @@ pub(crate) fn simulate<M: Rhs<N>, const N: usize>(
     match pieces(pr, (method, watch), |sub, method, watch, carried, _| {
         go(sub, method, watch, carried)
     }) {
+        Ok(sol) => Ok(sol),
         // A watched Dopri5 run that ran out of steps before its watch
         // decided: KenCarp4 may not.
-        Err(Error::MaxSteps { max_steps, .. }) if method == Method::Dopri5 => {
-            let lost = max_steps + watch.trial_steps;
+        Err(f) if f.first_out_of_steps(method) => {
+            let lost = pr.options.max_steps + watch.trial_steps;
             go(pr, Method::KenCarp4, auto::Watch::OFF, None).map(|sol| sol.with_discarded(lost))
         }
-        done => done,
+        Err(f) => Err(f.error),
+    }
+}
+
+/// A watched run that failed, and whether in its first piece.
+pub(crate) struct Failed {
+    pub error: Error,
+    first: bool,
+}
+
+impl Failed {
+    pub(crate) fn of(error: Error, first: bool) -> Self {
+        Failed { error, first }
+    }
+
+    /// The first piece, by Dopri5, ran out of `max_steps` before its watch
+    /// decided (a run that switched and ran out later keeps its error).
+    pub(crate) fn first_out_of_steps(&self, method: Method) -> bool {
+        self.first && method == Method::Dopri5 && matches!(self.error, Error::MaxSteps { .. })
     }
 }
 
@@ -74,7 +93,7 @@ pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
         Carried<N>,
         usize,
     ) -> Result<Solution<N>, Error>,
-) -> Result<Solution<N>, Error> {
+) -> Result<Solution<N>, Failed> {
     let (mut sub, mut method, mut watch) = (pr.clone(), method, watch);
     let mut carried = None;
     let mut done: Vec<Solution<N>> = Vec::new();
@@ -84,11 +103,15 @@ pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
         if done.len() + 1 >= auto::MAX_PIECES {
             watch.on = false;
         }
+        let first = done.is_empty();
         let mut sol = match piece(&sub, method, watch, carried, done.len()) {
             Ok(sol) => sol,
             // The budget is the whole run's.
-            Err(Error::MaxSteps { t, .. }) => return Err(Error::MaxSteps { max_steps, t }),
-            Err(e) => return Err(e),
+            Err(Error::MaxSteps { t, .. }) => {
+                let error = Error::MaxSteps { max_steps, t };
+                return Err(Failed { error, first });
+            }
+            Err(error) => return Err(Failed { error, first }),
         };
         let Some(next) = sol.switch.take() else {
             done.push(sol);
@@ -96,9 +119,13 @@ pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
         };
         tried += sol.stats.accepted + sol.stats.rejected;
         if tried >= max_steps {
-            return Err(Error::MaxSteps {
+            let error = Error::MaxSteps {
                 max_steps,
                 t: sol.span.1,
+            };
+            return Err(Failed {
+                error,
+                first: false,
             });
         }
         sub.span.0 = sol.span.1;
@@ -323,6 +350,11 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
                 });
             }
             next_trial = 2 * (n + 1);
+        }
+        // The steps about a breakpoint are short by their restart, not by
+        // the stiffness: the window for a look at the modes starts after it.
+        if !explicit && sol.breaks.at(cur.t).is_some() {
+            back = (cur.t, 0);
         }
         if switchable && !explicit {
             back.1 += 1;

@@ -33,6 +33,11 @@ pub enum Method {
     /// Dopri5 back. The steps taken are kept, [`Solution::switches`] says
     /// where the method changed, and the derivative passes chain the
     /// pieces: the derivatives are those of the steps each method took.
+    /// `max_steps` is the whole run's budget over its pieces (the trials'
+    /// steps are counted apart, in `Stats::discarded_steps`). The choice
+    /// is a measured heuristic: where it misses a stiffness (steps held
+    /// below 80 % of Dopri5's limit, `Stats::stiff_steps` low, many steps
+    /// for a smooth solution), name `Method::KenCarp4`.
     /// KenCarp4 needs the model's forward mode (`rhs!`); a model without
     /// it runs Dopri5.
     ///

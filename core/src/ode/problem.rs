@@ -390,6 +390,14 @@ impl<'s, const N: usize> Seed<'s, N> {
 /// `run.final_state`, `run.events`, …) and a copy of the problem it
 /// solved, which the derivative passes read (the model and the events
 /// stay borrowed).
+///
+/// Under `Method::Auto` (the default) a run may switch between Dopri5 and
+/// KenCarp4 part-way ([`Solution::methods`], [`Solution::switches`]);
+/// every pass — [`Run::adjoint`], [`Problem::solve_jvp`],
+/// [`Problem::solve_adjoint`], [`Run::replay`], [`Run::d_final_d_t_end`]
+/// — follows the pieces, so its derivatives are the switched run's
+/// exactly. Central differences of whole re-runs may see the steps and the
+/// switches move with the parameters, as any adaptive run's steps do.
 pub struct Run<'a, M: Rhs<N>, const N: usize> {
     problem: Problem<'a, M, N>,
     solution: Solution<N>,

@@ -412,14 +412,14 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
     let solved = if watch.on {
         super::engine::pieces(pr, (method, watch), &mut piece)
     } else {
-        piece(pr, method, watch, None, 0)
+        piece(pr, method, watch, None, 0).map_err(|error| super::engine::Failed::of(error, false))
     };
     let sol = match solved {
         Ok(sol) => sol,
         // A watched Dopri5 run that ran out of steps before its watch
         // decided: KenCarp4 may not.
-        Err(Error::MaxSteps { max_steps, .. }) if watch.on && method == Method::Dopri5 => {
-            let lost = max_steps + watch.trial_steps;
+        Err(f) if f.first_out_of_steps(method) => {
+            let lost = opts.max_steps + watch.trial_steps;
             let off = super::auto::Watch::OFF;
             piece(
                 &pr.clone().method(Method::KenCarp4),
@@ -430,7 +430,7 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
             )?
             .with_discarded(lost)
         }
-        Err(e) => return Err(e),
+        Err(f) => return Err(f.error),
     };
     // A NaN tangent with a finite primal would otherwise pass silently.
     let t1 = sol.stopped().map_or(span.1, |hit| hit.t);

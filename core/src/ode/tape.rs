@@ -20,7 +20,7 @@ use super::adjoint::adjoint_events;
 use super::adjoint::{Gradient, StageBack, finite_gradient};
 use super::breaks::StepAt;
 use super::cursor::{Accepted, Stepper};
-use super::engine::run;
+use super::engine::{Failed, run};
 use super::explicit::{Primal, dispatch, stage_time};
 use super::options::{Method, Stats};
 use super::problem::Problem;
@@ -181,16 +181,16 @@ pub(crate) fn adjoint_run<'a, M: RhsVjp<N>, const N: usize>(
             };
             super::engine::pieces(pr, (method, watch), &mut plain)
         } else {
-            run(pr, tab, method, &mut st, watch, None)
+            run(pr, tab, method, &mut st, watch, None).map_err(|e| Failed::of(e, false))
         };
         let sol = match solved {
             Ok(sol) => sol,
             // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
-            Err(Error::MaxSteps { max_steps, .. }) if watch.on => {
+            Err(f) if watch.on && f.first_out_of_steps(method) => {
                 let stiff = super::engine::simulate(&pr.clone().method(Method::KenCarp4))?;
-                return recompute(stiff.with_discarded(max_steps + watch.trial_steps));
+                return recompute(stiff.with_discarded(opts.max_steps + watch.trial_steps));
             }
-            Err(e) => return Err(e),
+            Err(f) => return Err(f.error),
         };
         sol.steps_checked()?;
         if st.over {
