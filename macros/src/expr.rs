@@ -247,26 +247,31 @@ impl Lowerer<'_> {
             // no tangent; an active array has to be written out element by
             // element (the error says so).
             Expr::Repeat(r) => {
-                let lit = match &*r.expr {
-                    Expr::Lit(l) => matches!(l.lit, Lit::Float(_)),
-                    Expr::Unary(u) => {
-                        matches!(u.op, syn::UnOp::Neg(_))
-                            && matches!(&*u.expr, Expr::Lit(l) if matches!(l.lit, Lit::Float(_)))
+                // A float literal repeated, also nested (`[[0.0; 3]; 3]`, a
+                // matrix to fill in): a constant of that shape.
+                fn shape_of(e: &Expr) -> Option<Shape> {
+                    let float =
+                        |e: &Expr| matches!(e, Expr::Lit(l) if matches!(l.lit, Lit::Float(_)));
+                    match e {
+                        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) && float(&u.expr) => {
+                            Some(Shape::Scalar)
+                        }
+                        Expr::Repeat(r) => Some(Shape::Array(Box::new(shape_of(&r.expr)?))),
+                        Expr::Paren(p) => shape_of(&p.expr),
+                        e if float(e) => Some(Shape::Scalar),
+                        _ => None,
                     }
-                    _ => false,
-                };
-                if !lit {
+                }
+                let Some(shape) = shape_of(e) else {
                     self.errs.push_spanned(
                         &r.expr,
                         "an array repeat `[x; N]` is supported with a float literal element \
-                         (`[0.0; N]`); write the elements out for an active value",
+                         (`[0.0; N]`, also nested: `[[0.0; 3]; 3]`); for an active value, \
+                         write the elements out (`[x, x, x]`) or fill a `[0.0; N]` in a loop",
                     );
                     return None;
-                }
-                Some(Val::Diff(
-                    Operand::Const(r.to_token_stream()),
-                    Shape::Array(Box::new(Shape::Scalar)),
-                ))
+                };
+                Some(Val::Diff(Operand::Const(r.to_token_stream()), shape))
             }
             Expr::Tuple(t) => {
                 if t.elems.is_empty() {
@@ -709,6 +714,12 @@ impl Lowerer<'_> {
                     Operand::Const(quote!(f64::from(#ts))),
                     Shape::Scalar,
                 )),
+                // `f64::from(g.n)` of a field whose type the macro cannot
+                // see: as `g.n as f64`, its derivative decided by the type
+                // (0 for an integer or a bool).
+                Val::Diff(o @ Operand::Place(_), Shape::Opaque) => {
+                    Some(self.prim(&rules::CAST_F64, vec![o], vec![], c.span()))
+                }
                 d => Some(d),
             };
         }

@@ -359,6 +359,15 @@ pub static INTRINSICS: &[Rule] = &[
         let a = &x[0];
         vec![vec![When(quote!(#y == #a)), Unless(quote!(#y == #a))]]
     }),
+    // y = a.midpoint(b) = (a + b)/2, without overflow.
+    rule!("midpoint", Method, 2, 0, 1, |x, n, y| vec![vec![
+        Times(quote!(0.5)),
+        Times(quote!(0.5))
+    ]]),
+    // y = a.div_euclid(b), an integer: piecewise constant, like `floor`.
+    rule!("div_euclid", Method, 2, 0, 1, |x, n, y| vec![vec![
+        Zero, Zero
+    ]]),
     // y = a.mul_add(b, c) = a * b + c, rounded once.
     rule!("mul_add", Method, 3, 0, 1, |x, n, y| {
         let (a, b) = (&x[0], &x[1]);

@@ -456,3 +456,57 @@ corpus! {
         y.sin() + k
     }
 }
+
+// `a.midpoint(b)`, `a.div_euclid(b)` (piecewise constant, like `floor`),
+// and `f64::from` of an integer field of a struct.
+corpus! {
+    halfway(a: f64 = -2.0..2.0, b: f64 = -2.0..2.0) -> f64 {
+        a.midpoint(b) * b + f64::midpoint(a, 1.0)
+    }
+    euclid_steps(x: f64 = 0.1..9.9, w: f64 = 1.1..2.9) -> f64 {
+        // The step count is a decision; the remainder carries the slope.
+        let n = x.div_euclid(w);
+        x - n * w + n
+    }
+    geared(x: f64 = 0.5..2.0, g: Gear = gear()) -> f64 { wheel_speed(x, &g) }
+}
+
+/// A gearbox stage: the ratio's teeth counts are integers.
+#[derive(Clone, Copy, Debug, adrift::Tangent)]
+pub struct Gear {
+    pub teeth_in: u32,
+    pub teeth_out: u32,
+    pub efficiency: f64,
+}
+
+fn gear() -> impl proptest::strategy::Strategy<Value = Gear> {
+    use proptest::prelude::*;
+    (10u32..40, 10u32..40, 0.8..0.99).prop_map(|(a, b, e)| Gear {
+        teeth_in: a,
+        teeth_out: b,
+        efficiency: e,
+    })
+}
+
+#[adrift::differentiable]
+pub fn wheel_speed(x: f64, g: &Gear) -> f64 {
+    x * f64::from(g.teeth_in) / f64::from(g.teeth_out) * g.efficiency
+}
+
+// A matrix filled in from `[[0.0; 3]; 3]`.
+corpus! {
+    filled_matrix(x: f64 = -2.0..2.0, v: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let mut m = [[0.0; 3]; 3];
+        for i in 0..3 {
+            m[i][i] = x * v[i];
+            m[i][(i + 1) % 3] = v[i].sin();
+        }
+        let mut s = 0.0;
+        for i in 0..3 {
+            for j in 0..3 {
+                s += m[i][j] * v[j];
+            }
+        }
+        s
+    }
+}

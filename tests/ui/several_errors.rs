@@ -4,7 +4,7 @@ use adrift::differentiable;
 #[differentiable]
 fn f(x: f64) -> f64 {
     let y = x.total_cmp(&1.0);
-    let g = x.midpoint(2.0);
+    let g = x.next_up();
     loop {}
 }
 

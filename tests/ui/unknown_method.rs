@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    x.midpoint(1.0)
+    x.next_up()
 }
 
 fn main() {}

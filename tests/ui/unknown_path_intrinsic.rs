@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    f64::midpoint(x, 1.0)
+    f64::next_up(x)
 }
 
 fn main() {}
