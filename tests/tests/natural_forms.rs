@@ -502,9 +502,9 @@ corpus! {
             m[i][(i + 1) % 3] = v[i].sin();
         }
         let mut s = 0.0;
-        for i in 0..3 {
-            for j in 0..3 {
-                s += m[i][j] * v[j];
+        for row in &m {
+            for (r, w) in row.iter().zip(&v) {
+                s += r * w;
             }
         }
         s
