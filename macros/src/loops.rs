@@ -118,13 +118,48 @@ impl<'a> Lowerer<'a> {
         }
         let span = f.for_token.span;
         let before = self.scope.clone();
-        // The iteration: a range of integers, or the elements of an array.
-        let (iter, rev) = match &*f.expr {
-            Expr::MethodCall(m) if m.method == "rev" && m.args.is_empty() => {
-                (strip(&m.receiver), true)
+        // The iteration: a range of integers, or the elements of an array;
+        // a range may go through `.rev()`, `.step_by(k)`, `.skip(n)` and
+        // `.take(n)` (integers: decisions, kept as written).
+        let mut adaptors: Vec<(syn::Ident, Option<proc_macro2::TokenStream>)> = Vec::new();
+        let mut iter = strip(&f.expr);
+        while let Expr::MethodCall(m) = iter {
+            let name = m.method.to_string();
+            let takes_int = matches!(name.as_str(), "step_by" | "skip" | "take");
+            if !(name == "rev" && m.args.is_empty() || takes_int && m.args.len() == 1) {
+                break;
             }
-            e => (strip(e), false),
-        };
+            let arg = match m.args.first() {
+                Some(a) => match self.expr(a) {
+                    Some(Val::Inact(t, _)) | Some(Val::Diff(Operand::Const(t), _)) => Some(t),
+                    Some(Val::Diff(Operand::Place(p), Shape::Opaque)) => {
+                        Some(self.place_tokens(&p))
+                    }
+                    _ => {
+                        self.errs.push_spanned(
+                            a,
+                            format!("the argument of `.{name}(..)` must be an integer"),
+                        );
+                        return;
+                    }
+                },
+                None => None,
+            };
+            adaptors.push((m.method.clone(), arg));
+            iter = strip(&m.receiver);
+        }
+        adaptors.reverse();
+        // Over an array only `.rev()` (the index loop reversed).
+        let rev = adaptors.len() == 1 && adaptors[0].0 == "rev";
+        if !adaptors.is_empty() && !rev && !matches!(iter, Expr::Range(_)) {
+            self.errs.push_spanned(
+                &f.expr,
+                "`.step_by(k)`, `.skip(n)` and `.take(n)` are supported on integer ranges \
+                 (`for i in (0..n).step_by(2)`); over an array, loop over its indices \
+                 (`for i in (0..xs.len()).skip(1) { .. xs[i] .. }`)",
+            );
+            return;
+        }
         let carried;
         let header_var;
         let mut elem = None;
@@ -160,7 +195,13 @@ impl<'a> Lowerer<'a> {
                 } else {
                     quote!(#s..#e)
                 };
-                let range = if rev { quote!((#range).rev()) } else { range };
+                let mut range = range;
+                for (name, arg) in &adaptors {
+                    range = match arg {
+                        Some(a) => quote!((#range).#name(#a)),
+                        None => quote!((#range).#name()),
+                    };
+                }
                 // In i128, so negative bounds count right; never below zero.
                 let one = if inclusive { quote!(+ 1) } else { quote!() };
                 let generic = |e: &Expr| {
@@ -171,6 +212,8 @@ impl<'a> Lowerer<'a> {
                 };
                 let from_zero = matches!(strip(start), Expr::Lit(l) if l.lit.to_token_stream().to_string() == "0");
                 let trip = match (cs, ce) {
+                    // Stepped, skipped or cut short: counted at run time.
+                    _ if !adaptors.is_empty() && !rev => Trip::Dynamic,
                     // `0..N` of a const parameter: `[_; N]` (arithmetic on
                     // `N` is not allowed in an array length on stable Rust).
                     (Some(_), Some(e))

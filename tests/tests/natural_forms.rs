@@ -510,3 +510,22 @@ corpus! {
         s
     }
 }
+
+// Ranges through `.step_by(k)`, `.skip(n)`, `.take(n)` and `.rev()`.
+corpus! {
+    stepped_ranges(x: [f64; 6] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], g: Gear = gear()) -> f64 {
+        // A count from an integer field: a run-time trip count.
+        let n = (g.teeth_in % 4 + 1) as usize;
+        let mut s = 0.0;
+        for i in (0..6).step_by(2) {
+            s += x[i] * x[i];
+        }
+        for i in (1..6).skip(1).take(n).rev() {
+            s = s * 0.5 + x[i].sin();
+        }
+        for i in (0..=5).rev().step_by(n) {
+            s += x[i] * (i as f64);
+        }
+        s
+    }
+}
