@@ -560,11 +560,13 @@ impl Lowerer<'_> {
         ) {
             self.errs.push(
                 m.method.span(),
-                "this iterator chain is not supported; supported over arrays: `xs.iter().sum()`, \
-                 `.product()`, `.map(|v| ..).sum()`, `.fold(init, |acc, v| ..)`, `xs.map(|v| ..)` \
-                 of an array, and `for` loops over `xs`, `&xs`, `xs.iter()`, \
-                 `xs.iter().enumerate()` and `xs.iter().zip(&ys)` (write other chains, with \
-                 `.filter`, `.copied()` or `.zip(..).map(..)`, as such a loop)",
+                "this iterator chain is not supported; supported: a source (`xs.iter()`, \
+                 `xs.into_iter()`, a range `(a..b)`, `xs.windows(2)`), then `.zip(ys.iter())`, \
+                 then `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)`, then `.map(f)`, \
+                 `.filter(p)`, `.enumerate()`, `.copied()`, and an end: `.sum()`, `.product()`, \
+                 `.fold(init, f)`, `.count()`, `.any(p)`, `.all(p)`, `.position(p).unwrap_or(d)`, \
+                 `.find(p).unwrap_or(d)`; `xs.map(f)` of an array; write other chains as a `for` \
+                 loop",
             );
             return None;
         }

@@ -16,13 +16,29 @@
 //!
 //! (`into_iter()` and `&xs` likewise; the element type must be `f64` for
 //! `sum` and `product`, as `0.0` starts them.)
+//!
+//! Longer chains ([`chain`]) become one index loop: a source (`xs.iter()`,
+//! `xs.into_iter()`, a range `(a..b)`, or `xs.windows(k)` with a literal
+//! `k`), zips (`.zip(ys.iter())`, `.zip(&ys)`), then the index adaptors
+//! `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)`, then any of `.map(f)`,
+//! `.filter(p)` (a `continue`), `.enumerate()` (a counter of the items
+//! that reach it), `.copied()` and `.cloned()`, and a terminal: `.sum()`,
+//! `.product()`, `.fold(init, f)`, `.count()`, `.any(p)` and `.all(p)`
+//! (decisions, with a `break`), `.position(p).unwrap_or(d)` and
+//! `.find(p).unwrap_or(d)`. The items are values: a closure's reference
+//! patterns (`|&x|`, `|&&x|`, `|(&a, &b)|`) and reference types are taken
+//! off, as derefs (`*x`) are no-ops on them.
 
+use proc_macro2::TokenStream;
 use quote::quote_spanned;
 use syn::spanned::Spanned;
 use syn::{Expr, ExprMethodCall};
 
 /// The loop form of `m`, if it is one of the chains above.
 pub(crate) fn desugar(m: &ExprMethodCall) -> Option<Expr> {
+    if let Some(e) = chain(m) {
+        return Some(e);
+    }
     let span = m.method.span();
     let name = m.method.to_string();
     let (arr, map) = match name.as_str() {
@@ -106,5 +122,322 @@ fn array_of(e: &Expr) -> Option<&Expr> {
             Some(&m.receiver)
         }
         _ => None,
+    }
+}
+
+/// An iterator chain's terminal: what the loop accumulates.
+enum Terminal<'a> {
+    Sum,
+    Product,
+    Fold(&'a Expr, &'a Expr),
+    Count,
+    Any(&'a Expr),
+    All(&'a Expr),
+    /// `.position(p).unwrap_or(d)`, `.find(p).unwrap_or(d)`.
+    PositionOr(&'a Expr, &'a Expr),
+    FindOr(&'a Expr, &'a Expr),
+}
+
+/// A stage after the source and its index adaptors.
+enum Stage<'a> {
+    Map(&'a Expr),
+    Filter(&'a Expr),
+    Enumerate,
+}
+
+/// Where the items come from.
+enum Source<'a> {
+    /// Arrays read at the loop's index (zipped: several, as nested pairs).
+    Arrays(Vec<&'a Expr>),
+    /// `xs.windows(k)`: `k` elements from the index on, as an array.
+    Windows(&'a Expr, usize),
+    /// The integers of a range.
+    Range(&'a Expr),
+}
+
+/// The loop form of a longer chain (module docs), or `None` for a chain
+/// the simple forms above take (or none at all).
+fn chain(m: &ExprMethodCall) -> Option<Expr> {
+    let span = m.method.span();
+    let name = m.method.to_string();
+    // The terminal.
+    let (terminal, mut rest): (Terminal, &Expr) = match name.as_str() {
+        "sum" if m.args.is_empty() => (Terminal::Sum, &m.receiver),
+        "product" if m.args.is_empty() => (Terminal::Product, &m.receiver),
+        "fold" if m.args.len() == 2 => (Terminal::Fold(&m.args[0], &m.args[1]), &m.receiver),
+        "count" if m.args.is_empty() => (Terminal::Count, &m.receiver),
+        "any" if m.args.len() == 1 => (Terminal::Any(&m.args[0]), &m.receiver),
+        "all" if m.args.len() == 1 => (Terminal::All(&m.args[0]), &m.receiver),
+        "unwrap_or" if m.args.len() == 1 => match strip(&m.receiver) {
+            Expr::MethodCall(inner) if inner.args.len() == 1 && inner.method == "position" => (
+                Terminal::PositionOr(&inner.args[0], &m.args[0]),
+                &inner.receiver,
+            ),
+            Expr::MethodCall(inner) if inner.args.len() == 1 && inner.method == "find" => (
+                Terminal::FindOr(&inner.args[0], &m.args[0]),
+                &inner.receiver,
+            ),
+            _ => return None,
+        },
+        _ => return None,
+    };
+    // The stages, outermost first, down to the index adaptors.
+    let mut stages = Vec::new();
+    let mut copied = false;
+    loop {
+        let Expr::MethodCall(c) = strip(rest) else {
+            return None;
+        };
+        let stage = match (c.method.to_string().as_str(), c.args.len()) {
+            ("map", 1) => Stage::Map(&c.args[0]),
+            ("filter", 1) => Stage::Filter(&c.args[0]),
+            ("enumerate", 0) => Stage::Enumerate,
+            ("copied" | "cloned", 0) => {
+                copied = true;
+                rest = &c.receiver;
+                continue;
+            }
+            _ => break,
+        };
+        stages.push(stage);
+        rest = &c.receiver;
+    }
+    stages.reverse();
+    // The index adaptors, outermost first.
+    let mut index = Vec::new();
+    while let Expr::MethodCall(c) = strip(rest) {
+        let n = c.method.to_string();
+        let ok = n == "rev" && c.args.is_empty()
+            || matches!(n.as_str(), "skip" | "take" | "step_by") && c.args.len() == 1;
+        if !ok {
+            break;
+        }
+        index.push(c);
+        rest = &c.receiver;
+    }
+    index.reverse();
+    // The zips and the source.
+    let mut zipped = Vec::new();
+    while let Expr::MethodCall(c) = strip(rest) {
+        if c.method != "zip" || c.args.len() != 1 {
+            break;
+        }
+        zipped.push(array_arg(&c.args[0])?);
+        rest = &c.receiver;
+    }
+    zipped.reverse();
+    let source = match strip(rest) {
+        Expr::Range(_) if zipped.is_empty() => Source::Range(rest),
+        Expr::MethodCall(c) if c.method == "windows" && c.args.len() == 1 && zipped.is_empty() => {
+            let Expr::Lit(syn::ExprLit {
+                lit: syn::Lit::Int(k),
+                ..
+            }) = strip(&c.args[0])
+            else {
+                return None;
+            };
+            Source::Windows(&c.receiver, k.base10_parse().ok()?)
+        }
+        e => {
+            let first = array_of(e)?;
+            let mut all = vec![first];
+            all.extend(zipped);
+            Source::Arrays(all)
+        }
+    };
+    // The simple chains keep their own forms (and their loops' storage).
+    let simple = stages.len() <= 1
+        && !copied
+        && index.is_empty()
+        && matches!(&source, Source::Arrays(a) if a.len() == 1)
+        && matches!(
+            terminal,
+            Terminal::Sum | Terminal::Product | Terminal::Fold(..)
+        )
+        && stages.iter().all(|s| matches!(s, Stage::Map(_)))
+        && (stages.is_empty() || !matches!(terminal, Terminal::Fold(..)));
+    if simple {
+        return None;
+    }
+    // The loop's range and its item at each index.
+    let mut binds = TokenStream::new();
+    let (range, item) = match &source {
+        Source::Range(r) => (quote_spanned!(span=> #r), quote_spanned!(span=> __adrift_k)),
+        Source::Arrays(arrays) => {
+            let names: Vec<syn::Ident> = (0..arrays.len())
+                .map(|i| quote::format_ident!("__adrift_a{}", i, span = span))
+                .collect();
+            for (n, a) in names.iter().zip(arrays) {
+                binds.extend(quote_spanned!(span=> let #n = #a;));
+            }
+            let first = &names[0];
+            let mut len = quote_spanned!(span=> #first.len());
+            for n in &names[1..] {
+                len = quote_spanned!(span=> #len.min(#n.len()));
+            }
+            // `a.zip(b).zip(c)` yields `((a, b), c)`.
+            let mut item = quote_spanned!(span=> #first[__adrift_k]);
+            for n in &names[1..] {
+                item = quote_spanned!(span=> (#item, #n[__adrift_k]));
+            }
+            (quote_spanned!(span=> (0..#len)), item)
+        }
+        Source::Windows(a, k) => {
+            binds.extend(quote_spanned!(span=> let __adrift_a0 = #a;));
+            let elems = (0..*k).map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k + #j]));
+            (
+                quote_spanned!(span=> (0..(__adrift_a0.len() + 1).saturating_sub(#k))),
+                quote_spanned!(span=> [#(#elems),*]),
+            )
+        }
+    };
+    let mut range = range;
+    for c in &index {
+        let (meth, args) = (&c.method, &c.args);
+        range = quote_spanned!(span=> (#range).#meth(#args));
+    }
+    // The closures, bound once before the loop.
+    let mut count = 0usize;
+    let mut bind = |f: &Expr, binds: &mut TokenStream| -> TokenStream {
+        let f = value_params(f);
+        match f {
+            Expr::Path(p) => quote_spanned!(span=> #p),
+            f => {
+                let n = quote::format_ident!("__adrift_f{}", count, span = span);
+                count += 1;
+                binds.extend(quote_spanned!(f.span()=> let #n = #f;));
+                quote_spanned!(span=> #n)
+            }
+        }
+    };
+    let mut body = quote_spanned!(span=> let __adrift_v = #item;);
+    let mut counter = false;
+    for st in &stages {
+        body.extend(match st {
+            Stage::Map(f) => {
+                let f = bind(f, &mut binds);
+                quote_spanned!(span=> let __adrift_v = #f(__adrift_v);)
+            }
+            Stage::Filter(p) => {
+                let p = bind(p, &mut binds);
+                quote_spanned!(span=> if !(#p(__adrift_v)) { continue; })
+            }
+            Stage::Enumerate => {
+                counter = true;
+                quote_spanned!(span=> let __adrift_v = (__adrift_n, __adrift_v); __adrift_n += 1;)
+            }
+        });
+    }
+    let (init, step) = match &terminal {
+        Terminal::Sum => (
+            quote_spanned!(span=> 0.0),
+            quote_spanned!(span=> __adrift_acc += __adrift_v;),
+        ),
+        Terminal::Product => (
+            quote_spanned!(span=> 1.0),
+            quote_spanned!(span=> __adrift_acc *= __adrift_v;),
+        ),
+        Terminal::Fold(init, f) => {
+            let f = bind(f, &mut binds);
+            (
+                (quote_spanned!(span=> #init)),
+                quote_spanned!(span=> __adrift_acc = #f(__adrift_acc, __adrift_v);),
+            )
+        }
+        Terminal::Count => (
+            quote_spanned!(span=> 0usize),
+            quote_spanned!(span=> __adrift_acc += 1;),
+        ),
+        Terminal::Any(p) => {
+            let p = bind(p, &mut binds);
+            (
+                quote_spanned!(span=> false),
+                quote_spanned!(span=> if #p(__adrift_v) { __adrift_acc = true; break; }),
+            )
+        }
+        Terminal::All(p) => {
+            let p = bind(p, &mut binds);
+            (
+                quote_spanned!(span=> true),
+                quote_spanned!(span=> if !(#p(__adrift_v)) { __adrift_acc = false; break; }),
+            )
+        }
+        Terminal::PositionOr(p, d) => {
+            let p = bind(p, &mut binds);
+            binds.extend(quote_spanned!(span=> let mut __adrift_m = 0usize;));
+            (
+                quote_spanned!(span=> #d),
+                quote_spanned!(span=> if #p(__adrift_v) { __adrift_acc = __adrift_m; break; } __adrift_m += 1;),
+            )
+        }
+        Terminal::FindOr(p, d) => {
+            let p = bind(p, &mut binds);
+            (
+                quote_spanned!(span=> #d),
+                quote_spanned!(span=> if #p(__adrift_v) { __adrift_acc = __adrift_v; break; }),
+            )
+        }
+    };
+    if counter {
+        binds.extend(quote_spanned!(span=> let mut __adrift_n = 0usize;));
+    }
+    body.extend(step);
+    let ts = quote_spanned! {span=> {
+        #binds
+        let mut __adrift_acc = #init;
+        for __adrift_k in #range {
+            #body
+        }
+        __adrift_acc
+    }};
+    syn::parse2(ts).ok()
+}
+
+/// `ys` of `.zip(ys.iter())`, `.zip(&ys)`, `.zip(ys)`.
+fn array_arg(e: &Expr) -> Option<&Expr> {
+    match strip(e) {
+        Expr::Reference(r) => Some(&r.expr),
+        e => array_of(e).or(Some(e)),
+    }
+}
+
+fn strip(e: &Expr) -> &Expr {
+    match e {
+        Expr::Paren(p) => strip(&p.expr),
+        Expr::Group(g) => strip(&g.expr),
+        e => e,
+    }
+}
+
+/// A closure taking its items by value: reference patterns (`&x`, `&&x`,
+/// `(&a, &b)`) and reference types (`&f64`) taken off its parameters.
+fn value_params(f: &Expr) -> Expr {
+    let Expr::Closure(c) = strip(f) else {
+        return f.clone();
+    };
+    let mut c = c.clone();
+    for p in c.inputs.iter_mut() {
+        *p = by_value(p.clone());
+    }
+    Expr::Closure(c)
+}
+
+fn by_value(p: syn::Pat) -> syn::Pat {
+    match p {
+        syn::Pat::Reference(r) => by_value(*r.pat),
+        syn::Pat::Tuple(mut t) => {
+            t.elems = t.elems.into_iter().map(by_value).collect();
+            syn::Pat::Tuple(t)
+        }
+        syn::Pat::Type(mut t) => {
+            t.pat = Box::new(by_value(*t.pat));
+            let mut ty = (*t.ty).clone();
+            while let syn::Type::Reference(r) = ty {
+                ty = *r.elem;
+            }
+            t.ty = Box::new(ty);
+            syn::Pat::Type(t)
+        }
+        p => p,
     }
 }

@@ -116,6 +116,13 @@ impl<'a> Lowerer<'a> {
             self.errs.push_spanned(l, "loop labels are not supported");
             return;
         }
+        if let Some(indexed) = iter_mut_loop(f) {
+            match indexed {
+                Ok(g) => self.for_loop(&g),
+                Err((span, msg)) => self.errs.push(span, msg.to_string()),
+            }
+            return;
+        }
         let span = f.for_token.span;
         let before = self.scope.clone();
         // The iteration: a range of integers, or the elements of an array;
@@ -149,17 +156,9 @@ impl<'a> Lowerer<'a> {
             iter = strip(&m.receiver);
         }
         adaptors.reverse();
-        // Over an array only `.rev()` (the index loop reversed).
+        // (Over an array they apply to its indices, so `.enumerate()` before
+        // them counts from the array's start, as the iterator does.)
         let rev = adaptors.len() == 1 && adaptors[0].0 == "rev";
-        if !adaptors.is_empty() && !rev && !matches!(iter, Expr::Range(_)) {
-            self.errs.push_spanned(
-                &f.expr,
-                "`.step_by(k)`, `.skip(n)` and `.take(n)` are supported on integer ranges \
-                 (`for i in (0..n).step_by(2)`); over an array, loop over its indices \
-                 (`for i in (0..xs.len()).skip(1) { .. xs[i] .. }`)",
-            );
-            return;
-        }
         let carried;
         let header_var;
         let mut elem = None;
@@ -269,9 +268,11 @@ impl<'a> Lowerer<'a> {
                 let (Some(arr), None | Some(Some(_))) = (arr, &arr2) else {
                     self.errs.push_spanned(
                         e,
-                        "`for` loops are supported over integer ranges (`0..n`, `a..=b`, \
-                         `(a..b).rev()`) and arrays of differentiable values (`for x in arr`, \
-                         `&arr`, `arr.iter()`, `arr.iter().enumerate()`, `a.iter().zip(&b)`)",
+                        "`for` loops are supported over integer ranges (`0..n`, `a..=b`) and \
+                         arrays of differentiable values (`for x in arr`, `&arr`, `arr.iter()`, \
+                         `arr.iter().enumerate()`, `a.iter().zip(&b)`, `arr.iter_mut()`), through \
+                         `.rev()`, `.skip(n)`, `.take(n)` and `.step_by(k)`; for `.filter(..)` \
+                         or `.map(..)`, test or compute inside the loop",
                     );
                     return;
                 };
@@ -286,14 +287,20 @@ impl<'a> Lowerer<'a> {
                     None => quote!(#a.len()),
                 };
                 elem = Some(arr);
-                (
-                    if rev {
-                        quote!((0..#len).rev())
-                    } else {
-                        quote!(0..#len)
-                    },
-                    Trip::LikeArray(a),
-                )
+                let mut range = quote!((0..#len));
+                for (name, arg) in &adaptors {
+                    range = match arg {
+                        Some(a) => quote!((#range).#name(#a)),
+                        None => quote!((#range).#name()),
+                    };
+                }
+                // Stepped, skipped or cut short: counted at run time.
+                let trip = if adaptors.is_empty() || rev {
+                    Trip::LikeArray(a)
+                } else {
+                    Trip::Dynamic
+                };
+                (range, trip)
             }
         };
         carried = self.carry(&f.body, span);
@@ -514,6 +521,95 @@ fn array_operand(e: &Expr) -> &Expr {
 }
 
 /// `e` without parentheses and invisible groups.
+/// `for x in xs.iter_mut() { .. *x = .. }` (or `for (i, x) in
+/// xs.iter_mut().enumerate()`) as the index loop it means: `x` a copy of
+/// `xs[i]`, written back at the end of each pass (`*x` is `x`). A `break`
+/// or `continue` of this loop would skip the write-back, so it is refused.
+fn iter_mut_loop(
+    f: &syn::ExprForLoop,
+) -> Option<Result<syn::ExprForLoop, (proc_macro2::Span, &'static str)>> {
+    let (inner, enumerate) = match strip(&f.expr) {
+        Expr::MethodCall(m) if m.method == "enumerate" && m.args.is_empty() => {
+            (strip(&m.receiver), true)
+        }
+        e => (e, false),
+    };
+    let Expr::MethodCall(m) = inner else {
+        return None;
+    };
+    if m.method != "iter_mut" || !m.args.is_empty() {
+        return None;
+    }
+    let arr = &m.receiver;
+    let (index, var) = match (&*f.pat, enumerate) {
+        (Pat::Ident(x), false) => (None, x.ident.clone()),
+        (Pat::Tuple(t), true) if t.elems.len() == 2 => match (&t.elems[0], &t.elems[1]) {
+            (i, Pat::Ident(x)) => (Some(i.clone()), x.ident.clone()),
+            _ => return Some(Err((syn::spanned::Spanned::span(&*f.pat), ITER_MUT))),
+        },
+        _ => return Some(Err((syn::spanned::Spanned::span(&*f.pat), ITER_MUT))),
+    };
+    use syn::visit_mut::VisitMut;
+    struct Deref<'a> {
+        var: &'a syn::Ident,
+        depth: usize,
+        exit: Option<proc_macro2::Span>,
+    }
+    impl VisitMut for Deref<'_> {
+        fn visit_expr_mut(&mut self, e: &mut Expr) {
+            if let Expr::Unary(u) = e
+                && matches!(u.op, syn::UnOp::Deref(_))
+                && matches!(&*u.expr, Expr::Path(p) if p.path.is_ident(self.var))
+            {
+                *e = (*u.expr).clone();
+                return;
+            }
+            match e {
+                Expr::ForLoop(_) | Expr::While(_) | Expr::Loop(_) | Expr::Closure(_) => {
+                    self.depth += 1;
+                    syn::visit_mut::visit_expr_mut(self, e);
+                    self.depth -= 1;
+                }
+                Expr::Break(b) if self.depth == 0 => {
+                    self.exit.get_or_insert(b.break_token.span);
+                }
+                Expr::Continue(c) if self.depth == 0 => {
+                    self.exit.get_or_insert(c.continue_token.span);
+                }
+                e => syn::visit_mut::visit_expr_mut(self, e),
+            }
+        }
+    }
+    let mut body = f.body.clone();
+    let mut v = Deref {
+        var: &var,
+        depth: 0,
+        exit: None,
+    };
+    v.visit_block_mut(&mut body);
+    if let Some(span) = v.exit {
+        return Some(Err((
+            span,
+            "`break` and `continue` are not supported in a loop over `.iter_mut()`: loop over \
+             the indices (`for i in 0..xs.len() { .. xs[i] = .. }`)",
+        )));
+    }
+    let stmts = &body.stmts;
+    let span = f.for_token.span;
+    let bind_index = index.map(|i| quote::quote_spanned!(span=> let #i = __adrift_i;));
+    Some(Ok(syn::parse_quote_spanned! {span=>
+        for __adrift_i in 0..#arr.len() {
+            #bind_index
+            let mut #var = #arr[__adrift_i];
+            { #(#stmts)* }
+            #arr[__adrift_i] = #var;
+        }
+    }))
+}
+
+const ITER_MUT: &str = "a loop over `.iter_mut()` binds a name (`for x in xs.iter_mut()`, or \
+                        `for (i, x) in xs.iter_mut().enumerate()`)";
+
 fn strip(e: &Expr) -> &Expr {
     match e {
         Expr::Paren(p) => strip(&p.expr),

@@ -529,3 +529,83 @@ corpus! {
         s
     }
 }
+
+// Iterator chains as engineers write them: zips, filters, `copied`,
+// `enumerate` with a tuple accumulator, a max by `fold`, `position` and
+// `find` with a default, `any`/`all` as decisions, windows, ranges.
+corpus! {
+    zipped_dot(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], y: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let d: f64 = x.iter().zip(y.iter()).map(|(a, b)| a * b).sum();
+        let t: f64 = x.iter().zip(&y).zip(y.iter()).map(|((a, b), c)| a * b * c).sum();
+        d + t
+    }
+    filtered_energy(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let pos: f64 = x.iter().copied().filter(|&v| v > 0.0).map(|v| v * v).sum();
+        let neg: f64 = x.iter().filter(|v| **v < 0.0).map(|v| v.sin()).sum();
+        let n = x.iter().filter(|&&v| v > 0.2).count();
+        pos - neg + n as f64
+    }
+    weighted_by_position(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let s = x.iter().enumerate().fold(0.0, |acc, (i, &v)| acc + v * (i as f64 + 1.0));
+        let (n, t) = x.iter().fold((0usize, 0.0), |(n, t), &v| (n + 1, t + v * v));
+        let r: f64 = x.iter().enumerate().map(|(i, v)| v * i as f64).sum();
+        s + t / n as f64 + r
+    }
+    peak_and_first(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let peak = x.iter().copied().fold(f64::MIN, f64::max);
+        let low = x.iter().cloned().fold(f64::INFINITY, f64::min);
+        let k = x.iter().position(|&v| v > 0.5).unwrap_or(3);
+        let first_neg = x.iter().copied().find(|&v| v < 0.0).unwrap_or(0.5);
+        peak * low + x[k] + first_neg
+    }
+    decided_by_any(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let s: f64 = x.iter().map(|v| v * v).sum();
+        if x.iter().any(|&v| v > 0.9) {
+            s.sqrt()
+        } else if x.iter().all(|v| *v > -0.5) {
+            s * 2.0
+        } else {
+            s
+        }
+    }
+    windows_and_ranges(x: [f64; 5] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let slope: f64 = x.windows(2).map(|w| (w[1] - w[0]).powi(2)).sum();
+        let curv: f64 = x.windows(3).map(|w| w[0] - 2.0 * w[1] + w[2]).map(|c| c * c).sum();
+        let back: f64 = (0..5).rev().map(|i| x[i] * (i as f64)).sum();
+        let odd: f64 = (1..5).step_by(2).map(|i| x[i].cos()).sum();
+        let tail: f64 = x.iter().skip(1).take(3).map(|v| v.exp()).sum();
+        slope + curv + back + odd + tail
+    }
+}
+
+// Loops over `.iter_mut()` (`*x = ..`), and over arrays through `.skip`,
+// `.take`, `.step_by` and `.rev`.
+corpus! {
+    scaled_in_place(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], k: f64 = 0.5..2.0) -> f64 {
+        let mut y = x;
+        for v in y.iter_mut() {
+            *v = *v * k + v.sin();
+        }
+        for (i, v) in y.iter_mut().enumerate() {
+            if *v > 0.0 {
+                *v *= i as f64 + 1.0;
+            } else {
+                *v -= k;
+            }
+        }
+        y[0] * y[1] + y[2] - y[3]
+    }
+    array_adaptors(x: [f64; 5] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let mut s = 0.0;
+        for v in x.iter().skip(1).take(3) {
+            s += v * v;
+        }
+        for (i, v) in x.iter().enumerate().step_by(2) {
+            s += v * i as f64;
+        }
+        for v in x.iter().skip(2).rev() {
+            s = s * 0.5 + v.cos();
+        }
+        s
+    }
+}

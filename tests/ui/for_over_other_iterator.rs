@@ -4,7 +4,7 @@ use adrift::differentiable;
 #[differentiable]
 fn f(x: [f64; 3]) -> f64 {
     let mut s = 0.0;
-    for v in x.iter().skip(1) {
+    for v in x.iter().filter(|v| **v > 0.0) {
         s += *v;
     }
     s

@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: [f64; 3]) -> f64 {
-    x.iter().copied().sum::<f64>()
+    x.iter().scan(0.0, |s, v| Some(*s + v)).sum::<f64>()
 }
 
 fn main() {}
