@@ -287,7 +287,7 @@ impl<'a> Lowerer<'a> {
                     None => quote!(#a.len()),
                 };
                 elem = Some(arr);
-                let mut range = quote!((0..#len));
+                let mut range = quote!(0..#len);
                 for (name, arg) in &adaptors {
                     range = match arg {
                         Some(a) => quote!((#range).#name(#a)),
