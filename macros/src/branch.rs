@@ -106,7 +106,7 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(crate) fn cond(&mut self, e: &Expr) -> Option<TokenStream> {
-        match self.expr(e)? {
+        match self.decide(e)? {
             Val::Inact(ts, _) => Some(ts),
             // A field whose type the macro cannot see (`w.steered` of a
             // wheel): a passive flag, read from the primal as a decision.
@@ -173,7 +173,26 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(crate) fn match_expr(&mut self, m: &syn::ExprMatch, value: bool) -> Option<Val> {
-        let scrut = match self.expr(&m.expr)? {
+        // A call's result is a decision only where no arm takes a value out
+        // of it (`Some(v) =>` would hold `v` constant): such a call is
+        // differentiated, as any value.
+        let payload = m.arms.iter().any(|a| binds_inside(&a.pat));
+        if payload && matches!(&*m.expr, Expr::Call(_) | Expr::MethodCall(_)) {
+            self.errs.push_spanned(
+                &m.expr,
+                "a `match` that takes a value out of a call's result (`Some(v) =>`, \
+                 `(a, b) =>`) is not supported: the value would have no derivative; bind the \
+                 result first (`let r = f(..);`) if it is a differentiable tuple or struct, or \
+                 return the value and a flag (`(f64, bool)`) instead of an `Option`",
+            );
+            return None;
+        }
+        let scrut = if payload {
+            self.expr(&m.expr)
+        } else {
+            self.decide(&m.expr)
+        };
+        let scrut = match scrut? {
             Val::Inact(ts, _) => ts,
             // `match w.side`: a passive field (an enum), a decision.
             Val::Diff(Operand::Place(p), Shape::Opaque) if !p.proj.is_empty() => {
@@ -183,7 +202,9 @@ impl<'a> Lowerer<'a> {
                 self.errs.push_spanned(
                     &m.expr,
                     "`match` on a differentiable value is not supported: match on integers, \
-                     bools or plain enums, or compare with `if`",
+                     bools or plain enums, or compare with `if` (an integer from a plain \
+                     helper: give its type, `let gear: usize = select_gear(v);`, or match on \
+                     the call itself)",
                 );
                 return None;
             }
@@ -346,5 +367,30 @@ fn contains_let(e: &Expr) -> bool {
         Expr::Binary(b) => contains_let(&b.left) || contains_let(&b.right),
         Expr::Paren(p) => contains_let(&p.expr),
         _ => false,
+    }
+}
+
+/// Whether a pattern binds a name inside a variant, a tuple or a struct
+/// (`Some(v)`, `(a, b)`), not only the whole value (`n`, `g @ 1..=3`).
+fn binds_inside(p: &syn::Pat) -> bool {
+    fn any_ident(p: &syn::Pat) -> bool {
+        match p {
+            syn::Pat::Ident(_) => true,
+            syn::Pat::TupleStruct(t) => t.elems.iter().any(any_ident),
+            syn::Pat::Tuple(t) => t.elems.iter().any(any_ident),
+            syn::Pat::Struct(s) => s.fields.iter().any(|f| any_ident(&f.pat)),
+            syn::Pat::Slice(s) => s.elems.iter().any(any_ident),
+            syn::Pat::Or(o) => o.cases.iter().any(any_ident),
+            syn::Pat::Reference(r) => any_ident(&r.pat),
+            syn::Pat::Paren(p) => any_ident(&p.pat),
+            _ => false,
+        }
+    }
+    match p {
+        syn::Pat::Ident(i) => i.subpat.as_ref().is_some_and(|(_, s)| binds_inside(s)),
+        syn::Pat::Or(o) => o.cases.iter().any(binds_inside),
+        syn::Pat::Reference(r) => binds_inside(&r.pat),
+        syn::Pat::Paren(p) => binds_inside(&p.pat),
+        p => any_ident(p),
     }
 }

@@ -58,6 +58,72 @@ impl Lowerer<'_> {
     }
 
     pub(crate) fn expr(&mut self, e: &Expr) -> Option<Val> {
+        // A block, a branch, a loop or a closure inside a decision computes
+        // values of its own: calls there are differentiated again.
+        if self.decision > 0
+            && matches!(
+                e,
+                Expr::Block(_)
+                    | Expr::If(_)
+                    | Expr::Match(_)
+                    | Expr::Loop(_)
+                    | Expr::ForLoop(_)
+                    | Expr::While(_)
+                    | Expr::Closure(_)
+            )
+        {
+            let saved = std::mem::replace(&mut self.decision, 0);
+            let v = self.expr_at(e);
+            self.decision = saved;
+            return v;
+        }
+        self.expr_at(e)
+    }
+
+    /// `e` lowered as a decision (a condition, a `match` scrutinee, an
+    /// index, a loop bound): a call there is a call of the plain function
+    /// on the primal values (`if is_sliding(&tyre, slip)`, `match
+    /// select_gear(v)`), whatever it returns, with no derivative.
+    pub(crate) fn decide(&mut self, e: &Expr) -> Option<Val> {
+        self.decision += 1;
+        let v = self.expr(e);
+        self.decision -= 1;
+        v
+    }
+
+    /// A call of a plain function (or method, on `recv`) on the primal
+    /// values: a decision.
+    fn plain_call(
+        &mut self,
+        func: TokenStream,
+        recv: Option<Val>,
+        args: &syn::punctuated::Punctuated<Expr, syn::Token![,]>,
+    ) -> Option<Val> {
+        let mut ts = Vec::new();
+        for a in args {
+            ts.push(match a {
+                Expr::Reference(r) => {
+                    let v = self.expr(&r.expr)?;
+                    let t = self.decision_tokens(v);
+                    quote!(&#t)
+                }
+                a => {
+                    let v = self.expr(a)?;
+                    self.decision_tokens(v)
+                }
+            });
+        }
+        let call = match recv {
+            Some(r) => {
+                let r = self.decision_tokens(r);
+                quote!(#r.#func(#(#ts),*))
+            }
+            None => quote!(#func(#(#ts),*)),
+        };
+        Some(Val::Inact(call, Shape::Int))
+    }
+
+    fn expr_at(&mut self, e: &Expr) -> Option<Val> {
         let span = e.span();
         match e {
             Expr::Lit(l) => match &l.lit {
@@ -181,7 +247,7 @@ impl Lowerer<'_> {
             }
             Expr::Index(ix) => {
                 let base = self.expr(&ix.expr)?;
-                let idx = self.expr(&ix.index)?;
+                let idx = self.decide(&ix.index)?;
                 let idx = match idx {
                     // (A pattern's binding has a type the macro cannot see: rustc checks it.)
                     Val::Inact(ts, Shape::Int | Shape::Enum) => ts,
@@ -596,6 +662,15 @@ impl Lowerer<'_> {
             let r = self.decision_tokens(recv);
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
         }
+        // A method other than an intrinsic, in a decision: called as it is
+        // (`if tyre.is_sliding(slip)`).
+        if self.decision > 0
+            && rules::intrinsic(&name).is_none()
+            && !rules::PREDICATES.contains(&name.as_str())
+        {
+            let meth = &m.method;
+            return self.plain_call(quote!(#meth), Some(recv), &m.args);
+        }
         // A test of a number (`x.is_finite()`) is a decision: no derivative,
         // read from the primal.
         if rules::PREDICATES.contains(&name.as_str())
@@ -694,6 +769,15 @@ impl Lowerer<'_> {
                 "qualified paths (`<T as Trait>::f`) are not supported",
             );
             return None;
+        }
+        // In a decision, a function other than an intrinsic is called as it
+        // is (closures are inlined as ever).
+        let intrinsic = fp.path.segments.len() == 2 && fp.path.segments[0].ident == "f64";
+        let closure =
+            (fp.path.get_ident()).is_some_and(|id| self.closure_named(&id.to_string()).is_some());
+        if self.decision > 0 && !intrinsic && !closure {
+            let path = &fp.path;
+            return self.plain_call(quote!(#path), None, &c.args);
         }
         if let Some(id) = fp.path.get_ident() {
             if let Some(cl) = self.closure_named(&id.to_string()) {
@@ -923,7 +1007,7 @@ fn is_f64_type(ty: &syn::Type) -> bool {
 }
 
 /// `usize`, `i32`, …: a cast to one of these is a decision.
-fn is_integer_type(ty: &syn::Type) -> bool {
+pub(crate) fn is_integer_type(ty: &syn::Type) -> bool {
     const INTEGERS: [&str; 12] = [
         "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64", "i128",
     ];

@@ -182,7 +182,7 @@ impl<'a> Lowerer<'a> {
                     Some(Val::Diff(Operand::Place(p), Shape::Opaque)) => Some(l.place_tokens(&p)),
                     _ => None,
                 };
-                let (sv, ev) = (self.expr(start), self.expr(end));
+                let (sv, ev) = (self.decide(start), self.decide(end));
                 let (Some(s), Some(e)) = (int(self, sv), int(self, ev)) else {
                     self.errs
                         .push_spanned(r, "the bounds of a `for` range must be integers");

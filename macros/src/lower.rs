@@ -87,6 +87,9 @@ pub struct Lowerer<'a> {
     pub(crate) has_return: bool,
     /// Depth of loops around the current statement.
     pub(crate) loops: usize,
+    /// Inside a decision (a condition, a scrutinee, an index, a loop
+    /// bound): calls are of the plain functions ([`Lowerer::decide`]).
+    pub(crate) decision: usize,
     /// The function's const parameters (`N` of `<const N: usize>`).
     pub(crate) const_params: Vec<String>,
     /// The exits of the loops around the current statement (exits.rs).
@@ -115,6 +118,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         nodes: Vec::new(),
         has_return: contains_return(block),
         loops: 0,
+        decision: 0,
         frames: Vec::new(),
         const_params: sig
             .generics
@@ -604,7 +608,18 @@ impl<'a> Lowerer<'a> {
             t => t,
         };
         let before = self.errs.len();
-        if let Some(val) = self.expr(value) {
+        // `let gear: usize = select_gear(v);`: an integer or a bool is a
+        // decision, so a plain helper computes it.
+        let decision = ty.as_ref().is_some_and(|t| {
+            crate::expr::is_integer_type(t)
+                || matches!(t, syn::Type::Path(tp) if tp.path.is_ident("bool"))
+        });
+        let val = if decision {
+            self.decide(value)
+        } else {
+            self.expr(value)
+        };
+        if let Some(val) = val {
             self.bind(pat, val, ty, init.expr.span());
         }
         if self.errs.len() > before {

@@ -609,3 +609,61 @@ corpus! {
         s
     }
 }
+
+// Helpers whose result is a decision, called as they are: in conditions,
+// `match` scrutinees, indices and loop bounds, also methods.
+corpus! {
+    decided_by_helpers(x: f64 = -1.5..1.5, g: Gear = gear()) -> f64 {
+        let gear: usize = select_gear(x, &g);
+        let base = match gear {
+            0 | 1 => x * 2.0,
+            2..=3 => x.sin(),
+            _ => x * x,
+        };
+        let mut s = base;
+        if is_sliding(x, g.efficiency) && !g.is_reversed() {
+            s += x.cos();
+        }
+        for i in 0..steps_for(x) {
+            s = s * 0.5 + TABLE[table_index(x)] * (i as f64 + x);
+        }
+        s
+    }
+}
+
+const TABLE: [f64; 4] = [0.5, 1.0, 1.5, 2.0];
+
+/// A plain helper: no `#[differentiable]`, a `bool`.
+pub fn is_sliding(slip: f64, limit: f64) -> bool {
+    slip.abs() > limit
+}
+
+/// A plain helper returning an integer, by a struct's fields.
+pub fn select_gear(v: f64, g: &Gear) -> usize {
+    ((v.abs() * 3.0) as usize + g.teeth_in as usize % 2).min(5)
+}
+
+pub fn steps_for(x: f64) -> usize {
+    if x > 0.0 { 3 } else { 2 }
+}
+
+pub fn table_index(x: f64) -> usize {
+    ((x + 1.5) / 1.0) as usize % 4
+}
+
+impl Gear {
+    /// A plain method: a decision.
+    pub fn is_reversed(&self) -> bool {
+        self.teeth_out < self.teeth_in
+    }
+}
+
+corpus! {
+    matched_on_a_call(x: f64 = -1.5..1.5, g: Gear = gear()) -> f64 {
+        match select_gear(x, &g) {
+            0 => x,
+            n if n > 3 && is_sliding(x, 1.2) => x * n as f64,
+            n => x.sin() * n as f64,
+        }
+    }
+}
