@@ -163,10 +163,15 @@ pub mod __private {
     /// tangent as an `f64` (itself for an `f64`, 0 for an integer, which
     /// is passive), and an `f64` cotangent back in the value's own type.
     pub trait CastF64: Sized {
+        fn value_f64(self) -> f64;
         fn tangent_f64(self) -> f64;
         fn cotangent(bar: f64) -> Self;
     }
     impl CastF64 for f64 {
+        #[inline]
+        fn value_f64(self) -> f64 {
+            self
+        }
         #[inline]
         fn tangent_f64(self) -> f64 {
             self
@@ -179,6 +184,10 @@ pub mod __private {
     macro_rules! passive_cast {
         ($($t:ty)*) => {$(
             impl CastF64 for $t {
+                #[inline]
+                fn value_f64(self) -> f64 {
+                    self as f64
+                }
                 #[inline]
                 fn tangent_f64(self) -> f64 {
                     0.0
@@ -194,6 +203,10 @@ pub mod __private {
     // (`f64::from(flag)` of a bool field.)
     impl CastF64 for bool {
         #[inline]
+        fn value_f64(self) -> f64 {
+            f64::from(self)
+        }
+        #[inline]
         fn tangent_f64(self) -> f64 {
             0.0
         }
@@ -201,6 +214,10 @@ pub mod __private {
         fn cotangent(_: f64) -> bool {
             false
         }
+    }
+    #[inline]
+    pub fn value_f64<T: CastF64>(t: T) -> f64 {
+        t.value_f64()
     }
     #[inline]
     pub fn to_f64<T: CastF64>(t: T) -> f64 {

@@ -24,7 +24,7 @@ pub fn damped_sum(x: [f64; 3], k: f64) -> f64 {
     clippy::nursery
 )]
 pub fn damped_sum_jvp(x: [f64; 3], k: f64, dot_x: [f64; 3], dot_k: f64) -> (f64, f64) {
-    let s = 0.0;
+    let s: f64 = 0.0;
     let mut s_2 = s;
     let mut dot_s_2 = 0.0;
     for k_1 in 0..x.len() {
@@ -67,7 +67,7 @@ pub fn damped_sum_pullback(
     x: [f64; 3],
     k: f64,
 ) -> (f64, impl ::core::ops::FnOnce(f64) -> ([f64; 3], f64) + use<>) {
-    let s = 0.0;
+    let s: f64 = 0.0;
     let mut s_2 = s;
     let mut tape = ::adrift::__private::tape_like(&x);
     let mut count = 0usize;

@@ -108,8 +108,13 @@ impl Lowerer<'_> {
                     quote!(&#t)
                 }
                 a => {
+                    // An argument taken by reference (`p: &P`) is a value in
+                    // the companions: passed on as the reference it was.
                     let v = self.expr(a)?;
-                    self.decision_tokens(v)
+                    let by_ref = matches!(&v, Val::Diff(Operand::Place(p), _)
+                        if p.proj.is_empty() && self.vars[p.root].by_ref);
+                    let t = self.decision_tokens(v);
+                    if by_ref { quote!(&#t) } else { t }
                 }
             });
         }
@@ -444,6 +449,28 @@ impl Lowerer<'_> {
             Expr::Match(mt) => self.match_expr(mt, true),
             Expr::Block(b) if b.label.is_none() => self.block_expr(&b.block),
             Expr::Loop(lp) => self.loop_expr(lp, true),
+            // `dbg!(e)` as a value is `e` (the plain function prints it).
+            Expr::Macro(m) if m.mac.path.segments.last().is_some_and(|s| s.ident == "dbg") => {
+                match m.mac.parse_body::<Expr>() {
+                    Ok(inner) => self.expr(&inner),
+                    Err(_) => {
+                        self.errs.push_spanned(
+                            &m.mac,
+                            "`dbg!` as a value takes one expression: `let y = dbg!(x * 2.0);`",
+                        );
+                        None
+                    }
+                }
+            }
+            Expr::Macro(m) => {
+                self.errs.push(
+                    m.mac.path.span(),
+                    "macro calls as values are not supported by `#[differentiable]`: `dbg!(e)` \
+                     is, and `assert!`, `debug_assert!`, `println!`, `print!`, `eprintln!` and \
+                     `eprint!` as statements; compute the value in the body",
+                );
+                None
+            }
             _ => {
                 let (what, span) = construct(e);
                 self.errs.push(
@@ -698,9 +725,10 @@ impl Lowerer<'_> {
                 m.method.span(),
                 format!(
                     "`.{name}(..)` on an array or tuple is not supported; supported: `.len()`, \
-                     `.map(|v| ..)`, `.iter()` chains (`.sum()`, `.product()`, `.map(..).sum()`, \
-                     `.fold(..)`) and `for` loops over `.iter()`, `.iter().enumerate()` and \
-                     `.iter().zip(&ys)`"
+                     `.map(|v| ..)`, and iterator chains ending in `.sum()`, `.product()`, \
+                     `.fold(..)`, `.count()`, `.any(..)`, `.all(..)`, `.position(..).unwrap_or(..)` \
+                     or `.find(..).unwrap_or(..)` (for a peak, `.fold(f64::MIN, f64::max)`; for \
+                     `max_by`, `map_or` or `collect`, a `for` loop)"
                 ),
             );
             return None;

@@ -184,10 +184,7 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
     // The stages, outermost first, down to the index adaptors.
     let mut stages = Vec::new();
     let mut copied = false;
-    loop {
-        let Expr::MethodCall(c) = strip(rest) else {
-            return None;
-        };
+    while let Expr::MethodCall(c) = strip(rest) {
         let stage = match (c.method.to_string().as_str(), c.args.len()) {
             ("map", 1) => Stage::Map(&c.args[0]),
             ("filter", 1) => Stage::Filter(&c.args[0]),

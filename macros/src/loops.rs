@@ -270,9 +270,10 @@ impl<'a> Lowerer<'a> {
                         e,
                         "`for` loops are supported over integer ranges (`0..n`, `a..=b`) and \
                          arrays of differentiable values (`for x in arr`, `&arr`, `arr.iter()`, \
-                         `arr.iter().enumerate()`, `a.iter().zip(&b)`, `arr.iter_mut()`), through \
-                         `.rev()`, `.skip(n)`, `.take(n)` and `.step_by(k)`; for `.filter(..)` \
-                         or `.map(..)`, test or compute inside the loop",
+                         `arr.iter().enumerate()`, `a.iter().zip(&b)`, `arr.iter_mut()`), then \
+                         `.rev()`, `.skip(n)`, `.take(n)` and `.step_by(k)` (after an \
+                         `.enumerate()`, which then counts from the array's start); for \
+                         `.filter(..)` or `.map(..)`, test or compute inside the loop",
                     );
                     return;
                 };
@@ -528,7 +529,22 @@ fn array_operand(e: &Expr) -> &Expr {
 fn iter_mut_loop(
     f: &syn::ExprForLoop,
 ) -> Option<Result<syn::ExprForLoop, (proc_macro2::Span, &'static str)>> {
-    let (inner, enumerate) = match strip(&f.expr) {
+    // `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)` after it pick the
+    // indices (an `.enumerate()` before them counts from the start).
+    let mut adaptors = Vec::new();
+    let mut outer = strip(&f.expr);
+    while let Expr::MethodCall(m) = outer {
+        let n = m.method.to_string();
+        let ok = n == "rev" && m.args.is_empty()
+            || matches!(n.as_str(), "skip" | "take" | "step_by") && m.args.len() == 1;
+        if !ok {
+            break;
+        }
+        adaptors.push(m);
+        outer = strip(&m.receiver);
+    }
+    adaptors.reverse();
+    let (inner, enumerate) = match outer {
         Expr::MethodCall(m) if m.method == "enumerate" && m.args.is_empty() => {
             (strip(&m.receiver), true)
         }
@@ -597,8 +613,13 @@ fn iter_mut_loop(
     let stmts = &body.stmts;
     let span = f.for_token.span;
     let bind_index = index.map(|i| quote::quote_spanned!(span=> let #i = __adrift_i;));
+    let mut range = quote::quote_spanned!(span=> 0..#arr.len());
+    for m in &adaptors {
+        let (meth, args) = (&m.method, &m.args);
+        range = quote::quote_spanned!(span=> (#range).#meth(#args));
+    }
     Some(Ok(syn::parse_quote_spanned! {span=>
-        for __adrift_i in 0..#arr.len() {
+        for __adrift_i in #range {
             #bind_index
             let mut #var = #arr[__adrift_i];
             { #(#stmts)* }

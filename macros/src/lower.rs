@@ -605,6 +605,10 @@ impl<'a> Lowerer<'a> {
         };
         let ty = match ty {
             Some(syn::Type::Reference(r)) => Some((*r.elem).clone()),
+            // `let mut a = 0.25;`: plain Rust infers `f64` from a later
+            // `f64::sin(a)`; the companions, which write `a.sin()`, need it
+            // said.
+            None if is_float_literal(value) => Some(syn::parse_quote!(f64)),
             t => t,
         };
         let before = self.errs.len();
@@ -834,5 +838,15 @@ pub(crate) fn pat_names(pat: &Pat, out: &mut Vec<String>) {
         Pat::Struct(s) => s.fields.iter().for_each(|f| pat_names(&f.pat, out)),
         Pat::TupleStruct(s) => s.elems.iter().for_each(|p| pat_names(p, out)),
         _ => {}
+    }
+}
+
+/// An unsuffixed float literal, also negated (`0.25`, `-1.0`).
+fn is_float_literal(e: &Expr) -> bool {
+    match e {
+        Expr::Lit(l) => matches!(&l.lit, syn::Lit::Float(f) if f.suffix().is_empty()),
+        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => is_float_literal(&u.expr),
+        Expr::Paren(p) => is_float_literal(&p.expr),
+        _ => false,
     }
 }

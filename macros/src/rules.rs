@@ -124,9 +124,11 @@ impl Rule {
                 let op: TokenStream = op.parse().expect("operator token");
                 quote!(#a #op #b)
             }
+            // (Through the value's own conversion: `f64::from(flag)` of a
+            // bool field is no `as` cast.)
             Form::Cast => {
                 let a = &x[0];
-                quote!((#a as f64))
+                quote!(::adrift::__private::value_f64(#a))
             }
             Form::Method => {
                 let recv = &x[0];

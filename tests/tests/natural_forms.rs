@@ -667,3 +667,50 @@ corpus! {
         }
     }
 }
+
+// First drafts a review wrote: a decision helper taking a struct by
+// reference, `f64::from` of a bool field, untyped float locals read by
+// path intrinsics, a peak by `fold(0.0, f64::max)`, ranges as chain
+// sources, `iter_mut` through index adaptors, and `dbg!` as a value.
+corpus! {
+    reviewed_drafts(x: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0], s: Switchy = switchy()) -> f64 {
+        let mut a = 0.25;
+        a += f64::sin(a) * x[0];
+        let mid = f64::midpoint(a, x[1]);
+        let peak = x.iter().copied().fold(0.0, f64::max);
+        let abs_peak = x.iter().fold(0.0, |m, v| f64::max(m, v.abs()));
+        let sq: f64 = (0..3).map(|i| x[i] * x[i]).sum();
+        let pos = (0..3).filter(|&i| x[i] > 0.0).count();
+        let k = (0..3).position(|i| x[i] > 0.5).unwrap_or(2);
+        let mut y = x;
+        for v in y.iter_mut().rev().skip(1) {
+            *v *= s.gain;
+        }
+        let d = dbg!(y[0] * y[1]);
+        let on = if high(&s) { s.gain } else { 1.0 };
+        mid + peak * abs_peak + sq + pos as f64 + x[k] + d + f64::from(s.on) * on * y[2]
+            + weighted(x[2], &s)
+    }
+}
+
+/// The helper's argument held by reference in the caller.
+#[adrift::differentiable]
+pub fn weighted(x: f64, s: &Switchy) -> f64 {
+    if high(s) { x * s.gain } else { x.sin() }
+}
+
+#[derive(Clone, Copy, Debug, adrift::Tangent)]
+pub struct Switchy {
+    pub gain: f64,
+    pub on: bool,
+}
+
+fn switchy() -> impl proptest::strategy::Strategy<Value = Switchy> {
+    use proptest::prelude::*;
+    (0.5..1.5, any::<bool>()).prop_map(|(gain, on)| Switchy { gain, on })
+}
+
+/// A plain helper on a struct taken by reference.
+pub fn high(s: &Switchy) -> bool {
+    s.gain > 1.0
+}

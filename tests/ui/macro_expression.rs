@@ -3,7 +3,7 @@ use adrift::differentiable;
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    let y = dbg!(x);
+    let y = format!("{x}").len() as f64;
     y
 }
 
