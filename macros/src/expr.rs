@@ -112,7 +112,8 @@ impl Lowerer<'_> {
                     // the companions: passed on as the reference it was.
                     let v = self.expr(a)?;
                     let by_ref = matches!(&v, Val::Diff(Operand::Place(p), _)
-                        if p.proj.is_empty() && self.vars[p.root].by_ref);
+                        if p.proj.is_empty()
+                            && (self.vars[p.root].by_ref || self.views.contains(&p.root)));
                     let t = self.decision_tokens(v);
                     if by_ref { quote!(&#t) } else { t }
                 }

@@ -73,6 +73,9 @@ pub struct Lowerer<'a> {
     /// Names whose `let` failed with an error: later uses stay quiet
     /// instead of adding follow-on errors ("not a local variable").
     pub(crate) poisoned: HashSet<String>,
+    /// Locals bound to a read-only view (`let w = &wheels[i];`): values in
+    /// the companions, handed to a plain helper as the reference they were.
+    pub(crate) views: HashSet<VarId>,
     /// Integer locals bound to a literal (`let n = 20;`): a loop bounded by
     /// one has a compile-time trip count.
     pub(crate) int_literals: HashMap<VarId, TokenStream>,
@@ -111,6 +114,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         scope: HashMap::new(),
         claimed: HashSet::new(),
         poisoned: HashSet::new(),
+        views: HashSet::new(),
         closures: HashMap::new(),
         int_literals: HashMap::new(),
         consts: HashMap::new(),
@@ -625,6 +629,13 @@ impl<'a> Lowerer<'a> {
         };
         if let Some(val) = val {
             self.bind(pat, val, ty, init.expr.span());
+            let view = matches!(&*init.expr, Expr::Reference(r) if r.mutability.is_none());
+            if let (true, Pat::Ident(pi)) = (view, pat)
+                && let Some(&b) = self.scope.get(&pi.ident.to_string())
+            {
+                let id = self.bindings[b];
+                self.views.insert(id);
+            }
         }
         if self.errs.len() > before {
             let mut names = Vec::new();

@@ -693,10 +693,18 @@ corpus! {
     }
 }
 
-/// The helper's argument held by reference in the caller.
+/// The helper's argument held by reference in the caller, and a
+/// read-only view handed to it.
 #[adrift::differentiable]
 pub fn weighted(x: f64, s: &Switchy) -> f64 {
-    if high(s) { x * s.gain } else { x.sin() }
+    let pair = [*s, *s];
+    let view = &pair[1];
+    let lift = if high(view) { 0.5 } else { 0.25 };
+    if high(s) {
+        x * s.gain + lift
+    } else {
+        x.sin() * lift
+    }
 }
 
 #[derive(Clone, Copy, Debug, adrift::Tangent)]
