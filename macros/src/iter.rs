@@ -213,6 +213,20 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         rest = &c.receiver;
     }
     index.reverse();
+    // `.enumerate()` before the index adaptors counts from the array's
+    // start: the item's own index.
+    let mut indexed = false;
+    if let Expr::MethodCall(c) = strip(rest)
+        && c.method == "enumerate"
+        && c.args.is_empty()
+    {
+        indexed = true;
+        rest = &c.receiver;
+    }
+    // (A range's items are not its positions.)
+    if indexed && matches!(strip(rest), Expr::Range(_)) {
+        return None;
+    }
     // The zips and the source.
     let mut zipped = Vec::new();
     while let Expr::MethodCall(c) = strip(rest) {
@@ -306,6 +320,11 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
                 quote_spanned!(span=> #n)
             }
         }
+    };
+    let item = if indexed {
+        quote_spanned!(span=> (__adrift_k, #item))
+    } else {
+        item
     };
     let mut body = quote_spanned!(span=> let __adrift_v = #item;);
     let mut counter = false;

@@ -123,6 +123,35 @@ impl<'a> Lowerer<'a> {
             }
             return;
         }
+        // `for (i, v) in xs.iter().skip(1).enumerate()`: `i` counts the items
+        // from 0, not their index: a counter, bumped before the body (so a
+        // `continue` keeps it right).
+        if let (Expr::MethodCall(m), Pat::Tuple(t)) = (strip(&f.expr), &*f.pat)
+            && m.method == "enumerate"
+            && m.args.is_empty()
+            && t.elems.len() == 2
+            && matches!(strip(&m.receiver), Expr::MethodCall(a)
+                if matches!(a.method.to_string().as_str(), "rev" | "skip" | "take" | "step_by"))
+        {
+            let (i, v, inner, body) = (&t.elems[0], &t.elems[1], &m.receiver, &f.body);
+            let span = f.for_token.span;
+            let counter: syn::Stmt =
+                syn::parse_quote_spanned! {span=> let mut __adrift_c = 0usize; };
+            let syn::Stmt::Local(counter) = counter else {
+                return;
+            };
+            let stmts = &body.stmts;
+            let g: syn::ExprForLoop = syn::parse_quote_spanned! {span=>
+                for #v in #inner {
+                    let #i = __adrift_c;
+                    __adrift_c += 1;
+                    #(#stmts)*
+                }
+            };
+            self.local(&counter);
+            self.for_loop(&g);
+            return;
+        }
         let span = f.for_token.span;
         let before = self.scope.clone();
         // The iteration: a range of integers, or the elements of an array;

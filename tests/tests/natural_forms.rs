@@ -722,3 +722,24 @@ fn switchy() -> impl proptest::strategy::Strategy<Value = Switchy> {
 pub fn high(s: &Switchy) -> bool {
     s.gain > 1.0
 }
+
+// `.enumerate()` before or after the index adaptors, in chains and loops.
+corpus! {
+    enumerated_either_way(x: [f64; 5] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        let a: f64 = x.iter().enumerate().skip(1).map(|(i, v)| i as f64 * v).sum();
+        let b: f64 = x.iter().skip(1).enumerate().map(|(i, v)| i as f64 * v).sum();
+        let c: f64 = x.iter().rev().enumerate().map(|(i, v)| i as f64 * v * v).sum();
+        let d: f64 = x.iter().enumerate().rev().map(|(i, v)| i as f64 * v * v).sum();
+        let mut s = a + b * c - d;
+        for (i, v) in x.iter().skip(2).enumerate() {
+            if *v < -0.9 {
+                continue;
+            }
+            s += v.sin() * (i as f64 + 1.0);
+        }
+        for (i, &v) in x.iter().rev().step_by(2).enumerate() {
+            s = s * 0.9 + v * i as f64;
+        }
+        s
+    }
+}
