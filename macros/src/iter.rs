@@ -29,6 +29,7 @@
 //! patterns (`|&x|`, `|&&x|`, `|(&a, &b)|`) and reference types are taken
 //! off, as derefs (`*x`) are no-ops on them.
 
+use crate::loops::strip;
 use proc_macro2::TokenStream;
 use quote::quote_spanned;
 use syn::spanned::Spanned;
@@ -200,19 +201,8 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         rest = &c.receiver;
     }
     stages.reverse();
-    // The index adaptors, outermost first.
-    let mut index = Vec::new();
-    while let Expr::MethodCall(c) = strip(rest) {
-        let n = c.method.to_string();
-        let ok = n == "rev" && c.args.is_empty()
-            || matches!(n.as_str(), "skip" | "take" | "step_by") && c.args.len() == 1;
-        if !ok {
-            break;
-        }
-        index.push(c);
-        rest = &c.receiver;
-    }
-    index.reverse();
+    let (index, inner) = index_adaptors(rest);
+    rest = inner;
     // `.enumerate()` before the index adaptors counts from the array's
     // start: the item's own index.
     let mut indexed = false;
@@ -417,12 +407,27 @@ fn array_arg(e: &Expr) -> Option<&Expr> {
     }
 }
 
-fn strip(e: &Expr) -> &Expr {
-    match e {
-        Expr::Paren(p) => strip(&p.expr),
-        Expr::Group(g) => strip(&g.expr),
-        e => e,
+/// `.rev()`, `.skip(n)`, `.take(n)` or `.step_by(k)`: picks indices.
+pub(crate) fn is_index_adaptor(m: &ExprMethodCall) -> bool {
+    let n = m.method.to_string();
+    n == "rev" && m.args.is_empty()
+        || matches!(n.as_str(), "skip" | "take" | "step_by") && m.args.len() == 1
+}
+
+/// The index adaptors at the outside of `e`, innermost first, and what
+/// they adapt.
+pub(crate) fn index_adaptors(e: &Expr) -> (Vec<&ExprMethodCall>, &Expr) {
+    let mut found = Vec::new();
+    let mut rest = e;
+    while let Expr::MethodCall(m) = strip(rest) {
+        if !is_index_adaptor(m) {
+            break;
+        }
+        found.push(m);
+        rest = &m.receiver;
     }
+    found.reverse();
+    (found, strip(rest))
 }
 
 /// A closure taking its items by value: reference patterns (`&x`, `&&x`,

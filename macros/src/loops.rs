@@ -158,15 +158,11 @@ impl<'a> Lowerer<'a> {
         // a range may go through `.rev()`, `.step_by(k)`, `.skip(n)` and
         // `.take(n)` (integers: decisions, kept as written).
         let mut adaptors: Vec<(syn::Ident, Option<proc_macro2::TokenStream>)> = Vec::new();
-        let mut iter = strip(&f.expr);
-        while let Expr::MethodCall(m) = iter {
+        let (found, iter) = crate::iter::index_adaptors(&f.expr);
+        for m in found {
             let name = m.method.to_string();
-            let takes_int = matches!(name.as_str(), "step_by" | "skip" | "take");
-            if !(name == "rev" && m.args.is_empty() || takes_int && m.args.len() == 1) {
-                break;
-            }
             let arg = match m.args.first() {
-                Some(a) => match self.expr(a) {
+                Some(a) => match self.decide(a) {
                     Some(Val::Inact(t, _)) | Some(Val::Diff(Operand::Const(t), _)) => Some(t),
                     Some(Val::Diff(Operand::Place(p), Shape::Opaque)) => {
                         Some(self.place_tokens(&p))
@@ -182,9 +178,7 @@ impl<'a> Lowerer<'a> {
                 None => None,
             };
             adaptors.push((m.method.clone(), arg));
-            iter = strip(&m.receiver);
         }
-        adaptors.reverse();
         // (Over an array they apply to its indices, so `.enumerate()` before
         // them counts from the array's start, as the iterator does.)
         let rev = adaptors.len() == 1 && adaptors[0].0 == "rev";
@@ -560,19 +554,7 @@ fn iter_mut_loop(
 ) -> Option<Result<syn::ExprForLoop, (proc_macro2::Span, &'static str)>> {
     // `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)` after it pick the
     // indices (an `.enumerate()` before them counts from the start).
-    let mut adaptors = Vec::new();
-    let mut outer = strip(&f.expr);
-    while let Expr::MethodCall(m) = outer {
-        let n = m.method.to_string();
-        let ok = n == "rev" && m.args.is_empty()
-            || matches!(n.as_str(), "skip" | "take" | "step_by") && m.args.len() == 1;
-        if !ok {
-            break;
-        }
-        adaptors.push(m);
-        outer = strip(&m.receiver);
-    }
-    adaptors.reverse();
+    let (adaptors, outer) = crate::iter::index_adaptors(&f.expr);
     let (inner, enumerate) = match outer {
         Expr::MethodCall(m) if m.method == "enumerate" && m.args.is_empty() => {
             (strip(&m.receiver), true)
@@ -660,7 +642,7 @@ fn iter_mut_loop(
 const ITER_MUT: &str = "a loop over `.iter_mut()` binds a name (`for x in xs.iter_mut()`, or \
                         `for (i, x) in xs.iter_mut().enumerate()`)";
 
-fn strip(e: &Expr) -> &Expr {
+pub(crate) fn strip(e: &Expr) -> &Expr {
     match e {
         Expr::Paren(p) => strip(&p.expr),
         Expr::Group(g) => strip(&g.expr),
