@@ -561,13 +561,14 @@ fn iter_mut_loop(
         }
         e => (e, false),
     };
-    let Expr::MethodCall(m) = inner else {
-        return None;
+    // `for x in &mut xs` is `xs.iter_mut()`.
+    let arr = match inner {
+        Expr::Reference(r) if r.mutability.is_some() && !enumerate && adaptors.is_empty() => {
+            &r.expr
+        }
+        Expr::MethodCall(m) if m.method == "iter_mut" && m.args.is_empty() => &m.receiver,
+        _ => return None,
     };
-    if m.method != "iter_mut" || !m.args.is_empty() {
-        return None;
-    }
-    let arr = &m.receiver;
     let (index, var) = match (&*f.pat, enumerate) {
         (Pat::Ident(x), false) => (None, x.ident.clone()),
         (Pat::Tuple(t), true) if t.elems.len() == 2 => match (&t.elems[0], &t.elems[1]) {

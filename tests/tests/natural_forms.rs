@@ -586,6 +586,9 @@ corpus! {
         for v in y.iter_mut() {
             *v = *v * k + v.sin();
         }
+        for v in &mut y {
+            *v -= 0.1 * k;
+        }
         for (i, v) in y.iter_mut().enumerate() {
             if *v > 0.0 {
                 *v *= i as f64 + 1.0;
