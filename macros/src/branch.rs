@@ -177,13 +177,26 @@ impl<'a> Lowerer<'a> {
         // of it (`Some(v) =>` would hold `v` constant): such a call is
         // differentiated, as any value.
         let payload = m.arms.iter().any(|a| binds_inside(&a.pat));
-        if payload && matches!(&*m.expr, Expr::Call(_) | Expr::MethodCall(_)) {
+        let call = matches!(&*m.expr, Expr::Call(_) | Expr::MethodCall(_));
+        if payload && call {
             self.errs.push_spanned(
                 &m.expr,
                 "a `match` that takes a value out of a call's result (`Some(v) =>`, \
                  `(a, b) =>`) is not supported: the value would have no derivative; bind the \
                  result first (`let r = f(..);`) if it is a differentiable tuple or struct, or \
                  return the value and a flag (`(f64, bool)`) instead of an `Option`",
+            );
+            return None;
+        }
+        // `match f(x) { v if v > 0.0 => v, .. }`: the call is a decision, and
+        // `v` would be its value with no derivative (an f64's as much as an
+        // integer's): its type must be said.
+        if call && m.arms.iter().any(|a| binds_whole(&a.pat)) {
+            self.errs.push_spanned(
+                &m.expr,
+                "a `match` on a call whose arms bind its result (`n =>`, `n @ 1..=3 =>`) is \
+                 not supported: bind it first with its type (`let n: usize = select_gear(v);`), \
+                 or compare a differentiable value with `if`",
             );
             return None;
         }
@@ -392,5 +405,16 @@ fn binds_inside(p: &syn::Pat) -> bool {
         syn::Pat::Reference(r) => binds_inside(&r.pat),
         syn::Pat::Paren(p) => binds_inside(&p.pat),
         p => any_ident(p),
+    }
+}
+
+/// Whether a pattern binds the whole value (`n`, `n @ 1..=3`), also in
+/// one of its alternatives.
+fn binds_whole(p: &syn::Pat) -> bool {
+    match p {
+        syn::Pat::Ident(_) => true,
+        syn::Pat::Or(o) => o.cases.iter().any(binds_whole),
+        syn::Pat::Paren(p) => binds_whole(&p.pat),
+        _ => false,
     }
 }

@@ -455,11 +455,12 @@ fn auto_is_not_held_to_max_steps_by_its_explicit_attempt() {
 }
 
 #[test]
-fn a_slow_lag_near_its_stability_step_stays_explicit() {
+fn a_slow_lag_near_its_stability_step_costs_no_more_than_either_method() {
     // A 50 ms actuator (20 1/s) over 40 s: about 240 stability-limited
-    // Dopri5 steps, and Dopri5's accuracy steps are near them. KenCarp4's
-    // steps are only about twice as long, at 4.5× the cost: a trial that
-    // judged it by its best steps sent it to KenCarp4 (2.3× slower).
+    // Dopri5 steps, and Dopri5's accuracy steps are near them. A trial that
+    // judged KenCarp4 by its best steps once sent the whole run to it (2.3×
+    // slower); now the run goes on with KenCarp4 after the steer's
+    // transient only where its steps pay for their cost.
     let p = lat_car(0.05, 0.1);
     for rtol in [1e-6, 1e-8, 1e-10] {
         let o = Options {
@@ -467,25 +468,34 @@ fn a_slow_lag_near_its_stability_step_stays_explicit() {
             atol: rtol * 1e-3,
             ..Options::default()
         };
-        let sol = Problem::new(&LatModel, (0.0, 40.0), [0.0; 3], p)
-            .method(Method::Auto)
-            .options(&o)
-            .solve()
-            .unwrap();
         let run = |m| {
             Problem::new(&LatModel, (0.0, 40.0), [0.0; 3], p)
                 .method(m)
                 .options(&o)
                 .solve()
                 .unwrap()
-                .steps()
+                .into_solution()
         };
-        eprintln!(
-            "rtol {rtol:e}: {:?}, {} discarded; Dopri5 {} KenCarp4 {}",
-            sol.methods(),
-            sol.stats.discarded_steps,
+        let (auto, explicit, stiff) = (
+            run(Method::Auto),
             run(Method::Dopri5),
-            run(Method::KenCarp4)
+            run(Method::KenCarp4),
+        );
+        let best = cost(&explicit).min(cost(&stiff));
+        eprintln!(
+            "rtol {rtol:e}: {:?}, {} discarded, cost {:.0}; Dopri5 {} steps ({:.0}), KenCarp4 {} ({:.0})",
+            auto.methods(),
+            auto.stats.discarded_steps,
+            cost(&auto),
+            explicit.steps(),
+            cost(&explicit),
+            stiff.steps(),
+            cost(&stiff)
+        );
+        assert!(
+            cost(&auto) <= 1.25 * best,
+            "rtol {rtol}: {} against {best}",
+            cost(&auto)
         );
     }
 }

@@ -665,8 +665,9 @@ corpus! {
     matched_on_a_call(x: f64 = -1.5..1.5, g: Gear = gear()) -> f64 {
         match select_gear(x, &g) {
             0 => x,
-            n if n > 3 && is_sliding(x, 1.2) => x * n as f64,
-            n => x.sin() * n as f64,
+            4 | 5 if is_sliding(x, 1.2) => x * 4.0,
+            1..=3 => x.sin() * 2.0,
+            _ => x.cos(),
         }
     }
 }
