@@ -55,6 +55,9 @@
 
 use crate::Tangent;
 
+mod property;
+pub use property::{CASES, Property};
+
 /// The step of the central difference (before extrapolation).
 pub const FD_STEP: f64 = 1e-3;
 /// Accepted finite-difference error, relative to ‖J·v‖∞.

@@ -71,6 +71,27 @@ pub trait Tangent: Copy {
     /// Pushes the `DIM` scalar names, e.g. `prefix.b`, `prefix[0]`.
     fn names(prefix: &str, out: &mut Vec<String>);
 
+    /// Pushes, for each of the `DIM` scalars, the range a property check
+    /// draws it from (`#[tangent(range = lo..hi)]` on a derived struct's
+    /// field), or `None` where the type declares none. See
+    /// [`crate::check::Property`].
+    ///
+    /// ```
+    /// use adrift::Tangent;
+    /// #[derive(Clone, Copy, Tangent)]
+    /// struct Tyre {
+    ///     #[tangent(range = 4.0..16.0)]
+    ///     b: f64,
+    ///     c: f64,
+    /// }
+    /// let mut r = Vec::new();
+    /// Tyre::ranges(&mut r);
+    /// assert_eq!(r, [Some((4.0, 16.0)), None]);
+    /// ```
+    fn ranges(out: &mut Vec<Option<(f64, f64)>>) {
+        out.extend((0..Self::DIM).map(|_| None));
+    }
+
     /// Overwrites the `DIM` scalars from `src` (as `write_flat` wrote
     /// them), keeping the passive fields (`bool`s, integers, fieldless
     /// enums) as they are — what [`crate::set`] and a solver stepping
@@ -327,6 +348,11 @@ impl<T: Tangent, const N: usize> Tangent for [T; N] {
             T::names(&format!("{prefix}[{i}]"), out);
         }
     }
+    fn ranges(out: &mut Vec<Option<(f64, f64)>>) {
+        for _ in 0..N {
+            T::ranges(out);
+        }
+    }
 }
 
 macro_rules! tuple_tangent {
@@ -369,6 +395,9 @@ macro_rules! tuple_tangent {
             }
             fn names(prefix: &str, out: &mut Vec<String>) {
                 $($T::names(&crate::__private::join(prefix, stringify!($i)), out);)+
+            }
+            fn ranges(out: &mut Vec<Option<(f64, f64)>>) {
+                $($T::ranges(out);)+
             }
             fn assign_flat(&mut self, src: &[f64]) {
                 let mut at = 0;

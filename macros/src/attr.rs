@@ -14,6 +14,10 @@
 //!   again (`f_jvp_jvp`, `f_jvp_vjp`) and `f_hvp` gives Hessian-vector
 //!   products.
 //!
+//! - `#[differentiable(check(x = -1.0..1.0, tyre = Tyre::NOMINAL, cases = 64))]`:
+//!   also writes a `#[test]` (`f_derivatives`) that checks the companions at
+//!   points drawn from these ranges (see check.rs).
+//!
 //! A single argument can also be marked `#[constant]` in the signature.
 
 use proc_macro2::TokenStream;
@@ -25,6 +29,15 @@ pub struct Attr {
     pub custom: Option<Custom>,
     /// `order = 2`: also differentiate the generated `f_jvp` (second order).
     pub order2: bool,
+    /// `check(..)`: a property test of the companions.
+    pub check: Option<Check>,
+}
+
+/// `check(arg = value or lo..hi, .., cases = n)`.
+pub struct Check {
+    pub values: Vec<(Ident, syn::Expr)>,
+    pub cases: Option<syn::LitInt>,
+    pub span: proc_macro2::Span,
 }
 
 /// Hand-written derivatives.
@@ -57,6 +70,47 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                 _ => return Err(syn::Error::new(lit.span(), "`order` is 1 or 2")),
             }
             Ok(())
+        } else if meta.path.is_ident("check") {
+            if attr.check.is_some() {
+                return Err(meta.error("`check` given twice"));
+            }
+            let span = meta.path.segments[0].ident.span();
+            let mut check = Check {
+                values: Vec::new(),
+                cases: None,
+                span,
+            };
+            if meta.input.is_empty() || meta.input.peek(syn::Token![,]) {
+                attr.check = Some(check);
+                return Ok(());
+            }
+            meta.parse_nested_meta(|m| {
+                let Some(name) = m.path.get_ident().cloned() else {
+                    return Err(
+                        m.error("`check(..)` takes `argument = value` or `argument = lo..hi`")
+                    );
+                };
+                let e: syn::Expr = m.value()?.parse()?;
+                if name == "cases"
+                    && let syn::Expr::Lit(syn::ExprLit {
+                        lit: syn::Lit::Int(n),
+                        ..
+                    }) = &e
+                {
+                    check.cases = Some(n.clone());
+                    return Ok(());
+                }
+                if check.values.iter().any(|(n, _)| *n == name) {
+                    return Err(syn::Error::new(
+                        name.span(),
+                        format!("`{name}` given twice"),
+                    ));
+                }
+                check.values.push((name, e));
+                Ok(())
+            })?;
+            attr.check = Some(check);
+            Ok(())
         } else if meta.path.is_ident("custom") {
             let span = meta.path.segments[0].ident.span();
             let (mut jvp, mut vjp) = (None, None);
@@ -85,7 +139,8 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                 "unknown option of `#[differentiable]`; supported: `wrt(arg, ..)` \
                  (differentiate only with respect to these arguments), \
                  `custom(jvp = .., vjp = ..)` (hand-written derivatives), `order = 2` \
-                 (second derivatives: `f_hvp`, `f_jvp_jvp`, `f_jvp_vjp`)",
+                 (second derivatives: `f_hvp`, `f_jvp_jvp`, `f_jvp_vjp`), \
+                 `check(arg = lo..hi, ..)` (a property test of the companions)",
             ))
         }
     });

@@ -46,6 +46,24 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
         Fields::Unit => vec![],
     };
     let tys: Vec<&syn::Type> = fields.iter().map(|f| &f.ty).collect();
+    let mut errors = TokenStream::new();
+    let ranges: Vec<TokenStream> = fields
+        .iter()
+        .map(|f| match field_range(f) {
+            Ok(Some((lo, hi))) => {
+                let t = &f.ty;
+                quote!(out.extend((0..<#t as ::adrift::Tangent>::DIM).map(|_| ::std::option::Option::Some(((#lo) as f64, (#hi) as f64))));)
+            }
+            Ok(None) => {
+                let t = &f.ty;
+                quote!(<#t as ::adrift::Tangent>::ranges(out);)
+            }
+            Err(e) => {
+                errors.extend(e.to_compile_error());
+                TokenStream::new()
+            }
+        })
+        .collect();
     let labels: Vec<String> = members
         .iter()
         .map(|m| match m {
@@ -120,8 +138,46 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
                 )*
                 let _ = at;
             }
+            #[allow(unused_variables)]
+            fn ranges(out: &mut ::std::vec::Vec<::std::option::Option<(f64, f64)>>) {
+                #(#ranges)*
+            }
         }
+        #errors
     }
+}
+
+/// A field's `#[tangent(range = lo..hi)]`: the range property checks draw
+/// every scalar of the field from (`adrift::check::Property`).
+fn field_range(f: &syn::Field) -> syn::Result<Option<(syn::Expr, syn::Expr)>> {
+    let mut found = None;
+    for a in f.attrs.iter().filter(|a| a.path().is_ident("tangent")) {
+        a.parse_nested_meta(|m| {
+            if !m.path.is_ident("range") {
+                return Err(m.error(
+                    "unknown option of `#[tangent(..)]`; supported: `range = lo..hi` (the range \
+                     property checks draw this field's scalars from)",
+                ));
+            }
+            let e: syn::Expr = m.value()?.parse()?;
+            match e {
+                syn::Expr::Range(syn::ExprRange {
+                    start: Some(lo),
+                    limits: syn::RangeLimits::HalfOpen(_),
+                    end: Some(hi),
+                    ..
+                }) => {
+                    found = Some((*lo, *hi));
+                    Ok(())
+                }
+                other => Err(syn::Error::new_spanned(
+                    other,
+                    "`range` takes a half-open range with both ends: `range = 4.0..16.0`",
+                )),
+            }
+        })?;
+    }
+    Ok(found)
 }
 
 /// A fieldless enum (a wheel's side, a tyre model's kind) is passive: no

@@ -12,6 +12,7 @@ mod activity;
 mod assign;
 mod attr;
 mod branch;
+mod check;
 mod closure;
 mod derive;
 mod emit;
@@ -44,8 +45,9 @@ pub fn differentiable(attr: TokenStream, item: TokenStream) -> TokenStream {
 }
 
 /// Implements `adrift::Tangent` (zero, addition, scaling, flattening) for a
-/// struct whose fields are all `Tangent`.
-#[proc_macro_derive(Tangent)]
+/// struct whose fields are all `Tangent`. A field may carry
+/// `#[tangent(range = lo..hi)]`, the range property checks draw it from.
+#[proc_macro_derive(Tangent, attributes(tangent))]
 pub fn derive_tangent(item: TokenStream) -> TokenStream {
     match syn::parse(item) {
         Ok(input) => derive::expand(&input).into(),
@@ -121,6 +123,9 @@ pub(crate) fn expand_fn(
                     order2: false,
                 };
                 out.extend(e.custom_companions(custom, &mut names));
+                if let Some(c) = &attr.check {
+                    out.extend(check::emit(&item, s, c, &mut errs));
+                }
             }
         }
         if let Some(e) = errs.combined() {
@@ -157,6 +162,11 @@ pub(crate) fn expand_fn(
             out.extend(c.jvp);
         }
         out.extend(c.rest);
+        if let Some(c) = &attr.check
+            && body.is_some()
+        {
+            out.extend(check::emit(&item, s, c, &mut errs));
+        }
     }
     if let Some(e) = errs.combined() {
         out.extend(e.to_compile_error());

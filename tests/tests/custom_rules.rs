@@ -1,15 +1,14 @@
 //! Hand-written derivative rules: `#[differentiable(custom(jvp = .., vjp = ..))]`
 //! for functions the macro does not read, checked with the same public
-//! helper users get (`adrift::check::gradient`), and chained into by
-//! generated code.
+//! property test users get (`check(..)` in the attribute, which writes
+//! `softplus_derivatives` and the others), and chained into by generated
+//! code.
 
 use adrift::{check, differentiable};
-use adrift_tests::{direction, random_like};
-use proptest::prelude::*;
 
 /// `ln(1 + eˣ)`, computed without overflow; its derivative is the logistic
 /// function, which the rules evaluate directly.
-#[differentiable(custom(jvp = softplus_fwd, vjp = softplus_rev))]
+#[differentiable(custom(jvp = softplus_fwd, vjp = softplus_rev), check(x = -5.0..5.0))]
 pub fn softplus(x: f64) -> f64 {
     if x > 30.0 { x } else { x.exp().ln_1p() }
 }
@@ -35,7 +34,7 @@ fn segment(x: f64) -> usize {
 
 /// Piecewise-linear interpolation of `ys` at `x` (linear extrapolation
 /// outside): a lookup whose derivative is written by hand.
-#[differentiable(custom(jvp = lookup_jvp, vjp = lookup_vjp))]
+#[differentiable(custom(jvp = lookup_jvp, vjp = lookup_vjp), check(x = -0.2..1.0, ys = -1.0..1.0))]
 pub fn lookup(x: f64, ys: &[f64; 5]) -> f64 {
     let i = segment(x);
     let w = (x - XS[i]) / (XS[i + 1] - XS[i]);
@@ -64,7 +63,7 @@ pub fn lookup_vjp(x: f64, ys: &[f64; 5], bar: f64) -> (f64, (f64, [f64; 5])) {
 }
 
 /// Generated code calling both rules.
-#[differentiable]
+#[differentiable(check(x = -0.9..0.9, ys = -1.0..1.0))]
 pub fn uses_rules(x: f64, ys: [f64; 5]) -> f64 {
     let s = softplus(x * 3.0);
     s * lookup(x * x * 0.5, &ys) + lookup(0.3, &ys)
@@ -82,38 +81,6 @@ pub fn wrong_fwd(x: f64, d: f64) -> (f64, f64) {
 
 pub fn wrong_rev(x: f64, b: f64) -> (f64, (f64,)) {
     (x.sin(), (1.01 * x.cos() * b,))
-}
-
-type X = (f64, [f64; 5]);
-
-proptest! {
-    #[test]
-    fn rules_pass_the_check(x in -5.0..5.0f64, seed in any::<u64>()) {
-        let report = check::gradient(
-            |x: &f64| softplus(*x),
-            |x: &f64, v: &f64| softplus_jvp(*x, *v),
-            |x: &f64, w: &f64| {
-                let (y, (b,)) = softplus_vjp(*x, *w);
-                (y, b)
-            },
-            &x, &direction(&x, seed), &1.0,
-        );
-        prop_assert!(report.result().is_ok(), "{:?}", report.result());
-    }
-
-    #[test]
-    fn generated_code_chains_through_rules(
-        x in -0.9..0.9f64, ys in [-1.0..1.0f64, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], seed in any::<u64>(),
-    ) {
-        let p: X = (x, ys);
-        let report = check::gradient(
-            |p: &X| uses_rules(p.0, p.1),
-            |p: &X, v: &X| uses_rules_jvp(p.0, p.1, v.0, v.1),
-            |p: &X, w: &f64| uses_rules_vjp(p.0, p.1, *w),
-            &p, &direction(&p, seed), &random_like(&0.0, seed ^ 9),
-        );
-        prop_assert!(report.result().is_ok(), "{:?}: {:#?}", report.result(), report);
-    }
 }
 
 #[test]

@@ -1,0 +1,225 @@
+//! `check(..)`: a property test beside the function.
+//!
+//! `#[differentiable(check(slip = -0.3..0.3, tyre = Tyre::NOMINAL))]` on
+//! `fn fy(slip: f64, tyre: &Tyre, n: usize) -> f64` writes
+//!
+//! ```text
+//! #[cfg(test)] #[test]
+//! fn fy_derivatives() {
+//!     let mut p = adrift::check::Property::new("fy", 256);
+//!     while p.next_case() {
+//!         let slip: f64 = p.uniform("slip", -0.3..0.3, true);
+//!         let tyre: Tyre = p.around("tyre", Tyre::NOMINAL, true);
+//!         let n: usize = ..;                       // given: not differentiated
+//!         p.gradient((slip, tyre), |x| fy(x.0, &x.1, n), |x, v| fy_jvp(..), |x, w| fy_vjp(..));
+//!     }
+//! }
+//! ```
+//!
+//! A value that is a half-open range draws every scalar from it; any other
+//! expression is the argument's value, with the scalars whose fields
+//! declare `#[tangent(range = ..)]` drawn from those; an argument left out
+//! is drawn wholly from its fields' ranges (the runner says which field has
+//! none). Arguments that are not differentiated need a value.
+
+use crate::attr::Check;
+use crate::errors::Errors;
+use crate::naming;
+use crate::sig::Sig;
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
+/// The most differentiated arguments a check packs (the largest tuple
+/// `Tangent` is implemented for).
+const MAX_SLOTS: usize = 8;
+
+pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> TokenStream {
+    let f = &sig.name;
+    if sig.assoc {
+        errs.push(
+            check.span,
+            "`check(..)` writes a `#[test]` beside the function, and no test can stand in an \
+             `impl`: put it on a free function that calls the method, or drive \
+             `adrift::check::Property` from a test of your own",
+        );
+        return TokenStream::new();
+    }
+    if !item.sig.generics.params.is_empty() {
+        errs.push_spanned(
+            &item.sig.generics,
+            "`check(..)` needs concrete types, and this function is generic: drive \
+             `adrift::check::Property` from a test with the parameters chosen",
+        );
+        return TokenStream::new();
+    }
+    for (name, _) in &check.values {
+        if !sig.args.iter().any(|a| a.name == *name) {
+            errs.push(
+                name.span(),
+                format!(
+                    "`{name}` is not an argument of `{f}`; `check(..)` takes its arguments \
+                     (`{}`) and `cases = n`",
+                    sig.args
+                        .iter()
+                        .map(|a| a.name.to_string())
+                        .collect::<Vec<_>>()
+                        .join("`, `")
+                ),
+            );
+        }
+    }
+    let p = format_ident!("__adrift_property");
+    let mut draws = Vec::new();
+    let mut slots = Vec::new();
+    for a in &sig.args {
+        let (name, ty) = (&a.name, &a.ty);
+        let label = name.to_string();
+        let given = check.values.iter().find(|(n, _)| n == name).map(|(_, e)| e);
+        let slot = a.is_diff() && !a.constant;
+        if slot {
+            slots.push(a);
+        }
+        let value = match given {
+            _ if !a.is_diff() => match given {
+                Some(e) if range(e).is_none() => quote!(#e),
+                Some(e) => {
+                    errs.push_spanned(
+                        e,
+                        format!(
+                            "`{name}` is not differentiated: give it one value, which the check \
+                             holds (`{name} = 3`)"
+                        ),
+                    );
+                    continue;
+                }
+                None => {
+                    errs.push(
+                        check.span,
+                        format!(
+                            "`check(..)` needs a value for `{name}`, which is not differentiated: \
+                             `check({name} = ..)`"
+                        ),
+                    );
+                    continue;
+                }
+            },
+            Some(e) => match range(e) {
+                Some((lo, hi)) => quote!(#p.uniform::<#ty>(#label, ::std::ops::Range {
+                    start: (#lo) as f64,
+                    end: (#hi) as f64,
+                }, #slot)),
+                None => quote!(#p.around::<#ty>(#label, #e, #slot)),
+            },
+            None => quote!(#p.declared::<#ty>(#label, #slot)),
+        };
+        draws.push(quote!(let #name: #ty = #value;));
+    }
+    if slots.is_empty() {
+        errs.push(
+            check.span,
+            format!("`{f}` has no differentiated argument for `check(..)` to check"),
+        );
+        return TokenStream::new();
+    }
+    if slots.len() > MAX_SLOTS {
+        errs.push(
+            check.span,
+            format!(
+                "`check(..)` packs at most {MAX_SLOTS} differentiated arguments; gather some \
+                 into an array or a struct with `#[derive(Tangent)]`"
+            ),
+        );
+        return TokenStream::new();
+    }
+    if !errs.is_empty() {
+        return TokenStream::new();
+    }
+    let (x, v, w) = (
+        format_ident!("__adrift_x"),
+        format_ident!("__adrift_v"),
+        format_ident!("__adrift_w"),
+    );
+    let slot_tys: Vec<&syn::Type> = slots.iter().map(|a| &a.ty).collect();
+    let packed = quote!((#(#slot_tys,)*));
+    let slot_names: Vec<&syn::Ident> = slots.iter().map(|a| &a.name).collect();
+    // An argument as the closures pass it: a slot out of the packed point
+    // (or direction), any other by its name, cloned (a passive value need
+    // not be `Copy`).
+    let pass = |from: &syn::Ident| -> Vec<TokenStream> {
+        sig.args
+            .iter()
+            .map(|a| {
+                let k = slots.iter().position(|s| s.name == a.name);
+                let n = &a.name;
+                match (k, a.by_ref) {
+                    (Some(k), true) => {
+                        let k = syn::Index::from(k);
+                        quote!(&#from.#k)
+                    }
+                    (Some(k), false) => {
+                        let k = syn::Index::from(k);
+                        quote!(#from.#k)
+                    }
+                    (None, true) => quote!(&#n),
+                    (None, false) => quote!(::std::clone::Clone::clone(&#n)),
+                }
+            })
+            .collect()
+    };
+    let args = pass(&x);
+    let tangents: Vec<TokenStream> = slots
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            let k = syn::Index::from(k);
+            if a.by_ref {
+                quote!(&#v.#k)
+            } else {
+                quote!(#v.#k)
+            }
+        })
+        .collect();
+    let r = &sig.ret;
+    let (jvp, vjp) = (naming::jvp(f), naming::vjp(f));
+    let test = naming::suffixed_pub(f, "derivatives");
+    let label = f.to_string();
+    let cases = match &check.cases {
+        Some(n) => quote!(#n),
+        None => quote!(::adrift::check::CASES),
+    };
+    let cfgs = item
+        .attrs
+        .iter()
+        .filter(|a| a.path().is_ident("cfg") || a.path().is_ident("cfg_attr"));
+    quote! {
+        #(#cfgs)*
+        #[cfg(test)]
+        #[test]
+        #[allow(non_snake_case, unused_variables, clippy::all)]
+        fn #test() {
+            let mut #p = ::adrift::check::Property::new(#label, #cases);
+            while #p.next_case() {
+                #(#draws)*
+                #p.gradient(
+                    (#(#slot_names,)*),
+                    |#x: &#packed| #f(#(#args),*),
+                    |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
+                    |#x: &#packed, #w: &#r| #vjp(#(#args,)* *#w),
+                );
+            }
+        }
+    }
+}
+
+/// `lo..hi`, the form that draws from a range.
+fn range(e: &syn::Expr) -> Option<(&syn::Expr, &syn::Expr)> {
+    match e {
+        syn::Expr::Range(syn::ExprRange {
+            start: Some(lo),
+            limits: syn::RangeLimits::HalfOpen(_),
+            end: Some(hi),
+            ..
+        }) => Some((lo, hi)),
+        _ => None,
+    }
+}
