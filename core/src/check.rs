@@ -1,6 +1,10 @@
 //! Checks of derivative code: the tests adrift runs on every generated
 //! function, offered to users for their own functions and custom rules.
 //!
+//! Over a range, in one line: `#[differentiable(check(x = -1.0..1.0))]`
+//! writes a `#[test]` that runs [`gradient`] at drawn points (the runner is
+//! [`Property`]). At one point: [`gradient`].
+//!
 //! [`gradient`] checks a JVP/VJP pair at a point three ways:
 //! 1. **Finite differences.** The directional derivative `J·v` against a
 //!    Romberg-extrapolated central difference along `v`: with

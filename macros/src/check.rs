@@ -104,10 +104,9 @@ pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> 
                 }
             },
             Some(e) => match range(e) {
-                Some((lo, hi)) => quote!(#p.uniform::<#ty>(#label, ::std::ops::Range {
-                    start: (#lo) as f64,
-                    end: (#hi) as f64,
-                }, #slot)),
+                Some((lo, hi)) => {
+                    quote!(#p.uniform::<#ty>(#label, (#lo) as f64..(#hi) as f64, #slot))
+                }
                 None => quote!(#p.around::<#ty>(#label, #e, #slot)),
             },
             None => quote!(#p.declared::<#ty>(#label, #slot)),
@@ -222,4 +221,21 @@ fn range(e: &syn::Expr) -> Option<(&syn::Expr, &syn::Expr)> {
         }) => Some((lo, hi)),
         _ => None,
     }
+}
+
+/// The `check(..)` of `f_jvp` under `order = 2`, so the second-order
+/// companions (`f_jvp_jvp`, `f_jvp_vjp`) get the same property test: the
+/// primal arguments as given, each tangent argument of `f_jvp` drawn from
+/// `-1..1`.
+pub fn second_order(c: &Check, sig: &Sig, jvp: &syn::ItemFn) -> TokenStream {
+    let given = c.values.iter().map(|(n, e)| quote!(#n = #e));
+    let tangents = jvp.sig.inputs.iter().filter_map(|a| match a {
+        syn::FnArg::Typed(pt) => match &*pt.pat {
+            syn::Pat::Ident(pi) if !sig.args.iter().any(|a| a.name == pi.ident) => Some(&pi.ident),
+            _ => None,
+        },
+        syn::FnArg::Receiver(_) => None,
+    });
+    let cases = c.cases.as_ref().map(|n| quote!(cases = #n));
+    quote!(check(#(#given,)* #(#tangents = -1.0..1.0,)* #cases))
 }

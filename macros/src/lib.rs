@@ -154,7 +154,15 @@ pub(crate) fn expand_fn(
         if attr.order2 && body.is_some() && !failed {
             // Second order: the JVP is itself a differentiable function.
             match syn::parse2::<syn::ItemFn>(c.jvp.clone()) {
-                Ok(j) => out.extend(expand_fn(proc_macro2::TokenStream::new(), j, s.assoc)),
+                Ok(j) => {
+                    let inner = attr
+                        .check
+                        .as_ref()
+                        .map_or_else(proc_macro2::TokenStream::new, |c| {
+                            check::second_order(c, s, &j)
+                        });
+                    out.extend(expand_fn(inner, j, s.assoc));
+                }
                 Err(e) => out.extend(e.to_compile_error()),
             }
             out.extend(c.hvp);

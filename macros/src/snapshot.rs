@@ -1,7 +1,7 @@
 //! Expansions checked in under `macros/snapshots/`, so that a reader can see
 //! what the macro writes and a change to it shows up in review: the Pacejka
-//! tyre function (straight-line code) and a function with a branch and a
-//! loop. Re-bless with `ADRIFT_BLESS=1 cargo test -p adrift-macros`.
+//! tyre function (straight-line code), a function with a branch and a
+//! loop, and the property test `check(..)` writes. Re-bless with `ADRIFT_BLESS=1 cargo test -p adrift-macros`.
 
 use proc_macro2::TokenStream;
 use quote::quote;
@@ -41,8 +41,26 @@ fn control_flow_expansion() {
     );
 }
 
+#[test]
+fn check_expansion() {
+    snapshot_with(
+        "check",
+        quote!(check(v = 1.0..60.0, car = Car::SEDAN, gear = 3)),
+        quote! {
+            /// Drag and rolling resistance in a gear.
+            pub fn resistance(v: f64, car: &Car, gear: usize) -> f64 {
+                car.cd * v * v + car.crr * gear as f64
+            }
+        },
+    );
+}
+
 fn snapshot(name: &str, item: TokenStream) {
-    let out = crate::expand(quote!(), item);
+    snapshot_with(name, quote!(), item);
+}
+
+fn snapshot_with(name: &str, attr: TokenStream, item: TokenStream) {
+    let out = crate::expand(attr, item);
     let file: syn::File = syn::parse2(out).expect("the expansion parses as a file");
     let pretty = prettyplease::unparse(&file);
     let path = format!(

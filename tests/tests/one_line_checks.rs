@@ -234,3 +234,16 @@ fn the_written_tests_run() {
     drag_derivatives();
     softplus_derivatives();
 }
+
+/// Under `order = 2` the JVP gets its own property test
+/// (`load_jvp_derivatives`), over the given points and tangents in -1..1.
+#[differentiable(order = 2, check(fz = 1000.0..8000.0, tyre = NOMINAL, cases = 64))]
+pub fn load(fz: f64, tyre: Tyre) -> f64 {
+    tyre.mu * fz * (1.0 - 0.1 * (fz / 4000.0).powi(2))
+}
+
+#[test]
+fn second_order_companions_are_checked() {
+    load_derivatives();
+    load_jvp_derivatives();
+}
