@@ -84,13 +84,17 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                 attr.check = Some(check);
                 return Ok(());
             }
-            meta.parse_nested_meta(|m| {
-                let Some(name) = m.path.get_ident().cloned() else {
-                    return Err(
-                        m.error("`check(..)` takes `argument = value` or `argument = lo..hi`")
-                    );
-                };
-                let e: syn::Expr = m.value()?.parse()?;
+            let content;
+            syn::parenthesized!(content in meta.input);
+            while !content.is_empty() {
+                let name: Ident = content.parse().map_err(|e| {
+                    syn::Error::new(
+                        e.span(),
+                        "`check(..)` takes `argument = value` or `argument = lo..hi`",
+                    )
+                })?;
+                content.parse::<syn::Token![=]>()?;
+                let e: syn::Expr = content.parse()?;
                 if name == "cases"
                     && let syn::Expr::Lit(syn::ExprLit {
                         lit: syn::Lit::Int(n),
@@ -98,17 +102,19 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                     }) = &e
                 {
                     check.cases = Some(n.clone());
-                    return Ok(());
-                }
-                if check.values.iter().any(|(n, _)| *n == name) {
+                } else if check.values.iter().any(|(n, _)| *n == name) {
                     return Err(syn::Error::new(
                         name.span(),
                         format!("`{name}` given twice"),
                     ));
+                } else {
+                    check.values.push((name, e));
                 }
-                check.values.push((name, e));
-                Ok(())
-            })?;
+                if content.is_empty() {
+                    break;
+                }
+                content.parse::<syn::Token![,]>()?;
+            }
             attr.check = Some(check);
             Ok(())
         } else if meta.path.is_ident("custom") {

@@ -23,7 +23,7 @@ use adrift::differentiable;
 /// let car = adrift_vehicle::single_track::Vehicle::sedan();
 /// assert_eq!(adrift_vehicle::linear::front_stiffness(&car).round(), 85020.0);
 /// ```
-#[differentiable]
+#[differentiable(check())]
 pub fn front_stiffness(car: &Vehicle) -> f64 {
     let fz = car.mass * GRAVITY * car.lr / (car.lf + car.lr);
     car.front_tyre.b * car.front_tyre.c * car.front_tyre.mu * fz
@@ -35,7 +35,7 @@ pub fn front_stiffness(car: &Vehicle) -> f64 {
 /// let car = adrift_vehicle::single_track::Vehicle::sedan();
 /// assert_eq!(adrift_vehicle::linear::rear_stiffness(&car).round(), 102024.0);
 /// ```
-#[differentiable]
+#[differentiable(check())]
 pub fn rear_stiffness(car: &Vehicle) -> f64 {
     let fz = car.mass * GRAVITY * car.lf / (car.lf + car.lr);
     car.rear_scale * car.rear_tyre.b * car.rear_tyre.c * car.rear_tyre.mu * fz
@@ -51,7 +51,7 @@ pub fn rear_stiffness(car: &Vehicle) -> f64 {
 /// let (_, (d,)) = linear::understeer_gradient_vjp(&car, 1.0);
 /// assert!(d.rear_scale > 0.0);
 /// ```
-#[differentiable]
+#[differentiable(check())]
 pub fn understeer_gradient(car: &Vehicle) -> f64 {
     let l = car.lf + car.lr;
     car.mass / l * (car.lr / front_stiffness(car) - car.lf / rear_stiffness(car))

@@ -18,18 +18,24 @@ use adrift::{Tangent, differentiable};
 #[serde(deny_unknown_fields)]
 pub struct Vehicle {
     /// Mass, kg.
+    #[tangent(range = 800.0..3000.0)]
     pub mass: f64,
     /// Yaw moment of inertia, kg m².
+    #[tangent(range = 800.0..5000.0)]
     pub yaw_inertia: f64,
     /// CG to front axle, m.
+    #[tangent(range = 0.8..2.0)]
     pub lf: f64,
     /// CG to rear axle, m.
+    #[tangent(range = 0.8..2.0)]
     pub lr: f64,
     /// Forward speed, m/s, held constant.
+    #[tangent(range = 5.0..50.0)]
     pub speed: f64,
     pub front_tyre: Tyre,
     pub rear_tyre: Tyre,
     /// Scale on the rear lateral force (the notebook's k_r).
+    #[tangent(range = 0.3..2.0)]
     pub rear_scale: f64,
 }
 
@@ -91,7 +97,7 @@ impl Vehicle {
 /// let (_, d) = rhs_jvp([-0.2, 0.09], 0.0175, &car, [0.0; 2], 0.0, &dp);
 /// assert!(d[0] > 0.0 && d[1] < 0.0);
 /// ```
-#[differentiable(order = 2)]
+#[differentiable(order = 2, check(x = -1.0..1.0, steer = -0.1..0.1))]
 pub fn rhs(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
     let [v, r] = x;
     let l = p.lf + p.lr;

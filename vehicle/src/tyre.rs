@@ -7,17 +7,22 @@
 use adrift::{Tangent, differentiable};
 
 /// Magic-formula coefficients. Its tangent is itself: `d_tyre.b` is the
-/// derivative with respect to the stiffness factor.
+/// derivative with respect to the stiffness factor. The ranges are those
+/// of road tyres, which the property checks (`check(..)`) draw from.
 #[derive(Clone, Copy, Debug, PartialEq, Tangent, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Tyre {
     /// Stiffness factor B (1/rad).
+    #[tangent(range = 4.0..16.0)]
     pub b: f64,
     /// Shape factor C.
+    #[tangent(range = 1.1..1.9)]
     pub c: f64,
     /// Curvature factor E.
+    #[tangent(range = -1.0..1.0)]
     pub e: f64,
     /// Peak friction coefficient μ (D = μ·Fz).
+    #[tangent(range = 0.5..1.3)]
     pub mu: f64,
 }
 
@@ -46,7 +51,7 @@ impl Tyre {
 ///     adrift_vehicle::tyre::pacejka_hvp(0.05, 4000.0, &t, 1.0, 0.0, &Tyre::ZERO, 1.0);
 /// assert!(h_alpha > 0.0); // the force saturates: |Fy| grows ever more slowly
 /// ```
-#[differentiable(order = 2)]
+#[differentiable(order = 2, check(alpha = -0.3..0.3, fz = 1000.0..8000.0))]
 pub fn pacejka(alpha: f64, fz: f64, t: &Tyre) -> f64 {
     let x = t.b * alpha;
     -t.mu * fz * (t.c * (x - t.e * (x - x.atan())).atan()).sin()
