@@ -10,22 +10,30 @@ use syn::{Data, DeriveInput, Fields, Index, Member};
 
 pub fn expand(input: &DeriveInput) -> TokenStream {
     let name = &input.ident;
-    // Const parameters (`struct Table<const N: usize>`) are fine: the impl
-    // takes them too. Type and lifetime parameters are not.
+    // Const parameters (`struct Table<const N: usize>`) and type parameters
+    // (`struct Car<T> { tyre: T, .. }`, a car generic over its tyre model)
+    // are fine: the impl takes them too, each type bounded by `Tangent`.
+    // Lifetime parameters are not.
     if input
         .generics
         .params
         .iter()
-        .any(|p| !matches!(p, syn::GenericParam::Const(_)))
+        .any(|p| matches!(p, syn::GenericParam::Lifetime(_)))
     {
         return syn::Error::new_spanned(
             &input.generics,
-            "`#[derive(Tangent)]` supports const parameters (`<const N: usize>`), not type or \
-             lifetime parameters",
+            "`#[derive(Tangent)]` supports const and type parameters, not lifetime parameters: \
+             a tangent value owns its fields",
         )
         .to_compile_error();
     }
-    let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
+    let mut generics = input.generics.clone();
+    for p in generics.params.iter_mut() {
+        if let syn::GenericParam::Type(t) = p {
+            t.bounds.push(syn::parse_quote!(::adrift::Tangent));
+        }
+    }
+    let (impl_generics, ty_generics, where_clause) = generics.split_for_impl();
     let fields = match &input.data {
         Data::Struct(s) => &s.fields,
         Data::Enum(e) => return passive_enum(name, e),

@@ -206,8 +206,13 @@ impl Out<'_> {
         let attrs = self.attrs((!k.full).then_some(doc.as_str()));
         let vis = self.vis(k);
         let g = &sig.generics;
-        // The closure's type depends on the const parameters (a tape `[_; N]`).
-        let captured = sig.generics.const_params().map(|c| &c.ident);
+        // The closure's type depends on the const parameters (a tape `[_; N]`)
+        // and holds values of the type parameters; it borrows nothing.
+        let captured = sig.generics.params.iter().filter_map(|p| match p {
+            syn::GenericParam::Const(c) => Some(&c.ident),
+            syn::GenericParam::Type(t) => Some(&t.ident),
+            syn::GenericParam::Lifetime(_) => None,
+        });
         quote! {
             #attrs #vis fn #name #g(#(#params),*)
                 -> (#r, impl ::core::ops::FnOnce(#r) -> (#(#cts,)*) + use<#(#captured),*>)

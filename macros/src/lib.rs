@@ -62,28 +62,33 @@ pub(crate) fn expand(
     item: proc_macro2::TokenStream,
 ) -> proc_macro2::TokenStream {
     match syn::parse2::<syn::ItemFn>(item.clone()) {
-        Ok(f) => expand_fn(attr, f, false),
-        Err(e) => match syn::parse2::<syn::ItemImpl>(item) {
+        Ok(f) => expand_fn(attr, f, false, false),
+        Err(e) => match syn::parse2::<syn::ItemImpl>(item.clone()) {
             Ok(i) => methods::expand_impl(attr, i),
-            Err(_) => {
-                let mut e2 = syn::Error::new(
-                    e.span(),
-                    "`#[differentiable]` applies to a function `fn f(x: f64, ..) -> R { .. }`, \
-                     a method, or an inherent `impl` block",
-                );
-                e2.combine(e);
-                e2.to_compile_error()
-            }
+            Err(_) => match syn::parse2::<syn::ItemTrait>(item) {
+                Ok(t) => methods::expand_trait(attr, t),
+                Err(_) => {
+                    let mut e2 = syn::Error::new(
+                        e.span(),
+                        "`#[differentiable]` applies to a function `fn f(x: f64, ..) -> R { .. }`, \
+                         a method, an `impl` block or a trait",
+                    );
+                    e2.combine(e);
+                    e2.to_compile_error()
+                }
+            },
         },
     }
 }
 
 /// The expansion of one function; `in_impl` when it stands in an `impl`
-/// block annotated as a whole.
+/// block annotated as a whole; `declared` for a trait's required method,
+/// whose body is not read (the companions' signatures are what is wanted).
 pub(crate) fn expand_fn(
     attr: proc_macro2::TokenStream,
     mut item: syn::ItemFn,
     in_impl: bool,
+    declared: bool,
 ) -> proc_macro2::TokenStream {
     let mut errs = errors::Errors::default();
     let attr = match attr::parse(attr) {
@@ -138,7 +143,7 @@ pub(crate) fn expand_fn(
         _ => (*item.block).clone(),
     };
     let body = match &sig {
-        Some(s) if errs.is_empty() => lower::lower(s, &block, &mut names, &mut errs),
+        Some(s) if errs.is_empty() && !declared => lower::lower(s, &block, &mut names, &mut errs),
         _ => None,
     };
     let mut out = quote::quote!(#item);
@@ -161,7 +166,7 @@ pub(crate) fn expand_fn(
                         .map_or_else(proc_macro2::TokenStream::new, |c| {
                             check::second_order(c, s, &j)
                         });
-                    out.extend(expand_fn(inner, j, s.assoc));
+                    out.extend(expand_fn(inner, j, s.assoc, false));
                 }
                 Err(e) => out.extend(e.to_compile_error()),
             }

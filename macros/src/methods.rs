@@ -6,24 +6,19 @@
 //! A function of the block that is not differentiable (a constructor from
 //! a file, a `Display` helper) opts out with `#[differentiable(skip)]`.
 //!
-//! Trait impls are refused: a trait's `impl` may hold only the trait's own
-//! items, so the companions have nowhere to live. A trait method can forward
-//! to an annotated inherent method.
+//! A trait annotated as a whole (`#[differentiable] trait TyreModel { fn
+//! fy(&self, alpha: f64, fz: f64) -> f64; }`) declares each method's
+//! companions as trait items beside it (a default body is differentiated
+//! as the default), and takes `adrift::Tangent` as a supertrait (an
+//! implementor's fields carry derivatives). `#[differentiable]` on an `impl`
+//! of such a trait then writes the companions inside it, so generic code
+//! (`fn axle_fy<T: TyreModel>(t: &T, ..)`) differentiates through `t.fy(..)`.
 
 use proc_macro2::TokenStream;
 use quote::quote;
 use syn::{ImplItem, ItemImpl};
 
 pub fn expand_impl(attr: TokenStream, imp: ItemImpl) -> TokenStream {
-    if let Some((_, path, _)) = &imp.trait_ {
-        return syn::Error::new_spanned(
-            path,
-            "`#[differentiable]` on a trait impl is not supported: its companions cannot live \
-             in a trait's `impl`. Annotate an inherent method (`impl Tyre { #[differentiable] \
-             fn fy(&self, ..) }`) and call it from the trait method",
-        )
-        .to_compile_error();
-    }
     if !imp.generics.params.is_empty() || imp.generics.where_clause.is_some() {
         return syn::Error::new_spanned(
             &imp.generics,
@@ -65,14 +60,158 @@ pub fn expand_impl(attr: TokenStream, imp: ItemImpl) -> TokenStream {
                     sig: f.sig,
                     block: Box::new(f.block),
                 };
-                items.push(crate::expand_fn(a, item, true));
+                items.push(crate::expand_fn(a, item, true, false));
             }
             other => items.push(quote!(#other)),
         }
     }
     let (attrs, unsafety, self_ty) = (&imp.attrs, &imp.unsafety, &imp.self_ty);
+    let Some((bang, path, for_)) = &imp.trait_ else {
+        return quote! {
+            #(#attrs)*
+            #unsafety impl #self_ty { #(#items)* }
+        };
+    };
+    // A trait's impl holds the items the annotated trait declared, without
+    // visibility.
+    let items = match impl_items(quote!(#(#items)*)) {
+        Ok(items) => items.into_iter().map(|mut it| {
+            if let ImplItem::Fn(f) = &mut it {
+                f.vis = syn::Visibility::Inherited;
+            }
+            quote!(#it)
+        }),
+        Err(e) => return e.to_compile_error(),
+    };
     quote! {
         #(#attrs)*
-        #unsafety impl #self_ty { #(#items)* }
+        #unsafety impl #bang #path #for_ #self_ty { #(#items)* }
     }
+}
+
+/// Generated items, read back as the items of an `impl` block.
+fn impl_items(tokens: TokenStream) -> syn::Result<Vec<ImplItem>> {
+    let imp: ItemImpl = syn::parse2(quote!(impl __Adrift { #tokens }))?;
+    Ok(imp.items)
+}
+
+/// `#[differentiable]` on a trait: each method's companions as trait items.
+pub fn expand_trait(attr: TokenStream, mut tr: syn::ItemTrait) -> TokenStream {
+    if !attr.is_empty() {
+        return syn::Error::new_spanned(
+            attr,
+            "`#[differentiable]` on a trait takes no options; put them on the methods \
+             (`#[differentiable(wrt(alpha))]`) or on the impls",
+        )
+        .to_compile_error();
+    }
+    if !tr.generics.params.is_empty() || tr.generics.where_clause.is_some() {
+        return syn::Error::new_spanned(
+            &tr.generics,
+            "`#[differentiable]` on a generic trait is not supported: declare the trait without \
+             parameters",
+        )
+        .to_compile_error();
+    }
+    // Implementors carry derivatives in their fields: `Tangent` (and so
+    // `Copy`) is what the companions need of `Self`.
+    let has_tangent = tr.supertraits.iter().any(|b| {
+        matches!(b, syn::TypeParamBound::Trait(t)
+            if t.path.segments.last().is_some_and(|s| s.ident == "Tangent"))
+    });
+    if !has_tangent {
+        if tr.colon_token.is_none() {
+            tr.colon_token = Some(Default::default());
+        }
+        tr.supertraits.push(syn::parse_quote!(::adrift::Tangent));
+    }
+    let mut items = Vec::new();
+    for it in std::mem::take(&mut tr.items) {
+        let syn::TraitItem::Fn(mut f) = it else {
+            items.push(it);
+            continue;
+        };
+        let own = f
+            .attrs
+            .iter()
+            .position(|a| a.path().is_ident("differentiable"));
+        let a = match own.map(|i| f.attrs.remove(i)) {
+            None => TokenStream::new(),
+            Some(own) => match own.meta {
+                syn::Meta::Path(_) => TokenStream::new(),
+                syn::Meta::List(l) if l.tokens.to_string() == "skip" => {
+                    items.push(syn::TraitItem::Fn(f));
+                    continue;
+                }
+                syn::Meta::List(l) => l.tokens,
+                syn::Meta::NameValue(nv) => {
+                    let e = syn::Error::new_spanned(nv, "write `#[differentiable(..)]`")
+                        .to_compile_error();
+                    items.push(syn::TraitItem::Verbatim(e));
+                    continue;
+                }
+            },
+        };
+        if f.sig.receiver().is_none() {
+            let e = syn::Error::new_spanned(
+                &f.sig,
+                "a differentiable trait's methods take `&self` or `self` (the implementor's \
+                 parameters); mark a function without a receiver `#[differentiable(skip)]`",
+            )
+            .to_compile_error();
+            items.push(syn::TraitItem::Verbatim(e));
+            continue;
+        }
+        let declared = f.default.is_none();
+        let item = syn::ItemFn {
+            attrs: f.attrs,
+            vis: syn::Visibility::Inherited,
+            sig: f.sig,
+            block: Box::new(f.default.unwrap_or_else(|| syn::parse_quote!({ loop {} }))),
+        };
+        let out = crate::expand_fn(a, item, true, declared);
+        match impl_items(out) {
+            Ok(generated) => items.extend(generated.into_iter().map(|g| trait_item(g, declared))),
+            Err(e) => items.push(syn::TraitItem::Verbatim(e.to_compile_error())),
+        }
+    }
+    tr.items = items;
+    quote!(#tr)
+}
+
+/// A generated associated item as a trait item: a required method (no
+/// body, no `#[inline]`) for a declared method, a provided one otherwise.
+fn trait_item(item: ImplItem, declared: bool) -> syn::TraitItem {
+    match item {
+        ImplItem::Fn(mut f) => {
+            // A trait's `impl FnOnce` return captures `Self`, its implicit
+            // type parameter (an impl may capture less: `use<>`).
+            if let syn::ReturnType::Type(_, ty) = &mut f.sig.output {
+                capture_self(ty);
+            }
+            let mut attrs = f.attrs;
+            if declared {
+                attrs.retain(|a| !a.path().is_ident("inline"));
+            }
+            syn::TraitItem::Fn(syn::TraitItemFn {
+                attrs,
+                sig: f.sig,
+                default: (!declared).then_some(f.block),
+                semi_token: declared.then(Default::default),
+            })
+        }
+        other => syn::TraitItem::Verbatim(quote!(#other)),
+    }
+}
+
+/// Adds `Self` to every `use<..>` bound in `ty`.
+fn capture_self(ty: &mut syn::Type) {
+    use syn::visit_mut::VisitMut;
+    struct Captures;
+    impl VisitMut for Captures {
+        fn visit_precise_capture_mut(&mut self, pc: &mut syn::PreciseCapture) {
+            pc.params.push(syn::parse_quote!(Self));
+        }
+    }
+    Captures.visit_type_mut(ty);
 }

@@ -192,10 +192,9 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                         "nalgebra types are not supported yet: pass `[f64; N]` / `[[f64; N]; M]` \
                          arrays and convert at the boundary"
                     }
-                    _ => {
-                        "generic types are not supported: use `f64`, arrays, tuples and structs \
-                         with `#[derive(Tangent)]` (whose fields are concrete)"
-                    }
+                    // A struct with type parameters (`Car<MagicTyre>`, `Car<T>`):
+                    // its `#[derive(Tangent)]` carries them.
+                    _ => return Shape::Opaque,
                 };
                 errs.push_spanned(ty, why);
                 return Shape::Opaque;
@@ -273,26 +272,33 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
             "`extern` functions are not supported by `#[differentiable]`",
         );
     }
-    // Const parameters are fine (`fn axle<const N: usize>(w: [Wheel; N])`):
-    // every companion takes them too. Type and lifetime parameters are not.
+    // Const parameters (`fn axle<const N: usize>(w: [Wheel; N])`) and type
+    // parameters (`fn axle_fy<T: TyreModel>(t: &T, ..)`, a model generic over
+    // a differentiable trait) are fine: every companion takes them too, the
+    // type parameters bounded by `Tangent` (their values carry derivatives).
+    // Lifetime parameters are not.
     for p in &s.generics.params {
         match p {
             syn::GenericParam::Const(c) if c.default.is_none() => {}
             syn::GenericParam::Const(c) => {
                 errs.push_spanned(c, "defaults of const parameters are not supported here")
             }
-            other => errs.push_spanned(
-                other,
-                "type and lifetime parameters are not supported by `#[differentiable]` (const \
-                 parameters such as `<const N: usize>` are): write the function for concrete \
-                 types (`f64`, arrays, structs)",
+            syn::GenericParam::Type(t) if t.default.is_none() => {}
+            syn::GenericParam::Type(t) => {
+                errs.push_spanned(t, "defaults of type parameters are not supported here")
+            }
+            syn::GenericParam::Lifetime(l) => errs.push_spanned(
+                l,
+                "lifetime parameters are not supported by `#[differentiable]`: take `&T` \
+                 arguments without naming their lifetime",
             ),
         }
     }
     if let Some(w) = &s.generics.where_clause {
         errs.push_spanned(
             w,
-            "`where` clauses are not supported by `#[differentiable]`",
+            "`where` clauses are not supported by `#[differentiable]`: write the bounds in the \
+             parameter list (`fn axle_fy<T: TyreModel>(..)`)",
         );
     }
     if let Some(v) = &s.variadic {
@@ -509,9 +515,24 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
         args,
         ret,
         receiver,
-        generics: s.generics.clone(),
+        generics: tangent_bounded(&s.generics),
         assoc,
     })
+}
+
+/// The generics with `::adrift::Tangent` added to each type parameter's
+/// bounds: the companions differentiate values of those types.
+fn tangent_bounded(g: &syn::Generics) -> syn::Generics {
+    let mut g = g.clone();
+    for p in g.params.iter_mut() {
+        if let syn::GenericParam::Type(t) = p {
+            if t.colon_token.is_none() {
+                t.colon_token = Some(Default::default());
+            }
+            t.bounds.push(syn::parse_quote!(::adrift::Tangent));
+        }
+    }
+    g
 }
 
 /// Whether the function names `Self` (so it stands in an `impl` block).
