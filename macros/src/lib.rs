@@ -26,6 +26,7 @@ mod jvp;
 mod loops;
 mod lower;
 mod methods;
+mod module;
 mod naming;
 mod render;
 mod rules;
@@ -65,13 +66,17 @@ pub(crate) fn expand(
         Ok(f) => expand_fn(attr, f, false, false),
         Err(e) => match syn::parse2::<syn::ItemImpl>(item.clone()) {
             Ok(i) => methods::expand_impl(attr, i),
-            Err(_) => match syn::parse2::<syn::ItemTrait>(item) {
+            Err(_) => match syn::parse2::<syn::ItemTrait>(item.clone()) {
                 Ok(t) => methods::expand_trait(attr, t),
+                Err(_) if syn::parse2::<syn::ItemMod>(item.clone()).is_ok() => {
+                    let m = syn::parse2::<syn::ItemMod>(item).expect("parsed above");
+                    module::expand_mod(attr, m)
+                }
                 Err(_) => {
                     let mut e2 = syn::Error::new(
                         e.span(),
                         "`#[differentiable]` applies to a function `fn f(x: f64, ..) -> R { .. }`, \
-                         a method, an `impl` block or a trait",
+                         a method, an `impl` block, a trait or an inline `mod`",
                     );
                     e2.combine(e);
                     e2.to_compile_error()

@@ -747,3 +747,58 @@ corpus! {
         s
     }
 }
+
+/// `#[differentiable]` on an inline module annotates every function in it
+/// that returns a value, so a helper is annotated by living beside the
+/// model; one returning a decision is left as it is and called on the
+/// primal values.
+#[adrift::differentiable]
+pub mod tyre_model {
+    /// A plain helper: no attribute of its own.
+    pub fn load_factor(fz: f64, fz0: f64) -> f64 {
+        (fz / fz0).powf(0.8)
+    }
+
+    /// A decision: left as it is.
+    pub fn lifted(fz: f64) -> bool {
+        fz <= 0.0
+    }
+
+    /// Its own options win.
+    #[differentiable(wrt(alpha))]
+    pub fn fy(alpha: f64, fz: f64) -> f64 {
+        if lifted(fz) {
+            return 0.0;
+        }
+        -3000.0 * load_factor(fz, 4000.0) * (10.0 * alpha).atan()
+    }
+
+    /// Left alone: not differentiable (a `String`), and marked anyway.
+    #[differentiable(skip)]
+    pub fn describe(fz: f64) -> String {
+        format!("{fz} N")
+    }
+
+    pub mod inner {
+        /// Read the same way inside a nested module.
+        pub fn squared(x: f64) -> f64 {
+            x * x
+        }
+    }
+}
+
+#[test]
+fn a_module_annotates_its_helpers() {
+    use tyre_model::*;
+    let (f, (d_alpha,)) = fy_vjp(0.02, 3000.0, 1.0);
+    assert_eq!(f, fy(0.02, 3000.0));
+    let h = 1e-6;
+    let fd = (fy(0.02 + h, 3000.0) - fy(0.02 - h, 3000.0)) / (2.0 * h);
+    assert!((d_alpha - fd).abs() < 1e-6 * fd.abs(), "{d_alpha} vs {fd}");
+    let (_, d_fz) = load_factor_jvp(3000.0, 4000.0, 1.0, 0.0);
+    let fd = (load_factor(3000.0 + 1e-3, 4000.0) - load_factor(3000.0 - 1e-3, 4000.0)) / 2e-3;
+    assert!((d_fz - fd).abs() < 1e-8 * fd.abs());
+    assert_eq!(inner::squared_jvp(3.0, 1.0), (9.0, 6.0));
+    assert!(lifted(-1.0) && describe(1.0) == "1 N");
+    assert_eq!(fy(0.1, -5.0), 0.0);
+}
