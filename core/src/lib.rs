@@ -123,6 +123,21 @@ pub mod __private {
         [const { None }; N]
     }
 
+    /// How many chunks `xs.chunks(k)` has, where the derivative code reads
+    /// each as an array of `k`: a length with a remainder (a shorter last
+    /// chunk) panics, saying what to write instead.
+    #[inline]
+    #[track_caller]
+    pub fn whole_chunks(len: usize, k: usize) -> usize {
+        assert!(
+            len.is_multiple_of(k),
+            "`chunks({k})` of a length that is not a multiple of {k} ({len}): its last chunk is \
+             shorter, which the derivative code cannot read as an array; use `chunks_exact({k})` \
+             (which leaves the remainder out) or a `for` loop"
+        );
+        len / k
+    }
+
     /// The receiver's tangent in a call `t.fy(..)`: the caller cannot see
     /// whether `fy` takes `&self` or `self`, so it passes the tangent as it
     /// holds it (a value or a reference) and the method's chain-rule JVP

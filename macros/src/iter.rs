@@ -18,8 +18,10 @@
 //! `sum` and `product`, as `0.0` starts them.)
 //!
 //! Longer chains ([`chain`]) become one index loop: a source (`xs.iter()`,
-//! `xs.into_iter()`, a range `(a..b)`, or `xs.windows(k)` with a literal
-//! `k`), zips (`.zip(ys.iter())`, `.zip(&ys)`), then the index adaptors
+//! `xs.into_iter()`, a range `(a..b)`, or `xs.windows(k)`,
+//! `xs.chunks_exact(k)` or `xs.chunks(k)` with a literal `k`, each item an
+//! array of `k`; `chunks` of a length with a remainder, whose last chunk is
+//! shorter, panics in the derivative code rather than read past it), zips (`.zip(ys.iter())`, `.zip(&ys)`), then the index adaptors
 //! `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)`, then any of `.map(f)`,
 //! `.filter(p)` (a `continue`), `.enumerate()` (a counter of the items
 //! that reach it), `.copied()` and `.cloned()`, and a terminal: `.sum()`,
@@ -150,10 +152,24 @@ enum Stage<'a> {
 enum Source<'a> {
     /// Arrays read at the loop's index (zipped: several, as nested pairs).
     Arrays(Vec<&'a Expr>),
-    /// `xs.windows(k)`: `k` elements from the index on, as an array.
-    Windows(&'a Expr, usize),
+    /// `xs.windows(k)`: `k` elements from the index on, as an array; with
+    /// `Chunks`, every `k`-th such window (`chunks_exact(k)`, and `chunks(k)`
+    /// of a length that is a multiple of `k`).
+    Windows(&'a Expr, usize, Chunks),
     /// The integers of a range.
     Range(&'a Expr),
+}
+
+/// How a window source steps.
+#[derive(Clone, Copy, PartialEq)]
+enum Chunks {
+    /// `windows(k)`: every index.
+    No,
+    /// `chunks_exact(k)`: every `k`-th, the remainder left out as std does.
+    Exact,
+    /// `chunks(k)`: the same, where a remainder (a shorter last chunk,
+    /// which no array can stand for) is refused at run time.
+    Whole,
 }
 
 /// The loop form of a longer chain (module docs), or `None` for a chain
@@ -229,7 +245,11 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
     zipped.reverse();
     let source = match strip(rest) {
         Expr::Range(_) if zipped.is_empty() => Source::Range(rest),
-        Expr::MethodCall(c) if c.method == "windows" && c.args.len() == 1 && zipped.is_empty() => {
+        Expr::MethodCall(c)
+            if ["windows", "chunks", "chunks_exact"].contains(&c.method.to_string().as_str())
+                && c.args.len() == 1
+                && zipped.is_empty() =>
+        {
             let Expr::Lit(syn::ExprLit {
                 lit: syn::Lit::Int(k),
                 ..
@@ -237,7 +257,16 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
             else {
                 return None;
             };
-            Source::Windows(&c.receiver, k.base10_parse().ok()?)
+            let chunks = match c.method.to_string().as_str() {
+                "windows" => Chunks::No,
+                "chunks_exact" => Chunks::Exact,
+                _ => Chunks::Whole,
+            };
+            let k: usize = k.base10_parse().ok()?;
+            if k == 0 {
+                return None;
+            }
+            Source::Windows(&c.receiver, k, chunks)
         }
         e => {
             let first = array_of(e)?;
@@ -283,11 +312,25 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
             }
             (quote_spanned!(span=> (0..#len)), item)
         }
-        Source::Windows(a, k) => {
+        Source::Windows(a, k, Chunks::No) => {
             binds.extend(quote_spanned!(span=> let __adrift_a0 = #a;));
             let elems = (0..*k).map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k + #j]));
             (
                 quote_spanned!(span=> (0..(__adrift_a0.len() + 1).saturating_sub(#k))),
+                quote_spanned!(span=> [#(#elems),*]),
+            )
+        }
+        Source::Windows(a, k, chunks) => {
+            binds.extend(quote_spanned!(span=> let __adrift_a0 = #a;));
+            let elems = (0..*k).map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k * #k + #j]));
+            let n = if *chunks == Chunks::Whole {
+                // (A plain call in a loop bound runs in every companion.)
+                quote_spanned!(span=> ::adrift::__private::whole_chunks(__adrift_a0.len(), #k))
+            } else {
+                quote_spanned!(span=> __adrift_a0.len() / #k)
+            };
+            (
+                quote_spanned!(span=> (0..#n)),
                 quote_spanned!(span=> [#(#elems),*]),
             )
         }

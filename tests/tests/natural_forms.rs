@@ -576,6 +576,27 @@ corpus! {
         let tail: f64 = x.iter().skip(1).take(3).map(|v| v.exp()).sum();
         slope + curv + back + odd + tail
     }
+    chunked(x: [f64; 6] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], y: [f64; 5] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
+        // Pairs of a fixed table (wheel loads by axle), triples, and the
+        // exact chunks of a length with a remainder (left out, as std does).
+        let pairs: f64 = x.chunks(2).map(|c| c[0] * c[1]).sum();
+        let triples: f64 = x.chunks(3).map(|c| c[0] + c[1].sin() * c[2]).fold(0.0, f64::max);
+        let exact: f64 = y.chunks_exact(2).enumerate().map(|(i, c)| (i as f64 + 1.0) * (c[1] - c[0]).powi(2)).sum();
+        pairs + triples + exact
+    }
+}
+
+#[test]
+#[should_panic(expected = "`chunks(2)` of a length that is not a multiple of 2")]
+fn chunks_with_a_remainder_are_refused_at_run_time() {
+    #[adrift::differentiable]
+    fn pairs(x: [f64; 5]) -> f64 {
+        x.chunks(2).map(|c| c[0] * c[c.len() - 1]).sum()
+    }
+    // The primal runs (its last chunk is one element); the derivative code
+    // cannot read that chunk as an array, and says so.
+    assert!(pairs([1.0; 5]).is_finite());
+    let _ = pairs_jvp([1.0; 5], [1.0; 5]);
 }
 
 // Loops over `.iter_mut()` (`*x = ..`), and over arrays through `.skip`,
