@@ -401,7 +401,7 @@ yaw_inertia = 2250.0   # kg m^2
 lf = 1.2               # m, CG to front axle
 lr = 1.5               # m, CG to rear axle
 speed = 25.0           # m/s, held constant
-rear_scale = 1.0       # scale on the rear lateral force (the notebook's k_r)
+rear_scale = 1.0       # scale on the rear lateral force, k_r
 [front_tyre]
 b = 8.0
 c = 1.3

@@ -1,4 +1,4 @@
-//! The notebook's exercises as API: the critical speed of an oversteering
+//! The handling study's exercises as API: the critical speed of an oversteering
 //! balance and the divergence above it, a design loop on the rear scale, a
 //! sensitivity map with elasticities, and where the nonlinear yaw-rate
 //! gain departs from the linear theory.

@@ -6,7 +6,7 @@
 //! lf = 1.2               # m, CG to front axle
 //! lr = 1.5               # m, CG to rear axle
 //! speed = 25.0           # m/s, held constant
-//! rear_scale = 1.0       # scale on the rear lateral force (the notebook's k_r)
+//! rear_scale = 1.0       # scale on the rear lateral force, k_r
 //! [front_tyre]
 //! b = 8.0
 //! c = 1.3
@@ -138,7 +138,7 @@ impl Vehicle {
              lf = {:?}               # m, CG to front axle\n\
              lr = {:?}               # m, CG to rear axle\n\
              speed = {:?}           # m/s, held constant\n\
-             rear_scale = {:?}       # scale on the rear lateral force (the notebook's k_r)\n{}{}",
+             rear_scale = {:?}       # scale on the rear lateral force, k_r\n{}{}",
             self.mass,
             self.yaw_inertia,
             self.lf,

@@ -8,8 +8,8 @@
 //! r/δ  = U / (L + K_us U²)                                    (steady yaw-rate gain)
 //! U_char = √(L / K_us) (K_us > 0),   U_crit = √(−L / K_us) (K_us < 0)
 //! ```
-//! The rear stiffness includes the rear scale `k_r`, as the notebook's
-//! `k_us(k_r)`. The functions are `#[differentiable]`, so the linear theory's
+//! The rear stiffness includes the rear scale `k_r`, so the understeer
+//! gradient is the handling study's `k_us(k_r)`. The functions are `#[differentiable]`, so the linear theory's
 //! own design sensitivities come for free.
 
 use crate::GRAVITY;

@@ -463,7 +463,7 @@ impl StepResponse {
     /// ```
     /// use adrift_vehicle::{manoeuvre::{step_steer, Settings}, single_track::Vehicle, GRAVITY};
     /// let r = step_steer(&Vehicle::sedan(), 3f64.to_radians(), 4.0, &Settings::default()).unwrap();
-    /// // The notebook's figures: −2.17°, 0.62 g, 13.90 deg/s.
+    /// // The handling study's figures: −2.17°, 0.62 g, 13.90 deg/s.
     /// assert!((r.sideslip().to_degrees() + 2.17).abs() < 0.005);
     /// assert!((r.lateral_accel() / GRAVITY - 0.62).abs() < 0.005);
     /// assert!((r.gain() * r.params.steer - r.yaw_rate).abs() < 1e-15);
@@ -473,7 +473,7 @@ impl StepResponse {
     }
 
     /// The lateral acceleration `v̇ + U·r` at `t_end`, m/s² (once settled,
-    /// `U·r`, the notebook's steady-state value).
+    /// `U·r`, the handling study's steady-state value).
     pub fn lateral_accel(&self) -> f64 {
         lateral_accel(&self.params, [self.lateral_velocity, self.yaw_rate])
     }
@@ -963,7 +963,7 @@ pub fn steer_sweep(car: &Vehicle, steers: &[f64]) -> Result<Vec<GainPoint>, Erro
 }
 
 /// The simulated yaw-rate gain `r(t_end)/δ` over `scales` of the rear
-/// lateral force (the notebook's sweep), with `d gain / d rear_scale` from
+/// lateral force (the handling study's sweep), with `d gain / d rear_scale` from
 /// the adjoint at every point.
 ///
 /// ```

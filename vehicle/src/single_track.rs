@@ -34,7 +34,7 @@ pub struct Vehicle {
     pub speed: f64,
     pub front_tyre: Tyre,
     pub rear_tyre: Tyre,
-    /// Scale on the rear lateral force (the notebook's k_r).
+    /// Scale on the rear lateral force, `k_r` (1 for the car as built).
     #[tangent(range = 0.3..2.0)]
     pub rear_scale: f64,
 }

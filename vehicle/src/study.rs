@@ -1,5 +1,6 @@
-//! The seed handling study, end to end: what the notebook computes, in its
-//! order, plus every exercise it leaves to the reader. [`Study::run`]
+//! The handling study, end to end: what its reference computes, in its
+//! order, plus every exercise it leaves to the reader (the figures it
+//! prints are pinned in `tests/tests/vehicle_study.rs`). [`Study::run`]
 //! computes it for any vehicle, [`Study::report`] writes the readable
 //! report, and `plots` (with the `plots` feature) draws its figures.
 
@@ -49,7 +50,7 @@ pub struct GradientCheck {
     pub pass: bool,
 }
 
-/// One of the notebook's oversteer cases.
+/// One of the handling study's oversteer cases.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct OversteerCase {
     pub rear_scale: f64,
@@ -72,7 +73,7 @@ pub struct Study {
     pub metrics: Option<Metrics>,
     pub gate: Gate,
     pub gradient: GradientCheck,
-    /// The notebook's rear-scale sweep (1° over 4 s) and the AD slope at the car's rear scale.
+    /// The handling study's rear-scale sweep (1° over 4 s) and the AD slope at the car's rear scale.
     pub rear_scale_sweep: Vec<GainPoint>,
     pub oversteer: Vec<OversteerCase>,
     /// Steady yaw-rate gain over speed at 0.5° (nonlinear and linear).
@@ -349,7 +350,7 @@ fn eig(e: (f64, f64)) -> String {
 }
 
 impl Study {
-    /// The readable report, in the notebook's order.
+    /// The readable report, in the handling study's order.
     ///
     /// ```
     /// use adrift_vehicle::{manoeuvre::Settings, single_track::Vehicle, study::Study};
