@@ -2,10 +2,10 @@
 //! `adrift-vehicle`: non-finite, zero, negative, huge and mismatched
 //! arguments give a typed error or a correct finite result.
 //!
-//! Each case runs in a child process (this test binary re-run with
-//! `ADRIFT_HOSTILE_CASE` naming it), so a panic, an abort, a stack overflow
-//! or a hang fails the case by name instead of taking the suite down or
-//! passing unseen.
+//! Each case is a named test (`hostile::design_optimisation`) that runs in
+//! a child process (this test binary re-run with `ADRIFT_HOSTILE_CASE`
+//! naming it), so a panic, an abort, a stack overflow or a hang fails the
+//! case by name instead of taking the suite down or passing unseen.
 
 use adrift::Error as CoreError;
 use adrift::Tangent;
@@ -1081,99 +1081,95 @@ fn optimisation_memory() {
     }
 }
 
-const CASES: &[(&str, fn())] = &[
-    ("optimisation_memory", optimisation_memory),
-    ("fit_jacobian_modes", fit_jacobian_modes),
-    ("design_optimisation", design_optimisation),
-    ("standard_tests_and_fits", standard_tests_and_fits),
-    ("options_that_cannot_be_meant", options_that_cannot_be_meant),
-    ("atol_zero_from_rest", atol_zero_from_rest),
-    ("spans_states_and_outputs", spans_states_and_outputs),
-    ("huge_checkpoint_budget", huge_checkpoint_budget),
-    (
-        "d_t_end_checkpointed_equals_full",
-        d_t_end_checkpointed_equals_full,
-    ),
-    (
-        "replay_accepts_other_parameters",
-        replay_accepts_other_parameters,
-    ),
-    ("steady_states_hostile", steady_states_hostile),
-    ("messages_print_few_digits", messages_print_few_digits),
-    (
-        "vehicle_values_outside_their_ranges",
-        vehicle_values_outside_their_ranges,
-    ),
-    ("manoeuvre_arguments", manoeuvre_arguments),
-    ("bad_files", bad_files),
-    ("extreme_valid_cars", extreme_valid_cars),
-];
-
-/// The child's entry point: runs the case named in the environment.
-#[test]
-fn child() {
-    let Ok(name) = std::env::var("ADRIFT_HOSTILE_CASE") else {
-        return;
+// Each case is a named test (`cargo test design_optimisation` runs it)
+// that re-runs this test binary for that case alone, so a panic, an abort,
+// a crash or a hang fails it by name instead of taking the suite down.
+macro_rules! in_own_process {
+    ($($case:ident),* $(,)?) => {
+        mod hostile {
+            $(
+                #[test]
+                fn $case() {
+                    super::in_own_process(concat!("hostile::", stringify!($case)), super::$case);
+                }
+            )*
+        }
     };
-    let case = CASES.iter().find(|c| c.0 == name).expect("a known case");
-    (case.1)();
-    // The parent checks for this line: a child that ran nothing cannot pass.
-    println!("{DONE}{name}");
 }
+
+in_own_process!(
+    optimisation_memory,
+    fit_jacobian_modes,
+    design_optimisation,
+    standard_tests_and_fits,
+    options_that_cannot_be_meant,
+    atol_zero_from_rest,
+    spans_states_and_outputs,
+    huge_checkpoint_budget,
+    d_t_end_checkpointed_equals_full,
+    replay_accepts_other_parameters,
+    steady_states_hostile,
+    messages_print_few_digits,
+    vehicle_values_outside_their_ranges,
+    manoeuvre_arguments,
+    bad_files,
+    extreme_valid_cars,
+);
 
 const DONE: &str = "hostile case done: ";
 
-/// Runs every case in a child process with a time limit; a panic, an
-/// abort, a crash or a hang fails the case by name.
-#[test]
-fn every_case_in_its_own_process() {
-    let exe = std::env::current_exe().unwrap();
-    let mut failed = Vec::new();
-    for (name, _) in CASES {
-        let mut child = Command::new(&exe)
-            .args(["--exact", "child", "--nocapture", "--test-threads=1"])
-            .env("ADRIFT_HOSTILE_CASE", name)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut out_pipe = child.stdout.take().unwrap();
-        let out_reader = std::thread::spawn(move || {
-            use std::io::Read;
-            let mut out = String::new();
-            let _ = out_pipe.read_to_string(&mut out);
-            out
-        });
-        // Read stderr as it comes, so a chatty child cannot block on a full pipe.
-        let mut pipe = child.stderr.take().unwrap();
-        let reader = std::thread::spawn(move || {
-            use std::io::Read;
-            let mut err = String::new();
-            let _ = pipe.read_to_string(&mut err);
-            err
-        });
-        let start = Instant::now();
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break Some(s);
-            }
-            if start.elapsed() > Duration::from_secs(240) {
-                let _ = child.kill();
-                let _ = child.wait();
-                break None;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let err = reader.join().unwrap_or_default();
-        let out = out_reader.join().unwrap_or_default();
-        match status {
-            Some(s) if s.success() && out.contains(&format!("{DONE}{name}")) => {}
-            Some(s) if s.success() => failed.push(format!("{name}: ran nothing")),
-            Some(s) => failed.push(format!("{name}: {s}\n{err}")),
-            None => failed.push(format!("{name}: still running after 240 s")),
-        }
+/// Runs `case` in a child process (this binary, filtered to `test`) with a
+/// time limit; in that child, runs it.
+fn in_own_process(test: &str, case: fn()) {
+    if std::env::var("ADRIFT_HOSTILE_CASE").is_ok_and(|n| n == test) {
+        case();
+        // The parent checks for this line: a child that ran nothing cannot pass.
+        println!("{DONE}{test}");
+        return;
     }
-    assert!(failed.is_empty(), "{}", failed.join("\n"));
+    let exe = std::env::current_exe().unwrap();
+    let mut child = Command::new(&exe)
+        .args(["--exact", test, "--nocapture", "--test-threads=1"])
+        .env("ADRIFT_HOSTILE_CASE", test)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out_pipe = child.stdout.take().unwrap();
+    let out_reader = std::thread::spawn(move || {
+        use std::io::Read;
+        let mut out = String::new();
+        let _ = out_pipe.read_to_string(&mut out);
+        out
+    });
+    // Read stderr as it comes, so a chatty child cannot block on a full pipe.
+    let mut pipe = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        use std::io::Read;
+        let mut err = String::new();
+        let _ = pipe.read_to_string(&mut err);
+        err
+    });
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break Some(s);
+        }
+        if start.elapsed() > Duration::from_secs(240) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let err = reader.join().unwrap_or_default();
+    let out = out_reader.join().unwrap_or_default();
+    match status {
+        Some(s) if s.success() && out.contains(&format!("{DONE}{test}")) => {}
+        Some(s) if s.success() => panic!("{test}: ran nothing"),
+        Some(s) => panic!("{test}: {s}\n{err}"),
+        None => panic!("{test}: still running after 240 s"),
+    }
 }
 
 /// Review of misleading messages: each is refused by its own check, with a
