@@ -101,6 +101,12 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                         ..
                     }) = &e
                 {
+                    if n.base10_parse::<usize>()? == 0 {
+                        return Err(syn::Error::new(
+                            n.span(),
+                            "`cases = 0` checks nothing: give at least one point (256 by default)",
+                        ));
+                    }
                     check.cases = Some(n.clone());
                 } else if check.values.iter().any(|(n, _)| *n == name) {
                     return Err(syn::Error::new(

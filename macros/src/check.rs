@@ -83,11 +83,16 @@ pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> 
             _ if !a.is_diff() => match given {
                 Some(e) if range(e).is_none() => quote!(#e),
                 Some(e) => {
+                    let example = if a.shape == crate::sig::Shape::Bool {
+                        "true"
+                    } else {
+                        "3"
+                    };
                     errs.push_spanned(
                         e,
                         format!(
                             "`{name}` is not differentiated: give it one value, which the check \
-                             holds (`{name} = 3`)"
+                             holds (`{name} = {example}`)"
                         ),
                     );
                     continue;
@@ -103,6 +108,17 @@ pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> 
                     continue;
                 }
             },
+            Some(e @ (syn::Expr::Tuple(_) | syn::Expr::Array(_))) if component_ranges(e) => {
+                errs.push_spanned(
+                    e,
+                    format!(
+                        "`check(..)` takes one range for every scalar of `{name}` \
+                         (`{name} = 0.3..0.7`); ranges of their own per component go on a \
+                         struct's fields, `#[tangent(range = lo..hi)]`"
+                    ),
+                );
+                continue;
+            }
             Some(e) => match range(e) {
                 Some((lo, hi)) => {
                     quote!(#p.uniform::<#ty>(#label, (#lo) as f64..(#hi) as f64, #slot))
@@ -208,6 +224,16 @@ pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> 
             }
         }
     }
+}
+
+/// A tuple or array of ranges, `(0.3..0.7, 1.0..2.0)`.
+fn component_ranges(e: &syn::Expr) -> bool {
+    let elems: Vec<&syn::Expr> = match e {
+        syn::Expr::Tuple(t) => t.elems.iter().collect(),
+        syn::Expr::Array(a) => a.elems.iter().collect(),
+        _ => return false,
+    };
+    elems.iter().any(|e| range(e).is_some())
 }
 
 /// `lo..hi`, the form that draws from a range.

@@ -149,10 +149,28 @@ impl Out<'_> {
 
     /// How a companion names a sibling: `Self::f_jvp` in an `impl`.
     fn sibling(&self, f: &Ident) -> TokenStream {
-        if self.sig.assoc {
-            quote!(Self::#f)
+        // The generic arguments spelled out: a const parameter read only in
+        // the body cannot be inferred from the arguments.
+        let params: Vec<&Ident> = self
+            .sig
+            .generics
+            .params
+            .iter()
+            .filter_map(|p| match p {
+                syn::GenericParam::Const(c) => Some(&c.ident),
+                syn::GenericParam::Type(t) => Some(&t.ident),
+                syn::GenericParam::Lifetime(_) => None,
+            })
+            .collect();
+        let turbofish = if params.is_empty() {
+            TokenStream::new()
         } else {
-            quote!(#f)
+            quote!(::<#(#params),*>)
+        };
+        if self.sig.assoc {
+            quote!(Self::#f #turbofish)
+        } else {
+            quote!(#f #turbofish)
         }
     }
 

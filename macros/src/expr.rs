@@ -655,7 +655,9 @@ impl Lowerer<'_> {
             self.errs.push(
                 m.method.span(),
                 "this iterator chain is not supported; supported: a source (`xs.iter()`, \
-                 `xs.into_iter()`, a range `(a..b)`, `xs.windows(2)`), then `.zip(ys.iter())`, \
+                 `xs.into_iter()`, a range `(a..b)`, or `xs.windows(2)`, `xs.chunks(2)`, \
+                 `xs.chunks_exact(2)` with a literal width), then `.zip(ys.iter())` (arrays: \
+                 a window or chunk source comes first), \
                  then `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)`, then `.map(f)`, \
                  `.filter(p)`, `.enumerate()`, `.copied()`, and an end: `.sum()`, `.product()`, \
                  `.fold(init, f)`, `.count()`, `.any(p)`, `.all(p)`, `.position(p).unwrap_or(d)`, \
@@ -726,7 +728,9 @@ impl Lowerer<'_> {
                 m.method.span(),
                 format!(
                     "`.{name}(..)` on an array or tuple is not supported; supported: `.len()`, \
-                     `.map(|v| ..)`, and iterator chains ending in `.sum()`, `.product()`, \
+                     `.map(|v| ..)`, and iterator chains (from `.iter()`, or `.windows(2)`, \
+                     `.chunks(2)`, `.chunks_exact(2)` with a literal width, first in the chain) \
+                     ending in `.sum()`, `.product()`, \
                      `.fold(..)`, `.count()`, `.any(..)`, `.all(..)`, `.position(..).unwrap_or(..)` \
                      or `.find(..).unwrap_or(..)` (for a peak, `.fold(f64::MIN, f64::max)`; for \
                      `max_by`, `map_or` or `collect`, a `for` loop)"

@@ -155,7 +155,7 @@ enum Source<'a> {
     /// `xs.windows(k)`: `k` elements from the index on, as an array; with
     /// `Chunks`, every `k`-th such window (`chunks_exact(k)`, and `chunks(k)`
     /// of a length that is a multiple of `k`).
-    Windows(&'a Expr, usize, Chunks),
+    Windows(&'a Expr, usize, Chunks, Vec<&'a Expr>),
     /// The integers of a range.
     Range(&'a Expr),
 }
@@ -247,8 +247,7 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         Expr::Range(_) if zipped.is_empty() => Source::Range(rest),
         Expr::MethodCall(c)
             if ["windows", "chunks", "chunks_exact"].contains(&c.method.to_string().as_str())
-                && c.args.len() == 1
-                && zipped.is_empty() =>
+                && c.args.len() == 1 =>
         {
             let Expr::Lit(syn::ExprLit {
                 lit: syn::Lit::Int(k),
@@ -266,7 +265,7 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
             if k == 0 {
                 return None;
             }
-            Source::Windows(&c.receiver, k, chunks)
+            Source::Windows(&c.receiver, k, chunks, std::mem::take(&mut zipped))
         }
         e => {
             let first = array_of(e)?;
@@ -312,27 +311,36 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
             }
             (quote_spanned!(span=> (0..#len)), item)
         }
-        Source::Windows(a, k, Chunks::No) => {
+        Source::Windows(a, k, chunks, zipped) => {
             binds.extend(quote_spanned!(span=> let __adrift_a0 = #a;));
-            let elems = (0..*k).map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k + #j]));
-            (
-                quote_spanned!(span=> (0..(__adrift_a0.len() + 1).saturating_sub(#k))),
-                quote_spanned!(span=> [#(#elems),*]),
-            )
-        }
-        Source::Windows(a, k, chunks) => {
-            binds.extend(quote_spanned!(span=> let __adrift_a0 = #a;));
-            let elems = (0..*k).map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k * #k + #j]));
-            let n = if *chunks == Chunks::Whole {
-                // (A plain call in a loop bound runs in every companion.)
-                quote_spanned!(span=> ::adrift::__private::whole_chunks(__adrift_a0.len(), #k))
-            } else {
-                quote_spanned!(span=> __adrift_a0.len() / #k)
+            let (elems, mut n): (Vec<TokenStream>, TokenStream) = match chunks {
+                Chunks::No => (
+                    (0..*k)
+                        .map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k + #j]))
+                        .collect(),
+                    quote_spanned!(span=> (__adrift_a0.len() + 1).saturating_sub(#k)),
+                ),
+                _ => (
+                    (0..*k)
+                        .map(|j| quote_spanned!(span=> __adrift_a0[__adrift_k * #k + #j]))
+                        .collect(),
+                    if *chunks == Chunks::Whole {
+                        // (A plain call in a loop bound runs in every companion.)
+                        quote_spanned!(span=> ::adrift::__private::whole_chunks(__adrift_a0.len(), #k))
+                    } else {
+                        quote_spanned!(span=> __adrift_a0.len() / #k)
+                    },
+                ),
             };
-            (
-                quote_spanned!(span=> (0..#n)),
-                quote_spanned!(span=> [#(#elems),*]),
-            )
+            // Zipped arrays after the windows: `((w, b), c)`, as std nests them.
+            let mut item = quote_spanned!(span=> [#(#elems),*]);
+            for (i, z) in zipped.iter().enumerate() {
+                let name = quote::format_ident!("__adrift_a{}", i + 1, span = span);
+                binds.extend(quote_spanned!(span=> let #name = #z;));
+                n = quote_spanned!(span=> (#n).min(#name.len()));
+                item = quote_spanned!(span=> (#item, #name[__adrift_k]));
+            }
+            (quote_spanned!(span=> (0..#n)), item)
         }
     };
     let mut range = range;

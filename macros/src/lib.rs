@@ -118,6 +118,14 @@ pub(crate) fn expand_fn(
     }
     if let Some(custom) = &attr.custom {
         // Hand-written derivatives: the body is not read.
+        if attr.order2 {
+            errs.push(
+                custom.span,
+                "`order = 2` with `custom(..)` is not supported: hand-written rules are first \
+                 order; drop `order = 2`, or `custom(..)` to let the macro differentiate the body \
+                 twice",
+            );
+        }
         let mut out = quote::quote!(#item);
         if let Some(s) = &sig {
             if s.args.iter().any(|a| a.is_diff() && a.constant) {

@@ -215,8 +215,9 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             if diff != 0 && diff != v.len() {
                 errs.push_spanned(
                     ty,
-                    "tuples that mix differentiable and integer elements are not supported; \
-                     pass the integers as separate arguments",
+                    "tuples that mix differentiable and integer or `bool` elements are not \
+                     supported; pass (or return) the passive values separately, or hold them in a \
+                     `#[derive(Tangent)]` struct, whose passive fields carry no derivative",
                 );
             }
             Shape::Tuple(v)
@@ -417,8 +418,14 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
             if !sh.is_diff() {
                 errs.push_spanned(
                     t,
-                    "the return type must be differentiable (`f64`, an array, a tuple or a \
-                     `#[derive(Tangent)]` struct), not an integer or `bool`",
+                    if cx.in_impl {
+                        "the return type must be differentiable (`f64`, an array, a tuple or a \
+                         `#[derive(Tangent)]` struct), not an integer or `bool`: a method that \
+                         returns a decision takes `#[differentiable(skip)]`"
+                    } else {
+                        "the return type must be differentiable (`f64`, an array, a tuple or a \
+                         `#[derive(Tangent)]` struct), not an integer or `bool`"
+                    },
                 );
             }
             (**t).clone()

@@ -1,4 +1,4 @@
-//! Breakpoints in the integrator (solver_design_notes (a)): a model with a
+//! Breakpoints in the integrator (the guide's "Inputs and breakpoints"): a model with a
 //! time-varying input declares where the input has kinks; the integrator
 //! steps onto each one, evaluates a step's stages with one segment's
 //! formula, and restarts after it. Breakpoints that move with the

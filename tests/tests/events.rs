@@ -1,4 +1,4 @@
-//! Events (solver_design_notes (b)): zero crossings of `g(t, x, p)` located
+//! Events (the guide's "Events"): zero crossings of `g(t, x, p)` located
 //! on the dense output to round-off, in their direction, recorded or
 //! terminal, with exact sensitivities of the event times and states by the
 //! implicit function theorem: closed forms (a half-life, a falling ball, a

@@ -582,7 +582,10 @@ corpus! {
         let pairs: f64 = x.chunks(2).map(|c| c[0] * c[1]).sum();
         let triples: f64 = x.chunks(3).map(|c| c[0] + c[1].sin() * c[2]).fold(0.0, f64::max);
         let exact: f64 = y.chunks_exact(2).enumerate().map(|(i, c)| (i as f64 + 1.0) * (c[1] - c[0]).powi(2)).sum();
-        pairs + triples + exact
+        // Zipped after the chunks: each axle's pair with its own slip.
+        let axles: f64 = x.chunks_exact(2).zip(y.iter()).map(|(c, s)| (c[0] - c[1]) * s.sin()).sum();
+        let moving: f64 = y.windows(2).zip(x.iter()).zip(&y).map(|((w, a), b)| w[1] * a - w[0] * b).sum();
+        pairs + triples + exact + axles + moving
     }
 }
 
@@ -822,4 +825,17 @@ fn a_module_annotates_its_helpers() {
     assert_eq!(inner::squared_jvp(3.0, 1.0), (9.0, 6.0));
     assert!(lifted(-1.0) && describe(1.0) == "1 N");
     assert_eq!(fy(0.1, -5.0), 0.0);
+}
+
+/// A const parameter read only in the body: the companions name it when
+/// they call each other (it cannot be inferred from the arguments).
+#[adrift::differentiable]
+pub fn scaled<const N: usize>(x: f64) -> f64 {
+    x * x * N as f64
+}
+
+#[test]
+fn a_const_parameter_read_only_in_the_body() {
+    assert_eq!(scaled_jvp::<3>(2.0, 1.0), (12.0, 12.0));
+    assert_eq!(scaled_vjp::<3>(2.0, 1.0), (12.0, (12.0,)));
 }

@@ -116,10 +116,13 @@ fn a_wrong_jvp_names_the_point_direction_and_component() {
     };
     let msg = failure(bad, good_vjp).expect("a JVP wrong by 1e-5 fails");
     println!("{msg}");
+    // Every point fails; the message gives the worst, past its tolerance
+    // by the most.
     assert!(
-        msg.contains("derivative check of `sin_times` failed at point 1 of 32"),
+        msg.contains("derivative check of `sin_times` failed at 32 of 32 points"),
         "{msg}"
     );
+    assert!(msg.contains("the worst is point "), "{msg}");
     assert!(msg.contains("finite differences"), "{msg}");
     assert!(msg.contains("worst component: `sin_times`: JVP"), "{msg}");
     assert!(
@@ -246,4 +249,28 @@ pub fn load(fz: f64, tyre: Tyre) -> f64 {
 fn second_order_companions_are_checked() {
     load_derivatives();
     load_jvp_derivatives();
+}
+
+#[test]
+fn the_worst_failing_point_is_reported_with_the_count() {
+    // Wrong only where x > 1: a few points fail, the worst (largest x) is named.
+    let bad = |a: &(f64, f64), v: &(f64, f64)| {
+        let (y, d) = good_jvp(a, v);
+        (y, if a.0 > 1.0 { d * (1.0 + 1e-3 * a.0) } else { d })
+    };
+    let msg = failure(bad, good_vjp).expect("fails where x > 1");
+    let failed: usize = msg
+        .split("failed at ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("a count");
+    assert!(0 < failed && failed < 32, "{msg}");
+    let x: f64 = msg
+        .split("point: x = ")
+        .nth(1)
+        .and_then(|r| r.split(',').next())
+        .and_then(|n| n.parse().ok())
+        .expect("the point");
+    assert!(x > 1.0, "{msg}");
 }

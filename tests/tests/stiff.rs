@@ -191,8 +191,7 @@ const RATES: Rates = Rates {
 
 #[test]
 fn robertson_matches_the_reference_to_1e11() {
-    // RADAU5 at rtol 1.1e-18 (Mazzia & Magherini, Test Set for IVP Solvers;
-    // via solver_design_notes.md).
+    // RADAU5 at rtol 1.1e-18 (Mazzia & Magherini, Test Set for IVP Solvers).
     let want = [
         2.083340149701255e-8,
         8.333360770334713e-14,

@@ -57,6 +57,10 @@ pub struct Property {
     /// The current point's direction, flattened as the slots.
     direction: Vec<f64>,
     compared: usize,
+    /// How many points failed, and the worst failure (how far past its
+    /// tolerance, and its message).
+    failed: usize,
+    worst: Option<(f64, String)>,
 }
 
 /// One argument's value at the current point.
@@ -92,11 +96,14 @@ impl Property {
             drawn: Vec::new(),
             direction: Vec::new(),
             compared: 0,
+            failed: 0,
+            worst: None,
         }
     }
 
     /// Starts the next point; `false` when all are done. Panics then if
     /// too few points compared against finite differences.
+    #[track_caller]
     pub fn next_case(&mut self) -> bool {
         if self.case == self.total {
             self.finish();
@@ -153,6 +160,7 @@ impl Property {
         x
     }
 
+    #[track_caller]
     fn ranged<T: Tangent>(&mut self, arg: &str, base: T, every: bool) -> T {
         let mut ranges = Vec::with_capacity(T::DIM);
         T::ranges(&mut ranges);
@@ -203,8 +211,9 @@ impl Property {
 
     /// Checks the companions at the point `x` (the differentiated
     /// arguments, packed as the VJP returns their cotangents), along a
-    /// random direction scaled to `x` and a random cotangent. Panics with
-    /// the point, the direction and the worst component on failure.
+    /// random direction scaled to `x` and a random cotangent. A failure is
+    /// recorded; when all points are done, [`Property::next_case`] panics
+    /// with the worst one: its point, direction and worst component.
     #[track_caller]
     pub fn gradient<X: Tangent, R: Tangent>(
         &mut self,
@@ -215,11 +224,13 @@ impl Property {
     ) {
         let y = crate::flatten(&f(&x));
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
-            self.fail(&format!(
+            let what = format!(
                 "`{}` is {} here: the ranges reach outside the function's domain; narrow them",
                 self.output_names::<R>()[i],
                 y[i]
-            ));
+            );
+            self.fail(f64::INFINITY, &what);
+            return;
         }
         let v = X::read_flat(
             &crate::flatten(&x)
@@ -239,7 +250,13 @@ impl Property {
         }
         if let Err(e) = report.result() {
             let why = self.explain(&e, &report, &x, &v, &w, &f, &jvp, &vjp);
-            self.fail(&format!("{e}\n  {why}"));
+            // How far past its tolerance, to keep the worst point.
+            let severity = match e {
+                CheckError::FiniteDifference { error, tolerance } => error / tolerance,
+                CheckError::DotProduct { relative, .. } => relative / super::DOT_RTOL,
+                CheckError::Primal | CheckError::NotFinite => f64::INFINITY,
+            };
+            self.fail(severity, &format!("{e}\n  {why}"));
         }
     }
 
@@ -325,8 +342,12 @@ impl Property {
             .collect()
     }
 
-    #[track_caller]
-    fn fail(&self, what: &str) -> ! {
+    /// Records a failure at the current point, keeping the worst.
+    fn fail(&mut self, severity: f64, what: &str) {
+        self.failed += 1;
+        if self.worst.as_ref().is_some_and(|(s, _)| *s >= severity) {
+            return;
+        }
         let mut point = String::new();
         for d in &self.drawn {
             for (n, v) in d.names.iter().zip(&d.values) {
@@ -342,15 +363,26 @@ impl Property {
         if !direction.is_empty() {
             direction = format!("\n  direction:{direction}");
         }
-        panic!(
-            "derivative check of `{}` failed at point {} of {} (ADRIFT_CHECK_SEED={} reproduces \
-             it):\n  {what}\n  point:{point}{direction}",
-            self.function, self.case, self.total, self.seed
-        );
+        let message = format!("point {}:\n  {what}\n  point:{point}{direction}", self.case);
+        self.worst = Some((severity, message));
     }
 
     #[track_caller]
     fn finish(&self) {
+        if let Some((_, worst)) = &self.worst {
+            panic!(
+                "derivative check of `{}` failed at {} of {} points (ADRIFT_CHECK_SEED={} \
+                 reproduces it); the worst is {worst}",
+                self.function, self.failed, self.total, self.seed
+            );
+        }
+        if self.total == 0 {
+            panic!(
+                "derivative check of `{}` has no points to check: `cases` (or \
+                 ADRIFT_CHECK_CASES) is 0",
+                self.function
+            );
+        }
         let need = (MIN_COMPARED * self.total as f64).ceil() as usize;
         if self.compared < need {
             panic!(

@@ -1,6 +1,6 @@
 //! Breakpoints: the times where the right-hand side has a kink or a jump
-//! in `t` ([`Rhs::breakpoints`]), which the engine steps onto
-//! (solver_design_notes (a)).
+//! in `t` ([`Rhs::breakpoints`]), which the engine steps onto (the
+//! guide's "Inputs and breakpoints").
 //!
 //! - Every breakpoint inside the span is a node of the step sequence: the
 //!   step before it is shortened to end exactly there, and its stages are

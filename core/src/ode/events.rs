@@ -1,7 +1,7 @@
 //! Events: times where a scalar `g(t, x, p)` crosses zero (a yaw rate
 //! reaching 90 % of its steady value, a sideslip bound, a wheel's vertical
 //! load reaching zero), located on the accepted steps' dense output, and
-//! their exact sensitivities (solver_design_notes (b)).
+//! their exact sensitivities (the guide's "Events").
 //!
 //! - **Location.** After each accepted step, `G(θ) = g(t + θh, x̂(θ), p)` is
 //!   sampled at the step's ends and [`SAMPLES`]` − 1` interior points (end

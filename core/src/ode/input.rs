@@ -7,8 +7,8 @@
 //! it, and `segment(t)` says which segment holds `t`. An integrator that steps
 //! onto every breakpoint and evaluates each step's stages with that step's
 //! segment (the integrator keeps them before a breakpoint the step ends on) sees a smooth map per
-//! step, so its derivatives stay exact across kinks (solver_design_notes (a),
-//! rule 2). `at(t)` is the signal itself. `new` checks the parameters
+//! step, so its derivatives stay exact across kinks (the guide's "Inputs and
+//! breakpoints"). `at(t)` is the signal itself. `new` checks the parameters
 //! (`check()`); a signal built field by field (its fields are public, for
 //! `Tangent`) that fails `check()` has NaN breakpoints, which the
 //! integrator refuses by name.
