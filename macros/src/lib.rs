@@ -14,6 +14,7 @@ mod attr;
 mod branch;
 mod check;
 mod closure;
+mod deferred;
 mod derive;
 mod emit;
 mod errors;

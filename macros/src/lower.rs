@@ -269,6 +269,11 @@ impl<'a> Lowerer<'a> {
     /// Lowers a list of statements into the current region and returns the
     /// value of its tail expression (`None` for no value or after an error).
     pub(crate) fn stmts(&mut self, stmts: &[syn::Stmt], mode: Mode, close: Span) -> Option<Val> {
+        // `let y;` assigned in every arm of the next `if`/`match`: the
+        // binding it means (deferred.rs).
+        if let Some(merged) = crate::deferred::merge(stmts) {
+            return self.stmts(&merged, mode, close);
+        }
         // Items are visible in the whole block, also above their declaration.
         for stmt in stmts {
             if let syn::Stmt::Item(syn::Item::Const(c)) = stmt {
@@ -584,7 +589,9 @@ impl<'a> Lowerer<'a> {
         let Some(init) = &local.init else {
             self.errs.push_spanned(
                 local,
-                "`let` without a value is not supported: bind the value where it is computed",
+                "`let` without a value is supported when the next statement is an `if` or a `match` \
+                 that assigns it last in every arm; otherwise bind the value where it is \
+                 computed (`let y = if c { a } else { b };`)",
             );
             return;
         };

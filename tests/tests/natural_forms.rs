@@ -839,3 +839,31 @@ fn a_const_parameter_read_only_in_the_body() {
     assert_eq!(scaled_jvp::<3>(2.0, 1.0), (12.0, 12.0));
     assert_eq!(scaled_vjp::<3>(2.0, 1.0), (12.0, (12.0,)));
 }
+
+// A deferred `let`, assigned last in every arm of the `if` or `match`
+// after it (checked by `deferred_let_derivatives`).
+// (As engineers write it; clippy would bind it where computed.)
+#[allow(clippy::needless_late_init)]
+#[adrift::differentiable(check(depth = 0.0..3e-3, v = 1.0..40.0))]
+pub fn deferred_let(depth: f64, v: f64) -> f64 {
+    let mu;
+    if depth > 1e-3 {
+        let film = depth / 1e-3;
+        mu = 0.9 - 0.3 * film.tanh();
+    } else if depth > 0.0 {
+        mu = 0.95 - 10.0 * depth;
+    } else {
+        mu = 1.0;
+    }
+    let gear: usize = (v / 12.0) as usize;
+    let ratio: f64;
+    match gear {
+        0 => ratio = 3.5,
+        1 => {
+            let r = 2.1;
+            ratio = r * (1.0 + 0.01 * v);
+        }
+        _ => ratio = 1.3 + 0.001 * v * v,
+    }
+    mu * ratio * v.sqrt()
+}
