@@ -29,6 +29,7 @@ mod lower;
 mod methods;
 mod module;
 mod naming;
+mod option;
 mod render;
 mod rules;
 mod sig;
@@ -96,6 +97,11 @@ pub(crate) fn expand_fn(
     in_impl: bool,
     declared: bool,
 ) -> proc_macro2::TokenStream {
+    // `-> Option<R>`: through its value function (option.rs).
+    if !declared && let Some(r) = option::payload(&item.sig.output) {
+        let r = r.clone();
+        return option::expand(attr, item, &r, in_impl);
+    }
     let mut errs = errors::Errors::default();
     let attr = match attr::parse(attr) {
         Ok(a) => a,
@@ -152,10 +158,13 @@ pub(crate) fn expand_fn(
         }
         return out;
     }
-    let block = match &sig {
+    let mut block = match &sig {
         Some(s) if s.receiver.is_some() => sig::rename_self(&item.block, &cx.this),
         _ => (*item.block).clone(),
     };
+    // A value taken out of a call's `Option`: a decision and a call of the
+    // callee's value function (option.rs).
+    option::rewrite_calls(&mut block);
     let body = match &sig {
         Some(s) if errs.is_empty() && !declared => lower::lower(s, &block, &mut names, &mut errs),
         _ => None,

@@ -181,8 +181,9 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                 let name = last.ident.to_string();
                 let why = match name.as_str() {
                     "Option" | "Result" => {
-                        "`Option` and `Result` are not differentiable values: return the value, and \
-                         validate the inputs before the call (or in a plain wrapper that returns `Result`)"
+                        "`Option` and `Result` arguments are not supported: pass the value (and a \
+                         `bool` if it may be missing); a function may return `Option<R>`, and \
+                         callers take its value with `?`, `unwrap_or`, `if let` or `match`"
                     }
                     "Vec" | "Box" | "Rc" | "Arc" => {
                         "heap containers are not supported: use a fixed-size array `[f64; N]` (with \

@@ -7,7 +7,8 @@ fn peak(x: f64) -> Option<f64> {
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    // The payload would be held constant: refused.
+    // An unannotated helper: its value function (`__peak_some`) does not
+    // exist, and rustc says so at the call. Annotate `peak`.
     match peak(x) {
         Some(v) => v,
         None => 0.0,

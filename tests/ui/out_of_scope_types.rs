@@ -2,11 +2,6 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn option_return(x: f64) -> Option<f64> {
-    Some(x)
-}
-
-#[differentiable]
 fn vec_argument(x: Vec<f64>) -> f64 {
     x[0]
 }

@@ -1,0 +1,495 @@
+//! `Option` in differentiable code: a function that may have no result (a
+//! suspension's instantaneous centre, a slip found by a Newton solve that
+//! may not converge). `None` is a decision; the derivative is that of the
+//! `Some` value.
+//!
+//! `fn f(x..) -> Option<R>` is differentiated through its *value function*
+//! `__f_some(x..) -> R`: the same body with `Some(e)` read as `e` and
+//! `None` as a zero of `R`, wherever the body returns. The companions call
+//! `f` itself for the result (so its primal is `f`'s, bit for bit) and the
+//! value function's companions for the derivative:
+//! - `f_jvp(x.., dot_x..) -> (Option<R>, Option<R>)`, the tangent `None`
+//!   where the result is;
+//! - `f_vjp(x.., bar: R) -> (Option<R>, (bar_x..))`, zero cotangents where
+//!   the result is `None`; `f_pullback` likewise.
+//!
+//! In the body of any differentiable function, the forms that take a value
+//! out of a call's `Option` are rewritten to a decision on the call (`f(x)`
+//! evaluated as it is, on the primal values) and a call of its value
+//! function, which carries the derivative:
+//! - `f(x)?` (in a function returning `Option`);
+//! - `f(x).unwrap_or(d)`;
+//! - `if let Some(v) = f(x) { .. } else { .. }`;
+//! - `match f(x) { Some(v) => .., None => .. }` (or `_ =>`);
+//! - `let Some(v) = f(x) else { .. };`.
+//!
+//! A `let` typed as an integer or `bool` and an index are decisions, read as
+//! written: there a plain helper's `Option<usize>` is left alone
+//! (`let i: usize = segment(x).unwrap_or(0);`).
+
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+use syn::visit_mut::VisitMut;
+use syn::{Expr, Stmt, Type};
+
+/// `R` of a return type `Option<R>`.
+pub fn payload(out: &syn::ReturnType) -> Option<&Type> {
+    let syn::ReturnType::Type(_, ty) = out else {
+        return None;
+    };
+    let Type::Path(tp) = &**ty else {
+        return None;
+    };
+    let last = tp.path.segments.last()?;
+    if last.ident != "Option" {
+        return None;
+    }
+    let syn::PathArguments::AngleBracketed(a) = &last.arguments else {
+        return None;
+    };
+    match a.args.first()? {
+        syn::GenericArgument::Type(t) if a.args.len() == 1 => Some(t),
+        _ => None,
+    }
+}
+
+/// The name of `f`'s value function.
+pub fn value_name(f: &syn::Ident) -> syn::Ident {
+    format_ident!("__{}_some", f, span = f.span())
+}
+
+/// A zero of `R`, written from its type (`f64`, arrays and tuples of them).
+fn zero(ty: &Type) -> Option<Expr> {
+    match ty {
+        Type::Path(p) if p.path.is_ident("f64") => Some(syn::parse_quote!(0.0)),
+        Type::Array(a) => {
+            let z = zero(&a.elem)?;
+            let n = &a.len;
+            Some(syn::parse_quote!([#z; #n]))
+        }
+        Type::Tuple(t) if !t.elems.is_empty() => {
+            let zs: Option<Vec<Expr>> = t.elems.iter().map(zero).collect();
+            let zs = zs?;
+            Some(syn::parse_quote!((#(#zs,)*)))
+        }
+        Type::Paren(p) => zero(&p.elem),
+        _ => None,
+    }
+}
+
+/// The expansion of `fn f(..) -> Option<R>`.
+pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> TokenStream {
+    let f = &item.sig.ident;
+    let refuse = |tokens: &dyn quote::ToTokens, msg: &str| {
+        let e = syn::Error::new_spanned(tokens, msg).to_compile_error();
+        let mut plain = item.clone();
+        strip_constant(&mut plain);
+        quote!(#plain #e)
+    };
+    if in_impl || item.sig.receiver().is_some() {
+        return refuse(
+            &item.sig.output,
+            "a method returning `Option` is not supported yet: write it as a free function \
+             taking the struct (`fn peak_slip(t: &Tyre) -> Option<f64>`)",
+        );
+    }
+    if !item.sig.generics.params.is_empty() {
+        return refuse(
+            &item.sig.generics,
+            "a generic function returning `Option` is not supported yet: write it for concrete \
+             types",
+        );
+    }
+    let Some(zero) = zero(r) else {
+        return refuse(
+            r,
+            "`Option<R>` is supported for `R` an `f64`, an array or a tuple of them: return a \
+             struct's fields as an array, or its value and a separate validity test",
+        );
+    };
+    // The value function: the body with `Some(e)` as `e`, `None` as zero.
+    let mut value = item.clone();
+    value.attrs.retain(|a| {
+        a.path().is_ident("cfg") || a.path().is_ident("cfg_attr") || a.path().is_ident("allow")
+    });
+    value.attrs.push(syn::parse_quote!(#[doc(hidden)]));
+    value.sig.ident = value_name(f);
+    value.sig.output = syn::parse_quote!(-> #r);
+    let mut body = (*item.block).clone();
+    rewrite_calls(&mut body);
+    Tails { zero: &zero }.visit_block_mut(&mut body);
+    tail_block(&mut body, &zero);
+    value.block = Box::new(body);
+    let value_expansion = crate::expand_fn(attr.clone(), value, false, false);
+
+    // The companions of `f`, through the value function's.
+    let mut primal = item.clone();
+    strip_constant(&mut primal);
+    let vis = &item.vis;
+    let mut params = Vec::new();
+    let mut names = Vec::new();
+    let mut tangents = Vec::new();
+    let mut tangent_names = Vec::new();
+    let mut cotangents = Vec::new();
+    let wrt = crate::attr::parse(attr.clone()).ok().and_then(|a| a.wrt);
+    for input in &item.sig.inputs {
+        let syn::FnArg::Typed(pt) = input else {
+            continue;
+        };
+        let syn::Pat::Ident(pi) = &*pt.pat else {
+            return refuse(
+                &pt.pat,
+                "a function returning `Option` takes plain argument names (`x: f64`)",
+            );
+        };
+        let name = &pi.ident;
+        let ty = &pt.ty;
+        params.push(quote!(#name: #ty));
+        names.push(quote!(#name));
+        let constant = pt.attrs.iter().any(|a| a.path().is_ident("constant"))
+            || wrt.as_ref().is_some_and(|w| !w.iter().any(|n| n == name));
+        let inner = match &**ty {
+            Type::Reference(r) => &*r.elem,
+            t => t,
+        };
+        if constant || !differentiable(inner) {
+            continue;
+        }
+        let dot = format_ident!("dot_{}", name);
+        tangents.push(quote!(#dot: #ty));
+        tangent_names.push(quote!(#dot));
+        cotangents.push(inner.clone());
+    }
+    let (jvp, vjp, pullback) = (
+        crate::naming::jvp(f),
+        crate::naming::vjp(f),
+        crate::naming::pullback(f),
+    );
+    let v = value_name(f);
+    let (vj, vv, vp) = (
+        crate::naming::jvp(&v),
+        crate::naming::vjp(&v),
+        crate::naming::pullback(&v),
+    );
+    let zeros = quote!((#(<#cotangents as ::adrift::Tangent>::zero(),)*));
+    let cfgs: Vec<&syn::Attribute> = item
+        .attrs
+        .iter()
+        .filter(|a| a.path().is_ident("cfg") || a.path().is_ident("cfg_attr"))
+        .collect();
+    let lints = quote!(#[allow(unused_variables, clippy::all)]);
+    let doc_jvp = format!(
+        " Forward mode of `{f}`: `({f}(..), tangent)`, the tangent `None` where the result is. \
+         Generated by `#[differentiable]`."
+    );
+    let doc_vjp = format!(
+        " Reverse mode of `{f}`: `({f}(..), cotangents)`, zero where the result is `None`. \
+         Generated by `#[differentiable]`."
+    );
+    let doc_pb = format!(
+        " The forward sweep of `{f}`'s reverse mode and its pullback (zero cotangents where the \
+         result is `None`). Generated by `#[differentiable]`."
+    );
+    quote! {
+        #primal
+        #value_expansion
+        #(#cfgs)* #[doc = #doc_jvp] #lints
+        #vis fn #jvp(#(#params,)* #(#tangents),*) -> (::core::option::Option<#r>, ::core::option::Option<#r>) {
+            let y = #f(#(#names),*);
+            match y {
+                ::core::option::Option::Some(_) => {
+                    let (_, d) = #vj(#(#names,)* #(#tangent_names),*);
+                    (y, ::core::option::Option::Some(d))
+                }
+                ::core::option::Option::None => (y, ::core::option::Option::None),
+            }
+        }
+        #(#cfgs)* #[doc = #doc_vjp] #lints
+        #vis fn #vjp(#(#params,)* bar_out: #r) -> (::core::option::Option<#r>, (#(#cotangents,)*)) {
+            let y = #f(#(#names),*);
+            match y {
+                ::core::option::Option::Some(_) => (y, #vv(#(#names,)* bar_out).1),
+                ::core::option::Option::None => (y, #zeros),
+            }
+        }
+        #(#cfgs)* #[doc = #doc_pb] #lints
+        #vis fn #pullback(#(#params),*)
+            -> (::core::option::Option<#r>, impl ::core::ops::FnOnce(#r) -> (#(#cotangents,)*) + use<>)
+        {
+            let y = #f(#(#names),*);
+            let (_, pb) = #vp(#(#names),*);
+            let live = y.is_some();
+            (y, move |bar_out: #r| if live { pb(bar_out) } else { #zeros })
+        }
+    }
+}
+
+/// Whether an argument type carries derivatives (as sig.rs reads it).
+fn differentiable(ty: &Type) -> bool {
+    let mut scratch = crate::errors::Errors::default();
+    crate::sig::shape_of(ty, &mut scratch).is_diff()
+}
+
+fn strip_constant(item: &mut syn::ItemFn) {
+    for input in item.sig.inputs.iter_mut() {
+        if let syn::FnArg::Typed(pt) = input {
+            pt.attrs.retain(|a| !a.path().is_ident("constant"));
+        }
+    }
+}
+
+/// `return Some(e)` as `return e`, `return None` as `return zero`.
+struct Tails<'a> {
+    zero: &'a Expr,
+}
+
+impl VisitMut for Tails<'_> {
+    fn visit_expr_mut(&mut self, e: &mut Expr) {
+        if let Expr::Return(r) = e
+            && let Some(v) = &mut r.expr
+        {
+            tail(v, self.zero);
+        }
+        // (A closure's `return` is its own.)
+        if !matches!(e, Expr::Closure(_)) {
+            syn::visit_mut::visit_expr_mut(self, e);
+        }
+    }
+}
+
+fn tail_block(b: &mut syn::Block, zero: &Expr) {
+    if let Some(Stmt::Expr(e, None)) = b.stmts.last_mut() {
+        tail(e, zero);
+    }
+}
+
+/// A result in tail position as the value function's.
+fn tail(e: &mut Expr, zero: &Expr) {
+    match e {
+        Expr::Call(c) if is_path(&c.func, "Some") && c.args.len() == 1 => {
+            *e = c.args[0].clone();
+        }
+        Expr::Path(p) if p.path.is_ident("None") => *e = zero.clone(),
+        Expr::If(i) => {
+            tail_block(&mut i.then_branch, zero);
+            if let Some((_, els)) = &mut i.else_branch {
+                tail(els, zero);
+            }
+        }
+        Expr::Match(m) => {
+            for arm in &mut m.arms {
+                tail(&mut arm.body, zero);
+            }
+        }
+        Expr::Block(b) => tail_block(&mut b.block, zero),
+        Expr::Paren(p) => tail(&mut p.expr, zero),
+        // Another function's `Option`, passed on.
+        Expr::Call(c) if option_call(c).is_some() => {
+            let (is_some, value) = option_call(c).expect("checked");
+            *e = syn::parse_quote!(if #is_some { #value } else { #zero });
+        }
+        _ => {}
+    }
+}
+
+fn is_path(e: &Expr, name: &str) -> bool {
+    matches!(e, Expr::Path(p) if p.path.is_ident(name))
+}
+
+/// For a call `g(args)` of a free function (not `Some`): the decision
+/// `g(args).is_some()` and the call of its value function.
+fn option_call(c: &syn::ExprCall) -> Option<(Expr, Expr)> {
+    let Expr::Path(p) = &*c.func else {
+        return None;
+    };
+    let last = p.path.segments.last()?;
+    if p.path.is_ident("Some") || last.ident == "Some" || p.qself.is_some() {
+        return None;
+    }
+    let is_some: Expr = syn::parse_quote!(::core::option::Option::is_some(&#c));
+    let mut vp = p.clone();
+    let seg = vp.path.segments.last_mut().expect("a segment");
+    seg.ident = value_name(&seg.ident);
+    let mut value = c.clone();
+    value.func = Box::new(Expr::Path(vp));
+    Some((is_some, Expr::Call(value)))
+}
+
+fn call_of(e: &Expr) -> Option<&syn::ExprCall> {
+    match e {
+        Expr::Call(c) => Some(c),
+        Expr::Paren(p) => call_of(&p.expr),
+        _ => None,
+    }
+}
+
+/// `Some(p)` as `p`.
+fn some_pattern(p: &syn::Pat) -> Option<&syn::Pat> {
+    match p {
+        syn::Pat::TupleStruct(ts) if ts.path.is_ident("Some") && ts.elems.len() == 1 => {
+            ts.elems.first()
+        }
+        _ => None,
+    }
+}
+
+fn none_pattern(p: &syn::Pat) -> bool {
+    match p {
+        syn::Pat::Ident(pi) => pi.ident == "None" && pi.subpat.is_none(),
+        syn::Pat::Path(pp) => pp.path.is_ident("None"),
+        syn::Pat::Wild(_) => true,
+        _ => false,
+    }
+}
+
+/// Rewrites the forms that take a value out of a call's `Option` (module
+/// docs), everywhere in `b`.
+pub fn rewrite_calls(b: &mut syn::Block) {
+    Calls.visit_block_mut(b);
+}
+
+struct Calls;
+
+/// A `let` typed as an integer or `bool`: its value is a decision, read
+/// as written (a plain helper's `Option<usize>` included).
+fn decision_let(l: &syn::Local) -> bool {
+    const PASSIVE: &[&str] = &[
+        "bool", "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64",
+        "i128",
+    ];
+    matches!(&l.pat, syn::Pat::Type(pt)
+        if matches!(&*pt.ty, Type::Path(p)
+            if p.path.get_ident().is_some_and(|i| PASSIVE.contains(&i.to_string().as_str()))))
+}
+
+impl VisitMut for Calls {
+    fn visit_local_mut(&mut self, l: &mut syn::Local) {
+        if !decision_let(l) {
+            syn::visit_mut::visit_local_mut(self, l);
+        }
+    }
+
+    fn visit_expr_index_mut(&mut self, i: &mut syn::ExprIndex) {
+        // (An index is a decision: read as written.)
+        self.visit_expr_mut(&mut i.expr);
+    }
+
+    fn visit_block_mut(&mut self, b: &mut syn::Block) {
+        // `let Some(v) = g(x) else { .. };` as a decision and a binding.
+        let mut out = Vec::with_capacity(b.stmts.len());
+        for mut s in std::mem::take(&mut b.stmts) {
+            // `g(x)?`: the test and the value before the statement.
+            let mut hoist = Hoist {
+                found: Vec::new(),
+                next: out.len(),
+            };
+            hoist.visit_stmt_mut(&mut s);
+            for (name, is_some, value) in hoist.found {
+                // (`None`, as written: a value function reads it as zero.)
+                out.push(syn::parse_quote!(if !#is_some { return None; }));
+                out.push(syn::parse_quote!(let #name = #value;));
+            }
+            if let Stmt::Local(l) = &s
+                && let Some(init) = &l.init
+                && let Some((_, els)) = &init.diverge
+                && let Some(p) = some_pattern(&l.pat)
+                && let Some(c) = call_of(&init.expr)
+                && let Some((is_some, value)) = option_call(c)
+            {
+                let els = els.clone();
+                out.push(syn::parse_quote!(if !#is_some #els));
+                out.push(syn::parse_quote!(let #p = #value;));
+                continue;
+            }
+            out.push(s);
+        }
+        b.stmts = out;
+        syn::visit_mut::visit_block_mut(self, b);
+    }
+
+    fn visit_expr_mut(&mut self, e: &mut Expr) {
+        let rewritten: Option<Expr> =
+            match &*e {
+                // `g(x).unwrap_or(d)`
+                Expr::MethodCall(m) if m.method == "unwrap_or" && m.args.len() == 1 => {
+                    call_of(&m.receiver)
+                        .and_then(option_call)
+                        .map(|(is_some, value)| {
+                            let d = &m.args[0];
+                            syn::parse_quote!(if #is_some { #value } else { #d })
+                        })
+                }
+                // `if let Some(v) = g(x) { A } else { B }`
+                Expr::If(i) => match &*i.cond {
+                    Expr::Let(l) => some_pattern(&l.pat)
+                        .zip(call_of(&l.expr).and_then(option_call))
+                        .map(|(p, (is_some, value))| {
+                            let mut then = i.then_branch.clone();
+                            then.stmts.insert(0, syn::parse_quote!(let #p = #value;));
+                            let mut out = i.clone();
+                            out.cond = Box::new(is_some);
+                            out.then_branch = then;
+                            Expr::If(out)
+                        }),
+                    _ => None,
+                },
+                // `match g(x) { Some(v) => A, None => B }`
+                Expr::Match(m) if m.arms.len() == 2 && m.arms.iter().all(|a| a.guard.is_none()) => {
+                    let (some, none) = if some_pattern(&m.arms[0].pat).is_some() {
+                        (&m.arms[0], &m.arms[1])
+                    } else {
+                        (&m.arms[1], &m.arms[0])
+                    };
+                    match (some_pattern(&some.pat), none_pattern(&none.pat)) {
+                        (Some(p), true) => call_of(&m.expr).and_then(option_call).map(
+                            |(is_some, value)| {
+                                let (a, b) = (&some.body, &none.body);
+                                syn::parse_quote!(if #is_some { let #p = #value; #a } else { #b })
+                            },
+                        ),
+                        _ => None,
+                    }
+                }
+                _ => None,
+            };
+        if let Some(r) = rewritten {
+            *e = r;
+        }
+        syn::visit_mut::visit_expr_mut(self, e);
+    }
+}
+
+/// The `g(x)?` of one statement that run whenever it does (not inside a
+/// nested block, branch, loop, closure or the right of `&&`/`||`), each
+/// replaced by a fresh local bound before the statement.
+struct Hoist {
+    found: Vec<(syn::Ident, Expr, Expr)>,
+    next: usize,
+}
+
+impl VisitMut for Hoist {
+    fn visit_expr_mut(&mut self, e: &mut Expr) {
+        match e {
+            Expr::Block(_)
+            | Expr::If(_)
+            | Expr::Match(_)
+            | Expr::Closure(_)
+            | Expr::Loop(_)
+            | Expr::While(_)
+            | Expr::ForLoop(_) => {}
+            Expr::Binary(b) if matches!(b.op, syn::BinOp::And(_) | syn::BinOp::Or(_)) => {
+                self.visit_expr_mut(&mut b.left);
+            }
+            Expr::Try(t) => {
+                if let Some((is_some, value)) = call_of(&t.expr).and_then(option_call) {
+                    let name = format_ident!("__adrift_some{}_{}", self.next, self.found.len());
+                    self.found.push((name.clone(), is_some, value));
+                    *e = syn::parse_quote!(#name);
+                } else {
+                    syn::visit_mut::visit_expr_mut(self, e);
+                }
+            }
+            _ => syn::visit_mut::visit_expr_mut(self, e),
+        }
+    }
+}
