@@ -513,3 +513,45 @@ fn by_value(p: syn::Pat) -> syn::Pat {
         p => p,
     }
 }
+
+/// `CHAIN.for_each(|p| body);` as the loop it means, `for p in CHAIN { body }`
+/// (the closure's reference patterns taken off, as for the other
+/// closures); `None` when no statement has that form. A body with a
+/// `return` (the closure's, a `continue` of the loop) is left as it is.
+pub(crate) fn for_each_loops(stmts: &[syn::Stmt]) -> Option<Vec<syn::Stmt>> {
+    let mut changed = false;
+    let out = stmts
+        .iter()
+        .map(|s| match s {
+            syn::Stmt::Expr(Expr::MethodCall(m), Some(semi))
+                if m.method == "for_each" && m.args.len() == 1 =>
+            {
+                match for_each_loop(m) {
+                    Some(l) => {
+                        changed = true;
+                        syn::Stmt::Expr(l, Some(*semi))
+                    }
+                    None => s.clone(),
+                }
+            }
+            _ => s.clone(),
+        })
+        .collect();
+    changed.then_some(out)
+}
+
+fn for_each_loop(m: &ExprMethodCall) -> Option<Expr> {
+    let Expr::Closure(c) = strip(&m.args[0]) else {
+        return None;
+    };
+    if c.inputs.len() != 1 || crate::lower::expr_contains_return(&c.body) {
+        return None;
+    }
+    let pat = by_value(c.inputs[0].clone());
+    let source = &m.receiver;
+    let body = match &*c.body {
+        Expr::Block(b) => b.block.clone(),
+        e => syn::parse_quote!({ #e; }),
+    };
+    Some(syn::parse_quote_spanned!(m.method.span()=> for #pat in #source #body))
+}

@@ -274,6 +274,10 @@ impl<'a> Lowerer<'a> {
         if let Some(merged) = crate::deferred::merge(stmts) {
             return self.stmts(&merged, mode, close);
         }
+        // `xs.iter().for_each(|x| ..);`: the `for` loop it means (iter.rs).
+        if let Some(loops) = crate::iter::for_each_loops(stmts) {
+            return self.stmts(&loops, mode, close);
+        }
         // Items are visible in the whole block, also above their declaration.
         for stmt in stmts {
             if let syn::Stmt::Item(syn::Item::Const(c)) = stmt {

@@ -18,7 +18,7 @@
 //! evaluated as it is, on the primal values) and a call of its value
 //! function, which carries the derivative:
 //! - `f(x)?` (in a function returning `Option`);
-//! - `f(x).unwrap_or(d)`;
+//! - `f(x).unwrap_or(d)`, `f(x).map(g).unwrap_or(d)`, `f(x).map_or(d, g)`;
 //! - `if let Some(v) = f(x) { .. } else { .. }`;
 //! - `match f(x) { Some(v) => .., None => .. }` (or `_ =>`);
 //! - `let Some(v) = f(x) else { .. };`.
@@ -408,50 +408,68 @@ impl VisitMut for Calls {
     }
 
     fn visit_expr_mut(&mut self, e: &mut Expr) {
-        let rewritten: Option<Expr> =
-            match &*e {
-                // `g(x).unwrap_or(d)`
-                Expr::MethodCall(m) if m.method == "unwrap_or" && m.args.len() == 1 => {
-                    call_of(&m.receiver)
+        let rewritten: Option<Expr> = match &*e {
+            // `g(x).unwrap_or(d)`, and `g(x).map(f).unwrap_or(d)`
+            Expr::MethodCall(m) if m.method == "unwrap_or" && m.args.len() == 1 => {
+                let d = &m.args[0];
+                match &*m.receiver {
+                    Expr::MethodCall(inner) if inner.method == "map" && inner.args.len() == 1 => {
+                        let f = &inner.args[0];
+                        call_of(&inner.receiver)
+                                .and_then(option_call)
+                                .map(|(is_some, value)| {
+                                    syn::parse_quote!(if #is_some { { let __adrift_map = #f; __adrift_map(#value) } } else { #d })
+                                })
+                    }
+                    r => call_of(r).and_then(option_call).map(
+                        |(is_some, value)| syn::parse_quote!(if #is_some { #value } else { #d }),
+                    ),
+                }
+            }
+            // `g(x).map_or(d, f)`
+            Expr::MethodCall(m) if m.method == "map_or" && m.args.len() == 2 => {
+                let (d, f) = (&m.args[0], &m.args[1]);
+                call_of(&m.receiver)
                         .and_then(option_call)
                         .map(|(is_some, value)| {
-                            let d = &m.args[0];
-                            syn::parse_quote!(if #is_some { #value } else { #d })
+                            syn::parse_quote!(if #is_some { { let __adrift_map = #f; __adrift_map(#value) } } else { #d })
                         })
-                }
-                // `if let Some(v) = g(x) { A } else { B }`
-                Expr::If(i) => match &*i.cond {
-                    Expr::Let(l) => some_pattern(&l.pat)
-                        .zip(call_of(&l.expr).and_then(option_call))
-                        .map(|(p, (is_some, value))| {
-                            let mut then = i.then_branch.clone();
-                            then.stmts.insert(0, syn::parse_quote!(let #p = #value;));
-                            let mut out = i.clone();
-                            out.cond = Box::new(is_some);
-                            out.then_branch = then;
-                            Expr::If(out)
-                        }),
-                    _ => None,
-                },
-                // `match g(x) { Some(v) => A, None => B }`
-                Expr::Match(m) if m.arms.len() == 2 && m.arms.iter().all(|a| a.guard.is_none()) => {
-                    let (some, none) = if some_pattern(&m.arms[0].pat).is_some() {
-                        (&m.arms[0], &m.arms[1])
-                    } else {
-                        (&m.arms[1], &m.arms[0])
-                    };
-                    match (some_pattern(&some.pat), none_pattern(&none.pat)) {
-                        (Some(p), true) => call_of(&m.expr).and_then(option_call).map(
-                            |(is_some, value)| {
+            }
+            // `if let Some(v) = g(x) { A } else { B }`
+            Expr::If(i) => match &*i.cond {
+                Expr::Let(l) => some_pattern(&l.pat)
+                    .zip(call_of(&l.expr).and_then(option_call))
+                    .map(|(p, (is_some, value))| {
+                        let mut then = i.then_branch.clone();
+                        then.stmts.insert(0, syn::parse_quote!(let #p = #value;));
+                        let mut out = i.clone();
+                        out.cond = Box::new(is_some);
+                        out.then_branch = then;
+                        Expr::If(out)
+                    }),
+                _ => None,
+            },
+            // `match g(x) { Some(v) => A, None => B }`
+            Expr::Match(m) if m.arms.len() == 2 && m.arms.iter().all(|a| a.guard.is_none()) => {
+                let (some, none) = if some_pattern(&m.arms[0].pat).is_some() {
+                    (&m.arms[0], &m.arms[1])
+                } else {
+                    (&m.arms[1], &m.arms[0])
+                };
+                match (some_pattern(&some.pat), none_pattern(&none.pat)) {
+                    (Some(p), true) => {
+                        call_of(&m.expr)
+                            .and_then(option_call)
+                            .map(|(is_some, value)| {
                                 let (a, b) = (&some.body, &none.body);
                                 syn::parse_quote!(if #is_some { let #p = #value; #a } else { #b })
-                            },
-                        ),
-                        _ => None,
+                            })
                     }
+                    _ => None,
                 }
-                _ => None,
-            };
+            }
+            _ => None,
+        };
         if let Some(r) = rewritten {
             *e = r;
         }

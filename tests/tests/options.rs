@@ -195,3 +195,33 @@ fn a_plain_helpers_option_of_an_index_is_a_decision() {
     let (y, d) = lookup_jvp(1.5, 1.0);
     assert_eq!((y, d), (lookup(1.5), 3.0));
 }
+
+/// `map_or` and `map(..).unwrap_or(..)` on a call's `Option`, and a
+/// `for_each` statement (the loop it means).
+#[differentiable]
+pub fn mapped(b: f64, c: f64, loads: [f64; 3]) -> f64 {
+    let a = peak_slip(b, c).map_or(0.0, |s| s * s);
+    let k = peak_slip(b, c).map(|s| 1.0 / s).unwrap_or(1.0);
+    let mut total = 0.0;
+    loads.iter().for_each(|&fz| total += fz * k);
+    loads.iter().enumerate().for_each(|(i, fz)| {
+        total += (i as f64) * fz.sqrt();
+    });
+    a + total
+}
+
+#[test]
+fn map_or_and_for_each() {
+    let (b, c, loads) = (10.0, 1.5, [3000.0, 3500.0, 4000.0]);
+    let (y, (db, _, dl)) = mapped_vjp(b, c, loads, 1.0);
+    assert_eq!(y, mapped(b, c, loads));
+    let h = 1e-6;
+    let fd = (mapped(b + h, c, loads) - mapped(b - h, c, loads)) / (2.0 * h);
+    assert!(rel(db, fd) < 1e-6, "{db} vs {fd}");
+    let mut up = loads;
+    up[2] += 1e-3;
+    let mut down = loads;
+    down[2] -= 1e-3;
+    let fd = (mapped(b, c, up) - mapped(b, c, down)) / 2e-3;
+    assert!(rel(dl[2], fd) < 1e-6, "{} vs {fd}", dl[2]);
+}
