@@ -143,7 +143,7 @@ impl Gen {
     fn stmt(&mut self, out: &mut String, allow_return: bool) {
         let ind = "        ";
         let w = |out: &mut String, s: String| out.push_str(&s);
-        match self.rng.below(21) {
+        match self.rng.below(25) {
             0 | 1 => {
                 let v = self.fresh();
                 let e = self.expr(2);
@@ -347,6 +347,57 @@ impl Gen {
                     format!(
                         "{ind}let mut k = 0;\n{ind}while k < 5 {{\n{ind}    {t} = 0.75 * {t} + 0.25 * {e};\n{ind}    k += 1;\n{ind}    if {t} < -0.9 {{\n{ind}        break;\n{ind}    }}\n{ind}}}\n"
                     ),
+                );
+            }
+            // A deferred `let`, assigned in both arms.
+            21 => {
+                let t = self.target();
+                let d = self.fresh();
+                let (a, b) = (self.expr(1), self.expr(1));
+                let (p, q) = (self.bounded(), self.bounded());
+                w(
+                    out,
+                    format!(
+                        "{ind}let d{d};\n{ind}if {a} > {b} {{\n{ind}    d{d} = {p};\n{ind}}} else {{\n{ind}    d{d} = {q};\n{ind}}}\n{ind}{t} += 0.5 * d{d};\n"
+                    ),
+                );
+            }
+            // `for_each`, as the loop it means.
+            22 => {
+                let t = self.target();
+                let e = self.unary("xi");
+                w(
+                    out,
+                    format!("{ind}x.iter().for_each(|&xi| {t} = 0.75 * {t} + 0.25 * {e});\n"),
+                );
+            }
+            // Windows zipped with the array, and a chunk.
+            23 => {
+                let t = self.target();
+                let e = self.unary("v");
+                w(
+                    out,
+                    format!(
+                        "{ind}{t} += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * {e}).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();\n"
+                    ),
+                );
+            }
+            // An `Option` helper's value, in three forms.
+            24 => {
+                let t = self.target();
+                let (a, b) = (self.atom(), self.atom());
+                let g = self.fresh();
+                w(
+                    out,
+                    match self.rng.below(3) {
+                        0 => format!("{ind}{t} += 0.5 * guarded({a}, {b}).unwrap_or(0.25);\n"),
+                        1 => format!(
+                            "{ind}if let Some(g{g}) = guarded({a}, {b}) {{\n{ind}    {t} = 0.5 * {t} + 0.25 * g{g};\n{ind}}}\n"
+                        ),
+                        _ => format!(
+                            "{ind}{t} -= 0.25 * guarded({b}, {a}).map_or(0.1, |g| g * g);\n"
+                        ),
+                    },
                 );
             }
             _ if allow_return && self.rng.chance(30) => {

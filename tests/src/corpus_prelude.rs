@@ -4,7 +4,8 @@
 //! Random differentiable functions mixing intrinsics, branches, loops,
 //! mutation, early returns and calls, iterator chains, `break`/`continue`,
 //! closures, methods on a struct with a passive field, lookup tables,
-//! pattern bindings and guards, `loop` with a value and array `map`, each
+//! pattern bindings and guards, `loop` with a value and array `map`,
+//! deferred `let`s, `for_each`, windows and chunks, and `Option` helpers, each
 //! checked by finite differences, the dot-product identity and bit-equal
 //! primals.
 
@@ -24,6 +25,15 @@ const TYRE: Tyre = Tyre {
 #[differentiable]
 pub fn mix(a: f64, b: f64) -> f64 {
     0.5 * (a + b) + 0.25 * (a * b).sin()
+}
+
+/// A called helper whose result may be missing (`None` above the diagonal).
+#[differentiable]
+pub fn guarded(a: f64, b: f64) -> Option<f64> {
+    if a > b + 0.5 {
+        return None;
+    }
+    Some(a * b + (b - a).tanh())
 }
 
 /// An engine-map-like table for lookups with linear interpolation.
