@@ -561,18 +561,38 @@ fn iter_mut_loop(
         }
         e => (e, false),
     };
+    // `xs.iter_mut().zip(ys.iter())`: a read array beside the written one.
+    let (inner, zipped) = match inner {
+        Expr::MethodCall(m) if m.method == "zip" && m.args.len() == 1 => {
+            (strip(&m.receiver), Some(read_array(&m.args[0])))
+        }
+        e => (e, None),
+    };
     // `for x in &mut xs` is `xs.iter_mut()`.
     let arr = match inner {
-        Expr::Reference(r) if r.mutability.is_some() && !enumerate && adaptors.is_empty() => {
+        Expr::Reference(r)
+            if r.mutability.is_some() && !enumerate && adaptors.is_empty() && zipped.is_none() =>
+        {
             &r.expr
         }
         Expr::MethodCall(m) if m.method == "iter_mut" && m.args.is_empty() => &m.receiver,
         _ => return None,
     };
-    let (index, var) = match (&*f.pat, enumerate) {
-        (Pat::Ident(x), false) => (None, x.ident.clone()),
-        (Pat::Tuple(t), true) if t.elems.len() == 2 => match (&t.elems[0], &t.elems[1]) {
-            (i, Pat::Ident(x)) => (Some(i.clone()), x.ident.clone()),
+    // The item's pattern: `x`, or `(x, y)` when zipped; `(i, ..)` with
+    // `.enumerate()`.
+    let item = match (&*f.pat, enumerate) {
+        (p, false) => p,
+        (Pat::Tuple(t), true) if t.elems.len() == 2 => &t.elems[1],
+        _ => return Some(Err((syn::spanned::Spanned::span(&*f.pat), ITER_MUT))),
+    };
+    let index = match (&*f.pat, enumerate) {
+        (Pat::Tuple(t), true) => Some(t.elems[0].clone()),
+        _ => None,
+    };
+    let (var, read) = match (item, zipped) {
+        (Pat::Ident(x), None) => (x.ident.clone(), None),
+        (Pat::Tuple(t), Some(ys)) if t.elems.len() == 2 => match &t.elems[0] {
+            Pat::Ident(x) => (x.ident.clone(), Some((values(&t.elems[1]), ys))),
             _ => return Some(Err((syn::spanned::Spanned::span(&*f.pat), ITER_MUT))),
         },
         _ => return Some(Err((syn::spanned::Spanned::span(&*f.pat), ITER_MUT))),
@@ -625,7 +645,14 @@ fn iter_mut_loop(
     let stmts = &body.stmts;
     let span = f.for_token.span;
     let bind_index = index.map(|i| quote::quote_spanned!(span=> let #i = __adrift_i;));
-    let mut range = quote::quote_spanned!(span=> 0..#arr.len());
+    let (bind_read, len) = match &read {
+        Some((p, ys)) => (
+            Some(quote::quote_spanned!(span=> let #p = #ys[__adrift_i];)),
+            quote::quote_spanned!(span=> #arr.len().min(#ys.len())),
+        ),
+        None => (None, quote::quote_spanned!(span=> #arr.len())),
+    };
+    let mut range = quote::quote_spanned!(span=> 0..#len);
     for m in &adaptors {
         let (meth, args) = (&m.method, &m.args);
         range = quote::quote_spanned!(span=> (#range).#meth(#args));
@@ -633,6 +660,7 @@ fn iter_mut_loop(
     Some(Ok(syn::parse_quote_spanned! {span=>
         for __adrift_i in #range {
             #bind_index
+            #bind_read
             let mut #var = #arr[__adrift_i];
             { #(#stmts)* }
             #arr[__adrift_i] = #var;
@@ -640,8 +668,31 @@ fn iter_mut_loop(
     }))
 }
 
-const ITER_MUT: &str = "a loop over `.iter_mut()` binds a name (`for x in xs.iter_mut()`, or \
-                        `for (i, x) in xs.iter_mut().enumerate()`)";
+const ITER_MUT: &str = "a loop over `.iter_mut()` binds a name (`for x in xs.iter_mut()`, \
+                        `for (i, x) in xs.iter_mut().enumerate()`, or `for (x, y) in \
+                        xs.iter_mut().zip(ys.iter())`)";
+
+/// The array a zip reads: `ys.iter()`, `&ys`, `ys`.
+fn read_array(e: &Expr) -> &Expr {
+    match strip(e) {
+        Expr::MethodCall(m) if m.method == "iter" && m.args.is_empty() => &m.receiver,
+        Expr::Reference(r) if r.mutability.is_none() => &r.expr,
+        e => e,
+    }
+}
+
+/// A pattern of a read item with its reference patterns taken off (`&y` is `y`).
+fn values(p: &Pat) -> Pat {
+    match p {
+        Pat::Reference(r) => values(&r.pat),
+        Pat::Tuple(t) => {
+            let mut t = t.clone();
+            t.elems = t.elems.iter().map(values).collect();
+            Pat::Tuple(t)
+        }
+        p => p.clone(),
+    }
+}
 
 pub(crate) fn strip(e: &Expr) -> &Expr {
     match e {

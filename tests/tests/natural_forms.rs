@@ -602,9 +602,19 @@ fn chunks_with_a_remainder_are_refused_at_run_time() {
     let _ = pairs_jvp([1.0; 5], [1.0; 5]);
 }
 
-// Loops over `.iter_mut()` (`*x = ..`), and over arrays through `.skip`,
-// `.take`, `.step_by` and `.rev`.
+// Loops over `.iter_mut()` (`*x = ..`), also zipped with a read array, and
+// over arrays through `.skip`, `.take`, `.step_by` and `.rev`.
 corpus! {
+    zipped_in_place(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], g: [f64; 3] = [0.5..2.0, 0.5..2.0, 0.5..2.0]) -> f64 {
+        let mut y = x;
+        for (v, &k) in y.iter_mut().zip(g.iter()) {
+            *v = *v * k + (k * *v).sin();
+        }
+        for (i, (v, k)) in y.iter_mut().zip(&g).enumerate().rev() {
+            *v -= 0.1 * k * (i as f64);
+        }
+        y.iter().map(|v| v * v).sum::<f64>() + y[3]
+    }
     scaled_in_place(x: [f64; 4] = [-1.0..1.0, -1.0..1.0, -1.0..1.0, -1.0..1.0], k: f64 = 0.5..2.0) -> f64 {
         let mut y = x;
         for v in y.iter_mut() {
