@@ -12,9 +12,9 @@
 //! }
 //! ```
 //!
-//! An arm may instead leave (`return`, `panic!`, `continue`, `break`). A
-//! `let y;` of any other form stays refused (lower.rs says to bind the value
-//! where it is computed).
+//! Every arm must assign it (an `if` used as a value cannot `return` or
+//! `break` out of an arm). A `let y;` of any other form stays refused
+//! (lower.rs says to bind the value where it is computed).
 
 use syn::{Expr, Stmt};
 
@@ -100,13 +100,12 @@ fn arm_value(body: &Expr, name: &syn::Ident) -> Option<Expr> {
         Expr::Assign(a) if is_name(&a.left, name) && !mentions(&a.right, name) => {
             Some((*a.right).clone())
         }
-        e if leaves(e) => Some(e.clone()),
         _ => None,
     }
 }
 
-/// A block ending in `name = e;` as the block ending in `e`; a block that
-/// leaves stays as it is. `name` may not appear anywhere else in it.
+/// A block ending in `name = e;` as the block ending in `e`. `name` may not
+/// appear anywhere else in it.
 fn block_value(b: &syn::Block, name: &syn::Ident) -> Option<syn::Block> {
     let (last, rest) = b.stmts.split_last()?;
     if rest.iter().any(|s| mentions(s, name)) {
@@ -117,8 +116,6 @@ fn block_value(b: &syn::Block, name: &syn::Ident) -> Option<syn::Block> {
         Stmt::Expr(Expr::Assign(a), _) if is_name(&a.left, name) && !mentions(&a.right, name) => {
             (*a.right).clone()
         }
-        Stmt::Expr(e, _) if leaves(e) => return Some(b),
-        Stmt::Macro(m) if is_diverging_macro(&m.mac) => return Some(b),
         _ => return None,
     };
     let n = b.stmts.len();
@@ -128,21 +125,6 @@ fn block_value(b: &syn::Block, name: &syn::Ident) -> Option<syn::Block> {
 
 fn is_name(e: &Expr, name: &syn::Ident) -> bool {
     matches!(e, Expr::Path(p) if p.path.is_ident(name))
-}
-
-/// Leaves the arm: `return`, `break`, `continue`, `panic!`, `unreachable!`.
-fn leaves(e: &Expr) -> bool {
-    match e {
-        Expr::Return(_) | Expr::Break(_) | Expr::Continue(_) => true,
-        Expr::Macro(m) => is_diverging_macro(&m.mac),
-        _ => false,
-    }
-}
-
-fn is_diverging_macro(m: &syn::Macro) -> bool {
-    m.path.segments.last().is_some_and(|s| {
-        ["panic", "unreachable", "todo", "unimplemented"].contains(&s.ident.to_string().as_str())
-    })
 }
 
 /// Whether `name` appears anywhere in the tokens of `t`.

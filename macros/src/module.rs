@@ -3,7 +3,7 @@
 //! beside it (`load_factor` next to the tyre force that calls it).
 //!
 //! - A function returning a decision (`bool`, an integer, `()`, a reference,
-//!   `String`, `Option`, ..) is left as it is: it has no derivative, and
+//!   `String`, an `Option` of an index, ..) is left as it is: it has no derivative, and
 //!   differentiable code calls it on the primal values (see `lower.rs`).
 //! - A function with its own `#[differentiable(..)]` takes those options
 //!   instead of the module's; `#[differentiable(skip)]` leaves it as it is.
@@ -83,14 +83,22 @@ pub fn expand_mod(attr: TokenStream, mut m: ItemMod) -> TokenStream {
 /// (`bool`, an integer), nothing, a borrow, text or a container the macro
 /// refuses.
 fn returns_value(out: &syn::ReturnType) -> bool {
+    let syn::ReturnType::Type(_, ty) = out else {
+        return false;
+    };
+    // `Option<R>` of a value (not of an index): differentiated through `R`.
+    if let Some(r) = crate::option::payload(out) {
+        return is_value(r);
+    }
+    is_value(ty)
+}
+
+fn is_value(ty: &syn::Type) -> bool {
     const NOT_VALUES: &[&str] = &[
         "bool", "usize", "isize", "u8", "u16", "u32", "u64", "u128", "i8", "i16", "i32", "i64",
         "i128", "String", "str", "char", "Option", "Result", "Vec",
     ];
-    let syn::ReturnType::Type(_, ty) = out else {
-        return false;
-    };
-    match &**ty {
+    match ty {
         syn::Type::Reference(_) | syn::Type::Never(_) | syn::Type::ImplTrait(_) => false,
         syn::Type::Tuple(t) => !t.elems.is_empty(),
         syn::Type::Path(p) => p

@@ -225,3 +225,56 @@ fn map_or_and_for_each() {
     let fd = (mapped(b, c, up) - mapped(b, c, down)) / 2e-3;
     assert!(rel(dl[2], fd) < 1e-6, "{} vs {fd}", dl[2]);
 }
+
+/// An `Option` function in another module, brought in by `use`, with a
+/// parameter named `y`; and one inside an annotated module.
+pub mod kinematics {
+    use adrift::differentiable;
+
+    #[differentiable]
+    pub fn lever(x: f64, y: f64) -> Option<f64> {
+        if x <= 0.0 {
+            return None;
+        }
+        Some(y / x)
+    }
+
+    #[differentiable]
+    pub mod brakes {
+        /// The time to lock a wheel, if it locks.
+        pub fn time_to_lock(torque: f64, inertia: f64, omega: f64) -> Option<f64> {
+            if torque <= 0.0 {
+                return None;
+            }
+            Some(inertia * omega / torque)
+        }
+
+        pub fn locks_before(torque: f64, inertia: f64, omega: f64, t: f64) -> f64 {
+            let t_lock = time_to_lock(torque, inertia, omega).unwrap_or(1e3);
+            (t - t_lock).tanh()
+        }
+    }
+}
+
+use kinematics::brakes::locks_before;
+use kinematics::lever;
+
+#[differentiable]
+pub fn ratio(a: f64, b: f64) -> Option<f64> {
+    let r = lever(a, b)?;
+    Some(r * r)
+}
+
+#[test]
+fn option_functions_across_modules() {
+    let (y, (da, db)) = ratio_vjp(2.0, 3.0, 1.0);
+    assert_eq!(y, Some(2.25));
+    assert!(rel(da, -2.0 * 2.25 / 2.0) < 1e-12 && rel(db, 2.0 * 1.5 / 2.0) < 1e-12);
+    assert_eq!(ratio_vjp(-1.0, 3.0, 1.0), (None, (0.0, 0.0)));
+    let (v, (dt, _, _, _)) = kinematics::brakes::locks_before_vjp(500.0, 1.2, 80.0, 0.3, 1.0);
+    assert_eq!(v, locks_before(500.0, 1.2, 80.0, 0.3));
+    let h = 1e-4;
+    let fd = (locks_before(500.0 + h, 1.2, 80.0, 0.3) - locks_before(500.0 - h, 1.2, 80.0, 0.3))
+        / (2.0 * h);
+    assert!(rel(dt, fd) < 1e-6, "{dt} vs {fd}");
+}

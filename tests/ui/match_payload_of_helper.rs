@@ -7,7 +7,7 @@ fn peak(x: f64) -> Option<f64> {
 
 #[differentiable]
 fn f(x: f64) -> f64 {
-    // An unannotated helper: its value function (`__peak_some`) does not
+    // An unannotated helper: its value function (`peak::some`) does not
     // exist, and rustc says so at the call. Annotate `peak`.
     match peak(x) {
         Some(v) => v,

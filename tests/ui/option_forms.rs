@@ -22,4 +22,9 @@ pub fn with_default(x: Option<f64>) -> f64 {
     x.unwrap_or(1.0)
 }
 
+#[differentiable(order = 2)]
+pub fn twice(x: f64) -> Option<f64> {
+    Some(x * x)
+}
+
 fn main() {}
