@@ -31,28 +31,18 @@ pub fn expand_impl(attr: TokenStream, imp: ItemImpl) -> TokenStream {
         match it {
             ImplItem::Fn(mut f) => {
                 // A function's own `#[differentiable(..)]` gives its options.
-                let own = f
-                    .attrs
-                    .iter()
-                    .position(|a| a.path().is_ident("differentiable"));
-                let a = match own.map(|i| f.attrs.remove(i)) {
-                    Some(own) => match own.meta {
-                        syn::Meta::Path(_) => TokenStream::new(),
-                        // `#[differentiable(skip)]`: an ordinary function of the block.
-                        syn::Meta::List(l) if l.tokens.to_string() == "skip" => {
-                            items.push(quote!(#f));
-                            continue;
-                        }
-                        syn::Meta::List(l) => l.tokens,
-                        syn::Meta::NameValue(nv) => {
-                            items.push(
-                                syn::Error::new_spanned(nv, "write `#[differentiable(..)]`")
-                                    .to_compile_error(),
-                            );
-                            continue;
-                        }
-                    },
-                    None => attr.clone(),
+                let a = match own_options(&mut f.attrs) {
+                    Own::None => attr.clone(),
+                    Own::Options(a) => a,
+                    // `#[differentiable(skip)]`: an ordinary function of the block.
+                    Own::Skip => {
+                        items.push(quote!(#f));
+                        continue;
+                    }
+                    Own::Error(e) => {
+                        items.push(e);
+                        continue;
+                    }
                 };
                 let item = syn::ItemFn {
                     attrs: f.attrs,
@@ -86,6 +76,36 @@ pub fn expand_impl(attr: TokenStream, imp: ItemImpl) -> TokenStream {
     quote! {
         #(#attrs)*
         #unsafety impl #bang #path #for_ #self_ty { #(#items)* }
+    }
+}
+
+/// A function's own `#[differentiable(..)]` inside an annotated `impl`,
+/// trait or module, taken off its attributes.
+pub enum Own {
+    /// None of its own: the enclosing item's options.
+    None,
+    /// `#[differentiable]` or `#[differentiable(opts)]`: these options.
+    Options(TokenStream),
+    /// `#[differentiable(skip)]`: left as it is.
+    Skip,
+    /// A malformed one, as its compile error.
+    Error(TokenStream),
+}
+
+pub fn own_options(attrs: &mut Vec<syn::Attribute>) -> Own {
+    let Some(i) = attrs
+        .iter()
+        .position(|a| a.path().is_ident("differentiable"))
+    else {
+        return Own::None;
+    };
+    match attrs.remove(i).meta {
+        syn::Meta::Path(_) => Own::Options(TokenStream::new()),
+        syn::Meta::List(l) if l.tokens.to_string() == "skip" => Own::Skip,
+        syn::Meta::List(l) => Own::Options(l.tokens),
+        syn::Meta::NameValue(nv) => Own::Error(
+            syn::Error::new_spanned(nv, "write `#[differentiable(..)]`").to_compile_error(),
+        ),
     }
 }
 
@@ -131,26 +151,17 @@ pub fn expand_trait(attr: TokenStream, mut tr: syn::ItemTrait) -> TokenStream {
             items.push(it);
             continue;
         };
-        let own = f
-            .attrs
-            .iter()
-            .position(|a| a.path().is_ident("differentiable"));
-        let a = match own.map(|i| f.attrs.remove(i)) {
-            None => TokenStream::new(),
-            Some(own) => match own.meta {
-                syn::Meta::Path(_) => TokenStream::new(),
-                syn::Meta::List(l) if l.tokens.to_string() == "skip" => {
-                    items.push(syn::TraitItem::Fn(f));
-                    continue;
-                }
-                syn::Meta::List(l) => l.tokens,
-                syn::Meta::NameValue(nv) => {
-                    let e = syn::Error::new_spanned(nv, "write `#[differentiable(..)]`")
-                        .to_compile_error();
-                    items.push(syn::TraitItem::Verbatim(e));
-                    continue;
-                }
-            },
+        let a = match own_options(&mut f.attrs) {
+            Own::None => TokenStream::new(),
+            Own::Options(a) => a,
+            Own::Skip => {
+                items.push(syn::TraitItem::Fn(f));
+                continue;
+            }
+            Own::Error(e) => {
+                items.push(syn::TraitItem::Verbatim(e));
+                continue;
+            }
         };
         if f.sig.receiver().is_none() {
             let e = syn::Error::new_spanned(

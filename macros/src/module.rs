@@ -10,6 +10,7 @@
 //! - `impl` blocks and traits are annotated on their own, as outside a module;
 //!   inline modules inside are read the same way.
 
+use crate::methods::Own;
 use proc_macro2::TokenStream;
 use quote::quote;
 use syn::{Item, ItemMod};
@@ -36,39 +37,21 @@ pub fn expand_mod(attr: TokenStream, mut m: ItemMod) -> TokenStream {
     let mut out = Vec::new();
     for it in items {
         match it {
-            Item::Fn(mut f) => {
-                let own = f
-                    .attrs
-                    .iter()
-                    .position(|a| a.path().is_ident("differentiable"));
-                if let Some(i) = own {
-                    // Its own options (the module's are not merged in).
-                    let own = f.attrs.remove(i);
-                    match own.meta {
-                        syn::Meta::List(l) if l.tokens.to_string() == "skip" => {
-                            out.push(Item::Fn(f));
-                        }
-                        syn::Meta::List(l) => {
-                            out.push(Item::Verbatim(crate::expand_fn(l.tokens, f, false, false)));
-                        }
-                        _ => out.push(Item::Verbatim(crate::expand_fn(
-                            TokenStream::new(),
-                            f,
-                            false,
-                            false,
-                        ))),
-                    }
-                } else if returns_value(&f.sig.output) {
+            Item::Fn(mut f) => match crate::methods::own_options(&mut f.attrs) {
+                // Its own options (the module's are not merged in).
+                Own::Options(a) => out.push(Item::Verbatim(crate::expand_fn(a, f, false, false))),
+                Own::Skip => out.push(Item::Fn(f)),
+                Own::Error(e) => out.push(Item::Verbatim(e)),
+                Own::None if returns_value(&f.sig.output) => {
                     out.push(Item::Verbatim(crate::expand_fn(
                         attr.clone(),
                         f,
                         false,
                         false,
                     )));
-                } else {
-                    out.push(Item::Fn(f));
                 }
-            }
+                Own::None => out.push(Item::Fn(f)),
+            },
             Item::Mod(inner) if inner.content.is_some() => {
                 out.push(Item::Verbatim(expand_mod(attr.clone(), inner)));
             }
