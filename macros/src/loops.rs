@@ -247,6 +247,15 @@ impl<'a> Lowerer<'a> {
                         Trip::Const(e)
                     }
                     _ if generic(start) || generic(end) => Trip::Dynamic,
+                    // A long literal range keeps its tape on the heap: a
+                    // fixed-size tape lives on the stack, and nested loops
+                    // multiply it (a 200-step scan around a 50-step solve
+                    // overflowed a test thread's 2 MB).
+                    (Some(s), Some(e))
+                        if literal_trip(&s, &e, inclusive).is_some_and(|n| n > MAX_STACK_TRIP) =>
+                    {
+                        Trip::Dynamic
+                    }
                     (Some(s), Some(e)) if !dynamic => Trip::Const(quote!({
                         let n = (#e) as i128 - (#s) as i128 #one;
                         if n > 0 { n as usize } else { 0 }
@@ -666,6 +675,25 @@ fn iter_mut_loop(
             #arr[__adrift_i] = #var;
         }
     }))
+}
+
+/// The longest literal range whose tape stays a fixed-size array on the
+/// stack (longer ones, and nests, use the heap: one allocation each).
+const MAX_STACK_TRIP: i128 = 64;
+
+/// The trip count of a range whose bounds are integer literals.
+fn literal_trip(
+    s: &proc_macro2::TokenStream,
+    e: &proc_macro2::TokenStream,
+    inclusive: bool,
+) -> Option<i128> {
+    let lit = |t: &proc_macro2::TokenStream| {
+        syn::parse2::<syn::LitInt>(t.clone())
+            .ok()?
+            .base10_parse::<i128>()
+            .ok()
+    };
+    Some(lit(e)? - lit(s)? + i128::from(inclusive))
 }
 
 const ITER_MUT: &str = "a loop over `.iter_mut()` binds a name (`for x in xs.iter_mut()`, \

@@ -441,3 +441,40 @@ fn return_in_an_expression_arm_works() {
         );
     }
 }
+
+/// A 199-step scan around a 50-step solve: the outer loop's tape is on the
+/// heap (a literal range longer than 64), so the reverse sweep fits a test
+/// thread's 2 MB stack (as a fixed-size array of 199 × 50 records it did not).
+#[adrift::differentiable]
+pub fn scan_of_solves(b: f64, c: f64) -> f64 {
+    let mut total = 0.0;
+    for k in 1..200 {
+        let target = 0.004 * k as f64;
+        let mut s = 0.01;
+        for _ in 0..50 {
+            let x = b * s;
+            let r = (c * x.atan()).sin() - target;
+            s -= 0.5 * r / ((c * x.atan()).cos() * c * b / (1.0 + x * x));
+        }
+        total += s * 1e-2;
+    }
+    total
+}
+
+#[test]
+fn nested_constant_loops_fit_a_test_threads_stack() {
+    let (b, c) = (10.0, 1.4);
+    let (y, (db, dc)) = scan_of_solves_vjp(b, c, 1.0);
+    assert_eq!(y, scan_of_solves(b, c));
+    let h = 1e-6;
+    let fd_b = (scan_of_solves(b + h, c) - scan_of_solves(b - h, c)) / (2.0 * h);
+    let fd_c = (scan_of_solves(b, c + h) - scan_of_solves(b, c - h)) / (2.0 * h);
+    assert!((db - fd_b).abs() <= 1e-6 * fd_b.abs(), "{db} vs {fd_b}");
+    assert!((dc - fd_c).abs() <= 1e-6 * fd_c.abs(), "{dc} vs {fd_c}");
+    // One allocation: the outer tape, its length known up front.
+    let n = allocations(|| {
+        let (_, pb) = scan_of_solves_pullback(b, c);
+        std::hint::black_box(pb(1.0));
+    });
+    assert_eq!(n, 1);
+}
