@@ -34,6 +34,19 @@ use quote::{format_ident, quote};
 const MAX_SLOTS: usize = 8;
 
 pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> TokenStream {
+    emit_guarded(item, sig, check, None, errs)
+}
+
+/// The property test of the value function of `option` (option.rs): a
+/// point where `option` has no result is skipped, and a test that skipped
+/// most of its points fails (it would not have looked at a derivative).
+pub fn emit_guarded(
+    item: &syn::ItemFn,
+    sig: &Sig,
+    check: &Check,
+    option: Option<&syn::Ident>,
+    errs: &mut Errors,
+) -> TokenStream {
     let f = &sig.name;
     if sig.assoc {
         errs.push(
@@ -196,8 +209,28 @@ pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> 
         .collect();
     let r = &sig.ret;
     let (jvp, vjp) = (naming::jvp(f), naming::vjp(f));
-    let test = naming::suffixed_pub(f, "derivatives");
-    let label = f.to_string();
+    let test = naming::suffixed_pub(option.unwrap_or(f), "derivatives");
+    let label = option.unwrap_or(f).to_string();
+    let plain: Vec<TokenStream> = sig
+        .args
+        .iter()
+        .map(|a| {
+            let n = &a.name;
+            if a.by_ref {
+                quote!(&#n)
+            } else {
+                quote!(::std::clone::Clone::clone(&#n))
+            }
+        })
+        .collect();
+    let guard = option.map(|o| {
+        quote! {
+            if ::core::option::Option::is_none(&#o(#(#plain),*)) {
+                #p.skip();
+                continue;
+            }
+        }
+    });
     let cases = match &check.cases {
         Some(n) => quote!(#n),
         None => quote!(::adrift::check::CASES),
@@ -215,6 +248,7 @@ pub fn emit(item: &syn::ItemFn, sig: &Sig, check: &Check, errs: &mut Errors) -> 
             let mut #p = ::adrift::check::Property::new(#label, #cases);
             while #p.next_case() {
                 #(#draws)*
+                #guard
                 #p.gradient(
                     (#(#slot_names,)*),
                     |#x: &#packed| #f(#(#args),*),

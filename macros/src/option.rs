@@ -136,7 +136,25 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
     Tails { zero: &zero }.visit_block_mut(&mut body);
     tail_block(&mut body, &zero);
     value.block = Box::new(body);
-    let value_expansion = crate::expand_fn(attr.clone(), value, false, false);
+    // `check(..)` tests the value function where `f` has a result (it is
+    // zero elsewhere): written here, with that guard.
+    let (attr_rest, check) = split_check(&attr);
+    let mut check_test = TokenStream::new();
+    if let Some(c) = &check {
+        let mut errs = crate::errors::Errors::default();
+        let parsed = crate::attr::parse(attr_rest.clone()).unwrap_or_default();
+        let cx = crate::sig::Context {
+            in_impl: false,
+            this: format_ident!("this"),
+        };
+        if let Some(sig) = crate::sig::analyse(&value, &parsed, &cx, &mut errs) {
+            check_test = crate::check::emit_guarded(&value, &sig, c, Some(f), &mut errs);
+        }
+        if let Some(e) = errs.combined() {
+            check_test.extend(e.to_compile_error());
+        }
+    }
+    let value_expansion = crate::expand_fn(attr_rest, value, false, false);
 
     // The companions of `f`, through the value function's.
     let mut primal = item.clone();
@@ -216,6 +234,7 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
     quote! {
         #primal
         #value_expansion
+        #check_test
         #(#cfgs)*
         #[doc(hidden)]
         #[allow(non_snake_case)]
@@ -251,6 +270,23 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
             (__adrift_y, move |__adrift_bar: #r| if __adrift_live { __adrift_pb(__adrift_bar) } else { #zeros })
         }
     }
+}
+
+/// The attribute's options without `check(..)`, and its `check(..)`.
+fn split_check(attr: &TokenStream) -> (TokenStream, Option<crate::attr::Check>) {
+    use syn::parse::Parser;
+    let Ok(metas) = syn::punctuated::Punctuated::<syn::Meta, syn::Token![,]>::parse_terminated
+        .parse2(attr.clone())
+    else {
+        return (attr.clone(), None);
+    };
+    let (checks, rest): (Vec<syn::Meta>, Vec<syn::Meta>) =
+        metas.into_iter().partition(|m| m.path().is_ident("check"));
+    let check = checks
+        .first()
+        .and_then(|m| crate::attr::parse(quote!(#m)).ok())
+        .and_then(|a| a.check);
+    (quote!(#(#rest),*), check)
 }
 
 /// Whether an argument type carries derivatives (as sig.rs reads it).

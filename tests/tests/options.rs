@@ -278,3 +278,24 @@ fn option_functions_across_modules() {
         / (2.0 * h);
     assert!(rel(dt, fd) < 1e-6, "{dt} vs {fd}");
 }
+
+/// `check(..)` on an `Option` function skips the points without a result;
+/// a check that skipped most of its points fails, rather than pass having
+/// looked at nothing.
+#[test]
+fn a_check_where_the_result_is_missing_says_so() {
+    peak_slip_derivatives();
+    let r = std::panic::catch_unwind(|| {
+        let mut p = adrift::check::Property::new("peak_slip", 16);
+        while p.next_case() {
+            let c: f64 = p.uniform("c", 0.5..0.9, true);
+            if peak_slip(10.0, c).is_none() {
+                p.skip();
+                continue;
+            }
+            unreachable!("no peak below C = 1");
+        }
+    });
+    let msg = r.unwrap_err().downcast_ref::<String>().cloned().unwrap();
+    assert!(msg.contains("16 had no result"), "{msg}");
+}

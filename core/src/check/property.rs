@@ -57,6 +57,8 @@ pub struct Property {
     /// The current point's direction, flattened as the slots.
     direction: Vec<f64>,
     compared: usize,
+    /// Points without a result to check (an `Option` function's `None`).
+    skipped: usize,
     /// How many points failed, and the worst failure (how far past its
     /// tolerance, and its message).
     failed: usize,
@@ -96,6 +98,7 @@ impl Property {
             drawn: Vec::new(),
             direction: Vec::new(),
             compared: 0,
+            skipped: 0,
             failed: 0,
             worst: None,
         }
@@ -117,9 +120,16 @@ impl Property {
     }
 
     /// How many points compared the JVP against finite differences so far
-    /// (the others straddled a kink or a branch switch).
+    /// (the others straddled a kink or a branch switch, or were skipped).
     pub fn compared(&self) -> usize {
         self.compared
+    }
+
+    /// Skips the current point: the function has no result there (an
+    /// `Option` function's `None`). Skipped points count against the share
+    /// that must be compared.
+    pub fn skip(&mut self) {
+        self.skipped += 1;
     }
 
     /// An argument with every scalar uniform in `range` (passive fields at
@@ -384,6 +394,15 @@ impl Property {
             );
         }
         let need = (MIN_COMPARED * self.total as f64).ceil() as usize;
+        if self.compared < need && self.skipped > 0 {
+            panic!(
+                "derivative check of `{}`: finite differences were compared at only {} of {} \
+                 points ({} had no result, `None`; at the others the stencil straddled a kink or \
+                 a branch switch); choose ranges where the function has a result, so the check \
+                 looks at the derivative",
+                self.function, self.compared, self.total, self.skipped
+            );
+        }
         if self.compared < need {
             panic!(
                 "derivative check of `{}`: finite differences were compared at only {} of {} \
