@@ -182,9 +182,10 @@ impl<'a> Lowerer<'a> {
             self.errs.push_spanned(
                 &m.expr,
                 "a `match` that takes a value out of a call's result (`Some(v) =>`, \
-                 `(a, b) =>`) is not supported: the value would have no derivative; bind the \
-                 result first (`let r = f(..);`) if it is a differentiable tuple or struct, or \
-                 return the value and a flag (`(f64, bool)`) instead of an `Option`",
+                 `(a, b) =>`) is not supported in this form: the value would have no \
+                 derivative; for a tuple or struct, bind the result first (`let r = f(..);`); \
+                 for an `Option` of an annotated function, match `Some(v)` against `None` (or \
+                 `_`) without guards, or use `if let Some(v) = f(..)`",
             );
             return None;
         }

@@ -411,8 +411,9 @@ impl<'a> Lowerer<'a> {
         if mode == Mode::Value {
             self.errs.push(
                 r.return_token.span,
-                "an early `return` inside an `if` or `match` that produces a value is not \
-                 supported; return from statement-position branches",
+                "an early `return` (or a `?`, which returns `None`) inside an `if` or `match` \
+                 that produces a value is not supported; return from statement-position \
+                 branches (take an `Option`'s value with `?` in a statement before the `if`)",
             );
             return;
         }
