@@ -23,9 +23,10 @@
 //! - `match f(x) { Some(v) => .., None => .. }` (or `_ =>`);
 //! - `let Some(v) = f(x) else { .. };`.
 //!
-//! A `let` typed as an integer or `bool` and an index are decisions, read as
-//! written: there a plain helper's `Option<usize>` is left alone
-//! (`let i: usize = segment(x).unwrap_or(0);`).
+//! A `let` typed as an integer or `bool`, an index, a condition and a
+//! `match` scrutinee are decisions, read as written: there a plain helper's
+//! `Option<usize>` is left alone (`let i: usize = segment(x).unwrap_or(0);`,
+//! `if wet(x).unwrap_or(false) { .. }`).
 
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
@@ -541,7 +542,24 @@ impl VisitMut for Calls {
         if let Some(r) = rewritten {
             *e = r;
         }
-        syn::visit_mut::visit_expr_mut(self, e);
+        // A condition and a scrutinee are decisions, read as written (a
+        // plain helper's `Option<bool>` there included); their bodies are
+        // values.
+        match e {
+            Expr::If(i) if !matches!(&*i.cond, Expr::Let(_)) => {
+                self.visit_block_mut(&mut i.then_branch);
+                if let Some((_, els)) = &mut i.else_branch {
+                    self.visit_expr_mut(els);
+                }
+            }
+            Expr::While(w) => self.visit_block_mut(&mut w.body),
+            Expr::Match(m) => {
+                for arm in &mut m.arms {
+                    self.visit_expr_mut(&mut arm.body);
+                }
+            }
+            e => syn::visit_mut::visit_expr_mut(self, e),
+        }
     }
 }
 

@@ -299,3 +299,23 @@ fn a_check_where_the_result_is_missing_says_so() {
     let msg = r.unwrap_err().downcast_ref::<String>().cloned().unwrap();
     assert!(msg.contains("16 had no result"), "{msg}");
 }
+
+/// A plain helper's `Option<bool>` in a condition: a decision, as written.
+fn wet(depth: f64) -> Option<bool> {
+    (depth >= 0.0).then_some(depth > 1e-3)
+}
+
+#[differentiable]
+pub fn surface_grip(depth: f64, mu: f64) -> f64 {
+    if wet(depth).unwrap_or(false) {
+        0.7 * mu
+    } else {
+        mu
+    }
+}
+
+#[test]
+fn a_plain_helpers_option_in_a_condition_is_a_decision() {
+    assert_eq!(surface_grip_jvp(2e-3, 1.0, 0.0, 1.0), (0.7, 0.7));
+    assert_eq!(surface_grip_jvp(0.0, 1.0, 0.0, 1.0), (1.0, 1.0));
+}
