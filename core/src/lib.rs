@@ -123,6 +123,26 @@ pub mod __private {
         [const { None }; N]
     }
 
+    /// A differentiable trait's default companions computed `value`; the
+    /// method itself gives `method`. They differ (in any bit) when an impl
+    /// overrides the method without differentiating it, and the derivative
+    /// would be the default's: refused.
+    #[track_caller]
+    pub fn same_primal<R: crate::Tangent>(value: &R, method: &R, name: &str) {
+        let bits = |r: &R| {
+            crate::flatten(r)
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert!(
+            bits(value) == bits(method),
+            "`{name}` is overridden in an impl that does not differentiate it, so its \
+             derivative would be the trait default's: drop `#[differentiable(skip)]` from \
+             `{name}` in that impl"
+        );
+    }
+
     /// How many chunks `xs.chunks(k)` has, where the derivative code reads
     /// each as an array of `k`: a length with a remainder (a shorter last
     /// chunk) panics, saying what to write instead.

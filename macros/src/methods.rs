@@ -174,6 +174,19 @@ pub fn expand_trait(attr: TokenStream, mut tr: syn::ItemTrait) -> TokenStream {
             continue;
         }
         let declared = f.default.is_none();
+        let method = f.sig.ident.clone();
+        let args: Vec<syn::Ident> = f
+            .sig
+            .inputs
+            .iter()
+            .filter_map(|a| match a {
+                syn::FnArg::Typed(pt) => match &*pt.pat {
+                    syn::Pat::Ident(pi) => Some(pi.ident.clone()),
+                    _ => None,
+                },
+                syn::FnArg::Receiver(_) => None,
+            })
+            .collect();
         let item = syn::ItemFn {
             attrs: f.attrs,
             vis: syn::Visibility::Inherited,
@@ -182,12 +195,40 @@ pub fn expand_trait(attr: TokenStream, mut tr: syn::ItemTrait) -> TokenStream {
         };
         let out = crate::expand_fn(a, item, true, declared);
         match impl_items(out) {
-            Ok(generated) => items.extend(generated.into_iter().map(|g| trait_item(g, declared))),
+            Ok(generated) => items.extend(generated.into_iter().map(|mut g| {
+                if !declared {
+                    guard_default(&mut g, &method, &args);
+                }
+                trait_item(g, declared)
+            })),
             Err(e) => items.push(syn::TraitItem::Verbatim(e.to_compile_error())),
         }
     }
     tr.items = items;
     quote!(#tr)
+}
+
+/// A default's forward companions (`f_jvp`, `f_pullback`; the others call
+/// them) differentiate the trait's body. An impl that overrides the method
+/// without differentiating it (`#[differentiable(skip)]`) would inherit
+/// them and get the default's derivative beside its own value: they check
+/// that their primal is the method's, bit for bit, and panic otherwise.
+fn guard_default(item: &mut ImplItem, method: &syn::Ident, args: &[syn::Ident]) {
+    let ImplItem::Fn(f) = item else {
+        return;
+    };
+    let name = &f.sig.ident;
+    if crate::naming::jvp(method) != *name && crate::naming::pullback(method) != *name {
+        return;
+    }
+    let block = &f.block;
+    let label = method.to_string();
+    f.block = syn::parse_quote!({
+        #[allow(clippy::redundant_closure_call)]
+        let __adrift_out = (|| #block)();
+        ::adrift::__private::same_primal(&__adrift_out.0, &Self::#method(self, #(#args),*), #label);
+        __adrift_out
+    });
 }
 
 /// A generated associated item as a trait item: a required method (no

@@ -140,17 +140,25 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
     // `check(..)` tests the value function where `f` has a result (it is
     // zero elsewhere): written here, with that guard.
     let (attr_rest, check) = split_check(&attr);
+    // The value function's signature says which arguments have slots (the
+    // wrappers' tangents and cotangents must be its own).
+    let parsed = crate::attr::parse(attr_rest.clone()).unwrap_or_default();
+    let cx = crate::sig::Context {
+        in_impl: false,
+        this: format_ident!("this"),
+    };
+    let mut sig_errs = crate::errors::Errors::default();
+    let Some(sig) = crate::sig::analyse(&value, &parsed, &cx, &mut sig_errs) else {
+        // (The value function's own expansion reports why.)
+        let mut plain = item.clone();
+        strip_constant(&mut plain);
+        let value_expansion = crate::expand_fn(attr_rest, value, false, false);
+        return quote!(#plain #value_expansion);
+    };
     let mut check_test = TokenStream::new();
     if let Some(c) = &check {
         let mut errs = crate::errors::Errors::default();
-        let parsed = crate::attr::parse(attr_rest.clone()).unwrap_or_default();
-        let cx = crate::sig::Context {
-            in_impl: false,
-            this: format_ident!("this"),
-        };
-        if let Some(sig) = crate::sig::analyse(&value, &parsed, &cx, &mut errs) {
-            check_test = crate::check::emit_guarded(&value, &sig, c, Some(f), &mut errs);
-        }
+        check_test = crate::check::emit_guarded(&value, &sig, c, Some(f), &mut errs);
         if let Some(e) = errs.combined() {
             check_test.extend(e.to_compile_error());
         }
@@ -166,7 +174,6 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
     let mut tangents = Vec::new();
     let mut tangent_names = Vec::new();
     let mut cotangents = Vec::new();
-    let wrt = crate::attr::parse(attr.clone()).ok().and_then(|a| a.wrt);
     for input in &item.sig.inputs {
         let syn::FnArg::Typed(pt) = input else {
             continue;
@@ -181,17 +188,15 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
         let ty = &pt.ty;
         params.push(quote!(#name: #ty));
         names.push(quote!(#name));
-        let constant = pt.attrs.iter().any(|a| a.path().is_ident("constant"))
-            || wrt.as_ref().is_some_and(|w| !w.iter().any(|n| n == name));
-        let inner = match &**ty {
-            Type::Reference(r) => &*r.elem,
-            t => t,
-        };
-        if constant || !differentiable(inner) {
-            continue;
-        }
+    }
+    for a in sig.args.iter().filter(|a| a.is_diff() && !a.constant) {
+        let (name, inner) = (&a.name, &a.ty);
         let dot = format_ident!("dot_{}", name);
-        tangents.push(quote!(#dot: #ty));
+        tangents.push(if a.by_ref {
+            quote!(#dot: &#inner)
+        } else {
+            quote!(#dot: #inner)
+        });
         tangent_names.push(quote!(#dot));
         cotangents.push(inner.clone());
     }
@@ -288,12 +293,6 @@ fn split_check(attr: &TokenStream) -> (TokenStream, Option<crate::attr::Check>) 
         .and_then(|m| crate::attr::parse(quote!(#m)).ok())
         .and_then(|a| a.check);
     (quote!(#(#rest),*), check)
-}
-
-/// Whether an argument type carries derivatives (as sig.rs reads it).
-fn differentiable(ty: &Type) -> bool {
-    let mut scratch = crate::errors::Errors::default();
-    crate::sig::shape_of(ty, &mut scratch).is_diff()
 }
 
 fn strip_constant(item: &mut syn::ItemFn) {

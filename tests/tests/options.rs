@@ -319,3 +319,32 @@ fn a_plain_helpers_option_in_a_condition_is_a_decision() {
     assert_eq!(surface_grip_jvp(2e-3, 1.0, 0.0, 1.0), (0.7, 0.7));
     assert_eq!(surface_grip_jvp(0.0, 1.0, 0.0, 1.0), (1.0, 1.0));
 }
+
+#[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+pub enum Axle {
+    Front,
+    Rear,
+}
+
+/// An enum the body matches on is a decision, `wrt(..)` holds the others
+/// constant: the wrappers' slots are the value function's.
+#[differentiable(wrt(load))]
+pub fn share(axle: Axle, load: f64, split: f64) -> Option<f64> {
+    if load <= 0.0 {
+        return None;
+    }
+    match axle {
+        Axle::Front => Some(load * split),
+        Axle::Rear => Some(load * (1.0 - split)),
+    }
+}
+
+#[test]
+fn slots_follow_the_value_function() {
+    assert_eq!(
+        share_jvp(Axle::Rear, 4000.0, 0.6, 1.0),
+        (share(Axle::Rear, 4000.0, 0.6), Some(0.4))
+    );
+    assert_eq!(share_vjp(Axle::Front, 4000.0, 0.6, 1.0).1, (0.6,));
+    assert_eq!(share_vjp(Axle::Front, -1.0, 0.6, 1.0), (None, (0.0,)));
+}

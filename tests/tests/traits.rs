@@ -222,3 +222,44 @@ fn derivatives_agree_with_central_differences_of_the_concrete_caller() {
         ("magic formula", "linear")
     );
 }
+
+/// An impl that overrides a default without differentiating it
+/// (`#[differentiable(skip)]`) would inherit the default's derivative
+/// beside its own value: the default's companions refuse, loudly.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Stiff {
+    pub k: f64,
+}
+
+#[differentiable]
+impl TyreModel for Stiff {
+    fn fy(&self, alpha: f64, fz: f64) -> f64 {
+        -self.k * alpha.tanh() * fz
+    }
+
+    #[differentiable(skip)]
+    fn stiffness(&self, fz: f64) -> f64 {
+        self.k * fz
+    }
+
+    #[differentiable(skip)]
+    fn label(&self) -> &'static str {
+        "stiff"
+    }
+}
+
+#[test]
+fn a_skipped_override_of_a_default_is_refused() {
+    let t = Stiff { k: 10.0 };
+    let r = std::panic::catch_unwind(|| t.stiffness_jvp(4000.0, &Stiff { k: 1.0 }, 0.0));
+    let msg = r.unwrap_err().downcast_ref::<String>().cloned().unwrap();
+    assert!(msg.contains("`stiffness` is overridden"), "{msg}");
+    let r = std::panic::catch_unwind(|| t.stiffness_vjp(4000.0, 1.0));
+    assert!(r.is_err());
+    // A default not overridden differentiates as before.
+    let l = LinearTyre { k: 10.0 };
+    assert_eq!(
+        l.stiffness_jvp(4000.0, &LinearTyre { k: 1.0 }, 0.0).0,
+        l.stiffness(4000.0)
+    );
+}
