@@ -225,7 +225,38 @@ fn draws_keep_the_given_value_where_no_range_is_declared() {
         );
         assert!((4.0..16.0).contains(&t.b) && (0.8..1.2).contains(&t.mu));
         assert_eq!((t.e, t.mirrored), (0.2, true));
+        p.gradient(
+            (0.1, t),
+            |a: &(f64, Tyre)| fy(a.0, 3000.0, &a.1),
+            |a: &(f64, Tyre), d: &(f64, Tyre)| fy_jvp(a.0, 3000.0, &a.1, d.0, 0.0, &d.1),
+            |a: &(f64, Tyre), w: &f64| {
+                let (y, (da, _, dt)) = fy_vjp(a.0, 3000.0, &a.1, *w);
+                (y, (da, dt))
+            },
+        );
     }
+}
+
+#[test]
+fn a_property_left_before_its_last_point_still_gives_its_verdict() {
+    // Eight points asked, two checked by a loop of its own, one of them
+    // wrong: the failure is reported when the property is dropped.
+    let r = catch_unwind(|| {
+        let mut p = Property::new("half_done", 8);
+        for k in 0..2 {
+            assert!(p.next_case());
+            let x: f64 = p.uniform("x", 0.5..1.5, true);
+            let scale = if k == 1 { 3.0 } else { 2.0 };
+            p.gradient(
+                (x,),
+                |a: &(f64,)| a.0 * a.0,
+                |a: &(f64,), v: &(f64,)| (a.0 * a.0, scale * a.0 * v.0),
+                |a: &(f64,), w: &f64| (a.0 * a.0, (2.0 * a.0 * w,)),
+            );
+        }
+    });
+    let msg = r.unwrap_err().downcast_ref::<String>().cloned().unwrap();
+    assert!(msg.contains("failed at 1 of 8 points"), "{msg}");
 }
 
 /// The written tests are ordinary functions: calling one runs the whole

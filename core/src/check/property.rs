@@ -63,6 +63,8 @@ pub struct Property {
     /// tolerance, and its message).
     failed: usize,
     worst: Option<(f64, String)>,
+    /// The verdict was given (all points done).
+    finished: bool,
 }
 
 /// One argument's value at the current point.
@@ -101,6 +103,7 @@ impl Property {
             skipped: 0,
             failed: 0,
             worst: None,
+            finished: false,
         }
     }
 
@@ -378,7 +381,8 @@ impl Property {
     }
 
     #[track_caller]
-    fn finish(&self) {
+    fn finish(&mut self) {
+        self.finished = true;
         if let Some((_, worst)) = &self.worst {
             panic!(
                 "derivative check of `{}` failed at {} of {} points (ADRIFT_CHECK_SEED={} \
@@ -410,6 +414,17 @@ impl Property {
                  the ranges to where the function is smooth, so the check looks at the derivative",
                 self.function, self.compared, self.total
             );
+        }
+    }
+}
+
+/// A property dropped before its last point (a loop of its own that never
+/// sees `next_case` return `false`) still gives its verdict: failures are
+/// never lost.
+impl Drop for Property {
+    fn drop(&mut self) {
+        if !self.finished && !std::thread::panicking() {
+            self.finish();
         }
     }
 }
