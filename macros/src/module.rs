@@ -42,7 +42,15 @@ pub fn expand_mod(attr: TokenStream, mut m: ItemMod) -> TokenStream {
                 Own::Options(a) => out.push(Item::Verbatim(crate::expand_fn(a, f, false, false))),
                 Own::Skip => out.push(Item::Fn(f)),
                 Own::Error(e) => out.push(Item::Verbatim(e)),
-                Own::None if returns_value(&f.sig.output) => {
+                // (A `const`, `unsafe`, `async` or `extern` fn is not
+                // differentiable: left as it is.)
+                Own::None
+                    if returns_value(&f.sig.output)
+                        && f.sig.constness.is_none()
+                        && f.sig.unsafety.is_none()
+                        && f.sig.asyncness.is_none()
+                        && f.sig.abi.is_none() =>
+                {
                     out.push(Item::Verbatim(crate::expand_fn(
                         attr.clone(),
                         f,

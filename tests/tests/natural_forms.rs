@@ -813,6 +813,11 @@ pub mod tyre_model {
         format!("{fz} N")
     }
 
+    /// A `const fn` is left as it is (a constant, called as one).
+    pub const fn reference_load() -> f64 {
+        4000.0
+    }
+
     pub mod inner {
         /// Read the same way inside a nested module.
         pub fn squared(x: f64) -> f64 {
