@@ -53,6 +53,7 @@ pub mod fit;
 #[cfg(all(feature = "ode", feature = "fit", feature = "optimise"))]
 #[doc = include_str!("../guide.md")]
 pub mod guide {}
+pub mod linalg;
 #[cfg(feature = "ode")]
 pub mod ode;
 #[cfg(feature = "optimise")]
@@ -60,6 +61,12 @@ pub mod optimise;
 mod tangent;
 
 pub use error::{Error, num};
+
+/// The nalgebra adrift implements [`Tangent`] for: name vector and matrix
+/// types through it (`adrift::nalgebra::Vector3`) to be sure a model's are
+/// the same types (see [`linalg`]).
+#[cfg(feature = "nalgebra")]
+pub use nalgebra;
 
 pub use tangent::{Tangent, flatten, get, names, set, unflatten, unit, zero_like};
 

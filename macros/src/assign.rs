@@ -143,8 +143,21 @@ impl<'a> Lowerer<'a> {
                 Val::Inact(quote!(#lt #op #rt), s)
             }
             (l, r) => {
-                let (l, r) = (self.operand(l), self.operand(r));
-                self.prim(rule, vec![l, r], vec![], b.span())
+                let op = match b.op {
+                    BinOp::AddAssign(_) => BinOp::Add(Default::default()),
+                    BinOp::SubAssign(_) => BinOp::Sub(Default::default()),
+                    BinOp::MulAssign(_) => BinOp::Mul(Default::default()),
+                    BinOp::DivAssign(_) => BinOp::Div(Default::default()),
+                    _ => BinOp::Rem(Default::default()),
+                };
+                match self.linalg_binary(&op, &l, &r, b.span()) {
+                    Some(Some(v)) => v,
+                    Some(None) => return,
+                    None => {
+                        let (l, r) = (self.operand(l), self.operand(r));
+                        self.prim(rule, vec![l, r], vec![], b.span())
+                    }
+                }
             }
         };
         self.assign(&b.left, v, b.span());
@@ -163,6 +176,12 @@ impl<'a> Lowerer<'a> {
             }
             Expr::Index(ix) => {
                 let (n, mut path) = self.target(&ix.expr)?;
+                if let Expr::Tuple(t) = &*ix.index {
+                    // `m[(i, j)] = v` of a nalgebra matrix.
+                    let ts = self.index_pair(t)?;
+                    path.push(Proj::Index(ts));
+                    return Some((n, path));
+                }
                 match self.expr(&ix.index)? {
                     Val::Inact(ts, Shape::Int | Shape::Enum) => path.push(Proj::Index(ts)),
                     Val::Diff(Operand::Const(ts), _) => path.push(Proj::Index(ts)),

@@ -27,6 +27,29 @@ impl Lowerer<'_> {
         } else {
             Shape::Tuple(vec![Shape::Scalar; rule.outputs])
         };
+        self.prim_as(rule, args, int_args, shape, span)
+    }
+
+    /// A primitive of the rules table whose result is not a scalar: `a + b`
+    /// and `-a` of nalgebra vectors (linalg.rs).
+    pub(crate) fn prim_shaped(
+        &mut self,
+        rule: &'static Rule,
+        args: Vec<Operand>,
+        shape: Shape,
+        span: Span,
+    ) -> Val {
+        self.prim_as(rule, args, vec![], shape, span)
+    }
+
+    fn prim_as(
+        &mut self,
+        rule: &'static Rule,
+        args: Vec<Operand>,
+        int_args: Vec<TokenStream>,
+        shape: Shape,
+        span: Span,
+    ) -> Val {
         let p = self.temp(
             Op::Prim {
                 rule,
@@ -84,6 +107,16 @@ impl Lowerer<'_> {
     /// index, a loop bound): a call there is a call of the plain function
     /// on the primal values (`if is_sliding(&tyre, slip)`, `match
     /// select_gear(v)`), whatever it returns, with no derivative.
+    /// The index `(i, j)` of a nalgebra matrix element: integer decisions.
+    pub(crate) fn index_pair(&mut self, t: &syn::ExprTuple) -> Option<TokenStream> {
+        let mut parts = Vec::new();
+        for e in &t.elems {
+            let v = self.decide(e)?;
+            parts.push(self.decision_tokens(v));
+        }
+        Some(quote!((#(#parts),*)))
+    }
+
     pub(crate) fn decide(&mut self, e: &Expr) -> Option<Val> {
         self.decision += 1;
         let v = self.expr(e);
@@ -195,6 +228,9 @@ impl Lowerer<'_> {
                 let v = self.expr(&u.expr)?;
                 match (&u.op, v) {
                     (UnOp::Neg(_), Val::Inact(ts, s)) => Some(Val::Inact(quote!(-#ts), s)),
+                    (UnOp::Neg(_), Val::Diff(o, Shape::Linalg)) => {
+                        Some(self.prim_shaped(&rules::NEG, vec![o], Shape::Linalg, span))
+                    }
                     (UnOp::Neg(_), Val::Diff(o, _)) => {
                         Some(self.prim(&rules::NEG, vec![o], vec![], span))
                     }
@@ -253,7 +289,13 @@ impl Lowerer<'_> {
             }
             Expr::Index(ix) => {
                 let base = self.expr(&ix.expr)?;
-                let idx = self.decide(&ix.index)?;
+                let idx = if let Expr::Tuple(t) = &*ix.index
+                    && matches!(&base, Val::Diff(_, Shape::Linalg | Shape::Opaque))
+                {
+                    Val::Inact(self.index_pair(t)?, Shape::Int)
+                } else {
+                    self.decide(&ix.index)?
+                };
                 let idx = match idx {
                     // (A pattern's binding has a type the macro cannot see: rustc checks it.)
                     Val::Inact(ts, Shape::Int | Shape::Enum) => ts,
@@ -569,10 +611,13 @@ impl Lowerer<'_> {
                     Shape::Opaque,
                 ))
             }
-            (l, r) => {
-                let (l, r) = (self.operand(l), self.operand(r));
-                Some(self.prim(rule, vec![l, r], vec![], span))
-            }
+            (l, r) => match self.linalg_binary(op, &l, &r, span) {
+                Some(v) => v,
+                None => {
+                    let (l, r) = (self.operand(l), self.operand(r));
+                    Some(self.prim(rule, vec![l, r], vec![], span))
+                }
+            },
         }
     }
 
@@ -645,6 +690,9 @@ impl Lowerer<'_> {
 
     fn method(&mut self, m: &syn::ExprMethodCall) -> Option<Val> {
         let name = m.method.to_string();
+        if let Some(v) = self.linalg_unwrapped(m) {
+            return v;
+        }
         if let Some(e) = crate::iter::desugar(m) {
             return self.expr(&e);
         }
@@ -687,6 +735,9 @@ impl Lowerer<'_> {
             }
             let meth = &m.method;
             return Some(Val::Inact(quote!(#r.#meth(#(#args),*)), s.clone()));
+        }
+        if let Some(v) = self.linalg_method(m, &recv) {
+            return v;
         }
         if name == "len" && m.args.is_empty() {
             let r = self.decision_tokens(recv);
@@ -871,6 +922,9 @@ impl Lowerer<'_> {
                 );
                 return None;
             }
+        }
+        if let Some(v) = self.linalg_constructor(c, &fp.path) {
+            return v;
         }
         let last = &segs[segs.len() - 1].ident;
         if last

@@ -106,6 +106,17 @@ impl Jvp<'_> {
                 let (y, dy) = (&body.vars[s.lhs].name, &self.sh.dot[s.lhs]);
                 return quote_spanned!(s.span=> let (#y, #dy) = ::core::compile_error!(#msg););
             }
+            if self.public_calls
+                && let Some(name) = crate::linalg::call_without_order2(func)
+            {
+                let msg = format!(
+                    "an `order = 2` function cannot use nalgebra's `{name}` yet: of nalgebra's \
+                     operations only `*` and `/` have second-order companions; write this \
+                     part with `f64` components, or drop `order = 2`"
+                );
+                let (y, dy) = (&body.vars[s.lhs].name, &self.sh.dot[s.lhs]);
+                return quote_spanned!(s.span=> let (#y, #dy) = ::core::compile_error!(#msg););
+            }
             let via = if self.public_calls {
                 render::Via::Jvp
             } else {

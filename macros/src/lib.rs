@@ -24,6 +24,7 @@ mod fence;
 mod ir;
 mod iter;
 mod jvp;
+mod linalg;
 mod loops;
 mod lower;
 mod methods;

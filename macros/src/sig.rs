@@ -22,13 +22,16 @@ pub enum Shape {
     Opaque,
     /// A plain enum that the body matches on: not differentiated.
     Enum,
+    /// A fixed-size nalgebra value (vector, matrix, point, rotation):
+    /// its operations are `adrift::linalg`'s (linalg.rs).
+    Linalg,
 }
 
 impl Shape {
     /// Whether values of this shape carry derivatives.
     pub fn is_diff(&self) -> bool {
         match self {
-            Shape::Scalar | Shape::Opaque => true,
+            Shape::Scalar | Shape::Opaque | Shape::Linalg => true,
             Shape::Int | Shape::Bool | Shape::Enum => false,
             Shape::Array(e) => e.is_diff(),
             // (A tuple with a passive element carries the derivatives of the
@@ -43,6 +46,9 @@ impl Shape {
             (Shape::Tuple(v), syn::Member::Unnamed(i)) => {
                 v.get(i.index as usize).cloned().unwrap_or(Shape::Opaque)
             }
+            // A point's coordinates are a vector; `v.x`, `v.y`, .. scalars.
+            (Shape::Linalg, syn::Member::Named(n)) if n == "coords" => Shape::Linalg,
+            (Shape::Linalg, _) => Shape::Scalar,
             _ => Shape::Opaque,
         }
     }
@@ -50,6 +56,8 @@ impl Shape {
     pub fn index(&self) -> Shape {
         match self {
             Shape::Array(e) => (**e).clone(),
+            // `v[i]`, `m[(i, j)]`: an element.
+            Shape::Linalg => Shape::Scalar,
             _ => Shape::Opaque,
         }
     }
@@ -120,34 +128,6 @@ fn const_arguments(a: &syn::PathArguments) -> bool {
     })
 }
 
-/// nalgebra's vector and matrix types, named in their refusal.
-const NALGEBRA: &[&str] = &[
-    "Vector",
-    "Vector1",
-    "Vector2",
-    "Vector3",
-    "Vector4",
-    "Vector5",
-    "Vector6",
-    "SVector",
-    "DVector",
-    "Matrix",
-    "Matrix2",
-    "Matrix3",
-    "Matrix4",
-    "SMatrix",
-    "DMatrix",
-    "Point",
-    "Point2",
-    "Point3",
-    "OVector",
-    "OMatrix",
-    "RowVector",
-    "Unit",
-    "Rotation",
-    "Isometry",
-];
-
 const SUPPORTED_TYPES: &str = "supported argument types: `f64`, `[T; N]` and tuples of them, \
      structs with `#[derive(Tangent)]`, `&T` of those, and integers or `bool` (not differentiated)";
 
@@ -189,10 +169,8 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                         "heap containers are not supported: use a fixed-size array `[f64; N]` (with \
                          a const parameter `<const N: usize>` for any length)"
                     }
-                    _ if NALGEBRA.contains(&name.as_str()) => {
-                        "nalgebra types are not supported yet: pass `[f64; N]` / `[[f64; N]; M]` \
-                         arrays and convert at the boundary"
-                    }
+                    _ if crate::linalg::is_type(&name) => return Shape::Linalg,
+                    _ if crate::linalg::is_dynamic(&name) => crate::linalg::DYNAMIC,
                     // A struct with type parameters (`Car<MagicTyre>`, `Car<T>`):
                     // its `#[derive(Tangent)]` carries them.
                     _ => return Shape::Opaque,

@@ -143,7 +143,7 @@ impl Gen {
     fn stmt(&mut self, out: &mut String, allow_return: bool) {
         let ind = "        ";
         let w = |out: &mut String, s: String| out.push_str(&s);
-        match self.rng.below(25) {
+        match self.rng.below(26) {
             0 | 1 => {
                 let v = self.fresh();
                 let e = self.expr(2);
@@ -396,6 +396,27 @@ impl Gen {
                         ),
                         _ => format!(
                             "{ind}{t} -= 0.25 * guarded({b}, {a}).map_or(0.1, |g| g * g);\n"
+                        ),
+                    },
+                );
+            }
+            // nalgebra values: constructors, products, `cross`, `dot`,
+            // `transpose`, `determinant`, a rotation, elements.
+            25 => {
+                let t = self.target();
+                let (a, b) = (self.atom(), self.atom());
+                let g = self.fresh();
+                w(
+                    out,
+                    match self.rng.below(3) {
+                        0 => format!(
+                            "{ind}let v{g} = Vector3::new(x[0], {a}, x[2]);\n{ind}{t} += 0.25 * v{g}.cross(&Vector3::new({b}, 0.3, x[1])).dot(&v{g});\n"
+                        ),
+                        1 => format!(
+                            "{ind}let m{g} = Matrix2::new({a}, 0.5, x[1], 1.0);\n{ind}{t} -= 0.1 * (m{g} * m{g}.transpose()).determinant() + (m{g} * Vector2::new({b}, x[0])).y;\n"
+                        ),
+                        _ => format!(
+                            "{ind}let r{g} = Rotation2::new({a});\n{ind}{t} += 0.5 * (r{g} * Vector2::new(x[0], {b}))[1];\n"
                         ),
                     },
                 );

@@ -5,13 +5,15 @@
 //! mutation, early returns and calls, iterator chains, `break`/`continue`,
 //! closures, methods on a struct with a passive field, lookup tables,
 //! pattern bindings and guards, `loop` with a value and array `map`,
-//! deferred `let`s, `for_each`, windows and chunks, and `Option` helpers, each
+//! deferred `let`s, `for_each`, windows and chunks, `Option` helpers, and
+//! nalgebra vectors, matrices and rotations, each
 //! checked by finite differences, the dot-product identity and bit-equal
 //! primals.
 
 #![allow(unused_mut, unused_variables, unused_assignments, clippy::all)]
 
 use adrift::differentiable;
+use adrift::nalgebra::{Matrix2, Rotation2, Vector2, Vector3};
 use adrift_vehicle::tyre::{Tyre, pacejka};
 
 const TYRE: Tyre = Tyre {
