@@ -165,6 +165,16 @@ pub mod __private {
         len / k
     }
 
+    /// `max_by(..).unwrap()` of an iterator that gave no item panics in
+    /// the companions as in the primal (a typed `let` of this call runs in
+    /// every one of them).
+    #[track_caller]
+    pub fn nonempty(none: bool, max: bool) -> usize {
+        let what = if max { "max_by" } else { "min_by" };
+        assert!(!none, "`{what}(..).unwrap()` of an empty iterator");
+        0
+    }
+
     /// The receiver's tangent in a call `t.fy(..)`: the caller cannot see
     /// whether `fy` takes `&self` or `self`, so it passes the tangent as it
     /// holds it (a value or a reference) and the method's chain-rule JVP

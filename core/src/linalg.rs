@@ -856,7 +856,23 @@ mod with_nalgebra {
         }
     }
 
-    /// `m.determinant()` of a 2×2 or 3×3 matrix.
+    impl Determinant for nalgebra::Matrix4<f64> {
+        #[inline]
+        fn det(self) -> f64 {
+            self.determinant()
+        }
+        fn cofactors(self) -> Self {
+            // (−1)^(i+j) times the determinant of the minor without row i
+            // and column j.
+            Self::from_fn(|i, j| {
+                let minor: Matrix3<f64> = self.remove_row(i).remove_column(j);
+                let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                sign * minor.determinant()
+            })
+        }
+    }
+
+    /// `m.determinant()` of a 2×2, 3×3 or 4×4 matrix.
     #[inline]
     pub fn determinant<A: Determinant>(a: A) -> f64 {
         a.det()
@@ -960,6 +976,21 @@ mod with_nalgebra {
     constructor!(
         /// `Vector4::new(x, y, z, w)`.
         vector4 -> nalgebra::Vector4<f64> = nalgebra::Vector4::new;
+        [x, y, z, w] [dx, dy, dz, dw] [0, 1, 2, 3]
+    );
+    constructor!(
+        /// `RowVector2::new(x, y)`.
+        row_vector2 -> nalgebra::RowVector2<f64> = nalgebra::RowVector2::new;
+        [x, y] [dx, dy] [0, 1]
+    );
+    constructor!(
+        /// `RowVector3::new(x, y, z)`.
+        row_vector3 -> nalgebra::RowVector3<f64> = nalgebra::RowVector3::new;
+        [x, y, z] [dx, dy, dz] [0, 1, 2]
+    );
+    constructor!(
+        /// `RowVector4::new(x, y, z, w)`.
+        row_vector4 -> nalgebra::RowVector4<f64> = nalgebra::RowVector4::new;
         [x, y, z, w] [dx, dy, dz, dw] [0, 1, 2, 3]
     );
     constructor!(

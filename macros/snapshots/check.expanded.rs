@@ -64,9 +64,9 @@ pub fn resistance_pullback(
             let mut bar_car = <Car as ::adrift::Tangent>::zero();
             bar_car.crr += (gear as f64) * bar_t3;
             let bar_t1 = v * bar_t2;
-            let mut bar_v = t1 * bar_t2;
+            let mut bar_v = ::adrift::Tangent::dot(&t1, &bar_t2);
             bar_car.cd += v * bar_t1;
-            bar_v += car.cd * bar_t1;
+            bar_v += ::adrift::Tangent::dot(&car.cd, &bar_t1);
             (bar_v, bar_car)
         },
     )

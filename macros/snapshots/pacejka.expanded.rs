@@ -34,8 +34,7 @@ pub fn pacejka_jvp(
     let dot_t4 = dot_x / (1.0 + x * x);
     let t5 = x - t4;
     let dot_t5 = dot_x - dot_t4;
-    let t6 = t.e * t5;
-    let dot_t6 = t5 * dot_t.e + t.e * dot_t5;
+    let (t6, dot_t6) = ::adrift::linalg::mul::jvp_full(t.e, t5, dot_t.e, dot_t5);
     let t7 = x - t6;
     let dot_t7 = dot_x - dot_t6;
     let t8 = t7.atan();
@@ -72,7 +71,7 @@ pub fn pacejka_pullback(
     let t3 = t2 * fz;
     let t4 = x.atan();
     let t5 = x - t4;
-    let t6 = t.e * t5;
+    let (t6, pb_t6) = ::adrift::linalg::mul::pullback_full(t.e, t5);
     let t7 = x - t6;
     let t8 = t7.atan();
     let t9 = t.c * t8;
@@ -83,24 +82,25 @@ pub fn pacejka_pullback(
         move |bar_out: f64| {
             let bar_t11 = bar_out;
             let bar_t3 = t10 * bar_t11;
-            let bar_t10 = t3 * bar_t11;
+            let bar_t10 = ::adrift::Tangent::dot(&t3, &bar_t11);
             let bar_t9 = t9.cos() * bar_t10;
             let mut bar_t = <Tyre as ::adrift::Tangent>::zero();
             bar_t.c += t8 * bar_t9;
-            let bar_t8 = t.c * bar_t9;
+            let bar_t8 = ::adrift::Tangent::dot(&t.c, &bar_t9);
             let bar_t7 = bar_t8 / (1.0 + t7 * t7);
             let mut bar_x = bar_t7;
             let bar_t6 = -bar_t7;
-            bar_t.e += t5 * bar_t6;
-            let bar_t5 = t.e * bar_t6;
+            let ct_t6 = pb_t6(bar_t6);
+            ::adrift::Tangent::accumulate(&mut bar_t.e, &ct_t6.0);
+            let bar_t5 = ct_t6.1;
             bar_x += bar_t5;
             let bar_t4 = -bar_t5;
             bar_x += bar_t4 / (1.0 + x * x);
             let bar_t2 = fz * bar_t3;
-            let bar_fz = t2 * bar_t3;
+            let bar_fz = ::adrift::Tangent::dot(&t2, &bar_t3);
             bar_t.mu -= bar_t2;
             bar_t.b += alpha * bar_x;
-            let bar_alpha = t.b * bar_x;
+            let bar_alpha = ::adrift::Tangent::dot(&t.b, &bar_x);
             (bar_alpha, bar_fz, bar_t)
         },
     )

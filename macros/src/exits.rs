@@ -33,43 +33,95 @@ pub(crate) struct Frame {
     pub value: Option<String>,
     /// The body contains a `return`: the loop also ends when it has returned.
     pub ret: bool,
+    /// The loop's label (`'outer`), without the quote.
+    pub label: Option<String>,
+    /// Flags of enclosing loops that this body sets (`break 'outer`,
+    /// `continue 'outer`): this loop carries them and ends when one is set.
+    pub outer: Vec<String>,
 }
 
 /// What a loop body uses to leave: `break`, `continue`, `break value`
-/// (not those of loops nested in it, nor of closures).
+/// (not those of loops nested in it, nor of closures), and the labelled
+/// ones naming a loop in `labels`, at any depth (`break 'outer` from an
+/// inner loop).
 #[derive(Default)]
 pub(crate) struct Uses {
     pub brk: bool,
     pub cont: bool,
     pub value: bool,
+    /// The labels in `labels` that a `break` / a `continue` names.
+    pub broken: Vec<String>,
+    pub continued: Vec<String>,
 }
 
 pub(crate) fn uses(stmts: &[syn::Stmt]) -> Uses {
-    struct F(Uses);
-    impl<'ast> Visit<'ast> for F {
+    uses_labelled(stmts, &[])
+}
+
+pub(crate) fn uses_labelled(stmts: &[syn::Stmt], labels: &[String]) -> Uses {
+    struct F<'l> {
+        u: Uses,
+        labels: &'l [String],
+        depth: usize,
+    }
+    fn named(l: &Option<syn::Lifetime>) -> Option<String> {
+        l.as_ref().map(|l| l.ident.to_string())
+    }
+    impl<'ast> Visit<'ast> for F<'_> {
         fn visit_expr_break(&mut self, b: &'ast syn::ExprBreak) {
-            self.0.brk = true;
-            self.0.value |= b.expr.is_some();
+            match named(&b.label) {
+                None if self.depth == 0 => {
+                    self.u.brk = true;
+                    self.u.value |= b.expr.is_some();
+                }
+                Some(l) if self.labels.contains(&l) => {
+                    self.u.value |= b.expr.is_some() && self.depth == 0;
+                    if !self.u.broken.contains(&l) {
+                        self.u.broken.push(l);
+                    }
+                }
+                _ => {}
+            }
             syn::visit::visit_expr_break(self, b);
         }
-        fn visit_expr_continue(&mut self, _: &'ast syn::ExprContinue) {
-            self.0.cont = true;
+        fn visit_expr_continue(&mut self, c: &'ast syn::ExprContinue) {
+            match named(&c.label) {
+                None if self.depth == 0 => self.u.cont = true,
+                Some(l) if self.labels.contains(&l) && !self.u.continued.contains(&l) => {
+                    self.u.continued.push(l);
+                }
+                _ => {}
+            }
         }
         fn visit_expr_for_loop(&mut self, f: &'ast syn::ExprForLoop) {
             self.visit_expr(&f.expr);
+            self.depth += 1;
+            self.visit_block(&f.body);
+            self.depth -= 1;
         }
         fn visit_expr_while(&mut self, w: &'ast syn::ExprWhile) {
             self.visit_expr(&w.cond);
+            self.depth += 1;
+            self.visit_block(&w.body);
+            self.depth -= 1;
         }
-        fn visit_expr_loop(&mut self, _: &'ast syn::ExprLoop) {}
+        fn visit_expr_loop(&mut self, l: &'ast syn::ExprLoop) {
+            self.depth += 1;
+            self.visit_block(&l.body);
+            self.depth -= 1;
+        }
         fn visit_expr_closure(&mut self, _: &'ast syn::ExprClosure) {}
         fn visit_item(&mut self, _: &'ast syn::Item) {}
     }
-    let mut f = F(Uses::default());
+    let mut f = F {
+        u: Uses::default(),
+        labels,
+        depth: 0,
+    };
     for s in stmts {
         f.visit_stmt(s);
     }
-    f.0
+    f.u
 }
 
 impl<'a> Lowerer<'a> {
@@ -78,19 +130,46 @@ impl<'a> Lowerer<'a> {
     pub(crate) fn with_exits(
         &mut self,
         body: &syn::Block,
+        label: Option<&syn::Label>,
         value: bool,
         span: Span,
         lower: impl FnOnce(&mut Self),
     ) -> Option<Val> {
-        let u = uses(&body.stmts);
+        let label = label.map(|l| l.name.ident.to_string());
+        if let Some(l) = &label
+            && self.frames.iter().any(|f| f.label.as_ref() == Some(l))
+        {
+            self.errs.push(
+                span,
+                format!("the label `'{l}` is already in use by an enclosing loop"),
+            );
+            return None;
+        }
+        let mut labels: Vec<String> = label.iter().cloned().collect();
+        labels.extend(self.frames.iter().filter_map(|f| f.label.clone()));
+        let u = uses_labelled(&body.stmts, &labels);
+        let own = |ls: &[String]| label.as_ref().is_some_and(|l| ls.contains(l));
         let depth = self.frames.len();
+        // The flags of enclosing loops this body sets, by their hidden names.
+        let mut outer = Vec::new();
+        for f in &self.frames {
+            let Some(l) = &f.label else { continue };
+            if u.broken.contains(l) {
+                outer.extend(f.brk.clone());
+            }
+            if u.continued.contains(l) {
+                outer.extend(f.skip.clone());
+            }
+        }
         let mut frame = Frame {
             brk: None,
             skip: None,
             value: None,
             ret: self.has_return && contains_return(body),
+            label: label.clone(),
+            outer: outer.clone(),
         };
-        if u.brk || value {
+        if u.brk || value || own(&u.broken) {
             let name = format!("#brk{depth}");
             let fresh = self.names.fresh("broke", span);
             let v = self.new_var(fresh, Shape::Bool);
@@ -98,7 +177,7 @@ impl<'a> Lowerer<'a> {
             self.let_bind(name.clone(), v);
             frame.brk = Some(name);
         }
-        if u.cont {
+        if u.cont || own(&u.continued) {
             // Defined at the top of each iteration (`loop_body`).
             frame.skip = Some(format!("#skip{depth}"));
         }
@@ -120,6 +199,7 @@ impl<'a> Lowerer<'a> {
             .iter()
             .cloned()
             .chain(frame.ret.then(|| DONE.to_string()))
+            .chain(outer)
             .collect();
         let value_name = frame.value.clone();
         self.frames.push(frame);
@@ -150,6 +230,7 @@ impl<'a> Lowerer<'a> {
             return vec![];
         };
         let mut out: Vec<String> = f.brk.iter().chain(&f.value).cloned().collect();
+        out.extend(f.outer.iter().cloned());
         if f.ret {
             out.extend([RET.to_string(), DONE.to_string()]);
         }
@@ -171,8 +252,10 @@ impl<'a> Lowerer<'a> {
     /// Whether statement `e` may leave the rest of its block unrun.
     pub(crate) fn may_exit(&self, e: &Expr) -> bool {
         let stmt = [syn::Stmt::Expr(e.clone(), None)];
-        let u = uses(&stmt);
-        (!self.frames.is_empty() && (u.brk || u.cont))
+        let labels: Vec<String> = self.frames.iter().filter_map(|f| f.label.clone()).collect();
+        let u = uses_labelled(&stmt, &labels);
+        let labelled = !u.broken.is_empty() || !u.continued.is_empty();
+        (!self.frames.is_empty() && (u.brk || u.cont || labelled))
             || (self.has_return && crate::lower::expr_contains_return(e))
     }
 
@@ -183,6 +266,7 @@ impl<'a> Lowerer<'a> {
         if let Some(f) = self.frames.last() {
             names.extend(f.brk.as_deref());
             names.extend(f.skip.as_deref());
+            names.extend(f.outer.iter().map(String::as_str));
         }
         if self.has_return {
             names.push(DONE);
@@ -213,14 +297,36 @@ impl<'a> Lowerer<'a> {
 
     pub(crate) fn break_stmt(&mut self, b: &syn::ExprBreak, mode: Mode) {
         let span = b.break_token.span;
-        if let Some(l) = &b.label {
-            self.errs.push_spanned(l, "loop labels are not supported");
-            return;
-        }
         let Some(f) = self.frames.last() else {
             self.errs.push(span, "`break` outside a loop");
             return;
         };
+        if let Some(l) = &b.label
+            && f.label.as_ref() != Some(&l.ident.to_string())
+        {
+            // `break 'outer` from an inner loop: the outer loop's flag, which
+            // every loop between them carries and ends on.
+            let Some(target) = self
+                .frames
+                .iter()
+                .find(|f| f.label.as_ref() == Some(&l.ident.to_string()))
+            else {
+                self.errs.push_spanned(l, format!("no enclosing loop is labelled `{l}` (a labelled block `'a: {{ .. }}` is not supported)"));
+                return;
+            };
+            if b.expr.is_some() {
+                self.errs.push_spanned(l, "`break 'label value` to an enclosing loop is not supported: assign the value to a `let mut` declared before the outer loop, then `break 'label;`");
+                return;
+            }
+            if mode == Mode::Value {
+                self.errs.push(span, "`break` inside an `if` or `match` that produces a value is not supported: write it as a statement (`if r.abs() < tol { break 'outer; }`)");
+                return;
+            }
+            if let Some(brk) = target.brk.clone() {
+                self.set_flag(&brk, span);
+            }
+            return;
+        }
         if mode == Mode::Value {
             self.errs.push(
                 span,
@@ -265,8 +371,25 @@ impl<'a> Lowerer<'a> {
 
     pub(crate) fn continue_stmt(&mut self, c: &syn::ExprContinue, mode: Mode) {
         let span = c.continue_token.span;
-        if let Some(l) = &c.label {
-            self.errs.push_spanned(l, "loop labels are not supported");
+        if let Some(l) = &c.label
+            && self.frames.last().and_then(|f| f.label.as_ref()) != Some(&l.ident.to_string())
+        {
+            let Some(target) = self
+                .frames
+                .iter()
+                .find(|f| f.label.as_ref() == Some(&l.ident.to_string()))
+            else {
+                self.errs
+                    .push_spanned(l, format!("no enclosing loop is labelled `{l}`"));
+                return;
+            };
+            if mode == Mode::Value {
+                self.errs.push(span, "`continue` inside an `if` or `match` that produces a value is not supported: write it as a statement (`if skip_it { continue 'outer; }`)");
+                return;
+            }
+            if let Some(skip) = target.skip.clone() {
+                self.set_flag(&skip, span);
+            }
             return;
         }
         let Some(skip) = self.frames.last().and_then(|f| f.skip.clone()) else {
@@ -287,13 +410,11 @@ impl<'a> Lowerer<'a> {
     /// `loop { .. }`: a `while true` whose exits are its `break`s (and a
     /// `return`).
     pub(crate) fn loop_expr(&mut self, lp: &syn::ExprLoop, value: bool) -> Option<Val> {
-        if let Some(l) = &lp.label {
-            self.errs.push_spanned(l, "loop labels are not supported");
-            return None;
-        }
         let span = lp.loop_token.span;
-        let u = uses(&lp.body.stmts);
-        if !(u.brk || self.has_return && contains_return(&lp.body)) {
+        let mut labels: Vec<String> = lp.label.iter().map(|l| l.name.ident.to_string()).collect();
+        labels.extend(self.frames.iter().filter_map(|f| f.label.clone()));
+        let u = uses_labelled(&lp.body.stmts, &labels);
+        if !(u.brk || !u.broken.is_empty() || self.has_return && contains_return(&lp.body)) {
             self.errs.push(
                 span,
                 "a `loop` without `break` or `return` never ends: add the exit \
@@ -301,7 +422,7 @@ impl<'a> Lowerer<'a> {
             );
             return None;
         }
-        self.with_exits(&lp.body, value, span, |l| {
+        self.with_exits(&lp.body, lp.label.as_ref(), value, span, |l| {
             let before = l.scope.clone();
             let carried = l.carry(&lp.body, span);
             l.loops += 1;

@@ -22,12 +22,38 @@ impl Lowerer<'_> {
         int_args: Vec<TokenStream>,
         span: Span,
     ) -> Val {
-        let shape = if rule.outputs == 1 {
-            Shape::Scalar
-        } else {
+        let shape = if rule.outputs > 1 {
             Shape::Tuple(vec![Shape::Scalar; rule.outputs])
+        } else if rules::LINEAR.iter().any(|r| std::ptr::eq(*r, rule))
+            && args.iter().any(|a| self.operand_shape(a) != Shape::Scalar)
+        {
+            // `t.b * alpha`, `self.top - self.bottom`: of unseen type, as
+            // its operand is (a vector field makes a vector); intrinsics
+            // give scalars.
+            Shape::Opaque
+        } else {
+            Shape::Scalar
         };
         self.prim_as(rule, args, int_args, shape, span)
+    }
+
+    /// The shape of an operand, where known (a float literal is a scalar;
+    /// other constants may be anything).
+    pub(crate) fn operand_shape(&self, o: &Operand) -> Shape {
+        match o {
+            Operand::Place(p) => {
+                let mut s = self.vars[p.root].shape.clone();
+                for pr in &p.proj {
+                    s = match pr {
+                        Proj::Field(m) => s.field(m),
+                        Proj::Index(_) => s.index(),
+                    };
+                }
+                s
+            }
+            Operand::Const(ts) if syn::parse2::<syn::LitFloat>(ts.clone()).is_ok() => Shape::Scalar,
+            Operand::Const(_) => Shape::Opaque,
+        }
     }
 
     /// A primitive of the rules table whose result is not a scalar: `a + b`
@@ -694,6 +720,9 @@ impl Lowerer<'_> {
             return v;
         }
         if let Some(e) = crate::iter::desugar(m) {
+            if self.linalg_iter_refused(&m.receiver) {
+                return None;
+            }
             return self.expr(&e);
         }
         if matches!(
@@ -709,7 +738,8 @@ impl Lowerer<'_> {
                  then `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)`, then `.map(f)`, \
                  `.filter(p)`, `.enumerate()`, `.copied()`, and an end: `.sum()`, `.product()`, \
                  `.fold(init, f)`, `.count()`, `.any(p)`, `.all(p)`, `.position(p).unwrap_or(d)`, \
-                 `.find(p).unwrap_or(d)`; `xs.map(f)` of an array; write other chains as a `for` \
+                 `.find(p).unwrap_or(d)`, `.max_by(|a, b| a.total_cmp(b)).unwrap()` (also `min_by`, \
+                 `partial_cmp`, `.expect(..)`, `.unwrap_or(d)`); `xs.map(f)` of an array; write other chains as a `for` \
                  loop",
             );
             return None;
@@ -782,9 +812,10 @@ impl Lowerer<'_> {
                      `.map(|v| ..)`, and iterator chains (from `.iter()`, or `.windows(2)`, \
                      `.chunks(2)`, `.chunks_exact(2)` with a literal width, first in the chain) \
                      ending in `.sum()`, `.product()`, \
-                     `.fold(..)`, `.count()`, `.any(..)`, `.all(..)`, `.position(..).unwrap_or(..)` \
-                     or `.find(..).unwrap_or(..)` (for a peak, `.fold(f64::MIN, f64::max)`; for \
-                     `max_by`, `map_or` or `collect`, a `for` loop)"
+                     `.fold(..)`, `.count()`, `.any(..)`, `.all(..)`, `.position(..).unwrap_or(..)`, \
+                     `.find(..).unwrap_or(..)` or `.max_by(|a, b| a.total_cmp(b)).unwrap()` (also \
+                     `min_by`, `partial_cmp`; for a peak, `.fold(f64::MIN, f64::max)` too); for \
+                     `map_or` or `collect`, a `for` loop"
                 ),
             );
             return None;

@@ -27,6 +27,10 @@ pub(crate) fn construct(e: &Expr) -> (&'static str, Span) {
         Expr::Closure(x) => ("closures are", x.or1_token.span),
         Expr::Assign(x) => ("assignment (mutation) is", x.eq_token.span),
         Expr::Macro(x) => ("macro calls are", x.mac.path.span()),
+        Expr::Block(x) if x.label.is_some() => (
+            "labelled blocks (`'a: { .. break 'a; .. }`) are",
+            x.block.brace_token.span.open(),
+        ),
         Expr::Block(x) => ("nested blocks are", x.block.brace_token.span.open()),
         Expr::Unsafe(x) => ("`unsafe` blocks are", x.unsafe_token.span),
         Expr::Return(x) => ("early `return` is", x.return_token.span),

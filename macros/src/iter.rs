@@ -26,8 +26,11 @@
 //! `.filter(p)` (a `continue`), `.enumerate()` (a counter of the items
 //! that reach it), `.copied()` and `.cloned()`, and a terminal: `.sum()`,
 //! `.product()`, `.fold(init, f)`, `.count()`, `.any(p)` and `.all(p)`
-//! (decisions, with a `break`), `.position(p).unwrap_or(d)` and
-//! `.find(p).unwrap_or(d)`. The items are values: a closure's reference
+//! (decisions, with a `break`), `.position(p).unwrap_or(d)`,
+//! `.find(p).unwrap_or(d)`, and `.max_by(cmp)` / `.min_by(cmp)` with
+//! `.unwrap()`, `.expect(..)` or `.unwrap_or(d)`, for the comparators
+//! `|a, b| a.total_cmp(b)`, `|a, b| a.partial_cmp(b).unwrap()` (either
+//! way round) and `f64::total_cmp`. The items are values: a closure's reference
 //! patterns (`|&x|`, `|&&x|`, `|(&a, &b)|`) and reference types are taken
 //! off, as derefs (`*x`) are no-ops on them.
 
@@ -139,6 +142,92 @@ enum Terminal<'a> {
     /// `.position(p).unwrap_or(d)`, `.find(p).unwrap_or(d)`.
     PositionOr(&'a Expr, &'a Expr),
     FindOr(&'a Expr, &'a Expr),
+    /// `.max_by(cmp)` / `.min_by(cmp)` (`max` true for `max_by`), then
+    /// `.unwrap()` / `.expect(..)` (`None`) or `.unwrap_or(d)`; `cmp` as
+    /// its two operands' comparison, `(first, second, call)`.
+    Extreme {
+        max: bool,
+        cmp: Comparator,
+        or: Option<&'a Expr>,
+    },
+}
+
+/// A comparator `|a, b| a.total_cmp(b)` (or `partial_cmp(..).unwrap()`,
+/// either way round, or `f64::total_cmp`): the method, and whether it
+/// compares `b` with `a`.
+struct Comparator {
+    call: TokenStream,
+    reversed: bool,
+}
+
+/// The comparator of `max_by(f)` when it is one of the forms above.
+fn comparator(f: &Expr) -> Option<Comparator> {
+    let f = strip(f);
+    if let Expr::Path(p) = f {
+        let segs: Vec<String> = p
+            .path
+            .segments
+            .iter()
+            .map(|s| s.ident.to_string())
+            .collect();
+        return (segs == ["f64", "total_cmp"]).then(|| Comparator {
+            call: quote::quote!(total_cmp),
+            reversed: false,
+        });
+    }
+    let Expr::Closure(c) = f else { return None };
+    if c.inputs.len() != 2 {
+        return None;
+    }
+    fn name(p: &syn::Pat) -> Option<String> {
+        match p {
+            syn::Pat::Ident(i) => Some(i.ident.to_string()),
+            syn::Pat::Reference(r) => name(&r.pat),
+            syn::Pat::Type(t) => name(&t.pat),
+            _ => None,
+        }
+    }
+    fn operand(e: &Expr) -> Option<String> {
+        match strip(e) {
+            Expr::Path(p) => p.path.get_ident().map(|i| i.to_string()),
+            Expr::Unary(u) if matches!(u.op, syn::UnOp::Deref(_)) => operand(&u.expr),
+            Expr::Reference(r) => operand(&r.expr),
+            _ => None,
+        }
+    }
+    let (a, b) = (name(&c.inputs[0])?, name(&c.inputs[1])?);
+    let mut body = strip(&c.body);
+    if let Expr::Block(bl) = body
+        && bl.block.stmts.len() == 1
+        && let syn::Stmt::Expr(e, None) = &bl.block.stmts[0]
+    {
+        body = strip(e);
+    }
+    let Expr::MethodCall(m) = body else {
+        return None;
+    };
+    let (m, call) = match m.method.to_string().as_str() {
+        "total_cmp" => (m, quote::quote!(total_cmp)),
+        "unwrap" | "expect" => match strip(&m.receiver) {
+            Expr::MethodCall(inner) if inner.method == "partial_cmp" => {
+                (inner, quote::quote!(partial_cmp))
+            }
+            _ => return None,
+        },
+        _ => return None,
+    };
+    if m.args.len() != 1 {
+        return None;
+    }
+    let (x, y) = (operand(&m.receiver)?, operand(&m.args[0])?);
+    let reversed = if (x.as_str(), y.as_str()) == (a.as_str(), b.as_str()) {
+        false
+    } else if (x.as_str(), y.as_str()) == (b.as_str(), a.as_str()) {
+        true
+    } else {
+        return None;
+    };
+    Some(Comparator { call, reversed })
 }
 
 /// A stage after the source and its index adaptors.
@@ -185,6 +274,28 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         "count" if m.args.is_empty() => (Terminal::Count, &m.receiver),
         "any" if m.args.len() == 1 => (Terminal::Any(&m.args[0]), &m.receiver),
         "all" if m.args.len() == 1 => (Terminal::All(&m.args[0]), &m.receiver),
+        "unwrap" | "expect" | "unwrap_or"
+            if matches!(strip(&m.receiver), Expr::MethodCall(inner)
+                if inner.args.len() == 1
+                    && (inner.method == "max_by" || inner.method == "min_by")) =>
+        {
+            let Expr::MethodCall(inner) = strip(&m.receiver) else {
+                unreachable!("matched above")
+            };
+            let or = (name == "unwrap_or").then(|| &m.args[0]);
+            if name == "unwrap_or" && m.args.len() != 1 {
+                return None;
+            }
+            let cmp = comparator(&inner.args[0])?;
+            (
+                Terminal::Extreme {
+                    max: inner.method == "max_by",
+                    cmp,
+                    or,
+                },
+                &inner.receiver,
+            )
+        }
         "unwrap_or" if m.args.len() == 1 => match strip(&m.receiver) {
             Expr::MethodCall(inner) if inner.args.len() == 1 && inner.method == "position" => (
                 Terminal::PositionOr(&inner.args[0], &m.args[0]),
@@ -434,6 +545,52 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
                 quote_spanned!(span=> if #p(__adrift_v) { __adrift_acc = __adrift_v; break; }),
             )
         }
+        // std's own choice among equals: `max_by` keeps the last maximum
+        // (it takes the item unless the best so far compares greater),
+        // `min_by` the first minimum (only an item the best compares
+        // greater than replaces it).
+        Terminal::Extreme { max, cmp, or } => {
+            let call = &cmp.call;
+            let (x, y) = if cmp.reversed {
+                (
+                    quote_spanned!(span=> __adrift_v),
+                    quote_spanned!(span=> __adrift_acc),
+                )
+            } else {
+                (
+                    quote_spanned!(span=> __adrift_acc),
+                    quote_spanned!(span=> __adrift_v),
+                )
+            };
+            let ord = if call.to_string() == "partial_cmp" {
+                quote_spanned!(span=> #x.partial_cmp(&#y).unwrap())
+            } else {
+                quote_spanned!(span=> #x.#call(&#y))
+            };
+            let greater = quote_spanned!(span=> #ord == ::core::cmp::Ordering::Greater);
+            let take = if *max {
+                quote_spanned!(span=> !(#greater))
+            } else {
+                quote_spanned!(span=> #greater)
+            };
+            binds.extend(quote_spanned!(span=> let mut __adrift_none = true;));
+            let init = match or {
+                Some(d) => quote_spanned!(span=> #d),
+                None => quote_spanned!(span=> 0.0),
+            };
+            (
+                init,
+                quote_spanned!(span=> if __adrift_none || #take { __adrift_acc = __adrift_v; } __adrift_none = false;),
+            )
+        }
+    };
+    let after = match &terminal {
+        Terminal::Extreme { or: None, max, .. } => {
+            // (A plain call in a typed `let` runs in every companion, where
+            // an `assert!` would be the primal's alone.)
+            quote_spanned!(span=> let __adrift_some: usize = ::adrift::__private::nonempty(__adrift_none, #max);)
+        }
+        _ => TokenStream::new(),
     };
     if counter {
         binds.extend(quote_spanned!(span=> let mut __adrift_n = 0usize;));
@@ -445,6 +602,7 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         for __adrift_k in #range {
             #body
         }
+        #after
         __adrift_acc
     }};
     syn::parse2(ts).ok()

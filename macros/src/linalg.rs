@@ -9,16 +9,17 @@
 //! product's transpose, a scalar's dot product), so the macro need not know
 //! which kind of product it has, only that it may not be one of scalars.
 //!
-//! A product is taken as one of scalars (the rules table's `*`) only where
-//! one factor is known to be an `f64` and the other is one too or a field
-//! of a struct (`t.b * alpha`): a field that holds a matrix then fails to
-//! compile rather than be differentiated as a scalar. Two values of types
-//! the macro cannot see (`p.inertia * p.rotation`) go through
-//! `linalg::mul`, which is exact for scalars and matrices alike.
+//! Values the macro cannot see the type of (struct fields, call results,
+//! and what `+ - *` make of them) may be vectors too. A product of two of
+//! them goes through `linalg::mul`, which is exact for scalars and matrices
+//! alike (`p.inertia * p.rotation` is a matrix product, in order). A product
+//! of one with a known `f64` stays the rules table's: its JVP is right for a
+//! vector (a scalar commutes), and the reverse mode gives the scalar the dot
+//! product of the other factor with the cotangent (vjp.rs), which is `a * ȳ`
+//! for an `f64`. A quotient of one goes through `linalg::div`.
 
 use crate::ir::{CallArg, Op, Operand};
 use crate::lower::{Lowerer, Val};
-use crate::rules;
 use crate::sig::Shape;
 use proc_macro2::Span;
 use quote::ToTokens;
@@ -85,6 +86,9 @@ const CONSTRUCTORS: &[(&str, &str, &str)] = &[
     ("Matrix2", "new", "matrix2"),
     ("Matrix3", "new", "matrix3"),
     ("Matrix4", "new", "matrix4"),
+    ("RowVector2", "new", "row_vector2"),
+    ("RowVector3", "new", "row_vector3"),
+    ("RowVector4", "new", "row_vector4"),
     ("Rotation2", "new", "rotation2"),
     (
         "Rotation3",
@@ -93,11 +97,25 @@ const CONSTRUCTORS: &[(&str, &str, &str)] = &[
     ),
 ];
 
+/// nalgebra types a body cannot hold yet.
+pub const UNSUPPORTED: &[&str] = &[
+    "UnitQuaternion",
+    "Quaternion",
+    "UnitComplex",
+    "Unit",
+    "Isometry2",
+    "Isometry3",
+    "Isometry",
+    "Similarity3",
+    "Translation3",
+    "Translation2",
+];
+
 /// Associated functions without arguments that give constants.
 const CONSTANTS: &[&str] = &["zeros", "identity", "origin", "x", "y", "z", "w"];
 
-const CONSTRUCTOR_NAMES: &str = "`Vector2/3/4::new`, `Point2/3::new`, `Matrix2/3/4::new` (row \
-     by row), `Rotation2::new(angle)`, `Rotation3::from_euler_angles(roll, pitch, yaw)`, and the \
+const CONSTRUCTOR_NAMES: &str = "`Vector2/3/4::new`, `RowVector2/3/4::new`, `Point2/3::new`, \
+     `Matrix2/3/4::new` (row by row), `Rotation2::new(angle)`, `Rotation3::from_euler_angles(roll, pitch, yaw)`, and the \
      constants `zeros()`, `identity()`, `origin()`, `x()`, `y()`, `z()`";
 
 fn path(func: &str) -> syn::Path {
@@ -105,17 +123,11 @@ fn path(func: &str) -> syn::Path {
     syn::parse_quote!(::adrift::linalg::#f)
 }
 
-fn shape(v: &Val) -> Option<&Shape> {
+fn shape(v: &Val) -> Option<Shape> {
     match v {
-        Val::Diff(_, s) => Some(s),
+        Val::Diff(_, s) => Some(s.clone()),
         Val::Inact(..) => None,
     }
-}
-
-/// A whole value of a type the macro cannot see (a call's result, a local
-/// of an unknown type), as opposed to a field of a struct argument.
-fn unknown_whole(v: &Val) -> bool {
-    matches!(v, Val::Diff(Operand::Place(p), Shape::Opaque) if p.proj.is_empty())
 }
 
 impl Lowerer<'_> {
@@ -126,6 +138,18 @@ impl Lowerer<'_> {
         out: Shape,
         span: Span,
     ) -> Option<Val> {
+        // A whole `&Vector3` argument: the companions take the value (a
+        // copy, which also makes the JVP own the argument, `used_whole`).
+        let args: Vec<Operand> = args
+            .into_iter()
+            .map(|o| match o {
+                Operand::Place(p) if p.proj.is_empty() && self.vars[p.root].by_ref => {
+                    let s = self.vars[p.root].shape.clone();
+                    Operand::Place(self.temp(Op::Use(Operand::Place(p)), s, span))
+                }
+                o => o,
+            })
+            .collect();
         let p = self.temp(
             Op::Call {
                 func: path(func),
@@ -156,19 +180,21 @@ impl Lowerer<'_> {
         let (Some(ls), Some(rs)) = (shape(l), shape(r)) else {
             return None;
         };
+        let (ls, rs) = (&ls, &rs);
         let linalg = *ls == Shape::Linalg || *rs == Shape::Linalg;
         let out = if linalg { Shape::Linalg } else { Shape::Opaque };
         match op {
-            BinOp::Mul(_)
-                if linalg
-                    || (*ls != Shape::Scalar && *rs != Shape::Scalar)
-                    || unknown_whole(l)
-                    || unknown_whole(r) =>
-            {
+            // Two values that may be matrices: a matrix product, in order
+            // (the scalar rule would commute them). A scalar times anything
+            // is the rules table's, whose cotangent for the scalar is a dot
+            // product (vjp.rs).
+            BinOp::Mul(_) if linalg || (*ls != Shape::Scalar && *rs != Shape::Scalar) => {
                 let (a, b) = (self.operand(l.clone()), self.operand(r.clone()));
                 Some(self.linalg_call("mul", vec![a, b], out, span))
             }
-            BinOp::Div(_) if *ls == Shape::Linalg || unknown_whole(l) => {
+            // `v / s` of a value that may be a vector: the scalar rule's
+            // guards compare the quotient with 0.0, which a vector cannot.
+            BinOp::Div(_) if *ls != Shape::Scalar => {
                 let (a, b) = (self.operand(l.clone()), self.operand(r.clone()));
                 Some(self.linalg_call("div", vec![a, b], out, span))
             }
@@ -204,13 +230,16 @@ impl Lowerer<'_> {
         if !matches!(recv_shape, Shape::Linalg | Shape::Opaque) {
             return None;
         }
+        let recv_shape = &recv_shape;
         let Some(&(_, func, arity, scalar)) = METHODS.iter().find(|(n, ..)| *n == name) else {
-            if *recv_shape == Shape::Linalg && rules::intrinsic(&name).is_none() {
+            if *recv_shape == Shape::Linalg {
                 self.errs.push(
                     m.method.span(),
                     format!(
                         "`.{name}(..)` of a nalgebra value is not supported; supported: \
-                         {METHOD_NAMES}; the operators `+ - *`, `/` by a scalar and unary `-`"
+                         {METHOD_NAMES}; the operators `+ - *`, `/` by a scalar and unary `-`; \
+                         for anything else, work on the elements (`v.x`, `m[(i, j)]`, \
+                         `for i in 0..3 {{ .. v[i] .. }}`) and rebuild with `Vector3::new(..)`"
                     ),
                 );
                 return Some(None);
@@ -243,6 +272,35 @@ impl Lowerer<'_> {
         }
         let out = if scalar { Shape::Scalar } else { Shape::Linalg };
         Some(self.linalg_call(func, args, out, m.span()))
+    }
+
+    /// Refuses iterating over a nalgebra value (`v.iter()`, `for x in v`),
+    /// which the loop lowering would take for an array: `e` is the chain or
+    /// the loop's source. Returns whether it refused.
+    pub(crate) fn linalg_iter_refused(&mut self, e: &Expr) -> bool {
+        let mut src = e;
+        while let Expr::MethodCall(m) = src {
+            src = &m.receiver;
+        }
+        if let Expr::Reference(r) = src {
+            src = &r.expr;
+        }
+        let Expr::Path(p) = src else { return false };
+        let Some(id) = p.path.get_ident() else {
+            return false;
+        };
+        let Some(v) = self.lookup(&id.to_string()) else {
+            return false;
+        };
+        if self.vars[v].shape != Shape::Linalg {
+            return false;
+        }
+        self.errs.push(
+            e.span(),
+            "iterating over a nalgebra vector or matrix is not supported: index its elements \
+             (`for i in 0..3 { .. v[i] .. }`, `m[(i, j)]`)",
+        );
+        true
     }
 
     /// `m.try_inverse().unwrap()` or `.expect(..)`: the inverse, which
@@ -280,6 +338,17 @@ impl Lowerer<'_> {
             return None;
         }
         let ty = p.segments[n - 2].ident.to_string();
+        if UNSUPPORTED.contains(&ty.as_str()) {
+            self.errs.push(
+                c.func.span(),
+                format!(
+                    "`{ty}` is not supported in a differentiable body yet: use `Rotation3` \
+                     (`Rotation3::from_euler_angles(roll, pitch, yaw)`, `r * v`, \
+                     `r.transpose()`) and vectors"
+                ),
+            );
+            return Some(None);
+        }
         if !is_type(&ty) {
             return None;
         }
@@ -296,7 +365,9 @@ impl Lowerer<'_> {
                 c.func.span(),
                 format!(
                     "`{ty}::{fun}` is not supported in a differentiable body; supported: \
-                     {CONSTRUCTOR_NAMES}"
+                     {CONSTRUCTOR_NAMES}; build other values from their elements \
+                     (`Matrix3::new(d.x, 0.0, 0.0, 0.0, d.y, ..)` for a diagonal, \
+                     `Point3::origin() + v` for a point from a vector)"
                 ),
             );
             return Some(None);

@@ -112,8 +112,7 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(crate) fn for_loop(&mut self, f: &syn::ExprForLoop) {
-        if let Some(l) = &f.label {
-            self.errs.push_spanned(l, "loop labels are not supported");
+        if self.linalg_iter_refused(&f.expr) {
             return;
         }
         if let Some(indexed) = iter_mut_loop(f) {
@@ -456,10 +455,6 @@ impl<'a> Lowerer<'a> {
     }
 
     pub(crate) fn while_loop(&mut self, w: &syn::ExprWhile) {
-        if let Some(l) = &w.label {
-            self.errs.push_spanned(l, "loop labels are not supported");
-            return;
-        }
         if let Expr::Let(l) = &*w.cond {
             self.errs
                 .push(l.let_token.span, "`while let` is not supported");

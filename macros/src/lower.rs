@@ -482,10 +482,14 @@ impl<'a> Lowerer<'a> {
                 self.match_expr(m, false);
             }
             Expr::ForLoop(f) => {
-                self.with_exits(&f.body, false, f.for_token.span, |l| l.for_loop(f));
+                self.with_exits(&f.body, f.label.as_ref(), false, f.for_token.span, |l| {
+                    l.for_loop(f)
+                });
             }
             Expr::While(w) => {
-                self.with_exits(&w.body, false, w.while_token.span, |l| l.while_loop(w));
+                self.with_exits(&w.body, w.label.as_ref(), false, w.while_token.span, |l| {
+                    l.while_loop(w)
+                });
             }
             Expr::Loop(lp) => {
                 self.loop_expr(lp, false);

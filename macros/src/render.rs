@@ -81,6 +81,16 @@ pub fn place_shape(body: &Body, p: &Place) -> Shape {
     s
 }
 
+/// The shape of an operand, where known: a float literal is a scalar, any
+/// other constant may be anything.
+pub fn operand_shape(body: &Body, o: &Operand) -> Shape {
+    match o {
+        Operand::Place(p) => place_shape(body, p),
+        Operand::Const(ts) if syn::parse2::<syn::LitFloat>(ts.clone()).is_ok() => Shape::Scalar,
+        Operand::Const(_) => Shape::Opaque,
+    }
+}
+
 /// A zero tangent of the operand's type.
 pub fn zero(body: &Body, o: &Operand) -> TokenStream {
     let scalar = match o {

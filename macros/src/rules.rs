@@ -185,6 +185,11 @@ pub static ADD: Rule = rule!("add", Infix("+"), 2, 0, 1, |x, n, y| vec![vec![One
 pub static SUB: Rule = rule!("sub", Infix("-"), 2, 0, 1, |x, n, y| vec![vec![
     One, MinusOne
 ]]);
+/// The arithmetic whose result has its operands' type (a vector's sum,
+/// negation or scaling is a vector; a quotient of one goes through
+/// `adrift::linalg`, linalg.rs).
+pub static LINEAR: &[&Rule] = &[&ADD, &SUB, &MUL, &NEG];
+
 pub static MUL: Rule = rule!("mul", Infix("*"), 2, 0, 1, |x, n, y| {
     let (a, b) = (&x[0], &x[1]);
     vec![vec![Times(quote!(#b)), Times(quote!(#a))]]

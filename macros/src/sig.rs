@@ -171,6 +171,10 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                     }
                     _ if crate::linalg::is_type(&name) => return Shape::Linalg,
                     _ if crate::linalg::is_dynamic(&name) => crate::linalg::DYNAMIC,
+                    _ if crate::linalg::UNSUPPORTED.contains(&name.as_str()) => {
+                        "nalgebra's quaternions, isometries and translations are not supported \
+                         yet: pass a `Rotation3<f64>` (or Euler angles) and vectors"
+                    }
                     // A struct with type parameters (`Car<MagicTyre>`, `Car<T>`):
                     // its `#[derive(Tangent)]` carries them.
                     _ => return Shape::Opaque,

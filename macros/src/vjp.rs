@@ -482,6 +482,17 @@ impl<'a> Vjp<'a> {
                             int_args,
                         } => {
                             let c = render::ctx(body, s.lhs, args, int_args);
+                            // `t.b * alpha` of a field the macro cannot see:
+                            // the scalar's cotangent is ⟨t.b, ȳ⟩, which is
+                            // `t.b * ȳ` for an `f64` field and the dot
+                            // product for a vector or matrix one.
+                            let scaled = std::ptr::eq(*rule, &crate::rules::MUL)
+                                && args
+                                    .iter()
+                                    .any(|a| render::operand_shape(body, a) == Shape::Scalar)
+                                && args
+                                    .iter()
+                                    .any(|a| render::operand_shape(body, a) != Shape::Scalar);
                             for (o, row) in (rule.partials)(&c).iter().enumerate() {
                                 let bo = if rule.outputs == 1 {
                                     quote!(#by)
@@ -490,7 +501,13 @@ impl<'a> Vjp<'a> {
                                     quote!(#by.#i)
                                 };
                                 for (p, a) in row.iter().zip(args) {
-                                    if matches!(p, crate::rules::Partial::Cast) {
+                                    if scaled
+                                        && render::operand_shape(body, a) == Shape::Scalar
+                                        && let crate::rules::Partial::Times(other) = p
+                                    {
+                                        let v = quote!(::adrift::Tangent::dot(&#other, &#bo));
+                                        acts.extend(self.contrib(a, v, false, true));
+                                    } else if matches!(p, crate::rules::Partial::Cast) {
                                         // Back to the input's own type (`usize`: zero).
                                         let v = quote!(::adrift::__private::from_f64(#bo));
                                         acts.extend(self.contrib(a, v, false, false));

@@ -143,7 +143,7 @@ impl Gen {
     fn stmt(&mut self, out: &mut String, allow_return: bool) {
         let ind = "        ";
         let w = |out: &mut String, s: String| out.push_str(&s);
-        match self.rng.below(26) {
+        match self.rng.below(27) {
             0 | 1 => {
                 let v = self.fresh();
                 let e = self.expr(2);
@@ -418,6 +418,23 @@ impl Gen {
                         _ => format!(
                             "{ind}let r{g} = Rotation2::new({a});\n{ind}{t} += 0.5 * (r{g} * Vector2::new(x[0], {b}))[1];\n"
                         ),
+                    },
+                );
+            }
+            // A peak by `max_by`, and a labelled `break` out of two loops.
+            26 => {
+                let t = self.target();
+                let (a, e) = (self.atom(), self.bounded());
+                w(
+                    out,
+                    if self.rng.chance(50) {
+                        format!(
+                            "{ind}{t} += 0.5 * x.iter().map(|v| v * {a}).max_by(|p, q| p.total_cmp(q)).unwrap();\n"
+                        )
+                    } else {
+                        format!(
+                            "{ind}'outer: for i in 0..3 {{\n{ind}    for j in 0..2 {{\n{ind}        if x[i] * x[j] > 0.8 {{\n{ind}            break 'outer;\n{ind}        }}\n{ind}        {t} = 0.5 * {t} + 0.25 * {e};\n{ind}    }}\n{ind}}}\n"
+                        )
                     },
                 );
             }

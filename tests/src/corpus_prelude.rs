@@ -5,8 +5,8 @@
 //! mutation, early returns and calls, iterator chains, `break`/`continue`,
 //! closures, methods on a struct with a passive field, lookup tables,
 //! pattern bindings and guards, `loop` with a value and array `map`,
-//! deferred `let`s, `for_each`, windows and chunks, `Option` helpers, and
-//! nalgebra vectors, matrices and rotations, each
+//! deferred `let`s, `for_each`, windows and chunks, `Option` helpers,
+//! nalgebra vectors, matrices and rotations, `max_by` and labelled loops, each
 //! checked by finite differences, the dot-product identity and bit-equal
 //! primals.
 

@@ -140,6 +140,47 @@ fn a_singular_inverse_panics_as_the_primal_does() {
     );
 }
 
+/// A field holding a matrix or vector, times and over scalars: the scalar's
+/// cotangent is the dot product with the field.
+#[differentiable(check(b = -1.0..1.0, s = 0.5..2.0, w = -1.0..1.0))]
+pub fn scaled_fields(b: &Body, s: f64, w: Vector3<f64>) -> Vector3<f64> {
+    (b.inertia * s) * w + s * b.inertia * w + (b.inertia / s) * w + b.arm * s
+        - b.inertia / b.mass * b.arm
+}
+
+/// Suspension hardpoints as fields: a difference of two fields bound
+/// without a type is still a vector.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Strut {
+    #[tangent(range = 0.3..0.7)]
+    pub top: Vector3<f64>,
+    #[tangent(range = -0.2..0.2)]
+    pub bottom: Vector3<f64>,
+}
+
+#[differentiable(check(s = -1.0..1.0, k = 1.0..2.0))]
+pub fn strut_length(s: &Strut, k: f64) -> f64 {
+    let d = s.top - s.bottom;
+    let e = -(s.bottom - s.top);
+    d.norm() * k + e.dot(&d) + (d * k).x
+}
+
+/// Points and vectors passed by reference, as a helper would take them.
+#[differentiable(check(a = -1.0..1.0, b = 2.0..3.0, v = -1.0..1.0))]
+pub fn by_reference(a: &Point3<f64>, b: &Point3<f64>, v: &Vector3<f64>) -> f64 {
+    (a - b).norm() + v.dot(v) + (b - a).dot(v)
+}
+
+/// A 4×4 determinant and a row vector.
+#[differentiable(check(k = -1.0..1.0))]
+pub fn four_by_four(k: [f64; 4]) -> f64 {
+    let m = adrift::nalgebra::Matrix4::new(
+        2.0, k[0], 0.0, 0.1, k[1], 1.5, k[2], 0.0, 0.0, k[3], 3.0, 0.2, 0.3, 0.0, k[0], 1.0,
+    );
+    let r = adrift::nalgebra::RowVector3::new(k[0], k[1], 1.0);
+    m.determinant() + (r * Vector3::new(1.0, 2.0, k[2]))[0]
+}
+
 #[test]
 fn companions_give_the_primal_bit_for_bit() {
     let b = Body {

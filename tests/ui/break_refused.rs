@@ -12,7 +12,7 @@ fn in_value(x: [f64; 3]) -> f64 {
     s
 }
 
-// A labelled `break`.
+// A `break` to a label no loop has.
 #[differentiable]
 fn labelled(x: [f64; 3]) -> f64 {
     let mut s = 0.0;
