@@ -419,6 +419,22 @@ mod with_nalgebra {
         }
     }
 
+    impl<const R: usize, const D: usize> Product<Rotation<f64, D>> for SMatrix<f64, R, D> {
+        type Output = SMatrix<f64, R, D>;
+        #[inline]
+        fn product(self, b: Rotation<f64, D>) -> Self::Output {
+            self * b
+        }
+        #[inline]
+        fn bar_lhs(b: Rotation<f64, D>, bar: Self::Output) -> Self {
+            bar * b.matrix().transpose()
+        }
+        #[inline]
+        fn bar_rhs(self, bar: Self::Output) -> Rotation<f64, D> {
+            Rotation::from_matrix_unchecked(self.transpose() * bar)
+        }
+    }
+
     impl<const D: usize> Product<Rotation<f64, D>> for Rotation<f64, D> {
         type Output = Rotation<f64, D>;
         #[inline]

@@ -129,10 +129,6 @@ impl Lowerer<'_> {
         self.expr_at(e)
     }
 
-    /// `e` lowered as a decision (a condition, a `match` scrutinee, an
-    /// index, a loop bound): a call there is a call of the plain function
-    /// on the primal values (`if is_sliding(&tyre, slip)`, `match
-    /// select_gear(v)`), whatever it returns, with no derivative.
     /// The index `(i, j)` of a nalgebra matrix element: integer decisions.
     pub(crate) fn index_pair(&mut self, t: &syn::ExprTuple) -> Option<TokenStream> {
         let mut parts = Vec::new();
@@ -143,6 +139,10 @@ impl Lowerer<'_> {
         Some(quote!((#(#parts),*)))
     }
 
+    /// `e` lowered as a decision (a condition, a `match` scrutinee, an
+    /// index, a loop bound): a call there is a call of the plain function
+    /// on the primal values (`if is_sliding(&tyre, slip)`, `match
+    /// select_gear(v)`), whatever it returns, with no derivative.
     pub(crate) fn decide(&mut self, e: &Expr) -> Option<Val> {
         self.decision += 1;
         let v = self.expr(e);
@@ -738,9 +738,9 @@ impl Lowerer<'_> {
                  then `.rev()`, `.skip(n)`, `.take(n)`, `.step_by(k)`, then `.map(f)`, \
                  `.filter(p)`, `.enumerate()`, `.copied()`, and an end: `.sum()`, `.product()`, \
                  `.fold(init, f)`, `.count()`, `.any(p)`, `.all(p)`, `.position(p).unwrap_or(d)`, \
-                 `.find(p).unwrap_or(d)`, `.max_by(|a, b| a.total_cmp(b)).unwrap()` (also `min_by`, \
-                 `partial_cmp`, `.expect(..)`, `.unwrap_or(d)`); `xs.map(f)` of an array; write other chains as a `for` \
-                 loop",
+                 `.find(p).unwrap_or(d)`, `.max_by(|a, b| a.total_cmp(b)).unwrap()` (also \
+                 `min_by`, `partial_cmp`, `.expect(..)`, `.unwrap_or(d)`); `xs.map(f)` of an \
+                 array; write other chains as a `for` loop",
             );
             return None;
         }

@@ -3,9 +3,9 @@
 //! engineer could have written instead:
 //!
 //! ```text
-//! xs.iter().sum::<f64>()            { let mut acc = 0.0; for v in xs { acc += v; } acc }
+//! xs.iter().sum::<f64>()            { let mut acc = -0.0; for v in xs { acc += v; } acc }
 //! xs.iter().product::<f64>()        { let mut acc = 1.0; for v in xs { acc *= v; } acc }
-//! xs.iter().map(|v| e).sum::<f64>() { let f = |v| e; let mut acc = 0.0; for v in xs { acc += f(v); } acc }
+//! xs.iter().map(|v| e).sum::<f64>() { let f = |v| e; let mut acc = -0.0; for v in xs { acc += f(v); } acc }
 //! xs.iter().map(f64::sin).sum()     (a function path is called by name: f64::sin(v))
 //! xs.iter().fold(init, |a, v| e)    { let f = |a, v| e; let mut acc = init; for v in xs { acc = f(acc, v); } acc }
 //! xs.map(|v| e)  (an array)         { let f = |v| e; let mut out = zeros; for (i, &v) in xs.iter().enumerate() { out[i] = f(v); } out }
@@ -15,7 +15,9 @@
 //! the closure's result, so the element type may change: `wheels.map(|w| w.load)`.)
 //!
 //! (`into_iter()` and `&xs` likewise; the element type must be `f64` for
-//! `sum` and `product`, as `0.0` starts them.)
+//! `sum` and `product`, as `-0.0` and `1.0` start them. A sum starts from
+//! `-0.0`, as std's does, so that a sum of nothing or of negative zeros is
+//! `-0.0` bit for bit: `atan2` tells the two zeros apart.)
 //!
 //! Longer chains ([`chain`]) become one index loop: a source (`xs.iter()`,
 //! `xs.into_iter()`, a range `(a..b)`, or `xs.windows(k)`,
@@ -84,7 +86,7 @@ pub(crate) fn desugar(m: &ExprMethodCall) -> Option<Expr> {
         _ => return None,
     };
     let (start, op) = if name == "sum" {
-        (quote_spanned!(span=> 0.0), quote_spanned!(span=> +=))
+        (quote_spanned!(span=> -0.0), quote_spanned!(span=> +=))
     } else {
         (quote_spanned!(span=> 1.0), quote_spanned!(span=> *=))
     };
@@ -498,7 +500,7 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
     }
     let (init, step) = match &terminal {
         Terminal::Sum => (
-            quote_spanned!(span=> 0.0),
+            quote_spanned!(span=> -0.0),
             quote_spanned!(span=> __adrift_acc += __adrift_v;),
         ),
         Terminal::Product => (

@@ -115,8 +115,9 @@ pub const UNSUPPORTED: &[&str] = &[
 const CONSTANTS: &[&str] = &["zeros", "identity", "origin", "x", "y", "z", "w"];
 
 const CONSTRUCTOR_NAMES: &str = "`Vector2/3/4::new`, `RowVector2/3/4::new`, `Point2/3::new`, \
-     `Matrix2/3/4::new` (row by row), `Rotation2::new(angle)`, `Rotation3::from_euler_angles(roll, pitch, yaw)`, and the \
-     constants `zeros()`, `identity()`, `origin()`, `x()`, `y()`, `z()`";
+     `Matrix2/3/4::new` (row by row), `Rotation2::new(angle)`, \
+     `Rotation3::from_euler_angles(roll, pitch, yaw)`, and the constants `zeros()`, `identity()`, \
+     `origin()`, `x()`, `y()`, `z()`";
 
 fn path(func: &str) -> syn::Path {
     let f = syn::Ident::new(func, Span::call_site());

@@ -3,7 +3,7 @@
 //! the loop), and the trip count is classified for the reverse sweep's tape.
 
 use crate::fence::is_compound_assign;
-use crate::ir::{Carry, Header, Loop, Node, Operand, Origin, Place, Proj, Region, Trip};
+use crate::ir::{Carry, Header, Loop, Node, Op, Operand, Origin, Place, Proj, Region, Trip};
 use crate::lower::{Lowerer, Val, strip_version};
 use crate::sig::Shape;
 use proc_macro2::Span;
@@ -280,8 +280,12 @@ impl<'a> Lowerer<'a> {
                     }
                     e => (e, None),
                 };
-                let place_like =
-                    |x: &Expr| matches!(strip(x), Expr::Path(_) | Expr::Field(_) | Expr::Index(_));
+                let place_like = |x: &Expr| {
+                    matches!(
+                        strip(x),
+                        Expr::Path(_) | Expr::Field(_) | Expr::Index(_) | Expr::Array(_)
+                    )
+                };
                 let mut array = |x: &Expr| -> Option<Place> {
                     let x = array_operand(x);
                     if !place_like(x) {
@@ -289,6 +293,10 @@ impl<'a> Lowerer<'a> {
                     }
                     match self.expr(x) {
                         Some(Val::Diff(Operand::Place(p), _)) => Some(p),
+                        // `for v in SPEEDS` of a `const` table: a local copy.
+                        Some(Val::Diff(o @ Operand::Const(_), s)) => {
+                            Some(self.temp(Op::Use(o), s, syn::spanned::Spanned::span(x)))
+                        }
                         _ => None,
                     }
                 };

@@ -70,3 +70,57 @@ pub fn empty_max(x: [f64; 2]) -> f64 {
         .max_by(f64::total_cmp)
         .unwrap()
 }
+
+/// A sum of nothing, or of negative zeros, is `-0.0` as std's is: the
+/// heading of a braking car going straight is π, not −π.
+#[differentiable]
+pub fn force_heading(alpha: [f64; 4], fx: [f64; 4], c_alpha: f64) -> f64 {
+    let fy: f64 = alpha.iter().map(|a| -c_alpha * a).sum();
+    let fx_total: f64 = fx.iter().sum();
+    fy.atan2(fx_total)
+}
+
+#[differentiable]
+pub fn saturated_sum(forces: [f64; 4], limit: f64) -> f64 {
+    forces
+        .iter()
+        .filter(|f| f.abs() > limit)
+        .map(|f| f.abs() - limit)
+        .sum()
+}
+
+#[test]
+fn sums_keep_the_sign_of_zero() {
+    let fx = [-3000.0, -3000.0, -2000.0, -2000.0];
+    let plain = force_heading([0.0; 4], fx, 80_000.0);
+    let (y, _) = force_heading_jvp([0.0; 4], fx, 80_000.0, [0.0; 4], [0.0; 4], 0.0);
+    let (z, _) = force_heading_vjp([0.0; 4], fx, 80_000.0, 1.0);
+    assert_eq!(plain.to_bits(), y.to_bits());
+    assert_eq!(plain.to_bits(), z.to_bits());
+    let f = [36.9, 390.3, 1563.4, 193.3];
+    let plain = saturated_sum(f, 1845.9);
+    assert_eq!(plain.to_bits(), (-0.0f64).to_bits());
+    assert_eq!(
+        saturated_sum_jvp(f, 1845.9, [0.0; 4], 0.0).0.to_bits(),
+        plain.to_bits()
+    );
+    assert_eq!(
+        saturated_sum_vjp(f, 1845.9, 1.0).0.to_bits(),
+        plain.to_bits()
+    );
+}
+
+/// Loops over a `const` table and over an array literal.
+const SPEEDS: [f64; 3] = [10.0, 20.0, 30.0];
+
+#[differentiable(check(cd = 0.2..0.5, k = 0.5..2.0))]
+pub fn drag_over_speeds(cd: f64, k: f64) -> f64 {
+    let mut s = 0.0;
+    for v in SPEEDS {
+        s += cd * v * v;
+    }
+    for w in [0.5, 1.5] {
+        s += k * w;
+    }
+    s
+}

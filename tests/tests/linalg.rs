@@ -181,6 +181,15 @@ pub fn four_by_four(k: [f64; 4]) -> f64 {
     m.determinant() + (r * Vector3::new(1.0, 2.0, k[2]))[0]
 }
 
+/// An inertia tensor turned into the world frame, `R I Rᵀ`, with the
+/// rotation on both sides of the matrix.
+#[differentiable(check(yaw = -3.0..3.0, b = -1.0..1.0))]
+pub fn world_inertia(yaw: f64, b: &Body) -> f64 {
+    let r = Rotation3::from_euler_angles(0.1, -0.2, yaw);
+    let i = r * b.inertia * r.inverse();
+    i[(0, 1)] + i[(2, 2)]
+}
+
 #[test]
 fn companions_give_the_primal_bit_for_bit() {
     let b = Body {
