@@ -175,17 +175,18 @@ fn a_range_outside_the_domain_is_reported_as_such() {
 
 #[test]
 fn a_check_that_never_compares_fails() {
-    // |x| at points where every stencil straddles the kink: finite
-    // differences are skipped everywhere, so the check saw nothing.
+    // |x − ½| at points where every stencil straddles the kink (the
+    // direction is scaled to x ≈ ½): finite differences are skipped
+    // everywhere, so the check saw nothing.
     let r = catch_unwind(|| {
         let mut p = Property::new("abs", 16);
         while p.next_case() {
-            let x: f64 = p.uniform("x", -1e-5..1e-5, true);
+            let x: f64 = p.uniform("x", 0.5 - 1e-7..0.5 + 1e-7, true);
             p.gradient(
                 (x,),
-                |a: &(f64,)| a.0.abs(),
-                |a: &(f64,), v: &(f64,)| (a.0.abs(), a.0.signum() * v.0),
-                |a: &(f64,), w: &f64| (a.0.abs(), (a.0.signum() * w,)),
+                |a: &(f64,)| (a.0 - 0.5).abs(),
+                |a: &(f64,), v: &(f64,)| ((a.0 - 0.5).abs(), (a.0 - 0.5).signum() * v.0),
+                |a: &(f64,), w: &f64| ((a.0 - 0.5).abs(), ((a.0 - 0.5).signum() * w,)),
             );
         }
     });
@@ -304,4 +305,12 @@ fn the_worst_failing_point_is_reported_with_the_count() {
         .and_then(|n| n.parse().ok())
         .expect("the point");
     assert!(x > 1.0, "{msg}");
+}
+
+/// A parameter far smaller than 0.1 (a sensitivity of 3e-5, whose domain
+/// ends at 1e-4): its direction is stepped at its own scale, so the
+/// stencils stay inside the domain and the check compares every point.
+#[differentiable(check(sens = 1e-5..5e-5, x = 1.0..2.0))]
+pub fn small_parameter(sens: f64, x: f64) -> f64 {
+    x * (1.0 - 1e4 * sens).sqrt()
 }

@@ -71,6 +71,9 @@ pub struct Property {
 struct Drawn {
     names: Vec<String>,
     values: Vec<f64>,
+    /// Each scalar's scale: the magnitude of the range it was drawn from
+    /// (`max(|lo|, |hi|)`), or 1 for one given.
+    scales: Vec<f64>,
     /// Differentiated (a slot in the companions), not held constant.
     slot: bool,
 }
@@ -150,7 +153,7 @@ impl Property {
         let values: Vec<f64> = (0..T::DIM).map(|_| self.draw(lo, hi)).collect();
         let mut x = T::zero();
         x.assign_flat(&values);
-        self.record(arg, &x, slot);
+        self.record(arg, &x, slot, vec![lo.abs().max(hi.abs()); T::DIM]);
         x
     }
 
@@ -158,8 +161,8 @@ impl Property {
     /// (`#[tangent(range = lo..hi)]`) drawn from it.
     #[track_caller]
     pub fn around<T: Tangent>(&mut self, arg: &str, base: T, slot: bool) -> T {
-        let x = self.ranged(arg, base, false);
-        self.record(arg, &x, slot);
+        let (x, scales) = self.ranged(arg, base, false);
+        self.record(arg, &x, slot, scales);
         x
     }
 
@@ -168,21 +171,23 @@ impl Property {
     /// scalar, if one has none.
     #[track_caller]
     pub fn declared<T: Tangent>(&mut self, arg: &str, slot: bool) -> T {
-        let x = self.ranged(arg, T::zero(), true);
-        self.record(arg, &x, slot);
+        let (x, scales) = self.ranged(arg, T::zero(), true);
+        self.record(arg, &x, slot, scales);
         x
     }
 
     #[track_caller]
-    fn ranged<T: Tangent>(&mut self, arg: &str, base: T, every: bool) -> T {
+    fn ranged<T: Tangent>(&mut self, arg: &str, base: T, every: bool) -> (T, Vec<f64>) {
         let mut ranges = Vec::with_capacity(T::DIM);
         T::ranges(&mut ranges);
         let names = crate::names::<T>(arg);
         let mut values = crate::flatten(&base);
-        for ((v, r), name) in values.iter_mut().zip(&ranges).zip(&names) {
+        let mut scales = vec![1.0; values.len()];
+        for (((v, r), name), scale) in values.iter_mut().zip(&ranges).zip(&names).zip(&mut scales) {
             match *r {
                 Some((lo, hi)) if lo.is_finite() && hi.is_finite() && lo < hi => {
                     *v = self.draw(lo, hi);
+                    *scale = lo.abs().max(hi.abs());
                 }
                 Some((lo, hi)) => panic!(
                     "check of `{}`: `{name}` declares `range = {lo:?}..{hi:?}`, which is not a \
@@ -200,13 +205,14 @@ impl Property {
         }
         let mut x = base;
         x.assign_flat(&values);
-        x
+        (x, scales)
     }
 
-    fn record<T: Tangent>(&mut self, arg: &str, x: &T, slot: bool) {
+    fn record<T: Tangent>(&mut self, arg: &str, x: &T, slot: bool, scales: Vec<f64>) {
         self.drawn.push(Drawn {
             names: crate::names::<T>(arg),
             values: crate::flatten(x),
+            scales,
             slot,
         });
     }
@@ -245,10 +251,21 @@ impl Property {
             self.fail(f64::INFINITY, &what);
             return;
         }
+        // The direction's components are scaled to the point's, with a
+        // floor of a tenth of the component's range (or 0.1 where it has
+        // none): a parameter of 3e-5 is stepped at its own scale, not by
+        // 0.1 into a region where the function is not defined.
+        let mut scales: Vec<f64> = (self.drawn.iter().filter(|d| d.slot))
+            .flat_map(|d| d.scales.iter().copied())
+            .collect();
+        if scales.len() != X::DIM {
+            scales = vec![1.0; X::DIM];
+        }
         let v = X::read_flat(
             &crate::flatten(&x)
                 .iter()
-                .map(|xi| self.draw(-1.0, 1.0) * xi.abs().max(0.1))
+                .zip(&scales)
+                .map(|(xi, s)| self.draw(-1.0, 1.0) * xi.abs().max(0.1 * s))
                 .collect::<Vec<_>>(),
         );
         let w = R::read_flat(
