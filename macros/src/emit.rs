@@ -185,7 +185,11 @@ impl Out<'_> {
     }
 
     fn vis(&self, k: Kind) -> TokenStream {
-        if k.full {
+        // A free function's chain-rule companions are items of its hidden
+        // struct, public there; a method's stand beside it with its own
+        // visibility, which is none in a trait's `impl` (where a method may
+        // be annotated on its own once the trait is).
+        if k.full && !self.sig.assoc {
             quote!(pub)
         } else {
             let v = &self.sig.vis;

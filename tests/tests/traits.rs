@@ -263,3 +263,52 @@ fn a_skipped_override_of_a_default_is_refused() {
         l.stiffness(4000.0)
     );
 }
+
+/// The methods of a trait's `impl` annotated one by one (the trait itself
+/// annotated), and a private method of an inherent `impl` called by a
+/// public one.
+mod one_by_one {
+    use adrift::{Tangent, differentiable};
+
+    #[differentiable]
+    pub trait Spring {
+        fn force(&self, x: f64) -> f64;
+    }
+
+    #[derive(Clone, Copy, Debug, Tangent)]
+    pub struct Cubic {
+        pub k: f64,
+        pub k3: f64,
+    }
+
+    impl Spring for Cubic {
+        #[differentiable]
+        fn force(&self, x: f64) -> f64 {
+            self.k * x + self.k3 * x * x * x
+        }
+    }
+
+    impl Cubic {
+        #[differentiable]
+        fn stiffness(&self, x: f64) -> f64 {
+            self.k + 3.0 * self.k3 * x * x
+        }
+
+        #[differentiable]
+        pub fn energy_rate(&self, x: f64, v: f64) -> f64 {
+            self.force(x) * v + 0.0 * self.stiffness(x)
+        }
+    }
+
+    #[test]
+    fn methods_annotated_alone_differentiate() {
+        let s = Cubic { k: 2.0, k3: 0.5 };
+        let (f, (ds, dx)) = s.force_vjp(1.5, 1.0);
+        assert_eq!(f, s.force(1.5));
+        assert_eq!((ds.k, ds.k3), (1.5, 1.5f64.powi(3)));
+        assert!((dx - s.stiffness(1.5)).abs() < 1e-12);
+        let (_, (ds, _, dv)) = s.energy_rate_vjp(1.5, 2.0, 1.0);
+        assert_eq!(dv, s.force(1.5));
+        assert_eq!(ds.k, 3.0);
+    }
+}
