@@ -178,6 +178,14 @@ impl<'a> Lowerer<'a> {
         // differentiated, as any value.
         let payload = m.arms.iter().any(|a| binds_inside(&a.pat));
         let call = matches!(&*m.expr, Expr::Call(_) | Expr::MethodCall(_));
+        if payload
+            && let Expr::MethodCall(mc) = &*m.expr
+            && crate::expr::is_iterator(&mc.receiver)
+            && let Some(msg) = crate::expr::option_end(&mc.method.to_string())
+        {
+            self.errs.push(mc.method.span(), msg);
+            return None;
+        }
         if payload && call {
             self.errs.push_spanned(
                 &m.expr,

@@ -725,6 +725,14 @@ impl Lowerer<'_> {
             }
             return self.expr(&e);
         }
+        // `.position(p)` / `.find(p)` / `.max_by(..)` of an iterator, as an
+        // `Option` (matched, or `if let`): supported with a default.
+        if is_iterator(&m.receiver)
+            && let Some(msg) = option_end(&name)
+        {
+            self.errs.push(m.method.span(), msg);
+            return None;
+        }
         if matches!(
             name.as_str(),
             "sum" | "product" | "fold" | "map" | "zip" | "filter"
@@ -1134,4 +1142,39 @@ pub(crate) fn is_integer_type(ty: &syn::Type) -> bool {
 
 fn is_place(v: &Val) -> bool {
     matches!(v, Val::Diff(Operand::Place(_), _))
+}
+
+/// The message for `.position(p)`, `.find(p)`, `.max_by(..)` or
+/// `.min_by(..)` of an iterator taken as an `Option` (matched, or left
+/// without a default); `None` for other methods.
+pub(crate) fn option_end(name: &str) -> Option<String> {
+    let (with, then) = match name {
+        "position" => (
+            "`.position(p).unwrap_or(n)`",
+            "`let i = xs.iter().position(|&x| x > t).unwrap_or(N); if i < N { .. }`",
+        ),
+        "find" => (
+            "`.find(p).unwrap_or(d)`",
+            "with a default `d` the caller can test",
+        ),
+        "max_by" | "min_by" => (
+            "`.unwrap()`, `.expect(..)` or `.unwrap_or(d)` after it",
+            "`let peak = xs.iter().copied().max_by(|a, b| a.total_cmp(b)).unwrap();`",
+        ),
+        _ => return None,
+    };
+    Some(format!(
+        "`.{name}(..)` of an iterator is supported with {with}, not as an `Option` to match on: \
+         take the value first ({then})"
+    ))
+}
+
+/// Whether `e` ends in an iterator adaptor or source (`xs.iter()`,
+/// `.map(f)`, ..): what `.position(..)` and its kin are called on.
+pub(crate) fn is_iterator(e: &Expr) -> bool {
+    matches!(e, Expr::MethodCall(r) if matches!(
+        r.method.to_string().as_str(),
+        "iter" | "into_iter" | "map" | "filter" | "enumerate" | "copied" | "cloned" | "zip"
+            | "rev" | "skip" | "take" | "step_by" | "windows" | "chunks" | "chunks_exact"
+    ))
 }
