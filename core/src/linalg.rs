@@ -57,6 +57,31 @@ impl Product<f64> for f64 {
     }
 }
 
+/// Products of integers (`g.rows * g.cols` of two fields whose type the
+/// macro cannot see): passive, with no cotangent.
+macro_rules! passive_product {
+    ($($t:ty),*) => {$(
+        impl Product<$t> for $t {
+            type Output = $t;
+            #[inline]
+            fn product(self, b: $t) -> $t {
+                self * b
+            }
+            #[inline]
+            fn bar_lhs(_: $t, _: $t) -> $t {
+                0
+            }
+            #[inline]
+            fn bar_rhs(self, _: $t) -> $t {
+                0
+            }
+        }
+    )*};
+}
+passive_product!(
+    usize, isize, u8, u16, u32, u64, u128, i8, i16, i32, i64, i128
+);
+
 /// A value divided by a scalar, `a / s`.
 pub trait Quotient: Tangent {
     /// `a / s`, nalgebra's (or f64's) own division.

@@ -190,6 +190,26 @@ pub fn world_inertia(yaw: f64, b: &Body) -> f64 {
     i[(0, 1)] + i[(2, 2)]
 }
 
+/// Products of two integer fields (unseen types too) stay integers, with no
+/// derivative: a loop bound from a grid's size.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Grid {
+    pub rows: usize,
+    pub cols: usize,
+    #[tangent(range = 0.1..1.0)]
+    pub h: f64,
+}
+
+#[differentiable(check(g = Grid { rows: 2, cols: 3, h: 0.5 }, x = -1.0..1.0))]
+pub fn over_cells(g: &Grid, x: f64) -> f64 {
+    let n = g.rows * g.cols;
+    let mut s = 0.0;
+    for i in 0..n {
+        s += x * g.h * (i as f64);
+    }
+    s
+}
+
 #[test]
 fn companions_give_the_primal_bit_for_bit() {
     let b = Body {
