@@ -210,6 +210,36 @@ pub fn over_cells(g: &Grid, x: f64) -> f64 {
     s
 }
 
+/// The remaining operations: rotation · rotation, a rotation's transpose,
+/// rotation · point, `Point2`/`Vector4` constructors, `.scale`, `.magnitude`.
+#[differentiable(check(a = -3.0..3.0, b = -3.0..3.0, s = 0.5..2.0))]
+pub fn compositions(a: f64, b: f64, s: f64) -> f64 {
+    let r = Rotation3::from_euler_angles(a, 0.2, b);
+    let q = Rotation3::from_euler_angles(0.1, b, a);
+    let p = (r * q.transpose()) * Point3::new(1.0, s, -0.5);
+    let p2 = adrift::nalgebra::Point2::new(s, a);
+    let v4 = adrift::nalgebra::Vector4::new(a, b, s, 1.0).scale(s);
+    p.x + p.coords.magnitude() + p2.coords.norm_squared() + v4.w
+}
+
+/// Quotients and products of fields in an `order = 2` function: its JVP
+/// is differentiated again, through `linalg::div_jvp` and `mul_jvp`.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Axle {
+    #[tangent(range = 1.0..2.0)]
+    pub track: f64,
+    #[tangent(range = 0.3..0.6)]
+    pub height: f64,
+    #[tangent(range = 500.0..900.0)]
+    pub mass: f64,
+}
+
+#[differentiable(order = 2, check(ay = -8.0..8.0, a = -1.0..1.0))]
+pub fn load_transfer(ay: f64, a: &Axle) -> f64 {
+    let moment = a.mass * a.height;
+    (moment * ay) / a.track + a.mass / a.track * (ay * ay).sin()
+}
+
 #[test]
 fn companions_give_the_primal_bit_for_bit() {
     let b = Body {
