@@ -162,6 +162,19 @@ struct Comparator {
     reversed: bool,
 }
 
+/// `e` without an `Option`'s `.copied()` / `.cloned()` (`xs.iter().max_by(..).copied()`:
+/// the items are values here already).
+fn option_copied(e: &Expr) -> &Expr {
+    match strip(e) {
+        Expr::MethodCall(c)
+            if c.args.is_empty() && (c.method == "copied" || c.method == "cloned") =>
+        {
+            strip(&c.receiver)
+        }
+        e => e,
+    }
+}
+
 /// The comparator of `max_by(f)` when it is one of the forms above.
 fn comparator(f: &Expr) -> Option<Comparator> {
     let f = strip(f);
@@ -277,11 +290,11 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         "any" if m.args.len() == 1 => (Terminal::Any(&m.args[0]), &m.receiver),
         "all" if m.args.len() == 1 => (Terminal::All(&m.args[0]), &m.receiver),
         "unwrap" | "expect" | "unwrap_or"
-            if matches!(strip(&m.receiver), Expr::MethodCall(inner)
+            if matches!(option_copied(&m.receiver), Expr::MethodCall(inner)
                 if inner.args.len() == 1
                     && (inner.method == "max_by" || inner.method == "min_by")) =>
         {
-            let Expr::MethodCall(inner) = strip(&m.receiver) else {
+            let Expr::MethodCall(inner) = option_copied(&m.receiver) else {
                 unreachable!("matched above")
             };
             let or = (name == "unwrap_or").then(|| &m.args[0]);

@@ -7,11 +7,16 @@ use adrift::differentiable;
 /// The peak lateral force over a slip sweep.
 #[differentiable(check(slips = -0.3..0.3, stiffness = 5.0..15.0))]
 pub fn peak_force(slips: [f64; 6], stiffness: f64) -> f64 {
-    slips
+    let f = slips
         .iter()
         .map(|s| (stiffness * s).atan() * 4000.0)
         .max_by(|a, b| a.partial_cmp(b).unwrap())
-        .unwrap()
+        .unwrap();
+    // The way it is written over the items by reference: `.copied()` of
+    // the `Option<&f64>`, or a deref.
+    let s = slips.iter().max_by(|a, b| a.total_cmp(b)).copied().unwrap();
+    let t = *slips.iter().min_by(|a, b| a.total_cmp(b)).unwrap();
+    f + s * t
 }
 
 /// The smallest clearance, and the largest by `total_cmp` written the other
