@@ -123,6 +123,22 @@ pub mod __private {
         Right(R),
     }
 
+    /// The zero cotangent of a slice argument: one zero per element.
+    #[inline]
+    pub fn slice_zeros<T: crate::Tangent>(x: &[T]) -> Vec<T> {
+        vec![T::zero(); x.len()]
+    }
+
+    /// `acc += ct` of a slice's cotangent (a callee's pullback gives one of
+    /// the slice's length).
+    #[inline]
+    pub fn accumulate_slice<T: crate::Tangent>(acc: &mut [T], ct: &[T]) {
+        debug_assert_eq!(acc.len(), ct.len());
+        for (a, c) in acc.iter_mut().zip(ct) {
+            a.accumulate(c);
+        }
+    }
+
     /// The tape of a loop over the elements of an array: one record per
     /// element, on the stack.
     #[inline]

@@ -26,8 +26,8 @@ use crate::render::Shadow;
 use crate::sig::Sig;
 use crate::{jvp, vjp};
 use proc_macro2::{Span, TokenStream};
-use quote::quote;
-use syn::{Ident, Type};
+use quote::{ToTokens, quote};
+use syn::Ident;
 
 const LINTS: &str = "#[allow(unused_variables, unused_mut, unused_parens, unused_assignments, non_snake_case, \
     unreachable_patterns, clippy::all, clippy::pedantic, clippy::nursery)]";
@@ -92,8 +92,26 @@ fn tangent_params(sig: &Sig, slots: &[usize], names: &[Ident], full: bool) -> Ve
         .collect()
 }
 
-fn cotangent_types<'s>(sig: &'s Sig, slots: &[usize]) -> Vec<&'s Type> {
-    slots.iter().map(|&i| &sig.args[i].ty).collect()
+/// The cotangent types: an argument's own type, and `Vec<T>` for a slice
+/// (the pullback gives a cotangent of the slice's length).
+fn cotangent_types(sig: &Sig, slots: &[usize]) -> Vec<TokenStream> {
+    slots
+        .iter()
+        .map(|&i| {
+            let ty = &sig.args[i].ty;
+            match crate::sig::slice_elem(ty) {
+                Some(e) if sig.args[i].by_ref => quote!(::std::vec::Vec<#e>),
+                _ => quote!(#ty),
+            }
+        })
+        .collect()
+}
+
+/// Whether any argument is a slice, which the pullback closure borrows.
+fn borrows_slices(sig: &Sig) -> bool {
+    sig.args
+        .iter()
+        .any(|a| matches!(a.shape, crate::sig::Shape::Slice(_)))
 }
 
 /// Generated names shared by the companions.
@@ -227,14 +245,32 @@ impl Out<'_> {
         );
         let attrs = self.attrs((!k.full).then_some(doc.as_str()));
         let vis = self.vis(k);
-        let g = &sig.generics;
+        let mut g = sig.generics.clone();
         // The closure's type depends on the const parameters (a tape `[_; N]`)
-        // and holds values of the type parameters; it borrows nothing.
-        let captured = sig.generics.params.iter().filter_map(|p| match p {
-            syn::GenericParam::Const(c) => Some(&c.ident),
-            syn::GenericParam::Type(t) => Some(&t.ident),
-            syn::GenericParam::Lifetime(_) => None,
-        });
+        // and holds values of the type parameters; it borrows nothing but
+        // the slices it reads (copying them would cost their length).
+        let mut captured: Vec<TokenStream> = sig
+            .generics
+            .params
+            .iter()
+            .filter_map(|p| match p {
+                syn::GenericParam::Const(c) => Some(c.ident.to_token_stream()),
+                syn::GenericParam::Type(t) => Some(t.ident.to_token_stream()),
+                syn::GenericParam::Lifetime(_) => None,
+            })
+            .collect();
+        let mut params = params;
+        if borrows_slices(sig) {
+            let lt = syn::Lifetime::new("'adrift_slices", proc_macro2::Span::call_site());
+            g.params.insert(0, syn::parse_quote!(#lt));
+            captured.insert(0, lt.to_token_stream());
+            for (p, a) in params.iter_mut().zip(&sig.args) {
+                if matches!(a.shape, crate::sig::Shape::Slice(_)) && a.by_ref {
+                    let (n, t) = (&a.name, &a.ty);
+                    *p = quote!(#n: &#lt #t);
+                }
+            }
+        }
         quote! {
             #attrs #vis fn #name #g(#(#params),*)
                 -> (#r, impl ::core::ops::FnOnce(#r) -> (#(#cts,)*) + use<#(#captured),*>)

@@ -30,8 +30,10 @@ struct Jvp<'a> {
 pub fn body(body: &Body, act: &Activity, sh: &Shadow, public_calls: bool) -> TokenStream {
     // `&f64` arguments, and `&T` ones copied whole into a local (`let mut
     // w = *t;`), are owned as values.
-    let (owned_body, owned) =
-        body.with_owned_refs(|i, v| v.shape == Shape::Scalar || body.used_whole(i));
+    let (owned_body, owned) = body.with_owned_refs(|i, v| {
+        // (A slice stays a reference: its copies are references too.)
+        v.shape == Shape::Scalar || (body.used_whole(i) && !matches!(v.shape, Shape::Slice(_)))
+    });
     let body = &owned_body;
     let mut out = TokenStream::new();
     for &v in &owned {

@@ -326,6 +326,9 @@ impl<'a> Lowerer<'a> {
                     }
                     None => quote!(#a.len()),
                 };
+                // (A slice's length is known only at run time.)
+                let slice =
+                    arr.proj.is_empty() && matches!(self.vars[arr.root].shape, Shape::Slice(_));
                 elem = Some(arr);
                 let mut range = quote!(0..#len);
                 for (name, arg) in &adaptors {
@@ -335,7 +338,7 @@ impl<'a> Lowerer<'a> {
                     };
                 }
                 // Stepped, skipped or cut short: counted at run time.
-                let trip = if adaptors.is_empty() || rev {
+                let trip = if (adaptors.is_empty() || rev) && !slice {
                     Trip::LikeArray(a)
                 } else {
                     Trip::Dynamic

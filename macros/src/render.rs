@@ -101,6 +101,15 @@ pub fn zero(body: &Body, o: &Operand) -> TokenStream {
         return quote!(0.0);
     }
     let v = primal(body, o);
+    if let Operand::Place(p) = o
+        && matches!(place_shape(body, p), Shape::Slice(_))
+    {
+        return if is_ref(body, o) {
+            quote!(::adrift::__private::slice_zeros(#v))
+        } else {
+            quote!(::adrift::__private::slice_zeros(&#v))
+        };
+    }
     if is_ref(body, o) {
         quote!(::adrift::zero_like(#v))
     } else {
@@ -118,6 +127,9 @@ pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
     let name = &var.name;
     if var.shape == Shape::Scalar {
         quote!(0.0)
+    } else if matches!(var.shape, Shape::Slice(_)) {
+        // (Every slice is a reference, an argument's or a copy of one.)
+        quote!(::adrift::__private::slice_zeros(#name))
     } else if let Some(ty) = &var.ty {
         quote!(<#ty as ::adrift::Tangent>::zero())
     } else if var.by_ref {

@@ -25,6 +25,10 @@ pub enum Shape {
     /// A fixed-size nalgebra value (vector, matrix, point, rotation):
     /// its operations are `adrift::linalg`'s (linalg.rs).
     Linalg,
+    /// A run-time-length sequence argument, `&[T]` or `&Vec<T>`: read by
+    /// index and iterated; its tangent is a slice of the same length and
+    /// its cotangent a `Vec<T>`.
+    Slice(Box<Shape>),
 }
 
 impl Shape {
@@ -33,7 +37,7 @@ impl Shape {
         match self {
             Shape::Scalar | Shape::Opaque | Shape::Linalg => true,
             Shape::Int | Shape::Bool | Shape::Enum => false,
-            Shape::Array(e) => e.is_diff(),
+            Shape::Array(e) | Shape::Slice(e) => e.is_diff(),
             // (A tuple with a passive element carries the derivatives of the
             // others; signatures refuse such tuples, `shape_of`.)
             Shape::Tuple(v) => v.iter().any(Shape::is_diff),
@@ -55,7 +59,7 @@ impl Shape {
 
     pub fn index(&self) -> Shape {
         match self {
-            Shape::Array(e) => (**e).clone(),
+            Shape::Array(e) | Shape::Slice(e) => (**e).clone(),
             // `v[i]`, `m[(i, j)]`: an element.
             Shape::Linalg => Shape::Scalar,
             _ => Shape::Opaque,
@@ -165,7 +169,12 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                          `bool` if it may be missing); a function may return `Option<R>`, and \
                          callers take its value with `?`, `unwrap_or`, `if let` or `match`"
                     }
-                    "Vec" | "Box" | "Rc" | "Arc" => {
+                    "Vec" => {
+                        "`Vec` is supported as an argument read by reference (`x: &[f64]` or \
+                         `x: &Vec<f64>`); to return or hold several values use a fixed-size array \
+                         `[f64; N]` (with a const parameter `<const N: usize>` for any length)"
+                    }
+                    "Box" | "Rc" | "Arc" => {
                         "heap containers are not supported: use a fixed-size array `[f64; N]` (with \
                          a const parameter `<const N: usize>` for any length)"
                     }
@@ -211,7 +220,8 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
         Type::Slice(_) => {
             errs.push_spanned(
                 ty,
-                "slices are not supported: use a fixed-size array `[f64; N]`",
+                "slices are supported as arguments only (`x: &[f64]`, `path: &[[f64; 2]]`): \
+                 return or hold a fixed-size array `[f64; N]`",
             );
             Shape::Opaque
         }
@@ -219,6 +229,28 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             errs.push_spanned(ty, format!("this type is not supported; {SUPPORTED_TYPES}"));
             Shape::Opaque
         }
+    }
+}
+
+/// The element type of a run-time-length sequence type, `[T]` or `Vec<T>`.
+pub fn slice_elem(ty: &Type) -> Option<&Type> {
+    match ty {
+        Type::Slice(s) => Some(&s.elem),
+        Type::Group(g) => slice_elem(&g.elem),
+        Type::Path(tp) if tp.qself.is_none() => {
+            let last = tp.path.segments.last()?;
+            if last.ident != "Vec" {
+                return None;
+            }
+            match &last.arguments {
+                syn::PathArguments::AngleBracketed(ab) if ab.args.len() == 1 => match &ab.args[0] {
+                    syn::GenericArgument::Type(t) => Some(t),
+                    _ => None,
+                },
+                _ => None,
+            }
+        }
+        _ => None,
     }
 }
 
@@ -353,7 +385,21 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
                     }
                     t => (t.clone(), false),
                 };
-                let shape = shape_of(&ty, errs);
+                let shape = match slice_elem(&ty) {
+                    Some(elem) if by_ref => {
+                        let e = shape_of(elem, errs);
+                        if !e.is_diff() {
+                            errs.push_spanned(
+                                &pt.ty,
+                                "a slice of integers or `bool`s carries no derivative: pass it \
+                                 as a fixed-size array `[usize; N]`, or read what the body needs \
+                                 into integer arguments",
+                            );
+                        }
+                        Shape::Slice(Box::new(e))
+                    }
+                    _ => shape_of(&ty, errs),
+                };
                 if by_ref && matches!(shape, Shape::Int | Shape::Bool) {
                     errs.push_spanned(
                         &pt.ty,

@@ -101,7 +101,9 @@ pub fn body(
     ret_ty: &syn::Type,
     bar_out: &Ident,
 ) -> TokenStream {
-    let (owned_body, owned) = body.with_owned_refs(|_, _| true);
+    // (A slice stays borrowed: the pullback's lifetime covers it.)
+    let (owned_body, owned) =
+        body.with_owned_refs(|_, v| !matches!(v.shape, crate::sig::Shape::Slice(_)));
     let body = &owned_body;
     let mut fwd = TokenStream::new();
     for &v in &owned {
@@ -681,9 +683,13 @@ impl<'a> Vjp<'a> {
                         rev.extend(quote!(let mut #bar = #z;));
                     }
                     let place = render::place_with(bar, target);
+                    let slice = matches!(render::place_shape(body, target), Shape::Slice(_));
                     rev.extend(match (scalar, neg) {
                         (true, false) => quote!(#place += #value;),
                         (true, true) => quote!(#place -= #value;),
+                        (false, _) if slice => {
+                            quote!(::adrift::__private::accumulate_slice(&mut #place, &#value);)
+                        }
                         (false, _) => quote!(::adrift::Tangent::accumulate(&mut #place, &#value);),
                     });
                 }

@@ -1,0 +1,268 @@
+//! Run-time-length arguments: `&[f64]`, `&[[f64; 2]]`, `&[T]` of a derived
+//! struct, `&Vec<f64>`. Each function's companions are compared with
+//! central differences of the function itself, the dot-product identity
+//! and its own primal (bit for bit), over random lengths and values.
+
+use adrift::{Tangent, differentiable};
+use proptest::prelude::*;
+
+#[differentiable]
+fn weighted(x: &[f64], k: f64) -> f64 {
+    let mut s = 0.0;
+    for i in 0..x.len() {
+        s += k * x[i] * x[i];
+    }
+    s
+}
+
+/// The length of a polyline.
+#[differentiable]
+fn path_length(path: &[[f64; 2]]) -> f64 {
+    let mut s = 0.0;
+    for i in 1..path.len() {
+        let dx = path[i][0] - path[i - 1][0];
+        let dy = path[i][1] - path[i - 1][1];
+        s += dx.hypot(dy);
+    }
+    s
+}
+
+#[differentiable]
+fn iterated(x: &[f64], k: f64) -> f64 {
+    let mut s = 0.0;
+    for v in x {
+        s += (k * v).sin();
+    }
+    for (i, &v) in x.iter().enumerate() {
+        s += v * i as f64;
+    }
+    s + x.iter().map(|v| v * v).sum::<f64>()
+}
+
+/// The mean and the largest element.
+#[differentiable]
+fn mean_max(x: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let top = x.iter().copied().fold(f64::MIN, f64::max);
+    mean + 0.5 * top
+}
+
+/// Linear interpolation in a breakpoint table, held flat at its ends.
+#[differentiable]
+fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let n = xs.len();
+    if x <= xs[0] {
+        return ys[0];
+    }
+    if x >= xs[n - 1] {
+        return ys[n - 1];
+    }
+    let mut i = 0;
+    while xs[i + 1] < x {
+        i += 1;
+    }
+    let t = (x - xs[i]) / (xs[i + 1] - xs[i]);
+    ys[i] + t * (ys[i + 1] - ys[i])
+}
+
+/// A dot product by `zip`, and a roughness by `windows`.
+#[differentiable]
+fn zipped(a: &[f64], b: &Vec<f64>) -> f64 {
+    let d: f64 = a.iter().zip(b.iter()).map(|(x, y)| x * y).sum();
+    let r: f64 = a.windows(2).map(|w| (w[1] - w[0]).powi(2)).sum();
+    d + r
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Wheel {
+    load: f64,
+    stiffness: f64,
+    driven: bool,
+}
+
+/// The total lateral force of a set of wheels at a slip angle.
+#[differentiable]
+fn axle_force(wheels: &[Wheel], alpha: f64) -> f64 {
+    let mut f = 0.0;
+    for w in wheels {
+        let k = if w.driven { 0.9 } else { 1.0 };
+        f += k * w.stiffness * alpha * w.load / (1.0 + w.load);
+    }
+    f
+}
+
+/// Calls between slice functions, and a constant slice (a table).
+#[differentiable]
+fn calls(x: &[f64], #[constant] table: &[f64], k: f64) -> f64 {
+    weighted(x, k) + iterated(x, 2.0 * k) + interp(table, x, k) + mean_max(x)
+}
+
+/// Checks `jvp` and `vjp` of a function of one flat vector `x` against
+/// central differences of `f`, the dot-product identity and `f` itself.
+fn check(
+    x: &[f64],
+    dir: &[f64],
+    w: f64,
+    f: impl Fn(&[f64]) -> f64,
+    jvp: impl Fn(&[f64], &[f64]) -> (f64, f64),
+    vjp: impl Fn(&[f64], f64) -> (f64, Vec<f64>),
+) -> Result<(), TestCaseError> {
+    let y = f(x);
+    let (yj, dy) = jvp(x, dir);
+    let (yv, bar) = vjp(x, w);
+    prop_assert_eq!(y.to_bits(), yj.to_bits(), "JVP primal");
+    prop_assert_eq!(y.to_bits(), yv.to_bits(), "VJP primal");
+    prop_assert_eq!(bar.len(), x.len());
+    let h = 1e-6;
+    let at = |s: f64| -> Vec<f64> { x.iter().zip(dir).map(|(a, d)| a + s * d).collect() };
+    let fd = (f(&at(h)) - f(&at(-h))) / (2.0 * h);
+    let scale = 1.0 + dy.abs();
+    prop_assert!(
+        (fd - dy).abs() <= 1e-5 * scale,
+        "JVP {dy} against central differences {fd}"
+    );
+    let lhs: f64 = bar.iter().zip(dir).map(|(b, d)| b * d).sum();
+    prop_assert!(
+        (lhs - w * dy).abs() <= 1e-12 * (1.0 + lhs.abs()),
+        "⟨vjp, v⟩ {lhs} ≠ w·jvp {}",
+        w * dy
+    );
+    Ok(())
+}
+
+/// Flat vectors of `1 + k*m` values: a scalar `k` and `m` elements.
+fn flat(per: usize, min: usize) -> impl Strategy<Value = (Vec<f64>, Vec<f64>, f64)> {
+    (min..7usize).prop_flat_map(move |n| {
+        let len = 1 + per * n;
+        (
+            prop::collection::vec(-2.0..2.0f64, len),
+            prop::collection::vec(-1.0..1.0f64, len),
+            -1.0..1.0f64,
+        )
+    })
+}
+
+fn pairs(v: &[f64]) -> Vec<[f64; 2]> {
+    v.chunks(2).map(|c| [c[0], c[1]]).collect()
+}
+
+fn wheels(v: &[f64]) -> Vec<Wheel> {
+    v.chunks(2)
+        .enumerate()
+        .map(|(i, c)| Wheel {
+            load: c[0].abs() + 0.5,
+            stiffness: c[1],
+            driven: i % 2 == 0,
+        })
+        .collect()
+}
+
+proptest! {
+    #[test]
+    fn weighted_matches((x, d, w) in flat(1, 0)) {
+        check(&x, &d, w,
+            |x| weighted(&x[1..], x[0]),
+            |x, d| weighted_jvp(&x[1..], x[0], &d[1..], d[0]),
+            |x, w| { let (y, (bx, bk)) = weighted_vjp(&x[1..], x[0], w); (y, [vec![bk], bx].concat()) })?;
+    }
+
+    #[test]
+    fn path_length_matches((x, d, w) in flat(2, 1)) {
+        check(&x[1..], &d[1..], w,
+            |x| path_length(&pairs(x)),
+            |x, d| path_length_jvp(&pairs(x), &pairs(d)),
+            |x, w| { let (y, (b,)) = path_length_vjp(&pairs(x), w); (y, b.concat()) })?;
+    }
+
+    #[test]
+    fn iterated_matches((x, d, w) in flat(1, 0)) {
+        check(&x, &d, w,
+            |x| iterated(&x[1..], x[0]),
+            |x, d| iterated_jvp(&x[1..], x[0], &d[1..], d[0]),
+            |x, w| { let (y, (bx, bk)) = iterated_vjp(&x[1..], x[0], w); (y, [vec![bk], bx].concat()) })?;
+    }
+
+    #[test]
+    fn mean_max_matches((x, d, w) in flat(1, 1)) {
+        check(&x[1..], &d[1..], w, mean_max, mean_max_jvp,
+            |x, w| { let (y, (b,)) = mean_max_vjp(x, w); (y, b) })?;
+    }
+
+    #[test]
+    fn interp_matches((x, d, w) in flat(1, 2)) {
+        // Breakpoints strictly increasing from the drawn values.
+        let n = x.len() - 1;
+        let xs: Vec<f64> = (0..n).map(|i| i as f64 + 0.3 * x[1 + i].sin()).collect();
+        check(&x, &d, w,
+            |x| interp(&xs, &x[1..], 2.0 * x[0] + 1.0),
+            |x, d| interp_jvp(&xs, &x[1..], 2.0 * x[0] + 1.0, &vec![0.0; n], &d[1..], 2.0 * d[0]),
+            |x, w| { let (y, (_, by, bx)) = interp_vjp(&xs, &x[1..], 2.0 * x[0] + 1.0, w); (y, [vec![2.0 * bx], by].concat()) })?;
+    }
+
+    #[test]
+    fn zipped_matches((x, d, w) in flat(2, 1)) {
+        let split = |v: &[f64]| -> (Vec<f64>, Vec<f64>) {
+            let n = (v.len() - 1) / 2;
+            (v[1..1 + n].to_vec(), v[1 + n..].to_vec())
+        };
+        check(&x, &d, w,
+            |x| { let (a, b) = split(x); zipped(&a, &b) },
+            |x, d| { let ((a, b), (da, db)) = (split(x), split(d)); zipped_jvp(&a, &b, &da, &db) },
+            |x, w| { let (a, b) = split(x); let (y, (ba, bb)) = zipped_vjp(&a, &b, w); (y, [vec![0.0], ba, bb].concat()) })?;
+    }
+
+    #[test]
+    fn axle_force_matches((x, d, w) in flat(2, 0)) {
+        let flat_wheels = |v: Vec<Wheel>| -> Vec<f64> { v.iter().flat_map(|w| [w.load, w.stiffness]).collect() };
+        check(&x, &d, w,
+            |x| axle_force(&wheels(&x[1..]), x[0]),
+            |x, d| {
+                // The tangent of `load = |c| + 0.5` is sign(c)·dc.
+                let dw: Vec<Wheel> = wheels(&x[1..]).iter().zip(d[1..].chunks(2)).zip(x[1..].chunks(2))
+                    .map(|((w, c), xc)| Wheel { load: xc[0].signum() * c[0], stiffness: c[1], driven: w.driven })
+                    .collect();
+                axle_force_jvp(&wheels(&x[1..]), x[0], &dw, d[0])
+            },
+            |x, w| {
+                let (y, (bw, ba)) = axle_force_vjp(&wheels(&x[1..]), x[0], w);
+                let mut b = flat_wheels(bw);
+                for (bi, xc) in b.chunks_mut(2).zip(x[1..].chunks(2)) { bi[0] *= xc[0].signum(); }
+                (y, [vec![ba], b].concat())
+            })?;
+    }
+
+    #[test]
+    fn calls_match((x, d, w) in flat(1, 2)) {
+        let n = x.len() - 1;
+        let table: Vec<f64> = (0..n).map(|i| i as f64 - 1.0).collect();
+        check(&x, &d, w,
+            |x| calls(&x[1..], &table, x[0]),
+            |x, d| calls_jvp(&x[1..], &table, x[0], &d[1..], d[0]),
+            |x, w| { let (y, (bx, bk)) = calls_vjp(&x[1..], &table, x[0], w); (y, [vec![bk], bx].concat()) })?;
+    }
+}
+
+/// An empty slice: a sum of nothing is −0.0 as std's, and the cotangent is
+/// empty.
+#[test]
+fn empty_slices() {
+    let (y, (b, bk)) = weighted_vjp(&[], 2.0, 1.0);
+    assert_eq!(y.to_bits(), weighted(&[], 2.0).to_bits());
+    assert!(b.is_empty());
+    assert_eq!(bk, 0.0);
+    let (y, (b,)) = path_length_vjp(&[], 1.0);
+    assert_eq!((y, b.len()), (0.0, 0));
+}
+
+/// The pullback borrows the slice and owns nothing else: it can be kept
+/// and called later, while the slice lives.
+#[test]
+fn pullback_borrows_the_slice() {
+    let x = vec![1.0, 2.0, 3.0];
+    let (y, pb) = weighted_pullback(&x, 2.0);
+    assert_eq!(y, 28.0);
+    let (bx, bk) = pb(1.0);
+    assert_eq!(bx, vec![4.0, 8.0, 12.0]);
+    assert_eq!(bk, 14.0);
+}
