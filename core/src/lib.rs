@@ -139,6 +139,33 @@ pub mod __private {
         }
     }
 
+    /// A callee's cotangent in the type of the value the caller passed: a
+    /// slice parameter gives a `Vec<T>` where the caller passed `&[T; N]`.
+    pub trait CotangentOf<P> {
+        fn into_cotangent(self) -> P;
+    }
+    impl<T: crate::Tangent> CotangentOf<T> for T {
+        #[inline]
+        fn into_cotangent(self) -> T {
+            self
+        }
+    }
+    impl<T: crate::Tangent, const N: usize> CotangentOf<[T; N]> for Vec<T> {
+        #[inline]
+        fn into_cotangent(self) -> [T; N] {
+            // (The callee's cotangent has the length of the slice it was given.)
+            let n = self.len();
+            self.try_into().unwrap_or_else(|_| {
+                panic!("a slice's cotangent has {n} elements for an array of {N}")
+            })
+        }
+    }
+    /// `c` as the cotangent of `like`'s type.
+    #[inline]
+    pub fn cotangent_of<P, C: CotangentOf<P>>(_like: &P, c: C) -> P {
+        c.into_cotangent()
+    }
+
     /// The tape of a loop over the elements of an array: one record per
     /// element, on the stack.
     #[inline]

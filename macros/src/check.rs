@@ -82,6 +82,7 @@ pub fn emit_guarded(
         }
     }
     let p = format_ident!("__adrift_property");
+    let mut slices = false;
     let mut draws = Vec::new();
     let mut slots = Vec::new();
     for a in &sig.args {
@@ -91,6 +92,39 @@ pub fn emit_guarded(
         let slot = a.is_diff() && !a.constant;
         if slot {
             slots.push(a);
+        }
+        if let crate::sig::Shape::Slice(_) = a.shape {
+            // A slice is drawn as an array of each length the test runs.
+            let elem = crate::sig::slice_elem(ty).expect("a slice argument has an element type");
+            let arr = quote!([#elem; __ADRIFT_LEN]);
+            let value = match given {
+                Some(e) if !slot => {
+                    draws.push(if is_vec(a) {
+                        quote!(let #name: ::std::vec::Vec<#elem> = (#e)[..].to_vec();)
+                    } else {
+                        quote!(let #name: &[#elem] = &(#e)[..];)
+                    });
+                    continue;
+                }
+                Some(e) => match range(e) {
+                    Some((lo, hi)) => {
+                        quote!(#p.uniform::<#arr>(#label, (#lo) as f64..(#hi) as f64, true))
+                    }
+                    // An element: each element drawn around it.
+                    None => quote!(#p.around::<#arr>(#label, [#e; __ADRIFT_LEN], true)),
+                },
+                None if !slot => {
+                    errs.push(
+                        check.span,
+                        format!("`check(..)` needs a value for `{name}`, which is constant: `check({name} = &TABLE)`"),
+                    );
+                    continue;
+                }
+                None => quote!(#p.declared::<#arr>(#label, true)),
+            };
+            draws.push(quote!(let #name: #arr = #value;));
+            slices = true;
+            continue;
         }
         let value = match given {
             _ if !a.is_diff() => match given {
@@ -167,7 +201,16 @@ pub fn emit_guarded(
         format_ident!("__adrift_v"),
         format_ident!("__adrift_w"),
     );
-    let slot_tys: Vec<&syn::Type> = slots.iter().map(|a| &a.ty).collect();
+    let slot_tys: Vec<TokenStream> = slots
+        .iter()
+        .map(|a| match (&a.shape, crate::sig::slice_elem(&a.ty)) {
+            (crate::sig::Shape::Slice(_), Some(e)) => quote!([#e; __ADRIFT_LEN]),
+            _ => {
+                let t = &a.ty;
+                quote!(#t)
+            }
+        })
+        .collect();
     let packed = quote!((#(#slot_tys,)*));
     let slot_names: Vec<&syn::Ident> = slots.iter().map(|a| &a.name).collect();
     // An argument as the closures pass it: a slot out of the packed point
@@ -180,6 +223,11 @@ pub fn emit_guarded(
                 let k = slots.iter().position(|s| s.name == a.name);
                 let n = &a.name;
                 match (k, a.by_ref) {
+                    // A `&Vec<T>` drawn as an array: a `Vec` of it.
+                    (Some(k), true) if is_vec(a) => {
+                        let k = syn::Index::from(k);
+                        quote!(&#from.#k.to_vec())
+                    }
                     (Some(k), true) => {
                         let k = syn::Index::from(k);
                         quote!(&#from.#k)
@@ -187,6 +235,11 @@ pub fn emit_guarded(
                     (Some(k), false) => {
                         let k = syn::Index::from(k);
                         quote!(#from.#k)
+                    }
+                    (None, true)
+                        if matches!(a.shape, crate::sig::Shape::Slice(_)) && !is_vec(a) =>
+                    {
+                        quote!(#n)
                     }
                     (None, true) => quote!(&#n),
                     (None, false) => quote!(::std::clone::Clone::clone(&#n)),
@@ -200,7 +253,9 @@ pub fn emit_guarded(
         .enumerate()
         .map(|(k, a)| {
             let k = syn::Index::from(k);
-            if a.by_ref {
+            if is_vec(a) {
+                quote!(&#v.#k.to_vec())
+            } else if a.by_ref {
                 quote!(&#v.#k)
             } else {
                 quote!(#v.#k)
@@ -239,25 +294,72 @@ pub fn emit_guarded(
         .attrs
         .iter()
         .filter(|a| a.path().is_ident("cfg") || a.path().is_ident("cfg_attr"));
+    if !slices {
+        return quote! {
+            #(#cfgs)*
+            #[cfg(test)]
+            #[test]
+            #[allow(non_snake_case, unused_variables, clippy::all)]
+            fn #test() {
+                let mut #p = ::adrift::check::Property::new(#label, #cases);
+                while #p.next_case() {
+                    #(#draws)*
+                    #guard
+                    #p.gradient(
+                        (#(#slot_names,)*),
+                        |#x: &#packed| #f(#(#args),*),
+                        |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
+                        |#x: &#packed, #w: &#r| #vjp(#(#args,)* *#w),
+                    );
+                }
+            }
+        };
+    }
+    // Slices: the same test at several lengths, each slice drawn as an
+    // array of that length, and its `Vec` cotangent read back as one.
+    let cts = (0..slots.len()).map(|k| {
+        let k = syn::Index::from(k);
+        quote!(::adrift::__private::cotangent_of(&#x.#k, __adrift_ct.#k))
+    });
+    let lens = SLICE_LENGTHS.iter().map(|&n| {
+        let l = format!("{label} (slices of {n})");
+        quote!(__adrift_case::<#n>(#l);)
+    });
+    let per = SLICE_LENGTHS.len();
     quote! {
         #(#cfgs)*
         #[cfg(test)]
         #[test]
         #[allow(non_snake_case, unused_variables, clippy::all)]
         fn #test() {
-            let mut #p = ::adrift::check::Property::new(#label, #cases);
-            while #p.next_case() {
-                #(#draws)*
-                #guard
-                #p.gradient(
-                    (#(#slot_names,)*),
-                    |#x: &#packed| #f(#(#args),*),
-                    |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
-                    |#x: &#packed, #w: &#r| #vjp(#(#args,)* *#w),
-                );
+            fn __adrift_case<const __ADRIFT_LEN: usize>(label: &'static str) {
+                let mut #p = ::adrift::check::Property::new(label, (#cases).div_ceil(#per));
+                while #p.next_case() {
+                    #(#draws)*
+                    #guard
+                    #p.gradient(
+                        (#(#slot_names,)*),
+                        |#x: &#packed| #f(#(#args),*),
+                        |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
+                        |#x: &#packed, #w: &#r| {
+                            let (__adrift_y, __adrift_ct) = #vjp(#(#args,)* *#w);
+                            (__adrift_y, (#(#cts,)*))
+                        },
+                    );
+                }
             }
+            #(#lens)*
         }
     }
+}
+
+/// The lengths a `check(..)` draws slices at: one element, a few, and
+/// enough for a loop to run past its start and end cases.
+const SLICE_LENGTHS: [usize; 4] = [1, 2, 3, 7];
+
+/// A `&Vec<T>` argument, which the test draws as an array.
+fn is_vec(a: &crate::sig::Arg) -> bool {
+    matches!(a.shape, crate::sig::Shape::Slice(_)) && !matches!(a.ty, syn::Type::Slice(_))
 }
 
 /// A tuple or array of ranges, `(0.3..0.7, 1.0..2.0)`.

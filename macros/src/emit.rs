@@ -26,7 +26,7 @@ use crate::render::Shadow;
 use crate::sig::Sig;
 use crate::{jvp, vjp};
 use proc_macro2::{Span, TokenStream};
-use quote::{ToTokens, quote};
+use quote::quote;
 use syn::Ident;
 
 const LINTS: &str = "#[allow(unused_variables, unused_mut, unused_parens, unused_assignments, non_snake_case, \
@@ -105,13 +105,6 @@ fn cotangent_types(sig: &Sig, slots: &[usize]) -> Vec<TokenStream> {
             }
         })
         .collect()
-}
-
-/// Whether any argument is a slice, which the pullback closure borrows.
-fn borrows_slices(sig: &Sig) -> bool {
-    sig.args
-        .iter()
-        .any(|a| matches!(a.shape, crate::sig::Shape::Slice(_)))
 }
 
 /// Generated names shared by the companions.
@@ -245,32 +238,15 @@ impl Out<'_> {
         );
         let attrs = self.attrs((!k.full).then_some(doc.as_str()));
         let vis = self.vis(k);
-        let mut g = sig.generics.clone();
+        let g = &sig.generics;
         // The closure's type depends on the const parameters (a tape `[_; N]`)
-        // and holds values of the type parameters; it borrows nothing but
-        // the slices it reads (copying them would cost their length).
-        let mut captured: Vec<TokenStream> = sig
-            .generics
-            .params
-            .iter()
-            .filter_map(|p| match p {
-                syn::GenericParam::Const(c) => Some(c.ident.to_token_stream()),
-                syn::GenericParam::Type(t) => Some(t.ident.to_token_stream()),
-                syn::GenericParam::Lifetime(_) => None,
-            })
-            .collect();
-        let mut params = params;
-        if borrows_slices(sig) {
-            let lt = syn::Lifetime::new("'adrift_slices", proc_macro2::Span::call_site());
-            g.params.insert(0, syn::parse_quote!(#lt));
-            captured.insert(0, lt.to_token_stream());
-            for (p, a) in params.iter_mut().zip(&sig.args) {
-                if matches!(a.shape, crate::sig::Shape::Slice(_)) && a.by_ref {
-                    let (n, t) = (&a.name, &a.ty);
-                    *p = quote!(#n: &#lt #t);
-                }
-            }
-        }
+        // and holds values of the type parameters; it borrows nothing (a
+        // slice it reads, it copies).
+        let captured = sig.generics.params.iter().filter_map(|p| match p {
+            syn::GenericParam::Const(c) => Some(&c.ident),
+            syn::GenericParam::Type(t) => Some(&t.ident),
+            syn::GenericParam::Lifetime(_) => None,
+        });
         quote! {
             #attrs #vis fn #name #g(#(#params),*)
                 -> (#r, impl ::core::ops::FnOnce(#r) -> (#(#cts,)*) + use<#(#captured),*>)

@@ -314,6 +314,15 @@ impl Lowerer<'_> {
                 }
             }
             Expr::Index(ix) => {
+                if matches!(&*ix.index, Expr::Range(_)) {
+                    self.errs.push_spanned(
+                        &ix.index,
+                        "sub-slices (`&xs[1..]`) are not supported: loop over the indices \
+                         (`for i in 1..xs.len()`) and read `xs[i]`, or pass the whole slice and \
+                         the start index to the function that needs the part",
+                    );
+                    return None;
+                }
                 let base = self.expr(&ix.expr)?;
                 let idx = if let Expr::Tuple(t) = &*ix.index
                     && matches!(&base, Val::Diff(_, Shape::Linalg | Shape::Opaque))
@@ -346,6 +355,10 @@ impl Lowerer<'_> {
                     }
                     Val::Diff(Operand::Const(ts), _) => {
                         Some(Val::Diff(Operand::Const(quote!(#ts[#idx])), Shape::Opaque))
+                    }
+                    // An element of a passive array or slice (`gears[i]`): passive.
+                    Val::Inact(ts, Shape::Array(e) | Shape::Slice(e)) => {
+                        Some(Val::Inact(quote!(#ts[#idx]), *e))
                     }
                     Val::Inact(..) => {
                         let (what, span) = construct(e);
@@ -719,6 +732,9 @@ impl Lowerer<'_> {
         if let Some(v) = self.linalg_unwrapped(m) {
             return v;
         }
+        if let Some(e) = crate::sequence::desugar(m) {
+            return self.expr(&e);
+        }
         if let Some(e) = crate::iter::desugar(m) {
             if self.linalg_iter_refused(&m.receiver) {
                 return None;
@@ -772,7 +788,9 @@ impl Lowerer<'_> {
                 }
             }
             let meth = &m.method;
-            return Some(Val::Inact(quote!(#r.#meth(#(#args),*)), s.clone()));
+            // (The length of a passive sequence is an integer.)
+            let s = if name == "len" { Shape::Int } else { s.clone() };
+            return Some(Val::Inact(quote!(#r.#meth(#(#args),*)), s));
         }
         if let Some(v) = self.linalg_method(m, &recv) {
             return v;

@@ -33,6 +33,7 @@ mod naming;
 mod option;
 mod render;
 mod rules;
+mod sequence;
 mod sig;
 mod vjp;
 

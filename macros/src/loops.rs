@@ -286,6 +286,7 @@ impl<'a> Lowerer<'a> {
                         Expr::Path(_) | Expr::Field(_) | Expr::Index(_) | Expr::Array(_)
                     )
                 };
+                let mut passive = false;
                 let mut array = |x: &Expr| -> Option<Place> {
                     let x = array_operand(x);
                     if !place_like(x) {
@@ -297,6 +298,10 @@ impl<'a> Lowerer<'a> {
                         Some(Val::Diff(o @ Operand::Const(_), s)) => {
                             Some(self.temp(Op::Use(o), s, syn::spanned::Spanned::span(x)))
                         }
+                        Some(Val::Inact(..)) => {
+                            passive = true;
+                            None
+                        }
                         _ => None,
                     }
                 };
@@ -305,6 +310,14 @@ impl<'a> Lowerer<'a> {
                     Some(o) => (array(e), Some(array(o))),
                 };
                 let (Some(arr), None | Some(Some(_))) = (arr, &arr2) else {
+                    if passive {
+                        self.errs.push_spanned(
+                            e,
+                            "a loop over integers or `bool`s is written over their indices: \
+                             `for i in 0..gears.len() { let g = gears[i]; .. }`",
+                        );
+                        return;
+                    }
                     self.errs.push_spanned(
                         e,
                         "`for` loops are supported over integer ranges (`0..n`, `a..=b`) and \

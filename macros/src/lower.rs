@@ -105,6 +105,37 @@ pub(crate) const CLOSURE: VarId = VarId::MAX;
 
 /// Lowers `block` of a function with signature `sig`. Returns `None` if an
 /// error was recorded.
+/// Refuses a slice chosen by a branch or carried by a loop: the companions
+/// read every slice as the argument it is.
+fn slices_are_arguments(vars: &[Var], r: &Region, errs: &mut Errors) {
+    let slice = |v: VarId| matches!(vars[v].shape, Shape::Slice(_));
+    const WHY: &str = "a slice chosen by a branch or changed in a loop is not supported: \
+                       index the slice inside each arm (`if c { a[i] } else { b[i] }`), or \
+                       pass the slices to a function that takes both";
+    for n in &r.nodes {
+        match n {
+            Node::Def(s) if slice(s.lhs) && vars[s.lhs].origin == Origin::Local => {
+                errs.push(s.span, WHY);
+            }
+            Node::Def(_) => {}
+            Node::Branch(b) => {
+                if b.outs.iter().any(|&o| slice(o)) {
+                    errs.push(b.span, WHY);
+                }
+                b.arms
+                    .iter()
+                    .for_each(|a| slices_are_arguments(vars, a, errs));
+            }
+            Node::Loop(l) => {
+                if l.carried.iter().any(|c| slice(c.param)) {
+                    errs.push(l.span, WHY);
+                }
+                slices_are_arguments(vars, &l.body, errs);
+            }
+        }
+    }
+}
+
 pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors) -> Option<Body> {
     let mut l = Lowerer {
         names,
@@ -186,6 +217,14 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
     } else {
         tail.and_then(|v| l.result(v, block))
     };
+    slices_are_arguments(
+        &l.vars,
+        &Region {
+            nodes: l.nodes.clone(),
+            yields: vec![],
+        },
+        l.errs,
+    );
     let ok = before && l.errs.is_empty();
     let ret = ret?;
     if !ok {
@@ -695,6 +734,17 @@ impl<'a> Lowerer<'a> {
                             s.ty = ty;
                         }
                         self.let_bind(pi.ident.to_string(), v);
+                    }
+                    Val::Diff(Operand::Place(p), Shape::Slice(_)) if p.proj.is_empty() => {
+                        // `let xs = path;`: another name for the slice.
+                        if pi.mutability.is_some() {
+                            self.errs.push_spanned(
+                                pi,
+                                "a slice is read as it is: bind it without `mut` (or copy the \
+                                 elements you change into a fixed-size array)",
+                            );
+                        }
+                        self.let_bind(pi.ident.to_string(), p.root);
                     }
                     Val::Diff(o, _) => {
                         // `let w = *t;` of a `&T` argument: a copy (the

@@ -386,18 +386,8 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
                     t => (t.clone(), false),
                 };
                 let shape = match slice_elem(&ty) {
-                    Some(elem) if by_ref => {
-                        let e = shape_of(elem, errs);
-                        if !e.is_diff() {
-                            errs.push_spanned(
-                                &pt.ty,
-                                "a slice of integers or `bool`s carries no derivative: pass it \
-                                 as a fixed-size array `[usize; N]`, or read what the body needs \
-                                 into integer arguments",
-                            );
-                        }
-                        Shape::Slice(Box::new(e))
-                    }
+                    // (A slice of integers or `bool`s is passive, as they are.)
+                    Some(elem) if by_ref => Shape::Slice(Box::new(shape_of(elem, errs))),
                     _ => shape_of(&ty, errs),
                 };
                 if by_ref && matches!(shape, Shape::Int | Shape::Bool) {

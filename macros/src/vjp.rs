@@ -101,7 +101,7 @@ pub fn body(
     ret_ty: &syn::Type,
     bar_out: &Ident,
 ) -> TokenStream {
-    // (A slice stays borrowed: the pullback's lifetime covers it.)
+    // (A slice stays a reference; the closure copies what it reads of it.)
     let (owned_body, owned) =
         body.with_owned_refs(|_, v| !matches!(v.shape, crate::sig::Shape::Slice(_)));
     let body = &owned_body;
@@ -150,10 +150,29 @@ pub fn body(
             render::zero_var(body, s)
         }
     });
+    let outs: Vec<TokenStream> = outs.collect();
+    // The closure borrows nothing: a slice its code reads is copied, and
+    // the copy is read under the slice's name.
+    let mut read = HashSet::new();
+    collect_idents(quote!(#rev #(#outs)*), &mut read);
+    let mut prologue = TokenStream::new();
+    for var in &body.vars {
+        let (Shape::Slice(_), Some(ty)) = (&var.shape, &var.ty) else {
+            continue;
+        };
+        if !read.contains(&var.name.to_string()) {
+            continue;
+        }
+        let (n, own) = (&var.name, v.names.fresh("own", var.name.span()));
+        let elem = crate::sig::slice_elem(ty);
+        fwd.extend(quote!(let #own = <[_]>::to_vec(#n);));
+        prologue.extend(quote!(let #n: &[#elem] = &#own;));
+    }
     let y = render::primal(body, body.ret());
     quote! {
         #fwd
         (#y, move |#bar_out: #ret_ty| {
+            #prologue
             #rev
             (#(#outs,)*)
         })
@@ -566,12 +585,24 @@ impl<'a> Vjp<'a> {
                             let (pb, ct) = (&sh.pb[s.lhs], &sh.ct[s.lhs]);
                             acts.push(Act::Raw(quote!(let #ct = #pb(#by);)));
                             let diff = args.iter().filter_map(|a| match a {
-                                CallArg::Diff { value, .. } => Some(value),
+                                CallArg::Diff { value, by_ref } => Some((value, *by_ref)),
                                 CallArg::Inactive(_) => None,
                             });
-                            for (j, o) in diff.enumerate() {
+                            for (j, (o, by_ref)) in diff.enumerate() {
                                 let j = syn::Index::from(j);
-                                acts.extend(self.contrib(o, quote!(#ct.#j), false, false));
+                                let mut ct = quote!(#ct.#j);
+                                // `&arr` passed to a slice parameter comes back
+                                // as a `Vec`: in the array's own type.
+                                if by_ref
+                                    && !matches!(
+                                        render::operand_shape(body, o),
+                                        Shape::Scalar | Shape::Linalg | Shape::Slice(_)
+                                    )
+                                {
+                                    let p = render::primal(body, o);
+                                    ct = quote!(::adrift::__private::cotangent_of(&#p, #ct));
+                                }
+                                acts.extend(self.contrib(o, ct, false, false));
                             }
                         }
                         Op::Inactive(_) => {}

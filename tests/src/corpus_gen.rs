@@ -143,7 +143,7 @@ impl Gen {
     fn stmt(&mut self, out: &mut String, allow_return: bool) {
         let ind = "        ";
         let w = |out: &mut String, s: String| out.push_str(&s);
-        match self.rng.below(27) {
+        match self.rng.below(28) {
             0 | 1 => {
                 let v = self.fresh();
                 let e = self.expr(2);
@@ -435,6 +435,20 @@ impl Gen {
                         format!(
                             "{ind}'outer: for i in 0..3 {{\n{ind}    for j in 0..2 {{\n{ind}        if x[i] * x[j] > 0.8 {{\n{ind}            break 'outer;\n{ind}        }}\n{ind}        {t} = 0.5 * {t} + 0.25 * {e};\n{ind}    }}\n{ind}}}\n"
                         )
+                    },
+                );
+            }
+            // A slice helper called with the argument, or with an array
+            // literal of two elements.
+            27 => {
+                let t = self.target();
+                let (a, b) = (self.atom(), self.atom());
+                w(
+                    out,
+                    if self.rng.chance(50) {
+                        format!("{ind}{t} += 0.25 * sweep(&x, {a});\n")
+                    } else {
+                        format!("{ind}{t} -= 0.1 * sweep(&[{a}, x[1]], {b}).tanh();\n")
                     },
                 );
             }

@@ -6,7 +6,8 @@
 //! closures, methods on a struct with a passive field, lookup tables,
 //! pattern bindings and guards, `loop` with a value and array `map`,
 //! deferred `let`s, `for_each`, windows and chunks, `Option` helpers,
-//! nalgebra vectors, matrices and rotations, `max_by` and labelled loops, each
+//! nalgebra vectors, matrices and rotations, `max_by` and labelled loops,
+//! slices (an array passed on, `first`/`last`/`get`), each
 //! checked by finite differences, the dot-product identity and bit-equal
 //! primals.
 
@@ -36,6 +37,18 @@ pub fn guarded(a: f64, b: f64) -> Option<f64> {
         return None;
     }
     Some(a * b + (b - a).tanh())
+}
+
+/// A called helper over a slice of any length: a sum, its ends and an
+/// element by `get`.
+#[differentiable]
+pub fn sweep(xs: &[f64], k: f64) -> f64 {
+    let s: f64 = xs.iter().map(|v| (k * v).sin()).sum();
+    let mut t = 0.0;
+    for i in 0..xs.len() {
+        t += 0.25 * xs[i] * xs[xs.len() - 1 - i];
+    }
+    s + t + 0.5 * xs.first().copied().unwrap_or(0.0) * xs.get(2).copied().unwrap_or(k)
 }
 
 /// An engine-map-like table for lookups with linear interpolation.

@@ -1,7 +1,13 @@
 //! Run-time-length arguments: `&[f64]`, `&[[f64; 2]]`, `&[T]` of a derived
-//! struct, `&Vec<f64>`. Each function's companions are compared with
-//! central differences of the function itself, the dot-product identity
-//! and its own primal (bit for bit), over random lengths and values.
+//! struct, `&Vec<f64>`, read by index, by `first`/`last`/`get`, iterated,
+//! and passed on (an array passed as a slice too). Each function's
+//! companions are compared with central differences of the function
+//! itself, the dot-product identity and its own primal (bit for bit), over
+//! random lengths and values: by hand below, and by `check(..)`, which
+//! draws each slice at several lengths.
+
+// Written as engineers write them: index loops, and `&Vec` arguments.
+#![allow(clippy::needless_range_loop, clippy::ptr_arg)]
 
 use adrift::{Tangent, differentiable};
 use proptest::prelude::*;
@@ -255,14 +261,94 @@ fn empty_slices() {
     assert_eq!((y, b.len()), (0.0, 0));
 }
 
-/// The pullback borrows the slice and owns nothing else: it can be kept
-/// and called later, while the slice lives.
+/// The pullback owns what it reads of the slice (a copy), and borrows
+/// nothing: it may outlive the slice.
 #[test]
-fn pullback_borrows_the_slice() {
+fn pullback_outlives_the_slice() {
     let x = vec![1.0, 2.0, 3.0];
     let (y, pb) = weighted_pullback(&x, 2.0);
+    drop(x);
     assert_eq!(y, 28.0);
     let (bx, bk) = pb(1.0);
     assert_eq!(bx, vec![4.0, 8.0, 12.0]);
     assert_eq!(bk, 14.0);
+}
+
+// ---- one-line property checks: each slice drawn at several lengths ----
+
+/// A quadratic form, checked to second order.
+#[differentiable(order = 2, check(x = -1.0..1.0, k = 0.0..1.0))]
+fn quadratic(x: &[f64], k: f64) -> f64 {
+    let mut s = 0.0;
+    for v in x {
+        s += k * v * v;
+    }
+    s
+}
+
+/// The ends of a sequence, by `first`, `last` and `get`.
+#[differentiable(check(x = -1.0..1.0, i = 2))]
+fn ends(x: &[f64], i: usize) -> f64 {
+    let a = *x.first().unwrap();
+    let b = x.last().copied().unwrap_or(0.0);
+    let c = x.get(i).copied().unwrap_or(a * b);
+    let d = *x.get(1).unwrap_or(&1.0);
+    a * b + c.sin() + d
+}
+
+/// The bearing to the nearest point of a path, as a pure-pursuit
+/// controller looks for it.
+#[differentiable(check(path = -1.0..1.0, p = -1.0..1.0))]
+fn nearest_bearing(path: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut best = f64::INFINITY;
+    let mut idx = 0;
+    for (i, q) in path.iter().enumerate() {
+        let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+        if d < best {
+            best = d;
+            idx = i;
+        }
+    }
+    let (dx, dy) = (path[idx][0] - p[0], path[idx][1] - p[1]);
+    dy.atan2(dx) + best
+}
+
+const GAINS: [f64; 4] = [0.5, 1.0, 1.5, 2.0];
+
+/// A `&Vec` argument, a constant table, and an array passed on as a slice.
+#[differentiable(check(x = -1.0..1.0, a = -1.0..1.0, gains = &GAINS))]
+fn mixed(x: &Vec<f64>, a: [f64; 3], #[constant] gains: &[f64]) -> f64 {
+    let g = gains[x.len() % gains.len()];
+    g * weighted(x, 0.5) + mean_max(&a) + path_length(&[[a[0], a[1]], [a[1], a[2]]])
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Corner {
+    #[tangent(range = 0.5..2.0)]
+    load: f64,
+    #[tangent(range = -1.0..1.0)]
+    slip: f64,
+}
+
+/// A slice of derived structs, drawn from the fields' ranges.
+#[differentiable(check())]
+fn corner_forces(corners: &[Corner]) -> f64 {
+    corners.iter().map(|c| c.load * (1.2 * c.slip).atan()).sum()
+}
+
+/// The same, around one element given as an example.
+#[differentiable(check(corners = Corner { load: 1.0, slip: 0.1 }))]
+fn corner_energy(corners: &[Corner]) -> f64 {
+    corners.iter().map(|c| c.load * c.slip * c.slip).sum()
+}
+
+/// A slice of integers is passive, as an integer is: read for decisions
+/// and indices.
+#[differentiable(check(k = -1.0..1.0, gears = &[1usize, 3, 2]))]
+fn gear_sum(k: f64, gears: &[usize]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..gears.len() {
+        s += k * gears[i] as f64;
+    }
+    s + k * gears[gears.len() - 1] as f64
 }
