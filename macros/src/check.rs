@@ -232,6 +232,10 @@ pub fn emit_guarded(
                         let k = syn::Index::from(k);
                         quote!(&#from.#k)
                     }
+                    (Some(k), false) if is_vec(a) => {
+                        let k = syn::Index::from(k);
+                        quote!(#from.#k.to_vec())
+                    }
                     (Some(k), false) => {
                         let k = syn::Index::from(k);
                         quote!(#from.#k)
@@ -253,8 +257,10 @@ pub fn emit_guarded(
         .enumerate()
         .map(|(k, a)| {
             let k = syn::Index::from(k);
-            if is_vec(a) {
+            if is_vec(a) && a.by_ref {
                 quote!(&#v.#k.to_vec())
+            } else if is_vec(a) {
+                quote!(#v.#k.to_vec())
             } else if a.by_ref {
                 quote!(&#v.#k)
             } else {

@@ -100,7 +100,9 @@ fn cotangent_types(sig: &Sig, slots: &[usize]) -> Vec<TokenStream> {
         .map(|&i| {
             let ty = &sig.args[i].ty;
             match crate::sig::slice_elem(ty) {
-                Some(e) if sig.args[i].by_ref => quote!(::std::vec::Vec<#e>),
+                Some(e) if matches!(sig.args[i].shape, crate::sig::Shape::Slice(_)) => {
+                    quote!(::std::vec::Vec<#e>)
+                }
                 _ => quote!(#ty),
             }
         })

@@ -127,9 +127,11 @@ pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
     let name = &var.name;
     if var.shape == Shape::Scalar {
         quote!(0.0)
-    } else if matches!(var.shape, Shape::Slice(_)) {
-        // (Every slice is a reference, an argument's or a copy of one.)
+    } else if matches!(var.shape, Shape::Slice(_)) && var.by_ref {
         quote!(::adrift::__private::slice_zeros(#name))
+    } else if matches!(var.shape, Shape::Slice(_)) {
+        // (A `Vec` argument, owned.)
+        quote!(::adrift::__private::slice_zeros(&#name))
     } else if let Some(ty) = &var.ty {
         quote!(<#ty as ::adrift::Tangent>::zero())
     } else if var.by_ref {

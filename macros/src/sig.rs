@@ -133,7 +133,8 @@ fn const_arguments(a: &syn::PathArguments) -> bool {
 }
 
 const SUPPORTED_TYPES: &str = "supported argument types: `f64`, `[T; N]` and tuples of them, \
-     structs with `#[derive(Tangent)]`, `&T` of those, and integers or `bool` (not differentiated)";
+     structs with `#[derive(Tangent)]`, `&T` of those, slices `&[T]` and `Vec<T>` of them, and \
+     integers or `bool` (not differentiated)";
 
 /// The shape of a type, or an error saying what is supported.
 pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
@@ -170,8 +171,8 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                          callers take its value with `?`, `unwrap_or`, `if let` or `match`"
                     }
                     "Vec" => {
-                        "`Vec` is supported as an argument read by reference (`x: &[f64]` or \
-                         `x: &Vec<f64>`); to return or hold several values use a fixed-size array \
+                        "`Vec` is supported as an argument (`x: &[f64]`, `x: &Vec<f64>` or \
+                         `x: Vec<f64>`); to return or hold several values use a fixed-size array \
                          `[f64; N]` (with a const parameter `<const N: usize>` for any length)"
                     }
                     "Box" | "Rc" | "Arc" => {
@@ -386,8 +387,9 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
                     t => (t.clone(), false),
                 };
                 let shape = match slice_elem(&ty) {
-                    // (A slice of integers or `bool`s is passive, as they are.)
-                    Some(elem) if by_ref => Shape::Slice(Box::new(shape_of(elem, errs))),
+                    // (A slice of integers or `bool`s is passive, as they are;
+                    // a `Vec<T>` by value is read as a slice it owns.)
+                    Some(elem) => Shape::Slice(Box::new(shape_of(elem, errs))),
                     _ => shape_of(&ty, errs),
                 };
                 if by_ref && matches!(shape, Shape::Int | Shape::Bool) {

@@ -157,7 +157,8 @@ pub fn body(
     collect_idents(quote!(#rev #(#outs)*), &mut read);
     let mut prologue = TokenStream::new();
     for var in &body.vars {
-        let (Shape::Slice(_), Some(ty)) = (&var.shape, &var.ty) else {
+        // (A `Vec` argument is the pullback's own: the closure moves it.)
+        let (Shape::Slice(_), Some(ty), true) = (&var.shape, &var.ty, var.by_ref) else {
             continue;
         };
         if !read.contains(&var.name.to_string()) {

@@ -352,3 +352,14 @@ fn gear_sum(k: f64, gears: &[usize]) -> f64 {
     }
     s + k * gears[gears.len() - 1] as f64
 }
+
+/// A `Vec` by value: its tangent and cotangent are `Vec`s too, and the
+/// pullback moves it in.
+#[differentiable(check(x = -1.0..1.0, k = 0.5..2.0))]
+fn owned(x: Vec<f64>, k: f64) -> f64 {
+    let mut s = 0.0;
+    for v in &x {
+        s += (k * v).sin();
+    }
+    s * x[0] + weighted(&x, k)
+}

@@ -2,8 +2,8 @@
 use adrift::differentiable;
 
 #[differentiable]
-fn vec_argument(x: Vec<f64>) -> f64 {
-    x[0]
+fn vec_result(x: &[f64]) -> Vec<f64> {
+    vec![x[0]]
 }
 
 struct Vector3<T>(T, T, T);

@@ -3,8 +3,8 @@ use adrift::differentiable;
 
 // A slice is an argument only: returned, it is refused.
 #[differentiable]
-fn ret(x: &[f64]) -> Vec<f64> {
-    x.to_vec()
+fn ret(x: &[f64]) -> &[f64] {
+    x
 }
 
 // A slice chosen by a branch.
