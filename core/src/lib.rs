@@ -254,6 +254,14 @@ pub mod __private {
     )]
     pub trait NeedsOrder2<F> {}
 
+    /// The same for a method of `T` (or a function of its `impl`).
+    #[diagnostic::on_unimplemented(
+        message = "this method of `{T}` is differentiated once: add `#[differentiable(order = 2)]` to it to call it from an `order = 2` function",
+        label = "this call needs the method's second derivatives",
+        note = "an `order = 2` function differentiates its own JVP, so each differentiable method it calls needs `order = 2` too (on the trait's declaration and on each impl, for a trait method)"
+    )]
+    pub trait MethodNeedsOrder2<T> {}
+
     /// `x as f64` of a value whose type the macro cannot see (a field): its
     /// tangent as an `f64` (itself for an `f64`, 0 for an integer, which
     /// is passive), and an `f64` cotangent back in the value's own type.

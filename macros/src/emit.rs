@@ -363,7 +363,11 @@ impl Out<'_> {
         };
         if sig.assoc {
             // Beside the function in its `impl`: `Tyre::__fy_jvp_full`.
-            return fns;
+            if self.order2 || sig.args.is_empty() {
+                return fns;
+            }
+            let stand_ins = self.order1_method_stand_ins();
+            return quote!(#fns #stand_ins);
         }
         let vis = &sig.vis;
         let cfgs = shared_attrs(self.item);
@@ -425,6 +429,42 @@ impl Out<'_> {
             #[allow(clippy::all, unused_variables)]
             impl #fj { #j #p }
         }
+    }
+
+    /// The stand-ins of an order-1 associated function, beside it in its
+    /// `impl` or trait: an `order = 2` caller of `t.fy(..)` calls
+    /// `t.__fy_jvp_jvp_full(..)`, which these give with a bound nothing
+    /// satisfies (`adrift::__private::MethodNeedsOrder2`), so the error at
+    /// the call says to add `order = 2`. They return `!`, which is how a
+    /// trait's impls know to leave them to the trait (methods.rs).
+    fn order1_method_stand_ins(&self) -> TokenStream {
+        let sig = self.sig;
+        let f = &sig.name;
+        let fj = naming::jvp(f);
+        let n_slots = slots(sig, false).len();
+        let recv = usize::from(sig.receiver.is_some());
+        let n_prim = sig.args.len() + n_slots - recv;
+        let n_tan = sig.args.iter().filter(|a| a.is_diff()).count() + n_slots;
+        let stub = |name: Ident, n: usize| {
+            let tys: Vec<Ident> = (0..n).map(|i| quote::format_ident!("A{}", i)).collect();
+            let args: Vec<Ident> = (0..n).map(|i| quote::format_ident!("a{}", i)).collect();
+            let Some((t0, rest)) = tys.split_first() else {
+                return TokenStream::new();
+            };
+            let this = sig.receiver.map(|_| quote!(&self,));
+            quote! {
+                #[doc(hidden)]
+                #[allow(clippy::all, unused_variables, non_snake_case)]
+                fn #name<#t0: ::adrift::__private::MethodNeedsOrder2<Self>, #(#rest),*>(
+                    #this #(#args: #tys),*
+                ) -> ! {
+                    loop {}
+                }
+            }
+        };
+        let j = stub(naming::method_jvp_full(&fj), n_prim + n_tan);
+        let p = stub(naming::method_pullback_full(&fj), n_prim);
+        quote!(#j #p)
     }
 
     /// The companions of a function with hand-written rules: `f_jvp` and
@@ -571,7 +611,15 @@ impl Out<'_> {
         let params = primal_params(sig);
         let tans = tangent_params(sig, &s, &n.arg_dots, false);
         let cts = cotangent_types(sig, &s);
-        let args = sig.args.iter().map(|a| &a.name);
+        // (A method's receiver is `self` here: no prologue names it.)
+        let args = sig.args.iter().enumerate().map(|(i, a)| {
+            if i == 0 && sig.receiver.is_some() {
+                quote!(self)
+            } else {
+                let n = &a.name;
+                quote!(#n)
+            }
+        });
         let dots = s.iter().map(|&i| &n.arg_dots[i]);
         let picks = (0..s.len()).map(syn::Index::from);
         let jv = self.sibling(&naming::vjp(&naming::jvp(f)));

@@ -94,20 +94,6 @@ impl Jvp<'_> {
         let active = act.active(s.lhs);
         let dy = &sh.dot[s.lhs];
         if let (Op::Call { func, args, method }, true) = (&s.op, active) {
-            if *method && self.public_calls {
-                let name = func
-                    .segments
-                    .last()
-                    .map(|s| s.ident.to_string())
-                    .unwrap_or_default();
-                let msg = format!(
-                    "an `order = 2` function cannot call a method (`.{name}(..)`) yet: methods \
-                     have no second-order companions; call a free `#[differentiable(order = 2)]` \
-                     function taking the struct (`fn {name}(t: &Tyre, ..)`) instead"
-                );
-                let (y, dy) = (&body.vars[s.lhs].name, &self.sh.dot[s.lhs]);
-                return quote_spanned!(s.span=> let (#y, #dy) = ::core::compile_error!(#msg););
-            }
             if self.public_calls
                 && let Some(name) = crate::linalg::call_without_order2(func)
             {
@@ -126,6 +112,12 @@ impl Jvp<'_> {
             };
             let prim = render::call_args(body, args, *method);
             let tans = args.iter().enumerate().filter_map(|(i, a)| match a {
+                // An `order = 2` method takes `&self`, and its public JVP the
+                // receiver's tangent by reference.
+                CallArg::Diff { value, .. } if *method && i == 0 && self.public_calls => {
+                    let t = self.dot_or_zero(value);
+                    Some(quote!(&#t))
+                }
                 CallArg::Diff { .. } if *method && i == 0 => {
                     // The method takes the receiver's tangent as it is held.
                     let CallArg::Diff { value, .. } = a else {

@@ -181,7 +181,7 @@ pub(crate) fn expand_fn(
         let c = e.companions(body.as_ref(), &mut names);
         // (Not again if the JVP already carries an error: one message.)
         let failed = c.jvp.to_string().contains("compile_error");
-        if attr.order2 && body.is_some() && !failed {
+        if attr.order2 && (body.is_some() || declared) && !failed {
             // Second order: the JVP is itself a differentiable function.
             match syn::parse2::<syn::ItemFn>(c.jvp.clone()) {
                 Ok(j) => {
@@ -191,7 +191,7 @@ pub(crate) fn expand_fn(
                         .map_or_else(proc_macro2::TokenStream::new, |c| {
                             check::second_order(c, s, &j)
                         });
-                    out.extend(expand_fn(inner, j, s.assoc, false));
+                    out.extend(expand_fn(inner, j, s.assoc, declared));
                 }
                 Err(e) => out.extend(e.to_compile_error()),
             }

@@ -65,7 +65,8 @@ pub fn expand_impl(attr: TokenStream, imp: ItemImpl) -> TokenStream {
     // A trait's impl holds the items the annotated trait declared, without
     // visibility.
     let items = match impl_items(quote!(#(#items)*)) {
-        Ok(items) => items.into_iter().map(|mut it| {
+        // (The order-1 stand-ins are the trait's, provided.)
+        Ok(items) => items.into_iter().filter(|it| !stand_in(it)).map(|mut it| {
             if let ImplItem::Fn(f) = &mut it {
                 f.vis = syn::Visibility::Inherited;
             }
@@ -231,9 +232,18 @@ fn guard_default(item: &mut ImplItem, method: &syn::Ident, args: &[syn::Ident]) 
     });
 }
 
+/// An order-1 method's stand-in for `order = 2` callers (emit.rs): it
+/// returns `!`.
+fn stand_in(item: &ImplItem) -> bool {
+    matches!(item, ImplItem::Fn(f)
+        if matches!(&f.sig.output, syn::ReturnType::Type(_, t) if matches!(**t, syn::Type::Never(_))))
+}
+
 /// A generated associated item as a trait item: a required method (no
 /// body, no `#[inline]`) for a declared method, a provided one otherwise.
 fn trait_item(item: ImplItem, declared: bool) -> syn::TraitItem {
+    // (A stand-in is provided, whatever the method.)
+    let declared = declared && !stand_in(&item);
     match item {
         ImplItem::Fn(mut f) => {
             // A trait's `impl FnOnce` return captures `Self`, its implicit

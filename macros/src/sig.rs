@@ -520,11 +520,11 @@ fn analyse_into(item: &ItemFn, attr: &Attr, cx: &Context, errs: &mut Errors) -> 
     if !ok {
         return None;
     }
-    if receiver.is_some() && attr.order2 {
+    if receiver == Some(false) && attr.order2 {
         errs.push(
             s.ident.span(),
-            "`order = 2` is not supported on methods yet: write the second-order function as a \
-             free function taking the struct (`fn f(t: &Tyre, ..)`)",
+            "`order = 2` on a method takes `&self`: write `fn f(&self, ..)` (the receiver is \
+             copied where it is needed)",
         );
     }
     if receiver.is_some()
