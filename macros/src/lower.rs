@@ -682,6 +682,21 @@ impl<'a> Lowerer<'a> {
         } else {
             self.expr(value)
         };
+        // `let w = t;` of a `&T` argument (no `*`): another name for the
+        // reference, as in plain Rust (passed on as `&T`).
+        if let (Some(Val::Diff(Operand::Place(p), _)), Pat::Ident(pi), Expr::Path(_)) =
+            (&val, pat, crate::loops::strip(value))
+            && p.proj.is_empty()
+            && self.vars[p.root].by_ref
+            && pi.mutability.is_none()
+            && pi.by_ref.is_none()
+            && pi.subpat.is_none()
+            && ty.is_none()
+        {
+            let root = p.root;
+            self.let_bind(pi.ident.to_string(), root);
+            return;
+        }
         if let Some(val) = val {
             self.bind(pat, val, ty, init.expr.span());
             let view = matches!(&*init.expr, Expr::Reference(r) if r.mutability.is_none());

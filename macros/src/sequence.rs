@@ -12,6 +12,7 @@
 //! The receiver is repeated, so only a place (`xs`, `car.wheels`) is
 //! rewritten; `Option` values kept for later stay refused.
 
+use crate::loops::strip;
 use syn::{Expr, parse_quote};
 
 /// The indexing form of `m`, if `m` takes an element's value at once.
@@ -58,12 +59,4 @@ pub fn desugar(m: &syn::ExprMethodCall) -> Option<Expr> {
             parse_quote!(if #present { #xs[#index] } else { #d })
         }
     })
-}
-
-fn strip(e: &Expr) -> &Expr {
-    match e {
-        Expr::Paren(p) => strip(&p.expr),
-        Expr::Group(g) => strip(&g.expr),
-        e => e,
-    }
 }

@@ -3,7 +3,6 @@
 //! right-hand side vs its JVP and VJP. Run with
 //! `cargo bench -p adrift-tests --bench kernels`.
 
-use adrift::Tangent;
 use adrift_vehicle::single_track::{self, Vehicle};
 use adrift_vehicle::tyre::{self, Tyre};
 use criterion::{Criterion, black_box, criterion_group, criterion_main};

@@ -257,7 +257,7 @@ fn cornering_stiffness_and_jacobian_transpose() {
             );
         }
     }
-    let _ = single_track::rhs_pullback;
+    let _ = single_track::rhs_pullback::<Tyre>;
 }
 
 /// Module-level constants: an index, a cast, a struct.

@@ -11,7 +11,6 @@
 
 use crate::error::Error;
 use crate::single_track::{self, Vehicle};
-use adrift::Tangent;
 use adrift::differentiable;
 use adrift::fit::{Channel, Fitted, Free, Jacobian, Problem, fit};
 use adrift::ode::{self, Method, Options, Rhs, RhsJvp, RhsVjp};
@@ -612,6 +611,7 @@ mod tests {
     //! central differences and the dot-product identity between forward
     //! and reverse mode.
     use super::*;
+    use adrift::Tangent;
 
     fn trace() -> Trace {
         Trace {

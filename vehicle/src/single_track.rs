@@ -9,14 +9,15 @@
 //! with static axle loads `F_zf = m g l_r / L`, `F_zr = m g l_f / L`.
 
 use crate::GRAVITY;
-use crate::tyre::{self, Tyre};
+use crate::tyre::{LateralTyre, Tyre};
 use adrift::{Tangent, differentiable};
 
 /// A vehicle's yaw-plane parameters (a tangent struct: its tangent is a
-/// `Vehicle` of parameter derivatives).
+/// `Vehicle` of parameter derivatives), on tyres `T`: the crate's
+/// magic-formula [`Tyre`] unless said, or any [`LateralTyre`].
 #[derive(Clone, Copy, Debug, PartialEq, Tangent, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Vehicle {
+pub struct Vehicle<T = Tyre> {
     /// Mass, kg.
     #[tangent(range = 800.0..3000.0)]
     pub mass: f64,
@@ -32,14 +33,36 @@ pub struct Vehicle {
     /// Forward speed, m/s, held constant.
     #[tangent(range = 5.0..50.0)]
     pub speed: f64,
-    pub front_tyre: Tyre,
-    pub rear_tyre: Tyre,
+    pub front_tyre: T,
+    pub rear_tyre: T,
     /// Scale on the rear lateral force, `k_r` (1 for the car as built).
     #[tangent(range = 0.3..2.0)]
     pub rear_scale: f64,
 }
 
 impl Vehicle {
+    /// The number of scalars of the car on the crate's own tyres
+    /// ([`Tangent::DIM`]; `Vehicle::DIM` names this car, as a bare
+    /// `Vehicle` does in a type).
+    pub const DIM: usize = <Self as Tangent>::DIM;
+
+    /// The zero tangent ([`Tangent::zero`]) of the car on the crate's own
+    /// tyres: `Vehicle::zero()`, with the tyre type as a bare `Vehicle` has it.
+    ///
+    /// ```
+    /// let dp = adrift_vehicle::single_track::Vehicle::zero();
+    /// assert_eq!(dp.mass, 0.0);
+    /// ```
+    pub fn zero() -> Self {
+        <Self as Tangent>::zero()
+    }
+
+    /// The car read from scalars as `write_flat` wrote them
+    /// ([`Tangent::read_flat`]), on the crate's own tyres.
+    pub fn read_flat(src: &[f64]) -> Self {
+        <Self as Tangent>::read_flat(src)
+    }
+
     /// The seed study's mid-size sedan: understeering at 25 m/s.
     ///
     /// ```
@@ -72,6 +95,25 @@ impl Vehicle {
             rear_scale: 1.0,
         }
     }
+}
+
+impl<T> Vehicle<T> {
+    /// The same car on other tyres, front and rear alike.
+    pub fn with_tyres<U>(&self, tyre: U) -> Vehicle<U>
+    where
+        U: Copy,
+    {
+        Vehicle {
+            mass: self.mass,
+            yaw_inertia: self.yaw_inertia,
+            lf: self.lf,
+            lr: self.lr,
+            speed: self.speed,
+            front_tyre: tyre,
+            rear_tyre: tyre,
+            rear_scale: self.rear_scale,
+        }
+    }
 
     /// Static front axle load `m g l_r / L`, N.
     pub fn front_axle_load(&self) -> f64 {
@@ -97,18 +139,26 @@ impl Vehicle {
 /// let (_, d) = rhs_jvp([-0.2, 0.09], 0.0175, &car, [0.0; 2], 0.0, &dp);
 /// assert!(d[0] > 0.0 && d[1] < 0.0);
 /// ```
-#[differentiable(order = 2, check(x = -1.0..1.0, steer = -0.1..0.1))]
-pub fn rhs(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
+#[differentiable(order = 2)]
+pub fn rhs<T: LateralTyre>(x: [f64; 2], steer: f64, p: &Vehicle<T>) -> [f64; 2] {
     let [v, r] = x;
     let l = p.lf + p.lr;
     let fz_f = p.mass * GRAVITY * p.lr / l;
     let fz_r = p.mass * GRAVITY * p.lf / l;
     let alpha_f = (v + p.lf * r).atan2(p.speed) - steer;
     let alpha_r = f64::atan2(v - p.lr * r, p.speed);
-    let fy_f = tyre::pacejka(alpha_f, fz_f, &p.front_tyre);
-    let fy_r = p.rear_scale * tyre::pacejka(alpha_r, fz_r, &p.rear_tyre);
+    let fy_f = p.front_tyre.fy(alpha_f, fz_f);
+    let fy_r = p.rear_scale * p.rear_tyre.fy(alpha_r, fz_r);
     [
         (fy_f + fy_r) / p.mass - p.speed * r,
         (p.lf * fy_f - p.lr * fy_r) / p.yaw_inertia,
     ]
+}
+
+/// [`rhs`] on the crate's own tyres, as the property test (`check(..)`
+/// needs concrete types) draws it: to second order.
+#[cfg(test)]
+#[differentiable(order = 2, check(x = -1.0..1.0, steer = -0.1..0.1))]
+fn rhs_on_pacejka_tyres(x: [f64; 2], steer: f64, p: &Vehicle) -> [f64; 2] {
+    rhs(x, steer, p)
 }

@@ -3,6 +3,9 @@
 //! `Fy = −μ·Fz·sin(C·atan(B·α − E·(B·α − atan(B·α))))`: linear near zero slip
 //! with cornering stiffness `B·C·μ·Fz`, saturating at `μ·Fz`
 //! (H. B. Pacejka, *Tyre and Vehicle Dynamics*).
+//!
+//! [`LateralTyre`] is what a car needs of a tyre; the single-track car is
+//! generic over it, so a tyre model of one's own plugs in.
 
 use adrift::{Tangent, differentiable};
 
@@ -55,4 +58,49 @@ impl Tyre {
 pub fn pacejka(alpha: f64, fz: f64, t: &Tyre) -> f64 {
     let x = t.b * alpha;
     -t.mu * fz * (t.c * (x - t.e * (x - x.atan())).atan()).sin()
+}
+
+/// What the single-track car needs of a tyre: its lateral force, with
+/// second derivatives (the car's right-hand side is `order = 2`).
+/// [`Tyre`] implements it by [`pacejka`]; a model of one's own implements
+/// it the same way and runs in [`crate::single_track::Vehicle`]:
+///
+/// ```
+/// use adrift::{Tangent, differentiable};
+/// use adrift_vehicle::single_track::{rhs, rhs_vjp, Vehicle};
+/// use adrift_vehicle::tyre::LateralTyre;
+///
+/// /// A tyre linear up to a friction limit, smoothed.
+/// #[derive(Clone, Copy, Debug, PartialEq, Tangent)]
+/// pub struct Brush { pub stiffness: f64, pub mu: f64 }
+///
+/// #[differentiable]
+/// impl LateralTyre for Brush {
+///     #[differentiable(order = 2)]
+///     fn fy(&self, alpha: f64, fz: f64) -> f64 {
+///         let limit = self.mu * fz;
+///         -limit * (self.stiffness * alpha / limit).tanh()
+///     }
+/// }
+///
+/// let sedan = Vehicle::sedan();
+/// let brush = Brush { stiffness: 80_000.0, mu: 1.0 };
+/// let car = Vehicle { front_tyre: brush, rear_tyre: Brush { stiffness: 110_000.0, ..brush }, ..sedan.with_tyres(brush) };
+/// let (_, (_, _, d_car)) = rhs_vjp([-0.2, 0.09], 0.02, &car, [0.0, 1.0]);
+/// assert!(d_car.rear_tyre.stiffness != 0.0); // d ṙ / d rear stiffness
+/// assert!(rhs([0.0, 0.0], 0.0, &car) == [0.0, 0.0]);
+/// ```
+#[differentiable]
+pub trait LateralTyre: Copy + std::fmt::Debug + PartialEq {
+    /// Lateral force (N) at slip angle `alpha` (rad) under load `fz` (N).
+    #[differentiable(order = 2)]
+    fn fy(&self, alpha: f64, fz: f64) -> f64;
+}
+
+#[differentiable]
+impl LateralTyre for Tyre {
+    #[differentiable(order = 2)]
+    fn fy(&self, alpha: f64, fz: f64) -> f64 {
+        pacejka(alpha, fz, self)
+    }
 }

@@ -3,7 +3,6 @@
 //! gradient's gradients (the latter through second derivatives) against
 //! central differences of whole recomputations.
 
-use adrift::Tangent;
 use adrift_vehicle::circular::{at_lateral_accel, at_radius, characteristic_speed};
 use adrift_vehicle::linear::Linear;
 use adrift_vehicle::single_track::Vehicle;

@@ -2,7 +2,6 @@
 //! single-track transfer functions at a small amplitude, and its gradients
 //! against central differences of whole re-runs.
 
-use adrift::Tangent;
 use adrift_vehicle::frequency::frequency_point;
 use adrift_vehicle::linear::Linear;
 use adrift_vehicle::manoeuvre::Settings;

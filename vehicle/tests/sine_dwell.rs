@@ -1,7 +1,6 @@
 //! FMVSS 126 sine with dwell: a run's margins against central differences
 //! of re-runs, and the series on the sedan.
 
-use adrift::Tangent;
 use adrift_vehicle::manoeuvre::Settings;
 use adrift_vehicle::sine_dwell::{run, series};
 use adrift_vehicle::single_track::Vehicle;
