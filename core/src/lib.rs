@@ -326,8 +326,9 @@ pub mod __private {
     pub fn to_f64<T: CastF64>(t: T) -> f64 {
         t.tangent_f64()
     }
+    /// `bar` as the cotangent of `x`'s type.
     #[inline]
-    pub fn from_f64<T: CastF64>(bar: f64) -> T {
+    pub fn cotangent_like<T: CastF64>(_x: &T, bar: f64) -> T {
         T::cotangent(bar)
     }
 

@@ -382,7 +382,7 @@ pub fn apply(p: &Partial, t: &TokenStream) -> Option<(TokenStream, bool)> {
             )
         }
         Partial::When(c) => (quote!(if #c { #t } else { 0.0 }), false),
-        // (The forward direction; the reverse sweep writes `from_f64`, vjp.rs.)
+        // (The forward direction; the reverse sweep writes `cotangent_like`, vjp.rs.)
         Partial::Cast => (quote!(::adrift::__private::to_f64(#t)), false),
         Partial::Unless(c) => (quote!(if #c { 0.0 } else { #t }), false),
     })

@@ -530,8 +530,12 @@ impl<'a> Vjp<'a> {
                                         let v = quote!(::adrift::Tangent::dot(&#other, &#bo));
                                         acts.extend(self.contrib(a, v, false, true));
                                     } else if matches!(p, crate::rules::Partial::Cast) {
-                                        // Back to the input's own type (`usize`: zero).
-                                        let v = quote!(::adrift::__private::from_f64(#bo));
+                                        // Back to the input's own type (`usize`: zero),
+                                        // named by the input (a sum of integer fields
+                                        // has no other type to infer it from).
+                                        let x = render::primal(body, a);
+                                        let v =
+                                            quote!(::adrift::__private::cotangent_like(&#x, #bo));
                                         acts.extend(self.contrib(a, v, false, false));
                                     } else if let Some((v, neg)) = render::apply(p, &bo) {
                                         acts.extend(self.contrib(a, v, neg, true));

@@ -493,6 +493,13 @@ pub fn wheel_speed(x: f64, g: &Gear) -> f64 {
     x * f64::from(g.teeth_in) / f64::from(g.teeth_out) * g.efficiency
 }
 
+/// A cast of a sum of integer fields (its type only the fields know).
+#[adrift::differentiable(check(x = -2.0..2.0, g = Gear { teeth_in: 12, teeth_out: 30, efficiency: 0.9 }))]
+pub fn mean_teeth(x: f64, g: &Gear) -> f64 {
+    let n = (g.teeth_in + g.teeth_out) as f64;
+    0.5 * n * g.efficiency * x.sin()
+}
+
 // A matrix filled in from `[[0.0; 3]; 3]`.
 corpus! {
     filled_matrix(x: f64 = -2.0..2.0, v: [f64; 3] = [-1.0..1.0, -1.0..1.0, -1.0..1.0]) -> f64 {
