@@ -122,6 +122,10 @@ impl<'a> Lowerer<'a> {
             }
             return;
         }
+        if let Some(g) = windows_loop(f) {
+            self.for_loop(&g);
+            return;
+        }
         // `for (i, v) in xs.iter().skip(1).enumerate()`: `i` counts the items
         // from 0, not their index: a counter, bumped before the body (so a
         // `continue` keeps it right).
@@ -322,7 +326,8 @@ impl<'a> Lowerer<'a> {
                         e,
                         "`for` loops are supported over integer ranges (`0..n`, `a..=b`) and \
                          arrays of differentiable values (`for x in arr`, `&arr`, `arr.iter()`, \
-                         `arr.iter().enumerate()`, `a.iter().zip(&b)`, `arr.iter_mut()`), then \
+                         `arr.iter().enumerate()`, `a.iter().zip(&b)`, `arr.iter_mut()`, `xs.windows(k)` and \
+                         `xs.chunks_exact(k)` with a literal `k`), then \
                          `.rev()`, `.skip(n)`, `.take(n)` and `.step_by(k)` (after an \
                          `.enumerate()`, which then counts from the array's start); for \
                          `.filter(..)` or `.map(..)`, test or compute inside the loop",
@@ -739,6 +744,68 @@ fn values(p: &Pat) -> Pat {
         }
         p => p.clone(),
     }
+}
+
+/// `for w in xs.windows(k)` and `for c in xs.chunks_exact(k)` (also
+/// through `.enumerate()`), with a literal `k`, as the index loop they mean:
+/// `for i in 0..n { let w = [xs[i], .., xs[i + k - 1]]; .. }`, each window
+/// an array (as in the iterator chains, iter.rs).
+fn windows_loop(f: &syn::ExprForLoop) -> Option<syn::ExprForLoop> {
+    let (src, enumerate) = match strip(&f.expr) {
+        Expr::MethodCall(m) if m.method == "enumerate" && m.args.is_empty() => {
+            (strip(&m.receiver), true)
+        }
+        e => (e, false),
+    };
+    let Expr::MethodCall(m) = src else {
+        return None;
+    };
+    let exact = match m.method.to_string().as_str() {
+        "windows" => false,
+        "chunks_exact" => true,
+        _ => return None,
+    };
+    let xs = strip(&m.receiver);
+    if m.args.len() != 1 || !matches!(xs, Expr::Path(_) | Expr::Field(_) | Expr::Index(_)) {
+        return None;
+    }
+    let Expr::Lit(syn::ExprLit {
+        lit: syn::Lit::Int(k),
+        ..
+    }) = strip(&m.args[0])
+    else {
+        return None;
+    };
+    let k: usize = k.base10_parse().ok().filter(|&k| k > 0)?;
+    let (index, pat) = match (&*f.pat, enumerate) {
+        (Pat::Tuple(t), true) if t.elems.len() == 2 => (Some(&t.elems[0]), &t.elems[1]),
+        (_, true) => return None,
+        (p, false) => (None, p),
+    };
+    let span = f.for_token.span;
+    let i = syn::Ident::new("__adrift_w", span);
+    let (range, first): (Expr, Expr) = if exact {
+        (
+            syn::parse_quote!(0..#xs.len() / #k),
+            syn::parse_quote!(#i * #k),
+        )
+    } else {
+        (
+            syn::parse_quote!(0..(#xs.len() + 1).saturating_sub(#k)),
+            syn::parse_quote!(#i),
+        )
+    };
+    let elems = (0..k).map(|j| quote!(#xs[(#first) + #j]));
+    let bind_index = index.map(|p| quote!(let #p = #i;));
+    let stmts = &f.body.stmts;
+    let label = &f.label;
+    Some(syn::parse_quote_spanned! {span=>
+        #label for #i in #range {
+            #bind_index
+            let #pat = [#(#elems),*];
+            #(#stmts)*
+        }
+    })
 }
 
 pub(crate) fn strip(e: &Expr) -> &Expr {

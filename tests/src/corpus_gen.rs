@@ -439,16 +439,18 @@ impl Gen {
                 );
             }
             // A slice helper called with the argument, or with an array
-            // literal of two elements.
+            // literal of two elements; a `for` loop over windows.
             27 => {
                 let t = self.target();
                 let (a, b) = (self.atom(), self.atom());
                 w(
                     out,
-                    if self.rng.chance(50) {
-                        format!("{ind}{t} += 0.25 * sweep(&x, {a});\n")
-                    } else {
-                        format!("{ind}{t} -= 0.1 * sweep(&[{a}, x[1]], {b}).tanh();\n")
+                    match self.rng.below(3) {
+                        0 => format!("{ind}{t} += 0.25 * sweep(&x, {a});\n"),
+                        1 => format!("{ind}{t} -= 0.1 * sweep(&[{a}, x[1]], {b}).tanh();\n"),
+                        _ => format!(
+                            "{ind}for w in x.windows(2) {{\n{ind}    {t} += 0.25 * (w[1] - w[0]) * {a};\n{ind}}}\n"
+                        ),
                     },
                 );
             }

@@ -466,7 +466,7 @@ adrift_tests::generated_corpus! {
         for xi in x {
             v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
         }
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
         v1 * v1 + v1 - x[1]
     }
     gen_020 gen_020_jvp gen_020_vjp {
@@ -654,7 +654,9 @@ adrift_tests::generated_corpus! {
             v1 = next;
         };
         v1 += 0.5 * rv6;
-        v1 -= 0.1 * sweep(&[v2, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v2;
+        }
         let wv7 = Wheel { c: 1.5 + (((0.5_f64) * (v5)) * ((v5) / (1.0 + (v1) * (v1)))).sin(), steered: true };
         v2 += 0.3 * wv7.force(v2) + 0.1 * Wheel::grip(&wv7, v2);
         v5 * v5 + (v1) * (v1)
@@ -808,7 +810,7 @@ adrift_tests::generated_corpus! {
     }
     gen_041 gen_041_jvp gen_041_vjp {
         let mut v1 = ((x[1]).tanh()) / (1.0 + (x[1] + x[1]) * (x[1] + x[1]));
-        v1 -= 0.1 * sweep(&[y, x[1]], v1).tanh();
+        v1 += 0.25 * sweep(&x, y);
         let mv2 = Matrix2::new(x[0], 0.5, x[1], 1.0);
         v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(1.5_f64, x[0])).y;
         let mut v3 = x;
@@ -1583,7 +1585,7 @@ adrift_tests::generated_corpus! {
         v1 += 0.3 * wv3.force(x[1]) + 0.1 * Wheel::grip(&wv3, v1);
         let wv4 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))))).tanh(), steered: true };
         v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
         v1 * v1 + (v1) * (v1)
     }
     gen_080 gen_080_jvp gen_080_vjp {
@@ -1860,7 +1862,7 @@ adrift_tests::generated_corpus! {
                 v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (y) * (y))).tanh();
             }
         }
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
+        v1 += 0.25 * sweep(&x, v1);
         for (i, &xi) in x.iter().enumerate() {
             if xi > 1.5_f64 {
                 continue;
@@ -1886,7 +1888,7 @@ adrift_tests::generated_corpus! {
         } else {
             v3 = (f64::sin_cos(2.0_f64 - 1.5_f64).1).sin();
         }
-        v3 -= 0.1 * sweep(&[x[0], x[1]], v3).tanh();
+        v3 += 0.25 * sweep(&x, x[0]);
         if v1 + v3 > (v1) * (v1) {
             v3 *= 0.5 + 0.25 * ((v1 + x[1]) * (v1 + v3)).atan();
         } else {
@@ -2145,7 +2147,7 @@ adrift_tests::generated_corpus! {
         let zv3 = (v1).tanh() * 1.4 + 1.45;
         let kv3 = zv3.floor() as usize;
         v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
         v1 * v1 + (y) * (v1)
     }
     gen_110 gen_110_jvp gen_110_vjp {
@@ -2206,7 +2208,9 @@ adrift_tests::generated_corpus! {
         let mut v3 = v2[0] + v2[1] * v2[2];
         let wv4 = Wheel { c: 1.5 + (f64::sin_cos(v3 - v1).1).atan(), steered: true };
         v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 -= 0.1 * sweep(&[v3, x[1]], v3).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v3;
+        }
         v1 -= 0.5 * (((v1) * (v1) + 1.0).ln() + v3 - x[1]).sin();
         for xi in x {
             v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
@@ -2237,9 +2241,11 @@ adrift_tests::generated_corpus! {
     }
     gen_115 gen_115_jvp gen_115_vjp {
         let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0);
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        v1 += 0.25 * sweep(&x, v1);
         v1 = mix(v1, v1);
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[2]).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut k = 0;
         while k < 5 {
             v1 = 0.75 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 + x[0]) / (1.0 + ((v1) * (std::f64::consts::FRAC_PI_4)) * ((v1) * (std::f64::consts::FRAC_PI_4)))).tanh();
@@ -2316,7 +2322,7 @@ adrift_tests::generated_corpus! {
         for xi in x {
             v1 = v1 * 0.75 + (xi).abs() * 0.5;
         }
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
         if let Some(gv3) = guarded(v1, v1) {
             v1 = 0.5 * v1 + 0.25 * gv3;
         }
@@ -2464,7 +2470,9 @@ adrift_tests::generated_corpus! {
         }
         let mv4 = x.map(|v| (v + y).tanh());
         v1 += 0.25 * mv4[2] * mv4[0];
-        v1 += 0.25 * sweep(&x, x[1]);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[1];
+        }
         let mut k = 0;
         while k < 3 {
             v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).ln() - (x[2]) * (v1)).sin();
@@ -2590,7 +2598,7 @@ adrift_tests::generated_corpus! {
         let zv3 = (v1).tanh() * 1.4 + 1.45;
         let kv3 = zv3.floor() as usize;
         v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], 0.5_f64).tanh();
         v1 += 0.25 * sweep(&x, v1);
         for xi in x {
             v1 = v1 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
@@ -2645,7 +2653,7 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += 0.25 * sweep(&x, 2.0_f64);
+        v1 -= 0.1 * sweep(&[2.0_f64, x[1]], x[0]).tanh();
         v1 * v1 + (v1).abs()
     }
     gen_136 gen_136_jvp gen_136_vjp {
@@ -2659,7 +2667,7 @@ adrift_tests::generated_corpus! {
             dv3 = ((((y).cos()) * ((y).cos()) + 1.0).sqrt()).tanh();
         }
         v1 += 0.5 * dv3;
-        v2 += 0.25 * sweep(&x, v2);
+        v2 -= 0.1 * sweep(&[v2, x[1]], v1).tanh();
         let dv4;
         if std::f64::consts::FRAC_PI_4 - x[0] > f64::sin_cos(x[2]).1 {
             dv4 = ((((v2) * (v2)) * ((v2) * (v2)) + 1.0).sqrt()).tanh();
@@ -2776,7 +2784,7 @@ adrift_tests::generated_corpus! {
         for xi in x {
             v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
         }
-        v1 -= 0.1 * sweep(&[0.5_f64, x[1]], v1).tanh();
+        v1 += 0.25 * sweep(&x, 0.5_f64);
         if v1 + x[2] > v1 - v1 {
             v1 -= 0.5 * (((v1).cos()) * ((v1) * (v1))).tanh();
         }
@@ -2814,7 +2822,9 @@ adrift_tests::generated_corpus! {
         let zv3 = (v2).tanh() * 1.4 + 1.45;
         let kv3 = zv3.floor() as usize;
         v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v2 += 0.25 * sweep(&x, x[0]);
+        for w in x.windows(2) {
+            v2 += 0.25 * (w[1] - w[0]) * x[0];
+        }
         let mut v4 = x;
         v4[0] = ((x[2]).atan2(2.0) - x[2] + v2).tanh();
         v4[1] += v4[0] * 0.5;
@@ -3161,7 +3171,7 @@ adrift_tests::generated_corpus! {
         let mut v1 = x[2] - x[1] - (x[1]).cos();
         let mv2 = Matrix2::new(x[1], 0.5, x[1], 1.0);
         v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        v1 += 0.25 * sweep(&x, y);
+        v1 -= 0.1 * sweep(&[y, x[1]], y).tanh();
         v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
         v1 = (v1 + v1 - -0.75_f64 - std::f64::consts::FRAC_PI_4).atan();
         let mut it = 0;
@@ -3423,7 +3433,7 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v2).tanh();
         v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.5_f64 {
@@ -3495,7 +3505,7 @@ adrift_tests::generated_corpus! {
         let mut v3 = v2[0] + v2[1] * v2[2];
         let fv4 = |a: f64| ((a * x[2]) * (a * x[2]) + 1.0).sqrt();
         v1 = 0.5 * v1 + 0.5 * fv4(x[2]);
-        v1 += 0.25 * sweep(&x, x[1]);
+        v1 -= 0.1 * sweep(&[x[1], x[1]], v3).tanh();
         for xi in x {
             v3 = v3 * 0.75 + (xi).tanh().exp() * 0.5;
         }
@@ -3852,7 +3862,7 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
         v1 * v1 + (v1).mul_add(0.3_f64, 0.25)
     }
     gen_210 gen_210_jvp gen_210_vjp {
@@ -3991,7 +4001,7 @@ adrift_tests::generated_corpus! {
             v2 = next;
         };
         v2 += 0.5 * rv3;
-        v2 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        v2 += 0.25 * sweep(&x, v1);
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.5_f64 {
                 continue;
@@ -4239,7 +4249,7 @@ adrift_tests::generated_corpus! {
     }
     gen_233 gen_233_jvp gen_233_vjp {
         let mut v1 = (x[2]) * (x[0]) + (x[0]) * (y);
-        v1 += 0.25 * sweep(&x, x[2]);
+        v1 -= 0.1 * sweep(&[x[2], x[1]], v1).tanh();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
@@ -4372,7 +4382,9 @@ adrift_tests::generated_corpus! {
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
         v1 += 0.5 * x.iter().map(|v| v * 1.5_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         if (y).atan() > 1.2 {
             return (((v1) * (v1) + 1.0).ln()) * (1.0 / (1.0 + (v1) * (v1)));
         }
@@ -4680,7 +4692,7 @@ adrift_tests::generated_corpus! {
                 v1 = 0.5 * v1 + 0.25 * (v1 + 0.5_f64 - v1 + v1).atan();
             }
         }
-        v1 -= 0.1 * sweep(&[x[1], x[1]], v1).tanh();
+        v1 += 0.25 * sweep(&x, x[1]);
         let wv3 = Wheel { c: 1.5 + (((x[2]).atan2(2.0)) * ((x[1]) / (1.0 + (v1) * (v1)))).sin(), steered: false };
         v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
         v1 * v1 + v1 + x[1]
@@ -4770,7 +4782,7 @@ adrift_tests::generated_corpus! {
     }
     gen_263 gen_263_jvp gen_263_vjp {
         let mut v1 = (x[2]).tanh().powi(2) + (x[2]) * (x[2]);
-        v1 += 0.25 * sweep(&x, v1);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
         v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         v1 = (v1 + y + (x[1]) * (v1)).tanh();
         for i in 0..3 {
@@ -4956,7 +4968,9 @@ adrift_tests::generated_corpus! {
             dv2 = (((x[1]) * (x[1]) + 1.0).sqrt() + (v1) / (1.0 + (x[1]) * (x[1]))).sin();
         }
         v1 += 0.5 * dv2;
-        v1 += 0.25 * sweep(&x, v1);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut v3 = (x[2]).abs() + ((x[0]) * (x[0]) + 1.0).sqrt();
         let wv4 = Wheel { c: 1.5 + (((v1).sin()) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()))).sin(), steered: true };
         v1 += 0.3 * wv4.force(1.5_f64) + 0.1 * Wheel::grip(&wv4, v1);
@@ -4992,7 +5006,7 @@ adrift_tests::generated_corpus! {
                 v3 = 0.5 * v3 + 0.25 * (std::f64::consts::FRAC_PI_4 - v3 + std::f64::consts::FRAC_PI_4 - x[2]).atan();
             }
         }
-        v3 += 0.25 * sweep(&x, v1);
+        v3 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
         let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
         match kv4 {
             0 => v3 += ((((v3) * (v3) + 1.0).ln()) * ((v1) / (1.0 + (x[1]) * (x[1])))).atan(),
@@ -5007,7 +5021,9 @@ adrift_tests::generated_corpus! {
         let mut v1 = (1.5_f64 + x[2]) / (1.0 + ((-0.75_f64) * (x[1])) * ((-0.75_f64) * (x[1])));
         let mut v2 = if (x[1]).sin() < ((v1) * (v1) + 1.0).sqrt() { (v1 + 0.3_f64) / (1.0 + (v1 - v1) * (v1 - v1)) } else { (x[0] - v1) * (x[2] + x[1]) };
         let mut v3 = (v2 + y) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
-        v1 -= 0.1 * sweep(&[v1, x[1]], v2).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
@@ -5033,7 +5049,9 @@ adrift_tests::generated_corpus! {
                 _ => v1 *= 0.5 + 0.25 * (((x[1]) * (v1)).tanh().exp()).tanh(),
             }
         }
-        v1 += 0.25 * sweep(&x, x[2]);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[2];
+        }
         let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
         v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(x[0], x[0])).y;
         v1 * v1 + v1 - v1
@@ -5139,7 +5157,9 @@ adrift_tests::generated_corpus! {
         }
         let wv4 = Wheel { c: 1.5 + ((v1 - x[0]).tanh()).tanh(), steered: false };
         v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         v1 * v1 + v1 + v1
     }
     gen_290 gen_290_jvp gen_290_vjp {
@@ -5490,7 +5510,9 @@ adrift_tests::generated_corpus! {
         v3[1] += v3[0] * 0.5;
         let mut v4 = v3[0] + v3[1] * v3[2];
         v2 -= 0.25 * guarded(0.5_f64, x[1]).map_or(0.1, |g| g * g);
-        v2 += 0.25 * sweep(&x, v4);
+        for w in x.windows(2) {
+            v2 += 0.25 * (w[1] - w[0]) * v4;
+        }
         for i in 0..3 {
             match i {
                 0 => v4 += ((v2) * (v1) + y + v2).sin(),
@@ -5561,7 +5583,9 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v2 += 0.25 * sweep(&x, v2);
+        for w in x.windows(2) {
+            v2 += 0.25 * (w[1] - w[0]) * v2;
+        }
         v2 = mix(v2, v1);
         v1 * v2 + (v1) * (x[1])
     }
@@ -5918,7 +5942,9 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 -= 0.1 * sweep(&[1.5_f64, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * 1.5_f64;
+        }
         v1 * v1 + ((x[1]) * (x[1]) + 1.0).powf(0.75)
     }
     gen_335 gen_335_jvp gen_335_vjp {
@@ -6561,7 +6587,7 @@ adrift_tests::generated_corpus! {
         v5[1] += v5[0] * 0.5;
         let mut v6 = v5[0] + v5[1] * v5[2];
         v3 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v6 += 0.25 * sweep(&x, y);
+        v6 -= 0.1 * sweep(&[y, x[1]], v3).tanh();
         v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         for xi in x {
             v6 = v6 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
@@ -6857,7 +6883,7 @@ adrift_tests::generated_corpus! {
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
         x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        v1 += 0.25 * sweep(&x, v1);
         if let Some(gv3) = guarded(v1, v1) {
             v1 = 0.5 * v1 + 0.25 * gv3;
         }
@@ -7171,7 +7197,9 @@ adrift_tests::generated_corpus! {
     gen_415 gen_415_jvp gen_415_vjp {
         let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))).max(std::f64::consts::FRAC_PI_4);
         v1 += (((y).abs()) * ((x[0]).mul_add(-0.75_f64, 0.25))).atan();
-        v1 += 0.25 * sweep(&x, x[2]);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[2];
+        }
         if (1.5_f64) / (1.0 + (x[2]) * (x[2])) > v1 - v1 {
             v1 += ((v1 + v1).abs()).atan();
         }
@@ -7401,7 +7429,7 @@ adrift_tests::generated_corpus! {
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
         }
-        v1 += 0.25 * sweep(&x, 0.3_f64);
+        v1 -= 0.1 * sweep(&[0.3_f64, x[1]], x[0]).tanh();
         let mut v2 = if (v1).atan2(2.0) < (x[0]) * (v1) { ((v1) * (v1)).atan2(2.0) } else { (2.0_f64) / (1.0 + (x[2]) * (x[2])) - v1 + v1 };
         let mut k = 0;
         while k < 3 {
@@ -7471,7 +7499,9 @@ adrift_tests::generated_corpus! {
         if let Some(gv5) = guarded(v1, v2) {
             v4 = 0.5 * v4 + 0.25 * gv5;
         }
-        v4 += 0.25 * sweep(&x, v1);
+        for w in x.windows(2) {
+            v4 += 0.25 * (w[1] - w[0]) * v1;
+        }
         v2 * v4 + ((y) * (y) + 1.0).sqrt()
     }
     gen_430 gen_430_jvp gen_430_vjp {
@@ -7670,7 +7700,9 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut k = 0;
         while k < 3 {
             v1 = 0.5 * v1 + 0.25 * ((v1 - v1).atan()).tanh();
@@ -7915,7 +7947,9 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 -= 0.1 * sweep(&[y, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * y;
+        }
         let mut it = 0;
         let rv2 = loop {
             it += 1;
@@ -7987,7 +8021,7 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += 0.25 * sweep(&x, x[1]);
+        v1 -= 0.1 * sweep(&[x[1], x[1]], x[2]).tanh();
         for (i, &xi) in x.iter().enumerate() {
             if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
@@ -8052,7 +8086,9 @@ adrift_tests::generated_corpus! {
                 v1 = 0.5 * v1 + 0.25 * (x[1] + x[0] + v1 - v1).sin();
             }
         }
-        v1 -= 0.1 * sweep(&[v2, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v2;
+        }
         let mut v3 = x;
         v3[0] = (((v2 - x[0]) * (v2 - x[0]) + 1.0).powf(0.75)).tanh();
         v3[1] += v3[0] * 0.5;
@@ -8530,8 +8566,8 @@ adrift_tests::generated_corpus! {
         v2[0] = ((x[2] + v1).tanh()).sin();
         v2[1] += v2[0] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
-        v3 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
+        v1 += 0.25 * sweep(&x, v1);
+        v3 += 0.25 * sweep(&x, v1);
         x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
         'outer: for i in 0..3 {
             for j in 0..2 {
@@ -8636,7 +8672,9 @@ adrift_tests::generated_corpus! {
             k += 1;
         }
         let mut v2 = if ((v1) * (v1) + 1.0).powf(0.75) < v1 + v1 { (y).tanh() - (v1).tanh().powi(2) } else { (2.0_f64) / (1.0 + (1.5_f64) * (1.5_f64)) - (x[1]) / (1.0 + (y) * (y)) };
-        v2 += 0.25 * sweep(&x, y);
+        for w in x.windows(2) {
+            v2 += 0.25 * (w[1] - w[0]) * y;
+        }
         let mut it = 0;
         let rv3 = loop {
             it += 1;
@@ -8971,7 +9009,9 @@ adrift_tests::generated_corpus! {
             v1 = next;
         };
         v1 += 0.5 * rv4;
-        v1 += 0.25 * sweep(&x, v1);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         [v1 * v1, (v1) / (1.0 + (y) * (y)) + v1]
     }
     gen_064 gen_064_jvp gen_064_vjp {
@@ -8996,7 +9036,9 @@ adrift_tests::generated_corpus! {
             v1 = next;
         };
         v1 += 0.5 * rv2;
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut v3 = (v1 - x[0]) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
         v3 -= 0.1 * sweep(&[x[1], x[1]], v1).tanh();
         [v3 * v3, (x[1]).max(0.5_f64) + v3]
@@ -9159,7 +9201,9 @@ adrift_tests::generated_corpus! {
         }
         v1 += 0.5 * dv2;
         v1 = mix(v1, v1);
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut v3 = ((v1) * (std::f64::consts::FRAC_PI_4)) * ((v1).cos());
         for i in 0..3 {
             match i {
@@ -9262,7 +9306,9 @@ adrift_tests::generated_corpus! {
         let mut v1 = f64::sin_cos(x[2]).1 + x[1] + x[2];
         let mv2 = x.map(|v| (v + v1).tanh().powi(2));
         v1 += 0.25 * mv2[1] * mv2[1];
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         v1 += x.iter().map(|v| (v * 0.5).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sum::<f64>() * 0.25;
         let mut k = 0;
         while k < 5 {
@@ -9650,7 +9696,9 @@ adrift_tests::generated_corpus! {
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
         }
-        v1 -= 0.1 * sweep(&[x[1], x[1]], x[0]).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[1];
+        }
         v1 += (v1 - v1 + v1 + x[1]).tanh();
         let mut k = 0;
         while k < 5 {
@@ -9669,7 +9717,9 @@ adrift_tests::generated_corpus! {
         } else {
             v1 *= 0.5 + 0.25 * (((x[0]) * (v1)).mul_add(2.0_f64, 0.25)).tanh();
         }
-        v1 += 0.25 * sweep(&x, v1);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut k = 0;
         while k < 5 {
             v1 = 0.75 * v1 + 0.25 * (((x[0]).tanh().powi(2)).tanh().powi(2)).sin();
@@ -9742,7 +9792,9 @@ adrift_tests::generated_corpus! {
     }
     gen_264 gen_264_jvp gen_264_vjp {
         let mut v1 = ((y) * (std::f64::consts::FRAC_PI_4)) / (1.0 + (2.0_f64 + x[1]) * (2.0_f64 + x[1]));
-        v1 += 0.25 * sweep(&x, v1);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let rv2 = Rotation2::new(x[0]);
         v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
         v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
@@ -9958,7 +10010,9 @@ adrift_tests::generated_corpus! {
     }
     gen_297 gen_297_jvp gen_297_vjp {
         let mut v1 = (x[2] + x[2]).cos();
-        v1 += 0.25 * sweep(&x, x[1]);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[1];
+        }
         let mut v2 = x;
         v2[0] = ((x[2]).hypot(1.0) + (v1) * (v1)).sin();
         v2[1] += v2[0] * 0.5;
@@ -10486,7 +10540,7 @@ adrift_tests::generated_corpus! {
         let mut v1 = (x[2] + x[0]).tanh().exp();
         let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
         v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
+        v1 += 0.25 * sweep(&x, v1);
         x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
         v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
         [v1 * v1, (v1) * (0.3_f64) + v1]

@@ -363,3 +363,20 @@ fn owned(x: Vec<f64>, k: f64) -> f64 {
     }
     s * x[0] + weighted(&x, k)
 }
+
+/// `for` loops over windows and exact chunks, of a slice and of an array.
+#[differentiable(check(path = -1.0..1.0, a = -1.0..1.0))]
+fn windowed(path: &[[f64; 2]], a: [f64; 6]) -> f64 {
+    let mut length = 0.0;
+    for w in path.windows(2) {
+        length += (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+    }
+    let mut turn = 0.0;
+    for (i, w) in a.windows(3).enumerate() {
+        turn += (i as f64 + 1.0) * (w[2] - 2.0 * w[1] + w[0]).powi(2);
+    }
+    for c in a.chunks_exact(2) {
+        turn += c[0] * c[1];
+    }
+    length + turn
+}
