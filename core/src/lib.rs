@@ -160,6 +160,28 @@ pub mod __private {
             })
         }
     }
+    /// A JVP's check that a slice's tangent has the slice's length.
+    #[inline]
+    #[track_caller]
+    pub fn same_length(primal: usize, tangent: usize, name: &str) {
+        assert!(
+            primal == tangent,
+            "the tangent of `{name}` has {tangent} elements for a slice of {primal}: pass one \
+             tangent element per element"
+        );
+    }
+
+    /// A slice given to `check(..)` whole, as the array the check draws.
+    pub fn array_from<T: Copy, const N: usize>(s: &[T]) -> [T; N] {
+        match s.try_into() {
+            Ok(a) => a,
+            Err(_) => panic!(
+                "check(..): the slices given whole differ in length ({} here, {N} for the first)",
+                s.len()
+            ),
+        }
+    }
+
     /// `c` as the cotangent of `like`'s type.
     #[inline]
     pub fn cotangent_of<P, C: CotangentOf<P>>(_like: &P, c: C) -> P {

@@ -83,6 +83,7 @@ pub fn emit_guarded(
     }
     let p = format_ident!("__adrift_property");
     let mut slices = false;
+    let mut fixed_len: Option<TokenStream> = None;
     let mut draws = Vec::new();
     let mut slots = Vec::new();
     for a in &sig.args {
@@ -97,7 +98,25 @@ pub fn emit_guarded(
             // A slice is drawn as an array of each length the test runs.
             let elem = crate::sig::slice_elem(ty).expect("a slice argument has an element type");
             let arr = quote!([#elem; __ADRIFT_LEN]);
+            // A slice given whole (`&TABLE`, `[..]`) fixes the length of
+            // every drawn slice: the check runs at that length alone.
+            if let Some(e) = given
+                && let Some(inner) = whole(e)
+                && fixed_len.is_none()
+            {
+                fixed_len = Some(quote!({ (#inner).len() }));
+            }
             let value = match given {
+                Some(e) if !slot && range(e).is_some() => {
+                    errs.push_spanned(
+                        e,
+                        format!(
+                            "`{name}` is constant: give it the slice the check holds \
+                             (`{name} = &TABLE`), not a range"
+                        ),
+                    );
+                    continue;
+                }
                 Some(e) if !slot => {
                     draws.push(if is_vec(a) {
                         quote!(let #name: ::std::vec::Vec<#elem> = (#e)[..].to_vec();)
@@ -110,6 +129,12 @@ pub fn emit_guarded(
                     Some((lo, hi)) => {
                         quote!(#p.uniform::<#arr>(#label, (#lo) as f64..(#hi) as f64, true))
                     }
+                    // The whole slice: drawn around it.
+                    None if whole(e).is_some() => quote!(#p.around::<#arr>(
+                        #label,
+                        ::adrift::__private::array_from(&(#e)[..]),
+                        true
+                    )),
                     // An element: each element drawn around it.
                     None => quote!(#p.around::<#arr>(#label, [#e; __ADRIFT_LEN], true)),
                 },
@@ -327,11 +352,22 @@ pub fn emit_guarded(
         let k = syn::Index::from(k);
         quote!(::adrift::__private::cotangent_of(&#x.#k, __adrift_ct.#k))
     });
-    let lens = SLICE_LENGTHS.iter().map(|&n| {
-        let l = format!("{label} (slices of {n})");
-        quote!(__adrift_case::<#n>(#l);)
-    });
-    let per = SLICE_LENGTHS.len();
+    let (lens, per): (Vec<TokenStream>, usize) = match &fixed_len {
+        Some(n) => {
+            let l = format!("{label} (slices of the given length)");
+            (vec![quote!(__adrift_case::<#n>(#l);)], 1)
+        }
+        None => (
+            SLICE_LENGTHS
+                .iter()
+                .map(|&n| {
+                    let l = format!("{label} (slices of {n})");
+                    quote!(__adrift_case::<#n>(#l);)
+                })
+                .collect(),
+            SLICE_LENGTHS.len(),
+        ),
+    };
     quote! {
         #(#cfgs)*
         #[cfg(test)]
@@ -362,6 +398,17 @@ pub fn emit_guarded(
 /// The lengths a `check(..)` draws slices at: one element, a few, and
 /// enough for a loop to run past its start and end cases.
 const SLICE_LENGTHS: [usize; 4] = [1, 2, 3, 7];
+
+/// A slice given whole, `&TABLE` or `[a, b, c]`: the expression whose
+/// length it has.
+fn whole(e: &syn::Expr) -> Option<&syn::Expr> {
+    match e {
+        syn::Expr::Paren(p) => whole(&p.expr),
+        syn::Expr::Reference(r) => Some(&r.expr),
+        a @ syn::Expr::Array(_) => Some(a),
+        _ => None,
+    }
+}
 
 /// A `&Vec<T>` argument, which the test draws as an array.
 fn is_vec(a: &crate::sig::Arg) -> bool {

@@ -83,10 +83,11 @@ fn tangent_params(sig: &Sig, slots: &[usize], names: &[Ident], full: bool) -> Ve
                 // `&self` or `self`: it passes the tangent as it holds it.
                 return quote!(#n: impl ::adrift::__private::TangentArg<Self>);
             }
-            if a.by_ref {
-                quote!(#n: &#t)
-            } else {
-                quote!(#n: #t)
+            match (&a.shape, crate::sig::slice_elem(t)) {
+                // (A `&Vec<T>`'s tangent is any slice of its length.)
+                (crate::sig::Shape::Slice(_), Some(e)) if a.by_ref => quote!(#n: &[#e]),
+                _ if a.by_ref => quote!(#n: &#t),
+                _ => quote!(#n: #t),
             }
         })
         .collect()
@@ -268,7 +269,18 @@ impl Out<'_> {
                 let act = activity::analyse(b, &seeds(b, &slots(self.sig, k.full)));
                 let code = jvp::body(b, &act, sh, self.order2 && !k.full);
                 let pro = self.prologue(k.full, n);
-                quote!(#head { #pro #code })
+                // A slice's tangent has its length. (Not in a JVP that
+                // `order = 2` differentiates again: its body stays the
+                // supported subset.)
+                let lengths = slots(self.sig, k.full).into_iter().filter_map(|i| {
+                    let a = &self.sig.args[i];
+                    if self.order2 || !matches!(a.shape, crate::sig::Shape::Slice(_)) {
+                        return None;
+                    }
+                    let (x, d, label) = (&a.name, &n.arg_dots[i], a.name.to_string());
+                    Some(quote!(::adrift::__private::same_length(#x.len(), #d.len(), #label);))
+                });
+                quote!(#head { #pro #(#lengths)* #code })
             }
             None => quote!(#head { ::core::unimplemented!() }),
         }

@@ -827,14 +827,19 @@ impl Lowerer<'_> {
             if p.proj.is_empty()
                 && self.vars[p.root].by_ref
                 && matches!(&self.vars[p.root].ty, Some(t) if !is_f64_type(t)));
-        // Arrays and tuples have no differentiable methods of their own.
+        // Arrays, slices and tuples have no differentiable methods of their own.
         if rules::intrinsic(&name).is_none()
-            && matches!(&recv, Val::Diff(_, Shape::Array(_) | Shape::Tuple(_)))
+            && matches!(
+                &recv,
+                Val::Diff(_, Shape::Array(_) | Shape::Slice(_) | Shape::Tuple(_))
+            )
         {
             self.errs.push(
                 m.method.span(),
                 format!(
-                    "`.{name}(..)` on an array or tuple is not supported; supported: `.len()`, \
+                    "`.{name}(..)` on an array, slice or tuple is not supported here; a `.zip(..)` \
+                     takes `ys.iter()` or `&ys` (for `ys.iter().rev()`, index from the end: \
+                     `ys[n - 1 - k]`); supported: `.len()`, \
                      `.map(|v| ..)`, and iterator chains (from `.iter()`, or `.windows(2)`, \
                      `.chunks(2)`, `.chunks_exact(2)` with a literal width, first in the chain) \
                      ending in `.sum()`, `.product()`, \

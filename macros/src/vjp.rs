@@ -54,10 +54,77 @@ enum Act<'a> {
     Raw(TokenStream),
     Branch(&'a Branch, Vec<Vec<Act<'a>>>),
     Loop(&'a Loop, Vec<Act<'a>>),
+    /// A statement's contributions, run only where its (scalar) cotangent
+    /// `bar` is not zero: a value used only in some arms of a branch (or in
+    /// a loop that may not run) gets a zero cotangent elsewhere, and
+    /// `0 · ∂` must stay 0 where the partial is not finite (`a / b` kept
+    /// for `b ≠ 0` only, the slope of a degenerate segment).
+    Guard(Ident, Vec<Act<'a>>),
+}
+
+/// The scalar variables whose cotangent may be zero while their partials
+/// are not finite: those used only inside nested regions (an arm, a loop
+/// body) of the region that defines them, and, transitively, those whose
+/// every use beside them feeds such a variable (through arithmetic, a call
+/// or a copy). Their statements' contributions run under [`Act::Guard`].
+fn conditional(body: &Body) -> HashSet<VarId> {
+    fn walk(body: &Body, r: &Region, out: &mut HashSet<VarId>) {
+        // Uses that always pass a cotangent: yields and loop entries.
+        let mut firm = HashSet::new();
+        for y in &r.yields {
+            firm.extend(y.root());
+        }
+        // Same-level users of each variable (the statements' left sides).
+        let mut users: HashMap<VarId, Vec<VarId>> = HashMap::new();
+        for n in &r.nodes {
+            match n {
+                Node::Def(s) => {
+                    for o in s.op.operands() {
+                        if let Some(v) = o.root() {
+                            users.entry(v).or_default().push(s.lhs);
+                        }
+                    }
+                    if matches!(s.op, Op::Update { .. } | Op::Struct { .. } | Op::Tuple(_)) {
+                        // (An aggregate's cotangent is not tested for zero.)
+                        for o in s.op.operands() {
+                            firm.extend(o.root());
+                        }
+                    }
+                }
+                Node::Branch(b) => b.arms.iter().for_each(|a| walk(body, a, out)),
+                Node::Loop(l) => {
+                    for c in &l.carried {
+                        firm.extend(c.pre.root());
+                    }
+                    if let Header::While { cond, .. } = &l.header {
+                        walk(body, cond, out);
+                    }
+                    walk(body, &l.body, out);
+                }
+            }
+        }
+        // Users come after what they use: decide from the last statement up.
+        for n in r.nodes.iter().rev() {
+            let Node::Def(s) = n else { continue };
+            if body.vars[s.lhs].shape != Shape::Scalar || firm.contains(&s.lhs) {
+                continue;
+            }
+            let fed = users.get(&s.lhs).map_or(&[][..], |u| &u[..]);
+            if fed.iter().all(|u| out.contains(u)) {
+                out.insert(s.lhs);
+            }
+        }
+    }
+    let mut out = HashSet::new();
+    walk(body, &body.root, &mut out);
+    out
 }
 
 struct Vjp<'a> {
     body: &'a Body,
+    /// Scalars whose cotangent may be zero where a partial is not finite
+    /// (see [`Act::Guard`]).
+    conditional: HashSet<VarId>,
     act: &'a Activity,
     sh: &'a Shadow,
     names: &'a mut Names,
@@ -115,6 +182,7 @@ pub fn body(
     }
     let mut v = Vjp {
         body,
+        conditional: conditional(body),
         act,
         sh,
         names,
@@ -217,7 +285,7 @@ fn count_contribs(acts: &[Act], counts: &mut [usize]) {
             Act::Contrib { target, .. } => counts[target.root] += 1,
             Act::Raw(_) => {}
             Act::Branch(_, arms) => arms.iter().for_each(|a| count_contribs(a, counts)),
-            Act::Loop(_, body) => count_contribs(body, counts),
+            Act::Loop(_, body) | Act::Guard(_, body) => count_contribs(body, counts),
         }
     }
 }
@@ -231,7 +299,7 @@ fn contributed(acts: &[Act], out: &mut HashSet<VarId>) {
             }
             Act::Raw(_) => {}
             Act::Branch(_, arms) => arms.iter().for_each(|a| contributed(a, out)),
-            Act::Loop(_, body) => contributed(body, out),
+            Act::Loop(_, body) | Act::Guard(_, body) => contributed(body, out),
         }
     }
 }
@@ -503,6 +571,8 @@ impl<'a> Vjp<'a> {
                             args,
                             int_args,
                         } => {
+                            let guard = self.conditional.contains(&s.lhs);
+                            let before = acts.len();
                             let c = render::ctx(body, s.lhs, args, int_args);
                             // `t.b * alpha` of a field the macro cannot see:
                             // the scalar's cotangent is ⟨t.b, ȳ⟩, which is
@@ -541,6 +611,10 @@ impl<'a> Vjp<'a> {
                                         acts.extend(self.contrib(a, v, neg, true));
                                     }
                                 }
+                            }
+                            if guard && acts.len() > before {
+                                let inner = acts.split_off(before);
+                                acts.push(Act::Guard(by.clone(), inner));
                             }
                         }
                         Op::Array(v) => {
@@ -587,6 +661,8 @@ impl<'a> Vjp<'a> {
                             acts.extend(self.contrib(base, rest, false, false));
                         }
                         Op::Call { args, .. } => {
+                            let guard = self.conditional.contains(&s.lhs);
+                            let before = acts.len();
                             let (pb, ct) = (&sh.pb[s.lhs], &sh.ct[s.lhs]);
                             acts.push(Act::Raw(quote!(let #ct = #pb(#by);)));
                             let diff = args.iter().filter_map(|a| match a {
@@ -608,6 +684,10 @@ impl<'a> Vjp<'a> {
                                     ct = quote!(::adrift::__private::cotangent_of(&#p, #ct));
                                 }
                                 acts.extend(self.contrib(o, ct, false, false));
+                            }
+                            if guard {
+                                let inner = acts.split_off(before);
+                                acts.push(Act::Guard(by.clone(), inner));
                             }
                         }
                         Op::Inactive(_) => {}
@@ -728,6 +808,12 @@ impl<'a> Vjp<'a> {
                         }
                         (false, _) => quote!(::adrift::Tangent::accumulate(&mut #place, &#value);),
                     });
+                }
+                Act::Guard(bar, inner) => {
+                    rev.extend(self.predeclare(inner, &HashSet::new(), declared));
+                    let mut d = declared.to_vec();
+                    let code = self.emit(inner, &mut d, counts);
+                    rev.extend(quote!(if #bar != 0.0 { #code }));
                 }
                 Act::Branch(b, arms) => {
                     let mut inside = HashSet::new();

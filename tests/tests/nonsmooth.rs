@@ -91,3 +91,49 @@ fn hypot_at_the_origin_is_zero() {
 fn unselected_infinite_tangent_makes_no_nan() {
     assert_eq!(min_jvp(1.0, 2.0, 1.0, f64::INFINITY).1, 1.0);
 }
+
+/// A value kept only where it is finite: `a / b` used for `b ≠ 0`. At
+/// `b = 0` its cotangent is zero and its partials infinite; the reverse
+/// sweep gives the derivative of the arm that ran, as the forward sweep does.
+#[adrift::differentiable]
+pub fn guarded_ratio(a: f64, b: f64) -> f64 {
+    let r = a / b;
+    if b != 0.0 { r } else { a }
+}
+
+/// The distance to the nearest point of a path's segments: a repeated
+/// waypoint makes a degenerate segment whose projection is 0/0, a value
+/// the chosen segment does not use.
+#[adrift::differentiable]
+pub fn nearest_segment(path: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut best = f64::INFINITY;
+    for i in 1..path.len() {
+        let (ax, ay) = (path[i - 1][0], path[i - 1][1]);
+        let (dx, dy) = (path[i][0] - ax, path[i][1] - ay);
+        let t = ((p[0] - ax) * dx + (p[1] - ay) * dy) / (dx * dx + dy * dy);
+        let t = t.clamp(0.0, 1.0);
+        let d = (ax + t * dx - p[0]).hypot(ay + t * dy - p[1]);
+        if d < best {
+            best = d;
+        }
+    }
+    best
+}
+
+#[test]
+fn a_value_unused_where_it_is_not_finite_leaves_the_gradient_finite() {
+    let (y, (da, db)) = guarded_ratio_vjp(2.0, 0.0, 1.0);
+    assert_eq!((y, da, db), (2.0, 1.0, 0.0));
+    assert_eq!(guarded_ratio_jvp(2.0, 0.0, 1.0, 0.0).1, 1.0);
+    // Elsewhere the quotient's derivative, unchanged.
+    let (_, (da, db)) = guarded_ratio_vjp(2.0, 4.0, 1.0);
+    assert_eq!((da, db), (0.25, -0.125));
+    // A repeated waypoint: the nearest point is on the second segment.
+    let path = [[1.0, 1.0], [1.0, 1.0], [3.0, 1.0]];
+    let (d, (bp, bq)) = nearest_segment_vjp(&path, [2.0, 0.0], 1.0);
+    assert_eq!(d, 1.0);
+    assert_eq!(bq, [0.0, -1.0]);
+    assert!(bp.iter().flatten().all(|v| v.is_finite()), "{bp:?}");
+    let (_, dd) = nearest_segment_jvp(&path, [2.0, 0.0], &[[0.0; 2]; 3], [0.0, 1.0]);
+    assert_eq!(dd, -1.0);
+}

@@ -380,3 +380,39 @@ fn windowed(path: &[[f64; 2]], a: [f64; 6]) -> f64 {
     }
     length + turn
 }
+
+const RPM: [f64; 5] = [1000.0, 2000.0, 3500.0, 5000.0, 6500.0];
+const TORQUE: [f64; 5] = [120.0, 180.0, 210.0, 200.0, 160.0];
+
+/// An engine map: constant breakpoints, a drawn torque curve of their
+/// length (a slice given whole fixes the length of the drawn ones).
+#[differentiable(check(rpm = &RPM, torque = -300.0..300.0, n = 1200.0..6400.0))]
+fn engine_torque(#[constant] rpm: &[f64], torque: &[f64], n: f64) -> f64 {
+    let mut i = 0;
+    while i + 2 < rpm.len() && rpm[i + 1] < n {
+        i += 1;
+    }
+    let t = (n - rpm[i]) / (rpm[i + 1] - rpm[i]);
+    torque[i] + t * (torque[i + 1] - torque[i])
+}
+
+/// The same map, its torque drawn around a given curve.
+#[differentiable(check(rpm = &RPM, torque = &TORQUE, n = 1200.0..6400.0))]
+fn engine_power(#[constant] rpm: &[f64], torque: &[f64], n: f64) -> f64 {
+    engine_torque(rpm, torque, n) * n * std::f64::consts::PI / 30.0
+}
+
+/// A tangent of the wrong length is refused at the call, naming the
+/// argument.
+#[test]
+#[should_panic(expected = "the tangent of `x` has 2 elements for a slice of 3")]
+fn a_tangent_of_another_length_is_refused() {
+    let _ = weighted_jvp(&[1.0, 2.0, 3.0], 1.0, &[1.0, 0.0], 0.0);
+}
+
+/// A `&Vec` argument takes any slice as its tangent.
+#[test]
+fn a_vec_arguments_tangent_is_a_slice() {
+    let (_, d) = zipped_jvp(&[1.0, 2.0], &vec![3.0, 4.0], &[1.0, 0.0], &[0.0, 0.0]);
+    assert_eq!(d, 3.0 - 2.0 * (2.0 - 1.0));
+}
