@@ -189,16 +189,36 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
         params.push(quote!(#name: #ty));
         names.push(quote!(#name));
     }
+    // A slice's cotangent is a `Vec` of its length: its zero is built from
+    // the length, taken before the pullback (which borrows nothing).
+    let mut zero_vals = Vec::new();
+    let mut lengths = Vec::new();
     for a in sig.args.iter().filter(|a| a.is_diff() && !a.constant) {
         let (name, inner) = (&a.name, &a.ty);
         let dot = format_ident!("dot_{}", name);
-        tangents.push(if a.by_ref {
-            quote!(#dot: &#inner)
-        } else {
-            quote!(#dot: #inner)
-        });
         tangent_names.push(quote!(#dot));
-        cotangents.push(inner.clone());
+        match crate::sig::slice_elem(inner) {
+            Some(e) if matches!(a.shape, crate::sig::Shape::Slice(_)) => {
+                tangents.push(if a.by_ref {
+                    quote!(#dot: &[#e])
+                } else {
+                    quote!(#dot: #inner)
+                });
+                cotangents.push(syn::parse_quote!(::std::vec::Vec<#e>));
+                let n = format_ident!("__adrift_len_{}", name);
+                lengths.push(quote!(let #n = #name.len();));
+                zero_vals.push(quote!(::std::vec![<#e as ::adrift::Tangent>::zero(); #n]));
+            }
+            _ => {
+                tangents.push(if a.by_ref {
+                    quote!(#dot: &#inner)
+                } else {
+                    quote!(#dot: #inner)
+                });
+                cotangents.push(inner.clone());
+                zero_vals.push(quote!(<#inner as ::adrift::Tangent>::zero()));
+            }
+        }
     }
     let (jvp, vjp, pullback) = (
         crate::naming::jvp(f),
@@ -211,7 +231,7 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
         crate::naming::vjp(&v),
         crate::naming::pullback(&v),
     );
-    let zeros = quote!((#(<#cotangents as ::adrift::Tangent>::zero(),)*));
+    let zeros = quote!((#(#zero_vals,)*));
     let cfgs: Vec<&syn::Attribute> = item
         .attrs
         .iter()
@@ -263,7 +283,10 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
             let __adrift_y = #f(#(#names),*);
             match __adrift_y {
                 ::core::option::Option::Some(_) => (__adrift_y, #vv(#(#names,)* __adrift_bar).1),
-                ::core::option::Option::None => (__adrift_y, #zeros),
+                ::core::option::Option::None => {
+                    #(#lengths)*
+                    (__adrift_y, #zeros)
+                }
             }
         }
         #(#cfgs)* #[doc = #doc_pb] #lints
@@ -273,6 +296,7 @@ pub fn expand(attr: TokenStream, item: syn::ItemFn, r: &Type, in_impl: bool) -> 
             let __adrift_y = #f(#(#names),*);
             let (_, __adrift_pb) = #vp(#(#names),*);
             let __adrift_live = __adrift_y.is_some();
+            #(#lengths)*
             (__adrift_y, move |__adrift_bar: #r| if __adrift_live { __adrift_pb(__adrift_bar) } else { #zeros })
         }
     }

@@ -416,3 +416,42 @@ fn a_vec_arguments_tangent_is_a_slice() {
     let (_, d) = zipped_jvp(&[1.0, 2.0], &vec![3.0, 4.0], &[1.0, 0.0], &[0.0, 0.0]);
     assert_eq!(d, 3.0 - 2.0 * (2.0 - 1.0));
 }
+
+/// A slice argument in a function whose result may be missing: the first
+/// time a sampled trace crosses zero, by interpolation.
+#[differentiable(check(t = &[0.0, 1.0, 2.0, 3.0], y = -1.0..1.0))]
+fn first_crossing(t: &[f64], y: &[f64]) -> Option<f64> {
+    for i in 1..y.len() {
+        if y[i - 1] > 0.0 && y[i] <= 0.0 {
+            let s = y[i - 1] / (y[i - 1] - y[i]);
+            return Some(t[i - 1] + s * (t[i] - t[i - 1]));
+        }
+    }
+    None
+}
+
+#[test]
+fn a_slice_function_returning_option() {
+    let t = [0.0, 1.0, 2.0, 3.0];
+    let y = vec![2.0, 1.0, -1.0, -2.0];
+    let (c, (bt, by)) = first_crossing_vjp(&t, &y, 1.0);
+    assert_eq!(c, Some(1.5));
+    // Against central differences of the function itself.
+    let h = 1e-6;
+    for i in 0..4 {
+        let (mut yp, mut ym) = (y.clone(), y.clone());
+        yp[i] += h;
+        ym[i] -= h;
+        let fd = (first_crossing(&t, &yp).unwrap() - first_crossing(&t, &ym).unwrap()) / (2.0 * h);
+        assert!((by[i] - fd).abs() < 1e-8, "{i}: {} {fd}", by[i]);
+    }
+    assert_eq!(bt, vec![0.0, 0.5, 0.5, 0.0]);
+    let (c, d) = first_crossing_jvp(&t, &y, &[0.0; 4], &[0.0, 1.0, 0.0, 0.0]);
+    assert_eq!(c, Some(1.5));
+    assert!((d.unwrap() - by[1]).abs() < 1e-15);
+    // No crossing: no result, zero cotangents of the slices' lengths.
+    let (c, (bt, by)) = first_crossing_vjp(&t, &[1.0, 2.0, 3.0, 4.0], 1.0);
+    assert_eq!((c, bt.len(), by), (None, 4, vec![0.0; 4]));
+    let (_, pb) = first_crossing_pullback(&t, &[1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(pb(1.0).1.len(), 4);
+}
