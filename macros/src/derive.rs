@@ -55,6 +55,32 @@ pub fn expand(input: &DeriveInput) -> TokenStream {
     };
     let tys: Vec<&syn::Type> = fields.iter().map(|f| &f.ty).collect();
     let mut errors = TokenStream::new();
+    // A tangent is `Copy`: a heap field cannot be in it. Say what to do
+    // instead of rustc's "`Vec<f64>: Tangent` is not satisfied".
+    for t in &tys {
+        if let syn::Type::Path(tp) = t
+            && let Some(last) = tp.path.segments.last()
+            && HEAP.contains(&last.ident.to_string().as_str())
+        {
+            errors.extend(
+                syn::Error::new_spanned(
+                    t,
+                    format!(
+                        "a `#[derive(Tangent)]` struct is `Copy`, so a `{}` field cannot be in \
+                         it: hold a fixed-size array (`[f64; N]`, with a const parameter for any \
+                         length), or pass the values as a slice argument beside the struct \
+                         (`table: &[f64]`)",
+                        last.ident
+                    ),
+                )
+                .to_compile_error(),
+            );
+        }
+    }
+    if !errors.is_empty() {
+        // (No impl: rustc's follow-on errors would bury the message.)
+        return errors;
+    }
     let ranges: Vec<TokenStream> = fields
         .iter()
         .map(|f| match field_range(f) {
@@ -217,3 +243,8 @@ fn passive_enum(name: &syn::Ident, e: &syn::DataEnum) -> TokenStream {
     let first = &first.ident;
     quote!(::adrift::__passive_tangent!(#name = #name::#first);)
 }
+
+/// Heap-owning types, which a `Copy` tangent cannot hold.
+const HEAP: &[&str] = &[
+    "Vec", "VecDeque", "String", "Box", "Rc", "Arc", "HashMap", "BTreeMap", "HashSet", "BTreeSet",
+];

@@ -553,6 +553,18 @@ impl Lowerer<'_> {
                 );
                 None
             }
+            // (`f(x)?` of a differentiable `f` returning `Option` was
+            // rewritten before lowering, option.rs.)
+            Expr::Try(t) => {
+                self.errs.push(
+                    t.question_token.span,
+                    "`?` is supported on a call of a `#[differentiable]` function returning \
+                     `Option`, in a function returning `Option`; of an iterator's \
+                     `.position(p)` or `.find(p)`, take a default and test it \
+                     (`let i = xs.iter().position(p).unwrap_or(n); if i == n { return None; }`)",
+                );
+                None
+            }
             _ => {
                 let (what, span) = construct(e);
                 self.errs.push(
