@@ -747,6 +747,27 @@ impl Lowerer<'_> {
         if let Some(e) = crate::sequence::desugar(m) {
             return self.expr(&e);
         }
+        // `.min_by(cmp).unwrap()` whose comparator is not one of the items'
+        // own (`a.1.total_cmp(&b.1)` of `(index, distance)` pairs).
+        if matches!(name.as_str(), "unwrap" | "expect" | "unwrap_or")
+            && let Expr::MethodCall(inner) = crate::iter::option_copied(&m.receiver)
+            && (inner.method == "max_by" || inner.method == "min_by")
+            && inner.args.len() == 1
+            && crate::iter::comparator(&inner.args[0]).is_none()
+        {
+            self.errs.push_spanned(
+                &inner.args[0],
+                format!(
+                    "the comparator of `.{}(..)` must compare the items themselves: \
+                     `|a, b| a.total_cmp(b)` (or `a.partial_cmp(b).unwrap()`, either way round, \
+                     or `f64::total_cmp`), over `f64` items; for the index of the nearest point, \
+                     loop: `for (i, q) in path.iter().enumerate() {{ let d = ..; if d < best {{ \
+                     best = d; k = i; }} }}`",
+                    inner.method
+                ),
+            );
+            return None;
+        }
         if let Some(e) = crate::iter::desugar(m) {
             if self.linalg_iter_refused(&m.receiver) {
                 return None;

@@ -157,14 +157,14 @@ enum Terminal<'a> {
 /// A comparator `|a, b| a.total_cmp(b)` (or `partial_cmp(..).unwrap()`,
 /// either way round, or `f64::total_cmp`): the method, and whether it
 /// compares `b` with `a`.
-struct Comparator {
+pub(crate) struct Comparator {
     call: TokenStream,
     reversed: bool,
 }
 
 /// `e` without an `Option`'s `.copied()` / `.cloned()` (`xs.iter().max_by(..).copied()`:
 /// the items are values here already).
-fn option_copied(e: &Expr) -> &Expr {
+pub(crate) fn option_copied(e: &Expr) -> &Expr {
     match strip(e) {
         Expr::MethodCall(c)
             if c.args.is_empty() && (c.method == "copied" || c.method == "cloned") =>
@@ -176,7 +176,7 @@ fn option_copied(e: &Expr) -> &Expr {
 }
 
 /// The comparator of `max_by(f)` when it is one of the forms above.
-fn comparator(f: &Expr) -> Option<Comparator> {
+pub(crate) fn comparator(f: &Expr) -> Option<Comparator> {
     let f = strip(f);
     if let Expr::Path(p) = f {
         let segs: Vec<String> = p
