@@ -325,33 +325,47 @@ pub fn emit_guarded(
         .attrs
         .iter()
         .filter(|a| a.path().is_ident("cfg") || a.path().is_ident("cfg_attr"));
+    // The property loop: `cases` points, the companions against `f`; a
+    // slice's `Vec` cotangent is read back as the array it was drawn as.
+    let property = |cases: TokenStream, label: TokenStream| {
+        let vjp_call = if slices {
+            let cts = (0..slots.len()).map(|k| {
+                let k = syn::Index::from(k);
+                quote!(::adrift::__private::cotangent_of(&#x.#k, __adrift_ct.#k))
+            });
+            quote!({
+                let (__adrift_y, __adrift_ct) = #vjp(#(#args,)* *#w);
+                (__adrift_y, (#(#cts,)*))
+            })
+        } else {
+            quote!(#vjp(#(#args,)* *#w))
+        };
+        quote! {
+            let mut #p = ::adrift::check::Property::new(#label, #cases);
+            while #p.next_case() {
+                #(#draws)*
+                #guard
+                #p.gradient(
+                    (#(#slot_names,)*),
+                    |#x: &#packed| #f(#(#args),*),
+                    |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
+                    |#x: &#packed, #w: &#r| #vjp_call,
+                );
+            }
+        }
+    };
     if !slices {
+        let body = property(cases, quote!(#label));
         return quote! {
             #(#cfgs)*
             #[cfg(test)]
             #[test]
             #[allow(non_snake_case, unused_variables, clippy::all)]
-            fn #test() {
-                let mut #p = ::adrift::check::Property::new(#label, #cases);
-                while #p.next_case() {
-                    #(#draws)*
-                    #guard
-                    #p.gradient(
-                        (#(#slot_names,)*),
-                        |#x: &#packed| #f(#(#args),*),
-                        |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
-                        |#x: &#packed, #w: &#r| #vjp(#(#args,)* *#w),
-                    );
-                }
-            }
+            fn #test() { #body }
         };
     }
-    // Slices: the same test at several lengths, each slice drawn as an
-    // array of that length, and its `Vec` cotangent read back as one.
-    let cts = (0..slots.len()).map(|k| {
-        let k = syn::Index::from(k);
-        quote!(::adrift::__private::cotangent_of(&#x.#k, __adrift_ct.#k))
-    });
+    // Slices: the same test at several lengths (or the length of a slice
+    // given whole), each slice drawn as an array of that length.
     let (lens, per): (Vec<TokenStream>, usize) = match &fixed_len {
         Some(n) => {
             let l = format!("{label} (slices of the given length)");
@@ -368,28 +382,14 @@ pub fn emit_guarded(
             SLICE_LENGTHS.len(),
         ),
     };
+    let body = property(quote!((#cases).div_ceil(#per)), quote!(label));
     quote! {
         #(#cfgs)*
         #[cfg(test)]
         #[test]
         #[allow(non_snake_case, unused_variables, clippy::all)]
         fn #test() {
-            fn __adrift_case<const __ADRIFT_LEN: usize>(label: &'static str) {
-                let mut #p = ::adrift::check::Property::new(label, (#cases).div_ceil(#per));
-                while #p.next_case() {
-                    #(#draws)*
-                    #guard
-                    #p.gradient(
-                        (#(#slot_names,)*),
-                        |#x: &#packed| #f(#(#args),*),
-                        |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
-                        |#x: &#packed, #w: &#r| {
-                            let (__adrift_y, __adrift_ct) = #vjp(#(#args,)* *#w);
-                            (__adrift_y, (#(#cts,)*))
-                        },
-                    );
-                }
-            }
+            fn __adrift_case<const __ADRIFT_LEN: usize>(label: &'static str) { #body }
             #(#lens)*
         }
     }

@@ -57,17 +57,21 @@ fn brush_car() -> Vehicle<Brush> {
     }
 }
 
-fn yaw_rate_at_3s(p: Step) -> f64 {
+/// The step steer for 3 s at tight tolerances.
+fn run(p: Step) -> adrift::ode::Run<'static, StepModel, 2> {
     let opts = Options {
         rtol: 1e-10,
         atol: 1e-12,
         ..Options::default()
     };
-    let run = Problem::new(&StepModel, (0.0, 3.0), [0.0; 2], p)
+    Problem::new(&StepModel, (0.0, 3.0), [0.0; 2], p)
         .options(opts)
         .solve()
-        .unwrap();
-    run.final_state[1]
+        .unwrap()
+}
+
+fn yaw_rate_at_3s(p: Step) -> f64 {
+    run(p).final_state[1]
 }
 
 #[test]
@@ -76,16 +80,7 @@ fn a_step_steers_design_sensitivity_is_that_of_whole_re_runs() {
         car: brush_car(),
         steer: 1f64.to_radians(),
     };
-    let opts = Options {
-        rtol: 1e-10,
-        atol: 1e-12,
-        ..Options::default()
-    };
-    let run = Problem::new(&StepModel, (0.0, 3.0), [0.0; 2], p)
-        .options(opts)
-        .solve()
-        .unwrap();
-    let g = run.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
+    let g = run(p).adjoint(Seed::final_state([0.0, 1.0])).unwrap();
     let (k, h) = (p.car.rear_tyre.stiffness, 10.0);
     let at = |s: f64| {
         let mut q = p;
