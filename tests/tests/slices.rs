@@ -455,3 +455,62 @@ fn a_slice_function_returning_option() {
     let (_, pb) = first_crossing_pullback(&t, &[1.0, 2.0, 3.0, 4.0]);
     assert_eq!(pb(1.0).1.len(), 4);
 }
+
+// ---- slices through traits, closures and early exits ----
+
+/// A differentiable trait whose method reads a slice.
+#[differentiable]
+pub trait Sampler {
+    fn at(&self, xs: &[f64], s: f64) -> f64;
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Gain {
+    pub k: f64,
+}
+
+#[differentiable]
+impl Sampler for Gain {
+    fn at(&self, xs: &[f64], s: f64) -> f64 {
+        let mut acc = 0.0;
+        for (i, &x) in xs.iter().enumerate() {
+            acc += self.k * x * (s - i as f64).tanh();
+        }
+        acc
+    }
+}
+
+/// Generic over the trait, passing the slice on.
+#[differentiable]
+pub fn total<T: Sampler>(t: &T, xs: &[f64], s: f64) -> f64 {
+    t.at(xs, s) * 2.0
+}
+
+/// A closure reading the slice, a `while` with an early `return`, a `for`
+/// with a `break`.
+#[differentiable(check(xs = -1.0..1.0, s = -2.0..2.0))]
+pub fn closure_and_exits(xs: &[f64], s: f64) -> f64 {
+    let g = |i: usize| xs[i] * s;
+    let mut acc = 0.0;
+    let mut i = 0;
+    while i < xs.len() {
+        if g(i) > 1.5 {
+            return acc;
+        }
+        acc += g(i).sin();
+        i += 1;
+    }
+    for j in 0..xs.len() {
+        if xs[j] < -0.9 {
+            break;
+        }
+        acc += xs[j] * xs[j];
+    }
+    acc
+}
+
+/// A generic function over the trait, called with a concrete implementor.
+#[differentiable(check(xs = -1.0..1.0, s = -2.0..2.0))]
+pub fn via_generic(xs: &[f64], s: f64) -> f64 {
+    total(&Gain { k: 1.5 }, xs, s)
+}
