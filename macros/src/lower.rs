@@ -103,8 +103,6 @@ pub struct Lowerer<'a> {
 /// The "version" of a binding that holds a closure, not a variable.
 pub(crate) const CLOSURE: VarId = VarId::MAX;
 
-/// Lowers `block` of a function with signature `sig`. Returns `None` if an
-/// error was recorded.
 /// Refuses a slice chosen by a branch or carried by a loop: the companions
 /// read every slice as the argument it is.
 fn slices_are_arguments(vars: &[Var], r: &Region, errs: &mut Errors) {
@@ -136,6 +134,8 @@ fn slices_are_arguments(vars: &[Var], r: &Region, errs: &mut Errors) {
     }
 }
 
+/// Lowers `block` of a function with signature `sig`. Returns `None` if an
+/// error was recorded.
 pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors) -> Option<Body> {
     let mut l = Lowerer {
         names,
