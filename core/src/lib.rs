@@ -130,13 +130,155 @@ pub mod __private {
     }
 
     /// `acc += ct` of a slice's cotangent (a callee's pullback gives one of
-    /// the slice's length).
+    /// the slice's length; a `Vec` local copied from the slice, one that
+    /// may be shorter, its missing tail being zeros).
     #[inline]
     pub fn accumulate_slice<T: crate::Tangent>(acc: &mut [T], ct: &[T]) {
-        debug_assert_eq!(acc.len(), ct.len());
+        debug_assert!(ct.len() <= acc.len());
         for (a, c) in acc.iter_mut().zip(ct) {
             a.accumulate(c);
         }
+    }
+
+    // A `Vec` local's cotangent starts empty and grows as elements receive
+    // cotangents: elements past its end are zeros. So the reverse sweep
+    // never reads the primal `Vec` (its length), which therefore need not
+    // be kept for it.
+
+    /// A `Vec`'s length, by a function so that its element type may still be
+    /// open (`Vec::new()` before the push that says it).
+    #[inline]
+    pub fn vec_len<T>(v: &[T]) -> usize {
+        v.len()
+    }
+
+    /// A `Vec` of zeros as long as `x`: the tangent of a `Vec` that does not
+    /// depend on the inputs.
+    #[inline]
+    pub fn vec_zeros_like<T: crate::Tangent>(x: &[T]) -> Vec<T> {
+        vec![T::zero(); x.len()]
+    }
+
+    /// Element `i` of a `Vec` local's cotangent, to accumulate into
+    /// (grown with zeros up to it).
+    #[inline]
+    pub fn slot<T: crate::Tangent>(bar: &mut Vec<T>, i: usize) -> &mut T {
+        if i >= bar.len() {
+            bar.resize(i + 1, T::zero());
+        }
+        &mut bar[i]
+    }
+
+    /// Element `i` of a `Vec` local's cotangent (zero past its end).
+    #[inline]
+    pub fn vec_at<T: crate::Tangent>(bar: &[T], i: usize) -> T {
+        bar.get(i).copied().unwrap_or_else(T::zero)
+    }
+
+    /// The sum of a cotangent's elements: what `vec![x; n]` gives `x`.
+    #[inline]
+    pub fn vec_sum<T: crate::Tangent>(bar: &[T]) -> T {
+        let mut s = T::zero();
+        for b in bar {
+            s.accumulate(b);
+        }
+        s
+    }
+
+    /// The cotangent of what was pushed at `at` taken off: the cotangent of
+    /// the `Vec` before the push.
+    #[inline]
+    pub fn vec_truncated<T>(mut bar: Vec<T>, at: usize) -> Vec<T> {
+        bar.truncate(at);
+        bar
+    }
+
+    /// `acc += ct` of two `Vec` cotangents of any lengths.
+    #[inline]
+    pub fn accumulate_vec<T: crate::Tangent>(acc: &mut Vec<T>, ct: &[T]) {
+        if acc.len() < ct.len() {
+            acc.resize(ct.len(), T::zero());
+        }
+        for (a, c) in acc.iter_mut().zip(ct) {
+            a.accumulate(c);
+        }
+    }
+
+    /// A `Vec` cotangent as the cotangent of the array it was copied from
+    /// (`arr.to_vec()`).
+    #[inline]
+    pub fn vec_to_array<T: crate::Tangent, const N: usize>(bar: Vec<T>) -> [T; N] {
+        let mut out = [T::zero(); N];
+        for (o, b) in out.iter_mut().zip(bar) {
+            *o = b;
+        }
+        out
+    }
+
+    /// The weight `check(..)` gives flat component `k` of a `Vec` result:
+    /// all different (a swapped pair of elements shows), all near 1.
+    fn weight(k: usize) -> f64 {
+        1.0 + ((k as f64 + 1.0) * 0.618_033_988_749_895).fract()
+    }
+
+    /// `Σ wₖ yₖ` over the flat components of a `Vec` result: the scalar
+    /// `check(..)` differentiates.
+    pub fn weigh<T: crate::Tangent>(y: &[T]) -> f64 {
+        let mut flat = vec![0.0; T::DIM];
+        let mut s = 0.0;
+        for (i, e) in y.iter().enumerate() {
+            e.write_flat(&mut flat);
+            for (j, v) in flat.iter().enumerate() {
+                s += weight(i * T::DIM + j) * v;
+            }
+        }
+        s
+    }
+
+    /// The cotangent of a `Vec` result that `weigh` gives the scalar
+    /// cotangent `w`.
+    pub fn weights<T: crate::Tangent>(y: &[T], w: f64) -> Vec<T> {
+        let flat: Vec<f64> = (0..y.len() * T::DIM).map(|k| w * weight(k)).collect();
+        flat.chunks(T::DIM.max(1)).map(T::read_flat).collect()
+    }
+
+    /// `check(..)`'s comparison of a companion's `Vec` primal with the
+    /// function's own, bit for bit.
+    #[track_caller]
+    pub fn same_bits<T: crate::Tangent>(a: &[T], b: &[T]) {
+        let bits = |v: &[T]| {
+            v.iter()
+                .flat_map(crate::flatten)
+                .map(f64::to_bits)
+                .collect::<Vec<_>>()
+        };
+        assert!(
+            a.len() == b.len() && bits(a) == bits(b),
+            "a companion's primal differs from the function's own (in length or in some bit)"
+        );
+    }
+
+    /// A VJP's check that the cotangent of a `Vec` result has its length.
+    #[inline]
+    #[track_caller]
+    pub fn same_cotangent_length(bar: usize, result: usize) {
+        assert!(
+            bar == result,
+            "the cotangent has {bar} elements for a result of {result}: pass one cotangent \
+             element per element of the result"
+        );
+    }
+
+    /// A pullback's check that the cotangent of a `Vec` result is not longer
+    /// than the result (a shorter one is padded with zeros).
+    #[inline]
+    #[track_caller]
+    pub fn cotangent_fits(bar: usize, result: usize) {
+        assert!(
+            bar <= result,
+            "the cotangent has {bar} elements for a result of {result}: pass one cotangent \
+             element per element of the result"
+        );
     }
 
     /// A callee's cotangent in the type of the value the caller passed: a

@@ -49,6 +49,10 @@
 /// assert_eq!(moved, Wheel { k: 5.0, ..w }); // the passive fields are the primal's
 /// assert_eq!(Wheel::zero(), Wheel { steered: false, side: Side::Left, index: 0, k: 0.0 });
 /// ```
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a differentiable value (`Tangent`)",
+    note = "a struct takes `#[derive(Tangent)]`; a `Vec` that a call returns needs its type written where it is bound (`let ys: Vec<f64> = f(..);`), so that `#[differentiable]` knows it is a `Vec`"
+)]
 pub trait Tangent: Copy {
     /// The number of `f64` scalars.
     const DIM: usize;

@@ -25,11 +25,11 @@ pub fn damped_sum(x: [f64; 3], k: f64) -> f64 {
 )]
 pub fn damped_sum_jvp(x: [f64; 3], k: f64, dot_x: [f64; 3], dot_k: f64) -> (f64, f64) {
     let s: f64 = 0.0;
-    let mut s_2 = s;
     let mut dot_s_2 = 0.0;
+    let mut s_2 = s;
     for k_1 in 0..x.len() {
-        let s_1 = s_2;
         let dot_s_1 = dot_s_2;
+        let s_1 = s_2;
         let v = x[k_1];
         let dot_v = dot_x[k_1];
         let (s_5, dot_s_5) = if v > 0.0 {
@@ -45,8 +45,8 @@ pub fn damped_sum_jvp(x: [f64; 3], k: f64, dot_x: [f64; 3], dot_k: f64) -> (f64,
             let dot_s_4 = dot_s_1 - dot_v;
             (s_4, dot_s_4)
         };
-        s_2 = s_5;
         dot_s_2 = dot_s_5;
+        s_2 = s_5;
     }
     (s_2, dot_s_2)
 }

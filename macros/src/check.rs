@@ -327,6 +327,15 @@ pub fn emit_guarded(
         .filter(|a| a.path().is_ident("cfg") || a.path().is_ident("cfg_attr"));
     // The property loop: `cases` points, the companions against `f`; a
     // slice's `Vec` cotangent is read back as the array it was drawn as.
+    // A `Vec` result is checked through a fixed weighting of its elements,
+    // `Σ wₖ yₖ` (weights that differ per element, so a wrong element or a
+    // swapped pair shows), with its primal compared bit for bit whole.
+    let vec_result = crate::sig::slice_elem(r).is_some();
+    let seed = if vec_result {
+        quote!(::adrift::__private::weights(&__adrift_yf, *#w))
+    } else {
+        quote!(*#w)
+    };
     let property = |cases: TokenStream, label: TokenStream| {
         let vjp_call = if slices {
             let cts = (0..slots.len()).map(|k| {
@@ -334,11 +343,35 @@ pub fn emit_guarded(
                 quote!(::adrift::__private::cotangent_of(&#x.#k, __adrift_ct.#k))
             });
             quote!({
-                let (__adrift_y, __adrift_ct) = #vjp(#(#args,)* *#w);
+                let (__adrift_y, __adrift_ct) = #vjp(#(#args,)* #seed);
                 (__adrift_y, (#(#cts,)*))
             })
         } else {
-            quote!(#vjp(#(#args,)* *#w))
+            quote!(#vjp(#(#args,)* #seed))
+        };
+        let (f_call, jvp_call, vjp_call, r) = if vec_result {
+            (
+                quote!(::adrift::__private::weigh(&#f(#(#args),*))),
+                quote!({
+                    let (__adrift_yj, __adrift_dj) = #jvp(#(#args,)* #(#tangents),*);
+                    ::adrift::__private::same_bits(&__adrift_yj, &#f(#(#args),*));
+                    (::adrift::__private::weigh(&__adrift_yj), ::adrift::__private::weigh(&__adrift_dj))
+                }),
+                quote!({
+                    let __adrift_yf = #f(#(#args),*);
+                    let (__adrift_yv, __adrift_cv) = #vjp_call;
+                    ::adrift::__private::same_bits(&__adrift_yv, &__adrift_yf);
+                    (::adrift::__private::weigh(&__adrift_yv), __adrift_cv)
+                }),
+                quote!(f64),
+            )
+        } else {
+            (
+                quote!(#f(#(#args),*)),
+                quote!(#jvp(#(#args,)* #(#tangents),*)),
+                vjp_call,
+                quote!(#r),
+            )
         };
         quote! {
             let mut #p = ::adrift::check::Property::new(#label, #cases);
@@ -347,8 +380,8 @@ pub fn emit_guarded(
                 #guard
                 #p.gradient(
                     (#(#slot_names,)*),
-                    |#x: &#packed| #f(#(#args),*),
-                    |#x: &#packed, #v: &#packed| #jvp(#(#args,)* #(#tangents),*),
+                    |#x: &#packed| #f_call,
+                    |#x: &#packed, #v: &#packed| #jvp_call,
                     |#x: &#packed, #w: &#r| #vjp_call,
                 );
             }

@@ -333,10 +333,14 @@ impl Out<'_> {
         let attrs = self.attrs(Some(&doc));
         let vis = &sig.vis;
         let (y, pullback, bar_out) = (&n.y, &n.pullback, &n.bar_out);
+        // A `Vec` result takes one cotangent element per element.
+        let length = crate::sig::slice_elem(r)
+            .map(|_| quote!(::adrift::__private::same_cotangent_length(#bar_out.len(), #y.len());));
         quote! {
             #attrs #vis fn #name #g(#(#params,)* #bar_out: #r) -> (#r, (#(#cts,)*)) {
                 #pro
                 let (#y, #pullback) = #pb(#(#args),*);
+                #length
                 (#y, #pullback(#bar_out))
             }
         }

@@ -349,6 +349,11 @@ impl Lowerer<'_> {
                     }
                 };
                 match base {
+                    // An element of a `Vec` local: copied out (vecs.rs).
+                    Val::Diff(Operand::Place(mut p), s @ Shape::Vec(_)) if p.proj.is_empty() => {
+                        p.proj.push(Proj::Index(idx));
+                        Some(self.vec_element(p, s.index(), span))
+                    }
                     Val::Diff(Operand::Place(mut p), s) => {
                         p.proj.push(Proj::Index(idx));
                         Some(Val::Diff(Operand::Place(p), s.index()))
@@ -544,11 +549,14 @@ impl Lowerer<'_> {
                     }
                 }
             }
+            Expr::Macro(m) if m.mac.path.segments.last().is_some_and(|s| s.ident == "vec") => {
+                self.vec_macro(m)
+            }
             Expr::Macro(m) => {
                 self.errs.push(
                     m.mac.path.span(),
                     "macro calls as values are not supported by `#[differentiable]`: `dbg!(e)` \
-                     is, and `assert!`, `debug_assert!`, `println!`, `print!`, `eprintln!` and \
+                     and `vec![..]` are, and `assert!`, `debug_assert!`, `println!`, `print!`, `eprintln!` and \
                      `eprint!` as statements; compute the value in the body",
                 );
                 None
@@ -828,6 +836,12 @@ impl Lowerer<'_> {
         if let Some(v) = self.linalg_method(m, &recv) {
             return v;
         }
+        if let Some(v) = self.copied_vec(m, &recv) {
+            return Some(v);
+        }
+        if self.vec_method_refused(m, &recv) {
+            return None;
+        }
         if name == "len" && m.args.is_empty() {
             let r = self.decision_tokens(recv);
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
@@ -948,6 +962,9 @@ impl Lowerer<'_> {
                 "qualified paths (`<T as Trait>::f`) are not supported",
             );
             return None;
+        }
+        if let Some(v) = self.vec_constructor(c) {
+            return v;
         }
         // In a decision, a function other than an intrinsic is called as it
         // is (closures are inlined as ever).

@@ -110,6 +110,31 @@ pub enum Op {
     },
     /// An integer or bool computation, kept as written (renamed).
     Inactive(TokenStream),
+    /// A step in building a `Vec` local (`Shape::Vec`).
+    Seq(SeqOp),
+}
+
+/// How a `Vec` local is built. Each is a new version of the `Vec` (single
+/// assignment, as `Update` is of an array); the emitted code moves the
+/// old version into the new one, so nothing is copied.
+#[derive(Clone)]
+pub enum SeqOp {
+    /// `Vec::new()`, `Vec::with_capacity(n)`, `vec![]`, as written
+    /// (renamed): empty, no derivative.
+    New(TokenStream),
+    /// `vec![value; len]`.
+    Fill { value: Operand, len: TokenStream },
+    /// `vec![a, b, ..]`.
+    Of(Vec<Operand>),
+    /// `x.to_vec()` of a slice, an array or another `Vec`.
+    ToVec(Operand),
+    /// `base.push(value)`; `at` is an integer local holding `base.len()`
+    /// before the push, so the reverse sweep knows which element to pop.
+    Push {
+        base: Operand,
+        value: Operand,
+        at: TokenStream,
+    },
 }
 
 #[derive(Clone)]
@@ -323,6 +348,13 @@ impl Op {
                 .collect(),
             Op::Update { base, value, .. } => vec![base, value],
             Op::Inactive(_) => vec![],
+            Op::Seq(q) => match q {
+                SeqOp::New(_) => vec![],
+                SeqOp::Fill { value, .. } => vec![value],
+                SeqOp::Of(v) => v.iter().collect(),
+                SeqOp::ToVec(x) => vec![x],
+                SeqOp::Push { base, value, .. } => vec![base, value],
+            },
         }
     }
 }

@@ -139,6 +139,8 @@ enum Terminal<'a> {
     Product,
     Fold(&'a Expr, &'a Expr),
     Count,
+    /// `.collect()` into a `Vec` (of the type its turbofish names, if any).
+    Collect(Option<&'a syn::Type>),
     Any(&'a Expr),
     All(&'a Expr),
     /// `.position(p).unwrap_or(d)`, `.find(p).unwrap_or(d)`.
@@ -287,6 +289,16 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         "product" if m.args.is_empty() => (Terminal::Product, &m.receiver),
         "fold" if m.args.len() == 2 => (Terminal::Fold(&m.args[0], &m.args[1]), &m.receiver),
         "count" if m.args.is_empty() => (Terminal::Count, &m.receiver),
+        "collect" if m.args.is_empty() => {
+            let ty = match &m.turbofish {
+                Some(t) if t.args.len() == 1 => match &t.args[0] {
+                    syn::GenericArgument::Type(ty) => Some(ty),
+                    _ => None,
+                },
+                _ => None,
+            };
+            (Terminal::Collect(ty), &m.receiver)
+        }
         "any" if m.args.len() == 1 => (Terminal::Any(&m.args[0]), &m.receiver),
         "all" if m.args.len() == 1 => (Terminal::All(&m.args[0]), &m.receiver),
         "unwrap" | "expect" | "unwrap_or"
@@ -531,6 +543,10 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
             quote_spanned!(span=> 0usize),
             quote_spanned!(span=> __adrift_acc += 1;),
         ),
+        Terminal::Collect(_) => (
+            quote_spanned!(span=> ::std::vec::Vec::new()),
+            quote_spanned!(span=> __adrift_acc.push(__adrift_v);),
+        ),
         Terminal::Any(p) => {
             let p = bind(p, &mut binds);
             (
@@ -611,9 +627,21 @@ fn chain(m: &ExprMethodCall) -> Option<Expr> {
         binds.extend(quote_spanned!(span=> let mut __adrift_n = 0usize;));
     }
     body.extend(step);
+    // (`collect::<Vec<[f64; 2]>>()` names the element type of the `Vec`;
+    // a `_` leaves it to the `let`, or `f64`.)
+    let acc_ty = match &terminal {
+        Terminal::Collect(Some(t))
+            if !quote::ToTokens::to_token_stream(t)
+                .to_string()
+                .contains('_') =>
+        {
+            quote_spanned!(span=> : #t)
+        }
+        _ => TokenStream::new(),
+    };
     let ts = quote_spanned! {span=> {
         #binds
-        let mut __adrift_acc = #init;
+        let mut __adrift_acc #acc_ty = #init;
         for __adrift_k in #range {
             #body
         }

@@ -189,9 +189,16 @@ impl Jvp<'_> {
                 let (b, v) = (self.dot_or_zero(base), self.dot_or_zero(value));
                 render::update_expr(&body.scratch, &b, path, &v)
             }
+            Op::Seq(q) => render::seq_expr(&body.scratch, q, |o| self.dot_or_zero(o)),
             Op::Call { .. } | Op::Inactive(_) => return out,
         };
-        out.extend(quote!(let #dy #ty = #t;));
+        let tangent = quote!(let #dy #ty = #t;);
+        // A `Vec` is moved into its next version: its tangent (whose zero
+        // reads the old version's length) comes first.
+        if matches!(body.vars[s.lhs].shape, Shape::Vec(_)) {
+            return quote!(#tangent #out);
+        }
+        out.extend(tangent);
         out
     }
 
@@ -210,16 +217,27 @@ impl Jvp<'_> {
             .map(|a| {
                 let code = self.region(a);
                 let ys = a.yields.iter().map(|y| render::primal(body, y));
-                let dys = b
-                    .outs
-                    .iter()
-                    .zip(&a.yields)
+                // (Bound before the tuple: a `Vec`'s zero tangent reads the
+                // `Vec` the tuple moves.)
+                let vec = (b.outs.iter()).any(|&o| matches!(body.vars[o].shape, Shape::Vec(_)));
+                let (mut tans, mut dys) = (TokenStream::new(), Vec::new());
+                for (k, (_, y)) in (b.outs.iter().zip(&a.yields))
                     .filter(|(o, _)| act.active(**o))
-                    .map(|(_, y)| self.dot_or_zero(y));
+                    .enumerate()
+                {
+                    let t = self.dot_or_zero(y);
+                    if !vec {
+                        dys.push(t);
+                        continue;
+                    }
+                    let d = quote::format_ident!("__adrift_d{}", k);
+                    tans.extend(quote!(let #d = #t;));
+                    dys.push(quote!(#d));
+                }
                 if b.outs.is_empty() {
                     quote!({ #code })
                 } else {
-                    quote!({ #code (#(#ys,)* #(#dys,)*) })
+                    quote!({ #code #tans (#(#ys,)* #(#dys,)*) })
                 }
             })
             .collect();
@@ -236,13 +254,13 @@ impl Jvp<'_> {
         let mut out = TokenStream::new();
         let mut enter = TokenStream::new();
         let mut leave = TokenStream::new();
+        let mut restore = TokenStream::new();
         for (k, c) in l.carried.iter().enumerate() {
             let (post, param) = (&body.vars[c.post].name, &body.vars[c.param].name);
             let pre = render::primal(body, &c.pre);
             let y = render::primal(body, &l.body.yields[k]);
-            out.extend(quote!(let mut #post = #pre;));
-            enter.extend(quote!(let #param = #post;));
-            leave.extend(quote!(#post = #y;));
+            // (Tangents first: a `Vec`'s zero tangent reads the `Vec`
+            // that the primal line moves.)
             if carry_active(act, c) {
                 let (dpost, dparam) = (&sh.dot[c.post], &sh.dot[c.param]);
                 let dpre = self.dot_or_zero(&c.pre);
@@ -250,22 +268,45 @@ impl Jvp<'_> {
                 out.extend(quote!(let mut #dpost = #dpre;));
                 enter.extend(quote!(let #dparam = #dpost;));
                 leave.extend(quote!(#dpost = #dy;));
+                restore.extend(quote!(#dpost = #dparam;));
             }
+            out.extend(quote!(let mut #post = #pre;));
+            enter.extend(quote!(let #param = #post;));
+            leave.extend(quote!(#post = #y;));
+            restore.extend(quote!(#post = #param;));
         }
         let code = self.region(&l.body);
         let exit = render::exit(body, l);
+        let (hoist, range) = hoisted_range(body, l);
+        out = quote!(#hoist #out);
         out.extend(match &l.header {
-            Header::For { var, range, .. } => {
+            Header::For { var, .. } => {
                 let i = &body.vars[*var].name;
                 quote!(for #i in #range { #exit #enter #code #leave })
             }
+            // (A `while` leaves after its test moved the carried values
+            // into the iteration's: they are moved back.)
             Header::While { cond, test } => {
                 let c = self.region(cond);
-                quote!(loop { #exit #enter #c if !(#test) { break; } #code #leave })
+                quote!(loop { #exit #enter #c if !(#test) { #restore break; } #code #leave })
             }
         });
         out
     }
+}
+
+/// A `for` loop's range, bound before the loop when it carries a `Vec`,
+/// whose first version the carry moves (`for i in 0..v.len()` reads it):
+/// the binding, and the range to loop over.
+pub fn hoisted_range(body: &Body, l: &Loop) -> (TokenStream, TokenStream) {
+    let Header::For { range, .. } = &l.header else {
+        return (TokenStream::new(), TokenStream::new());
+    };
+    let vec = (l.carried.iter()).any(|c| matches!(body.vars[c.param].shape, Shape::Vec(_)));
+    if !vec {
+        return (TokenStream::new(), range.clone());
+    }
+    (quote!(let __adrift_range = #range;), quote!(__adrift_range))
 }
 
 /// `if c { arm0 } else { arm1 }` or `match s { p0 => arm0, .. }`.

@@ -35,6 +35,7 @@ mod render;
 mod rules;
 mod sequence;
 mod sig;
+mod vecs;
 mod vjp;
 
 #[cfg(test)]
@@ -167,10 +168,22 @@ pub(crate) fn expand_fn(
     // A value taken out of a call's `Option`: a decision and a call of the
     // callee's value function (option.rs).
     option::rewrite_calls(&mut block);
-    let body = match &sig {
+    let mut body = match &sig {
         Some(s) if errs.is_empty() && !declared => lower::lower(s, &block, &mut names, &mut errs),
         _ => None,
     };
+    // (The second-order companions differentiate the JVP, whose `Vec`
+    // tangents they do not take yet.)
+    if let (true, Some(b)) = (attr.order2, &body)
+        && let Some(span) = vecs::first_vec(b)
+    {
+        errs.push(
+            span,
+            "`Vec` locals and results are first order: drop `order = 2`, or use fixed-size arrays \
+             `[f64; N]` in this function",
+        );
+        body = None;
+    }
     let mut out = quote::quote!(#item);
     if let Some(s) = &sig {
         let e = emit::Out {

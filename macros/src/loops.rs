@@ -40,6 +40,15 @@ pub(crate) fn assigned_names(b: &syn::Block) -> BTreeSet<String> {
             }
             syn::visit::visit_expr_binary(self, b);
         }
+        // `v.push(x)` changes `v`.
+        fn visit_expr_method_call(&mut self, m: &'ast syn::ExprMethodCall) {
+            if m.method == "push"
+                && let Some(r) = root(&m.receiver)
+            {
+                self.0.insert(r);
+            }
+            syn::visit::visit_expr_method_call(self, m);
+        }
         fn visit_expr_closure(&mut self, _: &'ast syn::ExprClosure) {}
         fn visit_item(&mut self, _: &'ast syn::Item) {}
     }
@@ -345,8 +354,8 @@ impl<'a> Lowerer<'a> {
                     None => quote!(#a.len()),
                 };
                 // (A slice's length is known only at run time.)
-                let slice =
-                    arr.proj.is_empty() && matches!(self.vars[arr.root].shape, Shape::Slice(_));
+                let slice = arr.proj.is_empty()
+                    && matches!(self.vars[arr.root].shape, Shape::Slice(_) | Shape::Vec(_));
                 elem = Some(arr);
                 let mut range = quote!(0..#len);
                 for (name, arg) in &adaptors {

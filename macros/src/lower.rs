@@ -98,6 +98,9 @@ pub struct Lowerer<'a> {
     /// The exits of the loops around the current statement (exits.rs).
     pub(crate) frames: Vec<crate::exits::Frame>,
     pub(crate) ret_ty: syn::Type,
+    /// The element shape a `let v: Vec<T> = ..` names, for the empty
+    /// `Vec` its value starts from (vecs.rs).
+    pub(crate) vec_elem: Option<Shape>,
 }
 
 /// The "version" of a binding that holds a closure, not a variable.
@@ -161,6 +164,7 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
             .map(|c| c.ident.to_string())
             .collect(),
         ret_ty: sig.ret.clone(),
+        vec_elem: None,
         bindings: Vec::new(),
     };
     for (i, a) in sig.args.iter().enumerate() {
@@ -196,6 +200,14 @@ pub fn lower(sig: &Sig, block: &syn::Block, names: &mut Names, errs: &mut Errors
         l.let_bind(a.name.to_string(), v);
     }
     let before = l.errs.is_empty();
+    if l.has_return && crate::sig::slice_elem(&l.ret_ty).is_some() {
+        l.errs.push_spanned(
+            &l.ret_ty,
+            "an early `return` from a function that returns a `Vec` is not supported: let the \
+             `Vec` be the body's last expression (skip the rest with `if`)",
+        );
+        return None;
+    }
     if l.has_return {
         let r = &l.ret_ty;
         let zero = quote!(<#r as ::adrift::Tangent>::zero());
@@ -542,6 +554,9 @@ impl<'a> Lowerer<'a> {
             }
             Expr::Group(g) => self.stmt_expr(&g.expr),
             Expr::Paren(p) => self.stmt_expr(&p.expr),
+            Expr::MethodCall(m) if m.method == "push" && m.args.len() == 1 => self.vec_push(m),
+            // `v.sort_by(..)`, `v.clear()` of a `Vec` local: what is supported instead.
+            Expr::MethodCall(m) if self.vec_method_stmt(m) => {}
             // A call of a closure whose definition was refused: said there.
             Expr::Call(c)
                 if matches!(&*c.func, Expr::Path(p)
@@ -677,11 +692,21 @@ impl<'a> Lowerer<'a> {
             crate::expr::is_integer_type(t)
                 || matches!(t, syn::Type::Path(tp) if tp.path.is_ident("bool"))
         });
+        // `let v: Vec<[f64; 2]> = ..`: the element type of the empty `Vec`
+        // the value starts from (also inside a block, `.collect()`'s loop).
+        let own = (ty.as_ref().and_then(crate::sig::slice_elem))
+            .map(|e| shape_of(e, &mut Errors::default()));
+        let outer = own
+            .is_some()
+            .then(|| std::mem::replace(&mut self.vec_elem, own));
         let val = if decision {
             self.decide(value)
         } else {
             self.expr(value)
         };
+        if let Some(o) = outer {
+            self.vec_elem = o;
+        }
         // `let w = t;` of a `&T` argument (no `*`): another name for the
         // reference, as in plain Rust (passed on as `&T`).
         if let (Some(Val::Diff(Operand::Place(p), _)), Pat::Ident(pi), Expr::Path(_)) =

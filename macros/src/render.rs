@@ -102,6 +102,11 @@ pub fn zero(body: &Body, o: &Operand) -> TokenStream {
     }
     let v = primal(body, o);
     if let Operand::Place(p) = o
+        && matches!(place_shape(body, p), Shape::Vec(_))
+    {
+        return quote!(::adrift::__private::vec_zeros_like(&#v));
+    }
+    if let Operand::Place(p) = o
         && matches!(place_shape(body, p), Shape::Slice(_))
     {
         return if is_ref(body, o) {
@@ -127,6 +132,12 @@ pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
     let name = &var.name;
     if var.shape == Shape::Scalar {
         quote!(0.0)
+    } else if let Shape::Vec(e) = &var.shape {
+        // (A `Vec` local's cotangent starts empty: zeros are implied. Its
+        // element type is said as far as the shape tells it, as nothing
+        // may be pushed into the cotangent to infer it from.)
+        let t = elem_type(e);
+        quote!(::std::vec::Vec::<#t>::new())
     } else if matches!(var.shape, Shape::Slice(_)) && var.by_ref {
         quote!(::adrift::__private::slice_zeros(#name))
     } else if matches!(var.shape, Shape::Slice(_)) {
@@ -138,6 +149,23 @@ pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
         quote!(::adrift::zero_like(#name))
     } else {
         quote!(::adrift::zero_like(&#name))
+    }
+}
+
+/// The type of values of shape `s`, as far as the shape tells it (`_`
+/// for the rest: `[f64; _]` for an array).
+fn elem_type(s: &Shape) -> TokenStream {
+    match s {
+        Shape::Scalar => quote!(f64),
+        Shape::Array(e) => {
+            let e = elem_type(e);
+            quote!([#e; _])
+        }
+        Shape::Tuple(v) => {
+            let v = v.iter().map(elem_type);
+            quote!((#(#v,)*))
+        }
+        _ => quote!(_),
     }
 }
 
@@ -287,7 +315,107 @@ pub fn primal_op(body: &Body, op: &Op, span: Span) -> TokenStream {
             &primal(body, value),
         ),
         Op::Inactive(ts) => ts.clone(),
+        Op::Seq(q) => seq_expr(&body.scratch, q, |o| primal(body, o)),
     }
+}
+
+/// The expression of a `Vec`-building step, over the values `value` gives
+/// its operands (the primal's, or their tangents': each step is linear in
+/// its operands, so the tangent program is the same step on tangents).
+pub fn seq_expr(
+    scratch: &Ident,
+    q: &crate::ir::SeqOp,
+    mut value: impl FnMut(&Operand) -> TokenStream,
+) -> TokenStream {
+    use crate::ir::SeqOp;
+    match q {
+        SeqOp::New(ts) => ts.clone(),
+        SeqOp::Fill { value: v, len } => {
+            let v = value(v);
+            quote!(::std::vec![#v; #len])
+        }
+        SeqOp::Of(v) => {
+            let xs = v.iter().map(value);
+            quote!(::std::vec![#(#xs),*])
+        }
+        // (`[..]` takes a slice of a slice reference, an array or a `Vec`.)
+        SeqOp::ToVec(x) => {
+            let x = value(x);
+            quote!(<[_]>::to_vec(&#x[..]))
+        }
+        SeqOp::Push { base, value: v, .. } => {
+            let (b, v) = (value(base), value(v));
+            quote!({
+                let mut #scratch = #b;
+                #scratch.push(#v);
+                #scratch
+            })
+        }
+    }
+}
+
+/// Whether the place starts with an element of a `Vec` local: its
+/// cotangent may be shorter than the `Vec` (a missing tail is zeros), so
+/// it is read and written through `__private::vec_at` / `slot`.
+fn in_vec(body: &Body, p: &Place) -> bool {
+    matches!(body.vars[p.root].shape, Shape::Vec(_)) && !p.proj.is_empty()
+}
+
+/// The cotangent place `bar` at `p`, to accumulate into.
+pub fn bar_place(body: &Body, bar: &Ident, p: &Place) -> TokenStream {
+    if !in_vec(body, p) {
+        return place_with(bar, p);
+    }
+    let (first, rest) = split_first_index(p);
+    quote!((*::adrift::__private::slot(&mut #bar, #first)) #rest)
+}
+
+/// The value of the cotangent `bar` at `p` (a zero past the end of a
+/// `Vec`'s cotangent).
+pub fn bar_read(body: &Body, bar: &Ident, p: &Place) -> TokenStream {
+    if !in_vec(body, p) {
+        return place_with(bar, p);
+    }
+    let (first, rest) = split_first_index(p);
+    quote!(::adrift::__private::vec_at(&#bar, #first) #rest)
+}
+
+/// The cotangent `bar` with its part at `path` zeroed (the reverse of an
+/// update that replaced that part).
+pub fn bar_cleared(
+    body: &Body,
+    scratch: &Ident,
+    bar: &Ident,
+    root: VarId,
+    path: &[Proj],
+    zero: &TokenStream,
+) -> TokenStream {
+    let p = Place {
+        root,
+        proj: path.to_vec(),
+    };
+    if !in_vec(body, &p) {
+        return update_expr(scratch, &quote!(#bar), path, zero);
+    }
+    let (first, rest) = split_first_index(&p);
+    quote!({
+        let mut #scratch = #bar;
+        if let ::core::option::Option::Some(e) = #scratch.get_mut(#first) {
+            (*e) #rest = #zero;
+        }
+        #scratch
+    })
+}
+
+fn split_first_index(p: &Place) -> (TokenStream, TokenStream) {
+    let Some(Proj::Index(i)) = p.proj.first() else {
+        unreachable!("a `Vec` is projected by an index first")
+    };
+    let rest = projections(&Place {
+        root: p.root,
+        proj: p.proj[1..].to_vec(),
+    });
+    (i.clone(), rest)
 }
 
 /// `{ let mut v = base; v.path = value; v }`: a copy with one part replaced.

@@ -29,6 +29,12 @@ pub enum Shape {
     /// index and iterated; its tangent is a slice of the same length and
     /// its cotangent a `Vec<T>`.
     Slice(Box<Shape>),
+    /// A run-time-length sequence the body owns: a `Vec<T>` local or
+    /// result (built by `push`, `vec![..]`, `.to_vec()`, `.collect()`).
+    /// Its tangent is a `Vec<T>` of its length; its cotangent a `Vec<T>`
+    /// that may be shorter, the missing tail being zeros, so the reverse
+    /// sweep can start it empty without reading the primal.
+    Vec(Box<Shape>),
 }
 
 impl Shape {
@@ -37,7 +43,7 @@ impl Shape {
         match self {
             Shape::Scalar | Shape::Opaque | Shape::Linalg => true,
             Shape::Int | Shape::Bool | Shape::Enum => false,
-            Shape::Array(e) | Shape::Slice(e) => e.is_diff(),
+            Shape::Array(e) | Shape::Slice(e) | Shape::Vec(e) => e.is_diff(),
             // (A tuple with a passive element carries the derivatives of the
             // others; signatures refuse such tuples, `shape_of`.)
             Shape::Tuple(v) => v.iter().any(Shape::is_diff),
@@ -59,7 +65,7 @@ impl Shape {
 
     pub fn index(&self) -> Shape {
         match self {
-            Shape::Array(e) | Shape::Slice(e) => (**e).clone(),
+            Shape::Array(e) | Shape::Slice(e) | Shape::Vec(e) => (**e).clone(),
             // `v[i]`, `m[(i, j)]`: an element.
             Shape::Linalg => Shape::Scalar,
             _ => Shape::Opaque,
@@ -170,11 +176,10 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                          `bool` if it may be missing); a function may return `Option<R>`, and \
                          callers take its value with `?`, `unwrap_or`, `if let` or `match`"
                     }
-                    "Vec" => {
-                        "`Vec` is supported as an argument (`x: &[f64]`, `x: &Vec<f64>` or \
-                         `x: Vec<f64>`); to return or hold several values use a fixed-size array \
-                         `[f64; N]` (with a const parameter `<const N: usize>` for any length)"
-                    }
+                    "Vec" => match slice_elem(ty) {
+                        Some(e) => return Shape::Vec(Box::new(flat(shape_of(e, errs), e, errs))),
+                        None => "write the element type: `Vec<f64>`",
+                    },
                     "Box" | "Rc" | "Arc" => {
                         "heap containers are not supported: use a fixed-size array `[f64; N]` (with \
                          a const parameter `<const N: usize>` for any length)"
@@ -195,7 +200,7 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             Shape::Opaque
         }
         Type::Array(a) => {
-            let e = shape_of(&a.elem, errs);
+            let e = flat(shape_of(&a.elem, errs), &a.elem, errs);
             Shape::Array(Box::new(e))
         }
         Type::Tuple(t) => {
@@ -203,7 +208,9 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
                 errs.push_spanned(ty, format!("`()` is not differentiable; {SUPPORTED_TYPES}"));
                 return Shape::Opaque;
             }
-            let v: Vec<Shape> = t.elems.iter().map(|e| shape_of(e, errs)).collect();
+            let v: Vec<Shape> = (t.elems.iter())
+                .map(|e| flat(shape_of(e, errs), e, errs))
+                .collect();
             let diff = v.iter().filter(|s| s.is_diff()).count();
             if diff != 0 && diff != v.len() {
                 errs.push_spanned(
@@ -222,7 +229,7 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             errs.push_spanned(
                 ty,
                 "slices are supported as arguments only (`x: &[f64]`, `path: &[[f64; 2]]`): \
-                 return or hold a fixed-size array `[f64; N]`",
+                 return or hold a `Vec<f64>` or a fixed-size array `[f64; N]`",
             );
             Shape::Opaque
         }
@@ -231,6 +238,20 @@ pub fn shape_of(ty: &Type, errs: &mut Errors) -> Shape {
             Shape::Opaque
         }
     }
+}
+
+/// Refuses a `Vec` inside another value: a run-time length is only
+/// supported at the top of an argument, a local or a result.
+fn flat(s: Shape, ty: &Type, errs: &mut Errors) -> Shape {
+    if matches!(s, Shape::Vec(_)) {
+        errs.push_spanned(
+            ty,
+            "a `Vec` inside an array, a tuple or another `Vec` is not supported: return or hold \
+             the `Vec`s separately, or one `Vec<[f64; N]>` of fixed-size rows",
+        );
+        return Shape::Opaque;
+    }
+    s
 }
 
 /// The element type of a run-time-length sequence type, `[T]` or `Vec<T>`.

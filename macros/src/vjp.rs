@@ -34,7 +34,7 @@ use crate::jvp::{carry_active, choose};
 use crate::naming::Names;
 use crate::render::{self, Shadow};
 use crate::sig::Shape;
-use proc_macro2::TokenStream;
+use proc_macro2::{Span, TokenStream};
 use quote::{ToTokens, quote, quote_spanned};
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
@@ -238,6 +238,14 @@ pub fn body(
         prologue.extend(quote!(let #n: &[#elem] = &#own;));
     }
     let y = render::primal(body, body.ret());
+    // A `Vec` result's cotangent may not be longer than the result.
+    if let Operand::Place(p) = body.ret()
+        && matches!(render::place_shape(body, p), Shape::Vec(_))
+    {
+        let n = v.names.fresh("len", Span::call_site());
+        fwd.extend(quote!(let #n = #y.len();));
+        prologue.extend(quote!(::adrift::__private::cotangent_fits(#bar_out.len(), #n);));
+    }
     quote! {
         #fwd
         (#y, move |#bar_out: #ret_ty| {
@@ -343,6 +351,42 @@ impl<'a> Vjp<'a> {
             }),
             _ => None,
         }
+    }
+
+    /// The reverse of a `Vec`-building step whose result has the
+    /// cotangent `by` (possibly shorter than the `Vec`: zeros implied).
+    fn seq_reverse(&self, q: &'a crate::ir::SeqOp, by: &Ident) -> Vec<Act<'a>> {
+        use crate::ir::SeqOp;
+        let body = self.body;
+        let mut acts = Vec::new();
+        match q {
+            SeqOp::New(_) => {}
+            SeqOp::Fill { value, .. } => {
+                let v = quote!(::adrift::__private::vec_sum(&#by));
+                acts.extend(self.contrib(value, v, false, false));
+            }
+            SeqOp::Of(v) => {
+                for (i, o) in v.iter().enumerate() {
+                    let e = quote!(::adrift::__private::vec_at(&#by, #i));
+                    acts.extend(self.contrib(o, e, false, false));
+                }
+            }
+            SeqOp::ToVec(x) => {
+                // An array's cotangent is an array (zeros past the end of `by`).
+                let v = match render::operand_shape(body, x) {
+                    Shape::Array(_) => quote!(::adrift::__private::vec_to_array(#by)),
+                    _ => quote!(#by),
+                };
+                acts.extend(self.contrib(x, v, false, false));
+            }
+            SeqOp::Push { base, value, at } => {
+                let e = quote!(::adrift::__private::vec_at(&#by, #at));
+                acts.extend(self.contrib(value, e, false, false));
+                let rest = quote!(::adrift::__private::vec_truncated(#by, #at));
+                acts.extend(self.contrib(base, rest, false, false));
+            }
+        }
+        acts
     }
 
     /// The residual of a region (arm or loop body): the names its reverse
@@ -468,7 +512,10 @@ impl<'a> Vjp<'a> {
         let mut out = TokenStream::new();
         let mut enter = TokenStream::new();
         let mut leave = TokenStream::new();
+        let mut restore = TokenStream::new();
         let mut params = Vec::new();
+        let (hoist, hoisted) = crate::jvp::hoisted_range(body, l);
+        out.extend(hoist);
         for (k, c) in l.carried.iter().enumerate() {
             let (post, param) = (&body.vars[c.post].name, &body.vars[c.param].name);
             bound.push(post.clone());
@@ -478,6 +525,7 @@ impl<'a> Vjp<'a> {
             out.extend(quote!(let mut #post = #pre;));
             enter.extend(quote!(let #param = #post;));
             leave.extend(quote!(#post = #y;));
+            restore.extend(quote!(#post = #param;));
         }
         let code = self.fwd_region(&l.body);
         let mut record = TokenStream::new();
@@ -491,7 +539,7 @@ impl<'a> Vjp<'a> {
             let fields = self.residual(&l.body);
             let rec = quote!((#(#fields,)*));
             let (trip, range) = match &l.header {
-                Header::For { trip, range, .. } => (trip.clone(), Some(range)),
+                Header::For { trip, .. } => (trip.clone(), Some(&hoisted)),
                 Header::While { .. } => (Trip::Dynamic, None),
             };
             match trip {
@@ -539,13 +587,13 @@ impl<'a> Vjp<'a> {
         }
         let exit = render::exit(body, l);
         out.extend(match &l.header {
-            Header::For { var, range, .. } => {
+            Header::For { var, .. } => {
                 let i = &body.vars[*var].name;
-                quote!(for #i in #range { #exit #enter #code #record #leave })
+                quote!(for #i in #hoisted { #exit #enter #code #record #leave })
             }
             Header::While { cond, test } => {
                 let c = self.fwd_region(cond);
-                quote!(loop { #exit #enter #c if !(#test) { break; } #code #record #leave })
+                quote!(loop { #exit #enter #c if !(#test) { #restore break; } #code #record #leave })
             }
         });
         out
@@ -642,7 +690,7 @@ impl<'a> Vjp<'a> {
                                 proj: vec![],
                             };
                             part.proj.extend(path.iter().cloned());
-                            let pv = render::place_with(by, &part);
+                            let pv = render::bar_read(body, by, &part);
                             acts.extend(self.contrib(value, pv.clone(), false, false));
                             // The zero takes the updated part's shape when
                             // known (`0.0` for an element of an `[f64; N]`),
@@ -657,9 +705,10 @@ impl<'a> Vjp<'a> {
                                 render::zero(body, value)
                             };
                             let rest =
-                                render::update_expr(&body.scratch, &quote!(#by), path, &zero);
+                                render::bar_cleared(body, &body.scratch, by, s.lhs, path, &zero);
                             acts.extend(self.contrib(base, rest, false, false));
                         }
+                        Op::Seq(q) => acts.extend(self.seq_reverse(q, by)),
                         Op::Call { args, .. } => {
                             let guard = self.conditional.contains(&s.lhs);
                             let before = acts.len();
@@ -677,7 +726,10 @@ impl<'a> Vjp<'a> {
                                 if by_ref
                                     && !matches!(
                                         render::operand_shape(body, o),
-                                        Shape::Scalar | Shape::Linalg | Shape::Slice(_)
+                                        Shape::Scalar
+                                            | Shape::Linalg
+                                            | Shape::Slice(_)
+                                            | Shape::Vec(_)
                                     )
                                 {
                                     let p = render::primal(body, o);
@@ -798,13 +850,16 @@ impl<'a> Vjp<'a> {
                         let z = render::zero_var(body, r);
                         rev.extend(quote!(let mut #bar = #z;));
                     }
-                    let place = render::place_with(bar, target);
-                    let slice = matches!(render::place_shape(body, target), Shape::Slice(_));
+                    let place = render::bar_place(body, bar, target);
+                    let shape = render::place_shape(body, target);
                     rev.extend(match (scalar, neg) {
                         (true, false) => quote!(#place += #value;),
                         (true, true) => quote!(#place -= #value;),
-                        (false, _) if slice => {
+                        (false, _) if matches!(shape, Shape::Slice(_)) => {
                             quote!(::adrift::__private::accumulate_slice(&mut #place, &#value);)
+                        }
+                        (false, _) if matches!(shape, Shape::Vec(_)) => {
+                            quote!(::adrift::__private::accumulate_vec(&mut #place, &#value);)
                         }
                         (false, _) => quote!(::adrift::Tangent::accumulate(&mut #place, &#value);),
                     });

@@ -143,7 +143,7 @@ impl Gen {
     fn stmt(&mut self, out: &mut String, allow_return: bool) {
         let ind = "        ";
         let w = |out: &mut String, s: String| out.push_str(&s);
-        match self.rng.below(28) {
+        match self.rng.below(29) {
             0 | 1 => {
                 let v = self.fresh();
                 let e = self.expr(2);
@@ -450,6 +450,27 @@ impl Gen {
                         1 => format!("{ind}{t} -= 0.1 * sweep(&[{a}, x[1]], {b}).tanh();\n"),
                         _ => format!(
                             "{ind}for w in x.windows(2) {{\n{ind}    {t} += 0.25 * (w[1] - w[0]) * {a};\n{ind}}}\n"
+                        ),
+                    },
+                );
+            }
+            // A `Vec` local: collected, pushed under a condition, or a
+            // helper's `Vec` result; read by index and iteration.
+            28 => {
+                let t = self.target();
+                let a = self.atom();
+                let g = self.fresh();
+                w(
+                    out,
+                    match self.rng.below(3) {
+                        0 => format!(
+                            "{ind}let v{g}: Vec<f64> = x.iter().map(|v| v * {a}).collect();\n{ind}{t} += 0.25 * v{g}[1] + 0.1 * v{g}.iter().sum::<f64>();\n"
+                        ),
+                        1 => format!(
+                            "{ind}let mut v{g} = Vec::new();\n{ind}for i in 0..3 {{\n{ind}    if x[i] > -0.5 {{\n{ind}        v{g}.push(x[i] * {a});\n{ind}    }}\n{ind}}}\n{ind}for e in &v{g} {{\n{ind}    {t} += 0.2 * e;\n{ind}}}\n"
+                        ),
+                        _ => format!(
+                            "{ind}let v{g}: Vec<f64> = ramp(&x, {a});\n{ind}{t} -= 0.1 * v{g}[4] * v{g}[0];\n"
                         ),
                     },
                 );

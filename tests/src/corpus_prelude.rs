@@ -39,6 +39,19 @@ pub fn guarded(a: f64, b: f64) -> Option<f64> {
     Some(a * b + (b - a).tanh())
 }
 
+/// A called helper that returns a `Vec`: each element scaled, and a
+/// running sum pushed after them.
+#[differentiable]
+pub fn ramp(xs: &[f64], k: f64) -> Vec<f64> {
+    let mut out: Vec<f64> = xs.iter().map(|v| k * v).collect();
+    let mut s = 0.0;
+    for i in 0..xs.len() {
+        s += out[i];
+        out.push(s * 0.5);
+    }
+    out
+}
+
 /// A called helper over a slice of any length: a sum, its ends and an
 /// element by `get`.
 #[differentiable]

@@ -39,6 +39,19 @@ pub fn guarded(a: f64, b: f64) -> Option<f64> {
     Some(a * b + (b - a).tanh())
 }
 
+/// A called helper that returns a `Vec`: each element scaled, and a
+/// running sum pushed after them.
+#[differentiable]
+pub fn ramp(xs: &[f64], k: f64) -> Vec<f64> {
+    let mut out: Vec<f64> = xs.iter().map(|v| k * v).collect();
+    let mut s = 0.0;
+    for i in 0..xs.len() {
+        s += out[i];
+        out.push(s * 0.5);
+    }
+    out
+}
+
 /// A called helper over a slice of any length: a sum, its ends and an
 /// element by `get`.
 #[differentiable]
@@ -93,829 +106,554 @@ adrift_tests::generated_corpus! {
     mod scalar(x, y) -> f64;
     gen_000 gen_000_jvp gen_000_vjp {
         let mut v1 = ((x[1]) * (x[2])).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((y).tanh().powi(2)) / (1.0 + ((v1).abs()) * ((v1).abs()))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        let dv2;
+        if (2.0_f64) / (1.0 + (v1) * (v1)) > v1 + v1 {
+            dv2 = ((2.0_f64) / (1.0 + (x[2]) * (x[2])) - x[0] - v1).tanh();
+        } else {
+            dv2 = ((x[1] + y).tanh().exp()).tanh();
+        }
+        v1 += 0.5 * dv2;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) * (x[2])) / (1.0 + ((x[0]).cos()) * ((x[0]).cos()))).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1).mul_add(0.5_f64, 0.25) + x[1] + y).atan(),
-                1 => v1 -= 0.5 * (((v1).tanh()) / (1.0 + ((std::f64::consts::FRAC_PI_4).hypot(1.0)) * ((std::f64::consts::FRAC_PI_4).hypot(1.0)))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + ((0.3_f64) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1))))).tanh(),
-            }
-        }
-        let dv4;
-        if (v1) * (x[2]) > (v1) / (1.0 + (x[2]) * (x[2])) {
-            dv4 = ((v1 - v1) * (0.3_f64 - 1.5_f64)).tanh();
-        } else {
-            dv4 = ((x[1] + 0.3_f64).max(1.5_f64)).tanh();
-        }
-        v1 += 0.5 * dv4;
-        if let Some(gv5) = guarded(x[1], v1) {
-            v1 = 0.5 * v1 + 0.25 * gv5;
-        }
-        v1 -= 0.1 * sweep(&[x[0], x[1]], v1).tanh();
-        v1 * v1 + (y).sin()
-    }
-    gen_001 gen_001_jvp gen_001_vjp {
-        let mut v1 = ((0.3_f64).tanh()) * (x[2] + x[2]);
-        if (x[0]) / (1.0 + (v1) * (v1)) > (v1).sin() {
-            v1 *= 0.5 + 0.25 * ((x[0]) * (v1) + ((v1) * (v1) + 1.0).sqrt()).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * (((-0.75_f64) / (1.0 + (x[1]) * (x[1]))).cos()).atan();
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + v1) * ((v1) / (1.0 + (x[0]) * (x[0])))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
         for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+            v1 = v1 * 0.75 + (xi).max(0.3_f64) * 0.5;
         }
-        let mut v3 = if x[0] - x[1] < (v1) / (1.0 + (v1) * (v1)) { (v1).hypot(1.0) + v1 + x[0] } else { ((v1) / (1.0 + (v1) * (v1))).mul_add(2.0_f64, 0.25) };
-        v3 += 0.5 * guarded(v3, y).unwrap_or(0.25);
-        v1 * v3 + ((v3) * (v3) + 1.0).powf(0.75)
+        v1 * v1 + x[0] + 0.3_f64
     }
-    gen_003 gen_003_jvp gen_003_vjp {
-        let mut v1 = (x[2] - x[1]) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(2.0_f64);
-        }
-        let mut v3 = if (v1) * (v1) < (y).atan() { ((v1) * (x[0])) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0))) } else { ((x[2]).atan()) * (-0.75_f64 + v1) };
-        if v3 - v3 > ((v1) * (v1) + 1.0).powf(0.75) {
-            v1 = ((v3 - x[1]) / (1.0 + (((y) * (y) + 1.0).powf(0.75)) * (((y) * (y) + 1.0).powf(0.75)))).tanh();
-        } else {
-            v3 -= 0.5 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v1) * (v3)) * ((v1) * (v3)))).tanh();
-        }
-        v1 += ((((y) * (v1)) * ((y) * (v1)) + 1.0).powf(0.75)).tanh();
-        v3 * v1 + (x[0]).abs()
-    }
-    gen_004 gen_004_jvp gen_004_vjp {
-        let mut v1 = (y - x[0]) * (1.0 / (1.0 + (x[1]) * (x[1])));
-        v1 = mix(v1, v1);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        if let Some(gv3) = guarded(v1, y) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v1 * v1 + y - 0.5_f64
-    }
-    gen_005 gen_005_jvp gen_005_vjp {
-        let mut v1 = x[1] - x[0] + 1.0 / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = ((v1).tanh().exp()) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
-        if v1 - v2 > (v2).mul_add(-0.75_f64, 0.25) {
-            v2 -= 0.5 * (f64::sin_cos(1.5_f64).1 + (x[1]) / (1.0 + (v2) * (v2))).atan();
-        }
-        let wv3 = Wheel { c: 1.5 + ((v1 + v1) / (1.0 + ((2.0_f64) * (x[1])) * ((2.0_f64) * (x[1])))).sin(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).abs();
-        }
-        let mut v4 = x;
-        v4[1] = ((1.5_f64 + y).cos()).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let wv6 = Wheel { c: 1.5 + (((x[0]) / (1.0 + (v5) * (v5))) / (1.0 + ((v2) * (v2)) * ((v2) * (v2)))).atan(), steered: true };
-        v2 += 0.3 * wv6.force(x[2]) + 0.1 * Wheel::grip(&wv6, v2);
-        v1 * v1 + (y) / (1.0 + (v5) * (v5))
-    }
-    gen_006 gen_006_jvp gen_006_vjp {
-        let mut v1 = (x[1]) * (x[1]) + (x[2]).tanh();
-        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
-            return x[1] - v1 - (x[2]) / (1.0 + (x[0]) * (x[0]));
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((x[2] - v1) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 = ((x[1] + v1).sin()).atan();
-        let dv3;
-        if (v1) * (x[2]) > (v1).hypot(1.0) {
-            dv3 = ((v1 - v1).tanh()).atan();
-        } else {
-            dv3 = (((v1) * (x[2])).atan2(2.0)).tanh();
-        }
-        v1 += 0.5 * dv3;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_008 gen_008_jvp gen_008_vjp {
-        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - (x[0]) / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = v1 - std::f64::consts::FRAC_PI_4 - ((v1) * (v1) + 1.0).sqrt();
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - v1 + x[2]).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv4 = Matrix2::new(v2, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(x[1], x[0])).y;
+    gen_002 gen_002_jvp gen_002_vjp {
+        let mut v1 = x[2] + x[0] + y + 0.5_f64;
         for xi in x {
             v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
         }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[0]) * (x[0])).tanh().exp()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((0.3_f64 - 0.5_f64) * (1.0 / (1.0 + (v1) * (v1)))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv5;
-        v2 * v2 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_009 gen_009_jvp gen_009_vjp {
-        let mut v1 = (2.0_f64 + x[1]) * ((x[0]) * (x[2]));
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((y) / (1.0 + (x[0]) * (x[0]))).max(0.3_f64);
-            }
-        }
-        v1 = ((1.0 / (1.0 + (v1) * (v1))).atan()).atan();
-        let fv2 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv2(x[1]);
-        v1 -= 0.5 * ((1.5_f64) * (v1) + (v1) * (v1)).atan();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) + v1 - v1).atan();
-            k += 1;
-        }
-        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
-        let mv4 = x.map(|v| (v + v1).atan());
-        v1 += 0.25 * mv4[1] * mv4[1];
-        v1 * v1 + x[1] - y
-    }
-    gen_010 gen_010_jvp gen_010_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]).mul_add(1.5_f64, 0.25));
-        let mut v2 = (x[2] + v1) * ((x[1]) / (1.0 + (2.0_f64) * (2.0_f64)));
-        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
-        v2 += 0.25 * mv3[1] * mv3[2];
-        let fv4 = |a: f64| (a * v2).tanh();
-        v2 = 0.5 * v2 + 0.5 * fv4(v2);
-        let mut v5 = (v2 + x[2]).atan2(2.0);
-        let mut v6 = ((x[1]) * (x[1]) + 1.0).sqrt() - v5 + 0.3_f64;
-        v6 * v5 + v5 + 1.5_f64
-    }
-    gen_012 gen_012_jvp gen_012_vjp {
-        let mut v1 = (y) * (y) - x[0] - x[0];
-        v1 += 0.25 * sweep(&x, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(2.0_f64, 0.25);
-        }
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
-            0 => v1 += (((x[2]) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            0 => v1 += (((v1).hypot(1.0)).abs()).tanh(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).abs()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh(),
-                1 => v1 -= 0.5 * ((((v1) * (v1) + 1.0).powf(0.75)).cos()).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (x[2]) + (v1).tanh().exp()).atan(),
-            }
+        v1 -= 0.5 * ((((y) * (y) + 1.0).powf(0.75)) * ((1.5_f64).mul_add(0.3_f64, 0.25))).sin();
+        let mut v3 = (((x[2]).sin()) * ((x[2]).sin()) + 1.0).powf(0.75);
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
         }
-        v1 *= 0.5 + 0.25 * (x[0] + v1 + 1.0 / (1.0 + (v1) * (v1))).atan();
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        if (v3).mul_add(0.5_f64, 0.25) > (v3).tanh().exp() {
+            v3 *= 0.5 + 0.25 * (((v1) * (v3)).atan()).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (((v1).cos()).atan()).atan();
+        }
+        v3 * v3 + (v3).tanh()
+    }
+    gen_003 gen_003_jvp gen_003_vjp {
+        let mut v1 = 2.0_f64 + x[1] + x[0] + x[2];
+        let mut v2 = if (y) * (std::f64::consts::FRAC_PI_4) < (v1) * (y) { ((v1) * (x[0])) * (v1 + v1) } else { (y - y).cos() };
+        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * ((xi) * (xi) + 1.0).ln());
+        v2 = mix(v2, y);
+        let mut v3 = if -0.75_f64 + v2 < (v2) / (1.0 + (v2) * (v2)) { ((v1) * (v1) + 1.0).powf(0.75) - x[1] + y } else { 1.0 / (1.0 + ((std::f64::consts::FRAC_PI_4).abs()) * ((std::f64::consts::FRAC_PI_4).abs())) };
+        let [v4, v5] = rotate([v3, v3], 0.3);
+        v3 = v4 - v5;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v2 * v2 + ((v3) * (v3) + 1.0).powf(0.75)
+    }
+    gen_004 gen_004_jvp gen_004_vjp {
+        let mut v1 = (((x[1]).atan()) * ((x[1]).atan()) + 1.0).powf(0.75);
+        let mut v2 = if (x[0]) / (1.0 + (x[0]) * (x[0])) < (y) / (1.0 + (v1) * (v1)) { (x[0]) * (v1) - (y) * (v1) } else { ((v1).mul_add(0.5_f64, 0.25)).sin() };
+        let [v3, v4] = rotate([v2, v1], 0.3);
+        v2 = v3 - v4;
+        let zv5 = (v2).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v2 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v2 * v1 + (y).sin()
+    }
+    gen_006 gen_006_jvp gen_006_vjp {
+        let mut v1 = ((1.5_f64 + x[1]) * (1.5_f64 + x[1]) + 1.0).powf(0.75);
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        v1 -= 0.5 * ((x[2]) / (1.0 + (x[0]) * (x[0])) - (v1).sin()).sin();
+        let wv3 = Wheel { c: 1.5 + ((v1 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
+        v1 += 0.5 * x.iter().map(|v| v * 0.3_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
+        if let Some(gv4) = guarded(x[0], v1) {
+            v1 = 0.5 * v1 + 0.25 * gv4;
+        }
+        v1 * v1 + v1 - v1
+    }
+    gen_007 gen_007_jvp gen_007_vjp {
+        let mut v1 = (y - x[0]) / (1.0 + ((x[1]) * (x[2])) * ((x[1]) * (x[2])));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
         let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv3 {
-            0 => v1 += (((v1).max(2.0_f64)) / (1.0 + (y + v1) * (y + v1))).sin(),
+            0 => v1 += ((v1) / (1.0 + (v1) * (v1)) - v1 - v1).tanh(),
             m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 = mix(v1, v1);
-        v1 * v1 + (x[1]) * (v1)
-    }
-    gen_013 gen_013_jvp gen_013_vjp {
-        let mut v1 = 1.0 / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
-        if let Some(gv2) = guarded(y, std::f64::consts::FRAC_PI_4) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) * ((v1).abs())).tanh();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(0.3_f64, 0.25) * 0.5;
-        }
+        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
+        v1 += 0.5 * guarded(v1, y).unwrap_or(0.25);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         v1 * v1 + (v1) / (1.0 + (v1) * (v1))
     }
-    gen_014 gen_014_jvp gen_014_vjp {
-        let mut v1 = (x[1] - x[1]) / (1.0 + ((y) * (x[2])) * ((y) * (x[2])));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 - v1).atan()).tanh();
-            if it >= 3 {
-                break next;
+    gen_008 gen_008_jvp gen_008_vjp {
+        let mut v1 = ((x[0]).mul_add(0.5_f64, 0.25)) * ((y).cos());
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[1] * mv2[2];
+        let wv3 = Wheel { c: 1.5 + ((v1 - v1) * ((v1) * (v1))).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (2.0_f64) * (2.0_f64))) * (v1 - x[0])).tanh();
             }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let mut v4 = ((v1).mul_add(2.0_f64, 0.25)) / (1.0 + ((y).atan()) * ((y).atan()));
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).tanh();
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((x[1]) / (1.0 + (x[1]) * (x[1])) - (v1) / (1.0 + (x[2]) * (x[2]))).tanh(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (std::f64::consts::FRAC_PI_4).atan()
+    }
+    gen_009 gen_009_jvp gen_009_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) + (x[1]) * (x[2]);
+        v1 -= 0.25 * guarded(x[0], x[0]).map_or(0.1, |g| g * g);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let mut v3 = x;
+        v3[1] = (((v1 - v1) * (v1 - v1) + 1.0).ln()).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mv5 = Matrix2::new(x[0], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv5 * mv5.transpose()).determinant() + (mv5 * Vector2::new(x[0], x[0])).y;
+        let kv6 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v4 += ((((x[0]) * (x[0]) + 1.0).powf(0.75)).sin()).sin(),
+            m if x[m] > v1 => v4 = 0.5 * v4 + 0.25 * x[m],
+            m => v4 -= 0.25 * x[m] * (v4).tanh(),
+        }
+        let fv7 = |a: f64| 1.0 / (1.0 + (a * x[0]) * (a * x[0]));
+        v1 = 0.5 * v1 + 0.5 * fv7(x[1]);
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[2] + v1).max(std::f64::consts::FRAC_PI_4)).sin();
+            v1 = 0.75 * v1 + 0.25 * ((x[2]) * (v4) - f64::sin_cos(v1).1).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        let wv5 = Wheel { c: 1.5 + (((v1) / (1.0 + (v4) * (v4))).abs()).atan(), steered: true };
-        v4 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v4);
-        v4 * v4 + v4 - v4
+        v4 * v4 + 1.5_f64 + v4
+    }
+    gen_010 gen_010_jvp gen_010_vjp {
+        let mut v1 = ((-0.75_f64) * (x[0])) * (1.0 / (1.0 + (x[1]) * (x[1])));
+        let mut v2 = x;
+        v2[2] = ((v1).tanh().exp() + (v1) * (v1)).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        if (y) / (1.0 + (x[1]) * (x[1])) > (v1) * (v3) {
+            v3 += ((v1 - y) * ((v1).tanh())).tanh();
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v3 = 0.5 * v3 + 0.25 * ((v1 + x[0]) * (v1 + x[0])).sin();
+            }
+        }
+        v1 * v3 + x[1] - y
+    }
+    gen_011 gen_011_jvp gen_011_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]).mul_add(1.5_f64, 0.25));
+        let mut v2 = (x[2] + v1) * ((x[1]) / (1.0 + (2.0_f64) * (2.0_f64)));
+        v2 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
+        let [v4, v5] = rotate([v2, v1], 0.3);
+        v2 = v4 - v5;
+        v1 += 0.5 * guarded(v1, 0.3_f64).unwrap_or(0.25);
+        v1 * v1 + (-0.75_f64).mul_add(2.0_f64, 0.25)
+    }
+    gen_014 gen_014_jvp gen_014_vjp {
+        let mut v1 = (((x[0]).max(2.0_f64)) * ((x[0]).max(2.0_f64)) + 1.0).powf(0.75);
+        v1 -= 0.1 * sweep(&[v1, x[1]], x[2]).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        let mut v2 = ((x[2]).hypot(1.0)).atan();
+        v1 * v2 + x[1] + std::f64::consts::FRAC_PI_4
     }
     gen_015 gen_015_jvp gen_015_vjp {
-        let mut v1 = ((x[0]) * (x[2])) / (1.0 + ((x[1]).cos()) * ((x[1]).cos()));
-        v1 += 0.5 * guarded(x[2], v1).unwrap_or(0.25);
-        let dv3;
-        if x[1] + v1 > 0.3_f64 - v1 {
-            dv3 = ((v1 + v1).atan2(2.0)).sin();
-        } else {
-            dv3 = (f64::sin_cos(x[1] - v1).1).tanh();
+        let mut v1 = ((x[2]) * (x[2])) * ((x[1]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).hypot(1.0)).tanh().powi(2)).sin();
+            k += 1;
         }
-        v1 += 0.5 * dv3;
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        let mut v4 = x;
-        v4[0] = ((v1) * (1.5_f64) + x[2] - v1).atan();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let kv6 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v5 += (((v5) * (x[1])).cos()).tanh(),
-            m if x[m] > 1.5_f64 => v5 = 0.5 * v5 + 0.25 * x[m],
-            m => v5 -= 0.25 * x[m] * (v5).tanh(),
-        }
-        let [v7, v8] = rotate([v1, y], 0.3);
-        v1 = v7 - v8;
-        v1 * v1 + (v5) * (x[2])
-    }
-    gen_016 gen_016_jvp gen_016_vjp {
-        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) - x[0] + x[0];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((y) * (v1) - v1 - v1).atan();
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = if v1 - v1 < (1.5_f64) * (v1) { ((v1) / (1.0 + (x[1]) * (x[1]))).max(std::f64::consts::FRAC_PI_4) } else { ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75) };
-        v1 * v1 + v1 + v3
-    }
-    gen_017 gen_017_jvp gen_017_vjp {
-        let mut v1 = ((x[2] + x[2]) * (x[2] + x[2]) + 1.0).ln();
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(x[0], 0.3, x[1])).dot(&vv2);
-        let mut v3 = if (v1) / (1.0 + (x[2]) * (x[2])) < (v1).atan() { (v1) * (v1) - v1 + x[2] } else { f64::sin_cos(v1 - std::f64::consts::FRAC_PI_4).1 };
-        for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).atan();
-        }
-        v1 * v1 + (v3).cos()
-    }
-    gen_018 gen_018_jvp gen_018_vjp {
-        let mut v1 = x[1] - x[1] + (y) / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = if (v1).tanh().exp() < v1 + v1 { ((x[2]) / (1.0 + (y) * (y))) / (1.0 + ((-0.75_f64) * (v1)) * ((-0.75_f64) * (v1))) } else { ((0.5_f64) * (0.5_f64) + 1.0).ln() + v1 + v1 };
-        let [v3, v4] = rotate([v2, x[1]], 0.3);
-        v2 = v3 - v4;
-        for xi in x {
-            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut v5 = x;
-        v5[2] = ((x[2] - v1).abs()).tanh();
-        v5[0] += v5[2] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v6 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v6 += ((1.5_f64 + y).sin()).atan(),
-                1 => v6 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).sin()).atan(),
-                _ => v6 *= 0.5 + 0.25 * (((x[0]).tanh().exp()) * ((std::f64::consts::FRAC_PI_4) * (x[0]))).atan(),
-            }
-        }
-        v6 * v1 + (v1).cos()
-    }
-    gen_019 gen_019_jvp gen_019_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[2]) * (x[2])));
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) * (v1 - v1)).atan();
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        v1 * v1 + v1 - x[1]
-    }
-    gen_020 gen_020_jvp gen_020_vjp {
-        let mut v1 = (x[0] + x[1]).cos();
-        let mut v2 = ((1.5_f64).tanh().powi(2)) / (1.0 + (0.5_f64 + v1) * (0.5_f64 + v1));
-        v2 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v2 = mix(v2, v1);
-        let mut v3 = 0.5_f64 - x[1] - (v1) * (v1);
-        v2 += 0.25 * sweep(&x, y);
-        v2 * v2 + x[1] + x[1]
-    }
-    gen_021 gen_021_jvp gen_021_vjp {
-        let mut v1 = ((x[1]).mul_add(0.5_f64, 0.25)).tanh().powi(2);
-        let mut v2 = (((v1) * (v1) + 1.0).powf(0.75)).tanh();
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let wv3 = Wheel { c: 1.5 + (v1 - v2 - (v1) * (v2)).sin(), steered: true };
-        v1 += 0.3 * wv3.force(std::f64::consts::FRAC_PI_4) + 0.1 * Wheel::grip(&wv3, v1);
-        v2 * v2 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_023 gen_023_jvp gen_023_vjp {
-        let mut v1 = ((y).max(0.3_f64)).tanh().powi(2);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1 - v1).tanh().powi(2)).sin();
-            }
-        }
-        let mut v2 = (v1) * (v1) - 0.5_f64 - v1;
-        let mv3 = Matrix2::new(v2, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
-        let mut v4 = x;
-        v4[1] = (((v2).tanh().powi(2)) * ((v1) * (1.5_f64))).tanh();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v1 -= 0.5 * ((v5 + y) / (1.0 + ((v5).hypot(1.0)) * ((v5).hypot(1.0)))).tanh();
-        if let Some(gv6) = guarded(0.3_f64, std::f64::consts::FRAC_PI_4) {
-            v5 = 0.5 * v5 + 0.25 * gv6;
-        }
-        v5 * v5 + v2 + v5
-    }
-    gen_024 gen_024_jvp gen_024_vjp {
-        let mut v1 = (-0.75_f64 + x[0]).tanh().powi(2);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
+        let fv2 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (-0.75_f64 + x[0]) * (-0.75_f64 + x[0]))).tanh();
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln())).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        let wv2 = Wheel { c: 1.5 + ((((0.3_f64) * (0.3_f64) + 1.0).ln()).tanh().powi(2)).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) * ((v1).atan2(2.0))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((std::f64::consts::FRAC_PI_4 + v1).abs()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]).tanh()
+    }
+    gen_016 gen_016_jvp gen_016_vjp {
+        let mut v1 = 0.5_f64 - x[2] - x[1] + x[1];
         for i in 0..3 {
-            match i {
-                0 => v1 += ((x[0]) / (1.0 + (v1) * (v1)) + (x[2]).mul_add(1.5_f64, 0.25)).atan(),
-                1 => v1 -= 0.5 * ((x[1] - v1) / (1.0 + (0.3_f64 - v1) * (0.3_f64 - v1))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + (v1 - v1) * (v1 - v1))).tanh(),
+            if x[i] * v1 > 1.1 {
+                return (v1 + y).atan2(2.0);
             }
         }
-        v1 * v1 + (y) * (y)
-    }
-    gen_026 gen_026_jvp gen_026_vjp {
-        let mut v1 = (x[2] + x[2]).mul_add(1.5_f64, 0.25);
-        let mut v2 = if y + v1 < (v1) / (1.0 + (v1) * (v1)) { ((v1) / (1.0 + (v1) * (v1))).tanh().powi(2) } else { (v1 + v1) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1)) };
-        v2 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        let mut v3 = ((y - v2) * (y - v2) + 1.0).sqrt();
-        let mv4 = x.map(|v| (v + v3).max(0.5_f64));
-        v2 += 0.25 * mv4[1] * mv4[0];
-        v1 * v3 + (v1).max(0.3_f64)
-    }
-    gen_027 gen_027_jvp gen_027_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]) * (x[1]));
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut v4 = v1 - y - (v1) * (1.5_f64);
-        let mut v5 = (((x[0]).abs()) * ((x[0]).abs()) + 1.0).powf(0.75);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(v4 + v5).1).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv6;
-        v4 * v1 + (v5) / (1.0 + (v5) * (v5))
-    }
-    gen_028 gen_028_jvp gen_028_vjp {
-        let mut v1 = 2.0_f64 + x[2] + (y) / (1.0 + (x[1]) * (x[1]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        let wv3 = Wheel { c: 1.5 + ((v1 + y) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).tanh(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let wv5 = Wheel { c: 1.5 + ((v1) / (1.0 + (v1) * (v1)) - (v1).atan2(2.0)).atan(), steered: false };
-        v1 += 0.3 * wv5.force(0.5_f64) + 0.1 * Wheel::grip(&wv5, v1);
-        let mut v6 = (v1).atan() + v1 + x[0];
-        v1 * v1 + (v6).sin()
-    }
-    gen_029 gen_029_jvp gen_029_vjp {
-        let mut v1 = (1.5_f64 - x[1]) / (1.0 + ((x[2]) * (y)) * ((x[2]) * (y)));
-        v1 += ((v1) * (v1) + (v1) * (x[2])).tanh();
-        if (y) * (x[1]) > x[1] - v1 {
-            v1 *= 0.5 + 0.25 * (((v1).mul_add(-0.75_f64, 0.25)).abs()).tanh();
-        } else {
-            v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))).tanh()).atan();
-        }
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
         let dv2;
-        if v1 - x[2] > (v1) / (1.0 + (v1) * (v1)) {
-            dv2 = (v1 + -0.75_f64 + (v1).sin()).atan();
+        if (x[0]) / (1.0 + (v1) * (v1)) > (v1) * (y) {
+            dv2 = (((0.3_f64).cos()) / (1.0 + ((2.0_f64).atan2(2.0)) * ((2.0_f64).atan2(2.0)))).atan();
         } else {
-            dv2 = (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).sqrt()).tanh();
+            dv2 = (v1 - v1 - (v1).sin()).tanh();
         }
         v1 += 0.5 * dv2;
-        v1 * v1 + (-0.75_f64).tanh().powi(2)
-    }
-    gen_030 gen_030_jvp gen_030_vjp {
-        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).tanh().exp();
-        let mut v2 = ((v1).hypot(1.0)).abs();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)) + 1.0).sqrt()).tanh();
-            k += 1;
+        let mut v3 = if (v1) * (x[2]) < f64::sin_cos(y).1 { (x[1] + v1) / (1.0 + ((v1).abs()) * ((v1).abs())) } else { v1 - x[0] - v1 + v1 };
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let kv5 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v3 += (-0.75_f64 + v1 - (v1) / (1.0 + (v1) * (v1))).atan(),
+            m if x[m] > v1 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
         }
-        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).hypot(1.0));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v2) * (v2) + 1.0).ln() + (v1) * (x[1])).tanh();
-            k += 1;
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).tanh().powi(2) * 0.5;
         }
-        let mut v3 = ((y).atan2(2.0)).hypot(1.0);
-        v1 * v1 + x[1] - v2
+        v3 * v3 + (v3) * (x[2])
     }
-    gen_031 gen_031_jvp gen_031_vjp {
-        let mut v1 = ((x[0]) * (x[1])) * ((x[1]) / (1.0 + (x[2]) * (x[2])));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v2 = ((v1) * (x[2])).mul_add(2.0_f64, 0.25);
-        let mv3 = Matrix2::new(v2, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(x[0], x[0])).y;
-        let mut v4 = x;
-        v4[2] = ((v2).tanh() + (v1) / (1.0 + (y) * (y))).tanh();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v5 - x[0]) * (x[2] + y)).tanh();
-            if it >= 3 {
-                break next;
+    gen_017 gen_017_jvp gen_017_vjp {
+        let mut v1 = ((x[1]).tanh()).atan2(2.0);
+        v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((x[2]).atan()) * ((x[2]).atan()))).sin();
+        let mut v2 = ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)));
+        let mut v3 = x;
+        v3[2] = (v1 - v2 - (x[1]) * (y)).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = (((v4) / (1.0 + (v1) * (v1))) * ((v4) / (1.0 + (v1) * (v1))) + 1.0).ln();
+        x.iter().for_each(|&xi| v5 = 0.75 * v5 + 0.25 * (xi).atan());
+        v1 * v1 + (1.5_f64) * (v1)
+    }
+    gen_018 gen_018_jvp gen_018_vjp {
+        let mut v1 = ((x[2]).max(-0.75_f64)) / (1.0 + (((x[2]) * (x[2]) + 1.0).sqrt()) * (((x[2]) * (x[2]) + 1.0).sqrt()));
+        v1 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * v1);
             }
-            v1 = next;
-        };
-        v1 += 0.5 * rv6;
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v2;
         }
-        let wv7 = Wheel { c: 1.5 + (((0.5_f64) * (v5)) * ((v5) / (1.0 + (v1) * (v1)))).sin(), steered: true };
-        v2 += 0.3 * wv7.force(v2) + 0.1 * Wheel::grip(&wv7, v2);
-        v5 * v5 + (v1) * (v1)
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        let mv3 = x.map(|v| (v + x[0]).sin());
+        v1 += 0.25 * mv3[2] * mv3[1];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).atan()).hypot(1.0)).tanh();
+            k += 1;
+        }
+        v1 * v1 + (v1) / (1.0 + (y) * (y))
     }
-    gen_034 gen_034_jvp gen_034_vjp {
-        let mut v1 = (x[2]) * (x[0]) - y + x[0];
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        if ((v1) * (v1) + 1.0).sqrt() > (v1) * (0.3_f64) {
-            v1 += (((v1) / (1.0 + (v1) * (v1))) * (v1 - v1)).tanh();
+    gen_019 gen_019_jvp gen_019_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (y) * (y))) / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
+        if (v1) * (v1) > ((v1) * (v1) + 1.0).ln() {
+            v1 -= 0.5 * (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * ((v1) / (1.0 + (y) * (y)))).tanh();
         }
+        let mut v2 = if ((v1) * (v1) + 1.0).powf(0.75) < x[1] + -0.75_f64 { (v1).mul_add(0.3_f64, 0.25) + y + 0.5_f64 } else { (v1) * (x[0]) - (x[2]) * (x[1]) };
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mut v3 = (v2).tanh().exp() - v1 + std::f64::consts::FRAC_PI_4;
+        v3 * v3 + (y) * (v3)
+    }
+    gen_021 gen_021_jvp gen_021_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((x[1]).mul_add(2.0_f64, 0.25)) * ((x[1]).mul_add(2.0_f64, 0.25)));
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mut v2 = if (v1) * (v1) < (v1) / (1.0 + (v1) * (v1)) { 0.5_f64 - x[1] - (v1) * (v1) } else { (v1 - v1) / (1.0 + ((y).cos()) * ((y).cos())) };
+        v2 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        v1 * v1 + (v2).cos()
+    }
+    gen_022 gen_022_jvp gen_022_vjp {
+        let mut v1 = ((x[0]).tanh().powi(2)).sin();
+        v1 += 0.5 * x.iter().map(|v| v * 2.0_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((v1) * (v1) + 1.0).ln() - (v1).tanh().powi(2);
+            }
+        }
+        if (v1) * (v1) > v1 + v1 {
+            v1 = ((v1).atan() + v1 + v1).tanh();
+        } else {
+            v1 = (((v1).hypot(1.0)).atan2(2.0)).atan();
+        }
+        v1 * v1 + x[0] + v1
+    }
+    gen_024 gen_024_jvp gen_024_vjp {
+        let mut v1 = (x[1] - x[0]) / (1.0 + (x[0] - x[1]) * (x[0] - x[1]));
+        if v1 + v1 > (v1) * (v1) {
+            v1 -= 0.5 * ((((v1).atan2(2.0)) * ((v1).atan2(2.0)) + 1.0).ln()).sin();
+        } else {
+            v1 = (((v1 + v1) * (v1 + v1) + 1.0).sqrt()).sin();
+        }
+        v1 -= 0.25 * guarded(x[2], v1).map_or(0.1, |g| g * g);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 + v1 + (y) * (y)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[2]).atan2(2.0) - v1 - v1).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + x[0] - y
+    }
+    gen_025 gen_025_jvp gen_025_vjp {
+        let mut v1 = f64::sin_cos(f64::sin_cos(x[0]).1).1;
+        let dv2;
+        if (v1).atan() > y + v1 {
+            dv2 = ((x[0]).tanh().exp() - v1 + x[2]).atan();
+        } else {
+            dv2 = (((x[2]).mul_add(1.5_f64, 0.25)) / (1.0 + ((y) / (1.0 + (0.3_f64) * (0.3_f64))) * ((y) / (1.0 + (0.3_f64) * (0.3_f64))))).atan();
+        }
+        v1 += 0.5 * dv2;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let mut v3 = x;
+        v3[1] = ((x[2]) * (v1) - v1 - x[1]).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v4 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v6 = if ((v4) * (v4) + 1.0).ln() < (x[2]) / (1.0 + (x[0]) * (x[0])) { ((v1) / (1.0 + (v1) * (v1))).abs() } else { (x[1]) * (x[1]) + (v4) / (1.0 + (y) * (y)) };
+        v4 * v6 + (v1) * (v1)
+    }
+    gen_026 gen_026_jvp gen_026_vjp {
+        let mut v1 = (1.5_f64) / (1.0 + (x[0]) * (x[0])) + ((x[0]) * (x[0]) + 1.0).sqrt();
+        let mv2 = x.map(|v| (v + v1).sin());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        if (1.5_f64) / (1.0 + (x[0]) * (x[0])) > (y).mul_add(-0.75_f64, 0.25) {
+            v1 *= 0.5 + 0.25 * (y - v1 - v1 - v1).sin();
+        }
+        v1 -= 0.1 * sweep(&[y, x[1]], v1).tanh();
+        v1 * v1 + (v1).tanh()
+    }
+    gen_027 gen_027_jvp gen_027_vjp {
+        let mut v1 = (x[0]) * (x[2]) - (x[1]) / (1.0 + (x[2]) * (x[2]));
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[2]).tanh().exp()) * ((v1).abs())).atan();
+            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (v1) * (v1)).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv2;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        if (x[2]).sin() > 1.2 {
-            return ((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)));
-        }
-        v1 * v1 + (y) * (x[0])
-    }
-    gen_035 gen_035_jvp gen_035_vjp {
-        let mut v1 = (x[1] + x[0]) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
-        if v1 + v1 > 0.5_f64 - v1 {
-            v1 -= 0.5 * (((1.5_f64) * (1.5_f64) + 1.0).powf(0.75) + (v1) * (x[1])).sin();
-        }
-        let mut v2 = (f64::sin_cos(v1).1) * ((v1) * (y));
-        if y + v1 > (x[1]) / (1.0 + (v2) * (v2)) {
-            v2 += (((v1).sin()) / (1.0 + (v1 + y) * (v1 + y))).tanh();
-        } else {
-            v2 = ((v2) / (1.0 + (v1) * (v1)) + (x[2]).cos()).atan();
-        }
-        v2 * v1 + v2 + v2
-    }
-    gen_036 gen_036_jvp gen_036_vjp {
-        let mut v1 = ((x[0]).tanh()) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[0] + v1).mul_add(2.0_f64, 0.25)).atan();
-            k += 1;
-        }
-        let mut v2 = (-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + ((v1) * (v1) + 1.0).powf(0.75);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (v2) * (v2))) + 1.0).powf(0.75)).sin();
-            k += 1;
-        }
-        v1 * v2 + x[1] + v2
-    }
-    gen_037 gen_037_jvp gen_037_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((x[2]) * (x[2])) * ((x[2]) * (x[2])));
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1).abs()) / (1.0 + (y + v1) * (y + v1))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = x;
-        v3[0] = (((1.5_f64) * (v1)) * (((v1) * (v1) + 1.0).sqrt())).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 * v1 + y + v1
-    }
-    gen_038 gen_038_jvp gen_038_vjp {
-        let mut v1 = x[0] - x[1] - (y) / (1.0 + (x[0]) * (x[0]));
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1) + 1.0).sqrt() - v1 + x[0]).sin(),
-                1 => v1 -= 0.5 * ((y + v1).mul_add(2.0_f64, 0.25)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).tanh().exp()).sin(),
-            }
-        }
-        let mut v2 = ((v1) * (v1)).abs();
-        if (v1) * (y) > 1.2 {
-            return ((v2) * (v2) + 1.0).powf(0.75) + ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).ln();
-        }
-        v2 * v2 + x[1] - v2
-    }
-    gen_039 gen_039_jvp gen_039_vjp {
-        let mut v1 = ((x[1]) * (x[0])) / (1.0 + ((-0.75_f64) * (x[1])) * ((-0.75_f64) * (x[1])));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        let dv2;
-        if (x[2]).abs() > (v1) * (v1) {
-            dv2 = (std::f64::consts::FRAC_PI_4 - x[1] - (v1) * (v1)).sin();
-        } else {
-            dv2 = (((v1).tanh()) * ((0.3_f64).sin())).sin();
-        }
-        v1 += 0.5 * dv2;
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).atan()).tanh();
-            }
-        }
-        v1 * v1 + (v1).max(std::f64::consts::FRAC_PI_4)
-    }
-    gen_040 gen_040_jvp gen_040_vjp {
-        let mut v1 = (x[0] + x[2]).tanh().exp();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1).max(std::f64::consts::FRAC_PI_4)).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1 + x[2]).cos()).atan();
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let mut v3 = ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + x[2]) * (v1 + x[2]));
-        v3 * v3 + x[1] - y
-    }
-    gen_041 gen_041_jvp gen_041_vjp {
-        let mut v1 = ((x[1]).tanh()) / (1.0 + (x[1] + x[1]) * (x[1] + x[1]));
-        v1 += 0.25 * sweep(&x, y);
-        let mv2 = Matrix2::new(x[0], 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(1.5_f64, x[0])).y;
-        let mut v3 = x;
-        v3[2] = (x[0] - v1 - (v1) * (v1)).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 * v4 + x[2] + v4
-    }
-    gen_043 gen_043_jvp gen_043_vjp {
-        let mut v1 = x[0] - x[0] + x[1] + x[0];
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
-        if let Some(gv2) = guarded(x[0], -0.75_f64) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        if (v1).abs() > ((x[2]) * (x[2]) + 1.0).ln() {
-            v1 *= 0.5 + 0.25 * (f64::sin_cos(v1).1 + std::f64::consts::FRAC_PI_4 - x[2]).sin();
-        }
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y).atan2(2.0)).tanh().powi(2)).atan();
+            v1 = 0.75 * v1 + 0.25 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).tanh();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let fv3 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v1 * v1 + y - v1
+        let dv5;
+        if (v1).abs() > (y).max(0.3_f64) {
+            dv5 = ((x[1]).sin() - v1 - v1).tanh();
+        } else {
+            dv5 = (1.0 / (1.0 + (x[1]) * (x[1])) - (v1).atan2(2.0)).sin();
+        }
+        v1 += 0.5 * dv5;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((1.5_f64) * (x[1]) - (x[0]).abs()).sin();
+            k += 1;
+        }
+        v1 * v1 + v1 - v1
     }
-    gen_044 gen_044_jvp gen_044_vjp {
-        let mut v1 = f64::sin_cos((x[1]).atan()).1;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
+    gen_028 gen_028_jvp gen_028_vjp {
+        let mut v1 = x[0] - x[1] + (x[0]) / (1.0 + (y) * (y));
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) / (1.0 + (v1) * (v1)) + v1 + v1).sin(),
+                1 => v1 -= 0.5 * (((v1).tanh().exp()) * (v1 - v1)).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + (y).tanh()).sin(),
             }
         }
-        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
         let mut v3 = x;
-        v3[2] = (((x[2]).cos()) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).tanh();
-        v3[0] += v3[2] * 0.5;
+        v3[1] = ((((v1) * (v1) + 1.0).powf(0.75)).mul_add(2.0_f64, 0.25)).atan();
+        v3[2] += v3[1] * 0.5;
         let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 + y) * (y - y)).tanh();
-            k += 1;
-        }
-        v1 * v4 + v1 + x[1]
-    }
-    gen_045 gen_045_jvp gen_045_vjp {
-        let mut v1 = (x[0]) * (x[2]) - x[2] - 2.0_f64;
-        let mut v2 = if v1 - 2.0_f64 < std::f64::consts::FRAC_PI_4 - v1 { (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt() } else { (1.0 / (1.0 + (x[0]) * (x[0]))) * ((v1).hypot(1.0)) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v2 - v1) / (1.0 + ((v2).tanh().exp()) * ((v2).tanh().exp()))).atan();
-            k += 1;
-        }
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v1 = 0.5 * v1 + 0.25 * ((((v2) * (v2) + 1.0).sqrt()) * ((v1).tanh())).atan();
+                v1 = 0.5 * v1 + 0.25 * ((0.3_f64) * (v1) + 2.0_f64 + v1).sin();
             }
         }
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (((v2) * (v2)) / (1.0 + ((v1) * (y)) * ((v1) * (y)))).tanh();
-            k += 1;
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v2 = 0.5 * v2 + 0.25 * (x[2] - 0.5_f64 - v2 + std::f64::consts::FRAC_PI_4).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[2]) / (1.0 + (y) * (y)) - ((v4) * (v4) + 1.0).powf(0.75)).sin(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + (v1) * (x[2])).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - x[1]).tanh()).sin(),
             }
         }
-        v2 * v1 + v1 + v2
+        v1 += 0.25 * sweep(&x, 0.5_f64);
+        v4 * v1 + (x[0]).tanh().exp()
     }
-    gen_046 gen_046_jvp gen_046_vjp {
-        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) + ((x[2]) * (x[2]) + 1.0).sqrt();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let fv3 = |a: f64| (a * v1).max(std::f64::consts::FRAC_PI_4);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) * ((v1) * (y))).sin();
-            if it >= 3 {
-                break next;
+    gen_029 gen_029_jvp gen_029_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))).tanh();
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut v2 = (v1).max(0.3_f64) + (v1).hypot(1.0);
+        for i in 0..3 {
+            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).sqrt();
+        }
+        v2 * v1 + (v1).abs()
+    }
+    gen_030 gen_030_jvp gen_030_vjp {
+        let mut v1 = ((x[1] - x[0]) * (x[1] - x[0]) + 1.0).sqrt();
+        let fv2 = |a: f64| ((a * 0.5_f64) * (a * 0.5_f64) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((1.0 / (1.0 + (x[2]) * (x[2]))) / (1.0 + (1.5_f64 - v1) * (1.5_f64 - v1))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv4 = |a: f64| (a * x[2]).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(0.3_f64);
+        let dv5;
+        if (y).mul_add(0.3_f64, 0.25) > (v1).tanh() {
+            dv5 = (0.5_f64 + v1 - v1 + v1).atan();
+        } else {
+            dv5 = (((x[0]) / (1.0 + (v1) * (v1))) * ((y).atan2(2.0))).tanh();
+        }
+        v1 += 0.5 * dv5;
+        let mut v6 = x;
+        v6[1] = ((((v1) * (v1) + 1.0).sqrt()).cos()).sin();
+        v6[2] += v6[1] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        v7 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v7 * v7 + (x[0]).tanh().exp()
+    }
+    gen_031 gen_031_jvp gen_031_vjp {
+        let mut v1 = ((x[1]).max(0.5_f64)).cos();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).mul_add(0.5_f64, 0.25)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)).abs()).tanh(),
+                1 => v1 -= 0.5 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - 0.5_f64) * (v1 - v1)).tanh(),
             }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
+        }
+        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[1]) * (v + x[1])));
+        v1 += 0.25 * mv2[1] * mv2[0];
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let wv3 = Wheel { c: 1.5 + (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1).cos()) * ((v1).cos()))).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_033 gen_033_jvp gen_033_vjp {
+        let mut v1 = (x[1] - x[1]).tanh();
+        let mut v2 = (v1).tanh().exp() - (v1) / (1.0 + (v1) * (v1));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) * (x[1]) + (x[1]).mul_add(1.5_f64, 0.25)).sin(),
+                1 => v1 -= 0.5 * (((x[1] - v1) * (x[1] - v1) + 1.0).sqrt()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + 0.3_f64) * (v1 + 0.3_f64))).atan(),
+            }
+        }
+        v2 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        let mut v3 = if (v2) * (x[1]) < ((y) * (y) + 1.0).powf(0.75) { ((v1).max(std::f64::consts::FRAC_PI_4)).atan() } else { ((v2) / (1.0 + (v2) * (v2))) * (v1 - v2) };
+        v1 * v3 + ((y) * (y) + 1.0).ln()
+    }
+    gen_035 gen_035_jvp gen_035_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).mul_add(1.5_f64, 0.25);
+        let rv2 = Rotation2::new(x[0]);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        let mut v3 = x;
+        v3[0] = ((v1).atan() - ((1.5_f64) * (1.5_f64) + 1.0).powf(0.75)).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
+            if xi > 1.5_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
@@ -923,246 +661,407 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 * v1 + f64::sin_cos(v1).1
+        let mut v5 = (v4 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
+        let mut v6 = (v5) * (x[1]) + ((x[1]) * (x[1]) + 1.0).sqrt();
+        v5 * v6 + y + v5
     }
-    gen_047 gen_047_jvp gen_047_vjp {
-        let mut v1 = y - x[0] - x[1] - x[1];
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
-        v1 = ((((v1).tanh().exp()) * ((v1).tanh().exp()) + 1.0).powf(0.75)).tanh();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).sqrt()) / (1.0 + ((0.3_f64).max(1.5_f64)) * ((0.3_f64).max(1.5_f64)))).tanh();
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        v1 * v1 + (v1).max(0.5_f64)
-    }
-    gen_048 gen_048_jvp gen_048_vjp {
-        let mut v1 = ((x[2] + x[1]) * (x[2] + x[1]) + 1.0).sqrt();
-        let mut v2 = x;
-        v2[1] = ((v1 - v1).sin()).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v3 += (x[2] + 1.5_f64 - (v3) / (1.0 + (v1) * (v1))).atan(),
-            m if x[m] > y => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        let dv5;
-        if x[1] + v1 > x[0] + x[0] {
-            dv5 = (((x[0]).tanh().exp()) / (1.0 + (v3 + y) * (v3 + y))).atan();
-        } else {
-            dv5 = (((v3).hypot(1.0)) * ((y) / (1.0 + (y) * (y)))).sin();
-        }
-        v1 += 0.5 * dv5;
-        let mut v6 = (v3) * (v3) + v3 - x[0];
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        v6 * v1 + (v6) * (v6)
-    }
-    gen_049 gen_049_jvp gen_049_vjp {
-        let mut v1 = ((x[0]).tanh()).atan();
-        let mv2 = x.map(|v| (v + v1).tanh());
-        v1 += 0.25 * mv2[2] * mv2[1];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v3 = if x[1] - v1 < (x[1]) * (v1) { (((x[1]) * (v1)) * ((x[1]) * (v1)) + 1.0).ln() } else { ((v1) * (v1) + 1.0).powf(0.75) + ((v1) * (v1) + 1.0).sqrt() };
-        let mut v4 = x;
-        v4[1] = (((v1) * (2.0_f64)) / (1.0 + ((v3).tanh().powi(2)) * ((v3).tanh().powi(2)))).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 * v5 + x[0] + v1
-    }
-    gen_050 gen_050_jvp gen_050_vjp {
-        let mut v1 = y - x[2] - (x[0]) * (0.3_f64);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1 - x[0]) * (v1 - x[0]) + 1.0).powf(0.75)).atan(),
-                1 => v1 -= 0.5 * (1.0 / (1.0 + (v1 + 0.3_f64) * (v1 + 0.3_f64))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (f64::sin_cos((v1) * (v1)).1).atan(),
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        let dv2;
-        if x[1] + v1 > 2.0_f64 - v1 {
-            dv2 = ((v1).abs() + (v1) * (1.5_f64)).tanh();
-        } else {
-            dv2 = ((v1).tanh().exp() - v1 - v1).tanh();
-        }
-        v1 += 0.5 * dv2;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
+    gen_036 gen_036_jvp gen_036_vjp {
+        let mut v1 = (x[2]).cos() - x[0] + x[0];
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4).mul_add(1.5_f64, 0.25) - v1 + v1).tanh();
+            v1 = 0.5 * v1 + 0.25 * ((v1 + 0.5_f64).tanh()).atan();
             k += 1;
         }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+        let fv4 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v1 + (x[0]) * (v1)
     }
-    gen_051 gen_051_jvp gen_051_vjp {
-        let mut v1 = x[1] - x[1] + (-0.75_f64) / (1.0 + (x[1]) * (x[1]));
-        let mut v2 = x;
-        v2[1] = (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (x[1]) * (x[1])))).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let fv4 = |a: f64| (a * v1).tanh().powi(2);
-        v3 = 0.5 * v3 + 0.5 * fv4(y);
-        if v1 + x[0] > 1.2 {
-            return ((v3) * (v1)) / (1.0 + ((y) * (2.0_f64)) * ((y) * (2.0_f64)));
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((1.0 / (1.0 + (v3) * (v3))) / (1.0 + ((v1) * (y)) * ((v1) * (y)))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((x[2]).sin()) / (1.0 + ((v3) / (1.0 + (v1) * (v1))) * ((v3) / (1.0 + (v1) * (v1))))).atan(),
-                1 => v1 -= 0.5 * ((x[0]).abs() - v3 + v3).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (x[2])) / (1.0 + (1.5_f64 - v1) * (1.5_f64 - v1))).sin(),
-            }
-        }
-        v3 * v1 + (v3).cos()
-    }
-    gen_052 gen_052_jvp gen_052_vjp {
-        let mut v1 = ((x[1]) * (y)).tanh();
-        let dv2;
-        if (-0.75_f64) / (1.0 + (v1) * (v1)) > (v1).sin() {
-            dv2 = (f64::sin_cos((v1) / (1.0 + (v1) * (v1))).1).atan();
-        } else {
-            dv2 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) - -0.75_f64 + x[0]).atan();
-        }
-        v1 += 0.5 * dv2;
-        let mut v3 = (x[2] + x[0]) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))));
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * f64::sin_cos(xi * v3).1 + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        let mut v4 = x;
-        v4[2] = ((x[2] - v1) / (1.0 + ((1.5_f64) / (1.0 + (x[1]) * (x[1]))) * ((1.5_f64) / (1.0 + (x[1]) * (x[1]))))).sin();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
+    gen_040 gen_040_jvp gen_040_vjp {
+        let mut v1 = ((x[2]).tanh()).abs();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         let mut it = 0;
-        let rv6 = loop {
+        let rv2 = loop {
             it += 1;
-            let next = 0.5 * v5 + 0.25 * (((0.5_f64).mul_add(0.5_f64, 0.25)).tanh()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v5 = next;
-        };
-        v5 += 0.5 * rv6;
-        let zv7 = (v5).tanh() * 1.4 + 1.45;
-        let kv7 = zv7.floor() as usize;
-        v5 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
-        v1 * v3 + (x[2]) * (2.0_f64)
-    }
-    gen_053 gen_053_jvp gen_053_vjp {
-        let mut v1 = (x[1] + x[2]).max(std::f64::consts::FRAC_PI_4);
-        if (x[2]).tanh().exp() > (v1) * (x[1]) {
-            v1 += (((v1) * (2.0_f64)) * (f64::sin_cos(v1).1)).tanh();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((x[2]) * (y)) * ((x[2]) * (y)))).sin();
-            k += 1;
-        }
-        let mut v2 = (v1) / (1.0 + (v1) * (v1)) - (x[0]) * (std::f64::consts::FRAC_PI_4);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v2) * (v1)) / (1.0 + ((1.5_f64).atan()) * ((1.5_f64).atan()))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v2 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            if x[i] * v2 > 1.1 {
-                return (v2 - v1) * (v1 - v1);
-            }
-        }
-        v2 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        v2 * v2 + 1.0 / (1.0 + (0.5_f64) * (0.5_f64))
-    }
-    gen_054 gen_054_jvp gen_054_vjp {
-        let mut v1 = ((x[0]) * (x[1])) * ((x[2]) * (x[0]));
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        let mut v3 = ((v1).sin()) / (1.0 + ((1.5_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64) / (1.0 + (v1) * (v1))));
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((v3) / (1.0 + (v3) * (v3))) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))))).atan();
-            k += 1;
-        }
-        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v3 += ((v1).hypot(1.0) + x[1] + v3).atan(),
-            m if x[m] > y => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        v1 * v1 + f64::sin_cos(v1).1
-    }
-    gen_055 gen_055_jvp gen_055_vjp {
-        let mut v1 = ((x[1]).cos()) * ((2.0_f64) * (x[0]));
-        let vv2 = Vector3::new(x[0], 1.5_f64, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        let wv3 = Wheel { c: 1.5 + (x[2] + y - (v1).tanh().exp()).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + x[1]).max(2.0_f64)).sin();
+            let next = 0.5 * v1 + 0.25 * ((v1).max(0.5_f64) - (x[0]) / (1.0 + (v1) * (v1))).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
-        v1 += 0.5 * rv4;
+        v1 += 0.5 * rv2;
+        let mut v3 = x;
+        v3[1] = (((y) * (y) + 1.0).powf(0.75) - x[1] + v1).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let fv5 = |a: f64| (a * v4).cos();
+        v4 = 0.5 * v4 + 0.5 * fv5(x[2]);
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((((x[2]).tanh()) * ((x[2]).tanh()) + 1.0).powf(0.75)).atan(),
+                1 => v4 -= 0.5 * ((x[1] - y) / (1.0 + ((v4).tanh().powi(2)) * ((v4).tanh().powi(2)))).tanh(),
+                _ => v4 *= 0.5 + 0.25 * (((v4).tanh()) / (1.0 + (x[1] + v1) * (x[1] + v1))).sin(),
+            }
+        }
+        v4 * v4 + v4 + x[0]
+    }
+    gen_041 gen_041_jvp gen_041_vjp {
+        let mut v1 = (f64::sin_cos(1.5_f64).1).tanh().exp();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)).atan2(2.0)).tanh();
+            k += 1;
+        }
+        let dv2;
+        if (2.0_f64).tanh().exp() > (v1).atan() {
+            dv2 = ((v1 - v1) / (1.0 + ((0.3_f64) * (v1)) * ((0.3_f64) * (v1)))).atan();
+        } else {
+            dv2 = ((v1 - v1) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin();
+        }
+        v1 += 0.5 * dv2;
+        if 0.5_f64 - 0.3_f64 > 1.2 {
+            return ((-0.75_f64) / (1.0 + (y) * (y))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1).atan2(2.0) - (v1).atan2(2.0)).atan(),
+                1 => v1 -= 0.5 * ((x[0]) / (1.0 + (y) * (y)) - x[2] + x[1]).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (x[1] + y + (x[1]) / (1.0 + (v1) * (v1))).atan(),
+            }
+        }
+        let mut v3 = (v1).tanh().exp() + x[0] - x[2];
+        v3 * v3 + (v3).max(-0.75_f64)
+    }
+    gen_042 gen_042_jvp gen_042_vjp {
+        let mut v1 = ((x[2]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).atan();
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1).tanh().powi(2)) * (x[2] + v1)).atan();
+            }
+        }
+        let mut v4 = ((v1).max(0.3_f64)) * (f64::sin_cos(y).1);
+        v1 * v4 + (v4).abs()
+    }
+    gen_043 gen_043_jvp gen_043_vjp {
+        let mut v1 = x[2] + y - y + x[1];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let fv2 = |a: f64| (a * v1).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1 - y) * (v1 - y))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) / (1.0 + (x[2]) * (x[2]))) * (v1 - 2.0_f64)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1)) * (((v1) * (v1) + 1.0).powf(0.75))).tanh(),
+                1 => v1 -= 0.5 * ((y).cos() + v1 + v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(),
+            }
+        }
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((v1).atan() - v1 + y).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let rv6 = Rotation2::new(y);
+        v1 += 0.5 * (rv6 * Vector2::new(x[0], v1))[1];
+        v1 * v1 + (v1).hypot(1.0)
+    }
+    gen_044 gen_044_jvp gen_044_vjp {
+        let mut v1 = (x[2] + x[1]).abs();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let vv2 = Vector3::new(x[0], std::f64::consts::FRAC_PI_4, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        v1 = (((y) * (y) + 1.0).sqrt() + (v1) * (v1)).atan();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
+        let vv3 = Vector3::new(x[0], 0.5_f64, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let vv4: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_046 gen_046_jvp gen_046_vjp {
+        let mut v1 = (x[2] - 0.5_f64) * (x[2] - x[2]);
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let vv2: Vec<f64> = ramp(&x, x[1]);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        if f64::sin_cos(v1).1 > x[1] - v1 {
+            v1 += ((f64::sin_cos(v1).1).atan()).tanh();
+        } else {
+            v1 += ((v1) * (v1) - (y) / (1.0 + (v1) * (v1))).atan();
+        }
+        v1 * v1 + (y) / (1.0 + (y) * (y))
+    }
+    gen_047 gen_047_jvp gen_047_vjp {
+        let mut v1 = (-0.75_f64 - x[0]) / (1.0 + (x[2] + x[2]) * (x[2] + x[2]));
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        if let Some(gv3) = guarded(v1, 0.5_f64) {
+            v1 = 0.5 * v1 + 0.25 * gv3;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[1]).tanh().exp() - (v1).tanh()).atan(),
+                1 => v1 -= 0.5 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + (v1 - x[1]) * (v1 - x[1]))).sin(),
+            }
+        }
+        if let Some(gv4) = guarded(x[0], v1) {
+            v1 = 0.5 * v1 + 0.25 * gv4;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_048 gen_048_jvp gen_048_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4).atan()) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + y - v1).sin();
+            k += 1;
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) / (1.0 + (x[1]) * (x[1]))).abs()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let dv3;
+        if (v1).atan() > (y) * (x[2]) {
+            dv3 = (1.0 / (1.0 + (0.3_f64) * (0.3_f64)) + (v1) / (1.0 + (x[1]) * (x[1]))).sin();
+        } else {
+            dv3 = (v1 + v1 + (1.5_f64) * (v1)).atan();
+        }
+        v1 += 0.5 * dv3;
+        let wv4 = Wheel { c: 1.5 + (((x[1] + v1) * (x[1] + v1) + 1.0).sqrt()).atan(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (f64::sin_cos(y + x[2]).1).sin(),
+                1 => v1 -= 0.5 * (v1 - v1 - v1 - v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + v1 - ((v1) * (v1) + 1.0).sqrt()).sin(),
+            }
+        }
+        let mut v5 = (v1).cos() + (v1) / (1.0 + (v1) * (v1));
+        v5 *= 0.5 + 0.25 * (((v5) * (v5)) / (1.0 + (x[1] + v1) * (x[1] + v1))).tanh();
+        v5 * v1 + (v5) / (1.0 + (v1) * (v1))
+    }
+    gen_049 gen_049_jvp gen_049_vjp {
+        let mut v1 = ((x[1]) * (x[1])).max(0.5_f64);
+        v1 -= 0.25 * guarded(0.5_f64, v1).map_or(0.1, |g| g * g);
+        let vv3: Vec<f64> = x.iter().map(|v| v * x[0]).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (v1 + v1 - (y).atan2(2.0)).sin();
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1 + v1) * (v1 + v1) + 1.0).ln()).atan(),
+                1 => v1 -= 0.5 * (((x[2]).sin()) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[0]).abs() - v1 + v1).tanh(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        if let Some(gv4) = guarded(x[2], x[2]) {
+            v1 = 0.5 * v1 + 0.25 * gv4;
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_050 gen_050_jvp gen_050_vjp {
+        let mut v1 = ((x[1]) * (y)).tanh();
+        let mut v2 = ((v1).sin()) / (1.0 + ((-0.75_f64) / (1.0 + (v1) * (v1))) * ((-0.75_f64) / (1.0 + (v1) * (v1))));
+        let mut v3 = ((x[2]) * (v2)) / (1.0 + ((y) * (v1)) * ((y) * (v1)));
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((((0.5_f64) * (0.5_f64) + 1.0).sqrt()) / (1.0 + ((x[0]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]) / (1.0 + (x[0]) * (x[0]))))).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v5 = (x[0] + v3).abs();
+        let mut v6 = x;
+        v6[0] = ((v5) / (1.0 + (v2) * (v2)) - (1.5_f64) / (1.0 + (x[1]) * (x[1]))).tanh();
+        v6[1] += v6[0] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        let mut v8 = (2.0_f64) * (v7) + (y).sin();
+        let dv9;
+        if (v3) / (1.0 + (-0.75_f64) * (-0.75_f64)) > (v7).tanh().exp() {
+            dv9 = (((v3) * (std::f64::consts::FRAC_PI_4)) / (1.0 + (x[0] + v7) * (x[0] + v7))).atan();
+        } else {
+            dv9 = (((v8) * (x[1])) / (1.0 + ((x[2]).tanh().exp()) * ((x[2]).tanh().exp()))).atan();
+        }
+        v3 += 0.5 * dv9;
+        v7 * v7 + ((v5) * (v5) + 1.0).ln()
+    }
+    gen_053 gen_053_jvp gen_053_vjp {
+        let mut v1 = (f64::sin_cos(x[2]).1).mul_add(1.5_f64, 0.25);
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((v1).cos()) / (1.0 + ((2.0_f64) * (v1)) * ((2.0_f64) * (v1)));
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let vv2 = Vector3::new(x[0], y, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[2]) / (1.0 + (v1) * (v1))).atan()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[1]).max(2.0_f64)
+    }
+    gen_054 gen_054_jvp gen_054_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut v2 = (x[1]) * (v1) - (0.5_f64).cos();
+        if let Some(gv3) = guarded(v1, v2) {
+            v2 = 0.5 * v2 + 0.25 * gv3;
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - v1 + v2).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 * v2 + (x[2]) / (1.0 + (v1) * (v1))
+    }
+    gen_057 gen_057_jvp gen_057_vjp {
+        let mut v1 = x[2] + x[1] + 1.0 / (1.0 + (x[0]) * (x[0]));
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + x[1]) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let vv3 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(0.5_f64, 0.3, x[1])).dot(&vv3);
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (v1 - v1 - f64::sin_cos(v1).1).atan(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (v1) * (2.0_f64)
+    }
+    gen_058 gen_058_jvp gen_058_vjp {
+        let mut v1 = y - x[0] - y - x[1];
+        let mut v2 = if 2.0_f64 - v1 < x[1] + x[2] { y - v1 + v1 - v1 } else { (v1).abs() - (v1) / (1.0 + (x[2]) * (x[2])) };
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        if (0.5_f64) * (v1) > (0.5_f64).abs() {
+            v2 += ((v1) * (v1) + v1 + v1).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((x[1] + x[1]) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).tanh();
+        }
+        let mut v4 = x;
+        v4[2] = ((v1) * (std::f64::consts::FRAC_PI_4) + v2 - v2).sin();
+        v4[0] += v4[2] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 * v5 + (v5).mul_add(std::f64::consts::FRAC_PI_4, 0.25)
+    }
+    gen_059 gen_059_jvp gen_059_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)) * (x[2] - x[1]);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 + x[2] + (x[1]).atan2(2.0)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)))).sin(),
+                1 => v1 -= 0.5 * (((1.5_f64).tanh().exp()) / (1.0 + ((v1) * (y)) * ((v1) * (y)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((x[0]).atan()) * ((x[0]).tanh().exp())).tanh(),
+            }
+        }
+        v1 += 0.5 * guarded(x[1], v1).unwrap_or(0.25);
+        let mut v4 = if 1.0 / (1.0 + (v1) * (v1)) < f64::sin_cos(-0.75_f64).1 { (v1 + 0.5_f64).tanh().exp() } else { (x[1] + v1).max(1.5_f64) };
+        for xi in x {
+            v4 = v4 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 += ((f64::sin_cos(v4).1) * ((x[1]) * (v4))).atan();
+        v1 * v4 + (v1).atan()
+    }
+    gen_061 gen_061_jvp gen_061_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) * (x[1] - x[1]);
+        let mut v2 = ((v1).atan2(2.0)) / (1.0 + (x[0] + v1) * (x[0] + v1));
+        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).atan());
+        v2 -= 0.5 * ((((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).mul_add(1.5_f64, 0.25);
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((((v2) * (v2) + 1.0).sqrt()) * (((v2) * (v2) + 1.0).sqrt()) + 1.0).ln()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
         for (i, &xi) in x.iter().enumerate() {
             if xi > 2.0_f64 {
                 continue;
@@ -1172,491 +1071,201 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_057 gen_057_jvp gen_057_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (y) * (y))) * (x[0] + x[2]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let wv2 = Wheel { c: 1.5 + ((v1).abs() - -0.75_f64 - y).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).powf(0.75));
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(2.0_f64, 0.25) * 0.5;
-        }
-        v1 * v1 + (v1) * (y)
-    }
-    gen_059 gen_059_jvp gen_059_vjp {
-        let mut v1 = (((x[2]).mul_add(0.5_f64, 0.25)) * ((x[2]).mul_add(0.5_f64, 0.25)) + 1.0).sqrt();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let mut v2 = if x[2] - x[0] < x[2] + v1 { (v1) * (1.5_f64) - v1 + x[1] } else { ((v1).cos()) * ((v1).cos()) };
-        v1 += pacejka((v2).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        v2 += 0.5 * guarded(x[1], v2).unwrap_or(0.25);
-        let fv4 = |a: f64| (a * v2).tanh();
-        v1 = 0.5 * v1 + 0.5 * fv4(v2);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v1 + 1.0 / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_060 gen_060_jvp gen_060_vjp {
-        let mut v1 = 2.0_f64 + x[0] + y - x[0];
-        v1 -= 0.5 * (1.0 / (1.0 + (x[0] + 2.0_f64) * (x[0] + 2.0_f64))).atan();
-        v1 += 0.5 * guarded(v1, x[2]).unwrap_or(0.25);
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).tanh()) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let wv4 = Wheel { c: 1.5 + ((((v1).tanh().exp()) * ((v1).tanh().exp()) + 1.0).sqrt()).tanh(), steered: false };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        let mut v5 = ((v1) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
-        let wv6 = Wheel { c: 1.5 + ((x[1] + x[1]) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).tanh(), steered: false };
-        v1 += 0.3 * wv6.force(v1) + 0.1 * Wheel::grip(&wv6, v1);
-        v1 * v1 + std::f64::consts::FRAC_PI_4 + x[0]
-    }
-    gen_061 gen_061_jvp gen_061_vjp {
-        let mut v1 = (x[0] + std::f64::consts::FRAC_PI_4) / (1.0 + ((y).hypot(1.0)) * ((y).hypot(1.0)));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
-        }
-        let mut v2 = x;
-        v2[2] = (((y) * (y)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut v4 = ((x[0]) * (y)) / (1.0 + ((1.5_f64) / (1.0 + (x[2]) * (x[2]))) * ((1.5_f64) / (1.0 + (x[2]) * (x[2]))));
-        v1 * v1 + v4 - v4
+        v1 * v2 + ((v2) * (v2) + 1.0).sqrt()
     }
     gen_062 gen_062_jvp gen_062_vjp {
-        let mut v1 = ((x[2]) * (x[2])) * (1.0 / (1.0 + (x[2]) * (x[2])));
-        v1 -= 0.25 * guarded(v1, 1.5_f64).map_or(0.1, |g| g * g);
-        v1 = mix(v1, x[0]);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).powf(0.75));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) - (x[1]).cos();
+        v1 -= 0.25 * guarded(x[1], 1.5_f64).map_or(0.1, |g| g * g);
+        v1 -= 0.25 * guarded(x[0], v1).map_or(0.1, |g| g * g);
+        let dv4;
+        if v1 - v1 > ((v1) * (v1) + 1.0).sqrt() {
+            dv4 = ((v1 + v1) * (f64::sin_cos(v1).1)).atan();
+        } else {
+            dv4 = (v1 + v1 + (x[0]) / (1.0 + (x[0]) * (x[0]))).atan();
         }
-        let mut v3 = x;
-        v3[1] = ((v1 + v1) / (1.0 + ((v1) * (y)) * ((v1) * (y)))).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let rv5 = Rotation2::new(v4);
-        v4 += 0.5 * (rv5 * Vector2::new(x[0], y))[1];
-        if (v4) / (1.0 + (0.5_f64) * (0.5_f64)) > (v4).atan() {
-            v1 *= 0.5 + 0.25 * ((((v4) * (v4) + 1.0).ln()).mul_add(0.3_f64, 0.25)).sin();
+        v1 += 0.5 * dv4;
+        if (v1) / (1.0 + (0.5_f64) * (0.5_f64)) > 1.2 {
+            return 1.0 / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (x[0]) * (x[0]));
         }
-        v4 * v4 + v4 - v1
+        v1 -= 0.25 * guarded(v1, x[2]).map_or(0.1, |g| g * g);
+        let mut v6 = x;
+        v6[1] = (((f64::sin_cos(y).1) * (f64::sin_cos(y).1) + 1.0).sqrt()).atan();
+        v6[2] += v6[1] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        v7 * v1 + (x[1]).abs()
     }
-    gen_063 gen_063_jvp gen_063_vjp {
-        let mut v1 = y - x[1] + y - x[1];
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((-0.75_f64) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += (v1 + v1 - (v1).atan2(2.0)).sin();
-        v1 * v1 + (x[2]) / (1.0 + (x[0]) * (x[0]))
+    gen_064 gen_064_jvp gen_064_vjp {
+        let mut v1 = (((x[1]).max(0.5_f64)) * ((x[1]).max(0.5_f64)) + 1.0).powf(0.75);
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv2);
+        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
+        v1 += 0.25 * mv3[0] * mv3[2];
+        let vv4: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v1 * v1 + (-0.75_f64) * (v1)
     }
     gen_065 gen_065_jvp gen_065_vjp {
-        let mut v1 = f64::sin_cos((-0.75_f64).mul_add(-0.75_f64, 0.25)).1;
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((x[2] + v1) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((((y) * (y) + 1.0).ln()).abs()).tanh(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 *= 0.5 + 0.25 * ((((x[0]) * (x[0]) + 1.0).sqrt()).sin()).tanh();
-        let mut v4 = (((x[2]) * (x[2]) + 1.0).sqrt()) / (1.0 + (v1 - v1) * (v1 - v1));
-        for xi in x {
-            v4 = v4 * 0.75 + (xi).cos() * 0.5;
-        }
-        let dv5;
-        if (v1) / (1.0 + (v1) * (v1)) > y + 0.5_f64 {
-            dv5 = (((v1).mul_add(-0.75_f64, 0.25)) / (1.0 + ((v1).max(0.3_f64)) * ((v1).max(0.3_f64)))).sin();
-        } else {
-            dv5 = ((v1) / (1.0 + (x[1]) * (x[1])) + (v4) * (v4)).atan();
-        }
-        v1 += 0.5 * dv5;
-        v4 * v1 + (v4).sin()
+        let mut v1 = ((0.3_f64 - x[0]) * (0.3_f64 - x[0]) + 1.0).ln();
+        let mut v2 = ((v1) * (v1)).abs();
+        v2 -= 0.25 * guarded(x[1], -0.75_f64).map_or(0.1, |g| g * g);
+        let mut v4 = ((v1).max(0.3_f64)) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
+        v1 -= 0.1 * sweep(&[v2, x[1]], v2).tanh();
+        v2 * v1 + x[1] - 0.5_f64
     }
     gen_066 gen_066_jvp gen_066_vjp {
-        let mut v1 = (x[1]).cos() + (x[0]) / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = if ((y) * (y) + 1.0).ln() < (v1).atan() { (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75) } else { ((x[0]) * (v1)).atan2(2.0) };
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (y - v2 - (x[0]) / (1.0 + (v1) * (v1))).tanh(),
-            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        let mut v1 = (x[0]) * (x[1]) + x[0] - x[0];
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if let Some(gv3) = guarded(v1, 2.0_f64) {
+            v1 = 0.5 * v1 + 0.25 * gv3;
         }
-        let wv4 = Wheel { c: 1.5 + (((y).cos()) / (1.0 + (v2 + x[2]) * (v2 + x[2]))).atan(), steered: false };
-        v1 += 0.3 * wv4.force(x[0]) + 0.1 * Wheel::grip(&wv4, v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v2).mul_add(1.5_f64, 0.25) + v2 + x[2]).atan(),
-                1 => v1 -= 0.5 * (((v1) * (v1)).atan()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v2) * (v2))).atan()).sin(),
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((2.0_f64) * (x[2])).hypot(1.0)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
             }
         }
-        v2 * v2 + f64::sin_cos(x[2]).1
+        let mut v4 = ((0.5_f64).atan()) * ((v1).max(0.3_f64));
+        v1 * v4 + (x[0]) / (1.0 + (v4) * (v4))
     }
     gen_068 gen_068_jvp gen_068_vjp {
-        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * (x[1] + x[1]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (x[2] + v1 - (std::f64::consts::FRAC_PI_4).tanh()).tanh(),
-                1 => v1 -= 0.5 * ((x[0] + 1.5_f64) * ((v1) * (v1))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)) * (0.5_f64 - x[1])).sin(),
-            }
-        }
-        let mv2 = x.map(|v| (v + x[2]).atan2(2.0));
-        v1 += 0.25 * mv2[0] * mv2[2];
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).max(0.3_f64)).tanh()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
-        v1 * v1 + x[0] - v1
-    }
-    gen_069 gen_069_jvp gen_069_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (2.0_f64) * (2.0_f64))) / (1.0 + ((y).cos()) * ((y).cos()));
-        let fv2 = |a: f64| (a * 2.0_f64).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        let mut v3 = x;
-        v3[2] = (((v1) * (v1)) * (v1 + x[1])).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let kv5 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v4 += ((x[0]).hypot(1.0) + (v1) / (1.0 + (v1) * (v1))).sin(),
-            m if x[m] > v4 => v4 = 0.5 * v4 + 0.25 * x[m],
-            m => v4 -= 0.25 * x[m] * (v4).tanh(),
-        }
-        v1 += (((x[1]) * (v4)).atan2(2.0)).atan();
-        for i in 0..3 {
-            match i {
-                0 => v4 += (((v1) / (1.0 + (v4) * (v4))).sin()).tanh(),
-                1 => v4 -= 0.5 * (((v1) * (0.5_f64)).tanh()).tanh(),
-                _ => v4 *= 0.5 + 0.25 * ((x[0] + y) / (1.0 + ((x[0]) * (v4)) * ((x[0]) * (v4)))).sin(),
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).tanh().powi(2) + (v1) * (x[0])).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v4 * v1 + v4 + -0.75_f64
-    }
-    gen_070 gen_070_jvp gen_070_vjp {
-        let mut v1 = ((x[2]) * (x[1])) / (1.0 + ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))));
-        v1 -= 0.5 * (((x[2]).tanh().powi(2)) * (v1 + v1)).sin();
-        if (v1) / (1.0 + (x[1]) * (x[1])) > 1.2 {
-            return (x[2]) * (0.3_f64) - (v1) * (y);
-        }
-        let mut v2 = if (v1).tanh().exp() < (x[1]) * (std::f64::consts::FRAC_PI_4) { ((v1) / (1.0 + (x[1]) * (x[1]))) * ((y) * (1.5_f64)) } else { (0.5_f64) / (1.0 + (v1) * (v1)) - (v1).max(-0.75_f64) };
-        v1 * v1 + (-0.75_f64).hypot(1.0)
-    }
-    gen_071 gen_071_jvp gen_071_vjp {
-        let mut v1 = x[1] - x[2] + (x[0]).tanh().exp();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
-        let [v3, v4] = rotate([v1, 0.5_f64], 0.3);
-        v1 = v3 - v4;
-        let mut v5 = ((v1) * (y)).atan2(2.0);
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v1 += (((v5) / (1.0 + (y) * (y))) / (1.0 + (1.0 / (1.0 + (v5) * (v5))) * (1.0 / (1.0 + (v5) * (v5))))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+        let mut v1 = ((y) * (1.5_f64)).atan2(2.0);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).max(-0.75_f64)).abs()).tanh(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 * v5 + (v5).tanh().exp()
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).mul_add(0.5_f64, 0.25)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 -= 0.25 * guarded(v1, 1.5_f64).map_or(0.1, |g| g * g);
+        if let Some(gv4) = guarded(v1, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv4;
+        }
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((v1) / (1.0 + (v1) * (v1))).atan()).tanh(),
+            m if x[m] > 0.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (y).sin()
     }
-    gen_072 gen_072_jvp gen_072_vjp {
-        let mut v1 = (x[1]).cos() - x[2] + x[1];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        if (v1).abs() > (v1).atan() {
-            v1 = (((v1) / (1.0 + (v1) * (v1))) * (v1 + v1)).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin();
-        }
-        let mut v2 = (v1).atan2(2.0) + v1 + x[2];
-        let mut v3 = x;
-        v3[0] = ((v2 - v1) / (1.0 + ((v2).max(0.5_f64)) * ((v2).max(0.5_f64)))).tanh();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        v2 * v2 + (x[1]).abs()
-    }
-    gen_073 gen_073_jvp gen_073_vjp {
-        let mut v1 = 1.0 / (1.0 + (((x[1]) * (x[1]) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln()));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(std::f64::consts::FRAC_PI_4, 0.25) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[2] - x[0]) / (1.0 + ((v1).atan()) * ((v1).atan()))).sin(),
-                1 => v1 -= 0.5 * ((v1) * (v1) - f64::sin_cos(x[1]).1).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((0.3_f64) / (1.0 + (x[1]) * (x[1]))).hypot(1.0)).atan(),
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        v1 * v1 + (v1).max(-0.75_f64)
-    }
-    gen_074 gen_074_jvp gen_074_vjp {
-        let mut v1 = ((x[0]) * (x[0]) + 1.0).sqrt() - (x[1]).atan();
-        let mv2 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let fv3 = |a: f64| (a * 0.5_f64).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        if v1 - x[2] > ((v1) * (v1) + 1.0).sqrt() {
-            v1 -= 0.5 * (((y) / (1.0 + (x[1]) * (x[1]))) * ((v1).sin())).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * (((x[1]) * (v1)).abs()).tanh();
-        }
-        v1 += (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).atan();
-        v1 * v1 + v1 + v1
-    }
-    gen_075 gen_075_jvp gen_075_vjp {
-        let mut v1 = 1.0 / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)));
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (f64::sin_cos((v1) * (x[2])).1).atan();
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_076 gen_076_jvp gen_076_vjp {
-        let mut v1 = (x[2] - x[1]).atan2(2.0);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - v1).max(1.5_f64)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let dv3;
-        if (v1) * (v1) > (x[2]).sin() {
-            dv3 = ((((v1) * (v1) + 1.0).ln()) * (v1 - v1)).sin();
-        } else {
-            dv3 = (v1 + 0.5_f64 + v1 - 2.0_f64).atan();
-        }
-        v1 += 0.5 * dv3;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let fv4 = |a: f64| (a * x[1]).atan();
-        v1 = 0.5 * v1 + 0.5 * fv4(v1);
-        v1 * v1 + (2.0_f64) * (v1)
-    }
-    gen_077 gen_077_jvp gen_077_vjp {
-        let mut v1 = (x[1] + x[1]).tanh();
-        let dv2;
-        if f64::sin_cos(v1).1 > ((x[0]) * (x[0]) + 1.0).sqrt() {
-            dv2 = (((v1) * (v1)).hypot(1.0)).sin();
-        } else {
-            dv2 = ((v1 - x[1]) / (1.0 + ((x[2]).atan()) * ((x[2]).atan()))).tanh();
-        }
-        v1 += 0.5 * dv2;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1 - v1) * ((x[1]) * (v1));
-            }
-        }
-        let dv3;
-        if (v1) / (1.0 + (v1) * (v1)) > (v1).abs() {
-            dv3 = (x[1] - v1 + (v1) / (1.0 + (v1) * (v1))).tanh();
-        } else {
-            dv3 = ((v1) / (1.0 + (v1) * (v1)) + ((x[0]) * (x[0]) + 1.0).sqrt()).sin();
-        }
-        v1 += 0.5 * dv3;
-        let vv4 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv4.cross(&Vector3::new(x[2], 0.3, x[1])).dot(&vv4);
-        let wv5 = Wheel { c: 1.5 + ((v1 - x[0]).sin()).atan(), steered: false };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(0.5_f64, 0.25) * 0.5;
-        }
-        v1 * v1 + v1 + x[1]
-    }
-    gen_078 gen_078_jvp gen_078_vjp {
-        let mut v1 = (x[1]).tanh() + (x[1]).tanh();
-        let dv2;
-        if (v1) / (1.0 + (v1) * (v1)) > v1 - v1 {
-            dv2 = (v1 + y - y + v1).atan();
-        } else {
-            dv2 = (v1 + v1 + (x[0]).tanh().exp()).tanh();
-        }
-        v1 += 0.5 * dv2;
-        v1 += ((v1 + v1).tanh()).atan();
-        v1 += (((0.5_f64).sin()).tanh()).atan();
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_079 gen_079_jvp gen_079_vjp {
-        let mut v1 = (x[1]).atan() - (x[1]) * (x[0]);
-        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).tanh().powi(2));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        v1 = mix(v1, v1);
-        let wv3 = Wheel { c: 1.5 + (((x[0]) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + y) * (v1 + y))).sin(), steered: false };
-        v1 += 0.3 * wv3.force(x[1]) + 0.1 * Wheel::grip(&wv3, v1);
-        let wv4 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))))).tanh(), steered: true };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_080 gen_080_jvp gen_080_vjp {
-        let mut v1 = (x[1] - y) * (x[1] + x[0]);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1).atan()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 = ((((v1) * (v1) + 1.0).ln()) / (1.0 + (0.3_f64 - y) * (0.3_f64 - y))).sin();
-        let mut v2 = (v1) / (1.0 + (x[2]) * (x[2])) + (v1).sin();
-        v1 * v2 + (v1) * (x[0])
-    }
-    gen_081 gen_081_jvp gen_081_vjp {
-        let mut v1 = ((x[1]) * (x[2])).tanh().exp();
-        if 1.0 / (1.0 + (v1) * (v1)) > 1.2 {
-            return ((x[0]) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((v1).atan2(2.0));
-        }
-        let dv2;
-        if (x[1]).atan2(2.0) > (v1) / (1.0 + (v1) * (v1)) {
-            dv2 = ((v1 + v1).tanh().powi(2)).tanh();
-        } else {
-            dv2 = (((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) * (v1))).sin();
-        }
-        v1 += 0.5 * dv2;
-        let wv3 = Wheel { c: 1.5 + ((1.5_f64 + 1.5_f64) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let fv4 = |a: f64| (a * x[2]).sin();
-        v1 = 0.5 * v1 + 0.5 * fv4(y);
-        let mut v5 = if -0.75_f64 - v1 < v1 + v1 { ((y) / (1.0 + (v1) * (v1))) * ((v1) * (v1)) } else { v1 + v1 - v1 + v1 };
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v5 = 0.5 * v5 + 0.25 * (xi * v5).hypot(1.0) + 0.1 * i as f64;
-            if v5 > 1.2 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v5 = 0.75 * v5 + 0.25 * (xi).cos());
-        v5 * v1 + v5 - v5
-    }
-    gen_082 gen_082_jvp gen_082_vjp {
-        let mut v1 = (x[1] + x[1]).hypot(1.0);
-        v1 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let mut v3 = x;
-        v3[1] = ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 = (((x[2]) * (x[2]) + 1.0).ln() - (v4).max(1.5_f64)).tanh();
-        v1 * v4 + (1.5_f64) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_083 gen_083_jvp gen_083_vjp {
-        let mut v1 = (x[0] + x[0]).tanh().exp();
+    gen_069 gen_069_jvp gen_069_vjp {
+        let mut v1 = (2.0_f64 + 1.5_f64) / (1.0 + (((x[0]) * (x[0]) + 1.0).powf(0.75)) * (((x[0]) * (x[0]) + 1.0).powf(0.75)));
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + x[0]) / (1.0 + (v1 + 0.3_f64) * (v1 + 0.3_f64))).tanh();
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))) * ((v1).tanh())).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv2;
+        v1 += 0.25 * sweep(&x, y);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + v1) * (1.5_f64 - x[2])).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + v1 + x[0]
+    }
+    gen_070 gen_070_jvp gen_070_vjp {
+        let mut v1 = ((x[1]).tanh().powi(2)).mul_add(2.0_f64, 0.25);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((2.0_f64) / (1.0 + (v1) * (v1)) + (v1).tanh().powi(2)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y).atan2(2.0)).tanh().powi(2)).atan(),
+                1 => v1 -= 0.5 * (std::f64::consts::FRAC_PI_4 + v1 + (v1) / (1.0 + (v1) * (v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).atan()) / (1.0 + (v1 + y) * (v1 + y))).sin(),
+            }
+        }
+        v1 * v1 + v1 - v1
+    }
+    gen_071 gen_071_jvp gen_071_vjp {
+        let mut v1 = (x[1] + x[2]).tanh().exp();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[2]) * (v1) + (v1) / (1.0 + (v1) * (v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += ((v1 - v1).hypot(1.0)).sin();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((((v1) * (v1) + 1.0).sqrt()).atan()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (x[0]).tanh()
+    }
+    gen_072 gen_072_jvp gen_072_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - ((x[0]) * (x[0]) + 1.0).ln();
+        let wv2 = Wheel { c: 1.5 + ((x[1]) / (1.0 + (x[0]) * (x[0])) + x[2] - x[0]).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let vv3 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        if x[0] + v1 > (y) / (1.0 + (x[1]) * (x[1])) {
+            v1 *= 0.5 + 0.25 * ((x[2]).atan() - (v1) / (1.0 + (v1) * (v1))).sin();
+        } else {
+            v1 = ((v1 - x[0]).sin()).atan();
+        }
+        let mut v4 = (f64::sin_cos(v1).1).max(2.0_f64);
+        v1 * v4 + x[0] + v4
+    }
+    gen_073 gen_073_jvp gen_073_vjp {
+        let mut v1 = x[0] + x[1] + (0.5_f64).max(0.5_f64);
+        if (y).tanh().exp() > ((v1) * (v1) + 1.0).ln() {
+            v1 *= 0.5 + 0.25 * (((v1) * (y)).atan2(2.0)).sin();
+        } else {
+            v1 = (f64::sin_cos((v1).atan2(2.0)).1).sin();
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        v1 += ((v1 + v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).sin();
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * x[2]);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((y) * (y) + 1.0).ln()).tanh()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
@@ -1664,129 +1273,116 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let wv3 = Wheel { c: 1.5 + ((v1).hypot(1.0) - (2.0_f64) / (1.0 + (x[1]) * (x[1]))).sin(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + (y + x[0]) * (y + x[0]))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v5 = (((y).cos()) * ((y).cos()) + 1.0).sqrt();
-        x.iter().for_each(|&xi| v5 = 0.75 * v5 + 0.25 * (xi).cos());
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        v1 * v5 + (v1) / (1.0 + (x[2]) * (x[2]))
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        v1 * v1 + 2.0_f64 - v1
     }
-    gen_085 gen_085_jvp gen_085_vjp {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).ln()).cos();
+    gen_074 gen_074_jvp gen_074_vjp {
+        let mut v1 = (x[2] - x[0]) / (1.0 + ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))));
+        if 1.0 / (1.0 + (x[1]) * (x[1])) > (v1).sin() {
+            v1 += ((std::f64::consts::FRAC_PI_4 - v1).sin()).tanh();
+        } else {
+            v1 += ((0.5_f64).abs() - v1 - v1).sin();
+        }
         for i in 0..3 {
             match i {
-                0 => v1 += (f64::sin_cos(x[2]).1 + ((x[1]) * (x[1]) + 1.0).ln()).tanh(),
-                1 => v1 -= 0.5 * (((0.3_f64) * (y)) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan(),
+                0 => v1 += ((v1) * (v1) + (y).tanh().exp()).atan(),
+                1 => v1 -= 0.5 * (((x[1]) * (y)).mul_add(0.5_f64, 0.25)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (x[0])) * ((v1) * (x[0])) + 1.0).ln()).tanh(),
             }
         }
-        let fv2 = |a: f64| (a * v1).sin();
+        let fv2 = |a: f64| ((a * 0.3_f64) * (a * 0.3_f64) + 1.0).powf(0.75);
         v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).atan2(2.0)
+    }
+    gen_075 gen_075_jvp gen_075_vjp {
+        let mut v1 = (x[1] + x[0]) / (1.0 + ((2.0_f64) / (1.0 + (x[2]) * (x[2]))) * ((2.0_f64) / (1.0 + (x[2]) * (x[2]))));
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1 + v1) * (v1 + v1) + 1.0).ln()).tanh();
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).cos()).tanh();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        v1 * v1 + (v1).sin()
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        let wv4 = Wheel { c: 1.5 + ((y + v1).atan()).sin(), steered: false };
+        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + (v1).atan2(2.0)
     }
-    gen_086 gen_086_jvp gen_086_vjp {
-        let mut v1 = (-0.75_f64 - x[1]).tanh().exp();
-        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
-        v1 += 0.25 * mv2[2] * mv2[1];
-        let mut v3 = (x[1]).sin() - (v1) / (1.0 + (v1) * (v1));
-        for i in 0..3 {
-            match i {
-                0 => v3 += (((x[2]).hypot(1.0)) / (1.0 + (((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)) * (((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)))).sin(),
-                1 => v3 -= 0.5 * (v1 + x[0] + (y) * (x[2])).sin(),
-                _ => v3 *= 0.5 + 0.25 * ((v1 + v3).max(0.5_f64)).sin(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((y).tanh().exp()).tanh();
-            }
-        }
-        v1 * v1 + (std::f64::consts::FRAC_PI_4).mul_add(0.3_f64, 0.25)
-    }
-    gen_087 gen_087_jvp gen_087_vjp {
-        let mut v1 = x[0] + x[0] + x[0] - x[1];
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+    gen_076 gen_076_jvp gen_076_vjp {
+        let mut v1 = (1.5_f64) / (1.0 + (x[0]) * (x[0])) - (x[1]) / (1.0 + (x[2]) * (x[2]));
+        let mut v2 = (y - v1).hypot(1.0);
         for (i, &xi) in x.iter().enumerate() {
             if xi > 1.5_f64 {
                 continue;
             }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).hypot(1.0) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((v2).tanh()) / (1.0 + ((v2).sin()) * ((v2).sin()))).tanh();
+            k += 1;
+        }
+        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v2 += 0.25 * mv3[1] * mv3[2];
+        let vv4 = Vector3::new(x[0], x[1], x[2]);
+        v1 += 0.25 * vv4.cross(&Vector3::new(v2, 0.3, x[1])).dot(&vv4);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v2 + (v1) * (v1)
+    }
+    gen_079 gen_079_jvp gen_079_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (y) * (y))).tanh().exp();
+        let fv2 = |a: f64| (a * x[0]).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv2(-0.75_f64);
+        v1 *= 0.5 + 0.25 * (y + y + (y) / (1.0 + (v1) * (v1))).sin();
+        v1 += ((v1 - v1) * ((v1) * (v1))).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).tanh().exp()) / (1.0 + ((v1) * (y)) * ((v1) * (y)))).atan(),
+                1 => v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - (x[1]).hypot(1.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((y + y) * ((v1) / (1.0 + (v1) * (v1)))).atan(),
+            }
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        if ((v1) * (v1) + 1.0).ln() > 1.2 {
+            return (((v1) * (v1) + 1.0).ln()) / (1.0 + (v1 + v1) * (v1 + v1));
+        }
+        v1 * v1 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_080 gen_080_jvp gen_080_vjp {
+        let mut v1 = ((x[0]).tanh().exp()).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(1.5_f64, 0.25) + 0.1 * i as f64;
             if v1 > 1.2 {
                 break;
             }
         }
-        let mv2 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))).atan()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        v1 * v1 + ((v1) * (v1) + 1.0).ln()
+        let mut v2 = (v1).atan2(2.0) - v1 + v1;
+        v1 * v2 + (v1) * (v2)
     }
-    gen_088 gen_088_jvp gen_088_vjp {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)) * ((y) * (x[0]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        if (x[2]).atan() > (v1) * (v1) {
-            v1 = (f64::sin_cos((v1) * (v1)).1).sin();
-        }
-        let dv3;
-        if (v1) / (1.0 + (v1) * (v1)) > (2.0_f64).tanh() {
-            dv3 = ((v1).max(-0.75_f64) - v1 + x[2]).sin();
-        } else {
-            dv3 = ((v1).atan2(2.0) + (x[0]) / (1.0 + (v1) * (v1))).sin();
-        }
-        v1 += 0.5 * dv3;
-        if v1 + v1 > (v1).tanh() {
-            v1 -= 0.5 * ((x[2] - 0.3_f64) * ((v1) * (x[0]))).sin();
-        } else {
-            v1 -= 0.5 * (v1 - y - v1 + v1).tanh();
-        }
-        v1 * v1 + (x[2]).tanh()
-    }
-    gen_089 gen_089_jvp gen_089_vjp {
-        let mut v1 = (x[1]) * (x[1]) + ((x[2]) * (x[2]) + 1.0).sqrt();
-        let wv2 = Wheel { c: 1.5 + ((((x[1]).max(0.3_f64)) * ((x[1]).max(0.3_f64)) + 1.0).powf(0.75)).sin(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = (v1).atan() + ((v1) * (v1) + 1.0).powf(0.75);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (v3 + v1 + v3 + v3).tanh();
-            }
-        }
+    gen_081 gen_081_jvp gen_081_vjp {
+        let mut v1 = ((x[1]).sin()).sin();
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[2] * mv2[1];
+        let mut v3 = if v1 + v1 < v1 - v1 { ((v1).cos()) * ((x[1]) * (v1)) } else { (((y).cos()) * ((y).cos()) + 1.0).sqrt() };
+        v3 -= 0.25 * guarded(y, v3).map_or(0.1, |g| g * g);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
+            if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
             }
             v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).ln() + 0.1 * i as f64;
@@ -1794,165 +1390,374 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 * v1 + ((v3) * (v3) + 1.0).sqrt()
+        v3 * v1 + v3 + v3
     }
-    gen_090 gen_090_jvp gen_090_vjp {
-        let mut v1 = (x[1] + x[1]).abs();
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1 - v1) * (v1 - y);
-            }
-        }
-        let fv2 = |a: f64| (a * x[2]).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(y);
+    gen_082 gen_082_jvp gen_082_vjp {
+        let mut v1 = (x[2]).tanh() + (x[2]) / (1.0 + (x[2]) * (x[2]));
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let mut v2 = x;
+        v2[1] = ((v1).cos() - (v1) * (0.3_f64)).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (x[2])).atan()).atan();
+            v1 = 0.5 * v1 + 0.25 * (((v3) / (1.0 + (x[2]) * (x[2]))).max(2.0_f64)).sin();
             k += 1;
         }
-        if (v1) / (1.0 + (v1) * (v1)) > (0.3_f64) / (1.0 + (v1) * (v1)) {
-            v1 -= 0.5 * (v1 - v1 - (v1) / (1.0 + (x[0]) * (x[0]))).tanh();
-        } else {
-            v1 += (((x[1]) * (v1)) / (1.0 + ((x[1]) * (x[0])) * ((x[1]) * (x[0])))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
         }
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
-        v1 * v1 + v1 - v1
+        v1 * v3 + v3 + v1
     }
-    gen_091 gen_091_jvp gen_091_vjp {
-        let mut v1 = x[0] - x[2] - (x[0]) * (x[0]);
-        v1 += 0.5 * guarded(0.5_f64, x[2]).unwrap_or(0.25);
-        let vv3 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(-0.75_f64, 0.3, x[1])).dot(&vv3);
+    gen_083 gen_083_jvp gen_083_vjp {
+        let mut v1 = (x[2]) * (x[0]) + x[1] + x[0];
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let wv3 = Wheel { c: 1.5 + ((x[1]).atan() + (v1).tanh()).atan(), steered: true };
+        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
+        let dv4;
+        if (y) * (v1) > (v1) * (v1) {
+            dv4 = (f64::sin_cos((x[1]) * (y)).1).sin();
+        } else {
+            dv4 = (((v1) * (y)) / (1.0 + (y + x[0]) * (y + x[0]))).tanh();
+        }
+        v1 += 0.5 * dv4;
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_084 gen_084_jvp gen_084_vjp {
+        let mut v1 = ((x[2]) * (x[0])) / (1.0 + ((x[0]).atan()) * ((x[0]).atan()));
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v2 = x;
+        v2[1] = (((v1) / (1.0 + (x[2]) * (x[2]))) / (1.0 + (x[1] + v1) * (x[1] + v1))).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let rv4 = Rotation2::new(v1);
+        v3 += 0.5 * (rv4 * Vector2::new(x[0], y))[1];
+        if v1 + v3 > 1.2 {
+            return (v1 - v3).tanh().powi(2);
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((y).tanh().exp()).tanh()).sin();
+            k += 1;
+        }
+        v1 * v3 + v1 - v1
+    }
+    gen_085 gen_085_jvp gen_085_vjp {
+        let mut v1 = x[0] - x[0] + (x[1]) / (1.0 + (2.0_f64) * (2.0_f64));
+        let mv2 = x.map(|v| (v + v1).max(-0.75_f64));
+        v1 += 0.25 * mv2[0] * mv2[2];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + (v1 - x[2]) * (v1 - x[2]));
+            }
+        }
+        let mut v3 = (((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt();
+        v3 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_086 gen_086_jvp gen_086_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)) * ((y) * (x[0]));
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) * (v1) + (v1) / (1.0 + (v1) * (v1))).atan();
+            v1 = 0.75 * v1 + 0.25 * ((x[2]).atan() - (v1) * (v1)).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (v1 - x[1] + (v1) / (1.0 + (x[0]) * (x[0]))).sin();
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).max(-0.75_f64) - v1 + x[2]).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 * v1 + v1 - std::f64::consts::FRAC_PI_4
+    }
+    gen_087 gen_087_jvp gen_087_vjp {
+        let mut v1 = ((x[1]) * (x[1]) + 1.0).ln() + (x[2]).abs();
+        let rv2 = Rotation2::new(v1);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], x[0]))[1];
+        let mv3 = x.map(|v| (v + v1).sin());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         let mut it = 0;
         let rv4 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + v1).mul_add(2.0_f64, 0.25)).tanh();
+            let next = 0.5 * v1 + 0.25 * ((y) * (v1) + (v1).abs()).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv4;
-        let wv5 = Wheel { c: 1.5 + (x[2] + y + ((1.5_f64) * (1.5_f64) + 1.0).sqrt()).atan(), steered: false };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v1 += (1.0 / (1.0 + ((v1).atan()) * ((v1).atan()))).tanh(),
-            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 -= 0.5 * ((((0.3_f64).tanh()) * ((0.3_f64).tanh()) + 1.0).ln()).tanh();
-        v1 * v1 + (x[1]) / (1.0 + (v1) * (v1))
+        v1 * v1 + x[2] + 2.0_f64
     }
-    gen_092 gen_092_jvp gen_092_vjp {
-        let mut v1 = (x[0]).abs() - (x[0]) / (1.0 + (x[0]) * (x[0]));
+    gen_088 gen_088_jvp gen_088_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]).max(1.5_f64));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[1]).tanh()).abs()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        let mut v2 = x;
+        v2[2] = (((v1).tanh().exp()).atan()).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return v1 + v1 + (v3) * (-0.75_f64);
+            }
+        }
+        v3 -= 0.1 * sweep(&[1.5_f64, x[1]], v1).tanh();
+        v1 * v1 + ((x[2]) * (x[2]) + 1.0).sqrt()
+    }
+    gen_089 gen_089_jvp gen_089_vjp {
+        let mut v1 = x[2] + 0.3_f64 + ((x[1]) * (x[1]) + 1.0).sqrt();
+        let rv2 = Rotation2::new(std::f64::consts::FRAC_PI_4);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], x[0]))[1];
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v3 = if 1.0 / (1.0 + (v1) * (v1)) < (x[2]) / (1.0 + (y) * (y)) { ((x[0]) * (x[0]) + 1.0).ln() - v1 + x[2] } else { ((y).mul_add(-0.75_f64, 0.25)) / (1.0 + ((v1).max(-0.75_f64)) * ((v1).max(-0.75_f64))) };
+        v3 = mix(v3, v1);
+        v1 * v1 + (v3) / (1.0 + (v3) * (v3))
+    }
+    gen_090 gen_090_jvp gen_090_vjp {
+        let mut v1 = (x[1] - y) * ((x[1]).mul_add(1.5_f64, 0.25));
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (y) * (y))).tanh();
+                v1 = 0.5 * v1 + 0.25 * (v1 - 0.5_f64 - x[0] - x[2]).atan();
             }
         }
-        v1 += 0.25 * sweep(&x, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
+        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).sqrt()).abs()).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).sin()).atan();
+            k += 1;
+            if v1 < -0.9 {
                 break;
             }
         }
-        if x[0] - y > (v1) * (v1) {
-            v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((x[2]).abs()) * ((x[2]).abs()))).sin();
-        }
-        v1 * v1 + x[0] - y
+        v1 * v1 + (v1).max(0.3_f64)
     }
-    gen_094 gen_094_jvp gen_094_vjp {
-        let mut v1 = ((x[1]).tanh()).max(-0.75_f64);
-        let mut v2 = x;
-        v2[2] = (((x[1]) * (x[0])) * ((v1).abs())).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        if (-0.75_f64).sin() > v3 + y {
-            v1 -= 0.5 * (((v3) * (v3) + 1.0).sqrt() + (v3) * (v3)).tanh();
-        } else {
-            v3 = (f64::sin_cos(2.0_f64 - 1.5_f64).1).sin();
+    gen_091 gen_091_jvp gen_091_vjp {
+        let mut v1 = (x[2]).atan() + x[2] + y;
+        v1 = ((v1 - y) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
+        v1 += 0.5 * x.iter().map(|v| v * x[2]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mut v2 = ((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1));
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return v1 - v1 + ((v1) * (v1) + 1.0).powf(0.75);
+            }
         }
-        v3 += 0.25 * sweep(&x, x[0]);
-        if v1 + v3 > (v1) * (v1) {
-            v3 *= 0.5 + 0.25 * ((v1 + x[1]) * (v1 + v3)).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1) * (1.5_f64)) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).sin();
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).sin();
         }
-        v3 * v3 + (v1) * (y)
+        let dv3;
+        if (x[2]) / (1.0 + (v2) * (v2)) > (y) / (1.0 + (v1) * (v1)) {
+            dv3 = (((x[1]).hypot(1.0)) / (1.0 + (v2 + x[1]) * (v2 + x[1]))).atan();
+        } else {
+            dv3 = (x[0] - y - (v2) * (v2)).atan();
+        }
+        v2 += 0.5 * dv3;
+        v2 * v2 + v2 + v2
     }
-    gen_095 gen_095_jvp gen_095_vjp {
-        let mut v1 = ((x[2]) * (x[0])).tanh().exp();
+    gen_092 gen_092_jvp gen_092_vjp {
+        let mut v1 = ((x[1] + y) * (x[1] + y) + 1.0).powf(0.75);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos((v1) * (x[1])).1).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v3 = x;
-        v3[1] = ((v1) / (1.0 + (y) * (y)) - v1 - 0.3_f64).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((x[1] + v4) / (1.0 + ((v4) / (1.0 + (v4) * (v4))) * ((v4) / (1.0 + (v4) * (v4))))).atan();
+        let mut vv3 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv3.push(x[i] * v1);
             }
         }
-        v4 * v4 + (y) * (x[2])
+        for e in &vv3 {
+            v1 += 0.2 * e;
+        }
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v4 = ((x[0] + v1) * (x[0] + v1) + 1.0).powf(0.75);
+        let vv5: Vec<f64> = ramp(&x, x[0]);
+        v1 -= 0.1 * vv5[4] * vv5[0];
+        let mut v6 = x;
+        v6[1] = (v1 - v4 + (v4).hypot(1.0)).tanh();
+        v6[2] += v6[1] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        v4 * v7 + (x[2]) / (1.0 + (x[2]) * (x[2]))
     }
-    gen_096 gen_096_jvp gen_096_vjp {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).sqrt()).tanh();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((y - v1).cos()).atan();
+    gen_093 gen_093_jvp gen_093_vjp {
+        let mut v1 = x[2] + x[1] - (y).cos();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(1.5_f64));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[2]) / (1.0 + (1.5_f64) * (1.5_f64))).hypot(1.0)).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1)) * ((v1) / (1.0 + (v1) * (v1)))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) / (1.0 + (v1 - y) * (v1 - y))).tanh(),
             }
         }
-        v1 -= 0.5 * (((-0.75_f64) * (v1)) / (1.0 + ((x[0]).mul_add(0.3_f64, 0.25)) * ((x[0]).mul_add(0.3_f64, 0.25)))).tanh();
-        let mut v2 = x;
-        v2[0] = (((v1).tanh().exp()) * (v1 - x[1])).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v3 = (x[0] + v1 - (x[2]) / (1.0 + (v1) * (v1))).tanh();
-        let wv5 = Wheel { c: 1.5 + ((v1 - v3) * ((v1).cos())).tanh(), steered: false };
-        v3 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v3);
-        let mut v6 = ((v3).cos()) / (1.0 + ((v3) / (1.0 + (v1) * (v1))) * ((v3) / (1.0 + (v1) * (v1))));
-        v3 * v1 + (y) / (1.0 + (v1) * (v1))
-    }
-    gen_098 gen_098_jvp gen_098_vjp {
-        let mut v1 = x[2] + x[1] - ((x[0]) * (x[0]) + 1.0).powf(0.75);
-        let mut v2 = (((v1) * (v1) + 1.0).ln()) * ((v1).hypot(1.0));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.5_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).hypot(1.0)).hypot(1.0)).tanh();
+            k += 1;
+            if v1 < -0.9 {
                 break;
             }
         }
-        v2 = ((0.3_f64).abs() - (v1) * (v1)).tanh();
+        v1 * v1 + (v1).tanh()
+    }
+    gen_094 gen_094_jvp gen_094_vjp {
+        let mut v1 = (x[2] - x[0]) / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
+        let dv2;
+        if v1 - x[2] > (v1) * (v1) {
+            dv2 = ((v1 + v1) * (2.0_f64 + v1)).atan();
+        } else {
+            dv2 = (x[0] + v1 - 1.5_f64 + v1).sin();
+        }
+        v1 += 0.5 * dv2;
+        let vv3 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv3);
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * x[2]);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        let mut v5 = if (v1).abs() < (v1).atan2(2.0) { (v1) / (1.0 + (y) * (y)) - v1 - 0.3_f64 } else { ((v1) * (v1) + 1.0).powf(0.75) - (v1) / (1.0 + (v1) * (v1)) };
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v5) * (x[0]) + ((v1) * (v1) + 1.0).ln()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        v5 * v5 + ((v5) * (v5) + 1.0).sqrt()
+    }
+    gen_096 gen_096_jvp gen_096_vjp {
+        let mut v1 = x[2] + 0.5_f64 + x[2] + x[2];
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let vv3: Vec<f64> = ramp(&x, 1.5_f64);
+        v1 -= 0.1 * vv3[4] * vv3[0];
+        let vv4: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v1 * v1 + ((y) * (y) + 1.0).ln()
+    }
+    gen_097 gen_097_jvp gen_097_vjp {
+        let mut v1 = (x[2] + y).cos();
+        let fv2 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + f64::sin_cos(v1).1).tanh();
+            k += 1;
+        }
+        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
+        v1 * v1 + v1 - v1
+    }
+    gen_098 gen_098_jvp gen_098_vjp {
+        let mut v1 = (x[2] - 2.0_f64).sin();
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        let wv2 = Wheel { c: 1.5 + (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (v1))).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 += 0.25 * sweep(&x, 1.5_f64);
+        v1 * v1 + f64::sin_cos(v1).1
+    }
+    gen_099 gen_099_jvp gen_099_vjp {
+        let mut v1 = x[2] + y - x[1] + x[1];
+        v1 += ((v1 + v1) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1)))).sin();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return 1.0 / (1.0 + (v1) * (v1)) - (v1) * (y);
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (((2.0_f64).sin()).tanh()).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + v1 + v1
+    }
+    gen_101 gen_101_jvp gen_101_vjp {
+        let mut v1 = f64::sin_cos((x[1]).tanh()).1;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + v1 + x[1] - v1).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += 0.5 * guarded(v1, y).unwrap_or(0.25);
+        v1 * v1 + (x[2]).atan2(2.0)
+    }
+    gen_102 gen_102_jvp gen_102_vjp {
+        let mut v1 = (x[2]) / (1.0 + (y) * (y)) + (x[2]) / (1.0 + (x[1]) * (x[1]));
+        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        v1 += 0.25 * sweep(&x, v1);
+        v1 += (f64::sin_cos((v1) * (x[0])).1).atan();
+        v1 * v1 + (v1).hypot(1.0)
+    }
+    gen_103 gen_103_jvp gen_103_vjp {
+        let mut v1 = (y) * (x[2]) - (x[1]).hypot(1.0);
+        let vv2: Vec<f64> = x.iter().map(|v| v * x[1]).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 2.0_f64 {
                 continue;
@@ -1962,221 +1767,349 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
+        let mut v3 = (x[1]) * (x[2]) + y + x[2];
         for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+            v3 = v3 * 0.75 + f64::sin_cos(xi).1 * 0.5;
         }
-        if std::f64::consts::FRAC_PI_4 + v1 > 2.0_f64 - v1 {
-            v1 = ((y + x[0]) * (x[0] + v2)).atan();
+        v1 -= 0.25 * guarded(v1, v3).map_or(0.1, |g| g * g);
+        if (v1) * (v3) > (v3) / (1.0 + (v3) * (v3)) {
+            v1 -= 0.5 * (((v3) * (v3)) / (1.0 + (((y) * (y) + 1.0).ln()) * (((y) * (y) + 1.0).ln()))).tanh();
         }
-        v1 -= 0.25 * guarded(v1, -0.75_f64).map_or(0.1, |g| g * g);
-        v2 * v1 + (v1).cos()
+        v1 * v1 + (y).atan2(2.0)
     }
-    gen_099 gen_099_jvp gen_099_vjp {
-        let mut v1 = ((y).max(-0.75_f64)).abs();
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v2 = x;
-        v2[1] = ((v1 - v1) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let zv4 = (v3).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
-        v3 * v1 + (v3) / (1.0 + (v1) * (v1))
-    }
-    gen_101 gen_101_jvp gen_101_vjp {
-        let mut v1 = (x[1] + x[2]).abs();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
+    gen_105 gen_105_jvp gen_105_vjp {
+        let mut v1 = (x[1]) * (x[2]) + (x[1]) * (x[1]);
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let dv3;
-        if v1 - v1 > v1 - v1 {
-            dv3 = (((v1) / (1.0 + (x[0]) * (x[0]))).atan2(2.0)).atan();
-        } else {
-            dv3 = (((v1).hypot(1.0)).cos()).sin();
+        v1 = mix(v1, v1);
+        let mv3 = x.map(|v| (v + y).tanh().exp());
+        v1 += 0.25 * mv3[2] * mv3[2];
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) * (v1) + 1.0).powf(0.75) - v1 - v1).tanh(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 += 0.5 * dv3;
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y) * (y)) * ((x[1]) / (1.0 + (v1) * (v1)))).tanh(),
-                1 => v1 -= 0.5 * ((x[1]) * (v1) - v1 + v1).atan(),
-                _ => v1 *= 0.5 + 0.25 * (x[2] + y + v1 - v1).sin(),
+        let dv5;
+        if (v1).hypot(1.0) > x[0] + v1 {
+            dv5 = ((((v1) * (v1) + 1.0).sqrt()) * ((v1) * (2.0_f64))).tanh();
+        } else {
+            dv5 = (((v1) / (1.0 + (x[2]) * (x[2]))).abs()).atan();
+        }
+        v1 += 0.5 * dv5;
+        let zv6 = (v1).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v1 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        if (y) / (1.0 + (x[0]) * (x[0])) > v1 + x[0] {
+            v1 -= 0.5 * (((x[1]) / (1.0 + (v1) * (v1))) * (0.3_f64 - 0.5_f64)).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1).atan2(2.0) - v1 + x[2]).atan();
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_106 gen_106_jvp gen_106_vjp {
+        let mut v1 = ((x[1]).max(1.5_f64)) * ((2.0_f64).sin());
+        let mut v2 = ((v1).cos()) * (v1 + v1);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v2 = 0.5 * v2 + 0.25 * ((x[0] - v1).tanh().exp()).tanh();
             }
         }
-        if (x[2]).atan() > (v1).tanh().exp() {
-            v1 += (1.0 / (1.0 + (x[1]) * (x[1])) - x[1] + y).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * ((x[1]) * (x[1]) - v1 + v1).atan();
+        v1 += (((2.0_f64) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).tanh();
+        let mv3 = Matrix2::new(y, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(x[1], x[0])).y;
+        v2 * v1 + (x[1]).cos()
+    }
+    gen_107 gen_107_jvp gen_107_vjp {
+        let mut v1 = x[2] + x[2] - (x[1]) / (1.0 + (x[0]) * (x[0]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
         }
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[2];
+        if (v1) * (v1) > y + v1 {
+            v1 = ((v1 + v1).cos()).sin();
+        } else {
+            v1 = ((2.0_f64 - v1).atan()).atan();
+        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - (y) * (v1)).tanh();
+        v1 * v1 + 2.0_f64 + x[0]
+    }
+    gen_108 gen_108_jvp gen_108_vjp {
+        let mut v1 = ((x[1]) * (x[1]) + 1.0).ln() + (x[2]) / (1.0 + (y) * (y));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((x[2]) / (1.0 + (x[1]) * (x[1]))).hypot(1.0)).tanh(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 - v1).tanh().exp()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let dv4;
+        if (v1).cos() > v1 - y {
+            dv4 = (v1 + v1 + (x[2]) * (std::f64::consts::FRAC_PI_4)).atan();
+        } else {
+            dv4 = ((x[1] - y) * (((v1) * (v1) + 1.0).sqrt())).atan();
+        }
+        v1 += 0.5 * dv4;
         let mut it = 0;
         let rv5 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (x[1] + x[1] + f64::sin_cos(y).1).tanh();
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).hypot(1.0)).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv5;
-        v1 * v1 + v1 + x[0]
+        v1 * v1 + y + v1
     }
-    gen_102 gen_102_jvp gen_102_vjp {
-        let mut v1 = x[2] - x[0] - x[2] - y;
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1 - v1) * (v1 - v1)).tanh();
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
-        let wv2 = Wheel { c: 1.5 + (((v1) / (1.0 + (x[0]) * (x[0]))).sin()).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let wv3 = Wheel { c: 1.5 + (1.5_f64 - v1 - v1 - v1).sin(), steered: true };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (-0.75_f64) / (1.0 + (v1) * (v1))
+    gen_111 gen_111_jvp gen_111_vjp {
+        let mut v1 = ((x[0] - x[0]) * (x[0] - x[0]) + 1.0).ln();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 = mix(v1, v1);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + (y).sin()
     }
-    gen_103 gen_103_jvp gen_103_vjp {
-        let mut v1 = y + -0.75_f64 + x[0] + x[2];
-        let mut v2 = if (v1) * (v1) < (v1) * (v1) { ((v1) * (v1)) / (1.0 + ((x[1]).tanh()) * ((x[1]).tanh())) } else { (v1) / (1.0 + (v1) * (v1)) + ((y) * (y) + 1.0).powf(0.75) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v2) * (v2) + 1.0).ln() + ((v1) * (v1) + 1.0).ln()).tanh();
-            k += 1;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
-        v2 * v1 + (2.0_f64) * (v2)
-    }
-    gen_104 gen_104_jvp gen_104_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * ((x[2]).tanh().exp());
-        let mut v2 = if ((x[2]) * (x[2]) + 1.0).powf(0.75) < (y) / (1.0 + (x[0]) * (x[0])) { (y).atan2(2.0) + (v1) * (v1) } else { ((y).tanh().exp()) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1]))) };
-        let vv3 = Vector3::new(x[0], v2, x[2]);
-        v2 += 0.25 * vv3.cross(&Vector3::new(x[1], 0.3, x[1])).dot(&vv3);
-        let fv4 = |a: f64| (a * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        v2 = 0.5 * v2 + 0.5 * fv4(v2);
-        let fv5 = |a: f64| (a * v2).atan();
-        v1 = 0.5 * v1 + 0.5 * fv5(v1);
-        v1 * v2 + (1.5_f64).tanh().exp()
-    }
-    gen_105 gen_105_jvp gen_105_vjp {
-        let mut v1 = ((x[1]).sin()) / (1.0 + ((x[2]) * (x[0])) * ((x[2]) * (x[0])));
-        let mut v2 = x;
-        v2[2] = (((1.5_f64).tanh()) / (1.0 + (-0.75_f64 + -0.75_f64) * (-0.75_f64 + -0.75_f64))).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let wv4 = Wheel { c: 1.5 + ((v3) * (x[2]) + (v3).max(std::f64::consts::FRAC_PI_4)).atan(), steered: false };
-        v3 += 0.3 * wv4.force(2.0_f64) + 0.1 * Wheel::grip(&wv4, v3);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let wv5 = Wheel { c: 1.5 + ((v1).mul_add(0.3_f64, 0.25) - ((x[0]) * (x[0]) + 1.0).powf(0.75)).atan(), steered: false };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh().exp() + 0.1 * i as f64;
-            if v3 > 1.2 {
-                break;
-            }
-        }
-        let zv6 = (v1).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v1 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        if (x[2]).atan() > (v3) / (1.0 + (v3) * (v3)) {
-            v1 += ((((v1) * (v1) + 1.0).powf(0.75)) * ((v3).max(std::f64::consts::FRAC_PI_4))).atan();
-        } else {
-            v1 += (((v1) * (x[0])).atan()).tanh();
-        }
-        v1 * v1 + (v1).mul_add(2.0_f64, 0.25)
-    }
-    gen_107 gen_107_jvp gen_107_vjp {
-        let mut v1 = ((x[0]) * (x[2])) / (1.0 + ((x[2]).cos()) * ((x[2]).cos()));
-        v1 += 0.25 * sweep(&x, v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[0] + x[1]) / (1.0 + ((x[2]) * (std::f64::consts::FRAC_PI_4)) * ((x[2]) * (std::f64::consts::FRAC_PI_4)))).atan();
-            k += 1;
-        }
+    gen_112 gen_112_jvp gen_112_vjp {
+        let mut v1 = ((x[0]).sin()).max(0.5_f64);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
         for i in 0..3 {
             match i {
-                0 => v1 += (((v1).tanh().powi(2)) / (1.0 + (v1 - x[1]) * (v1 - x[1]))).atan(),
-                1 => v1 -= 0.5 * ((v1 + x[2]).atan()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (std::f64::consts::FRAC_PI_4 - v1 - (v1).abs()).atan(),
+                0 => v1 += (((v1) * (std::f64::consts::FRAC_PI_4)) / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))))).sin(),
+                1 => v1 -= 0.5 * (((v1) * (v1)) * (v1 + v1)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (y - x[0] + v1 + -0.75_f64).tanh(),
             }
         }
-        v1 * v1 + (0.3_f64) / (1.0 + (v1) * (v1))
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + v1 + v1).sin();
+            k += 1;
+        }
+        if (x[1]) / (1.0 + (v1) * (v1)) > (v1).max(std::f64::consts::FRAC_PI_4) {
+            v1 = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (y - v1) * (y - v1))).tanh();
+        } else {
+            v1 -= 0.5 * (((v1 + y) * (v1 + y) + 1.0).sqrt()).sin();
+        }
+        v1 -= 0.1 * sweep(&[1.5_f64, x[1]], y).tanh();
+        v1 += 0.25 * sweep(&x, v1);
+        let mv2 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv2[2] * mv2[1];
+        v1 * v1 + x[1] + v1
     }
-    gen_108 gen_108_jvp gen_108_vjp {
-        let mut v1 = f64::sin_cos(x[2] + x[0]).1;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
+    gen_114 gen_114_jvp gen_114_vjp {
+        let mut v1 = (x[1] - x[1]) / (1.0 + ((x[1]).tanh().powi(2)) * ((x[1]).tanh().powi(2)));
+        v1 -= 0.25 * guarded(x[0], v1).map_or(0.1, |g| g * g);
+        let mv3 = x.map(|v| (v + 0.5_f64).atan2(2.0));
+        v1 += 0.25 * mv3[1] * mv3[1];
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).atan()) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)))).atan();
+            if it >= 3 {
+                break next;
             }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).sin()).atan();
+            k += 1;
         }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + y - v1
+    }
+    gen_115 gen_115_jvp gen_115_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).ln()).mul_add(-0.75_f64, 0.25);
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))).atan2(2.0)).tanh();
+            let next = 0.5 * v1 + 0.25 * (((x[2]) / (1.0 + (y) * (y))).cos()).sin();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv2;
-        v1 += ((x[0] - v1) / (1.0 + ((v1).abs()) * ((v1).abs()))).sin();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        v1 * v1 + (y) * (v1)
-    }
-    gen_110 gen_110_jvp gen_110_vjp {
-        let mut v1 = (2.0_f64 + x[0]).tanh().exp();
-        if (x[2]) * (v1) > 1.2 {
-            return (((x[2]) * (x[2]) + 1.0).ln()).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(-0.75_f64);
         }
-        let mut v2 = (x[1]) / (1.0 + (v1) * (v1)) + (v1).max(std::f64::consts::FRAC_PI_4);
-        let mut v3 = if (v2) / (1.0 + (v1) * (v1)) < (v2) / (1.0 + (v2) * (v2)) { (((x[1]) * (x[1]) + 1.0).powf(0.75)).max(std::f64::consts::FRAC_PI_4) } else { (f64::sin_cos(x[1]).1) * ((y) / (1.0 + (1.5_f64) * (1.5_f64))) };
-        v1 += 0.25 * sweep(&x, v1);
+        let wv3 = Wheel { c: 1.5 + (((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))).cos()).sin(), steered: false };
+        v1 += 0.3 * wv3.force(x[1]) + 0.1 * Wheel::grip(&wv3, v1);
+        let mut v4 = if (v1) * (v1) < (x[1]) / (1.0 + (v1) * (v1)) { v1 - v1 + v1 + x[1] } else { ((v1) * (v1)) / (1.0 + (1.5_f64 + v1) * (1.5_f64 + v1)) };
+        v4 += x.iter().map(|v| (v * 0.5).mul_add(0.3_f64, 0.25)).sum::<f64>() * 0.25;
+        v4 * v4 + v1 - v1
+    }
+    gen_116 gen_116_jvp gen_116_vjp {
+        let mut v1 = (x[2]) * (y) + (x[1]) / (1.0 + (x[0]) * (x[0]));
+        let fv2 = |a: f64| (a * std::f64::consts::FRAC_PI_4).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mv3 = x.map(|v| (v + v1).hypot(1.0));
+        v1 += 0.25 * mv3[0] * mv3[1];
         for i in 0..3 {
             match i {
-                0 => v3 += (((-0.75_f64) * (std::f64::consts::FRAC_PI_4)).atan2(2.0)).tanh(),
-                1 => v3 -= 0.5 * ((x[1]) * (x[1]) + 1.5_f64 - x[1]).tanh(),
-                _ => v3 *= 0.5 + 0.25 * ((v1) * (y) - v1 + std::f64::consts::FRAC_PI_4).sin(),
+                0 => v1 += ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * ((1.0 / (1.0 + (x[2]) * (x[2]))) * ((y) / (1.0 + (v1) * (v1)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (y)) / (1.0 + (v1 + v1) * (v1 + v1))).sin(),
             }
         }
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        v1 * v1 + (v1).sin()
+    }
+    gen_117 gen_117_jvp gen_117_vjp {
+        let mut v1 = ((x[0]).abs()) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))));
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v2 + v1) * (v2 + v1))).tanh();
+            v1 = 0.5 * v1 + 0.25 * ((((v1).cos()) * ((v1).cos()) + 1.0).powf(0.75)).tanh();
             k += 1;
         }
-        v2 *= 0.5 + 0.25 * ((2.0_f64).max(2.0_f64) + (x[0]).atan()).atan();
-        v2 * v2 + (v3) * (0.5_f64)
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(std::f64::consts::FRAC_PI_4, 0.25) * 0.5;
+        }
+        let dv2;
+        if (v1) / (1.0 + (v1) * (v1)) > (x[0]).tanh().exp() {
+            dv2 = (v1 - v1 - (v1) * (y)).tanh();
+        } else {
+            dv2 = ((y + v1) * ((v1).tanh())).sin();
+        }
+        v1 += 0.5 * dv2;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1).tanh()) / (1.0 + (x[1] + v1) * (x[1] + v1))).atan();
+            }
+        }
+        let mut v3 = (v1) * (x[0]) - (std::f64::consts::FRAC_PI_4).hypot(1.0);
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 + v3).cos()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v3 * v3 + (v1).hypot(1.0)
     }
-    gen_112 gen_112_jvp gen_112_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * (((x[1]) * (x[1]) + 1.0).sqrt());
+    gen_118 gen_118_jvp gen_118_vjp {
+        let mut v1 = (1.5_f64 + x[2]).max(0.3_f64);
+        let dv2;
+        if v1 - v1 > (y).abs() {
+            dv2 = ((x[1]) / (1.0 + (x[1]) * (x[1])) + (v1) / (1.0 + (x[0]) * (x[0]))).tanh();
+        } else {
+            dv2 = ((v1 + v1) * ((y).hypot(1.0))).tanh();
+        }
+        v1 += 0.5 * dv2;
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let [v3, v4] = rotate([v1, x[1]], 0.3);
+        v1 = v3 - v4;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * ((v1) / (1.0 + (y) * (y)) - (v1) / (1.0 + (1.5_f64) * (1.5_f64))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((x[0]).atan2(2.0)) * ((v1).atan())).sin(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let mut vv5 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv5.push(x[i] * v1);
+            }
+        }
+        for e in &vv5 {
+            v1 += 0.2 * e;
+        }
+        v1 * v1 + x[0] + y
+    }
+    gen_119 gen_119_jvp gen_119_vjp {
+        let mut v1 = (x[0] - x[2]).tanh().powi(2);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1).tanh().powi(2)).tanh()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut vv3 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv3.push(x[i] * v1);
+            }
+        }
+        for e in &vv3 {
+            v1 += 0.2 * e;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        v1 * v1 + v1 - y
+    }
+    gen_120 gen_120_jvp gen_120_vjp {
+        let mut v1 = ((x[1]).cos()) / (1.0 + (((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((x[2]).sin()) * ((x[2]).sin()) + 1.0).sqrt()).atan();
+            k += 1;
+        }
+        let vv2: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        let mut v3 = if -0.75_f64 + v1 < 1.0 / (1.0 + (v1) * (v1)) { ((y).tanh()).tanh().powi(2) } else { ((v1) / (1.0 + (y) * (y))) * ((x[0]) * (v1)) };
+        let vv4: Vec<f64> = x.iter().map(|v| v * 0.3_f64).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v3 * v3 + (v1).atan2(2.0)
+    }
+    gen_121 gen_121_jvp gen_121_vjp {
+        let mut v1 = (x[2]) * (x[0]) - (x[0]) * (0.3_f64);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - y).tanh().powi(2)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
+            if xi > -0.75_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
@@ -2184,354 +2117,861 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))))).sin();
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv2[0] * mv2[1];
-        if x[2] + v1 > (x[0]).max(-0.75_f64) {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((0.5_f64).max(1.5_f64)) * ((0.5_f64).max(1.5_f64)))).sin();
-        }
-        v1 += 0.5 * guarded(x[0], v1).unwrap_or(0.25);
-        v1 * v1 + (x[0]).atan2(2.0)
-    }
-    gen_113 gen_113_jvp gen_113_vjp {
-        let mut v1 = (x[0] + x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        let mut v2 = x;
-        v2[0] = (v1 - v1 - (1.5_f64) * (v1)).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let wv4 = Wheel { c: 1.5 + (f64::sin_cos(v3 - v1).1).atan(), steered: true };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v3;
-        }
-        v1 -= 0.5 * (((v1) * (v1) + 1.0).ln() + v3 - x[1]).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        for i in 0..3 {
-            if x[i] * v3 > 1.1 {
-                return ((y) * (x[2])) * (((v3) * (v3) + 1.0).powf(0.75));
-            }
-        }
-        v3 = mix(v3, x[2]);
-        v1 * v1 + v3 + 0.5_f64
-    }
-    gen_114 gen_114_jvp gen_114_vjp {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
-        let mut v2 = if x[2] - v1 < v1 - x[2] { (x[1] + v1) * (v1 - v1) } else { (v1 + v1).tanh() };
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).tanh();
-        }
-        v1 = (v2 + v1 - (v2) / (1.0 + (-0.75_f64) * (-0.75_f64))).tanh();
-        let dv3;
-        if 1.0 / (1.0 + (v2) * (v2)) > v1 - x[0] {
-            dv3 = ((v2 - v2) * (v1 + v1)).atan();
-        } else {
-            dv3 = (((y) * (y)).atan()).tanh();
-        }
-        v1 += 0.5 * dv3;
-        v1 * v2 + (1.5_f64) * (v2)
-    }
-    gen_115 gen_115_jvp gen_115_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0);
-        v1 += 0.25 * sweep(&x, v1);
-        v1 = mix(v1, v1);
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 + x[0]) / (1.0 + ((v1) * (std::f64::consts::FRAC_PI_4)) * ((v1) * (std::f64::consts::FRAC_PI_4)))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + (y).hypot(1.0)
-    }
-    gen_116 gen_116_jvp gen_116_vjp {
-        let mut v1 = (1.5_f64 + x[2]).max(0.3_f64);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((x[2] + x[0]) * ((x[2]) / (1.0 + (v1) * (v1)))).sin();
-            }
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1).tanh().exp() + (v1) * (v1);
-            }
-        }
-        let dv3;
-        if (0.5_f64) / (1.0 + (x[1]) * (x[1])) > (v1) * (v1) {
-            dv3 = ((0.3_f64 - v1) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64)))).atan();
-        } else {
-            dv3 = (((x[0]).atan2(2.0)) * ((v1).atan())).sin();
-        }
-        v1 += 0.5 * dv3;
-        v1 * v1 + v1 - y
-    }
-    gen_118 gen_118_jvp gen_118_vjp {
-        let mut v1 = (x[2]).abs() + y + -0.75_f64;
-        let dv2;
-        if (x[1]) * (y) > (v1).tanh() {
-            dv2 = ((v1 - y) * (x[1] + x[0])).sin();
-        } else {
-            dv2 = (v1 + x[0] - (v1).mul_add(-0.75_f64, 0.25)).atan();
-        }
-        v1 += 0.5 * dv2;
-        let dv3;
-        if v1 - v1 > (v1).atan2(2.0) {
-            dv3 = (((x[2]).max(1.5_f64)) * ((v1) / (1.0 + (v1) * (v1)))).atan();
-        } else {
-            dv3 = ((v1 - v1) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])))).atan();
-        }
-        v1 += 0.5 * dv3;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
-        v1 * v1 + v1 - v1
-    }
-    gen_119 gen_119_jvp gen_119_vjp {
-        let mut v1 = (y).max(0.5_f64) - x[2] + x[0];
-        v1 -= 0.25 * guarded(y, v1).map_or(0.1, |g| g * g);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        v1 * v1 + 1.5_f64 + 2.0_f64
-    }
-    gen_120 gen_120_jvp gen_120_vjp {
-        let mut v1 = ((y).abs()) / (1.0 + ((x[2]) / (1.0 + (x[0]) * (x[0]))) * ((x[2]) / (1.0 + (x[0]) * (x[0]))));
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).ln());
-        v1 += 0.25 * mv2[1] * mv2[0];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
-        if let Some(gv3) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        let dv4;
-        if (y) / (1.0 + (x[2]) * (x[2])) > (y) * (v1) {
-            dv4 = ((y) / (1.0 + (x[1]) * (x[1])) + v1 + v1).sin();
-        } else {
-            dv4 = (((x[0]) * (1.5_f64)) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
-        }
-        v1 += 0.5 * dv4;
-        v1 += 0.25 * sweep(&x, v1);
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_122 gen_122_jvp gen_122_vjp {
-        let mut v1 = (((y) / (1.0 + (x[1]) * (x[1]))) * ((y) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (f64::sin_cos(v1).1 - (x[2]).atan()).tanh(),
-                1 => v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - (2.0_f64) / (1.0 + (v1) * (v1))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).sin(),
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).sin());
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1) * (y) - (x[1]) * (v1)).sin();
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y).hypot(1.0)).abs()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        let mut v2 = x;
-        v2[0] = ((v1) * (-0.75_f64) + 1.0 / (1.0 + (v1) * (v1))).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 * v3 + v3 - y
-    }
-    gen_123 gen_123_jvp gen_123_vjp {
-        let mut v1 = (((x[0]).max(0.3_f64)) * ((x[0]).max(0.3_f64)) + 1.0).sqrt();
-        v1 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - (v1) * (x[1])).sin();
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        v1 *= 0.5 + 0.25 * (v1 + 2.0_f64 - (v1) / (1.0 + (v1) * (v1))).sin();
-        v1 * v1 + x[2] - v1
-    }
-    gen_124 gen_124_jvp gen_124_vjp {
-        let mut v1 = ((x[1]) * (x[2])) * ((x[1]) / (1.0 + (x[1]) * (x[1])));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_125 gen_125_jvp gen_125_vjp {
-        let mut v1 = (x[1] - x[2]) * (x[0] + y);
-        let mut v2 = x;
-        v2[2] = (((x[2]).tanh().exp()).abs()).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 -= 0.5 * ((v1) * (x[0]) + 1.0 / (1.0 + (v1) * (v1))).tanh();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(1.5_f64, 0.25) * 0.5;
-        }
-        let mv4 = Matrix2::new(x[0], 0.5, x[1], 1.0);
-        v3 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(v1, x[0])).y;
-        let mut v5 = x;
-        v5[0] = (((v1) * (v3)) * ((v1).mul_add(0.5_f64, 0.25))).tanh();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
-        v6 * v1 + (2.0_f64) * (v1)
-    }
-    gen_127 gen_127_jvp gen_127_vjp {
-        let mut v1 = ((x[0]).cos()).cos();
-        let mv2 = Matrix2::new(0.5_f64, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        let mut v3 = (((v1) * (v1) + 1.0).powf(0.75)) * (f64::sin_cos(v1).1);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((v1 - v3).max(2.0_f64)).sin(),
-            m if x[m] > v3 => v1 = 0.5 * v1 + 0.25 * x[m],
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (v1 + v1 + (v1) / (1.0 + (v1) * (v1))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v3 = 0.5 * v3 + 0.25 * ((v3) * (v3) - v3 - x[0]).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        v1 * v1 + v1 - x[2]
+    }
+    gen_123 gen_123_jvp gen_123_vjp {
+        let mut v1 = ((x[2]) * (x[0])) / (1.0 + ((x[0]).atan()) * ((x[0]).atan()));
+        let mut v2 = (v1 + v1).atan();
+        let mut v3 = x;
+        v3[2] = (((v2) / (1.0 + (v2) * (v2))).tanh()).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - v1).mul_add(1.5_f64, 0.25)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let mut vv6 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv6.push(x[i] * y);
+            }
         }
-        let mut v5 = ((v1) * (v1)) / (1.0 + (v1 - v3) * (v1 - v3));
-        let mv6 = x.map(|v| (v + x[1]).atan());
-        v5 += 0.25 * mv6[2] * mv6[0];
-        v5 * v5 + ((v1) * (v1) + 1.0).sqrt()
+        for e in &vv6 {
+            v1 += 0.2 * e;
+        }
+        v1 * v1 + x[1] - 0.5_f64
+    }
+    gen_125 gen_125_jvp gen_125_vjp {
+        let mut v1 = ((x[1]).atan2(2.0)) * (x[0] + 0.5_f64);
+        let mut v2 = x;
+        v2[2] = ((y + v1).atan2(2.0)).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mv4 = x.map(|v| (v + x[2]).hypot(1.0));
+        v1 += 0.25 * mv4[2] * mv4[0];
+        v3 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mv5 = x.map(|v| (v + v3).sin());
+        v3 += 0.25 * mv5[1] * mv5[2];
+        v3 * v1 + 0.3_f64 - x[1]
+    }
+    gen_126 gen_126_jvp gen_126_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[2]).abs()) * ((x[2]).abs()));
+        let mut v2 = if 1.0 / (1.0 + (x[2]) * (x[2])) < (v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) { ((v1).abs()).max(-0.75_f64) } else { (v1) / (1.0 + (y) * (y)) + (x[0]).max(0.3_f64) };
+        v2 -= 0.1 * sweep(&[x[0], x[1]], 0.5_f64).tanh();
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        if v1 + y > 1.2 {
+            return ((y) * (v1)) / (1.0 + (x[1] + v1) * (x[1] + v1));
+        }
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).max(0.3_f64);
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v2) / (1.0 + (v2) * (v2))).hypot(1.0)).sin();
+            k += 1;
+        }
+        v1 * v2 + v1 - y
     }
     gen_128 gen_128_jvp gen_128_vjp {
-        let mut v1 = (x[0]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + (x[2]) * (x[1]);
+        let mut v1 = (y - -0.75_f64) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        if y + v1 > (x[2]).tanh().exp() {
+            v1 -= 0.5 * ((v1 + y).atan()).tanh();
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((1.5_f64) / (1.0 + (v1) * (v1))).mul_add(0.3_f64, 0.25)).atan();
+            let next = 0.5 * v1 + 0.25 * ((v1) * (v1) - (v1) / (1.0 + (2.0_f64) * (2.0_f64))).sin();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv2;
-        let fv3 = |a: f64| (a * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()) / (1.0 + (y - 2.0_f64) * (y - 2.0_f64))).sin();
-            }
-        }
-        let mv4 = x.map(|v| (v + y).tanh());
-        v1 += 0.25 * mv4[2] * mv4[0];
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * x[1];
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).ln() - (x[2]) * (v1)).sin();
-            k += 1;
-        }
-        v1 * v1 + (y) * (x[2])
-    }
-    gen_129 gen_129_jvp gen_129_vjp {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).sqrt()) * (1.5_f64 - x[1]);
-        let mv2 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1).cos() + (v1) * (v1);
-            }
-        }
         for i in 0..3 {
             match i {
-                0 => v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75)).tanh(),
-                1 => v1 -= 0.5 * (((x[1]) / (1.0 + (v1) * (v1))) * ((v1) * (v1))).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (x[1]) * (x[1]))).sin(),
+                0 => v1 += (((v1) * (v1)) * ((v1).mul_add(0.5_f64, 0.25))).tanh(),
+                1 => v1 -= 0.5 * (((v1).mul_add(0.3_f64, 0.25)).sin()).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) * (v1) + (1.5_f64).mul_add(1.5_f64, 0.25)).tanh(),
             }
         }
-        v1 * v1 + v1 + y
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + ((-0.75_f64) * (-0.75_f64) + 1.0).sqrt()
     }
-    gen_130 gen_130_jvp gen_130_vjp {
-        let mut v1 = 1.0 / (1.0 + (1.0 / (1.0 + (x[0]) * (x[0]))) * (1.0 / (1.0 + (x[0]) * (x[0]))));
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).sin());
-        if let Some(gv2) = guarded(x[2], v1) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
+    gen_132 gen_132_jvp gen_132_vjp {
+        let mut v1 = (-0.75_f64 + x[0]) * (1.5_f64 + 1.5_f64);
+        if v1 + v1 > f64::sin_cos(v1).1 {
+            v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).tanh()).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + ((0.3_f64) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1))))).tanh();
+        }
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        v1 += ((y - x[0]).atan()).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (y + v1 + (x[1]) * (x[2])).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        v1 += (((1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75)).atan();
+        v1 * v1 + (0.5_f64) * (v1)
+    }
+    gen_135 gen_135_jvp gen_135_vjp {
+        let mut v1 = (x[0]) * (x[1]) + (x[2]) * (y);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (x[2]) * (v1) > v1 + y {
+            v1 += ((((x[0]) * (x[0]) + 1.0).ln()).tanh()).sin();
+        } else {
+            v1 -= 0.5 * (v1 + std::f64::consts::FRAC_PI_4 + x[0] + v1).tanh();
+        }
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * v1);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        v1 * v1 + (v1).tanh()
+    }
+    gen_138 gen_138_jvp gen_138_vjp {
+        let mut v1 = (x[1]) / (1.0 + (0.3_f64) * (0.3_f64)) - (x[0]) * (x[1]);
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
         }
         let mut it = 0;
-        let rv3 = loop {
+        let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) * (x[1]) + x[0] - v1).atan();
+            let next = 0.5 * v1 + 0.25 * (((0.3_f64) * (v1)).max(0.5_f64)).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
-        v1 += 0.5 * rv3;
-        v1 *= 0.5 + 0.25 * ((y - v1) * ((v1) * (x[2]))).sin();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[2]).atan2(2.0)).mul_add(2.0_f64, 0.25)).sin();
-            k += 1;
+        v1 += 0.5 * rv2;
+        v1 * v1 + (v1).cos()
+    }
+    gen_139 gen_139_jvp gen_139_vjp {
+        let mut v1 = ((x[0]).mul_add(0.3_f64, 0.25)) / (1.0 + ((0.5_f64).tanh().exp()) * ((0.5_f64).tanh().exp()));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
         }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
         }
-        if (x[2]).tanh().powi(2) > (std::f64::consts::FRAC_PI_4) * (x[1]) {
-            v1 *= 0.5 + 0.25 * (((x[2]).abs()).cos()).atan();
+        let mut v2 = (x[2]).mul_add(2.0_f64, 0.25) + ((x[1]) * (x[1]) + 1.0).sqrt();
+        let dv3;
+        if (v2) * (-0.75_f64) > v1 + y {
+            dv3 = (x[2] + v1 - (x[0]).cos()).atan();
         } else {
-            v1 += ((std::f64::consts::FRAC_PI_4 + v1) * ((v1) * (y))).tanh();
+            dv3 = (v2 + -0.75_f64 - x[0] + v1).sin();
         }
+        v2 += 0.5 * dv3;
+        let [v4, v5] = rotate([v2, y], 0.3);
+        v2 = v4 - v5;
+        v1 * v1 + v2 - v1
+    }
+    gen_141 gen_141_jvp gen_141_vjp {
+        let mut v1 = (x[1] + y) * (((x[0]) * (x[0]) + 1.0).ln());
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) / (1.0 + (v1) * (v1)) - (x[1]).atan2(2.0)).atan(),
+                1 => v1 -= 0.5 * (0.5_f64 - v1 - (v1) / (1.0 + (y) * (y))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[2]) * (x[2]))) * ((x[0]).hypot(1.0))).atan(),
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + (((x[1]) * (y)) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + v1 + 0.3_f64
+    }
+    gen_142 gen_142_jvp gen_142_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (y) * (y))) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
+        let fv2 = |a: f64| (a * std::f64::consts::FRAC_PI_4).mul_add(0.3_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = (1.0 / (1.0 + (v1) * (v1))).tanh().powi(2);
+        let mut v4 = (v1 - v3) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1));
+        let fv5 = |a: f64| (a * v4).hypot(1.0);
+        v3 = 0.5 * v3 + 0.5 * fv5(v4);
+        let mut v6 = ((v3).tanh().powi(2)) / (1.0 + (v1 + v1) * (v1 + v1));
+        v4 * v1 + x[2] + x[1]
+    }
+    gen_143 gen_143_jvp gen_143_vjp {
+        let mut v1 = (x[2] + x[2]) / (1.0 + ((y).mul_add(0.5_f64, 0.25)) * ((y).mul_add(0.5_f64, 0.25)));
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (x[0] + y - v1 - y).tanh(),
+                1 => v1 -= 0.5 * (f64::sin_cos((x[2]) * (v1)).1).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + x[0] - (v1) * (v1)).tanh(),
+            }
+        }
+        let mut v3 = 1.0 / (1.0 + ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64))));
+        for w in x.windows(2) {
+            v3 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        v3 * v3 + v3 + v1
+    }
+    gen_144 gen_144_jvp gen_144_vjp {
+        let mut v1 = (x[1]) * (x[0]) + x[0] + x[1];
+        v1 -= 0.5 * ((v1) * (x[2]) + (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin();
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let rv4 = Rotation2::new(x[2]);
+        v1 += 0.5 * (rv4 * Vector2::new(x[0], x[1]))[1];
+        let mut v5 = v1 - y + (v1).cos();
+        v1 * v5 + (x[2]) / (1.0 + (v1) * (v1))
+    }
+    gen_145 gen_145_jvp gen_145_vjp {
+        let mut v1 = (x[1]).tanh() - (x[1]) * (x[0]);
+        v1 += 0.5 * guarded(y, 0.3_f64).unwrap_or(0.25);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        if let Some(gv3) = guarded(v1, x[2]) {
+            v1 = 0.5 * v1 + 0.25 * gv3;
+        }
+        let mut v4 = if x[2] - -0.75_f64 < 2.0_f64 + x[1] { (v1 - y).atan() } else { (v1 - v1).hypot(1.0) };
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
+        v1 * v1 + (x[0]) * (v4)
+    }
+    gen_147 gen_147_jvp gen_147_vjp {
+        let mut v1 = (0.3_f64).atan2(2.0) - (x[2]) * (x[1]);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).cos() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(2.0_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((1.5_f64) * (v1)) * (x[0] + v1)).tanh(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut vv3 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv3.push(x[i] * v1);
+            }
+        }
+        for e in &vv3 {
+            v1 += 0.2 * e;
+        }
+        let mut v4 = (v1) * (v1) + (v1) * (v1);
+        let kv5 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v4 += (((v4) * (v1)) / (1.0 + ((v4) / (1.0 + (v1) * (v1))) * ((v4) / (1.0 + (v1) * (v1))))).tanh(),
+            m if x[m] > v1 => v4 = 0.5 * v4 + 0.25 * x[m],
+            m => v4 -= 0.25 * x[m] * (v4).tanh(),
+        }
+        let vv6: Vec<f64> = ramp(&x, v1);
+        v4 -= 0.1 * vv6[4] * vv6[0];
+        v4 * v1 + (x[1]).atan()
+    }
+    gen_148 gen_148_jvp gen_148_vjp {
+        let mut v1 = (y - x[2]) * ((x[1]).tanh());
+        let mut v2 = if v1 - x[0] < (v1) * (v1) { ((v1).hypot(1.0)).abs() } else { ((v1) * (0.5_f64)).hypot(1.0) };
+        let wv3 = Wheel { c: 1.5 + ((v2).max(std::f64::consts::FRAC_PI_4) + 1.0 / (1.0 + (0.3_f64) * (0.3_f64))).sin(), steered: false };
+        v2 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v2);
+        let mv4 = x.map(|v| (v + v2).tanh().exp());
+        v2 += 0.25 * mv4[0] * mv4[0];
+        v1 = (((-0.75_f64).max(-0.75_f64)) / (1.0 + (1.0 / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2))))).sin();
+        let mut v5 = x;
+        v5[2] = (v2 + x[1] + (v2).mul_add(-0.75_f64, 0.25)).atan();
+        v5[0] += v5[2] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let mut vv7 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv7.push(x[i] * v6);
+            }
+        }
+        for e in &vv7 {
+            v1 += 0.2 * e;
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v6;
+        }
+        v2 * v2 + (x[2]).cos()
+    }
+    gen_149 gen_149_jvp gen_149_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[0]) * (x[0]))).abs();
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((x[2]) * (v1)).atan2(2.0)).atan();
+            }
+        }
+        let vv2 = Vector3::new(x[0], y, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(x[2], 0.3, x[1])).dot(&vv2);
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(-0.75_f64));
+        let wv3 = Wheel { c: 1.5 + ((v1 + v1) / (1.0 + (x[1] - x[2]) * (x[1] - x[2]))).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 = mix(v1, v1);
+        v1 * v1 + (v1).atan()
+    }
+    gen_150 gen_150_jvp gen_150_vjp {
+        let mut v1 = (0.3_f64) * (x[1]) - 0.3_f64 - x[1];
+        let dv2;
+        if x[1] + v1 > x[0] + v1 {
+            dv2 = (((y) / (1.0 + (x[0]) * (x[0]))) * (v1 + v1)).sin();
+        } else {
+            dv2 = ((v1 + x[1]) * (v1 + x[1])).tanh();
+        }
+        v1 += 0.5 * dv2;
+        let mut v3 = ((y) / (1.0 + (0.5_f64) * (0.5_f64))).cos();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let fv4 = |a: f64| ((a * v3) * (a * v3) + 1.0).ln();
+        v3 = 0.5 * v3 + 0.5 * fv4(x[2]);
+        let dv5;
+        if (v3) / (1.0 + (v3) * (v3)) > (v3) * (y) {
+            dv5 = ((((v1) * (v3)) * ((v1) * (v3)) + 1.0).powf(0.75)).atan();
+        } else {
+            dv5 = (((0.5_f64).abs()).mul_add(-0.75_f64, 0.25)).sin();
+        }
+        v1 += 0.5 * dv5;
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * (((v3) * (x[2])).tanh().exp()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv6;
+        v1 * v3 + v3 + v3
+    }
+    gen_151 gen_151_jvp gen_151_vjp {
+        let mut v1 = (x[0]).tanh().exp() + x[1] - x[0];
+        let vv2: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1).abs()).tanh()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v4 = x;
+        v4[0] = ((x[1]) * (v1) + f64::sin_cos(0.5_f64).1).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v5 * v1 + v5 - v5
+    }
+    gen_152 gen_152_jvp gen_152_vjp {
+        let mut v1 = x[2] + y - (x[1]).abs();
+        v1 = mix(v1, v1);
+        v1 += (((v1).max(std::f64::consts::FRAC_PI_4)).cos()).tanh();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
         v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
     }
-    gen_131 gen_131_jvp gen_131_vjp {
-        let mut v1 = (x[1]) * (x[1]) - x[0] - 0.3_f64;
+    gen_154 gen_154_jvp gen_154_vjp {
+        let mut v1 = f64::sin_cos((x[2]).sin()).1;
+        let mut v2 = x;
+        v2[1] = (((v1) / (1.0 + (y) * (y))).tanh()).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v3) / (1.0 + (v3) * (v3))) / (1.0 + (1.0 / (1.0 + (-0.75_f64) * (-0.75_f64))) * (1.0 / (1.0 + (-0.75_f64) * (-0.75_f64))))).tanh(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let [v5, v6] = rotate([v3, 1.5_f64], 0.3);
+        v3 = v5 - v6;
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((1.5_f64 + y).tanh().powi(2)).sin();
+            k += 1;
+        }
+        v3 = ((x[1] + v3).tanh().powi(2)).sin();
+        v3 * v1 + y - v1
+    }
+    gen_156 gen_156_jvp gen_156_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[1] - x[0]) * (x[1] - x[0]));
+        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv2[2] * mv2[1];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(-0.75_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (v1 - v1 - (y) / (1.0 + (y) * (y))).tanh(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v1 + (v1) * (0.5_f64)
+    }
+    gen_157 gen_157_jvp gen_157_vjp {
+        let mut v1 = (x[2]) * (x[1]) - x[2] + x[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) - 2.0_f64 - v1).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let vv2 = Vector3::new(x[0], 0.5_f64, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(x[1], 0.3, x[1])).dot(&vv2);
+        let mut v3 = x;
+        v3[1] = (((v1) * (v1)) / (1.0 + (v1 + y) * (v1 + y))).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.5_f64, 0.25)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((y) * (v4) - ((1.5_f64) * (1.5_f64) + 1.0).sqrt()).tanh(),
+                1 => v4 -= 0.5 * ((((v4) * (v1)) * ((v4) * (v1)) + 1.0).powf(0.75)).atan(),
+                _ => v4 *= 0.5 + 0.25 * ((x[2] + v4) / (1.0 + (x[2] - v1) * (x[2] - v1))).tanh(),
+            }
+        }
+        if (v4) * (y) > (v4) / (1.0 + (2.0_f64) * (2.0_f64)) {
+            v1 += ((v1).mul_add(0.3_f64, 0.25) + (v1) / (1.0 + (v1) * (v1))).tanh();
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * ((v1 - v1).atan2(2.0)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv5;
+        v4 * v4 + v4 - y
+    }
+    gen_159 gen_159_jvp gen_159_vjp {
+        let mut v1 = (x[1] - x[0]).abs();
+        v1 += x.iter().map(|v| (v * 0.5).max(1.5_f64)).sum::<f64>() * 0.25;
+        let mut v2 = x;
+        v2[2] = (((v1).hypot(1.0)) / (1.0 + (x[1] + v1) * (x[1] + v1))).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(1.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let vv4 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv4.cross(&Vector3::new(-0.75_f64, 0.3, x[1])).dot(&vv4);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((v3) * (v1)) * (((v3) * (v3) + 1.0).sqrt())).tanh(),
+            m if x[m] > v3 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v3 * v3 + (v3).tanh()
+    }
+    gen_162 gen_162_jvp gen_162_vjp {
+        let mut v1 = (x[0]) * (x[0]) + (x[2]) * (x[0]);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (x[1]) * (x[1])) + v1 - y).sin();
+            }
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((y).hypot(1.0)).hypot(1.0)).atan();
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], x[2]).tanh();
+        v1 * v1 + v1 - v1
+    }
+    gen_163 gen_163_jvp gen_163_vjp {
+        let mut v1 = (x[1] - x[1]).abs();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.3_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v2 = x;
+        v2[1] = ((v1) / (1.0 + (v1) * (v1)) + y + x[2]).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_164 gen_164_jvp gen_164_vjp {
+        let mut v1 = x[2] - x[1] - (0.5_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
+        v1 += 0.25 * mv2[0] * mv2[2];
+        if v1 + 0.5_f64 > (v1).hypot(1.0) {
+            v1 = ((v1).atan() - v1 + v1).atan();
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = 0.5_f64 - x[1] + (v1) * (v1);
+        let vv4: Vec<f64> = x.iter().map(|v| v * v3).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v1 * v1 + (v3).tanh().exp()
+    }
+    gen_165 gen_165_jvp gen_165_vjp {
+        let mut v1 = (x[2] - x[1]).tanh().exp();
+        let vv2: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        let mut v3 = (y).abs() + y - x[1];
+        let mv4 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v3 += 0.25 * mv4[2] * mv4[0];
+        let mv5 = x.map(|v| f64::sin_cos(v + x[2]).1);
+        v3 += 0.25 * mv5[0] * mv5[1];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[1]) * (v1 + v3)).atan();
+            k += 1;
+        }
+        v3 * v1 + (y) * (v3)
+    }
+    gen_167 gen_167_jvp gen_167_vjp {
+        let mut v1 = f64::sin_cos((x[1]) / (1.0 + (x[2]) * (x[2]))).1;
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let dv3;
+        if x[2] - x[2] > v1 + y {
+            dv3 = ((v1).tanh() - v1 + v1).tanh();
+        } else {
+            dv3 = (((2.0_f64) * (v1)) * (((x[1]) * (x[1]) + 1.0).ln())).tanh();
+        }
+        v1 += 0.5 * dv3;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((f64::sin_cos(v1).1) / (1.0 + ((x[1]).max(-0.75_f64)) * ((x[1]).max(-0.75_f64)))).atan();
+            }
+        }
+        let mut v4 = ((x[2]) * (x[1])) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
+        v1 * v4 + ((v4) * (v4) + 1.0).sqrt()
+    }
+    gen_168 gen_168_jvp gen_168_vjp {
+        let mut v1 = ((y) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((2.0_f64) / (1.0 + (x[2]) * (x[2]))) * ((2.0_f64) / (1.0 + (x[2]) * (x[2]))));
+        let mut v2 = x;
+        v2[1] = ((v1) / (1.0 + (y) * (y)) + (v1).abs()).atan();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let wv4 = Wheel { c: 1.5 + (((v3).sin()) / (1.0 + (v3 - -0.75_f64) * (v3 - -0.75_f64))).tanh(), steered: true };
+        v3 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v3);
+        let wv5 = Wheel { c: 1.5 + ((((0.5_f64).max(1.5_f64)) * ((0.5_f64).max(1.5_f64)) + 1.0).sqrt()).tanh(), steered: true };
+        v3 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v3);
+        v3 * v3 + (v1) * (v1)
+    }
+    gen_169 gen_169_jvp gen_169_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + ((x[1]) * (x[1]) + 1.0).ln();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return v1 + std::f64::consts::FRAC_PI_4 - (x[2]) / (1.0 + (v1) * (v1));
+            }
+        }
+        let dv2;
+        if (v1).atan() > v1 + v1 {
+            dv2 = (v1 - v1 - v1 - x[1]).tanh();
+        } else {
+            dv2 = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - v1) * (v1 - v1))).tanh();
+        }
+        v1 += 0.5 * dv2;
+        v1 -= 0.25 * guarded(x[1], v1).map_or(0.1, |g| g * g);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1).cos()).abs()).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v5 = (v1 + x[1]).atan();
+        let dv6;
+        if (-0.75_f64) * (x[0]) > (v5).max(1.5_f64) {
+            dv6 = (((v1).atan2(2.0)) * (v5 + x[1])).atan();
+        } else {
+            dv6 = ((v5) / (1.0 + (v5) * (v5)) + (v5).hypot(1.0)).atan();
+        }
+        v5 += 0.5 * dv6;
+        v5 * v5 + (v5) * (v5)
+    }
+    gen_172 gen_172_jvp gen_172_vjp {
+        let mut v1 = ((0.5_f64) * (y)) / (1.0 + ((x[1]).sin()) * ((x[1]).sin()));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))) + 1.0).powf(0.75)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        v1 * v1 + (0.5_f64) * (y)
+    }
+    gen_173 gen_173_jvp gen_173_vjp {
+        let mut v1 = (x[2] + x[2]) / (1.0 + ((0.3_f64).sin()) * ((0.3_f64).sin()));
+        let rv2 = Rotation2::new(0.5_f64);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v3 = x;
+        v3[0] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).abs()) * ((v1).abs()))).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v4 = mix(v4, x[0]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        let mv5 = x.map(|v| (v + v4).tanh().exp());
+        v1 += 0.25 * mv5[2] * mv5[0];
+        let [v6, v7] = rotate([v1, v1], 0.3);
+        v1 = v6 - v7;
+        v4 * v1 + v4 - v4
+    }
+    gen_174 gen_174_jvp gen_174_vjp {
+        let mut v1 = ((1.5_f64) / (1.0 + (y) * (y))) / (1.0 + ((x[1]).max(-0.75_f64)) * ((x[1]).max(-0.75_f64)));
+        let mut v2 = x;
+        v2[2] = (v1 + v1 + v1 - x[0]).atan();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let mut v4 = x;
+        v4[1] = ((v1).max(std::f64::consts::FRAC_PI_4) + (2.0_f64).abs()).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        v1 * v5 + (v3) * (x[1])
+    }
+    gen_175 gen_175_jvp gen_175_vjp {
+        let mut v1 = f64::sin_cos(x[2]).1 + ((x[0]) * (x[0]) + 1.0).ln();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)));
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1).cos() - (v1).cos()).sin(),
+                1 => v1 -= 0.5 * (((v1) * (0.5_f64)) * (y - x[1])).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (x[2] - v1 - (v1).cos()).atan(),
+            }
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        v1 += ((y - y).abs()).sin();
+        v1 = mix(v1, v1);
+        v1 * v1 + (v1).abs()
+    }
+    gen_176 gen_176_jvp gen_176_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
+        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(x[0], x[0])).y;
+        if (v1).max(0.5_f64) > 1.2 {
+            return (v1) / (1.0 + (v1) * (v1)) - x[0] + y;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_177 gen_177_jvp gen_177_vjp {
+        let mut v1 = (((x[2]).abs()) * ((x[2]).abs()) + 1.0).powf(0.75);
+        v1 = mix(v1, x[1]);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        v1 *= 0.5 + 0.25 * ((v1) * (x[2]) - (v1).sin()).atan();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 * v1 + y - v1
+    }
+    gen_178 gen_178_jvp gen_178_vjp {
+        let mut v1 = (x[1]) * (x[0]) + (x[2]) / (1.0 + (x[2]) * (x[2]));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).mul_add(2.0_f64, 0.25)) * (v1 + v1)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        let wv2 = Wheel { c: 1.5 + (v1 - y + (x[1]).tanh().powi(2)).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mv3 = x.map(|v| ((v + x[2]) * (v + x[2]) + 1.0).sqrt());
+        v1 += 0.25 * mv3[2] * mv3[2];
+        let vv4: Vec<f64> = x.iter().map(|v| v * y).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        let fv5 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv5(x[1]);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_179 gen_179_jvp gen_179_vjp {
+        let mut v1 = ((((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)) + 1.0).powf(0.75);
+        let vv2: Vec<f64> = ramp(&x, x[2]);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        v1 += ((v1 + v1).mul_add(0.3_f64, 0.25)).sin();
+        let mv3 = Matrix2::new(x[0], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(y, x[0])).y;
+        let mut v4 = (v1 - v1) / (1.0 + ((v1).atan()) * ((v1).atan()));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v4 + (v4) / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_180 gen_180_jvp gen_180_vjp {
+        let mut v1 = (-0.75_f64) / (1.0 + (x[1]) * (x[1])) + (x[2]) / (1.0 + (y) * (y));
+        if (x[2]) / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (x[2]) * (x[2])) {
+            v1 -= 0.5 * ((((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) + 1.0).ln()).sin();
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mv3 = x.map(|v| ((v + y) * (v + y) + 1.0).sqrt());
+        v1 += 0.25 * mv3[1] * mv3[2];
+        v1 * v1 + (0.5_f64).tanh().powi(2)
+    }
+    gen_181 gen_181_jvp gen_181_vjp {
+        let mut v1 = f64::sin_cos(x[2]).1 + (x[1]).atan();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.5_f64 {
                 continue;
@@ -2541,1383 +2981,25 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let mut v2 = (v1) / (1.0 + (v1) * (v1)) + ((-0.75_f64) * (-0.75_f64) + 1.0).ln();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[2]) * (2.0_f64)).atan()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let wv3 = Wheel { c: 1.5 + ((v2 - v1) * ((v1) / (1.0 + (v1) * (v1)))).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 -= 0.5 * (v1 - v1 - v2 + x[0]).atan();
-        v1 * v2 + (2.0_f64).mul_add(1.5_f64, 0.25)
-    }
-    gen_132 gen_132_jvp gen_132_vjp {
-        let mut v1 = (std::f64::consts::FRAC_PI_4 - x[0]) * (x[0] - x[1]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((y).tanh()).tanh().powi(2)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let dv3;
-        if (y).mul_add(0.5_f64, 0.25) > x[0] + v1 {
-            dv3 = (((v1) * (v1)) / (1.0 + ((x[0]).max(std::f64::consts::FRAC_PI_4)) * ((x[0]).max(std::f64::consts::FRAC_PI_4)))).atan();
-        } else {
-            dv3 = ((v1 - y) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
-        }
-        v1 += 0.5 * dv3;
-        v1 * v1 + (x[0]).tanh().exp()
-    }
-    gen_133 gen_133_jvp gen_133_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (y) * (y))) * (x[0] - x[1]);
-        v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) * (x[1])) * ((v1) * (x[1])))).tanh();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((0.3_f64 + v1) * ((v1).tanh().powi(2))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 -= 0.1 * sweep(&[v1, x[1]], 0.5_f64).tanh();
-        v1 += 0.25 * sweep(&x, v1);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_134 gen_134_jvp gen_134_vjp {
-        let mut v1 = ((x[0]) * (x[1])).tanh().exp();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(-0.75_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 += 0.25 * sweep(&x, v1);
-        v1 += x.iter().map(|v| (v * 0.5).max(0.5_f64)).sum::<f64>() * 0.25;
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((y) * (y)).mul_add(0.3_f64, 0.25)).sin();
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - x[2]) / (1.0 + ((x[0]).tanh()) * ((x[0]).tanh()))).tanh();
-            k += 1;
-        }
-        v1 * v1 + (v1).mul_add(0.3_f64, 0.25)
-    }
-    gen_135 gen_135_jvp gen_135_vjp {
-        let mut v1 = f64::sin_cos(f64::sin_cos(x[1]).1).1;
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[2] + v1).atan()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = ((v1) * (x[1])).abs();
         let zv4 = (v1).tanh() * 1.4 + 1.45;
         let kv4 = zv4.floor() as usize;
         v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let mv5 = x.map(|v| (v + 2.0_f64).sin());
-        v1 += 0.25 * mv5[1] * mv5[0];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((2.0_f64 - v1) / (1.0 + ((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 -= 0.1 * sweep(&[2.0_f64, x[1]], x[0]).tanh();
-        v1 * v1 + (v1).abs()
+        v3 * v3 + (v1).tanh().powi(2)
     }
-    gen_136 gen_136_jvp gen_136_vjp {
-        let mut v1 = (x[2]).atan2(2.0) - ((0.3_f64) * (0.3_f64) + 1.0).sqrt();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let mut v2 = if (v1) * (y) < (v1) * (v1) { (v1).tanh() + (v1) * (v1) } else { ((v1).atan2(2.0)).abs() };
-        let dv3;
-        if (v2) * (v2) > (v2).atan() {
-            dv3 = (((y) * (x[1])) * ((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25))).tanh();
-        } else {
-            dv3 = ((((y).cos()) * ((y).cos()) + 1.0).sqrt()).tanh();
-        }
-        v1 += 0.5 * dv3;
-        v2 -= 0.1 * sweep(&[v2, x[1]], v1).tanh();
-        let dv4;
-        if std::f64::consts::FRAC_PI_4 - x[0] > f64::sin_cos(x[2]).1 {
-            dv4 = ((((v2) * (v2)) * ((v2) * (v2)) + 1.0).sqrt()).tanh();
-        } else {
-            dv4 = ((x[0]).hypot(1.0) - (v2) / (1.0 + (v2) * (v2))).atan();
-        }
-        v1 += 0.5 * dv4;
-        v1 * v1 + (v1) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_137 gen_137_jvp gen_137_vjp {
-        let mut v1 = y - x[1] - x[1] + 0.3_f64;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return y + v1 - ((x[2]) * (x[2]) + 1.0).powf(0.75);
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (y)) * (f64::sin_cos(v1).1)).tanh();
-            k += 1;
-        }
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + v1 + v1
-    }
-    gen_139 gen_139_jvp gen_139_vjp {
-        let mut v1 = ((x[2] - x[0]) * (x[2] - x[0]) + 1.0).ln();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let dv3;
-        if (2.0_f64).atan() > v1 + v1 {
-            dv3 = (((v1 + v1) * (v1 + v1) + 1.0).powf(0.75)).atan();
-        } else {
-            dv3 = ((y) * (v1) + (x[2]) * (v1)).atan();
-        }
-        v1 += 0.5 * dv3;
-        if (x[2]) * (v1) > 0.3_f64 - std::f64::consts::FRAC_PI_4 {
-            v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + (y + v1) * (y + v1))).sin();
-        } else {
-            v1 += ((x[1] + x[0]) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - v1) * (((v1) * (v1) + 1.0).powf(0.75))).tanh();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(0.3_f64, 0.25) * 0.5;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + v1 + v1
-    }
-    gen_140 gen_140_jvp gen_140_vjp {
-        let mut v1 = (x[1] - x[1]) / (1.0 + (y - 2.0_f64) * (y - 2.0_f64));
-        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
-        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
-        if let Some(gv3) = guarded(v1, y) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v1 = ((x[0]) * (v1) + (v1).cos()).sin();
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))).tanh()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(1.5_f64));
-        v1 * v1 + x[0] - v1
-    }
-    gen_141 gen_141_jvp gen_141_vjp {
-        let mut v1 = ((x[0]).atan()) * ((x[2]).tanh().exp());
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(2.0_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((x[2] - y).sin()).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = ((v1) * (v1)) * ((2.0_f64) * (v1));
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * (((x[0]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (x[1] + v3) * (x[1] + v3))).sin();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        let dv4;
-        if x[0] + v1 > x[1] - v3 {
-            dv4 = (v3 - v1 + (v1) / (1.0 + (v3) * (v3))).atan();
-        } else {
-            dv4 = (((std::f64::consts::FRAC_PI_4).max(-0.75_f64)) * ((v3) / (1.0 + (v1) * (v1)))).sin();
-        }
-        v3 += 0.5 * dv4;
-        v3 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut v5 = ((x[1]).hypot(1.0)).abs();
-        v1 * v5 + (v3).tanh()
-    }
-    gen_142 gen_142_jvp gen_142_vjp {
-        let mut v1 = (x[1] - x[0]) * ((x[0]) * (x[2]));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v1 += 0.25 * sweep(&x, 0.5_f64);
-        if v1 + x[2] > v1 - v1 {
-            v1 -= 0.5 * (((v1).cos()) * ((v1) * (v1))).tanh();
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_144 gen_144_jvp gen_144_vjp {
-        let mut v1 = ((x[0]) * (x[0])) * (x[0] - x[0]);
-        let fv2 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(0.3_f64);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[2]).atan2(2.0)) * (x[1] + v1)).atan();
-            k += 1;
-        }
-        let mut v3 = if v1 - y < (y) / (1.0 + (x[0]) * (x[0])) { f64::sin_cos(y).1 + (y).mul_add(2.0_f64, 0.25) } else { ((v1 + v1) * (v1 + v1) + 1.0).ln() };
-        v1 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + ((v3) * (v3) + 1.0).sqrt()
-    }
-    gen_145 gen_145_jvp gen_145_vjp {
-        let mut v1 = (x[1] + x[2]) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
-        let mut v2 = (x[1]) / (1.0 + (v1) * (v1)) + (v1).atan2(2.0);
-        let wv3 = Wheel { c: 1.5 + ((0.5_f64) / (1.0 + (v1) * (v1)) + (v2).sin()).sin(), steered: false };
-        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).cos();
-        }
-        v2 -= 0.5 * ((2.0_f64).tanh() - v2 + v2).atan();
-        v2 * v2 + v1 - x[0]
-    }
-    gen_148 gen_148_jvp gen_148_vjp {
-        let mut v1 = x[2] - x[1] + ((x[2]) * (x[2]) + 1.0).sqrt();
-        v1 *= 0.5 + 0.25 * (((x[0]).max(std::f64::consts::FRAC_PI_4)) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).sin();
-        let mut v2 = (y - x[1]) * ((x[0]).atan2(2.0));
-        v2 -= 0.1 * sweep(&[v2, x[1]], v2).tanh();
-        let zv3 = (v2).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        for w in x.windows(2) {
-            v2 += 0.25 * (w[1] - w[0]) * x[0];
-        }
-        let mut v4 = x;
-        v4[0] = ((x[2]).atan2(2.0) - x[2] + v2).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let kv6 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v2 += (v1 - x[1] + v5 - v2).tanh(),
-            m if x[m] > y => v2 = 0.5 * v2 + 0.25 * x[m],
-            m => v2 -= 0.25 * x[m] * (v2).tanh(),
-        }
-        v2 * v5 + (v5).tanh()
-    }
-    gen_150 gen_150_jvp gen_150_vjp {
-        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) + x[1] - 2.0_f64;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y).cos()) * ((-0.75_f64).max(-0.75_f64))).atan(),
-                1 => v1 -= 0.5 * ((v1).sin() - (x[2]) / (1.0 + (v1) * (v1))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).tanh().powi(2)).tanh()).atan(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 - x[1] + (0.3_f64) * (y)).tanh(),
-                1 => v1 -= 0.5 * ((x[0]) * (x[0]) - v1 - 0.3_f64).atan(),
-                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh(),
-            }
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[2]) * (v1) - v1 + v1).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 * v1 + v1 - x[2]
-    }
-    gen_151 gen_151_jvp gen_151_vjp {
-        let mut v1 = x[0] - x[2] - (x[1]) * (y);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)) * ((x[2]).cos())).sin(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_153 gen_153_jvp gen_153_vjp {
-        let mut v1 = (x[0] - 0.5_f64) * ((x[1]) * (x[1]));
-        if (v1) / (1.0 + (v1) * (v1)) > (-0.75_f64).tanh().exp() {
-            v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - (v1).hypot(1.0)).sin();
-        } else {
-            v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).sin();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let mut v2 = (((v1) * (v1) + 1.0).ln()).atan();
-        v1 * v2 + (v2).max(2.0_f64)
-    }
-    gen_154 gen_154_jvp gen_154_vjp {
-        let mut v1 = ((x[1]).tanh()) / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1));
-        let mut v2 = v1 + v1 + (v1) / (1.0 + (v1) * (v1));
-        let fv3 = |a: f64| f64::sin_cos(a * v2).1;
-        v1 = 0.5 * v1 + 0.5 * fv3(v2);
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        v1 * v2 + (v1) * (v1)
-    }
-    gen_155 gen_155_jvp gen_155_vjp {
-        let mut v1 = (((2.0_f64) * (x[2])) * ((2.0_f64) * (x[2])) + 1.0).ln();
-        let wv2 = Wheel { c: 1.5 + ((((v1) * (v1) + 1.0).sqrt()).cos()).sin(), steered: true };
-        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = ((y + v1) * (y + v1) + 1.0).powf(0.75);
-        for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).abs();
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mv4 = x.map(|v| 1.0 / (1.0 + (v + 1.5_f64) * (v + 1.5_f64)));
-        v1 += 0.25 * mv4[1] * mv4[0];
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
-        v1 * v1 + (v3) / (1.0 + (v1) * (v1))
-    }
-    gen_156 gen_156_jvp gen_156_vjp {
-        let mut v1 = (x[1] + x[0]) / (1.0 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[1]) * (x[1]))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[1]) * (x[1]))));
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[2]).mul_add(0.3_f64, 0.25) - std::f64::consts::FRAC_PI_4 - v1).atan(),
-                1 => v1 -= 0.5 * (f64::sin_cos((v1).tanh().powi(2)).1).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((y - v1).abs()).atan(),
-            }
-        }
-        let mut v2 = (y + v1) * (v1 - v1);
-        if let Some(gv3) = guarded(v2, v2) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        let fv4 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv4(x[0]);
-        let zv5 = (v1).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v2 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        v1 * v2 + (v1) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_157 gen_157_jvp gen_157_vjp {
-        let mut v1 = x[1] - y + (x[1]) * (x[1]);
-        let mv2 = x.map(|v| (v + y).hypot(1.0));
-        v1 += 0.25 * mv2[2] * mv2[1];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 -= 0.5 * ((v1 - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (y - 0.3_f64 - (v1) / (1.0 + (v1) * (v1))).tanh();
-            k += 1;
-        }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_158 gen_158_jvp gen_158_vjp {
-        let mut v1 = ((2.0_f64).abs()) * ((x[2]) * (x[1]));
-        let wv2 = Wheel { c: 1.5 + ((v1 + x[0]).atan2(2.0)).atan(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let fv3 = |a: f64| ((a * 0.3_f64) * (a * 0.3_f64) + 1.0).powf(0.75);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 + 0.5_f64) * ((v1).hypot(1.0))).sin();
-            k += 1;
-        }
-        let mut v4 = x;
-        v4[0] = ((v1 - y).hypot(1.0)).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 += ((1.5_f64 + y) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
-        let zv6 = (v1).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v1 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        v1 * v1 + v1 + v5
-    }
-    gen_159 gen_159_jvp gen_159_vjp {
-        let mut v1 = x[0] + x[1] + y - x[0];
-        let mut v2 = if v1 - v1 < x[2] + v1 { y + y - (v1).atan() } else { ((v1).tanh()) * (f64::sin_cos(0.5_f64).1) };
-        let mv3 = Matrix2::new(v2, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(y, x[0])).y;
-        let mut v4 = (v1) * (x[1]) + (v1).abs();
-        let mut v5 = x;
-        v5[2] = ((v4 + v2) / (1.0 + ((y) / (1.0 + (v2) * (v2))) * ((y) / (1.0 + (v2) * (v2))))).atan();
-        v5[0] += v5[2] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v6 * v6 + 1.0 / (1.0 + (v4) * (v4))
-    }
-    gen_161 gen_161_jvp gen_161_vjp {
-        let mut v1 = (1.5_f64 + x[1]) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
-        v1 += 0.25 * sweep(&x, v1);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1 + v1) * (v1 + v1) + 1.0).ln()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
-        }
-        v1 * v1 + (x[1]).max(-0.75_f64)
-    }
-    gen_162 gen_162_jvp gen_162_vjp {
-        let mut v1 = (((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75)).atan2(2.0);
-        let mut v2 = (v1 - x[2]).hypot(1.0);
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v2) / (1.0 + (v1) * (v1))).max(std::f64::consts::FRAC_PI_4)).sin(),
-                1 => v2 -= 0.5 * (((y).mul_add(0.3_f64, 0.25)) / (1.0 + ((x[2]) / (1.0 + (y) * (y))) * ((x[2]) / (1.0 + (y) * (y))))).atan(),
-                _ => v2 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v2).mul_add(0.5_f64, 0.25)) * ((v2).mul_add(0.5_f64, 0.25)))).sin(),
-            }
-        }
-        let vv3 = Vector3::new(x[0], v1, x[2]);
-        v2 += 0.25 * vv3.cross(&Vector3::new(v2, 0.3, x[1])).dot(&vv3);
-        v1 * v2 + (2.0_f64).hypot(1.0)
-    }
-    gen_163 gen_163_jvp gen_163_vjp {
-        let mut v1 = ((x[0]) * (std::f64::consts::FRAC_PI_4)).tanh().powi(2);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = if v1 - v1 < (v1) * (v1) { (0.3_f64 + v1) * (v1 - x[0]) } else { v1 + -0.75_f64 + v1 + std::f64::consts::FRAC_PI_4 };
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let zv4 = (v3).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        let mut v5 = x;
-        v5[2] = ((x[1] - y).atan2(2.0)).atan();
-        v5[0] += v5[2] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v3 * v1 + v6 - v1
-    }
-    gen_164 gen_164_jvp gen_164_vjp {
-        let mut v1 = ((x[1]) * (x[2])).max(-0.75_f64);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((y + v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut v4 = x;
-        v4[1] = (((y) / (1.0 + (v1) * (v1))) * ((y).atan2(2.0))).atan();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v5 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        v5 * v1 + (2.0_f64).tanh().powi(2)
-    }
-    gen_165 gen_165_jvp gen_165_vjp {
-        let mut v1 = ((x[0]).atan2(2.0)) * (x[1] + x[1]);
-        v1 = ((f64::sin_cos(v1).1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh();
-        let mut v2 = (x[1] + 2.0_f64) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()));
-        if (v1) / (1.0 + (x[1]) * (x[1])) > (v2) / (1.0 + (y) * (y)) {
-            v2 *= 0.5 + 0.25 * (((-0.75_f64) * (v2)).abs()).sin();
-        }
-        let mut v3 = y - v1 + v1 - x[0];
-        v1 * v2 + (v2) * (v3)
-    }
-    gen_166 gen_166_jvp gen_166_vjp {
-        let mut v1 = ((x[1]) * (x[1])).tanh().exp();
-        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1 + v1) * (v1 + v1))).tanh(), steered: true };
-        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).max(0.3_f64)).max(0.5_f64)).tanh(),
-                1 => v1 -= 0.5 * (((v1) * (x[2])) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).abs()).tanh(),
-            }
-        }
-        let mut v3 = if (v1) / (1.0 + (v1) * (v1)) < v1 + 0.3_f64 { (x[1]) * (v1) + x[2] - v1 } else { x[1] + v1 - v1 - v1 };
-        let mut v4 = ((0.5_f64) * (y)) * ((v1).tanh().exp());
-        let mv5 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
-        v4 += 0.25 * mv5[2] * mv5[0];
-        let rv6 = Rotation2::new(v1);
-        v4 += 0.5 * (rv6 * Vector2::new(x[0], x[2]))[1];
-        v3 * v4 + x[2] - v3
-    }
-    gen_167 gen_167_jvp gen_167_vjp {
-        let mut v1 = (x[2] + x[2]) / (1.0 + ((0.3_f64).sin()) * ((0.3_f64).sin()));
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let mut v2 = (v1) / (1.0 + (v1) * (v1)) + (v1) * (x[2]);
-        for i in 0..3 {
-            if x[i] * v2 > 1.1 {
-                return ((v2).cos()) / (1.0 + ((x[2]) * (v2)) * ((x[2]) * (v2)));
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v2).tanh().exp()) * (v1 + y)).sin(),
-            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let dv4;
-        if v2 - v2 > (v1) * (v1) {
-            dv4 = (0.3_f64 - 1.5_f64 - y - x[2]).tanh();
-        } else {
-            dv4 = (((x[0]) * (v1)) * ((y) / (1.0 + (v1) * (v1)))).tanh();
-        }
-        v1 += 0.5 * dv4;
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        v2 * v1 + v1 + v1
-    }
-    gen_169 gen_169_jvp gen_169_vjp {
-        let mut v1 = x[2] - x[1] - (x[1]).cos();
-        let mv2 = Matrix2::new(x[1], 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        v1 -= 0.1 * sweep(&[y, x[1]], y).tanh();
-        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
-        v1 = (v1 + v1 - -0.75_f64 - std::f64::consts::FRAC_PI_4).atan();
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (0.3_f64 - v1 + 1.5_f64 + v1).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 += 0.25 * sweep(&x, x[0]);
-        v1 * v1 + (y) * (y)
-    }
-    gen_170 gen_170_jvp gen_170_vjp {
-        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) - x[0] + y;
-        let mut v2 = ((v1) * (v1) + 1.0).sqrt() + (0.3_f64).hypot(1.0);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).tanh().powi(2)).tanh();
-            }
-        }
-        if (v1).max(-0.75_f64) > 1.2 {
-            return ((v2).atan()) * (v1 - y);
-        }
-        v2 * v2 + (v2) * (v2)
-    }
-    gen_171 gen_171_jvp gen_171_vjp {
-        let mut v1 = ((x[1]).cos()).atan();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((f64::sin_cos(y).1) * ((v1) / (1.0 + (v1) * (v1)))).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        let fv3 = |a: f64| (a * y).abs();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        v1 = ((x[2]).hypot(1.0) + v1 - y).sin();
-        if (std::f64::consts::FRAC_PI_4).cos() > (x[2]) * (x[2]) {
-            v1 = ((x[2]) / (1.0 + (x[0]) * (x[0])) - v1 - v1).tanh();
-        }
-        if (v1) * (v1) > x[2] - v1 {
-            v1 -= 0.5 * ((((2.0_f64) * (2.0_f64) + 1.0).ln()) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_172 gen_172_jvp gen_172_vjp {
-        let mut v1 = x[1] - 0.3_f64 - (x[2]) * (x[2]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        let wv2 = Wheel { c: 1.5 + (((v1).tanh()).atan()).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(1.5_f64));
-        v1 * v1 + (v1) * (y)
-    }
-    gen_174 gen_174_jvp gen_174_vjp {
-        let mut v1 = (((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))) + 1.0).powf(0.75);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 -= 0.5 * (((v1).hypot(1.0)).max(0.5_f64)).tanh();
-        if let Some(gv3) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((1.5_f64) * (y)).max(1.5_f64);
-            }
-        }
-        v1 * v1 + v1 - v1
-    }
-    gen_175 gen_175_jvp gen_175_vjp {
-        let mut v1 = ((x[1]).max(std::f64::consts::FRAC_PI_4)).abs();
-        let mv2 = x.map(|v| (v + v1).hypot(1.0));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        v1 += 0.5 * x.iter().map(|v| v * x[2]).max_by(|p, q| p.total_cmp(q)).unwrap();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + (v1).abs()
-    }
-    gen_176 gen_176_jvp gen_176_vjp {
-        let mut v1 = x[0] - 1.5_f64 - (y).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        let wv2 = Wheel { c: 1.5 + ((v1 + x[1]) / (1.0 + (1.5_f64 + v1) * (1.5_f64 + v1))).sin(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let mv3 = x.map(|v| (v + v1).cos());
-        v1 += 0.25 * mv3[0] * mv3[1];
-        let dv4;
-        if (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) > (v1) * (v1) {
-            dv4 = (std::f64::consts::FRAC_PI_4 + 1.5_f64 + (v1).abs()).tanh();
-        } else {
-            dv4 = (((v1).atan2(2.0)) * ((v1) / (1.0 + (y) * (y)))).tanh();
-        }
-        v1 += 0.5 * dv4;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (x[1] - v1).sin();
-            }
-        }
-        v1 += 0.25 * sweep(&x, v1);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + 0.3_f64 + v1
-    }
-    gen_177 gen_177_jvp gen_177_vjp {
-        let mut v1 = (x[0] + x[0]) * ((x[2]) * (x[1]));
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        let [v2, v3] = rotate([v1, y], 0.3);
-        v1 = v2 - v3;
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (v1 + v1 + v1 - x[2]).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_178 gen_178_jvp gen_178_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (0.3_f64) * (0.3_f64))) * (x[2] + x[2]);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))).atan()).atan();
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((y + v1).cos()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = if (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) < x[2] + v1 { (y + v1).abs() } else { (v1 + v1) / (1.0 + ((v1).atan()) * ((v1).atan())) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v3).abs() + 0.3_f64 - x[2]).sin();
-            k += 1;
-        }
-        v3 * v1 + (v3) * (0.5_f64)
-    }
-    gen_179 gen_179_jvp gen_179_vjp {
-        let mut v1 = x[0] + x[0] + x[2] - x[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 = mix(v1, v1);
-        let mut v2 = (2.0_f64) * (v1) + v1 + v1;
-        let mv3 = x.map(|v| (v + y).max(0.5_f64));
-        v1 += 0.25 * mv3[1] * mv3[1];
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)) / (1.0 + (v2 + v1) * (v2 + v1))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 * v1 + (x[1]).tanh().powi(2)
-    }
-    gen_180 gen_180_jvp gen_180_vjp {
-        let mut v1 = y - 0.3_f64 + (y).cos();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        let mut v2 = (v1) / (1.0 + (v1) * (v1)) - y + v1;
-        if v1 + v2 > 1.2 {
-            return (v1) / (1.0 + (v2) * (v2)) - v2 - v1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v2) / (1.0 + (v2) * (v2))).sin()).atan(),
-                1 => v2 -= 0.5 * (((v2) * (x[2])).abs()).atan(),
-                _ => v2 *= 0.5 + 0.25 * ((((-0.75_f64) * (-0.75_f64) + 1.0).ln()) * ((v2).tanh().exp())).tanh(),
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (v1 - -0.75_f64 + (1.5_f64).abs()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).powf(0.75)).tanh(),
-                1 => v1 -= 0.5 * ((v1 + v2) * (y - v1)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((std::f64::consts::FRAC_PI_4) / (1.0 + (y) * (y)) - x[2] - v2).sin(),
-            }
-        }
-        let mut v3 = x;
-        v3[1] = (((y) * (v2)) * (std::f64::consts::FRAC_PI_4 - v1)).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 * v2 + (x[2]).tanh().powi(2)
-    }
-    gen_181 gen_181_jvp gen_181_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))).tanh();
-        let mut v2 = if (v1).atan() < (-0.75_f64) * (v1) { ((v1).cos()) / (1.0 + (v1 + x[1]) * (v1 + x[1])) } else { (((y) * (y) + 1.0).powf(0.75)) * (x[0] + x[2]) };
-        v2 -= 0.5 * ((std::f64::consts::FRAC_PI_4) * (v2) - (v1) * (v2)).tanh();
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v2) * (v2) + 1.0).powf(0.75)).tanh()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 -= 0.1 * sweep(&[v1, x[1]], v2).tanh();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v2 * v1 + (x[2]).sin()
+    gen_182 gen_182_jvp gen_182_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * (f64::sin_cos(x[0]).1);
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        let vv2: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        let mut v3 = ((1.5_f64) * (y)).max(1.5_f64);
+        v1 * v1 + v1 - v3
     }
     gen_183 gen_183_jvp gen_183_vjp {
-        let mut v1 = (x[0]) * (x[2]) - ((y) * (y) + 1.0).sqrt();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).atan2(2.0)).sin();
-            }
-        }
-        let mut v2 = if (v1) * (0.3_f64) < y - v1 { (x[2]).atan() - (v1).atan2(2.0) } else { (v1) / (1.0 + (v1) * (v1)) + v1 + v1 };
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.3_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let rv3 = Rotation2::new(v2);
-        v2 += 0.5 * (rv3 * Vector2::new(x[0], v1))[1];
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v2) * (0.5_f64) + v2 - x[1]).tanh(),
-                1 => v1 -= 0.5 * (((v2) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((v2) * (v1))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((x[0] + v1) * (x[0] + v1) + 1.0).powf(0.75)).atan(),
-            }
-        }
-        v2 * v2 + (v2).abs()
-    }
-    gen_187 gen_187_jvp gen_187_vjp {
-        let mut v1 = (x[1]).atan2(2.0) - (x[0]) / (1.0 + (x[0]) * (x[0]));
-        let wv2 = Wheel { c: 1.5 + (((v1) / (1.0 + (1.5_f64) * (1.5_f64))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let vv3 = Vector3::new(x[0], y, x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
-        let mut v4 = (y + x[1]) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut v5 = ((-0.75_f64).atan2(2.0)) * ((1.5_f64) * (v1));
-        v1 * v5 + (v1).cos()
-    }
-    gen_188 gen_188_jvp gen_188_vjp {
-        let mut v1 = (2.0_f64 - x[0]).tanh().exp();
-        let mut v2 = x;
-        v2[2] = (((((y) * (y) + 1.0).powf(0.75)) * (((y) * (y) + 1.0).powf(0.75)) + 1.0).powf(0.75)).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let fv4 = |a: f64| ((a * x[2]) * (a * x[2]) + 1.0).sqrt();
-        v1 = 0.5 * v1 + 0.5 * fv4(x[2]);
-        v1 -= 0.1 * sweep(&[x[1], x[1]], v3).tanh();
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (x[2] + v3 - 1.5_f64 - v1).tanh(),
-                1 => v1 -= 0.5 * (((x[0]).max(1.5_f64)) * (v3 + y)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2] + v1).tanh()).atan(),
-            }
-        }
-        v1 * v3 + (x[1]) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_189 gen_189_jvp gen_189_vjp {
-        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) + x[1] + x[1];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).abs()) * (1.5_f64 + v1)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = x;
-        v2[2] = (v1 - v1 + (v1) / (1.0 + (v1) * (v1))).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        v3 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v3 * v3 + ((y) * (y) + 1.0).sqrt()
-    }
-    gen_190 gen_190_jvp gen_190_vjp {
-        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))).sin();
-        let dv2;
-        if (v1).tanh() > (v1).mul_add(0.5_f64, 0.25) {
-            dv2 = ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).tanh();
-        } else {
-            dv2 = (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (y) * (y)))).atan();
-        }
-        v1 += 0.5 * dv2;
-        let mut v3 = ((v1).tanh().powi(2)) / (1.0 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))));
-        let mut v4 = x;
-        v4[2] = (x[0] + x[1] - ((x[2]) * (x[2]) + 1.0).sqrt()).sin();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v5 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for xi in x {
-            v5 = v5 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mv6 = x.map(|v| (v + v5).cos());
-        v5 += 0.25 * mv6[0] * mv6[0];
-        v5 * v5 + ((y) * (y) + 1.0).ln()
-    }
-    gen_191 gen_191_jvp gen_191_vjp {
-        let mut v1 = ((y).cos()).hypot(1.0);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).sqrt()).atan(),
-                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[1]) * (x[1]))) * ((y) / (1.0 + (v1) * (v1)))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((y - v1) * (v1 + v1)).tanh(),
-            }
-        }
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.3_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (v1))).tanh();
-            k += 1;
-        }
-        let mut v3 = if v1 + x[2] < ((x[1]) * (x[1]) + 1.0).sqrt() { (v1) / (1.0 + (y) * (y)) - v1 - v1 } else { (v1 - y).sin() };
-        if v1 - v3 > (v1) / (1.0 + (v1) * (v1)) {
-            v1 = ((v3).max(-0.75_f64) + (x[2]).cos()).atan();
-        } else {
-            v1 += ((v3 + 0.5_f64).hypot(1.0)).atan();
-        }
-        let wv4 = Wheel { c: 1.5 + (((x[1]) * (v1)) * (1.0 / (1.0 + (x[2]) * (x[2])))).sin(), steered: false };
-        v1 += 0.3 * wv4.force(x[1]) + 0.1 * Wheel::grip(&wv4, v1);
-        v3 * v1 + v3 + v3
-    }
-    gen_192 gen_192_jvp gen_192_vjp {
-        let mut v1 = ((x[1]).max(0.5_f64)) * (x[1] + 1.5_f64);
-        let mut v2 = v1 - v1 - (x[2]).tanh();
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1) * (v2)) * (v2 + x[2])).sin(),
-            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let zv4 = (v2).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))
-    }
-    gen_194 gen_194_jvp gen_194_vjp {
-        let mut v1 = (y) * (y) - (x[1]) / (1.0 + (x[2]) * (x[2]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).mul_add(0.5_f64, 0.25)).cos()).sin(),
-                1 => v1 -= 0.5 * (((x[2]) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1).max(0.3_f64) - (v1) / (1.0 + (v1) * (v1))).sin(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        let mut v2 = (v1 + v1) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))));
-        v2 += (((x[1]).max(1.5_f64)).cos()).atan();
-        v2 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + (v1) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_195 gen_195_jvp gen_195_vjp {
-        let mut v1 = ((x[2]).cos()).tanh().exp();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) / (1.0 + (v1) * (v1))).mul_add(1.5_f64, 0.25)).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y).atan2(2.0)).sin()).tanh();
-            k += 1;
-        }
-        let fv3 = |a: f64| (a * y).mul_add(-0.75_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        v1 * v1 + ((x[1]) * (x[1]) + 1.0).sqrt()
-    }
-    gen_196 gen_196_jvp gen_196_vjp {
-        let mut v1 = f64::sin_cos((x[1]).sin()).1;
-        let mv2 = x.map(|v| (v + -0.75_f64).hypot(1.0));
-        v1 += 0.25 * mv2[2] * mv2[1];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y) * (v1)) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        let mut v4 = (x[2] + 2.0_f64).abs();
-        v4 * v1 + (v4) / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_198 gen_198_jvp gen_198_vjp {
-        let mut v1 = (x[2] + x[0]) / (1.0 + ((x[0]) * (x[2])) * ((x[0]) * (x[2])));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[1] - y) * ((v1).tanh())).atan();
-            k += 1;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return 1.0 / (1.0 + (v1 + v1) * (v1 + v1));
-            }
-        }
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        v1 -= 0.25 * guarded(0.3_f64, v1).map_or(0.1, |g| g * g);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        v1 * v1 + y + -0.75_f64
-    }
-    gen_199 gen_199_jvp gen_199_vjp {
-        let mut v1 = 1.0 / (1.0 + ((2.0_f64).atan2(2.0)) * ((2.0_f64).atan2(2.0)));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1).hypot(1.0) + (v1) * (v1)).atan(),
-                1 => v1 -= 0.5 * (v1 - v1 + v1 - v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).tanh().exp()) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).tanh(),
-            }
-        }
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(x[0], 0.3, x[1])).dot(&vv2);
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let mut v4 = if v1 + v1 < (1.5_f64) / (1.0 + (y) * (y)) { ((x[0]) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1)) } else { (v1) / (1.0 + (v1) * (v1)) + (v1).sin() };
-        let wv5 = Wheel { c: 1.5 + (((v4) * (x[2])) * (0.3_f64 + v1)).atan(), steered: true };
-        v4 += 0.3 * wv5.force(y) + 0.1 * Wheel::grip(&wv5, v4);
-        v1 *= 0.5 + 0.25 * ((((y) * (y) + 1.0).powf(0.75)) * (y - v1)).atan();
-        v4 * v1 + v1 - y
-    }
-    gen_200 gen_200_jvp gen_200_vjp {
-        let mut v1 = ((y).mul_add(0.5_f64, 0.25)) * (((x[0]) * (x[0]) + 1.0).sqrt());
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let fv3 = |a: f64| (a * x[2]).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
-        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
-        let fv5 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv5(v1);
-        v1 * v1 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_201 gen_201_jvp gen_201_vjp {
-        let mut v1 = (x[0]).tanh().exp() - (std::f64::consts::FRAC_PI_4).atan();
-        if (y) * (v1) > 1.2 {
-            return (v1).hypot(1.0) + (x[0]) / (1.0 + (v1) * (v1));
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + (v1) / (1.0 + (v1) * (v1))).sin(),
-                1 => v1 -= 0.5 * (((v1).cos()).tanh()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (v1)).tanh().exp()).sin(),
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).tanh()).tanh().powi(2)).atan(),
-                1 => v1 -= 0.5 * ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).tanh(),
-            }
-        }
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (v1 + x[2] + ((x[1]) * (x[1]) + 1.0).powf(0.75)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_203 gen_203_jvp gen_203_vjp {
-        let mut v1 = ((2.0_f64).tanh()).mul_add(1.5_f64, 0.25);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).cos()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1).abs() - x[0] + y).tanh(),
-            m if x[m] > 0.3_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 -= 0.1 * sweep(&[v1, x[1]], 0.5_f64).tanh();
-        let dv4;
-        if (v1) * (v1) > v1 - -0.75_f64 {
-            dv4 = (((v1).tanh().exp()).tanh().exp()).sin();
-        } else {
-            dv4 = (((v1) / (1.0 + (v1) * (v1))).abs()).sin();
-        }
-        v1 += 0.5 * dv4;
-        v1 * v1 + f64::sin_cos(v1).1
-    }
-    gen_204 gen_204_jvp gen_204_vjp {
-        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - (x[1]) * (y);
-        let dv2;
-        if (v1) * (v1) > x[1] + v1 {
-            dv2 = (((y).tanh()) / (1.0 + ((y) * (y)) * ((y) * (y)))).tanh();
-        } else {
-            dv2 = ((std::f64::consts::FRAC_PI_4 - x[2]).max(2.0_f64)).tanh();
-        }
-        v1 += 0.5 * dv2;
-        v1 += 0.25 * sweep(&x, v1);
-        v1 += x.iter().map(|v| (v * 0.5).max(0.3_f64)).sum::<f64>() * 0.25;
-        let dv3;
-        if (v1) / (1.0 + (v1) * (v1)) > (v1).hypot(1.0) {
-            dv3 = ((v1 - x[0]) * (f64::sin_cos(v1).1)).sin();
-        } else {
-            dv3 = (((v1).sin()) * ((v1) * (v1))).atan();
-        }
-        v1 += 0.5 * dv3;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_205 gen_205_jvp gen_205_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (x[1] - x[0]) * (x[1] - x[0]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
-        v1 += 0.5 * x.iter().map(|v| v * 0.3_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        if let Some(gv3) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v1 += 0.5 * x.iter().map(|v| v * x[2]).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let rv4 = Rotation2::new(v1);
-        v1 += 0.5 * (rv4 * Vector2::new(x[0], v1))[1];
-        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_206 gen_206_jvp gen_206_vjp {
-        let mut v1 = ((x[2]).tanh().powi(2)) / (1.0 + ((x[0]).cos()) * ((x[0]).cos()));
-        v1 -= 0.5 * (((0.3_f64 - v1) * (0.3_f64 - v1) + 1.0).sqrt()).atan();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y) * (y) + 1.0).sqrt() + (v1).abs()).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 = (((x[1]) * (v1)) * ((v1) / (1.0 + (x[2]) * (x[2])))).sin();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) - ((x[2]) * (x[2]) + 1.0).powf(0.75)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
-        v1 * v1 + (v1).mul_add(0.3_f64, 0.25)
-    }
-    gen_210 gen_210_jvp gen_210_vjp {
-        let mut v1 = x[0] - x[0] - (x[2]) / (1.0 + (x[2]) * (x[2]));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (x[0]) * (x[0])) - 1.0 / (1.0 + (x[2]) * (x[2]))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((x[2]) * (v1)).mul_add(1.5_f64, 0.25)).tanh(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
-        }
-        v1 * v1 + (v1) * (y)
-    }
-    gen_211 gen_211_jvp gen_211_vjp {
-        let mut v1 = x[1] + x[0] + x[2] - x[0];
-        let rv2 = Rotation2::new(y);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
-        if v1 + v1 > (v1).tanh().exp() {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((y).atan2(2.0))).sin();
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(2.0_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + (x[0]).max(-0.75_f64)
-    }
-    gen_212 gen_212_jvp gen_212_vjp {
-        let mut v1 = ((x[0]).hypot(1.0)) / (1.0 + ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))));
+        let mut v1 = ((x[1]).max(std::f64::consts::FRAC_PI_4)).abs();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.5_f64 {
                 continue;
@@ -3927,83 +3009,166 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
+        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
         for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(2.0_f64, 0.25) * 0.5;
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
         }
-        let mut v2 = x;
-        v2[2] = ((((v1).cos()) * ((v1).cos()) + 1.0).sqrt()).atan();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 = ((v3 + v3) * (y + v1)).sin();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
+        let mv3 = x.map(|v| (v + x[1]).abs());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        v1 * v1 + ((x[0]) * (x[0]) + 1.0).ln()
+    }
+    gen_184 gen_184_jvp gen_184_vjp {
+        let mut v1 = ((x[1]).tanh().powi(2)) / (1.0 + ((1.5_f64) * (x[0])) * ((1.5_f64) * (x[0])));
+        v1 = mix(v1, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[2] - v1) * (x[2] - v1) + 1.0).powf(0.75)).sin();
+            k += 1;
+            if v1 < -0.9 {
                 break;
             }
         }
-        let dv4;
-        if (x[1]) / (1.0 + (x[1]) * (x[1])) > v3 + v1 {
-            dv4 = (((v1).atan2(2.0)).hypot(1.0)).atan();
-        } else {
-            dv4 = ((v3 - v3).hypot(1.0)).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).sin()).mul_add(-0.75_f64, 0.25)).sin();
+            k += 1;
         }
-        v3 += 0.5 * dv4;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 * v3 + (-0.75_f64) * (v1)
-    }
-    gen_213 gen_213_jvp gen_213_vjp {
-        let mut v1 = x[1] - y + (x[2]) / (1.0 + (x[0]) * (x[0]));
-        let fv2 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 += ((((0.3_f64) * (0.3_f64) + 1.0).ln()) * ((v1).max(0.3_f64))).sin();
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
-        v1 -= 0.25 * guarded(x[2], y).map_or(0.1, |g| g * g);
-        v1 * v1 + (0.3_f64).hypot(1.0)
-    }
-    gen_214 gen_214_jvp gen_214_vjp {
-        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) + (x[0]) * (x[2]);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += pacejka((0.3_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
-            0 => v1 += (((v1) / (1.0 + (x[2]) * (x[2]))).abs()).atan(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            0 => v1 += (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) / (1.0 + (y - x[0]) * (y - x[0]))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 += 0.5 * guarded(v1, -0.75_f64).unwrap_or(0.25);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
-        }
-        let mut v4 = (1.0 / (1.0 + (y) * (y))) / (1.0 + (v1 + v1) * (v1 + v1));
-        v1 * v1 + v1 - v4
+        v1 * v1 + y + std::f64::consts::FRAC_PI_4
     }
-    gen_216 gen_216_jvp gen_216_vjp {
-        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (x[0]) * (x[0])));
-        let mut v2 = if v1 + x[1] < std::f64::consts::FRAC_PI_4 + v1 { ((x[0]) * (x[1])) * ((x[2]) * (v1)) } else { ((v1) * (y)) * (((x[1]) * (x[1]) + 1.0).ln()) };
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((v1) / (1.0 + (v2) * (v2)) + 2.0_f64 - x[0]).sin();
-            if it >= 3 {
-                break next;
+    gen_187 gen_187_jvp gen_187_vjp {
+        let mut v1 = (y - x[2]) * ((x[2]).hypot(1.0));
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
+        if f64::sin_cos(v1).1 > (v1).hypot(1.0) {
+            v1 -= 0.5 * (((v1) * (v1)).tanh()).tanh();
+        } else {
+            v1 += ((((x[0]) * (0.3_f64)) * ((x[0]) * (0.3_f64)) + 1.0).sqrt()).sin();
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 + v1) / (1.0 + (0.5_f64 - x[2]) * (0.5_f64 - x[2]))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let vv3: Vec<f64> = ramp(&x, y);
+        v1 -= 0.1 * vv3[4] * vv3[0];
+        v1 * v1 + v1 + v1
+    }
+    gen_189 gen_189_jvp gen_189_vjp {
+        let mut v1 = ((0.5_f64).cos()) * (x[0] - x[2]);
+        let fv2 = |a: f64| (a * v1).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).tanh();
+            k += 1;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[0]) * (v1)) * ((1.5_f64) / (1.0 + (v1) * (v1)))).atan(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv4 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut v5 = v1 - v1 + (v1).tanh();
+        let mv6 = Matrix2::new(v5, 0.5, x[1], 1.0);
+        v5 -= 0.1 * (mv6 * mv6.transpose()).determinant() + (mv6 * Vector2::new(y, x[0])).y;
+        let kv7 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v5 += (((v5 + y) * (v5 + y) + 1.0).powf(0.75)).sin(),
+            m if x[m] > y => v5 = 0.5 * v5 + 0.25 * x[m],
+            m => v5 -= 0.25 * x[m] * (v5).tanh(),
+        }
+        v5 * v5 + std::f64::consts::FRAC_PI_4 - v1
+    }
+    gen_190 gen_190_jvp gen_190_vjp {
+        let mut v1 = (x[0] - x[2]).tanh().powi(2);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
+        let dv2;
+        if y - v1 > v1 - v1 {
+            dv2 = (((x[1]) * (v1)).atan2(2.0)).sin();
+        } else {
+            dv2 = ((((y) * (y) + 1.0).powf(0.75)) * (x[0] + x[2])).sin();
+        }
+        v1 += 0.5 * dv2;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut v3 = (v1).max(2.0_f64) - (y) / (1.0 + (y) * (y));
+        let wv4 = Wheel { c: 1.5 + ((((v3) * (v3) + 1.0).powf(0.75)).tanh()).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        if v1 - v1 > 1.0 / (1.0 + (v1) * (v1)) {
+            v3 = (((v3) / (1.0 + (v1) * (v1))) * ((v3).max(std::f64::consts::FRAC_PI_4))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v3 - v1).sin()).tanh();
+        }
+        v3 * v3 + (0.3_f64) / (1.0 + (v1) * (v1))
+    }
+    gen_191 gen_191_jvp gen_191_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[1]) * (x[1])) - -0.75_f64 + y;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y - v1) / (1.0 + ((v1).max(2.0_f64)) * ((v1).max(2.0_f64)))).sin(),
+                1 => v1 -= 0.5 * (v1 + v1 + (y) / (1.0 + (0.5_f64) * (0.5_f64))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1) * (v1) - (x[1]) * (v1)).sin(),
             }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        v2 += 0.25 * sweep(&x, v1);
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * x[2]) * (a * x[2]));
+        v1 = 0.5 * v1 + 0.5 * fv2(-0.75_f64);
+        v1 * v1 + f64::sin_cos(v1).1
+    }
+    gen_192 gen_192_jvp gen_192_vjp {
+        let mut v1 = (x[0]) * (x[0]) - x[2] - x[2];
+        v1 = mix(v1, x[0]);
+        let mut v2 = if (v1).tanh() < (v1).mul_add(0.3_f64, 0.25) { ((v1) * (0.3_f64)).mul_add(-0.75_f64, 0.25) } else { (x[1]) * (x[2]) + (x[0]).hypot(1.0) };
+        let mut v3 = if (x[0]) / (1.0 + (y) * (y)) < v1 - x[1] { ((-0.75_f64) * (x[2])).max(0.3_f64) } else { (x[1]) * (y) - (x[2]) / (1.0 + (v1) * (v1)) };
+        let mut v4 = x;
+        v4[0] = ((v3) * (v2) + 0.5_f64 - std::f64::consts::FRAC_PI_4).atan();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * (((v2) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((v5) * (v3))).tanh();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        v3 * v1 + (v2).cos()
+    }
+    gen_193 gen_193_jvp gen_193_vjp {
+        let mut v1 = ((x[0]).tanh().exp()) / (1.0 + (1.5_f64 - x[1]) * (1.5_f64 - x[1]));
+        let mut v2 = (x[0]) / (1.0 + (v1) * (v1)) + (x[2]) * (v1);
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (v1 - x[0]) * (v1 - x[0]))).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 -= 0.5 * (((y).atan2(2.0)) / (1.0 + ((v2) / (1.0 + (y) * (y))) * ((v2) / (1.0 + (y) * (y))))).tanh();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(-0.75_f64, 0.25);
+        }
+        let vv3 = Vector3::new(x[0], v2, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(v2, 0.3, x[1])).dot(&vv3);
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
+            if xi > -0.75_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
@@ -4011,1612 +3176,237 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v2 = 0.5 * v2 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + 0.5_f64 + v2).tanh();
-            }
-        }
-        v2 += 0.5 * x.iter().map(|v| v * v2).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let wv4 = Wheel { c: 1.5 + ((v2).atan2(2.0) - (v2).max(std::f64::consts::FRAC_PI_4)).atan(), steered: true };
-        v2 += 0.3 * wv4.force(x[0]) + 0.1 * Wheel::grip(&wv4, v2);
-        v2 * v2 + v1 + v2
+        v2 * v1 + (v1) / (1.0 + (v2) * (v2))
     }
-    gen_217 gen_217_jvp gen_217_vjp {
-        let mut v1 = ((x[1] + y) * (x[1] + y) + 1.0).ln();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((-0.75_f64) / (1.0 + (x[2]) * (x[2])) - (-0.75_f64) / (1.0 + (v1) * (v1))).tanh();
-            }
-        }
+    gen_195 gen_195_jvp gen_195_vjp {
+        let mut v1 = ((x[0]) * (x[0]) + 1.0).ln() - (x[0]) * (x[2]);
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 *= 0.5 + 0.25 * ((x[1]) * (v1) + (v1) * (v1)).tanh();
         v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
-        v1 = (((v1) * (v1)).tanh().exp()).sin();
-        v1 * v1 + x[1] + v1
-    }
-    gen_218 gen_218_jvp gen_218_vjp {
-        let mut v1 = x[1] + x[2] + x[0] - y;
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (x[1] - v1 + (x[0]) * (v1)).sin(),
-            m if x[m] > 1.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        let mv3 = x.map(|v| (v + x[0]).tanh().exp());
+        v1 += 0.25 * mv3[2] * mv3[1];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))).abs()).tanh(),
+                1 => v1 -= 0.5 * ((v1 - v1) * (v1 + y)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + (y) * (y)) - ((y) * (y) + 1.0).powf(0.75)).atan(),
+            }
         }
-        v1 += ((-0.75_f64) / (1.0 + (y) * (y)) + x[0] + 0.5_f64).atan();
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 * v1 + v1 + v1
+        let mut v4 = if (v1) * (v1) < (y) / (1.0 + (v1) * (v1)) { (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + 1.0 / (1.0 + (v1) * (v1)) } else { (v1 + v1) / (1.0 + ((v1).abs()) * ((v1).abs())) };
+        x.iter().for_each(|&xi| v4 = 0.75 * v4 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
+        v4 * v4 + (v4) * (v1)
     }
-    gen_219 gen_219_jvp gen_219_vjp {
-        let mut v1 = (y) * (x[2]) - x[1] - x[0];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
+    gen_196 gen_196_jvp gen_196_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))) * (x[1] + x[0]);
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        let dv3;
+        if v1 - v1 > v1 - v1 {
+            dv3 = ((v1).mul_add(0.5_f64, 0.25) - (v1).atan()).sin();
+        } else {
+            dv3 = (1.0 / (1.0 + (v1) * (v1)) + v1 - v1).tanh();
         }
-        v1 * v1 + (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))
-    }
-    gen_220 gen_220_jvp gen_220_vjp {
-        let mut v1 = (f64::sin_cos(x[2]).1).cos();
-        v1 += (((x[1]) * (x[0])).sin()).atan();
-        v1 *= 0.5 + 0.25 * (((0.5_f64) * (0.5_f64) + 1.0).sqrt() - (x[0]) / (1.0 + (-0.75_f64) * (-0.75_f64))).atan();
-        if ((v1) * (v1) + 1.0).powf(0.75) > (y).hypot(1.0) {
-            v1 += (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).atan();
-        }
-        let wv2 = Wheel { c: 1.5 + ((v1 - v1) * (y + v1)).atan(), steered: false };
-        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        v1 += 0.5 * dv3;
+        v1 -= 0.5 * (((x[1]) / (1.0 + (x[0]) * (x[0]))).tanh()).tanh();
+        if let Some(gv4) = guarded(v1, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv4;
         }
         for i in 0..3 {
             match i {
-                0 => v1 += ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) + (v1).cos()).sin(),
-                1 => v1 -= 0.5 * ((((v1).max(2.0_f64)) * ((v1).max(2.0_f64)) + 1.0).sqrt()).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (v1) + y - v1).tanh(),
+                0 => v1 += (v1 - v1 - (x[1]).atan2(2.0)).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (v1) - v1 + x[1]).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - x[1]) * (v1 + x[2])).tanh(),
             }
         }
-        let fv3 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
-        v1 * v1 + 0.3_f64 - y
+        v1 * v1 + 2.0_f64 + x[2]
     }
-    gen_221 gen_221_jvp gen_221_vjp {
-        let mut v1 = x[1] - x[0] - ((x[2]) * (x[2]) + 1.0).sqrt();
+    gen_197 gen_197_jvp gen_197_vjp {
+        let mut v1 = 1.5_f64 - x[0] - x[1] - x[0];
+        v1 = mix(v1, v1);
+        let wv2 = Wheel { c: 1.5 + ((v1).hypot(1.0) + v1 - x[2]).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = x;
+        v3[0] = ((v1) / (1.0 + (x[2]) * (x[2])) + v1 + v1).sin();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v1 + (v4).abs()
+    }
+    gen_198 gen_198_jvp gen_198_vjp {
+        let mut v1 = (x[2]).cos() - x[0] + y;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mut v3 = (v1) / (1.0 + (v1) * (v1)) - (v1).tanh().powi(2);
+        let fv4 = |a: f64| ((a * y) * (a * y) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv4(x[1]);
+        v3 * v3 + y - y
+    }
+    gen_199 gen_199_jvp gen_199_vjp {
+        let mut v1 = (x[1] - x[2]) * ((x[2]).max(1.5_f64));
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        v1 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
         let mut v2 = x;
-        v2[1] = (((v1) * (v1)) * ((v1) * (x[0]))).sin();
-        v2[2] += v2[1] * 0.5;
+        v2[2] = ((1.0 / (1.0 + (v1) * (v1))).tanh().powi(2)).atan();
+        v2[0] += v2[2] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
-        let fv4 = |a: f64| (a * v3).hypot(1.0);
-        v3 = 0.5 * v3 + 0.5 * fv4(0.3_f64);
-        let zv5 = (v1).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v1 * v1 + (x[0]).cos()
-    }
-    gen_222 gen_222_jvp gen_222_vjp {
-        let mut v1 = 1.0 / (1.0 + ((x[0]).tanh().exp()) * ((x[0]).tanh().exp()));
-        let mv2 = x.map(|v| (v + 0.5_f64).atan2(2.0));
-        v1 += 0.25 * mv2[2] * mv2[1];
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let mv3 = x.map(|v| f64::sin_cos(v + v1).1);
-        v1 += 0.25 * mv3[0] * mv3[1];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        v1 -= 0.1 * sweep(&[x[1], x[1]], x[2]).tanh();
-        let dv4;
-        if ((v1) * (v1) + 1.0).powf(0.75) > (y) / (1.0 + (y) * (y)) {
-            dv4 = ((v1) * (v1) + (v1).tanh()).atan();
-        } else {
-            dv4 = (((v1) * (v1)) * ((v1).atan())).atan();
-        }
-        v1 += 0.5 * dv4;
-        v1 * v1 + (y).tanh().exp()
-    }
-    gen_224 gen_224_jvp gen_224_vjp {
-        let mut v1 = 1.0 / (1.0 + ((x[1]) / (1.0 + (1.5_f64) * (1.5_f64))) * ((x[1]) / (1.0 + (1.5_f64) * (1.5_f64))));
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1 - -0.75_f64) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()))).atan();
-            }
-        }
-        let rv2 = Rotation2::new(std::f64::consts::FRAC_PI_4);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], std::f64::consts::FRAC_PI_4))[1];
-        if (x[2]) * (x[0]) > x[1] + x[1] {
-            v1 += (y + v1 - ((x[0]) * (x[0]) + 1.0).powf(0.75)).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * ((v1 - v1) * ((y) * (y))).atan();
-        }
         for i in 0..3 {
             match i {
-                0 => v1 += (((v1 - x[2]) * (v1 - x[2]) + 1.0).ln()).atan(),
-                1 => v1 -= 0.5 * (((x[1]) * (v1)) / (1.0 + ((y) * (y)) * ((y) * (y)))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))).tanh().exp()).atan(),
+                0 => v1 += ((x[0] - v1).tanh().powi(2)).tanh(),
+                1 => v1 -= 0.5 * (x[0] + x[1] - ((x[2]) * (x[2]) + 1.0).sqrt()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).ln() + (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).sin(),
             }
         }
-        v1 = mix(v1, 1.5_f64);
-        v1 * v1 + 1.5_f64 - v1
+        v3 -= 0.25 * guarded(y, v3).map_or(0.1, |g| g * g);
+        v3 * v1 + (v1).sin()
     }
-    gen_225 gen_225_jvp gen_225_vjp {
-        let mut v1 = (y) * (x[1]) - (y) / (1.0 + (x[0]) * (x[0]));
+    gen_201 gen_201_jvp gen_201_vjp {
+        let mut v1 = (x[2] + x[0]).atan();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1).max(1.5_f64)).sin(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).ln() - (v1).mul_add(1.5_f64, 0.25)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) + (-0.75_f64) * (v1)).sin(),
+            }
+        }
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - x[1] + v1).sin();
+            let next = 0.5 * v1 + 0.25 * (((y) / (1.0 + (y) * (y))).cos()).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv2;
-        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y + v1) * (y + v1) + 1.0).powf(0.75)).sin(),
-                1 => v1 -= 0.5 * ((y + v1).atan()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).cos()) / (1.0 + (2.0_f64 - v1) * (2.0_f64 - v1))).atan(),
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
-        v1 * v1 + -0.75_f64 + y
+        let mut v3 = ((2.0_f64) * (v1)) * (v1 + v1);
+        let fv4 = |a: f64| ((a * x[1]) * (a * x[1]) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv4(0.5_f64);
+        v1 * v1 + (y) / (1.0 + (v3) * (v3))
     }
-    gen_226 gen_226_jvp gen_226_vjp {
-        let mut v1 = ((y).tanh().exp()) / (1.0 + (y - x[2]) * (y - x[2]));
-        let fv2 = |a: f64| (a * v1).sin();
-        v1 = 0.5 * v1 + 0.5 * fv2(y);
-        let mv3 = x.map(|v| (v + x[0]).cos());
-        v1 += 0.25 * mv3[0] * mv3[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (x[1] + v1 + (v1) / (1.0 + (v1) * (v1))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 = ((v1 + v1).sin()).atan();
-        v1 * v1 + v1 + v1
-    }
-    gen_228 gen_228_jvp gen_228_vjp {
-        let mut v1 = (x[2] - x[1]).tanh().powi(2);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((0.5_f64) * (v1)).atan()).sin();
-            }
-        }
-        let mut v2 = ((v1) * (v1)) / (1.0 + (v1 + x[0]) * (v1 + x[0]));
-        let mv3 = x.map(|v| (v + x[2]).cos());
-        v2 += 0.25 * mv3[2] * mv3[2];
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        v2 * v2 + (x[2]) * (x[2])
-    }
-    gen_229 gen_229_jvp gen_229_vjp {
-        let mut v1 = (x[0] - x[0]) * (x[1] + x[0]);
-        let mut v2 = (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) - (x[1]).mul_add(2.0_f64, 0.25);
-        v1 = ((((v2).abs()) * ((v2).abs()) + 1.0).powf(0.75)).tanh();
-        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
-        v1 += 0.25 * mv3[1] * mv3[1];
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((v2).mul_add(0.5_f64, 0.25)) * ((x[0]).cos())).atan(),
-            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v2 * v1 + (x[1]) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_230 gen_230_jvp gen_230_vjp {
-        let mut v1 = (x[0] + y) * (((1.5_f64) * (1.5_f64) + 1.0).sqrt());
-        let mut v2 = ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))));
-        let fv3 = |a: f64| (a * v1).tanh();
-        v2 = 0.5 * v2 + 0.5 * fv3(v1);
-        v1 -= 0.5 * ((v2) * (v2) - (x[1]) * (v1)).atan();
-        v1 -= 0.25 * guarded(y, v1).map_or(0.1, |g| g * g);
-        v2 * v2 + v1 - v1
-    }
-    gen_232 gen_232_jvp gen_232_vjp {
-        let mut v1 = f64::sin_cos((x[0]) * (y)).1;
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let wv4 = Wheel { c: 1.5 + ((1.0 / (1.0 + (x[2]) * (x[2]))) * (v1 + x[1])).atan(), steered: true };
-        v1 += 0.3 * wv4.force(x[2]) + 0.1 * Wheel::grip(&wv4, v1);
-        v1 *= 0.5 + 0.25 * (((v1 - x[0]) * (v1 - x[0]) + 1.0).powf(0.75)).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        let mut v5 = x;
-        v5[0] = ((y) / (1.0 + (v1) * (v1)) - v1 + v1).tanh();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v1 * v6 + (v6).mul_add(0.3_f64, 0.25)
-    }
-    gen_233 gen_233_jvp gen_233_vjp {
-        let mut v1 = (x[2]) * (x[0]) + (x[0]) * (y);
-        v1 -= 0.1 * sweep(&[x[2], x[1]], v1).tanh();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1).sin()).mul_add(0.3_f64, 0.25)).atan(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_234 gen_234_jvp gen_234_vjp {
-        let mut v1 = (((x[1]).tanh().exp()) * ((x[1]).tanh().exp()) + 1.0).powf(0.75);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[1]) * (std::f64::consts::FRAC_PI_4)).atan2(2.0)).sin();
-            k += 1;
-        }
-        let dv2;
-        if (x[2]).atan2(2.0) > (v1) * (v1) {
-            dv2 = ((((v1) * (x[1])) * ((v1) * (x[1])) + 1.0).powf(0.75)).atan();
-        } else {
-            dv2 = (((v1) * (v1)) * ((x[2]) / (1.0 + (x[2]) * (x[2])))).sin();
-        }
-        v1 += 0.5 * dv2;
-        let wv3 = Wheel { c: 1.5 + ((v1) / (1.0 + (x[0]) * (x[0])) + (v1) / (1.0 + (v1) * (v1))).atan(), steered: false };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        let rv4 = Rotation2::new(v1);
-        v1 += 0.5 * (rv4 * Vector2::new(x[0], 0.5_f64))[1];
-        v1 * v1 + (y).cos()
-    }
-    gen_235 gen_235_jvp gen_235_vjp {
-        let mut v1 = (f64::sin_cos(2.0_f64).1).hypot(1.0);
-        v1 *= 0.5 + 0.25 * (((v1).max(2.0_f64)) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
+    gen_202 gen_202_jvp gen_202_vjp {
+        let mut v1 = (1.5_f64) / (1.0 + (2.0_f64) * (2.0_f64)) - y + x[2];
         v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        let mut v4 = (v1) / (1.0 + (v1) * (v1)) + ((y) * (y) + 1.0).ln();
-        let zv5 = (v4).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v1 * v1 + x[1] + v1
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v2 = if v1 + -0.75_f64 < (0.3_f64).tanh().powi(2) { (y - y) / (1.0 + (((x[1]) * (x[1]) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln())) } else { (v1 - x[0]) * (v1 + v1) };
+        v1 * v2 + (v2) * (y)
     }
-    gen_236 gen_236_jvp gen_236_vjp {
-        let mut v1 = (((y).cos()) * ((y).cos()) + 1.0).sqrt();
-        let wv2 = Wheel { c: 1.5 + (((x[0]) * (x[0]) + 1.0).sqrt() - v1 - v1).tanh(), steered: true };
+    gen_203 gen_203_jvp gen_203_vjp {
+        let mut v1 = ((x[1]).tanh().powi(2)).mul_add(0.5_f64, 0.25);
+        let wv2 = Wheel { c: 1.5 + (((v1 - -0.75_f64) * (v1 - -0.75_f64) + 1.0).powf(0.75)).sin(), steered: false };
         v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = if (v1) * (y) < (v1) * (v1) { (std::f64::consts::FRAC_PI_4) * (v1) + v1 - v1 } else { (-0.75_f64 - v1).cos() };
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((0.5_f64 - v3) * (v3 - y)).sin(),
-                1 => v1 -= 0.5 * (((v1).tanh().powi(2)).atan()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2] + x[1]).tanh().exp()).tanh(),
-            }
-        }
-        v1 * v1 + ((x[0]) * (x[0]) + 1.0).sqrt()
-    }
-    gen_237 gen_237_jvp gen_237_vjp {
-        let mut v1 = (x[0] + std::f64::consts::FRAC_PI_4).tanh().powi(2);
+        let mut v3 = if (-0.75_f64).hypot(1.0) < (x[0]).hypot(1.0) { (v1) / (1.0 + (v1) * (v1)) + (x[1]).cos() } else { ((x[2]) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos())) };
+        v3 += 0.5 * guarded(x[0], v1).unwrap_or(0.25);
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
+            if xi > -0.75_f64 {
                 continue;
             }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
-            if v1 > 1.2 {
+            v3 = 0.5 * v3 + 0.25 * ((xi * v3) * (xi * v3) + 1.0).sqrt() + 0.1 * i as f64;
+            if v3 > 1.2 {
                 break;
             }
         }
-        if 1.0 / (1.0 + (x[0]) * (x[0])) > (-0.75_f64).atan() {
-            v1 += ((x[2] - 0.5_f64) * ((v1).tanh())).tanh();
-        } else {
-            v1 -= 0.5 * ((y).abs() - (v1) * (v1)).tanh();
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (0.3_f64 - y - (y) * (v1)).atan();
+        v3 * v1 + v3 + v1
+    }
+    gen_205 gen_205_jvp gen_205_vjp {
+        let mut v1 = x[0] + x[2] + 1.0 / (1.0 + (x[0]) * (x[0]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + v1 - (y).abs()).atan();
+            if it >= 3 {
+                break next;
             }
-        }
-        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_238 gen_238_jvp gen_238_vjp {
-        let mut v1 = (x[0] - x[2]).tanh();
-        let rv2 = Rotation2::new(x[1]);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], 0.5_f64))[1];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        if v1 + v1 > (v1) * (x[2]) {
-            v1 += (((v1).max(2.0_f64)) / (1.0 + ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))))).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * ((1.0 / (1.0 + (x[2]) * (x[2]))) * ((y) * (0.3_f64))).atan();
-        }
-        v1 -= 0.1 * sweep(&[x[0], x[1]], x[0]).tanh();
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 * v1 + (v1).abs()
-    }
-    gen_239 gen_239_jvp gen_239_vjp {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) / (1.0 + (y - x[1]) * (y - x[1]));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = 1.0 / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
-        v1 = ((v3 - v1) / (1.0 + (v3 - v1) * (v3 - v1))).sin();
-        v1 += ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((x[2]).cos()) * ((x[2]).cos()))).atan();
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
         let mut k = 0;
         while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * (((v3) / (1.0 + (x[2]) * (x[2]))) * ((v1).max(2.0_f64))).tanh();
+            v1 = 0.5 * v1 + 0.25 * (v1 + v1 - (v1) / (1.0 + (x[1]) * (x[1]))).tanh();
             k += 1;
         }
-        let rv4 = Rotation2::new(v3);
-        v1 += 0.5 * (rv4 * Vector2::new(x[0], 1.5_f64))[1];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[2]).atan()) * (x[2] + y)).tanh();
-            k += 1;
-        }
-        v1 * v1 + (x[0]) * (0.3_f64)
-    }
-    gen_240 gen_240_jvp gen_240_vjp {
-        let mut v1 = (x[0]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) - (x[0]) * (x[2]);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += 0.5 * x.iter().map(|v| v * 1.5_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        if (y).atan() > 1.2 {
-            return (((v1) * (v1) + 1.0).ln()) * (1.0 / (1.0 + (v1) * (v1)));
-        }
-        let wv3 = Wheel { c: 1.5 + (((y) / (1.0 + (x[0]) * (x[0]))).tanh()).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(0.3_f64) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + v1 + v1
-    }
-    gen_241 gen_241_jvp gen_241_vjp {
-        let mut v1 = ((x[1]) * (x[0])).mul_add(0.5_f64, 0.25);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        v1 -= 0.5 * (1.5_f64 - y - (1.5_f64) / (1.0 + (v1) * (v1))).atan();
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v2 = (1.5_f64 - y).hypot(1.0);
-        let mut v3 = if ((v1) * (v1) + 1.0).sqrt() < v2 + v2 { (v1) * (v2) - (x[0]) / (1.0 + (0.3_f64) * (0.3_f64)) } else { v1 - x[2] - v2 + x[1] };
-        v1 * v2 + (v2).abs()
-    }
-    gen_242 gen_242_jvp gen_242_vjp {
-        let mut v1 = 1.0 / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + v1 - (v1) / (1.0 + (v1) * (v1))).atan(),
-                1 => v1 -= 0.5 * (v1 + v1 - (x[1]) * (v1)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + v1 + x[0]).atan(),
-            }
-        }
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((v1).atan()) * ((v1).atan()))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 *= 0.5 + 0.25 * ((x[1]) * (x[2]) + (v1) * (v1)).sin();
-        let mv4 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv4[1] * mv4[2];
-        let mut v5 = if (x[0]) / (1.0 + (x[1]) * (x[1])) < (std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2])) { ((1.5_f64).sin()) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp())) } else { v1 - v1 + (v1) / (1.0 + (v1) * (v1)) };
-        v5 * v1 + v1 + v5
-    }
-    gen_243 gen_243_jvp gen_243_vjp {
-        let mut v1 = (x[0]) * (x[0]) + x[1] + 2.0_f64;
-        let mut v2 = if (-0.75_f64) / (1.0 + (v1) * (v1)) < (0.5_f64) * (v1) { y - v1 + (x[1]) * (v1) } else { (y).sin() + ((x[0]) * (x[0]) + 1.0).ln() };
-        let [v3, v4] = rotate([v2, 2.0_f64], 0.3);
-        v2 = v3 - v4;
-        for i in 0..3 {
-            v2 = 0.5 * v2 + ((x[i] * v2) * (x[i] * v2) + 1.0).ln();
-        }
-        let fv5 = |a: f64| (a * v2).atan();
-        v1 = 0.5 * v1 + 0.5 * fv5(v2);
-        let mut v6 = (v1 - x[1]) / (1.0 + (y + y) * (y + y));
-        let mut v7 = if v2 - v6 < ((x[0]) * (x[0]) + 1.0).ln() { (x[2] - y).sin() } else { (2.0_f64 - v6) * (v6 + x[1]) };
-        for xi in x {
-            v6 = v6 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        v7 * v7 + (v7) * (v7)
-    }
-    gen_244 gen_244_jvp gen_244_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * (x[2] + x[2]);
-        if y + v1 > (v1).mul_add(2.0_f64, 0.25) {
-            v1 = (v1 + x[0] - (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) - v1 + v1).atan();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - x[2]) * (y + x[0])).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        v1 += 0.5 * x.iter().map(|v| v * 0.3_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[1]).mul_add(0.5_f64, 0.25)).abs()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + (y).atan2(2.0)
-    }
-    gen_246 gen_246_jvp gen_246_vjp {
-        let mut v1 = (((x[2]).cos()) * ((x[2]).cos()) + 1.0).sqrt();
-        let fv2 = |a: f64| (a * v1).cos();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        let mut v3 = (v1) / (1.0 + (y) * (y)) + (y).abs();
-        v1 * v1 + (v1).max(std::f64::consts::FRAC_PI_4)
-    }
-    gen_247 gen_247_jvp gen_247_vjp {
-        let mut v1 = ((x[0]) * (x[0]) + 1.0).powf(0.75) + 0.3_f64 + x[1];
+        let fv3 = |a: f64| (a * x[0]).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 2.0_f64 {
                 continue;
             }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(0.3_f64) + 0.1 * i as f64;
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
             if v1 > 1.2 {
                 break;
             }
         }
-        if let Some(gv2) = guarded(v1, x[2]) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)) * (v1 + v1)).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((-0.75_f64).tanh()).atan2(2.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 * v1 + (x[1]) / (1.0 + (v1) * (v1))
-    }
-    gen_248 gen_248_jvp gen_248_vjp {
-        let mut v1 = ((y) / (1.0 + (x[1]) * (x[1]))).mul_add(2.0_f64, 0.25);
-        v1 += 0.5 * guarded(x[1], y).unwrap_or(0.25);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
-        v1 += 0.25 * mv3[0] * mv3[2];
-        let mut v4 = x;
-        v4[0] = (0.3_f64 + v1 + (1.5_f64) / (1.0 + (x[0]) * (x[0]))).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v1 * v1 + (x[2]) * (x[1])
-    }
-    gen_249 gen_249_jvp gen_249_vjp {
-        let mut v1 = (x[2] + x[2]) * (((x[1]) * (x[1]) + 1.0).powf(0.75));
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((x[2]) * (x[0])).mul_add(0.3_f64, 0.25)).sin();
-            }
-        }
-        let mut v2 = x;
-        v2[0] = (((-0.75_f64) / (1.0 + (2.0_f64) * (2.0_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64)))).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v3 * v1 + v1 - v1
-    }
-    gen_250 gen_250_jvp gen_250_vjp {
-        let mut v1 = (x[2]).cos() + x[1] - x[0];
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).abs()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((v1).cos()) * ((v1).cos()))).atan();
-            k += 1;
-        }
-        v1 -= 0.1 * sweep(&[y, x[1]], x[2]).tanh();
-        let dv3;
-        if (x[1]).abs() > v1 + v1 {
-            dv3 = (((v1) * (v1) + 1.0).powf(0.75) + (v1) / (1.0 + (v1) * (v1))).atan();
-        } else {
-            dv3 = ((y).tanh() - v1 - v1).sin();
-        }
-        v1 += 0.5 * dv3;
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (1.5_f64 - v1 - f64::sin_cos(v1).1).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v5 = x;
-        v5[2] = ((y + x[1]).tanh().powi(2)).tanh();
-        v5[0] += v5[2] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v1 * v6 + (v1) / (1.0 + (x[1]) * (x[1]))
-    }
-    gen_252 gen_252_jvp gen_252_vjp {
-        let mut v1 = (x[1] - x[1]) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (x[0])) * ((std::f64::consts::FRAC_PI_4) * (x[0])));
-        v1 = (((v1) * (v1)) / (1.0 + (v1 + std::f64::consts::FRAC_PI_4) * (v1 + std::f64::consts::FRAC_PI_4))).atan();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        if (x[0]) / (1.0 + (x[2]) * (x[2])) > 1.2 {
-            return ((v1).tanh().exp()) * (y + v1);
-        }
-        let mut v5 = (v1).tanh().exp() + (v1).max(1.5_f64);
-        v5 * v5 + (v5).tanh().exp()
-    }
-    gen_253 gen_253_jvp gen_253_vjp {
-        let mut v1 = ((x[0]).tanh()) / (1.0 + ((-0.75_f64) * (x[2])) * ((-0.75_f64) * (x[2])));
-        let mv2 = x.map(|v| (v + v1).mul_add(2.0_f64, 0.25));
-        v1 += 0.25 * mv2[0] * mv2[2];
-        let mut v3 = x;
-        v3[2] = (((v1).atan()).atan()).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 *= 0.5 + 0.25 * ((v4 + v1).max(1.5_f64)).atan();
-        let zv5 = (v4).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((v4) * (v4)) * ((v4) * (v4)))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv6;
-        v4 * v1 + ((v4) * (v4) + 1.0).powf(0.75)
-    }
-    gen_254 gen_254_jvp gen_254_vjp {
-        let mut v1 = (x[1]).tanh().exp() - x[0] - x[0];
-        v1 = ((y + v1).tanh()).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((-0.75_f64).tanh().powi(2)).tanh().powi(2)).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))).abs()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1).abs()).tanh(),
-                1 => v1 -= 0.5 * (((1.0 / (1.0 + (x[0]) * (x[0]))) * (1.0 / (1.0 + (x[0]) * (x[0]))) + 1.0).ln()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (v1) + (2.0_f64) * (v1)).sin(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_255 gen_255_jvp gen_255_vjp {
-        let mut v1 = (x[0] + x[2]).tanh();
-        if v1 - v1 > (v1) * (v1) {
-            v1 -= 0.5 * (v1 + v1 + f64::sin_cos(std::f64::consts::FRAC_PI_4).1).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).atan();
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) / (1.0 + (v1) * (v1)) + (v1).abs()).sin(),
-                1 => v1 -= 0.5 * (((v1) * (v1)) * (v1 - v1)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + y - v1).atan(),
-            }
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (0.5_f64) * (0.5_f64)) - v1 - 2.0_f64).tanh();
-            }
-        }
-        v1 * v1 + x[1] - 0.3_f64
-    }
-    gen_256 gen_256_jvp gen_256_vjp {
-        let mut v1 = ((x[0]).cos()).max(0.3_f64);
-        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (v1 + 0.5_f64 - v1 + v1).atan();
-            }
-        }
-        v1 += 0.25 * sweep(&x, x[1]);
-        let wv3 = Wheel { c: 1.5 + (((x[2]).atan2(2.0)) * ((x[1]) / (1.0 + (v1) * (v1)))).sin(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + v1 + x[1]
-    }
-    gen_257 gen_257_jvp gen_257_vjp {
-        let mut v1 = ((x[0]) * (-0.75_f64)) * ((x[0]) * (x[1]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - y + (v1) / (1.0 + (v1) * (v1))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += 0.5 * guarded(v1, x[2]).unwrap_or(0.25);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
-        if ((v1) * (v1) + 1.0).sqrt() > 1.2 {
-            return ((v1) / (1.0 + (y) * (y))) * (v1 + x[2]);
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         let dv4;
-        if std::f64::consts::FRAC_PI_4 - v1 > (x[0]) * (v1) {
-            dv4 = ((v1) * (x[2]) + (v1).tanh().powi(2)).atan();
+        if x[1] - x[1] > (v1) * (v1) {
+            dv4 = (v1 - 0.5_f64 - (x[2]).max(std::f64::consts::FRAC_PI_4)).sin();
         } else {
-            dv4 = (1.0 / (1.0 + (v1) * (v1)) - (v1).tanh()).sin();
+            dv4 = (((v1).abs()).tanh().exp()).tanh();
         }
         v1 += 0.5 * dv4;
-        v1 * v1 + 1.0 / (1.0 + (v1) * (v1))
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        v1 * v1 + v1 + v1
     }
-    gen_260 gen_260_jvp gen_260_vjp {
-        let mut v1 = ((x[0]) * (-0.75_f64)) / (1.0 + (x[0] + y) * (x[0] + y));
-        v1 += (v1 + y + (x[2]) / (1.0 + (v1) * (v1))).sin();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - -0.75_f64) / (1.0 + ((x[2]).max(0.3_f64)) * ((x[2]).max(0.3_f64)))).sin();
-            k += 1;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (v1 - -0.75_f64 + (v1) / (1.0 + (v1) * (v1))).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        v1 * v1 + (v1).max(1.5_f64)
-    }
-    gen_261 gen_261_jvp gen_261_vjp {
-        let mut v1 = ((x[2]) * (x[1])).tanh().powi(2);
+    gen_206 gen_206_jvp gen_206_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))) * (((x[1]) * (x[1]) + 1.0).sqrt());
+        v1 -= 0.25 * guarded(x[1], v1).map_or(0.1, |g| g * g);
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((y - v1) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).atan();
+            v1 = 0.75 * v1 + 0.25 * (((2.0_f64).atan2(2.0)).hypot(1.0)).tanh();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        let dv2;
-        if (y) / (1.0 + (x[1]) * (x[1])) > (v1) * (std::f64::consts::FRAC_PI_4) {
-            dv2 = ((((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)) + 1.0).powf(0.75)).sin();
-        } else {
-            dv2 = ((y).atan2(2.0) - ((v1) * (v1) + 1.0).ln()).sin();
-        }
-        v1 += 0.5 * dv2;
-        v1 * v1 + (y).tanh().exp()
-    }
-    gen_262 gen_262_jvp gen_262_vjp {
-        let mut v1 = (x[2]) * (x[1]) + y - x[0];
-        let rv2 = Rotation2::new(v1);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(2.0_f64) * 0.5;
-        }
-        if f64::sin_cos(x[0]).1 > (v1).abs() {
-            v1 -= 0.5 * ((v1 - 0.3_f64) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).tanh();
-        } else {
-            v1 = (((v1).atan()) / (1.0 + ((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)))).atan();
-        }
-        let mut v3 = if v1 + y < (y).tanh().exp() { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1)) } else { (1.5_f64 - v1).atan() };
-        v3 * v3 + v3 + v1
-    }
-    gen_263 gen_263_jvp gen_263_vjp {
-        let mut v1 = (x[2]).tanh().powi(2) + (x[2]) * (x[2]);
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 = (v1 + y + (x[1]) * (v1)).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        v1 += 0.5 * x.iter().map(|v| v * -0.75_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - v1) * (v1 - y)).sin();
-            k += 1;
-        }
-        v1 * v1 + v1 - v1
-    }
-    gen_265 gen_265_jvp gen_265_vjp {
-        let mut v1 = ((2.0_f64).hypot(1.0)) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        let mv3 = Matrix2::new(y, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
-        if let Some(gv4) = guarded(0.5_f64, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv4;
-        }
-        v1 -= 0.5 * (((y) * (y)).mul_add(-0.75_f64, 0.25)).sin();
-        if (x[2]) / (1.0 + (v1) * (v1)) > 0.5_f64 - v1 {
-            v1 += (x[2] - x[2] - (v1) / (1.0 + (v1) * (v1))).tanh();
-        } else {
-            v1 = (f64::sin_cos((v1) * (0.5_f64)).1).atan();
-        }
-        v1 * v1 + (v1).abs()
-    }
-    gen_266 gen_266_jvp gen_266_vjp {
-        let mut v1 = (x[1] - 0.5_f64).atan2(2.0);
-        let mut v2 = if (v1).hypot(1.0) < (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) { v1 - v1 - 0.5_f64 - y } else { (((std::f64::consts::FRAC_PI_4).atan2(2.0)) * ((std::f64::consts::FRAC_PI_4).atan2(2.0)) + 1.0).powf(0.75) };
-        for i in 0..3 {
-            v2 = 0.5 * v2 + (x[i] * v2).hypot(1.0);
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.3_f64, 0.25);
-        }
-        let mut v3 = x;
-        v3[2] = ((((y) * (v2)) * ((y) * (v2)) + 1.0).powf(0.75)).tanh();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 = (std::f64::consts::FRAC_PI_4 - x[0] + v4 + v1).sin();
-        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).cos());
-        v1 * v4 + (v4).atan()
-    }
-    gen_267 gen_267_jvp gen_267_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (y) * (y))) * ((y).mul_add(2.0_f64, 0.25));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let dv3;
-        if (x[2]) / (1.0 + (v1) * (v1)) > y - v1 {
-            dv3 = ((v1) / (1.0 + (v1) * (v1)) + x[1] + 2.0_f64).sin();
-        } else {
-            dv3 = ((0.3_f64).cos() - y + x[1]).sin();
-        }
-        v1 += 0.5 * dv3;
-        let mut v4 = if (x[1]).atan() < (v1) * (v1) { ((v1) / (1.0 + (v1) * (v1))) * (x[2] + v1) } else { ((y) / (1.0 + (v1) * (v1))) * ((v1).atan()) };
-        let mut v5 = x;
-        v5[1] = ((v4 - y).atan2(2.0)).tanh();
-        v5[2] += v5[1] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v4 -= 0.5 * ((0.3_f64 + x[2]) * (f64::sin_cos(v6).1)).sin();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v4 = 0.5 * v4 + 0.25 * ((xi * v4) * (xi * v4) + 1.0).ln() + 0.1 * i as f64;
-            if v4 > 1.2 {
-                break;
-            }
-        }
-        let fv7 = |a: f64| (a * v4).sin();
-        v6 = 0.5 * v6 + 0.5 * fv7(1.5_f64);
-        v6 * v4 + (v1).atan()
-    }
-    gen_269 gen_269_jvp gen_269_vjp {
-        let mut v1 = (((x[0]) / (1.0 + (y) * (y))) * ((x[0]) / (1.0 + (y) * (y))) + 1.0).sqrt();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(-0.75_f64));
-        v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((y).hypot(1.0)) * ((y).hypot(1.0)))).tanh();
-        let mv2 = x.map(|v| (v + x[2]).atan2(2.0));
-        v1 += 0.25 * mv2[1] * mv2[0];
-        v1 -= 0.5 * (x[2] - v1 + v1 + v1).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let wv3 = Wheel { c: 1.5 + ((v1 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).atan(), steered: false };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_271 gen_271_jvp gen_271_vjp {
-        let mut v1 = (x[2] + x[1]).abs();
-        v1 += 0.5 * guarded(x[2], v1).unwrap_or(0.25);
-        let mut v3 = if (0.5_f64).tanh() < (x[1]).atan() { v1 + v1 - (v1).sin() } else { (x[2]).atan2(2.0) - v1 - v1 };
-        let mut v4 = ((0.3_f64) * (0.3_f64) + 1.0).ln() + v3 + 0.3_f64;
-        let rv5 = Rotation2::new(y);
-        v4 += 0.5 * (rv5 * Vector2::new(x[0], v4))[1];
-        v1 -= 0.25 * guarded(v1, x[2]).map_or(0.1, |g| g * g);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v3) * (y)) / (1.0 + ((v3) / (1.0 + (x[2]) * (x[2]))) * ((v3) / (1.0 + (x[2]) * (x[2]))))).atan(),
-                1 => v1 -= 0.5 * (v3 + x[1] + v3 + v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1 + v3) * (v1 + v3) + 1.0).ln()).tanh(),
-            }
-        }
-        v4 * v1 + (v3) * (v1)
-    }
-    gen_273 gen_273_jvp gen_273_vjp {
-        let mut v1 = ((y) * (x[0])) / (1.0 + (((x[0]) * (x[0]) + 1.0).sqrt()) * (((x[0]) * (x[0]) + 1.0).sqrt()));
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1 - v1).tanh().exp()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 - x[1] + v1).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 * v1 + (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))
-    }
-    gen_274 gen_274_jvp gen_274_vjp {
-        let mut v1 = (x[1]).abs() - x[1] + 1.5_f64;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).atan()) * ((y) / (1.0 + (v1) * (v1)))).tanh(),
-                1 => v1 -= 0.5 * ((v1 - x[2]) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((1.5_f64 - v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan(),
-            }
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (0.3_f64).hypot(1.0)).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 += pacejka((std::f64::consts::FRAC_PI_4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1).sin() - (v1) / (1.0 + (v1) * (v1))).atan(),
-                1 => v1 -= 0.5 * (((v1) * (v1)).tanh().exp()).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).sin()) * ((v1) / (1.0 + (v1) * (v1)))).tanh(),
-            }
-        }
-        v1 += ((v1) / (1.0 + (x[0]) * (x[0])) + (x[0]) * (x[0])).sin();
-        v1 * v1 + v1 + v1
-    }
-    gen_275 gen_275_jvp gen_275_vjp {
-        let mut v1 = (x[1] - x[1]) / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - x[1]) * (v1 - x[1])).atan();
-            k += 1;
-        }
-        let dv2;
-        if (std::f64::consts::FRAC_PI_4).abs() > (-0.75_f64).abs() {
-            dv2 = (((x[2]).sin()) * (v1 + v1)).tanh();
-        } else {
-            dv2 = (((x[1]) * (x[1]) + 1.0).sqrt() + (v1) / (1.0 + (x[1]) * (x[1]))).sin();
-        }
-        v1 += 0.5 * dv2;
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        let mut v3 = (x[2]).abs() + ((x[0]) * (x[0]) + 1.0).sqrt();
-        let wv4 = Wheel { c: 1.5 + (((v1).sin()) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()))).sin(), steered: true };
-        v1 += 0.3 * wv4.force(1.5_f64) + 0.1 * Wheel::grip(&wv4, v1);
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((v3).atan2(2.0)) / (1.0 + ((v1).mul_add(1.5_f64, 0.25)) * ((v1).mul_add(1.5_f64, 0.25)));
-            }
-        }
-        let [v5, v6] = rotate([v3, v3], 0.3);
-        v3 = v5 - v6;
-        v3 * v1 + x[1] + v1
-    }
-    gen_276 gen_276_jvp gen_276_vjp {
-        let mut v1 = x[0] - x[2] + (x[0]) / (1.0 + (x[2]) * (x[2]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        let mut v2 = x;
-        v2[0] = (1.5_f64 + v1 + (y) * (v1)).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v3 = 0.5 * v3 + 0.25 * (std::f64::consts::FRAC_PI_4 - v3 + std::f64::consts::FRAC_PI_4 - x[2]).atan();
-            }
-        }
-        v3 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
-        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v3 += ((((v3) * (v3) + 1.0).ln()) * ((v1) / (1.0 + (x[1]) * (x[1])))).atan(),
-            m if x[m] > v3 => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        let fv5 = |a: f64| (a * v3).mul_add(0.3_f64, 0.25);
-        v3 = 0.5 * v3 + 0.5 * fv5(v3);
-        v1 * v3 + (v1) * (v3)
-    }
-    gen_277 gen_277_jvp gen_277_vjp {
-        let mut v1 = (1.5_f64 + x[2]) / (1.0 + ((-0.75_f64) * (x[1])) * ((-0.75_f64) * (x[1])));
-        let mut v2 = if (x[1]).sin() < ((v1) * (v1) + 1.0).sqrt() { (v1 + 0.3_f64) / (1.0 + (v1 - v1) * (v1 - v1)) } else { (x[0] - v1) * (x[2] + x[1]) };
-        let mut v3 = (v2 + y) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1) / (1.0 + (x[0]) * (x[0])))).atan();
-            }
-        }
-        v3 * v1 + (y) * (v3)
-    }
-    gen_279 gen_279_jvp gen_279_vjp {
-        let mut v1 = (x[1] + y) / (1.0 + ((x[1]) * (x[0])) * ((x[1]) * (x[0])));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - x[2]) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
-            k += 1;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((v1) * (y)) * ((v1) * (y)) + 1.0).powf(0.75)).sin(),
-                1 => v1 -= 0.5 * (1.0 / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((x[1]) * (v1)).tanh().exp()).tanh(),
-            }
-        }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * x[2];
-        }
-        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(x[0], x[0])).y;
-        v1 * v1 + v1 - v1
-    }
-    gen_281 gen_281_jvp gen_281_vjp {
-        let mut v1 = ((y).sin()) * (x[1] - x[1]);
-        let wv2 = Wheel { c: 1.5 + ((((y) * (y) + 1.0).sqrt()).sin()).sin(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = if v1 - v1 < (v1).tanh().exp() { (x[0]).max(-0.75_f64) - (v1) * (v1) } else { (f64::sin_cos(v1).1) * ((v1) * (v1)) };
-        let mut v4 = (v1) / (1.0 + (v1) * (v1)) - (x[1]) * (v1);
-        v4 * v1 + (v1).abs()
-    }
-    gen_282 gen_282_jvp gen_282_vjp {
-        let mut v1 = (x[1] - x[0]) / (1.0 + ((-0.75_f64).tanh()) * ((-0.75_f64).tanh()));
-        if y - v1 > 1.2 {
-            return (v1 - x[0]) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()));
-        }
-        let dv2;
-        if v1 - 2.0_f64 > x[1] + x[0] {
-            dv2 = ((v1 + v1).atan2(2.0)).sin();
-        } else {
-            dv2 = (((v1) * (v1)).cos()).sin();
-        }
-        v1 += 0.5 * dv2;
-        let mut v3 = x;
-        v3[0] = ((2.0_f64).atan() - f64::sin_cos(x[1]).1).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 * v1 + (-0.75_f64) * (v1)
-    }
-    gen_283 gen_283_jvp gen_283_vjp {
-        let mut v1 = (x[2] - x[1]).atan2(2.0);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (v1).tanh().powi(2)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if (v1).mul_add(-0.75_f64, 0.25) > 1.2 {
-            return ((v1).max(0.5_f64)).hypot(1.0);
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)))).sin(),
-                1 => v1 -= 0.5 * ((x[2]) / (1.0 + (v1) * (v1)) - (v1) * (v1)).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) / (1.0 + (v1 - v1) * (v1 - v1))).sin(),
-            }
-        }
-        let mv3 = x.map(|v| 1.0 / (1.0 + (v + v1) * (v + v1)));
-        v1 += 0.25 * mv3[0] * mv3[0];
-        let mut v4 = (v1) / (1.0 + (x[0]) * (x[0])) - (v1) / (1.0 + (v1) * (v1));
-        let mut v5 = if (x[1]) / (1.0 + (1.5_f64) * (1.5_f64)) < (x[2]).mul_add(0.5_f64, 0.25) { ((v1) / (1.0 + (x[0]) * (x[0]))) * ((1.5_f64).tanh().powi(2)) } else { ((v1).hypot(1.0)) / (1.0 + ((v4) / (1.0 + (v4) * (v4))) * ((v4) / (1.0 + (v4) * (v4)))) };
-        v1 * v5 + v5 - y
-    }
-    gen_284 gen_284_jvp gen_284_vjp {
-        let mut v1 = ((y) / (1.0 + (y) * (y))) / (1.0 + ((x[0]).mul_add(0.5_f64, 0.25)) * ((x[0]).mul_add(0.5_f64, 0.25)));
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        v1 += ((v1 + v1).mul_add(0.5_f64, 0.25)).tanh();
-        v1 += 0.25 * sweep(&x, v1);
-        v1 * v1 + x[0] + v1
-    }
-    gen_286 gen_286_jvp gen_286_vjp {
-        let mut v1 = (((x[0]).mul_add(0.3_f64, 0.25)) * ((x[0]).mul_add(0.3_f64, 0.25)) + 1.0).ln();
-        let dv2;
-        if (x[1]).atan() > v1 - x[1] {
-            dv2 = (((x[0]) * (x[0])) * (v1 - y)).atan();
-        } else {
-            dv2 = ((v1) * (v1) - f64::sin_cos(v1).1).sin();
-        }
-        v1 += 0.5 * dv2;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 -= 0.5 * (((x[0]).sin()) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))))).atan();
-        let mut v3 = ((1.5_f64).abs()) * (((x[0]) * (x[0]) + 1.0).powf(0.75));
-        v3 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v3 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v3 * v1 + (x[2]).atan()
-    }
-    gen_287 gen_287_jvp gen_287_vjp {
-        let mut v1 = y + x[2] - x[2] + x[2];
-        let fv2 = |a: f64| (a * y).max(2.0_f64);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((y + y) * ((x[2]).mul_add(0.5_f64, 0.25))).atan();
-            }
-        }
-        let fv3 = |a: f64| (a * v1).abs();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1).atan() - v1 + y).tanh(),
-                1 => v1 -= 0.5 * ((v1 + x[2]).sin()).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) * ((v1) / (1.0 + (v1) * (v1)))).atan(),
-            }
-        }
-        let wv4 = Wheel { c: 1.5 + ((v1 - x[0]).tanh()).tanh(), steered: false };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_290 gen_290_jvp gen_290_vjp {
-        let mut v1 = (x[0]) * (y) - (x[2]) * (0.3_f64);
-        v1 += 0.5 * guarded(v1, x[2]).unwrap_or(0.25);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 - v1).abs()).sin(),
-                1 => v1 -= 0.5 * ((x[1] - x[2]).sin()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (x[0]) + v1 + y).tanh(),
-            }
-        }
-        v1 += (1.0 / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 + v1 - (v1) * (std::f64::consts::FRAC_PI_4)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        let mv4 = x.map(|v| ((v + 1.5_f64) * (v + 1.5_f64) + 1.0).ln());
-        v1 += 0.25 * mv4[2] * mv4[1];
-        if (v1).atan() > (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) {
-            v1 *= 0.5 + 0.25 * ((v1 - v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin();
-        } else {
-            v1 -= 0.5 * (((v1 - x[2]) * (v1 - x[2]) + 1.0).ln()).tanh();
-        }
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[0]) * (v1) + (v1) / (1.0 + (v1) * (v1))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_291 gen_291_jvp gen_291_vjp {
-        let mut v1 = ((x[1]).tanh()) * ((y).atan2(2.0));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (0.3_f64) + (x[1]).tanh().exp()).atan();
-            k += 1;
-        }
-        if (v1) / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (y) * (y)) {
-            v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + v1 - v1).sin();
-        } else {
-            v1 += (((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1])))).tanh();
-        }
-        let mv3 = x.map(|v| (v + v1).atan());
-        v1 += 0.25 * mv3[0] * mv3[1];
-        v1 * v1 + (x[0]).atan()
-    }
-    gen_294 gen_294_jvp gen_294_vjp {
-        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((x[0]) * (y)) * ((x[0]) * (y)));
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) + ((2.0_f64) * (2.0_f64) + 1.0).sqrt()).sin();
-            k += 1;
-        }
-        if v1 + v1 > 1.2 {
-            return (0.3_f64 + v1) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
-        }
-        v1 * v1 + -0.75_f64 - v1
-    }
-    gen_295 gen_295_jvp gen_295_vjp {
-        let mut v1 = (x[2] + x[1]) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)));
-        v1 += (((v1).mul_add(1.5_f64, 0.25)).sin()).sin();
-        v1 *= 0.5 + 0.25 * ((v1 - y) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).tanh();
-        let wv2 = Wheel { c: 1.5 + (((v1) * (v1) + 1.0).powf(0.75) + (v1) * (x[0])).atan(), steered: false };
-        v1 += 0.3 * wv2.force(0.3_f64) + 0.1 * Wheel::grip(&wv2, v1);
-        if x[0] - v1 > v1 + v1 {
-            v1 -= 0.5 * (v1 - v1 - v1 + std::f64::consts::FRAC_PI_4).atan();
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).abs()) * (v1 + y)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_296 gen_296_jvp gen_296_vjp {
-        let mut v1 = (x[2] + x[1]) / (1.0 + (((x[0]) * (x[0]) + 1.0).sqrt()) * (((x[0]) * (x[0]) + 1.0).sqrt()));
-        let mut v2 = (v1) * (v1) + (v1) * (v1);
-        let wv3 = Wheel { c: 1.5 + ((v2) / (1.0 + (1.5_f64) * (1.5_f64)) - (v2) / (1.0 + (v1) * (v1))).tanh(), steered: false };
-        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
-        let mut v4 = ((v2) * (v2) + 1.0).powf(0.75) + v1 + v2;
-        v2 * v1 + (x[0]) / (1.0 + (y) * (y))
-    }
-    gen_298 gen_298_jvp gen_298_vjp {
-        let mut v1 = (x[1] + x[1]) / (1.0 + ((x[0]) * (x[1])) * ((x[0]) * (x[1])));
-        let wv2 = Wheel { c: 1.5 + ((((y) * (y) + 1.0).powf(0.75)) * ((v1).tanh().exp())).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = v1 + v1 - (v1).mul_add(-0.75_f64, 0.25);
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v3 + 0.25 * (((v3) * (v3)).atan2(2.0)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v3 = next;
-        };
-        v3 += 0.5 * rv4;
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v3 + 0.25 * (((v1) / (1.0 + (x[2]) * (x[2]))).atan()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v3 = next;
-        };
-        v3 += 0.5 * rv5;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v3 * v1 + (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_299 gen_299_jvp gen_299_vjp {
-        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - x[1] + x[0];
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((1.0 / (1.0 + (v1) * (v1))).abs()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let vv3 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(std::f64::consts::FRAC_PI_4, 0.3, x[1])).dot(&vv3);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().powi(2)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + 2.0_f64 + v1
-    }
-    gen_301 gen_301_jvp gen_301_vjp {
-        let mut v1 = (x[2] - x[1]).tanh().exp();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1).hypot(1.0) + (v1).atan2(2.0)).sin(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 + std::f64::consts::FRAC_PI_4) / (1.0 + ((v1).max(1.5_f64)) * ((v1).max(1.5_f64)))).atan();
-            k += 1;
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_302 gen_302_jvp gen_302_vjp {
-        let mut v1 = (((2.0_f64).abs()) * ((2.0_f64).abs()) + 1.0).powf(0.75);
-        if (x[1]).abs() > 1.2 {
-            return v1 + v1 - (y) / (1.0 + (v1) * (v1));
-        }
-        let mv2 = x.map(|v| (v + y).cos());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).tanh().powi(2) + v1 - y).tanh();
-            k += 1;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().powi(2)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + (2.0_f64) * (1.5_f64)
-    }
-    gen_303 gen_303_jvp gen_303_vjp {
-        let mut v1 = x[1] - x[0] + ((x[1]) * (x[1]) + 1.0).powf(0.75);
-        let rv2 = Rotation2::new(v1);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], x[1]))[1];
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1).atan2(2.0)).tanh().exp()).tanh(),
-            m if x[m] > 1.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let dv4;
-        if (0.5_f64).atan() > v1 + v1 {
-            dv4 = ((2.0_f64) / (1.0 + (v1) * (v1)) + v1 + 0.5_f64).tanh();
-        } else {
-            dv4 = (((v1) * (0.3_f64)) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
-        }
-        v1 += 0.5 * dv4;
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        if (v1) * (v1) > (x[2]) * (v1) {
-            v1 = ((v1 + v1).atan()).atan();
-        } else {
-            v1 = (((v1) * (v1)) * (x[2] + v1)).atan();
-        }
-        let zv5 = (v1).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v1 * v1 + (v1) / (1.0 + (0.3_f64) * (0.3_f64))
-    }
-    gen_304 gen_304_jvp gen_304_vjp {
-        let mut v1 = x[1] - x[1] + x[2] + x[1];
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 + x[0] + x[2]).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (v1 - x[0] + (2.0_f64) * (y)).tanh();
-            k += 1;
-        }
-        if (x[1]) / (1.0 + (v1) * (v1)) > -0.75_f64 - v1 {
-            v1 *= 0.5 + 0.25 * ((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) + x[2] - x[2]).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (v1 - v1 - (v1) * (y)).atan();
-        }
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_305 gen_305_jvp gen_305_vjp {
-        let mut v1 = (x[0] - x[0]) / (1.0 + (y + y) * (y + y));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v2 = (v1 - v1) * ((v1) / (1.0 + (v1) * (v1)));
-        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * f64::sin_cos(xi).1);
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v2 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        v2 * v2 + (-0.75_f64) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_306 gen_306_jvp gen_306_vjp {
-        let mut v1 = y + x[1] - x[1] + x[0];
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (v1) * (1.5_f64) { ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1).tanh().exp()) } else { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1))) };
-        let mv3 = x.map(|v| (v + 0.5_f64).atan2(2.0));
-        v1 += 0.25 * mv3[1] * mv3[2];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) - v2 + -0.75_f64).tanh();
-            k += 1;
-        }
-        v1 * v1 + v2 + v2
-    }
-    gen_307 gen_307_jvp gen_307_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).max(0.3_f64);
-        let wv2 = Wheel { c: 1.5 + ((v1) / (1.0 + (v1) * (v1)) - (v1).tanh().exp()).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(2.0_f64) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).mul_add(0.5_f64, 0.25)) * ((v1).max(0.5_f64))).tanh(),
-                1 => v1 -= 0.5 * ((v1 + x[2]) * ((1.5_f64) / (1.0 + (v1) * (v1)))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).atan(),
-            }
-        }
-        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((y).tanh().powi(2)) * ((y).tanh().powi(2)))).tanh();
-        let mut v3 = x;
-        v3[2] = ((v1 + -0.75_f64).tanh().powi(2)).tanh();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 += 0.5 * guarded(v1, 0.5_f64).unwrap_or(0.25);
-        let mut v6 = x;
-        v6[0] = (((v1 + -0.75_f64) * (v1 + -0.75_f64) + 1.0).powf(0.75)).atan();
-        v6[1] += v6[0] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        for i in 0..3 {
-            v7 = 0.5 * v7 + (x[i] * v7).hypot(1.0);
-        }
-        v7 * v1 + (x[1]) / (1.0 + (v4) * (v4))
-    }
-    gen_308 gen_308_jvp gen_308_vjp {
-        let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) + x[2] - x[2];
-        if (v1) * (y) > 1.2 {
-            return (y - v1) * ((v1).tanh().powi(2));
-        }
-        let mut v2 = if (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) < v1 - v1 { (x[0] + v1) / (1.0 + ((0.5_f64) * (v1)) * ((0.5_f64) * (v1))) } else { ((v1) * (x[2])).atan2(2.0) };
+        let mv3 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        let wv4 = Wheel { c: 1.5 + ((((x[0]) * (x[0]) + 1.0).sqrt()) * (x[1] - v1)).sin(), steered: false };
+        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
         }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let wv4 = Wheel { c: 1.5 + (((v2) * (x[1])) / (1.0 + (v2 + v1) * (v2 + v1))).sin(), steered: true };
-        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v2 = 0.5 * v2 + 0.25 * (xi * v2).abs() + 0.1 * i as f64;
-            if v2 > 1.2 {
-                break;
-            }
-        }
-        v1 * v2 + v1 + y
+        let vv5: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv5[1] + 0.1 * vv5.iter().sum::<f64>();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        v1 * v1 + (x[2]) * (v1)
     }
-    gen_309 gen_309_jvp gen_309_vjp {
-        let mut v1 = 1.0 / (1.0 + (x[0]) * (x[0])) - (y) * (y);
-        let mv2 = x.map(|v| (v + std::f64::consts::FRAC_PI_4).mul_add(1.5_f64, 0.25));
-        v1 += 0.25 * mv2[1] * mv2[0];
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let dv4;
-        if -0.75_f64 + v1 > (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) {
-            dv4 = ((v1 - v1).tanh().powi(2)).sin();
-        } else {
-            dv4 = (((v1).abs()) / (1.0 + (x[0] - v1) * (x[0] - v1))).atan();
-        }
-        v1 += 0.5 * dv4;
-        if (v1) * (v1) > (v1).cos() {
-            v1 += (f64::sin_cos(((v1) * (v1) + 1.0).ln()).1).tanh();
-        } else {
-            v1 = (((v1).hypot(1.0)).abs()).sin();
-        }
-        v1 * v1 + (y).max(-0.75_f64)
-    }
-    gen_311 gen_311_jvp gen_311_vjp {
-        let mut v1 = ((x[1]) * (0.3_f64)) * (x[0] + x[2]);
-        let mut v2 = ((v1).tanh().exp()) * ((0.5_f64).atan());
-        let mut v3 = x;
-        v3[0] = ((2.0_f64) * (v1) - (v1).tanh().exp()).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v2 -= 0.25 * guarded(0.5_f64, x[1]).map_or(0.1, |g| g * g);
-        for w in x.windows(2) {
-            v2 += 0.25 * (w[1] - w[0]) * v4;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v4 += ((v2) * (v1) + y + v2).sin(),
-                1 => v4 -= 0.5 * ((v1 + v1) * (((v1) * (v1) + 1.0).ln())).tanh(),
-                _ => v4 *= 0.5 + 0.25 * (((v4) * (v1)).cos()).atan(),
-            }
-        }
-        let fv6 = |a: f64| ((a * v4) * (a * v4) + 1.0).sqrt();
-        v2 = 0.5 * v2 + 0.5 * fv6(v4);
-        v4 * v2 + (v1) / (1.0 + (v4) * (v4))
-    }
-    gen_312 gen_312_jvp gen_312_vjp {
-        let mut v1 = ((x[2]) * (x[2])) / (1.0 + (((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)) * (((2.0_f64) * (2.0_f64) + 1.0).powf(0.75)));
-        let mv2 = x.map(|v| (v + v1).hypot(1.0));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        v1 += 0.5 * guarded(x[1], y).unwrap_or(0.25);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        if (v1).mul_add(1.5_f64, 0.25) > (y) * (y) {
-            v1 -= 0.5 * (((v1) * (2.0_f64)).abs()).sin();
-        } else {
-            v1 -= 0.5 * (((y).mul_add(0.3_f64, 0.25)).max(std::f64::consts::FRAC_PI_4)).tanh();
-        }
-        let fv4 = |a: f64| ((a * 0.5_f64) * (a * 0.5_f64) + 1.0).sqrt();
-        v1 = 0.5 * v1 + 0.5 * fv4(v1);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
-        v1 * v1 + v1 + v1
-    }
-    gen_313 gen_313_jvp gen_313_vjp {
-        let mut v1 = (x[1] + x[1]).tanh().exp();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - x[0] - (x[2]) / (1.0 + (v1) * (v1))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v3 = if v1 - v1 < v1 - x[2] { ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (v1) * (v1))) } else { (v1 + x[0]) * (((v1) * (v1) + 1.0).ln()) };
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return f64::sin_cos((v3).cos()).1;
-            }
-        }
+    gen_207 gen_207_jvp gen_207_vjp {
+        let mut v1 = x[0] + x[1] + x[1] + x[0];
+        let mut v2 = (v1).tanh() - v1 - v1;
+        let rv3 = Rotation2::new(v2);
+        v1 += 0.5 * (rv3 * Vector2::new(x[0], 0.3_f64))[1];
         let mut v4 = x;
-        v4[2] = ((1.0 / (1.0 + (v1) * (v1))).sin()).tanh();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v3 * v3 + v5 + v1
-    }
-    gen_314 gen_314_jvp gen_314_vjp {
-        let mut v1 = (x[0] - x[1]) / (1.0 + ((x[1]) * (0.5_f64)) * ((x[1]) * (0.5_f64)));
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
-        let mut v2 = (x[1]).sin() + (v1) / (1.0 + (v1) * (v1));
-        let fv3 = |a: f64| (a * v2).sin();
-        v1 = 0.5 * v1 + 0.5 * fv3(v2);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v2) / (1.0 + (v2) * (v2)) + (y).cos()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for w in x.windows(2) {
-            v2 += 0.25 * (w[1] - w[0]) * v2;
-        }
-        v2 = mix(v2, v1);
-        v1 * v2 + (v1) * (x[1])
-    }
-    gen_316 gen_316_jvp gen_316_vjp {
-        let mut v1 = y - x[0] - x[2] + x[2];
-        let mv2 = Matrix2::new(x[0], 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1).tanh().powi(2)) * ((v1) / (1.0 + (v1) * (v1)))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v4 = x;
-        v4[0] = ((2.0_f64 - v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh();
+        v4[0] = (((-0.75_f64) * (v2)) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).sin();
         v4[1] += v4[0] * 0.5;
         let mut v5 = v4[0] + v4[1] * v4[2];
-        let dv6;
-        if ((v1) * (v1) + 1.0).powf(0.75) > v1 - v5 {
-            dv6 = (v5 + std::f64::consts::FRAC_PI_4 - ((x[0]) * (x[0]) + 1.0).sqrt()).atan();
-        } else {
-            dv6 = ((v1 - y) / (1.0 + (v1 - x[2]) * (v1 - x[2]))).sin();
-        }
-        v1 += 0.5 * dv6;
-        let zv7 = (v1).tanh() * 1.4 + 1.45;
-        let kv7 = zv7.floor() as usize;
-        v1 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
-        v5 * v1 + (v5) * (v5)
+        v2 += ((v1 + v1).hypot(1.0)).sin();
+        v1 += ((v2 + v1).cos()).atan();
+        let mut v6 = (-0.75_f64) * (v1) + v1 - v2;
+        v6 *= 0.5 + 0.25 * ((x[1] + v6).atan()).sin();
+        v1 * v1 + (v6) * (v2)
     }
-    gen_319 gen_319_jvp gen_319_vjp {
-        let mut v1 = (x[2]) * (x[1]) + (x[2]) / (1.0 + (x[1]) * (x[1]));
+    gen_208 gen_208_jvp gen_208_vjp {
+        let mut v1 = (x[1]).tanh().exp() + 1.5_f64 + 2.0_f64;
+        let vv2 = Vector3::new(x[0], 0.3_f64, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(x[0], 0.3, x[1])).dot(&vv2);
+        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + y - y
+    }
+    gen_209 gen_209_jvp gen_209_vjp {
+        let mut v1 = (y + x[0]) / (1.0 + ((0.3_f64) / (1.0 + (x[2]) * (x[2]))) * ((0.3_f64) / (1.0 + (x[2]) * (x[2]))));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.3_f64 {
                 continue;
@@ -5626,223 +3416,98 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let mut v2 = if x[1] + v1 < v1 - x[1] { -0.75_f64 - v1 + y + v1 } else { ((v1) / (1.0 + (x[1]) * (x[1]))) * ((x[0]).atan2(2.0)) };
-        v2 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(2.0_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v3 = x;
-        v3[0] = (y - v1 + x[0] + x[0]).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 * v4 + v4 - v1
+        let [v3, v4] = rotate([v1, x[2]], 0.3);
+        v1 = v3 - v4;
+        let rv5 = Rotation2::new(v1);
+        v1 += 0.5 * (rv5 * Vector2::new(x[0], v1))[1];
+        v1 * v1 + (x[1]).sin()
     }
-    gen_320 gen_320_jvp gen_320_vjp {
-        let mut v1 = (x[0] - x[2]) * (((x[2]) * (x[2]) + 1.0).sqrt());
+    gen_210 gen_210_jvp gen_210_vjp {
+        let mut v1 = ((x[1] + x[1]) * (x[1] + x[1]) + 1.0).sqrt();
+        v1 += 0.25 * sweep(&x, v1);
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).mul_add(-0.75_f64, 0.25) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + x[2] + (v1).tanh()).atan(),
-                1 => v1 -= 0.5 * ((((v1) * (v1) + 1.0).powf(0.75)).mul_add(0.5_f64, 0.25)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).sin()) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()))).tanh(),
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
-        v1 * v1 + (v1) * (v1)
+        v1 -= 0.5 * (1.5_f64 + std::f64::consts::FRAC_PI_4 - x[0] + 0.3_f64).sin();
+        let mut v3 = if ((v1) * (v1) + 1.0).ln() < (x[0]).max(std::f64::consts::FRAC_PI_4) { ((-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((v1).atan()) * ((v1).atan())) } else { ((y).tanh().exp()) / (1.0 + (v1 - x[1]) * (v1 - x[1])) };
+        v3 * v3 + v1 - v1
     }
-    gen_321 gen_321_jvp gen_321_vjp {
-        let mut v1 = ((x[1]).hypot(1.0)) / (1.0 + (x[1] - x[1]) * (x[1] - x[1]));
+    gen_211 gen_211_jvp gen_211_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)).max(0.3_f64);
+        let vv2: Vec<f64> = ramp(&x, x[2]);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let wv3 = Wheel { c: 1.5 + ((1.0 / (1.0 + (v1) * (v1))).tanh().exp()).atan(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        let mv4 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv4[2] * mv4[2];
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.3_f64, 0.25)).sum::<f64>() * 0.25;
+        v1 * v1 + (x[2]).atan()
+    }
+    gen_212 gen_212_jvp gen_212_vjp {
+        let mut v1 = (x[2] - y) / (1.0 + (y - x[1]) * (y - x[1]));
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[1];
+        }
+        let mut v2 = ((v1) * (std::f64::consts::FRAC_PI_4)).abs();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let vv3: Vec<f64> = x.iter().map(|v| v * 0.3_f64).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).tanh()).atan2(2.0)).tanh();
+            v2 = 0.75 * v2 + 0.25 * ((((y) * (y) + 1.0).sqrt()) / (1.0 + (y - v1) * (y - v1))).atan();
             k += 1;
-            if v1 < -0.9 {
+            if v2 < -0.9 {
                 break;
             }
         }
-        if v1 + v1 > 1.2 {
-            return (v1 + v1) / (1.0 + ((2.0_f64) * (x[1])) * ((2.0_f64) * (x[1])));
+        if (v2).sin() > 1.2 {
+            return -0.75_f64 + v2 + (v1).tanh().powi(2);
         }
-        let fv2 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v2 * v1 + (v1).hypot(1.0)
+    }
+    gen_213 gen_213_jvp gen_213_vjp {
+        let mut v1 = ((x[1]).atan()).atan2(2.0);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(2.0_f64));
         let mut it = 0;
-        let rv3 = loop {
+        let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + (y - v1) * (y - v1))).sin();
+            let next = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + 1.5_f64 - v1).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
-        v1 += 0.5 * rv3;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_322 gen_322_jvp gen_322_vjp {
-        let mut v1 = (x[0] - x[2]).atan();
-        v1 = (v1 - v1 - (v1).max(0.5_f64)).tanh();
+        v1 += 0.5 * rv2;
         let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((1.5_f64) * (std::f64::consts::FRAC_PI_4)).sin()).tanh();
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((0.5_f64).cos()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin();
             k += 1;
-        }
-        let mut v2 = x;
-        v2[1] = ((v1) / (1.0 + (x[0]) * (x[0])) - (v1) * (x[0])).tanh();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for i in 0..3 {
-            match i {
-                0 => v3 += (1.0 / (1.0 + (v3 - v3) * (v3 - v3))).sin(),
-                1 => v3 -= 0.5 * (((v3) / (1.0 + (x[2]) * (x[2]))).cos()).tanh(),
-                _ => v3 *= 0.5 + 0.25 * ((((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))) + 1.0).sqrt()).atan(),
+            if v1 < -0.9 {
+                break;
             }
         }
-        let dv4;
-        if x[2] - x[1] > x[2] - std::f64::consts::FRAC_PI_4 {
-            dv4 = ((x[0]).atan2(2.0) - v3 + v3).atan();
-        } else {
-            dv4 = ((x[1]) * (v3) - (v3).tanh().exp()).atan();
-        }
-        v3 += 0.5 * dv4;
-        x.iter().for_each(|&xi| v3 = 0.75 * v3 + 0.25 * (xi).mul_add(-0.75_f64, 0.25));
-        let mut v5 = x[2] - v1 - y + v1;
-        v5 * v1 + (v3) / (1.0 + (v1) * (v1))
-    }
-    gen_324 gen_324_jvp gen_324_vjp {
-        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) + (x[1]) * (y);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        if (y) / (1.0 + (v1) * (v1)) > (x[1]) / (1.0 + (v1) * (v1)) {
-            v1 += (1.0 / (1.0 + ((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)))).sin();
-        }
-        let mut v3 = v1 - std::f64::consts::FRAC_PI_4 + (2.0_f64) / (1.0 + (v1) * (v1));
-        let mut v4 = x;
-        v4[2] = (((v1) * (v1)) * ((v1) * (v1))).atan();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v3) / (1.0 + (v5) * (v5))) * (v5 + v5)).atan();
-            }
-        }
-        let dv6;
-        if v3 - y > f64::sin_cos(v5).1 {
-            dv6 = (((2.0_f64) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((v3) / (1.0 + (v5) * (v5))) * ((v3) / (1.0 + (v5) * (v5))))).atan();
-        } else {
-            dv6 = (f64::sin_cos((v3).atan()).1).atan();
-        }
-        v3 += 0.5 * dv6;
-        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv7 {
-            0 => v1 += (std::f64::consts::FRAC_PI_4 - v5 + (v1) / (1.0 + (v1) * (v1))).atan(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v3 * v3 + 1.0 / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_325 gen_325_jvp gen_325_vjp {
-        let mut v1 = (x[1]).sin() + ((0.5_f64) * (0.5_f64) + 1.0).sqrt();
-        let mut v2 = (v1) * (v1) - (v1).abs();
+        v1 -= 0.5 * ((((v1).tanh().powi(2)) * ((v1).tanh().powi(2)) + 1.0).powf(0.75)).atan();
         let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v2) * (x[0])).tanh()).sin();
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1).1 + f64::sin_cos(x[1]).1).atan();
             k += 1;
-        }
-        let fv3 = |a: f64| (a * v2).max(0.5_f64);
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        let mut v4 = if (v1).tanh().exp() < (v1) / (1.0 + (v2) * (v2)) { (v1 - x[2]) * (v1 - v1) } else { (v2 + std::f64::consts::FRAC_PI_4).abs() };
-        let fv5 = |a: f64| (a * 0.3_f64).max(-0.75_f64);
-        v4 = 0.5 * v4 + 0.5 * fv5(v2);
-        let zv6 = (v4).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v4 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        v1 * v2 + ((v2) * (v2) + 1.0).ln()
-    }
-    gen_326 gen_326_jvp gen_326_vjp {
-        let mut v1 = ((x[2]).hypot(1.0)).tanh();
-        if (v1).tanh().powi(2) > x[0] - 0.5_f64 {
-            v1 *= 0.5 + 0.25 * (v1 - x[2] - 1.0 / (1.0 + (y) * (y))).tanh();
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1).cos()) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        v1 * v1 + (v1) * (x[0])
-    }
-    gen_328 gen_328_jvp gen_328_vjp {
-        let mut v1 = x[2] + x[1] + (x[0]) * (std::f64::consts::FRAC_PI_4);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).sin());
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((v1) * (v1) + 1.0).sqrt()).abs()).sin(),
-                1 => v1 -= 0.5 * ((((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).ln()).atan(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+            if v1 < -0.9 {
+                break;
             }
         }
-        let mut v2 = (v1) * (y) - x[2] - v1;
-        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).tanh().powi(2));
-        let [v3, v4] = rotate([v2, v2], 0.3);
-        v2 = v3 - v4;
-        v2 += (((v2).max(std::f64::consts::FRAC_PI_4)).cos()).atan();
-        let mv5 = Matrix2::new(y, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv5 * mv5.transpose()).determinant() + (mv5 * Vector2::new(x[2], x[0])).y;
-        v1 * v1 + (v1) / (1.0 + (v2) * (v2))
+        v1 * v1 + (v1).hypot(1.0)
     }
-    gen_329 gen_329_jvp gen_329_vjp {
-        let mut v1 = (x[1] - x[2]) * ((x[0]) / (1.0 + (y) * (y)));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        let mut v4 = 1.0 / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
-        v4 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let fv5 = |a: f64| (a * v4).max(std::f64::consts::FRAC_PI_4);
-        v1 = 0.5 * v1 + 0.5 * fv5(v1);
-        v4 += 0.5 * guarded(y, v4).unwrap_or(0.25);
-        let mut v7 = ((v1) * (x[2])) * (x[2] - v1);
-        v4 * v7 + (v7) * (v7)
-    }
-    gen_330 gen_330_jvp gen_330_vjp {
-        let mut v1 = (f64::sin_cos(x[0]).1).tanh();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut v3 = x;
-        v3[1] = (((v1).tanh().powi(2)).atan2(2.0)).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = v4 - x[2] - (1.5_f64) / (1.0 + (v1) * (v1));
-        let wv6 = Wheel { c: 1.5 + (0.3_f64 - v5 - (x[1]) * (1.5_f64)).sin(), steered: true };
-        v4 += 0.3 * wv6.force(x[0]) + 0.1 * Wheel::grip(&wv6, v4);
-        let [v7, v8] = rotate([v1, 1.5_f64], 0.3);
-        v1 = v7 - v8;
-        let dv9;
-        if f64::sin_cos(v4).1 > (y) / (1.0 + (v4) * (v4)) {
-            dv9 = (v5 + y - (v4).tanh()).sin();
-        } else {
-            dv9 = ((((2.0_f64) * (v5)) * ((2.0_f64) * (v5)) + 1.0).sqrt()).atan();
-        }
-        v4 += 0.5 * dv9;
-        v4 * v4 + (y).tanh()
-    }
-    gen_331 gen_331_jvp gen_331_vjp {
-        let mut v1 = x[1] + 1.5_f64 + (x[1]) * (x[0]);
+    gen_214 gen_214_jvp gen_214_vjp {
+        let mut v1 = x[1] + x[2] + x[1] - y;
+        v1 = (f64::sin_cos((v1) * (v1)).1).atan();
         for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
+            if xi > -0.75_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
@@ -5850,83 +3515,342 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += 0.5 * x.iter().map(|v| v * x[1]).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + y + x[0]
-    }
-    gen_332 gen_332_jvp gen_332_vjp {
-        let mut v1 = (2.0_f64) / (1.0 + (x[1]) * (x[1])) - 1.0 / (1.0 + (x[1]) * (x[1]));
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mut vv3 = Vec::new();
         for i in 0..3 {
-            match i {
-                0 => v1 += ((x[2]) / (1.0 + (v1) * (v1)) - v1 - v1).sin(),
-                1 => v1 -= 0.5 * ((x[2]) * (v1) - v1 - v1).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((((y) * (2.0_f64)) * ((y) * (2.0_f64)) + 1.0).powf(0.75)).tanh(),
+            if x[i] > -0.5 {
+                vv3.push(x[i] * v1);
+            }
+        }
+        for e in &vv3 {
+            v1 += 0.2 * e;
+        }
+        let mut v4 = if v1 - -0.75_f64 < ((y) * (y) + 1.0).sqrt() { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).cos()) * ((v1).cos())) } else { (v1).tanh().exp() + (v1) / (1.0 + (v1) * (v1)) };
+        let fv5 = |a: f64| (a * x[1]).atan2(2.0);
+        v4 = 0.5 * v4 + 0.5 * fv5(x[1]);
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        v4 * v1 + (x[2]).abs()
+    }
+    gen_215 gen_215_jvp gen_215_vjp {
+        let mut v1 = ((x[2]).sin()) * ((x[0]).tanh());
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * std::f64::consts::FRAC_PI_4;
+        }
+        let mut v2 = (v1) / (1.0 + (v1) * (v1)) - v1 + v1;
+        let zv3 = (v2).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v2 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return 1.0 / (1.0 + (v2) * (v2)) - (x[1]) * (-0.75_f64);
             }
         }
         let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((f64::sin_cos(v1).1).mul_add(0.3_f64, 0.25)).tanh();
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((f64::sin_cos(v2).1).abs()).tanh();
             k += 1;
-            if v1 < -0.9 {
-                break;
-            }
         }
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v2 = if (v1) * (v1) < x[1] - v1 { ((x[2]) * (x[0])) / (1.0 + (x[0] + y) * (x[0] + y)) } else { (v1).tanh().powi(2) - (v1) / (1.0 + (y) * (y)) };
-        v2 * v1 + v2 - x[0]
+        let vv4 = Vector3::new(x[0], v1, x[2]);
+        v2 += 0.25 * vv4.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv4);
+        let vv5: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv5[4] * vv5[0];
+        v2 * v1 + 1.0 / (1.0 + (v1) * (v1))
     }
-    gen_333 gen_333_jvp gen_333_vjp {
-        let mut v1 = (x[2] + x[0]) * (x[1] - y);
-        let mut v2 = x;
-        v2[2] = (((y).tanh().exp()) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+    gen_216 gen_216_jvp gen_216_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4 + x[0]) * (std::f64::consts::FRAC_PI_4 + x[0]) + 1.0).sqrt();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let mut v2 = 1.0 / (1.0 + ((v1).sin()) * ((v1).sin()));
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((1.5_f64 - v2) / (1.0 + (((v2) * (v2) + 1.0).sqrt()) * (((v2) * (v2) + 1.0).sqrt()))).sin(),
+            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v2 + (v1).sin()
+    }
+    gen_217 gen_217_jvp gen_217_vjp {
+        let mut v1 = ((y) * (x[2])) * ((x[0]) / (1.0 + (x[0]) * (x[0])));
+        v1 = ((v1) * (v1) - (y) * (v1)).atan();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(0.3_f64);
+        }
+        let mut v2 = (v1) * (v1) + 0.5_f64 - v1;
+        v2 * v2 + (y) * (v2)
+    }
+    gen_218 gen_218_jvp gen_218_vjp {
+        let mut v1 = ((x[0]) * (x[0])).abs();
+        if let Some(gv2) = guarded(v1, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        if let Some(gv3) = guarded(1.5_f64, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv3;
+        }
+        if v1 - y > (x[1]) * (v1) {
+            v1 *= 0.5 + 0.25 * ((v1 + v1) * ((v1) * (v1))).sin();
+        }
+        if (v1) * (x[1]) > (v1).mul_add(0.5_f64, 0.25) {
+            v1 = ((x[0] + v1).mul_add(0.3_f64, 0.25)).atan();
+        }
+        let wv4 = Wheel { c: 1.5 + ((((x[1]).atan()) * ((x[1]).atan()) + 1.0).powf(0.75)).sin(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v1 + y - v1
+    }
+    gen_219 gen_219_jvp gen_219_vjp {
+        let mut v1 = f64::sin_cos((x[0]) / (1.0 + (x[0]) * (x[0]))).1;
+        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
+        let mut v3 = ((v1) * (x[2])) * ((v1) * (v1));
+        let mv4 = x.map(|v| (v + v1).tanh().exp());
+        v3 += 0.25 * mv4[0] * mv4[2];
+        v3 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v1 = 0.5 * v1 + 0.25 * ((v3 - v3) / (1.0 + ((x[2]) * (v3)) * ((x[2]) * (v3)))).atan();
+                v3 = 0.5 * v3 + 0.25 * ((y - x[1]) / (1.0 + (x[2] + v3) * (x[2] + v3))).atan();
             }
         }
-        let fv4 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv4(v3);
-        for i in 0..3 {
-            match i {
-                0 => v3 += ((2.0_f64) * (x[2]) + ((v3) * (v3) + 1.0).ln()).sin(),
-                1 => v3 -= 0.5 * ((x[1]).sin() - f64::sin_cos(x[1]).1).sin(),
-                _ => v3 *= 0.5 + 0.25 * (f64::sin_cos(v1).1 - v1 + v3).tanh(),
-            }
-        }
-        v1 += 0.5 * guarded(v3, v1).unwrap_or(0.25);
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v1 * v1 + (y) / (1.0 + (x[2]) * (x[2]))
+        v1 * v1 + v1 - x[2]
     }
-    gen_334 gen_334_jvp gen_334_vjp {
-        let mut v1 = (-0.75_f64 - y) * ((0.3_f64) * (x[0]));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (2.0_f64)).cos()).sin(),
-                1 => v1 -= 0.5 * (((x[1]).mul_add(1.5_f64, 0.25)) * ((v1) / (1.0 + (0.5_f64) * (0.5_f64)))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1).hypot(1.0)) * (1.0 / (1.0 + (v1) * (v1)))).tanh(),
+    gen_221 gen_221_jvp gen_221_vjp {
+        let mut v1 = (x[0] - x[1]) * (f64::sin_cos(x[1]).1);
+        let vv2 = Vector3::new(x[0], y, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let wv3 = Wheel { c: 1.5 + (x[2] - 0.3_f64 - v1 - v1).atan(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let wv4 = Wheel { c: 1.5 + (((v1) / (1.0 + (v1) * (v1))) * (v1 - v1)).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(0.5_f64) + 0.1 * Wheel::grip(&wv4, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - x[2]) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
             }
         }
+        if (v1).tanh().exp() > (x[2]) / (1.0 + (v1) * (v1)) {
+            v1 += (x[0] - x[0] - (v1) / (1.0 + (v1) * (v1))).atan();
+        }
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_222 gen_222_jvp gen_222_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[0]) * (x[2])) * ((x[0]) * (x[2])));
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
+            if xi > 0.5_f64 {
                 continue;
             }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
             if v1 > 1.2 {
                 break;
             }
         }
+        if (v1).atan2(2.0) > v1 + v1 {
+            v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))).sin();
+        } else {
+            v1 += (((v1).max(std::f64::consts::FRAC_PI_4)) / (1.0 + ((x[0]).mul_add(-0.75_f64, 0.25)) * ((x[0]).mul_add(-0.75_f64, 0.25)))).atan();
+        }
+        if (v1).tanh().exp() > 1.2 {
+            return ((x[2]).atan2(2.0)) / (1.0 + ((x[1]) * (-0.75_f64)) * ((x[1]) * (-0.75_f64)));
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
+        let vv2: Vec<f64> = ramp(&x, y);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v3 = (x[0]).max(-0.75_f64) + (x[2]) * (v1);
+        v3 * v1 + (v1).hypot(1.0)
+    }
+    gen_223 gen_223_jvp gen_223_vjp {
+        let mut v1 = x[2] + x[0] - (x[1]) * (x[1]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[1] * mv2[2];
+        if v1 - v1 > v1 - v1 {
+            v1 -= 0.5 * (((v1).atan2(2.0)).sin()).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (x[0] - v1 - x[1] + v1).atan();
+        }
+        if (v1) * (v1) > (v1) * (v1) {
+            v1 *= 0.5 + 0.25 * (((v1).tanh()) * ((v1).cos())).sin();
+        }
+        v1 * v1 + v1 - x[2]
+    }
+    gen_224 gen_224_jvp gen_224_vjp {
+        let mut v1 = (x[2] + x[2]) * ((y) * (x[0]));
+        v1 *= 0.5 + 0.25 * ((x[2] - v1) * ((v1) * (v1))).sin();
+        let mut v2 = if v1 + x[0] < (v1) / (1.0 + (x[1]) * (x[1])) { (f64::sin_cos(x[0]).1).sin() } else { ((v1).tanh().powi(2)) * ((0.3_f64).hypot(1.0)) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).sin()).tanh().powi(2)).sin(),
+                1 => v1 -= 0.5 * ((v2 - x[0]) / (1.0 + (v1 - x[0]) * (v1 - x[0]))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).mul_add(2.0_f64, 0.25)).hypot(1.0)).tanh(),
+            }
+        }
+        let mv3 = x.map(|v| (v + -0.75_f64).cos());
+        v1 += 0.25 * mv3[0] * mv3[2];
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * ((1.0 / (1.0 + (y) * (y))) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv4;
+        v2 -= 0.1 * sweep(&[v1, x[1]], v2).tanh();
+        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * f64::sin_cos(xi).1);
+        v2 * v1 + ((v2) * (v2) + 1.0).sqrt()
+    }
+    gen_225 gen_225_jvp gen_225_vjp {
+        let mut v1 = (x[0]).tanh() + x[2] + 2.0_f64;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        v1 = mix(v1, std::f64::consts::FRAC_PI_4);
+        if let Some(gv2) = guarded(v1, x[1]) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        v1 * v1 + (y) * (v1)
+    }
+    gen_226 gen_226_jvp gen_226_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((x[2]).tanh()) * ((x[2]).tanh()));
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((x[1]) * (v1)) * ((x[2]) * (v1))).sin();
+            }
+        }
+        v1 = mix(v1, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        v1 * v1 + (-0.75_f64) * (v1)
+    }
+    gen_227 gen_227_jvp gen_227_vjp {
+        let mut v1 = (x[0]).hypot(1.0) + (x[0]).cos();
+        let mv2 = Matrix2::new(x[0], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(x[1], x[0])).y;
+        let mut v3 = x[1] + v1 + (y).tanh();
+        let wv4 = Wheel { c: 1.5 + (((x[2]).tanh().exp()).tanh().powi(2)).tanh(), steered: false };
+        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
+        v3 += 0.5 * x.iter().map(|v| v * v3).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(1.5_f64, 0.25) * 0.5;
+        }
+        let vv5: Vec<f64> = x.iter().map(|v| v * 0.5_f64).collect();
+        v1 += 0.25 * vv5[1] + 0.1 * vv5.iter().sum::<f64>();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + v3 - v3
+    }
+    gen_228 gen_228_jvp gen_228_vjp {
+        let mut v1 = x[1] - x[0] - (x[0]).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(-0.75_f64);
+        }
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((x[1]).mul_add(0.5_f64, 0.25)) * ((x[1]).mul_add(0.5_f64, 0.25)))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (y).cos()
+    }
+    gen_229 gen_229_jvp gen_229_vjp {
+        let mut v1 = (x[2]).tanh().exp() - (x[2]) / (1.0 + (x[2]) * (x[2]));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((v1).tanh()) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)));
+            }
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0] + v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin(),
+                1 => v1 -= 0.5 * (((y).hypot(1.0)) * (v1 - x[0])).sin(),
+                _ => v1 *= 0.5 + 0.25 * (v1 + v1 - x[1] - v1).sin(),
+            }
+        }
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(y);
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        let mut v5 = x[0] + 0.5_f64 - (v1) / (1.0 + (v1) * (v1));
+        let dv6;
+        if (x[1]).atan() > ((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75) {
+            dv6 = (((v5) / (1.0 + (v1) * (v1))).sin()).sin();
+        } else {
+            dv6 = ((x[1] + x[0]).atan2(2.0)).atan();
+        }
+        v5 += 0.5 * dv6;
+        v5 * v1 + (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))
+    }
+    gen_230 gen_230_jvp gen_230_vjp {
+        let mut v1 = (f64::sin_cos(x[2]).1).cos();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]) * (x[0])).sin()).atan();
+            k += 1;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += (((x[0]) / (1.0 + (-0.75_f64) * (-0.75_f64))).max(2.0_f64)).sin();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).powf(0.75));
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((x[2] + 2.0_f64) * (x[2] + 2.0_f64) + 1.0).powf(0.75)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let rv4 = Rotation2::new(1.5_f64);
+        v1 += 0.5 * (rv4 * Vector2::new(x[0], 2.0_f64))[1];
+        v1 * v1 + (v1).abs()
+    }
+    gen_231 gen_231_jvp gen_231_vjp {
+        let mut v1 = y + x[1] + y + x[1];
+        let mut v2 = x;
+        v2[0] = ((x[2]) * (x[2]) + (v1) * (v1)).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 = mix(v1, v3);
+        v1 * v3 + v3 - v1
+    }
+    gen_232 gen_232_jvp gen_232_vjp {
+        let mut v1 = ((x[1]).atan()) * ((-0.75_f64) * (x[1]));
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).sin(),
+                1 => v1 -= 0.5 * ((y + x[1]) * ((v1).abs())).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((1.0 / (1.0 + (0.5_f64) * (0.5_f64))).tanh().exp()).atan(),
+            }
+        }
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
+            if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
@@ -5934,40 +3858,586 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
+        if (v1) / (1.0 + (v1) * (v1)) > 1.2 {
+            return ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1));
+        }
+        let mut v3 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * (((x[1]) * (x[1]) + 1.0).ln());
+        v3 * v3 + v1 - v1
+    }
+    gen_233 gen_233_jvp gen_233_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((y).mul_add(2.0_f64, 0.25)) * ((y).mul_add(2.0_f64, 0.25)));
+        v1 *= 0.5 + 0.25 * (((v1 + v1) * (v1 + v1) + 1.0).sqrt()).tanh();
+        let wv2 = Wheel { c: 1.5 + (((x[1]) / (1.0 + (x[0]) * (x[0]))).tanh().exp()).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = v1 - v1 + (v1) * (v1);
+        v3 += 0.5 * guarded(x[1], v1).unwrap_or(0.25);
+        v3 -= 0.25 * guarded(-0.75_f64, v3).map_or(0.1, |g| g * g);
+        for i in 0..3 {
+            match i {
+                0 => v3 += ((((x[1]).cos()) * ((x[1]).cos()) + 1.0).sqrt()).atan(),
+                1 => v3 -= 0.5 * ((((v1) * (v1) + 1.0).powf(0.75)).tanh().exp()).tanh(),
+                _ => v3 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (x[0]) * (x[0]))).hypot(1.0)).atan(),
+            }
+        }
+        if y + 1.5_f64 > (0.3_f64) / (1.0 + (v1) * (v1)) {
+            v1 -= 0.5 * ((v1) / (1.0 + (x[2]) * (x[2])) + (v3).tanh().powi(2)).tanh();
+        }
+        v1 * v3 + (v3).atan2(2.0)
+    }
+    gen_234 gen_234_jvp gen_234_vjp {
+        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).sin();
+        let mut v2 = if 1.0 / (1.0 + (x[1]) * (x[1])) < v1 + v1 { (v1 - -0.75_f64) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt())) } else { v1 + std::f64::consts::FRAC_PI_4 + (v1) / (1.0 + (v1) * (v1)) };
+        let fv3 = |a: f64| f64::sin_cos(a * x[0]).1;
+        v2 = 0.5 * v2 + 0.5 * fv3(v2);
+        if (y) / (1.0 + (x[2]) * (x[2])) > f64::sin_cos(y).1 {
+            v2 += ((v2).mul_add(1.5_f64, 0.25) - (x[2]) * (y)).atan();
+        } else {
+            v1 -= 0.5 * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)) + v2 - x[2]).tanh();
+        }
+        v2 -= 0.25 * guarded(y, y).map_or(0.1, |g| g * g);
+        v1 * v2 + (v2) * (1.5_f64)
+    }
+    gen_235 gen_235_jvp gen_235_vjp {
+        let mut v1 = ((x[2] + x[0]) * (x[2] + x[0]) + 1.0).ln();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((1.5_f64) / (1.0 + (x[0]) * (x[0])) - v1 + 0.3_f64).atan(),
+                1 => v1 -= 0.5 * ((x[0]) * (y) - x[1] + x[0]).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (-0.75_f64)) / (1.0 + ((x[2]).max(2.0_f64)) * ((x[2]).max(2.0_f64)))).atan(),
+            }
+        }
+        let mut v2 = (f64::sin_cos(v1).1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
+        let mv3 = x.map(|v| (v + v1).mul_add(2.0_f64, 0.25));
+        v1 += 0.25 * mv3[1] * mv3[0];
+        if (v2) * (1.5_f64) > v2 + x[2] {
+            v1 += ((v1) / (1.0 + (x[0]) * (x[0])) + (x[0]) * (y)).tanh();
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        v2 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) * (y)) / (1.0 + ((y).tanh().exp()) * ((y).tanh().exp()))).atan();
+            v2 = 0.75 * v2 + 0.25 * ((v2 + x[0]).cos()).tanh();
+            k += 1;
+            if v2 < -0.9 {
+                break;
+            }
+        }
+        v1 * v2 + (v1).hypot(1.0)
+    }
+    gen_237 gen_237_jvp gen_237_vjp {
+        let mut v1 = (x[2]) * (y) + (x[1]).abs();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((0.5_f64) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin();
+            k += 1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((x[1] - v1).tanh()).atan();
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_239 gen_239_jvp gen_239_vjp {
+        let mut v1 = f64::sin_cos((x[2]) * (x[1])).1;
+        let mut v2 = (v1) * (v1) + f64::sin_cos(v1).1;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (x[1] - v2 - ((v2) * (v2) + 1.0).ln()).atan();
+            }
+        }
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += ((v2 + v2) / (1.0 + (((0.3_f64) * (0.3_f64) + 1.0).powf(0.75)) * (((0.3_f64) * (0.3_f64) + 1.0).powf(0.75)))).tanh(),
+            m if x[m] > 2.0_f64 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v2 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
+        v1 = mix(v1, v1);
+        v2 * v1 + (v2).atan()
+    }
+    gen_242 gen_242_jvp gen_242_vjp {
+        let mut v1 = (x[2]) * (x[0]) + (1.5_f64).atan();
+        let dv2;
+        if v1 + x[1] > (x[0]) / (1.0 + (v1) * (v1)) {
+            dv2 = (((v1) * (v1)) * (v1 - v1)).tanh();
+        } else {
+            dv2 = (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).tanh();
+        }
+        v1 += 0.5 * dv2;
+        let wv3 = Wheel { c: 1.5 + ((v1) * (y) + (v1) * (v1)).atan(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_244 gen_244_jvp gen_244_vjp {
+        let mut v1 = ((x[2]).cos()) / (1.0 + (((x[1]) * (x[1]) + 1.0).powf(0.75)) * (((x[1]) * (x[1]) + 1.0).powf(0.75)));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v1 *= 0.5 + 0.25 * ((((y).tanh()) * ((y).tanh()) + 1.0).sqrt()).tanh();
+        let mut v2 = ((v1).atan2(2.0)).atan();
+        v2 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mv3 = x.map(|v| (v + x[0]).cos());
+        v2 += 0.25 * mv3[1] * mv3[1];
+        let vv4: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv4[4] * vv4[0];
+        v2 * v2 + v1 - v1
+    }
+    gen_246 gen_246_jvp gen_246_vjp {
+        let mut v1 = ((y) * (0.3_f64)) * (x[1] + x[0]);
+        let mut v2 = x;
+        v2[1] = ((v1) * (v1) - (x[0]).tanh().powi(2)).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v3) * (v3) + (v3) / (1.0 + (y) * (y))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        if ((x[0]) * (x[0]) + 1.0).powf(0.75) > (v3).mul_add(2.0_f64, 0.25) {
+            v3 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v3) / (1.0 + (v1) * (v1)))).tanh();
+        } else {
+            v1 += (1.0 / (1.0 + (v3 - v1) * (v3 - v1))).tanh();
+        }
+        let fv5 = |a: f64| (a * v3).cos();
+        v1 = 0.5 * v1 + 0.5 * fv5(x[2]);
+        v1 * v3 + v3 + x[2]
+    }
+    gen_247 gen_247_jvp gen_247_vjp {
+        let mut v1 = (2.0_f64) * (2.0_f64) - 1.0 / (1.0 + (x[1]) * (x[1]));
+        let mut v2 = ((v1) * (1.5_f64)).tanh().exp();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)).cos()).atan();
+            k += 1;
+        }
+        let dv3;
+        if (v2) * (x[0]) > (y) * (x[1]) {
+            dv3 = ((v2 - v1) / (1.0 + (v1 - v2) * (v1 - v2))).tanh();
+        } else {
+            dv3 = (((1.5_f64) * (v2)) * (v1 + std::f64::consts::FRAC_PI_4)).sin();
+        }
+        v1 += 0.5 * dv3;
+        v2 * v1 + (v2).sin()
+    }
+    gen_248 gen_248_jvp gen_248_vjp {
+        let mut v1 = (x[2] + x[0]) * ((x[1]) / (1.0 + (x[0]) * (x[0])));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((x[1] - v1) * (v1 - v1)).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = (v1 + v1) / (1.0 + (y - 0.3_f64) * (y - 0.3_f64));
+        let fv4 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(y);
+        v3 * v3 + (v1).abs()
+    }
+    gen_249 gen_249_jvp gen_249_vjp {
+        let mut v1 = (((x[0]) * (-0.75_f64)) * ((x[0]) * (-0.75_f64)) + 1.0).sqrt();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let mut v3 = if x[1] + v1 < (x[0]) * (1.5_f64) { v1 + v1 + v1 + y } else { (v1 + std::f64::consts::FRAC_PI_4) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln())) };
+        let dv4;
+        if (v1) / (1.0 + (v3) * (v3)) > (x[2]) * (v3) {
+            dv4 = (((v3).abs()) / (1.0 + (y - 1.5_f64) * (y - 1.5_f64))).atan();
+        } else {
+            dv4 = (1.0 / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)))).sin();
+        }
+        v1 += 0.5 * dv4;
+        if (v1) * (v3) > ((v3) * (v3) + 1.0).ln() {
+            v1 += (x[2] + v3 + (v1).cos()).atan();
+        }
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v3 + (v1) * (v3)
+    }
+    gen_250 gen_250_jvp gen_250_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) - (x[0]).atan();
+        let [v2, v3] = rotate([v1, x[1]], 0.3);
+        v1 = v2 - v3;
+        if (y) / (1.0 + (v1) * (v1)) > (0.3_f64) / (1.0 + (y) * (y)) {
+            v1 *= 0.5 + 0.25 * ((v1 + x[1]) / (1.0 + ((y) * (y)) * ((y) * (y)))).sin();
+        } else {
+            v1 = (v1 + v1 + (v1) * (v1)).sin();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[0]).tanh().powi(2)).max(std::f64::consts::FRAC_PI_4)).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * 1.5_f64;
-        }
-        v1 * v1 + ((x[1]) * (x[1]) + 1.0).powf(0.75)
+        v1 = ((((v1).atan2(2.0)) * ((v1).atan2(2.0)) + 1.0).sqrt()).tanh();
+        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
     }
-    gen_335 gen_335_jvp gen_335_vjp {
-        let mut v1 = (x[1] - x[2]) / (1.0 + ((x[0]).atan2(2.0)) * ((x[0]).atan2(2.0)));
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return ((v1).tanh().powi(2)) * (v1 - x[1]);
+    gen_251 gen_251_jvp gen_251_vjp {
+        let mut v1 = (x[2] + y).mul_add(0.5_f64, 0.25);
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((v1) * (x[0]) + v1 + -0.75_f64).tanh();
             }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let dv4;
+        if v1 + v1 > (v1).max(2.0_f64) {
+            dv4 = ((x[0]) / (1.0 + (v1) * (v1)) + f64::sin_cos(x[0]).1).atan();
+        } else {
+            dv4 = ((((v1) * (v1) + 1.0).powf(0.75)).hypot(1.0)).sin();
+        }
+        v1 += 0.5 * dv4;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        v1 * v1 + y + y
+    }
+    gen_252 gen_252_jvp gen_252_vjp {
+        let mut v1 = x[1] + x[0] - x[1] + x[0];
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()).sin()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let wv3 = Wheel { c: 1.5 + (x[2] - v1 + 0.5_f64 - x[1]).sin(), steered: false };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += ((v1 + x[0]).abs()).atan();
+        let mv4 = Matrix2::new(y, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(v1, x[0])).y;
+        v1 * v1 + v1 + x[2]
+    }
+    gen_253 gen_253_jvp gen_253_vjp {
+        let mut v1 = (x[0] + x[2]) / (1.0 + (x[2] - std::f64::consts::FRAC_PI_4) * (x[2] - std::f64::consts::FRAC_PI_4));
+        let rv2 = Rotation2::new(v1);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        let mut v3 = ((v1) * (v1)) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))));
+        let dv4;
+        if y + x[0] > (x[0]).tanh() {
+            dv4 = ((0.3_f64 + v3) * (1.5_f64 + v3)).atan();
+        } else {
+            dv4 = (((y) / (1.0 + (v1) * (v1))) * ((v1) * (y))).atan();
+        }
+        v1 += 0.5 * dv4;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).hypot(1.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v3 * v1 + (v3).abs()
+    }
+    gen_254 gen_254_jvp gen_254_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).ln()) * ((x[0]).mul_add(0.3_f64, 0.25));
+        v1 -= 0.25 * guarded(v1, x[1]).map_or(0.1, |g| g * g);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 += ((x[1] + x[1]) / (1.0 + ((0.3_f64).hypot(1.0)) * ((0.3_f64).hypot(1.0)))).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 *= 0.5 + 0.25 * (((y).atan()) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_255 gen_255_jvp gen_255_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))) * ((x[1]).abs());
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
+        v1 -= 0.5 * ((v1 + 1.5_f64) / (1.0 + (v1 - x[1]) * (v1 - x[1]))).sin();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        v1 * v1 + (v1).cos()
+    }
+    gen_257 gen_257_jvp gen_257_vjp {
+        let mut v1 = (x[0] + x[2]) * ((x[1]) * (y));
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mv3 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv3[2] * mv3[1];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let dv4;
+        if (y) * (v1) > y + x[1] {
+            dv4 = ((((v1) * (v1) + 1.0).powf(0.75)).mul_add(-0.75_f64, 0.25)).atan();
+        } else {
+            dv4 = (((v1) / (1.0 + (x[1]) * (x[1]))).max(1.5_f64)).atan();
+        }
+        v1 += 0.5 * dv4;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + (y) * (y)) + (1.5_f64) / (1.0 + (x[0]) * (x[0]))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (v1).hypot(1.0)
+    }
+    gen_258 gen_258_jvp gen_258_vjp {
+        let mut v1 = (x[1]) * (x[0]) + x[0] + x[2];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 - v1).hypot(1.0)).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = (0.3_f64 - x[2]).tanh().powi(2);
+        for w in x.windows(2) {
+            v3 += 0.25 * (w[1] - w[0]) * 1.5_f64;
+        }
+        let mut v4 = ((v1) * (0.3_f64)) * (v1 + v1);
+        if (v1).tanh().exp() > 1.2 {
+            return ((y).atan2(2.0)) * ((v3).abs());
+        }
+        v4 -= 0.5 * ((v1) / (1.0 + (v4) * (v4)) + f64::sin_cos(v4).1).sin();
+        let mv5 = Matrix2::new(y, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv5 * mv5.transpose()).determinant() + (mv5 * Vector2::new(x[2], x[0])).y;
+        v1 * v3 + (x[1]).abs()
+    }
+    gen_260 gen_260_jvp gen_260_vjp {
+        let mut v1 = (x[1] + x[1]).sin();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = (v1 - -0.75_f64).tanh();
+        let mut v4 = ((x[0]) * (v3)).mul_add(2.0_f64, 0.25);
+        let mv5 = x.map(|v| (v + v3).tanh());
+        v1 += 0.25 * mv5[2] * mv5[1];
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v3).hypot(1.0)).abs()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        let mv7 = x.map(|v| (v + x[2]).abs());
+        v1 += 0.25 * mv7[1] * mv7[2];
+        v3 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v3 * v3 + (v3) / (1.0 + (x[2]) * (x[2]))
+    }
+    gen_262 gen_262_jvp gen_262_vjp {
+        let mut v1 = (x[1] - x[2]).tanh().exp();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        let mut v2 = x;
+        v2[0] = (((v1 + v1) * (v1 + v1) + 1.0).ln()).sin();
+        v2[1] += v2[0] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 += ((x[0] + v3).abs()).sin();
+        for xi in x {
+            v3 = v3 * 0.75 + (xi).cos() * 0.5;
         }
         for i in 0..3 {
             match i {
-                0 => v1 += ((y + v1) * ((x[0]) / (1.0 + (v1) * (v1)))).tanh(),
-                1 => v1 -= 0.5 * (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + (v1 - x[0]) * (v1 - x[0]))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (f64::sin_cos((0.3_f64) * (v1)).1).tanh(),
+                0 => v1 += (((v1).mul_add(0.5_f64, 0.25)).mul_add(2.0_f64, 0.25)).tanh(),
+                1 => v1 -= 0.5 * ((x[0] + v1) / (1.0 + (((x[1]) * (x[1]) + 1.0).powf(0.75)) * (((x[1]) * (x[1]) + 1.0).powf(0.75)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v3) / (1.0 + (x[2]) * (x[2]))).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin(),
             }
         }
+        v3 * v3 + (0.3_f64) / (1.0 + (y) * (y))
+    }
+    gen_264 gen_264_jvp gen_264_vjp {
+        let mut v1 = (y).tanh().exp() + (x[0]).tanh();
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        if v1 + 2.0_f64 > 1.2 {
+            return ((v1 - y) * (v1 - y) + 1.0).powf(0.75);
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin(),
+                1 => v1 -= 0.5 * (((v1 + y) * (v1 + y) + 1.0).powf(0.75)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)).max(1.5_f64)).tanh(),
+            }
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        let mut v2 = (v1 - v1).cos();
+        v1 * v2 + x[1] - v1
+    }
+    gen_265 gen_265_jvp gen_265_vjp {
+        let mut v1 = (x[2]).abs() - x[0] + std::f64::consts::FRAC_PI_4;
+        v1 += 0.5 * guarded(v1, std::f64::consts::FRAC_PI_4).unwrap_or(0.25);
+        let dv3;
+        if v1 - v1 > (y).max(std::f64::consts::FRAC_PI_4) {
+            dv3 = (((v1).hypot(1.0)).max(2.0_f64)).tanh();
+        } else {
+            dv3 = (((v1) * (v1)) / (1.0 + (2.0_f64 - x[1]) * (2.0_f64 - x[1]))).tanh();
+        }
+        v1 += 0.5 * dv3;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((0.5_f64 + v1) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).atan();
+            }
+        }
+        v1 *= 0.5 + 0.25 * ((v1 - 2.0_f64) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).tanh();
+        v1 * v1 + x[1] - 0.3_f64
+    }
+    gen_266 gen_266_jvp gen_266_vjp {
+        let mut v1 = ((x[0]).cos()).max(0.3_f64);
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mv3 = x.map(|v| (v + v1).tanh());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        let fv4 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv4(y);
+        v1 * v1 + f64::sin_cos(v1).1
+    }
+    gen_270 gen_270_jvp gen_270_vjp {
+        let mut v1 = (y - x[1]) * (x[0] + x[0]);
+        let mv2 = x.map(|v| ((v + x[0]) * (v + x[0]) + 1.0).powf(0.75));
+        v1 += 0.25 * mv2[0] * mv2[1];
+        v1 -= 0.5 * (((v1).atan()) * ((0.3_f64) * (v1))).sin();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1) * (v1) + 1.0).powf(0.75) + v1 - v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
         v1 * v1 + v1 - v1
     }
-    gen_336 gen_336_jvp gen_336_vjp {
-        let mut v1 = ((x[0]) * (x[0])) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))));
+    gen_272 gen_272_jvp gen_272_vjp {
+        let mut v1 = ((y) * (x[1])) * ((x[2]).atan());
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (x[2] - v1 - v1 + v1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
         for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((v1 + v1).tanh().powi(2)).sin(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((y) * (v1)).atan2(2.0)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 * v1 + ((v1) * (v1) + 1.0).ln()
+    }
+    gen_273 gen_273_jvp gen_273_vjp {
+        let mut v1 = (x[1] - x[2]) / (1.0 + ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))));
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + y + (x[2]) / (1.0 + (v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * ((x[2]).cos() - (-0.75_f64) / (1.0 + (y) * (y))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) * (v1 + 2.0_f64)).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + (std::f64::consts::FRAC_PI_4 - v1) * (std::f64::consts::FRAC_PI_4 - v1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + (f64::sin_cos(y).1) * (f64::sin_cos(y).1))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += (((x[1]).hypot(1.0)) * ((x[0]) / (1.0 + (x[2]) * (x[2])))).atan();
+        v1 * v1 + ((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75)
+    }
+    gen_274 gen_274_jvp gen_274_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
@@ -5975,123 +4445,1824 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let mut v2 = ((0.5_f64).abs()) * ((v1).abs());
-        let mut v3 = x;
-        v3[1] = (v1 - v2 + (v1) / (1.0 + (x[0]) * (x[0]))).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut v5 = (0.3_f64 - v2) * (x[0] - x[1]);
-        let zv6 = (v5).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v5 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        v1 * v1 + (v4).cos()
-    }
-    gen_337 gen_337_jvp gen_337_vjp {
-        let mut v1 = x[0] - x[1] + -0.75_f64 - x[0];
-        v1 = (((v1 + v1) * (v1 + v1) + 1.0).ln()).sin();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let wv4 = Wheel { c: 1.5 + ((y).atan2(2.0) - ((v1) * (v1) + 1.0).ln()).sin(), steered: true };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
         let mut k = 0;
         while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (0.3_f64).cos()).tanh();
+            v1 = 0.5 * v1 + 0.25 * ((v1).tanh().powi(2) - y - v1).sin();
             k += 1;
         }
-        let wv2 = Wheel { c: 1.5 + ((x[1]).mul_add(1.5_f64, 0.25) + ((x[2]) * (x[2]) + 1.0).ln()).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 * v1 + v1 + v1
+        let mut v5 = x;
+        v5[2] = (1.0 / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).atan();
+        v5[0] += v5[2] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 * v6 + ((v6) * (v6) + 1.0).ln()
     }
-    gen_338 gen_338_jvp gen_338_vjp {
-        let mut v1 = (x[1] + x[0]) * (std::f64::consts::FRAC_PI_4 - x[0]);
-        if (v1) / (1.0 + (v1) * (v1)) > v1 + x[1] {
-            v1 = (((v1).mul_add(0.3_f64, 0.25)) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-        } else {
-            v1 -= 0.5 * (((v1).hypot(1.0)) / (1.0 + ((0.5_f64).atan2(2.0)) * ((0.5_f64).atan2(2.0)))).atan();
+    gen_275 gen_275_jvp gen_275_vjp {
+        let mut v1 = ((x[2]).atan()).hypot(1.0);
+        let vv2 = Vector3::new(x[0], x[0], x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        let mut v3 = if (v1) / (1.0 + (1.5_f64) * (1.5_f64)) < v1 - 0.3_f64 { 1.0 / (1.0 + (v1 + y) * (v1 + y)) } else { (v1) / (1.0 + (v1) * (v1)) - (x[2]).max(0.5_f64) };
+        v1 * v3 + ((v3) * (v3) + 1.0).ln()
+    }
+    gen_276 gen_276_jvp gen_276_vjp {
+        let mut v1 = (x[1]).max(2.0_f64) - (x[2]) / (1.0 + (x[1]) * (x[1]));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1 - y) * (v1 - y) + 1.0).powf(0.75)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let rv2 = Rotation2::new(0.3_f64);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], y))[1];
-        let mut v3 = if (v1).max(0.3_f64) < (x[0]).hypot(1.0) { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (x[0] + x[1]) * (x[0] + x[1])) } else { ((v1).sin()) / (1.0 + ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[1]) * (x[1]))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[1]) * (x[1])))) };
-        let mut v4 = x;
-        v4[0] = (((v1) * (2.0_f64)).sin()).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v3 + 0.25 * ((v3 + 0.3_f64) * (y - v5)).sin();
-            if it >= 3 {
-                break next;
+        let mut v3 = (x[1]) * (v1) + ((x[2]) * (x[2]) + 1.0).powf(0.75);
+        let wv4 = Wheel { c: 1.5 + ((v3).atan2(2.0) - (v3) / (1.0 + (v1) * (v1))).tanh(), steered: false };
+        v1 += 0.3 * wv4.force(std::f64::consts::FRAC_PI_4) + 0.1 * Wheel::grip(&wv4, v1);
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * ((v1).cos() - std::f64::consts::FRAC_PI_4 - v3).tanh();
+            k += 1;
+        }
+        if v3 + x[2] > (v3).mul_add(2.0_f64, 0.25) {
+            v3 = (((y).atan2(2.0)) / (1.0 + (v1 - y) * (v1 - y))).atan();
+        }
+        v1 * v1 + (y) / (1.0 + (v3) * (v3))
+    }
+    gen_277 gen_277_jvp gen_277_vjp {
+        let mut v1 = ((y) * (std::f64::consts::FRAC_PI_4)).max(2.0_f64);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1 + x[0]) * (v1 + x[0]) + 1.0).powf(0.75)).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt()).atan(),
+                1 => v1 -= 0.5 * ((v1 - y).tanh()).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) - (v1) / (1.0 + (-0.75_f64) * (-0.75_f64))).sin(),
             }
-            v3 = next;
-        };
-        v3 += 0.5 * rv6;
+        }
+        let mut v2 = (((v1) * (v1) + 1.0).sqrt()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((v1).tanh() + x[2] + v2).tanh();
+            k += 1;
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let wv3 = Wheel { c: 1.5 + (1.0 / (1.0 + (v1) * (v1)) - (0.5_f64) * (v2)).sin(), steered: false };
+        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v2 - v2) * ((x[2]) / (1.0 + (v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * (1.0 / (1.0 + ((v1).max(1.5_f64)) * ((v1).max(1.5_f64)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[2]) / (1.0 + (v2) * (v2)) + (v2) / (1.0 + (v2) * (v2))).tanh(),
+            }
+        }
+        v1 * v1 + 0.5_f64 - x[0]
+    }
+    gen_280 gen_280_jvp gen_280_vjp {
+        let mut v1 = ((x[1]).atan()).tanh().exp();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1).atan() - (v1) * (v1);
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        if y + v1 > (x[1]).cos() {
+            v1 = (((1.5_f64) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1)))).atan();
+        } else {
+            v1 += ((v1 - v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin();
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1) * (v1)) + (v1) * (y)).tanh();
+            }
+        }
+        v1 * v1 + x[1] - v1
+    }
+    gen_283 gen_283_jvp gen_283_vjp {
+        let mut v1 = x[2] + y + (x[0]).mul_add(0.3_f64, 0.25);
+        let mut v2 = f64::sin_cos(x[0]).1 - (y) / (1.0 + (x[0]) * (x[0]));
+        v1 += 0.5 * guarded(v1, v2).unwrap_or(0.25);
         let mut it = 0;
-        let rv7 = loop {
+        let rv4 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (v3 + v1 + v1 - v1).tanh();
+            let next = 0.5 * v1 + 0.25 * (0.5_f64 - x[1] + v1 + x[0]).atan();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
-        v1 += 0.5 * rv7;
-        v3 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        v5 * v1 + v3 + v3
+        v1 += 0.5 * rv4;
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).sin();
+        }
+        let wv5 = Wheel { c: 1.5 + ((((v1) * (v2)) * ((v1) * (v2)) + 1.0).sqrt()).sin(), steered: false };
+        v2 += 0.3 * wv5.force(std::f64::consts::FRAC_PI_4) + 0.1 * Wheel::grip(&wv5, v2);
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((x[0] - v2) / (1.0 + (((x[1]) * (x[1]) + 1.0).powf(0.75)) * (((x[1]) * (x[1]) + 1.0).powf(0.75)))).atan();
+            k += 1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).mul_add(1.5_f64, 0.25) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        v2 * v1 + v1 + x[1]
     }
-    gen_340 gen_340_jvp gen_340_vjp {
-        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - (2.0_f64).sin();
+    gen_285 gen_285_jvp gen_285_vjp {
+        let mut v1 = x[1] + x[0] - (y) / (1.0 + (x[1]) * (x[1]));
+        let rv2 = Rotation2::new(x[1]);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], x[1]))[1];
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((1.5_f64).tanh()) * ((1.5_f64).tanh()) + 1.0).powf(0.75)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        v1 -= 0.1 * sweep(&[0.3_f64, x[1]], y).tanh();
+        let fv4 = |a: f64| 1.0 / (1.0 + (a * x[1]) * (a * x[1]));
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_287 gen_287_jvp gen_287_vjp {
+        let mut v1 = (x[2] + x[2]).abs();
+        v1 += 0.5 * guarded(y, x[2]).unwrap_or(0.25);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let [v4, v5] = rotate([v1, v1], 0.3);
+        v1 = v4 - v5;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
+        v1 * v1 + v1 - v1
+    }
+    gen_289 gen_289_jvp gen_289_vjp {
+        let mut v1 = f64::sin_cos(x[1] + x[0]).1;
+        v1 -= 0.5 * ((v1).sin() - v1 - x[2]).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * y;
+        }
+        let mut v2 = v1 - v1 + x[2] - v1;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).sin() - -0.75_f64 + v2).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mv4 = x.map(|v| ((v + v2) * (v + v2) + 1.0).powf(0.75));
+        v2 += 0.25 * mv4[1] * mv4[2];
+        for i in 0..3 {
+            v2 = 0.5 * v2 + (x[i] * v2).abs();
+        }
+        v1 * v2 + ((y) * (y) + 1.0).ln()
+    }
+    gen_290 gen_290_jvp gen_290_vjp {
+        let mut v1 = ((x[0]) * (x[0])) * (x[2] + x[0]);
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
-            0 => v1 += ((v1).cos() + x[0] + v1).sin(),
-            m if x[m] > 0.3_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            0 => v1 += ((f64::sin_cos(x[2]).1) * ((v1) * (v1))).tanh(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[0];
+        }
+        v1 * v1 + (x[1]).sin()
+    }
+    gen_292 gen_292_jvp gen_292_vjp {
+        let mut v1 = (y).atan() + ((x[2]) * (x[2]) + 1.0).ln();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        let mut v2 = (v1).cos() - y + v1;
+        if (v2).atan2(2.0) > (x[1]).atan2(2.0) {
+            v2 += ((y + v1).tanh().powi(2)).tanh();
+        } else {
+            v2 *= 0.5 + 0.25 * ((v1 + y) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)))).tanh();
+        }
+        let mut v3 = x;
+        v3[1] = (((x[2] - 2.0_f64) * (x[2] - 2.0_f64) + 1.0).ln()).atan();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 * v2 + x[2] + v4
+    }
+    gen_293 gen_293_jvp gen_293_vjp {
+        let mut v1 = (((x[0]) * (y)) * ((x[0]) * (y)) + 1.0).powf(0.75);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((-0.75_f64) * (-0.75_f64) + 1.0).sqrt() - (v1).hypot(1.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v3 = (x[0]).atan() + (v1) / (1.0 + (v1) * (v1));
+        for w in x.windows(2) {
+            v3 += 0.25 * (w[1] - w[0]) * 2.0_f64;
+        }
+        let mv4 = x.map(|v| (v + v1).tanh().exp());
+        v3 += 0.25 * mv4[1] * mv4[2];
+        let fv5 = |a: f64| ((a * v3) * (a * v3) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv5(v3);
+        v3 * v3 + y + x[0]
+    }
+    gen_294 gen_294_jvp gen_294_vjp {
+        let mut v1 = ((x[1]) * (x[2])).hypot(1.0);
         for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1).atan() - (v1).sin();
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        if let Some(gv2) = guarded(v1, y) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        let mut v3 = x;
+        v3[2] = ((v1) / (1.0 + (v1) * (v1)) - (v1) * (v1)).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = (v1) * (0.5_f64) - x[1] - v4;
+        let kv6 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v5 += (((v4) * (v5)) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()))).sin(),
+            m if x[m] > v1 => v5 = 0.5 * v5 + 0.25 * x[m],
+            m => v5 -= 0.25 * x[m] * (v5).tanh(),
+        }
+        let mut v7 = if v1 + v4 < (std::f64::consts::FRAC_PI_4) * (v4) { (v5 - x[0]) / (1.0 + ((-0.75_f64).tanh().powi(2)) * ((-0.75_f64).tanh().powi(2))) } else { f64::sin_cos(((v1) * (v1) + 1.0).ln()).1 };
+        v7 * v1 + v5 - y
+    }
+    gen_295 gen_295_jvp gen_295_vjp {
+        let mut v1 = (x[1]) * (x[1]) + (x[0]) / (1.0 + (x[0]) * (x[0]));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1).tanh().exp())).tanh();
+            k += 1;
+        }
+        let mut v2 = x;
+        v2[2] = ((((1.5_f64).hypot(1.0)) * ((1.5_f64).hypot(1.0)) + 1.0).sqrt()).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 * v1 + ((x[2]) * (x[2]) + 1.0).ln()
+    }
+    gen_296 gen_296_jvp gen_296_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)) / (1.0 + (x[0] + x[2]) * (x[0] + x[2]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).sin() - ((x[2]) * (x[2]) + 1.0).powf(0.75)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + v1 - (v1).tanh()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let mut v4 = ((x[0]).atan2(2.0)) * (v1 + v1);
+        for i in 0..3 {
+            match i {
+                0 => v4 += (x[2] - x[0] - (v1).cos()).sin(),
+                1 => v4 -= 0.5 * ((x[1]).hypot(1.0) - v1 + v1).atan(),
+                _ => v4 *= 0.5 + 0.25 * (((y) / (1.0 + (x[2]) * (x[2]))).max(1.5_f64)).atan(),
+            }
+        }
+        v1 * v1 + v1 - v1
+    }
+    gen_297 gen_297_jvp gen_297_vjp {
+        let mut v1 = ((x[0]) * (x[2])).tanh();
+        v1 = (f64::sin_cos((v1) / (1.0 + (y) * (y))).1).tanh();
+        let mut v2 = if (y).tanh().powi(2) < f64::sin_cos(v1).1 { ((v1).max(0.3_f64)).tanh().exp() } else { (v1).atan() + v1 + x[0] };
+        for i in 0..3 {
+            if x[i] * v2 > 1.1 {
+                return (v2).tanh().powi(2) - v2 - x[1];
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v2 + v2).hypot(1.0)).atan();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v2 + (v2) * (v1)
+    }
+    gen_300 gen_300_jvp gen_300_vjp {
+        let mut v1 = (x[1]) * (x[0]) - (x[2]) * (x[0]);
+        v1 = ((0.3_f64).abs() + ((y) * (y) + 1.0).ln()).tanh();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y) * (v1) + (v1) * (v1)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv3(2.0_f64);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((y + v1) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + v1 + y
+    }
+    gen_302 gen_302_jvp gen_302_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))).mul_add(1.5_f64, 0.25);
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        let fv2 = |a: f64| (a * x[1]).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
         let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv3 {
-            0 => v1 += ((v1) * (v1) + (v1).tanh()).atan(),
+            0 => v1 += (((v1).tanh()).abs()).tanh(),
             m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let dv4;
-        if (v1) / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (x[1]) * (x[1])) {
-            dv4 = ((v1) * (v1) + (v1).tanh().powi(2)).sin();
-        } else {
-            dv4 = ((-0.75_f64).atan2(2.0) - v1 + v1).tanh();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).mul_add(std::f64::consts::FRAC_PI_4, 0.25) * 0.5;
         }
-        v1 += 0.5 * dv4;
-        let mut v5 = if x[0] + v1 < (-0.75_f64).sin() { (x[2]) * (v1) - (y).tanh().exp() } else { ((v1) * (v1)).atan2(2.0) };
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 * v1 + (y).mul_add(std::f64::consts::FRAC_PI_4, 0.25)
+    }
+    gen_304 gen_304_jvp gen_304_vjp {
+        let mut v1 = (x[1]) / (1.0 + (y) * (y)) + (x[2]) / (1.0 + (y) * (y));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).hypot(1.0)).tanh();
+            k += 1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (x[0]) * (y) > (v1) * (0.3_f64) {
+            v1 = (((v1) * (x[2])).hypot(1.0)).tanh();
+        }
+        let mv2 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv2[1] * mv2[1];
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((-0.75_f64).tanh().exp()) * (x[1] + y)).sin(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
         for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+            match i {
+                0 => v1 += ((v1 - v1).max(0.3_f64)).tanh(),
+                1 => v1 -= 0.5 * (f64::sin_cos((y) * (v1)).1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (v1 - v1 + (v1) * (x[2])).sin(),
+            }
         }
-        v5 * v5 + (x[0]).tanh().exp()
+        v1 * v1 + (v1).tanh()
     }
-    gen_341 gen_341_jvp gen_341_vjp {
-        let mut v1 = ((x[0]) * (x[1])) * (x[0] - x[1]);
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((y).tanh() - v1 + v1).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+    gen_305 gen_305_jvp gen_305_vjp {
+        let mut v1 = (y - x[1]).mul_add(1.5_f64, 0.25);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
         }
-        let mut v3 = ((v1).atan2(2.0)).abs();
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        let wv4 = Wheel { c: 1.5 + (((v3) / (1.0 + (1.5_f64) * (1.5_f64))).abs()).tanh(), steered: true };
-        v3 += 0.3 * wv4.force(v3) + 0.1 * Wheel::grip(&wv4, v3);
-        let rv5 = Rotation2::new(x[2]);
-        v3 += 0.5 * (rv5 * Vector2::new(x[0], 0.5_f64))[1];
-        v3 * v3 + (v1) / (1.0 + (v3) * (v3))
-    }
-    gen_342 gen_342_jvp gen_342_vjp {
-        let mut v1 = (y).abs() - ((x[1]) * (x[1]) + 1.0).ln();
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - -0.75_f64 + (v1) / (1.0 + (v1) * (v1))).sin();
+            let next = 0.5 * v1 + 0.25 * ((v1 + y).max(1.5_f64)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1 + v1) * (v1 + v1) + 1.0).ln()).sin();
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + ((x[2]) * (v1) - (x[1]).tanh().powi(2)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        let mv4 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv4[1] * mv4[0];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[2]) * (x[2]))).tanh().exp()).tanh();
+            k += 1;
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_306 gen_306_jvp gen_306_vjp {
+        let mut v1 = ((x[1]) * (std::f64::consts::FRAC_PI_4)).tanh();
+        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (y) * (y))) * (y - v1)).tanh();
+        let mut v2 = if v1 - v1 < ((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) { ((v1) * (-0.75_f64)) / (1.0 + (v1 + v1) * (v1 + v1)) } else { (v1 + x[2]) / (1.0 + (v1 - v1) * (v1 - v1)) };
+        v2 = (((v2) * (v2) + 1.0).powf(0.75) - ((v1) * (v1) + 1.0).ln()).atan();
+        v1 * v2 + v1 - v1
+    }
+    gen_308 gen_308_jvp gen_308_vjp {
+        let mut v1 = (x[2]) * (x[1]) + ((2.0_f64) * (2.0_f64) + 1.0).sqrt();
+        let dv2;
+        if (v1).max(0.3_f64) > v1 - v1 {
+            dv2 = (((v1 + v1) * (v1 + v1) + 1.0).powf(0.75)).atan();
+        } else {
+            dv2 = (v1 - v1 - (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))).atan();
+        }
+        v1 += 0.5 * dv2;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) * (v1) - x[0] + v1).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 -= 0.25 * guarded(0.3_f64, x[1]).map_or(0.1, |g| g * g);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (y) * (y)))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_309 gen_309_jvp gen_309_vjp {
+        let mut v1 = ((x[0] + x[2]) * (x[0] + x[2]) + 1.0).powf(0.75);
+        let mut v2 = if v1 + v1 < v1 - v1 { v1 - v1 - v1 + std::f64::consts::FRAC_PI_4 } else { v1 + v1 + (v1).abs() };
+        let dv3;
+        if (v1) / (1.0 + (y) * (y)) > (0.5_f64) / (1.0 + (0.3_f64) * (0.3_f64)) {
+            dv3 = ((f64::sin_cos(v1).1) / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).tanh();
+        } else {
+            dv3 = ((((v2) / (1.0 + (v1) * (v1))) * ((v2) / (1.0 + (v1) * (v1))) + 1.0).ln()).tanh();
+        }
+        v1 += 0.5 * dv3;
+        for xi in x {
+            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
+        }
+        let mut v4 = (1.5_f64) / (1.0 + (v2) * (v2)) - (v2) * (v1);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).tanh() + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        v4 * v2 + x[2] + 0.5_f64
+    }
+    gen_311 gen_311_jvp gen_311_vjp {
+        let mut v1 = ((x[2]).tanh().powi(2)).tanh().powi(2);
+        let wv2 = Wheel { c: 1.5 + (((v1) * (v1)) * (x[2] - v1)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (y) * (y))) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan(),
+                1 => v1 -= 0.5 * (((x[2]).max(-0.75_f64)).mul_add(1.5_f64, 0.25)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (x[1] - y + (y).tanh().exp()).sin(),
+            }
+        }
+        let mut v3 = if v1 - v1 < (x[1]).max(std::f64::consts::FRAC_PI_4) { ((v1) * (x[0])).sin() } else { (0.3_f64 + v1).cos() };
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * ((v1).cos())).tanh(),
+                1 => v1 -= 0.5 * ((-0.75_f64 + v3) * ((1.5_f64) / (1.0 + (v1) * (v1)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))) * ((v1).tanh().powi(2))).tanh(),
+            }
+        }
+        let fv4 = |a: f64| f64::sin_cos(a * v3).1;
+        v1 = 0.5 * v1 + 0.5 * fv4(y);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (x[0]) * (x[0])) - x[1] + x[0]).sin();
+            }
+        }
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v3 * v3 + 2.0_f64 - x[1]
+    }
+    gen_312 gen_312_jvp gen_312_vjp {
+        let mut v1 = (x[2]) * (x[1]) - x[0] - x[1];
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((2.0_f64 + v1) * ((y) * (0.5_f64))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        if v1 - -0.75_f64 > v1 - v1 {
+            v1 *= 0.5 + 0.25 * (1.0 / (1.0 + (v1 - y) * (v1 - y))).atan();
+        }
+        let vv3: Vec<f64> = ramp(&x, y);
+        v1 -= 0.1 * vv3[4] * vv3[0];
+        v1 += 0.25 * sweep(&x, 0.3_f64);
+        v1 * v1 + x[0] + x[0]
+    }
+    gen_313 gen_313_jvp gen_313_vjp {
+        let mut v1 = y + x[0] - (x[1]) * (x[0]);
+        if x[0] + v1 > v1 - y {
+            v1 = ((v1).tanh().exp() - (x[0]) * (v1)).atan();
+        } else {
+            v1 = ((v1 + v1).tanh().exp()).tanh();
+        }
+        let mut v2 = (x[0]) * (v1) - (v1) / (1.0 + (v1) * (v1));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).sin()).abs()).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1)) / (1.0 + ((1.5_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64) / (1.0 + (v1) * (v1))))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v2).tanh().exp() + (v2).mul_add(-0.75_f64, 0.25)).atan(),
+            }
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 * v2 + (v2).tanh().exp()
+    }
+    gen_314 gen_314_jvp gen_314_vjp {
+        let mut v1 = ((x[1]) * (x[1])).atan2(2.0);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[2];
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        if (v1) / (1.0 + (y) * (y)) > ((v1) * (v1) + 1.0).powf(0.75) {
+            v1 -= 0.5 * (((v1).atan2(2.0)).tanh().exp()).sin();
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().powi(2)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
+        let mut v3 = ((v1).cos()) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))));
+        v1 * v3 + v3 - x[2]
+    }
+    gen_315 gen_315_jvp gen_315_vjp {
+        let mut v1 = (x[1]).tanh().powi(2) + x[1] - y;
+        let mut v2 = if v1 - x[1] < (2.0_f64) * (1.5_f64) { v1 + v1 + v1 - y } else { ((-0.75_f64 + v1) * (-0.75_f64 + v1) + 1.0).sqrt() };
+        let mut v3 = if v2 + v2 < v1 - x[1] { f64::sin_cos(1.5_f64).1 - (0.5_f64).atan() } else { (v1) / (1.0 + (v2) * (v2)) + (2.0_f64) / (1.0 + (v1) * (v1)) };
+        let mv4 = x.map(|v| (v + x[2]).hypot(1.0));
+        v3 += 0.25 * mv4[2] * mv4[2];
+        x.iter().for_each(|&xi| v3 = 0.75 * v3 + 0.25 * (xi).sin());
+        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).cos());
+        let vv5: Vec<f64> = x.iter().map(|v| v * v3).collect();
+        v1 += 0.25 * vv5[1] + 0.1 * vv5.iter().sum::<f64>();
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v2).tanh().exp()) / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv6;
+        v2 * v2 + (y).sin()
+    }
+    gen_317 gen_317_jvp gen_317_vjp {
+        let mut v1 = x[0] - x[0] - (1.5_f64).tanh().powi(2);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + ((-0.75_f64) * (-0.75_f64)) * ((-0.75_f64) * (-0.75_f64)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (v1 - v1 - (v1) * (y)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let dv4;
+        if (y) * (-0.75_f64) > (y) / (1.0 + (v1) * (v1)) {
+            dv4 = (v1 - v1 + (v1) * (v1)).tanh();
+        } else {
+            dv4 = ((v1 - v1) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+        }
+        v1 += 0.5 * dv4;
+        v1 -= 0.25 * guarded(x[1], x[1]).map_or(0.1, |g| g * g);
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - v1) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).atan();
+            k += 1;
+        }
+        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_318 gen_318_jvp gen_318_vjp {
+        let mut v1 = x[1] - x[1] - x[1] - x[2];
+        if v1 - x[2] > f64::sin_cos(x[1]).1 {
+            v1 = (((v1) / (1.0 + (v1) * (v1))).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+        }
+        let wv2 = Wheel { c: 1.5 + (((y) * (y) + 1.0).ln() + (y) * (v1)).atan(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).hypot(1.0)) * (v1 - v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v1 = mix(v1, x[0]);
+        v1 * v1 + (v1).mul_add(0.5_f64, 0.25)
+    }
+    gen_319 gen_319_jvp gen_319_vjp {
+        let mut v1 = (x[2] - x[1]) * (x[2] + x[2]);
+        let mut v2 = if f64::sin_cos(1.5_f64).1 < (x[1]) / (1.0 + (v1) * (v1)) { v1 - v1 + v1 + y } else { (((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1).max(std::f64::consts::FRAC_PI_4)) + 1.0).ln() };
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += (((v2).tanh().exp()).tanh().exp()).tanh(),
+            m if x[m] > y => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v1 += 0.25 * sweep(&x, x[2]);
+        let kv4 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v2 += (((v1 + -0.75_f64) * (v1 + -0.75_f64) + 1.0).powf(0.75)).atan(),
+            m if x[m] > v2 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let wv5 = Wheel { c: 1.5 + (v2 + v2 + (v1) / (1.0 + (y) * (y))).tanh(), steered: true };
+        v2 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v2);
+        v1 * v2 + v1 + -0.75_f64
+    }
+    gen_320 gen_320_jvp gen_320_vjp {
+        let mut v1 = ((0.5_f64) / (1.0 + (x[1]) * (x[1]))) * ((0.3_f64) * (x[0]));
+        v1 -= 0.25 * guarded(x[1], y).map_or(0.1, |g| g * g);
+        if (v1) * (v1) > 1.2 {
+            return ((0.5_f64) / (1.0 + (y) * (y))).abs();
+        }
+        if (x[0]).mul_add(2.0_f64, 0.25) > (v1) * (x[2]) {
+            v1 += ((y).hypot(1.0) - (x[2]) * (x[2])).atan();
+        } else {
+            v1 = (((v1) * (x[1])) * ((y).cos())).sin();
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * y;
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        if let Some(gv3) = guarded(y, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv3;
+        }
+        v1 * v1 + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))
+    }
+    gen_321 gen_321_jvp gen_321_vjp {
+        let mut v1 = (x[2]) * (x[2]) + x[1] + x[2];
+        let mut v2 = if v1 - v1 < (v1) / (1.0 + (y) * (y)) { ((x[0]).tanh().exp()) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2))) } else { 1.0 / (1.0 + (v1 - v1) * (v1 - v1)) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + x[0] - ((x[1]) * (x[1]) + 1.0).powf(0.75)).tanh(),
+                1 => v1 -= 0.5 * (((v2).sin()) / (1.0 + ((x[2]) / (1.0 + (2.0_f64) * (2.0_f64))) * ((x[2]) / (1.0 + (2.0_f64) * (2.0_f64))))).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).abs()) * ((v1).cos())).sin(),
+            }
+        }
+        let dv3;
+        if ((x[0]) * (x[0]) + 1.0).ln() > (x[0]).atan2(2.0) {
+            dv3 = ((v2 - v1) * ((y) * (v1))).tanh();
+        } else {
+            dv3 = ((v2) / (1.0 + (x[0]) * (x[0])) - (v2) * (x[2])).tanh();
+        }
+        v2 += 0.5 * dv3;
+        v1 * v1 + (v2) * (1.5_f64)
+    }
+    gen_324 gen_324_jvp gen_324_vjp {
+        let mut v1 = ((x[2]) * (x[0])).cos();
+        v1 = mix(v1, v1);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - (0.5_f64) / (1.0 + (v1) * (v1))).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 = (((v1) * (y)) * ((v1) * (v1))).tanh();
+        v1 += (((v1).sin()) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).sin();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((y).atan()) * ((v1) * (2.0_f64))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let vv3 = Vector3::new(x[0], x[1], x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_326 gen_326_jvp gen_326_vjp {
+        let mut v1 = (x[1] - x[0]).max(1.5_f64);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))) * (((v1) * (v1) + 1.0).sqrt())).atan();
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + 1.0 / (1.0 + (v1) * (v1))
+    }
+    gen_327 gen_327_jvp gen_327_vjp {
+        let mut v1 = (((x[1]).hypot(1.0)) * ((x[1]).hypot(1.0)) + 1.0).sqrt();
+        if v1 + y > (v1) * (x[2]) {
+            v1 -= 0.5 * ((v1 - v1) * ((y).atan2(2.0))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * ((x[0]) * (x[1]) - v1 + v1).sin();
+        }
+        v1 = mix(v1, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()).tanh().powi(2)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_328 gen_328_jvp gen_328_vjp {
+        let mut v1 = (x[2]) * (y) - x[2] - 2.0_f64;
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((f64::sin_cos(v1).1).tanh().powi(2)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + v1).abs()).sin();
+            k += 1;
+        }
+        let mut vv5 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv5.push(x[i] * v1);
+            }
+        }
+        for e in &vv5 {
+            v1 += 0.2 * e;
+        }
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_329 gen_329_jvp gen_329_vjp {
+        let mut v1 = ((x[2]) * (0.3_f64)) * ((y) * (2.0_f64));
+        let mut v2 = (x[2] - v1).max(2.0_f64);
+        let mut v3 = x;
+        v3[1] = ((v2 - v2) / (1.0 + ((x[1]) / (1.0 + (v2) * (v2))) * ((x[1]) / (1.0 + (v2) * (v2))))).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = f64::sin_cos((v1) / (1.0 + (v4) * (v4))).1;
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v5 + 0.25 * (v5 - v5 + v1 + std::f64::consts::FRAC_PI_4).atan();
+            if it >= 3 {
+                break next;
+            }
+            v5 = next;
+        };
+        v5 += 0.5 * rv6;
+        v2 * v1 + (v2).mul_add(2.0_f64, 0.25)
+    }
+    gen_330 gen_330_jvp gen_330_vjp {
+        let mut v1 = (((y).atan2(2.0)) * ((y).atan2(2.0)) + 1.0).ln();
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        let mut v2 = 1.0 / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)));
+        for i in 0..3 {
+            match i {
+                0 => v2 += ((y).mul_add(2.0_f64, 0.25) - (v1).atan()).tanh(),
+                1 => v2 -= 0.5 * (((x[1]) * (v1)) * (1.0 / (1.0 + (x[1]) * (x[1])))).tanh(),
+                _ => v2 *= 0.5 + 0.25 * ((v1).tanh() - v2 + 1.5_f64).tanh(),
+            }
+        }
+        v2 * v2 + v1 + v2
+    }
+    gen_332 gen_332_jvp gen_332_vjp {
+        let mut v1 = (x[2] - x[1]) * (((x[1]) * (x[1]) + 1.0).ln());
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (1.0 / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 -= 0.5 * (1.5_f64 - v1 - (y) * (v1)).atan();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((y) / (1.0 + (x[2]) * (x[2])) + 2.0_f64 - x[2]).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 * v1 + v1 + v1
+    }
+    gen_333 gen_333_jvp gen_333_vjp {
+        let mut v1 = (x[1] - x[2]) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        if (y).mul_add(0.5_f64, 0.25) > v1 + x[1] {
+            v1 *= 0.5 + 0.25 * (((x[0]).atan2(2.0)).atan2(2.0)).atan();
+        }
+        v1 -= 0.25 * guarded(v1, y).map_or(0.1, |g| g * g);
+        let vv3 = Vector3::new(x[0], x[0], x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv3);
+        let fv4 = |a: f64| (a * -0.75_f64).atan();
+        v1 = 0.5 * v1 + 0.5 * fv4(2.0_f64);
+        let fv5 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        v1 * v1 + (x[2]).abs()
+    }
+    gen_334 gen_334_jvp gen_334_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[1]) * (x[1])) - (x[2]) * (x[2]);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).tanh() + v1 + v1).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        if (v1) * (y) > 1.2 {
+            return v1 - v1 - (v1).cos();
+        }
+        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
+        v1 -= 0.1 * sweep(&[x[0], x[1]], x[2]).tanh();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 * v1 + (v1).atan2(2.0)
+    }
+    gen_335 gen_335_jvp gen_335_vjp {
+        let mut v1 = (x[2] - y) / (1.0 + ((x[2]) * (x[0])) * ((x[2]) * (x[0])));
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + y) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1).max(0.3_f64) - ((v1) * (v1) + 1.0).ln()).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let dv3;
+        if (2.0_f64).atan2(2.0) > (v1) / (1.0 + (x[1]) * (x[1])) {
+            dv3 = ((((y) * (y) + 1.0).sqrt()).atan()).atan();
+        } else {
+            dv3 = ((v1).max(0.5_f64) - ((y) * (y) + 1.0).powf(0.75)).tanh();
+        }
+        v1 += 0.5 * dv3;
+        let mut v4 = if (v1).abs() < (v1) * (std::f64::consts::FRAC_PI_4) { (v1 - v1).tanh().exp() } else { v1 - v1 - v1 - v1 };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + v4 + v4
+    }
+    gen_336 gen_336_jvp gen_336_vjp {
+        let mut v1 = (x[0] + x[2]) / (1.0 + ((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) - (x[0]).atan2(2.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) - ((v1) * (v1) + 1.0).sqrt()).sin();
+            k += 1;
+        }
+        let rv2 = Rotation2::new(v1);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        v1 += (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + ((x[1]) / (1.0 + (y) * (y))) * ((x[1]) / (1.0 + (y) * (y))))).atan();
+        v1 * v1 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_337 gen_337_jvp gen_337_vjp {
+        let mut v1 = ((x[1]) * (x[1])) * ((x[1]) * (x[0]));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((y) * (v1)) * (y - y)).tanh(),
+                1 => v1 -= 0.5 * ((v1).tanh() + (v1).tanh().exp()).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((f64::sin_cos(v1).1) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).sin(),
+            }
+        }
+        v1 += ((x[0]) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).atan();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(2.0_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let wv2 = Wheel { c: 1.5 + (((v1) * (v1)) * ((y) / (1.0 + (v1) * (v1)))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + ((x[2]).hypot(1.0)) * ((x[2]).hypot(1.0)))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        v1 * v1 + (std::f64::consts::FRAC_PI_4) * (v1)
+    }
+    gen_339 gen_339_jvp gen_339_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)).atan();
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(0.5_f64, 0.25);
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((x[2]).max(2.0_f64)).tanh().powi(2)).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv4 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).abs()).tanh().powi(2)).atan(),
+                1 => v1 -= 0.5 * ((v1 - x[2]) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (2.0_f64)).max(std::f64::consts::FRAC_PI_4)).atan(),
+            }
+        }
+        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_340 gen_340_jvp gen_340_vjp {
+        let mut v1 = (x[1] - x[0]) * ((x[1]).tanh().exp());
+        let mut v2 = if (v1).sin() < v1 + v1 { ((v1).tanh().exp()).abs() } else { (((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + ((v1).max(-0.75_f64)) * ((v1).max(-0.75_f64))) };
+        let fv3 = |a: f64| ((a * v2) * (a * v2) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[0]);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0] + v2).cos()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v4 = if (x[0]) / (1.0 + (y) * (y)) < (v2) * (y) { ((v1).tanh().exp()).mul_add(1.5_f64, 0.25) } else { f64::sin_cos(v1).1 + f64::sin_cos(v1).1 };
+        if ((v2) * (v2) + 1.0).powf(0.75) > v1 + v4 {
+            v2 *= 0.5 + 0.25 * ((y + v1).tanh().powi(2)).tanh();
+        }
+        x.iter().for_each(|&xi| v4 = 0.75 * v4 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
+        let zv5 = (v2).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v2 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v2 * v2 + (-0.75_f64) * (0.5_f64)
+    }
+    gen_341 gen_341_jvp gen_341_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        let mut v2 = ((v1) * (v1)) * ((v1) / (1.0 + (v1) * (v1)));
+        if (v1) / (1.0 + (0.3_f64) * (0.3_f64)) > (v2).cos() {
+            v2 *= 0.5 + 0.25 * ((((x[0]) * (x[0]) + 1.0).powf(0.75)).cos()).atan();
+        } else {
+            v1 = ((v2 - 2.0_f64) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).tanh();
+        }
+        let mut v3 = if v2 + v1 < ((y) * (y) + 1.0).ln() { (2.0_f64) * (x[0]) + (y).tanh() } else { ((std::f64::consts::FRAC_PI_4).atan2(2.0)) / (1.0 + ((v2).cos()) * ((v2).cos())) };
+        let mv4 = Matrix2::new(v2, 0.5, x[1], 1.0);
+        v3 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(v3, x[0])).y;
+        v3 * v2 + (v3).tanh().exp()
+    }
+    gen_343 gen_343_jvp gen_343_vjp {
+        let mut v1 = std::f64::consts::FRAC_PI_4 - x[1] - (x[2]) * (x[1]);
+        let mut v2 = if (v1) * (v1) < v1 + -0.75_f64 { (((1.5_f64) * (1.5_f64) + 1.0).ln()) / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2])))) } else { 0.3_f64 - v1 - (x[1]) * (1.5_f64) };
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        v1 * v2 + (v1) / (1.0 + (y) * (y))
+    }
+    gen_344 gen_344_jvp gen_344_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))) * (x[2] + x[1]);
+        v1 += 0.25 * sweep(&x, v1);
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(1.5_f64, x[0])).y;
+        let fv3 = |a: f64| (a * x[0]).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let vv4: Vec<f64> = x.iter().map(|v| v * x[2]).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        if (v1) / (1.0 + (x[2]) * (x[2])) > ((v1) * (v1) + 1.0).ln() {
+            v1 += ((x[0]) / (1.0 + (v1) * (v1)) + (v1) * (y)).tanh();
+        }
+        v1 * v1 + (v1).mul_add(2.0_f64, 0.25)
+    }
+    gen_346 gen_346_jvp gen_346_vjp {
+        let mut v1 = (x[0] - x[2]) * ((x[2]) * (y));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1)))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv3 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        let mv4 = Matrix2::new(x[1], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(2.0_f64, x[0])).y;
+        v1 * v1 + (x[1]) / (1.0 + (v1) * (v1))
+    }
+    gen_347 gen_347_jvp gen_347_vjp {
+        let mut v1 = ((x[0]) * (x[1])).max(0.5_f64);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0] - v1).abs()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let dv2;
+        if (x[0]) * (0.3_f64) > 1.5_f64 + x[1] {
+            dv2 = ((v1) * (0.3_f64) + (0.3_f64) * (v1)).tanh();
+        } else {
+            dv2 = ((v1).max(1.5_f64) + (y).cos()).sin();
+        }
+        v1 += 0.5 * dv2;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        v1 = (((v1) * (v1)) / (1.0 + ((y).hypot(1.0)) * ((y).hypot(1.0)))).tanh();
+        v1 * v1 + f64::sin_cos(v1).1
+    }
+    gen_348 gen_348_jvp gen_348_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) + (x[2]) * (y);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (y - v1 - (v1) * (v1)).sin(),
+                1 => v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) + x[2] + x[1]).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - -0.75_f64).atan()).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((f64::sin_cos(x[2]).1).mul_add(0.5_f64, 0.25)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 = (1.0 / (1.0 + (x[1] - v1) * (x[1] - v1))).tanh();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
+        v1 += 0.25 * mv3[2] * mv3[1];
+        v1 * v1 + x[0] + v1
+    }
+    gen_349 gen_349_jvp gen_349_vjp {
+        let mut v1 = (x[2] + x[2]) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((0.5_f64).abs()) * ((v1).abs())).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let rv2 = Rotation2::new(v1);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        v1 * v1 + y - v1
+    }
+    gen_350 gen_350_jvp gen_350_vjp {
+        let mut v1 = (0.3_f64 - x[1]) * (x[0] - x[1]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75)).sin();
+            k += 1;
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 + -0.75_f64 - v1).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = ((v1 + v1) * (v1 + v1) + 1.0).ln();
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v3).sin() - (v3) * (0.3_f64)).sin(),
+            m if x[m] > 0.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]).mul_add(1.5_f64, 0.25) + ((x[2]) * (x[2]) + 1.0).ln()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let [v5, v6] = rotate([v1, v3], 0.3);
+        v1 = v5 - v6;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).cos()).tanh();
+            }
+        }
+        v3 * v3 + v3 - v3
+    }
+    gen_351 gen_351_jvp gen_351_vjp {
+        let mut v1 = (0.5_f64) / (1.0 + (x[0]) * (x[0])) + (std::f64::consts::FRAC_PI_4).sin();
+        let mut v2 = 1.0 / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)));
+        let mut v3 = if v2 - 0.5_f64 < v1 - v2 { (v1 + 2.0_f64).sin() } else { ((v1) / (1.0 + (x[0]) * (x[0]))).max(0.3_f64) };
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let dv5;
+        if x[2] + x[0] > (y).cos() {
+            dv5 = (((std::f64::consts::FRAC_PI_4) * (-0.75_f64)) / (1.0 + ((v1) / (1.0 + (v3) * (v3))) * ((v1) / (1.0 + (v3) * (v3))))).tanh();
+        } else {
+            dv5 = (((v1) * (y)) * (1.0 / (1.0 + (x[1]) * (x[1])))).sin();
+        }
+        v2 += 0.5 * dv5;
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v3).mul_add(1.5_f64, 0.25)).sin()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        if (y) * (v3) > 1.2 {
+            return (y) * (v1) + v1 - v1;
+        }
+        v1 * v3 + (x[1]) * (y)
+    }
+    gen_352 gen_352_jvp gen_352_vjp {
+        let mut v1 = (0.3_f64) / (1.0 + (x[1]) * (x[1])) + (x[1]).max(0.3_f64);
+        v1 -= 0.5 * (v1 + v1 - (x[1]) / (1.0 + (v1) * (v1))).atan();
+        if (v1).max(1.5_f64) > (v1).tanh().powi(2) {
+            v1 -= 0.5 * ((v1).abs() + (v1) / (1.0 + (v1) * (v1))).atan();
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
+        v1 -= 0.5 * (v1 + x[0] - v1 + v1).tanh();
+        if (x[1]) / (1.0 + (v1) * (v1)) > 1.2 {
+            return (((y).sin()) * ((y).sin()) + 1.0).sqrt();
+        }
+        v1 * v1 + (v1).cos()
+    }
+    gen_353 gen_353_jvp gen_353_vjp {
+        let mut v1 = ((x[0]) * (x[0])) / (1.0 + (f64::sin_cos(x[0]).1) * (f64::sin_cos(x[0]).1));
+        let mut v2 = v1 + v1 + (v1) * (v1);
+        let mut v3 = ((v1) * (y)) * (y - v2);
+        let zv4 = (v2).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v2 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let wv5 = Wheel { c: 1.5 + ((y + v3) * ((v3) / (1.0 + (v2) * (v2)))).atan(), steered: false };
+        v2 += 0.3 * wv5.force(x[1]) + 0.1 * Wheel::grip(&wv5, v2);
+        let mut v6 = x;
+        v6[0] = ((v1) * (v3) + (v2).tanh().powi(2)).sin();
+        v6[1] += v6[0] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        v2 *= 0.5 + 0.25 * ((x[2]).tanh() - v2 - v3).atan();
+        v3 * v2 + (-0.75_f64).sin()
+    }
+    gen_356 gen_356_jvp gen_356_vjp {
+        let mut v1 = ((1.5_f64) * (x[1])).tanh();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
+            k += 1;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut v2 = ((v1) * (x[1])) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        let rv3 = Rotation2::new(v2);
+        v2 += 0.5 * (rv3 * Vector2::new(x[0], v2))[1];
+        let mut v4 = if (v2) / (1.0 + (x[0]) * (x[0])) < ((x[2]) * (x[2]) + 1.0).sqrt() { v2 - v2 - v2 + y } else { (x[2] + v2) / (1.0 + (x[1] - v2) * (x[1] - v2)) };
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v2 * v2 + (v2).max(-0.75_f64)
+    }
+    gen_359 gen_359_jvp gen_359_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).max(std::f64::consts::FRAC_PI_4);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + x[0]) / (1.0 + ((0.5_f64) * (v1)) * ((0.5_f64) * (v1)))).atan();
+            k += 1;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (y + v1 + (x[0]).mul_add(0.5_f64, 0.25)).tanh(),
+                1 => v1 -= 0.5 * (((y) / (1.0 + (x[1]) * (x[1]))) / (1.0 + ((v1).mul_add(-0.75_f64, 0.25)) * ((v1).mul_add(-0.75_f64, 0.25)))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + 2.0_f64).tanh()).sin(),
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        v1 * v1 + (1.5_f64) * (v1)
+    }
+    gen_360 gen_360_jvp gen_360_vjp {
+        let mut v1 = (((y) * (y) + 1.0).powf(0.75)).abs();
+        let rv2 = Rotation2::new(0.3_f64);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1) / (1.0 + (x[1] + x[2]) * (x[1] + x[2]))).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0]).max(0.5_f64) - 1.0 / (1.0 + (x[0]) * (x[0]))).atan(),
+                1 => v1 -= 0.5 * ((v1 - v1) / (1.0 + (((y) * (y) + 1.0).sqrt()) * (((y) * (y) + 1.0).sqrt()))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((0.5_f64 + -0.75_f64) / (1.0 + (((0.5_f64) * (0.5_f64) + 1.0).sqrt()) * (((0.5_f64) * (0.5_f64) + 1.0).sqrt()))).atan(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))) + 1.0).ln()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_364 gen_364_jvp gen_364_vjp {
+        let mut v1 = ((x[1]) * (x[2])) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
+        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[0] - v1 + v1 + v1).tanh();
+            k += 1;
+        }
+        let wv3 = Wheel { c: 1.5 + ((y) / (1.0 + (v1) * (v1)) + v1 + y).atan(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 -= 0.25 * guarded(y, -0.75_f64).map_or(0.1, |g| g * g);
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_366 gen_366_jvp gen_366_vjp {
+        let mut v1 = (x[0] - x[2]) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)));
+        let vv2: Vec<f64> = x.iter().map(|v| v * y).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((f64::sin_cos(v1).1).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = (((v1) * (v1) + 1.0).sqrt()).abs();
+        let mv5 = x.map(|v| (v + x[1]).sin());
+        v1 += 0.25 * mv5[2] * mv5[1];
+        v4 += 0.25 * sweep(&x, v4);
+        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+    }
+    gen_368 gen_368_jvp gen_368_vjp {
+        let mut v1 = ((x[1]).tanh()) * ((x[0]) * (y));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + v1 + y).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut v2 = ((v1) * (v1) + 1.0).sqrt() + (v1) * (x[1]);
+        v1 += 0.25 * sweep(&x, v2);
+        v1 *= 0.5 + 0.25 * (((v2) / (1.0 + (v2) * (v2))) * ((v2).sin())).tanh();
+        v2 * v1 + (v1).tanh().powi(2)
+    }
+    gen_369 gen_369_jvp gen_369_vjp {
+        let mut v1 = ((x[2]) * (x[1])).abs();
+        let dv2;
+        if v1 - v1 > (v1).max(1.5_f64) {
+            dv2 = ((0.3_f64).tanh().exp() + (y) / (1.0 + (x[2]) * (x[2]))).sin();
+        } else {
+            dv2 = ((((y) * (y) + 1.0).ln()) / (1.0 + (-0.75_f64 - v1) * (-0.75_f64 - v1))).tanh();
+        }
+        v1 += 0.5 * dv2;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        let fv3 = |a: f64| ((a * v1) * (a * v1) + 1.0).powf(0.75);
+        v1 = 0.5 * v1 + 0.5 * fv3(y);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1).tanh()) * ((v1) * (v1))).sin();
+            }
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        v1 * v1 + (y).tanh().exp()
+    }
+    gen_370 gen_370_jvp gen_370_vjp {
+        let mut v1 = (-0.75_f64) / (1.0 + (y) * (y)) - 1.0 / (1.0 + (x[0]) * (x[0]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[0] - 2.0_f64) * (v1 + y)).tanh();
+            k += 1;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        v1 * v1 + x[1] + std::f64::consts::FRAC_PI_4
+    }
+    gen_373 gen_373_jvp gen_373_vjp {
+        let mut v1 = (x[1]).hypot(1.0) - (x[0]).tanh();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        let mut v2 = (f64::sin_cos(x[2]).1) / (1.0 + ((x[1]).atan()) * ((x[1]).atan()));
+        v2 += (((v2) / (1.0 + (v1) * (v1))) / (1.0 + ((x[0]) * (v1)) * ((x[0]) * (v1)))).sin();
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).cos() * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * ((v1) * (x[2]) + (v2) / (1.0 + (v2) * (v2))).tanh();
+            k += 1;
+        }
+        v1 * v1 + x[0] + v2
+    }
+    gen_374 gen_374_jvp gen_374_vjp {
+        let mut v1 = ((x[0]).abs()) * ((x[2]) / (1.0 + (x[2]) * (x[2])));
+        let fv2 = |a: f64| ((a * y) * (a * y) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(1.5_f64);
+        v1 -= 0.25 * guarded(v1, y).map_or(0.1, |g| g * g);
+        let mut v4 = ((v1) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1));
+        v4 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).ln()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v4 = ((((x[1]) * (v1)) * ((x[1]) * (v1)) + 1.0).sqrt()).sin();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((x[0]) * (x[1])).abs()).tanh();
+            }
+        }
+        v4 * v4 + (v4) / (1.0 + (v1) * (v1))
+    }
+    gen_375 gen_375_jvp gen_375_vjp {
+        let mut v1 = ((x[0]).sin()) / (1.0 + (x[2] - 1.5_f64) * (x[2] - 1.5_f64));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + y - (v1).atan()).tanh(),
+                1 => v1 -= 0.5 * ((0.5_f64) * (v1) - 1.0 / (1.0 + (y) * (y))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).sin(),
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1 - x[0]) * (v1 - x[0]) + 1.0).powf(0.75)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += 0.25 * sweep(&x, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_376 gen_376_jvp gen_376_vjp {
+        let mut v1 = (x[0]) * (-0.75_f64) - x[0] + x[2];
+        let wv2 = Wheel { c: 1.5 + (((v1) * (v1) + 1.0).powf(0.75) - v1 - v1).sin(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
+        v1 += pacejka((-0.75_f64).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        if let Some(gv3) = guarded(v1, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv3;
+        }
+        v1 -= 0.25 * guarded(v1, 0.5_f64).map_or(0.1, |g| g * g);
+        let mut v5 = x;
+        v5[2] = (((2.0_f64).tanh().exp()) * ((x[2]).tanh())).sin();
+        v5[0] += v5[2] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 * v6 + ((x[1]) * (x[1]) + 1.0).ln()
+    }
+    gen_377 gen_377_jvp gen_377_vjp {
+        let mut v1 = (x[1] - x[1]) / (1.0 + (x[2] + y) * (x[2] + y));
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 - v1 - v1 + x[2]).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (1.0 / (1.0 + (2.0_f64) * (2.0_f64)) - (v1) / (1.0 + (v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * ((x[1]) * (v1) - (v1).abs()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * (x[2] + v1)).sin(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        v1 * v1 + v1 + x[1]
+    }
+    gen_378 gen_378_jvp gen_378_vjp {
+        let mut v1 = ((x[0]).tanh().exp()).sin();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((((-0.75_f64) * (-0.75_f64) + 1.0).ln()) * ((v1).atan())).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let dv4;
+        if (v1) / (1.0 + (x[2]) * (x[2])) > (y).tanh().powi(2) {
+            dv4 = (((y).max(2.0_f64)) / (1.0 + (1.5_f64 + v1) * (1.5_f64 + v1))).sin();
+        } else {
+            dv4 = ((v1 + v1) * (v1 - 0.5_f64)).sin();
+        }
+        v1 += 0.5 * dv4;
+        v1 * v1 + v1 + v1
+    }
+    gen_379 gen_379_jvp gen_379_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[0] - x[0]) * (x[0] - x[0]));
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1 + v1).tanh().powi(2);
+            }
+        }
+        v1 += 0.25 * sweep(&x, x[1]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) * (v1) - std::f64::consts::FRAC_PI_4 + v1).tanh(),
+                1 => v1 -= 0.5 * ((1.5_f64 - x[0]) * (v1 + v1)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).max(0.5_f64) - y - -0.75_f64).sin(),
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 * v1 + (v1).abs()
+    }
+    gen_380 gen_380_jvp gen_380_vjp {
+        let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) + x[2] - x[1];
+        let mut v2 = ((v1).hypot(1.0)) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))));
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (y + v1 + v1 - v1).tanh(),
+            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v2 = v2 * 0.75 + (xi).abs() * 0.5;
+        }
+        let fv4 = |a: f64| (a * v1).max(2.0_f64);
+        v1 = 0.5 * v1 + 0.5 * fv4(v2);
+        let mut v5 = ((v2) / (1.0 + (v1) * (v1))).atan();
+        let mut v6 = if (x[2]) / (1.0 + (v5) * (v5)) < v2 + x[2] { ((2.0_f64).tanh()) * ((1.5_f64).tanh()) } else { ((v5).mul_add(0.5_f64, 0.25)) * (y + x[2]) };
+        let fv7 = |a: f64| ((a * 1.5_f64) * (a * 1.5_f64) + 1.0).ln();
+        v5 = 0.5 * v5 + 0.5 * fv7(v5);
+        v5 * v1 + (v2) / (1.0 + (v1) * (v1))
+    }
+    gen_381 gen_381_jvp gen_381_vjp {
+        let mut v1 = (x[0]) * (x[0]) - x[0] - x[0];
+        let mut v2 = v1 - y + 1.5_f64 - v1;
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * -0.75_f64;
+        }
+        let mut v3 = (f64::sin_cos(y).1).cos();
+        for i in 0..3 {
+            match i {
+                0 => v3 += (((y) / (1.0 + (x[1]) * (x[1]))) * ((0.5_f64).mul_add(1.5_f64, 0.25))).tanh(),
+                1 => v3 -= 0.5 * (1.0 / (1.0 + (((v2) * (v2) + 1.0).powf(0.75)) * (((v2) * (v2) + 1.0).powf(0.75)))).atan(),
+                _ => v3 *= 0.5 + 0.25 * ((x[1] - x[1]) / (1.0 + (y + v1) * (y + v1))).tanh(),
+            }
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v1) * (std::f64::consts::FRAC_PI_4)) * (v1 - v3)).atan(),
+            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v3 * v1 + (std::f64::consts::FRAC_PI_4).cos()
+    }
+    gen_382 gen_382_jvp gen_382_vjp {
+        let mut v1 = (x[1]).mul_add(0.3_f64, 0.25) + (x[0]) / (1.0 + (x[2]) * (x[2]));
+        let wv2 = Wheel { c: 1.5 + ((v1 + v1).hypot(1.0)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = if (x[1]) * (x[0]) < v1 + v1 { ((-0.75_f64).hypot(1.0)) * (y - v1) } else { (v1).abs() - (v1) / (1.0 + (y) * (y)) };
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v4 = (((x[0]) / (1.0 + (2.0_f64) * (2.0_f64))) * ((x[0]) / (1.0 + (2.0_f64) * (2.0_f64))) + 1.0).ln();
+        let mv5 = x.map(|v| ((v + v4) * (v + v4) + 1.0).powf(0.75));
+        v1 += 0.25 * mv5[2] * mv5[2];
+        let mut v6 = ((v1) / (1.0 + (0.3_f64) * (0.3_f64))) / (1.0 + ((x[1]) / (1.0 + (y) * (y))) * ((x[1]) / (1.0 + (y) * (y))));
+        v3 * v1 + (v3).hypot(1.0)
+    }
+    gen_383 gen_383_jvp gen_383_vjp {
+        let mut v1 = ((x[1]).atan()) / (1.0 + ((x[2]).sin()) * ((x[2]).sin()));
+        let mv2 = x.map(|v| (v + x[1]).abs());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = (v1) * (x[1]) - v1 + v1;
+        let mv4 = x.map(|v| (v + v3).atan2(2.0));
+        v1 += 0.25 * mv4[2] * mv4[0];
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        let mut v6 = x;
+        v6[0] = ((v3 + std::f64::consts::FRAC_PI_4) * ((x[1]) * (v3))).tanh();
+        v6[1] += v6[0] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        for w in x.windows(2) {
+            v3 += 0.25 * (w[1] - w[0]) * v7;
+        }
+        v7 * v7 + v7 - y
+    }
+    gen_384 gen_384_jvp gen_384_vjp {
+        let mut v1 = ((y) * (x[1])).atan();
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let wv2 = Wheel { c: 1.5 + ((v1).atan2(2.0) + x[0] + v1).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(x[2]) + 0.1 * Wheel::grip(&wv2, v1);
+        if (-0.75_f64) / (1.0 + (v1) * (v1)) > (v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) {
+            v1 += ((v1) / (1.0 + (v1) * (v1)) - (v1) * (v1)).tanh();
+        }
+        v1 * v1 + (0.3_f64).mul_add(0.3_f64, 0.25)
+    }
+    gen_386 gen_386_jvp gen_386_vjp {
+        let mut v1 = (0.5_f64) / (1.0 + (x[1]) * (x[1])) - 0.3_f64 + x[2];
+        v1 += ((v1) / (1.0 + (v1) * (v1)) - ((0.5_f64) * (0.5_f64) + 1.0).ln()).tanh();
+        let mut v2 = if v1 + v1 < y - v1 { v1 - v1 + (v1) / (1.0 + (v1) * (v1)) } else { v1 + 0.3_f64 + v1 + y };
+        let vv3: Vec<f64> = x.iter().map(|v| v * x[0]).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        let vv4: Vec<f64> = x.iter().map(|v| v * x[1]).collect();
+        v2 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v1 += 0.25 * sweep(&x, x[0]);
+        v1 * v2 + (v1) * (v2)
+    }
+    gen_387 gen_387_jvp gen_387_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).cos();
+        v1 = mix(v1, v1);
+        v1 += 0.25 * sweep(&x, v1);
+        if x[0] + v1 > v1 - v1 {
+            v1 += (((0.5_f64).max(0.5_f64)) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * (x[0] + x[0] - x[1] - 0.3_f64).tanh();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]) / (1.0 + (y) * (y)) + (v1) * (v1)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_389 gen_389_jvp gen_389_vjp {
+        let mut v1 = (x[0] + x[1]).hypot(1.0);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((y) * (x[1]) + (v1).cos()).sin(),
+                1 => v1 -= 0.5 * ((v1) * (x[0]) - (v1).tanh()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) * ((x[2]) / (1.0 + (0.3_f64) * (0.3_f64)))).atan(),
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((x[2]).sin() + v1 + y).sin();
             if it >= 3 {
                 break next;
             }
@@ -6099,199 +6270,1242 @@ adrift_tests::generated_corpus! {
         };
         v1 += 0.5 * rv2;
         let mut v3 = x;
-        v3[1] = (((x[0]) * (x[0]) + 1.0).powf(0.75) - (v1) * (-0.75_f64)).sin();
-        v3[2] += v3[1] * 0.5;
+        v3[2] = (((v1).tanh().exp()) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).tanh();
+        v3[0] += v3[2] * 0.5;
         let mut v4 = v3[0] + v3[1] * v3[2];
-        let zv5 = (v4).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        v4 += (0.3_f64 - 0.3_f64 + v4 + v4).sin();
-        let mv6 = x.map(|v| (v + x[2]).tanh().exp());
-        v1 += 0.25 * mv6[2] * mv6[1];
-        v4 * v4 + ((v4) * (v4) + 1.0).ln()
+        v4 += 0.5 * guarded(v1, x[0]).unwrap_or(0.25);
+        let mv6 = x.map(|v| 1.0 / (1.0 + (v + v4) * (v + v4)));
+        v4 += 0.25 * mv6[1] * mv6[0];
+        v1 * v4 + ((v1) * (v1) + 1.0).sqrt()
     }
-    gen_343 gen_343_jvp gen_343_vjp {
-        let mut v1 = (y + x[0]).max(-0.75_f64);
+    gen_392 gen_392_jvp gen_392_vjp {
+        let mut v1 = f64::sin_cos((x[0]) / (1.0 + (x[2]) * (x[2]))).1;
         for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return v1 + v1 - f64::sin_cos(x[1]).1;
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v1 += (((v1) * (x[2])) * ((x[2]) / (1.0 + (v1) * (v1)))).tanh();
+        let fv2 = |a: f64| (a * 0.3_f64).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
+        v1 * v1 + (y) * (v1)
+    }
+    gen_394 gen_394_jvp gen_394_vjp {
+        let mut v1 = ((x[0]).atan2(2.0)).max(2.0_f64);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).sqrt()).sin();
+            if it >= 3 {
+                break next;
             }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + (x[0] - v1) * (x[0] - v1))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (x[2]) * (-0.75_f64) { (v1).tanh().powi(2) + ((v1) * (v1) + 1.0).sqrt() } else { (x[2]) * (0.3_f64) + v1 + x[1] };
-        v1 * v1 + (v1).atan()
-    }
-    gen_344 gen_344_jvp gen_344_vjp {
-        let mut v1 = ((1.5_f64) * (x[2])) * ((x[2]).tanh());
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).ln()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v2 = x[0] + v1 + y - y;
-        v2 = (y + std::f64::consts::FRAC_PI_4 + 1.0 / (1.0 + (v1) * (v1))).tanh();
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((x[2]) / (1.0 + (v1) * (v1))).sin()).atan(),
-                1 => v2 -= 0.5 * (((y) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) * (v2))).tanh(),
-                _ => v2 *= 0.5 + 0.25 * (v2 + x[0] + f64::sin_cos(x[2]).1).sin(),
-            }
-        }
-        let mut v3 = if x[1] - v2 < (v2) / (1.0 + (v1) * (v1)) { ((v1) / (1.0 + (v2) * (v2))).mul_add(0.5_f64, 0.25) } else { (v1 + x[0]) / (1.0 + ((0.5_f64) * (v1)) * ((0.5_f64) * (v1))) };
-        v3 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + ((v3) * (v3) + 1.0).powf(0.75)
-    }
-    gen_345 gen_345_jvp gen_345_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).cos();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        if (v1) * (v1) > (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) {
-            v1 += ((((v1).abs()) * ((v1).abs()) + 1.0).sqrt()).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (v1 + v1 + 1.0 / (1.0 + (v1) * (v1))).tanh();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[2] + v1) * (v1 - v1)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + y - v1
-    }
-    gen_346 gen_346_jvp gen_346_vjp {
-        let mut v1 = 1.0 / (1.0 + (y - std::f64::consts::FRAC_PI_4) * (y - std::f64::consts::FRAC_PI_4));
-        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).cos() - (-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-            k += 1;
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        if (v1).atan() > (v1).mul_add(0.5_f64, 0.25) {
-            v1 -= 0.5 * ((v1) * (v1) - (y).sin()).tanh();
-        } else {
-            v1 = ((v1).mul_add(1.5_f64, 0.25) - (1.5_f64).hypot(1.0)).sin();
-        }
-        let mut v3 = x[1] + v1 - (std::f64::consts::FRAC_PI_4).atan();
-        v1 * v1 + (v3).atan2(2.0)
-    }
-    gen_347 gen_347_jvp gen_347_vjp {
-        let mut v1 = (x[0]) * (0.5_f64) - x[0] - x[1];
-        if ((x[0]) * (x[0]) + 1.0).ln() > (v1).atan() {
-            v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))).max(1.5_f64)).tanh();
-        }
-        v1 += (x[2] + v1 - (x[1]) / (1.0 + (v1) * (v1))).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        if v1 + y > x[1] - -0.75_f64 {
-            v1 -= 0.5 * ((x[1] + v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).atan();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let mut v2 = ((1.5_f64 - v1) * (1.5_f64 - v1) + 1.0).ln();
-        v1 * v2 + f64::sin_cos(v1).1
-    }
-    gen_348 gen_348_jvp gen_348_vjp {
-        let mut v1 = ((x[2]).sin()) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).atan(),
-            m if x[m] > 0.3_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75)).sin(),
+            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v1 * v1 + ((v1) * (v1) + 1.0).ln()
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let vv4: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v1 * v1 + (x[1]) / (1.0 + (v1) * (v1))
     }
-    gen_349 gen_349_jvp gen_349_vjp {
-        let mut v1 = x[2] + x[1] - ((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).ln();
+    gen_395 gen_395_jvp gen_395_vjp {
+        let mut v1 = f64::sin_cos((x[2]) / (1.0 + (-0.75_f64) * (-0.75_f64))).1;
         let mv2 = x.map(|v| (v + v1).atan2(2.0));
-        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let mut v3 = x;
+        v3[1] = (((v1 - x[1]) * (v1 - x[1]) + 1.0).sqrt()).tanh();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = (x[2]).hypot(1.0) - y + y;
+        let wv6 = Wheel { c: 1.5 + ((2.0_f64 - v1) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).atan(), steered: true };
+        v4 += 0.3 * wv6.force(v4) + 0.1 * Wheel::grip(&wv6, v4);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v5 = 0.5 * v5 + 0.25 * (xi * v5).sin() + 0.1 * i as f64;
+            if v5 > 1.2 {
+                break;
+            }
+        }
+        let kv7 = ((v5).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv7 {
+            0 => v5 += (x[2] - 1.5_f64 - v1 - v5).atan(),
+            m if x[m] > y => v5 = 0.5 * v5 + 0.25 * x[m],
+            m => v5 -= 0.25 * x[m] * (v5).tanh(),
+        }
+        v4 * v5 + (v1) * (y)
+    }
+    gen_396 gen_396_jvp gen_396_vjp {
+        let mut v1 = x[0] + x[1] + (y) / (1.0 + (x[0]) * (x[0]));
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1).atan2(2.0) - y + v1;
+            }
+        }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 - v1).tanh().exp()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let wv4 = Wheel { c: 1.5 + ((v1 + v1) / (1.0 + (y - v1) * (y - v1))).atan(), steered: false };
+        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
+        let fv5 = |a: f64| (a * v1).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        v1 * v1 + (y) * (v1)
+    }
+    gen_398 gen_398_jvp gen_398_vjp {
+        let mut v1 = ((0.3_f64) / (1.0 + (x[1]) * (x[1]))).max(0.5_f64);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
+        let mut v2 = x;
+        v2[1] = (v1 - 1.5_f64 + 1.5_f64 + v1).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        if x[2] - y > x[1] + v3 {
+            v3 += (((0.5_f64) * (0.5_f64) + 1.0).sqrt() - (x[2]).abs()).sin();
+        } else {
+            v1 *= 0.5 + 0.25 * (((y) / (1.0 + (v3) * (v3))).hypot(1.0)).sin();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let fv4 = |a: f64| (a * y).atan();
+        v1 = 0.5 * v1 + 0.5 * fv4(v3);
+        v1 * v3 + v1 - x[1]
+    }
+    gen_399 gen_399_jvp gen_399_vjp {
+        let mut v1 = (-0.75_f64 + x[0]).atan();
+        let fv2 = |a: f64| (a * v1).max(-0.75_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        if y - x[2] > (x[0]).atan() {
+            v1 = (((0.5_f64 - v1) * (0.5_f64 - v1) + 1.0).sqrt()).atan();
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + v1 + v1).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) - (v1) * (x[2])).tanh(),
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (x[0] - v1 - (x[2]).tanh().exp()).atan();
+            k += 1;
+        }
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_403 gen_403_jvp gen_403_vjp {
+        let mut v1 = (0.5_f64).max(0.3_f64) - ((x[2]) * (x[2]) + 1.0).ln();
+        if ((v1) * (v1) + 1.0).sqrt() > (x[0]).sin() {
+            v1 *= 0.5 + 0.25 * ((v1) * (x[2]) - v1 - v1).sin();
+        } else {
+            v1 += (((v1 + v1) * (v1 + v1) + 1.0).powf(0.75)).atan();
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let wv2 = Wheel { c: 1.5 + ((v1).atan() + ((v1) * (v1) + 1.0).powf(0.75)).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        let mv3 = x.map(|v| (v + v1).tanh().exp());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        v1 * v1 + v1 - x[0]
+    }
+    gen_404 gen_404_jvp gen_404_vjp {
+        let mut v1 = (x[0]).tanh().powi(2) - y + x[1];
+        let fv2 = |a: f64| ((a * x[0]) * (a * x[0]) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 = ((((v1) * (v1) + 1.0).powf(0.75)).abs()).sin();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
+        v1 += ((x[1]) / (1.0 + (1.5_f64) * (1.5_f64)) + (y) / (1.0 + (2.0_f64) * (2.0_f64))).atan();
+        let mut v3 = if (y) / (1.0 + (v1) * (v1)) < 1.0 / (1.0 + (v1) * (v1)) { ((v1).cos()).sin() } else { ((v1).mul_add(0.3_f64, 0.25)) * ((2.0_f64) / (1.0 + (v1) * (v1))) };
+        let mut v4 = ((v3) * (v1)) * (1.0 / (1.0 + (v3) * (v3)));
+        v4 * v3 + 0.5_f64 + x[2]
+    }
+    gen_405 gen_405_jvp gen_405_vjp {
+        let mut v1 = ((x[0]) * (x[1])) * ((x[2]) * (y));
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        v1 -= 0.25 * guarded(v1, y).map_or(0.1, |g| g * g);
+        let wv3 = Wheel { c: 1.5 + (((y) * (v1)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin(), steered: true };
+        v1 += 0.3 * wv3.force(x[2]) + 0.1 * Wheel::grip(&wv3, v1);
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (v1 - -0.75_f64).tanh().exp();
+            }
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1) * (v1) - 0.5_f64 + x[2]).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 * v1 + (x[0]) * (x[1])
+    }
+    gen_406 gen_406_jvp gen_406_vjp {
+        let mut v1 = (x[0] - x[1]).tanh().exp();
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v1 = 0.5 * v1 + 0.25 * ((v1 + v1) * (y - std::f64::consts::FRAC_PI_4)).tanh();
+                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1) * (v1))).sin();
             }
         }
+        v1 += (((x[1]) * (v1)).cos()).atan();
+        let wv2 = Wheel { c: 1.5 + (((x[2]).max(std::f64::consts::FRAC_PI_4)).tanh()).tanh(), steered: true };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 * v1 + v1 + v1
+    }
+    gen_408 gen_408_jvp gen_408_vjp {
+        let mut v1 = (0.3_f64 - x[2]).abs();
+        let mut v2 = (((v1) * (v1) + 1.0).ln()).tanh().exp();
         for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
         }
-        v1 * v1 + v1 - x[2]
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v2 + v1 + v1
     }
-    gen_350 gen_350_jvp gen_350_vjp {
-        let mut v1 = (std::f64::consts::FRAC_PI_4) * (0.3_f64) + (x[2]) / (1.0 + (x[2]) * (x[2]));
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+    gen_410 gen_410_jvp gen_410_vjp {
+        let mut v1 = ((2.0_f64) / (1.0 + (0.5_f64) * (0.5_f64))) / (1.0 + ((y) * (y)) * ((y) * (y)));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
         }
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        let mut v2 = x;
-        v2[1] = (v1 - x[2] - v1 + v1).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 += 0.5 * guarded(2.0_f64, x[2]).unwrap_or(0.25);
-        v1 * v1 + (v1).tanh().exp()
+        v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) + (y) / (1.0 + (1.5_f64) * (1.5_f64))).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - 1.5_f64) * ((x[1]).abs())).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let vv3 = Vector3::new(x[0], y, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv3);
+        v1 * v1 + (v1).tanh()
     }
-    gen_353 gen_353_jvp gen_353_vjp {
-        let mut v1 = (x[2] - x[1]) * ((y) * (x[1]));
-        let mut v2 = if f64::sin_cos(v1).1 < (v1) * (0.5_f64) { (v1 - v1).tanh() } else { ((x[2]) / (1.0 + (y) * (y))).tanh() };
-        let dv3;
-        if f64::sin_cos(v2).1 > ((v2) * (v2) + 1.0).ln() {
-            dv3 = ((((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2))) + 1.0).powf(0.75)).atan();
+    gen_411 gen_411_jvp gen_411_vjp {
+        let mut v1 = x[2] + x[2] - 1.0 / (1.0 + (x[1]) * (x[1]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += 0.5 * x.iter().map(|v| v * x[1]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(std::f64::consts::FRAC_PI_4) * 0.5;
+        }
+        v1 += 0.5 * guarded(x[0], v1).unwrap_or(0.25);
+        let wv4 = Wheel { c: 1.5 + (v1 + v1 + (v1) * (v1)).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(y) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + ((x[0]) * (x[0]) + 1.0).powf(0.75)
+    }
+    gen_412 gen_412_jvp gen_412_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)).cos();
+        if v1 - y > 1.2 {
+            return (((v1).mul_add(2.0_f64, 0.25)) * ((v1).mul_add(2.0_f64, 0.25)) + 1.0).powf(0.75);
+        }
+        let dv2;
+        if (v1) / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (v1) * (v1)) {
+            dv2 = ((0.5_f64 + x[2]).max(0.3_f64)).tanh();
         } else {
-            dv3 = (((v2).hypot(1.0)) * (((-0.75_f64) * (-0.75_f64) + 1.0).ln())).tanh();
+            dv2 = (((x[0]) / (1.0 + (v1) * (v1))).sin()).atan();
         }
-        v2 += 0.5 * dv3;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
-        v2 * v1 + x[2] + v2
-    }
-    gen_354 gen_354_jvp gen_354_vjp {
-        let mut v1 = (x[2]).mul_add(2.0_f64, 0.25) - x[0] + x[2];
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((x[2]).sin() + (v1) * (v1)).atan(),
-                1 => v1 -= 0.5 * ((v1 - 1.5_f64).tanh().powi(2)).atan(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - v1 - (v1).sin()).atan(),
+        v1 += 0.5 * dv2;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
             }
         }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).abs() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_413 gen_413_jvp gen_413_vjp {
+        let mut v1 = (y - x[1]) * (x[0] + x[0]);
+        let mut v2 = ((v1).mul_add(2.0_f64, 0.25)) / (1.0 + (v1 + x[1]) * (v1 + x[1]));
+        v2 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
+        v2 += 0.5 * x.iter().map(|v| v * 1.5_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += (((v2) / (1.0 + (v2) * (v2))).hypot(1.0)).atan(),
+            m if x[m] > v1 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let mut v4 = ((x[1]) / (1.0 + (v1) * (v1))) * ((x[0]).cos());
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (v2 + v4 + f64::sin_cos(v2).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv5;
+        let kv6 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v2 += (((std::f64::consts::FRAC_PI_4) / (1.0 + (v2) * (v2))) * ((v1) / (1.0 + (0.5_f64) * (0.5_f64)))).sin(),
+            m if x[m] > 1.5_f64 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        v1 * v1 + (v2) * (1.5_f64)
+    }
+    gen_414 gen_414_jvp gen_414_vjp {
+        let mut v1 = ((x[1]).tanh().exp()).atan2(2.0);
+        v1 += (((v1) / (1.0 + (y) * (y))) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).mul_add(0.5_f64, 0.25) - v1 + x[0]).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = (y).tanh().exp() - y - v1;
+        let mut k = 0;
+        while k < 3 {
+            v3 = 0.5 * v3 + 0.25 * (v1 - 0.3_f64 - 1.0 / (1.0 + (v3) * (v3))).tanh();
+            k += 1;
+        }
+        let mut v4 = x;
+        v4[1] = (((v3).tanh()).tanh().powi(2)).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 * v5 + (x[0]).cos()
+    }
+    gen_415 gen_415_jvp gen_415_vjp {
+        let mut v1 = ((x[0]).atan()).tanh().exp();
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[1] - v1).tanh()).atan();
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)).abs()).tanh();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (((v1) * (x[0])).abs()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = x;
+        v3[2] = ((v1 + v1).sin()).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v4 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v4 + v4 + v1
+    }
+    gen_416 gen_416_jvp gen_416_vjp {
+        let mut v1 = (y) / (1.0 + (x[1]) * (x[1])) - (x[2]) * (x[2]);
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 + v1 - x[2]).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let fv3 = |a: f64| f64::sin_cos(a * v1).1;
+        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((x[0] + v1) / (1.0 + (v1 + y) * (v1 + y))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv5 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv5(v1);
+        let mv6 = Matrix2::new(y, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv6 * mv6.transpose()).determinant() + (mv6 * Vector2::new(v1, x[0])).y;
+        v1 * v1 + y - v1
+    }
+    gen_418 gen_418_jvp gen_418_vjp {
+        let mut v1 = ((x[1] + y) * (x[1] + y) + 1.0).ln();
         let dv2;
-        if (v1) * (x[1]) > y - x[2] {
-            dv2 = ((1.0 / (1.0 + (x[0]) * (x[0]))).cos()).tanh();
+        if v1 - x[0] > (v1) / (1.0 + (0.3_f64) * (0.3_f64)) {
+            dv2 = (-0.75_f64 + x[1] - (v1) / (1.0 + (v1) * (v1))).tanh();
         } else {
-            dv2 = (((y).abs()).atan2(2.0)).sin();
+            dv2 = (v1 + 0.3_f64 + v1 - v1).tanh();
+        }
+        v1 += 0.5 * dv2;
+        let dv3;
+        if x[0] + x[2] > (v1) / (1.0 + (v1) * (v1)) {
+            dv3 = (v1 - 0.5_f64 - 1.0 / (1.0 + (y) * (y))).sin();
+        } else {
+            dv3 = (f64::sin_cos(v1 - 0.3_f64).1).atan();
+        }
+        v1 += 0.5 * dv3;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut v4 = (v1 - v1).hypot(1.0);
+        let mut v5 = if (y).tanh() < y - x[0] { ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1).cos()) } else { (v4).max(-0.75_f64) - (v1) / (1.0 + (v1) * (v1)) };
+        v4 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v5 + v4 - 0.3_f64
+    }
+    gen_419 gen_419_jvp gen_419_vjp {
+        let mut v1 = -0.75_f64 - x[2] + -0.75_f64 + x[0];
+        v1 = mix(v1, x[1]);
+        let wv2 = Wheel { c: 1.5 + ((v1).cos() - (y) / (1.0 + (v1) * (v1))).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        if (x[2]).abs() > v1 + v1 {
+            v1 -= 0.5 * (1.0 / (1.0 + (v1) * (v1)) + (v1).mul_add(-0.75_f64, 0.25)).tanh();
+        }
+        v1 * v1 + (-0.75_f64).mul_add(-0.75_f64, 0.25)
+    }
+    gen_420 gen_420_jvp gen_420_vjp {
+        let mut v1 = x[2] - 1.5_f64 - x[1] - 1.5_f64;
+        let mv2 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv2[1] * mv2[0];
+        let mut v3 = ((v1) / (1.0 + (v1) * (v1))).hypot(1.0);
+        v3 += 0.5 * guarded(v3, x[0]).unwrap_or(0.25);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v3) * (v1)) * ((v3) * (v1))).atan();
+            }
+        }
+        let mut v5 = x;
+        v5[0] = (((x[2]).abs()) / (1.0 + (v3 + 0.5_f64) * (v3 + 0.5_f64))).atan();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        let mut v7 = (std::f64::consts::FRAC_PI_4 + y) / (1.0 + ((y).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * ((y).mul_add(std::f64::consts::FRAC_PI_4, 0.25)));
+        let kv8 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv8 {
+            0 => v1 += ((v7) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) + x[2] + v6).sin(),
+            m if x[m] > v7 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 * v3 + v7 + v7
+    }
+    gen_421 gen_421_jvp gen_421_vjp {
+        let mut v1 = (y + x[0]).abs();
+        let mut v2 = ((x[1] - 0.3_f64) * (x[1] - 0.3_f64) + 1.0).ln();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (f64::sin_cos(y - v1).1).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v2 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += 0.5 * x.iter().map(|v| v * x[0]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 * v1 + v2 + 1.5_f64
+    }
+    gen_422 gen_422_jvp gen_422_vjp {
+        let mut v1 = (y).hypot(1.0) - (x[2]).tanh().powi(2);
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * v1);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[1]) * (x[1]) + 1.0).sqrt() + (v1) * (v1)).atan();
+            k += 1;
+        }
+        v1 * v1 + v1 - v1
+    }
+    gen_423 gen_423_jvp gen_423_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((-0.75_f64) * (x[0]));
+        v1 += ((y).max(2.0_f64) - (v1).atan()).atan();
+        let mv2 = Matrix2::new(x[2], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(y, x[0])).y;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return f64::sin_cos(v1 - v1).1;
+            }
+        }
+        v1 * v1 + y - v1
+    }
+    gen_425 gen_425_jvp gen_425_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))).tanh().powi(2);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1).1 - x[1] - v1).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).tanh();
+            k += 1;
+        }
+        let mut v2 = if v1 - v1 < v1 + y { v1 - v1 + (v1) * (v1) } else { (y) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (x[2]) * (x[2])) };
+        let vv3: Vec<f64> = ramp(&x, v1);
+        v2 -= 0.1 * vv3[4] * vv3[0];
+        let mut v4 = ((v1).atan()).atan();
+        let mut v5 = if (y).atan() < ((2.0_f64) * (2.0_f64) + 1.0).sqrt() { ((x[0]) * (y)) * ((2.0_f64).mul_add(-0.75_f64, 0.25)) } else { (y).atan() + (v2).max(1.5_f64) };
+        v1 * v2 + v1 - v1
+    }
+    gen_426 gen_426_jvp gen_426_vjp {
+        let mut v1 = (x[2]).max(0.5_f64) + (x[2]) * (-0.75_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[1]) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).tanh(),
+                1 => v1 -= 0.5 * ((((v1) * (v1) + 1.0).sqrt()).sin()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((x[0]) * (v1)).atan2(2.0)).atan(),
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let dv3;
+        if 0.5_f64 - y > (v1) * (v1) {
+            dv3 = (((-0.75_f64).abs()).tanh()).atan();
+        } else {
+            dv3 = (((v1) / (1.0 + (x[2]) * (x[2]))).cos()).atan();
+        }
+        v1 += 0.5 * dv3;
+        let [v4, v5] = rotate([v1, 0.5_f64], 0.3);
+        v1 = v4 - v5;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(2.0_f64);
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > std::f64::consts::FRAC_PI_4 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(1.5_f64, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + v1 + v1
+    }
+    gen_428 gen_428_jvp gen_428_vjp {
+        let mut v1 = ((x[0]) * (y)) * ((x[1]) * (x[0]));
+        let mut v2 = if (v1) * (v1) < ((v1) * (v1) + 1.0).sqrt() { (v1).tanh() + x[2] - v1 } else { ((v1) * (0.3_f64)).mul_add(2.0_f64, 0.25) };
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v2 + 0.25 * (((v1) * (v2)) * ((2.0_f64) * (v2))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v2 = next;
+        };
+        v2 += 0.5 * rv3;
+        let mut v4 = x;
+        v4[1] = (((v1) * (v1)).sin()).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let rv6 = Rotation2::new(v5);
+        v5 += 0.5 * (rv6 * Vector2::new(x[0], x[2]))[1];
+        v5 * v1 + v1 - v5
+    }
+    gen_429 gen_429_jvp gen_429_vjp {
+        let mut v1 = (x[1]) * (y) + (x[0]) / (1.0 + (x[1]) * (x[1]));
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v2 = if 0.5_f64 + v1 < (v1) * (v1) { ((v1).max(-0.75_f64)).abs() } else { ((v1) * (y)).tanh().exp() };
+        v2 += ((v1 + x[2]) * (v1 + v2)).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v2 - v2) * ((x[2]).max(0.5_f64))).atan();
+            k += 1;
+        }
+        v1 * v2 + (v1) / (1.0 + (v2) * (v2))
+    }
+    gen_430 gen_430_jvp gen_430_vjp {
+        let mut v1 = (((y) * (y) + 1.0).powf(0.75)).atan2(2.0);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 *= 0.5 + 0.25 * (((v1) * (v1) + 1.0).sqrt() + (v1).hypot(1.0)).tanh();
+        v1 = (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).ln()).atan();
+        v1 *= 0.5 + 0.25 * ((v1 + x[1]) * ((v1) / (1.0 + (v1) * (v1)))).atan();
+        v1 * v1 + (x[1]).tanh()
+    }
+    gen_432 gen_432_jvp gen_432_vjp {
+        let mut v1 = (x[2]) * (x[2]) + (x[0]).atan2(2.0);
+        let mut v2 = ((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + (x[0] - 2.0_f64) * (x[0] - 2.0_f64));
+        let mut v3 = x;
+        v3[2] = ((v1 - v2).tanh().exp()).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v2) / (1.0 + (v1) * (v1))) / (1.0 + ((v2) / (1.0 + (x[0]) * (x[0]))) * ((v2) / (1.0 + (x[0]) * (x[0]))))).sin();
+            }
+        }
+        let dv5;
+        if ((v2) * (v2) + 1.0).sqrt() > (v1) / (1.0 + (y) * (y)) {
+            dv5 = ((x[0] - v1) * (v4 + 0.3_f64)).tanh();
+        } else {
+            dv5 = (1.0 / (1.0 + (1.0 / (1.0 + (v2) * (v2))) * (1.0 / (1.0 + (v2) * (v2))))).sin();
+        }
+        v4 += 0.5 * dv5;
+        let zv6 = (v2).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v2 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        let fv7 = |a: f64| (a * v4).atan();
+        v1 = 0.5 * v1 + 0.5 * fv7(y);
+        v1 * v1 + v4 + y
+    }
+    gen_434 gen_434_jvp gen_434_vjp {
+        let mut v1 = (x[0]).atan2(2.0) - x[2] - x[2];
+        if (v1) * (v1) > (v1).atan() {
+            v1 -= 0.5 * ((v1).abs() + v1 + v1).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((0.5_f64) / (1.0 + (0.3_f64) * (0.3_f64)) + x[1] - v1).tanh();
+        }
+        v1 += ((v1 - v1).mul_add(0.3_f64, 0.25)).sin();
+        let dv2;
+        if v1 + v1 > v1 - v1 {
+            dv2 = (((v1) * (x[0])).sin()).atan();
+        } else {
+            dv2 = (1.0 / (1.0 + (v1) * (v1)) + (-0.75_f64).atan2(2.0)).tanh();
+        }
+        v1 += 0.5 * dv2;
+        let mut v3 = x;
+        v3[1] = (v1 - v1 + (v1).abs()).sin();
+        v3[2] += v3[1] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let wv5 = Wheel { c: 1.5 + (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).tanh(), steered: true };
+        v4 += 0.3 * wv5.force(y) + 0.1 * Wheel::grip(&wv5, v4);
+        v1 * v4 + ((v1) * (v1) + 1.0).sqrt()
+    }
+    gen_435 gen_435_jvp gen_435_vjp {
+        let mut v1 = (1.5_f64 - x[0]).cos();
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * v1);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((x[0]).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(-0.75_f64, 0.25))).atan();
+            }
+        }
+        let vv3: Vec<f64> = x.iter().map(|v| v * y).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        v1 += 0.25 * sweep(&x, v1);
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * x[0]);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        v1 *= 0.5 + 0.25 * ((v1 - x[0]) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).sin();
+        let mut v5 = if (2.0_f64) / (1.0 + (v1) * (v1)) < y + y { ((v1 - y) * (v1 - y) + 1.0).powf(0.75) } else { x[2] - x[1] + (x[0]).abs() };
+        v5 * v5 + (x[1]).tanh().exp()
+    }
+    gen_437 gen_437_jvp gen_437_vjp {
+        let mut v1 = (x[0]) * (y) - ((y) * (y) + 1.0).sqrt();
+        let mut v2 = x;
+        v2[1] = (f64::sin_cos((x[1]) / (1.0 + (v1) * (v1))).1).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut k = 0;
+        while k < 5 {
+            v3 = 0.75 * v3 + 0.25 * ((v3 - v3).hypot(1.0)).sin();
+            k += 1;
+            if v3 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + (1.0 / (1.0 + (2.0_f64) * (2.0_f64))) * (1.0 / (1.0 + (2.0_f64) * (2.0_f64))))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v3 = 0.5 * v3 + 0.25 * (xi * v3).tanh() + 0.1 * i as f64;
+            if v3 > 1.2 {
+                break;
+            }
+        }
+        let dv4;
+        if y + x[0] > ((v1) * (v1) + 1.0).ln() {
+            dv4 = (1.0 / (1.0 + (v1 + y) * (v1 + y))).tanh();
+        } else {
+            dv4 = ((v3 - v3).tanh()).tanh();
+        }
+        v1 += 0.5 * dv4;
+        v1 * v3 + (v1) * (x[2])
+    }
+    gen_439 gen_439_jvp gen_439_vjp {
+        let mut v1 = (std::f64::consts::FRAC_PI_4) * (x[0]) + x[1] + x[1];
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((1.5_f64).max(2.0_f64)) * (0.3_f64 + v1)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + (v1).mul_add(0.3_f64, 0.25)
+    }
+    gen_441 gen_441_jvp gen_441_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))) * (((x[1]) * (x[1]) + 1.0).sqrt());
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1) / (1.0 + (v1) * (v1)) - (v1).cos()).sin(),
+                1 => v1 -= 0.5 * ((((y) / (1.0 + (y) * (y))) * ((y) / (1.0 + (y) * (y))) + 1.0).powf(0.75)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * (v1 + v1)).atan(),
+            }
+        }
+        let dv2;
+        if (v1).mul_add(0.3_f64, 0.25) > ((x[2]) * (x[2]) + 1.0).ln() {
+            dv2 = ((x[2]).max(0.3_f64) - (y) / (1.0 + (v1) * (v1))).tanh();
+        } else {
+            dv2 = (((v1) * (v1)) * ((v1) * (v1))).sin();
+        }
+        v1 += 0.5 * dv2;
+        let vv3: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v1 * v1 + y - -0.75_f64
+    }
+    gen_442 gen_442_jvp gen_442_vjp {
+        let mut v1 = (x[0] - x[2]) * (y - x[2]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).mul_add(2.0_f64, 0.25);
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = ((y) * (v1)) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)));
+        v1 * v1 + (v3) * (v1)
+    }
+    gen_444 gen_444_jvp gen_444_vjp {
+        let mut v1 = ((x[0]) * (x[0]) + 1.0).sqrt() + (x[1]) * (-0.75_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1) * ((v1).tanh().exp())).tanh(),
+                1 => v1 -= 0.5 * (((std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + y) * (v1 + y))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - v1).sin()).tanh(),
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = if (-0.75_f64) / (1.0 + (v1) * (v1)) < (v1) * (v1) { ((v1) * (y)).atan() } else { (((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).sqrt() };
+        let mv3 = Matrix2::new(x[2], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(x[0], x[0])).y;
+        v2 * v1 + (v2).mul_add(0.5_f64, 0.25)
+    }
+    gen_446 gen_446_jvp gen_446_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) * ((x[0]) * (x[2]));
+        let mv2 = x.map(|v| (v + v1).tanh());
+        v1 += 0.25 * mv2[0] * mv2[1];
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (f64::sin_cos((v1) * (x[1])).1).sin(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 * v1 + (v1).abs()
+    }
+    gen_447 gen_447_jvp gen_447_vjp {
+        let mut v1 = ((x[0]).sin()).tanh();
+        v1 = (((v1).mul_add(0.3_f64, 0.25)).mul_add(2.0_f64, 0.25)).atan();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return (x[0] - x[0]).atan2(2.0);
+            }
+        }
+        v1 * v1 + (2.0_f64).abs()
+    }
+    gen_448 gen_448_jvp gen_448_vjp {
+        let mut v1 = ((x[0]).tanh().powi(2)) / (1.0 + (y + x[0]) * (y + x[0]));
+        let mut v2 = (v1) * (v1) + (-0.75_f64) / (1.0 + (v1) * (v1));
+        let mut v3 = (0.3_f64) * (v1) - v1 + 0.5_f64;
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
+        }
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * v2);
+            }
+        }
+        for e in &vv4 {
+            v3 += 0.2 * e;
+        }
+        let [v5, v6] = rotate([v1, v2], 0.3);
+        v1 = v5 - v6;
+        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
+    }
+    gen_449 gen_449_jvp gen_449_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4).tanh().exp()) * ((x[0]) * (x[1]));
+        let dv2;
+        if y + v1 > (v1).mul_add(1.5_f64, 0.25) {
+            dv2 = (((v1 + x[0]) * (v1 + x[0]) + 1.0).ln()).tanh();
+        } else {
+            dv2 = ((x[2]).tanh().exp() + (v1) / (1.0 + (v1) * (v1))).tanh();
         }
         v1 += 0.5 * dv2;
         let mut it = 0;
         let rv3 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]) * (y + v1)).atan();
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + (x[1] - std::f64::consts::FRAC_PI_4) * (x[1] - std::f64::consts::FRAC_PI_4))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = ((v1).hypot(1.0)) * (v1 - x[0]);
+        let mut v5 = (v1 - v1) / (1.0 + ((0.3_f64).cos()) * ((0.3_f64).cos()));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v4 + 0.25 * (((v4) * (v5)).hypot(1.0)).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v4 = next;
+        };
+        v4 += 0.5 * rv6;
+        v1 * v1 + v4 - v5
+    }
+    gen_451 gen_451_jvp gen_451_vjp {
+        let mut v1 = ((x[2]).tanh()) / (1.0 + ((x[2]).tanh()) * ((x[2]).tanh()));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1) / (1.0 + (v1) * (v1)) - (v1).atan2(2.0)).sin(),
+            m if x[m] > 0.5_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv3 = x.map(|v| (v + x[1]).hypot(1.0));
+        v1 += 0.25 * mv3[1] * mv3[0];
+        let mut v4 = x;
+        v4[1] = ((v1).mul_add(-0.75_f64, 0.25) - (v1) / (1.0 + (v1) * (v1))).atan();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let zv6 = (v1).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v1 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        v1 * v1 + (v5).tanh().exp()
+    }
+    gen_452 gen_452_jvp gen_452_vjp {
+        let mut v1 = (x[0]) * (x[0]) - (x[0]) * (x[0]);
+        if let Some(gv2) = guarded(v1, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        if (x[0]) / (1.0 + (x[0]) * (x[0])) > v1 - v1 {
+            v1 += ((y - v1) * ((v1).max(1.5_f64))).atan();
+        } else {
+            v1 *= 0.5 + 0.25 * (((x[0] + y) * (x[0] + y) + 1.0).sqrt()).atan();
+        }
+        let mut v3 = (v1).tanh() + (v1) * (v1);
+        v3 * v3 + (v3).cos()
+    }
+    gen_454 gen_454_jvp gen_454_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += 0.25 * sweep(&x, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).cos()).mul_add(0.5_f64, 0.25)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], std::f64::consts::FRAC_PI_4).tanh();
+        if y - v1 > 1.2 {
+            return ((x[0]) * (v1)) * (v1 + x[1]);
+        }
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_456 gen_456_jvp gen_456_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) + (x[0]).tanh().exp();
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 - x[2]) / (1.0 + (v1 + x[1]) * (v1 + x[1]))).sin(),
+                1 => v1 -= 0.5 * (((v1) / (1.0 + (x[1]) * (x[1]))).sin()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh(),
+            }
+        }
+        let mut v2 = x;
+        v2[2] = ((((v1) * (v1) + 1.0).powf(0.75)) * ((x[2]) * (v1))).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v3 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        v1 = mix(v1, y);
+        let mut v4 = ((x[0]).tanh().powi(2)) / (1.0 + (1.0 / (1.0 + (v3) * (v3))) * (1.0 / (1.0 + (v3) * (v3))));
+        v4 * v4 + x[1] + v4
+    }
+    gen_457 gen_457_jvp gen_457_vjp {
+        let mut v1 = (f64::sin_cos(x[2]).1).sin();
+        let dv2;
+        if (v1).atan2(2.0) > v1 - v1 {
+            dv2 = (((v1 - v1) * (v1 - v1) + 1.0).ln()).sin();
+        } else {
+            dv2 = (x[0] + x[0] - v1 + y).atan();
+        }
+        v1 += 0.5 * dv2;
+        if (v1) / (1.0 + (v1) * (v1)) > (y).atan() {
+            v1 *= 0.5 + 0.25 * ((v1 + x[0]) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+        }
+        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
+        v1 *= 0.5 + 0.25 * (v1 + x[1] - (v1).tanh().exp()).atan();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).mul_add(2.0_f64, 0.25)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + (v1).tanh().exp()
+    }
+    gen_461 gen_461_jvp gen_461_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[0]) * (x[0])) + (x[0]).tanh().exp();
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1) * (y)).tanh().exp()).atan();
+            }
+        }
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * x[0]);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + (x[2]) / (1.0 + (v1) * (v1))
+    }
+    gen_462 gen_462_jvp gen_462_vjp {
+        let mut v1 = ((x[0]).tanh().powi(2)) / (1.0 + ((y).mul_add(-0.75_f64, 0.25)) * ((y).mul_add(-0.75_f64, 0.25)));
+        let dv2;
+        if x[2] - std::f64::consts::FRAC_PI_4 > (x[1]).atan() {
+            dv2 = (((v1) / (1.0 + (v1) * (v1))) * (v1 - v1)).tanh();
+        } else {
+            dv2 = (((v1 - v1) * (v1 - v1) + 1.0).powf(0.75)).tanh();
+        }
+        v1 += 0.5 * dv2;
+        let dv3;
+        if v1 + v1 > v1 + std::f64::consts::FRAC_PI_4 {
+            dv3 = ((v1).tanh().exp() - v1 + v1).sin();
+        } else {
+            dv3 = ((x[0]) * (v1) + (std::f64::consts::FRAC_PI_4).tanh()).atan();
+        }
+        v1 += 0.5 * dv3;
+        let mut v4 = if 2.0_f64 - v1 < v1 + v1 { ((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64)))) } else { ((v1).tanh().powi(2)).sin() };
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).atan2(2.0)).sin();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        let vv5: Vec<f64> = x.iter().map(|v| v * x[0]).collect();
+        v1 += 0.25 * vv5[1] + 0.1 * vv5.iter().sum::<f64>();
+        v1 *= 0.5 + 0.25 * (((v4) * (v4) + 1.0).powf(0.75) + (0.3_f64) / (1.0 + (v1) * (v1))).sin();
+        v1 * v4 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_463 gen_463_jvp gen_463_vjp {
+        let mut v1 = (x[1]).atan2(2.0) + (x[0]) / (1.0 + (x[1]) * (x[1]));
+        let dv2;
+        if (x[1]) / (1.0 + (x[1]) * (x[1])) > y - v1 {
+            dv2 = (v1 - v1 - v1 - v1).atan();
+        } else {
+            dv2 = (((v1).sin()) / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).atan();
+        }
+        v1 += 0.5 * dv2;
+        let dv3;
+        if 0.5_f64 + v1 > (x[1]).max(0.3_f64) {
+            dv3 = (v1 + v1 - (x[2]).abs()).atan();
+        } else {
+            dv3 = ((v1).tanh().powi(2) + (v1).abs()).atan();
+        }
+        v1 += 0.5 * dv3;
+        let mut v4 = (x[2]).tanh() - (-0.75_f64).tanh().powi(2);
+        let mut v5 = if (v1).tanh().exp() < v4 - x[2] { (((x[2]) * (x[2]) + 1.0).ln()) / (1.0 + ((v4) * (0.5_f64)) * ((v4) * (0.5_f64))) } else { ((0.3_f64) / (1.0 + (v1) * (v1))).hypot(1.0) };
+        v4 = mix(v4, v1);
+        v1 * v1 + x[1] - y
+    }
+    gen_465 gen_465_jvp gen_465_vjp {
+        let mut v1 = ((x[1]) * (x[0])) * (x[0] - x[1]);
+        if (0.5_f64) * (v1) > v1 - x[0] {
+            v1 -= 0.5 * (1.0 / (1.0 + (x[1] - v1) * (x[1] - v1))).sin();
+        } else {
+            v1 = (((v1).tanh().powi(2)) / (1.0 + (x[2] + y) * (x[2] + y))).sin();
+        }
+        let wv2 = Wheel { c: 1.5 + ((v1).abs() - y + v1).sin(), steered: true };
+        v1 += 0.3 * wv2.force(1.5_f64) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1).tanh().exp() - (x[1]).atan()).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        v1 * v1 + (v1) * (v1)
+    }
+    gen_466 gen_466_jvp gen_466_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[2] + x[2]) * (x[2] + x[2]));
+        let fv2 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv2(y);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 - x[1]).atan()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + v1) * (v1 + v1)).atan();
+            k += 1;
+        }
+        v1 = ((f64::sin_cos(v1).1) * (v1 + x[0])).atan();
+        v1 * v1 + y + v1
+    }
+    gen_467 gen_467_jvp gen_467_vjp {
+        let mut v1 = y - x[1] - (1.5_f64).cos();
+        v1 -= 0.5 * ((y).mul_add(1.5_f64, 0.25) - ((v1) * (v1) + 1.0).sqrt()).sin();
+        let fv2 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v1 + v1 - v1 - v1).sin(),
+                1 => v1 -= 0.5 * ((x[0]) * (0.5_f64) + (v1) * (y)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+            }
+        }
+        let fv3 = |a: f64| (a * v1).mul_add(0.3_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv3(1.5_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((1.5_f64 - v1) * (f64::sin_cos(1.5_f64).1)).sin(),
+                1 => v1 -= 0.5 * (((v1).max(-0.75_f64)) * (v1 + y)).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1) / (1.0 + (y) * (y)))).sin(),
+            }
+        }
+        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
+    }
+    gen_469 gen_469_jvp gen_469_vjp {
+        let mut v1 = (x[2] - x[1]).cos();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + ((x[1]).max(1.5_f64) - v1 - v1).atan(), steered: false };
+        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
+        let fv4 = |a: f64| (a * v1).cos();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut v5 = if (v1) / (1.0 + (v1) * (v1)) < v1 + v1 { (x[2] + v1).atan2(2.0) } else { 1.0 / (1.0 + (y) * (y)) - f64::sin_cos(v1).1 };
+        v5 * v1 + x[1] - v5
+    }
+    gen_470 gen_470_jvp gen_470_vjp {
+        let mut v1 = x[1] + x[0] + (y).hypot(1.0);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + v1 + (v1) * (v1)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = ((-0.75_f64).tanh()) * ((v1) / (1.0 + (v1) * (v1)));
+        v3 *= 0.5 + 0.25 * (((v3) / (1.0 + (v3) * (v3))) / (1.0 + ((x[0]) * (v3)) * ((x[0]) * (v3)))).atan();
+        let mut v4 = (((v3) * (v3) + 1.0).powf(0.75)).cos();
+        v3 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v4 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v5 = if x[1] + v3 < (v1) / (1.0 + (y) * (y)) { v1 - std::f64::consts::FRAC_PI_4 + (x[2]) / (1.0 + (v1) * (v1)) } else { (((v4) * (v4)) * ((v4) * (v4)) + 1.0).sqrt() };
+        v3 * v3 + v4 - y
+    }
+    gen_471 gen_471_jvp gen_471_vjp {
+        let mut v1 = ((x[1]).sin()) / (1.0 + ((1.5_f64).abs()) * ((1.5_f64).abs()));
+        let mut v2 = x;
+        v2[1] = ((v1 - v1) * ((v1).hypot(1.0))).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = (v3 + v3).tanh().powi(2);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * 0.3_f64;
+        }
+        let kv5 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v3 += (f64::sin_cos(v4 + v1).1).sin(),
+            m if x[m] > 0.5_f64 => v3 = 0.5 * v3 + 0.25 * x[m],
+            m => v3 -= 0.25 * x[m] * (v3).tanh(),
+        }
+        let kv6 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv6 {
+            0 => v4 += (((2.0_f64).atan()) / (1.0 + ((v1).cos()) * ((v1).cos()))).sin(),
+            m if x[m] > y => v4 = 0.5 * v4 + 0.25 * x[m],
+            m => v4 -= 0.25 * x[m] * (v4).tanh(),
+        }
+        let wv7 = Wheel { c: 1.5 + (((v3) / (1.0 + (y) * (y))).atan()).tanh(), steered: false };
+        v1 += 0.3 * wv7.force(v4) + 0.1 * Wheel::grip(&wv7, v1);
+        for xi in x {
+            v4 = v4 * 0.75 + (xi).mul_add(0.3_f64, 0.25) * 0.5;
+        }
+        v3 * v1 + (x[2]) * (v1)
+    }
+    gen_473 gen_473_jvp gen_473_vjp {
+        let mut v1 = (x[1]).tanh().powi(2) + (x[2]).tanh();
+        let mut v2 = if v1 + v1 < (x[1]) * (v1) { x[0] + v1 - (x[0]).atan2(2.0) } else { x[0] + v1 - 1.0 / (1.0 + (v1) * (v1)) };
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((x[2] - v2) * (x[2] - v2) + 1.0).ln()).atan();
+            k += 1;
+        }
+        let mut v3 = (v2).hypot(1.0) - v2 + x[1];
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * ((v3).hypot(1.0) - (x[2]).atan2(2.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        let fv5 = |a: f64| (a * v3).mul_add(0.3_f64, 0.25);
+        v1 = 0.5 * v1 + 0.5 * fv5(y);
+        let dv6;
+        if 0.3_f64 + y > v3 + v2 {
+            dv6 = ((v1 - v3) / (1.0 + (x[2] + y) * (x[2] + y))).sin();
+        } else {
+            dv6 = ((x[1]) / (1.0 + (v2) * (v2)) - (x[1]) * (v1)).sin();
+        }
+        v1 += 0.5 * dv6;
+        v1 * v1 + -0.75_f64 + 0.5_f64
+    }
+    gen_475 gen_475_jvp gen_475_vjp {
+        let mut v1 = (x[0] + x[2]).cos();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if v1 + x[0] > (v1) / (1.0 + (v1) * (v1)) {
+            v1 -= 0.5 * ((v1) * (y) + (x[1]) / (1.0 + (v1) * (v1))).sin();
+        } else {
+            v1 -= 0.5 * (((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1).atan2(2.0))).atan();
+        }
+        let mut v3 = if x[0] + v1 < x[0] - y { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln())) } else { ((-0.75_f64 - v1) * (-0.75_f64 - v1) + 1.0).sqrt() };
+        let mut v4 = ((x[1]) / (1.0 + (v1) * (v1))) * (v3 + x[2]);
+        let vv5 = Vector3::new(x[0], v4, x[2]);
+        v4 += 0.25 * vv5.cross(&Vector3::new(v3, 0.3, x[1])).dot(&vv5);
+        v3 * v1 + v1 - v1
+    }
+    gen_476 gen_476_jvp gen_476_vjp {
+        let mut v1 = (x[0]) * (x[1]) - (x[0]).tanh().exp();
+        if v1 - x[2] > (v1).atan2(2.0) {
+            v1 = ((v1 - 1.5_f64).sin()).tanh();
+        }
+        v1 -= 0.5 * ((v1).sin() + (v1) * (y)).sin();
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * -0.75_f64);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) * ((2.0_f64) * (v1))).tanh();
             if it >= 3 {
                 break next;
             }
@@ -6300,394 +7514,464 @@ adrift_tests::generated_corpus! {
         v1 += 0.5 * rv3;
         v1 * v1 + v1 + y
     }
-    gen_356 gen_356_jvp gen_356_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (y) * (y))).tanh();
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((y) * (v1)) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))))).atan(),
-                1 => v1 -= 0.5 * ((f64::sin_cos(v1).1) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).sin(),
-                _ => v1 *= 0.5 + 0.25 * ((-0.75_f64 + v1).atan()).sin(),
-            }
-        }
-        if (v1).tanh().exp() > 1.2 {
-            return (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75);
-        }
-        v1 = mix(v1, y);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        v1 * v1 + (v1) * (x[0])
-    }
-    gen_359 gen_359_jvp gen_359_vjp {
-        let mut v1 = ((0.5_f64).atan()).abs();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) + (x[1]).cos()).tanh();
-            k += 1;
-        }
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + x[1]).sin()).tanh(),
-                1 => v1 -= 0.5 * (((x[0]) * (v1)) / (1.0 + (f64::sin_cos(x[0]).1) * (f64::sin_cos(x[0]).1))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) * ((x[0]) * (2.0_f64))).tanh(),
-            }
-        }
-        let fv2 = |a: f64| (a * v1).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(x[2]);
-        let mut v3 = x;
-        v3[1] = ((v1) / (1.0 + (v1) * (v1)) - (y) * (v1)).sin();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        v1 * v4 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_360 gen_360_jvp gen_360_vjp {
-        let mut v1 = (1.5_f64 + x[0]) * ((x[1]).sin());
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + 1.0 / (1.0 + (x[i] * v1) * (x[i] * v1));
-        }
-        let dv2;
-        if (v1) / (1.0 + (v1) * (v1)) > (v1) * (x[1]) {
-            dv2 = ((v1) * (y) + (v1) / (1.0 + (v1) * (v1))).atan();
+    gen_478 gen_478_jvp gen_478_vjp {
+        let mut v1 = (x[0] + x[2]).abs();
+        let mut v2 = ((x[1]) / (1.0 + (v1) * (v1))).tanh();
+        v2 += 0.5 * x.iter().map(|v| v * v2).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let dv3;
+        if y - v1 > v2 + v2 {
+            dv3 = ((x[1] - v2) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh();
         } else {
-            dv2 = ((v1 + v1) * ((-0.75_f64).mul_add(0.3_f64, 0.25))).atan();
+            dv3 = (v2 - v2 + (v2) / (1.0 + (x[0]) * (x[0]))).tanh();
         }
-        v1 += 0.5 * dv2;
-        let mut v3 = if v1 - v1 < v1 + v1 { (v1).mul_add(1.5_f64, 0.25) - v1 - v1 } else { v1 + x[0] + v1 - 0.3_f64 };
-        v1 += 0.5 * guarded(v1, y).unwrap_or(0.25);
-        let dv5;
-        if 1.0 / (1.0 + (v3) * (v3)) > x[2] + x[2] {
-            dv5 = ((y + x[2]) / (1.0 + (v3 + x[2]) * (v3 + x[2]))).sin();
-        } else {
-            dv5 = (((v3).mul_add(1.5_f64, 0.25)).tanh()).sin();
-        }
-        v1 += 0.5 * dv5;
-        let fv6 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
-        v1 = 0.5 * v1 + 0.5 * fv6(v3);
-        v3 * v3 + (v3).sin()
+        v2 += 0.5 * dv3;
+        let wv4 = Wheel { c: 1.5 + ((v2 + v1).tanh()).atan(), steered: false };
+        v1 += 0.3 * wv4.force(v2) + 0.1 * Wheel::grip(&wv4, v1);
+        v2 * v1 + v1 + x[2]
     }
-    gen_361 gen_361_jvp gen_361_vjp {
-        let mut v1 = ((x[2]) * (x[0])).mul_add(0.3_f64, 0.25);
-        let rv2 = Rotation2::new(v1);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], x[0]))[1];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).powf(0.75) - v1 - v1).sin();
-            }
-        }
-        if let Some(gv3) = guarded(v1, x[1]) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v1 * v1 + v1 - y
-    }
-    gen_362 gen_362_jvp gen_362_vjp {
-        let mut v1 = (x[1] + y) * (0.5_f64 + x[1]);
-        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        let mv2 = x.map(|v| ((v + 0.3_f64) * (v + 0.3_f64) + 1.0).powf(0.75));
-        v1 += 0.25 * mv2[2] * mv2[0];
+    gen_480 gen_480_jvp gen_480_vjp {
+        let mut v1 = ((x[2]) * (x[1])).cos();
+        let vv2: Vec<f64> = ramp(&x, x[2]);
+        v1 -= 0.1 * vv2[4] * vv2[0];
         let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv3 {
-            0 => v1 += (((v1) * (v1)).abs()).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            0 => v1 += ((((v1) * (v1) + 1.0).sqrt()).tanh().exp()).atan(),
+            m if x[m] > 0.3_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        if f64::sin_cos(v1).1 > (-0.75_f64) / (1.0 + (v1) * (v1)) {
-            v1 -= 0.5 * ((v1 + y) * (x[1] - v1)).tanh();
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * x[2]);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        if (0.5_f64).sin() > (x[1]).tanh() {
+            v1 -= 0.5 * (((x[0]) * (v1)) * ((v1) * (v1))).atan();
         } else {
-            v1 += (1.0 / (1.0 + (2.0_f64) * (2.0_f64)) - (v1) / (1.0 + (v1) * (v1))).sin();
+            v1 -= 0.5 * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) - v1 - x[0]).atan();
         }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        if let Some(gv5) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv5;
-        }
-        v1 * v1 + (-0.75_f64) * (std::f64::consts::FRAC_PI_4)
+        v1 * v1 + (v1).tanh().powi(2)
     }
-    gen_363 gen_363_jvp gen_363_vjp {
-        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) + ((x[1]) * (x[1]) + 1.0).ln();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1).tanh().exp()).sin()).tanh(),
-                1 => v1 -= 0.5 * (((v1) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos()))).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((y) / (1.0 + (v1) * (v1)) + ((-0.75_f64) * (-0.75_f64) + 1.0).ln()).tanh(),
-            }
-        }
-        let mut v2 = (x[1] - v1).tanh().exp();
-        let mut v3 = x;
-        v3[1] = ((v2 - x[2]).atan()).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 * v2 + (v2) / (1.0 + (v1) * (v1))
-    }
-    gen_365 gen_365_jvp gen_365_vjp {
-        let mut v1 = ((x[2]).mul_add(-0.75_f64, 0.25)) / (1.0 + ((x[0]).tanh().powi(2)) * ((x[0]).tanh().powi(2)));
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut v2 = ((v1).tanh()).tanh();
-        for i in 0..3 {
-            if x[i] * v2 > 1.1 {
-                return (x[1] + v1) * ((v1).cos());
-            }
-        }
-        v2 * v2 + x[0] - v1
-    }
-    gen_366 gen_366_jvp gen_366_vjp {
-        let mut v1 = f64::sin_cos((x[2]) * (x[1])).1;
-        let mv2 = x.map(|v| (v + v1).sin());
-        v1 += 0.25 * mv2[2] * mv2[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) * ((y).tanh())).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 = ((v1) / (1.0 + (y) * (y)) + 1.5_f64 + v1).atan();
-        let mut v3 = ((x[2]) * (1.5_f64)).abs();
-        v1 * v1 + v1 + v1
-    }
-    gen_369 gen_369_jvp gen_369_vjp {
-        let mut v1 = ((x[2]).tanh().powi(2)) * ((-0.75_f64) / (1.0 + (x[2]) * (x[2])));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(0.3_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let fv2 = |a: f64| (a * x[2]).atan2(2.0);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
-        v1 += (v1 + v1 - (-0.75_f64) * (x[2])).tanh();
-        let mut v3 = x;
-        v3[1] = ((std::f64::consts::FRAC_PI_4 + x[1]) * ((v1) / (1.0 + (v1) * (v1)))).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let wv5 = Wheel { c: 1.5 + (0.5_f64 + v1 + ((v1) * (v1) + 1.0).powf(0.75)).atan(), steered: false };
-        v4 += 0.3 * wv5.force(v4) + 0.1 * Wheel::grip(&wv5, v4);
-        let mv6 = x.map(|v| (v + x[1]).tanh().powi(2));
-        v1 += 0.25 * mv6[1] * mv6[1];
-        v1 * v4 + (x[1]).sin()
-    }
-    gen_370 gen_370_jvp gen_370_vjp {
-        let mut v1 = ((x[1]) * (x[1])) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))));
-        v1 *= 0.5 + 0.25 * (f64::sin_cos((x[1]).abs()).1).tanh();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        if (v1) * (x[1]) > v1 + v1 {
-            v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))).tanh()).sin();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + ((x[1]) / (1.0 + (v1) * (v1))) * ((x[1]) / (1.0 + (v1) * (v1))))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + 1.0 / (1.0 + (v1) * (v1))
-    }
-    gen_372 gen_372_jvp gen_372_vjp {
-        let mut v1 = y - x[0] - x[2] + x[0];
-        let mv2 = x.map(|v| ((v + y) * (v + y) + 1.0).sqrt());
-        v1 += 0.25 * mv2[2] * mv2[1];
-        let dv3;
-        if y + v1 > (v1).atan2(2.0) {
-            dv3 = ((x[0]).atan() + v1 + x[1]).tanh();
+    gen_481 gen_481_jvp gen_481_vjp {
+        let mut v1 = x[0] - y - (y).tanh().powi(2);
+        let dv2;
+        if y + v1 > ((x[2]) * (x[2]) + 1.0).sqrt() {
+            dv2 = (((v1).atan()).mul_add(1.5_f64, 0.25)).tanh();
         } else {
-            dv3 = ((((v1) * (v1) + 1.0).powf(0.75)).max(std::f64::consts::FRAC_PI_4)).tanh();
+            dv2 = ((v1) * (v1) - v1 + v1).atan();
         }
-        v1 += 0.5 * dv3;
-        let fv4 = |a: f64| (a * v1).hypot(1.0);
-        v1 = 0.5 * v1 + 0.5 * fv4(y);
-        v1 -= 0.5 * (v1 - 0.5_f64 - (2.0_f64).atan2(2.0)).sin();
-        v1 * v1 + v1 + 2.0_f64
-    }
-    gen_373 gen_373_jvp gen_373_vjp {
-        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) - (x[2]).hypot(1.0);
-        let fv2 = |a: f64| (a * v1).atan();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut v3 = x;
-        v3[0] = (((v1) / (1.0 + (v1) * (v1))) * (0.3_f64 - x[1])).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mv5 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv5 * mv5.transpose()).determinant() + (mv5 * Vector2::new(v4, x[0])).y;
-        let mut k = 0;
-        while k < 5 {
-            v4 = 0.75 * v4 + 0.25 * ((y) / (1.0 + (x[0]) * (x[0])) - (v1) * (v4)).sin();
-            k += 1;
-            if v4 < -0.9 {
-                break;
-            }
-        }
-        v4 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_374 gen_374_jvp gen_374_vjp {
-        let mut v1 = (x[1]) * (y) + x[0] + y;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
-        let mut v2 = (((v1) * (v1) + 1.0).sqrt()) / (1.0 + (v1 + v1) * (v1 + v1));
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v2 = 0.5 * v2 + 0.25 * (((0.5_f64) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 + y)).tanh();
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v2).hypot(1.0)) * ((x[2]).sin())).tanh();
-            k += 1;
-        }
-        v1 += 0.5 * x.iter().map(|v| v * 0.3_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v2 * v2 + (v2).atan2(2.0)
-    }
-    gen_376 gen_376_jvp gen_376_vjp {
-        let mut v1 = (x[2]) / (1.0 + (x[2]) * (x[2])) + (x[2]).tanh().powi(2);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).sin());
-        v1 -= 0.5 * (f64::sin_cos((v1).cos()).1).sin();
-        let mv2 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv2[2] * mv2[1];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).cos() - (v1).sin()).atan();
-            k += 1;
-        }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_378 gen_378_jvp gen_378_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0);
-        let mut v2 = x;
-        v2[2] = ((x[1] - v1).tanh()).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mv4 = Matrix2::new(v3, 0.5, x[1], 1.0);
-        v3 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(v3, x[0])).y;
-        let mut v5 = x;
-        v5[0] = ((v1 - x[2]) * (1.0 / (1.0 + (0.5_f64) * (0.5_f64)))).tanh();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v3 += pacejka((x[1]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v6 -= 0.1 * sweep(&[y, x[1]], v3).tanh();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for xi in x {
-            v6 = v6 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        v3 * v6 + v6 + x[1]
-    }
-    gen_380 gen_380_jvp gen_380_vjp {
-        let mut v1 = ((y) / (1.0 + (x[2]) * (x[2]))) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[0]) * (x[0])));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) * (v1) + 1.0).ln() - (x[0]) * (v1)).tanh(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
+        v1 += 0.5 * dv2;
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + x[1]) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).sin(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) * ((y) * (v1))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let rv3 = Rotation2::new(v1);
-        v1 += 0.5 * (rv3 * Vector2::new(x[0], x[0]))[1];
+        let mut v4 = x;
+        v4[1] = ((v1).tanh().exp() - (v1) / (1.0 + (2.0_f64) * (2.0_f64))).tanh();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v1 -= 0.1 * sweep(&[v5, x[1]], v5).tanh();
+        v1 * v5 + v5 - -0.75_f64
+    }
+    gen_483 gen_483_jvp gen_483_vjp {
+        let mut v1 = ((1.5_f64).sin()) * ((x[2]).cos());
+        let [v2, v3] = rotate([v1, 0.3_f64], 0.3);
+        v1 = v2 - v3;
+        let mut v4 = ((v1) / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2])));
         for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 - y) * ((v1) / (1.0 + (2.0_f64) * (2.0_f64)))).tanh(),
-                1 => v1 -= 0.5 * ((v1 - v1).cos()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((x[2]).atan2(2.0) + (v1) * (v1)).atan(),
-            }
+            v4 = 0.5 * v4 + ((x[i] * v4) * (x[i] * v4) + 1.0).powf(0.75);
+        }
+        v4 -= 0.25 * guarded(x[0], v1).map_or(0.1, |g| g * g);
+        let mut v6 = ((x[1]).tanh().powi(2)).max(std::f64::consts::FRAC_PI_4);
+        let mut v7 = x;
+        v7[2] = (1.0 / (1.0 + ((y) * (x[2])) * ((y) * (x[2])))).sin();
+        v7[0] += v7[2] * 0.5;
+        let mut v8 = v7[0] + v7[1] * v7[2];
+        v8 += 0.25 * sweep(&x, v4);
+        v1 * v6 + (y).abs()
+    }
+    gen_486 gen_486_jvp gen_486_vjp {
+        let mut v1 = (0.5_f64) * (y) - (x[1]) / (1.0 + (x[2]) * (x[2]));
+        let fv2 = |a: f64| (a * v1).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(0.5_f64) * 0.5;
         }
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) * (x[2])).atan2(2.0)).tanh();
+            v1 = 0.75 * v1 + 0.25 * ((v1 - x[1]).cos()).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((y + v1).max(0.3_f64)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
+        v1 = mix(v1, v1);
+        if (y) / (1.0 + (-0.75_f64) * (-0.75_f64)) > 1.2 {
+            return 1.0 / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()));
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        v1 = (v1 + y - v1 - x[2]).atan();
+        v1 * v1 + (v1).sin()
+    }
+    gen_487 gen_487_jvp gen_487_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (x[2]) * (x[2]))).tanh().powi(2);
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[0]).tanh().powi(2)).sin();
+            if it >= 3 {
+                break next;
             }
-        }
-        v1 * v1 + 1.5_f64 - v1
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let fv3 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        v1 -= 0.5 * ((v1 + x[1]).mul_add(0.5_f64, 0.25)).tanh();
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).sqrt() - (v1) * (v1)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let vv5: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv5[1] + 0.1 * vv5.iter().sum::<f64>();
+        v1 * v1 + v1 - v1
     }
-    gen_381 gen_381_jvp gen_381_vjp {
-        let mut v1 = ((y).sin()).tanh().exp();
-        let wv2 = Wheel { c: 1.5 + (((1.0 / (1.0 + (x[2]) * (x[2]))) * (1.0 / (1.0 + (x[2]) * (x[2]))) + 1.0).sqrt()).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = v1 - v1 + 1.0 / (1.0 + (v1) * (v1));
-        let fv4 = |a: f64| ((a * v3) * (a * v3) + 1.0).powf(0.75);
-        v3 = 0.5 * v3 + 0.5 * fv4(v1);
-        if ((x[0]) * (x[0]) + 1.0).sqrt() > (v1).atan2(2.0) {
-            v3 += ((x[0] + x[0]) / (1.0 + (v1 + y) * (v1 + y))).tanh();
-        }
-        v3 * v1 + (x[1]) / (1.0 + (v1) * (v1))
-    }
-    gen_382 gen_382_jvp gen_382_vjp {
-        let mut v1 = f64::sin_cos((x[2]) / (1.0 + (-0.75_f64) * (-0.75_f64))).1;
-        v1 += x.iter().map(|v| (v * 0.5).sin()).sum::<f64>() * 0.25;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+    gen_488 gen_488_jvp gen_488_vjp {
+        let mut v1 = ((x[2] + x[0]) * (x[2] + x[0]) + 1.0).ln();
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.3_f64 {
                 continue;
             }
-            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
             if v1 > 1.2 {
                 break;
             }
         }
-        if let Some(gv3) = guarded(v1, x[0]) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
+        v1 = (((v1).sin()).mul_add(0.3_f64, 0.25)).sin();
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[0] + y) * (x[0] + y) + 1.0).sqrt();
+            }
         }
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
-        let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v1 * v1 + y + y
-    }
-    gen_383 gen_383_jvp gen_383_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))) * (-0.75_f64 - x[0]);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv2 = Wheel { c: 1.5 + ((v1 - v1).abs()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).mul_add(0.3_f64, 0.25)) * ((v1).atan())).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
         for i in 0..3 {
             match i {
-                0 => v1 += ((v1 + y) * ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)))).atan(),
-                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) - v1 + y).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + y) * (v1 + y)).tanh(),
+                0 => v1 += (1.0 / (1.0 + (x[0]) * (x[0])) - std::f64::consts::FRAC_PI_4 + x[0]).atan(),
+                1 => v1 -= 0.5 * (((x[2]).tanh().powi(2)).max(std::f64::consts::FRAC_PI_4)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).mul_add(0.5_f64, 0.25)).tanh().exp()).sin(),
+            }
+        }
+        v1 * v1 + (v1) * (x[2])
+    }
+    gen_489 gen_489_jvp gen_489_vjp {
+        let mut v1 = (x[2]).hypot(1.0) + y - x[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[1]) * (v1) + v1 + v1).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 = mix(v1, x[1]);
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (y).mul_add(0.5_f64, 0.25)).tanh();
+            }
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 * v1 + 1.0 / (1.0 + (x[0]) * (x[0]))
+    }
+    gen_490 gen_490_jvp gen_490_vjp {
+        let mut v1 = (x[0] + x[0]) * (x[2] + x[1]);
+        v1 -= 0.25 * guarded(y, y).map_or(0.1, |g| g * g);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((x[1] + x[2]) * ((y) * (v1))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
+        let wv4 = Wheel { c: 1.5 + ((v1) * (v1) + (v1).sin()).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(0.5_f64) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 * v1 + (x[2]) * (x[0])
+    }
+    gen_491 gen_491_jvp gen_491_vjp {
+        let mut v1 = ((x[0] - y) * (x[0] - y) + 1.0).powf(0.75);
+        let vv2: Vec<f64> = ramp(&x, y);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + x[1] - (x[1]).atan2(2.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((x[1] + y).tanh().exp()).atan();
+            k += 1;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mv4 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv4[0] * mv4[1];
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 * v1 + 1.5_f64 - y
+    }
+    gen_492 gen_492_jvp gen_492_vjp {
+        let mut v1 = (f64::sin_cos(x[2]).1).tanh().powi(2);
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let fv2 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 * v1 + (x[0]).sin()
+    }
+    gen_493 gen_493_jvp gen_493_vjp {
+        let mut v1 = ((x[2]) * (y)) * (x[1] - y);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[0]) * (v1 + v1)).atan();
+            k += 1;
+        }
+        let vv2: Vec<f64> = x.iter().map(|v| v * -0.75_f64).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        if (std::f64::consts::FRAC_PI_4) * (v1) > v1 + v1 {
+            v1 -= 0.5 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh();
+        } else {
+            v1 -= 0.5 * ((v1 - std::f64::consts::FRAC_PI_4) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        }
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((v1).cos()) * ((v1) * (std::f64::consts::FRAC_PI_4));
+            }
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 * v1 + v1 + x[1]
+    }
+    gen_495 gen_495_jvp gen_495_vjp {
+        let mut v1 = f64::sin_cos(x[0]).1 + (x[2]).tanh();
+        let mut v2 = x;
+        v2[2] = (x[0] - v1 + (v1) / (1.0 + (0.3_f64) * (0.3_f64))).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            match i {
+                0 => v3 += (((v1) * (v1) + 1.0).powf(0.75) + (v3) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).atan(),
+                1 => v3 -= 0.5 * ((v3 + v3) * ((v3).atan2(2.0))).tanh(),
+                _ => v3 *= 0.5 + 0.25 * ((f64::sin_cos(v1).1).hypot(1.0)).sin(),
+            }
+        }
+        let mut v4 = x;
+        v4[1] = ((v1 - x[2]) * ((v3).hypot(1.0))).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        v3 * v3 + v5 - v3
+    }
+    gen_496 gen_496_jvp gen_496_vjp {
+        let mut v1 = (x[0] - x[1]) * (1.0 / (1.0 + (x[0]) * (x[0])));
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if (v1) / (1.0 + (y) * (y)) > 1.2 {
+            return (x[1]) / (1.0 + (v1) * (v1)) - x[1] + x[1];
+        }
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + std::f64::consts::FRAC_PI_4).mul_add(2.0_f64, 0.25)).atan(),
+                1 => v1 -= 0.5 * (f64::sin_cos(2.0_f64).1 - v1 + v1).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) * ((x[2]) / (1.0 + (v1) * (v1)))).atan(),
+            }
+        }
+        v1 += (((v1).tanh().powi(2)).abs()).atan();
+        let fv3 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).max(std::f64::consts::FRAC_PI_4) + (v1) * (v1)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        v1 * v1 + v1 - -0.75_f64
+    }
+    gen_497 gen_497_jvp gen_497_vjp {
+        let mut v1 = (y).max(0.5_f64) + (x[1]).tanh();
+        let vv2 = Vector3::new(x[0], std::f64::consts::FRAC_PI_4, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(x[0], 0.3, x[1])).dot(&vv2);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mv4 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(0.5_f64, x[0])).y;
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        for i in 0..3 {
+            if x[i] * v1 > 1.1 {
+                return ((x[0]).max(-0.75_f64)) * (v1 + v1);
+            }
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * std::f64::consts::FRAC_PI_4;
+        }
+        v1 * v1 + (v1) / (1.0 + (x[1]) * (x[1]))
+    }
+    gen_499 gen_499_jvp gen_499_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[2]) * (x[2])) - (x[2]).tanh().powi(2);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        let mut v2 = ((x[2]) * (y)) / (1.0 + ((v1).cos()) * ((v1).cos()));
+        let mut k = 0;
+        while k < 5 {
+            v2 = 0.75 * v2 + 0.25 * (((x[2]) / (1.0 + (x[2]) * (x[2]))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin();
+            k += 1;
+            if v2 < -0.9 {
+                break;
             }
         }
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * (xi * v2).hypot(1.0) + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let vv3: Vec<f64> = x.iter().map(|v| v * v2).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        let vv4 = Vector3::new(x[0], v2, x[2]);
+        v2 += 0.25 * vv4.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv4);
+        v2 * v1 + (x[2]) * (v2)
+    }
+}
+
+adrift_tests::generated_corpus! {
+    mod vector(x, y) -> [f64; 2];
+    gen_001 gen_001_jvp gen_001_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
+        v1 = mix(v1, v1);
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        v1 += 0.5 * x.iter().map(|v| v * x[0]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 += ((v1 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+        v1 += 0.5 * x.iter().map(|v| v * x[1]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let rv2 = Rotation2::new(v1);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_005 gen_005_jvp gen_005_vjp {
+        let mut v1 = (x[0]).cos() + (y) / (1.0 + (x[0]) * (x[0]));
+        if let Some(gv2) = guarded(y, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        if (x[0]).tanh() > v1 - 0.5_f64 {
+            v1 += (((v1) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (x[2] - v1) * (x[2] - v1))).atan();
+        } else {
+            v1 = (((2.0_f64) * (x[1])) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).sin();
+        }
+        v1 += (((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) * (x[2] - 1.5_f64)).atan();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).mul_add(1.5_f64, 0.25)).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut v4 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).sin()) * ((v1).sin()));
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_012 gen_012_jvp gen_012_vjp {
+        let mut v1 = (x[0]) * (x[1]) - (1.5_f64) * (x[0]);
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[0] * mv2[0];
+        v1 *= 0.5 + 0.25 * ((v1 + y) * ((x[0]).hypot(1.0))).atan();
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 -= 0.5 * ((v1 - x[0]).tanh()).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        [v1 * v1, v1 + 0.3_f64 + v1]
+    }
+    gen_013 gen_013_jvp gen_013_vjp {
+        let mut v1 = (x[1]).hypot(1.0) + y - std::f64::consts::FRAC_PI_4;
+        if (v1).tanh().powi(2) > v1 - v1 {
+            v1 += ((((v1).hypot(1.0)) * ((v1).hypot(1.0)) + 1.0).powf(0.75)).tanh();
+        } else {
+            v1 *= 0.5 + 0.25 * ((v1 - 0.5_f64) * ((v1) * (v1))).sin();
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(0.5_f64, 0.25) + 0.1 * i as f64;
@@ -6695,458 +7979,73 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let mut v3 = f64::sin_cos((x[0]) * (v1)).1;
-        v3 * v1 + (v3) * (-0.75_f64)
+        let rv2 = Rotation2::new(v1);
+        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
+        [v1 * v1, 2.0_f64 + y + v1]
     }
-    gen_385 gen_385_jvp gen_385_vjp {
-        let mut v1 = x[0] - x[2] + (x[2]).hypot(1.0);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        let mut v2 = ((v1) * (v1)) / (1.0 + ((0.3_f64) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1))));
-        v2 -= 0.25 * guarded(v2, v2).map_or(0.1, |g| g * g);
-        v2 -= 0.25 * guarded(v2, v1).map_or(0.1, |g| g * g);
-        v1 += 0.5 * guarded(v1, v2).unwrap_or(0.25);
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((1.0 / (1.0 + (x[2]) * (x[2]))).atan()).tanh();
-            k += 1;
-        }
-        v1 * v2 + (y) / (1.0 + (v2) * (v2))
-    }
-    gen_386 gen_386_jvp gen_386_vjp {
-        let mut v1 = (0.3_f64) * (x[2]) - x[2] - x[0];
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(((x[2]) * (x[2]) + 1.0).powf(0.75)).1).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        v1 * v1 + (0.5_f64) / (1.0 + (1.5_f64) * (1.5_f64))
-    }
-    gen_387 gen_387_jvp gen_387_vjp {
-        let mut v1 = ((x[2]).abs()).atan2(2.0);
-        if let Some(gv2) = guarded(v1, 2.0_f64) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        let mut v3 = if (-0.75_f64).atan2(2.0) < x[1] + v1 { ((x[1]) / (1.0 + (v1) * (v1))).atan2(2.0) } else { (v1) / (1.0 + (y) * (y)) + -0.75_f64 + v1 };
-        let mut v4 = x;
-        v4[1] = ((v1 - v1) * ((v3) * (v1))).tanh();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let zv6 = (v5).tanh() * 1.4 + 1.45;
-        let kv6 = zv6.floor() as usize;
-        v5 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
-        v3 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        v1 * v1 + (x[2]) * (v5)
-    }
-    gen_388 gen_388_jvp gen_388_vjp {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).ln() - (x[1]).sin();
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1) * (v1) + v1 + v1;
-            }
-        }
-        if v1 - v1 > x[1] + v1 {
-            v1 += (((v1).atan()).cos()).tanh();
+    gen_020 gen_020_jvp gen_020_vjp {
+        let mut v1 = (x[0]).sin() + (x[0]) / (1.0 + (x[0]) * (x[0]));
+        v1 += 0.5 * x.iter().map(|v| v * x[2]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv2);
+        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        let dv4;
+        if (y).atan() > f64::sin_cos(v1).1 {
+            dv4 = (((v1).tanh()) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)))).tanh();
         } else {
-            v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).sin();
+            dv4 = ((v1 + v1).sin()).atan();
         }
+        v1 += 0.5 * dv4;
+        let mut vv5 = Vec::new();
         for i in 0..3 {
-            match i {
-                0 => v1 += (1.0 / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh(),
-                1 => v1 -= 0.5 * ((v1 - 0.5_f64).max(-0.75_f64)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((y) * (v1)) / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).atan(),
+            if x[i] > -0.5 {
+                vv5.push(x[i] * v1);
             }
         }
-        v1 * v1 + (0.3_f64) * (y)
-    }
-    gen_390 gen_390_jvp gen_390_vjp {
-        let mut v1 = ((x[1]) * (x[0])).mul_add(1.5_f64, 0.25);
-        let mut v2 = if x[1] - y < (v1).sin() { ((v1 + y) * (v1 + y) + 1.0).ln() } else { ((y).cos()) * ((x[0]) * (2.0_f64)) };
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((x[2]) * (x[2]) + (-0.75_f64) * (v1)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((v2 + 0.3_f64).abs()).sin();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
+        for e in &vv5 {
+            v1 += 0.2 * e;
         }
-        v1 * v2 + (v2) * (v1)
+        [v1 * v1, (v1) * (x[0]) + v1]
     }
-    gen_391 gen_391_jvp gen_391_vjp {
-        let mut v1 = (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).powf(0.75)) * ((x[0]) * (2.0_f64));
-        v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))).atan2(2.0)).sin();
+    gen_023 gen_023_jvp gen_023_vjp {
+        let mut v1 = ((x[1]) * (x[2])) * ((x[1]).atan());
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) * (v1) - v1 + x[2]).sin();
+            let next = 0.5 * v1 + 0.25 * ((v1 - x[1]).tanh().exp()).sin();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv2;
-        v1 += ((f64::sin_cos(v1).1) / (1.0 + ((1.5_f64).cos()) * ((1.5_f64).cos()))).sin();
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((((x[2]) * (x[2]) + 1.0).ln()).sin()).sin(),
-                1 => v1 -= 0.5 * ((v1).cos() - v1 - v1).sin(),
-                _ => v1 *= 0.5 + 0.25 * (x[2] + v1 + (v1).tanh().powi(2)).sin(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_392 gen_392_jvp gen_392_vjp {
-        let mut v1 = (((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75);
-        v1 = mix(v1, v1);
-        let mut v2 = x;
-        v2[0] = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (std::f64::consts::FRAC_PI_4 - v1) * (std::f64::consts::FRAC_PI_4 - v1))).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        if v3 - v1 > 1.2 {
-            return (v3 - v1) / (1.0 + (1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))));
-        }
-        let kv4 = ((v3).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v3 += (((x[1]).atan2(2.0)) / (1.0 + ((v1) * (v3)) * ((v1) * (v3)))).tanh(),
-            m if x[m] > v1 => v3 = 0.5 * v3 + 0.25 * x[m],
-            m => v3 -= 0.25 * x[m] * (v3).tanh(),
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v3 + (v3).cos()
-    }
-    gen_394 gen_394_jvp gen_394_vjp {
-        let mut v1 = 1.0 / (1.0 + (x[2] + 0.5_f64) * (x[2] + 0.5_f64));
-        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1) * (v1)) * ((x[1]).tanh())).sin(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 *= 0.5 + 0.25 * ((x[0]).cos() + (v1).tanh()).tanh();
-        if v1 - v1 > 1.2 {
-            return (y) / (1.0 + (v1) * (v1)) - (y).sin();
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)) + 1.0).ln()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * (v1 + 0.5_f64)).sin(),
-                1 => v1 -= 0.5 * ((v1).atan() - v1 - v1).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((((v1).tanh().exp()) * ((v1).tanh().exp()) + 1.0).powf(0.75)).atan(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan();
-        }
-        v1 * v1 + 0.3_f64 + v1
-    }
-    gen_396 gen_396_jvp gen_396_vjp {
-        let mut v1 = 1.0 / (1.0 + ((x[2]).atan()) * ((x[2]).atan()));
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((x[2]) * (v1)) * ((x[2]) / (1.0 + (x[2]) * (x[2])))).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        v1 += 0.25 * sweep(&x, v1);
-        if let Some(gv3) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        let mut v4 = v1 + v1 - (y) / (1.0 + (v1) * (v1));
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((f64::sin_cos(x[1]).1) * (f64::sin_cos(x[1]).1) + 1.0).sqrt()).atan();
-            }
-        }
-        v4 * v1 + ((v4) * (v4) + 1.0).ln()
-    }
-    gen_397 gen_397_jvp gen_397_vjp {
-        let mut v1 = (y).tanh() - (x[2]).tanh();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).cos() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 *= 0.5 + 0.25 * ((v1 - y).max(0.5_f64)).atan();
-        let mut v2 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).tanh().powi(2);
-        let fv3 = |a: f64| 1.0 / (1.0 + (a * x[0]) * (a * x[0]));
-        v1 = 0.5 * v1 + 0.5 * fv3(v2);
-        v2 * v1 + ((v1) * (v1) + 1.0).ln()
-    }
-    gen_398 gen_398_jvp gen_398_vjp {
-        let mut v1 = ((x[1]).atan2(2.0)).tanh().powi(2);
-        v1 = (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))))).atan();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((-0.75_f64) * (y)) * ((y).tanh())).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        let wv2 = Wheel { c: 1.5 + (v1 + v1 + (v1).max(0.5_f64)).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + v1) / (1.0 + (y + v1) * (y + v1))).sin(),
-                1 => v1 -= 0.5 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + v1).tanh().exp()).sin(),
-            }
-        }
-        v1 * v1 + (v1).tanh().powi(2)
-    }
-    gen_399 gen_399_jvp gen_399_vjp {
-        let mut v1 = ((x[2]) / (1.0 + (x[1]) * (x[1]))).atan();
-        if ((v1) * (v1) + 1.0).ln() > v1 - v1 {
-            v1 = ((v1) * (v1) - v1 - 1.5_f64).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1) * (v1)) * ((x[1]).tanh().exp())).atan();
-        }
-        let mut v2 = x;
-        v2[1] = ((v1 - v1).tanh().powi(2)).sin();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mv4 = Matrix2::new(y, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(0.5_f64, x[0])).y;
-        let [v5, v6] = rotate([v3, v3], 0.3);
-        v3 = v5 - v6;
-        if (x[1]) / (1.0 + (v1) * (v1)) > 1.2 {
-            return ((x[0]).cos()) / (1.0 + (v1 - y) * (v1 - y));
-        }
-        v3 * v3 + x[0] + v1
-    }
-    gen_400 gen_400_jvp gen_400_vjp {
-        let mut v1 = (f64::sin_cos(x[0]).1).sin();
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 * v1 + (v1).hypot(1.0)
-    }
-    gen_401 gen_401_jvp gen_401_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * (((0.3_f64) * (0.3_f64) + 1.0).powf(0.75));
-        v1 = mix(v1, y);
-        for xi in x {
-            v1 = v1 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[0] + x[2]) * (x[0] + x[2]) + 1.0).powf(0.75)).tanh();
-            k += 1;
-        }
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let wv2 = Wheel { c: 1.5 + (1.0 / (1.0 + (0.3_f64 + v1) * (0.3_f64 + v1))).atan(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let vv3 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
-        if v1 + v1 > 1.2 {
-            return (v1 + v1).atan();
-        }
-        v1 * v1 + (0.5_f64).atan()
-    }
-    gen_402 gen_402_jvp gen_402_vjp {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).powf(0.75) + (x[0]) * (y);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        if (v1).mul_add(0.3_f64, 0.25) > 1.2 {
-            return ((v1) / (1.0 + (v1) * (v1))) * (v1 - v1);
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((y) / (1.0 + (v1) * (v1)) - (v1) * (x[2])).atan(),
-                1 => v1 -= 0.5 * ((v1 + v1).cos()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((y) / (1.0 + (v1) * (v1))) / (1.0 + (x[2] - y) * (x[2] - y))).sin(),
-            }
-        }
-        v1 = (((std::f64::consts::FRAC_PI_4) * (v1)).sin()).atan();
-        let dv3;
-        if v1 + v1 > v1 - v1 {
-            dv3 = (((y).tanh()).cos()).atan();
-        } else {
-            dv3 = ((x[0]).atan() - ((1.5_f64) * (1.5_f64) + 1.0).ln()).atan();
-        }
-        v1 += 0.5 * dv3;
-        v1 * v1 + (v1).tanh().exp()
-    }
-    gen_405 gen_405_jvp gen_405_vjp {
-        let mut v1 = (x[2] - x[0]).hypot(1.0);
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
-        v1 += 0.25 * mv2[1] * mv2[0];
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let dv4;
-        if (v1) * (v1) > (v1) * (y) {
-            dv4 = ((v1 + v1) / (1.0 + (v1 - v1) * (v1 - v1))).sin();
-        } else {
-            dv4 = (((v1).tanh().powi(2)).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-        }
-        v1 += 0.5 * dv4;
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        let fv5 = |a: f64| f64::sin_cos(a * v1).1;
-        v1 = 0.5 * v1 + 0.5 * fv5(v1);
-        v1 * v1 + v1 + v1
-    }
-    gen_406 gen_406_jvp gen_406_vjp {
-        let mut v1 = (((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)) + 1.0).sqrt();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1).tanh().exp() - (x[2]) * (v1)).sin(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
-        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)).mul_add(0.5_f64, 0.25)).sin(), steered: true };
-        v1 += 0.3 * wv3.force(0.5_f64) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 += 0.25 * sweep(&x, y);
-        let mut v4 = (x[1]) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1));
         v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v4 * v4 + (std::f64::consts::FRAC_PI_4) / (1.0 + (y) * (y))
-    }
-    gen_407 gen_407_jvp gen_407_vjp {
-        let mut v1 = (x[1]) / (1.0 + (x[0]) * (x[0])) + (2.0_f64) * (0.5_f64);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        let [v2, v3] = rotate([v1, 0.3_f64], 0.3);
-        v1 = v2 - v3;
-        let mut v4 = ((v1).sin()).max(std::f64::consts::FRAC_PI_4);
+        v1 *= 0.5 + 0.25 * (((x[2]).tanh().powi(2)).tanh()).tanh();
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((f64::sin_cos(v4).1) / (1.0 + (v4 - x[2]) * (v4 - x[2]))).atan();
+            v1 = 0.75 * v1 + 0.25 * (((v1 + x[0]) * (v1 + x[0]) + 1.0).powf(0.75)).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
-        }
-        v4 * v1 + (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))
-    }
-    gen_408 gen_408_jvp gen_408_vjp {
-        let mut v1 = (x[2]) * (std::f64::consts::FRAC_PI_4) - x[2] + x[2];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((y).tanh()).tanh().powi(2)).sin();
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - x[1]).tanh().powi(2)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).mul_add(0.3_f64, 0.25));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
         }
         let mut it = 0;
         let rv3 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).atan2(2.0)).atan()).sin();
+            let next = 0.5 * v1 + 0.25 * (1.0 / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
         v1 += 0.5 * rv3;
-        let mut v4 = y - -0.75_f64 - (v1) * (v1);
-        v1 * v1 + v4 + v1
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).mul_add(-0.75_f64, 0.25));
+        [v1 * v1, y + v1 + v1]
     }
-    gen_410 gen_410_jvp gen_410_vjp {
-        let mut v1 = f64::sin_cos(x[1]).1 + (x[1]).tanh();
-        if v1 + v1 > 1.2 {
-            return f64::sin_cos(v1).1 + (-0.75_f64).atan2(2.0);
-        }
-        let wv2 = Wheel { c: 1.5 + (((v1) * (x[0])).abs()).tanh(), steered: true };
-        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((y) * (v1) - -0.75_f64 - v1).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + 1.5_f64 + v1
-    }
-    gen_411 gen_411_jvp gen_411_vjp {
-        let mut v1 = f64::sin_cos((x[0]) / (1.0 + (x[0]) * (x[0]))).1;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).atan() + (v1).max(-0.75_f64)).atan();
-            k += 1;
-        }
-        let mut v2 = (v1) / (1.0 + (v1) * (v1)) + (v1) * (0.3_f64);
-        v2 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        v1 = ((v1) / (1.0 + (v1) * (v1)) - ((x[0]) * (x[0]) + 1.0).ln()).atan();
+    gen_032 gen_032_jvp gen_032_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - (x[2]).abs();
+        let mut v2 = ((v1) / (1.0 + (x[1]) * (x[1]))).tanh();
         for (i, &xi) in x.iter().enumerate() {
             if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
@@ -7156,1020 +8055,150 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let vv3 = Vector3::new(x[0], v2, x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(v2, 0.3, x[1])).dot(&vv3);
-        v2 * v2 + (x[2]) * (v1)
+        let vv3: Vec<f64> = x.iter().map(|v| v * x[1]).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        v1 += (1.0 / (1.0 + ((v1) * (1.5_f64)) * ((v1) * (1.5_f64)))).tanh();
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (v1 - v2 + v1 - 2.0_f64).tanh(),
+            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v2 -= 0.1 * sweep(&[x[2], x[1]], v1).tanh();
+        [v2 * v1, ((x[0]) * (x[0]) + 1.0).ln() + v2]
     }
-    gen_412 gen_412_jvp gen_412_vjp {
-        let mut v1 = 1.0 / (1.0 + (y) * (y)) - (x[0]).tanh().powi(2);
-        let mut v2 = x;
-        v2[0] = ((v1 + y) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v3 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
-        v1 * v3 + (y) / (1.0 + (v3) * (v3))
-    }
-    gen_414 gen_414_jvp gen_414_vjp {
-        let mut v1 = x[0] + x[2] - (x[2]) * (x[1]);
-        let mv2 = x.map(|v| (v + 0.3_f64).cos());
-        v1 += 0.25 * mv2[1] * mv2[0];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        let fv3 = |a: f64| (a * y).max(0.3_f64);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((0.3_f64) * (x[0])) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_415 gen_415_jvp gen_415_vjp {
-        let mut v1 = (1.0 / (1.0 + (x[0]) * (x[0]))).max(std::f64::consts::FRAC_PI_4);
-        v1 += (((y).abs()) * ((x[0]).mul_add(-0.75_f64, 0.25))).atan();
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * x[2];
-        }
-        if (1.5_f64) / (1.0 + (x[2]) * (x[2])) > v1 - v1 {
-            v1 += ((v1 + v1).abs()).atan();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).tanh() - 1.0 / (1.0 + (x[0]) * (x[0]))).atan();
-            k += 1;
-        }
-        if v1 - std::f64::consts::FRAC_PI_4 > (v1).mul_add(2.0_f64, 0.25) {
-            v1 -= 0.5 * ((v1 + x[2]) / (1.0 + ((y) * (x[1])) * ((y) * (x[1])))).tanh();
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).abs() * 0.5;
-        }
-        v1 * v1 + v1 - v1
-    }
-    gen_416 gen_416_jvp gen_416_vjp {
-        let mut v1 = ((x[2]).mul_add(2.0_f64, 0.25)) / (1.0 + (x[2] - x[1]) * (x[2] - x[1]));
-        let mut v2 = ((y) * (v1)).tanh();
-        let wv3 = Wheel { c: 1.5 + (((0.3_f64) * (0.3_f64) + 1.0).powf(0.75) + 1.0 / (1.0 + (x[2]) * (x[2]))).atan(), steered: true };
-        v1 += 0.3 * wv3.force(0.5_f64) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut v4 = ((v2) * (x[1])).tanh();
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).max(0.3_f64) * 0.5;
-        }
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((0.3_f64) / (1.0 + (v4) * (v4))).max(-0.75_f64)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
+    gen_034 gen_034_jvp gen_034_vjp {
+        let mut v1 = (2.0_f64) / (1.0 + (x[2]) * (x[2])) - ((2.0_f64) * (2.0_f64) + 1.0).powf(0.75);
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v2 + v1).tanh().exp()).tanh();
+            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((x[2]).sin()) * ((x[2]).sin()))).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        let mut v6 = f64::sin_cos(x[1]).1 + (x[2]).tanh();
-        v2 * v1 + (v4) * (v2)
-    }
-    gen_417 gen_417_jvp gen_417_vjp {
-        let mut v1 = (x[0] + x[2]).abs();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (v1 - v1 + (x[2]) / (1.0 + (v1) * (v1))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
         }
-        let mut v2 = x;
-        v2[1] = (v1 - v1 - y + y).sin();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
         let kv4 = zv4.floor() as usize;
-        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        for i in 0..3 {
-            match i {
-                0 => v3 += (((x[2]).tanh()).sin()).atan(),
-                1 => v3 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + x[0] + x[0]).tanh(),
-                _ => v3 *= 0.5 + 0.25 * ((1.0 / (1.0 + (v3) * (v3))) / (1.0 + ((v1) / (1.0 + (v3) * (v3))) * ((v1) / (1.0 + (v3) * (v3))))).tanh(),
-            }
-        }
-        v3 * v1 + x[2] - v1
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        [v1 * v1, (x[0]).atan2(2.0) + v1]
     }
-    gen_418 gen_418_jvp gen_418_vjp {
-        let mut v1 = (x[2] + y) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))).max(0.5_f64)).atan();
-            k += 1;
-        }
-        v1 += ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 + ((v1) * (v1) + 1.0).sqrt()).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 - v1) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (x[1] - y) * (x[1] - y))).atan();
-            }
-        }
-        v1 * v1 + y + v1
-    }
-    gen_419 gen_419_jvp gen_419_vjp {
-        let mut v1 = x[1] + 0.5_f64 - (x[2]).atan();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((v1).atan2(2.0)) / (1.0 + ((2.0_f64) / (1.0 + (v1) * (v1))) * ((2.0_f64) / (1.0 + (v1) * (v1))))).tanh(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let fv3 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        if let Some(gv4) = guarded(x[1], v1) {
-            v1 = 0.5 * v1 + 0.25 * gv4;
-        }
-        let wv5 = Wheel { c: 1.5 + ((v1) * (v1) + (x[0]).atan2(2.0)).tanh(), steered: false };
-        v1 += 0.3 * wv5.force(v1) + 0.1 * Wheel::grip(&wv5, v1);
-        v1 -= 0.25 * guarded(x[1], 2.0_f64).map_or(0.1, |g| g * g);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((x[0]).atan() - v1 - x[2]).tanh();
-            k += 1;
-        }
-        v1 * v1 + (v1).atan2(2.0)
-    }
-    gen_421 gen_421_jvp gen_421_vjp {
-        let mut v1 = (x[2] - y).atan();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (y + v1 - (y).atan()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        if (v1).tanh().exp() > 1.2 {
-            return (v1).tanh().exp() - ((v1) * (v1) + 1.0).ln();
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1).cos() - v1 - v1).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        if ((v1) * (v1) + 1.0).ln() > (v1) * (v1) {
-            v1 -= 0.5 * (((y - v1) * (y - v1) + 1.0).powf(0.75)).tanh();
-        } else {
-            v1 -= 0.5 * ((x[0] - v1) * (((y) * (y) + 1.0).sqrt())).sin();
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()).hypot(1.0)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_422 gen_422_jvp gen_422_vjp {
-        let mut v1 = (x[0] - x[1]) / (1.0 + (x[0] - x[1]) * (x[0] - x[1]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (v1)).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = (v1) * (y) - (0.5_f64) / (1.0 + (0.3_f64) * (0.3_f64));
-        let dv3;
-        if (v1).tanh().exp() > ((v1) * (v1) + 1.0).ln() {
-            dv3 = (((0.5_f64) * (x[2])) / (1.0 + (x[1] - y) * (x[1] - y))).sin();
-        } else {
-            dv3 = (v2 + v1 - (v2) * (x[1])).sin();
-        }
-        v2 += 0.5 * dv3;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        v1 * v1 + 1.0 / (1.0 + (v1) * (v1))
-    }
-    gen_423 gen_423_jvp gen_423_vjp {
-        let mut v1 = f64::sin_cos(1.5_f64 - x[0]).1;
-        let mut v2 = if (1.5_f64) * (v1) < v1 - x[1] { (v1).hypot(1.0) - (v1) * (x[2]) } else { ((x[1]) * (v1)) * ((1.5_f64).cos()) };
-        if (v1).cos() > (v1).sin() {
-            v1 += ((1.0 / (1.0 + (v1) * (v1))) * ((x[1]).tanh())).sin();
-        } else {
-            v1 -= 0.5 * (v2 - y + (v1).max(std::f64::consts::FRAC_PI_4)).sin();
-        }
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).cos() * 0.5;
-        }
-        let fv3 = |a: f64| (a * y).sin();
-        v1 = 0.5 * v1 + 0.5 * fv3(y);
-        let rv4 = Rotation2::new(v2);
-        v2 += 0.5 * (rv4 * Vector2::new(x[0], v1))[1];
-        v2 * v1 + ((v2) * (v2) + 1.0).ln()
-    }
-    gen_426 gen_426_jvp gen_426_vjp {
-        let mut v1 = ((x[2]).cos()).tanh();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        v1 -= 0.1 * sweep(&[0.3_f64, x[1]], x[0]).tanh();
-        let mut v2 = if (v1).atan2(2.0) < (x[0]) * (v1) { ((v1) * (v1)).atan2(2.0) } else { (2.0_f64) / (1.0 + (x[2]) * (x[2])) - v1 + v1 };
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * (((x[2] - v2) * (x[2] - v2) + 1.0).powf(0.75)).tanh();
-            k += 1;
-        }
-        v1 * v2 + (x[1]).mul_add(-0.75_f64, 0.25)
-    }
-    gen_427 gen_427_jvp gen_427_vjp {
-        let mut v1 = 1.0 / (1.0 + (f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(1.5_f64) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        if v1 + 0.3_f64 > v1 - v1 {
-            v1 = (((v1).abs()) * (v1 - y)).tanh();
-        } else {
-            v1 = ((y).tanh().exp() - (x[1]) * (v1)).atan();
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
-        if let Some(gv2) = guarded(x[1], v1) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mv3 = x.map(|v| (v + x[2]).max(0.5_f64));
-        v1 += 0.25 * mv3[2] * mv3[1];
-        v1 * v1 + x[0] - v1
-    }
-    gen_428 gen_428_jvp gen_428_vjp {
-        let mut v1 = (((-0.75_f64).tanh().powi(2)) * ((-0.75_f64).tanh().powi(2)) + 1.0).ln();
-        let fv2 = |a: f64| (a * v1).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv2(y);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((y) * (x[0]) - (v1).tanh()).sin();
-            }
-        }
-        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((v1) * (v1) + 1.0).ln() + v1 + v1).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
-        v1 * v1 + y - v1
-    }
-    gen_429 gen_429_jvp gen_429_vjp {
-        let mut v1 = (1.5_f64) / (1.0 + (x[1]) * (x[1])) + (x[1]).tanh().exp();
-        let mut v2 = if ((v1) * (v1) + 1.0).ln() < v1 + x[0] { v1 - 0.5_f64 - ((y) * (y) + 1.0).sqrt() } else { x[0] + v1 + (-0.75_f64) * (v1) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y) / (1.0 + (v2) * (v2))).atan()).atan();
-            k += 1;
-        }
-        v1 -= 0.25 * guarded(v1, v2).map_or(0.1, |g| g * g);
-        let mut v4 = v2 - x[2] + v1 - y;
-        if let Some(gv5) = guarded(v1, v2) {
-            v4 = 0.5 * v4 + 0.25 * gv5;
-        }
-        for w in x.windows(2) {
-            v4 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        v2 * v4 + ((y) * (y) + 1.0).sqrt()
-    }
-    gen_430 gen_430_jvp gen_430_vjp {
-        let mut v1 = ((y).tanh().exp()).atan2(2.0);
-        let mut v2 = if (x[0]) / (1.0 + (v1) * (v1)) < (v1).mul_add(0.3_f64, 0.25) { (x[0]).hypot(1.0) + x[1] + v1 } else { (v1 + v1) / (1.0 + (x[1] + x[0]) * (x[1] + x[0])) };
-        let mut v3 = v2 - v2 - (x[0]).cos();
-        let mut v4 = x;
-        v4[0] = ((f64::sin_cos(y).1).abs()).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        v1 * v1 + (v3) * (1.5_f64)
-    }
-    gen_431 gen_431_jvp gen_431_vjp {
-        let mut v1 = ((x[0]) * (x[0])) / (1.0 + (x[0] - y) * (x[0] - y));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let mut v2 = x;
-        v2[2] = (v1 + v1 - v1 - y).tanh();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        let rv4 = Rotation2::new(v3);
-        v1 += 0.5 * (rv4 * Vector2::new(x[0], y))[1];
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v3 = ((v1 - v1).atan()).atan();
-        v1 * v3 + (-0.75_f64) / (1.0 + (v1) * (v1))
-    }
-    gen_432 gen_432_jvp gen_432_vjp {
-        let mut v1 = (x[1]).atan() - (x[1]).atan();
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        let dv3;
-        if ((x[2]) * (x[2]) + 1.0).ln() > ((v1) * (v1) + 1.0).sqrt() {
-            dv3 = ((((x[1]) * (x[1]) + 1.0).ln()).cos()).tanh();
-        } else {
-            dv3 = (((y).cos()) * (v1 - 0.5_f64)).tanh();
-        }
-        v1 += 0.5 * dv3;
-        if (v1).max(1.5_f64) > 1.2 {
-            return (v1) * (v1) + (x[0]) / (1.0 + (v1) * (v1));
-        }
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((v1 - v1).mul_add(-0.75_f64, 0.25)).atan(),
-            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[1] + x[0]) * (x[1] + x[0]) + 1.0).sqrt()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_433 gen_433_jvp gen_433_vjp {
-        let mut v1 = (x[0] + x[0]) * ((x[1]) * (x[1]));
-        v1 = (((y) * (y) + 1.0).ln() - (x[1]) * (y)).sin();
+    gen_037 gen_037_jvp gen_037_vjp {
+        let mut v1 = 1.0 / (1.0 + (y) * (y)) + x[2] + y;
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
         }
-        let mv2 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_434 gen_434_jvp gen_434_vjp {
-        let mut v1 = (((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * ((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) + 1.0).ln();
-        v1 *= 0.5 + 0.25 * ((v1) * (v1) + (v1).tanh().exp()).sin();
-        if (-0.75_f64).tanh().exp() > (v1).max(std::f64::consts::FRAC_PI_4) {
-            v1 = ((y - v1).tanh()).atan();
-        } else {
-            v1 -= 0.5 * ((v1 - v1).sin()).sin();
-        }
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
-        let mut v3 = x;
-        v3[0] = (v1 - v1 - (v1).tanh().exp()).tanh();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v4 = 0.5 * v4 + 0.25 * (xi * v4).max(0.3_f64) + 0.1 * i as f64;
-            if v4 > 1.2 {
-                break;
-            }
-        }
-        let mv5 = x.map(|v| ((v + x[0]) * (v + x[0]) + 1.0).powf(0.75));
-        v4 += 0.25 * mv5[1] * mv5[1];
-        v4 * v4 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_435 gen_435_jvp gen_435_vjp {
-        let mut v1 = ((std::f64::consts::FRAC_PI_4).tanh().exp()) * ((x[0]) * (x[1]));
-        let mut v2 = x;
-        v2[2] = (y + v1 + (v1).mul_add(1.5_f64, 0.25)).sin();
-        v2[0] += v2[2] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
+        let wv2 = Wheel { c: 1.5 + ((v1).hypot(1.0) + (0.5_f64).tanh().exp()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         let mut k = 0;
         while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((2.0_f64 - 2.0_f64) * ((x[2]).tanh().exp())).atan();
+            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) / (1.0 + (v1) * (v1))).atan();
             k += 1;
         }
-        let mut v4 = x;
-        v4[1] = (((v3 - v1) * (v3 - v1) + 1.0).sqrt()).tanh();
-        v4[2] += v4[1] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        if (x[2]) / (1.0 + (v3) * (v3)) > (v5) * (v1) {
-            v1 *= 0.5 + 0.25 * ((x[0]).atan() - (x[0]) / (1.0 + (v5) * (v5))).tanh();
-        } else {
-            v5 += ((v1) * (v5) - (v3) / (1.0 + (y) * (y))).atan();
-        }
-        let mut it = 0;
-        let rv6 = loop {
-            it += 1;
-            let next = 0.5 * v5 + 0.25 * ((f64::sin_cos(v3).1) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v5 = next;
-        };
-        v5 += 0.5 * rv6;
-        let dv7;
-        if v3 + y > v1 - v3 {
-            dv7 = (f64::sin_cos(y).1 - y - -0.75_f64).atan();
-        } else {
-            dv7 = (((v5) / (1.0 + (v5) * (v5))).tanh().exp()).sin();
-        }
-        v5 += 0.5 * dv7;
-        v1 * v3 + (x[0]) / (1.0 + (v5) * (v5))
-    }
-    gen_436 gen_436_jvp gen_436_vjp {
-        let mut v1 = (x[2] - x[1]) / (1.0 + (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).sqrt()) * (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).sqrt()));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v1) * (y)) * ((v1) * (y)) + 1.0).sqrt()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if ((y) * (y) + 1.0).powf(0.75) > y - y {
-            v1 *= 0.5 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) - (v1) * (v1)).atan();
-        }
-        let mv3 = x.map(|v| 1.0 / (1.0 + (v + x[0]) * (v + x[0])));
-        v1 += 0.25 * mv3[0] * mv3[2];
-        v1 * v1 + x[0] + v1
-    }
-    gen_437 gen_437_jvp gen_437_vjp {
-        let mut v1 = ((x[2]) * (x[0])) * ((x[2]).atan());
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).ln()).sin();
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let dv2;
-        if (v1) / (1.0 + (x[0]) * (x[0])) > v1 + v1 {
-            dv2 = (((v1) * (v1)).max(2.0_f64)).atan();
-        } else {
-            dv2 = (1.0 / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-        }
-        v1 += 0.5 * dv2;
-        v1 * v1 + (v1) / (1.0 + (x[0]) * (x[0]))
-    }
-    gen_438 gen_438_jvp gen_438_vjp {
-        let mut v1 = (x[1] - x[0]) * (x[1] - -0.75_f64);
-        v1 += 0.25 * sweep(&x, x[0]);
-        v1 = mix(v1, v1);
-        v1 -= 0.1 * sweep(&[v1, x[1]], x[1]).tanh();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 - v1).atan()).tanh();
-            k += 1;
-        }
-        v1 * v1 + x[2] - -0.75_f64
-    }
-    gen_439 gen_439_jvp gen_439_vjp {
-        let mut v1 = (((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
-        if (v1).abs() > ((v1) * (v1) + 1.0).ln() {
-            v1 -= 0.5 * ((x[0]).hypot(1.0) + (v1) / (1.0 + (x[2]) * (x[2]))).sin();
-        }
-        v1 += 0.25 * sweep(&x, v1);
-        let wv2 = Wheel { c: 1.5 + (((v1).tanh().powi(2)) * ((v1) * (x[0]))).tanh(), steered: false };
-        v1 += 0.3 * wv2.force(x[0]) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan() * 0.5;
-        }
-        v1 -= 0.25 * guarded(v1, y).map_or(0.1, |g| g * g);
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_440 gen_440_jvp gen_440_vjp {
-        let mut v1 = x[0] - std::f64::consts::FRAC_PI_4 + x[1] - x[1];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1).atan2(2.0)).sin()).atan();
-            }
-        }
-        v1 += 0.5 * guarded(x[0], y).unwrap_or(0.25);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + x[0] + ((v1) * (v1) + 1.0).ln()).sin(),
-                1 => v1 -= 0.5 * ((y + v1).cos()).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 + x[1]) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).sin(),
-            }
-        }
-        v1 -= 0.5 * (((x[1]).tanh()) * ((v1) * (v1))).atan();
-        let wv3 = Wheel { c: 1.5 + (f64::sin_cos(y).1 + (v1) * (x[1])).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 * v1 + (v1).atan()
-    }
-    gen_441 gen_441_jvp gen_441_vjp {
-        let mut v1 = ((x[2]).tanh().powi(2)) * (x[2] + x[1]);
-        let fv2 = |a: f64| (a * std::f64::consts::FRAC_PI_4).mul_add(-0.75_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).max(1.5_f64) * 0.5;
-        }
-        if (v1) * (v1) > (v1) / (1.0 + (v1) * (v1)) {
-            v1 -= 0.5 * ((0.3_f64) * (v1) - 1.0 / (1.0 + (v1) * (v1))).sin();
-        } else {
-            v1 = (((v1) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh();
-        }
-        let mut v3 = if ((v1) * (v1) + 1.0).powf(0.75) < (x[2]) * (v1) { ((v1 + v1) * (v1 + v1) + 1.0).powf(0.75) } else { (std::f64::consts::FRAC_PI_4 - v1) * (((v1) * (v1) + 1.0).ln()) };
-        let mv4 = x.map(|v| ((v + std::f64::consts::FRAC_PI_4) * (v + std::f64::consts::FRAC_PI_4) + 1.0).ln());
-        v1 += 0.25 * mv4[0] * mv4[1];
-        v3 * v1 + f64::sin_cos(0.5_f64).1
-    }
-    gen_443 gen_443_jvp gen_443_vjp {
-        let mut v1 = (x[2] - x[2]) / (1.0 + ((x[1]).atan()) * ((x[1]).atan()));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1 + x[2]).atan2(2.0)).atan();
-            k += 1;
-        }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((x[1]) * (1.5_f64)) * (0.3_f64 + v1)).sin(),
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((v1 + v1) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).atan(),
             m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1).tanh() + (x[0]) / (1.0 + (v1) * (v1))).atan();
-            k += 1;
-        }
-        let mut v3 = if (v1).atan() < (v1) * (x[1]) { (v1) / (1.0 + (v1) * (v1)) - (v1) * (y) } else { (x[1] - 2.0_f64) / (1.0 + ((1.5_f64).hypot(1.0)) * ((1.5_f64).hypot(1.0))) };
-        v3 * v1 + (std::f64::consts::FRAC_PI_4).max(2.0_f64)
-    }
-    gen_444 gen_444_jvp gen_444_vjp {
-        let mut v1 = x[2] + x[0] - (x[1]) * (x[2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[0] - v1 - (x[2]) * (0.5_f64)).tanh();
-            k += 1;
-        }
         for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
         }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((y - -0.75_f64) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).atan();
-            k += 1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (0.3_f64 - v1 + x[2] - v1).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 * v1 + v1 - v1
+        let mv4 = x.map(|v| (v + x[1]).tanh().exp());
+        v1 += 0.25 * mv4[2] * mv4[1];
+        [v1 * v1, (v1).mul_add(1.5_f64, 0.25) + v1]
     }
-    gen_445 gen_445_jvp gen_445_vjp {
-        let mut v1 = ((x[0]).tanh().exp()).atan();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
-        }
-        v1 * v1 + (v1) / (1.0 + (v1) * (v1))
-    }
-    gen_446 gen_446_jvp gen_446_vjp {
-        let mut v1 = x[0] - x[2] + (x[0]) / (1.0 + (x[0]) * (x[0]));
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (v1).tanh().exp() { ((v1) * (y)) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (v1) / (1.0 + (v1) * (v1)) + (v1).tanh().powi(2) };
-        v2 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
-        v2 += ((v2) / (1.0 + (x[2]) * (x[2])) + (y).mul_add(-0.75_f64, 0.25)).tanh();
-        let vv4 = Vector3::new(x[0], v2, x[2]);
-        v1 += 0.25 * vv4.cross(&Vector3::new(v2, 0.3, x[1])).dot(&vv4);
-        let [v5, v6] = rotate([v2, std::f64::consts::FRAC_PI_4], 0.3);
-        v2 = v5 - v6;
-        v2 * v1 + (v1).atan()
-    }
-    gen_447 gen_447_jvp gen_447_vjp {
-        let mut v1 = x[0] - x[2] + x[1] - 0.3_f64;
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1 + std::f64::consts::FRAC_PI_4) * (v1 - y)).sin();
-            }
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (v1) + 1.0).ln() - v1 + v1).tanh(),
-                1 => v1 -= 0.5 * (((v1).mul_add(-0.75_f64, 0.25)) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1) * (v1) + (v1).hypot(1.0)).atan(),
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        if (y).hypot(1.0) > 1.2 {
-            return ((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + ((y).hypot(1.0)) * ((y).hypot(1.0)));
-        }
-        if (x[0]) * (v1) > (v1) * (v1) {
-            v1 = (((0.3_f64) / (1.0 + (v1) * (v1))) * ((v1).tanh())).tanh();
-        } else {
-            v1 += ((x[2] + v1) * ((v1).atan())).tanh();
-        }
-        let dv2;
-        if (x[1]) / (1.0 + (x[1]) * (x[1])) > y - v1 {
-            dv2 = (v1 - v1 - v1 - v1).atan();
-        } else {
-            dv2 = (((v1).sin()) / (1.0 + ((y) * (0.3_f64)) * ((y) * (0.3_f64)))).atan();
-        }
-        v1 += 0.5 * dv2;
-        v1 * v1 + 0.5_f64 + v1
-    }
-    gen_448 gen_448_jvp gen_448_vjp {
-        let mut v1 = (x[2]).hypot(1.0) - (x[2]) * (x[1]);
-        let dv2;
-        if y + v1 > v1 - 0.5_f64 {
-            dv2 = (1.0 / (1.0 + ((0.3_f64).atan()) * ((0.3_f64).atan()))).atan();
-        } else {
-            dv2 = (((y) / (1.0 + (v1) * (v1))) / (1.0 + ((-0.75_f64) / (1.0 + (x[1]) * (x[1]))) * ((-0.75_f64) / (1.0 + (x[1]) * (x[1]))))).atan();
-        }
-        v1 += 0.5 * dv2;
-        let mut v3 = (2.0_f64 - v1).tanh();
-        v3 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 5 {
-            v3 = 0.75 * v3 + 0.25 * (x[2] + v3 - v3 - v1).sin();
-            k += 1;
-            if v3 < -0.9 {
-                break;
-            }
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v3 = 0.5 * v3 + 0.25 * (v3 - x[1] - 1.0 / (1.0 + (2.0_f64) * (2.0_f64))).tanh();
-            }
-        }
-        v3 * v1 + (v3).sin()
-    }
-    gen_450 gen_450_jvp gen_450_vjp {
-        let mut v1 = ((x[0]).hypot(1.0)).tanh().exp();
-        let fv2 = |a: f64| (a * y).tanh();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        let mut v3 = (y - x[1]) * ((v1).abs());
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v3).atan2(2.0)).atan2(2.0)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        let zv5 = (v3).tanh() * 1.4 + 1.45;
-        let kv5 = zv5.floor() as usize;
-        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
-        for xi in x {
-            v3 = v3 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        let wv6 = Wheel { c: 1.5 + ((v1) / (1.0 + (v3) * (v3)) + y - v1).sin(), steered: true };
-        v1 += 0.3 * wv6.force(y) + 0.1 * Wheel::grip(&wv6, v1);
-        v3 * v1 + (-0.75_f64).atan2(2.0)
-    }
-    gen_451 gen_451_jvp gen_451_vjp {
-        let mut v1 = (x[1] - x[0]) * (x[1] - y);
-        let mv2 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv2[0] * mv2[0];
-        v1 = (((x[2]) * (v1)) * (v1 - x[2])).tanh();
-        if let Some(gv3) = guarded(x[2], y) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v1 *= 0.5 + 0.25 * (y - v1 - (1.5_f64).cos()).tanh();
-        let fv4 = |a: f64| (a * 0.5_f64).abs();
-        v1 = 0.5 * v1 + 0.5 * fv4(x[1]);
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        v1 * v1 + (v1).abs()
-    }
-    gen_452 gen_452_jvp gen_452_vjp {
-        let mut v1 = (x[0]).atan() + (x[1]).atan2(2.0);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[1] + y).sin()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * y;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 + v1 + (v1).hypot(1.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
-        v1 += 0.25 * mv3[1] * mv3[0];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (f64::sin_cos(y + 1.5_f64).1).sin();
-            k += 1;
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_453 gen_453_jvp gen_453_vjp {
-        let mut v1 = (x[1]).sin() + ((y) * (y) + 1.0).sqrt();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        v1 *= 0.5 + 0.25 * ((v1 - y) * ((v1) / (1.0 + (v1) * (v1)))).sin();
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((v1) / (1.0 + (v1) * (v1))) * (x[0] + v1)).atan(),
+    gen_038 gen_038_jvp gen_038_vjp {
+        let mut v1 = x[0] - 2.0_f64 - y + x[0];
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((x[1] - v1).hypot(1.0)).sin(),
             m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 += ((v1 - v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin();
-        if (x[2]).cos() > (v1).cos() {
-            v1 = (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) * (y - x[0])).sin();
-        } else {
-            v1 = (((y).cos()) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
-        }
-        v1 * v1 + v1 - x[1]
-    }
-    gen_454 gen_454_jvp gen_454_vjp {
-        let mut v1 = x[2] - x[1] - y + x[1];
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        let mut v2 = (x[0]) / (1.0 + (v1) * (v1)) - (x[2]) * (x[2]);
-        let wv3 = Wheel { c: 1.5 + (y + v1 + (x[1]) / (1.0 + (v2) * (v2))).tanh(), steered: true };
-        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
-        let [v4, v5] = rotate([v2, v2], 0.3);
-        v2 = v4 - v5;
-        let wv6 = Wheel { c: 1.5 + (((v2) * (v1)) * ((x[1]).mul_add(0.5_f64, 0.25))).sin(), steered: true };
-        v2 += 0.3 * wv6.force(v1) + 0.1 * Wheel::grip(&wv6, v2);
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        if let Some(gv7) = guarded(v1, y) {
-            v2 = 0.5 * v2 + 0.25 * gv7;
-        }
-        v2 * v1 + (v1).mul_add(0.3_f64, 0.25)
-    }
-    gen_456 gen_456_jvp gen_456_vjp {
-        let mut v1 = ((x[1]).sin()) / (1.0 + ((1.5_f64).abs()) * ((1.5_f64).abs()));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 -= 0.1 * sweep(&[x[1], x[1]], x[2]).tanh();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let wv2 = Wheel { c: 1.5 + (f64::sin_cos(y - v1).1).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = 1.0 / (1.0 + ((v1).abs()) * ((v1).abs()));
-        let mut v4 = x;
-        v4[0] = ((((v3).atan2(2.0)) * ((v3).atan2(2.0)) + 1.0).powf(0.75)).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        }
-        v1 * v5 + (y) * (v1)
-    }
-    gen_457 gen_457_jvp gen_457_vjp {
-        let mut v1 = ((x[2]).sin()) / (1.0 + ((x[1]) * (y)) * ((x[1]) * (y)));
-        let dv2;
-        if (x[0]) * (x[2]) > (0.3_f64) / (1.0 + (v1) * (v1)) {
-            dv2 = ((v1).atan2(2.0) + (v1).tanh()).tanh();
-        } else {
-            dv2 = ((0.5_f64) / (1.0 + (v1) * (v1)) - (v1).abs()).sin();
-        }
-        v1 += 0.5 * dv2;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let wv3 = Wheel { c: 1.5 + (((v1) * (v1)) / (1.0 + (f64::sin_cos(x[0]).1) * (f64::sin_cos(x[0]).1))).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        if v1 + x[0] > std::f64::consts::FRAC_PI_4 + 0.3_f64 {
-            v1 = ((y).sin() + 1.0 / (1.0 + (v1) * (v1))).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * ((v1 + 0.5_f64).mul_add(1.5_f64, 0.25)).tanh();
-        }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) - v1 + v1).tanh();
-            k += 1;
-        }
-        v1 * v1 + ((v1) * (v1) + 1.0).sqrt()
-    }
-    gen_458 gen_458_jvp gen_458_vjp {
-        let mut v1 = (x[2] - x[0]).atan();
-        let mut v2 = ((v1).sin()) * (v1 - x[0]);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (x[1] + x[0] + v1 - v1).sin();
-            }
-        }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v2;
-        }
-        let mut v3 = x;
-        v3[0] = (((v2 - x[0]) * (v2 - x[0]) + 1.0).powf(0.75)).tanh();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v2 * v2 + x[0] - -0.75_f64
-    }
-    gen_459 gen_459_jvp gen_459_vjp {
-        let mut v1 = (x[1] + x[0]) * (y - x[0]);
-        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1 + v1).sin()).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 -= 0.5 * ((v1).tanh().powi(2) + (x[1]) / (1.0 + (v1) * (v1))).sin();
-        v1 * v1 + v1 - v1
-    }
-    gen_460 gen_460_jvp gen_460_vjp {
-        let mut v1 = x[2] - std::f64::consts::FRAC_PI_4 - x[0] + x[2];
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).abs()).tanh()).atan();
+            v1 = 0.75 * v1 + 0.25 * ((y) / (1.0 + (x[0]) * (x[0])) - (x[1]).mul_add(0.3_f64, 0.25)).atan();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        let dv2;
-        if v1 - 1.5_f64 > f64::sin_cos(v1).1 {
-            dv2 = (x[0] - v1 + 1.0 / (1.0 + (x[2]) * (x[2]))).atan();
-        } else {
-            dv2 = ((v1 + x[0]) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))))).atan();
-        }
-        v1 += 0.5 * dv2;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((y - v1) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).sin(),
-            m if x[m] > x[1] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v4 = x;
-        v4[0] = (v1 - v1 + v1 + v1).tanh();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let dv6;
-        if (v1) * (x[0]) > (v5) * (x[0]) {
-            dv6 = ((y) / (1.0 + (v5) * (v5)) + v5 - v5).sin();
-        } else {
-            dv6 = (((v5).tanh().exp()).mul_add(0.3_f64, 0.25)).tanh();
-        }
-        v5 += 0.5 * dv6;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
-        }
-        v1 * v5 + (y) * (v5)
-    }
-    gen_461 gen_461_jvp gen_461_vjp {
-        let mut v1 = ((x[1]).tanh()) / (1.0 + (std::f64::consts::FRAC_PI_4 + x[0]) * (std::f64::consts::FRAC_PI_4 + x[0]));
-        if v1 + x[1] > v1 - v1 {
-            v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - v1 + v1).sin();
-        } else {
-            v1 = (((v1).hypot(1.0)) / (1.0 + (((x[1]) * (x[1]) + 1.0).sqrt()) * (((x[1]) * (x[1]) + 1.0).sqrt()))).atan();
-        }
-        v1 = mix(v1, v1);
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv2);
-        v1 * v1 + (v1) * (1.5_f64)
-    }
-    gen_463 gen_463_jvp gen_463_vjp {
-        let mut v1 = (x[1] - x[0]) / (1.0 + ((x[1]).sin()) * ((x[1]).sin()));
         for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+            v1 = v1 * 0.75 + (xi).mul_add(0.5_f64, 0.25) * 0.5;
         }
-        let mut v2 = if (v1).tanh().exp() < x[2] - v1 { (y) / (1.0 + (x[0]) * (x[0])) + ((v1) * (v1) + 1.0).sqrt() } else { (((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + (v1 - v1) * (v1 - v1)) };
-        v2 -= 0.5 * (((v1) * (v1)).tanh()).atan();
-        v1 * v1 + v2 + v1
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let vv5 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv5.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv5);
+        [v1 * v1, (v1) * (0.3_f64) + v1]
     }
-    gen_464 gen_464_jvp gen_464_vjp {
-        let mut v1 = (x[2]) / (1.0 + (x[1]) * (x[1])) - ((x[2]) * (x[2]) + 1.0).ln();
+    gen_039 gen_039_jvp gen_039_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)) * (x[2] - x[0]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let mut v2 = f64::sin_cos(v1).1 - (v1) / (1.0 + (v1) * (v1));
+        let dv3;
+        if x[1] - v1 > f64::sin_cos(v2).1 {
+            dv3 = ((v1 + x[1]) / (1.0 + (v2 - v2) * (v2 - v2))).sin();
+        } else {
+            dv3 = ((v2 - v2).atan2(2.0)).sin();
+        }
+        v1 += 0.5 * dv3;
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        for xi in x {
+            v2 = v2 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let mv5 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv5 * mv5.transpose()).determinant() + (mv5 * Vector2::new(x[0], x[0])).y;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).tanh()) * (v2 + v1)).tanh();
+            k += 1;
+        }
+        [v2 * v1, y + v2 + v2]
+    }
+    gen_045 gen_045_jvp gen_045_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[0]) * (x[0]))).max(1.5_f64);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (y + v1 + v1 - v1).tanh(),
+                1 => v1 -= 0.5 * ((v1 - v1).atan()).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))))).sin(),
+            }
+        }
+        let mut v2 = if x[0] + v1 < y + v1 { v1 - v1 + v1 - v1 } else { ((x[2]).abs()) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) };
+        v1 -= 0.1 * sweep(&[y, x[1]], v2).tanh();
+        let vv3 = Vector3::new(x[0], y, x[2]);
+        v2 += 0.25 * vv3.cross(&Vector3::new(0.3_f64, 0.3, x[1])).dot(&vv3);
+        let mut v4 = x;
+        v4[1] = (((v2) * (v1)) / (1.0 + (((v2) * (v2) + 1.0).sqrt()) * (((v2) * (v2) + 1.0).sqrt()))).sin();
+        v4[2] += v4[1] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        let mv6 = x.map(|v| (v + v5).tanh().exp());
+        v5 += 0.25 * mv6[2] * mv6[0];
+        for i in 0..3 {
+            match i {
+                0 => v1 += (v5 - v2 - y - v1).sin(),
+                1 => v1 -= 0.5 * ((v2) / (1.0 + (v1) * (v1)) - v2 - v1).atan(),
+                _ => v1 *= 0.5 + 0.25 * (v5 - x[0] - (v5) / (1.0 + (v1) * (v1))).tanh(),
+            }
+        }
+        [v2 * v2, (y).sin() + v2]
+    }
+    gen_051 gen_051_jvp gen_051_vjp {
+        let mut v1 = x[0] - x[1] + (y) / (1.0 + (x[1]) * (x[1]));
         for (i, &xi) in x.iter().enumerate() {
             if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
@@ -8179,445 +8208,1130 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1) * (v1) + 1.0).ln() + (v1) / (1.0 + (v1) * (v1))).sin();
-            k += 1;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 *= 0.5 + 0.25 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        [v1 * v1, (2.0_f64) * (-0.75_f64) + v1]
+    }
+    gen_052 gen_052_jvp gen_052_vjp {
+        let mut v1 = (x[2]) * (1.5_f64) - (x[2]) * (x[2]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
         }
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).mul_add(2.0_f64, 0.25);
-        }
-        v1 * v1 + (v1) * (v1)
-    }
-    gen_465 gen_465_jvp gen_465_vjp {
-        let mut v1 = ((y).atan()) * ((x[2]) * (0.3_f64));
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((y + y) * ((v1) / (1.0 + (v1) * (v1)))).tanh();
+            match i {
+                0 => v1 += (1.0 / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))))).sin(),
+                1 => v1 -= 0.5 * (v1 - v1 - (v1) / (1.0 + (x[0]) * (x[0]))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))).sin()).tanh(),
             }
         }
-        if (x[2]) * (x[2]) > (y) * (1.5_f64) {
-            v1 = (((v1) * (v1)).hypot(1.0)).sin();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).max(0.3_f64));
+        let dv2;
+        if (v1) / (1.0 + (1.5_f64) * (1.5_f64)) > v1 - v1 {
+            dv2 = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))))).atan();
+        } else {
+            dv2 = ((v1 - v1).hypot(1.0)).atan();
         }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).atan(),
-            m if x[m] > std::f64::consts::FRAC_PI_4 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        v1 += 0.5 * dv2;
+        [v1 * v1, x[2] - y + v1]
+    }
+    gen_055 gen_055_jvp gen_055_vjp {
+        let mut v1 = ((x[0]) * (x[2])).abs();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1).tanh()) * ((v1).tanh()) + 1.0).sqrt()).atan();
+            k += 1;
         }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let [v2, v3] = rotate([v1, 1.5_f64], 0.3);
+        v1 = v2 - v3;
+        if (v1).atan2(2.0) > (v1).atan2(2.0) {
+            v1 -= 0.5 * ((1.0 / (1.0 + (v1) * (v1))).atan2(2.0)).tanh();
+        } else {
+            v1 = (x[0] + v1 - (1.5_f64).tanh().powi(2)).sin();
+        }
+        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
+        [v1 * v1, v1 + x[0] + v1]
+    }
+    gen_056 gen_056_jvp gen_056_vjp {
+        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))));
         for i in 0..3 {
             v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        v1 * v1 + ((v1) * (v1) + 1.0).powf(0.75)
-    }
-    gen_466 gen_466_jvp gen_466_vjp {
-        let mut v1 = 2.0_f64 - x[1] - (y).tanh().powi(2);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) * (x[2]) + (v1) / (1.0 + (v1) * (v1))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mut v2 = ((2.0_f64) * (v1)).sin();
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).abs() * 0.5;
-        }
-        v2 += 0.5 * x.iter().map(|v| v * v2).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v2 * v2 + (x[0]) * (x[0])
-    }
-    gen_467 gen_467_jvp gen_467_vjp {
-        let mut v1 = ((x[2]).tanh().powi(2)) * (x[0] + x[1]);
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 + x[1]).max(0.5_f64)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += (((v1) / (1.0 + (v1) * (v1))).atan2(2.0)).atan();
-        if (v1).tanh().powi(2) > f64::sin_cos(y).1 {
-            v1 *= 0.5 + 0.25 * ((v1).hypot(1.0) + (v1) * (v1)).sin();
-        } else {
-            v1 += (((y).atan2(2.0)) / (1.0 + ((y) / (1.0 + (x[0]) * (x[0]))) * ((y) / (1.0 + (x[0]) * (x[0]))))).atan();
-        }
-        let mut v3 = f64::sin_cos(((v1) * (v1) + 1.0).powf(0.75)).1;
-        let mut v4 = x;
-        v4[0] = ((v1).tanh() + (y) / (1.0 + (v3) * (v3))).sin();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = x;
-        v6[1] = ((v1) * (v1) - (v1).mul_add(0.3_f64, 0.25)).tanh();
-        v6[2] += v6[1] * 0.5;
-        let mut v7 = v6[0] + v6[1] * v6[2];
-        v5 * v3 + (v7) / (1.0 + (-0.75_f64) * (-0.75_f64))
-    }
-    gen_469 gen_469_jvp gen_469_vjp {
-        let mut v1 = ((x[2]) * (x[0])) / (1.0 + (f64::sin_cos(0.3_f64).1) * (f64::sin_cos(0.3_f64).1));
-        let mut v2 = ((y) / (1.0 + (y) * (y))).atan2(2.0);
-        v1 = ((v1 - x[0]) * (y + x[0])).tanh();
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).max(std::f64::consts::FRAC_PI_4) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((1.0 / (1.0 + (x[2]) * (x[2]))) * ((v1).hypot(1.0))).sin(),
-                1 => v1 -= 0.5 * (((x[1]) * (v2)).tanh()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v2) * (v2) + 1.0).sqrt() + (v1) / (1.0 + (x[1]) * (x[1]))).atan(),
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) * (y)) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let rv3 = Rotation2::new(v2);
-        v2 += 0.5 * (rv3 * Vector2::new(x[0], -0.75_f64))[1];
-        v2 * v2 + v1 + v1
-    }
-    gen_471 gen_471_jvp gen_471_vjp {
-        let mut v1 = (((x[2]) / (1.0 + (y) * (y))) * ((x[2]) / (1.0 + (y) * (y))) + 1.0).ln();
-        let vv2 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(0.5_f64, 0.3, x[1])).dot(&vv2);
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (v1 - x[2]) * (v1 - v1);
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 * v1 + v1 - x[2]
-    }
-    gen_472 gen_472_jvp gen_472_vjp {
-        let mut v1 = ((x[0]).atan2(2.0)) * (x[1] + 0.5_f64);
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 + v1 - (v1).atan()).tanh(),
-                1 => v1 -= 0.5 * ((x[1]).cos() + (v1) / (1.0 + (y) * (y))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((y + v1).cos()).atan(),
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
-        }
-        v1 += 0.25 * sweep(&x, x[1]);
-        let mut v2 = (f64::sin_cos(v1).1).max(2.0_f64);
-        v1 += 0.5 * guarded(x[2], v1).unwrap_or(0.25);
-        v2 * v1 + v2 + v1
-    }
-    gen_473 gen_473_jvp gen_473_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))) / (1.0 + (x[2] + y) * (x[2] + y));
-        v1 = mix(v1, v1);
-        let mut v2 = (v1) * (1.5_f64) - (x[0]).max(0.5_f64);
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((x[1] + v1) / (1.0 + ((v2) / (1.0 + (v2) * (v2))) * ((v2) / (1.0 + (v2) * (v2))))).tanh();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        v1 -= 0.5 * (((v1 - v2) * (v1 - v2) + 1.0).powf(0.75)).tanh();
-        let mv3 = x.map(|v| ((v + x[2]) * (v + x[2]) + 1.0).powf(0.75));
-        v1 += 0.25 * mv3[1] * mv3[0];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        v1 -= 0.1 * sweep(&[v2, x[1]], x[2]).tanh();
-        v1 * v2 + (v1).abs()
-    }
-    gen_475 gen_475_jvp gen_475_vjp {
-        let mut v1 = ((x[1]) * (x[1])).mul_add(0.5_f64, 0.25);
-        let wv2 = Wheel { c: 1.5 + ((y).atan() + x[0] - v1).atan(), steered: false };
-        v1 += 0.3 * wv2.force(2.0_f64) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((2.0_f64 + v1).hypot(1.0)).sin();
-            k += 1;
-        }
-        v1 = (v1 + x[1] + v1 + 0.5_f64).tanh();
-        let wv3 = Wheel { c: 1.5 + ((v1) / (1.0 + (v1) * (v1)) + (y).mul_add(0.5_f64, 0.25)).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        if let Some(gv4) = guarded(x[2], x[2]) {
-            v1 = 0.5 * v1 + 0.25 * gv4;
-        }
-        let mut v5 = if (v1) * (x[0]) < (v1).hypot(1.0) { ((1.0 / (1.0 + (y) * (y))) * (1.0 / (1.0 + (y) * (y))) + 1.0).powf(0.75) } else { v1 - v1 + (v1).cos() };
-        v1 * v1 + y + v5
-    }
-    gen_476 gen_476_jvp gen_476_vjp {
-        let mut v1 = (x[1] + x[2]) * ((y) * (x[2]));
-        let mut v2 = (v1) / (1.0 + (y) * (y)) + (y).cos();
-        v2 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let fv3 = |a: f64| (a * v1).max(1.5_f64);
-        v2 = 0.5 * v2 + 0.5 * fv3(v1);
-        v1 * v1 + 1.0 / (1.0 + (y) * (y))
-    }
-    gen_477 gen_477_jvp gen_477_vjp {
-        let mut v1 = (x[1] - x[2]) * (((x[1]) * (x[1]) + 1.0).powf(0.75));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((y).mul_add(2.0_f64, 0.25)).atan2(2.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((x[1]) / (1.0 + (v1) * (v1))) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)))).atan();
-            k += 1;
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((y).tanh().exp()).mul_add(2.0_f64, 0.25)).sin();
-            }
-        }
-        v1 * v1 + (v1).atan2(2.0)
-    }
-    gen_478 gen_478_jvp gen_478_vjp {
-        let mut v1 = (x[1] - x[0]) * (x[0] - x[0]);
-        let dv2;
-        if (v1).abs() > x[0] + v1 {
-            dv2 = ((v1) * (x[2]) + v1 - v1).tanh();
-        } else {
-            dv2 = (((v1) * (v1)).tanh().exp()).atan();
-        }
-        v1 += 0.5 * dv2;
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        for i in 0..3 {
-            if x[i] * v1 > 1.1 {
-                return (((v1) * (v1)) * ((v1) * (v1)) + 1.0).powf(0.75);
-            }
-        }
-        let dv4;
-        if (x[2]).hypot(1.0) > (x[0]) / (1.0 + (v1) * (v1)) {
-            dv4 = ((x[0]) / (1.0 + (x[0]) * (x[0])) + (v1).hypot(1.0)).sin();
-        } else {
-            dv4 = (v1 - y - ((x[2]) * (x[2]) + 1.0).ln()).sin();
-        }
-        v1 += 0.5 * dv4;
-        v1 * v1 + v1 + v1
-    }
-    gen_479 gen_479_jvp gen_479_vjp {
-        let mut v1 = (f64::sin_cos(x[2]).1) * ((x[0]) * (x[0]));
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) / (1.0 + (x[0]) * (x[0])) - (v1) / (1.0 + (v1) * (v1))).sin(),
-                1 => v1 -= 0.5 * ((v1) * (v1) + v1 - y).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((x[2]).max(-0.75_f64)) * (v1 + x[2])).tanh(),
-            }
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((x[2]) / (1.0 + (y) * (y))).tanh()).sin();
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(v1).1 + v1 + v1).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
-        }
-        v1 += 0.5 * guarded(y, y).unwrap_or(0.25);
-        v1 * v1 + v1 - 0.5_f64
-    }
-    gen_480 gen_480_jvp gen_480_vjp {
-        let mut v1 = (y) * (x[2]) - std::f64::consts::FRAC_PI_4 + y;
-        v1 += 0.5 * guarded(v1, x[1]).unwrap_or(0.25);
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1).abs() - v1 - x[0]).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+        let mut v2 = if v1 - v1 < ((x[0]) * (x[0]) + 1.0).powf(0.75) { ((v1) * (v1)).sin() } else { ((x[2]).max(std::f64::consts::FRAC_PI_4)).cos() };
+        v2 -= 0.25 * guarded(v2, v2).map_or(0.1, |g| g * g);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((((x[0]) * (x[0]) + 1.0).powf(0.75)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).sin(),
+            m if x[m] > v2 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        if 1.5_f64 - v1 > (v1) / (1.0 + (v1) * (v1)) {
-            v1 += ((x[0]).tanh().powi(2) - v1 - 0.5_f64).atan();
-        } else {
-            v1 += ((((x[0]) * (x[2])) * ((x[0]) * (x[2])) + 1.0).sqrt()).tanh();
-        }
-        let wv4 = Wheel { c: 1.5 + (v1 - 0.5_f64 + f64::sin_cos(x[2]).1).sin(), steered: false };
-        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
-        v1 * v1 + (std::f64::consts::FRAC_PI_4) * (v1)
+        [v2 * v1, x[2] - x[0] + v2]
     }
-    gen_481 gen_481_jvp gen_481_vjp {
-        let mut v1 = f64::sin_cos(x[2] + y).1;
-        let mv2 = x.map(|v| (v + v1).atan());
-        v1 += 0.25 * mv2[1] * mv2[1];
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1).mul_add(1.5_f64, 0.25)) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)))).atan();
+    gen_060 gen_060_jvp gen_060_vjp {
+        let mut v1 = ((x[0]).mul_add(0.3_f64, 0.25)) * ((x[0]) / (1.0 + (x[0]) * (x[0])));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1).abs() - v1 - v1).atan(),
+                1 => v1 -= 0.5 * (((v1).tanh().exp()) / (1.0 + (v1 + v1) * (v1 + v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((x[0]) / (1.0 + (v1) * (v1)) + v1 - v1).tanh(),
             }
         }
-        let mut v3 = ((x[1]).max(1.5_f64)) / (1.0 + (x[0] - v1) * (x[0] - v1));
-        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v3 = if x[2] + v1 < (v1) / (1.0 + (v1) * (v1)) { (v1) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (2.0_f64) * (2.0_f64)) } else { ((v1) / (1.0 + (x[2]) * (x[2]))).max(0.3_f64) };
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
         let kv4 = zv4.floor() as usize;
-        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
-        v3 * v3 + (x[1]) / (1.0 + (x[2]) * (x[2]))
-    }
-    gen_482 gen_482_jvp gen_482_vjp {
-        let mut v1 = (std::f64::consts::FRAC_PI_4 + x[0]).atan2(2.0);
-        let dv2;
-        if x[2] - v1 > v1 - v1 {
-            dv2 = (((x[2]) * (v1)).hypot(1.0)).atan();
-        } else {
-            dv2 = ((x[2]) / (1.0 + (v1) * (v1)) + (v1).abs()).atan();
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
         }
-        v1 += 0.5 * dv2;
-        let dv3;
-        if v1 - x[1] > (x[2]) / (1.0 + (v1) * (v1)) {
-            dv3 = (((v1) / (1.0 + (v1) * (v1))).atan()).tanh();
+        let dv5;
+        if (y).abs() > v3 - v1 {
+            dv5 = ((v3 + v1) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).tanh();
         } else {
-            dv3 = (f64::sin_cos((v1) / (1.0 + (v1) * (v1))).1).tanh();
+            dv5 = (((v1) * (v1) + 1.0).ln() - (x[0]).max(0.5_f64)).tanh();
+        }
+        v3 += 0.5 * dv5;
+        [v1 * v3, ((v1) * (v1) + 1.0).powf(0.75) + v1]
+    }
+    gen_063 gen_063_jvp gen_063_vjp {
+        let mut v1 = (x[1]).sin() + (x[2]) / (1.0 + (x[0]) * (x[0]));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        let fv2 = |a: f64| (a * v1).abs();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = (v1 - x[0]) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        [v3 * v3, (1.5_f64) * (x[1]) + v3]
+    }
+    gen_067 gen_067_jvp gen_067_vjp {
+        let mut v1 = (x[2]) / (1.0 + (x[1]) * (x[1])) + (x[0]) * (x[2]);
+        let mut v2 = (v1).atan2(2.0) + 2.0_f64 + v1;
+        let dv3;
+        if (v1).sin() > x[1] - v1 {
+            dv3 = (((x[0]).atan2(2.0)).max(0.3_f64)).tanh();
+        } else {
+            dv3 = (1.0 / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)))).sin();
         }
         v1 += 0.5 * dv3;
-        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        v1 * v1 + x[2] - v1
-    }
-    gen_485 gen_485_jvp gen_485_vjp {
-        let mut v1 = (2.0_f64 - x[0]).tanh().powi(2);
-        v1 -= 0.1 * sweep(&[x[2], x[1]], x[2]).tanh();
-        let dv2;
-        if (x[1]) * (v1) > x[2] - x[1] {
-            dv2 = ((v1) / (1.0 + (x[0]) * (x[0])) + (v1).abs()).sin();
-        } else {
-            dv2 = (((y) / (1.0 + (v1) * (v1))).sin()).atan();
+        let mut v4 = if (v1).tanh().powi(2) < (v1) * (x[0]) { (v1 - v2) * (x[0] - v2) } else { ((v1) / (1.0 + (v1) * (v1))) / (1.0 + (x[1] - v1) * (x[1] - v1)) };
+        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * ((xi) * (xi) + 1.0).powf(0.75));
+        let mut k = 0;
+        while k < 3 {
+            v2 = 0.5 * v2 + 0.25 * (((y) * (v4)) / (1.0 + (v1 + v2) * (v1 + v2))).sin();
+            k += 1;
         }
-        v1 += 0.5 * dv2;
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += ((v1) / (1.0 + (v1) * (v1)) + x[1] - x[1]).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        let wv5 = Wheel { c: 1.5 + (((y) / (1.0 + (v1) * (v1))).atan()).tanh(), steered: true };
+        v4 += 0.3 * wv5.force(x[1]) + 0.1 * Wheel::grip(&wv5, v4);
+        let mut k = 0;
+        while k < 3 {
+            v4 = 0.5 * v4 + 0.25 * (((v2).tanh().exp()).mul_add(0.3_f64, 0.25)).sin();
+            k += 1;
+        }
+        [v2 * v4, (v2) * (y) + v2]
+    }
+    gen_077 gen_077_jvp gen_077_vjp {
+        let mut v1 = ((x[1]) * (x[1])) * (1.0 / (1.0 + (x[1]) * (x[1])));
+        v1 -= 0.5 * (((v1).tanh().exp()) / (1.0 + (std::f64::consts::FRAC_PI_4 - v1) * (std::f64::consts::FRAC_PI_4 - v1))).atan();
+        v1 = mix(v1, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((v1 + v1) / (1.0 + (v1 - 1.5_f64) * (v1 - 1.5_f64))).atan(),
+                1 => v1 -= 0.5 * ((x[0] + v1) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).sin(),
+            }
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 - y) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let [v3, v4] = rotate([v1, v1], 0.3);
+        v1 = v3 - v4;
+        let mut v5 = (v1).mul_add(2.0_f64, 0.25) - (v1) / (1.0 + (y) * (y));
+        v1 = ((((v1) * (v1) + 1.0).ln()) / (1.0 + (0.3_f64 - y) * (0.3_f64 - y))).sin();
+        [v5 * v1, (v5) / (1.0 + (x[2]) * (x[2])) + v5]
+    }
+    gen_078 gen_078_jvp gen_078_vjp {
+        let mut v1 = ((x[2]) * (x[0])) / (1.0 + ((x[2]).atan2(2.0)) * ((x[2]).atan2(2.0)));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).tanh().exp() - v1 + v1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v3 = (v1).atan2(2.0) - ((v1) * (v1) + 1.0).powf(0.75);
+        if x[1] - v3 > 1.0 / (1.0 + (x[2]) * (x[2])) {
+            v1 -= 0.5 * (f64::sin_cos((x[2]) / (1.0 + (0.5_f64) * (0.5_f64))).1).sin();
         }
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).cos() - v1 - v1).atan();
+            v3 = 0.75 * v3 + 0.25 * (((f64::sin_cos(v3).1) * (f64::sin_cos(v3).1) + 1.0).ln()).sin();
             k += 1;
-            if v1 < -0.9 {
+            if v3 < -0.9 {
                 break;
             }
         }
-        v1 * v1 + 1.0 / (1.0 + (x[2]) * (x[2]))
+        [v3 * v1, 1.5_f64 + 1.5_f64 + v3]
     }
-    gen_486 gen_486_jvp gen_486_vjp {
-        let mut v1 = x[2] + x[1] + (x[0]) * (x[1]);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+    gen_095 gen_095_jvp gen_095_vjp {
+        let mut v1 = (y) * (x[1]) - (y) / (1.0 + (x[0]) * (x[0]));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (x[2] + x[2] - (x[0]).mul_add(0.3_f64, 0.25)).sin(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let [v2, v3] = rotate([v1, v1], 0.3);
-        v1 = v2 - v3;
-        v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((x[0]) * (0.3_f64)) * ((x[0]) * (0.3_f64)))).atan();
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
-        let mv4 = x.map(|v| (v + v1).max(2.0_f64));
-        v1 += 0.25 * mv4[2] * mv4[0];
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mv4 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv4[1] * mv4[2];
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((x[1] - v1) * ((v1).tanh().exp())).atan(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
+            if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
             }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan2(2.0) + 0.1 * i as f64;
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
             if v1 > 1.2 {
                 break;
             }
         }
-        v1 * v1 + (y) / (1.0 + (v1) * (v1))
+        [v1 * v1, v1 - x[1] + v1]
     }
-    gen_487 gen_487_jvp gen_487_vjp {
-        let mut v1 = ((y).mul_add(1.5_f64, 0.25)).mul_add(0.3_f64, 0.25);
-        let mut v2 = x;
-        v2[0] = ((x[2] + v1).tanh()).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v1 += 0.25 * sweep(&x, v1);
-        v3 += 0.25 * sweep(&x, v1);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * 1.0 / (1.0 + (xi) * (xi)));
+    gen_100 gen_100_jvp gen_100_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1])));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).mul_add(-0.75_f64, 0.25));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1).sin()).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        let vv2: Vec<f64> = ramp(&x, 0.5_f64);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        [v1 * v1, y + v1 + v1]
+    }
+    gen_104 gen_104_jvp gen_104_vjp {
+        let mut v1 = (x[0] + 2.0_f64).tanh().exp();
+        let mv2 = x.map(|v| f64::sin_cos(v + v1).1);
+        v1 += 0.25 * mv2[0] * mv2[0];
+        let rv3 = Rotation2::new(v1);
+        v1 += 0.5 * (rv3 * Vector2::new(x[0], x[0]))[1];
+        let wv4 = Wheel { c: 1.5 + (v1 + v1 + (v1) / (1.0 + (y) * (y))).sin(), steered: true };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        if x[2] - x[0] > v1 + 0.5_f64 {
+            v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))) * (f64::sin_cos(x[2]).1)).atan();
+        }
+        if x[0] + v1 > x[0] - v1 {
+            v1 -= 0.5 * ((x[1]) / (1.0 + (x[0]) * (x[0])) - (0.5_f64) * (v1)).sin();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan();
+        }
+        [v1 * v1, v1 - y + v1]
+    }
+    gen_109 gen_109_jvp gen_109_vjp {
+        let mut v1 = ((x[1]) * (x[1]) + 1.0).powf(0.75) - ((x[0]) * (x[0]) + 1.0).ln();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((0.3_f64 - v1).atan()).atan();
+            k += 1;
+        }
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        v1 -= 0.1 * sweep(&[v1, x[1]], 2.0_f64).tanh();
+        [v1 * v1, ((v1) * (v1) + 1.0).sqrt() + v1]
+    }
+    gen_110 gen_110_jvp gen_110_vjp {
+        let mut v1 = ((std::f64::consts::FRAC_PI_4).atan2(2.0)).tanh().exp();
+        v1 = ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).tanh();
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        let dv2;
+        if (v1) * (v1) > (v1) * (y) {
+            dv2 = (((v1) * (v1) + 1.0).powf(0.75) - x[1] - v1).sin();
+        } else {
+            dv2 = ((((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))) + 1.0).sqrt()).tanh();
+        }
+        v1 += 0.5 * dv2;
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        [v1 * v1, f64::sin_cos(v1).1 + v1]
+    }
+    gen_113 gen_113_jvp gen_113_vjp {
+        let mut v1 = x[0] - x[0] - x[2] - x[2];
+        v1 = ((v1 + v1) / (1.0 + ((v1) / (1.0 + (1.5_f64) * (1.5_f64))) * ((v1) / (1.0 + (1.5_f64) * (1.5_f64))))).tanh();
+        let mv2 = x.map(|v| (v + x[2]).tanh());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mut v3 = ((x[2]) / (1.0 + (0.3_f64) * (0.3_f64))).hypot(1.0);
+        [v3 * v1, (v3).tanh().powi(2) + v3]
+    }
+    gen_122 gen_122_jvp gen_122_vjp {
+        let mut v1 = x[2] + x[1] + 1.5_f64 + x[2];
+        v1 += 0.25 * sweep(&x, 1.5_f64);
+        let vv2: Vec<f64> = x.iter().map(|v| v * v1).collect();
+        v1 += 0.25 * vv2[1] + 0.1 * vv2.iter().sum::<f64>();
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.3_f64, 0.25)).sum::<f64>() * 0.25;
+        let wv3 = Wheel { c: 1.5 + ((v1) * (v1) - (v1).hypot(1.0)).tanh(), steered: true };
+        v1 += 0.3 * wv3.force(x[0]) + 0.1 * Wheel::grip(&wv3, v1);
+        let mv4 = x.map(|v| (v + y).cos());
+        v1 += 0.25 * mv4[1] * mv4[0];
+        let mut v5 = if (x[1]) * (x[0]) < f64::sin_cos(1.5_f64).1 { (y) * (y) + x[2] + v1 } else { (((x[2]) * (x[2]) + 1.0).ln()).abs() };
+        [v1 * v1, v5 + x[2] + v1]
+    }
+    gen_124 gen_124_jvp gen_124_vjp {
+        let mut v1 = (((x[2]) / (1.0 + (x[1]) * (x[1]))) * ((x[2]) / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75);
+        v1 += 0.5 * guarded(x[1], x[2]).unwrap_or(0.25);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).mul_add(2.0_f64, 0.25)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((std::f64::consts::FRAC_PI_4) * (v1)) * (y - v1)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
+        if std::f64::consts::FRAC_PI_4 + v1 > y + 2.0_f64 {
+            v1 = (((v1) * (v1)).tanh().exp()).atan();
+        } else {
+            v1 -= 0.5 * (1.0 / (1.0 + (v1) * (v1)) + (v1).atan()).atan();
+        }
+        [v1 * v1, (v1).atan() + v1]
+    }
+    gen_127 gen_127_jvp gen_127_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + (std::f64::consts::FRAC_PI_4).tanh();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        let [v3, v4] = rotate([v1, x[0]], 0.3);
+        v1 = v3 - v4;
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_129 gen_129_jvp gen_129_vjp {
+        let mut v1 = x[0] - std::f64::consts::FRAC_PI_4 + x[2] + x[0];
+        let mut v2 = ((v1).cos()).abs();
+        let fv3 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv3(x[2]);
+        v2 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let wv4 = Wheel { c: 1.5 + ((2.0_f64) * (2.0_f64) - (v2) * (v1)).sin(), steered: false };
+        v1 += 0.3 * wv4.force(1.5_f64) + 0.1 * Wheel::grip(&wv4, v1);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        [v1 * v2, v2 - x[2] + v1]
+    }
+    gen_130 gen_130_jvp gen_130_vjp {
+        let mut v1 = (x[2]).abs() - (std::f64::consts::FRAC_PI_4) / (1.0 + (x[0]) * (x[0]));
+        let mut v2 = if (v1).atan2(2.0) < (v1) * (std::f64::consts::FRAC_PI_4) { (f64::sin_cos(v1).1) * (x[1] - x[2]) } else { (v1) / (1.0 + (v1) * (v1)) + (x[1]).hypot(1.0) };
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v2 = 0.5 * v2 + 0.25 * ((xi * v2) * (xi * v2) + 1.0).sqrt() + 0.1 * i as f64;
+            if v2 > 1.2 {
+                break;
+            }
+        }
+        let mut v3 = x;
+        v3[2] = (((v1).abs()) / (1.0 + (v2 - x[0]) * (v2 - x[0]))).tanh();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let zv5 = (v2).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v2 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        if (v1) * (v4) > (x[2]) * (y) {
+            v4 = (((v2 + v1) * (v2 + v1) + 1.0).sqrt()).tanh();
+        } else {
+            v2 *= 0.5 + 0.25 * ((v1 - v2) / (1.0 + ((v2).cos()) * ((v2).cos()))).tanh();
+        }
+        v1 += (f64::sin_cos((v1).atan()).1).tanh();
+        [v4 * v4, (v2) * (x[1]) + v4]
+    }
+    gen_131 gen_131_jvp gen_131_vjp {
+        let mut v1 = 2.0_f64 + x[1] - (x[2]).atan();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((-0.75_f64) / (1.0 + (x[0]) * (x[0]))) * (((v1) * (v1) + 1.0).ln())).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (v1 + x[1] - (x[2]).abs()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, (v1).max(1.5_f64) + v1]
+    }
+    gen_133 gen_133_jvp gen_133_vjp {
+        let mut v1 = (x[2]).tanh().exp() + (x[0]) / (1.0 + (1.5_f64) * (1.5_f64));
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[0] * mv2[2];
+        v1 += (((v1).sin()).atan2(2.0)).tanh();
+        v1 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[1]) / (1.0 + ((v1).abs()) * ((v1).abs()))).atan();
+            k += 1;
+        }
+        [v1 * v1, std::f64::consts::FRAC_PI_4 - v1 + v1]
+    }
+    gen_134 gen_134_jvp gen_134_vjp {
+        let mut v1 = (x[2] + x[0]) / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = ((v1) * (v1)) / (1.0 + (x[0] - x[2]) * (x[0] - x[2]));
+        let mut v4 = (((-0.75_f64) * (-0.75_f64) + 1.0).ln()) * (v1 + v3);
+        [v4 * v1, v3 + y + v4]
+    }
+    gen_136 gen_136_jvp gen_136_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))).max(1.5_f64);
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (x[0] + v1 + (x[2]) / (1.0 + (v1) * (v1))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 = (((v1) * (x[2])).mul_add(0.5_f64, 0.25)).sin();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (y)).atan()).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[1];
+        }
+        [v1 * v1, (y) / (1.0 + (x[0]) * (x[0])) + v1]
+    }
+    gen_137 gen_137_jvp gen_137_vjp {
+        let mut v1 = (x[1] + x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
+        let vv2 = Vector3::new(x[0], v1, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv2);
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let dv3;
+        if y + x[0] > (y).tanh().powi(2) {
+            dv3 = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
+        } else {
+            dv3 = ((1.0 / (1.0 + (v1) * (v1))).sin()).atan();
+        }
+        v1 += 0.5 * dv3;
+        if let Some(gv4) = guarded(v1, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv4;
+        }
+        [v1 * v1, (v1) * (v1) + v1]
+    }
+    gen_140 gen_140_jvp gen_140_vjp {
+        let mut v1 = (((x[1]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).atan2(2.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        [v1 * v1, (v1).cos() + v1]
+    }
+    gen_146 gen_146_jvp gen_146_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[0]) * (x[0])) + (1.5_f64) * (x[2]);
+        if let Some(gv2) = guarded(std::f64::consts::FRAC_PI_4, v1) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((x[0] + v1) / (1.0 + (x[0] - v1) * (x[0] - v1))).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 -= 0.5 * ((1.5_f64) / (1.0 + (v1) * (v1)) - y + v1).sin();
+        [v1 * v1, y + 0.5_f64 + v1]
+    }
+    gen_153 gen_153_jvp gen_153_vjp {
+        let mut v1 = (y).cos() - x[2] + 2.0_f64;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v3 = 0.5 * v3 + 0.25 * (((f64::sin_cos(x[2]).1) * (f64::sin_cos(x[2]).1) + 1.0).ln()).sin();
+                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)) * (v1 + v1)).sin();
             }
         }
+        v1 += x.iter().map(|v| (v * 0.5).max(2.0_f64)).sum::<f64>() * 0.25;
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * 0.5_f64);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        }
+        let mut v3 = ((v1) / (1.0 + (x[2]) * (x[2]))).cos();
+        [v1 * v3, (v1) * (x[2]) + v1]
+    }
+    gen_155 gen_155_jvp gen_155_vjp {
+        let mut v1 = (((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[1]) / (1.0 + (x[2]) * (x[2]))) + 1.0).ln();
+        let mut v2 = x;
+        v2[1] = (((((0.5_f64) * (0.5_f64) + 1.0).powf(0.75)) * (((0.5_f64) * (0.5_f64) + 1.0).powf(0.75)) + 1.0).sqrt()).tanh();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let mut v4 = ((v1) * (v3)) / (1.0 + (v1 + x[1]) * (v1 + x[1]));
+        let mut v5 = if f64::sin_cos(v4).1 < (y) * (v4) { (((x[1]) * (x[1]) + 1.0).ln()) / (1.0 + (v1 - v1) * (v1 - v1)) } else { ((x[2]).tanh()) * ((v4).tanh().powi(2)) };
+        for i in 0..3 {
+            v5 = 0.5 * v5 + (x[i] * v5).abs();
+        }
+        [v3 * v5, ((v1) * (v1) + 1.0).sqrt() + v3]
+    }
+    gen_158 gen_158_jvp gen_158_vjp {
+        let mut v1 = ((0.5_f64).max(-0.75_f64)) * ((1.5_f64) * (1.5_f64));
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
+        let [v2, v3] = rotate([v1, x[1]], 0.3);
+        v1 = v2 - v3;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((v1).tanh().exp() + (0.5_f64).cos()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_160 gen_160_jvp gen_160_vjp {
+        let mut v1 = (x[2] + x[2]).atan2(2.0);
+        v1 += 0.25 * sweep(&x, v1);
+        let wv2 = Wheel { c: 1.5 + ((f64::sin_cos(v1).1).max(0.3_f64)).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
         }
-        v1 * v3 + (2.0_f64).sin()
+        [v1 * v1, (x[2]) / (1.0 + (v1) * (v1)) + v1]
     }
-    gen_488 gen_488_jvp gen_488_vjp {
-        let mut v1 = ((y) / (1.0 + (-0.75_f64) * (-0.75_f64))) / (1.0 + ((x[1]) / (1.0 + (0.5_f64) * (0.5_f64))) * ((x[1]) / (1.0 + (0.5_f64) * (0.5_f64))));
-        v1 += 0.5 * guarded(v1, x[2]).unwrap_or(0.25);
-        v1 -= 0.5 * ((((v1).cos()) * ((v1).cos()) + 1.0).powf(0.75)).tanh();
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        v1 * v1 + (v1).tanh().powi(2)
+    gen_161 gen_161_jvp gen_161_vjp {
+        let mut v1 = (x[0] - x[2]) / (1.0 + ((x[1]).tanh().exp()) * ((x[1]).tanh().exp()));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).powf(0.75));
+        v1 += 0.25 * mv3[2] * mv3[2];
+        let mut v4 = if (x[1]) * (v1) < (x[1]).abs() { ((v1) * (y)).tanh().exp() } else { ((v1) * (v1)) * ((x[2]) / (1.0 + (x[2]) * (x[2]))) };
+        let kv5 = ((v4).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v4 += (((v4) * (v4)) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]))).tanh(),
+            m if x[m] > v1 => v4 = 0.5 * v4 + 0.25 * x[m],
+            m => v4 -= 0.25 * x[m] * (v4).tanh(),
+        }
+        for i in 0..3 {
+            match i {
+                0 => v4 += ((f64::sin_cos(v1).1) / (1.0 + ((y) / (1.0 + (v1) * (v1))) * ((y) / (1.0 + (v1) * (v1))))).tanh(),
+                1 => v4 -= 0.5 * (0.5_f64 - x[1] + (v1).mul_add(2.0_f64, 0.25)).sin(),
+                _ => v4 *= 0.5 + 0.25 * ((y + v1) * (v1 - v4)).atan(),
+            }
+        }
+        let [v6, v7] = rotate([v1, -0.75_f64], 0.3);
+        v1 = v6 - v7;
+        [v1 * v1, v4 - y + v1]
     }
-    gen_490 gen_490_jvp gen_490_vjp {
-        let mut v1 = ((x[0]) * (x[1])) * (x[2] + x[0]);
-        if v1 - v1 > (y) / (1.0 + (x[0]) * (x[0])) {
-            v1 += ((x[2]).sin() - (y) / (1.0 + (v1) * (v1))).sin();
-        } else {
-            v1 += ((2.0_f64) * (-0.75_f64) + x[1] - 2.0_f64).atan();
+    gen_166 gen_166_jvp gen_166_vjp {
+        let mut v1 = ((x[2]).tanh()).tanh();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 -= 0.5 * ((1.0 / (1.0 + (x[2]) * (x[2]))).max(0.3_f64)).sin();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).cos()).mul_add(0.5_f64, 0.25)).atan(),
+                1 => v1 -= 0.5 * (((v1).atan()).tanh().powi(2)).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((((x[1]) * (x[1]) + 1.0).ln()).atan()).tanh(),
+            }
         }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).ln()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        if v1 + y > v1 + x[1] {
-            v1 = (((v1) / (1.0 + (x[0]) * (x[0]))).hypot(1.0)).atan();
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_170 gen_170_jvp gen_170_vjp {
+        let mut v1 = ((x[1]).cos()) * (std::f64::consts::FRAC_PI_4 + x[1]);
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * y);
+            }
         }
-        let mut v2 = (0.5_f64 + 0.5_f64) * ((v1) / (1.0 + (v1) * (v1)));
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        let wv3 = Wheel { c: 1.5 + (((-0.75_f64) * (v1)).abs()).sin(), steered: true };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        v1 += 0.5 * guarded(y, v1).unwrap_or(0.25);
+        let mut v5 = ((x[0]) * (v1)) * (((x[1]) * (x[1]) + 1.0).sqrt());
+        let mut it = 0;
+        let rv6 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v5).tanh().exp() + (x[2]).hypot(1.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv6;
+        [v1 * v5, v1 - v5 + v1]
+    }
+    gen_171 gen_171_jvp gen_171_vjp {
+        let mut v1 = ((x[1]).max(0.5_f64)) / (1.0 + ((x[0]) * (x[0])) * ((x[0]) * (x[0])));
+        v1 -= 0.5 * ((x[2]).mul_add(0.3_f64, 0.25) - (x[2]).atan()).sin();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
         let mut k = 0;
         while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((x[1] + v1) / (1.0 + ((v2) * (v2)) * ((v2) * (v2)))).atan();
+            v1 = 0.5 * v1 + 0.25 * ((v1) * (v1) + (v1) * (x[1])).sin();
             k += 1;
         }
-        v2 *= 0.5 + 0.25 * ((1.5_f64 - x[0]).hypot(1.0)).tanh();
-        v2 * v2 + (v2) * (x[1])
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        [v1 * v1, x[1] + v1 + v1]
     }
-    gen_492 gen_492_jvp gen_492_vjp {
-        let mut v1 = (0.3_f64 + x[1]).tanh();
-        v1 = ((((v1) * (v1) + 1.0).powf(0.75)) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).sin();
-        let wv2 = Wheel { c: 1.5 + ((v1) * (v1) - (v1).atan2(2.0)).sin(), steered: false };
-        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
-        v1 -= 0.5 * (((-0.75_f64 + v1) * (-0.75_f64 + v1) + 1.0).sqrt()).atan();
+    gen_185 gen_185_jvp gen_185_vjp {
+        let mut v1 = (((x[0]).abs()) * ((x[0]).abs()) + 1.0).powf(0.75);
+        let mv2 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv2[0] * mv2[2];
+        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += ((((y) * (2.0_f64)) * ((y) * (2.0_f64)) + 1.0).ln()).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1).tanh().exp() - (v1) * (x[1])).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_186 gen_186_jvp gen_186_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * (x[1] + x[0]);
+        v1 = (((((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)) + 1.0).sqrt()).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((f64::sin_cos(v1).1) * (f64::sin_cos(v1).1) + 1.0).sqrt()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.3_f64, 0.25)).sum::<f64>() * 0.25;
+        let mv2 = x.map(|v| (v + v1).atan2(2.0));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        [v1 * v1, (y) * (v1) + v1]
+    }
+    gen_188 gen_188_jvp gen_188_vjp {
+        let mut v1 = ((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
+        let mut v2 = (x[1] - v1).max(0.5_f64);
+        let mut v3 = x;
+        v3[2] = (((v1).abs()) * ((2.0_f64).max(std::f64::consts::FRAC_PI_4))).sin();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        x.iter().for_each(|&xi| v4 = 0.75 * v4 + 0.25 * (xi).abs());
+        let mv5 = x.map(|v| (v + x[2]).atan2(2.0));
+        v4 += 0.25 * mv5[1] * mv5[2];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (y - 0.3_f64 + (y).cos()).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v6 = ((v2) / (1.0 + (y) * (y))) / (1.0 + (f64::sin_cos(x[0]).1) * (f64::sin_cos(x[0]).1));
+        let mut it = 0;
+        let rv7 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((std::f64::consts::FRAC_PI_4 - v1) * (x[0] + v6)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv7;
+        [v1 * v2, (v2) * (v2) + v1]
+    }
+    gen_194 gen_194_jvp gen_194_vjp {
+        let mut v1 = (x[0]) / (1.0 + (y) * (y)) - (y) * (x[1]);
+        let [v2, v3] = rotate([v1, v1], 0.3);
+        v1 = v2 - v3;
+        let fv4 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += ((((2.0_f64) * (2.0_f64) + 1.0).ln()) * (x[1] + v1)).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * f64::sin_cos(v).1).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut v6 = x;
+        v6[0] = ((v1).tanh().exp() - (v1).atan()).atan();
+        v6[1] += v6[0] * 0.5;
+        let mut v7 = v6[0] + v6[1] * v6[2];
+        [v7 * v7, (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1)) + v7]
+    }
+    gen_200 gen_200_jvp gen_200_vjp {
+        let mut v1 = ((((x[1]) * (x[1]) + 1.0).ln()) * (((x[1]) * (x[1]) + 1.0).ln()) + 1.0).sqrt();
+        v1 += 0.25 * sweep(&x, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((x[1]).hypot(1.0)) / (1.0 + (std::f64::consts::FRAC_PI_4 + v1) * (std::f64::consts::FRAC_PI_4 + v1))).tanh(),
+                1 => v1 -= 0.5 * ((v1) * (v1) + 1.0 / (1.0 + (x[0]) * (x[0]))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - v1).hypot(1.0)).sin(),
+            }
+        }
+        v1 = (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (v1))).tanh();
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).ln() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 += 0.5 * guarded(y, 1.5_f64).unwrap_or(0.25);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
+        }
+        [v1 * v1, (v1) * (-0.75_f64) + v1]
+    }
+    gen_204 gen_204_jvp gen_204_vjp {
+        let mut v1 = x[2] + x[1] + (x[0]).abs();
+        let wv2 = Wheel { c: 1.5 + (((x[2]).atan2(2.0)) * ((x[2]) / (1.0 + (x[2]) * (x[2])))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1).sin()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        v1 = ((v1 - v1) * ((v1).mul_add(1.5_f64, 0.25))).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).powf(0.75) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v4 = (((x[0]) * (x[0]) + 1.0).powf(0.75)).atan2(2.0);
+        let mut v5 = f64::sin_cos(v1).1 - (x[1]).abs();
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        [v1 * v5, (0.5_f64).cos() + v1]
+    }
+    gen_220 gen_220_jvp gen_220_vjp {
+        let mut v1 = x[2] + y + x[0] + 2.0_f64;
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((0.3_f64 - x[0]).tanh().exp()).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        let mut v4 = (v1 + v1) * ((v1).sin());
+        x.iter().for_each(|&xi| v4 = 0.75 * v4 + 0.25 * (xi).hypot(1.0));
+        let zv5 = (v4).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v4 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        let fv6 = |a: f64| (a * y).atan2(2.0);
+        v4 = 0.5 * v4 + 0.5 * fv6(x[1]);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        [v4 * v1, (v1) * (v4) + v4]
+    }
+    gen_236 gen_236_jvp gen_236_vjp {
+        let mut v1 = (x[0] - x[2]).tanh().powi(2);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let wv3 = Wheel { c: 1.5 + (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (1.5_f64))).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv5 {
+            0 => v1 += (((x[1]) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((-0.75_f64) * (-0.75_f64) + 1.0).sqrt()) * (v1 + v1)).tanh();
+            k += 1;
+        }
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_238 gen_238_jvp gen_238_vjp {
+        let mut v1 = (x[0]).hypot(1.0) - (x[1]) / (1.0 + (x[1]) * (x[1]));
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (v1 + 0.5_f64 + (v1) / (1.0 + (1.5_f64) * (1.5_f64))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mv3 = x.map(|v| (v + x[1]).mul_add(2.0_f64, 0.25));
+        v1 += 0.25 * mv3[1] * mv3[0];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((2.0_f64 - 0.3_f64).mul_add(-0.75_f64, 0.25)).atan();
+            k += 1;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((-0.75_f64) / (1.0 + (v1) * (v1))) * ((v1) * (v1))).tanh();
+            k += 1;
+        }
+        let mut v4 = if (x[0]).cos() < v1 + 0.5_f64 { ((y) * (x[0])) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1)))) } else { (((1.5_f64) * (1.5_f64) + 1.0).sqrt()) * ((v1) / (1.0 + (v1) * (v1))) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) / (1.0 + (v4) * (v4))) * ((0.5_f64) * (v1))).tanh(),
+                1 => v1 -= 0.5 * (((v1) * (v1) + 1.0).powf(0.75) + v4 - x[1]).tanh(),
+                _ => v1 *= 0.5 + 0.25 * ((y - v1) * ((v1) / (1.0 + (y) * (y)))).atan(),
+            }
+        }
+        [v1 * v1, x[2] + v1 + v1]
+    }
+    gen_240 gen_240_jvp gen_240_vjp {
+        let mut v1 = (x[1] + x[2]).sin();
+        let mut v2 = ((v1) / (1.0 + (v1) * (v1))).sin();
+        v2 += (((y) * (v2)).cos()).sin();
+        let mv3 = x.map(|v| (v + 1.5_f64).abs());
+        v2 += 0.25 * mv3[2] * mv3[1];
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v2 = 0.5 * v2 + 0.25 * (v1 + v2 - (v1) * (v1)).tanh();
+            }
+        }
+        if v2 - v1 > v2 + x[2] {
+            v2 -= 0.5 * (((v1) * (x[1])).atan()).tanh();
+        }
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * v1);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        let dv5;
+        if (x[2]).max(-0.75_f64) > 0.5_f64 + v2 {
+            dv5 = (((x[0]) * (y)).max(-0.75_f64)).sin();
+        } else {
+            dv5 = (((x[1]) * (std::f64::consts::FRAC_PI_4)).atan2(2.0)).sin();
+        }
+        v1 += 0.5 * dv5;
+        [v2 * v2, (x[2]).atan2(2.0) + v2]
+    }
+    gen_241 gen_241_jvp gen_241_vjp {
+        let mut v1 = 1.0 / (1.0 + (x[1]) * (x[1])) + (x[2]) * (x[2]);
+        let mut v2 = x;
+        v2[1] = (((v1) * (v1)) * ((x[2]) / (1.0 + (x[2]) * (x[2])))).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        v1 += x.iter().map(|v| (v * 0.5).hypot(1.0)).sum::<f64>() * 0.25;
+        if v3 + v3 > v3 - y {
+            v3 -= 0.5 * (((v3).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sin()).atan();
+        } else {
+            v1 = (f64::sin_cos(1.0 / (1.0 + (v3) * (v3))).1).tanh();
+        }
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v3) / (1.0 + (x[2]) * (x[2])) + v3 - v1).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv4;
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        [v1 * v3, 1.0 / (1.0 + (v3) * (v3)) + v1]
+    }
+    gen_243 gen_243_jvp gen_243_vjp {
+        let mut v1 = (0.5_f64 - x[0]) / (1.0 + ((x[1]).sin()) * ((x[1]).sin()));
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * v1);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        let zv5 = (v1).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v1 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        v1 -= 0.5 * ((x[2] + x[1]).tanh().exp()).tanh();
+        let mut v6 = ((v1).atan()).hypot(1.0);
+        [v6 * v1, v1 - v1 + v6]
+    }
+    gen_245 gen_245_jvp gen_245_vjp {
+        let mut v1 = ((x[1]).tanh().exp()) * ((x[0]) / (1.0 + (x[2]) * (x[2])));
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((x[2]).mul_add(2.0_f64, 0.25)) * ((x[2]).mul_add(2.0_f64, 0.25)))).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
+        let vv2 = Vector3::new(x[0], std::f64::consts::FRAC_PI_4, x[2]);
+        v1 += 0.25 * vv2.cross(&Vector3::new(1.5_f64, 0.3, x[1])).dot(&vv2);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(2.0_f64) * 0.5;
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        [v1 * v1, (v1) * (y) + v1]
+    }
+    gen_256 gen_256_jvp gen_256_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut v3 = ((x[0]) * (v1)).tanh();
+        v3 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(1.5_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * x[1]);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        [v1 * v3, v3 - v1 + v1]
+    }
+    gen_259 gen_259_jvp gen_259_vjp {
+        let mut v1 = ((x[0]).max(2.0_f64)).abs();
+        let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (y)) * ((std::f64::consts::FRAC_PI_4) * (y)));
+        let kv3 = ((v2).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v2 += ((v2) / (1.0 + (v2) * (v2)) - v2 - v2).sin(),
+            m if x[m] > v2 => v2 = 0.5 * v2 + 0.25 * x[m],
+            m => v2 -= 0.25 * x[m] * (v2).tanh(),
+        }
+        let mut v4 = (v2).tanh().powi(2) + 1.5_f64 - x[0];
+        let wv5 = Wheel { c: 1.5 + ((y) / (1.0 + (v4) * (v4)) - (2.0_f64) / (1.0 + (v2) * (v2))).tanh(), steered: false };
+        v2 += 0.3 * wv5.force(x[1]) + 0.1 * Wheel::grip(&wv5, v2);
+        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).tanh());
+        [v2 * v2, (x[0]).tanh().powi(2) + v2]
+    }
+    gen_261 gen_261_jvp gen_261_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).max(0.5_f64);
+        v1 *= 0.5 + 0.25 * (1.0 / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+        let wv2 = Wheel { c: 1.5 + (((std::f64::consts::FRAC_PI_4) * (v1)) / (1.0 + (v1 + x[2]) * (v1 + x[2]))).tanh(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mv3 = x.map(|v| (v + v1).sin());
+        v1 += 0.25 * mv3[1] * mv3[0];
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(0.3_f64) * 0.5;
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
+        [v1 * v1, (x[0]).cos() + v1]
+    }
+    gen_263 gen_263_jvp gen_263_vjp {
+        let mut v1 = 1.0 / (1.0 + ((x[1]) * (x[1])) * ((x[1]) * (x[1])));
+        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(0.5_f64) * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).hypot(1.0)) / (1.0 + (v1 - v1) * (v1 - v1))).atan();
+            k += 1;
+        }
+        v1 = ((v1 - v1).abs()).atan();
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_267 gen_267_jvp gen_267_vjp {
+        let mut v1 = ((x[0]) * (x[1])).atan2(2.0);
+        v1 += 0.5 * guarded(x[1], v1).unwrap_or(0.25);
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let vv3: Vec<f64> = x.iter().map(|v| v * y).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        [v1 * v1, v1 - y + v1]
+    }
+    gen_268 gen_268_jvp gen_268_vjp {
+        let mut v1 = (((x[2]) * (x[1])) * ((x[2]) * (x[1])) + 1.0).sqrt();
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().powi(2)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        v1 += 0.5 * guarded(y, v1).unwrap_or(0.25);
+        let mv3 = x.map(|v| (v + v1).cos());
+        v1 += 0.25 * mv3[2] * mv3[0];
+        let mut v4 = (v1) / (1.0 + (v1) * (v1)) - (std::f64::consts::FRAC_PI_4) / (1.0 + (-0.75_f64) * (-0.75_f64));
+        v1 += 0.25 * sweep(&x, v1);
+        let mut v5 = x;
+        v5[0] = (((v4) * (v4)) * ((v4) / (1.0 + (y) * (y)))).atan();
+        v5[1] += v5[0] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        [v4 * v4, (v6).sin() + v4]
+    }
+    gen_269 gen_269_jvp gen_269_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (y) * (y))).tanh();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) * ((v1).atan())).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[1]).max(0.5_f64)) * (v1 - v1)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1) * (x[1])) * ((x[1]) / (1.0 + (y) * (y)))).sin();
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).max(0.5_f64)).sum::<f64>() * 0.25;
+        [v1 * v1, ((v1) * (v1) + 1.0).ln() + v1]
+    }
+    gen_271 gen_271_jvp gen_271_vjp {
+        let mut v1 = 1.0 / (1.0 + ((y) / (1.0 + (x[1]) * (x[1]))) * ((y) / (1.0 + (x[1]) * (x[1]))));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).abs());
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        [v1 * v1, y + 1.5_f64 + v1]
+    }
+    gen_278 gen_278_jvp gen_278_vjp {
+        let mut v1 = (x[0] - x[1]) * ((x[1]).max(0.5_f64));
+        let mv2 = x.map(|v| (v + y).atan2(2.0));
+        v1 += 0.25 * mv2[1] * mv2[1];
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((((x[0]) * (x[0]) + 1.0).ln()) / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((((y).atan2(2.0)) * ((y).atan2(2.0)) + 1.0).sqrt()).atan();
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
@@ -8625,500 +9339,50 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let mut v3 = x;
-        v3[1] = (x[0] - v1 + (y) / (1.0 + (v1) * (v1))).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v4 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v5 = x;
-        v5[1] = ((x[0] - y).tanh().powi(2)).atan();
-        v5[2] += v5[1] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v1 * v6 + (x[2]) * (y)
+        [v1 * v1, (x[2]) * (v1) + v1]
     }
-    gen_493 gen_493_jvp gen_493_vjp {
-        let mut v1 = x[0] - x[0] + x[0] - y;
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+    gen_279 gen_279_jvp gen_279_vjp {
+        let mut v1 = (((0.3_f64) * (0.3_f64) + 1.0).powf(0.75)) * ((2.0_f64) * (x[0]));
         for i in 0..3 {
-            match i {
-                0 => v1 += ((v1 + 2.0_f64) * (((v1) * (v1) + 1.0).powf(0.75))).tanh(),
-                1 => v1 -= 0.5 * ((x[0] - 0.3_f64) * ((x[1]).sin())).tanh(),
-                _ => v1 *= 0.5 + 0.25 * ((v1 - v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh(),
-            }
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
         }
-        v1 += (((x[2]) / (1.0 + (v1) * (v1))) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).tanh();
-        let mut v3 = x;
-        v3[0] = ((((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))) + 1.0).ln()).atan();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        x.iter().for_each(|&xi| v4 = 0.75 * v4 + 0.25 * (xi).tanh().exp());
         for i in 0..3 {
-            match i {
-                0 => v4 += (((y) * (v4)).cos()).tanh(),
-                1 => v4 -= 0.5 * ((v1 + v4) * (f64::sin_cos(y).1)).atan(),
-                _ => v4 *= 0.5 + 0.25 * (((x[1]) / (1.0 + (0.3_f64) * (0.3_f64))) * (1.5_f64 - x[0])).tanh(),
-            }
-        }
-        v4 = (((((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()) + 1.0).sqrt()).atan();
-        v1 * v1 + x[2] + v4
-    }
-    gen_494 gen_494_jvp gen_494_vjp {
-        let mut v1 = x[1] + x[0] - 1.0 / (1.0 + (x[2]) * (x[2]));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((v1).abs()) * (((0.3_f64) * (0.3_f64) + 1.0).ln())).sin();
-            k += 1;
-        }
-        let mut v2 = if ((v1) * (v1) + 1.0).powf(0.75) < v1 + v1 { (y).tanh() - (v1).tanh().powi(2) } else { (2.0_f64) / (1.0 + (1.5_f64) * (1.5_f64)) - (x[1]) / (1.0 + (y) * (y)) };
-        for w in x.windows(2) {
-            v2 += 0.25 * (w[1] - w[0]) * y;
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * (((((x[2]) * (x[2]) + 1.0).powf(0.75)) * (((x[2]) * (x[2]) + 1.0).powf(0.75)) + 1.0).sqrt()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        v1 = ((y) * (v1) - x[0] + v2).sin();
-        v2 * v2 + x[1] + v2
-    }
-    gen_496 gen_496_jvp gen_496_vjp {
-        let mut v1 = (x[1]) * (x[0]) + ((y) * (y) + 1.0).sqrt();
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1).hypot(1.0)).tanh()).atan();
-            }
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
         }
         let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv2 {
-            0 => v1 += (((x[2]).tanh().powi(2)).sin()).tanh(),
+            0 => v1 += ((f64::sin_cos(-0.75_f64).1) * (v1 + v1)).sin(),
             m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
+        let dv3;
+        if (y).mul_add(2.0_f64, 0.25) > (y).atan2(2.0) {
+            dv3 = (((x[2]) / (1.0 + (v1) * (v1))).hypot(1.0)).sin();
+        } else {
+            dv3 = (v1 + v1 + (x[1]) / (1.0 + (y) * (y))).tanh();
+        }
+        v1 += 0.5 * dv3;
+        let mut vv4 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv4.push(x[i] * v1);
+            }
+        }
+        for e in &vv4 {
+            v1 += 0.2 * e;
+        }
+        [v1 * v1, v1 - x[1] + v1]
+    }
+    gen_281 gen_281_jvp gen_281_vjp {
+        let mut v1 = f64::sin_cos((x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).1;
+        let mut v2 = if (v1) * (v1) < (v1).abs() { ((v1) * (v1)) * ((v1).cos()) } else { (v1) / (1.0 + (v1) * (v1)) + (y).tanh().exp() };
+        v2 += ((v2 - 0.3_f64) * ((v1).mul_add(-0.75_f64, 0.25))).atan();
+        v2 -= 0.25 * guarded(v2, x[2]).map_or(0.1, |g| g * g);
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
         for (i, &xi) in x.iter().enumerate() {
             if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(std::f64::consts::FRAC_PI_4);
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        v1 * v1 + v1 + v1
-    }
-    gen_497 gen_497_jvp gen_497_vjp {
-        let mut v1 = (x[0] + x[0]) / (1.0 + ((x[0]).abs()) * ((x[0]).abs()));
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        v1 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((v1) * (x[2])).atan2(2.0)).sin(),
-                1 => v1 -= 0.5 * ((v1 - v1) * (v1 + y)).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (x[0])) / (1.0 + (x[0] + v1) * (x[0] + v1))).atan(),
-            }
-        }
-        let mv2 = x.map(|v| (v + v1).abs());
-        v1 += 0.25 * mv2[0] * mv2[2];
-        let wv3 = Wheel { c: 1.5 + (((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (x[0]) * (x[0])))).tanh(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 -= 0.5 * ((v1) * (v1) - (2.0_f64).max(2.0_f64)).tanh();
-        v1 * v1 + (x[2]).atan2(2.0)
-    }
-    gen_498 gen_498_jvp gen_498_vjp {
-        let mut v1 = (x[2]) / (1.0 + (x[0]) * (x[0])) - (x[2]) * (x[2]);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 *= 0.5 + 0.25 * (((x[0]).tanh().powi(2)).max(-0.75_f64)).atan();
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        let fv3 = |a: f64| (a * v1).tanh().powi(2);
-        v1 = 0.5 * v1 + 0.5 * fv3(y);
-        v1 * v1 + (v1) * (x[1])
-    }
-    gen_499 gen_499_jvp gen_499_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (y) * (y))) * ((x[1]) * (x[0]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))) * (x[0] - y)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += 0.25 * sweep(&x, y);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 * v1 + (y) / (1.0 + (0.3_f64) * (0.3_f64))
-    }
-}
-
-adrift_tests::generated_corpus! {
-    mod vector(x, y) -> [f64; 2];
-    gen_002 gen_002_jvp gen_002_vjp {
-        let mut v1 = ((x[2]).tanh()).cos();
-        if let Some(gv2) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1 + v1).1).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        [v1 * v1, v1 - v1 + v1]
-    }
-    gen_007 gen_007_jvp gen_007_vjp {
-        let mut v1 = x[1] - x[2] - x[0] + x[0];
-        v1 *= 0.5 + 0.25 * ((v1).tanh() - (v1) / (1.0 + (v1) * (v1))).sin();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((1.0 / (1.0 + (x[1]) * (x[1]))).abs()).atan();
-            k += 1;
-        }
-        if ((y) * (y) + 1.0).sqrt() > ((x[1]) * (x[1]) + 1.0).sqrt() {
-            v1 *= 0.5 + 0.25 * (((y).cos()) * ((v1) * (v1))).tanh();
-        } else {
-            v1 -= 0.5 * (((y).tanh().powi(2)).cos()).atan();
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
-        let dv2;
-        if std::f64::consts::FRAC_PI_4 + x[2] > v1 + 2.0_f64 {
-            dv2 = (((-0.75_f64).mul_add(0.3_f64, 0.25)) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).atan();
-        } else {
-            dv2 = (((v1) / (1.0 + (v1) * (v1))).tanh().powi(2)).tanh();
-        }
-        v1 += 0.5 * dv2;
-        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
-    }
-    gen_011 gen_011_jvp gen_011_vjp {
-        let mut v1 = x[2] - x[1] - x[1] - y;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).cos() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).sin());
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (x[2] - v1 - v1 - x[1]).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        [v1 * v1, (v1).max(-0.75_f64) + v1]
-    }
-    gen_022 gen_022_jvp gen_022_vjp {
-        let mut v1 = ((x[0]).atan()) / (1.0 + (x[2] + x[1]) * (x[2] + x[1]));
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) * (v1)).atan()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let wv2 = Wheel { c: 1.5 + ((x[0]).abs() + (v1).atan()).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = 1.0 / (1.0 + (v1) * (v1)) + v1 - v1;
-        if (v1) * (x[1]) > (v3).tanh().exp() {
-            v1 *= 0.5 + 0.25 * (f64::sin_cos(0.5_f64).1 - (v1) / (1.0 + (x[1]) * (x[1]))).sin();
-        }
-        let fv4 = |a: f64| (a * x[2]).tanh();
-        v3 = 0.5 * v3 + 0.5 * fv4(v3);
-        [v1 * v3, (v3) * (x[0]) + v1]
-    }
-    gen_025 gen_025_jvp gen_025_vjp {
-        let mut v1 = (x[2] - x[2]).hypot(1.0);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let wv3 = Wheel { c: 1.5 + (v1 - v1 + (x[1]) * (x[1])).atan(), steered: true };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        let wv4 = Wheel { c: 1.5 + ((v1) * (v1) + (v1) / (1.0 + (y) * (y))).tanh(), steered: true };
-        v1 += 0.3 * wv4.force(1.5_f64) + 0.1 * Wheel::grip(&wv4, v1);
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 - 1.0 / (1.0 + (x[1]) * (x[1]))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        let mv6 = x.map(|v| (v + x[1]).tanh());
-        v1 += 0.25 * mv6[0] * mv6[0];
-        [v1 * v1, 2.0_f64 - v1 + v1]
-    }
-    gen_032 gen_032_jvp gen_032_vjp {
-        let mut v1 = (((x[2]) * (x[0])) * ((x[2]) * (x[0])) + 1.0).powf(0.75);
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).cos() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v2 = ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) * (x[1]));
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v2 = 0.5 * v2 + 0.25 * ((xi * v2) * (xi * v2) + 1.0).ln() + 0.1 * i as f64;
-            if v2 > 1.2 {
-                break;
-            }
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let rv3 = Rotation2::new(x[1]);
-        v1 += 0.5 * (rv3 * Vector2::new(x[0], v1))[1];
-        v1 = ((v2 + v1).sin()).tanh();
-        [v2 * v1, x[2] - v1 + v2]
-    }
-    gen_033 gen_033_jvp gen_033_vjp {
-        let mut v1 = (x[2]) * (x[1]) - ((1.5_f64) * (1.5_f64) + 1.0).sqrt();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let mut v2 = y - v1 + (v1).max(0.3_f64);
-        let mut v3 = x;
-        v3[0] = (((v2) * (y)) * ((v1).tanh().exp())).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        for xi in x {
-            v2 = v2 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        for i in 0..3 {
-            v4 = 0.5 * v4 + (x[i] * v4).sin();
-        }
-        v2 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        [v4 * v1, f64::sin_cos(v4).1 + v4]
-    }
-    gen_042 gen_042_jvp gen_042_vjp {
-        let mut v1 = ((x[1]) * (x[2])).tanh().powi(2);
-        v1 += ((v1) * (v1) - (0.3_f64) / (1.0 + (v1) * (v1))).tanh();
-        if (v1) * (v1) > -0.75_f64 - 0.5_f64 {
-            v1 += (((0.5_f64) / (1.0 + (v1) * (v1))) * (2.0_f64 + -0.75_f64)).atan();
-        } else {
-            v1 = ((v1) * (v1) - v1 + v1).atan();
-        }
-        v1 -= 0.25 * guarded(x[2], y).map_or(0.1, |g| g * g);
-        let wv3 = Wheel { c: 1.5 + (x[1] + y + (x[1]) / (1.0 + (v1) * (v1))).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (v1 - -0.75_f64 - (x[0]) / (1.0 + (-0.75_f64) * (-0.75_f64))).sin();
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        if let Some(gv4) = guarded(v1, x[0]) {
-            v1 = 0.5 * v1 + 0.25 * gv4;
-        }
-        [v1 * v1, 1.0 / (1.0 + (x[1]) * (x[1])) + v1]
-    }
-    gen_056 gen_056_jvp gen_056_vjp {
-        let mut v1 = (((0.3_f64) / (1.0 + (x[0]) * (x[0]))) * ((0.3_f64) / (1.0 + (x[0]) * (x[0]))) + 1.0).sqrt();
-        let [v2, v3] = rotate([v1, 0.5_f64], 0.3);
-        v1 = v2 - v3;
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((v1 - 1.5_f64).mul_add(1.5_f64, 0.25)).tanh(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        if (v1) / (1.0 + (v1) * (v1)) > (x[2]).sin() {
-            v1 += (1.0 / (1.0 + ((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))))).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v1).tanh().exp()) / (1.0 + ((v1).atan()) * ((v1).atan()))).sin();
-        }
-        let mut v5 = ((v1).atan()) / (1.0 + ((v1).abs()) * ((v1).abs()));
-        [v5 * v5, (x[2]).tanh().exp() + v5]
-    }
-    gen_058 gen_058_jvp gen_058_vjp {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).sqrt()) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))));
-        let rv2 = Rotation2::new(v1);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], -0.75_f64))[1];
-        if let Some(gv3) = guarded(x[0], x[0]) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))) * (v1 + x[2])).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        [v1 * v1, (v1) / (1.0 + (y) * (y)) + v1]
-    }
-    gen_064 gen_064_jvp gen_064_vjp {
-        let mut v1 = (x[0] - x[2]) / (1.0 + (x[0] - y) * (x[0] - y));
-        let wv2 = Wheel { c: 1.5 + ((x[2] + v1) / (1.0 + (v1 - v1) * (v1 - v1))).atan(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
-        let rv3 = Rotation2::new(v1);
-        v1 += 0.5 * (rv3 * Vector2::new(x[0], 2.0_f64))[1];
-        v1 += x.iter().map(|v| (v * 0.5).max(std::f64::consts::FRAC_PI_4)).sum::<f64>() * 0.25;
-        [v1 * v1, v1 - v1 + v1]
-    }
-    gen_067 gen_067_jvp gen_067_vjp {
-        let mut v1 = (x[0] + x[0]).atan2(2.0);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) * ((v1) * (1.5_f64))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        let mut v3 = (v1 - x[0]) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
-        v3 -= 0.1 * sweep(&[x[1], x[1]], v1).tanh();
-        [v3 * v3, (x[1]).max(0.5_f64) + v3]
-    }
-    gen_084 gen_084_jvp gen_084_vjp {
-        let mut v1 = (x[2] + x[1]).abs();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) / (1.0 + (v1 - y) * (v1 - y))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1).cos() - (v1) * (0.3_f64)).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        let mv3 = x.map(|v| (v + v1).hypot(1.0));
-        v1 += 0.25 * mv3[2] * mv3[0];
-        [v1 * v1, v1 - v1 + v1]
-    }
-    gen_093 gen_093_jvp gen_093_vjp {
-        let mut v1 = (x[1] - x[0]).max(std::f64::consts::FRAC_PI_4);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y) * (v1)).tanh()).atan();
-            k += 1;
-        }
-        let dv2;
-        if (y).max(2.0_f64) > ((x[1]) * (x[1]) + 1.0).ln() {
-            dv2 = ((v1 + 2.0_f64) * (v1 - v1)).sin();
-        } else {
-            dv2 = (v1 - x[1] + (v1) * (x[2])).atan();
-        }
-        v1 += 0.5 * dv2;
-        let mv3 = x.map(|v| (v + x[2]).abs());
-        v1 += 0.25 * mv3[0] * mv3[1];
-        [v1 * v1, v1 - y + v1]
-    }
-    gen_097 gen_097_jvp gen_097_vjp {
-        let mut v1 = (x[2]).atan2(2.0) + x[2] + x[2];
-        let wv2 = Wheel { c: 1.5 + (v1 + 2.0_f64 + v1 + y).sin(), steered: true };
-        v1 += 0.3 * wv2.force(y) + 0.1 * Wheel::grip(&wv2, v1);
-        let mut v3 = x;
-        v3[1] = (((v1) * (v1)).cos()).tanh();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v4 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v1 * v4, (v4).tanh().exp() + v1]
-    }
-    gen_100 gen_100_jvp gen_100_vjp {
-        let mut v1 = (f64::sin_cos(x[1]).1) * (y - x[1]);
-        v1 += 0.5 * guarded(v1, x[1]).unwrap_or(0.25);
-        let wv3 = Wheel { c: 1.5 + (((y).sin()) / (1.0 + (f64::sin_cos(v1).1) * (f64::sin_cos(v1).1))).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        v1 = ((f64::sin_cos(v1).1) * ((v1) / (1.0 + (v1) * (v1)))).sin();
-        [v1 * v1, (v1).tanh().powi(2) + v1]
-    }
-    gen_106 gen_106_jvp gen_106_vjp {
-        let mut v1 = (x[0] + x[0]).abs();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v2 = ((v1) * (v1) + 1.0).powf(0.75) - (y) * (v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > std::f64::consts::FRAC_PI_4 {
                 continue;
             }
             v2 = 0.5 * v2 + 0.25 * 1.0 / (1.0 + (xi * v2) * (xi * v2)) + 0.1 * i as f64;
@@ -9126,114 +9390,210 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().powi(2)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v3 = if -0.75_f64 + 2.0_f64 < v1 + v2 { ((x[2]) / (1.0 + (v1) * (v1))).tanh() } else { y - v2 + v2 - v2 };
-        [v2 * v1, (0.5_f64) / (1.0 + (v1) * (v1)) + v2]
+        [v1 * v1, (v1).atan() + v1]
     }
-    gen_109 gen_109_jvp gen_109_vjp {
-        let mut v1 = ((x[0]) * (x[0]) + 1.0).powf(0.75) - x[1] - x[1];
-        v1 += (((x[1]) * (v1)) * (v1 - y)).atan();
-        let mv2 = Matrix2::new(x[2], 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(x[0], x[0])).y;
-        let mut v3 = (((v1) * (v1) + 1.0).ln()) / (1.0 + ((x[0]) / (1.0 + (v1) * (v1))) * ((x[0]) / (1.0 + (v1) * (v1))));
+    gen_282 gen_282_jvp gen_282_vjp {
+        let mut v1 = ((x[2]) * (x[2])) * (x[0] - y);
+        let mut v2 = (x[0]).hypot(1.0) + ((v1) * (v1) + 1.0).powf(0.75);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        let mut v4 = 1.0 / (1.0 + (v1 + v2) * (v1 + v2));
+        let vv5 = Vector3::new(x[0], v2, x[2]);
+        v4 += 0.25 * vv5.cross(&Vector3::new(v2, 0.3, x[1])).dot(&vv5);
+        [v1 * v4, (y) * (x[2]) + v1]
+    }
+    gen_284 gen_284_jvp gen_284_vjp {
+        let mut v1 = ((x[0]) * (x[1])).atan();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1) * (v1) - 0.3_f64 + v1).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * f64::sin_cos(xi).1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (x[1] - v1 + (x[0]).cos()).sin(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let zv4 = (v1).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v1 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        let fv5 = |a: f64| (a * v1).sin();
+        v1 = 0.5 * v1 + 0.5 * fv5(y);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - 1.5_f64) / (1.0 + ((v1).mul_add(0.5_f64, 0.25)) * ((v1).mul_add(0.5_f64, 0.25)))).atan();
+            k += 1;
+        }
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_286 gen_286_jvp gen_286_vjp {
+        let mut v1 = ((x[2]).hypot(1.0)).tanh().exp();
+        if x[2] + v1 > (y) * (v1) {
+            v1 += (((y) / (1.0 + (v1) * (v1))) * (std::f64::consts::FRAC_PI_4 - v1)).atan();
+        } else {
+            v1 -= 0.5 * (f64::sin_cos(v1 + v1).1).tanh();
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v1 = 0.5 * v1 + 0.25 * ((v3).abs() - (v1) / (1.0 + (v3) * (v3))).sin();
+                v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (0.3_f64).hypot(1.0)).sin();
             }
         }
+        let [v2, v3] = rotate([v1, y], 0.3);
+        v1 = v2 - v3;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) * (v1 - v1)).tanh();
+            k += 1;
+        }
+        let mut v4 = ((y) * (2.0_f64)) / (1.0 + ((v1).tanh().powi(2)) * ((v1).tanh().powi(2)));
+        let mut vv5 = Vec::new();
         for i in 0..3 {
-            match i {
-                0 => v3 += (((x[0]).sin()).max(0.5_f64)).sin(),
-                1 => v3 -= 0.5 * (((v3) * (v1)).max(std::f64::consts::FRAC_PI_4)).atan(),
-                _ => v3 *= 0.5 + 0.25 * (v1 + v3 - (0.3_f64).sin()).sin(),
+            if x[i] > -0.5 {
+                vv5.push(x[i] * v1);
             }
         }
-        [v3 * v1, (x[1]) / (1.0 + (v1) * (v1)) + v3]
+        for e in &vv5 {
+            v4 += 0.2 * e;
+        }
+        [v1 * v4, (v4) * (v1) + v1]
     }
-    gen_111 gen_111_jvp gen_111_vjp {
-        let mut v1 = (((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[1]) / (1.0 + (x[0]) * (x[0]))) + 1.0).sqrt();
+    gen_288 gen_288_jvp gen_288_vjp {
+        let mut v1 = x[0] - x[2] - x[0] - x[2];
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[2]) / (1.0 + (x[1]) * (x[1]))).mul_add(0.5_f64, 0.25)).atan();
+            k += 1;
+        }
+        let dv2;
+        if ((y) * (y) + 1.0).powf(0.75) > v1 + v1 {
+            dv2 = (((y) / (1.0 + (v1) * (v1))).atan()).sin();
+        } else {
+            dv2 = (1.0 / (1.0 + ((v1).mul_add(0.3_f64, 0.25)) * ((v1).mul_add(0.3_f64, 0.25)))).sin();
+        }
+        v1 += 0.5 * dv2;
+        let mut v3 = if f64::sin_cos(v1).1 < v1 + x[1] { (((x[0]) * (x[0]) + 1.0).sqrt()) * ((v1).max(0.5_f64)) } else { (v1) * (v1) - v1 + 1.5_f64 };
+        for xi in x {
+            v3 = v3 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        [v3 * v3, (v3) / (1.0 + (x[1]) * (x[1])) + v3]
+    }
+    gen_291 gen_291_jvp gen_291_vjp {
+        let mut v1 = x[2] + x[0] + 1.0 / (1.0 + (x[0]) * (x[0]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let vv3 = Vector3::new(x[0], 0.5_f64, x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        v1 -= 0.5 * ((v1).atan2(2.0) + (0.5_f64) * (v1)).atan();
+        let mv4 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv4[0] * mv4[1];
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_298 gen_298_jvp gen_298_vjp {
+        let mut v1 = ((y) * (y)) * (x[0] + x[1]);
+        let wv2 = Wheel { c: 1.5 + ((v1 - v1) / (1.0 + ((v1).hypot(1.0)) * ((v1).hypot(1.0)))).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
         let mut it = 0;
-        let rv2 = loop {
+        let rv3 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).tanh().powi(2)) * ((v1) / (1.0 + (v1) * (v1)))).sin();
+            let next = 0.5 * v1 + 0.25 * (((y) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
-        v1 += 0.5 * rv2;
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
-        let fv3 = |a: f64| (a * v1).mul_add(0.5_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
+        v1 += 0.5 * rv3;
+        let fv4 = |a: f64| (a * x[1]).tanh().exp();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut v5 = x;
+        v5[2] = ((v1 - y) * ((v1) * (v1))).atan();
+        v5[0] += v5[2] * 0.5;
+        let mut v6 = v5[0] + v5[1] * v5[2];
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        [v6 * v1, (v1) * (v6) + v6]
+    }
+    gen_299 gen_299_jvp gen_299_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))).hypot(1.0);
+        v1 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
+        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).hypot(1.0) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[0]) / (1.0 + (v1) * (v1))) / (1.0 + (y + v1) * (y + v1))).tanh();
+            k += 1;
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], 0.5_f64).tanh();
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_301 gen_301_jvp gen_301_vjp {
+        let mut v1 = ((0.5_f64).max(0.3_f64)).abs();
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).sin()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let fv2 = |a: f64| (a * v1).atan();
+        v1 = 0.5 * v1 + 0.5 * fv2(y);
+        if ((y) * (y) + 1.0).ln() > v1 + x[2] {
+            v1 -= 0.5 * ((v1) * (v1) + (v1).cos()).sin();
+        } else {
+            v1 = (f64::sin_cos(((v1) * (v1) + 1.0).sqrt()).1).atan();
+        }
         [v1 * v1, (v1) * (v1) + v1]
     }
-    gen_117 gen_117_jvp gen_117_vjp {
-        let mut v1 = (x[1]).max(2.0_f64) - ((y) * (y) + 1.0).ln();
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(-0.75_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let dv2;
-        if v1 - v1 > x[1] - 2.0_f64 {
-            dv2 = (((v1).cos()).hypot(1.0)).sin();
-        } else {
-            dv2 = (((v1 + v1) * (v1 + v1) + 1.0).powf(0.75)).atan();
+    gen_303 gen_303_jvp gen_303_vjp {
+        let mut v1 = ((x[2]) * (y)).max(-0.75_f64);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1).mul_add(1.5_f64, 0.25)) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).atan();
+            k += 1;
         }
-        v1 += 0.5 * dv2;
-        v1 = mix(v1, v1);
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).cos()).tanh().exp()).sin();
+            v1 = 0.75 * v1 + 0.25 * (((v1).tanh().powi(2)) * (((v1) * (v1) + 1.0).sqrt())).tanh();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        [v1 * v1, v1 - x[1] + v1]
-    }
-    gen_121 gen_121_jvp gen_121_vjp {
-        let mut v1 = ((-0.75_f64) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((x[2]) * (x[2])) * ((x[2]) * (x[2])));
-        let dv2;
-        if x[0] + v1 > v1 - v1 {
-            dv2 = (((v1 + y) * (v1 + y) + 1.0).ln()).tanh();
-        } else {
-            dv2 = (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((0.5_f64).cos()) * ((0.5_f64).cos()))).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y) / (1.0 + (y) * (y)) - (v1) * (x[1])).sin();
+            k += 1;
         }
-        v1 += 0.5 * dv2;
-        v1 = mix(v1, v1);
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += (v1 - x[1] - (y).sin()).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let mut v3 = ((v1) * (std::f64::consts::FRAC_PI_4)) * ((v1).cos());
-        for i in 0..3 {
-            match i {
-                0 => v3 += (x[2] + v3 + v3 + x[0]).atan(),
-                1 => v3 -= 0.5 * (2.0_f64 + x[0] + (v3) * (v1)).sin(),
-                _ => v3 *= 0.5 + 0.25 * ((1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).tanh(),
-            }
-        }
-        [v3 * v3, (v1) / (1.0 + (v1) * (v1)) + v3]
-    }
-    gen_126 gen_126_jvp gen_126_vjp {
-        let mut v1 = ((x[0]).tanh()) / (1.0 + (y - 1.5_f64) * (y - 1.5_f64));
-        v1 *= 0.5 + 0.25 * (((y - v1) * (y - v1) + 1.0).sqrt()).atan();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))) / (1.0 + (v1 + v1) * (v1 + v1))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if ((x[0]) * (x[0]) + 1.0).sqrt() > (x[1]) * (v1) {
-            v1 -= 0.5 * (x[2] + x[0] + (y) / (1.0 + (v1) * (v1))).sin();
-        } else {
-            v1 -= 0.5 * (2.0_f64 + v1 - (v1).tanh().exp()).sin();
-        }
+        let mut v3 = ((v1).mul_add(1.5_f64, 0.25)) / (1.0 + ((y) * (y)) * ((y) * (y)));
         for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
+            if xi > 2.0_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
@@ -9241,164 +9601,16 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        [v1 * v1, f64::sin_cos(v1).1 + v1]
+        let zv4 = (v3).tanh() * 1.4 + 1.45;
+        let kv4 = zv4.floor() as usize;
+        v3 += TABLE[kv4] + (zv4 - kv4 as f64) * (TABLE[kv4 + 1] - TABLE[kv4]);
+        [v3 * v3, (v3).tanh().powi(2) + v3]
     }
-    gen_138 gen_138_jvp gen_138_vjp {
-        let mut v1 = ((((y) * (y) + 1.0).ln()) * (((y) * (y) + 1.0).ln()) + 1.0).ln();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1) / (1.0 + (v1) * (v1)) + y - v1).tanh(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v3 = v1 + v1 + (y) / (1.0 + (y) * (y));
-        for i in 0..3 {
-            match i {
-                0 => v1 += (v1 - x[2] + (v1).tanh().powi(2)).sin(),
-                1 => v1 -= 0.5 * ((v3 - y).tanh().exp()).sin(),
-                _ => v1 *= 0.5 + 0.25 * (v1 - v1 - (x[2]) * (v3)).tanh(),
-            }
-        }
-        let mut v4 = v3 - y + ((v1) * (v1) + 1.0).sqrt();
-        [v4 * v4, (x[0]).tanh().powi(2) + v4]
-    }
-    gen_143 gen_143_jvp gen_143_vjp {
-        let mut v1 = x[1] - x[1] - x[1] + std::f64::consts::FRAC_PI_4;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < (0.5_f64) / (1.0 + (x[2]) * (x[2])) { ((x[2]).cos()) / (1.0 + ((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2))) } else { ((v1).abs()) * (v1 + y) };
-        v1 += 0.5 * guarded(x[0], v1).unwrap_or(0.25);
-        let fv4 = |a: f64| (a * v2).cos();
-        v1 = 0.5 * v1 + 0.5 * fv4(v2);
-        v1 *= 0.5 + 0.25 * (((x[0]).cos()) / (1.0 + (v2 + y) * (v2 + y))).tanh();
-        v2 -= 0.25 * guarded(v2, v2).map_or(0.1, |g| g * g);
-        [v1 * v1, v1 - x[0] + v1]
-    }
-    gen_146 gen_146_jvp gen_146_vjp {
-        let mut v1 = (x[2] + x[0]) * ((x[0]).atan2(2.0));
-        let [v2, v3] = rotate([v1, x[2]], 0.3);
-        v1 = v2 - v3;
-        v1 = ((x[1]) * (v1) + f64::sin_cos(0.5_f64).1).sin();
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((v1).max(-0.75_f64) - x[0] - v1).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv5 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv5 {
-            0 => v1 += ((v1 + v1).tanh().exp()).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25)) / (1.0 + ((v1).sin()) * ((v1).sin()))).tanh();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        [v1 * v1, 1.0 / (1.0 + (x[0]) * (x[0])) + v1]
-    }
-    gen_147 gen_147_jvp gen_147_vjp {
-        let mut v1 = f64::sin_cos(x[2]).1 + x[1] + x[2];
-        let mv2 = x.map(|v| (v + v1).tanh().powi(2));
-        v1 += 0.25 * mv2[1] * mv2[1];
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).sum::<f64>() * 0.25;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (0.5_f64 - x[0] - (v1) / (1.0 + (v1) * (v1))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        [v1 * v1, (v1).cos() + v1]
-    }
-    gen_149 gen_149_jvp gen_149_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))) * (((0.5_f64) * (0.5_f64) + 1.0).powf(0.75));
-        let vv2 = Vector3::new(x[0], x[2], x[2]);
-        v1 += 0.25 * vv2.cross(&Vector3::new(x[2], 0.3, x[1])).dot(&vv2);
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
-        [v1 * v1, x[0] + x[0] + v1]
-    }
-    gen_152 gen_152_jvp gen_152_vjp {
-        let mut v1 = (x[0] - x[2]) / (1.0 + ((x[0]).atan()) * ((x[0]).atan()));
-        v1 += 0.5 * x.iter().map(|v| v * 2.0_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let fv2 = |a: f64| (a * v1).tanh().exp();
-        v1 = 0.5 * v1 + 0.5 * fv2(v1);
-        if (1.5_f64).atan2(2.0) > v1 + y {
-            v1 *= 0.5 + 0.25 * (1.0 / (1.0 + (v1 - y) * (v1 - y))).sin();
-        } else {
-            v1 = ((1.5_f64) * (1.5_f64) - (x[0]) / (1.0 + (2.0_f64) * (2.0_f64))).sin();
-        }
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).sqrt()).sum::<f64>() * 0.25;
-        [v1 * v1, (v1).tanh().exp() + v1]
-    }
-    gen_160 gen_160_jvp gen_160_vjp {
-        let mut v1 = ((x[2]) * (x[2]) + 1.0).sqrt() + x[1] + x[1];
-        let mut v2 = ((v1).cos()).mul_add(0.5_f64, 0.25);
-        for i in 0..3 {
-            match i {
-                0 => v2 += ((0.3_f64 - v2).atan()).sin(),
-                1 => v2 -= 0.5 * (f64::sin_cos((v1) * (v1)).1).atan(),
-                _ => v2 *= 0.5 + 0.25 * ((v2 + v1) / (1.0 + (v1 + v1) * (v1 + v1))).sin(),
-            }
-        }
-        if let Some(gv3) = guarded(v1, v2) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        v2 += 0.5 * guarded(x[0], v2).unwrap_or(0.25);
-        [v1 * v2, (v2) / (1.0 + (v2) * (v2)) + v1]
-    }
-    gen_168 gen_168_jvp gen_168_vjp {
-        let mut v1 = ((x[0]) * (x[1])).max(2.0_f64);
-        v1 = (((y).abs()) * (f64::sin_cos(x[2]).1)).tanh();
-        let mv2 = x.map(|v| (v + x[1]).tanh().powi(2));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        let dv3;
-        if (v1) * (v1) > x[1] + v1 {
-            dv3 = (((v1) * (x[2])) * ((v1) * (v1))).atan();
-        } else {
-            dv3 = (((x[1]).mul_add(0.5_f64, 0.25)) * ((v1) / (1.0 + (v1) * (v1)))).atan();
-        }
-        v1 += 0.5 * dv3;
-        [v1 * v1, (0.5_f64).max(1.5_f64) + v1]
-    }
-    gen_173 gen_173_jvp gen_173_vjp {
-        let mut v1 = f64::sin_cos(((x[2]) * (x[2]) + 1.0).powf(0.75)).1;
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).mul_add(2.0_f64, 0.25)) / (1.0 + ((x[1]).hypot(1.0)) * ((x[1]).hypot(1.0)))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if let Some(gv3) = guarded(0.3_f64, y) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        let mut it = 0;
-        let rv4 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[1]).abs() - (v1) / (1.0 + (v1) * (v1))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv4;
+    gen_307 gen_307_jvp gen_307_vjp {
+        let mut v1 = ((x[1]) * (x[1])) / (1.0 + ((x[2]) / (1.0 + (x[0]) * (x[0]))) * ((x[2]) / (1.0 + (x[0]) * (x[0]))));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).abs()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
+            if xi > 0.3_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
@@ -9406,46 +9618,997 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        [v1 * v1, (v1).max(0.3_f64) + v1]
-    }
-    gen_182 gen_182_jvp gen_182_vjp {
-        let mut v1 = 1.0 / (1.0 + ((x[2]).cos()) * ((x[2]).cos()));
-        v1 -= 0.25 * guarded(x[0], x[2]).map_or(0.1, |g| g * g);
-        let dv3;
-        if (v1) * (v1) > (2.0_f64).tanh().powi(2) {
-            dv3 = (((x[0]).atan2(2.0)) * (f64::sin_cos(x[2]).1)).tanh();
-        } else {
-            dv3 = ((v1).abs() + (v1).tanh().exp()).tanh();
-        }
-        v1 += 0.5 * dv3;
         'outer: for i in 0..3 {
             for j in 0..2 {
                 if x[i] * x[j] > 0.8 {
                     break 'outer;
                 }
-                v1 = 0.5 * v1 + 0.25 * (((v1) * (y)) * (x[0] - y)).sin();
+                v1 = 0.5 * v1 + 0.25 * ((y) * (v1) + x[1] + -0.75_f64).atan();
             }
         }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).abs();
+        for xi in x {
+            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
         }
-        v1 += (2.0_f64 - v1 + x[2] - y).tanh();
-        [v1 * v1, ((v1) * (v1) + 1.0).ln() + v1]
+        if (y) / (1.0 + (v1) * (v1)) > (v1) * (y) {
+            v1 += (((v1).sin()).hypot(1.0)).sin();
+        } else {
+            v1 -= 0.5 * ((v1 - x[2]).abs()).sin();
+        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        [v1 * v1, (v1).max(1.5_f64) + v1]
     }
-    gen_184 gen_184_jvp gen_184_vjp {
-        let mut v1 = ((y) / (1.0 + (y) * (y))).tanh().exp();
+    gen_310 gen_310_jvp gen_310_vjp {
+        let mut v1 = x[2] + x[1] + (0.5_f64).tanh();
+        if let Some(gv2) = guarded(x[2], x[2]) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += ((x[2]) / (1.0 + (x[1]) * (x[1])) - (v1) / (1.0 + (v1) * (v1))).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mv4 = x.map(|v| (v + y).hypot(1.0));
+        v1 += 0.25 * mv4[1] * mv4[0];
+        [v1 * v1, (v1) / (1.0 + (y) * (y)) + v1]
+    }
+    gen_316 gen_316_jvp gen_316_vjp {
+        let mut v1 = (x[0]) / (1.0 + (x[2]) * (x[2])) - (x[1]).sin();
+        v1 += ((v1).hypot(1.0) + (x[2]).hypot(1.0)).atan();
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut v2 = x;
+        v2[2] = ((v1).sin() + x[1] + v1).sin();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let vv4: Vec<f64> = x.iter().map(|v| v * v3).collect();
+        v1 += 0.25 * vv4[1] + 0.1 * vv4.iter().sum::<f64>();
+        v3 *= 0.5 + 0.25 * ((((v3) * (v3) + 1.0).ln()).cos()).tanh();
+        let zv5 = (v3).tanh() * 1.4 + 1.45;
+        let kv5 = zv5.floor() as usize;
+        v3 += TABLE[kv5] + (zv5 - kv5 as f64) * (TABLE[kv5 + 1] - TABLE[kv5]);
+        [v1 * v3, (v1).hypot(1.0) + v1]
+    }
+    gen_322 gen_322_jvp gen_322_vjp {
+        let mut v1 = y - x[0] - (y) * (x[2]);
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))) + 1.0).powf(0.75)).sin();
+            }
+        }
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).hypot(1.0) - (x[1]) / (1.0 + (x[2]) * (x[2]))).atan();
+            k += 1;
+        }
+        if let Some(gv2) = guarded(x[1], y) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        let mut vv3 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv3.push(x[i] * v1);
+            }
+        }
+        for e in &vv3 {
+            v1 += 0.2 * e;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).max(1.5_f64) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        [v1 * v1, (y) * (v1) + v1]
+    }
+    gen_323 gen_323_jvp gen_323_vjp {
+        let mut v1 = (x[1] - 2.0_f64) / (1.0 + ((0.5_f64).atan()) * ((0.5_f64).atan()));
+        let mut v2 = ((v1).mul_add(-0.75_f64, 0.25)).sin();
+        let wv3 = Wheel { c: 1.5 + (((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) * (x[2]))).tanh(), steered: true };
+        v2 += 0.3 * wv3.force(x[2]) + 0.1 * Wheel::grip(&wv3, v2);
+        let mut v4 = x;
+        v4[0] = ((v1 + y) * (0.3_f64 - x[2])).sin();
+        v4[1] += v4[0] * 0.5;
+        let mut v5 = v4[0] + v4[1] * v4[2];
+        [v2 * v1, ((v1) * (v1) + 1.0).ln() + v2]
+    }
+    gen_325 gen_325_jvp gen_325_vjp {
+        let mut v1 = (((x[2]) * (x[2]) + 1.0).powf(0.75)) / (1.0 + (x[2] - x[0]) * (x[2] - x[0]));
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        v1 += ((v1 + v1) * ((x[1]) / (1.0 + (x[2]) * (x[2])))).sin();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * y;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        [v1 * v1, y - x[2] + v1]
+    }
+    gen_331 gen_331_jvp gen_331_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[1]) * (x[1]))).sin();
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1).tanh().exp()).tanh().exp()).sin();
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1).mul_add(-0.75_f64, 0.25) + (v1) / (1.0 + (v1) * (v1))).tanh();
+            k += 1;
+        }
+        v1 *= 0.5 + 0.25 * (v1 - v1 - (-0.75_f64) / (1.0 + (v1) * (v1))).sin();
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[2]) * (v1) - std::f64::consts::FRAC_PI_4 + x[1]).tanh();
+            v1 = 0.75 * v1 + 0.25 * (((v1).max(std::f64::consts::FRAC_PI_4)) * ((y).sin())).sin();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
+        [v1 * v1, y - x[2] + v1]
+    }
+    gen_338 gen_338_jvp gen_338_vjp {
+        let mut v1 = x[1] + y - x[2] + x[1];
+        let vv2: Vec<f64> = ramp(&x, v1);
+        v1 -= 0.1 * vv2[4] * vv2[0];
+        let mut v3 = x;
+        v3[0] = ((x[1]).tanh().powi(2) - (x[2]) / (1.0 + (v1) * (v1))).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((((v4) * (v4) + 1.0).ln()).mul_add(2.0_f64, 0.25)).sin(),
+                1 => v1 -= 0.5 * ((v4) / (1.0 + (v4) * (v4)) + v1 + x[0]).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((f64::sin_cos(v1).1) / (1.0 + (x[1] + v4) * (x[1] + v4))).atan(),
+            }
+        }
+        let mut v5 = (v4 + v1).max(std::f64::consts::FRAC_PI_4);
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(-0.75_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        [v5 * v5, 1.0 / (1.0 + (1.5_f64) * (1.5_f64)) + v5]
+    }
+    gen_342 gen_342_jvp gen_342_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[0]) * (x[0])) + (x[2]).hypot(1.0);
+        let mut vv2 = Vec::new();
+        for i in 0..3 {
+            if x[i] > -0.5 {
+                vv2.push(x[i] * y);
+            }
+        }
+        for e in &vv2 {
+            v1 += 0.2 * e;
+        }
+        v1 = (((v1) * (v1)) * ((v1) * (v1))).atan();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
+        }
+        let mv3 = x.map(|v| (v + v1).tanh().powi(2));
+        v1 += 0.25 * mv3[2] * mv3[2];
+        let wv4 = Wheel { c: 1.5 + (((y) * (v1)) * ((v1).max(0.5_f64))).atan(), steered: false };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
+        [v1 * v1, ((0.3_f64) * (0.3_f64) + 1.0).sqrt() + v1]
+    }
+    gen_345 gen_345_jvp gen_345_vjp {
+        let mut v1 = ((x[2]) / (1.0 + (y) * (y))).tanh();
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (y - v1 - (v1).atan()).sin(),
+            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        if (v1) / (1.0 + (v1) * (v1)) > (y) * (2.0_f64) {
+            v1 = ((y).tanh().exp() + f64::sin_cos(v1).1).sin();
+        } else {
+            v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).tanh();
+        }
+        if (v1) * (v1) > (v1) * (v1) {
+            v1 = ((1.5_f64 - v1).tanh().powi(2)).atan();
+        }
+        let wv4 = Wheel { c: 1.5 + (v1 - x[0] + (v1) / (1.0 + (v1) * (v1))).atan(), steered: true };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        let [v5, v6] = rotate([v1, v1], 0.3);
+        v1 = v5 - v6;
+        [v1 * v1, (x[2]) * (v1) + v1]
+    }
+    gen_354 gen_354_jvp gen_354_vjp {
+        let mut v1 = (y - x[1]) * ((y).tanh().exp());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).cos();
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((y - x[1]).atan2(2.0)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).tanh().exp();
+        }
+        [v1 * v1, (v1) * (x[1]) + v1]
+    }
+    gen_355 gen_355_jvp gen_355_vjp {
+        let mut v1 = (x[1] - y) * ((x[1]) * (x[0]));
+        v1 += pacejka((y).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * f64::sin_cos(xi * v1).1 + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 -= 0.1 * sweep(&[v1, x[1]], y).tanh();
+        [v1 * v1, x[1] - v1 + v1]
+    }
+    gen_357 gen_357_jvp gen_357_vjp {
+        let mut v1 = (x[0] - x[0]) / (1.0 + (x[0] + x[1]) * (x[0] + x[1]));
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((y + x[0]).max(-0.75_f64)).sin();
+            k += 1;
+        }
+        v1 += x.iter().map(|v| (v * 0.5).tanh().powi(2)).sum::<f64>() * 0.25;
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        if v1 + x[1] > 2.0_f64 + v1 {
+            v1 = (((x[0]) * (x[0])).max(2.0_f64)).atan();
+        } else {
+            v1 = (f64::sin_cos(v1 - x[1]).1).tanh();
+        }
+        let mut v3 = if (y).mul_add(2.0_f64, 0.25) < (v1) / (1.0 + (v1) * (v1)) { (v1 + v1) * (v1 + y) } else { (y) / (1.0 + (0.3_f64) * (0.3_f64)) - x[0] + x[0] };
+        v3 += 0.25 * sweep(&x, v1);
+        [v1 * v1, x[2] - x[1] + v1]
+    }
+    gen_358 gen_358_jvp gen_358_vjp {
+        let mut v1 = (x[2] + y) / (1.0 + ((x[0]) / (1.0 + (x[2]) * (x[2]))) * ((x[0]) / (1.0 + (x[2]) * (x[2]))));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(std::f64::consts::FRAC_PI_4)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((x[2]).sin()) * (v1 - v1)).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += x.iter().map(|v| (v * 0.5).mul_add(0.5_f64, 0.25)).sum::<f64>() * 0.25;
+        let fv2 = |a: f64| 1.0 / (1.0 + (a * v1) * (a * v1));
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        v1 = (((y) / (1.0 + (v1) * (v1))) * ((std::f64::consts::FRAC_PI_4) * (v1))).tanh();
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(x[1] - x[2]).1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        [v1 * v1, (v1).tanh() + v1]
+    }
+    gen_361 gen_361_jvp gen_361_vjp {
+        let mut v1 = ((y).sin()).abs();
+        v1 -= 0.5 * ((x[1] + y).tanh()).sin();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 0.3_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * ((xi * v1) * (xi * v1) + 1.0).sqrt() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        if 1.0 / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (0.5_f64) * (0.5_f64)) {
+            v1 = ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).ln()).atan();
+        } else {
+            v1 -= 0.5 * ((0.5_f64) / (1.0 + (x[0]) * (x[0])) - v1 - x[2]).sin();
+        }
+        [v1 * v1, (v1).max(0.5_f64) + v1]
+    }
+    gen_362 gen_362_jvp gen_362_vjp {
+        let mut v1 = ((0.3_f64).tanh().powi(2)) / (1.0 + ((x[1]).atan2(2.0)) * ((x[1]).atan2(2.0)));
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh());
+        let mv2 = Matrix2::new(x[0], 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (y) * (y))).abs()).atan();
+            }
+        }
+        v1 = (1.0 / (1.0 + (x[1] - v1) * (x[1] - v1))).sin();
+        let dv3;
+        if ((v1) * (v1) + 1.0).ln() > (v1).sin() {
+            dv3 = (((v1) * (v1) + 1.0).sqrt() + (x[0]) / (1.0 + (y) * (y))).atan();
+        } else {
+            dv3 = ((((x[2]).tanh().powi(2)) * ((x[2]).tanh().powi(2)) + 1.0).sqrt()).tanh();
+        }
+        v1 += 0.5 * dv3;
+        [v1 * v1, (v1).sin() + v1]
+    }
+    gen_363 gen_363_jvp gen_363_vjp {
+        let mut v1 = (x[2] + x[2]) / (1.0 + ((x[2]) * (x[2])) * ((x[2]) * (x[2])));
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0)))).sin();
+            k += 1;
+        }
+        let mut v3 = x;
+        v3[2] = ((v1 - x[0]) / (1.0 + ((y) * (v1)) * ((y) * (v1)))).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut v5 = if (v4).abs() < ((v1) * (v1) + 1.0).sqrt() { ((v4) / (1.0 + (v1) * (v1))).atan() } else { 1.0 / (1.0 + ((v4) * (v1)) * ((v4) * (v1))) };
+        for xi in x {
+            v5 = v5 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        [v5 * v1, (x[0]) * (y) + v5]
+    }
+    gen_365 gen_365_jvp gen_365_vjp {
+        let mut v1 = (x[2]).hypot(1.0) + f64::sin_cos(y).1;
+        if let Some(gv2) = guarded(v1, x[1]) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
+        }
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (((v1) * (y)).atan2(2.0)).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let dv3;
+        if 1.0 / (1.0 + (v1) * (v1)) > ((v1) * (v1) + 1.0).powf(0.75) {
+            dv3 = (((v1).tanh()).atan2(2.0)).atan();
+        } else {
+            dv3 = ((x[1]) * (v1) + x[1] - 2.0_f64).sin();
+        }
+        v1 += 0.5 * dv3;
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(std::f64::consts::FRAC_PI_4);
+        }
+        [v1 * v1, (v1).tanh().powi(2) + v1]
+    }
+    gen_367 gen_367_jvp gen_367_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * (x[1] + x[1]);
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (v1 - v1 - (x[0]) * (v1)).atan();
+            k += 1;
+        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mut v2 = x;
+        v2[2] = (((y) * (v1)) * (v1 + y)).tanh();
+        v2[0] += v2[2] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        let dv4;
+        if v3 + v3 > (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) {
+            dv4 = (v1 - v1 - (v1).sin()).atan();
+        } else {
+            dv4 = (((x[0]) * (x[1])) * ((v3).tanh().powi(2))).atan();
+        }
+        v1 += 0.5 * dv4;
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).max(-0.75_f64) * 0.5;
+        }
+        if let Some(gv5) = guarded(v1, x[2]) {
+            v1 = 0.5 * v1 + 0.25 * gv5;
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        [v1 * v1, ((v3) * (v3) + 1.0).ln() + v1]
+    }
+    gen_371 gen_371_jvp gen_371_vjp {
+        let mut v1 = x[0] - y + (x[1]).abs();
+        v1 *= 0.5 + 0.25 * (((((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()) + 1.0).sqrt()).tanh();
+        for i in 0..3 {
+            match i {
+                0 => v1 += (f64::sin_cos(v1).1 + (v1).atan2(2.0)).atan(),
+                1 => v1 -= 0.5 * (f64::sin_cos((v1).cos()).1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1).tanh().powi(2)) / (1.0 + (1.0 / (1.0 + (x[1]) * (x[1]))) * (1.0 / (1.0 + (x[1]) * (x[1]))))).sin(),
+            }
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
+        v1 *= 0.5 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + v1 - v1).sin();
+        let wv2 = Wheel { c: 1.5 + (v1 - v1 - (v1).tanh().exp()).sin(), steered: false };
+        v1 += 0.3 * wv2.force(x[1]) + 0.1 * Wheel::grip(&wv2, v1);
+        [v1 * v1, x[0] + y + v1]
+    }
+    gen_372 gen_372_jvp gen_372_vjp {
+        let mut v1 = ((y).cos()) * ((x[1]).cos());
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
+        let fv2 = |a: f64| (a * x[0]).tanh();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv3 {
+            0 => v1 += (((v1) * (1.5_f64)).atan2(2.0)).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let fv4 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        [v1 * v1, y - x[1] + v1]
+    }
+    gen_385 gen_385_jvp gen_385_vjp {
+        let mut v1 = (x[0]).mul_add(2.0_f64, 0.25) - (y) / (1.0 + (x[0]) * (x[0]));
+        let mut v2 = if 2.0_f64 - std::f64::consts::FRAC_PI_4 < (v1) / (1.0 + (v1) * (v1)) { ((x[2]).atan2(2.0)) / (1.0 + (v1 + v1) * (v1 + v1)) } else { ((v1) * (v1)) * (v1 - v1) };
+        let dv3;
+        if (x[2]).hypot(1.0) > (v1).sin() {
+            dv3 = (((2.0_f64).atan2(2.0)).abs()).atan();
+        } else {
+            dv3 = ((v1 - v2).mul_add(-0.75_f64, 0.25)).tanh();
+        }
+        v1 += 0.5 * dv3;
+        let wv4 = Wheel { c: 1.5 + (((v1) * (v2)) / (1.0 + ((v1) * (x[0])) * ((v1) * (x[0])))).tanh(), steered: true };
+        v1 += 0.3 * wv4.force(v1) + 0.1 * Wheel::grip(&wv4, v1);
+        for i in 0..3 {
+            match i {
+                0 => v2 += (v1 + y + (v1) * (v2)).tanh(),
+                1 => v2 -= 0.5 * (((0.5_f64).tanh().exp()) * (v2 + v1)).tanh(),
+                _ => v2 *= 0.5 + 0.25 * (v1 + 2.0_f64 - v2 + v1).sin(),
+            }
+        }
+        [v2 * v2, v2 + v1 + v2]
+    }
+    gen_388 gen_388_jvp gen_388_vjp {
+        let mut v1 = x[0] + x[0] + (x[1]).sin();
+        v1 = ((0.5_f64 + v1).cos()).sin();
+        let mut v2 = (1.0 / (1.0 + (v1) * (v1))) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))));
+        let vv3 = Vector3::new(x[0], x[0], x[2]);
+        v1 += 0.25 * vv3.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv3);
+        [v1 * v2, y + v2 + v1]
+    }
+    gen_390 gen_390_jvp gen_390_vjp {
+        let mut v1 = (x[1] + x[0]).tanh().powi(2);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).sqrt();
+        }
+        let wv2 = Wheel { c: 1.5 + (v1 + v1 + ((0.3_f64) * (0.3_f64) + 1.0).ln()).atan(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        v1 *= 0.5 + 0.25 * ((v1).tanh().exp() + v1 + x[0]).atan();
+        [v1 * v1, v1 - v1 + v1]
+    }
+    gen_391 gen_391_jvp gen_391_vjp {
+        let mut v1 = (x[0]).atan() - (x[0]) / (1.0 + (x[2]) * (x[2]));
+        let mut v2 = ((v1) * (v1)) / (1.0 + ((v1).tanh()) * ((v1).tanh()));
+        if (v1).tanh().powi(2) > (v1) * (v2) {
+            v2 = ((v2 - v1) / (1.0 + ((v2).tanh().powi(2)) * ((v2).tanh().powi(2)))).sin();
+        } else {
+            v1 = (v2 - 0.5_f64 + (y).atan2(2.0)).atan();
+        }
+        let mut v3 = x;
+        v3[2] = (((y).tanh()) / (1.0 + (1.5_f64 - v2) * (1.5_f64 - v2))).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 3 {
+            v4 = 0.5 * v4 + 0.25 * ((v1).tanh().powi(2) + (v1) * (x[1])).atan();
+            k += 1;
+        }
+        [v1 * v2, x[2] + x[2] + v1]
+    }
+    gen_393 gen_393_jvp gen_393_vjp {
+        let mut v1 = (x[0]).atan2(2.0) - (x[1]).tanh().exp();
+        let mut v2 = ((y) / (1.0 + (v1) * (v1))) / (1.0 + (x[1] + v1) * (x[1] + v1));
+        let mv3 = x.map(|v| ((v + -0.75_f64) * (v + -0.75_f64) + 1.0).powf(0.75));
+        v1 += 0.25 * mv3[1] * mv3[0];
+        v1 += 0.5 * x.iter().map(|v| v * v2).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mut v4 = if x[1] + y < (y) * (v2) { ((x[0]) / (1.0 + (v2) * (v2))) / (1.0 + (v2 + x[1]) * (v2 + x[1])) } else { (y + v2) / (1.0 + ((v1) * (v2)) * ((v1) * (v2))) };
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((-0.75_f64 - v2) * (-0.75_f64 - v2) + 1.0).ln()).sin(),
+                1 => v1 -= 0.5 * ((v1 - x[2]).atan2(2.0)).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v4) * (v4)) * ((v2) / (1.0 + (0.3_f64) * (0.3_f64)))).tanh(),
+            }
+        }
+        let dv5;
+        if (v1).sin() > y + v2 {
+            dv5 = (((0.5_f64).atan2(2.0)) * (1.0 / (1.0 + (v4) * (v4)))).sin();
+        } else {
+            dv5 = ((0.5_f64 + v2).tanh().powi(2)).tanh();
+        }
+        v4 += 0.5 * dv5;
+        [v2 * v1, (y) / (1.0 + (0.3_f64) * (0.3_f64)) + v2]
+    }
+    gen_397 gen_397_jvp gen_397_vjp {
+        let mut v1 = x[2] + x[2] - (y) * (2.0_f64);
+        v1 *= 0.5 + 0.25 * (((v1) * (v1)) / (1.0 + ((0.3_f64) / (1.0 + (v1) * (v1))) * ((0.3_f64) / (1.0 + (v1) * (v1))))).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * (y + v1 + (v1) / (1.0 + (0.5_f64) * (0.5_f64))).tanh();
+            }
+        }
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * 1.0 / (1.0 + (v) * (v))).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        [v1 * v1, ((v1) * (v1) + 1.0).powf(0.75) + v1]
+    }
+    gen_400 gen_400_jvp gen_400_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) / (1.0 + (x[1] + x[2]) * (x[1] + x[2]));
+        let fv2 = |a: f64| (a * v1).max(-0.75_f64);
+        v1 = 0.5 * v1 + 0.5 * fv2(0.5_f64);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).max(std::f64::consts::FRAC_PI_4);
+        }
+        v1 -= 0.5 * (((y) * (v1)) * (y + 0.3_f64)).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) * (x[1] - x[1])).tanh();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        let mut v3 = x;
+        v3[2] = (1.0 / (1.0 + (x[1] - 1.5_f64) * (x[1] - 1.5_f64))).tanh();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 -= 0.25 * guarded(x[0], v4).map_or(0.1, |g| g * g);
+        [v1 * v4, (v4) * (v1) + v1]
+    }
+    gen_401 gen_401_jvp gen_401_vjp {
+        let mut v1 = ((x[0]) * (x[0])).atan2(2.0);
+        v1 = (v1 + 0.5_f64 - (x[1]) * (x[0])).sin();
+        v1 = (x[2] - v1 - (v1) / (1.0 + (y) * (y))).atan();
+        let mut v2 = x;
+        v2[1] = (((v1) * (v1)).cos()).sin();
+        v2[2] += v2[1] * 0.5;
+        let mut v3 = v2[0] + v2[1] * v2[2];
+        for i in 0..3 {
+            v3 = 0.5 * v3 + (x[i] * v3).atan();
+        }
+        [v3 * v1, (x[2]) * (x[2]) + v3]
+    }
+    gen_402 gen_402_jvp gen_402_vjp {
+        let mut v1 = ((x[2] - x[0]) * (x[2] - x[0]) + 1.0).sqrt();
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((y - v1) / (1.0 + ((x[2]) * (v1)) * ((x[2]) * (v1)))).tanh(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos((y) / (1.0 + (v1) * (v1))).1).tanh();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        if (v1) / (1.0 + (y) * (y)) > (v1) / (1.0 + (v1) * (v1)) {
+            v1 = (((v1) * (v1)) / (1.0 + ((v1).cos()) * ((v1).cos()))).atan();
+        }
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        [v1 * v1, ((y) * (y) + 1.0).ln() + v1]
+    }
+    gen_407 gen_407_jvp gen_407_vjp {
+        let mut v1 = ((x[0]).abs()).atan();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((x[2]) * (v1)).tanh().powi(2)).sin();
+            k += 1;
+        }
+        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
+        v1 += (((v1) * (v1)).atan()).tanh();
+        [v1 * v1, (y) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_409 gen_409_jvp gen_409_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[1]) * (x[1])) - (x[1]).atan();
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).ln()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        let fv2 = |a: f64| (a * 0.3_f64).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        let mut v3 = ((x[1]).cos()) * ((v1) * (x[0]));
+        let mut it = 0;
+        let rv4 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * ((v1 + v1).atan()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v3 = next;
+        };
+        v3 += 0.5 * rv4;
+        for i in 0..3 {
+            v3 = 0.5 * v3 + (x[i] * v3).tanh().powi(2);
+        }
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1 + v1) * ((v1) / (1.0 + (x[2]) * (x[2])))).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv5;
+        let mut v6 = v1 - std::f64::consts::FRAC_PI_4 + v3 - v3;
+        [v1 * v6, v1 + v6 + v1]
+    }
+    gen_417 gen_417_jvp gen_417_vjp {
+        let mut v1 = ((x[0]) / (1.0 + (x[0]) * (x[0]))).atan2(2.0);
+        let wv2 = Wheel { c: 1.5 + ((2.0_f64 + v1) * ((v1) * (v1))).sin(), steered: false };
+        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
+        let mut v3 = x;
+        v3[0] = (((x[1]).mul_add(1.5_f64, 0.25)).hypot(1.0)).atan();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 = (((v1) * (0.3_f64)) / (1.0 + (v4 + y) * (v4 + y))).atan();
+        let [v5, v6] = rotate([v1, v1], 0.3);
+        v1 = v5 - v6;
+        v4 += pacejka((v4).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).mul_add(0.5_f64, 0.25));
+        [v1 * v4, (v1).tanh().powi(2) + v1]
+    }
+    gen_424 gen_424_jvp gen_424_vjp {
+        let mut v1 = ((x[0]) * (x[0])).abs();
+        v1 *= 0.5 + 0.25 * (v1 - y + v1 + -0.75_f64).tanh();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((1.5_f64 + v1).abs()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = (v1) / (1.0 + (2.0_f64) * (2.0_f64)) - x[2] + y;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let wv3 = Wheel { c: 1.5 + (((v2).mul_add(0.3_f64, 0.25)) / (1.0 + ((v2).hypot(1.0)) * ((v2).hypot(1.0)))).tanh(), steered: false };
+        v1 += 0.3 * wv3.force(0.5_f64) + 0.1 * Wheel::grip(&wv3, v1);
+        [v1 * v2, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_427 gen_427_jvp gen_427_vjp {
+        let mut v1 = ((x[1]) * (x[0])).tanh().exp();
+        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1 + y) / (1.0 + ((v1).mul_add(2.0_f64, 0.25)) * ((v1).mul_add(2.0_f64, 0.25)))).atan(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
+        }
+        v1 = (((0.5_f64) * (0.5_f64) + 1.0).ln() + (x[1]).atan2(2.0)).tanh();
+        v1 += 0.5 * x.iter().map(|v| v * x[2]).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((v1 - x[2]) * ((v1).hypot(1.0))).sin();
+            k += 1;
+        }
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * x[2];
+        }
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_431 gen_431_jvp gen_431_vjp {
+        let mut v1 = ((x[0]) * (x[2])) * ((x[0]).mul_add(0.5_f64, 0.25));
+        let mv2 = x.map(|v| (v + v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25));
+        v1 += 0.25 * mv2[2] * mv2[2];
+        v1 += x.iter().map(|v| (v * 0.5).atan()).sum::<f64>() * 0.25;
+        let mut v3 = (x[2] + v1) * ((0.5_f64).atan2(2.0));
+        x.iter().for_each(|&xi| v3 = 0.75 * v3 + 0.25 * (xi).hypot(1.0));
+        [v3 * v1, (v3) * (-0.75_f64) + v3]
+    }
+    gen_433 gen_433_jvp gen_433_vjp {
+        let mut v1 = (y).atan() - (x[2]) / (1.0 + (x[1]) * (x[1]));
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((v1 - v1).atan2(2.0)).sin();
+            }
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * ((1.5_f64 - v1).cos()).tanh();
+            k += 1;
+        }
+        let dv2;
+        if (v1) / (1.0 + (v1) * (v1)) > (v1) / (1.0 + (x[1]) * (x[1])) {
+            dv2 = (((v1).tanh().exp()) * ((v1) * (v1))).tanh();
+        } else {
+            dv2 = ((v1 - v1).tanh().exp()).sin();
+        }
+        v1 += 0.5 * dv2;
+        let mut it = 0;
+        let rv3 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (f64::sin_cos(v1).1 - v1 - v1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv3;
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_436 gen_436_jvp gen_436_vjp {
+        let mut v1 = (x[0] + x[0]) / (1.0 + (x[2] + y) * (x[2] + y));
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((y).abs() + v1 - v1).atan(),
+            m if x[m] > x[2] => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let dv3;
+        if (v1) * (y) > x[1] - y {
+            dv3 = (((v1).atan2(2.0)).hypot(1.0)).tanh();
+        } else {
+            dv3 = ((x[2] + v1) / (1.0 + ((v1).sin()) * ((v1).sin()))).atan();
+        }
+        v1 += 0.5 * dv3;
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > -0.75_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        v1 -= 0.5 * (((v1) * (v1)).atan2(2.0)).tanh();
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_438 gen_438_jvp gen_438_vjp {
+        let mut v1 = ((x[2]).max(0.3_f64)) * ((x[1]).tanh());
+        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).sqrt();
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        for i in 0..3 {
+            match i {
+                0 => v1 += ((x[0]) * (v1) - (v1).atan2(2.0)).sin(),
+                1 => v1 -= 0.5 * (v1 - x[1] + (v1) / (1.0 + (y) * (y))).sin(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 - v1).abs()).atan(),
+            }
+        }
+        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_440 gen_440_jvp gen_440_vjp {
+        let mut v1 = (x[1]) / (1.0 + (-0.75_f64) * (-0.75_f64)) + 0.3_f64 - x[1];
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((2.0_f64 + x[0]).max(-0.75_f64)).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        v1 += (((0.5_f64).max(-0.75_f64)) * ((x[2]).max(0.5_f64))).atan();
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * (f64::sin_cos(v1).1 - ((v1) * (v1) + 1.0).ln()).atan();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, y + v1 + v1]
+    }
+    gen_443 gen_443_jvp gen_443_vjp {
+        let mut v1 = ((x[1]).atan2(2.0)).tanh();
+        let fv2 = |a: f64| (a * v1).atan2(2.0);
+        v1 = 0.5 * v1 + 0.5 * fv2(v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1).hypot(1.0)) / (1.0 + (x[0] - x[0]) * (x[0] - x[0]))).tanh(),
+                1 => v1 -= 0.5 * (v1 - v1 - 1.0 / (1.0 + (v1) * (v1))).tanh(),
+                _ => v1 *= 0.5 + 0.25 * (1.0 / (1.0 + ((v1) / (1.0 + (x[2]) * (x[2]))) * ((v1) / (1.0 + (x[2]) * (x[2]))))).atan(),
+            }
+        }
+        let mut v3 = if v1 - v1 < (x[0]).cos() { ((y).max(0.3_f64)).sin() } else { v1 - v1 + (y) * (1.5_f64) };
+        [v3 * v3, v3 - y + v3]
+    }
+    gen_445 gen_445_jvp gen_445_vjp {
+        let mut v1 = ((y) * (x[0])).tanh().powi(2);
+        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv2 {
+            0 => v1 += ((v1).atan() - (std::f64::consts::FRAC_PI_4) / (1.0 + (v1) * (v1))).sin(),
+            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
+            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        }
+        let mut v3 = (v1 - v1) * ((1.5_f64).cos());
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        v1 -= 0.1 * sweep(&[v3, x[1]], v1).tanh();
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v3;
+        }
+        v3 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).max(-0.75_f64)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        [v3 * v3, (v3).max(2.0_f64) + v3]
+    }
+    gen_450 gen_450_jvp gen_450_vjp {
+        let mut v1 = (x[1]) / (1.0 + (x[2]) * (x[2])) - (x[2]) * (x[1]);
+        for i in 0..3 {
+            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
+        }
         let mut it = 0;
         let rv2 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).sin()) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
+            let next = 0.5 * v1 + 0.25 * (x[2] - v1 + v1 + v1).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let mut v3 = x;
+        v3[2] = ((v1).atan2(2.0) - (v1).tanh().powi(2)).atan();
+        v3[0] += v3[2] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * (((v1) / (1.0 + (v4) * (v4))).sin()).sin();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        v4 += 0.5 * x.iter().map(|v| v * y).max_by(|p, q| p.total_cmp(q)).unwrap();
+        let mut v5 = ((v1) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1));
+        let mut k = 0;
+        while k < 5 {
+            v4 = 0.75 * v4 + 0.25 * ((v1 - x[2]) / (1.0 + ((x[0]) * (x[2])) * ((x[0]) * (x[2])))).atan();
+            k += 1;
+            if v4 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, 0.3_f64 + x[1] + v1]
+    }
+    gen_453 gen_453_jvp gen_453_vjp {
+        let mut v1 = ((x[1]) / (1.0 + (x[2]) * (x[2]))) * ((2.0_f64) * (x[2]));
+        for xi in x {
+            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
+        }
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (x[2]) * (x[2]))).atan()).atan();
+            k += 1;
+        }
+        v1 += 0.5 * guarded(v1, v1).unwrap_or(0.25);
+        let mv3 = x.map(|v| ((v + v1) * (v + v1) + 1.0).sqrt());
+        v1 += 0.25 * mv3[0] * mv3[2];
+        v1 = mix(v1, v1);
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (2.0_f64)).cos()).atan(),
+                1 => v1 -= 0.5 * ((v1 + v1).cos()).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) * (v1 + v1)).atan(),
+            }
+        }
+        [v1 * v1, (v1).abs() + v1]
+    }
+    gen_455 gen_455_jvp gen_455_vjp {
+        let mut v1 = ((x[0]) * (x[0])).tanh().exp();
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
+        }
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((1.5_f64) * (v1)).atan2(2.0)).atan();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        let vv3: Vec<f64> = x.iter().map(|v| v * 2.0_f64).collect();
+        v1 += 0.25 * vv3[1] + 0.1 * vv3.iter().sum::<f64>();
+        [v1 * v1, (x[0]) * (v1) + v1]
+    }
+    gen_458 gen_458_jvp gen_458_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))) / (1.0 + (x[2] - x[2]) * (x[2] - x[2]));
+        v1 *= 0.5 + 0.25 * ((v1 - v1) / (1.0 + ((v1).atan()) * ((v1).atan()))).tanh();
+        let dv2;
+        if v1 + x[2] > (v1).hypot(1.0) {
+            dv2 = (((x[1]) * (1.5_f64)) * (0.3_f64 + v1)).sin();
+        } else {
+            dv2 = (((v1) / (1.0 + (v1) * (v1))) * (y + std::f64::consts::FRAC_PI_4)).atan();
+        }
+        v1 += 0.5 * dv2;
+        v1 -= 0.5 * (v1 + v1 - v1 - v1).tanh();
+        if (v1) / (1.0 + (v1) * (v1)) > (v1) * (y) {
+            v1 -= 0.5 * (1.0 / (1.0 + ((v1) / (1.0 + (0.3_f64) * (0.3_f64))) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64))))).atan();
+        }
+        [v1 * v1, (v1) / (1.0 + (2.0_f64) * (2.0_f64)) + v1]
+    }
+    gen_459 gen_459_jvp gen_459_vjp {
+        let mut v1 = (x[0]) * (x[1]) + (1.5_f64) / (1.0 + (x[0]) * (x[0]));
+        for i in 0..3 {
+            match i {
+                0 => v1 += (((v1) * (v1) + 1.0).ln() - 1.0 / (1.0 + (v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * (f64::sin_cos(v1 - v1).1).sin(),
+                _ => v1 *= 0.5 + 0.25 * (((x[0]) / (1.0 + (x[0]) * (x[0]))) / (1.0 + ((v1).max(1.5_f64)) * ((v1).max(1.5_f64)))).atan(),
+            }
+        }
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let mut k = 0;
+        while k < 5 {
+            v1 = 0.75 * v1 + 0.25 * ((v1 + v1) / (1.0 + ((v1) / (1.0 + (v1) * (v1))) * ((v1) / (1.0 + (v1) * (v1))))).sin();
+            k += 1;
+            if v1 < -0.9 {
+                break;
+            }
+        }
+        [v1 * v1, (v1).tanh().exp() + v1]
+    }
+    gen_460 gen_460_jvp gen_460_vjp {
+        let mut v1 = (x[2]).hypot(1.0) + (x[1]) * (x[2]);
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).tanh().powi(2) * 0.5;
+        }
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).atan() * 0.5;
+        }
+        v1 += 0.25 * sweep(&x, 2.0_f64);
+        [v1 * v1, (x[0]) / (1.0 + (v1) * (v1)) + v1]
+    }
+    gen_464 gen_464_jvp gen_464_vjp {
+        let mut v1 = x[0] - x[1] + x[1] + x[0];
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * ((v1) * (x[2]) + -0.75_f64 - v1).atan();
             if it >= 3 {
                 break next;
             }
@@ -9454,458 +10617,55 @@ adrift_tests::generated_corpus! {
         v1 += 0.5 * rv2;
         let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv3 {
-            0 => v1 += (-0.75_f64 - v1 + (v1) * (v1)).tanh(),
-            m if x[m] > x[0] => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let vv4 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv4.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv4);
-        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
-    }
-    gen_185 gen_185_jvp gen_185_vjp {
-        let mut v1 = (x[0]) / (1.0 + (y) * (y)) - (y) * (x[1]);
-        v1 *= 0.5 + 0.25 * ((v1 + v1).max(2.0_f64)).atan();
-        let mut v2 = if (x[1]) / (1.0 + (v1) * (v1)) < x[1] + v1 { ((v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).tanh() } else { -0.75_f64 - v1 - v1 - y };
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (((std::f64::consts::FRAC_PI_4) * (y)) / (1.0 + (v2 - x[0]) * (v2 - x[0]))).tanh(),
+            0 => v1 += (((v1) / (1.0 + (y) * (y))).tanh().exp()).sin(),
             m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        v1 += (1.0 / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh();
-        [v1 * v2, (2.0_f64) * (v1) + v1]
+        let fv4 = |a: f64| (a * v1).tanh().powi(2);
+        v1 = 0.5 * v1 + 0.5 * fv4(y);
+        let dv5;
+        if (-0.75_f64).tanh().powi(2) > v1 + v1 {
+            dv5 = ((v1 + v1) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh();
+        } else {
+            dv5 = (v1 + v1 + (y) * (x[0])).atan();
+        }
+        v1 += 0.5 * dv5;
+        [v1 * v1, (v1) * (x[1]) + v1]
     }
-    gen_186 gen_186_jvp gen_186_vjp {
-        let mut v1 = ((x[0]).max(1.5_f64)) * ((std::f64::consts::FRAC_PI_4) / (1.0 + (x[0]) * (x[0])));
-        if (v1) * (y) > (x[0]).tanh().exp() {
-            v1 -= 0.5 * (1.0 / (1.0 + (v1 - std::f64::consts::FRAC_PI_4) * (v1 - std::f64::consts::FRAC_PI_4))).sin();
-        }
-        v1 = mix(v1, v1);
-        let mut v2 = ((v1) * (y)) / (1.0 + (v1 + y) * (v1 + y));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
-        }
-        let mv3 = x.map(|v| (v + v1).tanh().exp());
-        v1 += 0.25 * mv3[0] * mv3[0];
-        let fv4 = |a: f64| (a * v2).tanh().exp();
-        v2 = 0.5 * v2 + 0.5 * fv4(y);
-        let mut v5 = ((v2) * (v2)) / (1.0 + ((x[0]).cos()) * ((x[0]).cos()));
-        [v5 * v1, (y).atan2(2.0) + v5]
-    }
-    gen_193 gen_193_jvp gen_193_vjp {
-        let mut v1 = x[2] - x[2] + x[0] - x[2];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan2(2.0);
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).ln());
-        v1 -= 0.5 * ((v1) / (1.0 + (v1) * (v1)) - v1 + v1).sin();
+    gen_468 gen_468_jvp gen_468_vjp {
+        let mut v1 = (x[0]) * (x[1]) - (x[0]).tanh().powi(2);
         let mut v2 = x;
-        v2[2] = (((v1).tanh().powi(2)) / (1.0 + (y + y) * (y + y))).tanh();
+        v2[2] = (((v1) / (1.0 + (v1) * (v1))) * (x[0] + v1)).atan();
         v2[0] += v2[2] * 0.5;
         let mut v3 = v2[0] + v2[1] * v2[2];
-        [v3 * v1, (v3) * (v3) + v3]
-    }
-    gen_197 gen_197_jvp gen_197_vjp {
-        let mut v1 = (((x[0]) * (x[0]) + 1.0).powf(0.75)).tanh().exp();
-        let mut v2 = if (v1) * (v1) < (1.5_f64) * (-0.75_f64) { f64::sin_cos((x[1]).max(0.3_f64)).1 } else { v1 - v1 + (v1).tanh().exp() };
-        let wv3 = Wheel { c: 1.5 + (((v2).abs()).tanh().exp()).tanh(), steered: true };
-        v2 += 0.3 * wv3.force(v2) + 0.1 * Wheel::grip(&wv3, v2);
-        let mut v4 = x;
-        v4[2] = (((v1) / (1.0 + (0.3_f64) * (0.3_f64))) / (1.0 + ((v1).abs()) * ((v1).abs()))).sin();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = if ((v2) * (v2) + 1.0).sqrt() < x[2] + v1 { (v2) * (x[0]) + (2.0_f64).atan2(2.0) } else { ((v5).mul_add(0.3_f64, 0.25)).tanh().exp() };
-        for xi in x {
-            v6 = v6 * 0.75 + (xi).sin() * 0.5;
-        }
-        [v6 * v1, ((x[0]) * (x[0]) + 1.0).sqrt() + v6]
-    }
-    gen_202 gen_202_jvp gen_202_vjp {
-        let mut v1 = (x[1]) / (1.0 + (y) * (y)) - (x[2]) / (1.0 + (x[1]) * (x[1]));
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        v1 += (((v1).max(std::f64::consts::FRAC_PI_4)) * ((v1) * (v1))).tanh();
-        v1 *= 0.5 + 0.25 * (((v1).atan2(2.0)) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().powi(2) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        if (v1) * (x[2]) > (v1) * (v1) {
-            v1 -= 0.5 * ((v1 + x[0]).abs()).sin();
-        }
-        let mut v2 = if (v1) / (1.0 + (v1) * (v1)) < 1.5_f64 - v1 { (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) - (v1) * (v1) } else { ((x[1]).sin()).hypot(1.0) };
-        let mut k = 0;
-        while k < 5 {
-            v2 = 0.75 * v2 + 0.25 * ((y + v1) / (1.0 + (v2 - v1) * (v2 - v1))).atan();
-            k += 1;
-            if v2 < -0.9 {
-                break;
-            }
-        }
-        [v1 * v1, x[1] + y + v1]
-    }
-    gen_207 gen_207_jvp gen_207_vjp {
-        let mut v1 = (x[0] + 0.5_f64).tanh().powi(2);
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1).hypot(1.0) + (v1) / (1.0 + (v1) * (v1))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((x[1] - x[2]) / (1.0 + ((x[1]).sin()) * ((x[1]).sin()))).sin();
-            }
-        }
-        let fv3 = |a: f64| (a * v1).sin();
-        v1 = 0.5 * v1 + 0.5 * fv3(v1);
-        let vv4 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv4.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv4);
-        let mut v5 = x;
-        v5[0] = ((((1.5_f64) * (1.5_f64) + 1.0).sqrt()) / (1.0 + ((v1) * (v1)) * ((v1) * (v1)))).tanh();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
-        v6 += 0.5 * guarded(v6, v1).unwrap_or(0.25);
-        let mut v8 = ((v6) * (0.5_f64)) * ((2.0_f64) * (v6));
-        [v8 * v6, y + v8 + v8]
-    }
-    gen_208 gen_208_jvp gen_208_vjp {
-        let mut v1 = x[1] - x[1] + y - x[0];
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((0.3_f64 - x[0]).tanh().exp()).atan();
-            k += 1;
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        v1 *= 0.5 + 0.25 * (((v1).sin()) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)))).atan();
-        [v1 * v1, (v1) / (1.0 + (x[2]) * (x[2])) + v1]
-    }
-    gen_209 gen_209_jvp gen_209_vjp {
-        let mut v1 = (x[1]) * (x[1]) - (x[2]) * (x[1]);
-        v1 *= 0.5 + 0.25 * (((v1) * (std::f64::consts::FRAC_PI_4)).atan()).atan();
-        let mut v2 = (v1 - v1) * ((std::f64::consts::FRAC_PI_4).cos());
-        if (v1) / (1.0 + (0.3_f64) * (0.3_f64)) > (v1) * (x[2]) {
-            v2 *= 0.5 + 0.25 * (f64::sin_cos((x[1]).max(std::f64::consts::FRAC_PI_4)).1).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (((v2).atan2(2.0)) / (1.0 + (v2 + v1) * (v2 + v1))).atan();
-        }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((x[2] - v2).tanh()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        [v2 * v2, (x[2]) / (1.0 + (v2) * (v2)) + v2]
-    }
-    gen_215 gen_215_jvp gen_215_vjp {
-        let mut v1 = (x[0]).hypot(1.0) + ((x[2]) * (x[2]) + 1.0).sqrt();
-        v1 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (v1 + v1 + (std::f64::consts::FRAC_PI_4) * (y)).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        if (x[1]).max(std::f64::consts::FRAC_PI_4) > (y) * (v1) {
-            v1 += (((v1) / (1.0 + (v1) * (v1))) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
-        } else {
-            v1 *= 0.5 + 0.25 * ((v1) * (v1) - (y) / (1.0 + (v1) * (v1))).atan();
-        }
-        [v1 * v1, (x[0]).tanh().exp() + v1]
-    }
-    gen_223 gen_223_jvp gen_223_vjp {
-        let mut v1 = ((y) * (x[0])) / (1.0 + (x[0] + x[0]) * (x[0] + x[0]));
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[1] - v1 + (v1).tanh().exp()).atan();
-            k += 1;
-        }
-        let mut v3 = ((v1) * (x[0])) / (1.0 + (x[1] - x[2]) * (x[1] - x[2]));
-        v3 *= 0.5 + 0.25 * (((x[0] + x[2]) * (x[0] + x[2]) + 1.0).powf(0.75)).sin();
-        if x[0] - v1 > 2.0_f64 + y {
-            v3 = (((0.3_f64) / (1.0 + (v1) * (v1))).sin()).atan();
-        } else {
-            v1 += ((v3).tanh().powi(2) + y - v1).tanh();
-        }
-        v3 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).atan2(2.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        [v1 * v1, ((v1) * (v1) + 1.0).powf(0.75) + v1]
-    }
-    gen_227 gen_227_jvp gen_227_vjp {
-        let mut v1 = x[0] + y + (y).mul_add(-0.75_f64, 0.25);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).ln()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mv2 = Matrix2::new(x[1], 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((x[1] + -0.75_f64) * (v1 - v1)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        [v1 * v1, v1 - x[2] + v1]
-    }
-    gen_231 gen_231_jvp gen_231_vjp {
-        let mut v1 = (x[2]).sin() + (x[2]) / (1.0 + (x[1]) * (x[1]));
-        let mut v2 = x;
-        v2[0] = (((v1 - v1) * (v1 - v1) + 1.0).sqrt()).tanh();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        v3 += ((v1 - v3) * (v3 - -0.75_f64)).sin();
-        for xi in x {
-            v3 = v3 * 0.75 + f64::sin_cos(xi).1 * 0.5;
-        }
-        v1 += pacejka((v3).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v3 * v3, (v1).tanh().powi(2) + v3]
-    }
-    gen_245 gen_245_jvp gen_245_vjp {
-        let mut v1 = ((x[2]) * (x[1])).tanh().powi(2);
-        if (v1).tanh() > (y) * (x[1]) {
-            v1 += ((((v1) * (v1)) * ((v1) * (v1)) + 1.0).sqrt()).sin();
-        } else {
-            v1 -= 0.5 * (((v1) * (x[1])) * (x[1] + v1)).sin();
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh().powi(2);
-        }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * x[1];
-        }
-        v1 += (v1 - v1 + v1 + x[1]).tanh();
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[1]).abs()).cos()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        [v1 * v1, y + -0.75_f64 + v1]
-    }
-    gen_251 gen_251_jvp gen_251_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (1.5_f64) * (1.5_f64))).max(0.3_f64);
-        if 1.0 / (1.0 + (v1) * (v1)) > v1 + v1 {
-            v1 += ((v1 - y) * ((2.0_f64).tanh())).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * (((x[0]) * (v1)).mul_add(2.0_f64, 0.25)).tanh();
-        }
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((x[0]).tanh().powi(2)).tanh().powi(2)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).tanh();
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) * (v1) + ((x[0]) * (x[0]) + 1.0).ln()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        if 1.0 / (1.0 + (2.0_f64) * (2.0_f64)) > v1 - y {
-            v1 = ((((y).hypot(1.0)) * ((y).hypot(1.0)) + 1.0).ln()).atan();
-        }
-        [v1 * v1, v1 + v1 + v1]
-    }
-    gen_258 gen_258_jvp gen_258_vjp {
-        let mut v1 = x[1] - y + (x[1]) / (1.0 + (x[2]) * (x[2]));
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        let dv2;
-        if (v1) * (x[0]) > (v1) / (1.0 + (v1) * (v1)) {
-            dv2 = (1.0 / (1.0 + (x[0]) * (x[0])) - (v1) * (v1)).sin();
-        } else {
-            dv2 = ((v1 + -0.75_f64) / (1.0 + (x[1] + x[0]) * (x[1] + x[0]))).sin();
-        }
-        v1 += 0.5 * dv2;
-        let mut v3 = if (v1) * (v1) < (x[2]) * (v1) { ((v1) * (v1) + 1.0).powf(0.75) + (v1) / (1.0 + (v1) * (v1)) } else { v1 - 0.3_f64 + (v1).atan() };
-        v3 += 0.5 * guarded(x[0], v3).unwrap_or(0.25);
-        let [v5, v6] = rotate([v3, x[0]], 0.3);
-        v3 = v5 - v6;
-        let kv7 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv7 {
-            0 => v1 += (((v1 - v3) * (v1 - v3) + 1.0).sqrt()).atan(),
+        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
+        match kv4 {
+            0 => v1 += (((v3) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))) * (v1 + x[1])).tanh(),
             m if x[m] > v3 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v1) / (1.0 + (x[1]) * (x[1]))).hypot(1.0)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
+        let mut it = 0;
+        let rv5 = loop {
+            it += 1;
+            let next = 0.5 * v3 + 0.25 * (f64::sin_cos(v3 + x[0]).1).tanh();
+            if it >= 3 {
+                break next;
             }
+            v3 = next;
+        };
+        v3 += 0.5 * rv5;
+        if let Some(gv6) = guarded(v3, v3) {
+            v1 = 0.5 * v1 + 0.25 * gv6;
         }
-        [v3 * v1, 1.0 / (1.0 + (y) * (y)) + v3]
+        let zv7 = (v1).tanh() * 1.4 + 1.45;
+        let kv7 = zv7.floor() as usize;
+        v1 += TABLE[kv7] + (zv7 - kv7 as f64) * (TABLE[kv7 + 1] - TABLE[kv7]);
+        [v1 * v1, (x[2]) * (v3) + v1]
     }
-    gen_259 gen_259_jvp gen_259_vjp {
-        let mut v1 = y - x[2] - (x[2]) / (1.0 + (y) * (y));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v2 = if (v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) < (std::f64::consts::FRAC_PI_4).tanh().powi(2) { x[2] - y + 2.0_f64 - x[1] } else { ((v1).tanh()).atan() };
-        let mut v3 = if (v1) / (1.0 + (x[0]) * (x[0])) < v2 + x[1] { (v2 - x[0]) / (1.0 + (v1 + v2) * (v1 + v2)) } else { ((-0.75_f64).atan2(2.0)) / (1.0 + ((v1).atan2(2.0)) * ((v1).atan2(2.0))) };
-        let dv4;
-        if (v2) * (x[0]) > (v2).mul_add(0.3_f64, 0.25) {
-            dv4 = (((-0.75_f64).atan2(2.0)) * (v1 + v2)).tanh();
-        } else {
-            dv4 = ((y) / (1.0 + (v2) * (v2)) - (v2) / (1.0 + (x[0]) * (x[0]))).sin();
-        }
-        v2 += 0.5 * dv4;
-        [v3 * v3, ((y) * (y) + 1.0).sqrt() + v3]
-    }
-    gen_264 gen_264_jvp gen_264_vjp {
-        let mut v1 = ((y) * (std::f64::consts::FRAC_PI_4)) / (1.0 + (2.0_f64 + x[1]) * (2.0_f64 + x[1]));
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * v1;
-        }
-        let rv2 = Rotation2::new(x[0]);
-        v1 += 0.5 * (rv2 * Vector2::new(x[0], v1))[1];
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut v3 = if (std::f64::consts::FRAC_PI_4) / (1.0 + (x[1]) * (x[1])) < (v1).mul_add(0.3_f64, 0.25) { ((x[0] - v1) * (x[0] - v1) + 1.0).ln() } else { (v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) + (v1) * (x[2]) };
-        [v3 * v3, (v1) / (1.0 + (v1) * (v1)) + v3]
-    }
-    gen_268 gen_268_jvp gen_268_vjp {
-        let mut v1 = (x[2] - x[0]).sin();
-        let wv2 = Wheel { c: 1.5 + ((v1 - v1).tanh().powi(2)).tanh(), steered: true };
+    gen_472 gen_472_jvp gen_472_vjp {
+        let mut v1 = (x[0] + x[0]) * (x[0] - x[1]);
+        let wv2 = Wheel { c: 1.5 + ((std::f64::consts::FRAC_PI_4 + v1) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).sin(), steered: false };
         v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().powi(2));
-        [v1 * v1, v1 - v1 + v1]
-    }
-    gen_270 gen_270_jvp gen_270_vjp {
-        let mut v1 = (std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2])) - y - x[0];
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((y).mul_add(0.3_f64, 0.25)).atan2(2.0)).sin();
-            }
-        }
-        let mut v3 = ((std::f64::consts::FRAC_PI_4 + v1) * (std::f64::consts::FRAC_PI_4 + v1) + 1.0).powf(0.75);
-        [v1 * v1, (v1) * (v1) + v1]
-    }
-    gen_272 gen_272_jvp gen_272_vjp {
-        let mut v1 = (x[1] - y).sin();
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let wv3 = Wheel { c: 1.5 + ((x[2] - y) / (1.0 + (x[2] + x[0]) * (x[2] + x[0]))).sin(), steered: true };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut v4 = (y).sin() + std::f64::consts::FRAC_PI_4 - 2.0_f64;
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((v4 - 1.5_f64) * (v4 - 1.5_f64) + 1.0).powf(0.75)).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        [v4 * v4, (v1) * (v4) + v4]
-    }
-    gen_278 gen_278_jvp gen_278_vjp {
-        let mut v1 = (f64::sin_cos(x[2]).1).tanh().powi(2);
-        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).cos());
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) * (v1) - (v1).cos()).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).mul_add(2.0_f64, 0.25) + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        [v1 * v1, (x[0]) * (v1) + v1]
-    }
-    gen_280 gen_280_jvp gen_280_vjp {
-        let mut v1 = y + x[0] - (x[0]) / (1.0 + (x[1]) * (x[1]));
-        v1 -= 0.1 * sweep(&[x[1], x[1]], 1.5_f64).tanh();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh() * 0.5;
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (v1 - v1 - (v1).hypot(1.0)).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((1.5_f64).tanh().exp()) / (1.0 + (((v1) * (v1) + 1.0).ln()) * (((v1) * (v1) + 1.0).ln()))).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        [v1 * v1, (0.3_f64).tanh().powi(2) + v1]
-    }
-    gen_285 gen_285_jvp gen_285_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[2]) * (x[2]))).atan2(2.0);
-        v1 += x.iter().map(|v| (v * 0.5).tanh().exp()).sum::<f64>() * 0.25;
         for (i, &xi) in x.iter().enumerate() {
             if xi > 1.5_f64 {
                 continue;
@@ -9915,270 +10675,111 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1) * (v1) - (y) * (v1)).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+        let rv3 = Rotation2::new(y);
+        v1 += 0.5 * (rv3 * Vector2::new(x[0], v1))[1];
+        'outer: for i in 0..3 {
+            for j in 0..2 {
+                if x[i] * x[j] > 0.8 {
+                    break 'outer;
+                }
+                v1 = 0.5 * v1 + 0.25 * ((v1 + v1).cos()).tanh();
+            }
         }
-        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).powf(0.75)).sum::<f64>() * 0.25;
-        [v1 * v1, (v1) / (1.0 + (v1) * (v1)) + v1]
-    }
-    gen_288 gen_288_jvp gen_288_vjp {
-        let mut v1 = ((y).cos()) * ((x[1]) * (x[1]));
-        let mut v2 = x;
-        v2[1] = (f64::sin_cos(-0.75_f64).1 - (x[2]) * (v1)).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mv4 = x.map(|v| ((v + x[0]) * (v + x[0]) + 1.0).sqrt());
-        v3 += 0.25 * mv4[0] * mv4[1];
-        let vv5 = Vector3::new(x[0], v3, x[2]);
-        v3 += 0.25 * vv5.cross(&Vector3::new(y, 0.3, x[1])).dot(&vv5);
-        [v3 * v3, (2.0_f64).tanh().exp() + v3]
-    }
-    gen_289 gen_289_jvp gen_289_vjp {
-        let mut v1 = ((x[0]) * (x[2])) / (1.0 + (y + x[2]) * (y + x[2]));
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).cos()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (((x[0]) * (v1)).atan2(2.0)).tanh(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        v1 -= 0.5 * (v1 + v1 + (y) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4))).tanh();
-        if (v1) / (1.0 + (x[1]) * (x[1])) > (-0.75_f64) * (v1) {
-            v1 = (((y).sin()) * ((v1) * (v1))).sin();
-        } else {
-            v1 *= 0.5 + 0.25 * ((x[2] + v1) / (1.0 + (v1 + v1) * (v1 + v1))).sin();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
-        }
-        v1 = ((v1) / (1.0 + (y) * (y)) + (v1) / (1.0 + (y) * (y))).tanh();
-        let vv3 = Vector3::new(x[0], x[1], x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
-        [v1 * v1, (v1).tanh().exp() + v1]
-    }
-    gen_292 gen_292_jvp gen_292_vjp {
-        let mut v1 = ((x[1]).abs()).atan2(2.0);
-        let zv2 = (v1).tanh() * 1.4 + 1.45;
-        let kv2 = zv2.floor() as usize;
-        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (((y).max(2.0_f64)).cos()).tanh();
-            k += 1;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).powf(0.75)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v3 = x;
-        v3[0] = (((y) * (v1)) * ((x[0]).hypot(1.0))).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        [v1 * v1, (v1) * (v1) + v1]
-    }
-    gen_293 gen_293_jvp gen_293_vjp {
-        let mut v1 = (x[1] + -0.75_f64).atan();
         let mut it = 0;
-        let rv2 = loop {
+        let rv4 = loop {
             it += 1;
-            let next = 0.5 * v1 + 0.25 * ((x[1]).atan() + (v1) * (y)).sin();
+            let next = 0.5 * v1 + 0.25 * ((x[2]) * (v1) - v1 - v1).tanh();
             if it >= 3 {
                 break next;
             }
             v1 = next;
         };
-        v1 += 0.5 * rv2;
+        v1 += 0.5 * rv4;
+        let mut k = 0;
+        while k < 3 {
+            v1 = 0.5 * v1 + 0.25 * (((v1) * (x[0])) * (0.5_f64 + 0.3_f64)).tanh();
+            k += 1;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 2.0_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * 1.0 / (1.0 + (xi * v1) * (xi * v1)) + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        [v1 * v1, v1 + v1 + v1]
+    }
+    gen_474 gen_474_jvp gen_474_vjp {
+        let mut v1 = (((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[0]) / (1.0 + (x[1]) * (x[1]))) + 1.0).powf(0.75);
+        v1 += pacejka((x[2]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
+        v1 = ((v1 - v1) / (1.0 + ((std::f64::consts::FRAC_PI_4) * (v1)) * ((std::f64::consts::FRAC_PI_4) * (v1)))).tanh();
+        for (i, &xi) in x.iter().enumerate() {
+            if xi > 1.5_f64 {
+                continue;
+            }
+            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh().exp() + 0.1 * i as f64;
+            if v1 > 1.2 {
+                break;
+            }
+        }
+        let mut v2 = (v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) + (x[0]).abs();
+        [v2 * v2, 2.0_f64 + v1 + v2]
+    }
+    gen_477 gen_477_jvp gen_477_vjp {
+        let mut v1 = x[1] - x[2] + ((y) * (y) + 1.0).ln();
+        let mv2 = x.map(|v| (v + v1).atan());
+        v1 += 0.25 * mv2[2] * mv2[2];
+        let mv3 = Matrix2::new(v1, 0.5, x[1], 1.0);
+        v1 -= 0.1 * (mv3 * mv3.transpose()).determinant() + (mv3 * Vector2::new(v1, x[0])).y;
+        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).hypot(1.0)).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
+        for i in 0..3 {
+            v1 = 0.5 * v1 + (x[i] * v1).hypot(1.0);
+        }
+        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
+        [v1 * v1, (x[1]) * (x[2]) + v1]
+    }
+    gen_479 gen_479_jvp gen_479_vjp {
+        let mut v1 = (x[0] + y).atan2(2.0);
+        v1 += 0.25 * sweep(&x, v1);
+        let zv2 = (v1).tanh() * 1.4 + 1.45;
+        let kv2 = zv2.floor() as usize;
+        v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
+        let zv3 = (v1).tanh() * 1.4 + 1.45;
+        let kv3 = zv3.floor() as usize;
+        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
+        v1 *= 0.5 + 0.25 * (((v1) * (v1)).max(std::f64::consts::FRAC_PI_4)).sin();
+        let fv4 = |a: f64| (a * y).max(std::f64::consts::FRAC_PI_4);
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        for w in x.windows(2) {
+            v1 += 0.25 * (w[1] - w[0]) * v1;
+        }
         let mut k = 0;
         while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1 + y).tanh().powi(2)).atan();
+            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (v1) * (v1)) + (v1) * (x[1])).tanh();
             k += 1;
             if v1 < -0.9 {
                 break;
             }
         }
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1 - x[2]).abs()).sin();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        [v1 * v1, (v1).atan2(2.0) + v1]
+        [v1 * v1, (v1).mul_add(-0.75_f64, 0.25) + v1]
     }
-    gen_297 gen_297_jvp gen_297_vjp {
-        let mut v1 = (x[2] + x[2]).cos();
-        for w in x.windows(2) {
-            v1 += 0.25 * (w[1] - w[0]) * x[1];
-        }
-        let mut v2 = x;
-        v2[0] = ((x[2]).hypot(1.0) + (v1) * (v1)).sin();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        for xi in x {
-            v3 = v3 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((1.0 / (1.0 + (v1) * (v1))) * (1.0 / (1.0 + (v1) * (v1))) + 1.0).sqrt()).sin(),
-                1 => v1 -= 0.5 * ((x[1]) / (1.0 + (v1) * (v1)) - (v1) / (1.0 + (v3) * (v3))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((v1).max(2.0_f64) + (y) * (1.5_f64)).tanh(),
-            }
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v3).tanh().powi(2)) * ((x[0]).max(1.5_f64))).sin();
-            }
-        }
-        [v1 * v3, v1 - x[2] + v1]
-    }
-    gen_300 gen_300_jvp gen_300_vjp {
-        let mut v1 = ((x[1] - x[0]) * (x[1] - x[0]) + 1.0).powf(0.75);
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1).mul_add(-0.75_f64, 0.25)).sin(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) / (1.0 + (y) * (y)) + (v1) * (x[0])).sin(),
-                1 => v1 -= 0.5 * ((((0.5_f64) * (0.5_f64) + 1.0).powf(0.75)).atan2(2.0)).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((y) / (1.0 + (v1) * (v1))).atan2(2.0)).sin(),
-            }
-        }
-        if (x[0]).abs() > x[0] + v1 {
-            v1 = (((v1).tanh().exp()) / (1.0 + ((y) * (-0.75_f64)) * ((y) * (-0.75_f64)))).sin();
+    gen_482 gen_482_jvp gen_482_vjp {
+        let mut v1 = ((0.5_f64) / (1.0 + (x[2]) * (x[2]))).hypot(1.0);
+        let mv2 = x.map(|v| (v + v1).abs());
+        v1 += 0.25 * mv2[2] * mv2[0];
+        if (x[2]) / (1.0 + (v1) * (v1)) > (std::f64::consts::FRAC_PI_4).tanh() {
+            v1 *= 0.5 + 0.25 * ((v1 + y) * ((0.5_f64).hypot(1.0))).sin();
         } else {
-            v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + (v1 + x[1]) * (v1 + x[1]))).tanh();
+            v1 = (((v1) * (v1)) * (-0.75_f64 - std::f64::consts::FRAC_PI_4)).atan();
         }
-        let vv3 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
-        let mut v4 = (v1) / (1.0 + (v1) * (v1)) - v1 + 2.0_f64;
-        for xi in x {
-            v4 = v4 * 0.75 + (xi).atan() * 0.5;
-        }
-        let mut it = 0;
-        let rv5 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((1.5_f64) / (1.0 + (v1) * (v1))) * ((1.5_f64) / (1.0 + (v1) * (v1))))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv5;
-        [v1 * v4, v1 - x[1] + v1]
-    }
-    gen_310 gen_310_jvp gen_310_vjp {
-        let mut v1 = y - y - (x[0]).atan2(2.0);
-        let mv2 = x.map(|v| ((v + x[0]) * (v + x[0]) + 1.0).ln());
-        v1 += 0.25 * mv2[1] * mv2[1];
-        for i in 0..3 {
-            match i {
-                0 => v1 += ((v1) / (1.0 + (x[0]) * (x[0])) - (v1) * (x[2])).tanh(),
-                1 => v1 -= 0.5 * (((x[2]) * (x[2])) * ((-0.75_f64).mul_add(-0.75_f64, 0.25))).atan(),
-                _ => v1 *= 0.5 + 0.25 * ((y) * (x[2]) - v1 + x[0]).atan(),
-            }
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        let mut v3 = x;
-        v3[1] = ((((v1) * (v1) + 1.0).powf(0.75)) * ((0.3_f64) * (v1))).atan();
-        v3[2] += v3[1] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        for xi in x {
-            v4 = v4 * 0.75 + (xi).abs() * 0.5;
-        }
-        let rv5 = Rotation2::new(y);
-        v4 += 0.5 * (rv5 * Vector2::new(x[0], std::f64::consts::FRAC_PI_4))[1];
-        [v4 * v4, (x[1]) / (1.0 + (v4) * (v4)) + v4]
-    }
-    gen_315 gen_315_jvp gen_315_vjp {
-        let mut v1 = ((x[1]).atan2(2.0)).tanh();
-        let wv2 = Wheel { c: 1.5 + ((((y) * (y) + 1.0).sqrt()) * (v1 + v1)).sin(), steered: false };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        [v1 * v1, (2.0_f64).atan2(2.0) + v1]
-    }
-    gen_317 gen_317_jvp gen_317_vjp {
-        let mut v1 = 1.0 / (1.0 + (y + 0.3_f64) * (y + 0.3_f64));
-        v1 -= 0.25 * guarded(v1, x[2]).map_or(0.1, |g| g * g);
-        let mut v3 = x;
-        v3[0] = (((x[2]) * (v1)).mul_add(0.5_f64, 0.25)).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mv5 = x.map(|v| (v + v4).atan2(2.0));
-        v1 += 0.25 * mv5[0] * mv5[2];
-        let vv6 = Vector3::new(x[0], v1, x[2]);
-        v1 += 0.25 * vv6.cross(&Vector3::new(v4, 0.3, x[1])).dot(&vv6);
-        let mut v7 = if (v1) / (1.0 + (x[1]) * (x[1])) < (x[2]) * (v1) { ((x[1]) * (x[1]) + 1.0).sqrt() + (1.5_f64).sin() } else { ((2.0_f64).atan2(2.0)) * (v1 + v1) };
-        [v7 * v4, v4 - y + v7]
-    }
-    gen_318 gen_318_jvp gen_318_vjp {
-        let mut v1 = f64::sin_cos(x[0]).1 - (x[2]).max(-0.75_f64);
-        let mut v2 = ((y) * (v1)).max(std::f64::consts::FRAC_PI_4);
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).sin();
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        let mut v3 = if (x[0]) / (1.0 + (v2) * (v2)) < (x[0]).atan2(2.0) { ((v1) * (v2)) * (v1 + v1) } else { (v1 - x[0]) / (1.0 + ((x[0]) * (v2)) * ((x[0]) * (v2))) };
-        v2 -= 0.1 * sweep(&[v1, x[1]], v1).tanh();
-        [v1 * v3, (x[2]) * (v3) + v1]
-    }
-    gen_323 gen_323_jvp gen_323_vjp {
-        let mut v1 = ((x[0]).abs()).mul_add(0.3_f64, 0.25);
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).hypot(1.0)).tanh();
-            }
-        }
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).ln();
+        v1 = ((x[2]).mul_add(-0.75_f64, 0.25) + (v1).tanh()).sin();
+        if (y).atan2(2.0) > v1 + v1 {
+            v1 = ((x[0]).mul_add(-0.75_f64, 0.25) + (v1) / (1.0 + (v1) * (v1))).sin();
         }
         for (i, &xi) in x.iter().enumerate() {
-            if xi > 1.5_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        v1 += ((v1) / (1.0 + (x[1]) * (x[1])) - f64::sin_cos(v1).1).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).powf(0.75) * 0.5;
-        }
-        [v1 * v1, v1 - std::f64::consts::FRAC_PI_4 + v1]
-    }
-    gen_327 gen_327_jvp gen_327_vjp {
-        let mut v1 = x[2] - x[1] + (x[1]).mul_add(std::f64::consts::FRAC_PI_4, 0.25);
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
+            if xi > 0.3_f64 {
                 continue;
             }
             v1 = 0.5 * v1 + 0.25 * (xi * v1).cos() + 0.1 * i as f64;
@@ -10186,757 +10787,110 @@ adrift_tests::generated_corpus! {
                 break;
             }
         }
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
-        let mv2 = x.map(|v| (v + 0.5_f64).hypot(1.0));
-        v1 += 0.25 * mv2[2] * mv2[1];
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v1 * v1, ((v1) * (v1) + 1.0).ln() + v1]
-    }
-    gen_339 gen_339_jvp gen_339_vjp {
-        let mut v1 = ((x[1]).atan2(2.0)).cos();
-        v1 = mix(v1, std::f64::consts::FRAC_PI_4);
-        let mut v2 = ((x[1]).abs()).sin();
-        v1 -= 0.5 * ((f64::sin_cos(v2).1).max(std::f64::consts::FRAC_PI_4)).atan();
-        v1 -= 0.5 * ((2.0_f64) * (v1) + (v1) * (x[1])).sin();
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).tanh().exp() * 0.5;
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).hypot(1.0));
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        [v1 * v2, (-0.75_f64).sin() + v1]
-    }
-    gen_351 gen_351_jvp gen_351_vjp {
-        let mut v1 = (y) / (1.0 + (x[1]) * (x[1])) + x[2] + y;
-        v1 += 0.5 * x.iter().map(|v| v * 2.0_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (y + x[2] - x[0] + y).sin();
-            k += 1;
-        }
-        let mut v2 = ((v1) * (v1)) / (1.0 + ((y).hypot(1.0)) * ((y).hypot(1.0)));
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
-        [v1 * v1, (v2).atan2(2.0) + v1]
-    }
-    gen_352 gen_352_jvp gen_352_vjp {
-        let mut v1 = (((x[1]) * (x[1])) * ((x[1]) * (x[1])) + 1.0).powf(0.75);
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * ((v) * (v) + 1.0).sqrt()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        let mut v2 = ((v1).cos()) * ((v1) / (1.0 + (v1) * (v1)));
-        let fv3 = |a: f64| (a * v2).atan();
-        v2 = 0.5 * v2 + 0.5 * fv3(y);
-        x.iter().for_each(|&xi| v2 = 0.75 * v2 + 0.25 * (xi).tanh().powi(2));
-        [v2 * v2, (v1).tanh().powi(2) + v2]
-    }
-    gen_355 gen_355_jvp gen_355_vjp {
-        let mut v1 = (((x[1]) * (x[1]) + 1.0).powf(0.75)).max(1.5_f64);
-        let wv2 = Wheel { c: 1.5 + (((1.5_f64).abs()) * (v1 + y)).tanh(), steered: true };
-        v1 += 0.3 * wv2.force(v1) + 0.1 * Wheel::grip(&wv2, v1);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > -0.75_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).tanh() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        let mut v5 = (v1 - y) / (1.0 + ((v1) / (1.0 + (x[1]) * (x[1]))) * ((v1) / (1.0 + (x[1]) * (x[1]))));
-        let [v6, v7] = rotate([v1, v1], 0.3);
-        v1 = v6 - v7;
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v1) / (1.0 + (-0.75_f64) * (-0.75_f64)) + v1 - v5).sin();
-            k += 1;
-        }
-        [v5 * v1, (0.3_f64).tanh().exp() + v5]
-    }
-    gen_357 gen_357_jvp gen_357_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))) * ((x[1]) * (y));
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).cos();
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (((y) * (v1)) / (1.0 + (((v1) * (v1) + 1.0).powf(0.75)) * (((v1) * (v1) + 1.0).powf(0.75)))).atan();
-            k += 1;
-            if v1 < -0.9 {
-                break;
+            match i {
+                0 => v1 += (x[0] + v1 - (v1).atan()).tanh(),
+                1 => v1 -= 0.5 * (((x[2]) * (v1)) / (1.0 + (v1 - v1) * (v1 - v1))).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((v1 + v1) / (1.0 + ((-0.75_f64) * (v1)) * ((-0.75_f64) * (v1)))).tanh(),
             }
         }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((std::f64::consts::FRAC_PI_4) * (v1)) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).atan();
-            }
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v1 * v1, ((v1) * (v1) + 1.0).ln() + v1]
-    }
-    gen_358 gen_358_jvp gen_358_vjp {
-        let mut v1 = (((2.0_f64).sin()) * ((2.0_f64).sin()) + 1.0).ln();
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).powf(0.75)).tanh().powi(2)).sin();
-            k += 1;
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((v1).atan2(2.0) + v1 + v1).atan();
-            }
-        }
-        let fv2 = |a: f64| ((a * std::f64::consts::FRAC_PI_4) * (a * std::f64::consts::FRAC_PI_4) + 1.0).ln();
-        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
-        for xi in x {
-            v1 = v1 * 0.75 + 1.0 / (1.0 + (xi) * (xi)) * 0.5;
-        }
-        if (x[0]) / (1.0 + (v1) * (v1)) > (v1) * (v1) {
-            v1 += ((v1) * (x[0]) - (v1) * (v1)).tanh();
-        } else {
-            v1 *= 0.5 + 0.25 * ((x[2] + v1).tanh().powi(2)).tanh();
-        }
+        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
         [v1 * v1, (x[1]) * (v1) + v1]
     }
-    gen_364 gen_364_jvp gen_364_vjp {
-        let mut v1 = (x[0] + x[1]).cos();
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1) * (v1) - y - v1).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).ln()) * ((v1).tanh())).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        v1 += x.iter().map(|v| (v * 0.5).mul_add(2.0_f64, 0.25)).sum::<f64>() * 0.25;
-        let mut v4 = ((v1).sin()).atan2(2.0);
-        if let Some(gv5) = guarded(v4, v4) {
-            v1 = 0.5 * v1 + 0.25 * gv5;
+    gen_484 gen_484_jvp gen_484_vjp {
+        let mut v1 = f64::sin_cos((0.3_f64).max(1.5_f64)).1;
+        if let Some(gv2) = guarded(x[0], v1) {
+            v1 = 0.5 * v1 + 0.25 * gv2;
         }
-        [v4 * v4, (y) * (y) + v4]
-    }
-    gen_367 gen_367_jvp gen_367_vjp {
-        let mut v1 = ((x[1]).hypot(1.0)) / (1.0 + (x[0] + x[2]) * (x[0] + x[2]));
-        let mut v2 = (((v1) * (x[2])) * ((v1) * (x[2])) + 1.0).powf(0.75);
-        let mut v3 = x;
-        v3[2] = (((v2) * (v1)).tanh().powi(2)).sin();
-        v3[0] += v3[2] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mut k = 0;
-        while k < 5 {
-            v4 = 0.75 * v4 + 0.25 * ((v2 - y) * (f64::sin_cos(v1).1)).atan();
-            k += 1;
-            if v4 < -0.9 {
-                break;
-            }
-        }
-        v1 -= 0.5 * (v1 + y - v2 + v1).atan();
-        let mut v5 = if v2 - v4 < (y) / (1.0 + (v2) * (v2)) { ((v4 - v4) * (v4 - v4) + 1.0).sqrt() } else { (y) * (1.5_f64) + (v1).max(0.5_f64) };
-        [v1 * v4, 1.0 / (1.0 + (v4) * (v4)) + v1]
-    }
-    gen_368 gen_368_jvp gen_368_vjp {
-        let mut v1 = (x[1] - x[1]) / (1.0 + (y + x[0]) * (y + x[0]));
-        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
-        let mut v3 = (v1).atan() - v1 - v1;
-        let mut k = 0;
-        while k < 3 {
-            v3 = 0.5 * v3 + 0.25 * ((((x[2]) / (1.0 + (v1) * (v1))) * ((x[2]) / (1.0 + (v1) * (v1))) + 1.0).ln()).atan();
-            k += 1;
-        }
-        [v3 * v3, (y) / (1.0 + (x[0]) * (x[0])) + v3]
-    }
-    gen_371 gen_371_jvp gen_371_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (y) * (y))) * ((y) * (x[1]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((v1).abs() + 0.3_f64 + v1).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        let mut v3 = x;
-        v3[0] = ((v1) / (1.0 + (v1) * (v1)) - (y).tanh().exp()).sin();
-        v3[1] += v3[0] * 0.5;
-        let mut v4 = v3[0] + v3[1] * v3[2];
-        let mv5 = x.map(|v| f64::sin_cos(v + y).1);
-        v4 += 0.25 * mv5[2] * mv5[0];
-        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v1 += (((v1) * (v4)) * ((v4).sin())).tanh(),
-            m if x[m] > 0.3_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        let dv7;
-        if (x[1]).tanh().exp() > y - v4 {
-            dv7 = (v4 - v4 - (x[2]).cos()).atan();
-        } else {
-            dv7 = (((v1) / (1.0 + (v4) * (v4))) / (1.0 + (((v1) * (v1) + 1.0).sqrt()) * (((v1) * (v1) + 1.0).sqrt()))).atan();
-        }
-        v1 += 0.5 * dv7;
-        [v1 * v1, 2.0_f64 - y + v1]
-    }
-    gen_375 gen_375_jvp gen_375_vjp {
-        let mut v1 = x[1] - x[2] - x[0] - x[0];
-        v1 -= 0.25 * guarded(v1, v1).map_or(0.1, |g| g * g);
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 0.3_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).atan() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + (v1 + v1) * (v1 + v1))).atan();
-            }
-        }
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * (x[0] + x[1] - ((x[1]) * (x[1]) + 1.0).ln()).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v1 += x.iter().map(|v| (v * 0.5).tanh()).sum::<f64>() * 0.25;
-        let wv3 = Wheel { c: 1.5 + ((v1).cos() - (x[0]) * (x[1])).sin(), steered: true };
-        v1 += 0.3 * wv3.force(y) + 0.1 * Wheel::grip(&wv3, v1);
-        [v1 * v1, (x[0]) * (y) + v1]
-    }
-    gen_377 gen_377_jvp gen_377_vjp {
-        let mut v1 = (x[1] + y) * ((x[2]) * (x[1]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).tanh().exp()) / (1.0 + (v1 + x[0]) * (v1 + x[0]))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let mut v3 = (v1 - x[0]).hypot(1.0);
-        let mut v4 = x;
-        v4[2] = (((v3) / (1.0 + (v1) * (v1))).max(0.5_f64)).tanh();
-        v4[0] += v4[2] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        let mut v6 = (v3 - x[0]) * ((v1).tanh().powi(2));
-        v6 += 0.5 * x.iter().map(|v| v * -0.75_f64).max_by(|p, q| p.total_cmp(q)).unwrap();
-        let mut k = 0;
-        while k < 3 {
-            v6 = 0.5 * v6 + 0.25 * (((x[2]) * (v1)) * (v3 + y)).sin();
-            k += 1;
-        }
-        [v5 * v1, v5 - v6 + v5]
-    }
-    gen_379 gen_379_jvp gen_379_vjp {
-        let mut v1 = ((x[0]).hypot(1.0)).cos();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += ((v1 + v1) / (1.0 + ((v1).tanh()) * ((v1).tanh()))).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        for i in 0..3 {
-            match i {
-                0 => v1 += (((y).tanh().powi(2)) * ((v1) / (1.0 + (0.3_f64) * (0.3_f64)))).atan(),
-                1 => v1 -= 0.5 * (((v1) / (1.0 + (v1) * (v1))).tanh()).tanh(),
-                _ => v1 *= 0.5 + 0.25 * (((x[2]) / (1.0 + (v1) * (v1))).cos()).sin(),
-            }
-        }
-        let zv3 = (v1).tanh() * 1.4 + 1.45;
-        let kv3 = zv3.floor() as usize;
-        v1 += TABLE[kv3] + (zv3 - kv3 as f64) * (TABLE[kv3 + 1] - TABLE[kv3]);
-        let dv4;
-        if x[2] + v1 > (x[0]) * (v1) {
-            dv4 = ((v1 - v1) * (v1 + v1)).tanh();
-        } else {
-            dv4 = (((v1).tanh().powi(2)) * (0.5_f64 + x[1])).atan();
-        }
-        v1 += 0.5 * dv4;
-        [v1 * v1, (2.0_f64) * (x[1]) + v1]
-    }
-    gen_384 gen_384_jvp gen_384_vjp {
-        let mut v1 = (x[1]) * (x[0]) - (x[1]) / (1.0 + (y) * (y));
-        v1 += x.iter().map(|v| f64::sin_cos(v * 0.5).1).sum::<f64>() * 0.25;
-        for (i, &xi) in x.iter().enumerate() {
-            if xi > 2.0_f64 {
-                continue;
-            }
-            v1 = 0.5 * v1 + 0.25 * (xi * v1).sin() + 0.1 * i as f64;
-            if v1 > 1.2 {
-                break;
-            }
-        }
-        let mut v2 = x;
-        v2[0] = ((x[2] - y).abs()).atan();
-        v2[1] += v2[0] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        [v3 * v3, (v3) / (1.0 + (v3) * (v3)) + v3]
-    }
-    gen_389 gen_389_jvp gen_389_vjp {
-        let mut v1 = (x[0] + x[0]) * (x[1] - x[1]);
-        v1 += ((x[2]).max(1.5_f64) - (v1) * (v1)).sin();
-        let mut v2 = (x[2]) / (1.0 + (v1) * (v1)) - (v1).max(0.5_f64);
-        if let Some(gv3) = guarded(v2, v2) {
-            v1 = 0.5 * v1 + 0.25 * gv3;
-        }
-        [v1 * v2, v1 + v2 + v1]
-    }
-    gen_393 gen_393_jvp gen_393_vjp {
-        let mut v1 = (x[2]).atan2(2.0) + (x[1]) * (x[0]);
-        if (v1) * (v1) > v1 - y {
-            v1 = (((x[1]) * (v1)).hypot(1.0)).sin();
-        } else {
-            v1 -= 0.5 * ((v1 - v1) * (((x[2]) * (x[2]) + 1.0).ln())).sin();
-        }
-        let mv2 = x.map(|v| 1.0 / (1.0 + (v + x[2]) * (v + x[2])));
-        v1 += 0.25 * mv2[1] * mv2[2];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).sin() * 0.5;
-        }
-        let wv3 = Wheel { c: 1.5 + ((y).max(1.5_f64) + -0.75_f64 - y).sin(), steered: true };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let mut v4 = if (y) / (1.0 + (x[0]) * (x[0])) < 0.3_f64 + y { 0.3_f64 + v1 - (v1).tanh().powi(2) } else { -0.75_f64 - v1 + 2.0_f64 - y };
-        v1 -= 0.5 * ((x[0]) / (1.0 + (v1) * (v1)) + (x[2]).tanh().powi(2)).tanh();
-        [v1 * v4, v1 - v4 + v1]
-    }
-    gen_395 gen_395_jvp gen_395_vjp {
-        let mut v1 = (x[2] + x[0]).tanh().exp();
-        let mv2 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv2 * mv2.transpose()).determinant() + (mv2 * Vector2::new(v1, x[0])).y;
-        v1 += 0.25 * sweep(&x, v1);
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan());
-        v1 += 0.5 * x.iter().map(|v| v * v1).max_by(|p, q| p.total_cmp(q)).unwrap();
-        [v1 * v1, (v1) * (0.3_f64) + v1]
-    }
-    gen_403 gen_403_jvp gen_403_vjp {
-        let mut v1 = ((y - x[1]) * (y - x[1]) + 1.0).ln();
-        for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).ln() * 0.5;
-        }
-        let fv2 = |a: f64| (a * v1).atan();
-        v1 = 0.5 * v1 + 0.5 * fv2(y);
-        let fv3 = |a: f64| (a * v1).mul_add(1.5_f64, 0.25);
-        v1 = 0.5 * v1 + 0.5 * fv3(x[1]);
-        v1 += x.iter().map(|v| (v * 0.5).max(2.0_f64)).sum::<f64>() * 0.25;
+        let rv3 = Rotation2::new(v1);
+        v1 += 0.5 * (rv3 * Vector2::new(x[0], y))[1];
+        v1 += x.iter().map(|v| ((v * 0.5) * (v * 0.5) + 1.0).ln()).sum::<f64>() * 0.25;
         let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
         match kv4 {
-            0 => v1 += (((v1) * (0.3_f64)) / (1.0 + (v1 + y) * (v1 + y))).atan(),
-            m if x[m] > y => v1 = 0.5 * v1 + 0.25 * x[m],
+            0 => v1 += ((v1) / (1.0 + (x[1]) * (x[1])) - 1.0 / (1.0 + (v1) * (v1))).sin(),
+            m if x[m] > -0.75_f64 => v1 = 0.5 * v1 + 0.25 * x[m],
             m => v1 -= 0.25 * x[m] * (v1).tanh(),
         }
-        if let Some(gv5) = guarded(v1, v1) {
-            v1 = 0.5 * v1 + 0.25 * gv5;
-        }
-        let kv6 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv6 {
-            0 => v1 += ((v1) * (y) + v1 + v1).sin(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        [v1 * v1, v1 + x[0] + v1]
+        [v1 * v1, v1 - y + v1]
     }
-    gen_404 gen_404_jvp gen_404_vjp {
-        let mut v1 = f64::sin_cos(x[2] - x[1]).1;
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * ((y - -0.75_f64) * (((std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4) + 1.0).sqrt())).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        v1 += (v1 + 0.3_f64 + v1 - v1).tanh();
-        v1 += ((((x[2]) * (x[2]) + 1.0).powf(0.75)).mul_add(0.3_f64, 0.25)).tanh();
-        let rv3 = Rotation2::new(v1);
-        v1 += 0.5 * (rv3 * Vector2::new(x[0], v1))[1];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).atan2(2.0) * 0.5;
-        }
-        v1 += 0.25 * x.windows(2).zip(x.iter()).map(|(w, &v)| (w[1] - w[0]) * (v).tanh().exp()).sum::<f64>() + 0.1 * x.chunks(3).map(|c| c[0] * c[2]).sum::<f64>();
-        v1 = mix(v1, x[2]);
-        [v1 * v1, (v1) * (v1) + v1]
-    }
-    gen_409 gen_409_jvp gen_409_vjp {
-        let mut v1 = ((x[2]).mul_add(0.5_f64, 0.25)).atan2(2.0);
-        let mv2 = x.map(|v| 1.0 / (1.0 + (v + y) * (v + y)));
-        v1 += 0.25 * mv2[2] * mv2[0];
-        for i in 0..3 {
-            v1 = 0.5 * v1 + f64::sin_cos(x[i] * v1).1;
-        }
-        let dv3;
-        if ((x[1]) * (x[1]) + 1.0).sqrt() > (v1) * (v1) {
-            dv3 = (((v1) * (v1)) / (1.0 + ((y).max(-0.75_f64)) * ((y).max(-0.75_f64)))).atan();
-        } else {
-            dv3 = ((x[0] - x[1]) / (1.0 + ((v1) * (x[2])) * ((v1) * (x[2])))).tanh();
-        }
-        v1 += 0.5 * dv3;
-        [v1 * v1, x[2] + v1 + v1]
-    }
-    gen_413 gen_413_jvp gen_413_vjp {
-        let mut v1 = 1.0 / (1.0 + (x[0] + std::f64::consts::FRAC_PI_4) * (x[0] + std::f64::consts::FRAC_PI_4));
-        let mv2 = x.map(|v| (v + v1).mul_add(2.0_f64, 0.25));
-        v1 += 0.25 * mv2[2] * mv2[2];
-        for xi in x {
-            v1 = v1 * 0.75 + (xi).hypot(1.0) * 0.5;
-        }
-        v1 += pacejka((v1).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((x[0]) * (y)) * ((2.0_f64).mul_add(-0.75_f64, 0.25))).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv3;
-        [v1 * v1, v1 + v1 + v1]
-    }
-    gen_420 gen_420_jvp gen_420_vjp {
-        let mut v1 = ((x[1]) / (1.0 + (x[0]) * (x[0]))) * ((x[0]) * (x[1]));
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1) * (v1)) / (1.0 + ((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))))).tanh();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        [v1 * v1, (x[2]) * (-0.75_f64) + v1]
-    }
-    gen_424 gen_424_jvp gen_424_vjp {
-        let mut v1 = ((x[0]) * (x[0])) / (1.0 + (y + y) * (y + y));
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * (x[2] - x[1] + (x[0]).abs()).atan();
-            k += 1;
-        }
+    gen_485 gen_485_jvp gen_485_vjp {
+        let mut v1 = (x[1] - x[1]).max(2.0_f64);
         let dv2;
-        if v1 + v1 > (v1) / (1.0 + (v1) * (v1)) {
-            dv2 = (1.5_f64 - x[1] + (x[2]) * (v1)).tanh();
+        if (1.5_f64) / (1.0 + (x[2]) * (x[2])) > 0.3_f64 + v1 {
+            dv2 = ((v1) * (v1) + x[0] - v1).sin();
         } else {
-            dv2 = ((v1 - v1) * (x[2] + v1)).sin();
+            dv2 = ((v1) / (1.0 + (0.5_f64) * (0.5_f64)) + y - y).tanh();
         }
         v1 += 0.5 * dv2;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).max(0.3_f64);
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * ((xi) * (xi) + 1.0).sqrt());
-        let dv3;
-        if (y) * (v1) > (x[2]).mul_add(2.0_f64, 0.25) {
-            dv3 = ((v1 + v1) * (v1 - v1)).atan();
-        } else {
-            dv3 = (((v1) * (v1)).atan2(2.0)).tanh();
-        }
-        v1 += 0.5 * dv3;
-        [v1 * v1, y - v1 + v1]
+        let mut v3 = x;
+        v3[0] = ((1.0 / (1.0 + (v1) * (v1))) * ((v1).max(1.5_f64))).tanh();
+        v3[1] += v3[0] * 0.5;
+        let mut v4 = v3[0] + v3[1] * v3[2];
+        v1 = mix(v1, v1);
+        v4 *= 0.5 + 0.25 * ((x[2]) / (1.0 + (v4) * (v4)) + (v4).tanh().powi(2)).sin();
+        [v1 * v4, v4 + v1 + v1]
     }
-    gen_425 gen_425_jvp gen_425_vjp {
-        let mut v1 = ((x[0]) / (1.0 + (x[1]) * (x[1]))).cos();
-        let mut v2 = if (y) / (1.0 + (v1) * (v1)) < (x[1]) / (1.0 + (v1) * (v1)) { (v1) / (1.0 + (x[1]) * (x[1])) - (0.5_f64).max(std::f64::consts::FRAC_PI_4) } else { y - v1 - ((x[0]) * (x[0]) + 1.0).powf(0.75) };
-        let mut k = 0;
-        while k < 3 {
-            v1 = 0.5 * v1 + 0.25 * ((v2).cos() - x[0] - v2).tanh();
-            k += 1;
-        }
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).tanh().exp());
-        let mut it = 0;
-        let rv3 = loop {
-            it += 1;
-            let next = 0.5 * v2 + 0.25 * ((v1 + v1).sin()).atan();
-            if it >= 3 {
-                break next;
-            }
-            v2 = next;
-        };
-        v2 += 0.5 * rv3;
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += ((1.0 / (1.0 + (x[1]) * (x[1]))).cos()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let rv5 = Rotation2::new(v1);
-        v1 += 0.5 * (rv5 * Vector2::new(x[0], x[2]))[1];
-        [v1 * v2, (y) / (1.0 + (y) * (y)) + v1]
-    }
-    gen_442 gen_442_jvp gen_442_vjp {
-        let mut v1 = (x[1]) / (1.0 + (y) * (y)) - (x[2]) / (1.0 + (x[2]) * (x[2]));
-        let mut v2 = ((v1).atan2(2.0)) * ((v1) * (y));
-        v1 += x.iter().map(|v| (v * 0.5).atan2(2.0)).sum::<f64>() * 0.25;
-        for i in 0..3 {
-            match i {
-                0 => v2 += (((v1) * (v1) + 1.0).powf(0.75) - (v2).tanh().powi(2)).atan(),
-                1 => v2 -= 0.5 * (((0.3_f64) / (1.0 + (v1) * (v1))).hypot(1.0)).atan(),
-                _ => v2 *= 0.5 + 0.25 * ((v2 - std::f64::consts::FRAC_PI_4) / (1.0 + ((x[0]).sin()) * ((x[0]).sin()))).atan(),
-            }
-        }
-        let mut k = 0;
-        while k < 3 {
-            v2 = 0.5 * v2 + 0.25 * ((x[0]) / (1.0 + (v2) * (v2)) - v1 - v2).atan();
-            k += 1;
-        }
-        let mut v3 = if (v2).tanh().exp() < v2 + v1 { ((0.5_f64).cos()).tanh().exp() } else { ((y) / (1.0 + (v2) * (v2))).cos() };
-        [v2 * v3, (v1) * (x[2]) + v2]
-    }
-    gen_449 gen_449_jvp gen_449_vjp {
-        let mut v1 = x[1] + x[2] + (std::f64::consts::FRAC_PI_4) / (1.0 + (x[2]) * (x[2]));
-        for i in 0..3 {
-            v1 = 0.5 * v1 + ((x[i] * v1) * (x[i] * v1) + 1.0).powf(0.75);
-        }
-        let mut v2 = x;
-        v2[1] = (((x[1]) / (1.0 + (x[2]) * (x[2]))).max(0.5_f64)).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let [v4, v5] = rotate([v3, y], 0.3);
-        v3 = v4 - v5;
-        if f64::sin_cos(v3).1 > (x[2]).mul_add(std::f64::consts::FRAC_PI_4, 0.25) {
-            v3 += ((v1) / (1.0 + (v3) * (v3)) - v1 - 1.5_f64).sin();
-        } else {
-            v1 -= 0.5 * ((v3 - v1).tanh()).atan();
-        }
-        let dv6;
-        if ((v3) * (v3) + 1.0).sqrt() > (x[2]) * (x[0]) {
-            dv6 = ((x[0] - v1).cos()).sin();
-        } else {
-            dv6 = (((x[0]).mul_add(-0.75_f64, 0.25)) / (1.0 + ((v3).max(-0.75_f64)) * ((v3).max(-0.75_f64)))).tanh();
-        }
-        v1 += 0.5 * dv6;
-        v1 = (((x[2]) * (0.5_f64)).atan2(2.0)).atan();
-        [v3 * v3, 1.0 / (1.0 + (v3) * (v3)) + v3]
-    }
-    gen_455 gen_455_jvp gen_455_vjp {
-        let mut v1 = (x[2]) * (x[2]) - x[0] - x[2];
-        'outer: for i in 0..3 {
-            for j in 0..2 {
-                if x[i] * x[j] > 0.8 {
-                    break 'outer;
-                }
-                v1 = 0.5 * v1 + 0.25 * ((((v1) * (v1) + 1.0).sqrt()) / (1.0 + (x[0] + v1) * (x[0] + v1))).tanh();
-            }
-        }
-        let mut it = 0;
-        let rv2 = loop {
-            it += 1;
-            let next = 0.5 * v1 + 0.25 * (((v1).abs()).atan2(2.0)).atan();
-            if it >= 3 {
-                break next;
-            }
-            v1 = next;
-        };
-        v1 += 0.5 * rv2;
-        let [v3, v4] = rotate([v1, v1], 0.3);
-        v1 = v3 - v4;
-        let mut v5 = (((v1) / (1.0 + (y) * (y))) * ((v1) / (1.0 + (y) * (y))) + 1.0).sqrt();
-        v1 += 0.5 * x.iter().map(|v| v * std::f64::consts::FRAC_PI_4).max_by(|p, q| p.total_cmp(q)).unwrap();
-        [v5 * v5, v1 - y + v5]
-    }
-    gen_462 gen_462_jvp gen_462_vjp {
-        let mut v1 = ((0.3_f64).tanh()) * (x[1] - x[1]);
-        if x[2] - 2.0_f64 > 2.0_f64 + v1 {
-            v1 -= 0.5 * ((v1) * (y) - (v1) * (x[1])).atan();
-        }
-        v1 += x.iter().map(|v| (v * 0.5).abs()).sum::<f64>() * 0.25;
+    gen_494 gen_494_jvp gen_494_vjp {
+        let mut v1 = (1.0 / (1.0 + (x[1]) * (x[1]))).tanh();
         for i in 0..3 {
             match i {
                 0 => v1 += ((v1 + v1).hypot(1.0)).tanh(),
-                1 => v1 -= 0.5 * ((v1 - v1) * ((v1) / (1.0 + (v1) * (v1)))).sin(),
-                _ => v1 *= 0.5 + 0.25 * (((v1) * (v1)) * ((v1) * (v1))).sin(),
+                1 => v1 -= 0.5 * (((v1 + y) * (v1 + y) + 1.0).ln()).atan(),
+                _ => v1 *= 0.5 + 0.25 * ((1.5_f64) * (y) + (y).mul_add(2.0_f64, 0.25)).atan(),
             }
         }
-        let mut v2 = x;
-        v2[1] = (((std::f64::consts::FRAC_PI_4).tanh().powi(2)) / (1.0 + ((v1).tanh().exp()) * ((v1).tanh().exp()))).atan();
-        v2[2] += v2[1] * 0.5;
-        let mut v3 = v2[0] + v2[1] * v2[2];
-        let mut k = 0;
-        while k < 5 {
-            v1 = 0.75 * v1 + 0.25 * ((v1) / (1.0 + (x[1]) * (x[1])) + v3 + v1).sin();
-            k += 1;
-            if v1 < -0.9 {
-                break;
-            }
-        }
-        v3 += x.iter().map(|v| (v * 0.5).cos()).sum::<f64>() * 0.25;
-        [v1 * v1, v3 + std::f64::consts::FRAC_PI_4 + v1]
-    }
-    gen_468 gen_468_jvp gen_468_vjp {
-        let mut v1 = (x[0] - x[1]).sin();
-        v1 += (((v1 + x[2]) * (v1 + x[2]) + 1.0).ln()).atan();
         let zv2 = (v1).tanh() * 1.4 + 1.45;
         let kv2 = zv2.floor() as usize;
         v1 += TABLE[kv2] + (zv2 - kv2 as f64) * (TABLE[kv2 + 1] - TABLE[kv2]);
-        let vv3 = Vector3::new(x[0], x[2], x[2]);
-        v1 += 0.25 * vv3.cross(&Vector3::new(v1, 0.3, x[1])).dot(&vv3);
-        let mv4 = Matrix2::new(v1, 0.5, x[1], 1.0);
-        v1 -= 0.1 * (mv4 * mv4.transpose()).determinant() + (mv4 * Vector2::new(v1, x[0])).y;
-        let mut v5 = ((v1).tanh().powi(2)) / (1.0 + ((v1) / (1.0 + (x[0]) * (x[0]))) * ((v1) / (1.0 + (x[0]) * (x[0]))));
-        let mut v6 = ((v5).cos()) / (1.0 + ((x[1]) * (v1)) * ((x[1]) * (v1)));
-        [v6 * v1, (v6).cos() + v6]
-    }
-    gen_470 gen_470_jvp gen_470_vjp {
-        let mut v1 = (-0.75_f64).mul_add(std::f64::consts::FRAC_PI_4, 0.25) + x[1] - y;
+        v1 += x.iter().map(|v| 1.0 / (1.0 + (v * 0.5) * (v * 0.5))).sum::<f64>() * 0.25;
         for xi in x {
-            v1 = v1 * 0.75 + ((xi) * (xi) + 1.0).sqrt() * 0.5;
-        }
-        v1 -= 0.5 * ((x[0]).max(0.3_f64) + (v1) * (x[2])).tanh();
-        v1 = ((v1) * (v1) + x[0] - v1).sin();
-        [v1 * v1, (v1).abs() + v1]
-    }
-    gen_474 gen_474_jvp gen_474_vjp {
-        let mut v1 = (y + x[1]) * (x[1] - x[1]);
-        v1 -= 0.5 * ((2.0_f64 + y) * (f64::sin_cos(v1).1)).tanh();
-        let kv2 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv2 {
-            0 => v1 += (x[0] - v1 + (y).abs()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let kv3 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv3 {
-            0 => v1 += (((x[2]) * (v1)).atan()).atan(),
-            m if x[m] > v1 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
+            v1 = v1 * 0.75 + (xi).abs() * 0.5;
         }
         for xi in x {
-            v1 = v1 * 0.75 + (xi).cos() * 0.5;
+            v1 = v1 * 0.75 + (xi).max(2.0_f64) * 0.5;
         }
-        let mut v4 = x;
-        v4[0] = (f64::sin_cos((x[2]).mul_add(0.5_f64, 0.25)).1).atan();
-        v4[1] += v4[0] * 0.5;
-        let mut v5 = v4[0] + v4[1] * v4[2];
-        [v5 * v1, (x[2]).tanh().powi(2) + v5]
+        for xi in x {
+            v1 = v1 * 0.75 + (xi).sin() * 0.5;
+        }
+        let mut v3 = x[1] - v1 - f64::sin_cos(v1).1;
+        [v1 * v1, v3 - x[0] + v1]
     }
-    gen_483 gen_483_jvp gen_483_vjp {
-        let mut v1 = ((x[0]) * (x[1])) / (1.0 + ((x[0]) * (x[1])) * ((x[0]) * (x[1])));
-        let fv2 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
-        v1 = 0.5 * v1 + 0.5 * fv2(x[0]);
-        let mut v3 = (v1 - v1) / (1.0 + ((v1) * (y)) * ((v1) * (y)));
-        let kv4 = ((v1).tanh() * 1.4 + 1.5).floor() as usize;
-        match kv4 {
-            0 => v1 += (std::f64::consts::FRAC_PI_4 + v3 - (0.5_f64) / (1.0 + (x[1]) * (x[1]))).sin(),
-            m if x[m] > v3 => v1 = 0.5 * v1 + 0.25 * x[m],
-            m => v1 -= 0.25 * x[m] * (v1).tanh(),
-        }
-        let mut v5 = x;
-        v5[0] = ((y - v1) / (1.0 + ((1.5_f64).mul_add(1.5_f64, 0.25)) * ((1.5_f64).mul_add(1.5_f64, 0.25)))).sin();
-        v5[1] += v5[0] * 0.5;
-        let mut v6 = v5[0] + v5[1] * v5[2];
+    gen_498 gen_498_jvp gen_498_vjp {
+        let mut v1 = (y - x[1]) / (1.0 + ((1.5_f64).mul_add(1.5_f64, 0.25)) * ((1.5_f64).mul_add(1.5_f64, 0.25)));
         for i in 0..3 {
-            v3 = 0.5 * v3 + (x[i] * v3).atan2(2.0);
+            match i {
+                0 => v1 += ((((-0.75_f64) * (-0.75_f64) + 1.0).powf(0.75)).abs()).atan(),
+                1 => v1 -= 0.5 * ((2.0_f64 + y) * (v1 + x[1])).atan(),
+                _ => v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).abs()).sin(),
+            }
         }
-        let dv7;
-        if (v3) * (y) > (x[1]) * (v6) {
-            dv7 = (v3 + std::f64::consts::FRAC_PI_4 + (v6).tanh().exp()).sin();
-        } else {
-            dv7 = ((v6 + v1).tanh().exp()).atan();
-        }
-        v6 += 0.5 * dv7;
-        let wv8 = Wheel { c: 1.5 + (((v6) * (v3)).tanh().exp()).tanh(), steered: true };
-        v6 += 0.3 * wv8.force(v6) + 0.1 * Wheel::grip(&wv8, v6);
-        [v3 * v1, (v3).cos() + v3]
-    }
-    gen_484 gen_484_jvp gen_484_vjp {
-        let mut v1 = x[1] + x[0] + (0.3_f64).atan();
-        let mut v2 = if (x[2]).sin() < ((v1) * (v1) + 1.0).sqrt() { v1 - x[2] + (v1) / (1.0 + (v1) * (v1)) } else { (v1).tanh().exp() - v1 - x[1] };
+        let mut it = 0;
+        let rv2 = loop {
+            it += 1;
+            let next = 0.5 * v1 + 0.25 * (((v1).mul_add(-0.75_f64, 0.25)).sin()).sin();
+            if it >= 3 {
+                break next;
+            }
+            v1 = next;
+        };
+        v1 += 0.5 * rv2;
+        v1 *= 0.5 + 0.25 * (((v1) / (1.0 + (v1) * (v1))).tanh().exp()).tanh();
+        let fv3 = |a: f64| (a * v1).hypot(1.0);
+        v1 = 0.5 * v1 + 0.5 * fv3(y);
+        let fv4 = |a: f64| ((a * v1) * (a * v1) + 1.0).ln();
+        v1 = 0.5 * v1 + 0.5 * fv4(v1);
+        let mut vv5 = Vec::new();
         for i in 0..3 {
-            v1 = 0.5 * v1 + (x[i] * v1).atan();
+            if x[i] > -0.5 {
+                vv5.push(x[i] * v1);
+            }
         }
-        let mut v3 = if y + y < (v1) / (1.0 + (std::f64::consts::FRAC_PI_4) * (std::f64::consts::FRAC_PI_4)) { v2 + v1 + v2 + v2 } else { v1 + v2 + x[2] - v2 };
-        let fv4 = |a: f64| (a * v2).tanh();
-        v3 = 0.5 * v3 + 0.5 * fv4(y);
-        [v3 * v1, v2 - v1 + v3]
-    }
-    gen_489 gen_489_jvp gen_489_vjp {
-        let mut v1 = x[1] + x[1] - ((x[1]) * (x[1]) + 1.0).sqrt();
-        let dv2;
-        if v1 + v1 > (x[0]) / (1.0 + (v1) * (v1)) {
-            dv2 = ((v1 - x[2]).sin()).sin();
-        } else {
-            dv2 = ((v1 + v1).atan2(2.0)).sin();
+        for e in &vv5 {
+            v1 += 0.2 * e;
         }
-        v1 += 0.5 * dv2;
-        x.iter().for_each(|&xi| v1 = 0.75 * v1 + 0.25 * (xi).atan2(2.0));
-        let mut v3 = if (x[2]).mul_add(0.5_f64, 0.25) < (y) * (v1) { (v1 + x[1]) * (((v1) * (v1) + 1.0).ln()) } else { ((v1).atan()).hypot(1.0) };
-        [v1 * v3, (v1) / (1.0 + (1.5_f64) * (1.5_f64)) + v1]
-    }
-    gen_491 gen_491_jvp gen_491_vjp {
-        let mut v1 = (y) / (1.0 + (x[1]) * (x[1])) + x[2] - x[2];
-        if let Some(gv2) = guarded(v1, -0.75_f64) {
-            v1 = 0.5 * v1 + 0.25 * gv2;
-        }
-        let wv3 = Wheel { c: 1.5 + ((y + v1).atan2(2.0)).atan(), steered: false };
-        v1 += 0.3 * wv3.force(v1) + 0.1 * Wheel::grip(&wv3, v1);
-        let dv4;
-        if (x[2]) * (-0.75_f64) > (0.5_f64).sin() {
-            dv4 = (v1 + v1 - (v1).max(std::f64::consts::FRAC_PI_4)).tanh();
-        } else {
-            dv4 = ((y) * (2.0_f64) + v1 - v1).sin();
-        }
-        v1 += 0.5 * dv4;
-        [v1 * v1, (v1).max(0.3_f64) + v1]
-    }
-    gen_495 gen_495_jvp gen_495_vjp {
-        let mut v1 = ((x[2]) * (x[0])).tanh().powi(2);
-        let dv2;
-        if (v1) * (x[2]) > (-0.75_f64).tanh().exp() {
-            dv2 = (((v1) / (1.0 + (x[0]) * (x[0]))).mul_add(std::f64::consts::FRAC_PI_4, 0.25)).tanh();
-        } else {
-            dv2 = (((v1).atan()).max(2.0_f64)).atan();
-        }
-        v1 += 0.5 * dv2;
-        let dv3;
-        if f64::sin_cos(v1).1 > ((x[2]) * (x[2]) + 1.0).powf(0.75) {
-            dv3 = (v1 + v1 - (v1) * (0.3_f64)).tanh();
-        } else {
-            dv3 = (f64::sin_cos((x[1]) / (1.0 + (v1) * (v1))).1).tanh();
-        }
-        v1 += 0.5 * dv3;
-        v1 += pacejka((x[0]).tanh() * 0.2, 3000.0, &TYRE) / 3000.0;
-        [v1 * v1, v1 - v1 + v1]
+        let zv6 = (v1).tanh() * 1.4 + 1.45;
+        let kv6 = zv6.floor() as usize;
+        v1 += TABLE[kv6] + (zv6 - kv6 as f64) * (TABLE[kv6 + 1] - TABLE[kv6]);
+        [v1 * v1, (v1) * (x[2]) + v1]
     }
 }

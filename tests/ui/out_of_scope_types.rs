@@ -1,11 +1,6 @@
 #![allow(unused, unreachable_code)]
 use adrift::differentiable;
 
-#[differentiable]
-fn vec_result(x: &[f64]) -> Vec<f64> {
-    vec![x[0]]
-}
-
 struct Vector3<T>(T, T, T);
 
 #[differentiable]
