@@ -934,6 +934,21 @@ mod with_nalgebra {
         }
     }
 
+    /// Whether `m.try_inverse()` is `Some`: the decision of
+    /// `if let Some(inv) = m.try_inverse()` (also `match`, `let .. else`,
+    /// `?` and `.unwrap_or(d)`), which `#[differentiable]` reads as this
+    /// test and `m.try_inverse().unwrap()` in the `Some` arm.
+    ///
+    /// ```
+    /// use adrift::nalgebra::Matrix2;
+    /// assert!(adrift::linalg::invertible(Matrix2::new(1.0, 2.0, 3.0, 4.0)));
+    /// assert!(!adrift::linalg::invertible(Matrix2::new(1.0, 2.0, 2.0, 4.0)));
+    /// ```
+    #[inline]
+    pub fn invertible<const D: usize>(a: SMatrix<f64, D, D>) -> bool {
+        a.try_inverse().is_some()
+    }
+
     /// `m.try_inverse().unwrap()` (or `.expect(..)`) of a square matrix:
     /// the inverse, panicking where the matrix is singular as the user's
     /// `unwrap` does. `d(A⁻¹) = −A⁻¹ dA A⁻¹`.

@@ -752,7 +752,15 @@ impl Lowerer<'_> {
         if let Some(v) = self.linalg_unwrapped(m) {
             return v;
         }
-        if let Some(e) = crate::sequence::desugar(m) {
+        let is_sequence = |name: &str| match self.lookup(name) {
+            Some(v) => matches!(
+                self.vars[v].shape,
+                Shape::Array(_) | Shape::Slice(_) | Shape::Vec(_)
+            ),
+            // (A constant table.)
+            None => true,
+        };
+        if let Some(e) = crate::sequence::desugar(m, is_sequence) {
             return self.expr(&e);
         }
         // `.min_by(cmp).unwrap()` whose comparator is not one of the items'

@@ -407,6 +407,24 @@ fn option_call(c: &syn::ExprCall) -> Option<(Expr, Expr)> {
     Some((is_some, Expr::Call(value)))
 }
 
+/// The test and the value of an `Option` the body takes a value out of:
+/// a call of a differentiable function returning `Option`, or nalgebra's
+/// `m.try_inverse()` (tested by `adrift::linalg::invertible`, read by
+/// `.unwrap()`, which the linalg lowering differentiates).
+fn option_value(e: &Expr) -> Option<(Expr, Expr)> {
+    if let Expr::MethodCall(m) = crate::loops::strip(e)
+        && m.method == "try_inverse"
+        && m.args.is_empty()
+    {
+        let a = &m.receiver;
+        return Some((
+            syn::parse_quote!(::adrift::linalg::invertible(#a)),
+            syn::parse_quote!(#a.try_inverse().unwrap()),
+        ));
+    }
+    call_of(e).and_then(option_call)
+}
+
 fn call_of(e: &Expr) -> Option<&syn::ExprCall> {
     match e {
         Expr::Call(c) => Some(c),
@@ -485,8 +503,7 @@ impl VisitMut for Calls {
                 && let Some(init) = &l.init
                 && let Some((_, els)) = &init.diverge
                 && let Some(p) = some_pattern(&l.pat)
-                && let Some(c) = call_of(&init.expr)
-                && let Some((is_some, value)) = option_call(c)
+                && let Some((is_some, value)) = option_value(&init.expr)
             {
                 let els = els.clone();
                 out.push(syn::parse_quote!(if !#is_some #els));
@@ -507,13 +524,12 @@ impl VisitMut for Calls {
                 match &*m.receiver {
                     Expr::MethodCall(inner) if inner.method == "map" && inner.args.len() == 1 => {
                         let f = &inner.args[0];
-                        call_of(&inner.receiver)
-                                .and_then(option_call)
+                        option_value(&inner.receiver)
                                 .map(|(is_some, value)| {
                                     syn::parse_quote!(if #is_some { { let __adrift_map = #f; __adrift_map(#value) } } else { #d })
                                 })
                     }
-                    r => call_of(r).and_then(option_call).map(
+                    r => option_value(r).map(
                         |(is_some, value)| syn::parse_quote!(if #is_some { #value } else { #d }),
                     ),
                 }
@@ -521,26 +537,27 @@ impl VisitMut for Calls {
             // `g(x).map_or(d, f)`
             Expr::MethodCall(m) if m.method == "map_or" && m.args.len() == 2 => {
                 let (d, f) = (&m.args[0], &m.args[1]);
-                call_of(&m.receiver)
-                        .and_then(option_call)
+                option_value(&m.receiver)
                         .map(|(is_some, value)| {
                             syn::parse_quote!(if #is_some { { let __adrift_map = #f; __adrift_map(#value) } } else { #d })
                         })
             }
             // `if let Some(v) = g(x) { A } else { B }`
-            Expr::If(i) => match &*i.cond {
-                Expr::Let(l) => some_pattern(&l.pat)
-                    .zip(call_of(&l.expr).and_then(option_call))
-                    .map(|(p, (is_some, value))| {
-                        let mut then = i.then_branch.clone();
-                        then.stmts.insert(0, syn::parse_quote!(let #p = #value;));
-                        let mut out = i.clone();
-                        out.cond = Box::new(is_some);
-                        out.then_branch = then;
-                        Expr::If(out)
-                    }),
-                _ => None,
-            },
+            Expr::If(i) => {
+                match &*i.cond {
+                    Expr::Let(l) => some_pattern(&l.pat).zip(option_value(&l.expr)).map(
+                        |(p, (is_some, value))| {
+                            let mut then = i.then_branch.clone();
+                            then.stmts.insert(0, syn::parse_quote!(let #p = #value;));
+                            let mut out = i.clone();
+                            out.cond = Box::new(is_some);
+                            out.then_branch = then;
+                            Expr::If(out)
+                        },
+                    ),
+                    _ => None,
+                }
+            }
             // `match g(x) { Some(v) => A, None => B }`
             Expr::Match(m) if m.arms.len() == 2 && m.arms.iter().all(|a| a.guard.is_none()) => {
                 let (some, none) = if some_pattern(&m.arms[0].pat).is_some() {
@@ -549,14 +566,10 @@ impl VisitMut for Calls {
                     (&m.arms[1], &m.arms[0])
                 };
                 match (some_pattern(&some.pat), none_pattern(&none.pat)) {
-                    (Some(p), true) => {
-                        call_of(&m.expr)
-                            .and_then(option_call)
-                            .map(|(is_some, value)| {
-                                let (a, b) = (&some.body, &none.body);
-                                syn::parse_quote!(if #is_some { let #p = #value; #a } else { #b })
-                            })
-                    }
+                    (Some(p), true) => option_value(&m.expr).map(|(is_some, value)| {
+                        let (a, b) = (&some.body, &none.body);
+                        syn::parse_quote!(if #is_some { let #p = #value; #a } else { #b })
+                    }),
                     _ => None,
                 }
             }
@@ -608,7 +621,7 @@ impl VisitMut for Hoist {
                 self.visit_expr_mut(&mut b.left);
             }
             Expr::Try(t) => {
-                if let Some((is_some, value)) = call_of(&t.expr).and_then(option_call) {
+                if let Some((is_some, value)) = option_value(&t.expr) {
                     let name = format_ident!("__adrift_some{}_{}", self.next, self.found.len());
                     self.found.push((name.clone(), is_some, value));
                     *e = syn::parse_quote!(#name);

@@ -15,8 +15,11 @@
 use crate::loops::strip;
 use syn::{Expr, parse_quote};
 
-/// The indexing form of `m`, if `m` takes an element's value at once.
-pub fn desugar(m: &syn::ExprMethodCall) -> Option<Expr> {
+/// The indexing form of `m`, if `m` takes an element's value at once;
+/// `is_sequence` says whether a receiver named by a plain identifier is an
+/// array, a slice or a `Vec` (a user's own type with a `get` or `first`
+/// method keeps its method).
+pub fn desugar(m: &syn::ExprMethodCall, is_sequence: impl Fn(&str) -> bool) -> Option<Expr> {
     let end = m.method.to_string();
     let default = match (end.as_str(), m.args.len()) {
         ("unwrap", 0) | ("expect", 1) => None,
@@ -36,6 +39,12 @@ pub fn desugar(m: &syn::ExprMethodCall) -> Option<Expr> {
     };
     let xs = strip(&access.receiver);
     if !matches!(xs, Expr::Path(_) | Expr::Field(_) | Expr::Index(_)) {
+        return None;
+    }
+    if let Expr::Path(p) = xs
+        && let Some(id) = p.path.get_ident()
+        && !is_sequence(&id.to_string())
+    {
         return None;
     }
     let (index, present): (Expr, Expr) =

@@ -110,6 +110,35 @@ pub fn deflection(k: [f64; 3], f: Vector2<f64>) -> Vector2<f64> {
     m.try_inverse().unwrap() * f
 }
 
+/// The same solve where the matrix may be singular, in the forms a
+/// `try_inverse()` is tested in: `if let`, `match` and `unwrap_or`.
+#[differentiable(check(k = -1.0..3.0, f = -1.0..1.0))]
+pub fn guarded_deflection(k: [f64; 3], f: Vector2<f64>) -> f64 {
+    let m = Matrix2::new(k[0] + k[1], -k[1], -k[1], k[1] + k[2]);
+    let a = if let Some(inv) = m.try_inverse() {
+        (inv * f).norm_squared()
+    } else {
+        0.0
+    };
+    let b = match (m * m).try_inverse() {
+        Some(inv) => (inv * f).x,
+        None => f.y,
+    };
+    let c = m.transpose().try_inverse().unwrap_or(Matrix2::identity()) * f;
+    a + b + c.y
+}
+
+#[test]
+fn a_singular_matrix_takes_the_none_arm() {
+    let k = [1.0, -0.5, 1.0]; // m = [[0.5, 0.5], [0.5, 0.5]], singular
+    let f = Vector2::new(1.0, 2.0);
+    assert_eq!(guarded_deflection(k, f), 0.0 + 2.0 + 2.0);
+    let (y, (bk, bf)) = guarded_deflection_vjp(k, f, 1.0);
+    assert_eq!(y, 4.0);
+    assert_eq!(bk, [0.0; 3]);
+    assert_eq!(bf, Vector2::new(0.0, 2.0));
+}
+
 /// A type alias the macro cannot see through: its values are of unknown
 /// type, so their products and methods go through `adrift::linalg` too.
 type V3 = Vector3<f64>;
