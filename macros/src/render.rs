@@ -115,11 +115,17 @@ pub fn zero(body: &Body, o: &Operand) -> TokenStream {
             quote!(::adrift::__private::slice_zeros(&#v))
         };
     }
+    // (At the value's own span: a value that is not a `Tangent`, a `Vec`
+    // a call returned bound without its type, is underlined where bound.)
+    let span = match o {
+        Operand::Place(p) => body.vars[p.root].name.span(),
+        Operand::Const(_) => Span::call_site(),
+    };
     if is_ref(body, o) {
-        quote!(::adrift::zero_like(#v))
+        quote_spanned!(span=> ::adrift::zero_like(#v))
     } else {
         // (Parenthesised: a constant expression `n + 1` of a passive field.)
-        quote!(::adrift::zero_like(&(#v)))
+        quote_spanned!(span=> ::adrift::zero_like(&(#v)))
     }
 }
 
@@ -146,9 +152,9 @@ pub fn zero_var(body: &Body, v: VarId) -> TokenStream {
     } else if let Some(ty) = &var.ty {
         quote!(<#ty as ::adrift::Tangent>::zero())
     } else if var.by_ref {
-        quote!(::adrift::zero_like(#name))
+        quote_spanned!(name.span()=> ::adrift::zero_like(#name))
     } else {
-        quote!(::adrift::zero_like(&#name))
+        quote_spanned!(name.span()=> ::adrift::zero_like(&#name))
     }
 }
 
