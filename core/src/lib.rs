@@ -193,13 +193,20 @@ pub mod __private {
         bar
     }
 
-    /// `acc += ct` of two `Vec` cotangents of any lengths.
+    /// `acc += ct` of two `Vec` cotangents of any lengths. An empty `acc`
+    /// (the zero an arm or a loop starts from) takes `ct` itself: a `Vec`
+    /// pushed to in a loop's branch moves its cotangent through every
+    /// iteration instead of copying it.
     #[inline]
-    pub fn accumulate_vec<T: crate::Tangent>(acc: &mut Vec<T>, ct: &[T]) {
+    pub fn accumulate_vec<T: crate::Tangent>(acc: &mut Vec<T>, ct: Vec<T>) {
+        if acc.is_empty() {
+            *acc = ct;
+            return;
+        }
         if acc.len() < ct.len() {
             acc.resize(ct.len(), T::zero());
         }
-        for (a, c) in acc.iter_mut().zip(ct) {
+        for (a, c) in acc.iter_mut().zip(&ct) {
             a.accumulate(c);
         }
     }

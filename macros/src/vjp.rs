@@ -859,7 +859,7 @@ impl<'a> Vjp<'a> {
                             quote!(::adrift::__private::accumulate_slice(&mut #place, &#value);)
                         }
                         (false, _) if matches!(shape, Shape::Vec(_)) => {
-                            quote!(::adrift::__private::accumulate_vec(&mut #place, &#value);)
+                            quote!(::adrift::__private::accumulate_vec(&mut #place, #value);)
                         }
                         (false, _) => quote!(::adrift::Tangent::accumulate(&mut #place, &#value);),
                     });
