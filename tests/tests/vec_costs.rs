@@ -44,6 +44,7 @@ fn a_conditional_push_reverses_in_a_few_allocations() {
     for n in [1_000, 10_000] {
         let x = signal(n);
         let (y, pb) = positive_pullback(&x);
+        assert_eq!(y, positive(&x));
         let bar = vec![1.0; y.len()];
         let ((bx,), usage) = measure(move || pb(bar));
         assert_eq!(bx.len(), n);
@@ -59,7 +60,8 @@ fn a_conditional_push_reverses_in_a_few_allocations() {
 fn a_vec_filled_by_index_reverses_in_a_few_allocations() {
     for n in [1_000, 10_000] {
         let x = signal(n);
-        let (_, pb) = lagged_pullback(&x, 0.3);
+        let (s, pb) = lagged_pullback(&x, 0.3);
+        assert_eq!(s, lagged(&x, 0.3));
         let ((bx, _), usage) = measure(move || pb(1.0));
         assert_eq!(bx.len(), n);
         assert!(
