@@ -3,6 +3,9 @@
 //! (a copy per iteration would be one allocation per element, and a time
 //! quadratic in the length).
 
+// Written as engineers write them: index loops.
+#![allow(clippy::needless_range_loop)]
+
 use adrift::differentiable;
 use adrift_tests::alloc::{Counting, measure};
 
