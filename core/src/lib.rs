@@ -115,6 +115,13 @@ pub use adrift_macros::Tangent;
 
 #[doc(hidden)]
 pub mod __private {
+    /// nalgebra's methods under the names of a differentiable method's
+    /// companions, which every companion body brings into scope (linalg.rs).
+    pub mod linalg_methods {
+        #[cfg(feature = "nalgebra")]
+        pub use crate::linalg::methods::*;
+    }
+
     /// Which arm of a branch ran, with that arm's values for the reverse
     /// sweep (arm i of n is `Right` i times, then `Left`, the last `Right`s
     /// only).

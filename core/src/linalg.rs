@@ -934,6 +934,129 @@ mod with_nalgebra {
         }
     }
 
+    /// nalgebra's methods under the names of a `#[differentiable]`
+    /// method's companions (`__dot_jvp_full`, `__dot_pullback_full`), for a
+    /// receiver whose type the macro cannot see (a field, a call's result, a
+    /// type alias): `a.dot(&b)` is then nalgebra's for a nalgebra value and
+    /// the user's own `#[differentiable]` method for a type of theirs (an
+    /// inherent method takes precedence over these).
+    #[doc(hidden)]
+    pub mod methods {
+        use super::{Determinant, Product, Transpose, Vec3};
+        use crate::__private::TangentArg;
+        use crate::Tangent;
+        use nalgebra::{Rotation, SMatrix};
+
+        macro_rules! unary {
+            ($tr:ident, $jvp:ident, $pb:ident, $f:ident, [$($g:tt)*], [$($u:ident),*], $ty:ty, $out:ty) => {
+                pub trait $tr: Sized {
+                    type Out;
+                    fn $jvp(&self, d: impl TangentArg<Self>) -> (Self::Out, Self::Out);
+                    fn $pb(&self) -> (Self::Out, impl FnOnce(Self::Out) -> (Self,) + use<Self>);
+                }
+                impl<$($g)*> $tr for $ty {
+                    type Out = $out;
+                    #[inline]
+                    fn $jvp(&self, d: impl TangentArg<Self>) -> ($out, $out) {
+                        super::$f::jvp_full(*self, d.get())
+                    }
+                    #[inline]
+                    fn $pb(&self) -> ($out, impl FnOnce($out) -> (Self,) + use<$($u),*>) {
+                        super::$f::pullback_full(*self)
+                    }
+                }
+            };
+        }
+        macro_rules! binary {
+            ($tr:ident, $jvp:ident, $pb:ident, $f:ident, [$($g:tt)*], [$($u:ident),*], $ty:ty, $out:ty) => {
+                pub trait $tr: Sized {
+                    type Out;
+                    fn $jvp(&self, b: &Self, d: impl TangentArg<Self>, db: &Self)
+                        -> (Self::Out, Self::Out);
+                    fn $pb(&self, b: &Self)
+                        -> (Self::Out, impl FnOnce(Self::Out) -> (Self, Self) + use<Self>);
+                }
+                impl<$($g)*> $tr for $ty {
+                    type Out = $out;
+                    #[inline]
+                    fn $jvp(&self, b: &Self, d: impl TangentArg<Self>, db: &Self) -> ($out, $out) {
+                        super::$f::jvp_full(*self, *b, d.get(), *db)
+                    }
+                    #[inline]
+                    fn $pb(&self, b: &Self) -> ($out, impl FnOnce($out) -> (Self, Self) + use<$($u),*>) {
+                        super::$f::pullback_full(*self, *b)
+                    }
+                }
+            };
+        }
+        type M<const R: usize, const C: usize> = SMatrix<f64, R, C>;
+        binary!(AdriftDot, __dot_jvp_full, __dot_pullback_full, dot,
+            [const R: usize, const C: usize], [R, C], M<R, C>, f64);
+        binary!(
+            AdriftCross,
+            __cross_jvp_full,
+            __cross_pullback_full,
+            cross,
+            [],
+            [],
+            Vec3,
+            Vec3
+        );
+        binary!(AdriftComponentMul, __component_mul_jvp_full, __component_mul_pullback_full,
+            component_mul, [const R: usize, const C: usize], [R, C], M<R, C>, M<R, C>);
+        unary!(AdriftNorm, __norm_jvp_full, __norm_pullback_full, norm,
+            [const R: usize, const C: usize], [R, C], M<R, C>, f64);
+        unary!(AdriftMagnitude, __magnitude_jvp_full, __magnitude_pullback_full, norm,
+            [const R: usize, const C: usize], [R, C], M<R, C>, f64);
+        unary!(AdriftNormSquared, __norm_squared_jvp_full, __norm_squared_pullback_full,
+            norm_squared, [const R: usize, const C: usize], [R, C], M<R, C>, f64);
+        unary!(AdriftMagnitudeSquared, __magnitude_squared_jvp_full,
+            __magnitude_squared_pullback_full, norm_squared,
+            [const R: usize, const C: usize], [R, C], M<R, C>, f64);
+        unary!(AdriftNormalize, __normalize_jvp_full, __normalize_pullback_full, normalize,
+            [const R: usize, const C: usize], [R, C], M<R, C>, M<R, C>);
+        unary!(AdriftInverse, __inverse_jvp_full, __inverse_pullback_full, inverse,
+            [const D: usize], [D], Rotation<f64, D>, Rotation<f64, D>);
+        unary!(AdriftTranspose, __transpose_jvp_full, __transpose_pullback_full, transpose,
+            [A: Transpose], [A], A, A::Output);
+        unary!(AdriftDeterminant, __determinant_jvp_full, __determinant_pullback_full,
+            determinant, [A: Determinant], [A], A, f64);
+
+        /// `a.scale(s)`.
+        pub trait AdriftScale: Sized {
+            type Out;
+            fn __scale_jvp_full(
+                &self,
+                s: f64,
+                d: impl TangentArg<Self>,
+                ds: f64,
+            ) -> (Self::Out, Self::Out);
+            fn __scale_pullback_full(
+                &self,
+                s: f64,
+            ) -> (Self::Out, impl FnOnce(Self::Out) -> (Self, f64) + use<Self>);
+        }
+        impl<A: Product<f64> + Tangent> AdriftScale for A {
+            type Out = A::Output;
+            #[inline]
+            fn __scale_jvp_full(
+                &self,
+                s: f64,
+                d: impl TangentArg<Self>,
+                ds: f64,
+            ) -> (A::Output, A::Output) {
+                super::super::mul::jvp_full(*self, s, d.get(), ds)
+            }
+            #[inline]
+            fn __scale_pullback_full(
+                &self,
+                s: f64,
+            ) -> (A::Output, impl FnOnce(A::Output) -> (A, f64) + use<A>) {
+                super::super::mul::pullback_full(*self, s)
+            }
+        }
+    }
+
     /// Whether `m.try_inverse()` is `Some`: the decision of
     /// `if let Some(inv) = m.try_inverse()` (also `match`, `let .. else`,
     /// `?` and `.unwrap_or(d)`), which `#[differentiable]` reads as this

@@ -268,7 +268,8 @@ impl Out<'_> {
             Some((b, sh)) => {
                 let act = activity::analyse(b, &seeds(b, &slots(self.sig, k.full)));
                 let code = jvp::body(b, &act, sh, self.order2 && !k.full);
-                let pro = self.prologue(k.full, n);
+                let mut pro = self.prologue(k.full, n);
+                pro.extend(linalg_scope(b));
                 // A slice's tangent has its length. (Not in a JVP that
                 // `order = 2` differentiates again: its body stays the
                 // supported subset.)
@@ -301,7 +302,8 @@ impl Out<'_> {
             Some((b, sh)) => {
                 let act = activity::analyse(b, &seeds(b, &s));
                 let code = vjp::body(b, &act, sh, names, &s, r, &n.bar_out);
-                let pro = self.prologue(false, n);
+                let mut pro = self.prologue(false, n);
+                pro.extend(linalg_scope(b));
                 quote!(#head { #pro #code })
             }
             None => {
@@ -655,6 +657,18 @@ impl Out<'_> {
             }
         }
     }
+}
+
+/// nalgebra's answers to the companion names of its methods, in scope
+/// where a body calls such a method on a value of unseen type.
+fn linalg_scope(b: &Body) -> TokenStream {
+    if !crate::linalg::calls_named_methods(b) {
+        return TokenStream::new();
+    }
+    quote!(
+        #[allow(unused_imports)]
+        use ::adrift::__private::linalg_methods::*;
+    )
 }
 
 fn seeds(b: &Body, slots: &[usize]) -> Vec<bool> {

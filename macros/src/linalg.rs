@@ -76,6 +76,24 @@ pub const METHOD_NAMES: &str = "`.dot(&b)`, `.cross(&b)`, `.norm()`, `.norm_squa
      `.scale(s)`, `.inverse()` (of a rotation), `.try_inverse().unwrap()`, `.x`/`.y`/`.z`/`.w`, \
      `.coords` and indexing";
 
+/// Whether a body calls a method named like one of nalgebra's on a value
+/// of a type it cannot see: its companions then bring nalgebra's answers to
+/// those names into scope.
+pub fn calls_named_methods(body: &crate::ir::Body) -> bool {
+    let mut found = false;
+    body.root.for_each_stmt(&mut |s| {
+        if let Op::Call {
+            func, method: true, ..
+        } = &s.op
+            && let Some(last) = func.segments.last()
+            && METHODS.iter().any(|(n, ..)| last.ident == n)
+        {
+            found = true;
+        }
+    });
+    found
+}
+
 /// Constructors: (type, associated function, `adrift::linalg` function).
 const CONSTRUCTORS: &[(&str, &str, &str)] = &[
     ("Vector2", "new", "vector2"),
@@ -229,6 +247,13 @@ impl Lowerer<'_> {
         let name = m.method.to_string();
         let recv_shape = shape(recv)?;
         if !matches!(recv_shape, Shape::Linalg | Shape::Opaque) {
+            return None;
+        }
+        // A receiver whose type the macro cannot see (a field, a call's
+        // result, an alias) calls the method through its companions' names,
+        // which nalgebra's types answer too (`adrift::linalg::methods`): a
+        // user's own `#[differentiable] fn dot(&self, ..)` stays theirs.
+        if recv_shape == Shape::Opaque {
             return None;
         }
         let recv_shape = &recv_shape;

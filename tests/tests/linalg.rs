@@ -139,6 +139,38 @@ fn a_singular_matrix_takes_the_none_arm() {
     assert_eq!(bf, Vector2::new(0.0, 2.0));
 }
 
+/// A plane vector of one's own, with methods named like nalgebra's.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct V2 {
+    pub x: f64,
+    pub y: f64,
+}
+
+#[differentiable]
+impl V2 {
+    pub fn dot(&self, o: &V2) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+    pub fn norm(&self) -> f64 {
+        self.x.hypot(self.y)
+    }
+    pub fn scale(&self, s: f64) -> V2 {
+        V2 {
+            x: s * self.x,
+            y: s * self.y,
+        }
+    }
+}
+
+/// Both in one body: the own type's methods are its own, a nalgebra
+/// field's are nalgebra's (neither type is visible to the macro).
+#[differentiable(check(a = -1.0..1.0, f = -1.0..1.0, b = -1.0..1.0))]
+pub fn own_and_nalgebra(a: &V2, f: Vector3<f64>, b: &Body) -> f64 {
+    let c = a.scale(2.0);
+    let m = b.arm;
+    c.dot(a) + a.norm() + m.dot(&f) + m.scale(0.5).norm() + b.arm.cross(&f).norm_squared()
+}
+
 /// A type alias the macro cannot see through: its values are of unknown
 /// type, so their products and methods go through `adrift::linalg` too.
 type V3 = Vector3<f64>;
