@@ -218,6 +218,14 @@ pub mod __private {
         }
     }
 
+    /// A `Vec` cotangent as the cotangent of the slice of `len` elements
+    /// it was copied from (`xs.to_vec()`).
+    #[inline]
+    pub fn vec_padded<T: crate::Tangent>(mut bar: Vec<T>, len: usize) -> Vec<T> {
+        bar.resize(len, T::zero());
+        bar
+    }
+
     /// A `Vec` cotangent as the cotangent of the array it was copied from
     /// (`arr.to_vec()`).
     #[inline]

@@ -182,9 +182,20 @@ impl<'a> Lowerer<'a> {
                     path.push(Proj::Index(ts));
                     return Some((n, path));
                 }
+                // (The first index of a `Vec` local as an integer local: vecs.rs.)
+                let vec = path.is_empty()
+                    && (self.lookup(&n))
+                        .is_some_and(|v| matches!(self.vars[v].shape, Shape::Vec(_)));
+                let index = |l: &mut Self, ts| if vec { l.vec_index(ts, ix.span()) } else { ts };
                 match self.expr(&ix.index)? {
-                    Val::Inact(ts, Shape::Int | Shape::Enum) => path.push(Proj::Index(ts)),
-                    Val::Diff(Operand::Const(ts), _) => path.push(Proj::Index(ts)),
+                    Val::Inact(ts, Shape::Int | Shape::Enum) => {
+                        let ts = index(self, ts);
+                        path.push(Proj::Index(ts));
+                    }
+                    Val::Diff(Operand::Const(ts), _) => {
+                        let ts = index(self, ts);
+                        path.push(Proj::Index(ts));
+                    }
                     _ => {
                         self.errs
                             .push_spanned(&ix.index, "array indices must be integers");

@@ -351,6 +351,7 @@ impl Lowerer<'_> {
                 match base {
                     // An element of a `Vec` local: copied out (vecs.rs).
                     Val::Diff(Operand::Place(mut p), s @ Shape::Vec(_)) if p.proj.is_empty() => {
+                        let idx = self.vec_index(idx, span);
                         p.proj.push(Proj::Index(idx));
                         Some(self.vec_element(p, s.index(), span))
                     }
@@ -851,6 +852,16 @@ impl Lowerer<'_> {
             return None;
         }
         if name == "len" && m.args.is_empty() {
+            // (A `Vec`'s length as an integer local: read later, say by the
+            // reverse sweep's `bar / n`, it must not read the `Vec`, which
+            // moves on to its next version.)
+            if let Val::Diff(_, Shape::Vec(_)) = &recv {
+                let r = self.decision_tokens(recv);
+                let ts = quote!(::adrift::__private::vec_len(&#r));
+                let t = self.temp(Op::Inactive(ts), Shape::Int, m.span());
+                let name = self.vars[t.root].name.to_token_stream();
+                return Some(Val::Inact(name, Shape::Int));
+            }
             let r = self.decision_tokens(recv);
             return Some(Val::Inact(quote!(#r.len()), Shape::Int));
         }
@@ -900,8 +911,8 @@ impl Lowerer<'_> {
                      ending in `.sum()`, `.product()`, \
                      `.fold(..)`, `.count()`, `.any(..)`, `.all(..)`, `.position(..).unwrap_or(..)`, \
                      `.find(..).unwrap_or(..)` or `.max_by(|a, b| a.total_cmp(b)).unwrap()` (also \
-                     `min_by`, `partial_cmp`; for a peak, `.fold(f64::MIN, f64::max)` too); for \
-                     `map_or` or `collect`, a `for` loop"
+                     `min_by`, `partial_cmp`; for a peak, `.fold(f64::MIN, f64::max)` too) or \
+                     `.collect()`; for others (`scan`, `map_or`, ..), a `for` loop"
                 ),
             );
             return None;

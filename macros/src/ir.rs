@@ -126,8 +126,13 @@ pub enum SeqOp {
     Fill { value: Operand, len: TokenStream },
     /// `vec![a, b, ..]`.
     Of(Vec<Operand>),
-    /// `x.to_vec()` of a slice, an array or another `Vec`.
-    ToVec(Operand),
+    /// `x.to_vec()` of a slice, an array or another `Vec`; `len` is an
+    /// integer local holding a slice's length (its cotangent has it, where
+    /// the copy's may be shorter).
+    ToVec {
+        x: Operand,
+        len: Option<TokenStream>,
+    },
     /// `base.push(value)`; `at` is an integer local holding `base.len()`
     /// before the push, so the reverse sweep knows which element to pop.
     Push {
@@ -352,7 +357,7 @@ impl Op {
                 SeqOp::New(_) => vec![],
                 SeqOp::Fill { value, .. } => vec![value],
                 SeqOp::Of(v) => v.iter().collect(),
-                SeqOp::ToVec(x) => vec![x],
+                SeqOp::ToVec { x, .. } => vec![x],
                 SeqOp::Push { base, value, .. } => vec![base, value],
             },
         }

@@ -775,6 +775,15 @@ impl<'a> Lowerer<'a> {
                         }
                         self.let_bind(pi.ident.to_string(), v);
                     }
+                    // `let w = v;` of a `Vec` (also the `let` an iterator chain
+                    // over `v` starts with): another name for it, as the move
+                    // leaves no other (so nothing is copied or moved, and a
+                    // chain's `v` stays readable after it).
+                    Val::Diff(Operand::Place(p), Shape::Vec(_))
+                        if p.proj.is_empty() && ty.is_none() =>
+                    {
+                        self.let_bind(pi.ident.to_string(), p.root);
+                    }
                     Val::Diff(Operand::Place(p), Shape::Slice(_)) if p.proj.is_empty() => {
                         // `let xs = path;`: another name for the slice.
                         if pi.mutability.is_some() {

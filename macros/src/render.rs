@@ -345,7 +345,7 @@ pub fn seq_expr(
             quote!(::std::vec![#(#xs),*])
         }
         // (`[..]` takes a slice of a slice reference, an array or a `Vec`.)
-        SeqOp::ToVec(x) => {
+        SeqOp::ToVec { x, .. } => {
             let x = value(x);
             quote!(<[_]>::to_vec(&#x[..]))
         }

@@ -199,7 +199,19 @@ impl<'a> Lowerer<'a> {
         if !copy || !m.args.is_empty() {
             return None;
         }
-        Some(self.new_vec(SeqOp::ToVec(o.clone()), s.index(), m.span()))
+        let len = match s {
+            Shape::Slice(_) => {
+                let x = match o {
+                    Operand::Place(p) => self.place_tokens(p),
+                    Operand::Const(ts) => ts.clone(),
+                };
+                let t = self.temp(Op::Inactive(quote!(#x.len())), Shape::Int, m.span());
+                Some(self.vars[t.root].name.to_token_stream())
+            }
+            _ => None,
+        };
+        let op = SeqOp::ToVec { x: o.clone(), len };
+        Some(self.new_vec(op, s.index(), m.span()))
     }
 
     /// A method of a `Vec` local other than those supported: refused.
@@ -276,6 +288,27 @@ impl<'a> Lowerer<'a> {
             Some(Val::Diff(o, s)) => {
                 let scalar = |s: &Shape| *s == Shape::Scalar;
                 let array = |s: &Shape| matches!(s, Shape::Array(_) | Shape::Tuple(_));
+                // (A struct literal pushed where no element type was said.)
+                let literal = match (&o, self.nodes.last()) {
+                    (Operand::Place(p), Some(crate::ir::Node::Def(d))) if d.lhs == p.root => {
+                        match &d.op {
+                            Op::Struct { path, .. } => Some(path.clone()),
+                            _ => None,
+                        }
+                    }
+                    _ => None,
+                };
+                if let (Some(path), true) = (&literal, scalar(&elem)) {
+                    let ty = path.to_token_stream().to_string().replace(' ', "");
+                    self.errs.push_spanned(
+                        &m.args[0],
+                        format!(
+                            "this value is not of the `Vec`'s element type: write the element \
+                             type where the `Vec` is made (`let mut v: Vec<{ty}> = Vec::new();`)"
+                        ),
+                    );
+                    return;
+                }
                 if scalar(&elem) && array(&s) || array(&elem) && scalar(&s) {
                     self.errs.push_spanned(
                         &m.args[0],
@@ -312,6 +345,24 @@ impl<'a> Lowerer<'a> {
         let v = self.new_var(fresh, Shape::Vec(elem));
         self.push(v, Op::Seq(SeqOp::Push { base, value, at }), span);
         self.set_version(&name, v);
+    }
+
+    /// The index of an element of a `Vec`, as an integer local unless it
+    /// is a name or a literal: the reverse sweep reads the index, and an
+    /// expression of the `Vec` itself (`v[v.len() - 1]`) would have it read
+    /// the `Vec` after it moved on to its next version.
+    pub(crate) fn vec_index(
+        &mut self,
+        idx: proc_macro2::TokenStream,
+        span: proc_macro2::Span,
+    ) -> proc_macro2::TokenStream {
+        let simple = syn::parse2::<syn::Ident>(idx.clone()).is_ok()
+            || syn::parse2::<syn::LitInt>(idx.clone()).is_ok();
+        if simple {
+            return idx;
+        }
+        let t = self.temp(Op::Inactive(idx), Shape::Int, span);
+        self.vars[t.root].name.to_token_stream()
     }
 
     /// `v[i]` of a `Vec` local: copied out at once (module docs).

@@ -371,10 +371,12 @@ impl<'a> Vjp<'a> {
                     acts.extend(self.contrib(o, e, false, false));
                 }
             }
-            SeqOp::ToVec(x) => {
-                // An array's cotangent is an array (zeros past the end of `by`).
-                let v = match render::operand_shape(body, x) {
-                    Shape::Array(_) => quote!(::adrift::__private::vec_to_array(#by)),
+            SeqOp::ToVec { x, len } => {
+                // An array's cotangent is an array, a slice's as long as the
+                // slice (zeros past the end of `by`).
+                let v = match (render::operand_shape(body, x), len) {
+                    (Shape::Array(_), _) => quote!(::adrift::__private::vec_to_array(#by)),
+                    (_, Some(n)) => quote!(::adrift::__private::vec_padded(#by, #n)),
                     _ => quote!(#by),
                 };
                 acts.extend(self.contrib(x, v, false, false));

@@ -155,6 +155,59 @@ fn corner_forces(corners: &[Corner], mu: f64) -> Vec<f64> {
         .collect()
 }
 
+/// A copy of a slice of which one element is read: the slice's cotangent
+/// still has the slice's length.
+#[differentiable(check(xs = -2.0..2.0))]
+fn first_of_copy(xs: &[f64]) -> f64 {
+    let v = xs.to_vec();
+    v[0] * 2.0
+}
+
+/// Two callees that copy the same slice.
+#[differentiable(check(xs = -2.0..2.0))]
+fn two_copies(xs: &[f64]) -> f64 {
+    let v = xs.to_vec();
+    let w: Vec<f64> = v.iter().map(|x| x * x).collect();
+    first_of_copy(xs) - first_of_copy(&w) + v.len() as f64
+}
+
+/// A `Vec` read by a chain and used again after it, and changed through
+/// `iter_mut`.
+#[differentiable(check(u = -2.0..2.0))]
+fn detrend(u: &[f64]) -> Vec<f64> {
+    let mut v = u.to_vec();
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    for x in v.iter_mut() {
+        *x -= mean;
+    }
+    let peak = v.iter().fold(f64::MIN, |a, &b| a.max(b));
+    v.push(peak);
+    v
+}
+
+/// The last element read inside the loop that pushes after it.
+#[differentiable(check(xs = -1.5..1.5))]
+fn products(xs: &[f64]) -> Vec<f64> {
+    let mut v = vec![1.0];
+    for &x in xs {
+        let last = v[v.len() - 1];
+        v.push(last * x);
+        let first = *v.first().unwrap();
+        let n = v.len();
+        v[n - 1] += 0.1 * first * *v.last().unwrap();
+    }
+    v
+}
+
+#[test]
+fn a_copied_slice_has_a_cotangent_of_its_length() {
+    let (_, (b,)) = first_of_copy_vjp(&[1.0, 2.0, 3.0, 4.0], 1.0);
+    assert_eq!(b, vec![2.0, 0.0, 0.0, 0.0]);
+    let x = [0.5, -1.0, 2.0];
+    let (_, (b,)) = two_copies_vjp(&x, 1.0);
+    assert_eq!(b, vec![2.0 - 4.0 * 0.5, 0.0, 0.0]);
+}
+
 /// Checks a function of a flat vector with a flat vector result: the
 /// primal of both companions bit for bit, the JVP against central
 /// differences of every element, and `⟨w, J v⟩ = ⟨Jᵀ w, v⟩`.

@@ -53,4 +53,19 @@ fn untyped(x: &[f64]) -> f64 {
     v[0]
 }
 
+#[derive(Clone, Copy, adrift::Tangent)]
+struct Load {
+    fz: f64,
+}
+
+// Pushing a struct into a `Vec` whose element type is not written.
+#[differentiable]
+fn loads(x: &[f64]) -> Vec<Load> {
+    let mut v = Vec::new();
+    for &a in x {
+        v.push(Load { fz: a });
+    }
+    v
+}
+
 fn main() {}
