@@ -528,11 +528,15 @@ impl Out<'_> {
                 }
             });
         }
-        // The pullback owns copies of the `&T` arguments and calls the
-        // reverse rule when the cotangent arrives.
+        // The pullback owns copies of the `&T` arguments (a slice's in a
+        // `Vec`) and calls the reverse rule when the cotangent arrives.
         let owned = sig.args.iter().filter(|a| a.by_ref).map(|a| {
             let n = &a.name;
-            quote!(let #n = *#n;)
+            if matches!(a.shape, crate::sig::Shape::Slice(_)) {
+                quote!(let #n = <[_]>::to_vec(#n);)
+            } else {
+                quote!(let #n = *#n;)
+            }
         });
         let call_args = sig.args.iter().map(|a| {
             let n = &a.name;

@@ -21,6 +21,40 @@ pub fn softplus_rev(x: f64, bar: f64) -> (f64, (f64,)) {
     (softplus(x), (bar / (1.0 + (-x).exp()),))
 }
 
+/// A hand-written rule over a slice: the energy of a signal.
+#[differentiable(custom(jvp = energy_fwd, vjp = energy_rev), check(xs = -2.0..2.0))]
+pub fn energy(xs: &[f64]) -> f64 {
+    xs.iter().map(|x| x * x).sum()
+}
+
+pub fn energy_fwd(xs: &[f64], dot: &[f64]) -> (f64, f64) {
+    (
+        energy(xs),
+        xs.iter().zip(dot).map(|(x, d)| 2.0 * x * d).sum(),
+    )
+}
+
+pub fn energy_rev(xs: &[f64], bar: f64) -> (f64, (Vec<f64>,)) {
+    (energy(xs), (xs.iter().map(|x| 2.0 * x * bar).collect(),))
+}
+
+/// A differentiated caller of it, whose pullback outlives the slice.
+#[differentiable]
+pub fn scaled_energy(xs: &[f64], k: f64) -> f64 {
+    k * energy(xs)
+}
+
+#[test]
+fn a_slice_rule_chains_and_its_pullback_owns_the_slice() {
+    let pb = {
+        let xs = vec![1.0, -2.0];
+        scaled_energy_pullback(&xs, 3.0).1
+    };
+    let (bx, bk) = pb(1.0);
+    assert_eq!(bx, vec![6.0, -12.0]);
+    assert_eq!(bk, 5.0);
+}
+
 /// Breakpoints of a lookup table.
 const XS: [f64; 5] = [0.0, 0.1, 0.2, 0.4, 0.8];
 
