@@ -33,10 +33,12 @@ pub struct Attr {
     pub check: Option<Check>,
 }
 
-/// `check(arg = value or lo..hi, .., cases = n)`.
+/// `check(arg = value or lo..hi, .., cases = n, min_len = k)`.
 pub struct Check {
     pub values: Vec<(Ident, syn::Expr)>,
     pub cases: Option<syn::LitInt>,
+    /// The shortest slice drawn (a path needs two points, say).
+    pub min_len: Option<syn::LitInt>,
     pub span: proc_macro2::Span,
 }
 
@@ -78,6 +80,7 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
             let mut check = Check {
                 values: Vec::new(),
                 cases: None,
+                min_len: None,
                 span,
             };
             if meta.input.is_empty() || meta.input.peek(syn::Token![,]) {
@@ -108,6 +111,20 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                         ));
                     }
                     check.cases = Some(n.clone());
+                } else if name == "min_len"
+                    && let syn::Expr::Lit(syn::ExprLit {
+                        lit: syn::Lit::Int(n),
+                        ..
+                    }) = &e
+                {
+                    if n.base10_parse::<usize>()? == 0 {
+                        return Err(syn::Error::new(
+                            n.span(),
+                            "`min_len = 0` would draw empty slices: give the shortest length the \
+                             function takes (1 by default)",
+                        ));
+                    }
+                    check.min_len = Some(n.clone());
                 } else if check.values.iter().any(|(n, _)| *n == name) {
                     return Err(syn::Error::new(
                         name.span(),

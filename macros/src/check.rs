@@ -387,6 +387,17 @@ pub fn emit_guarded(
             }
         }
     };
+    if let (false, Some(k)) = (slices, &check.min_len) {
+        errs.push(
+            k.span(),
+            "`min_len` sets the shortest slice drawn, and this function takes no slice: drop it",
+        );
+    }
+    // (Every length moved up so that the shortest is `min_len`.)
+    let shift = match &check.min_len {
+        Some(k) => k.base10_parse::<usize>().unwrap_or(1) - 1,
+        None => 0,
+    };
     if !slices {
         let body = property(cases, quote!(#label));
         return quote! {
@@ -407,7 +418,8 @@ pub fn emit_guarded(
         None => (
             SLICE_LENGTHS
                 .iter()
-                .map(|&n| {
+                .map(|&n| n + shift)
+                .map(|n| {
                     let l = format!("{label} (slices of {n})");
                     quote!(__adrift_case::<#n>(#l);)
                 })

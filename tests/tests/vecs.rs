@@ -208,6 +208,18 @@ fn a_copied_slice_has_a_cotangent_of_its_length() {
     assert_eq!(b, vec![2.0 - 4.0 * 0.5, 0.0, 0.0]);
 }
 
+/// The direction of each segment of a path relative to the first: needs
+/// two points, so its check draws paths of at least two.
+#[differentiable(check(path = -5.0..5.0, min_len = 2))]
+fn headings(path: &[[f64; 2]]) -> Vec<f64> {
+    let first = (path[1][1] - path[0][1]).atan2(path[1][0] - path[0][0] + 20.0);
+    let mut out = Vec::with_capacity(path.len() - 1);
+    for w in path.windows(2) {
+        out.push((w[1][1] - w[0][1]).atan2(w[1][0] - w[0][0] + 20.0) - first);
+    }
+    out
+}
+
 /// Checks a function of a flat vector with a flat vector result: the
 /// primal of both companions bit for bit, the JVP against central
 /// differences of every element, and `⟨w, J v⟩ = ⟨Jᵀ w, v⟩`.

@@ -23,4 +23,10 @@ pub fn sq(x: f64) -> f64 {
     x * x
 }
 
+// `min_len` on a function without slices.
+#[differentiable(check(x = -1.0..1.0, min_len = 2))]
+fn no_slices(x: f64) -> f64 {
+    x * x
+}
+
 fn main() {}
