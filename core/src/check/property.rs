@@ -243,8 +243,14 @@ impl Property {
     ) {
         let y = crate::flatten(&f(&x));
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+            // (`check(..)` labels the lengths it draws slices at.)
+            let short = if self.function.contains("(slices of 1)") {
+                ", or draw slices of two or more elements (`min_len = 2` in `check(..)`)"
+            } else {
+                ""
+            };
             let what = format!(
-                "`{}` is {} here: the ranges reach outside the function's domain; narrow them",
+                "`{}` is {} here: the ranges reach outside the function's domain; narrow them{short}",
                 self.output_names::<R>()[i],
                 y[i]
             );
