@@ -98,33 +98,29 @@ pub fn parse(tokens: TokenStream) -> syn::Result<Attr> {
                 })?;
                 content.parse::<syn::Token![=]>()?;
                 let e: syn::Expr = content.parse()?;
-                if name == "cases"
-                    && let syn::Expr::Lit(syn::ExprLit {
+                // `cases = n` and `min_len = k`: counts, at least 1.
+                let count = match &e {
+                    syn::Expr::Lit(syn::ExprLit {
                         lit: syn::Lit::Int(n),
                         ..
-                    }) = &e
-                {
+                    }) if name == "cases" || name == "min_len" => Some(n),
+                    _ => None,
+                };
+                if let Some(n) = count {
                     if n.base10_parse::<usize>()? == 0 {
-                        return Err(syn::Error::new(
-                            n.span(),
-                            "`cases = 0` checks nothing: give at least one point (256 by default)",
-                        ));
-                    }
-                    check.cases = Some(n.clone());
-                } else if name == "min_len"
-                    && let syn::Expr::Lit(syn::ExprLit {
-                        lit: syn::Lit::Int(n),
-                        ..
-                    }) = &e
-                {
-                    if n.base10_parse::<usize>()? == 0 {
-                        return Err(syn::Error::new(
-                            n.span(),
+                        let why = if name == "cases" {
+                            "`cases = 0` checks nothing: give at least one point (256 by default)"
+                        } else {
                             "`min_len = 0` would draw empty slices: give the shortest length the \
-                             function takes (1 by default)",
-                        ));
+                             function takes (1 by default)"
+                        };
+                        return Err(syn::Error::new(n.span(), why));
                     }
-                    check.min_len = Some(n.clone());
+                    if name == "cases" {
+                        check.cases = Some(n.clone());
+                    } else {
+                        check.min_len = Some(n.clone());
+                    }
                 } else if check.values.iter().any(|(n, _)| *n == name) {
                     return Err(syn::Error::new(
                         name.span(),
