@@ -80,11 +80,29 @@ impl<'a> Lowerer<'a> {
             return None;
         }
         let name = f.ident.to_string();
+        // `Vec::from(arr)`: a copy, as `arr.to_vec()`.
+        if name == "from" && c.args.len() == 1 {
+            self.vec_elem = None;
+            return Some(match self.expr(&c.args[0]) {
+                Some(Val::Diff(o, s @ (Shape::Array(_) | Shape::Slice(_) | Shape::Vec(_)))) => {
+                    Some(self.copy_into_vec(o, &s, c.span()))
+                }
+                Some(_) => {
+                    self.errs.push_spanned(
+                        &c.args[0],
+                        "`Vec::from` takes an array, a slice or a `Vec` of differentiable values \
+                         here",
+                    );
+                    None
+                }
+                None => None,
+            });
+        }
         if !(name == "new" && c.args.is_empty() || name == "with_capacity" && c.args.len() == 1) {
             self.errs.push_spanned(
                 &f.ident,
-                "of `Vec`'s constructors, `Vec::new()`, `Vec::with_capacity(n)`, `vec![x; n]`, \
-                 `vec![a, b, ..]` and `xs.to_vec()` are supported",
+                "of `Vec`'s constructors, `Vec::new()`, `Vec::with_capacity(n)`, `Vec::from(arr)`, \
+                 `vec![x; n]`, `vec![a, b, ..]` and `xs.to_vec()` are supported",
             );
             return Some(None);
         }
@@ -199,19 +217,24 @@ impl<'a> Lowerer<'a> {
         if !copy || !m.args.is_empty() {
             return None;
         }
+        Some(self.copy_into_vec(o.clone(), s, m.span()))
+    }
+
+    /// A copy of a slice, an array or a `Vec` into a new `Vec`.
+    fn copy_into_vec(&mut self, o: Operand, s: &Shape, span: proc_macro2::Span) -> Val {
         let len = match s {
             Shape::Slice(_) => {
-                let x = match o {
+                let x = match &o {
                     Operand::Place(p) => self.place_tokens(p),
                     Operand::Const(ts) => ts.clone(),
                 };
-                let t = self.temp(Op::Inactive(quote!(#x.len())), Shape::Int, m.span());
+                let t = self.temp(Op::Inactive(quote!(#x.len())), Shape::Int, span);
                 Some(self.vars[t.root].name.to_token_stream())
             }
             _ => None,
         };
-        let op = SeqOp::ToVec { x: o.clone(), len };
-        Some(self.new_vec(op, s.index(), m.span()))
+        let elem = s.index();
+        self.new_vec(SeqOp::ToVec { x: o, len }, elem, span)
     }
 
     /// A method of a `Vec` local other than those supported: refused.

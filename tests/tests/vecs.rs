@@ -108,6 +108,15 @@ fn literal(a: [f64; 2], p: f64) -> Vec<f64> {
     v
 }
 
+/// `Vec::from` of an array and of a slice.
+#[differentiable(check(a = -2.0..2.0, xs = -2.0..2.0))]
+fn from_parts(a: [f64; 3], xs: &[f64]) -> Vec<f64> {
+    let mut v = Vec::from(a);
+    let w = Vec::from(xs);
+    v.push(a[0] * a[1] + w.iter().sum::<f64>());
+    v
+}
+
 /// The functions above called from a scalar function: `Vec` results bound
 /// with their type, passed on as slices, iterated and summed.
 #[differentiable(check(x = -2.0..2.0, k = 0.5..2.0))]
