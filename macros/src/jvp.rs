@@ -111,37 +111,56 @@ impl Jvp<'_> {
                 render::Via::JvpFull
             };
             let prim = render::call_args(body, args, *method);
-            let tans = args.iter().enumerate().filter_map(|(i, a)| match a {
-                // An `order = 2` method takes `&self`, and its public JVP the
-                // receiver's tangent by reference.
-                CallArg::Diff { value, .. } if *method && i == 0 && self.public_calls => {
-                    let t = self.dot_or_zero(value);
-                    Some(quote!(&#t))
+            // A `Vec` passed by value moves into the call: a zero tangent,
+            // which reads its length, is taken before.
+            let (mut pre, mut zeros) = (TokenStream::new(), 0usize);
+            let mut zero_first = |value: &Operand, t: TokenStream| -> TokenStream {
+                let moved = matches!(value, Operand::Place(p) if p.proj.is_empty()
+                    && matches!(body.vars[p.root].shape, Shape::Vec(_)))
+                    && !act.varied_op(value);
+                if !moved {
+                    return t;
                 }
-                CallArg::Diff { .. } if *method && i == 0 => {
-                    // The method takes the receiver's tangent as it is held.
-                    let CallArg::Diff { value, .. } = a else {
-                        unreachable!()
-                    };
-                    Some(self.dot_or_zero(value))
-                }
-                CallArg::Diff { value, by_ref } => {
-                    let t = self.dot_or_zero(value);
-                    // A whole `&T` argument's tangent is already a reference.
-                    Some(
-                        if *by_ref || (render::is_ref(body, value) && !act.varied_op(value)) {
-                            quote!(&#t)
-                        } else {
-                            t
-                        },
-                    )
-                }
-                CallArg::Inactive(_) => None,
-            });
+                let d = quote::format_ident!("__adrift_zero{}", zeros);
+                zeros += 1;
+                pre.extend(quote!(let #d = #t;));
+                quote!(#d)
+            };
+            let tans: Vec<TokenStream> = args
+                .iter()
+                .enumerate()
+                .filter_map(|(i, a)| match a {
+                    // An `order = 2` method takes `&self`, and its public JVP the
+                    // receiver's tangent by reference.
+                    CallArg::Diff { value, .. } if *method && i == 0 && self.public_calls => {
+                        let t = self.dot_or_zero(value);
+                        Some(quote!(&#t))
+                    }
+                    CallArg::Diff { .. } if *method && i == 0 => {
+                        // The method takes the receiver's tangent as it is held.
+                        let CallArg::Diff { value, .. } = a else {
+                            unreachable!()
+                        };
+                        Some(self.dot_or_zero(value))
+                    }
+                    CallArg::Diff { value, by_ref } => {
+                        let t = self.dot_or_zero(value);
+                        // A whole `&T` argument's tangent is already a reference.
+                        Some(
+                            if *by_ref || (render::is_ref(body, value) && !act.varied_op(value)) {
+                                quote!(&#t)
+                            } else {
+                                zero_first(value, t)
+                            },
+                        )
+                    }
+                    CallArg::Inactive(_) => None,
+                })
+                .collect();
             let ty2 = s.ty.as_ref().map(|t| quote!(: (#t, #t)));
             let all: Vec<TokenStream> = prim.into_iter().chain(tans).collect();
             let c = render::call(func, *method, via, &all, s.span);
-            return quote_spanned!(s.span=> let (#y, #dy) #ty2 = #c;);
+            return quote_spanned!(s.span=> #pre let (#y, #dy) #ty2 = #c;);
         }
         let p = render::primal_op(body, &s.op, s.span);
         let mut out = quote!(let #y #ty = #p;);

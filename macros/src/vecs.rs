@@ -1,5 +1,5 @@
 //! Lowering of `Vec` locals and results: the constructors (`Vec::new()`,
-//! `Vec::with_capacity(n)`, `vec![..]`, `.to_vec()`), `push`, and element
+//! `Vec::with_capacity(n)`, `Vec::from(..)`, `vec![..]`, `.to_vec()`), `push`, and element
 //! reads. Each step is a new version of the `Vec` (`Op::Seq`); an element
 //! read is copied into a temporary at once, so the derivative code reads
 //! elements, never the `Vec` itself, and the reverse sweep keeps no copy of
@@ -15,8 +15,9 @@ use syn::{Expr, Token};
 
 /// What the methods of a `Vec` local may be, for the refusal of others.
 const VEC_METHODS: &str = "supported on a `Vec` local: `push(x)`, indexing (`v[i]`, `v[i] = x`), \
-     `len()`, `to_vec()`, `for x in &v`, iterator chains from `v.iter()`, and passing `&v` to a \
-     function that takes a slice; for other changes build a new `Vec` in a loop";
+     `len()`, `first()` / `last()` / `get(i)` taken at once, `to_vec()`, `clone()`, `for x in &v`, \
+     `for x in v.iter_mut()`, iterator chains from `v.iter()`, and passing `&v` to a function that \
+     takes a slice; for other changes build a new `Vec` in a loop";
 
 /// The body of `vec![..]`.
 enum VecBody {

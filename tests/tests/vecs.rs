@@ -229,6 +229,63 @@ fn headings(path: &[[f64; 2]]) -> Vec<f64> {
     out
 }
 
+/// A `Vec` argument taken by value.
+#[differentiable]
+fn owned_total(v: Vec<f64>, k: f64) -> f64 {
+    k * v.iter().sum::<f64>()
+}
+
+/// `Vec` locals moved into it, one of them constant.
+#[differentiable(check(x = -2.0..2.0, k = -2.0..2.0))]
+fn moved_in(x: &[f64], k: f64) -> f64 {
+    let v = vec![1.0, 2.0, x[0]];
+    let w = vec![3.0; 2];
+    owned_total(v, k) + owned_total(w, k)
+}
+
+/// Pushes in a nested loop, under a condition.
+#[differentiable(check(x = -2.0..2.0))]
+fn pairwise_rises(x: &[f64]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for i in 0..x.len() {
+        for j in 0..i {
+            if x[i] > x[j] {
+                out.push(x[i] - x[j]);
+            }
+        }
+    }
+    out
+}
+
+/// Pushes until a `break`, then read back.
+#[differentiable(check(x = -2.0..2.0))]
+fn until_large(x: &[f64]) -> f64 {
+    let mut v = Vec::new();
+    for &a in x {
+        if a > 1.5 {
+            break;
+        }
+        v.push(a * a);
+    }
+    let mut s = 0.0;
+    for e in &v {
+        s += e;
+    }
+    s + v.len() as f64
+}
+
+#[test]
+fn moved_and_broken_out_of() {
+    let x = [0.5, 1.0, 2.0, -1.0];
+    let (y, (bx, bk)) = moved_in_vjp(&x, 2.0, 1.0);
+    assert_eq!(y, moved_in(&x, 2.0));
+    assert_eq!(bx, vec![2.0, 0.0, 0.0, 0.0]);
+    assert_eq!(bk, 3.5 + 6.0);
+    let (s, (b,)) = until_large_vjp(&x, 1.0);
+    assert_eq!(s, until_large(&x));
+    assert_eq!(b, vec![1.0, 2.0, 0.0, 0.0]);
+}
+
 /// Checks a function of a flat vector with a flat vector result: the
 /// primal of both companions bit for bit, the JVP against central
 /// differences of every element, and `⟨w, J v⟩ = ⟨Jᵀ w, v⟩`.
