@@ -49,7 +49,7 @@ pub struct StepResponse {
 /// largest entry of the linearisation's steady state `−A⁻¹ b δ` (or, for a
 /// car without one, of the forcing `b δ` over one second).
 fn response_scale(car: &DoubleTrack, steer_sw: f64) -> f64 {
-    use crate::circular::{FourWheel, Model};
+    use crate::car::{FourWheel, Model};
     let j = crate::circular::jacobian::<FourWheel, 4>([0.0; 4], 0.0, car);
     let d = steer_sw / car.steer_ratio;
     let b = FourWheel::jvp([0.0; 4], 0.0, car, [0.0; 4], d, &DoubleTrack::zero());

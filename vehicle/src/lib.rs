@@ -38,6 +38,7 @@
 //! assert!(dx[0] > 0.0 && dx[1] > 0.0);
 //! ```
 
+pub mod car;
 pub mod circular;
 pub mod design;
 pub mod double_track;

@@ -1001,7 +1001,7 @@ type Linearised<M, const N: usize> = crate::transfer::LinearisedModel<M, N>;
 /// A frequency curve and its steady (0 Hz) point.
 type Curve<P> = (Vec<Freq<P>>, Freq<P>);
 
-fn frequency_curve<M: crate::circular::Model<N>, const N: usize>(
+fn frequency_curve<M: crate::car::Model<N>, const N: usize>(
     lin: &Linearised<M, N>,
     top: f64,
 ) -> Result<Curve<M::P>, Error> {
@@ -1070,7 +1070,7 @@ fn frequency_chart<P>(
 /// gains (over their steady values) and phases against frequency, from the
 /// linearisation `lin` to 2 Hz (or the highest point), with `points` marked
 /// (labelled as sine runs when `measured`); written as [`write_all`] writes.
-pub fn stage_frequency<M: crate::circular::Model<N>, const N: usize>(
+pub fn stage_frequency<M: crate::car::Model<N>, const N: usize>(
     lin: &Linearised<M, N>,
     points: &[Freq<M::P>],
     measured: bool,
@@ -1093,7 +1093,7 @@ pub fn stage_frequency<M: crate::circular::Model<N>, const N: usize>(
 }
 
 /// [`stage_frequency`] and commit: whole files or none.
-pub fn write_frequency<M: crate::circular::Model<N>, const N: usize>(
+pub fn write_frequency<M: crate::car::Model<N>, const N: usize>(
     lin: &Linearised<M, N>,
     points: &[Freq<M::P>],
     measured: bool,

@@ -25,7 +25,8 @@
 //! (sine runs of the nonlinear model); at small amplitude the two agree
 //! (`vehicle/tests/frequency.rs`).
 
-use crate::circular::{Model, SingleTrack, add, jacobian, solve, steady};
+use crate::car::{Model, SingleTrack};
+use crate::circular::{add, jacobian, solve, steady};
 use crate::error::{Error, num};
 use crate::single_track::Vehicle;
 use adrift::Tangent;
