@@ -136,6 +136,25 @@ pub enum Error {
         /// A step at which that mode is stable.
         stable: f64,
     },
+    /// A derivative pass whose result `moved` (its largest change against
+    /// its largest component) by more than `allowed` when the audit
+    /// repeated it on a run at a tenth of the tolerances (`Options::audit`):
+    /// the steps at `rtol` do not resolve the tangents, so the frozen-step
+    /// derivative is not the solution's to the run's tolerance. `gain` is
+    /// how far the probe's tangent grew against its final size;
+    /// `events` the events that fired in the run and in the audit's run
+    /// (a difference makes `moved` infinite); `stiff` whether some of the
+    /// steps were KenCarp4's.
+    #[error("{}", unresolved(pass, *moved, *allowed, *rtol, *gain, *events, *stiff))]
+    UnresolvedDerivative {
+        pass: &'static str,
+        moved: f64,
+        allowed: f64,
+        rtol: f64,
+        gain: f64,
+        events: (usize, usize),
+        stiff: bool,
+    },
     /// A trim's equations do not determine its unknowns: `equations` (the
     /// states whose derivative is kept) depend on no unknown, or
     /// `unknowns` (free states and parameters, by name) enter no kept
@@ -217,6 +236,60 @@ fn unstable(t: f64, h: f64, h_lambda: f64, stable: f64) -> String {
         num(t),
         num(h_lambda),
         num(stable)
+    )
+}
+
+fn unresolved(
+    pass: &str,
+    moved: f64,
+    allowed: f64,
+    rtol: f64,
+    gain: f64,
+    events: (usize, usize),
+    stiff: bool,
+) -> String {
+    let check = "or set Options::audit = Audit::Off to take the frozen steps' derivative as it is \
+                 and check it against central differences of whole re-runs";
+    if events.0 != events.1 {
+        return format!(
+            "{pass}: the derivative is not the solution's at rtol = {}: a run at a tenth of the \
+             tolerances fires {} events where this one fired {} (an event that grazes its \
+             surface?); tighten rtol until both agree, {check}",
+            num(rtol),
+            events.1,
+            events.0
+        );
+    }
+    let cause = if gain > 1e3 {
+        format!(
+            "the tangents grow {}× past their final size (a jump of a relaxation oscillation, a \
+             transient that cancels), so their final values are differences of large numbers",
+            num(gain)
+        )
+    } else if stiff {
+        "KenCarp4's steps do not resolve the tangents as they do the state (an oscillation \
+         the state does not excite)"
+            .to_string()
+    } else {
+        "the steps do not resolve the tangents as they do the state (a mode the state does not \
+         excite)"
+            .to_string()
+    };
+    let method = if stiff {
+        "take Method::Dopri5 if the model is not stiff, "
+    } else {
+        ""
+    };
+    format!(
+        "{pass}: the derivative is not the solution's to the run's tolerance (rtol = {}): on a \
+         run at a tenth of the tolerances it moves by {} of its largest component, where {} is \
+         allowed; {cause}; {method}tighten rtol, or accept a derivative to about {} with \
+         Options::audit = Audit::Within({}), {check}",
+        num(rtol),
+        num(moved),
+        num(allowed),
+        num(2.0 * moved),
+        num(2.0 * moved)
     )
 }
 

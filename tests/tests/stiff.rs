@@ -7,7 +7,7 @@
 // Index loops over states and parameters read as the formulas they check.
 #![allow(clippy::needless_range_loop)]
 
-use adrift::ode::{Method, Options, Problem, Seed};
+use adrift::ode::{Audit, Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 
 /// Checks a run's gradients: forward along every parameter and initial
@@ -305,14 +305,20 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
     // round-off is amplified with them: forward and adjoint then agree to
     // about 3e-8 (measured; Dopri5 on the same span agrees no better, and
     // its frozen-step gradients, taken at its stability limit, are ~1e39).
-    let run = Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], 1000.0)
-        .method(Method::KenCarp4)
-        .options(&g_opts)
-        .solve()
-        .unwrap();
-    let (_, tan) = Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], 1000.0)
-        .method(Method::KenCarp4)
-        .options(&g_opts)
+    // These are the frozen steps' derivatives, which the audit refuses as
+    // the solution's (tests/tests/audit.rs): taken here with it off.
+    let through = Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], 1000.0).method(Method::KenCarp4);
+    assert!(matches!(
+        through.clone().options(&g_opts).solve_jvp(&[([0.0, 0.0], 1.0)]),
+        Err(adrift::Error::UnresolvedDerivative { .. })
+    ));
+    let frozen = Options {
+        audit: Audit::Off,
+        ..g_opts.clone()
+    };
+    let run = through.clone().options(&frozen).solve().unwrap();
+    let (_, tan) = through
+        .options(&frozen)
         .solve_jvp(&[([0.0, 0.0], 1.0)])
         .unwrap();
     let g = run.adjoint(Seed::final_state([1.0, 0.0])).unwrap();
@@ -328,6 +334,7 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
     let tight = Options {
         rtol: 1e-10,
         atol: 1e-13,
+        audit: Audit::Off,
         ..Options::default()
     };
     let at = |mu: f64| {

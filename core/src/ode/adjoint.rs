@@ -74,6 +74,15 @@ pub struct Gradient<const N: usize, P> {
     pub stats: Stats,
 }
 
+impl<const N: usize, P: crate::Tangent> Gradient<N, P> {
+    /// `x0`'s cotangent, then `p`'s flattened (for the audit).
+    pub(crate) fn flat(&self) -> Vec<f64> {
+        let mut v = self.x0.to_vec();
+        v.extend(crate::flatten(&self.p));
+        v
+    }
+}
+
 impl<const N: usize, P> Gradient<N, P> {
     /// `(x0, p)`.
     ///

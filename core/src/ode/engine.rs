@@ -186,6 +186,10 @@ fn join<M: Rhs<N>, const N: usize>(
         target: pr.span.1,
         pieces: Vec::new(),
         stages: Vec::new(),
+        probe_growth: (
+            (pieces.iter().map(|pc| pc.probe_growth.0)).fold(f64::NEG_INFINITY, f64::max),
+            last.probe_growth.1,
+        ),
     };
     let mut offset = 0;
     for (k, pc) in pieces.iter().enumerate() {
@@ -292,6 +296,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         target: t1,
         pieces: Vec::new(),
         stages: Vec::new(),
+        probe_growth: (f64::NEG_INFINITY, f64::NEG_INFINITY),
     };
     record(&mut sol, &cur, None);
     let keep_stages = tab.gamma != 0.0 && opts.max_checkpoints.is_none();
@@ -413,6 +418,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             sol.final_state = hit.x;
             sol.stats = stats;
             sol.probed = cur.probed();
+            sol.probe_growth = cur.probe_growth();
             return Ok(sol);
         }
         stepper.accept(&st);
@@ -427,6 +433,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     sol.final_state = cur.x;
     sol.stats = stats;
     sol.probed = cur.probed();
+    sol.probe_growth = cur.probe_growth();
     Ok(sol)
 }
 

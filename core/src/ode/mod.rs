@@ -78,6 +78,7 @@
 )]
 
 mod adjoint;
+mod audit;
 mod auto;
 mod breaks;
 mod checkpoints;
@@ -103,10 +104,11 @@ mod trim;
 mod validate;
 
 pub use adjoint::Gradient;
+pub use audit::{AUDIT_GAIN, AUDIT_RTOLS};
 pub use auto::{AUTO_STEPS, AUTO_STREAK};
 pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
 pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
-pub use options::{ATOL_LIMIT, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
+pub use options::{ATOL_LIMIT, Audit, MAX_STEPS_LIMIT, Method, Options, RTOL_LIMIT, Stats};
 pub use problem::{Problem, Run, Seed};
 pub use sens::Tangents;
 pub use solution::{Solution, Switch};

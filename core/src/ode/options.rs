@@ -52,6 +52,48 @@ impl Method {
     }
 }
 
+/// When a derivative pass checks its result against the same pass on a run
+/// at a tenth of the tolerances ([`Options::audit`]; audit.rs).
+///
+/// ```
+/// # use adrift::{differentiable, rhs};
+/// use adrift::ode::{Audit, Options, Problem, Seed};
+/// # #[differentiable]
+/// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+/// #     [-k * x[0]]
+/// # }
+/// # rhs!(Decay = decay; 1, f64);
+/// let always = Options { audit: Audit::Always, ..Options::default() };
+/// let run = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).options(always).solve().unwrap();
+/// // d x(1)/d k = −e^{−1}: the audit's run agrees, so the pass returns it.
+/// let g = run.adjoint(Seed::final_state([1.0])).unwrap();
+/// assert!((g.p + (-1.0_f64).exp()).abs() < 1e-5);
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Audit {
+    /// Where the run shows a sign that its derivatives may not be the
+    /// solution's: the probe's tangent grew more than
+    /// [`AUDIT_GAIN`](super::AUDIT_GAIN) times past its final size
+    /// ([`Solution::probe_gain`](super::Solution::probe_gain): a jump of a
+    /// relaxation oscillation, a transient that cancels), or some of the
+    /// steps were implicit (KenCarp4's error estimate weighs a
+    /// parameter's tangent through the probe alone; on a lightly damped
+    /// oscillator at rest its derivative was 3700× rtol off).
+    #[default]
+    Auto,
+    /// On every derivative pass of an adaptive run.
+    Always,
+    /// On every derivative pass of an adaptive run, accepting a result that
+    /// moves by up to this much of its largest component (where the
+    /// derivative's error does not fall with the tolerance — through a
+    /// relaxation oscillation's jumps it fell 100× slower than the
+    /// state's — and a derivative to a few digits is what is wanted).
+    Within(f64),
+    /// Never: the passes return the derivative of the steps taken as it
+    /// is (check it against central differences of whole re-runs).
+    Off,
+}
+
 /// Solver options; `Options::default()` gives rtol 1e-6, atol 1e-9.
 ///
 /// ```
@@ -125,6 +167,20 @@ pub struct Options {
     /// accuracy (a model started at an equilibrium of a fast mode) can be
     /// far from the solution's.
     pub probe: bool,
+    /// Whether a derivative pass of an adaptive run ([`Audit`]) repeats
+    /// itself on a run at a tenth of `rtol` and `atol` and compares: a
+    /// result that moves by more than the run's tolerance
+    /// ([`AUDIT_RTOLS`](super::AUDIT_RTOLS)` · rtol` of its largest
+    /// component, or ten times the primal's own move, whichever is larger,
+    /// beyond a floor that changes the state by less than that for a
+    /// change of the inputs by their own size) is not the solution's
+    /// derivative, and the pass returns [`Error::UnresolvedDerivative`]
+    /// with the move it measured and a tolerance to try. The audit's run is
+    /// kept with the [`Run`](super::Run), for its other passes. Where it
+    /// runs it costs that run and its pass (about 2.6× the pass, for
+    /// Dopri5); [`Audit::Auto`] (the default) runs it only where the run
+    /// shows a risk.
+    pub audit: Audit,
 }
 
 impl Default for Options {
@@ -144,6 +200,7 @@ impl Default for Options {
             max_checkpoints: None,
             max_tape_bytes: 64 << 20,
             probe: true,
+            audit: Audit::Auto,
         }
     }
 }

@@ -33,8 +33,10 @@
 //! ```
 
 use nalgebra::DMatrix;
+use std::sync::OnceLock;
 
 use super::adjoint::{self, Gradient};
+use super::audit;
 use super::engine;
 use super::events::Event;
 use super::options::{Method, Options};
@@ -191,11 +193,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// the accepted steps, the outputs, the events that fired and the final
     /// state, in a [`Run`] that keeps the problem for its derivative passes.
     pub fn solve(&self) -> Result<Run<'a, M, N>, Error> {
-        let solution = engine::simulate(self)?;
-        Ok(Run {
-            problem: self.clone(),
-            solution,
-        })
+        Ok(Run::new(self, engine::simulate(self)?))
     }
 
     /// Integrates the problem with the tangents of `directions`, each
@@ -224,13 +222,21 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         M: RhsJvp<N>,
     {
         let (solution, tangents) = sens::simulate_jvp(self, directions)?;
-        Ok((
-            Run {
-                problem: self.clone(),
-                solution,
-            },
-            tangents,
-        ))
+        let run = Run::new(self, solution);
+        if let Some((tight, tp)) = run.auditor() {
+            let (ts, again) = sens::simulate_jvp(&tp, directions)?;
+            audit::compare(
+                "solve_jvp",
+                (self.options.rtol, self.options.audit),
+                &run,
+                &ts,
+                &tangents.flat(),
+                &again.flat(),
+                &self.tangent_floors(&run, directions, &tangents),
+            )?;
+            let _ = tight.set(ts);
+        }
+        Ok((run, tangents))
     }
 
     /// The full sensitivity matrices of the final state: `∂x(t1)/∂x0`
@@ -271,14 +277,24 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     {
         self.plain("sensitivities")?;
         let (solution, dx0, dp) = sens::sensitivities(self)?;
-        Ok((
-            Run {
-                problem: self.clone(),
-                solution,
-            },
-            dx0,
-            dp,
-        ))
+        let run = Run::new(self, solution);
+        if let Some((tight, tp)) = run.auditor() {
+            let (ts, dx0_again, dp_again) = sens::sensitivities(&tp)?;
+            let flat = |a: &DMatrix<f64>, b: &DMatrix<f64>| {
+                a.iter().chain(b.iter()).copied().collect::<Vec<f64>>()
+            };
+            audit::compare(
+                "sensitivities",
+                (self.options.rtol, self.options.audit),
+                &run,
+                &ts,
+                &flat(&dx0, &dp),
+                &flat(&dx0_again, &dp_again),
+                &self.matrix_floors(&run),
+            )?;
+            let _ = tight.set(ts);
+        }
+        Ok((run, dx0, dp))
     }
 
     /// Integrates the problem and returns the gradient of `L(x(t1))`
@@ -307,13 +323,89 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     {
         self.plain("solve_adjoint")?;
         let (solution, g) = super::tape::adjoint_run(self, bar)?;
-        Ok((
-            Run {
-                problem: self.clone(),
-                solution,
-            },
-            g,
-        ))
+        let run = Run::new(self, solution);
+        if let Some((tight, tp)) = run.auditor() {
+            let (ts, again) = super::tape::adjoint_run(&tp, bar)?;
+            audit::compare(
+                "solve_adjoint",
+                (self.options.rtol, self.options.audit),
+                &run,
+                &ts,
+                &g.flat(),
+                &again.flat(),
+                &self.gradient_floors(
+                    audit::state_tolerance(&run, self.options.rtol, self.options.atol) * l1(&bar),
+                ),
+            )?;
+            let _ = tight.set(ts);
+        }
+        Ok((run, g))
+    }
+
+    /// The size of each initial state and parameter, that a relative
+    /// change is of: `|x0ᵢ| + atol` and `|pⱼ|` (1 where that is zero:
+    /// a unit change).
+    fn input_sizes(&self) -> (Vec<f64>, Vec<f64>) {
+        let unit = |v: f64| if v > 0.0 { v } else { 1.0 };
+        let x0 = self
+            .x0
+            .iter()
+            .map(|v| unit(v.abs() + self.options.atol))
+            .collect();
+        let p = crate::flatten(&self.p)
+            .iter()
+            .map(|v| unit(v.abs()))
+            .collect();
+        (x0, p)
+    }
+
+    /// The audit's floors of a gradient (`x0`'s cotangent, then `p`'s) of a
+    /// loss held to `loss_tol`.
+    fn gradient_floors(&self, loss_tol: f64) -> Vec<f64> {
+        let (x0, p) = self.input_sizes();
+        (x0.iter().chain(&p))
+            .map(|&size| audit::gradient_floor(size, loss_tol))
+            .collect()
+    }
+
+    /// The audit's floors of the tangents of `directions`, in the order of
+    /// [`Tangents::flat`].
+    fn tangent_floors(
+        &self,
+        sol: &Solution<N>,
+        directions: &[([f64; N], M::P)],
+        tangents: &Tangents<N>,
+    ) -> Vec<f64> {
+        let (x0, p) = self.input_sizes();
+        let tol = audit::state_tolerance(sol, self.options.rtol, self.options.atol);
+        let floor_of = |(dx0, dp): &([f64; N], M::P)| {
+            let dp = crate::flatten(dp);
+            let sigma = (dx0.iter().zip(&x0))
+                .chain(dp.iter().zip(&p))
+                .fold(0.0_f64, |m, (d, size)| m.max(d.abs() / size));
+            audit::tangent_floor(sigma, tol)
+        };
+        let floors: Vec<f64> = directions.iter().map(floor_of).collect();
+        let mut v = Vec::new();
+        for f in &floors {
+            v.extend([*f; N]);
+        }
+        for (f, outs) in floors.iter().zip(&tangents.outputs) {
+            v.extend(std::iter::repeat_n(*f, outs.len() * N));
+        }
+        for (f, evs) in floors.iter().zip(&tangents.events) {
+            v.extend(std::iter::repeat_n(*f, evs.len() * (N + 1)));
+        }
+        v
+    }
+
+    /// The audit's floors of the sensitivity matrices, column by column.
+    fn matrix_floors(&self, sol: &Solution<N>) -> Vec<f64> {
+        let (x0, p) = self.input_sizes();
+        let tol = audit::state_tolerance(sol, self.options.rtol, self.options.atol);
+        (x0.iter().chain(&p))
+            .flat_map(|size| [audit::tangent_floor(1.0 / size, tol); N])
+            .collect()
     }
 
     /// Refuses a pass that gives only the final state's derivatives on a
@@ -329,6 +421,11 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
             self.events.len()
         )))
     }
+}
+
+/// The sum of the magnitudes: a cotangent's weight in a loss's tolerance.
+fn l1<const N: usize>(v: &[f64; N]) -> f64 {
+    v.iter().map(|x| x.abs()).sum()
 }
 
 /// The cotangents of a loss `L` with respect to a run's results, for
@@ -401,6 +498,9 @@ impl<'s, const N: usize> Seed<'s, N> {
 pub struct Run<'a, M: Rhs<N>, const N: usize> {
     problem: Problem<'a, M, N>,
     solution: Solution<N>,
+    /// The audit's run at a tenth of the tolerances (audit.rs), solved by
+    /// the first pass that audits and kept for the others.
+    audit: OnceLock<Solution<N>>,
 }
 
 impl<M: Rhs<N>, const N: usize> Clone for Run<'_, M, N> {
@@ -408,6 +508,7 @@ impl<M: Rhs<N>, const N: usize> Clone for Run<'_, M, N> {
         Run {
             problem: self.problem.clone(),
             solution: self.solution.clone(),
+            audit: self.audit.clone(),
         }
     }
 }
@@ -428,6 +529,41 @@ impl<M: Rhs<N>, const N: usize> std::ops::Deref for Run<'_, M, N> {
 }
 
 impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
+    fn new(problem: &Problem<'a, M, N>, solution: Solution<N>) -> Self {
+        Run {
+            problem: problem.clone(),
+            solution,
+            audit: OnceLock::new(),
+        }
+    }
+
+    /// Where this run's derivative passes audit themselves (audit.rs): the
+    /// slot that keeps the audit's run, and its problem.
+    fn auditor(&self) -> Option<(&OnceLock<Solution<N>>, Problem<'a, M, N>)> {
+        let pr = &self.problem;
+        if !audit::wanted(pr.method, pr.options.audit, &self.solution) {
+            return None;
+        }
+        audit::tighter(pr).map(|tp| (&self.audit, tp))
+    }
+
+    /// The state's tolerance at the run's end (audit.rs).
+    fn state_tolerance(&self) -> f64 {
+        let o = &self.problem.options;
+        audit::state_tolerance(&self.solution, o.rtol, o.atol)
+    }
+
+    /// The audit's run, solved once and kept (`None`: not audited).
+    fn audit_run(&self) -> Result<Option<(Problem<'a, M, N>, &Solution<N>)>, Error> {
+        let Some((slot, tp)) = self.auditor() else {
+            return Ok(None);
+        };
+        if slot.get().is_none() {
+            let _ = slot.set(engine::simulate(&tp)?);
+        }
+        Ok(slot.get().map(|ts| (tp, ts)))
+    }
+
     /// The problem this run solved.
     pub fn problem(&self) -> &Problem<'a, M, N> {
         &self.problem
@@ -522,13 +658,30 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 &zeros_ev
             }
         };
-        adjoint::adjoint_events(
+        let g = adjoint::adjoint_events(
             &self.problem,
             &self.solution,
             seed.final_state,
             outputs,
             events,
-        )
+        )?;
+        if let Some((tp, ts)) = self.audit_run()? {
+            let again = if ts.events.len() == events.len() && ts.outputs.len() == outputs.len() {
+                adjoint::adjoint_events(&tp, ts, seed.final_state, outputs, events)?.flat()
+            } else {
+                Vec::new()
+            };
+            let rtol = (self.problem.options.rtol, self.problem.options.audit);
+            let weight = l1(&seed.final_state)
+                + outputs.iter().map(l1).sum::<f64>()
+                + events.iter().map(|(t, x)| t.abs() + l1(x)).sum::<f64>();
+            let floors = self
+                .problem
+                .gradient_floors(self.state_tolerance() * weight);
+            let (got, again) = (g.flat(), again);
+            audit::compare("adjoint", rtol, &self.solution, ts, &got, &again, &floors)?;
+        }
+        Ok(g)
     }
 
     /// An integral cost `Q = ∫ g(t, x, p) dt` over the run (a
@@ -542,7 +695,31 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     where
         M: RhsVjp<N>,
     {
-        adjoint::adjoint_integral(&self.problem, g, &self.solution, bar)
+        let (q, grad) = adjoint::adjoint_integral(&self.problem, g, &self.solution, bar)?;
+        if let Some((tp, ts)) = self.audit_run()? {
+            let (q_again, again) = adjoint::adjoint_integral(&tp, g, ts, bar)?;
+            let (mut got, mut want) = (grad.flat(), again.flat());
+            got.push(q);
+            want.push(q_again);
+            let rtol = (self.problem.options.rtol, self.problem.options.audit);
+            let o = &self.problem.options;
+            let span = (self.span.1 - self.span.0).abs();
+            let q_tol = o.rtol * q.abs() + o.atol * span;
+            let mut floors = self
+                .problem
+                .gradient_floors(self.state_tolerance() * l1(&bar) + q_tol);
+            floors.push(audit::AUDIT_RTOLS * q_tol);
+            audit::compare(
+                "adjoint_integral",
+                rtol,
+                &self.solution,
+                ts,
+                &got,
+                &want,
+                &floors,
+            )?;
+        }
+        Ok((q, grad))
     }
 
     /// The run's step sequence replayed (its exact step sizes, no error
@@ -598,6 +775,22 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
     where
         M: RhsJvp<N>,
     {
-        sens::d_final_d_t_end(&self.problem, &self.solution)
+        let dx = sens::d_final_d_t_end(&self.problem, &self.solution)?;
+        if let Some((tp, ts)) = self.audit_run()? {
+            let again = sens::d_final_d_t_end(&tp, ts)?;
+            let rtol = (self.problem.options.rtol, self.problem.options.audit);
+            let span = (self.span.1 - self.span.0).abs();
+            let floor = audit::tangent_floor(1.0 / span, self.state_tolerance());
+            audit::compare(
+                "d_final_d_t_end",
+                rtol,
+                &self.solution,
+                ts,
+                &dx,
+                &again,
+                &[floor; N],
+            )?;
+        }
+        Ok(dx)
     }
 }

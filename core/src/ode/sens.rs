@@ -346,6 +346,19 @@ pub struct Tangents<const N: usize> {
     pub events: Vec<Vec<(f64, [f64; N])>>,
 }
 
+impl<const N: usize> Tangents<N> {
+    /// Every tangent in one list (for the audit).
+    pub(crate) fn flat(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = self.final_state.iter().flatten().copied().collect();
+        v.extend(self.outputs.iter().flatten().flatten());
+        for (dt, dx) in self.events.iter().flatten() {
+            v.push(*dt);
+            v.extend(dx);
+        }
+        v
+    }
+}
+
 /// Integrates like [`simulate`](super::engine::simulate) and returns, for
 /// each direction `(dx0, dp)`, the tangents of the final state, of the
 /// outputs and of each event that fired ([`Problem::solve_jvp`](super::Problem::solve_jvp)).

@@ -101,6 +101,9 @@ pub struct Solution<const N: usize> {
     /// each step's stages again, which cost it a Jacobian and the Newton
     /// iterations of the forward run (`S·N·8` bytes a step).
     pub(crate) stages: Vec<[f64; N]>,
+    /// The probe's size against the state's at its largest and at the end
+    /// (base-2 logarithms, [`Solution::probe_gain`]).
+    pub(crate) probe_growth: (f64, f64),
 }
 
 impl<const N: usize> Solution<N> {
@@ -130,6 +133,37 @@ impl<const N: usize> Solution<N> {
         std::iter::once(self.method)
             .chain(self.switches.iter().map(|s| s.to))
             .collect()
+    }
+
+    /// How far the probe's tangent grew at its largest against its size at
+    /// the end, in the state's units (1 where the probe was not carried):
+    /// a parameter's tangent that grows by this much and shrinks again
+    /// ends as a difference of large numbers, so its accuracy is the
+    /// tolerances' times about this gain — what makes the derivative
+    /// passes audit themselves under [`Audit::Auto`](super::Audit::Auto).
+    /// The tangent through the jump of a relaxation oscillation grows by
+    /// 10⁵–10⁸; a car's step steer by 10–30.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::Problem;
+    /// # #[differentiable]
+    /// # fn decay(t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    /// #     [-k * x[0]]
+    /// # }
+    /// # rhs!(Decay = decay; 1, f64);
+    /// let run = Problem::new(&Decay, (0.0, 1.0), [1.0], 1.0).solve().unwrap();
+    /// assert!(run.probe_gain() >= 1.0 && run.probe_gain() < 10.0);
+    /// ```
+    pub fn probe_gain(&self) -> f64 {
+        let (peak, last) = self.probe_growth;
+        if peak.is_finite() && last.is_finite() {
+            (peak - last).exp2().max(1.0)
+        } else if peak.is_finite() || peak == f64::INFINITY {
+            f64::INFINITY
+        } else {
+            1.0
+        }
     }
 
     /// The number of accepted steps.

@@ -83,6 +83,16 @@ fn unprobed_gradient(p: &StepSteer) -> StepSteer {
     gradient_with(p, &o).expect("the seed problem has a gradient")
 }
 
+/// The seed's gradient with every pass audited (`Audit::Auto` does not
+/// audit the seed: its tangents grow 10–30×, under `AUDIT_GAIN`).
+fn audited_gradient(p: &StepSteer) -> StepSteer {
+    let o = Options {
+        audit: adrift::ode::Audit::Always,
+        ..opts()
+    };
+    gradient_with(p, &o).expect("the seed problem has a gradient")
+}
+
 /// The seed's gradient by `solve_adjoint` (the forward pass keeps the stages'
 /// pullbacks).
 fn taped(p: &StepSteer) -> StepSteer {
@@ -400,6 +410,12 @@ fn main() {
             black_box(unprobed_gradient(black_box(&p)));
         },
     );
+    seed_rows.add(
+        "adjoint gradient, all 15 parameters, audited (`Options::audit = Audit::Always`)",
+        || {
+            black_box(audited_gradient(black_box(&p)));
+        },
+    );
     seed_rows.add("central differences, all 15 parameters (30 runs)", || {
         black_box(central());
     });
@@ -408,7 +424,7 @@ fn main() {
     });
     let sr = seed_rows.run(rounds);
     let (primal, fwd1, adj, taped_t, unprobed_t, dual_t) =
-        (sr[0].1, sr[1].1, sr[3].1, sr[4].1, sr[5].1, sr[7].1);
+        (sr[0].1, sr[1].1, sr[3].1, sr[4].1, sr[5].1, sr[8].1);
     for (name, t) in &sr {
         table.row(name, *t, Some(primal));
     }

@@ -1,0 +1,179 @@
+//! The audit of a derivative: the same pass on a run at a tenth of the
+//! tolerances, and the two results compared.
+//!
+//! A frozen-step derivative is exact for the steps taken; it is the
+//! solution's only as far as those steps resolve the tangents, and the
+//! step controller watches the state and one probe tangent (probe.rs), not
+//! the parameters' own. Where a tangent grows by a large factor and
+//! shrinks again — through the jump of a relaxation oscillation it is
+//! `ẋ` times the jump's shift in time, 10⁵–10⁸ against its final size — its
+//! final value is a difference of large numbers, each held to the
+//! tolerances: Van der Pol at μ = 1000 over 900 time units had d x₀/dμ
+//! 410× off at rtol 1e-4 and 5e-5 off at 1e-8, by both passes, while the
+//! state was right to the tolerances. No estimate on the run's own steps
+//! sees this (the probe's amplification also reads 10³ on a trimmed car
+//! whose derivatives are exact to 1e-9), so the audit measures it: the
+//! global error of a derivative moves with the tolerance as the
+//! solution's does, and the move from a run at a tenth of the tolerances
+//! estimated the error of the looser run to within 2× on every problem of
+//! `tests/tests/audit.rs` (Van der Pol, a lightly damped oscillator at
+//! rest under KenCarp4, the seed's car, the braking car).
+//!
+//! The comparison is relative to the result's largest component, as the
+//! state's error norm is: a component far below the largest is held to
+//! that scale, not to its own digits.
+
+use super::Problem;
+use super::Rhs;
+use super::options::{Audit, Method};
+use super::solution::Solution;
+use crate::error::Error;
+
+/// The probe's gain ([`Solution::probe_gain`]) past which
+/// [`Audit::Auto`] audits a run's derivatives: a car's step steer grows
+/// its tangents 10–30×, a trimmed car's braking run 10³×, Van der Pol
+/// through a jump 10⁵–10⁸×.
+pub const AUDIT_GAIN: f64 = 100.0;
+
+/// How many times `rtol` (at least 1e-9) a derivative may move, relative
+/// to its largest component, when the run is repeated at a tenth of its
+/// tolerances (or ten times the state's own move, if larger): the
+/// accuracy a state run at `rtol` has over a long span.
+pub const AUDIT_RTOLS: f64 = 100.0;
+
+/// The tightest `rtol` the allowance follows: below it a frozen-step
+/// derivative's round-off (the steps' count times the tangents' growth
+/// times ε) is of the order of its truncation error, and a derivative to
+/// `AUDIT_RTOLS · 1e-9` of its largest component is as good as a pass
+/// gives (the seed's step steer at rtol 1e-10: 6.5e-10 off).
+const ROUND_OFF: f64 = 1e-9;
+
+/// The audit's run is at the tolerances over this.
+const TIGHTER: f64 = 10.0;
+
+/// The smallest relative tolerance the audit's run takes: below it the
+/// audit would compare round-off with round-off.
+const FLOOR: f64 = 1e-14;
+
+/// Whether the run's derivative passes audit themselves.
+pub(crate) fn wanted<const N: usize>(method: Method, opts_audit: Audit, sol: &Solution<N>) -> bool {
+    if !matches!(method, Method::Dopri5 | Method::KenCarp4 | Method::Auto) {
+        // The fixed-step methods differentiate the steps the user chose.
+        return false;
+    }
+    match opts_audit {
+        Audit::Off => false,
+        Audit::Always | Audit::Within(_) => true,
+        Audit::Auto => sol.probe_gain() > AUDIT_GAIN || sol.methods().contains(&Method::KenCarp4),
+    }
+}
+
+/// The problem at a tenth of the tolerances (its step budget raised in
+/// proportion to the steps a tenth asks of a fourth-order method); `None`
+/// where the run's tolerance is already at [`FLOOR`].
+pub(crate) fn tighter<'a, M: Rhs<N>, const N: usize>(
+    pr: &Problem<'a, M, N>,
+) -> Option<Problem<'a, M, N>> {
+    let o = &pr.options;
+    if o.rtol <= FLOOR && o.atol <= FLOOR {
+        return None;
+    }
+    let mut t = o.clone();
+    t.rtol = (o.rtol / TIGHTER).max(FLOOR.min(o.rtol));
+    t.atol = (o.atol / TIGHTER).max(FLOOR.min(o.atol));
+    t.max_steps = o.max_steps.saturating_mul(2).min(super::MAX_STEPS_LIMIT);
+    t.audit = Audit::Off;
+    Some(pr.clone().options(t))
+}
+
+/// How far `a` moved from `b`: the largest component of `|a − b|` beyond
+/// its own floor (`floors`: a move too small to matter in the state's
+/// units), against the larger of their largest components (0 where
+/// nothing moved past its floor; ∞ where they differ in length or either
+/// is not finite).
+fn relative_move(a: &[f64], b: &[f64], floors: &[f64]) -> f64 {
+    if a.len() != b.len() || a.iter().chain(b).any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let scale = (a.iter().chain(b)).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let floor = |k: usize| floors.get(k).copied().unwrap_or(0.0);
+    let beyond = (a.iter().zip(b).enumerate())
+        .fold(0.0_f64, |m, (k, (x, y))| m.max((x - y).abs() - floor(k)));
+    if beyond <= 0.0 { 0.0 } else { beyond / scale }
+}
+
+/// The state's tolerance at the end of a run, `atol + rtol·max|x|`: the
+/// error a state run at these options is held to, in the state's units.
+pub(crate) fn state_tolerance<const N: usize>(sol: &Solution<N>, rtol: f64, atol: f64) -> f64 {
+    let size = sol.final_state.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    atol + rtol * size
+}
+
+/// The floor of a tangent along a direction of relative size `sigma` (its
+/// largest `|dpⱼ|/|pⱼ|` or `|dx0ᵢ|/(|x0ᵢ| + atol)`): a move below it changes
+/// the state, for a change of the inputs by their own size, by less than
+/// [`AUDIT_RTOLS`] times the state's tolerance.
+pub(crate) fn tangent_floor(sigma: f64, state_tol: f64) -> f64 {
+    AUDIT_RTOLS * state_tol * sigma
+}
+
+/// The floor of a gradient component for an input of size `size`: a move
+/// below it changes the loss, for a change of that input by its own size,
+/// by less than [`AUDIT_RTOLS`] times the loss's tolerance `loss_tol`.
+pub(crate) fn gradient_floor(size: f64, loss_tol: f64) -> f64 {
+    if size > 0.0 {
+        AUDIT_RTOLS * loss_tol / size
+    } else {
+        0.0
+    }
+}
+
+/// The state's results of a run in one list: the final state, the outputs
+/// and each event's time and state.
+fn results<const N: usize>(sol: &Solution<N>) -> Vec<f64> {
+    let mut v: Vec<f64> = sol.final_state.to_vec();
+    v.extend(sol.outputs.iter().flatten());
+    for e in &sol.events {
+        v.push(e.t);
+        v.extend(e.x);
+    }
+    v
+}
+
+/// Compares a pass's result `got` on the run `sol` with the same pass's
+/// `again` on the audit's run `tight`, and refuses a result that moved by
+/// more than the run's tolerance.
+pub(crate) fn compare<const N: usize>(
+    pass: &'static str,
+    (rtol, audit): (f64, Audit),
+    sol: &Solution<N>,
+    tight: &Solution<N>,
+    got: &[f64],
+    again: &[f64],
+    floors: &[f64],
+) -> Result<(), Error> {
+    let events = (sol.events.len(), tight.events.len());
+    let outputs = (sol.outputs.len(), tight.outputs.len());
+    let state = relative_move(&results(sol), &results(tight), &[]);
+    let allowed = match audit {
+        Audit::Within(tol) => tol,
+        _ => (AUDIT_RTOLS * rtol.max(ROUND_OFF)).max(10.0 * state),
+    };
+    let moved = if events.0 != events.1 || outputs.0 != outputs.1 {
+        f64::INFINITY
+    } else {
+        relative_move(got, again, floors)
+    };
+    if moved <= allowed {
+        return Ok(());
+    }
+    Err(Error::UnresolvedDerivative {
+        pass,
+        moved,
+        allowed,
+        rtol,
+        gain: sol.probe_gain(),
+        events,
+        stiff: sol.methods().contains(&Method::KenCarp4),
+    })
+}

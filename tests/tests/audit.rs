@@ -1,0 +1,294 @@
+//! The derivative audit (`Options::audit`): where a run's frozen-step
+//! derivative is not the solution's to its tolerance, the pass says so
+//! (`Error::UnresolvedDerivative`) instead of returning it; where it is,
+//! the pass returns the same value as without the audit. Every derivative
+//! a pass returns here is checked against central differences of whole
+//! re-runs at rtol 1e-12.
+
+use adrift::Tangent;
+use adrift::ode::{AUDIT_GAIN, Audit, Method, Options, Problem, RhsJvp, RhsVjp, Seed};
+use adrift::{Error, differentiable, rhs};
+use adrift_tests::bari::Vdp;
+use adrift_tests::braking::{BrakingCar, Car, SPAN, car, trim};
+use adrift_tests::models::{StepSteer, StepSteerModel};
+use adrift_vehicle::single_track::Vehicle;
+
+fn opts(rtol: f64, audit: Audit) -> Options {
+    Options {
+        rtol,
+        atol: rtol * 1e-3,
+        audit,
+        ..Options::default()
+    }
+}
+
+/// One problem: `x[comp](t1)` and a direction `dp` of the parameters.
+struct Case<'m, M: RhsJvp<N>, const N: usize> {
+    model: &'m M,
+    span: (f64, f64),
+    x0: [f64; N],
+    p: M::P,
+    dp: M::P,
+    comp: usize,
+}
+
+impl<M, const N: usize> Case<'_, M, N>
+where
+    M: RhsJvp<N> + RhsVjp<N>,
+    M::P: Copy,
+{
+    fn problem(&self, method: Method, o: &Options) -> Problem<'_, M, N> {
+        Problem::new(self.model, self.span, self.x0, self.p)
+            .method(method)
+            .options(o)
+    }
+
+    /// The solution's derivative: central differences of whole re-runs at
+    /// rtol 1e-12.
+    fn truth(&self) -> f64 {
+        let (flat, dflat) = (adrift::flatten(&self.p), adrift::flatten(&self.dp));
+        let eps = 1e-5;
+        let at = |s: f64| {
+            let q: Vec<f64> = (flat.iter().zip(&dflat))
+                .map(|(a, b)| a + s * eps * b)
+                .collect();
+            let q = adrift::unflatten::<M::P>(&q).unwrap();
+            let o = opts(1e-12, Audit::Off);
+            self.problem(Method::Auto, &o)
+                .with_params(q)
+                .solve()
+                .unwrap()
+                .final_state[self.comp]
+        };
+        (at(1.0) - at(-1.0)) / (2.0 * eps)
+    }
+
+    /// The forward and the reverse pass's derivative.
+    fn passes(&self, method: Method, o: &Options) -> [Result<f64, Error>; 2] {
+        let pr = self.problem(method, o);
+        let fwd = (pr.solve_jvp(&[([0.0; N], self.dp)])).map(|(_, t)| t.final_state[0][self.comp]);
+        let mut bar = [0.0; N];
+        bar[self.comp] = 1.0;
+        let adj = (pr.solve())
+            .and_then(|run| run.adjoint(Seed::final_state(bar)))
+            .map(|g| g.p.dot(&self.dp));
+        [fwd, adj]
+    }
+}
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+fn van_der_pol() -> Case<'static, Vdp, 2> {
+    // μ = 1000 over 900 time units: through one jump.
+    Case {
+        model: &Vdp,
+        span: (0.0, 900.0),
+        x0: [2.0, 0.0],
+        p: 1000.0,
+        dp: 1.0,
+        comp: 0,
+    }
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Ringing {
+    omega: f64,
+    zeta: f64,
+    rest: f64,
+}
+
+/// A lightly damped oscillator (ζ = 0.001) about `rest`.
+#[differentiable]
+fn ringing(_t: f64, x: [f64; 2], q: &Ringing) -> [f64; 2] {
+    [
+        x[1],
+        -q.omega * q.omega * (x[0] - q.rest) - 2.0 * q.zeta * q.omega * x[1],
+    ]
+}
+rhs!(RingingModel = ringing; 2, Ringing);
+
+/// The oscillator at rest, and the derivative along its rest position:
+/// the state excites nothing, the tangent rings for the whole span.
+fn at_rest() -> Case<'static, RingingModel, 2> {
+    let mut dp = Ringing::zero();
+    dp.rest = 1.0;
+    Case {
+        model: &RingingModel,
+        span: (0.0, 5.0),
+        x0: [1.0, 0.0],
+        p: Ringing {
+            omega: 30.0,
+            zeta: 0.001,
+            rest: 1.0,
+        },
+        dp,
+        comp: 0,
+    }
+}
+
+#[test]
+fn a_tangent_through_a_relaxation_oscillation_is_refused_not_returned() {
+    let case = van_der_pol();
+    let truth = case.truth();
+    for rtol in [1e-4, 1e-6] {
+        // Without the audit both passes agree with each other, and are wrong.
+        let [fwd, adj] = case.passes(Method::Auto, &opts(rtol, Audit::Off));
+        let (fwd, adj) = (fwd.unwrap(), adj.unwrap());
+        assert!(relative(fwd, adj) < 1e-6, "{fwd} vs {adj}");
+        assert!(
+            relative(fwd, truth) > 0.1,
+            "rtol {rtol:e}: {fwd} vs {truth}"
+        );
+        for pass in case.passes(Method::Auto, &opts(rtol, Audit::Auto)) {
+            let err = pass.unwrap_err();
+            let Error::UnresolvedDerivative {
+                gain,
+                moved,
+                allowed,
+                ..
+            } = err
+            else {
+                panic!("{err}")
+            };
+            assert!(gain > 1e4 && moved > 10.0 * allowed, "{err}");
+            let msg = err.to_string();
+            assert!(
+                msg.contains("relaxation oscillation") && msg.contains("Audit::Within"),
+                "{msg}"
+            );
+        }
+    }
+}
+
+#[test]
+fn within_takes_a_derivative_to_the_accuracy_asked() {
+    let case = van_der_pol();
+    let truth = case.truth();
+    let [fwd, adj] = case.passes(Method::Auto, &opts(1e-8, Audit::Within(1e-4)));
+    for d in [fwd.unwrap(), adj.unwrap()] {
+        assert!(relative(d, truth) < 1e-4, "{d} vs {truth}");
+    }
+    // Asked for more than the run's steps give, it says so.
+    let [fwd, _] = case.passes(Method::Auto, &opts(1e-8, Audit::Within(1e-7)));
+    assert!(matches!(fwd, Err(Error::UnresolvedDerivative { .. })));
+}
+
+#[test]
+fn kencarp4_over_an_oscillation_at_rest_is_refused_and_auto_gets_it() {
+    let case = at_rest();
+    let truth = case.truth();
+    for rtol in [1e-4, 1e-6, 1e-8] {
+        // KenCarp4's derivative, unaudited: 2400× rtol off at 1e-6.
+        let [off, _] = case.passes(Method::KenCarp4, &opts(rtol, Audit::Off));
+        assert!(relative(off.unwrap(), truth) > 1000.0 * rtol);
+        for pass in case.passes(Method::KenCarp4, &opts(rtol, Audit::Auto)) {
+            let err = pass.unwrap_err();
+            assert!(
+                matches!(err, Error::UnresolvedDerivative { stiff: true, .. }),
+                "{err}"
+            );
+            assert!(err.to_string().contains("Method::Dopri5"), "{err}");
+        }
+        // Auto takes Dopri5 here (nothing is stiff), and its derivative is
+        // the solution's to the tolerance.
+        for pass in case.passes(Method::Auto, &opts(rtol, Audit::Auto)) {
+            let d = pass.unwrap();
+            assert!(
+                relative(d, truth) < 100.0 * rtol,
+                "rtol {rtol:e}: {d} vs {truth}"
+            );
+        }
+    }
+}
+
+#[test]
+fn every_derivative_pass_audits() {
+    let case = at_rest();
+    let o = opts(1e-6, Audit::Always);
+    let pr = case.problem(Method::KenCarp4, &o);
+    let unresolved = |r: Result<(), Error>| matches!(r, Err(Error::UnresolvedDerivative { .. }));
+    assert!(unresolved(pr.solve_jvp(&[([0.0; 2], case.dp)]).map(drop)));
+    assert!(unresolved(pr.sensitivities().map(drop)));
+    assert!(unresolved(pr.solve_adjoint([1.0, 0.0]).map(drop)));
+    let run = pr.solve().unwrap();
+    assert!(unresolved(
+        run.adjoint(Seed::final_state([1.0, 0.0])).map(drop)
+    ));
+    // The run itself is kept: only its derivatives are refused.
+    assert!(relative(run.final_state[0], 1.0) < 1e-12);
+    // The fixed-step methods differentiate the steps the user chose.
+    let rk4 = Options { step: 1e-3, ..o };
+    assert!(
+        case.problem(Method::Rk4, &rk4)
+            .solve_jvp(&[([0.0; 2], case.dp)])
+            .is_ok()
+    );
+}
+
+#[test]
+fn an_audited_pass_returns_what_the_unaudited_one_does() {
+    // The trimmed braking car: its probe grows 10³× (the wheel-spin modes
+    // at rest), so Auto audits; its derivative is right, and returned as is.
+    let mut dp = Car::zero();
+    dp.radius = 1.0;
+    let case = Case {
+        model: &BrakingCar,
+        span: SPAN,
+        x0: trim(),
+        p: car(),
+        dp,
+        comp: 1,
+    };
+    let truth = case.truth();
+    for rtol in [1e-4, 1e-6, 1e-8] {
+        let run = case
+            .problem(Method::Auto, &opts(rtol, Audit::Auto))
+            .solve()
+            .unwrap();
+        assert!(run.probe_gain() > AUDIT_GAIN, "{}", run.probe_gain());
+        let audited = case.passes(Method::Auto, &opts(rtol, Audit::Auto));
+        let plain = case.passes(Method::Auto, &opts(rtol, Audit::Off));
+        for (a, b) in audited.into_iter().zip(plain) {
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert_eq!(a.to_bits(), b.to_bits());
+            assert!(relative(a, truth) < 1e-7, "rtol {rtol:e}: {a} vs {truth}");
+        }
+    }
+}
+
+#[test]
+fn the_seed_problem_pays_no_audit() {
+    // A car's step steer from straight running: its tangents grow 10–30×,
+    // under the gain that starts the audit, and Dopri5 takes every step.
+    let mut dp = StepSteer::zero();
+    dp.car.rear_scale = 1.0;
+    let case = Case {
+        model: &StepSteerModel,
+        span: (0.0, 4.0),
+        x0: [0.0; 2],
+        p: StepSteer {
+            car: Vehicle::sedan(),
+            steer: 1.0_f64.to_radians(),
+        },
+        dp,
+        comp: 1,
+    };
+    let truth = case.truth();
+    for rtol in [1e-4, 1e-6, 1e-9] {
+        let run = case
+            .problem(Method::Auto, &opts(rtol, Audit::Auto))
+            .solve()
+            .unwrap();
+        assert!(run.probe_gain() < AUDIT_GAIN / 3.0, "{}", run.probe_gain());
+        assert_eq!(run.methods(), [Method::Dopri5]);
+        for pass in case.passes(Method::Auto, &opts(rtol, Audit::Auto)) {
+            let d = pass.unwrap();
+            assert!(
+                relative(d, truth) < 100.0 * rtol,
+                "rtol {rtol:e}: {d} vs {truth}"
+            );
+        }
+    }
+}
