@@ -309,7 +309,10 @@ fn van_der_pol_at_mu_1000_matches_the_reference() {
     // the solution's (tests/tests/audit.rs): taken here with it off.
     let through = Problem::new(&Vdp, (0.0, 900.0), [2.0, 0.0], 1000.0).method(Method::KenCarp4);
     assert!(matches!(
-        through.clone().options(&g_opts).solve_jvp(&[([0.0, 0.0], 1.0)]),
+        through
+            .clone()
+            .options(&g_opts)
+            .solve_jvp(&[([0.0, 0.0], 1.0)]),
         Err(adrift::Error::UnresolvedDerivative { .. })
     ));
     let frozen = Options {

@@ -127,6 +127,7 @@ fn integrator_scaled(
         atol,
         max_steps: settings.max_steps,
         max_step: STABLE_STEP / rate,
+        audit: settings.audit,
         ..Options::default()
     };
     let method = match settings.solver {

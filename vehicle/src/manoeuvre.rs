@@ -13,8 +13,8 @@ use crate::error::{Error, num};
 use crate::linear::Linear;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::{
-    Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem, Rhs,
-    RhsJvp, RhsVjp, Seed, Stats, Switch, steady_gradient, steady_state,
+    Audit, Direction, Event, EventFn, MAX_STEPS_LIMIT, Method, NewtonOptions, Options, Problem,
+    Rhs, RhsJvp, RhsVjp, Seed, Stats, Switch, steady_gradient, steady_state,
 };
 use adrift::{Tangent, differentiable, rhs};
 
@@ -96,6 +96,10 @@ pub struct Settings {
     pub max_steps: usize,
     /// Which integrator the manoeuvres use ([`Settings::integrator_for`]).
     pub solver: Solver,
+    /// Whether the derivative passes audit themselves
+    /// ([`adrift::ode::Options::audit`]): by default where a run shows a
+    /// risk, refusing a gradient that is not the solution's to `rtol`.
+    pub audit: Audit,
 }
 
 /// The integrator a manoeuvre uses.
@@ -142,6 +146,7 @@ impl Default for Settings {
             samples: 401,
             max_steps: 1_000_000,
             solver: Solver::Auto,
+            audit: Audit::Auto,
         }
     }
 }
@@ -182,6 +187,14 @@ impl Settings {
             return Err(Error::Argument(format!(
                 "max_steps must be in [1, {MAX_STEPS_LIMIT}] (got {})",
                 self.max_steps
+            )));
+        }
+        if let Audit::Within(tol) = self.audit
+            && (tol.is_nan() || tol < 0.0)
+        {
+            return Err(Error::Argument(format!(
+                "audit within must be a move of at least 0 (got {})",
+                num(tol)
             )));
         }
         Ok(())
@@ -272,6 +285,7 @@ impl Settings {
             atol,
             max_steps: self.max_steps,
             max_step,
+            audit: self.audit,
             ..Options::default()
         })
     }

@@ -131,6 +131,12 @@ fn resources_are_bounded() {
         ),
         (vec!["sweep", "speed", "--points", "0"], "not in 2..=10000"),
         (vec!["sweep", "speed", "--points", "-5"], "--points"),
+        (vec!["step-steer", "--audit", "-1"], "a move of at least 0"),
+        (vec!["step-steer", "--audit", "nan"], "a move of at least 0"),
+        (
+            vec!["step-steer", "--audit", "sometimes"],
+            "auto, always, off",
+        ),
         (
             vec![
                 "step-steer",
@@ -324,6 +330,12 @@ fn no_silently_wrong_number() {
     accepted(&[
         "sweep", "steer", "--from", "1e-9", "--to", "2e-9", "--points", "2",
     ]);
+    // Every audit mode gives the sedan's gradients (its run is resolved).
+    let audited: Vec<String> = ["auto", "always", "off", "1e-6"]
+        .iter()
+        .map(|a| accepted(&["sensitivity", "--steer-deg", "1", "--audit", a]))
+        .collect();
+    assert!(audited.iter().all(|o| *o == audited[0]), "{audited:?}");
     // Zero steer has no step response to differentiate.
     refused(
         &["step-steer", "--steer-deg", "0", "--t-end", "4"],

@@ -68,9 +68,9 @@ pub(crate) fn wanted<const N: usize>(method: Method, opts_audit: Audit, sol: &So
     }
 }
 
-/// The problem at a tenth of the tolerances (its step budget raised in
-/// proportion to the steps a tenth asks of a fourth-order method); `None`
-/// where the run's tolerance is already at [`FLOOR`].
+/// The problem at a tenth of the tolerances, its step budget doubled (a
+/// tenth asks 1.6× the steps of Dopri5, 1.8× those of KenCarp4); `None`
+/// where the run's tolerances are already at [`FLOOR`].
 pub(crate) fn tighter<'a, M: Rhs<N>, const N: usize>(
     pr: &Problem<'a, M, N>,
 ) -> Option<Problem<'a, M, N>> {

@@ -229,6 +229,8 @@ impl Options {
     /// assert!(Options::default().validate().is_ok());
     /// assert!(Options { rtol: 1e300, atol: 1e300, ..Options::default() }.validate().is_err());
     /// assert!(Options { max_steps: usize::MAX, ..Options::default() }.validate().is_err());
+    /// use adrift::ode::Audit;
+    /// assert!(Options { audit: Audit::Within(f64::NAN), ..Options::default() }.validate().is_err());
     /// // atol = 0 is pure relative error control:
     /// assert!(Options { atol: 0.0, ..Options::default() }.validate().is_ok());
     /// ```
@@ -274,6 +276,15 @@ impl Options {
         }
         if self.max_checkpoints.is_some_and(|b| b < 2) {
             return bad("max_checkpoints must be at least 2".into());
+        }
+        if let Audit::Within(tol) = self.audit
+            && (tol.is_nan() || tol < 0.0)
+        {
+            return bad(format!(
+                "Audit::Within takes the move a derivative may make, a number >= 0 (got {}); \
+                 Audit::Off takes no audit",
+                num(tol)
+            ));
         }
         Ok(())
     }

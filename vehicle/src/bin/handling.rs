@@ -40,7 +40,7 @@ fn stdout_error(e: std::io::Error) -> Error {
     }
 }
 
-use adrift::ode::MAX_STEPS_LIMIT;
+use adrift::ode::{Audit, MAX_STEPS_LIMIT};
 use adrift_vehicle::design::{critical_speed, linear_limit, sensitivity_map, target_gain};
 use adrift_vehicle::error::num;
 use adrift_vehicle::manoeuvre::{
@@ -259,9 +259,46 @@ struct Common {
     /// steps pay, e.g. at a crawl), explicit (Dopri5) or stiff.
     #[arg(long, value_enum, default_value = "auto")]
     solver: SolverArg,
+    /// Whether a gradient is checked against the same pass at a tenth of the
+    /// tolerances: auto (where the run shows a risk: its tangents grow past
+    /// 100× or the stiff solver stepped), always, off (the frozen steps'
+    /// gradient as it is), or a number (always, accepting a gradient that
+    /// moves by up to that much of its largest component).
+    #[arg(long, value_name = "auto|always|off|TOL", default_value = "auto", value_parser = audit_arg,
+          allow_hyphen_values = true)]
+    audit: Audit,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// The audit's advice `Options::audit = Audit::Within(x)` as `--audit x`.
+fn audit_in_cli_terms(msg: &str) -> String {
+    const WITHIN: &str = "Options::audit = Audit::Within(";
+    match msg.find(WITHIN) {
+        Some(i) => {
+            let rest = &msg[i + WITHIN.len()..];
+            let end = rest.find(')').unwrap_or(rest.len());
+            let tail = rest.get(end + 1..).unwrap_or("");
+            format!("{}`--audit {}`{}", &msg[..i], &rest[..end], tail)
+        }
+        None => msg.to_string(),
+    }
+}
+
+/// `--audit`: a mode's name, or the move a gradient may make.
+fn audit_arg(v: &str) -> Result<Audit, String> {
+    match v {
+        "auto" => Ok(Audit::Auto),
+        "always" => Ok(Audit::Always),
+        "off" => Ok(Audit::Off),
+        _ => match v.parse::<f64>() {
+            Ok(tol) if tol >= 0.0 => Ok(Audit::Within(tol)),
+            _ => Err(format!(
+                "expected auto, always, off or a move of at least 0 (e.g. 1e-4), got `{v}`"
+            )),
+        },
+    }
 }
 
 #[derive(ValueEnum, Debug, Clone, Copy)]
@@ -482,6 +519,7 @@ impl Common {
                 SolverArg::Explicit => Solver::Explicit,
                 SolverArg::Stiff => Solver::Stiff,
             },
+            audit: self.audit,
             ..Settings::default()
         }
     }
@@ -2044,11 +2082,21 @@ fn three(x: f64) -> String {
 /// The library's advice names its options' fields; the command's user has
 /// flags (and no fixed-step solver).
 fn in_cli_terms(msg: &str) -> String {
+    let msg = audit_in_cli_terms(msg);
     msg.replace(
         ", loosen the tolerances, or (fixed steps) take a larger `step`",
         " or loosen `--rtol`",
     )
     .replace("raise `max_steps`", "raise `--max-steps`")
+    .replace(
+        "take Method::Dopri5 if the model is not stiff",
+        "take `--solver explicit` if the car is not stiff",
+    )
+    .replace("tighten rtol", "tighten `--rtol`")
+    .replace(
+        "set Options::audit = Audit::Off to take",
+        "`--audit off` to take",
+    )
 }
 
 fn main() -> ExitCode {
@@ -2094,7 +2142,34 @@ fn fail(msg: &str) -> ExitCode {
 
 #[cfg(test)]
 mod tests {
-    use super::three;
+    use super::{in_cli_terms, three};
+
+    /// The audit's advice names the flags, not the library's options.
+    #[test]
+    fn the_audit_s_advice_names_the_flags() {
+        let e = adrift::Error::UnresolvedDerivative {
+            pass: "adjoint",
+            moved: 2e-3,
+            allowed: 1e-8,
+            rtol: 1e-10,
+            gain: 1.5,
+            events: (0, 0),
+            stiff: true,
+        };
+        let msg = in_cli_terms(&e.to_string());
+        for flag in [
+            "`--solver explicit`",
+            "`--rtol`",
+            "`--audit 0.004`",
+            "`--audit off`",
+        ] {
+            assert!(msg.contains(flag), "{flag} not in {msg}");
+        }
+        assert!(
+            !msg.contains("Options::") && !msg.contains("Method::"),
+            "{msg}"
+        );
+    }
 
     /// A time is printed with its significant digits, however small.
     #[test]
