@@ -10,6 +10,8 @@
 
 use adrift::ode::input::Step;
 use adrift::{Tangent, differentiable, rhs};
+use adrift_vehicle::mf61::{self, Mf61, Point};
+use adrift_vehicle::tir;
 
 #[derive(Clone, Copy, Debug, Tangent)]
 pub struct Car {
@@ -88,3 +90,99 @@ pub fn trim() -> [f64; 5] {
 
 /// The run: 3 s, the car still well above walking pace at its end.
 pub const SPAN: (f64, f64) = (0.0, 3.0);
+
+/// The same car on MF 6.1 tyres from a `.tir` file (each axle's two wheels
+/// alike, no camber, at the file's nominal pressure): the combined-slip
+/// longitudinal force where the simple magic formula stood.
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Mf61Car {
+    pub car: Car,
+    pub tyre: Mf61,
+}
+
+/// [`braking`] with each axle's force from [`mf61::forces`].
+#[differentiable]
+pub fn braking_mf61(t: f64, x: [f64; 5], p: &Mf61Car) -> [f64; 5] {
+    let c = &p.car;
+    let l = A + B;
+    let u = x[0];
+    let fz_f = c.mass * G * B / l + x[4];
+    let fz_r = c.mass * G * A / l - x[4];
+    let slip_f = (x[2] * c.radius - u) / u;
+    let slip_r = (x[3] * c.radius - u) / u;
+    let front = Point {
+        fz: 0.5 * fz_f,
+        kappa: slip_f,
+        alpha: 0.0,
+        gamma: 0.0,
+        vx: u,
+        p: p.tyre.nompres,
+    };
+    let rear = Point {
+        fz: 0.5 * fz_r,
+        kappa: slip_r,
+        alpha: 0.0,
+        gamma: 0.0,
+        vx: u,
+        p: p.tyre.nompres,
+    };
+    let fx_f = 2.0 * mf61::forces(&p.tyre, &front).fx;
+    let fx_r = 2.0 * mf61::forces(&p.tyre, &rear).fx;
+    let demand = c.brake.at(t) * c.torque;
+    let transfer = -(fx_f + fx_r) * c.cg_height / l;
+    [
+        (fx_f + fx_r) / c.mass,
+        u,
+        (-fx_f * c.radius - demand * c.balance) / c.axle_inertia,
+        (-fx_r * c.radius - demand * (1.0 - c.balance)) / c.axle_inertia,
+        (transfer - x[4]) / c.lag,
+    ]
+}
+#[differentiable]
+pub fn braking_mf61_breaks(p: &Mf61Car) -> [f64; 2] {
+    p.car.brake.breakpoints()
+}
+rhs!(pub BrakingMf61 = braking_mf61; 5, Mf61Car; breakpoints = braking_mf61_breaks);
+
+/// The MF 6.1 car on the public example file's tyre (fixture of
+/// `adrift-vehicle`, from the TNO MF-Tyre 6.1 documentation).
+pub fn mf61_car() -> Mf61Car {
+    let text = include_str!("../../vehicle/tests/fixtures/mf61/MagicFormula61_Parameters.tir");
+    let tyre = tir::parse(text, "MagicFormula61_Parameters.tir")
+        .expect("the example file reads")
+        .mf61;
+    Mf61Car { car: car(), tyre }
+}
+
+/// The MF 6.1 car's trim at 25 m/s: each axle's wheels at the slip where
+/// its free-rolling force is zero (MF 6.1's offsets put it off κ = 0), no
+/// transfer.
+pub fn mf61_trim(p: &Mf61Car) -> [f64; 5] {
+    let l = A + B;
+    let (u, c) = (25.0, &p.car);
+    let rolling = |fz: f64| {
+        let fx = |kappa: f64| {
+            let q = Point {
+                fz,
+                kappa,
+                alpha: 0.0,
+                gamma: 0.0,
+                vx: u,
+                p: p.tyre.nompres,
+            };
+            mf61::forces(&p.tyre, &q).fx
+        };
+        // Bisection: the force rises through zero near κ = 0.
+        let (mut lo, mut hi) = (-0.02, 0.02);
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if fx(mid) > 0.0 { hi = mid } else { lo = mid }
+        }
+        u * (1.0 + 0.5 * (lo + hi)) / c.radius
+    };
+    let (wf, wr) = (
+        rolling(0.5 * c.mass * G * B / l),
+        rolling(0.5 * c.mass * G * A / l),
+    );
+    [u, 0.0, wf, wr, 0.0]
+}

@@ -103,3 +103,65 @@ fn the_stiff_method_gets_the_solutions_derivative_too() {
         assert!(rel(fd) < 1e-5, "rtol {rtol}: re-runs {fd} vs {reference}");
     }
 }
+
+/// The same car on MF 6.1 tyres from a `.tir` file, trimmed at the slip
+/// where its wheels roll free: with the default options (`Method::Auto`,
+/// the probe, the audit) every derivative a pass returns is the solution's,
+/// against central differences of whole re-runs at rtol 1e-12.
+#[test]
+fn the_mf61_car_gets_the_solutions_derivative() {
+    use adrift::ode::Audit;
+    use adrift_tests::braking::{BrakingMf61, Mf61Car, mf61_car, mf61_trim};
+    let p = mf61_car();
+    let x0 = mf61_trim(&p);
+    let mut dp = Mf61Car::zero();
+    dp.car.radius = 1.0;
+    let distance = |q: Mf61Car, o: &Options| {
+        let x0 = [
+            x0[0],
+            0.0,
+            x0[2] * p.car.radius / q.car.radius,
+            x0[3] * p.car.radius / q.car.radius,
+            0.0,
+        ];
+        Problem::new(&BrakingMf61, SPAN, x0, q)
+            .options(o)
+            .solve()
+            .unwrap()
+            .final_state[1]
+    };
+    // The trim's wheel speeds move with the radius (same slip), as in the
+    // passes below: x0's tangent along the radius.
+    let dx0 = [0.0, 0.0, -x0[2] / p.car.radius, -x0[3] / p.car.radius, 0.0];
+    let tight = Options {
+        audit: Audit::Off,
+        ..opts(1e-12, true)
+    };
+    let d = 1e-6;
+    let at = |r: f64| {
+        let mut q = p;
+        q.car.radius = r;
+        distance(q, &tight)
+    };
+    let reference = (at(p.car.radius + d) - at(p.car.radius - d)) / (2.0 * d);
+    for rtol in [1e-6, 1e-8, 1e-10] {
+        let o = opts(rtol, true);
+        let pr = Problem::new(&BrakingMf61, SPAN, x0, p).options(&o);
+        let (run, tan) = pr.solve_jvp(&[(dx0, dp)]).unwrap();
+        let g = run
+            .adjoint(Seed::final_state([0.0, 1.0, 0.0, 0.0, 0.0]))
+            .unwrap();
+        let adj = g.p.dot(&dp) + g.x0.iter().zip(&dx0).map(|(a, b)| a * b).sum::<f64>();
+        let fwd = tan.final_state[0][1];
+        eprintln!(
+            "MF 6.1 rtol {rtol:e}: forward {fwd:.10e} adjoint {adj:.10e} reference {reference:.10e} \
+             ({} steps, {:?}, gain {:.1e})",
+            run.steps(),
+            run.methods(),
+            run.probe_gain()
+        );
+        let rel = |v: f64| (v - reference).abs() / reference.abs();
+        assert!(rel(fwd) < 1e-6, "rtol {rtol}: forward {fwd} vs {reference}");
+        assert!(rel(adj) < 1e-6, "rtol {rtol}: adjoint {adj} vs {reference}");
+    }
+}
