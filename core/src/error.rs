@@ -239,6 +239,13 @@ fn unstable(t: f64, h: f64, h_lambda: f64, stable: f64) -> String {
     )
 }
 
+/// The audit's advice to hold the tangents themselves to the tolerances,
+/// in a forward pass and in a reverse one.
+const TANGENTS_IN_CONTROL: &str = "set Options::tangent_error_control = true (the tangents then \
+                                       join the step control), ";
+const TANGENTS_FORWARD: &str = "take the forward pass (solve_jvp) with \
+                                    Options::tangent_error_control = true, ";
+
 fn unresolved(
     pass: &str,
     moved: f64,
@@ -280,11 +287,18 @@ fn unresolved(
     } else {
         ""
     };
+    // Steps that resolve the tangents themselves: the forward passes can
+    // hold them to the tolerances.
+    let tangents = if matches!(pass, "solve_jvp" | "sensitivities") {
+        TANGENTS_IN_CONTROL
+    } else {
+        TANGENTS_FORWARD
+    };
     format!(
         "{pass}: the derivative is not the solution's to the run's tolerance (rtol = {}): on a \
          run at a tenth of the tolerances it moves by {} of its largest component, where {} is \
-         allowed; {cause}; {method}tighten rtol, or accept a derivative to about {} with \
-         Options::audit = Audit::Within({}), {check}",
+         allowed; {cause}; {tangents}{method}tighten rtol, or accept a derivative to about {} \
+         with Options::audit = Audit::Within({}), {check}",
         num(rtol),
         num(moved),
         num(allowed),

@@ -24,8 +24,14 @@
 //! solution's derivative: both differentiate the same frozen steps, so
 //! they agree even when both are wrong. That the steps are ones on which
 //! the derivative is the solution's is the probe's work
-//! ([`Options::probe`](crate::ode::Options::probe)), and only central
-//! differences of whole re-runs check it from outside. The adjoint's own
+//! ([`Options::probe`](crate::ode::Options::probe)) and the audit's
+//! ([`Options::audit`](crate::ode::Options::audit)), and only central
+//! differences of whole re-runs check it from outside. The audit checks
+//! the Jacobian at the fit, which the standard errors are read from; the
+//! trial points on the way take the frozen steps' Jacobian as it is (it
+//! only steers the steps: a decay's fit from far off passed through
+//! points where the state fell far below `atol` and the Jacobian moved
+//! 4e-4 between the audit's runs, and still converged to 1e-8). The adjoint's own
 //! place is the gradient of one scalar in every parameter at once, which
 //! is what [`crate::optimise`] consumes.
 //!
@@ -53,7 +59,7 @@
 
 use crate::Tangent;
 use crate::bounds::{inverse, on_bound, transform};
-use crate::ode::{self, Event, Method, Options, RhsJvp, RhsVjp, Seed, Solution};
+use crate::ode::{self, Audit, Event, Method, Options, RhsJvp, RhsVjp, Seed, Solution};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use std::cell::RefCell;
@@ -223,10 +229,14 @@ pub struct Problem<'a, M: RhsJvp<N>, const N: usize> {
 impl<'a, M: RhsJvp<N>, const N: usize> Problem<'a, M, N> {
     /// The run at parameters `p`: the model's, over the span, sampled at
     /// the sample times, watching the events.
-    fn run_at(&self, p: &M::P) -> ode::Problem<'a, M, N> {
+    fn run_at(&self, p: &M::P, audit: Audit) -> ode::Problem<'a, M, N> {
+        let options = Options {
+            audit,
+            ..self.options.clone()
+        };
         ode::Problem::new(self.model, self.span, self.x0, *p)
             .method(self.method)
-            .options(&self.options)
+            .options(options)
             .outputs(&self.times)
             .events(&self.events)
     }
@@ -390,7 +400,7 @@ fn check_partials<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
 ) -> Result<(), crate::Error> {
-    let sol = pr.run_at(p).solve()?;
+    let sol = pr.run_at(p, pr.options.audit).solve()?;
     let n = sol.outputs.len();
     let mut samples: Vec<usize> = [n / 4, n / 2, n.saturating_sub(1)]
         .into_iter()
@@ -527,6 +537,7 @@ fn check_samples<M: RhsJvp<N>, const N: usize>(
 fn run<'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'a, M, N>,
     p: &M::P,
+    audit: Audit,
 ) -> Result<Point<'a, M, N>, crate::Error> {
     let units = units(pr)?;
     let n_t = pr.times.len();
@@ -535,7 +546,7 @@ fn run<'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     let point = match pr.jacobian {
         Jacobian::Forward => {
             let dirs: Vec<([f64; N], M::P)> = units.iter().map(|u| ([0.0; N], *u)).collect();
-            let (sol, tan) = pr.run_at(p).solve_jvp(&dirs)?;
+            let (sol, tan) = pr.run_at(p, audit).solve_jvp(&dirs)?;
             check_samples(pr, &sol)?;
             let mut j = DMatrix::zeros(r.len(), units.len());
             for (c, ch) in pr.channels.iter().enumerate() {
@@ -569,7 +580,7 @@ fn run<'a, M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
             }
         }
         Jacobian::Adjoint => {
-            let sol = pr.run_at(p).solve()?;
+            let sol = pr.run_at(p, audit).solve()?;
             check_samples(pr, &sol)?;
             for (c, ch) in pr.channels.iter().enumerate() {
                 for (i, &t) in pr.times.iter().enumerate() {
@@ -681,7 +692,7 @@ fn evaluate<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
     p: &M::P,
 ) -> Result<Evaluated, crate::Error> {
-    let point = run(pr, p)?;
+    let point = run(pr, p, pr.options.audit)?;
     let j = jacobian_at(pr, p, &point)?;
     Ok(Evaluated { r: point.r, j })
 }
@@ -741,7 +752,10 @@ impl<M: RhsJvp<N> + RhsVjp<N>, const N: usize> LeastSquaresProblem<f64, Dyn, Dyn
         self.z = z.clone();
         let (theta, _) = self.theta(z);
         self.evaluations += 1;
-        match self.params_at(&theta).and_then(|p| run(self.problem, &p)) {
+        // A Jacobian only steers the steps, and the fit's end is judged by
+        // its residuals and by the Jacobian formed there, which is audited
+        // (`evaluate`): the trial points take the frozen steps' Jacobian.
+        match (self.params_at(&theta)).and_then(|p| run(self.problem, &p, Audit::Off)) {
             Ok(point) => self.at = Some(point),
             Err(e) => {
                 self.at = None;
@@ -1137,7 +1151,16 @@ pub fn fit<M: RhsJvp<N> + RhsVjp<N>, const N: usize>(
     }
     let (theta, _) = lsq.theta(&lsq.z.clone());
     let params = lsq.params_at(&theta)?;
-    let at = evaluate(problem, &params)?;
+    let at = evaluate(problem, &params).map_err(|e| match e {
+        crate::Error::UnresolvedDerivative { .. } => crate::Error::InvalidArgument(format!(
+            "the fit converged to [{}], but its Jacobian there (for the standard errors) is not \
+             the solution's: {e}",
+            (theta.iter().map(|v| crate::num(*v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+        e => e,
+    })?;
     let r_norm = norm(at.r.iter());
     if !(r_norm * r_norm).is_finite() {
         return Err(crate::Error::InvalidArgument(format!(

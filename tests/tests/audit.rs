@@ -6,7 +6,7 @@
 //! re-runs at rtol 1e-12.
 
 use adrift::Tangent;
-use adrift::ode::{AUDIT_GAIN, Audit, Method, Options, Problem, RhsJvp, RhsVjp, Seed};
+use adrift::ode::{AUDIT_GAIN, AUTO_STREAK, Audit, Method, Options, Problem, RhsJvp, RhsVjp, Seed};
 use adrift::{Error, differentiable, rhs};
 use adrift_tests::bari::Vdp;
 use adrift_tests::braking::{BrakingCar, Car, SPAN, car, trim};
@@ -152,7 +152,7 @@ fn a_tangent_through_a_relaxation_oscillation_is_refused_not_returned() {
             else {
                 panic!("{err}")
             };
-            assert!(gain > 1e4 && moved > 10.0 * allowed, "{err}");
+            assert!(gain > 10.0 * AUDIT_GAIN && moved > 10.0 * allowed, "{err}");
             let msg = err.to_string();
             assert!(
                 msg.contains("relaxation oscillation") && msg.contains("Audit::Within"),
@@ -191,14 +191,21 @@ fn kencarp4_over_an_oscillation_at_rest_is_refused_and_auto_gets_it() {
             );
             assert!(err.to_string().contains("Method::Dopri5"), "{err}");
         }
-        // Auto takes Dopri5 here (nothing is stiff), and its derivative is
-        // the solution's to the tolerance.
+        // Auto takes Dopri5 here (nothing is stiff): its derivative is the
+        // solution's to the tolerance, or (at rtol 1e-4, where its steps
+        // reach the stability limit and the audit runs) refused.
         for pass in case.passes(Method::Auto, &opts(rtol, Audit::Auto)) {
-            let d = pass.unwrap();
-            assert!(
-                relative(d, truth) < 100.0 * rtol,
-                "rtol {rtol:e}: {d} vs {truth}"
-            );
+            match pass {
+                Ok(d) => assert!(
+                    relative(d, truth) < 100.0 * rtol,
+                    "rtol {rtol:e}: {d} vs {truth}"
+                ),
+                Err(e) => {
+                    eprintln!("rtol {rtol:e}: {e}");
+                    let refused = matches!(e, Error::UnresolvedDerivative { .. });
+                    assert!(rtol > 1e-5 && refused, "{e}")
+                }
+            }
         }
     }
 }
@@ -229,8 +236,8 @@ fn every_derivative_pass_audits() {
 
 #[test]
 fn an_audited_pass_returns_what_the_unaudited_one_does() {
-    // The trimmed braking car: its probe grows 10³× (the wheel-spin modes
-    // at rest), so Auto audits; its derivative is right, and returned as is.
+    // The trimmed braking car: its derivatives are right, and an audited
+    // pass returns them as they are.
     let mut dp = Car::zero();
     dp.radius = 1.0;
     let case = Case {
@@ -243,12 +250,7 @@ fn an_audited_pass_returns_what_the_unaudited_one_does() {
     };
     let truth = case.truth();
     for rtol in [1e-4, 1e-6, 1e-8] {
-        let run = case
-            .problem(Method::Auto, &opts(rtol, Audit::Auto))
-            .solve()
-            .unwrap();
-        assert!(run.probe_gain() > AUDIT_GAIN, "{}", run.probe_gain());
-        let audited = case.passes(Method::Auto, &opts(rtol, Audit::Auto));
+        let audited = case.passes(Method::Auto, &opts(rtol, Audit::Always));
         let plain = case.passes(Method::Auto, &opts(rtol, Audit::Off));
         for (a, b) in audited.into_iter().zip(plain) {
             let (a, b) = (a.unwrap(), b.unwrap());
@@ -256,12 +258,23 @@ fn an_audited_pass_returns_what_the_unaudited_one_does() {
             assert!(relative(a, truth) < 1e-7, "rtol {rtol:e}: {a} vs {truth}");
         }
     }
+    // Under Auto it is audited where KenCarp4 took steps.
+    let run = case
+        .problem(Method::Auto, &opts(1e-8, Audit::Auto))
+        .solve()
+        .unwrap();
+    assert!(
+        run.methods().contains(&Method::KenCarp4),
+        "{:?}",
+        run.methods()
+    );
+    assert!(run.probe_gain() < AUDIT_GAIN, "{}", run.probe_gain());
 }
 
 #[test]
 fn the_seed_problem_pays_no_audit() {
-    // A car's step steer from straight running: its tangents grow 10–30×,
-    // under the gain that starts the audit, and Dopri5 takes every step.
+    // A car's step steer from straight running: its tangents grow until
+    // the end (gain 1), and Dopri5 takes every step.
     let mut dp = StepSteer::zero();
     dp.car.rear_scale = 1.0;
     let case = Case {
@@ -281,13 +294,92 @@ fn the_seed_problem_pays_no_audit() {
             .problem(Method::Auto, &opts(rtol, Audit::Auto))
             .solve()
             .unwrap();
-        assert!(run.probe_gain() < AUDIT_GAIN / 3.0, "{}", run.probe_gain());
+        assert!(run.probe_gain() < 2.0, "{}", run.probe_gain());
         assert_eq!(run.methods(), [Method::Dopri5]);
         for pass in case.passes(Method::Auto, &opts(rtol, Audit::Auto)) {
             let d = pass.unwrap();
             assert!(
                 relative(d, truth) < 100.0 * rtol,
                 "rtol {rtol:e}: {d} vs {truth}"
+            );
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct QuarterCar {
+    body: f64,
+    wheel: f64,
+    spring: f64,
+    damper: f64,
+    tyre: f64,
+    road: f64,
+}
+
+/// A quarter car at rest on a flat road, its tyre stiff and undamped: the
+/// wheel hop (707 rad/s) is lightly damped through the suspension alone.
+#[differentiable]
+fn quarter_car(_t: f64, x: [f64; 4], p: &QuarterCar) -> [f64; 4] {
+    let fs = p.spring * (x[2] - x[0]) + p.damper * (x[3] - x[1]);
+    let ft = p.tyre * (p.road - x[2]);
+    [x[1], fs / p.body, x[3], (ft - fs) / p.wheel]
+}
+rhs!(QuarterCarModel = quarter_car; 4, QuarterCar);
+
+fn on_a_flat_road() -> Case<'static, QuarterCarModel, 4> {
+    let mut dp = QuarterCar::zero();
+    dp.road = 1.0;
+    Case {
+        model: &QuarterCarModel,
+        span: (0.0, 1.0),
+        x0: [0.0; 4],
+        p: QuarterCar {
+            body: 300.0,
+            wheel: 40.0,
+            spring: 2e4,
+            damper: 1500.0,
+            tyre: 2e7,
+            road: 0.0,
+        },
+        dp,
+        comp: 3,
+    }
+}
+
+#[test]
+fn an_undamped_wheel_hop_at_rest_is_refused_and_tangent_control_resolves_it() {
+    // Dopri5 takes steps at the wheel hop's stability limit (h·ω ≈ 3), two
+    // a period: the state at rest needs nothing more, the road's tangent
+    // rings at 707 rad/s unresolved. Measured: 23× this component off at
+    // rtol 1e-6 and 6 % at 1e-9, by both passes.
+    let case = on_a_flat_road();
+    let truth = case.truth();
+    for rtol in [1e-6, 1e-9] {
+        for method in [Method::Auto, Method::Dopri5] {
+            let [off, _] = case.passes(method, &opts(rtol, Audit::Off));
+            assert!(relative(off.unwrap(), truth) > 0.01);
+            let run = case
+                .problem(method, &opts(rtol, Audit::Auto))
+                .solve()
+                .unwrap();
+            assert!(run.stats.stiff_steps >= AUTO_STREAK, "{:?}", run.stats);
+            let [fwd, adj] = case.passes(method, &opts(rtol, Audit::Auto));
+            let (fwd, adj) = (fwd.unwrap_err().to_string(), adj.unwrap_err().to_string());
+            assert!(
+                fwd.contains("set Options::tangent_error_control = true"),
+                "{fwd}"
+            );
+            assert!(adj.contains("take the forward pass (solve_jvp)"), "{adj}");
+            // The fix the message gives: the tangents in the step control.
+            let held = Options {
+                tangent_error_control: true,
+                ..opts(rtol, Audit::Auto)
+            };
+            let [fwd, _] = case.passes(method, &held);
+            let fwd = fwd.unwrap();
+            assert!(
+                relative(fwd, truth) < 1e-3,
+                "rtol {rtol:e}: {fwd} vs {truth}"
             );
         }
     }

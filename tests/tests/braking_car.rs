@@ -71,7 +71,23 @@ fn the_trimmed_car_gets_the_solutions_derivative() {
 #[test]
 fn without_the_probe_the_frozen_steps_are_far_off() {
     let (_, _, reference, _) = d_distance_d_radius(&opts(1e-12, true));
-    let (fwd, adj, _, steps) = d_distance_d_radius(&opts(1e-10, false));
+    // The audit sees those steps held by Dopri5's stability limit and
+    // refuses the derivative.
+    let unprobed = opts(1e-10, false);
+    let mut dp = Car::zero();
+    dp.radius = 1.0;
+    let pr = Problem::new(&BrakingCar, SPAN, trim(), car()).method(Method::Dopri5);
+    let refused = pr.clone().options(&unprobed).solve_jvp(&[([0.0; 5], dp)]);
+    assert!(matches!(
+        refused,
+        Err(adrift::Error::UnresolvedDerivative { .. })
+    ));
+    // Taken as it is, the frozen steps' derivative:
+    let frozen = Options {
+        audit: adrift::ode::Audit::Off,
+        ..unprobed
+    };
+    let (fwd, adj, _, steps) = d_distance_d_radius(&frozen);
     eprintln!("no probe: forward {fwd:e} adjoint {adj:e} vs {reference:e} ({steps} steps)");
     // The passes agree (to the round-off the unstable steps amplify)...
     assert!((fwd - adj).abs() <= 1e-6 * fwd.abs(), "{fwd} vs {adj}");

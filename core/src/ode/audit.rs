@@ -6,18 +6,28 @@
 //! step controller watches the state and one probe tangent (probe.rs), not
 //! the parameters' own. Where a tangent grows by a large factor and
 //! shrinks again — through the jump of a relaxation oscillation it is
-//! `ẋ` times the jump's shift in time, 10⁵–10⁸ against its final size — its
+//! `ẋ` times the jump's shift in time, 10⁴–10⁷ against its final size — its
 //! final value is a difference of large numbers, each held to the
 //! tolerances: Van der Pol at μ = 1000 over 900 time units had d x₀/dμ
 //! 410× off at rtol 1e-4 and 5e-5 off at 1e-8, by both passes, while the
-//! state was right to the tolerances. No estimate on the run's own steps
-//! sees this (the probe's amplification also reads 10³ on a trimmed car
-//! whose derivatives are exact to 1e-9), so the audit measures it: the
+//! state was right to the tolerances. Nothing on the run's own steps
+//! measures that error (the probe's growth says where to look, not how far
+//! off the result is: the adjoint's own cancellation read only 1.6–3.9
+//! there), so the audit measures it: the
 //! global error of a derivative moves with the tolerance as the
 //! solution's does, and the move from a run at a tenth of the tolerances
-//! estimated the error of the looser run to within 2× on every problem of
-//! `tests/tests/audit.rs` (Van der Pol, a lightly damped oscillator at
-//! rest under KenCarp4, the seed's car, the braking car).
+//! estimated the error of the looser run to within 2× on the problems of
+//! `tests/tests/audit.rs` (a lightly damped oscillator at rest under
+//! KenCarp4, the seed's car, the braking car, Van der Pol — there 6×
+//! under at rtol 1e-8).
+//!
+//! The move is an estimate, not a bound: it read the error of the looser
+//! run to within 2× on most problems, 2–3× under on a FitzHugh–Nagumo
+//! adjoint and an oscillator with events, and 2× over on a lightly damped
+//! oscillator under Dopri5. Held to [`AUDIT_RTOLS`]` · rtol`, a returned
+//! derivative was within 300·rtol of the solution's on every problem
+//! measured; holding the move to a third of that refused right derivatives
+//! (the oscillator's, 29×rtol off, at rtol 1e-6).
 //!
 //! The comparison is relative to the result's largest component, as the
 //! state's error norm is: a component far below the largest is held to
@@ -30,23 +40,23 @@ use super::solution::Solution;
 use crate::error::Error;
 
 /// The probe's gain ([`Solution::probe_gain`]) past which
-/// [`Audit::Auto`] audits a run's derivatives: a car's step steer grows
-/// its tangents 10–30×, a trimmed car's braking run 10³×, Van der Pol
-/// through a jump 10⁵–10⁸×.
+/// [`Audit::Auto`] audits a run's derivatives: the seed's step steer and
+/// the trimmed braking car read 1 (their tangents grow to their end), Van
+/// der Pol through a jump 7·10³ at rtol 1e-4 and 4·10⁶ from 1e-6 on.
 pub const AUDIT_GAIN: f64 = 100.0;
 
-/// How many times `rtol` (at least 1e-9) a derivative may move, relative
+/// How many times `rtol` (at least 1e-8) a derivative may move, relative
 /// to its largest component, when the run is repeated at a tenth of its
 /// tolerances (or ten times the state's own move, if larger): the
 /// accuracy a state run at `rtol` has over a long span.
 pub const AUDIT_RTOLS: f64 = 100.0;
 
-/// The tightest `rtol` the allowance follows: below it a frozen-step
-/// derivative's round-off (the steps' count times the tangents' growth
-/// times ε) is of the order of its truncation error, and a derivative to
-/// `AUDIT_RTOLS · 1e-9` of its largest component is as good as a pass
-/// gives (the seed's step steer at rtol 1e-10: 6.5e-10 off).
-const ROUND_OFF: f64 = 1e-9;
+/// The tightest `rtol` the allowance follows: below it the audit's two
+/// runs differ by their round-off as much as by their truncation (a
+/// decay's fit at rtol 1e-12 moved 2.3e-7 between them), and a
+/// derivative to `AUDIT_RTOLS · 1e-8` = 1e-6 of its largest component is
+/// not refused.
+const ROUND_OFF: f64 = 1e-8;
 
 /// The audit's run is at the tolerances over this.
 const TIGHTER: f64 = 10.0;
@@ -64,7 +74,11 @@ pub(crate) fn wanted<const N: usize>(method: Method, opts_audit: Audit, sol: &So
     match opts_audit {
         Audit::Off => false,
         Audit::Always | Audit::Within(_) => true,
-        Audit::Auto => sol.probe_gain() > AUDIT_GAIN || sol.methods().contains(&Method::KenCarp4),
+        Audit::Auto => {
+            sol.probe_gain() > AUDIT_GAIN
+                || sol.methods().contains(&Method::KenCarp4)
+                || sol.stats.stiff_steps >= super::AUTO_STREAK
+        }
     }
 }
 
@@ -112,20 +126,17 @@ pub(crate) fn state_tolerance<const N: usize>(sol: &Solution<N>, rtol: f64, atol
 /// The floor of a tangent along a direction of relative size `sigma` (its
 /// largest `|dpⱼ|/|pⱼ|` or `|dx0ᵢ|/(|x0ᵢ| + atol)`): a move below it changes
 /// the state, for a change of the inputs by their own size, by less than
-/// [`AUDIT_RTOLS`] times the state's tolerance.
+/// the state's tolerance — a derivative that is zero to that tolerance is
+/// not held to its own digits.
 pub(crate) fn tangent_floor(sigma: f64, state_tol: f64) -> f64 {
-    AUDIT_RTOLS * state_tol * sigma
+    state_tol * sigma
 }
 
 /// The floor of a gradient component for an input of size `size`: a move
 /// below it changes the loss, for a change of that input by its own size,
-/// by less than [`AUDIT_RTOLS`] times the loss's tolerance `loss_tol`.
+/// by less than the loss's tolerance `loss_tol`.
 pub(crate) fn gradient_floor(size: f64, loss_tol: f64) -> f64 {
-    if size > 0.0 {
-        AUDIT_RTOLS * loss_tol / size
-    } else {
-        0.0
-    }
+    if size > 0.0 { loss_tol / size } else { 0.0 }
 }
 
 /// The state's results of a run in one list: the final state, the outputs

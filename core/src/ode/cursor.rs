@@ -43,12 +43,8 @@ pub(crate) struct Cursor<const N: usize> {
     /// limit, and the last step's probe and its first stage.
     strikes: usize,
     watch: [Option<([f64; N], [f64; N])>; 2],
-    /// The probe's size against the state's after each accepted adaptive
-    /// step, as a base-2 logarithm with its rescalings undone: the largest
-    /// so far and the latest ([`Cursor::probe_growth`]).
-    probe_peak: f64,
-    probe_last: f64,
-    /// The base-2 logarithm of the probe's rescalings so far.
+    /// The base-2 logarithm of the probe's rescalings so far, which
+    /// [`probe::Growth`] undoes.
     probe_shift: f64,
 }
 
@@ -119,8 +115,6 @@ impl<const N: usize> Cursor<N> {
             probe: Probe::Off,
             strikes: 0,
             watch: [None, None],
-            probe_peak: f64::NEG_INFINITY,
-            probe_last: f64::NEG_INFINITY,
             probe_shift: 0.0,
         };
         if tab.e.is_some() {
@@ -177,13 +171,13 @@ impl<const N: usize> Cursor<N> {
         }
     }
 
-    /// The probe's size at its largest and at the cursor, against the
-    /// state's (base-2 logarithms; `−∞` before the first adaptive step):
-    /// how far a parameter's tangent may have grown before it shrank to
-    /// its final size, the cancellation the derivative audit watches for
-    /// (audit.rs).
-    pub(crate) fn probe_growth(&self) -> (f64, f64) {
-        (self.probe_peak, self.probe_last)
+    /// The probe's tangent at the cursor, if it is carried, and the base-2
+    /// logarithm of its rescalings so far (for [`probe::Growth`]).
+    pub(crate) fn probe_scaled(&self) -> Option<(&[f64; N], f64)> {
+        match &self.probe {
+            Probe::On { s, .. } => Some((s, self.probe_shift)),
+            _ => None,
+        }
     }
 
     /// What the probe says of the steps so far.
@@ -525,10 +519,6 @@ impl<const N: usize> Cursor<N> {
                 // A power of two (exact, the first stage with it), only
                 // where a growing probe nears overflow.
                 let c = probe::rescale(&s, &step.xn, floor);
-                let size = probe::size(&s, &step.xn, floor).log2();
-                // The rescalings are powers of two, undone exactly here.
-                self.probe_last = size - self.probe_shift;
-                self.probe_peak = self.probe_peak.max(self.probe_last);
                 self.probe_shift += c.log2();
                 Probe::On {
                     s: s.map(|v| v * c),

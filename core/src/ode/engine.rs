@@ -13,6 +13,7 @@ use super::dense::dense;
 use super::events::{self, EventHit, StepCurve};
 use super::explicit::{Primal, dispatch};
 use super::options::{Method, Stats};
+use super::probe::Growth;
 use super::probe::{Forcing, Probed};
 use super::problem::Problem;
 use super::solution::{Next, Solution, Switch};
@@ -186,10 +187,8 @@ fn join<M: Rhs<N>, const N: usize>(
         target: pr.span.1,
         pieces: Vec::new(),
         stages: Vec::new(),
-        probe_growth: (
-            (pieces.iter().map(|pc| pc.probe_growth.0)).fold(f64::NEG_INFINITY, f64::max),
-            last.probe_growth.1,
-        ),
+        probe_growth: (pieces.iter().skip(1))
+            .fold(first.probe_growth, |g, pc| g.then(&pc.probe_growth)),
     };
     let mut offset = 0;
     for (k, pc) in pieces.iter().enumerate() {
@@ -296,7 +295,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         target: t1,
         pieces: Vec::new(),
         stages: Vec::new(),
-        probe_growth: (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        probe_growth: Growth::start(&x0),
     };
     record(&mut sol, &cur, None);
     let keep_stages = tab.gamma != 0.0 && opts.max_checkpoints.is_none();
@@ -409,6 +408,9 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         sol.events.extend(hits);
         stats.accepted += 1;
         record(&mut sol, &cur, Some(st.h));
+        if let Some((s, shift)) = cur.probe_scaled() {
+            sol.probe_growth.step(s, &cur.x, shift);
+        }
         if keep_stages {
             sol.stages.extend_from_slice(&st.k);
         }
@@ -418,7 +420,6 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             sol.final_state = hit.x;
             sol.stats = stats;
             sol.probed = cur.probed();
-            sol.probe_growth = cur.probe_growth();
             return Ok(sol);
         }
         stepper.accept(&st);
@@ -433,7 +434,6 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
     sol.final_state = cur.x;
     sol.stats = stats;
     sol.probed = cur.probed();
-    sol.probe_growth = cur.probe_growth();
     Ok(sol)
 }
 

@@ -78,13 +78,21 @@ pub enum Audit {
     /// relaxation oscillation, a transient that cancels), or some of the
     /// steps were implicit (KenCarp4's error estimate weighs a
     /// parameter's tangent through the probe alone; on a lightly damped
-    /// oscillator at rest its derivative was 3700× rtol off).
+    /// oscillator at rest its derivative was 3700× rtol off), or
+    /// [`AUTO_STREAK`](super::AUTO_STREAK) or more of Dopri5's steps were
+    /// held by its stability limit rather than by the state's error
+    /// (`Stats::stiff_steps`: there the tangent of a fast, lightly damped
+    /// mode the state does not excite goes unresolved — a quarter car's
+    /// wheel hop at rest, 23× off; a car's step steer has a few such steps
+    /// as it settles, and is not audited).
     #[default]
     Auto,
     /// On every derivative pass of an adaptive run.
     Always,
     /// On every derivative pass of an adaptive run, accepting a result that
-    /// moves by up to this much of its largest component (where the
+    /// moves by up to this much of its largest component, beyond the same
+    /// floor as `Auto`'s (a move that changes the state by less than its
+    /// tolerance for a change of the inputs by their own size) (where the
     /// derivative's error does not fall with the tolerance — through a
     /// relaxation oscillation's jumps it fell 100× slower than the
     /// state's — and a derivative to a few digits is what is wanted).
@@ -177,9 +185,9 @@ pub struct Options {
     /// derivative, and the pass returns [`Error::UnresolvedDerivative`]
     /// with the move it measured and a tolerance to try. The audit's run is
     /// kept with the [`Run`](super::Run), for its other passes. Where it
-    /// runs it costs that run and its pass (about 2.6× the pass, for
-    /// Dopri5); [`Audit::Auto`] (the default) runs it only where the run
-    /// shows a risk.
+    /// runs it costs that run and its pass (a solve and its gradient took
+    /// 2.3–2.6× their time without it); [`Audit::Auto`] (the default) runs
+    /// it only where the run shows a risk.
     pub audit: Audit,
 }
 

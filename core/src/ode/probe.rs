@@ -407,6 +407,80 @@ pub(crate) fn stable_cap<M: Rhs<N> + ?Sized, const N: usize>(
     }
 }
 
+/// How far the probe grew over a run: each component's largest `|s|` and
+/// the state's largest `|x|`, in the probe's current units (its
+/// rescalings applied to the peaks as to the probe), and its value at the
+/// end. The step loop keeps it beside the cursor, which the checkpoints
+/// copy and which needs none of it. [`Growth::gain`] weighs each component by the state's own largest
+/// size, a scale fixed over the run: against the state's size at the time,
+/// a state starting from rest made the probe's first steps its peak (the
+/// seed's step steer read 700 at atol 1e-15).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Growth<const N: usize> {
+    pub probe_peak: [f64; N],
+    pub state_peak: [f64; N],
+    pub last: [f64; N],
+    /// The base-2 logarithm of the rescalings so far (which an earlier
+    /// piece's peaks have not had, [`Growth::then`]).
+    pub shift: f64,
+}
+
+impl<const N: usize> Growth<N> {
+    /// Nothing seen yet, from the state `x0`.
+    pub(crate) fn start(x0: &[f64; N]) -> Self {
+        Growth {
+            probe_peak: [0.0; N],
+            state_peak: x0.map(f64::abs),
+            last: [0.0; N],
+            shift: 0.0,
+        }
+    }
+
+    /// After an accepted step to `x` with the probe `s`, rescaled so far by
+    /// `2^shift`.
+    pub(crate) fn step(&mut self, s: &[f64; N], x: &[f64; N], shift: f64) {
+        let c = (shift - self.shift).exp2();
+        for d in 0..N {
+            self.probe_peak[d] = (self.probe_peak[d] * c).max(s[d].abs());
+            self.state_peak[d] = self.state_peak[d].max(x[d].abs());
+            self.last[d] = s[d];
+        }
+        self.shift = shift;
+    }
+
+    /// This piece's growth followed by a later piece's (which carried the
+    /// probe on from this one's end).
+    pub(crate) fn then(&self, later: &Growth<N>) -> Growth<N> {
+        let mut g = *later;
+        let carried = later.shift.exp2();
+        for d in 0..N {
+            g.probe_peak[d] = later.probe_peak[d].max(self.probe_peak[d] * carried);
+            g.state_peak[d] = later.state_peak[d].max(self.state_peak[d]);
+        }
+        g.shift += self.shift;
+        g
+    }
+
+    /// The probe's largest size against its size at the end, each
+    /// component weighed by the state's largest `|x|` plus `floor`: at
+    /// least 1, ∞ where the probe ended at zero after growing.
+    pub(crate) fn gain(&self, floor: f64) -> f64 {
+        let weigh = |v: &[f64; N]| {
+            (0..N).fold(0.0_f64, |m, d| {
+                m.max(v[d].abs() / (self.state_peak[d] + floor))
+            })
+        };
+        let (peak, last) = (weigh(&self.probe_peak), weigh(&self.last));
+        if peak == 0.0 {
+            1.0
+        } else if last == 0.0 {
+            f64::INFINITY
+        } else {
+            (peak / last).max(1.0)
+        }
+    }
+}
+
 /// The power of two to scale the probe (and its forcing) by: 1 unless it
 /// has grown past 2⁶⁰ times the state's size (an unstable model over a
 /// long run), which would end in an overflow.

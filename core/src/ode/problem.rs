@@ -708,7 +708,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
             let mut floors = self
                 .problem
                 .gradient_floors(self.state_tolerance() * l1(&bar) + q_tol);
-            floors.push(audit::AUDIT_RTOLS * q_tol);
+            floors.push(q_tol);
             audit::compare(
                 "adjoint_integral",
                 rtol,
@@ -779,8 +779,12 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         if let Some((tp, ts)) = self.audit_run()? {
             let again = sens::d_final_d_t_end(&tp, ts)?;
             let rtol = (self.problem.options.rtol, self.problem.options.audit);
+            // The last step's derivative in its size is the slope to within
+            // (order + 1) times its local error over its size: a move
+            // below ten times that is the step's own resolution of t1.
             let span = (self.span.1 - self.span.0).abs();
-            let floor = audit::tangent_floor(1.0 / span, self.state_tolerance());
+            let last = (self.h.last().copied()).unwrap_or(span / self.steps().max(1) as f64);
+            let floor = 10.0 * audit::tangent_floor(1.0 / last, self.state_tolerance());
             audit::compare(
                 "d_final_d_t_end",
                 rtol,

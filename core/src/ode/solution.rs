@@ -14,7 +14,7 @@ use super::breaks::Breaks;
 use super::cursor::Cursor;
 use super::events::EventHit;
 use super::options::{Method, Options, Stats};
-use super::probe::{Forcing, Probed};
+use super::probe::{Forcing, Growth, Probed};
 use super::problem::Problem;
 use crate::error::{Error, num};
 
@@ -101,9 +101,8 @@ pub struct Solution<const N: usize> {
     /// each step's stages again, which cost it a Jacobian and the Newton
     /// iterations of the forward run (`S·N·8` bytes a step).
     pub(crate) stages: Vec<[f64; N]>,
-    /// The probe's size against the state's at its largest and at the end
-    /// (base-2 logarithms, [`Solution::probe_gain`]).
-    pub(crate) probe_growth: (f64, f64),
+    /// How far the probe grew ([`Solution::probe_gain`]).
+    pub(crate) probe_growth: Growth<N>,
 }
 
 impl<const N: usize> Solution<N> {
@@ -136,13 +135,15 @@ impl<const N: usize> Solution<N> {
     }
 
     /// How far the probe's tangent grew at its largest against its size at
-    /// the end, in the state's units (1 where the probe was not carried):
+    /// the end, each component weighed by the state's largest size over
+    /// the run (1 where the probe was not carried):
     /// a parameter's tangent that grows by this much and shrinks again
     /// ends as a difference of large numbers, so its accuracy is the
     /// tolerances' times about this gain — what makes the derivative
     /// passes audit themselves under [`Audit::Auto`](super::Audit::Auto).
     /// The tangent through the jump of a relaxation oscillation grows by
-    /// 10⁵–10⁸; a car's step steer by 10–30.
+    /// 7·10³ to 4·10⁶; a car's step steer, and a trimmed car's braking run,
+    /// by 1 (their tangents grow until the end).
     ///
     /// ```
     /// # use adrift::{differentiable, rhs};
@@ -156,14 +157,7 @@ impl<const N: usize> Solution<N> {
     /// assert!(run.probe_gain() >= 1.0 && run.probe_gain() < 10.0);
     /// ```
     pub fn probe_gain(&self) -> f64 {
-        let (peak, last) = self.probe_growth;
-        if peak.is_finite() && last.is_finite() {
-            (peak - last).exp2().max(1.0)
-        } else if peak.is_finite() || peak == f64::INFINITY {
-            f64::INFINITY
-        } else {
-            1.0
-        }
+        (self.probe_growth).gain(super::probe::floor(self.opts.rtol, self.opts.atol))
     }
 
     /// The number of accepted steps.

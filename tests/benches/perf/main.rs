@@ -84,7 +84,7 @@ fn unprobed_gradient(p: &StepSteer) -> StepSteer {
 }
 
 /// The seed's gradient with every pass audited (`Audit::Auto` does not
-/// audit the seed: its tangents grow 10–30×, under `AUDIT_GAIN`).
+/// audit the seed: its probe's gain is 1, under `AUDIT_GAIN`).
 fn audited_gradient(p: &StepSteer) -> StepSteer {
     let o = Options {
         audit: adrift::ode::Audit::Always,

@@ -272,9 +272,18 @@ struct Common {
     json: bool,
 }
 
-/// The audit's advice `Options::audit = Audit::Within(x)` as `--audit x`.
+/// The audit's advice `Options::audit = Audit::Within(x)` as `--audit x`,
+/// and without its advice on the library's forward passes (the commands
+/// take their gradients as they need them).
 fn audit_in_cli_terms(msg: &str) -> String {
     const WITHIN: &str = "Options::audit = Audit::Within(";
+    let mut msg = msg.to_string();
+    if let Some(at) = msg.find("Options::tangent_error_control") {
+        let start = msg[..at].rfind("; ").map_or(0, |i| i + 2);
+        let end = msg[at..].find(", ").map_or(msg.len(), |i| at + i + 2);
+        msg.replace_range(start..end, "");
+    }
+    let msg = msg.as_str();
     match msg.find(WITHIN) {
         Some(i) => {
             let rest = &msg[i + WITHIN.len()..];
