@@ -384,3 +384,69 @@ fn an_undamped_wheel_hop_at_rest_is_refused_and_tangent_control_resolves_it() {
         }
     }
 }
+
+#[derive(Clone, Copy, Debug, Tangent)]
+pub struct Mount {
+    stiffness: f64,
+    damping: f64,
+    mass: f64,
+    preload: f64,
+}
+
+/// An engine mount (ω = 100 rad/s, ζ = 0.001) at rest under its preload,
+/// beside a state of another size and unit that does not move (a force of
+/// 20 N against a deflection of 1 mm).
+#[differentiable]
+fn mount(_t: f64, x: [f64; 3], p: &Mount) -> [f64; 3] {
+    [
+        x[1],
+        (p.preload - p.stiffness * x[0] - p.damping * x[1]) / p.mass,
+        0.0 * x[2],
+    ]
+}
+rhs!(MountModel = mount; 3, Mount);
+
+#[test]
+fn a_small_state_beside_a_large_one_is_held_to_its_own_size() {
+    // d x₀(3)/d x₀(0) = e^{−ζωt} cos(ω_d t) + …: the gradient the
+    // reverse pass gives, held to the deflection's own tolerance and not
+    // to the preload's (against the largest state it passed 2600·rtol off).
+    let p = Mount {
+        stiffness: 2e5,
+        damping: 4.0,
+        mass: 20.0,
+        preload: 180.0,
+    };
+    let x0 = [p.preload / p.stiffness, 0.0, 20.0];
+    let (zeta, omega) = (0.001_f64, 100.0_f64);
+    let wd = omega * (1.0 - zeta * zeta).sqrt();
+    let t = 3.0;
+    let exact = (-zeta * omega * t).exp() * ((wd * t).cos() + zeta * omega / wd * (wd * t).sin());
+    for rtol in [1e-4, 1e-6, 1e-8] {
+        for method in [Method::Auto, Method::Dopri5, Method::KenCarp4] {
+            let o = Options {
+                rtol,
+                atol: rtol * 1e-6,
+                ..Options::default()
+            };
+            let pr = Problem::new(&MountModel, (0.0, t), x0, p)
+                .method(method)
+                .options(&o);
+            let got = pr
+                .solve()
+                .and_then(|run| run.adjoint(Seed::final_state([1.0, 0.0, 0.0])));
+            match got {
+                Ok(g) => {
+                    let largest = g.x0.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                    let off = (g.x0[0] - exact).abs() / largest;
+                    assert!(
+                        off < 300.0 * rtol,
+                        "{method:?} rtol {rtol:e}: {} vs {exact} ({off:.1e})",
+                        g.x0[0]
+                    );
+                }
+                Err(e) => assert!(matches!(e, Error::UnresolvedDerivative { .. }), "{e}"),
+            }
+        }
+    }
+}

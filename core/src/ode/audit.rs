@@ -116,11 +116,25 @@ fn relative_move(a: &[f64], b: &[f64], floors: &[f64]) -> f64 {
     if beyond <= 0.0 { 0.0 } else { beyond / scale }
 }
 
-/// The state's tolerance at the end of a run, `atol + rtol·max|x|`: the
-/// error a state run at these options is held to, in the state's units.
-pub(crate) fn state_tolerance<const N: usize>(sol: &Solution<N>, rtol: f64, atol: f64) -> f64 {
-    let size = sol.final_state.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    atol + rtol * size
+/// Each component's tolerance at the state `x`, `atol + rtol·|xᵢ|`: the
+/// error a run at these options holds it to, in its own units (a
+/// component 100× smaller than another is held to its own size, as the
+/// error norm holds it: against the largest, a mount's deflection beside
+/// its 20 N preload let an adjoint 2600·rtol off through).
+pub(crate) fn tolerances<const N: usize>(x: &[f64; N], rtol: f64, atol: f64) -> [f64; N] {
+    x.map(|v| atol + rtol * v.abs())
+}
+
+/// The tolerance of a loss with cotangent `bar` at the state `x`:
+/// `Σ |barᵢ|·(atol + rtol·|xᵢ|)`.
+pub(crate) fn loss_tolerance<const N: usize>(
+    bar: &[f64; N],
+    x: &[f64; N],
+    rtol: f64,
+    atol: f64,
+) -> f64 {
+    let tol = tolerances(x, rtol, atol);
+    (0..N).map(|i| bar[i].abs() * tol[i]).sum()
 }
 
 /// The floor of a tangent along a direction of relative size `sigma` (its
@@ -128,8 +142,8 @@ pub(crate) fn state_tolerance<const N: usize>(sol: &Solution<N>, rtol: f64, atol
 /// the state, for a change of the inputs by their own size, by less than
 /// the state's tolerance — a derivative that is zero to that tolerance is
 /// not held to its own digits.
-pub(crate) fn tangent_floor(sigma: f64, state_tol: f64) -> f64 {
-    state_tol * sigma
+pub(crate) fn tangent_floor<const N: usize>(sigma: f64, tol: &[f64; N]) -> [f64; N] {
+    tol.map(|t| t * sigma)
 }
 
 /// The floor of a gradient component for an input of size `size`: a move

@@ -333,13 +333,17 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
                 &ts,
                 &g.flat(),
                 &again.flat(),
-                &self.gradient_floors(
-                    audit::state_tolerance(&run, self.options.rtol, self.options.atol) * l1(&bar),
-                ),
+                &self.gradient_floors(self.loss_tolerance(&bar, &run.final_state)),
             )?;
             let _ = tight.set(ts);
         }
         Ok((run, g))
+    }
+
+    /// The tolerance of a loss with cotangent `bar` at the state `x`
+    /// (audit.rs).
+    fn loss_tolerance(&self, bar: &[f64; N], x: &[f64; N]) -> f64 {
+        audit::loss_tolerance(bar, x, self.options.rtol, self.options.atol)
     }
 
     /// The size of each initial state and parameter, that a relative
@@ -377,24 +381,30 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         tangents: &Tangents<N>,
     ) -> Vec<f64> {
         let (x0, p) = self.input_sizes();
-        let tol = audit::state_tolerance(sol, self.options.rtol, self.options.atol);
-        let floor_of = |(dx0, dp): &([f64; N], M::P)| {
+        let (rtol, atol) = (self.options.rtol, self.options.atol);
+        let tol = |x: &[f64; N]| audit::tolerances(x, rtol, atol);
+        let sigma = |(dx0, dp): &([f64; N], M::P)| {
             let dp = crate::flatten(dp);
-            let sigma = (dx0.iter().zip(&x0))
+            (dx0.iter().zip(&x0))
                 .chain(dp.iter().zip(&p))
-                .fold(0.0_f64, |m, (d, size)| m.max(d.abs() / size));
-            audit::tangent_floor(sigma, tol)
+                .fold(0.0_f64, |m, (d, size)| m.max(d.abs() / size))
         };
-        let floors: Vec<f64> = directions.iter().map(floor_of).collect();
+        let sigmas: Vec<f64> = directions.iter().map(sigma).collect();
         let mut v = Vec::new();
-        for f in &floors {
-            v.extend([*f; N]);
+        for s in &sigmas {
+            v.extend(audit::tangent_floor(*s, &tol(&sol.final_state)));
         }
-        for (f, outs) in floors.iter().zip(&tangents.outputs) {
-            v.extend(std::iter::repeat_n(*f, outs.len() * N));
+        for (s, outs) in sigmas.iter().zip(&tangents.outputs) {
+            for y in sol.outputs.iter().take(outs.len()) {
+                v.extend(audit::tangent_floor(*s, &tol(y)));
+            }
         }
-        for (f, evs) in floors.iter().zip(&tangents.events) {
-            v.extend(std::iter::repeat_n(*f, evs.len() * (N + 1)));
+        for (s, evs) in sigmas.iter().zip(&tangents.events) {
+            for hit in sol.events.iter().take(evs.len()) {
+                // The event's time is held to its own digits.
+                v.push(0.0);
+                v.extend(audit::tangent_floor(*s, &tol(&hit.x)));
+            }
         }
         v
     }
@@ -402,9 +412,9 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     /// The audit's floors of the sensitivity matrices, column by column.
     fn matrix_floors(&self, sol: &Solution<N>) -> Vec<f64> {
         let (x0, p) = self.input_sizes();
-        let tol = audit::state_tolerance(sol, self.options.rtol, self.options.atol);
+        let tol = audit::tolerances(&sol.final_state, self.options.rtol, self.options.atol);
         (x0.iter().chain(&p))
-            .flat_map(|size| [audit::tangent_floor(1.0 / size, tol); N])
+            .flat_map(|size| audit::tangent_floor(1.0 / size, &tol))
             .collect()
     }
 
@@ -421,11 +431,6 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
             self.events.len()
         )))
     }
-}
-
-/// The sum of the magnitudes: a cotangent's weight in a loss's tolerance.
-fn l1<const N: usize>(v: &[f64; N]) -> f64 {
-    v.iter().map(|x| x.abs()).sum()
 }
 
 /// The cotangents of a loss `L` with respect to a run's results, for
@@ -547,12 +552,6 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         audit::tighter(pr).map(|tp| (&self.audit, tp))
     }
 
-    /// The state's tolerance at the run's end (audit.rs).
-    fn state_tolerance(&self) -> f64 {
-        let o = &self.problem.options;
-        audit::state_tolerance(&self.solution, o.rtol, o.atol)
-    }
-
     /// The audit's run, solved once and kept (`None`: not audited).
     fn audit_run(&self) -> Result<Option<(Problem<'a, M, N>, &Solution<N>)>, Error> {
         let Some((slot, tp)) = self.auditor() else {
@@ -672,12 +671,18 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 Vec::new()
             };
             let rtol = (self.problem.options.rtol, self.problem.options.audit);
-            let weight = l1(&seed.final_state)
-                + outputs.iter().map(l1).sum::<f64>()
-                + events.iter().map(|(t, x)| t.abs() + l1(x)).sum::<f64>();
-            let floors = self
+            // The loss's tolerance, each cotangent at its own state (an
+            // event's time cotangent held to its digits).
+            let loss_tol = self
                 .problem
-                .gradient_floors(self.state_tolerance() * weight);
+                .loss_tolerance(&seed.final_state, &self.final_state)
+                + (outputs.iter().zip(&self.outputs))
+                    .map(|(b, y)| self.problem.loss_tolerance(b, y))
+                    .sum::<f64>()
+                + (events.iter().zip(&self.events))
+                    .map(|((_, b), hit)| self.problem.loss_tolerance(b, &hit.x))
+                    .sum::<f64>();
+            let floors = self.problem.gradient_floors(loss_tol);
             let (got, again) = (g.flat(), again);
             audit::compare("adjoint", rtol, &self.solution, ts, &got, &again, &floors)?;
         }
@@ -705,9 +710,8 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
             let o = &self.problem.options;
             let span = (self.span.1 - self.span.0).abs();
             let q_tol = o.rtol * q.abs() + o.atol * span;
-            let mut floors = self
-                .problem
-                .gradient_floors(self.state_tolerance() * l1(&bar) + q_tol);
+            let loss_tol = self.problem.loss_tolerance(&bar, &self.final_state) + q_tol;
+            let mut floors = self.problem.gradient_floors(loss_tol);
             floors.push(q_tol);
             audit::compare(
                 "adjoint_integral",
@@ -784,7 +788,9 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
             // below ten times that is the step's own resolution of t1.
             let span = (self.span.1 - self.span.0).abs();
             let last = (self.h.last().copied()).unwrap_or(span / self.steps().max(1) as f64);
-            let floor = 10.0 * audit::tangent_floor(1.0 / last, self.state_tolerance());
+            let o = &self.problem.options;
+            let tol = audit::tolerances(&self.final_state, o.rtol, o.atol);
+            let floor = audit::tangent_floor(10.0 / last, &tol);
             audit::compare(
                 "d_final_d_t_end",
                 rtol,
@@ -792,7 +798,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 ts,
                 &dx,
                 &again,
-                &[floor; N],
+                &floor,
             )?;
         }
         Ok(dx)
