@@ -305,3 +305,46 @@ fn max_steps_is_the_switched_run_s_budget() {
         other => panic!("{other:?}"),
     }
 }
+
+/// With `stiff_step_weight`, `max_steps` is a budget of work in Dopri5
+/// steps: each KenCarp4 step of the run spends that many, so a caller
+/// that holds a run to its cost (FMVSS 126's series) is not overrun by a
+/// switch to the costlier method.
+#[test]
+fn a_weighted_budget_counts_each_stiff_step_at_its_weight() {
+    let p = Relax {
+        k: 1e4,
+        tau: 0.3,
+        w: 2.0,
+        c: 0.5,
+    };
+    let solve = |max_steps: usize, stiff_step_weight: f64| {
+        let o = Options {
+            rtol: 1e-8,
+            atol: 1e-10,
+            max_steps,
+            stiff_step_weight,
+            ..Options::default()
+        };
+        Problem::new(&RelaxModel, (0.0, 5.0), [0.0, 1.0], p)
+            .options(o)
+            .solve()
+    };
+    let free = solve(100_000, 1.0).unwrap();
+    let steps = free.stats.accepted + free.stats.rejected;
+    let stiff = free.stats.implicit_steps;
+    assert!(stiff > 0 && stiff < steps, "{stiff} of {steps}");
+    let weight = 4.0;
+    let work = steps - stiff + 4 * stiff;
+    // The work the run takes at weight 4: the same run.
+    let enough = solve(work, weight).unwrap();
+    assert_eq!(enough.final_state, free.final_state);
+    assert_eq!(enough.stats.implicit_steps, stiff);
+    // The steps it takes are not enough work at that weight.
+    match solve(steps, weight) {
+        Err(adrift::Error::MaxSteps { max_steps, .. }) => assert_eq!(max_steps, steps),
+        other => panic!("{:?}", other.map(|r| r.stats)),
+    }
+    // Below 1 a stiff step would count for less than it costs.
+    assert!(solve(work, 0.5).is_err());
+}

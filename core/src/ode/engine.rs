@@ -55,9 +55,34 @@ pub(crate) fn simulate<M: Rhs<N>, const N: usize>(
         // decided: KenCarp4 may not.
         Err(f) if f.first_out_of_steps(method) => {
             let lost = pr.options.max_steps + watch.trial_steps;
-            go(pr, Method::KenCarp4, auto::Watch::OFF, None).map(|sol| sol.with_discarded(lost))
+            let stiff = stiff_fallback(pr);
+            go(&stiff, Method::KenCarp4, auto::Watch::OFF, None).map(|sol| sol.with_discarded(lost))
         }
         Err(f) => Err(f.error),
+    }
+}
+
+/// The run a watched Dopri5 attempt that ran out of `max_steps` hands
+/// over: KenCarp4 from `t0`, with `max_steps` counted at
+/// [`Options::stiff_step_weight`](super::Options::stiff_step_weight) a step.
+pub(crate) fn stiff_fallback<'a, M: Rhs<N>, const N: usize>(
+    pr: &Problem<'a, M, N>,
+) -> Problem<'a, M, N> {
+    let o = &pr.options;
+    let options = super::Options {
+        max_steps: weighted(o.max_steps, Method::KenCarp4, o),
+        ..o.clone()
+    };
+    pr.clone().method(Method::KenCarp4).options(options)
+}
+
+/// What is left of a budget of `left` Dopri5 steps in steps of `method`
+/// (at least one).
+fn weighted(left: usize, method: Method, o: &super::Options) -> usize {
+    if method == Method::KenCarp4 {
+        ((left as f64 / o.stiff_step_weight) as usize).max(1)
+    } else {
+        left
     }
 }
 
@@ -83,7 +108,8 @@ impl Failed {
 /// method, watch, carried, k)` runs piece `k` — the problem `sub` from
 /// where the last piece ended, with the outputs left — by `method`, and
 /// the next one starts where it ends at a switch. Each piece's step budget
-/// is what the earlier ones left of `max_steps`.
+/// is what the earlier ones left of `max_steps`, a KenCarp4 step counted
+/// as `Options::stiff_step_weight` of them.
 pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
     pr: &Problem<'a, M, N>,
     (method, watch): (Method, auto::Watch),
@@ -99,7 +125,15 @@ pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
     let mut carried = None;
     let mut done: Vec<Solution<N>> = Vec::new();
     let max_steps = pr.options.max_steps;
-    let mut tried = 0;
+    let weight = |m: Method| {
+        if m == Method::KenCarp4 {
+            pr.options.stiff_step_weight
+        } else {
+            1.0
+        }
+    };
+    sub.options.max_steps = weighted(max_steps, method, &pr.options);
+    let mut tried = 0.0;
     loop {
         if done.len() + 1 >= auto::MAX_PIECES {
             watch.on = false;
@@ -118,8 +152,8 @@ pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
             done.push(sol);
             break;
         };
-        tried += sol.stats.accepted + sol.stats.rejected;
-        if tried >= max_steps {
+        tried += (sol.stats.accepted + sol.stats.rejected) as f64 * weight(method);
+        if tried >= max_steps as f64 {
             let error = Error::MaxSteps {
                 max_steps,
                 t: sol.span.1,
@@ -134,7 +168,7 @@ pub(crate) fn pieces<'a, M: Rhs<N>, const N: usize>(
         sub.outputs.drain(..sol.output_times.len());
         sub.options = super::Options {
             h0: Some(next.h0),
-            max_steps: max_steps - tried,
+            max_steps: weighted(max_steps - tried as usize, next.method, &pr.options),
             ..pr.options.clone()
         };
         sub.method = next.method;
@@ -418,7 +452,7 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
             sol.stop_end = Some((cur.t, cur.x));
             sol.output_times.truncate(next_out);
             sol.final_state = hit.x;
-            sol.stats = stats;
+            sol.stats = implicit(stats, method);
             sol.probed = cur.probed();
             return Ok(sol);
         }
@@ -432,9 +466,17 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
         }
     }
     sol.final_state = cur.x;
-    sol.stats = stats;
+    sol.stats = implicit(stats, method);
     sol.probed = cur.probed();
     Ok(sol)
+}
+
+/// `stats` with its steps counted as implicit where `method`'s are.
+fn implicit(mut stats: Stats, method: Method) -> Stats {
+    if method == Method::KenCarp4 {
+        stats.implicit_steps = stats.accepted + stats.rejected;
+    }
+    stats
 }
 
 /// Records the state after the newest accepted step (`h`: its size; `None`

@@ -138,6 +138,15 @@ pub struct Options {
     pub max_step: f64,
     pub min_step: f64,
     pub max_steps: usize,
+    /// What one KenCarp4 step of a [`Method::Auto`] run counts for against
+    /// `max_steps` (1 by default: a step is a step; at least 1). A caller
+    /// holding a run to a budget of work sets it to KenCarp4's cost a step
+    /// over Dopri5's (3–7× with the adjoint gradient), so that a run that
+    /// switches spends no more than one that does not. A Dopri5 attempt
+    /// that runs out before Auto's watch decides hands the run to KenCarp4
+    /// from `t0` with `max_steps` of its own, so such a run's worst is
+    /// twice that work.
+    pub stiff_step_weight: f64,
     pub safety: f64,
     pub min_factor: f64,
     pub max_factor: f64,
@@ -201,6 +210,7 @@ impl Default for Options {
             max_step: f64::INFINITY,
             min_step: 0.0,
             max_steps: 1_000_000,
+            stiff_step_weight: 1.0,
             safety: 0.9,
             min_factor: 0.2,
             max_factor: 10.0,
@@ -282,6 +292,13 @@ impl Options {
                 self.max_steps
             ));
         }
+        if !(1.0..=1e6).contains(&self.stiff_step_weight) {
+            return bad(format!(
+                "stiff_step_weight is what a KenCarp4 step counts for in Dopri5 steps, in [1, 1e6] \
+                 (got {})",
+                num(self.stiff_step_weight)
+            ));
+        }
         if self.max_checkpoints.is_some_and(|b| b < 2) {
             return bad("max_checkpoints must be at least 2".into());
         }
@@ -329,6 +346,10 @@ pub struct Stats {
     /// `t0`). Not in the other
     /// counts, which are the returned run's.
     pub discarded_steps: usize,
+    /// The steps (accepted and rejected) taken by KenCarp4, of those in
+    /// `accepted` and `rejected`: a switched run's share of the costlier
+    /// method.
+    pub implicit_steps: usize,
 }
 
 impl Stats {
@@ -345,5 +366,6 @@ impl Stats {
         self.probe_evals += o.probe_evals;
         self.stiff_steps += o.stiff_steps;
         self.discarded_steps += o.discarded_steps;
+        self.implicit_steps += o.implicit_steps;
     }
 }

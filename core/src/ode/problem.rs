@@ -39,7 +39,7 @@ use super::adjoint::{self, Gradient};
 use super::audit;
 use super::engine;
 use super::events::Event;
-use super::options::{Method, Options};
+use super::options::{Method, Options, Stats};
 use super::sens::{self, Tangents};
 use super::solution::Solution;
 use super::{CostVjp, Rhs, RhsJvp, RhsVjp};
@@ -561,6 +561,29 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
             let _ = slot.set(engine::simulate(&tp)?);
         }
         Ok(slot.get().map(|ts| (tp, ts)))
+    }
+
+    /// The counts of the audit's run at a tenth of the tolerances, once a
+    /// derivative pass has made it (`None`: no pass has audited): what
+    /// the audit cost beside [`Solution::stats`], for a caller that holds
+    /// its work to a budget.
+    ///
+    /// ```
+    /// # use adrift::{differentiable, rhs};
+    /// use adrift::ode::{Audit, Options, Problem, Seed};
+    /// #[differentiable]
+    /// fn decay(_t: f64, x: [f64; 1], k: &f64) -> [f64; 1] {
+    ///     [-k * x[0]]
+    /// }
+    /// rhs!(Decay = decay; 1, f64);
+    /// let opts = Options { audit: Audit::Always, ..Options::default() };
+    /// let run = Problem::new(&Decay, (0.0, 1.0), [1.0], 2.0).options(&opts).solve().unwrap();
+    /// assert!(run.audit_stats().is_none());
+    /// run.adjoint(Seed::final_state([1.0])).unwrap();
+    /// assert!(run.audit_stats().unwrap().accepted > run.stats.accepted);
+    /// ```
+    pub fn audit_stats(&self) -> Option<Stats> {
+        self.audit.get().map(|s| s.stats)
     }
 
     /// The problem this run solved.

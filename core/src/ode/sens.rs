@@ -435,7 +435,7 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
             let lost = opts.max_steps + watch.trial_steps;
             let off = super::auto::Watch::OFF;
             piece(
-                &pr.clone().method(Method::KenCarp4),
+                &super::engine::stiff_fallback(pr),
                 Method::KenCarp4,
                 off,
                 None,

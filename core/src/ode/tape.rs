@@ -187,7 +187,7 @@ pub(crate) fn adjoint_run<'a, M: RhsVjp<N>, const N: usize>(
             Ok(sol) => sol,
             // Dopri5 ran out of steps before its watch decided: KenCarp4 may not.
             Err(f) if watch.on && f.first_out_of_steps(method) => {
-                let stiff = super::engine::simulate(&pr.clone().method(Method::KenCarp4))?;
+                let stiff = super::engine::simulate(&super::engine::stiff_fallback(pr))?;
                 return recompute(stiff.with_discarded(opts.max_steps + watch.trial_steps));
             }
             Err(f) => return Err(f.error),
