@@ -261,7 +261,7 @@ fn unresolved(
         return format!(
             "{pass}: the derivative is not the solution's at rtol = {}: a run at a tenth of the \
              tolerances fires {} events where this one fired {} (an event that grazes its \
-             surface?); tighten rtol until both agree, {check}",
+             surface?); tighten rtol and atol together until both agree, {check}",
             num(rtol),
             events.1,
             events.0
@@ -274,8 +274,10 @@ fn unresolved(
             num(gain)
         )
     } else if stiff {
-        "KenCarp4's steps do not resolve the tangents as they do the state (an oscillation \
-         the state does not excite)"
+        "KenCarp4's steps, or its third-order interpolant at the events and outputs (whose \
+         slope sets an event time's derivative), do not resolve the tangents as they do the \
+         state (an oscillation the state does not excite, an event that moves with the \
+         parameters)"
             .to_string()
     } else {
         "the steps do not resolve the tangents as they do the state (a mode the state does not \
@@ -297,8 +299,9 @@ fn unresolved(
     format!(
         "{pass}: the derivative is not the solution's to the run's tolerance (rtol = {}): on a \
          run at a tenth of the tolerances it moves by {} of its largest component, where {} is \
-         allowed; {cause}; {tangents}{method}tighten rtol, or accept a derivative to about {} \
-         with Options::audit = Audit::Within({}), {check}",
+         allowed; {cause}; {tangents}{method}tighten rtol and atol together (atol alone can \
+         hold the steps), or accept a derivative to about {} with \
+         Options::audit = Audit::Within({}), {check}",
         num(rtol),
         num(moved),
         num(allowed),

@@ -92,7 +92,7 @@ pub enum Error {
         needed: f64,
         max_steps: usize,
         why: String,
-        fix: &'static str,
+        fix: String,
     },
     /// A double-track car whose fastest mode at straight running is beyond
     /// what the integrators follow ([`crate::file::MAX_RATE`]), refused up

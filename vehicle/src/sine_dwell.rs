@@ -31,7 +31,7 @@ use crate::error::{Error, num};
 use crate::manoeuvre::Settings;
 use crate::single_track::{self, Vehicle};
 use adrift::ode::input::SineWithDwell;
-use adrift::ode::{Direction, Event, Problem, Seed};
+use adrift::ode::{Direction, Event, Method, Problem, Seed};
 use adrift::{Tangent, differentiable, event, rhs};
 
 /// The car under a (road-wheel) sine with dwell.
@@ -171,6 +171,17 @@ pub fn run(
     steer_ratio: f64,
     settings: &Settings,
 ) -> Result<Run, Error> {
+    run_within(car, amplitude, steer_ratio, settings, &mut Budget::new(1))
+}
+
+/// [`run`] as a run of a series spending `budget`.
+fn run_within(
+    car: &Vehicle,
+    amplitude: f64,
+    steer_ratio: f64,
+    settings: &Settings,
+    budget: &mut Budget,
+) -> Result<Run, Error> {
     let car = Vehicle {
         speed: SPEED,
         ..*car
@@ -207,7 +218,15 @@ pub fn run(
         &DwellModel,
         &p,
         &events,
-        (method, &opts),
+        Limits {
+            method,
+            opts,
+            cost: StepCost::SINGLE_TRACK,
+            fix: "its yaw mode is too fast or too lightly damped to follow: raise the yaw \
+                  inertia, lower the axles' cornering stiffness (the tyres' B·C·D), or loosen \
+                  --rtol",
+        },
+        budget,
         &steer,
         [1, 3],
         car.mass,
@@ -216,31 +235,103 @@ pub fn run(
     )
 }
 
+/// A run's integrator, what its steps cost, and what to change when the
+/// run would cost more than its share of the series' budget.
+struct Limits {
+    method: Method,
+    opts: adrift::ode::Options,
+    cost: StepCost,
+    fix: &'static str,
+}
+
 /// A run's simulation and its margins with their gradients, for any
 /// model whose state holds the yaw rate and the lateral displacement at
 /// `at = [r, y]`, with events `[yaw minimum, COS + 1 s, COS + 1.75 s
 /// (terminal)]`; `car_of` takes the car's part of a parameter gradient.
+///
+/// The run's steps are held to its share of `budget` (counted at the
+/// limits' cost a step, an Auto run's KenCarp4 steps at their own), and
+/// what it and its audit spent is taken from it; a run stopped there is
+/// refused by count ([`Error::TooManySteps`]).
 #[allow(clippy::too_many_arguments)]
 fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
     model: &M,
     p: &M::P,
     events: &[Event<'_, N, M::P>; 3],
-    (method, opts): (adrift::ode::Method, &adrift::ode::Options),
+    limits: Limits,
+    budget: &mut Budget,
     steer: &SineWithDwell,
     [ir, iy]: [usize; 2],
     mass: f64,
     amplitude: f64,
     car_of: impl Fn(&M::P) -> (C, f64),
 ) -> Result<Run<C>, Error> {
+    let Limits {
+        method,
+        mut opts,
+        cost,
+        fix,
+    } = limits;
+    let per_step = match method {
+        Method::KenCarp4 => cost.kencarp4,
+        _ => cost.dopri5,
+    };
+    let share = budget.share();
+    let runs = budget.runs;
+    let cap = ((share / per_step) as usize).max(1);
+    let capped = cap < opts.max_steps;
+    opts.max_steps = opts.max_steps.min(cap);
+    if method == Method::Auto {
+        opts.stiff_step_weight = (cost.kencarp4 / cost.dopri5).max(1.0);
+    }
     let cos = steer.breakpoints()[3];
+    let t_end = cos + 3.0;
+    let over = |e: Error| match e {
+        Error::Solver {
+            source: adrift::Error::MaxSteps { max_steps, t },
+            ..
+        } if capped && t > 0.0 => Error::TooManySteps {
+            what: "a sine-with-dwell run of this car",
+            needed: max_steps as f64 * t_end / t,
+            max_steps,
+            why: format!(
+                "{} reached t = {} of {} s within its share of the series' budget, {} s of the \
+                 {} s left for its last {runs} runs (at {} µs a Dopri5 step with its adjoints, \
+                 {} µs a KenCarp4 one); the series is held to {} s",
+                match method {
+                    Method::KenCarp4 => "KenCarp4",
+                    Method::Auto => "the core's choice of solver",
+                    _ => "Dopri5",
+                },
+                num(t),
+                num(t_end),
+                num(share),
+                num(budget.left),
+                num(cost.dopri5 * 1e6),
+                num(cost.kencarp4 * 1e6),
+                num(DWELL_BUDGET)
+            ),
+            fix: match method {
+                // The car may be fine: the method asked for is the cost.
+                Method::KenCarp4 => format!(
+                    "KenCarp4's steps cost {}× Dopri5's here: --solver auto (the default) takes \
+                     Dopri5's where their derivatives hold; otherwise {fix}",
+                    num((cost.kencarp4 / cost.dopri5 * 10.0).round() / 10.0)
+                ),
+                _ => fix.to_string(),
+            },
+        },
+        e => e,
+    };
     let t_disp = steer.t0 + 1.07;
-    let sol = Problem::new(model, (0.0, cos + 3.0), [0.0; N], *p)
+    let sol = Problem::new(model, (0.0, t_end), [0.0; N], *p)
         .method(method)
-        .options(opts)
+        .options(&opts)
         .outputs(&[t_disp])
         .events(events)
         .solve()
-        .map_err(Error::solver("sine with dwell"))?;
+        .map_err(Error::solver("sine with dwell"))
+        .map_err(over)?;
     // The peak after the reversal: the first yaw-rate minimum below zero
     // (the steer goes left first).
     let peak = (sol.events.iter())
@@ -265,6 +356,7 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
         )
         .map(|g| car_of(&g.p))
         .map_err(Error::solver("sine-with-dwell adjoint"))
+        .map_err(over)
     };
     let ratio_margin = |i: usize, q: f64, terminal: bool| {
         // margin = limit − r_i / r_p.
@@ -290,6 +382,8 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
         .chain([a1, a2, a3])
         .collect();
     crate::manoeuvre::check_finite("a sine-with-dwell margin or its gradient", &all)?;
+    let audit = sol.audit_stats().map_or(0.0, |s| cost.of_stats(&s));
+    budget.spend(cost.of_stats(&sol.stats) + audit);
     Ok(Run {
         amplitude,
         peak_yaw_rate: rp,
@@ -330,7 +424,7 @@ pub fn series(car: &Vehicle, steer_ratio: f64, settings: &Settings) -> Result<Se
     series_of(
         a,
         steer_ratio,
-        |amplitude| run(car, amplitude, steer_ratio, settings),
+        |amplitude, budget| run_within(car, amplitude, steer_ratio, settings, budget),
         &per_k,
         |g: &mut Vehicle| g.speed = 0.0,
     )
@@ -362,16 +456,10 @@ fn series_plan(a: f64) -> (f64, f64) {
     (last, ((last / a - 1.5) / 0.5).ceil() + 1.0)
 }
 
-/// The number of runs of a series at `A = a`, if it is one the test has.
-fn series_runs(a: f64) -> Option<usize> {
-    let (_, n) = series_plan(a);
-    (a.is_finite() && a > 0.0 && (1.0..=100.0).contains(&n)).then_some(n as usize + 1)
-}
-
 fn series_of<C: Tangent>(
     a: f64,
     steer_ratio: f64,
-    run: impl Fn(f64) -> Result<Run<C>, Error>,
+    mut run: impl FnMut(f64, &mut Budget) -> Result<Run<C>, Error>,
     per_k: &C,
     no_speed: impl Fn(&mut C),
 ) -> Result<Series<C>, Error> {
@@ -405,8 +493,9 @@ fn series_of<C: Tangent>(
     let proportional = (last == 6.5 * a).then_some(6.5);
     plan.push((last, proportional));
     let mut runs = Vec::new();
+    let mut budget = Budget::new(plan.len());
     for (amplitude, k) in plan {
-        let mut r = run(amplitude)?;
+        let mut r = run(amplitude, &mut budget)?;
         if let Some(k) = k {
             for c in 0..3 {
                 add_scaled(&mut r.d_margins[c], r.d_amplitude[c] * k, per_k);
@@ -488,50 +577,15 @@ pub fn run_four(
     amplitude: f64,
     settings: &Settings,
 ) -> Result<Run<DoubleTrack>, Error> {
-    run_four_within(car, amplitude, settings, 1)
+    run_four_within(car, amplitude, settings, &mut Budget::new(1))
 }
 
-/// What the double-track series may cost, s: its runs' solver steps are
-/// held to this over the whole series ([`dwell_step_cost`] a step).
-pub const DWELL_BUDGET: f64 = 8.0;
-
-/// The cost of one solver step of a double-track sine-with-dwell run, s,
-/// its three adjoints included (measured over whole series, 2-core
-/// machine): Dopri5 47 µs and KenCarp4 104 µs with simple tyres, 118 µs
-/// and 472 µs with MF 6.1 ones. [`Method::Auto`](adrift::ode::Method::Auto)
-/// costs both: its worst is a Dopri5 attempt that runs out of steps and
-/// hands the run to KenCarp4, which may take as many again.
-pub fn dwell_step_cost(car: &DoubleTrack, method: adrift::ode::Method) -> f64 {
-    use adrift::ode::Method;
-    let mf = car.front.mf || car.rear.mf;
-    let cost = |stiff: bool| match (mf, stiff) {
-        (false, false) => 47e-6,
-        (false, true) => 104e-6,
-        (true, false) => 118e-6,
-        (true, true) => 472e-6,
-    };
-    match method {
-        Method::Auto => cost(false) + cost(true),
-        Method::KenCarp4 => cost(true),
-        _ => cost(false),
-    }
-}
-
-/// The most solver steps a run of a series of `runs` may take: the share
-/// of [`DWELL_BUDGET`] of each (none below the settings' `max_steps`
-/// otherwise).
-pub fn dwell_step_cap(car: &DoubleTrack, method: adrift::ode::Method, runs: usize) -> usize {
-    (DWELL_BUDGET / (runs.max(1) as f64 * dwell_step_cost(car, method))) as usize
-}
-
-/// [`run_four`] as the `runs`-th share of a series' budget: a run that
-/// would take more steps than [`dwell_step_cap`] is stopped there and
-/// refused, with what the series would cost ([`Error::TooManySteps`]).
+/// [`run_four`] as a run of a series spending `budget`.
 fn run_four_within(
     car: &DoubleTrack,
     amplitude: f64,
     settings: &Settings,
-    runs: usize,
+    budget: &mut Budget,
 ) -> Result<Run<DoubleTrack>, Error> {
     let car = DoubleTrack {
         speed: SPEED,
@@ -548,10 +602,7 @@ fn run_four_within(
     let steer = SineWithDwell::fmvss126(amplitude).map_err(|e| Error::Argument(e.to_string()))?;
     let p = DwellFour { car, steer };
     let cos = steer.breakpoints()[3];
-    let (method, mut opts) = crate::four_wheel::integrator(&car, settings, cos + 3.0)?;
-    let cap = dwell_step_cap(&car, method, runs);
-    let capped = cap < opts.max_steps;
-    opts.max_steps = opts.max_steps.min(cap.max(1));
+    let (method, opts) = crate::four_wheel::integrator(&car, settings, cos + 3.0)?;
     let events = [
         Event::new(&YawMinimumFour, Direction::Rising),
         Event::new(&AfterCos1Four, Direction::Rising),
@@ -561,53 +612,104 @@ fn run_four_within(
         &DwellFourModel,
         &p,
         &events,
-        (method, &opts),
+        Limits {
+            method,
+            opts,
+            cost: StepCost::of(&car),
+            fix: "its fast modes are too fast or too lightly damped to follow: raise the yaw \
+                  or roll inertia or the roll damping, lower the roll stiffness, or loosen \
+                  --rtol",
+        },
+        budget,
         &steer,
         [1, 5],
         car.mass,
         amplitude,
         |g: &DwellFour| (g.car, g.steer.amplitude),
     )
-    .map_err(|e| match e {
-        Error::Solver {
-            source: adrift::Error::MaxSteps { max_steps, t },
-            ..
-        } if capped && t > 0.0 => {
-            let t_end = cos + 3.0;
-            let needed = max_steps as f64 * t_end / t;
-            // Under Auto, a run out of steps is KenCarp4's: the explicit
-            // attempt, if there was one, handed over.
-            let ran = match method {
-                adrift::ode::Method::Auto => adrift::ode::Method::KenCarp4,
-                m => m,
-            };
-            let cost = dwell_step_cost(&car, ran);
-            Error::TooManySteps {
-                what: "a sine-with-dwell run of this car",
-                needed,
-                max_steps,
-                why: format!(
-                    "{} reached t = {} of {} s in {max_steps}; at about {} µs a step with its \
-                     adjoints, the series of {runs} runs would take about {} s, and it is held \
-                     to {} s",
-                    match method {
-                        adrift::ode::Method::KenCarp4 => "KenCarp4",
-                        adrift::ode::Method::Auto => "KenCarp4 (the core's choice)",
-                        _ => "Dopri5",
-                    },
-                    num(t),
-                    num(t_end),
-                    num(cost * 1e6),
-                    num(needed * cost * runs as f64),
-                    num(DWELL_BUDGET)
-                ),
-                fix: "its fast modes are too fast or too lightly damped to follow: raise the yaw \
-                      or roll inertia or the roll damping, lower the roll stiffness, or loosen \
-                      --rtol",
+}
+/// What a sine-with-dwell series may cost, s: its runs' solver steps are
+/// held to this over the whole series, at [`StepCost`] a step.
+pub const DWELL_BUDGET: f64 = 8.0;
+
+/// What one solver step of a sine-with-dwell run costs, s, its three
+/// adjoints included (measured over whole series on a 2-core machine).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepCost {
+    pub dopri5: f64,
+    pub kencarp4: f64,
+}
+
+impl StepCost {
+    /// The single-track car: Dopri5 7 µs, KenCarp4 24 µs.
+    pub const SINGLE_TRACK: StepCost = StepCost {
+        dopri5: 7e-6,
+        kencarp4: 24e-6,
+    };
+
+    /// The double-track car: Dopri5 47 µs and KenCarp4 104 µs with simple
+    /// tyres, 118 µs and 472 µs with MF 6.1 ones.
+    ///
+    /// ```
+    /// use adrift_vehicle::{double_track_file::civic_si, sine_dwell::StepCost};
+    /// assert_eq!(StepCost::of(&civic_si()).dopri5, 47e-6);
+    /// ```
+    pub fn of(car: &DoubleTrack) -> StepCost {
+        if car.front.mf || car.rear.mf {
+            StepCost {
+                dopri5: 118e-6,
+                kencarp4: 472e-6,
+            }
+        } else {
+            StepCost {
+                dopri5: 47e-6,
+                kencarp4: 104e-6,
             }
         }
-        e => e,
-    })
+    }
+
+    /// What the counts `s` of a run cost, s: its Dopri5 steps (a
+    /// discarded Auto attempt's among them) and its KenCarp4 ones.
+    fn of_stats(&self, s: &adrift::ode::Stats) -> f64 {
+        let steps = s.accepted + s.rejected;
+        let explicit = steps.saturating_sub(s.implicit_steps) + s.discarded_steps;
+        self.dopri5 * explicit as f64 + self.kencarp4 * s.implicit_steps as f64
+    }
+}
+
+/// A series' budget as it is spent: what is left of [`DWELL_BUDGET`], s,
+/// and the runs still to come.
+#[derive(Clone, Copy, Debug)]
+struct Budget {
+    left: f64,
+    runs: usize,
+}
+
+/// A run's worst work over its share: under `Method::Auto` a Dopri5
+/// attempt that runs out hands the run to KenCarp4 for as much again, and
+/// the derivative audit's run may take twice both. A run is given at most
+/// `1/WORST` of what is left, so that no run, however it ends, spends more
+/// than the series has.
+const WORST: usize = 6;
+
+impl Budget {
+    fn new(runs: usize) -> Budget {
+        Budget {
+            left: DWELL_BUDGET,
+            runs: runs.max(1),
+        }
+    }
+
+    /// The next run's share, s.
+    fn share(&self) -> f64 {
+        self.left / self.runs.max(WORST) as f64
+    }
+
+    /// Spends what a run cost, its audit's run included.
+    fn spend(&mut self, cost: f64) {
+        self.left = (self.left - cost).max(0.0);
+        self.runs = self.runs.saturating_sub(1).max(1);
+    }
 }
 
 /// The whole series for the double-track `car` at its own steering ratio
@@ -625,11 +727,10 @@ pub fn series_four(car: &DoubleTrack, settings: &Settings) -> Result<Series<Doub
     per_k.scale(car.steer_ratio);
     per_k.steer_ratio += at.steer;
     per_k.speed = 0.0;
-    let runs = series_runs(a).unwrap_or(1);
     series_of(
         a,
         car.steer_ratio,
-        |amplitude| run_four_within(car, amplitude, settings, runs),
+        |amplitude, budget| run_four_within(car, amplitude, settings, budget),
         &per_k,
         |g: &mut DoubleTrack| g.speed = 0.0,
     )

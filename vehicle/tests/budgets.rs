@@ -134,13 +134,13 @@ fn a_fit_beyond_its_budget_is_refused_up_front() {
 /// extremes (100 t, yaw and roll inertias of 0.1 kg m², roll stiffnesses
 /// of 1e8 N m/rad): its fastest mode (about 8e6 1/s) is below MAX_RATE, so
 /// the file is read and KenCarp4 chosen, but each run took 20 000 steps and
-/// the series 29–62 s. Each run is held to its share of the series'
-/// budget, and the first to pass it is refused by count, with the cost.
+/// the series 29–62 s. The series' runs spend one budget, each its share
+/// of what is left, and the first to pass its share is refused by count,
+/// with the cost.
 #[test]
 fn a_dwell_series_beyond_its_step_budget_is_refused() {
-    use adrift::ode::Method;
     use adrift_vehicle::double_track_file::civic_si;
-    use adrift_vehicle::sine_dwell::{dwell_step_cap, series_four};
+    use adrift_vehicle::sine_dwell::series_four;
     let mut car = civic_si();
     car.mass = 1e5;
     car.yaw_inertia = 0.1;
@@ -149,25 +149,68 @@ fn a_dwell_series_beyond_its_step_budget_is_refused() {
     car.roll_stiffness_r = 1e8;
     car.validate().unwrap();
     let s = Settings::default();
-    let cap = dwell_step_cap(&car, Method::Auto, 12);
-    assert!(cap < s.max_steps, "{cap}");
     let e = series_four(&car, &s).unwrap_err();
     let text = e.to_string();
     match e {
         Error::TooManySteps {
             max_steps, needed, ..
         } => {
-            assert_eq!(max_steps, cap);
-            assert!(needed > 2.0 * cap as f64, "{needed}");
+            // Its share: at most a sixth of the 8 s at 47 µs a step.
+            assert!(max_steps <= (8.0 / 6.0 / 47e-6) as usize, "{max_steps}");
+            assert!(needed > 2.0 * max_steps as f64, "{needed}");
         }
         other => panic!("{other:?}"),
     }
     assert!(
         text.starts_with("a sine-with-dwell run of this car would take about")
-            && text.contains("it is held to 8 s"),
+            && text.contains("the series is held to 8 s")
+            && text.contains("raise the yaw or roll inertia"),
         "{text}"
     );
     // The preset itself runs its whole series within the budget.
     let series = series_four(&civic_si(), &s).unwrap();
     assert_eq!(series.runs.len(), 11);
+}
+
+/// The same on the single-track car: 100 t on a yaw inertia of 0.1 kg m²
+/// with tyres of B = 100, μ = 5 at 10 m/s. Its runs are the model's true
+/// solution (the 218.5° run spins up to 3.9e4 rad/s, 836 000 Dopri5
+/// steps), and the series took minutes; it is refused by count once a run
+/// passes its share, as the four-wheel car's is. The sedan's series, a few
+/// hundred steps a run, is not touched by it.
+#[test]
+fn a_single_track_dwell_series_beyond_its_step_budget_is_refused() {
+    use adrift_vehicle::sine_dwell::series;
+    use adrift_vehicle::tyre::Tyre;
+    let tyre = Tyre {
+        b: 100.0,
+        c: 1.3,
+        e: 0.97,
+        mu: 5.0,
+    };
+    let car = Vehicle {
+        mass: 1e5,
+        yaw_inertia: 0.1,
+        lf: 1.0,
+        lr: 1.0,
+        speed: 10.0,
+        front_tyre: tyre,
+        rear_tyre: tyre,
+        ..Vehicle::sedan()
+    };
+    let s = Settings::default();
+    let e = series(&car, 16.0, &s).unwrap_err();
+    let text = e.to_string();
+    match e {
+        Error::TooManySteps {
+            max_steps, needed, ..
+        } => {
+            assert!(max_steps <= (8.0 / 6.0 / 7e-6) as usize, "{max_steps}");
+            assert!(needed > max_steps as f64, "{needed}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(text.contains("raise the yaw inertia"), "{text}");
+    let sedan = series(&Vehicle::sedan(), 16.0, &s).unwrap();
+    assert_eq!(sedan.runs.len(), 21);
 }

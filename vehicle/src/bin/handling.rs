@@ -2101,7 +2101,10 @@ fn in_cli_terms(msg: &str) -> String {
         "take Method::Dopri5 if the model is not stiff",
         "take `--solver explicit` if the car is not stiff",
     )
-    .replace("tighten rtol", "tighten `--rtol`")
+    .replace(
+        "tighten rtol and atol together",
+        "tighten `--rtol` and `--atol` together",
+    )
     .replace(
         "set Options::audit = Audit::Off to take",
         "`--audit off` to take",
