@@ -136,8 +136,8 @@ pub enum Error {
         /// A step at which that mode is stable.
         stable: f64,
     },
-    /// A derivative pass whose result `moved` (its largest change against
-    /// its largest component) by more than `allowed` when the audit
+    /// A derivative pass whose result `moved` (its largest change, each
+    /// derivative against its own size) by more than `allowed` when the audit
     /// repeated it on a run at a tenth of the tolerances (`Options::audit`):
     /// the steps at `rtol` do not resolve the tangents, so the frozen-step
     /// derivative is not the solution's to the run's tolerance. `gain` is
@@ -298,7 +298,7 @@ fn unresolved(
     };
     format!(
         "{pass}: the derivative is not the solution's to the run's tolerance (rtol = {}): on a \
-         run at a tenth of the tolerances it moves by {} of its largest component, where {} is \
+         run at a tenth of the tolerances it moves by {} of its size, where {} is \
          allowed; {cause}; {tangents}{method}tighten rtol and atol together (atol alone can \
          hold the steps), or accept a derivative to about {} with \
          Options::audit = Audit::Within({}), {check}",

@@ -803,9 +803,13 @@ fn measure(
     .map(|((c, g), d)| {
         let floor = 1e-3 * g.abs().max(slope_scale(d));
         let b = c.limit.value().abs();
+        // What "met to `tolerance`" is measured in: the limit itself, and
+        // only a limit of 0 the floor (at most 1). Against the floor, `x ≤
+        // −1e-9` from x = 5 was met at x = 1.9e-10, 19 % over its limit.
+        let allowance = if b > 0.0 { b } else { floor.min(1.0) };
         (
             positive(b.max(floor)).unwrap_or(1.0),
-            positive(b.max(floor.min(1.0))).unwrap_or(1.0),
+            positive(allowance).unwrap_or(1.0),
         )
     })
     .unzip();

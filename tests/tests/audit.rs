@@ -450,3 +450,97 @@ fn a_small_state_beside_a_large_one_is_held_to_its_own_size() {
         }
     }
 }
+
+/// A quarter car over a cosine bump (its ends not declared as
+/// breakpoints), from rest, with a stiff tyre (2e6 N/m under a 40 kg
+/// wheel: 224 rad/s).
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Bumped {
+    ms: f64,
+    mu: f64,
+    ks: f64,
+    cs: f64,
+    kt: f64,
+    h: f64,
+    t0: f64,
+    len: f64,
+}
+
+#[differentiable]
+fn bump(t: f64, p: &Bumped) -> f64 {
+    if t < p.t0 || t > p.t0 + p.len {
+        0.0
+    } else {
+        0.5 * p.h * (1.0 - (2.0 * std::f64::consts::PI * (t - p.t0) / p.len).cos())
+    }
+}
+
+#[differentiable]
+fn bumped(t: f64, x: [f64; 4], p: &Bumped) -> [f64; 4] {
+    let fs = p.ks * (x[2] - x[0]) + p.cs * (x[3] - x[1]);
+    let ft = p.kt * (bump(t, p) - x[2]);
+    [x[1], fs / p.ms, x[3], (ft - fs) / p.mu]
+}
+rhs!(BumpedModel = bumped; 4, Bumped);
+
+/// Each derivative is held to its own size: against the largest of a
+/// pass's results (the body's d/d t0, 0.149), the wheel speed's d/d t0
+/// came back 0.16 % off at rtol 1e-6 (5× the promise) from `solve_jvp`
+/// and `sensitivities`, and its d/d mu 150× off, while the adjoint of the
+/// wheel speed alone was refused.
+#[test]
+fn a_small_derivative_beside_a_large_one_is_held_to_its_own_size() {
+    let p = Bumped {
+        ms: 400.0,
+        mu: 40.0,
+        ks: 2e4,
+        cs: 1500.0,
+        kt: 2e6,
+        h: 0.05,
+        t0: 0.5,
+        len: 0.3,
+    };
+    let rtol = 1e-6;
+    let o = Options::default();
+    assert_eq!(o.rtol, rtol);
+    let unit = |name: &str| adrift::unit::<Bumped>(name).unwrap();
+    for name in ["t0", "mu"] {
+        let case = Case {
+            model: &BumpedModel,
+            span: (0.0, 2.0),
+            x0: [0.0; 4],
+            p,
+            dp: unit(name),
+            comp: 3,
+        };
+        let truth = case.truth();
+        let check = |what: &str, got: Result<f64, Error>| match got {
+            Ok(v) => assert!(
+                relative(v, truth) < 300.0 * rtol,
+                "{what} d vu/d {name}: {v:e} vs {truth:e}"
+            ),
+            Err(e) => assert!(matches!(e, Error::UnresolvedDerivative { .. }), "{e}"),
+        };
+        let [fwd, adj] = case.passes(Method::Auto, &o);
+        check("solve_jvp", fwd);
+        check("adjoint", adj);
+        let j = adrift::names::<Bumped>("")
+            .iter()
+            .position(|n| n == name)
+            .unwrap();
+        let pr = case.problem(Method::Auto, &o);
+        check(
+            "sensitivities",
+            pr.sensitivities().map(|(_, _, dp)| dp[(3, j)]),
+        );
+        // Every direction at once, as a user asks for a Jacobian.
+        let all: Vec<([f64; 4], Bumped)> = adrift::names::<Bumped>("")
+            .iter()
+            .map(|n| ([0.0; 4], unit(n)))
+            .collect();
+        check(
+            "solve_jvp (all)",
+            pr.solve_jvp(&all).map(|(_, t)| t.final_state[j][3]),
+        );
+    }
+}

@@ -584,3 +584,71 @@ fn a_run_with_watching_events_replays_without_them() {
         .unwrap();
     assert_eq!((x, outs), (sol.final_state, sol.outputs.clone()));
 }
+
+// ---- An event that moves with an input: a lag driven by a sine with dwell,
+// stopped one second after the steer ends.
+
+#[derive(Clone, Copy, Debug, Tangent)]
+struct Lagged {
+    k: f64,
+    steer: adrift::ode::input::SineWithDwell,
+}
+
+#[differentiable]
+fn lagged(t: f64, x: [f64; 2], p: &Lagged) -> [f64; 2] {
+    [-p.k * x[0] + p.steer.at(t), x[0] - x[1]]
+}
+
+#[differentiable]
+fn lagged_breaks(p: &Lagged) -> [f64; 4] {
+    p.steer.breakpoints()
+}
+rhs!(LaggedModel = lagged; 2, Lagged; breakpoints = lagged_breaks);
+
+#[differentiable]
+fn after_steer(t: f64, _x: [f64; 2], p: &Lagged) -> f64 {
+    let b = p.steer.breakpoints();
+    t - b[3] - 1.0
+}
+event!(AfterSteer = after_steer; 2, Lagged);
+
+/// The state is zero until the steer starts, and the run stops a fixed
+/// time after it ends: `x(t*)` does not depend on the start `t0` at all.
+/// KenCarp4's cubic Hermite interpolant has a third-order slope, which
+/// went into `dt*`: at rtol 1e-12 `d x₁(t*)/d t0` came out 2.6e-11 (and
+/// d/d frequency 5e-11 off Dopri5's at rtol 1e-13), converging as
+/// `rtol^0.7`; with `f(t*, x̂*)` as the slope, 2.5e-13 and 5e-13.
+#[test]
+fn an_event_that_moves_with_an_input_has_the_solution_s_derivative_under_kencarp4() {
+    use adrift::ode::Audit;
+    let steer = adrift::ode::input::SineWithDwell::fmvss126(0.1).unwrap();
+    let p = Lagged { k: 3.0, steer };
+    let t_end = steer.breakpoints()[3] + 3.0;
+    let events = [Event::terminal(&AfterSteer, Direction::Rising)];
+    let gradient = |method: Method, rtol: f64| {
+        let opts = Options {
+            rtol,
+            atol: rtol * 1e-2,
+            audit: Audit::Off,
+            ..Options::default()
+        };
+        let run = Problem::new(&LaggedModel, (0.0, t_end), [0.0; 2], p)
+            .method(method)
+            .options(&opts)
+            .events(&events)
+            .solve()
+            .unwrap();
+        assert!(run.stopped().is_some());
+        let g = run.adjoint(Seed::final_state([0.0, 1.0])).unwrap();
+        g.p.steer
+    };
+    let reference = gradient(Method::Dopri5, 1e-13);
+    let got = gradient(Method::KenCarp4, 1e-12);
+    assert!(got.t0.abs() < 2.5e-12, "d x1(t*)/d t0 = {:e}", got.t0);
+    assert!(
+        (got.frequency - reference.frequency).abs() < 5e-12,
+        "{:e} vs {:e}",
+        got.frequency,
+        reference.frequency
+    );
+}

@@ -701,3 +701,31 @@ fn a_far_start_finds_an_unconstrained_minimum() {
         }
     }
 }
+
+/// A small limit is met in its own units, not in a floor's: `x ≤ −1e-9`
+/// on [0, 10] (infeasible) came back `Ok` at x = 1.9e-10 with the floor
+/// of 1e-3 of the start's value allowing 5e-9, and `x − 1 ≤ −1e-8` on
+/// [1, 1e9] at x = 1, its limit missed by all of itself.
+#[test]
+fn a_small_nonzero_limit_is_not_met_by_a_floor() {
+    let cases: [(f64, f64, f64, f64); 2] = [(5.0, 0.0, 10.0, -1e-9), (5.0, 1.0, 1e9, -1e-8)];
+    for (start, lo, hi, limit) in cases {
+        let p = problem(
+            Sense::Minimise,
+            vec![var("x", start, lo, hi)],
+            vec![("g", Limit::AtMost(limit))],
+        );
+        let f = |v: &[f64]| {
+            Ok(Outputs {
+                objective: -v[0],
+                d_objective: vec![-1.0],
+                constraints: vec![v[0] - lo],
+                d_constraints: vec![vec![1.0]],
+            })
+        };
+        match optimise(&p, f, &Settings::default()) {
+            Err(e) => assert!(e.to_string().contains("still violated"), "{e}"),
+            Ok(o) => panic!("[{lo}, {hi}], g ≤ {limit}: an optimum at {:?}", o.values),
+        }
+    }
+}

@@ -105,6 +105,46 @@ pub struct FrequencyPoint {
 /// The periods the window spans.
 pub const WINDOW_PERIODS: f64 = 2.0;
 
+/// How far the state may move over the window's whole periods, against
+/// its size, for the response to count as the steady sine it is read as
+/// (a settled linear car moves by e^−25 of it, 1e-11).
+pub const PERIODIC: f64 = 1e-3;
+
+/// Refuses a run whose state at the window's end is not its state at the
+/// window's start, whole periods earlier: the car did not settle into a
+/// steady sine (it spins, or its tyres saturate into a response of another
+/// period), and Fourier coefficients of it are not a gain and a phase. A
+/// sedan with half its rear grip under a 0.5 rad sine gave a "yaw-rate gain"
+/// of 388 1/s with no word.
+fn check_periodic(
+    sol: &adrift::ode::Solution<2>,
+    window: f64,
+    amplitude: f64,
+    frequency: f64,
+) -> Result<(), Error> {
+    // The window's start is a breakpoint: a step ends on it.
+    let at = (sol.t.iter().zip(&sol.x))
+        .min_by(|a, b| (a.0 - window).abs().total_cmp(&(b.0 - window).abs()));
+    let Some((_, start)) = at else {
+        return Ok(());
+    };
+    let end = sol.final_state;
+    let size = (start.iter().chain(&end)).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let moved = (start.iter().zip(&end)).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    if moved <= PERIODIC * size {
+        return Ok(());
+    }
+    Err(Error::Argument(format!(
+        "the response to a {} rad sine at {} Hz is not periodic: over the window's {} periods the \
+         state moved by {} of its size (the car spins, or its tyres saturate into a response of \
+         another period), so it has no gain and phase there; lower the amplitude",
+        crate::error::num(amplitude),
+        crate::error::num(frequency),
+        WINDOW_PERIODS,
+        crate::error::num(moved / size)
+    )))
+}
+
 /// The yaw-rate and lateral-acceleration frequency response of `car` to a
 /// road-wheel sine of `amplitude` rad at `frequency` Hz (ISO 7401, §14).
 ///
@@ -185,6 +225,7 @@ pub fn frequency_point(
         .options(&opts)
         .solve()
         .map_err(Error::solver("sine steer"))?;
+    check_periodic(&sol, p.window, amplitude, frequency)?;
     let scale = 2.0 * frequency / WINDOW_PERIODS;
     let coefficient = |c: &dyn Fn() -> Result<(f64, SineSteer), adrift::Error>| {
         c().map(|(q, g)| (q * scale, g.car))

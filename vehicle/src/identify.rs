@@ -426,6 +426,24 @@ pub fn identify_within(
                 hi,
             });
         }
+        // Both ends must be cars, as `optimise` holds them: bounds of
+        // 1e-300..1e300 on a tyre's B let the search step to a car whose
+        // run fails, reported as "cannot be run at the start".
+        if let Some((lo, hi)) = p.bounds {
+            for end in [lo, hi] {
+                let mut c = *car;
+                if adrift::set(&mut c, &p.name, end).is_ok()
+                    && let Err(e) = c.validate()
+                {
+                    return Err(Error::Argument(format!(
+                        "the bounds [{}, {}] of `{}` leave the physical range: {e}",
+                        crate::error::num(lo),
+                        crate::error::num(hi),
+                        p.name
+                    )));
+                }
+            }
+        }
     }
     // Going straight the whole run, the car's outputs are 0 whatever its
     // parameters: nothing to fit (the fit would return the start with

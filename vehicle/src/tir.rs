@@ -897,6 +897,12 @@ pub fn load(path: &std::path::Path) -> Result<TirFile, Error> {
 /// which this crate does not reproduce.
 pub const DEFAULT_VXLOW: f64 = 1.0;
 
+/// The fastest forward speed a point is evaluated at, m/s: tyre speed
+/// ratings end below 100 m/s (Y: 300 km/h), and far past it the speed's
+/// powers in the formulas overflow (at 1.4e154 m/s, `Vx²`: Mz came out
+/// 0.11 N m where it is 25).
+pub const MAX_SPEED: f64 = 300.0;
+
 impl TirFile {
     /// The low-speed threshold in force: the file's `VXLOW`, else MF 6.1's
     /// default [`DEFAULT_VXLOW`] (1 m/s).
@@ -961,6 +967,18 @@ impl TirFile {
                     range: format!("the file's range {range} {unit}").trim_end().into(),
                 });
             }
+        }
+        if q.vx > MAX_SPEED {
+            return Err(Error::OutOfRange {
+                what: "the speed",
+                unit: "m/s",
+                value: q.vx,
+                range: format!(
+                    "what this model takes: at most {} m/s (MAX_SPEED), past any tyre's speed \
+                     rating",
+                    exact(MAX_SPEED)
+                ),
+            });
         }
         if !q.vx.is_finite() || q.vx < vxlow {
             let whose = if self.vxlow.is_some() {

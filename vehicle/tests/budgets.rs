@@ -173,11 +173,11 @@ fn a_dwell_series_beyond_its_step_budget_is_refused() {
 }
 
 /// The same on the single-track car: 100 t on a yaw inertia of 0.1 kg m²
-/// with tyres of B = 100, μ = 5 at 10 m/s. Its runs are the model's true
-/// solution (the 218.5° run spins up to 3.9e4 rad/s, 836 000 Dopri5
-/// steps), and the series took minutes; it is refused by count once a run
-/// passes its share, as the four-wheel car's is. The sedan's series, a few
-/// hundred steps a run, is not touched by it.
+/// with tyres of B = 100, μ = 2 at 10 m/s. Its runs are the model's true
+/// solution (with μ = 5 the 218.5° run spun up to 3.9e4 rad/s, 836 000
+/// Dopri5 steps), and the series took minutes; it is refused by count once
+/// a run passes its share, as the four-wheel car's is. The sedan's series,
+/// a few hundred steps a run, is not touched by it.
 #[test]
 fn a_single_track_dwell_series_beyond_its_step_budget_is_refused() {
     use adrift_vehicle::sine_dwell::series;
@@ -186,7 +186,7 @@ fn a_single_track_dwell_series_beyond_its_step_budget_is_refused() {
         b: 100.0,
         c: 1.3,
         e: 0.97,
-        mu: 5.0,
+        mu: 2.0,
     };
     let car = Vehicle {
         mass: 1e5,
@@ -213,4 +213,24 @@ fn a_single_track_dwell_series_beyond_its_step_budget_is_refused() {
     assert!(text.contains("raise the yaw inertia"), "{text}");
     let sedan = series(&Vehicle::sedan(), 16.0, &s).unwrap();
     assert_eq!(sedan.runs.len(), 21);
+}
+
+/// A fit's bounds are cars at both ends, as `optimise`'s are: with
+/// 1e-300..1e300 on the rear tyre's B the search stepped to a car whose run
+/// failed, reported after 3–4 s as "the model cannot be run at the start"
+/// (the start is the true car).
+#[test]
+fn fit_bounds_outside_the_physical_range_are_refused_up_front() {
+    let car = Vehicle::sedan();
+    let m = synthetic(&car, 0.02, 2.0, 30).unwrap();
+    let free = [Parameter {
+        name: "rear_tyre.b".into(),
+        bounds: Some((1e-300, 1e300)),
+    }];
+    let e = identify(&car, &m, &free, &[], &Settings::default()).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("the bounds [1e-300, 1e300] of `rear_tyre.b` leave the physical range"),
+        "{e}"
+    );
 }

@@ -1384,6 +1384,10 @@ fn tyre_speeds_below_vxlow_are_refused() {
             "-16.7",
             "-16.7 m/s is outside what this model takes: it is negative",
         ),
+        // Far past any tyre the speed's powers overflow (Mz 0.11 N m at
+        // 1.4e154 m/s, where it is 25).
+        ("1.4e154", "at most 300 m/s (MAX_SPEED)"),
+        ("300.001", "at most 300 m/s"),
     ] {
         let o = at(vx);
         let e = stderr(&o);

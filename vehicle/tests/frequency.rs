@@ -313,3 +313,26 @@ fn an_unstable_car_has_no_frequency_response() {
         assert!(tf.at(f).unwrap_err().to_string().contains("frequency"));
     }
 }
+
+/// A car stable going straight that does not settle under the sine (half
+/// its rear grip at 25 m/s: it spins at 0.5° and 0.2 Hz) is refused in the
+/// time domain: its "yaw-rate gain" came out 388 1/s, a spin read as a
+/// sine, with no word.
+#[test]
+fn a_response_that_does_not_settle_into_a_sine_is_refused() {
+    let car = Vehicle {
+        rear_scale: 0.5,
+        ..Vehicle::sedan()
+    };
+    assert!(Linear::of(&car).is_ok());
+    let e = frequency_point(&car, 0.5f64.to_radians(), 0.2, &Settings::default()).unwrap_err();
+    assert!(e.to_string().contains("is not periodic"), "{e}");
+    // The sedan settles, and is read.
+    let p = frequency_point(
+        &Vehicle::sedan(),
+        0.5f64.to_radians(),
+        0.2,
+        &Settings::default(),
+    );
+    assert!(p.is_ok());
+}

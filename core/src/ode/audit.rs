@@ -29,9 +29,13 @@
 //! measured; holding the move to a third of that refused right derivatives
 //! (the oscillator's, 29×rtol off, at rtol 1e-6).
 //!
-//! The comparison is relative to the result's largest component, as the
-//! state's error norm is: a component far below the largest is held to
-//! that scale, not to its own digits.
+//! Each derivative is measured against its own size (a gradient's entry,
+//! a sensitivity), and a forward tangent against the largest of its
+//! component over the run's outputs and events (it may pass through zero
+//! on the way): against the largest of all, a wheel's speed derivative
+//! 150× off beside a body's larger one passed. Below its floor (the
+//! state's tolerance, for a change of the inputs by their own size) a
+//! derivative is zero to the tolerance and not held to its digits.
 
 use super::Problem;
 use super::Rhs;
@@ -46,7 +50,7 @@ use crate::error::Error;
 pub const AUDIT_GAIN: f64 = 100.0;
 
 /// How many times `rtol` (at least 1e-8) a derivative may move, relative
-/// to its largest component, when the run is repeated at a tenth of its
+/// to its own size ([`Scale`]), when the run is repeated at a tenth of its
 /// tolerances (or ten times the state's own move, if larger): the
 /// accuracy a state run at `rtol` has over a long span.
 pub const AUDIT_RTOLS: f64 = 100.0;
@@ -54,7 +58,7 @@ pub const AUDIT_RTOLS: f64 = 100.0;
 /// The tightest `rtol` the allowance follows: below it the audit's two
 /// runs differ by their round-off as much as by their truncation (a
 /// decay's fit at rtol 1e-12 moved 2.3e-7 between them), and a
-/// derivative to `AUDIT_RTOLS · 1e-8` = 1e-6 of its largest component is
+/// derivative to `AUDIT_RTOLS · 1e-8` = 1e-6 of its size is
 /// not refused.
 const ROUND_OFF: f64 = 1e-8;
 
@@ -106,14 +110,54 @@ pub(crate) fn tighter<'a, M: Rhs<N>, const N: usize>(
 /// nothing moved past its floor; ∞ where they differ in length or either
 /// is not finite).
 fn relative_move(a: &[f64], b: &[f64], floors: &[f64]) -> f64 {
+    grouped_move(a, b, floors, &Scale::Largest)
+}
+
+/// What each result of a pass is measured against.
+pub(crate) enum Scale {
+    /// The largest of all (the state's results).
+    Largest,
+    /// Its own size: each entry is a derivative of its own (a gradient, a
+    /// sensitivity matrix), and one 150× off beside a larger one is wrong
+    /// however small it is.
+    Each,
+    /// The largest of its group (`groups[k]` for entry `k`): a tangent
+    /// component over the run's outputs and events, which may pass
+    /// through zero on the way.
+    Groups(Vec<usize>),
+}
+
+/// [`relative_move`] with each entry against its `scale`.
+fn grouped_move(a: &[f64], b: &[f64], floors: &[f64], scale: &Scale) -> f64 {
     if a.len() != b.len() || a.iter().chain(b).any(|v| !v.is_finite()) {
         return f64::INFINITY;
     }
-    let scale = (a.iter().chain(b)).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let size = |k: usize| a[k].abs().max(b[k].abs());
+    let group_sizes = match scale {
+        Scale::Groups(groups) => {
+            let mut sizes = vec![0.0_f64; groups.iter().max().map_or(0, |g| g + 1)];
+            for (k, &g) in groups.iter().enumerate().take(a.len()) {
+                sizes[g] = sizes[g].max(size(k));
+            }
+            sizes
+        }
+        _ => Vec::new(),
+    };
+    let largest = (0..a.len()).fold(0.0_f64, |m, k| m.max(size(k)));
+    let of = |k: usize| match scale {
+        Scale::Largest => largest,
+        Scale::Each => size(k),
+        Scale::Groups(groups) => groups.get(k).map_or(largest, |&g| group_sizes[g]),
+    };
     let floor = |k: usize| floors.get(k).copied().unwrap_or(0.0);
-    let beyond = (a.iter().zip(b).enumerate())
-        .fold(0.0_f64, |m, (k, (x, y))| m.max((x - y).abs() - floor(k)));
-    if beyond <= 0.0 { 0.0 } else { beyond / scale }
+    (0..a.len()).fold(0.0_f64, |m, k| {
+        let beyond = (a[k] - b[k]).abs() - floor(k);
+        if beyond <= 0.0 {
+            m
+        } else {
+            m.max(beyond / of(k))
+        }
+    })
 }
 
 /// Each component's tolerance at the state `x`, `atol + rtol·|xᵢ|`: the
@@ -175,7 +219,7 @@ pub(crate) fn compare<const N: usize>(
     tight: &Solution<N>,
     got: &[f64],
     again: &[f64],
-    floors: &[f64],
+    (floors, scale): (&[f64], Scale),
 ) -> Result<(), Error> {
     let events = (sol.events.len(), tight.events.len());
     let outputs = (sol.outputs.len(), tight.outputs.len());
@@ -187,7 +231,7 @@ pub(crate) fn compare<const N: usize>(
     let moved = if events.0 != events.1 || outputs.0 != outputs.1 {
         f64::INFINITY
     } else {
-        relative_move(got, again, floors)
+        grouped_move(got, again, floors, &scale)
     };
     if moved <= allowed {
         return Ok(());

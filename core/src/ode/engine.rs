@@ -423,7 +423,12 @@ pub(crate) fn run<M: Rhs<N>, St: Stepper<N, S>, const N: usize, const S: usize>(
                 xn: &st.xn,
                 k: &st.k,
             };
-            events::find(events, &curve, p, n)?
+            let mut hits = events::find(events, &curve, p, n)?;
+            events::model_slopes(&mut hits, tab.dense, |t, x| {
+                stats.rhs_evals += 1;
+                m.eval(t, x, p)
+            });
+            hits
         };
         let stop = hits.last().filter(|h| events[h.event].terminal).copied();
         let until = stop.map_or(cur.t, |h| h.t);

@@ -15,7 +15,9 @@
 //! - **Terminal events** end the run at `t*`: the final state is `x̂(t*)`
 //!   and outputs after `t*` are dropped. Recorded events are listed.
 //! - **Sensitivities** come from the implicit function theorem at the
-//!   root, never from the iterations: with `x̂'` the interpolant's slope,
+//!   root, never from the iterations: with `x̂'` the state's slope at the
+//!   root (Dopri5's interpolant's; inside a step of a Hermite interpolant,
+//!   `f(t*, x̂*)`, [`model_slopes`]),
 //!   `dt* = −(g_x δx̂ + g_p δp) / (g_t + g_x x̂')` and `dx* = δx̂ + x̂' dt*`,
 //!   where `δx̂` is the interpolant's tangent at the fixed time `t*`. The
 //!   adjoint seeds `σ = −(t̄ + x̄*·x̂') / (g_t + g_x x̂')` into `p̄ += σ g_p`
@@ -329,6 +331,26 @@ fn root<const N: usize, const S: usize, P: Tangent>(
         }
     }
     b
+}
+
+/// Inside a step whose interpolant is the cubic Hermite one, a hit's
+/// slope is the model's `f(t*, x̂*)`, not the interpolant's: the cubic's
+/// slope is third order (its error `O(h³)` went into every event time's
+/// derivative, a KenCarp4 gradient converging as `rtol^0.7`), `f` at the
+/// interpolated state is as good as the state. At a step's end the
+/// Hermite slope is already `f`; Dopri5's fourth-order extension is kept
+/// as it is.
+pub(crate) fn model_slopes<const N: usize>(
+    hits: &mut [EventHit<N>],
+    kind: Dense,
+    mut f: impl FnMut(f64, &[f64; N]) -> [f64; N],
+) {
+    if kind != Dense::Hermite {
+        return;
+    }
+    for hit in hits.iter_mut().filter(|h| h.theta > 0.0 && h.theta < 1.0) {
+        hit.slope = f(hit.t, &hit.x);
+    }
 }
 
 /// `(dt*, dx*)` of a hit for one direction: `dx_fixed` is the

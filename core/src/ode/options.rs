@@ -90,7 +90,8 @@ pub enum Audit {
     /// On every derivative pass of an adaptive run.
     Always,
     /// On every derivative pass of an adaptive run, accepting a result that
-    /// moves by up to this much of its largest component, beyond the same
+    /// moves by up to this much of its size (each derivative's own, a
+    /// forward tangent's largest over the run), beyond the same
     /// floor as `Auto`'s (a move that changes the state by less than its
     /// tolerance for a change of the inputs by their own size) (where the
     /// derivative's error does not fall with the tolerance — through a

@@ -232,7 +232,10 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
                 &ts,
                 &tangents.flat(),
                 &again.flat(),
-                &self.tangent_floors(&run, directions, &tangents),
+                (
+                    &self.tangent_floors(&run, directions, &tangents),
+                    audit::Scale::Groups(tangents.groups()),
+                ),
             )?;
             let _ = tight.set(ts);
         }
@@ -290,7 +293,7 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
                 &ts,
                 &flat(&dx0, &dp),
                 &flat(&dx0_again, &dp_again),
-                &self.matrix_floors(&run),
+                (&self.matrix_floors(&run), audit::Scale::Each),
             )?;
             let _ = tight.set(ts);
         }
@@ -333,7 +336,10 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
                 &ts,
                 &g.flat(),
                 &again.flat(),
-                &self.gradient_floors(self.loss_tolerance(&bar, &run.final_state)),
+                (
+                    &self.gradient_floors(self.loss_tolerance(&bar, &run.final_state)),
+                    audit::Scale::Each,
+                ),
             )?;
             let _ = tight.set(ts);
         }
@@ -707,7 +713,15 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                     .sum::<f64>();
             let floors = self.problem.gradient_floors(loss_tol);
             let (got, again) = (g.flat(), again);
-            audit::compare("adjoint", rtol, &self.solution, ts, &got, &again, &floors)?;
+            audit::compare(
+                "adjoint",
+                rtol,
+                &self.solution,
+                ts,
+                &got,
+                &again,
+                (&floors, audit::Scale::Each),
+            )?;
         }
         Ok(g)
     }
@@ -743,7 +757,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 ts,
                 &got,
                 &want,
-                &floors,
+                (&floors, audit::Scale::Each),
             )?;
         }
         Ok((q, grad))
@@ -821,7 +835,7 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
                 ts,
                 &dx,
                 &again,
-                &floor,
+                (&floor, audit::Scale::Each),
             )?;
         }
         Ok(dx)

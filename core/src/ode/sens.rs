@@ -357,6 +357,26 @@ impl<const N: usize> Tangents<N> {
         }
         v
     }
+
+    /// The audit's group of each entry of [`flat`](Self::flat): a
+    /// direction's tangent of one state component (over the final state,
+    /// the outputs and the events), or its event times.
+    pub(crate) fn groups(&self) -> Vec<usize> {
+        let group = |d: usize, i: usize| d * (N + 1) + i;
+        let mut v: Vec<usize> = (0..self.final_state.len())
+            .flat_map(|d| (0..N).map(move |i| group(d, i)))
+            .collect();
+        for (d, outs) in self.outputs.iter().enumerate() {
+            v.extend(outs.iter().flat_map(|_| (0..N).map(move |i| group(d, i))));
+        }
+        for (d, evs) in self.events.iter().enumerate() {
+            for _ in evs {
+                v.push(group(d, N));
+                v.extend((0..N).map(|i| group(d, i)));
+            }
+        }
+        v
+    }
 }
 
 /// Integrates like [`simulate`](super::engine::simulate) and returns, for

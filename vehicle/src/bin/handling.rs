@@ -263,7 +263,7 @@ struct Common {
     /// tolerances: auto (where the run shows a risk: its tangents grow past
     /// 100× or the stiff solver stepped), always, off (the frozen steps'
     /// gradient as it is), or a number (always, accepting a gradient that
-    /// moves by up to that much of its largest component).
+    /// moves by up to that much of its size).
     #[arg(long, value_name = "auto|always|off|TOL", default_value = "auto", value_parser = audit_arg,
           allow_hyphen_values = true)]
     audit: Audit,
