@@ -558,6 +558,27 @@ fn minimise_subproblem<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     result
 }
 
+/// Whether the scaled violation `½ Σ max(0, cᵢ)²` at `theta` would fall
+/// by half or more along its own slope before the bounds stop it (each
+/// variable's room to its bound in the descent direction, in its unit):
+/// the first-order test that a design is not a local minimum of the
+/// violation.
+fn violation_falls(scaled: &Scaled<'_>, theta: &[f64], c: &[f64], dc: &[Vec<f64>]) -> bool {
+    let violation: f64 = c.iter().map(|ci| 0.5 * ci.max(0.0).powi(2)).sum();
+    let mut fall = 0.0;
+    for (k, (&t, &(lo, hi))) in theta
+        .iter()
+        .zip(scaled.problem.variables.iter().map(|v| &v.bounds))
+        .enumerate()
+    {
+        let slope: f64 = (c.iter().zip(dc)).map(|(ci, d)| ci.max(0.0) * d[k]).sum();
+        // Descent moves against the slope.
+        let room = if slope > 0.0 { t - lo } else { hi - t };
+        fall += slope.abs() * room.max(0.0) / scaled.units[k];
+    }
+    violation > 0.0 && fall.is_finite() && fall >= violation
+}
+
 /// [`minimise_subproblem`] in L-BFGS's variables `y`.
 fn minimise_in_y<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     sub: &Subproblem<'_, '_, F>,
@@ -1005,11 +1026,15 @@ where
         // balances: 1 when the constraint's pull matches it), so a
         // constraint just off its limit with a small but real multiplier
         // is not called complementary because the objective's scale came
-        // from a steeper start.
+        // from a steeper start; and either that pull or the slack is
+        // small, not their product in the scaled units: from a start where
+        // the objective is flat (x² from 0, x ≥ 1000) its scale is small,
+        // the scaled multiplier large, and a slack of 2e-12 times it never
+        // passed (20 000 evaluations at the optimum).
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let complementarity = (next.iter().zip(&c).zip(&dc)).fold(0.0f64, |v, ((l, ci), d)| {
             let pull = l * norm(d) / norm(&df).max(f64::MIN_POSITIVE);
-            v.max(pull.min(1.0).min(ci.abs()).max((l * ci).abs()))
+            v.max(pull.min(1.0).min(ci.abs()))
         });
         let mut g = df.clone();
         for (w, d) in next.iter().zip(&dc) {
@@ -1280,6 +1305,21 @@ where
                     (last_z, stalled, failed_outers) = (None, 0, 0);
                     continue;
                 }
+            }
+            // Whether the violation's own slope says a move within the
+            // bounds would still reduce it: from (0, 0), `x + y ≥ 1e8` on
+            // ±1e9 has a slope of 1e-8 of its violation per unit, below
+            // what the search follows, and was called a local minimum of
+            // the violation.
+            if violation_falls(&scaled, &theta, &c, &dc) {
+                return Err(Error::InvalidArgument(format!(
+                    "{} still violated at {} ({report}): the violation falls towards the \
+                     constraints' limits within the bounds, but too slowly in the search's \
+                     scales for it to follow (a limit far from the start); start from a design \
+                     nearer them",
+                    violated.join(", "),
+                    describe(problem, &theta)
+                )));
             }
             return Err(Error::InvalidArgument(format!(
                 "{} still violated at {}, where no move within the bounds reduces the violation \

@@ -55,8 +55,10 @@ fn ok_or_typed<T>(r: Result<T, Error>, values: impl Fn(&T) -> Vec<f64>, what: &s
         Ok(t) => assert!(finite(&values(&t)), "{what}: a non-finite result"),
         Err(e) => {
             let m = e.to_string();
+            // One line, and no dump: the audit's refusal, with its cause
+            // and four ways on, is the longest at about 1 000 characters.
             assert!(
-                !m.is_empty() && !m.contains('\n') && m.len() < 400,
+                !m.is_empty() && !m.contains('\n') && m.len() < 1200,
                 "{what}: {m}"
             );
         }
@@ -960,8 +962,10 @@ fn fit_jacobian_modes() {
         Ok(v) => assert!(finite(&v), "{what}: a non-finite result"),
         Err(e) => {
             let m = e.to_string();
+            // One line, and no dump: the audit's refusal, with its cause
+            // and four ways on, is the longest at about 1 000 characters.
             assert!(
-                !m.is_empty() && !m.contains('\n') && m.len() < 400,
+                !m.is_empty() && !m.contains('\n') && m.len() < 1200,
                 "{what}: {m}"
             );
         }

@@ -729,3 +729,55 @@ fn a_small_nonzero_limit_is_not_met_by_a_floor() {
         }
     }
 }
+
+/// From a start where the objective is flat (x² from 0) its scale is small
+/// and the scaled multiplier large: complementarity taken as their product
+/// with a slack of 2e-12 never passed, and `x ≥ 1000` spent its 20 000
+/// evaluations at the optimum, reported as "near the edge of the designs
+/// the model can run". Either the pull or the slack must be small.
+#[test]
+fn a_flat_start_reaches_its_constrained_optimum() {
+    for half in [1e4, 1e9] {
+        let p = problem(
+            Sense::Minimise,
+            vec![var("x", 0.0, -half, half)],
+            vec![("x", Limit::AtLeast(1000.0))],
+        );
+        let o = optimise(&p, linear, &Settings::default()).unwrap();
+        let x = o.values[0];
+        assert!(holds(x, Limit::AtLeast(1000.0), 1e-6), "x = {x}");
+        assert!((x - 1000.0).abs() < 1e-3, "x = {x}");
+        assert!(o.evaluations < 2000, "{} evaluations", o.evaluations);
+    }
+}
+
+/// `x + y ≥ 1e8` from (0, 0) on ±1e9 is feasible, but its violation's
+/// slope per unit of the start is 1e-8 of it, below what the search
+/// follows: the error must not say that no move reduces the violation.
+#[test]
+fn a_limit_far_from_the_start_is_not_called_a_local_minimum_of_the_violation() {
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.0, -1e9, 1e9), var("y", 0.0, -1e9, 1e9)],
+        vec![("x + y", Limit::AtLeast(1e8))],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: (v[0] - 0.5).powi(2) + (v[1] - 3.0).powi(2),
+            d_objective: vec![2.0 * (v[0] - 0.5), 2.0 * (v[1] - 3.0)],
+            constraints: vec![v[0] + v[1]],
+            d_constraints: vec![vec![1.0, 1.0]],
+        })
+    };
+    match optimise(&p, f, &Settings::default()) {
+        Ok(o) => assert!(holds(o.values[0] + o.values[1], Limit::AtLeast(1e8), 1e-6)),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(!m.contains("no move within the bounds reduces"), "{m}");
+            assert!(
+                m.contains("too slowly") && m.contains("start from a design"),
+                "{m}"
+            );
+        }
+    }
+}

@@ -1491,8 +1491,15 @@ fn optimise_cmd(a: &OptimiseArgs) -> Result<(), Error> {
         steer_ratio: a.steer_ratio.or(file_ratio).unwrap_or(16.0),
         settings: g.common.settings(),
     };
+    let mut metrics = vec![objective];
+    metrics.extend(constraints.iter().map(|c| c.0));
+    let budget = adrift_vehicle::metric::evaluations_within(
+        &metrics,
+        adrift_vehicle::metric::OPTIMISE_BUDGET,
+    );
     let settings = OptSettings {
         tolerance: a.tolerance,
+        max_evaluations: budget.min(OptSettings::default().max_evaluations),
         ..OptSettings::default()
     };
     let d = optimise(
@@ -2097,6 +2104,10 @@ fn in_cli_terms(msg: &str) -> String {
         " or loosen `--rtol`",
     )
     .replace("raise `max_steps`", "raise `--max-steps`")
+    .replace(
+        ", max_evaluations)",
+        " evaluations, what the command spends in about 10 s at these metrics' cost)",
+    )
     .replace(
         "take Method::Dopri5 if the model is not stiff",
         "take `--solver explicit` if the car is not stiff",
