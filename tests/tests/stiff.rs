@@ -375,11 +375,36 @@ fn the_relaxation_car_at_a_crawl_and_checkpointed_gradients() {
         sigma_f: 0.5,
         sigma_r: 0.6,
     };
+    // Consistency of the frozen map's passes (forward ≡ adjoint, central
+    // differences of the frozen map, checkpoint replays): the audit, which
+    // asks whether that map's derivative is the solution's, is another
+    // question, answered below.
     let opts = Options {
         rtol: 1e-6,
         atol: 1e-9,
+        audit: adrift::ode::Audit::Off,
         ..Options::default()
     };
+    // It is not, to the promise: at rtol 1e-6 KenCarp4's gradient is 1.8e-3
+    // off in d/d yaw_inertia and 2.1e-3 in d/d lr (against Dopri5 at 1e-12),
+    // and the audit, each derivative against its own size, refuses it
+    // (against the largest, 8.9e4 for x0's, it passed).
+    let audited = Options {
+        audit: adrift::ode::Audit::Auto,
+        ..opts.clone()
+    };
+    let refused = Problem::new(&relaxation::RelaxedModel, (0.0, 2.0), [0.0; 4], p)
+        .method(Method::KenCarp4)
+        .options(&audited)
+        .outputs(&[1.0])
+        .solve()
+        .and_then(|run| {
+            run.adjoint(Seed::final_state([1.0, 2.0, 3.0, 4.0]).outputs(&[[0.5, -0.5, -1.5, -2.5]]))
+        });
+    assert!(
+        matches!(refused, Err(adrift::Error::UnresolvedDerivative { .. })),
+        "{refused:?}"
+    );
     check_gradients(
         &relaxation::RelaxedModel,
         (0.0, 2.0),

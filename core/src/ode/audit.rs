@@ -127,29 +127,44 @@ pub(crate) enum Scale {
     Groups(Vec<usize>),
 }
 
-/// [`relative_move`] with each entry against its `scale`.
+/// How many times its floor a derivative may move beside the allowance
+/// on its own size: a derivative near zero (d/d λ of a state that has
+/// reached its equilibrium) moves by its round-off, a few times the floor,
+/// and was refused against its own size; at ten times, an initial
+/// deflection's derivative 66 % off (six times the floor's move beyond
+/// its own) is still refused.
+pub const FLOOR_TIMES: f64 = 10.0;
+
+/// [`relative_move`] with each entry against its `scale`, and beyond
+/// [`FLOOR_TIMES`] its floor.
 fn grouped_move(a: &[f64], b: &[f64], floors: &[f64], scale: &Scale) -> f64 {
     if a.len() != b.len() || a.iter().chain(b).any(|v| !v.is_finite()) {
         return f64::INFINITY;
     }
     let size = |k: usize| a[k].abs().max(b[k].abs());
-    let group_sizes = match scale {
-        Scale::Groups(groups) => {
-            let mut sizes = vec![0.0_f64; groups.iter().max().map_or(0, |g| g + 1)];
-            for (k, &g) in groups.iter().enumerate().take(a.len()) {
-                sizes[g] = sizes[g].max(size(k));
+    let mut group_sizes: Vec<f64> = Vec::new();
+    if let Scale::Groups(groups) = scale {
+        for (k, &g) in groups.iter().enumerate().take(a.len()) {
+            if group_sizes.len() <= g {
+                group_sizes.resize(g + 1, 0.0);
             }
-            sizes
+            group_sizes[g] = group_sizes[g].max(size(k));
         }
-        _ => Vec::new(),
-    };
+    }
     let largest = (0..a.len()).fold(0.0_f64, |m, k| m.max(size(k)));
     let of = |k: usize| match scale {
         Scale::Largest => largest,
         Scale::Each => size(k),
         Scale::Groups(groups) => groups.get(k).map_or(largest, |&g| group_sizes[g]),
     };
-    let floor = |k: usize| floors.get(k).copied().unwrap_or(0.0);
+    let times = match scale {
+        Scale::Largest => 1.0,
+        _ => FLOOR_TIMES,
+    };
+    // And never below round-off against the largest result: under pure
+    // relative control (atol = 0) a state of zeros has no tolerance, and
+    // d/d λ of a state at 0 was held to the digits of its round-off.
+    let floor = |k: usize| (times * floors.get(k).copied().unwrap_or(0.0)).max(1e-12 * largest);
     (0..a.len()).fold(0.0_f64, |m, k| {
         let beyond = (a[k] - b[k]).abs() - floor(k);
         if beyond <= 0.0 {
