@@ -1018,9 +1018,27 @@ where
         // limit of 0), from the values the model returned.
         let excess = scaled.excess(&o.constraints);
         let violation = excess.iter().fold(0.0f64, |v, e| v.max(*e));
-        violated = (problem.constraints.iter().zip(&excess))
-            .filter(|(_, e)| **e > tol)
-            .map(|(k, _)| format!("`{} {}`", k.name, k.limit))
+        // A constraint over its limit in the limit's own terms but met in
+        // the scale the search measures it in (a limit of 1e-9 on values
+        // of order 1e3) is short of the search's resolution, not
+        // infeasible: it says so.
+        violated = (problem.constraints.iter().enumerate())
+            .filter(|(i, _)| excess[*i] > tol)
+            .map(|(i, k)| {
+                if c[i] <= tol {
+                    format!(
+                        "`{} {}` (over its limit by {} of it: met to the search's resolution at \
+                         its scale, {}, but a limit this small beside it needs the constraint in \
+                         other units or a looser tolerance)",
+                        k.name,
+                        k.limit,
+                        num(excess[i]),
+                        num(scaled.constraints[i])
+                    )
+                } else {
+                    format!("`{} {}`", k.name, k.limit)
+                }
+            })
             .collect();
         // A multiplier measured against the objective's gradient (what it
         // balances: 1 when the constraint's pull matches it), so a

@@ -781,3 +781,32 @@ fn a_limit_far_from_the_start_is_not_called_a_local_minimum_of_the_violation() {
         }
     }
 }
+
+/// A limit far below the constraint's own size (`1e6·x ≤ 1e-9` on [−1, 1])
+/// is met to the search's resolution at that size but not in the limit's
+/// own terms: the error says so, rather than only that the constraints
+/// may not be satisfiable (x = 0 meets it).
+#[test]
+fn a_limit_below_the_search_s_resolution_is_named_as_such() {
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.5, -1.0, 1.0)],
+        vec![("g", Limit::AtMost(1e-9))],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: (v[0] - 1.0).powi(2),
+            d_objective: vec![2.0 * (v[0] - 1.0)],
+            constraints: vec![1e6 * v[0]],
+            d_constraints: vec![vec![1e6]],
+        })
+    };
+    match optimise(&p, f, &Settings::default()) {
+        Ok(o) => assert!(holds(1e6 * o.values[0], Limit::AtMost(1e-9), 1e-6), "{o:?}"),
+        Err(e) => assert!(
+            e.to_string()
+                .contains("in other units or a looser tolerance"),
+            "{e}"
+        ),
+    }
+}

@@ -33,9 +33,10 @@
 //! a sensitivity), and a forward tangent against the largest of its
 //! component over the run's outputs and events (it may pass through zero
 //! on the way): against the largest of all, a wheel's speed derivative
-//! 150× off beside a body's larger one passed. Below its floor (the
-//! state's tolerance, for a change of the inputs by their own size) a
-//! derivative is zero to the tolerance and not held to its digits.
+//! 150× off beside a body's larger one passed. Below ten times its floor
+//! (the state's tolerance, for a change of the inputs by their own size,
+//! [`FLOOR_TIMES`]) a derivative is zero to the tolerance and not held to
+//! its digits.
 
 use super::Problem;
 use super::Rhs;
@@ -50,9 +51,10 @@ use crate::error::Error;
 pub const AUDIT_GAIN: f64 = 100.0;
 
 /// How many times `rtol` (at least 1e-8) a derivative may move, relative
-/// to its own size ([`Scale`]), when the run is repeated at a tenth of its
-/// tolerances (or ten times the state's own move, if larger): the
-/// accuracy a state run at `rtol` has over a long span.
+/// to its own size (beyond [`FLOOR_TIMES`] its floor), when the run is
+/// repeated at a tenth of its tolerances (or ten times the state's own
+/// move, if larger): the accuracy a state run at `rtol` has over a long
+/// span.
 pub const AUDIT_RTOLS: f64 = 100.0;
 
 /// The tightest `rtol` the allowance follows: below it the audit's two

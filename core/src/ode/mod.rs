@@ -104,7 +104,7 @@ mod trim;
 mod validate;
 
 pub use adjoint::Gradient;
-pub use audit::{AUDIT_GAIN, AUDIT_RTOLS};
+pub use audit::{AUDIT_GAIN, AUDIT_RTOLS, FLOOR_TIMES};
 pub use auto::{AUTO_STEPS, AUTO_STREAK};
 pub use checkpoints::{MAX_REPLAYED, MAX_REPLAYS};
 pub use events::{Direction, Event, EventFn, EventHit, SAMPLES};
