@@ -58,25 +58,26 @@ pub enum Metric {
 pub const OPTIMISE_BUDGET: f64 = 10.0;
 
 /// How many evaluations of `metrics` fit in `seconds` (at least 100), at
-/// each run's measured cost with its gradients (2-core machine: a step
-/// steer 1.4 ms, the gain's longer one 0.6 ms, the linearised frequency
-/// response 0.16 ms, the circle 6 µs, the linear theory 1 µs, the sine-
-/// with-dwell series 45 ms); metrics from the same run share it.
+/// each run's measured cost with its gradients inside the optimiser
+/// (2-core machine: a step steer 2 ms, the gain's longer one 0.6 ms, the
+/// linearised frequency response 0.16 ms, the circle 6 µs, the linear
+/// theory 1 µs, the sine-with-dwell series 65 ms); metrics from the same
+/// run share it.
 ///
 /// ```
 /// use adrift_vehicle::metric::{Metric, evaluations_within};
 /// let n = evaluations_within(&[Metric::ResponseTime, Metric::Overshoot], 10.0);
 /// assert_eq!(n, evaluations_within(&[Metric::ResponseTime], 10.0)); // one run
-/// assert!((5_000..10_000).contains(&n));
+/// assert!((2_000..10_000).contains(&n));
 /// ```
 pub fn evaluations_within(metrics: &[Metric], seconds: f64) -> usize {
     let run = |m: &Metric| match m {
         Metric::KUs | Metric::LinearGain => (0, 1e-6),
         Metric::Gain => (1, 0.6e-3),
-        Metric::ResponseTime | Metric::PeakTime | Metric::Overshoot => (2, 1.4e-3),
+        Metric::ResponseTime | Metric::PeakTime | Metric::Overshoot => (2, 2e-3),
         Metric::CircleKUs | Metric::SideslipGradient => (3, 6e-6),
         Metric::Resonance | Metric::PeakRatio | Metric::PhaseLag1Hz => (4, 0.16e-3),
-        Metric::DwellMargin => (5, 45e-3),
+        Metric::DwellMargin => (5, 65e-3),
     };
     let mut cost = [0.0; 6];
     for m in metrics {
