@@ -970,6 +970,10 @@ where
     let error = RefCell::new(None);
     let mut report = String::new();
     let mut violated: Vec<String> = Vec::new();
+    // Whether every violated constraint is met to the search's resolution
+    // (over its limit in its own terms only): then none of them says the
+    // constraints may not be satisfiable.
+    let mut unresolved_only = false;
     for outer in 1..=settings.max_outer {
         let sub = Subproblem {
             scaled: &scaled,
@@ -1022,6 +1026,8 @@ where
         // the scale the search measures it in (a limit of 1e-9 on values
         // of order 1e3) is short of the search's resolution, not
         // infeasible: it says so.
+        unresolved_only = (0..c.len()).any(|i| excess[i] > tol)
+            && (0..c.len()).all(|i| excess[i] <= tol || c[i] <= tol);
         violated = (problem.constraints.iter().enumerate())
             .filter(|(i, _)| excess[*i] > tol)
             .map(|(i, k)| {
@@ -1252,6 +1258,11 @@ where
                         String::new()
                     }
                 )
+            } else if unresolved_only {
+                format!(
+                    "{}; whether it can be met is below what the search resolves",
+                    violated.join(", ")
+                )
             } else {
                 format!(
                     "{} still violated and the violation no longer falls: the constraints may \
@@ -1329,6 +1340,13 @@ where
             // ±1e9 has a slope of 1e-8 of its violation per unit, below
             // what the search follows, and was called a local minimum of
             // the violation.
+            if unresolved_only {
+                return Err(Error::InvalidArgument(format!(
+                    "{} at {} ({report}); whether it can be met is below what the search resolves",
+                    violated.join(", "),
+                    describe(problem, &theta)
+                )));
+            }
             if violation_falls(&scaled, &theta, &c, &dc) {
                 return Err(Error::InvalidArgument(format!(
                     "{} still violated at {} ({report}): the violation falls towards the \
@@ -1356,6 +1374,11 @@ where
     let what = if violated.is_empty() {
         "it needs more outer iterations (max_outer), or the outputs are not smooth enough there"
             .to_string()
+    } else if unresolved_only {
+        format!(
+            "{}; whether it can be met is below what the search resolves",
+            violated.join(", ")
+        )
     } else {
         format!(
             "{} still violated: the constraints may not be satisfiable together within the \

@@ -724,7 +724,14 @@ fn a_small_nonzero_limit_is_not_met_by_a_floor() {
             })
         };
         match optimise(&p, f, &Settings::default()) {
-            Err(e) => assert!(e.to_string().contains("still violated"), "{e}"),
+            // Infeasible, or (the first, a limit of 1e-9 against a scale
+            // of 0.01) below what the search resolves: never an optimum.
+            Err(e) => {
+                let e = e.to_string();
+                let said =
+                    e.contains("still violated") || e.contains("below what the search resolves");
+                assert!(said, "{e}")
+            }
             Ok(o) => panic!("[{lo}, {hi}], g ≤ {limit}: an optimum at {:?}", o.values),
         }
     }
