@@ -13,6 +13,16 @@ pub enum Error {
         num(*t)
     )]
     MaxSteps { max_steps: usize, t: f64 },
+    /// The audit's run at a tenth of the tolerances (`Options::audit`) took
+    /// its `max_steps` steps, twice the run's own, without reaching the end.
+    #[error(
+        "the derivative audit's run at a tenth of the tolerances took its {max_steps} steps \
+         (twice the run's max_steps) and stopped at t = {}: raise max_steps, or set \
+         Options::audit = Audit::Off to take the frozen steps' derivative unaudited and check it \
+         against central differences of whole re-runs",
+        num(*t)
+    )]
+    AuditMaxSteps { max_steps: usize, t: f64 },
     /// The step the error control needs fell below what `t` resolves.
     #[error(
         "step size {} underflow at t = {}; below it t does not move (its spacing there is {}): \
@@ -141,7 +151,8 @@ pub enum Error {
     /// repeated it on a run at a tenth of the tolerances (`Options::audit`):
     /// the steps at `rtol` do not resolve the tangents, so the frozen-step
     /// derivative is not the solution's to the run's tolerance. `gain` is
-    /// how far the probe's tangent grew against its final size;
+    /// how far the probe's tangent, or the pass's own derivatives' parts,
+    /// outweighed their final size ([`AUDIT_GAIN`](crate::ode::AUDIT_GAIN));
     /// `events` the events that fired in the run and in the audit's run
     /// (a difference makes `moved` infinite); `stiff` whether some of the
     /// steps were KenCarp4's.
@@ -267,10 +278,11 @@ fn unresolved(
             events.0
         );
     }
-    let cause = if gain > 1e3 {
+    let cause = if gain > crate::ode::AUDIT_GAIN {
         format!(
             "the tangents grow {}× past their final size (a jump of a relaxation oscillation, a \
-             transient that cancels), so their final values are differences of large numbers",
+             transient that cancels), so their final values are differences of large numbers \
+             each held to the tolerance",
             num(gain)
         )
     } else if stiff {

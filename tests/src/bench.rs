@@ -98,6 +98,9 @@ pub fn adjoint_memory(steps: usize, budget: Option<usize>) -> MemoryRow {
         max_step: h,
         max_steps: 2 * steps,
         max_checkpoints: budget,
+        // The checkpoints' memory alone: with its steps forced, the
+        // audit's run would take the same ones.
+        audit: adrift::ode::Audit::Off,
         ..Options::default()
     };
     let start = Instant::now();

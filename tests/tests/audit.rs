@@ -6,7 +6,10 @@
 //! re-runs at rtol 1e-12.
 
 use adrift::Tangent;
-use adrift::ode::{AUDIT_GAIN, AUTO_STREAK, Audit, Method, Options, Problem, RhsJvp, RhsVjp, Seed};
+use adrift::ode::{
+    AUDIT_GAIN, AUDIT_RTOLS, AUTO_STREAK, Audit, FLOOR_TIMES, Method, Options, Problem, RhsJvp,
+    RhsVjp, Seed,
+};
 use adrift::{Error, differentiable, rhs};
 use adrift_tests::bari::Vdp;
 use adrift_tests::braking::{BrakingCar, Car, SPAN, car, trim};
@@ -173,6 +176,11 @@ fn within_takes_a_derivative_to_the_accuracy_asked() {
     // Asked for more than the run's steps give, it says so.
     let [fwd, _] = case.passes(Method::Auto, &opts(1e-8, Audit::Within(1e-7)));
     assert!(matches!(fwd, Err(Error::UnresolvedDerivative { .. })));
+    // Any move at all, at the audit's cost, is Audit::Off: refused as such.
+    for tol in [f64::INFINITY, f64::NAN, -1.0] {
+        let e = opts(1e-8, Audit::Within(tol)).validate().unwrap_err();
+        assert!(e.to_string().contains("Audit::Off takes no audit"), "{e}");
+    }
 }
 
 #[test]
@@ -542,5 +550,119 @@ fn a_small_derivative_beside_a_large_one_is_held_to_its_own_size() {
             "solve_jvp (all)",
             pr.solve_jvp(&all).map(|(_, t)| t.final_state[j][3]),
         );
+    }
+}
+
+#[differentiable]
+fn bump_ends(p: &Bumped) -> [f64; 2] {
+    [p.t0, p.t0 + p.len]
+}
+rhs!(DeclaredModel = bumped; 4, Bumped; breakpoints = bump_ends);
+
+/// The contract of an audited derivative `got` of true value `truth`: its
+/// own size to `AUDIT_RTOLS · max(rtol, 1e-8)` (allowing the audit's
+/// estimate 3× under), beyond ten times the state's tolerance `tol` for a
+/// change of the input by its own `size`.
+fn holds(got: f64, truth: f64, rtol: f64, tol: f64, size: f64) -> bool {
+    (got - truth).abs()
+        <= 3.0 * AUDIT_RTOLS * rtol.max(1e-8) * truth.abs() + FLOOR_TIMES * tol / size
+}
+
+/// Central differences of whole re-runs at rtol 1e-12, Richardson-
+/// extrapolated from steps of 1e-3 and 5e-4 of the parameter's size (a
+/// smaller step leaves the re-runs' own error at 1e-4 of this derivative).
+fn extrapolated<const N: usize, M: RhsJvp<N> + RhsVjp<N>>(case: &Case<'_, M, N>, size: f64) -> f64
+where
+    M::P: Copy,
+{
+    let (flat, dflat) = (adrift::flatten(&case.p), adrift::flatten(&case.dp));
+    let at = |s: f64| {
+        let q: Vec<f64> = (flat.iter().zip(&dflat)).map(|(a, b)| a + s * b).collect();
+        let q = adrift::unflatten::<M::P>(&q).unwrap();
+        let o = opts(1e-12, Audit::Off);
+        let run = case
+            .problem(Method::Dopri5, &o)
+            .with_params(q)
+            .solve()
+            .unwrap();
+        run.final_state[case.comp]
+    };
+    let cd = |h: f64| (at(h) - at(-h)) / (2.0 * h);
+    let h = 1e-3 * size;
+    (4.0 * cd(h / 2.0) - cd(h)) / 3.0
+}
+
+/// A quarter car over a declared bump (its ends breakpoints), from rest:
+/// the wheel's tangent in its own mass peaks at 7e-2 over the bump and
+/// ends at 1.7e-6, and the steps, which resolve the state and the probe,
+/// leave its final value rtol of the peak off — 3340·rtol at rtol 1e-8, by
+/// both passes, with the probe's gain 1.1 and no step held by stability.
+/// Each pass's own gain (the tangent's peak, the adjoint's weighed parts)
+/// now sets the audit off.
+#[test]
+fn a_derivative_that_cancels_over_a_transient_audits_itself() {
+    let p = Bumped {
+        ms: 400.0,
+        mu: 40.0,
+        ks: 2e4,
+        cs: 1500.0,
+        kt: 2e5,
+        h: 0.05,
+        t0: 0.2,
+        len: 0.1,
+    };
+    let unit = |name: &str| adrift::unit::<Bumped>(name).unwrap();
+    for (name, size) in [("mu", p.mu), ("t0", p.t0)] {
+        for comp in [2, 3] {
+            let case = Case {
+                model: &DeclaredModel,
+                span: (0.0, 1.0),
+                x0: [0.0; 4],
+                p,
+                dp: unit(name),
+                comp,
+            };
+            let truth = extrapolated(&case, size);
+            for rtol in [1e-6, 1e-8, 1e-10] {
+                let o = opts(rtol, Audit::Auto);
+                let run = case.problem(Method::Auto, &o).solve().unwrap();
+                assert!(run.probe_gain() < 2.0 && run.methods() == [Method::Dopri5]);
+                let tol = o.atol + rtol * run.final_state[comp].abs();
+                for (pass, got) in ["solve_jvp", "adjoint"]
+                    .iter()
+                    .zip(case.passes(Method::Auto, &o))
+                {
+                    match got {
+                        Ok(v) => assert!(
+                            holds(v, truth, rtol, tol, size),
+                            "{pass} rtol {rtol:e} d x{comp}/d {name}: {v:e} vs {truth:e}"
+                        ),
+                        Err(e) => assert!(matches!(e, Error::UnresolvedDerivative { .. }), "{e}"),
+                    }
+                }
+            }
+        }
+    }
+    // The case that came back wrong: refused by both passes now, 3000·rtol
+    // off without the audit.
+    let case = Case {
+        model: &DeclaredModel,
+        span: (0.0, 1.0),
+        x0: [0.0; 4],
+        p,
+        dp: unit("mu"),
+        comp: 3,
+    };
+    let truth = extrapolated(&case, p.mu);
+    for pass in case.passes(Method::Auto, &opts(1e-8, Audit::Off)) {
+        let v = pass.unwrap();
+        assert!(relative(v, truth) > 1000.0 * 1e-8, "{v:e} vs {truth:e}");
+    }
+    for pass in case.passes(Method::Auto, &opts(1e-8, Audit::Auto)) {
+        let err = pass.unwrap_err();
+        let Error::UnresolvedDerivative { gain, .. } = err else {
+            panic!("{err}")
+        };
+        assert!(gain > AUDIT_GAIN, "{err}");
     }
 }

@@ -4,7 +4,7 @@
 //! gradients are exact (forward ≡ adjoint, central differences of the
 //! frozen map).
 
-use adrift::ode::{Method, Options, Problem, Seed};
+use adrift::ode::{Audit, Method, Options, Problem, Seed};
 use adrift::{Tangent, differentiable, rhs};
 use adrift_tests::models::{StepSteer, StepSteerModel};
 use adrift_vehicle::double_track::{self, DoubleTrack};
@@ -121,9 +121,14 @@ fn with_roll_load_transfer_and_mf61_tyres_the_gradients_are_exact() {
         car,
         steer: 40f64.to_radians(),
     };
+    // The derivatives of the steps taken, against central differences of
+    // their replay: the discrete map's, which the audit does not judge (at
+    // rtol 1e-8 one direction's tangent peaks 159× its end in the audit's
+    // terms, and the audit refuses it, moved 1e-5 of its size).
     let o = Options {
         rtol: 1e-8,
         atol: 1e-10,
+        audit: Audit::Off,
         ..Options::default()
     };
     let sol = Problem::new(&HeldModel, (0.0, 2.0), [0.0; 4], p)

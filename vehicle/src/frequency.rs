@@ -17,8 +17,8 @@
 use crate::error::Error;
 use crate::manoeuvre::{Settings, StepSteer};
 use crate::single_track::{self, Vehicle};
-use adrift::ode::Problem;
 use adrift::ode::input::Sine;
+use adrift::ode::{Problem, Seed};
 use adrift::{Tangent, cost, differentiable, rhs};
 use std::f64::consts::TAU;
 
@@ -227,6 +227,12 @@ pub fn frequency_point(
         .map_err(Error::solver("sine steer"))?;
     check_periodic(&sol, p.window, amplitude, frequency)?;
     let scale = 2.0 * frequency / WINDOW_PERIODS;
+    // The car's entries, which the response keeps: the sine's and the
+    // window's are dropped and need no audit (on a car whose grip runs
+    // out, one of them moved 0.8 of its size, a cancellation to near 0,
+    // between the run at rtol 1e-10 and the audit's).
+    let car_entries: Vec<usize> = (0..Vehicle::DIM).collect();
+    let seed = Seed::final_state([0.0; 2]).wanted(&car_entries);
     let coefficient = |c: &dyn Fn() -> Result<(f64, SineSteer), adrift::Error>| {
         c().map(|(q, g)| (q * scale, g.car))
             .map_err(Error::solver("frequency-response adjoint"))
@@ -252,24 +258,12 @@ pub fn frequency_point(
         }
     };
     let yaw = response(
-        coefficient(&|| {
-            sol.adjoint_integral(&YawCos, [0.0; 2])
-                .map(|(q, g)| (q, g.p))
-        })?,
-        coefficient(&|| {
-            sol.adjoint_integral(&YawSin, [0.0; 2])
-                .map(|(q, g)| (q, g.p))
-        })?,
+        coefficient(&|| sol.adjoint_integral(&YawCos, seed).map(|(q, g)| (q, g.p)))?,
+        coefficient(&|| sol.adjoint_integral(&YawSin, seed).map(|(q, g)| (q, g.p)))?,
     );
     let ay = response(
-        coefficient(&|| {
-            sol.adjoint_integral(&AyCos, [0.0; 2])
-                .map(|(q, g)| (q, g.p))
-        })?,
-        coefficient(&|| {
-            sol.adjoint_integral(&AySin, [0.0; 2])
-                .map(|(q, g)| (q, g.p))
-        })?,
+        coefficient(&|| sol.adjoint_integral(&AyCos, seed).map(|(q, g)| (q, g.p)))?,
+        coefficient(&|| sol.adjoint_integral(&AySin, seed).map(|(q, g)| (q, g.p)))?,
     );
     let all: Vec<f64> = [yaw.gain, yaw.phase, ay.gain, ay.phase]
         .into_iter()

@@ -288,10 +288,18 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
     let t_end = cos + 3.0;
     let over = |e: Error| match e {
         Error::Solver {
-            source: adrift::Error::MaxSteps { max_steps, t },
+            source:
+                source @ (adrift::Error::MaxSteps { max_steps, t }
+                | adrift::Error::AuditMaxSteps { max_steps, t }),
             ..
         } if capped && t > 0.0 => Error::TooManySteps {
-            what: "a sine-with-dwell run of this car",
+            // The audit's run has twice the run's steps: its count is its own.
+            what: if matches!(source, adrift::Error::AuditMaxSteps { .. }) {
+                "the derivative audit's run (at a tenth of the tolerances) of a sine-with-dwell \
+                 run of this car"
+            } else {
+                "a sine-with-dwell run of this car"
+            },
             needed: max_steps as f64 * t_end / t,
             max_steps,
             why: format!(
@@ -348,11 +356,24 @@ fn measure<M: adrift::ode::RhsVjp<N>, const N: usize, C: Tangent>(
     let (q1, q2) = (r1 / rp, r2 / rp);
     let y = sol.outputs[0][iy];
     let n = sol.events.len();
+    // The entries `car_of` keeps, which the audit holds: the steer's
+    // timing is dropped, and its derivative (0: the metrics move with the
+    // steer) is a cancellation the audit would refuse at 80× its floor.
+    let dim = <M::P as Tangent>::DIM;
+    let wanted: Vec<usize> = (0..dim)
+        .filter(|&j| {
+            let mut e = vec![0.0; dim];
+            e[j] = 1.0;
+            let (c, a) = car_of(&M::P::read_flat(&e));
+            a != 0.0 || adrift::flatten(&c).iter().any(|&v| v != 0.0)
+        })
+        .collect();
     let gradient = |bar_events: Vec<(f64, [f64; N])>, bar_end: [f64; N], bar_out: [f64; N]| {
         sol.adjoint(
             Seed::final_state(bar_end)
                 .outputs(&[bar_out])
-                .events(&bar_events),
+                .events(&bar_events)
+                .wanted(&wanted),
         )
         .map(|g| car_of(&g.p))
         .map_err(Error::solver("sine-with-dwell adjoint"))

@@ -131,8 +131,16 @@ fn resources_are_bounded() {
         ),
         (vec!["sweep", "speed", "--points", "0"], "not in 2..=10000"),
         (vec!["sweep", "speed", "--points", "-5"], "--points"),
-        (vec!["step-steer", "--audit", "-1"], "a move of at least 0"),
-        (vec!["step-steer", "--audit", "nan"], "a move of at least 0"),
+        (
+            vec!["step-steer", "--audit", "-1"],
+            "a finite move of at least 0",
+        ),
+        (
+            vec!["step-steer", "--audit", "nan"],
+            "a finite move of at least 0",
+        ),
+        // Any move accepted at the audit's cost is `off`.
+        (vec!["step-steer", "--audit", "inf"], "`off` takes no audit"),
         (
             vec!["step-steer", "--audit", "sometimes"],
             "auto, always, off",

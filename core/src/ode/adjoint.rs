@@ -47,6 +47,7 @@
 //! 42 MB without a budget, 6.9 KB with it at every step count, 1 / 2 / 3 /
 //! 4 replays.
 
+use super::audit::Parts;
 use super::breaks::StepAt;
 use super::checkpoints::for_each_step_rev;
 use super::dense::{dense_partials, weights};
@@ -72,6 +73,8 @@ pub struct Gradient<const N: usize, P> {
     /// `rhs_evals` (and `rejected`): right-hand sides evaluated (and trial
     /// steps rejected) to replay the steps between checkpoints.
     pub stats: Stats,
+    /// What the parameters' cotangent was made of (the audit's trigger).
+    pub(crate) parts: Parts,
 }
 
 impl<const N: usize, P: crate::Tangent> Gradient<N, P> {
@@ -80,6 +83,13 @@ impl<const N: usize, P: crate::Tangent> Gradient<N, P> {
         let mut v = self.x0.to_vec();
         v.extend(crate::flatten(&self.p));
         v
+    }
+
+    /// How far the parameters' cotangent cancels (`Parts::gain`), `floors`
+    /// the audit's (`x0`'s, then `p`'s), on a run at `rtol`.
+    pub(crate) fn gain(&self, floors: &[f64], rtol: f64) -> f64 {
+        let p = crate::flatten(&self.p);
+        self.parts.gain(&p, floors.get(N..).unwrap_or(&[]), rtol)
     }
 }
 
@@ -152,7 +162,20 @@ pub(crate) fn adjoint_events<M: RhsVjp<N>, const N: usize>(
             sol.events.len()
         )));
     }
-    adjoint(pr, None::<&NoCost<M::P>>, sol, bar, bar_outputs, bar_events).map(|(_, g)| g)
+    let no_cost = None::<&NoCost<M::P>>;
+    adjoint(pr, no_cost, sol, (bar, 0.0), bar_outputs, bar_events).map(|(_, g)| g)
+}
+
+/// The gradient of a function of a piece's final state (`bar`), on a piece
+/// of a switched run whose later pieces' loss's sensitivity reached `reach`
+/// ([`Parts`]).
+pub(crate) fn adjoint_piece<M: RhsVjp<N>, const N: usize>(
+    pr: &Problem<'_, M, N>,
+    sol: &Solution<N>,
+    bar: [f64; N],
+    reach: f64,
+) -> Result<Gradient<N, M::P>, Error> {
+    adjoint(pr, None::<&NoCost<M::P>>, sol, (bar, reach), &[], &[]).map(|(_, g)| g)
 }
 
 /// The integral cost `Q = ∫ g(t, x, p) dt` over the run, computed by the
@@ -166,7 +189,7 @@ pub(crate) fn adjoint_integral<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: u
     bar: [f64; N],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
     sol.not_stopped("adjoint_integral")?;
-    let (q, grad) = adjoint(pr, Some(g), sol, bar, &[], &[])?;
+    let (q, grad) = adjoint(pr, Some(g), sol, (bar, 0.0), &[], &[])?;
     if !q.is_finite() {
         return Err(Error::NotFinite {
             what: "integral cost",
@@ -192,16 +215,18 @@ impl<P: Tangent, const N: usize> CostVjp<N> for NoCost<P> {
     }
 }
 
+/// The adjoint pass: `bar` the final state's cotangent and `reach` what
+/// the loss's sensitivity reached after this run's end ([`Parts`]).
 fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     pr: &Problem<'_, M, N>,
     cost: Option<&G>,
     sol: &Solution<N>,
-    bar: [f64; N],
+    (bar, reach): ([f64; N], f64),
     bar_outputs: &[[f64; N]],
     bar_events: &[(f64, [f64; N])],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
     if !sol.pieces.is_empty() {
-        return chained(pr, cost, sol, bar, bar_outputs, bar_events);
+        return chained(pr, cost, sol, (bar, reach), bar_outputs, bar_events);
     }
     let (p, events) = (&pr.p, &pr.events[..]);
     let (t0, t1) = sol.span;
@@ -276,14 +301,16 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     }
     in_steps.sort_by_key(|o| o.0);
     let mut stats = Stats::default();
+    let mut parts = Parts::new(<M::P as Tangent>::DIM, reach);
     let (mut lam, mut bar_p, q) = dispatch!(sol.method, |t| reverse(
         pr,
         cost,
         (t, sol),
         lam_end,
         &in_steps,
-        &mut stats
+        (&mut stats, &mut parts)
     ))?;
+    parts.once(&bar_p_events);
     bar_p.accumulate(&bar_p_events);
     for d in 0..N {
         lam[d] += at_start[d];
@@ -295,6 +322,7 @@ fn adjoint<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
             x0: lam,
             p: bar_p,
             stats,
+            parts,
         },
     ))
 }
@@ -307,12 +335,13 @@ fn chained<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
     pr: &Problem<'_, M, N>,
     cost: Option<&G>,
     sol: &Solution<N>,
-    bar: [f64; N],
+    (bar, reach): ([f64; N], f64),
     bar_outputs: &[[f64; N]],
     bar_events: &[(f64, [f64; N])],
 ) -> Result<(f64, Gradient<N, M::P>), Error> {
     let (mut lam, mut bar_p, mut q) = (bar, M::P::zero(), 0.0);
     let mut stats = Stats::default();
+    let mut parts = Parts::new(<M::P as Tangent>::DIM, reach);
     let (mut outs, mut evs) = (bar_outputs.len(), bar_events.len());
     for pc in sol.pieces.iter().rev() {
         // (An empty list stays empty: a loss without those terms.)
@@ -323,7 +352,7 @@ fn chained<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
             &pc.piece_problem(pr),
             cost,
             pc,
-            lam,
+            (lam, parts.reach),
             &bar_outputs[o],
             &bar_events[e],
         )?;
@@ -331,6 +360,7 @@ fn chained<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
         bar_p.accumulate(&g.p);
         q += qk;
         stats.add(&g.stats);
+        parts.join(&g.parts);
     }
     Ok((
         q,
@@ -338,6 +368,7 @@ fn chained<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize>(
             x0: lam,
             p: bar_p,
             stats,
+            parts,
         },
     ))
 }
@@ -348,7 +379,7 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
     (tab, sol): (&Tableau<S>, &Solution<N>),
     bar: [f64; N],
     outputs: &[(usize, f64, [f64; N])],
-    stats: &mut Stats,
+    (stats, parts): (&mut Stats, &mut Parts),
 ) -> Result<([f64; N], M::P, f64), Error> {
     let (m, p) = (pr.model, &pr.p);
     // Which stages carry a cotangent: those with a weight (in the solution
@@ -525,6 +556,12 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
         }
         lam = lam_n;
         at.close(bar_t, bar_h, &mut bar_tau);
+        parts.step(
+            &lam,
+            (x, &sol.final_state),
+            (sol.opts.rtol, sol.opts.atol),
+            &bar_p,
+        );
         Ok(())
     })?;
     stats.vjp_evals += pullbacks;
@@ -543,7 +580,9 @@ fn reverse<M: RhsVjp<N>, G: CostVjp<N, P = M::P>, const N: usize, const S: usize
                 crate::flatten(&m.breakpoints_vjp(p, &e))
             },
         )?;
-        bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
+        let moved = m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau));
+        parts.once(&moved);
+        bar_p.accumulate(&moved);
     }
     Ok((lam, bar_p, q))
 }

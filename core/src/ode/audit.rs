@@ -29,6 +29,13 @@
 //! measured; holding the move to a third of that refused right derivatives
 //! (the oscillator's, 29×rtol off, at rtol 1e-6).
 //!
+//! Under `Audit::Auto` a pass audits where the run shows a risk (the
+//! probe's growth, KenCarp4's steps, steps held by stability) or where
+//! its own derivatives cancel: a parameter's tangent that peaks far above
+//! its final size ([`tangent_gain`]), an adjoint whose parts outweigh its
+//! gradient ([`Parts`]). A quarter car over a bump read 1.1 in the probe
+//! and 3·10⁴ in its own tangent, its derivative 3340·rtol off.
+//!
 //! Each derivative is measured against its own size (a gradient's entry,
 //! a sensitivity), and a forward tangent against the largest of its
 //! component over the run's outputs and events (it may pass through zero
@@ -44,10 +51,18 @@ use super::options::{Audit, Method};
 use super::solution::Solution;
 use crate::error::Error;
 
-/// The probe's gain ([`Solution::probe_gain`]) past which
-/// [`Audit::Auto`] audits a run's derivatives: the seed's step steer and
-/// the trimmed braking car read 1 (their tangents grow to their end), Van
-/// der Pol through a jump 7·10³ at rtol 1e-4 and 4·10⁶ from 1e-6 on.
+/// The gain past which [`Audit::Auto`] audits a pass: the probe's
+/// ([`Solution::probe_gain`]), or the pass's own — how far a derivative's
+/// parts (a parameter's tangent at its peak; the adjoint's steps' parts,
+/// each weighed by how far the loss's sensitivity has shrunk since) outweigh
+/// the derivative, in the audit's terms (`rtol` times the parts against
+/// the move it allows).
+/// The seed's step steer and the trimmed braking car read 1–30 (their
+/// tangents grow to their end); Van der Pol's probe through a jump 7·10³
+/// at rtol 1e-4 and 4·10⁶ from 1e-6 on; a quarter car over a bump, whose
+/// wheel's derivative in its mass is 1.6e-8 at the end after a peak of
+/// 1.0e-3 over the bump, 6·10⁴ forward and 2·10³ in the adjoint, with the
+/// derivative 7000·rtol off at every rtol.
 pub const AUDIT_GAIN: f64 = 100.0;
 
 /// How many times `rtol` (at least 1e-8) a derivative may move, relative
@@ -71,8 +86,14 @@ const TIGHTER: f64 = 10.0;
 /// audit would compare round-off with round-off.
 const FLOOR: f64 = 1e-14;
 
-/// Whether the run's derivative passes audit themselves.
-pub(crate) fn wanted<const N: usize>(method: Method, opts_audit: Audit, sol: &Solution<N>) -> bool {
+/// Whether a pass's derivatives on the run `sol` audit themselves, `gain`
+/// the pass's own cancellation ([`tangent_gain`], [`Parts::gain`]).
+pub(crate) fn wanted<const N: usize>(
+    method: Method,
+    opts_audit: Audit,
+    sol: &Solution<N>,
+    gain: f64,
+) -> bool {
     if !matches!(method, Method::Dopri5 | Method::KenCarp4 | Method::Auto) {
         // The fixed-step methods differentiate the steps the user chose.
         return false;
@@ -81,10 +102,165 @@ pub(crate) fn wanted<const N: usize>(method: Method, opts_audit: Audit, sol: &So
         Audit::Off => false,
         Audit::Always | Audit::Within(_) => true,
         Audit::Auto => {
-            sol.probe_gain() > AUDIT_GAIN
+            sol.probe_gain().max(gain) > AUDIT_GAIN
                 || sol.methods().contains(&Method::KenCarp4)
                 || sol.stats.stiff_steps >= super::AUTO_STREAK
         }
+    }
+}
+
+/// How far the parts of a derivative of size `size` (its floor `floor`),
+/// the largest of them `peak`, outweigh it in the audit's terms: `rtol ·
+/// peak`, the error the parts may carry to the result, against the move
+/// the audit allows it, `AUDIT_RTOLS · max(rtol, ROUND_OFF) · size +
+/// FLOOR_TIMES · floor`, times [`AUDIT_RTOLS`] — so that past
+/// [`AUDIT_GAIN`] the parts may carry more error than the audit would
+/// accept, and for a derivative above its floor at `rtol` ≥ 1e-8 the
+/// gain is `peak / size`.
+fn outweighs(peak: f64, size: f64, floor: f64, rtol: f64) -> f64 {
+    let allowed = rtol.max(ROUND_OFF) * size.abs() + FLOOR_TIMES * floor / AUDIT_RTOLS;
+    match (peak > 0.0, allowed > 0.0) {
+        (false, _) => 0.0,
+        (true, true) => rtol * peak / allowed,
+        (true, false) => f64::INFINITY,
+    }
+}
+
+/// A forward pass's gain ([`outweighs`]): over the directions that move a
+/// parameter (`params[d]`) and each state component `i`, the tangent's
+/// largest size over the run's steps (`peaks[d][i]`) against its size at
+/// the results (`sizes[d][i]`: the final state's, or the largest over the
+/// outputs and events) and its floor (`floors[d·N + i]`).
+///
+/// A parameter's tangent starts at zero: a peak far above its final size
+/// is a transient whose parts cancel, and the final value carries the
+/// error of the peak's — the tolerance's share of it, about `rtol` times
+/// the peak (a tenth of it on the quarter car), where the steps resolve
+/// the state and not that tangent. An initial state's tangent starts at
+/// its size; its decay is the state's own and not a cancellation, so
+/// those directions are not counted.
+pub(crate) fn tangent_gain<const N: usize>(
+    peaks: &[[f64; N]],
+    sizes: &[[f64; N]],
+    floors: &[f64],
+    (params, rtol): (&[bool], f64),
+) -> f64 {
+    let mut gain = 0.0_f64;
+    for (d, (peak, size)) in peaks.iter().zip(sizes).enumerate() {
+        if !params.get(d).copied().unwrap_or(true) {
+            continue;
+        }
+        for i in 0..N {
+            let floor = floors.get(d * N + i).copied().unwrap_or(0.0);
+            gain = gain.max(outweighs(peak[i], size[i], floor, rtol));
+        }
+    }
+    gain
+}
+
+/// What a reverse pass's parameter cotangent was made of, step by step:
+/// the adjoint's counterpart of a tangent's peak ([`tangent_gain`]).
+///
+/// A step's part of the gradient is `λₙ·∂stepₙ/∂p`; its error is the
+/// tolerance's share of the largest the loss's sensitivity to the state
+/// has been between that step and the end — `‖λ‖ = Σ |λᵢ|·(atol +
+/// rtol·|xᵢ|)`, the loss's change for a state error at the tolerance —
+/// not of its own: an error made where `λ` is large and carried back to
+/// where the parameter acts, with `λ` small there, is the parameter's
+/// tangent's error made at its peak and carried forward. So each part is
+/// weighed by that largest `‖λ‖` over its own, and their sum against the
+/// gradient measures how far the gradient cancels. (The partial sums
+/// alone read 1–10 on the quarter car's wheel velocity, whose derivative
+/// in the wheel's mass was 3000·rtol off.) A decay (`λ·x` constant) weighs
+/// each part by 1.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Parts {
+    /// The largest `‖λ‖` from the end back to the current step.
+    pub reach: f64,
+    /// `‖λ‖` at the end of the step being reversed.
+    at_end: f64,
+    /// The parameter cotangent so far, flattened.
+    last: Vec<f64>,
+    /// Scratch: the cotangent at this step, flattened.
+    now: Vec<f64>,
+    /// Per parameter: the weighed sum of the steps' parts.
+    pub weighed: Vec<f64>,
+}
+
+impl Parts {
+    /// A pass over `dim` parameters whose loss's sensitivity has already
+    /// reached `reach` at this pass's end (a later piece of a switched run).
+    pub(crate) fn new(dim: usize, reach: f64) -> Self {
+        Parts {
+            reach,
+            at_end: 0.0,
+            last: vec![0.0; dim],
+            now: vec![0.0; dim],
+            weighed: vec![0.0; dim],
+        }
+    }
+
+    /// Takes in a step reversed: `lam` the cotangent at its start `x`
+    /// (`end`: the run's final state), `bar_p` the parameter cotangent
+    /// with its part.
+    pub(crate) fn step<const N: usize, P: crate::Tangent>(
+        &mut self,
+        lam: &[f64; N],
+        (x, end): (&[f64; N], &[f64; N]),
+        (rtol, atol): (f64, f64),
+        bar_p: &P,
+    ) {
+        if self.now.is_empty() {
+            return;
+        }
+        // Each component's tolerance at the step or at the end, whichever
+        // is larger: a state that grows from rest (a step steer) has a
+        // tolerance of atol at first, and `λ` would seem to shrink by the
+        // tolerances' ratio, 30× at rtol 1e-6, where it only decays.
+        let norm: f64 = (0..N)
+            .map(|d| lam[d].abs() * (atol + rtol * x[d].abs().max(end[d].abs())))
+            .sum();
+        self.reach = self.reach.max(norm);
+        // The step's part was made with `λ` between its two ends: a long
+        // step over which `λ` decays is weighed by the larger.
+        let at = norm.max(self.at_end);
+        self.at_end = norm;
+        let weight = if at > 0.0 { self.reach / at } else { 1.0 };
+        bar_p.write_flat(&mut self.now);
+        for ((w, now), last) in self.weighed.iter_mut().zip(&self.now).zip(&mut self.last) {
+            *w += weight * (now - *last).abs();
+            *last = *now;
+        }
+    }
+
+    /// Takes in a part outside the steps (an event's, a breakpoint's), by
+    /// its own size.
+    pub(crate) fn once<P: crate::Tangent>(&mut self, part: &P) {
+        if self.now.is_empty() {
+            return;
+        }
+        part.write_flat(&mut self.now);
+        for (w, v) in self.weighed.iter_mut().zip(&self.now) {
+            *w += v.abs();
+        }
+    }
+
+    /// A later piece's parts, which this one follows back in time.
+    pub(crate) fn join(&mut self, later: &Parts) {
+        for (w, l) in self.weighed.iter_mut().zip(&later.weighed) {
+            *w += l;
+        }
+    }
+
+    /// The gain ([`outweighs`]): each parameter's weighed parts against
+    /// its gradient `p` and its floor (`floors`).
+    pub(crate) fn gain(&self, p: &[f64], floors: &[f64], rtol: f64) -> f64 {
+        let mut gain = 0.0_f64;
+        for (j, (&w, g)) in self.weighed.iter().zip(p).enumerate() {
+            let floor = floors.get(j).copied().unwrap_or(0.0);
+            gain = gain.max(outweighs(w, *g, floor, rtol));
+        }
+        gain
     }
 }
 
@@ -104,6 +280,16 @@ pub(crate) fn tighter<'a, M: Rhs<N>, const N: usize>(
     t.max_steps = o.max_steps.saturating_mul(2).min(super::MAX_STEPS_LIMIT);
     t.audit = Audit::Off;
     Some(pr.clone().options(t))
+}
+
+/// The audit's run's result, its running out of steps named as its own:
+/// its budget is twice the run's, and "raise max_steps" alone would not
+/// say whose.
+pub(crate) fn run_of<T>(r: Result<T, Error>) -> Result<T, Error> {
+    r.map_err(|e| match e {
+        Error::MaxSteps { max_steps, t } => Error::AuditMaxSteps { max_steps, t },
+        e => e,
+    })
 }
 
 /// How far `a` moved from `b`: the largest component of `|a − b|` beyond
@@ -231,7 +417,7 @@ fn results<const N: usize>(sol: &Solution<N>) -> Vec<f64> {
 /// more than the run's tolerance.
 pub(crate) fn compare<const N: usize>(
     pass: &'static str,
-    (rtol, audit): (f64, Audit),
+    (rtol, audit, gain): (f64, Audit, f64),
     sol: &Solution<N>,
     tight: &Solution<N>,
     got: &[f64],
@@ -258,8 +444,48 @@ pub(crate) fn compare<const N: usize>(
         moved,
         allowed,
         rtol,
-        gain: sol.probe_gain(),
+        gain: sol.probe_gain().max(gain),
         events,
         stiff: sol.methods().contains(&Method::KenCarp4),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_audits_run_out_of_steps_is_named_as_its_own() {
+        let e = run_of::<()>(Err(Error::MaxSteps {
+            max_steps: 2000,
+            t: 0.5,
+        }))
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            Error::AuditMaxSteps {
+                max_steps: 2000,
+                ..
+            }
+        ));
+        assert!(e.to_string().contains("twice the run's max_steps"), "{e}");
+        // Any other error passes as it is.
+        let other = Error::InvalidArgument("x".into());
+        assert_eq!(run_of::<()>(Err(other.clone())).unwrap_err(), other);
+    }
+
+    #[test]
+    fn a_transient_that_cancels_outweighs_its_end() {
+        // A peak 1e4 times the end, at rtol 1e-6: past AUDIT_GAIN.
+        let gain = tangent_gain(&[[1e-2]], &[[1e-6]], &[0.0], (&[true], 1e-6));
+        assert!((gain - 1e4).abs() < 1e-6 * 1e4, "{gain}");
+        // An initial state's direction is not counted.
+        assert_eq!(
+            tangent_gain(&[[1e-2]], &[[1e-6]], &[0.0], (&[false], 1e-6)),
+            0.0
+        );
+        // Below its floor a derivative is not held to its own size.
+        let floored = tangent_gain(&[[1e-2]], &[[1e-6]], &[1e-6], (&[true], 1e-6));
+        assert!(floored < AUDIT_GAIN, "{floored}");
+    }
 }

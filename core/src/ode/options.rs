@@ -84,7 +84,13 @@ pub enum Audit {
     /// (`Stats::stiff_steps`: there the tangent of a fast, lightly damped
     /// mode the state does not excite goes unresolved — a quarter car's
     /// wheel hop at rest, 23× off; a car's step steer has a few such steps
-    /// as it settles, and is not audited).
+    /// as it settles, and is not audited), or the pass's own derivatives
+    /// cancel: a parameter's tangent peaks far above its final size, or
+    /// the adjoint's parts outweigh its gradient, past
+    /// [`AUDIT_GAIN`](super::AUDIT_GAIN) in the audit's terms (a quarter
+    /// car over a bump, its wheel's derivative in its mass 3340·rtol off;
+    /// [`Seed::wanted`](super::Seed::wanted) names the entries a caller
+    /// takes).
     #[default]
     Auto,
     /// On every derivative pass of an adaptive run.
@@ -303,12 +309,14 @@ impl Options {
         if self.max_checkpoints.is_some_and(|b| b < 2) {
             return bad("max_checkpoints must be at least 2".into());
         }
+        // An infinite move accepts anything at the audit's cost: that is
+        // Audit::Off, and says so.
         if let Audit::Within(tol) = self.audit
-            && (tol.is_nan() || tol < 0.0)
+            && !(tol.is_finite() && tol >= 0.0)
         {
             return bad(format!(
-                "Audit::Within takes the move a derivative may make, a number >= 0 (got {}); \
-                 Audit::Off takes no audit",
+                "Audit::Within takes the move a derivative may make, a finite number >= 0 (got \
+                 {}); Audit::Off takes no audit",
                 num(tol)
             ));
         }

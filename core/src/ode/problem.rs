@@ -223,19 +223,22 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
     {
         let (solution, tangents) = sens::simulate_jvp(self, directions)?;
         let run = Run::new(self, solution);
-        if let Some((tight, tp)) = run.auditor() {
-            let (ts, again) = sens::simulate_jvp(&tp, directions)?;
+        let floors = self.tangent_floors(&run, directions, &tangents);
+        let moves_p = |d: &([f64; N], M::P)| crate::Tangent::dot(&d.1, &d.1) != 0.0;
+        let params: Vec<bool> = directions.iter().map(moves_p).collect();
+        let rtol = self.options.rtol;
+        let sizes = tangents.sizes();
+        let gain = audit::tangent_gain(&tangents.peaks, &sizes, &floors, (&params, rtol));
+        if let Some((tight, tp)) = run.auditor(gain) {
+            let (ts, again) = audit::run_of(sens::simulate_jvp(&tp, directions))?;
             audit::compare(
                 "solve_jvp",
-                (self.options.rtol, self.options.audit),
+                (self.options.rtol, self.options.audit, gain),
                 &run,
                 &ts,
                 &tangents.flat(),
                 &again.flat(),
-                (
-                    &self.tangent_floors(&run, directions, &tangents),
-                    audit::Scale::Groups(tangents.groups()),
-                ),
+                (&floors, audit::Scale::Groups(tangents.groups())),
             )?;
             let _ = tight.set(ts);
         }
@@ -279,21 +282,33 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         M: RhsJvp<N>,
     {
         self.plain("sensitivities")?;
-        let (solution, dx0, dp) = sens::sensitivities(self)?;
+        let (solution, tangents) = sens::sensitivities(self)?;
+        let (dx0, dp) = sens::matrices(&tangents);
         let run = Run::new(self, solution);
-        if let Some((tight, tp)) = run.auditor() {
-            let (ts, dx0_again, dp_again) = sens::sensitivities(&tp)?;
-            let flat = |a: &DMatrix<f64>, b: &DMatrix<f64>| {
-                a.iter().chain(b.iter()).copied().collect::<Vec<f64>>()
-            };
+        let floors = self.matrix_floors(&run);
+        let params: Vec<bool> = (0..tangents.final_state.len()).map(|d| d >= N).collect();
+        let sizes: Vec<[f64; N]> = tangents
+            .final_state
+            .iter()
+            .map(|x| x.map(f64::abs))
+            .collect();
+        let gain = audit::tangent_gain(
+            &tangents.peaks,
+            &sizes,
+            &floors,
+            (&params, self.options.rtol),
+        );
+        if let Some((tight, tp)) = run.auditor(gain) {
+            let (ts, again) = audit::run_of(sens::sensitivities(&tp))?;
+            let flat = |t: &Tangents<N>| t.final_state.concat();
             audit::compare(
                 "sensitivities",
-                (self.options.rtol, self.options.audit),
+                (self.options.rtol, self.options.audit, gain),
                 &run,
                 &ts,
-                &flat(&dx0, &dp),
-                &flat(&dx0_again, &dp_again),
-                (&self.matrix_floors(&run), audit::Scale::Each),
+                &flat(&tangents),
+                &flat(&again),
+                (&floors, audit::Scale::Each),
             )?;
             let _ = tight.set(ts);
         }
@@ -327,19 +342,18 @@ impl<'a, M: Rhs<N>, const N: usize> Problem<'a, M, N> {
         self.plain("solve_adjoint")?;
         let (solution, g) = super::tape::adjoint_run(self, bar)?;
         let run = Run::new(self, solution);
-        if let Some((tight, tp)) = run.auditor() {
-            let (ts, again) = super::tape::adjoint_run(&tp, bar)?;
+        let floors = self.gradient_floors(self.loss_tolerance(&bar, &run.final_state));
+        let gain = g.gain(&floors, self.options.rtol);
+        if let Some((tight, tp)) = run.auditor(gain) {
+            let (ts, again) = audit::run_of(super::tape::adjoint_run(&tp, bar))?;
             audit::compare(
                 "solve_adjoint",
-                (self.options.rtol, self.options.audit),
+                (self.options.rtol, self.options.audit, gain),
                 &run,
                 &ts,
                 &g.flat(),
                 &again.flat(),
-                (
-                    &self.gradient_floors(self.loss_tolerance(&bar, &run.final_state)),
-                    audit::Scale::Each,
-                ),
+                (&floors, audit::Scale::Each),
             )?;
             let _ = tight.set(ts);
         }
@@ -462,6 +476,10 @@ pub struct Seed<'s, const N: usize> {
     pub final_state: [f64; N],
     pub outputs: Option<&'s [[f64; N]]>,
     pub events: Option<&'s [(f64, [f64; N])]>,
+    /// The parameters' entries (flattened, in the order of
+    /// [`names`](crate::names)) the caller takes from the gradient, where
+    /// it takes only some ([`Seed::wanted`]); `None`: all of them.
+    pub wanted: Option<&'s [usize]>,
 }
 
 // By hand: `[f64; N]` has no `Default` for every `N`.
@@ -478,6 +496,7 @@ impl<'s, const N: usize> Seed<'s, N> {
             final_state: bar,
             outputs: None,
             events: None,
+            wanted: None,
         }
     }
 
@@ -491,6 +510,43 @@ impl<'s, const N: usize> Seed<'s, N> {
     pub fn events(mut self, bars: &'s [(f64, [f64; N])]) -> Self {
         self.events = Some(bars);
         self
+    }
+
+    /// With the parameters' entries the caller takes from the gradient
+    /// (flattened, in the order of [`names`](crate::names)) and the
+    /// initial state's, which are always taken: the audit holds these
+    /// alone. The others are still computed, on the same steps, but not
+    /// audited, so a caller that drops them is not refused for them — a
+    /// steer's start time whose derivative is a cancellation to zero
+    /// (the test's metrics move with it), say.
+    ///
+    /// ```
+    /// use adrift::ode::Seed;
+    /// let seed = Seed::final_state([1.0, 0.0]).wanted(&[0, 2]);
+    /// assert_eq!(seed.wanted, Some(&[0, 2][..]));
+    /// ```
+    pub fn wanted(mut self, entries: &'s [usize]) -> Self {
+        self.wanted = Some(entries);
+        self
+    }
+}
+
+impl<const N: usize> From<[f64; N]> for Seed<'_, N> {
+    /// A loss of the final state alone ([`Seed::final_state`]).
+    fn from(bar: [f64; N]) -> Self {
+        Seed::final_state(bar)
+    }
+}
+
+/// Lifts the audit's floor of each parameter entry the caller does not
+/// take (`wanted`; `None`: it takes all), in a gradient's flat order
+/// (`x0`'s `N` first): such an entry is held to nothing.
+fn unwanted<const N: usize>(floors: &mut [f64], wanted: Option<&[usize]>) {
+    let Some(wanted) = wanted else { return };
+    for (j, floor) in floors.iter_mut().enumerate().skip(N) {
+        if !wanted.contains(&(j - N)) {
+            *floor = f64::INFINITY;
+        }
     }
 }
 
@@ -550,21 +606,22 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
 
     /// Where this run's derivative passes audit themselves (audit.rs): the
     /// slot that keeps the audit's run, and its problem.
-    fn auditor(&self) -> Option<(&OnceLock<Solution<N>>, Problem<'a, M, N>)> {
+    fn auditor(&self, gain: f64) -> Option<(&OnceLock<Solution<N>>, Problem<'a, M, N>)> {
         let pr = &self.problem;
-        if !audit::wanted(pr.method, pr.options.audit, &self.solution) {
+        if !audit::wanted(pr.method, pr.options.audit, &self.solution, gain) {
             return None;
         }
         audit::tighter(pr).map(|tp| (&self.audit, tp))
     }
 
-    /// The audit's run, solved once and kept (`None`: not audited).
-    fn audit_run(&self) -> Result<Option<(Problem<'a, M, N>, &Solution<N>)>, Error> {
-        let Some((slot, tp)) = self.auditor() else {
+    /// The audit's run, solved once and kept (`None`: not audited), for a
+    /// pass whose own cancellation is `gain`.
+    fn audit_run(&self, gain: f64) -> Result<Option<(Problem<'a, M, N>, &Solution<N>)>, Error> {
+        let Some((slot, tp)) = self.auditor(gain) else {
             return Ok(None);
         };
         if slot.get().is_none() {
-            let _ = slot.set(engine::simulate(&tp)?);
+            let _ = slot.set(audit::run_of(engine::simulate(&tp))?);
         }
         Ok(slot.get().map(|ts| (tp, ts)))
     }
@@ -693,25 +750,27 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
             outputs,
             events,
         )?;
-        if let Some((tp, ts)) = self.audit_run()? {
+        // The loss's tolerance, each cotangent at its own state (an
+        // event's time cotangent held to its digits).
+        let loss_tol = self
+            .problem
+            .loss_tolerance(&seed.final_state, &self.final_state)
+            + (outputs.iter().zip(&self.outputs))
+                .map(|(b, y)| self.problem.loss_tolerance(b, y))
+                .sum::<f64>()
+            + (events.iter().zip(&self.events))
+                .map(|((_, b), hit)| self.problem.loss_tolerance(b, &hit.x))
+                .sum::<f64>();
+        let mut floors = self.problem.gradient_floors(loss_tol);
+        unwanted::<N>(&mut floors, seed.wanted);
+        let gain = g.gain(&floors, self.problem.options.rtol);
+        if let Some((tp, ts)) = self.audit_run(gain)? {
             let again = if ts.events.len() == events.len() && ts.outputs.len() == outputs.len() {
                 adjoint::adjoint_events(&tp, ts, seed.final_state, outputs, events)?.flat()
             } else {
                 Vec::new()
             };
-            let rtol = (self.problem.options.rtol, self.problem.options.audit);
-            // The loss's tolerance, each cotangent at its own state (an
-            // event's time cotangent held to its digits).
-            let loss_tol = self
-                .problem
-                .loss_tolerance(&seed.final_state, &self.final_state)
-                + (outputs.iter().zip(&self.outputs))
-                    .map(|(b, y)| self.problem.loss_tolerance(b, y))
-                    .sum::<f64>()
-                + (events.iter().zip(&self.events))
-                    .map(|((_, b), hit)| self.problem.loss_tolerance(b, &hit.x))
-                    .sum::<f64>();
-            let floors = self.problem.gradient_floors(loss_tol);
+            let rtol = (self.problem.options.rtol, self.problem.options.audit, gain);
             let (got, again) = (g.flat(), again);
             audit::compare(
                 "adjoint",
@@ -728,27 +787,40 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
 
     /// An integral cost `Q = ∫ g(t, x, p) dt` over the run (a
     /// [`cost!`](crate::cost) function) and the gradient of `Q + L(x(t1))`
-    /// (`bar = ∂L/∂x(t1)`).
-    pub fn adjoint_integral<G: CostVjp<N, P = M::P>>(
+    /// (`bar = ∂L/∂x(t1)`, or a [`Seed`] of the final state with the
+    /// entries wanted, [`Seed::wanted`]; a loss of outputs or events goes
+    /// through [`Run::adjoint`]).
+    pub fn adjoint_integral<'s, G: CostVjp<N, P = M::P>>(
         &self,
         g: &G,
-        bar: [f64; N],
+        seed: impl Into<Seed<'s, N>>,
     ) -> Result<(f64, Gradient<N, M::P>), Error>
     where
         M: RhsVjp<N>,
     {
+        let seed = seed.into();
+        if seed.outputs.is_some() || seed.events.is_some() {
+            return Err(Error::InvalidArgument(
+                "adjoint_integral takes the final state's cotangent alone: add a loss of the \
+                 outputs or the events with Run::adjoint, whose gradient sums with this one"
+                    .into(),
+            ));
+        }
+        let bar = seed.final_state;
         let (q, grad) = adjoint::adjoint_integral(&self.problem, g, &self.solution, bar)?;
-        if let Some((tp, ts)) = self.audit_run()? {
+        let o = &self.problem.options;
+        let span = (self.span.1 - self.span.0).abs();
+        let q_tol = o.rtol * q.abs() + o.atol * span;
+        let loss_tol = self.problem.loss_tolerance(&bar, &self.final_state) + q_tol;
+        let mut floors = self.problem.gradient_floors(loss_tol);
+        unwanted::<N>(&mut floors, seed.wanted);
+        let gain = grad.gain(&floors, o.rtol);
+        if let Some((tp, ts)) = self.audit_run(gain)? {
             let (q_again, again) = adjoint::adjoint_integral(&tp, g, ts, bar)?;
             let (mut got, mut want) = (grad.flat(), again.flat());
             got.push(q);
             want.push(q_again);
-            let rtol = (self.problem.options.rtol, self.problem.options.audit);
-            let o = &self.problem.options;
-            let span = (self.span.1 - self.span.0).abs();
-            let q_tol = o.rtol * q.abs() + o.atol * span;
-            let loss_tol = self.problem.loss_tolerance(&bar, &self.final_state) + q_tol;
-            let mut floors = self.problem.gradient_floors(loss_tol);
+            let rtol = (self.problem.options.rtol, self.problem.options.audit, gain);
             floors.push(q_tol);
             audit::compare(
                 "adjoint_integral",
@@ -817,9 +889,10 @@ impl<'a, M: Rhs<N>, const N: usize> Run<'a, M, N> {
         M: RhsJvp<N>,
     {
         let dx = sens::d_final_d_t_end(&self.problem, &self.solution)?;
-        if let Some((tp, ts)) = self.audit_run()? {
+        // Its one step's size moves: no parts to cancel.
+        if let Some((tp, ts)) = self.audit_run(0.0)? {
             let again = sens::d_final_d_t_end(&tp, ts)?;
-            let rtol = (self.problem.options.rtol, self.problem.options.audit);
+            let rtol = (self.problem.options.rtol, self.problem.options.audit, 0.0);
             // The last step's derivative in its size is the slope to within
             // (order + 1) times its local error over its size: a move
             // below ten times that is the step's own resolution of t1.

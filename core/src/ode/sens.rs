@@ -69,6 +69,8 @@ struct Stage<'a, M: RhsJvp<N>, const N: usize, const S: usize> {
     /// Per direction: the tangent of the final state when a terminal event
     /// ended the run.
     stop: Option<Vec<[f64; N]>>,
+    /// Per direction: each component's largest size at a step's end.
+    peaks: Vec<[f64; N]>,
 }
 
 impl<M: RhsJvp<N>, const N: usize, const S: usize> Stage<'_, M, N, S> {
@@ -323,6 +325,9 @@ impl<M: RhsJvp<N>, const N: usize, const S: usize> Stepper<N, S> for Stage<'_, M
     fn accept(&mut self, st: &Accepted<N, S>) {
         for d in 0..self.dx.len() {
             self.dx[d] = self.end_tangent(d, st.h, &st.k);
+            for (peak, v) in self.peaks[d].iter_mut().zip(&self.dx[d]) {
+                *peak = peak.max(v.abs());
+            }
         }
         if self.tab.fsal {
             self.dk1 = Some(self.dk.iter().map(|dk| dk[S - 1]).collect());
@@ -344,6 +349,9 @@ pub struct Tangents<const N: usize> {
     /// `(dt*, dx*)` of each event that fired, for each direction
     /// (`events[d][j]` for `sol.events[j]`).
     pub events: Vec<Vec<(f64, [f64; N])>>,
+    /// Per direction: each component's largest size over the steps (for
+    /// the audit's trigger, `audit::tangent_gain`).
+    pub(crate) peaks: Vec<[f64; N]>,
 }
 
 impl<const N: usize> Tangents<N> {
@@ -354,6 +362,24 @@ impl<const N: usize> Tangents<N> {
         for (dt, dx) in self.events.iter().flatten() {
             v.push(*dt);
             v.extend(dx);
+        }
+        v
+    }
+
+    /// Per direction: each component's largest size over the final
+    /// state, the outputs and the events (the audit's group sizes).
+    pub(crate) fn sizes(&self) -> Vec<[f64; N]> {
+        let mut v: Vec<[f64; N]> = (self.final_state.iter()).map(|x| x.map(f64::abs)).collect();
+        let mut widen = |d: usize, x: &[f64; N]| {
+            for (s, x) in v[d].iter_mut().zip(x) {
+                *s = s.max(x.abs());
+            }
+        };
+        for (d, outs) in self.outputs.iter().enumerate() {
+            outs.iter().for_each(|y| widen(d, y));
+        }
+        for (d, evs) in self.events.iter().enumerate() {
+            evs.iter().for_each(|(_, x)| widen(d, x));
         }
         v
     }
@@ -399,12 +425,15 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
     // gathered over them.
     let dx0: Vec<[f64; N]> = directions.iter().map(|d| d.0).collect();
     let mut dx = dx0.clone();
+    let start_peaks: Vec<[f64; N]> = dx0.iter().map(|d| d.map(f64::abs)).collect();
+    let mut peaks = start_peaks.clone();
     let mut outs = vec![Vec::new(); directions.len()];
     let mut hits = vec![Vec::new(); directions.len()];
     let dp: Vec<M::P> = directions.iter().map(|d| d.1).collect();
     let mut piece = |sub: &Problem<'a, M, N>, method: Method, watch, carried, k: usize| {
         if k == 0 {
             dx.clone_from(&dx0);
+            peaks.clone_from(&start_peaks);
             outs.iter_mut().for_each(Vec::clear);
             hits.iter_mut().for_each(Vec::clear);
         }
@@ -417,6 +446,7 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
                 opts: &sub.options,
                 hits: vec![Vec::new(); dx.len()],
                 stop: None,
+                peaks: peaks.clone(),
                 m,
                 tab,
                 p,
@@ -432,6 +462,7 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
             let sol = run(sub, tab, method, &mut st, watch, carried)?;
             sol.steps_checked()?;
             dx = st.stop.take().unwrap_or(st.dx);
+            peaks = st.peaks;
             for (all, new) in outs.iter_mut().zip(st.outs) {
                 all.extend(new);
             }
@@ -483,6 +514,7 @@ pub(crate) fn simulate_jvp<'a, M: RhsJvp<N>, const N: usize>(
             final_state: dx,
             outputs: outs,
             events: hits,
+            peaks,
         },
     ))
 }
@@ -511,12 +543,12 @@ fn check_directions<const N: usize, P: Tangent>(directions: &[([f64; N], P)]) ->
     Ok(())
 }
 
-/// `d x(t1) / d x0` (N×N) and `d x(t1) / d p` (N×`P::DIM`, columns in the
-/// order of [`names`](crate::names)), all in one pass over the steps.
-///
+/// The tangents of `d x(t1) / d x0` and `d x(t1) / d p`, all in one pass
+/// over the steps: the initial state's unit directions, then each
+/// parameter's in the order of [`names`](crate::names) ([`matrices`]).
 pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
     pr: &Problem<'_, M, N>,
-) -> Result<(Solution<N>, DMatrix<f64>, DMatrix<f64>), Error> {
+) -> Result<(Solution<N>, Tangents<N>), Error> {
     let dim = <M::P as Tangent>::DIM;
     let mut dirs = Vec::with_capacity(N + dim);
     for j in 0..N {
@@ -529,10 +561,16 @@ pub(crate) fn sensitivities<M: RhsJvp<N>, const N: usize>(
         e[j] = 1.0;
         dirs.push(([0.0; N], M::P::read_flat(&e)));
     }
-    let (sol, tans) = simulate_jvp(pr, &dirs)?;
+    simulate_jvp(pr, &dirs)
+}
+
+/// The sensitivity matrices `∂x(t1)/∂x0` and `∂x(t1)/∂p` of
+/// [`sensitivities`]' tangents.
+pub(crate) fn matrices<const N: usize>(tans: &Tangents<N>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let dim = tans.final_state.len() - N;
     let dx0 = DMatrix::from_fn(N, N, |i, j| tans.final_state[j][i]);
     let dp = DMatrix::from_fn(N, dim, |i, j| tans.final_state[N + j][i]);
-    Ok((sol, dx0, dp))
+    (dx0, dp)
 }
 
 /// `d x(t1) / d t1` of the discrete solution: the earlier steps frozen, the

@@ -16,8 +16,9 @@
 //! call of that closure for both uses); the first step's first stage, from
 //! the controller's start, is pulled back afresh.
 
-use super::adjoint::adjoint_events;
 use super::adjoint::{Gradient, StageBack, finite_gradient};
+use super::adjoint::{adjoint_events, adjoint_piece};
+use super::audit::Parts;
 use super::breaks::StepAt;
 use super::cursor::{Accepted, Stepper};
 use super::engine::{Failed, run};
@@ -198,7 +199,7 @@ pub(crate) fn adjoint_run<'a, M: RhsVjp<N>, const N: usize>(
         }
         let Taping { tape, mut pull, .. } = st;
         let Some((first, rest)) = sol.pieces.split_first() else {
-            let g = reverse(m, tab, &sol, p, bar, tape, &mut pull)?;
+            let g = reverse(m, tab, &sol, (p, bar, 0.0), tape, &mut pull)?;
             return Ok((sol, g));
         };
         // The later pieces first, as `Run::adjoint` takes them; the taped
@@ -206,15 +207,19 @@ pub(crate) fn adjoint_run<'a, M: RhsVjp<N>, const N: usize>(
         let mut lam = bar;
         let mut bar_p = M::P::zero();
         let mut stats = Stats::default();
+        let mut later = Parts::new(<M::P as Tangent>::DIM, 0.0);
         for pc in rest.iter().rev() {
-            let g = adjoint_events(&pc.piece_problem(pr), pc, lam, &[], &[])?;
+            let g = adjoint_piece(&pc.piece_problem(pr), pc, lam, later.reach)?;
             lam = g.x0;
             bar_p.accumulate(&g.p);
             stats.add(&g.stats);
+            later.reach = g.parts.reach;
+            later.join(&g.parts);
         }
-        let mut g = reverse(m, tab, first, p, lam, tape, &mut pull)?;
+        let mut g = reverse(m, tab, first, (p, lam, later.reach), tape, &mut pull)?;
         g.p.accumulate(&bar_p);
         g.stats.add(&stats);
+        g.parts.join(&later);
         Ok((sol, g))
     })
 }
@@ -224,8 +229,7 @@ fn reverse<M, O, F, const N: usize, const S: usize>(
     m: &M,
     tab: &Tableau<S>,
     sol: &Solution<N>,
-    p: &M::P,
-    bar: [f64; N],
+    (p, bar, reach): (&M::P, [f64; N], f64),
     mut tape: Vec<Taped<O, N, S>>,
     pull: &mut F,
 ) -> Result<Gradient<N, M::P>, Error>
@@ -239,6 +243,7 @@ where
     let mut bar_tau = vec![0.0; sol.breaks.times.len()];
     let mut carry: Option<[f64; N]> = None;
     let mut stats = Stats::default();
+    let mut parts = Parts::new(<M::P as Tangent>::DIM, reach);
     for n in (0..sol.steps()).rev() {
         let Some(Taped { mut pbs, k, at }) = tape.pop() else {
             return Err(Error::ReplayMismatch { t: sol.t[n] });
@@ -289,6 +294,8 @@ where
         }
         lam = lam_n;
         at.close(bar_t, bar_h, &mut bar_tau);
+        let ends = (&sol.x[n], &sol.final_state);
+        parts.step(&lam, ends, (sol.opts.rtol, sol.opts.atol), &bar_p);
     }
     if bar_tau.iter().any(|&b| b != 0.0) {
         // Coincident breakpoints: each one's gradient, which must agree.
@@ -300,12 +307,15 @@ where
                 crate::flatten(&m.breakpoints_vjp(p, &e))
             },
         )?;
-        bar_p.accumulate(&m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau)));
+        let moved = m.breakpoints_vjp(p, &sol.breaks.scatter(&bar_tau));
+        parts.once(&moved);
+        bar_p.accumulate(&moved);
     }
     finite_gradient(&lam, &bar_p, sol.span.0)?;
     Ok(Gradient {
         x0: lam,
         p: bar_p,
         stats,
+        parts,
     })
 }

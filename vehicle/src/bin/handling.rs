@@ -302,9 +302,10 @@ fn audit_arg(v: &str) -> Result<Audit, String> {
         "always" => Ok(Audit::Always),
         "off" => Ok(Audit::Off),
         _ => match v.parse::<f64>() {
-            Ok(tol) if tol >= 0.0 => Ok(Audit::Within(tol)),
+            Ok(tol) if tol.is_finite() && tol >= 0.0 => Ok(Audit::Within(tol)),
             _ => Err(format!(
-                "expected auto, always, off or a move of at least 0 (e.g. 1e-4), got `{v}`"
+                "expected auto, always, off or a finite move of at least 0 (e.g. 1e-4), got \
+                 `{v}` (`off` takes no audit)"
             )),
         },
     }
