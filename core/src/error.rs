@@ -257,6 +257,11 @@ const TANGENTS_IN_CONTROL: &str = "set Options::tangent_error_control = true (th
 const TANGENTS_FORWARD: &str = "take the forward pass (solve_jvp) with \
                                     Options::tangent_error_control = true, ";
 
+/// `ode::AUDIT_GAIN`'s value, here because the errors compile without the
+/// integrator (the `ode` feature) and the message reads it: past it, a
+/// refused pass's tangents or parts cancel.
+pub(crate) const AUDIT_GAIN: f64 = 100.0;
+
 fn unresolved(
     pass: &str,
     moved: f64,
@@ -278,7 +283,7 @@ fn unresolved(
             events.0
         );
     }
-    let cause = if gain > crate::ode::AUDIT_GAIN {
+    let cause = if gain > AUDIT_GAIN {
         format!(
             "the tangents grow {}× past their final size (a jump of a relaxation oscillation, a \
              transient that cancels), so their final values are differences of large numbers \

@@ -63,7 +63,7 @@ use crate::error::Error;
 /// wheel's derivative in its mass is 1.6e-8 at the end after a peak of
 /// 1.0e-3 over the bump, 6·10⁴ forward and 2·10³ in the adjoint, with the
 /// derivative 7000·rtol off at every rtol.
-pub const AUDIT_GAIN: f64 = 100.0;
+pub const AUDIT_GAIN: f64 = crate::error::AUDIT_GAIN;
 
 /// How many times `rtol` (at least 1e-8) a derivative may move, relative
 /// to its own size (beyond [`FLOOR_TIMES`] its floor), when the run is
