@@ -666,3 +666,56 @@ fn a_derivative_that_cancels_over_a_transient_audits_itself() {
         assert!(gain > AUDIT_GAIN, "{err}");
     }
 }
+
+/// `Seed::wanted`: the entries a caller keeps are audited, the others are
+/// not. On the quarter car over a bump at rtol 1e-8 the wheel velocity's
+/// gradient is refused for its derivative in the wheel's mass; a caller
+/// that keeps the mass's entry is refused as well, and one that keeps only
+/// the body's mass gets the pass's own value, bit for bit.
+#[test]
+fn a_seed_audits_the_entries_it_wants() {
+    let p = Bumped {
+        ms: 400.0,
+        mu: 40.0,
+        ks: 2e4,
+        cs: 1500.0,
+        kt: 2e5,
+        h: 0.05,
+        t0: 0.2,
+        len: 0.1,
+    };
+    let index = |name: &str| {
+        adrift::names::<Bumped>("")
+            .iter()
+            .position(|n| n == name)
+            .unwrap()
+    };
+    let pr = Problem::new(&DeclaredModel, (0.0, 1.0), [0.0; 4], p).options(opts(1e-8, Audit::Auto));
+    let run = pr.solve().unwrap();
+    let bar = [0.0, 0.0, 0.0, 1.0];
+    let refused = |r: Result<_, Error>| matches!(r, Err(Error::UnresolvedDerivative { .. }));
+    assert!(refused(run.adjoint(Seed::final_state(bar))));
+    let mu = [index("mu")];
+    assert!(refused(run.adjoint(Seed::final_state(bar).wanted(&mu))));
+    let ms = [index("ms")];
+    let kept = run.adjoint(Seed::final_state(bar).wanted(&ms)).unwrap();
+    let off = pr.options(opts(1e-8, Audit::Off)).solve().unwrap();
+    let plain = off.adjoint(Seed::final_state(bar)).unwrap();
+    assert_eq!(kept.p.ms.to_bits(), plain.p.ms.to_bits());
+    // The body mass's derivative is the solution's.
+    let case = Case {
+        model: &DeclaredModel,
+        span: (0.0, 1.0),
+        x0: [0.0; 4],
+        p,
+        dp: adrift::unit::<Bumped>("ms").unwrap(),
+        comp: 3,
+    };
+    let truth = extrapolated(&case, p.ms);
+    let tol = 1e-11 + 1e-8 * run.final_state[3].abs();
+    assert!(
+        holds(kept.p.ms, truth, 1e-8, tol, p.ms),
+        "{} vs {truth}",
+        kept.p.ms
+    );
+}

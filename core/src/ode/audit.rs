@@ -57,12 +57,12 @@ use crate::error::Error;
 /// each weighed by how far the loss's sensitivity has shrunk since) outweigh
 /// the derivative, in the audit's terms (`rtol` times the parts against
 /// the move it allows).
-/// The seed's step steer and the trimmed braking car read 1–30 (their
-/// tangents grow to their end); Van der Pol's probe through a jump 7·10³
-/// at rtol 1e-4 and 4·10⁶ from 1e-6 on; a quarter car over a bump, whose
-/// wheel's derivative in its mass is 1.6e-8 at the end after a peak of
-/// 1.0e-3 over the bump, 6·10⁴ forward and 2·10³ in the adjoint, with the
-/// derivative 7000·rtol off at every rtol.
+/// The seed's step steer reads 5 forward and 7–58 in the adjoint at rtol
+/// 1e-9 to 1e-4 (its tangents grow to their end); Van der Pol's probe
+/// through a jump 7·10³ at rtol 1e-4 and 4·10⁶ from 1e-6 on; a quarter
+/// car over a bump, whose wheel's velocity derivative in its mass ends at
+/// 1.7e-6 after a peak of 7e-2 over the bump, 3·10⁴ forward and 7·10² in
+/// the adjoint, the derivative 3340·rtol off at rtol 1e-8.
 pub const AUDIT_GAIN: f64 = crate::error::AUDIT_GAIN;
 
 /// How many times `rtol` (at least 1e-8) a derivative may move, relative
@@ -173,7 +173,7 @@ pub(crate) fn tangent_gain<const N: usize>(
 /// alone read 1–10 on the quarter car's wheel velocity, whose derivative
 /// in the wheel's mass was 3000·rtol off.) A decay (`λ·x` constant) weighs
 /// each part by 1.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub(crate) struct Parts {
     /// The largest `‖λ‖` from the end back to the current step.
     pub reach: f64,
@@ -184,7 +184,7 @@ pub(crate) struct Parts {
     /// Scratch: the cotangent at this step, flattened.
     now: Vec<f64>,
     /// Per parameter: the weighed sum of the steps' parts.
-    pub weighed: Vec<f64>,
+    weighed: Vec<f64>,
 }
 
 impl Parts {
