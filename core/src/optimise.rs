@@ -57,7 +57,13 @@
 //! a start far from the limit must not loosen it), the Lagrangian's
 //! gradient (projected on the bounds) below `tolerance`, complementarity
 //! to `tolerance`. Where the penalty has not yet pushed the design that
-//! close, the outer iterations go on, the penalty growing. Otherwise an
+//! close, the outer iterations go on, the penalty growing. A limit far
+//! below its constraint's size or slope (`1e6·x ≤ 1e-9`: `σ` is 2e4) is
+//! met by the search only to its resolution at that size; there, and
+//! before any verdict that the search stalled or ran out, Newton steps on
+//! the constraints near their limits put them on the limits in their own
+//! terms (`polish`), and the design they reach is returned if it passes
+//! the same conditions. Otherwise an
 //! error says which condition failed and where; a design the model cannot
 //! evaluate (an error from `evaluate`) is reported with its parameters.
 
@@ -67,6 +73,8 @@ use argmin::core::{CostFunction, Executor, Gradient, State, TerminationReason};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use std::cell::{Cell, RefCell};
+
+mod polish;
 
 /// Minimise or maximise the objective.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -678,6 +686,94 @@ fn minimise_in_y<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     Ok((taken, None))
 }
 
+/// A design that meets the first-order conditions, with what they were
+/// measured from: the outer loop's, or [`polish`]'s.
+struct Found {
+    theta: Vec<f64>,
+    outputs: Outputs,
+    /// Per constraint, its multiplier in the scaled units.
+    multipliers: Vec<f64>,
+    /// The scaled objective's and constraints' gradients at `theta`.
+    df: Vec<f64>,
+    dc: Vec<Vec<f64>>,
+    at_bound: Vec<(usize, f64)>,
+    gradient_norm: f64,
+    violation: f64,
+}
+
+impl Found {
+    /// The result: each constraint's state and multiplier in its own
+    /// units. `dc0` is the constraints' scaled gradients at the start,
+    /// `counts` the outer iterations, L-BFGS iterations and evaluations.
+    fn optimum(
+        self,
+        scaled: &Scaled<'_>,
+        o0: &Outputs,
+        dc0: &[Vec<f64>],
+        counts: (usize, u64, usize),
+        tol: f64,
+    ) -> Optimum {
+        let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let (df, dc, next) = (&self.df, &self.dc, &self.multipliers);
+        let sign = scaled.sign();
+        let constraints = (scaled.problem.constraints.iter().enumerate())
+            .map(|(i, k)| {
+                // d f̃*/d b = λ ∂c̃/∂b, with c̃ = ±(g − b)/σ.
+                let dc_db = match k.limit {
+                    Limit::AtMost(_) => -1.0,
+                    Limit::AtLeast(_) => 1.0,
+                } / scaled.constraints[i];
+                // Active: its pull on the design, against the
+                // objective's, is above the tolerance (a multiplier of
+                // 1e-13 is a constraint that merely touches its limit).
+                let pull = next[i] * norm(&dc[i]) / norm(df).max(f64::MIN_POSITIVE);
+                // A constraint whose gradient vanishes on its limit
+                // (x² ≤ 0: an equality in disguise) holds the design
+                // with an unbounded multiplier: its slope in the limit
+                // is not a number to print.
+                let degenerate = pull > tol && norm(&dc[i]) < 1e-4 * norm(&dc0[i]);
+                ConstraintState {
+                    name: k.name.clone(),
+                    limit: k.limit,
+                    value: self.outputs.constraints[i],
+                    active: pull > tol,
+                    // `+ 0.0`: an inactive constraint's is 0, not −0.
+                    d_objective_d_limit: (!degenerate)
+                        .then(|| sign * scaled.objective * next[i] * dc_db + 0.0),
+                }
+            })
+            .collect();
+        let (outer_iterations, iterations, evaluations) = counts;
+        Optimum {
+            values: self.theta,
+            objective: self.outputs.objective,
+            start_objective: o0.objective,
+            d_objective: self.outputs.d_objective,
+            constraints,
+            at_bound: self.at_bound,
+            outer_iterations,
+            iterations,
+            evaluations,
+            gradient_norm: self.gradient_norm,
+            max_violation: self.violation,
+        }
+    }
+}
+
+/// What is said of constraints met only to the search's resolution: that
+/// the steps onto their limits leave the bounds, where they did, else
+/// that it is below what the search resolves.
+fn unresolved(blocked: bool) -> &'static str {
+    if blocked {
+        "the step onto the limits from there leaves the bounds, so within them they cannot be \
+         met, to the first order (widen the bounds or move the limits)"
+    } else {
+        "whether it can be met is below what the search resolves, and steps onto the limits \
+         from there found no design that meets the first-order conditions (state the constraint \
+         in units nearer its limit's size, or loosen the tolerance)"
+    }
+}
+
 fn describe(problem: &Problem, theta: &[f64]) -> String {
     (problem.variables.iter().zip(theta))
         .map(|(v, t)| format!("{} = {}", v.name, num(*t)))
@@ -974,6 +1070,35 @@ where
     // (over its limit in its own terms only): then none of them says the
     // constraints may not be satisfiable.
     let mut unresolved_only = false;
+    // Where the search ends short of an optimum, Newton steps on the
+    // constraints near their limits may still reach one ([`polish`]):
+    // tried where the violation is below the search's resolution (at
+    // most three times), and before any verdict that the search stalled
+    // or ran out.
+    let mut polishes = 0;
+    // Whether the last such steps were held back by the bounds: the
+    // limits cannot then be reached within them, to the first order.
+    let mut blocked = false;
+    let mut last: Option<(Vec<f64>, Outputs)> = None;
+    macro_rules! polished {
+        ($theta:expr, $o:expr, $outer:expr) => {
+            match polish::polish(
+                &scaled,
+                &evaluate,
+                &evaluations,
+                settings.max_evaluations,
+                $theta,
+                $o,
+                tol,
+            ) {
+                Ok(found) => {
+                    let counts = ($outer, iterations, evaluations.get());
+                    return Ok(found.optimum(&scaled, &o0, &dc0, counts, tol));
+                }
+                Err(short) => short,
+            }
+        };
+    }
     for outer in 1..=settings.max_outer {
         let sub = Subproblem {
             scaled: &scaled,
@@ -1033,9 +1158,8 @@ where
             .map(|(i, k)| {
                 if c[i] <= tol {
                     format!(
-                        "`{} {}` (over its limit by {} of it: met to the search's resolution at \
-                         its scale, {}, but a limit this small beside it needs the constraint in \
-                         other units or a looser tolerance)",
+                        "`{} {}` (over its limit by {} of it, though met to the search's \
+                         resolution at its scale, {})",
                         k.name,
                         k.limit,
                         num(excess[i]),
@@ -1046,6 +1170,11 @@ where
                 }
             })
             .collect();
+        if unresolved_only && polishes < 3 {
+            polishes += 1;
+            blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
+        }
+        last = Some((theta.clone(), o.clone()));
         // A multiplier measured against the objective's gradient (what it
         // balances: 1 when the constraint's pull matches it), so a
         // constraint just off its limit with a small but real multiplier
@@ -1170,47 +1299,23 @@ where
             continue;
         }
         if passes {
-            let sign = scaled.sign();
-            let states = (problem.constraints.iter().enumerate())
-                .map(|(i, k)| {
-                    // d f̃*/d b = λ ∂c̃/∂b, with c̃ = ±(g − b)/σ.
-                    let dc_db = match k.limit {
-                        Limit::AtMost(_) => -1.0,
-                        Limit::AtLeast(_) => 1.0,
-                    } / scaled.constraints[i];
-                    // Active: its pull on the design, against the
-                    // objective's, is above the tolerance (a multiplier of
-                    // 1e-13 is a constraint that merely touches its limit).
-                    let pull = next[i] * norm(&dc[i]) / norm(&df).max(f64::MIN_POSITIVE);
-                    // A constraint whose gradient vanishes on its limit
-                    // (x² ≤ 0: an equality in disguise) holds the design
-                    // with an unbounded multiplier: its slope in the limit
-                    // is not a number to print.
-                    let degenerate = pull > tol && norm(&dc[i]) < 1e-4 * norm(&dc0[i]);
-                    ConstraintState {
-                        name: k.name.clone(),
-                        limit: k.limit,
-                        value: o.constraints[i],
-                        active: pull > tol,
-                        // `+ 0.0`: an inactive constraint's is 0, not −0.
-                        d_objective_d_limit: (!degenerate)
-                            .then(|| sign * scaled.objective * next[i] * dc_db + 0.0),
-                    }
-                })
-                .collect();
-            return Ok(Optimum {
-                values: theta,
-                objective: o.objective,
-                start_objective: o0.objective,
-                d_objective: o.d_objective,
-                constraints: states,
+            let found = Found {
+                theta,
+                outputs: o,
+                multipliers: next,
+                df,
+                dc,
                 at_bound,
-                outer_iterations: outer,
-                iterations,
-                evaluations: evaluations.get(),
                 gradient_norm,
-                max_violation: violation,
-            });
+                violation,
+            };
+            return Ok(found.optimum(
+                &scaled,
+                &o0,
+                &dc0,
+                (outer, iterations, evaluations.get()),
+                tol,
+            ));
         }
         // Twelve capped retries still stepped out of what the model can
         // run, short of an optimum. The next outer iteration's multipliers
@@ -1241,6 +1346,7 @@ where
             0
         };
         if stalled >= 2 {
+            blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
             let why = if violated.is_empty() {
                 let grew = o.objective.abs() > 1e3 * o0.objective.abs().max(f64::MIN_POSITIVE);
                 format!(
@@ -1259,10 +1365,7 @@ where
                     }
                 )
             } else if unresolved_only {
-                format!(
-                    "{}; whether it can be met is below what the search resolves",
-                    violated.join(", ")
-                )
+                format!("{}; {}", violated.join(", "), unresolved(blocked))
             } else {
                 format!(
                     "{} still violated and the violation no longer falls: the constraints may \
@@ -1340,11 +1443,13 @@ where
             // ±1e9 has a slope of 1e-8 of its violation per unit, below
             // what the search follows, and was called a local minimum of
             // the violation.
+            blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
             if unresolved_only {
                 return Err(Error::InvalidArgument(format!(
-                    "{} at {} ({report}); whether it can be met is below what the search resolves",
+                    "{} at {} ({report}); {}",
                     violated.join(", "),
-                    describe(problem, &theta)
+                    describe(problem, &theta),
+                    unresolved(blocked)
                 )));
             }
             if violation_falls(&scaled, &theta, &c, &dc) {
@@ -1371,14 +1476,14 @@ where
         last_violation = violation.min(last_violation);
         lambda = next;
     }
+    if let Some((theta, o)) = &last {
+        blocked = polished!(theta, o, settings.max_outer) == polish::Short::Blocked;
+    }
     let what = if violated.is_empty() {
         "it needs more outer iterations (max_outer), or the outputs are not smooth enough there"
             .to_string()
     } else if unresolved_only {
-        format!(
-            "{}; whether it can be met is below what the search resolves",
-            violated.join(", ")
-        )
+        format!("{}; {}", violated.join(", "), unresolved(blocked))
     } else {
         format!(
             "{} still violated: the constraints may not be satisfiable together within the \

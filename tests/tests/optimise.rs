@@ -724,12 +724,12 @@ fn a_small_nonzero_limit_is_not_met_by_a_floor() {
             })
         };
         match optimise(&p, f, &Settings::default()) {
-            // Infeasible, or (the first, a limit of 1e-9 against a scale
-            // of 0.01) below what the search resolves: never an optimum.
+            // Infeasible: the lower bound holds back the step onto the
+            // limit (1e-9 against a scale of 0.01 in the first). Never
+            // an optimum.
             Err(e) => {
                 let e = e.to_string();
-                let said =
-                    e.contains("still violated") || e.contains("below what the search resolves");
+                let said = e.contains("leaves the bounds, so within them they cannot be met");
                 assert!(said, "{e}")
             }
             Ok(o) => panic!("[{lo}, {hi}], g ≤ {limit}: an optimum at {:?}", o.values),
@@ -789,31 +789,49 @@ fn a_limit_far_from_the_start_is_not_called_a_local_minimum_of_the_violation() {
     }
 }
 
-/// A limit far below the constraint's own size (`1e6·x ≤ 1e-9` on [−1, 1])
-/// is met to the search's resolution at that size but not in the limit's
-/// own terms: the error says so, rather than only that the constraints
-/// may not be satisfiable (x = 0 meets it).
+/// A limit far below the constraint's own size or slope (`1e6·x ≤ 1e-9`,
+/// `x² ≤ 1e-18`, `x ≤ 1e-9` on [−10, 10]) is met in its own terms, not
+/// only to the search's resolution at that size (σ = 2e4 for the first):
+/// each came back refused, or stalled as "not smooth", before the Newton
+/// steps onto the limits. The optimum is known: the limit's root.
 #[test]
-fn a_limit_below_the_search_s_resolution_is_named_as_such() {
-    let p = problem(
-        Sense::Minimise,
-        vec![var("x", 0.5, -1.0, 1.0)],
-        vec![("g", Limit::AtMost(1e-9))],
-    );
-    let f = |v: &[f64]| {
-        Ok(Outputs {
-            objective: (v[0] - 1.0).powi(2),
-            d_objective: vec![2.0 * (v[0] - 1.0)],
-            constraints: vec![1e6 * v[0]],
-            d_constraints: vec![vec![1e6]],
-        })
-    };
-    match optimise(&p, f, &Settings::default()) {
-        Ok(o) => assert!(holds(1e6 * o.values[0], Limit::AtMost(1e-9), 1e-6), "{o:?}"),
-        Err(e) => assert!(
-            e.to_string()
-                .contains("in other units or a looser tolerance"),
-            "{e}"
-        ),
+fn a_limit_far_below_its_constraint_s_size_is_met_in_its_own_terms() {
+    type Case = (&'static str, Limit, fn(f64) -> (f64, f64), f64, f64);
+    let cases: [Case; 4] = [
+        ("1e6 x", Limit::AtMost(1e-9), |x| (1e6 * x, 1e6), 1e-15, 1.0),
+        ("x²", Limit::AtMost(1e-18), |x| (x * x, 2.0 * x), 1e-9, 1.0),
+        ("x", Limit::AtMost(1e-9), |x| (x, 1.0), 1e-9, 1.0),
+        ("x", Limit::AtLeast(1e-9), |x| (x, 1.0), 1e-9, -1.0),
+    ];
+    for (name, limit, g, optimum, target) in cases {
+        for start in [0.5, 5.0, -3.0] {
+            let p = problem(
+                Sense::Minimise,
+                vec![var("x", start, -10.0, 10.0)],
+                vec![(name, limit)],
+            );
+            let f = |v: &[f64]| {
+                let (c, dc) = g(v[0]);
+                Ok(Outputs {
+                    objective: (v[0] - target).powi(2),
+                    d_objective: vec![2.0 * (v[0] - target)],
+                    constraints: vec![c],
+                    d_constraints: vec![vec![dc]],
+                })
+            };
+            let o = optimise(&p, f, &Settings::default())
+                .unwrap_or_else(|e| panic!("{name} {limit} from {start}: {e}"));
+            let x = o.values[0];
+            assert!(
+                holds(g(x).0, limit, 1e-6),
+                "{name} {limit} from {start}: {o:?}"
+            );
+            assert!(
+                (x - optimum).abs() <= 1e-6 * optimum,
+                "{name} {limit} from {start}: x = {x}"
+            );
+            assert!(o.constraints[0].active, "{o:?}");
+            assert!(o.evaluations < 600, "{name} from {start}: {o:?}");
+        }
     }
 }
