@@ -152,3 +152,34 @@ fn checkpointed_integral_is_identical() {
     assert_eq!(got.0, want.0);
     assert_eq!(adrift::flatten(&got.1.p), adrift::flatten(&want.1.p));
 }
+
+/// A seed that carries the outputs' or the events' cotangents is refused,
+/// not read as the final state's alone (their terms would be dropped
+/// without a word), and the message says where such a loss goes.
+#[test]
+fn a_seed_with_outputs_or_events_is_refused() {
+    let sol = Problem::new(&Model, (0.0, 1.0), [0.0; 2], seed())
+        .solve()
+        .unwrap();
+    let outputs = [[1.0, 0.0]];
+    let events = [(1.0, [0.0, 1.0])];
+    for s in [
+        Seed::final_state([0.0; 2]).outputs(&outputs),
+        Seed::final_state([0.0; 2]).outputs(&[]),
+        Seed::final_state([1.0, 0.0]).events(&events),
+    ] {
+        let e = sol.adjoint_integral(&Effort, s).unwrap_err();
+        assert!(matches!(e, adrift::Error::InvalidArgument(_)), "{e:?}");
+        assert!(
+            e.to_string()
+                .contains("takes the final state's cotangent alone")
+                && e.to_string().contains("Run::adjoint"),
+            "{e}"
+        );
+    }
+    // The final state's alone, wanted entries or not, is taken.
+    assert!(
+        sol.adjoint_integral(&Effort, Seed::final_state([1.0, 0.0]).wanted(&[0]))
+            .is_ok()
+    );
+}
