@@ -1810,7 +1810,26 @@ fn fit_cmd(a: &FitArgs) -> Result<(), Error> {
     );
     for (k, p) in free.iter().enumerate() {
         let se = if f.uninformed.contains(&k) {
-            "± ∞ (the data carry no information on it alone)".to_string()
+            // Those it trades off with, where the data fix only a
+            // combination (a product: ρ = ±1); else none the data see.
+            let partners: Vec<&str> = (f.unidentifiable.iter())
+                .filter_map(|&(i, j, _)| match (i == k, j == k) {
+                    (true, _) => Some(free[j].name.as_str()),
+                    (_, true) => Some(free[i].name.as_str()),
+                    _ => None,
+                })
+                .filter(|n| f.uninformed.iter().any(|&u| free[u].name == *n))
+                .collect();
+            if partners.is_empty() {
+                "± ∞ (these data do not determine it: fix it, or fit to a test that excites it)"
+                    .to_string()
+            } else {
+                format!(
+                    "± ∞ (these data determine it only together with {}: fix all but one of \
+                     them, or add a test that separates them)",
+                    partners.join(", ")
+                )
+            }
         } else {
             format!("± {}", num(f.standard_errors[k]))
         };
