@@ -74,6 +74,7 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use std::cell::{Cell, RefCell};
 
+mod beyond;
 mod polish;
 
 /// Minimise or maximise the objective.
@@ -306,7 +307,8 @@ impl Scaled<'_> {
     }
 
     /// Moves out each window edge that is not a bound and holds the design
-    /// back (the descent direction `−g` points out through it), to twenty
+    /// back (the descent direction `−g` points out through it, the design
+    /// within [`EDGE`] of the window's width from it), to twenty
     /// times the width about the design, and puts `z` where `theta` is in
     /// the new window. Whether any moved (the caller clears the cache: a
     /// `z` now means another design).
@@ -316,8 +318,8 @@ impl Scaled<'_> {
             let (lo, hi) = v.bounds;
             let (wlo, whi) = self.windows[k];
             let u = (theta[k] - wlo) / (whi - wlo);
-            let out = (u <= 1e-8 && wlo > lo && g[k] > 0.0)
-                || (u >= 1.0 - 1e-8 && whi < hi && g[k] < 0.0);
+            let out = (u <= EDGE && wlo > lo && g[k] > 0.0)
+                || (u >= 1.0 - EDGE && whi < hi && g[k] < 0.0);
             if out {
                 let half = 10.0 * (whi - wlo);
                 self.windows[k] = ((theta[k] - half).max(lo), (theta[k] + half).min(hi));
@@ -686,6 +688,14 @@ fn minimise_in_y<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     Ok((taken, None))
 }
 
+/// The start, for the result: its outputs, its constraints' scaled
+/// gradients (in the scales the result is measured in) and its design.
+struct Start<'a> {
+    outputs: &'a Outputs,
+    dc: &'a [Vec<f64>],
+    theta: &'a [f64],
+}
+
 /// A design that meets the first-order conditions, with what they were
 /// measured from: the outer loop's, or [`polish`]'s.
 struct Found {
@@ -708,12 +718,18 @@ impl Found {
     fn optimum(
         self,
         scaled: &Scaled<'_>,
-        o0: &Outputs,
-        dc0: &[Vec<f64>],
+        start: Start<'_>,
         counts: (usize, u64, usize),
         tol: f64,
     ) -> Optimum {
+        let (o0, dc0) = (start.outputs, start.dc);
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let norm2 = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
+        // How far the design went from the start, in the units `d`.
+        let went = norm2(
+            &mut (self.theta.iter().zip(start.theta).zip(&scaled.units))
+                .map(|((t, t0), d)| (t - t0) / d),
+        );
         let (df, dc, next) = (&self.df, &self.dc, &self.multipliers);
         let sign = scaled.sign();
         let constraints = (scaled.problem.constraints.iter().enumerate())
@@ -731,7 +747,20 @@ impl Found {
                 // (x² ≤ 0: an equality in disguise) holds the design
                 // with an unbounded multiplier: its slope in the limit
                 // is not a number to print.
-                let degenerate = pull > tol && norm(&dc[i]) < 1e-4 * norm(&dc0[i]);
+                // So is one whose gradient turns so fast that it changes
+                // by a tenth within the band the limit is met to (from
+                // the start, x² ≤ 0 came to 5.9e-5, and read −17 000):
+                // its bend between the start and here, times that band,
+                // against its slope squared.
+                let slope = norm2(&mut dc[i].iter().copied());
+                let bend = if went > 0.0 {
+                    norm2(&mut dc[i].iter().zip(&dc0[i]).map(|(a, b)| a - b)) / went
+                } else {
+                    0.0
+                };
+                let band = tol * scaled.allowances[i] / scaled.constraints[i];
+                let degenerate = pull > tol
+                    && (norm(&dc[i]) < 1e-4 * norm(&dc0[i]) || bend * band > 0.1 * slope * slope);
                 ConstraintState {
                     name: k.name.clone(),
                     limit: k.limit,
@@ -854,14 +883,29 @@ fn curvature<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     }
 }
 
-/// How many times narrower than its unit `d` a variable's own window (the
-/// one a start at the design would get) must be before the scales are
-/// measured again there: the design has moved far from the start, towards
-/// an answer much smaller than it.
+/// How many times the scales may be measured again where the design has
+/// gone (each time they change at least tenfold).
+const MAX_RESCALES: usize = 20;
+
+/// How near a window edge that is not a bound (in its width) a design
+/// the gradient pushes through it must be for the edge to move out. Not
+/// nearer: the change of variable flattens towards an edge (`dθ/dz → 0`),
+/// and L-BFGS stalled 1e-7 short of one with the slope pointing out
+/// (`(x/1e9 − 2)²` from 0, at x = 10 in a window of [0, 10]).
+const EDGE: f64 = 1e-4;
+
+/// How many times a candidate may be set aside for a better design past
+/// its search window ([`beyond`]).
+const PROBES: usize = 8;
+
+/// How many times narrower (or wider) than its unit `d` a variable's own
+/// window (the one a start at the design would get) must be before the
+/// scales are measured again there: the design has moved far from the
+/// start, towards an answer much smaller (or larger) than it.
 const RESCALE: f64 = 100.0;
 
-/// How many times narrower than its unit a variable's own window must be
-/// for a design that meets the first-order conditions in the start's
+/// How many times narrower (or wider) than its unit a variable's own
+/// window must be for a design that meets the first-order conditions in the start's
 /// scales to be measured again before it is returned: met there too, it
 /// is; else the search goes on in them.
 const CONFIRM: f64 = 10.0;
@@ -1076,6 +1120,8 @@ where
     // most three times), and before any verdict that the search stalled
     // or ran out.
     let mut polishes = 0;
+    let mut probes = 0;
+    let mut rescales = 0;
     // Whether the last such steps were held back by the bounds: the
     // limits cannot then be reached within them, to the first order.
     let mut blocked = false;
@@ -1093,7 +1139,12 @@ where
             ) {
                 Ok(found) => {
                     let counts = ($outer, iterations, evaluations.get());
-                    return Ok(found.optimum(&scaled, &o0, &dc0, counts, tol));
+                    let start = Start {
+                        outputs: &o0,
+                        dc: &dc0,
+                        theta: &start,
+                    };
+                    return Ok(found.optimum(&scaled, start, counts, tol));
                 }
                 Err(short) => short,
             }
@@ -1255,13 +1306,20 @@ where
         // scales, and the outer iteration is done again. So is a design
         // that meets the conditions in the start's scales but is ten times
         // smaller than the start: it is returned only if it meets them in
-        // its own. The units only shrink (each time at least tenfold), so
-        // this ends.
+        // its own. So, the other way, is a design far larger than the unit
+        // its variable started in (from 0 in a box of [0, 1e7], a window
+        // of 10 and an optimum of 1e6: measured in the start's unit the
+        // slope there read 1e-6 at 0.5 % from the optimum). Each time the
+        // units change at least tenfold, and they are measured again at
+        // most `MAX_RESCALES` times, so this ends.
         let own = windows_about(problem, &theta);
-        let narrower =
-            |by: f64| (own.iter().zip(&scaled.units)).any(|(w, d)| by * (w.1 - w.0) <= *d);
+        let apart = |by: f64| {
+            (own.iter().zip(&scaled.units))
+                .any(|(w, d)| by * (w.1 - w.0) <= *d || w.1 - w.0 >= by * d)
+        };
         let passes = violation <= tol && gradient_norm <= tol && complementarity <= tol;
-        if narrower(RESCALE) || (passes && narrower(CONFIRM)) {
+        if rescales < MAX_RESCALES && (apart(RESCALE) || (passes && apart(CONFIRM))) {
+            rescales += 1;
             let units: Vec<f64> = own.iter().map(|w| w.1 - w.0).collect();
             let bend = curvature(
                 problem,
@@ -1292,11 +1350,44 @@ where
             (scaled.units, scaled.windows) = (units, own);
             *cache.borrow_mut() = None;
             (rho, last_violation, last_z, stalled) = (10.0, f64::INFINITY, None, 0);
+            polishes = 0;
             report = format!(
                 "after {outer} outer iterations: the scales were measured again at {}",
                 describe(problem, &theta)
             );
             continue;
+        }
+        // A box that reaches far past a window the design is measured in
+        // may hold a better design than any gradient there shows
+        // ([`beyond`]): looked at before a design is returned, and the
+        // search goes on from a better one (each time lower, at most
+        // `PROBES` times).
+        if passes && probes < PROBES {
+            let better = beyond::beyond(
+                &scaled,
+                &evaluate,
+                &evaluations,
+                settings.max_evaluations,
+                &theta,
+                &o,
+                &g,
+                tol,
+            );
+            if let Some(b) = better {
+                probes += 1;
+                scaled.windows[b.variable] = b.window;
+                z = (b.theta.iter().zip(&scaled.windows))
+                    .map(|(t, w)| inverse(*t, Some(*w)))
+                    .collect();
+                *cache.borrow_mut() = None;
+                (last_z, stalled, last_violation) = (None, 0, f64::INFINITY);
+                report = format!(
+                    "after {outer} outer iterations: a better design lay past the search window \
+                     at {}",
+                    describe(problem, &b.theta)
+                );
+                continue;
+            }
         }
         if passes {
             let found = Found {
@@ -1309,13 +1400,12 @@ where
                 gradient_norm,
                 violation,
             };
-            return Ok(found.optimum(
-                &scaled,
-                &o0,
-                &dc0,
-                (outer, iterations, evaluations.get()),
-                tol,
-            ));
+            let start = Start {
+                outputs: &o0,
+                dc: &dc0,
+                theta: &start,
+            };
+            return Ok(found.optimum(&scaled, start, (outer, iterations, evaluations.get()), tol));
         }
         // Twelve capped retries still stepped out of what the model can
         // run, short of an optimum. The next outer iteration's multipliers
@@ -1347,7 +1437,17 @@ where
         };
         if stalled >= 2 {
             blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
-            let why = if violated.is_empty() {
+            let why = if violated.is_empty() && tol < 1e-8 {
+                // Near an optimum the objective moves by the square of a
+                // step: at a tolerance of 1e-10 its changes are below its
+                // own round-off, and the line search cannot tell them.
+                format!(
+                    "a tolerance of {} is finer than the search resolves on these outputs (near \
+                     an optimum the objective's changes fall below its round-off): try 1e-8; or \
+                     the outputs are not smooth there, or their gradients do not match their values",
+                    num(tol)
+                )
+            } else if violated.is_empty() {
                 let grew = o.objective.abs() > 1e3 * o0.objective.abs().max(f64::MIN_POSITIVE);
                 format!(
                     "its outputs are not smooth there (a minimum over cases has a kink), their \

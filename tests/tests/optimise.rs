@@ -835,3 +835,114 @@ fn a_limit_far_below_its_constraint_s_size_is_met_in_its_own_terms() {
         }
     }
 }
+
+/// A variable started at 0 in a box far wider than its window (y in
+/// [0, 1e7], a window of 10) with its optimum at 1e6: its slope at the
+/// start, 2e-6 per unit, read as stationary beside x's, and `Ok` came back
+/// at y = 1e-5 with the objective at 1 (its minimum is 0; with `x/1e-6 +
+/// y/1e6 ≤ 1`, at 1 instead of 0.5 and a multiplier of −2.7e-8 instead of
+/// −1). The box past the window is looked at before a design is returned,
+/// and the scales are measured again where the design has grown.
+#[test]
+fn a_variable_whose_optimum_lies_far_past_its_start_window_reaches_it() {
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.0, 0.0, 10.0), var("y", 0.0, 0.0, 1e7)],
+        vec![],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: (v[0] - 1.0).powi(2) + (v[1] / 1e6 - 1.0).powi(2),
+            d_objective: vec![2.0 * (v[0] - 1.0), 2.0 * (v[1] / 1e6 - 1.0) / 1e6],
+            constraints: vec![],
+            d_constraints: vec![],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert!((o.values[0] - 1.0).abs() < 1e-5, "{o:?}");
+    assert!((o.values[1] / 1e6 - 1.0).abs() < 1e-5, "{o:?}");
+    assert!(o.objective < 1e-9 && o.evaluations < 200, "{o:?}");
+    // With a constraint the way on lies along it, in both variables.
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.0, 0.0, 10e-6), var("y", 0.0, 0.0, 1e7)],
+        vec![("x/1e-6 + y/1e6", Limit::AtMost(1.0))],
+    );
+    let f = |v: &[f64]| {
+        let (a, b) = (v[0] / 1e-6, v[1] / 1e6);
+        Ok(Outputs {
+            objective: (a - 1.0).powi(2) + (b - 1.0).powi(2),
+            d_objective: vec![2.0 * (a - 1.0) / 1e-6, 2.0 * (b - 1.0) / 1e6],
+            constraints: vec![a + b],
+            d_constraints: vec![vec![1e6, 1e-6]],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert!((o.values[0] / 1e-6 - 0.5).abs() < 1e-5, "{o:?}");
+    assert!((o.values[1] / 1e6 - 0.5).abs() < 1e-5, "{o:?}");
+    assert!((o.objective - 0.5).abs() < 1e-5, "{o:?}");
+    let m = o.constraints[0].d_objective_d_limit.unwrap();
+    assert!((m + 1.0).abs() < 1e-4, "{o:?}");
+}
+
+/// Smooth problems that stalled and were refused as "not smooth": a
+/// window edge L-BFGS stopped 1e-7 short of with the slope pointing out
+/// (`(x/1e9 − 2)²` from 0 on [0, 1e10], held at x = 10), and an optimum
+/// on a bound where the slope vanishes (`(x − 3)²` on [3, 1e6] and
+/// [3, 1e12] from the top, stalled at 3.00003 and 3.00025).
+#[test]
+fn a_window_edge_or_a_flat_bound_does_not_stall_the_search() {
+    let p = problem(Sense::Minimise, vec![var("x", 0.0, 0.0, 1e10)], vec![]);
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: (v[0] / 1e9 - 2.0).powi(2),
+            d_objective: vec![2.0 * (v[0] / 1e9 - 2.0) / 1e9],
+            constraints: vec![],
+            d_constraints: vec![],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert!((o.values[0] / 2e9 - 1.0).abs() < 1e-6, "{o:?}");
+    for hi in [1e6, 1e12] {
+        let p = problem(Sense::Minimise, vec![var("x", hi, 3.0, hi)], vec![]);
+        let f = |v: &[f64]| {
+            Ok(Outputs {
+                objective: (v[0] - 3.0).powi(2),
+                d_objective: vec![2.0 * (v[0] - 3.0)],
+                constraints: vec![],
+                d_constraints: vec![],
+            })
+        };
+        let o = optimise(&p, f, &Settings::default()).unwrap_or_else(|e| panic!("{hi}: {e}"));
+        assert!((o.values[0] - 3.0).abs() < 1e-6, "{o:?}");
+    }
+}
+
+/// `x² ≤ 0` from 0.5 (min (x − 1)²) came to x = 5.9e-5 and printed a
+/// multiplier of −17 000: the sensitivity at the limit is unbounded, and
+/// the number was only how near the search had come.
+#[test]
+fn a_vanishing_constraint_gradient_has_no_multiplier_from_any_start() {
+    for start in [0.5, 0.0, -1.5] {
+        let p = problem(
+            Sense::Minimise,
+            vec![var("x", start, -2.0, 2.0)],
+            vec![("x²", Limit::AtMost(0.0))],
+        );
+        let f = |v: &[f64]| {
+            Ok(Outputs {
+                objective: (v[0] - 1.0).powi(2),
+                d_objective: vec![2.0 * (v[0] - 1.0)],
+                constraints: vec![v[0] * v[0]],
+                d_constraints: vec![vec![2.0 * v[0]]],
+            })
+        };
+        let o = optimise(&p, f, &Settings::default()).unwrap();
+        assert!(o.values[0].abs() < 1e-2, "{o:?}");
+        let c = &o.constraints[0];
+        assert!(
+            c.active && c.d_objective_d_limit.is_none(),
+            "from {start}: {o:?}"
+        );
+    }
+}

@@ -14,11 +14,12 @@
 //! negative one drops its constraint, and the steps are taken again
 //! without it), and it is returned only if every constraint is met in its
 //! own terms and the Lagrangian's projected gradient is below the
-//! tolerance. Otherwise nothing is returned and the search's own verdict
+//! tolerance, in scales that are the design's own (else the outer loop
+//! measures them again first). Otherwise nothing is returned and the search's own verdict
 //! stands: this can turn a refusal into an optimum only where the
 //! first-order conditions hold.
 
-use super::{Found, Outputs, Scaled, check_outputs};
+use super::{CONFIRM, EDGE, Found, Outputs, Scaled, check_outputs, windows_about};
 use crate::Error;
 use nalgebra::{DMatrix, DVector};
 use std::cell::{Cell, RefCell};
@@ -41,12 +42,12 @@ const STEPS: usize = 40;
 
 /// How close to its limit (in the scaled units, times the tolerance) a
 /// constraint must be for the steps to put it on the limit.
-const NEAR: f64 = 10.0;
+pub(super) const NEAR: f64 = 10.0;
 
 /// The model run at `theta` directly (not through the change of variable,
 /// which resolves `θ` only to round-off of its window), `None` where it
 /// cannot be, or where the evaluation budget is spent.
-fn at<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+pub(super) fn at<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     scaled: &Scaled<'_>,
     evaluate: &RefCell<F>,
     evaluations: &Cell<usize>,
@@ -84,9 +85,34 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     o: &Outputs,
     tol: f64,
 ) -> Result<Found, Short> {
-    let (_, _, c, _) = scaled.scaled(o);
+    let (_, df, c, _) = scaled.scaled(o);
     let mut held: Vec<usize> = (0..c.len()).filter(|&i| c[i] >= -NEAR * tol).collect();
-    while !held.is_empty() {
+    // A variable all but on a bound, with the objective falling out
+    // through it, is put on it: the change of variable flattens towards a
+    // bound, and `(x − 3)²` on [3, 1e6] stalled at 3.00003, its slope
+    // pointing out and vanishing as the design neared the bound.
+    let mut snapped = theta.to_vec();
+    for (k, v) in scaled.problem.variables.iter().enumerate() {
+        let (lo, hi) = v.bounds;
+        let (wlo, whi) = scaled.windows[k];
+        let near = EDGE * (whi - wlo);
+        if wlo <= lo && theta[k] - lo <= near && df[k] >= 0.0 {
+            snapped[k] = lo;
+        } else if whi >= hi && hi - theta[k] <= near && df[k] <= 0.0 {
+            snapped[k] = hi;
+        }
+    }
+    let start = if snapped != theta {
+        let p =
+            at(scaled, evaluate, evaluations, max_evaluations, &snapped).ok_or(Short::Nothing)?;
+        Some((snapped, p))
+    } else {
+        None
+    };
+    let (theta, o) = start
+        .as_ref()
+        .map_or((theta, o), |(t, p)| (t.as_slice(), p));
+    loop {
         let (theta, o) = onto_limits(
             scaled,
             evaluate,
@@ -106,7 +132,7 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         // The multipliers that best balance the objective's gradient over
         // the variables free to move: min ‖∇f + Σ μᵢ ∇cᵢ‖ on them.
         let free: Vec<usize> = (0..n).filter(|&k| !on_bound(k)).collect();
-        let mu = if free.is_empty() {
+        let mu = if free.is_empty() || held.is_empty() {
             DVector::zeros(held.len())
         } else {
             let a = DMatrix::from_fn(free.len(), held.len(), |r, j| dc[held[j]][free[r]]);
@@ -146,7 +172,15 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         let size = df.iter().fold(1.0f64, |v, d| v.max(d.abs()));
         let gradient_norm = g.iter().fold(0.0f64, |v, gk| v.max(gk.abs())) / size;
         let violation = (scaled.excess(&o.constraints).iter()).fold(0.0f64, |v, e| v.max(*e));
-        if !(gradient_norm <= tol && violation <= tol) {
+        // Conditions met in the scales of a start ten times larger than
+        // the design say little of it (from (1e6, −2e6) they passed at
+        // 3e-5 from the optimum): the outer loop measures them again
+        // there first, as it does its own.
+        // (A variable held on a bound is held in any scale.)
+        let own = windows_about(scaled.problem, &theta);
+        let far = (own.iter().zip(&scaled.units).enumerate())
+            .any(|(k, (w, d))| !on_bound(k) && CONFIRM * (w.1 - w.0) <= *d);
+        if far || !(gradient_norm <= tol && violation <= tol) {
             return Err(Short::Nothing);
         }
         return Ok(Found {
@@ -160,14 +194,13 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             violation,
         });
     }
-    Err(Short::Nothing)
 }
 
 /// Newton steps that put each of the `held` constraints just inside its
 /// limit (half the tolerance in its own terms), or why not: a step that
 /// stops closing the gap, or one the bounds hold back entirely.
 #[allow(clippy::too_many_arguments)]
-fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+pub(super) fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     scaled: &Scaled<'_>,
     evaluate: &RefCell<F>,
     evaluations: &Cell<usize>,

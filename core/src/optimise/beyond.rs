@@ -1,0 +1,117 @@
+//! Past the search window: a last look, before a design is returned, at
+//! the room its variables' boxes leave beyond their windows.
+//!
+//! A variable's window (and the unit its gradient is measured in) comes
+//! from the start's size. Started at 0 in a box of [0, 1e7], a variable the
+//! objective needs at 1e6 is measured in a window of 10: its slope there,
+//! 2e-6 per unit for `(y/1e6 − 1)²`, is 1e-6 of a neighbour's and passes
+//! as stationary, though the objective would fall from 1 to 0 across the
+//! box. No condition at one design tells that slope from round-off, so
+//! where a box reaches past the window in the direction the Lagrangian
+//! falls, the objective is evaluated there, ten windows out and then ten
+//! times further each time (to the bound): a design that meets every
+//! constraint (after the smallest move back onto the limits it left) with
+//! an objective lower by more than the tolerance says the candidate is not
+//! the optimum, and the search goes on from it.
+
+use super::polish::{NEAR, at, onto_limits};
+use super::{Outputs, Scaled};
+use crate::Error;
+use std::cell::{Cell, RefCell};
+
+/// Rungs of the ladder at most (ten windows out, then ×10 each).
+const RUNGS: usize = 12;
+
+/// A better design past a window: the variable, its new window (about the
+/// design, as wide as the distance it moved) and the design.
+pub(super) struct Beyond {
+    pub variable: usize,
+    pub window: (f64, f64),
+    pub theta: Vec<f64>,
+}
+
+/// Looks past each window edge that is not a bound and that the
+/// Lagrangian's scaled gradient `g` points through, one variable at a time
+/// from `theta` (outputs `o`); the first variable with a better design
+/// there, or `None`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
+    scaled: &Scaled<'_>,
+    evaluate: &RefCell<F>,
+    evaluations: &Cell<usize>,
+    max_evaluations: usize,
+    theta: &[f64],
+    o: &Outputs,
+    g: &[f64],
+    tol: f64,
+) -> Option<Beyond> {
+    let sign = scaled.sign();
+    for (k, v) in scaled.problem.variables.iter().enumerate() {
+        if g[k] == 0.0 {
+            continue;
+        }
+        let (lo, hi) = v.bounds;
+        let (wlo, whi) = scaled.windows[k];
+        let (up, edge, bound) = if g[k] < 0.0 {
+            (1.0, whi, hi)
+        } else {
+            (-1.0, wlo, lo)
+        };
+        if edge == bound {
+            continue;
+        }
+        let room = (bound - theta[k]).abs();
+        let mut step = 10.0 * (whi - wlo);
+        let mut best: Option<Vec<f64>> = None;
+        let mut lowest = sign * o.objective;
+        for _ in 0..RUNGS {
+            step = step.min(room);
+            let mut probe = theta.to_vec();
+            probe[k] = (theta[k] + up * step).clamp(lo, hi);
+            let Some(mut p) = at(scaled, evaluate, evaluations, max_evaluations, &probe) else {
+                break;
+            };
+            // A move that leaves a constraint's limit behind is followed
+            // by the smallest move back onto it: along an active
+            // constraint the way on lies in several variables at once.
+            let met = |p: &Outputs| scaled.excess(&p.constraints).iter().all(|e| *e <= tol);
+            if !met(&p) {
+                let (_, _, c, _) = scaled.scaled(&p);
+                let held: Vec<usize> = (0..c.len()).filter(|&i| c[i] >= -NEAR * tol).collect();
+                let back = onto_limits(
+                    scaled,
+                    evaluate,
+                    evaluations,
+                    max_evaluations,
+                    &probe,
+                    &p,
+                    &held,
+                    tol,
+                );
+                match back {
+                    Ok((t, q)) => (probe, p) = (t, q),
+                    Err(_) => break,
+                }
+            }
+            let f = sign * p.objective;
+            if !(met(&p) && f < lowest - tol * lowest.abs()) {
+                break;
+            }
+            (best, lowest) = (Some(probe), f);
+            if step >= room {
+                break;
+            }
+            step *= 10.0;
+        }
+        if let Some(design) = best {
+            let half = (design[k] - theta[k]).abs().max(whi - wlo);
+            let window = ((design[k] - half).max(lo), (design[k] + half).min(hi));
+            return Some(Beyond {
+                variable: k,
+                window,
+                theta: design,
+            });
+        }
+    }
+    None
+}
