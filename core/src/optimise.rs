@@ -1166,10 +1166,26 @@ where
         let (inner, failed) = minimise_subproblem(&sub, &mut z, settings, f64::INFINITY)?;
         iterations += inner;
         if evaluations.get() >= settings.max_evaluations {
+            // What the last outer iteration left unmet says more than
+            // the count: a design held on a bound with its constraint
+            // violated (an overshoot that falls out of the box) ran the
+            // whole budget.
+            let why = if violated.is_empty() {
+                "near the edge of the designs the model can run, or with outputs that are not \
+                 smooth, it can take that many"
+                    .to_string()
+            } else {
+                format!(
+                    "{} still violated there: the constraints may not be met from this start \
+                     within the bounds (the method is local: start elsewhere or narrow the \
+                     bounds), or near the edge of the designs the model can run it can take \
+                     that many",
+                    violated.join(", ")
+                )
+            };
             return Err(Error::InvalidArgument(format!(
                 "the optimisation of {} reached its evaluation limit ({}, max_evaluations) before \
-                 the first-order conditions held ({}); near the edge of the designs the \
-                 model can run, or with outputs that are not smooth, it can take that many",
+                 the first-order conditions held ({}); {why}",
                 problem.objective,
                 settings.max_evaluations,
                 if report.is_empty() {

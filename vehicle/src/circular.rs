@@ -252,10 +252,16 @@ pub fn circle<M: Model<N>, const N: usize>(
     Derivative::<M, N>::at(&at, x, d, ay)?.point(radius.is_some())
 }
 
-fn check_lateral_accel(ay: f64) -> Result<(), Error> {
-    if !(ay.is_finite() && ay != 0.0 && ay.abs() <= 30.0) {
+/// The largest lateral acceleration a steady circle is asked for, m/s²:
+/// three times what a road tyre holds, so a car that cannot hold it is
+/// told so by the circle itself, not by this bound.
+pub const MAX_LATERAL_ACCEL: f64 = 30.0;
+
+pub(crate) fn check_lateral_accel(ay: f64) -> Result<(), Error> {
+    if !(ay.is_finite() && ay != 0.0 && ay.abs() <= MAX_LATERAL_ACCEL) {
         return Err(Error::Argument(format!(
-            "the lateral acceleration must be non-zero and at most 30 m/s² in magnitude (got {})",
+            "the lateral acceleration must be non-zero and at most {MAX_LATERAL_ACCEL} m/s² in \
+             magnitude (got {})",
             crate::error::exact(ay)
         )));
     }

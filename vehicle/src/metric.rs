@@ -59,7 +59,8 @@ pub const OPTIMISE_BUDGET: f64 = 10.0;
 
 /// How many evaluations of `metrics` fit in `seconds` (at least 100), at
 /// each run's measured cost with its gradients inside the optimiser
-/// (2-core machine: a step steer 2 ms, the gain's longer one 0.6 ms, the
+/// (2-core machine: a step steer 4 ms — 2 ms on the sedan, 3.8 ms with
+/// its rear on the upper bound of its scale —, the gain's longer one 0.6 ms, the
 /// linearised frequency response 0.16 ms, the circle 6 µs, the linear
 /// theory 1 µs, the sine-with-dwell series 65 ms); metrics from the same
 /// run share it.
@@ -74,7 +75,7 @@ pub fn evaluations_within(metrics: &[Metric], seconds: f64) -> usize {
     let run = |m: &Metric| match m {
         Metric::KUs | Metric::LinearGain => (0, 1e-6),
         Metric::Gain => (1, 0.6e-3),
-        Metric::ResponseTime | Metric::PeakTime | Metric::Overshoot => (2, 2e-3),
+        Metric::ResponseTime | Metric::PeakTime | Metric::Overshoot => (2, 4e-3),
         Metric::CircleKUs | Metric::SideslipGradient => (3, 6e-6),
         Metric::Resonance | Metric::PeakRatio | Metric::PhaseLag1Hz => (4, 0.16e-3),
         Metric::DwellMargin => (5, 65e-3),
@@ -206,12 +207,8 @@ impl Conditions {
                 num(self.t_end)
             )));
         }
-        if !(self.lateral_accel.is_finite() && self.lateral_accel != 0.0) {
-            return Err(Error::Argument(format!(
-                "the circle metrics' lateral acceleration must be finite and non-zero (got {} m/s²)",
-                num(self.lateral_accel)
-            )));
-        }
+        // Checked whether or not a metric uses it, as the circle checks it.
+        crate::circular::check_lateral_accel(self.lateral_accel)?;
         if !(self.steer_ratio > 0.0 && self.steer_ratio.is_finite()) {
             return Err(Error::Argument(format!(
                 "the steering ratio must be positive and finite (got {})",

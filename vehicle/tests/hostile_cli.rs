@@ -931,6 +931,20 @@ fn costly_counts_are_bounded() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v.as_array().map(Vec::len), Some(200));
     refused(&["steady-state-circular", "--ay", ""], "--ay");
+    // A condition flag out of range is refused whether or not the metrics
+    // use it (`--ay 1e9` ran a step-steer optimisation and exited 0).
+    refused(
+        &[
+            "optimise",
+            "--minimise",
+            "response_time",
+            "--params",
+            "rear_scale",
+            "--ay",
+            "1e9",
+        ],
+        "at most 30 m/s²",
+    );
     // fit: 100 000 rows took 56 s; at most 20 000 are read.
     let dir = scratch("costly");
     let csv = |rows: usize| {
