@@ -39,9 +39,10 @@
 //! - these scales are the start's, and they say what is stationary only
 //!   near it: from x = 5e8 in ±1e9, `(x − 0.5)²` has a slope of 1e9, and
 //!   at x = 9.4, where its slope is 18, the scaled gradient was 2e-8 and
-//!   passed. Where the design has gone a hundred times smaller than its
-//!   unit `d` (its own window, the one a start there would get, that much
-//!   narrower), or ten times smaller and meets the conditions below, every
+//!   passed. Where the design has gone a hundred times smaller (or larger)
+//!   than its unit `d` (its own window, the one a start there would get,
+//!   that much narrower or wider), or ten times and meets the conditions
+//!   below, every
 //!   scale is measured again there, as from a start there: the window and
 //!   unit, `σ`, and the objective's scale, now not below what its
 //!   curvature gives (its departure from its tangent over a step of a
@@ -49,6 +50,14 @@
 //!   nearly 0 and would ask for round-off). The multipliers carry over and
 //!   the search goes on; a result is returned only when it meets the
 //!   conditions in the scales of a design within ten times its own size.
+//! - a window narrower than its box in the direction the Lagrangian falls
+//!   hides how far the design could go: started at 0 in [0, 1e7], a
+//!   variable whose optimum is 1e6 had a slope of 1e-6 of its neighbour's
+//!   in a window of 10. Before a design is returned the objective is
+//!   evaluated there, ten windows out and then ten times further (to the
+//!   bound), each design moved back onto the limits it left (`beyond`);
+//!   a lower one that meets every constraint sets the candidate aside and
+//!   the search goes on from it.
 //!
 //! The result is returned only when it satisfies the first-order (KKT)
 //! conditions: every constraint met in its own units, from the values the
@@ -713,8 +722,8 @@ struct Found {
 
 impl Found {
     /// The result: each constraint's state and multiplier in its own
-    /// units. `dc0` is the constraints' scaled gradients at the start,
-    /// `counts` the outer iterations, L-BFGS iterations and evaluations.
+    /// units. `counts` are the outer iterations, L-BFGS iterations and
+    /// evaluations.
     fn optimum(
         self,
         scaled: &Scaled<'_>,
@@ -1127,16 +1136,14 @@ where
     let mut blocked = false;
     let mut last: Option<(Vec<f64>, Outputs)> = None;
     macro_rules! polished {
-        ($theta:expr, $o:expr, $outer:expr) => {
-            match polish::polish(
-                &scaled,
-                &evaluate,
-                &evaluations,
-                settings.max_evaluations,
-                $theta,
-                $o,
-                tol,
-            ) {
+        ($theta:expr, $o:expr, $outer:expr) => {{
+            let probe = polish::Probe {
+                scaled: &scaled,
+                evaluate: &evaluate,
+                evaluations: &evaluations,
+                max_evaluations: settings.max_evaluations,
+            };
+            match polish::polish(&probe, $theta, $o, tol) {
                 Ok(found) => {
                     let counts = ($outer, iterations, evaluations.get());
                     let start = Start {
@@ -1148,7 +1155,7 @@ where
                 }
                 Err(short) => short,
             }
-        };
+        }};
     }
     for outer in 1..=settings.max_outer {
         let sub = Subproblem {
@@ -1379,16 +1386,13 @@ where
         // search goes on from a better one (each time lower, at most
         // `PROBES` times).
         if passes && probes < PROBES {
-            let better = beyond::beyond(
-                &scaled,
-                &evaluate,
-                &evaluations,
-                settings.max_evaluations,
-                &theta,
-                &o,
-                &g,
-                tol,
-            );
+            let probe = polish::Probe {
+                scaled: &scaled,
+                evaluate: &evaluate,
+                evaluations: &evaluations,
+                max_evaluations: settings.max_evaluations,
+            };
+            let better = beyond::beyond(&probe, &theta, &o, &g, tol);
             if let Some(b) = better {
                 probes += 1;
                 scaled.windows[b.variable] = b.window;
@@ -1429,9 +1433,20 @@ where
         // error is the answer.
         match failed {
             Some(e) if failed_outers >= 2 => {
+                // With a constraint still unmet there, that is the verdict
+                // to lead with: unmet among the designs the model can run.
+                let unmet = if violated.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        ", where {} still violated (it may not be met among the designs the \
+                         model can run)",
+                        violated.join(", ")
+                    )
+                };
                 return Err(Error::InvalidArgument(format!(
-                    "{} cannot be improved from {} without leaving the designs the model can \
-                     run: {e}",
+                    "{} cannot be improved from {}{unmet} without leaving the designs the model \
+                     can run: {e}",
                     problem.objective,
                     describe(problem, &theta)
                 )));

@@ -427,6 +427,41 @@ fn the_evaluation_limit_is_an_error() {
     assert!(m.contains("evaluation limit (5"), "{m}");
 }
 
+/// A budget spent with a constraint still unmet says so, and that it may
+/// not be met from this start, rather than only that the model may be
+/// near the edge of what it can run (an overshoot limit held on a bound
+/// where the overshoot falls out of the box).
+#[test]
+fn an_evaluation_limit_names_the_constraints_still_unmet() {
+    let s = Settings {
+        max_evaluations: 12,
+        ..Settings::default()
+    };
+    // min x on [0, 1] with x² ≥ 4: infeasible in the box, the violation
+    // falling out through the upper bound (given the budget, its verdict
+    // is that no move within the bounds reduces the violation).
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.5, 0.0, 1.0)],
+        vec![("x²", Limit::AtLeast(4.0))],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: v[0],
+            d_objective: vec![1.0],
+            constraints: vec![v[0] * v[0]],
+            d_constraints: vec![vec![2.0 * v[0]]],
+        })
+    };
+    // Twelve evaluations end it in its third outer iteration, at x = 1.
+    let m = optimise(&p, f, &s).unwrap_err().to_string();
+    assert!(m.contains("evaluation limit (12"), "{m}");
+    assert!(
+        m.contains("`x² ≥ 4` still violated there") && m.contains("start elsewhere"),
+        "{m}"
+    );
+}
+
 /// A minimum at a kink (|x − 0.3|): no gradient there vanishes, so the
 /// optimiser must not print an optimum it cannot verify — unless it lands
 /// on the kink itself.

@@ -14,10 +14,9 @@
 //! an objective lower by more than the tolerance says the candidate is not
 //! the optimum, and the search goes on from it.
 
-use super::polish::{NEAR, at, onto_limits};
-use super::{Outputs, Scaled};
+use super::Outputs;
+use super::polish::{NEAR, Probe, onto_limits};
 use crate::Error;
-use std::cell::{Cell, RefCell};
 
 /// Rungs of the ladder at most (ten windows out, then ×10 each).
 const RUNGS: usize = 12;
@@ -34,17 +33,14 @@ pub(super) struct Beyond {
 /// Lagrangian's scaled gradient `g` points through, one variable at a time
 /// from `theta` (outputs `o`); the first variable with a better design
 /// there, or `None`.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
-    scaled: &Scaled<'_>,
-    evaluate: &RefCell<F>,
-    evaluations: &Cell<usize>,
-    max_evaluations: usize,
+    probe: &Probe<'_, '_, F>,
     theta: &[f64],
     o: &Outputs,
     g: &[f64],
     tol: f64,
 ) -> Option<Beyond> {
+    let scaled = probe.scaled;
     let sign = scaled.sign();
     for (k, v) in scaled.problem.variables.iter().enumerate() {
         if g[k] == 0.0 {
@@ -66,9 +62,9 @@ pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         let mut lowest = sign * o.objective;
         for _ in 0..RUNGS {
             step = step.min(room);
-            let mut probe = theta.to_vec();
-            probe[k] = (theta[k] + up * step).clamp(lo, hi);
-            let Some(mut p) = at(scaled, evaluate, evaluations, max_evaluations, &probe) else {
+            let mut design = theta.to_vec();
+            design[k] = (theta[k] + up * step).clamp(lo, hi);
+            let Some(mut p) = probe.at(&design) else {
                 break;
             };
             // A move that leaves a constraint's limit behind is followed
@@ -78,18 +74,9 @@ pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             if !met(&p) {
                 let (_, _, c, _) = scaled.scaled(&p);
                 let held: Vec<usize> = (0..c.len()).filter(|&i| c[i] >= -NEAR * tol).collect();
-                let back = onto_limits(
-                    scaled,
-                    evaluate,
-                    evaluations,
-                    max_evaluations,
-                    &probe,
-                    &p,
-                    &held,
-                    tol,
-                );
+                let back = onto_limits(probe, &design, &p, &held, tol);
                 match back {
-                    Ok((t, q)) => (probe, p) = (t, q),
+                    Ok((t, q)) => (design, p) = (t, q),
                     Err(_) => break,
                 }
             }
@@ -97,7 +84,7 @@ pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             if !(met(&p) && f < lowest - tol * lowest.abs()) {
                 break;
             }
-            (best, lowest) = (Some(probe), f);
+            (best, lowest) = (Some(design), f);
             if step >= room {
                 break;
             }

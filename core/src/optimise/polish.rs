@@ -15,9 +15,10 @@
 //! without it), and it is returned only if every constraint is met in its
 //! own terms and the Lagrangian's projected gradient is below the
 //! tolerance, in scales that are the design's own (else the outer loop
-//! measures them again first). Otherwise nothing is returned and the search's own verdict
-//! stands: this can turn a refusal into an optimum only where the
-//! first-order conditions hold.
+//! measures them again first). A variable all but on a bound that the
+//! objective pushes against is first put on it. Otherwise nothing is
+//! returned and the search's own verdict stands: this can turn a refusal
+//! into an optimum only where the first-order conditions hold.
 
 use super::{CONFIRM, EDGE, Found, Outputs, Scaled, check_outputs, windows_about};
 use crate::Error;
@@ -44,23 +45,28 @@ const STEPS: usize = 40;
 /// constraint must be for the steps to put it on the limit.
 pub(super) const NEAR: f64 = 10.0;
 
-/// The model run at `theta` directly (not through the change of variable,
-/// which resolves `θ` only to round-off of its window), `None` where it
-/// cannot be, or where the evaluation budget is spent.
-pub(super) fn at<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
-    scaled: &Scaled<'_>,
-    evaluate: &RefCell<F>,
-    evaluations: &Cell<usize>,
-    max_evaluations: usize,
-    theta: &[f64],
-) -> Option<Outputs> {
-    if evaluations.get() >= max_evaluations {
-        return None;
+/// The model as the last steps see it: the search's scales, and each
+/// evaluation counted against the budget.
+pub(super) struct Probe<'a, 'p, F> {
+    pub scaled: &'a Scaled<'p>,
+    pub evaluate: &'a RefCell<F>,
+    pub evaluations: &'a Cell<usize>,
+    pub max_evaluations: usize,
+}
+
+impl<F: FnMut(&[f64]) -> Result<Outputs, Error>> Probe<'_, '_, F> {
+    /// The model run at `theta` directly (not through the change of
+    /// variable, which resolves `θ` only to round-off of its window),
+    /// `None` where it cannot be, or where the evaluation budget is spent.
+    pub fn at(&self, theta: &[f64]) -> Option<Outputs> {
+        if self.evaluations.get() >= self.max_evaluations {
+            return None;
+        }
+        self.evaluations.set(self.evaluations.get() + 1);
+        let o = (self.evaluate.borrow_mut())(theta).ok()?;
+        check_outputs(self.scaled.problem, theta, &o).ok()?;
+        Some(o)
     }
-    evaluations.set(evaluations.get() + 1);
-    let o = (evaluate.borrow_mut())(theta).ok()?;
-    check_outputs(scaled.problem, theta, &o).ok()?;
-    Some(o)
 }
 
 /// The least-squares (minimum-norm) solution of `a x = b`.
@@ -77,14 +83,12 @@ fn solve(a: DMatrix<f64>, b: DVector<f64>) -> Option<DVector<f64>> {
 /// Tries to finish the search from `theta` (outputs `o`): `Ok` only for a
 /// design that meets the first-order conditions to `tol`.
 pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
-    scaled: &Scaled<'_>,
-    evaluate: &RefCell<F>,
-    evaluations: &Cell<usize>,
-    max_evaluations: usize,
+    probe: &Probe<'_, '_, F>,
     theta: &[f64],
     o: &Outputs,
     tol: f64,
 ) -> Result<Found, Short> {
+    let scaled = probe.scaled;
     let (_, df, c, _) = scaled.scaled(o);
     let mut held: Vec<usize> = (0..c.len()).filter(|&i| c[i] >= -NEAR * tol).collect();
     // A variable all but on a bound, with the objective falling out
@@ -103,8 +107,7 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         }
     }
     let start = if snapped != theta {
-        let p =
-            at(scaled, evaluate, evaluations, max_evaluations, &snapped).ok_or(Short::Nothing)?;
+        let p = probe.at(&snapped).ok_or(Short::Nothing)?;
         Some((snapped, p))
     } else {
         None
@@ -113,16 +116,7 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         .as_ref()
         .map_or((theta, o), |(t, p)| (t.as_slice(), p));
     loop {
-        let (theta, o) = onto_limits(
-            scaled,
-            evaluate,
-            evaluations,
-            max_evaluations,
-            theta,
-            o,
-            &held,
-            tol,
-        )?;
+        let (theta, o) = onto_limits(probe, theta, o, &held, tol)?;
         let (_, df, c, dc) = scaled.scaled(&o);
         let n = theta.len();
         let on_bound = |k: usize| {
@@ -175,8 +169,8 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         // Conditions met in the scales of a start ten times larger than
         // the design say little of it (from (1e6, −2e6) they passed at
         // 3e-5 from the optimum): the outer loop measures them again
-        // there first, as it does its own.
-        // (A variable held on a bound is held in any scale.)
+        // there first, as it does its own. (A variable held on a bound is
+        // held in any scale.)
         let own = windows_about(scaled.problem, &theta);
         let far = (own.iter().zip(&scaled.units).enumerate())
             .any(|(k, (w, d))| !on_bound(k) && CONFIRM * (w.1 - w.0) <= *d);
@@ -199,17 +193,14 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
 /// Newton steps that put each of the `held` constraints just inside its
 /// limit (half the tolerance in its own terms), or why not: a step that
 /// stops closing the gap, or one the bounds hold back entirely.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
-    scaled: &Scaled<'_>,
-    evaluate: &RefCell<F>,
-    evaluations: &Cell<usize>,
-    max_evaluations: usize,
+    probe: &Probe<'_, '_, F>,
     theta: &[f64],
     o: &Outputs,
     held: &[usize],
     tol: f64,
 ) -> Result<(Vec<f64>, Outputs), Short> {
+    let scaled = probe.scaled;
     let problem = scaled.problem;
     let n = theta.len();
     // How far each held constraint is from its target, in its own terms.
@@ -269,7 +260,7 @@ pub(super) fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
                 Short::Nothing
             });
         }
-        let p = at(scaled, evaluate, evaluations, max_evaluations, &next).ok_or(Short::Nothing)?;
+        let p = probe.at(&next).ok_or(Short::Nothing)?;
         let mp = miss(&p);
         // Newton on a smooth constraint more than halves the miss near
         // its root (exactly on a linear one); a step that does not close
