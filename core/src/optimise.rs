@@ -54,7 +54,7 @@
 //!   hides how far the design could go: started at 0 in [0, 1e7], a
 //!   variable whose optimum is 1e6 had a slope of 1e-6 of its neighbour's
 //!   in a window of 10. Before a design is returned the objective is
-//!   evaluated there, ten windows out and then ten times further (to the
+//!   evaluated there, a hundredth of the window out and then ten times further (to the
 //!   bound), each design moved back onto the limits it left (`beyond`);
 //!   a lower one that meets every constraint sets the candidate aside and
 //!   the search goes on from it.
@@ -721,6 +721,20 @@ struct Found {
 }
 
 impl Found {
+    /// The Lagrangian's scaled gradient, 0 where a bound holds the design.
+    fn projected_gradient(&self) -> Vec<f64> {
+        let mut g = self.df.clone();
+        for (m, d) in self.multipliers.iter().zip(&self.dc) {
+            for (gk, dk) in g.iter_mut().zip(d) {
+                *gk += m * dk;
+            }
+        }
+        for (k, _) in &self.at_bound {
+            g[*k] = 0.0;
+        }
+        g
+    }
+
     /// The result: each constraint's state and multiplier in its own
     /// units. `counts` are the outer iterations, L-BFGS iterations and
     /// evaluations.
@@ -755,12 +769,13 @@ impl Found {
                 // A constraint whose gradient vanishes on its limit
                 // (x² ≤ 0: an equality in disguise) holds the design
                 // with an unbounded multiplier: its slope in the limit
-                // is not a number to print.
-                // So is one whose gradient turns so fast that it changes
-                // by a tenth within the band the limit is met to (from
-                // the start, x² ≤ 0 came to 5.9e-5, and read −17 000):
-                // its bend between the start and here, times that band,
-                // against its slope squared.
+                // is not a number to print. Its gradient turns so fast
+                // that it changes by a tenth or more within the band the
+                // limit is met to: its bend between the start and here,
+                // times that band, against its slope squared. (A small
+                // gradient alone is no sign: `xy ≤ 1e-12` at (1e-6,
+                // 1e-6) has a slope 1e-6 of the start's and a multiplier
+                // of 1e6.)
                 let slope = norm2(&mut dc[i].iter().copied());
                 let bend = if went > 0.0 {
                     norm2(&mut dc[i].iter().zip(&dc0[i]).map(|(a, b)| a - b)) / went
@@ -768,8 +783,7 @@ impl Found {
                     0.0
                 };
                 let band = tol * scaled.allowances[i] / scaled.constraints[i];
-                let degenerate = pull > tol
-                    && (norm(&dc[i]) < 1e-4 * norm(&dc0[i]) || bend * band > 0.1 * slope * slope);
+                let degenerate = pull > tol && bend * band > 0.1 * slope * slope;
                 ConstraintState {
                     name: k.name.clone(),
                     limit: k.limit,
@@ -1135,8 +1149,39 @@ where
     // limits cannot then be reached within them, to the first order.
     let mut blocked = false;
     let mut last: Option<(Vec<f64>, Outputs)> = None;
+    // The search goes on from a better design found past a window
+    // ([`beyond`]), the window moved out to it.
+    macro_rules! go_on_from {
+        ($b:expr, $outer:expr) => {{
+            let b = $b;
+            probes += 1;
+            scaled.windows[b.variable] = b.window;
+            z = (b.theta.iter().zip(&scaled.windows))
+                .map(|(t, w)| inverse(*t, Some(*w)))
+                .collect();
+            *cache.borrow_mut() = None;
+            (last_z, stalled, last_violation) = (None, 0, f64::INFINITY);
+            report = format!(
+                "after {} outer iterations: a better design lay past the search window at {}",
+                $outer,
+                describe(problem, &b.theta)
+            );
+        }};
+    }
+    // A polished design is looked past too, as the outer loop's own are:
+    // where a better one lies beyond its windows, the search goes on from
+    // it (`continue`, inside the loop) or the polish is given up (after
+    // it).
     macro_rules! polished {
-        ($theta:expr, $o:expr, $outer:expr) => {{
+        (@better $b:expr, $outer:expr, continue) => {{
+            go_on_from!($b, $outer);
+            continue
+        }};
+        (@better $b:expr, $outer:expr,) => {{
+            let _ = $b;
+            polish::Short::Nothing
+        }};
+        ($theta:expr, $o:expr, $outer:expr $(, $go_on:tt)?) => {{
             let probe = polish::Probe {
                 scaled: &scaled,
                 evaluate: &evaluate,
@@ -1145,13 +1190,24 @@ where
             };
             match polish::polish(&probe, $theta, $o, tol) {
                 Ok(found) => {
-                    let counts = ($outer, iterations, evaluations.get());
-                    let start = Start {
-                        outputs: &o0,
-                        dc: &dc0,
-                        theta: &start,
-                    };
-                    return Ok(found.optimum(&scaled, start, counts, tol));
+                    let past = (probes < PROBES)
+                        .then(|| {
+                            let g = found.projected_gradient();
+                            beyond::beyond(&probe, &found.theta, &found.outputs, &g, tol)
+                        })
+                        .flatten();
+                    match past {
+                        Some(b) => polished!(@better b, $outer, $($go_on)?),
+                        None => {
+                            let counts = ($outer, iterations, evaluations.get());
+                            let start = Start {
+                                outputs: &o0,
+                                dc: &dc0,
+                                theta: &start,
+                            };
+                            return Ok(found.optimum(&scaled, start, counts, tol));
+                        }
+                    }
                 }
                 Err(short) => short,
             }
@@ -1244,11 +1300,6 @@ where
                 }
             })
             .collect();
-        if unresolved_only && polishes < 3 {
-            polishes += 1;
-            blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
-        }
-        last = Some((theta.clone(), o.clone()));
         // A multiplier measured against the objective's gradient (what it
         // balances: 1 when the constraint's pull matches it), so a
         // constraint just off its limit with a small but real multiplier
@@ -1257,12 +1308,27 @@ where
         // small, not their product in the scaled units: from a start where
         // the objective is flat (x² from 0, x ≥ 1000) its scale is small,
         // the scaled multiplier large, and a slack of 2e-12 times it never
-        // passed (20 000 evaluations at the optimum).
+        // passed (20 000 evaluations at the optimum). The slack is also
+        // taken in the limit's own terms: `1e6·x ≤ 1e-9` held at x =
+        // 8.9e-16 is 11 % inside its limit, though within 1e-6 of it at
+        // the search's scale (2e4).
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let complementarity = (next.iter().zip(&c).zip(&dc)).fold(0.0f64, |v, ((l, ci), d)| {
-            let pull = l * norm(d) / norm(&df).max(f64::MIN_POSITIVE);
-            v.max(pull.min(1.0).min(ci.abs()))
+        let pulls: Vec<f64> = (next.iter().zip(&dc))
+            .map(|(l, d)| l * norm(d) / norm(&df).max(f64::MIN_POSITIVE))
+            .collect();
+        let complementarity = (0..c.len()).fold(0.0f64, |v, i| {
+            v.max(pulls[i].min(1.0).min(c[i].abs().max(excess[i].abs())))
         });
+        // A constraint over its limit, or one that holds the design but
+        // short of its limit, in its own terms but not at the search's
+        // scale: Newton steps onto the limits may finish what the search
+        // cannot resolve (at most three times).
+        let short = (0..c.len()).any(|i| pulls[i] > tol && excess[i] < -tol && c[i].abs() <= tol);
+        if (unresolved_only || short) && polishes < 3 {
+            polishes += 1;
+            blocked = polished!(&theta, &o, outer, continue) == polish::Short::Blocked;
+        }
+        last = Some((theta.clone(), o.clone()));
         let mut g = df.clone();
         for (w, d) in next.iter().zip(&dc) {
             for (gk, dk) in g.iter_mut().zip(d) {
@@ -1394,18 +1460,7 @@ where
             };
             let better = beyond::beyond(&probe, &theta, &o, &g, tol);
             if let Some(b) = better {
-                probes += 1;
-                scaled.windows[b.variable] = b.window;
-                z = (b.theta.iter().zip(&scaled.windows))
-                    .map(|(t, w)| inverse(*t, Some(*w)))
-                    .collect();
-                *cache.borrow_mut() = None;
-                (last_z, stalled, last_violation) = (None, 0, f64::INFINITY);
-                report = format!(
-                    "after {outer} outer iterations: a better design lay past the search window \
-                     at {}",
-                    describe(problem, &b.theta)
-                );
+                go_on_from!(b, outer);
                 continue;
             }
         }
@@ -1467,7 +1522,7 @@ where
             0
         };
         if stalled >= 2 {
-            blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
+            blocked = polished!(&theta, &o, outer, continue) == polish::Short::Blocked;
             let why = if violated.is_empty() && tol < 1e-8 {
                 // Near an optimum the objective moves by the square of a
                 // step: at a tolerance of 1e-10 its changes are below its
@@ -1574,7 +1629,7 @@ where
             // ±1e9 has a slope of 1e-8 of its violation per unit, below
             // what the search follows, and was called a local minimum of
             // the violation.
-            blocked = polished!(&theta, &o, outer) == polish::Short::Blocked;
+            blocked = polished!(&theta, &o, outer, continue) == polish::Short::Blocked;
             if unresolved_only {
                 return Err(Error::InvalidArgument(format!(
                     "{} at {} ({report}); {}",

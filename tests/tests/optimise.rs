@@ -981,3 +981,91 @@ fn a_vanishing_constraint_gradient_has_no_multiplier_from_any_start() {
         );
     }
 }
+
+/// `(a x)² + (y/a)²` with `a x + y/a ≥ 2` from (0, 0), x in [−1, 1] and y
+/// in ±1e7, a = 1e4: the optimum (1e-4, 1e4), f = 2, d f*/d b = 2. The
+/// way on lies along the constraint (y up, x down with it): the look past
+/// y's window moves back onto the limit the design was on, and `Ok` came
+/// back at f = 3.07 (a multiplier of 3.46) before it did.
+#[test]
+fn the_way_on_along_an_active_constraint_is_looked_at() {
+    let a = 1e4;
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.0, -1.0, 1.0), var("y", 0.0, -1e7, 1e7)],
+        vec![("a x + y/a", Limit::AtLeast(2.0))],
+    );
+    let f = move |v: &[f64]| {
+        let (x, y) = (v[0], v[1]);
+        Ok(Outputs {
+            objective: (a * x).powi(2) + (y / a).powi(2),
+            d_objective: vec![2.0 * a * a * x, 2.0 * y / (a * a)],
+            constraints: vec![a * x + y / a],
+            d_constraints: vec![vec![a, 1.0 / a]],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert!((o.objective - 2.0).abs() < 1e-5, "{o:?}");
+    assert!((o.values[1] / 1e4 - 1.0).abs() < 1e-5, "{o:?}");
+    let m = o.constraints[0].d_objective_d_limit.unwrap();
+    assert!((m - 2.0).abs() < 1e-4, "{o:?}");
+}
+
+/// Active constraints are put on their limits in their own terms, and a
+/// small gradient is no sign of a vanishing one: `−x` with `1e6·x ≤ 1e-9`
+/// came back 11 % inside the limit (x = 8.9e-16), and `−x` with `xy ≤
+/// 1e-12`, y in [1e-6, 1], printed no multiplier where it is −1e6. And a
+/// feasible `eˣ ≥ 1e-9` the search leaves unresolved is not called
+/// infeasible within the bounds.
+#[test]
+fn active_limits_are_met_in_their_own_terms_and_small_gradients_keep_their_multiplier() {
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.5, -1.0, 1.0)],
+        vec![("1e6 x", Limit::AtMost(1e-9))],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: -v[0],
+            d_objective: vec![-1.0],
+            constraints: vec![1e6 * v[0]],
+            d_constraints: vec![vec![1e6]],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert!((o.values[0] / 1e-15 - 1.0).abs() < 1e-6, "{o:?}");
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.5, 0.0, 1.0), var("y", 0.5, 1e-6, 1.0)],
+        vec![("xy", Limit::AtMost(1e-12))],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: -v[0],
+            d_objective: vec![-1.0, 0.0],
+            constraints: vec![v[0] * v[1]],
+            d_constraints: vec![vec![v[1], v[0]]],
+        })
+    };
+    let o = optimise(&p, f, &Settings::default()).unwrap();
+    assert!((o.values[0] / 1e-6 - 1.0).abs() < 1e-5, "{o:?}");
+    let m = o.constraints[0].d_objective_d_limit.expect("a multiplier");
+    assert!((m / -1e6 - 1.0).abs() < 1e-4, "{o:?}");
+    let p = problem(
+        Sense::Minimise,
+        vec![var("x", 0.0, -100.0, 100.0)],
+        vec![("exp x", Limit::AtLeast(1e-9))],
+    );
+    let f = |v: &[f64]| {
+        Ok(Outputs {
+            objective: v[0],
+            d_objective: vec![1.0],
+            constraints: vec![v[0].exp()],
+            d_constraints: vec![vec![v[0].exp()]],
+        })
+    };
+    match optimise(&p, f, &Settings::default()) {
+        Ok(o) => assert!((o.values[0] - 1e-9f64.ln()).abs() < 1e-5, "{o:?}"),
+        Err(e) => assert!(!e.to_string().contains("leaves the bounds"), "{e}"),
+    }
+}

@@ -8,8 +8,10 @@
 //! as stationary, though the objective would fall from 1 to 0 across the
 //! box. No condition at one design tells that slope from round-off, so
 //! where a box reaches past the window in the direction the Lagrangian
-//! falls, the objective is evaluated there, ten windows out and then ten
-//! times further each time (to the bound): a design that meets every
+//! falls, the objective is evaluated there, from a hundredth of the window
+//! out and ten times further each time (to the bound; a step that is
+//! higher ends it, so at an optimum this costs one evaluation per such
+//! variable): a design that meets every
 //! constraint (after the smallest move back onto the limits it left) with
 //! an objective lower by more than the tolerance says the candidate is not
 //! the optimum, and the search goes on from it.
@@ -18,8 +20,9 @@ use super::Outputs;
 use super::polish::{NEAR, Probe, onto_limits};
 use crate::Error;
 
-/// Rungs of the ladder at most (ten windows out, then ×10 each).
-const RUNGS: usize = 12;
+/// Rungs of the ladder at most (a hundredth of the window out, then ×10
+/// each).
+const RUNGS: usize = 14;
 
 /// A better design past a window: the variable, its new window (about the
 /// design, as wide as the distance it moved) and the design.
@@ -42,6 +45,9 @@ pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
 ) -> Option<Beyond> {
     let scaled = probe.scaled;
     let sign = scaled.sign();
+    // The constraints on their limits here: a move along one keeps to it.
+    let (_, _, c, _) = scaled.scaled(o);
+    let on_limits: Vec<usize> = (0..c.len()).filter(|&i| c[i] >= -NEAR * tol).collect();
     for (k, v) in scaled.problem.variables.iter().enumerate() {
         if g[k] == 0.0 {
             continue;
@@ -57,7 +63,7 @@ pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             continue;
         }
         let room = (bound - theta[k]).abs();
-        let mut step = 10.0 * (whi - wlo);
+        let mut step = 0.01 * (whi - wlo);
         let mut best: Option<Vec<f64>> = None;
         let mut lowest = sign * o.objective;
         for _ in 0..RUNGS {
@@ -67,24 +73,35 @@ pub(super) fn beyond<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
             let Some(mut p) = probe.at(&design) else {
                 break;
             };
-            // A move that leaves a constraint's limit behind is followed
-            // by the smallest move back onto it: along an active
-            // constraint the way on lies in several variables at once.
+            // The move is followed by the smallest move back onto the
+            // limits the design was on and onto those it now violates:
+            // along an active constraint the way on lies in several
+            // variables at once (`(a x)² + (y/a)²` with `a x + y/a ≥ 2`:
+            // y up, x down with it).
             let met = |p: &Outputs| scaled.excess(&p.constraints).iter().all(|e| *e <= tol);
-            if !met(&p) {
-                let (_, _, c, _) = scaled.scaled(&p);
-                let held: Vec<usize> = (0..c.len()).filter(|&i| c[i] >= -NEAR * tol).collect();
-                let back = onto_limits(probe, &design, &p, &held, tol);
-                match back {
+            let (_, _, c, _) = scaled.scaled(&p);
+            let held: Vec<usize> = (0..c.len())
+                .filter(|&i| on_limits.contains(&i) || c[i] >= -NEAR * tol)
+                .collect();
+            if !held.is_empty() {
+                // Onto them closely: the move's gain is of the order of
+                // the slack it leaves, and that is what is compared.
+                match onto_limits(probe, &design, &p, &held, tol, 1e-3) {
                     Ok((t, q)) => (design, p) = (t, q),
                     Err(_) => break,
                 }
             }
+            // Higher (or infeasible) ends the ladder; lower within the
+            // tolerance climbs on (a hundredth of a window along a
+            // valley 1e6 long changes nothing yet); lower beyond it is
+            // the best so far.
             let f = sign * p.objective;
-            if !(met(&p) && f < lowest - tol * lowest.abs()) {
+            if !met(&p) || f > lowest {
                 break;
             }
-            (best, lowest) = (Some(design), f);
+            if f < lowest - tol * lowest.abs() {
+                (best, lowest) = (Some(design), f);
+            }
             if step >= room {
                 break;
             }

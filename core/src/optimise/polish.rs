@@ -116,7 +116,7 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         .as_ref()
         .map_or((theta, o), |(t, p)| (t.as_slice(), p));
     loop {
-        let (theta, o) = onto_limits(probe, theta, o, &held, tol)?;
+        let (theta, o) = onto_limits(probe, theta, o, &held, tol, 0.4)?;
         let (_, df, c, dc) = scaled.scaled(&o);
         let n = theta.len();
         let on_bound = |k: usize| {
@@ -166,14 +166,15 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
         let size = df.iter().fold(1.0f64, |v, d| v.max(d.abs()));
         let gradient_norm = g.iter().fold(0.0f64, |v, gk| v.max(gk.abs())) / size;
         let violation = (scaled.excess(&o.constraints).iter()).fold(0.0f64, |v, e| v.max(*e));
-        // Conditions met in the scales of a start ten times larger than
-        // the design say little of it (from (1e6, −2e6) they passed at
+        // Conditions met in the scales of a start ten times larger (or
+        // smaller) than the design say little of it (from (1e6, −2e6) they passed at
         // 3e-5 from the optimum): the outer loop measures them again
         // there first, as it does its own. (A variable held on a bound is
         // held in any scale.)
         let own = windows_about(scaled.problem, &theta);
-        let far = (own.iter().zip(&scaled.units).enumerate())
-            .any(|(k, (w, d))| !on_bound(k) && CONFIRM * (w.1 - w.0) <= *d);
+        let far = (own.iter().zip(&scaled.units).enumerate()).any(|(k, (w, d))| {
+            !on_bound(k) && (CONFIRM * (w.1 - w.0) <= *d || w.1 - w.0 >= CONFIRM * d)
+        });
         if far || !(gradient_norm <= tol && violation <= tol) {
             return Err(Short::Nothing);
         }
@@ -191,14 +192,16 @@ pub(super) fn polish<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
 }
 
 /// Newton steps that put each of the `held` constraints just inside its
-/// limit (half the tolerance in its own terms), or why not: a step that
-/// stops closing the gap, or one the bounds hold back entirely.
+/// limit (half the tolerance in its own terms, to `aim` of it), or why
+/// not: a step that stops closing the gap, or one the bounds hold back
+/// entirely.
 pub(super) fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     probe: &Probe<'_, '_, F>,
     theta: &[f64],
     o: &Outputs,
     held: &[usize],
     tol: f64,
+    aim: f64,
 ) -> Result<(Vec<f64>, Outputs), Short> {
     let scaled = probe.scaled;
     let problem = scaled.problem;
@@ -212,7 +215,7 @@ pub(super) fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
     let (mut theta, mut o) = (theta.to_vec(), o.clone());
     let mut m = miss(&o);
     for _ in 0..STEPS {
-        if worst(&m) <= 0.4 * tol {
+        if worst(&m) <= aim * tol {
             return Ok((theta, o));
         }
         // The change each constraint needs, in its own units: its excess
@@ -260,21 +263,40 @@ pub(super) fn onto_limits<F: FnMut(&[f64]) -> Result<Outputs, Error>>(
                 Short::Nothing
             });
         }
-        let p = probe.at(&next).ok_or(Short::Nothing)?;
-        let mp = miss(&p);
         // Newton on a smooth constraint more than halves the miss near
         // its root (exactly on a linear one); a step that does not close
-        // at least a tenth of it is not converging.
-        if worst(&mp) > 0.9 * worst(&m) {
-            return Err(if fixed.iter().any(|f| *f) {
-                Short::Blocked
-            } else {
-                Short::Nothing
-            });
-        }
+        // at least a tenth of it is halved until it does (from far off a
+        // curved constraint, `x² ≥ 1e18` from x = 10, the full step
+        // overshoots by a hundredfold), and one that never does is not
+        // converging.
+        let mut step = 1.0;
+        let (next, p, mp) = loop {
+            let at: Vec<f64> = (theta.iter().zip(&next))
+                .map(|(t, n)| t + step * (n - t))
+                .collect();
+            let p = probe.at(&at).ok_or(Short::Nothing)?;
+            let mp = miss(&p);
+            if worst(&mp) <= 0.9 * worst(&m) {
+                break (at, p, mp);
+            }
+            // The bounds hold the design short of the limits only where
+            // the full step, clipped, leaves every held constraint still
+            // violated (a step that overshoots past its limit is not held
+            // back by them).
+            if step == 1.0 && fixed.iter().any(|f| *f) {
+                let e = scaled.excess(&p.constraints);
+                if held.iter().all(|&i| e[i] > tol) {
+                    return Err(Short::Blocked);
+                }
+            }
+            step *= 0.5;
+            if step < 1e-6 {
+                return Err(Short::Nothing);
+            }
+        };
         (theta, o, m) = (next, p, mp);
     }
-    if worst(&m) <= 0.4 * tol {
+    if worst(&m) <= aim * tol {
         Ok((theta, o))
     } else {
         Err(Short::Nothing)
