@@ -592,6 +592,20 @@ where
     (4.0 * cd(h / 2.0) - cd(h)) / 3.0
 }
 
+/// The quarter car over its bump: 50 mm for 0.1 s from 0.2 s, from rest.
+fn bumped_car() -> Bumped {
+    Bumped {
+        ms: 400.0,
+        mu: 40.0,
+        ks: 2e4,
+        cs: 1500.0,
+        kt: 2e5,
+        h: 0.05,
+        t0: 0.2,
+        len: 0.1,
+    }
+}
+
 /// A quarter car over a declared bump (its ends breakpoints), from rest:
 /// the wheel's tangent in its own mass peaks at 7e-2 over the bump and
 /// ends at 1.7e-6, and the steps, which resolve the state and the probe,
@@ -601,16 +615,7 @@ where
 /// now sets the audit off.
 #[test]
 fn a_derivative_that_cancels_over_a_transient_audits_itself() {
-    let p = Bumped {
-        ms: 400.0,
-        mu: 40.0,
-        ks: 2e4,
-        cs: 1500.0,
-        kt: 2e5,
-        h: 0.05,
-        t0: 0.2,
-        len: 0.1,
-    };
+    let p = bumped_car();
     let unit = |name: &str| adrift::unit::<Bumped>(name).unwrap();
     for (name, size) in [("mu", p.mu), ("t0", p.t0)] {
         for comp in [2, 3] {
@@ -674,16 +679,7 @@ fn a_derivative_that_cancels_over_a_transient_audits_itself() {
 /// the body's mass gets the pass's own value, bit for bit.
 #[test]
 fn a_seed_audits_the_entries_it_wants() {
-    let p = Bumped {
-        ms: 400.0,
-        mu: 40.0,
-        ks: 2e4,
-        cs: 1500.0,
-        kt: 2e5,
-        h: 0.05,
-        t0: 0.2,
-        len: 0.1,
-    };
+    let p = bumped_car();
     let index = |name: &str| {
         adrift::names::<Bumped>("")
             .iter()
